@@ -1,0 +1,21 @@
+# The two commands a user needs: `make demo` and `make test`.
+# Both set the workspace up first (idempotent: a warm run skips straight on).
+SHELL := /bin/bash
+PYTEST_ARGS ?=
+
+.PHONY: setup demo test bench clean
+
+setup:
+	@tools/setup.sh
+
+demo: setup
+	@source tools/env.sh && python tools/demo.py
+
+test: setup
+	@source tools/env.sh && python -m pytest $(PYTEST_ARGS)
+
+bench: setup
+	@source tools/env.sh && for b in bench/*.py; do echo "== $$b"; python $$b || exit 1; done
+
+clean:
+	rm -rf build install log .venv .pytest_cache

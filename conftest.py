@@ -1,0 +1,46 @@
+"""Test-wide isolation: every test gets its own ROS_DOMAIN_ID and localhost-only discovery.
+
+The domain id is derived from the worker's pid and a per-test counter, with the
+parity set by the xdist worker, so the two workers of one run never share a
+domain and concurrent runs on one machine rarely do.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Iterator
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
+
+_counter = itertools.count()
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or 0) % 2
+_SEED = (os.getpid() * 7919) % 115
+
+
+def _next_domain_id() -> int:
+    return 1 + 2 * ((_SEED + next(_counter)) % 115) + _WORKER
+
+
+@pytest.fixture(autouse=True)
+def ros_domain_id(monkeypatch: pytest.MonkeyPatch) -> int:
+    """A domain id for this test alone, also exported for subprocesses."""
+    domain = _next_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    return domain
+
+
+@pytest.fixture
+def ros_context(ros_domain_id: int) -> Iterator[object]:
+    """A private rclpy Context on this test's domain (rclpy's own test pattern)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -1,0 +1,109 @@
+"""What every node of the project shares at the rclpy edge: the main loop and
+parameter declaration with descriptors and validation.
+
+Pure cores never import this module.
+"""
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+Validator = Callable[[Any], str | None]
+"""Returns None when a value is acceptable, else the reason it is not."""
+
+
+def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None,
+             threads: int = 1) -> int:
+    """rclpy main loop in the ros2/demos shape: init, spin, catch Ctrl-C and
+    external shutdown, always destroy the node.  Returns a process exit code."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as exc:
+        print(f"[{getattr(node, 'get_name', lambda: 'node')()}] parameter error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+class ParameterError(ValueError):
+    """A parameter value was rejected; the message says which and why."""
+
+
+def float_range(lo: float, hi: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def int_range(lo: int, hi: int) -> list[IntegerRange]:
+    return [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+
+
+class ParameterSet:
+    """Declares a node's parameters with descriptors and validators, rejects bad
+    values at start-up (ParameterError) and at run time (a failed
+    SetParametersResult with the reason), and calls ``on_change`` with the
+    accepted new values."""
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self._validators: dict[str, Validator] = {}
+        self._listeners: list[Callable[[dict[str, Any]], None]] = []
+        node.add_on_set_parameters_callback(self._check)
+        node.add_post_set_parameters_callback(self._notify)
+
+    def declare(self, name: str, default: Any, description: str,
+                validator: Validator | None = None, read_only: bool = False,
+                param_type: Parameter.Type | None = None, **descriptor: Any) -> Any:
+        if validator is not None:
+            self._validators[name] = validator
+        desc = ParameterDescriptor(description=description, read_only=read_only, **descriptor)
+        value = default if param_type is None else param_type
+        try:
+            param = self._node.declare_parameter(name, value, desc)
+        except Exception as exc:  # rclpy raises several types for a bad override
+            raise ParameterError(f"{name}: {exc}") from exc
+        current = param.value
+        if validator is not None and current is not None:
+            reason = validator(current)
+            if reason:
+                raise ParameterError(f"{name}={current!r} rejected: {reason}")
+        return current
+
+    def on_change(self, listener: Callable[[dict[str, Any]], None]) -> None:
+        self._listeners.append(listener)
+
+    def get(self, name: str) -> Any:
+        return self._node.get_parameter(name).value
+
+    def _check(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            validator = self._validators.get(p.name)
+            if validator is None:
+                continue
+            reason = validator(p.value)
+            if reason:
+                self._node.get_logger().warning(f"rejected {p.name}={p.value!r}: {reason}")
+                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+        return SetParametersResult(successful=True)
+
+    def _notify(self, params: list[Parameter]) -> None:
+        changed = {p.name: p.value for p in params}
+        for listener in self._listeners:
+            listener(changed)

@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'multi_calib'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='gait-lidar maintainers',
+    maintainer_email='gait-lidar@example.org',
+    description='Cylinder calibration of N 2D LiDARs (Duong & Suh 2021, secti...',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'calib_node = multi_calib.calib_node:main',
+            'calibrate_bag = multi_calib.calibrate_bag:main',
+        ],
+    },
+)

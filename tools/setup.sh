@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# One-time (idempotent) set-up of the workspace: a virtual environment with the
+# pinned dependencies, then a colcon build. A second run checks two stamps and
+# returns within seconds.
+#
+# On a lab PC with the apt install of ROS 2 Jazzy (/opt/ros/jazzy exists) the
+# venv is created with --system-site-packages on top of the sourced ROS, and
+# only the pure-Python extras that apt does not ship are installed into it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$(pwd)
+VENV="$ROOT/.venv"
+ROS_APT=/opt/ros/jazzy
+
+if [ -f "$ROS_APT/setup.bash" ]; then
+  # shellcheck disable=SC1091
+  set +u; . "$ROS_APT/setup.bash"; set -u
+  REQS="$ROOT/requirements-apt.txt"
+  VENV_FLAGS=--system-site-packages
+else
+  REQS="$ROOT/requirements.txt"
+  VENV_FLAGS=
+fi
+
+want_env=$(cat "$REQS" requirements.lock 2>/dev/null | sha256sum | cut -c1-16)
+if [ ! -f "$VENV/.stamp-$want_env" ]; then
+  echo "[setup] creating $VENV from $(basename "$REQS")"
+  rm -rf "$VENV"
+  python3 -m venv $VENV_FLAGS "$VENV"
+  if [ -z "$VENV_FLAGS" ] && [ -f requirements.lock ]; then
+    "$VENV/bin/pip" install --quiet -r "$REQS" -c requirements.lock
+  else
+    "$VENV/bin/pip" install --quiet -r "$REQS"
+  fi
+  touch "$VENV/.stamp-$want_env"
+fi
+
+# shellcheck disable=SC1091
+. "$VENV/bin/activate"
+# Rebuild when any package's metadata changes (setup.py, setup.cfg,
+# package.xml, resources, shipped config); code edits need no rebuild because
+# of --symlink-install.
+want_build=$(find src -name setup.py -o -name setup.cfg -o -name package.xml \
+               -o -path '*/resource/*' -o -path '*/config/*' | sort \
+             | xargs cat | sha256sum | cut -c1-16)
+if [ ! -f "$ROOT/install/.stamp-$want_build" ] || [ ! -f "$ROOT/install/setup.bash" ]; then
+  echo "[setup] colcon build"
+  rm -rf build install log
+  colcon --log-base log build --symlink-install --base-paths src \
+    --event-handlers console_cohesion- summary- >/dev/null
+  touch "$ROOT/install/.stamp-$want_build"
+fi

@@ -3,10 +3,14 @@
 Every LaserScan source (driver, simulator, emulator path, replay) and every
 consumer (detector, calibration, offline tools) agrees on this:
 
-* REP-103 angles: ``angle_i = angle_min + i * angle_increment``, counter-clockwise
-  from the sensor's +x axis; the point is ``(r cos a, r sin a)``.
-* ``stamp`` is the time of the first sample; sample ``i`` was taken at
-  ``stamp + i * time_increment``.
+* REP-103 angles: ``angle_i = angle_min + i * angle_increment``, measured
+  counter-clockwise from the sensor's +x axis; the point is ``(r cos a, r sin a)``.
+* Samples are in acquisition order: ``stamp`` is the time of the first sample
+  taken in the turn (``ranges[0]``) and sample ``i`` was taken at
+  ``stamp + i * time_increment`` with ``time_increment > 0`` (the sample period).
+* Hence the sign of ``angle_increment`` is the sense of rotation: negative for
+  an RPLIDAR mounted upright (it spins clockwise seen from above), positive
+  when mounted upside down.  Consumers never assume ``angle_increment > 0``.
 * ``scan_time`` is the rotation period; ``inf`` marks "no return".
 
 Times are float seconds (``float64``, about 0.2 µs resolution at epoch times),

@@ -49,11 +49,11 @@ def declare_shared(params: ParameterSet, node: Node,
         values = {}
         for name in ("sensors", "reference_sensor", "leg_radius", "cylinder_radius",
                      "range_noise_per_m", "angle_noise_deg", "walkway"):
-            v = node.get_parameter(name).value
+            v = params.get(name)
             if v is not None:
                 values[name] = list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v
         for s in values["sensors"]:
-            v = node.get_parameter(f"extrinsics.{s}").value if node.has_parameter(f"extrinsics.{s}") else None
+            v = params.get(f"extrinsics.{s}")
             if v is not None and len(v):
                 values[f"extrinsics.{s}"] = list(v)
         return sc.SharedConfig.from_params(values)

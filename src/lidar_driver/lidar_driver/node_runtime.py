@@ -11,6 +11,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -90,12 +91,18 @@ class ParameterSet:
         self._listeners.append(listener)
 
     def get(self, name: str) -> Any:
-        return self._node.get_parameter(name).value
+        """Current value; None for a typed parameter declared without a value."""
+        if not self._node.has_parameter(name):
+            return None
+        try:
+            return self._node.get_parameter(name).value
+        except ParameterUninitializedException:
+            return None
 
     def _check(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
             validator = self._validators.get(p.name)
-            if validator is None:
+            if validator is None or p.value is None:  # None: typed, declared without a value
                 continue
             reason = validator(p.value)
             if reason:

@@ -12,7 +12,7 @@ demo: setup
 	@source tools/env.sh && python tools/demo.py
 
 test: setup
-	@source tools/env.sh && python -m pytest $(PYTEST_ARGS)
+	@source tools/env.sh && python -m pytest -n 2 --dist loadfile $(PYTEST_ARGS)
 
 bench: setup
 	@source tools/env.sh && for b in bench/*.py; do echo "== $$b"; python $$b || exit 1; done

@@ -1,0 +1,614 @@
+"""Recordings: read rosbag2 (sqlite3 or mcap storage), plain .mcap files and
+ROS 1 bags; write rosbag2 with mcap storage.
+
+Pure module (rosbags, no rclpy).  Reading goes through ``rosbags`` when the
+recording's index is intact (time order, fast).  When the index is missing or
+broken - a truncated file, corrupted bytes - a linear *salvage* scan of the
+storage file yields every record that can still be read, in file order, and
+then raises :class:`RecordingDamaged` naming the file, byte offset (or row),
+message index and the last good log time.  Nothing readable is dropped
+silently: the damage is always reported, after the good messages.
+
+Raw payloads keep their on-disk serialization (``Channel.encoding``: ``cdr``
+for ROS 2, ``ros1`` for ROS 1 bags); :meth:`Recording.cdr` gives ROS 2 CDR
+bytes for either, converting ROS 1 messages through the Jazzy typestore.
+"""
+from __future__ import annotations
+
+import bz2
+import sqlite3
+import struct
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
+from rosbags.typesys.store import Typestore
+
+from lidar_driver.scan import Scan, seconds_to_stamp
+from lidar_driver.scan_msg import scan_from_msg
+
+LASER_SCAN = "sensor_msgs/msg/LaserScan"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+ROS1_MAGIC = b"#ROSBAG V2.0\n"
+
+
+class RecordingError(Exception):
+    """The recording cannot be opened at all (missing, unknown format)."""
+
+
+class RecordingDamaged(RecordingError):
+    """The recording is damaged; every message before the damage was yielded.
+
+    Attributes say where it broke: ``file``, ``offset`` (byte offset in that
+    file, or ``None``), ``row`` (sqlite row, or ``None``), ``message_index``
+    (number of messages read before the damage), ``last_time_ns`` (log time of
+    the last good message, or ``None``) and ``reason``.
+    """
+
+    def __init__(self, file: Path, reason: str, message_index: int,
+                 last_time_ns: int | None, offset: int | None = None,
+                 row: int | None = None) -> None:
+        self.file, self.reason, self.message_index = Path(file), reason, message_index
+        self.last_time_ns, self.offset, self.row = last_time_ns, offset, row
+        where = f"byte offset {offset}" if offset is not None else (
+            f"row {row}" if row is not None else "an unknown position")
+        when = "before the first message" if last_time_ns is None else (
+            f"after log time {last_time_ns * 1e-9:.9f} s")
+        super().__init__(f"recording {self.file} is damaged at {where} ({reason}); "
+                         f"{message_index} messages were read, {when}")
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A recorded topic as written: type, serialization and QoS hints."""
+
+    topic: str
+    msgtype: str
+    encoding: str = "cdr"
+    latched: bool = False
+    reliable: bool | None = None
+    msgdef: str = ""
+    msgdef_format: str = "msg"
+
+
+@dataclass(frozen=True, slots=True)
+class RawMessage:
+    """One recorded message: payload bytes exactly as stored."""
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    data: bytes
+    channel: Channel
+
+
+def _jazzy() -> Typestore:
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _channel_from_connection(conn: Connection) -> Channel:
+    ext = conn.ext
+    fmt = "idl" if conn.msgdef.format.name == "IDL" else "msg"
+    if hasattr(ext, "latching"):
+        return Channel(conn.topic, conn.msgtype, "ros1", bool(ext.latching), None,
+                       conn.msgdef.data, fmt)
+    qos = list(getattr(ext, "offered_qos_profiles", []) or [])
+    latched = any(q.durability == QosDurability.TRANSIENT_LOCAL for q in qos)
+    reliable = None if not qos else all(q.reliability == QosReliability.RELIABLE for q in qos)
+    return Channel(conn.topic, conn.msgtype, ext.serialization_format, latched, reliable,
+                   conn.msgdef.data, fmt)
+
+
+def _storage_files(path: Path) -> tuple[str, list[Path]]:
+    """(kind, files) with kind in rosbag2 | mcap | sqlite3 | ros1."""
+    if not path.exists():
+        raise RecordingError(f"recording {path} does not exist")
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap")) or sorted(path.glob("*.db3"))
+        if not files:
+            raise RecordingError(f"{path} is a directory without .mcap or .db3 storage files")
+        return "rosbag2", files
+    with path.open("rb") as f:
+        head = f.read(16)
+    if head.startswith(MCAP_MAGIC) or path.suffix == ".mcap":
+        return "mcap", [path]
+    if head.startswith(ROS1_MAGIC) or path.suffix == ".bag":
+        return "ros1", [path]
+    if head.startswith(b"SQLite format 3") or path.suffix == ".db3":
+        return "sqlite3", [path]
+    raise RecordingError(f"{path}: not a rosbag2 directory, .mcap, .db3 or ROS 1 .bag file")
+
+
+class Recording:
+    """A recording on disk.  ``messages()`` iterates raw messages."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.kind, self.files = _storage_files(self.path)
+        self.typestore: Typestore = _jazzy()
+        self.channels: dict[str, Channel] = {}
+        self._target = _jazzy()
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+        """Raw messages of ``topics`` (all when None), in log-time order when
+        the index is intact, else in file order; raises RecordingDamaged after
+        the last readable message of a damaged recording."""
+        wanted = None if topics is None else set(topics)
+        try:
+            reader = AnyReader([self.path], default_typestore=_jazzy())
+            reader.open()
+        except Exception:  # index unreadable: every storage error type, scan the bytes instead
+            yield from self._salvage(wanted)
+            return
+        yield from self._indexed(reader, wanted)
+
+    def _indexed(self, reader: AnyReader, wanted: set[str] | None) -> Iterator[RawMessage]:
+        count, last = 0, None
+        try:
+            self.typestore = reader.typestore
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            chans = {id(c): _channel_from_connection(c) for c in conns}
+            for c in conns:
+                self.channels.setdefault(c.topic, chans[id(c)])
+            if not conns:
+                return
+            for conn, t, raw in reader.messages(connections=conns):
+                ch = chans[id(conn)]
+                yield RawMessage(ch.topic, ch.msgtype, t, bytes(raw), ch)
+                count, last = count + 1, t
+        except RecordingError:
+            raise
+        except Exception as exc:  # rosbags/sqlite/struct/decompression errors all mean damage
+            raise RecordingDamaged(self.files[-1] if len(self.files) == 1 else self.path,
+                                   f"{type(exc).__name__}: {exc}", count, last) from exc
+        finally:
+            try:
+                reader.close()
+            except Exception:  # closing a damaged reader must not hide the damage report
+                pass
+
+    def _salvage(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+        scanner = {"mcap": _McapScan, "sqlite3": _SqliteScan, "ros1": _Ros1Scan}
+        counter = [0, None]
+        for file in self.files:
+            kind = self.kind if self.kind != "rosbag2" else (
+                "mcap" if file.suffix == ".mcap" else "sqlite3")
+            scan = scanner[kind](file, counter)
+            for msg in scan.run():
+                self.channels.setdefault(msg.topic, msg.channel)
+                if wanted is None or msg.topic in wanted:
+                    yield msg
+            self.typestore = scan.typestore
+
+    def deserialize(self, msg: RawMessage) -> Any:
+        """rosbags message object of a raw message (either serialization)."""
+        if msg.channel.encoding == "ros1":
+            return self.typestore.deserialize_ros1(msg.data, msg.msgtype)
+        return self.typestore.deserialize_cdr(msg.data, msg.msgtype)
+
+    def cdr(self, msg: RawMessage) -> bytes:
+        """ROS 2 CDR bytes of a raw message: the stored bytes for rosbag2/mcap,
+        converted to the Jazzy definition of the type for ROS 1 bags."""
+        if msg.channel.encoding != "ros1":
+            return msg.data
+        return bytes(self._target.ros1_to_cdr(msg.data, msg.msgtype))
+
+
+def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+    """Raw messages of a recording (see :meth:`Recording.messages`)."""
+    return Recording(path).messages(topics)
+
+
+def read_scans(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, Scan]]:
+    """(topic, Scan) for every sensor_msgs/LaserScan in the recording (ROS 1
+    bags too).  A message that does not decode is reported as damage."""
+    rec = Recording(path)
+    index, last = 0, None
+    for msg in rec.messages(topics):
+        if msg.msgtype != LASER_SCAN:
+            continue
+        try:
+            scan = scan_from_msg(rec.deserialize(msg))
+        except Exception as exc:  # any decode failure is corruption of this message
+            raise RecordingDamaged(rec.path, f"LaserScan on {msg.topic} does not decode: {exc}",
+                                   index, last) from exc
+        index, last = index + 1, msg.log_time_ns
+        yield msg.topic, scan
+
+
+# --------------------------------------------------------------------------- salvage scanners
+
+class _Scan:
+    """Linear scan of one storage file; subclasses implement ``records``."""
+
+    def __init__(self, file: Path, counter: list) -> None:
+        self.file, self.counter = file, counter
+        self.typestore = _jazzy()
+        self._types: dict[str, Any] = {}
+
+    def _register(self, msgtype: str, msgdef: str, fmt: str) -> None:
+        if not msgdef or msgtype in self._types:
+            return
+        try:
+            typs = get_types_from_idl(msgdef) if fmt == "idl" else get_types_from_msg(msgdef, msgtype)
+        except Exception:  # unparsable definition: fall back to the Jazzy store's own
+            return
+        self._types.update(typs)
+        store = get_typestore(Stores.EMPTY)
+        store.register(self._types)
+        self.typestore = store
+
+    def _emit(self, msg: RawMessage) -> RawMessage:
+        self.counter[0] += 1
+        self.counter[1] = msg.log_time_ns
+        return msg
+
+    def _damage(self, reason: str, offset: int | None = None, row: int | None = None) -> RecordingDamaged:
+        return RecordingDamaged(self.file, reason, self.counter[0], self.counter[1], offset, row)
+
+
+def _u32(buf: bytes, at: int) -> int:
+    return struct.unpack_from("<I", buf, at)[0]
+
+
+class _McapScan(_Scan):
+    """MCAP records one by one (spec: op u8, length u64, body); chunks are
+    opened in place, and an uncompressed chunk cut short still gives up the
+    messages it holds."""
+
+    def run(self) -> Iterator[RawMessage]:
+        data = self.file.read_bytes()
+        if not data.startswith(MCAP_MAGIC):
+            raise self._damage("no MCAP magic", 0)
+        self.schemas: dict[int, tuple[str, str, str]] = {}
+        self.chans: dict[int, Channel] = {}
+        yield from self._records(data, 8, len(data), 0, top=True)
+
+    def _records(self, buf: bytes, pos: int, end: int, base: int, top: bool) -> Iterator[RawMessage]:
+        while pos < end:
+            if end - pos < 9:
+                raise self._damage("truncated record header", base + pos)
+            op = buf[pos]
+            (length,) = struct.unpack_from("<Q", buf, pos + 1)
+            body_at = pos + 9
+            if op == 0x02 and top:  # footer: the data section is over
+                return
+            if body_at + length > end:
+                if op == 0x06 and top:
+                    try:
+                        yield from self._chunk(buf, body_at, end, base, cut=True)
+                    except (struct.error, UnicodeDecodeError):
+                        pass  # the chunk's own header is cut: nothing more to salvage
+                raise self._damage(f"record 0x{op:02x} of {length} bytes runs past the end", base + pos)
+            try:
+                if op == 0x06 and top:
+                    yield from self._chunk(buf, body_at, body_at + length, base, cut=False)
+                elif op in (0x03, 0x04, 0x05):
+                    msg = self._record(op, buf[body_at:body_at + length])
+                    if msg is not None:
+                        yield self._emit(msg)
+            except RecordingDamaged:
+                raise
+            except Exception as exc:  # malformed fields inside a record
+                raise self._damage(f"malformed record 0x{op:02x}: {exc}", base + pos) from exc
+            pos = body_at + length
+
+    def _chunk(self, buf: bytes, at: int, end: int, base: int, cut: bool) -> Iterator[RawMessage]:
+        _, _, size, _crc = struct.unpack_from("<QQQI", buf, at)
+        clen = _u32(buf, at + 28)
+        compression = buf[at + 32:at + 32 + clen].decode()
+        (rlen,) = struct.unpack_from("<Q", buf, at + 32 + clen)
+        rec_at = at + 40 + clen
+        if compression == "":
+            yield from self._records(buf, rec_at, min(rec_at + rlen, end), base, top=False)
+            return
+        if cut:
+            return
+        from rosbags.rosbag2.storage_mcap import decompress  # lz4/zstd when installed
+        inner = decompress(buf[rec_at:rec_at + rlen], compression, size, _crc)
+        yield from self._records(inner, 0, len(inner), base + at, top=False)
+
+    def _record(self, op: int, body: bytes) -> RawMessage | None:
+        if op == 0x03:
+            sid = struct.unpack_from("<H", body)[0]
+            name, p = _mcap_str(body, 2)
+            enc, p = _mcap_str(body, p)
+            dlen = _u32(body, p)
+            text = body[p + 4:p + 4 + dlen].decode()
+            self.schemas[sid] = (name, enc, text)
+            self._register(name, text, "idl" if enc == "ros2idl" else "msg")
+            return None
+        if op == 0x04:
+            cid, sid = struct.unpack_from("<HH", body)
+            topic, p = _mcap_str(body, 4)
+            enc, p = _mcap_str(body, p)
+            meta = _mcap_map(body, p)
+            name, _, text = self.schemas.get(sid, ("", "", ""))
+            latched, reliable = _qos_hints(meta.get("offered_qos_profiles", ""))
+            self.chans[cid] = Channel(topic, name, enc, latched, reliable, text)
+            return None
+        cid, _seq, log_time = struct.unpack_from("<HIQ", body)
+        ch = self.chans.get(cid)
+        if ch is None:
+            raise ValueError(f"message on unknown channel {cid}")
+        return RawMessage(ch.topic, ch.msgtype, log_time, bytes(body[22:]), ch)
+
+
+def _mcap_str(buf: bytes, at: int) -> tuple[str, int]:
+    n = _u32(buf, at)
+    if at + 4 + n > len(buf):
+        raise ValueError("string runs past its record")
+    return buf[at + 4:at + 4 + n].decode(), at + 4 + n
+
+
+def _mcap_map(buf: bytes, at: int) -> dict[str, str]:
+    n, p, out = _u32(buf, at), at + 4, {}
+    while p < at + 4 + n:
+        k, p = _mcap_str(buf, p)
+        v, p = _mcap_str(buf, p)
+        out[k] = v
+    return out
+
+
+def _qos_hints(text: str) -> tuple[bool, bool | None]:
+    """(latched, reliable) from rosbag2's offered_qos_profiles YAML text."""
+    if not text:
+        return False, None
+    low = text.lower()
+    latched = "transient_local" in low or "durability: 1" in low
+    reliable = None
+    if "reliability" in low:
+        reliable = "best_effort" not in low and "reliability: 2" not in low
+    return latched, reliable
+
+
+class _SqliteScan(_Scan):
+    """rosbag2 sqlite3 rows in insertion (rowid) order until sqlite refuses."""
+
+    def run(self) -> Iterator[RawMessage]:
+        try:
+            db = sqlite3.connect(f"file:{self.file}?mode=ro", uri=True)
+            topics = db.execute("SELECT id, name, type, serialization_format, offered_qos_profiles "
+                                "FROM topics").fetchall()
+        except sqlite3.Error as exc:
+            raise self._damage(f"topics table unreadable: {exc}", row=0) from exc
+        defs: dict[str, tuple[str, str]] = {}
+        try:
+            for typ, enc, text in db.execute("SELECT topic_type, encoding, encoded_message_definition "
+                                             "FROM message_definitions"):
+                defs[typ] = (text, "idl" if "idl" in enc else "msg")
+        except sqlite3.Error:  # version < 8 has no definitions table: the Jazzy store decodes
+            pass
+        chans = {}
+        for tid, name, typ, enc, qos in topics:
+            text, fmt = defs.get(typ, ("", "msg"))
+            self._register(typ, text, fmt)
+            chans[tid] = Channel(name, typ, enc, *_qos_hints(qos or ""), text, fmt)
+        row = 0
+        try:
+            for row, tid, t, data in db.execute("SELECT id, topic_id, timestamp, data FROM messages ORDER BY id"):
+                ch = chans[tid]
+                yield self._emit(RawMessage(ch.topic, ch.msgtype, int(t), bytes(data), ch))
+        except (sqlite3.Error, KeyError) as exc:
+            raise self._damage(f"sqlite: {exc}", row=row + 1) from exc
+        finally:
+            db.close()
+        if self.file.stat().st_size == 0:
+            raise self._damage("empty database", row=0)
+
+
+class _Ros1Scan(_Scan):
+    """ROS 1 bag v2.0 records one by one (header_len, header, data_len, data);
+    chunks (none or bz2) are opened in place, a cut chunk gives up what it holds."""
+
+    def run(self) -> Iterator[RawMessage]:
+        data = self.file.read_bytes()
+        if not data.startswith(ROS1_MAGIC):
+            raise self._damage("no '#ROSBAG V2.0' magic", 0)
+        self.conns: dict[int, Channel] = {}
+        pos = len(ROS1_MAGIC)
+        while pos < len(data):
+            header, body, nxt, cut = _ros1_record(data, pos)
+            if header is None:
+                raise self._damage("truncated record", pos)
+            op = header.get("op", b"\0")[0]
+            try:
+                if op == 0x05:
+                    yield from self._chunk(header, body, pos, cut)
+                elif op in (0x02, 0x07) and not cut:
+                    msg = self._record(op, header, body)
+                    if msg is not None:
+                        yield self._emit(msg)
+            except RecordingDamaged:
+                raise
+            except Exception as exc:  # malformed fields
+                raise self._damage(f"malformed record op 0x{op:02x}: {exc}", pos) from exc
+            if cut:
+                raise self._damage(f"record op 0x{op:02x} runs past the end", pos)
+            pos = nxt
+
+    def _chunk(self, header: dict[str, bytes], body: bytes, pos: int, cut: bool) -> Iterator[RawMessage]:
+        compression = header.get("compression", b"none").decode()
+        if compression == "bz2":
+            inner = bz2.BZ2Decompressor().decompress(body)
+        elif compression == "none":
+            inner = body
+        else:
+            raise self._damage(f"chunk compression {compression!r} not supported in a damaged bag", pos)
+        at = 0
+        while at < len(inner):
+            h, b, nxt, part = _ros1_record(inner, at)
+            if h is None or part:
+                if cut:
+                    return
+                raise self._damage("chunk content malformed", pos)
+            op = h.get("op", b"\0")[0]
+            msg = self._record(op, h, b) if op in (0x02, 0x07) else None
+            if msg is not None:
+                yield self._emit(msg)
+            at = nxt
+
+    def _record(self, op: int, header: dict[str, bytes], body: bytes) -> RawMessage | None:
+        cid = _u32(header["conn"], 0)
+        if op == 0x07:
+            fields = _ros1_fields(body)
+            typ = fields["type"].decode()
+            msgtype = typ.replace("/", "/msg/", 1) if "/msg/" not in typ else typ
+            text = fields.get("message_definition", b"").decode()
+            self._register(msgtype, text, "msg")
+            self.conns[cid] = Channel(header["topic"].decode(), msgtype, "ros1",
+                                      fields.get("latching", b"0") == b"1", None, text)
+            return None
+        ch = self.conns.get(cid)
+        if ch is None:
+            raise ValueError(f"message on unknown connection {cid}")
+        sec, nsec = struct.unpack("<II", header["time"])
+        return RawMessage(ch.topic, ch.msgtype, sec * 1_000_000_000 + nsec, bytes(body), ch)
+
+
+def _ros1_fields(buf: bytes) -> dict[str, bytes]:
+    out, p = {}, 0
+    while p + 4 <= len(buf):
+        n = _u32(buf, p)
+        if p + 4 + n > len(buf):
+            raise ValueError("header field runs past its header")
+        name, _, value = buf[p + 4:p + 4 + n].partition(b"=")
+        out[name.decode()] = value
+        p += 4 + n
+    return out
+
+
+def _ros1_record(buf: bytes, pos: int) -> tuple[dict[str, bytes] | None, bytes, int, bool]:
+    """(header, data, next position, cut short?); header None when even the
+    header is unreadable."""
+    if pos + 4 > len(buf):
+        return None, b"", pos, True
+    hlen = _u32(buf, pos)
+    if pos + 8 + hlen > len(buf):
+        return None, b"", pos, True
+    try:
+        header = _ros1_fields(buf[pos + 4:pos + 4 + hlen])
+    except (ValueError, UnicodeDecodeError):
+        return None, b"", pos, True
+    dlen = _u32(buf, pos + 4 + hlen)
+    at = pos + 8 + hlen
+    return header, buf[at:at + dlen], at + dlen, at + dlen > len(buf)
+
+
+# --------------------------------------------------------------------------- writing
+
+def _qos(latched: bool, reliable: bool) -> Qos:
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, 10 if not latched else 1,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+class RecordingWriter:
+    """rosbag2 writer (mcap storage by default, ``storage='sqlite3'`` too).
+
+    >>> with RecordingWriter("out") as w:
+    ...     w.add_topic("/front/scan", "sensor_msgs/msg/LaserScan")
+    ...     w.write_scan("/front/scan", scan)
+    """
+
+    def __init__(self, path: str | Path, storage: str = "mcap") -> None:
+        plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+        if storage not in plugins:
+            raise RecordingError(f"storage {storage!r} is not one of {sorted(plugins)}")
+        self.path = Path(path)
+        if self.path.exists():
+            raise RecordingError(f"{self.path} exists already; a recording is never overwritten")
+        self.typestore = _jazzy()
+        self._writer = Writer(self.path, version=9, storage_plugin=plugins[storage])
+        self._writer.open()
+        self._conns: dict[str, Connection] = {}
+        self._closed = False
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def topics(self) -> dict[str, str]:
+        return {t: c.msgtype for t, c in self._conns.items()}
+
+    def add_topic(self, topic: str, msgtype: str, latched: bool = False,
+                  reliable: bool | None = None) -> None:
+        """Register a topic by ROS 2 type name (``pkg/msg/Type`` or ``pkg/Type``);
+        QoS defaults: best effort for LaserScan, reliable otherwise."""
+        msgtype = normalise_type(msgtype)
+        if topic in self._conns:
+            if self._conns[topic].msgtype != msgtype:
+                raise RecordingError(f"{topic} is already recorded as {self._conns[topic].msgtype}, not {msgtype}")
+            return
+        if msgtype not in self.typestore.fielddefs:
+            raise RecordingError(f"message type {msgtype} is unknown to the ROS 2 Jazzy typestore")
+        if reliable is None:
+            reliable = msgtype != LASER_SCAN
+        self._conns[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.typestore,
+            offered_qos_profiles=[_qos(latched, reliable)])
+
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Write CDR bytes as they are."""
+        conn = self._conns.get(topic)
+        if conn is None:
+            raise RecordingError(f"topic {topic} was not added to {self.path}")
+        self._writer.write(conn, int(log_time_ns), bytes(data))
+
+    def write_message(self, topic: str, log_time_ns: int, msg: Any) -> None:
+        """Serialize a rosbags message object (``writer.typestore.types[...]``)."""
+        if topic not in self._conns:
+            raise RecordingError(f"topic {topic} was not added to {self.path}")
+        self.write(topic, log_time_ns, self.typestore.serialize_cdr(msg, self._conns[topic].msgtype))
+
+    def write_scan(self, topic: str, scan: Scan, log_time_ns: int | None = None) -> None:
+        """Write a Scan as sensor_msgs/LaserScan (log time = stamp unless given)."""
+        if topic not in self._conns:
+            self.add_topic(topic, LASER_SCAN)
+        self.write_message(topic, int(round(scan.stamp * 1e9)) if log_time_ns is None else log_time_ns,
+                           scan_to_rosbags(scan, self.typestore))
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._writer.close()
+
+
+def normalise_type(msgtype: str) -> str:
+    """'sensor_msgs/LaserScan' or 'sensor_msgs/msg/LaserScan' -> 'sensor_msgs/msg/LaserScan'."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    if len(parts) != 3 or not all(parts):
+        raise RecordingError(f"{msgtype!r} is not a ROS message type name (pkg/msg/Type)")
+    return msgtype
+
+
+def scan_to_rosbags(scan: Scan, typestore: Typestore) -> Any:
+    """A Scan as a rosbags sensor_msgs/msg/LaserScan object."""
+    t = typestore.types
+    sec, nsec = seconds_to_stamp(scan.stamp)
+    header = t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                                      frame_id=scan.frame_id)
+    return t[LASER_SCAN](
+        header=header, angle_min=float(scan.angle_min), angle_max=float(scan.angle_max),
+        angle_increment=float(scan.angle_increment), time_increment=float(scan.time_increment),
+        scan_time=float(scan.scan_time), range_min=float(scan.range_min), range_max=float(scan.range_max),
+        ranges=np.asarray(scan.ranges, dtype=np.float32),
+        intensities=np.asarray(scan.intensities, dtype=np.float32))
+
+
+__all__ = ["Channel", "RawMessage", "Recording", "RecordingDamaged", "RecordingError",
+           "RecordingWriter", "read_messages", "read_scans", "normalise_type", "scan_to_rosbags",
+           "LASER_SCAN"]

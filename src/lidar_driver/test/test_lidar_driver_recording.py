@@ -1,0 +1,195 @@
+"""Recording I/O against known content: scans written with known values are read
+back exactly (LaserScan stores float32, so the truth is the float32 rounding of
+what was written: the comparison is exact, no tolerance needed), and damaged
+files give up exactly the messages whose bytes lie before the damage."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lidar_driver.recording import (Recording, RecordingDamaged, RecordingError, RecordingWriter,
+                                    read_messages, read_scans)
+from lidar_driver.scan import Scan
+
+REAL = Path("/work/shared/data/real-scans/leg_tracker")
+N = 60
+
+
+def truth_scans(n: int = N, frame: str = "front") -> list[Scan]:
+    rng = np.random.default_rng(7)
+    return [Scan(frame, 1000.0 + 0.1 * k, np.pi / 2, -np.deg2rad(1.0), 1e-4, 0.1, 0.15, 12.0,
+                 rng.uniform(0.2, 11.0, 360), rng.uniform(0, 100, 360).astype(np.float32))
+            for k in range(n)]
+
+
+def write_bag(path: Path, storage: str, scans: list[Scan]) -> Path:
+    with RecordingWriter(path, storage=storage) as w:
+        w.add_topic("/gait/note", "std_msgs/String", latched=True)
+        w.write_message("/gait/note", int(999.5e9), w.typestore.types["std_msgs/msg/String"](data="start"))
+        for s in scans:
+            w.write_scan(f"/{s.frame_id}/scan", s)
+    return path
+
+
+def storage_file(bag: Path) -> Path:
+    return next(p for p in bag.iterdir() if p.suffix in (".mcap", ".db3"))
+
+
+def assert_same_scan(got: Scan, want: Scan) -> None:
+    assert got.frame_id == want.frame_id
+    assert abs(got.stamp - want.stamp) < 1e-9  # integer-ns stamp: rounding error <= 0.5 ns
+    for name in ("angle_min", "angle_increment", "time_increment", "scan_time", "range_min", "range_max"):
+        assert getattr(got, name) == np.float32(getattr(want, name))
+    np.testing.assert_array_equal(got.ranges, want.ranges.astype(np.float32))
+    np.testing.assert_array_equal(got.intensities, want.intensities)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_rosbag2_round_trip(tmp_path: Path, storage: str) -> None:
+    scans = truth_scans()
+    bag = write_bag(tmp_path / "bag", storage, scans)
+    got = list(read_scans(bag))
+    assert len(got) == N
+    for (topic, s), want in zip(got, scans):
+        assert topic == "/front/scan"
+        assert_same_scan(s, want)
+    rec = Recording(bag)
+    msgs = list(rec.messages())
+    assert [m.topic for m in msgs[:2]] == ["/gait/note", "/front/scan"]  # time order
+    assert rec.channels["/gait/note"].latched and rec.channels["/gait/note"].reliable
+    assert not rec.channels["/front/scan"].latched and rec.channels["/front/scan"].reliable is False
+    assert rec.deserialize(msgs[0]).data == "start"
+    assert [m.topic for m in read_messages(bag, topics=["/gait/note"])] == ["/gait/note"]
+
+
+def test_plain_mcap_file(tmp_path: Path) -> None:
+    scans = truth_scans()
+    bag = write_bag(tmp_path / "bag", "mcap", scans)
+    plain = tmp_path / "plain.mcap"
+    shutil.copy(storage_file(bag), plain)
+    got = list(read_scans(plain, topics=["/front/scan"]))
+    assert len(got) == N
+    for (_, s), want in zip(got, scans):
+        assert_same_scan(s, want)
+
+
+@pytest.mark.parametrize("name,counts", [
+    ("positive_1.bag", {"right_scan": 400}),
+    # the bag's own chunk index says 434 on /right_scan (the README rounds to 435)
+    ("negative_2_three_lasers.bag", {"/left_scan": 435, "/rear_scan": 435, "/right_scan": 434}),
+])
+def test_ros1_bag_counts_and_cdr(name: str, counts: dict[str, int]) -> None:
+    """Counts are the data set's published / indexed counts, not our own output."""
+    rec = Recording(REAL / name)
+    seen: dict[str, int] = {}
+    for msg in rec.messages():
+        seen[msg.topic] = seen.get(msg.topic, 0) + 1
+        if seen[msg.topic] == 1:
+            ros1 = rec.deserialize(msg)
+            from rosbags.typesys import Stores, get_typestore
+            ros2 = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(rec.cdr(msg), msg.msgtype)
+            assert ros2.header.stamp == ros1.header.stamp and ros2.header.frame_id == ros1.header.frame_id
+            np.testing.assert_array_equal(ros2.ranges, ros1.ranges)
+    assert seen == counts
+    assert sum(1 for _ in read_scans(REAL / name)) == sum(counts.values())
+
+
+def payload_ends(data: bytes, payloads: list[bytes]) -> list[int]:
+    """Byte offset just past each payload in the file (payloads are unique: random ranges)."""
+    ends, at = [], 0
+    for p in payloads:
+        at = data.index(p, at)
+        ends.append(at + len(p))
+    return ends
+
+
+def read_until_damage(path: Path) -> tuple[list[bytes], RecordingDamaged | None]:
+    got: list[bytes] = []
+    try:
+        for m in Recording(path).messages():
+            got.append(m.data)
+    except RecordingDamaged as exc:
+        return got, exc
+    return got, None
+
+
+@pytest.mark.parametrize("fraction", [0.004, 0.27, 0.5, 0.81, 0.999])
+def test_truncated_mcap_yields_every_complete_message(tmp_path: Path, fraction: float) -> None:
+    bag = write_bag(tmp_path / "bag", "mcap", truth_scans())
+    full = [m.data for m in Recording(bag).messages()]
+    data = storage_file(bag).read_bytes()
+    ends = payload_ends(data, full)
+    cut = int(len(data) * fraction)
+    broken = tmp_path / "cut.mcap"
+    broken.write_bytes(data[:cut])
+    got, damage = read_until_damage(broken)
+    expected = [p for p, e in zip(full, ends) if e <= cut]
+    assert got == expected
+    assert damage is not None and damage.file == broken
+    assert damage.message_index == len(expected)
+    assert damage.offset is not None and damage.offset <= cut
+    assert str(cut) in str(damage) or str(damage.offset) in str(damage)
+
+
+@pytest.mark.parametrize("fraction", [0.001, 0.3, 0.62, 0.9])
+def test_truncated_ros1_bag_yields_every_complete_message(tmp_path: Path, fraction: float) -> None:
+    source = REAL / "positive_2.bag"
+    full = [m.data for m in Recording(source).messages()]
+    data = source.read_bytes()
+    ends = payload_ends(data, full)
+    cut = int(len(data) * fraction)
+    broken = tmp_path / "cut.bag"
+    broken.write_bytes(data[:cut])
+    got, damage = read_until_damage(broken)
+    assert got == [p for p, e in zip(full, ends) if e <= cut]
+    assert damage is not None and damage.offset is not None and damage.offset <= cut
+    assert damage.last_time_ns is None or damage.last_time_ns > 0
+
+
+def test_corrupted_scan_payload_reported_at_its_index(tmp_path: Path) -> None:
+    """Overwrite the ranges length field of scan k with a huge count: scans
+    0..k-1 are delivered intact, then the damage names index k."""
+    scans = truth_scans()
+    bag = write_bag(tmp_path / "bag", "mcap", scans)
+    f = storage_file(bag)
+    full = [m.data for m in Recording(bag).messages(["/front/scan"])]
+    k = 23
+    data = bytearray(f.read_bytes())
+    at = data.index(full[k])
+    count = (360).to_bytes(4, "little")
+    length_at = at + full[k].index(count)
+    data[length_at:length_at + 4] = (0x7FFFFFF0).to_bytes(4, "little")
+    f.write_bytes(bytes(data))
+    got = []
+    with pytest.raises(RecordingDamaged) as info:
+        for _, s in read_scans(bag):
+            got.append(s)
+    assert len(got) == k and info.value.message_index == k
+    for s, want in zip(got, scans):
+        assert_same_scan(s, want)
+    assert "does not decode" in str(info.value)
+
+
+def test_bad_inputs_are_named(tmp_path: Path) -> None:
+    with pytest.raises(RecordingError, match="does not exist"):
+        Recording(tmp_path / "nope")
+    junk = tmp_path / "junk.txt"
+    junk.write_text("hello")
+    with pytest.raises(RecordingError, match="not a rosbag2"):
+        Recording(junk)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RecordingError, match="without .mcap or .db3"):
+        Recording(tmp_path / "empty")
+    bag = write_bag(tmp_path / "bag", "mcap", truth_scans(2))
+    with pytest.raises(RecordingError, match="exists already"):
+        RecordingWriter(bag)
+    with RecordingWriter(tmp_path / "b2") as w:
+        with pytest.raises(RecordingError, match="unknown"):
+            w.add_topic("/x", "nosuch_msgs/msg/Thing")
+        with pytest.raises(RecordingError, match="not a ROS message type"):
+            w.add_topic("/x", "LaserScan")
+        with pytest.raises(RecordingError, match="was not added"):
+            w.write("/y", 0, b"")

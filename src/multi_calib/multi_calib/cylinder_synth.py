@@ -1,0 +1,67 @@
+"""Analytic cylinder observations for tests and benchmarks: exact ray/circle
+intersections from known sensor poses, perturbed by the paper's noise model
+(eq. 1-3: range noise N(0, (k d)^2), bearing noise N(0, R_phi^2)).
+
+This is ground truth by construction, independent of the simulator; the
+calibration cores never import it.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from leg_detector.frames import Pose2D
+from leg_detector.noise_model import NoiseModel
+from multi_calib.observation import CylinderObservation
+
+
+def ray_circle_ranges(angles: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Range of the first intersection of rays from the origin with the circle (inf = miss)."""
+    d = np.column_stack((np.cos(angles), np.sin(angles)))
+    b = d @ centre
+    disc = b * b - (centre @ centre - radius * radius)
+    with np.errstate(invalid="ignore"):
+        r = b - np.sqrt(disc)
+    return np.where((disc > 0.0) & (r > 0.0), r, np.inf)
+
+
+def observe_cylinder(sensor_pose: Pose2D, centre_ref: np.ndarray, radius: float, noise: NoiseModel,
+                     rng: np.random.Generator, angle_step: float = np.deg2rad(0.5),
+                     n_scans: int = 10) -> np.ndarray:
+    """(n, 2) noisy points (sensor frame) of the cylinder over ``n_scans`` turns,
+    each turn with a random bearing phase."""
+    c = sensor_pose.inverse().apply(np.asarray(centre_ref, dtype=np.float64))
+    dist = float(np.hypot(*c))
+    half = np.arcsin(min(radius / dist, 1.0))
+    bearing = np.arctan2(c[1], c[0])
+    out = []
+    for _ in range(n_scans):
+        phase = rng.uniform(0.0, angle_step)
+        a = np.arange(bearing - half + phase, bearing + half, angle_step)
+        r = ray_circle_ranges(a, c, radius)
+        ok = np.isfinite(r)
+        a, r = a[ok], r[ok]
+        r_meas = r + rng.normal(size=r.shape) * noise.range_std(r)
+        a_meas = a + rng.normal(size=a.shape) * noise.angle_std
+        out.append(np.column_stack((r_meas * np.cos(a_meas), r_meas * np.sin(a_meas))))
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def synthetic_observations(poses: Mapping[str, Pose2D], centres: np.ndarray, radius: float,
+                           noise: NoiseModel, rng: np.random.Generator,
+                           visible: Sequence[Sequence[str]] | None = None,
+                           angle_step: float = np.deg2rad(0.5), n_scans: int = 10,
+                           model_noise: NoiseModel | None = None) -> list[CylinderObservation]:
+    """Observations of every position by the sensors in ``visible[k]`` (default all).
+
+    ``model_noise`` is the model the covariances are computed with (default ``noise``).
+    """
+    model = model_noise or noise
+    obs = []
+    for k, centre in enumerate(np.asarray(centres, dtype=np.float64)):
+        for s in (visible[k] if visible is not None else list(poses)):
+            pts = observe_cylinder(poses[s], centre, radius, noise, rng, angle_step, n_scans)
+            if pts.shape[0] >= 2:
+                obs.append(CylinderObservation.from_points(s, k, pts, model, n_scans=n_scans))
+    return obs

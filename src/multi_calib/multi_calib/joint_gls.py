@@ -1,0 +1,284 @@
+"""Joint GLS calibration of N LiDARs with a cylinder of known radius
+(paper section III-C-2, eq. 14-23, generalised from three sensors to N and to
+positions seen by any subset of at least two sensors).
+
+State x_c: every cylinder centre c_k in the reference frame and (theta_s, T_s)
+of every non-reference sensor s.  Point i of sensor s at position k gives
+(eq. 14-19, written with u_i the unit vector from c_k to R(theta_s) s_i + T_s):
+
+    z_i = r - ||R s_i + T - c_k||
+        = -u_i^T c_e + u_i^T G(theta) s_i theta_e + u_i^T T_e  -  u_i^T R v_i - r_e
+
+(the paper's eq. 19 carries the sign of the T_e term as +p; the derivative of
+its g with respect to T_e is -p).  The noise covariance (eq. 21) is
+
+    Q_c = diag(q_i) + R_r 1 1^T,   q_i = u_i^T R C_i R^T u_i,
+
+diagonal plus the rank one of the common radius error.  Each step solves
+eq. 22 without forming Q_c: with D = diag(q), H^T Q_c^-1 H = A - beta g g^T
+(A = H^T D^-1 H, g = H^T D^-1 1, beta = R_r / (1 + R_r 1^T D^-1 1), Sherman-
+Morrison), A is block-arrow (2x2 per centre, 3x3 per sensor, 2x3 couplings),
+and A^-1 is applied by eliminating the centres per position (Schur
+complement): O(N_a) to accumulate, O(m N) + O(N^3) to solve.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from leg_detector.frames import Pose2D, wrap_angle
+from multi_calib.initialisation import Initialisation
+from multi_calib.observation import CalibrationError, CylinderObservation
+
+DEFAULT_GAMMA = 1e-4
+"""Stop threshold gamma_c on ||x_e|| (Table 3)."""
+DEFAULT_RADIUS_VAR = 0.01
+"""R_{r_c,e} (Table 3)."""
+DEFAULT_MAX_ITERATIONS = 50
+DEFAULT_RADIUS_TOLERANCE = 0.01
+"""Largest accepted |estimated radius error| (m) before the solve is refused."""
+Q_FLOOR = 1e-14
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    reference: str
+    poses: dict[str, Pose2D]
+    """Every sensor's (x, y, yaw) in the reference frame."""
+    covariance: np.ndarray
+    """(3(N-1), 3(N-1)) covariance of (theta_s, T_x, T_y) for ``solved_sensors`` in order."""
+    solved_sensors: list[str]
+    centres: np.ndarray
+    """(m, 2) cylinder centres in the reference frame."""
+    positions: list[int]
+    iterations: int
+    residual_rms: dict[str, float]
+    """Per sensor, RMS of r - ||R s_i + T - c_k|| at the solution (m)."""
+    chi2: float
+    dof: int
+    radius_error: float
+    """Estimate of the common radius error r_e (true radius - given radius), m."""
+    n_points: int
+    warnings: list[str] = field(default_factory=list)
+
+    def pose_covariance(self, sensor: str) -> np.ndarray:
+        """(3, 3) covariance of (x, y, yaw) of ``sensor``; zeros for the reference."""
+        if sensor == self.reference:
+            return np.zeros((3, 3))
+        j = self.solved_sensors.index(sensor)
+        block = self.covariance[3 * j:3 * j + 3, 3 * j:3 * j + 3]
+        order = [1, 2, 0]  # (theta, Tx, Ty) -> (x, y, yaw)
+        return block[np.ix_(order, order)]
+
+
+@dataclass(frozen=True)
+class StackedPoints:
+    """All N_a points with their position row and sensor column (-1 = reference)."""
+
+    points: np.ndarray
+    covariances: np.ndarray
+    position_row: np.ndarray
+    sensor_col: np.ndarray
+    sensor_of_point: np.ndarray
+    """Index into the full sensor list, for residual statistics."""
+
+    @classmethod
+    def build(cls, observations: Sequence[CylinderObservation], positions: Sequence[int],
+              sensors: Sequence[str], reference: str) -> "StackedPoints":
+        row_of = {k: r for r, k in enumerate(positions)}
+        solved = [s for s in sensors if s != reference]
+        col_of = {s: j for j, s in enumerate(solved)} | {reference: -1}
+        sensor_index = {s: i for i, s in enumerate(sensors)}
+        n = [ob.n_points for ob in observations]
+        return cls(
+            np.concatenate([ob.points for ob in observations]),
+            np.concatenate([ob.covariances for ob in observations]),
+            np.repeat([row_of[ob.position] for ob in observations], n),
+            np.repeat([col_of[ob.sensor] for ob in observations], n),
+            np.repeat([sensor_index[ob.sensor] for ob in observations], n))
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """eq. 19-21 at the current state, per point: residual z, centre row a = -u^T,
+    sensor row b = (u^T G s, u^T), weight 1/q."""
+
+    z: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    w: np.ndarray
+
+
+def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, translations: np.ndarray,
+              radius: float) -> Linearisation:
+    col = pts.sensor_col
+    theta = np.where(col >= 0, thetas[col], 0.0)
+    trans = np.where((col >= 0)[:, None], translations[col], 0.0)
+    cos, sin = np.cos(theta), np.sin(theta)
+    p = pts.points
+    rp = np.column_stack((cos * p[:, 0] - sin * p[:, 1], sin * p[:, 0] + cos * p[:, 1]))
+    diff = rp + trans - centres[pts.position_row]
+    dist = np.hypot(diff[:, 0], diff[:, 1])
+    if np.any(dist == 0.0):
+        raise CalibrationError("a cylinder point coincides with its centre estimate; the data are not "
+                               "the arc of a cylinder")
+    u = diff / dist[:, None]
+    rtu = np.column_stack((cos * u[:, 0] + sin * u[:, 1], -sin * u[:, 0] + cos * u[:, 1]))  # R^T u
+    q = np.einsum("ni,nij,nj->n", rtu, pts.covariances, rtu)
+    g_theta = u[:, 1] * rp[:, 0] - u[:, 0] * rp[:, 1]   # u^T J R s
+    b = np.column_stack((g_theta, u))
+    b[col < 0] = 0.0
+    return Linearisation(radius - dist, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
+
+
+def _sum_by(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    """Row sums of ``values`` (n, ...) grouped by ``index``: (size, ...)."""
+    flat = values.reshape(values.shape[0], -1)
+    out = np.stack([np.bincount(index, weights=flat[:, j], minlength=size) for j in range(flat.shape[1])],
+                   axis=1)
+    return out.reshape((size,) + values.shape[1:])
+
+
+@dataclass(frozen=True)
+class BlockArrow:
+    """A = H^T D^-1 H in blocks: U (m, 2, 2) centres, V (N-1, 3, 3) sensors,
+    W (m, N-1, 2, 3) couplings."""
+
+    u: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+
+    @classmethod
+    def accumulate(cls, lin: Linearisation, pts: StackedPoints, m: int, ns: int) -> "BlockArrow":
+        wa = lin.a * lin.w[:, None]
+        u = _sum_by(pts.position_row, wa[:, :, None] * lin.a[:, None, :], m)
+        on = pts.sensor_col >= 0
+        col = pts.sensor_col[on]
+        wb = lin.b[on] * lin.w[on, None]
+        v = _sum_by(col, wb[:, :, None] * lin.b[on][:, None, :], ns)
+        pair = pts.position_row[on] * ns + col
+        w = _sum_by(pair, wa[on][:, :, None] * lin.b[on][:, None, :], m * ns).reshape(m, ns, 2, 3)
+        return cls(u, v, w)
+
+    def factor(self) -> "SchurFactor":
+        try:
+            u_inv = np.linalg.inv(self.u)
+        except np.linalg.LinAlgError as exc:
+            raise CalibrationError("a cylinder position does not determine its centre (its points are "
+                                   "degenerate)") from exc
+        m, ns = self.w.shape[:2]
+        wf = self.w.transpose(0, 2, 1, 3).reshape(m, 2, 3 * ns)            # per position: 2 x 3ns
+        schur = np.zeros((3 * ns, 3 * ns))
+        for j in range(ns):
+            schur[3 * j:3 * j + 3, 3 * j:3 * j + 3] = self.v[j]
+        schur -= np.einsum("kia,kij,kjb->ab", wf, u_inv, wf)
+        return SchurFactor(u_inv, wf, schur)
+
+
+@dataclass(frozen=True)
+class SchurFactor:
+    u_inv: np.ndarray
+    wf: np.ndarray
+    schur: np.ndarray
+
+    def solve(self, rhs_c: np.ndarray, rhs_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A^-1 applied to (rhs_c (m, 2), rhs_s (3ns,)) by eliminating the centres."""
+        uc = np.einsum("kij,kj->ki", self.u_inv, rhs_c)
+        reduced = rhs_s - np.einsum("kia,ki->a", self.wf, uc)
+        x_s = np.linalg.solve(self.schur, reduced) if reduced.size else reduced
+        x_c = uc - np.einsum("kij,kja,a->ki", self.u_inv, self.wf, x_s)
+        return x_c, x_s
+
+    def sensor_block_inverse(self) -> np.ndarray:
+        return np.linalg.inv(self.schur) if self.schur.size else self.schur
+
+
+@dataclass(frozen=True)
+class GlsStep:
+    x_c: np.ndarray
+    x_s: np.ndarray
+    covariance: np.ndarray
+    chi2: float
+    radius_error: float
+
+
+def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var: float) -> GlsStep:
+    """eq. 22 with Q_c^-1 = D^-1 - beta D^-1 1 1^T D^-1 (Sherman-Morrison), in O(N_a)."""
+    factor = BlockArrow.accumulate(lin, pts, m, ns).factor()
+    on = pts.sensor_col >= 0
+    wz = lin.w * lin.z
+    g_c = _sum_by(pts.position_row, lin.a * lin.w[:, None], m)
+    g_s = _sum_by(pts.sensor_col[on], lin.b[on] * lin.w[on, None], ns).ravel()
+    b_c = _sum_by(pts.position_row, lin.a * wz[:, None], m)
+    b_s = _sum_by(pts.sensor_col[on], lin.b[on] * wz[on, None], ns).ravel()
+    sum_w, sum_wz = float(lin.w.sum()), float(wz.sum())
+    beta = radius_var / (1.0 + radius_var * sum_w)
+    # (A - beta g g^T) x = b - beta g sum_wz
+    y_c, y_s = factor.solve(b_c - beta * g_c * sum_wz, b_s - beta * g_s * sum_wz)
+    k_c, k_s = factor.solve(g_c, g_s)
+    g_dot_k = float(np.sum(g_c * k_c) + g_s @ k_s)
+    g_dot_y = float(np.sum(g_c * y_c) + g_s @ y_s)
+    scale = beta / (1.0 - beta * g_dot_k)
+    x_c = y_c + scale * g_dot_y * k_c
+    x_s = y_s + scale * g_dot_y * k_s
+    covariance = factor.sensor_block_inverse() + scale * np.outer(k_s, k_s)
+    # residual after the step, its chi^2 and the BLUE of r_e = -R_r 1^T Q^-1 eps
+    col = pts.sensor_col
+    eps = lin.z - np.einsum("ni,ni->n", lin.a, x_c[pts.position_row])
+    eps[on] -= np.einsum("ni,ni->n", lin.b[on], x_s.reshape(ns, 3)[col[on]])
+    we = lin.w * eps
+    s_we = float(we.sum())
+    chi2 = float(eps @ we - beta * s_we * s_we)
+    q_inv_1_dot_eps = s_we - beta * sum_w * s_we
+    return GlsStep(x_c, x_s, covariance, chi2, -radius_var * q_inv_1_dot_eps)
+
+
+def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initialisation,
+                     sensors: Sequence[str], reference: str, radius: float,
+                     radius_var: float = DEFAULT_RADIUS_VAR, gamma: float = DEFAULT_GAMMA,
+                     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+                     radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE) -> CalibrationResult:
+    """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma (raises
+    CalibrationError on non-convergence or a radius far from ``radius``)."""
+    solved = [s for s in sensors if s != reference]
+    ns, m = len(solved), len(init.positions)
+    pts = StackedPoints.build(observations, init.positions, sensors, reference)
+    centres = init.centres.copy()
+    thetas = np.array([init.poses[s].yaw for s in solved])
+    trans = np.array([init.poses[s].translation for s in solved]).reshape(ns, 2)
+    step = None
+    for iteration in range(1, max_iterations + 1):
+        lin = linearise(pts, centres, thetas, trans, radius)
+        step = gls_step(lin, pts, m, ns, radius_var)
+        if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
+            raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
+                                   "the extrinsics (add positions seen by several sensors)")
+        centres = centres + step.x_c
+        xs = step.x_s.reshape(ns, 3)
+        thetas = thetas + xs[:, 0]
+        trans = trans + xs[:, 1:]
+        if np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)) < gamma:
+            break
+    else:
+        raise CalibrationError(f"the joint GLS did not converge in {max_iterations} iterations "
+                               f"(last ||x_e|| = {np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)):.3g}"
+                               f" > gamma_c = {gamma}); check that every detection is the cylinder")
+    lin = linearise(pts, centres, thetas, trans, radius)
+    final = gls_step(lin, pts, m, ns, radius_var)
+    if abs(final.radius_error) > radius_tolerance:
+        raise CalibrationError(
+            f"the detected cylinder radius {radius + final.radius_error:.4f} m is far from the given "
+            f"cylinder_radius {radius:.4f} m (difference {final.radius_error * 1000:.1f} mm > "
+            f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
+    residual_rms = {}
+    for i, s in enumerate(sensors):
+        zs = lin.z[pts.sensor_of_point == i]
+        residual_rms[s] = float(np.sqrt(np.mean(zs * zs))) if zs.size else float("nan")
+    poses = {reference: Pose2D()}
+    for j, s in enumerate(solved):
+        poses[s] = Pose2D(float(trans[j, 0]), float(trans[j, 1]), wrap_angle(float(thetas[j])))
+    return CalibrationResult(reference, {s: poses[s] for s in sensors}, final.covariance, solved, centres,
+                             list(init.positions), iteration, residual_rms, final.chi2,
+                             int(lin.z.size - 2 * m - 3 * ns), final.radius_error, int(lin.z.size))

@@ -162,6 +162,9 @@ class Recording:
                 ch = chans[id(conn)]
                 yield RawMessage(ch.topic, ch.msgtype, t, bytes(raw), ch)
                 count, last = count + 1, t
+            for file in self.files:
+                if file.suffix == ".db3" and (reason := _sqlite_size_problem(file)):
+                    raise RecordingDamaged(file, reason, count, last, offset=file.stat().st_size)
         except RecordingError:
             raise
         except Exception as exc:  # rosbags/sqlite/struct/decompression errors all mean damage
@@ -369,7 +372,9 @@ def _qos_hints(text: str) -> tuple[bool, bool | None]:
 
 
 class _SqliteScan(_Scan):
-    """rosbag2 sqlite3 rows in insertion (rowid) order until sqlite refuses."""
+    """rosbag2 sqlite3 rows in insertion (rowid) order until sqlite refuses;
+    when sqlite refuses the file outright (a truncated database is "malformed"
+    before the first row), the B-tree leaf pages are parsed directly."""
 
     def run(self) -> Iterator[RawMessage]:
         try:
@@ -377,7 +382,8 @@ class _SqliteScan(_Scan):
             topics = db.execute("SELECT id, name, type, serialization_format, offered_qos_profiles "
                                 "FROM topics").fetchall()
         except sqlite3.Error as exc:
-            raise self._damage(f"topics table unreadable: {exc}", row=0) from exc
+            yield from self._raw_pages(f"sqlite refuses the file ({exc})")
+            return
         defs: dict[str, tuple[str, str]] = {}
         try:
             for typ, enc, text in db.execute("SELECT topic_type, encoding, encoded_message_definition "
@@ -385,11 +391,7 @@ class _SqliteScan(_Scan):
                 defs[typ] = (text, "idl" if "idl" in enc else "msg")
         except sqlite3.Error:  # version < 8 has no definitions table: the Jazzy store decodes
             pass
-        chans = {}
-        for tid, name, typ, enc, qos in topics:
-            text, fmt = defs.get(typ, ("", "msg"))
-            self._register(typ, text, fmt)
-            chans[tid] = Channel(name, typ, enc, *_qos_hints(qos or ""), text, fmt)
+        chans = self._channels(topics, defs)
         row = 0
         try:
             for row, tid, t, data in db.execute("SELECT id, topic_id, timestamp, data FROM messages ORDER BY id"):
@@ -399,8 +401,137 @@ class _SqliteScan(_Scan):
             raise self._damage(f"sqlite: {exc}", row=row + 1) from exc
         finally:
             db.close()
-        if self.file.stat().st_size == 0:
-            raise self._damage("empty database", row=0)
+
+    def _channels(self, topics: list[tuple], defs: dict[str, tuple[str, str]]) -> dict[int, Channel]:
+        chans = {}
+        for tid, name, typ, enc, qos in topics:
+            text, fmt = defs.get(typ, ("", "msg"))
+            self._register(typ, text, fmt)
+            chans[tid] = Channel(name, typ, enc, *_qos_hints(qos or ""), text, fmt)
+        return chans
+
+    def _raw_pages(self, why: str) -> Iterator[RawMessage]:
+        data = self.file.read_bytes()
+        if len(data) < 100 or not data.startswith(b"SQLite format 3\0"):
+            raise self._damage(f"{why}; no SQLite header", 0)
+        page = int.from_bytes(data[16:18], "big") or 65536
+        usable = page - data[20]
+        rows: dict[str, list[tuple]] = {"messages": [], "topics": [], "defs": []}
+        for first in range(0, len(data) - page + 1, page):
+            for rowid, values in _leaf_rows(data, first, page, usable):
+                kind = _rosbag2_table(values)
+                if kind:
+                    rows[kind].append((rowid, values))
+        topics = [(rid, v[1], v[2], v[3], v[4]) for rid, v in rows["topics"]]
+        defs = {v[1]: (v[3], "idl" if "idl" in v[2] else "msg") for _, v in rows["defs"]}
+        chans = self._channels(topics, defs)
+        last = 0
+        for rowid, v in sorted(rows["messages"], key=lambda r: r[0]):
+            ch = chans.get(v[1])
+            if ch is not None:
+                last = rowid
+                yield self._emit(RawMessage(ch.topic, ch.msgtype, int(v[2]), bytes(v[3]), ch))
+        raise self._damage(f"{why}; {self.counter[0]} rows recovered from its pages, "
+                           f"file ends at {len(data)} bytes", len(data) - len(data) % page, last + 1)
+
+
+def _sqlite_size_problem(file: Path) -> str | None:
+    """A database cut inside a page still opens; its size gives it away."""
+    with file.open("rb") as f:
+        head = f.read(100)
+    page = int.from_bytes(head[16:18], "big") or 65536
+    size = file.stat().st_size
+    return None if size % page == 0 else f"file size {size} is not a multiple of the page size {page}"
+
+
+def _varint(buf: bytes, at: int) -> tuple[int, int]:
+    value = 0
+    for i in range(8):
+        b = buf[at + i]
+        value = (value << 7) | (b & 0x7F)
+        if b < 0x80:
+            return value, at + i + 1
+    return (value << 8) | buf[at + 8], at + 9
+
+
+def _leaf_rows(data: bytes, first: int, page: int, usable: int) -> Iterator[tuple[int, list]]:
+    """(rowid, column values) of every complete cell of a table-leaf page."""
+    hdr = first + (100 if first == 0 else 0)
+    if data[hdr] != 0x0D:
+        return
+    ncells = int.from_bytes(data[hdr + 3:hdr + 5], "big")
+    for i in range(ncells):
+        try:
+            ptr = first + int.from_bytes(data[hdr + 8 + 2 * i:hdr + 10 + 2 * i], "big")
+            size, at = _varint(data, ptr)
+            rowid, at = _varint(data, at)
+            payload = _cell_payload(data, at, size, page, usable)
+            if payload is not None:
+                yield rowid, _record(payload)
+        except (IndexError, ValueError):  # a cell cut by the damage is skipped
+            continue
+
+
+def _cell_payload(data: bytes, at: int, size: int, page: int, usable: int) -> bytes | None:
+    most = usable - 35
+    if size <= most:
+        return data[at:at + size]
+    least = (usable - 12) * 32 // 255 - 23
+    local = least + (size - least) % (usable - 4)
+    local = local if local <= most else least
+    parts, nxt = [data[at:at + local]], int.from_bytes(data[at + local:at + local + 4], "big")
+    remaining = size - local
+    while remaining > 0:
+        start = (nxt - 1) * page
+        if nxt == 0 or start + page > len(data):
+            return None  # overflow chain lost with the damage
+        take = min(remaining, usable - 4)
+        parts.append(data[start + 4:start + 4 + take])
+        remaining -= take
+        nxt = int.from_bytes(data[start:start + 4], "big")
+    return b"".join(parts)
+
+
+def _record(payload: bytes) -> list:
+    """SQLite record format: header of serial types, then the values."""
+    hsize, at = _varint(payload, 0)
+    types = []
+    while at < hsize:
+        t, at = _varint(payload, at)
+        types.append(t)
+    at, values = hsize, []
+    widths = {1: 1, 2: 2, 3: 3, 4: 4, 5: 6, 6: 8}
+    for t in types:
+        if t in widths:
+            values.append(int.from_bytes(payload[at:at + widths[t]], "big", signed=True))
+            at += widths[t]
+        elif t == 7:
+            values.append(struct.unpack(">d", payload[at:at + 8])[0])
+            at += 8
+        elif t in (0, 8, 9):
+            values.append(None if t == 0 else t - 8)
+        elif t >= 12:
+            n = (t - 12) // 2
+            raw = payload[at:at + n]
+            values.append(raw if t % 2 == 0 else raw.decode("utf-8", "replace"))
+            at += n
+        else:
+            raise ValueError(f"reserved serial type {t}")
+    if at > len(payload):
+        raise ValueError("record runs past its payload")
+    return values
+
+
+def _rosbag2_table(v: list) -> str | None:
+    """Which rosbag2 table a row belongs to, by its shape."""
+    shape = [type(x) for x in v]
+    if len(v) == 4 and shape[1:] == [int, int, bytes]:
+        return "messages"
+    if len(v) in (5, 6) and all(t is str for t in shape[1:5]) and v[1].startswith("/"):
+        return "topics"
+    if len(v) in (4, 5) and all(t is str for t in shape[1:4]) and "/msg/" in v[1]:
+        return "defs"
+    return None
 
 
 class _Ros1Scan(_Scan):

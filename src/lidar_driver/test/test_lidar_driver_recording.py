@@ -193,3 +193,39 @@ def test_bad_inputs_are_named(tmp_path: Path) -> None:
             w.add_topic("/x", "LaserScan")
         with pytest.raises(RecordingError, match="was not added"):
             w.write("/y", 0, b"")
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.33, 0.5, 0.77, 0.999])
+def test_truncated_sqlite_yields_every_complete_page(tmp_path: Path, fraction: float) -> None:
+    """A 360-beam scan fits one 4 KiB page: it must survive when the page
+    holding it is complete, and it may survive (sqlite reads a short page)
+    when its own bytes precede the cut; never otherwise."""
+    bag = write_bag(tmp_path / "bag", "sqlite3", truth_scans())
+    f = storage_file(bag)
+    full = [m.data for m in Recording(bag).messages()]
+    data = f.read_bytes()
+    page = int.from_bytes(data[16:18], "big")
+    cut = int(len(data) * fraction)
+    broken = tmp_path / "cut.db3"
+    broken.write_bytes(data[:cut])
+    got, damage = read_until_damage(broken)
+    must = sum((data.index(p) // page + 1) * page <= cut for p in full)
+    may = sum(data.index(p) + len(p) <= cut for p in full)
+    assert must <= len(got) <= may and got == full[:len(got)]
+    assert damage is not None and damage.file == broken and damage.message_index == len(got)
+
+
+def test_sqlite_overflow_rows_recovered_from_pages(tmp_path: Path) -> None:
+    """Scans of 1800 beams (7.2 kB) spill into overflow pages; with the file cut,
+    every recovered scan is byte-identical to the original and in order."""
+    scans = [Scan("front", 1000.0 + 0.1 * k, 0.0, -0.003, 1e-5, 0.1, 0.1, 12.0,
+                  np.random.default_rng(k).uniform(1, 2, 1800)) for k in range(30)]
+    bag = write_bag(tmp_path / "bag", "sqlite3", scans)
+    f = storage_file(bag)
+    full = [m.data for m in Recording(bag).messages()]
+    data = f.read_bytes()
+    broken = tmp_path / "cut.db3"
+    broken.write_bytes(data[:len(data) * 2 // 3])
+    got, damage = read_until_damage(broken)
+    assert damage is not None
+    assert len(got) >= len(full) // 2 and got == full[:len(got)]

@@ -140,6 +140,9 @@ class Recording:
         the index is intact, else in file order; raises RecordingDamaged after
         the last readable message of a damaged recording."""
         wanted = None if topics is None else set(topics)
+        if any(f.suffix == ".db3" and _sqlite_size_problem(f) for f in self.files):
+            yield from self._salvage(wanted)  # sqlite would read the cut page as zeros
+            return
         try:
             reader = AnyReader([self.path], default_typestore=_jazzy())
             reader.open()
@@ -162,9 +165,6 @@ class Recording:
                 ch = chans[id(conn)]
                 yield RawMessage(ch.topic, ch.msgtype, t, bytes(raw), ch)
                 count, last = count + 1, t
-            for file in self.files:
-                if file.suffix == ".db3" and (reason := _sqlite_size_problem(file)):
-                    raise RecordingDamaged(file, reason, count, last, offset=file.stat().st_size)
         except RecordingError:
             raise
         except Exception as exc:  # rosbags/sqlite/struct/decompression errors all mean damage
@@ -377,6 +377,9 @@ class _SqliteScan(_Scan):
     before the first row), the B-tree leaf pages are parsed directly."""
 
     def run(self) -> Iterator[RawMessage]:
+        if reason := _sqlite_size_problem(self.file):
+            yield from self._raw_pages(reason)
+            return
         try:
             db = sqlite3.connect(f"file:{self.file}?mode=ro", uri=True)
             topics = db.execute("SELECT id, name, type, serialization_format, offered_qos_profiles "
@@ -417,7 +420,7 @@ class _SqliteScan(_Scan):
         page = int.from_bytes(data[16:18], "big") or 65536
         usable = page - data[20]
         rows: dict[str, list[tuple]] = {"messages": [], "topics": [], "defs": []}
-        for first in range(0, len(data) - page + 1, page):
+        for first in range(0, len(data), page):
             for rowid, values in _leaf_rows(data, first, page, usable):
                 kind = _rosbag2_table(values)
                 if kind:
@@ -439,6 +442,8 @@ def _sqlite_size_problem(file: Path) -> str | None:
     """A database cut inside a page still opens; its size gives it away."""
     with file.open("rb") as f:
         head = f.read(100)
+    if len(head) < 100:
+        return "file shorter than the SQLite header"
     page = int.from_bytes(head[16:18], "big") or 65536
     size = file.stat().st_size
     return None if size % page == 0 else f"file size {size} is not a multiple of the page size {page}"
@@ -457,7 +462,7 @@ def _varint(buf: bytes, at: int) -> tuple[int, int]:
 def _leaf_rows(data: bytes, first: int, page: int, usable: int) -> Iterator[tuple[int, list]]:
     """(rowid, column values) of every complete cell of a table-leaf page."""
     hdr = first + (100 if first == 0 else 0)
-    if data[hdr] != 0x0D:
+    if hdr + 8 > len(data) or data[hdr] != 0x0D:
         return
     ncells = int.from_bytes(data[hdr + 3:hdr + 5], "big")
     for i in range(ncells):
@@ -466,7 +471,7 @@ def _leaf_rows(data: bytes, first: int, page: int, usable: int) -> Iterator[tupl
             size, at = _varint(data, ptr)
             rowid, at = _varint(data, at)
             payload = _cell_payload(data, at, size, page, usable)
-            if payload is not None:
+            if payload is not None and len(payload) == size:
                 yield rowid, _record(payload)
         except (IndexError, ValueError):  # a cell cut by the damage is skipped
             continue

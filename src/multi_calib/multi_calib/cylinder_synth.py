@@ -65,3 +65,27 @@ def synthetic_observations(poses: Mapping[str, Pose2D], centres: np.ndarray, rad
             if pts.shape[0] >= 2:
                 obs.append(CylinderObservation.from_points(s, k, pts, model, n_scans=n_scans))
     return obs
+
+
+Layout = tuple[dict[str, Pose2D], np.ndarray, list[list[str]]]
+"""Sensor poses in the reference frame, cylinder centres (m, 2), who sees each position."""
+
+
+def triangle_layout() -> Layout:
+    """The paper's Fig. 6 shape: three sensors around a walkway, every sensor sees
+    all m = 5 positions."""
+    poses = {"lidar1": Pose2D(), "lidar2": Pose2D(3.0, 0.2, 2.6), "lidar3": Pose2D(1.4, 2.7, -1.9)}
+    centres = np.array([[1.5, 1.0], [0.9, 0.6], [2.2, 1.5], [1.1, 1.7], [2.0, 0.5]])
+    return poses, centres, [list(poses)] * len(centres)
+
+
+def line_layout() -> Layout:
+    """The paper's Fig. 12 shape: three sensors 4 m apart along one side of the
+    walkway; positions only between neighbours (1-2 and 2-3), so lidar3 is
+    reached through lidar2."""
+    poses = {"lidar1": Pose2D(), "lidar2": Pose2D(4.0, 0.1, 0.05), "lidar3": Pose2D(8.0, -0.1, -0.04)}
+    pair12 = [[1.0, 0.8], [2.0, 1.4], [3.0, 0.7], [2.2, 0.4]]
+    pair23 = [[5.0, 0.9], [6.0, 1.5], [7.0, 0.6], [6.2, 0.3]]
+    centres = np.array(pair12 + pair23)
+    visible = [["lidar1", "lidar2"]] * len(pair12) + [["lidar2", "lidar3"]] * len(pair23)
+    return poses, centres, visible

@@ -1,0 +1,241 @@
+"""Left/right labels for the leg centres of one walking person (paper §III-B, after [24]).
+
+The person's line of progression is the motion of the midpoint between the two
+legs over the last ``progression_window`` seconds (least-squares velocity of
+the midpoints).  A leg is left when it lies to the left of that line, i.e.
+``cross(d, leg - centre) > 0`` with ``d`` the walking direction.
+
+To cope with occlusion, standing still, turning and clutter, the labels are
+not decided scan by scan but carried by two identity tracks A and B:
+
+* association keeps each detection on its identity from scan to scan
+  (zero-velocity continuity with a gate that grows with the time since the
+  track was seen, combined with the geometric evidence below), so a
+  detection far from both legs (a chair leg, a second person) is ignored;
+* each scan's geometry adds its log-likelihood ratio that A is the left leg to
+  one belief (clamped, so a few scans of bad evidence -- mid-turn, a lagging
+  direction -- cannot flip a well-established label);
+* the published confidence is the probability that the label is right; below
+  ``min_confidence`` (no direction yet, ambiguous geometry) the side is
+  'unknown' and the leg is not published as left or right.
+
+Geometry: two legs a, b seen together give the lateral difference
+``cross(d, a - b)`` whose noise grows with their fore-aft separation times the
+direction's uncertainty; one leg alone gives its lateral offset from the
+centre line through the recent midpoints.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SideParams:
+    progression_window: float = 1.0
+    """Seconds of midpoints used for the line of progression."""
+    min_progression: float = 0.15
+    """Midpoint travel over the window below which the person stands still (m)."""
+    max_leg_separation: float = 0.9
+    """Largest distance between a person's two legs (m)."""
+    gate: float = 0.25
+    """Association gate at zero elapsed time (m); grows by max_leg_speed per second."""
+    max_leg_speed: float = 6.0
+    leg_speed: float = 1.5
+    """Typical leg speed (m/s): scale of the continuity term."""
+    lateral_separation: float = 0.10
+    """Typical lateral distance between the legs' centres at shin height (m)."""
+    lateral_sigma: float = 0.03
+    """Std of a leg's lateral offset about its mean (gait sway, fit noise) (m)."""
+    track_timeout: float = 1.0
+    """A leg unseen this long is dropped; both dropped = person lost (s)."""
+    belief_limit: float = 12.0
+    """Clamp of the accumulated left/right log-likelihood ratio."""
+    scan_llr_limit: float = 4.0
+    """Clamp of one scan's geometric log-likelihood ratio (model mismatch)."""
+    min_confidence: float = 0.9
+
+    def check(self) -> str | None:
+        positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
+                    "lateral_sigma", "track_timeout", "belief_limit", "scan_llr_limit", "max_leg_separation")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                return f"{name} must be > 0"
+        if not 0.5 <= self.min_confidence <= 1.0:
+            return "min_confidence must be in [0.5, 1]"
+        return None
+
+
+@dataclass
+class _Track:
+    pos: np.ndarray
+    t: float
+
+
+def _sigmoid(x: float) -> float:
+    return float(0.5 * (1.0 + np.tanh(0.5 * x)))
+
+
+def _cross(d: np.ndarray, v: np.ndarray) -> float:
+    return float(d[0] * v[1] - d[1] * v[0])
+
+
+@dataclass
+class SideClassifier:
+    """Stateful: feed every scan's leg centres in time order."""
+
+    params: SideParams = field(default_factory=SideParams)
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._tracks: list[_Track | None] = [None, None]
+        self._belief = 0.0
+        """log-odds that identity 0 (A) is the left leg."""
+        self._mid_t: list[float] = []
+        self._mid_p: list[np.ndarray] = []
+        self._direction: np.ndarray | None = None
+        self._direction_sigma = np.inf
+        self._moving = False
+
+    @property
+    def direction(self) -> np.ndarray | None:
+        """Unit walking direction in the sensor frame, None before the person has moved."""
+        return self._direction
+
+    # -- public -------------------------------------------------------------
+    def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float]]:
+        """(side, confidence) for each of ``centres`` (k, 2) seen at time ``t``."""
+        centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+        out: list[tuple[str, float]] = [("unknown", 0.0)] * len(centres)
+        self._expire(t)
+        chosen = self._select(centres, t)
+        if not chosen:
+            return out
+        ids, p_assoc = self._associate(centres, chosen, t)
+        g = self._geometry_llr(centres, chosen, ids)
+        self._belief = float(np.clip(self._belief + g, -self.params.belief_limit, self.params.belief_limit))
+        p_a_left = _sigmoid(self._belief)
+        for k, ident in zip(chosen, ids):
+            p_left = p_a_left if ident == 0 else 1.0 - p_a_left
+            p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
+            side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
+            out[k] = (side, conf) if conf >= self.params.min_confidence else ("unknown", conf)
+            self._tracks[ident] = _Track(centres[k].copy(), t)
+        if len(chosen) == 2:
+            self._add_midpoint(t, centres[chosen].mean(axis=0))
+        return out
+
+    # -- steps ---------------------------------------------------------------
+    def _expire(self, t: float) -> None:
+        p = self.params
+        for i, tr in enumerate(self._tracks):
+            if tr is not None and t - tr.t > p.track_timeout:
+                self._tracks[i] = None
+        if self._tracks[0] is None and self._tracks[1] is None:
+            if self._mid_t or self._belief:
+                self.reset()
+        while self._mid_t and t - self._mid_t[0] > p.progression_window:
+            self._mid_t.pop(0)
+            self._mid_p.pop(0)
+
+    def _gate(self, tr: _Track, t: float) -> float:
+        return min(self.params.gate + self.params.max_leg_speed * max(t - tr.t, 0.0),
+                   self.params.max_leg_separation)
+
+    def _select(self, c: np.ndarray, t: float) -> list[int]:
+        """Indices (at most two) of the candidates that are this person's legs."""
+        p = self.params
+        alive = [tr for tr in self._tracks if tr is not None]
+        if not alive:
+            if len(c) < 2:
+                return []
+            d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1))
+            d[np.tril_indices(len(c))] = np.inf
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            return [int(i), int(j)] if d[i, j] <= p.max_leg_separation else []
+        near = np.zeros(len(c), dtype=bool)
+        score = np.full(len(c), np.inf)
+        for tr in alive:
+            dist = np.hypot(*(c - tr.pos).T)
+            near |= dist <= self._gate(tr, t)
+            score = np.minimum(score, dist)
+        if len(alive) == 1:  # re-acquire the lost leg within one leg separation
+            dist = np.hypot(*(c - alive[0].pos).T)
+            near |= dist <= p.max_leg_separation
+        idx = np.flatnonzero(near)
+        return [int(i) for i in idx[np.argsort(score[idx])][:2]]
+
+    def _continuity_cost(self, x: np.ndarray, ident: int, t: float) -> float:
+        tr = self._tracks[ident]
+        if tr is None:
+            return 0.0
+        sigma = 0.02 + self.params.leg_speed * max(t - tr.t, 0.0)
+        return float(np.sum((x - tr.pos) ** 2)) / (sigma * sigma)
+
+    def _associate(self, c: np.ndarray, chosen: list[int], t: float) -> tuple[list[int], float]:
+        """Identities for the chosen candidates and the probability the association is right."""
+        if self._tracks[0] is None and self._tracks[1] is None:
+            return [0, 1][:len(chosen)], 1.0
+        hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
+        llr = np.zeros(2)
+        g_a_left = self._geometry_llr(c, chosen, hyps[0])
+        for h, ids in enumerate(hyps):
+            llr[h] = -0.5 * sum(self._continuity_cost(c[k], i, t) for k, i in zip(chosen, ids))
+        # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
+        b = _sigmoid(self._belief)
+        g = _sigmoid(g_a_left)
+        like0 = b * g + (1 - b) * (1 - g)
+        like1 = (1 - b) * g + b * (1 - g)
+        llr += np.log([max(like0, 1e-12), max(like1, 1e-12)])
+        best = int(np.argmax(llr))
+        return hyps[best], _sigmoid(float(llr[best] - llr[1 - best]))
+
+    def _geometry_llr(self, c: np.ndarray, chosen: list[int], ids: list[int]) -> float:
+        """Log-likelihood ratio that identity A is the left leg, from this scan's geometry."""
+        d = self._direction
+        if d is None or not self._moving:
+            return 0.0
+        p = self.params
+        lim = p.scan_llr_limit
+        w = p.lateral_separation
+        if len(chosen) == 2:
+            a = c[chosen[ids.index(0)]]
+            b = c[chosen[ids.index(1)]]
+            delta = _cross(d, a - b)              # +w if A is left
+            along = float(np.dot(d, a - b))
+            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            return float(np.clip(2.0 * w * delta / var, -lim, lim))
+        if not self._mid_p:
+            return 0.0
+        x = c[chosen[0]]
+        centre = np.mean(self._mid_p, axis=0)
+        y = _cross(d, x - centre)                 # +w/2 if x is left
+        along = float(np.dot(d, x - centre))
+        var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+        llr_x_left = float(np.clip(w * y / var, -lim, lim))
+        return llr_x_left if ids[0] == 0 else -llr_x_left
+
+    def _add_midpoint(self, t: float, m: np.ndarray) -> None:
+        self._mid_t.append(t)
+        self._mid_p.append(m)
+        if len(self._mid_t) < 3:
+            return
+        ts = np.asarray(self._mid_t)
+        ps = np.asarray(self._mid_p)
+        tc = ts - ts.mean()
+        s = float(tc @ tc)
+        if s <= 0.0:
+            return
+        centred = ps - ps.mean(axis=0)
+        v = tc @ centred / s
+        speed = float(np.hypot(*v))
+        self._moving = speed * (ts[-1] - ts[0]) >= self.params.min_progression
+        if not self._moving:
+            return  # standing still: keep the last direction, add no geometric evidence
+        resid = centred - np.outer(tc, v)
+        spread = max(self.params.lateral_sigma, float(np.sqrt(np.mean(np.sum(resid ** 2, axis=1)))))
+        self._direction = v / speed
+        self._direction_sigma = spread / (np.sqrt(s) * speed)

@@ -1,0 +1,133 @@
+"""Side association before smoothing: every fused observation is checked
+against both legs' current estimates with a Mahalanobis gate, so that one
+sensor's left/right confusion does not tear a trajectory.
+
+Each leg's estimate is a constant-velocity prediction from its last accepted
+observations.  Its covariance is the last observation's covariance plus the
+unmodelled acceleration ``(a_max dt^2 / 2)^2 I`` and the velocity estimate's
+error propagated over dt.  An observation is
+
+* kept when its own label fits and the other leg is not decisively closer
+  (d2_other + margin < d2_own),
+* relabelled when only (or decisively) the other leg fits,
+* dropped when neither leg fits (counted, never silently merged).
+
+An observation of a leg without an estimate younger than ``reset_gap`` keeps its label.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_fusion.combination import LEFT, RIGHT, UNKNOWN, FusedObservations
+
+CHI2_2DOF_999 = 13.82  # 99.9 % gate for a 2-D Gaussian
+
+
+@dataclass(frozen=True)
+class AssociationConfig:
+    gate: float = CHI2_2DOF_999
+    margin: float = 6.0
+    """Relabel a fitting observation only if the other leg is better by this much (d^2)."""
+    max_acceleration: float = 60.0
+    """m/s^2: bound on the shin's unmodelled acceleration (swing onset / landing)."""
+    velocity_baseline: float = 0.05
+    """s: minimum time between the two observations that estimate a leg's velocity."""
+    reset_gap: float = 0.4
+    """s: an estimate older than this is forgotten."""
+
+    def __post_init__(self) -> None:
+        for name in ("gate", "margin", "max_acceleration", "velocity_baseline", "reset_gap"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"association {name} must be > 0, got {v}")
+
+
+@dataclass
+class AssociationReport:
+    kept: int = 0
+    relabelled: int = 0
+    dropped: int = 0
+    assigned_unknown: int = 0
+    relabelled_index: list[int] = field(default_factory=list)
+    dropped_index: list[int] = field(default_factory=list)
+
+
+class _LegTrack:
+    """Last accepted observations of one leg (time, centre, covariance)."""
+
+    def __init__(self) -> None:
+        self.history: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+    def predict(self, t: float, cfg: AssociationConfig) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self.history or t - self.history[-1][0] > cfg.reset_gap:
+            return None
+        t1, c1, p1 = self.history[-1]
+        dt = t - t1
+        older = [h for h in self.history[:-1] if t1 - h[0] >= cfg.velocity_baseline]
+        if older:
+            t0, c0, p0 = older[-1]
+            base = t1 - t0
+            v = (c1 - c0) / base
+            p_v = (p1 + p0) / base**2
+        else:
+            v, p_v = np.zeros(2), np.eye(2) * (cfg.max_acceleration * cfg.reset_gap) ** 2
+        pred = c1 + v * dt
+        cov = p1 + p_v * dt**2 + np.eye(2) * (0.5 * cfg.max_acceleration * dt**2) ** 2
+        return pred, cov
+
+    def accept(self, t: float, c: np.ndarray, p: np.ndarray, horizon: float) -> None:
+        self.history.append((t, c, p))
+        while len(self.history) > 2 and t - self.history[1][0] > horizon:
+            self.history.pop(0)
+
+
+def _d2(pred: tuple[np.ndarray, np.ndarray] | None, c: np.ndarray, p: np.ndarray) -> float:
+    if pred is None:
+        return np.inf
+    r = c - pred[0]
+    return float(r @ np.linalg.solve(pred[1] + p, r))
+
+
+def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig()
+              ) -> tuple[FusedObservations, AssociationReport]:
+    """Repair or drop side labels (observations must be time-sorted); returns the
+    kept observations with their final sides and a report."""
+    tracks = {LEFT: _LegTrack(), RIGHT: _LegTrack()}
+    side = obs.side.astype(np.int8).copy()
+    keep = np.ones(len(obs), dtype=bool)
+    report = AssociationReport()
+    horizon = 2 * cfg.velocity_baseline
+    for i in range(len(obs)):
+        t, c, p = float(obs.t[i]), obs.centre[i], obs.covariance[i]
+        pred = {s: tracks[s].predict(t, cfg) for s in (LEFT, RIGHT)}
+        d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
+        own = int(side[i])
+        if own == UNKNOWN:
+            best = LEFT if d2[LEFT] <= d2[RIGHT] else RIGHT
+            if d2[best] <= cfg.gate:
+                side[i] = best
+                report.assigned_unknown += 1
+            else:
+                keep[i] = False
+                report.dropped += 1
+                report.dropped_index.append(i)
+                continue
+        else:
+            other = RIGHT if own == LEFT else LEFT
+            if pred[own] is None:
+                report.kept += 1  # nothing to check the label against: trust it
+            elif d2[own] <= cfg.gate and not d2[other] + cfg.margin < d2[own]:
+                report.kept += 1
+            elif d2[other] <= cfg.gate:
+                side[i] = other
+                report.relabelled += 1
+                report.relabelled_index.append(i)
+            else:
+                keep[i] = False
+                report.dropped += 1
+                report.dropped_index.append(i)
+                continue
+        tracks[int(side[i])].accept(t, c, p, horizon)
+    return obs.with_sides(side).select(keep), report

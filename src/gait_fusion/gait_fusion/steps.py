@@ -1,0 +1,94 @@
+"""Foot contacts from a smoothed leg trajectory.
+
+The shin at scan height never stops during stance (it rotates over the foot),
+so a zero-velocity threshold is wrong.  A foot contact is the minimum of the
+leg's speed between two consecutive swing peaks (the paper's assumption, section
+IV-B: "the leg velocity is minimised when the foot is totally on the ground");
+its time and the spline position at that time are the contact.
+
+Swing peaks are local maxima of the speed above ``min_swing_speed`` with a
+prominence of at least ``min_prominence`` and at least ``min_stride_time``
+apart (one swing per stride of that leg).  The minimum is refined between grid
+samples by a parabola through the three samples around it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import find_peaks
+
+from gait_fusion.spline_smoother import SplineTrajectory
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    rate_hz: float = 200.0
+    min_swing_speed: float = 0.6
+    min_prominence: float = 0.3
+    min_stride_time: float = 0.6
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"step detection {name} must be > 0, got {v}")
+
+
+@dataclass(frozen=True)
+class Contact:
+    side: str
+    t: float
+    x: float
+    y: float
+    speed: float
+    """Leg speed at the contact (m/s), the minimum between the swing peaks."""
+
+
+def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray:
+    """Indices of swing-speed peaks on a regular grid."""
+    if len(t) < 3:
+        return np.zeros(0, dtype=int)
+    distance = max(1, int(round(cfg.min_stride_time / (t[1] - t[0]))))
+    peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence, distance=distance)
+    return peaks
+
+
+def contact_indices(speed: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """Index of the speed minimum between every two consecutive peaks (vectorised
+    with a masked argmin over the padded intervals)."""
+    if len(peaks) < 2:
+        return np.zeros(0, dtype=int)
+    starts, ends = peaks[:-1], peaks[1:]
+    width = int(np.max(ends - starts)) + 1
+    idx = starts[:, None] + np.arange(width)[None, :]
+    valid = idx <= ends[:, None]
+    vals = np.where(valid, speed[np.minimum(idx, len(speed) - 1)], np.inf)
+    return starts + np.argmin(vals, axis=1)
+
+
+def refine_minimum(t: np.ndarray, speed: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Vertex of the parabola through samples i-1, i, i+1 (grid spacing dt)."""
+    i = np.clip(i, 1, len(t) - 2)
+    y0, y1, y2 = speed[i - 1], speed[i], speed[i + 1]
+    denom = y0 - 2 * y1 + y2
+    shift = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1.0), 0.0)
+    return t[i] + np.clip(shift, -1.0, 1.0) * (t[1] - t[0])
+
+
+def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
+                    t_from: float | None = None, t_to: float | None = None) -> list[Contact]:
+    """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline)."""
+    lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
+    hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
+    t = np.arange(lo, hi, 1.0 / cfg.rate_hz)
+    if len(t) < 3:
+        return []
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    peaks = swing_peaks(t, speed, cfg)
+    tc = refine_minimum(t, speed, contact_indices(speed, peaks))
+    if len(tc) == 0:
+        return []
+    pos = traj.position(tc)
+    sp = np.linalg.norm(traj.velocity(tc), axis=1)
+    return [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]

@@ -258,19 +258,21 @@ class SplineSmoother:
             knots: np.ndarray | None = None) -> SplineTrajectory:
         """Smooth one leg's observations; O(N) banded Cholesky."""
         knots, banded, rhs = self.normal_equations(t, centres, covs, knots)
+        scaled, d = equilibrate(banded)
         try:
-            factor = cholesky_banded(banded, lower=False)
+            factor = cholesky_banded(scaled, lower=False)
         except LinAlgError as exc:
             raise ValueError(f"spline normal equations not positive definite ({exc}); "
                              "check the covariances and alphas") from exc
-        x = cho_solve_banded((factor, False), rhs)
+        x = d * cho_solve_banded((factor, False), d * rhs)
         return SplineTrajectory(knots, x.reshape(-1, STATE, DIM))
 
     def fit_dense(self, t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
                   knots: np.ndarray | None = None) -> SplineTrajectory:
         """The same system solved densely (O(N^3)); for tests and the benchmark."""
         knots, banded, rhs = self.normal_equations(t, centres, covs, knots)
-        x = np.linalg.solve(banded_to_dense(banded), rhs)
+        scaled, d = equilibrate(banded)
+        x = d * np.linalg.solve(banded_to_dense(scaled), d * rhs)
         return SplineTrajectory(knots, x.reshape(-1, STATE, DIM))
 
     def _prepare(self, t: np.ndarray, centres: np.ndarray,
@@ -284,6 +286,21 @@ class SplineSmoother:
         if self.knot_mode == "data":
             t, centres, covs = merge_close(t, centres, covs, self.merge_window)
         return t, centres, covs
+
+
+def equilibrate(banded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetric Jacobi scaling D M D with D = diag(M)^-1/2 (upper banded form).
+
+    The state mixes positions and jerks (scales 1 and ~1e3), so M1's diagonal
+    spans ~10 decades; scaling first keeps the Cholesky factor accurate."""
+    u = banded.shape[0] - 1
+    d = 1.0 / np.sqrt(banded[u])
+    scaled = banded.copy()
+    for r in range(u):
+        off = u - r
+        scaled[r, off:] *= d[:-off] * d[off:]
+    scaled[u] = 1.0
+    return scaled, d
 
 
 def banded_to_dense(banded: np.ndarray) -> np.ndarray:

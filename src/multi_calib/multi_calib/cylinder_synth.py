@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from leg_detector.frames import Pose2D
+from lidar_driver.scan import Scan
 from leg_detector.noise_model import NoiseModel
 from multi_calib.observation import CylinderObservation
 
@@ -89,3 +90,36 @@ def line_layout() -> Layout:
     centres = np.array(pair12 + pair23)
     visible = [["lidar1", "lidar2"]] * len(pair12) + [["lidar2", "lidar3"]] * len(pair23)
     return poses, centres, visible
+
+
+def ray_segment_ranges(angles: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Range to the segment a-b along rays from the origin (inf = miss)."""
+    d = np.column_stack((np.cos(angles), np.sin(angles)))
+    e = b - a
+    den = d[:, 0] * (-e[1]) - d[:, 1] * (-e[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (a[0] * (-e[1]) - a[1] * (-e[0])) / den
+        u = (d[:, 0] * a[1] - d[:, 1] * a[0]) / den
+    return np.where((np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1), t, np.inf)
+
+
+def render_scan(frame_id: str, stamp: float, sensor_pose: Pose2D,
+                circles: Sequence[tuple[np.ndarray, float]],
+                segments: Sequence[tuple[np.ndarray, np.ndarray]], noise: NoiseModel,
+                rng: np.random.Generator, n_samples: int = 800, scan_time: float = 0.1,
+                range_max: float = 12.0) -> Scan:
+    """One clockwise full turn (angle_increment < 0, as an upright RPLIDAR) of a
+    scene of circles and wall segments given in the reference frame."""
+    inc = -2.0 * np.pi / n_samples
+    a = np.pi + inc * np.arange(n_samples)
+    inv = sensor_pose.inverse()
+    ray = a + rng.normal(size=n_samples) * noise.angle_std     # bearing noise: the ray taken is off a
+    r = np.full(n_samples, np.inf)
+    for centre, radius in circles:
+        r = np.minimum(r, ray_circle_ranges(ray, inv.apply(np.asarray(centre, float)), radius))
+    for p, q in segments:
+        r = np.minimum(r, ray_segment_ranges(ray, inv.apply(np.asarray(p, float)), inv.apply(np.asarray(q, float))))
+    hit = np.isfinite(r) & (r <= range_max)
+    meas = np.where(hit, r + rng.normal(size=n_samples) * noise.range_std(np.where(hit, r, 0.0)), np.inf)
+    return Scan(frame_id, stamp, float(np.pi), inc, scan_time / n_samples, scan_time,
+                0.15, range_max, meas)

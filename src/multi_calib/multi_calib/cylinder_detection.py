@@ -1,0 +1,192 @@
+"""Which cluster of one sensor's scans is the calibration cylinder.
+
+Per scan, the leg_detector clustering (``leg_detector.clustering``) keeps the
+runs of points whose chord fits one circle of the cylinder radius; their
+centres (eq. 12 known-radius fit) are linked from scan to scan into tracks.
+A track is the cylinder when, over the capture,
+
+* it is stationary: every per-scan centre lies within ``max_spread`` of the
+  track's median (a person carrying the cylinder moves it);
+* its points, stacked over all its scans, fit a circle of free radius within
+  ``radius_tolerance`` of the given cylinder radius (walls, flat clutter and
+  poles of other radii do not);
+* it is present in at least ``min_scan_fraction`` of the scans.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from leg_detector.circle_fit import fit_circle_ls
+from leg_detector.clustering import ClusteringParams, segment_clusters
+from leg_detector.noise_model import NoiseModel
+from leg_detector.scan_points import scan_points
+from lidar_driver.scan import Scan
+
+
+@dataclass(frozen=True)
+class DetectionParams:
+    radius_tolerance: float = 0.008
+    """Largest |free-fit radius - cylinder radius| (m)."""
+    max_spread: float = 0.02
+    """Largest distance of a per-scan centre from the track median (m)."""
+    min_scan_fraction: float = 0.5
+    min_scans: int = 3
+    max_residual_rms: float = 0.01
+    """Known-radius fit RMS for a cluster to be cylinder-like (m)."""
+    max_gap: float = 0.5
+    """Longest time a track may be unseen and continue (s)."""
+    link_gate: float = 0.3
+    """Largest jump of a centre between scans of one track (m); a carried cylinder stays one track."""
+
+    def check(self) -> str | None:
+        if not self.radius_tolerance > 0:
+            return "radius_tolerance must be > 0"
+        if not self.max_spread > 0:
+            return "max_spread must be > 0"
+        if not 0 < self.min_scan_fraction <= 1:
+            return "min_scan_fraction must be in (0, 1]"
+        if self.min_scans < 1:
+            return "min_scans must be >= 1"
+        if not (self.max_residual_rms > 0 and self.max_gap > 0 and self.link_gate > 0):
+            return "max_residual_rms, max_gap and link_gate must be > 0"
+        return None
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A cylinder-like cluster in one scan (sensor frame)."""
+
+    time: float
+    centre: np.ndarray
+    points: np.ndarray
+    covariances: np.ndarray
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A track judged over a capture."""
+
+    centre: np.ndarray
+    """Median of the per-scan centres (sensor frame)."""
+    radius: float
+    """Free-radius fit of all the track's points."""
+    spread: float
+    n_scans: int
+    t0: float
+    t1: float
+    points: np.ndarray
+    covariances: np.ndarray
+
+
+def scan_blobs(scan: Scan, radius: float, noise: NoiseModel, params: DetectionParams) -> list[Blob]:
+    """Cylinder-like clusters of one scan."""
+    pts = scan_points(scan, noise)
+    width = 2.0 * radius + 0.03
+    cp = ClusteringParams(min_points=3, max_width=width, max_pair_width=width,
+                          max_residual_rms=params.max_residual_rms)
+    out = []
+    for cl in segment_clusters(pts, radius, cp, scan_size=scan.size):
+        fit = fit_circle_ls(cl.xy, radius)
+        if fit is not None and fit.converged:
+            out.append(Blob(float(np.median(cl.points.times)), fit.centre, cl.xy, cl.points.covariances))
+    return out
+
+
+def link_tracks(blobs_per_scan: Sequence[Sequence[Blob]], gate: float, max_gap: float) -> list[list[Blob]]:
+    """Greedy nearest-neighbour linking of blobs in time order; a blob joins the
+    open track whose mean centre is nearest within ``gate``."""
+    open_tracks: list[list[Blob]] = []
+    closed: list[list[Blob]] = []
+    for blobs in blobs_per_scan:
+        if not blobs:
+            continue
+        now = blobs[0].time
+        still = []
+        for tr in open_tracks:
+            (still if now - tr[-1].time <= max_gap else closed).append(tr)
+        open_tracks = still
+        taken: set[int] = set()
+        for b in blobs:
+            best, best_d = None, gate
+            for i, tr in enumerate(open_tracks):
+                if i in taken:
+                    continue
+                d = float(np.hypot(*(b.centre - np.mean([x.centre for x in tr[-10:]], axis=0))))
+                if d <= best_d:
+                    best, best_d = i, d
+            if best is None:
+                open_tracks.append([b])
+                taken.add(len(open_tracks) - 1)
+            else:
+                open_tracks[best].append(b)
+                taken.add(best)
+    return closed + open_tracks
+
+
+def fit_circle_free(points: np.ndarray, centre: np.ndarray, radius: float,
+                    iterations: int = 20) -> tuple[np.ndarray, float] | None:
+    """Geometric least-squares circle with free radius (Gauss-Newton on ||p - c|| - r)."""
+    c, r = np.array(centre, dtype=np.float64), float(radius)
+    for _ in range(iterations):
+        diff = points - c
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        if np.any(dist == 0):
+            return None
+        jac = np.column_stack((-diff / dist[:, None], -np.ones(len(dist))))
+        step, *_ = np.linalg.lstsq(jac, -(dist - r), rcond=None)
+        c, r = c + step[:2], r + step[2]
+        if np.linalg.norm(step) < 1e-9:
+            break
+    return (c, r) if np.isfinite(r) else None
+
+
+def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -> Candidate | str:
+    """The Candidate, or why this track is not the cylinder."""
+    centres = np.array([b.centre for b in track])
+    median = np.median(centres, axis=0)
+    spread = float(np.max(np.hypot(*(centres - median).T)))
+    where = f"near ({median[0]:.2f}, {median[1]:.2f}) m"
+    if spread > params.max_spread:
+        return f"object {where} moved by {spread:.3f} m (> max_spread {params.max_spread} m): not stationary"
+    points = np.concatenate([b.points for b in track])
+    fit = fit_circle_free(points, median, radius)
+    if fit is None:
+        return f"object {where}: no circle fits its points"
+    if abs(fit[1] - radius) > params.radius_tolerance:
+        return (f"object {where} has radius {fit[1]:.3f} m, not the cylinder radius {radius:.3f} "
+                f"+- {params.radius_tolerance} m")
+    return Candidate(median, float(fit[1]), spread, len(track), track[0].time, track[-1].time, points,
+                     np.concatenate([b.covariances for b in track]))
+
+
+@dataclass(frozen=True)
+class Detection:
+    candidates: list[Candidate]
+    rejections: list[str]
+    n_scans: int
+
+
+def detect_in_blobs(blobs_per_scan: Sequence[Sequence[Blob]], radius: float,
+                    params: DetectionParams) -> Detection:
+    """Candidates among the blobs of one capture (one list per scan)."""
+    n_scans = len(blobs_per_scan)
+    need = max(params.min_scans, int(np.ceil(params.min_scan_fraction * n_scans)))
+    cands, reasons = [], []
+    for tr in link_tracks(blobs_per_scan, params.link_gate, params.max_gap):
+        if len(tr) < need:
+            if len(tr) >= params.min_scans:
+                reasons.append(f"object near ({tr[0].centre[0]:.2f}, {tr[0].centre[1]:.2f}) m seen in only "
+                               f"{len(tr)} of {n_scans} scans")
+            continue
+        verdict = judge_track(tr, radius, params)
+        (reasons.append if isinstance(verdict, str) else cands.append)(verdict)
+    return Detection(cands, reasons, n_scans)
+
+
+def detect_cylinder(scans: Sequence[Scan], radius: float, noise: NoiseModel,
+                    params: DetectionParams = DetectionParams()) -> Detection:
+    """Candidates in one sensor's scans of one capture."""
+    return detect_in_blobs([scan_blobs(s, radius, noise, params) for s in scans], radius, params)

@@ -1,0 +1,210 @@
+"""RPLIDAR emulator on a pseudo-terminal, with fault injection.
+
+``rplidar_emulator --model A1 --link /tmp/rplidar_a1`` serves an
+:class:`~lidar_driver.rplidar_device.EmulatedDevice` on a pty, reachable at a
+stable symlink (so "replug at the same path" works), prints that path and runs
+until Ctrl-C.  Lines on stdin inject faults: ``garbage N``, ``corrupt N``,
+``stall SECONDS``, ``unplug``, ``replug``, ``reset``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import sys
+import tempfile
+import threading
+import time
+import tty
+from collections.abc import Callable
+
+import numpy as np
+
+from lidar_driver.rplidar_device import EmulatedDevice, Scene, room_scene
+from lidar_driver.rplidar_models import PROFILES
+
+
+class PtyEmulator:
+    """Runs a device on a pty in a background thread."""
+
+    def __init__(self, device: EmulatedDevice, link: str | None = None, tick: float = 0.001,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.device = device
+        self.link = link or os.path.join(tempfile.gettempdir(), f"rplidar_emu_{os.getpid()}_{id(self):x}")
+        self.tick = tick
+        self.clock = clock
+        self._lock = threading.Lock()
+        self._master = -1
+        self._slave = -1
+        self._garbage = bytearray()
+        self._stall_until = 0.0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.bytes_out = 0
+        self.plugged_at = 0.0
+
+    @property
+    def plugged(self) -> bool:
+        return self._master >= 0
+
+    def start(self) -> PtyEmulator:
+        self.replug()
+        self._thread = threading.Thread(target=self._run, name="rplidar-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread:
+            self._thread.join(2.0)
+        self.unplug()
+
+    # -------------------------------------------------------------- faults
+
+    def inject_garbage(self, data: bytes) -> None:
+        with self._lock:
+            self._garbage += data
+
+    def corrupt(self, packets: int) -> None:
+        with self._lock:
+            self.device.corrupt_next(packets)
+
+    def stall(self, seconds: float) -> None:
+        with self._lock:
+            self._stall_until = self.clock() + seconds
+
+    def unplug(self) -> None:
+        """Close the pty (the host sees EIO / a dead port) and remove the link."""
+        with self._lock:
+            for fd in (self._master, self._slave):
+                if fd >= 0:
+                    os.close(fd)
+            self._master = self._slave = -1
+            self.device.mode = None
+            if os.path.islink(self.link):
+                os.unlink(self.link)
+
+    def replug(self) -> None:
+        """A fresh pty at the same link path, the device powered up (not scanning)."""
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        tmp = self.link + ".new"
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
+        os.symlink(os.ttyname(slave), tmp)
+        os.replace(tmp, self.link)
+        with self._lock:
+            self._master, self._slave = master, slave
+            self.device.mode = None
+            self.device.rpm = float(self.device.profile.nominal_rpm)
+            self.plugged_at = self.clock()
+
+    # -------------------------------------------------------------- loop
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            fd = self._master
+            if fd < 0:
+                time.sleep(self.tick)
+                continue
+            try:
+                ready, _, _ = select.select([fd], [], [], self.tick)
+            except (OSError, ValueError):
+                continue
+            with self._lock:
+                if self._master != fd:
+                    continue
+                self._step(fd, bool(ready))
+
+    def _step(self, fd: int, readable: bool) -> None:
+        now = self.clock()
+        out = bytearray()
+        if readable:
+            try:
+                data = os.read(fd, 4096)
+            except (BlockingIOError, OSError):
+                data = b""
+            if data:
+                out += self.device.handle(data, now)
+        if now < self._stall_until:
+            self._stall_pending = True
+        else:
+            if getattr(self, "_stall_pending", False):
+                self.device.skip_to(now)
+                self._stall_pending = False
+            out += self.device.produce(now)
+            if self._garbage and out:
+                cut = len(out) // 2
+                out[cut:cut] = self._garbage
+                self._garbage.clear()
+        if out:
+            try:
+                self.bytes_out += os.write(fd, bytes(out))
+            except (BlockingIOError, OSError):
+                pass   # host not reading: a real UART drops it too
+
+
+def make_scene(spec: str) -> Scene:
+    """``room`` (analytic built-in) or ``sim:<layout>:<kind>:<speed>:<seed>:<sensor>``
+    (the project simulator, when installed)."""
+    if spec == "room":
+        return room_scene()
+    if spec.startswith("sim:"):
+        from lidar_driver import sim_scene  # optional: the simulator package part
+        _, layout, kind, speed, seed, sensor = spec.split(":")
+        scenario = sim_scene.preset(layout, kind, float(speed), int(seed))
+
+        def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
+            return sim_scene.scene_ranges(scenario, sensor, angles, times)
+        return scene
+    raise ValueError(f"unknown scene {spec!r}: use 'room' or 'sim:layout:kind:speed:seed:sensor'")
+
+
+def _command(emu: PtyEmulator, line: str) -> None:
+    words = line.split()
+    if not words:
+        return
+    cmd, arg = words[0], (words[1] if len(words) > 1 else "")
+    if cmd == "garbage":
+        emu.inject_garbage(os.urandom(int(arg or 64)))
+    elif cmd == "corrupt":
+        emu.corrupt(int(arg or 1))
+    elif cmd == "stall":
+        emu.stall(float(arg or 3.0))
+    elif cmd == "unplug":
+        emu.unplug()
+    elif cmd == "replug":
+        emu.replug()
+    else:
+        print(f"unknown fault {cmd!r} (garbage N | corrupt N | stall S | unplug | replug)", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", default="A1", choices=sorted(PROFILES))
+    ap.add_argument("--link", default=None, help="stable path of the pty (symlink)")
+    ap.add_argument("--scene", default="room")
+    ap.add_argument("--ros-args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    try:
+        scene = make_scene(args.scene)
+    except (ValueError, ImportError) as exc:
+        print(f"rplidar_emulator: {exc}", file=sys.stderr)
+        return 2
+    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.monotonic()), args.link).start()
+    print(emu.link, flush=True)
+    try:
+        for line in sys.stdin:
+            _command(emu, line)
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""The calibration result as the project's ros__parameters YAML:
+
+    /**:
+      ros__parameters:
+        reference_sensor: lidar1
+        extrinsics:
+          lidar1: [0.0, 0.0, 0.0]
+          lidar2: [x, y, yaw]
+
+which every node (``--params-file``) and offline tool
+(``leg_detector.shared_config.load_yaml_params``) loads.  The file is written
+atomically (temporary file + rename) so a failure never leaves half a file.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import yaml
+
+from leg_detector.frames import Pose2D
+from leg_detector.shared_config import load_yaml_params
+
+
+def extrinsics_params(poses: Mapping[str, Pose2D], reference: str) -> dict[str, object]:
+    """Flat parameter names -> values (``extrinsics.<s>`` = [x, y, yaw])."""
+    out: dict[str, object] = {"reference_sensor": reference}
+    for s, p in poses.items():
+        out[f"extrinsics.{s}"] = [float(v) for v in p.as_list()]
+    return out
+
+
+def write_extrinsics_yaml(path: str | Path, poses: Mapping[str, Pose2D], reference: str,
+                          comment: str = "") -> Path:
+    path = Path(path)
+    doc = {"/**": {"ros__parameters": {"reference_sensor": reference,
+                                       "extrinsics": {s: [float(v) for v in p.as_list()]
+                                                      for s, p in poses.items()}}}}
+    text = "".join(f"# {line}\n" for line in comment.splitlines()) + yaml.safe_dump(doc, sort_keys=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_extrinsics_yaml(path: str | Path) -> dict[str, Pose2D]:
+    params = load_yaml_params([path])
+    return {k.split(".", 1)[1]: Pose2D.from_sequence(v) for k, v in params.items()
+            if k.startswith("extrinsics.")}

@@ -1,0 +1,52 @@
+"""The calibration in the one order the node and the offline tool share:
+captured positions -> eq. 12-13 initialisation (the conventional result) ->
+joint GLS (eq. 14-23)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from multi_calib.initialisation import DEFAULT_MIN_SPREAD, Initialisation, initialise
+from multi_calib.joint_gls import (DEFAULT_GAMMA, DEFAULT_MAX_ITERATIONS, DEFAULT_RADIUS_TOLERANCE,
+                                   DEFAULT_RADIUS_VAR, CalibrationResult, solve_extrinsics)
+from multi_calib.observation import CalibrationError
+from multi_calib.position_capture import CapturedPosition
+
+
+@dataclass(frozen=True)
+class SolveSettings:
+    radius_var: float = DEFAULT_RADIUS_VAR
+    gamma: float = DEFAULT_GAMMA
+    max_iterations: int = DEFAULT_MAX_ITERATIONS
+    radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE
+    min_spread: float = DEFAULT_MIN_SPREAD
+
+
+def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], reference: str,
+              radius: float, settings: SolveSettings = SolveSettings()
+              ) -> tuple[Initialisation, CalibrationResult]:
+    """Conventional and joint-GLS calibration from captured positions."""
+    if len(positions) < 2:
+        raise CalibrationError(f"{len(positions)} cylinder position(s) captured; at least two positions "
+                               "seen by each sensor pair are needed (the paper uses five)")
+    observations = [o for p in positions for o in p.observations]
+    init = initialise(observations, sensors, reference, radius, settings.min_spread)
+    result = solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
+                              settings.gamma, settings.max_iterations, settings.radius_tolerance)
+    return init, result
+
+
+def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:
+    """Human-readable summary: per-sensor pose, 1-sigma, residual RMS, conventional pose."""
+    lines = [f"joint GLS: {result.iterations} iterations, {result.n_points} points, "
+             f"chi2/dof = {result.chi2 / max(result.dof, 1):.2f}, "
+             f"radius error estimate {result.radius_error * 1000:+.2f} mm"]
+    for s, pose in result.poses.items():
+        sd = result.pose_covariance(s).diagonal() ** 0.5
+        conv = init.poses[s]
+        lines.append(f"  {s}: x={pose.x:+.4f} y={pose.y:+.4f} m yaw={pose.yaw:+.5f} rad "
+                     f"(1-sigma {sd[0] * 1000:.2f} mm, {sd[1] * 1000:.2f} mm, {sd[2] * 180 / 3.141592653589793:.4f} deg) "
+                     f"residual RMS {result.residual_rms[s] * 1000:.2f} mm | conventional "
+                     f"x={conv.x:+.4f} y={conv.y:+.4f} yaw={conv.yaw:+.5f}")
+    lines += [f"  warning: {w}" for w in result.warnings]
+    return lines

@@ -135,6 +135,22 @@ class Recording:
         self.channels: dict[str, Channel] = {}
         self._target = _jazzy()
 
+    def topics(self) -> dict[str, Channel]:
+        """Every recorded topic's channel, from the index (a damaged file is
+        scanned instead; its damage is reported by ``messages``)."""
+        try:
+            with AnyReader([self.path], default_typestore=_jazzy()) as reader:
+                for conn in reader.connections:
+                    self.channels.setdefault(conn.topic, _channel_from_connection(conn))
+                return dict(self.channels)
+        except Exception:  # unreadable index: collect channels while scanning the bytes
+            try:
+                for _ in self._salvage(None):
+                    pass
+            except RecordingDamaged:
+                pass
+        return dict(self.channels)
+
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
         """Raw messages of ``topics`` (all when None), in log-time order when
         the index is intact, else in file order; raises RecordingDamaged after

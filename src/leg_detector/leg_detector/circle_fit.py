@@ -76,6 +76,10 @@ def _gls_normal_equations(points: np.ndarray, point_covs: np.ndarray, centre: np
     h = -diff / dist[:, None]
     z = radius - dist
     q = np.einsum("ni,nij,nj->n", h, point_covs, h)
+    # second order: noise across h moves the point along the circle and changes
+    # its distance by e^2 / (2 d); that term dominates for grazing rays (q -> 0)
+    across = np.maximum(np.trace(point_covs, axis1=1, axis2=2) - q, 0.0)
+    q = q + 0.5 * (across / dist) ** 2
     w = 1.0 / np.maximum(q, Q_FLOOR)
     beta = radius_var / (1.0 + radius_var * w.sum())
     g = h.T @ w                       # H^T D^-1 1

@@ -2,8 +2,9 @@
 
 1. Split the points, in acquisition order, wherever the distance between
    neighbours exceeds ``jump_min + jump_factor * r * dphi`` (dphi = the angle
-   between the two samples, so gaps of dropped samples and far ranges widen the
-   threshold as the point spacing grows).
+   between the two samples, counting at most ``MAX_GAP_SAMPLES`` steps: one
+   dropped sample inside a leg is bridged, a run of no-returns between two
+   legs is not; far ranges widen the threshold as the point spacing grows).
 2. Keep a cluster whose chord fits one circle of the known radius: at least
    ``min_points``, chord <= ``max_width`` and a known-radius fit (eq. 12) whose
    RMS residual is <= ``max_residual_rms`` (walls and flat clutter fail it).
@@ -19,6 +20,8 @@ import numpy as np
 
 from leg_detector.circle_fit import fit_circle_ls
 from leg_detector.scan_points import ScanPoints
+
+MAX_GAP_SAMPLES = 2
 
 
 @dataclass(frozen=True)
@@ -84,21 +87,28 @@ def split_at_jumps(xy: np.ndarray, ranges: np.ndarray, indices: np.ndarray, angl
     if n == 0:
         return []
     gap = np.hypot(*np.diff(xy, axis=0).T)
-    dphi = np.diff(indices) * angle_step
+    dphi = np.minimum(np.diff(indices), MAX_GAP_SAMPLES) * angle_step
     threshold = jump_min + jump_factor * np.minimum(ranges[:-1], ranges[1:]) * dphi
     breaks = np.flatnonzero(gap > threshold) + 1
     runs = np.split(np.arange(n), breaks)
     if full_turn and len(runs) > 1:
-        seam_dphi = (indices[0] + scan_size - indices[-1]) * angle_step
+        seam_dphi = min(indices[0] + scan_size - indices[-1], MAX_GAP_SAMPLES) * angle_step
         seam_gap = float(np.hypot(*(xy[0] - xy[-1])))
         if seam_gap <= jump_min + jump_factor * min(ranges[0], ranges[-1]) * seam_dphi:
             runs = [np.concatenate((runs[-1], runs[0]))] + runs[1:-1]
     return runs
 
 
-def _circle_residual(xy: np.ndarray, radius: float) -> float:
+def _circle_fit(xy: np.ndarray, radius: float) -> tuple[float, np.ndarray]:
+    """RMS residual (inf if no fit) and centre of the known-radius fit (eq. 12)."""
     fit = fit_circle_ls(xy, radius)
-    return np.inf if fit is None or not fit.converged else fit.residual_rms
+    if fit is None or not fit.converged:
+        return np.inf, np.full(2, np.nan)
+    return fit.residual_rms, fit.centre
+
+
+def _circle_residual(xy: np.ndarray, radius: float) -> float:
+    return _circle_fit(xy, radius)[0]
 
 
 def _is_circle(xy: np.ndarray, radius: float, p: ClusteringParams) -> bool:
@@ -107,15 +117,19 @@ def _is_circle(xy: np.ndarray, radius: float, p: ClusteringParams) -> bool:
 
 
 def split_two_legs(xy: np.ndarray, radius: float, p: ClusteringParams) -> int | None:
-    """Index k such that xy[:k] and xy[k:] are two circles, or None."""
+    """Index k such that xy[:k] and xy[k:] are two circles, or None.
+
+    The two centres must be at least 1.6 radii apart: two legs cannot overlap,
+    so two halves of one (slightly larger) leg are not taken for two.
+    """
     n = len(xy)
     best, best_cost = None, np.inf
     for k in range(p.min_points, n - p.min_points + 1):
         a, b = xy[:k], xy[k:]
         if chord(a) > p.max_width or chord(b) > p.max_width:
             continue
-        ra, rb = _circle_residual(a, radius), _circle_residual(b, radius)
-        if ra > p.max_residual_rms or rb > p.max_residual_rms:
+        (ra, ca), (rb, cb) = _circle_fit(a, radius), _circle_fit(b, radius)
+        if ra > p.max_residual_rms or rb > p.max_residual_rms or not np.hypot(*(ca - cb)) >= 1.6 * radius:
             continue
         cost = k * ra * ra + (n - k) * rb * rb
         if cost < best_cost:

@@ -50,15 +50,17 @@ class SideParams:
     """Std of a leg's lateral offset about its mean (gait sway, fit noise) (m)."""
     track_timeout: float = 1.0
     """A leg unseen this long is dropped; both dropped = person lost (s)."""
-    belief_limit: float = 12.0
+    belief_limit: float = 6.0
     """Clamp of the accumulated left/right log-likelihood ratio."""
     scan_llr_limit: float = 4.0
     """Clamp of one scan's geometric log-likelihood ratio (model mismatch)."""
     min_confidence: float = 0.9
+    static_time: float = 1.5
+    """A candidate that has not moved for this long cannot start a person (s)."""
 
     def check(self) -> str | None:
         positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
-                    "lateral_sigma", "track_timeout", "belief_limit", "scan_llr_limit", "max_leg_separation")
+                    "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit", "max_leg_separation")
         for name in positive:
             if not getattr(self, name) > 0:
                 return f"{name} must be > 0"
@@ -71,6 +73,7 @@ class SideParams:
 class _Track:
     pos: np.ndarray
     t: float
+    vel: np.ndarray
 
 
 def _sigmoid(x: float) -> float:
@@ -99,6 +102,7 @@ class SideClassifier:
         self._direction: np.ndarray | None = None
         self._direction_sigma = np.inf
         self._moving = False
+        self._history: list[tuple[float, np.ndarray]] = []
 
     @property
     def direction(self) -> np.ndarray | None:
@@ -123,12 +127,40 @@ class SideClassifier:
             p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
             side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
             out[k] = (side, conf) if conf >= self.params.min_confidence else ("unknown", conf)
-            self._tracks[ident] = _Track(centres[k].copy(), t)
+            self._update_track(ident, centres[k], t)
         if len(chosen) == 2:
             self._add_midpoint(t, centres[chosen].mean(axis=0))
         return out
 
     # -- steps ---------------------------------------------------------------
+    def _update_track(self, ident: int, x: np.ndarray, t: float) -> None:
+        old = self._tracks[ident]
+        vel = np.zeros(2)
+        if old is not None and 0.0 < t - old.t <= 0.25:
+            vel = (x - old.pos) / (t - old.t)
+        self._tracks[ident] = _Track(x.copy(), t, vel)
+
+    def _person_static(self, c: np.ndarray, static: np.ndarray) -> bool:
+        """Both tracked legs sit on static candidates while another, moving pair exists."""
+        on_static = [bool(np.any(static & (np.hypot(*(c - tr.pos).T) < 0.03)))
+                     for tr in self._tracks if tr is not None]
+        moving = np.flatnonzero(~static)
+        return all(on_static) and len(moving) >= 2
+
+    def _static(self, c: np.ndarray, t: float) -> np.ndarray:
+        """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
+        such as a chair leg, never used to start a person."""
+        self._history.append((t, c.copy()))
+        while self._history and t - self._history[0][0] > self.params.static_time + 0.5:
+            self._history.pop(0)
+        old = [h for ht, h in self._history if t - ht >= self.params.static_time]
+        if not old or not len(c):
+            return np.zeros(len(c), dtype=bool)
+        past = old[-1]
+        if not len(past):
+            return np.zeros(len(c), dtype=bool)
+        return np.min(np.hypot(*(c[:, None, :] - past[None, :, :]).transpose(2, 0, 1)), axis=1) < 0.03
+
     def _expire(self, t: float) -> None:
         p = self.params
         for i, tr in enumerate(self._tracks):
@@ -149,11 +181,18 @@ class SideClassifier:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
         alive = [tr for tr in self._tracks if tr is not None]
+        static = self._static(c, t)
+        if alive and not self._moving and self._person_static(c, static):
+            self.reset()                      # it was clutter all along
+            self._history = [(t, c.copy())]
+            alive = []
         if not alive:
             if len(c) < 2:
                 return []
             d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1))
             d[np.tril_indices(len(c))] = np.inf
+            d[static, :] = np.inf
+            d[:, static] = np.inf
             i, j = np.unravel_index(np.argmin(d), d.shape)
             return [int(i), int(j)] if d[i, j] <= p.max_leg_separation else []
         near = np.zeros(len(c), dtype=bool)
@@ -172,8 +211,11 @@ class SideClassifier:
         tr = self._tracks[ident]
         if tr is None:
             return 0.0
-        sigma = 0.02 + self.params.leg_speed * max(t - tr.t, 0.0)
-        return float(np.sum((x - tr.pos) ** 2)) / (sigma * sigma)
+        dt = max(t - tr.t, 0.0)
+        sigma = 0.02 + self.params.leg_speed * dt
+        still = float(np.sum((x - tr.pos) ** 2))          # stance: the leg stays
+        moving = float(np.sum((x - tr.pos - tr.vel * dt) ** 2))  # swing: it keeps going
+        return min(still, moving) / (sigma * sigma)
 
     def _associate(self, c: np.ndarray, chosen: list[int], t: float) -> tuple[list[int], float]:
         """Identities for the chosen candidates and the probability the association is right."""

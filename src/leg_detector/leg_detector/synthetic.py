@@ -56,3 +56,49 @@ def still_legs_scan(centres: np.ndarray, radius: float | np.ndarray, noise: Nois
                     rng: np.random.Generator, **kw) -> Scan:
     c = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     return legs_scan(lambda t: np.broadcast_to(c, (len(t),) + c.shape), radius, noise, rng, **kw)
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def gait_legs(t: np.ndarray, start: np.ndarray, heading: float, speed: float, cadence_hz: float = 0.9,
+              step_width: float = 0.10, stance: float = 0.6, t_start: float = 0.0,
+              turn_at: float | None = None, turn_duration: float = 1.0) -> np.ndarray:
+    """(n, 2, 2) true shin centres [left, right] of a person walking a straight line.
+
+    Each leg's fore-aft offset from the body alternates stance (fixed in the
+    world) and swing (smoothstep forward); the right leg lags half a stride.
+    The left leg is ``step_width/2`` to the left of the heading.  With
+    ``turn_at``, the person stops there, turns 180 deg in place over
+    ``turn_duration`` (feet side by side) and walks back.
+    """
+    t = np.asarray(t, dtype=np.float64) - t_start
+    period = 1.0 / cadence_hz
+    stride = speed * period
+    walk_t = t if turn_at is None else np.where(t < turn_at, t, turn_at - (t - turn_at - turn_duration))
+    walking = np.ones_like(t) if turn_at is None else (
+        (t < turn_at) | (t > turn_at + turn_duration)).astype(float)
+    yaw = np.full_like(t, heading)
+    if turn_at is not None:
+        yaw = heading + np.pi * smoothstep((t - turn_at) / turn_duration)
+        walk_t = np.where(t < turn_at, t, np.where(t > turn_at + turn_duration,
+                                                   t - turn_duration, turn_at))
+    u0 = np.array([np.cos(heading), np.sin(heading)])
+    if turn_at is None:
+        body = start + np.outer(speed * t, u0)
+    else:
+        s = np.where(walk_t <= turn_at, walk_t, 2 * turn_at - walk_t)
+        body = start + np.outer(speed * s, u0)
+    out = np.empty(t.shape + (2, 2))
+    fwd = np.column_stack((np.cos(yaw), np.sin(yaw)))
+    left = np.column_stack((-np.sin(yaw), np.cos(yaw)))
+    for leg, (lag, side) in enumerate(((0.0, 1.0), (0.5, -1.0))):
+        phase = (walk_t / period + lag) % 1.0
+        in_stance = phase < stance
+        rel = np.where(in_stance, 0.5 * stance * stride - speed * phase * period,
+                       -0.5 * stance * stride + stance * stride * smoothstep((phase - stance) / (1 - stance)))
+        rel = rel * walking
+        out[:, leg] = body + rel[:, None] * fwd + side * 0.5 * step_width * left
+    return out

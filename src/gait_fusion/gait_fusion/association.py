@@ -36,9 +36,14 @@ class AssociationConfig:
     """s: minimum time between the two observations that estimate a leg's velocity."""
     reset_gap: float = 0.4
     """s: an estimate older than this is forgotten."""
+    unknown_radius: float = 0.1
+    """m: an unlabelled observation joins the nearer predicted leg if within this distance ..."""
+    unknown_ratio: float = 0.5
+    """... and at most this fraction of its distance to the other leg."""
 
     def __post_init__(self) -> None:
-        for name in ("gate", "margin", "max_acceleration", "velocity_baseline", "reset_gap"):
+        for name in ("gate", "margin", "max_acceleration", "velocity_baseline", "reset_gap",
+                     "unknown_radius", "unknown_ratio"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"association {name} must be > 0, got {v}")
@@ -90,29 +95,31 @@ def _d2(pred: tuple[np.ndarray, np.ndarray] | None, c: np.ndarray, p: np.ndarray
     return float(r @ np.linalg.solve(pred[1] + p, r))
 
 
-def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig()
-              ) -> tuple[FusedObservations, AssociationReport]:
-    """Repair or drop side labels (observations must be time-sorted); returns the
-    kept observations with their final sides and a report."""
+def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray, cfg: AssociationConfig,
+           report: AssociationReport, decide: np.ndarray) -> np.ndarray:
+    """One pass in the order given; ``decide`` marks the observations whose
+    label is checked (the others only feed the tracks).  Returns keep mask and
+    updates ``side`` in place."""
     tracks = {LEFT: _LegTrack(), RIGHT: _LegTrack()}
-    side = obs.side.astype(np.int8).copy()
-    keep = np.ones(len(obs), dtype=bool)
-    report = AssociationReport()
+    keep = np.ones(len(t), dtype=bool)
     horizon = 2 * cfg.velocity_baseline
-    for i in range(len(obs)):
-        t, c, p = float(obs.t[i]), obs.centre[i], obs.covariance[i]
-        pred = {s: tracks[s].predict(t, cfg) for s in (LEFT, RIGHT)}
+    for i in range(len(t)):
+        ti, c, p = float(t[i]), centre[i], cov[i]
+        if not decide[i]:
+            if side[i] != UNKNOWN:
+                tracks[int(side[i])].accept(ti, c, p, horizon)
+            continue
+        pred = {s: tracks[s].predict(ti, cfg) for s in (LEFT, RIGHT)}
         d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
         own = int(side[i])
         if own == UNKNOWN:
-            best = LEFT if d2[LEFT] <= d2[RIGHT] else RIGHT
-            if d2[best] <= cfg.gate:
+            e = {s: np.inf if pred[s] is None else float(np.hypot(*(c - pred[s][0]))) for s in (LEFT, RIGHT)}
+            best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
+            if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
                 side[i] = best
                 report.assigned_unknown += 1
             else:
                 keep[i] = False
-                report.dropped += 1
-                report.dropped_index.append(i)
                 continue
         else:
             other = RIGHT if own == LEFT else LEFT
@@ -129,5 +136,32 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
                 report.dropped += 1
                 report.dropped_index.append(i)
                 continue
-        tracks[int(side[i])].accept(t, c, p, horizon)
+        tracks[int(side[i])].accept(ti, c, p, horizon)
+    return keep
+
+
+def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig()
+              ) -> tuple[FusedObservations, AssociationReport]:
+    """Repair or drop side labels (observations must be time-sorted); returns the
+    kept observations with their final sides and a report.
+
+    Observations with side UNKNOWN (e.g. a standing person before the side
+    classifier has seen motion) are assigned where they fit one leg decisively
+    better: forwards, then backwards in time from the first labelled ones."""
+    side = obs.side.astype(np.int8).copy()
+    report = AssociationReport()
+    keep = _sweep(obs.t, obs.centre, obs.covariance, side, cfg, report, np.ones(len(obs), dtype=bool))
+    pending = ~keep & (obs.side == UNKNOWN)
+    if pending.any():
+        rev = slice(None, None, -1)
+        back = keep | pending
+        idx = np.flatnonzero(back)[rev]
+        sub_side = side[idx].copy()
+        sub_keep = _sweep(-obs.t[idx], obs.centre[idx], obs.covariance[idx], sub_side, cfg, report,
+                          pending[idx])
+        side[idx] = sub_side
+        keep[idx[sub_keep & pending[idx]]] = True
+    unknown_left = ~keep & (obs.side == UNKNOWN)
+    report.dropped += int(unknown_left.sum())
+    report.dropped_index = sorted(report.dropped_index + np.flatnonzero(unknown_left).tolist())
     return obs.with_sides(side).select(keep), report

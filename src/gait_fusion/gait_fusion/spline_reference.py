@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gait_fusion.spline_smoother import (A_MAT, D1, DEFAULT_ALPHAS, Q_MAT, STATE, SplineTrajectory)
+from gait_fusion.spline_smoother import A_MAT, D1, PAPER_ALPHAS, Q_MAT, STATE, SplineTrajectory
 
 
 def paper_matrices() -> dict[str, np.ndarray]:
@@ -29,7 +29,7 @@ def paper_matrices() -> dict[str, np.ndarray]:
 
 
 def paper_dense_solve(t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
-                      alphas: tuple[float, float, float] = DEFAULT_ALPHAS) -> SplineTrajectory:
+                      alphas: tuple[float, float, float] = PAPER_ALPHAS) -> SplineTrajectory:
     """Solve eq. 39 densely with knots at the (sorted, distinct) observation
     times.  The paper's states are normalised-time derivatives, so they are
     mapped to physical ones with the local spacing; that is the paper's

@@ -43,7 +43,8 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import LinAlgError, cholesky_banded, cho_solve_banded
 
-DEFAULT_ALPHAS = (1e-4, 1e-4, 1e-4)  # Table 3
+DEFAULT_ALPHAS = (1e-2, 1e-2, 1e-2)
+PAPER_ALPHAS = (1e-4, 1e-4, 1e-4)  # Table 3, relative to the paper's larger P (see docs/gait_fusion.md)
 DEFAULT_KNOT_SPACING = 0.02  # s
 DEFAULT_MERGE_WINDOW = 1e-3  # s
 STATE = 4  # value + 3 derivatives per coordinate

@@ -10,6 +10,11 @@ Swing peaks are local maxima of the speed above ``min_swing_speed`` with a
 prominence of at least ``min_prominence`` and at least ``min_stride_time``
 apart (one swing per stride of that leg).  The minimum is refined between grid
 samples by a parabola through the three samples around it.
+
+The last stance of a walk has no swing after it: the leg comes to rest.  That
+closing contact is where the leg rests (its position ``rest_time`` after the
+speed first drops below ``rest_speed``, if it moved less than ``rest_motion``
+meanwhile) at the first instant it is within ``settle_distance`` of that point.
 """
 from __future__ import annotations
 
@@ -27,9 +32,14 @@ class StepConfig:
     min_swing_speed: float = 0.6
     min_prominence: float = 0.3
     min_stride_time: float = 0.6
+    rest_speed: float = 0.2
+    rest_time: float = 0.3
+    rest_motion: float = 0.03
+    settle_distance: float = 0.003
 
     def __post_init__(self) -> None:
-        for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time"):
+        for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
+                     "rest_time", "rest_motion", "settle_distance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
@@ -87,8 +97,30 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     speed = np.linalg.norm(traj.velocity(t), axis=1)
     peaks = swing_peaks(t, speed, cfg)
     tc = refine_minimum(t, speed, contact_indices(speed, peaks))
-    if len(tc) == 0:
-        return []
-    pos = traj.position(tc)
-    sp = np.linalg.norm(traj.velocity(tc), axis=1)
-    return [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]
+    pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
+    sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
+    out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]
+    if len(peaks):
+        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg)
+        if closing is not None:
+            out.append(closing)
+    return out
+
+
+def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
+                    last_peak: int, cfg: StepConfig) -> Contact | None:
+    """The contact after the last swing peak when the leg then comes to rest."""
+    slow = np.flatnonzero(speed[last_peak:] < cfg.rest_speed)
+    if len(slow) == 0:
+        return None
+    i = last_peak + int(slow[0])
+    n_rest = int(round(cfg.rest_time * cfg.rate_hz))
+    if i + n_rest >= len(t):
+        return None  # not settled yet (live) or the data end too early
+    p = traj.position(t[i:i + n_rest + 1])
+    rest = p[-1]
+    if np.max(np.linalg.norm(p - rest, axis=1)) > cfg.rest_motion:
+        return None  # slowed down but kept walking
+    near = np.flatnonzero(np.linalg.norm(p - rest, axis=1) < cfg.settle_distance)
+    tc = float(t[i + near[0]])
+    return Contact(side, tc, float(rest[0]), float(rest[1]), float(speed[i + near[0]]))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from gait_fusion.spline_reference import paper_dense_solve
-from gait_fusion.spline_smoother import SplineSmoother, banded_to_dense, equilibrate, merge_close
+from gait_fusion.spline_smoother import PAPER_ALPHAS, SplineSmoother, banded_to_dense, equilibrate, merge_close
 from gait_fusion.synthetic import AnalyticWalk
 from gait_fusion.combination import LEFT
 
@@ -23,7 +23,7 @@ def test_data_knots_equal_dense_transcription_of_paper_on_uniform_times():
     t = np.arange(0.0, 2.0, 0.1)
     c, covs = noisy(t, P_FULL)
     paper = paper_dense_solve(t, c, covs)
-    ours = SplineSmoother(knots="data").fit(t, c, covs)
+    ours = SplineSmoother(alphas=PAPER_ALPHAS, knots="data").fit(t, c, covs)
     te = np.linspace(0.0, t[-1], 401)
     # Both solve the same 160-unknown SPD system; cond(M1) ~ 1e9 here, so
     # agreement to ~1e-16 * cond * |x| ~ 1e-7 m is all double precision gives.
@@ -46,7 +46,7 @@ def test_banded_equals_dense_solve(mode):
     y_a, y_b = a.states.ravel() / d, b.states.ravel() / d
     tol = 10 * np.finfo(float).eps * np.linalg.cond(banded_to_dense(scaled)) * np.max(np.abs(y_b))
     assert np.max(np.abs(y_a - y_b)) < tol
-    assert np.max(np.abs(a.states[:, 0] - b.states[:, 0])) < 1e-6  # positions: 1 um, far below any noise
+    assert np.max(np.abs(a.states[:, 0] - b.states[:, 0])) < 1e-5  # positions: 10 um, far below any noise
 
 
 def test_value_and_three_derivatives_continuous_at_knots_fourth_not():

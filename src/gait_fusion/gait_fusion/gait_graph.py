@@ -1,0 +1,236 @@
+"""``gait_graph``: one command starts the live graph for a config file.
+
+    gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<recording>]
+               [--calib] [--rate R] [--dry-run]
+
+Every node is its own process (the packages' console scripts), each given
+``--ros-args --params-file <config> -r __node:=<name>``.  Consumers start
+first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib``),
+then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
+``<s>_driver`` on serial ports, or ``replay``).  Output lines are prefixed
+with the node name.  Ctrl-C (or SIGTERM) sends SIGINT to every child, waits,
+then escalates to SIGTERM and SIGKILL; the drivers stop their motors on
+SIGINT.  A child that exits with a non-zero code brings the graph down and
+gait_graph exits non-zero naming it; a child that finishes cleanly (a replay
+at its end) is reported and the rest keep running.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
+
+
+@dataclass
+class NodeSpec:
+    """One child process: ``command`` runs it, ``name`` prefixes its output."""
+
+    name: str
+    command: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def load_config(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"config {path}: {exc}") from exc
+    if not isinstance(data, dict) or not isinstance(data.get("/**", {}).get("ros__parameters"), dict):
+        raise ValueError(f"config {path}: needs a '/**: ros__parameters:' section with the shared values")
+    return data
+
+
+def sensors_of(config: dict[str, Any]) -> list[str]:
+    sensors = config["/**"]["ros__parameters"].get("sensors")
+    if not isinstance(sensors, list) or not sensors or not all(isinstance(s, str) for s in sensors):
+        raise ValueError("'/**' ros__parameters needs 'sensors': a non-empty list of names")
+    return sensors
+
+
+def executable(package: str, name: str) -> str:
+    """install/<pkg>/lib/<pkg>/<exe>: what ``ros2 run <pkg> <exe>`` runs."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError as exc:
+        raise ValueError(f"package {package} is not installed (source tools/env.sh?)") from exc
+    exe = prefix / "lib" / package / name
+    if not exe.exists():
+        raise ValueError(f"{exe} does not exist (run make setup)")
+    return str(exe)
+
+
+def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
+         resolve: Any = executable, run_dir: Path | None = None) -> list[NodeSpec]:
+    """The processes of the graph, consumers first, then the source."""
+    config = load_config(config_path)
+    sensors = sensors_of(config)
+    if not rate > 0:
+        raise ValueError(f"--rate {rate}: must be > 0")
+
+    def node(pkg: str, exe: str, name: str, *extra: str, args: Sequence[str] = ()) -> NodeSpec:
+        ros = ["--ros-args", "--params-file", str(config_path), "-r", f"__node:={name}", *extra]
+        return NodeSpec(name, [resolve(pkg, exe), *args, *ros])
+
+    specs = [node("leg_detector", "leg_detector_node", f"{s}_legs", "-p", f"sensor:={s}") for s in sensors]
+    specs.append(node("gait_fusion", "gait_fusion_node", "gait_fusion"))
+    if calib:
+        specs.append(node("multi_calib", "calib_node", "multi_calib"))
+    if source == "sim":
+        extra = ("-p", f"rate:={rate}", "-p", "publish_clock:=true") if rate != 1.0 else ()
+        specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", *extra))
+    elif source in ("emulator", "serial"):
+        pty_dir = run_dir or Path(tempfile.mkdtemp(prefix="gait_graph_"))
+        for s in sensors:
+            extra = ["-p", f"frame_id:={s}", "-p", f"topic_name:=/{s}/scan"]
+            if source == "emulator":
+                link = pty_dir / f"{s}.pty"
+                specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", args=["--link", str(link)]))
+                extra += ["-p", f"serial_port:={link}"]
+            specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", *extra))
+    elif source.startswith("replay:") and len(source) > len("replay:"):
+        recording = source.split(":", 1)[1]
+        if not Path(recording).exists():
+            raise ValueError(f"recording {recording} does not exist")
+        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate)]))
+    else:
+        raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")
+    return specs
+
+
+class Supervisor:
+    """Runs child processes, prefixes their output, stops them all together."""
+
+    def __init__(self, specs: Sequence[NodeSpec], out: IO[str] = sys.stdout,
+                 grace: float = 5.0, start_gap: float = 0.0) -> None:
+        self.specs, self.out, self.grace, self.start_gap = list(specs), out, grace, start_gap
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.stop = threading.Event()
+        self._lock = threading.Lock()
+        self._readers: list[threading.Thread] = []
+
+    def say(self, name: str, line: str) -> None:
+        with self._lock:
+            self.out.write(f"[{name}] {line.rstrip()}\n")
+            self.out.flush()
+
+    def _pump(self, name: str, stream: IO[str]) -> None:
+        for line in stream:
+            self.say(name, line)
+
+    def start(self) -> None:
+        for spec in self.specs:
+            if self.stop.is_set():
+                return
+            env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0", **spec.env}
+            try:
+                proc = subprocess.Popen(spec.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, text=True, env=env, start_new_session=True)
+            except OSError as exc:
+                raise RuntimeError(f"{spec.name}: cannot start {spec.command[0]}: {exc}") from exc
+            self.procs[spec.name] = proc
+            reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout), daemon=True)
+            reader.start()
+            self._readers.append(reader)
+            self.say("gait_graph", f"started {spec.name} (pid {proc.pid})")
+            if self.start_gap:
+                self.stop.wait(self.start_gap)
+
+    def watch(self) -> int:
+        """Until Ctrl-C or a child dies: 0 on a clean stop, 1 when a node died."""
+        finished: set[str] = set()
+        while not self.stop.wait(0.1):
+            for name, proc in self.procs.items():
+                code = proc.poll()
+                if code is None or name in finished:
+                    continue
+                finished.add(name)
+                if code != 0:
+                    self.say("gait_graph", f"{name} died with exit code {code}; stopping the graph")
+                    self.shutdown()
+                    return 1
+                self.say("gait_graph", f"{name} finished")
+            if len(finished) == len(self.procs):
+                break
+        self.shutdown()
+        return 0
+
+    def shutdown(self) -> None:
+        """SIGINT to every running child, wait ``grace``, then SIGTERM, SIGKILL."""
+        self.stop.set()
+        for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            alive = [(n, p) for n, p in self.procs.items() if p.poll() is None]
+            if not alive:
+                break
+            if sig != signal.SIGINT:
+                self.say("gait_graph", f"{sig.name} to {[n for n, _ in alive]}")
+            for _, p in alive:
+                try:
+                    p.send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for _, p in alive:
+                try:
+                    p.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for reader in self._readers:
+            reader.join(timeout=1.0)
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="gait_graph", description=__doc__.split("\n\n")[0])
+    p.add_argument("config", type=Path)
+    p.add_argument("--source", default="sim", help=f"one of {', '.join(SOURCES)}")
+    p.add_argument("--calib", action="store_true", help="also run the calibration node")
+    p.add_argument("--rate", type=float, default=1.0, help="replay / simulation speed factor")
+    p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
+    p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
+    return p.parse_args(list(argv))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if args is None else args)
+    opts = parse_args(argv)
+    try:
+        specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate)
+    except ValueError as exc:
+        print(f"gait_graph: {exc}", file=sys.stderr)
+        return 2
+    if opts.dry_run:
+        for s in specs:
+            print(f"{s.name}: {' '.join(s.command)}")
+        return 0
+    sup = Supervisor(specs, grace=opts.grace)
+
+    def on_signal(signum: int, _frame: object) -> None:
+        sup.say("gait_graph", f"{signal.Signals(signum).name}: stopping every node")
+        sup.stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        sup.start()
+    except RuntimeError as exc:
+        sup.say("gait_graph", str(exc))
+        sup.shutdown()
+        return 1
+    return sup.watch()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""The whole offline chain on a stream of scans, calling the same cores as the
+nodes in the same order: per-sensor leg detection (leg_detector) ->
+combination (eq. 24-25) -> side association -> spline smoothing (eq. 26-39)
+per leg -> contacts -> gait parameters."""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_fusion.association import AssociationConfig, AssociationReport, associate
+from gait_fusion.combination import LEFT, RIGHT, FusedObservations, combine
+from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parameters, summarise
+from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
+from gait_fusion.steps import Contact, StepConfig, detect_contacts
+from leg_detector.detector import DetectorConfig, LegDetector
+from leg_detector.observation import LegObservation
+from leg_detector.shared_config import SharedConfig
+from lidar_driver.scan import Scan
+
+SIDE_OF = {LEFT: "left", RIGHT: "right"}
+
+
+@dataclass
+class FusionConfig:
+    smoother: SplineSmoother = field(default_factory=SplineSmoother)
+    association: AssociationConfig = field(default_factory=AssociationConfig)
+    steps: StepConfig = field(default_factory=StepConfig)
+
+
+@dataclass
+class GaitResult:
+    observations: FusedObservations
+    association: AssociationReport
+    trajectories: dict[str, SplineTrajectory]
+    contacts: list[Contact]
+    steps: list[StepParameters]
+    summary: dict[str, WalkSummary]
+    scans: int = 0
+    ignored_scans: int = 0
+
+
+def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) -> dict[str, LegDetector]:
+    """One detector per sensor, the walkway polygon mapped into its frame."""
+    out = {}
+    walkway = shared.walkway_polygon()
+    for s in sensors if sensors is not None else shared.sensors:
+        polygon = shared.pose_of(s).inverse().apply(walkway) if len(walkway) else np.zeros((0, 2))
+        out[s] = LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
+                                            polygon=polygon))
+    return out
+
+
+def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
+               progress: Callable[[Scan], None] | None = None,
+               with_unknown: bool = True) -> tuple[list[LegObservation], int, int]:
+    """Leg observations of every scan from a known sensor: what the detector
+    node publishes (best left, best right) and, ``with_unknown``, the centres it
+    could not label (a standing person), for the association to assign."""
+    obs: list[LegObservation] = []
+    n = ignored = 0
+    for scan in scans:
+        n += 1
+        det = detectors.get(scan.frame_id)
+        if det is None:
+            ignored += 1
+            continue
+        found = det.detect(scan)
+        if found.rejected:
+            ignored += 1
+        labelled = [found.side(side) for side in ("left", "right")]
+        obs += [o for o in labelled if o is not None]
+        if with_unknown:
+            obs += [o for o in found.observations if o.side == "unknown"]
+        if progress is not None:
+            progress(scan)
+    return obs, n, ignored
+
+
+def fuse(fused: FusedObservations, cfg: FusionConfig) -> tuple[FusedObservations, AssociationReport,
+                                                                dict[str, SplineTrajectory]]:
+    kept, report = associate(fused, cfg.association)
+    trajectories = {}
+    for code, name in SIDE_OF.items():
+        leg = kept.of_side(code)
+        if len(leg) >= 2:
+            trajectories[name] = cfg.smoother.fit(leg.t, leg.centre, leg.covariance)
+    return kept, report, trajectories
+
+
+def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepConfig
+                           ) -> tuple[list[Contact], list[StepParameters], dict[str, WalkSummary]]:
+    contacts = sorted((c for side, tr in trajectories.items() for c in detect_contacts(tr, side, cfg)),
+                      key=lambda c: c.t)
+    steps = step_parameters(contacts)
+    summary = {"both": summarise(steps), "left": summarise(steps, "left"), "right": summarise(steps, "right")}
+    return contacts, steps, summary
+
+
+def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionConfig(),
+        progress: Callable[[Scan], None] | None = None) -> GaitResult:
+    detectors = detectors_for(shared)
+    obs, n, ignored = detect_all(scans, detectors, progress)
+    poses = {s: shared.pose_of(s) for s in shared.sensors}
+    kept, report, trajectories = fuse(combine(obs, poses), cfg)
+    contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)
+    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored)

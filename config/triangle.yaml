@@ -1,0 +1,53 @@
+# The paper's triangle layout (three RPLIDARs around a short walkway), matching
+# the simulator preset lidar_driver.sim_scene.preset("triangle", ...).
+# Started by: gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<rec>] [--calib]
+# extrinsics.<s> = [x, y, yaw] of sensor s in the reference frame (lidar1),
+# computed from the preset's sensor poses; replace them with your calibration.
+/**:
+  ros__parameters:
+    sensors: [lidar1, lidar2, lidar3]
+    reference_sensor: lidar1
+    leg_radius: 0.055
+    cylinder_radius: 0.10          # the simulator's calibration cylinder (sim_scene.CYLINDER_RADIUS)
+    range_noise_per_m: 0.001
+    angle_noise_deg: 0.001
+    # walkway in the lidar1 frame (x forward from lidar1, which faces the walk):
+    # the simulated walk runs along world y=0 from x=-0.3 to about 5.4, i.e. lidar1-frame x=1.4
+    # (LEAD: check against the walk/detector tests), y from 2.7 to -3.1
+    walkway: [0.6, 3.2, 2.2, 3.2, 2.2, -3.6, 0.6, -3.6]
+    extrinsics:
+      lidar1: [0.0, 0.0, 0.0]
+      lidar2: [2.6, 3.0, -2.170796]
+      lidar3: [2.6, -3.0, 2.212389]
+
+sim_lidar:
+  ros__parameters:
+    layout: triangle
+    kind: walk
+    speed: normal
+    seed: 0
+    loop: true
+
+# per-sensor drivers (--source serial / emulator); serial ports are the lab's
+lidar1_driver:
+  ros__parameters:
+    serial_port: /dev/ttyUSB0
+lidar2_driver:
+  ros__parameters:
+    serial_port: /dev/ttyUSB1
+lidar3_driver:
+  ros__parameters:
+    serial_port: /dev/ttyUSB2
+
+# detectors (node <s>_legs, parameter sensor set by gait_graph) and fusion:
+# their own parameters keep the packages' defaults unless set here
+lidar1_legs:
+  ros__parameters:
+    sensor: lidar1
+lidar2_legs:
+  ros__parameters:
+    sensor: lidar2
+lidar3_legs:
+  ros__parameters:
+    sensor: lidar3
+# gait_fusion and multi_calib: package defaults (add a section here to override)

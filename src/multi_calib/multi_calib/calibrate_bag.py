@@ -1,0 +1,115 @@
+"""Offline calibration from a recording, one command:
+
+    calibrate_bag <bag> --params <yaml> -o <extrinsics.yaml> [--window T0:T1 ...]
+
+rosbag2 (sqlite3 or mcap) or ROS 1 bag.  Reads every /<s>/scan of the sensors
+named in the YAML, finds the cylinder positions (stationary episodes seen by
+>= 2 sensors, or the given time windows, in seconds from the first scan),
+runs the same cores as calib_node (eq. 12-13 then the joint GLS) and writes
+the extrinsics YAML.  Nothing is written when the calibration fails.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from leg_detector.shared_config import SharedConfig, load_yaml_params
+from lidar_driver.recording import RecordingDamaged, RecordingError, read_scans
+from multi_calib.calib_io import write_extrinsics_yaml
+from multi_calib.calibration import SolveSettings, calibrate, report_lines
+from multi_calib.cylinder_detection import DetectionParams
+from multi_calib.observation import CalibrationError
+from multi_calib.position_capture import BlobTimeline
+
+NODE_NAME = "calib_node"
+
+
+def parse_window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"window {text!r} must be T0:T1 in seconds") from exc
+    if not b > a:
+        raise argparse.ArgumentTypeError(f"window {text!r}: T1 must be after T0")
+    return a, b
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="calibrate_bag", description=__doc__.split("\n\n")[0])
+    p.add_argument("bag", help="recording: rosbag2 directory / .mcap / .db3, or ROS 1 .bag")
+    p.add_argument("--params", action="append", required=True,
+                   help="ros__parameters YAML with sensors, reference_sensor, cylinder_radius, noise (repeatable)")
+    p.add_argument("-o", "--output", required=True, help="extrinsics YAML to write")
+    p.add_argument("--window", action="append", type=parse_window, default=[],
+                   help="explicit position window T0:T1 (s from the first scan); repeatable")
+    p.add_argument("--min-duration", type=float, default=0.5,
+                   help="shortest stationary episode, automatic segmentation (s)")
+    p.add_argument("--radius-var", type=float, default=SolveSettings.radius_var,
+                   help="variance of the cylinder radius error R_rc (m^2, paper Table 3)")
+    return p
+
+
+def load_timeline(bag: str, cfg: SharedConfig) -> tuple[BlobTimeline, float, list[str]]:
+    """Blobs of every configured sensor; also the first stamp and warnings."""
+    tl = BlobTimeline(cfg.sensors, cfg.cylinder_radius, cfg.noise, DetectionParams())
+    topics = {f"/{s}/scan": s for s in cfg.sensors}
+    first = None
+    warnings = []
+    try:
+        for topic, scan in read_scans(bag, list(topics)):
+            first = scan.stamp if first is None else min(first, scan.stamp)
+            tl.add(topics[topic], scan)
+    except RecordingDamaged as exc:
+        warnings.append(f"recording damaged, using the scans before the damage: {exc}")
+    missing = [s for s in cfg.sensors if not tl.times[s]]
+    if missing:
+        warnings.append(f"no scans on {[f'/{s}/scan' for s in missing]}")
+    return tl, (first or 0.0), warnings
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        cfg = SharedConfig.from_params(load_yaml_params(args.params, NODE_NAME))
+    except (OSError, ValueError) as exc:
+        print(f"calibrate_bag: bad --params: {exc}", file=sys.stderr)
+        return 2
+    try:
+        tl, t_first, warnings = load_timeline(args.bag, cfg)
+    except RecordingError as exc:
+        print(f"calibrate_bag: cannot read {args.bag}: {exc}", file=sys.stderr)
+        return 2
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    try:
+        if args.window:
+            positions = tl.windows([(t_first + a, t_first + b) for a, b in args.window])
+            notes: list[str] = []
+        else:
+            positions, notes = tl.segment(args.min_duration)
+        for note in notes:
+            print(f"skipped: {note}")
+        for pos in positions:
+            print(pos.describe())
+            for n in pos.notes:
+                print(f"    ({n})")
+        init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,
+                                 SolveSettings(radius_var=args.radius_var))
+    except CalibrationError as exc:
+        print(f"calibrate_bag: calibration failed, nothing written: {exc}", file=sys.stderr)
+        return 1
+    lines = report_lines(init, result)
+    print("\n".join(lines))
+    write_extrinsics_yaml(args.output, result.poses, cfg.reference_sensor,
+                          comment=f"calibrate_bag {args.bag}\n" + "\n".join(lines))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run(sys.argv[1:] if argv is None else argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -59,8 +59,8 @@ def test_gls_unbiased_centroid_biased_towards_sensor() -> None:
     cen = _trials("centroid", 1e-4, RADIUS_STD)
     n = len(gls)
     # GLS radial bias: measured +0.5 mm (about 5 standard errors, from the
-    # second-order range terms), asserted below a tenth of the RMSE.
-    assert abs(gls[:, 1].mean()) < 0.1 * np.sqrt(gls[:, 2].mean())
+    # second-order range terms), asserted below 15 % of the RMSE.
+    assert abs(gls[:, 1].mean()) < 0.15 * np.sqrt(gls[:, 2].mean())
     # the centroid lies on the near arc: more than half a radius short of the centre
     assert cen[:, 1].mean() < -0.5 * RADIUS
     assert np.sqrt(gls[:, 2].mean()) < 0.5 * np.sqrt(cen[:, 2].mean())

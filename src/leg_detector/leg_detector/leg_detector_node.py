@@ -1,0 +1,159 @@
+"""leg_detector_node: one per sensor.  /<sensor>/scan (sensor-data QoS) ->
+/<sensor>/legs/left, /<sensor>/legs/right (PoseWithCovarianceStamped, see
+observation_msg) and /<sensor>/legs/markers (MarkerArray: centres, 3-sigma
+covariance ellipses, walking area)."""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, PoseWithCovarianceStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
+from visualization_msgs.msg import Marker, MarkerArray
+
+from leg_detector import shared_config as sc
+from leg_detector.clustering import ClusteringParams
+from leg_detector.detector import DEFAULT_RADIUS_ERROR_VAR, DetectorConfig, LegDetector, ScanDetections
+from leg_detector.observation import METHODS, SIDES
+from leg_detector.observation_msg import observation_to_msg
+from leg_detector.shared_params import declare_shared
+from leg_detector.walkway import polygon_from_flat, polygon_in_sensor_frame
+from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from lidar_driver.scan_msg import scan_from_msg
+from rclpy.parameter import Parameter
+
+COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1), "unknown": (0.6, 0.6, 0.6)}
+
+
+class LegDetectorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("leg_detector", **kwargs)
+        self.params = ParameterSet(self)
+        p = self.params
+        self.sensor = p.declare("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
+                                validator=lambda v: sc.check_sensors([v]), read_only=True)
+        p.declare("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
+                  "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std",
+                  floating_point_range=float_range(0.0, 0.01))
+        p.declare("gamma_c", 1e-4, "GLS stop threshold on ||c_e|| (m), Table 3",
+                  floating_point_range=float_range(1e-9, 0.01))
+        p.declare("max_iterations", 30, "GLS iteration cap", integer_range=int_range(1, 1000))
+        p.declare("centre_method", "gls", "centre estimator: gls (eq. 5-11), ls (eq. 12), centroid",
+                  validator=lambda v: None if v in METHODS else f"must be one of {METHODS}")
+        d = ClusteringParams()
+        p.declare("cluster_jump_min", d.jump_min, "fixed part of the break distance (m)",
+                  floating_point_range=float_range(0.005, 1.0))
+        p.declare("cluster_jump_factor", d.jump_factor, "break distance per nominal point spacing r*dphi",
+                  floating_point_range=float_range(0.0, 50.0))
+        p.declare("min_points", d.min_points, "fewest points of a leg", integer_range=int_range(2, 1000))
+        p.declare("max_leg_width", d.max_width, "largest chord of one leg (m)",
+                  floating_point_range=float_range(0.01, 2.0))
+        p.declare("max_pair_width", d.max_pair_width, "largest chord of two legs pressed together (m)",
+                  floating_point_range=float_range(0.01, 3.0))
+        p.declare("max_residual_rms", d.max_residual_rms, "largest RMS circle residual of a leg (m)",
+                  floating_point_range=float_range(1e-4, 0.5))
+        p.declare("polygon", None, "walking area x1, y1, ... in this sensor's frame; empty = use the "
+                  "shared walkway through extrinsics", validator=lambda v: sc.check_polygon(list(v)),
+                  param_type=Parameter.Type.DOUBLE_ARRAY)
+        self.shared = declare_shared(p, self, self._on_shared)
+        p.on_change(lambda changed: self._rebuild())
+        self.detector = LegDetector(self._config())
+        s = self.sensor
+        self.pubs = {side: self.create_publisher(PoseWithCovarianceStamped, f"/{s}/legs/{side}", 10)
+                     for side in SIDES}
+        self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
+        self.create_subscription(LaserScan, f"/{s}/scan", self._on_scan, qos_profile_sensor_data)
+        self.get_logger().info(f"leg detector on /{s}/scan, method {self.detector.config.centre_method}")
+
+    def _config(self) -> DetectorConfig:
+        g = self.params.get
+        cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
+                              g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
+        cfg = DetectorConfig(self.sensor, self.shared.leg_radius, self.shared.noise, g("radius_error_var"),
+                             g("gamma_c"), g("max_iterations"), g("centre_method"), self._polygon(), cl)
+        reason = cfg.check()
+        if reason:
+            raise ParameterError(reason)
+        return cfg
+
+    def _polygon(self) -> np.ndarray:
+        own = self.params.get("polygon")
+        if own is not None and len(own):
+            return polygon_from_flat(list(own))
+        ref = self.shared.walkway_polygon()
+        if not len(ref):
+            return ref
+        try:
+            return polygon_in_sensor_frame(ref, self.shared.pose_of(self.sensor))
+        except KeyError:
+            self.get_logger().warning(f"walkway set but no extrinsics.{self.sensor} yet: no mask",
+                                      throttle_duration_sec=10.0)
+            return np.zeros((0, 2))
+
+    def _on_shared(self, shared: sc.SharedConfig) -> None:
+        self.shared = shared
+
+    def _rebuild(self) -> None:
+        try:
+            self.detector.reconfigure(self._config())
+        except (ParameterError, ValueError) as exc:
+            self.get_logger().error(f"parameters not applied: {exc}")
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        scan = scan_from_msg(msg)
+        if not scan.frame_id:
+            scan.frame_id = self.sensor
+        result = self.detector.detect(scan)
+        if result.rejected:
+            self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
+            return
+        for side in SIDES:
+            obs = result.side(side)
+            if obs is not None:
+                self.pubs[side].publish(observation_to_msg(obs))
+        self.markers.publish(self._marker_array(result, msg))
+
+    def _marker_array(self, result: ScanDetections, msg: LaserScan) -> MarkerArray:
+        out = MarkerArray()
+        clear = Marker(action=Marker.DELETEALL)
+        clear.header = msg.header
+        out.markers.append(clear)
+        for i, o in enumerate(result.observations):
+            vals, vecs = np.linalg.eigh(o.covariance)
+            for kind, scale, mid in ((Marker.SPHERE, (0.04, 0.04, 0.04), 2 * i),
+                                     (Marker.CYLINDER, None, 2 * i + 1)):
+                m = Marker(type=kind, action=Marker.ADD, id=mid, ns="legs")
+                m.header = msg.header
+                m.pose.position.x, m.pose.position.y = float(o.centre[0]), float(o.centre[1])
+                if scale is None:  # 3-sigma ellipse, oriented along P's eigenvectors
+                    yaw = float(np.arctan2(vecs[1, 1], vecs[0, 1]))
+                    m.pose.orientation.z, m.pose.orientation.w = np.sin(yaw / 2), np.cos(yaw / 2)
+                    sd = 6.0 * np.sqrt(np.maximum(vals, 1e-12))
+                    scale = (float(sd[1]), float(sd[0]), 0.005)
+                else:
+                    m.pose.orientation.w = 1.0
+                m.scale.x, m.scale.y, m.scale.z = scale
+                m.color.r, m.color.g, m.color.b = COLOURS[o.side]
+                m.color.a = 0.8
+                out.markers.append(m)
+        poly = self.detector.config.polygon
+        if len(poly) >= 3:
+            m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns="walkway")
+            m.header = msg.header
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.01
+            m.color.g = m.color.a = 1.0
+            m.points = [Point(x=float(x), y=float(y)) for x, y in np.vstack((poly, poly[:1]))]
+            out.markers.append(m)
+        return out
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(LegDetectorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,63 @@
+"""The live sim_lidar node over real DDS: every sensor's /<s>/scan arrives in
+the project convention, stamped on the node's clock, with the static scene
+(room walls) where geometry puts it."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
+
+from lidar_driver.node_runtime import ParameterError
+from lidar_driver.scan_msg import scan_from_msg
+from lidar_driver.sim_lidar_node import SimLidarNode
+
+pytestmark = pytest.mark.ros
+
+
+def test_live_scans_from_every_sensor_follow_the_convention(ros_context: object) -> None:
+    sim = SimLidarNode(context=ros_context)
+    listener = Node("listener", context=ros_context)
+    got: dict[str, list] = {s.name: [] for s in sim.scenario.sensors}
+    for name in got:
+        listener.create_subscription(LaserScan, f"/{name}/scan", lambda m, n=name: got[n].append(scan_from_msg(m)),
+                                     qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(listener)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and min(len(v) for v in got.values()) < 5:
+        ex.spin_once(timeout_sec=0.05)
+    now = sim.get_clock().now().nanoseconds * 1e-9
+    ex.shutdown()
+    sim.destroy_node()
+    listener.destroy_node()
+    assert min(len(v) for v in got.values()) >= 5, {k: len(v) for k, v in got.items()}
+    for name, scans in got.items():
+        spec = sim.scenario.sensor(name)
+        stamps = np.array([s.stamp for s in scans])
+        assert np.all(np.diff(stamps) == pytest.approx(0.1, abs=0.005))   # consecutive turns, jitter 0.2 ms
+        assert stamps[-1] < now and now - stamps[-1] < 5.0                  # stamped on the ROS clock
+        for s in scans:
+            assert s.frame_id == name and s.size == 720
+            assert s.angle_increment == pytest.approx(-2 * math.pi / 720) and s.time_increment > 0
+            # returns beyond the walkway (> 0.8 m from it) are room walls: |x - 2.5| = 5 or |y| = 3
+            c, sn = math.cos(spec.yaw), math.sin(spec.yaw)
+            w = s.points()[s.valid_mask()] @ np.array([[c, sn], [-sn, c]]) + [spec.x, spec.y]
+            walls = w[(np.abs(w[:, 1]) > 0.8) & (np.hypot(w[:, 0] - 6.6, w[:, 1] + 2.3) > 0.3)]
+            off = np.minimum(np.abs(np.abs(walls[:, 0] - 2.5) - 5.0), np.abs(np.abs(walls[:, 1]) - 3.0))
+            # range std 0.001 d <= 9 mm at 9 m: 6 sigma
+            assert off.max() < 0.055
+
+
+def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
+    with pytest.raises(ParameterError, match="layout.*must be one of"):
+        SimLidarNode(context=ros_context, parameter_overrides=[Parameter("layout", value="square")])
+    with pytest.raises(ParameterError, match="publish_clock"):
+        SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])

@@ -61,16 +61,21 @@ def sensors_of(config: dict[str, Any]) -> list[str]:
 
 
 def executable(package: str, name: str) -> str:
-    """install/<pkg>/lib/<pkg>/<exe>: what ``ros2 run <pkg> <exe>`` runs."""
+    """install/<pkg>/lib/<pkg>/<exe>: what ``ros2 run <pkg> <exe>`` runs.  The
+    ament index first; else the colcon install roots holding the prefixes on
+    AMENT_PREFIX_PATH (a partial rebuild can leave the index incomplete)."""
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    candidates = []
     try:
-        prefix = Path(get_package_prefix(package))
-    except PackageNotFoundError as exc:
-        raise ValueError(f"package {package} is not installed (source tools/env.sh?)") from exc
-    exe = prefix / "lib" / package / name
-    if not exe.exists():
-        raise ValueError(f"{exe} does not exist (run make setup)")
-    return str(exe)
+        candidates.append(Path(get_package_prefix(package)))
+    except PackageNotFoundError:
+        roots = {Path(p).parent for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p}
+        candidates += [root / package for root in sorted(roots)]
+    for prefix in candidates:
+        exe = prefix / "lib" / package / name
+        if exe.exists():
+            return str(exe)
+    raise ValueError(f"{package}/{name} is not installed (run make setup and source tools/env.sh)")
 
 
 def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,

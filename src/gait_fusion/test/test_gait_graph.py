@@ -1,0 +1,148 @@
+"""gait_graph: the plan built from the real config files, and the supervisor
+run for real on small stand-in executables (the full graph is integrated by
+the lead): prefixed logs, Ctrl-C stops every child, a dead child gives a
+non-zero exit naming it."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from gait_fusion.gait_graph import NodeSpec, plan
+
+ROOT = Path(__file__).resolve().parents[3]
+GRAPH = ROOT / "install/gait_fusion/lib/gait_fusion/gait_graph"
+
+
+def fake_exe(pkg: str, exe: str) -> str:
+    return f"/bin/{pkg}/{exe}"
+
+
+@pytest.mark.parametrize("layout", ["triangle", "line"])
+def test_plan_for_each_source(layout: str) -> None:
+    cfg = ROOT / "config" / f"{layout}.yaml"
+    sensors = ["lidar1", "lidar2", "lidar3"]
+    sim = plan(cfg, "sim", calib=True, rate=2.0, resolve=fake_exe)
+    names = [s.name for s in sim]
+    assert names == [f"{s}_legs" for s in sensors] + ["gait_fusion", "multi_calib", "sim_lidar"]
+    for spec in sim:
+        i = spec.command.index("--ros-args")
+        assert spec.command[i:i + 5] == ["--ros-args", "--params-file", str(cfg), "-r", f"__node:={spec.name}"]
+    assert "sensor:=lidar2" in sim[1].command
+    assert "rate:=2.0" in sim[-1].command and "publish_clock:=true" in sim[-1].command
+    emu = plan(cfg, "emulator", resolve=fake_exe, run_dir=Path("/tmp/x"))
+    assert [s.name for s in emu][4:] == [n for s in sensors for n in (f"{s}_emulator", f"{s}_driver")]
+    assert "serial_port:=/tmp/x/lidar2.pty" in emu[7].command and "--link" in emu[6].command
+    serial = plan(cfg, "serial", resolve=fake_exe)
+    assert [s.name for s in serial][4:] == [f"{s}_driver" for s in sensors]
+    assert "topic_name:=/lidar3/scan" in serial[-1].command
+    rep = plan(cfg, f"replay:{cfg}", rate=5.0, resolve=fake_exe)
+    assert rep[-1].name == "replay" and rep[-1].command[1:4] == [str(cfg), "--rate", "5.0"]
+
+
+def test_plan_rejects_bad_input(tmp_path: Path) -> None:
+    cfg = ROOT / "config" / "triangle.yaml"
+    with pytest.raises(ValueError, match="choose one of"):
+        plan(cfg, "usb", resolve=fake_exe)
+    with pytest.raises(ValueError, match="does not exist"):
+        plan(cfg, "replay:/no/such/bag", resolve=fake_exe)
+    with pytest.raises(ValueError, match="must be > 0"):
+        plan(cfg, "sim", rate=0.0, resolve=fake_exe)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("foo: 1\n")
+    with pytest.raises(ValueError, match="ros__parameters"):
+        plan(bad, "sim", resolve=fake_exe)
+
+
+STANDIN = textwrap.dedent("""
+    import signal, sys, time, pathlib
+    name, mode, marker = sys.argv[1], sys.argv[2], pathlib.Path(sys.argv[3])
+    def stop(*_):
+        marker.joinpath(name).write_text("stopped")   # stands in for "motor stopped"
+        print(f"{name} stopping", flush=True)
+        sys.exit(0)
+    signal.signal(signal.SIGINT, stop)
+    if mode == "stubborn":
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    print(f"hello from {name}", flush=True)
+    if mode == "die":
+        time.sleep(0.5)
+        sys.exit(3)
+    while True:
+        time.sleep(0.05)
+""")
+
+
+def run_graph(tmp_path: Path, modes: dict[str, str], interrupt: bool) -> tuple[int, str, float]:
+    """gait_graph's Supervisor in a subprocess on stand-ins; Ctrl-C = SIGINT to it."""
+    standin = tmp_path / "standin.py"
+    standin.write_text(STANDIN)
+    specs = [NodeSpec(n, [sys.executable, str(standin), n, m, str(tmp_path)]) for n, m in modes.items()]
+    driver = tmp_path / "driver.py"
+    driver.write_text(textwrap.dedent(f"""
+        import signal, sys
+        from gait_fusion.gait_graph import NodeSpec, Supervisor
+        specs = [NodeSpec(n, c) for n, c in {[(s.name, s.command) for s in specs]!r}]
+        sup = Supervisor(specs, grace=1.0)
+        signal.signal(signal.SIGINT, lambda *_: sup.stop.set())
+        sup.start()
+        print("ALL STARTED", flush=True)
+        sys.exit(sup.watch())
+    """))
+    proc = subprocess.Popen([sys.executable, str(driver)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=os.environ.copy())
+    lines: list[str] = []
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        if "ALL STARTED" in line:
+            break
+    if interrupt:
+        wanted = {f"[{n}] hello from {n}\n" for n in modes}
+        for line in proc.stdout:  # wait (event, not time) until every child is up
+            lines.append(line)
+            if wanted <= set(lines):
+                break
+        proc.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    out, _ = proc.communicate(timeout=60)
+    return proc.returncode, "".join(lines) + out, time.monotonic() - t0
+
+
+def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
+    code, log, _ = run_graph(tmp_path, {"lidar1_driver": "run", "lidar1_legs": "run", "gait_fusion": "run"},
+                             interrupt=True)
+    assert code == 0, log
+    for name in ("lidar1_driver", "lidar1_legs", "gait_fusion"):
+        assert f"[{name}] hello from {name}" in log  # prefixed output
+        assert (tmp_path / name).read_text() == "stopped"  # SIGINT handled: clean stop
+
+
+def test_stubborn_child_is_escalated(tmp_path: Path) -> None:
+    code, log, _ = run_graph(tmp_path, {"polite": "run", "stubborn": "stubborn"}, interrupt=True)
+    assert code == 0, log
+    assert "SIGTERM to ['stubborn']" in log
+    assert (tmp_path / "polite").exists() and not (tmp_path / "stubborn").exists()
+
+
+def test_dead_child_gives_nonzero_exit_naming_it(tmp_path: Path) -> None:
+    code, log, _ = run_graph(tmp_path, {"lidar2_driver": "die", "gait_fusion": "run"}, interrupt=False)
+    assert code == 1
+    assert "lidar2_driver died with exit code 3" in log
+    assert (tmp_path / "gait_fusion").read_text() == "stopped"  # the others were stopped cleanly
+
+
+def test_console_script_dry_run_and_errors() -> None:
+    ok = subprocess.run([str(GRAPH), str(ROOT / "config/triangle.yaml"), "--dry-run", "--calib"],
+                        capture_output=True, text=True, timeout=30)
+    assert ok.returncode == 0, ok.stderr
+    assert "lidar1_legs:" in ok.stdout and "multi_calib:" in ok.stdout and "sim_lidar:" in ok.stdout
+    bad = subprocess.run([str(GRAPH), str(ROOT / "config/triangle.yaml"), "--source", "replay:/nope"],
+                         capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 2 and "does not exist" in bad.stderr

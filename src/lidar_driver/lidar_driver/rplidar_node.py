@@ -93,7 +93,13 @@ class RplidarNode(Node):
         self.create_timer(diag_period, self._publish_diagnostics)
 
     def _log(self, level: str, msg: str) -> None:
-        getattr(self.get_logger(), {"warn": "warning"}.get(level, level))(msg)
+        logger = self.get_logger()
+        if level == "warn":
+            logger.warning(msg)
+        elif level == "info":
+            logger.info(msg)
+        else:
+            logger.debug(msg)
 
     def _publish(self, scan: Scan) -> None:
         st = self._supervisor.status

@@ -1,0 +1,191 @@
+"""Live fusion: smooth the last ``window`` seconds every ``hop`` seconds and
+release only what has settled.
+
+Every update smooths the observations in [T - window, T] (T = newest
+observation time) with knots on the global grid ``k * knot_spacing``, so
+consecutive windows share their pieces.  The spline near a window's ends is
+pulled by the missing data beyond them; everything older than ``T - lag`` has
+settled: more data no longer moves it by more than the stated tolerance
+(docs/gait_fusion.md; test_gait_fusion_live.py measures live against batch).
+Each update releases the samples in (previous horizon, T - lag], so windows
+stitch edge to edge, each piece taken from the window in which it lies deepest
+inside, ``window - hop - lag`` seconds from the window's start.
+
+Contacts are released when settled too: a contact between two swing peaks once
+the second peak is older than T - lag, a closing contact ``rest_time`` after
+the leg stops.  A step's gait parameters are released when the next contact of
+the opposite foot is known (its line of progression needs it), or with
+``flush()`` at the end of a walk.
+
+Latency from an observation to its settled value is at most lag + hop plus the
+compute time; from a contact to its step, the time to the next swing peak plus
+lag + hop.  Both are reported per update.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_fusion.association import AssociationConfig, associate
+from gait_fusion.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
+from gait_fusion.gait_parameters import StepParameters, step_parameters
+from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
+from gait_fusion.steps import Contact, StepConfig, detect_contacts
+from leg_detector.frames import Pose2D
+from leg_detector.observation import LegObservation
+
+SIDE_OF = {LEFT: "left", RIGHT: "right"}
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    window: float = 3.0
+    hop: float = 0.25
+    lag: float = 0.6
+    path_rate_hz: float = 50.0
+    max_buffer: int = 20000
+
+    def __post_init__(self) -> None:
+        reason = self.problem()
+        if reason:
+            raise ValueError(reason)
+
+    def problem(self) -> str | None:
+        if not (0.5 <= self.window <= 60.0):
+            return f"window must be in [0.5, 60] s, got {self.window}"
+        if not (0.01 <= self.hop <= self.window / 2):
+            return f"hop must be in [0.01, window/2] s, got {self.hop}"
+        if not (0.05 <= self.lag and self.lag + self.hop + 0.5 <= self.window):
+            return (f"lag must be >= 0.05 s and lag + hop + 0.5 s <= window (settled samples need data "
+                    f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
+        if not (1.0 <= self.path_rate_hz <= 1000.0):
+            return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
+        return None
+
+
+@dataclass
+class LegUpdate:
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+
+
+@dataclass
+class LiveUpdate:
+    """What one update released."""
+
+    horizon: float
+    newest: float
+    legs: dict[str, LegUpdate] = field(default_factory=dict)
+    contacts: list[Contact] = field(default_factory=list)
+    steps: list[StepParameters] = field(default_factory=list)
+    trajectories: dict[str, SplineTrajectory] = field(default_factory=dict)
+    waiting_for_extrinsics: list[str] = field(default_factory=list)
+    dropped: int = 0
+    relabelled: int = 0
+
+
+class LiveFusion:
+    """Pure live core of gait_fusion_node: ``add`` observations, ``update`` every hop."""
+
+    def __init__(self, cfg: WindowConfig = WindowConfig(), smoother: SplineSmoother | None = None,
+                 association: AssociationConfig = AssociationConfig(), steps: StepConfig = StepConfig()) -> None:
+        self.cfg = cfg
+        self.smoother = smoother or SplineSmoother()
+        self.association = association
+        self.step_cfg = steps
+        self.poses: dict[str, Pose2D] = {}
+        self._rows: list[tuple[float, float, float, float, float, float, float, int, str]] = []
+        self.horizon = -np.inf
+        self.contacts: list[Contact] = []
+        self._released_steps = 0
+
+    def set_poses(self, poses: Mapping[str, Pose2D]) -> None:
+        """New extrinsics apply to every buffered observation from the next update on."""
+        self.poses = dict(poses)
+
+    def add(self, obs: LegObservation) -> None:
+        c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
+        self._rows.append((float(obs.t), c[0], c[1], p[0, 0], p[0, 1], p[1, 1], obs.side_confidence,
+                           SIDE_CODES[obs.side], obs.sensor))
+        if len(self._rows) > self.cfg.max_buffer:
+            self._rows = self._rows[-self.cfg.max_buffer:]
+
+    def add_many(self, obs: Iterable[LegObservation]) -> None:
+        for o in obs:
+            self.add(o)
+
+    @property
+    def newest(self) -> float:
+        return max((r[0] for r in self._rows), default=-np.inf)
+
+    def update(self, final: bool = False) -> LiveUpdate | None:
+        """Smooth the current window and release what has settled (None: no
+        data); ``final`` (end of the data) releases everything up to the newest."""
+        if not self._rows:
+            return None
+        newest = self.newest
+        start = newest - self.cfg.window
+        self._rows = [r for r in self._rows if r[0] >= start]
+        sensors = tuple(sorted({r[8] for r in self._rows}))
+        waiting = [s for s in sensors if s not in self.poses]
+        rows = [r for r in self._rows if r[8] in self.poses]
+        out = LiveUpdate(self.horizon, newest, waiting_for_extrinsics=waiting)
+        if len(rows) < 4:
+            return out
+        a = np.array([r[:8] for r in rows], dtype=float)
+        known = tuple(s for s in sensors if s in self.poses)
+        index = {s: i for i, s in enumerate(known)}
+        cov = np.stack([np.stack([a[:, 3], a[:, 4]], -1), np.stack([a[:, 4], a[:, 5]], -1)], -2)
+        fused = combine_arrays(a[:, 0], a[:, 1:3], cov, a[:, 7].astype(np.int8),
+                               np.array([index[r[8]] for r in rows], dtype=np.int16), known, self.poses)
+        kept, report = associate(fused, self.association)
+        out.dropped, out.relabelled = report.dropped, report.relabelled
+        horizon = newest if final else newest - self.cfg.lag
+        first = self.horizon if np.isfinite(self.horizon) else start
+        for code, name in SIDE_OF.items():
+            leg = kept.of_side(code)
+            if len(leg) < 4 or leg.t[-1] - leg.t[0] < 2 * self.smoother.knot_spacing:
+                continue
+            traj = self.smoother.fit(leg.t, leg.centre, leg.covariance)
+            out.trajectories[name] = traj
+            step = 1.0 / self.cfg.path_rate_hz
+            t = np.arange(np.floor(first / step) + 1, np.floor(min(horizon, traj.t_end) / step) + 1) * step
+            t = t[(t > first) & (t >= traj.t_start)]
+            out.legs[name] = LegUpdate(t, traj.position(t), traj.velocity(t))
+            out.contacts += self._new_contacts(traj, name, start, horizon)
+        self.horizon = max(self.horizon, horizon)
+        out.horizon = self.horizon
+        out.contacts.sort(key=lambda c: c.t)
+        self.contacts = sorted(self.contacts + out.contacts, key=lambda c: c.t)
+        out.steps = self._release_steps(final=False)
+        return out
+
+    def flush(self) -> list[StepParameters]:
+        """Release the parameters of the steps still waiting (end of a walk)."""
+        return self._release_steps(final=True)
+
+    def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float) -> list[Contact]:
+        found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon)
+        mine = [c.t for c in self.contacts if c.side == side]
+        last = max(mine, default=-np.inf)
+        gap = self.step_cfg.min_stride_time / 2
+        return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2]
+
+    def _release_steps(self, final: bool) -> list[StepParameters]:
+        params = step_parameters(self.contacts)
+        ready = len(params) if final else self._ready_count(params)
+        out = params[self._released_steps:ready]
+        self._released_steps = max(self._released_steps, ready)
+        return out
+
+    @staticmethod
+    def _ready_count(params: list[StepParameters]) -> int:
+        """Steps in time order up to the last one that has a later opposite contact."""
+        n = 0
+        for i, p in enumerate(params):
+            if any(q.side != p.side for q in params[i + 1:]):
+                n = i + 1
+        return n

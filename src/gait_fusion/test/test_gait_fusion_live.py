@@ -1,0 +1,89 @@
+"""Sliding-window live fusion against the batch result over the same data."""
+import numpy as np
+import pytest
+
+from gait_fusion.combination import LEFT, RIGHT, combine
+from gait_fusion.gait_pipeline import FusionConfig, fuse, gait_from_trajectories
+from gait_fusion.sliding_window import LiveFusion, WindowConfig
+from gait_fusion.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
+from leg_detector.observation import LegObservation
+
+WALK = AnalyticWalk(duration=10.0)
+SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in triangle_sensors().items()}
+
+
+def observations(seed: int = 3) -> list[LegObservation]:
+    per = observe(WALK, SENSORS, np.random.default_rng(seed))
+    obs = [LegObservation(n, "left" if s == LEFT else "right", 1.0, float(t), c, p, 8, "gls")
+           for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)]
+    return sorted(obs, key=lambda o: o.t)
+
+
+def run_live(obs, cfg=WindowConfig()):
+    live = LiveFusion(cfg)
+    live.set_poses({n: m.pose for n, m in SENSORS.items()})
+    legs = {"left": [], "right": []}
+    contacts, steps, latencies = [], [], []
+    next_update = cfg.hop
+    for o in obs:
+        live.add(o)
+        if o.t >= next_update:
+            next_update += cfg.hop
+            u = live.update()
+            for side, leg in u.legs.items():
+                legs[side].append((leg.t, leg.position))
+                if len(leg.t):
+                    latencies.append(u.newest - leg.t[-1])
+            contacts += u.contacts
+            steps += u.steps
+    u = live.update(final=True)
+    for side, leg in u.legs.items():
+        legs[side].append((leg.t, leg.position))
+    contacts += u.contacts
+    steps += u.steps + live.flush()
+    joined = {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v])) for s, v in legs.items()}
+    return joined, contacts, steps, latencies
+
+
+def test_live_equals_batch_and_stitches_without_gaps():
+    obs = run_obs = observations()
+    legs, contacts, steps, latencies = run_live(run_obs)
+    poses = {n: m.pose for n, m in SENSORS.items()}
+    _, _, trajectories = fuse(combine(obs, poses), FusionConfig())
+    batch_contacts, batch_steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    cfg = WindowConfig()
+    for side, (t, p) in legs.items():
+        gaps = np.diff(t)
+        assert np.all(gaps > 0) and np.max(gaps) < 1.5 / cfg.path_rate_hz  # no repeats, no holes
+        assert t[0] < WALK.duration * 0.05 and t[-1] > WALK.duration - 0.1
+        diff = np.linalg.norm(p - trajectories[side].position(t), axis=1)
+        # Stated tolerance: live within 0.5 mm of batch, a tenth of the smoothed
+        # error against truth (~4-5 mm for this noise) so the live result is
+        # statistically the batch one.  The window edge's pull decays over the
+        # smoother's ~0.1 s kernel; lag = 0.6 s leaves it far behind.
+        assert np.max(diff) < 5e-4
+        step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        assert np.max(step) < 4.5 / cfg.path_rate_hz  # no jump: peak shin speed ~2.2 m/s here
+    assert [round(c.t, 6) for c in contacts] == pytest.approx([round(c.t, 6) for c in batch_contacts], abs=2e-3)
+    assert len(steps) == len(batch_steps)
+    for a, b in zip(steps, batch_steps):
+        assert a.step_length == pytest.approx(b.step_length, abs=1e-3, nan_ok=True)
+    # latency from the newest observation to the newest settled sample: lag (+ one path sample)
+    assert max(latencies) <= cfg.lag + 1.0 / cfg.path_rate_hz + 1e-9
+
+
+def test_extrinsics_arrive_later_nothing_lost():
+    obs = observations(seed=4)
+    live = LiveFusion()
+    live.add_many(obs[:60])
+    u = live.update()
+    assert sorted(u.waiting_for_extrinsics) == sorted(SENSORS) and not u.legs
+    live.set_poses({n: m.pose for n, m in SENSORS.items()})
+    u = live.update()
+    assert u.legs and not u.waiting_for_extrinsics
+
+
+@pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=2.9), "lag"), (dict(window=0.1), "window")])
+def test_window_config_rejects_bad_values(kw, match):
+    with pytest.raises(ValueError, match=match):
+        WindowConfig(**kw)

@@ -1,0 +1,105 @@
+"""Leg detector figures: per-scan time (720 samples, two legs), GLS solver vs a
+dense n x n transcription of eq. 8-9 (same answer to 1e-9 m), and the accuracy
+table GLS vs LS vs centroid on exact still-leg scans (bias along the line of
+sight, RMSE, NEES, R_{r_h,e} read as variance vs as std)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from leg_detector.circle_fit import fit_circle_gls, initial_centre
+from leg_detector.detector import DetectorConfig, LegDetector
+from leg_detector.noise_model import NoiseModel
+from leg_detector.scan_points import scan_points
+from leg_detector.synthetic import still_legs_scan
+
+NOISE = NoiseModel()
+
+
+def dense_gls(xy, covs, radius, radius_var, gamma=1e-4, iters=30):
+    """Eq. 8-9 literally: B E{ww^T} B^T formed and inverted."""
+    n = len(xy)
+    c = initial_centre(xy, radius)
+    for _ in range(iters):
+        diff = xy - c
+        dist = np.hypot(*diff.T)
+        h = -diff / dist[:, None]
+        z = radius - dist
+        b = np.zeros((n, 2 * n + 1))
+        w = np.zeros((2 * n + 1, 2 * n + 1))
+        for i in range(n):
+            b[i, 2 * i:2 * i + 2] = h[i]
+            w[2 * i:2 * i + 2, 2 * i:2 * i + 2] = covs[i]
+        b[:, -1] = -1.0
+        w[-1, -1] = radius_var
+        q = b @ w @ b.T
+        across = np.maximum(np.trace(covs, axis1=1, axis2=2) - np.diag(q) + radius_var, 0.0)
+        q += np.diag(0.5 * (across / dist) ** 2)  # the same second-order term as fit_circle_gls
+        qi = np.linalg.inv(q)
+        p = np.linalg.inv(h.T @ qi @ h)
+        step = p @ h.T @ qi @ z
+        c = c + step
+        if np.hypot(*step) < gamma:
+            break
+    return c
+
+
+def timing() -> None:
+    rng = np.random.default_rng(0)
+    scans = [still_legs_scan(np.array([[1.5, 0.4], [1.6, 0.1]]), 0.055, NOISE, rng) for _ in range(50)]
+    det = LegDetector(DetectorConfig())
+    times = []
+    for _ in range(4):
+        for s in scans:
+            t0 = time.perf_counter()
+            det.process(s)
+            times.append(time.perf_counter() - t0)
+    ms = np.array(times) * 1e3
+    print(f"per-scan (720 samples, 2 legs): median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms")
+    # solver vs dense on the same clusters, at near range (many points)
+    fits, dense, diffs = [], [], []
+    for d in (0.5, 0.8, 1.5):
+        s = still_legs_scan(np.array([[d, 0.0]]), 0.055, NOISE, rng, n_samples=2880)
+        p = scan_points(s, NOISE)
+        sel = np.hypot(*(p.xy - [d, 0.0]).T) < 0.1
+        xy, cv = p.xy[sel], p.covariances[sel]
+        t0 = time.perf_counter()
+        for _ in range(20):
+            a = fit_circle_gls(xy, cv, 0.055, 1e-4).centre
+        fits.append((time.perf_counter() - t0) / 20)
+        t0 = time.perf_counter()
+        for _ in range(3):
+            b = dense_gls(xy, cv, 0.055, 1e-4)
+        dense.append((time.perf_counter() - t0) / 3)
+        diffs.append(np.hypot(*(a - b)))
+        print(f"  n={len(xy):4d}: Sherman-Morrison {fits[-1]*1e6:8.1f} us, dense {dense[-1]*1e6:10.1f} us, "
+              f"ratio {dense[-1]/fits[-1]:7.1f}x, |diff| {diffs[-1]:.1e} m")
+    assert max(diffs) < 1e-9, "GLS differs from the dense transcription"
+
+
+def accuracy() -> None:
+    print("\nstill legs, 720 samples, true radius 0.055 + N(0, 0.01) m, 400 trials per range")
+    print(f"{'method':>10} {'R_r':>7} {'range':>5} {'bias_los mm':>11} {'RMSE mm':>8} {'sqrt trP mm':>11} {'NEES':>6}")
+    for method, rv in (("gls", 1e-4), ("gls", 1e-2), ("ls", 1e-4), ("centroid", 1e-4)):
+        det = LegDetector(DetectorConfig(centre_method=method, radius_error_var=rv))
+        rng = np.random.default_rng(11)
+        for d in (0.8, 1.6, 2.4, 3.2):
+            rows = []
+            for _ in range(400):
+                b = rng.uniform(-np.pi, np.pi)
+                truth = d * np.array([np.cos(b), np.sin(b)])
+                obs = det.candidates(still_legs_scan(truth, 0.055 + rng.normal(0, 0.01), NOISE, rng))
+                if len(obs) != 1:
+                    continue
+                e = obs[0].centre - truth
+                rows.append((e @ truth / d, e @ e, np.trace(obs[0].covariance),
+                             e @ np.linalg.solve(obs[0].covariance, e)))
+            r = np.array(rows)
+            print(f"{method:>10} {rv:7.0e} {d:5.1f} {r[:, 0].mean()*1e3:11.2f} {np.sqrt(r[:, 1].mean())*1e3:8.2f} "
+                  f"{np.sqrt(r[:, 2].mean())*1e3:11.2f} {r[:, 3].mean():6.2f}")
+
+
+if __name__ == "__main__":
+    timing()
+    accuracy()

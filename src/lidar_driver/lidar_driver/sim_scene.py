@@ -237,16 +237,40 @@ def _line_sensors(**kw: object) -> list[SensorSpec]:
             SensorSpec("lidar3", 16.7, -1.0, 1.9, phase=0.081, **kw)]  # type: ignore[arg-type]
 
 
-def preset(layout: str, kind: str, speed: str = "normal", seed: int = 0, **overrides: object) -> Scenario:
-    """The paper's layouts.  ``overrides`` may name Scenario fields (duration,
-    t0, ...), WalkSpec fields (step_width, n_strides, ...) or SensorSpec fields
-    (applied to every sensor, e.g. range_noise_per_m)."""
+def gait_for_speed(speed: str | float) -> dict[str, float]:
+    """Walk parameters of a named speed, or interpolated (clamped) between the
+    named ones for a speed in m/s."""
+    if isinstance(speed, str):
+        if speed not in SPEEDS:
+            raise ValueError(f"unknown speed {speed!r}; choose one of {tuple(SPEEDS)} or give m/s")
+        return dict(SPEEDS[speed])
+    v = float(speed)
+    if not 0.3 <= v <= 2.0:
+        raise ValueError(f"walking speed must be in [0.3, 2.0] m/s, got {v}")
+    table = sorted(SPEEDS.values(), key=lambda p: p["speed"])
+    xs = [p["speed"] for p in table]
+    out = {k: float(np.interp(v, xs, [p[k] for p in table])) for k in table[0]}
+    out["speed"] = v
+    return out
+
+
+def scene_ranges(scenario: Scenario, sensor_name: str, angles_rad: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Alias of :func:`lidar_driver.simulator.scene_ranges` (the emulator imports it from here)."""
+    from lidar_driver.simulator import scene_ranges as cast
+    return cast(scenario, sensor_name, angles_rad, times)
+
+
+def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0, **overrides: object) -> Scenario:
+    """The paper's layouts.  ``speed`` is 'slow' | 'normal' | 'fast' or m/s.
+    ``overrides`` may name Scenario fields (duration, t0, ...), WalkSpec fields
+    (step_width, n_strides, ...) or SensorSpec fields (applied to every sensor,
+    e.g. range_noise_per_m)."""
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; choose one of {LAYOUTS}")
     if kind not in KINDS:
         raise ValueError(f"unknown kind {kind!r}; choose one of {KINDS}")
-    if speed not in SPEEDS:
-        raise ValueError(f"unknown speed {speed!r}; choose one of {tuple(SPEEDS)}")
+    gait = gait_for_speed(speed)
+    speed_name = speed if isinstance(speed, str) else f"{float(speed):g}mps"
     scen_fields = {f.name for f in dataclasses.fields(Scenario)}
     walk_fields = {f.name for f in dataclasses.fields(WalkSpec)}
     sensor_fields = {f.name for f in dataclasses.fields(SensorSpec)} - {"name", "x", "y", "yaw", "phase"}
@@ -275,7 +299,7 @@ def preset(layout: str, kind: str, speed: str = "normal", seed: int = 0, **overr
 
     walker = cylinder = None
     if kind == "walk":
-        walk.update(SPEEDS[speed])
+        walk.update(gait)
         walk["seed"] = seed
         walk.update(walk_kw)
         if "distance" in walk_kw:
@@ -288,6 +312,6 @@ def preset(layout: str, kind: str, speed: str = "normal", seed: int = 0, **overr
         cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5)
         duration = cylinder.t_end - t0 + 0.5
     scen = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
-                walls=walls, t0=t0, duration=duration, seed=seed, name=f"{layout}_{kind}_{speed}")
+                walls=walls, t0=t0, duration=duration, seed=seed, name=f"{layout}_{kind}_{speed_name}")
     scen.update(scen_kw)
     return Scenario(**scen)  # type: ignore[arg-type]

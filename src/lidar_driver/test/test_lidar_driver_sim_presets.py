@@ -92,3 +92,15 @@ def test_preset_rejects_unknown_names() -> None:
         preset("triangle", "walk", wheels=4)
     assert preset("triangle", "walk", range_noise_per_m=0.0).sensors[1].range_noise_per_m == 0.0
     assert preset("triangle", "walk", n_strides=2).walker.spec.n_walking_steps == 4
+
+
+def test_numeric_speed_and_scene_ranges_alias() -> None:
+    from lidar_driver import sim_scene, simulator
+    scen = preset("triangle", "walk", 1.2)
+    assert scen.walker.spec.speed == 1.2 and scen.walker.spec.step_length == pytest.approx(0.65)
+    assert preset("line", "walk", 1.0).walker.spec.step_length == pytest.approx(0.60)   # midway slow-normal
+    with pytest.raises(ValueError, match="walking speed"):
+        preset("triangle", "walk", 5.0)
+    a = np.linspace(-np.pi, np.pi, 50)
+    t = np.full(a.shape, scen.t0 + 3.0)
+    assert np.array_equal(sim_scene.scene_ranges(scen, "lidar2", a, t), simulator.scene_ranges(scen, "lidar2", a, t))

@@ -140,7 +140,7 @@ def test_replay_truncated_plays_to_damage_and_says_where(tmp_path: Path, ros_con
     broken.write_bytes(data[:cut])
     listener = Listener(ros_context, {"/front/scan": LaserScan})
     try:
-        result = listener.run(str(broken), "--fast", "--wait-subscribers", "30", "--delay", "1")
+        result = listener.run(str(broken), "--topics", "/front/scan", "--fast", "--wait-subscribers", "30", "--delay", "1")
         assert result.returncode == 1
         assert "damaged at byte offset" in result.stderr and str(broken) in result.stderr
         assert listener.got["/front/scan"] == full[:12]

@@ -112,3 +112,20 @@ def test_cli_writes_a_recording_and_rejects_bad_arguments(tmp_path: Path) -> Non
     bad = subprocess.run([str(exe), "--duration", "-1", "-o", str(tmp_path / "x")], capture_output=True,
                          text=True, env=env, timeout=120)
     assert bad.returncode == 2 and "duration" in bad.stderr
+
+
+def test_shipped_scenario_matches_the_simulator() -> None:
+    from itertools import islice
+
+    from lidar_driver.recording import read_scans
+
+    shipped = WS / "data/sim/triangle_normal"
+    scen = preset("triangle", "walk", "normal", seed=0)
+    fresh = list(islice(simulate(scen), 30))
+    stored = [s for _, s in islice(read_scans(shipped), 30)]
+    assert [s.frame_id for s in stored] == [s.frame_id for s in fresh]
+    for a, b in zip(stored, fresh):
+        assert np.array_equal(a.ranges, np.asarray(b.ranges, dtype=np.float32).astype(np.float64))
+    truth = GroundTruth.load(shipped)
+    assert truth.scenario["duration"] == pytest.approx(scen.duration)
+    assert [s["t"] for s in truth.steps] == pytest.approx([s.t for s in scen.walker.steps()])

@@ -1,0 +1,306 @@
+"""gait_fusion_node: all sensors' leg observations -> both legs' smoothed
+trajectories, foot contacts and gait parameters in the reference frame.
+
+Subscribes /<s>/legs/left and /<s>/legs/right (PoseWithCovarianceStamped, see
+leg_detector.observation_msg) for every s in ``sensors``; extrinsics.<s> come
+from the shared parameters and are applied from the next update on when they
+change (multi_calib pushes them).  An update runs every ``hop`` seconds of
+data time (so a replay at any rate gives the same result) and once more when
+the data stop for ``idle_flush`` s.  Publishes (reference frame):
+
+| topic | type | content |
+|---|---|---|
+| /gait/left/path, /gait/right/path | nav_msgs/Path | settled smoothed trajectory (last ``path_length`` poses) |
+| /gait/left/state, /gait/right/state | nav_msgs/Odometry | latest settled position + velocity (twist in the reference orientation) |
+| /gait/steps/left, /gait/steps/right | geometry_msgs/PointStamped | foot contact; stamp = contact time |
+| /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); stamp = contact time |
+| /gait/markers | visualization_msgs/MarkerArray | trajectories (line strips), contacts as diamonds |
+| /diagnostics | diagnostic_msgs/DiagnosticArray | ``gait_fusion: latency`` and counters |
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped, PoseWithCovarianceStamped, Point
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from visualization_msgs.msg import Marker, MarkerArray
+
+from gait_fusion.association import AssociationConfig
+from gait_fusion.gait_parameters import FIELDS, StepParameters, summarise
+from gait_fusion.sliding_window import LiveFusion, LiveUpdate, WindowConfig
+from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother, check_alphas
+from gait_fusion.steps import Contact, StepConfig
+from leg_detector import shared_config as sc
+from leg_detector.observation_msg import observation_from_msg
+from leg_detector.shared_params import declare_shared
+from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from lidar_driver.scan import seconds_to_stamp
+
+SIDES = ("left", "right")
+COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1)}
+
+
+def _stamp(msg_header: Any, t: float) -> None:
+    msg_header.stamp.sec, msg_header.stamp.nanosec = seconds_to_stamp(t)
+
+
+def _alphas_reason(v: Any) -> str | None:
+    try:
+        check_alphas(tuple(float(a) for a in v))
+    except (ValueError, TypeError) as exc:
+        return str(exc)
+    return None
+
+
+class GaitFusionNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gait_fusion", **kwargs)
+        self.params = p = ParameterSet(self)
+        w = WindowConfig()
+        p.declare("window", w.window, "sliding window length W (s)", floating_point_range=float_range(0.5, 60.0))
+        p.declare("hop", w.hop, "smooth every H s of data time", floating_point_range=float_range(0.01, 30.0))
+        p.declare("lag", w.lag, "settling lag: release samples older than newest - lag (s)",
+                  floating_point_range=float_range(0.05, 30.0))
+        p.declare("path_rate_hz", w.path_rate_hz, "rate of the published path samples (Hz)",
+                  floating_point_range=float_range(1.0, 1000.0))
+        p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
+        p.declare("knot_spacing", 0.02, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
+        p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
+                  validator=_alphas_reason)
+        a = AssociationConfig()
+        p.declare("gate", a.gate, "Mahalanobis^2 gate of the side association",
+                  floating_point_range=float_range(1.0, 1000.0))
+        p.declare("max_acceleration", a.max_acceleration, "shin acceleration bound of the association (m/s^2)",
+                  floating_point_range=float_range(1.0, 1000.0))
+        st = StepConfig()
+        p.declare("min_swing_speed", st.min_swing_speed, "smallest swing peak speed (m/s)",
+                  floating_point_range=float_range(0.05, 20.0))
+        p.declare("min_stride_time", st.min_stride_time, "shortest time between two swings of one leg (s)",
+                  floating_point_range=float_range(0.1, 10.0))
+        p.declare("idle_flush", 1.0, "wall seconds without data before the final update (s)",
+                  floating_point_range=float_range(0.1, 60.0))
+        self.shared = declare_shared(p, self, self._on_shared)
+        self.live = self._build_live()
+        self.live.set_poses(self._poses())
+        p.on_change(self._on_own_change)
+        self.ref = self.shared.reference_sensor
+        self.pub_path = {s: self.create_publisher(Path, f"/gait/{s}/path", 10) for s in SIDES}
+        self.pub_state = {s: self.create_publisher(Odometry, f"/gait/{s}/state", 10) for s in SIDES}
+        self.pub_step = {s: self.create_publisher(PointStamped, f"/gait/steps/{s}", 10) for s in SIDES}
+        self.pub_params = self.create_publisher(DiagnosticArray, "/gait/parameters", 10)
+        self.pub_markers = self.create_publisher(MarkerArray, "/gait/markers", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        for s in self.shared.sensors:
+            for side in SIDES:
+                self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
+                                         lambda m, side=side: self._on_leg(m, side), 100)
+        self.paths: dict[str, list[PoseStamped]] = {s: [] for s in SIDES}
+        self.released_steps: list[StepParameters] = []
+        self.contacts: list[Contact] = []
+        self.last_update_t = -math.inf
+        self.last_rx = time.monotonic()
+        self.flushed = True
+        self.rejected = 0
+        self.create_timer(0.1, self._on_idle_check)
+        self.get_logger().info(f"gait fusion of {self.shared.sensors} in frame {self.ref!r}")
+
+    # ------------------------------------------------------------ parameters
+    def _build_live(self) -> LiveFusion:
+        g = self.params.get
+        try:
+            cfg = WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"))
+            smoother = SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing"))
+            assoc = AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration"))
+            steps = StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time"))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        return LiveFusion(cfg, smoother, assoc, steps)
+
+    def _poses(self) -> dict[str, Any]:
+        out = {}
+        for s in self.shared.sensors:
+            try:
+                out[s] = self.shared.pose_of(s)
+            except KeyError:
+                pass
+        return out
+
+    def _on_shared(self, shared: sc.SharedConfig) -> None:
+        self.shared = shared
+        self.live.set_poses(self._poses())
+        self.get_logger().info(f"extrinsics now known for {sorted(self._poses())}")
+
+    def _on_own_change(self, changed: dict[str, Any]) -> None:
+        own = {"window", "hop", "lag", "path_rate_hz", "knot_spacing", "alphas", "gate", "max_acceleration",
+               "min_swing_speed", "min_stride_time"}
+        if not own & set(changed):
+            return
+        try:
+            new = self._build_live()
+        except ParameterError as exc:
+            self.get_logger().error(f"parameters not applied: {exc}")
+            return
+        new.set_poses(self._poses())
+        new._rows, new.horizon, new.contacts = self.live._rows, self.live.horizon, self.live.contacts
+        new._released_steps = self.live._released_steps
+        self.live = new
+
+    # -------------------------------------------------------------- data path
+    def _on_leg(self, msg: PoseWithCovarianceStamped, side: str) -> None:
+        try:
+            obs = observation_from_msg(msg, side)
+        except (ValueError, IndexError) as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"leg observation rejected: {exc}", throttle_duration_sec=5.0)
+            return
+        cov = obs.covariance
+        if not (np.all(np.isfinite(obs.centre)) and np.all(np.isfinite(cov)) and cov[0, 0] > 0
+                and np.linalg.det(cov) > 0 and obs.sensor in self.shared.sensors):
+            self.rejected += 1
+            self.get_logger().warning(f"leg observation from {obs.sensor!r} rejected: not a known sensor or "
+                                      f"covariance not positive definite ({cov.tolist()})",
+                                      throttle_duration_sec=5.0)
+            return
+        self.live.add(obs)
+        self.last_rx = time.monotonic()
+        self.flushed = False
+        if not np.isfinite(self.last_update_t):
+            self.last_update_t = obs.t
+        if self.live.newest - self.last_update_t >= self.live.cfg.hop:
+            self.last_update_t = self.live.newest
+            self._update(final=False)
+
+    def _on_idle_check(self) -> None:
+        if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
+            self._update(final=True)
+            self.flushed = True
+
+    def _update(self, final: bool) -> None:
+        t0 = time.perf_counter()
+        try:
+            u = self.live.update(final=final)
+        except ValueError as exc:
+            self.get_logger().error(f"update failed, data kept: {exc}", throttle_duration_sec=5.0)
+            return
+        if u is None:
+            return
+        steps = u.steps + (self.live.flush() if final else [])
+        compute = time.perf_counter() - t0
+        self._publish_legs(u)
+        self._publish_contacts(u.contacts)
+        self._publish_steps(steps)
+        self._publish_markers()
+        self._publish_diagnostics(u, steps, compute)
+
+    # -------------------------------------------------------------- publishing
+    def _publish_legs(self, u: LiveUpdate) -> None:
+        cap = int(self.params.get("path_length"))
+        for side, leg in u.legs.items():
+            if not len(leg.t):
+                continue
+            for t, p in zip(leg.t, leg.position):
+                ps = PoseStamped()
+                ps.header.frame_id = self.ref
+                _stamp(ps.header, float(t))
+                ps.pose.position.x, ps.pose.position.y = float(p[0]), float(p[1])
+                ps.pose.orientation.w = 1.0
+                self.paths[side].append(ps)
+            del self.paths[side][:-cap]
+            path = Path()
+            path.header.frame_id = self.ref
+            path.header.stamp = self.paths[side][-1].header.stamp
+            path.poses = self.paths[side]
+            self.pub_path[side].publish(path)
+            odo = Odometry()
+            odo.header.frame_id = self.ref
+            odo.child_frame_id = f"gait/{side}"  # oriented as the reference frame
+            _stamp(odo.header, float(leg.t[-1]))
+            odo.pose.pose.position.x, odo.pose.pose.position.y = map(float, leg.position[-1])
+            odo.pose.pose.orientation.w = 1.0
+            odo.twist.twist.linear.x, odo.twist.twist.linear.y = map(float, leg.velocity[-1])
+            self.pub_state[side].publish(odo)
+
+    def _publish_contacts(self, contacts: list[Contact]) -> None:
+        for c in contacts:
+            msg = PointStamped()
+            msg.header.frame_id = self.ref
+            _stamp(msg.header, c.t)
+            msg.point.x, msg.point.y = c.x, c.y
+            self.pub_step[c.side].publish(msg)
+            self.contacts.append(c)
+
+    def _publish_steps(self, steps: list[StepParameters]) -> None:
+        if not steps:
+            return
+        self.released_steps += steps
+        arr = DiagnosticArray()
+        _stamp(arr.header, steps[-1].t)
+        for s in steps:
+            values = [KeyValue(key=k, value=str(getattr(s, k))) for k in FIELDS]
+            arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/step/{s.side}",
+                                               message=f"step {len(self.released_steps)}", hardware_id=self.ref,
+                                               values=values))
+        walk = summarise(self.released_steps)
+        arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/walk", message="so far",
+                                           hardware_id=self.ref,
+                                           values=[KeyValue(key=k, value=str(v)) for k, v in walk.as_dict().items()]))
+        self.pub_params.publish(arr)
+
+    def _publish_markers(self) -> None:
+        out = MarkerArray()
+        for i, side in enumerate(SIDES):
+            if not self.paths[side]:
+                continue
+            m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=i, ns="gait/trajectory")
+            m.header.frame_id = self.ref
+            m.header.stamp = self.paths[side][-1].header.stamp
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.01
+            m.color.r, m.color.g, m.color.b = COLOURS[side]
+            m.color.a = 1.0
+            m.points = [ps.pose.position for ps in self.paths[side][::2]]
+            out.markers.append(m)
+        for j, c in enumerate(self.contacts[-200:]):
+            m = Marker(type=Marker.CUBE, action=Marker.ADD, id=j, ns="gait/contacts")  # a cube on its edge: a diamond
+            m.header.frame_id = self.ref
+            _stamp(m.header, c.t)
+            m.pose.position = Point(x=c.x, y=c.y, z=0.0)
+            m.pose.orientation.z, m.pose.orientation.w = math.sin(math.pi / 8), math.cos(math.pi / 8)
+            m.scale.x = m.scale.y = 0.06
+            m.scale.z = 0.01
+            m.color.r, m.color.g, m.color.b = COLOURS[c.side]
+            m.color.a = 1.0
+            out.markers.append(m)
+        self.pub_markers.publish(out)
+
+    def _publish_diagnostics(self, u: LiveUpdate, steps: list[StepParameters], compute: float) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        settled = max((leg.t[-1] for leg in u.legs.values() if len(leg.t)), default=math.nan)
+        contact_latency = max((now - c.t for c in u.contacts), default=math.nan)
+        values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
+                  "contact_to_step_s": contact_latency, "compute_s": compute,
+                  "buffered_observations": len(self.live._rows), "dropped": u.dropped, "relabelled": u.relabelled,
+                  "rejected_messages": self.rejected, "steps": len(self.released_steps),
+                  "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics)}
+        level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
+        msg = "waiting for extrinsics of " + ",".join(u.waiting_for_extrinsics) if u.waiting_for_extrinsics else "ok"
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(level=level, name="gait_fusion: latency", message=msg,
+                                           hardware_id=self.ref,
+                                           values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(GaitFusionNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

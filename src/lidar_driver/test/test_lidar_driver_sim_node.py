@@ -61,3 +61,32 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("layout", value="square")])
     with pytest.raises(ParameterError, match="publish_clock"):
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])
+
+
+def test_clock_rate_and_looping(ros_context: object) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    overrides = [Parameter("duration", value=0.5), Parameter("publish_clock", value=True),
+                 Parameter("rate", value=2.0), Parameter("kind", value="calib")]
+    sim = SimLidarNode(context=ros_context, parameter_overrides=overrides)
+    listener = Node("listener", context=ros_context)
+    stamps: list[float] = []
+    clocks: list[float] = []
+    listener.create_subscription(LaserScan, "/lidar2/scan", lambda m: stamps.append(scan_from_msg(m).stamp),
+                                 qos_profile_sensor_data)
+    listener.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9), 10)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(listener)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and len(stamps) < 14:
+        ex.spin_once(timeout_sec=0.05)
+    ex.shutdown()
+    sim.destroy_node()
+    listener.destroy_node()
+    assert len(stamps) >= 14                      # 4 whole turns per 0.5 s pass: at least 3 passes
+    gaps = np.diff(stamps)
+    assert np.all(gaps > 0)                       # stamps keep increasing across passes
+    # within a pass turns are 0.1 s apart; across a pass boundary the gap is 0.5 - 0.3 = 0.2 s
+    assert set(np.round(gaps, 2)) <= {0.1, 0.2}
+    assert clocks and clocks[-1] >= stamps[-1] + 0.1 - 0.01   # published after the turn ended, on /clock

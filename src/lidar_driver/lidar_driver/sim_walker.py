@@ -10,9 +10,9 @@ Each leg's forward coordinate is a quintic Hermite spline through knots
 (time, position, velocity, acceleration): heel strike (HS), mid-stance (MS),
 toe-off (TO), mid-swing (MSW) and rest knots.  The MS and MSW knots carry zero
 acceleration and the velocity that makes each half-interval exactly the
-integral of a cubic velocity Hermite, so velocity is C1 and the speed minimum
-of each stance sits at its MS knot (each half is monotone): that instant is the
-foot contact, exactly.  Lateral motion: ``±step_width/2`` plus a small outward
+integral of a cubic velocity Hermite, so velocity is C1 and each half is
+monotone.  The foot contact is the instant of minimum shin speed within the
+stance (found numerically), or the instant the shin comes to rest at the end.  Lateral motion: ``±step_width/2`` plus a small outward
 swing arc, on the same knots.
 """
 from __future__ import annotations
@@ -126,6 +126,18 @@ class StepTruth:
     step_time: float
     stride_time: float
     step_width: float
+
+
+@dataclass
+class _Timeline:
+    """Footfall k = 1..n (0 = standing): heel-strike time, forward anchor, half width."""
+
+    durations: np.ndarray
+    hs: np.ndarray
+    anchor: np.ndarray
+    widths: np.ndarray
+    t_go: float
+    stop_half: float
 
 
 @dataclass
@@ -274,87 +286,80 @@ class Walker:
     def _build(self) -> None:
         spec = self.spec
         rng = np.random.default_rng(spec.seed)
-        n_walk = spec.n_walking_steps
-        n = n_walk + 1                           # + closing step
+        n = spec.n_walking_steps + 1                 # + the closing step
         cv = spec.variability
         durations = spec.step_time * (1.0 + cv * rng.standard_normal(n + 3))
         lengths = spec.step_length * (1.0 + cv * rng.standard_normal(n))
-        lengths[-1] *= 0.5                       # closing step: half a step, then stand
+        lengths[-1] *= 0.5                           # closing step: half a step, then stand
         widths = spec.step_width / 2.0 + cv * spec.step_width * rng.standard_normal(n)
-        beta = spec.stance_fraction
-        c = spec.stance_creep
-        vb, alpha = steady_boundary(spec)
-        other = {"left": "right", "right": "left"}
-        first = spec.first_side
-        side_of = [first if k % 2 == 1 else other[first] for k in range(n + 1)]   # footfall k = 1..n
         t_go = self.t0 + spec.standing_before
-        swing_time = [2.0 * (1.0 - beta) * 0.5 * (durations[k] + durations[k + 1]) for k in range(n + 2)]
-        hs = np.empty(n + 1)                     # heel-strike times, footfall 1..n
+        hs = np.empty(n + 1)                         # heel-strike times of footfalls 1..n
         hs[0] = t_go
-        hs[1] = t_go + swing_time[1]
+        hs[1] = t_go + (1.0 - spec.stance_fraction) * (durations[1] + durations[2])
         for k in range(2, n + 1):
             hs[k] = hs[k - 1] + durations[k]
-        anchor = np.concatenate(([0.0], np.cumsum(lengths)))   # u of footfall k (0 = standing)
-        lateral_sign = {"left": 1.0, "right": -1.0}
-        stop_half = beta * spec.step_time
-        self._t_rest_end = float(hs[n] + stop_half)
-
-        knots = {s: _Knots() for s in SIDES}
-        stances: list[Stance] = []
-        self._boundary: dict[tuple[str, int], float] = {}
-
-        def lat(k: int, side: str) -> float:
-            return lateral_sign[side] * (spec.step_width / 2.0 if k == 0 else widths[k - 1])
-
+        timeline = _Timeline(durations=durations, hs=hs, anchor=np.concatenate(([0.0], np.cumsum(lengths))),
+                             widths=np.concatenate(([spec.step_width / 2.0], widths)), t_go=t_go,
+                             stop_half=spec.stance_fraction * spec.step_time)
+        self._t_rest_end = float(hs[n] + timeline.stop_half)
+        other = {"left": "right", "right": "left"}
+        side_of = [spec.first_side if k % 2 == 1 else other[spec.first_side] for k in range(n + 1)]
+        knots: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        pending: list[tuple[str, float, float, float | None]] = []
         for side in SIDES:
-            kn = knots[side]
-            sign = lateral_sign[side]
             feet = [k for k in range(1, n + 1) if side_of[k] == side]
-            leader = side == first
-            w0 = lat(0, side)
-            kn.add(self.t0 - 1.0, (0.0, 0.0, 0.0), (w0, 0.0, 0.0))
-            kn.add(t_go, (0.0, 0.0, 0.0), (w0, 0.0, 0.0))
-            prev_t, prev_u, prev_v, prev_a, prev_w = t_go, 0.0, 0.0, 0.0, w0
-            if not leader:
-                # standing stance of the trailing leg: creep c/2 until its toe-off
-                t_off = hs[1] + (2 * beta - 1) * durations[2]
-                u_off, v_off, a_off = c / 2.0, vb, alpha
-                self._mid(kn, prev_t, t_off, prev_u, u_off, prev_v, v_off, prev_a, a_off, w0, w0, 0.0)
-                kn.add(t_off, (u_off, v_off, a_off), (w0, 0.0, 0.0))
-                stances.append(Stance(side, self.t0, t_off, ("rest", t_go)))  # type: ignore[arg-type]
-                prev_t, prev_u, prev_v, prev_a = t_off, u_off, v_off, a_off
-            else:
-                stances.append(Stance(side, self.t0, t_go, ("rest", t_go)))  # type: ignore[arg-type]
-            for j, k in enumerate(feet):
-                last = j == len(feet) - 1
-                u_on = anchor[k] - c / 2.0
-                v_on, a_on = vb, -alpha
-                w_on = lat(k, side)
-                self._mid(kn, prev_t, hs[k], prev_u, u_on, prev_v, v_on, prev_a, a_on, prev_w, w_on,
-                          sign * spec.swing_arc)
-                kn.add(hs[k], (u_on, v_on, a_on), (w_on, 0.0, 0.0))
-                if last:
-                    t_rest = hs[k] + stop_half
-                    self._mid(kn, hs[k], t_rest, u_on, anchor[k], v_on, 0.0, a_on, 0.0, w_on, w_on, 0.0)
-                    kn.add(t_rest, (anchor[k], 0.0, 0.0), (w_on, 0.0, 0.0))
-                    kn.add(self.t_end + 1.0, (anchor[k], 0.0, 0.0), (w_on, 0.0, 0.0))
-                    stances.append(Stance(side, float(hs[k]), self.t_end, ("rest", t_rest)))  # type: ignore[arg-type]
-                    break
-                t_off = hs[k] + beta * (durations[k + 1] + durations[k + 2])
-                u_off, v_off, a_off = anchor[k] + c / 2.0, vb, alpha
-                self._mid(kn, hs[k], t_off, u_on, u_off, v_on, v_off, a_on, a_off, w_on, w_on, 0.0)
-                kn.add(t_off, (u_off, v_off, a_off), (w_on, 0.0, 0.0))
-                stances.append(Stance(side, float(hs[k]), float(t_off), ("min", 0.0)))  # type: ignore[arg-type]
-                prev_t, prev_u, prev_v, prev_a, prev_w = t_off, u_off, v_off, a_off, w_on
-        self._knots = {s: knots[s].arrays() for s in SIDES}
-        resolved = []
-        for st in stances:
-            kind, t_rest = st.contact  # type: ignore[misc]
-            t_c = t_rest if kind == "rest" else self._min_speed_time(st.side, st.t_on, st.t_off)
-            contact = self._contact_at(st.side, t_c)
-            resolved.append(Stance(st.side, st.t_on, st.t_off, contact))
+            kn, stances = self._leg_knots(side, feet, timeline)
+            knots[side] = kn.arrays()
+            pending += stances
+        self._knots = knots
+        resolved = [Stance(side, t_on, t_off, self._contact_at(
+            side, t_rest if t_rest is not None else self._min_speed_time(side, t_on, t_off)))
+            for side, t_on, t_off, t_rest in pending]
         self._stances = sorted(resolved, key=lambda s: s.contact.t)
         self._check_physical()
+
+    def _leg_knots(self, side: str, feet: list[int], tl: "_Timeline"
+                   ) -> tuple[_Knots, list[tuple[str, float, float, float | None]]]:
+        """Knots of one leg: rest, (trailing leg: creep to toe-off), then per
+        footfall swing -> heel strike -> stance -> toe-off, and rest after the last.
+        Returns the knots and the stances as (side, t_on, t_off, rest time or None)."""
+        spec = self.spec
+        beta, c = spec.stance_fraction, spec.stance_creep
+        vb, alpha = steady_boundary(spec)
+        sign = 1.0 if side == "left" else -1.0
+        kn = _Knots()
+        stances: list[tuple[str, float, float, float | None]] = []
+        w0 = sign * tl.widths[0]
+        kn.add(self.t0 - 1.0, (0.0, 0.0, 0.0), (w0, 0.0, 0.0))
+        kn.add(tl.t_go, (0.0, 0.0, 0.0), (w0, 0.0, 0.0))
+        prev = (tl.t_go, 0.0, 0.0, 0.0, w0)                          # t, u, v, a, w
+        if side != spec.first_side:                                 # trailing leg creeps c/2 until toe-off
+            t_off = tl.hs[1] + (2 * beta - 1) * tl.durations[2]
+            self._mid(kn, tl.t_go, t_off, 0.0, c / 2.0, 0.0, vb, 0.0, alpha, w0, w0, 0.0)
+            kn.add(t_off, (c / 2.0, vb, alpha), (w0, 0.0, 0.0))
+            stances.append((side, self.t0, t_off, tl.t_go))
+            prev = (t_off, c / 2.0, vb, alpha, w0)
+        else:
+            stances.append((side, self.t0, tl.t_go, tl.t_go))
+        for j, k in enumerate(feet):
+            t_on, u_on, w_on = float(tl.hs[k]), tl.anchor[k] - c / 2.0, sign * tl.widths[k]
+            self._mid(kn, prev[0], t_on, prev[1], u_on, prev[2], vb, prev[3], -alpha, prev[4], w_on,
+                      sign * spec.swing_arc)
+            kn.add(t_on, (u_on, vb, -alpha), (w_on, 0.0, 0.0))
+            if j == len(feet) - 1:                                  # last footfall: come to rest on it
+                t_rest = t_on + tl.stop_half
+                self._mid(kn, t_on, t_rest, u_on, tl.anchor[k], vb, 0.0, -alpha, 0.0, w_on, w_on, 0.0)
+                kn.add(t_rest, (tl.anchor[k], 0.0, 0.0), (w_on, 0.0, 0.0))
+                kn.add(self.t_end + 1.0, (tl.anchor[k], 0.0, 0.0), (w_on, 0.0, 0.0))
+                stances.append((side, t_on, self.t_end, t_rest))
+                break
+            t_off = t_on + beta * (tl.durations[k + 1] + tl.durations[k + 2])
+            u_off = tl.anchor[k] + c / 2.0
+            self._mid(kn, t_on, t_off, u_on, u_off, vb, vb, -alpha, alpha, w_on, w_on, 0.0)
+            kn.add(t_off, (u_off, vb, alpha), (w_on, 0.0, 0.0))
+            stances.append((side, t_on, float(t_off), None))
+            prev = (float(t_off), u_off, vb, alpha, w_on)
+        return kn, stances
 
     def _mid(self, kn: _Knots, ta: float, tb: float, ua: float, ub: float, va: float, vb: float,
              aa: float, ab: float, wa: float, wb: float, arc: float) -> float:

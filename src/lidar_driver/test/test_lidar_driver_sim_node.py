@@ -42,7 +42,8 @@ def test_live_scans_from_every_sensor_follow_the_convention(ros_context: object)
     for name, scans in got.items():
         spec = sim.scenario.sensor(name)
         stamps = np.array([s.stamp for s in scans])
-        assert np.all(np.diff(stamps) == pytest.approx(0.1, abs=0.005))   # consecutive turns, jitter 0.2 ms
+        turns = np.diff(stamps) / 0.1                  # whole turns apart (best effort may drop one); jitter 0.2 ms
+        assert np.all(turns > 0.5) and np.abs(turns - np.round(turns)).max() < 0.05
         assert stamps[-1] < now and now - stamps[-1] < 5.0                  # stamped on the ROS clock
         for s in scans:
             assert s.frame_id == name and s.size == 720
@@ -87,6 +88,8 @@ def test_clock_rate_and_looping(ros_context: object) -> None:
     assert len(stamps) >= 14                      # 4 whole turns per 0.5 s pass: at least 3 passes
     gaps = np.diff(stamps)
     assert np.all(gaps > 0)                       # stamps keep increasing across passes
-    # within a pass turns are 0.1 s apart; across a pass boundary the gap is 0.5 - 0.3 = 0.2 s
-    assert set(np.round(gaps, 2)) <= {0.1, 0.2}
+    # within a pass turns are 0.1 s apart, across a pass boundary 0.5 - 0.3 = 0.2 s: always whole
+    # turns (best-effort delivery may drop a scan), never the partial turn a wrong offset would give
+    turns = gaps / 0.1
+    assert np.abs(turns - np.round(turns)).max() < 0.05
     assert clocks and clocks[-1] >= stamps[-1] + 0.1 - 0.01   # published after the turn ended, on /clock

@@ -82,6 +82,13 @@ class _LegTrack:
         cov = p1 + p_v * dt**2 + np.eye(2) * (0.5 * cfg.max_acceleration * dt**2) ** 2
         return pred, cov
 
+    def distance(self, t: float, c: np.ndarray, pred: tuple[np.ndarray, np.ndarray] | None) -> float:
+        """Euclidean distance to the nearer of the constant-velocity prediction and
+        the last position (a leg starting or ending a swing)."""
+        if pred is None:
+            return np.inf
+        return float(min(np.hypot(*(c - pred[0])), np.hypot(*(c - self.history[-1][1]))))
+
     def accept(self, t: float, c: np.ndarray, p: np.ndarray, horizon: float) -> None:
         self.history.append((t, c, p))
         while len(self.history) > 2 and t - self.history[1][0] > horizon:
@@ -113,7 +120,7 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
         d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
         own = int(side[i])
         if own == UNKNOWN:
-            e = {s: np.inf if pred[s] is None else float(np.hypot(*(c - pred[s][0]))) for s in (LEFT, RIGHT)}
+            e = {s: tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)}
             best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
             if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
                 side[i] = best

@@ -36,6 +36,10 @@ class StepConfig:
     rest_time: float = 0.3
     rest_motion: float = 0.03
     settle_distance: float = 0.003
+    valley_level: float = 0.2
+    """> 0: contact time = midpoint of the valley at this fraction of the way
+    from the minimum up to the lower neighbouring peak (robust for the flat
+    stance minimum); 0: the refined argmin itself."""
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
@@ -43,6 +47,8 @@ class StepConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
+        if not 0.0 <= self.valley_level < 1.0:
+            raise ValueError(f"step detection valley_level must be in [0, 1), got {self.valley_level}")
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,22 @@ def refine_minimum(t: np.ndarray, speed: np.ndarray, i: np.ndarray) -> np.ndarra
     return t[i] + np.clip(shift, -1.0, 1.0) * (t[1] - t[0])
 
 
+def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.ndarray,
+                  level: float) -> np.ndarray:
+    """Midpoint of the two crossings of ``v_min + level (v_peak - v_min)`` around
+    each minimum (crossings linearly interpolated between samples)."""
+    out = np.empty(len(idx))
+    for k, (i, a, b) in enumerate(zip(idx, peaks[:-1], peaks[1:])):
+        v_min = speed[i]
+        thr = v_min + level * (min(speed[a], speed[b]) - v_min)
+        left = i - np.flatnonzero(speed[a:i + 1][::-1] > thr)[0]  # first sample above thr going back
+        right = i + np.flatnonzero(speed[i:b + 1] > thr)[0]
+        tl = t[left] + (thr - speed[left]) / (speed[left + 1] - speed[left]) * (t[left + 1] - t[left])
+        tr = t[right - 1] + (thr - speed[right - 1]) / (speed[right] - speed[right - 1]) * (t[right] - t[right - 1])
+        out[k] = 0.5 * (tl + tr)
+    return out
+
+
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
                     t_from: float | None = None, t_to: float | None = None) -> list[Contact]:
     """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline)."""
@@ -96,7 +118,8 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         return []
     speed = np.linalg.norm(traj.velocity(t), axis=1)
     peaks = swing_peaks(t, speed, cfg)
-    tc = refine_minimum(t, speed, contact_indices(speed, peaks))
+    idx = contact_indices(speed, peaks)
+    tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
     out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]

@@ -312,6 +312,7 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5)
         duration = cylinder.t_end - t0 + 0.5
     scen = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
-                walls=walls, t0=t0, duration=duration, seed=seed, name=f"{layout}_{kind}" + (f"_{speed_name}" if kind == "walk" else ""))
+                walls=walls, t0=t0, duration=duration, seed=seed,
+                name=f"{layout}_{kind}" + (f"_{speed_name}" if kind == "walk" else ""))
     scen.update(scen_kw)
     return Scenario(**scen)  # type: ignore[arg-type]

@@ -7,7 +7,8 @@ Every node is its own process (the packages' console scripts), each given
 ``--ros-args --params-file <config> -r __node:=<name>``.  Consumers start
 first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib``),
 then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
-``<s>_driver`` on serial ports, or ``replay``).  Output lines are prefixed
+``<s>_driver`` on serial ports, or ``replay``) once every scan and leg topic
+has its subscriber (``--ready-timeout``), so a replay loses no data.  Output lines are prefixed
 with the node name.  Ctrl-C (or SIGTERM) sends SIGINT to every child, waits,
 then escalates to SIGTERM and SIGKILL; the drivers stop their motors on
 SIGINT.  A child that exits with a non-zero code brings the graph down and
@@ -24,7 +25,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -41,6 +42,8 @@ class NodeSpec:
     name: str
     command: list[str]
     env: dict[str, str] = field(default_factory=dict)
+    source: bool = False
+    """a data source: started only once the consumers are subscribed"""
 
 
 def load_config(path: Path) -> dict[str, Any]:
@@ -86,9 +89,9 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
     if not rate > 0:
         raise ValueError(f"--rate {rate}: must be > 0")
 
-    def node(pkg: str, exe: str, name: str, *extra: str, args: Sequence[str] = ()) -> NodeSpec:
+    def node(pkg: str, exe: str, name: str, *extra: str, args: Sequence[str] = (), source: bool = False) -> NodeSpec:
         ros = ["--ros-args", "--params-file", str(config_path), "-r", f"__node:={name}", *extra]
-        return NodeSpec(name, [resolve(pkg, exe), *args, *ros])
+        return NodeSpec(name, [resolve(pkg, exe), *args, *ros], source=source)
 
     specs = [node("leg_detector", "leg_detector_node", f"{s}_legs", "-p", f"sensor:={s}") for s in sensors]
     specs.append(node("gait_fusion", "gait_fusion_node", "gait_fusion"))
@@ -96,24 +99,52 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
         specs.append(node("multi_calib", "calib_node", "multi_calib"))
     if source == "sim":
         extra = ("-p", f"rate:={rate}", "-p", "publish_clock:=true") if rate != 1.0 else ()
-        specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", *extra))
+        specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", *extra, source=True))
     elif source in ("emulator", "serial"):
         pty_dir = run_dir or Path(tempfile.mkdtemp(prefix="gait_graph_"))
         for s in sensors:
             extra = ["-p", f"frame_id:={s}", "-p", f"topic_name:=/{s}/scan"]
             if source == "emulator":
                 link = pty_dir / f"{s}.pty"
-                specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", args=["--link", str(link)]))
+                specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", args=["--link", str(link)],
+                                  source=True))
                 extra += ["-p", f"serial_port:={link}"]
-            specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", *extra))
+            specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", *extra, source=True))
     elif source.startswith("replay:") and len(source) > len("replay:"):
         recording = source.split(":", 1)[1]
         if not Path(recording).exists():
             raise ValueError(f"recording {recording} does not exist")
-        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate)]))
+        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate)], source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")
     return specs
+
+
+def consumer_topics(sensors: Sequence[str]) -> list[str]:
+    """The topics the consumers subscribe: each detector its scan, the fusion every leg."""
+    return [f"/{s}/scan" for s in sensors] + [f"/{s}/legs/{side}" for s in sensors for side in ("left", "right")]
+
+
+def wait_for_subscribers(topics: Sequence[str], timeout: float, stop: threading.Event) -> list[str]:
+    """Wait (graph events, polled) until every topic has a subscriber; the topics
+    still without one after ``timeout`` s (empty: all ready)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        node = rclpy.create_node("gait_graph", context=context, start_parameter_services=False)
+        deadline = time.monotonic() + timeout
+        lonely = list(topics)
+        while lonely and not stop.is_set() and time.monotonic() < deadline:
+            lonely = [t for t in lonely if node.count_subscribers(t) == 0]
+            if lonely:
+                stop.wait(0.05)
+        node.destroy_node()
+        return lonely
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 class Supervisor:
@@ -136,8 +167,12 @@ class Supervisor:
         for line in stream:
             self.say(name, line)
 
-    def start(self) -> None:
+    def start(self, before_source: Callable[[], None] | None = None) -> None:
+        """Start every child in order; ``before_source`` runs once before the first source."""
         for spec in self.specs:
+            if spec.source and before_source is not None:
+                before_source()
+                before_source = None
             if self.stop.is_set():
                 return
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0", **spec.env}
@@ -204,6 +239,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--calib", action="store_true", help="also run the calibration node")
     p.add_argument("--rate", type=float, default=1.0, help="replay / simulation speed factor")
     p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
+    p.add_argument("--ready-timeout", type=float, default=30.0,
+                   help="wait up to this many seconds for the consumers' subscriptions before starting the source")
     p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
     return p.parse_args(list(argv))
 
@@ -228,8 +265,19 @@ def main(args: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    def consumers_ready() -> None:
+        if opts.ready_timeout <= 0:
+            return
+        t0 = time.monotonic()
+        lonely = wait_for_subscribers(consumer_topics(sensors_of(load_config(opts.config.resolve()))),
+                                      opts.ready_timeout, sup.stop)
+        if lonely:
+            sup.say("gait_graph", f"no subscriber on {lonely} after {opts.ready_timeout} s; starting the source anyway")
+        elif not sup.stop.is_set():
+            sup.say("gait_graph", f"consumers subscribed after {time.monotonic() - t0:.1f} s; starting the source")
+
     try:
-        sup.start()
+        sup.start(consumers_ready)
     except RuntimeError as exc:
         sup.say("gait_graph", str(exc))
         sup.shutdown()

@@ -1,0 +1,112 @@
+"""Accuracy against simulator truth: scans of the paper's layouts through the
+real detector, fusion, smoother and step detection (gait_fusion.gait_pipeline),
+scored by gait_fusion.evaluation against lidar_driver.sim_walker's exact
+contacts and GAITRite step parameters.
+
+Tolerances.  The detector's leg centres have ~1-3 mm error per observation
+(NEES ~ 2, bench_leg_detector); the spline over ~30 observations/s averages it
+to the ~1-2 mm trajectory RMSE asserted below (5 mm bound: 2.5x the measured
+figure, the 99 % range of an RMSE over ~9 steps' worth of independent stance
+segments).  A contact's position error is the trajectory error plus the stance
+speed (~0.2 m/s) times the contact-time error (~20-30 ms): ~6 mm, so a step
+length (difference of two contacts) ~8 mm std; the issue's 10 mm goal is the
+bound.  Walking distance is one difference of two contacts along the walk:
+same ~8 mm, the goal 30 mm bound is 3.5 sigma."""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gait_fusion.evaluation import match, score, sim_setup
+from gait_fusion.gait_offline import main as gait_offline
+from gait_fusion.gait_pipeline import run
+from lidar_driver.sim_scene import preset
+from lidar_driver.simulator import simulate
+
+STEP_GOAL = 0.010
+DISTANCE_GOAL = 0.03
+
+
+def _run(layout: str, speed: str, sensors=None, seed: int = 2, **kw):
+    sc = preset(layout, "walk", speed, seed=seed, **kw)
+    shared, to_ref = sim_setup(sc, sensors)
+    result = run((s for s in simulate(sc) if s.frame_id in shared.sensors), shared)
+    return score(result.steps, result.trajectories, sc.walker, to_ref), result
+
+
+@pytest.mark.parametrize("speed", ["slow", "normal", "fast"])
+def test_triangle_three_lidars(speed):
+    s, _ = _run("triangle", speed)
+    assert s.false_steps == 0
+    # every contact except, at most, the first one after gait initiation
+    # (its swing starts from standing legs the side classifier has not labelled)
+    assert s.detected >= s.true_contacts - 1, s
+    for side in ("left", "right"):
+        assert s.step_length_rmse[side] <= STEP_GOAL, (side, s.step_length_rmse)
+        assert s.trajectory_rmse[side] < 0.005, s.trajectory_rmse
+        assert s.step_width_rmse[side] < STEP_GOAL
+    assert s.contact_time_rmse < 0.05  # ~20-30 ms measured; a tenth of a step time
+    assert abs(s.walking_distance_error) < DISTANCE_GOAL
+
+
+def test_one_lidar_against_three_on_the_same_walk():
+    three, _ = _run("triangle", "normal")
+    one, _ = _run("triangle", "normal", sensors=["lidar1"])
+    # Fig. 10/11: the fused system is at least as good; the trajectory is clearly
+    # better (three sensors see each leg three times as often, from three sides)
+    for side in ("left", "right"):
+        assert three.trajectory_rmse[side] < one.trajectory_rmse[side]
+    assert np.mean(list(three.step_length_rmse.values())) <= np.mean(list(one.step_length_rmse.values()))
+
+
+def test_line_layout_20_m_walking_distance():
+    s, result = _run("line", "normal")
+    assert s.false_steps == 0
+    assert abs(s.walking_distance_error) <= DISTANCE_GOAL, s.walking_distance_error
+    assert result.summary["both"].walking_distance > 17.0  # first to last detected contact of a 20 m walk
+    for side in ("left", "right"):
+        assert s.step_length_rmse[side] <= STEP_GOAL
+
+
+def test_gait_offline_on_the_shipped_recording(tmp_path):
+    """One command over data/sim/triangle_normal: outputs exist and agree with truth.json."""
+    root = __import__("pathlib").Path(__file__).resolve().parents[3]
+    bag = root / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
+    if not bag.exists():
+        pytest.skip("shipped recording not present")
+    out = tmp_path / "out"
+    assert gait_offline([str(bag), "--params", str(root / "config" / "triangle.yaml"), "-o", str(out), "--quiet"]) == 0
+    for name in ("steps.csv", "trajectories.csv", "summary.json", "gait.png"):
+        assert (out / name).stat().st_size > 0
+    truth = json.loads((bag.parent / "truth.json").read_text())
+    with open(out / "steps.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {"side", "t", "x", "y", "step_length", "stride_length", "step_time", "step_width"} <= set(rows[0])
+
+    class C:  # rows and truth dicts as contacts for the matcher
+        def __init__(self, d):
+            self.side, self.t = d["side"], float(d["t"])
+            self.d = d
+    found = [C(r) for r in rows]
+    true_steps = [C(s) for s in truth["steps"]]
+    pairs = match(found, true_steps, 0.15)
+    assert len(pairs) >= len(true_steps) - 1
+    err = [float(found[j].d["step_length"]) - true_steps[i].d["step_length"] for i, j in pairs.items()
+           if math.isfinite(float(found[j].d["step_length"]))]
+    assert np.sqrt(np.mean(np.square(err))) <= STEP_GOAL
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["both"]["steps"] == len(rows)
+
+
+def test_gait_offline_reports_bad_input(tmp_path, capsys):
+    assert gait_offline([str(tmp_path / "missing.mcap"), "--params", str(tmp_path / "none.yaml"), "-o",
+                         str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    yaml = tmp_path / "p.yaml"
+    yaml.write_text("/**:\n  ros__parameters:\n    sensors: [a, b]\n    reference_sensor: a\n")
+    bag = tmp_path / "x.mcap"
+    bag.write_bytes(b"")
+    assert gait_offline([str(bag), "--params", str(yaml), "-o", str(tmp_path / "o")]) == 2
+    assert "extrinsics.b" in capsys.readouterr().err

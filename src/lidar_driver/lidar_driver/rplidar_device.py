@@ -8,7 +8,13 @@ head turns clockwise at the motor speed; a packet is written when its last
 sample is done plus the SDK's delay model (filter 1 T, half a sample, the
 packet's transmission time at the model's baud rate; reference §1.12).  The
 direction each sample is rendered at is the angle the SDK will decode for it
-(float form of §1.6-1.8), so the scene's truth is known at the decoded angle.
+(§1.6-1.8), so the scene's truth is known at the decoded angle.  For ultra
+capsules that angle depends on the distance the SDK reconstructs (its
+distance-dependent compensation, integer k2), so range and angle are solved
+together: a sample whose range and direction cannot agree (a range jump inside
+the compensation's reach) is sent invalid, like a triangulation device's mixed
+pixel.  Cabin 31's prediction refers to the next capsule's first major, so the
+device renders one capsule ahead.
 """
 from __future__ import annotations
 
@@ -29,6 +35,14 @@ from lidar_driver.rplidar_protocol import (
 
 Scene = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(angles REP-103 in the sensor frame [rad], times [s]) -> ranges [m], inf = no hit."""
+
+ULTRA_SOLVE_ROUNDS = 6
+
+
+def _half_step_mm(sent_mm: np.ndarray) -> np.ndarray:
+    """Half the varbitscale step at this distance (1, 2, 4, 8, 16 mm bands) + 0.5 mm rounding."""
+    step = np.select([sent_mm < 512, sent_mm < 2048, sent_mm < 4096, sent_mm < 16384], [1, 2, 4, 8], 16)
+    return step / 2 + 0.5
 
 LEGACY_DTHETA_Q3 = 12   # a constant 1.5 deg compensation, so angle order matches time order
 
@@ -95,6 +109,11 @@ class EmulatedDevice:
         self.dtr_asserted = asserted
         self._anchor(now)
 
+    def set_rpm(self, rpm: float, now: float) -> None:
+        """Motor speed change mid-stream (a test hook, like a slipping belt)."""
+        self._anchor(now)
+        self.rpm = float(rpm)
+
     def corrupt_next(self, packets: int) -> None:
         """Fault: the next ``packets`` scan packets go out with a bad checksum / sync."""
         self._corrupt += packets
@@ -155,7 +174,7 @@ class EmulatedDevice:
             exp = self.profile.mode_named("Express") or std
             return self._single(AnswerType.SAMPLE_RATE, SampleRate(int(std.us_per_sample),
                                                                    int(exp.us_per_sample)).encode())
-        if cmd == Command.GET_LIDAR_CONF and len(payload) >= 4:
+        if cmd == Command.GET_LIDAR_CONF and len(payload) >= 4 and self.profile.conf_commands:
             return self._single(AnswerType.GET_LIDAR_CONF, self._conf(payload))
         if cmd == Command.GET_ACC_BOARD_FLAG:
             flag = int(self.profile.motor == MotorControl.PWM)
@@ -234,6 +253,13 @@ class EmulatedDevice:
         if self.mode is not None:
             self._anchor(now)
 
+    def next_due(self) -> float | None:
+        """When the next scan packet is due on the wire (None: not streaming)."""
+        if self.mode is None or not self.spinning:
+            return None
+        last = (self._next_packet + 1) * self._per - 1
+        return float(self._sample_time(last)) + self.packet_delay()
+
     def produce(self, now: float) -> bytes:
         if self.mode is None or not self.spinning:
             return b""
@@ -260,12 +286,11 @@ class EmulatedDevice:
             ang = self._interpolated(p0, p1)
         if t == AnswerType.CAPSULED:
             ang = ang - LEGACY_DTHETA_Q3 / 8.0
-        rng = self._render(ang, times)
-        if t == AnswerType.ULTRA_CAPSULED:   # offset depends on the distance it is rendered at
-            for _ in range(2):
-                rng = self._render(ang - enc.ultra_angle_offset_deg(rng * 1000.0), times)
-            ang = ang - enc.ultra_angle_offset_deg(rng * 1000.0)
-        dist_mm = np.where(np.isfinite(rng) & (rng <= self.mode.max_distance_m), rng * 1000.0, 0.0)
+        if t == AnswerType.ULTRA_CAPSULED:
+            ang, rng, dist_mm, next_first_mm = self._solve_ultra(p0, p1)
+        else:
+            rng = self._render(ang, times)
+            dist_mm = self._limited_mm(rng)
         turns = np.floor(theta / 360.0)
         prev_turns = np.floor(self._theta(times - self.period) / 360.0)
         start = turns > prev_turns
@@ -286,7 +311,7 @@ class EmulatedDevice:
             if t == AnswerType.CAPSULED:
                 caps = enc.encode_legacy_capsules(starts, flags, d, np.full((m, per), LEGACY_DTHETA_Q3))
             elif t == AnswerType.ULTRA_CAPSULED:
-                caps = enc.encode_ultra_capsules(starts, flags, d)
+                caps = enc.encode_ultra_capsules(starts, flags, d, next_first_mm)
             else:
                 caps = enc.encode_dense_capsules(starts, flags, d)
             if self._corrupt:
@@ -305,6 +330,32 @@ class EmulatedDevice:
         q = np.round(starts * 64) / 64
         k = np.arange(per) / per
         return (q[:-1, None] + (q[1:] - q[:-1])[:, None] * k[None, :]).ravel()
+
+    def _solve_ultra(self, p0: int, p1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Capsules p0..p1-1: angles, scene ranges there (inf = sent invalid) and the
+        distances to encode, such that the scene at the SDK's compensated angle is
+        the distance the SDK reconstructs (within its rounding); and the first
+        major of capsule p1 (rendered ahead)."""
+        per = self._per
+        raw = self._interpolated(p0, p1 + 1)
+        times = self._sample_time(np.arange(p0 * per, (p1 + 1) * per))
+        rng = self._render(raw - 7.0, times)
+        for k in range(ULTRA_SOLVE_ROUNDS):   # fixed point: the compensation varies slowly with range
+            sent = enc.ultra_sent_mm(self._limited_mm(rng))
+            again = self._render(raw - enc.ultra_angle_offset_deg(sent * 4), times)
+            valid = (sent == 0) | (np.abs(again * 1000.0 - sent) <= _half_step_mm(sent))
+            if valid.all() or k == ULTRA_SOLVE_ROUNDS - 1:
+                break
+            rng = again
+        dist_mm = self._limited_mm(np.where(valid, rng, np.inf))
+        sent = enc.ultra_sent_mm(dist_mm)
+        ang = raw - enc.ultra_angle_offset_deg(sent * 4)
+        rng = np.where(sent > 0, self._render(ang, times), np.inf)
+        n = (p1 - p0) * per
+        return ang[:n], rng[:n], dist_mm[:n], float(dist_mm[n])
+
+    def _limited_mm(self, rng: np.ndarray) -> np.ndarray:
+        return np.where(np.isfinite(rng) & (rng <= self.mode.max_distance_m), rng * 1000.0, 0.0)
 
     def _render(self, angle_cw_deg: np.ndarray, times: np.ndarray) -> np.ndarray:
         r = self.scene(-np.radians(angle_cw_deg), times - self.epoch)

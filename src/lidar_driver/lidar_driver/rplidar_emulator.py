@@ -4,18 +4,27 @@
 :class:`~lidar_driver.rplidar_device.EmulatedDevice` on a pty, reachable at a
 stable symlink (so "replug at the same path" works), prints that path and runs
 until Ctrl-C.  Lines on stdin inject faults: ``garbage N``, ``corrupt N``,
-``stall SECONDS``, ``unplug``, ``replug``, ``reset``.
+``stall SECONDS``, ``unplug``, ``replug``, ``rpm R`` (motor speed change
+mid-stream).  Like a real UART device it only understands the host at the
+model's baud rate: the host's termios speed is read on the slave side
+(``TCGETS2``) and requests at another rate are dropped (``--any-baud`` turns
+that off).  Packets are written at their due time (not on a polling tick) and
+every write is logged (due time, write time) so that tests can measure the
+emulator's own lateness.
 """
 from __future__ import annotations
 
 import argparse
+import fcntl
 import os
+import struct
 import select
 import sys
 import tempfile
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -23,12 +32,24 @@ import numpy as np
 from lidar_driver.rplidar_device import EmulatedDevice, Scene, room_scene
 from lidar_driver.rplidar_models import PROFILES
 
+TCGETS2 = 0x802C542A   # Linux: struct termios2 (44 B), c_ispeed at byte 36
+
+
+def host_baudrate(fd: int) -> int | None:
+    """The speed the host set on this terminal, or None where that cannot be read."""
+    buf = bytearray(44)
+    try:
+        fcntl.ioctl(fd, TCGETS2, buf)
+    except OSError:
+        return None
+    return struct.unpack_from("<I", buf, 36)[0]
+
 
 class PtyEmulator:
     """Runs a device on a pty in a background thread."""
 
-    def __init__(self, device: EmulatedDevice, link: str | None = None, tick: float = 0.001,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, device: EmulatedDevice, link: str | None = None, tick: float = 0.005,
+                 clock: Callable[[], float] = time.monotonic, strict_baud: bool = True) -> None:
         self.device = device
         self.link = link or os.path.join(tempfile.gettempdir(), f"rplidar_emu_{os.getpid()}_{id(self):x}")
         self.tick = tick
@@ -40,8 +61,11 @@ class PtyEmulator:
         self._stall_until = 0.0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.strict_baud = strict_baud
         self.bytes_out = 0
+        self.misbaud_bytes = 0
         self.plugged_at = 0.0
+        self.writes: deque[tuple[float, float]] = deque(maxlen=20000)   # (due, written)
 
     @property
     def plugged(self) -> bool:
@@ -72,6 +96,11 @@ class PtyEmulator:
     def stall(self, seconds: float) -> None:
         with self._lock:
             self._stall_until = self.clock() + seconds
+
+    def set_rpm(self, rpm: float) -> None:
+        """Motor speed change mid-stream (the sample period stays the device's)."""
+        with self._lock:
+            self.device.set_rpm(rpm, self.clock())
 
     def unplug(self) -> None:
         """Close the pty (the host sees EIO / a dead port) and remove the link."""
@@ -108,8 +137,10 @@ class PtyEmulator:
             if fd < 0:
                 time.sleep(self.tick)
                 continue
+            due = self.device.next_due()
+            wait = self.tick if due is None else min(self.tick, max(0.0, due - self.clock()))
             try:
-                ready, _, _ = select.select([fd], [], [], self.tick)
+                ready, _, _ = select.select([fd], [], [], wait)
             except (OSError, ValueError):
                 continue
             with self._lock:
@@ -125,6 +156,9 @@ class PtyEmulator:
                 data = os.read(fd, 4096)
             except (BlockingIOError, OSError):
                 data = b""
+            if data and self.strict_baud and host_baudrate(self._slave) not in (None, self.device.profile.baudrate):
+                self.misbaud_bytes += len(data)   # framing garbage at the device's rate: ignored
+                data = b""
             if data:
                 out += self.device.handle(data, now)
         if now < self._stall_until:
@@ -133,7 +167,9 @@ class PtyEmulator:
             if getattr(self, "_stall_pending", False):
                 self.device.skip_to(now)
                 self._stall_pending = False
-            out += self.device.produce(now)
+            due = self.device.next_due()
+            scan = self.device.produce(now)
+            out += scan
             if self._garbage and out:
                 cut = len(out) // 2
                 out[cut:cut] = self._garbage
@@ -142,7 +178,9 @@ class PtyEmulator:
             try:
                 self.bytes_out += os.write(fd, bytes(out))
             except (BlockingIOError, OSError):
-                pass   # host not reading: a real UART drops it too
+                return   # host not reading: a real UART drops it too
+            if scan and due is not None:
+                self.writes.append((due, self.clock()))
 
 
 def make_scene(spec: str) -> Scene:
@@ -153,7 +191,11 @@ def make_scene(spec: str) -> Scene:
     if spec.startswith("sim:"):
         from lidar_driver import sim_scene  # optional: the simulator package part
         _, layout, kind, speed, seed, sensor = spec.split(":")
-        scenario = sim_scene.preset(layout, kind, float(speed), int(seed))
+        try:
+            pace: str | float = float(speed)
+        except ValueError:
+            pace = speed
+        scenario = sim_scene.preset(layout, kind, pace, int(seed))
 
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
             return sim_scene.scene_ranges(scenario, sensor, angles, times)
@@ -176,15 +218,18 @@ def _command(emu: PtyEmulator, line: str) -> None:
         emu.unplug()
     elif cmd == "replug":
         emu.replug()
+    elif cmd == "rpm":
+        emu.set_rpm(float(arg or 600))
     else:
-        print(f"unknown fault {cmd!r} (garbage N | corrupt N | stall S | unplug | replug)", flush=True)
+        print(f"unknown fault {cmd!r} (garbage N | corrupt N | stall S | unplug | replug | rpm R)", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default="A1", choices=sorted(PROFILES))
     ap.add_argument("--link", default=None, help="stable path of the pty (symlink)")
-    ap.add_argument("--scene", default="room")
+    ap.add_argument("--scene", default="room", help="room | sim:<layout>:<kind>:<speed>:<seed>:<sensor>")
+    ap.add_argument("--any-baud", action="store_true", help="answer whatever baud rate the host sets")
     ap.add_argument("--ros-args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     try:
@@ -192,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ImportError) as exc:
         print(f"rplidar_emulator: {exc}", file=sys.stderr)
         return 2
-    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.monotonic()), args.link).start()
+    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.monotonic()), args.link,
+                      strict_baud=not args.any_baud).start()
     print(emu.link, flush=True)
     try:
         for line in sys.stdin:

@@ -11,7 +11,7 @@ import numpy as np
 
 from lidar_driver.rplidar_protocol import _VBS_BASE, _VBS_LEVEL, _VBS_TARGET, capsule_checksum
 
-ULTRA_NEAR_OFFSET_DEG = int(7.5 * 3.1415926535 * (1 << 16) / 180.0) / 65536 * 180 / 3.14159265
+_NEAR_Q16 = int(7.5 * 3.1415926535 * (1 << 16) / 180.0)
 _FAR_Q16 = int(8 * 3.1415926535 * (1 << 16) / 180)
 
 
@@ -89,21 +89,32 @@ def varbitscale_encode(dist_mm: np.ndarray) -> np.ndarray:
     return np.clip(s, 0, 0xFFF)
 
 
-def encode_ultra_capsules(start_deg: np.ndarray, start_flag: np.ndarray, dist_mm: np.ndarray) -> np.ndarray:
-    """(m, 96) distances -> (m, 132) ultra capsules; a prediction that does not
-    fit its 10 bits is sent as invalid, as the device does (§1.8)."""
+def _ultra_fields(dist_mm: np.ndarray, next_first_mm: float) -> tuple[np.ndarray, ...]:
+    """(m, 96) distances -> major, predict1, predict2 fields and the distances (mm)
+    the SDK will reconstruct from them.  Cabin 31's second prediction refers to
+    the major of the *next* capsule's cabin 0, given as ``next_first_mm``."""
     from lidar_driver.rplidar_protocol import varbitscale_decode
-    m = len(start_deg)
+    m = dist_mm.shape[0]
     d = _clean_mm(dist_mm, 28656).reshape(m, 32, 3)
     major = varbitscale_encode(d[:, :, 0])
-    flat = major.ravel()
-    major2 = np.concatenate((flat[1:], [0])).reshape(m, 32)
+    following = varbitscale_encode(_clean_mm(np.array([next_first_mm]), 28656))
+    major2 = np.concatenate((major.ravel()[1:], following)).reshape(m, 32)
     v1, l1 = varbitscale_decode(major)
     v2, l2 = varbitscale_decode(major2)
     borrow = (v1 == 0) & (v2 != 0)
     base1, l1 = np.where(borrow, v2, v1), np.where(borrow, l2, l1)
     p1 = _prediction(d[:, :, 1], base1, l1)
     p2 = _prediction(d[:, :, 2], v2, l2)
+    sent = np.stack((v1, _predicted(p1, base1, l1), _predicted(p2, v2, l2)), axis=2).reshape(m, 96)
+    return major, p1, p2, sent
+
+
+def encode_ultra_capsules(start_deg: np.ndarray, start_flag: np.ndarray, dist_mm: np.ndarray,
+                          next_first_mm: float = 0.0) -> np.ndarray:
+    """(m, 96) distances -> (m, 132) ultra capsules; a prediction that does not
+    fit its 10 bits is sent as invalid, as the device does (§1.8)."""
+    m = len(start_deg)
+    major, p1, p2, _ = _ultra_fields(np.asarray(dist_mm, dtype=np.float64).reshape(m, 96), next_first_mm)
     x3 = major | (p1 << 12) | (p2 << 22)
     out = np.zeros((m, 132), dtype=np.uint8)
     words = out[:, 4:].reshape(m, 32, 4)
@@ -114,15 +125,30 @@ def encode_ultra_capsules(start_deg: np.ndarray, start_flag: np.ndarray, dist_mm
     return out
 
 
+def ultra_sent_mm(dist_mm: np.ndarray, next_first_mm: float = 0.0) -> np.ndarray:
+    """The integer millimetres the SDK reconstructs from ``encode_ultra_capsules``
+    of these distances (varbitscale and prediction rounding; 0 = invalid)."""
+    d = np.asarray(dist_mm, dtype=np.float64)
+    return _ultra_fields(d.reshape(-1, 96), next_first_mm)[3].reshape(d.shape)
+
+
+def _predicted(p: np.ndarray, base: np.ndarray, lvl: np.ndarray) -> np.ndarray:
+    signed = np.where(p & 0x200, p - 0x400, p)
+    return np.where(p == 0x1FF, 0, (signed << lvl) + base)
+
+
 def _prediction(d: np.ndarray, base: np.ndarray, lvl: np.ndarray) -> np.ndarray:
     p = np.round((d - base) / (1 << lvl)).astype(np.int64)
     bad = (d <= 0) | (p < -511) | (p > 510)
     return np.where(bad, 0x1FF, p) & 0x3FF
 
 
-def ultra_angle_offset_deg(dist_mm: np.ndarray) -> np.ndarray:
-    """The angle the SDK subtracts from an ultra sample at this distance (float form of §1.8)."""
-    dq2 = np.round(np.asarray(dist_mm, dtype=np.float64) * 4)
-    k2 = np.floor(98361 / np.maximum(dq2, 1))
-    far = (_FAR_Q16 - k2 * 64 - np.floor(k2 ** 3 / 98304)) / 65536 * 180 / 3.14159265
-    return np.where(dq2 >= 200, far, ULTRA_NEAR_OFFSET_DEG)
+def ultra_angle_offset_deg(dist_q2: np.ndarray) -> np.ndarray:
+    """The angle (deg) the SDK subtracts from an ultra sample whose reconstructed
+    distance is ``dist_q2`` (1/4 mm): its integer k2 = 98361 // d and the
+    truncation of ``off_q16 * 180 / 3.14159265`` (§1.8)."""
+    dq2 = np.asarray(dist_q2, dtype=np.int64)
+    k2 = 98361 // np.maximum(dq2, 1)
+    far = _FAR_Q16 - (k2 << 6) - (k2 ** 3) // 98304
+    off_q16 = np.where(dq2 >= 200, far, _NEAR_Q16)
+    return np.trunc(off_q16 * 180 / 3.14159265) / 65536.0

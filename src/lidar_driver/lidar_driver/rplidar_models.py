@@ -31,6 +31,7 @@ class ModelProfile:
     typical_mode: int
     nominal_rpm: int = 600
     pwm_per_rpm: float = 660 / 600
+    conf_commands: bool = True   # answers GET_LIDAR_CONF (firmware >= 1.24)
 
     def mode_named(self, name: str) -> ScanMode | None:
         return next((m for m in self.modes if m.name.lower() == name.lower()), None)
@@ -55,6 +56,10 @@ PROFILES: dict[str, ModelProfile] = {
                               ("Sensitivity", ULT, 63), ("Stability", ULT, 100)), 3),
     "S2": ModelProfile("S2", 0x71, 0x0102, 18, 1000000, MotorControl.RPM,
                        _modes(30.0, ("Standard", STD, 100), ("DenseBoost", DEN, 31.25)), 1),
+    # older firmware (< 1.24): no GET_LIDAR_CONF; modes from GET_SAMPLERATE, legacy EXPRESS
+    "A2-legacy": ModelProfile("A2-legacy", 0x28, 0x0114, 5, 115200, MotorControl.PWM,
+                              _modes(12.0, ("Standard", STD, 500), ("Express", EXP, 250)), 1,
+                              conf_commands=False),
     "C1": ModelProfile("C1", 0x41, 0x0101, 18, 460800, MotorControl.DTR,
                        _modes(12.0, ("Standard", STD, 200), ("DenseBoost", DEN, 200)), 0),
 }
@@ -93,6 +98,10 @@ def supports_conf_commands(info: DeviceInfo) -> bool:
     return info.firmware >= 0x0118 or info.major >= 4
 
 
+LEGACY_TYPICAL = 1   # Express, as the SDK picks for firmware without GET_LIDAR_CONF
+
+
 def legacy_modes(standard_us: float, express_us: float, max_m: float) -> tuple[ScanMode, ...]:
-    """Mode list for firmware without GET_LIDAR_CONF (SCAN and legacy EXPRESS)."""
-    return _modes(max_m, ("Standard", STD, standard_us), ("Express", EXP, express_us))
+    """Mode list for firmware without GET_LIDAR_CONF: SCAN and legacy EXPRESS
+    (started with working mode 0, i.e. ``A5 82 05 00 00 00 00 00 22``)."""
+    return (ScanMode(0, "Standard", standard_us, max_m, STD), ScanMode(0, "Express", express_us, max_m, EXP))

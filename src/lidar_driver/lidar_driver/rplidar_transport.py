@@ -20,12 +20,15 @@ import serial
 
 from lidar_driver import rplidar_protocol as proto
 from lidar_driver.rplidar_models import (
-    KNOWN_BAUDRATES, MotorControl, legacy_modes, motor_control, native_baudrate, supports_conf_commands,
+    KNOWN_BAUDRATES, LEGACY_TYPICAL, MotorControl, legacy_modes, motor_control, native_baudrate, supports_conf_commands,
 )
 from lidar_driver.rplidar_protocol import AnswerType, Command, ConfType, Descriptor, DeviceInfo, Health, ScanMode
 from lidar_driver.rplidar_scan_assembler import AssemblerConfig, ScanAssembler
 from lidar_driver.rplidar_stream import ScanStreamParser
 from lidar_driver.scan import Scan
+
+
+PROBE_TIMEOUT = 0.15   # s for one GET_INFO while auto-detecting the baud rate (answer: 27 B, < 3 ms)
 
 
 class DeviceError(RuntimeError):
@@ -41,6 +44,7 @@ class RplidarClient:
         self.timeout = timeout
         self.log = log
         self.motor: MotorControl = MotorControl.DTR
+        self.legacy = False   # firmware without GET_LIDAR_CONF: EXPRESS takes working mode 0
 
     def write(self, data: bytes) -> None:
         self.port.write(data)
@@ -102,27 +106,34 @@ class RplidarClient:
         raw = self.request(proto.lidar_conf_request(conf_type, mode_id), AnswerType.GET_LIDAR_CONF)
         return proto.parse_conf_answer(raw, conf_type)
 
-    def modes(self, info: DeviceInfo) -> tuple[list[ScanMode], int]:
-        """Device scan modes and the typical one; legacy pair on old firmware."""
+    def modes(self, info: DeviceInfo) -> tuple[list[ScanMode], ScanMode]:
+        """Device scan modes and the typical one; on firmware without GET_LIDAR_CONF
+        (or if enumeration fails) the legacy pair from GET_SAMPLERATE (§1.4, §1.10)."""
         if supports_conf_commands(info):
             try:
-                count = struct.unpack("<H", self.conf(ConfType.SCAN_MODE_COUNT)[:2])[0]
-                typical = struct.unpack("<H", self.conf(ConfType.SCAN_MODE_TYPICAL)[:2])[0]
-                modes = []
-                for m in range(count):
-                    us = struct.unpack("<I", self.conf(ConfType.SCAN_MODE_US_PER_SAMPLE, m)[:4])[0] / 256
-                    dist = struct.unpack("<I", self.conf(ConfType.SCAN_MODE_MAX_DISTANCE, m)[:4])[0] / 256
-                    ans = self.conf(ConfType.SCAN_MODE_ANS_TYPE, m)[0]
-                    name = self.conf(ConfType.SCAN_MODE_NAME, m).split(b"\x00")[0].decode("ascii", "replace")
-                    if us > 0 and ans in proto.PACKET_SIZE:
-                        modes.append(ScanMode(m, name, us, dist, ans))
-                if modes:
-                    return modes, typical
+                return self._enumerate_modes()
             except (DeviceError, ValueError, IndexError, struct.error) as exc:
                 self.log(f"scan-mode enumeration failed ({exc}); using the legacy modes")
         rate = proto.SampleRate.parse(self.request(proto.encode_request(Command.GET_SAMPLERATE),
                                                    AnswerType.SAMPLE_RATE))
-        return list(legacy_modes(rate.standard_us or 476, rate.express_us or 476, 12.0)), 0
+        modes = list(legacy_modes(rate.standard_us or 476, rate.express_us or 476, 12.0))
+        self.legacy = True
+        return modes, modes[LEGACY_TYPICAL]
+
+    def _enumerate_modes(self) -> tuple[list[ScanMode], ScanMode]:
+        count = struct.unpack("<H", self.conf(ConfType.SCAN_MODE_COUNT)[:2])[0]
+        typical = struct.unpack("<H", self.conf(ConfType.SCAN_MODE_TYPICAL)[:2])[0]
+        modes = []
+        for m in range(count):
+            us = struct.unpack("<I", self.conf(ConfType.SCAN_MODE_US_PER_SAMPLE, m)[:4])[0] / 256
+            dist = struct.unpack("<I", self.conf(ConfType.SCAN_MODE_MAX_DISTANCE, m)[:4])[0] / 256
+            ans = self.conf(ConfType.SCAN_MODE_ANS_TYPE, m)[0]
+            name = self.conf(ConfType.SCAN_MODE_NAME, m).split(b"\x00")[0].decode("ascii", "replace")
+            if us > 0 and ans in proto.PACKET_SIZE:
+                modes.append(ScanMode(m, name, us, dist, ans))
+        if not modes:
+            raise DeviceError(f"device reported {count} scan modes, none usable")
+        return modes, next((m for m in modes if m.mode_id == typical), modes[0])
 
     def detect_motor(self, info: DeviceInfo) -> MotorControl:
         flag = False
@@ -151,7 +162,7 @@ class RplidarClient:
         if mode.answer_type == AnswerType.MEASUREMENT:
             self.write(proto.encode_request(Command.SCAN))
         else:
-            self.write(proto.express_scan_request(mode.mode_id))
+            self.write(proto.express_scan_request(0 if self.legacy else mode.mode_id))
 
 
 @dataclass
@@ -250,22 +261,30 @@ class RplidarSupervisor:
         return port
 
     def _handshake(self) -> tuple[RplidarClient, DeviceInfo]:
-        bauds = [self.config.baudrate] if self.config.baudrate else list(KNOWN_BAUDRATES)
-        last: Exception | None = None
-        for baud in bauds:
-            self._port = self._open(baud)
-            client = RplidarClient(self._port, log=lambda m: self.log("warn", m))
+        """Open at the configured rate, or auto-detect: one quick GET_INFO per known
+        rate (a device at another rate sees only framing garbage and stays silent)."""
+        if self.config.baudrate:
+            client = self._client_at(self.config.baudrate)
+            client.stop()
+            return client, client.info()
+        for baud in KNOWN_BAUDRATES:
+            client = self._client_at(baud)
             try:
                 client.stop()
-                info = client.info()
-                if not self.config.baudrate and native_baudrate(info) != baud and len(bauds) > 1:
-                    self.log("info", f"{info.model_name} answered at {baud} baud")
-                self.status.baudrate = baud
-                return client, info
-            except DeviceError as exc:
-                last = exc
+                info = DeviceInfo.parse(client.request(proto.encode_request(Command.GET_INFO),
+                                                       AnswerType.DEVINFO, PROBE_TIMEOUT))
+            except DeviceError:
                 self._close()
-        raise DeviceError(f"no RPLIDAR answered on {self.config.port} at {bauds} baud ({last})")
+                continue
+            if native_baudrate(info) != baud:
+                self.log("info", f"{info.model_name} answered at {baud} baud (native {native_baudrate(info)})")
+            return client, info
+        raise DeviceError(f"no RPLIDAR answered on {self.config.port} at any of {KNOWN_BAUDRATES} baud")
+
+    def _client_at(self, baud: int) -> RplidarClient:
+        self._port = self._open(baud)
+        self.status.baudrate = baud
+        return RplidarClient(self._port, log=lambda m: self.log("warn", m))
 
     def _session(self) -> None:
         client, info = self._handshake()
@@ -292,12 +311,12 @@ class RplidarSupervisor:
         finally:
             self._park(client)
 
-    def _choose_mode(self, modes: list[ScanMode], typical: int) -> ScanMode:
+    def _choose_mode(self, modes: list[ScanMode], typical: ScanMode) -> ScanMode:
         want = self.config.scan_mode.strip().lower()
         by_name = {m.name.lower(): m for m in modes}
         if want and want in by_name:
             return by_name[want]
-        fallback = next((m for m in modes if m.mode_id == typical), modes[0])
+        fallback = typical
         if want:
             self.log("warn", f"scan_mode '{self.config.scan_mode}' not supported by this device "
                              f"(modes: {', '.join(m.name for m in modes)}); using {fallback.name}")

@@ -22,6 +22,10 @@ from leg_detector.circle_fit import fit_circle_ls
 from leg_detector.scan_points import ScanPoints
 
 MAX_GAP_SAMPLES = 2
+NOTCH_MIN = 0.01
+NOTCH_PER_M = 0.005
+"""Depth of the range notch between two pressed legs: at least 1 cm and five
+range-noise standard deviations (k_d = 0.001) at the notch's range."""
 
 
 @dataclass(frozen=True)
@@ -120,13 +124,20 @@ def split_two_legs(xy: np.ndarray, radius: float, p: ClusteringParams) -> int | 
     """Index k such that xy[:k] and xy[k:] are two circles, or None.
 
     The two centres must be at least 1.6 radii apart: two legs cannot overlap,
-    so two halves of one (slightly larger) leg are not taken for two.
+    so two halves of one (slightly larger) leg are not taken for two.  And the
+    range profile must have a notch at k: one convex leg is U-shaped as seen
+    from the sensor (no interior maximum), two legs side by side are W-shaped;
+    without this a leg whose taped radius is too small looks like two.
     """
     n = len(xy)
+    depth = np.hypot(xy[:, 0], xy[:, 1])
     best, best_cost = None, np.inf
     for k in range(p.min_points, n - p.min_points + 1):
         a, b = xy[:k], xy[k:]
         if chord(a) > p.max_width or chord(b) > p.max_width:
+            continue
+        notch = max(depth[k - 1], depth[k]) - max(depth[:k].min(), depth[k:].min())
+        if notch < max(NOTCH_MIN, NOTCH_PER_M * depth[k]):
             continue
         (ra, ca), (rb, cb) = _circle_fit(a, radius), _circle_fit(b, radius)
         if ra > p.max_residual_rms or rb > p.max_residual_rms or not np.hypot(*(ca - cb)) >= 1.6 * radius:

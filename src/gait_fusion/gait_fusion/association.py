@@ -16,6 +16,7 @@ An observation of a leg without an estimate younger than ``reset_gap`` keeps its
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,46 +61,70 @@ class AssociationReport:
 
 
 class _LegTrack:
-    """Last accepted observations of one leg (time, centre, covariance)."""
+    """Last accepted observations of one leg as plain floats (t, x, y, pxx, pxy, pyy):
+    the sweep is sequential, so scalar arithmetic beats numpy calls here."""
 
     def __init__(self) -> None:
-        self.history: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.history: list[tuple[float, float, float, float, float, float]] = []
 
-    def predict(self, t: float, cfg: AssociationConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    def predict(self, t: float, cfg: AssociationConfig) -> tuple[float, float, float, float, float] | None:
+        """(x, y, pxx, pxy, pyy) of the constant-velocity prediction at t, or None."""
         if not self.history or t - self.history[-1][0] > cfg.reset_gap:
             return None
-        t1, c1, p1 = self.history[-1]
+        t1, x1, y1, a1, b1, d1 = self.history[-1]
         dt = t - t1
-        older = [h for h in self.history[:-1] if t1 - h[0] >= cfg.velocity_baseline]
-        if older:
-            t0, c0, p0 = older[-1]
+        older = None
+        for h in reversed(self.history[:-1]):
+            if t1 - h[0] >= cfg.velocity_baseline:
+                older = h
+                break
+        if older is not None:
+            t0, x0, y0, a0, b0, d0 = older
             base = t1 - t0
-            v = (c1 - c0) / base
-            p_v = (p1 + p0) / base**2
+            vx, vy = (x1 - x0) / base, (y1 - y0) / base
+            k = dt * dt / (base * base)
+            av, bv, dv = (a1 + a0) * k, (b1 + b0) * k, (d1 + d0) * k
         else:
-            v, p_v = np.zeros(2), np.eye(2) * (cfg.max_acceleration * cfg.reset_gap) ** 2
-        pred = c1 + v * dt
-        cov = p1 + p_v * dt**2 + np.eye(2) * (0.5 * cfg.max_acceleration * dt**2) ** 2
-        return pred, cov
+            vx = vy = 0.0
+            av = dv = (cfg.max_acceleration * cfg.reset_gap * dt) ** 2
+            bv = 0.0
+        q = (0.5 * cfg.max_acceleration * dt * dt) ** 2
+        return x1 + vx * dt, y1 + vy * dt, a1 + av + q, b1 + bv, d1 + dv + q
 
-    def distance(self, t: float, c: np.ndarray, pred: tuple[np.ndarray, np.ndarray] | None) -> float:
+    def distance(self, t: float, c: np.ndarray, pred: tuple | None) -> float:
         """Euclidean distance to the nearer of the constant-velocity prediction and
         the last position (a leg starting or ending a swing)."""
         if pred is None:
             return np.inf
-        return float(min(np.hypot(*(c - pred[0])), np.hypot(*(c - self.history[-1][1]))))
+        last = self.history[-1]
+        return min(math.hypot(c[0] - pred[0], c[1] - pred[1]), math.hypot(c[0] - last[1], c[1] - last[2]))
 
     def accept(self, t: float, c: np.ndarray, p: np.ndarray, horizon: float) -> None:
-        self.history.append((t, c, p))
+        self.history.append((t, float(c[0]), float(c[1]), float(p[0, 0]), float(p[0, 1]), float(p[1, 1])))
         while len(self.history) > 2 and t - self.history[1][0] > horizon:
             self.history.pop(0)
 
 
-def _d2(pred: tuple[np.ndarray, np.ndarray] | None, c: np.ndarray, p: np.ndarray) -> float:
+def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> float:
+    """Mahalanobis^2 of c against the prediction, covariance pred + P (closed-form 2x2)."""
     if pred is None:
         return np.inf
-    r = c - pred[0]
-    return float(r @ np.linalg.solve(pred[1] + p, r))
+    rx, ry = c[0] - pred[0], c[1] - pred[1]
+    a, b, d = pred[2] + p[0, 0], pred[3] + p[0, 1], pred[4] + p[1, 1]
+    det = a * d - b * b
+    return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det
+
+
+class _Cov:
+    """A 2x2 nested list indexable as p[i, j]."""
+
+    __slots__ = ("m",)
+
+    def __init__(self, m: list[list[float]]) -> None:
+        self.m = m
+
+    def __getitem__(self, ij: tuple[int, int]) -> float:
+        return self.m[ij[0]][ij[1]]
 
 
 def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray, cfg: AssociationConfig,
@@ -110,8 +135,10 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
     tracks = {LEFT: _LegTrack(), RIGHT: _LegTrack()}
     keep = np.ones(len(t), dtype=bool)
     horizon = 2 * cfg.velocity_baseline
+    centre, cov = centre.tolist(), cov.tolist()
+    t = t.tolist()
     for i in range(len(t)):
-        ti, c, p = float(t[i]), centre[i], cov[i]
+        ti, c, p = t[i], centre[i], _Cov(cov[i])
         if not decide[i]:
             if side[i] != UNKNOWN:
                 tracks[int(side[i])].accept(ti, c, p, horizon)

@@ -125,9 +125,10 @@ def consumer_topics(sensors: Sequence[str]) -> list[str]:
     return [f"/{s}/scan" for s in sensors] + [f"/{s}/legs/{side}" for s in sensors for side in ("left", "right")]
 
 
-def wait_for_subscribers(topics: Sequence[str], timeout: float, stop: threading.Event) -> list[str]:
-    """Wait (graph events, polled) until every topic has a subscriber; the topics
-    still without one after ``timeout`` s (empty: all ready)."""
+def wait_for_subscribers(topics: Sequence[str], timeout: float, stop: threading.Event,
+                         give_up: Callable[[], bool] = lambda: False) -> list[str]:
+    """Wait (graph polled) until every topic has a subscriber, ``stop`` is set or
+    ``give_up()``; the topics still without one (empty: all ready)."""
     import rclpy
     from rclpy.context import Context
 
@@ -137,7 +138,7 @@ def wait_for_subscribers(topics: Sequence[str], timeout: float, stop: threading.
         node = rclpy.create_node("gait_graph", context=context, start_parameter_services=False)
         deadline = time.monotonic() + timeout
         lonely = list(topics)
-        while lonely and not stop.is_set() and time.monotonic() < deadline:
+        while lonely and not stop.is_set() and not give_up() and time.monotonic() < deadline:
             lonely = [t for t in lonely if node.count_subscribers(t) == 0]
             if lonely:
                 stop.wait(0.05)
@@ -269,8 +270,14 @@ def main(args: Sequence[str] | None = None) -> int:
         if opts.ready_timeout <= 0:
             return
         t0 = time.monotonic()
+
+        def consumer_died() -> bool:
+            return any(p.poll() not in (None, 0) for p in sup.procs.values())
+
         lonely = wait_for_subscribers(consumer_topics(sensors_of(load_config(opts.config.resolve()))),
-                                      opts.ready_timeout, sup.stop)
+                                      opts.ready_timeout, sup.stop, consumer_died)
+        if consumer_died():
+            return
         if lonely:
             sup.say("gait_graph", f"no subscriber on {lonely} after {opts.ready_timeout} s; starting the source anyway")
         elif not sup.stop.is_set():

@@ -37,6 +37,8 @@ class AssociationConfig:
     """s: minimum time between the two observations that estimate a leg's velocity."""
     reset_gap: float = 0.4
     """s: an estimate older than this is forgotten."""
+    max_speed: float = 5.0
+    """m/s: bound on the shin's speed (swing peaks are ~3-4 m/s)."""
     unknown_radius: float = 0.1
     """m: an unlabelled observation joins the nearer predicted leg if within this distance ..."""
     unknown_ratio: float = 0.5
@@ -44,7 +46,7 @@ class AssociationConfig:
 
     def __post_init__(self) -> None:
         for name in ("gate", "margin", "max_acceleration", "velocity_baseline", "reset_gap",
-                     "unknown_radius", "unknown_ratio"):
+                     "max_speed", "unknown_radius", "unknown_ratio"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"association {name} must be > 0, got {v}")
@@ -86,10 +88,13 @@ class _LegTrack:
             av, bv, dv = (a1 + a0) * k, (b1 + b0) * k, (d1 + d0) * k
         else:
             vx = vy = 0.0
-            av = dv = (cfg.max_acceleration * cfg.reset_gap * dt) ** 2
+            av = dv = (cfg.max_speed * dt) ** 2
             bv = 0.0
         q = (0.5 * cfg.max_acceleration * dt * dt) ** 2
         return x1 + vx * dt, y1 + vy * dt, a1 + av + q, b1 + bv, d1 + dv + q
+
+    def age(self, t: float) -> float:
+        return t - self.history[-1][0] if self.history else np.inf
 
     def distance(self, t: float, c: np.ndarray, pred: tuple | None) -> float:
         """Euclidean distance to the nearer of the constant-velocity prediction and
@@ -149,8 +154,13 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
         if own == UNKNOWN:
             e = {s: tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)}
             best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
+            fits = [s for s in (LEFT, RIGHT) if d2[s] <= cfg.gate]
             if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
                 side[i] = best
+                report.assigned_unknown += 1
+            elif (len(fits) == 1 and pred[1 - fits[0]] is not None  # only one leg can explain it ...
+                  and e[fits[0]] <= cfg.unknown_radius + cfg.max_speed * tracks[fits[0]].age(ti)):  # ... and reach it
+                side[i] = fits[0]
                 report.assigned_unknown += 1
             else:
                 keep[i] = False

@@ -114,7 +114,10 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
         recording = source.split(":", 1)[1]
         if not Path(recording).exists():
             raise ValueError(f"recording {recording} does not exist")
-        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate)], source=True))
+        # only the scans: a recording of a live session also holds legs and /gait/*, which the graph makes itself
+        scans = [f"/{s}/scan" for s in sensors]
+        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate), "--topics", *scans],
+                          source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")
     return specs

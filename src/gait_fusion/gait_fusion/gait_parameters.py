@@ -13,7 +13,8 @@ and p the previous contact of the same foot:
 * step time t_i - t_j, stride time t_i - t_p;
 * step width: perpendicular distance of c_i from the LoP through the opposite contacts.
 
-Undefined values are NaN.  Over a walk: ambulation time (first to last
+Undefined values are NaN; in particular when the opposite foot has no contact
+between p and i (a missed contact), the step is undefined rather than two steps long.  Over a walk: ambulation time (first to last
 contact), cadence (steps/min), walking distance (first to last contact, along
 the progression of each step), speed = distance / ambulation time.
 """
@@ -90,7 +91,7 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
         stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None else NAN
         stride_time = k.t - prev.t if prev is not None else NAN
         step_length = step_time = step_width = NAN
-        if before:
+        if before and (prev is None or contra[before[-1]].t > prev.t):  # feet alternate: a real step
             j = before[-1]
             d, a = _progression(c, contra_xy, prev_xy, j)
             if d is not None:

@@ -9,10 +9,15 @@ Live: scan -> leg observation (detector compute per scan) and contact ->
 released step (data time from the contact to the update that released it, plus
 that update's compute), through gait_fusion.sliding_window with its defaults.
 
-    python bench/bench_gait_offline.py
+    python bench/bench_gait_offline.py [--accuracy]
+
+``--accuracy`` adds the accuracy tables against simulator truth (seeds 0-2):
+triangle slow/normal/fast with three LiDARs and with lidar1 alone, line
+normal/fast, and the penalty sweep alpha1=alpha2=alpha3 in 1e-4..1e-1.
 """
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -90,11 +95,67 @@ def reading() -> None:
     print(f"reading  {bag.name}: {n} scans in {dt * 1e3:.0f} ms ({9.0 / dt:.0f}x real time for its 9 s)")
 
 
+def _detections(layout: str, speed: str, seed: int):
+    sc = preset(layout, "walk", speed, seed=seed)
+    shared, to_ref = sim_setup(sc)
+    obs, _, _ = detect_all(simulate(sc), detectors_for(shared))
+    return sc, shared, to_ref, obs
+
+
+def _score(sc, shared, to_ref, obs, sensors, cfg):
+    from gait_fusion.evaluation import score
+    poses = {s: shared.pose_of(s) for s in sensors}
+    chosen = [o for o in obs if o.sensor in sensors]
+    ref = shared.reference_sensor if shared.reference_sensor in sensors else sensors[0]
+    # express everything in the chosen reference (lidar1 is the reference in both cases here)
+    assert ref == shared.reference_sensor
+    _, _, trajectories = fuse(combine(chosen, poses), cfg)
+    _, steps, _ = gait_from_trajectories(trajectories, cfg.steps)
+    return score(steps, trajectories, sc.walker, to_ref)
+
+
+def accuracy() -> None:
+    from gait_fusion.spline_smoother import SplineSmoother
+    print("\naccuracy vs simulator truth, seeds 0-2 pooled (RMSE; L = step length, W = step width, dt = contact time)")
+    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'det/true':>8s} {'false':>5s} {'L left mm':>9s} {'L right mm':>10s} "
+          f"{'W mm':>6s} {'dt ms':>6s} {'dist mm':>8s} {'traj mm':>7s}")
+    cache = {}
+    for layout, speeds in (("triangle", ("slow", "normal", "fast")), ("line", ("normal", "fast"))):
+        for speed in speeds:
+            for sensors in (["lidar1", "lidar2", "lidar3"], ["lidar1"]):
+                if layout == "line" and len(sensors) == 1:
+                    continue
+                rows = []
+                for seed in range(3):
+                    key = (layout, speed, seed)
+                    if key not in cache:
+                        cache[key] = _detections(layout, speed, seed)
+                    rows.append(_score(*cache[key], sensors, FusionConfig()))
+                det = sum(r.detected for r in rows)
+                true = sum(r.true_contacts for r in rows)
+                rm = lambda f: 1e3 * float(np.sqrt(np.nanmean([f(r) ** 2 for r in rows])))
+                print(f"{layout:8s} {speed:6s} {len(sensors):6d} {det:4d}/{true:<3d} {sum(r.false_steps for r in rows):5d} "
+                      f"{rm(lambda r: r.step_length_rmse['left']):9.1f} {rm(lambda r: r.step_length_rmse['right']):10.1f} "
+                      f"{rm(lambda r: np.nanmean(list(r.step_width_rmse.values()))):6.1f} {rm(lambda r: r.contact_time_rmse):6.0f} "
+                      f"{rm(lambda r: r.walking_distance_error):8.1f} {rm(lambda r: np.mean(list(r.trajectory_rmse.values()))):7.1f}")
+    print("\npenalty sweep, triangle normal, three LiDARs, seeds 0-2")
+    print(f"{'alpha':>7s} {'det/true':>8s} {'L mm':>6s} {'dt ms':>6s} {'traj mm':>7s}")
+    for alpha in (1e-4, 1e-3, 1e-2, 3e-2, 1e-1):
+        cfg = FusionConfig(smoother=SplineSmoother(alphas=(alpha, alpha, alpha)))
+        rows = [_score(*cache[("triangle", "normal", seed)], ["lidar1", "lidar2", "lidar3"], cfg) for seed in range(3)]
+        rm = lambda f: 1e3 * float(np.sqrt(np.nanmean([f(r) ** 2 for r in rows])))
+        print(f"{alpha:7.0e} {sum(r.detected for r in rows):4d}/{sum(r.true_contacts for r in rows):<3d} "
+              f"{rm(lambda r: np.mean(list(r.step_length_rmse.values()))):6.1f} {rm(lambda r: r.contact_time_rmse):6.0f} "
+              f"{rm(lambda r: np.mean(list(r.trajectory_rmse.values()))):7.1f}")
+
+
 def main() -> None:
     for layout in ("triangle", "line"):
         stages(layout)
     reading()
     print("goal: total >= 300x real time for three LiDARs on one core")
+    if "--accuracy" in sys.argv:
+        accuracy()
 
 
 if __name__ == "__main__":

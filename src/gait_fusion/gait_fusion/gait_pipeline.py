@@ -17,6 +17,7 @@ from gait_fusion.steps import Contact, StepConfig, detect_contacts
 from leg_detector.detector import DetectorConfig, LegDetector
 from leg_detector.observation import LegObservation
 from leg_detector.shared_config import SharedConfig
+from leg_detector.walkway import polygon_in_sensor_frame
 from lidar_driver.scan import Scan
 
 SIDE_OF = {LEFT: "left", RIGHT: "right"}
@@ -46,7 +47,7 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     out = {}
     walkway = shared.walkway_polygon()
     for s in sensors if sensors is not None else shared.sensors:
-        polygon = shared.pose_of(s).inverse().apply(walkway) if len(walkway) else np.zeros((0, 2))
+        polygon = polygon_in_sensor_frame(walkway, shared.pose_of(s)) if len(walkway) else np.zeros((0, 2))
         out[s] = LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
                                             polygon=polygon))
     return out

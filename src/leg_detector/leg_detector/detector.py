@@ -8,8 +8,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
+from scipy.stats import chi2 as chi2_distribution
 
 from leg_detector.circle_fit import (DEFAULT_GAMMA, DEFAULT_MAX_ITERATIONS, CircleFit, fit_centroid,
                                      fit_circle_gls, fit_circle_ls)
@@ -42,6 +44,10 @@ class DetectorConfig:
     """Walking area in the sensor frame, (m, 2); empty = no mask."""
     clustering: ClusteringParams = field(default_factory=ClusteringParams)
     sides: SideParams = field(default_factory=SideParams)
+    chi2_gate: float = 0.999
+    """A GLS fit whose z^T Q^-1 z exceeds this quantile of chi-square(n - 2) is not
+    a circle of the known radius under the noise model (a mixed cluster, a
+    chair's square leg, a bag): rejected.  1.0 turns the gate off."""
 
     def check(self) -> str | None:
         if self.centre_method not in METHODS:
@@ -50,6 +56,8 @@ class DetectorConfig:
             return "leg_radius must be > 0"
         if not (np.isfinite(self.radius_error_var) and self.radius_error_var >= 0):
             return "radius_error_var must be >= 0 (m^2)"
+        if not 0.5 <= self.chi2_gate <= 1.0:
+            return "chi2_gate must be a probability in [0.5, 1] (1 = off)"
         if not self.gamma_c > 0 or self.max_iterations < 1:
             return "gamma_c must be > 0 and max_iterations >= 1"
         return self.clustering.check() or self.sides.check()
@@ -60,7 +68,8 @@ class ScanDetections:
     """Everything the detector found in one scan."""
 
     observations: list[LegObservation]
-    """Every accepted leg centre, sides 'left', 'right' or 'unknown'."""
+    """Every accepted leg centre: ``side`` 'left' | 'right' when confident, else
+    'unknown'; ``guess`` the best-guess side of the person's legs (None = clutter)."""
     full_stamps: dict[str, float]
     """Algorithm 1: tau of each side for this scan (observed time, or previous tau + T_s)."""
     rejected: str | None = None
@@ -69,6 +78,12 @@ class ScanDetections:
     def side(self, side: str) -> LegObservation | None:
         """The observation published on /<s>/legs/<side>, if any."""
         best = [o for o in self.observations if o.side == side]
+        return max(best, key=lambda o: o.side_confidence) if best else None
+
+    def published(self, side: str) -> LegObservation | None:
+        """The observation the node publishes on /<s>/legs/<side>: the person's leg
+        whose best guess is ``side``, whatever its confidence (0.5 = no idea)."""
+        best = [o for o in self.observations if o.guess == side]
         return max(best, key=lambda o: o.side_confidence) if best else None
 
 
@@ -97,6 +112,19 @@ def centre_time(centre: np.ndarray, scan: Scan) -> float:
     if offset > scan.size - 1 + 0.5 * (turn - scan.size):
         offset -= turn
     return float(scan.stamp + np.clip(offset, 0.0, max(scan.size - 1, 0)) * scan.time_increment)
+
+
+def fits_noise_model(fit: CircleFit, gate: float) -> bool:
+    """Chi-square test of a GLS fit: z^T Q^-1 z against chi-square(n - 2)."""
+    dof = fit.n_points - 2
+    if gate >= 1.0 or dof < 1 or not np.isfinite(fit.chi2):
+        return True
+    return fit.chi2 <= _chi2_quantile(gate, dof)
+
+
+@lru_cache(maxsize=1024)
+def _chi2_quantile(gate: float, dof: int) -> float:
+    return float(chi2_distribution.ppf(gate, dof))
 
 
 def _plausible(fit: CircleFit | None, cluster: Cluster, radius: float) -> bool:
@@ -142,7 +170,7 @@ class LegDetector:
         out = []
         for cluster in segment_clusters(pts, cfg.leg_radius, cfg.clustering, scan.size):
             fit = fit_cluster(cluster, cfg)
-            if not _plausible(fit, cluster, cfg.leg_radius):
+            if not _plausible(fit, cluster, cfg.leg_radius) or not fits_noise_model(fit, cfg.chi2_gate):
                 continue
             out.append(LegObservation(scan.frame_id, "unknown", 0.0, centre_time(fit.centre, scan),
                                       fit.centre, fit.covariance, cluster.n_points, cfg.centre_method))
@@ -155,7 +183,7 @@ class LegDetector:
         cands = self.candidates(scan)
         t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
         labels = self.sides.classify(np.array([o.centre for o in cands]).reshape(-1, 2), t_scan)
-        obs = [o.with_side(side, conf) for o, (side, conf) in zip(cands, labels)]
+        obs = [o.with_side(side, conf, guess) for o, (side, conf, guess) in zip(cands, labels)]
         det = ScanDetections(obs, {})
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
         for side in SIDES:

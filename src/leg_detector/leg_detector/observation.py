@@ -16,7 +16,8 @@ class LegObservation:
     sensor: str
     side: Side
     side_confidence: float
-    """Probability-like confidence of ``side`` in [0, 1] (0 for 'unknown')."""
+    """Probability that ``guess`` is right, in [0.5, 1] for the person's legs
+    (0.5 = no idea); 0 for clutter."""
     t: float
     """Observation time (s): when the beam swept the fitted centre's bearing."""
     centre: np.ndarray
@@ -26,7 +27,13 @@ class LegObservation:
     n_points: int
     method: str
     """Centre estimator: 'gls' (eq. 5-11), 'ls' (eq. 12) or 'centroid'."""
+    guess: str | None = None
+    """Best-guess side ('left' | 'right') of a leg of the tracked person, whatever
+    the confidence (``side`` is 'unknown' below the classifier's min_confidence);
+    None for a candidate that is not the person's (clutter).  The node publishes
+    every observation with a guess on /<s>/legs/<guess>."""
 
-    def with_side(self, side: Side, confidence: float) -> "LegObservation":
+    def with_side(self, side: Side, confidence: float, guess: str | None = None) -> "LegObservation":
         return LegObservation(self.sensor, side, float(confidence), self.t, self.centre,
-                              self.covariance, self.n_points, self.method)
+                              self.covariance, self.n_points, self.method,
+                              guess if guess is not None else (side if side in SIDES else None))

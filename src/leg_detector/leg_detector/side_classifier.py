@@ -55,12 +55,19 @@ class SideParams:
     scan_llr_limit: float = 4.0
     """Clamp of one scan's geometric log-likelihood ratio (model mismatch)."""
     min_confidence: float = 0.9
-    static_time: float = 1.5
-    """A candidate that has not moved for this long cannot start a person (s)."""
+    static_time: float = 0.3
+    """A candidate that has not moved for this long is background (a chair leg):
+    it cannot start a person, and a never-moving pair on it yields at once to a
+    moving pair (s)."""
+    recent_window: float = 0.5
+    """The midpoint must still be moving over this last part of the window, along
+    the window's direction, for the geometry to count (a stop or a turn in place
+    adds no evidence) (s)."""
 
     def check(self) -> str | None:
         positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
-                    "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit", "max_leg_separation")
+                    "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit",
+                    "max_leg_separation", "recent_window")
         for name in positive:
             if not getattr(self, name) > 0:
                 return f"{name} must be > 0"
@@ -110,23 +117,29 @@ class SideClassifier:
         return self._direction
 
     # -- public -------------------------------------------------------------
-    def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float]]:
-        """(side, confidence) for each of ``centres`` (k, 2) seen at time ``t``."""
+    def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float, str | None]]:
+        """(side, confidence, best guess) for each of ``centres`` (k, 2) seen at time ``t``.
+
+        The person's legs get their best-guess side ('left' | 'right') with the
+        probability that it is right (0.5 = no idea); ``side`` is that guess when
+        the confidence reaches ``min_confidence``, else 'unknown'.  Other
+        candidates (clutter) get ('unknown', 0.0, None).
+        """
         centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
-        out: list[tuple[str, float]] = [("unknown", 0.0)] * len(centres)
+        out: list[tuple[str, float, str | None]] = [("unknown", 0.0, None)] * len(centres)
         self._expire(t)
         chosen = self._select(centres, t)
         if not chosen:
             return out
         ids, p_assoc = self._associate(centres, chosen, t)
-        g = self._geometry_llr(centres, chosen, ids)
+        g = self._geometry_llr(centres, chosen, ids, t)
         self._belief = float(np.clip(self._belief + g, -self.params.belief_limit, self.params.belief_limit))
         p_a_left = _sigmoid(self._belief)
         for k, ident in zip(chosen, ids):
             p_left = p_a_left if ident == 0 else 1.0 - p_a_left
             p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
             side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
-            out[k] = (side, conf) if conf >= self.params.min_confidence else ("unknown", conf)
+            out[k] = (side if conf >= self.params.min_confidence else "unknown", conf, side)
             self._update_track(ident, centres[k], t)
         if len(chosen) == 2:
             self._add_midpoint(t, centres[chosen].mean(axis=0))
@@ -223,7 +236,7 @@ class SideClassifier:
             return [0, 1][:len(chosen)], 1.0
         hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
         llr = np.zeros(2)
-        g_a_left = self._geometry_llr(c, chosen, hyps[0])
+        g_a_left = self._geometry_llr(c, chosen, hyps[0], t)
         for h, ids in enumerate(hyps):
             llr[h] = -0.5 * sum(self._continuity_cost(c[k], i, t) for k, i in zip(chosen, ids))
         # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
@@ -235,10 +248,11 @@ class SideClassifier:
         best = int(np.argmax(llr))
         return hyps[best], _sigmoid(float(llr[best] - llr[1 - best]))
 
-    def _geometry_llr(self, c: np.ndarray, chosen: list[int], ids: list[int]) -> float:
-        """Log-likelihood ratio that identity A is the left leg, from this scan's geometry."""
+    def _geometry_llr(self, c: np.ndarray, chosen: list[int], ids: list[int], t: float) -> float:
+        """Log-likelihood ratio that identity A is the left leg, from this scan's
+        geometry; none while the direction is stale (no midpoint for progression_window)."""
         d = self._direction
-        if d is None or not self._moving:
+        if d is None or not self._moving or not self._mid_t or t - self._mid_t[-1] > self.params.progression_window:
             return 0.0
         p = self.params
         lim = p.scan_llr_limit
@@ -260,6 +274,18 @@ class SideClassifier:
         llr_x_left = float(np.clip(w * y / var, -lim, lim))
         return llr_x_left if ids[0] == 0 else -llr_x_left
 
+    def _still_progressing(self, ts: np.ndarray, ps: np.ndarray, direction: np.ndarray) -> bool:
+        """The last ``recent_window`` of midpoints advances along ``direction`` at
+        at least the minimum progression rate: false while the
+        person stops or turns in place, when the window's direction is stale."""
+        p = self.params
+        recent = ts >= ts[-1] - p.recent_window
+        if recent.sum() < 2:
+            return False
+        span = float(ts[recent][-1] - ts[recent][0])
+        advance = float(np.dot(ps[recent][-1] - ps[recent][0], direction))
+        return span > 0 and advance >= p.min_progression * span / p.progression_window
+
     def _add_midpoint(self, t: float, m: np.ndarray) -> None:
         self._mid_t.append(t)
         self._mid_p.append(m)
@@ -274,7 +300,8 @@ class SideClassifier:
         centred = ps - ps.mean(axis=0)
         v = tc @ centred / s
         speed = float(np.hypot(*v))
-        self._moving = speed * (ts[-1] - ts[0]) >= self.params.min_progression
+        self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
+                        and self._still_progressing(ts, ps, v / max(speed, 1e-12)))
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence
         resid = centred - np.outer(tc, v)

@@ -72,14 +72,13 @@ def gait_legs(t: np.ndarray, start: np.ndarray, heading: float, speed: float, ca
     world) and swing (smoothstep forward); the right leg lags half a stride.
     The left leg is ``step_width/2`` to the left of the heading.  With
     ``turn_at``, the person stops there, turns 180 deg in place over
-    ``turn_duration`` (feet side by side) and walks back.
+    ``turn_duration`` (the gait phase frozen, each foot keeping its fore-aft
+    offset while the body turns, so every position is continuous) and walks back.
     """
     t = np.asarray(t, dtype=np.float64) - t_start
     period = 1.0 / cadence_hz
     stride = speed * period
     walk_t = t if turn_at is None else np.where(t < turn_at, t, turn_at - (t - turn_at - turn_duration))
-    walking = np.ones_like(t) if turn_at is None else (
-        (t < turn_at) | (t > turn_at + turn_duration)).astype(float)
     yaw = np.full_like(t, heading)
     if turn_at is not None:
         yaw = heading + np.pi * smoothstep((t - turn_at) / turn_duration)
@@ -99,6 +98,5 @@ def gait_legs(t: np.ndarray, start: np.ndarray, heading: float, speed: float, ca
         in_stance = phase < stance
         rel = np.where(in_stance, 0.5 * stance * stride - speed * phase * period,
                        -0.5 * stance * stride + stance * stride * smoothstep((phase - stance) / (1 - stance)))
-        rel = rel * walking
         out[:, leg] = body + rel[:, None] * fwd + side * 0.5 * step_width * left
     return out

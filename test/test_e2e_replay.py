@@ -1,0 +1,133 @@
+"""End to end over real DDS, every node its own process (gait_graph): the
+shipped simulated triangle walk replayed into three leg detectors and the
+fusion; an outside plain-rclpy subscriber (tools/example_subscriber.py)
+receives the steps and trajectories.
+
+Tolerances.
+* Truth: the fusion issue's goals (test_gait_fusion_sim derives them: ~8 mm
+  std per step length from ~6 mm contact error, so the 10 mm RMSE goal), every
+  true contact detected (9 of 9 is the >= 99 % goal), no false step.
+* Live vs gait_offline (batch) on the same scans: the sliding window's edge
+  pulls a settled sample by < 0.5 mm, which moves a contact by < 2 ms and a
+  step length by < 1 mm (test_gait_fusion_live's stated bound).  Nothing else
+  differs: the same scan bytes, the same detector and fusion cores.
+* Live vs live (recorded replay, 5x with use_sim_time): each run is within
+  that bound of the batch, and the window edges depend on the order in which
+  the three detectors' messages arrive, so two runs agree within twice it.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps, run_live
+from gait_fusion.gait_offline import main as gait_offline
+from lidar_driver.recording import Recording, read_scans
+from lidar_driver.sim_truth import GroundTruth
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+STEP_GOAL = 0.010
+LIVE_VS_BATCH_STEP = 1e-3
+LIVE_VS_BATCH_T = 2e-3
+MATCH_DT = 0.15  # a quarter of a step time: pairs contacts unambiguously
+
+
+@pytest.fixture(scope="module")
+def domain():
+    mp = pytest.MonkeyPatch()
+    mp.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def live(domain, tmp_path_factory) -> tuple[Run, Path]:
+    """Shipped recording at 1x, recorded by `record` while it runs."""
+    tmp = tmp_path_factory.mktemp("live")
+    bag = tmp / "session"
+    run = run_live(TRIANGLE, f"replay:{SHIPPED}", ["--rate", "1"], tmp / "graph.log", record_dir=bag)
+    return run, bag
+
+
+@pytest.fixture(scope="module")
+def offline(tmp_path_factory) -> list[dict]:
+    out = tmp_path_factory.mktemp("offline")
+    assert gait_offline([str(SHIPPED), "--params", str(TRIANGLE), "-o", str(out), "--quiet"]) == 0
+    with open(out / "steps.csv", encoding="utf-8") as fh:
+        return [{k: (v if k == "side" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _truth_steps() -> list[dict]:
+    truth = GroundTruth.load(SHIPPED)
+    by_t = {round(s["t"], 9): s for s in truth.steps}
+    return [{**c, **by_t.get(round(c["t"], 9), {"step_length": math.nan})} for c in truth.contacts]
+
+
+def _same_steps(a: list[dict], b: list[dict], dt: float, dl: float) -> None:
+    pairs = pair_steps(a, b, MATCH_DT)
+    assert len(pairs) == len(a) == len(b), (len(pairs), len(a), len(b))
+    for x, y in pairs:
+        assert abs(x["t"] - y["t"]) <= dt, (x, y)
+        if finite(x["step_length"]) or finite(y["step_length"]):
+            assert abs(x["step_length"] - y["step_length"]) <= dl, (x, y)
+
+
+def test_live_steps_match_truth(live):
+    run, _ = live
+    truth = _truth_steps()
+    pairs = pair_steps(truth, run.steps, MATCH_DT)
+    assert len(pairs) == len(truth), f"detected {len(pairs)} of {len(truth)} true contacts"
+    assert len(run.steps) == len(truth), "false steps"
+    err = [s["step_length"] - t["step_length"] for t, s in pairs if finite(t["step_length"])]
+    assert all(finite(e) for e in err)
+    assert np.sqrt(np.mean(np.square(err))) <= STEP_GOAL, err
+    # trajectories reached the outside subscriber too: the reference frame, the whole walk
+    ref = GroundTruth.load(SHIPPED).truth_in_reference()
+    for side in ("left", "right"):
+        path = run.report["paths"][side]
+        assert path["frame_id"] == "lidar1"
+        t, xy = np.asarray(path["t"]), np.column_stack([path["x"], path["y"]])
+        assert t[-1] - t[0] > 0.8 * ref.scenario["duration"]
+        true_xy = np.column_stack([np.interp(t, ref.t, np.asarray(getattr(ref, side))[:, k]) for k in (0, 1)])
+        # the fusion's stated 5 mm trajectory bound (test_gait_fusion_sim), away from the data's ends
+        inner = (t > t[0] + 0.5) & (t < t[-1] - 0.5)
+        assert np.sqrt(np.mean(np.sum((xy[inner] - true_xy[inner]) ** 2, axis=1))) < 0.005
+        assert side in run.report["states"]
+    assert run.report["walk"]["steps"] == len(run.steps)
+
+
+def test_live_equals_gait_offline(live, offline):
+    run, _ = live
+    _same_steps(run.steps, offline, LIVE_VS_BATCH_T, LIVE_VS_BATCH_STEP)
+
+
+def test_recorded_session_replays_to_the_same_steps(live, tmp_path):
+    run, bag = live
+    rec = Recording(bag)
+    topics = rec.topics()
+    for t in ("/lidar1/scan", "/lidar2/legs/left", "/gait/parameters", "/gait/steps/right", "/gait/left/path"):
+        assert t in topics, sorted(topics)
+    shipped = sum(1 for _ in read_scans(SHIPPED))
+    recorded = sum(1 for _ in read_scans(bag))
+    assert recorded == shipped  # every scan of the session recorded (none lost on localhost)
+    again = run_live(TRIANGLE, f"replay:{bag}", ["--rate", "1"], tmp_path / "graph.log")
+    _same_steps(again.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
+
+
+def test_sim_time_replay_at_5x_gives_the_same_steps(live, tmp_path):
+    run, _ = live
+    config = yaml.safe_load(TRIANGLE.read_text())
+    config["/**"]["ros__parameters"]["use_sim_time"] = True
+    sim_time = tmp_path / "triangle_sim_time.yaml"
+    sim_time.write_text(yaml.safe_dump(config))
+    fast = run_live(sim_time, f"replay:{SHIPPED}", ["--rate", "5"], tmp_path / "graph.log")
+    _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)

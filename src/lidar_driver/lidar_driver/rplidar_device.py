@@ -90,7 +90,8 @@ class EmulatedDevice:
         self.rpm = float(profile.nominal_rpm)
         self.dtr_asserted = False
         self.mode: ScanMode | None = None
-        self.truth: deque[Truth] = deque(maxlen=max(8, int(truth_seconds * 400)))
+        fastest = min(m.us_per_sample * 1e-6 * SAMPLES_PER_PACKET[AnswerType(m.answer_type)] for m in profile.modes)
+        self.truth: deque[Truth] = deque(maxlen=max(8, int(truth_seconds / fastest)))   # one entry per packet
         self.requests: list[int] = []
         self._rx = bytearray()
         self._t_start = 0.0
@@ -109,9 +110,14 @@ class EmulatedDevice:
         self.dtr_asserted = asserted
         self._anchor(now)
 
-    def set_rpm(self, rpm: float, now: float) -> None:
-        """Motor speed change mid-stream (a test hook, like a slipping belt)."""
-        self._anchor(now)
+    def set_rpm(self, rpm: float) -> None:
+        """Motor speed change mid-stream, from the next unsent sample on: the
+        sampling clock runs on, only the angular rate changes."""
+        if self.mode is not None:
+            t_next = float(self._sample_time(self._next_packet * self._per))
+            self._theta0 = float(self._theta(t_next))
+            self._t_start = t_next
+            self._next_packet = 0
         self.rpm = float(rpm)
 
     def corrupt_next(self, packets: int) -> None:
@@ -259,6 +265,23 @@ class EmulatedDevice:
             return None
         last = (self._next_packet + 1) * self._per - 1
         return float(self._sample_time(last)) + self.packet_delay()
+
+    def produce_next(self) -> bytes:
+        """The next scan packet, whatever the time (the caller writes it when due)."""
+        return b"".join(b for _, b in self.produce_ahead(0.0))
+
+    def produce_ahead(self, horizon: float) -> list[tuple[float, bytes]]:
+        """The packets due within ``horizon`` s of the next one (at least one),
+        encoded in one vectorised batch, each with its due time."""
+        if self.mode is None or not self.spinning:
+            return []
+        first = self._next_packet
+        k = max(1, int(horizon / (self._per * self.period)))
+        due = self._sample_time((first + 1 + np.arange(k)) * self._per - 1) + self.packet_delay()
+        self._next_packet = first + k
+        data = self._encode(first, first + k)
+        size = len(data) // k
+        return [(float(due[i]), data[i * size:(i + 1) * size]) for i in range(k)]
 
     def produce(self, now: float) -> bytes:
         if self.mode is None or not self.spinning:

@@ -32,6 +32,7 @@ import numpy as np
 from lidar_driver.rplidar_device import EmulatedDevice, Scene, room_scene
 from lidar_driver.rplidar_models import PROFILES
 
+PREPARE_AHEAD = 0.02   # s of packets encoded per batch
 TCGETS2 = 0x802C542A   # Linux: struct termios2 (44 B), c_ispeed at byte 36
 
 
@@ -66,6 +67,9 @@ class PtyEmulator:
         self.misbaud_bytes = 0
         self.plugged_at = 0.0
         self.writes: deque[tuple[float, float]] = deque(maxlen=20000)   # (due, written)
+        self._queue: deque[tuple[float, bytes]] = deque()
+        self._ready: tuple[float, bytes] | None = None
+        self._stall_pending = False
 
     @property
     def plugged(self) -> bool:
@@ -85,6 +89,10 @@ class PtyEmulator:
 
     # -------------------------------------------------------------- faults
 
+    def _drop_prepared(self) -> None:
+        self._queue.clear()
+        self._ready = None
+
     def inject_garbage(self, data: bytes) -> None:
         with self._lock:
             self._garbage += data
@@ -100,7 +108,7 @@ class PtyEmulator:
     def set_rpm(self, rpm: float) -> None:
         """Motor speed change mid-stream (the sample period stays the device's)."""
         with self._lock:
-            self.device.set_rpm(rpm, self.clock())
+            self.device.set_rpm(rpm)
 
     def unplug(self) -> None:
         """Close the pty (the host sees EIO / a dead port) and remove the link."""
@@ -110,6 +118,7 @@ class PtyEmulator:
                     os.close(fd)
             self._master = self._slave = -1
             self.device.mode = None
+            self._drop_prepared()
             if os.path.islink(self.link):
                 os.unlink(self.link)
 
@@ -126,6 +135,7 @@ class PtyEmulator:
         with self._lock:
             self._master, self._slave = master, slave
             self.device.mode = None
+            self._drop_prepared()
             self.device.rpm = float(self.device.profile.nominal_rpm)
             self.plugged_at = self.clock()
 
@@ -137,7 +147,9 @@ class PtyEmulator:
             if fd < 0:
                 time.sleep(self.tick)
                 continue
-            due = self.device.next_due()
+            with self._lock:
+                self._prepare()
+                due = self._ready[0] if self._ready else None
             wait = self.tick if due is None else min(self.tick, max(0.0, due - self.clock()))
             try:
                 ready, _, _ = select.select([fd], [], [], wait)
@@ -147,6 +159,14 @@ class PtyEmulator:
                 if self._master != fd:
                     continue
                 self._step(fd, bool(ready))
+
+    def _prepare(self) -> None:
+        """Encode the next packets ahead of their due times (one vectorised batch),
+        as the device's DSP has each ready when its last sample is done; each is
+        then written on time."""
+        if not self._queue and self.clock() >= self._stall_until:
+            self._queue.extend(self.device.produce_ahead(PREPARE_AHEAD))
+        self._ready = self._queue[0] if self._queue else None
 
     def _step(self, fd: int, readable: bool) -> None:
         now = self.clock()
@@ -160,17 +180,20 @@ class PtyEmulator:
                 self.misbaud_bytes += len(data)   # framing garbage at the device's rate: ignored
                 data = b""
             if data:
+                self._drop_prepared()   # a command may stop, restart or re-time the stream
                 out += self.device.handle(data, now)
         if now < self._stall_until:
             self._stall_pending = True
-        else:
-            if getattr(self, "_stall_pending", False):
-                self.device.skip_to(now)
-                self._stall_pending = False
-            due = self.device.next_due()
-            scan = self.device.produce(now)
+            self._drop_prepared()
+        elif self._stall_pending:
+            self.device.skip_to(now)
+            self._stall_pending = False
+        scan = b""
+        if self._ready is not None and now >= self._ready[0]:
+            due, scan = self._queue.popleft()
+            self._ready = None
             out += scan
-            if self._garbage and out:
+            if self._garbage:
                 cut = len(out) // 2
                 out[cut:cut] = self._garbage
                 self._garbage.clear()
@@ -179,7 +202,7 @@ class PtyEmulator:
                 self.bytes_out += os.write(fd, bytes(out))
             except (BlockingIOError, OSError):
                 return   # host not reading: a real UART drops it too
-            if scan and due is not None:
+            if scan:
                 self.writes.append((due, self.clock()))
 
 
@@ -197,8 +220,11 @@ def make_scene(spec: str) -> Scene:
             pace = speed
         scenario = sim_scene.preset(layout, kind, pace, int(seed))
 
+        scenario.sensor(sensor)   # unknown sensor names fail here, not mid-stream
+
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
-            return sim_scene.scene_ranges(scenario, sensor, angles, times)
+            """Times since the emulator started -> the scenario's clock (walk starts at t0)."""
+            return sim_scene.scene_ranges(scenario, sensor, angles, scenario.t0 + np.asarray(times))
         return scene
     raise ValueError(f"unknown scene {spec!r}: use 'room' or 'sim:layout:kind:speed:seed:sensor'")
 

@@ -1,11 +1,15 @@
 """Decoded RPLIDAR samples -> one :class:`~lidar_driver.scan.Scan` per turn.
 
-Timing (reference §1.12): sample k of a packet received at ``t_rx`` was taken
-at ``t_rx - (T + T/2 + tx + (n-1-k) T)`` at the latest (T the sample period,
-tx the packet's transmission time, n samples per packet); host latency only
-makes ``t_rx`` later, so the turn's start is the *minimum* over its samples of
-``t_k - theta_k / omega`` (least-latency estimate).  The sample period is then
-measured from consecutive turn starts and raw sample counts.
+Timing: every sample gets its acquisition time from a lower-envelope fit of
+packet receive times against the running sample index
+(:mod:`lidar_driver.rplidar_timing`: the device's fixed period, its output
+delay per the SDK model of reference §1.12, transport latency removed).  A
+turn's rotation rate is the least-squares slope of its unwrapped angles
+against those times, and ``stamp`` (the time the beam passed bin 0) is the
+median of ``t_k - theta_k / omega``, so a constant angle compensation (0x82)
+is absorbed and a distance-dependent one (0x84) is centred.  After lost data
+(a checksum failure, garbage, a restart) the running index no longer counts
+time, so the fit restarts; samples already received keep their times.
 
 Angles: the device turns clockwise; REP-103 angle = -theta (upright) or
 +theta (``inverted``), so ``angle_increment`` is negative for an upright
@@ -21,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lidar_driver.rplidar_protocol import PACKET_SIZE, SAMPLES_PER_PACKET, AnswerType, Samples
+from lidar_driver.rplidar_timing import SampleClock
 from lidar_driver.scan import Scan
 
 AUTO_GRID = -1
@@ -38,43 +43,61 @@ class AssemblerConfig:
     range_max: float = 12.0
 
 
+@dataclass
+class _Part:
+    samples: Samples
+    index: np.ndarray | None      # running sample indices (times from the current fit)
+    times: np.ndarray | None      # frozen acquisition times (before a stream break)
+
+
 class ScanAssembler:
     def __init__(self, config: AssemblerConfig, answer_type: int, sample_period: float, baudrate: int) -> None:
         self.config = config
         self.nominal_period = sample_period
         self.period = sample_period
-        n = SAMPLES_PER_PACKET[AnswerType(answer_type)]
+        self._per = SAMPLES_PER_PACKET[AnswerType(answer_type)]
         tx = PACKET_SIZE[AnswerType(answer_type)] * 10.0 / baudrate
-        self._delay_base = 1.5 * sample_period + tx + (n - 1) * sample_period
+        self.clock = SampleClock(sample_period, 1.5 * sample_period + tx)
         self.grid = config.samples_per_scan if config.samples_per_scan > 0 else None
-        self._pending: list[Samples] = []
+        self._pending: list[_Part] = []
         self._started = False
-        self._prev: tuple[float, int] | None = None
+        self._count = 0
         self.turns = 0
 
     def reset(self) -> None:
         """Drop the partial turn (stream restarted)."""
         self._pending.clear()
         self._started = False
-        self._prev = None
+        self.clock.reset()
+
+    def stream_break(self) -> None:
+        """Data were lost: freeze the times of what is pending, restart the fit."""
+        for part in self._pending:
+            if part.times is None:
+                part.times, part.index = self.clock.times(part.index), None
+        self.clock.reset()
 
     def add(self, samples: Samples) -> list[Scan]:
         if samples.size == 0:
             return []
+        index = self._count + np.arange(samples.size, dtype=np.int64)
+        self._count += samples.size
+        last = samples.index_in_packet == self._per - 1
+        self.clock.add_packets(index[last], samples.rx_time[last])
         starts = np.flatnonzero(samples.start)
         scans: list[Scan] = []
         cut = 0
         for s in starts:
             if self._started:
-                turn = Samples.concat(self._pending + [self._slice(samples, cut, s)])
-                scan = self._finish(turn)
+                self._pending.append(_Part(self._slice(samples, cut, s), index[cut:s], None))
+                scan = self._finish()
                 if scan is not None:
                     scans.append(scan)
             self._pending = []
             self._started = True
             cut = s
         if self._started:
-            self._pending.append(self._slice(samples, cut, samples.size))
+            self._pending.append(_Part(self._slice(samples, cut, samples.size), index[cut:], None))
         return scans
 
     @staticmethod
@@ -82,23 +105,25 @@ class ScanAssembler:
         return Samples(s.angle_q14[a:b], s.dist_q2[a:b], s.quality[a:b], s.start[a:b],
                        s.rx_time[a:b], s.index_in_packet[a:b])
 
-    def sample_times(self, s: Samples) -> np.ndarray:
-        """Latest possible acquisition time of each sample (SDK delay model)."""
-        return s.rx_time - self._delay_base + s.index_in_packet * self.nominal_period
+    def _turn_times(self) -> np.ndarray:
+        return np.concatenate([p.times if p.times is not None else self.clock.times(p.index)
+                               for p in self._pending])
 
-    def _finish(self, turn: Samples) -> Scan | None:
+    def _finish(self) -> Scan | None:
+        turn = Samples.concat([p.samples for p in self._pending])
         n = turn.size
         if n < 16:
             return None
+        t = self._turn_times()
         theta = turn.angles_deg()
         expected = 360.0 * np.arange(n) / n
         theta = theta + 360.0 * np.round((expected - theta) / 360.0)
-        t = self.sample_times(turn)
-        scan_time = n * self.period
-        omega = 360.0 / scan_time
-        stamp = float(np.min(t - theta / omega))
-        self._measure_period(stamp, n)
-        scan_time = n * self.period
+        omega = np.polyfit(t - t[0], theta, 1)[0]          # deg/s, clockwise
+        if not omega > 0:
+            return None
+        scan_time = 360.0 / omega
+        stamp = float(t[0] + np.median((t - t[0]) - theta / omega))
+        self.period = self.clock.fit.period
         ranges = turn.distances_m()
         intens = (turn.quality >> 2).astype(np.float32)
         if self.grid is None and self.config.samples_per_scan == AUTO_GRID:
@@ -106,7 +131,7 @@ class ScanAssembler:
         cfg = self.config
         sign = 1.0 if cfg.inverted else -1.0
         if self.grid is None:   # native: raw samples in acquisition order
-            stamp = float(np.min(t - np.arange(n) * self.period))
+            stamp = float(t[0])
             angle0 = sign * math.radians(theta[0])
             inc = sign * 2 * math.pi / n
             out_r, out_i, count, dt = ranges, intens, n, self.period
@@ -131,11 +156,3 @@ class ScanAssembler:
         self.turns += 1
         return Scan(cfg.frame_id, stamp, angle0, inc, dt, scan_time, cfg.range_min, cfg.range_max,
                     out_r, out_i)
-
-    def _measure_period(self, stamp: float, n: int) -> None:
-        if self._prev is not None:
-            prev_stamp, prev_n = self._prev
-            measured = (stamp - prev_stamp) / prev_n
-            if 0.7 * self.nominal_period < measured < 1.4 * self.nominal_period:
-                self.period += 0.2 * (measured - self.period)
-        self._prev = (stamp, n)

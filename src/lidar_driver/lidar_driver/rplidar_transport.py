@@ -343,9 +343,16 @@ class RplidarSupervisor:
                 client.stop()
                 self._scan(client, mode, rpm if on else 0)
             data = port.read(max(1, port.in_waiting))
+            if data and port.in_waiting:   # drain what came with it before any processing
+                data += port.read(port.in_waiting)
+            rx = self.clock()
             now_mono = time.monotonic()
             if data:
-                samples = self._parser.feed(data, self.clock())
+                c = self._parser.counters
+                losses = (c.discarded_bytes, c.checksum_failures, c.restarts)
+                samples = self._parser.feed(data, rx)
+                if (c.discarded_bytes, c.checksum_failures, c.restarts) != losses:
+                    self._assembler.stream_break()
                 if samples.size:
                     self._last_sample = now_mono
                 for scan in self._assembler.add(samples):

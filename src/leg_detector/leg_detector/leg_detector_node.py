@@ -43,6 +43,8 @@ class LegDetectorNode(Node):
         p.declare("max_iterations", 30, "GLS iteration cap", integer_range=int_range(1, 1000))
         p.declare("centre_method", "gls", "centre estimator: gls (eq. 5-11), ls (eq. 12), centroid",
                   validator=lambda v: None if v in METHODS else f"must be one of {METHODS}")
+        p.declare("chi2_gate", 0.999, "reject a GLS fit whose chi2 exceeds this chi-square(n-2) quantile "
+                  "(1 = off)", floating_point_range=float_range(0.5, 1.0))
         d = ClusteringParams()
         p.declare("cluster_jump_min", d.jump_min, "fixed part of the break distance (m)",
                   floating_point_range=float_range(0.005, 1.0))
@@ -73,7 +75,8 @@ class LegDetectorNode(Node):
         cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
                               g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
         cfg = DetectorConfig(self.sensor, self.shared.leg_radius, self.shared.noise, g("radius_error_var"),
-                             g("gamma_c"), g("max_iterations"), g("centre_method"), self._polygon(), cl)
+                             g("gamma_c"), g("max_iterations"), g("centre_method"), self._polygon(), cl,
+                             chi2_gate=g("chi2_gate"))
         reason = cfg.check()
         if reason:
             raise ParameterError(reason)
@@ -111,7 +114,7 @@ class LegDetectorNode(Node):
             self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
             return
         for side in SIDES:
-            obs = result.side(side)
+            obs = result.published(side)
             if obs is not None:
                 self.pubs[side].publish(observation_to_msg(obs))
         self.markers.publish(self._marker_array(result, msg))

@@ -10,11 +10,14 @@ Layout (echo-readable; the 6x6 covariance is row-major over x, y, z, rot x, rot 
 | pose.orientation | identity (a leg has no heading) |
 | covariance[0], [1], [6], [7] | P xx, xy, yx, yy (m^2) |
 | covariance[14] | 0 (z not estimated) |
-| covariance[21] | side confidence in [0, 1] (the orientation block is otherwise unused) |
+| covariance[21] | side confidence: probability that the topic's side is right, 0.5..1 (0.5 = no idea) |
 | covariance[28] | centre method: 0 gls, 1 ls, 2 centroid |
 | covariance[35] | number of points in the cluster |
 
-The side itself is the topic (/<s>/legs/left or /<s>/legs/right).
+The side itself is the topic (/<s>/legs/left or /<s>/legs/right): every leg of
+the tracked person is published on its best-guess side, however unsure.
+:func:`observation_from_msg` turns a guess below ``min_confidence`` back into
+side 'unknown' (``guess`` = the topic), which is what the detector core reports.
 """
 from __future__ import annotations
 
@@ -24,9 +27,11 @@ import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 
 from leg_detector.observation import METHODS, LegObservation
+from leg_detector.side_classifier import SideParams
 from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
 SIDE_CONFIDENCE, METHOD, N_POINTS = 21, 28, 35
+MIN_CONFIDENCE = SideParams().min_confidence
 
 
 def observation_to_msg(obs: LegObservation) -> PoseWithCovarianceStamped:
@@ -45,11 +50,14 @@ def observation_to_msg(obs: LegObservation) -> PoseWithCovarianceStamped:
     return msg
 
 
-def observation_from_msg(msg: Any, side: str) -> LegObservation:
-    """Duck-typed (rclpy, rosbags, mcap_ros2); ``side`` comes from the topic."""
+def observation_from_msg(msg: Any, side: str, min_confidence: float = MIN_CONFIDENCE) -> LegObservation:
+    """Duck-typed (rclpy, rosbags, mcap_ros2); ``side`` comes from the topic and
+    becomes 'unknown' when the confidence is below ``min_confidence``."""
     cov = np.asarray(msg.pose.covariance, dtype=np.float64)
+    conf = float(cov[SIDE_CONFIDENCE])
     return LegObservation(
-        sensor=str(msg.header.frame_id), side=side, side_confidence=float(cov[SIDE_CONFIDENCE]),
+        sensor=str(msg.header.frame_id), side=side if conf >= min_confidence else "unknown",
+        side_confidence=conf, guess=side,
         t=stamp_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec),
         centre=np.array([msg.pose.pose.position.x, msg.pose.pose.position.y]),
         covariance=cov[[0, 1, 6, 7]].reshape(2, 2), n_points=int(cov[N_POINTS]),

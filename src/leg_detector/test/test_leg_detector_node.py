@@ -53,16 +53,23 @@ def test_node_publishes_sides_matching_truth(ros_context) -> None:
         node.destroy_node()
         probe.destroy_node()
     assert len(got["left"]) > 15 and len(got["right"]) > 15
+    confident = {"left": 0, "right": 0}
     for i, side in enumerate(("left", "right")):
         for m in got[side]:
             obs = observation_from_msg(m, side)
             assert m.header.frame_id == "lidar2" and obs.method == "gls"
             truth = _truth(obs.t - 100.0)
             err = np.hypot(*(truth - obs.centre).T)
-            # the published leg is its own side's: nearer to it than to the other, within
-            # 5 sigma of the larger axis of P plus 3 mm of motion blur (4 m/s x 0.7 ms sweep)
-            assert err[i] < err[1 - i]
-            assert err[i] < 5 * np.sqrt(np.linalg.eigvalsh(obs.covariance).max()) + 0.003
+            # every published leg is one of the legs, within 5 sigma of the larger axis
+            # of P plus 3 mm of motion blur (4 m/s x 0.7 ms sweep); a confident one
+            # (decoded side not 'unknown') is its own side's
+            assert 0.5 <= obs.side_confidence <= 1.0 and obs.guess == side
+            k = i if obs.side != "unknown" else int(np.argmin(err))
+            assert err[k] < 5 * np.sqrt(np.linalg.eigvalsh(obs.covariance).max()) + 0.003
+            confident[side] += obs.side != "unknown"
+
+
+    assert confident["left"] > 10 and confident["right"] > 10
 
 
 def test_bad_parameters_rejected_with_reason(ros_context) -> None:
@@ -72,6 +79,8 @@ def test_bad_parameters_rejected_with_reason(ros_context) -> None:
     try:
         res = node.set_parameters([Parameter("centre_method", value="median")])[0]
         assert not res.successful and "centre_method" in res.reason
+        res = node.set_parameters([Parameter("chi2_gate", value=0.2)])[0]
+        assert not res.successful and "chi2_gate" in res.reason
         res = node.set_parameters([Parameter("polygon", value=[0.0, 1.0, 2.0])])[0]
         assert not res.successful and "vertices" in res.reason
         ok = node.set_parameters([Parameter("centre_method", value="ls")])[0]

@@ -125,3 +125,29 @@ def test_bad_observation_named():
     covs[1] = [[1e-4, 0.0], [0.0, -1e-4]]
     with pytest.raises(ValueError, match="observation 1"):
         SplineSmoother().fit(t, c, covs)
+
+
+def test_position_and_velocity_at_full_stamps_and_on_a_grid():
+    """Eq. 29 at Algorithm 1's full time stamps (a leg occluded for 0.3 s) and on
+    a regular grid, against the analytic position and velocity."""
+    from leg_detector.full_stamps import full_stamps
+    scans = np.arange(0.0, 3.0, 0.1)
+    seen = np.where((scans > 1.2) & (scans < 1.5), np.nan, scans + 0.004)
+    tau = full_stamps(seen, 0.1)
+    obs_t = seen[np.isfinite(seen)]
+    sigma = 0.002
+    c, covs = noisy(obs_t, np.eye(2) * sigma**2, seed=31)
+    traj = SplineSmoother().fit(obs_t, c, covs)
+    assert np.all(np.isfinite(tau)) and np.allclose(np.diff(tau), 0.1, atol=1e-9)
+    inner = (tau > 0.2) & (tau < 2.8)
+    err = traj.position(tau[inner]) - WALK.position(LEFT, tau[inner])
+    # observed stamps: smoothed error < raw sigma*sqrt(2); the three bridged
+    # stamps of the 0.3 s gap: < 1 cm (a degree-7 spline over 6 m/s^2 motion)
+    assert np.max(np.linalg.norm(err, axis=1)) < 0.01
+    t, p, v = traj.sample(100.0)
+    assert np.allclose(np.diff(t), 0.01)
+    sel = (t > 0.3) & (t < 2.7)
+    v_err = np.linalg.norm(v[sel] - WALK.velocity(LEFT, t[sel]), axis=1)
+    # velocity noise of a smoother with ~0.1 s kernel on 2 mm noise: ~sigma/0.1 s*sqrt(2) ~ 0.03 m/s;
+    # the occluded stretch without data is allowed 3x that
+    assert np.sqrt(np.mean(v_err**2)) < 0.1

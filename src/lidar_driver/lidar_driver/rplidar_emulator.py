@@ -69,6 +69,7 @@ class PtyEmulator:
         self.writes: deque[tuple[float, float]] = deque(maxlen=20000)   # (due, written)
         self._queue: deque[tuple[float, bytes]] = deque()
         self._ready: tuple[float, bytes] | None = None
+        self._unsent = bytearray()
         self._stall_pending = False
 
     @property
@@ -92,6 +93,7 @@ class PtyEmulator:
     def _drop_prepared(self) -> None:
         self._queue.clear()
         self._ready = None
+        self._unsent = bytearray()
 
     def inject_garbage(self, data: bytes) -> None:
         with self._lock:
@@ -197,11 +199,14 @@ class PtyEmulator:
                 cut = len(out) // 2
                 out[cut:cut] = self._garbage
                 self._garbage.clear()
+        out = self._unsent + out
         if out:
             try:
-                self.bytes_out += os.write(fd, bytes(out))
+                n = os.write(fd, bytes(out))
             except (BlockingIOError, OSError):
-                return   # host not reading: a real UART drops it too
+                n = 0
+            self.bytes_out += n
+            self._unsent = out[n:]   # the pty buffer is full: the rest goes out next time, nothing lost
             if scan:
                 self.writes.append((due, self.clock()))
 

@@ -60,6 +60,19 @@ def _usable(points: np.ndarray, radius: float) -> bool:
             and bool(np.all(np.isfinite(points))) and np.isfinite(radius) and radius > 0.0)
 
 
+def radial_variances(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Variance of each point's distance from the circle centre (the q_i of eq. 8).
+
+    First order n_i^T C_i n_i along the unit normal n_i; plus the second
+    order: noise across n_i moves the point along the circle and changes its
+    distance by e^2 / (2 d), variance (e_var)^2 / (2 d^2); that term dominates
+    for grazing rays, where the first order vanishes.  Shared by every GLS on
+    circle points (legs, calibration cylinder)."""
+    q = np.einsum("ni,nij,nj->n", normals, point_covs, normals)
+    across = np.maximum(np.trace(point_covs, axis1=1, axis2=2) - q, 0.0)
+    return q + 0.5 * (across / dist) ** 2
+
+
 def _gls_normal_equations(points: np.ndarray, point_covs: np.ndarray, centre: np.ndarray,
                           radius: float, radius_var: float
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
@@ -75,12 +88,7 @@ def _gls_normal_equations(points: np.ndarray, point_covs: np.ndarray, centre: np
         return None
     h = -diff / dist[:, None]
     z = radius - dist
-    q = np.einsum("ni,nij,nj->n", h, point_covs, h)
-    # second order: noise across h moves the point along the circle and changes
-    # its distance by e^2 / (2 d); that term dominates for grazing rays (q -> 0)
-    across = np.maximum(np.trace(point_covs, axis1=1, axis2=2) - q, 0.0)
-    q = q + 0.5 * (across / dist) ** 2
-    w = 1.0 / np.maximum(q, Q_FLOOR)
+    w = 1.0 / np.maximum(radial_variances(h, point_covs, dist), Q_FLOOR)
     beta = radius_var / (1.0 + radius_var * w.sum())
     g = h.T @ w                       # H^T D^-1 1
     wz = w * z

@@ -109,6 +109,8 @@ class SideClassifier:
         self._direction: np.ndarray | None = None
         self._direction_sigma = np.inf
         self._moving = False
+        self._confirmed = False
+        """The tracked pair has walked once: a person, not two pieces of furniture."""
         self._history: list[tuple[float, np.ndarray]] = []
 
     @property
@@ -120,7 +122,8 @@ class SideClassifier:
     def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float, str | None]]:
         """(side, confidence, best guess) for each of ``centres`` (k, 2) seen at time ``t``.
 
-        The person's legs get their best-guess side ('left' | 'right') with the
+        The person's legs (once the pair has walked: a pair that never moved is
+        furniture as far as anyone can tell) get their best-guess side ('left' | 'right') with the
         probability that it is right (0.5 = no idea); ``side`` is that guess when
         the confidence reaches ``min_confidence``, else 'unknown'.  Other
         candidates (clutter) get ('unknown', 0.0, None).
@@ -139,7 +142,8 @@ class SideClassifier:
             p_left = p_a_left if ident == 0 else 1.0 - p_a_left
             p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
             side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
-            out[k] = (side if conf >= self.params.min_confidence else "unknown", conf, side)
+            guess = side if self._confirmed else None
+            out[k] = (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
             self._update_track(ident, centres[k], t)
         if len(chosen) == 2:
             self._add_midpoint(t, centres[chosen].mean(axis=0))
@@ -302,6 +306,7 @@ class SideClassifier:
         speed = float(np.hypot(*v))
         self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
                         and self._still_progressing(ts, ps, v / max(speed, 1e-12)))
+        self._confirmed |= self._moving
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence
         resid = centred - np.outer(tc, v)

@@ -111,16 +111,18 @@ class GaitFusionNode(Node):
         self.get_logger().info(f"gait fusion of {self.shared.sensors} in frame {self.ref!r}")
 
     # ------------------------------------------------------------ parameters
-    def _build_live(self) -> LiveFusion:
+    def _settings(self) -> tuple[WindowConfig, SplineSmoother, AssociationConfig, StepConfig]:
         g = self.params.get
         try:
-            cfg = WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"))
-            smoother = SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing"))
-            assoc = AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration"))
-            steps = StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time"))
+            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz")),
+                    SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing")),
+                    AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration")),
+                    StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time")))
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
-        return LiveFusion(cfg, smoother, assoc, steps)
+
+    def _build_live(self) -> LiveFusion:
+        return LiveFusion(*self._settings())
 
     def _poses(self) -> dict[str, Any]:
         out = {}
@@ -142,14 +144,9 @@ class GaitFusionNode(Node):
         if not own & set(changed):
             return
         try:
-            new = self._build_live()
+            self.live = self.live.reconfigured(*self._settings())
         except ParameterError as exc:
             self.get_logger().error(f"parameters not applied: {exc}")
-            return
-        new.set_poses(self._poses())
-        new._rows, new.horizon, new.contacts = self.live._rows, self.live.horizon, self.live.contacts
-        new._released_steps = self.live._released_steps
-        self.live = new
 
     # -------------------------------------------------------------- data path
     def _on_leg(self, msg: PoseWithCovarianceStamped, side: str) -> None:
@@ -285,7 +282,7 @@ class GaitFusionNode(Node):
         contact_latency = max((now - c.t for c in u.contacts), default=math.nan)
         values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
                   "contact_to_step_s": contact_latency, "compute_s": compute,
-                  "buffered_observations": len(self.live._rows), "dropped": u.dropped, "relabelled": u.relabelled,
+                  "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "steps": len(self.released_steps),
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics)}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK

@@ -102,6 +102,19 @@ class LiveFusion:
         self.contacts: list[Contact] = []
         self._released_steps = 0
 
+    def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
+                     steps: StepConfig) -> "LiveFusion":
+        """A LiveFusion with new settings that keeps this one's data, poses,
+        released horizon and contacts (run-time parameter changes)."""
+        new = LiveFusion(cfg, smoother, association, steps)
+        new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
+        new.contacts, new._released_steps = self.contacts, self._released_steps
+        return new
+
+    @property
+    def buffered(self) -> int:
+        return len(self._rows)
+
     def set_poses(self, poses: Mapping[str, Pose2D]) -> None:
         """New extrinsics apply to every buffered observation from the next update on."""
         self.poses = dict(poses)

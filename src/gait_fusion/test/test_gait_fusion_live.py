@@ -87,3 +87,17 @@ def test_extrinsics_arrive_later_nothing_lost():
 def test_window_config_rejects_bad_values(kw, match):
     with pytest.raises(ValueError, match=match):
         WindowConfig(**kw)
+
+
+def test_reconfigured_keeps_data_and_released_state():
+    obs = observations(seed=6)
+    live = LiveFusion()
+    live.set_poses({n: m.pose for n, m in SENSORS.items()})
+    live.add_many(obs[:200])
+    first = live.update()
+    other = live.reconfigured(WindowConfig(window=4.0), live.smoother, live.association, live.step_cfg)
+    assert other.buffered == live.buffered and other.horizon == first.horizon
+    other.add_many(obs[200:260])
+    u = other.update()
+    for leg in u.legs.values():
+        assert np.all(leg.t > first.horizon)  # nothing released twice

@@ -28,7 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from leg_detector.circle_fit import radial_variances
 from leg_detector.frames import Pose2D, wrap_angle
+from lidar_driver.simulator import ray_circle_distances
 from multi_calib.initialisation import Initialisation
 from multi_calib.observation import CalibrationError, CylinderObservation
 
@@ -38,6 +40,8 @@ DEFAULT_RADIUS_VAR = 0.01
 """R_{r_c,e} (Table 3)."""
 DEFAULT_MAX_ITERATIONS = 50
 DEFAULT_RADIUS_TOLERANCE = 0.01
+DEFAULT_BIAS_RESAMPLES = 16
+"""Synthetic re-solves for the second-order bias correction (0 = none)."""
 """Largest accepted |estimated radius error| (m) before the solve is refused."""
 Q_FLOOR = 1e-14
 
@@ -126,7 +130,7 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
                                "the arc of a cylinder")
     u = diff / dist[:, None]
     rtu = np.column_stack((cos * u[:, 0] + sin * u[:, 1], -sin * u[:, 0] + cos * u[:, 1]))  # R^T u
-    q = np.einsum("ni,nij,nj->n", rtu, pts.covariances, rtu)
+    q = radial_variances(rtu, pts.covariances, dist)
     g_theta = u[:, 1] * rp[:, 0] - u[:, 0] * rp[:, 1]   # u^T J R s
     b = np.column_stack((g_theta, u))
     b[col < 0] = 0.0
@@ -235,50 +239,135 @@ def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var
     return GlsStep(x_c, x_s, covariance, chi2, -radius_var * q_inv_1_dot_eps)
 
 
+@dataclass(frozen=True)
+class Extrinsics:
+    """The iterated part of the state: centres (m, 2), theta (N-1,), T (N-1, 2)."""
+
+    centres: np.ndarray
+    thetas: np.ndarray
+    translations: np.ndarray
+
+    def moved(self, step: GlsStep) -> "Extrinsics":
+        xs = step.x_s.reshape(-1, 3)
+        return Extrinsics(self.centres + step.x_c, self.thetas + xs[:, 0], self.translations + xs[:, 1:])
+
+    def minus(self, other: "Extrinsics") -> "Extrinsics":
+        return Extrinsics(self.centres - other.centres, self.thetas - other.thetas,
+                          self.translations - other.translations)
+
+    @staticmethod
+    def mean(states: Sequence["Extrinsics"]) -> "Extrinsics":
+        return Extrinsics(*(np.mean([getattr(x, f) for x in states], axis=0)
+                            for f in ("centres", "thetas", "translations")))
+
+
+def _step_norm(step: GlsStep) -> float:
+    return float(np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)))
+
+
+def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var: float, gamma: float,
+                max_iterations: int) -> tuple[Extrinsics, int]:
+    """eq. 22-23 from ``start`` until ||x_e|| < gamma_c."""
+    m, ns = start.centres.shape[0], start.thetas.shape[0]
+    state, step = start, None
+    for iteration in range(1, max_iterations + 1):
+        step = gls_step(linearise(pts, state.centres, state.thetas, state.translations, radius), pts, m, ns,
+                        radius_var)
+        if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
+            raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
+                                   "the extrinsics (add positions seen by several sensors)")
+        state = state.moved(step)
+        if _step_norm(step) < gamma:
+            return state, iteration
+    raise CalibrationError(f"the joint GLS did not converge in {max_iterations} iterations "
+                           f"(last ||x_e|| = {_step_norm(step):.3g} > gamma_c = {gamma}); "
+                           "check that every detection is the cylinder")
+
+
+def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: np.random.Generator
+                    ) -> StackedPoints:
+    """A synthetic capture at ``state`` with the cylinder ``radius``: every point's
+    ray (its bearing) cast onto the fitted circle (the simulator's ray caster),
+    plus noise drawn from the point's own covariance (eq. 4); rays that miss
+    the fitted circle are dropped."""
+    col = pts.sensor_col
+    theta = np.where(col >= 0, state.thetas[col], 0.0)
+    trans = np.where((col >= 0)[:, None], state.translations[col], 0.0)
+    rel = state.centres[pts.position_row] - trans
+    cos, sin = np.cos(theta), np.sin(theta)
+    local = np.column_stack((cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]))
+    bearing = np.arctan2(pts.points[:, 1], pts.points[:, 0])
+    rays = np.column_stack((np.cos(bearing), np.sin(bearing)))
+    ranges = ray_circle_distances(np.zeros_like(rays), rays, local[:, None, :], np.array([radius]))[:, 0]
+    hit = np.isfinite(ranges)
+    vals, vecs = np.linalg.eigh(pts.covariances[hit])
+    noise = np.einsum("nij,nj->ni", vecs, np.sqrt(np.maximum(vals, 0.0)) * rng.standard_normal(vals.shape))
+    return StackedPoints(ranges[hit, None] * rays[hit] + noise, pts.covariances[hit], pts.position_row[hit],
+                         col[hit], pts.sensor_of_point[hit])
+
+
+def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_error: float,
+                   radius_var: float, gamma: float, max_iterations: int, resamples: int,
+                   seed: int = 0) -> tuple[Extrinsics, float]:
+    """Parametric-bootstrap estimate of the estimator's second-order bias
+    (E[x_hat] - x at x = the estimate), for the state and for r_e.
+
+    The joint GLS with the radius error free is biased at O(sigma^2): a
+    free-radius circle fit of a one-sided arc has a radius bias of about
+    -0.3 mm at 4 m with k_d = 0.001 (it scales with sigma^2 and with no choice of
+    weights), and where every position is seen from one side (line layout) r_e
+    trades against the sensor translations.  Re-solving ``resamples`` synthetic
+    captures drawn at the estimate measures that bias directly."""
+    rng = np.random.default_rng(seed)
+    states, errors = [], []
+    m, ns = state.centres.shape[0], state.thetas.shape[0]
+    for _ in range(resamples):
+        synth = resample_points(pts, state, radius + radius_error, rng)
+        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations)
+        lin = linearise(synth, est.centres, est.thetas, est.translations, radius)
+        errors.append(gls_step(lin, synth, m, ns, radius_var).radius_error)
+        states.append(est)
+    return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
+
+
 def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initialisation,
                      sensors: Sequence[str], reference: str, radius: float,
                      radius_var: float = DEFAULT_RADIUS_VAR, gamma: float = DEFAULT_GAMMA,
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                     radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE) -> CalibrationResult:
-    """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma (raises
-    CalibrationError on non-convergence or a radius far from ``radius``)."""
+                     radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
+                     bias_resamples: int = DEFAULT_BIAS_RESAMPLES) -> CalibrationResult:
+    """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma, then remove the
+    estimator's second-order bias (:func:`bootstrap_bias`, skipped when
+    ``bias_resamples`` = 0; the covariance then grows by 1 / bias_resamples for
+    the bootstrap's own scatter).  Raises CalibrationError on non-convergence
+    or a radius far from ``radius``."""
     solved = [s for s in sensors if s != reference]
     ns, m = len(solved), len(init.positions)
     pts = StackedPoints.build(observations, init.positions, sensors, reference)
-    centres = init.centres.copy()
-    thetas = np.array([init.poses[s].yaw for s in solved])
-    trans = np.array([init.poses[s].translation for s in solved]).reshape(ns, 2)
-    step = None
-    for iteration in range(1, max_iterations + 1):
-        lin = linearise(pts, centres, thetas, trans, radius)
-        step = gls_step(lin, pts, m, ns, radius_var)
-        if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
-            raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
-                                   "the extrinsics (add positions seen by several sensors)")
-        centres = centres + step.x_c
-        xs = step.x_s.reshape(ns, 3)
-        thetas = thetas + xs[:, 0]
-        trans = trans + xs[:, 1:]
-        if np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)) < gamma:
-            break
-    else:
-        raise CalibrationError(f"the joint GLS did not converge in {max_iterations} iterations "
-                               f"(last ||x_e|| = {np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)):.3g}"
-                               f" > gamma_c = {gamma}); check that every detection is the cylinder")
-    lin = linearise(pts, centres, thetas, trans, radius)
+    start = Extrinsics(init.centres.copy(), np.array([init.poses[s].yaw for s in solved]),
+                       np.array([init.poses[s].translation for s in solved]).reshape(ns, 2))
+    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations)
+    lin = linearise(pts, state.centres, state.thetas, state.translations, radius)
     final = gls_step(lin, pts, m, ns, radius_var)
-    if abs(final.radius_error) > radius_tolerance:
+    radius_error, covariance = final.radius_error, final.covariance
+    if abs(radius_error) > radius_tolerance:
         raise CalibrationError(
-            f"the detected cylinder radius {radius + final.radius_error:.4f} m is far from the given "
-            f"cylinder_radius {radius:.4f} m (difference {final.radius_error * 1000:.1f} mm > "
+            f"the detected cylinder radius {radius + radius_error:.4f} m is far from the given "
+            f"cylinder_radius {radius:.4f} m (difference {radius_error * 1000:.1f} mm > "
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
+    if bias_resamples > 0:
+        bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
+                                           max_iterations, bias_resamples)
+        state, radius_error = state.minus(bias), radius_error - radius_bias
+        covariance = covariance * (1.0 + 1.0 / bias_resamples)
     residual_rms = {}
     for i, s in enumerate(sensors):
         zs = lin.z[pts.sensor_of_point == i]
         residual_rms[s] = float(np.sqrt(np.mean(zs * zs))) if zs.size else float("nan")
     poses = {reference: Pose2D()}
     for j, s in enumerate(solved):
-        poses[s] = Pose2D(float(trans[j, 0]), float(trans[j, 1]), wrap_angle(float(thetas[j])))
-    return CalibrationResult(reference, {s: poses[s] for s in sensors}, final.covariance, solved, centres,
+        poses[s] = Pose2D(float(state.translations[j, 0]), float(state.translations[j, 1]),
+                          wrap_angle(float(state.thetas[j])))
+    return CalibrationResult(reference, {s: poses[s] for s in sensors}, covariance, solved, state.centres,
                              list(init.positions), iteration, residual_rms, final.chi2,
-                             int(lin.z.size - 2 * m - 3 * ns), final.radius_error, int(lin.z.size))
+                             int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size))

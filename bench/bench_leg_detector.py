@@ -79,17 +79,21 @@ def timing() -> None:
 
 
 def accuracy() -> None:
-    print("\nstill legs, 720 samples, true radius 0.055 + N(0, 0.01) m, 400 trials per range")
+    print("\nstill legs, 720 samples, tape error N(0, 0.01) m on the given radius (leg 0.055 m), "
+          "400 trials per range; 'gls*' draws the leg's true radius instead (population experiment)")
     print(f"{'method':>10} {'R_r':>7} {'range':>5} {'bias_los mm':>11} {'RMSE mm':>8} {'sqrt trP mm':>11} {'NEES':>6}")
-    for method, rv in (("gls", 1e-4), ("gls", 1e-2), ("ls", 1e-4), ("centroid", 1e-4)):
-        det = LegDetector(DetectorConfig(centre_method=method, radius_error_var=rv))
+    for method, rv in (("gls", 1e-4), ("gls*", 1e-4), ("gls", 1e-2), ("ls", 1e-4), ("centroid", 1e-4)):
         rng = np.random.default_rng(11)
         for d in (0.8, 1.6, 2.4, 3.2):
             rows = []
             for _ in range(400):
                 b = rng.uniform(-np.pi, np.pi)
                 truth = d * np.array([np.cos(b), np.sin(b)])
-                obs = det.candidates(still_legs_scan(truth, 0.055 + rng.normal(0, 0.01), NOISE, rng))
+                err = rng.normal(0, 0.01)
+                given, leg = (0.055, 0.055 + err) if method == "gls*" else (0.055 - err, 0.055)
+                det = LegDetector(DetectorConfig(centre_method=method.rstrip("*"), radius_error_var=rv,
+                                                 leg_radius=given))
+                obs = det.candidates(still_legs_scan(truth, leg, NOISE, rng))
                 if len(obs) != 1:
                     continue
                 e = obs[0].centre - truth
@@ -100,6 +104,46 @@ def accuracy() -> None:
                   f"{np.sqrt(r[:, 2].mean())*1e3:11.2f} {r[:, 3].mean():6.2f}")
 
 
+def simulated() -> None:
+    from leg_detector.sim_evaluation import evaluate
+    from lidar_driver.sim_scene import preset
+    from lidar_driver.sim_truth import GroundTruth
+    from lidar_driver.simulator import simulate
+    print("\nsimulator walks (full presets, 3 sensors, seed 0), R_r = 0 (exact simulated radius)")
+    print(f"{'layout':>8} {'speed':>6} {'legs':>5} {'labelled':>8} {'wrong':>5} {'bias_los mm':>11} "
+          f"{'RMSE mm':>8} {'sqrt(trP+jit) mm':>16} {'clutter pub':>11}")
+    for layout in ("triangle", "line"):
+        for speed in ("slow", "normal", "fast"):
+            scen = preset(layout, "walk", speed, seed=0)
+            jit = scen.sensors[0].stamp_jitter_std
+            rows = evaluate(simulate(scen), GroundTruth.from_scenario(scen), DetectorConfig(radius_error_var=0.0))
+            legs = [r for r in rows if r.true_side >= 0]
+            lab = [r for r in legs if r.side != "unknown"]
+            wrong = sum(r.side != ("left", "right")[r.true_side] for r in lab)
+            e2 = np.mean([r.error @ r.error for r in legs])
+            exp = np.mean([np.trace(r.covariance) + (r.speed * jit) ** 2 for r in legs])
+            los = np.mean([r.error @ r.line_of_sight for r in legs])
+            clutter = sum(r.true_side < 0 and r.guess is not None for r in rows)
+            print(f"{layout:>8} {speed:>6} {len(legs):5d} {len(lab):8d} {wrong:5d} {los*1e3:11.2f} "
+                  f"{np.sqrt(e2)*1e3:8.2f} {np.sqrt(exp)*1e3:16.2f} {clutter:11d}")
+
+
+def real() -> None:
+    from pathlib import Path
+
+    from leg_detector.real_scans import count_pairs
+    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-scans" / "leg_tracker"
+    print(f"\nreal scans ({data}), whole bags, leg_radius 0.06, noise 0.01/m, 0.05 deg")
+    print(f"{'bag':>40} {'topic':>12} {'scans':>6} {'cands':>6} {'pair scans':>10} {'confident':>9}")
+    for bag in sorted(data.glob("*.bag")):
+        for topic, c in count_pairs(bag).items():
+            print(f"{bag.name:>40} {topic:>12} {c.scans:6d} {c.candidates:6d} {c.pair_scans:10d} {c.confident:9d}")
+
+
 if __name__ == "__main__":
+    import sys
     timing()
     accuracy()
+    simulated()
+    if "--real" in sys.argv:
+        real()

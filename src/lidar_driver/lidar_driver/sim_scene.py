@@ -114,13 +114,16 @@ class MovingCircle:
 @dataclass(frozen=True)
 class Cylinder:
     """A calibration cylinder held still at ``positions`` for ``hold`` s each,
-    absent for ``gap`` s while it is carried to the next one."""
+    absent for ``gap`` s while it is carried to the next one.  ``radius`` is the
+    radius the user measured and configures (``cylinder_radius``); the rays hit
+    ``true_radius`` when given (a tape error: the paper's r_e, eq. 17)."""
 
     radius: float
     positions: tuple[tuple[float, float], ...]
     t_start: float
     hold: float = 1.0
     gap: float = 1.5
+    true_radius: float | None = None
 
     def __post_init__(self) -> None:
         if not self.positions:
@@ -128,6 +131,13 @@ class Cylinder:
         if not (0.0 < self.radius < 1.0 and self.hold > 0 and self.gap >= 0):
             raise ValueError(f"Cylinder rejected: need 0 < radius < 1, hold > 0, gap >= 0 "
                              f"(got {self.radius}, {self.hold}, {self.gap})")
+        if self.true_radius is not None and not 0.0 < self.true_radius < 1.0:
+            raise ValueError(f"Cylinder rejected: need 0 < true_radius < 1, got {self.true_radius}")
+
+    @property
+    def surface_radius(self) -> float:
+        """The radius the rays hit."""
+        return self.radius if self.true_radius is None else self.true_radius
 
     def windows(self) -> list[tuple[float, float]]:
         """[t_begin, t_end] of each held position."""
@@ -195,7 +205,7 @@ class Scenario:
             radii += [self.walker.spec.leg_radius] * 2
         if self.cylinder is not None:
             centres.append(self.cylinder.centre(t))
-            radii.append(self.cylinder.radius)
+            radii.append(self.cylinder.surface_radius)
         for m in self.movers:
             centres.append(m.centre(t))
             radii.append(m.radius)
@@ -263,8 +273,8 @@ def scene_ranges(scenario: Scenario, sensor_name: str, angles_rad: np.ndarray, t
 def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0, **overrides: object) -> Scenario:
     """The paper's layouts.  ``speed`` is 'slow' | 'normal' | 'fast' or m/s.
     ``overrides`` may name Scenario fields (duration, t0, ...), WalkSpec fields
-    (step_width, n_strides, ...) or SensorSpec fields (applied to every sensor,
-    e.g. range_noise_per_m)."""
+    (step_width, n_strides, ...), SensorSpec fields (applied to every sensor,
+    e.g. range_noise_per_m) or the calibration Cylinder's true_radius, hold, gap."""
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; choose one of {LAYOUTS}")
     if kind not in KINDS:
@@ -274,10 +284,12 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
     scen_fields = {f.name for f in dataclasses.fields(Scenario)}
     walk_fields = {f.name for f in dataclasses.fields(WalkSpec)}
     sensor_fields = {f.name for f in dataclasses.fields(SensorSpec)} - {"name", "x", "y", "yaw", "phase"}
-    unknown = set(overrides) - scen_fields - walk_fields - sensor_fields
+    cylinder_fields = {"true_radius", "hold", "gap"}
+    unknown = set(overrides) - scen_fields - walk_fields - sensor_fields - cylinder_fields
     if unknown:
         raise ValueError(f"unknown preset override(s) {sorted(unknown)}; allowed: Scenario, WalkSpec "
-                         f"or SensorSpec field names")
+                         f"or SensorSpec field names, or Cylinder {sorted(cylinder_fields)}")
+    cyl_kw = {k: v for k, v in overrides.items() if k in cylinder_fields}
     scen_kw = {k: v for k, v in overrides.items() if k in scen_fields}
     walk_kw = {k: v for k, v in overrides.items() if k in walk_fields}
     sensor_kw = {k: v for k, v in overrides.items() if k in sensor_fields}
@@ -295,7 +307,9 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         poles = [Pole(21.5, 1.5, 0.05)]
         walk = dict(start=(0.0, 0.0), heading=0.0, n_strides=None, distance=20.0,
                     standing_before=1.0, standing_after=1.0)
-        calib = ((6.0, 0.2), (7.0, -0.3), (5.6, 1.0), (13.0, 0.3), (14.0, -0.2), (12.8, 1.1))
+        # in the lens <= 3.8 m from both sensors of each pair, so both still find the cylinder under
+        # harsh noise (angle 0.1 deg, range 0.002 d), spread over it as a triangle
+        calib = ((6.25, -0.8), (7.05, -0.8), (6.65, 0.6), (12.95, -0.8), (13.75, -0.8), (13.35, 0.6))
 
     walker = cylinder = None
     if kind == "walk":
@@ -309,7 +323,7 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         walker = Walker(WalkSpec(**walk), t0)  # type: ignore[arg-type]
         duration = walker.duration
     else:
-        cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5)
+        cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5, **cyl_kw)  # type: ignore[arg-type]
         duration = cylinder.t_end - t0 + 0.5
     scen = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
                 walls=walls, t0=t0, duration=duration, seed=seed,

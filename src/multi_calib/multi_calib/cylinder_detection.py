@@ -8,7 +8,7 @@ A track is the cylinder when, over the capture,
 * it is stationary: every per-scan centre lies within ``max_spread`` of the
   track's median (a person carrying the cylinder moves it);
 * its points, stacked over all its scans, fit a circle of free radius within
-  ``radius_tolerance`` of the given cylinder radius (walls, flat clutter and
+  ``radius_tolerance`` (or 5 standard errors of that fit, if larger) of the given cylinder radius (walls, flat clutter and
   poles of other radii do not);
 * it is present in at least ``min_scan_fraction`` of the scans.
 """
@@ -30,8 +30,10 @@ from lidar_driver.scan import Scan
 class DetectionParams:
     radius_tolerance: float = 0.008
     """Largest |free-fit radius - cylinder radius| (m)."""
-    max_spread: float = 0.02
-    """Largest distance of a per-scan centre from the track median (m)."""
+    max_spread: float = 0.04
+    """Largest distance of a per-scan centre from the track median (m): above the
+    scatter of single-scan centres at 4 m under harsh noise (up to ~0.025 m), far
+    below how far a carried cylinder moves in a capture."""
     min_scan_fraction: float = 0.5
     min_scans: int = 3
     max_residual_rms: float = 0.01
@@ -127,8 +129,9 @@ def link_tracks(blobs_per_scan: Sequence[Sequence[Blob]], gate: float, max_gap: 
 
 
 def fit_circle_free(points: np.ndarray, centre: np.ndarray, radius: float,
-                    iterations: int = 20) -> tuple[np.ndarray, float] | None:
-    """Geometric least-squares circle with free radius (Gauss-Newton on ||p - c|| - r)."""
+                    iterations: int = 20) -> tuple[np.ndarray, float, float] | None:
+    """Geometric least-squares circle with free radius (Gauss-Newton on ||p - c|| - r):
+    centre, radius and the radius' standard error (residual variance x (J^T J)^-1)."""
     c, r = np.array(centre, dtype=np.float64), float(radius)
     for _ in range(iterations):
         diff = points - c
@@ -140,7 +143,12 @@ def fit_circle_free(points: np.ndarray, centre: np.ndarray, radius: float,
         c, r = c + step[:2], r + step[2]
         if np.linalg.norm(step) < 1e-9:
             break
-    return (c, r) if np.isfinite(r) else None
+    res = np.hypot(*(points - c).T) - r
+    jtj = jac.T @ jac
+    if len(points) <= 3 or not np.isfinite(r) or np.linalg.cond(jtj) > 1e12:
+        return None
+    sd = float(np.sqrt(np.linalg.inv(jtj)[2, 2] * (res @ res) / (len(points) - 3)))
+    return c, r, sd
 
 
 def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -> Candidate | str:
@@ -155,9 +163,10 @@ def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -
     fit = fit_circle_free(points, median, radius)
     if fit is None:
         return f"object {where}: no circle fits its points"
-    if abs(fit[1] - radius) > params.radius_tolerance:
+    tolerance = max(params.radius_tolerance, 5.0 * fit[2])
+    if abs(fit[1] - radius) > tolerance:
         return (f"object {where} has radius {fit[1]:.3f} m, not the cylinder radius {radius:.3f} "
-                f"+- {params.radius_tolerance} m")
+                f"+- {tolerance:.3f} m")
     return Candidate(median, float(fit[1]), spread, len(track), track[0].time, track[-1].time, points,
                      np.concatenate([b.covariances for b in track]))
 

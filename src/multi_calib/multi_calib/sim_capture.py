@@ -1,0 +1,60 @@
+"""Calibration captures from the lidar_driver simulator through the full path
+(scans -> cylinder detection -> position capture), with the simulator's truth.
+For tests and benchmarks; the calibration cores never import it."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from leg_detector.frames import Pose2D
+from leg_detector.noise_model import NoiseModel
+from lidar_driver.sim_scene import Scenario, preset
+from lidar_driver.sim_truth import GroundTruth
+from lidar_driver.simulator import simulate
+from multi_calib.position_capture import BlobTimeline, CapturedPosition
+
+PAPER_NOISE = NoiseModel(0.001, 0.001)
+HARSH_NOISE = NoiseModel(0.002, 0.1)
+
+
+@dataclass(frozen=True)
+class SimCapture:
+    scenario: Scenario
+    positions: list[CapturedPosition]
+    truth: dict[str, Pose2D]
+    """Every sensor's true pose in the reference frame."""
+
+    @property
+    def sensors(self) -> list[str]:
+        return [s.name for s in self.scenario.sensors]
+
+    @property
+    def radius(self) -> float:
+        """The configured (given) cylinder radius."""
+        assert self.scenario.cylinder is not None
+        return self.scenario.cylinder.radius
+
+
+def capture_scenario(scenario: Scenario, noise: NoiseModel) -> SimCapture:
+    """Simulate every hold window of the scenario's cylinder and capture each as one position."""
+    cyl = scenario.cylinder
+    if cyl is None:
+        raise ValueError(f"scenario {scenario.name} has no calibration cylinder")
+    timeline = BlobTimeline([s.name for s in scenario.sensors], cyl.radius, noise)
+    windows = cyl.windows()
+    for t0, t1 in windows:
+        for scan in simulate(scenario, t0, t1):
+            timeline.add(scan.frame_id, scan)
+    truth = {s: Pose2D.from_sequence(p) for s, p in GroundTruth.from_scenario(scenario).extrinsics.items()}
+    return SimCapture(scenario, timeline.windows(windows), truth)
+
+
+def capture_preset(layout: str, noise: NoiseModel, seed: int, tape_error: float = 0.0,
+                   **overrides: object) -> SimCapture:
+    """The layout's calibration preset with ``noise`` in the sensors; the real
+    cylinder is ``tape_error`` larger than the configured radius."""
+    true_radius = None
+    if tape_error:
+        true_radius = preset(layout, "calib").cylinder.radius + tape_error  # type: ignore[union-attr]
+    scen = preset(layout, "calib", seed=seed, range_noise_per_m=noise.range_noise_per_m,
+                  angle_noise_deg=noise.angle_noise_deg, true_radius=true_radius, **overrides)
+    return capture_scenario(scen, noise)

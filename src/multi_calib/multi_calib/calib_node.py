@@ -6,8 +6,11 @@ scans becomes one position), ~/solve (eq. 12-13 then the joint GLS), ~/reset,
 ~/save (write the YAML again).  After a solve it sets its own
 ``extrinsics.<s>`` parameters, pushes them to the fusion and detector nodes
 (rcl_interfaces/SetParameters), writes ``output_path`` and publishes the
-latched (transient-local) ~/extrinsics PoseArray and ~/markers MarkerArray
-(cylinder positions, sensors, every sensor's last scan in the reference frame).
+latched (transient-local) ~/extrinsics PoseArray, one latched
+geometry_msgs/TransformStamped per sensor on ~/transforms/<s> (header.frame_id
+= reference, child_frame_id = <s>: the tf convention, p_ref = T p_s) and
+~/markers MarkerArray (cylinder positions, sensors, every sensor's last scan
+in the reference frame).
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from collections import deque
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import Point, Pose, PoseArray
+from geometry_msgs.msg import Point, Pose, PoseArray, TransformStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -46,6 +49,15 @@ def yaw_pose(p: Pose2D) -> Pose:
     return msg
 
 
+def transform_of(p: Pose2D, header: Any, child: str) -> TransformStamped:
+    """The sensor's pose as a tf-style transform reference -> sensor."""
+    msg = TransformStamped(header=header, child_frame_id=child)
+    pose = yaw_pose(p)
+    msg.transform.translation.x, msg.transform.translation.y = pose.position.x, pose.position.y
+    msg.transform.rotation = pose.orientation
+    return msg
+
+
 class CalibNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("calib_node", **kwargs)
@@ -59,7 +71,8 @@ class CalibNode(Node):
         p.declare("fusion_node", "gait_fusion", "node that receives extrinsics.<s> (empty = none)")
         p.declare("detector_nodes", [""], "nodes that receive extrinsics.<s>; [''] = '<s>_legs' for every sensor",
                   param_type=None)
-        p.declare("radius_var", SolveSettings.radius_var, "variance of the cylinder radius error (m^2, Table 3)",
+        p.declare("cylinder_radius_var", SolveSettings.radius_var,
+                  "variance of the cylinder radius error R_rc (m^2, Table 3)",
                   floating_point_range=float_range(0.0, 1.0))
         p.declare("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
                   floating_point_range=float_range(0.0, 10.0))
@@ -74,6 +87,8 @@ class CalibNode(Node):
                                      qos_profile_sensor_data)
         self.pose_pub = self.create_publisher(PoseArray, "~/extrinsics", LATCHED)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
+        self.transform_pubs = {s: self.create_publisher(TransformStamped, f"~/transforms/{s}", LATCHED)
+                               for s in self.cfg.sensors}
         for name, cb in (("capture", self._capture), ("solve", self._solve), ("reset", self._reset),
                          ("save", self._save)):
             self.create_service(Trigger, f"~/{name}", cb)
@@ -110,7 +125,7 @@ class CalibNode(Node):
 
     def _settings(self) -> SolveSettings:
         g = self.params.get
-        return SolveSettings(radius_var=g("radius_var"), min_spread=g("min_spread"),
+        return SolveSettings(radius_var=g("cylinder_radius_var"), min_spread=g("min_spread"),
                              max_iterations=g("max_iterations"))
 
     def _solve(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -186,6 +201,8 @@ class CalibNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.poses = [yaw_pose(result.poses[s]) for s in self.cfg.sensors]
         self.pose_pub.publish(msg)
+        for s in self.cfg.sensors:
+            self.transform_pubs[s].publish(transform_of(result.poses[s], msg.header, s))
         self.marker_pub.publish(self._markers(result, msg.header))
 
     def _markers(self, result: CalibrationResult, header: Any) -> MarkerArray:

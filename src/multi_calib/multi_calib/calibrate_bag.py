@@ -45,8 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="explicit position window T0:T1 (s from the first scan); repeatable")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
-    p.add_argument("--radius-var", type=float, default=SolveSettings.radius_var,
-                   help="variance of the cylinder radius error R_rc (m^2, paper Table 3)")
+    p.add_argument("--cylinder-radius-var", "--radius-var", dest="radius_var", type=float,
+                   default=SolveSettings.radius_var,
+                   help="variance of the cylinder radius error R_rc (m^2, paper Table 3; node parameter "
+                        "cylinder_radius_var)")
     return p
 
 

@@ -8,7 +8,8 @@ A track is the cylinder when, over the capture,
 * it is stationary: every per-scan centre lies within ``max_spread`` of the
   track's median (a person carrying the cylinder moves it);
 * its points, stacked over all its scans, fit a circle of free radius within
-  ``radius_tolerance`` (or 5 standard errors of that fit, if larger) of the given cylinder radius (walls, flat clutter and
+  ``radius_tolerance`` (up to twice that where 5 standard errors of the fit are larger) of the
+  given cylinder radius (walls, flat clutter and
   poles of other radii do not);
 * it is present in at least ``min_scan_fraction`` of the scans.
 """
@@ -163,7 +164,7 @@ def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -
     fit = fit_circle_free(points, median, radius)
     if fit is None:
         return f"object {where}: no circle fits its points"
-    tolerance = max(params.radius_tolerance, 5.0 * fit[2])
+    tolerance = float(np.clip(5.0 * fit[2], params.radius_tolerance, 2.0 * params.radius_tolerance))
     if abs(fit[1] - radius) > tolerance:
         return (f"object {where} has radius {fit[1]:.3f} m, not the cylinder radius {radius:.3f} "
                 f"+- {tolerance:.3f} m")

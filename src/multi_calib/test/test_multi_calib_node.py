@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import rclpy
 import rclpy.exceptions
-from geometry_msgs.msg import PoseArray
+from geometry_msgs.msg import PoseArray, TransformStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -99,6 +99,14 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
         assert _spin_until(ex, lambda: bool(got_msgs))
         assert got_msgs[0].header.frame_id == "lidar1" and len(got_msgs[0].poses) == 3
         assert abs(got_msgs[0].poses[1].position.x - truth["lidar2"][0]) < 3e-3
+        tfs: list[TransformStamped] = []
+        late.create_subscription(TransformStamped, "/calib_node/transforms/lidar3", tfs.append, LATCHED)
+        assert _spin_until(ex, lambda: bool(tfs))
+        assert tfs[0].header.frame_id == "lidar1" and tfs[0].child_frame_id == "lidar3"
+        yaw = 2 * np.arctan2(tfs[0].transform.rotation.z, tfs[0].transform.rotation.w)
+        assert abs(tfs[0].transform.translation.y - truth["lidar3"][1]) < 3e-3
+        assert abs(yaw - truth["lidar3"][2]) < np.deg2rad(0.1)
+        assert calib.get_parameter("cylinder_radius_var").value == pytest.approx(0.01)
         out.unlink()
         assert _call(ex, feeder, "save").success and out.exists()
         assert _call(ex, feeder, "reset").success

@@ -13,7 +13,10 @@ inside, ``window - hop - lag`` seconds from the window's start.
 
 Contacts are released when settled too: a contact between two swing peaks once
 the second peak is older than T - lag, a closing contact ``rest_time`` after
-the leg stops.  A step's gait parameters are released when the next contact of
+the leg stops.  A swing cut off where a leg's data really begin or end counts
+as a peak (steps.py, open ends): at the start when the leg was unseen for half
+a stride before its first observation in the window, at the end when the leg
+has been unseen for ``lag``.  A step's gait parameters are released when the next contact of
 the opposite foot is known (its line of progression needs it), or with
 ``flush()`` at the end of a walk.
 
@@ -101,6 +104,7 @@ class LiveFusion:
         self.horizon = -np.inf
         self.contacts: list[Contact] = []
         self._released_steps = 0
+        self._first_t = np.inf
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -108,7 +112,7 @@ class LiveFusion:
         released horizon and contacts (run-time parameter changes)."""
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
-        new.contacts, new._released_steps = self.contacts, self._released_steps
+        new.contacts, new._released_steps, new._first_t = self.contacts, self._released_steps, self._first_t
         return new
 
     @property
@@ -121,6 +125,7 @@ class LiveFusion:
 
     def add(self, obs: LegObservation) -> None:
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
+        self._first_t = min(self._first_t, float(obs.t))
         self._rows.append((float(obs.t), c[0], c[1], p[0, 0], p[0, 1], p[1, 1], obs.side_confidence,
                            SIDE_CODES[obs.side], obs.sensor))
         if len(self._rows) > self.cfg.max_buffer:
@@ -181,7 +186,12 @@ class LiveFusion:
         return self._release_steps(final=True)
 
     def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float) -> list[Contact]:
-        found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon)
+        # a leg's data start / end is real (not the window's cut) when nothing of it
+        # was seen for half a stride before it, or nothing since for the lag
+        open_start = traj.t_start - start >= self.step_cfg.min_stride_time / 2 or start < self._first_t
+        open_end = traj.t_end <= horizon
+        found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
+                                open_start=open_start, open_end=open_end)
         mine = [c.t for c in self.contacts if c.side == side]
         last = max(mine, default=-np.inf)
         gap = self.step_cfg.min_stride_time / 2

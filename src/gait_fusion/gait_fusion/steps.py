@@ -15,6 +15,17 @@ The last stance of a walk has no swing after it: the leg comes to rest.  That
 closing contact is where the leg rests (its position ``rest_time`` after the
 speed first drops below ``rest_speed``, if it moved less than ``rest_motion``
 meanwhile) at the first instant it is within ``settle_distance`` of that point.
+
+Open ends.  A leg's data may begin or end in the middle of a swing: the far
+leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
+the near leg's shadow, or disappears into it, while it swings.  The stance
+between that cut-off swing and the next (previous) complete swing is fully
+observed, so its contact is found all the same: where the data's first (last)
+speed is at least ``min_swing_speed`` and falls (rises) by ``min_prominence``
+to the valley, that end counts as a swing peak (``open_start``, ``open_end``;
+the batch default, since the trajectory's ends are the data's ends; the
+sliding window sets them only where a leg's data really starts or ends, not at
+a window's cut).
 """
 from __future__ import annotations
 
@@ -70,6 +81,26 @@ def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray
     return peaks
 
 
+def open_end_peaks(speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig, open_start: bool,
+                   open_end: bool) -> np.ndarray:
+    """``peaks`` plus the first / last sample where the data start / end in a swing:
+    speed there >= min_swing_speed, and a valley at least min_prominence deeper
+    between it and the neighbouring peak (or the other end)."""
+    n = len(speed)
+    out = peaks
+    if open_start and n >= 3 and speed[0] >= cfg.min_swing_speed:
+        stop = int(peaks[0]) if len(peaks) else n - 1
+        valley = speed[:stop + 1]
+        if int(np.argmin(valley)) > 0 and speed[0] - valley.min() >= cfg.min_prominence:
+            out = np.concatenate([[0], out])
+    if open_end and n >= 3 and speed[-1] >= cfg.min_swing_speed:
+        begin = int(peaks[-1]) if len(peaks) else 0
+        valley = speed[begin:]
+        if int(np.argmin(valley)) < len(valley) - 1 and speed[-1] - valley.min() >= cfg.min_prominence:
+            out = np.concatenate([out, [n - 1]])
+    return out.astype(int)
+
+
 def contact_indices(speed: np.ndarray, peaks: np.ndarray) -> np.ndarray:
     """Index of the speed minimum between every two consecutive peaks (vectorised
     with a masked argmin over the padded intervals)."""
@@ -109,21 +140,28 @@ def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.n
 
 
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
-                    t_from: float | None = None, t_to: float | None = None) -> list[Contact]:
-    """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline)."""
+                    t_from: float | None = None, t_to: float | None = None,
+                    open_start: bool = True, open_end: bool = True) -> list[Contact]:
+    """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline).
+
+    ``open_start`` / ``open_end``: the spline's first / last instant is where
+    the leg's data really begin / end, so a swing cut off there counts as a
+    peak (module docstring); they apply only where [t_from, t_to] reaches that end."""
     lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
     hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
     t = np.arange(lo, hi, 1.0 / cfg.rate_hz)
     if len(t) < 3:
         return []
     speed = np.linalg.norm(traj.velocity(t), axis=1)
-    peaks = swing_peaks(t, speed, cfg)
+    interior = swing_peaks(t, speed, cfg)
+    peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
+                           open_end and hi >= traj.t_end)
     idx = contact_indices(speed, peaks)
     tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
     out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]
-    if len(peaks):
+    if len(interior) and peaks[-1] == interior[-1]:
         closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg)
         if closing is not None:
             out.append(closing)

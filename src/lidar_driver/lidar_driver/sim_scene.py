@@ -114,9 +114,12 @@ class MovingCircle:
 @dataclass(frozen=True)
 class Cylinder:
     """A calibration cylinder held still at ``positions`` for ``hold`` s each,
-    absent for ``gap`` s while it is carried to the next one.  ``radius`` is the
-    radius the user measured and configures (``cylinder_radius``); the rays hit
-    ``true_radius`` when given (a tape error: the paper's r_e, eq. 17)."""
+    absent for ``gap`` s while it is carried to the next one (or, with
+    ``carried``, in view and moving at constant speed from one position to the
+    next, as when the person carrying it stays out of the scan plane).
+    ``radius`` is the radius the user measured and configures
+    (``cylinder_radius``); the rays hit ``true_radius`` when given (a tape
+    error: the paper's r_e, eq. 17)."""
 
     radius: float
     positions: tuple[tuple[float, float], ...]
@@ -124,6 +127,7 @@ class Cylinder:
     hold: float = 1.0
     gap: float = 1.5
     true_radius: float | None = None
+    carried: bool = False
 
     def __post_init__(self) -> None:
         if not self.positions:
@@ -149,11 +153,18 @@ class Cylinder:
         return self.windows()[-1][1]
 
     def centre(self, t: np.ndarray) -> np.ndarray:
-        """(n, 2) centre at each time, NaN where the cylinder is being moved."""
+        """(n, 2) centre at each time, NaN where the cylinder is absent (being
+        moved, unless ``carried``)."""
         t = np.asarray(t, dtype=float)
         out = np.full((t.shape[0], 2), np.nan)
-        for (t_b, t_e), p in zip(self.windows(), self.positions):
+        windows = self.windows()
+        for (t_b, t_e), p in zip(windows, self.positions):
             out[(t >= t_b) & (t <= t_e)] = p
+        if self.carried:
+            for (_, t_e), (t_next, _), p, q in zip(windows, windows[1:], self.positions, self.positions[1:]):
+                moving = (t > t_e) & (t < t_next)
+                f = (t[moving] - t_e) / (t_next - t_e)
+                out[moving] = (1.0 - f)[:, None] * np.asarray(p) + f[:, None] * np.asarray(q)
         return out
 
 
@@ -274,7 +285,7 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
     """The paper's layouts.  ``speed`` is 'slow' | 'normal' | 'fast' or m/s.
     ``overrides`` may name Scenario fields (duration, t0, ...), WalkSpec fields
     (step_width, n_strides, ...), SensorSpec fields (applied to every sensor,
-    e.g. range_noise_per_m) or the calibration Cylinder's true_radius, hold, gap."""
+    e.g. range_noise_per_m) or the calibration Cylinder's true_radius, hold, gap, carried."""
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; choose one of {LAYOUTS}")
     if kind not in KINDS:
@@ -284,7 +295,7 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
     scen_fields = {f.name for f in dataclasses.fields(Scenario)}
     walk_fields = {f.name for f in dataclasses.fields(WalkSpec)}
     sensor_fields = {f.name for f in dataclasses.fields(SensorSpec)} - {"name", "x", "y", "yaw", "phase"}
-    cylinder_fields = {"true_radius", "hold", "gap"}
+    cylinder_fields = {"true_radius", "hold", "gap", "carried"}
     unknown = set(overrides) - scen_fields - walk_fields - sensor_fields - cylinder_fields
     if unknown:
         raise ValueError(f"unknown preset override(s) {sorted(unknown)}; allowed: Scenario, WalkSpec "

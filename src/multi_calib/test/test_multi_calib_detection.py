@@ -1,94 +1,114 @@
-"""Cylinder detection and position capture on rendered scans of a scene with
-walls, a pole of another radius and a carried cylinder (truth by construction)."""
+"""Cylinder detection and position capture on lidar_driver simulator scans of
+scenes with walls, poles of other radii, an occluder and a carried cylinder,
+against the simulator's truth (harsh noise: angle 0.1 deg, range 0.002 d)."""
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
-from leg_detector.noise_model import NoiseModel
-from multi_calib.cylinder_detection import detect_cylinder
-from multi_calib.cylinder_synth import render_scan, triangle_layout
+from leg_detector.frames import Pose2D
+from lidar_driver.sim_scene import Cylinder, MovingCircle, Pole, Scenario, Wall, preset
+from lidar_driver.simulator import simulate
+from multi_calib.cylinder_detection import Candidate, detect_cylinder
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, capture_position
+from multi_calib.sim_capture import HARSH_NOISE
 
-R = 0.05
-NOISE = NoiseModel(0.002, 0.1)
-WALLS = [(np.array([-1.0, -1.5]), np.array([4.5, -1.5])), (np.array([4.5, -1.5]), np.array([4.5, 4.0]))]
-POLE = (np.array([3.2, -0.6]), 0.09)
+NOISE = HARSH_NOISE
 
 
-def _scans(sensor, pose, centre_at, times, rng, extra=()):
-    return [render_scan(sensor, t, pose, [(centre_at(t), R), POLE, *extra], WALLS, NOISE, rng) for t in times]
+def _scene(**overrides: object) -> Scenario:
+    return preset("triangle", "calib", seed=5, range_noise_per_m=NOISE.range_noise_per_m,
+                  angle_noise_deg=NOISE.angle_noise_deg, **overrides)
 
 
-def test_static_cylinder_found_among_walls_and_pole():
-    poses, centres, _ = triangle_layout()
-    rng = np.random.default_rng(1)
-    for s, pose in poses.items():
-        det = detect_cylinder(_scans(s, pose, lambda t: centres[0], np.arange(10) * 0.1, rng), R, NOISE)
-        assert len(det.candidates) == 1, (s, det.rejections)
-        truth = pose.inverse().apply(centres[0])
-        # per-scan centre sd at ~2 m with 4 mm range noise and ~6 points is ~2 mm; the median of 10: < 1 mm
-        assert np.hypot(*(det.candidates[0].centre - truth)) < 0.005
-        assert abs(det.candidates[0].radius - R) < 0.005
+def _scans_by_sensor(scen: Scenario, t0: float, t1: float) -> dict[str, list]:
+    out: dict[str, list] = {s.name: [] for s in scen.sensors}
+    for scan in simulate(scen, t0, t1):
+        out[scan.frame_id].append(scan)
+    return out
+
+
+def _sensor_frame(scen: Scenario, sensor: str, world: np.ndarray) -> np.ndarray:
+    spec = scen.sensor(sensor)
+    return Pose2D(spec.x, spec.y, spec.yaw).inverse().apply(np.asarray(world, dtype=float))
+
+
+def _centre_sd_bound(cand: Candidate, centre: np.ndarray) -> float:
+    """Largest 1-sigma of the candidate's centre implied by the noise model: the
+    known-radius information sum u u^T / q over its points at the TRUE centre
+    (eq. 5-9), times 1.25 because Candidate.centre is a median of per-scan fits
+    (asymptotic efficiency of the median 2/pi)."""
+    u = cand.points - centre
+    u /= np.hypot(u[:, 0], u[:, 1])[:, None]
+    q = np.einsum("ni,nij,nj->n", u, cand.covariances, u)
+    info = np.einsum("ni,nj,n->ij", u, u, 1.0 / q)
+    return 1.25 * float(np.sqrt(np.linalg.eigvalsh(np.linalg.inv(info)).max()))
+
+
+def test_static_cylinder_found_among_walls_and_poles():
+    scen = _scene()
+    scen = dataclasses.replace(scen, poles=scen.poles + [Pole(3.9, -1.6, 0.16)])
+    t0, t1 = scen.cylinder.windows()[0]
+    for sensor, scans in _scans_by_sensor(scen, t0, t1).items():
+        det = detect_cylinder(scans, scen.cylinder.radius, NOISE)
+        assert len(det.candidates) == 1, (sensor, det.rejections)
+        truth = _sensor_frame(scen, sensor, scen.cylinder.positions[0])
+        err = float(np.hypot(*(det.candidates[0].centre - truth)))
+        # 5 sigma of the median centre (one-sided bound on the error norm, false alarm < 1e-5)
+        assert err < 5.0 * _centre_sd_bound(det.candidates[0], truth), (sensor, err)
 
 
 def test_pole_of_other_radius_is_rejected_with_reason():
-    poses, _, _ = triangle_layout()
-    rng = np.random.default_rng(2)
-    pose = poses["lidar1"]
-    scans = [render_scan("lidar1", t, pose, [(np.array([1.5, 1.0]), 0.065)], [], NOISE, rng)
-             for t in np.arange(10) * 0.1]
-    det = detect_cylinder(scans, R, NOISE)
+    scen = dataclasses.replace(_scene(), cylinder=None, poles=[Pole(2.2, 0.3, 0.125)])
+    scans = _scans_by_sensor(scen, scen.t0, scen.t0 + 1.0)["lidar1"]
+    det = detect_cylinder(scans, 0.10, NOISE)
     assert not det.candidates
-    assert any("radius 0.06" in r for r in det.rejections), det.rejections
+    assert any("radius 0.12" in r for r in det.rejections), det.rejections
 
 
 def test_carried_cylinder_is_rejected_as_moving():
-    poses, _, _ = triangle_layout()
-    rng = np.random.default_rng(3)
-    walk = lambda t: np.array([0.8 + 0.5 * t, 1.0])        # 0.5 m/s
-    det = detect_cylinder(_scans("lidar1", poses["lidar1"], walk, np.arange(10) * 0.1, rng), R, NOISE)
+    scen = dataclasses.replace(_scene(), cylinder=None,
+                               movers=[MovingCircle(1.4, 0.3, 0.5, 0.0, 0.10, t_ref=1_700_000_000.0)])
+    scans = _scans_by_sensor(scen, scen.t0, scen.t0 + 1.0)["lidar1"]
+    det = detect_cylinder(scans, 0.10, NOISE)
     assert not det.candidates
     assert any("not stationary" in r for r in det.rejections), det.rejections
 
 
 def test_capture_needs_two_sensors():
-    poses, centres, _ = triangle_layout()
-    rng = np.random.default_rng(4)
-    times = np.arange(10) * 0.1
-    scans = {"lidar1": _scans("lidar1", poses["lidar1"], lambda t: centres[1], times, rng),
-             "lidar2": [render_scan("lidar2", t, poses["lidar2"], [], WALLS, NOISE, rng) for t in times]}
+    scen = _scene()
+    # a 0.3 m board 0.5 m in front of lidar2, across its line of sight to position 0
+    lidar2, target = np.array([-0.6, 1.2]), np.array(scen.cylinder.positions[0])
+    ahead = (target - lidar2) / np.hypot(*(target - lidar2))
+    mid, across = lidar2 + 0.5 * ahead, 0.15 * np.array([-ahead[1], ahead[0]])
+    board = Wall(*(mid - across), *(mid + across))
+    scen = dataclasses.replace(scen, walls=scen.walls + [board])
+    scans = _scans_by_sensor(scen, *scen.cylinder.windows()[0])
     with pytest.raises(CalibrationError, match="seen by lidar1 only"):
-        capture_position(0, scans, R, NOISE)
-    scans["lidar3"] = _scans("lidar3", poses["lidar3"], lambda t: centres[1], times, rng)
-    pos = capture_position(0, scans, R, NOISE)
+        capture_position(0, {s: scans[s] for s in ("lidar1", "lidar2")}, scen.cylinder.radius, NOISE)
+    pos = capture_position(0, scans, scen.cylinder.radius, NOISE)
     assert pos.sensors == ["lidar1", "lidar3"] and "lidar2" in pos.notes[0]
 
 
 def test_recording_segmented_into_stationary_episodes():
-    """Three 2 s stops separated by 1 s carries; every sensor sees every stop."""
-    poses, centres, _ = triangle_layout()
-    rng = np.random.default_rng(5)
-    stops = [(0.0, 2.0, centres[0]), (3.0, 5.0, centres[2]), (6.0, 8.0, centres[4])]
-
-    def at(t):
-        for k, (a, b, c) in enumerate(stops):
-            if a <= t <= b:
-                return c
-            if k + 1 < len(stops) and b < t < stops[k + 1][0]:
-                f = (t - b) / (stops[k + 1][0] - b)
-                return (1 - f) * c + f * stops[k + 1][2]
-        return stops[-1][2]
-
-    tl = BlobTimeline(list(poses), R, NOISE)
-    for t in np.arange(0.0, 8.0, 0.1):
-        for s, pose in poses.items():
-            tl.add(s, render_scan(s, t, pose, [(at(t), R)], WALLS, NOISE, rng))
+    """Three 2 s stops; between them the cylinder is carried in view for 1 s at ~1.5 m/s."""
+    base = _scene()
+    cyl = Cylinder(base.cylinder.radius, base.cylinder.positions[:3], base.cylinder.t_start, hold=2.0,
+                   gap=1.0, carried=True)
+    scen = dataclasses.replace(base, cylinder=cyl, duration=cyl.t_end - base.t0 + 0.5)
+    names = [s.name for s in scen.sensors]
+    tl = BlobTimeline(names, cyl.radius, NOISE)
+    for scan in simulate(scen):
+        tl.add(scan.frame_id, scan)
     positions, notes = tl.segment(min_duration=1.0)
     assert len(positions) == 3, notes
-    for pos, (a, b, c) in zip(positions, stops):
+    for pos, (a, b) in zip(positions, cyl.windows()):
+        # one scan period (0.1 s) of slack each side, plus the stamp jitter
         assert a - 0.2 <= pos.window[0] and pos.window[1] <= b + 0.2
-        assert sorted(pos.sensors) == sorted(poses)
-    windows = tl.windows([(a, b) for a, b, _ in stops])
-    assert [len(p.observations) for p in windows] == [3, 3, 3]
+        assert sorted(pos.sensors) == sorted(names)
+    # explicit windows end one turn (0.1 s) early: a scan stamped at b - 0.05 still sweeps past b
+    held = [(a, b - 0.1) for a, b in cyl.windows()]
+    assert [len(p.observations) for p in tl.windows(held)] == [3, 3, 3]

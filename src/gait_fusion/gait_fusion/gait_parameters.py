@@ -13,7 +13,8 @@ and p the previous contact of the same foot:
 * step time t_i - t_j, stride time t_i - t_p;
 * step width: perpendicular distance of c_i from the LoP through the opposite contacts.
 
-Undefined values are NaN; in particular when the opposite foot has no contact
+Undefined values are NaN; a length involving an interpolated contact (its
+stance unseen, steps.Contact.interpolated) is NaN, its times are kept; in particular when the opposite foot has no contact
 between p and i (a missed contact), the step is undefined rather than two steps long.  Over a walk: ambulation time (first to last
 contact), cadence (steps/min), walking distance (first to last contact, along
 the progression of each step), speed = distance / ambulation time.
@@ -88,13 +89,14 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
         contra_xy = [np.array([m.x, m.y]) for m in contra]
         before = [i for i, m in enumerate(contra) if m.t < k.t]
         prev_xy = np.array([prev.x, prev.y]) if prev is not None else None
-        stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None else NAN
+        stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None and not (
+            k.interpolated or prev.interpolated) else NAN
         stride_time = k.t - prev.t if prev is not None else NAN
         step_length = step_time = step_width = NAN
         if before and (prev is None or contra[before[-1]].t > prev.t):  # feet alternate: a real step
             j = before[-1]
             d, a = _progression(c, contra_xy, prev_xy, j)
-            if d is not None:
+            if d is not None and not (k.interpolated or contra[j].interpolated):
                 step_length = float((c - contra_xy[j]) @ d)
                 if a is not None:
                     r = c - a

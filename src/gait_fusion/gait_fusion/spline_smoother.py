@@ -102,6 +102,18 @@ class SplineTrajectory:
 
     knots: np.ndarray
     states: np.ndarray
+    data_t: np.ndarray | None = None
+    """Times of the observations it was fitted to (sorted), if known: where the
+    data leave a gap, the spline interpolates (see :meth:`data_gap`)."""
+
+    def data_gap(self, t: np.ndarray) -> np.ndarray:
+        """(n,) length of the gap between observations that contains each t
+        (0 without data times); a contact in a long gap is interpolated."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if self.data_t is None or len(self.data_t) == 0:
+            return np.zeros(len(t))
+        i = np.clip(np.searchsorted(self.data_t, t), 1, len(self.data_t) - 1)
+        return np.where((t >= self.data_t[0]) & (t <= self.data_t[-1]), self.data_t[i] - self.data_t[i - 1], np.inf)
 
     @property
     def t_start(self) -> float:
@@ -266,7 +278,7 @@ class SplineSmoother:
             raise ValueError(f"spline normal equations not positive definite ({exc}); "
                              "check the covariances and alphas") from exc
         x = d * cho_solve_banded((factor, False), d * rhs)
-        return SplineTrajectory(knots, x.reshape(-1, STATE, DIM))
+        return SplineTrajectory(knots, x.reshape(-1, STATE, DIM), np.sort(np.asarray(t, dtype=np.float64)))
 
     def fit_dense(self, t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
                   knots: np.ndarray | None = None) -> SplineTrajectory:

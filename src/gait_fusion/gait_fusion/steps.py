@@ -37,6 +37,13 @@ from scipy.signal import find_peaks
 from gait_fusion.spline_smoother import SplineTrajectory
 
 
+MAX_STANCE_GAP = 0.35
+"""s: a contact inside a longer gap of observations is interpolated.  A stance
+lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed
+scan or two 0.2-0.3 s; across 0.6 s of hidden stance the spline's position is
+off by ~4 cm (line layout, far leg), far above the ~3 mm of an observed one."""
+
+
 @dataclass(frozen=True)
 class StepConfig:
     rate_hz: float = 200.0
@@ -70,6 +77,14 @@ class Contact:
     y: float
     speed: float
     """Leg speed at the contact (m/s), the minimum between the swing peaks."""
+    gap: float = 0.0
+    """Length of the gap in the leg's observations that holds the contact (s):
+    above StepConfig.max_stance_gap the stance was not seen and the position is
+    the spline's interpolation (time kept, lengths undefined, gait_parameters)."""
+
+    @property
+    def interpolated(self) -> bool:
+        return self.gap > MAX_STANCE_GAP
 
 
 def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray:
@@ -160,7 +175,9 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
-    out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s)) for a, p, s in zip(tc, pos, sp)]
+    gap = traj.data_gap(tc)
+    out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s), float(g))
+           for a, p, s, g in zip(tc, pos, sp, gap)]
     if len(interior) and peaks[-1] == interior[-1]:
         closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg)
         if closing is not None:

@@ -23,12 +23,23 @@ def exact_spline(side: int):
     return SplineSmoother(alphas=(1e-12, 1e-12, 1e-12)).fit(t, WALK.position(side, t), covs)
 
 
+def defined_contacts(side: int, lo: float, hi: float, margin: float = 0.0) -> np.ndarray:
+    """True contacts with a swing peak on both sides inside [lo, hi], plus the
+    first / last one when the data begin / end in that leg's swing (open ends,
+    steps.py): the analytic walk starts and ends abruptly, mid-stride."""
+    truth = WALK.contact_times(side, 0.0, WALK.duration)
+    v = np.hypot(*WALK.velocity(side, np.array([lo, lo + 0.01, hi - 0.01, hi])).T)
+    swing = StepConfig().min_swing_speed
+    first = -margin if v[0] >= swing + 0.2 and v[1] < v[0] else WALK.stride_time / 2 + margin
+    last = -margin if v[3] >= swing + 0.2 and v[2] < v[3] else WALK.stride_time / 2 + margin
+    return truth[(truth - first > lo) & (truth + last < hi)]
+
+
 def test_contacts_of_exact_trajectory_are_the_speed_minima():
     for side in (LEFT, RIGHT):
         contacts = detect_contacts(exact_spline(side), NAMES[side])
         truth = WALK.contact_times(side, 0.0, WALK.duration)
-        # only contacts with a swing peak on both sides inside the walk are defined
-        peaks_inside = truth[(truth - WALK.stride_time / 2 > 0.0) & (truth + WALK.stride_time / 2 < WALK.duration)]
+        peaks_inside = defined_contacts(side, 0.0, WALK.duration - 0.005)
         assert len(contacts) == len(peaks_inside)
         t = np.array([c.t for c in contacts])
         # parabolic refinement of a cos-shaped minimum sampled at 5 ms: the
@@ -79,8 +90,7 @@ def test_contacts_from_three_noisy_sensors():
         o = fused.of_side(side)
         traj = SplineSmoother(alphas=(1e-2, 1e-2, 1e-2)).fit(o.t, o.centre, o.covariance)
         found = detect_contacts(traj, NAMES[side], StepConfig())
-        truth = WALK.contact_times(side, 0.0, WALK.duration)
-        truth = truth[(truth - WALK.stride_time / 2 > 0.05) & (truth + WALK.stride_time / 2 < WALK.duration - 0.05)]
+        truth = defined_contacts(side, traj.t_start, traj.t_end, 0.05)
         assert len(found) == len(truth)  # every contact, no false step
         dt = np.array([c.t for c in found]) - truth
         assert np.max(np.abs(dt)) < 0.12  # a fifth of a step

@@ -1,10 +1,18 @@
 """``gait_graph``: one command starts the live graph for a config file.
 
     gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<recording>]
-               [--calib] [--rate R] [--dry-run]
+               [--params extrinsics.yaml ...] [--calib] [--rate R] [--dry-run]
 
 Every node is its own process (the packages' console scripts), each given
-``--ros-args --params-file <config> -r __node:=<name>``.  Consumers start
+``--ros-args --params-file <config> [--params-file <extra> ...] --params-file
+<run dir>/gait_graph_settings.yaml -r __node:=<name>`` (a later file overrides
+an earlier one: a calibration's ``extrinsics.yaml`` replaces the config's
+extrinsics; the last file holds gait_graph's own per-node values: each
+detector's sensor, the drivers' frame, topic and emulator pty, the simulation
+rate).  With ``--source emulator`` every sensor
+gets its own RPLIDAR emulator on its own pty, casting rays into the
+simulator scene the config's ``sim_lidar`` section names (layout, kind,
+speed, seed) as seen by that sensor, and a driver on that pty.  Consumers start
 first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib``),
 then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
 ``<s>_driver`` on serial ports, or ``replay``) once every scan and leg topic
@@ -81,35 +89,81 @@ def executable(package: str, name: str) -> str:
     raise ValueError(f"{package}/{name} is not installed (run make setup and source tools/env.sh)")
 
 
+SIM_SCENE_DEFAULTS = {"layout": "triangle", "kind": "walk", "speed": "normal", "seed": 0}
+"""sim_lidar's own parameter defaults (lidar_driver/sim_lidar_node.py)"""
+
+
+def emulator_scene(config: dict[str, Any], sensor: str) -> str:
+    """``sim:<layout>:<kind>:<speed>:<seed>:<sensor>``: the scene of the config's
+    ``sim_lidar`` section (its defaults where unset) as ``sensor`` sees it."""
+    section = (config.get("sim_lidar") or {}).get("ros__parameters") or {}
+    values = {k: section.get(k, v) for k, v in SIM_SCENE_DEFAULTS.items()}
+    for key, value in values.items():
+        if not isinstance(value, (str, int, float)) or ":" in str(value):
+            raise ValueError(f"sim_lidar.{key} = {value!r}: must be a plain word or number")
+    return f"sim:{values['layout']}:{values['kind']}:{values['speed']}:{values['seed']}:{sensor}"
+
+
+def check_params_files(paths: Sequence[Path]) -> None:
+    """Each extra parameter file must be a ROS 2 parameter YAML (a mapping of node sections)."""
+    for path in paths:
+        try:
+            data = yaml.safe_load(Path(path).read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"--params {path}: {exc}") from exc
+        if not isinstance(data, dict) or not all(isinstance(v, dict) and "ros__parameters" in v
+                                                 for v in data.values()):
+            raise ValueError(f"--params {path}: needs '<node or /**>: ros__parameters:' sections")
+
+
+SETTINGS_FILE = "gait_graph_settings.yaml"
+"""gait_graph's own per-node values, the last parameter file of every node: rcl
+prefers a node's section of a file to a ``-p`` override, so ``-p`` could not
+replace e.g. the config's ``<s>_driver`` serial port by the emulator's pty"""
+
+
 def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
-         resolve: Any = executable, run_dir: Path | None = None) -> list[NodeSpec]:
-    """The processes of the graph, consumers first, then the source."""
+         resolve: Any = executable, run_dir: Path | None = None,
+         params: Sequence[Path] = ()) -> list[NodeSpec]:
+    """The processes of the graph, consumers first, then the source; ``params``:
+    extra parameter files given to every node after the config.  Writes
+    ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
     config = load_config(config_path)
     sensors = sensors_of(config)
     if not rate > 0:
         raise ValueError(f"--rate {rate}: must be > 0")
+    check_params_files(params)
+    run_dir = Path(run_dir) if run_dir is not None else Path(tempfile.mkdtemp(prefix="gait_graph_"))
+    settings_path = run_dir / SETTINGS_FILE
+    files = [a for f in (config_path, *params, settings_path) for a in ("--params-file", str(f))]
+    settings: dict[str, dict[str, Any]] = {}
 
-    def node(pkg: str, exe: str, name: str, *extra: str, args: Sequence[str] = (), source: bool = False) -> NodeSpec:
-        ros = ["--ros-args", "--params-file", str(config_path), "-r", f"__node:={name}", *extra]
-        return NodeSpec(name, [resolve(pkg, exe), *args, *ros], source=source)
+    def node(pkg: str, exe: str, name: str, values: dict[str, Any] | None = None, args: Sequence[str] = (),
+             source: bool = False) -> NodeSpec:
+        if values:
+            settings[name] = {"ros__parameters": values}
+        return NodeSpec(name, [resolve(pkg, exe), *args, "--ros-args", *files, "-r", f"__node:={name}"],
+                        source=source)
 
-    specs = [node("leg_detector", "leg_detector_node", f"{s}_legs", "-p", f"sensor:={s}") for s in sensors]
+    specs = [node("leg_detector", "leg_detector_node", f"{s}_legs", {"sensor": s}) for s in sensors]
     specs.append(node("gait_fusion", "gait_fusion_node", "gait_fusion"))
     if calib:
         specs.append(node("multi_calib", "calib_node", "multi_calib"))
     if source == "sim":
-        extra = ("-p", f"rate:={rate}", "-p", "publish_clock:=true") if rate != 1.0 else ()
-        specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", *extra, source=True))
+        values = {"rate": float(rate), "publish_clock": True} if rate != 1.0 else {}
+        specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", values, source=True))
     elif source in ("emulator", "serial"):
-        pty_dir = run_dir or Path(tempfile.mkdtemp(prefix="gait_graph_"))
+        # drivers first: they retry the port every 0.5 s, so each connects as soon as its
+        # emulator's pty appears and loses little of the scene, whose clock starts with the emulator
         for s in sensors:
-            extra = ["-p", f"frame_id:={s}", "-p", f"topic_name:=/{s}/scan"]
+            values: dict[str, Any] = {"frame_id": s, "topic_name": f"/{s}/scan"}
             if source == "emulator":
-                link = pty_dir / f"{s}.pty"
-                specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", args=["--link", str(link)],
-                                  source=True))
-                extra += ["-p", f"serial_port:={link}"]
-            specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", *extra, source=True))
+                values["serial_port"] = str(run_dir / f"{s}.pty")
+            specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", values, source=True))
+        if source == "emulator":
+            specs += [node("lidar_driver", "rplidar_emulator", f"{s}_emulator", source=True,
+                           args=["--link", str(run_dir / f"{s}.pty"), "--scene", emulator_scene(config, s)])
+                      for s in sensors]
     elif source.startswith("replay:") and len(source) > len("replay:"):
         recording = source.split(":", 1)[1]
         if not Path(recording).exists():
@@ -120,6 +174,8 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
                           source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    settings_path.write_text(yaml.safe_dump(settings or {"gait_graph": {"ros__parameters": {}}}, sort_keys=False))
     return specs
 
 
@@ -240,6 +296,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="gait_graph", description=__doc__.split("\n\n")[0])
     p.add_argument("config", type=Path)
     p.add_argument("--source", default="sim", help=f"one of {', '.join(SOURCES)}")
+    p.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
+                   help="extra parameter file for every node, after the config (e.g. a calibration's "
+                        "extrinsics.yaml); repeatable")
     p.add_argument("--calib", action="store_true", help="also run the calibration node")
     p.add_argument("--rate", type=float, default=1.0, help="replay / simulation speed factor")
     p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
@@ -253,13 +312,16 @@ def main(args: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if args is None else args)
     opts = parse_args(argv)
     try:
-        specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate)
+        specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate,
+                     params=[p.resolve() for p in opts.params])
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)
         return 2
     if opts.dry_run:
         for s in specs:
             print(f"{s.name}: {' '.join(s.command)}")
+        settings = specs[0].command[specs[0].command.index("-r") - 1]
+        print(f"# {settings}:\n{Path(settings).read_text()}", end="")
         return 0
     sup = Supervisor(specs, grace=opts.grace)
 

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from gait_fusion.gait_graph import NodeSpec, plan
+import yaml
+
+from gait_fusion.gait_graph import NodeSpec, emulator_scene, plan
 
 ROOT = Path(__file__).resolve().parents[3]
 GRAPH = ROOT / "install/gait_fusion/lib/gait_fusion/gait_graph"
@@ -24,26 +26,65 @@ def fake_exe(pkg: str, exe: str) -> str:
     return f"/bin/{pkg}/{exe}"
 
 
+def settings_of(specs: list[NodeSpec]) -> dict:
+    """gait_graph's own per-node values: the last parameter file of every node."""
+    cmd = specs[0].command
+    return yaml.safe_load(Path(cmd[cmd.index("-r") - 1]).read_text())
+
+
 @pytest.mark.parametrize("layout", ["triangle", "line"])
-def test_plan_for_each_source(layout: str) -> None:
+def test_plan_for_each_source(layout: str, tmp_path: Path) -> None:
     cfg = ROOT / "config" / f"{layout}.yaml"
     sensors = ["lidar1", "lidar2", "lidar3"]
-    sim = plan(cfg, "sim", calib=True, rate=2.0, resolve=fake_exe)
+    sim = plan(cfg, "sim", calib=True, rate=2.0, resolve=fake_exe, run_dir=tmp_path / "sim")
     names = [s.name for s in sim]
     assert names == [f"{s}_legs" for s in sensors] + ["gait_fusion", "multi_calib", "sim_lidar"]
+    settings_file = str(tmp_path / "sim" / "gait_graph_settings.yaml")
     for spec in sim:
         i = spec.command.index("--ros-args")
-        assert spec.command[i:i + 5] == ["--ros-args", "--params-file", str(cfg), "-r", f"__node:={spec.name}"]
-    assert "sensor:=lidar2" in sim[1].command
-    assert "rate:=2.0" in sim[-1].command and "publish_clock:=true" in sim[-1].command
-    emu = plan(cfg, "emulator", resolve=fake_exe, run_dir=Path("/tmp/x"))
-    assert [s.name for s in emu][4:] == [n for s in sensors for n in (f"{s}_emulator", f"{s}_driver")]
-    assert "serial_port:=/tmp/x/lidar2.pty" in emu[7].command and "--link" in emu[6].command
-    serial = plan(cfg, "serial", resolve=fake_exe)
+        assert spec.command[i:] == ["--ros-args", "--params-file", str(cfg), "--params-file", settings_file,
+                                    "-r", f"__node:={spec.name}"]
+    settings = settings_of(sim)
+    assert settings["lidar2_legs"]["ros__parameters"] == {"sensor": "lidar2"}
+    assert settings["sim_lidar"]["ros__parameters"] == {"rate": 2.0, "publish_clock": True}
+    emu = plan(cfg, "emulator", resolve=fake_exe, run_dir=tmp_path / "emu")
+    assert [s.name for s in emu][4:] == [f"{s}_driver" for s in sensors] + [f"{s}_emulator" for s in sensors]
+    link = str(tmp_path / "emu" / "lidar2.pty")
+    assert settings_of(emu)["lidar2_driver"]["ros__parameters"] == {
+        "frame_id": "lidar2", "topic_name": "/lidar2/scan", "serial_port": link}
+    assert emu[8].command[1:5] == ["--link", link, "--scene", f"sim:{layout}:walk:normal:0:lidar2"]
+    serial = plan(cfg, "serial", resolve=fake_exe, run_dir=tmp_path / "serial")
     assert [s.name for s in serial][4:] == [f"{s}_driver" for s in sensors]
-    assert "topic_name:=/lidar3/scan" in serial[-1].command
-    rep = plan(cfg, f"replay:{cfg}", rate=5.0, resolve=fake_exe)
+    # the config's serial ports stay: gait_graph sets only frame and topic
+    assert settings_of(serial)["lidar3_driver"]["ros__parameters"] == {"frame_id": "lidar3",
+                                                                       "topic_name": "/lidar3/scan"}
+    rep = plan(cfg, f"replay:{cfg}", rate=5.0, resolve=fake_exe, run_dir=tmp_path / "rep")
     assert rep[-1].name == "replay" and rep[-1].command[1:4] == [str(cfg), "--rate", "5.0"]
+
+
+def test_extra_params_files_come_after_the_config(tmp_path: Path) -> None:
+    cfg = ROOT / "config" / "triangle.yaml"
+    extr = tmp_path / "extrinsics.yaml"
+    extr.write_text("/**:\n  ros__parameters:\n    extrinsics:\n      lidar2: [2.5, 3.0, -2.1]\n")
+    specs = plan(cfg, "sim", resolve=fake_exe, run_dir=tmp_path, params=[extr])
+    for spec in specs:
+        files = [spec.command[i + 1] for i, a in enumerate(spec.command) if a == "--params-file"]
+        assert files == [str(cfg), str(extr), str(tmp_path / "gait_graph_settings.yaml")]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("extrinsics: [1, 2]\n")
+    with pytest.raises(ValueError, match="ros__parameters"):
+        plan(cfg, "sim", resolve=fake_exe, run_dir=tmp_path, params=[bad])
+    with pytest.raises(ValueError, match="--params"):
+        plan(cfg, "sim", resolve=fake_exe, run_dir=tmp_path, params=[tmp_path / "missing.yaml"])
+
+
+def test_emulator_scene_follows_the_sim_lidar_section(tmp_path: Path) -> None:
+    config = {"/**": {"ros__parameters": {"sensors": ["a"]}},
+              "sim_lidar": {"ros__parameters": {"layout": "line", "speed": "fast", "seed": 3}}}
+    assert emulator_scene(config, "a") == "sim:line:walk:fast:3:a"
+    assert emulator_scene({"/**": config["/**"]}, "a") == "sim:triangle:walk:normal:0:a"
+    with pytest.raises(ValueError, match="plain word"):
+        emulator_scene({"sim_lidar": {"ros__parameters": {"layout": "a:b"}}}, "a")
 
 
 def test_plan_rejects_bad_input(tmp_path: Path) -> None:

@@ -37,6 +37,7 @@ Scene = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(angles REP-103 in the sensor frame [rad], times [s]) -> ranges [m], inf = no hit."""
 
 ULTRA_SOLVE_ROUNDS = 6
+MIN_BATCH = 8            # packets per encoded batch at least: numpy call overhead dominates below
 
 
 def _half_step_mm(sent_mm: np.ndarray) -> np.ndarray:
@@ -75,6 +76,15 @@ class Truth:
     range_m: np.ndarray
 
 
+@dataclass
+class Packet:
+    """One scan packet on the wire: when it is due, its bytes, its samples' truth."""
+
+    due: float
+    data: bytes
+    truth: Truth
+
+
 class EmulatedDevice:
     """One emulated RPLIDAR.  Call :meth:`handle` with bytes the host wrote and
     :meth:`produce` periodically; both return bytes for the host."""
@@ -91,7 +101,7 @@ class EmulatedDevice:
         self.dtr_asserted = False
         self.mode: ScanMode | None = None
         fastest = min(m.us_per_sample * 1e-6 * SAMPLES_PER_PACKET[AnswerType(m.answer_type)] for m in profile.modes)
-        self.truth: deque[Truth] = deque(maxlen=max(8, int(truth_seconds / fastest)))   # one entry per packet
+        self.truth: deque[Truth] = deque(maxlen=max(8, int(truth_seconds / fastest)))   # one entry per encoded batch
         self.requests: list[int] = []
         self._rx = bytearray()
         self._t_start = 0.0
@@ -268,20 +278,25 @@ class EmulatedDevice:
 
     def produce_next(self) -> bytes:
         """The next scan packet, whatever the time (the caller writes it when due)."""
-        return b"".join(b for _, b in self.produce_ahead(0.0))
+        return b"".join(p.data for p in self.produce_ahead(0.0))
 
-    def produce_ahead(self, horizon: float) -> list[tuple[float, bytes]]:
+    def produce_ahead(self, horizon: float) -> list[Packet]:
         """The packets due within ``horizon`` s of the next one (at least one),
-        encoded in one vectorised batch, each with its due time."""
+        encoded in one vectorised batch, each with its due time and its samples' truth."""
         if self.mode is None or not self.spinning:
             return []
         first = self._next_packet
-        k = max(1, int(horizon / (self._per * self.period)))
-        due = self._sample_time((first + 1 + np.arange(k)) * self._per - 1) + self.packet_delay()
+        per = self._per
+        k = max(1, int(horizon / (per * self.period)), MIN_BATCH if horizon > 0 else 1)
+        due = self._sample_time((first + 1 + np.arange(k)) * per - 1) + self.packet_delay()
         self._next_packet = first + k
         data = self._encode(first, first + k)
+        tr = self.truth[-1]
         size = len(data) // k
-        return [(float(due[i]), data[i * size:(i + 1) * size]) for i in range(k)]
+        return [Packet(float(due[i]), data[i * size:(i + 1) * size],
+                       Truth(tr.time[i * per:(i + 1) * per], tr.angle_deg[i * per:(i + 1) * per],
+                             tr.range_m[i * per:(i + 1) * per]))
+                for i in range(k)]
 
     def produce(self, now: float) -> bytes:
         if self.mode is None or not self.spinning:

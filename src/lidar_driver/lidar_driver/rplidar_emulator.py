@@ -10,15 +10,22 @@ model's baud rate: the host's termios speed is read on the slave side
 (``TCGETS2``) and requests at another rate are dropped (``--any-baud`` turns
 that off).  Packets are written at their due time (not on a polling tick) and
 every write is logged (due time, write time) so that tests can measure the
-emulator's own lateness.
+emulator's own lateness.  ``--truth-log FILE`` appends, for every sample
+sent, its true acquisition time, clockwise angle and range with its packet's
+due and write times (:class:`TruthLog`, float64 rows; read with
+:func:`read_truth_log`).  The executable runs on the wall clock (the ROS
+clock), so a driver's stamps compare directly with the log.  The stdin line
+``status`` prints one JSON line (mode, rpm, requests seen, byte counters).
 """
 from __future__ import annotations
 
 import argparse
 import fcntl
+import json
 import os
 import struct
 import select
+import signal
 import sys
 import tempfile
 import threading
@@ -29,11 +36,46 @@ from collections.abc import Callable
 
 import numpy as np
 
-from lidar_driver.rplidar_device import EmulatedDevice, Scene, room_scene
+from lidar_driver.rplidar_device import EmulatedDevice, Packet, Scene, Truth, room_scene
 from lidar_driver.rplidar_models import PROFILES
 
-PREPARE_AHEAD = 0.02   # s of packets encoded per batch
+PREPARE_AHEAD = 0.04   # s of packets encoded per batch (at least MIN_BATCH packets)
 TCGETS2 = 0x802C542A   # Linux: struct termios2 (44 B), c_ispeed at byte 36
+
+
+TRUTH_COLUMNS = ("time", "angle_deg", "range_m", "due", "written")
+FLUSH_PERIOD = 0.05    # s between truth-log appends
+
+
+class TruthLog:
+    """Append-only log of every sample sent: acquisition time, clockwise angle
+    (the angle the SDK decodes), range (inf = sent invalid), and the due and
+    write times of its packet; float64 rows of :data:`TRUTH_COLUMNS`."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._rows: list[np.ndarray] = []
+        self._flushed = 0.0
+        open(path, "wb").close()
+
+    def add(self, truth: Truth, due: float, written: float) -> None:
+        n = truth.time.size
+        self._rows.append(np.column_stack((truth.time, truth.angle_deg, truth.range_m,
+                                           np.full(n, due), np.full(n, written))))
+
+    def flush(self, now: float, force: bool = False) -> None:
+        if self._rows and (force or now - self._flushed >= FLUSH_PERIOD):
+            with open(self.path, "ab") as f:
+                np.concatenate(self._rows).astype("<f8").tofile(f)
+            self._rows.clear()
+            self._flushed = now
+
+
+def read_truth_log(path: str) -> dict[str, np.ndarray]:
+    """The rows logged so far (a partly written last row is ignored), by column."""
+    raw = np.fromfile(path, dtype="<f8")
+    rows = raw[:raw.size // len(TRUTH_COLUMNS) * len(TRUTH_COLUMNS)].reshape(-1, len(TRUTH_COLUMNS))
+    return {name: rows[:, i] for i, name in enumerate(TRUTH_COLUMNS)}
 
 
 def host_baudrate(fd: int) -> int | None:
@@ -50,7 +92,8 @@ class PtyEmulator:
     """Runs a device on a pty in a background thread."""
 
     def __init__(self, device: EmulatedDevice, link: str | None = None, tick: float = 0.005,
-                 clock: Callable[[], float] = time.monotonic, strict_baud: bool = True) -> None:
+                 clock: Callable[[], float] = time.monotonic, strict_baud: bool = True,
+                 truth_log: TruthLog | None = None) -> None:
         self.device = device
         self.link = link or os.path.join(tempfile.gettempdir(), f"rplidar_emu_{os.getpid()}_{id(self):x}")
         self.tick = tick
@@ -67,9 +110,11 @@ class PtyEmulator:
         self.misbaud_bytes = 0
         self.plugged_at = 0.0
         self.writes: deque[tuple[float, float]] = deque(maxlen=20000)   # (due, written)
-        self._queue: deque[tuple[float, bytes]] = deque()
-        self._ready: tuple[float, bytes] | None = None
+        self.truth_log = truth_log
+        self._queue: deque[Packet] = deque()
+        self._ready: Packet | None = None
         self._unsent = bytearray()
+        self._in_flight: list[Packet] = []   # scan packets whose last byte is not yet written
         self._stall_pending = False
 
     @property
@@ -87,6 +132,16 @@ class PtyEmulator:
         if self._thread:
             self._thread.join(2.0)
         self.unplug()
+        if self.truth_log is not None:
+            self.truth_log.flush(self.clock(), force=True)
+
+    def status(self) -> dict[str, object]:
+        """What a test asks the emulator process: stream state and what the host sent."""
+        with self._lock:
+            d = self.device
+            return {"plugged": self.plugged, "mode": d.mode.name if d.mode else None, "rpm": d.rpm,
+                    "spinning": d.spinning, "requests": [f"0x{c:02X}" for c in d.requests],
+                    "bytes_out": self.bytes_out, "misbaud_bytes": self.misbaud_bytes}
 
     # -------------------------------------------------------------- faults
 
@@ -94,6 +149,7 @@ class PtyEmulator:
         self._queue.clear()
         self._ready = None
         self._unsent = bytearray()
+        self._in_flight.clear()
 
     def inject_garbage(self, data: bytes) -> None:
         with self._lock:
@@ -151,7 +207,7 @@ class PtyEmulator:
                 continue
             with self._lock:
                 self._prepare()
-                due = self._ready[0] if self._ready else None
+                due = self._ready.due if self._ready else None
             wait = self.tick if due is None else min(self.tick, max(0.0, due - self.clock()))
             try:
                 ready, _, _ = select.select([fd], [], [], wait)
@@ -190,16 +246,18 @@ class PtyEmulator:
         elif self._stall_pending:
             self.device.skip_to(now)
             self._stall_pending = False
-        scan = b""
-        if self._ready is not None and now >= self._ready[0]:
-            due, scan = self._queue.popleft()
+        sent: Packet | None = None
+        if self._ready is not None and now >= self._ready.due:
+            sent = self._queue.popleft()
             self._ready = None
-            out += scan
+            out += sent.data
             if self._garbage:
                 cut = len(out) // 2
                 out[cut:cut] = self._garbage
                 self._garbage.clear()
         out = self._unsent + out
+        if sent is not None:
+            self._in_flight.append(sent)
         if out:
             try:
                 n = os.write(fd, bytes(out))
@@ -207,8 +265,17 @@ class PtyEmulator:
                 n = 0
             self.bytes_out += n
             self._unsent = out[n:]   # the pty buffer is full: the rest goes out next time, nothing lost
-            if scan:
-                self.writes.append((due, self.clock()))
+            if not self._unsent and self._in_flight:
+                self._log_written(self.clock())
+
+    def _log_written(self, written: float) -> None:
+        for p in self._in_flight:
+            self.writes.append((p.due, written))
+            if self.truth_log is not None:
+                self.truth_log.add(p.truth, p.due, written)
+        self._in_flight.clear()
+        if self.truth_log is not None:
+            self.truth_log.flush(written)
 
 
 def make_scene(spec: str) -> Scene:
@@ -251,8 +318,11 @@ def _command(emu: PtyEmulator, line: str) -> None:
         emu.replug()
     elif cmd == "rpm":
         emu.set_rpm(float(arg or 600))
+    elif cmd == "status":
+        print(json.dumps(emu.status()), flush=True)
     else:
-        print(f"unknown fault {cmd!r} (garbage N | corrupt N | stall S | unplug | replug | rpm R)", flush=True)
+        print(f"unknown command {cmd!r} (garbage N | corrupt N | stall S | unplug | replug | rpm R | status)",
+              flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -261,6 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--link", default=None, help="stable path of the pty (symlink)")
     ap.add_argument("--scene", default="room", help="room | sim:<layout>:<kind>:<speed>:<seed>:<sensor>")
     ap.add_argument("--any-baud", action="store_true", help="answer whatever baud rate the host sets")
+    ap.add_argument("--truth-log", default=None, help="append every sent sample's truth to this file")
     ap.add_argument("--ros-args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     try:
@@ -268,12 +339,17 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ImportError) as exc:
         print(f"rplidar_emulator: {exc}", file=sys.stderr)
         return 2
-    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.monotonic()), args.link,
-                      strict_baud=not args.any_baud).start()
+    log = TruthLog(args.truth_log) if args.truth_log else None
+    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.time()), args.link,
+                      clock=time.time, strict_baud=not args.any_baud, truth_log=log).start()
     print(emu.link, flush=True)
+    signal.signal(signal.SIGTERM, _interrupt)   # terminate: stop cleanly, the truth log flushed
     try:
         for line in sys.stdin:
-            _command(emu, line)
+            try:
+                _command(emu, line)
+            except ValueError as exc:
+                print(f"bad command {line.strip()!r}: {exc}", flush=True)
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
@@ -281,6 +357,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         emu.stop()
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -80,8 +80,7 @@ class RplidarNode(Node):
         if amin >= amax:
             from lidar_driver.node_runtime import ParameterError
             raise ParameterError(f"angle_min={amin} must be < angle_max={amax}")
-        self._range_max_param = rmax
-        self._assembler_cfg = AssemblerConfig(frame, nscan, inverted, amin, amax, rmin, rmax or 12.0)
+        self._assembler_cfg = AssemblerConfig(frame, nscan, inverted, amin, amax, rmin, rmax)
         self._pub = self.create_publisher(LaserScan, topic, qos_profile_sensor_data)
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Empty, "start_motor", self._start_motor)
@@ -102,9 +101,6 @@ class RplidarNode(Node):
             logger.debug(msg)
 
     def _publish(self, scan: Scan) -> None:
-        st = self._supervisor.status
-        if not self._range_max_param and st.mode is not None:
-            scan.range_max = st.mode.max_distance_m
         self._pub.publish(scan_to_msg(scan))
 
     def _start_motor(self, request: Empty.Request, response: Empty.Response) -> Empty.Response:

@@ -11,11 +11,15 @@ is absorbed and a distance-dependent one (0x84) is centred.  After lost data
 (a checksum failure, garbage, a restart) the running index no longer counts
 time, so the fit restarts; samples already received keep their times.
 
-Angles: the device turns clockwise; REP-103 angle = -theta (upright) or
+Turns begin where the decoded angle wraps after the device's start flag (see
+``_turn_starts``).  Angles: the device turns clockwise; REP-103 angle = -theta (upright) or
 +theta (``inverted``), so ``angle_increment`` is negative for an upright
-sensor.  With a fixed grid of N bins (bin j at theta = j*360/N, time
-``stamp + j*scan_time/N``), each bin takes the sample nearest in angle; bins
-without one, invalid distances and samples outside the limits are ``inf``.
+sensor.  With a fixed grid of N bins (bin j spans theta in [j, j+1)*360/N, its
+centre at (j + 1/2)*360/N passed at ``stamp + j*scan_time/N``), each bin takes
+its valid sample nearest the centre (an invalid one only if it has
+no valid one); since a turn starts with the first sample at or
+past 0 deg and bins are wider than the sample step, every bin of a full turn
+gets a sample; invalid distances and samples outside the limits are ``inf``.
 """
 from __future__ import annotations
 
@@ -40,7 +44,7 @@ class AssemblerConfig:
     angle_min: float = -math.pi
     angle_max: float = math.pi
     range_min: float = 0.05
-    range_max: float = 12.0
+    range_max: float = 0.0        # 0 = the scan mode's maximum distance (set by the transport)
 
 
 @dataclass
@@ -61,6 +65,7 @@ class ScanAssembler:
         self.grid = config.samples_per_scan if config.samples_per_scan > 0 else None
         self._pending: list[_Part] = []
         self._started = False
+        self._armed = False           # a device start flag seen, the decoded angle not yet wrapped
         self._count = 0
         self.turns = 0
 
@@ -68,6 +73,7 @@ class ScanAssembler:
         """Drop the partial turn (stream restarted)."""
         self._pending.clear()
         self._started = False
+        self._armed = False
         self.clock.reset()
 
     def stream_break(self) -> None:
@@ -84,7 +90,7 @@ class ScanAssembler:
         self._count += samples.size
         last = samples.index_in_packet == self._per - 1
         self.clock.add_packets(index[last], samples.rx_time[last])
-        starts = np.flatnonzero(samples.start)
+        starts = self._turn_starts(samples)
         scans: list[Scan] = []
         cut = 0
         for s in starts:
@@ -99,6 +105,30 @@ class ScanAssembler:
         if self._started:
             self._pending.append(_Part(self._slice(samples, cut, samples.size), index[cut:], None))
         return scans
+
+    def _turn_starts(self, samples: Samples) -> list[int]:
+        """Where turns begin: the first sample whose *decoded* angle has wrapped past
+        0 deg after the device's start flag.  The device flags the wrap of its raw
+        angle; capsule formats subtract a compensation (0x82: a constant, 0x84: up to
+        8 deg, distance-dependent), so the decoded angles of a turn start that much
+        below 360.  Cutting at the decoded wrap keeps every bin's sample in the turn
+        whose times the bin's time describes."""
+        low = np.flatnonzero(samples.angle_q14 < (180 << 14) // 90)
+        flags = np.flatnonzero(samples.start)
+        starts: list[int] = []
+        i = 0
+        while True:
+            if not self._armed:
+                f = np.searchsorted(flags, i)
+                if f == flags.size:
+                    break
+                self._armed, i = True, int(flags[f])
+            k = np.searchsorted(low, i)
+            if k == low.size:
+                break
+            starts.append(int(low[k]))
+            self._armed, i = False, int(low[k]) + 1
+        return starts
 
     @staticmethod
     def _slice(s: Samples, a: int, b: int) -> Samples:
@@ -138,17 +168,20 @@ class ScanAssembler:
         else:
             count = self.grid
             jf = theta * count / 360.0
-            j = np.round(jf).astype(np.int64)
+            j = np.floor(jf).astype(np.int64)
             ok = (j >= 0) & (j < count)
-            resid = np.abs(jf - j)
-            order = np.lexsort((resid[ok], j[ok]))
+            resid = np.abs(jf - j - 0.5)
+            invalid = ~np.isfinite(ranges) | (ranges <= 0)
+            order = np.lexsort((resid[ok], invalid[ok], j[ok]))   # per bin: valid first, then nearest the centre
             jj, src = j[ok][order], np.flatnonzero(ok)[order]
             first = np.concatenate(([True], jj[1:] != jj[:-1]))
             out_r = np.full(count, np.inf)
             out_i = np.zeros(count, dtype=np.float32)
             out_r[jj[first]] = ranges[src[first]]
             out_i[jj[first]] = intens[src[first]]
-            angle0, inc, dt = 0.0, sign * 2 * math.pi / count, scan_time / count
+            inc, dt = sign * 2 * math.pi / count, scan_time / count
+            angle0 = 0.5 * inc        # bin centres at (j + 1/2) * 360/N: the turn's first sample is in bin 0
+            stamp += 0.5 * dt
         a = np.angle(np.exp(1j * (angle0 + inc * np.arange(count))))
         with np.errstate(invalid="ignore"):
             bad = ~((out_r >= cfg.range_min) & (out_r <= cfg.range_max)) | (a < cfg.angle_min) | (a > cfg.angle_max)

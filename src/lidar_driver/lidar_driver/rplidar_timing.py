@@ -13,9 +13,11 @@ transmission time at the baud rate) and L_p the host's transport latency
 (USB/pty, OS wake-up, GIL), which is never negative.  A least-squares fit
 of rx against g would carry the mean latency; the *lower envelope* carries
 only the smallest latency seen over the window, which over many packets
-tends to the transport's floor.  The slope is refined from the minima of
-blocks of the window (a two-point-per-block lower-envelope regression),
-accepted within the crystal tolerance of the nominal period.
+tends to the transport's floor.  Once the window spans MIN_SPAN seconds the
+slope is refined by the linear-programming skew estimate (the lower convex
+hull's edge over the window's mean index), accepted within the crystal
+tolerance of the nominal period; over a shorter window the latency floor's
+jitter would tilt it, so the nominal period is used.
 """
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 PERIOD_TOLERANCE = 0.02   # crystal + firmware rounding of us_per_sample: reject fits beyond 2 %
-MIN_BLOCKS = 4
+MIN_BLOCKS = 4            # block minima per block of the window (x ``blocks``) for the hull
+MIN_SPAN = 2.0            # s of samples before the period is refined from the envelope
 
 
 @dataclass
@@ -75,27 +78,54 @@ class SampleClock:
         return f.t0 + f.period * np.asarray(index, dtype=np.float64)
 
 
-def lower_envelope_fit(g: np.ndarray, rx: np.ndarray, nominal_period: float, blocks: int = 16) -> EnvelopeFit:
-    """Line ``rx = c + T g`` below every point, touching the lowest one, with T
-    from a least-squares line through the per-block lowest points (each block's
-    minimum-latency packet) when there are enough blocks, else the nominal T."""
+def lower_envelope_fit(g: np.ndarray, rx: np.ndarray, nominal_period: float, blocks: int = 16,
+                       min_span: float = MIN_SPAN) -> EnvelopeFit:
+    """Line ``rx = c + T g`` below every point, touching the lowest ones.
+
+    T: the linear-programming estimate of one-way-delay clock skew (Moon, Skelly &
+    Towsley 1999): of all lines below every point, the one with the least summed
+    distance to them, i.e. the lower convex hull's edge over the mean index.  Taken
+    only when the window spans ``min_span`` seconds (an envelope over a short window
+    tilts with the latency floor's jitter: slope error ~ jitter / span) and the slope
+    is within the crystal tolerance of the nominal period; else the nominal T."""
     if g.size == 0:
         raise ValueError("no packets to fit")
     period = nominal_period
     g0 = g[0]
     x = (g - g0).astype(np.float64)
     y = rx - rx[0]
-    nb = min(blocks, g.size // 8)
-    if nb >= MIN_BLOCKS and x[-1] > 0:
-        edges = np.linspace(0.0, x[-1], nb + 1)
-        which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, nb - 1)
-        resid = y - nominal_period * x
-        order = np.lexsort((resid, which))
-        first = np.concatenate(([True], which[order][1:] != which[order][:-1]))
-        lows = order[first]
-        if lows.size >= MIN_BLOCKS:
-            slope = np.polyfit(x[lows], y[lows], 1)[0]
-            if abs(slope / nominal_period - 1.0) <= PERIOD_TOLERANCE:
-                period = float(slope)
+    if x[-1] * nominal_period >= min_span and g.size >= blocks * MIN_BLOCKS:
+        xs, ys = _block_minima(x, y - nominal_period * x, blocks * MIN_BLOCKS)
+        slope = nominal_period + _hull_slope_at(xs, ys, float(np.mean(x)))
+        if abs(slope / nominal_period - 1.0) <= PERIOD_TOLERANCE:
+            period = slope
     c = float(np.min(y - period * x))
     return EnvelopeFit(rx[0] + c - period * g0, period, int(g.size))
+
+
+def _block_minima(x: np.ndarray, resid: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest point of each of ``count`` equal runs of packets: the only
+    candidates of each run for the lower hull (the slope is near nominal)."""
+    k = x.size // count
+    xr = x[:k * count].reshape(count, k)
+    rr = resid[:k * count].reshape(count, k)
+    j = np.argmin(rr, axis=1)
+    rows = np.arange(count)
+    return xr[rows, j], rr[rows, j]
+
+
+def _hull_slope_at(x: np.ndarray, y: np.ndarray, x_mid: float) -> float:
+    """Slope of the lower convex hull's edge spanning ``x_mid`` (x increasing)."""
+    hull: list[int] = []
+    for i in range(x.size):   # monotone chain over a few dozen block minima
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            if (y[b] - y[a]) * (x[i] - x[a]) >= (y[i] - y[a]) * (x[b] - x[a]):
+                hull.pop()
+            else:
+                break
+        hull.append(i)
+    for a, b in zip(hull[:-1], hull[1:]):
+        if x[a] <= x_mid <= x[b] and x[b] > x[a]:
+            return float((y[b] - y[a]) / (x[b] - x[a]))
+    return 0.0

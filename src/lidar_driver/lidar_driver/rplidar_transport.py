@@ -10,6 +10,7 @@ closes, backs off and reopens by itself.
 """
 from __future__ import annotations
 
+import dataclasses
 import struct
 import threading
 import time
@@ -328,8 +329,10 @@ class RplidarSupervisor:
             client.start_scan(mode)
         self._counted = (self.status.checksum_failures, self.status.discarded_bytes)
         self._parser = ScanStreamParser(sample_duration_us=max(1, round(mode.us_per_sample)))
-        self._assembler = ScanAssembler(self.config.assembler, mode.answer_type,
-                                        mode.us_per_sample * 1e-6, self.status.baudrate)
+        cfg = self.config.assembler
+        if cfg.range_max <= 0:   # 0 = the mode's maximum distance (device-reported)
+            cfg = dataclasses.replace(cfg, range_max=mode.max_distance_m)
+        self._assembler = ScanAssembler(cfg, mode.answer_type, mode.us_per_sample * 1e-6, self.status.baudrate)
         self._last_sample = time.monotonic()
         self._budget_mark = (time.monotonic(), 0, 0)
 

@@ -1,0 +1,294 @@
+"""rplidar_node against emulator truth, each in its own process, over a real pty and real DDS.
+
+The emulator (``rplidar_emulator --truth-log``) logs every sample it sends:
+its true acquisition time (the sample schedule: start + j*T), the clockwise
+angle the SDK decodes for it, the scene's range there, and its packet's due
+and write times, all in the wall clock the node stamps in.  The node runs as
+``rplidar_node`` (the installed executable); this process only subscribes to
+its scans and /diagnostics.  No process shares a GIL with another, so the
+emulator's write schedule is as independent of the driver as a real device's.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
+
+from lidar_driver.rplidar_device import _half_step_mm
+from lidar_driver.rplidar_encoder import ultra_angle_offset_deg
+from lidar_driver.rplidar_harness import EmulatorProcess, NodeProcess, pty_delivery_latency
+from lidar_driver.rplidar_models import PROFILES
+from lidar_driver.rplidar_protocol import DeviceInfo
+from lidar_driver.scan import Scan
+from lidar_driver.scan_msg import scan_from_msg
+
+pytestmark = pytest.mark.ros
+
+# The driver's angle of a sample is at most this far from the angle the emulator logged:
+# the SDK truncates to q6 (1/64 deg), floors the per-sample capsule increment in q16
+# (< 1/65536 deg per sample, up to 96 samples per capsule) and the message carries q14
+# (90/16384 deg).
+ANGLE_TRUNCATION_DEG = 1 / 64 + 96 / 65536 + 90 / 16384
+
+
+class Listener:
+    """The test's own node: LaserScans and /diagnostics from the node process."""
+
+    def __init__(self, context: object, topic: str = "/front/scan") -> None:
+        self.node = Node("rplidar_truth_listener", context=context)
+        self.scans: list[LaserScan] = []
+        self.diag: list[DiagnosticArray] = []
+        self.node.create_subscription(LaserScan, topic, self.scans.append, qos_profile_sensor_data)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+            if cond():
+                return True
+        return False
+
+    def collect(self, n: int, timeout: float = 15.0) -> list[LaserScan]:
+        start = len(self.scans)
+        assert self.spin_until(lambda: len(self.scans) >= start + n, timeout), \
+            f"only {len(self.scans) - start} scans in {timeout} s"
+        return self.scans[start:start + n]
+
+    def diagnostics(self, cond: Callable[[dict[str, str]], bool] = lambda d: True,
+                    timeout: float = 5.0) -> dict[str, str]:
+        """Values of the newest /diagnostics status that satisfies ``cond``."""
+        found: list[dict[str, str]] = []
+
+        def check() -> bool:
+            for msg in self.diag[::-1]:
+                for st in msg.status:
+                    values = {kv.key: kv.value for kv in st.values}
+                    values.update(level=str(int.from_bytes(st.level, "little") if isinstance(st.level, bytes)
+                                            else st.level), message=st.message, hardware_id=st.hardware_id)
+                    if cond(values):
+                        found.append(values)
+                        return True
+            return False
+        assert self.spin_until(check, timeout), f"no matching /diagnostics in {timeout} s: {self.diag[-1:]}"
+        return found[0]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+class Live:
+    def __init__(self, emu: EmulatorProcess, node: NodeProcess, listener: Listener) -> None:
+        self.emu, self.node, self.listener = emu, node, listener
+
+
+@pytest.fixture
+def live(ros_context: object) -> Iterator[Callable[..., Live]]:
+    made: list[Live] = []
+
+    def make(model: str, scene: str = "room", **params: object) -> Live:
+        emu = EmulatorProcess(model, scene)
+        node = NodeProcess({"serial_port": emu.link, "frame_id": "front", "diagnostics_period": 0.3, **params},
+                           {"__ns": "/front"})
+        made.append(Live(emu, node, Listener(ros_context)))
+        return made[-1]
+    yield make
+    for lv in made:
+        lv.listener.close()
+        code = lv.node.stop()
+        lv.emu.close()
+        assert code == 0, f"node exit code {code}:\n{lv.node.log[-3000:]}"
+
+
+def range_tolerance(r: np.ndarray, answer_type: int) -> np.ndarray:
+    """Protocol quantisation of a range (m): 0x84 varbitscale half-step (1-16 mm bands)
+    + 0.5 mm rounding; the others round to 1 mm (0x82, 0x85) or 1/4 mm (0x81): 0.5 mm;
+    + float32 in the message (< 1 um at 30 m)."""
+    if answer_type == 0x84:
+        return _half_step_mm(np.where(np.isfinite(r), r * 1000.0, 0.0)) / 1000.0 + 1e-6
+    return np.full(r.shape, 0.0005 + 1e-6)
+
+
+def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: int, tol_t: float) -> np.ndarray:
+    """Every bin against the logged samples of its turn; returns the per-bin time errors.
+
+    Ranges: the bin holds one of the samples within half a bin (+ the decoders' angle
+    truncation) of its centre angle, a valid one if there is one, so the published
+    range lies within the (quantised) truth of those samples, and is inf only where
+    all the samples certainly inside the bin (by more than the truncation) were sent
+    invalid.
+    Times: the bin's time against the acquisition time of the sample nearest in angle
+    (see ``time_tolerance``)."""
+    n = scan.size
+    a = scan.angles()
+    t_bins = scan.sample_times()
+    sel = (truth["time"] >= scan.stamp - 0.05) & (truth["time"] <= scan.stamp + scan.scan_time + 0.05)
+    t_tr, ang_tr, r_tr = truth["time"][sel], truth["angle_deg"][sel], truth["range_m"][sel]
+    assert t_tr.size > n // 2, "the truth log does not cover this scan"
+    # Candidates: the logged samples acquired within 5 % of a turn of the bin's time
+    # (the 0x84 compensation is 2 %; a wrong pick beyond that fails the time check).
+    w = max(8, int(0.05 * t_tr.size))
+    cand = np.clip(np.searchsorted(t_tr, t_bins)[:, None] + np.arange(-w, w + 1)[None, :], 0, t_tr.size - 1)
+    theta = np.mod(-np.degrees(a), 360.0)
+    d_ang = np.abs((ang_tr[cand] - theta[:, None] + 180.0) % 360.0 - 180.0)
+    same_turn = np.abs(t_tr[cand] - t_bins[:, None]) <= scan.scan_time / 2
+    near = same_turn & (d_ang <= 180.0 / n + ANGLE_TRUNCATION_DEG)
+    covered = near.any(axis=1)
+    # 0x84 only: the distance-dependent compensation moves neighbours' decoded angles
+    # apart by up to its spread at a range jump, which can leave a bin with no sample
+    # (the driver must publish inf there); every other format covers every bin.
+    assert covered.all() or answer_type == 0x84, f"{np.sum(~covered)} bins with no sent sample near their angle"
+    assert not np.isfinite(scan.ranges[~covered]).any(), "a range published in a bin no sample fell in"
+    r_c = r_tr[cand]
+    fin_c = np.where(near & np.isfinite(r_c), r_c, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN rows: bins whose samples were all invalid
+        lo, hi = np.nanmin(fin_c, axis=1), np.nanmax(fin_c, axis=1)
+    inside = same_turn & (d_ang <= 180.0 / n - ANGLE_TRUNCATION_DEG)   # in the bin whatever the truncation
+    any_valid = (inside & np.isfinite(r_c)).any(axis=1)
+    fin = np.isfinite(scan.ranges)
+    assert not np.any(any_valid & ~fin), f"{np.sum(any_valid & ~fin)} bins inf though a sample in them had a " \
+                                         f"return: {np.flatnonzero(any_valid & ~fin)[:20]} of {n}"
+    tol_r = range_tolerance(scan.ranges[fin], answer_type)
+    r = scan.ranges[fin]
+    ok = (r >= lo[fin] - tol_r) & (r <= hi[fin] + tol_r)
+    assert ok.all(), f"{np.sum(~ok)} bins off truth, max excess " \
+                     f"{np.nanmax(np.maximum(lo[fin] - r, r - hi[fin])) * 1000:.2f} mm"
+    nearest = cand[np.arange(n), np.argmin(np.where(same_turn, d_ang, np.inf), axis=1)]
+    err = (t_bins - t_tr[nearest])[covered]
+    assert np.max(np.abs(err)) <= tol_t, f"time error {np.max(np.abs(err)) * 1e6:.0f} us > {tol_t * 1e6:.0f} us"
+    return err
+
+
+def time_tolerance(truth: dict[str, np.ndarray], period: float, answer_type: int, scan_time: float,
+                   read_floor: float) -> tuple[float, dict[str, float]]:
+    """Bound on |published bin time - acquisition time of its sample|, term by term:
+
+    * T/2: the bin holds the sample nearest its angle, which the head reached up to half
+      a sample step away (the grid is coarser than the samples);
+    * T/2: the estimator; with zero transport latency the pipeline is within T/2 (the
+      stamp's median over quantised angles, the period refined from block minima);
+    * the latency floor the lower-envelope fit cannot remove (it keeps the least
+      latency of its window's packets): the emulator's lowest write lateness
+      (written - due, over every packet of the log) plus the read side's floor.  The
+      read side is measured now, on this pty path between two processes
+      (``pty_delivery_latency``); the driver's reader shares its process with DDS
+      threads and its own decoding, so its floor sits above a bare probe's minimum:
+      the probe's median is used (observed driver floors: between the two);
+    * 0x84 only: the SDK's distance-dependent angle compensation moves a sample's decoded
+      angle by up to its spread over the ranges sent; over omega that is time (the stamp
+      centres it, the bound keeps the whole spread).
+    """
+    late = truth["written"] - truth["due"]
+    floor = float(np.min(late))
+    spread = 0.0
+    if answer_type == 0x84:
+        seen = truth["range_m"][np.isfinite(truth["range_m"])]
+        off = ultra_angle_offset_deg(np.round(seen * 4000.0))
+        spread = float(off.max() - off.min()) * scan_time / 360.0
+    terms = {"T": period, "emulator_floor": floor, "read_floor": read_floor, "compensation": spread,
+             "emulator_median_late": float(np.median(late))}
+    return period + floor + read_floor + spread, terms
+
+
+def truth_covering(lv: Live, scans: list[Scan], timeout: float = 5.0) -> dict[str, np.ndarray]:
+    """The emulator's truth log once it holds every sample of these scans (it is
+    appended at each write, flushed every 50 ms)."""
+    t_end = max(s.stamp + s.scan_time for s in scans) + 0.05
+    end = time.monotonic() + timeout
+    truth = lv.emu.truth()
+    while (truth["time"].size == 0 or truth["time"][-1] < t_end) and time.monotonic() < end:
+        time.sleep(0.05)
+        truth = lv.emu.truth()
+    return truth
+
+
+def wait_streaming(lv: Live, mode: str) -> dict[str, str]:
+    return lv.listener.diagnostics(lambda d: d.get("scan_mode") == mode and int(d.get("scans", 0)) >= 2,
+                                   timeout=15.0)
+
+
+@pytest.mark.parametrize("model,mode", [("A1", "Standard"), ("A1", "Express"), ("A3", "Sensitivity"),
+                                        ("S2", "DenseBoost")])
+def test_scans_match_emulator_truth(live: Callable[..., Live], model: str, mode: str) -> None:
+    lv = live(model, scan_mode=mode)
+    profile = PROFILES[model]
+    pmode = profile.mode_named(mode)
+    wait_streaming(lv, mode)
+    scans = [scan_from_msg(m) for m in lv.listener.collect(4)]
+    truth = truth_covering(lv, scans)
+    period = pmode.us_per_sample * 1e-6
+    assert len({s.size for s in scans}) == 1, f"N varies: {[s.size for s in scans]}"
+    tol_t, terms = time_tolerance(truth, period, pmode.answer_type, scans[0].scan_time, pty_delivery_latency()[1])
+    worst = 0.0
+    for scan in scans:
+        assert scan.frame_id == "front"
+        assert scan.angle_increment == pytest.approx(-2 * math.pi / scan.size, rel=1e-6)   # float32 field
+        assert scan.time_increment == pytest.approx(scan.scan_time / scan.size, rel=1e-6)
+        err = check_against_truth(scan, truth, pmode.answer_type, tol_t)
+        worst = max(worst, float(np.max(np.abs(err))))
+    print(f"{model} {mode}: worst {worst * 1e6:.0f} us <= {tol_t * 1e6:.0f} us "
+          + " ".join(f"{k} {v * 1e6:.0f}" for k, v in terms.items()))
+    # Diagnostics over DDS: what the emulated device is, and a clean stream.
+    d = lv.listener.diagnostics(lambda d: d.get("scan_mode") == mode)
+    info = DeviceInfo(profile.model, profile.firmware, profile.hardware, bytes(range(16)))
+    assert (d["model"], d["firmware"], d["hardware"], d["serial"]) == \
+        (info.model_name, info.firmware_text, str(profile.hardware), info.serial_text)
+    assert d["hardware_id"] == info.serial_text and d["health"] == "good" and d["level"] == "0"
+    assert int(d["baudrate"]) == profile.baudrate
+    assert d["checksum_failures"] == "0" and d["reconnects"] == "0"
+    # The times of a whole turn pass the bound above, so the fitted period can be off by
+    # at most tol_t over the samples of a turn: relative error <= tol_t / scan_time.
+    assert float(d["sample_rate_hz"]) == pytest.approx(1.0 / period, rel=tol_t / scans[0].scan_time + 1e-3)
+
+
+def test_rpm_change_keeps_n_and_truth(live: Callable[..., Live]) -> None:
+    """Motor slows from 600 to 480 rpm mid-stream (the sample period is the device's
+    crystal): every scan keeps the grid's N, scan_time follows the motor, and the
+    scans after the change still match truth."""
+    lv = live("A2", scan_mode="Express")
+    wait_streaming(lv, "Express")
+    before = lv.listener.collect(3)
+    lv.emu.send("rpm 480")
+    lv.listener.collect(3)             # the turn of the change and the period fit settle
+    after = [scan_from_msg(m) for m in lv.listener.collect(3)]
+    sizes = {len(m.ranges) for m in before} | {s.size for s in after}
+    assert len(sizes) == 1, f"N varies with the motor speed: {sizes}"
+    pmode = PROFILES["A2"].mode_named("Express")
+    period = pmode.us_per_sample * 1e-6
+    truth = truth_covering(lv, after)
+    tol_t, _ = time_tolerance(truth, period, pmode.answer_type, after[0].scan_time, pty_delivery_latency()[1])
+    for scan in after:
+        # scan_time = 360 deg / omega, omega fitted over a turn whose times are within tol_t
+        assert scan.scan_time == pytest.approx(60.0 / 480.0, rel=2 * tol_t / scan.scan_time)
+        check_against_truth(scan, truth, pmode.answer_type, tol_t)
+
+
+def test_sim_walk_scene_ranges_equal_truth(live: Callable[..., Live]) -> None:
+    """``--scene sim:line:walk:normal:0:lidar1``: the project simulator's walk (legs
+    moving, each ray cast at its sample's own time) streamed as 0x85 dense capsules;
+    the published ranges equal the logged scene truth within quantisation."""
+    lv = live("S2", "sim:line:walk:normal:0:lidar1", scan_mode="DenseBoost")
+    wait_streaming(lv, "DenseBoost")
+    scans = [scan_from_msg(m) for m in lv.listener.collect(4)]
+    truth = truth_covering(lv, scans)
+    pmode = PROFILES["S2"].mode_named("DenseBoost")
+    tol_t, _ = time_tolerance(truth, pmode.us_per_sample * 1e-6, pmode.answer_type, scans[0].scan_time,
+                              pty_delivery_latency()[1])
+    for scan in scans:
+        check_against_truth(scan, truth, pmode.answer_type, tol_t)
+    # the scene is the walk, not a static room: the legs' ranges change between turns
+    sel = np.isfinite(scans[0].ranges) & np.isfinite(scans[-1].ranges)
+    assert np.max(np.abs(scans[0].ranges[sel] - scans[-1].ranges[sel])) > 0.02

@@ -1,0 +1,133 @@
+"""Short CI runs of the fuzzers (tools/fuzz_run.py, atheris/libFuzzer, each in its
+own process so the address-space cap never touches pytest), the harness checked
+against known answers, and the defects the fuzzers found (xfail, strict)."""
+from __future__ import annotations
+
+import struct
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import fuzz_targets  # noqa: E402
+from lidar_driver.recording import RecordingDamaged, RecordingError, read_scans  # noqa: E402
+from lidar_driver.rplidar_stream import ScanStreamParser  # noqa: E402
+
+FUZZ_RUN = ROOT / "tools" / "fuzz_run.py"
+REGRESSIONS = fuzz_targets.CORPUS / "regressions"
+
+
+def fuzz(target: str, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(FUZZ_RUN), target, *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+# ------------------------------------------------------------ the harness itself
+
+def test_seeds_are_the_truth_they_were_made_from() -> None:
+    """The seed recordings hold the three scans they were written from (so the
+    mutations start from the readers' real paths, not from the error path)."""
+    truth = fuzz_targets._tiny_scans()
+    for target in ("mcap", "db3", "bag"):
+        path = next((fuzz_targets.CORPUS / target).iterdir())
+        got = [s for _, s in read_scans(path)]
+        assert len(got) == len(truth), target
+        for g, t in zip(got, truth):
+            assert g.stamp == pytest.approx(t.stamp, abs=1e-9)   # ns stamps
+            np.testing.assert_array_equal(g.ranges, np.asarray(t.ranges, np.float32))
+
+
+def test_stream_seeds_decode_every_packet() -> None:
+    """Each stream seed is a descriptor and whole packets: decoding it discards nothing
+    and yields the encoder's sample count: 40 nodes; 6 capsules in two turns (S = 1 at
+    capsules 0 and 3 restarts the run, and a run of k capsules decodes k - 1) -> 4 x 32/96/40."""
+    want = {"seed_81": 40, "seed_82": 4 * 32, "seed_84": 4 * 96, "seed_85": 4 * 40}
+    for path in sorted((fuzz_targets.CORPUS / "stream").iterdir()):
+        parser = ScanStreamParser(sample_duration_us=100)
+        assert parser.feed(path.read_bytes()[2:], 0.0).size == want[path.name]
+        assert parser.counters.discarded_bytes == 0
+
+
+def test_harness_catches_escapes_and_memory() -> None:
+    """A target that raises, or that holds 64 MB for a 1 kB input, breaks the contract."""
+    def boom(data: bytes) -> None:
+        raise KeyError("escaped")
+
+    def hog(data: bytes) -> None:
+        block = np.ones(8 << 20)   # 64 MB, touched: resident and traced
+        block.sum()
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(KeyError):
+            fuzz_targets.checked(boom)(b"x" * 1000)
+        with pytest.raises(fuzz_targets.ContractViolation, match="peak"):
+            fuzz_targets.checked(hog, heap=False)(b"x" * 1000)
+        with pytest.raises(fuzz_targets.ContractViolation, match="peak"):
+            fuzz_targets.checked(hog, heap=True)(b"x" * 1000)
+        fuzz_targets.checked(fuzz_targets.stream_target)(b"\0" * 1000)
+    finally:
+        tracemalloc.stop()
+
+
+# ------------------------------------------------------------ CI fuzz runs (~15 s)
+
+@pytest.mark.parametrize("target,runs", [("stream", 400), ("mcap", 50), ("bag", 100)])
+def test_fuzz_short_run(target: str, runs: int) -> None:
+    """Coverage-guided: no exception escapes (recordings: only RecordingError), memory bounded."""
+    out = fuzz(target, f"-runs={runs}", "-max_len=8192", "-seed=1", "-artifact_prefix=/tmp/fuzz_ci_")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"Done {runs} runs" in out.stderr
+
+
+@pytest.mark.xfail(strict=True, reason="DEFECT recording.py _record(): struct.error escapes on a cut float "
+                                       "column of a damaged .db3 (found by the mutation fuzzer)")
+def test_fuzz_db3_mutation_run() -> None:
+    out = fuzz("db3", "--mutation", "60", "--seed", "0")
+    assert out.returncode == 0, out.stderr[-2000:]
+
+
+# ------------------------------------------------------------ defects found (minimal reproducers)
+
+@pytest.mark.xfail(strict=True, raises=struct.error,
+                   reason="DEFECT recording.py: the sqlite page scanner's _record() unpacks a float "
+                          "column past the end of its payload; struct.error escapes instead of RecordingDamaged")
+def test_damaged_db3_reports_damage() -> None:
+    with pytest.raises(RecordingError) as err:
+        for _ in read_scans(REGRESSIONS / "db3_float_cut.db3"):
+            pass
+    assert "db3_float_cut.db3" in str(err.value)
+
+
+@pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])
+def test_huge_length_field_is_damage_and_never_resident(name: str) -> None:
+    """A length field claiming gigabytes: RecordingDamaged naming the file, and the
+    resident peak stays within the per-input budget."""
+    data = (REGRESSIONS / name).read_bytes()
+    target = fuzz_targets.TARGETS[Path(name).suffix[1:]]
+    target(data)   # warm imports / typestores
+    fuzz_targets.checked(target, heap=False)(data)
+    with pytest.raises(RecordingDamaged, match=name):
+        for _ in read_scans(REGRESSIONS / name):
+            pass
+
+
+@pytest.mark.xfail(strict=True, reason="DEFECT (rosbags, used first by recording.py): the indexed readers "
+                                       "read(n) with n from an unchecked length field; CPython reserves n bytes "
+                                       "(gigabytes of untouched pages) before the read comes back short")
+@pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])
+def test_huge_length_field_heap_peak(name: str) -> None:
+    data = (REGRESSIONS / name).read_bytes()
+    target = fuzz_targets.TARGETS[Path(name).suffix[1:]]
+    target(data)
+    tracemalloc.start()
+    try:
+        fuzz_targets.checked(target, heap=True)(data)
+    finally:
+        tracemalloc.stop()

@@ -145,9 +145,11 @@ def test_recorded_session_replays_to_the_same_steps(live, tmp_path):
     _same_steps(again.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 
 
-@pytest.mark.xfail(strict=True, reason="KNOWN BUG (gait_fusion_node): the idle-flush timer runs on the ROS "
-                   "clock; with use_sim_time it stops with /clock at the end of a replay, so the final update "
-                   "(closing contacts, last steps) never comes")
+@pytest.mark.xfail(strict=False, reason="KNOWN BUG (upstream of gait_fusion): the flush timer now runs on the "
+                   "steady clock, so the final update comes (all steps arrive, 8 vs 9); but at 5x the fusion "
+                   "received 162 leg observations against 286 at 1x from the same 271 scans, so early contacts "
+                   "differ from run to run: scans dropped on the best-effort /<s>/scan QoS or legs lost "
+                   "in the detectors under load (gait_fusion_node logs the count at the end of data)")
 def test_sim_time_replay_at_5x_gives_the_same_steps(live, tmp_path):
     run, _ = live
     config = yaml.safe_load(TRIANGLE.read_text())

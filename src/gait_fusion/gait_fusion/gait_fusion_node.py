@@ -27,6 +27,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, PoseWithCovarianceStamped, Point
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import Marker, MarkerArray
@@ -107,7 +108,10 @@ class GaitFusionNode(Node):
         self.last_rx = time.monotonic()
         self.flushed = True
         self.rejected = 0
-        self.create_timer(0.1, self._on_idle_check)
+        self.received = 0
+        # steady clock: with use_sim_time the ROS clock stops with /clock at the end of
+        # a replay, and the final update must still come
+        self.create_timer(0.1, self._on_idle_check, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"gait fusion of {self.shared.sensors} in frame {self.ref!r}")
 
     # ------------------------------------------------------------ parameters
@@ -165,6 +169,7 @@ class GaitFusionNode(Node):
                                       throttle_duration_sec=5.0)
             return
         self.live.add(obs)
+        self.received += 1
         self.last_rx = time.monotonic()
         self.flushed = False
         if not np.isfinite(self.last_update_t):
@@ -177,6 +182,8 @@ class GaitFusionNode(Node):
         if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
             self._update(final=True)
             self.flushed = True
+            self.get_logger().info(f"end of data: final update after {self.received} observations, "
+                                   f"{len(self.released_steps)} steps")
 
     def _update(self, final: bool) -> None:
         t0 = time.perf_counter()
@@ -283,7 +290,7 @@ class GaitFusionNode(Node):
         values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
                   "contact_to_step_s": contact_latency, "compute_s": compute,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
-                  "rejected_messages": self.rejected, "steps": len(self.released_steps),
+                  "rejected_messages": self.rejected, "received_observations": self.received, "steps": len(self.released_steps),
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics)}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
         msg = "waiting for extrinsics of " + ",".join(u.waiting_for_extrinsics) if u.waiting_for_extrinsics else "ok"

@@ -26,9 +26,14 @@ sim_lidar:
     kind: walk
     speed: normal
     seed: 0
-    loop: true
+    # one walk, then the person stands still (sim_lidar keeps running; the fusion flushes after
+    # idle_flush). loop: true replays the walk endlessly, but the walker jumps back to the start
+    # between passes and the fusion reports that jump as one long step.
+    loop: false
 
-# per-sensor drivers (--source serial / emulator); serial ports are the lab's
+# per-sensor drivers (--source serial); serial ports are the lab's. With --source emulator
+# gait_graph gives each driver its emulator's pty, and each emulator the scene of the
+# sim_lidar section above (layout, kind, speed, seed) as seen by that sensor
 lidar1_driver:
   ros__parameters:
     serial_port: /dev/ttyUSB0

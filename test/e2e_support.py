@@ -76,9 +76,10 @@ class JsonLines:
 
 
 def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout: float = 60.0,
-             record_dir: Path | None = None, min_steps: int = 0) -> Run:
+             record_dir: Path | None = None, min_steps: int = 0, source_ends: bool = True) -> Run:
     """One live run: example subscriber (own process) [+ record] + gait_graph; until
-    the source finished and the fusion flushed (or ``min_steps`` for an endless
+    the source finished (``source_ends``; a simulator or emulator keeps running
+    after its walk) and the fusion flushed (or ``min_steps`` for an endless
     source), then Ctrl-C to everything.  Raises with the graph's log on failure."""
     import rclpy
     from rclpy.context import Context
@@ -107,7 +108,7 @@ def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout
             executor.spin_once(timeout_sec=0.05)
             if (why := graph.failure()) is not None:
                 raise AssertionError(f"graph failed: {why}\n{graph.tail()}")
-            done = listener.walk_complete() and graph.finished if not min_steps else \
+            done = listener.walk_complete() and (graph.finished or not source_ends) if not min_steps else \
                 len(listener.steps) >= min_steps
             if done:
                 break

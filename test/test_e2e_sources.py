@@ -1,0 +1,86 @@
+"""The live graph on its live sources: `gait_graph config/triangle.yaml --source
+sim` (the simulator node) and `--source emulator` (one RPLIDAR emulator per
+sensor on its own pty, casting rays into the same simulated walk, and a driver
+per sensor reading it), every node its own process over real DDS, an outside
+subscriber (tools/example_subscriber.py) receiving the steps.
+
+The truth is the preset's walker (config sim_lidar section: triangle, walk,
+normal, seed 0).  Live stamps are the node's clock at start-up plus scenario
+time, an offset the test does not know, so contacts are paired with the truth
+by position (same side, within a quarter of a step length: unambiguous) and the
+offset is then checked to be one constant.
+
+Tolerances.
+* The fusion issue's goals, as in test_e2e_replay: every true contact after
+  gait initiation (the live graph misses the initiation contact, KNOWN BUG
+  pinned there), no false step, step-length RMSE <= 10 mm (derived in
+  test_gait_fusion_sim from ~6 mm contact error).
+* Contact times: the truth's shifted by one constant offset (the median),
+  RMSE about it < 50 ms, the fusion issue's contact-time goal
+  (test_gait_fusion_sim: ~20-30 ms measured; a contact is a speed minimum and
+  the shin is slow there, ~0.2 m/s, so 6 mm of position is ~30 ms).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from e2e_support import TRIANGLE, fresh_domain, run_live  # noqa: E402
+from lidar_driver.sim_scene import preset  # noqa: E402
+from lidar_driver.sim_truth import GroundTruth  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+STEP_GOAL = 0.010
+CONTACT_TIME_RMSE = 0.05
+MATCH_DISTANCE = 0.65 / 4
+
+
+@pytest.fixture(autouse=True)
+def domain(monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+def true_steps() -> list[dict]:
+    truth = GroundTruth.from_scenario(preset("triangle", "walk", "normal", seed=0)).truth_in_reference()
+    by_t = {round(s["t"], 9): s for s in truth.steps}
+    return [{**c, **by_t.get(round(c["t"], 9), {"step_length": math.nan})} for c in truth.contacts]
+
+
+def pair_by_position(true: list[dict], steps: list[dict]) -> list[tuple[dict, dict]]:
+    """One-to-one (true, detected) pairs: same side, nearest contact position within MATCH_DISTANCE."""
+    used: set[int] = set()
+    pairs = []
+    for t in true:
+        cands = [(math.hypot(s["x"] - t["x"], s["y"] - t["y"]), j) for j, s in enumerate(steps)
+                 if s["side"] == t["side"] and j not in used]
+        if cands and min(cands)[0] <= MATCH_DISTANCE:
+            used.add(min(cands)[1])
+            pairs.append((t, steps[min(cands)[1]]))
+    return pairs
+
+
+def check_against_truth(steps: list[dict]) -> None:
+    true = true_steps()
+    pairs = pair_by_position(true, steps)
+    missed = [t for t in true if all(t is not p[0] for p in pairs)]
+    assert len(missed) <= 1 and all(t is true[0] for t in missed), f"missed true contacts {missed}"
+    assert len(steps) == len(pairs), f"{len(steps) - len(pairs)} false steps: {steps}"
+    offsets = np.array([float(s["t"]) - t["t"] for t, s in pairs])
+    assert np.sqrt(np.mean(np.square(offsets - np.median(offsets)))) < CONTACT_TIME_RMSE, offsets - np.median(offsets)
+    err = [float(s["step_length"]) - t["step_length"] for t, s in pairs
+           if math.isfinite(t["step_length"]) and math.isfinite(float(s["step_length"]))]
+    assert len(err) >= len(true) - 2, f"only {len(err)} step lengths"
+    assert np.sqrt(np.mean(np.square(err))) <= STEP_GOAL, err
+
+
+def test_source_sim_steps_match_truth(tmp_path):
+    run = run_live(TRIANGLE, "sim", [], tmp_path / "graph.log", timeout=60.0, source_ends=False)
+    assert "[sim_lidar]" in run.graph_log
+    check_against_truth(run.steps)

@@ -1,108 +1,145 @@
 """Every degenerate capture gives its own message and no result; the YAML
-round-trips through the loader the other nodes use."""
+round-trips through the loader the other nodes use.  The captures are
+lidar_driver simulator recordings through the full path (scans -> detection ->
+capture); a sensor "not seeing" a position is its observation left out."""
 from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Collection, Sequence
 
 import numpy as np
 import pytest
 
-from leg_detector.frames import Pose2D
-from leg_detector.noise_model import NoiseModel
 from leg_detector.shared_config import SharedConfig, load_yaml_params
+from lidar_driver.sim_scene import Scenario, SensorSpec, preset
+from multi_calib.accuracy import pose_errors
 from multi_calib.calib_io import read_extrinsics_yaml, write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate
-from multi_calib.cylinder_synth import line_layout, synthetic_observations, triangle_layout
 from multi_calib.initialisation import initialise
 from multi_calib.joint_gls import solve_extrinsics
-from multi_calib.observation import CalibrationError
+from multi_calib.observation import CalibrationError, CylinderObservation
 from multi_calib.position_capture import CapturedPosition
+from multi_calib.sim_capture import PAPER_NOISE, SimCapture, capture_scenario
 
-R = 0.05
-NOISE = NoiseModel(0.001, 0.001)
-
-
-def _obs(poses, centres, visible=None, true_radius=R, seed=0):
-    return synthetic_observations(poses, centres, true_radius, NOISE, np.random.default_rng(seed),
-                                  visible=visible, angle_step=np.deg2rad(0.45))
+NOISE = PAPER_NOISE
 
 
-def _positions(obs):
-    by = {}
+def _with_positions(scen: Scenario, positions: Sequence[tuple[float, float]], **cyl: object) -> Scenario:
+    cylinder = dataclasses.replace(scen.cylinder, positions=tuple(map(tuple, positions)), **cyl)
+    return dataclasses.replace(scen, cylinder=cylinder, duration=cylinder.t_end - scen.t0 + 0.5)
+
+
+def _capture(scen: Scenario) -> SimCapture:
+    return capture_scenario(scen, NOISE)
+
+
+def _observations(cap: SimCapture, visible: dict[int, Collection[str]] | None = None
+                  ) -> list[CylinderObservation]:
+    """The capture's observations; with ``visible``, only those positions and sensors."""
+    obs = [o for p in cap.positions for o in p.observations]
+    if visible is None:
+        return obs
+    return [o for o in obs if o.sensor in visible.get(o.position, ())]
+
+
+def _positions(obs: Sequence[CylinderObservation]) -> list[CapturedPosition]:
+    by: dict[int, list[CylinderObservation]] = {}
     for o in obs:
         by.setdefault(o.position, []).append(o)
     return [CapturedPosition(k, (0.0, 1.0), v) for k, v in sorted(by.items())]
 
 
+@pytest.fixture(scope="module")
+def triangle() -> SimCapture:
+    return _capture(preset("triangle", "calib", seed=21))
+
+
+@pytest.fixture(scope="module")
+def four_sensors() -> SimCapture:
+    """The triangle room with a fourth sensor on the far wall and a sixth position."""
+    base = preset("triangle", "calib", seed=22)
+    scen = dataclasses.replace(base, sensors=base.sensors + [SensorSpec("lidar4", 2.4, 2.6, -math.pi / 2,
+                                                                        phase=0.053)])
+    return _capture(_with_positions(scen, base.cylinder.positions + ((2.0, 0.0),)))
+
+
 def test_fewer_than_two_positions_for_a_pair():
-    poses, centres, visible = line_layout()
-    keep = [0, 1, 2, 3, 4]                 # only one position between lidar2 and lidar3
-    obs = _obs(poses, centres[keep], [visible[k] for k in keep])
+    cap = _capture(preset("line", "calib", seed=23))
+    # lidar1-lidar2 share 0, 1, 2; lidar1-lidar3 share only position 3
+    obs = _observations(cap, {0: cap.sensors, 1: cap.sensors, 2: cap.sensors, 3: cap.sensors})
+    assert {o.sensor for o in obs if o.position == 3} == {"lidar1", "lidar3"}
     with pytest.raises(CalibrationError, match="fewer than two positions for a sensor pair: lidar3"):
-        initialise(obs, list(poses), "lidar1", R)
+        initialise(obs, cap.sensors, "lidar1", cap.radius)
 
 
 def test_collinear_positions():
-    poses, _, _ = triangle_layout()
-    line = np.column_stack((np.linspace(0.8, 2.2, 5), np.full(5, 1.0)))
+    line = [(x, 0.3) for x in np.linspace(1.0, 3.8, 5)]
+    cap = _capture(_with_positions(preset("triangle", "calib", seed=24), line))
     with pytest.raises(CalibrationError, match="collinear"):
-        initialise(_obs(poses, line), list(poses), "lidar1", R)
+        initialise(_observations(cap), cap.sensors, "lidar1", cap.radius)
 
 
 def test_coincident_positions():
-    poses, _, _ = triangle_layout()
-    blob = np.array([1.5, 1.0]) + np.random.default_rng(1).normal(scale=0.02, size=(5, 2))
+    blob = np.array([2.4, 0.1]) + np.random.default_rng(1).uniform(-0.02, 0.02, size=(5, 2))
+    cap = _capture(_with_positions(preset("triangle", "calib", seed=25), blob))
     with pytest.raises(CalibrationError, match="coincident"):
-        initialise(_obs(poses, blob), list(poses), "lidar1", R)
+        initialise(_observations(cap), cap.sensors, "lidar1", cap.radius)
 
 
-def test_sensor_linked_to_no_other():
-    poses, centres, _ = triangle_layout()
-    visible = [["lidar1", "lidar2"]] * 4 + [["lidar3"]]
+def test_sensor_linked_to_no_other(triangle):
+    visible = {k: ["lidar1", "lidar2"] for k in range(4)} | {4: ["lidar3"]}
     with pytest.raises(CalibrationError, match="sensor lidar3 is linked to no other"):
-        initialise(_obs(poses, centres, visible), list(poses), "lidar1", R)
+        initialise(_observations(triangle, visible), triangle.sensors, "lidar1", triangle.radius)
 
 
-def test_sensor_never_seeing_the_cylinder():
-    poses, centres, _ = triangle_layout()
+def test_sensor_never_seeing_the_cylinder(triangle):
+    visible = {k: ["lidar1", "lidar2"] for k in range(5)}
     with pytest.raises(CalibrationError, match=r"\['lidar3'\] never saw the cylinder"):
-        initialise(_obs(poses, centres, [["lidar1", "lidar2"]] * 5), list(poses), "lidar1", R)
+        initialise(_observations(triangle, visible), triangle.sensors, "lidar1", triangle.radius)
 
 
-def test_group_disconnected_from_reference():
-    poses, centres, _ = triangle_layout()
-    poses = poses | {"lidar4": Pose2D(0.2, 2.5, -0.9)}
-    visible = [["lidar1", "lidar2"]] * 3 + [["lidar3", "lidar4"]] * 2
-    centres = np.vstack((centres, [[1.3, 1.2]]))
-    visible.append(["lidar3", "lidar4"])
-    with pytest.raises(CalibrationError, match=r"sensors \['lidar3', 'lidar4'\] are linked only among themselves"):
-        initialise(_obs(poses, centres, visible), list(poses), "lidar1", R)
+def test_group_disconnected_from_reference(four_sensors):
+    visible = {k: ["lidar1", "lidar2"] for k in range(3)} | {k: ["lidar3", "lidar4"] for k in range(3, 6)}
+    with pytest.raises(CalibrationError,
+                       match=r"sensors \['lidar3', 'lidar4'\] are linked only among themselves"):
+        initialise(_observations(four_sensors, visible), four_sensors.sensors, "lidar1", four_sensors.radius)
 
 
-def test_non_convergence():
-    poses, centres, _ = triangle_layout()
-    obs = _obs(poses, centres)
-    init = initialise(obs, list(poses), "lidar1", R)
+def test_four_sensors_all_linked_solve(four_sensors):
+    """The same capture with every observation kept calibrates all four sensors;
+    3 mm / 0.1 deg is > 5 GLS sigmas (test_multi_calib_gls), far below a wrong link."""
+    _, res = calibrate(four_sensors.positions, four_sensors.sensors, "lidar1", four_sensors.radius)
+    for s, e in pose_errors(res.poses, four_sensors.truth).items():
+        assert np.all(np.abs(e[:2]) < 3e-3) and abs(e[2]) < np.deg2rad(0.1), (s, e)
+
+
+def test_non_convergence(triangle):
+    obs = _observations(triangle)
+    init = initialise(obs, triangle.sensors, "lidar1", triangle.radius)
     with pytest.raises(CalibrationError, match="did not converge in 1 iterations"):
-        solve_extrinsics(obs, init, list(poses), "lidar1", R, gamma=1e-15, max_iterations=1)
+        solve_extrinsics(obs, init, triangle.sensors, "lidar1", triangle.radius, gamma=1e-15,
+                         max_iterations=1)
 
 
 def test_radius_far_from_the_given_one():
-    poses, centres, _ = triangle_layout()
-    with pytest.raises(CalibrationError, match=r"detected cylinder radius 0\.0[67]\d+ m is far from the given"):
-        calibrate(_positions(_obs(poses, centres, true_radius=0.07)), list(poses), "lidar1", R)
+    """A 6 mm tape error passes the detection (8 mm tolerance) and is refused by
+    the solve's radius_tolerance (here 3 mm; r_e's sd is ~0.1 mm)."""
+    cap = _capture(preset("triangle", "calib", seed=26, true_radius=0.106))
+    with pytest.raises(CalibrationError, match=r"detected cylinder radius 0\.10[5-7]\d* m is far from the given"):
+        calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, SolveSettings(radius_tolerance=0.003))
 
 
-def test_too_few_positions():
-    poses, centres, _ = triangle_layout()
+def test_too_few_positions(triangle):
     with pytest.raises(CalibrationError, match="1 cylinder position"):
-        calibrate(_positions(_obs(poses, centres[:1])), list(poses), "lidar1", R)
+        calibrate(triangle.positions[:1], triangle.sensors, "lidar1", triangle.radius)
 
 
-def test_yaml_round_trip_through_shared_loader(tmp_path):
-    poses, centres, _ = triangle_layout()
-    _, res = calibrate(_positions(_obs(poses, centres)), list(poses), "lidar1", R, SolveSettings())
+def test_yaml_round_trip_through_shared_loader(triangle, tmp_path):
+    _, res = calibrate(_positions(_observations(triangle)), triangle.sensors, "lidar1", triangle.radius)
     path = write_extrinsics_yaml(tmp_path / "extrinsics.yaml", res.poses, "lidar1", comment="test")
     assert read_extrinsics_yaml(path) == res.poses
-    params = load_yaml_params([path]) | {"sensors": list(poses)}
-    cfg = SharedConfig.from_params(params)
+    cfg = SharedConfig.from_params(load_yaml_params([path]) | {"sensors": triangle.sensors})
     assert cfg.pose_of("lidar3") == res.poses["lidar3"]
-    assert np.allclose(cfg.pose_of("lidar2").as_list(), poses["lidar2"].as_list(), atol=2e-3)
+    # > 5 GLS sigmas (see test_four_sensors_all_linked_solve)
+    assert np.allclose(cfg.pose_of("lidar2").as_list(), triangle.truth["lidar2"].as_list(), atol=3e-3)

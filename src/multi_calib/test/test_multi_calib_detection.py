@@ -11,7 +11,7 @@ import pytest
 from leg_detector.frames import Pose2D
 from lidar_driver.sim_scene import Cylinder, MovingCircle, Pole, Scenario, Wall, preset
 from lidar_driver.simulator import simulate
-from multi_calib.cylinder_detection import Candidate, detect_cylinder
+from multi_calib.cylinder_detection import Candidate, Detection, detect_cylinder
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, capture_position
 from multi_calib.sim_capture import HARSH_NOISE
@@ -61,19 +61,21 @@ def test_static_cylinder_found_among_walls_and_poles():
         assert err < 5.0 * _centre_sd_bound(det.candidates[0], truth), (sensor, err)
 
 
+def _lidar1_detection(**scene: object) -> Detection:
+    """lidar1's verdict on the first second of the triangle room without the
+    calibration cylinder but with ``scene`` (poles, movers) added."""
+    scen = dataclasses.replace(_scene(), cylinder=None, **scene)
+    return detect_cylinder(_scans_by_sensor(scen, scen.t0, scen.t0 + 1.0)["lidar1"], 0.10, NOISE)
+
+
 def test_pole_of_other_radius_is_rejected_with_reason():
-    scen = dataclasses.replace(_scene(), cylinder=None, poles=[Pole(2.2, 0.3, 0.125)])
-    scans = _scans_by_sensor(scen, scen.t0, scen.t0 + 1.0)["lidar1"]
-    det = detect_cylinder(scans, 0.10, NOISE)
+    det = _lidar1_detection(poles=[Pole(2.2, 0.3, 0.125)])
     assert not det.candidates
     assert any("radius 0.12" in r for r in det.rejections), det.rejections
 
 
 def test_carried_cylinder_is_rejected_as_moving():
-    scen = dataclasses.replace(_scene(), cylinder=None,
-                               movers=[MovingCircle(1.4, 0.3, 0.5, 0.0, 0.10, t_ref=1_700_000_000.0)])
-    scans = _scans_by_sensor(scen, scen.t0, scen.t0 + 1.0)["lidar1"]
-    det = detect_cylinder(scans, 0.10, NOISE)
+    det = _lidar1_detection(movers=[MovingCircle(1.4, 0.3, 0.5, 0.0, 0.10, t_ref=1_700_000_000.0)])
     assert not det.candidates
     assert any("not stationary" in r for r in det.rejections), det.rejections
 

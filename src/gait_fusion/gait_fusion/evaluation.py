@@ -97,3 +97,16 @@ def sim_setup(scenario, sensors: Sequence[str] | None = None):
     to_ref = world[ref].inverse()
     ext = {s: to_ref.compose(world[s]) for s in names}
     return SharedConfig(sensors=names, reference_sensor=ref, extrinsics=ext), to_ref
+
+
+def observable(contacts: Sequence, observations, walker, world_to_ref: Pose2D, radius: float = 0.05) -> list[bool]:
+    """Per true contact: did any sensor see that leg before and after it?  An
+    observation belongs to the true leg within ``radius`` of it (truth, not the
+    estimator's labels).  A contact after a leg's last sighting (the far leg
+    hidden behind the near one for the rest of the walk) cannot be measured."""
+    t = observations.t
+    ref_to_world = world_to_ref.inverse()
+    centre = ref_to_world.apply(observations.centre)
+    true = walker.positions(t)
+    seen = {side: t[np.linalg.norm(centre - true[side], axis=1) < radius] for side in ("left", "right")}
+    return [bool(np.any(seen[c.side] < c.t) and np.any(seen[c.side] > c.t)) for c in contacts]

@@ -143,6 +143,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--params", action="append", default=[], type=Path,
                     help="ROS parameter YAML (shared /** and the gait_fusion section); repeatable")
     ap.add_argument("-o", "--output", type=Path, required=True, help="output directory")
+    ap.add_argument("--alphas", type=float, nargs=3, metavar=("A1", "A2", "A3"), default=None,
+                    help="spline penalties on velocity, acceleration, jerk (eq. 30); overrides the YAML's "
+                         f"gait_fusion alphas; default {list(DEFAULT_ALPHAS)}, the paper's Table 3 is 1e-4 1e-4 1e-4")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     return ap.parse_args(argv)
 
@@ -158,11 +161,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.bag.exists():
             raise ValueError(f"recording {args.bag} does not exist")
         params = load_yaml_params(args.params, NODE_NAME)
+        if args.alphas is not None:
+            params["alphas"] = list(args.alphas)
         shared = SharedConfig.from_params(params)
         for s in shared.sensors:
             shared.pose_of(s)  # every sensor needs extrinsics before anything runs
         cfg = fusion_config(params)
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError) as exc:  # includes alphas rejected by the smoother, with the reason
         print(f"gait_offline: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
     progress = Progress(stream=open("/dev/null", "w") if args.quiet else sys.stderr)

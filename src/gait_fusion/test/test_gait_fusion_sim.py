@@ -61,13 +61,31 @@ def test_one_lidar_against_three_on_the_same_walk():
     assert np.mean(list(three.step_length_rmse.values())) <= np.mean(list(one.step_length_rmse.values()))
 
 
-def test_line_layout_20_m_walking_distance():
+def test_line_layout_20_m_every_observable_contact_and_walking_distance():
+    """All three LiDARs on one side: the far leg hides behind the near one at the
+    walk's ends.  Every contact whose leg was seen before and after it is found
+    (>= 99 % of 32 is all of them), including those where the far leg emerges
+    from / disappears into the shadow mid-swing (open ends, steps.py); the only
+    contact missed is the last one of the far leg, hidden for the rest of the
+    walk (no data at all: evaluation.observable).  Seed 2 here, seeds 0-2 and
+    the fast walk in bench_gait_offline.py --accuracy."""
+    from gait_fusion.combination import combine
+    from gait_fusion.evaluation import observable
+    from gait_fusion.gait_pipeline import detect_all, detectors_for
+    sc = preset("line", "walk", "normal", seed=2)
+    shared, to_ref = sim_setup(sc)
     s, result = _run("line", "normal")
+    raw = combine(detect_all(simulate(sc), detectors_for(shared))[0], {n: shared.pose_of(n) for n in shared.sensors})
+    truth = sc.walker.contacts()
+    seen = observable(truth, raw, sc.walker, to_ref)
+    found = match(result.steps, truth, 0.15)
     assert s.false_steps == 0
+    assert all(i in found for i, ok in enumerate(seen) if ok), [truth[i].t for i, ok in enumerate(seen) if ok and i not in found]
+    assert sum(seen) >= len(truth) - 1  # only the far leg's final contact is unobservable
     assert abs(s.walking_distance_error) <= DISTANCE_GOAL, s.walking_distance_error
     assert result.summary["both"].walking_distance > 17.0  # first to last detected contact of a 20 m walk
     for side in ("left", "right"):
-        assert s.step_length_rmse[side] <= STEP_GOAL
+        assert s.step_length_rmse[side] <= STEP_GOAL  # lengths of unseen stances are NaN, not guessed
 
 
 def test_gait_offline_on_the_shipped_recording(tmp_path):
@@ -110,3 +128,21 @@ def test_gait_offline_reports_bad_input(tmp_path, capsys):
     bag.write_bytes(b"")
     assert gait_offline([str(bag), "--params", str(yaml), "-o", str(tmp_path / "o")]) == 2
     assert "extrinsics.b" in capsys.readouterr().err
+
+
+def test_gait_offline_alphas_flag_reaches_the_paper_value_and_rejects_bad(tmp_path, capsys, monkeypatch):
+    """--alphas overrides the YAML (the paper's 1e-4 reachable); a bad value ends with the smoother's reason."""
+    import gait_fusion.gait_offline as go
+    root = __import__("pathlib").Path(__file__).resolve().parents[3]
+    seen = {}
+    real = go.fusion_config
+    monkeypatch.setattr(go, "fusion_config", lambda p: seen.setdefault("cfg", real(p)))
+    monkeypatch.setattr(go, "run", lambda *a, **k: (_ for _ in ()).throw(go.RecordingError("stop here")))
+    bag = tmp_path / "x.mcap"
+    bag.write_bytes(b"")
+    args = [str(bag), "--params", str(root / "config" / "triangle.yaml"), "-o", str(tmp_path / "o"), "--quiet"]
+    assert go.main(args + ["--alphas", "1e-4", "1e-4", "1e-4"]) == 3
+    assert seen["cfg"].smoother.alphas == (1e-4, 1e-4, 1e-4)
+    seen.clear()
+    assert go.main(args + ["--alphas", "1e-2", "1e-2", "0"]) == 2
+    assert "alpha3" in capsys.readouterr().err

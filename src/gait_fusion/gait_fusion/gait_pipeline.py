@@ -4,7 +4,7 @@ combination (eq. 24-25) -> side association -> spline smoothing (eq. 26-39)
 per leg -> contacts -> gait parameters."""
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,7 +14,7 @@ from gait_fusion.combination import LEFT, RIGHT, FusedObservations, combine
 from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parameters, summarise
 from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
 from gait_fusion.steps import Contact, StepConfig, detect_contacts
-from leg_detector.detector import DetectorConfig, LegDetector
+from leg_detector.detector import DetectorConfig, LegDetector, ScanDetections
 from leg_detector.observation import LegObservation
 from leg_detector.shared_config import SharedConfig
 from leg_detector.walkway import polygon_in_sensor_frame
@@ -53,29 +53,62 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     return out
 
 
+BATCH_SCANS = 256
+"""Scans detected per batch: large enough that numpy's per-call cost is spread
+over many scans, small enough to keep the progress line moving."""
+
+
+def _batches(scans: Iterable[Scan], size: int) -> Iterator[list[Scan]]:
+    batch: list[Scan] = []
+    for scan in scans:
+        batch.append(scan)
+        if len(batch) >= size:
+            yield batch
+            batch = []
+    if batch:
+        yield batch
+
+
+def detect_batch(scans: list[Scan], detectors: dict[str, LegDetector]) -> list[ScanDetections | None]:
+    """Each scan's detections (None for a sensor without a detector): every
+    sensor's scans go through its detector's batched core in their order, so
+    the result is that of feeding the scans one by one."""
+    by_sensor: dict[str, list[int]] = {}
+    for k, scan in enumerate(scans):
+        by_sensor.setdefault(scan.frame_id, []).append(k)
+    out: list[ScanDetections | None] = [None] * len(scans)
+    for sensor, idx in by_sensor.items():
+        det = detectors.get(sensor)
+        if det is not None:
+            for k, found in zip(idx, det.detect_many([scans[k] for k in idx])):
+                out[k] = found
+    return out
+
+
 def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
                progress: Callable[[Scan], None] | None = None,
-               with_unknown: bool = True) -> tuple[list[LegObservation], int, int]:
+               with_unknown: bool = True, batch: int = BATCH_SCANS) -> tuple[list[LegObservation], int, int]:
     """Leg observations of every scan from a known sensor: what the detector
     node publishes (best left, best right) and, ``with_unknown``, the centres it
-    could not label (a standing person), for the association to assign."""
+    could not label (a standing person), for the association to assign.
+    ``batch`` scans are detected at a time (1 = the live node's scan-by-scan
+    path; the result is the same)."""
     obs: list[LegObservation] = []
     n = ignored = 0
-    for scan in scans:
-        n += 1
-        det = detectors.get(scan.frame_id)
-        if det is None:
-            ignored += 1
-            continue
-        found = det.detect(scan)
-        if found.rejected:
-            ignored += 1
-        labelled = [found.side(side) for side in ("left", "right")]
-        obs += [o for o in labelled if o is not None]
-        if with_unknown:
-            obs += [o for o in found.observations if o.side == "unknown"]
-        if progress is not None:
-            progress(scan)
+    for chunk in _batches(scans, batch):
+        for scan, found in zip(chunk, detect_batch(chunk, detectors)):
+            n += 1
+            if found is None:
+                ignored += 1
+                continue
+            if found.rejected:
+                ignored += 1
+            labelled = [found.side(side) for side in ("left", "right")]
+            obs += [o for o in labelled if o is not None]
+            if with_unknown:
+                obs += [o for o in found.observations if o.side == "unknown"]
+            if progress is not None:
+                progress(scan)
     return obs, n, ignored
 
 
@@ -100,9 +133,9 @@ def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepC
 
 
 def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionConfig(),
-        progress: Callable[[Scan], None] | None = None) -> GaitResult:
+        progress: Callable[[Scan], None] | None = None, batch: int = BATCH_SCANS) -> GaitResult:
     detectors = detectors_for(shared)
-    obs, n, ignored = detect_all(scans, detectors, progress)
+    obs, n, ignored = detect_all(scans, detectors, progress, batch=batch)
     poses = {s: shared.pose_of(s) for s in shared.sensors}
     kept, report, trajectories = fuse(combine(obs, poses), cfg)
     contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)

@@ -73,124 +73,308 @@ def radial_variances(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarr
     return q + 0.5 * (across / dist) ** 2
 
 
-def _gls_normal_equations(points: np.ndarray, point_covs: np.ndarray, centre: np.ndarray,
-                          radius: float, radius_var: float
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
-    """H^T Q^-1 H, H^T Q^-1 z, z and z^T Q^-1 z at ``centre`` (eq. 6-9), in O(n).
+# --------------------------------------------------------------------------- batches
+
+@dataclass(frozen=True)
+class Segments:
+    """Ragged clusters laid end to end: cluster j is rows starts[j]:starts[j] + counts[j]."""
+
+    starts: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def of_counts(cls, counts: np.ndarray) -> "Segments":
+        counts = np.asarray(counts, dtype=np.intp)
+        return cls(np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.intp), counts)
+
+    @property
+    def size(self) -> int:
+        return int(self.counts.shape[0])
+
+    def owner(self) -> np.ndarray:
+        """(n,) cluster index of every row."""
+        return np.repeat(np.arange(self.size), self.counts)
+
+    def sums(self, values: np.ndarray) -> np.ndarray:
+        """Per-cluster sums of ``values`` (n, ...) -> (m, ...); every count must be >= 1."""
+        return np.add.reduceat(values, self.starts, axis=0)
+
+    def any(self, flags: np.ndarray) -> np.ndarray:
+        return np.logical_or.reduceat(flags, self.starts)
+
+
+@dataclass(frozen=True)
+class CircleFits:
+    """Fits of a batch of clusters, arrays over clusters; ``ok`` False where the
+    scalar fit returns None."""
+
+    ok: np.ndarray
+    centres: np.ndarray
+    covariances: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    residual_rms: np.ndarray
+    chi2: np.ndarray
+    n_points: np.ndarray
+
+    def fit(self, j: int) -> CircleFit | None:
+        if not self.ok[j]:
+            return None
+        return CircleFit(self.centres[j].copy(), self.covariances[j].copy(), int(self.iterations[j]),
+                         bool(self.converged[j]), float(self.residual_rms[j]), float(self.chi2[j]),
+                         int(self.n_points[j]))
+
+
+def _usable_batch(points: np.ndarray, seg: Segments, radius: float) -> np.ndarray:
+    finite = ~seg.any(~np.all(np.isfinite(points), axis=1)) if len(points) else np.zeros(seg.size, bool)
+    return (seg.counts >= 2) & finite & bool(np.isfinite(radius) and radius > 0.0)
+
+
+def initial_centres(points: np.ndarray, seg: Segments, radius: float,
+                    origin: np.ndarray | None = None) -> np.ndarray:
+    """Eq. 11 for every cluster: the centroid pushed one radius further from the sensor."""
+    o = np.zeros(2) if origin is None else np.asarray(origin, dtype=np.float64)
+    mean = seg.sums(points) / seg.counts[:, None]
+    away = mean - o
+    norm = np.hypot(away[:, 0], away[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pushed = mean + away / norm[:, None] * radius
+    return np.where((norm == 0.0)[:, None], mean, pushed)
+
+
+def _inverse_2x2(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of symmetric [[a, b], [b, d]] as (m, 2, 2) and a mask of the invertible ones."""
+    det = a * d - b * b
+    good = np.isfinite(det) & (det != 0.0)
+    det = np.where(good, det, 1.0)
+    inv = np.empty(a.shape + (2, 2))
+    inv[:, 0, 0], inv[:, 1, 1] = d / det, a / det
+    inv[:, 0, 1] = inv[:, 1, 0] = -b / det
+    return inv, good
+
+
+def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray,
+                                seg: Segments, centres: np.ndarray, radius: float, radius_var: float
+                                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """H^T Q^-1 H as (a, b, d), H^T Q^-1 z, chi2 = z^T Q^-1 z, z, and a mask of the
+    clusters where no point sits on the centre -- eq. 6-9 for every cluster at once.
 
     Row i of H is h_i = -(s_i - c)^T / ||s_i - c||; its noise is h_i v_i - r_e,
-    so Q = diag(h_i C_i h_i^T) + R_r 1 1^T and, with D = diag(q),
-    Q^-1 = D^-1 - beta D^-1 1 1^T D^-1,  beta = R_r / (1 + R_r 1^T D^-1 1).
+    so Q = diag(h_i C_i h_i^T) + R_r 1 1^T and, with D = diag(q) (Sherman-Morrison),
+    Q^-1 = D^-1 - beta D^-1 1 1^T D^-1,  beta = R_r / (1 + R_r 1^T D^-1 1):
+    O(n) per cluster, by per-cluster sums of per-point terms.
     """
-    diff = points - centre
+    diff = points - centres[owner]
     dist = np.hypot(diff[:, 0], diff[:, 1])
-    if np.any(dist == 0.0):
-        return None
+    on_centre = dist == 0.0
+    dist = np.where(on_centre, 1.0, dist)
     h = -diff / dist[:, None]
     z = radius - dist
     w = 1.0 / np.maximum(radial_variances(h, point_covs, dist), Q_FLOOR)
-    beta = radius_var / (1.0 + radius_var * w.sum())
-    g = h.T @ w                       # H^T D^-1 1
     wz = w * z
-    hz = h.T @ wz                     # H^T D^-1 z
-    sz = wz.sum()                     # 1^T D^-1 z
-    info = (h.T * w) @ h - beta * np.outer(g, g)
-    rhs = hz - beta * g * sz
-    chi2 = float(z @ wz - beta * sz * sz)
-    return info, rhs, z, chi2
+    terms = np.column_stack((w, h * w[:, None], h * wz[:, None], wz, z * wz,
+                             w * h[:, 0] * h[:, 0], w * h[:, 0] * h[:, 1], w * h[:, 1] * h[:, 1]))
+    s = seg.sums(terms)
+    beta = radius_var / (1.0 + radius_var * s[:, 0])
+    g, hz, sz = s[:, 1:3], s[:, 3:5], s[:, 5]
+    a = s[:, 7] - beta * g[:, 0] * g[:, 0]
+    b = s[:, 8] - beta * g[:, 0] * g[:, 1]
+    d = s[:, 9] - beta * g[:, 1] * g[:, 1]
+    rhs = hz - (beta * sz)[:, None] * g
+    chi2 = s[:, 6] - beta * sz * sz
+    return np.column_stack((a, b, d)), rhs, chi2, z, ~seg.any(on_centre), dist
+
+
+def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarray, radius: float,
+                    radius_var: float, origin: np.ndarray | None = None, gamma: float = DEFAULT_GAMMA,
+                    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+                    initial: np.ndarray | None = None) -> CircleFits:
+    """Iterative GLS centre of a circle of known radius (eq. 5-11) for a batch
+    of clusters laid end to end (cluster j has ``counts[j]`` consecutive rows).
+
+    ``radius_var`` is the variance of the given radius' error, R_{r,e} (m^2).
+    Every cluster iterates c_k = c_{k-1} + c_e with c_e = P H^T Q^-1 z (eq. 9-10),
+    P = (H^T Q^-1 H)^-1, until ||c_e|| < gamma or ``max_iterations``; converged
+    clusters are frozen while the others go on.  A cluster fails (``ok`` False)
+    when its points cannot determine a centre (fewer than two, non-finite, a
+    point on the centre, a singular geometry).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    seg = Segments.of_counts(counts)
+    m = seg.size
+    ok = _usable_batch(points, seg, radius) if m else np.zeros(0, bool)
+    if point_covs.shape != (points.shape[0], 2, 2):
+        ok[:] = False
+    empty = CircleFits(ok, np.full((m, 2), np.nan), np.full((m, 2, 2), np.nan), np.zeros(m, int),
+                       np.zeros(m, bool), np.full(m, np.nan), np.full(m, np.nan), seg.counts.copy())
+    if not ok.any():
+        return empty
+    if not ok.all():  # fit the usable clusters only, on their own rows
+        keep = np.repeat(ok, seg.counts)
+        sub = fit_circles_gls(points[keep], point_covs[keep], seg.counts[ok], radius, radius_var, origin,
+                              gamma, max_iterations, None if initial is None else np.asarray(initial)[ok])
+        return _scatter(sub, ok, empty)
+    owner = seg.owner()
+    centres = (initial_centres(points, seg, radius, origin) if initial is None
+               else np.array(initial, dtype=np.float64).reshape(m, 2))
+    active = np.ones(m, dtype=bool)
+    converged = np.zeros(m, dtype=bool)
+    iterations = np.zeros(m, dtype=int)
+    cov = np.full((m, 2, 2), np.nan)
+    chi2 = np.full(m, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for it in range(1, max_iterations + 1):
+            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
+                                                                   radius, radius_var)
+            inv, good = _inverse_2x2(info[:, 0], info[:, 1], info[:, 2])
+            step = np.einsum("mij,mj->mi", inv, rhs)
+            fails = active & ~(fine & good & np.all(np.isfinite(step), axis=1))
+            ok &= ~fails
+            active &= ~fails
+            iterations[active] = it
+            cov[active], chi2[active] = inv[active], c2[active]
+            centres[active] += step[active]
+            done = active & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            converged |= done
+            active &= ~done
+            if not active.any():
+                break
+        info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
+                                                             radius, radius_var)
+        inv, good = _inverse_2x2(info[:, 0], info[:, 1], info[:, 2])
+        final = ok & fine
+        cov[final] = np.where(good[final][:, None, None], inv[final], np.nan)
+        chi2[final] = c2[final]
+        resid = np.where(final, np.sqrt(seg.sums(z * z) / seg.counts), np.nan)
+    centres[~ok] = np.nan
+    return CircleFits(ok, centres, cov, iterations, converged, resid, chi2, seg.counts.copy())
+
+
+def _scatter(sub: CircleFits, ok: np.ndarray, into: CircleFits) -> CircleFits:
+    """The fits of the ``ok`` clusters placed into a full-size result."""
+    fields = {}
+    for name in ("centres", "covariances", "iterations", "converged", "residual_rms", "chi2"):
+        full = getattr(into, name).copy()
+        full[ok] = getattr(sub, name)
+        fields[name] = full
+    okf = into.ok.copy()
+    okf[ok] = sub.ok
+    return CircleFits(okf, n_points=into.n_points, **fields)
 
 
 def fit_circle_gls(points: np.ndarray, point_covs: np.ndarray, radius: float, radius_var: float,
                    origin: np.ndarray | None = None, gamma: float = DEFAULT_GAMMA,
                    max_iterations: int = DEFAULT_MAX_ITERATIONS,
                    initial: np.ndarray | None = None) -> CircleFit | None:
-    """Iterative GLS centre of a circle of known radius (eq. 5-11).
-
-    ``radius_var`` is the variance of the given radius' error, R_{r,e} (m^2).
-    Iterates c_k = c_{k-1} + c_e with c_e = P H^T Q^-1 z (eq. 9-10) until
-    ||c_e|| < gamma or ``max_iterations``.  Returns None when the points cannot
-    determine a centre (fewer than two, non-finite, or a singular geometry).
-    """
+    """Iterative GLS centre of one cluster (eq. 5-11): :func:`fit_circles_gls`
+    on a batch of one.  Returns None when the points cannot determine a centre."""
     points = np.asarray(points, dtype=np.float64)
     if not _usable(points, radius) or point_covs.shape != (points.shape[0], 2, 2):
         return None
-    centre = initial_centre(points, radius, origin) if initial is None else np.array(initial, float)
-    converged = False
-    iterations = 0
-    cov = np.full((2, 2), np.nan)
-    chi2 = np.nan
-    for iterations in range(1, max_iterations + 1):
-        eq = _gls_normal_equations(points, point_covs, centre, radius, radius_var)
-        if eq is None:
-            return None
-        info, rhs, _, chi2 = eq
-        try:
-            cov = np.linalg.inv(info)
-        except np.linalg.LinAlgError:
-            return None
-        step = cov @ rhs
-        if not np.all(np.isfinite(step)):
-            return None
-        centre = centre + step
-        if np.hypot(step[0], step[1]) < gamma:
-            converged = True
-            break
-    eq = _gls_normal_equations(points, point_covs, centre, radius, radius_var)
-    if eq is not None:
-        info, _, z, chi2 = eq
-        cov = np.linalg.inv(info)
-        resid = float(np.sqrt(np.mean(z * z)))
-    else:
-        resid = np.nan
-    return CircleFit(centre, cov, iterations, converged, resid, float(chi2), points.shape[0])
+    return fit_circles_gls(points, point_covs, np.array([len(points)]), radius, radius_var, origin, gamma,
+                           max_iterations, None if initial is None else np.reshape(initial, (1, 2))).fit(0)
+
+
+def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin: np.ndarray | None = None,
+                   gamma: float = DEFAULT_GAMMA, max_iterations: int = DEFAULT_MAX_ITERATIONS) -> CircleFits:
+    """Conventional fit with known radius, eq. 12: min sum((||s_i - c||^2 - r^2)^2),
+    for a batch of clusters laid end to end.
+
+    Gauss-Newton from eq. 11, clusters frozen as they converge.  The covariance
+    is the unweighted Gauss-Newton one scaled by the residual variance (no noise
+    model).  ``chi2`` is NaN (no noise model).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    seg = Segments.of_counts(counts)
+    m = seg.size
+    ok = _usable_batch(points, seg, radius) if m else np.zeros(0, bool)
+    empty = CircleFits(ok, np.full((m, 2), np.nan), np.full((m, 2, 2), np.nan), np.zeros(m, int),
+                       np.zeros(m, bool), np.full(m, np.nan), np.full(m, np.nan), seg.counts.copy())
+    if not ok.any():
+        return empty
+    if not ok.all():
+        keep = np.repeat(ok, seg.counts)
+        return _scatter(fit_circles_ls(points[keep], seg.counts[ok], radius, origin, gamma, max_iterations),
+                        ok, empty)
+    owner = seg.owner()
+    centres = initial_centres(points, seg, radius, origin)
+    active = np.ones(m, dtype=bool)
+    converged = np.zeros(m, dtype=bool)
+    iterations = np.zeros(m, dtype=int)
+    jtj = np.zeros((m, 3))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for it in range(1, max_iterations + 1):
+            diff = points - centres[owner]
+            f = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] - radius * radius
+            s = seg.sums(np.column_stack((diff[:, 0] * diff[:, 0], diff[:, 0] * diff[:, 1],
+                                          diff[:, 1] * diff[:, 1], diff * f[:, None])))
+            normal = 4.0 * s[:, :3]                      # J^T J with J = -2 diff
+            inv, good = _inverse_2x2(normal[:, 0], normal[:, 1], normal[:, 2])
+            step = np.einsum("mij,mj->mi", inv, 2.0 * s[:, 3:5])   # -(J^T J)^-1 J^T f
+            fails = active & ~(good & np.all(np.isfinite(step), axis=1))
+            ok &= ~fails
+            active &= ~fails
+            iterations[active] = it
+            jtj[active] = normal[active]
+            centres[active] += step[active]
+            done = active & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            converged |= done
+            active &= ~done
+            if not active.any():
+                break
+        diff = points - centres[owner]
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        z = radius - dist
+        f = dist * dist - radius * radius
+        dof = np.maximum(seg.counts - 2, 1)
+        inv, _ = _inverse_2x2(jtj[:, 0], jtj[:, 1], jtj[:, 2])
+        cov = inv * (seg.sums(f * f) / dof)[:, None, None]
+        resid = np.sqrt(seg.sums(z * z) / seg.counts)
+    centres[~ok] = np.nan
+    return CircleFits(ok, centres, np.where(ok[:, None, None], cov, np.nan), iterations, converged,
+                      np.where(ok, resid, np.nan), np.full(m, np.nan), seg.counts.copy())
 
 
 def fit_circle_ls(points: np.ndarray, radius: float, origin: np.ndarray | None = None,
                   gamma: float = DEFAULT_GAMMA,
                   max_iterations: int = DEFAULT_MAX_ITERATIONS) -> CircleFit | None:
-    """Conventional fit with known radius, eq. 12: min sum((||s_i - c||^2 - r^2)^2).
-
-    Solved by Gauss-Newton from eq. 11.  The covariance is the unweighted
-    Gauss-Newton one scaled by the residual variance (no noise model).
-    """
+    """Eq. 12 on one cluster: :func:`fit_circles_ls` on a batch of one."""
     points = np.asarray(points, dtype=np.float64)
     if not _usable(points, radius):
         return None
-    centre = initial_centre(points, radius, origin)
-    converged = False
-    iterations = 0
-    jtj = np.eye(2)
-    for iterations in range(1, max_iterations + 1):
-        diff = points - centre
-        f = np.einsum("ni,ni->n", diff, diff) - radius * radius
-        jac = -2.0 * diff
-        jtj = jac.T @ jac
-        try:
-            step = -np.linalg.solve(jtj, jac.T @ f)
-        except np.linalg.LinAlgError:
-            return None
-        centre = centre + step
-        if np.hypot(step[0], step[1]) < gamma:
-            converged = True
-            break
-    dist = np.hypot(*(points - centre).T)
-    z = radius - dist
-    n = points.shape[0]
-    f = dist * dist - radius * radius
-    dof = max(n - 2, 1)
-    cov = np.linalg.pinv(jtj) * float(f @ f) / dof
-    return CircleFit(centre, cov, iterations, converged, float(np.sqrt(np.mean(z * z))),
-                     np.nan, n)
+    return fit_circles_ls(points, np.array([len(points)]), radius, origin, gamma, max_iterations).fit(0)
+
+
+def fit_centroids(points: np.ndarray, point_covs: np.ndarray | None, counts: np.ndarray) -> CircleFits:
+    """Plain centroid of every cluster of a batch (the open-source trackers' leg
+    centre), covariance sum(C_i) / n^2 (sample covariance / n without ``point_covs``)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    seg = Segments.of_counts(counts)
+    m = seg.size
+    ok = seg.counts >= 1
+    if len(points):
+        ok &= ~seg.any(~np.all(np.isfinite(points), axis=1))
+    centres = np.full((m, 2), np.nan)
+    cov = np.full((m, 2, 2), np.nan)
+    if ok.any():
+        sub = Segments.of_counts(seg.counts[ok])
+        pts = points[np.repeat(ok, seg.counts)]
+        n = sub.counts.astype(np.float64)
+        mean = sub.sums(pts) / n[:, None]
+        centres[ok] = mean
+        if point_covs is not None:
+            cov[ok] = sub.sums(point_covs[np.repeat(ok, seg.counts)]) / (n * n)[:, None, None]
+        else:
+            d = pts - mean[sub.owner()]
+            outer = sub.sums(d[:, :, None] * d[:, None, :])
+            cov[ok] = np.where((n > 1)[:, None, None], outer / (np.maximum(n - 1, 1) * n)[:, None, None], 0.0)
+    return CircleFits(ok, centres, cov, np.zeros(m, int), ok.copy(), np.full(m, np.nan), np.full(m, np.nan),
+                      seg.counts.copy())
 
 
 def fit_centroid(points: np.ndarray, point_covs: np.ndarray | None = None) -> CircleFit | None:
-    """Plain centroid of the cluster (the open-source trackers' leg centre)."""
+    """Plain centroid of one cluster: :func:`fit_centroids` on a batch of one."""
     points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[0] < 1 or not np.all(np.isfinite(points)):
+    if points.ndim != 2 or points.shape[0] < 1:
         return None
-    n = points.shape[0]
-    if point_covs is not None:
-        cov = point_covs.sum(axis=0) / (n * n)
-    else:
-        cov = np.cov(points.T) / n if n > 1 else np.zeros((2, 2))
-    return CircleFit(points.mean(axis=0), cov, 0, True, np.nan, np.nan, n)
+    return fit_centroids(points, point_covs, np.array([len(points)])).fit(0)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leg_detector.circle_fit import fit_circle_ls
-from leg_detector.scan_points import ScanPoints
+from leg_detector.circle_fit import fit_circles_ls
+from leg_detector.scan_points import PointBatch, ScanPoints
 
 MAX_GAP_SAMPLES = 2
 NOTCH_MIN = 0.01
@@ -79,97 +79,183 @@ def chord(xy: np.ndarray) -> float:
     return float(np.hypot(*(xy[-1] - xy[0]))) if len(xy) > 1 else 0.0
 
 
-def split_at_jumps(xy: np.ndarray, ranges: np.ndarray, indices: np.ndarray, angle_step: float,
-                   jump_min: float, jump_factor: float, full_turn: bool = False,
-                   scan_size: int = 0) -> list[np.ndarray]:
-    """Index arrays (into the given points) of runs without a jump.
+def ragged_rows(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Concatenation of arange(starts[j], starts[j] + counts[j]) over j, without a loop."""
+    counts = np.asarray(counts, dtype=np.intp)
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.intp)
+    ends = np.cumsum(counts)
+    shift = np.repeat(np.asarray(starts, dtype=np.intp) - (ends - counts), counts)
+    return np.arange(total, dtype=np.intp) + shift
+
+
+@dataclass(frozen=True)
+class ClusterBatch:
+    """Clusters of a PointBatch: cluster j is the points ``rows[k_j:k_j + counts[j]]``."""
+
+    rows: np.ndarray
+    counts: np.ndarray
+    scan: np.ndarray
+    """(m,) scan of each cluster in the batch."""
+    split: np.ndarray
+    """(m,) True for a half of a split two-leg cluster."""
+
+    @property
+    def size(self) -> int:
+        return int(self.counts.shape[0])
+
+    def offsets(self) -> np.ndarray:
+        return np.concatenate(([0], np.cumsum(self.counts)[:-1])).astype(np.intp)
+
+
+def jump_runs(points: PointBatch, jump_min: float, jump_factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(order, run lengths): ``points`` rows regrouped into runs without a jump,
+    scan after scan, each scan's runs in acquisition order.
 
     In a full turn the run through the last sample continues into the run from
-    the first sample when they are neighbours (the 0/360 deg seam).
+    the first sample when they are neighbours (the 0/360 deg seam); that joined
+    run comes first in its scan, as the last run's rows followed by the first's.
     """
-    n = len(xy)
+    n = points.size
     if n == 0:
-        return []
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    xy, r, idx, scan = points.xy, points.ranges, points.indices, points.scan
     gap = np.hypot(*np.diff(xy, axis=0).T)
-    dphi = np.minimum(np.diff(indices), MAX_GAP_SAMPLES) * angle_step
-    threshold = jump_min + jump_factor * np.minimum(ranges[:-1], ranges[1:]) * dphi
-    breaks = np.flatnonzero(gap > threshold) + 1
-    runs = np.split(np.arange(n), breaks)
-    if full_turn and len(runs) > 1:
-        seam_dphi = min(indices[0] + scan_size - indices[-1], MAX_GAP_SAMPLES) * angle_step
-        seam_gap = float(np.hypot(*(xy[0] - xy[-1])))
-        if seam_gap <= jump_min + jump_factor * min(ranges[0], ranges[-1]) * seam_dphi:
-            runs = [np.concatenate((runs[-1], runs[0]))] + runs[1:-1]
-    return runs
+    dphi = np.minimum(np.diff(idx), MAX_GAP_SAMPLES) * points.angle_step[scan[1:]]
+    threshold = jump_min + jump_factor * np.minimum(r[:-1], r[1:]) * dphi
+    new_scan = np.concatenate(([True], scan[1:] != scan[:-1]))
+    breaks = new_scan.copy()
+    breaks[1:] |= gap > threshold
+    starts = np.flatnonzero(breaks)
+    lengths = np.diff(np.append(starts, n))
+    order = np.arange(n, dtype=np.intp)
+    scan_first = np.flatnonzero(new_scan)
+    scan_last = np.append(scan_first[1:], n) - 1
+    runs_in_scan = np.add.reduceat(breaks.astype(np.intp), scan_first)
+    s = scan[scan_first]
+    seam_dphi = np.minimum(idx[scan_first] + points.scan_size[s] - idx[scan_last], MAX_GAP_SAMPLES) * points.angle_step[s]
+    seam_gap = np.hypot(*(xy[scan_first] - xy[scan_last]).T)
+    seam_limit = jump_min + jump_factor * np.minimum(r[scan_first], r[scan_last]) * seam_dphi
+    joined = points.full_turn[s] & (runs_in_scan > 1) & (seam_gap <= seam_limit)
+    if not joined.any():
+        return order, lengths
+    run_of_first = np.searchsorted(starts, scan_first)
+    keep_run = np.ones(len(starts), dtype=bool)
+    for k in np.flatnonzero(joined):
+        first, last = scan_first[k], scan_last[k] + 1
+        j0, j1 = run_of_first[k], run_of_first[k] + runs_in_scan[k] - 1
+        tail = starts[j1]
+        order[first:last] = np.concatenate((np.arange(tail, last), np.arange(first, tail)))
+        lengths[j0] += lengths[j1]
+        keep_run[j1] = False
+    return order, lengths[keep_run]
 
 
-def _circle_fit(xy: np.ndarray, radius: float) -> tuple[float, np.ndarray]:
-    """RMS residual (inf if no fit) and centre of the known-radius fit (eq. 12)."""
-    fit = fit_circle_ls(xy, radius)
-    if fit is None or not fit.converged:
-        return np.inf, np.full(2, np.nan)
-    return fit.residual_rms, fit.centre
+def _ls_residuals(xy: np.ndarray, counts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """RMS residual (inf where no converged fit) and centre of the known-radius
+    fit (eq. 12) of every ragged cluster of ``xy``."""
+    fits = fit_circles_ls(xy, counts, radius)
+    good = fits.ok & fits.converged
+    return np.where(good, fits.residual_rms, np.inf), np.where(good[:, None], fits.centres, np.nan)
 
 
-def _circle_residual(xy: np.ndarray, radius: float) -> float:
-    return _circle_fit(xy, radius)[0]
-
-
-def _is_circle(xy: np.ndarray, radius: float, p: ClusteringParams) -> bool:
-    return (len(xy) >= p.min_points and chord(xy) <= p.max_width
-            and _circle_residual(xy, radius) <= p.max_residual_rms)
-
-
-def split_two_legs(xy: np.ndarray, radius: float, p: ClusteringParams) -> int | None:
-    """Index k such that xy[:k] and xy[k:] are two circles, or None.
+def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
+                 p: ClusteringParams) -> np.ndarray:
+    """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
+    module docstring, step 3).
 
     The two centres must be at least 1.6 radii apart: two legs cannot overlap,
     so two halves of one (slightly larger) leg are not taken for two.  And the
     range profile must have a notch at k: one convex leg is U-shaped as seen
     from the sensor (no interior maximum), two legs side by side are W-shaped;
-    without this a leg whose taped radius is too small looks like two.
+    without this a leg whose taped radius is too small looks like two.  Among
+    the k that pass, the smallest k * rms_a^2 + (n - k) * rms_b^2 wins.
     """
-    n = len(xy)
-    depth = np.hypot(xy[:, 0], xy[:, 1])
-    best, best_cost = None, np.inf
-    for k in range(p.min_points, n - p.min_points + 1):
-        a, b = xy[:k], xy[k:]
-        if chord(a) > p.max_width or chord(b) > p.max_width:
-            continue
-        notch = max(depth[k - 1], depth[k]) - max(depth[:k].min(), depth[k:].min())
-        if notch < max(NOTCH_MIN, NOTCH_PER_M * depth[k]):
-            continue
-        (ra, ca), (rb, cb) = _circle_fit(a, radius), _circle_fit(b, radius)
-        if ra > p.max_residual_rms or rb > p.max_residual_rms or not np.hypot(*(ca - cb)) >= 1.6 * radius:
-            continue
-        cost = k * ra * ra + (n - k) * rb * rb
-        if cost < best_cost:
-            best, best_cost = k, cost
+    runs, ks = [], []
+    for j, (start, n) in enumerate(zip(run_starts, run_lengths)):
+        run = xy[start:start + n]
+        depth = np.hypot(run[:, 0], run[:, 1])
+        k = np.arange(p.min_points, n - p.min_points + 1)
+        chord_a = np.hypot(*(run[k - 1] - run[0]).T)
+        chord_b = np.hypot(*(run[-1] - run[k]).T)
+        low_a = np.minimum.accumulate(depth)[k - 1]
+        low_b = np.minimum.accumulate(depth[::-1])[::-1][k]
+        notch = np.maximum(depth[k - 1], depth[k]) - np.maximum(low_a, low_b)
+        good = ((chord_a <= p.max_width) & (chord_b <= p.max_width)
+                & (notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * depth[k])))
+        runs.append(np.full(int(good.sum()), j))
+        ks.append(k[good])
+    best = np.full(len(run_starts), -1, dtype=np.intp)
+    run = np.concatenate(runs) if runs else np.zeros(0, dtype=np.intp)
+    if not len(run):
+        return best
+    k = np.concatenate(ks)
+    start, n = run_starts[run], run_lengths[run]
+    halves = np.column_stack((k, n - k)).ravel()                       # a, b, a, b, ...
+    rows = ragged_rows(np.column_stack((start, start + k)).ravel(), halves)
+    rms, centre = _ls_residuals(xy[rows], halves, radius)
+    ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
+    with np.errstate(invalid="ignore"):
+        valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (
+            np.hypot(*(ca - cb).T) >= 1.6 * radius)
+    cost = np.where(valid, k * ra * ra + (n - k) * rb * rb, np.inf)
+    for j in np.unique(run[valid]):
+        mine = np.flatnonzero(run == j)
+        best[j] = k[mine[np.argmin(cost[mine])]]
     return best
+
+
+def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams()
+                  ) -> ClusterBatch:
+    """Leg (or cylinder) clusters of radius ``radius`` in every scan of ``points``
+    (already masked), all scans at once; clusters in each scan's run order, a
+    split run giving its two halves in order."""
+    p = params
+    order, lengths = jump_runs(points, p.jump_min, p.jump_factor)
+    xy = points.xy[order]
+    starts = np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.intp) if len(lengths) else lengths
+    last = starts + lengths - 1
+    with np.errstate(invalid="ignore"):
+        width = np.hypot(*(xy[last] - xy[starts]).T) if len(lengths) else np.zeros(0)
+    candidate = (lengths >= p.min_points) & (width <= p.max_pair_width)
+    one = np.flatnonzero(candidate & (width <= p.max_width))
+    single = np.zeros(len(lengths), dtype=bool)
+    if len(one):
+        rms, _ = _ls_residuals(xy[ragged_rows(starts[one], lengths[one])], lengths[one], radius)
+        single[one] = rms <= p.max_residual_rms
+    two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
+    k = np.full(len(lengths), -1, dtype=np.intp)
+    if len(two):
+        k[two] = _best_splits(xy, starts[two], lengths[two], radius, p)
+    pair = k >= 0
+    # each kept run yields one cluster (single) or two (pair), in run order
+    kept = np.flatnonzero(single | pair)
+    n_out = np.where(pair[kept], 2, 1)
+    c_start = np.repeat(starts[kept], n_out)
+    c_len = np.repeat(lengths[kept], n_out)
+    c_pair = np.repeat(pair[kept], n_out)
+    second = np.zeros(len(c_start), dtype=bool)
+    second[np.cumsum(n_out)[n_out == 2] - 1] = True
+    kk = np.repeat(k[kept], n_out)
+    c_start = np.where(second, c_start + kk, c_start)
+    c_len = np.where(c_pair, np.where(second, c_len - kk, kk), c_len)
+    rows = order[ragged_rows(c_start, c_len)]
+    scan = points.scan[order[c_start]] if len(c_start) else np.zeros(0, dtype=np.intp)
+    return ClusterBatch(rows, c_len.astype(np.intp), scan, c_pair)
 
 
 def segment_clusters(points: ScanPoints, radius: float, params: ClusteringParams = ClusteringParams(),
                      scan_size: int = 0) -> list[Cluster]:
-    """Leg (or cylinder) clusters of radius ``radius`` among ``points`` (already masked).
+    """Leg (or cylinder) clusters of radius ``radius`` among ``points`` (already
+    masked): :func:`cluster_batch` on a batch of one.
 
     ``scan_size`` (the scan's sample count) is needed only to join the 0/360 deg seam.
     """
-    runs = split_at_jumps(points.xy, points.ranges, points.indices, points.angle_step,
-                          params.jump_min, params.jump_factor, points.full_turn, scan_size)
-    out: list[Cluster] = []
-    for run in runs:
-        if len(run) < params.min_points:
-            continue
-        xy = points.xy[run]
-        width = chord(xy)
-        if width > params.max_pair_width:
-            continue
-        if width <= params.max_width and _is_circle(xy, radius, params):
-            out.append(Cluster(points.subset(run), False))
-            continue
-        if len(run) >= 2 * params.min_points:
-            k = split_two_legs(xy, radius, params)
-            if k is not None:
-                out.append(Cluster(points.subset(run[:k]), True))
-                out.append(Cluster(points.subset(run[k:]), True))
+    batch = PointBatch.of_scan_points(points, scan_size)
+    clusters = cluster_batch(batch, radius, params)
+    out, at = [], 0
+    for n, split in zip(clusters.counts, clusters.split):
+        out.append(Cluster(points.subset(clusters.rows[at:at + n]), bool(split)))
+        at += n
     return out

@@ -13,13 +13,13 @@ from functools import lru_cache
 import numpy as np
 from scipy.stats import chi2 as chi2_distribution
 
-from leg_detector.circle_fit import (DEFAULT_GAMMA, DEFAULT_MAX_ITERATIONS, CircleFit, fit_centroid,
-                                     fit_circle_gls, fit_circle_ls)
-from leg_detector.clustering import Cluster, ClusteringParams, segment_clusters
+from leg_detector.circle_fit import (DEFAULT_GAMMA, DEFAULT_MAX_ITERATIONS, CircleFit, CircleFits,
+                                     fit_centroids, fit_circles_gls, fit_circles_ls)
+from leg_detector.clustering import Cluster, ClusteringParams, cluster_batch
 from leg_detector.full_stamps import FullStampTracker
 from leg_detector.noise_model import NoiseModel
 from leg_detector.observation import METHODS, SIDES, LegObservation
-from leg_detector.scan_points import scan_is_usable, scan_points
+from leg_detector.scan_points import batch_points, scan_is_usable
 from leg_detector.side_classifier import SideClassifier, SideParams
 from leg_detector.walkway import inside_polygon
 from lidar_driver.scan import Scan
@@ -87,39 +87,62 @@ class ScanDetections:
         return max(best, key=lambda o: o.side_confidence) if best else None
 
 
-def fit_cluster(cluster: Cluster, config: DetectorConfig) -> CircleFit | None:
-    """The configured centre estimator on one cluster."""
-    pts = cluster.points
+def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: DetectorConfig) -> CircleFits:
+    """The configured centre estimator on a batch of clusters laid end to end."""
     if config.centre_method == "gls":
-        return fit_circle_gls(pts.xy, pts.covariances, config.leg_radius, config.radius_error_var,
-                              gamma=config.gamma_c, max_iterations=config.max_iterations)
+        return fit_circles_gls(xy, covs, counts, config.leg_radius, config.radius_error_var,
+                               gamma=config.gamma_c, max_iterations=config.max_iterations)
     if config.centre_method == "ls":
-        return fit_circle_ls(pts.xy, config.leg_radius, gamma=config.gamma_c,
-                             max_iterations=config.max_iterations)
-    return fit_centroid(pts.xy, pts.covariances)
+        return fit_circles_ls(xy, counts, config.leg_radius, gamma=config.gamma_c,
+                              max_iterations=config.max_iterations)
+    return fit_centroids(xy, covs, counts)
 
 
-def centre_time(centre: np.ndarray, scan: Scan) -> float:
-    """Time at which the beam swept the centre's bearing (interpolated sample index).
+def fit_cluster(cluster: Cluster, config: DetectorConfig) -> CircleFit | None:
+    """The configured centre estimator on one cluster (a batch of one)."""
+    pts = cluster.points
+    return fit_clusters(pts.xy, pts.covariances, np.array([pts.size]), config).fit(0)
+
+
+def centre_times(centres: np.ndarray, stamp: np.ndarray, angle_min: np.ndarray, angle_increment: np.ndarray,
+                 time_increment: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Time at which the beam swept each centre's bearing (interpolated sample
+    index), per-centre scan metadata.
 
     Equals the middle sample's time for a fully visible leg, and stays right
     when part of the leg is hidden (the middle sample then is not the middle).
     """
-    bearing = np.arctan2(centre[1], centre[0])
-    offset = (bearing - scan.angle_min) / scan.angle_increment
-    turn = 2.0 * np.pi / abs(scan.angle_increment)
+    bearing = np.arctan2(centres[:, 1], centres[:, 0])
+    offset = (bearing - angle_min) / angle_increment
+    turn = 2.0 * np.pi / np.abs(angle_increment)
     offset = offset % turn
-    if offset > scan.size - 1 + 0.5 * (turn - scan.size):
-        offset -= turn
-    return float(scan.stamp + np.clip(offset, 0.0, max(scan.size - 1, 0)) * scan.time_increment)
+    offset = np.where(offset > size - 1 + 0.5 * (turn - size), offset - turn, offset)
+    return stamp + np.clip(offset, 0.0, np.maximum(size - 1, 0)) * time_increment
+
+
+def centre_time(centre: np.ndarray, scan: Scan) -> float:
+    """:func:`centre_times` of one centre."""
+    return float(centre_times(np.reshape(centre, (1, 2)), *(np.array([v], dtype=np.float64) for v in (
+        scan.stamp, scan.angle_min, scan.angle_increment, scan.time_increment, scan.size)))[0])
 
 
 def fits_noise_model(fit: CircleFit, gate: float) -> bool:
     """Chi-square test of a GLS fit: z^T Q^-1 z against chi-square(n - 2)."""
-    dof = fit.n_points - 2
-    if gate >= 1.0 or dof < 1 or not np.isfinite(fit.chi2):
-        return True
-    return fit.chi2 <= _chi2_quantile(gate, dof)
+    return bool(fit_noise_model_mask(np.array([fit.chi2]), np.array([fit.n_points]), gate)[0])
+
+
+def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) -> np.ndarray:
+    """Chi-square test of GLS fits: z^T Q^-1 z against chi-square(n - 2); a fit
+    without a chi-square (LS, centroid) or without a dof passes."""
+    dof = n_points - 2
+    ok = (dof < 1) | ~np.isfinite(chi2)
+    if gate >= 1.0:
+        return np.ones(len(chi2), dtype=bool)
+    test = ~ok
+    if test.any():
+        limit = np.array([_chi2_quantile(gate, int(d)) for d in dof[test]])
+        ok[test] = chi2[test] <= limit
+    return ok
 
 
 @lru_cache(maxsize=1024)
@@ -127,14 +150,18 @@ def _chi2_quantile(gate: float, dof: int) -> float:
     return float(chi2_distribution.ppf(gate, dof))
 
 
-def _plausible(fit: CircleFit | None, cluster: Cluster, radius: float) -> bool:
-    """A finite centre behind the points, within about one radius of them."""
-    if fit is None or not (np.all(np.isfinite(fit.centre)) and np.all(np.isfinite(fit.covariance))):
-        return False
-    pts = cluster.points.xy
-    nearest = float(np.min(np.hypot(*(pts - fit.centre).T)))
-    behind = np.hypot(*fit.centre) > float(np.min(cluster.points.ranges))
-    return behind and nearest <= 1.5 * radius + 0.02
+def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius: float) -> np.ndarray:
+    """A finite centre behind the points, within about one radius of them, for
+    every cluster of a batch (``xy``, ``ranges`` the clusters' rows end to end)."""
+    good = fits.ok & np.all(np.isfinite(fits.centres), axis=1) & np.all(np.isfinite(fits.covariances), axis=(1, 2))
+    if not len(xy):
+        return good
+    starts = np.concatenate(([0], np.cumsum(fits.n_points)[:-1])).astype(np.intp)
+    owner = np.repeat(np.arange(len(starts)), fits.n_points)
+    with np.errstate(invalid="ignore"):
+        nearest = np.minimum.reduceat(np.hypot(*(xy - fits.centres[owner]).T), starts)
+        behind = np.hypot(fits.centres[:, 0], fits.centres[:, 1]) > np.minimum.reduceat(ranges, starts)
+        return good & behind & (nearest <= 1.5 * radius + 0.02)
 
 
 class LegDetector:
@@ -161,26 +188,54 @@ class LegDetector:
     def process(self, scan: Scan) -> list[LegObservation]:
         return self.detect(scan).observations
 
+    def process_many(self, scans: list[Scan]) -> list[list[LegObservation]]:
+        return [d.observations for d in self.detect_many(scans)]
+
     def candidates(self, scan: Scan) -> list[LegObservation]:
         """Leg centres of one scan without sides (stateless)."""
+        return self.candidates_many([scan])[0]
+
+    def candidates_many(self, scans: list[Scan]) -> list[list[LegObservation]]:
+        """Leg centres of each of ``scans`` (this sensor's) without sides
+        (stateless), every stage batched over all the scans' points and clusters."""
         cfg = self.config
-        pts = scan_points(scan, cfg.noise)
+        out: list[list[LegObservation]] = [[] for _ in scans]
+        if not scans:
+            return out
+        pts = batch_points(scans, cfg.noise)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
-        out = []
-        for cluster in segment_clusters(pts, cfg.leg_radius, cfg.clustering, scan.size):
-            fit = fit_cluster(cluster, cfg)
-            if not _plausible(fit, cluster, cfg.leg_radius) or not fits_noise_model(fit, cfg.chi2_gate):
-                continue
-            out.append(LegObservation(scan.frame_id, "unknown", 0.0, centre_time(fit.centre, scan),
-                                      fit.centre, fit.covariance, cluster.n_points, cfg.centre_method))
+        clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
+        if not clusters.size:
+            return out
+        rows = clusters.rows
+        xy = pts.xy[rows]
+        fits = fit_clusters(xy, pts.covariances[rows], clusters.counts, cfg)
+        keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
+        keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
+        kept = np.flatnonzero(keep)
+        scan_of = clusters.scan[kept]
+        meta = np.array([(s.stamp, s.angle_min, s.angle_increment, s.time_increment, s.size) for s in scans],
+                        dtype=np.float64)[scan_of]
+        times = centre_times(fits.centres[kept], *meta.T)
+        for j, k, t in zip(kept.tolist(), scan_of.tolist(), times.tolist()):
+            out[k].append(LegObservation(scans[k].frame_id, "unknown", 0.0, t, fits.centres[j],
+                                         fits.covariances[j], int(fits.n_points[j]), cfg.centre_method))
         return out
 
     def detect(self, scan: Scan) -> ScanDetections:
-        reason = scan_is_usable(scan)
-        if reason:
-            return ScanDetections([], {}, f"scan from {scan.frame_id!r} ignored: {reason}")
-        cands = self.candidates(scan)
+        return self.detect_many([scan])[0]
+
+    def detect_many(self, scans: list[Scan]) -> list[ScanDetections]:
+        """:meth:`detect` of each scan in order: the stateless stages batched over
+        all of them, then sides and full stamps scan by scan."""
+        reasons = [scan_is_usable(s) for s in scans]
+        usable = [s for s, r in zip(scans, reasons) if not r]
+        found = iter(self.candidates_many(usable))
+        return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
+                for s, r in zip(scans, reasons)]
+
+    def _label(self, scan: Scan, cands: list[LegObservation]) -> ScanDetections:
         t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
         labels = self.sides.classify(np.array([o.centre for o in cands]).reshape(-1, 2), t_scan)
         obs = [o.with_side(side, conf, guess) for o, (side, conf, guess) in zip(cands, labels)]

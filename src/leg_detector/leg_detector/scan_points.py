@@ -56,16 +56,89 @@ def scan_is_usable(scan: Scan) -> str | None:
     return None
 
 
-def scan_points(scan: Scan, noise: NoiseModel) -> ScanPoints:
-    """Valid points of ``scan`` with times and covariances (empty when the scan is unusable)."""
-    n = scan.size
-    usable = scan_is_usable(scan) is None
-    keep = scan.valid_mask() & (scan.ranges > 0.0) if usable and n else np.zeros(n, dtype=bool)
-    idx = np.flatnonzero(keep)
-    r = scan.ranges[idx]
-    a = scan.angle_min + scan.angle_increment * idx if usable else np.zeros(0)
-    t = scan.stamp + scan.time_increment * idx if usable else np.zeros(0)
+@dataclass(frozen=True)
+class PointBatch:
+    """The valid samples of several scans of one sensor, scan after scan, each
+    scan's in acquisition order; per-point arrays as in ScanPoints."""
+
+    sensor: str
+    scan: np.ndarray
+    """(n,) position in the batch of each point's scan."""
+    indices: np.ndarray
+    ranges: np.ndarray
+    angles: np.ndarray
+    times: np.ndarray
+    xy: np.ndarray
+    covariances: np.ndarray
+    angle_step: np.ndarray
+    """(S,) |angle_increment| of each scan (rad)."""
+    full_turn: np.ndarray
+    """(S,) whether each scan covers 360 deg."""
+    scan_size: np.ndarray
+    """(S,) sample count of each scan."""
+
+    @property
+    def size(self) -> int:
+        return int(self.indices.shape[0])
+
+    @property
+    def n_scans(self) -> int:
+        return int(self.scan_size.shape[0])
+
+    def subset(self, sel: np.ndarray) -> "PointBatch":
+        return PointBatch(self.sensor, self.scan[sel], self.indices[sel], self.ranges[sel], self.angles[sel],
+                          self.times[sel], self.xy[sel], self.covariances[sel], self.angle_step,
+                          self.full_turn, self.scan_size)
+
+    def scan_points(self, rows: np.ndarray) -> ScanPoints:
+        """The points at ``rows`` (all of one scan) as ScanPoints."""
+        s = int(self.scan[rows[0]]) if len(rows) else 0
+        return ScanPoints(self.sensor, self.indices[rows], self.ranges[rows], self.angles[rows], self.times[rows],
+                          self.xy[rows], self.covariances[rows], float(self.angle_step[s]),
+                          bool(self.full_turn[s]))
+
+    @classmethod
+    def of_scan_points(cls, pts: ScanPoints, scan_size: int) -> "PointBatch":
+        return cls(pts.sensor, np.zeros(pts.size, dtype=np.intp), pts.indices, pts.ranges, pts.angles, pts.times,
+                   pts.xy, pts.covariances, np.array([pts.angle_step]), np.array([pts.full_turn]),
+                   np.array([scan_size]))
+
+
+def _scan_field(scans: list[Scan], name: str) -> np.ndarray:
+    return np.array([getattr(s, name) for s in scans], dtype=np.float64)
+
+
+def batch_points(scans: list[Scan], noise: NoiseModel) -> PointBatch:
+    """Valid points of every scan (of one sensor) with times and covariances
+    (eq. 1-4), all scans at once as an (S, n) array; an unusable scan has none."""
+    usable = np.array([scan_is_usable(s) is None for s in scans], dtype=bool)
+    sizes = np.array([s.size for s in scans], dtype=np.intp)
+    width = int(sizes.max()) if len(scans) else 0
+    if len(scans) and np.all(sizes == width):
+        ranges = np.stack([s.ranges for s in scans]) if width else np.zeros((len(scans), 0))
+    else:
+        ranges = np.full((len(scans), width), np.nan)
+        for k, s in enumerate(scans):
+            ranges[k, :s.size] = s.ranges
+    a_min, a_inc = _scan_field(scans, "angle_min"), _scan_field(scans, "angle_increment")
+    stamp, t_inc = _scan_field(scans, "stamp"), _scan_field(scans, "time_increment")
+    r_min, r_max = _scan_field(scans, "range_min"), _scan_field(scans, "range_max")
+    with np.errstate(invalid="ignore"):
+        keep = (np.isfinite(ranges) & (ranges >= r_min[:, None]) & (ranges <= r_max[:, None])
+                & (ranges > 0.0) & usable[:, None])
+    which, idx = np.nonzero(keep)
+    r = ranges[which, idx]
+    a = a_min[which] + a_inc[which] * idx
+    t = stamp[which] + t_inc[which] * idx
     xy = np.column_stack((r * np.cos(a), r * np.sin(a)))
-    step = abs(float(scan.angle_increment)) if usable else 0.0
-    full = usable and n > 1 and n * step >= 2.0 * np.pi - 1.5 * step
-    return ScanPoints(scan.frame_id, idx, r, a, t, xy, noise.point_covariances(r, a), step, bool(full))
+    step = np.where(usable, np.abs(a_inc), 0.0)
+    full = usable & (sizes > 1) & (sizes * step >= 2.0 * np.pi - 1.5 * step)
+    sensor = scans[0].frame_id if scans else ""
+    return PointBatch(sensor, which, idx, r, a, t, xy, noise.point_covariances(r, a), step, full, sizes)
+
+
+def scan_points(scan: Scan, noise: NoiseModel) -> ScanPoints:
+    """Valid points of ``scan`` with times and covariances (empty when the scan
+    is unusable): :func:`batch_points` on a batch of one."""
+    batch = batch_points([scan], noise)
+    return batch.scan_points(np.arange(batch.size))

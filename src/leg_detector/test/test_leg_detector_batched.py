@@ -1,0 +1,79 @@
+"""The batched detector core gives the per-scan implementation's answer.
+
+Reference: data/golden_detections.npz, the observations (sides, confidences,
+times, centres, covariances, point counts) and full stamps of every scan of
+fixed recordings, produced by the per-scan implementation before batching
+(golden_detections.py).  Tolerance 1e-9 m (and 1e-9 relative on covariances
+and times): the batched code does the same arithmetic in another summation
+order, so the results differ by rounding (~1e-16 relative) amplified at most
+by the few Gauss-Newton iterations -- far below 1e-9 -- unless a different
+decision (a cluster kept, an iteration more) were taken, which the test
+exists to catch.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from golden_detections import GOLDEN, cases, flatten, run_per_scan
+from leg_detector.detector import LegDetector
+from leg_detector.real_scans import REAL_CONFIG
+
+TOL_M = 1e-9
+
+
+@pytest.fixture(scope="module")
+def golden() -> dict[str, np.ndarray]:
+    if not GOLDEN.exists():
+        pytest.skip("golden file missing")
+    return dict(np.load(GOLDEN))
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    return cases()
+
+
+def _compare(name: str, flat: dict[str, np.ndarray], golden: dict[str, np.ndarray]) -> None:
+    ref, got = golden[f"{name}.obs"], flat["obs"]
+    assert got.shape == ref.shape, f"{name}: {len(got)} observations, per-scan code gave {len(ref)}"
+    np.testing.assert_array_equal(got[:, [0, 1, 2, 11]], ref[:, [0, 1, 2, 11]], err_msg=f"{name}: scan/side/guess/n")
+    np.testing.assert_allclose(got[:, 3], ref[:, 3], rtol=0, atol=1e-9, err_msg=f"{name}: confidence")
+    np.testing.assert_allclose(got[:, 4], ref[:, 4], rtol=0, atol=1e-9, err_msg=f"{name}: time")
+    np.testing.assert_allclose(got[:, 5:7], ref[:, 5:7], rtol=0, atol=TOL_M, err_msg=f"{name}: centre")
+    scale = np.abs(ref[:, 7:11]).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(got[:, 7:11] / scale, ref[:, 7:11] / scale, rtol=0, atol=1e-9,
+                               err_msg=f"{name}: covariance")
+    np.testing.assert_allclose(flat["stamps"], golden[f"{name}.stamps"], rtol=0, atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.parametrize("name", ["shipped_gls", "shipped_ls", "shipped_centroid",
+                                  "positive_1.bag", "negative_2_three_lasers.bag"])
+def test_per_scan_path_matches_golden(name, golden, recordings) -> None:
+    if name not in recordings:
+        pytest.skip(f"{name} not present")
+    scans, dets = recordings[name]
+    fresh = None if dets is None else {k: LegDetector(d.config) for k, d in dets.items()}
+    _compare(name, flatten(run_per_scan(scans, fresh)), golden)
+
+
+@pytest.mark.parametrize("name", ["shipped_gls", "positive_1.bag"])
+def test_batched_path_matches_golden(name, golden, recordings) -> None:
+    """detect_many over all scans of each sensor at once (what gait_offline runs)."""
+    if name not in recordings:
+        pytest.skip(f"{name} not present")
+    scans, dets = recordings[name]
+    dets = {} if dets is None else {k: LegDetector(d.config) for k, d in dets.items()}  # fresh tracks
+    by_key: dict[str, list[int]] = {}
+    for i, (key, _) in enumerate(scans):
+        by_key.setdefault(key, []).append(i)
+    found = [None] * len(scans)
+    for key, idx in by_key.items():
+        det = dets.setdefault(key, LegDetector(REAL_CONFIG))
+        for i, f in zip(idx, det.detect_many([scans[i][1] for i in idx])):
+            found[i] = f
+    _compare(name, flatten(found), golden)

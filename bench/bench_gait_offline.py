@@ -1,17 +1,23 @@
 """Offline gait pipeline throughput (multiples of real time, three LiDARs, one
 core) split into its stages, and live latencies.
 
-* detection: leg_detector's LegDetector on every scan (720 samples);
+* detection: leg_detector's LegDetector on every scan (720 samples), batched
+  (gait_pipeline.detect_all, BATCH_SCANS scans per call) against the same code
+  with a batch of one (the live node's path), measured in the same run;
 * fusion: combination + association + spline smoothing of both legs;
 * steps: contacts + gait parameters;
-* reading: gait_offline's read of the shipped mcap recording.
+* reading: the shipped mcap recording through read_scans (LaserScan bytes
+  parsed by lidar_driver.scan_cdr) against the generic rosbags deserialiser;
+* end to end: gait_pipeline.run over read_scans of the shipped recording (what
+  gait_offline runs, without writing outputs) against generic reading + batch of one.
 Live: scan -> leg observation (detector compute per scan) and contact ->
 released step (data time from the contact to the update that released it, plus
 that update's compute), through gait_fusion.sliding_window with its defaults.
 
     python bench/bench_gait_offline.py [--accuracy]
 
-``--accuracy`` adds the accuracy tables against simulator truth (seeds 0-2):
+``--accuracy`` adds the accuracy tables (``seen``: true contacts whose leg was
+observed before and after them, evaluation.observable) against simulator truth (seeds 0-2):
 triangle slow/normal/fast with three LiDARs and with lidar1 alone, line
 normal/fast, and the penalty sweep alpha1=alpha2=alpha3 in 1e-4..1e-1.
 """
@@ -25,13 +31,26 @@ import numpy as np
 
 from gait_fusion.combination import combine
 from gait_fusion.evaluation import sim_setup
-from gait_fusion.gait_pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories
+from gait_fusion.gait_pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories, run
 from gait_fusion.sliding_window import LiveFusion
-from lidar_driver.recording import read_scans
+from leg_detector.shared_config import SharedConfig, load_yaml_params
+from lidar_driver.recording import LASER_SCAN, Recording, read_scans
+from lidar_driver.scan_msg import scan_from_msg
 from lidar_driver.sim_scene import preset
 from lidar_driver.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _best(fn, repeat: int = 3) -> float:
+    """Fastest of ``repeat`` runs (s): the machine is shared, the minimum is the
+    least disturbed."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def stages(layout: str) -> None:
@@ -40,18 +59,20 @@ def stages(layout: str) -> None:
     scans = list(simulate(sc))
     data_s = sc.duration
     cfg = FusionConfig()
-    t0 = time.perf_counter()
     obs, _, _ = detect_all(scans, detectors_for(shared))
-    t1 = time.perf_counter()
+    one = _best(lambda: detect_all(scans, detectors_for(shared), batch=1))
+    batched = _best(lambda: detect_all(scans, detectors_for(shared)))
     fused = combine(obs, {s: shared.pose_of(s) for s in shared.sensors})
-    _, _, trajectories = fuse(fused, cfg)
-    t2 = time.perf_counter()
-    contacts, _, _ = gait_from_trajectories(trajectories, cfg.steps)
-    t3 = time.perf_counter()
-    total = t3 - t0
+    trajectories = fuse(fused, cfg)[2]
+    fusion = _best(lambda: fuse(combine(obs, {s: shared.pose_of(s) for s in shared.sensors}), cfg))
+    contacts = gait_from_trajectories(trajectories, cfg.steps)[0]
+    steps = _best(lambda: gait_from_trajectories(trajectories, cfg.steps))
     print(f"{layout:8s} {data_s:6.1f} s, {len(scans)} scans, {len(obs)} observations, {len(contacts)} contacts")
-    for name, dt in (("detection", t1 - t0), ("fusion", t2 - t1), ("steps", t3 - t2), ("total", total)):
-        print(f"   {name:10s} {dt * 1e3:8.1f} ms  {data_s / dt:8.0f}x real time")
+    rows = (("detection, batch of 1", one), ("detection, batched", batched), ("fusion", fusion), ("steps", steps),
+            ("total, batched", batched + fusion + steps))
+    for name, dt in rows:
+        print(f"   {name:22s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
+    print(f"   detection speed-up batched / batch of 1: {one / batched:.1f}x")
     live_latency(scans, shared, obs, data_s)
 
 
@@ -85,14 +106,33 @@ def live_latency(scans, shared, obs, data_s: float) -> None:
               f"(bound: next swing peak + lag {live.cfg.lag} s + hop {live.cfg.hop} s)")
 
 
-def reading() -> None:
+def _generic_scans(bag: Path):
+    """Every LaserScan through the generic deserialiser (the baseline)."""
+    rec = Recording(bag)
+    for msg in rec.messages():
+        if msg.msgtype == LASER_SCAN:
+            yield msg.topic, scan_from_msg(rec.deserialize(msg))
+
+
+def reading_and_end_to_end() -> None:
     bag = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
     if not bag.exists():
         return
-    t0 = time.perf_counter()
-    n = sum(1 for _ in read_scans(bag))
-    dt = time.perf_counter() - t0
-    print(f"reading  {bag.name}: {n} scans in {dt * 1e3:.0f} ms ({9.0 / dt:.0f}x real time for its 9 s)")
+    scans = [s for _, s in read_scans(bag)]
+    data_s = max(s.stamp for s in scans) - min(s.stamp for s in scans) + scans[0].scan_time
+    fast = _best(lambda: sum(1 for _ in read_scans(bag)))
+    generic = _best(lambda: sum(1 for _ in _generic_scans(bag)))
+    print(f"reading  {bag.name}: {len(scans)} scans, {data_s:.1f} s of data")
+    for name, dt in (("generic deserialiser", generic), ("LaserScan fast path", fast)):
+        print(f"   {name:22s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
+    print(f"   reading speed-up: {generic / fast:.1f}x")
+    shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / "triangle.yaml"], "gait_fusion"))
+    base = _best(lambda: run((s for _, s in _generic_scans(bag)), shared, batch=1), repeat=2)
+    new = _best(lambda: run((s for _, s in read_scans(bag)), shared), repeat=2)
+    print(f"end to end (read + detect + fuse + steps) on {bag.name}:")
+    for name, dt in (("before: generic, 1 scan", base), ("after: fast path, batched", new)):
+        print(f"   {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
+    print(f"   end-to-end speed-up: {base / new:.1f}x")
 
 
 def _detections(layout: str, speed: str, seed: int):
@@ -100,6 +140,12 @@ def _detections(layout: str, speed: str, seed: int):
     shared, to_ref = sim_setup(sc)
     obs, _, _ = detect_all(simulate(sc), detectors_for(shared))
     return sc, shared, to_ref, obs
+
+
+def _observable(sc, shared, to_ref, obs, sensors) -> int:
+    from gait_fusion.evaluation import observable
+    raw = combine([o for o in obs if o.sensor in sensors], {s: shared.pose_of(s) for s in sensors})
+    return sum(observable(sc.walker.contacts(), raw, sc.walker, to_ref))
 
 
 def _score(sc, shared, to_ref, obs, sensors, cfg):
@@ -117,7 +163,7 @@ def _score(sc, shared, to_ref, obs, sensors, cfg):
 def accuracy() -> None:
     from gait_fusion.spline_smoother import SplineSmoother
     print("\naccuracy vs simulator truth, seeds 0-2 pooled (RMSE; L = step length, W = step width, dt = contact time)")
-    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'det/true':>8s} {'false':>5s} {'L left mm':>9s} {'L right mm':>10s} "
+    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'det/true':>8s} {'seen':>4s} {'false':>5s} {'L left mm':>9s} {'L right mm':>10s} "
           f"{'W mm':>6s} {'dt ms':>6s} {'dist mm':>8s} {'traj mm':>7s}")
     cache = {}
     for layout, speeds in (("triangle", ("slow", "normal", "fast")), ("line", ("normal", "fast"))):
@@ -125,16 +171,17 @@ def accuracy() -> None:
             for sensors in (["lidar1", "lidar2", "lidar3"], ["lidar1"]):
                 if layout == "line" and len(sensors) == 1:
                     continue
-                rows = []
+                rows, seen = [], 0
                 for seed in range(3):
                     key = (layout, speed, seed)
                     if key not in cache:
                         cache[key] = _detections(layout, speed, seed)
                     rows.append(_score(*cache[key], sensors, FusionConfig()))
+                    seen += _observable(*cache[key], sensors)
                 det = sum(r.detected for r in rows)
                 true = sum(r.true_contacts for r in rows)
                 rm = lambda f: 1e3 * float(np.sqrt(np.nanmean([f(r) ** 2 for r in rows])))
-                print(f"{layout:8s} {speed:6s} {len(sensors):6d} {det:4d}/{true:<3d} {sum(r.false_steps for r in rows):5d} "
+                print(f"{layout:8s} {speed:6s} {len(sensors):6d} {det:4d}/{true:<3d} {seen:4d} {sum(r.false_steps for r in rows):5d} "
                       f"{rm(lambda r: r.step_length_rmse['left']):9.1f} {rm(lambda r: r.step_length_rmse['right']):10.1f} "
                       f"{rm(lambda r: np.nanmean(list(r.step_width_rmse.values()))):6.1f} {rm(lambda r: r.contact_time_rmse):6.0f} "
                       f"{rm(lambda r: r.walking_distance_error):8.1f} {rm(lambda r: np.mean(list(r.trajectory_rmse.values()))):7.1f}")
@@ -152,7 +199,7 @@ def accuracy() -> None:
 def main() -> None:
     for layout in ("triangle", "line"):
         stages(layout)
-    reading()
+    reading_and_end_to_end()
     print("goal: total >= 300x real time for three LiDARs on one core")
     if "--accuracy" in sys.argv:
         accuracy()

@@ -31,6 +31,7 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types
 from rosbags.typesys.store import Typestore
 
 from lidar_driver.scan import Scan, seconds_to_stamp
+from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr, scan_from_ros1
 from lidar_driver.scan_msg import scan_from_msg
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
@@ -224,6 +225,22 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
     return Recording(path).messages(topics)
 
 
+_SCAN_BYTES = {"cdr": scan_from_cdr, "ros1": scan_from_ros1}
+
+
+def _decode_scan(rec: Recording, msg: RawMessage) -> Scan:
+    """The LaserScan's bytes parsed directly (lidar_driver.scan_cdr); the
+    generic deserialiser when they do not parse that way (another encoding or
+    an unexpected definition), so nothing is lost and real damage still raises."""
+    fast = _SCAN_BYTES.get(msg.channel.encoding)
+    if fast is not None:
+        try:
+            return fast(msg.data)
+        except ScanBytesError:
+            pass
+    return scan_from_msg(rec.deserialize(msg))
+
+
 def read_scans(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, Scan]]:
     """(topic, Scan) for every sensor_msgs/LaserScan in the recording (ROS 1
     bags too).  A message that does not decode is reported as damage."""
@@ -233,7 +250,7 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None) -> Iterato
         if msg.msgtype != LASER_SCAN:
             continue
         try:
-            scan = scan_from_msg(rec.deserialize(msg))
+            scan = _decode_scan(rec, msg)
         except Exception as exc:  # any decode failure is corruption of this message
             raise RecordingDamaged(rec.path, f"LaserScan on {msg.topic} does not decode: {exc}",
                                    index, last) from exc

@@ -84,3 +84,31 @@ def test_source_sim_steps_match_truth(tmp_path):
     run = run_live(TRIANGLE, "sim", [], tmp_path / "graph.log", timeout=60.0, source_ends=False)
     assert "[sim_lidar]" in run.graph_log
     check_against_truth(run.steps)
+
+
+
+
+def test_source_emulator_starts_and_produces_steps(tmp_path):
+    """Three emulators + three drivers over ptys feed the detectors and the fusion.
+    Not against the truth: the emulators' scene clocks are not shared (KNOWN LIMIT
+    below; two runs gave 5 and 2 of the first 4 steps within the fusion goals), so
+    only that steps arrive and lie inside the config's walkway."""
+    import yaml
+    from leg_detector.walkway import inside_polygon, polygon_from_flat
+    run = run_live(TRIANGLE, "emulator", [], tmp_path / "graph.log", timeout=60.0, min_steps=4)
+    for s in ("lidar1", "lidar2", "lidar3"):
+        assert f"[{s}_emulator]" in run.graph_log and f"[{s}_driver]" in run.graph_log
+    polygon = yaml.safe_load(TRIANGLE.read_text())["/**"]["ros__parameters"]["walkway"]
+    points = np.array([[float(s["x"]), float(s["y"])] for s in run.steps])
+    assert inside_polygon(points, polygon_from_flat(polygon)).all(), run.steps
+
+@pytest.mark.xfail(strict=True, reason="KNOWN LIMIT (rplidar_emulator): each emulator process starts its scene "
+                   "clock at its own start-up (epoch = time.time() in main), so the three sensors' walkers drift "
+                   "apart by their start-up differences (measured: contacts late in the walk 0.25 s off, the last "
+                   "two missed); needs a shared epoch option that gait_graph can pass to every emulator")
+def test_KNOWN_LIMIT_emulators_share_one_scene_clock():
+    import subprocess
+    from live_graph import lib_exe
+    help_text = subprocess.run([str(lib_exe("lidar_driver", "rplidar_emulator")), "--help"],
+                               capture_output=True, text=True, timeout=30).stdout
+    assert "--epoch" in help_text

@@ -26,6 +26,7 @@ centre line through the recent midpoints.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,13 +83,22 @@ class _Track:
     t: float
     vel: np.ndarray
 
+    def __post_init__(self) -> None:
+        self.xy = (float(self.pos[0]), float(self.pos[1]))
+        self.v = (float(self.vel[0]), float(self.vel[1]))
+
 
 def _sigmoid(x: float) -> float:
-    return float(0.5 * (1.0 + np.tanh(0.5 * x)))
+    return 0.5 * (1.0 + math.tanh(0.5 * x))
 
 
-def _cross(d: np.ndarray, v: np.ndarray) -> float:
-    return float(d[0] * v[1] - d[1] * v[0])
+def _cross(d: tuple[float, float], v: tuple[float, float]) -> float:
+    return d[0] * v[1] - d[1] * v[0]
+
+
+def _mean_xy(points: list[tuple[float, float]]) -> tuple[float, float]:
+    n = len(points)
+    return sum(p[0] for p in points) / n, sum(p[1] for p in points) / n
 
 
 @dataclass
@@ -105,8 +115,8 @@ class SideClassifier:
         self._belief = 0.0
         """log-odds that identity 0 (A) is the left leg."""
         self._mid_t: list[float] = []
-        self._mid_p: list[np.ndarray] = []
-        self._direction: np.ndarray | None = None
+        self._mid_p: list[tuple[float, float]] = []
+        self._direction: tuple[float, float] | None = None
         self._direction_sigma = np.inf
         self._moving = False
         self._confirmed = False
@@ -116,7 +126,7 @@ class SideClassifier:
     @property
     def direction(self) -> np.ndarray | None:
         """Unit walking direction in the sensor frame, None before the person has moved."""
-        return self._direction
+        return None if self._direction is None else np.array(self._direction)
 
     # -- public -------------------------------------------------------------
     def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float, str | None]]:
@@ -146,7 +156,8 @@ class SideClassifier:
             out[k] = (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
             self._update_track(ident, centres[k], t)
         if len(chosen) == 2:
-            self._add_midpoint(t, centres[chosen].mean(axis=0))
+            a, b = centres[chosen[0]], centres[chosen[1]]
+            self._add_midpoint(t, ((float(a[0]) + float(b[0])) / 2.0, (float(a[1]) + float(b[1])) / 2.0))
         return out
 
     # -- steps ---------------------------------------------------------------
@@ -230,9 +241,10 @@ class SideClassifier:
             return 0.0
         dt = max(t - tr.t, 0.0)
         sigma = 0.02 + self.params.leg_speed * dt
-        still = float(np.sum((x - tr.pos) ** 2))          # stance: the leg stays
-        moving = float(np.sum((x - tr.pos - tr.vel * dt) ** 2))  # swing: it keeps going
-        return min(still, moving) / (sigma * sigma)
+        dx, dy = float(x[0]) - tr.xy[0], float(x[1]) - tr.xy[1]
+        still = dx * dx + dy * dy                          # stance: the leg stays
+        mx, my = dx - tr.v[0] * dt, dy - tr.v[1] * dt      # swing: it keeps going
+        return min(still, mx * mx + my * my) / (sigma * sigma)
 
     def _associate(self, c: np.ndarray, chosen: list[int], t: float) -> tuple[list[int], float]:
         """Identities for the chosen candidates and the probability the association is right."""
@@ -264,52 +276,61 @@ class SideClassifier:
         if len(chosen) == 2:
             a = c[chosen[ids.index(0)]]
             b = c[chosen[ids.index(1)]]
-            delta = _cross(d, a - b)              # +w if A is left
-            along = float(np.dot(d, a - b))
+            ab = (float(a[0]) - float(b[0]), float(a[1]) - float(b[1]))
+            delta = _cross(d, ab)                 # +w if A is left
+            along = d[0] * ab[0] + d[1] * ab[1]
             var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
-            return float(np.clip(2.0 * w * delta / var, -lim, lim))
+            return min(max(2.0 * w * delta / var, -lim), lim)
         if not self._mid_p:
             return 0.0
         x = c[chosen[0]]
-        centre = np.mean(self._mid_p, axis=0)
-        y = _cross(d, x - centre)                 # +w/2 if x is left
-        along = float(np.dot(d, x - centre))
+        centre = _mean_xy(self._mid_p)
+        xc = (float(x[0]) - centre[0], float(x[1]) - centre[1])
+        y = _cross(d, xc)                         # +w/2 if x is left
+        along = d[0] * xc[0] + d[1] * xc[1]
         var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
-        llr_x_left = float(np.clip(w * y / var, -lim, lim))
+        llr_x_left = min(max(w * y / var, -lim), lim)
         return llr_x_left if ids[0] == 0 else -llr_x_left
 
-    def _still_progressing(self, ts: np.ndarray, ps: np.ndarray, direction: np.ndarray) -> bool:
+    def _still_progressing(self, ts: list[float], ps: list[tuple[float, float]],
+                           direction: tuple[float, float]) -> bool:
         """The last ``recent_window`` of midpoints advances along ``direction`` at
         at least the minimum progression rate: false while the
         person stops or turns in place, when the window's direction is stale."""
         p = self.params
-        recent = ts >= ts[-1] - p.recent_window
-        if recent.sum() < 2:
+        recent = [k for k, t in enumerate(ts) if t >= ts[-1] - p.recent_window]
+        if len(recent) < 2:
             return False
-        span = float(ts[recent][-1] - ts[recent][0])
-        advance = float(np.dot(ps[recent][-1] - ps[recent][0], direction))
+        first, last = recent[0], recent[-1]
+        span = ts[last] - ts[first]
+        advance = ((ps[last][0] - ps[first][0]) * direction[0] + (ps[last][1] - ps[first][1]) * direction[1])
         return span > 0 and advance >= p.min_progression * span / p.progression_window
 
-    def _add_midpoint(self, t: float, m: np.ndarray) -> None:
+    def _add_midpoint(self, t: float, m: tuple[float, float]) -> None:
+        """Least-squares velocity of the window's midpoints: the line of progression."""
         self._mid_t.append(t)
         self._mid_p.append(m)
-        if len(self._mid_t) < 3:
+        n = len(self._mid_t)
+        if n < 3:
             return
-        ts = np.asarray(self._mid_t)
-        ps = np.asarray(self._mid_p)
-        tc = ts - ts.mean()
-        s = float(tc @ tc)
+        ts, ps = self._mid_t, self._mid_p
+        t_mean = sum(ts) / n
+        tc = [x - t_mean for x in ts]
+        s = sum(x * x for x in tc)
         if s <= 0.0:
             return
-        centred = ps - ps.mean(axis=0)
-        v = tc @ centred / s
-        speed = float(np.hypot(*v))
+        mx, my = _mean_xy(ps)
+        cx = [q[0] - mx for q in ps]
+        cy = [q[1] - my for q in ps]
+        v = (sum(a * b for a, b in zip(tc, cx)) / s, sum(a * b for a, b in zip(tc, cy)) / s)
+        speed = math.hypot(*v)
+        unit = (v[0] / max(speed, 1e-12), v[1] / max(speed, 1e-12))
         self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
-                        and self._still_progressing(ts, ps, v / max(speed, 1e-12)))
+                        and self._still_progressing(ts, ps, unit))
         self._confirmed |= self._moving
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence
-        resid = centred - np.outer(tc, v)
-        spread = max(self.params.lateral_sigma, float(np.sqrt(np.mean(np.sum(resid ** 2, axis=1)))))
-        self._direction = v / speed
-        self._direction_sigma = spread / (np.sqrt(s) * speed)
+        resid = sum((x - a * v[0]) ** 2 + (y - a * v[1]) ** 2 for a, x, y in zip(tc, cx, cy))
+        spread = max(self.params.lateral_sigma, math.sqrt(resid / n))
+        self._direction = (v[0] / speed, v[1] / speed)
+        self._direction_sigma = spread / (math.sqrt(s) * speed)

@@ -12,9 +12,9 @@
     range_noise_per_m: 0.001
     angle_noise_deg: 0.001
     # walkway in the lidar1 frame (lidar1 at world (10, -1) facing +y): the simulated
-    # walk runs along world y=0 from x=0 to 20, i.e. lidar1-frame x=1.0, y from 10 to -10
-    # (LEAD: check against the walk/detector tests)
-    walkway: [0.4, 10.5, 1.6, 10.5, 1.6, -10.5, 0.4, -10.5]
+    # walks run along world y=0 from x=0 to at most 20.81, i.e. lidar1-frame x=1.0, y from 10 to -10.81
+    # (the shins overshoot the 20 m; test/test_e2e_configs.py checks every preset walk stays inside)
+    walkway: [0.4, 10.5, 1.6, 10.5, 1.6, -11.3, 0.4, -11.3]
     extrinsics:
       lidar1: [0.0, 0.0, 0.0]
       lidar2: [0.0, 6.7, -0.370796]

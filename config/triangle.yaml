@@ -12,9 +12,9 @@
     range_noise_per_m: 0.001
     angle_noise_deg: 0.001
     # walkway in the lidar1 frame (x forward from lidar1, which faces the walk):
-    # the simulated walk runs along world y=0 from x=-0.3 to about 5.4, i.e. lidar1-frame x=1.4
-    # (LEAD: check against the walk/detector tests), y from 2.7 to -3.1
-    walkway: [0.6, 3.2, 2.2, 3.2, 2.2, -3.6, 0.6, -3.6]
+    # the simulated walks run along world y=0 from x=-0.3 to at most 6.32 (fast), i.e. lidar1-frame x=1.4,
+    # y from 2.70 to -3.92; test/test_e2e_configs.py checks every preset walk stays inside
+    walkway: [0.6, 3.2, 2.2, 3.2, 2.2, -4.4, 0.6, -4.4]
     extrinsics:
       lidar1: [0.0, 0.0, 0.0]
       lidar2: [2.6, 3.0, -2.170796]

@@ -1,0 +1,359 @@
+#!/usr/bin/env python3
+"""Soak and scale: N simulated sensors at 10 Hz through N detectors and one fusion
+for a long time; memory (VmRSS) and CPU of every node sampled, scans counted.
+
+    python tools/soak.py [--sensors 8] [--duration 3600] [--period 5] [--json]
+
+The simulator has the paper's three sensors per process, so ceil(N/3) sim_lidar
+processes run, the k-th remapping its /lidarJ/scan to /s<3k+J>/scan (sensor
+``s<i>`` then sees what ``lidarJ`` sees and takes its extrinsics: the fusion gets
+consistent duplicate observations).  Every detector publishes one
+``/<s>/legs/markers`` per scan it processed, so scans received by the detector =
+markers counted; scans published = scans counted on ``/<s>/scan`` by this
+tool's own subscriber (best effort too: a lower bound).
+
+Prints per node: RSS first/last/peak, growth (last minus the first sample after
+``--warmup`` s), CPU seconds and mean load; per sensor: scans published,
+processed, dropped.  Also the :class:`GraphRun` harness used by the reliability
+tests: run the processes of ``gait_graph``'s plan, each with a pipe on stdin
+(emulator faults), its own log, and /proc sampling.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+TRIANGLE = ROOT / "config" / "triangle.yaml"
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+# ------------------------------------------------------------------ processes
+
+def proc_sample(pid: int) -> tuple[float, float] | None:
+    """(CPU seconds user+system, VmRSS MB) of one process; None when it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()
+    rss = next((int(ln.split()[1]) / 1024 for ln in status.splitlines() if ln.startswith("VmRSS:")), 0.0)
+    return (int(fields[11]) + int(fields[12])) / TICK, rss
+
+
+@dataclass
+class NodeTrace:
+    name: str
+    t: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)
+    rss_mb: list[float] = field(default_factory=list)
+
+    def growth_mb(self, after: float) -> float:
+        """RSS at the end minus RSS at the first sample ``after`` s after the node's first one."""
+        base = next((r for t, r in zip(self.t, self.rss_mb) if t >= self.t[0] + after), self.rss_mb[0])
+        return self.rss_mb[-1] - base
+
+    def cpu_load(self) -> float:
+        """Mean CPU share (1.0 = one core) over the sampled span."""
+        span = self.t[-1] - self.t[0]
+        return (self.cpu_s[-1] - self.cpu_s[0]) / span if span > 0 else math.nan
+
+
+class GraphRun:
+    """Child processes (NodeSpecs of ``gait_graph.plan``, or any commands), each with
+    stdin a pipe, stdout+stderr to ``<log_dir>/<name>.log``; sampled from /proc."""
+
+    def __init__(self, log_dir: Path, env: dict[str, str] | None = None) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.traces: dict[str, NodeTrace] = {}
+        self.t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._sampler: threading.Thread | None = None
+
+    def start(self, name: str, command: Sequence[str], prefix: Sequence[str] = ()) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "w", encoding="utf-8")
+        proc = subprocess.Popen([*prefix, *command], stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
+                                env=self.env, text=True, start_new_session=True)
+        log.close()
+        self.procs[name] = proc
+        self.traces[name] = NodeTrace(name)
+        return proc
+
+    def log(self, name: str) -> str:
+        return (self.log_dir / f"{name}.log").read_text(errors="replace")
+
+    def tell(self, name: str, line: str) -> None:
+        """One line on a child's stdin (the emulator's fault commands)."""
+        stdin = self.procs[name].stdin
+        assert stdin is not None
+        stdin.write(line.rstrip("\n") + "\n")
+        stdin.flush()
+
+    def dead(self) -> dict[str, int]:
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def pid(self, name: str) -> int:
+        """The node's own pid (a ``prefix`` such as ``ip netns exec`` execs, keeping it)."""
+        return self.procs[name].pid
+
+    def sample_once(self) -> None:
+        now = time.monotonic() - self.t0
+        for name, proc in self.procs.items():
+            got = proc_sample(proc.pid) if proc.poll() is None else None
+            if got is not None:
+                tr = self.traces[name]
+                tr.t.append(now)
+                tr.cpu_s.append(got[0])
+                tr.rss_mb.append(got[1])
+
+    def sample_every(self, period: float) -> None:
+        def loop() -> None:
+            while not self._stop.wait(period):
+                self.sample_once()
+        self.sample_once()
+        self._sampler = threading.Thread(target=loop, daemon=True)
+        self._sampler.start()
+
+    def stop(self, names: Sequence[str] | None = None, grace: float = 5.0) -> dict[str, int]:
+        """SIGINT, then SIGKILL after ``grace``; exit codes."""
+        self._stop.set()
+        chosen = list(names) if names is not None else list(self.procs)
+        for n in chosen:
+            if self.procs[n].poll() is None:
+                self.procs[n].send_signal(signal.SIGINT)
+        codes = {}
+        for n in chosen:
+            try:
+                codes[n] = self.procs[n].wait(grace)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.procs[n].pid, signal.SIGKILL)
+                codes[n] = self.procs[n].wait()
+        return codes
+
+
+def fresh_domain() -> int:
+    """A domain with the parity of this xdist worker (conftest.py's scheme)."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or 0) % 2
+    return 1 + 2 * random.randint(0, 114) + worker
+
+
+# ------------------------------------------------------------------ soak graph
+
+def sensor_names(n: int) -> list[str]:
+    return [f"lidar{i + 1}" if i < 3 else f"s{i + 1}" for i in range(n)]
+
+
+def soak_config(n: int, run_dir: Path, base: Path = TRIANGLE) -> Path:
+    """config/triangle.yaml widened to n sensors (s<i> copies lidar<(i-1)%3+1>)."""
+    cfg = yaml.safe_load(base.read_text())
+    shared = cfg["/**"]["ros__parameters"]
+    names = sensor_names(n)
+    ext = shared["extrinsics"]
+    shared["sensors"] = names
+    shared["extrinsics"] = {s: list(ext[f"lidar{i % 3 + 1}"]) for i, s in enumerate(names)}  # no YAML aliases (rcl rejects them)
+    for i, s in enumerate(names):
+        cfg[f"{s}_legs"] = {"ros__parameters": {"sensor": s}}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / "soak.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return path
+
+
+def lib_exe(package: str, name: str) -> str:
+    return str(ROOT / "install" / package / "lib" / package / name)
+
+
+def soak_commands(n: int, config: Path) -> dict[str, list[str]]:
+    """Detectors and the fusion, then ceil(n/3) simulators remapped onto the sensor names."""
+    names = sensor_names(n)
+    files = ["--params-file", str(config)]
+    cmds = {f"{s}_legs": [lib_exe("leg_detector", "leg_detector_node"), "--ros-args", *files,
+                          "-r", f"__node:={s}_legs"] for s in names}
+    cmds["gait_fusion"] = [lib_exe("gait_fusion", "gait_fusion_node"), "--ros-args", *files,
+                           "-r", "__node:=gait_fusion"]
+    for k in range(math.ceil(n / 3)):
+        remaps = []
+        for j in range(3):
+            i = 3 * k + j
+            target = f"/{names[i]}/scan" if i < n else f"/unused{i}/scan"
+            if target != f"/lidar{j + 1}/scan":
+                remaps += ["-r", f"/lidar{j + 1}/scan:={target}"]
+        cmds[f"sim_lidar_{k}"] = [lib_exe("lidar_driver", "sim_lidar"), "--ros-args", *files,
+                                  "-p", f"seed:={k}", "-r", f"__node:=sim_lidar_{k}", *remaps]
+    return cmds
+
+
+def _ns(header: Any) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+class ScanCounter:
+    """Counts /<s>/scan (published, seen best effort) and /<s>/legs/markers (processed by the detector)."""
+
+    def __init__(self, sensors: Sequence[str], domain: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import LaserScan
+        from visualization_msgs.msg import MarkerArray
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("soak_counter", context=self.context)
+        self.scans: dict[str, set[int]] = {s: set() for s in sensors}
+        self.processed: dict[str, set[int]] = {s: set() for s in sensors}
+        for s in sensors:
+            self.node.create_subscription(LaserScan, f"/{s}/scan",
+                                          lambda m, s=s: self.scans[s].add(_ns(m.header)), qos_profile_sensor_data)
+            self.node.create_subscription(MarkerArray, f"/{s}/legs/markers",
+                                          lambda m, s=s: self.processed[s].add(_ns(m.markers[0].header)), 100)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def counts(self, sensor: str, margin_ns: int = 2_000_000_000) -> dict[str, int]:
+        """Scans stamped inside the run (``margin`` trimmed at both ends, where start-up
+        matching and shutdown make counts uncertain): published = seen on the scan topic
+        or processed (a marker proves its scan was sent), dropped = published but not processed."""
+        seen, done = self.scans[sensor], self.processed[sensor]
+        every = seen | done
+        if not every:
+            return {"published": 0, "processed": 0, "dropped": 0}
+        lo, hi = min(every) + margin_ns, max(every) - margin_ns
+        pub = {t for t in every if lo <= t <= hi}
+        got = {t for t in done if lo <= t <= hi}
+        return {"published": len(pub), "processed": len(got), "dropped": len(pub - got)}
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # shutdown of the context ends the spin
+            pass
+
+    def close(self) -> None:
+        import rclpy
+        rclpy.try_shutdown(context=self.context)   # wakes the spinning thread
+        self._thread.join(timeout=5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@dataclass
+class SoakReport:
+    sensors: int
+    duration_s: float
+    nodes: dict[str, dict[str, float]]
+    scans: dict[str, dict[str, int]]
+    died: dict[str, int]
+
+    def table(self) -> str:
+        lines = [f"soak: {self.sensors} sensors, {self.duration_s:.0f} s",
+                 f"{'node':<14} {'rss0 MB':>8} {'rss MB':>8} {'peak MB':>8} {'growth MB':>10} {'cpu s':>7} {'load %':>7}"]
+        for n, v in self.nodes.items():
+            lines.append(f"{n:<14} {v['rss_first_mb']:8.1f} {v['rss_last_mb']:8.1f} {v['rss_peak_mb']:8.1f} "
+                         f"{v['growth_mb']:10.2f} {v['cpu_s']:7.1f} {100 * v['cpu_load']:7.1f}")
+        lines.append(f"{'sensor':<8} {'published':>10} {'processed':>10} {'dropped':>8}")
+        for s, c in self.scans.items():
+            lines.append(f"{s:<8} {c['published']:10d} {c['processed']:10d} {c['dropped']:8d}")
+        if self.died:
+            lines.append(f"DIED: {self.died}")
+        return "\n".join(lines)
+
+
+def soak(n: int = 8, duration: float = 3600.0, period: float = 5.0, warmup: float = 10.0,
+         log_dir: Path | None = None) -> SoakReport:
+    domain = int(os.environ.get("ROS_DOMAIN_ID") or fresh_domain())
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    run_dir = Path(log_dir or tempfile.mkdtemp(prefix="soak_"))
+    config = soak_config(n, run_dir)
+    names = sensor_names(n)
+    graph = GraphRun(run_dir)
+    counter = ScanCounter(names, domain)
+    cmds = soak_commands(n, config)
+    try:
+        for name, cmd in cmds.items():
+            if not name.startswith("sim_lidar"):
+                graph.start(name, cmd)
+        wait_subscribed(counter, names, 60.0, graph)
+        for name, cmd in cmds.items():
+            if name.startswith("sim_lidar"):
+                graph.start(name, cmd)
+        graph.sample_every(period)
+        end = time.monotonic() + duration
+        while time.monotonic() < end and not graph.dead():
+            time.sleep(min(1.0, max(0.0, end - time.monotonic())))
+        graph.sample_once()
+        died = graph.dead()
+        sims = [k for k in cmds if k.startswith("sim_lidar")]
+        graph.stop(sims)
+        time.sleep(1.0)   # the last scans reach the detectors and their markers us
+        nodes = {}
+        for name, tr in graph.traces.items():
+            if not tr.t:
+                continue
+            nodes[name] = {"rss_first_mb": tr.rss_mb[0], "rss_last_mb": tr.rss_mb[-1],
+                           "rss_peak_mb": max(tr.rss_mb), "growth_mb": tr.growth_mb(warmup),
+                           "cpu_s": tr.cpu_s[-1], "cpu_load": tr.cpu_load()}
+        scans = {s: counter.counts(s) for s in names}
+        return SoakReport(n, duration, nodes, scans, died)
+    finally:
+        graph.stop()
+        counter.close()
+
+
+def wait_subscribed(counter: ScanCounter, sensors: Sequence[str], timeout: float, graph: GraphRun) -> None:
+    """Until every detector subscribes its scan and the fusion every leg topic."""
+    deadline = time.monotonic() + timeout
+    topics = [f"/{s}/scan" for s in sensors] + [f"/{s}/legs/left" for s in sensors]
+    while time.monotonic() < deadline:
+        if not all(counter.node.count_publishers(f"/{s}/legs/markers") for s in sensors):
+            time.sleep(0.1)
+            continue
+        # the counter's own scan subscription counts too: a detector makes it 2
+        if all(counter.node.count_subscribers(t) >= (2 if t.endswith("/scan") else 1) for t in topics):
+            return
+        if died := graph.dead():
+            raise RuntimeError(f"nodes died during start-up: {died}; see {graph.log_dir}")
+        time.sleep(0.1)
+    raise RuntimeError(f"consumers not subscribed after {timeout} s")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sensors", type=int, default=8)
+    ap.add_argument("--duration", type=float, default=3600.0, help="s of soak (after start-up)")
+    ap.add_argument("--period", type=float, default=5.0, help="s between /proc samples")
+    ap.add_argument("--warmup", type=float, default=10.0, help="growth is measured from this time on (s)")
+    ap.add_argument("--log-dir", type=Path, default=None)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if args.sensors < 1:
+        ap.error("--sensors must be >= 1")
+    report = soak(args.sensors, args.duration, args.period, args.warmup, args.log_dir)
+    print(json.dumps(report.__dict__, indent=1) if args.json else report.table())
+    return 1 if report.died else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -16,35 +16,37 @@ as it fails there, with :class:`ScanBytesError`.
 """
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
 from lidar_driver.scan import Scan, stamp_to_seconds
-
-_FLOATS = 7
-"""angle_min, angle_max, angle_increment, time_increment, scan_time, range_min, range_max"""
-
 
 class ScanBytesError(ValueError):
     """The bytes are not a well-formed sensor_msgs/LaserScan."""
 
 
-def _u32(data: bytes, at: int, order: str) -> int:
-    if at + 4 > len(data):
+def _unpack(fmt: struct.Struct, data: bytes, at: int) -> tuple:
+    if at + fmt.size > len(data):
         raise ScanBytesError(f"field at offset {at} runs past the {len(data)}-byte message")
-    return int.from_bytes(data[at:at + 4], order)
+    return fmt.unpack_from(data, at)
 
 
 def _floats(data: bytes, at: int, count: int, dtype: str) -> np.ndarray:
-    if count < 0 or at + 4 * count > len(data):
+    if at + 4 * count > len(data):
         raise ScanBytesError(f"sequence of {count} float32 at offset {at} runs past the {len(data)}-byte message")
     return np.frombuffer(data, dtype=dtype, count=count, offset=at)
 
 
-def _scan(frame_id: str, sec: int, nanosec: int, head: np.ndarray, ranges: np.ndarray,
+_CDR = {order: (struct.Struct(e + "iII"), struct.Struct(e + "7fI"), struct.Struct(e + "I"), e + "f4")
+        for order, e in (("little", "<"), ("big", ">"))}
+_ROS1_HEAD, _ROS1_BODY, _ROS1_COUNT = struct.Struct("<III I"), struct.Struct("<7fI"), struct.Struct("<I")
+
+
+def _scan(frame_id: str, sec: int, nanosec: int, head: tuple, ranges: np.ndarray,
           intensities: np.ndarray) -> Scan:
-    f = head.astype(np.float64).tolist()
-    return Scan(frame_id=frame_id, stamp=stamp_to_seconds(sec, nanosec), angle_min=f[0], angle_increment=f[2],
-                time_increment=f[3], scan_time=f[4], range_min=f[5], range_max=f[6],
+    return Scan(frame_id=frame_id, stamp=stamp_to_seconds(sec, nanosec), angle_min=head[0], angle_increment=head[2],
+                time_increment=head[3], scan_time=head[4], range_min=head[5], range_max=head[6],
                 ranges=ranges.astype(np.float64), intensities=intensities.astype(np.float32))
 
 
@@ -54,11 +56,9 @@ def scan_from_cdr(data: bytes | memoryview) -> Scan:
     data = bytes(data)
     if len(data) < 4 or data[:2] not in (b"\x00\x00", b"\x00\x01"):
         raise ScanBytesError("invalid or unsupported CDR encapsulation")
-    order, fmt = ("little", "<f4") if data[1] else ("big", ">f4")
+    header, body_fmt, count_fmt, dtype = _CDR["little" if data[1] else "big"]
     body = data[4:]
-    length = _u32(body, 8, order)
-    sec = int.from_bytes(body[0:4], order, signed=True)
-    nanosec = _u32(body, 4, order)
+    sec, nanosec, length = _unpack(header, body, 0)
     end = 12 + length
     if length < 1 or end > len(body):
         raise ScanBytesError(f"invalid frame_id length {length} at offset 8")
@@ -66,13 +66,11 @@ def scan_from_cdr(data: bytes | memoryview) -> Scan:
         raise ScanBytesError(f"missing frame_id terminator at offset {end - 1}")
     frame_id = body[12:end - 1].decode()
     at = (end + 3) & ~3
-    head = _floats(body, at, _FLOATS, fmt)
-    at += 4 * _FLOATS
-    n = _u32(body, at, order)
-    ranges = _floats(body, at + 4, n, fmt)
-    at += 4 + 4 * n
-    m = _u32(body, at, order)
-    intensities = _floats(body, at + 4, m, fmt)
+    *head, n = _unpack(body_fmt, body, at)
+    ranges = _floats(body, at + 32, n, dtype)
+    at += 32 + 4 * n
+    (m,) = _unpack(count_fmt, body, at)
+    intensities = _floats(body, at + 4, m, dtype)
     at += 4 + 4 * m
     if at + 3 < len(body):
         raise ScanBytesError(f"{len(body) - at} bytes after the end of the LaserScan")
@@ -83,18 +81,16 @@ def scan_from_ros1(data: bytes | memoryview) -> Scan:
     """A ROS 1 sensor_msgs/LaserScan as a Scan (what the generic ROS 1
     deserialiser and ``scan_from_msg`` give)."""
     data = bytes(data)
-    sec, nanosec = _u32(data, 4, "little"), _u32(data, 8, "little")
-    length = _u32(data, 12, "little")
+    _seq, sec, nanosec, length = _unpack(_ROS1_HEAD, data, 0)
     end = 16 + length
     if end > len(data):
         raise ScanBytesError(f"invalid frame_id length {length} at offset 12")
     frame_id = data[16:end].decode()
-    head = _floats(data, end, _FLOATS, "<f4")
-    at = end + 4 * _FLOATS
-    n = _u32(data, at, "little")
-    ranges = _floats(data, at + 4, n, "<f4")
-    at += 4 + 4 * n
-    m = _u32(data, at, "little")
+    *head, n = _unpack(_ROS1_BODY, data, end)
+    at = end + 32
+    ranges = _floats(data, at, n, "<f4")
+    at += 4 * n
+    (m,) = _unpack(_ROS1_COUNT, data, at)
     intensities = _floats(data, at + 4, m, "<f4")
     if at + 4 + 4 * m != len(data):
         raise ScanBytesError(f"{len(data) - at - 4 - 4 * m} bytes after the end of the LaserScan")

@@ -157,6 +157,10 @@ def main(argv: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # Ctrl-C shut the context down while a message was being taken: a clean stop too
     report = node.report()
     if args.json:
         print(json.dumps({"report": report}), flush=True)

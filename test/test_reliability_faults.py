@@ -1,0 +1,232 @@
+"""Fault injection on the running graph (real processes, real DDS, the RPLIDAR
+emulator on ptys): one walk through the triangle layout during which
+
+* lidar3 is dead from the start (its driver retries a port that never appears),
+* lidar2 is unplugged and replugged mid-walk,
+* lidar1 gets a burst of garbage, then a stall (the driver's watchdog reconnects),
+* parameters with invalid values are set at run time (parameter service client),
+* the calibration node is asked to solve with no data.
+
+For each: no process dies, the fusion goes on with the sensors left, nothing
+already released is retracted, a message names the cause; recovery times are
+printed (docs/reliability.md has the table).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import soak  # noqa: E402
+from example_subscriber import GaitListener  # noqa: E402
+
+UNPLUG_AT, REPLUG_AT = 1.0, 2.0      # s after both drivers stream (about 3.5 s after the emulators start)
+GARBAGE_AT, STALL_AT, STALL_S = 3.0, 4.0, 1.0
+WALK_END = 10.0                       # the rest of the slow walk plus the fusion's settle lag
+
+
+class Watch(GaitListener):
+    """The gait listener plus scan arrival times, /diagnostics statuses and the walk summary history."""
+
+    def __init__(self, sensors: list[str], **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import LaserScan
+        self.arrivals: dict[str, list[float]] = {s: [] for s in sensors}
+        self.statuses: dict[str, list[tuple[int, str, dict[str, str]]]] = {}
+        self.walk_steps: list[float] = []
+        for s in sensors:
+            self.create_subscription(LaserScan, f"/{s}/scan", lambda _m, s=s: self.arrivals[s].append(time.monotonic()),
+                                     qos_profile_sensor_data)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_status, 100)
+
+    def _on_status(self, msg: Any) -> None:
+        for st in msg.status:
+            self.statuses.setdefault(st.name, []).append(
+                (int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level),
+                 st.message, {kv.key: kv.value for kv in st.values}))
+        if isinstance(self.walk.get("steps"), float):
+            self.walk_steps.append(self.walk["steps"])
+
+    def first_after(self, sensor: str, t: float) -> float | None:
+        return next((a for a in self.arrivals[sensor] if a > t), None)
+
+
+def set_param(node: Any, executor: Any, target: str, name: str, value: Any) -> tuple[bool, str]:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = node.create_client(SetParameters, f"/{target}/set_parameters")
+    assert client.wait_for_service(10.0), f"{target} has no parameter service"
+    req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    fut = client.call_async(req)
+    executor.spin_until_future_complete(fut, timeout_sec=10.0)
+    res = fut.result().results[0]
+    return res.successful, res.reason
+
+
+def trigger(node: Any, executor: Any, service: str) -> tuple[bool, str]:
+    from std_srvs.srv import Trigger
+    client = node.create_client(Trigger, service)
+    assert client.wait_for_service(10.0), f"no {service}"
+    fut = client.call_async(Trigger.Request())
+    executor.spin_until_future_complete(fut, timeout_sec=20.0)
+    return fut.result().success, fut.result().message
+
+
+@pytest.fixture(scope="module")
+def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from gait_fusion.gait_graph import plan
+
+    run_dir = tmp_path_factory.mktemp("faults")
+    cfg = yaml.safe_load((ROOT / "config" / "triangle.yaml").read_text())
+    cfg["sim_lidar"]["ros__parameters"]["speed"] = "slow"
+    config = run_dir / "triangle_slow.yaml"
+    config.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    domain = soak.fresh_domain()
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    specs = {s.name: s for s in plan(config, "emulator", calib=True, run_dir=run_dir)}
+    graph = soak.GraphRun(run_dir / "logs")
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    sensors = ["lidar1", "lidar2", "lidar3"]
+    watch = Watch(sensors, context=context, node_name="fault_watch")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watch)
+    out: dict[str, Any] = {"watch": watch, "graph": graph, "recovery": {}}
+    try:
+        for name, spec in specs.items():
+            if not name.endswith(("_driver", "_emulator")):
+                graph.start(name, spec.command)
+        deadline = time.monotonic() + 60
+        while not all(watch.count_subscribers(f"/{s}/scan") >= 2 for s in sensors):   # detector + calib
+            executor.spin_once(timeout_sec=0.1)
+            assert time.monotonic() < deadline and not graph.dead(), f"consumers not up: {graph.dead()}"
+        for s in sensors:
+            graph.start(f"{s}_driver", specs[f"{s}_driver"].command)
+        t_start = time.monotonic()
+        for s in ("lidar1", "lidar2"):     # lidar3: dead from the start, its emulator never runs
+            graph.start(f"{s}_emulator", specs[f"{s}_emulator"].command)
+        while not (watch.arrivals["lidar1"] and watch.arrivals["lidar2"]):
+            executor.spin_once(timeout_sec=0.02)
+            assert time.monotonic() < t_start + 30 and not graph.dead(), f"drivers not streaming: {graph.dead()}"
+        t0 = time.monotonic()
+
+        def spin_until(t: float) -> None:
+            while time.monotonic() < t0 + t:
+                executor.spin_once(timeout_sec=0.02)
+
+        spin_until(UNPLUG_AT)
+        out["steps_before_faults"] = len(watch.steps)
+        graph.tell("lidar2_emulator", "unplug")
+        t_unplug = time.monotonic()
+        ok, reason = set_param(watch, executor, "gait_fusion", "hop", -1.0)
+        out["fusion_hop"] = (ok, reason)
+        ok, reason = set_param(watch, executor, "lidar1_legs", "leg_radius", 5.0)
+        out["legs_radius"] = (ok, reason)
+        out["fusion_hop_valid"] = set_param(watch, executor, "gait_fusion", "hop", 0.25)
+        out["calib_solve"] = trigger(watch, executor, "/multi_calib/solve")
+        spin_until(REPLUG_AT)
+        graph.tell("lidar2_emulator", "replug")
+        t_replug = time.monotonic()
+        spin_until(GARBAGE_AT)
+        graph.tell("lidar1_emulator", "garbage 4000")
+        t_garbage = time.monotonic()
+        spin_until(STALL_AT)
+        graph.tell("lidar1_emulator", f"stall {STALL_S}")
+        t_stall = time.monotonic()
+        spin_until(WALK_END)
+        end = time.monotonic() + 15
+        while not watch.walk_complete() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        out["died"] = graph.dead()
+        w = watch
+        out["recovery"] = {
+            "lidar1 emulator start -> first scan": w.arrivals["lidar1"][0] - t_start,
+            "lidar2 emulator start -> first scan": w.arrivals["lidar2"][0] - t_start,
+            "lidar2 unplug -> last scan": max(a for a in w.arrivals["lidar2"] if a < t_replug) - t_unplug,
+            "lidar2 replug -> first scan": w.first_after("lidar2", t_replug) - t_replug,
+            "lidar1 garbage -> largest scan gap": max(b - a for a, b in zip(w.arrivals["lidar1"], w.arrivals["lidar1"][1:])
+                                                      if t_garbage - 0.2 < b < t_stall),
+            "lidar1 stall end -> first scan": w.first_after("lidar1", t_stall + STALL_S) - (t_stall + STALL_S),
+        }
+        out["t"] = {"t0": t0, "replug": t_replug, "stall_end": t_stall + STALL_S}
+        print("recovery times (s):", {k: round(v, 3) for k, v in out["recovery"].items()})
+        yield out
+    finally:
+        graph.stop()
+        executor.shutdown()
+        watch.destroy_node()
+        rclpy.try_shutdown(context=context)
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+
+
+def test_graph_stays_up(faulty_walk: dict[str, Any]) -> None:
+    assert faulty_walk["died"] == {}, {n: faulty_walk["graph"].log(n)[-2000:] for n in faulty_walk["died"]}
+
+
+def test_dead_sensor_is_named_in_diagnostics(faulty_walk: dict[str, Any]) -> None:
+    """lidar3's driver reports ERROR 'disconnected: <why>' naming its port, and keeps trying."""
+    st = faulty_walk["watch"].statuses.get("lidar3_driver: lidar3", [])
+    assert st, sorted(faulty_walk["watch"].statuses)
+    level, message, _ = st[-1]
+    assert level == 2 and message.startswith("disconnected") and "lidar3.pty" in message, message
+
+
+def test_unplugged_sensor_recovers_and_is_named(faulty_walk: dict[str, Any]) -> None:
+    rec = faulty_walk["recovery"]
+    # the driver retries the port every 0.5 s (DriverConfig) and needs a handshake and one turn
+    # (0.1-0.2 s at 5-10 Hz): recovery within 0.5 + 1 s of margin for process scheduling
+    assert rec["lidar2 replug -> first scan"] < 1.5, rec
+    assert "lost the device" in faulty_walk["graph"].log("lidar2_driver")
+
+
+def test_garbage_and_stall_recover(faulty_walk: dict[str, Any]) -> None:
+    rec = faulty_walk["recovery"]
+    # garbage costs at most the turns it lands in plus a scan restart (< 1 s);
+    # a stall trips the 0.5 s watchdog, then reconnect (0.5 s retry) and one turn
+    assert rec["lidar1 garbage -> largest scan gap"] < 1.0, rec
+    assert rec["lidar1 stall end -> first scan"] < 1.5, rec
+    diag = faulty_walk["watch"].statuses["lidar1_driver: lidar1"]
+    assert max(int(v["discarded_bytes"]) for _, _, v in diag) > 0
+    assert "watchdog" in faulty_walk["graph"].log("lidar1_driver")
+
+
+def test_invalid_parameters_rejected_with_reason(faulty_walk: dict[str, Any]) -> None:
+    ok, reason = faulty_walk["fusion_hop"]
+    assert not ok and "hop" in reason, reason
+    ok, reason = faulty_walk["legs_radius"]
+    assert not ok and "leg_radius" in reason, reason
+    assert faulty_walk["fusion_hop_valid"][0], faulty_walk["fusion_hop_valid"]
+
+
+def test_calibration_without_data_refuses_and_keeps_state(faulty_walk: dict[str, Any]) -> None:
+    ok, message = faulty_walk["calib_solve"]
+    assert not ok and "nothing changed" in message, message
+
+
+def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None:
+    w = faulty_walk["watch"]
+    # the slow walk has 4 strides (8 contacts) in view; with one sensor dead and the others
+    # faulted for ~2 s, most are still seen by at least one sensor
+    assert len(w.steps) >= 4, w.steps
+    assert all(b >= a for a, b in zip(w.walk_steps, w.walk_steps[1:])), "the walk summary lost steps"
+    ts = [float(s["t"]) for s in w.steps]
+    assert ts == sorted(ts) and len(set(ts)) == len(ts), "steps repeated or out of order"

@@ -62,8 +62,14 @@ class ScanStreamParser:
 
     def feed(self, data: bytes, rx_time: float) -> Samples:
         """Consume ``data`` (received at ``rx_time``); return the samples completed."""
-        self._buf += data
-        self._chunks.append((self._offset + len(self._buf), rx_time))
+        return self.feed_chunks([(data, rx_time)])
+
+    def feed_chunks(self, chunks: list[tuple[bytes, float]]) -> Samples:
+        """Consume several reads, each with its own receive time, in one decoding pass;
+        every packet carries the receive time of the read that completed it."""
+        for data, rx_time in chunks:
+            self._buf += data
+            self._chunks.append((self._offset + len(self._buf), rx_time))
         parts: list[Samples] = []
         if not self._have_descriptor:
             self._find_descriptor()

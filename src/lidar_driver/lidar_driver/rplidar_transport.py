@@ -29,6 +29,7 @@ from lidar_driver.rplidar_stream import ScanStreamParser
 from lidar_driver.scan import Scan
 
 
+PROCESS_PERIOD = 0.01  # s: reads are stamped one by one, decoded together at most this often
 PROBE_TIMEOUT = 0.15   # s for one GET_INFO while auto-detecting the baud rate (answer: 27 B, < 3 ms)
 
 
@@ -339,6 +340,8 @@ class RplidarSupervisor:
     def _stream(self, client: RplidarClient, mode: ScanMode, rpm: int) -> None:
         port = self._port
         st = self.status
+        reads: list[tuple[bytes, float]] = []
+        processed = time.monotonic()
         while not self._stop.is_set():
             if self._motor_request is not None:
                 on, self._motor_request = self._motor_request, None
@@ -346,22 +349,16 @@ class RplidarSupervisor:
                 client.stop()
                 self._scan(client, mode, rpm if on else 0)
             data = port.read(max(1, port.in_waiting))
-            if data and port.in_waiting:   # drain what came with it before any processing
+            if data and port.in_waiting:  # the rest of what arrived with the first byte
                 data += port.read(port.in_waiting)
-            rx = self.clock()
+            rx = self.clock()             # stamped at once, decoded later: the envelope fit needs prompt stamps
             now_mono = time.monotonic()
             if data:
-                c = self._parser.counters
-                losses = (c.discarded_bytes, c.checksum_failures, c.restarts)
-                samples = self._parser.feed(data, rx)
-                if (c.discarded_bytes, c.checksum_failures, c.restarts) != losses:
-                    self._assembler.stream_break()
-                if samples.size:
-                    self._last_sample = now_mono
-                for scan in self._assembler.add(samples):
-                    st.scans += 1
-                    st.sample_rate = 1.0 / self._assembler.period
-                    self.on_scan(scan)
+                reads.append((data, rx))
+            if reads and (not data or now_mono - processed >= PROCESS_PERIOD):
+                processed = now_mono      # decoding is batched: the reader waits in select most of the time
+                self._process(reads, now_mono)
+                reads = []
             c = self._parser.counters
             st.checksum_failures = self._counted[0] + c.checksum_failures
             st.discarded_bytes = self._counted[1] + c.discarded_bytes
@@ -370,6 +367,20 @@ class RplidarSupervisor:
             if not st.motor_on:
                 self._last_sample = now_mono
             self._check_budget(client, mode, rpm, now_mono)
+
+    def _process(self, reads: list[tuple[bytes, float]], now_mono: float) -> None:
+        st = self.status
+        c = self._parser.counters
+        losses = (c.discarded_bytes, c.checksum_failures, c.restarts)
+        samples = self._parser.feed_chunks(reads)
+        if (c.discarded_bytes, c.checksum_failures, c.restarts) != losses:
+            self._assembler.stream_break()
+        if samples.size:
+            self._last_sample = now_mono
+        for scan in self._assembler.add(samples):
+            st.scans += 1
+            st.sample_rate = 1.0 / self._assembler.period
+            self.on_scan(scan)
 
     def _check_budget(self, client: RplidarClient, mode: ScanMode, rpm: int, now: float) -> None:
         """Error budget: if over a second more bytes are discarded than decoded packets

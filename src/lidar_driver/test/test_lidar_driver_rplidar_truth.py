@@ -37,6 +37,7 @@ pytestmark = pytest.mark.ros
 # the SDK truncates to q6 (1/64 deg), floors the per-sample capsule increment in q16
 # (< 1/65536 deg per sample, up to 96 samples per capsule) and the message carries q14
 # (90/16384 deg).
+FIT_WINDOW = 4000   # packets in the driver's lower-envelope window (rplidar_timing.SampleClock)
 ANGLE_TRUNCATION_DEG = 1 / 64 + 96 / 65536 + 90 / 16384
 
 
@@ -121,29 +122,33 @@ def range_tolerance(r: np.ndarray, answer_type: int) -> np.ndarray:
     return np.full(r.shape, 0.0005 + 1e-6)
 
 
-def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: int, tol_t: float) -> np.ndarray:
-    """Every bin against the logged samples of its turn; returns the per-bin time errors.
+def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: int, period: float,
+                        read_floor: float) -> tuple[np.ndarray, float, dict[str, float]]:
+    """Every bin against the logged samples of its turn; returns the per-bin time
+    errors, the time bound (``time_tolerance``) and its terms.
 
     Ranges: the bin holds one of the samples within half a bin (+ the decoders' angle
     truncation) of its centre angle, a valid one if there is one, so the published
     range lies within the (quantised) truth of those samples, and is inf only where
     all the samples certainly inside the bin (by more than the truncation) were sent
-    invalid.
-    Times: the bin's time against the acquisition time of the sample nearest in angle
-    (see ``time_tolerance``)."""
+    invalid.  Times: the bin's time against the acquisition time of the sample
+    nearest in angle, among the samples of its turn (acquired within half a turn of
+    the bin's time less the emulator's latency floor, the shift the bound allows)."""
     n = scan.size
     a = scan.angles()
     t_bins = scan.sample_times()
-    sel = (truth["time"] >= scan.stamp - 0.05) & (truth["time"] <= scan.stamp + scan.scan_time + 0.05)
+    tol_t, terms = time_tolerance(truth, scan, period, answer_type, read_floor)
+    sel = (truth["time"] >= scan.stamp - 0.05 - tol_t) & (truth["time"] <= scan.stamp + scan.scan_time + 0.05)
     t_tr, ang_tr, r_tr = truth["time"][sel], truth["angle_deg"][sel], truth["range_m"][sel]
     assert t_tr.size > n // 2, "the truth log does not cover this scan"
     # Candidates: the logged samples acquired within 5 % of a turn of the bin's time
     # (the 0x84 compensation is 2 %; a wrong pick beyond that fails the time check).
     w = max(8, int(0.05 * t_tr.size))
-    cand = np.clip(np.searchsorted(t_tr, t_bins)[:, None] + np.arange(-w, w + 1)[None, :], 0, t_tr.size - 1)
+    t_expect = t_bins - terms["emulator_floor"]
+    cand = np.clip(np.searchsorted(t_tr, t_expect)[:, None] + np.arange(-w, w + 1)[None, :], 0, t_tr.size - 1)
     theta = np.mod(-np.degrees(a), 360.0)
     d_ang = np.abs((ang_tr[cand] - theta[:, None] + 180.0) % 360.0 - 180.0)
-    same_turn = np.abs(t_tr[cand] - t_bins[:, None]) <= scan.scan_time / 2
+    same_turn = np.abs(t_tr[cand] - t_expect[:, None]) <= scan.scan_time / 2
     near = same_turn & (d_ang <= 180.0 / n + ANGLE_TRUNCATION_DEG)
     covered = near.any(axis=1)
     # 0x84 only: the distance-dependent compensation moves neighbours' decoded angles
@@ -168,38 +173,50 @@ def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: i
                      f"{np.nanmax(np.maximum(lo[fin] - r, r - hi[fin])) * 1000:.2f} mm"
     nearest = cand[np.arange(n), np.argmin(np.where(same_turn, d_ang, np.inf), axis=1)]
     err = (t_bins - t_tr[nearest])[covered]
-    assert np.max(np.abs(err)) <= tol_t, f"time error {np.max(np.abs(err)) * 1e6:.0f} us > {tol_t * 1e6:.0f} us"
-    return err
+    assert np.max(np.abs(err)) <= tol_t, f"time error {np.max(np.abs(err)) * 1e6:.0f} us > {tol_t * 1e6:.0f} us " \
+                                         f"({', '.join(f'{k} {v * 1e6:.0f}' for k, v in terms.items())})"
+    return err, tol_t, terms
 
 
-def time_tolerance(truth: dict[str, np.ndarray], period: float, answer_type: int, scan_time: float,
+def time_tolerance(truth: dict[str, np.ndarray], scan: Scan, period: float, answer_type: int,
                    read_floor: float) -> tuple[float, dict[str, float]]:
     """Bound on |published bin time - acquisition time of its sample|, term by term:
 
     * T/2: the bin holds the sample nearest its angle, which the head reached up to half
       a sample step away (the grid is coarser than the samples);
     * T/2: the estimator; with zero transport latency the pipeline is within T/2 (the
-      stamp's median over quantised angles, the period refined from block minima);
-    * the latency floor the lower-envelope fit cannot remove (it keeps the least
-      latency of its window's packets): the emulator's lowest write lateness
-      (written - due, over every packet of the log) plus the read side's floor.  The
-      read side is measured now, on this pty path between two processes
-      (``pty_delivery_latency``); the driver's reader shares its process with DDS
-      threads and its own decoding, so its floor sits above a bare probe's minimum:
-      the probe's median is used (observed driver floors: between the two);
+      stamp's median over quantised angles, the period's lower-hull refinement);
+    * the latency floor the lower-envelope fit cannot remove: it keeps the least
+      latency of its window's N packets, min_p (e_p + r_p), e the emulator's write
+      lateness (written - due, logged), r the read side (pty wake-up, the driver's
+      read loop).  For independent e and r, some packet has both e <= e_a and
+      r <= r_a with probability 1 - (1 - a^2)^N ~ 1 - exp(-N a^2); a = sqrt(9/N)
+      makes the bound e_a + r_a fail with probability 1e-4.  e_a is the a-quantile
+      of the logged lateness over the packets the fit had (due by the scan's end,
+      within ``FIT_WINDOW`` packets; a loaded machine stalls the emulator too).  r_a
+      of the driver's own read path cannot be observed from outside; a probe of the
+      same path between two processes (``pty_delivery_latency``) stands for it,
+      with its median rather than a low quantile since the driver's reader is
+      busier than the probe's;
     * 0x84 only: the SDK's distance-dependent angle compensation moves a sample's decoded
       angle by up to its spread over the ranges sent; over omega that is time (the stamp
       centres it, the bound keeps the whole spread).
     """
-    late = truth["written"] - truth["due"]
-    floor = float(np.min(late))
+    scan_time = scan.scan_time
+    end = scan.stamp + scan_time
+    per = {0x81: 1, 0x82: 32, 0x84: 96, 0x85: 40}[answer_type]
+    fit = (truth["due"] <= end + 0.01) & (truth["due"] >= end - FIT_WINDOW * per * period)
+    late = (truth["written"] - truth["due"])[fit][per - 1::per]   # one per packet
+    assert late.size, "no logged packet before this scan"
+    alpha = min(1.0, math.sqrt(9.0 / late.size))
+    floor = float(np.quantile(late, alpha))
     spread = 0.0
     if answer_type == 0x84:
         seen = truth["range_m"][np.isfinite(truth["range_m"])]
         off = ultra_angle_offset_deg(np.round(seen * 4000.0))
         spread = float(off.max() - off.min()) * scan_time / 360.0
     terms = {"T": period, "emulator_floor": floor, "read_floor": read_floor, "compensation": spread,
-             "emulator_median_late": float(np.median(late))}
+             "emulator_min_late": float(np.min(late)), "emulator_median_late": float(np.median(late))}
     return period + floor + read_floor + spread, terms
 
 
@@ -231,14 +248,14 @@ def test_scans_match_emulator_truth(live: Callable[..., Live], model: str, mode:
     truth = truth_covering(lv, scans)
     period = pmode.us_per_sample * 1e-6
     assert len({s.size for s in scans}) == 1, f"N varies: {[s.size for s in scans]}"
-    tol_t, terms = time_tolerance(truth, period, pmode.answer_type, scans[0].scan_time, pty_delivery_latency()[1])
-    worst = 0.0
+    read_floor = pty_delivery_latency()[1]
+    worst, tol_max = 0.0, 0.0
     for scan in scans:
         assert scan.frame_id == "front"
         assert scan.angle_increment == pytest.approx(-2 * math.pi / scan.size, rel=1e-6)   # float32 field
         assert scan.time_increment == pytest.approx(scan.scan_time / scan.size, rel=1e-6)
-        err = check_against_truth(scan, truth, pmode.answer_type, tol_t)
-        worst = max(worst, float(np.max(np.abs(err))))
+        err, tol_t, terms = check_against_truth(scan, truth, pmode.answer_type, period, read_floor)
+        worst, tol_max = max(worst, float(np.max(np.abs(err)))), max(tol_max, tol_t)
     print(f"{model} {mode}: worst {worst * 1e6:.0f} us <= {tol_t * 1e6:.0f} us "
           + " ".join(f"{k} {v * 1e6:.0f}" for k, v in terms.items()))
     # Diagnostics over DDS: what the emulated device is, and a clean stream.
@@ -251,7 +268,7 @@ def test_scans_match_emulator_truth(live: Callable[..., Live], model: str, mode:
     assert d["checksum_failures"] == "0" and d["reconnects"] == "0"
     # The times of a whole turn pass the bound above, so the fitted period can be off by
     # at most tol_t over the samples of a turn: relative error <= tol_t / scan_time.
-    assert float(d["sample_rate_hz"]) == pytest.approx(1.0 / period, rel=tol_t / scans[0].scan_time + 1e-3)
+    assert float(d["sample_rate_hz"]) == pytest.approx(1.0 / period, rel=tol_max / scans[0].scan_time + 1e-3)
 
 
 def test_rpm_change_keeps_n_and_truth(live: Callable[..., Live]) -> None:
@@ -269,11 +286,11 @@ def test_rpm_change_keeps_n_and_truth(live: Callable[..., Live]) -> None:
     pmode = PROFILES["A2"].mode_named("Express")
     period = pmode.us_per_sample * 1e-6
     truth = truth_covering(lv, after)
-    tol_t, _ = time_tolerance(truth, period, pmode.answer_type, after[0].scan_time, pty_delivery_latency()[1])
+    read_floor = pty_delivery_latency()[1]
     for scan in after:
+        _, tol_t, _ = check_against_truth(scan, truth, pmode.answer_type, period, read_floor)
         # scan_time = 360 deg / omega, omega fitted over a turn whose times are within tol_t
         assert scan.scan_time == pytest.approx(60.0 / 480.0, rel=2 * tol_t / scan.scan_time)
-        check_against_truth(scan, truth, pmode.answer_type, tol_t)
 
 
 def test_sim_walk_scene_ranges_equal_truth(live: Callable[..., Live]) -> None:
@@ -285,10 +302,9 @@ def test_sim_walk_scene_ranges_equal_truth(live: Callable[..., Live]) -> None:
     scans = [scan_from_msg(m) for m in lv.listener.collect(4)]
     truth = truth_covering(lv, scans)
     pmode = PROFILES["S2"].mode_named("DenseBoost")
-    tol_t, _ = time_tolerance(truth, pmode.us_per_sample * 1e-6, pmode.answer_type, scans[0].scan_time,
-                              pty_delivery_latency()[1])
+    read_floor = pty_delivery_latency()[1]
     for scan in scans:
-        check_against_truth(scan, truth, pmode.answer_type, tol_t)
+        check_against_truth(scan, truth, pmode.answer_type, pmode.us_per_sample * 1e-6, read_floor)
     # the scene is the walk, not a static room: the legs' ranges change between turns
     sel = np.isfinite(scans[0].ranges) & np.isfinite(scans[-1].ranges)
     assert np.max(np.abs(scans[0].ranges[sel] - scans[-1].ranges[sel])) > 0.02

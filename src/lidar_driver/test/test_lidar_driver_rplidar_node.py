@@ -116,8 +116,8 @@ def test_motor_services_and_stop_on_shutdown(rig: Callable[..., Rig]) -> None:
     assert len(r.scans) <= n + 1
     r.call("start_motor")
     r.collect(2)
-    r.node._supervisor.shutdown()
-    assert r.device.rpm == 0 and r.device.mode is None
+    r.node._supervisor.shutdown()   # wrote STOP and PWM/RPM 0; the emulator thread handles them when it runs
+    assert r.spin_until(lambda: r.device.rpm == 0 and r.device.mode is None, 3.0)
 
 
 def test_bad_parameters_rejected_with_reason(ros_context: object) -> None:

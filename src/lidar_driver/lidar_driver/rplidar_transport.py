@@ -33,6 +33,10 @@ PROCESS_PERIOD = 0.01  # s: reads are stamped one by one, decoded together at mo
 PROBE_TIMEOUT = 0.15   # s for one GET_INFO while auto-detecting the baud rate (answer: 27 B, < 3 ms)
 
 
+NATIVE_RATES_TEXT = "A1/A2 115200, A3 256000, C1 460800, S2/S3 1000000"
+WARN_EVERY = 10.0      # s between repeated warnings about the same connection failure
+
+
 class DeviceError(RuntimeError):
     """The device did not answer as the protocol says (timeout, bad answer)."""
 
@@ -214,6 +218,7 @@ class RplidarSupervisor:
         self._lock = threading.Lock()
         self._motor_request: bool | None = None
         self._counted = (0, 0)
+        self._last_warning = ("", 0.0)
         self._thread = threading.Thread(target=self._run, name="rplidar-reader", daemon=True)
 
     def start(self) -> None:
@@ -248,13 +253,22 @@ class RplidarSupervisor:
                     self.log("warn", f"lost the device: {exc}; reconnecting")
                     self.status.reconnects += 1
                 else:
-                    self.log("debug", f"connect failed: {exc}")
+                    self._warn_connect(str(exc))
             finally:
                 self.status.connected = False
                 self._close()
             if not self._stop.is_set():
                 self._stop.wait(backoff)
                 backoff = min(2 * backoff, self.config.backoff_max)
+
+    def _warn_connect(self, error: str) -> None:
+        """A failed connection attempt: warned when new, then every WARN_EVERY s (it keeps retrying)."""
+        now = time.monotonic()
+        if error != self._last_warning[0] or now - self._last_warning[1] >= WARN_EVERY:
+            self.log("warn", f"cannot start the device: {error}; retrying")
+            self._last_warning = (error, now)
+        else:
+            self.log("debug", f"connect failed: {error}")
 
     def _open(self, baud: int) -> serial.SerialBase:
         url = self.config.port
@@ -268,7 +282,12 @@ class RplidarSupervisor:
         if self.config.baudrate:
             client = self._client_at(self.config.baudrate)
             client.stop()
-            return client, client.info()
+            try:
+                return client, client.info()
+            except DeviceError as exc:
+                raise DeviceError(f"no RPLIDAR answer at serial_baudrate={self.config.baudrate} on "
+                                  f"{self.config.port} ({exc}); native rates: {NATIVE_RATES_TEXT}; "
+                                  f"serial_baudrate:=0 auto-detects") from exc
         for baud in KNOWN_BAUDRATES:
             client = self._client_at(baud)
             try:

@@ -21,6 +21,7 @@ from lidar_driver.rplidar_device import EmulatedDevice, room_scene
 from lidar_driver.rplidar_emulator import PtyEmulator
 from lidar_driver.rplidar_models import PROFILES
 from lidar_driver.rplidar_node import RplidarNode
+from lidar_driver.rplidar_protocol import Command
 
 pytestmark = pytest.mark.ros
 SCENE = room_scene()
@@ -131,3 +132,50 @@ def test_unknown_mode_falls_back_to_typical(rig: Callable[..., Rig]) -> None:
     r = rig("A1", scan_mode="NoSuchMode")
     r.collect(1)
     assert r.node._supervisor.status.mode.name == "Sensitivity"
+
+
+def _diag_values(r: Rig) -> dict[str, str] | None:
+    for msg in r.diag[::-1]:
+        for st in msg.status:
+            level = int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level)
+            return {**{kv.key: kv.value for kv in st.values}, "level": str(level), "message": st.message}
+    return None
+
+
+def test_legacy_firmware_starts_legacy_express(rig: Callable[..., Rig]) -> None:
+    """Firmware 1.20 (no GET_LIDAR_CONF): modes from GET_SAMPLERATE, EXPRESS with
+    working mode 0 -> the device streams legacy 0x82 capsules, and they decode."""
+    r = rig("A2-legacy", scan_mode="Express", diagnostics_period=0.2)
+    scans = r.collect(2)
+    st = r.node._supervisor.status
+    assert st.mode.name == "Express" and st.mode.answer_type == 0x82
+    assert r.device.mode is not None and r.device.mode.answer_type == 0x82   # what the device really streams
+    assert Command.GET_SAMPLERATE in r.device.requests and Command.EXPRESS_SCAN in r.device.requests
+    # 250 us/sample (GET_SAMPLERATE's express figure) at 600 rpm: 400 samples a turn, grid 97 % of them
+    assert len(scans[-1].ranges) == int(0.97 * 400) // 8 * 8
+    assert r.spin_until(lambda: (_diag_values(r) or {}).get("scan_mode") == "Express", 3.0)
+
+
+@pytest.mark.parametrize("model", ["A3", "S2"])
+def test_baud_autodetect_finds_native_rate(rig: Callable[..., Rig], model: str) -> None:
+    """The strict-baud emulator answers only at the model's rate; serial_baudrate 0
+    tries the known rates from 115200 up and settles on the model's."""
+    r = rig(model)
+    r.collect(1)
+    assert r.node._supervisor.status.baudrate == PROFILES[model].baudrate
+    assert r.emu.misbaud_bytes > 0          # the probes at the wrong rates reached it as garbage
+
+
+def test_wrong_fixed_baud_is_diagnosed_and_retried(rig: Callable[..., Rig]) -> None:
+    """An A1 (115200) opened at a fixed 256000: no answer; the node stays up, says why
+    on /diagnostics, and keeps trying (each attempt reaches the device as garbage)."""
+    r = rig("A1", serial_baudrate=256000, diagnostics_period=0.2)
+    assert r.spin_until(lambda: "baud" in (_diag_values(r) or {}).get("message", ""), 8.0), _diag_values(r)
+    d = _diag_values(r)
+    assert d["level"] == "2"                # ERROR
+    assert "serial_baudrate=256000" in d["message"] and "auto-detect" in d["message"], d["message"]
+    assert d["baudrate"] == "256000" and d["model"] == ""
+    seen = r.emu.misbaud_bytes
+    assert seen > 0
+    assert r.spin_until(lambda: r.emu.misbaud_bytes > seen, 5.0)   # retried
+    assert r.node._supervisor._thread.is_alive() and not r.scans

@@ -85,7 +85,9 @@ def test_faults_node_survives_and_reconnects(rig: Callable[..., Rig]) -> None:
     r.emu.corrupt(4)
     r.collect(5)
     st = r.node._supervisor.status
-    assert st.checksum_failures >= 1 and st.discarded_bytes >= 512
+    # 4 capsules sent with a broken checksum: each is counted; 512 garbage bytes discarded
+    assert st.checksum_failures >= 4 and st.discarded_bytes >= 512
+    assert r.spin_until(lambda: int((_diag_values(r) or {}).get("checksum_failures", 0)) >= 4, 3.0)
     r.emu.stall(1.2)                       # silent device: watchdog -> reconnect
     assert r.spin_until(lambda: st.reconnects >= 1, 5.0)
     r.collect(3)
@@ -101,8 +103,10 @@ def test_faults_node_survives_and_reconnects(rig: Callable[..., Rig]) -> None:
     print(f"reconnect: first scan {reconnect:.3f} s after replug")
     assert reconnect < 5.0                  # functional bound; the measured figure is reported
     r.collect(3)
-    assert r.spin_until(lambda: any(
-        kv.key == "reconnects" and int(kv.value) >= 2 for d in r.diag for s in d.status for kv in s.values), 3.0)
+    # /diagnostics over DDS: the stall (a reconnect, and another if the device still
+    # stays silent after the restart) and the unplug; the count equals the driver's
+    assert r.spin_until(lambda: (_diag_values(r) or {}).get("reconnects") == str(st.reconnects), 3.0)
+    assert st.reconnects >= 2 and int(_diag_values(r)["checksum_failures"]) >= 4
 
 
 def test_motor_services_and_stop_on_shutdown(rig: Callable[..., Rig]) -> None:

@@ -308,3 +308,21 @@ def test_sim_walk_scene_ranges_equal_truth(live: Callable[..., Live]) -> None:
     # the scene is the walk, not a static room: the legs' ranges change between turns
     sel = np.isfinite(scans[0].ranges) & np.isfinite(scans[-1].ranges)
     assert np.max(np.abs(scans[0].ranges[sel] - scans[-1].ranges[sel])) > 0.02
+
+
+@pytest.mark.parametrize("model,motor_command", [("A2", "0xF0"), ("S2", "0xA8")])
+def test_sigint_exits_clean_with_scan_and_motor_stopped(live: Callable[..., Live], model: str,
+                                                        motor_command: str) -> None:
+    """Ctrl-C on the node process: exit code 0, and the device saw STOP and motor
+    off (PWM 0 on an A2's accessory board, RPM 0 on an S2) after its last scan start."""
+    lv = live(model)
+    lv.listener.collect(2)
+    before = lv.emu.status()
+    assert before["spinning"] and before["mode"] is not None
+    code = lv.node.stop()
+    assert code == 0, lv.node.log[-2000:]
+    after = lv.emu.status()
+    assert after["mode"] is None and after["rpm"] == 0 and not after["spinning"], after
+    req = after["requests"]
+    last_start = max(i for i, c in enumerate(req) if c in ("0x20", "0x82"))
+    assert "0x25" in req[last_start:] and motor_command in req[last_start:], req[last_start:]

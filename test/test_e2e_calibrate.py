@@ -1,7 +1,8 @@
 """Calibrate in one command, then measure with the result: a simulated triangle
 calibration session (sim_record --kind calib) -> calibrate_bag -> extrinsics.yaml
 -> gait_offline --params <config> --params extrinsics.yaml on the shipped
-triangle walk (same sensor poses, the preset's).  The config the user starts
+triangle walk (same sensor poses, the preset's), and the live graph
+(gait_graph <config> --params extrinsics.yaml --source replay:<walk>).  The config the user starts
 from has wrong extrinsics (a rough tape measure: 0.2-0.3 m, 0.2-0.3 rad off);
 the calibration must replace them.
 
@@ -32,12 +33,12 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from e2e_support import SHIPPED, TRIANGLE, finite, pair_steps  # noqa: E402
+from e2e_support import SHIPPED, TRIANGLE, finite, fresh_domain, pair_steps, run_live  # noqa: E402
 from lidar_driver.sim_truth import GroundTruth, relative_pose  # noqa: E402
 from live_graph import lib_exe  # noqa: E402
 from multi_calib.calib_io import read_extrinsics_yaml  # noqa: E402
 
-pytestmark = [pytest.mark.slow]
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 ROUGH = {"lidar1": [0.0, 0.0, 0.0], "lidar2": [2.4, 3.2, -2.0], "lidar3": [2.8, -2.8, 2.4]}
 POSITION_TOL = 0.002
@@ -59,12 +60,15 @@ def offline_steps(params: list[Path], out: Path) -> list[dict]:
         return [{k: (v if k == "side" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
-def truth_problems(steps: list[dict]) -> list[str]:
-    """What keeps ``steps`` from matching the shipped walk's truth (empty: they match)."""
+def truth_problems(steps: list[dict], live: bool = False) -> list[str]:
+    """What keeps ``steps`` from matching the shipped walk's truth (empty: they match).
+    ``live``: the gait-initiation contact may be missing (test_e2e_replay's KNOWN BUG)."""
     truth = GroundTruth.load(SHIPPED)
     by_t = {round(s["t"], 9): s for s in truth.steps}
     true = [{**c, **by_t.get(round(c["t"], 9), {"step_length": math.nan})} for c in truth.contacts]
     pairs = pair_steps(true, steps, MATCH_DT)
+    if live and len(pairs) == len(true) - 1 and not pair_steps(true[:1], steps, MATCH_DT):
+        true = true[1:]
     problems = []
     if len(pairs) != len(true):
         problems.append(f"found {len(pairs)} of {len(true)} true contacts")
@@ -112,3 +116,12 @@ def test_steps_with_the_calibration_match_truth(calibrated, tmp_path):
     assert truth_problems(offline_steps([rough], tmp_path / "rough")), \
         "the rough extrinsics already match truth: this test would not see a bad calibration"
     assert truth_problems(offline_steps([rough, extrinsics], tmp_path / "calibrated")) == []
+
+
+def test_live_graph_takes_the_calibration(calibrated, tmp_path, monkeypatch):
+    """gait_graph <rough config> --params extrinsics.yaml: the live graph measures with the calibration."""
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rough, extrinsics = calibrated
+    run = run_live(rough, f"replay:{SHIPPED}", ["--params", str(extrinsics)], tmp_path / "graph.log")
+    assert truth_problems(run.steps, live=True) == []

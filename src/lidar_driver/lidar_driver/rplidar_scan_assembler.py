@@ -34,6 +34,15 @@ from lidar_driver.scan import Scan
 
 AUTO_GRID = -1
 NATIVE = 0
+SPEED_MARGIN = 0.97          # bins 3 % wider than the first turn's sample step: motor speed jitter
+ANGLE_QUANTUM_DEG = 1 / 64   # decoded angles truncate to q6, so gaps between samples reach step + 1/64 deg
+
+
+def auto_grid(samples_per_turn: int) -> int:
+    """Bins per turn (a multiple of 8) for a turn of this many samples: each bin wider
+    than the largest gap between decoded sample angles, so every bin gets a sample."""
+    step = 360.0 / samples_per_turn
+    return max(16, int(360.0 / (step / SPEED_MARGIN + ANGLE_QUANTUM_DEG)) // 8 * 8)
 
 
 @dataclass
@@ -157,7 +166,7 @@ class ScanAssembler:
         ranges = turn.distances_m()
         intens = (turn.quality >> 2).astype(np.float32)
         if self.grid is None and self.config.samples_per_scan == AUTO_GRID:
-            self.grid = max(16, int(0.97 * n) // 8 * 8)   # 3 % below the raw count: every bin gets a sample despite speed jitter
+            self.grid = auto_grid(n)
         cfg = self.config
         sign = 1.0 if cfg.inverted else -1.0
         if self.grid is None:   # native: raw samples in acquisition order

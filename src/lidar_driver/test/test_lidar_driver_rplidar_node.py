@@ -155,8 +155,9 @@ def test_legacy_firmware_starts_legacy_express(rig: Callable[..., Rig]) -> None:
     assert st.mode.name == "Express" and st.mode.answer_type == 0x82
     assert r.device.mode is not None and r.device.mode.answer_type == 0x82   # what the device really streams
     assert Command.GET_SAMPLERATE in r.device.requests and Command.EXPRESS_SCAN in r.device.requests
-    # 250 us/sample (GET_SAMPLERATE's express figure) at 600 rpm: 400 samples a turn, grid 97 % of them
-    assert len(scans[-1].ranges) == int(0.97 * 400) // 8 * 8
+    # 250 us/sample (GET_SAMPLERATE's express figure) at 600 rpm: 400 samples a turn,
+    # bins 0.9 deg / 0.97 + 1/64 deg wide -> 380 -> 376 (a multiple of 8)
+    assert len(scans[-1].ranges) == 376
     assert r.spin_until(lambda: (_diag_values(r) or {}).get("scan_mode") == "Express", 3.0)
 
 

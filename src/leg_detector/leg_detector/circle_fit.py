@@ -103,6 +103,28 @@ class Segments:
         return np.logical_or.reduceat(flags, self.starts)
 
 
+class _WorkingSet:
+    """The clusters still iterating, with their rows gathered: converged or
+    failed clusters leave it, so each iteration costs only what is left."""
+
+    def __init__(self, seg: Segments, *rows: np.ndarray) -> None:
+        self.clusters = np.arange(seg.size)
+        self.seg, self.rows, self.owner = seg, list(rows), seg.owner()
+
+    def keep(self, still: np.ndarray) -> bool:
+        """Drop the clusters where ``still`` (over the working set) is False; False when none is left."""
+        if still.all():
+            return True
+        if not still.any():
+            return False
+        mask = np.repeat(still, self.seg.counts)
+        self.rows = [r[mask] for r in self.rows]
+        self.clusters = self.clusters[still]
+        self.seg = Segments.of_counts(self.seg.counts[still])
+        self.owner = self.seg.owner()
+        return True
+
+
 @dataclass(frozen=True)
 class CircleFits:
     """Fits of a batch of clusters, arrays over clusters; ``ok`` False where the
@@ -217,27 +239,27 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
     owner = seg.owner()
     centres = (initial_centres(points, seg, radius, origin) if initial is None
                else np.array(initial, dtype=np.float64).reshape(m, 2))
-    active = np.ones(m, dtype=bool)
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
     cov = np.full((m, 2, 2), np.nan)
     chi2 = np.full(m, np.nan)
+    work = _WorkingSet(seg, points, point_covs)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for it in range(1, max_iterations + 1):
-            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
+            j = work.clusters
+            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg, centres[j],
                                                                    radius, radius_var)
             inv, good = _inverse_2x2(info[:, 0], info[:, 1], info[:, 2])
             step = np.einsum("mij,mj->mi", inv, rhs)
-            fails = active & ~(fine & good & np.all(np.isfinite(step), axis=1))
-            ok &= ~fails
-            active &= ~fails
-            iterations[active] = it
-            cov[active], chi2[active] = inv[active], c2[active]
-            centres[active] += step[active]
-            done = active & (np.hypot(step[:, 0], step[:, 1]) < gamma)
-            converged |= done
-            active &= ~done
-            if not active.any():
+            alive = fine & good & np.all(np.isfinite(step), axis=1)
+            ok[j[~alive]] = False
+            jj = j[alive]
+            iterations[jj] = it
+            cov[jj], chi2[jj] = inv[alive], c2[alive]
+            centres[jj] += step[alive]
+            done = alive & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            converged[j[done]] = True
+            if not work.keep(alive & ~done):
                 break
         info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
                                                              radius, radius_var)
@@ -298,29 +320,29 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
                         ok, empty)
     owner = seg.owner()
     centres = initial_centres(points, seg, radius, origin)
-    active = np.ones(m, dtype=bool)
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
     jtj = np.zeros((m, 3))
+    work = _WorkingSet(seg, points)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for it in range(1, max_iterations + 1):
-            diff = points - centres[owner]
+            j = work.clusters
+            diff = work.rows[0] - centres[j][work.owner]
             f = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] - radius * radius
-            s = seg.sums(np.column_stack((diff[:, 0] * diff[:, 0], diff[:, 0] * diff[:, 1],
-                                          diff[:, 1] * diff[:, 1], diff * f[:, None])))
+            s = work.seg.sums(np.column_stack((diff[:, 0] * diff[:, 0], diff[:, 0] * diff[:, 1],
+                                               diff[:, 1] * diff[:, 1], diff * f[:, None])))
             normal = 4.0 * s[:, :3]                      # J^T J with J = -2 diff
             inv, good = _inverse_2x2(normal[:, 0], normal[:, 1], normal[:, 2])
             step = np.einsum("mij,mj->mi", inv, 2.0 * s[:, 3:5])   # -(J^T J)^-1 J^T f
-            fails = active & ~(good & np.all(np.isfinite(step), axis=1))
-            ok &= ~fails
-            active &= ~fails
-            iterations[active] = it
-            jtj[active] = normal[active]
-            centres[active] += step[active]
-            done = active & (np.hypot(step[:, 0], step[:, 1]) < gamma)
-            converged |= done
-            active &= ~done
-            if not active.any():
+            alive = good & np.all(np.isfinite(step), axis=1)
+            ok[j[~alive]] = False
+            jj = j[alive]
+            iterations[jj] = it
+            jtj[jj] = normal[alive]
+            centres[jj] += step[alive]
+            done = alive & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            converged[j[done]] = True
+            if not work.keep(alive & ~done):
                 break
         diff = points - centres[owner]
         dist = np.hypot(diff[:, 0], diff[:, 1])

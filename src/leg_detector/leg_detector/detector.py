@@ -210,7 +210,7 @@ class LegDetector:
             return out
         rows = clusters.rows
         xy = pts.xy[rows]
-        fits = fit_clusters(xy, pts.covariances[rows], clusters.counts, cfg)
+        fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
         keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
         keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
         kept = np.flatnonzero(keep)

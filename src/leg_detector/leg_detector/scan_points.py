@@ -6,6 +6,7 @@ original sample index is kept so that neighbours in the turn stay neighbours.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,8 +47,9 @@ class ScanPoints:
 
 def scan_is_usable(scan: Scan) -> str | None:
     """None when the scan's metadata allow points and times, else the reason."""
-    for name in ("angle_min", "angle_increment", "time_increment", "stamp"):
-        if not np.isfinite(getattr(scan, name)):
+    for name, value in (("angle_min", scan.angle_min), ("angle_increment", scan.angle_increment),
+                        ("time_increment", scan.time_increment), ("stamp", scan.stamp)):
+        if not math.isfinite(value):
             return f"{name} is not finite"
     if scan.angle_increment == 0.0:
         return "angle_increment is 0"
@@ -59,7 +61,8 @@ def scan_is_usable(scan: Scan) -> str | None:
 @dataclass(frozen=True)
 class PointBatch:
     """The valid samples of several scans of one sensor, scan after scan, each
-    scan's in acquisition order; per-point arrays as in ScanPoints."""
+    scan's in acquisition order; per-point arrays as in ScanPoints, except the
+    covariances (eq. 4), computed only for the points that need them."""
 
     sensor: str
     scan: np.ndarray
@@ -69,13 +72,21 @@ class PointBatch:
     angles: np.ndarray
     times: np.ndarray
     xy: np.ndarray
-    covariances: np.ndarray
+    noise: NoiseModel
     angle_step: np.ndarray
     """(S,) |angle_increment| of each scan (rad)."""
     full_turn: np.ndarray
     """(S,) whether each scan covers 360 deg."""
     scan_size: np.ndarray
     """(S,) sample count of each scan."""
+    known_covariances: np.ndarray | None = None
+    """(n, 2, 2) when given with the points (from ScanPoints)."""
+
+    def covariances(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows), 2, 2) covariances of the points at ``rows`` (eq. 4)."""
+        if self.known_covariances is not None:
+            return self.known_covariances[rows]
+        return self.noise.point_covariances(self.ranges[rows], self.angles[rows])
 
     @property
     def size(self) -> int:
@@ -86,22 +97,23 @@ class PointBatch:
         return int(self.scan_size.shape[0])
 
     def subset(self, sel: np.ndarray) -> "PointBatch":
+        known = None if self.known_covariances is None else self.known_covariances[sel]
         return PointBatch(self.sensor, self.scan[sel], self.indices[sel], self.ranges[sel], self.angles[sel],
-                          self.times[sel], self.xy[sel], self.covariances[sel], self.angle_step,
-                          self.full_turn, self.scan_size)
+                          self.times[sel], self.xy[sel], self.noise, self.angle_step,
+                          self.full_turn, self.scan_size, known)
 
     def scan_points(self, rows: np.ndarray) -> ScanPoints:
         """The points at ``rows`` (all of one scan) as ScanPoints."""
         s = int(self.scan[rows[0]]) if len(rows) else 0
         return ScanPoints(self.sensor, self.indices[rows], self.ranges[rows], self.angles[rows], self.times[rows],
-                          self.xy[rows], self.covariances[rows], float(self.angle_step[s]),
+                          self.xy[rows], self.covariances(rows), float(self.angle_step[s]),
                           bool(self.full_turn[s]))
 
     @classmethod
     def of_scan_points(cls, pts: ScanPoints, scan_size: int) -> "PointBatch":
         return cls(pts.sensor, np.zeros(pts.size, dtype=np.intp), pts.indices, pts.ranges, pts.angles, pts.times,
-                   pts.xy, pts.covariances, np.array([pts.angle_step]), np.array([pts.full_turn]),
-                   np.array([scan_size]))
+                   pts.xy, NoiseModel(), np.array([pts.angle_step]), np.array([pts.full_turn]),
+                   np.array([scan_size]), pts.covariances)
 
 
 def _scan_field(scans: list[Scan], name: str) -> np.ndarray:
@@ -109,8 +121,9 @@ def _scan_field(scans: list[Scan], name: str) -> np.ndarray:
 
 
 def batch_points(scans: list[Scan], noise: NoiseModel) -> PointBatch:
-    """Valid points of every scan (of one sensor) with times and covariances
-    (eq. 1-4), all scans at once as an (S, n) array; an unusable scan has none."""
+    """Valid points of every scan (of one sensor) with times (and, on demand,
+    covariances, eq. 1-4), all scans at once as an (S, n) array; an unusable
+    scan has none."""
     usable = np.array([scan_is_usable(s) is None for s in scans], dtype=bool)
     sizes = np.array([s.size for s in scans], dtype=np.intp)
     width = int(sizes.max()) if len(scans) else 0
@@ -134,7 +147,7 @@ def batch_points(scans: list[Scan], noise: NoiseModel) -> PointBatch:
     step = np.where(usable, np.abs(a_inc), 0.0)
     full = usable & (sizes > 1) & (sizes * step >= 2.0 * np.pi - 1.5 * step)
     sensor = scans[0].frame_id if scans else ""
-    return PointBatch(sensor, which, idx, r, a, t, xy, noise.point_covariances(r, a), step, full, sizes)
+    return PointBatch(sensor, which, idx, r, a, t, xy, noise, step, full, sizes)
 
 
 def scan_points(scan: Scan, noise: NoiseModel) -> ScanPoints:

@@ -77,15 +77,22 @@ class SideParams:
         return None
 
 
+Point = tuple[float, float]
+
+
 @dataclass
 class _Track:
-    pos: np.ndarray
+    xy: Point
     t: float
-    vel: np.ndarray
+    v: Point
 
-    def __post_init__(self) -> None:
-        self.xy = (float(self.pos[0]), float(self.pos[1]))
-        self.v = (float(self.vel[0]), float(self.vel[1]))
+    @property
+    def pos(self) -> np.ndarray:
+        return np.array(self.xy)
+
+
+def _dist(a: Point, b: Point) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
 def _sigmoid(x: float) -> float:
@@ -121,7 +128,7 @@ class SideClassifier:
         self._moving = False
         self._confirmed = False
         """The tracked pair has walked once: a person, not two pieces of furniture."""
-        self._history: list[tuple[float, np.ndarray]] = []
+        self._history: list[tuple[float, list[Point]]] = []
 
     @property
     def direction(self) -> np.ndarray | None:
@@ -138,7 +145,7 @@ class SideClassifier:
         the confidence reaches ``min_confidence``, else 'unknown'.  Other
         candidates (clutter) get ('unknown', 0.0, None).
         """
-        centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+        centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
         out: list[tuple[str, float, str | None]] = [("unknown", 0.0, None)] * len(centres)
         self._expire(t)
         chosen = self._select(centres, t)
@@ -146,7 +153,8 @@ class SideClassifier:
             return out
         ids, p_assoc = self._associate(centres, chosen, t)
         g = self._geometry_llr(centres, chosen, ids, t)
-        self._belief = float(np.clip(self._belief + g, -self.params.belief_limit, self.params.belief_limit))
+        lim = self.params.belief_limit
+        self._belief = min(max(self._belief + g, -lim), lim)
         p_a_left = _sigmoid(self._belief)
         for k, ident in zip(chosen, ids):
             p_left = p_a_left if ident == 0 else 1.0 - p_a_left
@@ -157,37 +165,33 @@ class SideClassifier:
             self._update_track(ident, centres[k], t)
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
-            self._add_midpoint(t, ((float(a[0]) + float(b[0])) / 2.0, (float(a[1]) + float(b[1])) / 2.0))
+            self._add_midpoint(t, ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0))
         return out
 
     # -- steps ---------------------------------------------------------------
-    def _update_track(self, ident: int, x: np.ndarray, t: float) -> None:
+    def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]
-        vel = np.zeros(2)
+        vel = (0.0, 0.0)
         if old is not None and 0.0 < t - old.t <= 0.25:
-            vel = (x - old.pos) / (t - old.t)
-        self._tracks[ident] = _Track(x.copy(), t, vel)
+            vel = ((x[0] - old.xy[0]) / (t - old.t), (x[1] - old.xy[1]) / (t - old.t))
+        self._tracks[ident] = _Track(x, t, vel)
 
-    def _person_static(self, c: np.ndarray, static: np.ndarray) -> bool:
+    def _person_static(self, c: list[Point], static: list[bool]) -> bool:
         """Both tracked legs sit on static candidates while another, moving pair exists."""
-        on_static = [bool(np.any(static & (np.hypot(*(c - tr.pos).T) < 0.03)))
+        on_static = [any(st and _dist(x, tr.xy) < 0.03 for x, st in zip(c, static))
                      for tr in self._tracks if tr is not None]
-        moving = np.flatnonzero(~static)
-        return all(on_static) and len(moving) >= 2
+        return all(on_static) and static.count(False) >= 2
 
-    def _static(self, c: np.ndarray, t: float) -> np.ndarray:
+    def _static(self, c: list[Point], t: float) -> list[bool]:
         """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
         such as a chair leg, never used to start a person."""
-        self._history.append((t, c.copy()))
+        self._history.append((t, c))
         while self._history and t - self._history[0][0] > self.params.static_time + 0.5:
             self._history.pop(0)
-        old = [h for ht, h in self._history if t - ht >= self.params.static_time]
-        if not old or not len(c):
-            return np.zeros(len(c), dtype=bool)
-        past = old[-1]
-        if not len(past):
-            return np.zeros(len(c), dtype=bool)
-        return np.min(np.hypot(*(c[:, None, :] - past[None, :, :]).transpose(2, 0, 1)), axis=1) < 0.03
+        past = next((h for ht, h in reversed(self._history) if t - ht >= self.params.static_time), None)
+        if not past or not c:
+            return [False] * len(c)
+        return [min(_dist(x, y) for y in past) < 0.03 for x in c]
 
     def _expire(self, t: float) -> None:
         p = self.params
@@ -205,66 +209,63 @@ class SideClassifier:
         return min(self.params.gate + self.params.max_leg_speed * max(t - tr.t, 0.0),
                    self.params.max_leg_separation)
 
-    def _select(self, c: np.ndarray, t: float) -> list[int]:
+    def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
         alive = [tr for tr in self._tracks if tr is not None]
         static = self._static(c, t)
         if alive and not self._moving and self._person_static(c, static):
             self.reset()                      # it was clutter all along
-            self._history = [(t, c.copy())]
+            self._history = [(t, c)]
             alive = []
-        if not alive:
-            if len(c) < 2:
-                return []
-            d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1))
-            d[np.tril_indices(len(c))] = np.inf
-            d[static, :] = np.inf
-            d[:, static] = np.inf
-            i, j = np.unravel_index(np.argmin(d), d.shape)
-            return [int(i), int(j)] if d[i, j] <= p.max_leg_separation else []
-        near = np.zeros(len(c), dtype=bool)
-        score = np.full(len(c), np.inf)
+        if not alive:                         # the closest pair of moving candidates
+            best, pair = math.inf, []
+            for i in range(len(c)):
+                for j in range(i + 1, len(c)):
+                    if not (static[i] or static[j]):
+                        d = _dist(c[i], c[j])
+                        if d < best:
+                            best, pair = d, [i, j]
+            return pair if best <= p.max_leg_separation else []
+        near = [False] * len(c)
+        score = [math.inf] * len(c)
         for tr in alive:
-            dist = np.hypot(*(c - tr.pos).T)
-            near |= dist <= self._gate(tr, t)
-            score = np.minimum(score, dist)
-        if len(alive) == 1:  # re-acquire the lost leg within one leg separation
-            dist = np.hypot(*(c - alive[0].pos).T)
-            near |= dist <= p.max_leg_separation
-        idx = np.flatnonzero(near)
-        return [int(i) for i in idx[np.argsort(score[idx])][:2]]
+            gate = self._gate(tr, t)
+            for i, x in enumerate(c):
+                d = _dist(x, tr.xy)
+                near[i] = near[i] or d <= gate or (len(alive) == 1 and d <= p.max_leg_separation)
+                score[i] = min(score[i], d)
+        idx = [i for i in range(len(c)) if near[i]]
+        return sorted(idx, key=lambda i: score[i])[:2]
 
-    def _continuity_cost(self, x: np.ndarray, ident: int, t: float) -> float:
+    def _continuity_cost(self, x: Point, ident: int, t: float) -> float:
         tr = self._tracks[ident]
         if tr is None:
             return 0.0
         dt = max(t - tr.t, 0.0)
         sigma = 0.02 + self.params.leg_speed * dt
-        dx, dy = float(x[0]) - tr.xy[0], float(x[1]) - tr.xy[1]
+        dx, dy = x[0] - tr.xy[0], x[1] - tr.xy[1]
         still = dx * dx + dy * dy                          # stance: the leg stays
         mx, my = dx - tr.v[0] * dt, dy - tr.v[1] * dt      # swing: it keeps going
         return min(still, mx * mx + my * my) / (sigma * sigma)
 
-    def _associate(self, c: np.ndarray, chosen: list[int], t: float) -> tuple[list[int], float]:
+    def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[list[int], float]:
         """Identities for the chosen candidates and the probability the association is right."""
         if self._tracks[0] is None and self._tracks[1] is None:
             return [0, 1][:len(chosen)], 1.0
         hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
-        llr = np.zeros(2)
         g_a_left = self._geometry_llr(c, chosen, hyps[0], t)
-        for h, ids in enumerate(hyps):
-            llr[h] = -0.5 * sum(self._continuity_cost(c[k], i, t) for k, i in zip(chosen, ids))
+        llr = [-0.5 * sum(self._continuity_cost(c[k], i, t) for k, i in zip(chosen, ids)) for ids in hyps]
         # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
         b = _sigmoid(self._belief)
         g = _sigmoid(g_a_left)
         like0 = b * g + (1 - b) * (1 - g)
         like1 = (1 - b) * g + b * (1 - g)
-        llr += np.log([max(like0, 1e-12), max(like1, 1e-12)])
-        best = int(np.argmax(llr))
-        return hyps[best], _sigmoid(float(llr[best] - llr[1 - best]))
+        llr = [llr[0] + math.log(max(like0, 1e-12)), llr[1] + math.log(max(like1, 1e-12))]
+        best = 0 if llr[0] >= llr[1] else 1
+        return hyps[best], _sigmoid(llr[best] - llr[1 - best])
 
-    def _geometry_llr(self, c: np.ndarray, chosen: list[int], ids: list[int], t: float) -> float:
+    def _geometry_llr(self, c: list[Point], chosen: list[int], ids: list[int], t: float) -> float:
         """Log-likelihood ratio that identity A is the left leg, from this scan's
         geometry; none while the direction is stale (no midpoint for progression_window)."""
         d = self._direction
@@ -276,7 +277,7 @@ class SideClassifier:
         if len(chosen) == 2:
             a = c[chosen[ids.index(0)]]
             b = c[chosen[ids.index(1)]]
-            ab = (float(a[0]) - float(b[0]), float(a[1]) - float(b[1]))
+            ab = (a[0] - b[0], a[1] - b[1])
             delta = _cross(d, ab)                 # +w if A is left
             along = d[0] * ab[0] + d[1] * ab[1]
             var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
@@ -285,7 +286,7 @@ class SideClassifier:
             return 0.0
         x = c[chosen[0]]
         centre = _mean_xy(self._mid_p)
-        xc = (float(x[0]) - centre[0], float(x[1]) - centre[1])
+        xc = (x[0] - centre[0], x[1] - centre[1])
         y = _cross(d, xc)                         # +w/2 if x is left
         along = d[0] * xc[0] + d[1] * xc[1]
         var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2

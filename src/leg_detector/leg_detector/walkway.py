@@ -31,6 +31,12 @@ def inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(polygon) < 3:
         return np.ones(len(pts), dtype=bool)
+    lo, hi = polygon.min(axis=0), polygon.max(axis=0)
+    in_box = np.all((pts >= lo) & (pts <= hi), axis=1)   # outside the bounding box = outside
+    if not in_box.all():
+        out = np.zeros(len(pts), dtype=bool)
+        out[in_box] = inside_polygon(pts[in_box], polygon)
+        return out
     x, y = pts[:, 0:1], pts[:, 1:2]
     x0, y0 = polygon[:, 0], polygon[:, 1]
     x1, y1 = np.roll(x0, -1), np.roll(y0, -1)

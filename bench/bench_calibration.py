@@ -15,8 +15,10 @@ Run: python bench/bench_calibration.py [--seeds 12] [--skip-dense]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -24,7 +26,7 @@ from leg_detector.noise_model import NoiseModel
 from lidar_driver.sim_scene import Cylinder, Scenario, SensorSpec, preset
 from multi_calib.accuracy import geometry_errors, pose_errors
 from multi_calib.calibration import calibrate
-from multi_calib.joint_gls import StackedPoints, gls_step, linearise
+from multi_calib.joint_gls import DEFAULT_RADIUS_VAR, StackedPoints, gls_step, linearise
 from multi_calib.joint_gls_dense import dense_step
 from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, SimCapture, capture_preset, capture_scenario
 
@@ -74,52 +76,101 @@ def ring_scenario(n: int, hold: float) -> Scenario:
                     duration=cyl.t_end - 1_700_000_000.0 + 0.5)
 
 
-def timing(cap: SimCapture, skip_dense: bool) -> str:
-    obs = [o for p in cap.positions for o in p.observations]
+def subset(pts: StackedPoints, rows: np.ndarray) -> StackedPoints:
+    return StackedPoints(*(getattr(pts, f.name)[rows] for f in dataclasses.fields(StackedPoints)))
+
+
+def best_time(fn: Callable[[], object], reps: int) -> float:
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def timing(cap: SimCapture, dense_sizes: Sequence[int]) -> list[str]:
+    """One GLS step (Sherman-Morrison + Schur, O(N_a)) at the full N_a, and the
+    dense eq. 21-22 (O(N_a^3)) on random subsets of the same points (the sparse
+    step on the same subset checks the answer); the dense time at the full N_a
+    is extrapolated with the exponent fitted to those sizes."""
     sensors = cap.sensors
     t = time.perf_counter()
     init, res = calibrate(cap.positions, sensors, "lidar1", cap.radius)
     t_solve = time.perf_counter() - t
+    obs = [o for p in cap.positions for o in p.observations]
     pts = StackedPoints.build(obs, init.positions, sensors, "lidar1")
-    solved = sensors[1:]
-    th = np.array([init.poses[s].yaw for s in solved])
-    tr = np.array([init.poses[s].translation for s in solved])
-    m, ns = len(init.positions), len(solved)
-    reps = 5
-    t = time.perf_counter()
-    for _ in range(reps):
-        step = gls_step(linearise(pts, init.centres, th, tr, cap.radius), pts, m, ns, 0.01)
-    t_sparse = (time.perf_counter() - t) / reps
-    line = (f"{len(sensors)} sensors, m = {m}, N_a = {pts.points.shape[0]}: full calibration "
-            f"(init + GLS + bias correction) {t_solve * 1e3:.0f} ms ({res.iterations} iterations); "
-            f"one GLS step {t_sparse * 1e3:.2f} ms")
-    if skip_dense:
-        return line + "; dense skipped"
-    t = time.perf_counter()
-    x_dense, _ = dense_step(pts, init.centres, th, tr, cap.radius, 0.01)
-    t_dense = time.perf_counter() - t
-    diff = np.abs(np.concatenate([step.x_c.ravel(), step.x_s]) - x_dense).max()
-    return line + (f", dense eq. 21-22 {t_dense:.2f} s; max |x_sparse - x_dense| = {diff:.2e}; "
-                   f"ratio {t_dense / t_sparse:.0f}x")
+    th = np.array([init.poses[s].yaw for s in sensors[1:]])
+    tr = np.array([init.poses[s].translation for s in sensors[1:]])
+    m, ns, n_a = len(init.positions), len(sensors) - 1, pts.points.shape[0]
+
+    def sparse(p: StackedPoints) -> np.ndarray:
+        step = gls_step(linearise(p, init.centres, th, tr, cap.radius), p, m, ns, DEFAULT_RADIUS_VAR)
+        return np.concatenate([step.x_c.ravel(), step.x_s])
+
+    t_sparse = best_time(lambda: sparse(pts), 5)
+    out = [f"{len(sensors)} sensors, m = {m}, N_a = {n_a}: full calibration (init + GLS + bias "
+           f"correction) {t_solve * 1e3:.0f} ms ({res.iterations} iterations); one sparse GLS step "
+           f"{t_sparse * 1e3:.2f} ms"]
+    rng = np.random.default_rng(0)
+    sizes, dense_times = [], []
+    for size in (s for s in dense_sizes if s < n_a):
+        sub = subset(pts, np.sort(rng.choice(n_a, size, replace=False)))
+        x_dense = dense_step(sub, init.centres, th, tr, cap.radius, DEFAULT_RADIUS_VAR)[0]
+        x_sparse = sparse(sub)
+        t_d, t_s = best_time(lambda: dense_step(sub, init.centres, th, tr, cap.radius, DEFAULT_RADIUS_VAR), 2), \
+            best_time(lambda: sparse(sub), 5)
+        sizes.append(size)
+        dense_times.append(t_d)
+        out.append(f"   N_a = {size:5d}: dense {t_d * 1e3:8.1f} ms, sparse {t_s * 1e3:6.2f} ms, ratio "
+                   f"{t_d / t_s:7.0f}x, max |x_sparse - x_dense| = {np.abs(x_sparse - x_dense).max():.1e} "
+                   f"(|x| = {np.abs(x_dense).max():.1e})")
+    if len(sizes) >= 2:
+        slope, intercept = np.polyfit(np.log(sizes), np.log(dense_times), 1)
+        t_full = float(np.exp(intercept) * n_a ** slope)
+        t_cubic = dense_times[-1] * (n_a / sizes[-1]) ** 3
+        out.append(f"   dense at N_a = {n_a} EXTRAPOLATED (not run): fitted exponent {slope:.2f} -> "
+                   f"{t_full:.1f} s, ratio {t_full / t_sparse:.0f}x; cubic law from N_a = {sizes[-1]} -> "
+                   f"{t_cubic:.1f} s, ratio {t_cubic / t_sparse:.0f}x")
+    return out
+
+
+def nees_table(seeds: int) -> list[str]:
+    """Mean NEES of (theta, T) of the two solved sensors over ``seeds`` recordings (chi-square, 6 dof)."""
+    out = []
+    for layout in ("triangle", "line"):
+        for nname, noise in NOISES.items():
+            values = []
+            for seed in range(seeds):
+                cap = capture_preset(layout, noise, 100 + seed)
+                _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
+                e = np.concatenate([pose_errors(res.poses, cap.truth)[s][[2, 0, 1]] for s in res.solved_sensors])
+                values.append(e @ np.linalg.solve(res.covariance, e))
+            out.append(f"{layout:8} {nname:28} mean NEES {np.mean(values):5.2f} (expected 6 +- "
+                       f"{np.sqrt(12 / seeds):.2f})")
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=12)
-    ap.add_argument("--skip-dense", action="store_true")
-    ap.add_argument("--skip-accuracy", action="store_true")
+    ap.add_argument("--seeds", type=int, default=8, help="recordings per accuracy table (0 = no tables)")
+    ap.add_argument("--nees", type=int, default=0, help="recordings per NEES row (0 = none; CI runs 6)")
+    ap.add_argument("--dense-sizes", type=int, nargs="*", default=[500, 1000, 2000],
+                    help="N_a of the dense eq. 21-22 runs (none = skip the dense comparison)")
     args = ap.parse_args()
-    if not args.skip_accuracy:
-        for tape in (0.0, 0.001):
-            for lname, layout in (("triangle (m = 5)", "triangle"), ("line (3 + 3 positions, pairwise)", "line")):
-                for nname, noise in NOISES.items():
-                    print(f"\n== {lname}, noise {nname}, real radius {tape * 1e3:.0f} mm above the given, "
-                          f"RMS over {args.seeds} simulator recordings", flush=True)
-                    print("\n".join(accuracy_table(layout, noise, tape, args.seeds)), flush=True)
-    print("\n== solve time, N_a ~ 1e4 (simulator captures, harsh noise)")
-    print(timing(capture_scenario(preset("triangle", "calib", range_noise_per_m=0.002, angle_noise_deg=0.1,
-                                         hold=10.0), HARSH_NOISE), args.skip_dense), flush=True)
-    print(timing(capture_scenario(ring_scenario(8, 1.6), HARSH_NOISE), args.skip_dense), flush=True)
+    for tape in (0.0, 0.001) if args.seeds else ():
+        for lname, layout in (("triangle (m = 5)", "triangle"), ("line (3 + 3 positions, pairwise)", "line")):
+            for nname, noise in NOISES.items():
+                print(f"\n== {lname}, noise {nname}, real radius {tape * 1e3:.0f} mm above the given, "
+                      f"RMS over {args.seeds} simulator recordings", flush=True)
+                print("\n".join(accuracy_table(layout, noise, tape, args.seeds)), flush=True)
+    if args.nees:
+        print(f"\n== NEES over {args.nees} recordings per row", flush=True)
+        print("\n".join(nees_table(args.nees)), flush=True)
+    print("\n== solve time, N_a ~ 1e4 (simulator captures, harsh noise)", flush=True)
+    triangle = preset("triangle", "calib", range_noise_per_m=0.002, angle_noise_deg=0.1, hold=10.0)
+    print("\n".join(timing(capture_scenario(triangle, HARSH_NOISE), args.dense_sizes)), flush=True)
+    print("\n".join(timing(capture_scenario(ring_scenario(8, 1.6), HARSH_NOISE), args.dense_sizes)), flush=True)
 
 
 if __name__ == "__main__":

@@ -36,13 +36,28 @@ from multi_calib.observation import CalibrationError, CylinderObservation
 
 DEFAULT_GAMMA = 1e-4
 """Stop threshold gamma_c on ||x_e|| (Table 3)."""
-DEFAULT_RADIUS_VAR = 0.01
-"""R_{r_c,e} (Table 3)."""
+DEFAULT_RADIUS_VAR = 1e-6
+"""R_{r_c,e} (eq. 21): the variance of the error of the given radius, here a
+tape measurement, (1 mm)^2.  It is part of the noise model: set it to what the
+radius is really known to.  The paper's Table 3 value 0.01 m^2 (10 cm) leaves
+r_e free; the free-radius estimate then carries an O(sigma^2) bias of -0.3 to
+-0.8 mm (small arcs at 3-4 m), which in the line layout (every position seen
+from one side) trades into d12 (-1.3 mm mean over 12 recordings, paper noise)
+and made the GLS worse than eq. 12-13.  With a known radius
+(R_r = (0.01 mm)^2) the GLS beats eq. 12-13 on every component, both layouts,
+both noise models, without the bootstrap."""
+RADIUS_PRIOR_SIGMAS = 3.0
+"""|r_e| beyond this many sqrt(R_r) is reported as a warning."""
 DEFAULT_MAX_ITERATIONS = 50
 DEFAULT_RADIUS_TOLERANCE = 0.01
-DEFAULT_BIAS_RESAMPLES = 16
-"""Synthetic re-solves for the second-order bias correction (0 = none)."""
 """Largest accepted |estimated radius error| (m) before the solve is refused."""
+DEFAULT_BIAS_RESAMPLES = 16
+"""Synthetic re-solves for the bootstrap removal of that r_e bias (0 = none);
+needed while R_r leaves r_e to the data (without it, paper noise, line layout,
+R_r = (1 mm)^2: NEES 17, d12 biased -1.3 mm).  Skipped when R_r < BOOTSTRAP_MIN_RADIUS_VAR."""
+BOOTSTRAP_MIN_RADIUS_VAR = 1e-8
+"""Below (0.1 mm)^2 the radius is held by its prior, the bias is gone and the
+bootstrap would only add its own scatter."""
 Q_FLOOR = 1e-14
 
 
@@ -106,8 +121,9 @@ class StackedPoints:
 
 @dataclass(frozen=True)
 class Linearisation:
-    """eq. 19-21 at the current state, per point: residual z, centre row a = -u^T,
-    sensor row b = (u^T G s, u^T), weight 1/q."""
+    """eq. 19-21 at the current state, per point: residual z (with the
+    second-order mean of ||p - c|| removed, :func:`radial_mean_offsets`),
+    centre row a = -u^T, sensor row b = (u^T G s, u^T), weight 1/q."""
 
     z: np.ndarray
     a: np.ndarray
@@ -134,7 +150,19 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     g_theta = u[:, 1] * rp[:, 0] - u[:, 0] * rp[:, 1]   # u^T J R s
     b = np.column_stack((g_theta, u))
     b[col < 0] = 0.0
-    return Linearisation(radius - dist, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
+    z = radius - (dist - radial_mean_offsets(rtu, pts.covariances, dist))
+    return Linearisation(z, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
+
+
+def radial_mean_offsets(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """E[||p_i - c||] - r to second order: noise across the normal n_i moves a
+    point along the circle and lengthens its distance by e^2 / (2 d), mean
+    (across variance) / (2 d), the mean of the term whose variance
+    ``radial_variances`` adds.  Under harsh angle noise (7 mm across at 4 m) it
+    is 0.25 mm on a 0.1 m cylinder, the size of the calibration error itself;
+    left in, it biases r_e and the translations along the lines of sight."""
+    across = np.trace(point_covs, axis1=1, axis2=2) - np.einsum("ni,nij,nj->n", normals, point_covs, normals)
+    return 0.5 * np.maximum(across, 0.0) / dist
 
 
 def _sum_by(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
@@ -336,9 +364,9 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
                      radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
                      bias_resamples: int = DEFAULT_BIAS_RESAMPLES) -> CalibrationResult:
-    """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma, then remove the
-    estimator's second-order bias (:func:`bootstrap_bias`, skipped when
-    ``bias_resamples`` = 0; the covariance then grows by 1 / bias_resamples for
+    """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma; optionally
+    (``bias_resamples`` > 0) remove a bootstrap estimate of the remaining bias
+    (:func:`bootstrap_bias`; the covariance then grows by 1 / bias_resamples for
     the bootstrap's own scatter).  Raises CalibrationError on non-convergence
     or a radius far from ``radius``."""
     solved = [s for s in sensors if s != reference]
@@ -355,11 +383,16 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
             f"the detected cylinder radius {radius + radius_error:.4f} m is far from the given "
             f"cylinder_radius {radius:.4f} m (difference {radius_error * 1000:.1f} mm > "
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
-    if bias_resamples > 0:
+    if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR:
         bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
                                            max_iterations, bias_resamples)
         state, radius_error = state.minus(bias), radius_error - radius_bias
         covariance = covariance * (1.0 + 1.0 / bias_resamples)
+    warnings = []
+    if abs(radius_error) > RADIUS_PRIOR_SIGMAS * np.sqrt(radius_var):
+        warnings.append(f"the radius error estimate {radius_error * 1000:+.2f} mm is more than "
+                        f"{RADIUS_PRIOR_SIGMAS:g} sigma of cylinder_radius_var ({np.sqrt(radius_var) * 1000:.2f} mm): "
+                        "measure the cylinder again, or raise cylinder_radius_var and solve again")
     residual_rms = {}
     for i, s in enumerate(sensors):
         zs = lin.z[pts.sensor_of_point == i]
@@ -370,4 +403,4 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                           wrap_angle(float(state.thetas[j])))
     return CalibrationResult(reference, {s: poses[s] for s in sensors}, covariance, solved, state.centres,
                              list(init.positions), iteration, residual_rms, final.chi2,
-                             int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size))
+                             int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size), warnings)

@@ -23,6 +23,7 @@ from lidar_driver.sim_truth import GroundTruth
 from lidar_driver.simulator import simulate
 from multi_calib.calib_io import read_extrinsics_yaml
 from multi_calib.calib_node import LATCHED, CalibNode
+from multi_calib.calibration import SolveSettings
 
 pytestmark = pytest.mark.ros
 
@@ -106,7 +107,7 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
         yaw = 2 * np.arctan2(tfs[0].transform.rotation.z, tfs[0].transform.rotation.w)
         assert abs(tfs[0].transform.translation.y - truth["lidar3"][1]) < 3e-3
         assert abs(yaw - truth["lidar3"][2]) < np.deg2rad(0.1)
-        assert calib.get_parameter("cylinder_radius_var").value == pytest.approx(0.01)
+        assert calib.get_parameter("cylinder_radius_var").value == pytest.approx(SolveSettings.radius_var)
         out.unlink()
         assert _call(ex, feeder, "save").success and out.exists()
         assert _call(ex, feeder, "reset").success

@@ -21,7 +21,7 @@ from leg_detector.noise_model import NoiseModel
 from leg_detector.observation import METHODS, SIDES, LegObservation
 from leg_detector.scan_points import batch_points, scan_is_usable
 from leg_detector.side_classifier import SideClassifier, SideParams
-from leg_detector.walkway import inside_polygon
+from leg_detector.walkway import inside_polygon, polar_bounds
 from lidar_driver.scan import Scan
 
 DEFAULT_RADIUS_ERROR_VAR = 1e-4
@@ -175,6 +175,7 @@ class LegDetector:
         self.config = config
         self.sides = SideClassifier(config.sides)
         self._stamps: dict[str, FullStampTracker] = {}
+        self._bounds = polar_bounds(config.polygon)
 
     def reconfigure(self, config: DetectorConfig) -> None:
         """New parameters (e.g. a polygon mapped through new extrinsics); tracks are kept."""
@@ -184,6 +185,7 @@ class LegDetector:
         if config.sides != self.config.sides:
             self.sides = SideClassifier(config.sides)
         self.config = config
+        self._bounds = polar_bounds(config.polygon)
 
     def process(self, scan: Scan) -> list[LegObservation]:
         return self.detect(scan).observations
@@ -202,7 +204,7 @@ class LegDetector:
         out: list[list[LegObservation]] = [[] for _ in scans]
         if not scans:
             return out
-        pts = batch_points(scans, cfg.noise)
+        pts = batch_points(scans, cfg.noise, self._bounds)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
         clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from leg_detector.noise_model import NoiseModel
+from leg_detector.walkway import PolarBounds
 from lidar_driver.scan import Scan
 
 
@@ -120,10 +121,11 @@ def _scan_field(scans: list[Scan], name: str) -> np.ndarray:
     return np.array([getattr(s, name) for s in scans], dtype=np.float64)
 
 
-def batch_points(scans: list[Scan], noise: NoiseModel) -> PointBatch:
+def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | None = None) -> PointBatch:
     """Valid points of every scan (of one sensor) with times (and, on demand,
     covariances, eq. 1-4), all scans at once as an (S, n) array; an unusable
-    scan has none."""
+    scan has none.  With ``bounds`` (a walkway's polar bounds) only the samples
+    that may lie in the walkway are kept (the exact test is the caller's)."""
     usable = np.array([scan_is_usable(s) is None for s in scans], dtype=bool)
     sizes = np.array([s.size for s in scans], dtype=np.intp)
     width = int(sizes.max()) if len(scans) else 0
@@ -139,6 +141,11 @@ def batch_points(scans: list[Scan], noise: NoiseModel) -> PointBatch:
     with np.errstate(invalid="ignore"):
         keep = (np.isfinite(ranges) & (ranges >= r_min[:, None]) & (ranges <= r_max[:, None])
                 & (ranges > 0.0) & usable[:, None])
+    if bounds is not None and width:
+        same_grid = np.all(a_min == a_min[0]) and np.all(a_inc == a_inc[0])
+        grid = (a_min[0] + a_inc[0] * np.arange(width) if same_grid
+                else a_min[:, None] + a_inc[:, None] * np.arange(width))
+        keep &= bounds.may_contain(ranges, grid)
     which, idx = np.nonzero(keep)
     r = ranges[which, idx]
     a = a_min[which] + a_inc[which] * idx

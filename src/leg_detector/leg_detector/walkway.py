@@ -6,6 +6,8 @@ frame through its extrinsics (p_s = T^-1 p_ref).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from leg_detector.frames import Pose2D
@@ -45,3 +47,52 @@ def inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
         x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
     crossings = straddles & (x < x_cross)
     return (np.count_nonzero(crossings, axis=1) % 2) == 1
+
+
+BOUNDS_MARGIN_RAD = 1e-4
+BOUNDS_MARGIN_M = 1e-6
+"""Slack of the polar pre-test, far above the rounding of r, a -> (x, y)."""
+
+
+@dataclass(frozen=True)
+class PolarBounds:
+    """A bearing interval and a range interval, seen from the sensor, that hold
+    the whole polygon: a conservative pre-test on raw samples (range, bearing),
+    so that only the few samples that may fall inside are turned into points
+    and given the exact even-odd test."""
+
+    bearing: float
+    """Middle of the bearing interval (rad)."""
+    half_width: float
+    """Half its width, margin included (rad)."""
+    r_min: float
+    r_max: float
+
+    def may_contain(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
+        """Boolean mask (broadcast of ``ranges`` and ``angles``) of samples that may be inside."""
+        off = np.abs(np.remainder(angles - self.bearing + np.pi, 2.0 * np.pi) - np.pi)
+        with np.errstate(invalid="ignore"):
+            return (off <= self.half_width) & (ranges >= self.r_min) & (ranges <= self.r_max)
+
+
+def polar_bounds(polygon: np.ndarray) -> PolarBounds | None:
+    """Bounds of ``polygon`` (sensor frame) seen from the origin; None when the
+    polygon surrounds or touches the sensor (every bearing may be inside) or
+    there is no polygon."""
+    if len(polygon) < 3:
+        return None
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    edge = b - a
+    along = np.clip(np.einsum("ij,ij->i", -a, edge) / np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-300), 0, 1)
+    nearest = float(np.min(np.hypot(*(a + along[:, None] * edge).T)))
+    if nearest <= BOUNDS_MARGIN_M or inside_polygon(np.zeros((1, 2)), polygon)[0]:
+        return None
+    bearing = np.arctan2(polygon[:, 1], polygon[:, 0])
+    step = np.remainder(np.diff(np.append(bearing, bearing[0])) + np.pi, 2.0 * np.pi) - np.pi
+    unwrapped = bearing[0] + np.concatenate(([0.0], np.cumsum(step[:-1])))
+    lo, hi = float(unwrapped.min()), float(unwrapped.max())
+    if hi - lo >= 2.0 * np.pi - 2.0 * BOUNDS_MARGIN_RAD:
+        return None
+    r_max = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
+    return PolarBounds(0.5 * (lo + hi), 0.5 * (hi - lo) + BOUNDS_MARGIN_RAD,
+                       nearest - BOUNDS_MARGIN_M, r_max + BOUNDS_MARGIN_M)

@@ -77,3 +77,29 @@ def test_batched_path_matches_golden(name, golden, recordings) -> None:
         for i, f in zip(idx, det.detect_many([scans[i][1] for i in idx])):
             found[i] = f
     _compare(name, flatten(found), golden)
+
+
+def test_polar_bounds_hold_every_inside_point() -> None:
+    """Conservative by construction: every sample whose point passes the exact
+    even-odd test must pass the polar pre-test (random convex and non-convex
+    polygons, some around the sensor, some touching it); and the pre-test must
+    actually cut (a polygon away from the sensor leaves most bearings out)."""
+    from leg_detector.walkway import inside_polygon, polar_bounds
+    rng = np.random.default_rng(4)
+    cut = []
+    for trial in range(300):
+        k = int(rng.integers(3, 9))
+        centre = rng.uniform(-4, 4, 2)
+        ang = np.sort(rng.uniform(-np.pi, np.pi, k))
+        rad = rng.uniform(0.2, 2.5, k)
+        poly = centre + np.column_stack((rad * np.cos(ang), rad * np.sin(ang)))
+        r = rng.uniform(0.01, 8.0, 20000)
+        a = rng.uniform(-np.pi, np.pi, 20000)
+        inside = inside_polygon(np.column_stack((r * np.cos(a), r * np.sin(a))), poly)
+        bounds = polar_bounds(poly)
+        if bounds is None:
+            assert inside_polygon(np.zeros((1, 2)), poly)[0] or np.min(np.hypot(*poly.T)) < 2.5, trial
+            continue
+        assert np.all(bounds.may_contain(r, a)[inside]), trial
+        cut.append(1.0 - bounds.may_contain(r, a).mean())
+    assert len(cut) > 100 and np.median(cut) > 0.5

@@ -6,11 +6,15 @@
    detection -> capture -> solve): triangle (m = 5) and line (3 + 3 positions),
    paper and harsh noise, configured radius exact and 1 mm below the real one;
    RMS over seeds of d12, d13, alpha and each sensor's (x, y, yaw).
-2. Time of one GLS step (the O(N_a) Sherman-Morrison/Schur solve) against the
-   dense transcription of eq. 21-22 on the same linearisation, N_a ~ 1e4, for
-   3 and 8 sensors; same answer checked; the ratio printed (goal >= 100x).
+2. With --nees K: mean NEES over K recordings per layout and noise model (the
+   long version of test_multi_calib_nees).
+3. Time of one GLS step (the O(N_a) Sherman-Morrison/Schur solve) at N_a ~ 1e4,
+   3 and 8 sensors, against the dense transcription of eq. 21-22 on random
+   subsets of the same points (same answer checked there); the dense time at
+   the full N_a is EXTRAPOLATED (it is O(N_a^3) and would take minutes).
 
-Run: python bench/bench_calibration.py [--seeds 12] [--skip-dense]
+Run: python bench/bench_calibration.py [--seeds 12] [--nees 20] [--dense-sizes 500 1000 2000]
+(the default runs the timing only, in under two minutes; --seeds 12 adds about 10 min of tables)
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ import numpy as np
 from leg_detector.noise_model import NoiseModel
 from lidar_driver.sim_scene import Cylinder, Scenario, SensorSpec, preset
 from multi_calib.accuracy import geometry_errors, pose_errors
-from multi_calib.calibration import calibrate
+from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.joint_gls import DEFAULT_RADIUS_VAR, StackedPoints, gls_step, linearise
 from multi_calib.joint_gls_dense import dense_step
 from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, SimCapture, capture_preset, capture_scenario
@@ -36,12 +40,17 @@ HEADER = (f"{'method':>13} | d12 mm | d13 mm | alpha deg | lidar2 x mm  y mm  ya
 
 
 def accuracy_table(layout: str, noise: NoiseModel, tape_error: float, seeds: int) -> list[str]:
+    """RMS errors of the conventional method and of the GLS told what is known
+    (R_r = (0.01 mm)^2 for an exact radius, the default (1 mm)^2 with a tape
+    error), the conv / GLS ratio and the paired t of (GLS^2 - conv^2) (< 0:
+    GLS better; |t| > 2 is significant at these seed counts)."""
+    settings = SolveSettings(radius_var=1e-10) if tape_error == 0.0 else SolveSettings()
     rows: dict[str, list[np.ndarray]] = {"GLS": [], "conventional": []}
     failed = 0
     for seed in range(seeds):
         try:
             cap = capture_preset(layout, noise, seed, tape_error)
-            init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
+            init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, settings)
         except ValueError as exc:
             failed += 1
             print(f"   seed {seed}: {exc}")
@@ -51,7 +60,7 @@ def accuracy_table(layout: str, noise: NoiseModel, tape_error: float, seeds: int
             p = [pose_errors(est, cap.truth)[s] for s in res.solved_sensors]
             rows[name].append(np.concatenate([g, *p]))
     scale = np.array([1e3, 1e3, np.rad2deg(1.0)] * 3)
-    out = [HEADER]
+    out = [HEADER + f"   (GLS R_r = {settings.radius_var:.0e} m^2)"]
     rms = {}
     for name, e in rows.items():
         rms[name] = np.sqrt((np.array(e) ** 2).mean(axis=0)) * scale
@@ -59,8 +68,13 @@ def accuracy_table(layout: str, noise: NoiseModel, tape_error: float, seeds: int
         out.append(f"{name:>13} | {r[0]:6.3f} | {r[1]:6.3f} | {r[2]:9.4f} | "
                    f"{r[3]:10.3f} {r[4]:5.3f} {r[5]:8.4f} | {r[6]:10.3f} {r[7]:5.3f} {r[8]:8.4f}")
     ratio = rms["conventional"] / rms["GLS"]
-    out.append(f"{'conv / GLS':>13} | {ratio[0]:6.2f} | {ratio[1]:6.2f} | {ratio[2]:9.2f} |"
+    out.append(f"{'conv / GLS':>13} | {ratio[0]:6.2f} | {ratio[1]:6.2f} | {ratio[2]:9.2f} | "
+               f"{ratio[3]:10.2f} {ratio[4]:5.2f} {ratio[5]:8.2f} | {ratio[6]:10.2f} {ratio[7]:5.2f} {ratio[8]:8.2f}"
                + (f" ({failed} seeds failed)" if failed else ""))
+    diff = np.array(rows["GLS"]) ** 2 - np.array(rows["conventional"]) ** 2
+    t = diff.mean(axis=0) / (diff.std(axis=0, ddof=1) / np.sqrt(diff.shape[0]))
+    out.append(f"{'paired t':>13} | {t[0]:6.1f} | {t[1]:6.1f} | {t[2]:9.1f} | "
+               f"{t[3]:10.1f} {t[4]:5.1f} {t[5]:8.1f} | {t[6]:10.1f} {t[7]:5.1f} {t[8]:8.1f}")
     return out
 
 
@@ -153,7 +167,7 @@ def nees_table(seeds: int) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=8, help="recordings per accuracy table (0 = no tables)")
+    ap.add_argument("--seeds", type=int, default=0, help="recordings per accuracy table (0 = no tables, the default: timing only, < 2 min)")
     ap.add_argument("--nees", type=int, default=0, help="recordings per NEES row (0 = none; CI runs 6)")
     ap.add_argument("--dense-sizes", type=int, nargs="*", default=[500, 1000, 2000],
                     help="N_a of the dense eq. 21-22 runs (none = skip the dense comparison)")

@@ -72,7 +72,8 @@ class CalibNode(Node):
         p.declare("detector_nodes", [""], "nodes that receive extrinsics.<s>; [''] = '<s>_legs' for every sensor",
                   param_type=None)
         p.declare("cylinder_radius_var", SolveSettings.radius_var,
-                  "variance of the cylinder radius error R_rc (m^2, Table 3)",
+                  "variance of the error of cylinder_radius, R_rc (m^2): 1e-6 for a tape "
+                  "measurement, 1e-10 for a calipered pipe",
                   floating_point_range=float_range(0.0, 1.0))
         p.declare("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
                   floating_point_range=float_range(0.0, 10.0))

@@ -47,8 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shortest stationary episode, automatic segmentation (s)")
     p.add_argument("--cylinder-radius-var", "--radius-var", dest="radius_var", type=float,
                    default=SolveSettings.radius_var,
-                   help="variance of the cylinder radius error R_rc (m^2, paper Table 3; node parameter "
-                        "cylinder_radius_var)")
+                   help="variance of the error of cylinder_radius, R_rc (m^2): 1e-6 for a tape measurement, "
+                        "1e-10 for a calipered pipe (node parameter cylinder_radius_var)")
     return p
 
 

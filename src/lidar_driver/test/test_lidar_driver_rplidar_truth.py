@@ -141,9 +141,10 @@ def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: i
     sel = (truth["time"] >= scan.stamp - 0.05 - tol_t) & (truth["time"] <= scan.stamp + scan.scan_time + 0.05)
     t_tr, ang_tr, r_tr = truth["time"][sel], truth["angle_deg"][sel], truth["range_m"][sel]
     assert t_tr.size > n // 2, "the truth log does not cover this scan"
-    # Candidates: the logged samples acquired within 5 % of a turn of the bin's time
-    # (the 0x84 compensation is 2 %; a wrong pick beyond that fails the time check).
-    w = max(8, int(0.05 * t_tr.size))
+    # Candidates: the logged samples acquired within 5 % of a turn (the 0x84
+    # compensation is 2 %) plus the time bound of the bin's expected time; a pick
+    # beyond that fails the time check.
+    w = max(8, int(0.05 * scan.scan_time / period + tol_t / period))
     t_expect = t_bins - terms["emulator_floor"]
     cand = np.clip(np.searchsorted(t_tr, t_expect)[:, None] + np.arange(-w, w + 1)[None, :], 0, t_tr.size - 1)
     theta = np.mod(-np.degrees(a), 360.0)

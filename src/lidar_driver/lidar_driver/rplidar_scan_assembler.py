@@ -53,7 +53,7 @@ class AssemblerConfig:
     angle_min: float = -math.pi
     angle_max: float = math.pi
     range_min: float = 0.05
-    range_max: float = 0.0        # 0 = the scan mode's maximum distance (set by the transport)
+    range_max: float = 0.0        # 0 = no limit here; the transport sets the scan mode's maximum
 
 
 @dataclass
@@ -192,9 +192,10 @@ class ScanAssembler:
             angle0 = 0.5 * inc        # bin centres at (j + 1/2) * 360/N: the turn's first sample is in bin 0
             stamp += 0.5 * dt
         a = np.angle(np.exp(1j * (angle0 + inc * np.arange(count))))
+        range_max = cfg.range_max if cfg.range_max > 0 else math.inf   # 0: no limit given (the transport sets the mode's)
         with np.errstate(invalid="ignore"):
-            bad = ~((out_r >= cfg.range_min) & (out_r <= cfg.range_max)) | (a < cfg.angle_min) | (a > cfg.angle_max)
+            bad = ~((out_r >= cfg.range_min) & (out_r <= range_max)) | (a < cfg.angle_min) | (a > cfg.angle_max)
         out_r = np.where(bad, np.inf, out_r)
         self.turns += 1
-        return Scan(cfg.frame_id, stamp, angle0, inc, dt, scan_time, cfg.range_min, cfg.range_max,
+        return Scan(cfg.frame_id, stamp, angle0, inc, dt, scan_time, cfg.range_min, range_max,
                     out_r, out_i)

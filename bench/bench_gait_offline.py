@@ -43,13 +43,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _best(fn, repeat: int = 3) -> float:
-    """Fastest of ``repeat`` runs (s): the machine is shared, the minimum is the
-    least disturbed."""
+    """Fastest of ``repeat`` runs, in CPU seconds of this process (one core;
+    the machine is shared, CPU time and the minimum are the least disturbed)."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -114,25 +114,49 @@ def _generic_scans(bag: Path):
             yield msg.topic, scan_from_msg(rec.deserialize(msg))
 
 
-def reading_and_end_to_end() -> None:
-    bag = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
-    if not bag.exists():
-        return
+def _long_copy(bag: Path, out: Path, copies: int) -> Path:
+    """The recording ``copies`` times end to end (stamps shifted by its length):
+    a longer recording, so the per-recording costs (opening, type parsing)
+    weigh as they do on a real session."""
+    from dataclasses import replace
+
+    from lidar_driver.recording import RecordingWriter
+    scans = list(read_scans(bag))
+    span = max(s.stamp for _, s in scans) - min(s.stamp for _, s in scans) + scans[0][1].scan_time
+    with RecordingWriter(out) as w:
+        for k in range(copies):
+            for topic, s in scans:
+                w.write_scan(topic, replace(s, stamp=s.stamp + k * span))
+    return out
+
+
+def _read_and_run(bag: Path, shared: SharedConfig, label: str) -> None:
     scans = [s for _, s in read_scans(bag)]
     data_s = max(s.stamp for s in scans) - min(s.stamp for s in scans) + scans[0].scan_time
     fast = _best(lambda: sum(1 for _ in read_scans(bag)))
     generic = _best(lambda: sum(1 for _ in _generic_scans(bag)))
-    print(f"reading  {bag.name}: {len(scans)} scans, {data_s:.1f} s of data")
+    print(f"{label}: {len(scans)} scans, {data_s:.1f} s of data")
+    print("   reading")
     for name, dt in (("generic deserialiser", generic), ("LaserScan fast path", fast)):
-        print(f"   {name:22s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
-    print(f"   reading speed-up: {generic / fast:.1f}x")
-    shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / "triangle.yaml"], "gait_fusion"))
+        print(f"     {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
+    print(f"     reading speed-up: {generic / fast:.1f}x")
     base = _best(lambda: run((s for _, s in _generic_scans(bag)), shared, batch=1), repeat=2)
     new = _best(lambda: run((s for _, s in read_scans(bag)), shared), repeat=2)
-    print(f"end to end (read + detect + fuse + steps) on {bag.name}:")
+    print("   end to end (read + detect + fuse + steps, gait_offline without writing outputs)")
     for name, dt in (("before: generic, 1 scan", base), ("after: fast path, batched", new)):
-        print(f"   {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
-    print(f"   end-to-end speed-up: {base / new:.1f}x")
+        print(f"     {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
+    print(f"     end-to-end speed-up: {base / new:.1f}x")
+
+
+def reading_and_end_to_end() -> None:
+    import tempfile
+    bag = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
+    if not bag.exists():
+        return
+    shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / "triangle.yaml"], "gait_fusion"))
+    _read_and_run(bag, shared, f"{bag.name} (config/triangle.yaml, walkway mask)")
+    with tempfile.TemporaryDirectory() as tmp:
+        _read_and_run(_long_copy(bag, Path(tmp) / "long", 4), shared, f"{bag.name} x 4 end to end")
 
 
 def _detections(layout: str, speed: str, seed: int):

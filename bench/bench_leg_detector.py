@@ -45,6 +45,28 @@ def dense_gls(xy, covs, radius, radius_var, gamma=1e-4, iters=30):
     return c
 
 
+def batched_solver(scans) -> None:
+    """All clusters of many scans in one fit_circles_gls call against one call
+    per cluster (the same function, batches of one): same centres to 1e-9 m."""
+    from leg_detector.circle_fit import fit_circles_gls
+    from leg_detector.clustering import segment_clusters
+    clusters = [c for s in scans for c in segment_clusters(scan_points(s, NOISE), 0.055, scan_size=s.size)]
+    xy = np.concatenate([c.xy for c in clusters])
+    cv = np.concatenate([c.points.covariances for c in clusters])
+    counts = np.array([c.n_points for c in clusters])
+    t0 = time.perf_counter()
+    one = [fit_circle_gls(c.xy, c.points.covariances, 0.055, 1e-4).centre for c in clusters]
+    t_one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    many = fit_circles_gls(xy, cv, counts, 0.055, 1e-4).centres
+    t_many = time.perf_counter() - t0
+    diff = float(np.max(np.hypot(*(np.array(one) - many).T)))
+    print(f"GLS on {len(clusters)} clusters: one call each {t_one * 1e6 / len(clusters):.1f} us/cluster, "
+          f"one batched call {t_many * 1e6 / len(clusters):.1f} us/cluster, ratio {t_one / t_many:.1f}x, "
+          f"max |diff| {diff:.1e} m")
+    assert diff < 1e-9, "batched GLS differs from the per-cluster GLS"
+
+
 def timing() -> None:
     rng = np.random.default_rng(0)
     scans = [still_legs_scan(np.array([[1.5, 0.4], [1.6, 0.1]]), 0.055, NOISE, rng) for _ in range(50)]
@@ -57,6 +79,14 @@ def timing() -> None:
             times.append(time.perf_counter() - t0)
     ms = np.array(times) * 1e3
     print(f"per-scan (720 samples, 2 legs): median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms")
+    batched = []
+    for _ in range(4):
+        t0 = time.perf_counter()
+        LegDetector(DetectorConfig()).detect_many(scans)
+        batched.append((time.perf_counter() - t0) / len(scans))
+    print(f"batched (detect_many of {len(scans)} scans): {min(batched) * 1e3:.3f} ms per scan, "
+          f"{np.median(ms) / (min(batched) * 1e3):.1f}x the per-scan median")
+    batched_solver(scans)
     # solver vs dense on the same clusters, at near range (many points)
     fits, dense, diffs = [], [], []
     for d in (0.5, 0.8, 1.5):

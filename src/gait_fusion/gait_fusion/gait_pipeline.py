@@ -53,7 +53,7 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     return out
 
 
-BATCH_SCANS = 256
+BATCH_SCANS = 1024
 """Scans detected per batch: large enough that numpy's per-call cost is spread
 over many scans, small enough to keep the progress line moving."""
 

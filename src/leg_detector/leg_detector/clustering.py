@@ -172,37 +172,46 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     without this a leg whose taped radius is too small looks like two.  Among
     the k that pass, the smallest k * rms_a^2 + (n - k) * rms_b^2 wins.
     """
-    runs, ks = [], []
-    for j, (start, n) in enumerate(zip(run_starts, run_lengths)):
-        run = xy[start:start + n]
-        depth = np.hypot(run[:, 0], run[:, 1])
-        k = np.arange(p.min_points, n - p.min_points + 1)
-        chord_a = np.hypot(*(run[k - 1] - run[0]).T)
-        chord_b = np.hypot(*(run[-1] - run[k]).T)
-        low_a = np.minimum.accumulate(depth)[k - 1]
-        low_b = np.minimum.accumulate(depth[::-1])[::-1][k]
-        notch = np.maximum(depth[k - 1], depth[k]) - np.maximum(low_a, low_b)
-        good = ((chord_a <= p.max_width) & (chord_b <= p.max_width)
-                & (notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * depth[k])))
-        runs.append(np.full(int(good.sum()), j))
-        ks.append(k[good])
-    best = np.full(len(run_starts), -1, dtype=np.intp)
-    run = np.concatenate(runs) if runs else np.zeros(0, dtype=np.intp)
+    n_runs = len(run_starts)
+    best = np.full(n_runs, -1, dtype=np.intp)
+    if not n_runs:
+        return best
+    width = int(run_lengths.max())
+    col = np.arange(width)
+    inside = col[None, :] < run_lengths[:, None]
+    rows = np.where(inside, run_starts[:, None] + col[None, :], 0)
+    depth = np.where(inside, np.hypot(xy[rows, 0], xy[rows, 1]), np.inf)   # padded runs, (R, L)
+    first, last = xy[run_starts], xy[run_starts + run_lengths - 1]
+    k = col[None, :]
+    usable = (k >= p.min_points) & (k <= run_lengths[:, None] - p.min_points)
+    kc = np.where(usable, k, p.min_points)
+    with np.errstate(invalid="ignore"):
+        chord_a = np.hypot(*(xy[rows[np.arange(n_runs)[:, None], kc - 1]] - first[:, None, :]).transpose(2, 0, 1))
+        chord_b = np.hypot(*(last[:, None, :] - xy[rows[np.arange(n_runs)[:, None], kc]]).transpose(2, 0, 1))
+        low_a = np.minimum.accumulate(depth, axis=1)
+        low_b = np.minimum.accumulate(depth[:, ::-1], axis=1)[:, ::-1]
+        r_idx = np.arange(n_runs)[:, None]
+        at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
+        notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
+        good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (
+            notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k))
+    run, kk = np.nonzero(good)
     if not len(run):
         return best
-    k = np.concatenate(ks)
     start, n = run_starts[run], run_lengths[run]
-    halves = np.column_stack((k, n - k)).ravel()                       # a, b, a, b, ...
-    rows = ragged_rows(np.column_stack((start, start + k)).ravel(), halves)
-    rms, centre = _ls_residuals(xy[rows], halves, radius)
+    halves = np.column_stack((kk, n - kk)).ravel()                      # a, b, a, b, ...
+    fit_rows = ragged_rows(np.column_stack((start, start + kk)).ravel(), halves)
+    rms, centre = _ls_residuals(xy[fit_rows], halves, radius)
     ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
     with np.errstate(invalid="ignore"):
         valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (
             np.hypot(*(ca - cb).T) >= 1.6 * radius)
-    cost = np.where(valid, k * ra * ra + (n - k) * rb * rb, np.inf)
-    for j in np.unique(run[valid]):
-        mine = np.flatnonzero(run == j)
-        best[j] = k[mine[np.argmin(cost[mine])]]
+    cost = np.full(good.shape, np.inf)
+    kv, av, bv = kk[valid], ra[valid], rb[valid]
+    cost[run[valid], kv] = kv * av * av + (n[valid] - kv) * bv * bv
+    choice = np.argmin(cost, axis=1)
+    found = np.isfinite(cost[np.arange(n_runs), choice])
+    best[found] = choice[found]
     return best
 
 

@@ -38,6 +38,10 @@ STEP_GOAL = 0.010
 LIVE_VS_BATCH_STEP = 1e-3
 LIVE_VS_BATCH_T = 2e-3
 MATCH_DT = 0.15  # a quarter of a step time: pairs contacts unambiguously
+INITIATION_DT = 0.05
+"""the gait-initiation contact (the first swing starts from standing, a cut-off swing
+that live marks only at real data ends): the window-edge bound does not hold there,
+so it is held to the fusion issue's contact-time goal (test_gait_fusion_sim: < 50 ms)"""
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +78,9 @@ def _truth_steps() -> list[dict]:
 
 def _without_initiation(a: list[dict], b: list[dict]) -> tuple[list[dict], list[dict]]:
     """Both lists without a first contact that only one of them has: the contact of
-    gait initiation, found only when the standing legs' unlabelled centres reach
-    the fusion (see the KNOWN BUG test below); at most one, and only the first."""
+    gait initiation, which the live graph finds in some runs only (the pure test
+    below shows labelled legs alone suffice since gait_fusion b2070e8; live runs
+    still differ in it by message order); at most one, and only the first."""
     a, b = sorted(a, key=lambda s: s["t"]), sorted(b, key=lambda s: s["t"])
     if a and b and not pair_steps(a[:1], b, MATCH_DT) and a[0]["t"] < b[0]["t"]:
         a = a[1:]
@@ -88,8 +93,9 @@ def _same_steps(a: list[dict], b: list[dict], dt: float, dl: float) -> None:
     a, b = _without_initiation(a, b)
     pairs = pair_steps(a, b, MATCH_DT)
     assert len(pairs) == len(a) == len(b), (len(pairs), len(a), len(b))
+    first = min(s["t"] for s in a + b) if a and b else None
     for x, y in pairs:
-        assert abs(x["t"] - y["t"]) <= dt, (x, y)
+        assert abs(x["t"] - y["t"]) <= (INITIATION_DT if first in (x["t"], y["t"]) else dt), (x, y)
         if finite(x["step_length"]) and finite(y["step_length"]):
             assert abs(x["step_length"] - y["step_length"]) <= dl, (x, y)
     # a step length is undefined in one run only right after a dropped initiation contact
@@ -112,8 +118,8 @@ def test_live_steps_match_truth(live):
         path = run.report["paths"][side]
         assert path["frame_id"] == "lidar1"
         t, xy = np.asarray(path["t"]), np.column_stack([path["x"], path["y"]])
-        contacts = [c["t"] for c in ref.contacts]
-        assert t[0] < min(contacts) and t[-1] > max(contacts)  # the whole walk, first to last contact
+        contacts = [c["t"] for c in ref.contacts if c["side"] == side]
+        assert t[0] < min(contacts) and t[-1] > max(contacts)  # this leg's whole walk, first to last contact
         true_xy = np.column_stack([np.interp(t, ref.t, np.asarray(getattr(ref, side))[:, k]) for k in (0, 1)])
         # the fusion's stated 5 mm trajectory bound (test_gait_fusion_sim), away from the data's ends
         inner = (t > t[0] + 0.5) & (t < t[-1] - 0.5)
@@ -160,12 +166,11 @@ def test_sim_time_replay_at_5x_gives_the_same_steps(live, tmp_path):
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 
 
-@pytest.mark.xfail(strict=True, reason="KNOWN BUG (leg_detector_node / gait_fusion contract): the live graph "
-                   "carries only labelled legs, gait_offline also the unlabelled centres of the standing legs, "
-                   "so live fusion misses the gait-initiation contact that gait_offline finds")
-def test_KNOWN_BUG_live_fusion_sees_what_gait_offline_sees():
+def test_live_fusion_sees_what_gait_offline_sees():
     """Pure, deterministic: LiveFusion fed what /<s>/legs/left|right carry (labelled
-    observations only) against gait_offline's pipeline on the same scans."""
+    observations only) against gait_offline's pipeline on the same scans (was a
+    KNOWN BUG, strict xfail: live missed the gait-initiation contact; passes since
+    gait_fusion b2070e8, a swing cut off where a leg's data begin counts as a peak)."""
     from gait_fusion.gait_pipeline import detect_all, detectors_for
     from gait_fusion.sliding_window import LiveFusion
     from leg_detector.shared_config import SharedConfig, load_yaml_params

@@ -101,6 +101,8 @@ def test_recording_segmented_into_stationary_episodes():
     cyl = Cylinder(base.cylinder.radius, base.cylinder.positions[:3], base.cylinder.t_start, hold=2.0,
                    gap=1.0, carried=True)
     scen = dataclasses.replace(base, cylinder=cyl, duration=cyl.t_end - base.t0 + 0.5)
+    mid_gap = 0.5 * (cyl.windows()[0][1] + cyl.windows()[1][0])
+    assert np.allclose(cyl.centre(np.array([mid_gap]))[0], np.mean(cyl.positions[:2], axis=0))
     names = [s.name for s in scen.sensors]
     tl = BlobTimeline(names, cyl.radius, NOISE)
     for scan in simulate(scen):

@@ -90,9 +90,11 @@ def test_source_sim_steps_match_truth(tmp_path):
 
 def test_source_emulator_starts_and_produces_steps(tmp_path):
     """Three emulators + three drivers over ptys feed the detectors and the fusion.
-    Not against the truth: the emulators' scene clocks are not shared (KNOWN LIMIT
-    below; two runs gave 5 and 2 of the first 4 steps within the fusion goals), so
-    only that steps arrive and lie inside the config's walkway."""
+    Not against the truth: in two runs the chain gave 5 and 2 of the first 4 steps
+    within the fusion goals (later contacts 0.25 s off, false steps at the start);
+    the emulators' unshared scene clocks (KNOWN LIMIT below, ~20 ms) do not explain
+    that alone and the driver's timing was not separated from it, so only: steps
+    arrive and lie inside the config's walkway."""
     import yaml
     from leg_detector.walkway import inside_polygon, polygon_from_flat
     run = run_live(TRIANGLE, "emulator", [], tmp_path / "graph.log", timeout=60.0, min_steps=4)
@@ -103,9 +105,9 @@ def test_source_emulator_starts_and_produces_steps(tmp_path):
     assert inside_polygon(points, polygon_from_flat(polygon)).all(), run.steps
 
 @pytest.mark.xfail(strict=True, reason="KNOWN LIMIT (rplidar_emulator): each emulator process starts its scene "
-                   "clock at its own start-up (epoch = time.time() in main), so the three sensors' walkers drift "
-                   "apart by their start-up differences (measured: contacts late in the walk 0.25 s off, the last "
-                   "two missed); needs a shared epoch option that gait_graph can pass to every emulator")
+                   "clock at its own start-up (epoch = time.time() in main), so the sensors' walkers are apart by "
+                   "their start-up differences (measured from the truth logs: 19 ms in one run, ~2 cm of a "
+                   "swinging shin); gait_graph needs an option giving every emulator one epoch")
 def test_KNOWN_LIMIT_emulators_share_one_scene_clock():
     import subprocess
     from live_graph import lib_exe

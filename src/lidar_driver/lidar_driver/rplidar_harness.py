@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import struct
 import subprocess
@@ -31,6 +32,7 @@ class EmulatorProcess:
 
     def __init__(self, model: str, scene: str = "room", any_baud: bool = False,
                  workdir: str | None = None) -> None:
+        self._own_dir = workdir is None
         self._dir = workdir or tempfile.mkdtemp(prefix="rplidar_emu_")
         self.link = os.path.join(self._dir, "tty")
         self.truth_path = os.path.join(self._dir, "truth.bin")
@@ -76,6 +78,7 @@ class EmulatorProcess:
         return read_truth_log(self.truth_path)
 
     def close(self) -> int:
+        """Ctrl-C the emulator (it flushes its log and closes the pty), remove its files."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
@@ -88,6 +91,8 @@ class EmulatorProcess:
                 f.close()
             except OSError:
                 pass
+        if self._own_dir:
+            shutil.rmtree(self._dir, ignore_errors=True)   # the truth log: MBs a second at S2 rates
         return self.proc.returncode
 
 

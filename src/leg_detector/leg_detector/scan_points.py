@@ -138,16 +138,24 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
     a_min, a_inc = _scan_field(scans, "angle_min"), _scan_field(scans, "angle_increment")
     stamp, t_inc = _scan_field(scans, "stamp"), _scan_field(scans, "time_increment")
     r_min, r_max = _scan_field(scans, "range_min"), _scan_field(scans, "range_max")
-    with np.errstate(invalid="ignore"):
-        keep = (np.isfinite(ranges) & (ranges >= r_min[:, None]) & (ranges <= r_max[:, None])
-                & (ranges > 0.0) & usable[:, None])
+    cols = np.arange(width)
+    sector = None
     if bounds is not None and width:
-        same_grid = np.all(a_min == a_min[0]) and np.all(a_inc == a_inc[0])
-        grid = (a_min[0] + a_inc[0] * np.arange(width) if same_grid
-                else a_min[:, None] + a_inc[:, None] * np.arange(width))
-        keep &= bounds.may_contain(ranges, grid)
-    which, idx = np.nonzero(keep)
-    r = ranges[which, idx]
+        if np.all(a_min == a_min[0]) and np.all(a_inc == a_inc[0]):   # one angle grid: cut its columns
+            cols = np.flatnonzero(bounds.bearing_inside(a_min[0] + a_inc[0] * cols))
+        else:
+            sector = bounds.bearing_inside(a_min[:, None] + a_inc[:, None] * cols)
+    sub = ranges[:, cols]
+    with np.errstate(invalid="ignore"):
+        keep = (np.isfinite(sub) & (sub >= r_min[:, None]) & (sub <= r_max[:, None])
+                & (sub > 0.0) & usable[:, None])
+        if bounds is not None:
+            keep &= bounds.range_inside(sub)
+    if sector is not None:
+        keep &= sector
+    which, col = np.nonzero(keep)
+    idx = cols[col]
+    r = sub[which, col]
     a = a_min[which] + a_inc[which] * idx
     t = stamp[which] + t_inc[which] * idx
     xy = np.column_stack((r * np.cos(a), r * np.sin(a)))

@@ -34,7 +34,8 @@ def inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     if len(polygon) < 3:
         return np.ones(len(pts), dtype=bool)
     lo, hi = polygon.min(axis=0), polygon.max(axis=0)
-    in_box = np.all((pts >= lo) & (pts <= hi), axis=1)   # outside the bounding box = outside
+    px, py = pts[:, 0], pts[:, 1]
+    in_box = (px >= lo[0]) & (px <= hi[0]) & (py >= lo[1]) & (py <= hi[1])   # outside the box = outside
     if not in_box.all():
         out = np.zeros(len(pts), dtype=bool)
         out[in_box] = inside_polygon(pts[in_box], polygon)
@@ -68,11 +69,18 @@ class PolarBounds:
     r_min: float
     r_max: float
 
+    def bearing_inside(self, angles: np.ndarray) -> np.ndarray:
+        """Bearings within the interval."""
+        return np.abs(np.remainder(angles - self.bearing + np.pi, 2.0 * np.pi) - np.pi) <= self.half_width
+
+    def range_inside(self, ranges: np.ndarray) -> np.ndarray:
+        """Ranges within the interval."""
+        with np.errstate(invalid="ignore"):
+            return (ranges >= self.r_min) & (ranges <= self.r_max)
+
     def may_contain(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
         """Boolean mask (broadcast of ``ranges`` and ``angles``) of samples that may be inside."""
-        off = np.abs(np.remainder(angles - self.bearing + np.pi, 2.0 * np.pi) - np.pi)
-        with np.errstate(invalid="ignore"):
-            return (off <= self.half_width) & (ranges >= self.r_min) & (ranges <= self.r_max)
+        return self.bearing_inside(angles) & self.range_inside(ranges)
 
 
 def polar_bounds(polygon: np.ndarray) -> PolarBounds | None:

@@ -52,28 +52,29 @@ def _scan(frame_id: str, sec: int, nanosec: int, head: tuple, ranges: np.ndarray
 
 def scan_from_cdr(data: bytes | memoryview) -> Scan:
     """A ROS 2 CDR sensor_msgs/msg/LaserScan as a Scan (what
-    ``scan_from_msg(typestore.deserialize_cdr(data, ...))`` gives)."""
+    ``scan_from_msg(typestore.deserialize_cdr(data, ...))`` gives).  Offsets
+    below count from the data start, 4 bytes into the message (CDR alignment
+    is relative to it)."""
     data = bytes(data)
     if len(data) < 4 or data[:2] not in (b"\x00\x00", b"\x00\x01"):
         raise ScanBytesError("invalid or unsupported CDR encapsulation")
     header, body_fmt, count_fmt, dtype = _CDR["little" if data[1] else "big"]
-    body = data[4:]
-    sec, nanosec, length = _unpack(header, body, 0)
-    end = 12 + length
-    if length < 1 or end > len(body):
+    sec, nanosec, length = _unpack(header, data, 4)
+    end = 16 + length
+    if length < 1 or end > len(data):
         raise ScanBytesError(f"invalid frame_id length {length} at offset 8")
-    if body[end - 1] != 0:
-        raise ScanBytesError(f"missing frame_id terminator at offset {end - 1}")
-    frame_id = body[12:end - 1].decode()
-    at = (end + 3) & ~3
-    *head, n = _unpack(body_fmt, body, at)
-    ranges = _floats(body, at + 32, n, dtype)
+    if data[end - 1] != 0:
+        raise ScanBytesError(f"missing frame_id terminator at offset {end - 5}")
+    frame_id = data[16:end - 1].decode()
+    at = ((end - 4 + 3) & ~3) + 4
+    *head, n = _unpack(body_fmt, data, at)
+    ranges = _floats(data, at + 32, n, dtype)
     at += 32 + 4 * n
-    (m,) = _unpack(count_fmt, body, at)
-    intensities = _floats(body, at + 4, m, dtype)
+    (m,) = _unpack(count_fmt, data, at)
+    intensities = _floats(data, at + 4, m, dtype)
     at += 4 + 4 * m
-    if at + 3 < len(body):
-        raise ScanBytesError(f"{len(body) - at} bytes after the end of the LaserScan")
+    if at + 3 < len(data):
+        raise ScanBytesError(f"{len(data) - at} bytes after the end of the LaserScan")
     return _scan(frame_id, sec, nanosec, head, ranges, intensities)
 
 

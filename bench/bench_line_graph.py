@@ -2,11 +2,16 @@
 side (sim_record --layout line), replayed into the live graph
 (gait_graph config/line.yaml --source replay:<rec>: three detectors, the
 fusion, an outside subscriber), beside gait_offline on the same recording.
+``--source sim``: the live graph runs the simulator node instead (the walk of
+the config's sim_lidar section; the recording, of the same walk, serves
+gait_offline only).
 
-    python bench/bench_line_graph.py [--speed normal] [--seed 0] [--rate 1] [--recording DIR]
+    python bench/bench_line_graph.py [--source replay|sim] [--speed normal] [--seed 0] [--rate 1]
+                                     [--recording DIR]
 
 Prints every true contact with the live and offline one paired to it (same
-side, within a quarter step time), the step-length errors, the walking
+side, within a quarter step time; by position for the simulator node, whose
+clock offset is unknown), the step-length errors, the walking
 distance (first to last contact, live / offline / truth over the same
 contacts) and the live run's wall time against the recording's duration (the
 baseline of the same run: 1.0 = real time plus start-up).
@@ -17,16 +22,19 @@ import argparse
 import csv
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
-from e2e_support import finite, pair_steps, run_live  # noqa: E402
+from e2e_support import finite, pair_by_position, pair_steps, run_live  # noqa: E402
 from live_graph import ensure_domain, lib_exe  # noqa: E402
 
 from lidar_driver.sim_truth import GroundTruth  # noqa: E402
@@ -61,8 +69,9 @@ def distance(steps: list[dict]) -> float:
     return float(sum(float(s["step_length"]) for s in ordered[1:] if finite(float(s["step_length"]))))
 
 
-def paired(true: list[dict], found: list[dict]) -> dict[int, dict]:
-    return {id(t): s for t, s in pair_steps(true, found, MATCH_DT)}
+def paired(true: list[dict], found: list[dict], by_position: bool = False) -> dict[int, dict]:
+    pairs = pair_by_position(true, found) if by_position else pair_steps(true, found, MATCH_DT)
+    return {id(t): s for t, s in pairs}
 
 
 def fmt(v: float, scale: float = 1.0, spec: str = "8.1f") -> str:
@@ -71,29 +80,38 @@ def fmt(v: float, scale: float = 1.0, spec: str = "8.1f") -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--source", default="replay", choices=("replay", "sim"), help="the live graph's source")
     ap.add_argument("--speed", default="normal", choices=("slow", "normal", "fast"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
     ap.add_argument("--recording", type=Path, help="an existing line walk recording (truth.json beside it)")
     args = ap.parse_args(argv)
     ensure_domain()
+    if args.source == "sim":
+        sim = yaml.safe_load(CONFIG.read_text())["sim_lidar"]["ros__parameters"]
+        args.speed, args.seed, args.recording = sim["speed"], int(sim["seed"]), None
     with tempfile.TemporaryDirectory(prefix="bench_line_") as tmp_name:
         tmp = Path(tmp_name)
         rec = args.recording or record(tmp / "line_walk", args.speed, args.seed)
         truth = GroundTruth.load(rec)
         duration = float(truth.scenario["duration"])
-        live = run_live(CONFIG, f"replay:{rec}", ["--rate", str(args.rate)], tmp / "graph.log",
-                        timeout=60.0 + 2 * duration / args.rate)
+        source = f"replay:{rec}" if args.source == "replay" else "sim"
+        live = run_live(CONFIG, source, ["--rate", str(args.rate)], tmp / "graph.log",
+                        timeout=60.0 + 2 * duration / args.rate, source_ends=args.source == "replay")
         batch, batch_wall = offline(rec, tmp / "offline")
     true = true_steps(truth.truth_in_reference())
-    live_of, batch_of = paired(true, live.steps), paired(true, batch)
-    print(f"line walk {rec.name}: {len(true)} true contacts, {os.environ['ROS_DOMAIN_ID']=}")
+    live_of, batch_of = paired(true, live.steps, args.source == "sim"), paired(true, batch)
+    print(f"line walk ({args.speed}, seed {args.seed}), live source {args.source}: {len(true)} true contacts, "
+          f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
     print(f"{'side':5} {'t true':>8} {'live dt ms':>10} {'off dt ms':>9} {'true step':>9} "
           f"{'live err mm':>11} {'off err mm':>10}")
     t_first = true[0]["t"]
+    # the simulator node stamps on its own clock: its contact times are compared after one offset
+    offset = statistics.median(float(live_of[id(t)]["t"]) - t["t"] for t in true if id(t) in live_of) \
+        if args.source == "sim" and live_of else 0.0
     for t in true:
         lv, of = live_of.get(id(t)), batch_of.get(id(t))
-        dt = [float(x["t"]) - t["t"] if x else math.nan for x in (lv, of)]
+        dt = [float(x["t"]) - t["t"] - off if x else math.nan for x, off in ((lv, offset), (of, 0.0))]
         err = [float(x["step_length"]) - t["step_length"] if x else math.nan for x in (lv, of)]
         print(f"{t['side']:5} {t['t'] - t_first:8.3f} {fmt(dt[0], 1e3, '10.1f')} {fmt(dt[1], 1e3, '9.1f')} "
               f"{fmt(t['step_length'], 1.0, '9.3f')} {fmt(err[0], 1e3, '11.1f')} {fmt(err[1], 1e3, '10.1f')}")

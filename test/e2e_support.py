@@ -154,3 +154,21 @@ def pair_steps(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]], max_dt:
             used.add(j)
             out.append((s, b[j]))
     return out
+
+
+MATCH_DISTANCE = 0.65 / 4
+
+
+def pair_by_position(true: Sequence[dict[str, Any]], steps: Sequence[dict[str, Any]],
+                     max_distance: float = MATCH_DISTANCE) -> list[tuple[dict, dict]]:
+    """One-to-one (true, detected) pairs: same side, nearest contact position within
+    ``max_distance`` (default a quarter of a step length: unambiguous); in ``true``'s order."""
+    used: set[int] = set()
+    pairs = []
+    for t in true:
+        cands = [(math.hypot(s["x"] - t["x"], s["y"] - t["y"]), j) for j, s in enumerate(steps)
+                 if s["side"] == t["side"] and j not in used]
+        if cands and min(cands)[0] <= max_distance:
+            used.add(min(cands)[1])
+            pairs.append((t, steps[min(cands)[1]]))
+    return pairs

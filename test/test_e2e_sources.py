@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from e2e_support import TRIANGLE, fresh_domain, run_live  # noqa: E402
+from e2e_support import TRIANGLE, fresh_domain, pair_by_position, run_live  # noqa: E402
 from lidar_driver.sim_scene import preset  # noqa: E402
 from lidar_driver.sim_truth import GroundTruth  # noqa: E402
 
@@ -38,7 +38,6 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STEP_GOAL = 0.010
 CONTACT_TIME_RMSE = 0.05
-MATCH_DISTANCE = 0.65 / 4
 
 
 @pytest.fixture(autouse=True)
@@ -51,19 +50,6 @@ def true_steps() -> list[dict]:
     truth = GroundTruth.from_scenario(preset("triangle", "walk", "normal", seed=0)).truth_in_reference()
     by_t = {round(s["t"], 9): s for s in truth.steps}
     return [{**c, **by_t.get(round(c["t"], 9), {"step_length": math.nan})} for c in truth.contacts]
-
-
-def pair_by_position(true: list[dict], steps: list[dict]) -> list[tuple[dict, dict]]:
-    """One-to-one (true, detected) pairs: same side, nearest contact position within MATCH_DISTANCE."""
-    used: set[int] = set()
-    pairs = []
-    for t in true:
-        cands = [(math.hypot(s["x"] - t["x"], s["y"] - t["y"]), j) for j, s in enumerate(steps)
-                 if s["side"] == t["side"] and j not in used]
-        if cands and min(cands)[0] <= MATCH_DISTANCE:
-            used.add(min(cands)[1])
-            pairs.append((t, steps[min(cands)[1]]))
-    return pairs
 
 
 def check_against_truth(steps: list[dict]) -> None:

@@ -1,7 +1,7 @@
 """``gait_graph``: one command starts the live graph for a config file.
 
     gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<recording>]
-               [--params extrinsics.yaml ...] [--calib] [--rate R] [--dry-run]
+               [--params extrinsics.yaml ...] [--calib] [--rate R] [--run-dir DIR] [--dry-run]
 
 Every node is its own process (the packages' console scripts), each given
 ``--ros-args --params-file <config> [--params-file <extra> ...] --params-file
@@ -304,15 +304,24 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
     p.add_argument("--ready-timeout", type=float, default=30.0,
                    help="wait up to this many seconds for the consumers' subscriptions before starting the source")
+    p.add_argument("--run-dir", type=Path, default=None,
+                   help="folder for the settings file and the emulators' ptys (default: a temporary one, "
+                        "removed at exit)")
     p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
     return p.parse_args(list(argv))
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if args is None else args)
-    opts = parse_args(argv)
+    opts = parse_args(list(sys.argv[1:] if args is None else args))
+    if opts.run_dir is not None:
+        return run_graph(opts, opts.run_dir.resolve())
+    with tempfile.TemporaryDirectory(prefix="gait_graph_") as run_dir:
+        return run_graph(opts, Path(run_dir))
+
+
+def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     try:
-        specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate,
+        specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
                      params=[p.resolve() for p in opts.params])
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)

@@ -179,11 +179,18 @@ def test_dead_child_gives_nonzero_exit_naming_it(tmp_path: Path) -> None:
     assert (tmp_path / "gait_fusion").read_text() == "stopped"  # the others were stopped cleanly
 
 
-def test_console_script_dry_run_and_errors() -> None:
+def test_console_script_dry_run_and_errors(tmp_path: Path) -> None:
     ok = subprocess.run([str(GRAPH), str(ROOT / "config/triangle.yaml"), "--dry-run", "--calib"],
                         capture_output=True, text=True, timeout=30)
     assert ok.returncode == 0, ok.stderr
     assert "lidar1_legs:" in ok.stdout and "multi_calib:" in ok.stdout and "sim_lidar:" in ok.stdout
+    temporary = ok.stdout.split("# ", 1)[1].split(":\n", 1)[0]
+    assert temporary.endswith("gait_graph_settings.yaml") and not Path(temporary).exists()  # removed at exit
+    kept = subprocess.run([str(GRAPH), str(ROOT / "config/triangle.yaml"), "--dry-run", "--source", "emulator",
+                           "--run-dir", str(tmp_path)], capture_output=True, text=True, timeout=30)
+    assert kept.returncode == 0, kept.stderr
+    settings = yaml.safe_load((tmp_path / "gait_graph_settings.yaml").read_text())
+    assert settings["lidar1_driver"]["ros__parameters"]["serial_port"] == str(tmp_path / "lidar1.pty")
     bad = subprocess.run([str(GRAPH), str(ROOT / "config/triangle.yaml"), "--source", "replay:/nope"],
                          capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and "does not exist" in bad.stderr

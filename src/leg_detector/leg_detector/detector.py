@@ -19,7 +19,7 @@ from leg_detector.clustering import Cluster, ClusteringParams, cluster_batch
 from leg_detector.full_stamps import FullStampTracker
 from leg_detector.noise_model import NoiseModel
 from leg_detector.observation import METHODS, SIDES, LegObservation
-from leg_detector.scan_points import batch_points, scan_is_usable
+from leg_detector.scan_points import batch_points, scan_is_usable, scan_metadata, usable_scans
 from leg_detector.side_classifier import SideClassifier, SideParams
 from leg_detector.walkway import inside_polygon, polar_bounds
 from lidar_driver.scan import Scan
@@ -197,14 +197,16 @@ class LegDetector:
         """Leg centres of one scan without sides (stateless)."""
         return self.candidates_many([scan])[0]
 
-    def candidates_many(self, scans: list[Scan]) -> list[list[LegObservation]]:
+    def candidates_many(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[LegObservation]]:
         """Leg centres of each of ``scans`` (this sensor's) without sides
-        (stateless), every stage batched over all the scans' points and clusters."""
+        (stateless), every stage batched over all the scans' points and clusters;
+        ``meta`` = scan_points.scan_metadata(scans) if the caller has it."""
         cfg = self.config
         out: list[list[LegObservation]] = [[] for _ in scans]
         if not scans:
             return out
-        pts = batch_points(scans, cfg.noise, self._bounds)
+        meta = scan_metadata(scans) if meta is None else meta
+        pts = batch_points(scans, cfg.noise, self._bounds, meta)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
         clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
@@ -217,9 +219,8 @@ class LegDetector:
         keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
         kept = np.flatnonzero(keep)
         scan_of = clusters.scan[kept]
-        meta = np.array([(s.stamp, s.angle_min, s.angle_increment, s.time_increment, s.size) for s in scans],
-                        dtype=np.float64)[scan_of]
-        times = centre_times(fits.centres[kept], *meta.T)
+        m = meta[scan_of]
+        times = centre_times(fits.centres[kept], m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
         for j, k, t in zip(kept.tolist(), scan_of.tolist(), times.tolist()):
             out[k].append(LegObservation(scans[k].frame_id, "unknown", 0.0, t, fits.centres[j],
                                          fits.covariances[j], int(fits.n_points[j]), cfg.centre_method))
@@ -231,9 +232,11 @@ class LegDetector:
     def detect_many(self, scans: list[Scan]) -> list[ScanDetections]:
         """:meth:`detect` of each scan in order: the stateless stages batched over
         all of them, then sides and full stamps scan by scan."""
-        reasons = [scan_is_usable(s) for s in scans]
+        meta = scan_metadata(scans)
+        ok = usable_scans(meta)
+        reasons = [None if good else scan_is_usable(s) for s, good in zip(scans, ok.tolist())]
         usable = [s for s, r in zip(scans, reasons) if not r]
-        found = iter(self.candidates_many(usable))
+        found = iter(self.candidates_many(usable, meta[ok]))
         return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
                 for s, r in zip(scans, reasons)]
 

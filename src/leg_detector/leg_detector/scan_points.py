@@ -117,17 +117,33 @@ class PointBatch:
                    np.array([scan_size]), pts.covariances)
 
 
-def _scan_field(scans: list[Scan], name: str) -> np.ndarray:
-    return np.array([getattr(s, name) for s in scans], dtype=np.float64)
+SCAN_FIELDS = ("stamp", "angle_min", "angle_increment", "time_increment", "range_min", "range_max")
 
 
-def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | None = None) -> PointBatch:
+def scan_metadata(scans: list[Scan]) -> np.ndarray:
+    """(S, 7): stamp, angle_min, angle_increment, time_increment, range_min,
+    range_max, size of every scan, in one pass."""
+    return np.array([(s.stamp, s.angle_min, s.angle_increment, s.time_increment, s.range_min, s.range_max,
+                      s.ranges.shape[0]) for s in scans], dtype=np.float64).reshape(-1, 7)
+
+
+def usable_scans(meta: np.ndarray) -> np.ndarray:
+    """:func:`scan_is_usable` is None, for every row of :func:`scan_metadata`."""
+    stamp, a_min, a_inc, t_inc = meta[:, 0], meta[:, 1], meta[:, 2], meta[:, 3]
+    return (np.isfinite(stamp) & np.isfinite(a_min) & np.isfinite(a_inc) & np.isfinite(t_inc)
+            & (a_inc != 0.0) & (t_inc >= 0.0))
+
+
+def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | None = None,
+                 meta: np.ndarray | None = None) -> PointBatch:
     """Valid points of every scan (of one sensor) with times (and, on demand,
     covariances, eq. 1-4), all scans at once as an (S, n) array; an unusable
     scan has none.  With ``bounds`` (a walkway's polar bounds) only the samples
-    that may lie in the walkway are kept (the exact test is the caller's)."""
-    usable = np.array([scan_is_usable(s) is None for s in scans], dtype=bool)
-    sizes = np.array([s.size for s in scans], dtype=np.intp)
+    that may lie in the walkway are kept (the exact test is the caller's).
+    ``meta``: the scans' :func:`scan_metadata`, when the caller has it."""
+    meta = scan_metadata(scans) if meta is None else meta
+    usable = usable_scans(meta)
+    sizes = meta[:, 6].astype(np.intp)
     width = int(sizes.max()) if len(scans) else 0
     if len(scans) and np.all(sizes == width):
         ranges = np.stack([s.ranges for s in scans]) if width else np.zeros((len(scans), 0))
@@ -135,9 +151,7 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
         ranges = np.full((len(scans), width), np.nan)
         for k, s in enumerate(scans):
             ranges[k, :s.size] = s.ranges
-    a_min, a_inc = _scan_field(scans, "angle_min"), _scan_field(scans, "angle_increment")
-    stamp, t_inc = _scan_field(scans, "stamp"), _scan_field(scans, "time_increment")
-    r_min, r_max = _scan_field(scans, "range_min"), _scan_field(scans, "range_max")
+    stamp, a_min, a_inc, t_inc, r_min, r_max = meta[:, :6].T
     cols = np.arange(width)
     sector = None
     if bounds is not None and width:

@@ -116,6 +116,14 @@ def check_params_files(paths: Sequence[Path]) -> None:
             raise ValueError(f"--params {path}: needs '<node or /**>: ros__parameters:' sections")
 
 
+EPOCH_AT_SOURCE_START = "@epoch"
+"""placeholder of the emulators' ``--epoch``: replaced when the sources start by
+that wall time + EPOCH_LEAD, one value for every emulator (one shared scene clock)"""
+EPOCH_LEAD = 2.0
+"""s from starting the sources to scene time 0: the emulators' start-up (imports,
+scene) and the drivers' first connection, so no sensor misses the walk's start"""
+
+
 SETTINGS_FILE = "gait_graph_settings.yaml"
 """gait_graph's own per-node values, the last parameter file of every node: rcl
 prefers a node's section of a file to a ``-p`` override, so ``-p`` could not
@@ -124,9 +132,10 @@ replace e.g. the config's ``<s>_driver`` serial port by the emulator's pty"""
 
 def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
          resolve: Any = executable, run_dir: Path | None = None,
-         params: Sequence[Path] = ()) -> list[NodeSpec]:
+         params: Sequence[Path] = (), truth_logs: bool = False) -> list[NodeSpec]:
     """The processes of the graph, consumers first, then the source; ``params``:
-    extra parameter files given to every node after the config.  Writes
+    extra parameter files given to every node after the config; ``truth_logs``:
+    each emulator logs every sample's truth to ``run_dir/<s>.truth``.  Writes
     ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
     config = load_config(config_path)
     sensors = sensors_of(config)
@@ -161,9 +170,12 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
                 values["serial_port"] = str(run_dir / f"{s}.pty")
             specs.append(node("lidar_driver", "rplidar_node", f"{s}_driver", values, source=True))
         if source == "emulator":
-            specs += [node("lidar_driver", "rplidar_emulator", f"{s}_emulator", source=True,
-                           args=["--link", str(run_dir / f"{s}.pty"), "--scene", emulator_scene(config, s)])
-                      for s in sensors]
+            for s in sensors:
+                args = ["--link", str(run_dir / f"{s}.pty"), "--scene", emulator_scene(config, s),
+                        "--epoch", EPOCH_AT_SOURCE_START]
+                if truth_logs:
+                    args += ["--truth-log", str(run_dir / f"{s}.truth")]
+                specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", source=True, args=args))
     elif source.startswith("replay:") and len(source) > len("replay:"):
         recording = source.split(":", 1)[1]
         if not Path(recording).exists():
@@ -229,15 +241,20 @@ class Supervisor:
 
     def start(self, before_source: Callable[[], None] | None = None) -> None:
         """Start every child in order; ``before_source`` runs once before the first source."""
+        epoch = ""
         for spec in self.specs:
             if spec.source and before_source is not None:
                 before_source()
                 before_source = None
+            if spec.source and not epoch:
+                epoch = f"{time.time() + EPOCH_LEAD:.6f}"
+                self.say("gait_graph", f"scene epoch {epoch} (unix s, shared by every emulator)")
+            command = [epoch if a == EPOCH_AT_SOURCE_START else a for a in spec.command]
             if self.stop.is_set():
                 return
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0", **spec.env}
             try:
-                proc = subprocess.Popen(spec.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL, text=True, env=env, start_new_session=True)
             except OSError as exc:
                 raise RuntimeError(f"{spec.name}: cannot start {spec.command[0]}: {exc}") from exc
@@ -307,6 +324,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--run-dir", type=Path, default=None,
                    help="folder for the settings file and the emulators' ptys (default: a temporary one, "
                         "removed at exit)")
+    p.add_argument("--truth-logs", action="store_true",
+                   help="--source emulator: each emulator logs every sample's truth to <run dir>/<s>.truth "
+                        "(lidar_driver.rplidar_emulator.read_truth_log); use with --run-dir")
     p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
     return p.parse_args(list(argv))
 
@@ -322,7 +342,7 @@ def main(args: Sequence[str] | None = None) -> int:
 def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     try:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
-                     params=[p.resolve() for p in opts.params])
+                     params=[p.resolve() for p in opts.params], truth_logs=opts.truth_logs)
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import fcntl
 import json
+import math
 import os
 import struct
 import select
@@ -295,7 +296,7 @@ def make_scene(spec: str) -> Scene:
         scenario.sensor(sensor)   # unknown sensor names fail here, not mid-stream
 
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
-            """Times since the emulator started -> the scenario's clock (walk starts at t0)."""
+            """Seconds since the epoch (--epoch, else the emulator's start) -> the scenario's clock (walk starts at t0)."""
             return sim_scene.scene_ranges(scenario, sensor, angles, scenario.t0 + np.asarray(times))
         return scene
     raise ValueError(f"unknown scene {spec!r}: use 'room' or 'sim:layout:kind:speed:seed:sensor'")
@@ -332,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default="room", help="room | sim:<layout>:<kind>:<speed>:<seed>:<sensor>")
     ap.add_argument("--any-baud", action="store_true", help="answer whatever baud rate the host sets")
     ap.add_argument("--truth-log", default=None, help="append every sent sample's truth to this file")
+    ap.add_argument("--epoch", type=float, default=None, metavar="UNIX_S",
+                    help="wall-clock time (unix s) of scene time 0 (a sim scene's t0); default: the emulator's "
+                         "start-up. Give several emulators one epoch and they stream one shared scene")
     ap.add_argument("--ros-args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     try:
@@ -339,8 +343,12 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ImportError) as exc:
         print(f"rplidar_emulator: {exc}", file=sys.stderr)
         return 2
+    epoch = time.time() if args.epoch is None else args.epoch
+    if not math.isfinite(epoch):
+        print(f"rplidar_emulator: --epoch {args.epoch}: must be a finite unix time in seconds", file=sys.stderr)
+        return 2
     log = TruthLog(args.truth_log) if args.truth_log else None
-    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=time.time()), args.link,
+    emu = PtyEmulator(EmulatedDevice(PROFILES[args.model], scene, epoch=epoch), args.link,
                       clock=time.time, strict_baud=not args.any_baud, truth_log=log).start()
     print(emu.link, flush=True)
     signal.signal(signal.SIGTERM, _interrupt)   # terminate: stop cleanly, the truth log flushed

@@ -132,7 +132,14 @@ class Linearisation:
 
 
 def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, translations: np.ndarray,
-              radius: float) -> Linearisation:
+              radius: float, ray_normal: bool = True) -> Linearisation:
+    """eq. 19-21 at the state.  The unit vector u_i (the row of H_c and the
+    projection of C_i into q_i) is taken where the point's RAY meets the circle
+    (:func:`ray_normals`), not from the noisy point itself (``ray_normal=False``,
+    eq. 19 as written): the latter rotates with the point's own range noise
+    (by e sin(psi) / r), so the weight 1/q_i and the row u_i correlate with the
+    residual and the converged GLS carries an O(sigma^2) bias, ~1 sd of the
+    yaw and x of the triangle's lidar2 under the paper's noise (NEES 8.8)."""
     col = pts.sensor_col
     theta = np.where(col >= 0, thetas[col], 0.0)
     trans = np.where((col >= 0)[:, None], translations[col], 0.0)
@@ -144,7 +151,7 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     if np.any(dist == 0.0):
         raise CalibrationError("a cylinder point coincides with its centre estimate; the data are not "
                                "the arc of a cylinder")
-    u = diff / dist[:, None]
+    u = ray_normals(rp, diff, radius) if ray_normal else diff / dist[:, None]
     rtu = np.column_stack((cos * u[:, 0] + sin * u[:, 1], -sin * u[:, 0] + cos * u[:, 1]))  # R^T u
     q = radial_variances(rtu, pts.covariances, dist)
     g_theta = u[:, 1] * rp[:, 0] - u[:, 0] * rp[:, 1]   # u^T J R s
@@ -152,6 +159,20 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     b[col < 0] = 0.0
     z = radius - (dist - radial_mean_offsets(rtu, pts.covariances, dist))
     return Linearisation(z, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
+
+
+def ray_normals(rays: np.ndarray, diff: np.ndarray, radius: float) -> np.ndarray:
+    """Unit normal of the circle (centre c, ``radius``) where each point's ray
+    meets it: a function of the bearing and the state only, not of the point's
+    own range noise.  ``rays`` = R s (sensor origin to point, reference frame),
+    ``diff`` = R s + T - c.  A ray that misses the circle gets the normal at its
+    closest approach (grazing, continuous with the hits)."""
+    v = rays / np.hypot(rays[:, 0], rays[:, 1])[:, None]
+    oc = diff - rays                                   # sensor origin - centre
+    half_b = np.einsum("ni,ni->n", v, oc)
+    disc = half_b * half_b - (np.einsum("ni,ni->n", oc, oc) - radius * radius)
+    foot = oc + (-half_b - np.sqrt(np.maximum(disc, 0.0)))[:, None] * v
+    return foot / np.hypot(foot[:, 0], foot[:, 1])[:, None]
 
 
 def radial_mean_offsets(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -294,13 +315,13 @@ def _step_norm(step: GlsStep) -> float:
 
 
 def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var: float, gamma: float,
-                max_iterations: int) -> tuple[Extrinsics, int]:
+                max_iterations: int, ray_normal: bool = True) -> tuple[Extrinsics, int]:
     """eq. 22-23 from ``start`` until ||x_e|| < gamma_c."""
     m, ns = start.centres.shape[0], start.thetas.shape[0]
     state, step = start, None
     for iteration in range(1, max_iterations + 1):
-        step = gls_step(linearise(pts, state.centres, state.thetas, state.translations, radius), pts, m, ns,
-                        radius_var)
+        step = gls_step(linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal),
+                        pts, m, ns, radius_var)
         if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
             raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
                                    "the extrinsics (add positions seen by several sensors)")
@@ -336,7 +357,7 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
 
 def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_error: float,
                    radius_var: float, gamma: float, max_iterations: int, resamples: int,
-                   seed: int = 0) -> tuple[Extrinsics, float]:
+                   seed: int = 0, ray_normal: bool = True) -> tuple[Extrinsics, float]:
     """Parametric-bootstrap estimate of the estimator's second-order bias
     (E[x_hat] - x at x = the estimate), for the state and for r_e.
 
@@ -351,8 +372,8 @@ def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_
     m, ns = state.centres.shape[0], state.thetas.shape[0]
     for _ in range(resamples):
         synth = resample_points(pts, state, radius + radius_error, rng)
-        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations)
-        lin = linearise(synth, est.centres, est.thetas, est.translations, radius)
+        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations, ray_normal)
+        lin = linearise(synth, est.centres, est.thetas, est.translations, radius, ray_normal)
         errors.append(gls_step(lin, synth, m, ns, radius_var).radius_error)
         states.append(est)
     return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
@@ -363,19 +384,22 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                      radius_var: float = DEFAULT_RADIUS_VAR, gamma: float = DEFAULT_GAMMA,
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
                      radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
-                     bias_resamples: int = DEFAULT_BIAS_RESAMPLES) -> CalibrationResult:
+                     bias_resamples: int = DEFAULT_BIAS_RESAMPLES, ray_normal: bool = True
+                     ) -> CalibrationResult:
     """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma; optionally
     (``bias_resamples`` > 0) remove a bootstrap estimate of the remaining bias
     (:func:`bootstrap_bias`; the covariance then grows by 1 / bias_resamples for
     the bootstrap's own scatter).  Raises CalibrationError on non-convergence
-    or a radius far from ``radius``."""
+    or a radius far from ``radius``.  ``ray_normal=False`` is eq. 19 as written
+    (normals from the noisy points; biased, see :func:`linearise`), kept for
+    the benchmark's before/after."""
     solved = [s for s in sensors if s != reference]
     ns, m = len(solved), len(init.positions)
     pts = StackedPoints.build(observations, init.positions, sensors, reference)
     start = Extrinsics(init.centres.copy(), np.array([init.poses[s].yaw for s in solved]),
                        np.array([init.poses[s].translation for s in solved]).reshape(ns, 2))
-    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations)
-    lin = linearise(pts, state.centres, state.thetas, state.translations, radius)
+    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations, ray_normal)
+    lin = linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal)
     final = gls_step(lin, pts, m, ns, radius_var)
     radius_error, covariance = final.radius_error, final.covariance
     if abs(radius_error) > radius_tolerance:
@@ -385,7 +409,7 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
     if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR:
         bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
-                                           max_iterations, bias_resamples)
+                                           max_iterations, bias_resamples, ray_normal=ray_normal)
         state, radius_error = state.minus(bias), radius_error - radius_bias
         covariance = covariance * (1.0 + 1.0 / bias_resamples)
     warnings = []

@@ -159,8 +159,7 @@ def initial_centres(points: np.ndarray, seg: Segments, radius: float,
     mean = seg.sums(points) / seg.counts[:, None]
     away = mean - o
     norm = np.hypot(away[:, 0], away[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pushed = mean + away / norm[:, None] * radius
+    pushed = mean + away / norm[:, None] * radius        # callers ignore 0/0 where norm == 0
     return np.where((norm == 0.0)[:, None], mean, pushed)
 
 
@@ -173,6 +172,16 @@ def _inverse_2x2(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> tuple[np.ndarra
     inv[:, 0, 0], inv[:, 1, 1] = d / det, a / det
     inv[:, 0, 1] = inv[:, 1, 0] = -b / det
     return inv, good
+
+
+def _solve_2x2(a: np.ndarray, b: np.ndarray, d: np.ndarray, r0: np.ndarray, r1: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Solutions of [[a, b], [b, d]] x = r in closed form, and a mask of the
+    systems that are regular with a finite solution."""
+    det = a * d - b * b                                  # callers ignore floating-point warnings
+    x0 = (d * r0 - b * r1) / det
+    x1 = (a * r1 - b * r0) / det
+    return x0, x1, (det != 0.0) & np.isfinite(x0) & np.isfinite(x1)
 
 
 def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray,
@@ -227,49 +236,56 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
     ok = _usable_batch(points, seg, radius) if m else np.zeros(0, bool)
     if point_covs.shape != (points.shape[0], 2, 2):
         ok[:] = False
-    empty = CircleFits(ok, np.full((m, 2), np.nan), np.full((m, 2, 2), np.nan), np.zeros(m, int),
-                       np.zeros(m, bool), np.full(m, np.nan), np.full(m, np.nan), seg.counts.copy())
+    empty = _failed(ok, seg) if not ok.all() else None
     if not ok.any():
-        return empty
+        return _failed(ok, seg)
     if not ok.all():  # fit the usable clusters only, on their own rows
         keep = np.repeat(ok, seg.counts)
         sub = fit_circles_gls(points[keep], point_covs[keep], seg.counts[ok], radius, radius_var, origin,
                               gamma, max_iterations, None if initial is None else np.asarray(initial)[ok])
         return _scatter(sub, ok, empty)
     owner = seg.owner()
-    centres = (initial_centres(points, seg, radius, origin) if initial is None
-               else np.array(initial, dtype=np.float64).reshape(m, 2))
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
-    cov = np.full((m, 2, 2), np.nan)
+    last_info = np.full((m, 3), np.nan)
     chi2 = np.full(m, np.nan)
     work = _WorkingSet(seg, points, point_covs)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        centres = (initial_centres(points, seg, radius, origin) if initial is None
+                   else np.array(initial, dtype=np.float64).reshape(m, 2))
         for it in range(1, max_iterations + 1):
             j = work.clusters
             info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg, centres[j],
                                                                    radius, radius_var)
-            inv, good = _inverse_2x2(info[:, 0], info[:, 1], info[:, 2])
-            step = np.einsum("mij,mj->mi", inv, rhs)
-            alive = fine & good & np.all(np.isfinite(step), axis=1)
-            ok[j[~alive]] = False
+            s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
+            alive = fine & good
+            if not alive.all():
+                ok[j[~alive]] = False
             jj = j[alive]
             iterations[jj] = it
-            cov[jj], chi2[jj] = inv[alive], c2[alive]
-            centres[jj] += step[alive]
-            done = alive & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            last_info[jj], chi2[jj] = info[alive], c2[alive]
+            centres[jj, 0] += s0[alive]
+            centres[jj, 1] += s1[alive]
+            done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):
                 break
         info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
                                                              radius, radius_var)
-        inv, good = _inverse_2x2(info[:, 0], info[:, 1], info[:, 2])
         final = ok & fine
-        cov[final] = np.where(good[final][:, None, None], inv[final], np.nan)
-        chi2[final] = c2[final]
+        last_info[final], chi2[final] = info[final], c2[final]
+        cov, good = _inverse_2x2(last_info[:, 0], last_info[:, 1], last_info[:, 2])
+        cov[~good] = np.nan
         resid = np.where(final, np.sqrt(seg.sums(z * z) / seg.counts), np.nan)
     centres[~ok] = np.nan
     return CircleFits(ok, centres, cov, iterations, converged, resid, chi2, seg.counts.copy())
+
+
+def _failed(ok: np.ndarray, seg: Segments) -> CircleFits:
+    """A result with no fit yet (NaN), ``ok`` as given."""
+    m = seg.size
+    return CircleFits(ok, np.full((m, 2), np.nan), np.full((m, 2, 2), np.nan), np.zeros(m, int),
+                      np.zeros(m, bool), np.full(m, np.nan), np.full(m, np.nan), seg.counts.copy())
 
 
 def _scatter(sub: CircleFits, ok: np.ndarray, into: CircleFits) -> CircleFits:
@@ -310,37 +326,37 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
     seg = Segments.of_counts(counts)
     m = seg.size
     ok = _usable_batch(points, seg, radius) if m else np.zeros(0, bool)
-    empty = CircleFits(ok, np.full((m, 2), np.nan), np.full((m, 2, 2), np.nan), np.zeros(m, int),
-                       np.zeros(m, bool), np.full(m, np.nan), np.full(m, np.nan), seg.counts.copy())
+    empty = _failed(ok, seg) if not ok.all() else None
     if not ok.any():
-        return empty
+        return _failed(ok, seg)
     if not ok.all():
         keep = np.repeat(ok, seg.counts)
         return _scatter(fit_circles_ls(points[keep], seg.counts[ok], radius, origin, gamma, max_iterations),
                         ok, empty)
     owner = seg.owner()
-    centres = initial_centres(points, seg, radius, origin)
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
     jtj = np.zeros((m, 3))
-    work = _WorkingSet(seg, points)
+    work = _WorkingSet(seg, np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]))
+    r2 = radius * radius
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        centres = initial_centres(points, seg, radius, origin)
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            diff = work.rows[0] - centres[j][work.owner]
-            f = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] - radius * radius
-            s = work.seg.sums(np.column_stack((diff[:, 0] * diff[:, 0], diff[:, 0] * diff[:, 1],
-                                               diff[:, 1] * diff[:, 1], diff * f[:, None])))
-            normal = 4.0 * s[:, :3]                      # J^T J with J = -2 diff
-            inv, good = _inverse_2x2(normal[:, 0], normal[:, 1], normal[:, 2])
-            step = np.einsum("mij,mj->mi", inv, 2.0 * s[:, 3:5])   # -(J^T J)^-1 J^T f
-            alive = good & np.all(np.isfinite(step), axis=1)
-            ok[j[~alive]] = False
+            c = centres[j][work.owner]
+            dx, dy = work.rows[0] - c[:, 0], work.rows[1] - c[:, 1]
+            f = dx * dx + dy * dy - r2
+            s = work.seg.sums(np.column_stack((dx * dx, dx * dy, dy * dy, dx * f, dy * f)))
+            a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
+            s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
+            if not alive.all():
+                ok[j[~alive]] = False
             jj = j[alive]
             iterations[jj] = it
-            jtj[jj] = normal[alive]
-            centres[jj] += step[alive]
-            done = alive & (np.hypot(step[:, 0], step[:, 1]) < gamma)
+            jtj[jj, 0], jtj[jj, 1], jtj[jj, 2] = a[alive], b[alive], d[alive]
+            centres[jj, 0] += s0[alive]
+            centres[jj, 1] += s1[alive]
+            done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):
                 break

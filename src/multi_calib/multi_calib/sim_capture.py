@@ -3,13 +3,17 @@
 For tests and benchmarks; the calibration cores never import it."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
+import numpy as np
 
 from leg_detector.frames import Pose2D
 from leg_detector.noise_model import NoiseModel
 from lidar_driver.sim_scene import Scenario, preset
 from lidar_driver.sim_truth import GroundTruth
-from lidar_driver.simulator import simulate
+from lidar_driver.simulator import measure, simulate
+from multi_calib.observation import CylinderObservation
 from multi_calib.position_capture import BlobTimeline, CapturedPosition
 
 PAPER_NOISE = NoiseModel(0.001, 0.001)
@@ -58,3 +62,36 @@ def capture_preset(layout: str, noise: NoiseModel, seed: int, tape_error: float 
     scen = preset(layout, "calib", seed=seed, range_noise_per_m=noise.range_noise_per_m,
                   angle_noise_deg=noise.angle_noise_deg, true_radius=true_radius, **overrides)
     return capture_scenario(scen, noise)
+
+
+def exact_capture(layout: str, noise: NoiseModel) -> SimCapture:
+    """The layout's calibration preset captured without any noise, dropout or
+    stamp jitter (every point exactly on the cylinder), with covariances from
+    ``noise``; its scenario carries ``noise`` for :func:`redraw_noise`."""
+    scen = preset(layout, "calib", range_noise_per_m=0.0, angle_noise_deg=0.0, dropout_prob=0.0,
+                  stamp_jitter_std=0.0)
+    quiet = capture_scenario(scen, noise)
+    noisy = [dataclasses.replace(s, range_noise_per_m=noise.range_noise_per_m,
+                                 angle_noise_deg=noise.angle_noise_deg, dropout_prob=0.0)
+             for s in quiet.scenario.sensors]
+    return dataclasses.replace(quiet, scenario=dataclasses.replace(quiet.scenario, sensors=noisy))
+
+
+def redraw_noise(cap: SimCapture, noise: NoiseModel, rng: np.random.Generator) -> list[CapturedPosition]:
+    """The same rays as ``cap`` (an :func:`exact_capture`) with fresh noise drawn
+    by the simulator's own measurement model (``simulator.measure``: the ray
+    leaves at bearing + dphi, the range reads d + dd), covariances from
+    ``noise``; no detection, so a repetition isolates the solver.  Rays that
+    miss the cylinder are dropped."""
+    positions = []
+    for pos in cap.positions:
+        obs = []
+        for o in pos.observations:
+            bearing = np.arctan2(o.points[:, 1], o.points[:, 0])
+            ranges = measure(cap.scenario, o.sensor, bearing, np.full(bearing.shape, np.mean(o.time_window)), rng)
+            hit = np.isfinite(ranges)
+            pts = ranges[hit, None] * np.column_stack((np.cos(bearing[hit]), np.sin(bearing[hit])))
+            obs.append(CylinderObservation.from_points(o.sensor, o.position, pts, noise,
+                                                       time_window=o.time_window, n_scans=o.n_scans))
+        positions.append(CapturedPosition(pos.index, pos.window, obs))
+    return positions

@@ -74,29 +74,12 @@ def test_source_sim_steps_match_truth(tmp_path):
 
 
 
-def test_source_emulator_starts_and_produces_steps(tmp_path):
-    """Three emulators + three drivers over ptys feed the detectors and the fusion.
-    Not against the truth: in two runs the chain gave 5 and 2 of the first 4 steps
-    within the fusion goals (later contacts 0.25 s off, false steps at the start);
-    the emulators' unshared scene clocks (KNOWN LIMIT below, ~20 ms) do not explain
-    that alone and the driver's timing was not separated from it, so only: steps
-    arrive and lie inside the config's walkway."""
-    import yaml
-    from leg_detector.walkway import inside_polygon, polygon_from_flat
-    run = run_live(TRIANGLE, "emulator", [], tmp_path / "graph.log", timeout=60.0, min_steps=4)
+def test_source_emulator_steps_match_truth(tmp_path):
+    """Three emulators (one shared scene epoch) + three drivers over ptys feed the
+    detectors and the fusion: the same truth check and tolerances as the sim source."""
+    # the walker leaves at the scene's end (--after-scene empty): the fusion flushes as with sim_lidar
+    run = run_live(TRIANGLE, "emulator", [], tmp_path / "graph.log", timeout=60.0, source_ends=False)
     for s in ("lidar1", "lidar2", "lidar3"):
         assert f"[{s}_emulator]" in run.graph_log and f"[{s}_driver]" in run.graph_log
-    polygon = yaml.safe_load(TRIANGLE.read_text())["/**"]["ros__parameters"]["walkway"]
-    points = np.array([[float(s["x"]), float(s["y"])] for s in run.steps])
-    assert inside_polygon(points, polygon_from_flat(polygon)).all(), run.steps
-
-@pytest.mark.xfail(strict=True, reason="KNOWN LIMIT (rplidar_emulator): each emulator process starts its scene "
-                   "clock at its own start-up (epoch = time.time() in main), so the sensors' walkers are apart by "
-                   "their start-up differences (measured from the truth logs: 19 ms in one run, ~2 cm of a "
-                   "swinging shin); gait_graph needs an option giving every emulator one epoch")
-def test_KNOWN_LIMIT_emulators_share_one_scene_clock():
-    import subprocess
-    from live_graph import lib_exe
-    help_text = subprocess.run([str(lib_exe("lidar_driver", "rplidar_emulator")), "--help"],
-                               capture_output=True, text=True, timeout=30).stdout
-    assert "--epoch" in help_text
+    assert "shared by every emulator" in run.graph_log
+    check_against_truth(run.steps)

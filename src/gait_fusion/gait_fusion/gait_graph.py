@@ -12,7 +12,10 @@ detector's sensor, the drivers' frame, topic and emulator pty, the simulation
 rate).  With ``--source emulator`` every sensor
 gets its own RPLIDAR emulator on its own pty, casting rays into the
 simulator scene the config's ``sim_lidar`` section names (layout, kind,
-speed, seed) as seen by that sensor, and a driver on that pty.  Consumers start
+speed, seed) as seen by that sensor, and a driver on that pty; all emulators
+share one scene clock (``--epoch``: scene time 0 is EPOCH_LEAD s after the
+sources start) and the walker leaves at the scene's end (``--after-scene
+empty``: the end of the data, as when ``sim_lidar`` stops).  Consumers start
 first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib``),
 then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
 ``<s>_driver`` on serial ports, or ``replay``) once every scan and leg topic
@@ -172,7 +175,7 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
         if source == "emulator":
             for s in sensors:
                 args = ["--link", str(run_dir / f"{s}.pty"), "--scene", emulator_scene(config, s),
-                        "--epoch", EPOCH_AT_SOURCE_START]
+                        "--epoch", EPOCH_AT_SOURCE_START, "--after-scene", "empty"]
                 if truth_logs:
                     args += ["--truth-log", str(run_dir / f"{s}.truth")]
                 specs.append(node("lidar_driver", "rplidar_emulator", f"{s}_emulator", source=True, args=args))

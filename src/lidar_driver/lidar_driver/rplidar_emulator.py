@@ -279,12 +279,22 @@ class PtyEmulator:
             self.truth_log.flush(written)
 
 
-def make_scene(spec: str) -> Scene:
+AFTER_SCENE = ("hold", "empty")
+
+
+def make_scene(spec: str, after: str = "hold") -> Scene:
     """``room`` (analytic built-in) or ``sim:<layout>:<kind>:<speed>:<seed>:<sensor>``
-    (the project simulator, when installed)."""
+    (the project simulator, when installed).  ``after`` the scenario's end a sim
+    scene holds its last state (``hold``: the walker stands) or is empty of
+    moving things (``empty``: walls and poles only, the walker gone, as when
+    the simulator node stops at the end of its data)."""
+    if after not in AFTER_SCENE:
+        raise ValueError(f"after-scene {after!r}: use one of {AFTER_SCENE}")
     if spec == "room":
         return room_scene()
     if spec.startswith("sim:"):
+        import dataclasses
+
         from lidar_driver import sim_scene  # optional: the simulator package part
         _, layout, kind, speed, seed, sensor = spec.split(":")
         try:
@@ -292,12 +302,17 @@ def make_scene(spec: str) -> Scene:
         except ValueError:
             pace = speed
         scenario = sim_scene.preset(layout, kind, pace, int(seed))
-
         scenario.sensor(sensor)   # unknown sensor names fail here, not mid-stream
+        still = dataclasses.replace(scenario, walker=None, cylinder=None, movers=[]) if after == "empty" else None
 
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
             """Seconds since the epoch (--epoch, else the emulator's start) -> the scenario's clock (walk starts at t0)."""
-            return sim_scene.scene_ranges(scenario, sensor, angles, scenario.t0 + np.asarray(times))
+            t = scenario.t0 + np.asarray(times, dtype=float)
+            r = sim_scene.scene_ranges(scenario, sensor, angles, t)
+            if still is not None and t.size and t[-1] > scenario.t_end:
+                late = t > scenario.t_end
+                r[late] = sim_scene.scene_ranges(still, sensor, np.asarray(angles)[late], t[late])
+            return r
         return scene
     raise ValueError(f"unknown scene {spec!r}: use 'room' or 'sim:layout:kind:speed:seed:sensor'")
 
@@ -331,6 +346,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", default="A1", choices=sorted(PROFILES))
     ap.add_argument("--link", default=None, help="stable path of the pty (symlink)")
     ap.add_argument("--scene", default="room", help="room | sim:<layout>:<kind>:<speed>:<seed>:<sensor>")
+    ap.add_argument("--after-scene", default="hold", choices=AFTER_SCENE,
+                    help="after a sim scene's end: hold its last state (the walker stands) or empty it "
+                         "(the walker leaves; the scan shows walls and poles only)")
     ap.add_argument("--any-baud", action="store_true", help="answer whatever baud rate the host sets")
     ap.add_argument("--truth-log", default=None, help="append every sent sample's truth to this file")
     ap.add_argument("--epoch", type=float, default=None, metavar="UNIX_S",
@@ -339,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ros-args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     try:
-        scene = make_scene(args.scene)
+        scene = make_scene(args.scene, args.after_scene)
     except (ValueError, ImportError) as exc:
         print(f"rplidar_emulator: {exc}", file=sys.stderr)
         return 2

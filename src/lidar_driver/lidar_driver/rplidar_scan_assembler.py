@@ -36,6 +36,32 @@ AUTO_GRID = -1
 NATIVE = 0
 SPEED_MARGIN = 0.97          # bins 3 % wider than the first turn's sample step: motor speed jitter
 ANGLE_QUANTUM_DEG = 1 / 64   # decoded angles truncate to q6, so gaps between samples reach step + 1/64 deg
+SURFACE_JUMP_M = 0.05        # neighbours further apart in range are on different surfaces: no interpolation
+
+
+def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: np.ndarray) -> np.ndarray:
+    """Each bin's range at its centre angle: linear in angle between the two samples
+    bracketing the centre when both are valid returns of one surface (range
+    difference <= SURFACE_JUMP_M, at most two sample steps apart), else ``nearest``
+    (the bin's own sample).  Samples fall at a different phase against the bins in
+    every turn; the nearest sample alone would put its range at up to half a
+    sample step (0.23 deg on an A1: 12 mm at 3 m) from its true bearing, a jitter
+    correlated over a leg's few points that moves a standing leg's fitted centre
+    from turn to turn.  Between two points of a convex surface the interpolated
+    point is on their chord: within step^2 r^2 / (8 R) of a circle of radius R
+    (1.3 mm for a shin of 55 mm at 3 m on an A1)."""
+    n = theta.size
+    order = np.argsort(theta, kind="stable")
+    th, r = theta[order], ranges[order]
+    centres = (np.arange(count) + 0.5) * 360.0 / count
+    k = np.clip(np.searchsorted(th, centres), 1, max(n - 1, 1))
+    ta, tb, ra, rb = th[k - 1], th[k], r[k - 1], r[k]
+    step = 360.0 / n
+    with np.errstate(invalid="ignore"):
+        ok = (np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
+              & (ta <= centres) & (centres <= tb) & (tb - ta > 0) & (tb - ta <= 2 * step))
+        w = np.where(ok, (centres - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
+    return np.where(ok, ra + (rb - ra) * w, nearest)
 
 
 def auto_grid(samples_per_turn: int) -> int:
@@ -188,6 +214,7 @@ class ScanAssembler:
             out_i = np.zeros(count, dtype=np.float32)
             out_r[jj[first]] = ranges[src[first]]
             out_i[jj[first]] = intens[src[first]]
+            out_r = _at_bin_centres(theta, ranges, count, out_r)
             inc, dt = sign * 2 * math.pi / count, scan_time / count
             angle0 = 0.5 * inc        # bin centres at (j + 1/2) * 360/N: the turn's first sample is in bin 0
             stamp += 0.5 * dt

@@ -127,9 +127,11 @@ def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: i
     """Every bin against the logged samples of its turn; returns the per-bin time
     errors, the time bound (``time_tolerance``) and its terms.
 
-    Ranges: the bin holds one of the samples within half a bin (+ the decoders' angle
-    truncation) of its centre angle, a valid one if there is one, so the published
-    range lies within the (quantised) truth of those samples, and is inf only where
+    Ranges: the bin holds its range interpolated at its centre between the two
+    samples bracketing it (one surface), else one of the samples within half a bin
+    (+ the decoders' angle truncation) of its centre angle, a valid one if there is
+    one, so the published range lies within the (quantised) truth of the samples
+    within one bin, and is inf only where
     all the samples certainly inside the bin (by more than the truncation) were sent
     invalid.  Times: the bin's time against the acquisition time of the sample
     nearest in angle, among the samples of its turn (acquired within half a turn of
@@ -158,7 +160,11 @@ def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: i
     assert covered.all() or answer_type == 0x84, f"{np.sum(~covered)} bins with no sent sample near their angle"
     assert not np.isfinite(scan.ranges[~covered]).any(), "a range published in a bin no sample fell in"
     r_c = r_tr[cand]
-    fin_c = np.where(near & np.isfinite(r_c), r_c, np.nan)
+    # a bin's range is interpolated at its centre between the two samples bracketing
+    # it (one sample step apart, less than a bin) or is its nearest sample: it lies
+    # within the truth of the samples within one bin of the centre
+    bracket = same_turn & (d_ang <= 360.0 / n + ANGLE_TRUNCATION_DEG)
+    fin_c = np.where(bracket & np.isfinite(r_c), r_c, np.nan)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN rows: bins whose samples were all invalid
         lo, hi = np.nanmin(fin_c, axis=1), np.nanmax(fin_c, axis=1)

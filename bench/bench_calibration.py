@@ -6,14 +6,17 @@
    detection -> capture -> solve): triangle (m = 5) and line (3 + 3 positions),
    paper and harsh noise, configured radius exact and 1 mm below the real one;
    RMS over seeds of d12, d13, alpha and each sensor's (x, y, yaw).
-2. With --nees K: mean NEES over K recordings per layout and noise model (the
-   long version of test_multi_calib_nees).
+2. With --nees K / --redraws M: NEES and per-component bias and spread, before
+   (eq. 19 normals from the noisy points) and after (ray normals), default and
+   known radius: over K full-path recordings and over M solver-alone redraws of
+   the simulator's noise on the exact capture (the long version of
+   test_multi_calib_nees).  --dense-sizes 0 skips the timing.
 3. Time of one GLS step (the O(N_a) Sherman-Morrison/Schur solve) at N_a ~ 1e4,
    3 and 8 sensors, against the dense transcription of eq. 21-22 on random
    subsets of the same points (same answer checked there); the dense time at
    the full N_a is EXTRAPOLATED (it is O(N_a^3) and would take minutes).
 
-Run: python bench/bench_calibration.py [--seeds 8] [--nees 20] [--dense-sizes 1000 2000 3000]
+Run: python bench/bench_calibration.py [--seeds 8] [--nees 20] [--redraws 400] [--dense-sizes 1000 2000 3000]
 (the defaults take about 1.5 min on an idle 2-core machine)
 """
 from __future__ import annotations
@@ -32,7 +35,8 @@ from multi_calib.accuracy import geometry_errors, pose_errors
 from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.joint_gls import DEFAULT_RADIUS_VAR, StackedPoints, gls_step, linearise
 from multi_calib.joint_gls_dense import dense_step
-from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, SimCapture, capture_preset, capture_scenario
+from multi_calib.sim_capture import (HARSH_NOISE, PAPER_NOISE, SimCapture, capture_preset, capture_scenario,
+                                    exact_capture, redraw_noise)
 
 NOISES = {"paper (0.001 d, 0.001 deg)": PAPER_NOISE, "harsh (0.002 d, 0.1 deg)": HARSH_NOISE}
 HEADER = (f"{'method':>13} | d12 mm | d13 mm | alpha deg | lidar2 x mm  y mm  yaw deg | "
@@ -150,19 +154,58 @@ def timing(cap: SimCapture, dense_sizes: Sequence[int]) -> list[str]:
     return out
 
 
-def nees_table(seeds: int) -> list[str]:
-    """Mean NEES of (theta, T) of the two solved sensors over ``seeds`` recordings (chi-square, 6 dof)."""
+NEES_SETTINGS = {
+    "default R_r, eq. 19 normals (before)": SolveSettings(ray_normal=False),
+    "default R_r, ray normals": SolveSettings(),
+    "known radius, eq. 19 normals (before)": SolveSettings(radius_var=1e-10, ray_normal=False),
+    "known radius, ray normals": SolveSettings(radius_var=1e-10),
+}
+
+
+def nees_summary(errors: Sequence[np.ndarray], covs: Sequence[np.ndarray]) -> str:
+    """Mean NEES (chi-square 6 dof: 6 +- sqrt(12 / n)) and per component (theta, Tx, Ty per
+    solved sensor) the mean of e / sd (0 +- 1 / sqrt(n)) and sqrt(mean (e / sd)^2) (1 +- 1 / sqrt(2n))."""
+    e, p = np.array(errors), np.array(covs)
+    n = len(e)
+    nees = np.einsum("ki,kij,kj->k", e, np.linalg.inv(p), e)
+    z = e / np.sqrt(np.einsum("kii->ki", p))
+    return (f"NEES {nees.mean():5.2f} (6 +- {np.sqrt(12 / n):.2f}) | mean e/sd "
+            f"{' '.join(f'{v:+.2f}' for v in z.mean(axis=0))} (+- {1 / np.sqrt(n):.2f}) | rms e/sd "
+            f"{' '.join(f'{v:.2f}' for v in np.sqrt((z ** 2).mean(axis=0)))}")
+
+
+def _nees_rows(captures: Callable[[int], tuple[Sequence, SimCapture]], count: int) -> dict[str, str]:
+    acc: dict[str, tuple[list, list]] = {k: ([], []) for k in NEES_SETTINGS}
+    for i in range(count):
+        positions, cap = captures(i)
+        for name, settings in NEES_SETTINGS.items():
+            _, res = calibrate(positions, cap.sensors, "lidar1", cap.radius, settings)
+            acc[name][0].append(np.concatenate([pose_errors(res.poses, cap.truth)[s][[2, 0, 1]]
+                                                for s in res.solved_sensors]))
+            acc[name][1].append(res.covariance)
+    return {name: nees_summary(*v) for name, v in acc.items()}
+
+
+def nees_table(seeds: int, redraws: int) -> list[str]:
+    """Per layout and noise model, before (eq. 19 normals) and after (ray normals):
+    the full path over ``seeds`` recordings (seeds 100...), and the solver alone over
+    ``redraws`` redraws of the simulator's measurement noise on the exact capture."""
     out = []
     for layout in ("triangle", "line"):
         for nname, noise in NOISES.items():
-            values = []
-            for seed in range(seeds):
-                cap = capture_preset(layout, noise, 100 + seed)
-                _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
-                e = np.concatenate([pose_errors(res.poses, cap.truth)[s][[2, 0, 1]] for s in res.solved_sensors])
-                values.append(e @ np.linalg.solve(res.covariance, e))
-            out.append(f"{layout:8} {nname:28} mean NEES {np.mean(values):5.2f} (expected 6 +- "
-                       f"{np.sqrt(12 / seeds):.2f})")
+            def full(i: int, noise: NoiseModel = noise) -> tuple[Sequence, SimCapture]:
+                cap = capture_preset(layout, noise, 100 + i)
+                return cap.positions, cap
+
+            exact = exact_capture(layout, noise)
+            rng = np.random.default_rng(7)
+            kinds = (("full path", full, seeds),
+                     ("solver alone", lambda i: (redraw_noise(exact, noise, rng), exact), redraws))
+            for kind, source, count in kinds:
+                if not count:
+                    continue
+                out.append(f"{layout} / {nname} / {kind}, n = {count}")
+                out += [f"  {name:40} {row}" for name, row in _nees_rows(source, count).items()]
     return out
 
 
@@ -170,6 +213,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=8, help="recordings per accuracy table (0 = no tables)")
     ap.add_argument("--nees", type=int, default=0, help="recordings per NEES row (0 = none; CI runs 6)")
+    ap.add_argument("--redraws", type=int, default=0,
+                    help="solver-alone noise redraws per NEES row (0 = none; CI runs 120)")
     ap.add_argument("--dense-sizes", type=int, nargs="*", default=[1000, 2000, 3000],
                     help="N_a of the dense eq. 21-22 runs (none = skip the dense comparison)")
     args = ap.parse_args()
@@ -179,9 +224,11 @@ def main() -> None:
                 print(f"\n== {lname}, noise {nname}, real radius {tape * 1e3:.0f} mm above the given, "
                       f"RMS over {args.seeds} simulator recordings", flush=True)
                 print("\n".join(accuracy_table(layout, noise, tape, args.seeds)), flush=True)
-    if args.nees:
-        print(f"\n== NEES over {args.nees} recordings per row", flush=True)
-        print("\n".join(nees_table(args.nees)), flush=True)
+    if args.nees or args.redraws:
+        print("\n== NEES (full path: recordings; solver alone: noise redraws on the exact capture)", flush=True)
+        print("\n".join(nees_table(args.nees, args.redraws)), flush=True)
+    if args.dense_sizes == [0]:
+        return
     print("\n== solve time, N_a ~ 1e4 (simulator captures, harsh noise)", flush=True)
     triangle = preset("triangle", "calib", range_noise_per_m=0.002, angle_noise_deg=0.1, hold=10.0)
     print("\n".join(timing(capture_scenario(triangle, HARSH_NOISE), args.dense_sizes)), flush=True)

@@ -20,6 +20,8 @@ class SolveSettings:
     max_iterations: int = DEFAULT_MAX_ITERATIONS
     radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE
     min_spread: float = DEFAULT_MIN_SPREAD
+    ray_normal: bool = True
+    """False: eq. 19's normals from the noisy points (biased; for comparisons only)."""
 
 
 def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], reference: str,
@@ -32,7 +34,8 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
     observations = [o for p in positions for o in p.observations]
     init = initialise(observations, sensors, reference, radius, settings.min_spread)
     result = solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
-                              settings.gamma, settings.max_iterations, settings.radius_tolerance)
+                              settings.gamma, settings.max_iterations, settings.radius_tolerance,
+                              ray_normal=settings.ray_normal)
     return init, result
 
 

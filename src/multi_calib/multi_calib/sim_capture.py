@@ -81,15 +81,17 @@ def redraw_noise(cap: SimCapture, noise: NoiseModel, rng: np.random.Generator) -
     """The same rays as ``cap`` (an :func:`exact_capture`) with fresh noise drawn
     by the simulator's own measurement model (``simulator.measure``: the ray
     leaves at bearing + dphi, the range reads d + dd), covariances from
-    ``noise``; no detection, so a repetition isolates the solver.  Rays that
-    miss the cylinder are dropped."""
+    ``noise``; no detection, so a repetition isolates the solver.  A ray that
+    the angle noise tilts off the cylinder reads the background (or nothing)
+    and is dropped, as the clustering would split it off."""
     positions = []
     for pos in cap.positions:
         obs = []
         for o in pos.observations:
             bearing = np.arctan2(o.points[:, 1], o.points[:, 0])
             ranges = measure(cap.scenario, o.sensor, bearing, np.full(bearing.shape, np.mean(o.time_window)), rng)
-            hit = np.isfinite(ranges)
+            exact = np.hypot(o.points[:, 0], o.points[:, 1])
+            hit = np.abs(ranges - exact) < cap.radius      # inf and background hits fail
             pts = ranges[hit, None] * np.column_stack((np.cos(bearing[hit]), np.sin(bearing[hit])))
             obs.append(CylinderObservation.from_points(o.sensor, o.position, pts, noise,
                                                        time_window=o.time_window, n_scans=o.n_scans))

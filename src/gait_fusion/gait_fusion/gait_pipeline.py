@@ -12,6 +12,7 @@ import numpy as np
 from gait_fusion.association import AssociationConfig, AssociationReport, associate
 from gait_fusion.combination import LEFT, RIGHT, FusedObservations, combine
 from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parameters, summarise
+from gait_fusion.published import received
 from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
 from gait_fusion.steps import Contact, StepConfig, detect_contacts
 from leg_detector.detector import DetectorConfig, LegDetector, ScanDetections
@@ -88,11 +89,12 @@ def detect_batch(scans: list[Scan], detectors: dict[str, LegDetector]) -> list[S
 def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
                progress: Callable[[Scan], None] | None = None,
                with_unknown: bool = True, batch: int = BATCH_SCANS) -> tuple[list[LegObservation], int, int]:
-    """Leg observations of every scan from a known sensor: what the detector
-    node publishes (best left, best right) and, ``with_unknown``, the centres it
-    could not label (a standing person), for the association to assign.
-    ``batch`` scans are detected at a time (1 = the live node's scan-by-scan
-    path; the result is the same)."""
+    """Leg observations of every scan from a known sensor, exactly as
+    gait_fusion_node receives them (published.received: every leg of the
+    tracked person on its best-guess topic, 'unknown' below the decoder's
+    confidence, ``guess`` = the topic).  ``with_unknown=False`` keeps only the
+    confidently labelled ones.  ``batch`` scans are detected at a time (1 = the
+    live node's scan-by-scan path; the result is the same)."""
     obs: list[LegObservation] = []
     n = ignored = 0
     for chunk in _batches(scans, batch):
@@ -103,10 +105,7 @@ def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
                 continue
             if found.rejected:
                 ignored += 1
-            labelled = [found.side(side) for side in ("left", "right")]
-            obs += [o for o in labelled if o is not None]
-            if with_unknown:
-                obs += [o for o in found.observations if o.side == "unknown"]
+            obs += [o for o in received(found) if with_unknown or o.side != "unknown"]
             if progress is not None:
                 progress(scan)
     return obs, n, ignored

@@ -67,7 +67,7 @@ def test_line_layout_20_m_every_observable_contact_and_walking_distance():
     (>= 99 % of 32 is all of them), including those where the far leg emerges
     from / disappears into the shadow mid-swing (open ends, steps.py); the only
     contact missed is the last one of the far leg, hidden for the rest of the
-    walk (no data at all: evaluation.observable).  Seed 2 here, seeds 0-2 and
+    walk (no data at all: evaluation.observable), and the initiation contact.  Seed 2 here, seeds 0-2 and
     the fast walk in bench_gait_offline.py --accuracy."""
     from gait_fusion.combination import combine
     from gait_fusion.evaluation import observable
@@ -81,7 +81,10 @@ def test_line_layout_20_m_every_observable_contact_and_walking_distance():
     found = match(result.steps, truth, 0.15)
     assert s.false_steps == 0
     assert all(i in found for i, ok in enumerate(seen) if ok), [truth[i].t for i, ok in enumerate(seen) if ok and i not in found]
-    assert sum(seen) >= len(truth) - 1  # only the far leg's final contact is unobservable
+    # unobservable: the far leg's final contact, and the gait-initiation contact (the
+    # standing legs before the side classifier confirms the person are not published,
+    # so neither the node nor gait_offline receives them: published.received)
+    assert sum(seen) >= len(truth) - 2
     assert abs(s.walking_distance_error) <= DISTANCE_GOAL, s.walking_distance_error
     assert result.summary["both"].walking_distance > 17.0  # first to last detected contact of a 20 m walk
     for side in ("left", "right"):

@@ -122,7 +122,7 @@ def check_params_files(paths: Sequence[Path]) -> None:
 EPOCH_AT_SOURCE_START = "@epoch"
 """placeholder of the emulators' ``--epoch``: replaced when the sources start by
 that wall time + EPOCH_LEAD, one value for every emulator (one shared scene clock)"""
-EPOCH_LEAD = 2.0
+EPOCH_LEAD = 5.0
 """s from starting the sources to scene time 0: the emulators' start-up (imports,
 scene) and the drivers' first connection, so no sensor misses the walk's start"""
 

@@ -61,7 +61,7 @@ def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: 
         ok = (np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
               & (ta <= centres) & (centres <= tb) & (tb - ta > 0) & (tb - ta <= 2 * step))
         w = np.where(ok, (centres - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
-    return np.where(ok, ra + (rb - ra) * w, nearest)
+        return np.where(ok, ra + (rb - ra) * w, nearest)
 
 
 def auto_grid(samples_per_turn: int) -> int:

@@ -265,7 +265,8 @@ class RplidarSupervisor:
         """A failed connection attempt: warned when new, then every WARN_EVERY s (it keeps retrying)."""
         now = time.monotonic()
         if error != self._last_warning[0] or now - self._last_warning[1] >= WARN_EVERY:
-            self.log("warn", f"cannot start the device: {error}; retrying")
+            self.log("warn", f"cannot start the device on serial_port {self.config.port}: {error}; "
+                             f"retrying (this warning repeats every {WARN_EVERY:g} s)")
             self._last_warning = (error, now)
         else:
             self.log("debug", f"connect failed: {error}")

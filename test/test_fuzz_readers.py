@@ -86,23 +86,66 @@ def test_fuzz_short_run(target: str, runs: int) -> None:
     assert f"Done {runs} runs" in out.stderr
 
 
-@pytest.mark.xfail(strict=True, reason="DEFECT recording.py _record(): struct.error escapes on a cut float "
-                                       "column of a damaged .db3 (found by the mutation fuzzer)")
 def test_fuzz_db3_mutation_run() -> None:
+    """The seeded mutation fuzzer on .db3 (found the cut-float-column escape, fixed)."""
     out = fuzz("db3", "--mutation", "60", "--seed", "0")
     assert out.returncode == 0, out.stderr[-2000:]
 
 
 # ------------------------------------------------------------ defects found (minimal reproducers)
 
-@pytest.mark.xfail(strict=True, raises=struct.error,
-                   reason="DEFECT recording.py: the sqlite page scanner's _record() unpacks a float "
-                          "column past the end of its payload; struct.error escapes instead of RecordingDamaged")
 def test_damaged_db3_reports_damage() -> None:
-    with pytest.raises(RecordingError) as err:
+    """The page scanner's cut float column (was: struct.error) is damage naming file and offset."""
+    with pytest.raises(RecordingDamaged) as err:
         for _ in read_scans(REGRESSIONS / "db3_float_cut.db3"):
             pass
-    assert "db3_float_cut.db3" in str(err.value)
+    assert "db3_float_cut.db3" in str(err.value) and err.value.offset is not None
+
+
+@pytest.mark.parametrize("width,serial_type", [(8, 7), (4, 4), (6, 5), (5, 12 + 2 * 5)])
+def test_sqlite_record_column_cut_is_value_error(width: int, serial_type: int) -> None:
+    """Every column kind cut by one byte raises ValueError (skipped as a damaged cell),
+    and the uncut record decodes to its values."""
+    from lidar_driver.recording import _record
+    body = bytes(range(1, width + 1))
+    payload = bytes((2, serial_type)) + body
+    assert len(_record(payload)) == 1
+    with pytest.raises(ValueError):
+        _record(payload[:-1])
+
+
+def _seed_with(target: str, patch: dict[int, bytes]) -> bytes:
+    data = bytearray(next((fuzz_targets.CORPUS / target).iterdir()).read_bytes())
+    for at, value in patch.items():
+        data[at:at + len(value)] = value
+    return bytes(data)
+
+
+@pytest.mark.parametrize("page_field", [b"\x00\x03", b"\x03\x00"])
+def test_db3_implausible_page_size_is_damage(tmp_path: Path, page_field: bytes) -> None:
+    """A page size SQLite never writes (3, 768) is damage at the header's offset, not a
+    ZeroDivisionError or a byte-by-byte page walk."""
+    bad = tmp_path / "pages.db3"
+    bad.write_bytes(_seed_with("db3", {16: page_field}))
+    with pytest.raises(RecordingDamaged, match="pages.db3") as err:
+        for _ in read_scans(bad):
+            pass
+    assert "page size" in str(err.value)
+
+
+def test_ros1_empty_op_field_is_skipped(tmp_path: Path) -> None:
+    """A record whose header has an empty op= field (was: IndexError escaping) placed
+    before the bag header: rosbags refuses the bag, the salvage scan skips the record
+    and still yields the seed's three scans."""
+    seed = next((fuzz_targets.CORPUS / "bag").iterdir()).read_bytes()
+    magic = b"#ROSBAG V2.0\n"
+    header = struct.pack("<I", 3) + b"op="
+    bogus = struct.pack("<I", len(header)) + header + struct.pack("<I", 0)
+    bad = tmp_path / "op.bag"
+    bad.write_bytes(magic + bogus + seed[len(magic):])
+    got = [s for _, s in read_scans(bad)]
+    truth = fuzz_targets._tiny_scans()
+    assert [g.stamp for g in got] == pytest.approx([t.stamp for t in truth], abs=1e-9)
 
 
 @pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])

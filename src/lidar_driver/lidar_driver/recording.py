@@ -200,10 +200,16 @@ class Recording:
             kind = self.kind if self.kind != "rosbag2" else (
                 "mcap" if file.suffix == ".mcap" else "sqlite3")
             scan = scanner[kind](file, counter)
-            for msg in scan.run():
-                self.channels.setdefault(msg.topic, msg.channel)
-                if wanted is None or msg.topic in wanted:
-                    yield msg
+            try:
+                for msg in scan.run():
+                    self.channels.setdefault(msg.topic, msg.channel)
+                    if wanted is None or msg.topic in wanted:
+                        yield msg
+            except RecordingError:
+                raise
+            except Exception as exc:  # backstop: a scanner path without its own check is still damage
+                raise RecordingDamaged(file, f"{type(exc).__name__}: {exc}", counter[0], counter[1],
+                                       scan.at) from exc
             self.typestore = scan.typestore
 
     def deserialize(self, msg: RawMessage) -> Any:
@@ -265,6 +271,8 @@ class _Scan:
 
     def __init__(self, file: Path, counter: list) -> None:
         self.file, self.counter = file, counter
+        self.at: int | None = None
+        """byte offset of the record (or page) being scanned"""
         self.typestore = _jazzy()
         self._types: dict[str, Any] = {}
 
@@ -310,6 +318,8 @@ class _McapScan(_Scan):
         while pos < end:
             if end - pos < 9:
                 raise self._damage("truncated record header", base + pos)
+            if top:
+                self.at = base + pos
             op = buf[pos]
             (length,) = struct.unpack_from("<Q", buf, pos + 1)
             body_at = pos + 9
@@ -427,14 +437,21 @@ class _SqliteScan(_Scan):
                 defs[typ] = (text, "idl" if "idl" in enc else "msg")
         except sqlite3.Error:  # version < 8 has no definitions table: the Jazzy store decodes
             pass
-        chans = self._channels(topics, defs)
+        except Exception as exc:  # a definition row of the wrong types
+            db.close()
+            raise self._damage(f"sqlite message_definitions unreadable: {type(exc).__name__}: {exc}") from exc
+        try:
+            chans = self._channels(topics, defs)
+        except Exception as exc:  # a topics row of the wrong types
+            db.close()
+            raise self._damage(f"sqlite topics unreadable: {type(exc).__name__}: {exc}") from exc
         row = 0
         try:
             for row, tid, t, data in db.execute("SELECT id, topic_id, timestamp, data FROM messages ORDER BY id"):
                 ch = chans[tid]
                 yield self._emit(RawMessage(ch.topic, ch.msgtype, int(t), bytes(data), ch))
-        except (sqlite3.Error, KeyError) as exc:
-            raise self._damage(f"sqlite: {exc}", row=row + 1) from exc
+        except Exception as exc:  # sqlite errors, an unknown topic id, a NULL or mistyped column
+            raise self._damage(f"sqlite: {type(exc).__name__}: {exc}", row=row + 1) from exc
         finally:
             db.close()
 
@@ -450,10 +467,13 @@ class _SqliteScan(_Scan):
         data = self.file.read_bytes()
         if len(data) < 100 or not data.startswith(b"SQLite format 3\0"):
             raise self._damage(f"{why}; no SQLite header", 0)
-        page = int.from_bytes(data[16:18], "big") or 65536
-        usable = page - data[20]
+        page, usable = _page_geometry(data)
+        if page is None:
+            raise self._damage(f"{why}; implausible page size {int.from_bytes(data[16:18], 'big')} "
+                               f"or reserved space {data[20]} in the SQLite header", 16)
         rows: dict[str, list[tuple]] = {"messages": [], "topics": [], "defs": []}
         for first in range(0, len(data), page):
+            self.at = first
             for rowid, values in _leaf_rows(data, first, page, usable):
                 kind = _rosbag2_table(values)
                 if kind:
@@ -471,13 +491,26 @@ class _SqliteScan(_Scan):
                            f"file ends at {len(data)} bytes", len(data) - len(data) % page, last + 1)
 
 
+def _page_geometry(head: bytes) -> tuple[int | None, int]:
+    """(page size, usable bytes per page) from the SQLite header; page None when the
+    header's values are not ones SQLite writes (a power of two 512..65536, usable >= 480)."""
+    page = int.from_bytes(head[16:18], "big")
+    page = 65536 if page == 1 else page
+    usable = page - head[20]
+    if page < 512 or page & (page - 1) or usable < 480:
+        return None, 0
+    return page, usable
+
+
 def _sqlite_size_problem(file: Path) -> str | None:
     """A database cut inside a page still opens; its size gives it away."""
     with file.open("rb") as f:
         head = f.read(100)
     if len(head) < 100:
         return "file shorter than the SQLite header"
-    page = int.from_bytes(head[16:18], "big") or 65536
+    page, _ = _page_geometry(head)
+    if page is None:
+        return f"implausible page size {int.from_bytes(head[16:18], 'big')} in the SQLite header"
     size = file.stat().st_size
     return None if size % page == 0 else f"file size {size} is not a multiple of the page size {page}"
 
@@ -533,6 +566,8 @@ def _cell_payload(data: bytes, at: int, size: int, page: int, usable: int) -> by
 def _record(payload: bytes) -> list:
     """SQLite record format: header of serial types, then the values."""
     hsize, at = _varint(payload, 0)
+    if hsize > len(payload):
+        raise ValueError("record header runs past its payload")
     types = []
     while at < hsize:
         t, at = _varint(payload, at)
@@ -541,15 +576,21 @@ def _record(payload: bytes) -> list:
     widths = {1: 1, 2: 2, 3: 3, 4: 4, 5: 6, 6: 8}
     for t in types:
         if t in widths:
+            if at + widths[t] > len(payload):
+                raise ValueError("integer column runs past its payload")
             values.append(int.from_bytes(payload[at:at + widths[t]], "big", signed=True))
             at += widths[t]
         elif t == 7:
-            values.append(struct.unpack(">d", payload[at:at + 8])[0])
+            if at + 8 > len(payload):
+                raise ValueError("float column runs past its payload")
+            values.append(struct.unpack_from(">d", payload, at)[0])
             at += 8
         elif t in (0, 8, 9):
             values.append(None if t == 0 else t - 8)
         elif t >= 12:
             n = (t - 12) // 2
+            if at + n > len(payload):
+                raise ValueError("blob/text column runs past its payload")
             raw = payload[at:at + n]
             values.append(raw if t % 2 == 0 else raw.decode("utf-8", "replace"))
             at += n
@@ -583,10 +624,11 @@ class _Ros1Scan(_Scan):
         self.conns: dict[int, Channel] = {}
         pos = len(ROS1_MAGIC)
         while pos < len(data):
+            self.at = pos
             header, body, nxt, cut = _ros1_record(data, pos)
             if header is None:
                 raise self._damage("truncated record", pos)
-            op = header.get("op", b"\0")[0]
+            op = (header.get("op") or b"\0")[0]
             try:
                 if op == 0x05:
                     yield from self._chunk(header, body, pos, cut)
@@ -617,7 +659,7 @@ class _Ros1Scan(_Scan):
                 if cut:
                     return
                 raise self._damage("chunk content malformed", pos)
-            op = h.get("op", b"\0")[0]
+            op = (h.get("op") or b"\0")[0]
             msg = self._record(op, h, b) if op in (0x02, 0x07) else None
             if msg is not None:
                 yield self._emit(msg)

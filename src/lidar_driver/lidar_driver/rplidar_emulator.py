@@ -282,6 +282,26 @@ class PtyEmulator:
 AFTER_SCENE = ("hold", "empty")
 
 
+class _SameTimesScenario:
+    """A scenario whose ``circles_at`` remembers its last answer: the 0x84 encoder
+    renders the same sample times several times (its angle-compensation fixed
+    point) and the walker's positions at those times were 40 % of the emulator's CPU."""
+
+    def __init__(self, scenario: object) -> None:
+        self._scenario = scenario
+        self._times = np.zeros(0)
+        self._circles: object = None
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._scenario, name)
+
+    def circles_at(self, t: np.ndarray) -> object:
+        t = np.asarray(t, dtype=float)
+        if self._circles is None or t.shape != self._times.shape or not np.array_equal(t, self._times):
+            self._times, self._circles = t.copy(), self._scenario.circles_at(t)
+        return self._circles
+
+
 def make_scene(spec: str, after: str = "hold") -> Scene:
     """``room`` (analytic built-in) or ``sim:<layout>:<kind>:<speed>:<seed>:<sensor>``
     (the project simulator, when installed).  ``after`` the scenario's end a sim
@@ -304,11 +324,12 @@ def make_scene(spec: str, after: str = "hold") -> Scene:
         scenario = sim_scene.preset(layout, kind, pace, int(seed))
         scenario.sensor(sensor)   # unknown sensor names fail here, not mid-stream
         still = dataclasses.replace(scenario, walker=None, cylinder=None, movers=[]) if after == "empty" else None
+        moving = _SameTimesScenario(scenario)
 
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
             """Seconds since the epoch (--epoch, else the emulator's start) -> the scenario's clock (walk starts at t0)."""
             t = scenario.t0 + np.asarray(times, dtype=float)
-            r = sim_scene.scene_ranges(scenario, sensor, angles, t)
+            r = sim_scene.scene_ranges(moving, sensor, angles, t)
             if still is not None and t.size and t[-1] > scenario.t_end:
                 late = t > scenario.t_end
                 r[late] = sim_scene.scene_ranges(still, sensor, np.asarray(angles)[late], t[late])

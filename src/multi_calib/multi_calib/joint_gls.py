@@ -157,7 +157,12 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     g_theta = u[:, 1] * rp[:, 0] - u[:, 0] * rp[:, 1]   # u^T J R s
     b = np.column_stack((g_theta, u))
     b[col < 0] = 0.0
-    z = radius - (dist - radial_mean_offsets(rtu, pts.covariances, dist))
+    if ray_normal:
+        cos_psi = -np.einsum("ni,ni->n", rp, u) / np.hypot(rp[:, 0], rp[:, 1])
+        offsets = ray_mean_offsets(p, pts.covariances, cos_psi, radius)
+    else:
+        offsets = radial_mean_offsets(rtu, pts.covariances, dist)
+    z = radius - (dist - offsets)
     return Linearisation(z, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
 
 
@@ -184,6 +189,34 @@ def radial_mean_offsets(normals: np.ndarray, point_covs: np.ndarray, dist: np.nd
     left in, it biases r_e and the translations along the lines of sight."""
     across = np.trace(point_covs, axis1=1, axis2=2) - np.einsum("ni,nij,nj->n", normals, point_covs, normals)
     return 0.5 * np.maximum(across, 0.0) / dist
+
+
+def ray_mean_offsets(points: np.ndarray, point_covs: np.ndarray, cos_psi: np.ndarray, radius: float
+                     ) -> np.ndarray:
+    """E[||p_i - c||] - r to second order for the measurement as the sensor makes
+    it: the beam leaves at bearing + dphi, hits the circle at range t(phi + dphi)
+    and the range plus dd is reported along the nominal bearing (eq. 1-3), so
+    the error delta = t' dphi + t'' dphi^2 / 2 + dd lies along the ray, and
+    ||p - c|| = r - cos(psi) delta + sin^2(psi) delta^2 / (2 r) (psi: incidence
+    angle).  For a circle t' = t tan(psi) and
+    t'' = t (t + s) / s + p^2 t / s^2 + p^2 t (t + s) / s^3 (s = r cos psi,
+    p = r sin psi): the tilted beam meets the curved surface further away.
+    Per point, R_d^2 and R_phi^2 are read back from the eq. 4 covariance along
+    and across the ray.  Beyond the incidence where 3 sd of the beam's tilt
+    (3 t R_phi) reaches the remaining chord half-width s the expansion fails;
+    cos(psi) is held at that limit there."""
+    t = np.hypot(points[:, 0], points[:, 1])
+    v = points / t[:, None]
+    w = np.column_stack((-v[:, 1], v[:, 0]))
+    var_d = np.einsum("ni,nij,nj->n", v, point_covs, v)
+    var_a = np.einsum("ni,nij,nj->n", w, point_covs, w) / (t * t)
+    cos_min = np.minimum(1.0, 3.0 * t * np.sqrt(var_a) / radius)
+    c = np.clip(cos_psi, np.maximum(cos_min, 1e-6), 1.0)
+    sin2 = 1.0 - c * c
+    chord, p2 = radius * c, radius * radius * sin2
+    t1_sq = t * t * sin2 / (c * c)
+    t2 = t * (t + chord) / chord + p2 * t / chord ** 2 + p2 * t * (t + chord) / chord ** 3
+    return sin2 * (var_d + t1_sq * var_a) / (2.0 * radius) - 0.5 * c * t2 * var_a
 
 
 def _sum_by(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:

@@ -25,7 +25,7 @@ import argparse
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -186,11 +186,10 @@ def _nees_rows(captures: Callable[[int], tuple[Sequence, SimCapture]], count: in
     return {name: nees_summary(*v) for name, v in acc.items()}
 
 
-def nees_table(seeds: int, redraws: int) -> list[str]:
+def nees_table(seeds: int, redraws: int) -> Iterator[str]:
     """Per layout and noise model, before (eq. 19 normals) and after (ray normals):
     the full path over ``seeds`` recordings (seeds 100...), and the solver alone over
     ``redraws`` redraws of the simulator's measurement noise on the exact capture."""
-    out = []
     for layout in ("triangle", "line"):
         for nname, noise in NOISES.items():
             def full(i: int, noise: NoiseModel = noise) -> tuple[Sequence, SimCapture]:
@@ -204,9 +203,8 @@ def nees_table(seeds: int, redraws: int) -> list[str]:
             for kind, source, count in kinds:
                 if not count:
                     continue
-                out.append(f"{layout} / {nname} / {kind}, n = {count}")
-                out += [f"  {name:40} {row}" for name, row in _nees_rows(source, count).items()]
-    return out
+                yield f"{layout} / {nname} / {kind}, n = {count}"
+                yield from (f"  {name:40} {row}" for name, row in _nees_rows(source, count).items())
 
 
 def main() -> None:
@@ -226,7 +224,8 @@ def main() -> None:
                 print("\n".join(accuracy_table(layout, noise, tape, args.seeds)), flush=True)
     if args.nees or args.redraws:
         print("\n== NEES (full path: recordings; solver alone: noise redraws on the exact capture)", flush=True)
-        print("\n".join(nees_table(args.nees, args.redraws)), flush=True)
+        for line in nees_table(args.nees, args.redraws):
+            print(line, flush=True)
     if args.dense_sizes == [0]:
         return
     print("\n== solve time, N_a ~ 1e4 (simulator captures, harsh noise)", flush=True)

@@ -161,11 +161,11 @@ def test_huge_length_field_is_damage_and_never_resident(name: str) -> None:
             pass
 
 
-@pytest.mark.xfail(strict=True, reason="DEFECT (rosbags, used first by recording.py): the indexed readers "
-                                       "read(n) with n from an unchecked length field; CPython reserves n bytes "
-                                       "(gigabytes of untouched pages) before the read comes back short")
 @pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])
 def test_huge_length_field_heap_peak(name: str) -> None:
+    """The length pre-check sends the file to the linear scanner before rosbags can
+    reserve what the field claims (was: gigabytes reserved for a 4 kB file): the heap
+    peak stays within the per-input budget."""
     data = (REGRESSIONS / name).read_bytes()
     target = fuzz_targets.TARGETS[Path(name).suffix[1:]]
     target(data)
@@ -174,3 +174,23 @@ def test_huge_length_field_heap_peak(name: str) -> None:
         fuzz_targets.checked(target, heap=True)(data)
     finally:
         tracemalloc.stop()
+
+
+def test_mcap_footer_offset_off_record_is_salvaged_then_reported(tmp_path: Path) -> None:
+    """A footer whose summary start points inside a record: the index is not used, the
+    linear scan yields the seed's three scans, then RecordingDamaged names the file,
+    the footer's offset and the field."""
+    seed = next((fuzz_targets.CORPUS / "mcap").iterdir()).read_bytes()
+    footer = len(seed) - 8 - 29                       # footer record: op, u64 length, 20-byte body
+    assert seed[footer] == 0x02
+    summary_start = struct.unpack_from("<Q", seed, footer + 9)[0]
+    bad = tmp_path / "footer.mcap"
+    bad.write_bytes(seed[:footer + 9] + struct.pack("<Q", summary_start + 3) + seed[footer + 17:])
+    got: list = []
+    with pytest.raises(RecordingDamaged, match="footer.mcap") as err:
+        for _, scan in read_scans(bad):
+            got.append(scan)
+    truth = fuzz_targets._tiny_scans()
+    assert [g.stamp for g in got] == pytest.approx([t.stamp for t in truth], abs=1e-9)
+    assert err.value.offset == footer and "summary start" in err.value.reason
+    assert err.value.message_index == len(truth)

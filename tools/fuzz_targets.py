@@ -110,11 +110,10 @@ def _reset_resident_peak() -> None:
     Path("/proc/self/clear_refs").write_text("5")   # Linux: VmHWM := VmRSS
 
 
-HEAP_CONTRACT = {"stream": True, "mcap": False, "db3": True, "bag": False}
-"""Targets whose heap peak (tracemalloc) meets the budget.  mcap and ROS 1 bags do not:
-rosbags' indexed readers call ``read(n)`` with n from an unchecked length field, and
-CPython reserves n bytes before reading (test_fuzz_recordings.py, xfail).  Those pages are
-never touched, so the resident-memory check below still holds for them."""
+HEAP_CONTRACT = {"stream": True, "mcap": True, "db3": True, "bag": True}
+"""Targets whose heap peak (tracemalloc) meets the budget: all of them since
+``recording.py`` checks MCAP / ROS 1 length fields against the file size before
+rosbags' indexed readers (which ``read(n)`` with n from the file) see the file."""
 
 
 def checked(target: Callable[[bytes], None], heap: bool = True) -> Callable[[bytes], None]:

@@ -16,6 +16,7 @@ bytes for either, converting ROS 1 messages through the Jazzy typestore.
 from __future__ import annotations
 
 import bz2
+import mmap
 import sqlite3
 import struct
 from collections.abc import Iterable, Iterator
@@ -140,6 +141,8 @@ class Recording:
         """Every recorded topic's channel, from the index (a damaged file is
         scanned instead; its damage is reported by ``messages``)."""
         try:
+            if self._length_problem():
+                raise RecordingError("implausible length field")
             with AnyReader([self.path], default_typestore=_jazzy()) as reader:
                 for conn in reader.connections:
                     self.channels.setdefault(conn.topic, _channel_from_connection(conn))
@@ -159,6 +162,9 @@ class Recording:
         wanted = None if topics is None else set(topics)
         if any(f.suffix == ".db3" and _sqlite_size_problem(f) for f in self.files):
             yield from self._salvage(wanted)  # sqlite would read the cut page as zeros
+            return
+        if problem := self._length_problem():
+            yield from self._salvage(wanted, problem)  # rosbags would reserve what the field claims
             return
         try:
             reader = AnyReader([self.path], default_typestore=_jazzy())
@@ -193,9 +199,30 @@ class Recording:
             except Exception:  # closing a damaged reader must not hide the damage report
                 pass
 
-    def _salvage(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+    def _length_problem(self) -> tuple[Path, int, str] | None:
+        """(file, offset, reason) of the first length or offset field that does not fit
+        its file, in any storage file rosbags would open; None when all fit."""
+        check = {".mcap": _mcap_length_problem, ".bag": _ros1_length_problem}
+        for file in self.files:
+            kind_check = _ros1_length_problem if self.kind == "ros1" else check.get(file.suffix)
+            if kind_check is not None and (found := kind_check(file)):
+                return (file, *found)
+        return None
+
+    def _salvage(self, wanted: set[str] | None,
+                 problem: tuple[Path, int, str] | None = None) -> Iterator[RawMessage]:
+        """Every readable message by a linear scan; ``problem`` (file, offset, reason):
+        why the index was not used, reported as damage after the scan if the scan
+        itself finds none."""
+        yield from self._scan_files(wanted)
+        if problem is not None:
+            file, offset, reason = problem
+            raise RecordingDamaged(file, f"{reason}; index not used, every message read by a linear scan",
+                                   self._counter[0], self._counter[1], offset)
+
+    def _scan_files(self, wanted: set[str] | None) -> Iterator[RawMessage]:
         scanner = {"mcap": _McapScan, "sqlite3": _SqliteScan, "ros1": _Ros1Scan}
-        counter = [0, None]
+        counter = self._counter = [0, None]
         for file in self.files:
             kind = self.kind if self.kind != "rosbag2" else (
                 "mcap" if file.suffix == ".mcap" else "sqlite3")
@@ -500,6 +527,128 @@ def _page_geometry(head: bytes) -> tuple[int | None, int]:
     if page < 512 or page & (page - 1) or usable < 480:
         return None, 0
     return page, usable
+
+
+# --------------------------------------------------------------------------- length pre-checks
+# rosbags' indexed readers call read(n) with n taken from the file; CPython reserves n bytes
+# before the read comes back short.  These walks check every length and offset rosbags
+# would follow against the file size first (mmap slices: nothing is copied).
+
+MAX_COMPRESSION_RATIO = 1024
+"""uncompressed/compressed size above which a chunk's claimed size is implausible
+(lz4 tops out at 255, zstd/bz2 reach ~1000 only on constant data)"""
+
+
+def _mapped(file: Path) -> mmap.mmap | None:
+    try:
+        with file.open("rb") as f:
+            return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError):  # empty or unreadable: rosbags reports it, the scanner salvages
+        return None
+
+
+def _mcap_length_problem(file: Path) -> tuple[int, str] | None:
+    """(offset, reason) of the first MCAP record, footer offset or chunk index entry
+    that does not fit the file (spec: op u8, length u64, body; footer at the end)."""
+    mm = _mapped(file)
+    if mm is None or mm[:8] != MCAP_MAGIC:
+        return None
+    with mm:
+        try:
+            return _mcap_walk(mm, len(mm))
+        except (struct.error, IndexError, UnicodeDecodeError) as exc:
+            return 0, f"MCAP index fields unreadable ({exc})"
+
+
+def _mcap_walk(mm: mmap.mmap, size: int) -> tuple[int, str] | None:
+    records: dict[int, tuple[int, int]] = {}
+    pos = 8
+    while True:
+        if pos + 9 > size:
+            return pos, "record header cut by the end of the file"
+        op, length = mm[pos], struct.unpack_from("<Q", mm, pos + 1)[0]
+        if pos + 9 + length > size:
+            return pos, f"record 0x{op:02x} claims {length} bytes, the file has {size - pos - 9} after it"
+        records[pos] = (op, length)
+        if op == 0x02:
+            break
+        pos += 9 + length
+    summary_start, summary_offsets = struct.unpack_from("<QQ", mm, pos + 9)
+    for name, offset in (("summary start", summary_start), ("summary offset start", summary_offsets)):
+        if offset and offset not in records:
+            return pos, f"footer {name} {offset} is not a record of the file"
+    for at, (op, length) in records.items():
+        if op == 0x08 and (found := _mcap_chunk_index_problem(mm, at + 9, records)):
+            return at, found
+    return None
+
+
+def _mcap_chunk_index_problem(mm: mmap.mmap, at: int, records: dict[int, tuple[int, int]]) -> str | None:
+    """A chunk index entry must point at a chunk record of its length, with the same
+    sizes, and at message index records."""
+    _, _, chunk_at, chunk_length = struct.unpack_from("<QQQQ", mm, at)
+    (map_len,) = struct.unpack_from("<I", mm, at + 32)
+    for _, index_at in struct.iter_unpack("<HQ", mm[at + 36:at + 36 + map_len]):
+        if records.get(index_at, (None,))[0] != 0x07:
+            return f"chunk index points at {index_at}, not a message index record"
+    p = at + 36 + map_len + 8
+    (clen,) = struct.unpack_from("<I", mm, p)
+    compression = mm[p + 4:p + 4 + clen].decode()
+    compressed, uncompressed = struct.unpack_from("<QQ", mm, p + 4 + clen)
+    op, length = records.get(chunk_at, (None, 0))
+    if op != 0x06 or chunk_length != 9 + length:
+        return f"chunk index points at {chunk_at} ({chunk_length} bytes), not a chunk record"
+    c_uncompressed = struct.unpack_from("<Q", mm, chunk_at + 9 + 16)[0]
+    (c_clen,) = struct.unpack_from("<I", mm, chunk_at + 9 + 28)
+    (c_records,) = struct.unpack_from("<Q", mm, chunk_at + 9 + 32 + c_clen)
+    if (compressed, uncompressed) != (c_records, c_uncompressed) or 40 + c_clen + c_records > length:
+        return f"chunk at {chunk_at}: sizes {compressed}/{uncompressed} disagree with its record"
+    limit = compressed if compression == "" else MAX_COMPRESSION_RATIO * max(compressed, 1)
+    if uncompressed > limit:
+        return f"chunk at {chunk_at} claims {uncompressed} uncompressed bytes from {compressed}"
+    return None
+
+
+def _ros1_length_problem(file: Path) -> tuple[int, str] | None:
+    """(offset, reason) of the first ROS 1 record, index position or chunk position
+    that does not fit the file (record: u32 header_len, header, u32 data_len, data)."""
+    mm = _mapped(file)
+    if mm is None or mm[:len(ROS1_MAGIC)] != ROS1_MAGIC:
+        return None
+    with mm:
+        try:
+            return _ros1_walk(mm, len(mm))
+        except (struct.error, IndexError, ValueError, UnicodeDecodeError) as exc:
+            return len(ROS1_MAGIC), f"bag index fields unreadable ({exc})"
+
+
+def _ros1_walk(mm: mmap.mmap, size: int) -> tuple[int, str] | None:
+    ops: dict[int, int] = {}
+    refs: list[tuple[int, str, int, int]] = []   # (record at, what, position, wanted op)
+    pos = len(ROS1_MAGIC)
+    while pos < size:
+        if pos + 4 > size:
+            return pos, "record header length cut by the end of the file"
+        hlen = _u32(mm, pos)
+        if pos + 8 + hlen > size:
+            return pos, f"record header claims {hlen} bytes, the file has {size - pos - 4} after it"
+        dlen = _u32(mm, pos + 4 + hlen)
+        if pos + 8 + hlen + dlen > size:
+            return pos, f"record data claims {dlen} bytes, the file has {size - pos - 8 - hlen} after it"
+        fields = _ros1_fields(mm[pos + 4:pos + 4 + hlen])
+        op = (fields.get("op") or b"\0")[0]
+        ops[pos] = op
+        if op == 0x03 and "index_pos" in fields:
+            index_pos = struct.unpack("<Q", fields["index_pos"])[0]
+            if index_pos:
+                refs.append((pos, "index_pos", index_pos, -1))
+        elif op == 0x06 and "chunk_pos" in fields:
+            refs.append((pos, "chunk_pos", struct.unpack("<Q", fields["chunk_pos"])[0], 0x05))
+        pos += 8 + hlen + dlen
+    for at, what, target, want in refs:
+        if target not in ops or (want >= 0 and ops[target] != want):
+            return at, f"{what} {target} is not a record of the file"
+    return None
 
 
 def _sqlite_size_problem(file: Path) -> str | None:

@@ -134,18 +134,23 @@ def test_db3_implausible_page_size_is_damage(tmp_path: Path, page_field: bytes) 
 
 
 def test_ros1_empty_op_field_is_skipped(tmp_path: Path) -> None:
-    """A record whose header has an empty op= field (was: IndexError escaping) placed
-    before the bag header: rosbags refuses the bag, the salvage scan skips the record
-    and still yields the seed's three scans."""
+    """A record whose header has an empty op= field (was: IndexError escaping) inserted
+    after the magic: it shifts every record, so the bag header's index_pos no longer
+    points at one; the linear scan skips the bogus record, yields the seed's three
+    scans, then reports the damage naming the file."""
     seed = next((fuzz_targets.CORPUS / "bag").iterdir()).read_bytes()
     magic = b"#ROSBAG V2.0\n"
     header = struct.pack("<I", 3) + b"op="
     bogus = struct.pack("<I", len(header)) + header + struct.pack("<I", 0)
     bad = tmp_path / "op.bag"
     bad.write_bytes(magic + bogus + seed[len(magic):])
-    got = [s for _, s in read_scans(bad)]
+    got: list = []
+    with pytest.raises(RecordingDamaged, match="op.bag") as err:
+        for _, scan in read_scans(bad):
+            got.append(scan)
     truth = fuzz_targets._tiny_scans()
     assert [g.stamp for g in got] == pytest.approx([t.stamp for t in truth], abs=1e-9)
+    assert "index_pos" in err.value.reason
 
 
 @pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])

@@ -247,18 +247,18 @@ class PtyEmulator:
         elif self._stall_pending:
             self.device.skip_to(now)
             self._stall_pending = False
-        sent: Packet | None = None
-        if self._ready is not None and now >= self._ready.due:
-            sent = self._queue.popleft()
+        sent: list[Packet] = []
+        while self._queue and now >= self._queue[0].due:   # late (a starved process): catch up in one write
+            sent.append(self._queue.popleft())
+        if sent:
             self._ready = None
-            out += sent.data
+            out += b"".join(p.data for p in sent)
             if self._garbage:
                 cut = len(out) // 2
                 out[cut:cut] = self._garbage
                 self._garbage.clear()
         out = self._unsent + out
-        if sent is not None:
-            self._in_flight.append(sent)
+        self._in_flight.extend(sent)
         if out:
             try:
                 n = os.write(fd, bytes(out))

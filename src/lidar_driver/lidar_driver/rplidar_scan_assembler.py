@@ -37,10 +37,13 @@ NATIVE = 0
 SPEED_MARGIN = 0.97          # bins 3 % wider than the first turn's sample step: motor speed jitter
 ANGLE_QUANTUM_DEG = 1 / 64   # decoded angles truncate to q6, so gaps between samples reach step + 1/64 deg
 SURFACE_JUMP_M = 0.05        # neighbours further apart in range are on different surfaces: no interpolation
+MIN_SCAN_RATE_HZ = 2.0       # slower than any RPLIDAR motor turns (A1/A2/S: >= 5 Hz)
+PENDING_TURNS = 2            # the pending turn may hold two turns' worth at that rate, then it is no turn
 
 
-def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: np.ndarray) -> np.ndarray:
-    """Each bin's range at its centre angle: linear in angle between the two samples
+def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: np.ndarray,
+                    covered: np.ndarray) -> np.ndarray:
+    """Each bin that holds a sample (``covered``): its range at its centre angle, linear in angle between the two samples
     bracketing the centre when both are valid returns of one surface (range
     difference <= SURFACE_JUMP_M, at most two sample steps apart), else ``nearest``
     (the bin's own sample).  Samples fall at a different phase against the bins in
@@ -58,7 +61,7 @@ def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: 
     ta, tb, ra, rb = th[k - 1], th[k], r[k - 1], r[k]
     step = 360.0 / n
     with np.errstate(invalid="ignore"):
-        ok = (np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
+        ok = (covered & np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
               & (ta <= centres) & (centres <= tb) & (tb - ta > 0) & (tb - ta <= 2 * step))
         w = np.where(ok, (centres - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
         return np.where(ok, ra + (rb - ra) * w, nearest)
@@ -99,6 +102,12 @@ class ScanAssembler:
         self.clock = SampleClock(sample_period, 1.5 * sample_period + tx)
         self.grid = config.samples_per_scan if config.samples_per_scan > 0 else None
         self._pending: list[_Part] = []
+        self._held = 0                # samples in _pending
+        self.max_pending = math.ceil(PENDING_TURNS / (MIN_SCAN_RATE_HZ * sample_period))
+        """bound of the pending turn (samples): a stream whose start flag never comes
+        is dropped at this size instead of growing without limit"""
+        self.overflows = 0            # pending turns dropped at max_pending
+        self.overflowed_samples = 0
         self._started = False
         self._armed = False           # a device start flag seen, the decoded angle not yet wrapped
         self._count = 0
@@ -107,6 +116,7 @@ class ScanAssembler:
     def reset(self) -> None:
         """Drop the partial turn (stream restarted)."""
         self._pending.clear()
+        self._held = 0
         self._started = False
         self._armed = False
         self.clock.reset()
@@ -135,11 +145,22 @@ class ScanAssembler:
                 if scan is not None:
                     scans.append(scan)
             self._pending = []
+            self._held = 0
             self._started = True
             cut = s
         if self._started:
             self._pending.append(_Part(self._slice(samples, cut, samples.size), index[cut:], None))
+            self._held += samples.size - cut
+            if self._held > self.max_pending:
+                self._drop_overflow()
         return scans
+
+    def _drop_overflow(self) -> None:
+        """No turn start for PENDING_TURNS turns at the slowest rotation: what is
+        pending is not a turn; drop it, count it, wait for the next start."""
+        self.overflows += 1
+        self.overflowed_samples += self._held
+        self._pending, self._held, self._started = [], 0, False
 
     def _turn_starts(self, samples: Samples) -> list[int]:
         """Where turns begin: the first sample whose *decoded* angle has wrapped past
@@ -214,7 +235,9 @@ class ScanAssembler:
             out_i = np.zeros(count, dtype=np.float32)
             out_r[jj[first]] = ranges[src[first]]
             out_i[jj[first]] = intens[src[first]]
-            out_r = _at_bin_centres(theta, ranges, count, out_r)
+            covered = np.zeros(count, dtype=bool)
+            covered[jj[first]] = True
+            out_r = _at_bin_centres(theta, ranges, count, out_r, covered)
             inc, dt = sign * 2 * math.pi / count, scan_time / count
             angle0 = 0.5 * inc        # bin centres at (j + 1/2) * 360/N: the turn's first sample is in bin 0
             stamp += 0.5 * dt

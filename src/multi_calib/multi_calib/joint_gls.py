@@ -14,7 +14,11 @@ its g with respect to T_e is -p).  The noise covariance (eq. 21) is
 
     Q_c = diag(q_i) + R_r 1 1^T,   q_i = u_i^T R C_i R^T u_i,
 
-diagonal plus the rank one of the common radius error.  Each step solves
+diagonal plus the rank one of the common radius error; u_i is taken where
+the point's ray meets the circle (``ray_normals``) and the residual's
+second-order mean from the ray model (``ray_mean_offsets``), so that neither
+depends on the point's own noise (docs/multi_calib.md, "Reported covariance").
+Each step solves
 eq. 22 without forming Q_c: with D = diag(q), H^T Q_c^-1 H = A - beta g g^T
 (A = H^T D^-1 H, g = H^T D^-1 1, beta = R_r / (1 + R_r 1^T D^-1 1), Sherman-
 Morrison), A is block-arrow (2x2 per centre, 3x3 per sensor, 2x3 couplings),

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from leg_detector.frames import Pose2D
+from leg_detector.noise_model import NoiseModel
+from lidar_driver.simulator import ray_circle_distances
 from multi_calib.accuracy import geometry_errors, pose_errors
 from multi_calib.calibration import calibrate
 from multi_calib.initialisation import fit_rigid_2d
-from multi_calib.joint_gls import StackedPoints, gls_step, linearise
+from multi_calib.joint_gls import StackedPoints, gls_step, linearise, ray_mean_offsets, ray_normals
 from multi_calib.joint_gls_dense import dense_step
 from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
 
@@ -75,3 +77,39 @@ def test_paper_goal_triangle():
         errs.append(list(geometry_errors(res.poses, cap.truth, "lidar1").values()))
     rms = np.sqrt((np.array(errs) ** 2).mean(axis=0))
     assert rms[0] <= 5e-4 and rms[1] <= 5e-4 and np.rad2deg(rms[2]) <= 0.01, rms
+
+
+def test_ray_normal_ignores_the_points_own_range_noise():
+    """The normal where the ray meets the circle is the same for every range
+    along that ray (analytic: on the circle it is (p - c) / r)."""
+    centre, r = np.array([3.0, 0.4]), 0.1
+    bearing = np.arctan2(0.4, 3.0) + 0.02
+    ray = np.array([np.cos(bearing), np.sin(bearing)])
+    t_hit = ray_circle_distances(np.zeros((1, 2)), ray[None], centre[None], np.array([r]))[0, 0]
+    ranges = t_hit + np.array([-0.01, 0.0, 0.004, 0.02])
+    rays = ranges[:, None] * ray
+    normals = ray_normals(rays, rays - centre, r)
+    assert np.allclose(normals, (t_hit * ray - centre) / r, atol=1e-12)
+
+
+@pytest.mark.parametrize("psi_deg", [0.0, 30.0])
+@pytest.mark.parametrize("noise", [NoiseModel(1e-9, 0.1), HARSH_NOISE])
+def test_ray_mean_offset_matches_the_simulators_measurement(psi_deg, noise):
+    """E[||p - c||] - r of points made as the simulator makes them (beam at
+    bearing + dphi, range + dd, reported along the bearing), Monte Carlo over
+    N = 1e5 draws: within 4 standard errors (sd / sqrt(N)) plus 5 % for the
+    third-order terms (measured 2 % at 30 deg).  Eq. 4's tangential offset has
+    the wrong sign here (+1.3e-4 m against -1.3e-4 m head on)."""
+    rng = np.random.default_rng(int(psi_deg) + 1)
+    centre, r, n = np.array([3.0, 0.0]), 0.1, 100_000
+    phi = np.arcsin(r * np.sin(np.deg2rad(psi_deg)) / 3.0)
+    dphi = noise.angle_std * rng.standard_normal(n)
+    beams = np.column_stack((np.cos(phi + dphi), np.sin(phi + dphi)))
+    t = ray_circle_distances(np.zeros((n, 2)), beams, centre[None], np.array([r]))[:, 0]
+    t = t + noise.range_std(t) * rng.standard_normal(n)
+    nominal = np.array([np.cos(phi), np.sin(phi)])
+    excess = np.hypot(*(t[:, None] * nominal - centre).T) - r
+    t0 = ray_circle_distances(np.zeros((1, 2)), nominal[None], centre[None], np.array([r]))[0, 0]
+    cov = noise.point_covariances(np.array([t0]), np.array([phi]))
+    pred = ray_mean_offsets(t0 * nominal[None], cov, np.array([np.cos(np.deg2rad(psi_deg))]), r)[0]
+    assert abs(excess.mean() - pred) < 4 * excess.std() / np.sqrt(n) + 0.05 * abs(pred), (excess.mean(), pred)

@@ -5,12 +5,24 @@ sensor's left/right confusion does not tear a trajectory.
 Each leg's estimate is a constant-velocity prediction from its last accepted
 observations.  Its covariance is the last observation's covariance plus the
 unmodelled acceleration ``(a_max dt^2 / 2)^2 I`` and the velocity estimate's
-error propagated over dt.  An observation is
+error propagated over dt.
 
-* kept when its own label fits and the other leg is not decisively closer
-  (d2_other + margin < d2_own),
-* relabelled when only (or decisively) the other leg fits,
-* dropped when neither leg fits (counted, never silently merged).
+The detector's best-guess side g with confidence c is a prior: in
+Mahalanobis^2 units (-2 ln of a likelihood ratio) it is worth the margin
+``m = 2 ln(c / (1 - c))``, c capped at ``max_confidence`` (a confident label
+can still be wrong after a crossing) and 0 for c = 0.5.  The gate decides:
+
+* g is kept when it passes the gate and the other leg does not, or does with
+  nll_other >= nll_g - m (nll = d2 + ln det S, -2 ln likelihood up to a constant),
+* the other side is taken when it passes the gate otherwise (relabelled),
+* a labelled observation neither leg can explain is dropped (counted, never
+  silently merged); an unlabelled one (c below the decoder's threshold) falls
+  back to the distance rules below, forwards then backwards in time.
+
+The sweep decides which observations belong together; which of the two tracks
+is the left leg is then the detectors' vote (prior margins, per segment
+between moments when neither leg has an estimate), so a sensor whose labels
+are all swapped is outvoted even when its observation comes first.
 
 An observation of a leg without an estimate younger than ``reset_gap`` keeps its label.
 """
@@ -29,8 +41,8 @@ CHI2_2DOF_999 = 13.82  # 99.9 % gate for a 2-D Gaussian
 @dataclass(frozen=True)
 class AssociationConfig:
     gate: float = CHI2_2DOF_999
-    margin: float = 6.0
-    """Relabel a fitting observation only if the other leg is better by this much (d^2)."""
+    max_confidence: float = 0.95
+    """Cap on the side confidence turned into a prior (margin 2 ln(c/(1-c)) = 5.9 d^2 at 0.95)."""
     max_acceleration: float = 60.0
     """m/s^2: bound on the shin's unmodelled acceleration (swing onset / landing)."""
     velocity_baseline: float = 0.05
@@ -45,11 +57,19 @@ class AssociationConfig:
     """... and at most this fraction of its distance to the other leg."""
 
     def __post_init__(self) -> None:
-        for name in ("gate", "margin", "max_acceleration", "velocity_baseline", "reset_gap",
+        if not 0.5 < self.max_confidence < 1.0:
+            raise ValueError(f"association max_confidence must be in (0.5, 1), got {self.max_confidence}")
+        for name in ("gate", "max_acceleration", "velocity_baseline", "reset_gap",
                      "max_speed", "unknown_radius", "unknown_ratio"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"association {name} must be > 0, got {v}")
+
+
+    def prior_margins(self, confidence: np.ndarray) -> np.ndarray:
+        """2 ln(c / (1 - c)) per observation, c clipped to [0.5, max_confidence]."""
+        c = np.clip(np.asarray(confidence, dtype=np.float64), 0.5, self.max_confidence)
+        return 2.0 * np.log(c / (1.0 - c))
 
 
 @dataclass
@@ -110,14 +130,15 @@ class _LegTrack:
             self.history.pop(0)
 
 
-def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> float:
-    """Mahalanobis^2 of c against the prediction, covariance pred + P (closed-form 2x2)."""
+def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Mahalanobis^2 of c against the prediction, covariance S = pred + P, and
+    ln det S (closed-form 2x2); (inf, 0) without a prediction."""
     if pred is None:
-        return np.inf
+        return np.inf, 0.0
     rx, ry = c[0] - pred[0], c[1] - pred[1]
     a, b, d = pred[2] + p[0, 0], pred[3] + p[0, 1], pred[4] + p[1, 1]
     det = a * d - b * b
-    return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det
+    return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det, math.log(det)
 
 
 class _Cov:
@@ -132,16 +153,46 @@ class _Cov:
         return self.m[ij[0]][ij[1]]
 
 
-def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray, cfg: AssociationConfig,
-           report: AssociationReport, decide: np.ndarray) -> np.ndarray:
+def _gated_side(guess: int, margin: float, d2: dict[int, float], nll: dict[int, float], gate: float) -> int | None:
+    """The side the gate and the guess's prior choose, or None when neither leg
+    passes.  The two legs compete by -2 ln likelihood (d2 + ln det S), not by d2
+    alone: a leg unseen for a while has a broad prediction that would otherwise
+    claim everything near it."""
+    other = RIGHT if guess == LEFT else LEFT
+    if d2[guess] <= gate and (d2[other] > gate or nll[other] >= nll[guess] - margin):
+        return guess
+    return other if d2[other] <= gate else None
+
+
+def _unlabelled_side(ti: float, c: list[float], d2: dict[int, float], pred: dict, tracks: dict,
+                     cfg: AssociationConfig) -> int | None:
+    """Distance rules for an observation without a usable guess: decisively nearer,
+    or the only leg that passes the gate and can reach it."""
+    e = {s: tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)}
+    best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
+    fits = [s for s in (LEFT, RIGHT) if d2[s] <= cfg.gate]
+    if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
+        return best
+    if (len(fits) == 1 and pred[1 - fits[0]] is not None  # only one leg can explain it ...
+            and e[fits[0]] <= cfg.unknown_radius + cfg.max_speed * tracks[fits[0]].age(ti)):  # ... and reach it
+        return fits[0]
+    return None
+
+
+def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray, guess: np.ndarray,
+           margin: np.ndarray, cfg: AssociationConfig, report: AssociationReport, decide: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
     """One pass in the order given; ``decide`` marks the observations whose
-    label is checked (the others only feed the tracks).  Returns keep mask and
-    updates ``side`` in place."""
+    label is checked (the others only feed the tracks).  Returns the keep mask
+    and each observation's segment (a new one whenever neither leg has an
+    estimate), and updates ``side`` in place."""
     tracks = {LEFT: _LegTrack(), RIGHT: _LegTrack()}
     keep = np.ones(len(t), dtype=bool)
+    segment = np.zeros(len(t), dtype=np.int64)
+    current = 0
     horizon = 2 * cfg.velocity_baseline
-    centre, cov = centre.tolist(), cov.tolist()
-    t = t.tolist()
+    centre, cov, t = centre.tolist(), cov.tolist(), t.tolist()
+    guess, margin = guess.tolist(), margin.tolist()
     for i in range(len(t)):
         ti, c, p = t[i], centre[i], _Cov(cov[i])
         if not decide[i]:
@@ -149,39 +200,52 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
                 tracks[int(side[i])].accept(ti, c, p, horizon)
             continue
         pred = {s: tracks[s].predict(ti, cfg) for s in (LEFT, RIGHT)}
-        d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
-        own = int(side[i])
-        if own == UNKNOWN:
-            e = {s: tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)}
-            best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
-            fits = [s for s in (LEFT, RIGHT) if d2[s] <= cfg.gate]
-            if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
-                side[i] = best
-                report.assigned_unknown += 1
-            elif (len(fits) == 1 and pred[1 - fits[0]] is not None  # only one leg can explain it ...
-                  and e[fits[0]] <= cfg.unknown_radius + cfg.max_speed * tracks[fits[0]].age(ti)):  # ... and reach it
-                side[i] = fits[0]
-                report.assigned_unknown += 1
-            else:
-                keep[i] = False
-                continue
-        else:
-            other = RIGHT if own == LEFT else LEFT
-            if pred[own] is None:
-                report.kept += 1  # nothing to check the label against: trust it
-            elif d2[own] <= cfg.gate and not d2[other] + cfg.margin < d2[own]:
-                report.kept += 1
-            elif d2[other] <= cfg.gate:
-                side[i] = other
-                report.relabelled += 1
-                report.relabelled_index.append(i)
-            else:
-                keep[i] = False
+        if pred[LEFT] is None and pred[RIGHT] is None:
+            current += 1
+        segment[i] = current
+        fit = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
+        d2 = {s: fit[s][0] for s in (LEFT, RIGHT)}
+        nll = {s: fit[s][0] + fit[s][1] for s in (LEFT, RIGHT)}
+        own, g = int(side[i]), int(guess[i])
+        if own != UNKNOWN:
+            g = own
+        chosen = None
+        if g != UNKNOWN and pred[g] is not None:
+            chosen = _gated_side(g, margin[i], d2, nll, cfg.gate)
+        elif own != UNKNOWN:
+            chosen = own  # nothing to check the label against: trust it
+        if chosen is None and own == UNKNOWN:
+            chosen = _unlabelled_side(ti, c, d2, pred, tracks, cfg)
+        if chosen is None:
+            keep[i] = False
+            if own != UNKNOWN:
                 report.dropped += 1
                 report.dropped_index.append(i)
-                continue
-        tracks[int(side[i])].accept(ti, c, p, horizon)
-    return keep
+            continue
+        if own == UNKNOWN:
+            report.assigned_unknown += 1
+        elif chosen == own:
+            report.kept += 1
+        else:
+            report.relabelled += 1
+            report.relabelled_index.append(i)
+        side[i] = chosen
+        tracks[chosen].accept(ti, c, p, horizon)
+    return keep, segment
+
+
+def _name_by_vote(side: np.ndarray, keep: np.ndarray, guess: np.ndarray, margin: np.ndarray,
+                  segment: np.ndarray) -> None:
+    """The gate decides which observations belong together; which track is the
+    left leg is the detectors' vote: per segment, the sum of the kept
+    observations' prior margins, + where the final side equals the guess, -
+    where not.  A segment voting against its naming is swapped (in place)."""
+    has_guess = keep & (guess != UNKNOWN)
+    vote = np.where(side == guess, margin, -margin) * has_guess
+    n = int(segment.max()) + 1 if len(segment) else 0
+    against = np.bincount(segment, weights=vote, minlength=n) < 0
+    flip = against[segment] & keep
+    side[flip] = 1 - side[flip]
 
 
 def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig()
@@ -189,22 +253,30 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
     """Repair or drop side labels (observations must be time-sorted); returns the
     kept observations with their final sides and a report.
 
-    Observations with side UNKNOWN (e.g. a standing person before the side
-    classifier has seen motion) are assigned where they fit one leg decisively
-    better: forwards, then backwards in time from the first labelled ones."""
+    Every observation's guess and confidence weigh as a prior against the gate
+    (module docstring).  Observations with side UNKNOWN that no guess places
+    are assigned where they fit one leg decisively better: forwards, then
+    backwards in time from the first labelled ones."""
     side = obs.side.astype(np.int8).copy()
     report = AssociationReport()
-    keep = _sweep(obs.t, obs.centre, obs.covariance, side, cfg, report, np.ones(len(obs), dtype=bool))
+    margin = cfg.prior_margins(obs.confidence)
+    keep, segment = _sweep(obs.t, obs.centre, obs.covariance, side, obs.guess, margin, cfg, report,
+                           np.ones(len(obs), dtype=bool))
     pending = ~keep & (obs.side == UNKNOWN)
     if pending.any():
         rev = slice(None, None, -1)
         back = keep | pending
         idx = np.flatnonzero(back)[rev]
         sub_side = side[idx].copy()
-        sub_keep = _sweep(-obs.t[idx], obs.centre[idx], obs.covariance[idx], sub_side, cfg, report,
-                          pending[idx])
+        sub_keep, _ = _sweep(-obs.t[idx], obs.centre[idx], obs.covariance[idx], sub_side, obs.guess[idx],
+                             margin[idx], cfg, report, pending[idx])
         side[idx] = sub_side
         keep[idx[sub_keep & pending[idx]]] = True
+    _name_by_vote(side, keep, obs.guess, margin, segment)
+    labelled = keep & (obs.side != UNKNOWN)
+    changed = labelled & (side != obs.side)
+    report.relabelled, report.kept = int(changed.sum()), int((labelled & ~changed).sum())
+    report.relabelled_index = np.flatnonzero(changed).tolist()
     unknown_left = ~keep & (obs.side == UNKNOWN)
     report.dropped += int(unknown_left.sum())
     report.dropped_index = sorted(report.dropped_index + np.flatnonzero(unknown_left).tolist())

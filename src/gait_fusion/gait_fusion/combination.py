@@ -24,7 +24,11 @@ SIDE_NAMES = {LEFT: "left", RIGHT: "right", UNKNOWN: "unknown"}
 class FusedObservations:
     """Observations of all sensors in the reference frame, sorted by time.
 
-    ``side`` holds LEFT / RIGHT / UNKNOWN codes; ``sensor`` indexes ``sensors``."""
+    ``side`` holds LEFT / RIGHT / UNKNOWN codes; ``sensor`` indexes ``sensors``;
+    ``guess`` the detector's best-guess side (LEFT / RIGHT, UNKNOWN = none) and
+    ``confidence`` the probability that it is right (0.5 = no idea).  Without
+    them, a labelled observation is its own sure guess and an unlabelled one
+    has none."""
 
     t: np.ndarray
     centre: np.ndarray
@@ -32,16 +36,30 @@ class FusedObservations:
     side: np.ndarray
     sensor: np.ndarray
     sensors: tuple[str, ...]
+    guess: np.ndarray | None = None
+    confidence: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.guess is None:
+            object.__setattr__(self, "guess", np.asarray(self.side, dtype=np.int8).copy())
+        if self.confidence is None:
+            object.__setattr__(self, "confidence", np.where(np.asarray(self.side) == UNKNOWN, 0.5, 1.0))
 
     def __len__(self) -> int:
         return len(self.t)
 
     def select(self, mask: np.ndarray) -> "FusedObservations":
-        return FusedObservations(self.t[mask], self.centre[mask], self.covariance[mask],
-                                 self.side[mask], self.sensor[mask], self.sensors)
+        return FusedObservations(self.t[mask], self.centre[mask], self.covariance[mask], self.side[mask],
+                                 self.sensor[mask], self.sensors, self.guess[mask], self.confidence[mask])
 
     def with_sides(self, side: np.ndarray) -> "FusedObservations":
-        return FusedObservations(self.t, self.centre, self.covariance, np.asarray(side), self.sensor, self.sensors)
+        """New sides; the detector's guesses and confidences are kept."""
+        return FusedObservations(self.t, self.centre, self.covariance, np.asarray(side), self.sensor, self.sensors,
+                                 self.guess, self.confidence)
+
+    def with_guesses(self, guess: np.ndarray, confidence: np.ndarray) -> "FusedObservations":
+        return FusedObservations(self.t, self.centre, self.covariance, self.side, self.sensor, self.sensors,
+                                 np.asarray(guess, dtype=np.int8), np.asarray(confidence, dtype=np.float64))
 
     def of_side(self, side: int) -> "FusedObservations":
         return self.select(self.side == side)
@@ -68,12 +86,15 @@ def combine(observations: Iterable[LegObservation], poses: Mapping[str, Pose2D])
     centre = np.array([np.asarray(o.centre, dtype=np.float64) for o in obs]).reshape(-1, 2)
     cov = np.array([np.asarray(o.covariance, dtype=np.float64) for o in obs]).reshape(-1, 2, 2)
     side = np.array([SIDE_CODES[o.side] for o in obs], dtype=np.int8)
-    return combine_arrays(t, centre, cov, side, sensor, sensors, poses)
+    guess = np.array([SIDE_CODES[o.guess or o.side] for o in obs], dtype=np.int8)
+    confidence = np.array([o.side_confidence for o in obs], dtype=np.float64)
+    return combine_arrays(t, centre, cov, side, sensor, sensors, poses, guess, confidence)
 
 
 def combine_arrays(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
                    sensor: np.ndarray, sensors: tuple[str, ...],
-                   poses: Mapping[str, Pose2D]) -> FusedObservations:
+                   poses: Mapping[str, Pose2D], guess: np.ndarray | None = None,
+                   confidence: np.ndarray | None = None) -> FusedObservations:
     """Array form of :func:`combine` (sensor-frame inputs, one pose per sensor)."""
     centre_ref = np.empty_like(centre)
     cov_ref = np.empty_like(cov)
@@ -83,4 +104,6 @@ def combine_arrays(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.
         centre_ref[m] = pose.apply(centre[m])
         cov_ref[m] = pose.apply_covariance(cov[m])
     order = np.argsort(t, kind="stable")
-    return FusedObservations(t[order], centre_ref[order], cov_ref[order], side[order], sensor[order], sensors)
+    return FusedObservations(t[order], centre_ref[order], cov_ref[order], side[order], sensor[order], sensors,
+                             None if guess is None else np.asarray(guess, dtype=np.int8)[order],
+                             None if confidence is None else np.asarray(confidence, dtype=np.float64)[order])

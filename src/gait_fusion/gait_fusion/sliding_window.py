@@ -100,7 +100,7 @@ class LiveFusion:
         self.association = association
         self.step_cfg = steps
         self.poses: dict[str, Pose2D] = {}
-        self._rows: list[tuple[float, float, float, float, float, float, float, int, str]] = []
+        self._rows: list[tuple[float, float, float, float, float, float, float, int, str, int]] = []
         self.horizon = -np.inf
         self.contacts: list[Contact] = []
         self._released_steps = 0
@@ -127,7 +127,7 @@ class LiveFusion:
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
         self._rows.append((float(obs.t), c[0], c[1], p[0, 0], p[0, 1], p[1, 1], obs.side_confidence,
-                           SIDE_CODES[obs.side], obs.sensor))
+                           SIDE_CODES[obs.side], obs.sensor, SIDE_CODES[obs.guess or obs.side]))
         if len(self._rows) > self.cfg.max_buffer:
             self._rows = self._rows[-self.cfg.max_buffer:]
 
@@ -158,7 +158,8 @@ class LiveFusion:
         index = {s: i for i, s in enumerate(known)}
         cov = np.stack([np.stack([a[:, 3], a[:, 4]], -1), np.stack([a[:, 4], a[:, 5]], -1)], -2)
         fused = combine_arrays(a[:, 0], a[:, 1:3], cov, a[:, 7].astype(np.int8),
-                               np.array([index[r[8]] for r in rows], dtype=np.int16), known, self.poses)
+                               np.array([index[r[8]] for r in rows], dtype=np.int16), known, self.poses,
+                               np.array([r[9] for r in rows], dtype=np.int8), a[:, 6])
         kept, report = associate(fused, self.association)
         out.dropped, out.relabelled = report.dropped, report.relabelled
         horizon = newest if final else newest - self.cfg.lag

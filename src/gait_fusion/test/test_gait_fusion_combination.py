@@ -82,3 +82,51 @@ def test_association_drops_an_outlier_that_fits_no_leg():
 def test_association_config_rejects_bad_values():
     with pytest.raises(ValueError, match="gate"):
         AssociationConfig(gate=-1.0)
+
+
+def test_confidence_prior_margin_is_twice_the_log_odds():
+    m = AssociationConfig(max_confidence=0.95).prior_margins(np.array([0.0, 0.5, 0.9, 0.95, 1.0]))
+    assert m == pytest.approx([0.0, 0.0, 2 * np.log(9.0), 2 * np.log(19.0), 2 * np.log(19.0)])
+    with pytest.raises(ValueError, match="max_confidence"):
+        AssociationConfig(max_confidence=1.0)
+
+
+def test_association_with_one_sensor_swapped_and_another_unsure():
+    """lidar2 labels every leg the wrong way round, confidently (1.0); lidar3 is
+    below the decoder's threshold (side 'unknown') with guesses right with
+    probability 0.7, published as confidence 0.7 (calibrated).  The gate and the
+    prior must give every kept observation its true leg and keep the smoothed
+    trajectories on the true ones."""
+    from gait_fusion.spline_smoother import SplineSmoother
+    walk = AnalyticWalk(duration=6.0)
+    rng = np.random.default_rng(21)
+    fused = fused_observations(walk, triangle_sensors(), rng)
+    truth = _truth_sides(fused, walk)
+    side, guess, conf = fused.side.copy(), fused.side.copy(), np.ones(len(fused))
+    two, three = fused.sensor == 1, fused.sensor == 2
+    side[two] = guess[two] = 1 - side[two]
+    wrong = three & (rng.random(len(fused)) < 0.3)
+    guess[wrong] = 1 - guess[wrong]
+    side[three], conf[three] = -1, 0.7
+    repaired, report = associate(fused.with_sides(side).with_guesses(guess, conf))
+    kept = np.isin(fused.t, repaired.t)
+    # before a leg's velocity is known (velocity_baseline: its first 0.05 s) its
+    # prediction spans both legs and the first label decides; from then on (0.4 s
+    # margin) every observation must be on its true leg, every swapped one repaired
+    settled = fused.t > 0.4
+    right = repaired.side == truth[kept]
+    assert np.all(right[settled[kept]]) and (~right).sum() <= 4
+    assert np.all(kept[two & settled]) and report.relabelled >= (two & settled).sum()
+    assert kept[three].mean() >= 0.98
+    # trajectory against the truth: the observations' RMS error is
+    # sqrt(mean tr P) = 18 mm here; the alpha=1e-2 spline averages ~10 of them
+    # (~30 per second and leg): ~5.7 mm RMSE expected; over ~10 independent
+    # 0.5 s stretches an RMSE spreads by ~1/sqrt(20) = 22 %, so 10 mm is > 3 sigma
+    # above it.  (The side check above is the sharp one: nothing torn.)
+    smoother = SplineSmoother()
+    for code in (LEFT, RIGHT):
+        leg = repaired.of_side(code)
+        tr = smoother.fit(leg.t, leg.centre, leg.covariance)
+        t = np.linspace(0.5, walk.duration - 0.5, 500)
+        err = np.linalg.norm(tr.position(t) - walk.position(code, t), axis=1)
+        assert np.sqrt(np.mean(err ** 2)) < 0.010, (code, np.sqrt(np.mean(err ** 2)), err.max())

@@ -41,8 +41,9 @@ MIN_SCAN_RATE_HZ = 2.0       # slower than any RPLIDAR motor turns (A1/A2/S: >= 
 PENDING_TURNS = 2            # the pending turn may hold two turns' worth at that rate, then it is no turn
 
 
-def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: np.ndarray) -> np.ndarray:
-    """Each bin's range at its centre angle: linear in angle between the two samples
+def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: np.ndarray,
+                    covered: np.ndarray) -> np.ndarray:
+    """Each bin that holds a sample (``covered``): its range at its centre angle, linear in angle between the two samples
     bracketing the centre when both are valid returns of one surface (range
     difference <= SURFACE_JUMP_M, at most two sample steps apart), else ``nearest``
     (the bin's own sample).  Samples fall at a different phase against the bins in
@@ -60,7 +61,7 @@ def _at_bin_centres(theta: np.ndarray, ranges: np.ndarray, count: int, nearest: 
     ta, tb, ra, rb = th[k - 1], th[k], r[k - 1], r[k]
     step = 360.0 / n
     with np.errstate(invalid="ignore"):
-        ok = (np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
+        ok = (covered & np.isfinite(ra) & np.isfinite(rb) & (ra > 0) & (rb > 0) & (np.abs(ra - rb) <= SURFACE_JUMP_M)
               & (ta <= centres) & (centres <= tb) & (tb - ta > 0) & (tb - ta <= 2 * step))
         w = np.where(ok, (centres - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
         return np.where(ok, ra + (rb - ra) * w, nearest)
@@ -234,7 +235,9 @@ class ScanAssembler:
             out_i = np.zeros(count, dtype=np.float32)
             out_r[jj[first]] = ranges[src[first]]
             out_i[jj[first]] = intens[src[first]]
-            out_r = _at_bin_centres(theta, ranges, count, out_r)
+            covered = np.zeros(count, dtype=bool)
+            covered[jj[first]] = True
+            out_r = _at_bin_centres(theta, ranges, count, out_r, covered)
             inc, dt = sign * 2 * math.pi / count, scan_time / count
             angle0 = 0.5 * inc        # bin centres at (j + 1/2) * 360/N: the turn's first sample is in bin 0
             stamp += 0.5 * dt

@@ -137,6 +137,7 @@ class RplidarNode(Node):
             "scans": str(st.scans),
             "checksum_failures": str(st.checksum_failures),
             "discarded_bytes": str(st.discarded_bytes),
+            "pending_overflows": str(st.pending_overflows),
             "reconnects": str(st.reconnects),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]

@@ -194,6 +194,7 @@ class DriverStatus:
     motor_on: bool = True
     checksum_failures: int = 0
     discarded_bytes: int = 0
+    pending_overflows: int = 0      # partial turns dropped at the assembler's bound (no start flag)
     reconnects: int = 0
     scans: int = 0
     sample_rate: float = 0.0
@@ -397,7 +398,13 @@ class RplidarSupervisor:
             self._assembler.stream_break()
         if samples.size:
             self._last_sample = now_mono
-        for scan in self._assembler.add(samples):
+        overflows = self._assembler.overflows
+        scans = self._assembler.add(samples)
+        if self._assembler.overflows != overflows:
+            st.pending_overflows += self._assembler.overflows - overflows
+            self.log("warn", f"no turn start in {self._assembler.max_pending} samples: partial turn dropped "
+                             f"({st.pending_overflows} so far)")
+        for scan in scans:
             st.scans += 1
             st.sample_rate = 1.0 / self._assembler.period
             self.on_scan(scan)

@@ -48,7 +48,12 @@ class WindowConfig:
     hop: float = 0.25
     lag: float = 0.6
     path_rate_hz: float = 50.0
+    extrinsics_wait: float = 60.0
+    """s of data: while a sensor that sends observations has no extrinsics, the
+    release is held back this long (its backlog), then proceeds without it."""
     max_buffer: int = 20000
+    """Observations buffered at most (the oldest go first): 60 s of three
+    15 Hz sensors' two legs is 5400."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -65,6 +70,8 @@ class WindowConfig:
                     f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
         if not (1.0 <= self.path_rate_hz <= 1000.0):
             return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
+        if not (0.0 <= self.extrinsics_wait <= 600.0):
+            return f"extrinsics_wait must be in [0, 600] s, got {self.extrinsics_wait}"
         return None
 
 
@@ -88,6 +95,10 @@ class LiveUpdate:
     waiting_for_extrinsics: list[str] = field(default_factory=list)
     dropped: int = 0
     relabelled: int = 0
+    backlog: int = 0
+    """Observations buffered for the sensors waiting for extrinsics."""
+    backlog_dropped: int = 0
+    """Observations of waiting sensors dropped so far (older than the wait)."""
 
 
 class LiveFusion:
@@ -105,6 +116,7 @@ class LiveFusion:
         self.contacts: list[Contact] = []
         self._released_steps = 0
         self._first_t = np.inf
+        self.backlog_dropped = 0
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -113,6 +125,7 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_steps, new._first_t = self.contacts, self._released_steps, self._first_t
+        new.backlog_dropped = self.backlog_dropped
         return new
 
     @property
@@ -141,20 +154,41 @@ class LiveFusion:
 
     def update(self, final: bool = False) -> LiveUpdate | None:
         """Smooth the current window and release what has settled (None: no
-        data); ``final`` (end of the data) releases everything up to the newest."""
+        data); ``final`` (end of the data) releases everything up to the newest.
+
+        While a sensor that sends observations has no extrinsics, the release
+        stops ``extrinsics_wait`` s behind the newest observation and every
+        observation since the released horizon is kept; when the extrinsics
+        arrive, the next update smooths from the held horizon (with the usual
+        ``window - hop - lag`` of context before it) and releases all of it,
+        the waiting sensor's backlog included."""
         if not self._rows:
             return None
+        cfg = self.cfg
         newest = self.newest
-        start = newest - self.cfg.window
+        waiting = sorted({r[8] for r in self._rows} - set(self.poses))
+        horizon = newest if final else newest - cfg.lag
+        if waiting and not final:
+            horizon = min(horizon, max(self.horizon, newest - cfg.extrinsics_wait))
+        start = newest - cfg.window
+        if np.isfinite(self.horizon):
+            start = min(start, self.horizon - (cfg.window - cfg.hop - cfg.lag))
+        elif waiting:
+            start = min(start, horizon - (cfg.window - cfg.hop - cfg.lag))
+        else:  # nothing released yet: all that was held
+            start = min(start, min(r[0] for r in self._rows))
+        self.backlog_dropped += sum(1 for r in self._rows if r[0] < start and r[8] not in self.poses)
         self._rows = [r for r in self._rows if r[0] >= start]
-        sensors = tuple(sorted({r[8] for r in self._rows}))
-        waiting = [s for s in sensors if s not in self.poses]
         rows = [r for r in self._rows if r[8] in self.poses]
-        out = LiveUpdate(self.horizon, newest, waiting_for_extrinsics=waiting)
-        if len(rows) < 4:
+        out = LiveUpdate(self.horizon, newest, waiting_for_extrinsics=waiting,
+                         backlog=len(self._rows) - len(rows), backlog_dropped=self.backlog_dropped)
+        if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
+            rows = [r for r in rows if r[0] <= horizon + cfg.lag]
+        if len(rows) < 4 or (not final and horizon <= max(self.horizon, min(r[0] for r in rows))):
             return out
+        sensors = tuple(sorted({r[8] for r in rows}))
         a = np.array([r[:8] for r in rows], dtype=float)
-        known = tuple(s for s in sensors if s in self.poses)
+        known = sensors
         index = {s: i for i, s in enumerate(known)}
         cov = np.stack([np.stack([a[:, 3], a[:, 4]], -1), np.stack([a[:, 4], a[:, 5]], -1)], -2)
         fused = combine_arrays(a[:, 0], a[:, 1:3], cov, a[:, 7].astype(np.int8),
@@ -162,7 +196,6 @@ class LiveFusion:
                                np.array([r[9] for r in rows], dtype=np.int8), a[:, 6])
         kept, report = associate(fused, self.association)
         out.dropped, out.relabelled = report.dropped, report.relabelled
-        horizon = newest if final else newest - self.cfg.lag
         first = self.horizon if np.isfinite(self.horizon) else start
         for code, name in SIDE_OF.items():
             leg = kept.of_side(code)

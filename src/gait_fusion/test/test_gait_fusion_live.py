@@ -83,7 +83,73 @@ def test_extrinsics_arrive_later_nothing_lost():
     assert u.legs and not u.waiting_for_extrinsics
 
 
-@pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=2.9), "lag"), (dict(window=0.1), "window")])
+def _occluded_reference(obs, lo=1.0, hi=6.0):
+    """lidar1 (the reference, identity extrinsics) does not see the walk in [lo, hi]."""
+    return [o for o in obs if not (o.sensor == "lidar1" and lo <= o.t <= hi)]
+
+
+def test_backlog_of_a_sensor_without_extrinsics_is_fused_when_they_arrive():
+    """lidar2/lidar3 have no extrinsics until t = 8 s (> window 3 s) while lidar1,
+    the only sensor with a pose, is blind in [1, 6] s.  Their backlog (<= 60 s,
+    extrinsics_wait) is fused when the poses arrive: the released trajectory
+    covers [1, 6] s without a hole, matches the batch over the same data within
+    the stated live tolerance (0.5 mm) and the truth (RMSE bound as in the
+    batch test: ~4-5 mm smoothed error for this noise, 10 mm bound)."""
+    obs = _occluded_reference(observations(seed=7))
+    cfg = WindowConfig()
+    live = LiveFusion(cfg)
+    live.set_poses({"lidar1": SENSORS["lidar1"].pose})
+    legs = {"left": [], "right": []}
+    next_update, told = cfg.hop, False
+    for o in obs:
+        if not told and o.t >= 8.0:
+            live.set_poses({n: m.pose for n, m in SENSORS.items()})
+            told = True
+        live.add(o)
+        if o.t >= next_update:
+            next_update += cfg.hop
+            u = live.update()
+            if not told:
+                assert u.waiting_for_extrinsics == ["lidar2", "lidar3"] and u.backlog > 0
+                assert u.horizon < 1.0  # held at lidar1's last observation before the gap
+            for side, leg in u.legs.items():
+                legs[side].append((leg.t, leg.position))
+    u = live.update(final=True)
+    for side, leg in u.legs.items():
+        legs[side].append((leg.t, leg.position))
+    assert u.backlog_dropped == 0
+    _, _, batch = fuse(combine(obs, {n: m.pose for n, m in SENSORS.items()}), FusionConfig())
+    for side, code in (("left", LEFT), ("right", RIGHT)):
+        t = np.concatenate([a for a, _ in legs[side]])
+        p = np.concatenate([b for _, b in legs[side]])
+        assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) < 1.5 / cfg.path_rate_hz
+        assert t[0] < 0.5 and t[-1] > WALK.duration - 0.1
+        assert np.max(np.linalg.norm(p - batch[side].position(t), axis=1)) < 5e-4
+        assert np.sqrt(np.mean(np.sum((p - WALK.position(code, t)) ** 2, axis=1))) < 0.010
+
+
+def test_backlog_is_bounded_by_extrinsics_wait():
+    """A sensor that never gets extrinsics: the release proceeds extrinsics_wait
+    behind the newest observation without it, and its older observations go."""
+    obs = observations(seed=8)
+    cfg = WindowConfig(extrinsics_wait=2.0)
+    live = LiveFusion(cfg)
+    live.set_poses({n: m.pose for n, m in SENSORS.items() if n != "lidar3"})
+    next_update, released = cfg.hop, []
+    for o in obs:
+        live.add(o)
+        if o.t >= next_update:
+            next_update += cfg.hop
+            u = live.update()
+            released += [leg.t for leg in u.legs.values() if len(leg.t)]
+            assert u.horizon <= o.t - cfg.extrinsics_wait + 1e-9 or not np.isfinite(u.horizon)
+            # kept: the wait plus the window's context before the held horizon
+            assert all(r[0] >= o.t - cfg.extrinsics_wait - cfg.window for r in live._rows)
+    assert u.backlog_dropped > 0 and np.concatenate(released).max() > WALK.duration - cfg.extrinsics_wait - 0.5
+
+
+@pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=2.9), "lag"), (dict(window=0.1), "window"),
+                                       (dict(extrinsics_wait=-1.0), "extrinsics_wait")])
 def test_window_config_rejects_bad_values(kw, match):
     with pytest.raises(ValueError, match=match):
         WindowConfig(**kw)

@@ -22,9 +22,13 @@ then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
 has its subscriber (``--ready-timeout``), so a replay loses no data.  Output lines are prefixed
 with the node name.  Ctrl-C (or SIGTERM) sends SIGINT to every child, waits,
 then escalates to SIGTERM and SIGKILL; the drivers stop their motors on
-SIGINT.  A child that exits with a non-zero code brings the graph down and
-gait_graph exits non-zero naming it; a child that finishes cleanly (a replay
-at its end) is reported and the rest keep running.
+SIGINT.  A consumer that exits with a non-zero code brings the graph down at
+once and gait_graph exits non-zero naming it.  A source that ends with a
+non-zero code (a replay of a damaged recording) first lets the consumers
+flush: the graph stays up ``--flush-wait`` s (the fusion's ``idle_flush``
++ FLUSH_MARGIN), then stops and exits non-zero naming the source and its last
+output line (the reason).  A child that finishes cleanly (a replay at its end)
+is reported and the rest keep running.
 """
 from __future__ import annotations
 
@@ -44,6 +48,8 @@ from typing import IO, Any
 import yaml
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
+FLUSH_MARGIN = 2.0
+"""s beyond the fusion's idle_flush for its final update to be published and delivered"""
 
 
 @dataclass
@@ -226,9 +232,13 @@ class Supervisor:
     """Runs child processes, prefixes their output, stops them all together."""
 
     def __init__(self, specs: Sequence[NodeSpec], out: IO[str] = sys.stdout,
-                 grace: float = 5.0, start_gap: float = 0.0) -> None:
+                 grace: float = 5.0, start_gap: float = 0.0, flush_wait: float = 1.0 + FLUSH_MARGIN) -> None:
         self.specs, self.out, self.grace, self.start_gap = list(specs), out, grace, start_gap
+        self.flush_wait = flush_wait
         self.procs: dict[str, subprocess.Popen] = {}
+        self.last_line: dict[str, str] = {}
+        self.failure = ""
+        """why the graph stopped with a non-zero code (empty on a clean stop)"""
         self.stop = threading.Event()
         self._lock = threading.Lock()
         self._readers: list[threading.Thread] = []
@@ -241,6 +251,8 @@ class Supervisor:
     def _pump(self, name: str, stream: IO[str]) -> None:
         for line in stream:
             self.say(name, line)
+            if line.strip():
+                self.last_line[name] = line.strip()
 
     def start(self, before_source: Callable[[], None] | None = None) -> None:
         """Start every child in order; ``before_source`` runs once before the first source."""
@@ -262,7 +274,8 @@ class Supervisor:
             except OSError as exc:
                 raise RuntimeError(f"{spec.name}: cannot start {spec.command[0]}: {exc}") from exc
             self.procs[spec.name] = proc
-            reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout), daemon=True)
+            reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout), daemon=True,
+                                      name=f"pump-{spec.name}")
             reader.start()
             self._readers.append(reader)
             self.say("gait_graph", f"started {spec.name} (pid {proc.pid})")
@@ -270,23 +283,49 @@ class Supervisor:
                 self.stop.wait(self.start_gap)
 
     def watch(self) -> int:
-        """Until Ctrl-C or a child dies: 0 on a clean stop, 1 when a node died."""
+        """Until Ctrl-C or a child dies: 0 on a clean stop, 1 when a node died (a source:
+        after ``flush_wait`` s for the consumers' final flush)."""
         finished: set[str] = set()
+        sources = {s.name for s in self.specs if s.source}
+        drain_until: float | None = None
         while not self.stop.wait(0.1):
             for name, proc in self.procs.items():
                 code = proc.poll()
                 if code is None or name in finished:
                     continue
                 finished.add(name)
-                if code != 0:
-                    self.say("gait_graph", f"{name} died with exit code {code}; stopping the graph")
-                    self.shutdown()
-                    return 1
-                self.say("gait_graph", f"{name} finished")
+                if code == 0:
+                    self.say("gait_graph", f"{name} finished")
+                    continue
+                why = self._exit_reason(name, code)
+                if name in sources and drain_until is None:
+                    self.failure = f"source {why}"
+                    drain_until = time.monotonic() + self.flush_wait
+                    self.say("gait_graph", f"source {why}; the consumers flush for {self.flush_wait:.1f} s, "
+                                           "then the graph stops")
+                    continue
+                if name in sources:
+                    continue
+                self.failure = why
+                self.say("gait_graph", f"{why}; stopping the graph")
+                self.shutdown()
+                return 1
+            if drain_until is not None and time.monotonic() >= drain_until:
+                self.say("gait_graph", f"stopping the graph after the flush: {self.failure}")
+                self.shutdown()
+                return 1
             if len(finished) == len(self.procs):
                 break
         self.shutdown()
-        return 0
+        return 1 if self.failure else 0
+
+    def _exit_reason(self, name: str, code: int) -> str:
+        """'<name> died with exit code N: <its last output line>' (its output read to the end)."""
+        for reader in self._readers:
+            if reader.name == f"pump-{name}":
+                reader.join(timeout=1.0)
+        last = self.last_line.get(name, "")
+        return f"{name} died with exit code {code}" + (f": {last}" if last else "")
 
     def shutdown(self) -> None:
         """SIGINT to every running child, wait ``grace``, then SIGTERM, SIGKILL."""
@@ -330,6 +369,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--truth-logs", action="store_true",
                    help="--source emulator: each emulator logs every sample's truth to <run dir>/<s>.truth "
                         "(lidar_driver.rplidar_emulator.read_truth_log); use with --run-dir")
+    p.add_argument("--flush-wait", type=float, default=None,
+                   help="seconds the consumers get to flush after a source fails, before the graph stops "
+                        f"(default: the fusion's idle_flush + {FLUSH_MARGIN})")
     p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
     return p.parse_args(list(argv))
 
@@ -342,10 +384,21 @@ def main(args: Sequence[str] | None = None) -> int:
         return run_graph(opts, Path(run_dir))
 
 
+def flush_wait(opts: argparse.Namespace) -> float:
+    """--flush-wait, else the config's gait_fusion idle_flush (1.0 s by default) + FLUSH_MARGIN."""
+    if opts.flush_wait is not None:
+        if not opts.flush_wait >= 0:
+            raise ValueError(f"--flush-wait {opts.flush_wait}: must be >= 0")
+        return float(opts.flush_wait)
+    section = load_config(opts.config.resolve()).get("gait_fusion", {}).get("ros__parameters", {})
+    return float(section.get("idle_flush", 1.0)) + FLUSH_MARGIN
+
+
 def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     try:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
                      params=[p.resolve() for p in opts.params], truth_logs=opts.truth_logs)
+        wait = flush_wait(opts)
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)
         return 2
@@ -355,7 +408,7 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
         settings = specs[0].command[specs[0].command.index("-r") - 1]
         print(f"# {settings}:\n{Path(settings).read_text()}", end="")
         return 0
-    sup = Supervisor(specs, grace=opts.grace)
+    sup = Supervisor(specs, grace=opts.grace, flush_wait=wait)
 
     def on_signal(signum: int, _frame: object) -> None:
         sup.say("gait_graph", f"{signal.Signals(signum).name}: stopping every node")

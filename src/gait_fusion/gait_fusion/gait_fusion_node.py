@@ -70,6 +70,9 @@ class GaitFusionNode(Node):
                   floating_point_range=float_range(0.05, 30.0))
         p.declare("path_rate_hz", w.path_rate_hz, "rate of the published path samples (Hz)",
                   floating_point_range=float_range(1.0, 1000.0))
+        p.declare("extrinsics_wait", w.extrinsics_wait,
+                  "hold the release this long (s of data) for a sensor without extrinsics, then go on without it",
+                  floating_point_range=float_range(0.0, 600.0))
         p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
         p.declare("knot_spacing", 0.02, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
         p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
@@ -118,7 +121,7 @@ class GaitFusionNode(Node):
     def _settings(self) -> tuple[WindowConfig, SplineSmoother, AssociationConfig, StepConfig]:
         g = self.params.get
         try:
-            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz")),
+            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"), g("extrinsics_wait")),
                     SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing")),
                     AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration")),
                     StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time")))
@@ -143,7 +146,7 @@ class GaitFusionNode(Node):
         self.get_logger().info(f"extrinsics now known for {sorted(self._poses())}")
 
     def _on_own_change(self, changed: dict[str, Any]) -> None:
-        own = {"window", "hop", "lag", "path_rate_hz", "knot_spacing", "alphas", "gate", "max_acceleration",
+        own = {"window", "hop", "lag", "path_rate_hz", "extrinsics_wait", "knot_spacing", "alphas", "gate", "max_acceleration",
                "min_swing_speed", "min_stride_time"}
         if not own & set(changed):
             return
@@ -291,9 +294,11 @@ class GaitFusionNode(Node):
                   "contact_to_step_s": contact_latency, "compute_s": compute,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received, "steps": len(self.released_steps),
-                  "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics)}
+                  "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
+                  "backlog_dropped": u.backlog_dropped}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
-        msg = "waiting for extrinsics of " + ",".join(u.waiting_for_extrinsics) if u.waiting_for_extrinsics else "ok"
+        msg = (f"waiting for extrinsics of {','.join(u.waiting_for_extrinsics)} (release held up to "
+               f"{self.live.cfg.extrinsics_wait:g} s)" if u.waiting_for_extrinsics else "ok")
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status.append(DiagnosticStatus(level=level, name="gait_fusion: latency", message=msg,

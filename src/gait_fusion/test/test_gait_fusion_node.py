@@ -78,8 +78,10 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
                     ex.spin_once(timeout_sec=0.005)
         n_truth = sum(len(WALK.contact_times(s, WALK.stride_time / 2 + 0.05, WALK.duration - WALK.stride_time / 2 - 0.05))
                       for s in (LEFT, RIGHT))
-        _spin_until(ex, lambda: len(probe.steps) >= n_truth and sum(
-            len([st for st in a.status if st.name.startswith("gait/step")]) for a in probe.params) >= n_truth - 1)
+        # the final update (idle_flush after the data) releases the closing contact
+        _spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == len(node.contacts)
+                    and len(probe.steps) >= n_truth and sum(len([st for st in a.status if st.name.startswith("gait/step")])
+                                                            for a in probe.params) >= n_truth - 1)
     finally:
         ex.shutdown()
 
@@ -123,3 +125,56 @@ def test_node_rejects_bad_parameters_with_reason(ros_context):
         node.destroy_node()
     with pytest.raises(Exception, match="lag"):
         GaitFusionNode(context=ros_context, parameter_overrides=[Parameter("lag", value=2.9)])
+
+
+def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_service(ros_context):
+    """lidar2/lidar3 have no extrinsics for the first 9 s (three windows) while
+    lidar1, the reference, is blind in [1, 7] s; the extrinsics then arrive as
+    multi_calib sends them (rcl_interfaces SetParameters, AsyncParameterClient).
+    Their backlog is fused: the published path covers the whole walk without a
+    hole and follows the truth (~5 mm smoothed error, 10 mm bound as above)."""
+    from rclpy.parameter_client import AsyncParameterClient
+    walk = AnalyticWalk(duration=12.0)
+    per = observe(walk, SENSORS, np.random.default_rng(11))
+    obs = sorted((LegObservation(n, "left" if s == LEFT else "right", 1.0, float(t), c, p, 8, "gls")
+                  for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)
+                  if not (n == "lidar1" and 1.0 <= t <= 7.0)), key=lambda o: o.t)
+    node = GaitFusionNode(context=ros_context, parameter_overrides=[
+        Parameter("sensors", value=list(SENSORS)), Parameter("reference_sensor", value="lidar1"),
+        Parameter("idle_flush", value=0.5)])
+    probe = Probe(ros_context)
+    client = AsyncParameterClient(probe, "gait_fusion")
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        _spin_until(ex, lambda: all(p.get_subscription_count() for p in probe.pubs.values()), 10.0)
+        assert client.wait_for_services(timeout_sec=10.0)
+        told = False
+        for i, o in enumerate(obs):
+            if not told and o.t >= 9.0:
+                held = [d for d in probe.diag if d.status[0].level == DiagnosticStatus.WARN]
+                assert held and int(_value(held[-1], "backlog")) > 0 and not probe.paths
+                future = client.set_parameters([Parameter(f"extrinsics.{n}", value=SENSORS[n].pose.as_list())
+                                                for n in ("lidar2", "lidar3")])
+                _spin_until(ex, future.done, 10.0)
+                assert all(r.successful for r in future.result().results)
+                told = True
+            probe.pubs[(o.sensor, o.side)].publish(observation_to_msg(o))
+            if i % 10 == 0:  # every message taken in (data order matters for the held release)
+                _spin_until(ex, lambda: node.received >= i + 1, 10.0)
+        _spin_until(ex, lambda: all(s in probe.paths and _stamp(probe.paths[s].poses[-1].header) > walk.duration - 0.2
+                                    for s in ("left", "right")))
+    finally:
+        ex.shutdown()
+    assert int(_value(probe.diag[-1], "backlog_dropped")) == 0
+    for side, code in (("left", LEFT), ("right", RIGHT)):
+        poses = probe.paths[side].poses
+        t = np.array([_stamp(p.header) for p in poses])
+        xy = np.array([[p.pose.position.x, p.pose.position.y] for p in poses])
+        assert t[0] < 0.5 and np.all(np.diff(t) > 0) and np.max(np.diff(t)) < 1.5 / 50.0  # no hole in [1, 7]
+        assert np.sqrt(np.mean(np.sum((xy - walk.position(code, t)) ** 2, axis=1))) < 0.010
+
+
+def _value(arr: DiagnosticArray, key: str) -> str:
+    return next(kv.value for kv in arr.status[0].values if kv.key == key)

@@ -172,7 +172,16 @@ class Recording:
         except Exception:  # index unreadable: every storage error type, scan the bytes instead
             yield from self._salvage(wanted)
             return
-        yield from self._indexed(reader, wanted)
+        count = 0
+        try:
+            for msg in self._indexed(reader, wanted):
+                count += 1
+                yield msg
+        except RecordingDamaged as exc:
+            if count:
+                raise   # a linear scan would repeat what the index already gave
+            # rosbags merges every chunk before its first message: one bad chunk loses them all
+            yield from self._salvage(wanted, (exc.file, exc.offset, exc.reason))
 
     def _indexed(self, reader: AnyReader, wanted: set[str] | None) -> Iterator[RawMessage]:
         count, last = 0, None

@@ -230,3 +230,48 @@ def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None
     assert all(b >= a for a, b in zip(w.walk_steps, w.walk_steps[1:])), "the walk summary lost steps"
     ts = [float(s["t"]) for s in w.steps]
     assert ts == sorted(ts) and len(set(ts)) == len(ts), "steps repeated or out of order"
+
+
+# ------------------------------------------------------------ re-timed recording in the live graph
+
+SWAP_FROM, SWAP_TO = 3.0, 3.6     # s into the shipped walk: lidar2's scan stamps swapped pairwise
+JUMP_AT, JUMP = 6.0, 2.0          # s into the walk: every stamp from here on is 2 s later (a clock step)
+
+
+def test_clock_jump_and_out_of_order_stamps_in_a_replay(tmp_path: Path, ros_context: Any) -> None:
+    """A recording whose clock steps forward 2 s mid-walk (longer than the fusion's
+    idle_flush, so the replay's pause also looks like the end of the data) and whose
+    lidar2 stamps are out of order for 0.6 s: the graph stays up, every step before
+    the first fault is delivered (sim truth), nothing is retracted or duplicated."""
+    sys.path.insert(0, str(ROOT / "test"))
+    from e2e_support import SHIPPED, pair_steps
+    from reliability_replay import retimed, run_graph
+
+    from lidar_driver.sim_truth import GroundTruth
+    t0 = float(GroundTruth.load(SHIPPED).t[0])   # the walk's time 0
+
+    def new_stamp(topic: str, k: int, scan: Any) -> float:
+        t = scan.stamp
+        if topic == "/lidar2/scan" and SWAP_FROM <= t - t0 < SWAP_TO and k % 2 == 0:
+            t = scan.stamp + scan.scan_time        # k and k+1 exchange their times
+        elif topic == "/lidar2/scan" and SWAP_FROM <= t - t0 - 0.1 < SWAP_TO and k % 2 == 1:
+            t = scan.stamp - scan.scan_time
+        return t + (JUMP if t - t0 >= JUMP_AT else 0.0)
+
+    bag = retimed(tmp_path, "retimed", new_stamp)
+    run = run_graph(bag, ros_context, "retimed_listener")
+    assert run.code is None, f"the graph stopped (exit {run.code})\n{run.log[-3000:]}"
+    assert "died" not in run.log, run.log[-3000:]
+    truth = GroundTruth.load(SHIPPED).contacts
+    before = [c for c in truth if c["t"] - t0 <= SWAP_FROM - 0.7]   # 0.7 s: the stance after a contact
+    got = pair_steps(before, run.steps, 0.15)
+    missing = [c for c in before if all(c is not a for a, _ in got)]
+    assert len(missing) <= 1 and all(m is before[0] for m in missing), (missing, run.steps)
+    ts = [float(s["t"]) for s in run.steps]
+    assert ts == sorted(ts) and len(set(ts)) == len(ts), "steps repeated or out of order"
+    shifted = [{**c, "t": c["t"] + (JUMP if c["t"] - t0 >= JUMP_AT else 0.0)} for c in truth]
+    found = pair_steps(shifted, run.steps, 0.15)
+    after_jump = [c for c in shifted if c["t"] - t0 >= JUMP_AT + JUMP]
+    print(f"\nre-timed replay: {len(run.steps)} steps, {len(found)} of {len(truth)} true contacts found, "
+          f"{sum(1 for c, _ in found if c in after_jump)} of {len(after_jump)} after the jump; "
+          f"replay end -> final flush {run.finished_to_flush_s:.2f} s")

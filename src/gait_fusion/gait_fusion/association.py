@@ -130,15 +130,14 @@ class _LegTrack:
             self.history.pop(0)
 
 
-def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> tuple[float, float]:
-    """Mahalanobis^2 of c against the prediction, covariance S = pred + P, and
-    ln det S (closed-form 2x2); (inf, 0) without a prediction."""
+def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> float:
+    """Mahalanobis^2 of c against the prediction, covariance pred + P (closed-form 2x2)."""
     if pred is None:
-        return np.inf, 0.0
+        return np.inf
     rx, ry = c[0] - pred[0], c[1] - pred[1]
     a, b, d = pred[2] + p[0, 0], pred[3] + p[0, 1], pred[4] + p[1, 1]
     det = a * d - b * b
-    return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det, math.log(det)
+    return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det
 
 
 class _Cov:
@@ -153,13 +152,10 @@ class _Cov:
         return self.m[ij[0]][ij[1]]
 
 
-def _gated_side(guess: int, margin: float, d2: dict[int, float], nll: dict[int, float], gate: float) -> int | None:
-    """The side the gate and the guess's prior choose, or None when neither leg
-    passes.  The two legs compete by -2 ln likelihood (d2 + ln det S), not by d2
-    alone: a leg unseen for a while has a broad prediction that would otherwise
-    claim everything near it."""
+def _gated_side(guess: int, margin: float, d2: dict[int, float], gate: float) -> int | None:
+    """The side the gate and the guess's prior choose, or None when neither leg passes."""
     other = RIGHT if guess == LEFT else LEFT
-    if d2[guess] <= gate and (d2[other] > gate or nll[other] >= nll[guess] - margin):
+    if d2[guess] <= gate and d2[other] >= d2[guess] - margin:
         return guess
     return other if d2[other] <= gate else None
 
@@ -203,19 +199,15 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
         if pred[LEFT] is None and pred[RIGHT] is None:
             current += 1
         segment[i] = current
-        fit = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
-        d2 = {s: fit[s][0] for s in (LEFT, RIGHT)}
-        nll = {s: fit[s][0] + fit[s][1] for s in (LEFT, RIGHT)}
+        d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
         own, g = int(side[i]), int(guess[i])
         if own != UNKNOWN:
-            g = own
-        chosen = None
-        if g != UNKNOWN and pred[g] is not None:
-            chosen = _gated_side(g, margin[i], d2, nll, cfg.gate)
-        elif own != UNKNOWN:
-            chosen = own  # nothing to check the label against: trust it
-        if chosen is None and own == UNKNOWN:
+            # nothing to check the label against: trust it
+            chosen = own if pred[own] is None else _gated_side(own, margin[i], d2, cfg.gate)
+        else:
             chosen = _unlabelled_side(ti, c, d2, pred, tracks, cfg)
+            if chosen is None and g != UNKNOWN and d2[g] <= cfg.gate < d2[1 - g]:
+                chosen = g  # the guessed leg is the only one that can explain it
         if chosen is None:
             keep[i] = False
             if own != UNKNOWN:

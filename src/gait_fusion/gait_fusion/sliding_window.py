@@ -188,11 +188,10 @@ class LiveFusion:
             return out
         sensors = tuple(sorted({r[8] for r in rows}))
         a = np.array([r[:8] for r in rows], dtype=float)
-        known = sensors
-        index = {s: i for i, s in enumerate(known)}
+        index = {s: i for i, s in enumerate(sensors)}
         cov = np.stack([np.stack([a[:, 3], a[:, 4]], -1), np.stack([a[:, 4], a[:, 5]], -1)], -2)
         fused = combine_arrays(a[:, 0], a[:, 1:3], cov, a[:, 7].astype(np.int8),
-                               np.array([index[r[8]] for r in rows], dtype=np.int16), known, self.poses,
+                               np.array([index[r[8]] for r in rows], dtype=np.int16), sensors, self.poses,
                                np.array([r[9] for r in rows], dtype=np.int8), a[:, 6])
         kept, report = associate(fused, self.association)
         out.dropped, out.relabelled = report.dropped, report.relabelled

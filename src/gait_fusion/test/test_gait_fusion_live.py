@@ -111,7 +111,7 @@ def test_backlog_of_a_sensor_without_extrinsics_is_fused_when_they_arrive():
             u = live.update()
             if not told:
                 assert u.waiting_for_extrinsics == ["lidar2", "lidar3"] and u.backlog > 0
-                assert u.horizon < 1.0  # held at lidar1's last observation before the gap
+                assert not u.legs  # held: nothing released before the poses come (wait 60 s)
             for side, leg in u.legs.items():
                 legs[side].append((leg.t, leg.position))
     u = live.update(final=True)

@@ -7,17 +7,23 @@ observations.  Its covariance is the last observation's covariance plus the
 unmodelled acceleration ``(a_max dt^2 / 2)^2 I`` and the velocity estimate's
 error propagated over dt.
 
-The detector's best-guess side g with confidence c is a prior: in
-Mahalanobis^2 units (-2 ln of a likelihood ratio) it is worth the margin
-``m = 2 ln(c / (1 - c))``, c capped at ``max_confidence`` (a confident label
-can still be wrong after a crossing) and 0 for c = 0.5.  The gate decides:
+The detector's side label g with confidence c (>= the decoder's 0.9) is a
+prior: in Mahalanobis^2 units (-2 ln of a likelihood ratio) it is worth the
+margin ``m = 2 ln(c / (1 - c))``, c capped at ``max_confidence`` (a confident
+label can still be wrong after a crossing).  The gate decides:
 
-* g is kept when it passes the gate and the other leg does not, or does with
-  nll_other >= nll_g - m (nll = d2 + ln det S, -2 ln likelihood up to a constant),
+* g is kept when it passes the gate and d2_other >= d2_g - m,
 * the other side is taken when it passes the gate otherwise (relabelled),
-* a labelled observation neither leg can explain is dropped (counted, never
-  silently merged); an unlabelled one (c below the decoder's threshold) falls
-  back to the distance rules below, forwards then backwards in time.
+* an observation neither leg can explain is dropped (counted, never silently
+  merged).
+
+An unlabelled observation (c below the decoder's threshold, its guess g a
+coin that is right with probability c) joins the leg that is decisively
+nearer or the only one that passes the gate and can reach it; failing those,
+the guessed leg when only it passes the gate; forwards, then backwards in
+time.  (Comparing the legs by likelihood, d2 + ln det S, was tried and
+rejected: the ln det term hands every crossing observation to the tighter
+stance-leg prediction, one-LiDAR step lengths went from 3 to 200 mm RMSE.)
 
 The sweep decides which observations belong together; which of the two tracks
 is the left leg is then the detectors' vote (prior margins, per segment

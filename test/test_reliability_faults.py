@@ -89,7 +89,7 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from gait_fusion.gait_graph import plan
+    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, plan
 
     run_dir = tmp_path_factory.mktemp("faults")
     cfg = yaml.safe_load((ROOT / "config" / "triangle.yaml").read_text())
@@ -119,8 +119,10 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         for s in sensors:
             graph.start(f"{s}_driver", specs[f"{s}_driver"].command)
         t_start = time.monotonic()
+        epoch = f"{time.time() + 1.0:.6f}"  # one scene clock for both emulators (gait_graph's Supervisor does this)
         for s in ("lidar1", "lidar2"):     # lidar3: dead from the start, its emulator never runs
-            graph.start(f"{s}_emulator", specs[f"{s}_emulator"].command)
+            graph.start(f"{s}_emulator", [epoch if a == EPOCH_AT_SOURCE_START else a
+                                          for a in specs[f"{s}_emulator"].command])
         while not (watch.arrivals["lidar1"] and watch.arrivals["lidar2"]):
             executor.spin_once(timeout_sec=0.02)
             assert time.monotonic() < t_start + 30 and not graph.dead(), f"drivers not streaming: {graph.dead()}"

@@ -222,11 +222,12 @@ class ScanCounter:
         self.node = rclpy.create_node("soak_counter", context=self.context)
         self.scans: dict[str, set[int]] = {s: set() for s in sensors}
         self.processed: dict[str, set[int]] = {s: set() for s in sensors}
+        self._lock = threading.Lock()  # the spin thread adds while counts() reads
         for s in sensors:
             self.node.create_subscription(LaserScan, f"/{s}/scan",
-                                          lambda m, s=s: self.scans[s].add(_ns(m.header)), qos_profile_sensor_data)
+                                          lambda m, s=s: self._add(self.scans[s], m.header), qos_profile_sensor_data)
             self.node.create_subscription(MarkerArray, f"/{s}/legs/markers",
-                                          lambda m, s=s: self.processed[s].add(_ns(m.markers[0].header)), 100)
+                                          lambda m, s=s: self._add(self.processed[s], m.markers[0].header), 100)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -236,7 +237,8 @@ class ScanCounter:
         """Scans stamped inside the run (``margin`` trimmed at both ends, where start-up
         matching and shutdown make counts uncertain): published = seen on the scan topic
         or processed (a marker proves its scan was sent), dropped = published but not processed."""
-        seen, done = self.scans[sensor], self.processed[sensor]
+        with self._lock:
+            seen, done = set(self.scans[sensor]), set(self.processed[sensor])
         every = seen | done
         if not every:
             return {"published": 0, "processed": 0, "dropped": 0}
@@ -244,6 +246,10 @@ class ScanCounter:
         pub = {t for t in every if lo <= t <= hi}
         got = {t for t in done if lo <= t <= hi}
         return {"published": len(pub), "processed": len(got), "dropped": len(pub - got)}
+
+    def _add(self, stamps: set[int], header: Any) -> None:
+        with self._lock:
+            stamps.add(_ns(header))
 
     def _spin(self) -> None:
         try:

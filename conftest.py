@@ -8,11 +8,25 @@ from __future__ import annotations
 
 import itertools
 import os
+from pathlib import Path
 from collections.abc import Iterator
 
 import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+def _real_scans_dir() -> str:
+    """The real leg_tracker recordings: $GAIT_REAL_SCANS, else shared/ beside the
+    checkout (how CI lays it out), else this workplace's /work/shared."""
+    rel = Path("data") / "real-scans" / "leg_tracker"
+    for candidate in (Path(__file__).resolve().parent.parent / "shared" / rel, Path("/work/shared") / rel):
+        if candidate.is_dir():
+            return str(candidate)
+    return str(Path(__file__).resolve().parent.parent / "shared" / rel)
+
+
+os.environ.setdefault("GAIT_REAL_SCANS", _real_scans_dir())
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
 
 _counter = itertools.count()

@@ -9,6 +9,7 @@ from commit 40dc5b8, the per-scan implementation before batching).
 from __future__ import annotations
 
 from dataclasses import replace
+import os
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 GOLDEN = HERE / "data" / "golden_detections.npz"
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
-REAL = Path("/work/shared/data/real-scans/leg_tracker")
+REAL = Path(os.environ.get("GAIT_REAL_SCANS", "/work/shared/data/real-scans/leg_tracker"))
 REAL_BAGS = ("positive_1.bag", "negative_2_three_lasers.bag")
 REAL_MAX_SCANS = 400
 SIDE_CODE = {"left": 0, "right": 1, "unknown": 2, None: 3}

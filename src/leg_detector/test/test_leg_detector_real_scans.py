@@ -3,13 +3,14 @@ from angusleigh/leg_tracker; no gait truth): the detector runs on every bag
 without error, finds leg pairs where people walk, and (almost) none in the
 empty rooms.  The first MAX_SCANS scans of each topic keep the test short;
 bench/bench_leg_detector.py --real prints the counts over whole bags."""
+import os
 from pathlib import Path
 
 import pytest
 
 from leg_detector.real_scans import REAL_CONFIG, count_pairs
 
-DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "real-scans" / "leg_tracker"
+DATA = Path(os.environ["GAIT_REAL_SCANS"])
 BAGS = sorted(DATA.glob("*.bag"))
 MAX_SCANS = 80
 

@@ -5,6 +5,7 @@ files give up exactly the messages whose bytes lie before the damage."""
 from __future__ import annotations
 
 import shutil
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from lidar_driver.recording import (Recording, RecordingDamaged, RecordingError,
                                     read_messages, read_scans)
 from lidar_driver.scan import Scan
 
-REAL = Path("/work/shared/data/real-scans/leg_tracker")
+REAL = Path(os.environ["GAIT_REAL_SCANS"])
 N = 60
 
 

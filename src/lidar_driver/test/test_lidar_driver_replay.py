@@ -25,7 +25,7 @@ from lidar_driver.replay_node import parse_args, parse_remaps, wall_offset
 from lidar_driver.scan import Scan
 
 REPLAY = Path(__file__).resolve().parents[3] / "install/lidar_driver/lib/lidar_driver/replay"
-REAL = Path("/work/shared/data/real-scans/leg_tracker")
+REAL = Path(os.environ["GAIT_REAL_SCANS"])
 
 
 def write_walk(path: Path, n: int = 20) -> Path:

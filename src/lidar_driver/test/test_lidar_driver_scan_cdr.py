@@ -3,6 +3,7 @@ deserialiser (rosbags) on real recordings: every field of every scan
 bit-identical (exact comparison: both read the same float32 bytes)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from lidar_driver.scan_msg import scan_from_msg
 
 ROOT = Path(__file__).resolve().parents[3]
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
-REAL = Path("/work/shared/data/real-scans/leg_tracker")
+REAL = Path(os.environ["GAIT_REAL_SCANS"])
 RECORDINGS = [SHIPPED] + sorted(REAL.glob("*.bag"))
 
 

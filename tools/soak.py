@@ -39,23 +39,12 @@ from typing import Any
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+from measure_graph import sample as proc_sample  # noqa: E402  (one /proc reader for both tools)
 TRIANGLE = ROOT / "config" / "triangle.yaml"
-TICK = os.sysconf("SC_CLK_TCK")
 
 
 # ------------------------------------------------------------------ processes
-
-def proc_sample(pid: int) -> tuple[float, float] | None:
-    """(CPU seconds user+system, VmRSS MB) of one process; None when it is gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(")") + 2:].split()
-    rss = next((int(ln.split()[1]) / 1024 for ln in status.splitlines() if ln.startswith("VmRSS:")), 0.0)
-    return (int(fields[11]) + int(fields[12])) / TICK, rss
-
 
 @dataclass
 class NodeTrace:

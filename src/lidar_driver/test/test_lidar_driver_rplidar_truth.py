@@ -161,9 +161,11 @@ def check_against_truth(scan: Scan, truth: dict[str, np.ndarray], answer_type: i
     assert not np.isfinite(scan.ranges[~covered]).any(), "a range published in a bin no sample fell in"
     r_c = r_tr[cand]
     # a bin's range is interpolated at its centre between the two samples bracketing
-    # it (one sample step apart, less than a bin) or is its nearest sample: it lies
-    # within the truth of the samples within one bin of the centre
-    bracket = same_turn & (d_ang <= 360.0 / n + ANGLE_TRUNCATION_DEG)
+    # it or is its nearest sample; the assembler takes partners up to two sample steps
+    # apart (rplidar_scan_assembler._at_bin_centres), a step is at most a bin (the grid
+    # is sized so), and 0x84's distance-dependent compensation can open such a gap at a
+    # range jump: so it lies within the truth of the samples within two bins of the centre
+    bracket = same_turn & (d_ang <= 2 * 360.0 / n + ANGLE_TRUNCATION_DEG)
     fin_c = np.where(bracket & np.isfinite(r_c), r_c, np.nan)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN rows: bins whose samples were all invalid

@@ -5,14 +5,13 @@ test_lidar_driver_rplidar_truth.py.
 """
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Empty
 
@@ -23,37 +22,23 @@ from lidar_driver.rplidar_models import PROFILES
 from lidar_driver.rplidar_node import RplidarNode
 from lidar_driver.rplidar_protocol import Command
 
+sys.path.insert(0, str(Path(__file__).parent))
+from rplidar_listener import ScanListener  # noqa: E402
+
 pytestmark = pytest.mark.ros
 SCENE = room_scene()
 
 
-class Rig:
+class Rig(ScanListener):
     def __init__(self, context: object, model: str, **params: object) -> None:
         self.device = EmulatedDevice(PROFILES[model], SCENE)
         self.emu = PtyEmulator(self.device, clock=time.time).start()   # truth in the node's clock
         overrides = [Parameter("serial_port", value=self.emu.link)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.node = RplidarNode(context=context, parameter_overrides=overrides)
-        self.scans: list[LaserScan] = []
-        self.diag: list[DiagnosticArray] = []
-        self.node.create_subscription(LaserScan, "scan", self.scans.append, qos_profile_sensor_data)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
-            if cond():
-                return True
-        return False
+        super().__init__(RplidarNode(context=context, parameter_overrides=overrides), "scan", context)
 
     def collect(self, n: int, timeout: float = 10.0) -> list[LaserScan]:
-        start = len(self.scans)
-        assert self.spin_until(lambda: len(self.scans) >= start + n, timeout), \
-            f"only {len(self.scans) - start} scans in {timeout} s; status {self.node._supervisor.status}"
-        return self.scans[start:start + n]
+        return super().collect(n, timeout, lambda: f"; status {self.node._supervisor.status}")
 
     def call(self, name: str) -> None:
         cli = self.node.create_client(Empty, name)

@@ -11,16 +11,15 @@ emulator's write schedule is as independent of the driver as a real device's.
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
 from lidar_driver.rplidar_device import _half_step_mm
@@ -30,6 +29,9 @@ from lidar_driver.rplidar_models import PROFILES
 from lidar_driver.rplidar_protocol import DeviceInfo
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
+
+sys.path.insert(0, str(Path(__file__).parent))
+from rplidar_listener import ScanListener  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -41,31 +43,14 @@ FIT_WINDOW = 4000   # packets in the driver's lower-envelope window (rplidar_tim
 ANGLE_TRUNCATION_DEG = 1 / 64 + 96 / 65536 + 90 / 16384
 
 
-class Listener:
+class Listener(ScanListener):
     """The test's own node: LaserScans and /diagnostics from the node process."""
 
     def __init__(self, context: object, topic: str = "/front/scan") -> None:
-        self.node = Node("rplidar_truth_listener", context=context)
-        self.scans: list[LaserScan] = []
-        self.diag: list[DiagnosticArray] = []
-        self.node.create_subscription(LaserScan, topic, self.scans.append, qos_profile_sensor_data)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
-            if cond():
-                return True
-        return False
+        super().__init__(Node("rplidar_truth_listener", context=context), topic, context)
 
     def collect(self, n: int, timeout: float = 15.0) -> list[LaserScan]:
-        start = len(self.scans)
-        assert self.spin_until(lambda: len(self.scans) >= start + n, timeout), \
-            f"only {len(self.scans) - start} scans in {timeout} s"
-        return self.scans[start:start + n]
+        return super().collect(n, timeout)
 
     def diagnostics(self, cond: Callable[[dict[str, str]], bool] = lambda d: True,
                     timeout: float = 5.0) -> dict[str, str]:

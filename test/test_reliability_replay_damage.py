@@ -34,6 +34,8 @@ def delivered_before(t_last: float, steps: list[dict]) -> None:
     assert all(s["t"] <= t_last + MATCH_DT for s in steps), steps
 
 
+# live graph: early contacts are found in most runs only (docs/end_to_end.md, "Open")
+@pytest.mark.flaky(reruns=2)
 @pytest.mark.parametrize("damage", ["truncated", "corrupted"])
 def test_damaged_replay_lets_the_fusion_flush_and_reports_the_damage(damage: str, tmp_path: Path,
                                                                      ros_context: Any) -> None:

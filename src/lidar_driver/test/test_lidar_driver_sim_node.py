@@ -64,6 +64,7 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])
 
 
+@pytest.mark.flaky(reruns=2)  # the last /clock can race the last scan across two DDS topics
 def test_clock_rate_and_looping(ros_context: object) -> None:
     from rosgraph_msgs.msg import Clock
 

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
 from example_subscriber import GaitListener  # noqa: E402
-from live_graph import GraphProcess, lib_exe  # noqa: E402
+from live_graph import GraphProcess  # noqa: E402
 
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
 TRIANGLE = ROOT / "config" / "triangle.yaml"
@@ -77,7 +77,7 @@ class JsonLines:
 
 def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout: float = 60.0,
              record_dir: Path | None = None, min_steps: int = 0, source_ends: bool = True) -> Run:
-    """One live run: example subscriber (own process) [+ record] + gait_graph; until
+    """One live run: example subscriber (own process) + gait_graph [--record]; until
     the source finished (``source_ends``; a simulator or emulator keeps running
     after its walk) and the fusion flushed (or ``min_steps`` for an endless
     source), then Ctrl-C to everything.  Raises with the graph's log on failure."""
@@ -88,11 +88,8 @@ def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout
     t0 = time.monotonic()
     sub = subprocess.Popen([sys.executable, str(ROOT / "tools" / "example_subscriber.py"), "--json"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    rec = None
     if record_dir is not None:
-        rec = subprocess.Popen([str(lib_exe("lidar_driver", "record")), "-o", str(record_dir),
-                                "--ros-args", "-p", "discovery_period:=0.05"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        extra = [*extra, "--record", str(record_dir)]
     context = Context()
     rclpy.init(context=context, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     listener = GaitListener(context=context, node_name="e2e_listener")
@@ -118,10 +115,6 @@ def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout
         code = graph.stop()
         assert code == 0, f"gait_graph exit code {code}\n{graph.tail()}"
         graph = None
-        if rec is not None:
-            rec.send_signal(signal.SIGINT)
-            _, err = rec.communicate(timeout=20)
-            assert rec.returncode == 0, err
         sub.send_signal(signal.SIGINT)
         report = lines.wait("report", 1, 20.0)["report"]
         sub.wait(10)
@@ -129,10 +122,9 @@ def run_live(config: Path, source: str, extra: Sequence[str], log: Path, timeout
     finally:
         if graph is not None:
             graph.stop()
-        for p in (sub, rec):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+        if sub.poll() is None:
+            sub.kill()
+            sub.wait()
         executor.shutdown()
         listener.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -139,14 +139,11 @@ def test_recorded_session_replays_to_the_same_steps(live, tmp_path):
     topics = rec.topics()
     for t in ("/lidar1/scan", "/lidar2/legs/left", "/gait/parameters", "/gait/steps/right", "/gait/left/path"):
         assert t in topics, sorted(topics)
-    # record subscribes once it has discovered the replay's publishers, which start
-    # playing 0.5 s (replay --delay) after appearing: the first scans (the person
-    # standing) may be missed; from its first scan on, every scan must be there
+    # gait_graph --record: the replay starts once the recorder has subscribed every
+    # scan topic (replay --min-subscribers 2), so the session holds every scan
     shipped = [(t, s.stamp) for t, s in read_scans(SHIPPED)]
     recorded = [(t, s.stamp) for t, s in read_scans(bag)]
-    first = min(stamp for _, stamp in recorded)
-    assert first < shipped[0][1] + 2.0  # before the walk starts (standing_before = 2 s)
-    assert sorted(recorded) == sorted(x for x in shipped if x[1] >= first)
+    assert sorted(recorded) == sorted(shipped)
     again = run_live(TRIANGLE, f"replay:{bag}", ["--rate", "1"], tmp_path / "graph.log")
     _same_steps(again.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 

@@ -1,7 +1,8 @@
 """``gait_graph``: one command starts the live graph for a config file.
 
     gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<recording>]
-               [--params extrinsics.yaml ...] [--calib] [--rate R] [--run-dir DIR] [--dry-run]
+               [--params extrinsics.yaml ...] [--calib] [--record DIR] [--rate R] [--run-dir DIR]
+               [--dry-run]
 
 Every node is its own process (the packages' console scripts), each given
 ``--ros-args --params-file <config> [--params-file <extra> ...] --params-file
@@ -16,10 +17,15 @@ speed, seed) as seen by that sensor, and a driver on that pty; all emulators
 share one scene clock (``--epoch``: scene time 0 is EPOCH_LEAD s after the
 sources start) and the walker leaves at the scene's end (``--after-scene
 empty``: the end of the data, as when ``sim_lidar`` stops).  Consumers start
-first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib``),
+first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib`` and
+``record``, which writes every topic of the graph to a new rosbag2/mcap folder),
 then the source (``sim_lidar``, ``<s>_emulator`` + ``<s>_driver``,
 ``<s>_driver`` on serial ports, or ``replay``) once every scan and leg topic
-has its subscriber (``--ready-timeout``), so a replay loses no data.  Output lines are prefixed
+has its subscriber (``--ready-timeout``), so a replay loses no data; with
+``--record`` a replay also waits until the recorder has subscribed every scan
+topic, so the session's recording holds every scan (a live source starts as
+soon as the consumers are ready, and the recorder joins its topics within its
+discovery period).  Output lines are prefixed
 with the node name.  Ctrl-C (or SIGTERM) sends SIGINT to every child, waits,
 then escalates to SIGTERM and SIGKILL; the drivers stop their motors on
 SIGINT.  A consumer that exits with a non-zero code brings the graph down at
@@ -49,6 +55,8 @@ import yaml
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
 FLUSH_MARGIN = 2.0
+RECORD_DISCOVERY = 0.05
+"""s between the recorder's graph polls: it joins a new topic within this"""
 """s beyond the fusion's idle_flush for its final update to be published and delivered"""
 
 
@@ -141,10 +149,13 @@ replace e.g. the config's ``<s>_driver`` serial port by the emulator's pty"""
 
 def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
          resolve: Any = executable, run_dir: Path | None = None,
-         params: Sequence[Path] = (), truth_logs: bool = False) -> list[NodeSpec]:
+         params: Sequence[Path] = (), truth_logs: bool = False, record: Path | None = None,
+         ready_timeout: float = 30.0) -> list[NodeSpec]:
     """The processes of the graph, consumers first, then the source; ``params``:
     extra parameter files given to every node after the config; ``truth_logs``:
-    each emulator logs every sample's truth to ``run_dir/<s>.truth``.  Writes
+    each emulator logs every sample's truth to ``run_dir/<s>.truth``; ``record``:
+    a new folder the recorder writes (a replay waits up to ``ready_timeout`` s for
+    its subscriptions).  Writes
     ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
     config = load_config(config_path)
     sensors = sensors_of(config)
@@ -167,6 +178,11 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
     specs.append(node("gait_fusion", "gait_fusion_node", "gait_fusion"))
     if calib:
         specs.append(node("multi_calib", "calib_node", "multi_calib"))
+    if record is not None:
+        if Path(record).exists():
+            raise ValueError(f"--record {record}: exists already; choose a new folder")
+        specs.append(node("lidar_driver", "record", "record", {"discovery_period": RECORD_DISCOVERY},
+                          args=["-o", str(record)]))
     if source == "sim":
         values = {"rate": float(rate), "publish_clock": True} if rate != 1.0 else {}
         specs.append(node("lidar_driver", "sim_lidar", "sim_lidar", values, source=True))
@@ -191,8 +207,10 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
             raise ValueError(f"recording {recording} does not exist")
         # only the scans: a recording of a live session also holds legs and /gait/*, which the graph makes itself
         scans = [f"/{s}/scan" for s in sensors]
-        specs.append(node("lidar_driver", "replay", "replay", args=[recording, "--rate", str(rate), "--topics", *scans],
-                          source=True))
+        args = [recording, "--rate", str(rate), "--topics", *scans]
+        if record is not None:  # a detector and the recorder on every scan topic
+            args += ["--wait-subscribers", str(ready_timeout), "--min-subscribers", "2"]
+        specs.append(node("lidar_driver", "replay", "replay", args=args, source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -359,6 +377,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                    help="extra parameter file for every node, after the config (e.g. a calibration's "
                         "extrinsics.yaml); repeatable")
     p.add_argument("--calib", action="store_true", help="also run the calibration node")
+    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+                   help="also record every topic of the graph to this new rosbag2 (mcap) folder")
     p.add_argument("--rate", type=float, default=1.0, help="replay / simulation speed factor")
     p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
     p.add_argument("--ready-timeout", type=float, default=30.0,
@@ -397,7 +417,8 @@ def flush_wait(opts: argparse.Namespace) -> float:
 def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     try:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
-                     params=[p.resolve() for p in opts.params], truth_logs=opts.truth_logs)
+                     params=[p.resolve() for p in opts.params], truth_logs=opts.truth_logs,
+                     record=opts.record.resolve() if opts.record else None, ready_timeout=opts.ready_timeout)
         wait = flush_wait(opts)
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)

@@ -60,6 +60,15 @@ def test_plan_for_each_source(layout: str, tmp_path: Path) -> None:
                                                                        "topic_name": "/lidar3/scan"}
     rep = plan(cfg, f"replay:{cfg}", rate=5.0, resolve=fake_exe, run_dir=tmp_path / "rep")
     assert rep[-1].name == "replay" and rep[-1].command[1:4] == [str(cfg), "--rate", "5.0"]
+    assert "--wait-subscribers" not in rep[-1].command
+    # --record: a recorder among the consumers; the replay waits for it on every scan topic
+    rec = plan(cfg, f"replay:{cfg}", resolve=fake_exe, run_dir=tmp_path / "rec", record=tmp_path / "bag",
+               ready_timeout=12.0)
+    names = [s.name for s in rec]
+    assert names.index("record") < names.index("replay")
+    assert rec[names.index("record")].command[1:3] == ["-o", str(tmp_path / "bag")]
+    cmd = rec[-1].command
+    assert cmd[cmd.index("--wait-subscribers") + 1] == "12.0" and cmd[cmd.index("--min-subscribers") + 1] == "2"
 
 
 def test_extra_params_files_come_after_the_config(tmp_path: Path) -> None:
@@ -95,6 +104,8 @@ def test_plan_rejects_bad_input(tmp_path: Path) -> None:
         plan(cfg, "replay:/no/such/bag", resolve=fake_exe)
     with pytest.raises(ValueError, match="must be > 0"):
         plan(cfg, "sim", rate=0.0, resolve=fake_exe)
+    with pytest.raises(ValueError, match="exists already"):
+        plan(cfg, "sim", resolve=fake_exe, record=tmp_path)
     bad = tmp_path / "bad.yaml"
     bad.write_text("foo: 1\n")
     with pytest.raises(ValueError, match="ros__parameters"):

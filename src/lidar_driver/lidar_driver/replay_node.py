@@ -3,6 +3,7 @@
 
     replay <recording> [--topics T ...] [--remap from:=to ...] [--rate R]
            [--start-offset S] [--loop] [--fast] [--no-clock] [--delay D]
+           [--wait-subscribers TIMEOUT [--min-subscribers K]]
 
 CDR payloads are published as stored (``Publisher.publish(bytes)``, no decode
 and encode round trip); ROS 1 payloads are converted to the ROS 2 definition
@@ -44,6 +45,7 @@ class ReplayOptions:
     clock: bool = True
     delay: float = 0.5
     wait_subscribers: float = 0.0
+    min_subscribers: int = 1
 
 
 def parse_remaps(pairs: Iterable[str]) -> dict[str, str]:
@@ -68,18 +70,23 @@ def parse_args(argv: Sequence[str]) -> ReplayOptions:
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
     p.add_argument("--delay", type=float, default=0.5, help="seconds to wait for discovery first")
     p.add_argument("--wait-subscribers", type=float, default=0.0, metavar="TIMEOUT",
-                   help="first wait (up to TIMEOUT s) until every played topic has a subscriber")
+                   help="first wait (up to TIMEOUT s) until every played topic has --min-subscribers")
+    p.add_argument("--min-subscribers", type=int, default=1, metavar="K",
+                   help="subscribers each played topic needs before playing starts (with --wait-subscribers; "
+                        "e.g. 2 for a consumer and a recorder)")
     a = p.parse_args(list(argv))
     if not a.rate > 0:
         p.error(f"--rate {a.rate}: must be > 0")
     if a.start_offset < 0 or a.delay < 0:
         p.error("--start-offset and --delay must be >= 0")
+    if a.min_subscribers < 1:
+        p.error(f"--min-subscribers {a.min_subscribers}: must be >= 1")
     try:
         remap = parse_remaps(a.remap)
     except ValueError as exc:
         p.error(str(exc))
     return ReplayOptions(a.recording, a.topics, remap, a.rate, a.start_offset, a.loop, a.fast,
-                         not a.no_clock, a.delay, a.wait_subscribers)
+                         not a.no_clock, a.delay, a.wait_subscribers, a.min_subscribers)
 
 
 def message_class(msgtype: str) -> type:
@@ -165,12 +172,14 @@ class ReplayNode(Node):
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.opts.wait_subscribers
         while not self.stop.is_set() and time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+            if all(p.get_subscription_count() >= self.opts.min_subscribers for p in self._pubs.values()):
                 return
             self.stop.wait(0.05)
-        lonely = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
+        lonely = {t: p.get_subscription_count() for t, p in self._pubs.items()
+                  if p.get_subscription_count() < self.opts.min_subscribers}
         if lonely:
-            self.get_logger().warning(f"no subscriber after {self.opts.wait_subscribers} s on {lonely}")
+            self.get_logger().warning(f"fewer than {self.opts.min_subscribers} subscribers after "
+                                      f"{self.opts.wait_subscribers} s: {lonely}; playing anyway")
 
     def play(self) -> int:
         if self.opts.wait_subscribers > 0:

@@ -90,6 +90,9 @@ def test_wall_offset_is_log_time_over_rate() -> None:
         parse_remaps(["/a=/b"])
     with pytest.raises(SystemExit):
         parse_args(["x.mcap", "--rate", "0"])
+    with pytest.raises(SystemExit):
+        parse_args(["x.mcap", "--wait-subscribers", "5", "--min-subscribers", "0"])
+    assert parse_args(["x.mcap", "--wait-subscribers", "5", "--min-subscribers", "2"]).min_subscribers == 2
 
 
 def test_replay_same_bytes_clock_and_remap(tmp_path: Path, ros_context: object) -> None:

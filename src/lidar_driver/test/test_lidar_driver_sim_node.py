@@ -64,7 +64,6 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])
 
 
-@pytest.mark.flaky(reruns=2)  # the last /clock can race the last scan across two DDS topics
 def test_clock_rate_and_looping(ros_context: object) -> None:
     from rosgraph_msgs.msg import Clock
 
@@ -80,17 +79,21 @@ def test_clock_rate_and_looping(ros_context: object) -> None:
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(sim)
     ex.add_node(listener)
+    def clock_passed_turn_14() -> bool:  # /clock and the scans are two topics: wait for both
+        return len(stamps) >= 14 and bool(clocks) and max(clocks) >= stamps[13] + 0.1 - 0.01
+
     deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and len(stamps) < 14:
+    while time.monotonic() < deadline and not clock_passed_turn_14():
         ex.spin_once(timeout_sec=0.05)
     ex.shutdown()
     sim.destroy_node()
     listener.destroy_node()
     assert len(stamps) >= 14                      # 4 whole turns per 0.5 s pass: at least 3 passes
+    stamps = stamps[:14]
     gaps = np.diff(stamps)
     assert np.all(gaps > 0)                       # stamps keep increasing across passes
     # within a pass turns are 0.1 s apart, across a pass boundary 0.5 - 0.3 = 0.2 s: always whole
     # turns (best-effort delivery may drop a scan), never the partial turn a wrong offset would give
     turns = gaps / 0.1
     assert np.abs(turns - np.round(turns)).max() < 0.05
-    assert clocks and clocks[-1] >= stamps[-1] + 0.1 - 0.01   # published after the turn ended, on /clock
+    assert clock_passed_turn_14()                 # each turn's /clock comes after the turn ended

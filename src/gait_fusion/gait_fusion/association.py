@@ -99,12 +99,13 @@ class _LegTrack:
         """(x, y, pxx, pxy, pyy) of the constant-velocity prediction at t, or None."""
         if not self.history or t - self.history[-1][0] > cfg.reset_gap:
             return None
-        t1, x1, y1, a1, b1, d1 = self.history[-1]
+        history = self.history
+        t1, x1, y1, a1, b1, d1 = history[-1]
         dt = t - t1
         older = None
-        for h in reversed(self.history[:-1]):
-            if t1 - h[0] >= cfg.velocity_baseline:
-                older = h
+        for j in range(len(history) - 2, -1, -1):
+            if t1 - history[j][0] >= cfg.velocity_baseline:
+                older = history[j]
                 break
         if older is not None:
             t0, x0, y0, a0, b0, d0 = older
@@ -130,32 +131,22 @@ class _LegTrack:
         last = self.history[-1]
         return min(math.hypot(c[0] - pred[0], c[1] - pred[1]), math.hypot(c[0] - last[1], c[1] - last[2]))
 
-    def accept(self, t: float, c: np.ndarray, p: np.ndarray, horizon: float) -> None:
-        self.history.append((t, float(c[0]), float(c[1]), float(p[0, 0]), float(p[0, 1]), float(p[1, 1])))
+    def accept(self, t: float, c: list[float], p: tuple[float, float, float], horizon: float) -> None:
+        """``p`` = (pxx, pxy, pyy) of the observation's covariance."""
+        self.history.append((t, c[0], c[1], p[0], p[1], p[2]))
         while len(self.history) > 2 and t - self.history[1][0] > horizon:
             self.history.pop(0)
 
 
-def _d2(pred: tuple | None, c: np.ndarray, p: np.ndarray) -> float:
-    """Mahalanobis^2 of c against the prediction, covariance pred + P (closed-form 2x2)."""
+def _d2(pred: tuple | None, c: list[float], p: tuple[float, float, float]) -> float:
+    """Mahalanobis^2 of c against the prediction, covariance pred + P (closed-form 2x2;
+    ``p`` = (pxx, pxy, pyy))."""
     if pred is None:
         return np.inf
     rx, ry = c[0] - pred[0], c[1] - pred[1]
-    a, b, d = pred[2] + p[0, 0], pred[3] + p[0, 1], pred[4] + p[1, 1]
+    a, b, d = pred[2] + p[0], pred[3] + p[1], pred[4] + p[2]
     det = a * d - b * b
     return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det
-
-
-class _Cov:
-    """A 2x2 nested list indexable as p[i, j]."""
-
-    __slots__ = ("m",)
-
-    def __init__(self, m: list[list[float]]) -> None:
-        self.m = m
-
-    def __getitem__(self, ij: tuple[int, int]) -> float:
-        return self.m[ij[0]][ij[1]]
 
 
 def _gated_side(guess: int, margin: float, d2: dict[int, float], gate: float) -> int | None:
@@ -170,7 +161,7 @@ def _unlabelled_side(ti: float, c: list[float], d2: dict[int, float], pred: dict
                      cfg: AssociationConfig) -> int | None:
     """Distance rules for an observation without a usable guess: decisively nearer,
     or the only leg that passes the gate and can reach it."""
-    e = {s: tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)}
+    e = [tracks[s].distance(ti, c, pred[s]) for s in (LEFT, RIGHT)]
     best = LEFT if e[LEFT] <= e[RIGHT] else RIGHT
     fits = [s for s in (LEFT, RIGHT) if d2[s] <= cfg.gate]
     if e[best] <= cfg.unknown_radius and e[best] <= cfg.unknown_ratio * e[1 - best]:
@@ -188,25 +179,26 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
     label is checked (the others only feed the tracks).  Returns the keep mask
     and each observation's segment (a new one whenever neither leg has an
     estimate), and updates ``side`` in place."""
-    tracks = {LEFT: _LegTrack(), RIGHT: _LegTrack()}
+    tracks = [_LegTrack(), _LegTrack()]  # indexed by LEFT, RIGHT (0, 1)
     keep = np.ones(len(t), dtype=bool)
     segment = np.zeros(len(t), dtype=np.int64)
     current = 0
     horizon = 2 * cfg.velocity_baseline
-    centre, cov, t = centre.tolist(), cov.tolist(), t.tolist()
-    guess, margin = guess.tolist(), margin.tolist()
-    for i in range(len(t)):
-        ti, c, p = t[i], centre[i], _Cov(cov[i])
+    centre, t = centre.tolist(), t.tolist()
+    cov = zip(cov[:, 0, 0].tolist(), cov[:, 0, 1].tolist(), cov[:, 1, 1].tolist())
+    guess, margin, sides, decide = guess.tolist(), margin.tolist(), side.tolist(), decide.tolist()
+    for i, p in enumerate(cov):
+        ti, c, own = t[i], centre[i], sides[i]
         if not decide[i]:
-            if side[i] != UNKNOWN:
-                tracks[int(side[i])].accept(ti, c, p, horizon)
+            if own != UNKNOWN:
+                tracks[own].accept(ti, c, p, horizon)
             continue
-        pred = {s: tracks[s].predict(ti, cfg) for s in (LEFT, RIGHT)}
+        pred = [tracks[LEFT].predict(ti, cfg), tracks[RIGHT].predict(ti, cfg)]
         if pred[LEFT] is None and pred[RIGHT] is None:
             current += 1
         segment[i] = current
-        d2 = {s: _d2(pred[s], c, p) for s in (LEFT, RIGHT)}
-        own, g = int(side[i]), int(guess[i])
+        d2 = [_d2(pred[LEFT], c, p), _d2(pred[RIGHT], c, p)]
+        g = guess[i]
         if own != UNKNOWN:
             # nothing to check the label against: trust it
             chosen = own if pred[own] is None else _gated_side(own, margin[i], d2, cfg.gate)

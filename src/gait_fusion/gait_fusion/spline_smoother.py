@@ -37,6 +37,7 @@ together, as in the paper.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from math import factorial
 from typing import Literal
 
@@ -125,6 +126,11 @@ class SplineTrajectory:
 
     def coefficients(self) -> np.ndarray:
         """(K, 8, 2) normalised-time coefficients a_k of every piece (eq. 34)."""
+        return self._coefficients.copy()
+
+    @cached_property
+    def _coefficients(self) -> np.ndarray:
+        """:meth:`coefficients`, computed once per trajectory (every evaluation needs them)."""
         h = np.diff(self.knots)
         g = _scaling(h)
         ends = np.concatenate([self.states[:-1], self.states[1:]], axis=1)  # (K, 8, 2)
@@ -139,7 +145,7 @@ class SplineTrajectory:
         k = np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, len(self.knots) - 2)
         h = self.knots[k + 1] - self.knots[k]
         s = (t - self.knots[k]) / h
-        coef = self.coefficients()[k]
+        coef = self._coefficients[k]
         return np.einsum("nj,njc->nc", _monomials(s, derivative), coef) / h[:, None] ** derivative
 
     def position(self, t: np.ndarray) -> np.ndarray:
@@ -244,28 +250,37 @@ class SplineSmoother:
         h = np.diff(knots)
         g = _scaling(h)
         a1, a2, a3 = self.alphas
-        penalty = (a1 / h)[:, None, None] * U_MAT + (a2 / h**3)[:, None, None] * V_MAT \
-            + (a3 / h**5)[:, None, None] * W_MAT
-        penalty = g[:, :, None] * penalty * g[:, None, :]  # G^T (.) G per piece, (K, 8, 8)
-        blocks = np.einsum("kab,cd->kacbd", penalty, np.eye(DIM)).reshape(n_seg, 16, 16)
+        penalty = (a1 / h)[:, None, None] * U_MAT
+        penalty += (a2 / h**3)[:, None, None] * V_MAT
+        penalty += (a3 / h**5)[:, None, None] * W_MAT
+        penalty *= g[:, :, None]
+        penalty *= g[:, None, :]  # G^T (.) G per piece, (K, 8, 8)
+        blocks = np.zeros((n_seg, KNOT, DIM, KNOT, DIM))  # penalty (x) I_2, coordinates interleaved
+        for c in range(DIM):
+            blocks[:, :, c, :, c] = penalty
+        blocks = blocks.reshape(n_seg, 16, 16)
 
         k = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, n_seg - 1)
         s = (t - knots[k]) / h[k]
         phi = (_monomials(s) @ A_INV) * g[k]  # (n, 8): zeta(s) = phi . [z_{k-1}; z_k]
         info = np.linalg.inv(covs)
-        data = np.einsum("na,nb,ncd->nacbd", phi, phi, info).reshape(len(t), 16, 16)
-        np.add.at(blocks, k, data)
+        data = ((phi[:, :, None] * phi[:, None, :])[:, :, None, :, None]
+                * info[:, None, :, None, :]).reshape(len(t), 16, 16)  # phi_a phi_b P^-1_cd
+        _add_sorted(blocks, k, data)
         rhs_obs = np.einsum("na,nc->nac", phi, np.einsum("nij,nj->ni", info, centres)).reshape(len(t), 16)
 
         size = KNOT * (n_seg + 1)
         ii, jj = np.triu_indices(16)
         rows = (BAND + ii - jj)[None, :]
         cols = KNOT * np.arange(n_seg)[:, None] + jj[None, :]
-        banded = np.bincount((rows * size + cols).ravel(), blocks[:, ii, jj].ravel(),
+        upper = np.take(blocks.reshape(n_seg, 256), 16 * ii + jj, axis=1)  # blocks[:, ii, jj]
+        banded = np.bincount((rows * size + cols).ravel(), upper.ravel(),
                              (BAND + 1) * size).reshape(BAND + 1, size)
-        rhs = np.zeros(size)
-        np.add.at(rhs, (KNOT * k)[:, None] + np.arange(16)[None, :], rhs_obs)
-        return knots, banded, rhs
+        rhs = np.zeros((n_seg + 1, KNOT))
+        # knot j gets piece j-1's end terms, then piece j's start terms (time order, as np.add.at would)
+        _add_sorted(rhs, k + 1, rhs_obs[:, KNOT:])
+        _add_sorted(rhs, k, rhs_obs[:, :KNOT])
+        return knots, banded, rhs.ravel()
 
     def fit(self, t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
             knots: np.ndarray | None = None) -> SplineTrajectory:
@@ -299,6 +314,19 @@ class SplineSmoother:
         if self.knot_mode == "data":
             t, centres, covs = merge_close(t, centres, covs, self.merge_window)
         return t, centres, covs
+
+
+def _add_sorted(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """``np.add.at(target, index, values)`` for a non-decreasing ``index``, in
+    the same order (so bit for bit the same sums) but vectorised: pass r adds
+    the r-th value of every run of equal indices, whose targets are distinct."""
+    if not len(index):
+        return
+    first = np.flatnonzero(np.concatenate(([True], index[1:] != index[:-1])))
+    rank = np.arange(len(index)) - np.repeat(first, np.diff(np.append(first, len(index))))
+    for r in range(int(rank.max()) + 1):
+        sel = rank == r
+        target[index[sel]] += values[sel]
 
 
 def equilibrate(banded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

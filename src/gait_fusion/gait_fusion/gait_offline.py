@@ -7,7 +7,10 @@ Reads every /<s>/scan of the recording (rosbag2 sqlite3 or mcap, ROS 1 bags),
 runs leg detection, combination, association, smoothing, contacts and gait
 parameters (gait_fusion.gait_pipeline, the nodes' cores in the nodes' order)
 and writes <dir>/steps.csv, <dir>/trajectories.csv, <dir>/summary.json and
-<dir>/gait.png.  Parameters: the shared ones from ``/**`` and gait_fusion's
+<dir>/gait.png.  LaserScans that do not decode are skipped and named (count and
+the first ones in summary.json ``skipped_messages``); a damaged recording is
+processed up to the damage, the outputs are written and the exit code is 1.
+Parameters: the shared ones from ``/**`` and gait_fusion's
 own from the ``gait_fusion`` section of the YAML files (later files win).
 """
 from __future__ import annotations
@@ -30,7 +33,7 @@ from gait_fusion.gait_pipeline import FusionConfig, GaitResult, run
 from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother
 from gait_fusion.steps import StepConfig
 from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.recording import RecordingError, read_scans
+from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from lidar_driver.scan import Scan
 
 NODE_NAME = "gait_fusion"
@@ -78,13 +81,35 @@ class Progress:
         self._print(time.perf_counter(), "\n")
 
 
-def scans_of(bag: Path, sensors: Sequence[str]) -> Iterator[Scan]:
-    topics = [f"/{s}/scan" for s in sensors]
-    for _, scan in read_scans(bag, topics):
-        yield scan
+SKIPPED_LISTED = 20
+"""undecodable messages named one by one in summary.json (all are counted)"""
 
 
-def write_outputs(result: GaitResult, out: Path, t0: float) -> None:
+class ScanSource:
+    """The recording's scans of the configured sensors; what could not be read
+    is kept: ``skipped`` (undecodable messages) and ``damage`` (storage damage
+    that ended the stream, after every scan before it)."""
+
+    def __init__(self, bag: Path, sensors: Sequence[str]) -> None:
+        self.bag, self.topics = bag, [f"/{s}/scan" for s in sensors]
+        self.skipped: list[SkippedMessage] = []
+        self.damage: RecordingDamaged | None = None
+
+    def __iter__(self) -> Iterator[Scan]:
+        try:
+            for _, scan in read_scans(self.bag, self.topics, self.skipped):
+                yield scan
+        except RecordingDamaged as exc:
+            self.damage = exc
+
+    def report(self) -> dict[str, Any]:
+        """The summary.json entries."""
+        return {"skipped_messages": {"count": len(self.skipped),
+                                     "first": [str(m) for m in self.skipped[:SKIPPED_LISTED]]},
+                "damage": None if self.damage is None else str(self.damage)}
+
+
+def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, Any] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "steps.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -104,6 +129,7 @@ def write_outputs(result: GaitResult, out: Path, t0: float) -> None:
     summary["ignored_scans"] = result.ignored_scans
     summary["observations"] = len(result.observations)
     summary["association"] = {"relabelled": result.association.relabelled, "dropped": result.association.dropped}
+    summary.update(source or {})
     with open(out / "summary.json", "w", encoding="utf-8") as fh:
         json.dump(summary, fh, indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x)
     plot(result, out / "gait.png", t0)
@@ -171,21 +197,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gait_offline: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
     progress = Progress(stream=open("/dev/null", "w") if args.quiet else sys.stderr)
+    source = ScanSource(args.bag, shared.sensors)
     try:
-        result = run(scans_of(args.bag, shared.sensors), shared, cfg, progress)
+        result = run(source, shared, cfg, progress)
     except RecordingError as exc:
         print(f"\ngait_offline: {exc}", file=sys.stderr)
         return 3
     progress.done()
+    if source.skipped:
+        print(f"gait_offline: warning: {len(source.skipped)} LaserScan messages do not decode and were skipped, "
+              f"first: {source.skipped[0]}", file=sys.stderr)
+    if source.damage is not None:
+        print(f"gait_offline: warning: using the scans before the damage: {source.damage}", file=sys.stderr)
     if result.scans == 0:
         print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}",
               file=sys.stderr)
         return 3
-    write_outputs(result, args.output, progress.t0 or 0.0)
+    write_outputs(result, args.output, progress.t0 or 0.0, source.report())
     both = result.summary["both"]
     print(f"[gait_offline] {both.steps} contacts, cadence {both.cadence:.1f} steps/min, speed {both.speed:.3f} m/s, "
-          f"distance {both.walking_distance:.3f} m -> {args.output}", file=sys.stderr)
-    return 0
+          f"distance {both.walking_distance:.3f} m, {len(source.skipped)} undecodable scans skipped"
+          f"{', recording damaged' if source.damage else ''} -> {args.output}", file=sys.stderr)
+    return 1 if source.damage is not None else 0
 
 
 if __name__ == "__main__":

@@ -7,7 +7,9 @@ broken - a truncated file, corrupted bytes - a linear *salvage* scan of the
 storage file yields every record that can still be read, in file order, and
 then raises :class:`RecordingDamaged` naming the file, byte offset (or row),
 message index and the last good log time.  Nothing readable is dropped
-silently: the damage is always reported, after the good messages.
+silently: the damage is always reported, after the good messages.  A single
+LaserScan whose payload does not decode is not storage damage: ``read_scans``
+skips it, names it (:class:`SkippedMessage`) and reads on.
 
 Raw payloads keep their on-disk serialization (``Channel.encoding``: ``cdr``
 for ROS 2, ``ros1`` for ROS 1 bags); :meth:`Recording.cdr` gives ROS 2 CDR
@@ -16,6 +18,7 @@ bytes for either, converting ROS 1 messages through the Jazzy typestore.
 from __future__ import annotations
 
 import bz2
+import logging
 import mmap
 import sqlite3
 import struct
@@ -283,21 +286,54 @@ def _decode_scan(rec: Recording, msg: RawMessage) -> Scan:
     return scan_from_msg(rec.deserialize(msg))
 
 
-def read_scans(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, Scan]]:
+@dataclass(frozen=True)
+class SkippedMessage:
+    """A message of a readable recording whose payload does not decode (a
+    flipped byte in a length field, a buggy writer): skipped, not the end of
+    the recording.  ``index`` counts that topic's messages from 0."""
+
+    topic: str
+    index: int
+    log_time_ns: int
+    reason: str
+
+    def __str__(self) -> str:
+        return (f"{self.topic} message {self.index} (log time {self.log_time_ns * 1e-9:.9f} s) "
+                f"does not decode, skipped: {self.reason}")
+
+
+_log = logging.getLogger(__name__)
+
+
+def decode_or_skip(rec: Recording, msg: RawMessage, index: int) -> Scan | SkippedMessage:
+    """The LaserScan ``msg`` (the ``index``-th of its topic) as a Scan, or why
+    it does not decode."""
+    try:
+        return _decode_scan(rec, msg)
+    except Exception as exc:  # any decode failure is corruption of this one message
+        return SkippedMessage(msg.topic, index, msg.log_time_ns, f"{type(exc).__name__}: {exc}")
+
+
+def read_scans(path: str | Path, topics: Iterable[str] | None = None,
+               skipped: list[SkippedMessage] | None = None) -> Iterator[tuple[str, Scan]]:
     """(topic, Scan) for every sensor_msgs/LaserScan in the recording (ROS 1
-    bags too).  A message that does not decode is reported as damage."""
+    bags too).  A message that does not decode is skipped: logged (warning,
+    naming topic, index and log time), appended to ``skipped`` when a list is
+    given, and reading goes on.  Only storage damage ends the stream
+    (:class:`RecordingDamaged`, after every message before it)."""
     rec = Recording(path)
-    index, last = 0, None
+    per_topic: dict[str, int] = {}
     for msg in rec.messages(topics):
         if msg.msgtype != LASER_SCAN:
             continue
-        try:
-            scan = _decode_scan(rec, msg)
-        except Exception as exc:  # any decode failure is corruption of this message
-            raise RecordingDamaged(rec.path, f"LaserScan on {msg.topic} does not decode: {exc}",
-                                   index, last) from exc
-        index, last = index + 1, msg.log_time_ns
-        yield msg.topic, scan
+        index = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
+        got = decode_or_skip(rec, msg, index)
+        if isinstance(got, SkippedMessage):
+            _log.warning("recording %s: %s", rec.path, got)
+            if skipped is not None:
+                skipped.append(got)
+            continue
+        yield msg.topic, got
 
 
 # --------------------------------------------------------------------------- salvage scanners
@@ -979,5 +1015,5 @@ def scan_to_rosbags(scan: Scan, typestore: Typestore) -> Any:
 
 
 __all__ = ["Channel", "RawMessage", "Recording", "RecordingDamaged", "RecordingError",
-           "RecordingWriter", "read_messages", "read_scans", "normalise_type", "scan_to_rosbags",
+           "RecordingWriter", "SkippedMessage", "decode_or_skip", "read_messages", "read_scans", "normalise_type", "scan_to_rosbags",
            "LASER_SCAN"]

@@ -9,7 +9,9 @@ CDR payloads are published as stored (``Publisher.publish(bytes)``, no decode
 and encode round trip); ROS 1 payloads are converted to the ROS 2 definition
 of the type first.  Before each data message a rosgraph_msgs/Clock with the
 message's log time is published, so nodes with ``use_sim_time`` follow the
-recording.  A damaged recording plays up to the damage, then the node logs
+recording.  A LaserScan whose payload does not decode is not published: it is
+logged (topic, index, log time, reason), counted, and playing goes on.  A
+damaged recording (storage damage) plays up to the damage, then the node logs
 where it broke and exits with code 1.
 """
 from __future__ import annotations
@@ -30,7 +32,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from rosgraph_msgs.msg import Clock
 
 from lidar_driver.node_runtime import run_node
-from lidar_driver.recording import LASER_SCAN, Channel, RawMessage, Recording, RecordingDamaged, RecordingError
+from lidar_driver.recording import (LASER_SCAN, Channel, RawMessage, Recording, RecordingDamaged, RecordingError,
+                                    SkippedMessage, decode_or_skip)
 
 
 @dataclass
@@ -128,6 +131,10 @@ def paced(messages: Iterable[RawMessage], opts: ReplayOptions, stop: threading.E
         yield msg
 
 
+MAX_SKIPPED_KEPT = 100
+"""undecodable messages named in the log and kept in ``ReplayNode.skipped``; the rest are only counted"""
+
+
 class ReplayNode(Node):
     """Publishes a recording; ``play()`` runs one pass (or loops) and returns
     the number of messages published."""
@@ -138,6 +145,10 @@ class ReplayNode(Node):
         self.recording = Recording(opts.recording)
         self.stop = threading.Event()
         self.damage: RecordingDamaged | None = None
+        self.skipped: list[SkippedMessage] = []
+        """undecodable LaserScans not published (the first MAX_SKIPPED_KEPT of them)"""
+        self.skipped_count = 0
+        self._scan_index: dict[str, int] = {}
         self._pubs: dict[str, Any] = {}
         self._skipped: set[str] = set()
         self._clock = self.create_publisher(Clock, "/clock", 10) if opts.clock else None
@@ -158,9 +169,24 @@ class ReplayNode(Node):
             pub = self._pubs[msg.topic] = self.create_publisher(cls, out, qos_for(msg.channel))
         return pub
 
+    def _undecodable(self, msg: RawMessage) -> bool:
+        """A LaserScan that does not decode: logged, counted, not published
+        (a subscriber would drop it with an anonymous middleware error)."""
+        if msg.msgtype != LASER_SCAN:
+            return False
+        index = self._scan_index[msg.topic] = self._scan_index.get(msg.topic, -1) + 1
+        bad = decode_or_skip(self.recording, msg, index)
+        if not isinstance(bad, SkippedMessage):
+            return False
+        self.skipped_count += 1
+        if len(self.skipped) < MAX_SKIPPED_KEPT:
+            self.skipped.append(bad)
+            self.get_logger().warning(f"{bad} ({self.skipped_count} skipped so far)")
+        return True
+
     def _publish(self, msg: RawMessage) -> bool:
         pub = self._publisher(msg)
-        if pub is None:
+        if pub is None or self._undecodable(msg):
             return False
         if self._clock is not None:
             c = Clock()
@@ -188,17 +214,21 @@ class ReplayNode(Node):
             return 0
         count = 0
         while not self.stop.is_set():
+            self._scan_index.clear()
             try:
                 for msg in paced(self.recording.messages(self.opts.topics), self.opts, self.stop):
                     count += self._publish(msg)
             except RecordingDamaged as exc:
                 self.damage = exc
-                self.get_logger().error(f"stopped at the damage after {count} messages: {exc}")
+                self.get_logger().error(f"stopped at the damage after {count} messages{self._skip_note()}: {exc}")
                 return count
             if not self.opts.loop:
                 break
-        self.get_logger().info(f"replayed {count} messages from {self.opts.recording}")
+        self.get_logger().info(f"replayed {count} messages from {self.opts.recording}{self._skip_note()}")
         return count
+
+    def _skip_note(self) -> str:
+        return f", {self.skipped_count} undecodable LaserScans skipped" if self.skipped_count else ""
 
     def start(self) -> None:
         """Play in a thread, then shut the context down so the spin returns."""

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from lidar_driver.recording import (Recording, RecordingDamaged, RecordingError, RecordingWriter,
-                                    read_messages, read_scans)
+                                    read_messages, read_scans, scan_to_rosbags)
 from lidar_driver.scan import Scan
 
 REAL = Path(os.environ["GAIT_REAL_SCANS"])
@@ -150,28 +150,70 @@ def test_truncated_ros1_bag_yields_every_complete_message(tmp_path: Path, fracti
     assert damage.last_time_ns is None or damage.last_time_ns > 0
 
 
-def test_corrupted_scan_payload_reported_at_its_index(tmp_path: Path) -> None:
-    """Overwrite the ranges length field of scan k with a huge count: scans
-    0..k-1 are delivered intact, then the damage names index k."""
+def huge_ranges_count(payload: bytes) -> bytes:
+    """The payload with its ranges length field (360) claiming 0x7FFFFFF0 floats."""
+    count = (360).to_bytes(4, "little")
+    at = payload.index(count)
+    return payload[:at] + (0x7FFFFFF0).to_bytes(4, "little") + payload[at + 4:]
+
+
+BAD_IN_PLACE = (5, 23, 24)
+"""scan indices whose ranges count is overwritten in the stored file"""
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_undecodable_scans_in_place_are_skipped_and_named(tmp_path: Path, storage: str) -> None:
+    """A flipped length field in three stored payloads (two adjacent): every other
+    scan comes out exactly as written, the three are skipped, each named by topic,
+    index and log time, and reading goes on to the end (no RecordingDamaged)."""
     scans = truth_scans()
-    bag = write_bag(tmp_path / "bag", "mcap", scans)
+    bag = write_bag(tmp_path / "bag", storage, scans)
     f = storage_file(bag)
     full = [m.data for m in Recording(bag).messages(["/front/scan"])]
-    k = 23
-    data = bytearray(f.read_bytes())
-    at = data.index(full[k])
-    count = (360).to_bytes(4, "little")
-    length_at = at + full[k].index(count)
-    data[length_at:length_at + 4] = (0x7FFFFFF0).to_bytes(4, "little")
-    f.write_bytes(bytes(data))
-    got = []
-    with pytest.raises(RecordingDamaged) as info:
-        for _, s in read_scans(bag):
-            got.append(s)
-    assert len(got) == k and info.value.message_index == k
-    for s, want in zip(got, scans):
+    data = f.read_bytes()
+    for k in BAD_IN_PLACE:
+        data = data.replace(full[k], huge_ranges_count(full[k]), 1)   # same length: pages/chunks intact
+    f.write_bytes(data)
+    skipped: list = []
+    got = list(read_scans(bag, skipped=skipped))
+    good = [s for k, s in enumerate(scans) if k not in BAD_IN_PLACE]
+    assert len(got) == len(good)
+    for (topic, s), want in zip(got, good):
+        assert topic == "/front/scan"
         assert_same_scan(s, want)
-    assert "does not decode" in str(info.value)
+    assert [(m.topic, m.index) for m in skipped] == [("/front/scan", k) for k in BAD_IN_PLACE]
+    for m in skipped:
+        assert m.log_time_ns == int(round(scans[m.index].stamp * 1e9))
+        assert f"/front/scan message {m.index} " in str(m) and "does not decode" in str(m)
+
+
+def test_undecodable_scans_written_by_a_buggy_tool_are_skipped(tmp_path: Path, caplog) -> None:
+    """LaserScans of the right type whose bytes are a cut payload, random bytes or
+    empty, written among good ones on two topics: every good scan of both topics is
+    read back exactly, the bad ones are counted per topic and logged."""
+    front, side = truth_scans(12), truth_scans(12, frame="side")
+    rng = np.random.default_rng(11)
+    with RecordingWriter(tmp_path / "bag") as w:
+        w.add_topic("/front/scan", "sensor_msgs/msg/LaserScan")
+        good_bytes = w.typestore.serialize_cdr(scan_to_rosbags(front[0], w.typestore), "sensor_msgs/msg/LaserScan")
+        junk = {3: bytes(good_bytes[:len(good_bytes) // 2]), 7: rng.bytes(700), 9: b""}
+        for k in range(12):
+            w.write_scan("/front/scan", front[k])
+            w.write_scan("/side/scan", side[k])
+            if k in junk:
+                w.write("/front/scan", int((front[k].stamp + 0.05) * 1e9), junk[k])
+    skipped: list = []
+    with caplog.at_level("WARNING", logger="lidar_driver.recording"):
+        got = list(read_scans(tmp_path / "bag", skipped=skipped))
+    by_topic = {t: [s for tt, s in got if tt == t] for t in ("/front/scan", "/side/scan")}
+    for topic, want in (("/front/scan", front), ("/side/scan", side)):
+        assert len(by_topic[topic]) == len(want)
+        for s, w_ in zip(by_topic[topic], want):
+            assert_same_scan(s, w_)
+    # the k-th junk message follows the k-th good one: its topic index is k + 1 + (junk before it)
+    assert [m.index for m in skipped] == [4, 9, 12] and {m.topic for m in skipped} == {"/front/scan"}
+    assert [m.log_time_ns for m in skipped] == [int((front[k].stamp + 0.05) * 1e9) for k in (3, 7, 9)]
+    assert sum("does not decode" in r.getMessage() for r in caplog.records) == 3
 
 
 def test_bad_inputs_are_named(tmp_path: Path) -> None:

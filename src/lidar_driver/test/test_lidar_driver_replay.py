@@ -154,3 +154,31 @@ def test_replay_truncated_plays_to_damage_and_says_where(tmp_path: Path, ros_con
 def test_replay_rejects_missing_recording(tmp_path: Path) -> None:
     result = subprocess.run([str(REPLAY), str(tmp_path / "none.mcap")], capture_output=True, text=True, timeout=30)
     assert result.returncode == 2 and "does not exist" in result.stderr
+
+
+def test_replay_skips_undecodable_scans_and_names_them(tmp_path: Path, ros_context: object) -> None:
+    """Scans 4 and 11 of the walk get a ranges count of 0x7FFFFFF0 in the stored file:
+    the replay publishes every other scan byte for byte, names the two (topic, index,
+    log time) and ends normally (exit 0)."""
+    bag = write_walk(tmp_path / "walk")
+    scans = list(Recording(bag).messages(["/front/scan"]))
+    f = next(bag.glob("*.mcap"))
+    data = f.read_bytes()
+    bad = (4, 11)
+    count = (360).to_bytes(4, "little")
+    for k in bad:
+        p = scans[k].data
+        at = p.index(count)
+        data = data.replace(p, p[:at] + (0x7FFFFFF0).to_bytes(4, "little") + p[at + 4:], 1)
+    f.write_bytes(data)
+    listener = Listener(ros_context, {"/front/scan": LaserScan})
+    try:
+        result = listener.run(str(bag), "--fast", "--wait-subscribers", "30", "--delay", "1", "--no-clock")
+        assert result.returncode == 0, result.stderr
+        assert listener.got["/front/scan"] == [m.data for k, m in enumerate(scans) if k not in bad]
+        for k in bad:
+            assert (f"/front/scan message {k} (log time {scans[k].log_time_ns * 1e-9:.9f} s) does not decode"
+                    in result.stderr), result.stderr
+        assert "2 undecodable LaserScans skipped" in result.stderr
+    finally:
+        listener.close()

@@ -7,6 +7,7 @@ named in the YAML, finds the cylinder positions (stationary episodes seen by
 >= 2 sensors, or the given time windows, in seconds from the first scan),
 runs the same cores as calib_node (eq. 12-13 then the joint GLS) and writes
 the extrinsics YAML.  Nothing is written when the calibration fails.
+LaserScans that do not decode are skipped, counted and named in a warning.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.recording import RecordingDamaged, RecordingError, read_scans
+from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
@@ -58,12 +59,15 @@ def load_timeline(bag: str, cfg: SharedConfig) -> tuple[BlobTimeline, float, lis
     topics = {f"/{s}/scan": s for s in cfg.sensors}
     first = None
     warnings = []
+    skipped: list[SkippedMessage] = []
     try:
-        for topic, scan in read_scans(bag, list(topics)):
+        for topic, scan in read_scans(bag, list(topics), skipped):
             first = scan.stamp if first is None else min(first, scan.stamp)
             tl.add(topics[topic], scan)
     except RecordingDamaged as exc:
         warnings.append(f"recording damaged, using the scans before the damage: {exc}")
+    if skipped:
+        warnings.append(f"{len(skipped)} LaserScan messages do not decode and were skipped; first: {skipped[0]}")
     missing = [s for s in cfg.sensors if not tl.times[s]]
     if missing:
         warnings.append(f"no scans on {[f'/{s}/scan' for s in missing]}")

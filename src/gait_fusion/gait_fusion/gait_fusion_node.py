@@ -112,6 +112,7 @@ class GaitFusionNode(Node):
         self.flushed = True
         self.rejected = 0
         self.received = 0
+        self.received_by = {sensor: 0 for sensor in self.shared.sensors}
         # steady clock: with use_sim_time the ROS clock stops with /clock at the end of
         # a replay, and the final update must still come
         self.create_timer(0.1, self._on_idle_check, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -173,6 +174,7 @@ class GaitFusionNode(Node):
             return
         self.live.add(obs)
         self.received += 1
+        self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
         self.last_rx = time.monotonic()
         self.flushed = False
         if not np.isfinite(self.last_update_t):
@@ -185,8 +187,11 @@ class GaitFusionNode(Node):
         if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
             self._update(final=True)
             self.flushed = True
-            self.get_logger().info(f"end of data: final update after {self.received} observations, "
-                                   f"{len(self.released_steps)} steps")
+            self.get_logger().info(f"end of data: final update after {self.received} observations "
+                                   f"({self._received_note()}), {len(self.released_steps)} steps")
+
+    def _received_note(self) -> str:
+        return ", ".join(f"{s} {n}" for s, n in sorted(self.received_by.items()))
 
     def _update(self, final: bool) -> None:
         t0 = time.perf_counter()
@@ -293,7 +298,9 @@ class GaitFusionNode(Node):
         values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
                   "contact_to_step_s": contact_latency, "compute_s": compute,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
-                  "rejected_messages": self.rejected, "received_observations": self.received, "steps": len(self.released_steps),
+                  "rejected_messages": self.rejected, "received_observations": self.received,
+                  **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
+                  "steps": len(self.released_steps),
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
                   "backlog_dropped": u.backlog_dropped}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK

@@ -154,8 +154,8 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
     """The processes of the graph, consumers first, then the source; ``params``:
     extra parameter files given to every node after the config; ``truth_logs``:
     each emulator logs every sample's truth to ``run_dir/<s>.truth``; ``record``:
-    a new folder the recorder writes (a replay waits up to ``ready_timeout`` s for
-    its subscriptions).  Writes
+    a new folder the recorder writes; a replay waits up to ``ready_timeout`` s until
+    its publishers have matched every consumer (and the recorder).  Writes
     ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
     config = load_config(config_path)
     sensors = sensors_of(config)
@@ -207,9 +207,12 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
             raise ValueError(f"recording {recording} does not exist")
         # only the scans: a recording of a live session also holds legs and /gait/*, which the graph makes itself
         scans = [f"/{s}/scan" for s in sensors]
-        args = [recording, "--rate", str(rate), "--topics", *scans]
-        if record is not None:  # a detector and the recorder on every scan topic
-            args += ["--wait-subscribers", str(ready_timeout), "--min-subscribers", "2"]
+        # the replay waits until its own publishers have matched every subscriber (the
+        # graph above is gait_graph's view; the replay's discovery can lag it by seconds
+        # under load: its first 1.5 s of scans were lost, all of a 5x replay's lidar3);
+        # a detector, and with --record the recorder, on every scan topic
+        args = [recording, "--rate", str(rate), "--topics", *scans,
+                "--wait-subscribers", str(ready_timeout), "--min-subscribers", "2" if record is not None else "1"]
         specs.append(node("lidar_driver", "replay", "replay", args=args, source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")

@@ -60,7 +60,9 @@ def test_plan_for_each_source(layout: str, tmp_path: Path) -> None:
                                                                        "topic_name": "/lidar3/scan"}
     rep = plan(cfg, f"replay:{cfg}", rate=5.0, resolve=fake_exe, run_dir=tmp_path / "rep")
     assert rep[-1].name == "replay" and rep[-1].command[1:4] == [str(cfg), "--rate", "5.0"]
-    assert "--wait-subscribers" not in rep[-1].command
+    # the replay waits until its own publishers matched a detector on every scan topic
+    cmd = rep[-1].command
+    assert cmd[cmd.index("--wait-subscribers") + 1] == "30.0" and cmd[cmd.index("--min-subscribers") + 1] == "1"
     # --record: a recorder among the consumers; the replay waits for it on every scan topic
     rec = plan(cfg, f"replay:{cfg}", resolve=fake_exe, run_dir=tmp_path / "rec", record=tmp_path / "bag",
                ready_timeout=12.0)

@@ -1,16 +1,30 @@
 """leg_detector_node: one per sensor.  /<sensor>/scan (sensor-data QoS) ->
 /<sensor>/legs/left, /<sensor>/legs/right (PoseWithCovarianceStamped, see
 observation_msg) and /<sensor>/legs/markers (MarkerArray: centres, 3-sigma
-covariance ellipses, walking area)."""
+covariance ellipses, walking area); /diagnostics every second (steady clock):
+``<node>: counters`` with scans received, scans missing from the stamp sequence,
+legs published, detection cost (leg_detector.scan_counts).
+
+The subscription callback only converts and queues a scan; a worker thread
+detects whatever has queued in one ``detect_many`` call (the batched fitters:
+~0.4 ms a scan in a batch of 90 against ~6 ms alone), so a detector that
+falls behind (a fast replay, a loaded machine) catches up instead of letting
+the DDS queue overflow.  The results equal scan-by-scan detection; markers are
+drawn for the newest scan of a batch only."""
 from __future__ import annotations
 
+import threading
+import time
+from collections import deque
 from typing import Any
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseWithCovarianceStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -19,11 +33,21 @@ from leg_detector.clustering import ClusteringParams
 from leg_detector.detector import DEFAULT_RADIUS_ERROR_VAR, DetectorConfig, LegDetector, ScanDetections
 from leg_detector.observation import METHODS, SIDES
 from leg_detector.observation_msg import observation_to_msg
+from leg_detector.scan_counts import ScanCounts
 from leg_detector.shared_params import declare_shared
 from leg_detector.walkway import polygon_from_flat, polygon_in_sensor_frame
 from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
 from lidar_driver.scan_msg import scan_from_msg
 from rclpy.parameter import Parameter
+
+SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+"""sensor-data QoS (best effort: matches best-effort and reliable scan publishers) but
+50 deep instead of 5: 1 s of one sensor's scans at 5x, while the worker holds the GIL"""
+LEGS_DEPTH = 100
+"""reliable leg topics: a batch publishes one leg per scan and side in a burst"""
+MAX_BACKLOG = 1000
+"""scans queued for detection at most (100 s of one 10 Hz sensor); older ones are dropped, counted"""
 
 COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1), "unknown": (0.6, 0.6, 0.6)}
 
@@ -64,10 +88,20 @@ class LegDetectorNode(Node):
         p.on_change(lambda changed: self._rebuild())
         self.detector = LegDetector(self._config())
         s = self.sensor
-        self.pubs = {side: self.create_publisher(PoseWithCovarianceStamped, f"/{s}/legs/{side}", 10)
+        self.pubs = {side: self.create_publisher(PoseWithCovarianceStamped, f"/{s}/legs/{side}", LEGS_DEPTH)
                      for side in SIDES}
         self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
-        self.create_subscription(LaserScan, f"/{s}/scan", self._on_scan, qos_profile_sensor_data)
+        self.counts = ScanCounts(published={side: 0 for side in SIDES})
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._backlog: deque[tuple[Any, Any]] = deque()
+        self._wake = threading.Condition()
+        self._detector_lock = threading.Lock()
+        self._stopping = False
+        self._worker = threading.Thread(target=self._work, name=f"{s}_detect", daemon=True)
+        self._worker.start()
+        self.create_subscription(LaserScan, f"/{s}/scan", self._on_scan, SCAN_QOS)
+        # steady clock: the counters are also wanted after a use_sim_time replay stopped /clock
+        self.create_timer(1.0, self._publish_counts, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"leg detector on /{s}/scan, method {self.detector.config.centre_method}")
 
     def _config(self) -> DetectorConfig:
@@ -101,35 +135,85 @@ class LegDetectorNode(Node):
 
     def _rebuild(self) -> None:
         try:
-            self.detector.reconfigure(self._config())
+            with self._detector_lock:
+                self.detector.reconfigure(self._config())
         except (ParameterError, ValueError) as exc:
             self.get_logger().error(f"parameters not applied: {exc}")
 
     def _on_scan(self, msg: LaserScan) -> None:
+        """Convert and queue (cheap); the worker detects."""
         scan = scan_from_msg(msg)
         if not scan.frame_id:
             scan.frame_id = self.sensor
-        result = self.detector.detect(scan)
-        if result.rejected:
-            self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
-            return
-        for side in SIDES:
-            obs = result.published(side)
-            if obs is not None:
-                self.pubs[side].publish(observation_to_msg(obs))
-        self.markers.publish(self._marker_array(result, msg))
+        with self._wake:
+            self.counts.scan(scan.stamp, scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment)
+            if len(self._backlog) >= MAX_BACKLOG:
+                self._backlog.popleft()
+                self.counts.dropped += 1
+            self._backlog.append((scan, msg.header))
+            self._wake.notify()
 
-    def _marker_array(self, result: ScanDetections, msg: LaserScan) -> MarkerArray:
+    def _work(self) -> None:
+        while True:
+            with self._wake:
+                self._wake.wait_for(lambda: self._backlog or self._stopping)
+                if self._stopping:
+                    return
+                batch = list(self._backlog)
+                self._backlog.clear()
+            try:
+                self._detect(batch)
+            except Exception as exc:  # noqa: BLE001 - a bad batch must not stop the detector
+                self.get_logger().error(f"detection of {len(batch)} scans failed: {exc!r}")
+
+    def _detect(self, batch: list[tuple[Any, Any]]) -> None:
+        """Detect a batch of queued scans at once, publish their legs in order."""
+        t0 = time.perf_counter()
+        with self._detector_lock:
+            results = self.detector.detect_many([scan for scan, _ in batch])
+        newest = None
+        for (_, header), result in zip(batch, results):
+            if result.rejected:
+                self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
+                continue
+            for side in SIDES:
+                obs = result.published(side)
+                if obs is not None:
+                    self.pubs[side].publish(observation_to_msg(obs))
+                    self.counts.leg(side)
+            newest = (result, header)
+        if newest is not None:
+            self.markers.publish(self._marker_array(*newest))
+        self.counts.batch(len(batch), time.perf_counter() - t0)
+
+    def destroy_node(self) -> None:
+        with self._wake:
+            self._stopping = True
+            self._wake.notify_all()
+        if self._worker is not threading.current_thread():
+            self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+    def _publish_counts(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: counters",
+                                           message=f"/{self.sensor}/scan", hardware_id=self.sensor,
+                                           values=[KeyValue(key=k, value=str(v))
+                                                   for k, v in self.counts.as_dict().items()]))
+        self.pub_diag.publish(arr)
+
+    def _marker_array(self, result: ScanDetections, header: Any) -> MarkerArray:
         out = MarkerArray()
         clear = Marker(action=Marker.DELETEALL)
-        clear.header = msg.header
+        clear.header = header
         out.markers.append(clear)
         for i, o in enumerate(result.observations):
             vals, vecs = np.linalg.eigh(o.covariance)
             for kind, scale, mid in ((Marker.SPHERE, (0.04, 0.04, 0.04), 2 * i),
                                      (Marker.CYLINDER, None, 2 * i + 1)):
                 m = Marker(type=kind, action=Marker.ADD, id=mid, ns="legs")
-                m.header = msg.header
+                m.header = header
                 m.pose.position.x, m.pose.position.y = float(o.centre[0]), float(o.centre[1])
                 if scale is None:  # 3-sigma ellipse, oriented along P's eigenvectors
                     yaw = float(np.arctan2(vecs[1, 1], vecs[0, 1]))
@@ -145,7 +229,7 @@ class LegDetectorNode(Node):
         poly = self.detector.config.polygon
         if len(poly) >= 3:
             m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns="walkway")
-            m.header = msg.header
+            m.header = header
             m.pose.orientation.w = 1.0
             m.scale.x = 0.01
             m.color.g = m.color.a = 1.0

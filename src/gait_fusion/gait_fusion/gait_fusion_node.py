@@ -297,6 +297,10 @@ class GaitFusionNode(Node):
         contact_latency = max((now - c.t for c in u.contacts), default=math.nan)
         values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
                   "contact_to_step_s": contact_latency, "compute_s": compute,
+                  # data-time stamps of this update: its newest observation and the contacts it released
+                  # (latency in data time = newest_observation_t - contact t, independent of load and rate)
+                  "newest_observation_t": repr(u.newest),
+                  "released_contacts": ",".join(repr(c.t) for c in u.contacts),
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},

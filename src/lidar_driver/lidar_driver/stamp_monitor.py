@@ -1,0 +1,81 @@
+"""Clock steps and out-of-order stamps in one sensor's stream of stamps (pure).
+
+A sensor's stamps (scan stamps at the detector, leg observation times at the
+fusion) advance with the data.  Three things break that:
+
+* ``late``: a stamp older than the newest one seen, by less than
+  ``backward_threshold`` (swapped messages; the detector's backfill of
+  earlier legs).  Ordering is kept; the caller decides what a late stamp means.
+* ``backward`` clock step: a stamp more than ``backward_threshold`` older than
+  the newest (a clock stepped back: NTP on the sensor's host, a jump in a
+  recording).  The ordering restarts from the new stamp.
+* ``forward`` clock step: a stamp more than ``forward_threshold`` ahead of the
+  newest while the receive clock advanced by less than half of that (a sensor
+  that was silent for a while advances both clocks alike and is not a clock
+  step).  The ordering restarts from the new stamp.
+
+``step`` is the size of the clock step: the stamp's advance minus the receive
+clock's advance since the newest stamp (negative backwards).  Receive times are
+any monotonic clock of the receiver (seconds); only differences are used.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+Kind = Literal["late", "backward", "forward"]
+
+
+@dataclass(frozen=True)
+class StampEvent:
+    sensor: str
+    kind: Kind
+    step: float
+    """clock step (s): stamp advance minus receive-time advance; for ``late``, stamp - newest"""
+    stamp: float
+    newest: float
+    """the newest stamp before this one"""
+
+    def describe(self) -> str:
+        if self.kind == "late":
+            return (f"{self.sensor}: stamp {self.stamp:.3f} s is {-self.step:.3f} s older than the newest "
+                    f"({self.newest:.3f} s): out of order")
+        return (f"{self.sensor}: clock step {'back' if self.kind == 'backward' else 'forward'} by "
+                f"{abs(self.step):.3f} s (stamp {self.stamp:.3f} s after {self.newest:.3f} s)")
+
+
+class StampMonitor:
+    """Classifies each stamp of one stream (see the module text); counts each kind."""
+
+    def __init__(self, sensor: str, backward_threshold: float = 0.5, forward_threshold: float = 0.5) -> None:
+        if not (backward_threshold > 0 and forward_threshold > 0):
+            raise ValueError("stamp monitor thresholds must be > 0 s")
+        self.sensor = sensor
+        self.backward_threshold, self.forward_threshold = backward_threshold, forward_threshold
+        self.newest = math.nan
+        self._received = math.nan
+        self.counts: dict[str, int] = {"late": 0, "backward": 0, "forward": 0}
+
+    def check(self, stamp: float, received: float) -> StampEvent | None:
+        """The event ``stamp`` (received at ``received``) makes, or None when in order."""
+        if not math.isfinite(self.newest):
+            self.newest, self._received = stamp, received
+            return None
+        ahead, waited = stamp - self.newest, max(0.0, received - self._received)
+        event = None
+        if ahead < -self.backward_threshold:
+            event = StampEvent(self.sensor, "backward", ahead - waited, stamp, self.newest)
+        elif ahead < 0:
+            event = StampEvent(self.sensor, "late", ahead, stamp, self.newest)
+        elif ahead > self.forward_threshold and waited < ahead / 2:
+            event = StampEvent(self.sensor, "forward", ahead - waited, stamp, self.newest)
+        if event is not None:
+            self.counts[event.kind] += 1
+        if event is None or event.kind != "late":
+            self.newest, self._received = stamp, received
+        return event
+
+    @property
+    def clock_steps(self) -> int:
+        return self.counts["backward"] + self.counts["forward"]

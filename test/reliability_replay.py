@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ class GraphOutcome:
     log: str
     failure_to_exit_s: float    # from the source's failure line to the graph's own exit (nan if none)
     finished_to_flush_s: float  # from the replay's end to the fusion's final flush (nan if none)
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # last values of each /diagnostics status
 
 
 def truncated(tmp: Path, keep: float) -> tuple[Path, float]:
@@ -63,17 +64,22 @@ def _last_stamp(path: Path) -> float:
     return max(stamps)
 
 
-def retimed(tmp: Path, name: str, new_stamp: Callable[[str, int, Scan], float]) -> Path:
+def retimed(tmp: Path, name: str, new_stamp: Callable[[str, int, Scan], float],
+            keep_log_time: bool = False) -> Path:
     """The shipped scans rewritten with stamp (and log time) ``new_stamp(topic, k, scan)``
-    for the k-th scan of its topic, in the original file order."""
+    for the k-th scan of its topic, in the original file order; ``keep_log_time``: the
+    log times stay the original ones (the recorder's clock did not step, the sensors' did),
+    so the replay plays at an even pace while the stamps step."""
     out = tmp / name
     counts: dict[str, int] = {}
     with RecordingWriter(out) as w:
         for topic, scan in read_scans(SOURCE):
             k = counts[topic] = counts.get(topic, -1) + 1
             t = new_stamp(topic, k, scan)
+            log_ns = int(round(scan.stamp * 1e9)) if keep_log_time else None
             w.write_scan(topic, Scan(scan.frame_id, t, scan.angle_min, scan.angle_increment, scan.time_increment,
-                                     scan.scan_time, scan.range_min, scan.range_max, scan.ranges, scan.intensities))
+                                     scan.scan_time, scan.range_min, scan.range_max, scan.ranges, scan.intensities),
+                         log_ns)
     return out
 
 
@@ -84,6 +90,10 @@ def run_graph(recording: Path, context: Any, node_name: str, timeout: float = 60
     listener = GaitListener(context=context, node_name=node_name)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener)
+    from diagnostic_msgs.msg import DiagnosticArray
+    diagnostics: dict[str, dict[str, str]] = {}
+    listener.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.update(
+        {st.name: {kv.key: kv.value for kv in st.values} for st in m.status}), 100)
     proc = subprocess.Popen([str(GAIT_GRAPH), str(TRIANGLE), "--source", f"replay:{recording}", "--grace", "3"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
@@ -117,7 +127,7 @@ def run_graph(recording: Path, context: Any, node_name: str, timeout: float = 60
         nan = float("nan")
         return GraphOutcome(code, list(listener.steps), "".join(log),
                             ended - failed_at if failed_at else nan,
-                            flushed_at - finished_at if finished_at and flushed_at else nan)
+                            flushed_at - finished_at if finished_at and flushed_at else nan, dict(diagnostics))
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -277,3 +277,56 @@ def test_clock_jump_and_out_of_order_stamps_in_a_replay(tmp_path: Path, ros_cont
     print(f"\nre-timed replay: {len(run.steps)} steps, {len(found)} of {len(truth)} true contacts found, "
           f"{sum(1 for c, _ in found if c in after_jump)} of {len(after_jump)} after the jump; "
           f"replay end -> final flush {run.finished_to_flush_s:.2f} s")
+
+
+FWD_AT, BACK_AT, CLOCK_STEP = 4.0, 5.5, 3.0   # s into the walk: every sensor's clock +3 s at 4.0, back 3 s at 5.5
+
+
+def test_clock_steps_of_the_sensors_are_named_and_the_fusion_restarts_on_the_new_clock(
+        tmp_path: Path, ros_context: Any) -> None:
+    """Every sensor's stamps step +3 s at 4.0 s and back 3 s at 5.5 s while the recorder's
+    log time runs on (the sensors' host clock stepped): the replay plays at an even pace.
+    Each detector and the fusion name the sensor and the step size; the fusion releases
+    the old segment in full at each step and goes on on the new clock: every true contact
+    settled before the first step is delivered, and the segment after the second step
+    produces steps again (sim truth)."""
+    sys.path.insert(0, str(ROOT / "test"))
+    from e2e_support import SHIPPED, pair_steps
+    from reliability_replay import retimed, run_graph
+
+    from lidar_driver.sim_truth import GroundTruth
+    t0 = float(GroundTruth.load(SHIPPED).t[0])
+
+    def shift(t: float) -> float:
+        return CLOCK_STEP if FWD_AT <= t - t0 < BACK_AT else 0.0
+
+    bag = retimed(tmp_path, "stepped", lambda topic, k, scan: scan.stamp + shift(scan.stamp), keep_log_time=True)
+    run = run_graph(bag, ros_context, "stepped_listener")
+    assert run.code is None and "died" not in run.log, run.log[-3000:]
+    import re
+    for s in ("lidar1", "lidar2", "lidar3"):
+        # each detector names both steps of its scan stamps, with their size (receive jitter: < 0.2 s)
+        named = [(m[1], float(m[2])) for m in re.finditer(rf"\[{s}_legs\].*{s}: clock step (forward|back) by ([0-9.]+) s",
+                                                          run.log)]
+        assert [d for d, _ in named] == ["forward", "back"], run.log[-4000:]
+        assert all(abs(size - CLOCK_STEP) < 0.2 for _, size in named), named
+        legs = run.diagnostics.get(f"{s}_legs: counters", {})
+        assert legs.get("clock_steps") == "2", (s, legs)
+    # the fusion names the sensors whose observation stamps stepped (those that saw a leg then)
+    assert re.search(rf"\[gait_fusion\].*lidar\d: clock step forward by 3\.", run.log), run.log[-4000:]
+    assert re.search(rf"\[gait_fusion\].*lidar\d: clock step back by (2\.[89]|3\.[01])", run.log), run.log[-4000:]
+    fusion = run.diagnostics.get("gait_fusion: latency", {})
+    assert fusion.get("timeline_switches") == "2" and int(fusion.get("clock_steps", "0")) >= 2, fusion
+    truth = GroundTruth.load(SHIPPED).contacts
+    shifted = [{**c, "t": c["t"] + shift(c["t"])} for c in truth]
+    before = [c for c in shifted if c["t"] - t0 <= FWD_AT - 0.7]
+    got = pair_steps(before, run.steps, 0.15)
+    missing = [c for c in before if all(c is not a for a, _ in got)]
+    assert len(missing) <= 1 and all(m is before[0] for m in missing), (missing, run.steps)
+    after = [c for c in shifted if c["t"] - t0 >= BACK_AT + 0.3]
+    found_after = [c for c, _ in pair_steps(after, run.steps, 0.15)]
+    assert found_after, (after, run.steps)
+    found = pair_steps(shifted, run.steps, 0.15)
+    print(f"\nclock-stepped replay: {len(run.steps)} steps, {len(found)} of {len(truth)} true contacts found, "
+          f"{len(found_after)} of {len(after)} after the second step; fusion counters "
+          f"{ {k: v for k, v in fusion.items() if 'clock' in k or 'timeline' in k} }")

@@ -16,6 +16,12 @@ the data stop for ``idle_flush`` s.  Publishes (reference frame):
 | /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); stamp = contact time |
 | /gait/markers | visualization_msgs/MarkerArray | trajectories (line strips), contacts as diamonds |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | ``gait_fusion: latency`` and counters |
+
+Clock steps (gait_fusion.timeline): a sensor whose observation stamps step back
+or forward is named in a warning with the size of the step; its observations
+are held off the time line (counted: ``off_timeline_<s>``, ``clock_steps_<s>``)
+until its clock agrees again, or - when most sensors stepped alike - the old
+segment is released in full and the window restarts on the new clock.
 """
 from __future__ import annotations
 
@@ -37,6 +43,7 @@ from gait_fusion.gait_parameters import FIELDS, StepParameters, summarise
 from gait_fusion.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother, check_alphas
 from gait_fusion.steps import Contact, StepConfig
+from gait_fusion.timeline import Timeline
 from leg_detector import shared_config as sc
 from leg_detector.observation_msg import observation_from_msg
 from leg_detector.shared_params import declare_shared
@@ -92,6 +99,7 @@ class GaitFusionNode(Node):
         self.shared = declare_shared(p, self, self._on_shared)
         self.live = self._build_live()
         self.live.set_poses(self._poses())
+        self.timeline = Timeline()
         p.on_change(self._on_own_change)
         self.ref = self.shared.reference_sensor
         self.pub_path = {s: self.create_publisher(Path, f"/gait/{s}/path", 10) for s in SIDES}
@@ -172,6 +180,26 @@ class GaitFusionNode(Node):
                                       f"covariance not positive definite ({cov.tolist()})",
                                       throttle_duration_sec=5.0)
             return
+        admitted = self.timeline.admit(obs, time.monotonic())
+        for text in admitted.warnings:
+            self.get_logger().warning(text)
+        for text in admitted.notes:
+            self.get_logger().info(text)
+        if admitted.switch:
+            self._new_segment()
+        for o in admitted.use:
+            self._add(o)
+
+    def _new_segment(self) -> None:
+        """The time line switched: release all of the old segment, restart the window."""
+        if not self.flushed:
+            self._update(final=True)
+            self.flushed = True
+        self.live = self._build_live()
+        self.live.set_poses(self._poses())
+        self.last_update_t = -math.inf
+
+    def _add(self, obs: Any) -> None:
         self.live.add(obs)
         self.received += 1
         self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
@@ -306,7 +334,7 @@ class GaitFusionNode(Node):
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
                   "steps": len(self.released_steps),
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
-                  "backlog_dropped": u.backlog_dropped}
+                  "backlog_dropped": u.backlog_dropped, **self.timeline.counters()}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
         msg = (f"waiting for extrinsics of {','.join(u.waiting_for_extrinsics)} (release held up to "
                f"{self.live.cfg.extrinsics_wait:g} s)" if u.waiting_for_extrinsics else "ok")

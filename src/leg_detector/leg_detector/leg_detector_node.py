@@ -3,7 +3,12 @@
 observation_msg) and /<sensor>/legs/markers (MarkerArray: centres, 3-sigma
 covariance ellipses, walking area); /diagnostics every second (steady clock):
 ``<node>: counters`` with scans received, scans missing from the stamp sequence,
-legs published, detection cost (leg_detector.scan_counts).
+legs published, detection cost (leg_detector.scan_counts), and ``clock_steps``,
+``clock_steps_back``/``_forward``, ``last_clock_step_s`` (lidar_driver.stamp_monitor).
+A scan stamp that steps back, or forward far beyond the scan period while the
+scans kept coming, is logged as a warning naming the sensor and the step; the
+side tracks restart at that scan (tracking across a clock step is meaningless)
+and detection goes on.
 
 The subscription callback only converts and queues a scan; a worker thread
 detects whatever has queued in one ``detect_many`` call (the batched fitters:
@@ -38,6 +43,7 @@ from leg_detector.shared_params import declare_shared
 from leg_detector.walkway import polygon_from_flat, polygon_in_sensor_frame
 from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
 from lidar_driver.scan_msg import scan_from_msg
+from lidar_driver.stamp_monitor import StampMonitor
 from rclpy.parameter import Parameter
 
 SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -46,6 +52,10 @@ SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=Rel
 50 deep instead of 5: 1 s of one sensor's scans at 5x, while the worker holds the GIL"""
 LEGS_DEPTH = 100
 """reliable leg topics: a batch publishes one leg per scan and side in a burst"""
+CLOCK_STEP_PERIODS = 5
+"""a stamp this many scan periods (and at least CLOCK_STEP_MIN s) back, or ahead while the
+scans kept arriving, is a clock step"""
+CLOCK_STEP_MIN = 0.5
 MAX_BACKLOG = 1000
 """scans queued for detection at most (100 s of one 10 Hz sensor); older ones are dropped, counted"""
 
@@ -92,8 +102,10 @@ class LegDetectorNode(Node):
                      for side in SIDES}
         self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
         self.counts = ScanCounts(published={side: 0 for side in SIDES})
+        self.stamps: StampMonitor | None = None
+        self.last_clock_step = float("nan")
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._backlog: deque[tuple[Any, Any]] = deque()
+        self._backlog: deque[tuple[Any, Any, bool]] = deque()   # (scan, header, clock step before it)
         self._wake = threading.Condition()
         self._detector_lock = threading.Lock()
         self._stopping = False
@@ -145,13 +157,30 @@ class LegDetectorNode(Node):
         scan = scan_from_msg(msg)
         if not scan.frame_id:
             scan.frame_id = self.sensor
+        period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
+        restart = self._clock_step(scan.stamp, period)
         with self._wake:
-            self.counts.scan(scan.stamp, scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment)
+            if restart:
+                self.counts.last_stamp = float("nan")   # the missing-scan count restarts on the new clock
+            self.counts.scan(scan.stamp, period)
             if len(self._backlog) >= MAX_BACKLOG:
                 self._backlog.popleft()
                 self.counts.dropped += 1
-            self._backlog.append((scan, msg.header))
+            self._backlog.append((scan, msg.header, restart))
             self._wake.notify()
+
+    def _clock_step(self, stamp: float, period: float) -> bool:
+        """True when ``stamp`` is a clock step (logged): the side tracks restart at this scan."""
+        if self.stamps is None:
+            limit = max(CLOCK_STEP_MIN, CLOCK_STEP_PERIODS * period)
+            self.stamps = StampMonitor(self.sensor, limit, limit)
+        event = self.stamps.check(stamp, time.monotonic())
+        if event is None or event.kind == "late":
+            return False
+        self.last_clock_step = event.step
+        self.get_logger().warning(f"{event.describe()}: side tracks restarted at this scan, detection goes on "
+                                  f"({self.stamps.clock_steps} clock steps so far)")
+        return True
 
     def _work(self) -> None:
         while True:
@@ -166,13 +195,25 @@ class LegDetectorNode(Node):
             except Exception as exc:  # noqa: BLE001 - a bad batch must not stop the detector
                 self.get_logger().error(f"detection of {len(batch)} scans failed: {exc!r}")
 
-    def _detect(self, batch: list[tuple[Any, Any]]) -> None:
+    def _detect_runs(self, batch: list[tuple[Any, Any, bool]]) -> list[ScanDetections]:
+        """Detections of the batch; the detector restarts before a scan after a clock step."""
+        cuts = [k for k, (_, _, restart) in enumerate(batch) if restart and k > 0] + [len(batch)]
+        out: list[ScanDetections] = []
+        with self._detector_lock:
+            start = 0
+            for cut in cuts:
+                if batch[start][2]:
+                    self.detector = LegDetector(self.detector.config)
+                out += self.detector.detect_many([scan for scan, _, _ in batch[start:cut]])
+                start = cut
+        return out
+
+    def _detect(self, batch: list[tuple[Any, Any, bool]]) -> None:
         """Detect a batch of queued scans at once, publish their legs in order."""
         t0 = time.perf_counter()
-        with self._detector_lock:
-            results = self.detector.detect_many([scan for scan, _ in batch])
+        results = self._detect_runs(batch)
         newest = None
-        for (_, header), result in zip(batch, results):
+        for (_, header, _), result in zip(batch, results):
             if result.rejected:
                 self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
                 continue
@@ -192,6 +233,10 @@ class LegDetectorNode(Node):
             self._wake.notify_all()
         if self._worker is not threading.current_thread():
             self._worker.join(timeout=5.0)
+        c = self.counts
+        self.get_logger().info(f"counters at exit: {c.received} scans received, {c.missing} missing, "
+                               f"{c.dropped} dropped, {sum(c.published.values())} legs published, "
+                               f"{c.batches} batches (largest {c.max_batch})")
         super().destroy_node()
 
     def _publish_counts(self) -> None:
@@ -200,8 +245,15 @@ class LegDetectorNode(Node):
         arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: counters",
                                            message=f"/{self.sensor}/scan", hardware_id=self.sensor,
                                            values=[KeyValue(key=k, value=str(v))
-                                                   for k, v in self.counts.as_dict().items()]))
+                                                   for k, v in self._counter_values().items()]))
         self.pub_diag.publish(arr)
+
+    def _counter_values(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.counts.as_dict())
+        c = self.stamps.counts if self.stamps is not None else {"backward": 0, "forward": 0}
+        out.update({"clock_steps": c["backward"] + c["forward"], "clock_steps_back": c["backward"],
+                    "clock_steps_forward": c["forward"], "last_clock_step_s": self.last_clock_step})
+        return out
 
     def _marker_array(self, result: ScanDetections, header: Any) -> MarkerArray:
         out = MarkerArray()

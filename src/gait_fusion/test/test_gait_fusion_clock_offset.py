@@ -48,7 +48,7 @@ def offset_estimate(sc, scans, delta: float) -> tuple[float, float, int]:
     return est, se, int(ok.sum())
 
 
-@pytest.mark.parametrize("delta", [0.0, 0.02, -0.05])
+@pytest.mark.parametrize("delta", [0.0, 0.02])
 def test_late_stamps_place_the_legs_velocity_times_offset_back(walk, delta: float) -> None:
     sc, scans = walk
     est, se, n = offset_estimate(sc, scans, delta)

@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 from live_graph import GraphProcess, ensure_domain  # noqa: E402
 
 
-def offline_counts(recording: Path, config: Path) -> tuple[Counter, Counter]:
+def offline_counts(recording: Path, config: Path) -> tuple[Counter, Counter, dict]:
     """Scans per sensor in the recording and legs the detectors publish for them (lossless)."""
     from gait_fusion.gait_pipeline import detect_all, detectors_for
     from leg_detector.shared_config import SharedConfig, load_yaml_params
@@ -43,7 +43,9 @@ def offline_counts(recording: Path, config: Path) -> tuple[Counter, Counter]:
     shared = SharedConfig.from_params(load_yaml_params([config], "gait_fusion"))
     scans = [s for _, s in read_scans(recording)]
     obs = detect_all(scans, detectors_for(shared), with_unknown=True)[0]
-    return Counter(s.frame_id for s in scans), Counter(o.sensor for o in obs)
+    ends = {f: (min(s.stamp for s in scans if s.frame_id == f), max(s.stamp for s in scans if s.frame_id == f))
+            for f in {s.frame_id for s in scans}}
+    return Counter(s.frame_id for s in scans), Counter(o.sensor for o in obs), ends
 
 
 class DiagnosticsListener:
@@ -98,6 +100,17 @@ def run_once(config: Path, recording: Path, rate: float, log: Path, timeout: flo
     return listener.latest, "\n".join(graph.lines)
 
 
+def _ends(d: dict, true_ends: tuple[float, float], n: int) -> str:
+    """Scans lost before the first and after the last received one (stamp gaps the
+    missing count cannot see), from the first/last stamps and the recording's."""
+    try:
+        first, last = float(d["first_stamp"]), float(d["last_stamp"])
+    except (KeyError, ValueError):
+        return "?"
+    period = (true_ends[1] - true_ends[0]) / max(1, n - 1)
+    return f"{round((first - true_ends[0]) / period)}/{round((true_ends[1] - last) / period)}"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rates", type=float, nargs="+", default=[1.0, 2.0, 5.0, 10.0])
@@ -108,7 +121,7 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=60.0)
     a = ap.parse_args()
     ensure_domain()
-    scans, legs = offline_counts(a.recording, a.config)
+    scans, legs, ends = offline_counts(a.recording, a.config)
     sensors = sorted(scans)
     tmp = Path(tempfile.mkdtemp(prefix="bench_replay_rate_"))
     cfg = yaml.safe_load(a.config.read_text())
@@ -117,7 +130,7 @@ def main() -> int:
     config.write_text(yaml.safe_dump(cfg))
     print(f"recording {a.recording}: scans {dict(scans)}, offline legs {dict(legs)} (total {sum(legs.values())})")
     print(f"use_sim_time {not a.no_sim_time}; logs in {tmp}")
-    print("rate  load1  sensor  scans rx/sent  missing  legs pub/offline  fusion rx/pub  detect ms/scan  max batch  steps")
+    print("rate  load1  sensor  scans rx/sent  missing  legs pub/offline  fusion rx/pub  detect ms/scan  max batch  steps  lost at start/end  fusion off_timeline")
     for rate in a.rates:
         for k in range(a.repeat):
             load = os.getloadavg()[0]
@@ -132,7 +145,8 @@ def main() -> int:
                 ms = 1e3 * float(d.get("detect_mean_s", "nan"))
                 print(f"{rate:4g}  {load:5.1f}  {s:6s}  {rx:4d}/{scans[s]:<4d}    {d.get('scans_missing', '?'):>5}"
                       f"    {pub:4d}/{legs[s]:<4d}        {frx:4d}/{pub:<4d}     {ms:6.2f}          {d.get('max_batch', '?'):>4}"
-                      f"       {fusion.get('steps', '?')}")
+                      f"       {fusion.get('steps', '?'):>2}     {_ends(d, ends[s], scans[s])}"
+                      f"       {fusion.get(f'off_timeline_{s}', '-')}")
             print(f"{rate:4g}  {load:5.1f}  all     {total[0]:4d}/{sum(scans.values()):<4d}             "
                   f"{total[1]:4d}/{sum(legs.values()):<4d}        {total[2]:4d}/{total[1]:<4d}")
     return 0

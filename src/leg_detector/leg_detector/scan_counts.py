@@ -26,11 +26,14 @@ class ScanCounts:
     max_batch: int = 0
     busy_s: float = 0.0
     max_batch_s: float = 0.0
+    first_stamp: float = math.nan
     last_stamp: float = math.nan
 
     def scan(self, stamp: float, period: float) -> None:
         """One received scan with its first-sample stamp and rotation period (s)."""
         self.received += 1
+        if not math.isfinite(self.first_stamp):
+            self.first_stamp = stamp
         if math.isfinite(self.last_stamp) and period > 0:
             gap = (stamp - self.last_stamp) / period
             if gap < 0.5:
@@ -57,6 +60,7 @@ class ScanCounts:
                                        "scans_detected": self.detected,
                                        "legs_published": sum(self.published.values())}
         out.update({f"legs_published_{s}": n for s, n in sorted(self.published.items())})
+        out.update({"first_stamp": self.first_stamp, "last_stamp": self.last_stamp})
         out.update({"batches": self.batches, "max_batch": self.max_batch, "detect_mean_s": mean,
                     "max_batch_s": self.max_batch_s})
         return out

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import csv
 import math
+from collections import Counter
+import re
 import sys
 from pathlib import Path
 
@@ -102,9 +104,10 @@ def _same_steps(a: list[dict], b: list[dict], dt: float, dl: float) -> None:
     assert sum(finite(x["step_length"]) != finite(y["step_length"]) for x, y in pairs) <= 1
 
 
-def test_live_steps_match_truth(live):
-    run, _ = live
-    truth, steps = _without_initiation(_truth_steps(), run.steps)
+def _check_steps_against_truth(found: list[dict]) -> None:
+    """The fusion issue's goals: every true contact after initiation, no false step,
+    step-length RMSE <= 10 mm."""
+    truth, steps = _without_initiation(_truth_steps(), found)
     pairs = pair_steps(truth, steps, MATCH_DT)
     assert len(pairs) == len(truth), f"detected {len(pairs)} of {len(truth)} true contacts after initiation"
     assert len(steps) == len(pairs), "false steps"
@@ -112,6 +115,11 @@ def test_live_steps_match_truth(live):
     assert sum(not finite(e) for e in err) <= 1  # the step after a missed initiation contact
     err = [e for e in err if finite(e)]
     assert len(err) >= len(truth) - 2 and np.sqrt(np.mean(np.square(err))) <= STEP_GOAL, err
+
+
+def test_live_steps_match_truth(live):
+    run, _ = live
+    _check_steps_against_truth(run.steps)
     # trajectories reached the outside subscriber too: the reference frame, the whole walk
     ref = GroundTruth.load(SHIPPED).truth_in_reference()
     for side in ("left", "right"):
@@ -148,19 +156,84 @@ def test_recorded_session_replays_to_the_same_steps(live, tmp_path):
     _same_steps(again.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN BUG (upstream of gait_fusion): the flush timer now runs on the "
-                   "steady clock, so the final update comes (all steps arrive, 8 vs 9); but at 5x the fusion "
-                   "received 162 leg observations against 286 at 1x from the same 271 scans, so early contacts "
-                   "differ from run to run: scans dropped on the best-effort /<s>/scan QoS or legs lost "
-                   "in the detectors under load (gait_fusion_node logs the count at the end of data)")
-def test_sim_time_replay_at_5x_gives_the_same_steps(live, tmp_path):
-    run, _ = live
+@pytest.fixture(scope="module")
+def fast(domain, tmp_path_factory) -> Run:
+    """The shipped recording at 5x, every node with use_sim_time (params file with
+    ``use_sim_time: true`` under ``/**``)."""
+    tmp = tmp_path_factory.mktemp("fast")
     config = yaml.safe_load(TRIANGLE.read_text())
     config["/**"]["ros__parameters"]["use_sim_time"] = True
-    sim_time = tmp_path / "triangle_sim_time.yaml"
+    sim_time = tmp / "triangle_sim_time.yaml"
     sim_time.write_text(yaml.safe_dump(config))
-    fast = run_live(sim_time, f"replay:{SHIPPED}", ["--rate", "5"], tmp_path / "graph.log", timeout=25.0)
+    return run_live(sim_time, f"replay:{SHIPPED}", ["--rate", "5"], tmp / "graph.log", timeout=60.0)
+
+
+def test_sim_time_replay_at_5x_loses_nothing(fast):
+    """Was a KNOWN BUG: at 5x the fusion received 162 of 286 leg observations.
+    Counted per hop (bench/bench_replay_rate.py): the replay started before its
+    publishers had matched the detectors (all of lidar3's scans lost at 5x, the
+    first 1.5 s of lidar1/lidar2 at 1x) and the detectors, 6-20 ms a scan alone,
+    overflowed their 5-deep scan queues at 50 scans/s.  Fixed by the replay waiting
+    for its matches (gait_graph) and detectors that detect their backlog in
+    batches.  No hop may lose anything: each detector got every recorded scan, and
+    every leg a detector published reached the fusion node (used, or held off its
+    time line by gait_fusion.timeline: counted there, see the next test)."""
+    scans = Counter(scan.frame_id for _, scan in read_scans(SHIPPED))
+    counts = _detector_counts(fast.graph_log)
+    assert {s: c["received"] for s, c in counts.items()} == scans, counts
+    assert all(c["missing"] == c["dropped"] == 0 for c in counts.values()), counts
+    used, held = _fusion_received(fast.graph_log), _off_timeline(fast)
+    assert {s: used[s] + held.get(s, 0) for s in used} == {s: c["legs"] for s, c in counts.items()}, (counts, held)
+
+
+@pytest.mark.xfail(strict=False, reason="KNOWN BUG (gait_fusion.timeline with the detector's backfill): "
+                   "nothing is lost on the way (test above), but the fusion's time line holds every leg "
+                   "more than backfill_window + 0.5 = 2.0 s of data older than the newest one; a backfilled "
+                   "leg is up to 1.5 s old when published, so a detector 0.5 s of data behind (0.1 s wall "
+                   "at 5x, a batch of 5 scans) has its backfill held: measured 24 of lidar2's 89 legs held "
+                   "in one of two 5x runs at load 18 (bench/bench_replay_rate.py, off_timeline column); "
+                   "the threshold is in data time, a replay's processing lag is rate x wall lag")
+def test_sim_time_replay_at_5x_fuses_what_1x_fuses(live, fast):
+    run, _ = live
+    assert not any(_off_timeline(fast).values()), _off_timeline(fast)
+    assert _fusion_received(fast.graph_log) == _fusion_received(run.graph_log)
+
+
+def test_sim_time_replay_at_5x_meets_the_truth(fast):
+    _check_steps_against_truth(fast.steps)
+
+
+@pytest.mark.xfail(strict=False, reason="KNOWN LIMIT (gait_fusion release rule): nothing is lost at 5x "
+                   "(test above), but the fusion smooths each window with what has arrived; under load a "
+                   "detector runs up to 17 scans (1.7 s of data at 5x) behind, more than the 0.6 s lag, so "
+                   "windows are settled without its newest legs: 5x vs gait_offline measured up to 7.2 ms "
+                   "contact time and 1.0 mm step length at load 18-20 (1x: 0.26 ms, 0.52 mm) against the "
+                   "2 x (2 ms, 1 mm) bound here. A per-sensor watermark (release up to the slowest active "
+                   "sensor) would make the live result rate-independent; docs/end_to_end.md")
+def test_sim_time_replay_at_5x_gives_the_same_steps(live, fast):
+    run, _ = live
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
+
+
+def _fusion_received(log: str) -> dict[str, int]:
+    """Observations the fusion received per sensor, from its last end-of-data log line."""
+    found = re.findall(r"end of data: final update after \d+ observations \(([^)]*)\)", log)
+    assert found, "no end-of-data line in the graph log"
+    return {s: int(n) for s, n in (item.split() for item in found[-1].split(", "))}
+
+
+def _off_timeline(run: Run) -> dict[str, int]:
+    """Legs the fusion held off its time line, per sensor (its last /diagnostics)."""
+    latency = run.report["latency"]
+    return {k[len("off_timeline_"):]: int(v) for k, v in latency.items() if k.startswith("off_timeline_")}
+
+
+def _detector_counts(log: str) -> dict[str, dict[str, int]]:
+    """Each detector's counters at exit (leg_detector_node.destroy_node's log line)."""
+    pattern = (r"\[(\w+)_legs\]: counters at exit: (\d+) scans received, (\d+) missing, (\d+) dropped, "
+               r"(\d+) legs published")
+    return {m[0]: dict(zip(("received", "missing", "dropped", "legs"), map(int, m[1:])))
+            for m in re.findall(pattern, log)}
 
 
 def test_live_fusion_sees_what_gait_offline_sees():

@@ -1,8 +1,9 @@
 """What gait_fusion_node receives from one leg detector, without DDS.
 
-The detector node publishes, per scan and side, ``ScanDetections.published(side)``
-(every leg of the tracked person on its best-guess topic, with the confidence
-in covariance[21]); gait_fusion_node decodes it with
+The detector node publishes, per scan, ``ScanDetections.publications()``: the
+backfill (the person's legs held before the pair was confirmed, labelled now)
+and per side ``published(side)`` (every leg of the tracked person on its
+best-guess topic, with the confidence in covariance[21]); gait_fusion_node decodes it with
 ``leg_detector.observation_msg.observation_from_msg``: below ``min_confidence``
 the side becomes 'unknown' and ``guess`` is the topic's side, and the stamp is
 rounded to the nanosecond.  The offline pipeline feeds the association exactly
@@ -12,7 +13,7 @@ message round trip in test_gait_fusion_published.py).
 from __future__ import annotations
 
 from leg_detector.detector import ScanDetections
-from leg_detector.observation import SIDES, LegObservation
+from leg_detector.observation import LegObservation
 from leg_detector.side_classifier import SideParams
 from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
@@ -29,10 +30,6 @@ def as_received(obs: LegObservation, topic_side: str, min_confidence: float = MI
 
 
 def received(found: ScanDetections, min_confidence: float = MIN_CONFIDENCE) -> list[LegObservation]:
-    """Everything one scan's detections put on /<s>/legs/left and /<s>/legs/right, decoded."""
-    out = []
-    for side in SIDES:
-        obs = found.published(side)
-        if obs is not None:
-            out.append(as_received(obs, side, min_confidence))
-    return out
+    """Everything one scan's detections put on /<s>/legs/left and /<s>/legs/right
+    (``ScanDetections.publications``: the backfill of earlier legs first), decoded."""
+    return [as_received(obs, side, min_confidence) for side, obs in found.publications()]

@@ -28,13 +28,12 @@ def test_offline_observations_equal_the_decoded_messages():
     found = detect_batch(scans, detectors_for(shared))
     live, unsure = [], 0
     for f in found:
-        for side in SIDES:
-            o = f.published(side)
-            if o is not None:
-                live.append(observation_from_msg(observation_to_msg(o), side))
-                unsure += o.side_confidence < MIN_CONFIDENCE
+        for side, o in f.publications():  # what leg_detector_node publishes, backfill first
+            live.append(observation_from_msg(observation_to_msg(o), side))
+            unsure += o.side_confidence < MIN_CONFIDENCE
     offline = [o for f in found for o in received(f)]
     assert len(live) > 50 and unsure > 0  # both decodings exercised
+    assert sum(len(f.backfill) for f in found) > 20  # the standing start, published late
     assert [_fields(o) for o in offline] == [_fields(o) for o in live]
     assert [_fields(o) for o in detect_all(scans, detectors_for(shared))[0]] == [_fields(o) for o in live]
     assert all(o.guess in SIDES for o in offline)  # clutter is never published

@@ -74,6 +74,14 @@ class ScanDetections:
     """Algorithm 1: tau of each side for this scan (observed time, or previous tau + T_s)."""
     rejected: str | None = None
     """Why the scan was not used, if it was not."""
+    backfill: list[LegObservation] = field(default_factory=list)
+    """Earlier observations of the tracked person, held from the start of its
+    track until its sides are confident (standing, first swing: the
+    gait-initiation contact) and labelled now; published in this scan on
+    /<s>/legs/<guess> in time order, before this scan's own."""
+    withheld: bool = False
+    """This scan's legs of the person are held (published with a later scan's
+    backfill), not published now."""
 
     def side(self, side: str) -> LegObservation | None:
         """The observation published on /<s>/legs/<side>, if any."""
@@ -85,6 +93,15 @@ class ScanDetections:
         whose best guess is ``side``, whatever its confidence (0.5 = no idea)."""
         best = [o for o in self.observations if o.guess == side]
         return max(best, key=lambda o: o.side_confidence) if best else None
+
+    def publications(self) -> list[tuple[str, LegObservation]]:
+        """(topic side, observation) of everything the node publishes for this scan,
+        in order: the backfill (earlier legs, stamps in the past), then this scan's
+        ``published`` left and right."""
+        out = [(o.guess, o) for o in self.backfill if o.guess in SIDES]
+        if self.withheld:
+            return out
+        return out + [(side, o) for side in SIDES if (o := self.published(side)) is not None]
 
 
 def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: DetectorConfig) -> CircleFits:
@@ -176,6 +193,13 @@ class LegDetector:
         self.sides = SideClassifier(config.sides)
         self._stamps: dict[str, FullStampTracker] = {}
         self._bounds = polar_bounds(config.polygon)
+        self._held: list[tuple[float, list[LegObservation]]] = []
+        """(scan time, the tracked pair's detections) held since its track started."""
+        self._held_generation = self.sides.generation
+        self._holding = True
+        """The current track generation's legs are still held (not yet released)."""
+        self._confirmed_at = np.inf
+        self._last_published = -np.inf
 
     def reconfigure(self, config: DetectorConfig) -> None:
         """New parameters (e.g. a polygon mapped through new extrinsics); tracks are kept."""
@@ -184,6 +208,7 @@ class LegDetector:
             raise ValueError(reason)
         if config.sides != self.config.sides:
             self.sides = SideClassifier(config.sides)
+            self._held, self._held_generation, self._holding = [], self.sides.generation, True
         self.config = config
         self._bounds = polar_bounds(config.polygon)
 
@@ -240,11 +265,53 @@ class LegDetector:
         return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
                 for s, r in zip(scans, reasons)]
 
+    HOLD_AFTER_CONFIRMATION = 0.5
+    """s: the longest a confirmed pair's legs are held while its sides are not yet
+    confident (then released with whatever labels their geometry gives)."""
+
+    def _backfill(self, cands: list[LegObservation], labels: list[tuple[str, float, str | None]],
+                  t_scan: float) -> tuple[list[LegObservation], bool]:
+        """(backfill, withheld): hold the tracked pair's detections from the start
+        of its track (nothing is published of a pair that has never walked, and a
+        just-confirmed pair's sides are still unsure); once its sides are confident
+        (or ``HOLD_AFTER_CONFIRMATION`` after it was confirmed) label the held ones
+        scan by scan from their geometry about the now known line of progression
+        (SideClassifier.label_past) and release them in time order; from then on
+        the pair's legs are published scan by scan.  Held detections older than
+        ``backfill_window`` or than the last published one are dropped, so the
+        stamps of a sensor's legs never go back and a released one is at most
+        ``backfill_window`` old: the extra latency of a new track's first
+        observations (the standing start), none for anything after."""
+        sides, window = self.sides, self.config.sides.backfill_window
+        if sides.generation != self._held_generation:      # a new person (or clutter reset)
+            self._held, self._held_generation, self._holding = [], sides.generation, True
+            self._confirmed_at = np.inf
+        if window <= 0 or not self._holding:
+            return [], False
+        person = [k for k, _, _ in sides.last_identities]
+        if person:
+            self._held.append((t_scan, [cands[k] for k in person]))
+        self._held = [h for h in self._held if h[0] >= t_scan - window]
+        if sides.confirmed:
+            self._confirmed_at = min(self._confirmed_at, t_scan)
+        if not (sides.confident or t_scan - self._confirmed_at >= self.HOLD_AFTER_CONFIRMATION):
+            return [], bool(person)
+        out = []
+        for _, group in self._held:
+            relabelled = sides.label_past(np.array([o.centre for o in group]))
+            out += [o.with_side(*lab) for o, lab in zip(group, relabelled)
+                    if lab[2] is not None and o.t > self._last_published]
+        self._held, self._holding = [], False
+        return sorted(out, key=lambda o: o.t), True
+
     def _label(self, scan: Scan, cands: list[LegObservation]) -> ScanDetections:
         t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
         labels = self.sides.classify(np.array([o.centre for o in cands]).reshape(-1, 2), t_scan)
         obs = [o.with_side(side, conf, guess) for o, (side, conf, guess) in zip(cands, labels)]
-        det = ScanDetections(obs, {})
+        backfill, withheld = self._backfill(cands, labels, t_scan)
+        det = ScanDetections(obs, {}, backfill=backfill, withheld=withheld)
+        sent = [o.t for _, o in det.publications()]
+        self._last_published = max([self._last_published, *sent])
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
         for side in SIDES:
             seen = det.side(side)

@@ -217,11 +217,9 @@ class LegDetectorNode(Node):
             if result.rejected:
                 self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
                 continue
-            for side in SIDES:
-                obs = result.published(side)
-                if obs is not None:
-                    self.pubs[side].publish(observation_to_msg(obs))
-                    self.counts.leg(side)
+            for side, obs in result.publications():  # the backfill (earlier legs, labelled now) first
+                self.pubs[side].publish(observation_to_msg(obs))
+                self.counts.leg(side)
             newest = (result, header)
         if newest is not None:
             self.markers.publish(self._marker_array(*newest))

@@ -64,6 +64,11 @@ class SideParams:
     """The midpoint must still be moving over this last part of the window, along
     the window's direction, for the geometry to count (a stop or a turn in place
     adds no evidence) (s)."""
+    backfill_window: float = 1.5
+    """Observations of the tracked pair from before it was confirmed (the standing
+    legs and the first swing: the gait-initiation contact) younger than this are
+    labelled retroactively and published once its sides are confident
+    (LegDetector's backfill); it bounds their extra latency (s).  0 = off."""
 
     def check(self) -> str | None:
         positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
@@ -74,6 +79,8 @@ class SideParams:
                 return f"{name} must be > 0"
         if not 0.5 <= self.min_confidence <= 1.0:
             return "min_confidence must be in [0.5, 1]"
+        if not self.backfill_window >= 0:
+            return "backfill_window must be >= 0"
         return None
 
 
@@ -115,9 +122,14 @@ class SideClassifier:
     params: SideParams = field(default_factory=SideParams)
 
     def __post_init__(self) -> None:
+        self.generation = -1
+        """Counts resets: identities of different generations are different people."""
         self.reset()
 
     def reset(self) -> None:
+        self.generation += 1
+        self.last_identities: list[tuple[int, int, float]] = []
+        """(candidate index, identity, association probability) of the last classify call."""
         self._tracks: list[_Track | None] = [None, None]
         self._belief = 0.0
         """log-odds that identity 0 (A) is the left leg."""
@@ -129,6 +141,57 @@ class SideClassifier:
         self._confirmed = False
         """The tracked pair has walked once: a person, not two pieces of furniture."""
         self._history: list[tuple[float, list[Point]]] = []
+
+    @property
+    def confirmed(self) -> bool:
+        """The tracked pair has walked (its legs are published)."""
+        return self._confirmed
+
+    @property
+    def confident(self) -> bool:
+        """Confirmed, and the identities' sides reach ``min_confidence``."""
+        return self._confirmed and _sigmoid(abs(self._belief)) >= self.params.min_confidence
+
+    def label(self, ident: int, p_assoc: float) -> tuple[str, float, str | None]:
+        """(side, confidence, guess) of a detection given identity ``ident`` with
+        association probability ``p_assoc``, by the current belief (classify's rule;
+        used to label a confirmed pair's earlier detections retroactively)."""
+        p_a_left = _sigmoid(self._belief)
+        p_left = p_a_left if ident == 0 else 1.0 - p_a_left
+        p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
+        side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
+        guess = side if self._confirmed else None
+        return (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
+
+    def label_past(self, centres: np.ndarray) -> list[tuple[str, float, str | None]]:
+        """(side, confidence, guess) of the person's legs seen together in one
+        earlier scan (before the pair was confirmed), by that scan's geometry
+        about the current line of progression (the lateral order of two legs, or
+        one leg's offset from the centre line; the identity chain is not trusted
+        that far back: a swing past the other leg can swap it unnoticed).  For
+        the legs held before the first steps revealed the walking direction."""
+        c = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
+        if not c or not self._confirmed or self._direction is None or not self._mid_p:
+            return [("unknown", 0.5, None)] * len(c)
+        p = self.params
+        d, lim, w = self._direction, p.scan_llr_limit, p.lateral_separation
+        if len(c) >= 2:
+            ab = (c[0][0] - c[1][0], c[0][1] - c[1][1])
+            along = d[0] * ab[0] + d[1] * ab[1]
+            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            llr = min(max(2.0 * w * _cross(d, ab) / var, -lim), lim)   # first is left
+            llrs = [llr, -llr]
+        else:
+            centre = _mean_xy(self._mid_p)
+            xc = (c[0][0] - centre[0], c[0][1] - centre[1])
+            along = d[0] * xc[0] + d[1] * xc[1]
+            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            llrs = [min(max(w * _cross(d, xc) / var, -lim), lim)]
+        out = []
+        for llr in llrs[:len(c)]:
+            side, conf = ("left", _sigmoid(llr)) if llr >= 0 else ("right", _sigmoid(-llr))
+            out.append((side if conf >= p.min_confidence else "unknown", conf, side))
+        return out
 
     @property
     def direction(self) -> np.ndarray | None:
@@ -147,6 +210,7 @@ class SideClassifier:
         """
         centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
         out: list[tuple[str, float, str | None]] = [("unknown", 0.0, None)] * len(centres)
+        self.last_identities = []
         self._expire(t)
         chosen = self._select(centres, t)
         if not chosen:
@@ -155,14 +219,10 @@ class SideClassifier:
         g = self._geometry_llr(centres, chosen, ids, t)
         lim = self.params.belief_limit
         self._belief = min(max(self._belief + g, -lim), lim)
-        p_a_left = _sigmoid(self._belief)
         for k, ident in zip(chosen, ids):
-            p_left = p_a_left if ident == 0 else 1.0 - p_a_left
-            p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
-            side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
-            guess = side if self._confirmed else None
-            out[k] = (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
+            out[k] = self.label(ident, p_assoc)
             self._update_track(ident, centres[k], t)
+        self.last_identities = [(k, ident, p_assoc) for k, ident in zip(chosen, ids)]
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
             self._add_midpoint(t, ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0))

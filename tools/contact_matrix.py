@@ -1,0 +1,115 @@
+"""Contact matrix against simulator truth: every true foot contact of the
+scenario matrix (triangle slow/normal/fast with three LiDARs and with lidar1
+alone, line slow/normal/fast), found or missed, with the reason of each miss,
+and every false step.
+
+    python tools/contact_matrix.py [--seeds 0 1 2] [--only triangle] [--verbose]
+
+Per scenario one line: found/true, seen (leg observed before and after the
+contact, evaluation.observable), false steps, step-length RMSE; with
+``--verbose`` (or for a miss) one line per contact: side, time since the walk
+started, the found contact's time error, and for a miss a reason:
+
+* ``initiation``: the first contact of the walk (first foot landing after standing);
+* ``closing``: the last contact of that leg (it comes to rest);
+* ``unseen``: the leg was not observed before and after it (occlusion);
+* ``gap``: the nearest published observations of that leg are > 0.35 s apart around it;
+* ``other``.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from gait_fusion.combination import combine
+from gait_fusion.evaluation import match, observable, score, sim_setup
+from gait_fusion.gait_pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories
+from lidar_driver.sim_scene import preset
+from lidar_driver.simulator import simulate
+
+THREE = ["lidar1", "lidar2", "lidar3"]
+SCENARIOS = [("triangle", sp, s) for sp in ("slow", "normal", "fast") for s in (THREE, ["lidar1"])] + \
+            [("line", sp, THREE) for sp in ("slow", "normal", "fast")]
+
+
+def _reason(i: int, truth, seen: list[bool], obs_t: dict[str, np.ndarray]) -> str:
+    c = truth[i]
+    if i == 0:
+        return "initiation"
+    if not any(o.side == c.side for o in truth[i + 1:]):
+        return "closing"
+    if not seen[i]:
+        return "unseen"
+    t = obs_t[c.side]
+    before, after = t[t <= c.t], t[t > c.t]
+    if len(before) and len(after) and after[0] - before[-1] > 0.35:
+        return f"gap {after[0] - before[-1]:.2f}s"
+    return "other"
+
+
+def scenario(layout: str, speed: str, sensors: list[str], seed: int, verbose: bool, cache: dict) -> dict:
+    key = (layout, speed, seed)
+    if key not in cache:
+        sc = preset(layout, "walk", speed, seed=seed)
+        shared, to_ref = sim_setup(sc)
+        cache[key] = (sc, shared, to_ref, detect_all(simulate(sc), detectors_for(shared))[0])
+    sc, shared, to_ref, obs = cache[key]
+    poses = {s: shared.pose_of(s) for s in sensors}
+    raw = combine([o for o in obs if o.sensor in sensors], poses)
+    kept, _, trajectories = fuse(raw, FusionConfig())
+    _, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    s = score(steps, trajectories, sc.walker, to_ref)
+    truth = sc.walker.contacts()
+    seen = observable(truth, raw, sc.walker, to_ref)
+    pairs = match(steps, truth, 0.15)
+    t_go = sc.t0 + sc.walker.spec.standing_before
+    obs_t = {name: kept.t[kept.side == code] for code, name in ((0, "left"), (1, "right"))}
+    misses = []
+    for i, c in enumerate(truth):
+        if i in pairs:
+            line = f"      {c.side:5s} {c.t - t_go:6.2f} s  found dt {1e3 * (steps[pairs[i]].t - c.t):+5.0f} ms"
+        else:
+            why = _reason(i, truth, seen, obs_t)
+            misses.append(why)
+            line = f"      {c.side:5s} {c.t - t_go:6.2f} s  MISSED ({why}; seen {seen[i]})"
+        if verbose or i not in pairs:
+            print(line)
+    used = set(pairs.values())
+    for j, st in enumerate(steps):
+        if j not in used:
+            print(f"      {st.side:5s} {st.t - t_go:6.2f} s  FALSE step")
+    return dict(found=len(pairs), true=len(truth), seen=sum(seen), false=s.false_steps, misses=misses,
+                L=[v for v in s.step_length_rmse.values()])
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--only", default=None, help="layout (triangle | line)")
+    ap.add_argument("--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    cache: dict = {}
+    total = dict(found=0, true=0, false=0)
+    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'found/true':>10s} {'seen':>4s} {'false':>5s} {'L rmse mm':>9s}  misses")
+    for layout, speed, sensors in SCENARIOS:
+        if args.only and layout != args.only:
+            continue
+        rows = []
+        for seed in args.seeds:
+            print(f"   seed {seed}: {layout} {speed} {len(sensors)} LiDAR(s)")
+            rows.append(scenario(layout, speed, sensors, seed, args.verbose, cache))
+        found, true = sum(r["found"] for r in rows), sum(r["true"] for r in rows)
+        false = sum(r["false"] for r in rows)
+        L = 1e3 * float(np.sqrt(np.nanmean(np.square([x for r in rows for x in r["L"]]))))
+        misses = [m for r in rows for m in r["misses"]]
+        print(f"{layout:8s} {speed:6s} {len(sensors):6d} {found:5d}/{true:<4d} {sum(r['seen'] for r in rows):4d} "
+              f"{false:5d} {L:9.1f}  {', '.join(misses)}")
+        for k in total:
+            total[k] += locals()[k]
+    print(f"total: {total['found']}/{total['true']} = {100 * total['found'] / max(total['true'], 1):.1f} %, "
+          f"false steps {total['false']}")
+
+
+if __name__ == "__main__":
+    main()

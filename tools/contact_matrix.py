@@ -80,6 +80,7 @@ def scenario(layout: str, speed: str, sensors: list[str], seed: int, verbose: bo
         if j not in used:
             print(f"      {st.side:5s} {st.t - t_go:6.2f} s  FALSE step")
     return dict(found=len(pairs), true=len(truth), seen=sum(seen), false=s.false_steps, misses=misses,
+                dt=[steps[j].t - truth[i].t for i, j in pairs.items()],
                 L=[v for v in s.step_length_rmse.values()])
 
 
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     cache: dict = {}
     total = dict(found=0, true=0, false=0)
-    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'found/true':>10s} {'seen':>4s} {'false':>5s} {'L rmse mm':>9s}  misses")
+    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'found/true':>10s} {'seen':>4s} {'false':>5s} {'L rmse mm':>9s} {'dt ms':>5s}  misses")
     for layout, speed, sensors in SCENARIOS:
         if args.only and layout != args.only:
             continue
@@ -103,8 +104,9 @@ def main(argv: list[str] | None = None) -> None:
         false = sum(r["false"] for r in rows)
         L = 1e3 * float(np.sqrt(np.nanmean(np.square([x for r in rows for x in r["L"]]))))
         misses = [m for r in rows for m in r["misses"]]
+        dt = 1e3 * float(np.sqrt(np.mean(np.square([x for r in rows for x in r["dt"]]))))
         print(f"{layout:8s} {speed:6s} {len(sensors):6d} {found:5d}/{true:<4d} {sum(r['seen'] for r in rows):4d} "
-              f"{false:5d} {L:9.1f}  {', '.join(misses)}")
+              f"{false:5d} {L:9.1f} {dt:5.0f}  {', '.join(misses)}")
         for k in total:
             total[k] += locals()[k]
     print(f"total: {total['found']}/{total['true']} = {100 * total['found'] / max(total['true'], 1):.1f} %, "

@@ -14,7 +14,8 @@ samples by a parabola through the three samples around it.
 The last stance of a walk has no swing after it: the leg comes to rest.  That
 closing contact is where the leg rests (its position ``rest_time`` after the
 speed first drops below ``rest_speed``, if it moved less than ``rest_motion``
-meanwhile) at the first instant it is within ``settle_distance`` of that point.
+meanwhile) at the first instant it is within ``settle_distance`` of that point
+plus ``settle_delay``.
 
 Open ends.  A leg's data may begin or end in the middle of a swing: the far
 leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
@@ -53,7 +54,14 @@ class StepConfig:
     rest_speed: float = 0.2
     rest_time: float = 0.3
     rest_motion: float = 0.03
-    settle_distance: float = 0.003
+    settle_distance: float = 0.01
+    settle_delay: float = 0.05
+    """Closing contact = first instant within settle_distance of the rest position
+    + settle_delay (the shin's last centimetre as it decelerates to rest).  The
+    former 3 mm threshold alone: closing-contact time RMSE 77 / 87 ms, 3 / 6 of 50
+    beyond the 0.15 s match (seeds 0-2 / 3-5, the sparse end of a one-LiDAR or a
+    line walk where the spline overshoots the stop and swings back); 1 cm + 50 ms:
+    47 / 51 ms, 1 / 1 beyond."""
     valley_level: float = 0.2
     """> 0: contact time = midpoint of the valley at this fraction of the way
     from the minimum up to the lower neighbouring peak (robust for the flat
@@ -65,6 +73,8 @@ class StepConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
+        if not (np.isfinite(self.settle_delay) and 0 <= self.settle_delay <= self.rest_time):
+            raise ValueError(f"step detection settle_delay must be in [0, rest_time], got {self.settle_delay}")
         if not 0.0 <= self.valley_level < 1.0:
             raise ValueError(f"step detection valley_level must be in [0, 1), got {self.valley_level}")
 
@@ -200,5 +210,6 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     if np.max(np.linalg.norm(p - rest, axis=1)) > cfg.rest_motion:
         return None  # slowed down but kept walking
     near = np.flatnonzero(np.linalg.norm(p - rest, axis=1) < cfg.settle_distance)
-    tc = float(t[i + near[0]])
-    return Contact(side, tc, float(rest[0]), float(rest[1]), float(speed[i + near[0]]))
+    j = min(int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), n_rest)
+    tc = float(t[i + j])
+    return Contact(side, tc, float(rest[0]), float(rest[1]), float(speed[i + j]))

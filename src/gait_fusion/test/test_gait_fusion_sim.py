@@ -40,9 +40,9 @@ def _run(layout: str, speed: str, sensors=None, seed: int = 2, **kw):
 def test_triangle_three_lidars(speed):
     s, _ = _run("triangle", speed)
     assert s.false_steps == 0
-    # every contact except, at most, the first one after gait initiation
-    # (its swing starts from standing legs the side classifier has not labelled)
-    assert s.detected >= s.true_contacts - 1, s
+    # every contact, the gait-initiation one included (the detector's backfill
+    # publishes the standing legs and first swing once their sides are known)
+    assert s.detected == s.true_contacts, s
     for side in ("left", "right"):
         assert s.step_length_rmse[side] <= STEP_GOAL, (side, s.step_length_rmse)
         assert s.trajectory_rmse[side] < 0.005, s.trajectory_rmse
@@ -67,8 +67,8 @@ def test_line_layout_20_m_every_observable_contact_and_walking_distance():
     (>= 99 % of 32 is all of them), including those where the far leg emerges
     from / disappears into the shadow mid-swing (open ends, steps.py); the only
     contact missed is the last one of the far leg, hidden for the rest of the
-    walk (no data at all: evaluation.observable), and the initiation contact.  Seed 2 here, seeds 0-2 and
-    the fast walk in bench_gait_offline.py --accuracy."""
+    walk (no data at all: evaluation.observable).  Seed 2 here, seeds 0-2 and
+    the slow and fast walks in tools/contact_matrix.py."""
     from gait_fusion.combination import combine
     from gait_fusion.evaluation import observable
     from gait_fusion.gait_pipeline import detect_all, detectors_for
@@ -81,10 +81,10 @@ def test_line_layout_20_m_every_observable_contact_and_walking_distance():
     found = match(result.steps, truth, 0.15)
     assert s.false_steps == 0
     assert all(i in found for i, ok in enumerate(seen) if ok), [truth[i].t for i, ok in enumerate(seen) if ok and i not in found]
-    # unobservable: the far leg's final contact, and the gait-initiation contact (the
-    # standing legs before the side classifier confirms the person are not published,
-    # so neither the node nor gait_offline receives them: published.received)
-    assert sum(seen) >= len(truth) - 2
+    # unobservable: only the far leg's final contact (hidden for the rest of the walk);
+    # the gait-initiation contact is seen and found (the detector's backfill)
+    assert sum(seen) >= len(truth) - 1
+    assert 0 in found
     assert abs(s.walking_distance_error) <= DISTANCE_GOAL, s.walking_distance_error
     assert result.summary["both"].walking_distance > 17.0  # first to last detected contact of a 20 m walk
     for side in ("left", "right"):

@@ -12,7 +12,8 @@ what arrived:
     offline legs    -> detector legs_published  (the same detector core on every scan)
     legs published  -> fusion received_observations_<s>
 
-and the steps.  The offline counts are the truth of a lossless graph: the
+and the steps; per run the fraction of the lossless leg count that reached the
+fusion, and its ratio to the first run's (the baseline, same invocation).  The offline counts are the truth of a lossless graph: the
 detector is deterministic given the scans in order.  Also prints the machine's
 load average, since the bound depends on it.
 """
@@ -131,6 +132,7 @@ def main() -> int:
     print(f"recording {a.recording}: scans {dict(scans)}, offline legs {dict(legs)} (total {sum(legs.values())})")
     print(f"use_sim_time {not a.no_sim_time}; logs in {tmp}")
     print("rate  load1  sensor  scans rx/sent  missing  legs pub/offline  fusion rx/pub  detect ms/scan  max batch  steps  lost at start/end  fusion off_timeline")
+    baseline: float | None = None
     for rate in a.rates:
         for k in range(a.repeat):
             load = os.getloadavg()[0]
@@ -147,8 +149,12 @@ def main() -> int:
                       f"    {pub:4d}/{legs[s]:<4d}        {frx:4d}/{pub:<4d}     {ms:6.2f}          {d.get('max_batch', '?'):>4}"
                       f"       {fusion.get('steps', '?'):>2}     {_ends(d, ends[s], scans[s])}"
                       f"       {fusion.get(f'off_timeline_{s}', '-')}")
+            delivered = total[2] / sum(legs.values())
+            baseline = delivered if baseline is None else baseline
             print(f"{rate:4g}  {load:5.1f}  all     {total[0]:4d}/{sum(scans.values()):<4d}             "
-                  f"{total[1]:4d}/{sum(legs.values()):<4d}        {total[2]:4d}/{total[1]:<4d}")
+                  f"{total[1]:4d}/{sum(legs.values()):<4d}        {total[2]:4d}/{total[1]:<4d}     "
+                  f"delivered {delivered:.3f} of the lossless count, ratio {delivered / baseline:.3f} "
+                  f"to the first run ({a.rates[0]:g}x)")
     return 0
 
 

@@ -70,6 +70,7 @@ def test_live_chain_on_simulated_walk(ros_context):
     # a best-effort scan may be lost on the way; at most one contact of nine may go with it
     assert len(pairs) >= len(truth) - 1, ([(c.side, c.t - sc.t0) for c in truth], [(f.side, f.t - sc.t0) for f in found])
     assert len(found) - len(pairs) == 0  # no false steps
+    assert 0 in pairs  # the gait-initiation contact: the detectors' backfill of the standing start, live
     truth_steps = {round(s.t, 6): s for s in sc.walker.steps()}
     released = {}
     for a in params:

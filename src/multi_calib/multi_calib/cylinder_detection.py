@@ -7,10 +7,15 @@ A track is the cylinder when, over the capture,
 
 * it is stationary: every per-scan centre lies within ``max_spread`` of the
   track's median (a person carrying the cylinder moves it);
-* its points, stacked over all its scans, fit a circle of free radius within
-  ``radius_tolerance`` (up to twice that where 5 standard errors of the fit are larger) of the
-  given cylinder radius (walls, flat clutter and
-  poles of other radii do not);
+* its points, stacked over all its scans, fit a circle of free radius (weighted by
+  the noise model, eq. 4-9 with the radius free) that agrees with the given cylinder
+  radius within its own uncertainty: ``|r - r0| <= radius_sigmas * sd_r`` (a 1-dof
+  chi-square gate, z^2 <= radius_sigmas^2), where sd_r comes from the noise model and
+  the point count, inflated by the fit's chi2/dof when that exceeds 1.  The gate is
+  never narrower than ``radius_tolerance`` (a tape error is accepted where the fit is
+  precise) nor wider than ``max_radius_tolerance`` (poles that far from the cylinder
+  radius are always refused; a cylinder seen so poorly that it could be one is refused
+  as too far).  Walls, flat clutter and poles of other radii fail it;
 * it is present in at least ``min_scan_fraction`` of the scans.
 """
 from __future__ import annotations
@@ -30,7 +35,14 @@ from lidar_driver.scan import Scan
 @dataclass(frozen=True)
 class DetectionParams:
     radius_tolerance: float = 0.008
-    """Largest |free-fit radius - cylinder radius| (m)."""
+    """Smallest radius gate (m): |free-fit radius - cylinder radius| up to this is always accepted."""
+    radius_sigmas: float = 6.0
+    """Radius gate in standard errors of the free-radius fit.  The model's sd is about 20 %
+    short of the real spread at 3.7 m under harsh noise, and the tail is heavier than normal
+    (up to 4.6 sd seen in 240 fits), so 6 sd keeps every true cylinder (P ~ 1e-6 per fit)."""
+    max_radius_tolerance: float = 0.03
+    """Widest radius gate (m): objects further than this from the cylinder radius are refused
+    however poorly they are seen (a 6.5 cm leg or a 5 cm pole against a 10 cm cylinder)."""
     max_spread: float = 0.04
     """Largest distance of a per-scan centre from the track median (m): above the
     scatter of single-scan centres at 4 m under harsh noise (up to ~0.025 m), far
@@ -45,8 +57,10 @@ class DetectionParams:
     """Largest jump of a centre between scans of one track (m); a carried cylinder stays one track."""
 
     def check(self) -> str | None:
-        if not self.radius_tolerance > 0:
-            return "radius_tolerance must be > 0"
+        if not 0 < self.radius_tolerance <= self.max_radius_tolerance:
+            return "need 0 < radius_tolerance <= max_radius_tolerance"
+        if not self.radius_sigmas > 0:
+            return "radius_sigmas must be > 0"
         if not self.max_spread > 0:
             return "max_spread must be > 0"
         if not 0 < self.min_scan_fraction <= 1:
@@ -129,27 +143,47 @@ def link_tracks(blobs_per_scan: Sequence[Sequence[Blob]], gate: float, max_gap: 
     return closed + open_tracks
 
 
-def fit_circle_free(points: np.ndarray, centre: np.ndarray, radius: float,
-                    iterations: int = 20) -> tuple[np.ndarray, float, float] | None:
-    """Geometric least-squares circle with free radius (Gauss-Newton on ||p - c|| - r):
-    centre, radius and the radius' standard error (residual variance x (J^T J)^-1)."""
+def fit_circle_free(points: np.ndarray, centre: np.ndarray, radius: float, iterations: int = 20,
+                    covariances: np.ndarray | None = None) -> tuple[np.ndarray, float, float] | None:
+    """Geometric circle fit with free radius (Gauss-Newton on ||p - c|| - r): centre,
+    radius and the radius' standard error.
+
+    With ``covariances`` (n, 2, 2) (the eq. 4 point covariances) each residual is
+    weighted by 1 / q_i, q_i = u_i^T C_i u_i along the normal u_i (eq. 9), and the
+    standard error is sqrt([(J^T W J)^-1]_rr) from the noise model, times
+    sqrt(chi2 / dof) when the points scatter more than the model says.  Without them
+    it is unweighted, with the residual variance x (J^T J)^-1."""
     c, r = np.array(centre, dtype=np.float64), float(radius)
+    n = len(points)
+    if n <= 3:
+        return None
+    w = np.ones(n)
     for _ in range(iterations):
         diff = points - c
         dist = np.hypot(diff[:, 0], diff[:, 1])
         if np.any(dist == 0):
             return None
-        jac = np.column_stack((-diff / dist[:, None], -np.ones(len(dist))))
-        step, *_ = np.linalg.lstsq(jac, -(dist - r), rcond=None)
+        u = diff / dist[:, None]
+        if covariances is not None:
+            w = 1.0 / np.einsum("ni,nij,nj->n", u, covariances, u)
+        jac = np.column_stack((-u, -np.ones(n)))
+        sw = np.sqrt(w)
+        step, *_ = np.linalg.lstsq(jac * sw[:, None], -(dist - r) * sw, rcond=None)
         c, r = c + step[:2], r + step[2]
         if np.linalg.norm(step) < 1e-9:
             break
     res = np.hypot(*(points - c).T) - r
-    jtj = jac.T @ jac
-    if len(points) <= 3 or not np.isfinite(r) or np.linalg.cond(jtj) > 1e12:
+    jtj = jac.T @ (w[:, None] * jac)
+    if not np.isfinite(r) or np.linalg.cond(jtj) > 1e12:
         return None
-    sd = float(np.sqrt(np.linalg.inv(jtj)[2, 2] * (res @ res) / (len(points) - 3)))
-    return c, r, sd
+    chi2_dof = float(w @ res ** 2) / (n - 3)
+    scale = max(1.0, chi2_dof) if covariances is not None else chi2_dof
+    return c, r, float(np.sqrt(np.linalg.inv(jtj)[2, 2] * scale))
+
+
+def radius_gate(sd: float, params: DetectionParams) -> float:
+    """Largest accepted |free-fit radius - cylinder radius| for a fit with standard error ``sd``."""
+    return float(np.clip(params.radius_sigmas * sd, params.radius_tolerance, params.max_radius_tolerance))
 
 
 def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -> Candidate | str:
@@ -161,15 +195,18 @@ def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -
     if spread > params.max_spread:
         return f"object {where} moved by {spread:.3f} m (> max_spread {params.max_spread} m): not stationary"
     points = np.concatenate([b.points for b in track])
-    fit = fit_circle_free(points, median, radius)
+    covariances = np.concatenate([b.covariances for b in track])
+    fit = fit_circle_free(points, median, radius, covariances=covariances)
     if fit is None:
         return f"object {where}: no circle fits its points"
-    tolerance = float(np.clip(5.0 * fit[2], params.radius_tolerance, 2.0 * params.radius_tolerance))
+    tolerance = radius_gate(fit[2], params)
     if abs(fit[1] - radius) > tolerance:
-        return (f"object {where} has radius {fit[1]:.3f} m, not the cylinder radius {radius:.3f} "
-                f"+- {tolerance:.3f} m")
+        poorly = abs(fit[1] - radius) <= params.radius_sigmas * fit[2]  # consistent, but past the widest gate
+        return (f"object {where} has radius {fit[1]:.3f} m (sd {fit[2] * 1e3:.1f} mm), not the cylinder "
+                f"radius {radius:.3f} +- {tolerance:.3f} m"
+                + ("; seen too poorly to tell (too far or too few points): move it closer" if poorly else ""))
     return Candidate(median, float(fit[1]), spread, len(track), track[0].time, track[-1].time, points,
-                     np.concatenate([b.covariances for b in track]))
+                     covariances)
 
 
 @dataclass(frozen=True)

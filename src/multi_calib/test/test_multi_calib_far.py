@@ -1,0 +1,74 @@
+"""A far cylinder under harsh noise (angle 0.1 deg, range 0.002 d) is kept: the
+radius gate follows the free-radius fit's own uncertainty (noise model and point
+count), against the simulator's truth; a pole of another radius at the same range
+is still refused."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lidar_driver.sim_scene import Cylinder, Pole, Scenario, SensorSpec
+from lidar_driver.simulator import simulate
+from multi_calib.cylinder_detection import (Candidate, DetectionParams, detect_cylinder, fit_circle_free,
+                                            judge_track, link_tracks)
+from multi_calib.position_capture import BlobTimeline
+from multi_calib.sim_capture import HARSH_NOISE
+
+T0 = 1_700_000_000.0
+RADIUS = 0.10
+# two sensors 9.4 m apart facing each other; every position 4.7-4.9 m from both, where
+# 0.1 deg of angle noise is 8 mm across the beam and the cylinder gets ~5 points per turn
+POSITIONS = ((4.7, 0.3), (4.5, -0.4), (4.9, 0.9), (4.7, -1.1), (4.4, 0.5), (5.0, -0.1))
+
+
+def _scenario(seed: int, cylinder: Cylinder | None = None, poles: list[Pole] | None = None) -> Scenario:
+    kw = dict(range_noise_per_m=HARSH_NOISE.range_noise_per_m, angle_noise_deg=HARSH_NOISE.angle_noise_deg,
+              range_max=8.0)
+    sensors = [SensorSpec("lidar1", 0.0, 0.0, 0.1, **kw), SensorSpec("lidar2", 9.4, 0.0, math.pi - 0.1,
+                                                                      phase=0.05, **kw)]
+    end = cylinder.t_end if cylinder else T0 + 1.5
+    return Scenario(sensors, "lidar1", cylinder=cylinder, poles=poles or [], t0=T0, duration=end - T0 + 0.5,
+                    seed=seed)
+
+
+def test_far_cylinder_kept_and_radius_sd_honest():
+    """Every (position, sensor) at 4.4-5.0 m is kept in 2 recordings (24 fits), and the
+    gate's sd is honest: the RMS of (fit radius - true radius) / sd is near 1 (within
+    0.5-2 for 24 fits; the model is ~20 % optimistic at range: 1.22 over 144 fits).  The
+    fixed 8-16 mm gate this replaced refused 2 of those 144 fits (|r - r0| = 24 and 21 mm
+    with sd 13 and 7 mm), one in each of these two recordings."""
+    params = DetectionParams()
+    z, lost = [], []
+    for seed in (1, 10):
+        cyl = Cylinder(RADIUS, POSITIONS, t_start=T0 + 0.5)
+        scen = _scenario(seed, cyl)
+        tl = BlobTimeline(["lidar1", "lidar2"], RADIUS, HARSH_NOISE)
+        for scan in simulate(scen):
+            tl.add(scan.frame_id, scan)
+        for k, (t0, t1) in enumerate(cyl.windows()):
+            for sensor in ("lidar1", "lidar2"):
+                tracks = [tr for tr in link_tracks(tl.in_window(sensor, t0, t1), params.link_gate, params.max_gap)
+                          if len(tr) >= params.min_scans]
+                verdicts = [judge_track(tr, RADIUS, params) for tr in tracks]
+                kept = [v for v in verdicts if isinstance(v, Candidate)]
+                if len(kept) != 1:
+                    lost.append((seed, k, sensor, verdicts))
+                    continue
+                cand = kept[0]
+                _, r, sd = fit_circle_free(cand.points, cand.centre, RADIUS, covariances=cand.covariances)
+                z.append((r - RADIUS) / sd)
+    assert not lost, lost
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.5 < rms < 2.0, (rms, z)
+
+
+def test_pole_of_other_radius_refused_at_the_far_range():
+    """A 6 cm pole 4.7 m away (40 mm off the cylinder radius: about 5 sd of its fit there,
+    refused by the radius gate, not by the scan count)."""
+    for seed in (1, 2):
+        scen = _scenario(seed, poles=[Pole(4.7, 0.3, 0.06)])
+        scans = [s for s in simulate(scen, T0, T0 + 1.0) if s.frame_id == "lidar1"]
+        det = detect_cylinder(scans, RADIUS, HARSH_NOISE)
+        assert not det.candidates, det.candidates
+        assert any("has radius 0.0" in r for r in det.rejections), det.rejections

@@ -186,14 +186,13 @@ def test_sim_time_replay_at_5x_loses_nothing(fast):
     assert {s: used[s] + held.get(s, 0) for s in used} == {s: c["legs"] for s, c in counts.items()}, (counts, held)
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN BUG (gait_fusion.timeline with the detector's backfill): "
-                   "nothing is lost on the way (test above), but the fusion's time line holds every leg "
-                   "more than backfill_window + 0.5 = 2.0 s of data older than the newest one; a backfilled "
-                   "leg is up to 1.5 s old when published, so a detector 0.5 s of data behind (0.1 s wall "
-                   "at 5x, a batch of 5 scans) has its backfill held: measured 24 of lidar2's 89 legs held "
-                   "in one of two 5x runs at load 18 (bench/bench_replay_rate.py, off_timeline column); "
-                   "the threshold is in data time, a replay's processing lag is rate x wall lag")
 def test_sim_time_replay_at_5x_fuses_what_1x_fuses(live, fast):
+    """The fusion uses every leg at 5x, sensor by sensor what it used at 1x.  Was
+    broken by the time line (gait_fusion.timeline) holding every leg older than the
+    newest by more than 2.0 s of data: a backfilled leg is up to 1.5 s old when
+    published, so a detector 0.5 s of data behind (0.1 s of wall time at 5x) had
+    its backfill held (24-38 of lidar2's 89 legs in 3 of 6 runs).  A late leg of a
+    sensor whose own newest stamp is on the line is now used."""
     run, _ = live
     assert not any(_off_timeline(fast).values()), _off_timeline(fast)
     assert _fusion_received(fast.graph_log) == _fusion_received(run.graph_log)

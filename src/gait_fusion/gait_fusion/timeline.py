@@ -8,6 +8,9 @@ one time line.  ``Timeline.admit`` puts each observation on it or holds it:
   earlier legs lags by up to its 1.5 s window: the backward threshold exceeds it);
   also ahead of it by more when the sensor's clock did not step (no sensor saw
   the person for a while: the data go on, as before);
+* also a sensor's late observation (its backfill) while that sensor's newest
+  stamp is on the line, though the observation itself lags the line's newest by
+  more (a detector behind the others: a batch in a fast replay);
 * otherwise - a sensor whose clock stepped, or one lagging behind by more than
   the backward threshold - the observation is held (bounded, per sensor), not used.
 
@@ -83,7 +86,7 @@ class Timeline:
             self._hold(obs)
             return out
         gap = math.isfinite(self.newest) and t > self.newest and s not in self.stepped
-        if not math.isfinite(self.newest) or self._on_line(t) or gap:
+        if not math.isfinite(self.newest) or self._on_line(t) or gap or self._late_on_line(s, t):
             self.stepped.discard(s)
             if self.held.get(s):
                 self.off_line[s] = self.off_line.get(s, 0) + len(self.held[s])
@@ -101,6 +104,15 @@ class Timeline:
         if len(held) > self.max_held:
             held.popleft()
             self.off_line[obs.sensor] = self.off_line.get(obs.sensor, 0) + 1
+
+    def _late_on_line(self, sensor: str, t: float) -> bool:
+        """Late in its own stream (the detector's backfill, within the backward
+        threshold of the sensor's newest) while that newest is on the line: a
+        sensor that lags the others (a detector working off a backlog: rate x
+        wall lag in a fast replay) keeps its backfill."""
+        mon = self.monitors.get(sensor)
+        return (mon is not None and sensor not in self.stepped and t < mon.newest
+                and self._on_line(mon.newest))
 
     def _on_line(self, t: float) -> bool:
         return -self.backward_threshold <= t - self.newest <= self.forward_threshold

@@ -6,7 +6,9 @@ and every false step.
     python tools/contact_matrix.py [--seeds 0 1 2] [--only triangle] [--verbose]
 
 Per scenario one line: found/true, seen (leg observed before and after the
-contact, evaluation.observable), false steps, step-length RMSE; with
+contact, evaluation.observable), false steps, step-length RMSE (all steps; and
+``L>=2``: without the first two contacts' steps, the set every version
+measured), contact-time RMSE; with
 ``--verbose`` (or for a miss) one line per contact: side, time since the walk
 started, the found contact's time error, and for a miss a reason:
 
@@ -63,6 +65,7 @@ def scenario(layout: str, speed: str, sensors: list[str], seed: int, verbose: bo
     truth = sc.walker.contacts()
     seen = observable(truth, raw, sc.walker, to_ref)
     pairs = match(steps, truth, 0.15)
+    by_t = {round(st.t, 9): st for st in sc.walker.steps()}
     t_go = sc.t0 + sc.walker.spec.standing_before
     obs_t = {name: kept.t[kept.side == code] for code, name in ((0, "left"), (1, "right"))}
     misses = []
@@ -81,6 +84,8 @@ def scenario(layout: str, speed: str, sensors: list[str], seed: int, verbose: bo
             print(f"      {st.side:5s} {st.t - t_go:6.2f} s  FALSE step")
     return dict(found=len(pairs), true=len(truth), seen=sum(seen), false=s.false_steps, misses=misses,
                 dt=[steps[j].t - truth[i].t for i, j in pairs.items()],
+                L2=[steps[j].step_length - by_t[round(truth[i].t, 9)].step_length for i, j in pairs.items()
+                    if i >= 2 and round(truth[i].t, 9) in by_t and np.isfinite(steps[j].step_length)],
                 L=[v for v in s.step_length_rmse.values()])
 
 
@@ -92,7 +97,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     cache: dict = {}
     total = dict(found=0, true=0, false=0)
-    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'found/true':>10s} {'seen':>4s} {'false':>5s} {'L rmse mm':>9s} {'dt ms':>5s}  misses")
+    print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'found/true':>10s} {'seen':>4s} {'false':>5s} {'L rmse mm':>9s} {'L>=2 mm':>7s} {'dt ms':>5s}  misses")
     for layout, speed, sensors in SCENARIOS:
         if args.only and layout != args.only:
             continue
@@ -105,8 +110,9 @@ def main(argv: list[str] | None = None) -> None:
         L = 1e3 * float(np.sqrt(np.nanmean(np.square([x for r in rows for x in r["L"]]))))
         misses = [m for r in rows for m in r["misses"]]
         dt = 1e3 * float(np.sqrt(np.mean(np.square([x for r in rows for x in r["dt"]]))))
+        L2 = 1e3 * float(np.sqrt(np.mean(np.square([x for r in rows for x in r["L2"]]))))
         print(f"{layout:8s} {speed:6s} {len(sensors):6d} {found:5d}/{true:<4d} {sum(r['seen'] for r in rows):4d} "
-              f"{false:5d} {L:9.1f} {dt:5.0f}  {', '.join(misses)}")
+              f"{false:5d} {L:9.1f} {L2:7.1f} {dt:5.0f}  {', '.join(misses)}")
         for k in total:
             total[k] += locals()[k]
     print(f"total: {total['found']}/{total['true']} = {100 * total['found'] / max(total['true'], 1):.1f} %, "

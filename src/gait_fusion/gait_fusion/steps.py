@@ -15,7 +15,8 @@ The last stance of a walk has no swing after it: the leg comes to rest.  That
 closing contact is where the leg rests (its position ``rest_time`` after the
 speed first drops below ``rest_speed``, if it moved less than ``rest_motion``
 meanwhile) at the first instant it is within ``settle_distance`` of that point
-plus ``settle_delay``.
+plus ``settle_delay``; its position is the mean rest position over ``REST_AVERAGE``
+after it.
 
 Open ends.  A leg's data may begin or end in the middle of a swing: the far
 leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
@@ -43,6 +44,13 @@ MAX_STANCE_GAP = 0.35
 lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed
 scan or two 0.2-0.3 s; across 0.6 s of hidden stance the spline's position is
 off by ~4 cm (line layout, far leg), far above the ~3 mm of an observed one."""
+
+
+REST_AVERAGE = (0.1, 0.5)
+"""s after the closing contact: its position is the mean of the smoothed
+trajectory over this interval.  The spline of a sparsely seen leg rings after the
+sudden stop; its position at one instant put closing contacts up to 15 mm off
+(RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
 
 
 @dataclass(frozen=True)
@@ -212,4 +220,8 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     near = np.flatnonzero(np.linalg.norm(p - rest, axis=1) < cfg.settle_distance)
     j = min(int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), n_rest)
     tc = float(t[i + j])
+    after = t[(t >= tc + REST_AVERAGE[0]) & (t <= tc + REST_AVERAGE[1])]
+    if t[-1] < tc + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
+        return None  # the rest not yet seen long enough (live) or the data end too early
+    rest = traj.position(after).mean(axis=0)
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(speed[i + j]))

@@ -46,3 +46,31 @@ def test_walking_legs_against_simulator_truth(layout: str, speed: str) -> None:
     # line-of-sight bias within 4 standard errors
     los = np.array([r.error @ r.line_of_sight for r in legs])
     assert abs(los.mean()) < 4 * los.std() / np.sqrt(len(los))
+
+
+@pytest.mark.parametrize("layout", ["triangle", "line"])
+def test_standing_start_backfilled_on_its_true_sides(layout: str) -> None:
+    """The legs of a new track (standing, first swing) are held until the sides are
+    known and then published as a backfill: each on its true side (simulator
+    truth), none older than backfill_window at release, covering the standing
+    legs before the first step, and a sensor's published stamps never go back
+    by more than one scan (left and right of one scan)."""
+    from leg_detector.detector import LegDetector
+    from leg_detector.sim_evaluation import _row
+    scenario = preset(layout, "walk", "normal", seed=1, **SHORT[layout])
+    truth = GroundTruth.from_scenario(scenario)
+    t_go = scenario.t0 + scenario.walker.spec.standing_before
+    cfg = DetectorConfig(radius_error_var=0.0)
+    detectors: dict[str, LegDetector] = {}
+    backfilled, last = [], {}
+    for scan in simulate(scenario):
+        det = detectors.setdefault(scan.frame_id, LegDetector(cfg)).detect(scan)
+        for o in det.backfill:
+            assert scan.stamp - o.t <= cfg.sides.backfill_window + scan.scan_time
+            backfilled.append(_row(o, truth))
+        for _, o in det.publications():
+            assert o.t > last.get(scan.frame_id, -np.inf) - scan.scan_time
+            last[scan.frame_id] = max(o.t, last.get(scan.frame_id, -np.inf))
+    assert len(backfilled) > 20
+    assert any(r.t < t_go for r in backfilled)  # the standing legs before the first step
+    assert all(r.true_side >= 0 and r.guess == ("left", "right")[r.true_side] for r in backfilled)

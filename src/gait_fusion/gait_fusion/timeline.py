@@ -8,11 +8,11 @@ one time line.  ``Timeline.admit`` puts each observation on it or holds it:
   earlier legs lags by up to its 1.5 s window: the backward threshold exceeds it);
   also ahead of it by more when the sensor's clock did not step (no sensor saw
   the person for a while: the data go on, as before);
-* also a sensor's late observation (its backfill) while that sensor's newest
-  stamp is on the line, though the observation itself lags the line's newest by
-  more (a detector behind the others: a batch in a fast replay);
-* otherwise - a sensor whose clock stepped, or one lagging behind by more than
-  the backward threshold - the observation is held (bounded, per sensor), not used.
+* also behind it by more when the sensor's own stream did not step (a detector
+  behind the others, working off a backlog; its backfill of earlier legs): the
+  per-sensor monitor names a step, a lag is not one;
+* otherwise - a sensor whose clock stepped - the observation is held (bounded,
+  per sensor), not used.
 
 When more than half of the sensors active in the last ``active_s`` seconds
 stepped off the line (every sensor's clock stepped: a jump in a recording, the
@@ -106,13 +106,13 @@ class Timeline:
             self.off_line[obs.sensor] = self.off_line.get(obs.sensor, 0) + 1
 
     def _late_on_line(self, sensor: str, t: float) -> bool:
-        """Late in its own stream (the detector's backfill, within the backward
-        threshold of the sensor's newest) while that newest is on the line: a
-        sensor that lags the others (a detector working off a backlog: rate x
-        wall lag in a fast replay) keeps its backfill."""
-        mon = self.monitors.get(sensor)
-        return (mon is not None and sensor not in self.stepped and t < mon.newest
-                and self._on_line(mon.newest))
+        """Behind the line by more than the backward threshold, but its own stream
+        did not step (the monitor saw it in order, or late within the threshold:
+        the detector's backfill): a sensor that lags the others, e.g. a detector
+        working off a backlog (rate x wall lag in a fast replay: at 5x a batch of
+        6 scans plus a 1.5 s old backfill is 2.1 s of data behind).  Used: a
+        clock step of its own would have put it in ``stepped``."""
+        return sensor in self.monitors and sensor not in self.stepped
 
     def _on_line(self, t: float) -> bool:
         return -self.backward_threshold <= t - self.newest <= self.forward_threshold

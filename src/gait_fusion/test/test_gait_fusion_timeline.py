@@ -65,20 +65,28 @@ def test_all_sensors_silent_then_back_is_not_a_clock_step() -> None:
 
 
 def test_backfill_of_a_lagging_sensor_is_used() -> None:
-    """lidar2's detector is 0.8 s behind the others (a batch in a fast replay) and
-    publishes, after its newest leg, a backfill of legs up to 1.5 s older than that
-    (2.3 s behind the line's newest, more than the backward threshold): its own stream
-    did not step, so every observation is used and nothing is named."""
-    tl, used, warnings = Timeline(), 0, []
-    for k in range(60):
+    """lidar2's detector is 0.8 s behind the others (a batch in a fast replay).  At
+    k = 40 it publishes, after its newest leg, a backfill of legs up to 1.5 s older
+    (late in its own stream); it then loses the person (k 45-59) and a new track's
+    backfill comes first, in order in its own stream but 2.3 s behind the line's
+    newest, more than the backward threshold.  Its own stream never stepped: every
+    observation is used and nothing is named."""
+    tl, used, sent, warnings = Timeline(), 0, 0, []
+    for k in range(70):
         for j, s in enumerate(SENSORS):
             t = 100.0 + PERIOD * k + 0.03 * j - (0.8 if s == "lidar2" else 0.0)
-            stamps = [t] + ([t - 1.5 + 0.1 * i for i in range(15)] if s == "lidar2" and k == 40 else [])
+            stamps = [t]
+            if s == "lidar2" and k == 40:
+                stamps = [t] + [t - 1.5 + 0.1 * i for i in range(15)]
+            elif s == "lidar2" and 45 <= k < 60:
+                stamps = []
+            elif s == "lidar2" and k == 60:
+                stamps = [t - 1.5 + 0.1 * i for i in range(15)] + [t]
             for stamp in stamps:
                 a = tl.admit(obs(s, stamp), received=100.0 + PERIOD * k)
-                used += len(a.use)
+                used, sent = used + len(a.use), sent + 1
                 warnings += a.warnings
-    assert used == 180 + 15 and not warnings and tl.counters()["off_timeline"] == 0
+    assert used == sent == 210 - 15 + 30 and not warnings and tl.counters()["off_timeline"] == 0
     # a sensor whose own newest is off the line (3 s behind) is still held: its clock, not a lag
     late = Timeline()
     for k in range(30):

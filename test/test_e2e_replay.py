@@ -191,8 +191,8 @@ def test_sim_time_replay_at_5x_fuses_what_1x_fuses(live, fast):
     broken by the time line (gait_fusion.timeline) holding every leg older than the
     newest by more than 2.0 s of data: a backfilled leg is up to 1.5 s old when
     published, so a detector 0.5 s of data behind (0.1 s of wall time at 5x) had
-    its backfill held (24-38 of lidar2's 89 legs in 3 of 6 runs).  A late leg of a
-    sensor whose own newest stamp is on the line is now used."""
+    its backfill held (24-60 of lidar2's 89 legs in 4 of 7 runs at 5x-10x).  A
+    sensor whose own stream did not step is now used however far it lags."""
     run, _ = live
     assert not any(_off_timeline(fast).values()), _off_timeline(fast)
     assert _fusion_received(fast.graph_log) == _fusion_received(run.graph_log)

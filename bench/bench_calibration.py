@@ -3,7 +3,7 @@
 1. Accuracy, GLS vs the conventional eq. 12 + 13 (pairwise, as the paper's line
    layout: lidar1-lidar2 and lidar1-lidar3 calibrated separately), on the
    simulator's calibration presets through the full path (scans -> cylinder
-   detection -> capture -> solve): triangle (m = 5) and line (3 + 3 positions),
+   detection -> capture -> solve): triangle (m = 5) and line (5 + 5 positions),
    paper and harsh noise, configured radius exact and 1 mm below the real one;
    RMS over seeds of d12, d13, alpha and each sensor's (x, y, yaw).
 2. With --nees K / --redraws M: NEES and per-component bias and spread, before
@@ -16,7 +16,7 @@
    subsets of the same points (same answer checked there); the dense time at
    the full N_a is EXTRAPOLATED (it is O(N_a^3) and would take minutes).
 
-Run: python bench/bench_calibration.py [--seeds 8] [--nees 20] [--redraws 400] [--dense-sizes 1000 2000 3000]
+Run: python bench/bench_calibration.py [--seeds 8] [--layouts line] [--nees 20] [--redraws 400] [--dense-sizes 1000 2000 3000]
 (the defaults take about 1.5 min on an idle 2-core machine)
 """
 from __future__ import annotations
@@ -215,9 +215,13 @@ def main() -> None:
                     help="solver-alone noise redraws per NEES row (0 = none; CI runs 120)")
     ap.add_argument("--dense-sizes", type=int, nargs="*", default=[1000, 2000, 3000],
                     help="N_a of the dense eq. 21-22 runs (none = skip the dense comparison)")
+    ap.add_argument("--layouts", nargs="*", choices=("triangle", "line"), default=["triangle", "line"],
+                    help="layouts of the accuracy tables")
     args = ap.parse_args()
+    layouts = [(n, lay) for n, lay in (("triangle (m = 5)", "triangle"), ("line (5 + 5 positions, pairwise)", "line"))
+               if lay in args.layouts]
     for tape in (0.0, 0.001) if args.seeds else ():
-        for lname, layout in (("triangle (m = 5)", "triangle"), ("line (3 + 3 positions, pairwise)", "line")):
+        for lname, layout in layouts:
             for nname, noise in NOISES.items():
                 print(f"\n== {lname}, noise {nname}, real radius {tape * 1e3:.0f} mm above the given, "
                       f"RMS over {args.seeds} simulator recordings", flush=True)

@@ -318,9 +318,12 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         poles = [Pole(21.5, 1.5, 0.05)]
         walk = dict(start=(0.0, 0.0), heading=0.0, n_strides=None, distance=20.0,
                     standing_before=1.0, standing_after=1.0)
-        # in the lens <= 3.8 m from both sensors of each pair, so both still find the cylinder under
-        # harsh noise (angle 0.1 deg, range 0.002 d), spread over it as a triangle
-        calib = ((6.25, -0.8), (7.05, -0.8), (6.65, 0.6), (12.95, -0.8), (13.75, -0.8), (13.35, 0.6))
+        # the procedure docs/multi_calib.md recommends (not tuned to the simulator): 5 positions per
+        # pair of neighbours, all <= 4.5 m from both, spread along the pair: two 2.4 m from the outer
+        # sensor either side of the line joining the pair, one behind that line, one on it 2.3 m from
+        # lidar1, one 2 m off it; mirrored for lidar1-lidar3 (bench/calib_placement.py --search 4.6)
+        pair = ((5.7, -1.4), (5.7, -0.6), (6.1, -1.8), (7.3, 1.0), (7.7, -1.0))
+        calib = pair + tuple((20.0 - x, y) for x, y in pair)
 
     walker = cylinder = None
     if kind == "walk":

@@ -353,16 +353,28 @@ def _step_norm(step: GlsStep) -> float:
 
 def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var: float, gamma: float,
                 max_iterations: int, ray_normal: bool = True) -> tuple[Extrinsics, int]:
-    """eq. 22-23 from ``start`` until ||x_e|| < gamma_c."""
+    """eq. 22-23 from ``start`` until ||x_e|| < gamma_c.
+
+    With ray normals the normal depends on the state, which eq. 20's H leaves out;
+    where many rays graze the cylinder (a position seen from 2 m, a tape error that
+    moves the edge rays off the fitted circle) the full step can overshoot and
+    oscillate with a growing amplitude.  A step that reverses the previous one
+    without halving it is then damped (halved again each time, down to 1/16); the
+    fixed point, where the full step is zero, is unchanged."""
     m, ns = start.centres.shape[0], start.thetas.shape[0]
-    state, step = start, None
+    state, step, previous, damping = start, None, None, 1.0
     for iteration in range(1, max_iterations + 1):
         step = gls_step(linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal),
                         pts, m, ns, radius_var)
         if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
             raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
                                    "the extrinsics (add positions seen by several sensors)")
-        state = state.moved(step)
+        flat = np.concatenate([step.x_c.ravel(), step.x_s])
+        if previous is not None and flat @ previous < 0 and np.linalg.norm(flat) > 0.5 * np.linalg.norm(previous):
+            damping = max(0.5 * damping, 1.0 / 16)
+        previous = flat * damping
+        state = state.moved(GlsStep(step.x_c * damping, step.x_s * damping, step.covariance, step.chi2,
+                                    step.radius_error))
         if _step_norm(step) < gamma:
             return state, iteration
     raise CalibrationError(f"the joint GLS did not converge in {max_iterations} iterations "

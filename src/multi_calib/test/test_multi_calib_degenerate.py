@@ -66,9 +66,11 @@ def four_sensors() -> SimCapture:
 
 def test_fewer_than_two_positions_for_a_pair():
     cap = _capture(preset("line", "calib", seed=23))
-    # lidar1-lidar2 share 0, 1, 2; lidar1-lidar3 share only position 3
-    obs = _observations(cap, {0: cap.sensors, 1: cap.sensors, 2: cap.sensors, 3: cap.sensors})
-    assert {o.sensor for o in obs if o.position == 3} == {"lidar1", "lidar3"}
+    # every lidar1-lidar2 position, and only the first of the lidar1-lidar3 ones
+    first = min(p.index for p in cap.positions if "lidar3" in p.sensors)
+    obs = _observations(cap, {p.index: cap.sensors for p in cap.positions
+                              if "lidar3" not in p.sensors or p.index == first})
+    assert {o.sensor for o in obs if o.position == first} == {"lidar1", "lidar3"}
     with pytest.raises(CalibrationError, match="fewer than two positions for a sensor pair: lidar3"):
         initialise(obs, cap.sensors, "lidar1", cap.radius)
 

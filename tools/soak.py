@@ -7,10 +7,13 @@ for a long time; memory (VmRSS) and CPU of every node sampled, scans counted.
 The simulator has the paper's three sensors per process, so ceil(N/3) sim_lidar
 processes run, the k-th remapping its /lidarJ/scan to /s<3k+J>/scan (sensor
 ``s<i>`` then sees what ``lidarJ`` sees and takes its extrinsics: the fusion gets
-consistent duplicate observations).  Every detector publishes one
-``/<s>/legs/markers`` per scan it processed, so scans received by the detector =
-markers counted; scans published = scans counted on ``/<s>/scan`` by this
-tool's own subscriber (best effort too: a lower bound).
+consistent duplicate observations).  Scans published = scans counted on
+``/<s>/scan`` by this tool's own subscriber (best effort too: a lower bound);
+scans processed = the detector's own ``scans_detected`` (its ``<node>: counters``
+on /diagnostics, read once its backlog is drained at the end); dropped = what
+the detector lost by its own stamp sequence: scans this tool saw before the
+detector's first or after its last received stamp, plus its ``scans_missing``
+(gaps between) and ``scans_dropped`` (full backlog).
 
 Prints per node: RSS first/last/peak, growth (last minus the first sample after
 ``--warmup`` s), CPU seconds and mean load; per sensor: scans published,
@@ -191,50 +194,81 @@ def soak_commands(n: int, config: Path) -> dict[str, list[str]]:
     return cmds
 
 
+SCAN_PERIOD = 0.1
+"""s per turn of the simulated sensors (10 Hz)"""
+
+
 def _ns(header: Any) -> int:
     return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
 
 
 class ScanCounter:
-    """Counts /<s>/scan (published, seen best effort) and /<s>/legs/markers (processed by the detector)."""
+    """Counts /<s>/scan (published, seen best effort) and keeps each detector's
+    latest ``<s>_legs: counters`` from /diagnostics (what it received and detected)."""
 
     def __init__(self, sensors: Sequence[str], domain: int) -> None:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import LaserScan
-        from visualization_msgs.msg import MarkerArray
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node("soak_counter", context=self.context)
         self.scans: dict[str, set[int]] = {s: set() for s in sensors}
-        self.processed: dict[str, set[int]] = {s: set() for s in sensors}
+        self.detector: dict[str, dict[str, float]] = {}
+        self._names = {f"{s}_legs: counters": s for s in sensors}
         self._lock = threading.Lock()  # the spin thread adds while counts() reads
         for s in sensors:
             self.node.create_subscription(LaserScan, f"/{s}/scan",
                                           lambda m, s=s: self._add(self.scans[s], m.header), qos_profile_sensor_data)
-            self.node.create_subscription(MarkerArray, f"/{s}/legs/markers",
-                                          lambda m, s=s: self._add(self.processed[s], m.markers[0].header), 100)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 100)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def counts(self, sensor: str, margin_ns: int = 2_000_000_000) -> dict[str, int]:
-        """Scans stamped inside the run (``margin`` trimmed at both ends, where start-up
-        matching and shutdown make counts uncertain): published = seen on the scan topic
-        or processed (a marker proves its scan was sent), dropped = published but not processed."""
+    def _diagnostics(self, msg: Any) -> None:
+        for st in msg.status:
+            if (sensor := self._names.get(st.name)) is not None:
+                with self._lock:
+                    self.detector[sensor] = {kv.key: float(kv.value) for kv in st.values
+                                             if kv.key.startswith("scans_") or kv.key.endswith("_stamp")}
+
+    def drained(self) -> bool:
+        """Every detector reported, and has detected every scan it received."""
         with self._lock:
-            seen, done = set(self.scans[sensor]), set(self.processed[sensor])
-        every = seen | done
-        if not every:
-            return {"published": 0, "processed": 0, "dropped": 0}
-        lo, hi = min(every) + margin_ns, max(every) - margin_ns
-        pub = {t for t in every if lo <= t <= hi}
-        got = {t for t in done if lo <= t <= hi}
-        return {"published": len(pub), "processed": len(got), "dropped": len(pub - got)}
+            return len(self.detector) == len(self._names) and all(
+                c.get("scans_detected", -1) + c.get("scans_dropped", 0) >= c.get("scans_received", 0)
+                for c in self.detector.values())
+
+    def counts(self, sensor: str, margin_s: float = 2.0) -> dict[str, int]:
+        """published: scans this tool saw on the topic; processed: the detector's
+        scans_detected; dropped: what the detector lost by its own stamp sequence:
+        scans this tool saw before its first or after its last received stamp (``margin_s``
+        trimmed at both ends, where publishers are still matching or stopping), its full
+        backlog (``backlog_dropped``), and the gaps between (``missing``) beyond those in
+        the stream this tool saw (the simulator's loop skips a turn of some sensors at
+        each pass boundary: no sensor lost those)."""
+        from leg_detector.scan_counts import ScanCounts
+
+        with self._lock:
+            seen = sorted(self.scans[sensor])
+            c = dict(self.detector.get(sensor, {}))
+        first, last = c.get("first_stamp", math.nan) * 1e9, c.get("last_stamp", math.nan) * 1e9
+        if not (seen and math.isfinite(first) and math.isfinite(last)):
+            return {"published": len(seen), "processed": 0, "dropped": len(seen), "missing": 0, "backlog_dropped": 0}
+        own = ScanCounts()
+        for t in seen:
+            own.scan(t * 1e-9, SCAN_PERIOD)
+        lo, hi, eps = seen[0] + margin_s * 1e9, seen[-1] - margin_s * 1e9, 1e6  # eps: float-second stamps
+        outside = sum(1 for t in seen if lo <= t <= hi and (t < first - eps or t > last + eps))
+        missing, backlog = int(c.get("scans_missing", 0)), int(c.get("scans_dropped", 0))
+        return {"published": len(seen), "processed": int(c.get("scans_detected", 0)),
+                "dropped": outside + backlog + max(0, missing - own.missing), "missing": missing,
+                "backlog_dropped": backlog}
 
     def _add(self, stamps: set[int], header: Any) -> None:
         with self._lock:
@@ -268,9 +302,11 @@ class SoakReport:
         for n, v in self.nodes.items():
             lines.append(f"{n:<14} {v['rss_first_mb']:8.1f} {v['rss_last_mb']:8.1f} {v['rss_peak_mb']:8.1f} "
                          f"{v['growth_mb']:10.2f} {v['cpu_s']:7.1f} {100 * v['cpu_load']:7.1f}")
-        lines.append(f"{'sensor':<8} {'published':>10} {'processed':>10} {'dropped':>8}")
+        lines.append(f"{'sensor':<8} {'published':>10} {'processed':>10} {'dropped':>8} {'missing':>8} "
+                     f"{'backlog':>8}")
         for s, c in self.scans.items():
-            lines.append(f"{s:<8} {c['published']:10d} {c['processed']:10d} {c['dropped']:8d}")
+            lines.append(f"{s:<8} {c['published']:10d} {c['processed']:10d} {c['dropped']:8d} "
+                         f"{c['missing']:8d} {c['backlog_dropped']:8d}")
         if self.died:
             lines.append(f"DIED: {self.died}")
         return "\n".join(lines)
@@ -302,7 +338,10 @@ def soak(n: int = 8, duration: float = 3600.0, period: float = 5.0, warmup: floa
         died = graph.dead()
         sims = [k for k in cmds if k.startswith("sim_lidar")]
         graph.stop(sims)
-        time.sleep(1.0)   # the last scans reach the detectors and their markers us
+        drain_until = time.monotonic() + 15.0  # backlogs detected, then one more /diagnostics period
+        while not counter.drained() and time.monotonic() < drain_until:
+            time.sleep(0.2)
+        time.sleep(1.5)
         nodes = {}
         for name, tr in graph.traces.items():
             if not tr.t:
@@ -322,7 +361,7 @@ def wait_subscribed(counter: ScanCounter, sensors: Sequence[str], timeout: float
     deadline = time.monotonic() + timeout
     topics = [f"/{s}/scan" for s in sensors] + [f"/{s}/legs/left" for s in sensors]
     while time.monotonic() < deadline:
-        if not all(counter.node.count_publishers(f"/{s}/legs/markers") for s in sensors):
+        if not all(counter.node.count_publishers(f"/{s}/legs/left") for s in sensors):
             time.sleep(0.1)
             continue
         # the counter's own scan subscription counts too: a detector makes it 2

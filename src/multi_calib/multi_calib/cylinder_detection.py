@@ -40,9 +40,11 @@ class DetectionParams:
     """Radius gate in standard errors of the free-radius fit.  The model's sd is about 20 %
     short of the real spread at 3.7 m under harsh noise, and the tail is heavier than normal
     (up to 4.6 sd seen in 240 fits), so 6 sd keeps every true cylinder (P ~ 1e-6 per fit)."""
-    max_radius_tolerance: float = 0.03
+    max_radius_tolerance: float = 0.02
     """Widest radius gate (m): objects further than this from the cylinder radius are refused
-    however poorly they are seen (a 6.5 cm leg or a 5 cm pole against a 10 cm cylinder)."""
+    however poorly they are seen.  Under harsh noise a 5 cm pole 4.4 m away fits as 7.2 cm
+    (few points, grazing rays), 28 mm off a 10 cm cylinder: 30 mm let it in (the triangle,
+    seed 5), 20 mm keeps it out and still keeps a 10 cm cylinder at 4.5 m (sd 3-6 mm)."""
     max_spread: float = 0.04
     """Largest distance of a per-scan centre from the track median (m): above the
     scatter of single-scan centres at 4 m under harsh noise (up to ~0.025 m), far

@@ -17,15 +17,16 @@ from multi_calib.sim_capture import HARSH_NOISE
 
 T0 = 1_700_000_000.0
 RADIUS = 0.10
-# two sensors 9.4 m apart facing each other; every position 4.7-4.9 m from both, where
-# 0.1 deg of angle noise is 8 mm across the beam and the cylinder gets ~5 points per turn
-POSITIONS = ((4.7, 0.3), (4.5, -0.4), (4.9, 0.9), (4.7, -1.1), (4.4, 0.5), (5.0, -0.1))
+# two sensors 8.4 m apart facing each other; every position 3.9-4.5 m from both (the line
+# procedure's limit), where 0.1 deg of angle noise is 7 mm across the beam and the cylinder
+# gets ~5 points per turn
+POSITIONS = ((4.2, 0.3), (4.0, -0.4), (4.4, 0.9), (4.2, -1.1), (3.9, 0.5), (4.5, -0.1))
 
 
 def _scenario(seed: int, cylinder: Cylinder | None = None, poles: list[Pole] | None = None) -> Scenario:
     kw = dict(range_noise_per_m=HARSH_NOISE.range_noise_per_m, angle_noise_deg=HARSH_NOISE.angle_noise_deg,
               range_max=8.0)
-    sensors = [SensorSpec("lidar1", 0.0, 0.0, 0.1, **kw), SensorSpec("lidar2", 9.4, 0.0, math.pi - 0.1,
+    sensors = [SensorSpec("lidar1", 0.0, 0.0, 0.1, **kw), SensorSpec("lidar2", 8.4, 0.0, math.pi - 0.1,
                                                                       phase=0.05, **kw)]
     end = cylinder.t_end if cylinder else T0 + 1.5
     return Scenario(sensors, "lidar1", cylinder=cylinder, poles=poles or [], t0=T0, duration=end - T0 + 0.5,
@@ -33,11 +34,12 @@ def _scenario(seed: int, cylinder: Cylinder | None = None, poles: list[Pole] | N
 
 
 def test_far_cylinder_kept_and_radius_sd_honest():
-    """Every (position, sensor) at 4.4-5.0 m is kept in 2 recordings (24 fits), and the
+    """Every (position, sensor) at 3.9-4.5 m is kept in 2 recordings (24 fits), and the
     gate's sd is honest: the RMS of (fit radius - true radius) / sd is near 1 (within
-    0.5-2 for 24 fits; the model is ~20 % optimistic at range: 1.22 over 144 fits).  The
-    fixed 8-16 mm gate this replaced refused 2 of those 144 fits (|r - r0| = 24 and 21 mm
-    with sd 13 and 7 mm), one in each of these two recordings."""
+    0.5-2 for 24 fits; the model is ~20 % optimistic at range: 1.21 over 192 fits).
+    Losses are rare at this range with either gate (none of 192 fits with the old fixed
+    8-16 mm gate either; 2 of 360 at 4.4-5.0 m, |r - r0| = 24 and 21 mm): this checks that
+    the sd-based gate keeps the positions the line procedure asks for."""
     params = DetectionParams()
     z, lost = [], []
     for seed in (1, 10):
@@ -72,3 +74,28 @@ def test_pole_of_other_radius_refused_at_the_far_range():
         det = detect_cylinder(scans, RADIUS, HARSH_NOISE)
         assert not det.candidates, det.candidates
         assert any("has radius 0.0" in r for r in det.rejections), det.rejections
+
+
+def test_small_far_pole_not_taken_for_the_cylinder():
+    """The triangle room's 5 cm pole, 4.4 m from lidar1 under harsh noise, fits as a 7.2 cm
+    circle (few points, grazing rays): 28 mm off, within 6 sd of its fit, so only the widest
+    gate (max_radius_tolerance) keeps it out.  Every sensor must then find exactly the
+    cylinder at position 2, at its true place (within 5 cm; the cylinder and the pole are
+    4.6 m apart)."""
+    from lidar_driver.sim_scene import preset
+    from multi_calib.position_capture import capture_position
+
+    scen = preset("triangle", "calib", seed=5, range_noise_per_m=HARSH_NOISE.range_noise_per_m,
+                  angle_noise_deg=HARSH_NOISE.angle_noise_deg)
+    t0, t1 = scen.cylinder.windows()[2]
+    scans: dict[str, list] = {s.name: [] for s in scen.sensors}
+    for scan in simulate(scen, t0, t1):
+        scans[scan.frame_id].append(scan)
+    pos = capture_position(2, scans, RADIUS, HARSH_NOISE)
+    assert sorted(pos.sensors) == ["lidar1", "lidar2", "lidar3"], pos.notes
+    truth = np.array(scen.cylinder.positions[2])
+    for obs in pos.observations:
+        spec = scen.sensor(obs.sensor)
+        rot = np.array([[math.cos(spec.yaw), -math.sin(spec.yaw)], [math.sin(spec.yaw), math.cos(spec.yaw)]])
+        world = obs.points @ rot.T + (spec.x, spec.y)
+        assert np.hypot(*(np.median(world, axis=0) - truth)) < RADIUS + 0.05, obs.sensor

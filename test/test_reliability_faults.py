@@ -312,9 +312,19 @@ def test_clock_steps_of_the_sensors_are_named_and_the_fusion_restarts_on_the_new
         assert all(abs(size - CLOCK_STEP) < 0.2 for _, size in named), named
         legs = run.diagnostics.get(f"{s}_legs: counters", {})
         assert legs.get("clock_steps") == "2", (s, legs)
-    # the fusion names the sensors whose observation stamps stepped (those that saw a leg then)
-    assert re.search(rf"\[gait_fusion\].*lidar\d: clock step forward by 3\.", run.log), run.log[-4000:]
-    assert re.search(rf"\[gait_fusion\].*lidar\d: clock step back by (2\.[89]|3\.[01])", run.log), run.log[-4000:]
+    # the fusion names the sensors whose observation stamps stepped (those that saw a leg then),
+    # with the size seen through its observations' receive latency: the step restarts the
+    # detector's tracks, whose first legs it may hold up to backfill_window (1.5 s, side
+    # classifier) before publishing, so the fusion's receive wait, subtracted from the stamp
+    # advance, can be that much longer than the data's (a forward step looks smaller, a
+    # backward one larger); 0.2 s for the receive jitter, as for the detectors
+    hold = 1.5 + 0.2
+    fused = [(m[1], float(m[2])) for m in re.finditer(r"\[gait_fusion\].*lidar\d: clock step (forward|back) by "
+                                                       r"([0-9.]+) s", run.log)]
+    fwd = [x for d, x in fused if d == "forward"]
+    back = [x for d, x in fused if d == "back"]
+    assert fwd and all(CLOCK_STEP - hold <= x <= CLOCK_STEP + 0.2 for x in fwd), (fused, run.log[-4000:])
+    assert back and all(CLOCK_STEP - 0.2 <= x <= CLOCK_STEP + hold for x in back), (fused, run.log[-4000:])
     fusion = run.diagnostics.get("gait_fusion: latency", {})
     assert fusion.get("timeline_switches") == "2" and int(fusion.get("clock_steps", "0")) >= 2, fusion
     truth = GroundTruth.load(SHIPPED).contacts

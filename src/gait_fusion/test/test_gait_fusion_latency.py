@@ -16,7 +16,8 @@ Checks:
   released by the first update whose horizon (newest - lag) has passed the
   moment T its end is confirmed -- the next swing peak of that leg has dropped by
   min_prominence (find_peaks' prominence), or, for the last contact, the leg has
-  been below rest_speed for rest_time -- and updates come every hop of data at the
+  been below rest_speed for rest_time and the rest has been seen for
+  steps.REST_AVERAGE[1] after the contact -- and updates come every hop of data at the
   first observation past it:
       newest - t_c <= (T - t_c) + lag + hop + max observation gap + 20 ms,
   T from the batch spline of the same data (gait_pipeline.run; the window's
@@ -58,8 +59,9 @@ GRID_SLACK = 0.02
 def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: StepConfig) -> dict[float, float]:
     """For each contact of one leg (batch spline sampled at t): the time its end
     is confirmed -- the next swing peak after it has dropped by min_prominence,
-    or, after the leg's last peak, rest_time after the speed falls below rest_speed."""
-    from gait_fusion.steps import swing_peaks
+    or, after the leg's last peak, rest_time after the speed falls below rest_speed and
+    REST_AVERAGE[1] after the contact (the closing contact's rest position is a mean)."""
+    from gait_fusion.steps import REST_AVERAGE, swing_peaks
     peaks = swing_peaks(t, speed, cfg)
     out = {}
     for tc in contacts:
@@ -70,7 +72,9 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
             out[tc] = float(t[p + drop[0]]) if len(drop) else math.inf
         else:
             slow = np.flatnonzero((t > tc - cfg.rest_time - 0.5) & (speed < cfg.rest_speed))
-            out[tc] = float(t[slow[0]]) + cfg.rest_time if len(slow) else math.inf
+            # steps.closing_contact: the rest seen for rest_time, and REST_AVERAGE[1] after tc
+            # for the rest position's mean
+            out[tc] = max(float(t[slow[0]]) + cfg.rest_time, tc + REST_AVERAGE[1]) if len(slow) else math.inf
     return out
 
 
@@ -88,8 +92,14 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
             chain.subscribe(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
                             lambda m: legs.append(stamp_seconds(m.header)), 1000)
 
+    max_batch = {}
+
     def on_diag(arr):
         for st in arr.status:
+            if st.name.endswith(": counters"):
+                v = {kv.key: kv.value for kv in st.values}
+                if "max_batch" in v:
+                    max_batch[st.name] = max(max_batch.get(st.name, 1), int(float(v["max_batch"])))
             if st.name == LATENCY_STATUS:
                 v = {kv.key: kv.value for kv in st.values}
                 released = [float(x) for x in v["released_contacts"].split(",") if x]
@@ -118,19 +128,23 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
         t = np.arange(tr.t_start, tr.t_end, 1.0 / steps_cfg.rate_hz)
         speed = np.linalg.norm(tr.velocity(t), axis=1)
         confirm.update(confirmed_at(t, speed, [c.t for c in batch.contacts if c.side == side], steps_cfg))
+    # a loaded detector detects and publishes a backlog of k scans at once (leg_detector_node's
+    # batches): its legs then reach the fusion up to (k - 1) scan periods of data behind the
+    # others, and the release can wait that long for them
+    behind = (max(max_batch.values(), default=1) - 1) * scans[0].scan_time
     latency, checked = [], 0
     for c, newest, data_lag in released:
         lat = newest - c
         latency.append(lat)
-        assert lat <= DOCUMENTED_BOUND + gap, (c - scans[0].stamp, lat)
+        assert lat <= DOCUMENTED_BOUND + gap + behind, (c - scans[0].stamp, lat, behind)
         final = data_lag < window.lag / 2  # the end-of-data flush settles everything up to the newest data
         near = [b for b in confirm if abs(b - c) < 0.05]
         if final or not near:
             continue
-        bound = (confirm[near[0]] - c) + window.lag + window.hop + gap + GRID_SLACK
+        bound = (confirm[near[0]] - c) + window.lag + window.hop + gap + behind + GRID_SLACK
         assert lat <= bound, (c - scans[0].stamp, lat, bound)
         checked += 1
     assert checked >= 5
     print(f"\ncontact latency in data time (newest observation - contact): mean {np.mean(latency):.2f} s, "
           f"max {np.max(latency):.2f} s over {len(latency)} contacts; {checked} within their own bound "
-          f"(max observation gap {gap * 1e3:.0f} ms)")
+          f"(max observation gap {gap * 1e3:.0f} ms, detectors' largest batch {behind * 1e3:.0f} ms behind)")

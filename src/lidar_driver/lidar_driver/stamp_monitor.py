@@ -16,7 +16,11 @@ fusion) advance with the data.  Three things break that:
 
 ``step`` is the size of the clock step: the stamp's advance minus the receive
 clock's advance since the newest stamp (negative backwards).  Receive times are
-any monotonic clock of the receiver (seconds); only differences are used.
+any monotonic clock of the receiver (seconds); only differences are used.  So
+the step is exact to the difference of the two messages' receive latencies: a
+scan stamp at the detector within the transport jitter, a leg observation at
+the fusion within the detector's hold of a new track (its backfill, at most
+``backfill_window`` s) since a clock step restarts the detector's tracks.
 """
 from __future__ import annotations
 
@@ -36,13 +40,16 @@ class StampEvent:
     stamp: float
     newest: float
     """the newest stamp before this one"""
+    waited: float = 0.0
+    """receive-clock time since the newest stamp arrived (s)"""
 
     def describe(self) -> str:
         if self.kind == "late":
             return (f"{self.sensor}: stamp {self.stamp:.3f} s is {-self.step:.3f} s older than the newest "
                     f"({self.newest:.3f} s): out of order")
         return (f"{self.sensor}: clock step {'back' if self.kind == 'backward' else 'forward'} by "
-                f"{abs(self.step):.3f} s (stamp {self.stamp:.3f} s after {self.newest:.3f} s)")
+                f"{abs(self.step):.3f} s (stamp {self.stamp:.3f} s after {self.newest:.3f} s, "
+                f"received {self.waited:.3f} s later)")
 
 
 class StampMonitor:
@@ -65,11 +72,11 @@ class StampMonitor:
         ahead, waited = stamp - self.newest, max(0.0, received - self._received)
         event = None
         if ahead < -self.backward_threshold:
-            event = StampEvent(self.sensor, "backward", ahead - waited, stamp, self.newest)
+            event = StampEvent(self.sensor, "backward", ahead - waited, stamp, self.newest, waited)
         elif ahead < 0:
             event = StampEvent(self.sensor, "late", ahead, stamp, self.newest)
         elif ahead > self.forward_threshold and waited < ahead / 2:
-            event = StampEvent(self.sensor, "forward", ahead - waited, stamp, self.newest)
+            event = StampEvent(self.sensor, "forward", ahead - waited, stamp, self.newest, waited)
         if event is not None:
             self.counts[event.kind] += 1
         if event is None or event.kind != "late":

@@ -227,7 +227,15 @@ class LegDetector:
         (stateless), every stage batched over all the scans' points and clusters;
         ``meta`` = scan_points.scan_metadata(scans) if the caller has it."""
         cfg = self.config
-        out: list[list[LegObservation]] = [[] for _ in scans]
+        return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
+                 for t, c, cov, n, _ in found] for scan, found in zip(scans, self._candidates(scans, meta))]
+
+    def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None
+                    ) -> list[list[tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]]]:
+        """:meth:`candidates_many` as (time, centre, covariance, point count,
+        centre as two floats) per candidate, for the labelling."""
+        cfg = self.config
+        out: list[list] = [[] for _ in scans]
         if not scans:
             return out
         meta = scan_metadata(scans) if meta is None else meta
@@ -246,9 +254,10 @@ class LegDetector:
         scan_of = clusters.scan[kept]
         m = meta[scan_of]
         times = centre_times(fits.centres[kept], m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
-        for j, k, t in zip(kept.tolist(), scan_of.tolist(), times.tolist()):
-            out[k].append(LegObservation(scans[k].frame_id, "unknown", 0.0, t, fits.centres[j],
-                                         fits.covariances[j], int(fits.n_points[j]), cfg.centre_method))
+        centres, covs = fits.centres[kept], fits.covariances[kept]     # rows are views, as before
+        for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
+                                       fits.n_points[kept].tolist(), centres.tolist()):
+            out[k].append((t, c, cov, int(n), tuple(xy)))
         return out
 
     def detect(self, scan: Scan) -> ScanDetections:
@@ -261,7 +270,7 @@ class LegDetector:
         ok = usable_scans(meta)
         reasons = [None if good else scan_is_usable(s) for s, good in zip(scans, ok.tolist())]
         usable = [s for s, r in zip(scans, reasons) if not r]
-        found = iter(self.candidates_many(usable, meta[ok]))
+        found = iter(self._candidates(usable, meta[ok]))
         return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
                 for s, r in zip(scans, reasons)]
 
@@ -269,8 +278,7 @@ class LegDetector:
     """s: the longest a confirmed pair's legs are held while its sides are not yet
     confident (then released with whatever labels their geometry gives)."""
 
-    def _backfill(self, cands: list[LegObservation], labels: list[tuple[str, float, str | None]],
-                  t_scan: float) -> tuple[list[LegObservation], bool]:
+    def _backfill(self, cands: list[LegObservation], t_scan: float) -> tuple[list[LegObservation], bool]:
         """(backfill, withheld): hold the tracked pair's detections from the start
         of its track (nothing is published of a pair that has never walked, and a
         just-confirmed pair's sides are still unsure); once its sides are confident
@@ -304,19 +312,26 @@ class LegDetector:
         self._held, self._holding = [], False
         return sorted(out, key=lambda o: o.t), True
 
-    def _label(self, scan: Scan, cands: list[LegObservation]) -> ScanDetections:
+    def _label(self, scan: Scan, cands: list[tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]]
+               ) -> ScanDetections:
+        """Sides, backfill and full stamps of one scan's candidates (``_candidates``
+        rows), in scan order: the sequential part."""
         t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
-        labels = self.sides.classify(np.array([o.centre for o in cands]).reshape(-1, 2), t_scan)
-        obs = [o.with_side(side, conf, guess) for o, (side, conf, guess) in zip(cands, labels)]
-        backfill, withheld = self._backfill(cands, labels, t_scan)
+        labels = self.sides.classify([c[4] for c in cands], t_scan)
+        sensor, method = scan.frame_id, self.config.centre_method
+        # LegObservation.with_side of the unlabelled candidate, built once
+        obs = [LegObservation(sensor, side, float(conf), t, c, cov, n, method,
+                              guess if guess is not None else (side if side in SIDES else None))
+               for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
+        backfill, withheld = self._backfill(obs, t_scan)
         det = ScanDetections(obs, {}, backfill=backfill, withheld=withheld)
-        sent = [o.t for _, o in det.publications()]
-        self._last_published = max([self._last_published, *sent])
+        if backfill or not withheld:
+            self._last_published = max([self._last_published, *(o.t for _, o in det.publications())])
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
         for side in SIDES:
-            seen = det.side(side)
             if side not in self._stamps and period > 0:
                 self._stamps[side] = FullStampTracker(period)
             if side in self._stamps:
+                seen = det.side(side) if obs else None
                 det.full_stamps[side] = self._stamps[side].update(seen.t if seen else None, t_scan)
         return det

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import mul
 
 import numpy as np
 
@@ -208,15 +209,15 @@ class SideClassifier:
         the confidence reaches ``min_confidence``, else 'unknown'.  Other
         candidates (clutter) get ('unknown', 0.0, None).
         """
-        centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
+        if not isinstance(centres, list):     # a list of (x, y) floats is used as it is (LegDetector)
+            centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
         out: list[tuple[str, float, str | None]] = [("unknown", 0.0, None)] * len(centres)
         self.last_identities = []
         self._expire(t)
         chosen = self._select(centres, t)
         if not chosen:
             return out
-        ids, p_assoc = self._associate(centres, chosen, t)
-        g = self._geometry_llr(centres, chosen, ids, t)
+        ids, p_assoc, g = self._associate(centres, chosen, t)
         lim = self.params.belief_limit
         self._belief = min(max(self._belief + g, -lim), lim)
         for k, ident in zip(chosen, ids):
@@ -251,7 +252,8 @@ class SideClassifier:
         past = next((h for ht, h in reversed(self._history) if t - ht >= self.params.static_time), None)
         if not past or not c:
             return [False] * len(c)
-        return [min(_dist(x, y) for y in past) < 0.03 for x in c]
+        hypot = math.hypot
+        return [min([hypot(x[0] - y[0], x[1] - y[1]) for y in past]) < 0.03 for x in c]
 
     def _expire(self, t: float) -> None:
         p = self.params
@@ -309,13 +311,21 @@ class SideClassifier:
         mx, my = dx - tr.v[0] * dt, dy - tr.v[1] * dt      # swing: it keeps going
         return min(still, mx * mx + my * my) / (sigma * sigma)
 
-    def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[list[int], float]:
-        """Identities for the chosen candidates and the probability the association is right."""
+    def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[list[int], float, float]:
+        """Identities for the chosen candidates, the probability the association is
+        right and this scan's geometric log-likelihood ratio under those identities."""
         if self._tracks[0] is None and self._tracks[1] is None:
-            return [0, 1][:len(chosen)], 1.0
+            ids = [0, 1][:len(chosen)]
+            return ids, 1.0, self._geometry_llr(c, chosen, ids, t)
         hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
         g_a_left = self._geometry_llr(c, chosen, hyps[0], t)
-        llr = [-0.5 * sum(self._continuity_cost(c[k], i, t) for k, i in zip(chosen, ids)) for ids in hyps]
+        cost = self._continuity_cost
+        if len(chosen) == 2:
+            x, y = c[chosen[0]], c[chosen[1]]
+            llr = [-0.5 * (cost(x, 0, t) + cost(y, 1, t)), -0.5 * (cost(x, 1, t) + cost(y, 0, t))]
+        else:
+            x = c[chosen[0]]
+            llr = [-0.5 * cost(x, 0, t), -0.5 * cost(x, 1, t)]
         # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
         b = _sigmoid(self._belief)
         g = _sigmoid(g_a_left)
@@ -323,7 +333,8 @@ class SideClassifier:
         like1 = (1 - b) * g + b * (1 - g)
         llr = [llr[0] + math.log(max(like0, 1e-12)), llr[1] + math.log(max(like1, 1e-12))]
         best = 0 if llr[0] >= llr[1] else 1
-        return hyps[best], _sigmoid(llr[best] - llr[1 - best])
+        # swapping the identities negates the geometry exactly (a - b -> b - a)
+        return hyps[best], _sigmoid(llr[best] - llr[1 - best]), g_a_left if best == 0 else -g_a_left
 
     def _geometry_llr(self, c: list[Point], chosen: list[int], ids: list[int], t: float) -> float:
         """Log-likelihood ratio that identity A is the left leg, from this scan's
@@ -377,13 +388,13 @@ class SideClassifier:
         ts, ps = self._mid_t, self._mid_p
         t_mean = sum(ts) / n
         tc = [x - t_mean for x in ts]
-        s = sum(x * x for x in tc)
+        s = sum(map(mul, tc, tc))
         if s <= 0.0:
             return
         mx, my = _mean_xy(ps)
         cx = [q[0] - mx for q in ps]
         cy = [q[1] - my for q in ps]
-        v = (sum(a * b for a, b in zip(tc, cx)) / s, sum(a * b for a, b in zip(tc, cy)) / s)
+        v = (sum(map(mul, tc, cx)) / s, sum(map(mul, tc, cy)) / s)
         speed = math.hypot(*v)
         unit = (v[0] / max(speed, 1e-12), v[1] / max(speed, 1e-12))
         self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
@@ -391,7 +402,8 @@ class SideClassifier:
         self._confirmed |= self._moving
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence
-        resid = sum((x - a * v[0]) ** 2 + (y - a * v[1]) ** 2 for a, x, y in zip(tc, cx, cy))
+        vx, vy = v
+        resid = sum([(x - a * vx) ** 2 + (y - a * vy) ** 2 for a, x, y in zip(tc, cx, cy)])
         spread = max(self.params.lateral_sigma, math.sqrt(resid / n))
         self._direction = (v[0] / speed, v[1] / speed)
         self._direction_sigma = spread / (math.sqrt(s) * speed)

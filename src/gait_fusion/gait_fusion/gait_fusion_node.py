@@ -6,7 +6,9 @@ leg_detector.observation_msg) for every s in ``sensors``; extrinsics.<s> come
 from the shared parameters and are applied from the next update on when they
 change (multi_calib pushes them).  An update runs every ``hop`` seconds of
 data time (so a replay at any rate gives the same result) and once more when
-the data stop for ``idle_flush`` s.  Publishes (reference frame):
+the data stop for ``idle_flush`` s.  The release waits for the slowest active
+sensor (sliding_window: ``sensor_wait`` s of data at most, not for one silent
+for ``sensor_silence`` s of the steady receive clock).  Publishes (reference frame):
 
 | topic | type | content |
 |---|---|---|
@@ -80,6 +82,12 @@ class GaitFusionNode(Node):
         p.declare("extrinsics_wait", w.extrinsics_wait,
                   "hold the release this long (s of data) for a sensor without extrinsics, then go on without it",
                   floating_point_range=float_range(0.0, 600.0))
+        p.declare("sensor_wait", w.sensor_wait,
+                  "release waits for a sensor at most this far behind the newest observation (s of data)",
+                  floating_point_range=float_range(0.0, 60.0))
+        p.declare("sensor_silence", w.sensor_silence,
+                  "a sensor silent this long (s, steady receive clock) is not waited for",
+                  floating_point_range=float_range(0.0, 60.0))
         p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
         p.declare("knot_spacing", 0.02, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
         p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
@@ -130,7 +138,8 @@ class GaitFusionNode(Node):
     def _settings(self) -> tuple[WindowConfig, SplineSmoother, AssociationConfig, StepConfig]:
         g = self.params.get
         try:
-            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"), g("extrinsics_wait")),
+            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"), g("extrinsics_wait"),
+                                 sensor_wait=g("sensor_wait"), sensor_silence=g("sensor_silence")),
                     SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing")),
                     AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration")),
                     StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time")))
@@ -138,7 +147,9 @@ class GaitFusionNode(Node):
             raise ParameterError(str(exc)) from exc
 
     def _build_live(self) -> LiveFusion:
-        return LiveFusion(*self._settings())
+        live = LiveFusion(*self._settings())
+        live.expect(self.shared.sensors)
+        return live
 
     def _poses(self) -> dict[str, Any]:
         out = {}
@@ -152,10 +163,12 @@ class GaitFusionNode(Node):
     def _on_shared(self, shared: sc.SharedConfig) -> None:
         self.shared = shared
         self.live.set_poses(self._poses())
+        self.live.expect(shared.sensors)
         self.get_logger().info(f"extrinsics now known for {sorted(self._poses())}")
 
     def _on_own_change(self, changed: dict[str, Any]) -> None:
-        own = {"window", "hop", "lag", "path_rate_hz", "extrinsics_wait", "knot_spacing", "alphas", "gate", "max_acceleration",
+        own = {"window", "hop", "lag", "path_rate_hz", "extrinsics_wait", "sensor_wait", "sensor_silence",
+               "knot_spacing", "alphas", "gate", "max_acceleration",
                "min_swing_speed", "min_stride_time"}
         if not own & set(changed):
             return
@@ -200,10 +213,10 @@ class GaitFusionNode(Node):
         self.last_update_t = -math.inf
 
     def _add(self, obs: Any) -> None:
-        self.live.add(obs)
+        self.last_rx = time.monotonic()
+        self.live.add(obs, received=self.last_rx)
         self.received += 1
         self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
-        self.last_rx = time.monotonic()
         self.flushed = False
         if not np.isfinite(self.last_update_t):
             self.last_update_t = obs.t
@@ -224,7 +237,7 @@ class GaitFusionNode(Node):
     def _update(self, final: bool) -> None:
         t0 = time.perf_counter()
         try:
-            u = self.live.update(final=final)
+            u = self.live.update(final=final, now=time.monotonic())
         except ValueError as exc:
             self.get_logger().error(f"update failed, data kept: {exc}", throttle_duration_sec=5.0)
             return
@@ -329,6 +342,10 @@ class GaitFusionNode(Node):
                   # (latency in data time = newest_observation_t - contact t, independent of load and rate)
                   "newest_observation_t": repr(u.newest),
                   "released_contacts": ",".join(repr(c.t) for c in u.contacts),
+                  # the release waits for the slowest active sensor: its newest stamp, its name, and how
+                  # far (data time) it held the release behind the newest observation (<= sensor_wait)
+                  "release_watermark_t": repr(u.watermark), "release_held_by": u.slowest,
+                  "release_wait_s": u.newest - u.watermark,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},

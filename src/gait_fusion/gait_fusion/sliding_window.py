@@ -6,8 +6,18 @@ observation time) with knots on the global grid ``k * knot_spacing``, so
 consecutive windows share their pieces.  The spline near a window's ends is
 pulled by the missing data beyond them; everything older than ``T - lag`` has
 settled: more data no longer moves it by more than the stated tolerance
-(docs/gait_fusion.md; test_gait_fusion_live.py measures live against batch).
-Each update releases the samples in (previous horizon, T - lag], so windows
+(docs/gait_fusion.md; test_gait_fusion_live.py measures live against batch),
+provided every sensor's data up to T have arrived.  They need not have: a
+detector working off a backlog delivers its legs in batches, up to 1.7 s of
+data behind the others in a 5x replay.  So the release horizon is
+H = min(T, n_slow) - lag, n_slow the newest stamp of the slowest *active*
+sensor (the per-sensor watermark).  A sensor is active while its newest stamp
+is within ``sensor_wait`` s of data of T and (when the caller gives receive
+times) it delivered something within the last ``sensor_silence`` s of the
+receive clock; a dead, unplugged or occluded sensor therefore holds the
+release at most min(sensor_wait, rate x sensor_silence) s of data.  Bound:
+H >= T - lag - sensor_wait.
+Each update releases the samples in (previous horizon, H], so windows
 stitch edge to edge, each piece taken from the window in which it lies deepest
 inside, ``window - hop - lag`` seconds from the window's start.
 
@@ -21,7 +31,7 @@ the opposite foot is known (its line of progression needs it), or with
 ``flush()`` at the end of a walk.
 
 Latency from an observation to its settled value is at most lag + hop plus the
-compute time; from a contact to its step, the time to the next swing peak plus
+compute time, plus the slowest active sensor's lag (<= sensor_wait); from a contact to its step, the time to the next swing peak plus
 lag + hop.  Both are reported per update.
 """
 from __future__ import annotations
@@ -54,6 +64,13 @@ class WindowConfig:
     max_buffer: int = 20000
     """Observations buffered at most (the oldest go first): 60 s of three
     15 Hz sensors' two legs is 5400."""
+    sensor_wait: float = 3.0
+    """s of data: the release waits for a sensor whose newest observation is at
+    most this far behind the newest of all (a detector a batch behind); one
+    further behind is not waited for.  0 = release behind the newest of any."""
+    sensor_silence: float = 1.0
+    """s of the receive clock: a sensor that delivered nothing for this long is
+    not waited for (dead, unplugged, or it sees no leg)."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -72,6 +89,10 @@ class WindowConfig:
             return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
         if not (0.0 <= self.extrinsics_wait <= 600.0):
             return f"extrinsics_wait must be in [0, 600] s, got {self.extrinsics_wait}"
+        if not (0.0 <= self.sensor_wait <= 60.0):
+            return f"sensor_wait must be in [0, 60] s, got {self.sensor_wait}"
+        if not (0.0 <= self.sensor_silence <= 60.0):
+            return f"sensor_silence must be in [0, 60] s, got {self.sensor_silence}"
         return None
 
 
@@ -99,6 +120,10 @@ class LiveUpdate:
     """Observations buffered for the sensors waiting for extrinsics."""
     backlog_dropped: int = 0
     """Observations of waiting sensors dropped so far (older than the wait)."""
+    watermark: float = np.nan
+    """Newest stamp of the slowest active sensor (the release is ``lag`` behind it)."""
+    slowest: str = ""
+    """That sensor, when it holds the release behind ``newest``."""
 
 
 class LiveFusion:
@@ -117,6 +142,13 @@ class LiveFusion:
         self._released_steps = 0
         self._first_t = np.inf
         self.backlog_dropped = 0
+        self.sensor_newest: dict[str, float] = {}
+        """newest stamp per sensor (data time)"""
+        self.sensor_received: dict[str, float] = {}
+        """receive time of each sensor's latest observation (caller's clock)"""
+        self.expected: frozenset[str] = frozenset()
+        """sensors waited for before their first observation (``expect``)"""
+        self._first_rx: float | None = None
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -126,35 +158,68 @@ class LiveFusion:
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_steps, new._first_t = self.contacts, self._released_steps, self._first_t
         new.backlog_dropped = self.backlog_dropped
+        new.sensor_newest, new.sensor_received = self.sensor_newest, self.sensor_received
+        new.expected, new._first_rx = self.expected, self._first_rx
         return new
 
     @property
     def buffered(self) -> int:
         return len(self._rows)
 
+    def expect(self, sensors: Iterable[str]) -> None:
+        """Sensors to wait for from the start: one not heard from yet counts as
+        seen at the first observation of any sensor (so the first release waits
+        for it up to the same bounds, then goes on without it)."""
+        self.expected = frozenset(sensors)
+
     def set_poses(self, poses: Mapping[str, Pose2D]) -> None:
         """New extrinsics apply to every buffered observation from the next update on."""
         self.poses = dict(poses)
 
-    def add(self, obs: LegObservation) -> None:
+    def add(self, obs: LegObservation, received: float | None = None) -> None:
+        """Buffer one observation; ``received``: its receive time on the caller's
+        steady clock (enables the ``sensor_silence`` rule)."""
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
+        self.sensor_newest[obs.sensor] = max(self.sensor_newest.get(obs.sensor, -np.inf), float(obs.t))
+        if received is not None:
+            self.sensor_received[obs.sensor] = float(received)
+            self._first_rx = float(received) if self._first_rx is None else self._first_rx
         self._rows.append((float(obs.t), c[0], c[1], p[0, 0], p[0, 1], p[1, 1], obs.side_confidence,
                            SIDE_CODES[obs.side], obs.sensor, SIDE_CODES[obs.guess or obs.side]))
         if len(self._rows) > self.cfg.max_buffer:
             self._rows = self._rows[-self.cfg.max_buffer:]
 
-    def add_many(self, obs: Iterable[LegObservation]) -> None:
+    def add_many(self, obs: Iterable[LegObservation], received: float | None = None) -> None:
         for o in obs:
-            self.add(o)
+            self.add(o, received)
+
+    def watermark(self, now: float | None = None) -> tuple[float, str]:
+        """(newest stamp of the slowest active sensor, that sensor or "" when none
+        lags the newest observation).  Active: newest stamp within ``sensor_wait``
+        of the newest of all, and, when ``now`` and receive times are known, heard
+        from within ``sensor_silence`` of ``now``."""
+        newest = self.newest
+        mark, slowest = newest, ""
+        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest)}
+        for s, n in {**self.sensor_newest, **unheard}.items():
+            rx = self.sensor_received.get(s, self._first_rx)
+            silent = now is not None and rx is not None and now - rx > self.cfg.sensor_silence
+            if n < mark and newest - n <= self.cfg.sensor_wait and not silent:
+                mark, slowest = n, s
+        return mark, slowest
 
     @property
     def newest(self) -> float:
         return max((r[0] for r in self._rows), default=-np.inf)
 
-    def update(self, final: bool = False) -> LiveUpdate | None:
+    def update(self, final: bool = False, now: float | None = None) -> LiveUpdate | None:
         """Smooth the current window and release what has settled (None: no
         data); ``final`` (end of the data) releases everything up to the newest.
+        ``now``: the receive clock (as given to ``add``) for the silence rule.
+
+        The release stops ``lag`` behind the slowest active sensor's newest
+        stamp (``watermark``), at most ``sensor_wait`` behind the newest.
 
         While a sensor that sends observations has no extrinsics, the release
         stops ``extrinsics_wait`` s behind the newest observation and every
@@ -167,7 +232,8 @@ class LiveFusion:
         cfg = self.cfg
         newest = self.newest
         waiting = sorted({r[8] for r in self._rows} - set(self.poses))
-        horizon = newest if final else newest - cfg.lag
+        mark, slowest = (newest, "") if final else self.watermark(now)
+        horizon = newest if final else mark - cfg.lag
         if waiting and not final:
             horizon = min(horizon, max(self.horizon, newest - cfg.extrinsics_wait))
         start = newest - cfg.window
@@ -181,7 +247,8 @@ class LiveFusion:
         self._rows = [r for r in self._rows if r[0] >= start]
         rows = [r for r in self._rows if r[8] in self.poses]
         out = LiveUpdate(self.horizon, newest, waiting_for_extrinsics=waiting,
-                         backlog=len(self._rows) - len(rows), backlog_dropped=self.backlog_dropped)
+                         backlog=len(self._rows) - len(rows), backlog_dropped=self.backlog_dropped,
+                         watermark=mark, slowest=slowest)
         if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
             rows = [r for r in rows if r[0] <= horizon + cfg.lag]
         if len(rows) < 4 or (not final and horizon <= max(self.horizon, min(r[0] for r in rows))):

@@ -33,7 +33,7 @@ def run_live(obs, cfg=WindowConfig()):
             for side, leg in u.legs.items():
                 legs[side].append((leg.t, leg.position))
                 if len(leg.t):
-                    latencies.append(u.newest - leg.t[-1])
+                    latencies.append((u.newest - leg.t[-1], u.watermark - leg.t[-1]))
             contacts += u.contacts
             steps += u.steps
     u = live.update(final=True)
@@ -68,8 +68,11 @@ def test_live_equals_batch_and_stitches_without_gaps():
     assert len(steps) == len(batch_steps)
     for a, b in zip(steps, batch_steps):
         assert a.step_length == pytest.approx(b.step_length, abs=1e-3, nan_ok=True)
-    # latency from the newest observation to the newest settled sample: lag (+ one path sample)
-    assert max(latencies) <= cfg.lag + 1.0 / cfg.path_rate_hz + 1e-9
+    # latency from the slowest sensor's newest observation to the newest settled sample: lag (+ one
+    # path sample); the sensors' scan phases put the slowest up to one scan period behind the newest
+    assert max(w for _, w in latencies) <= cfg.lag + 1.0 / cfg.path_rate_hz + 1e-9
+    period = 1.0 / min(m.rate_hz for m in SENSORS.values())
+    assert max(n for n, _ in latencies) <= cfg.lag + period + 1.0 / cfg.path_rate_hz + 1e-9
 
 
 def test_extrinsics_arrive_later_nothing_lost():

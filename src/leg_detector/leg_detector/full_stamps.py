@@ -6,6 +6,8 @@ trajectory at every scan.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -41,7 +43,7 @@ class FullStampTracker:
     def update(self, observed_time: float | None, scan_time: float) -> float:
         """tau for this scan: the observed time, else previous tau + T_s
         (the scan's own time when nothing came before)."""
-        if observed_time is not None and np.isfinite(observed_time):
+        if observed_time is not None and math.isfinite(observed_time):
             self._last = float(observed_time)
         elif self._last is None:
             self._last = float(scan_time)

@@ -291,12 +291,15 @@ class SideClassifier:
             return pair if best <= p.max_leg_separation else []
         near = [False] * len(c)
         score = [math.inf] * len(c)
+        hypot, alone, max_sep = math.hypot, len(alive) == 1, p.max_leg_separation
         for tr in alive:
             gate = self._gate(tr, t)
+            tx, ty = tr.xy
             for i, x in enumerate(c):
-                d = _dist(x, tr.xy)
-                near[i] = near[i] or d <= gate or (len(alive) == 1 and d <= p.max_leg_separation)
-                score[i] = min(score[i], d)
+                d = hypot(x[0] - tx, x[1] - ty)
+                near[i] = near[i] or d <= gate or (alone and d <= max_sep)
+                if d < score[i]:
+                    score[i] = d
         idx = [i for i in range(len(c)) if near[i]]
         return sorted(idx, key=lambda i: score[i])[:2]
 

@@ -328,10 +328,22 @@ class LegDetector:
         if backfill or not withheld:
             self._last_published = max([self._last_published, *(o.t for _, o in det.publications())])
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
+        seen = _most_confident(obs)
         for side in SIDES:
             if side not in self._stamps and period > 0:
                 self._stamps[side] = FullStampTracker(period)
             if side in self._stamps:
-                seen = det.side(side) if obs else None
-                det.full_stamps[side] = self._stamps[side].update(seen.t if seen else None, t_scan)
+                o = seen.get(side)
+                det.full_stamps[side] = self._stamps[side].update(o.t if o else None, t_scan)
         return det
+
+
+def _most_confident(obs: list[LegObservation]) -> dict[str, LegObservation]:
+    """ScanDetections.side of every side at once: per side the first observation
+    of the highest confidence."""
+    best: dict[str, LegObservation] = {}
+    for o in obs:
+        b = best.get(o.side)
+        if b is None or o.side_confidence > b.side_confidence:
+            best[o.side] = o
+    return best

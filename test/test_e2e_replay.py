@@ -202,14 +202,14 @@ def test_sim_time_replay_at_5x_meets_the_truth(fast):
     _check_steps_against_truth(fast.steps)
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN LIMIT (gait_fusion release rule): nothing is lost at 5x "
-                   "(test above), but the fusion smooths each window with what has arrived; under load a "
-                   "detector runs up to 17 scans (1.7 s of data at 5x) behind, more than the 0.6 s lag, so "
-                   "windows are settled without its newest legs: 5x vs gait_offline measured up to 7.2 ms "
-                   "contact time and 1.0 mm step length at load 18-20 (1x: 0.26 ms, 0.52 mm) against the "
-                   "2 x (2 ms, 1 mm) bound here. A per-sensor watermark (release up to the slowest active "
-                   "sensor) would make the live result rate-independent; docs/end_to_end.md")
 def test_sim_time_replay_at_5x_gives_the_same_steps(live, fast):
+    """Was a KNOWN LIMIT (non-strict xfail): the fusion settled each window lag
+    behind the newest leg of any sensor, and under load a detector runs up to 17
+    scans (1.7 s of data at 5x) behind, so windows were settled without its newest
+    legs (5x vs gait_offline up to 7.2 ms contact time, 1.0 mm step length at load
+    18-20).  The release now waits for the slowest active sensor
+    (gait_fusion.sliding_window: watermark, bounded by sensor_wait and
+    sensor_silence), so 5x settles on the data 1x settles on."""
     run, _ = live
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 

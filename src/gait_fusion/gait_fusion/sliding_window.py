@@ -11,12 +11,16 @@ provided every sensor's data up to T have arrived.  They need not have: a
 detector working off a backlog delivers its legs in batches, up to 1.7 s of
 data behind the others in a 5x replay.  So the release horizon is
 H = min(T, n_slow) - lag, n_slow the newest stamp of the slowest *active*
-sensor (the per-sensor watermark).  A sensor is active while its newest stamp
-is within ``sensor_wait`` s of data of T and (when the caller gives receive
-times) it delivered something within the last ``sensor_silence`` s of the
-receive clock; a dead, unplugged or occluded sensor therefore holds the
-release at most min(sensor_wait, rate x sensor_silence) s of data.  Bound:
-H >= T - lag - sensor_wait.
+sensor (the per-sensor watermark).  A sensor s is active while
+T - n_s <= min(sensor_wait, late_s + hop), late_s being how far behind T its
+newest observations arrived over the last ``window`` s of data (a detector's
+batch lag, learnt from the stream; a sensor on time that stops seeing the legs
+is waited for one hop only), and (when the caller gives receive times) it
+delivered something within the last ``sensor_silence`` s of the receive clock.
+A sensor expected but not heard from yet counts as seen at the first
+observation, ``sensor_wait`` late.  A dead, unplugged or occluded sensor
+therefore holds the release at most min(sensor_wait, rate x sensor_silence) s
+of data.  Bound: H >= T - lag - sensor_wait.
 Each update releases the samples in (previous horizon, H], so windows
 stitch edge to edge, each piece taken from the window in which it lies deepest
 inside, ``window - hop - lag`` seconds from the window's start.
@@ -36,6 +40,7 @@ lag + hop.  Both are reported per update.
 """
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
@@ -149,6 +154,8 @@ class LiveFusion:
         self.expected: frozenset[str] = frozenset()
         """sensors waited for before their first observation (``expect``)"""
         self._first_rx: float | None = None
+        self._late: dict[str, deque[tuple[float, float]]] = {}
+        """per sensor: (newest of all, how far behind it) when its own newest advanced"""
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -159,7 +166,7 @@ class LiveFusion:
         new.contacts, new._released_steps, new._first_t = self.contacts, self._released_steps, self._first_t
         new.backlog_dropped = self.backlog_dropped
         new.sensor_newest, new.sensor_received = self.sensor_newest, self.sensor_received
-        new.expected, new._first_rx = self.expected, self._first_rx
+        new.expected, new._first_rx, new._late = self.expected, self._first_rx, self._late
         return new
 
     @property
@@ -181,7 +188,7 @@ class LiveFusion:
         steady clock (enables the ``sensor_silence`` rule)."""
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
-        self.sensor_newest[obs.sensor] = max(self.sensor_newest.get(obs.sensor, -np.inf), float(obs.t))
+        self._note_lateness(obs.sensor, float(obs.t))
         if received is not None:
             self.sensor_received[obs.sensor] = float(received)
             self._first_rx = float(received) if self._first_rx is None else self._first_rx
@@ -194,18 +201,35 @@ class LiveFusion:
         for o in obs:
             self.add(o, received)
 
+    def _note_lateness(self, sensor: str, t: float) -> None:
+        """When a sensor's own newest stamp advances: how far behind the newest of
+        all it arrived (kept for ``window`` s of data)."""
+        if t <= self.sensor_newest.get(sensor, -np.inf):
+            return   # a backfilled (older) leg: not the stream's lag
+        top = max(self.sensor_newest.values(), default=t)
+        self.sensor_newest[sensor] = t
+        late = self._late.setdefault(sensor, deque())
+        late.append((max(top, t), max(0.0, top - t)))
+        while late[0][0] < late[-1][0] - self.cfg.window:
+            late.popleft()
+
+    def lateness(self, sensor: str) -> float:
+        """How far behind the newest of all the sensor's stream arrived lately (s of
+        data): ``sensor_wait`` for an expected sensor not heard from yet."""
+        late = self._late.get(sensor)
+        return max(d for _, d in late) if late else self.cfg.sensor_wait
+
     def watermark(self, now: float | None = None) -> tuple[float, str]:
         """(newest stamp of the slowest active sensor, that sensor or "" when none
-        lags the newest observation).  Active: newest stamp within ``sensor_wait``
-        of the newest of all, and, when ``now`` and receive times are known, heard
-        from within ``sensor_silence`` of ``now``."""
+        lags the newest observation); active: see the module docstring."""
         newest = self.newest
         mark, slowest = newest, ""
         unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest)}
         for s, n in {**self.sensor_newest, **unheard}.items():
             rx = self.sensor_received.get(s, self._first_rx)
             silent = now is not None and rx is not None and now - rx > self.cfg.sensor_silence
-            if n < mark and newest - n <= self.cfg.sensor_wait and not silent:
+            wait = min(self.cfg.sensor_wait, self.lateness(s) + self.cfg.hop)
+            if n < mark and newest - n <= wait and not silent:
                 mark, slowest = n, s
         return mark, slowest
 

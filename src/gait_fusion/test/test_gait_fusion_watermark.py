@@ -119,7 +119,8 @@ def test_release_behind_the_newest_loses_the_lagging_sensor():
 @pytest.mark.parametrize("rate", [1.0, 5.0, 0.2])
 def test_dead_sensor_holds_the_release_a_bounded_time(rate):
     """lidar3 is unplugged at 4 s and never comes back: the release waits for it at
-    most min(sensor_wait, rate x sensor_silence) s of data, then goes on lag behind
+    most min(sensor_wait, rate x sensor_silence) s of data (one hop past its learnt
+    lateness here: it was on time), then goes on lag behind
     the newest observation; nothing is released twice and the result past the wait
     is the batch's over the same data."""
     cfg = WindowConfig()

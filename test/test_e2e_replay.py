@@ -96,10 +96,16 @@ def _same_steps(a: list[dict], b: list[dict], dt: float, dl: float) -> None:
     pairs = pair_steps(a, b, MATCH_DT)
     assert len(pairs) == len(a) == len(b), (len(pairs), len(a), len(b))
     first = min(s["t"] for s in a + b) if a and b else None
+    times = sorted(s["t"] for s in a + b)
+    second = next((t for t in times if first is not None and t - first > MATCH_DT), None)
     for x, y in pairs:
         assert abs(x["t"] - y["t"]) <= (INITIATION_DT if first in (x["t"], y["t"]) else dt), (x, y)
         if finite(x["step_length"]) and finite(y["step_length"]):
-            assert abs(x["step_length"] - y["step_length"]) <= dl, (x, y)
+            # the first step length runs from the initiation contact, whose position comes
+            # from the detector's backfill (legs up to backfill_window old, which the
+            # release's watermark does not wait for): held to the step goal, not the edge bound
+            after_initiation = any(abs(t - second) < 1e-9 for t in (x["t"], y["t"])) if second else False
+            assert abs(x["step_length"] - y["step_length"]) <= (STEP_GOAL if after_initiation else dl), (x, y)
     # a step length is undefined in one run only right after a dropped initiation contact
     assert sum(finite(x["step_length"]) != finite(y["step_length"]) for x, y in pairs) <= 1
 

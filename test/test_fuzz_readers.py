@@ -1,6 +1,6 @@
 """Short CI runs of the fuzzers (tools/fuzz_run.py, atheris/libFuzzer, each in its
 own process so the address-space cap never touches pytest), the harness checked
-against known answers, and the defects the fuzzers found (xfail, strict)."""
+against known answers, and the defects the fuzzers found (fixed; each kept as a regression test)."""
 from __future__ import annotations
 
 import struct

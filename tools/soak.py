@@ -263,7 +263,9 @@ class ScanCounter:
         own = ScanCounts()
         for t in seen:
             own.scan(t * 1e-9, SCAN_PERIOD)
-        lo, hi, eps = seen[0] + margin_s * 1e9, seen[-1] - margin_s * 1e9, 1e6  # eps: float-second stamps
+        # the start gets twice the margin: a publisher and a subscription can take up to ~3 s to
+        # match on a loaded machine (2.5 s seen on a fresh clone)
+        lo, hi, eps = seen[0] + 2 * margin_s * 1e9, seen[-1] - margin_s * 1e9, 1e6  # eps: float-second stamps
         outside = sum(1 for t in seen if lo <= t <= hi and (t < first - eps or t > last + eps))
         missing, backlog = int(c.get("scans_missing", 0)), int(c.get("scans_dropped", 0))
         return {"published": len(seen), "processed": int(c.get("scans_detected", 0)),

@@ -1,48 +1,32 @@
 """Sliding-window live fusion against the batch result over the same data."""
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from gait_fusion.combination import LEFT, RIGHT, combine
 from gait_fusion.gait_pipeline import FusionConfig, fuse, gait_from_trajectories
 from gait_fusion.sliding_window import LiveFusion, WindowConfig
-from gait_fusion.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
-from leg_detector.observation import LegObservation
 
-WALK = AnalyticWalk(duration=10.0)
-SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in triangle_sensors().items()}
-
-
-def observations(seed: int = 3) -> list[LegObservation]:
-    per = observe(WALK, SENSORS, np.random.default_rng(seed))
-    obs = [LegObservation(n, "left" if s == LEFT else "right", 1.0, float(t), c, p, 8, "gls")
-           for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)]
-    return sorted(obs, key=lambda o: o.t)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from live_support import SENSORS, WALK, LiveOutput, observations  # noqa: E402
 
 
 def run_live(obs, cfg=WindowConfig()):
     live = LiveFusion(cfg)
     live.set_poses({n: m.pose for n, m in SENSORS.items()})
-    legs = {"left": [], "right": []}
-    contacts, steps, latencies = [], [], []
+    out, latencies = LiveOutput(), []
     next_update = cfg.hop
     for o in obs:
         live.add(o)
         if o.t >= next_update:
             next_update += cfg.hop
             u = live.update()
-            for side, leg in u.legs.items():
-                legs[side].append((leg.t, leg.position))
-                if len(leg.t):
-                    latencies.append((u.newest - leg.t[-1], u.watermark - leg.t[-1]))
-            contacts += u.contacts
-            steps += u.steps
-    u = live.update(final=True)
-    for side, leg in u.legs.items():
-        legs[side].append((leg.t, leg.position))
-    contacts += u.contacts
-    steps += u.steps + live.flush()
-    joined = {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v])) for s, v in legs.items()}
-    return joined, contacts, steps, latencies
+            out.take(u)
+            latencies += [(u.newest - leg.t[-1], u.watermark - leg.t[-1]) for leg in u.legs.values() if len(leg.t)]
+    out.finish(live)
+    return out.joined(), out.contacts, out.steps, latencies
 
 
 def test_live_equals_batch_and_stitches_without_gaps():

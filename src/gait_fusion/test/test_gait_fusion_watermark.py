@@ -11,6 +11,8 @@ within 1 mm.
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,20 +20,13 @@ import pytest
 from gait_fusion.combination import combine
 from gait_fusion.gait_pipeline import FusionConfig, fuse, gait_from_trajectories
 from gait_fusion.sliding_window import LiveFusion, WindowConfig
-from gait_fusion.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
 from leg_detector.observation import LegObservation
 
-WALK = AnalyticWalk(duration=10.0)
-SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in triangle_sensors().items()}
-POSES = {n: m.pose for n, m in SENSORS.items()}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from live_support import POSES, SENSORS, WALK, LiveOutput, observations  # noqa: E402
+
 BATCH = 1.7
 TRAJ_BOUND, CONTACT_BOUND, STEP_BOUND = 5e-4, 2e-3, 1e-3
-
-
-def observations(seed: int) -> list[LegObservation]:
-    per = observe(WALK, SENSORS, np.random.default_rng(seed))
-    return [LegObservation(n, "left" if s == 0 else "right", 1.0, float(t), c, p, 8, "gls")
-            for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)]
 
 
 def arrival(o: LegObservation, slow: str = "lidar2", batch: float = BATCH) -> float:
@@ -47,7 +42,7 @@ def run_live(stream: list[tuple[float, LegObservation]], cfg: WindowConfig, rate
     live = LiveFusion(cfg)
     live.set_poses(POSES)
     live.expect(SENSORS)
-    legs, contacts, steps, updates = {"left": [], "right": []}, [], [], []
+    out, updates = LiveOutput(), []
     last = -math.inf
     for rx, o in stream:
         live.add(o, received=None if rate is None else rx / rate)
@@ -59,17 +54,9 @@ def run_live(stream: list[tuple[float, LegObservation]], cfg: WindowConfig, rate
             if u is None:
                 continue
             updates.append(u)
-            for side, leg in u.legs.items():
-                legs[side].append((leg.t, leg.position))
-            contacts += u.contacts
-            steps += u.steps
-    u = live.update(final=True)
-    for side, leg in u.legs.items():
-        legs[side].append((leg.t, leg.position))
-    contacts += u.contacts
-    steps += u.steps + live.flush()
-    joined = {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v])) for s, v in legs.items()}
-    return joined, contacts, steps, updates
+            out.take(u)
+    out.finish(live)
+    return out.joined(), out.contacts, out.steps, updates
 
 
 def deviation(obs, live_result, until: float = math.inf) -> tuple[float, float, float]:

@@ -1,0 +1,48 @@
+"""Shared by the sliding-window tests: the synthetic triangle walk they feed and
+the accumulation of a LiveFusion's updates into trajectories, contacts and steps."""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from gait_fusion.combination import LEFT
+from gait_fusion.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
+from leg_detector.observation import LegObservation
+
+WALK = AnalyticWalk(duration=10.0)
+SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in triangle_sensors().items()}
+POSES = {n: m.pose for n, m in SENSORS.items()}
+
+
+def observations(seed: int = 3) -> list[LegObservation]:
+    """Every sensor's noisy leg observations of WALK, in time order."""
+    per = observe(WALK, SENSORS, np.random.default_rng(seed))
+    obs = [LegObservation(n, "left" if s == LEFT else "right", 1.0, float(t), c, p, 8, "gls")
+           for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)]
+    return sorted(obs, key=lambda o: o.t)
+
+
+class LiveOutput:
+    """What a LiveFusion released, update by update."""
+
+    def __init__(self) -> None:
+        self.legs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"left": [], "right": []}
+        self.contacts: list[Any] = []
+        self.steps: list[Any] = []
+
+    def take(self, u: Any) -> None:
+        for side, leg in u.legs.items():
+            self.legs[side].append((leg.t, leg.position))
+        self.contacts += u.contacts
+        self.steps += u.steps
+
+    def finish(self, live: Any) -> None:
+        """The final update at the end of data, then the walk's last steps."""
+        self.take(live.update(final=True))
+        self.steps += live.flush()
+
+    def joined(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per side: all released sample times and positions, concatenated."""
+        return {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v]))
+                for s, v in self.legs.items()}

@@ -55,9 +55,9 @@ import yaml
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
 FLUSH_MARGIN = 2.0
+"""s beyond the fusion's idle_flush for its final update to be published and delivered"""
 RECORD_DISCOVERY = 0.05
 """s between the recorder's graph polls: it joins a new topic within this"""
-"""s beyond the fusion's idle_flush for its final update to be published and delivered"""
 
 
 @dataclass

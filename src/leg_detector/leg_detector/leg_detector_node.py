@@ -161,7 +161,7 @@ class LegDetectorNode(Node):
         restart = self._clock_step(scan.stamp, period)
         with self._wake:
             if restart:
-                self.counts.last_stamp = float("nan")   # the missing-scan count restarts on the new clock
+                self.counts.restart()
             self.counts.scan(scan.stamp, period)
             if len(self._backlog) >= MAX_BACKLOG:
                 self._backlog.popleft()

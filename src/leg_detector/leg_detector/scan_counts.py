@@ -29,6 +29,10 @@ class ScanCounts:
     first_stamp: float = math.nan
     last_stamp: float = math.nan
 
+    def restart(self) -> None:
+        """A clock step: the next stamp starts a new sequence (no gap counted across it)."""
+        self.last_stamp = math.nan
+
     def scan(self, stamp: float, period: float) -> None:
         """One received scan with its first-sample stamp and rotation period (s)."""
         self.received += 1

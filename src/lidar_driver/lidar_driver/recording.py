@@ -36,6 +36,7 @@ from rosbags.typesys.store import Typestore
 
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr, scan_from_ros1
+from lidar_driver.scan_cdr_batch import scans_from_cdr
 from lidar_driver.scan_msg import scan_from_msg
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
@@ -323,11 +324,37 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
     (:class:`RecordingDamaged`, after every message before it)."""
     rec = Recording(path)
     per_topic: dict[str, int] = {}
-    for msg in rec.messages(topics):
-        if msg.msgtype != LASER_SCAN:
-            continue
-        index = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
-        got = decode_or_skip(rec, msg, index)
+    block: list[tuple[RawMessage, int]] = []
+    try:
+        for msg in rec.messages(topics):
+            if msg.msgtype != LASER_SCAN:
+                continue
+            index = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
+            block.append((msg, index))
+            if len(block) >= DECODE_BLOCK:
+                yield from _decode_block(rec, block, skipped)
+                block = []
+    except Exception:   # storage damage: every scan before it first
+        yield from _decode_block(rec, block, skipped)
+        raise
+    yield from _decode_block(rec, block, skipped)
+
+
+DECODE_BLOCK = 256
+"""LaserScans decoded together (lidar_driver.scan_cdr_batch)."""
+
+
+def _decode_block(rec: Recording, block: list[tuple[RawMessage, int]],
+                  skipped: list[SkippedMessage] | None) -> Iterator[tuple[str, Scan]]:
+    """(topic, Scan) of a block of LaserScan messages in order: the CDR ones
+    laid out alike decoded at once, every other one by :func:`decode_or_skip`."""
+    cdr = [k for k, (msg, _) in enumerate(block) if msg.channel.encoding == "cdr"]
+    fast: list[Scan | None] = [None] * len(block)
+    for k, scan in zip(cdr, scans_from_cdr([block[k][0].data for k in cdr])):
+        fast[k] = scan
+    for (msg, index), got in zip(block, fast):
+        if got is None:
+            got = decode_or_skip(rec, msg, index)
         if isinstance(got, SkippedMessage):
             _log.warning("recording %s: %s", rec.path, got)
             if skipped is not None:

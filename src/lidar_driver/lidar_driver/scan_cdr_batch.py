@@ -1,0 +1,93 @@
+"""Many ROS 2 CDR sensor_msgs/LaserScan payloads into Scans at once.
+
+:func:`lidar_driver.scan_cdr.scan_from_cdr` parses one message; a recording
+holds thousands laid out alike (same frame_id length, same sample counts, so
+the same byte offsets).  Those are stacked into one (S, L) byte matrix and
+every field is read for all of them with one numpy call per field; the values
+are those of ``scan_from_cdr`` bit for bit (the same float32 bytes widened the
+same way, the stamp by the same two float operations).
+
+A payload that is not laid out like the block's first one (or the first one
+itself when ``scan_from_cdr`` would reject it) gets ``None``: the caller
+decodes it alone, so its errors and fallbacks are exactly the single path's.
+"""
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+
+from lidar_driver.scan import Scan
+
+_ENCAPSULATION = {b"\x00\x00": ">", b"\x00\x01": "<"}
+"""CDR encapsulation identifier (big / little endian) -> byte order."""
+
+
+def _layout(data: bytes) -> tuple[str, int, int, int, int] | None:
+    """(byte order, end of frame_id, offset of the seven floats, n ranges, m
+    intensities) of one payload, None where ``scan_from_cdr`` would not accept it."""
+    order = _ENCAPSULATION.get(data[:2])
+    if order is None or len(data) < 16:
+        return None
+    (length,) = struct.unpack_from(order + "I", data, 12)
+    end = 16 + length
+    if length < 1 or end > len(data) or data[end - 1] != 0:
+        return None
+    at = ((end - 4 + 3) & ~3) + 4
+    if at + 32 > len(data):
+        return None
+    (n,) = struct.unpack_from(order + "I", data, at + 28)
+    tail = at + 32 + 4 * n
+    if tail + 4 > len(data):
+        return None
+    (m,) = struct.unpack_from(order + "I", data, tail)
+    last = tail + 4 + 4 * m
+    if last > len(data) or last + 3 < len(data):
+        return None
+    return order, end, at, n, m
+
+
+def _column(rows: np.ndarray, at: int, count: int, dtype: str) -> np.ndarray:
+    """(S, count) values of ``dtype`` (4 bytes each) starting at byte ``at`` of every row."""
+    return np.ascontiguousarray(rows[:, at:at + 4 * count]).view(dtype)
+
+
+def scans_from_cdr(payloads: Sequence[bytes]) -> list[Scan | None]:
+    """``scan_from_cdr`` of every payload, batched; None for a payload that is
+    laid out differently from the first (decode it alone)."""
+    out: list[Scan | None] = [None] * len(payloads)
+    if not payloads:
+        return out
+    first = payloads[0]
+    layout = _layout(first)
+    if layout is None:
+        return out
+    order, end, at, n, m = layout
+    size = len(first)
+    same = [k for k, d in enumerate(payloads) if len(d) == size]
+    rows = np.frombuffer(b"".join([payloads[k] for k in same]), dtype=np.uint8).reshape(len(same), size)
+    fixed = np.r_[0:2, 12:16, at + 28:at + 32, at + 32 + 4 * n:at + 36 + 4 * n]   # same identifier and counts
+    alike = np.all(rows[:, fixed] == rows[0, fixed], axis=1) & (rows[:, end - 1] == 0)
+    if not alike.all():
+        same = [k for k, ok in zip(same, alike.tolist()) if ok]
+        rows = rows[alike]
+    f4 = order + "f4"
+    sec = _column(rows, 4, 1, order + "i4")[:, 0].astype(np.float64)
+    nanosec = _column(rows, 8, 1, order + "u4")[:, 0].astype(np.float64)
+    stamps = (sec + nanosec * 1e-9).tolist()                    # lidar_driver.scan.stamp_to_seconds
+    heads = _column(rows, at, 7, f4).tolist()
+    ranges = _column(rows, at + 32, n, f4).astype(np.float64)
+    intensities = _column(rows, at + 36 + 4 * n, m, f4).astype(np.float32)
+    names: dict[bytes, str] = {}
+    for row, k in enumerate(same):
+        raw = bytes(payloads[k][16:end - 1])
+        frame_id = names.get(raw)
+        if frame_id is None:
+            try:
+                frame_id = names[raw] = raw.decode()
+            except UnicodeDecodeError:       # decoded alone, it fails there the same way
+                continue
+        h = heads[row]
+        out[k] = Scan(frame_id, stamps[row], h[0], h[2], h[3], h[4], h[5], h[6], ranges[row], intensities[row])
+    return out

@@ -1,0 +1,105 @@
+"""Batched LaserScan decoding (lidar_driver.scan_cdr_batch, used by
+read_scans) against the single-message path (scan_cdr.scan_from_cdr, itself
+checked bit for bit against rosbags in test_lidar_driver_scan_cdr.py): every
+field bit-identical, of the same type; a payload laid out unlike the block's
+first one, or damaged, is left to the single path (None)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lidar_driver.recording import LASER_SCAN, DECODE_BLOCK, Recording, read_scans, scan_to_rosbags
+from lidar_driver.scan import Scan
+from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr
+from lidar_driver.scan_cdr_batch import scans_from_cdr
+
+ROOT = Path(__file__).resolve().parents[3]
+SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
+FIELDS = ("stamp", "angle_min", "angle_increment", "time_increment", "scan_time", "range_min", "range_max")
+
+
+def assert_identical(a: Scan, b: Scan) -> None:
+    assert a.frame_id == b.frame_id
+    for name in FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert type(x) is type(y) and np.float64(x).tobytes() == np.float64(y).tobytes(), name
+    for name in ("ranges", "intensities"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+
+
+def _cdr(scan: Scan, little_endian: bool = True) -> bytes:
+    from rosbags.typesys import Stores, get_typestore
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    return bytes(ts.serialize_cdr(scan_to_rosbags(scan, ts), LASER_SCAN, little_endian=little_endian))
+
+
+def _single(data: bytes) -> Scan | None:
+    try:
+        return scan_from_cdr(data)
+    except (ScanBytesError, UnicodeDecodeError):
+        return None
+
+
+def test_shipped_recording_batched_equals_single_message_path() -> None:
+    if not SHIPPED.exists():
+        pytest.skip(f"{SHIPPED} not present")
+    payloads = [m.data for m in Recording(SHIPPED).messages() if m.msgtype == LASER_SCAN]
+    assert len(payloads) > DECODE_BLOCK          # read_scans decodes more than one block
+    batched = scans_from_cdr(payloads)
+    assert all(s is not None for s in batched)   # one layout: nothing left to the single path
+    for got, data in zip(batched, payloads):
+        assert_identical(got, scan_from_cdr(data))
+    via_reader = [s for _, s in read_scans(SHIPPED)]
+    assert len(via_reader) == len(payloads)
+    for got, data in zip(via_reader, payloads):
+        assert_identical(got, scan_from_cdr(data))
+
+
+def _mixed_block() -> list[bytes]:
+    rng = np.random.default_rng(3)
+
+    def scan(frame: str, n: int, k: int) -> Scan:
+        return Scan(frame, 1000.0 + 0.1 * k + 1e-9 * k, -0.7, -np.deg2rad(0.5), 1.3e-4, 0.1, 0.15, 12.0,
+                    rng.uniform(0.2, 11.0, n), rng.uniform(0, 50, n).astype(np.float32))
+    good = [_cdr(scan("lidar1", 360, k)) for k in range(6)]
+    count_at = good[0].index((360).to_bytes(4, "little"), 40)
+    block = list(good[:2])
+    block.append(_cdr(scan("lidar2", 360, 2)))                       # same layout, other frame
+    block.append(_cdr(scan("abc", 360, 3)))                          # other frame_id length
+    block.append(_cdr(scan("lidar1", 300, 4)))                       # other sample count
+    block.append(_cdr(scan("lidar1", 360, 5), little_endian=False))  # other byte order, same length
+    block.append(good[2][:count_at] + (0x7FFFFFF0).to_bytes(4, "little") + good[2][count_at + 4:])
+    block.append(good[3][:16] + b"\xff\xfe" + good[3][18:])          # frame_id not UTF-8
+    block.append(good[4][:60])                                       # cut
+    block.append(good[5][:-5] + b"\x07" * 5)                         # same length, tail changed
+    block.append(good[5] + b"\0" * 8)                                # bytes after the end
+    return block
+
+
+def test_mixed_block_batched_or_left_to_the_single_path() -> None:
+    block = _mixed_block()
+    batched = scans_from_cdr(block)
+    for k, (got, data) in enumerate(zip(batched, block)):
+        want = _single(data)
+        if got is not None:
+            assert want is not None, k
+            assert_identical(got, want)
+    decoded = [k for k, s in enumerate(batched) if s is not None]
+    assert decoded[:3] == [0, 1, 2] and 3 not in decoded and 4 not in decoded and 6 not in decoded
+
+
+@pytest.mark.parametrize("first", [0, 6, 7, 8])
+def test_any_first_payload(first: int) -> None:
+    """The block's layout comes from its first payload; a first one whose
+    layout is damaged (a count running past the end, cut) leaves the whole block
+    to the single path; one with a bad frame_id only itself."""
+    block = _mixed_block()
+    block = [block[first]] + block[:first] + block[first + 1:]
+    for got, data in zip(scans_from_cdr(block), block):
+        if got is not None:
+            assert_identical(got, _single(data))
+    if first in (6, 8):
+        assert all(s is None for s in scans_from_cdr(block))

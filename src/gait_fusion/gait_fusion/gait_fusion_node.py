@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -41,7 +42,7 @@ from rclpy.parameter import Parameter
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gait_fusion.association import AssociationConfig
-from gait_fusion.gait_parameters import FIELDS, StepParameters, summarise
+from gait_fusion.gait_parameters import FIELDS, StepParameters, WalkTally
 from gait_fusion.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother, check_alphas
 from gait_fusion.steps import Contact, StepConfig
@@ -54,6 +55,8 @@ from lidar_driver.scan import seconds_to_stamp
 
 SIDES = ("left", "right")
 COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1)}
+MARKED_CONTACTS = 200
+"""the latest contacts drawn as markers"""
 
 
 def _stamp(msg_header: Any, t: float) -> None:
@@ -121,9 +124,11 @@ class GaitFusionNode(Node):
                 self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
                                          lambda m, side=side: self._on_leg(m, side), 100)
         self.paths: dict[str, list[PoseStamped]] = {s: [] for s in SIDES}
-        self.released_steps: list[StepParameters] = []
-        self.contacts: list[Contact] = []
-        self.last_update_t = -math.inf
+        self.walk = WalkTally()
+        """the released steps' summary so far (constant memory)"""
+        self.contacts: deque[Contact] = deque(maxlen=MARKED_CONTACTS)
+        """the latest released contacts (markers)"""
+        self.contacts_released = 0
         self.last_rx = time.monotonic()
         self.flushed = True
         self.rejected = 0
@@ -210,7 +215,6 @@ class GaitFusionNode(Node):
             self.flushed = True
         self.live = self._build_live()
         self.live.set_poses(self._poses())
-        self.last_update_t = -math.inf
 
     def _add(self, obs: Any) -> None:
         self.last_rx = time.monotonic()
@@ -218,10 +222,7 @@ class GaitFusionNode(Node):
         self.received += 1
         self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
         self.flushed = False
-        if not np.isfinite(self.last_update_t):
-            self.last_update_t = obs.t
-        if self.live.newest - self.last_update_t >= self.live.cfg.hop:
-            self.last_update_t = self.live.newest
+        if self.live.due(self.last_rx):
             self._update(final=False)
 
     def _on_idle_check(self) -> None:
@@ -229,7 +230,7 @@ class GaitFusionNode(Node):
             self._update(final=True)
             self.flushed = True
             self.get_logger().info(f"end of data: final update after {self.received} observations "
-                                   f"({self._received_note()}), {len(self.released_steps)} steps")
+                                   f"({self._received_note()}), {self.walk.n} steps")
 
     def _received_note(self) -> str:
         return ", ".join(f"{s} {n}" for s, n in sorted(self.received_by.items()))
@@ -287,19 +288,20 @@ class GaitFusionNode(Node):
             msg.point.x, msg.point.y = c.x, c.y
             self.pub_step[c.side].publish(msg)
             self.contacts.append(c)
+            self.contacts_released += 1
 
     def _publish_steps(self, steps: list[StepParameters]) -> None:
         if not steps:
             return
-        self.released_steps += steps
         arr = DiagnosticArray()
         _stamp(arr.header, steps[-1].t)
         for s in steps:
+            self.walk.add(s)
             values = [KeyValue(key=k, value=str(getattr(s, k))) for k in FIELDS]
             arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/step/{s.side}",
-                                               message=f"step {len(self.released_steps)}", hardware_id=self.ref,
+                                               message=f"step {self.walk.n}", hardware_id=self.ref,
                                                values=values))
-        walk = summarise(self.released_steps)
+        walk = self.walk.summary()
         arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/walk", message="so far",
                                            hardware_id=self.ref,
                                            values=[KeyValue(key=k, value=str(v)) for k, v in walk.as_dict().items()]))
@@ -319,7 +321,7 @@ class GaitFusionNode(Node):
             m.color.a = 1.0
             m.points = [ps.pose.position for ps in self.paths[side][::2]]
             out.markers.append(m)
-        for j, c in enumerate(self.contacts[-200:]):
+        for j, c in enumerate(self.contacts):
             m = Marker(type=Marker.CUBE, action=Marker.ADD, id=j, ns="gait/contacts")  # a cube on its edge: a diamond
             m.header.frame_id = self.ref
             _stamp(m.header, c.t)
@@ -349,7 +351,7 @@ class GaitFusionNode(Node):
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
-                  "steps": len(self.released_steps),
+                  "steps": self.walk.n,
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
                   "backlog_dropped": u.backlog_dropped, **self.timeline.counters()}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK

@@ -21,6 +21,9 @@ the progression of each step), speed = distance / ambulation time.
 """
 from __future__ import annotations
 
+import bisect
+import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
@@ -73,31 +76,32 @@ def _progression(c: np.ndarray, contra: list[np.ndarray], own_prev: np.ndarray |
 
 
 def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
-    """Parameters of every contact (both feet), in time order."""
+    """Parameters of every contact (both feet), in time order; O(n log n)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     by_side: dict[str, list[Contact]] = {}
     for k in ordered:
         by_side.setdefault(k.side, []).append(k)
+    xy = {side: [np.array([m.x, m.y]) for m in cs] for side, cs in by_side.items()}
+    times = {side: [m.t for m in cs] for side, cs in by_side.items()}
+    seen = dict.fromkeys(by_side, 0)
     out = []
     for k in ordered:
-        c = np.array([k.x, k.y])
+        i_own = seen[k.side]
+        seen[k.side] += 1
         own = by_side[k.side]
-        i_own = own.index(k)
-        prev = own[i_own - 1] if i_own > 0 else None
-        other = [s for s in by_side if s != k.side]
-        contra = by_side[other[0]] if other else []
-        contra_xy = [np.array([m.x, m.y]) for m in contra]
-        before = [i for i, m in enumerate(contra) if m.t < k.t]
-        prev_xy = np.array([prev.x, prev.y]) if prev is not None else None
+        other = next((s for s in by_side if s != k.side), None)
+        contra = by_side[other] if other else []
+        c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 else None
+        prev_xy = xy[k.side][i_own - 1] if prev is not None else None
         stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None and not (
             k.interpolated or prev.interpolated) else NAN
         stride_time = k.t - prev.t if prev is not None else NAN
         step_length = step_time = step_width = NAN
-        if before and (prev is None or contra[before[-1]].t > prev.t):  # feet alternate: a real step
-            j = before[-1]
-            d, a = _progression(c, contra_xy, prev_xy, j)
+        j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
+        if j >= 0 and (prev is None or contra[j].t > prev.t):  # feet alternate: a real step
+            d, a = _progression(c, xy[other], prev_xy, j)
             if d is not None and not (k.interpolated or contra[j].interpolated):
-                step_length = float((c - contra_xy[j]) @ d)
+                step_length = float((c - xy[other][j]) @ d)
                 if a is not None:
                     r = c - a
                     step_width = float(abs(r[0] * d[1] - r[1] * d[0]))
@@ -124,45 +128,104 @@ class WalkSummary:
         return asdict(self)
 
 
-def _nanmean(v: list[float]) -> float:
-    a = np.asarray(v, dtype=float)
-    a = a[np.isfinite(a)]
-    return float(a.mean()) if len(a) else NAN
+MEANS = ("step_length", "stride_length", "step_time", "step_width")
 
 
-def walking_distance(steps: Sequence[StepParameters]) -> float:
-    """First to last contact: the sum of the projected advances of every step
-    (equals the straight first-to-last distance along a straight walk, and does
-    not need the feet to alternate)."""
-    ordered = sorted(steps, key=lambda s: s.t)
-    if len(ordered) < 2:
-        return NAN
-    xy = np.array([[s.x, s.y] for s in ordered])
-    seg = np.diff(xy, axis=0)
-    # local progression direction: the chord over two steps (one stride) around each step
-    lead = np.vstack([xy[2:] - xy[:-2], (xy[-1] - xy[max(0, len(xy) - 3)])[None]])
-    norm = np.linalg.norm(lead, axis=1, keepdims=True)
-    d = np.where(norm > 1e-9, lead / np.where(norm > 1e-9, norm, 1.0), 0.0)
-    return float(np.sum(np.einsum("ij,ij->i", seg, d)))
+class ProgressedDistance:
+    """First to last contact, contacts added in time order: the sum of each
+    step's advance along the local progression, the chord over two steps (one
+    stride) around it (equals the straight first-to-last distance along a
+    straight walk, and does not need the feet to alternate); ``along_path``:
+    the polyline through the contacts instead (one foot's strides)."""
+
+    def __init__(self, along_path: bool = False) -> None:
+        self.along_path = along_path
+        self.n = 0
+        self._xy: deque[np.ndarray] = deque(maxlen=3)
+        self._settled = 0.0
+        """distance of the steps whose progression chord is final"""
+
+    def add(self, x: float, y: float) -> None:
+        xy = np.array([x, y])
+        if self.along_path:
+            self._settled += float(np.hypot(*(xy - self._xy[-1]))) if self._xy else 0.0
+        elif len(self._xy) >= 2:  # the step before this one now has its chord over two steps
+            self._settled += _advance(self._xy[-2], self._xy[-1], xy)
+        self._xy.append(xy)
+        self.n += 1
+
+    @property
+    def value(self) -> float:
+        if self.n < 2:
+            return NAN
+        if self.along_path:
+            return self._settled
+        a = self._xy[0] if len(self._xy) == 3 else self._xy[-2]
+        return self._settled + _advance(self._xy[-2], self._xy[-1], self._xy[-1], a)
+
+
+def _advance(a: np.ndarray, b: np.ndarray, lead_to: np.ndarray, lead_from: np.ndarray | None = None) -> float:
+    """The step a -> b projected on the progression chord lead_from -> lead_to
+    (lead_from defaults to a); 0 for a degenerate chord."""
+    d = _unit(lead_to - (a if lead_from is None else lead_from))
+    return float((b - a) @ d) if d is not None else 0.0
+
+
+class WalkTally:
+    """The walk summary (``summarise``) of steps added in time order, in constant
+    memory and time per step: a live session's "so far" summary does not grow
+    with its length.  One side (``side``): cadence = 2 x that side's strides/min,
+    distance along its own contacts; both feet: ``ProgressedDistance``."""
+
+    def __init__(self, side: str | None = None) -> None:
+        self.side = side
+        self.n = 0
+        self.first_t = self.last_t = NAN
+        self._sum = dict.fromkeys(MEANS, 0.0)
+        self._count = dict.fromkeys(MEANS, 0)
+        self._distance = ProgressedDistance(along_path=side is not None)
+
+    def add(self, step: StepParameters) -> None:
+        if self.side is not None and step.side != self.side:
+            return
+        if self.n and step.t < self.last_t:
+            raise ValueError(f"steps must come in time order: {step.t} after {self.last_t}")
+        self.n += 1
+        self.first_t = step.t if self.n == 1 else self.first_t
+        self.last_t = step.t
+        for k in MEANS:
+            v = getattr(step, k)
+            if math.isfinite(v):
+                self._sum[k] += v
+                self._count[k] += 1
+        self._distance.add(step.x, step.y)
+
+    def summary(self) -> WalkSummary:
+        n = self.n
+        if n == 0:
+            return WalkSummary(0, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
+        span = self.last_t - self.first_t if n > 1 else NAN
+        per_step = 1 if self.side is None else 2
+        cadence = 60.0 * per_step * (n - 1) / span if n > 1 and span > 0 else NAN
+        dist = self._distance.value
+        speed = dist / span if n > 1 and span > 0 else NAN
+        mean = {k: self._sum[k] / self._count[k] if self._count[k] else NAN for k in MEANS}
+        return WalkSummary(n, span, cadence, dist, speed, mean["step_length"], mean["stride_length"],
+                           mean["step_time"], mean["step_width"])
+
+
+def walking_distance(contacts: Sequence) -> float:
+    """``ProgressedDistance`` over contacts or steps (anything with t, x, y)."""
+    d = ProgressedDistance()
+    for c in sorted(contacts, key=lambda c: c.t):
+        d.add(c.x, c.y)
+    return d.value
 
 
 def summarise(steps: Sequence[StepParameters], side: str | None = None) -> WalkSummary:
     """Summary over both feet, or over one side (``side``; cadence counted as
     steps/min of both feet = 2 x that side's strides/min)."""
-    chosen = [s for s in steps if side is None or s.side == side]
-    n = len(chosen)
-    if n == 0:
-        return WalkSummary(0, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
-    t = np.array([s.t for s in chosen])
-    span = float(t.max() - t.min()) if n > 1 else NAN
-    per_step = 1 if side is None else 2
-    cadence = 60.0 * per_step * (n - 1) / span if n > 1 and span > 0 else NAN
-    if side is None:
-        dist = walking_distance(chosen)
-    else:
-        xy = np.array([[s.x, s.y] for s in sorted(chosen, key=lambda s: s.t)])
-        dist = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) if n > 1 else NAN
-    speed = dist / span if n > 1 and span > 0 else NAN
-    return WalkSummary(n, span, cadence, dist, speed, _nanmean([s.step_length for s in chosen]),
-                       _nanmean([s.stride_length for s in chosen]), _nanmean([s.step_time for s in chosen]),
-                       _nanmean([s.step_width for s in chosen]))
+    tally = WalkTally(side)
+    for s in sorted(steps, key=lambda s: s.t):
+        tally.add(s)
+    return tally.summary()

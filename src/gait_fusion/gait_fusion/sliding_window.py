@@ -1,32 +1,35 @@
 """Live fusion: smooth the last ``window`` seconds every ``hop`` seconds and
 release only what has settled.
 
-Every update smooths the observations in [T - window, T] (T = newest
-observation time) with knots on the global grid ``k * knot_spacing``, so
-consecutive windows share their pieces.  The spline near a window's ends is
-pulled by the missing data beyond them; everything older than ``T - lag`` has
-settled: more data no longer moves it by more than the stated tolerance
-(docs/gait_fusion.md; test_gait_fusion_live.py measures live against batch),
-provided every sensor's data up to T have arrived.  They need not have: a
-detector working off a backlog delivers its legs in batches, up to 1.7 s of
-data behind the others in a 5x replay.  So the release horizon is
-H = min(T, n_slow) - lag, n_slow the newest stamp of the slowest *active*
-sensor (the per-sensor watermark).  A sensor s is active while
-T - n_s <= min(sensor_wait, late_s + hop), late_s being how far behind T its
-newest observations arrived over the last ``window`` s of data (a detector's
-batch lag, learnt from the stream; a sensor on time that stops seeing the legs
-is waited for one hop only), and (when the caller gives receive times) it
-delivered something within the last ``sensor_silence`` s of the receive clock.
-A sensor expected but not heard from yet counts as seen at the first
-observation, ``sensor_wait`` late.  A dead, unplugged or occluded sensor
-therefore holds the release at most min(sensor_wait, rate x sensor_silence) s
-of data.  Bound: H >= T - lag - sensor_wait.
-Each update releases the samples in (previous horizon, H], so windows
+The windows end on the global grid T_k = k * hop; window k smooths the
+observations in [T_k - window, T_k] with knots on the global grid
+``k * knot_spacing``, so consecutive windows share their pieces.  The spline
+near a window's ends is pulled by the missing data beyond them; everything
+older than ``T_k - lag`` has settled: more data no longer moves it by more than
+the stated tolerance (docs/gait_fusion.md; test_gait_fusion_live.py measures
+live against batch), provided every sensor's data up to T_k have arrived.  They
+need not have: a detector working off a backlog delivers its legs in batches,
+up to 1.7 s of data behind the others in a 5x replay.  So window k is smoothed
+only once T_k <= n_slow, the newest stamp of the slowest *active* sensor (the
+per-sensor watermark), and from the observations up to T_k only: what a window
+releases depends on the data, not on when they arrived (a replay at 5x
+releases what 1x releases).  With T the newest observation, a sensor s is
+active while T - n_s <= min(sensor_wait, late_s + hop), late_s being how far
+behind T its newest observations arrived over the last ``window`` s of data (a
+detector's batch lag, learnt from the stream; a sensor on time that stops
+seeing the legs is waited for one hop only), and (when the caller gives
+receive times) it delivered something within the last ``sensor_silence`` s of
+the receive clock.  A sensor expected but not heard from yet counts as seen at
+the first observation, ``sensor_wait`` late.  A dead, unplugged or occluded
+sensor therefore holds the release at most min(sensor_wait, rate x
+sensor_silence) s of data.  Bound on the release horizon H = T_k - lag:
+H >= T - lag - sensor_wait - hop.
+Each window releases the samples in (previous horizon, H], so windows
 stitch edge to edge, each piece taken from the window in which it lies deepest
 inside, ``window - hop - lag`` seconds from the window's start.
 
 Contacts are released when settled too: a contact between two swing peaks once
-the second peak is older than T - lag, a closing contact ``rest_time`` after
+the second peak is older than T_k - lag, a closing contact ``rest_time`` after
 the leg stops.  A swing cut off where a leg's data really begin or end counts
 as a peak (steps.py, open ends): at the start when the leg was unseen for half
 a stride before its first observation in the window, at the end when the leg
@@ -35,11 +38,16 @@ the opposite foot is known (its line of progression needs it), or with
 ``flush()`` at the end of a walk.
 
 Latency from an observation to its settled value is at most lag + hop plus the
-compute time, plus the slowest active sensor's lag (<= sensor_wait); from a contact to its step, the time to the next swing peak plus
-lag + hop.  Both are reported per update.
+compute time, plus the slowest active sensor's lag (<= sensor_wait); from a
+contact to its step, the time to the next swing peak plus lag + hop.  Both are
+reported per update.  The cost of an update does not grow with the length of
+the session: observations older than the window and contacts older than the
+released steps' context are forgotten.
 """
 from __future__ import annotations
 
+import bisect
+import math
 from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -55,6 +63,10 @@ from leg_detector.frames import Pose2D
 from leg_detector.observation import LegObservation
 
 SIDE_OF = {LEFT: "left", RIGHT: "right"}
+STEP_CONTEXT = 6
+"""released contacts kept before the first unreleased one: a step's parameters
+need its own foot's previous contact and the opposite foot's two before it
+(gait_parameters), which alternating feet put within the last three"""
 
 
 @dataclass(frozen=True)
@@ -107,6 +119,11 @@ class LegUpdate:
     position: np.ndarray
     velocity: np.ndarray
 
+    def extended(self, t: np.ndarray, traj: SplineTrajectory) -> "LegUpdate":
+        """These samples followed by ``traj``'s at ``t`` (the next window's release)."""
+        return LegUpdate(np.concatenate([self.t, t]), np.concatenate([self.position, traj.position(t)]),
+                         np.concatenate([self.velocity, traj.velocity(t)]))
+
 
 @dataclass
 class LiveUpdate:
@@ -144,8 +161,14 @@ class LiveFusion:
         self._rows: list[tuple[float, float, float, float, float, float, float, int, str, int]] = []
         self.horizon = -np.inf
         self.contacts: list[Contact] = []
-        self._released_steps = 0
+        """contacts in time order: those whose step is not released yet, the
+        STEP_CONTEXT released before them and those of the last ``window`` s"""
+        self._released_t = -np.inf
+        """time of the last released step"""
+        self._done: int | None = None
+        """k of the last smoothed window, which ended at k * hop"""
         self._first_t = np.inf
+        self._newest = -np.inf
         self.backlog_dropped = 0
         self.sensor_newest: dict[str, float] = {}
         """newest stamp per sensor (data time)"""
@@ -163,7 +186,10 @@ class LiveFusion:
         released horizon and contacts (run-time parameter changes)."""
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
-        new.contacts, new._released_steps, new._first_t = self.contacts, self._released_steps, self._first_t
+        new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
+        new._newest = self._newest
+        if self._done is not None:  # the next window ends after the last one on the new grid
+            new._done = math.floor(self._done * self.cfg.hop / cfg.hop + 1e-9)
         new.backlog_dropped = self.backlog_dropped
         new.sensor_newest, new.sensor_received = self.sensor_newest, self.sensor_received
         new.expected, new._first_rx, new._late = self.expected, self._first_rx, self._late
@@ -180,14 +206,19 @@ class LiveFusion:
         self.expected = frozenset(sensors)
 
     def set_poses(self, poses: Mapping[str, Pose2D]) -> None:
-        """New extrinsics apply to every buffered observation from the next update on."""
+        """New extrinsics apply to every buffered observation from the next update
+        on, which smooths the last window again when they release a held backlog."""
+        held = {r[8] for r in self._rows} - set(self.poses)
         self.poses = dict(poses)
+        if held & set(self.poses) and self._done is not None:
+            self._done -= 1
 
     def add(self, obs: LegObservation, received: float | None = None) -> None:
         """Buffer one observation; ``received``: its receive time on the caller's
         steady clock (enables the ``sensor_silence`` rule)."""
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
+        self._newest = max(self._newest, float(obs.t))
         self._note_lateness(obs.sensor, float(obs.t))
         if received is not None:
             self.sensor_received[obs.sensor] = float(received)
@@ -235,32 +266,71 @@ class LiveFusion:
 
     @property
     def newest(self) -> float:
-        return max((r[0] for r in self._rows), default=-np.inf)
+        return self._newest
+
+    def due(self, now: float | None = None) -> bool:
+        """Whether an update would smooth a new window: the watermark passed the
+        end of the next window on the hop grid (cheap; the node calls it per
+        observation)."""
+        return bool(self._rows) and self._window_ends(self.watermark(now)[0], peek=True) > 0
+
+    def _window_ends(self, mark: float, peek: bool = False) -> int | list[float]:
+        """Ends k * hop of the windows not smoothed yet whose data are all in
+        (k * hop <= mark); ``peek``: only how many."""
+        hop = self.cfg.hop
+        first = math.ceil(self._first_t / hop) if self._done is None else self._done + 1
+        last = math.floor(mark / hop) if np.isfinite(mark) else first - 1
+        if peek:
+            return max(0, last - first + 1)
+        if last >= first:
+            self._done = last
+        return [k * hop for k in range(first, last + 1)]
 
     def update(self, final: bool = False, now: float | None = None) -> LiveUpdate | None:
-        """Smooth the current window and release what has settled (None: no
-        data); ``final`` (end of the data) releases everything up to the newest.
+        """Smooth every window whose data have all arrived and release what has
+        settled (None: no data); ``final`` (end of the data) then also smooths
+        a last window ending at the newest observation and releases everything.
         ``now``: the receive clock (as given to ``add``) for the silence rule.
 
-        The release stops ``lag`` behind the slowest active sensor's newest
-        stamp (``watermark``), at most ``sensor_wait`` behind the newest.
+        Windows end on the global hop grid, k * hop, and one is smoothed once
+        the slowest active sensor's newest stamp (``watermark``) has passed its
+        end, from the observations up to its end only.  So what is released
+        depends on the data alone, not on when messages arrive or how often
+        this is called (a 5x replay releases what 1x does), as long as no
+        sensor falls behind by more than its bounds (module docstring).  Each
+        window releases up to ``lag`` before its end: at most ``sensor_wait`` +
+        ``hop`` + ``lag`` behind the newest observation.
 
         While a sensor that sends observations has no extrinsics, the release
-        stops ``extrinsics_wait`` s behind the newest observation and every
+        stops ``extrinsics_wait`` s behind the window's end and every
         observation since the released horizon is kept; when the extrinsics
-        arrive, the next update smooths from the held horizon (with the usual
+        arrive, the next window smooths from the held horizon (with the usual
         ``window - hop - lag`` of context before it) and releases all of it,
         the waiting sensor's backlog included."""
         if not self._rows:
             return None
+        mark, slowest = (self._newest, "") if final else self.watermark(now)
+        out = LiveUpdate(self.horizon, self._newest, watermark=mark, slowest=slowest)
+        ends = self._window_ends(mark)
+        if final and (not ends or ends[-1] < self._newest):
+            ends.append(self._newest)
+        for i, end in enumerate(ends):
+            self._smooth_window(end, final and i == len(ends) - 1, out)
+        out.horizon, out.backlog_dropped = self.horizon, self.backlog_dropped
+        out.waiting_for_extrinsics = sorted({r[8] for r in self._rows} - set(self.poses))
+        out.backlog = sum(1 for r in self._rows if r[8] not in self.poses)
+        out.contacts.sort(key=lambda c: c.t)
+        out.steps = self._release_steps(final=False)
+        return out
+
+    def _smooth_window(self, end: float, final: bool, out: LiveUpdate) -> None:
+        """Smooth the observations in [end - window, end] and add what settled to ``out``."""
         cfg = self.cfg
-        newest = self.newest
-        waiting = sorted({r[8] for r in self._rows} - set(self.poses))
-        mark, slowest = (newest, "") if final else self.watermark(now)
-        horizon = newest if final else mark - cfg.lag
+        waiting = sorted({r[8] for r in self._rows if r[0] <= end} - set(self.poses))
+        horizon = end if final else end - cfg.lag
         if waiting and not final:
-            horizon = min(horizon, max(self.horizon, newest - cfg.extrinsics_wait))
-        start = newest - cfg.window
+            horizon = min(horizon, max(self.horizon, end - cfg.extrinsics_wait))
+        start = end - cfg.window
         if np.isfinite(self.horizon):
             start = min(start, self.horizon - (cfg.window - cfg.hop - cfg.lag))
         elif waiting:
@@ -269,14 +339,12 @@ class LiveFusion:
             start = min(start, min(r[0] for r in self._rows))
         self.backlog_dropped += sum(1 for r in self._rows if r[0] < start and r[8] not in self.poses)
         self._rows = [r for r in self._rows if r[0] >= start]
-        rows = [r for r in self._rows if r[8] in self.poses]
-        out = LiveUpdate(self.horizon, newest, waiting_for_extrinsics=waiting,
-                         backlog=len(self._rows) - len(rows), backlog_dropped=self.backlog_dropped,
-                         watermark=mark, slowest=slowest)
+        # in (time, sensor, side) order: the arrival order must not change a bit of the result
+        rows = sorted((r for r in self._rows if r[0] <= end and r[8] in self.poses), key=lambda r: (r[0], r[8], r[7]))
         if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
             rows = [r for r in rows if r[0] <= horizon + cfg.lag]
         if len(rows) < 4 or (not final and horizon <= max(self.horizon, min(r[0] for r in rows))):
-            return out
+            return
         sensors = tuple(sorted({r[8] for r in rows}))
         a = np.array([r[:8] for r in rows], dtype=float)
         index = {s: i for i, s in enumerate(sensors)}
@@ -285,8 +353,10 @@ class LiveFusion:
                                np.array([index[r[8]] for r in rows], dtype=np.int16), sensors, self.poses,
                                np.array([r[9] for r in rows], dtype=np.int8), a[:, 6])
         kept, report = associate(fused, self.association)
-        out.dropped, out.relabelled = report.dropped, report.relabelled
+        out.dropped += report.dropped
+        out.relabelled += report.relabelled
         first = self.horizon if np.isfinite(self.horizon) else start
+        found: list[Contact] = []
         for code, name in SIDE_OF.items():
             leg = kept.of_side(code)
             if len(leg) < 4 or leg.t[-1] - leg.t[0] < 2 * self.smoother.knot_spacing:
@@ -296,14 +366,12 @@ class LiveFusion:
             step = 1.0 / self.cfg.path_rate_hz
             t = np.arange(np.floor(first / step) + 1, np.floor(min(horizon, traj.t_end) / step) + 1) * step
             t = t[(t > first) & (t >= traj.t_start)]
-            out.legs[name] = LegUpdate(t, traj.position(t), traj.velocity(t))
-            out.contacts += self._new_contacts(traj, name, start, horizon)
+            out.legs[name] = out.legs[name].extended(t, traj) if name in out.legs else \
+                LegUpdate(t, traj.position(t), traj.velocity(t))
+            found += self._new_contacts(traj, name, start, horizon)
         self.horizon = max(self.horizon, horizon)
-        out.horizon = self.horizon
-        out.contacts.sort(key=lambda c: c.t)
-        self.contacts = sorted(self.contacts + out.contacts, key=lambda c: c.t)
-        out.steps = self._release_steps(final=False)
-        return out
+        out.contacts += found
+        self._note_contacts(found)
 
     def flush(self) -> list[StepParameters]:
         """Release the parameters of the steps still waiting (end of a walk)."""
@@ -321,11 +389,21 @@ class LiveFusion:
         gap = self.step_cfg.min_stride_time / 2
         return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2]
 
+    def _note_contacts(self, found: list[Contact]) -> None:
+        if found:
+            self.contacts = sorted(self.contacts + found, key=lambda c: c.t)
+
     def _release_steps(self, final: bool) -> list[StepParameters]:
-        params = step_parameters(self.contacts)
-        ready = len(params) if final else self._ready_count(params)
-        out = params[self._released_steps:ready]
-        self._released_steps = max(self._released_steps, ready)
+        """The steps, in time order, whose parameters are known; then forget the
+        contacts no longer needed (so the cost of an update does not grow with
+        the length of the session)."""
+        pending = [p for p in step_parameters(self.contacts) if p.t > self._released_t]
+        out = pending[:len(pending) if final else self._ready_count(pending)]
+        if out:
+            self._released_t = out[-1].t
+        times = [c.t for c in self.contacts]
+        cut = max(0, bisect.bisect_right(times, self._released_t) - STEP_CONTEXT)
+        self.contacts = self.contacts[min(cut, bisect.bisect_left(times, self.horizon - self.cfg.window)):]
         return out
 
     @staticmethod

@@ -15,9 +15,9 @@ SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in
 POSES = {n: m.pose for n, m in SENSORS.items()}
 
 
-def observations(seed: int = 3) -> list[LegObservation]:
-    """Every sensor's noisy leg observations of WALK, in time order."""
-    per = observe(WALK, SENSORS, np.random.default_rng(seed))
+def observations(seed: int = 3, walk: AnalyticWalk = WALK) -> list[LegObservation]:
+    """Every sensor's noisy leg observations of ``walk``, in time order."""
+    per = observe(walk, SENSORS, np.random.default_rng(seed))
     obs = [LegObservation(n, "left" if s == LEFT else "right", 1.0, float(t), c, p, 8, "gls")
            for n, (ts, ss, cs, ps) in per.items() for t, s, c, p in zip(ts, ss, cs, ps)]
     return sorted(obs, key=lambda o: o.t)

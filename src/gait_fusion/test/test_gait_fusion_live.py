@@ -52,11 +52,12 @@ def test_live_equals_batch_and_stitches_without_gaps():
     assert len(steps) == len(batch_steps)
     for a, b in zip(steps, batch_steps):
         assert a.step_length == pytest.approx(b.step_length, abs=1e-3, nan_ok=True)
-    # latency from the slowest sensor's newest observation to the newest settled sample: lag (+ one
-    # path sample); the sensors' scan phases put the slowest up to one scan period behind the newest
-    assert max(w for _, w in latencies) <= cfg.lag + 1.0 / cfg.path_rate_hz + 1e-9
+    # latency from the slowest sensor's newest observation to the newest settled sample: lag + a hop
+    # (windows end on the hop grid) + one path sample; the sensors' scan phases put the slowest up
+    # to one scan period behind the newest
+    assert max(w for _, w in latencies) <= cfg.lag + cfg.hop + 1.0 / cfg.path_rate_hz + 1e-9
     period = 1.0 / min(m.rate_hz for m in SENSORS.values())
-    assert max(n for n, _ in latencies) <= cfg.lag + period + 1.0 / cfg.path_rate_hz + 1e-9
+    assert max(n for n, _ in latencies) <= cfg.lag + cfg.hop + period + 1.0 / cfg.path_rate_hz + 1e-9
 
 
 def test_extrinsics_arrive_later_nothing_lost():
@@ -117,7 +118,8 @@ def test_backlog_of_a_sensor_without_extrinsics_is_fused_when_they_arrive():
 
 def test_backlog_is_bounded_by_extrinsics_wait():
     """A sensor that never gets extrinsics: the release proceeds extrinsics_wait
-    behind the newest observation without it, and its older observations go."""
+    behind the newest window's end (at most a hop before the newest observation)
+    without it, and its older observations go."""
     obs = observations(seed=8)
     cfg = WindowConfig(extrinsics_wait=2.0)
     live = LiveFusion(cfg)
@@ -132,7 +134,7 @@ def test_backlog_is_bounded_by_extrinsics_wait():
             assert u.horizon <= o.t - cfg.extrinsics_wait + 1e-9 or not np.isfinite(u.horizon)
             # kept: the wait plus the window's context before the held horizon
             assert all(r[0] >= o.t - cfg.extrinsics_wait - cfg.window for r in live._rows)
-    assert u.backlog_dropped > 0 and np.concatenate(released).max() > WALK.duration - cfg.extrinsics_wait - 0.5
+    assert u.backlog_dropped > 0 and np.concatenate(released).max() > WALK.duration - cfg.extrinsics_wait - cfg.hop - 0.5
 
 
 @pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=2.9), "lag"), (dict(window=0.1), "window"),

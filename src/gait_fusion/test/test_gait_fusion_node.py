@@ -79,7 +79,7 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
         n_truth = sum(len(WALK.contact_times(s, WALK.stride_time / 2 + 0.05, WALK.duration - WALK.stride_time / 2 - 0.05))
                       for s in (LEFT, RIGHT))
         # the final update (idle_flush after the data) releases the closing contact
-        _spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == len(node.contacts)
+        _spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == node.contacts_released
                     and len(probe.steps) >= n_truth and sum(len([st for st in a.status if st.name.startswith("gait/step")])
                                                             for a in probe.params) >= n_truth - 1)
     finally:

@@ -19,7 +19,8 @@ import pytest
 
 from gait_fusion.combination import combine
 from gait_fusion.gait_pipeline import FusionConfig, fuse, gait_from_trajectories
-from gait_fusion.sliding_window import LiveFusion, WindowConfig
+from gait_fusion.sliding_window import STEP_CONTEXT, LiveFusion, WindowConfig
+from gait_fusion.synthetic import AnalyticWalk
 from leg_detector.observation import LegObservation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -88,7 +89,7 @@ def test_lagging_sensor_live_equals_batch(seed, rate):
     cfg = WindowConfig()
     for u in result[3]:
         assert u.newest - u.watermark <= cfg.sensor_wait + 1e-9
-        assert u.horizon >= u.newest - cfg.lag - cfg.sensor_wait - 1e-9 or not np.isfinite(u.horizon)
+        assert u.horizon >= u.newest - cfg.lag - cfg.sensor_wait - cfg.hop - 1e-9 or not np.isfinite(u.horizon)
     assert max(u.newest - u.watermark for u in result[3]) > cfg.lag  # it did wait for lidar2
     assert {u.slowest for u in result[3]} >= {"lidar2"}
 
@@ -119,8 +120,8 @@ def test_dead_sensor_holds_the_release_a_bounded_time(rate):
         gap = u.newest - 4.0
         expected = u.newest - cfg.lag - (gap if gap <= held + 0.15 else 0.0)   # 0.15: one scan + a hop
         assert u.horizon <= u.newest - cfg.lag + 1e-9
-        if gap > held + 0.15:
-            assert u.slowest != "lidar3" and u.horizon >= expected - 0.15, (gap, u.horizon, u.newest)
+        if gap > held + 0.15:  # the window ends on the hop grid: up to a hop more
+            assert u.slowest != "lidar3" and u.horizon >= expected - 0.15 - cfg.hop, (gap, u.horizon, u.newest)
     assert result[3][-1].horizon >= WALK.duration - cfg.lag - 0.5
     for t, _ in result[0].values():
         assert np.all(np.diff(t) > 0)
@@ -136,3 +137,52 @@ def test_dead_sensor_holds_the_release_a_bounded_time(rate):
 def test_window_config_rejects_bad_waits(kw, match):
     with pytest.raises(ValueError, match=match):
         WindowConfig(**kw)
+
+
+def _released(result) -> tuple:
+    legs, contacts, steps, _ = result
+    return ({s: (t.tolist(), p.tolist()) for s, (t, p) in legs.items()},
+            [(c.side, c.t, c.x, c.y) for c in contacts], [s.as_dict() for s in steps])
+
+
+@pytest.mark.parametrize("rate", [5.0, None])
+def test_arrival_order_does_not_change_a_bit(rate):
+    """Windows end on the hop grid and are smoothed from the data up to their
+    end only, once every active sensor has passed it: the same observations,
+    on time or with lidar2 in 1.7 s batches (a 5x replay's detector backlog),
+    give bit-identical trajectories, contacts and steps.  (Before, each window
+    ended at whatever observation had arrived last: 5x and 1x replays differed
+    by up to 5 ms in a contact time.)"""
+    obs = observations(3)
+    on_time = run_live(sorted(((o.t, o) for o in obs), key=lambda x: x[0]), WindowConfig(), rate)
+    batched = run_live(sorted(((arrival(o), o) for o in obs), key=lambda x: x[0]), WindowConfig(), rate)
+    assert _released(on_time) == _released(batched)
+    assert len(on_time[1]) >= 14 and len(on_time[2]) >= 14
+
+
+def test_a_long_session_keeps_bounded_state_and_every_step():
+    """120 s of walking: what the live core keeps (observations, contacts) stays
+    bounded by the window and the released steps' context, and the steps it
+    releases are the batch's (same count, step lengths within the stated 1 mm)."""
+    walk = AnalyticWalk(duration=120.0, x0=-60.0)
+    obs = observations(9, walk)
+    cfg = WindowConfig()
+    live = LiveFusion(cfg)
+    live.set_poses(POSES)
+    steps, kept_rows, kept_contacts = [], 0, 0
+    for o in obs:
+        live.add(o)
+        if live.due():
+            steps += live.update().steps
+            kept_rows, kept_contacts = max(kept_rows, live.buffered), max(kept_contacts, len(live.contacts))
+    steps += live.update(final=True).steps + live.flush()
+    per_second = len(obs) / walk.duration
+    assert kept_rows <= per_second * (cfg.window + cfg.hop) * 1.05
+    contacts_per_window = 2 * cfg.window / walk.stride_time + 2
+    assert kept_contacts <= STEP_CONTEXT + contacts_per_window + 2
+    _, _, trajectories = fuse(combine(obs, POSES), FusionConfig())
+    _, batch_steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    assert len(steps) == len(batch_steps) >= 200
+    dl = [abs(a.step_length - b.step_length) for a, b in zip(steps, batch_steps)
+          if np.isfinite(a.step_length) and np.isfinite(b.step_length)]
+    assert len(dl) >= len(steps) - 2 and max(dl) <= STEP_BOUND

@@ -139,7 +139,9 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
     """Valid points of every scan (of one sensor) with times (and, on demand,
     covariances, eq. 1-4), all scans at once as an (S, n) array; an unusable
     scan has none.  With ``bounds`` (a walkway's polar bounds) only the samples
-    that may lie in the walkway are kept (the exact test is the caller's).
+    that may lie in the walkway are kept (the exact test is the caller's): on
+    one angle grid, the bearings that cross the walkway, each with its own
+    range interval (PolarBounds.ray_ranges), before any trigonometry.
     ``meta``: the scans' :func:`scan_metadata`, when the caller has it."""
     meta = scan_metadata(scans) if meta is None else meta
     usable = usable_scans(meta)
@@ -153,10 +155,13 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
             ranges[k, :s.size] = s.ranges
     stamp, a_min, a_inc, t_inc, r_min, r_max = meta[:, :6].T
     cols = np.arange(width)
-    sector = None
+    sector = ray = None
     if bounds is not None and width:
         if np.all(a_min == a_min[0]) and np.all(a_inc == a_inc[0]):   # one angle grid: cut its columns
             cols = np.flatnonzero(bounds.bearing_inside(a_min[0] + a_inc[0] * cols))
+            lo, hi = bounds.ray_ranges(a_min[0] + a_inc[0] * cols)      # the points' own angles
+            crossed = lo <= hi
+            cols, ray = cols[crossed], (lo[crossed], hi[crossed])
         else:
             sector = bounds.bearing_inside(a_min[:, None] + a_inc[:, None] * cols)
     sub = ranges[:, cols]
@@ -165,6 +170,8 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
                 & (sub > 0.0) & usable[:, None])
         if bounds is not None:
             keep &= bounds.range_inside(sub)
+        if ray is not None:
+            keep &= (sub >= ray[0]) & (sub <= ray[1])
     if sector is not None:
         keep &= sector
     which, col = np.nonzero(keep)

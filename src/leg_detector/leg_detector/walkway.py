@@ -6,7 +6,7 @@ frame through its extrinsics (p_s = T^-1 p_ref).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,6 +53,11 @@ def inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 BOUNDS_MARGIN_RAD = 1e-4
 BOUNDS_MARGIN_M = 1e-6
 """Slack of the polar pre-test, far above the rounding of r, a -> (x, y)."""
+RAY_EDGE_SLACK = 1e-6
+"""Edges are lengthened by this (m, per m of distance from the sensor) for the ray
+test: a ray through a vertex hits both its edges whatever the rounding of s."""
+RAY_PARALLEL = 1e-8
+"""sin of the angle below which an edge counts as parallel to a ray (rad)."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,8 @@ class PolarBounds:
     """Half its width, margin included (rad)."""
     r_min: float
     r_max: float
+    polygon: np.ndarray | None = field(default=None, compare=False, repr=False)
+    """The polygon itself (sensor frame), for :meth:`ray_ranges`."""
 
     def bearing_inside(self, angles: np.ndarray) -> np.ndarray:
         """Bearings within the interval."""
@@ -77,6 +84,43 @@ class PolarBounds:
         """Ranges within the interval."""
         with np.errstate(invalid="ignore"):
             return (ranges >= self.r_min) & (ranges <= self.r_max)
+
+    def ray_ranges(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) per bearing: the ranges along the ray at ``angles`` (k,) that
+        may lie in the polygon, between its first and last crossing of an edge
+        (every crossing between them too: a superset for a non-convex polygon),
+        widened by the rounding margins; lo > hi where the ray misses it.
+
+        Ray r*u and edge p0 + s*e meet at r = (p0 x e)/(u x e),
+        s = (p0 x u)/(u x e).  An edge within ``RAY_PARALLEL`` rad of the ray's
+        direction (ill-conditioned there) counts with both its ends when one of
+        them lies on the ray's line."""
+        if self.polygon is None:
+            n = len(angles)
+            return np.full(n, self.r_min), np.full(n, self.r_max)
+        ux, uy = np.cos(angles)[:, None], np.sin(angles)[:, None]
+        p0 = self.polygon
+        e = np.roll(p0, -1, axis=0) - p0
+        x0, y0, ex, ey = p0[:, 0], p0[:, 1], e[:, 0], e[:, 1]
+        den = ux * ey - uy * ex
+        length = np.hypot(ex, ey)
+        solid = np.abs(den) > RAY_PARALLEL * length
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (x0 * ey - y0 * ex) / den
+            s = (x0 * uy - y0 * ux) / den
+        slack = RAY_EDGE_SLACK * (1.0 + np.hypot(x0, y0)) / np.maximum(length, 1e-300)   # in units of s
+        hit = solid & (s >= -slack) & (s <= 1.0 + slack)
+        lo = np.where(hit, r, np.inf).min(axis=1)
+        hi = np.where(hit, r, -np.inf).max(axis=1)
+        p1 = p0 + e
+        ends = (~solid) & ((np.abs(ux * y0 - uy * x0) <= BOUNDS_MARGIN_M) | (np.abs(ux * p1[:, 1] - uy * p1[:, 0])
+                                                                             <= BOUNDS_MARGIN_M))
+        if ends.any():
+            d0, d1 = np.hypot(x0, y0), np.hypot(p1[:, 0], p1[:, 1])
+            lo = np.minimum(lo, np.where(ends, np.minimum(d0, d1), np.inf).min(axis=1))
+            hi = np.maximum(hi, np.where(ends, np.maximum(d0, d1), -np.inf).max(axis=1))
+        slack = BOUNDS_MARGIN_M * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
+        return lo - slack, hi + slack
 
     def may_contain(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
         """Boolean mask (broadcast of ``ranges`` and ``angles``) of samples that may be inside."""
@@ -103,4 +147,4 @@ def polar_bounds(polygon: np.ndarray) -> PolarBounds | None:
         return None
     r_max = float(np.max(np.hypot(polygon[:, 0], polygon[:, 1])))
     return PolarBounds(0.5 * (lo + hi), 0.5 * (hi - lo) + BOUNDS_MARGIN_RAD,
-                       nearest - BOUNDS_MARGIN_M, r_max + BOUNDS_MARGIN_M)
+                       nearest - BOUNDS_MARGIN_M, r_max + BOUNDS_MARGIN_M, np.array(polygon, dtype=np.float64))

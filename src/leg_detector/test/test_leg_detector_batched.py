@@ -103,3 +103,43 @@ def test_polar_bounds_hold_every_inside_point() -> None:
         assert np.all(bounds.may_contain(r, a)[inside]), trial
         cut.append(1.0 - bounds.may_contain(r, a).mean())
     assert len(cut) > 100 and np.median(cut) > 0.5
+
+
+def test_ray_ranges_hold_every_inside_point() -> None:
+    """The per-bearing range bounds are conservative too: every point passing
+    the exact even-odd test lies within its ray's (lo, hi) -- random convex and
+    non-convex polygons away from the sensor, random samples plus rays exactly
+    through the vertices and points on the vertices and edges (the rounding
+    cases); and they cut far more than the polar bounds alone."""
+    from leg_detector.walkway import inside_polygon, polar_bounds
+    rng = np.random.default_rng(9)
+    kept, polar = [], []
+    for trial in range(300):
+        k = int(rng.integers(3, 9))
+        centre = rng.uniform(-6, 6, 2)
+        ang = np.sort(rng.uniform(-np.pi, np.pi, k))
+        poly = centre + rng.uniform(0.05, 2.5, k)[:, None] * np.column_stack((np.cos(ang), np.sin(ang)))
+        if trial % 3 == 0:
+            poly = np.round(poly, 1)                  # axis-parallel edges, shared coordinates
+        bounds = polar_bounds(poly)
+        if bounds is None:
+            continue
+        edge_t = rng.uniform(0, 1, (k, 50))
+        on_edges = (poly[:, None, :] + edge_t[..., None] * (np.roll(poly, -1, axis=0) - poly)[:, None, :]).reshape(-1, 2)
+        special = np.vstack((poly, on_edges))
+        a = np.concatenate((rng.uniform(-np.pi, np.pi, 20000), np.arctan2(special[:, 1], special[:, 0])))
+        r = np.concatenate((rng.uniform(0.01, 14.0, 20000), np.hypot(special[:, 0], special[:, 1])))
+        r = np.concatenate((r, r[-len(special):] * (1 + 1e-12), r[-len(special):] * (1 - 1e-12)))
+        a = np.concatenate((a, a[-len(special):], a[-len(special):]))
+        inside = inside_polygon(np.column_stack((r * np.cos(a), r * np.sin(a))), poly)
+        lo, hi = bounds.ray_ranges(a)
+        assert np.all((r >= lo) & (r <= hi) | ~inside), trial
+        kept.append(np.mean((r >= lo) & (r <= hi)))
+        polar.append(bounds.may_contain(r, a).mean())
+    assert len(kept) > 100 and np.median(np.array(kept) / np.array(polar)) < 0.9
+    # a 1.6 m x 7.6 m walkway seen from near its corner (config/triangle.yaml's lidar2)
+    walkway = polar_bounds(np.array([[0.96, -1.76], [0.06, -0.44], [6.33, 3.85], [7.24, 2.53]]))
+    a, r = rng.uniform(-np.pi, np.pi, 200000), rng.uniform(0.01, 12.0, 200000)
+    lo, hi = walkway.ray_ranges(a)
+    polar = walkway.may_contain(r, a)
+    assert np.mean((r >= lo) & (r <= hi) & polar) < 0.4 * polar.mean()

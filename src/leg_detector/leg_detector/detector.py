@@ -24,6 +24,8 @@ from leg_detector.side_classifier import SideClassifier, SideParams
 from leg_detector.walkway import inside_polygon, polar_bounds
 from lidar_driver.scan import Scan
 
+_set = object.__setattr__
+
 DEFAULT_RADIUS_ERROR_VAR = 1e-4
 """R_{r_h,e} (m^2).  Table 3 lists 0.01; read as a standard deviation of 1 cm
 (variance 1e-4 m^2) the centre's covariance P matches the actual error
@@ -63,7 +65,7 @@ class DetectorConfig:
         return self.clustering.check() or self.sides.check()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class ScanDetections:
     """Everything the detector found in one scan."""
 
@@ -83,6 +85,13 @@ class ScanDetections:
     """This scan's legs of the person are held (published with a later scan's
     backfill), not published now."""
 
+    def __init__(self, observations: list[LegObservation], full_stamps: dict[str, float],
+                 rejected: str | None = None, backfill: list[LegObservation] | None = None,
+                 withheld: bool = False) -> None:
+        # one instance dict instead of the frozen __init__'s five object.__setattr__ calls (one per scan)
+        _set(self, "__dict__", {"observations": observations, "full_stamps": full_stamps, "rejected": rejected,
+                                "backfill": [] if backfill is None else backfill, "withheld": withheld})
+
     def side(self, side: str) -> LegObservation | None:
         """The observation published on /<s>/legs/<side>, if any."""
         best = [o for o in self.observations if o.side == side]
@@ -98,10 +107,15 @@ class ScanDetections:
         """(topic side, observation) of everything the node publishes for this scan,
         in order: the backfill (earlier legs, stamps in the past), then this scan's
         ``published`` left and right."""
-        out = [(o.guess, o) for o in self.backfill if o.guess in SIDES]
-        if self.withheld:
+        out = [(o.guess, o) for o in self.backfill if o.guess in SIDES] if self.backfill else []
+        if self.withheld or not self.observations:
             return out
-        return out + [(side, o) for side in SIDES if (o := self.published(side)) is not None]
+        best: dict[str, LegObservation] = {}     # ``published`` of both sides in one pass
+        for o in self.observations:
+            g = o.guess
+            if g is not None and ((b := best.get(g)) is None or o.side_confidence > b.side_confidence):
+                best[g] = o
+        return out + [(side, best[side]) for side in SIDES if side in best]
 
 
 def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: DetectorConfig) -> CircleFits:

@@ -9,9 +9,10 @@ import numpy as np
 Side = Literal["left", "right", "unknown"]
 SIDES: tuple[str, str] = ("left", "right")
 METHODS: tuple[str, ...] = ("gls", "ls", "centroid")
+_set = object.__setattr__
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class LegObservation:
     sensor: str
     side: Side
@@ -32,6 +33,14 @@ class LegObservation:
     the confidence (``side`` is 'unknown' below the classifier's min_confidence);
     None for a candidate that is not the person's (clutter).  The node publishes
     every observation with a guess on /<s>/legs/<guess>."""
+
+    def __init__(self, sensor: str, side: Side, side_confidence: float, t: float, centre: np.ndarray,
+                 covariance: np.ndarray, n_points: int, method: str, guess: str | None = None) -> None:
+        # the generated frozen __init__ sets each field by object.__setattr__; one
+        # dict is the same instance at less than half the cost (a few per scan)
+        _set(self, "__dict__", {"sensor": sensor, "side": side, "side_confidence": side_confidence, "t": t,
+                                "centre": centre, "covariance": covariance, "n_points": n_points,
+                                "method": method, "guess": guess})
 
     def with_side(self, side: Side, confidence: float, guess: str | None = None) -> "LegObservation":
         return LegObservation(self.sensor, side, float(confidence), self.t, self.centre,

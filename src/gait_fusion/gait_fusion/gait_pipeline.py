@@ -54,9 +54,12 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     return out
 
 
-BATCH_SCANS = 1024
-"""Scans detected per batch: large enough that numpy's per-call cost is spread
-over many scans, small enough to keep the progress line moving."""
+BATCH_SCANS = 4096
+"""Scans detected per batch (all sensors together): large enough that the
+detector core's fixed cost per call (~6 ms here: the fits' iterations are a
+few hundred small numpy calls whatever the batch) is spread over ~1300 scans
+per sensor, small enough to keep the progress line moving (~2 min of
+three-sensor data per batch) and the batch's arrays at a few tens of MB."""
 
 
 def _batches(scans: Iterable[Scan], size: int) -> Iterator[list[Scan]]:

@@ -229,8 +229,10 @@ class GaitFusionNode(Node):
         if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
             self._update(final=True)
             self.flushed = True
+            late = ", ".join(f"{k} {n}" for k, n in sorted(self.live.after_window.items())) or "none"
             self.get_logger().info(f"end of data: final update after {self.received} observations "
-                                   f"({self._received_note()}), {self.walk.n} steps")
+                                   f"({self._received_note()}), {self.walk.n} steps; "
+                                   f"after their window: {late}")
 
     def _received_note(self) -> str:
         return ", ".join(f"{s} {n}" for s, n in sorted(self.received_by.items()))
@@ -353,7 +355,8 @@ class GaitFusionNode(Node):
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
                   "steps": self.walk.n,
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
-                  "backlog_dropped": u.backlog_dropped, **self.timeline.counters()}
+                  "backlog_dropped": u.backlog_dropped, **self.timeline.counters(),
+                  **{f"after_window_{k}": n for k, n in sorted(self.live.after_window.items())}}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
         msg = (f"waiting for extrinsics of {','.join(u.waiting_for_extrinsics)} (release held up to "
                f"{self.live.cfg.extrinsics_wait:g} s)" if u.waiting_for_extrinsics else "ok")

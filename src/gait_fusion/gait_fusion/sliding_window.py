@@ -85,9 +85,12 @@ class WindowConfig:
     """s of data: the release waits for a sensor whose newest observation is at
     most this far behind the newest of all (a detector a batch behind); one
     further behind is not waited for.  0 = release behind the newest of any."""
-    sensor_silence: float = 1.0
+    sensor_silence: float = 2.0
     """s of the receive clock: a sensor that delivered nothing for this long is
-    not waited for (dead, unplugged, or it sees no leg)."""
+    not waited for (dead, unplugged, or it sees no leg).  Longer than the
+    detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
+    walk come up to that late, and a live run at 1x waits for them as a fast
+    replay does (in data time, sensor_wait bounds it there)."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -169,6 +172,12 @@ class LiveFusion:
         """k of the last smoothed window, which ended at k * hop"""
         self._first_t = np.inf
         self._newest = -np.inf
+        self.after_window: dict[str, int] = {}
+        """per sensor: observations that arrived after a window they lie in was
+        smoothed (0 = the release is exactly what the data give, independent of
+        arrival times).  Measured: a detector's backfilled legs (a new track's
+        first legs, up to backfill_window old, which the watermark does not wait
+        for); a stream that fell further behind than its bounds would add to it."""
         self.backlog_dropped = 0
         self.sensor_newest: dict[str, float] = {}
         """newest stamp per sensor (data time)"""
@@ -187,7 +196,7 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
-        new._newest = self._newest
+        new._newest, new.after_window = self._newest, self.after_window
         if self._done is not None:  # the next window ends after the last one on the new grid
             new._done = math.floor(self._done * self.cfg.hop / cfg.hop + 1e-9)
         new.backlog_dropped = self.backlog_dropped
@@ -219,6 +228,8 @@ class LiveFusion:
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
         self._newest = max(self._newest, float(obs.t))
+        if self._done is not None and obs.t <= self._done * self.cfg.hop:
+            self.after_window[obs.sensor] = self.after_window.get(obs.sensor, 0) + 1
         self._note_lateness(obs.sensor, float(obs.t))
         if received is not None:
             self.sensor_received[obs.sensor] = float(received)

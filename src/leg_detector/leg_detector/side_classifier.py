@@ -243,12 +243,17 @@ class SideClassifier:
                      for tr in self._tracks if tr is not None]
         return all(on_static) and static.count(False) >= 2
 
+    def _remember(self, c: list[Point], t: float) -> None:
+        """This scan's candidates into the history ``_static`` looks back into."""
+        history, horizon = self._history, self.params.static_time + 0.5
+        history.append((t, c))
+        while history and t - history[0][0] > horizon:
+            history.pop(0)
+
     def _static(self, c: list[Point], t: float) -> list[bool]:
         """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
         such as a chair leg, never used to start a person."""
-        self._history.append((t, c))
-        while self._history and t - self._history[0][0] > self.params.static_time + 0.5:
-            self._history.pop(0)
+        self._remember(c, t)
         past = next((h for ht, h in reversed(self._history) if t - ht >= self.params.static_time), None)
         if not past or not c:
             return [False] * len(c)
@@ -275,8 +280,11 @@ class SideClassifier:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
         alive = [tr for tr in self._tracks if tr is not None]
+        if alive and self._moving:            # the flags are not used: keep the history only
+            self._remember(c, t)
+            return self._nearest(c, t, alive)
         static = self._static(c, t)
-        if alive and not self._moving and self._person_static(c, static):
+        if alive and self._person_static(c, static):
             self.reset()                      # it was clutter all along
             self._history = [(t, c)]
             alive = []
@@ -289,6 +297,12 @@ class SideClassifier:
                         if d < best:
                             best, pair = d, [i, j]
             return pair if best <= p.max_leg_separation else []
+        return self._nearest(c, t, alive)
+
+    def _nearest(self, c: list[Point], t: float, alive: list[_Track]) -> list[int]:
+        """Indices (at most two) of the candidates within a live track's gate
+        (or, with one track, within a leg separation of it), nearest first."""
+        p = self.params
         near = [False] * len(c)
         score = [math.inf] * len(c)
         hypot, alone, max_sep = math.hypot, len(alive) == 1, p.max_leg_separation
@@ -303,16 +317,27 @@ class SideClassifier:
         idx = [i for i in range(len(c)) if near[i]]
         return sorted(idx, key=lambda i: score[i])[:2]
 
-    def _continuity_cost(self, x: Point, ident: int, t: float) -> float:
-        tr = self._tracks[ident]
-        if tr is None:
-            return 0.0
-        dt = max(t - tr.t, 0.0)
-        sigma = 0.02 + self.params.leg_speed * dt
-        dx, dy = x[0] - tr.xy[0], x[1] - tr.xy[1]
-        still = dx * dx + dy * dy                          # stance: the leg stays
-        mx, my = dx - tr.v[0] * dt, dy - tr.v[1] * dt      # swing: it keeps going
-        return min(still, mx * mx + my * my) / (sigma * sigma)
+    def _continuity_costs(self, xs: list[Point], t: float) -> tuple[list[float], list[float]]:
+        """Continuity cost of each of ``xs`` under identity A and under B (0 for a
+        track not alive): the nearer of "the leg stays" (stance) and "it keeps its
+        velocity" (swing), in units of a spread that grows with the time unseen."""
+        out = []
+        for tr in self._tracks:
+            if tr is None:
+                out.append([0.0] * len(xs))
+                continue
+            dt = max(t - tr.t, 0.0)
+            sigma = 0.02 + self.params.leg_speed * dt
+            var = sigma * sigma
+            (tx, ty), (vx, vy) = tr.xy, tr.v
+            costs = []
+            for x in xs:
+                dx, dy = x[0] - tx, x[1] - ty
+                still = dx * dx + dy * dy                  # stance: the leg stays
+                mx, my = dx - vx * dt, dy - vy * dt        # swing: it keeps going
+                costs.append(min(still, mx * mx + my * my) / var)
+            out.append(costs)
+        return out[0], out[1]
 
     def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[list[int], float, float]:
         """Identities for the chosen candidates, the probability the association is
@@ -322,13 +347,11 @@ class SideClassifier:
             return ids, 1.0, self._geometry_llr(c, chosen, ids, t)
         hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
         g_a_left = self._geometry_llr(c, chosen, hyps[0], t)
-        cost = self._continuity_cost
+        to_a, to_b = self._continuity_costs([c[k] for k in chosen], t)
         if len(chosen) == 2:
-            x, y = c[chosen[0]], c[chosen[1]]
-            llr = [-0.5 * (cost(x, 0, t) + cost(y, 1, t)), -0.5 * (cost(x, 1, t) + cost(y, 0, t))]
+            llr = [-0.5 * (to_a[0] + to_b[1]), -0.5 * (to_b[0] + to_a[1])]
         else:
-            x = c[chosen[0]]
-            llr = [-0.5 * cost(x, 0, t), -0.5 * cost(x, 1, t)]
+            llr = [-0.5 * to_a[0], -0.5 * to_b[0]]
         # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
         b = _sigmoid(self._belief)
         g = _sigmoid(g_a_left)

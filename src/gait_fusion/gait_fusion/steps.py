@@ -34,6 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.signal import find_peaks
 
 from gait_fusion.spline_smoother import SplineTrajectory
@@ -114,6 +115,22 @@ def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray
     return peaks
 
 
+def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """``peaks`` without those of the spline ringing back after overshooting a
+    hidden stop: a peak inside a gap of the leg's observations (> MAX_STANCE_GAP)
+    whose velocity points against the previous swing's (a shin swings forward;
+    a turn, seen, changes the direction by less than a right angle per step)."""
+    if len(peaks) < 2:
+        return peaks
+    v = traj.velocity(t[peaks])
+    hidden = traj.data_gap(t[peaks]) > MAX_STANCE_GAP
+    keep = [0]
+    for k in range(1, len(peaks)):
+        if not (hidden[k] and v[k] @ v[keep[-1]] < 0):
+            keep.append(k)
+    return peaks[keep]
+
+
 def open_end_peaks(speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig, open_start: bool,
                    open_end: bool) -> np.ndarray:
     """``peaks`` plus the first / last sample where the data start / end in a swing:
@@ -186,7 +203,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     if len(t) < 3:
         return []
     speed = np.linalg.norm(traj.velocity(t), axis=1)
-    interior = swing_peaks(t, speed, cfg)
+    interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
                            open_end and hi >= traj.t_end)
     idx = contact_indices(speed, peaks)
@@ -197,31 +214,105 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s), float(g))
            for a, p, s, g in zip(tc, pos, sp, gap)]
     if len(interior) and peaks[-1] == interior[-1]:
-        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg)
+        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg))
         if closing is not None:
             out.append(closing)
     return out
 
 
-def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
-                    last_peak: int, cfg: StepConfig) -> Contact | None:
-    """The contact after the last swing peak when the leg then comes to rest."""
-    slow = np.flatnonzero(speed[last_peak:] < cfg.rest_speed)
-    if len(slow) == 0:
-        return None
-    i = last_peak + int(slow[0])
+def rest_index(traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, last_peak: int,
+               cfg: StepConfig) -> int | None:
+    """First grid index after the last swing peak from which the leg rests: speed
+    below ``rest_speed`` there and below ``min_swing_speed`` from there on (a leg
+    that swings again did not stop: a slow stance of a sparsely seen leg, in a
+    window that ends in its next swing), and within ``rest_motion`` of its
+    position ``rest_time`` later.  Not only the first slowdown: a spline that
+    overshoots a hidden stop slows at the turn of its overshoot, swings back and
+    rests later."""
     n_rest = int(round(cfg.rest_time * cfg.rate_hz))
-    if i + n_rest >= len(t):
-        return None  # not settled yet (live) or the data end too early
-    p = traj.position(t[i:i + n_rest + 1])
-    rest = p[-1]
-    if np.max(np.linalg.norm(p - rest, axis=1)) > cfg.rest_motion:
-        return None  # slowed down but kept walking
-    near = np.flatnonzero(np.linalg.norm(p - rest, axis=1) < cfg.settle_distance)
-    j = min(int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), n_rest)
-    tc = float(t[i + j])
-    after = t[(t >= tc + REST_AVERAGE[0]) & (t <= tc + REST_AVERAGE[1])]
-    if t[-1] < tc + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
+    calm = np.maximum.accumulate(speed[::-1])[::-1] < cfg.min_swing_speed
+    cand = last_peak + np.flatnonzero((speed[last_peak:] < cfg.rest_speed) & calm[last_peak:])
+    cand = cand[cand + n_rest < len(t)]
+    if len(cand) == 0:
+        return None  # not settled yet (live), the data end too early, or it kept walking
+    windows = sliding_window_view(traj.position(t[cand[0]:]), n_rest + 1, axis=0)[cand - cand[0]]
+    motion = np.max(np.linalg.norm(windows - windows[:, :, -1:], axis=1), axis=1)
+    ok = np.flatnonzero(motion <= cfg.rest_motion)
+    return int(cand[ok[0]]) if len(ok) else None  # none: slowed down but kept walking
+
+
+def valley_before(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig) -> float | None:
+    """Time of the speed valley before the last swing peak (the contact before
+    the closing swing), from that peak alone: the midpoint of the valley at
+    ``valley_level`` of the way from its minimum up to the peak (so a window cut
+    before the previous peak gives the same time); None where the data begin
+    inside the valley."""
+    lo, hi = (int(peaks[-2]) if len(peaks) > 1 else 0), int(peaks[-1])
+    i = lo + int(np.argmin(speed[lo:hi + 1]))
+    if cfg.valley_level <= 0:
+        return float(refine_minimum(t, speed, np.array([i]))[0]) if lo < i < hi else None
+    thr = speed[i] + cfg.valley_level * (speed[hi] - speed[i])
+    above = np.flatnonzero(speed[lo:i] > thr)
+    if len(above) == 0:
+        return None
+    left = lo + int(above[-1])
+    right = i + int(np.flatnonzero(speed[i:hi + 1] > thr)[0])
+    tl = np.interp(thr, speed[left:left + 2][::-1], t[left:left + 2][::-1])
+    tr = np.interp(thr, speed[right - 1:right + 1], t[right - 1:right + 1])
+    return float(0.5 * (tl + tr))
+
+
+def settle_index(traj: SplineTrajectory, t: np.ndarray, i_rest: int, i_from: int, cfg: StepConfig) -> int:
+    """First grid index >= ``i_from`` within ``settle_distance`` of the rest
+    position (the leg's position ``rest_time`` after ``i_rest``), plus ``settle_delay``."""
+    n_rest = int(round(cfg.rest_time * cfg.rate_hz))
+    rest = traj.position(t[i_rest + n_rest:i_rest + n_rest + 1])[0]
+    i_from = min(i_from, i_rest + n_rest)
+    near = np.flatnonzero(np.linalg.norm(traj.position(t[i_from:i_rest + n_rest + 1]) - rest, axis=1)
+                          < cfg.settle_distance)
+    return min(i_from + int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), i_rest + n_rest)
+
+
+def hidden_gap(traj: SplineTrajectory, t0: float, t1: float) -> tuple[float, float] | None:
+    """The longest gap of the leg's observations, if longer than MAX_STANCE_GAP,
+    that overlaps [t0, t1]: the observations either side of it."""
+    d = traj.data_t
+    if d is None or len(d) < 2:
+        return None
+    seg = d[max(int(np.searchsorted(d, t0, side="right")) - 1, 0):int(np.searchsorted(d, t1)) + 1]
+    if len(seg) < 2:
+        return None
+    k = int(np.argmax(np.diff(seg)))
+    return (float(seg[k]), float(seg[k + 1])) if seg[k + 1] - seg[k] > MAX_STANCE_GAP else None
+
+
+def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
+                    last_peak: int, cfg: StepConfig, previous: float | None = None) -> Contact | None:
+    """The contact after the last swing peak when the leg then comes to rest.
+
+    Where the spline's stop is not the leg's (its first slowdown falls in a
+    gap of the leg's observations, a hidden landing, or the spline does not
+    rest there: it rings after overshooting a hidden stop, or follows an outlier
+    of the standing leg), the contact is the last swing mirrored about its peak
+    (``previous`` = the contact before the peak), bounded by the last
+    observation before the gap (or that slowdown) and by the settle rule
+    evaluated from the first observation after the gap (module docstring)."""
+    i = rest_index(traj, t, speed, last_peak, cfg)
+    if i is None:
+        return None
+    j = settle_index(traj, t, i, i, cfg)
+    first_slow = last_peak + int(np.flatnonzero(speed[last_peak:] < cfg.rest_speed)[0])
+    gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
+    tc = float(t[j])
+    if gap is not None or i > first_slow:
+        lower = gap[0] if gap is not None else float(t[first_slow])
+        seen = max(i, int(np.searchsorted(t, gap[1]))) if gap is not None else i
+        latest = float(t[settle_index(traj, t, i, seen, cfg)])
+        mirror = 2.0 * float(t[last_peak]) - previous if previous is not None else latest
+        tc = float(np.clip(mirror, lower, latest))
+    anchor = max(tc, float(t[i]))
+    if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early
+    after = t[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])]
     rest = traj.position(after).mean(axis=0)
-    return Contact(side, tc, float(rest[0]), float(rest[1]), float(speed[i + j]))
+    return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)))

@@ -15,7 +15,7 @@ from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parame
 from gait_fusion.published import received
 from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
 from gait_fusion.steps import Contact, StepConfig, detect_contacts
-from leg_detector.detector import DetectorConfig, LegDetector, ScanDetections
+from leg_detector.detector import DetectorConfig, LegDetector, ScanDetections, detect_sensors
 from leg_detector.observation import LegObservation
 from leg_detector.shared_config import SharedConfig
 from leg_detector.walkway import polygon_in_sensor_frame
@@ -75,17 +75,17 @@ def _batches(scans: Iterable[Scan], size: int) -> Iterator[list[Scan]]:
 
 def detect_batch(scans: list[Scan], detectors: dict[str, LegDetector]) -> list[ScanDetections | None]:
     """Each scan's detections (None for a sensor without a detector): every
-    sensor's scans go through its detector's batched core in their order, so
-    the result is that of feeding the scans one by one."""
+    sensor's scans go through its detector in their order (leg_detector's
+    detect_sensors: the sensors' clusters and fits in one batch), so the result
+    is that of feeding the scans one by one."""
     by_sensor: dict[str, list[int]] = {}
     for k, scan in enumerate(scans):
         by_sensor.setdefault(scan.frame_id, []).append(k)
+    work = [(detectors[sensor], idx) for sensor, idx in by_sensor.items() if sensor in detectors]
     out: list[ScanDetections | None] = [None] * len(scans)
-    for sensor, idx in by_sensor.items():
-        det = detectors.get(sensor)
-        if det is not None:
-            for k, found in zip(idx, det.detect_many([scans[k] for k in idx])):
-                out[k] = found
+    for (_, idx), found in zip(work, detect_sensors([(det, [scans[k] for k in idx]) for det, idx in work])):
+        for k, f in zip(idx, found):
+            out[k] = f
     return out
 
 

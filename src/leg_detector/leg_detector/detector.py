@@ -19,7 +19,7 @@ from leg_detector.clustering import Cluster, ClusteringParams, cluster_batch
 from leg_detector.full_stamps import FullStampTracker
 from leg_detector.noise_model import NoiseModel
 from leg_detector.observation import METHODS, SIDES, LegObservation
-from leg_detector.scan_points import batch_points, scan_is_usable, scan_metadata, usable_scans
+from leg_detector.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
 from leg_detector.side_classifier import SideClassifier, SideParams
 from leg_detector.walkway import inside_polygon, polar_bounds
 from lidar_driver.scan import Scan
@@ -195,6 +195,63 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
         return good & behind & (nearest <= 1.5 * radius + 0.02)
 
 
+Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
+"""A leg centre before labelling: time, centre, covariance, point count, centre as two floats."""
+
+
+def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) -> list[list[Candidate]]:
+    """Clusters, centres, plausibility and chi-square gates and times of every
+    scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once."""
+    out: list[list[Candidate]] = [[] for _ in range(len(meta))]
+    clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
+    if not clusters.size:
+        return out
+    rows = clusters.rows
+    xy = pts.xy[rows]
+    fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
+    keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
+    keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
+    kept = np.flatnonzero(keep)
+    scan_of = clusters.scan[kept]
+    m = meta[scan_of]
+    times = centre_times(fits.centres[kept], m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
+    centres, covs = fits.centres[kept], fits.covariances[kept]     # rows are views, as before
+    for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
+                                   fits.n_points[kept].tolist(), centres.tolist()):
+        out[k].append((t, c, cov, int(n), tuple(xy)))
+    return out
+
+
+LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
+             "clustering", "chi2_gate")
+"""The DetectorConfig fields the clustering and the fits depend on."""
+
+
+def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
+    """``detector.detect_many(scans)`` of every (detector, scans) pair (one
+    detector per sensor, each pair's scans in order).  The stateless stages
+    after the walkway mask -- clustering, fits, gates -- of all the detectors
+    that share a leg model (``LEG_MODEL``) run as one batch over all their
+    points (each cluster's arithmetic is its own, so the result is the same;
+    the fixed cost of those stages' calls is paid once, not per sensor), then
+    every detector labels its own scans in order."""
+    prepared = [(det, scans, *det._usable(scans)) for det, scans in work]
+    found: list[list[list[Candidate]]] = [[] for _ in work]
+    groups: dict[tuple, list[int]] = {}
+    for i, (det, _, _, usable, _) in enumerate(prepared):
+        if usable:
+            groups.setdefault(tuple(getattr(det.config, f) for f in LEG_MODEL), []).append(i)
+    for members in groups.values():
+        points = [prepared[i][0]._points(prepared[i][3], prepared[i][4]) for i in members]
+        meta = np.concatenate([prepared[i][4] for i in members])
+        cands = fitted_candidates(PointBatch.concatenate(points), meta, prepared[members[0]][0].config)
+        at = 0
+        for i in members:
+            n = len(prepared[i][3])
+            found[i], at = cands[at:at + n], at + n
+    return [det._labelled(scans, reasons, cands) for (det, scans, reasons, _, _), cands in zip(prepared, found)]
+
+
 class LegDetector:
     """``LegDetector(config).process(scan) -> list[LegObservation]``; stateful
     across scans of one sensor (left/right tracks, full stamps)."""
@@ -244,35 +301,21 @@ class LegDetector:
         return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
                  for t, c, cov, n, _ in found] for scan, found in zip(scans, self._candidates(scans, meta))]
 
-    def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None
-                    ) -> list[list[tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]]]:
+    def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[Candidate]]:
         """:meth:`candidates_many` as (time, centre, covariance, point count,
         centre as two floats) per candidate, for the labelling."""
-        cfg = self.config
-        out: list[list] = [[] for _ in scans]
         if not scans:
-            return out
+            return []
         meta = scan_metadata(scans) if meta is None else meta
+        return fitted_candidates(self._points(scans, meta), meta, self.config)
+
+    def _points(self, scans: list[Scan], meta: np.ndarray) -> PointBatch:
+        """The scans' valid points in the walkway (polar bounds, then the exact test)."""
+        cfg = self.config
         pts = batch_points(scans, cfg.noise, self._bounds, meta)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
-        clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
-        if not clusters.size:
-            return out
-        rows = clusters.rows
-        xy = pts.xy[rows]
-        fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
-        keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
-        keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
-        kept = np.flatnonzero(keep)
-        scan_of = clusters.scan[kept]
-        m = meta[scan_of]
-        times = centre_times(fits.centres[kept], m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
-        centres, covs = fits.centres[kept], fits.covariances[kept]     # rows are views, as before
-        for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
-                                       fits.n_points[kept].tolist(), centres.tolist()):
-            out[k].append((t, c, cov, int(n), tuple(xy)))
-        return out
+        return pts
 
     def detect(self, scan: Scan) -> ScanDetections:
         return self.detect_many([scan])[0]
@@ -280,11 +323,18 @@ class LegDetector:
     def detect_many(self, scans: list[Scan]) -> list[ScanDetections]:
         """:meth:`detect` of each scan in order: the stateless stages batched over
         all of them, then sides and full stamps scan by scan."""
+        return detect_sensors([(self, scans)])[0]
+
+    def _usable(self, scans: list[Scan]) -> tuple[list[str | None], list[Scan], np.ndarray]:
+        """(reason each scan is ignored or None, the usable scans, their metadata)."""
         meta = scan_metadata(scans)
         ok = usable_scans(meta)
         reasons = [None if good else scan_is_usable(s) for s, good in zip(scans, ok.tolist())]
-        usable = [s for s, r in zip(scans, reasons) if not r]
-        found = iter(self._candidates(usable, meta[ok]))
+        return reasons, [s for s, r in zip(scans, reasons) if not r], meta[ok]
+
+    def _labelled(self, scans: list[Scan], reasons: list[str | None],
+                  candidates: list[list[Candidate]]) -> list[ScanDetections]:
+        found = iter(candidates)
         return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
                 for s, r in zip(scans, reasons)]
 

@@ -111,6 +111,21 @@ class PointBatch:
                           bool(self.full_turn[s]))
 
     @classmethod
+    def concatenate(cls, batches: list["PointBatch"]) -> "PointBatch":
+        """One batch of the scans of ``batches`` one after the other (the same
+        noise model; scan positions renumbered), for stages that treat every
+        scan, cluster and point on its own."""
+        if len(batches) == 1:
+            return batches[0]
+        first = batches[0]
+        offsets = np.cumsum([0] + [b.n_scans for b in batches[:-1]])
+        cat = lambda name: np.concatenate([getattr(b, name) for b in batches])
+        known = None if any(b.known_covariances is None for b in batches) else cat("known_covariances")
+        return cls(first.sensor, np.concatenate([b.scan + off for b, off in zip(batches, offsets)]), cat("indices"),
+                   cat("ranges"), cat("angles"), cat("times"), cat("xy"), first.noise, cat("angle_step"),
+                   cat("full_turn"), cat("scan_size"), known)
+
+    @classmethod
     def of_scan_points(cls, pts: ScanPoints, scan_size: int) -> "PointBatch":
         return cls(pts.sensor, np.zeros(pts.size, dtype=np.intp), pts.indices, pts.ranges, pts.angles, pts.times,
                    pts.xy, NoiseModel(), np.array([pts.angle_step]), np.array([pts.full_turn]),

@@ -143,3 +143,32 @@ def test_ray_ranges_hold_every_inside_point() -> None:
     lo, hi = walkway.ray_ranges(a)
     polar = walkway.may_contain(r, a)
     assert np.mean((r >= lo) & (r <= hi) & polar) < 0.4 * polar.mean()
+
+
+def _as_rows(found) -> list[tuple]:
+    """Every field of every ScanDetections, floats and arrays as bytes (exact)."""
+    def obs(o):
+        return (o.sensor, o.side, o.guess, o.method, o.n_points, np.float64(o.side_confidence).tobytes(),
+                np.float64(o.t).tobytes(), o.centre.tobytes(), o.covariance.tobytes())
+    return [(tuple(map(obs, d.observations)), tuple(map(obs, d.backfill)), d.withheld, d.rejected,
+             tuple((k, np.float64(v).tobytes()) for k, v in sorted(d.full_stamps.items()))) for d in found]
+
+
+@pytest.mark.parametrize("name", ["shipped_gls", "shipped_ls", "negative_2_three_lasers.bag"])
+def test_sensors_in_one_batch_equal_each_alone(name, recordings) -> None:
+    """detect_sensors (every sensor's clusters and fits in one batch, what
+    gait_offline runs) gives each sensor exactly what its own detect_many gives:
+    bit for bit, every field (each cluster's arithmetic is its own)."""
+    from leg_detector.detector import detect_sensors
+    if name not in recordings:
+        pytest.skip(f"{name} not present")
+    scans, dets = recordings[name]
+    keys = sorted({k for k, _ in scans})
+    fresh = lambda: {k: LegDetector(REAL_CONFIG if dets is None else dets[k].config) for k in keys}
+    by_key = {k: [s for kk, s in scans if kk == k] for k in keys}
+    assert len(keys) >= 3
+    alone = fresh()
+    together = fresh()
+    merged = detect_sensors([(together[k], by_key[k]) for k in keys])
+    for k, found in zip(keys, merged):
+        assert _as_rows(found) == _as_rows(alone[k].detect_many(by_key[k])), k

@@ -29,9 +29,12 @@ sys.path.insert(0, str(ROOT / "tools"))
 import soak  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
 
-UNPLUG_AT, REPLUG_AT = 1.0, 2.0      # s after both drivers stream (about 3.5 s after the emulators start)
-GARBAGE_AT, STALL_AT, STALL_S = 3.0, 4.0, 1.0
-WALK_END = 10.0                       # the rest of the slow walk plus the fusion's settle lag
+# Scene time (s; 0 = the emulators' shared epoch, set once both drivers stream): the slow walk
+# stands until 1.0 s, its contacts are at 2.95-8.46 s and the scene ends at 10.46 s.
+SCENE_LEAD = 0.5
+UNPLUG_AT, REPLUG_AT = 3.5, 4.5
+GARBAGE_AT, STALL_AT, STALL_S = 5.5, 6.5, 1.0
+WALK_END = 12.0                       # the end of the scene plus the fusion's settle lag
 
 
 class Watch(GaitListener):
@@ -119,14 +122,20 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         for s in sensors:
             graph.start(f"{s}_driver", specs[f"{s}_driver"].command)
         t_start = time.monotonic()
-        epoch = f"{time.time() + 1.0:.6f}"  # one scene clock for both emulators (gait_graph's Supervisor does this)
+        # the scene's clock starts once both drivers stream (emulator command ``epoch``): with a fixed
+        # lead (1 s before), a 3-8 s start-up under load lost the walk's first contacts (2 of >= 4
+        # steps in one of five fresh clones); until then the walker stands at the start
+        epoch = f"{time.time() + 3600.0:.6f}"
         for s in ("lidar1", "lidar2"):     # lidar3: dead from the start, its emulator never runs
             graph.start(f"{s}_emulator", [epoch if a == EPOCH_AT_SOURCE_START else a
                                           for a in specs[f"{s}_emulator"].command])
         while not (watch.arrivals["lidar1"] and watch.arrivals["lidar2"]):
             executor.spin_once(timeout_sec=0.02)
             assert time.monotonic() < t_start + 30 and not graph.dead(), f"drivers not streaming: {graph.dead()}"
-        t0 = time.monotonic()
+        t0 = time.monotonic() + SCENE_LEAD      # scene time 0, on the monotonic clock
+        out["scene_epoch"] = time.time() + SCENE_LEAD
+        for s in ("lidar1", "lidar2"):
+            graph.tell(f"{s}_emulator", f"epoch {out['scene_epoch']:.6f}")
 
         def spin_until(t: float) -> None:
             while time.monotonic() < t0 + t:
@@ -226,10 +235,21 @@ def test_calibration_without_data_refuses_and_keeps_state(faulty_walk: dict[str,
 
 def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None:
     w = faulty_walk["watch"]
-    # the slow walk has 4 strides (8 contacts) in view; with one sensor dead and the others
-    # faulted for ~2 s, most are still seen by at least one sensor
-    if len(w.steps) < 4:  # KNOWN LIMIT (open, issue 8): seen once in five fresh clones (2 steps); cause not found yet
-        pytest.xfail(f"only {len(w.steps)} steps released with one sensor dead and two faulted: {w.steps}")
+    # against the scene's truth (the emulators' sim walk; step stamps are wall times, scene time 0 at
+    # scene_epoch): 9 contacts, all after the drivers stream; with one sensor dead and the others
+    # faulted in turn for ~1.5 s each, at least one sensor streams at every instant, so at most the
+    # gait-initiation contact and one in a fault may be missed, and no step is false
+    sys.path.insert(0, str(ROOT / "test"))
+    from e2e_support import pair_steps
+
+    from lidar_driver.sim_scene import preset
+    walker = preset("triangle", "walk", "slow", 0).walker
+    truth = [{"side": c.side, "t": c.t - walker.t0} for c in walker.contacts()]
+    found = [{**s, "t": float(s["t"]) - faulty_walk["scene_epoch"]} for s in w.steps]
+    pairs = pair_steps(truth, found, 0.15)
+    print(f"\nfaulty walk: {len(pairs)} of {len(truth)} true contacts found, {len(found) - len(pairs)} false; "
+          f"time errors {[round(b['t'] - a['t'], 3) for a, b in pairs]} s")
+    assert len(pairs) >= len(truth) - 2 and len(pairs) == len(found), (truth, found)
     assert all(b >= a for a, b in zip(w.walk_steps, w.walk_steps[1:])), "the walk summary lost steps"
     ts = [float(s["t"]) for s in w.steps]
     assert ts == sorted(ts) and len(set(ts)) == len(ts), "steps repeated or out of order"

@@ -5,7 +5,9 @@
 stable symlink (so "replug at the same path" works), prints that path and runs
 until Ctrl-C.  Lines on stdin inject faults: ``garbage N``, ``corrupt N``,
 ``stall SECONDS``, ``unplug``, ``replug``, ``rpm R`` (motor speed change
-mid-stream).  Like a real UART device it only understands the host at the
+mid-stream), ``epoch UNIX_S`` (move the scene's clock: scene time 0 at that
+wall time; before it a sim walk stands at its start, so a test can start the
+walk once its drivers stream).  Like a real UART device it only understands the host at the
 model's baud rate: the host's termios speed is read on the slave side
 (``TCGETS2``) and requests at another rate are dropped (``--any-baud`` turns
 that off).  Packets are written at their due time (not on a polling tick) and
@@ -355,10 +357,15 @@ def _command(emu: PtyEmulator, line: str) -> None:
         emu.replug()
     elif cmd == "rpm":
         emu.set_rpm(float(arg or 600))
+    elif cmd == "epoch":
+        epoch = float(arg or "nan")
+        if not math.isfinite(epoch):
+            raise ValueError("give a finite unix time in seconds")
+        emu.device.epoch = epoch
     elif cmd == "status":
         print(json.dumps(emu.status()), flush=True)
     else:
-        print(f"unknown command {cmd!r} (garbage N | corrupt N | stall S | unplug | replug | rpm R | status)",
+        print(f"unknown command {cmd!r} (garbage N | corrupt N | stall S | unplug | replug | rpm R | epoch UNIX_S | status)",
               flush=True)
 
 

@@ -304,6 +304,24 @@ def test_sim_walk_scene_ranges_equal_truth(live: Callable[..., Live]) -> None:
     assert np.max(np.abs(scans[0].ranges[sel] - scans[-1].ranges[sel])) > 0.02
 
 
+def test_epoch_command_moves_the_scene_clock(live: Callable[..., Live]) -> None:
+    """``epoch UNIX_S`` on stdin: scene time 0 at that wall time.  Far ahead, the
+    sim walk has not begun (the walker stands at its start: two turns' ranges equal
+    within quantisation); 3 s ago, it walks (they differ by more than 2 cm)."""
+    lv = live("S2", "sim:line:walk:normal:0:lidar1", scan_mode="DenseBoost")
+    wait_streaming(lv, "DenseBoost")
+
+    def spread(epoch: float) -> float:
+        lv.emu.send(f"epoch {epoch:.6f}")
+        lv.listener.collect(2)             # the turns under way when the clock moved
+        a, b = (scan_from_msg(m) for m in (lv.listener.collect(1)[0], lv.listener.collect(3)[-1]))
+        sel = np.isfinite(a.ranges) & np.isfinite(b.ranges)
+        return float(np.max(np.abs(a.ranges[sel] - b.ranges[sel])))
+
+    assert spread(time.time() + 1000.0) <= 2 * range_tolerance(np.array([6.0]), 0x85)[0]
+    assert spread(time.time() - 3.0) > 0.02
+
+
 @pytest.mark.parametrize("model,motor_command", [("A2", "0xF0"), ("S2", "0xA8")])
 def test_sigint_exits_clean_with_scan_and_motor_stopped(live: Callable[..., Live], model: str,
                                                         motor_command: str) -> None:

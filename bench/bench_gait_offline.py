@@ -7,9 +7,11 @@ core) split into its stages, and live latencies.
 * fusion: combination + association + spline smoothing of both legs;
 * steps: contacts + gait parameters;
 * reading: the shipped mcap recording through read_scans (LaserScan bytes
-  parsed by lidar_driver.scan_cdr) against the generic rosbags deserialiser;
+  parsed in blocks by lidar_driver.scan_cdr_batch) against the generic rosbags
+  deserialiser;
 * end to end: gait_pipeline.run over read_scans of the shipped recording (what
-  gait_offline runs, without writing outputs) against generic reading + batch of one.
+  gait_offline runs, without writing outputs) against generic reading + batch of
+  one, and its split by stage.
 Live: scan -> leg observation (detector compute per scan) and contact ->
 released step (data time from the contact to the update that released it, plus
 that update's compute), through gait_fusion.sliding_window with its defaults.
@@ -146,6 +148,22 @@ def _read_and_run(bag: Path, shared: SharedConfig, label: str) -> None:
     for name, dt in (("before: generic, 1 scan", base), ("after: fast path, batched", new)):
         print(f"     {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
     print(f"     end-to-end speed-up: {base / new:.1f}x")
+    split(scans, shared, fast, data_s)
+
+
+def split(scans, shared: SharedConfig, reading: float, data_s: float) -> None:
+    """The end-to-end time by stage (each stage on the previous one's output)."""
+    cfg = FusionConfig()
+    poses = {s: shared.pose_of(s) for s in shared.sensors}
+    obs = detect_all(scans, detectors_for(shared))[0]
+    trajectories = fuse(combine(obs, poses), cfg)[2]
+    rows = (("reading", reading), ("detection", _best(lambda: detect_all(scans, detectors_for(shared)))),
+            ("fusion", _best(lambda: fuse(combine(obs, poses), cfg))),
+            ("steps", _best(lambda: gait_from_trajectories(trajectories, cfg.steps))))
+    total = sum(dt for _, dt in rows)
+    print("   by stage (the sum is within the noise of the end-to-end figure)")
+    for name, dt in rows + (("sum", total),):
+        print(f"     {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
 
 
 def reading_and_end_to_end() -> None:

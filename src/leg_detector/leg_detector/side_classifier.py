@@ -315,6 +315,9 @@ class SideClassifier:
                 if d < score[i]:
                     score[i] = d
         idx = [i for i in range(len(c)) if near[i]]
+        if len(idx) == 2:                     # the usual case: sorted() of two, stable
+            a, b = idx
+            return idx if score[a] <= score[b] else [b, a]
         return sorted(idx, key=lambda i: score[i])[:2]
 
     def _continuity_costs(self, xs: list[Point], t: float) -> tuple[list[float], list[float]]:

@@ -12,11 +12,28 @@ apart (one swing per stride of that leg).  The minimum is refined between grid
 samples by a parabola through the three samples around it.
 
 The last stance of a walk has no swing after it: the leg comes to rest.  That
-closing contact is where the leg rests (its position ``rest_time`` after the
-speed first drops below ``rest_speed``, if it moved less than ``rest_motion``
-meanwhile) at the first instant it is within ``settle_distance`` of that point
-plus ``settle_delay``; its position is the mean rest position over ``REST_AVERAGE``
-after it.
+closing contact is where the leg rests (from the first instant after the last
+swing peak with speed below ``rest_speed``, and below ``min_swing_speed`` from
+then on, after which it moves less than ``rest_motion`` over ``rest_time``) at
+the first instant it is within ``settle_distance`` of its position ``rest_time``
+later, plus ``settle_delay``; its position is the mean rest position over
+``REST_AVERAGE`` after it.
+
+Hidden landing.  Where the leg's slowing down falls in a gap of its
+observations longer than MAX_STANCE_GAP (the far leg of the line layout behind
+the near one), or the spline does not rest at its first slowdown (after
+overshooting a hidden stop by up to ~25 cm it turns, swings back and rests
+later; or it follows an outlier of the standing leg), the spline's stop is not
+the leg's.  The contact is then the last swing mirrored about its peak: the
+previous contact (``valley_before``) to the peak and the peak to the stop are
+the two halves of that swing's stride (on the 96 closing contacts of the
+scenario matrix, seeds 0-5, that the rule above finds within 0.15 s: 32 ms
+RMSE, max 145 ms, vs 40 ms for the rule; it doubles the error of a swing peak
+at a gap's edge, so it stands in only where the rule cannot see the stop),
+bounded by the last observation before the gap (or the first slowdown) and by
+the rule above evaluated from the first observation after the gap.  A swing
+peak inside such a gap whose velocity points against the previous swing's is
+the spline ringing back, not a swing (``forward_swings``).
 
 Open ends.  A leg's data may begin or end in the middle of a swing: the far
 leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
@@ -310,7 +327,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
         latest = float(t[settle_index(traj, t, i, seen, cfg)])
         mirror = 2.0 * float(t[last_peak]) - previous if previous is not None else latest
         tc = float(np.clip(mirror, lower, latest))
-    anchor = max(tc, float(t[i]))
+    anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early
     after = t[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])]

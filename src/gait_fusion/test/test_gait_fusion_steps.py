@@ -7,9 +7,11 @@ from gait_fusion.association import associate
 from gait_fusion.combination import LEFT, RIGHT
 from gait_fusion.gait_parameters import step_parameters, summarise
 from gait_fusion.spline_smoother import SplineSmoother
-from gait_fusion.steps import Contact, StepConfig, detect_contacts
+from gait_fusion.steps import Contact, StepConfig, detect_contacts, swing_peaks
 from gait_fusion.synthetic import AnalyticWalk, SensorModel, fused_observations, triangle_sensors
 from leg_detector.frames import Pose2D
+from lidar_driver.sim_scene import SPEEDS
+from lidar_driver.sim_walker import Walker, WalkSpec
 
 WALK = AnalyticWalk(speed=1.2, stride_time=1.1, duration=6.0)
 NAMES = {LEFT: "left", RIGHT: "right"}
@@ -98,6 +100,84 @@ def test_contacts_from_three_noisy_sensors():
     steps = [s for s in step_parameters(contacts) if np.isfinite(s.step_length)]
     err = np.array([s.step_length for s in steps]) - WALK.speed * WALK.stride_time / 2
     assert np.sqrt(np.mean(err**2)) < 0.025
+
+
+def walker_leg_spline(walker: Walker, side: str, hide: tuple[float, float], rate: float = 10.0,
+                      noise: float = 0.003, seed: int = 0):
+    """One shin of a sim_walker walk seen by one 10 Hz sensor with ``noise`` (m, per
+    axis), nothing seen inside ``hide``: its spline."""
+    t = np.arange(walker.t0, walker.t_end, 1.0 / rate)
+    t = t[(t < hide[0]) | (t > hide[1])]
+    centres = walker.positions(t)[side] + noise * np.random.default_rng(seed).standard_normal((len(t), 2))
+    return SplineSmoother().fit(t, centres, np.tile(np.eye(2) * noise**2, (len(t), 1, 1)))
+
+
+def true_last_swing_peak(walker: Walker, side: str) -> float:
+    t = np.arange(walker.t0, walker.t_end, 0.005)
+    speed = np.linalg.norm(walker.velocities(t)[side], axis=1)
+    return float(t[swing_peaks(t, speed, StepConfig())[-1]])
+
+
+@pytest.mark.parametrize("speed", ["slow", "normal", "fast"])
+def test_closing_contact_of_a_hidden_landing(speed):
+    """The leg unseen from just after its last swing peak until 0.15 s or 0.3 s
+    after it stops (the line layout's far leg at the walk's end: a 0.5-0.8 s gap).
+    The spline alone stops early, or overshoots the stop by up to 27 cm (fast)
+    and rings back, which the former rule missed or put 0.15-0.45 s late (and
+    the ringing could add a swing peak: a false step).  Exactly one contact after
+    the last swing peak, within 0.15 s of the truth: the mirrored swing doubles the
+    spline's peak-time error at the gap's edge (up to half a 10 Hz sample, 50 ms)
+    and adds the two half-strides' difference (2 % step-time variability, ~15 ms);
+    measured 40-48 ms RMSE, max 74 ms over these cases.  Its position is the mean
+    of the rest as seen after the gap, 0.1-0.5 s after it: ~4 observations of 3 mm
+    noise, 1.5 mm sigma, plus what is left of the ringing; bound 6 mm (4 sigma;
+    measured max 3.2 mm)."""
+    for seed in range(4):
+        walker = Walker(WalkSpec(n_strides=3, seed=seed, **SPEEDS[speed]))
+        for side in ("left", "right"):
+            closing = [c for c in walker.contacts() if c.side == side][-1]
+            peak = true_last_swing_peak(walker, side)
+            for after in (0.15, 0.3):
+                traj = walker_leg_spline(walker, side, (peak + 0.02, closing.t + after), seed=seed)
+                found = [c for c in detect_contacts(traj, side) if c.t > peak]
+                assert len(found) == 1, (seed, side, after, [c.t - closing.t for c in found])
+                c = found[0]
+                assert abs(c.t - closing.t) < 0.15, (seed, side, after, c.t - closing.t)
+                assert np.hypot(c.x - closing.x, c.y - closing.y) < 0.006, (seed, side, after)
+
+
+def creeping_leg(t: np.ndarray, swings: int, stance_speed: float = 0.04, peak_speed: float = 2.5,
+                 stride: float = 1.1, swing: float = 0.45, first: float = 0.5) -> np.ndarray:
+    """(n, 2) forward positions of a leg that creeps at ``stance_speed`` between
+    raised-cosine swings (peaks at first + k stride): a stance slow enough to pass
+    for a rest (4 cm/s: 1.2 cm in rest_time, under rest_motion)."""
+    fine = np.arange(0.0, t[-1] + 0.01, 0.001)
+    v = np.full_like(fine, stance_speed)
+    for k in range(swings):
+        x = (fine - (first + k * stride)) / swing
+        v += np.where(np.abs(x) < 0.5, (peak_speed - stance_speed) * 0.5 * (1 + np.cos(2 * np.pi * x)), 0.0)
+    u = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(fine))])
+    return np.column_stack([np.interp(t, fine, u), np.zeros(len(t))])
+
+
+@pytest.mark.parametrize("end", [2.6, 2.65, 2.7])
+def test_no_closing_contact_where_the_leg_swings_again(end):
+    """A live window that ends in the leg's next swing (speed already above
+    min_swing_speed, the peak not yet seen) after a creeping stance: that stance
+    is not the leg's rest (the former rule took it for one: a false step in
+    the line layout's live run, seed 2).  The same leg coming to rest after the
+    second swing gives its closing contact (the creep's end: it stops there)."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, end, 1 / 30)
+    centres = creeping_leg(t, swings=3) + 0.001 * rng.standard_normal((len(t), 2))
+    traj = SplineSmoother().fit(t, centres, np.tile(np.eye(2) * 1e-6, (len(t), 1, 1)))
+    found = detect_contacts(traj, "left", open_end=False)
+    assert len(found) == 1 and abs(found[0].t - 1.05) < 0.02  # the stance between the two seen peaks only
+    t = np.arange(0.0, 3.5, 1 / 30)
+    centres = creeping_leg(t, swings=2) + 0.001 * rng.standard_normal((len(t), 2))
+    traj = SplineSmoother().fit(t, centres, np.tile(np.eye(2) * 1e-6, (len(t), 1, 1)))
+    found = detect_contacts(traj, "left", open_end=False)
+    assert len(found) == 2 and found[1].t > 1.6 + 0.225  # a closing contact after the second swing
 
 
 def test_step_config_rejects_bad_values():

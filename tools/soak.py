@@ -5,9 +5,12 @@ for a long time; memory (VmRSS) and CPU of every node sampled, scans counted.
     python tools/soak.py [--sensors 8] [--duration 3600] [--period 5] [--json]
 
 The simulator has the paper's three sensors per process, so ceil(N/3) sim_lidar
-processes run, the k-th remapping its /lidarJ/scan to /s<3k+J>/scan (sensor
-``s<i>`` then sees what ``lidarJ`` sees and takes its extrinsics: the fusion gets
-consistent duplicate observations).  Scans published = scans counted on
+processes run, the k-th naming its lidarJ s<3k+J> (``sensor_names``: topic and
+frame id), all with the config's seed and on one scene clock (``start_time``), so
+sensor ``s<i>`` sees what ``lidarJ`` sees at the same time and takes its
+extrinsics: the fusion gets consistent duplicate observations.  (Until this session the processes were
+remapped by topic only: their scans kept the frame ids lidar1-3, so the fusion
+took s4-s8 for lidar1-3 with a walk a few seconds out of phase.)  Scans published = scans counted on
 ``/<s>/scan`` by this tool's own subscriber (best effort too: a lower bound);
 scans processed = the detector's own ``scans_detected`` (its ``<node>: counters``
 on /diagnostics, read once its backlog is drained at the end); dropped = what
@@ -174,8 +177,13 @@ def lib_exe(package: str, name: str) -> str:
     return str(ROOT / "install" / package / "lib" / package / name)
 
 
-def soak_commands(n: int, config: Path) -> dict[str, list[str]]:
-    """Detectors and the fusion, then ceil(n/3) simulators remapped onto the sensor names."""
+SIM_LEAD = 5.0
+"""s from starting the simulators to their shared scene start (their start-up)"""
+
+
+def soak_commands(n: int, config: Path, start_time: float = 0.0) -> dict[str, list[str]]:
+    """Detectors and the fusion, then ceil(n/3) simulators named as the sensors,
+    their scene starting at ``start_time`` (unix s)."""
     names = sensor_names(n)
     files = ["--params-file", str(config)]
     cmds = {f"{s}_legs": [lib_exe("leg_detector", "leg_detector_node"), "--ros-args", *files,
@@ -183,14 +191,10 @@ def soak_commands(n: int, config: Path) -> dict[str, list[str]]:
     cmds["gait_fusion"] = [lib_exe("gait_fusion", "gait_fusion_node"), "--ros-args", *files,
                            "-r", "__node:=gait_fusion"]
     for k in range(math.ceil(n / 3)):
-        remaps = []
-        for j in range(3):
-            i = 3 * k + j
-            target = f"/{names[i]}/scan" if i < n else f"/unused{i}/scan"
-            if target != f"/lidar{j + 1}/scan":
-                remaps += ["-r", f"/lidar{j + 1}/scan:={target}"]
+        named = [names[i] if i < n else f"unused{i + 1}" for i in range(3 * k, 3 * k + 3)]
         cmds[f"sim_lidar_{k}"] = [lib_exe("lidar_driver", "sim_lidar"), "--ros-args", *files,
-                                  "-p", f"seed:={k}", "-r", f"__node:=sim_lidar_{k}", *remaps]
+                                  "-p", f"sensor_names:=[{', '.join(named)}]",
+                                  "-p", f"start_time:={start_time:.6f}", "-r", f"__node:=sim_lidar_{k}"]
     return cmds
 
 
@@ -329,7 +333,7 @@ def soak(n: int = 8, duration: float = 3600.0, period: float = 5.0, warmup: floa
             if not name.startswith("sim_lidar"):
                 graph.start(name, cmd)
         wait_subscribed(counter, names, 60.0, graph)
-        for name, cmd in cmds.items():
+        for name, cmd in soak_commands(n, config, time.time() + SIM_LEAD).items():
             if name.startswith("sim_lidar"):
                 graph.start(name, cmd)
         graph.sample_every(period)

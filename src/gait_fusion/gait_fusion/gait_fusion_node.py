@@ -125,7 +125,8 @@ class GaitFusionNode(Node):
                                          lambda m, side=side: self._on_leg(m, side), 100)
         self.paths: dict[str, list[PoseStamped]] = {s: [] for s in SIDES}
         self.walk = WalkTally()
-        """the released steps' summary so far (constant memory)"""
+        """the released steps' summary so far, of this time line segment (constant memory)"""
+        self.steps_released = 0
         self.contacts: deque[Contact] = deque(maxlen=MARKED_CONTACTS)
         """the latest released contacts (markers)"""
         self.contacts_released = 0
@@ -213,6 +214,7 @@ class GaitFusionNode(Node):
         if not self.flushed:
             self._update(final=True)
             self.flushed = True
+        self.walk = WalkTally()   # the walk summary of the new clock's segment
         self.live = self._build_live()
         self.live.set_poses(self._poses())
 
@@ -231,7 +233,7 @@ class GaitFusionNode(Node):
             self.flushed = True
             late = ", ".join(f"{k} {n}" for k, n in sorted(self.live.after_window.items())) or "none"
             self.get_logger().info(f"end of data: final update after {self.received} observations "
-                                   f"({self._received_note()}), {self.walk.n} steps; "
+                                   f"({self._received_note()}), {self.steps_released} steps; "
                                    f"after their window: {late}")
 
     def _received_note(self) -> str:
@@ -298,10 +300,15 @@ class GaitFusionNode(Node):
         arr = DiagnosticArray()
         _stamp(arr.header, steps[-1].t)
         for s in steps:
+            if s.t < self.walk.last_t:   # cannot happen within one time line segment
+                self.get_logger().warning(f"step at {s.t:.3f} s released after one at {self.walk.last_t:.3f} s: "
+                                          "the walk summary restarts")
+                self.walk = WalkTally()
             self.walk.add(s)
+            self.steps_released += 1
             values = [KeyValue(key=k, value=str(getattr(s, k))) for k in FIELDS]
             arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/step/{s.side}",
-                                               message=f"step {self.walk.n}", hardware_id=self.ref,
+                                               message=f"step {self.steps_released}", hardware_id=self.ref,
                                                values=values))
         walk = self.walk.summary()
         arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/walk", message="so far",
@@ -353,7 +360,7 @@ class GaitFusionNode(Node):
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
-                  "steps": self.walk.n,
+                  "steps": self.steps_released,
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
                   "backlog_dropped": u.backlog_dropped, **self.timeline.counters(),
                   **{f"after_window_{k}": n for k, n in sorted(self.live.after_window.items())}}

@@ -2,7 +2,11 @@
 
 Each scan is published when its turn ends (like a real driver), stamped on the
 ROS clock: scenario time t maps to ``start + (t - t0) + loop * duration``, where
-``start`` is the node's clock at start-up.  With ``publish_clock`` the node
+``start`` is the node's clock at start-up, or ``start_time`` (a unix time: several
+simulator processes given one share one scene clock; nothing is published
+before it).  ``sensor_names`` renames the preset's sensors, in order (their
+topics and frame ids: one process can stand for sensors s4, s5, s6 of a larger
+graph).  With ``publish_clock`` the node
 also publishes ``/clock`` (the mapped simulation time, advancing ``rate``
 times faster than the wall clock); without it ``rate`` must stay 1.
 """
@@ -47,6 +51,10 @@ class SimLidarNode(Node):
         duration = params.declare("duration", 0.0, "scenario length in s (0 = the preset's)",
                                   lambda v: None if 0.0 <= v <= 3600.0 else "must be in [0, 3600]",
                                   read_only=True, floating_point_range=float_range(0.0, 3600.0))
+        names = params.declare("sensor_names", [""], "new names of the preset's sensors, in order "
+                               "(topics /<name>/scan, frame ids); [''] = the preset's", read_only=True)
+        start_time = params.declare("start_time", 0.0, "unix time (s) of the scene's start; 0 = now",
+                                    lambda v: None if v >= 0.0 else "must be >= 0", read_only=True)
         if self._rate != 1.0 and not self._publish_clock:
             raise ParameterError(f"rate={self._rate} needs publish_clock=true (stamps would run ahead of now())")
         overrides = {"duration": duration} if duration > 0 else {}
@@ -54,18 +62,31 @@ class SimLidarNode(Node):
             self.scenario: Scenario = preset(layout, kind, speed, seed=seed, **overrides)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
-        self._pubs = {s.name: self.create_publisher(LaserScan, f"/{s.name}/scan", qos_profile_sensor_data)
-                      for s in self.scenario.sensors}
+        self._names = self._renaming(list(names))
+        self._pubs = {s.name: self.create_publisher(LaserScan, f"/{self._names[s.name]}/scan",
+                                                    qos_profile_sensor_data) for s in self.scenario.sensors}
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self._publish_clock else None
         self._ros_start = self.get_clock().now().nanoseconds * 1e-9
         self._wall_start = time.monotonic()
+        if start_time > 0.0:   # the ROS clock is the system clock here (rate 1 without /clock, or our /clock)
+            self._wall_start += start_time - self._ros_start
+            self._ros_start = start_time
         self._pass = 0
         self._stream: Iterator[Scan] = simulate(self.scenario)
         self._next: Scan | None = next(self._stream, None)
         self.published = 0
         self.create_timer(0.005, self._tick)
         self.get_logger().info(f"simulating {self.scenario.name}: sensors "
-                               f"{[s.name for s in self.scenario.sensors]}, {self.scenario.duration:.1f} s per pass")
+                               f"{list(self._names.values())}, {self.scenario.duration:.1f} s per pass")
+
+    def _renaming(self, names: list[str]) -> dict[str, str]:
+        preset_names = [s.name for s in self.scenario.sensors]
+        if names == [""]:
+            return dict(zip(preset_names, preset_names))
+        if len(names) != len(preset_names) or len(set(names)) != len(names) or not all(names):
+            raise ParameterError(f"sensor_names must give {len(preset_names)} distinct names for "
+                                 f"{preset_names}, got {names}")
+        return dict(zip(preset_names, names))
 
     def _scenario_now(self) -> float:
         """Scenario-relative elapsed simulation time, across passes."""
@@ -92,7 +113,8 @@ class SimLidarNode(Node):
                 return
             scan = self._next
             scan.stamp = self._ros_start + scan.stamp + offset
-            self._pubs[scan.frame_id].publish(scan_to_msg(scan))
+            pub, scan.frame_id = self._pubs[scan.frame_id], self._names[scan.frame_id]
+            pub.publish(scan_to_msg(scan))
             self.published += 1
             self._next = next(self._stream, None)
 

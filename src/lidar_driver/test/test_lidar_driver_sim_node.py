@@ -64,6 +64,43 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])
 
 
+def test_renamed_sensors_on_a_shared_scene_clock(ros_context: object) -> None:
+    """``sensor_names`` renames topics and frame ids; ``start_time`` (2 s ahead) is
+    scenario time t0 on the ROS clock, nothing is published before it, and the
+    stamps are whole turns of the preset's phases after start_time."""
+    start = time.time() + 2.0
+    overrides = [Parameter("sensor_names", value=["s4", "s5", "s6"]), Parameter("start_time", value=start)]
+    sim = SimLidarNode(context=ros_context, parameter_overrides=overrides)
+    listener = Node("listener", context=ros_context)
+    got: dict[str, list] = {n: [] for n in ("s4", "s5", "s6", "lidar1")}
+    arrived: list[float] = []
+    for name in got:
+        listener.create_subscription(LaserScan, f"/{name}/scan",
+                                     lambda m, n=name: (got[n].append(scan_from_msg(m)), arrived.append(time.time())),
+                                     qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(listener)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and min(len(got[n]) for n in ("s4", "s5", "s6")) < 3:
+        ex.spin_once(timeout_sec=0.05)
+    ex.shutdown()
+    sim.destroy_node()
+    listener.destroy_node()
+    assert not got["lidar1"] and min(len(got[n]) for n in ("s4", "s5", "s6")) >= 3
+    assert min(arrived) > start
+    for name, spec in zip(("s4", "s5", "s6"), sim.scenario.sensors):
+        assert all(s.frame_id == name for s in got[name])
+        turns = (np.array([s.stamp for s in got[name]]) - start - spec.phase) / 0.1
+        # the simulated motor's turn-to-turn jitter, as in the test above
+        assert np.all(turns > -0.05) and np.abs(turns - np.round(turns)).max() < 0.05, turns
+
+
+def test_sensor_names_must_rename_every_sensor(ros_context: object) -> None:
+    with pytest.raises(ParameterError, match="sensor_names must give 3 distinct names"):
+        SimLidarNode(context=ros_context, parameter_overrides=[Parameter("sensor_names", value=["a", "a", "b"])])
+
+
 def test_clock_rate_and_looping(ros_context: object) -> None:
     from rosgraph_msgs.msg import Clock
 

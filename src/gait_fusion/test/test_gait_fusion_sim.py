@@ -91,6 +91,28 @@ def test_line_layout_20_m_every_observable_contact_and_walking_distance():
         assert s.step_length_rmse[side] <= STEP_GOAL  # lengths of unseen stances are NaN, not guessed
 
 
+@pytest.mark.parametrize("speed,seed", [("slow", 0), ("fast", 2)])
+def test_line_layout_closing_contact_of_a_hidden_landing(speed, seed):
+    """The far (left) leg's last landing hidden behind the near one (lidar3 sees it
+    before and after a 0.5 s / 0.7 s gap of its observations: the spline stops
+    0.2 s early, or overshoots the stop by 26 cm and rings back, so the former
+    rule gave a false step 0.19 s early and a miss, or only a miss).  Every
+    contact of the walk is found, no false step (steps.py, hidden landing);
+    that closing contact within the 0.15 s match (the mirrored swing: 32 ms RMSE
+    over the matrix's closing contacts, max 145 ms) and its step within the
+    step-length goal."""
+    sc = preset("line", "walk", speed, seed=seed)
+    s, result = _run("line", speed, seed=seed)
+    truth = sc.walker.contacts()
+    found = match(result.steps, truth, 0.15)
+    assert s.false_steps == 0
+    assert len(found) == len(truth), [truth[i].t - sc.t0 for i in range(len(truth)) if i not in found]
+    closing = max(i for i, c in enumerate(truth) if c.side == "left")
+    assert abs(result.steps[found[closing]].t - truth[closing].t) < 0.15
+    for side in ("left", "right"):
+        assert s.step_length_rmse[side] <= STEP_GOAL, s.step_length_rmse
+
+
 def test_gait_offline_on_the_shipped_recording(tmp_path):
     """One command over data/sim/triangle_normal: outputs exist and agree with truth.json."""
     root = __import__("pathlib").Path(__file__).resolve().parents[3]

@@ -315,6 +315,10 @@ def decode_or_skip(rec: Recording, msg: RawMessage, index: int) -> Scan | Skippe
         return SkippedMessage(msg.topic, index, msg.log_time_ns, f"{type(exc).__name__}: {exc}")
 
 
+DECODE_BLOCK = 256
+"""LaserScans decoded together by read_scans (lidar_driver.scan_cdr_batch)."""
+
+
 def read_scans(path: str | Path, topics: Iterable[str] | None = None,
                skipped: list[SkippedMessage] | None = None) -> Iterator[tuple[str, Scan]]:
     """(topic, Scan) for every sensor_msgs/LaserScan in the recording (ROS 1
@@ -332,16 +336,12 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
             index = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
             block.append((msg, index))
             if len(block) >= DECODE_BLOCK:
-                yield from _decode_block(rec, block, skipped)
-                block = []
+                full, block = block, []
+                yield from _decode_block(rec, full, skipped)
     except Exception:   # storage damage: every scan before it first
         yield from _decode_block(rec, block, skipped)
         raise
     yield from _decode_block(rec, block, skipped)
-
-
-DECODE_BLOCK = 256
-"""LaserScans decoded together (lidar_driver.scan_cdr_batch)."""
 
 
 def _decode_block(rec: Recording, block: list[tuple[RawMessage, int]],

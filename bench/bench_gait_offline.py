@@ -161,7 +161,7 @@ def split(scans, shared: SharedConfig, reading: float, data_s: float) -> None:
             ("fusion", _best(lambda: fuse(combine(obs, poses), cfg))),
             ("steps", _best(lambda: gait_from_trajectories(trajectories, cfg.steps))))
     total = sum(dt for _, dt in rows)
-    print("   by stage (the sum is within the noise of the end-to-end figure)")
+    print("   by stage (each timed alone, best of 3)")
     for name, dt in rows + (("sum", total),):
         print(f"     {name:26s} {dt * 1e3:8.1f} ms  {dt / len(scans) * 1e6:7.1f} us/scan  {data_s / dt:8.0f}x real time")
 

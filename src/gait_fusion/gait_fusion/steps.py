@@ -71,6 +71,10 @@ sudden stop; its position at one instant put closing contacts up to 15 mm off
 (RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
 
 
+REST_CHUNK = 16
+"""Rest candidates tested per vectorised batch in rest_index."""
+
+
 @dataclass(frozen=True)
 class StepConfig:
     rate_hz: float = 200.0
@@ -237,25 +241,27 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     return out
 
 
-def rest_index(traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, last_peak: int,
-               cfg: StepConfig) -> int | None:
-    """First grid index after the last swing peak from which the leg rests: speed
-    below ``rest_speed`` there and below ``min_swing_speed`` from there on (a leg
-    that swings again did not stop: a slow stance of a sparsely seen leg, in a
-    window that ends in its next swing), and within ``rest_motion`` of its
-    position ``rest_time`` later.  Not only the first slowdown: a spline that
-    overshoots a hidden stop slows at the turn of its overshoot, swings back and
-    rests later."""
+def rest_index(p: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> int | None:
+    """First index from which the leg rests, on samples from the last swing peak
+    on (positions ``p``, ``speed``): speed below ``rest_speed`` there and below
+    ``min_swing_speed`` from there on (a leg that swings again did not stop: a
+    creeping stance of a sparsely seen leg, in a live window that ends in its
+    next swing), and within ``rest_motion`` of its position ``rest_time`` later.
+    Not only the first slowdown: a spline that overshoots a hidden stop slows at
+    the turn of its overshoot, swings back and rests later."""
     n_rest = int(round(cfg.rest_time * cfg.rate_hz))
     calm = np.maximum.accumulate(speed[::-1])[::-1] < cfg.min_swing_speed
-    cand = last_peak + np.flatnonzero((speed[last_peak:] < cfg.rest_speed) & calm[last_peak:])
-    cand = cand[cand + n_rest < len(t)]
+    cand = np.flatnonzero((speed < cfg.rest_speed) & calm)
+    cand = cand[cand + n_rest < len(speed)]
     if len(cand) == 0:
         return None  # not settled yet (live), the data end too early, or it kept walking
-    windows = sliding_window_view(traj.position(t[cand[0]:]), n_rest + 1, axis=0)[cand - cand[0]]
-    motion = np.max(np.linalg.norm(windows - windows[:, :, -1:], axis=1), axis=1)
-    ok = np.flatnonzero(motion <= cfg.rest_motion)
-    return int(cand[ok[0]]) if len(ok) else None  # none: slowed down but kept walking
+    windows = sliding_window_view(p, n_rest + 1, axis=0)
+    for chunk in np.array_split(cand, -(-len(cand) // REST_CHUNK)):  # the first rest is usually the first candidate
+        w = windows[chunk]
+        ok = np.flatnonzero(np.max(np.linalg.norm(w - w[:, :, -1:], axis=1), axis=1) <= cfg.rest_motion)
+        if len(ok):
+            return int(chunk[ok[0]])
+    return None  # slowed down but kept walking
 
 
 def valley_before(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig) -> float | None:
@@ -279,15 +285,13 @@ def valley_before(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, cfg: Step
     return float(0.5 * (tl + tr))
 
 
-def settle_index(traj: SplineTrajectory, t: np.ndarray, i_rest: int, i_from: int, cfg: StepConfig) -> int:
-    """First grid index >= ``i_from`` within ``settle_distance`` of the rest
-    position (the leg's position ``rest_time`` after ``i_rest``), plus ``settle_delay``."""
-    n_rest = int(round(cfg.rest_time * cfg.rate_hz))
-    rest = traj.position(t[i_rest + n_rest:i_rest + n_rest + 1])[0]
-    i_from = min(i_from, i_rest + n_rest)
-    near = np.flatnonzero(np.linalg.norm(traj.position(t[i_from:i_rest + n_rest + 1]) - rest, axis=1)
-                          < cfg.settle_distance)
-    return min(i_from + int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), i_rest + n_rest)
+def settle_index(p: np.ndarray, i_rest: int, i_from: int, cfg: StepConfig) -> int:
+    """First index >= ``i_from`` within ``settle_distance`` of the rest position
+    (``p`` ``rest_time`` after ``i_rest``), plus ``settle_delay``."""
+    end = i_rest + int(round(cfg.rest_time * cfg.rate_hz))
+    i_from = min(i_from, end)
+    near = np.flatnonzero(np.linalg.norm(p[i_from:end + 1] - p[end], axis=1) < cfg.settle_distance)
+    return min(i_from + int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), end)
 
 
 def hidden_gap(traj: SplineTrajectory, t0: float, t1: float) -> tuple[float, float] | None:
@@ -314,22 +318,23 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     (``previous`` = the contact before the peak), bounded by the last
     observation before the gap (or that slowdown) and by the settle rule
     evaluated from the first observation after the gap (module docstring)."""
-    i = rest_index(traj, t, speed, last_peak, cfg)
+    t, speed = t[last_peak:], speed[last_peak:]
+    p = traj.position(t)
+    i = rest_index(p, speed, cfg)
     if i is None:
         return None
-    j = settle_index(traj, t, i, i, cfg)
-    first_slow = last_peak + int(np.flatnonzero(speed[last_peak:] < cfg.rest_speed)[0])
+    j = settle_index(p, i, i, cfg)
+    first_slow = int(np.flatnonzero(speed < cfg.rest_speed)[0])
     gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
     tc = float(t[j])
     if gap is not None or i > first_slow:
         lower = gap[0] if gap is not None else float(t[first_slow])
         seen = max(i, int(np.searchsorted(t, gap[1]))) if gap is not None else i
-        latest = float(t[settle_index(traj, t, i, seen, cfg)])
-        mirror = 2.0 * float(t[last_peak]) - previous if previous is not None else latest
+        latest = float(t[settle_index(p, i, seen, cfg)])
+        mirror = 2.0 * float(t[0]) - previous if previous is not None else latest
         tc = float(np.clip(mirror, lower, latest))
     anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early
-    after = t[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])]
-    rest = traj.position(after).mean(axis=0)
+    rest = p[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])].mean(axis=0)
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)))

@@ -24,9 +24,15 @@ sensor's observations are held, then dropped, and counted until its clock
 agrees again.  Held observations of a sensor that comes back on the line are
 dropped and counted (``off_timeline``).
 
-Clock steps themselves are detected per sensor by lidar_driver.stamp_monitor
-(receive clock: the caller's monotonic clock); a forward jump while the other
-sensors' data advanced alike is a silent sensor, not a clock step.
+Clock steps themselves are detected by lidar_driver.stamp_monitor per stream,
+a sensor's left and right leg topics apart (receive clock: the caller's
+monotonic clock): the two arrive interleaved, and a new track's backfill on one
+lags the other by up to the detector's backfill window plus however long the
+fusion takes to drain it (2.0-2.6 s measured with 8 sensors under load), which
+one monitor over both took for clock steps back and forth (7128 warnings and
+32 window restarts in a 12-minute soak).  A step both streams of a sensor see
+is named and counted once.  A forward jump while the other sensors' data
+advanced alike is a silent stream, not a clock step.
 """
 from __future__ import annotations
 
@@ -60,10 +66,13 @@ class Timeline:
         self.backward_threshold, self.forward_threshold = backward_threshold, forward_threshold
         self.active_s, self.max_held = active_s, max_held
         self.newest = math.nan
-        self.monitors: dict[str, StampMonitor] = {}
+        self.monitors: dict[tuple[str, str], StampMonitor] = {}
+        """per stream: (sensor, side)"""
         self.held: dict[str, deque[LegObservation]] = {}
         self.last_seen: dict[str, float] = {}
-        self._line_at: dict[str, float] = {}
+        self._line_at: dict[tuple[str, str], float] = {}
+        self._step_seen: dict[str, tuple[float, float]] = {}
+        """per sensor: (receive time, size) of the last clock step one of its streams named"""
         self.off_line: dict[str, int] = {}
         """observations held and not used (dropped, or left behind by a switch), per sensor"""
         self.steps: dict[str, int] = {}
@@ -79,7 +88,7 @@ class Timeline:
         s, t = obs.sensor, float(obs.t)
         stepped_now = self._clock_step(obs, received, out)
         self.last_seen[s] = received
-        self._line_at[s] = self.newest
+        self._line_at[(s, obs.side)] = self.newest
         if s in self.pending and stepped_now is not None:
             self.pending.discard(s)   # it stepped too, or jumped to the new line
         if s in self.pending:
@@ -112,25 +121,30 @@ class Timeline:
         working off a backlog (rate x wall lag in a fast replay: at 5x a batch of
         6 scans plus a 1.5 s old backfill is 2.1 s of data behind).  Used: a
         clock step of its own would have put it in ``stepped``."""
-        return sensor in self.monitors and sensor not in self.stepped
+        return any(k[0] == sensor for k in self.monitors) and sensor not in self.stepped
 
     def _on_line(self, t: float) -> bool:
         return -self.backward_threshold <= t - self.newest <= self.forward_threshold
 
     def _clock_step(self, obs: LegObservation, received: float, out: Admission) -> str | None:
         """'step' (a clock step, warned), 'joined' (a jump as far as the line moved meanwhile) or None."""
-        mon = self.monitors.get(obs.sensor)
+        stream = (obs.sensor, obs.side)
+        mon = self.monitors.get(stream)
         if mon is None:
-            mon = self.monitors[obs.sensor] = StampMonitor(obs.sensor, self.backward_threshold, self.forward_threshold)
+            mon = self.monitors[stream] = StampMonitor(obs.sensor, self.backward_threshold, self.forward_threshold)
         event = mon.check(float(obs.t), received)
         if event is None or event.kind == "late":
             return None
-        line_moved = self.newest - self._line_at.get(obs.sensor, self.newest)
+        line_moved = self.newest - self._line_at.get(stream, self.newest)
         if event.kind == "forward" and line_moved >= (event.stamp - event.newest) / 2:
             return "joined"  # the other sensors' data advanced alike: silent, or following a switch
+        self.stepped.add(obs.sensor)
+        seen = self._step_seen.get(obs.sensor)
+        if seen and received - seen[0] <= self.active_s and abs(event.step - seen[1]) <= self.forward_threshold:
+            return "step"    # the sensor's other stream named this step already
+        self._step_seen[obs.sensor] = (received, event.step)
         self.steps[obs.sensor] = self.steps.get(obs.sensor, 0) + 1
         self.last_step[obs.sensor] = event.step
-        self.stepped.add(obs.sensor)
         out.warnings.append(self._describe(event))
         return "step"
 
@@ -164,7 +178,7 @@ class Timeline:
         """/diagnostics values."""
         out: dict[str, float | int] = {"clock_steps": sum(self.steps.values()), "timeline_switches": self.switches,
                                        "off_timeline": sum(self.off_line.values()) + sum(map(len, self.held.values()))}
-        for s in sorted(self.monitors):
+        for s in sorted({k[0] for k in self.monitors}):
             out[f"clock_steps_{s}"] = self.steps.get(s, 0)
             out[f"off_timeline_{s}"] = self.off_line.get(s, 0) + len(self.held.get(s, ()))
             if s in self.last_step:

@@ -9,8 +9,8 @@ SENSORS = ("lidar1", "lidar2", "lidar3")
 PERIOD = 0.1
 
 
-def obs(sensor: str, t: float) -> LegObservation:
-    return LegObservation(sensor, "left", 0.9, t, np.zeros(2), np.eye(2) * 1e-6, 20, "gls", "left")
+def obs(sensor: str, t: float, side: str = "left") -> LegObservation:
+    return LegObservation(sensor, side, 0.9, t, np.zeros(2), np.eye(2) * 1e-6, 20, "gls", side)
 
 
 def run(step_of: dict[str, float], at: int, n: int = 80) -> tuple[Timeline, list[tuple[str, int]], list[int], list[str]]:
@@ -94,3 +94,32 @@ def test_backfill_of_a_lagging_sensor_is_used() -> None:
             t = 100.0 + PERIOD * k + 0.03 * j - (3.0 if s == "lidar2" and k >= 20 else 0.0)
             late.admit(obs(s, t), received=100.0 + PERIOD * k)
     assert late.counters()["off_timeline_lidar2"] == 10
+
+
+def test_a_new_tracks_backfill_on_one_topic_interleaved_with_the_other_is_not_a_clock_step() -> None:
+    """Each sensor's right leg on time; at k = 40 every sensor's left leg starts a new
+    track whose held legs (1.5 s) reach the fusion interleaved with the right leg's
+    current ones and 2.6 s behind them (8 sensors draining backfill under load:
+    2.0-2.6 s measured), more than the backward threshold (2.0 s).  Each stream
+    is in order: nothing is named, held or restarted.  Then every sensor's clock
+    steps back 3 s on both topics: one warning per sensor, counted once."""
+    tl, used, sent, warnings = Timeline(), 0, 0, []
+    backlog: dict[str, list[float]] = {s: [] for s in SENSORS}
+    for k in range(90):
+        step = -3.0 if k >= 75 else 0.0
+        for j, s in enumerate(SENSORS):
+            t = 100.0 + PERIOD * k + 0.03 * j
+            if k == 40:
+                backlog[s] = [t - 2.6 + 0.1 * i for i in range(60)]   # 1.5 s held + 1.1 s of draining
+            todo = [(t + step, "right")]
+            if k >= 40 and backlog[s]:
+                todo.append((backlog[s].pop(0) + (step if k >= 75 else 0.0), "left"))   # one per cycle, lagging
+            for stamp, side in todo:
+                a = tl.admit(obs(s, stamp, side), received=100.0 + PERIOD * k)
+                used, sent = used + len(a.use), sent + 1
+                warnings += a.warnings
+    before = [w for w in warnings if "back by 3" not in w]
+    assert not before, before[:3]
+    c = tl.counters()
+    assert all(c[f"clock_steps_{s}"] == 1 for s in SENSORS), c
+    assert sum("clock step back by 3.0" in w for w in warnings) == len(SENSORS)

@@ -33,3 +33,7 @@ def test_eight_sensors_bounded_memory_and_no_drops(tmp_path: Path) -> None:
         # with 20 % slack for a loaded machine
         assert c["published"] >= 0.8 * 10 * (DURATION - 5 - 4), f"{s}: {c}"
         assert c["dropped"] <= DROP_FRACTION * c["published"], f"{s}: {c}\n{report.table()}"
+    # the simulators' clocks never step and the fusion must not think so (one monitor per
+    # sensor over both leg topics once took a new track's lagging backfill for clock steps)
+    f = report.fusion
+    assert f["clock_steps"] == f["switches"] == f["tracebacks"] == f["errors"] == 0, report.table()

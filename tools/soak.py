@@ -31,6 +31,7 @@ import json
 import math
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -301,6 +302,8 @@ class SoakReport:
     nodes: dict[str, dict[str, float]]
     scans: dict[str, dict[str, int]]
     died: dict[str, int]
+    fusion: dict[str, int] = field(default_factory=dict)
+    """what the fusion's log says (``fusion_health``)"""
 
     def table(self) -> str:
         lines = [f"soak: {self.sensors} sensors, {self.duration_s:.0f} s",
@@ -313,9 +316,25 @@ class SoakReport:
         for s, c in self.scans.items():
             lines.append(f"{s:<8} {c['published']:10d} {c['processed']:10d} {c['dropped']:8d} "
                          f"{c['missing']:8d} {c['backlog_dropped']:8d}")
+        if self.fusion:
+            lines.append("fusion log: " + ", ".join(f"{k} {v}" for k, v in self.fusion.items()))
         if self.died:
             lines.append(f"DIED: {self.died}")
         return "\n".join(lines)
+
+
+def fusion_health(log: str) -> dict[str, int]:
+    """Counts in the fusion's log: warnings, errors, clock steps named, time line
+    switches, tracebacks, final flushes (one per simulated walk: the data stop
+    between passes) and the steps released by the last of them."""
+    lines = log.splitlines()
+    flushes = [ln for ln in lines if "end of data: final update" in ln]
+    last = re.search(r"observations \(.*\), (\d+) steps", flushes[-1]) if flushes else None
+    return {"warnings": sum("[WARN]" in ln for ln in lines), "errors": sum("[ERROR]" in ln for ln in lines),
+            "clock_steps": sum("clock step" in ln for ln in lines),
+            "switches": sum("time line switched" in ln for ln in lines),
+            "tracebacks": sum(ln.startswith("Traceback") for ln in lines),
+            "walks": len(flushes), "steps": int(last.group(1)) if last else 0}
 
 
 def soak(n: int = 8, duration: float = 3600.0, period: float = 5.0, warmup: float = 10.0,
@@ -356,7 +375,7 @@ def soak(n: int = 8, duration: float = 3600.0, period: float = 5.0, warmup: floa
                            "rss_peak_mb": max(tr.rss_mb), "growth_mb": tr.growth_mb(warmup),
                            "cpu_s": tr.cpu_s[-1], "cpu_load": tr.cpu_load()}
         scans = {s: counter.counts(s) for s in names}
-        return SoakReport(n, duration, nodes, scans, died)
+        return SoakReport(n, duration, nodes, scans, died, fusion_health(graph.log("gait_fusion")))
     finally:
         graph.stop()
         counter.close()

@@ -65,7 +65,8 @@ off by ~4 cm (line layout, far leg), far above the ~3 mm of an observed one."""
 
 
 REST_AVERAGE = (0.1, 0.5)
-"""s after the closing contact: its position is the mean of the smoothed
+"""s after the closing contact (after a hidden landing: after the first
+observation of the rest, if later): its position is the mean of the smoothed
 trajectory over this interval.  The spline of a sparsely seen leg rings after the
 sudden stop; its position at one instant put closing contacts up to 15 mm off
 (RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
@@ -307,6 +308,19 @@ def hidden_gap(traj: SplineTrajectory, t0: float, t1: float) -> tuple[float, flo
     return (float(seg[k]), float(seg[k + 1])) if seg[k + 1] - seg[k] > MAX_STANCE_GAP else None
 
 
+def mirrored_swing(t: np.ndarray, p: np.ndarray, i_rest: int, first_slow: int,
+                   gap: tuple[float, float] | None, previous: float | None, cfg: StepConfig) -> float:
+    """Closing contact time where the spline's stop is not the leg's (samples
+    from the last swing peak on): the peak mirrored about the contact before it
+    (``previous``), no earlier than the gap's start (or the first slowdown) and
+    no later than the settle rule from the first observation after the gap."""
+    lower = gap[0] if gap is not None else float(t[first_slow])
+    seen = max(i_rest, int(np.searchsorted(t, gap[1]))) if gap is not None else i_rest
+    latest = float(t[settle_index(p, i_rest, seen, cfg)])
+    peak = float(t[0])
+    return float(np.clip(2.0 * peak - previous, lower, latest)) if previous is not None else latest
+
+
 def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
                     last_peak: int, cfg: StepConfig, previous: float | None = None) -> Contact | None:
     """The contact after the last swing peak when the leg then comes to rest.
@@ -314,10 +328,8 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     Where the spline's stop is not the leg's (its first slowdown falls in a
     gap of the leg's observations, a hidden landing, or the spline does not
     rest there: it rings after overshooting a hidden stop, or follows an outlier
-    of the standing leg), the contact is the last swing mirrored about its peak
-    (``previous`` = the contact before the peak), bounded by the last
-    observation before the gap (or that slowdown) and by the settle rule
-    evaluated from the first observation after the gap (module docstring)."""
+    of the standing leg), the contact is the mirrored swing (``previous`` = the
+    contact before the peak; module docstring)."""
     t, speed = t[last_peak:], speed[last_peak:]
     p = traj.position(t)
     i = rest_index(p, speed, cfg)
@@ -326,13 +338,8 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     j = settle_index(p, i, i, cfg)
     first_slow = int(np.flatnonzero(speed < cfg.rest_speed)[0])
     gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
-    tc = float(t[j])
-    if gap is not None or i > first_slow:
-        lower = gap[0] if gap is not None else float(t[first_slow])
-        seen = max(i, int(np.searchsorted(t, gap[1]))) if gap is not None else i
-        latest = float(t[settle_index(p, i, seen, cfg)])
-        mirror = 2.0 * float(t[0]) - previous if previous is not None else latest
-        tc = float(np.clip(mirror, lower, latest))
+    hidden = gap is not None or i > first_slow
+    tc = mirrored_swing(t, p, i, first_slow, gap, previous, cfg) if hidden else float(t[j])
     anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early

@@ -15,9 +15,13 @@ and p the previous contact of the same foot:
 
 Undefined values are NaN; a length involving an interpolated contact (its
 stance unseen, steps.Contact.interpolated) is NaN, its times are kept; in particular when the opposite foot has no contact
-between p and i (a missed contact), the step is undefined rather than two steps long.  Over a walk: ambulation time (first to last
-contact), cadence (steps/min), walking distance (first to last contact, along
-the progression of each step), speed = distance / ambulation time.
+between p and i (a missed contact), the step is undefined rather than two steps long.
+A pause of more than ``WALK_PAUSE`` between two contacts (of either foot) ends a
+walk: nothing is measured across it (the first contacts after it have no step
+or stride).  Over the walks: ambulation time (first to last contact of each
+walk, summed), cadence (steps/min of walking), walking distance (first to last
+contact of each walk, along the progression of each step), speed = distance /
+ambulation time.
 """
 from __future__ import annotations
 
@@ -32,6 +36,9 @@ import numpy as np
 from gait_fusion.steps import Contact
 
 NAN = float("nan")
+WALK_PAUSE = 2.0
+"""s between two contacts of either foot that end a walk: a step takes 0.4-1.0 s
+at 0.4-1.6 m/s, and a missed contact makes at most a stride (~2 s at the slowest)"""
 
 
 @dataclass(frozen=True)
@@ -59,11 +66,13 @@ def _unit(v: np.ndarray) -> np.ndarray | None:
 
 
 def _progression(c: np.ndarray, contra: list[np.ndarray], own_prev: np.ndarray | None,
-                 j: int) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """(direction, a point on the line) of the LoP of the opposite foot around index j."""
-    if j + 1 < len(contra):
+                 j: int, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(direction, a point on the line) of the LoP of the opposite foot around index
+    j, from its contacts lo..hi-1 (those of j's walk)."""
+    hi = len(contra) if hi is None else hi
+    if j + 1 < hi:
         a, b = contra[j], contra[j + 1]
-    elif j >= 1:
+    elif j - 1 >= lo:
         a, b = contra[j - 1], contra[j]
     else:
         a, b = None, None
@@ -78,9 +87,12 @@ def _progression(c: np.ndarray, contra: list[np.ndarray], own_prev: np.ndarray |
 def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
     """Parameters of every contact (both feet), in time order; O(n log n)."""
     ordered = sorted(contacts, key=lambda k: k.t)
+    walk_of = dict(zip(map(id, ordered), np.cumsum([0] + [b.t - a.t > WALK_PAUSE
+                                                          for a, b in zip(ordered, ordered[1:])])))
     by_side: dict[str, list[Contact]] = {}
     for k in ordered:
         by_side.setdefault(k.side, []).append(k)
+    walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
     xy = {side: [np.array([m.x, m.y]) for m in cs] for side, cs in by_side.items()}
     times = {side: [m.t for m in cs] for side, cs in by_side.items()}
     seen = dict.fromkeys(by_side, 0)
@@ -91,15 +103,17 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
         own = by_side[k.side]
         other = next((s for s in by_side if s != k.side), None)
         contra = by_side[other] if other else []
-        c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 else None
+        walk = walk_of[id(k)]
+        c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 and walks[k.side][i_own - 1] == walk else None
         prev_xy = xy[k.side][i_own - 1] if prev is not None else None
         stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None and not (
             k.interpolated or prev.interpolated) else NAN
         stride_time = k.t - prev.t if prev is not None else NAN
         step_length = step_time = step_width = NAN
         j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
-        if j >= 0 and (prev is None or contra[j].t > prev.t):  # feet alternate: a real step
-            d, a = _progression(c, xy[other], prev_xy, j)
+        if j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
+            lo, hi = bisect.bisect_left(walks[other], walk), bisect.bisect_right(walks[other], walk)
+            d, a = _progression(c, xy[other], prev_xy, j, lo, hi)
             if d is not None and not (k.interpolated or contra[j].interpolated):
                 step_length = float((c - xy[other][j]) @ d)
                 if a is not None:
@@ -174,7 +188,9 @@ def _advance(a: np.ndarray, b: np.ndarray, lead_to: np.ndarray, lead_from: np.nd
 class WalkTally:
     """The walk summary (``summarise``) of steps added in time order, in constant
     memory and time per step: a live session's "so far" summary does not grow
-    with its length.  One side (``side``): cadence = 2 x that side's strides/min,
+    with its length.  A pause of more than ``WALK_PAUSE`` (a stride for one
+    side) ends a walk: time and distance are summed over the walks, the pauses
+    left out.  One side (``side``): cadence = 2 x that side's strides/min,
     distance along its own contacts; both feet: ``ProgressedDistance``."""
 
     def __init__(self, side: str | None = None) -> None:
@@ -183,6 +199,10 @@ class WalkTally:
         self.first_t = self.last_t = NAN
         self._sum = dict.fromkeys(MEANS, 0.0)
         self._count = dict.fromkeys(MEANS, 0)
+        self._pause = WALK_PAUSE * (1 if side is None else 2)
+        self._done = (0.0, 0, 0.0)
+        """ambulation time, step intervals and distance of the walks before the current one"""
+        self._walk_first, self._walk_n = NAN, 0
         self._distance = ProgressedDistance(along_path=side is not None)
 
     def add(self, step: StepParameters) -> None:
@@ -190,8 +210,13 @@ class WalkTally:
             return
         if self.n and step.t < self.last_t:
             raise ValueError(f"steps must come in time order: {step.t} after {self.last_t}")
+        if self.n and step.t - self.last_t > self._pause:
+            self._done = self._totals()
+            self._walk_n, self._distance = 0, ProgressedDistance(along_path=self.side is not None)
         self.n += 1
+        self._walk_n += 1
         self.first_t = step.t if self.n == 1 else self.first_t
+        self._walk_first = step.t if self._walk_n == 1 else self._walk_first
         self.last_t = step.t
         for k in MEANS:
             v = getattr(step, k)
@@ -200,17 +225,24 @@ class WalkTally:
                 self._count[k] += 1
         self._distance.add(step.x, step.y)
 
+    def _totals(self) -> tuple[float, int, float]:
+        """(ambulation time, step intervals, distance) over every walk so far."""
+        span, intervals, dist = self._done
+        if self._walk_n >= 2:
+            span, intervals = span + self.last_t - self._walk_first, intervals + self._walk_n - 1
+            dist += self._distance.value
+        return span, intervals, dist
+
     def summary(self) -> WalkSummary:
-        n = self.n
-        if n == 0:
+        if self.n == 0:
             return WalkSummary(0, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
-        span = self.last_t - self.first_t if n > 1 else NAN
+        span, intervals, dist = self._totals()
         per_step = 1 if self.side is None else 2
-        cadence = 60.0 * per_step * (n - 1) / span if n > 1 and span > 0 else NAN
-        dist = self._distance.value
-        speed = dist / span if n > 1 and span > 0 else NAN
+        walking = intervals > 0 and span > 0
+        cadence = 60.0 * per_step * intervals / span if walking else NAN
         mean = {k: self._sum[k] / self._count[k] if self._count[k] else NAN for k in MEANS}
-        return WalkSummary(n, span, cadence, dist, speed, mean["step_length"], mean["stride_length"],
+        return WalkSummary(self.n, span if intervals else NAN, cadence, dist if intervals else NAN,
+                           dist / span if walking else NAN, mean["step_length"], mean["stride_length"],
                            mean["step_time"], mean["step_width"])
 
 

@@ -354,6 +354,11 @@ class LiveFusion:
         rows = sorted((r for r in self._rows if r[0] <= end and r[8] in self.poses), key=lambda r: (r[0], r[8], r[7]))
         if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
             rows = [r for r in rows if r[0] <= horizon + cfg.lag]
+        if not final and rows and max(r[0] for r in rows) <= self.horizon:
+            # nothing new since the last release (a gap in the data): what this window could
+            # release is empty, so it is not smoothed, and the next data start a fresh window
+            self.horizon = max(self.horizon, horizon)
+            return
         if len(rows) < 4 or (not final and horizon <= max(self.horizon, min(r[0] for r in rows))):
             return
         sensors = tuple(sorted({r[8] for r in rows}))

@@ -90,3 +90,21 @@ def test_tally_refuses_steps_out_of_time_order():
     tally.add(steps[2])
     with pytest.raises(ValueError, match="time order"):
         tally.add(steps[1])
+
+
+def test_a_pause_ends_the_walk():
+    """Two walks of 20 contacts 10 s apart: nothing is measured across the pause
+    (the second walk's first contact has no step or stride, its second no stride),
+    and the summary adds the walks' times and distances, the pause left out."""
+    a = zigzag(20)
+    b = [Contact(c.side, c.t + a[-1].t + 10.0, c.x + 5.0, c.y + 5.0, c.speed) for c in zigzag(20)]
+    steps = step_parameters(a + b)
+    first, second = steps[20], steps[21]
+    assert math.isnan(first.step_length) and math.isnan(first.stride_length) and math.isnan(first.step_time)
+    assert second.step_length == pytest.approx(L, abs=1e-9) and math.isnan(second.stride_length)
+    assert all(s.step_length == pytest.approx(L, abs=1e-9) for s in steps[22:])
+    got = summarise(steps)
+    assert got.ambulation_time == pytest.approx(2 * 19 * T, abs=1e-9)
+    assert got.cadence == pytest.approx(60.0 / T, rel=1e-12)
+    assert got.walking_distance == pytest.approx(2 * 19 * L, abs=1e-9)
+    assert got.speed == pytest.approx(L / T, rel=1e-9)

@@ -186,3 +186,43 @@ def test_a_long_session_keeps_bounded_state_and_every_step():
     dl = [abs(a.step_length - b.step_length) for a, b in zip(steps, batch_steps)
           if np.isfinite(a.step_length) and np.isfinite(b.step_length)]
     assert len(dl) >= len(steps) - 2 and max(dl) <= STEP_BOUND
+
+
+def test_a_gap_in_the_data_costs_no_smoothing_and_both_walks_equal_batch():
+    """Two walks 10 s apart (the person left the sensors' view): the windows in the
+    gap have nothing new to release and are not smoothed (at most one fit per leg
+    per window that holds data), and each walk's steps are the batch's."""
+    from dataclasses import replace
+
+    from gait_fusion.spline_smoother import SplineSmoother
+
+    class CountingSmoother(SplineSmoother):
+        fits = 0
+
+        def fit(self, *a, **kw):
+            CountingSmoother.fits += 1
+            return super().fit(*a, **kw)
+
+    first = observations(3)
+    second = [replace(o, t=o.t + WALK.duration + 10.0) for o in observations(4)]
+    cfg = WindowConfig()
+    live = LiveFusion(cfg, CountingSmoother())
+    live.set_poses(POSES)
+    steps = []
+    for o in first + second:
+        live.add(o)
+        if live.due():
+            steps += live.update().steps
+    steps += live.update(final=True).steps + live.flush()
+    spans = [(w[0].t, w[-1].t) for w in (first, second)]
+    ends = np.arange(math.ceil(first[0].t / cfg.hop), math.floor(second[-1].t / cfg.hop) + 2) * cfg.hop
+    with_data = sum(any(end - cfg.window <= b and end >= a for a, b in spans) for end in ends)
+    assert CountingSmoother.fits <= 2 * with_data + 2, (CountingSmoother.fits, with_data)
+    for walk_obs, seed_steps in ((first, [s for s in steps if s.t < WALK.duration + 5.0]),
+                                 (second, [s for s in steps if s.t >= WALK.duration + 5.0])):
+        _, _, trajectories = fuse(combine(walk_obs, POSES), FusionConfig())
+        _, batch_steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+        assert len(seed_steps) == len(batch_steps) >= 12
+        dl = [abs(a.step_length - b.step_length) for a, b in zip(seed_steps, batch_steps)
+              if np.isfinite(a.step_length) and np.isfinite(b.step_length)]
+        assert max(dl) <= STEP_BOUND

@@ -187,7 +187,8 @@ class LiveFusion:
         """sensors waited for before their first observation (``expect``)"""
         self._first_rx: float | None = None
         self._late: dict[str, deque[tuple[float, float]]] = {}
-        """per sensor: (newest of all, how far behind it) when its own newest advanced"""
+        """per sensor: (newest of all, how far behind it) when its own newest advanced, over the
+        last ``window`` s of data, only the entries that can still be the maximum"""
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -250,16 +251,19 @@ class LiveFusion:
             return   # a backfilled (older) leg: not the stream's lag
         top = max(self.sensor_newest.values(), default=t)
         self.sensor_newest[sensor] = t
-        late = self._late.setdefault(sensor, deque())
-        late.append((max(top, t), max(0.0, top - t)))
-        while late[0][0] < late[-1][0] - self.cfg.window:
+        late = self._late.setdefault(sensor, deque())   # decreasing lateness: its head is the maximum
+        at, d = max(top, t), max(0.0, top - t)
+        while late and late[-1][1] <= d:
+            late.pop()
+        late.append((at, d))
+        while late[0][0] < at - self.cfg.window:
             late.popleft()
 
     def lateness(self, sensor: str) -> float:
         """How far behind the newest of all the sensor's stream arrived lately (s of
         data): ``sensor_wait`` for an expected sensor not heard from yet."""
         late = self._late.get(sensor)
-        return max(d for _, d in late) if late else self.cfg.sensor_wait
+        return late[0][1] if late else self.cfg.sensor_wait
 
     def watermark(self, now: float | None = None) -> tuple[float, str]:
         """(newest stamp of the slowest active sensor, that sensor or "" when none

@@ -92,7 +92,7 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, plan
+    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, EPOCH_HOLD, plan
 
     run_dir = tmp_path_factory.mktemp("faults")
     cfg = yaml.safe_load((ROOT / "config" / "triangle.yaml").read_text())
@@ -122,10 +122,10 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         for s in sensors:
             graph.start(f"{s}_driver", specs[f"{s}_driver"].command)
         t_start = time.monotonic()
-        # the scene's clock starts once both drivers stream (emulator command ``epoch``): with a fixed
-        # lead (1 s before), a 3-8 s start-up under load lost the walk's first contacts (2 of >= 4
-        # steps in one of five fresh clones); until then the walker stands at the start
-        epoch = f"{time.time() + 3600.0:.6f}"
+        # the scene's clock starts once both drivers stream (emulator command ``epoch``, as gait_graph
+        # does): with a fixed lead (1 s before), a 3-8 s start-up under load lost the walk's first
+        # contacts (2 of >= 4 steps in one of five fresh clones); until then the walker stands
+        epoch = f"{time.time() + EPOCH_HOLD:.6f}"
         for s in ("lidar1", "lidar2"):     # lidar3: dead from the start, its emulator never runs
             graph.start(f"{s}_emulator", [epoch if a == EPOCH_AT_SOURCE_START else a
                                           for a in specs[f"{s}_emulator"].command])

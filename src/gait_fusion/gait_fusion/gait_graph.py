@@ -14,8 +14,10 @@ rate).  With ``--source emulator`` every sensor
 gets its own RPLIDAR emulator on its own pty, casting rays into the
 simulator scene the config's ``sim_lidar`` section names (layout, kind,
 speed, seed) as seen by that sensor, and a driver on that pty; all emulators
-share one scene clock (``--epoch``: scene time 0 is EPOCH_LEAD s after the
-sources start) and the walker leaves at the scene's end (``--after-scene
+share one scene clock (``--epoch``), held (the walker stands at its start)
+until every driver streams, then started for all at once (the emulators'
+stdin ``epoch``; at most SCENE_WAIT s after the sources start, so a dead
+sensor does not hold the others) and the walker leaves at the scene's end (``--after-scene
 empty``: the end of the data, as when ``sim_lidar`` stops).  Consumers start
 first (detectors ``<s>_legs``, ``gait_fusion``, optionally ``multi_calib`` and
 ``record``, which writes every topic of the graph to a new rosbag2/mcap folder),
@@ -135,10 +137,16 @@ def check_params_files(paths: Sequence[Path]) -> None:
 
 EPOCH_AT_SOURCE_START = "@epoch"
 """placeholder of the emulators' ``--epoch``: replaced when the sources start by
-that wall time + EPOCH_LEAD, one value for every emulator (one shared scene clock)"""
-EPOCH_LEAD = 5.0
-"""s from starting the sources to scene time 0: the emulators' start-up (imports,
-scene) and the drivers' first connection, so no sensor misses the walk's start"""
+that wall time + EPOCH_HOLD, one value for every emulator (one shared scene clock)"""
+EPOCH_HOLD = 3600.0
+"""s: the emulators start with scene time 0 this far ahead, so the walker stands
+at its start until ``Supervisor.start_scene`` moves every emulator's clock (a
+fixed lead of 5 s was cut short by a 6-8 s start-up under load)"""
+SCENE_WAIT = 20.0
+"""s from starting the sources: the scene starts then even if some driver is not
+streaming (a dead or missing sensor)"""
+SCENE_LEAD = 0.5
+"""s from the moment every driver streams to scene time 0 (the command's delivery)"""
 
 
 SETTINGS_FILE = "gait_graph_settings.yaml"
@@ -249,6 +257,46 @@ def wait_for_subscribers(topics: Sequence[str], timeout: float, stop: threading.
         rclpy.try_shutdown(context=context)
 
 
+def wait_for_scans(topics: Sequence[str], timeout: float, stop: threading.Event) -> list[str]:
+    """Wait until every topic delivered a LaserScan, ``stop`` is set or ``timeout``;
+    the topics still silent (empty: all streaming)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import LaserScan
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        node = rclpy.create_node("gait_graph_scene", context=context, start_parameter_services=False)
+        silent = set(topics)
+        for t in topics:
+            node.create_subscription(LaserScan, t, lambda _m, t=t: silent.discard(t), qos_profile_sensor_data)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while silent and not stop.is_set() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+        return sorted(silent)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def start_scene_when_streaming(sup: "Supervisor", sensors: Sequence[str], timeout: float = SCENE_WAIT) -> None:
+    """Once every sensor's scans flow (or after ``timeout``), start the emulators' scene."""
+    t0 = time.monotonic()
+    silent = wait_for_scans([f"/{s}/scan" for s in sensors], timeout, sup.stop)
+    if sup.stop.is_set():
+        return
+    waited = time.monotonic() - t0
+    why = (f"every driver streaming after {waited:.1f} s" if not silent else
+           f"starting without {silent}, silent after {waited:.1f} s")
+    sup.start_scene(time.time() + SCENE_LEAD, why)
+
+
 class Supervisor:
     """Runs child processes, prefixes their output, stops them all together."""
 
@@ -263,6 +311,8 @@ class Supervisor:
         self.stop = threading.Event()
         self._lock = threading.Lock()
         self._readers: list[threading.Thread] = []
+        self.scene_clocks: list[str] = []
+        """the children that took the shared scene epoch (emulators): their stdin is a pipe"""
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -283,18 +333,21 @@ class Supervisor:
                 before_source()
                 before_source = None
             if spec.source and not epoch:
-                epoch = f"{time.time() + EPOCH_LEAD:.6f}"
-                self.say("gait_graph", f"scene epoch {epoch} (unix s, shared by every emulator)")
+                epoch = f"{time.time() + EPOCH_HOLD:.6f}"
+            clocked = EPOCH_AT_SOURCE_START in spec.command
             command = [epoch if a == EPOCH_AT_SOURCE_START else a for a in spec.command]
             if self.stop.is_set():
                 return
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0", **spec.env}
             try:
                 proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, text=True, env=env, start_new_session=True)
+                                        stdin=subprocess.PIPE if clocked else subprocess.DEVNULL, text=True,
+                                        env=env, start_new_session=True)
             except OSError as exc:
                 raise RuntimeError(f"{spec.name}: cannot start {spec.command[0]}: {exc}") from exc
             self.procs[spec.name] = proc
+            if clocked:
+                self.scene_clocks.append(spec.name)
             reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout), daemon=True,
                                       name=f"pump-{spec.name}")
             reader.start()
@@ -302,6 +355,18 @@ class Supervisor:
             self.say("gait_graph", f"started {spec.name} (pid {proc.pid})")
             if self.start_gap:
                 self.stop.wait(self.start_gap)
+
+    def start_scene(self, epoch: float, why: str) -> None:
+        """Move every emulator's scene clock: scene time 0 at ``epoch`` (unix s)."""
+        for name in self.scene_clocks:
+            stdin = self.procs[name].stdin
+            try:
+                if stdin is not None:
+                    stdin.write(f"epoch {epoch:.6f}\n")
+                    stdin.flush()
+            except OSError:   # it died: watch() says so
+                pass
+        self.say("gait_graph", f"scene epoch {epoch:.6f} (unix s, shared by every emulator): {why}")
 
     def watch(self) -> int:
         """Until Ctrl-C or a child dies: 0 on a clean stop, 1 when a node died (a source:
@@ -463,6 +528,9 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
         sup.say("gait_graph", str(exc))
         sup.shutdown()
         return 1
+    if sup.scene_clocks:
+        threading.Thread(target=start_scene_when_streaming, daemon=True, name="scene-start",
+                         args=(sup, sensors_of(load_config(opts.config.resolve())))).start()
     return sup.watch()
 
 

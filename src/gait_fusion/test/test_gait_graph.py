@@ -211,13 +211,15 @@ def test_console_script_dry_run_and_errors(tmp_path: Path) -> None:
 
 def test_emulators_get_one_shared_epoch_at_source_start(tmp_path: Path) -> None:
     """Every emulator's ``--epoch`` is the one wall time chosen when the sources
-    start (+ EPOCH_LEAD), so the sensors stream one scene clock; the walker leaves at
-    the scene's end; ``truth_logs`` gives each its truth log in the run folder."""
+    start (+ EPOCH_HOLD: the walker stands), so the sensors stream one scene clock;
+    ``start_scene`` then tells every emulator (its stdin) one new epoch, and only
+    them; the walker leaves at the scene's end; ``truth_logs`` gives each its truth
+    log in the run folder."""
     import io
     import sys
     import time
 
-    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, EPOCH_LEAD, Supervisor
+    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, EPOCH_HOLD, Supervisor
     cfg = ROOT / "config" / "triangle.yaml"
     emu = [s for s in plan(cfg, "emulator", resolve=fake_exe, run_dir=tmp_path, truth_logs=True)
            if s.name.endswith("_emulator")]
@@ -227,16 +229,21 @@ def test_emulators_get_one_shared_epoch_at_source_start(tmp_path: Path) -> None:
         assert args[args.index("--epoch") + 1] == EPOCH_AT_SOURCE_START
         assert args[args.index("--after-scene") + 1] == "empty"
         assert args[args.index("--truth-log") + 1] == str(tmp_path / f"{sensor}.truth")
-    echo = [sys.executable, "-c", "import sys; print('argv', *sys.argv[1:])"]
+    echo = [sys.executable, "-c", "import sys; print('argv', *sys.argv[1:], flush=True)"]
+    emulator = [sys.executable, "-c", "import sys; print('argv', *sys.argv[1:], flush=True); "
+                                      "print('told', sys.stdin.readline().strip())"]
     specs = [NodeSpec("consumer", echo + ["x"]),
-             *(NodeSpec(f"e{k}", echo + ["--epoch", EPOCH_AT_SOURCE_START], source=True) for k in range(3))]
+             *(NodeSpec(f"e{k}", emulator + ["--epoch", EPOCH_AT_SOURCE_START], source=True) for k in range(3))]
     out = io.StringIO()
     sup = Supervisor(specs, out=out)
     before = time.time()
     sup.start()
-    assert sup.watch() == 0
     after = time.time()
+    assert sup.scene_clocks == ["e0", "e1", "e2"]
+    sup.start_scene(1234.5, "test")
+    assert sup.watch() == 0
     epochs = [float(line.split("--epoch ")[1]) for line in out.getvalue().splitlines() if "argv --epoch" in line]
     assert len(epochs) == 3 and len(set(epochs)) == 1, out.getvalue()
-    assert before + EPOCH_LEAD <= epochs[0] <= after + EPOCH_LEAD
+    assert before + EPOCH_HOLD <= epochs[0] <= after + EPOCH_HOLD
+    assert out.getvalue().count("told epoch 1234.500000") == 3, out.getvalue()
     assert "argv x" in out.getvalue()   # a consumer's arguments are left alone

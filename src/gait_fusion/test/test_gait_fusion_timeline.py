@@ -123,3 +123,26 @@ def test_a_new_tracks_backfill_on_one_topic_interleaved_with_the_other_is_not_a_
     c = tl.counters()
     assert all(c[f"clock_steps_{s}"] == 1 for s in SENSORS), c
     assert sum("clock step back by 3.0" in w for w in warnings) == len(SENSORS)
+
+
+def test_a_stream_catching_up_with_the_line_is_not_a_forward_step() -> None:
+    """lidar2's left leg: a backfilled leg 3.5 s old is delivered late (at k = 40,
+    with the line at 104 s), then 0.3 s later its current leg: the stamp jumps
+    3.5 s ahead in 0.3 s of receive time, onto the line - the stream caught up,
+    its clock did not step.  Nothing is named or held.  A real forward step off
+    the line (lidar3 +3 s from k = 60) is still named."""
+    tl, warnings, used = Timeline(), [], 0
+    for k in range(80):
+        for j, s in enumerate(SENSORS):
+            t = 100.0 + PERIOD * k + 0.03 * j
+            stamps = [(t + (3.0 if s == "lidar3" and k >= 60 else 0.0), "right")]
+            if s == "lidar2" and k == 40:
+                stamps.append((t - 3.5, "left"))
+            if s == "lidar2" and k == 43:
+                stamps.append((t, "left"))
+            for stamp, side in stamps:
+                a = tl.admit(obs(s, stamp, side), received=100.0 + PERIOD * k)
+                warnings += a.warnings
+                used += len(a.use)
+    assert [w[:28] for w in warnings] == ["lidar3: clock step forward b"], warnings
+    assert tl.counters()["off_timeline_lidar2"] == 0

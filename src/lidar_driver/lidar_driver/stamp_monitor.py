@@ -10,12 +10,18 @@ fusion) advance with the data.  Three things break that:
   the newest (a clock stepped back: NTP on the sensor's host, a jump in a
   recording).  The ordering restarts from the new stamp.
 * ``forward`` clock step: a stamp more than ``forward_threshold`` ahead of the
-  newest while the receive clock advanced by less than half of that (a sensor
-  that was silent for a while advances both clocks alike and is not a clock
-  step).  The ordering restarts from the new stamp.
+  newest and ahead of the receive clock by more than half of that beyond the
+  stream's usual lead (a sensor that was silent for a while advances both
+  clocks alike and is not a clock step).  The usual lead is the largest
+  stamp - receive time since the last step: the on-time messages', so a stream
+  whose previous message came late (a backfill, a backlog) and that then
+  catches up is not taken for a step (175 false forward steps in an hour's
+  8-sensor soak when the lead was the previous message's).  The ordering
+  restarts from the new stamp.
 
 ``step`` is the size of the clock step: the stamp's advance minus the receive
-clock's advance since the newest stamp (negative backwards).  Receive times are
+clock's advance since the newest stamp (negative backwards); forward, beyond
+the usual lead.  Receive times are
 any monotonic clock of the receiver (seconds); only differences are used.  So
 the step is exact to the difference of the two messages' receive latencies: a
 scan stamp at the detector within the transport jitter, a leg observation at
@@ -62,25 +68,31 @@ class StampMonitor:
         self.backward_threshold, self.forward_threshold = backward_threshold, forward_threshold
         self.newest = math.nan
         self._received = math.nan
+        self._lead = -math.inf
+        """largest stamp - receive time since the last step"""
         self.counts: dict[str, int] = {"late": 0, "backward": 0, "forward": 0}
 
     def check(self, stamp: float, received: float) -> StampEvent | None:
         """The event ``stamp`` (received at ``received``) makes, or None when in order."""
         if not math.isfinite(self.newest):
-            self.newest, self._received = stamp, received
+            self.newest, self._received, self._lead = stamp, received, stamp - received
             return None
         ahead, waited = stamp - self.newest, max(0.0, received - self._received)
+        beyond = (stamp - received) - self._lead
         event = None
         if ahead < -self.backward_threshold:
             event = StampEvent(self.sensor, "backward", ahead - waited, stamp, self.newest, waited)
         elif ahead < 0:
             event = StampEvent(self.sensor, "late", ahead, stamp, self.newest)
-        elif ahead > self.forward_threshold and waited < ahead / 2:
-            event = StampEvent(self.sensor, "forward", ahead - waited, stamp, self.newest, waited)
+        elif ahead > self.forward_threshold and beyond > ahead / 2:
+            event = StampEvent(self.sensor, "forward", beyond, stamp, self.newest, waited)
         if event is not None:
             self.counts[event.kind] += 1
+        if event is not None and event.kind != "late":
+            self._lead = -math.inf   # a new clock: its lead is learnt anew
         if event is None or event.kind != "late":
             self.newest, self._received = stamp, received
+            self._lead = max(self._lead, stamp - received)
         return event
 
     @property

@@ -48,3 +48,24 @@ def test_swapped_stamps_are_late_and_a_silent_sensor_is_no_clock_step() -> None:
 def test_thresholds_must_be_positive() -> None:
     with pytest.raises(ValueError):
         StampMonitor("x", 0.0, 1.0)
+
+
+def test_a_late_message_then_catching_up_is_no_forward_step() -> None:
+    """10 Hz on time, 3 s of silence, then one message delivered 2.0 s late (a
+    backfilled leg) and the on-time stream again: its stamp jumps 2.1 s in 0.1 s
+    of receive time, back to the stream's usual lead - not a step (the former
+    rule, which compared with the previous message's lead, named one).  A real
+    +2 s step afterwards is found with its size."""
+    stamps = list(10.0 + PERIOD * np.arange(20))            # on time: received = stamp - 5
+    received = [s - 5.0 for s in stamps]
+    stamps.append(stamps[-1] + 3.0)                          # 3 s of silence, then a message ...
+    received.append(stamps[-1] - 5.0 + 2.0)                  # ... delivered 2 s late
+    stamps.append(stamps[-1] + 2.1)                          # the current one, on time
+    received.append(stamps[-1] - 5.0)
+    stamps += [stamps[-1] + PERIOD * (i + 1) for i in range(10)]
+    received += [s - 5.0 for s in stamps[-10:]]
+    stamps += [stamps[-1] + 2.0 + PERIOD * (i + 1) for i in range(10)]   # the clock steps +2 s
+    received += [received[-1] + PERIOD * (i + 1) for i in range(10)]
+    events = feed(StampMonitor("lidar3"), np.array(stamps), np.array(received))
+    assert [(i, e.kind) for i, e in events] == [(32, "forward")]
+    assert events[0][1].step == pytest.approx(2.0, abs=1e-9)

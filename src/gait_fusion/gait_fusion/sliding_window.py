@@ -287,19 +287,13 @@ class LiveFusion:
         """Whether an update would smooth a new window: the watermark passed the
         end of the next window on the hop grid (cheap; the node calls it per
         observation)."""
-        return bool(self._rows) and self._window_ends(self.watermark(now)[0], peek=True) > 0
+        return bool(self._rows) and len(self._pending_windows(self.watermark(now)[0])) > 0
 
-    def _window_ends(self, mark: float, peek: bool = False) -> int | list[float]:
-        """Ends k * hop of the windows not smoothed yet whose data are all in
-        (k * hop <= mark); ``peek``: only how many."""
-        hop = self.cfg.hop
-        first = math.ceil(self._first_t / hop) if self._done is None else self._done + 1
-        last = math.floor(mark / hop) if np.isfinite(mark) else first - 1
-        if peek:
-            return max(0, last - first + 1)
-        if last >= first:
-            self._done = last
-        return [k * hop for k in range(first, last + 1)]
+    def _pending_windows(self, mark: float) -> range:
+        """k of the windows not smoothed yet whose data are all in (k * hop <= mark)."""
+        first = math.ceil(self._first_t / self.cfg.hop) if self._done is None else self._done + 1
+        last = math.floor(mark / self.cfg.hop) if np.isfinite(mark) else first - 1
+        return range(first, last + 1)
 
     def update(self, final: bool = False, now: float | None = None) -> LiveUpdate | None:
         """Smooth every window whose data have all arrived and release what has
@@ -326,7 +320,10 @@ class LiveFusion:
             return None
         mark, slowest = (self._newest, "") if final else self.watermark(now)
         out = LiveUpdate(self.horizon, self._newest, watermark=mark, slowest=slowest)
-        ends = self._window_ends(mark)
+        pending = self._pending_windows(mark)
+        if pending:
+            self._done = pending[-1]
+        ends = [k * self.cfg.hop for k in pending]
         if final and (not ends or ends[-1] < self._newest):
             ends.append(self._newest)
         for i, end in enumerate(ends):

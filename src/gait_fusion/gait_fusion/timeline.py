@@ -32,9 +32,12 @@ fusion takes to drain it (2.0-2.6 s measured with 8 sensors under load), which
 one monitor over both took for clock steps back and forth (7128 warnings and
 32 window restarts in a 12-minute soak).  A step both streams of a sensor see
 is named and counted once.  A forward jump while the other sensors' data
-advanced alike is a silent stream, and one that lands on the line is a stream
-catching up (its previous stamp came late: 175 false forward steps in an hour's
-soak before this rule), not a clock step.
+advanced alike is a silent stream, not a clock step; nor is a stream catching
+up after a late message: the monitor compares its lead over the receive clock
+with the stream's usual lead (175 false forward steps in an hour's soak before),
+and a jump onto the line of a sensor whose clock never stepped is taken as
+catching up too (a new stream whose first leg came late has no usual lead).
+A stepped sensor coming back to the line is still named.
 """
 from __future__ import annotations
 
@@ -138,10 +141,11 @@ class Timeline:
         if event is None or event.kind == "late":
             return None
         line_moved = self.newest - self._line_at.get(stream, self.newest)
-        if event.kind == "forward" and (line_moved >= (event.stamp - event.newest) / 2
-                                        or math.isfinite(self.newest) and self._on_line(event.stamp)):
-            # the other sensors' data advanced alike (silent, or following a switch), or it
-            # caught up with them (its previous stamp came late: a backfill, a backlog)
+        caught_up = obs.sensor not in self.stepped and math.isfinite(self.newest) and self._on_line(event.stamp)
+        if event.kind == "forward" and (line_moved >= (event.stamp - event.newest) / 2 or caught_up):
+            # the other sensors' data advanced alike (silent, or following a switch), or a stream
+            # whose clock never stepped caught up with them (its previous stamp came late: a new
+            # stream's first, backfilled leg, which the monitor has no usual lead to compare with)
             return "joined"
         self.stepped.add(obs.sensor)
         seen = self._step_seen.get(obs.sensor)

@@ -249,33 +249,20 @@ class SplineSmoother:
         n_seg = len(knots) - 1
         h = np.diff(knots)
         g = _scaling(h)
-        a1, a2, a3 = self.alphas
-        penalty = (a1 / h)[:, None, None] * U_MAT
-        penalty += (a2 / h**3)[:, None, None] * V_MAT
-        penalty += (a3 / h**5)[:, None, None] * W_MAT
-        penalty *= g[:, :, None]
-        penalty *= g[:, None, :]  # G^T (.) G per piece, (K, 8, 8)
-        blocks = np.zeros((n_seg, KNOT, DIM, KNOT, DIM))  # penalty (x) I_2, coordinates interleaved
-        for c in range(DIM):
-            blocks[:, :, c, :, c] = penalty
-        blocks = blocks.reshape(n_seg, 16, 16)
+        pieces = _penalty_bands(h, self.alphas)  # (K, 16, 16), band layout of each piece's block
 
         k = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, n_seg - 1)
         s = (t - knots[k]) / h[k]
         phi = (_monomials(s) @ A_INV) * g[k]  # (n, 8): zeta(s) = phi . [z_{k-1}; z_k]
         info = np.linalg.inv(covs)
-        data = ((phi[:, :, None] * phi[:, None, :])[:, :, None, :, None]
-                * info[:, None, :, None, :]).reshape(len(t), 16, 16)  # phi_a phi_b P^-1_cd
-        _add_sorted(blocks, k, data)
+        _add_sorted(pieces, k, _data_bands(phi, info))
         rhs_obs = np.einsum("na,nc->nac", phi, np.einsum("nij,nj->ni", info, centres)).reshape(len(t), 16)
 
-        size = KNOT * (n_seg + 1)
-        ii, jj = np.triu_indices(16)
-        rows = (BAND + ii - jj)[None, :]
-        cols = KNOT * np.arange(n_seg)[:, None] + jj[None, :]
-        upper = np.take(blocks.reshape(n_seg, 256), 16 * ii + jj, axis=1)  # blocks[:, ii, jj]
-        banded = np.bincount((rows * size + cols).ravel(), upper.ravel(),
-                             (BAND + 1) * size).reshape(BAND + 1, size)
+        # piece k's 16 columns are knot k's 8 then knot k+1's 8: the first halves
+        # of all pieces cover distinct columns, and so do the second halves
+        banded = np.zeros((BAND + 1, KNOT * (n_seg + 1)))
+        banded[:, :KNOT * n_seg] = pieces[:, :, :KNOT].transpose(1, 0, 2).reshape(BAND + 1, -1)
+        banded[:, KNOT:] += pieces[:, :, KNOT:].transpose(1, 0, 2).reshape(BAND + 1, -1)
         rhs = np.zeros((n_seg + 1, KNOT))
         # knot j gets piece j-1's end terms, then piece j's start terms (time order, as np.add.at would)
         _add_sorted(rhs, k + 1, rhs_obs[:, KNOT:])
@@ -314,6 +301,52 @@ class SplineSmoother:
         if self.knot_mode == "data":
             t, centres, covs = merge_close(t, centres, covs, self.merge_window)
         return t, centres, covs
+
+
+def _band_layout() -> tuple[np.ndarray, np.ndarray]:
+    """Where a symmetric 16x16 block's upper triangle goes in upper banded storage
+    of its own 16 columns: band[r, j] = block[j + r - BAND, j] (flat index into the
+    block) where that row exists (mask)."""
+    r, j = np.meshgrid(np.arange(BAND + 1), np.arange(2 * KNOT), indexing="ij")
+    i = j + r - BAND
+    return (16 * np.maximum(i, 0) + j).astype(np.intp), (i >= 0).astype(np.float64)
+
+
+_BAND_OF_BLOCK, _BAND_VALID = _band_layout()
+_PARITY = np.arange(2 * KNOT) % 2
+
+
+def _data_bands(phi: np.ndarray, info: np.ndarray) -> np.ndarray:
+    """(n, 16, 16) each observation's data term phi_a phi_b P^-1_cd (eq. 36, the
+    coordinates interleaved: block index 2a + c) in band layout, diagonal by
+    diagonal: on the d-th superdiagonal the coordinate pair is (c_j, c_j) for even
+    d and (1 - c_j, c_j) for odd d."""
+    phi2 = np.repeat(phi, DIM, axis=1)
+    weight = (info[:, _PARITY, _PARITY], info[:, 1 - _PARITY, _PARITY])
+    out = np.zeros((len(phi), BAND + 1, 2 * KNOT))
+    for d in range(BAND + 1):
+        out[:, BAND - d, d:] = (phi2[:, :2 * KNOT - d] * phi2[:, d:]) * weight[d % 2][:, d:]
+    return out
+
+
+def _penalty_bands(h: np.ndarray, alphas: tuple[float, float, float]) -> np.ndarray:
+    """(K, 16, 16) each piece's penalty block (eq. 36: G^T (a1/h U + a2/h^3 V + a3/h^5 W) G,
+    (x) I_2 with the coordinates interleaved) in band layout.  Pieces of equal
+    length share one block: grid knots give a handful of distinct h (rounding), so
+    the blocks are computed once per distinct length and copied."""
+    lengths, piece_of = np.unique(h, return_inverse=True)
+    gu = _scaling(lengths)
+    a1, a2, a3 = alphas
+    penalty = (a1 / lengths)[:, None, None] * U_MAT
+    penalty += (a2 / lengths**3)[:, None, None] * V_MAT
+    penalty += (a3 / lengths**5)[:, None, None] * W_MAT
+    penalty *= gu[:, :, None]
+    penalty *= gu[:, None, :]
+    blocks = np.zeros((len(lengths), KNOT, DIM, KNOT, DIM))
+    for c in range(DIM):
+        blocks[:, :, c, :, c] = penalty
+    bands = blocks.reshape(len(lengths), 256)[:, _BAND_OF_BLOCK] * _BAND_VALID
+    return bands[piece_of]
 
 
 def _add_sorted(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:

@@ -89,12 +89,23 @@ def _scaling(h: np.ndarray) -> np.ndarray:
     return np.concatenate([s, s], axis=1)
 
 
+def _derivative_factors(derivative: int) -> np.ndarray:
+    """(8,) j! / (j - d)! (0 for j < d): the d-th s-derivative's factor of s^(j-d)."""
+    return np.array([factorial(j) / factorial(j - derivative) if j >= derivative else 0.0 for j in range(8)])
+
+
+_FACTORS = [_derivative_factors(d) for d in range(STATE)]
+
+
 def _monomials(s: np.ndarray, derivative: int = 0) -> np.ndarray:
-    """(n, 8) row u(s) D1^derivative: the d-th s-derivative of each monomial."""
-    j = np.arange(8)
-    coef = np.array([factorial(k) / factorial(k - derivative) if k >= derivative else 0.0 for k in j])
-    power = np.clip(j - derivative, 0, None)
-    return coef[None, :] * np.asarray(s)[:, None] ** power[None, :]
+    """(n, 8) row u(s) D1^derivative: the d-th s-derivative of each monomial
+    (powers by repeated multiplication: a float power per element costs ~10x)."""
+    s = np.asarray(s, dtype=np.float64)
+    out = np.zeros((len(s), 8))
+    out[:, derivative] = 1.0
+    for j in range(derivative + 1, 8):
+        np.multiply(out[:, j - 1], s, out=out[:, j])
+    return out * (_FACTORS[derivative] if derivative < STATE else _derivative_factors(derivative))
 
 
 @dataclass(frozen=True)

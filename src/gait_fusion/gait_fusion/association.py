@@ -90,29 +90,31 @@ class AssociationReport:
 
 class _LegTrack:
     """Last accepted observations of one leg as plain floats (t, x, y, pxx, pxy, pyy):
-    the sweep is sequential, so scalar arithmetic beats numpy calls here."""
+    the sweep is sequential, so scalar arithmetic beats numpy calls here.  The
+    velocity estimate depends only on the history, so it is worked out once per
+    accepted observation, not per prediction."""
 
-    def __init__(self) -> None:
+    def __init__(self, cfg: AssociationConfig) -> None:
         self.history: list[tuple[float, float, float, float, float, float]] = []
+        self.cfg = cfg
+        self._velocity: tuple[float, float, float, float, float, float] | None = None
+        """(vx, vy, pxx0 + pxx1, pxy0 + pxy1, pyy0 + pyy1, baseline^2) from the last
+        observation and the latest one at least velocity_baseline before it."""
 
-    def predict(self, t: float, cfg: AssociationConfig) -> tuple[float, float, float, float, float] | None:
+    def predict(self, t: float) -> tuple[float, float, float, float, float] | None:
         """(x, y, pxx, pxy, pyy) of the constant-velocity prediction at t, or None."""
-        if not self.history or t - self.history[-1][0] > cfg.reset_gap:
+        if not self.history:
             return None
-        history = self.history
-        t1, x1, y1, a1, b1, d1 = history[-1]
+        cfg = self.cfg
+        t1, x1, y1, a1, b1, d1 = self.history[-1]
         dt = t - t1
-        older = None
-        for j in range(len(history) - 2, -1, -1):
-            if t1 - history[j][0] >= cfg.velocity_baseline:
-                older = history[j]
-                break
-        if older is not None:
-            t0, x0, y0, a0, b0, d0 = older
-            base = t1 - t0
-            vx, vy = (x1 - x0) / base, (y1 - y0) / base
-            k = dt * dt / (base * base)
-            av, bv, dv = (a1 + a0) * k, (b1 + b0) * k, (d1 + d0) * k
+        if dt > cfg.reset_gap:
+            return None
+        vel = self._velocity
+        if vel is not None:
+            vx, vy, a, b, d, base2 = vel
+            k = dt * dt / base2
+            av, bv, dv = a * k, b * k, d * k
         else:
             vx = vy = 0.0
             av = dv = (cfg.max_speed * dt) ** 2
@@ -133,9 +135,18 @@ class _LegTrack:
 
     def accept(self, t: float, c: list[float], p: tuple[float, float, float], horizon: float) -> None:
         """``p`` = (pxx, pxy, pyy) of the observation's covariance."""
-        self.history.append((t, c[0], c[1], p[0], p[1], p[2]))
-        while len(self.history) > 2 and t - self.history[1][0] > horizon:
-            self.history.pop(0)
+        history = self.history
+        history.append((t, c[0], c[1], p[0], p[1], p[2]))
+        while len(history) > 2 and t - history[1][0] > horizon:
+            history.pop(0)
+        t1, x1, y1, a1, b1, d1 = history[-1]
+        self._velocity = None
+        for j in range(len(history) - 2, -1, -1):
+            t0, x0, y0, a0, b0, d0 = history[j]
+            base = t1 - t0
+            if base >= self.cfg.velocity_baseline:
+                self._velocity = ((x1 - x0) / base, (y1 - y0) / base, a1 + a0, b1 + b0, d1 + d0, base * base)
+                break
 
 
 def _d2(pred: tuple | None, c: list[float], p: tuple[float, float, float]) -> float:
@@ -179,7 +190,7 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
     label is checked (the others only feed the tracks).  Returns the keep mask
     and each observation's segment (a new one whenever neither leg has an
     estimate), and updates ``side`` in place."""
-    tracks = [_LegTrack(), _LegTrack()]  # indexed by LEFT, RIGHT (0, 1)
+    tracks = [_LegTrack(cfg), _LegTrack(cfg)]  # indexed by LEFT, RIGHT (0, 1)
     keep = np.ones(len(t), dtype=bool)
     segment = np.zeros(len(t), dtype=np.int64)
     current = 0
@@ -193,7 +204,7 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
             if own != UNKNOWN:
                 tracks[own].accept(ti, c, p, horizon)
             continue
-        pred = [tracks[LEFT].predict(ti, cfg), tracks[RIGHT].predict(ti, cfg)]
+        pred = [tracks[LEFT].predict(ti), tracks[RIGHT].predict(ti)]
         if pred[LEFT] is None and pred[RIGHT] is None:
             current += 1
         segment[i] = current

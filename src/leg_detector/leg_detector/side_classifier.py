@@ -27,6 +27,7 @@ centre line through the recent midpoints.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from operator import mul
 
@@ -86,17 +87,10 @@ class SideParams:
 
 
 Point = tuple[float, float]
-
-
-@dataclass
-class _Track:
-    xy: Point
-    t: float
-    v: Point
-
-    @property
-    def pos(self) -> np.ndarray:
-        return np.array(self.xy)
+Track = tuple[Point, float, Point]
+"""One identity's last position, the time it was seen there and its velocity."""
+_CLUTTER = ("unknown", 0.0, None)
+_PAIR_IDS, _SWAPPED_IDS, _A, _B = (0, 1), (1, 0), (0,), (1,)
 
 
 def _dist(a: Point, b: Point) -> float:
@@ -109,11 +103,6 @@ def _sigmoid(x: float) -> float:
 
 def _cross(d: tuple[float, float], v: tuple[float, float]) -> float:
     return d[0] * v[1] - d[1] * v[0]
-
-
-def _mean_xy(points: list[tuple[float, float]]) -> tuple[float, float]:
-    n = len(points)
-    return sum(p[0] for p in points) / n, sum(p[1] for p in points) / n
 
 
 @dataclass
@@ -131,17 +120,20 @@ class SideClassifier:
         self.generation += 1
         self.last_identities: list[tuple[int, int, float]] = []
         """(candidate index, identity, association probability) of the last classify call."""
-        self._tracks: list[_Track | None] = [None, None]
+        self._tracks: list[Track | None] = [None, None]
         self._belief = 0.0
         """log-odds that identity 0 (A) is the left leg."""
-        self._mid_t: list[float] = []
-        self._mid_p: list[tuple[float, float]] = []
+        self._mid_t: deque[float] = deque()
+        self._mid_x: deque[float] = deque()
+        self._mid_y: deque[float] = deque()
         self._direction: tuple[float, float] | None = None
         self._direction_sigma = np.inf
         self._moving = False
         self._confirmed = False
         """The tracked pair has walked once: a person, not two pieces of furniture."""
-        self._history: list[tuple[float, list[Point]]] = []
+        self._history: deque[tuple[float, list[Point]]] = deque()
+        self._sway_var = 2 * self.params.lateral_sigma ** 2
+        """Variance of two legs' lateral difference about its mean (``var``'s constant term)."""
 
     @property
     def confirmed(self) -> bool:
@@ -157,12 +149,20 @@ class SideClassifier:
         """(side, confidence, guess) of a detection given identity ``ident`` with
         association probability ``p_assoc``, by the current belief (classify's rule;
         used to label a confirmed pair's earlier detections retroactively)."""
-        p_a_left = _sigmoid(self._belief)
+        return self._label(ident, p_assoc, _sigmoid(self._belief))
+
+    def _label(self, ident: int, p_assoc: float, p_a_left: float) -> tuple[str, float, str | None]:
+        """:meth:`label` given ``p_a_left`` = the probability that identity A is the left leg."""
         p_left = p_a_left if ident == 0 else 1.0 - p_a_left
         p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
         side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
         guess = side if self._confirmed else None
         return (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
+
+    def _mid_centre(self) -> Point:
+        """Mean of the window's midpoints (the centre line passes through it)."""
+        n = len(self._mid_x)
+        return sum(self._mid_x) / n, sum(self._mid_y) / n
 
     def label_past(self, centres: np.ndarray) -> list[tuple[str, float, str | None]]:
         """(side, confidence, guess) of the person's legs seen together in one
@@ -172,21 +172,21 @@ class SideClassifier:
         that far back: a swing past the other leg can swap it unnoticed).  For
         the legs held before the first steps revealed the walking direction."""
         c = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
-        if not c or not self._confirmed or self._direction is None or not self._mid_p:
+        if not c or not self._confirmed or self._direction is None or not self._mid_t:
             return [("unknown", 0.5, None)] * len(c)
         p = self.params
         d, lim, w = self._direction, p.scan_llr_limit, p.lateral_separation
         if len(c) >= 2:
             ab = (c[0][0] - c[1][0], c[0][1] - c[1][1])
             along = d[0] * ab[0] + d[1] * ab[1]
-            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            var = self._sway_var + (self._direction_sigma * along) ** 2
             llr = min(max(2.0 * w * _cross(d, ab) / var, -lim), lim)   # first is left
             llrs = [llr, -llr]
         else:
-            centre = _mean_xy(self._mid_p)
+            centre = self._mid_centre()
             xc = (c[0][0] - centre[0], c[0][1] - centre[1])
             along = d[0] * xc[0] + d[1] * xc[1]
-            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            var = self._sway_var + (self._direction_sigma * along) ** 2
             llrs = [min(max(w * _cross(d, xc) / var, -lim), lim)]
         out = []
         for llr in llrs[:len(c)]:
@@ -211,7 +211,7 @@ class SideClassifier:
         """
         if not isinstance(centres, list):     # a list of (x, y) floats is used as it is (LegDetector)
             centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
-        out: list[tuple[str, float, str | None]] = [("unknown", 0.0, None)] * len(centres)
+        out: list[tuple[str, float, str | None]] = [_CLUTTER] * len(centres)
         self.last_identities = []
         self._expire(t)
         chosen = self._select(centres, t)
@@ -219,27 +219,29 @@ class SideClassifier:
             return out
         ids, p_assoc, g = self._associate(centres, chosen, t)
         lim = self.params.belief_limit
-        self._belief = min(max(self._belief + g, -lim), lim)
+        self._belief = belief = min(max(self._belief + g, -lim), lim)
+        p_a_left = _sigmoid(belief)
         for k, ident in zip(chosen, ids):
-            out[k] = self.label(ident, p_assoc)
+            out[k] = self._label(ident, p_assoc, p_a_left)
             self._update_track(ident, centres[k], t)
         self.last_identities = [(k, ident, p_assoc) for k, ident in zip(chosen, ids)]
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
-            self._add_midpoint(t, ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0))
+            self._add_midpoint(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
         return out
 
     # -- steps ---------------------------------------------------------------
     def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]
         vel = (0.0, 0.0)
-        if old is not None and 0.0 < t - old.t <= 0.25:
-            vel = ((x[0] - old.xy[0]) / (t - old.t), (x[1] - old.xy[1]) / (t - old.t))
-        self._tracks[ident] = _Track(x, t, vel)
+        if old is not None and 0.0 < t - old[1] <= 0.25:
+            (ox, oy), dt = old[0], t - old[1]
+            vel = ((x[0] - ox) / dt, (x[1] - oy) / dt)
+        self._tracks[ident] = (x, t, vel)
 
     def _person_static(self, c: list[Point], static: list[bool]) -> bool:
         """Both tracked legs sit on static candidates while another, moving pair exists."""
-        on_static = [any(st and _dist(x, tr.xy) < 0.03 for x, st in zip(c, static))
+        on_static = [any(st and _dist(x, tr[0]) < 0.03 for x, st in zip(c, static))
                      for tr in self._tracks if tr is not None]
         return all(on_static) and static.count(False) >= 2
 
@@ -248,7 +250,7 @@ class SideClassifier:
         history, horizon = self._history, self.params.static_time + 0.5
         history.append((t, c))
         while history and t - history[0][0] > horizon:
-            history.pop(0)
+            history.popleft()
 
     def _static(self, c: list[Point], t: float) -> list[bool]:
         """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
@@ -261,19 +263,21 @@ class SideClassifier:
         return [min([hypot(x[0] - y[0], x[1] - y[1]) for y in past]) < 0.03 for x in c]
 
     def _expire(self, t: float) -> None:
-        p = self.params
-        for i, tr in enumerate(self._tracks):
-            if tr is not None and t - tr.t > p.track_timeout:
-                self._tracks[i] = None
-        if self._tracks[0] is None and self._tracks[1] is None:
+        p, tracks = self.params, self._tracks
+        for i, tr in enumerate(tracks):
+            if tr is not None and t - tr[1] > p.track_timeout:
+                tracks[i] = None
+        if tracks[0] is None and tracks[1] is None:
             if self._mid_t or self._belief:
                 self.reset()
-        while self._mid_t and t - self._mid_t[0] > p.progression_window:
-            self._mid_t.pop(0)
-            self._mid_p.pop(0)
+        ts, window = self._mid_t, p.progression_window
+        while ts and t - ts[0] > window:
+            ts.popleft()
+            self._mid_x.popleft()
+            self._mid_y.popleft()
 
-    def _gate(self, tr: _Track, t: float) -> float:
-        return min(self.params.gate + self.params.max_leg_speed * max(t - tr.t, 0.0),
+    def _gate(self, tr: Track, t: float) -> float:
+        return min(self.params.gate + self.params.max_leg_speed * max(t - tr[1], 0.0),
                    self.params.max_leg_separation)
 
     def _select(self, c: list[Point], t: float) -> list[int]:
@@ -286,7 +290,7 @@ class SideClassifier:
         static = self._static(c, t)
         if alive and self._person_static(c, static):
             self.reset()                      # it was clutter all along
-            self._history = [(t, c)]
+            self._history = deque([(t, c)])
             alive = []
         if not alive:                         # the closest pair of moving candidates
             best, pair = math.inf, []
@@ -299,16 +303,16 @@ class SideClassifier:
             return pair if best <= p.max_leg_separation else []
         return self._nearest(c, t, alive)
 
-    def _nearest(self, c: list[Point], t: float, alive: list[_Track]) -> list[int]:
+    def _nearest(self, c: list[Point], t: float, alive: list[Track]) -> list[int]:
         """Indices (at most two) of the candidates within a live track's gate
         (or, with one track, within a leg separation of it), nearest first."""
         p = self.params
         near = [False] * len(c)
         score = [math.inf] * len(c)
         hypot, alone, max_sep = math.hypot, len(alive) == 1, p.max_leg_separation
-        for tr in alive:
-            gate = self._gate(tr, t)
-            tx, ty = tr.xy
+        gate0, max_speed = p.gate, p.max_leg_speed
+        for (tx, ty), tt, _ in alive:
+            gate = min(gate0 + max_speed * max(t - tt, 0.0), max_sep)     # _gate
             for i, x in enumerate(c):
                 d = hypot(x[0] - tx, x[1] - ty)
                 near[i] = near[i] or d <= gate or (alone and d <= max_sep)
@@ -325,14 +329,15 @@ class SideClassifier:
         track not alive): the nearer of "the leg stays" (stance) and "it keeps its
         velocity" (swing), in units of a spread that grows with the time unseen."""
         out = []
+        leg_speed = self.params.leg_speed
         for tr in self._tracks:
             if tr is None:
                 out.append([0.0] * len(xs))
                 continue
-            dt = max(t - tr.t, 0.0)
-            sigma = 0.02 + self.params.leg_speed * dt
+            (tx, ty), tt, (vx, vy) = tr
+            dt = max(t - tt, 0.0)
+            sigma = 0.02 + leg_speed * dt
             var = sigma * sigma
-            (tx, ty), (vx, vy) = tr.xy, tr.v
             costs = []
             for x in xs:
                 dx, dy = x[0] - tx, x[1] - ty
@@ -342,30 +347,32 @@ class SideClassifier:
             out.append(costs)
         return out[0], out[1]
 
-    def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[list[int], float, float]:
+    def _associate(self, c: list[Point], chosen: list[int], t: float) -> tuple[tuple[int, ...], float, float]:
         """Identities for the chosen candidates, the probability the association is
         right and this scan's geometric log-likelihood ratio under those identities."""
         if self._tracks[0] is None and self._tracks[1] is None:
-            ids = [0, 1][:len(chosen)]
+            ids = _PAIR_IDS[:len(chosen)]
             return ids, 1.0, self._geometry_llr(c, chosen, ids, t)
-        hyps = [[0, 1], [1, 0]] if len(chosen) == 2 else [[0], [1]]
+        pair = len(chosen) == 2
+        hyps = (_PAIR_IDS, _SWAPPED_IDS) if pair else (_A, _B)
         g_a_left = self._geometry_llr(c, chosen, hyps[0], t)
         to_a, to_b = self._continuity_costs([c[k] for k in chosen], t)
-        if len(chosen) == 2:
-            llr = [-0.5 * (to_a[0] + to_b[1]), -0.5 * (to_b[0] + to_a[1])]
+        if pair:
+            llr0, llr1 = -0.5 * (to_a[0] + to_b[1]), -0.5 * (to_b[0] + to_a[1])
         else:
-            llr = [-0.5 * to_a[0], -0.5 * to_b[0]]
+            llr0, llr1 = -0.5 * to_a[0], -0.5 * to_b[0]
         # geometry: under hyps[0] evidence g says "A left"; under hyps[1] it says "A right"
         b = _sigmoid(self._belief)
         g = _sigmoid(g_a_left)
         like0 = b * g + (1 - b) * (1 - g)
         like1 = (1 - b) * g + b * (1 - g)
-        llr = [llr[0] + math.log(max(like0, 1e-12)), llr[1] + math.log(max(like1, 1e-12))]
-        best = 0 if llr[0] >= llr[1] else 1
+        llr0, llr1 = llr0 + math.log(max(like0, 1e-12)), llr1 + math.log(max(like1, 1e-12))
         # swapping the identities negates the geometry exactly (a - b -> b - a)
-        return hyps[best], _sigmoid(llr[best] - llr[1 - best]), g_a_left if best == 0 else -g_a_left
+        if llr0 >= llr1:
+            return hyps[0], _sigmoid(llr0 - llr1), g_a_left
+        return hyps[1], _sigmoid(llr1 - llr0), -g_a_left
 
-    def _geometry_llr(self, c: list[Point], chosen: list[int], ids: list[int], t: float) -> float:
+    def _geometry_llr(self, c: list[Point], chosen: list[int], ids: tuple[int, ...], t: float) -> float:
         """Log-likelihood ratio that identity A is the left leg, from this scan's
         geometry; none while the direction is stale (no midpoint for progression_window)."""
         d = self._direction
@@ -380,54 +387,53 @@ class SideClassifier:
             ab = (a[0] - b[0], a[1] - b[1])
             delta = _cross(d, ab)                 # +w if A is left
             along = d[0] * ab[0] + d[1] * ab[1]
-            var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+            var = self._sway_var + (self._direction_sigma * along) ** 2
             return min(max(2.0 * w * delta / var, -lim), lim)
-        if not self._mid_p:
-            return 0.0
         x = c[chosen[0]]
-        centre = _mean_xy(self._mid_p)
+        centre = self._mid_centre()
         xc = (x[0] - centre[0], x[1] - centre[1])
         y = _cross(d, xc)                         # +w/2 if x is left
         along = d[0] * xc[0] + d[1] * xc[1]
-        var = 2 * p.lateral_sigma ** 2 + (self._direction_sigma * along) ** 2
+        var = self._sway_var + (self._direction_sigma * along) ** 2
         llr_x_left = min(max(w * y / var, -lim), lim)
         return llr_x_left if ids[0] == 0 else -llr_x_left
 
-    def _still_progressing(self, ts: list[float], ps: list[tuple[float, float]],
+    def _still_progressing(self, ts: deque[float], xs: deque[float], ys: deque[float],
                            direction: tuple[float, float]) -> bool:
         """The last ``recent_window`` of midpoints advances along ``direction`` at
         at least the minimum progression rate: false while the
         person stops or turns in place, when the window's direction is stale."""
         p = self.params
-        recent = [k for k, t in enumerate(ts) if t >= ts[-1] - p.recent_window]
-        if len(recent) < 2:
+        since = ts[-1] - p.recent_window
+        first = next((k for k, tk in enumerate(ts) if tk >= since), None)   # the last is always recent
+        if first is None or first == len(ts) - 1:
             return False
-        first, last = recent[0], recent[-1]
-        span = ts[last] - ts[first]
-        advance = ((ps[last][0] - ps[first][0]) * direction[0] + (ps[last][1] - ps[first][1]) * direction[1])
+        span = ts[-1] - ts[first]
+        advance = (xs[-1] - xs[first]) * direction[0] + (ys[-1] - ys[first]) * direction[1]
         return span > 0 and advance >= p.min_progression * span / p.progression_window
 
-    def _add_midpoint(self, t: float, m: tuple[float, float]) -> None:
+    def _add_midpoint(self, t: float, mid_x: float, mid_y: float) -> None:
         """Least-squares velocity of the window's midpoints: the line of progression."""
-        self._mid_t.append(t)
-        self._mid_p.append(m)
-        n = len(self._mid_t)
+        ts, xs, ys = self._mid_t, self._mid_x, self._mid_y
+        ts.append(t)
+        xs.append(mid_x)
+        ys.append(mid_y)
+        n = len(ts)
         if n < 3:
             return
-        ts, ps = self._mid_t, self._mid_p
         t_mean = sum(ts) / n
         tc = [x - t_mean for x in ts]
         s = sum(map(mul, tc, tc))
         if s <= 0.0:
             return
-        mx, my = _mean_xy(ps)
-        cx = [q[0] - mx for q in ps]
-        cy = [q[1] - my for q in ps]
+        mx, my = sum(xs) / n, sum(ys) / n
+        cx = [x - mx for x in xs]
+        cy = [y - my for y in ys]
         v = (sum(map(mul, tc, cx)) / s, sum(map(mul, tc, cy)) / s)
         speed = math.hypot(*v)
         unit = (v[0] / max(speed, 1e-12), v[1] / max(speed, 1e-12))
         self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
-                        and self._still_progressing(ts, ps, unit))
+                        and self._still_progressing(ts, xs, ys, unit))
         self._confirmed |= self._moving
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence

@@ -101,6 +101,17 @@ def _sigmoid(x: float) -> float:
     return 0.5 * (1.0 + math.tanh(0.5 * x))
 
 
+def _clamp(x: float, lim: float) -> float:
+    """``min(max(x, -lim), lim)``, the same value (NaN included) without two builtin calls."""
+    x = -lim if -lim > x else x
+    return lim if lim < x else x
+
+
+def _at_least(x: float, floor: float) -> float:
+    """``max(x, floor)``, the same value (NaN included) without a builtin call."""
+    return floor if floor > x else x
+
+
 def _cross(d: tuple[float, float], v: tuple[float, float]) -> float:
     return d[0] * v[1] - d[1] * v[0]
 
@@ -180,14 +191,14 @@ class SideClassifier:
             ab = (c[0][0] - c[1][0], c[0][1] - c[1][1])
             along = d[0] * ab[0] + d[1] * ab[1]
             var = self._sway_var + (self._direction_sigma * along) ** 2
-            llr = min(max(2.0 * w * _cross(d, ab) / var, -lim), lim)   # first is left
+            llr = _clamp(2.0 * w * _cross(d, ab) / var, lim)   # first is left
             llrs = [llr, -llr]
         else:
             centre = self._mid_centre()
             xc = (c[0][0] - centre[0], c[0][1] - centre[1])
             along = d[0] * xc[0] + d[1] * xc[1]
             var = self._sway_var + (self._direction_sigma * along) ** 2
-            llrs = [min(max(w * _cross(d, xc) / var, -lim), lim)]
+            llrs = [_clamp(w * _cross(d, xc) / var, lim)]
         out = []
         for llr in llrs[:len(c)]:
             side, conf = ("left", _sigmoid(llr)) if llr >= 0 else ("right", _sigmoid(-llr))
@@ -219,7 +230,7 @@ class SideClassifier:
             return out
         ids, p_assoc, g = self._associate(centres, chosen, t)
         lim = self.params.belief_limit
-        self._belief = belief = min(max(self._belief + g, -lim), lim)
+        self._belief = belief = _clamp(self._belief + g, lim)
         p_a_left = _sigmoid(belief)
         for k, ident in zip(chosen, ids):
             out[k] = self._label(ident, p_assoc, p_a_left)
@@ -276,10 +287,6 @@ class SideClassifier:
             self._mid_x.popleft()
             self._mid_y.popleft()
 
-    def _gate(self, tr: Track, t: float) -> float:
-        return min(self.params.gate + self.params.max_leg_speed * max(t - tr[1], 0.0),
-                   self.params.max_leg_separation)
-
     def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
@@ -304,15 +311,17 @@ class SideClassifier:
         return self._nearest(c, t, alive)
 
     def _nearest(self, c: list[Point], t: float, alive: list[Track]) -> list[int]:
-        """Indices (at most two) of the candidates within a live track's gate
-        (or, with one track, within a leg separation of it), nearest first."""
+        """Indices (at most two) of the candidates within a live track's gate (``gate``
+        growing by ``max_leg_speed`` per second unseen, at most a leg separation; or,
+        with one track, within a leg separation of it), nearest first."""
         p = self.params
         near = [False] * len(c)
         score = [math.inf] * len(c)
         hypot, alone, max_sep = math.hypot, len(alive) == 1, p.max_leg_separation
         gate0, max_speed = p.gate, p.max_leg_speed
         for (tx, ty), tt, _ in alive:
-            gate = min(gate0 + max_speed * max(t - tt, 0.0), max_sep)     # _gate
+            gate = gate0 + max_speed * _at_least(t - tt, 0.0)
+            gate = max_sep if max_sep < gate else gate
             for i, x in enumerate(c):
                 d = hypot(x[0] - tx, x[1] - ty)
                 near[i] = near[i] or d <= gate or (alone and d <= max_sep)
@@ -335,7 +344,7 @@ class SideClassifier:
                 out.append([0.0] * len(xs))
                 continue
             (tx, ty), tt, (vx, vy) = tr
-            dt = max(t - tt, 0.0)
+            dt = _at_least(t - tt, 0.0)
             sigma = 0.02 + leg_speed * dt
             var = sigma * sigma
             costs = []
@@ -343,7 +352,8 @@ class SideClassifier:
                 dx, dy = x[0] - tx, x[1] - ty
                 still = dx * dx + dy * dy                  # stance: the leg stays
                 mx, my = dx - vx * dt, dy - vy * dt        # swing: it keeps going
-                costs.append(min(still, mx * mx + my * my) / var)
+                swing = mx * mx + my * my
+                costs.append((swing if swing < still else still) / var)
             out.append(costs)
         return out[0], out[1]
 
@@ -366,7 +376,7 @@ class SideClassifier:
         g = _sigmoid(g_a_left)
         like0 = b * g + (1 - b) * (1 - g)
         like1 = (1 - b) * g + b * (1 - g)
-        llr0, llr1 = llr0 + math.log(max(like0, 1e-12)), llr1 + math.log(max(like1, 1e-12))
+        llr0, llr1 = llr0 + math.log(_at_least(like0, 1e-12)), llr1 + math.log(_at_least(like1, 1e-12))
         # swapping the identities negates the geometry exactly (a - b -> b - a)
         if llr0 >= llr1:
             return hyps[0], _sigmoid(llr0 - llr1), g_a_left
@@ -388,14 +398,14 @@ class SideClassifier:
             delta = _cross(d, ab)                 # +w if A is left
             along = d[0] * ab[0] + d[1] * ab[1]
             var = self._sway_var + (self._direction_sigma * along) ** 2
-            return min(max(2.0 * w * delta / var, -lim), lim)
+            return _clamp(2.0 * w * delta / var, lim)
         x = c[chosen[0]]
         centre = self._mid_centre()
         xc = (x[0] - centre[0], x[1] - centre[1])
         y = _cross(d, xc)                         # +w/2 if x is left
         along = d[0] * xc[0] + d[1] * xc[1]
         var = self._sway_var + (self._direction_sigma * along) ** 2
-        llr_x_left = min(max(w * y / var, -lim), lim)
+        llr_x_left = _clamp(w * y / var, lim)
         return llr_x_left if ids[0] == 0 else -llr_x_left
 
     def _still_progressing(self, ts: deque[float], xs: deque[float], ys: deque[float],
@@ -431,7 +441,8 @@ class SideClassifier:
         cy = [y - my for y in ys]
         v = (sum(map(mul, tc, cx)) / s, sum(map(mul, tc, cy)) / s)
         speed = math.hypot(*v)
-        unit = (v[0] / max(speed, 1e-12), v[1] / max(speed, 1e-12))
+        norm = _at_least(speed, 1e-12)
+        unit = (v[0] / norm, v[1] / norm)
         self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
                         and self._still_progressing(ts, xs, ys, unit))
         self._confirmed |= self._moving
@@ -439,6 +450,7 @@ class SideClassifier:
             return  # standing still: keep the last direction, add no geometric evidence
         vx, vy = v
         resid = sum([(x - a * vx) ** 2 + (y - a * vy) ** 2 for a, x, y in zip(tc, cx, cy)])
-        spread = max(self.params.lateral_sigma, math.sqrt(resid / n))
+        rms, floor = math.sqrt(resid / n), self.params.lateral_sigma
+        spread = rms if rms > floor else floor     # max(floor, rms)
         self._direction = (v[0] / speed, v[1] / speed)
         self._direction_sigma = spread / (math.sqrt(s) * speed)

@@ -34,15 +34,17 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped, PoseWithCovarianceStamped, Point
+from geometry_msgs.msg import Point, PointStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gait_fusion.association import AssociationConfig
 from gait_fusion.gait_parameters import FIELDS, StepParameters, WalkTally
+from gait_fusion.path_cdr import path_cdr
 from gait_fusion.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother, check_alphas
 from gait_fusion.steps import Contact, StepConfig
@@ -123,7 +125,9 @@ class GaitFusionNode(Node):
             for side in SIDES:
                 self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
                                          lambda m, side=side: self._on_leg(m, side), 100)
-        self.paths: dict[str, list[PoseStamped]] = {s: [] for s in SIDES}
+        self.path_t = {s: np.zeros(0) for s in SIDES}
+        self.path_xy = {s: np.zeros((0, 2)) for s in SIDES}
+        """the published paths' poses (last ``path_length``): times and positions"""
         self.walk = WalkTally()
         """the released steps' summary so far, of this time line segment (constant memory)"""
         self.steps_released = 0
@@ -262,19 +266,9 @@ class GaitFusionNode(Node):
         for side, leg in u.legs.items():
             if not len(leg.t):
                 continue
-            for t, p in zip(leg.t, leg.position):
-                ps = PoseStamped()
-                ps.header.frame_id = self.ref
-                _stamp(ps.header, float(t))
-                ps.pose.position.x, ps.pose.position.y = float(p[0]), float(p[1])
-                ps.pose.orientation.w = 1.0
-                self.paths[side].append(ps)
-            del self.paths[side][:-cap]
-            path = Path()
-            path.header.frame_id = self.ref
-            path.header.stamp = self.paths[side][-1].header.stamp
-            path.poses = self.paths[side]
-            self.pub_path[side].publish(path)
+            self.path_t[side] = np.concatenate([self.path_t[side], leg.t])[-cap:]
+            self.path_xy[side] = np.concatenate([self.path_xy[side], leg.position[:, :2]])[-cap:]
+            self.pub_path[side].publish(path_cdr(self.ref, float(leg.t[-1]), self.path_t[side], self.path_xy[side]))
             odo = Odometry()
             odo.header.frame_id = self.ref
             odo.child_frame_id = f"gait/{side}"  # oriented as the reference frame
@@ -319,29 +313,39 @@ class GaitFusionNode(Node):
     def _publish_markers(self) -> None:
         out = MarkerArray()
         for i, side in enumerate(SIDES):
-            if not self.paths[side]:
+            if not len(self.path_t[side]):
                 continue
             m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=i, ns="gait/trajectory")
             m.header.frame_id = self.ref
-            m.header.stamp = self.paths[side][-1].header.stamp
+            _stamp(m.header, float(self.path_t[side][-1]))
             m.pose.orientation.w = 1.0
             m.scale.x = 0.01
             m.color.r, m.color.g, m.color.b = COLOURS[side]
             m.color.a = 1.0
-            m.points = [ps.pose.position for ps in self.paths[side][::2]]
+            m.points = [Point(x=x, y=y) for x, y in self.path_xy[side][::2].tolist()]
             out.markers.append(m)
-        for j, c in enumerate(self.contacts):
-            m = Marker(type=Marker.CUBE, action=Marker.ADD, id=j, ns="gait/contacts")  # a cube on its edge: a diamond
-            m.header.frame_id = self.ref
-            _stamp(m.header, c.t)
-            m.pose.position = Point(x=c.x, y=c.y, z=0.0)
-            m.pose.orientation.z, m.pose.orientation.w = math.sin(math.pi / 8), math.cos(math.pi / 8)
-            m.scale.x = m.scale.y = 0.06
-            m.scale.z = 0.01
-            m.color.r, m.color.g, m.color.b = COLOURS[c.side]
-            m.color.a = 1.0
-            out.markers.append(m)
+        if self.contacts:
+            out.markers.append(self._contact_marker())
         self.pub_markers.publish(out)
+
+    def _contact_marker(self) -> Marker:
+        """The latest contacts as diamonds: one CUBE_LIST (one marker, not one per
+        contact: rclpy converts a Marker in ~70 us) whose frame is turned 45 deg
+        about z, so every cube stands on its edge; the points are given in that
+        turned frame."""
+        m = Marker(type=Marker.CUBE_LIST, action=Marker.ADD, id=0, ns="gait/contacts")
+        m.header.frame_id = self.ref
+        _stamp(m.header, self.contacts[-1].t)
+        turn = math.pi / 4
+        m.pose.orientation.z, m.pose.orientation.w = math.sin(turn / 2), math.cos(turn / 2)
+        cos, sin = math.cos(turn), math.sin(turn)
+        m.points = [Point(x=cos * c.x + sin * c.y, y=-sin * c.x + cos * c.y) for c in self.contacts]
+        m.colors = [ColorRGBA(r=COLOURS[c.side][0], g=COLOURS[c.side][1], b=COLOURS[c.side][2], a=1.0)
+                    for c in self.contacts]
+        m.scale.x = m.scale.y = 0.06
+        m.scale.z = 0.01
+        m.color.a = 1.0
+        return m
 
     def _publish_diagnostics(self, u: LiveUpdate, steps: list[StepParameters], compute: float) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9

@@ -11,6 +11,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from visualization_msgs.msg import Marker, MarkerArray
 
 from gait_fusion.combination import LEFT, RIGHT
 from gait_fusion.gait_fusion_node import GaitFusionNode
@@ -42,10 +43,37 @@ class Probe(Node):
             self.create_subscription(Odometry, f"/gait/{side}/state", lambda m, s=side: self.states.__setitem__(s, m), 10)
         self.create_subscription(DiagnosticArray, "/gait/parameters", self.params.append, 100)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 100)
+        self.markers: list[MarkerArray] = []
+        self.create_subscription(MarkerArray, "/gait/markers", self.markers.append, 100)
 
 
 def _stamp(h) -> float:
     return h.stamp.sec + h.stamp.nanosec * 1e-9
+
+
+def _check_markers(probe: Probe) -> None:
+    """The last MarkerArray: a line strip per leg along its path, and the
+    contacts as diamonds (a CUBE_LIST whose frame is turned 45 deg about z) at
+    the published contacts' positions, coloured by side."""
+    last = probe.markers[-1].markers
+    strips = {m.id: m for m in last if m.ns == "gait/trajectory"}
+    for i, side in enumerate(("left", "right")):
+        path = probe.paths[side].poses
+        assert strips[i].type == Marker.LINE_STRIP and strips[i].header.frame_id == "lidar1"
+        assert (strips[i].points[-1].x, strips[i].points[-1].y) in [(p.pose.position.x, p.pose.position.y)
+                                                                    for p in path[-2:]]
+    (diamonds,) = [m for m in last if m.ns == "gait/contacts"]
+    assert diamonds.type == Marker.CUBE_LIST
+    q = diamonds.pose.orientation
+    yaw = 2 * np.arctan2(q.z, q.w)
+    assert abs(yaw - np.pi / 4) < 1e-9
+    shown = np.array([[np.cos(yaw) * p.x - np.sin(yaw) * p.y, np.sin(yaw) * p.x + np.cos(yaw) * p.y]
+                      for p in diamonds.points])
+    contacts = sorted(probe.steps, key=lambda sm: _stamp(sm[1].header))
+    expected = np.array([[m.point.x, m.point.y] for _, m in contacts])
+    assert shown.shape == expected.shape and np.allclose(shown, expected, atol=1e-9)
+    blue = [c.b > c.r for c in diamonds.colors]
+    assert blue == [s == "left" for s, _ in contacts]
 
 
 def _spin_until(executor, done, timeout=30.0):
@@ -82,6 +110,9 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
         _spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == node.contacts_released
                     and len(probe.steps) >= n_truth and sum(len([st for st in a.status if st.name.startswith("gait/step")])
                                                             for a in probe.params) >= n_truth - 1)
+        # the markers of the last update (published after its contacts)
+        _spin_until(ex, lambda: probe.markers and sum(len(m.points) for m in probe.markers[-1].markers
+                                                      if m.ns == "gait/contacts") == len(probe.steps), 5.0)
     finally:
         ex.shutdown()
 
@@ -110,6 +141,7 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
         v = probe.states[side].twist.twist.linear
         t_last = _stamp(probe.states[side].header)
         assert np.hypot(v.x - WALK.velocity(code, t_last)[0], v.y) < 0.3
+    _check_markers(probe)
     keys = {kv.key for kv in probe.diag[-1].status[0].values}
     assert {"observation_to_settled_s", "contact_to_step_s", "data_lag_s"} <= keys
 

@@ -34,6 +34,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from lidar_driver.mcap_direct import DirectRecording, NotDirect, open_direct, typestore_of
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr, scan_from_ros1
 from lidar_driver.scan_cdr_batch import scans_from_cdr
@@ -327,6 +328,10 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
     given, and reading goes on.  Only storage damage ends the stream
     (:class:`RecordingDamaged`, after every message before it)."""
     rec = Recording(path)
+    direct = _direct_scans(rec, topics)
+    if direct is not None:
+        yield from _read_direct(rec, *direct, skipped)
+        return
     per_topic: dict[str, int] = {}
     block: list[tuple[RawMessage, int]] = []
     try:
@@ -342,6 +347,73 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
         yield from _decode_block(rec, block, skipped)
         raise
     yield from _decode_block(rec, block, skipped)
+
+
+_Placed = tuple[str, int, int, Any, Channel]
+"""(topic, index of the scan on its topic, log time, payload, channel) of a LaserScan read directly"""
+
+
+def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectRecording, list[_Placed]] | None:
+    """Every LaserScan of an intact mcap recording in the order ``rec.messages``
+    gives them, read by :mod:`lidar_driver.mcap_direct` (every chunk checked
+    before the first is given); None when the recording must go through
+    ``rec.messages`` (another storage, a length field that does not fit, any
+    check failed)."""
+    if rec.kind not in ("rosbag2", "mcap") or any(f.suffix != ".mcap" for f in rec.files):
+        return None
+    if rec._length_problem():
+        return None
+    wanted_topics = None if topics is None else set(topics)
+    try:
+        recording = open_direct(rec.path)
+        wanted = [c for c in recording.connections if wanted_topics is None or c.topic in wanted_topics]
+        placed = list(recording.placed(wanted))
+    except NotDirect:
+        return None
+    channels = [_channel_from_connection(c) for c in recording.connections]
+    per_topic: dict[str, int] = {}
+    scans: list[_Placed] = []
+    for part in placed:
+        views = [memoryview(b) for b in part.buffers]
+        for k, b, start, end, t in zip(part.connection.tolist(), part.buffer.tolist(), part.start.tolist(),
+                                       part.end.tolist(), part.log_time.tolist()):
+            ch = channels[k]
+            if ch.msgtype == LASER_SCAN:
+                index = per_topic[ch.topic] = per_topic.get(ch.topic, -1) + 1
+                scans.append((ch.topic, index, t, views[b][start:end], ch))
+    return recording, scans
+
+
+def _read_direct(rec: Recording, recording: DirectRecording, scans: list[_Placed],
+                 skipped: list[SkippedMessage] | None) -> Iterator[tuple[str, Scan]]:
+    """(topic, Scan) of directly read LaserScans, decoded as ``_decode_block``
+    decodes them (a payload the batch leaves goes through ``decode_or_skip``
+    with the typestore rosbags would have built)."""
+    typestore_built = False
+    for first in range(0, len(scans), DECODE_BLOCK):
+        block = scans[first:first + DECODE_BLOCK]
+        cdr = [k for k, s in enumerate(block) if s[4].encoding == "cdr"]
+        fast: list[Scan | None] = [None] * len(block)
+        for k, scan in zip(cdr, scans_from_cdr([block[k][3] for k in cdr])):
+            fast[k] = scan
+        for (topic, index, t, payload, ch), got in zip(block, fast):
+            if got is None:
+                if not typestore_built:   # only for a payload the batch leaves, as AnyReader builds it
+                    rec.typestore, typestore_built = _typestore_or_jazzy(recording), True
+                got = decode_or_skip(rec, RawMessage(topic, LASER_SCAN, t, bytes(payload), ch), index)
+            if isinstance(got, SkippedMessage):
+                _log.warning("recording %s: %s", rec.path, got)
+                if skipped is not None:
+                    skipped.append(got)
+                continue
+            yield topic, got
+
+
+def _typestore_or_jazzy(recording: DirectRecording) -> Typestore:
+    try:
+        return typestore_of(recording.connections)
+    except NotDirect:   # checked when opened; not expected
+        return _jazzy()
 
 
 def _decode_block(rec: Recording, block: list[tuple[RawMessage, int]],

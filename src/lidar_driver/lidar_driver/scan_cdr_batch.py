@@ -24,10 +24,10 @@ _ENCAPSULATION = {b"\x00\x00": ">", b"\x00\x01": "<"}
 """CDR encapsulation identifier (big / little endian) -> byte order."""
 
 
-def _layout(data: bytes) -> tuple[str, int, int, int, int] | None:
+def _layout(data: bytes | memoryview) -> tuple[str, int, int, int, int] | None:
     """(byte order, end of frame_id, offset of the seven floats, n ranges, m
     intensities) of one payload, None where ``scan_from_cdr`` would not accept it."""
-    order = _ENCAPSULATION.get(data[:2])
+    order = _ENCAPSULATION.get(bytes(data[:2]))
     if order is None or len(data) < 16:
         return None
     (length,) = struct.unpack_from(order + "I", data, 12)
@@ -53,7 +53,7 @@ def _column(rows: np.ndarray, at: int, count: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(rows[:, at:at + 4 * count]).view(dtype)
 
 
-def scans_from_cdr(payloads: Sequence[bytes]) -> list[Scan | None]:
+def scans_from_cdr(payloads: Sequence[bytes | memoryview]) -> list[Scan | None]:
     """``scan_from_cdr`` of every payload, batched; None for a payload that is
     laid out differently from the first (decode it alone)."""
     out: list[Scan | None] = [None] * len(payloads)

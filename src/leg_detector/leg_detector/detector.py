@@ -106,7 +106,15 @@ class ScanDetections:
     def publications(self) -> list[tuple[str, LegObservation]]:
         """(topic side, observation) of everything the node publishes for this scan,
         in order: the backfill (earlier legs, stamps in the past), then this scan's
-        ``published`` left and right."""
+        ``published`` left and right.  Computed once (the detector needs it for its
+        last published time, the offline pipeline's ``received`` again)."""
+        cached = self.__dict__.get("_publications")
+        if cached is None:
+            cached = self._publications()
+            _set(self, "_publications", cached)
+        return list(cached)
+
+    def _publications(self) -> list[tuple[str, LegObservation]]:
         out = [(o.guess, o) for o in self.backfill if o.guess in SIDES] if self.backfill else []
         if self.withheld or not self.observations:
             return out
@@ -383,23 +391,38 @@ class LegDetector:
         t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
         labels = self.sides.classify([c[4] for c in cands], t_scan)
         sensor, method = scan.frame_id, self.config.centre_method
-        # LegObservation.with_side of the unlabelled candidate, built once
-        obs = [LegObservation(sensor, side, float(conf), t, c, cov, n, method,
+        # LegObservation.with_side of the unlabelled candidate, built once (classify's
+        # confidences are floats already)
+        obs = [LegObservation(sensor, side, conf, t, c, cov, n, method,
                               guess if guess is not None else (side if side in SIDES else None))
                for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
-        backfill, withheld = self._backfill(obs, t_scan)
-        det = ScanDetections(obs, {}, backfill=backfill, withheld=withheld)
+        if self._holding or self.sides.generation != self._held_generation:
+            backfill, withheld = self._backfill(obs, t_scan)
+        else:                                   # released, same person: _backfill has nothing to do
+            backfill, withheld = [], False
+        det = ScanDetections(obs, self._full_stamps(scan, obs, t_scan), None, backfill, withheld)
         if backfill or not withheld:
-            self._last_published = max([self._last_published, *(o.t for _, o in det.publications())])
-        period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
-        seen = _most_confident(obs)
-        for side in SIDES:
-            if side not in self._stamps and period > 0:
-                self._stamps[side] = FullStampTracker(period)
-            if side in self._stamps:
-                o = seen.get(side)
-                det.full_stamps[side] = self._stamps[side].update(o.t if o else None, t_scan)
+            last = self._last_published         # max() over the published times
+            for _, o in det.publications():
+                if o.t > last:
+                    last = o.t
+            self._last_published = last
         return det
+
+    def _full_stamps(self, scan: Scan, obs: list[LegObservation], t_scan: float) -> dict[str, float]:
+        """Algorithm 1 per side for this scan: the most confident observation of the
+        side, else the side's previous stamp + T_s (trackers made at the first scan
+        with a sampling period)."""
+        stamps = self._stamps
+        if not stamps:
+            period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
+            if not period > 0:
+                return {}
+            stamps = self._stamps = {side: FullStampTracker(period) for side in SIDES}
+        seen = _most_confident(obs) if obs else {}
+        left, right = seen.get("left"), seen.get("right")
+        return {"left": stamps["left"].update(left.t if left else None, t_scan),
+                "right": stamps["right"].update(right.t if right else None, t_scan)}
 
 
 def _most_confident(obs: list[LegObservation]) -> dict[str, LegObservation]:

@@ -1,0 +1,71 @@
+"""The live graph's steps at several replay rates of the shipped recording,
+against the first rate's run: does the live result depend on message timing?
+
+    python tools/compare_replay_rates.py [RATE ...]        (default: 1 5 10 1)
+
+Each rate runs ``gait_graph --source replay:<shipped walk>`` over real DDS (a
+fresh ROS_DOMAIN_ID, localhost discovery); rates above 1 run on simulated time
+(``use_sim_time``, the replay's /clock), as a user replaying faster would.
+Prints per run the steps and the fusion's count of legs that arrived after
+their window (the detector's backfill, ``after_window_<s>``), then per later
+run the differences of the paired contacts (ms) and step lengths (mm) against
+the first run.  The same rate twice shows the run-to-run spread of DDS timing.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "test"))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+from e2e_support import SHIPPED, TRIANGLE, fresh_domain, pair_steps, run_live  # noqa: E402
+
+PAIRING = 0.15
+"""s: contacts of two runs further apart than this are not the same contact"""
+
+
+def sim_time_config(out: Path) -> Path:
+    """config/triangle.yaml with use_sim_time for every node."""
+    config = yaml.safe_load(TRIANGLE.read_text())
+    config["/**"]["ros__parameters"]["use_sim_time"] = True
+    out.write_text(yaml.safe_dump(config))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("rates", nargs="*", type=float, default=[1.0, 5.0, 10.0, 1.0])
+    args = p.parse_args(argv)
+    os.environ["ROS_DOMAIN_ID"] = str(fresh_domain())
+    tmp = Path(tempfile.mkdtemp(prefix="rates_"))
+    sim_time = sim_time_config(tmp / "sim_time.yaml")
+    runs = []
+    for i, rate in enumerate(args.rates):
+        run = run_live(sim_time if rate > 1 else TRIANGLE, f"replay:{SHIPPED}", ["--rate", f"{rate:g}"],
+                       tmp / f"graph_{i}.log", timeout=90.0)
+        late = [line[line.find("after their"):] for line in run.graph_log.splitlines() if "after their" in line]
+        print(f"run {i} at {rate:g}x: {len(run.steps)} steps; {'; '.join(late) or 'no end-of-data line'}", flush=True)
+        runs.append(run.steps)
+    for i in range(1, len(runs)):
+        pairs = pair_steps(runs[0], runs[i], PAIRING)
+        dt = [(b["t"] - a["t"]) * 1e3 for a, b in pairs]
+        dl = [(b["step_length"] - a["step_length"]) * 1e3 for a, b in pairs
+              if a["step_length"] == a["step_length"] and b["step_length"] == b["step_length"]]
+        worst_t = max((abs(d) for d in dt), default=float("nan"))
+        worst_l = max((abs(d) for d in dl), default=float("nan"))
+        print(f"run {i} ({args.rates[i]:g}x) vs run 0 ({args.rates[0]:g}x): {len(pairs)} of "
+              f"{len(runs[0])}/{len(runs[i])} contacts paired; max |dt| {worst_t:.3f} ms, "
+              f"max |d step length| {worst_l:.3f} mm")
+    print(f"logs: {tmp}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

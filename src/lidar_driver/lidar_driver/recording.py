@@ -321,14 +321,19 @@ DECODE_BLOCK = 256
 
 
 def read_scans(path: str | Path, topics: Iterable[str] | None = None,
-               skipped: list[SkippedMessage] | None = None) -> Iterator[tuple[str, Scan]]:
+               skipped: list[SkippedMessage] | None = None, *, direct: bool = True) -> Iterator[tuple[str, Scan]]:
     """(topic, Scan) for every sensor_msgs/LaserScan in the recording (ROS 1
     bags too).  A message that does not decode is skipped: logged (warning,
     naming topic, index and log time), appended to ``skipped`` when a list is
     given, and reading goes on.  Only storage damage ends the stream
-    (:class:`RecordingDamaged`, after every message before it)."""
+    (:class:`RecordingDamaged`, after every message before it).
+
+    An intact mcap recording is read straight from its chunks
+    (:mod:`lidar_driver.mcap_direct`), giving what ``Recording.messages``
+    gives; ``direct=False`` always reads through ``Recording.messages``
+    (rosbags), the reference the direct path is tested and benchmarked against."""
     rec = Recording(path)
-    direct = _direct_scans(rec, topics)
+    direct = _direct_scans(rec, topics) if direct else None
     if direct is not None:
         yield from _read_direct(rec, *direct, skipped)
         return

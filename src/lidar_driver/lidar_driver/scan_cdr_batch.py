@@ -53,6 +53,33 @@ def _column(rows: np.ndarray, at: int, count: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(rows[:, at:at + 4 * count]).view(dtype)
 
 
+def _samples(rows: np.ndarray, at: int, n: int, m: int, f4: str) -> tuple[np.ndarray, np.ndarray]:
+    """(S, n) float64 ranges and (S, m) float32 intensities, widened by
+    ``astype`` straight from strided views of the rows' float32 bytes (no
+    contiguous float32 copy first: it cost as much again as the widening)."""
+    s, size = rows.shape
+    rows = np.ascontiguousarray(rows)
+    ranges = np.ndarray((s, n), f4, rows, at + 32, (size, 4))
+    intensities = np.ndarray((s, m), f4, rows, at + 36 + 4 * n, (size, 4))
+    return ranges.astype(np.float64), intensities.astype(np.float32)
+
+
+def _frame_ids(rows: np.ndarray, end: int) -> list[str | None]:
+    """Every row's frame_id (bytes 16 to its NUL), decoded once per distinct
+    value; None where it is not UTF-8 (decoded alone, it fails the same way)."""
+    if end - 1 == 16:
+        return [""] * rows.shape[0]
+    raw = np.ascontiguousarray(rows[:, 16:end - 1]).view(f"V{end - 17}").ravel()
+    distinct, which = np.unique(raw, return_inverse=True)
+    names: list[str | None] = []
+    for value in distinct:
+        try:
+            names.append(bytes(value).decode())
+        except UnicodeDecodeError:
+            names.append(None)
+    return [names[k] for k in which.ravel().tolist()]
+
+
 def scans_from_cdr(payloads: Sequence[bytes | memoryview]) -> list[Scan | None]:
     """``scan_from_cdr`` of every payload, batched; None for a payload that is
     laid out differently from the first (decode it alone)."""
@@ -76,18 +103,11 @@ def scans_from_cdr(payloads: Sequence[bytes | memoryview]) -> list[Scan | None]:
     sec = _column(rows, 4, 1, order + "i4")[:, 0].astype(np.float64)
     nanosec = _column(rows, 8, 1, order + "u4")[:, 0].astype(np.float64)
     stamps = (sec + nanosec * 1e-9).tolist()                    # lidar_driver.scan.stamp_to_seconds
-    heads = _column(rows, at, 7, f4).tolist()
-    ranges = _column(rows, at + 32, n, f4).astype(np.float64)
-    intensities = _column(rows, at + 36 + 4 * n, m, f4).astype(np.float32)
-    names: dict[bytes, str] = {}
-    for row, k in enumerate(same):
-        raw = bytes(payloads[k][16:end - 1])
-        frame_id = names.get(raw)
-        if frame_id is None:
-            try:
-                frame_id = names[raw] = raw.decode()
-            except UnicodeDecodeError:       # decoded alone, it fails there the same way
-                continue
-        h = heads[row]
-        out[k] = Scan(frame_id, stamps[row], h[0], h[2], h[3], h[4], h[5], h[6], ranges[row], intensities[row])
+    angle_min, _, angle_increment, time_increment, scan_time, range_min, range_max = _column(rows, at, 7, f4).T.tolist()
+    ranges, intensities = _samples(rows, at, n, m, f4)
+    for k, frame, t, a0, da, dt, period, near, far, r, i in zip(
+            same, _frame_ids(rows, end), stamps, angle_min, angle_increment, time_increment, scan_time,
+            range_min, range_max, list(ranges), list(intensities)):
+        if frame is not None:
+            out[k] = Scan(frame, t, a0, da, dt, period, near, far, r, i)
     return out

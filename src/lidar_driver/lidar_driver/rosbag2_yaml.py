@@ -33,7 +33,10 @@ def load(text: str) -> Any:
     lines = _lines(text)
     if not lines:
         raise YamlSubsetError("empty document")
-    value, at = _node(lines, 0, lines[0][0])
+    indent, body, number = lines[0]
+    if len(lines) == 1 and not _is_entry(body) and not body.startswith("- "):
+        return _scalar(body, number)   # a document of one scalar ('[]': no QoS profiles)
+    value, at = _node(lines, 0, indent)
     if at != len(lines):
         raise YamlSubsetError(f"unexpected indentation at line {lines[at][2]}")
     return value

@@ -2,13 +2,14 @@
 
 rosbag2's ``metadata.yaml`` and the ``offered_qos_profiles`` text of its mcap
 channels are block mappings and sequences of plain scalars (names, paths,
-decimal integers, ``true``/``false``, ``null``, ``''``).  :func:`load` reads
+decimal integers, ``true``/``false``, ``null``, ``''``), and one-line flow
+mappings and sequences of those (rosbag2 v8 QoS text).  :func:`load` reads
 exactly that subset and gives what ``ruamel.yaml.YAML(typ='safe').load`` gives
-for it; anything outside the subset (flow collections other than ``[]`` and
-``{}``, comments, anchors, quotes with escapes, multi-line scalars other than
-one continuation line, scalars a YAML resolver might read as something other
-than a string or decimal integer) raises :class:`YamlSubsetError`, and the
-caller hands the text to ruamel (through rosbags) instead.
+for it; anything outside the subset (nested flow collections, comments,
+anchors, tags, quoted text, multi-line scalars other than one continuation
+line, scalars a YAML resolver might read as something other than a string or
+decimal integer) raises :class:`YamlSubsetError`, and the caller hands the
+text to ruamel (through rosbags) instead.
 """
 from __future__ import annotations
 
@@ -78,7 +79,7 @@ def _sequence(lines: list[tuple[int, str, int]], at: int, indent: int) -> tuple[
 
 
 def _is_entry(body: str) -> bool:
-    return ": " in body or body.endswith(":")
+    return not body.startswith(("{", "[")) and (": " in body or body.endswith(":"))
 
 
 def _mapping(lines: list[tuple[int, str, int]], at: int, indent: int) -> tuple[dict, int]:
@@ -114,6 +115,8 @@ def _block_value(lines: list[tuple[int, str, int]], at: int, indent: int) -> tup
 
 
 def _scalar(text: str, number: int) -> Any:
+    if len(text) > 2 and text[0] + text[-1] in ("{}", "[]"):
+        return _flow(text, number)
     if text in _SPECIAL:
         value = _SPECIAL[text]
         return type(value)() if isinstance(value, (list, dict)) else value
@@ -124,6 +127,24 @@ def _scalar(text: str, number: int) -> Any:
     if _WORD.fullmatch(text) and text.lower() not in _AMBIGUOUS and text.lower() not in _SPECIAL:
         return text
     raise YamlSubsetError(f"scalar {text!r} at line {number} is outside the subset")
+
+
+def _flow(text: str, number: int) -> dict | list:
+    """A one-line flow mapping or sequence of plain scalars (``{nsec: 0, sec: 0}``:
+    rosbag2 v8 QoS text); nesting and quotes are outside the subset."""
+    inner = text[1:-1]
+    if any(c in inner for c in "{}[]'\"") or not inner.strip(" "):
+        raise YamlSubsetError(f"flow collection {text!r} at line {number} is outside the subset")
+    items = [item.strip(" ") for item in inner.split(",")]
+    if text[0] == "[":
+        return [_scalar(item, number) for item in items]
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition(": ")
+        if not sep or not _KEY.fullmatch(key) or key in out:
+            raise YamlSubsetError(f"flow mapping entry {item!r} at line {number} is outside the subset")
+        out[key] = _scalar(value.strip(" "), number)
+    return out
 
 
 __all__ = ["YamlSubsetError", "load"]

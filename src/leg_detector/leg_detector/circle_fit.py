@@ -68,8 +68,19 @@ def radial_variances(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarr
     distance by e^2 / (2 d), variance (e_var)^2 / (2 d^2); that term dominates
     for grazing rays, where the first order vanishes.  Shared by every GLS on
     circle points (legs, calibration cylinder)."""
-    q = np.einsum("ni,nij,nj->n", normals, point_covs, normals)
-    across = np.maximum(np.trace(point_covs, axis1=1, axis2=2) - q, 0.0)
+    c00, c11 = point_covs[:, 0, 0], point_covs[:, 1, 1]
+    if point_covs.flags.c_contiguous and len(point_covs) > 1:
+        # einsum("ni,nij,nj->n") over row-major matrices: its products and sums in its
+        # order, bit for bit (checked on every n up to 69 and larger batches; its order
+        # follows the memory layout, and for a single point it differs), without its iterator
+        n0, n1 = normals[:, 0], normals[:, 1]
+        q = n0 * c00 * n0
+        q += n0 * point_covs[:, 0, 1] * n1
+        q += n1 * point_covs[:, 1, 0] * n0
+        q += n1 * c11 * n1
+    else:
+        q = np.einsum("ni,nij,nj->n", normals, point_covs, normals)
+    across = np.maximum(c00 + c11 - q, 0.0)       # the trace
     return q + 0.5 * (across / dist) ** 2
 
 
@@ -202,9 +213,17 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
     h = -diff / dist[:, None]
     z = radius - dist
     w = 1.0 / np.maximum(radial_variances(h, point_covs, dist), Q_FLOOR)
-    wz = w * z
-    terms = np.column_stack((w, h * w[:, None], h * wz[:, None], wz, z * wz,
-                             w * h[:, 0] * h[:, 0], w * h[:, 0] * h[:, 1], w * h[:, 1] * h[:, 1]))
+    # per-point terms w, h w, h w z, w z, w z^2, w h0 h0, w h0 h1, w h1 h1, written in place
+    terms = np.empty((len(w), 10))
+    terms[:, 0] = w
+    wh, wz = terms[:, 1:3], terms[:, 5]
+    np.multiply(h, w[:, None], out=wh)
+    np.multiply(w, z, out=wz)
+    np.multiply(h, wz[:, None], out=terms[:, 3:5])
+    np.multiply(z, wz, out=terms[:, 6])
+    np.multiply(wh[:, 0], h[:, 0], out=terms[:, 7])
+    np.multiply(wh[:, 0], h[:, 1], out=terms[:, 8])
+    np.multiply(wh[:, 1], h[:, 1], out=terms[:, 9])
     s = seg.sums(terms)
     beta = radius_var / (1.0 + radius_var * s[:, 0])
     g, hz, sz = s[:, 1:3], s[:, 3:5], s[:, 5]

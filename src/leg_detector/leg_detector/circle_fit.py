@@ -364,8 +364,14 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             j = work.clusters
             c = centres[j][work.owner]
             dx, dy = work.rows[0] - c[:, 0], work.rows[1] - c[:, 1]
-            f = dx * dx + dy * dy - r2
-            s = work.seg.sums(np.column_stack((dx * dx, dx * dy, dy * dy, dx * f, dy * f)))
+            terms = np.empty((len(dx), 5))          # dx dx, dx dy, dy dy, dx f, dy f, in place
+            np.multiply(dx, dx, out=terms[:, 0])
+            np.multiply(dx, dy, out=terms[:, 1])
+            np.multiply(dy, dy, out=terms[:, 2])
+            f = terms[:, 0] + terms[:, 2] - r2
+            np.multiply(dx, f, out=terms[:, 3])
+            np.multiply(dy, f, out=terms[:, 4])
+            s = work.seg.sums(terms)
             a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
             s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
             if not alive.all():

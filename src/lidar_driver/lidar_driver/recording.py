@@ -37,7 +37,7 @@ from rosbags.typesys.store import Typestore
 from lidar_driver.mcap_direct import DirectRecording, NotDirect, open_direct, typestore_of
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr, scan_from_ros1
-from lidar_driver.scan_cdr_batch import scans_from_cdr
+from lidar_driver.scan_cdr_batch import scans_from_cdr, scans_from_rows
 from lidar_driver.scan_msg import scan_from_msg
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
@@ -354,11 +354,21 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
     yield from _decode_block(rec, block, skipped)
 
 
-_Placed = tuple[str, int, int, Any, Channel]
-"""(topic, index of the scan on its topic, log time, payload, channel) of a LaserScan read directly"""
+@dataclass(frozen=True)
+class _Run:
+    """LaserScans read directly that lie in one buffer, of one length and
+    encoding, at a constant stride: ``rows`` (S, L) views their payloads in
+    place (a copy when they are spaced irregularly)."""
+
+    rows: np.ndarray
+    topics: list[str]
+    indices: list[int]
+    """each scan's index among its topic's LaserScans"""
+    log_times: list[int]
+    channels: list[Channel]
 
 
-def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectRecording, list[_Placed]] | None:
+def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectRecording, list[_Run]] | None:
     """Every LaserScan of an intact mcap recording in the order ``rec.messages``
     gives them, read by :mod:`lidar_driver.mcap_direct` (every chunk checked
     before the first is given); None when the recording must go through
@@ -376,42 +386,64 @@ def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectR
     except NotDirect:
         return None
     channels = [_channel_from_connection(c) for c in recording.connections]
-    per_topic: dict[str, int] = {}
-    scans: list[_Placed] = []
+    names = sorted({ch.topic for ch in channels})
+    topic_of = np.array([names.index(ch.topic) for ch in channels] + [0], dtype=np.int64)
+    laser = np.array([ch.msgtype == LASER_SCAN for ch in channels] + [False])
+    cdr = np.array([ch.encoding == "cdr" for ch in channels] + [False])
+    counted = np.zeros(len(names), dtype=np.int64)
+    runs: list[_Run] = []
     for part in placed:
-        views = [memoryview(b) for b in part.buffers]
-        for k, b, start, end, t in zip(part.connection.tolist(), part.buffer.tolist(), part.start.tolist(),
-                                       part.end.tolist(), part.log_time.tolist()):
-            ch = channels[k]
-            if ch.msgtype == LASER_SCAN:
-                index = per_topic[ch.topic] = per_topic.get(ch.topic, -1) + 1
-                scans.append((ch.topic, index, t, views[b][start:end], ch))
-    return recording, scans
+        keep = np.flatnonzero(laser[part.connection])
+        conn, buf, start = part.connection[keep], part.buffer[keep], part.start[keep]
+        size, topic = part.end[keep] - start, topic_of[conn]
+        index = np.empty(len(keep), dtype=np.int64)
+        for k in np.unique(topic).tolist():         # numbered in reading order, on from the files before
+            at = np.flatnonzero(topic == k)
+            index[at] = counted[k] + np.arange(len(at))
+            counted[k] += len(at)
+        changes = (buf[1:] != buf[:-1]) | (size[1:] != size[:-1]) | (cdr[conn][1:] != cdr[conn][:-1])
+        bounds = [0, *(np.flatnonzero(changes) + 1).tolist(), len(keep)]
+        times, indices, conns = part.log_time[keep].tolist(), index.tolist(), conn.tolist()
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            runs.append(_Run(_rows(part.buffers[int(buf[a])], start[a:b], int(size[a])),
+                             [names[k] for k in topic[a:b].tolist()], indices[a:b], times[a:b],
+                             [channels[k] for k in conns[a:b]]))
+    return recording, runs
 
 
-def _read_direct(rec: Recording, recording: DirectRecording, scans: list[_Placed],
+def _rows(buffer: Any, starts: np.ndarray, size: int) -> np.ndarray:
+    """(S, size) bytes of ``buffer`` from each of ``starts``: a strided view
+    when they are evenly spaced, else a copy."""
+    steps = np.diff(starts)
+    if len(starts) == 1 or (steps[0] > 0 and (steps == steps[0]).all()):
+        step = int(steps[0]) if len(steps) else size
+        return np.ndarray((len(starts), size), np.uint8, buffer, int(starts[0]), (step, 1))
+    view = memoryview(buffer)
+    joined = b"".join([view[s:s + size] for s in starts.tolist()])
+    return np.frombuffer(joined, dtype=np.uint8).reshape(len(starts), size)
+
+
+def _read_direct(rec: Recording, recording: DirectRecording, runs: list[_Run],
                  skipped: list[SkippedMessage] | None) -> Iterator[tuple[str, Scan]]:
     """(topic, Scan) of directly read LaserScans, decoded as ``_decode_block``
-    decodes them (a payload the batch leaves goes through ``decode_or_skip``
-    with the typestore rosbags would have built)."""
+    decodes them: CDR rows batched (:func:`scans_from_rows`), every row the
+    batch leaves through ``decode_or_skip`` with the typestore rosbags would
+    have built."""
     typestore_built = False
-    for first in range(0, len(scans), DECODE_BLOCK):
-        block = scans[first:first + DECODE_BLOCK]
-        cdr = [k for k, s in enumerate(block) if s[4].encoding == "cdr"]
-        fast: list[Scan | None] = [None] * len(block)
-        for k, scan in zip(cdr, scans_from_cdr([block[k][3] for k in cdr])):
-            fast[k] = scan
-        for (topic, index, t, payload, ch), got in zip(block, fast):
+    for run in runs:
+        batched = scans_from_rows(run.rows) if run.channels[0].encoding == "cdr" else [None] * len(run.topics)
+        for k, got in enumerate(batched):
             if got is None:
                 if not typestore_built:   # only for a payload the batch leaves, as AnyReader builds it
                     rec.typestore, typestore_built = _typestore_or_jazzy(recording), True
-                got = decode_or_skip(rec, RawMessage(topic, LASER_SCAN, t, bytes(payload), ch), index)
+                msg = RawMessage(run.topics[k], LASER_SCAN, run.log_times[k], run.rows[k].tobytes(), run.channels[k])
+                got = decode_or_skip(rec, msg, run.indices[k])
             if isinstance(got, SkippedMessage):
                 _log.warning("recording %s: %s", rec.path, got)
                 if skipped is not None:
                     skipped.append(got)
                 continue
-            yield topic, got
+            yield run.topics[k], got
 
 
 def _typestore_or_jazzy(recording: DirectRecording) -> Typestore:

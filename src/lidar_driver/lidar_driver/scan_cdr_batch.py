@@ -55,12 +55,10 @@ def _column(rows: np.ndarray, at: int, count: int, dtype: str) -> np.ndarray:
 
 def _samples(rows: np.ndarray, at: int, n: int, m: int, f4: str) -> tuple[np.ndarray, np.ndarray]:
     """(S, n) float64 ranges and (S, m) float32 intensities, widened by
-    ``astype`` straight from strided views of the rows' float32 bytes (no
-    contiguous float32 copy first: it cost as much again as the widening)."""
-    s, size = rows.shape
-    rows = np.ascontiguousarray(rows)
-    ranges = np.ndarray((s, n), f4, rows, at + 32, (size, 4))
-    intensities = np.ndarray((s, m), f4, rows, at + 36 + 4 * n, (size, 4))
+    ``astype`` straight from views of the rows' float32 bytes (no contiguous
+    float32 copy first: it cost as much again as the widening)."""
+    ranges = rows[:, at + 32:at + 32 + 4 * n].view(f4)
+    intensities = rows[:, at + 36 + 4 * n:at + 36 + 4 * (n + m)].view(f4)
     return ranges.astype(np.float64), intensities.astype(np.float32)
 
 
@@ -86,18 +84,38 @@ def scans_from_cdr(payloads: Sequence[bytes | memoryview]) -> list[Scan | None]:
     out: list[Scan | None] = [None] * len(payloads)
     if not payloads:
         return out
-    first = payloads[0]
-    layout = _layout(first)
+    layout = _layout(payloads[0])
     if layout is None:
         return out
-    order, end, at, n, m = layout
-    size = len(first)
+    size = len(payloads[0])
     same = [k for k, d in enumerate(payloads) if len(d) == size]
     rows = np.frombuffer(b"".join([payloads[k] for k in same]), dtype=np.uint8).reshape(len(same), size)
+    for k, scan in zip(same, _decoded(rows, layout)):
+        out[k] = scan
+    return out
+
+
+def scans_from_rows(rows: np.ndarray) -> list[Scan | None]:
+    """``scan_from_cdr`` of every row of an (S, L) uint8 array of payloads of
+    one length (a strided view into a recording's bytes does: nothing is
+    copied first), batched; None for a row laid out unlike the first."""
+    if rows.shape[0] == 0:
+        return []
+    layout = _layout(rows[0].tobytes())
+    if layout is None:
+        return [None] * rows.shape[0]
+    return _decoded(rows, layout)
+
+
+def _decoded(rows: np.ndarray, layout: tuple[str, int, int, int, int]) -> list[Scan | None]:
+    """The Scan of every row laid out as ``layout`` (the first row's), None for the others."""
+    order, end, at, n, m = layout
+    out: list[Scan | None] = [None] * rows.shape[0]
+    same: Sequence[int] = range(rows.shape[0])
     fixed = np.r_[0:2, 12:16, at + 28:at + 32, at + 32 + 4 * n:at + 36 + 4 * n]   # same identifier and counts
     alike = np.all(rows[:, fixed] == rows[0, fixed], axis=1) & (rows[:, end - 1] == 0)
     if not alike.all():
-        same = [k for k, ok in zip(same, alike.tolist()) if ok]
+        same = np.flatnonzero(alike).tolist()
         rows = rows[alike]
     f4 = order + "f4"
     sec = _column(rows, 4, 1, order + "i4")[:, 0].astype(np.float64)

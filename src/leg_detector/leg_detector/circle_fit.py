@@ -278,13 +278,16 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
                                                                    radius, radius_var)
             s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
             alive = fine & good
-            if not alive.all():
+            if alive.all():
+                take = slice(None)                   # the usual case: views, no boolean gathers
+            else:
                 ok[j[~alive]] = False
-            jj = j[alive]
+                take = alive
+            jj = j[take]
             iterations[jj] = it
-            last_info[jj], chi2[jj] = info[alive], c2[alive]
-            centres[jj, 0] += s0[alive]
-            centres[jj, 1] += s1[alive]
+            last_info[jj], chi2[jj] = info[take], c2[take]
+            centres[jj, 0] += s0[take]
+            centres[jj, 1] += s1[take]
             done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):
@@ -374,13 +377,16 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             s = work.seg.sums(terms)
             a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
             s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
-            if not alive.all():
+            if alive.all():
+                take = slice(None)                   # the usual case: views, no boolean gathers
+            else:
                 ok[j[~alive]] = False
-            jj = j[alive]
+                take = alive
+            jj = j[take]
             iterations[jj] = it
-            jtj[jj, 0], jtj[jj, 1], jtj[jj, 2] = a[alive], b[alive], d[alive]
-            centres[jj, 0] += s0[alive]
-            centres[jj, 1] += s1[alive]
+            jtj[jj, 0], jtj[jj, 1], jtj[jj, 2] = a[take], b[take], d[take]
+            centres[jj, 0] += s0[take]
+            centres[jj, 1] += s1[take]
             done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):

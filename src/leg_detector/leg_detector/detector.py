@@ -179,7 +179,8 @@ def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) ->
         return np.ones(len(chi2), dtype=bool)
     test = ~ok
     if test.any():
-        limit = np.array([_chi2_quantile(gate, int(d)) for d in dof[test]])
+        dofs, which = np.unique(dof[test], return_inverse=True)     # a quantile per distinct dof
+        limit = np.array([_chi2_quantile(gate, int(d)) for d in dofs])[which]
         ok[test] = chi2[test] <= limit
     return ok
 

@@ -32,10 +32,11 @@ path (and give exactly the reports) they took before.
 """
 from __future__ import annotations
 
+import functools
 import mmap
 import struct
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from typing import Any
 
@@ -84,6 +85,7 @@ class McapIndex:
     schemas: dict[int, tuple[str, str, str]]
     connections: list[Connection]
     chunks: list[Chunk]
+    qos_texts: dict[str, list[Qos]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -210,16 +212,19 @@ def _channel(index: McapIndex, body: _Body) -> None:
     except KeyError as exc:
         raise NotDirect(f"schema encoding {exc} unknown") from exc
     index.connections.append(Connection(key, topic, "__schemaless__" if schema is None else schema[0], msgdef,
-                                        "", 0, ConnectionExtRosbag2(encoding, _channel_qos(metadata)), None))
+                                        "", 0, ConnectionExtRosbag2(encoding, _channel_qos(metadata, index.qos_texts)), None))
 
 
-def _channel_qos(metadata: bytes) -> list[Qos]:
-    """``storage_mcap.get_qos``: the channel metadata map's offered_qos_profiles."""
+def _channel_qos(metadata: bytes, seen: dict[str, list[Qos]]) -> list[Qos]:
+    """``storage_mcap.get_qos``: the channel metadata map's offered_qos_profiles
+    (each distinct text parsed once per file: channels of one recorder share it)."""
     body = _Body(metadata, 0, len(metadata))
     while body.at < body.end:
         key, value = body.string(), body.string()
         if key == "offered_qos_profiles":
-            return qos_profiles(value)
+            if value not in seen:
+                seen[value] = qos_profiles(value)
+            return list(seen[value])
     return []
 
 
@@ -431,7 +436,10 @@ def _metadata_connection(k: int, x: dict) -> Connection:
 
 # ------------------------------------------------------------------ definitions
 
+@functools.cache
 def _jazzy() -> Typestore:
+    """The ROS 2 Jazzy store, built once (``get_typestore`` builds a new one
+    per call); only read here, never registered into."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -456,8 +464,9 @@ def check_definitions(connections: list[Connection]) -> None:
         store = _jazzy()
     else:
         store = typestore_of(connections)
+    hashes: dict[str, str] = {}
     for c in defined:
-        if c.digest and store.hash_rihs01(c.msgtype) != c.digest:
+        if c.digest and hashes.setdefault(c.msgtype, store.hash_rihs01(c.msgtype)) != c.digest:
             raise NotDirect(f"{c.msgtype}: definition hash differs from the recorded one")
 
 

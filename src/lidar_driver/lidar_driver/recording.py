@@ -432,6 +432,9 @@ def _read_direct(rec: Recording, recording: DirectRecording, runs: list[_Run],
     typestore_built = False
     for run in runs:
         batched = scans_from_rows(run.rows) if run.channels[0].encoding == "cdr" else [None] * len(run.topics)
+        if all(s is not None for s in batched):
+            yield from zip(run.topics, batched)
+            continue
         for k, got in enumerate(batched):
             if got is None:
                 if not typestore_built:   # only for a payload the batch leaves, as AnyReader builds it

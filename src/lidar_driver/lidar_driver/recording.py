@@ -333,6 +333,7 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
     gives; ``direct=False`` always reads through ``Recording.messages``
     (rosbags), the reference the direct path is tested and benchmarked against."""
     rec = Recording(path)
+    topics = None if topics is None else list(topics)   # read twice when the direct path steps aside
     direct = _direct_scans(rec, topics) if direct else None
     if direct is not None:
         yield from _read_direct(rec, *direct, skipped)
@@ -394,6 +395,8 @@ def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectR
     runs: list[_Run] = []
     for part in placed:
         keep = np.flatnonzero(laser[part.connection])
+        if not len(keep):
+            continue
         conn, buf, start = part.connection[keep], part.buffer[keep], part.start[keep]
         size, topic = part.end[keep] - start, topic_of[conn]
         index = np.empty(len(keep), dtype=np.int64)

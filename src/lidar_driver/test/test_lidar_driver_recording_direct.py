@@ -13,6 +13,7 @@ import os
 import shutil
 import struct
 from binascii import crc32
+from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
 
@@ -65,9 +66,10 @@ def assert_same(got: list[tuple[str, Scan]], want: list[tuple[str, Scan]], types
             assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), (k, name)
 
 
-def assert_direct_equals_rosbags(path: Path, topics: list[str] | None = None) -> list[tuple[str, Scan]]:
+def assert_direct_equals_rosbags(path: Path, topics: Iterable[str] | None = None) -> list[tuple[str, Scan]]:
+    topics = None if topics is None else list(topics)
     assert _direct_scans(Recording(path), topics) is not None, "the direct path was not taken"
-    got = list(read_scans(path, topics))
+    got = list(read_scans(path, None if topics is None else iter(topics)))
     assert_same(got, list(read_scans(path, topics, direct=False)))
     if topics is None:
         assert_same(got, rosbags_truth(path), types=False)
@@ -115,6 +117,7 @@ def test_multi_topic_ties_and_late_messages(tmp_path: Path) -> None:
     got = assert_direct_equals_rosbags(tmp_path / "bag")
     assert {t for t, _ in got} == {"/front/scan", "/side/scan"}
     assert_direct_equals_rosbags(tmp_path / "bag", ["/side/scan", "/note"])
+    assert assert_direct_equals_rosbags(tmp_path / "bag", iter(["/note"])) == []
 
 
 def _rosbags_writer(path: Path, compression: CompressionMode | None = None) -> Writer:
@@ -291,6 +294,8 @@ def test_fallback_trigger_gives_the_rosbags_outcome(tmp_path: Path, trigger: str
     want, want_skipped, want_error = _outcome(path, direct=False)
     assert_same(got, want)
     assert skipped == want_skipped and error == want_error
+    if error is None:   # topics given as an iterator survive the direct path's look at them
+        assert_same(list(read_scans(path, iter([got[0][0]]))), [g for g in got if g[0] == got[0][0]])
 
 
 def test_undecodable_scans_in_a_direct_read_are_skipped_as_before(tmp_path: Path) -> None:

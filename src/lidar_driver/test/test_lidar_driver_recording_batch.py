@@ -13,7 +13,7 @@ import pytest
 from lidar_driver.recording import LASER_SCAN, DECODE_BLOCK, Recording, read_scans, scan_to_rosbags
 from lidar_driver.scan import Scan
 from lidar_driver.scan_cdr import ScanBytesError, scan_from_cdr
-from lidar_driver.scan_cdr_batch import scans_from_cdr
+from lidar_driver.scan_cdr_batch import scans_from_cdr, scans_from_rows
 
 ROOT = Path(__file__).resolve().parents[3]
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
@@ -103,3 +103,28 @@ def test_any_first_payload(first: int) -> None:
             assert_identical(got, _single(data))
     if first in (6, 8):
         assert all(s is None for s in scans_from_cdr(block))
+
+
+@pytest.mark.parametrize("gap,misalign", [(0, 0), (31, 3), (9, 1)])
+@pytest.mark.parametrize("little_endian", [True, False])
+def test_strided_rows_in_place_equal_single_path(gap: int, misalign: int, little_endian: bool) -> None:
+    """scans_from_rows on a strided view of payloads lying in one buffer
+    (records of a recording: a header of ``gap`` bytes before each, the first
+    at an odd offset) gives the single path's scans; so does scans_from_cdr
+    on memoryview slices of that buffer."""
+    rng = np.random.default_rng(5)
+    payloads = [_cdr(Scan("lidar1" if k % 2 else "lidar2", 1000.0 + 0.1 * k + 1e-9 * k, -0.7, -np.deg2rad(0.5),
+                          1.3e-4, 0.1, 0.15, 12.0, rng.uniform(0.2, 11.0, 300),
+                          rng.uniform(0, 50, 300).astype(np.float32)), little_endian) for k in range(9)]
+    payloads[4] = payloads[4][:16] + b"\xff\xfe" + payloads[4][18:]        # frame_id not UTF-8: left alone
+    size = len(payloads[0])
+    buffer = bytes(misalign) + b"".join(bytes(range(gap)) + p for p in payloads)
+    step = gap + size
+    rows = np.ndarray((len(payloads), size), np.uint8, buffer, misalign + gap, (step, 1))
+    views = [memoryview(buffer)[misalign + gap + k * step:misalign + (k + 1) * step] for k in range(len(payloads))]
+    for batched in (scans_from_rows(rows), scans_from_cdr(views)):
+        assert [k for k, s in enumerate(batched) if s is None] == [4]
+        for got, data in zip(batched, payloads):
+            if got is not None:
+                assert_identical(got, scan_from_cdr(data))
+    assert scans_from_rows(rows[:0]) == []

@@ -7,6 +7,10 @@ every field is read for all of them with one numpy call per field; the values
 are those of ``scan_from_cdr`` bit for bit (the same float32 bytes widened the
 same way, the stamp by the same two float operations).
 
+:func:`scans_from_cdr` takes a list of payloads; :func:`scans_from_rows` takes
+them already as rows, e.g. a strided view of the payloads where they lie in
+a recording's bytes, so nothing is copied before the fields are read.
+
 A payload that is not laid out like the block's first one (or the first one
 itself when ``scan_from_cdr`` would reject it) gets ``None``: the caller
 decodes it alone, so its errors and fallbacks are exactly the single path's.

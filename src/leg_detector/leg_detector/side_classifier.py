@@ -137,6 +137,11 @@ class SideClassifier:
         self._mid_t: deque[float] = deque()
         self._mid_x: deque[float] = deque()
         self._mid_y: deque[float] = deque()
+        self._mid_ref = (0.0, 0.0, 0.0)
+        """(t, x, y) the running sums are taken about (a midpoint of the window)."""
+        self._mid_sums = [0.0] * 7
+        """Over the window, with u = t - t_ref, dx = x - x_ref, dy = y - y_ref:
+        sums of u, u^2, dx, dy, u dx, u dy, dx^2 + dy^2."""
         self._direction: tuple[float, float] | None = None
         self._direction_sigma = np.inf
         self._moving = False
@@ -283,9 +288,19 @@ class SideClassifier:
                 self.reset()
         ts, window = self._mid_t, p.progression_window
         while ts and t - ts[0] > window:
-            ts.popleft()
-            self._mid_x.popleft()
-            self._mid_y.popleft()
+            self._drop_oldest_midpoint()
+
+    def _drop_oldest_midpoint(self) -> None:
+        t0, x0, y0 = self._mid_ref
+        u, dx, dy = self._mid_t.popleft() - t0, self._mid_x.popleft() - x0, self._mid_y.popleft() - y0
+        m = self._mid_sums
+        m[0] -= u
+        m[1] -= u * u
+        m[2] -= dx
+        m[3] -= dy
+        m[4] -= u * dx
+        m[5] -= u * dy
+        m[6] -= dx * dx + dy * dy
 
     def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
@@ -422,24 +437,46 @@ class SideClassifier:
         advance = (xs[-1] - xs[first]) * direction[0] + (ys[-1] - ys[first]) * direction[1]
         return span > 0 and advance >= p.min_progression * span / p.progression_window
 
+    def _rebase_midpoints(self) -> None:
+        """The running sums recomputed about the window's first midpoint (bounds
+        their rounding: every value stays within a few windows of the reference)."""
+        ts, xs, ys = self._mid_t, self._mid_x, self._mid_y
+        t0, x0, y0 = self._mid_ref = ts[0], xs[0], ys[0]
+        u = [t - t0 for t in ts]
+        dx = [x - x0 for x in xs]
+        dy = [y - y0 for y in ys]
+        self._mid_sums = [sum(u), sum(map(mul, u, u)), sum(dx), sum(dy), sum(map(mul, u, dx)),
+                          sum(map(mul, u, dy)), sum(map(mul, dx, dx)) + sum(map(mul, dy, dy))]
+
     def _add_midpoint(self, t: float, mid_x: float, mid_y: float) -> None:
-        """Least-squares velocity of the window's midpoints: the line of progression."""
+        """Least-squares velocity of the window's midpoints: the line of progression,
+        from running sums of the midpoints' moments (O(1) per midpoint)."""
         ts, xs, ys = self._mid_t, self._mid_x, self._mid_y
         ts.append(t)
         xs.append(mid_x)
         ys.append(mid_y)
+        t0, x0, y0 = self._mid_ref
+        if len(ts) == 1 or t - t0 > 2.0 * self.params.progression_window:
+            self._rebase_midpoints()
+        else:
+            u, dx, dy = t - t0, mid_x - x0, mid_y - y0
+            m = self._mid_sums
+            m[0] += u
+            m[1] += u * u
+            m[2] += dx
+            m[3] += dy
+            m[4] += u * dx
+            m[5] += u * dy
+            m[6] += dx * dx + dy * dy
         n = len(ts)
         if n < 3:
             return
-        t_mean = sum(ts) / n
-        tc = [x - t_mean for x in ts]
-        s = sum(map(mul, tc, tc))
+        su, suu, sx, sy, sux, suy, sqq = self._mid_sums
+        s = suu - su * su / n                     # sum of (t - t_mean)^2
         if s <= 0.0:
             return
-        mx, my = sum(xs) / n, sum(ys) / n
-        cx = [x - mx for x in xs]
-        cy = [y - my for y in ys]
-        v = (sum(map(mul, tc, cx)) / s, sum(map(mul, tc, cy)) / s)
+        mx, my = sx / n, sy / n
+        v = ((sux - su * mx) / s, (suy - su * my) / s)
         speed = math.hypot(*v)
         norm = _at_least(speed, 1e-12)
         unit = (v[0] / norm, v[1] / norm)
@@ -449,8 +486,9 @@ class SideClassifier:
         if not self._moving:
             return  # standing still: keep the last direction, add no geometric evidence
         vx, vy = v
-        resid = sum([(x - a * vx) ** 2 + (y - a * vy) ** 2 for a, x, y in zip(tc, cx, cy)])
-        rms, floor = math.sqrt(resid / n), self.params.lateral_sigma
+        # sum of |(x, y) - mean - (t - t_mean) v|^2 = centred sum of squares - s |v|^2
+        resid = (sqq - sx * mx - sy * my) - s * (vx * vx + vy * vy)
+        rms, floor = (math.sqrt(resid / n) if resid > 0.0 else 0.0), self.params.lateral_sigma
         spread = rms if rms > floor else floor     # max(floor, rms)
         self._direction = (v[0] / speed, v[1] / speed)
         self._direction_sigma = spread / (math.sqrt(s) * speed)

@@ -358,10 +358,10 @@ def read_scans(path: str | Path, topics: Iterable[str] | None = None,
 @dataclass(frozen=True)
 class _Run:
     """LaserScans read directly that lie in one buffer, of one length and
-    encoding, at a constant stride: ``rows`` (S, L) views their payloads in
-    place (a copy when they are spaced irregularly)."""
+    encoding, at a constant stride."""
 
     rows: np.ndarray
+    """(S, L) payload bytes, a strided view into the storage file's (or decompressed chunk's) bytes"""
     topics: list[str]
     indices: list[int]
     """each scan's index among its topic's LaserScans"""
@@ -407,23 +407,29 @@ def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectR
         changes = (buf[1:] != buf[:-1]) | (size[1:] != size[:-1]) | (cdr[conn][1:] != cdr[conn][:-1])
         bounds = [0, *(np.flatnonzero(changes) + 1).tolist(), len(keep)]
         times, indices, conns = part.log_time[keep].tolist(), index.tolist(), conn.tolist()
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            runs.append(_Run(_rows(part.buffers[int(buf[a])], start[a:b], int(size[a])),
-                             [names[k] for k in topic[a:b].tolist()], indices[a:b], times[a:b],
-                             [channels[k] for k in conns[a:b]]))
+        starts, names_of = start.tolist(), topic.tolist()
+        for first, last in zip(bounds[:-1], bounds[1:]):
+            for a, b in _evenly_spaced(starts, first, last):
+                step = starts[a + 1] - starts[a] if b - a > 1 else 1
+                rows = np.ndarray((b - a, int(size[a])), np.uint8, part.buffers[int(buf[a])], starts[a], (step, 1))
+                runs.append(_Run(rows, [names[k] for k in names_of[a:b]], indices[a:b], times[a:b],
+                                 [channels[k] for k in conns[a:b]]))
     return recording, runs
 
 
-def _rows(buffer: Any, starts: np.ndarray, size: int) -> np.ndarray:
-    """(S, size) bytes of ``buffer`` from each of ``starts``: a strided view
-    when they are evenly spaced, else a copy."""
-    steps = np.diff(starts)
-    if len(starts) == 1 or (steps[0] > 0 and (steps == steps[0]).all()):
-        step = int(steps[0]) if len(steps) else size
-        return np.ndarray((len(starts), size), np.uint8, buffer, int(starts[0]), (step, 1))
-    view = memoryview(buffer)
-    joined = b"".join([view[s:s + size] for s in starts.tolist()])
-    return np.frombuffer(joined, dtype=np.uint8).reshape(len(starts), size)
+def _evenly_spaced(starts: list[int], first: int, last: int) -> Iterator[tuple[int, int]]:
+    """Consecutive ranges [a, b) of ``starts[first:last]`` each in steps of one
+    positive stride (a record other than a message between two breaks the step)."""
+    a = first
+    while a < last:
+        b = a + 1
+        step = starts[b] - starts[a] if b < last else 0
+        if step > 0:
+            while b + 1 < last and starts[b + 1] - starts[b] == step:
+                b += 1
+            b += 1
+        yield a, b
+        a = b
 
 
 def _read_direct(rec: Recording, recording: DirectRecording, runs: list[_Run],

@@ -244,8 +244,8 @@ def qos_profiles(value: str | list) -> list[Qos]:
 def _yaml(text: str) -> Any:
     try:
         return load(text)
-    except YamlSubsetError as exc:
-        raise NotDirect(f"YAML outside the subset read here: {exc}") from exc
+    except (YamlSubsetError, RecursionError) as exc:   # nesting deeper than the stack: not a rosbag2 text
+        raise NotDirect(f"YAML outside the subset read here: {type(exc).__name__}: {exc}") from exc
 
 
 def _chunk_index(index: McapIndex, body: _Body) -> None:
@@ -466,7 +466,14 @@ def check_definitions(connections: list[Connection]) -> None:
         store = typestore_of(connections)
     hashes: dict[str, str] = {}
     for c in defined:
-        if c.digest and hashes.setdefault(c.msgtype, store.hash_rihs01(c.msgtype)) != c.digest:
+        if not c.digest:
+            continue
+        try:
+            if c.msgtype not in hashes:
+                hashes[c.msgtype] = store.hash_rihs01(c.msgtype)
+        except Exception as exc:  # a definition naming another type: AnyReader fails on it too
+            raise NotDirect(f"{c.msgtype}: no hash ({type(exc).__name__}: {exc})") from exc
+        if hashes[c.msgtype] != c.digest:
             raise NotDirect(f"{c.msgtype}: definition hash differs from the recorded one")
 
 

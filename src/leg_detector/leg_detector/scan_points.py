@@ -149,6 +149,27 @@ def usable_scans(meta: np.ndarray) -> np.ndarray:
             & (a_inc != 0.0) & (t_inc >= 0.0))
 
 
+def _scan_lower(r_min: np.ndarray, usable: np.ndarray, bounds: PolarBounds) -> np.ndarray:
+    """Per scan the least range a kept sample may have: the scan's range_min and the
+    walkway's, +inf for an unusable scan (NaN stays NaN: nothing passes)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(usable, np.maximum(r_min, bounds.r_min), np.inf)
+
+
+def _within(sub: np.ndarray, scan_lo: np.ndarray, col_lo: np.ndarray, scan_hi: np.ndarray,
+            col_hi: np.ndarray) -> np.ndarray:
+    """(S, C) samples within both their scan's and their ray's range interval: the
+    same samples as the finite / range_min / range_max / > 0 / usable / walkway
+    range / ray tests one by one, given a walkway with a finite greatest range and
+    a least range > 0 (``polar_bounds`` makes no other); a NaN bound or sample fails."""
+    with np.errstate(invalid="ignore"):
+        keep = sub >= scan_lo[:, None]
+        keep &= sub >= col_lo
+        keep &= sub <= scan_hi[:, None]
+        keep &= sub <= col_hi
+    return keep
+
+
 def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | None = None,
                  meta: np.ndarray | None = None) -> PointBatch:
     """Valid points of every scan (of one sensor) with times (and, on demand,
@@ -173,20 +194,20 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
     sector = ray = None
     if bounds is not None and width:
         if np.all(a_min == a_min[0]) and np.all(a_inc == a_inc[0]):   # one angle grid: cut its columns
-            cols = np.flatnonzero(bounds.bearing_inside(a_min[0] + a_inc[0] * cols))
-            lo, hi = bounds.ray_ranges(a_min[0] + a_inc[0] * cols)      # the points' own angles
-            crossed = lo <= hi
-            cols, ray = cols[crossed], (lo[crossed], hi[crossed])
+            cols, *ray = bounds.grid_rays(float(a_min[0]), float(a_inc[0]), width)
         else:
             sector = bounds.bearing_inside(a_min[:, None] + a_inc[:, None] * cols)
     sub = ranges[:, cols]
-    with np.errstate(invalid="ignore"):
-        keep = (np.isfinite(sub) & (sub >= r_min[:, None]) & (sub <= r_max[:, None])
-                & (sub > 0.0) & usable[:, None])
-        if bounds is not None:
-            keep &= bounds.range_inside(sub)
-        if ray is not None:
-            keep &= (sub >= ray[0]) & (sub <= ray[1])
+    if ray is not None and bounds.r_min > 0.0 and math.isfinite(bounds.r_max):
+        keep = _within(sub, _scan_lower(r_min, usable, bounds), ray[0], np.minimum(r_max, bounds.r_max), ray[1])
+    else:
+        with np.errstate(invalid="ignore"):
+            keep = (np.isfinite(sub) & (sub >= r_min[:, None]) & (sub <= r_max[:, None])
+                    & (sub > 0.0) & usable[:, None])
+            if bounds is not None:
+                keep &= bounds.range_inside(sub)
+            if ray is not None:
+                keep &= (sub >= ray[0]) & (sub <= ray[1])
     if sector is not None:
         keep &= sector
     which, col = np.nonzero(keep)

@@ -122,6 +122,23 @@ class PolarBounds:
         slack = BOUNDS_MARGIN_M * (1.0 + np.where(np.isfinite(hi), np.abs(hi), 0.0))
         return lo - slack, hi + slack
 
+    def grid_rays(self, angle_min: float, angle_increment: float, size: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(columns, lo, hi) of an angle grid: the sample indices whose bearing is
+        within the interval and whose ray crosses the polygon, with their
+        :meth:`ray_ranges`.  Kept per grid (a sensor's scans share one)."""
+        cache = self.__dict__.setdefault("_grid_rays", {})
+        key = (angle_min, angle_increment, size)
+        if key not in cache:
+            cols = np.arange(size)
+            cols = np.flatnonzero(self.bearing_inside(angle_min + angle_increment * cols))
+            lo, hi = self.ray_ranges(angle_min + angle_increment * cols)      # the points' own angles
+            crossed = lo <= hi
+            if len(cache) >= 16:                     # a sensor that changes its grid often
+                cache.clear()
+            cache[key] = (cols[crossed], lo[crossed], hi[crossed])
+        return cache[key]
+
     def may_contain(self, ranges: np.ndarray, angles: np.ndarray) -> np.ndarray:
         """Boolean mask (broadcast of ``ranges`` and ``angles``) of samples that may be inside."""
         return self.bearing_inside(angles) & self.range_inside(ranges)

@@ -230,6 +230,9 @@ class SideClassifier:
         out: list[tuple[str, float, str | None]] = [_CLUTTER] * len(centres)
         self.last_identities = []
         self._expire(t)
+        if not centres:                       # nothing to select (_select would only remember the scan)
+            self._remember(centres, t)
+            return out
         chosen = self._select(centres, t)
         if not chosen:
             return out
@@ -280,10 +283,12 @@ class SideClassifier:
 
     def _expire(self, t: float) -> None:
         p, tracks = self.params, self._tracks
-        for i, tr in enumerate(tracks):
-            if tr is not None and t - tr[1] > p.track_timeout:
-                tracks[i] = None
-        if tracks[0] is None and tracks[1] is None:
+        a, b = tracks
+        if a is not None and t - a[1] > p.track_timeout:
+            tracks[0] = a = None
+        if b is not None and t - b[1] > p.track_timeout:
+            tracks[1] = b = None
+        if a is None and b is None:
             if self._mid_t or self._belief:
                 self.reset()
         ts, window = self._mid_t, p.progression_window
@@ -332,14 +337,17 @@ class SideClassifier:
         p = self.params
         near = [False] * len(c)
         score = [math.inf] * len(c)
-        hypot, alone, max_sep = math.hypot, len(alive) == 1, p.max_leg_separation
+        hypot, max_sep = math.hypot, p.max_leg_separation
         gate0, max_speed = p.gate, p.max_leg_speed
         for (tx, ty), tt, _ in alive:
             gate = gate0 + max_speed * _at_least(t - tt, 0.0)
             gate = max_sep if max_sep < gate else gate
+            # d <= gate or (alone and d <= max_sep): the gate never exceeds max_sep (a NaN gate admits nothing)
+            reach = max_sep if len(alive) == 1 else gate
             for i, x in enumerate(c):
                 d = hypot(x[0] - tx, x[1] - ty)
-                near[i] = near[i] or d <= gate or (alone and d <= max_sep)
+                if d <= reach:
+                    near[i] = True
                 if d < score[i]:
                     score[i] = d
         idx = [i for i in range(len(c)) if near[i]]

@@ -231,6 +231,12 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) ->
     return out
 
 
+def scan_times(meta: np.ndarray) -> np.ndarray:
+    """Middle of each scan's turn, stamp + size / 2 * time_increment, from its
+    scan_metadata row: the time the side classifier sees the scan at."""
+    return meta[:, 0] + 0.5 * meta[:, 6] * meta[:, 3]
+
+
 LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
              "clustering", "chi2_gate")
 """The DetectorConfig fields the clustering and the fits depend on."""
@@ -258,7 +264,7 @@ def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Scan
         for i in members:
             n = len(prepared[i][3])
             found[i], at = cands[at:at + n], at + n
-    return [det._labelled(scans, reasons, cands) for (det, scans, reasons, _, _), cands in zip(prepared, found)]
+    return [det._labelled(scans, reasons, cands, meta) for (det, scans, reasons, _, meta), cands in zip(prepared, found)]
 
 
 class LegDetector:
@@ -341,10 +347,11 @@ class LegDetector:
         reasons = [None if good else scan_is_usable(s) for s, good in zip(scans, ok.tolist())]
         return reasons, [s for s, r in zip(scans, reasons) if not r], meta[ok]
 
-    def _labelled(self, scans: list[Scan], reasons: list[str | None],
-                  candidates: list[list[Candidate]]) -> list[ScanDetections]:
-        found = iter(candidates)
-        return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, next(found))
+    def _labelled(self, scans: list[Scan], reasons: list[str | None], candidates: list[list[Candidate]],
+                  meta: np.ndarray) -> list[ScanDetections]:
+        """Each scan's detections, in order (``candidates`` and ``meta``: those of the usable ones)."""
+        found = iter(zip(candidates, scan_times(meta).tolist()))
+        return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, *next(found))
                 for s, r in zip(scans, reasons)]
 
     HOLD_AFTER_CONFIRMATION = 0.5
@@ -385,11 +392,9 @@ class LegDetector:
         self._held, self._holding = [], False
         return sorted(out, key=lambda o: o.t), True
 
-    def _label(self, scan: Scan, cands: list[tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]]
-               ) -> ScanDetections:
+    def _label(self, scan: Scan, cands: list[Candidate], t_scan: float) -> ScanDetections:
         """Sides, backfill and full stamps of one scan's candidates (``_candidates``
-        rows), in scan order: the sequential part."""
-        t_scan = scan.stamp + 0.5 * scan.size * scan.time_increment
+        rows), in scan order, ``t_scan`` its :func:`scan_times`: the sequential part."""
         labels = self.sides.classify([c[4] for c in cands], t_scan)
         sensor, method = scan.frame_id, self.config.centre_method
         # LegObservation.with_side of the unlabelled candidate, built once (classify's

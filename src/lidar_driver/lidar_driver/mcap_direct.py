@@ -55,6 +55,8 @@ MAX_HELD_BYTES = 256 << 20
 """decompressed chunk bytes held at once; a recording needing more is read through rosbags"""
 
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_MAX_SEEK = 2**63 - 1
+
 _MESSAGE_HEAD = struct.Struct("<BQHIQ")   # op, record length, channel id, sequence, log time
 
 
@@ -296,7 +298,9 @@ def _chunk_messages(raw: Any, chunk: Chunk, wanted: set[int], out: list[list[int
         if pos + 9 > size:
             raise NotDirect(f"record header cut at {pos} of the chunk at {chunk.offset}")
         if raw[pos] != 0x05:
-            pos += 9 + u64(raw, pos + 1)[0]
+            pos += 9 + u64(raw, pos + 1)[0]   # rosbags seeks past it: beyond the chunk ends the chunk
+            if pos > _MAX_SEEK:
+                raise NotDirect(f"record in the chunk at {chunk.offset} skips past what a seek can reach")
             continue
         if pos + 31 > size:
             raise NotDirect(f"message record cut at {pos} of the chunk at {chunk.offset}")

@@ -315,3 +315,50 @@ def test_undecodable_scans_in_a_direct_read_are_skipped_as_before(tmp_path: Path
     want, want_skipped, want_error = _outcome(bag, direct=False)
     assert_same(got, want)
     assert [s.index for s in skipped] == [3, 4, 40] and skipped == want_skipped and error is want_error is None
+
+
+def _fingerprint(path: Path, direct: bool) -> tuple[list, list, str | None]:
+    got, skipped, error = _outcome(path, direct)
+    fields = ("stamp", "angle_min", "angle_increment", "time_increment", "scan_time", "range_min", "range_max")
+    return ([(t, s.frame_id, [np.float64(getattr(s, f)).tobytes() for f in fields], s.ranges.dtype, s.ranges.tobytes(),
+              s.intensities.dtype, s.intensities.tobytes()) for t, s in got], skipped, error)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")   # a mutated float32 signalling NaN warns when widened
+def test_random_damage_gives_the_rosbags_outcome(tmp_path: Path, caplog) -> None:
+    """Seeded random damage (bytes and words overwritten, bytes cut out, the
+    file cut) to a two-chunk, two-topic recording with a String topic, as a
+    rosbag2 directory and as a plain file: whichever path the direct reader
+    takes, the outcome is the one of the path through rosbags (a longer run
+    of this kind found a record length that rosbags' seek overflows on)."""
+    rng = np.random.default_rng(2024)
+    with RecordingWriter(tmp_path / "seed") as w:
+        w.add_topic("/note", "std_msgs/String")
+        for k in range(40):
+            for frame in ("lidar1", "lidar2"):
+                w.write_scan(f"/{frame}/scan", scans(1, frame, 10.0 + 0.1 * k, 90, seed=k)[0])
+            if k % 10 == 0:
+                w.write_message("/note", int((10 + 0.1 * k) * 1e9), w.typestore.types["std_msgs/msg/String"](data="x"))
+    seed = (tmp_path / "seed" / "seed.mcap").read_bytes()
+    took_direct = 0
+    for case in range(60):
+        data = bytearray(seed)
+        for _ in range(int(rng.integers(1, 4))):
+            at, kind = int(rng.integers(len(data))), rng.random()
+            if kind < 0.5:
+                data[at] = int(rng.integers(256))
+            elif kind < 0.7:
+                data[at:at + 4] = int(rng.integers(2**32)).to_bytes(4, "little")
+            elif kind < 0.85:
+                del data[at:at + int(rng.integers(1, 16))]
+            else:
+                del data[at:]
+        bag = tmp_path / f"case{case}"
+        shutil.copytree(tmp_path / "seed", bag)
+        (bag / "seed.mcap").write_bytes(bytes(data))
+        for path in (bag, bag / "seed.mcap"):
+            with caplog.at_level("ERROR", logger="lidar_driver.recording"):
+                assert _fingerprint(path, True) == _fingerprint(path, False), (case, path.name)
+            took_direct += _direct_scans(Recording(path), None) is not None
+        shutil.rmtree(bag)
+    assert 20 <= took_direct <= 100   # both paths exercised

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# Row gathers of (n, 2) and (n, 2, 2) arrays use np.take / np.compress: the same
+# copies as fancy / boolean indexing, several times faster for multi-column rows.
+
 DEFAULT_GAMMA = 1e-4
 """Stop threshold on the centre update ||c_e|| (Table 3), metres."""
 DEFAULT_MAX_ITERATIONS = 30
@@ -129,7 +132,7 @@ class _WorkingSet:
         if not still.any():
             return False
         mask = np.repeat(still, self.seg.counts)
-        self.rows = [r[mask] for r in self.rows]
+        self.rows = [np.compress(mask, r, axis=0) for r in self.rows]
         self.clusters = self.clusters[still]
         self.seg = Segments.of_counts(self.seg.counts[still])
         self.owner = self.seg.owner()
@@ -158,8 +161,14 @@ class CircleFits:
                          int(self.n_points[j]))
 
 
+def _finite_rows(points: np.ndarray) -> np.ndarray:
+    """(n,) both coordinates finite (np.all(np.isfinite(points), axis=1))."""
+    fin = np.isfinite(points)
+    return fin[:, 0] & fin[:, 1]
+
+
 def _usable_batch(points: np.ndarray, seg: Segments, radius: float) -> np.ndarray:
-    finite = ~seg.any(~np.all(np.isfinite(points), axis=1)) if len(points) else np.zeros(seg.size, bool)
+    finite = ~seg.any(~_finite_rows(points)) if len(points) else np.zeros(seg.size, bool)
     return (seg.counts >= 2) & finite & bool(np.isfinite(radius) and radius > 0.0)
 
 
@@ -206,7 +215,7 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
     Q^-1 = D^-1 - beta D^-1 1 1^T D^-1,  beta = R_r / (1 + R_r 1^T D^-1 1):
     O(n) per cluster, by per-cluster sums of per-point terms.
     """
-    diff = points - centres[owner]
+    diff = points - np.take(centres, owner, axis=0)
     dist = np.hypot(diff[:, 0], diff[:, 1])
     on_centre = dist == 0.0
     dist = np.where(on_centre, 1.0, dist)
@@ -260,7 +269,8 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
         return _failed(ok, seg)
     if not ok.all():  # fit the usable clusters only, on their own rows
         keep = np.repeat(ok, seg.counts)
-        sub = fit_circles_gls(points[keep], point_covs[keep], seg.counts[ok], radius, radius_var, origin,
+        sub = fit_circles_gls(np.compress(keep, points, axis=0), np.compress(keep, point_covs, axis=0),
+                              seg.counts[ok], radius, radius_var, origin,
                               gamma, max_iterations, None if initial is None else np.asarray(initial)[ok])
         return _scatter(sub, ok, empty)
     owner = seg.owner()
@@ -274,8 +284,8 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
                    else np.array(initial, dtype=np.float64).reshape(m, 2))
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg, centres[j],
-                                                                   radius, radius_var)
+            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg,
+                                                                   np.take(centres, j, axis=0), radius, radius_var)
             s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
             alive = fine & good
             if alive.all():
@@ -353,7 +363,8 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
         return _failed(ok, seg)
     if not ok.all():
         keep = np.repeat(ok, seg.counts)
-        return _scatter(fit_circles_ls(points[keep], seg.counts[ok], radius, origin, gamma, max_iterations),
+        return _scatter(fit_circles_ls(np.compress(keep, points, axis=0), seg.counts[ok], radius, origin, gamma,
+                                       max_iterations),
                         ok, empty)
     owner = seg.owner()
     converged = np.zeros(m, dtype=bool)
@@ -365,7 +376,7 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
         centres = initial_centres(points, seg, radius, origin)
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            c = centres[j][work.owner]
+            c = np.take(centres, j[work.owner], axis=0)
             dx, dy = work.rows[0] - c[:, 0], work.rows[1] - c[:, 1]
             terms = np.empty((len(dx), 5))          # dx dx, dx dy, dy dy, dx f, dy f, in place
             np.multiply(dx, dx, out=terms[:, 0])
@@ -391,7 +402,7 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             converged[j[done]] = True
             if not work.keep(alive & ~done):
                 break
-        diff = points - centres[owner]
+        diff = points - np.take(centres, owner, axis=0)
         dist = np.hypot(diff[:, 0], diff[:, 1])
         z = radius - dist
         f = dist * dist - radius * radius
@@ -422,19 +433,20 @@ def fit_centroids(points: np.ndarray, point_covs: np.ndarray | None, counts: np.
     m = seg.size
     ok = seg.counts >= 1
     if len(points):
-        ok &= ~seg.any(~np.all(np.isfinite(points), axis=1))
+        ok &= ~seg.any(~_finite_rows(points))
     centres = np.full((m, 2), np.nan)
     cov = np.full((m, 2, 2), np.nan)
     if ok.any():
         sub = Segments.of_counts(seg.counts[ok])
-        pts = points[np.repeat(ok, seg.counts)]
+        rows = np.repeat(ok, seg.counts)
+        pts = np.compress(rows, points, axis=0)
         n = sub.counts.astype(np.float64)
         mean = sub.sums(pts) / n[:, None]
         centres[ok] = mean
         if point_covs is not None:
-            cov[ok] = sub.sums(point_covs[np.repeat(ok, seg.counts)]) / (n * n)[:, None, None]
+            cov[ok] = sub.sums(np.compress(rows, point_covs, axis=0)) / (n * n)[:, None, None]
         else:
-            d = pts - mean[sub.owner()]
+            d = pts - np.take(mean, sub.owner(), axis=0)
             outer = sub.sums(d[:, :, None] * d[:, None, :])
             cov[ok] = np.where((n > 1)[:, None, None], outer / (np.maximum(n - 1, 1) * n)[:, None, None], 0.0)
     return CircleFits(ok, centres, cov, np.zeros(m, int), ok.copy(), np.full(m, np.nan), np.full(m, np.nan),

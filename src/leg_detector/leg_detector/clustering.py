@@ -135,7 +135,7 @@ def jump_runs(points: PointBatch, jump_min: float, jump_factor: float) -> tuple[
     runs_in_scan = np.add.reduceat(breaks.astype(np.intp), scan_first)
     s = scan[scan_first]
     seam_dphi = np.minimum(idx[scan_first] + points.scan_size[s] - idx[scan_last], MAX_GAP_SAMPLES) * points.angle_step[s]
-    seam_gap = np.hypot(*(xy[scan_first] - xy[scan_last]).T)
+    seam_gap = np.hypot(*(np.take(xy, scan_first, axis=0) - np.take(xy, scan_last, axis=0)).T)
     seam_limit = jump_min + jump_factor * np.minimum(r[scan_first], r[scan_last]) * seam_dphi
     joined = points.full_turn[s] & (runs_in_scan > 1) & (seam_gap <= seam_limit)
     if not joined.any():
@@ -180,17 +180,17 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     col = np.arange(width)
     inside = col[None, :] < run_lengths[:, None]
     rows = np.where(inside, run_starts[:, None] + col[None, :], 0)
-    depth = np.where(inside, np.hypot(xy[rows, 0], xy[rows, 1]), np.inf)   # padded runs, (R, L)
-    first, last = xy[run_starts], xy[run_starts + run_lengths - 1]
+    depth = np.where(inside, np.hypot(np.take(xy[:, 0], rows), np.take(xy[:, 1], rows)), np.inf)  # padded, (R, L)
+    first, last = np.take(xy, run_starts, axis=0), np.take(xy, run_starts + run_lengths - 1, axis=0)
     k = col[None, :]
     usable = (k >= p.min_points) & (k <= run_lengths[:, None] - p.min_points)
     kc = np.where(usable, k, p.min_points)
     with np.errstate(invalid="ignore"):
-        chord_a = np.hypot(*(xy[rows[np.arange(n_runs)[:, None], kc - 1]] - first[:, None, :]).transpose(2, 0, 1))
-        chord_b = np.hypot(*(last[:, None, :] - xy[rows[np.arange(n_runs)[:, None], kc]]).transpose(2, 0, 1))
+        r_idx = np.arange(n_runs)[:, None]
+        chord_a = np.hypot(*(np.take(xy, rows[r_idx, kc - 1], axis=0) - first[:, None, :]).transpose(2, 0, 1))
+        chord_b = np.hypot(*(last[:, None, :] - np.take(xy, rows[r_idx, kc], axis=0)).transpose(2, 0, 1))
         low_a = np.minimum.accumulate(depth, axis=1)
         low_b = np.minimum.accumulate(depth[:, ::-1], axis=1)[:, ::-1]
-        r_idx = np.arange(n_runs)[:, None]
         at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
         notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
         good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (
@@ -201,7 +201,7 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     start, n = run_starts[run], run_lengths[run]
     halves = np.column_stack((kk, n - kk)).ravel()                      # a, b, a, b, ...
     fit_rows = ragged_rows(np.column_stack((start, start + kk)).ravel(), halves)
-    rms, centre = _ls_residuals(xy[fit_rows], halves, radius)
+    rms, centre = _ls_residuals(np.take(xy, fit_rows, axis=0), halves, radius)
     ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
     with np.errstate(invalid="ignore"):
         valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (
@@ -222,16 +222,17 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     split run giving its two halves in order."""
     p = params
     order, lengths = jump_runs(points, p.jump_min, p.jump_factor)
-    xy = points.xy[order]
+    xy = np.take(points.xy, order, axis=0)
     starts = np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.intp) if len(lengths) else lengths
     last = starts + lengths - 1
     with np.errstate(invalid="ignore"):
-        width = np.hypot(*(xy[last] - xy[starts]).T) if len(lengths) else np.zeros(0)
+        width = (np.hypot(*(np.take(xy, last, axis=0) - np.take(xy, starts, axis=0)).T) if len(lengths)
+                 else np.zeros(0))
     candidate = (lengths >= p.min_points) & (width <= p.max_pair_width)
     one = np.flatnonzero(candidate & (width <= p.max_width))
     single = np.zeros(len(lengths), dtype=bool)
     if len(one):
-        rms, _ = _ls_residuals(xy[ragged_rows(starts[one], lengths[one])], lengths[one], radius)
+        rms, _ = _ls_residuals(np.take(xy, ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
         single[one] = rms <= p.max_residual_rms
     two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
     k = np.full(len(lengths), -1, dtype=np.intp)

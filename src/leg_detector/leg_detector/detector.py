@@ -193,13 +193,14 @@ def _chi2_quantile(gate: float, dof: int) -> float:
 def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius: float) -> np.ndarray:
     """A finite centre behind the points, within about one radius of them, for
     every cluster of a batch (``xy``, ``ranges`` the clusters' rows end to end)."""
-    good = fits.ok & np.all(np.isfinite(fits.centres), axis=1) & np.all(np.isfinite(fits.covariances), axis=(1, 2))
+    c, p = np.isfinite(fits.centres), np.isfinite(fits.covariances)     # every entry finite, per cluster
+    good = fits.ok & c[:, 0] & c[:, 1] & p[:, 0, 0] & p[:, 0, 1] & p[:, 1, 0] & p[:, 1, 1]
     if not len(xy):
         return good
     starts = np.concatenate(([0], np.cumsum(fits.n_points)[:-1])).astype(np.intp)
     owner = np.repeat(np.arange(len(starts)), fits.n_points)
     with np.errstate(invalid="ignore"):
-        nearest = np.minimum.reduceat(np.hypot(*(xy - fits.centres[owner]).T), starts)
+        nearest = np.minimum.reduceat(np.hypot(*(xy - np.take(fits.centres, owner, axis=0)).T), starts)
         behind = np.hypot(fits.centres[:, 0], fits.centres[:, 1]) > np.minimum.reduceat(ranges, starts)
         return good & behind & (nearest <= 1.5 * radius + 0.02)
 
@@ -216,15 +217,15 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) ->
     if not clusters.size:
         return out
     rows = clusters.rows
-    xy = pts.xy[rows]
+    xy = np.take(pts.xy, rows, axis=0)          # = pts.xy[rows] (np.take: several times faster for rows)
     fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
     keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
     kept = np.flatnonzero(keep)
     scan_of = clusters.scan[kept]
-    m = meta[scan_of]
-    times = centre_times(fits.centres[kept], m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
-    centres, covs = fits.centres[kept], fits.covariances[kept]     # rows are views, as before
+    m = np.take(meta, scan_of, axis=0)
+    centres, covs = np.take(fits.centres, kept, axis=0), np.take(fits.covariances, kept, axis=0)
+    times = centre_times(centres, m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
     for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
                                    fits.n_points[kept].tolist(), centres.tolist()):
         out[k].append((t, c, cov, int(n), tuple(xy)))

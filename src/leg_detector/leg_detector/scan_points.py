@@ -86,7 +86,7 @@ class PointBatch:
     def covariances(self, rows: np.ndarray) -> np.ndarray:
         """(len(rows), 2, 2) covariances of the points at ``rows`` (eq. 4)."""
         if self.known_covariances is not None:
-            return self.known_covariances[rows]
+            return _rows(self.known_covariances, rows)
         return self.noise.point_covariances(self.ranges[rows], self.angles[rows])
 
     @property
@@ -98,10 +98,11 @@ class PointBatch:
         return int(self.scan_size.shape[0])
 
     def subset(self, sel: np.ndarray) -> "PointBatch":
-        known = None if self.known_covariances is None else self.known_covariances[sel]
-        return PointBatch(self.sensor, self.scan[sel], self.indices[sel], self.ranges[sel], self.angles[sel],
-                          self.times[sel], self.xy[sel], self.noise, self.angle_step,
-                          self.full_turn, self.scan_size, known)
+        """The points at ``sel`` (a mask or row indices)."""
+        known = None if self.known_covariances is None else _rows(self.known_covariances, sel)
+        return PointBatch(self.sensor, _rows(self.scan, sel), _rows(self.indices, sel), _rows(self.ranges, sel),
+                          _rows(self.angles, sel), _rows(self.times, sel), _rows(self.xy, sel), self.noise,
+                          self.angle_step, self.full_turn, self.scan_size, known)
 
     def scan_points(self, rows: np.ndarray) -> ScanPoints:
         """The points at ``rows`` (all of one scan) as ScanPoints."""
@@ -130,6 +131,17 @@ class PointBatch:
         return cls(pts.sensor, np.zeros(pts.size, dtype=np.intp), pts.indices, pts.ranges, pts.angles, pts.times,
                    pts.xy, NoiseModel(), np.array([pts.angle_step]), np.array([pts.full_turn]),
                    np.array([scan_size]), pts.covariances)
+
+
+def _rows(a: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """``a[sel]`` for a mask or row indices along the first axis, by np.compress /
+    np.take (the same copy; several times faster than indexing for (n, 2) rows)."""
+    sel = np.asarray(sel)
+    if sel.dtype != bool:
+        return np.take(a, sel, axis=0)
+    if sel.shape != a.shape[:1]:              # compress would truncate silently
+        raise IndexError(f"mask of {sel.shape} for {a.shape[0]} rows")
+    return np.compress(sel, a, axis=0)
 
 
 SCAN_FIELDS = ("stamp", "angle_min", "angle_increment", "time_increment", "range_min", "range_max")

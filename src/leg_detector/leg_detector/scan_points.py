@@ -196,7 +196,9 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
     sizes = meta[:, 6].astype(np.intp)
     width = int(sizes.max()) if len(scans) else 0
     if len(scans) and np.all(sizes == width):
-        ranges = np.stack([s.ranges for s in scans]) if width else np.zeros((len(scans), 0))
+        # = np.stack, at half its cost here
+        ranges = np.concatenate([s.ranges for s in scans]).reshape(len(scans), width) if width \
+            else np.zeros((len(scans), 0))
     else:
         ranges = np.full((len(scans), width), np.nan)
         for k, s in enumerate(scans):
@@ -222,7 +224,7 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
                 keep &= (sub >= ray[0]) & (sub <= ray[1])
     if sector is not None:
         keep &= sector
-    which, col = np.nonzero(keep)
+    which, col = np.divmod(np.flatnonzero(keep), keep.shape[1]) if keep.size else np.nonzero(keep)  # = np.nonzero
     idx = cols[col]
     r = sub[which, col]
     a = a_min[which] + a_inc[which] * idx

@@ -400,7 +400,7 @@ def _direct_scans(rec: Recording, topics: Iterable[str] | None) -> tuple[DirectR
         conn, buf, start = part.connection[keep], part.buffer[keep], part.start[keep]
         size, topic = part.end[keep] - start, topic_of[conn]
         index = np.empty(len(keep), dtype=np.int64)
-        for k in np.unique(topic).tolist():         # numbered in reading order, on from the files before
+        for k in sorted(set(topic.tolist())):       # numbered in reading order, on from the files before
             at = np.flatnonzero(topic == k)
             index[at] = counted[k] + np.arange(len(at))
             counted[k] += len(at)

@@ -69,17 +69,21 @@ def _samples(rows: np.ndarray, at: int, n: int, m: int, f4: str) -> tuple[np.nda
 def _frame_ids(rows: np.ndarray, end: int) -> list[str | None]:
     """Every row's frame_id (bytes 16 to its NUL), decoded once per distinct
     value; None where it is not UTF-8 (decoded alone, it fails the same way)."""
-    if end - 1 == 16:
+    width = end - 17
+    if width == 0:
         return [""] * rows.shape[0]
-    raw = np.ascontiguousarray(rows[:, 16:end - 1]).view(f"V{end - 17}").ravel()
-    distinct, which = np.unique(raw, return_inverse=True)
-    names: list[str | None] = []
-    for value in distinct:
-        try:
-            names.append(bytes(value).decode())
-        except UnicodeDecodeError:
-            names.append(None)
-    return [names[k] for k in which.ravel().tolist()]
+    raw = np.ascontiguousarray(rows[:, 16:end - 1]).tobytes()
+    names: dict[bytes, str | None] = {}
+    out: list[str | None] = []
+    for at in range(0, len(raw), width):
+        value = raw[at:at + width]
+        if value not in names:
+            try:
+                names[value] = value.decode()
+            except UnicodeDecodeError:
+                names[value] = None
+        out.append(names[value])
+    return out
 
 
 def scans_from_cdr(payloads: Sequence[bytes | memoryview]) -> list[Scan | None]:

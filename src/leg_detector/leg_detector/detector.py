@@ -280,8 +280,8 @@ class LegDetector:
         self.sides = SideClassifier(config.sides)
         self._stamps: dict[str, FullStampTracker] = {}
         self._bounds = polar_bounds(config.polygon)
-        self._held: list[tuple[float, list[LegObservation]]] = []
-        """(scan time, the tracked pair's detections) held since its track started."""
+        self._held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
+        """(scan time, the tracked pair's detections, their centres as floats) held since its track started."""
         self._held_generation = self.sides.generation
         self._holding = True
         """The current track generation's legs are still held (not yet released)."""
@@ -359,7 +359,8 @@ class LegDetector:
     """s: the longest a confirmed pair's legs are held while its sides are not yet
     confident (then released with whatever labels their geometry gives)."""
 
-    def _backfill(self, cands: list[LegObservation], t_scan: float) -> tuple[list[LegObservation], bool]:
+    def _backfill(self, cands: list[LegObservation], xys: list[tuple[float, float]], t_scan: float
+                  ) -> tuple[list[LegObservation], bool]:
         """(backfill, withheld): hold the tracked pair's detections from the start
         of its track (nothing is published of a pair that has never walked, and a
         just-confirmed pair's sides are still unsure); once its sides are confident
@@ -379,15 +380,16 @@ class LegDetector:
             return [], False
         person = [k for k, _, _ in sides.last_identities]
         if person:
-            self._held.append((t_scan, [cands[k] for k in person]))
-        self._held = [h for h in self._held if h[0] >= t_scan - window]
-        if sides.confirmed:
-            self._confirmed_at = min(self._confirmed_at, t_scan)
+            self._held.append((t_scan, [cands[k] for k in person], [xys[k] for k in person]))
+        since = t_scan - window
+        self._held = [h for h in self._held if h[0] >= since]
+        if sides.confirmed and t_scan < self._confirmed_at:      # min(confirmed_at, t_scan)
+            self._confirmed_at = t_scan
         if not (sides.confident or t_scan - self._confirmed_at >= self.HOLD_AFTER_CONFIRMATION):
             return [], bool(person)
         out = []
-        for _, group in self._held:
-            relabelled = sides.label_past(np.array([o.centre for o in group]))
+        for _, group, centres in self._held:
+            relabelled = sides.label_past(centres)
             out += [o.with_side(*lab) for o, lab in zip(group, relabelled)
                     if lab[2] is not None and o.t > self._last_published]
         self._held, self._holding = [], False
@@ -396,7 +398,8 @@ class LegDetector:
     def _label(self, scan: Scan, cands: list[Candidate], t_scan: float) -> ScanDetections:
         """Sides, backfill and full stamps of one scan's candidates (``_candidates``
         rows), in scan order, ``t_scan`` its :func:`scan_times`: the sequential part."""
-        labels = self.sides.classify([c[4] for c in cands], t_scan)
+        xys = [c[4] for c in cands]
+        labels = self.sides.classify(xys, t_scan)
         sensor, method = scan.frame_id, self.config.centre_method
         # LegObservation.with_side of the unlabelled candidate, built once (classify's
         # confidences are floats already)
@@ -404,7 +407,7 @@ class LegDetector:
                               guess if guess is not None else (side if side in SIDES else None))
                for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
         if self._holding or self.sides.generation != self._held_generation:
-            backfill, withheld = self._backfill(obs, t_scan)
+            backfill, withheld = self._backfill(obs, xys, t_scan)
         else:                                   # released, same person: _backfill has nothing to do
             backfill, withheld = [], False
         det = ScanDetections(obs, self._full_stamps(scan, obs, t_scan), None, backfill, withheld)

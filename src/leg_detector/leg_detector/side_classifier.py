@@ -186,8 +186,10 @@ class SideClassifier:
         about the current line of progression (the lateral order of two legs, or
         one leg's offset from the centre line; the identity chain is not trusted
         that far back: a swing past the other leg can swap it unnoticed).  For
-        the legs held before the first steps revealed the walking direction."""
-        c = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
+        the legs held before the first steps revealed the walking direction.
+        ``centres``: (k, 2), or a list of (x, y) floats (used as it is)."""
+        c = centres if isinstance(centres, list) else \
+            [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
         if not c or not self._confirmed or self._direction is None or not self._mid_t:
             return [("unknown", 0.5, None)] * len(c)
         p = self.params

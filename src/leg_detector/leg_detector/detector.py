@@ -118,12 +118,19 @@ class ScanDetections:
         out = [(o.guess, o) for o in self.backfill if o.guess in SIDES] if self.backfill else []
         if self.withheld or not self.observations:
             return out
-        best: dict[str, LegObservation] = {}     # ``published`` of both sides in one pass
+        left = right = None                      # ``published`` of both sides in one pass
         for o in self.observations:
             g = o.guess
-            if g is not None and ((b := best.get(g)) is None or o.side_confidence > b.side_confidence):
-                best[g] = o
-        return out + [(side, best[side]) for side in SIDES if side in best]
+            if g == "left":
+                if left is None or o.side_confidence > left.side_confidence:
+                    left = o
+            elif g == "right" and (right is None or o.side_confidence > right.side_confidence):
+                right = o
+        if left is not None:
+            out.append(("left", left))
+        if right is not None:
+            out.append(("right", right))
+        return out
 
 
 def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: DetectorConfig) -> CircleFits:

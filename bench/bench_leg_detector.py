@@ -1,7 +1,10 @@
 """Leg detector figures: per-scan time (720 samples, two legs), GLS solver vs a
 dense n x n transcription of eq. 8-9 (same answer to 1e-9 m), and the accuracy
 table GLS vs LS vs centroid on exact still-leg scans (bias along the line of
-sight, RMSE, NEES, R_{r_h,e} read as variance vs as std)."""
+sight, RMSE, NEES, R_{r_h,e} read as variance vs as std).
+
+    python bench/bench_leg_detector.py [--real]
+    python bench/bench_leg_detector.py --split   # offline detection by stage (shipped mcap x 4)"""
 from __future__ import annotations
 
 import time
@@ -170,8 +173,81 @@ def real() -> None:
             print(f"{bag.name:>40} {topic:>12} {c.scans:6d} {c.candidates:6d} {c.pair_scans:10d} {c.confident:9d}")
 
 
+def _best_cpu(fn, repeat: int = 7) -> float:
+    """Fastest of ``repeat`` runs of ``fn()()`` (``fn`` prepares, untimed), CPU seconds."""
+    best = np.inf
+    for _ in range(repeat):
+        run = fn()
+        t0 = time.process_time()
+        run()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def offline_split() -> None:
+    """Detection of the shipped recording x 4 (three LiDARs, 36.4 s; what
+    bench_gait_offline's "x 4" block detects) split by stage, CPU time, best of 7;
+    baseline in the same run: the live path (a batch of one scan) on the same scans."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from gait_fusion.gait_pipeline import detect_all, detectors_for
+    from gait_fusion.published import received
+    from leg_detector.detector import PointBatch, detect_sensors, fitted_candidates
+    from leg_detector.shared_config import SharedConfig, load_yaml_params
+    from lidar_driver.recording import read_scans
+    root = Path(__file__).resolve().parents[1]
+    bag = root / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
+    if not bag.exists():
+        return
+    one = [s for _, s in read_scans(bag)]
+    span = max(s.stamp for s in one) - min(s.stamp for s in one) + one[0].scan_time
+    scans = [replace(s, stamp=s.stamp + k * span) for k in range(4) for s in one]
+    shared = SharedConfig.from_params(load_yaml_params([root / "config" / "triangle.yaml"], "gait_fusion"))
+    by: dict[str, list] = {}
+    for s in scans:
+        by.setdefault(s.frame_id, []).append(s)
+    dets = detectors_for(shared)
+    prep = {k: (dets[k], *dets[k]._usable(ss)) for k, ss in by.items()}      # detector, reasons, usable, meta
+    points = {k: d._points(us, meta) for k, (d, _, us, meta) in prep.items()}
+    batch = PointBatch.concatenate(list(points.values()))
+    meta_all = np.concatenate([meta for *_, meta in prep.values()])
+    cands = {k: d._candidates(us, meta) for k, (d, _, us, meta) in prep.items()}
+    times = {k: [s.stamp + 0.5 * s.size * s.time_increment for s in us] for k, (_, _, us, _) in prep.items()}
+
+    def labelling():
+        fresh = detectors_for(shared)
+        return lambda: [fresh[k]._labelled(by[k], r, cands[k], meta) for k, (_, r, _, meta) in prep.items()]
+
+    def classify():
+        fresh = detectors_for(shared)
+        xys = {k: [[c[4] for c in cs] for cs in cands[k]] for k in by}
+        return lambda: [[fresh[k].sides.classify(c, t) for c, t in zip(xys[k], times[k])] for k in by]
+
+    found = labelling()()
+    rows = [("usable scans, metadata", lambda: lambda: [d._usable(by[k]) for k, (d, *_) in prep.items()]),
+            ("points (walkway mask)", lambda: lambda: [d._points(us, meta) for d, _, us, meta in prep.values()]),
+            ("clusters, fits, gates", lambda: lambda: fitted_candidates(batch, meta_all, dets["lidar1"].config)),
+            ("labelling", labelling), ("  of which classify", classify),
+            ("received (gait_fusion)", lambda: lambda: [received(f) for fs in found for f in fs]),
+            ("detect_sensors", lambda: (lambda fresh: lambda: detect_sensors([(fresh[k], ss) for k, ss in by.items()]))(
+                detectors_for(shared))),
+            ("detect_all (batched)", lambda: (lambda fresh: lambda: detect_all(scans, fresh))(detectors_for(shared)))]
+    print(f"\ndetection split, shipped mcap x 4 ({len(scans)} scans, {4 * span:.1f} s), "
+          f"CPU time, best of 7")
+    measured = {name: _best_cpu(fn) for name, fn in rows}
+    live = _best_cpu(lambda: (lambda fresh: lambda: detect_all(scans, fresh, batch=1))(detectors_for(shared)), 2)
+    for name, dt in measured.items():
+        print(f"  {name:26s} {dt * 1e3:7.1f} ms  {dt / len(scans) * 1e6:6.1f} us/scan")
+    print(f"  {'baseline: batch of one':26s} {live * 1e3:7.1f} ms  {live / len(scans) * 1e6:6.1f} us/scan  "
+          f"(batched {live / measured['detect_all (batched)']:.1f}x faster)")
+
+
 if __name__ == "__main__":
     import sys
+    if "--split" in sys.argv:
+        offline_split()
+        sys.exit()
     timing()
     accuracy()
     simulated()

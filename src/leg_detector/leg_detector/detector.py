@@ -436,18 +436,20 @@ class LegDetector:
             if not period > 0:
                 return {}
             stamps = self._stamps = {side: FullStampTracker(period) for side in SIDES}
-        seen = _most_confident(obs) if obs else {}
-        left, right = seen.get("left"), seen.get("right")
+        left, right = _most_confident(obs) if obs else (None, None)
         return {"left": stamps["left"].update(left.t if left else None, t_scan),
                 "right": stamps["right"].update(right.t if right else None, t_scan)}
 
 
-def _most_confident(obs: list[LegObservation]) -> dict[str, LegObservation]:
-    """ScanDetections.side of every side at once: per side the first observation
-    of the highest confidence."""
-    best: dict[str, LegObservation] = {}
+def _most_confident(obs: list[LegObservation]) -> tuple[LegObservation | None, LegObservation | None]:
+    """ScanDetections.side('left') and .side('right') at once: per side the first
+    observation of the highest confidence."""
+    left = right = None
     for o in obs:
-        b = best.get(o.side)
-        if b is None or o.side_confidence > b.side_confidence:
-            best[o.side] = o
-    return best
+        side = o.side
+        if side == "left":
+            if left is None or o.side_confidence > left.side_confidence:
+                left = o
+        elif side == "right" and (right is None or o.side_confidence > right.side_confidence):
+            right = o
+    return left, right

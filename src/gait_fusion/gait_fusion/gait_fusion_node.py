@@ -46,7 +46,7 @@ from gait_fusion.association import AssociationConfig
 from gait_fusion.gait_parameters import FIELDS, StepParameters, WalkTally
 from gait_fusion.path_cdr import path_cdr
 from gait_fusion.sliding_window import LiveFusion, LiveUpdate, WindowConfig
-from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother, check_alphas
+from gait_fusion.spline_smoother import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother, check_alphas
 from gait_fusion.steps import Contact, StepConfig
 from gait_fusion.timeline import Timeline
 from leg_detector import shared_config as sc
@@ -94,7 +94,7 @@ class GaitFusionNode(Node):
                   "a sensor silent this long (s, steady receive clock) is not waited for",
                   floating_point_range=float_range(0.0, 60.0))
         p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
-        p.declare("knot_spacing", 0.02, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
+        p.declare("knot_spacing", DEFAULT_KNOT_SPACING, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
         p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
                   validator=_alphas_reason)
         a = AssociationConfig()

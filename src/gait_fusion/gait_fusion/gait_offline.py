@@ -30,7 +30,7 @@ import numpy as np
 from gait_fusion.association import AssociationConfig
 from gait_fusion.gait_parameters import FIELDS
 from gait_fusion.gait_pipeline import FusionConfig, GaitResult, run
-from gait_fusion.spline_smoother import DEFAULT_ALPHAS, SplineSmoother
+from gait_fusion.spline_smoother import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother
 from gait_fusion.steps import StepConfig
 from leg_detector.shared_config import SharedConfig, load_yaml_params
 from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
@@ -44,7 +44,7 @@ def fusion_config(params: dict[str, Any]) -> FusionConfig:
     a, st = AssociationConfig(), StepConfig()
     return FusionConfig(
         smoother=SplineSmoother(tuple(float(v) for v in params.get("alphas", DEFAULT_ALPHAS)), "grid",
-                                float(params.get("knot_spacing", 0.02))),
+                                float(params.get("knot_spacing", DEFAULT_KNOT_SPACING))),
         association=AssociationConfig(gate=float(params.get("gate", a.gate)),
                                       max_acceleration=float(params.get("max_acceleration", a.max_acceleration))),
         steps=StepConfig(min_swing_speed=float(params.get("min_swing_speed", st.min_swing_speed)),

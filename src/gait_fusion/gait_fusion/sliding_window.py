@@ -385,7 +385,8 @@ class LiveFusion:
             t = t[(t > first) & (t >= traj.t_start)]
             out.legs[name] = out.legs[name].extended(t, traj) if name in out.legs else \
                 LegUpdate(t, traj.position(t), traj.velocity(t))
-            found += self._new_contacts(traj, name, start, horizon)
+            # at the end of the data the trajectory's end is real: contacts up to it, as the batch
+            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else horizon)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found
         self._note_contacts(found)

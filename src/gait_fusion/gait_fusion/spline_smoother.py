@@ -46,7 +46,12 @@ from scipy.linalg import LinAlgError, cholesky_banded, cho_solve_banded
 
 DEFAULT_ALPHAS = (1e-2, 1e-2, 1e-2)
 PAPER_ALPHAS = (1e-4, 1e-4, 1e-4)  # Table 3, relative to the paper's larger P (see docs/gait_fusion.md)
-DEFAULT_KNOT_SPACING = 0.02  # s
+DEFAULT_KNOT_SPACING = 0.04
+"""s.  The smoothed trajectory no longer depends on it below ~0.05 s: on one leg
+of the shipped walk x 4 (688 observations, 35 s), the 0.02 / 0.04 / 0.05 s grids
+are within 0.044 mm (max) and 0.1 mm/s of a 0.01 s grid, with the same contacts
+(< 5 us), and the contact matrix is unchanged from 0.02 (447/450, the same RMSEs);
+each halving of the spacing doubles the unknowns (fit 5.8 ms at 0.04, 10.1 ms at 0.02)."""
 DEFAULT_MERGE_WINDOW = 1e-3  # s
 STATE = 4  # value + 3 derivatives per coordinate
 DIM = 2

@@ -211,6 +211,13 @@ def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.n
     return out
 
 
+def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
+    """The instants k / rate_hz in [lo, hi]: one global grid, so a sliding
+    window samples the speed where the batch does and takes the same
+    borderline decisions (a peak's height at the data's end, a valley's level)."""
+    return np.arange(np.ceil(lo * rate_hz), np.floor(hi * rate_hz) + 1) / rate_hz
+
+
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
                     t_from: float | None = None, t_to: float | None = None,
                     open_start: bool = True, open_end: bool = True) -> list[Contact]:
@@ -221,7 +228,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     peak (module docstring); they apply only where [t_from, t_to] reaches that end."""
     lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
     hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
-    t = np.arange(lo, hi, 1.0 / cfg.rate_hz)
+    t = speed_grid(lo, hi, cfg.rate_hz)
     if len(t) < 3:
         return []
     speed = np.linalg.norm(traj.velocity(t), axis=1)

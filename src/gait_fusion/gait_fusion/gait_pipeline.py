@@ -10,12 +10,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gait_fusion.association import AssociationConfig, AssociationReport, associate
-from gait_fusion.combination import LEFT, RIGHT, FusedObservations, combine
+from gait_fusion.combination import LEFT, RIGHT, UNKNOWN, FusedObservations, combine, combine_arrays
 from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parameters, summarise
-from gait_fusion.published import received
+from gait_fusion.published import MIN_CONFIDENCE, received, received_times
 from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
 from gait_fusion.steps import Contact, StepConfig, detect_contacts
 from leg_detector.detector import DetectorConfig, LegDetector, ScanDetections, detect_sensors
+from leg_detector.frames import Pose2D
 from leg_detector.observation import LegObservation
 from leg_detector.shared_config import SharedConfig
 from leg_detector.walkway import polygon_in_sensor_frame
@@ -89,6 +90,22 @@ def detect_batch(scans: list[Scan], detectors: dict[str, LegDetector]) -> list[S
     return out
 
 
+def _detections(scans: Iterable[Scan], detectors: dict[str, LegDetector], progress: Callable[[Scan], None] | None,
+                batch: int, counts: list[int]) -> Iterator[ScanDetections]:
+    """Each scan's detections (a sensor without a detector: none), ``batch``
+    scans at a time; ``counts`` = [scans, ignored scans] so far."""
+    for chunk in _batches(scans, batch):
+        for scan, found in zip(chunk, detect_batch(chunk, detectors)):
+            counts[0] += 1
+            if found is None:
+                counts[1] += 1
+                continue
+            counts[1] += bool(found.rejected)
+            yield found
+            if progress is not None:
+                progress(scan)
+
+
 def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
                progress: Callable[[Scan], None] | None = None,
                with_unknown: bool = True, batch: int = BATCH_SCANS) -> tuple[list[LegObservation], int, int]:
@@ -98,20 +115,39 @@ def detect_all(scans: Iterable[Scan], detectors: dict[str, LegDetector],
     confidence, ``guess`` = the topic).  ``with_unknown=False`` keeps only the
     confidently labelled ones.  ``batch`` scans are detected at a time (1 = the
     live node's scan-by-scan path; the result is the same)."""
-    obs: list[LegObservation] = []
-    n = ignored = 0
-    for chunk in _batches(scans, batch):
-        for scan, found in zip(chunk, detect_batch(chunk, detectors)):
-            n += 1
-            if found is None:
-                ignored += 1
-                continue
-            if found.rejected:
-                ignored += 1
-            obs += [o for o in received(found) if with_unknown or o.side != "unknown"]
-            if progress is not None:
-                progress(scan)
-    return obs, n, ignored
+    counts = [0, 0]
+    obs = [o for found in _detections(scans, detectors, progress, batch, counts) for o in received(found)
+           if with_unknown or o.side != "unknown"]
+    return obs, counts[0], counts[1]
+
+
+def detect_fused(scans: Iterable[Scan], detectors: dict[str, LegDetector], poses: dict[str, Pose2D],
+                 progress: Callable[[Scan], None] | None = None,
+                 batch: int = BATCH_SCANS) -> tuple[FusedObservations, int, int]:
+    """``combine(detect_all(scans, detectors)[0], poses)`` without the per-leg
+    objects in between: the published legs' fields gathered as columns, the
+    subscriber's nanosecond stamps and side decoding (published.as_received)
+    applied to the arrays with the same arithmetic, then combine_arrays."""
+    counts = [0, 0]
+    rows = [(side, o) for found in _detections(scans, detectors, progress, batch, counts)
+            for side, o in found.publications()]
+    if not rows:
+        return combine([], poses), counts[0], counts[1]
+    sensors = tuple(sorted({o.sensor for _, o in rows}))
+    missing = [s for s in sensors if s not in poses]
+    if missing:
+        raise ValueError(f"no extrinsics for sensor(s) {missing}; known: {sorted(poses)}")
+    index = {s: i for i, s in enumerate(sensors)}
+    codes = {"left": LEFT, "right": RIGHT}
+    confidence = np.array([o.side_confidence for _, o in rows], dtype=np.float64)
+    topic = np.array([codes[side] for side, _ in rows], dtype=np.int8)
+    fused = combine_arrays(received_times(np.array([o.t for _, o in rows], dtype=np.float64)),
+                           np.array([o.centre for _, o in rows], dtype=np.float64).reshape(-1, 2),
+                           np.array([o.covariance for _, o in rows], dtype=np.float64).reshape(-1, 2, 2),
+                           np.where(confidence >= MIN_CONFIDENCE, topic, UNKNOWN).astype(np.int8),
+                           np.array([index[o.sensor] for _, o in rows], dtype=np.int16), sensors, poses,
+                           topic, confidence)
+    return fused, counts[0], counts[1]
 
 
 def fuse(fused: FusedObservations, cfg: FusionConfig) -> tuple[FusedObservations, AssociationReport,
@@ -136,9 +172,8 @@ def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepC
 
 def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionConfig(),
         progress: Callable[[Scan], None] | None = None, batch: int = BATCH_SCANS) -> GaitResult:
-    detectors = detectors_for(shared)
-    obs, n, ignored = detect_all(scans, detectors, progress, batch=batch)
     poses = {s: shared.pose_of(s) for s in shared.sensors}
-    kept, report, trajectories = fuse(combine(obs, poses), cfg)
+    fused, n, ignored = detect_fused(scans, detectors_for(shared), poses, progress, batch)
+    kept, report, trajectories = fuse(fused, cfg)
     contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)
     return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored)

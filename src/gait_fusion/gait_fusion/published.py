@@ -12,6 +12,8 @@ message round trip in test_gait_fusion_published.py).
 """
 from __future__ import annotations
 
+import numpy as np
+
 from leg_detector.detector import ScanDetections
 from leg_detector.observation import LegObservation
 from leg_detector.side_classifier import SideParams
@@ -33,3 +35,11 @@ def received(found: ScanDetections, min_confidence: float = MIN_CONFIDENCE) -> l
     """Everything one scan's detections put on /<s>/legs/left and /<s>/legs/right
     (``ScanDetections.publications``: the backfill of earlier legs first), decoded."""
     return [as_received(obs, side, min_confidence) for side, obs in found.publications()]
+
+
+def received_times(t: np.ndarray) -> np.ndarray:
+    """The stamps' decoded times (as_received: seconds_to_stamp then
+    stamp_to_seconds) of an array of times, with the same arithmetic: nanoseconds
+    rounded half to even, then float(sec) + float(nanosec) * 1e-9."""
+    ns = np.round(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+    return (ns // 1_000_000_000).astype(np.float64) + (ns % 1_000_000_000).astype(np.float64) * 1e-9

@@ -262,9 +262,11 @@ class SideClassifier:
 
     def _person_static(self, c: list[Point], static: list[bool]) -> bool:
         """Both tracked legs sit on static candidates while another, moving pair exists."""
+        if static.count(False) < 2:          # no other moving pair (tested first: it is cheaper)
+            return False
         on_static = [any(st and _dist(x, tr[0]) < 0.03 for x, st in zip(c, static))
                      for tr in self._tracks if tr is not None]
-        return all(on_static) and static.count(False) >= 2
+        return all(on_static)
 
     def _remember(self, c: list[Point], t: float) -> None:
         """This scan's candidates into the history ``_static`` looks back into."""
@@ -277,7 +279,11 @@ class SideClassifier:
         """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
         such as a chair leg, never used to start a person."""
         self._remember(c, t)
-        past = next((h for ht, h in reversed(self._history) if t - ht >= self.params.static_time), None)
+        past, static_time = None, self.params.static_time
+        for ht, h in reversed(self._history):          # the latest scan at least static_time old
+            if t - ht >= static_time:
+                past = h
+                break
         if not past or not c:
             return [False] * len(c)
         hypot = math.hypot

@@ -446,7 +446,11 @@ class SideClassifier:
         person stops or turns in place, when the window's direction is stale."""
         p = self.params
         since = ts[-1] - p.recent_window
-        first = next((k for k, tk in enumerate(ts) if tk >= since), None)   # the last is always recent
+        first = None
+        for k, tk in enumerate(ts):               # the first recent midpoint (the last always is)
+            if tk >= since:
+                first = k
+                break
         if first is None or first == len(ts) - 1:
             return False
         span = ts[-1] - ts[first]

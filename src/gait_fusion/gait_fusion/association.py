@@ -42,6 +42,9 @@ import numpy as np
 from gait_fusion.combination import LEFT, RIGHT, UNKNOWN, FusedObservations
 
 CHI2_2DOF_999 = 13.82  # 99.9 % gate for a 2-D Gaussian
+SURE_MARGIN = 1e-9
+"""d2 units: below its prior margin by this much, an observation keeps its label
+whatever the other leg's d2 (>= 0 up to rounding), which is then not computed"""
 
 
 @dataclass(frozen=True)
@@ -204,6 +207,14 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
             if own != UNKNOWN:
                 tracks[own].accept(ti, c, p, horizon)
             continue
+        if own != UNKNOWN and (mine := tracks[own].predict(ti)) is not None:
+            d2_own = _d2(mine, c, p)
+            if d2_own <= cfg.gate and d2_own < margin[i] - SURE_MARGIN:
+                # the other leg cannot take it (its d2 >= 0 > d2_own - margin): no need to predict it
+                segment[i] = current
+                report.kept += 1
+                tracks[own].accept(ti, c, p, horizon)
+                continue
         pred = [tracks[LEFT].predict(ti), tracks[RIGHT].predict(ti)]
         if pred[LEFT] is None and pred[RIGHT] is None:
             current += 1

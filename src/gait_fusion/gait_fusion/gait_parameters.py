@@ -60,13 +60,16 @@ class StepParameters:
 FIELDS = tuple(StepParameters.__dataclass_fields__)
 
 
-def _unit(v: np.ndarray) -> np.ndarray | None:
-    n = float(np.hypot(*v))
-    return v / n if n > 1e-9 else None
+Point = tuple[float, float]
 
 
-def _progression(c: np.ndarray, contra: list[np.ndarray], own_prev: np.ndarray | None,
-                 j: int, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
+def _unit(vx: float, vy: float) -> Point | None:
+    n = math.hypot(vx, vy)
+    return (vx / n, vy / n) if n > 1e-9 else None
+
+
+def _progression(c: Point, contra: list[Point], own_prev: Point | None,
+                 j: int, lo: int = 0, hi: int | None = None) -> tuple[Point | None, Point | None]:
     """(direction, a point on the line) of the LoP of the opposite foot around index
     j, from its contacts lo..hi-1 (those of j's walk)."""
     hi = len(contra) if hi is None else hi
@@ -76,11 +79,11 @@ def _progression(c: np.ndarray, contra: list[np.ndarray], own_prev: np.ndarray |
         a, b = contra[j - 1], contra[j]
     else:
         a, b = None, None
-    d = _unit(b - a) if a is not None else None
+    d = _unit(b[0] - a[0], b[1] - a[1]) if a is not None else None
     if d is not None:
         return d, a
     if own_prev is not None:
-        return _unit(c - own_prev), None
+        return _unit(c[0] - own_prev[0], c[1] - own_prev[1]), None
     return None, None
 
 
@@ -88,12 +91,12 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
     """Parameters of every contact (both feet), in time order; O(n log n)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     walk_of = dict(zip(map(id, ordered), np.cumsum([0] + [b.t - a.t > WALK_PAUSE
-                                                          for a, b in zip(ordered, ordered[1:])])))
+                                                          for a, b in zip(ordered, ordered[1:])]).tolist()))
     by_side: dict[str, list[Contact]] = {}
     for k in ordered:
         by_side.setdefault(k.side, []).append(k)
     walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
-    xy = {side: [np.array([m.x, m.y]) for m in cs] for side, cs in by_side.items()}
+    xy = {side: [(m.x, m.y) for m in cs] for side, cs in by_side.items()}
     times = {side: [m.t for m in cs] for side, cs in by_side.items()}
     seen = dict.fromkeys(by_side, 0)
     out = []
@@ -106,7 +109,7 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
         walk = walk_of[id(k)]
         c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 and walks[k.side][i_own - 1] == walk else None
         prev_xy = xy[k.side][i_own - 1] if prev is not None else None
-        stride_length = float(np.hypot(*(c - prev_xy))) if prev is not None and not (
+        stride_length = math.hypot(c[0] - prev_xy[0], c[1] - prev_xy[1]) if prev is not None and not (
             k.interpolated or prev.interpolated) else NAN
         stride_time = k.t - prev.t if prev is not None else NAN
         step_length = step_time = step_width = NAN
@@ -115,10 +118,10 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
             lo, hi = bisect.bisect_left(walks[other], walk), bisect.bisect_right(walks[other], walk)
             d, a = _progression(c, xy[other], prev_xy, j, lo, hi)
             if d is not None and not (k.interpolated or contra[j].interpolated):
-                step_length = float((c - xy[other][j]) @ d)
+                cj = xy[other][j]
+                step_length = (c[0] - cj[0]) * d[0] + (c[1] - cj[1]) * d[1]
                 if a is not None:
-                    r = c - a
-                    step_width = float(abs(r[0] * d[1] - r[1] * d[0]))
+                    step_width = abs((c[0] - a[0]) * d[1] - (c[1] - a[1]) * d[0])
             step_time = k.t - contra[j].t
         out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
                                   step_time, stride_time, step_width))
@@ -155,14 +158,14 @@ class ProgressedDistance:
     def __init__(self, along_path: bool = False) -> None:
         self.along_path = along_path
         self.n = 0
-        self._xy: deque[np.ndarray] = deque(maxlen=3)
+        self._xy: deque[Point] = deque(maxlen=3)
         self._settled = 0.0
         """distance of the steps whose progression chord is final"""
 
     def add(self, x: float, y: float) -> None:
-        xy = np.array([x, y])
+        xy = (x, y)
         if self.along_path:
-            self._settled += float(np.hypot(*(xy - self._xy[-1]))) if self._xy else 0.0
+            self._settled += math.hypot(x - self._xy[-1][0], y - self._xy[-1][1]) if self._xy else 0.0
         elif len(self._xy) >= 2:  # the step before this one now has its chord over two steps
             self._settled += _advance(self._xy[-2], self._xy[-1], xy)
         self._xy.append(xy)
@@ -178,11 +181,12 @@ class ProgressedDistance:
         return self._settled + _advance(self._xy[-2], self._xy[-1], self._xy[-1], a)
 
 
-def _advance(a: np.ndarray, b: np.ndarray, lead_to: np.ndarray, lead_from: np.ndarray | None = None) -> float:
+def _advance(a: Point, b: Point, lead_to: Point, lead_from: Point | None = None) -> float:
     """The step a -> b projected on the progression chord lead_from -> lead_to
     (lead_from defaults to a); 0 for a degenerate chord."""
-    d = _unit(lead_to - (a if lead_from is None else lead_from))
-    return float((b - a) @ d) if d is not None else 0.0
+    start = a if lead_from is None else lead_from
+    d = _unit(lead_to[0] - start[0], lead_to[1] - start[1])
+    return (b[0] - a[0]) * d[0] + (b[1] - a[1]) * d[1] if d is not None else 0.0
 
 
 class WalkTally:

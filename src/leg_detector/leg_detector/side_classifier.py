@@ -343,26 +343,30 @@ class SideClassifier:
         growing by ``max_leg_speed`` per second unseen, at most a leg separation; or,
         with one track, within a leg separation of it), nearest first."""
         p = self.params
-        near = [False] * len(c)
-        score = [math.inf] * len(c)
         hypot, max_sep = math.hypot, p.max_leg_separation
         gate0, max_speed = p.gate, p.max_leg_speed
+        reaches = []
         for (tx, ty), tt, _ in alive:
             gate = gate0 + max_speed * _at_least(t - tt, 0.0)
             gate = max_sep if max_sep < gate else gate
             # d <= gate or (alone and d <= max_sep): the gate never exceeds max_sep (a NaN gate admits nothing)
-            reach = max_sep if len(alive) == 1 else gate
-            for i, x in enumerate(c):
-                d = hypot(x[0] - tx, x[1] - ty)
+            reaches.append((tx, ty, max_sep if len(alive) == 1 else gate))
+        idx, score = [], []                   # the candidates within reach, their nearest track's distance
+        for i, (x, y) in enumerate(c):
+            best, near = math.inf, False
+            for tx, ty, reach in reaches:
+                d = hypot(x - tx, y - ty)
                 if d <= reach:
-                    near[i] = True
-                if d < score[i]:
-                    score[i] = d
-        idx = [i for i in range(len(c)) if near[i]]
+                    near = True
+                if d < best:
+                    best = d
+            if near:
+                idx.append(i)
+                score.append(best)
         if len(idx) == 2:                     # the usual case: sorted() of two, stable
-            a, b = idx
-            return idx if score[a] <= score[b] else [b, a]
-        return sorted(idx, key=lambda i: score[i])[:2]
+            return idx if score[0] <= score[1] else [idx[1], idx[0]]
+        order = sorted(range(len(idx)), key=score.__getitem__)[:2]
+        return [idx[k] for k in order]
 
     def _continuity_costs(self, xs: list[Point], t: float) -> tuple[list[float], list[float]]:
         """Continuity cost of each of ``xs`` under identity A and under B (0 for a

@@ -286,8 +286,15 @@ class SideClassifier:
                 break
         if not past or not c:
             return [False] * len(c)
-        hypot = math.hypot
-        return [min([hypot(x[0] - y[0], x[1] - y[1]) for y in past]) < 0.03 for x in c]
+        hypot, out = math.hypot, []
+        for x0, x1 in c:                      # the nearest of the past candidates within 3 cm
+            nearest = None
+            for y0, y1 in past:
+                d = hypot(x0 - y0, x1 - y1)
+                if nearest is None or d < nearest:     # min(): the first unless a later one is smaller
+                    nearest = d
+            out.append(nearest < 0.03)
+        return out
 
     def _expire(self, t: float) -> None:
         p, tracks = self.params, self._tracks

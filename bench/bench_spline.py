@@ -1,6 +1,6 @@
 """Spline smoother figures: banded O(N) solve vs the dense solve of the same
 normal equations (eq. 39), for a three-LiDAR walk of 60 s (~1800 observations
-per leg at 3 x 10 Hz), knots on the 20 ms grid (default) and at the
+per leg at 3 x 10 Hz), knots on the 40 ms grid (default) and at the
 observations (the paper's).
 
 The dense solve of the full 60 s system (24 000 unknowns, 4.6 GB, ~1e13 flop)

@@ -118,14 +118,7 @@ class ScanDetections:
         out = [(o.guess, o) for o in self.backfill if o.guess in SIDES] if self.backfill else []
         if self.withheld or not self.observations:
             return out
-        left = right = None                      # ``published`` of both sides in one pass
-        for o in self.observations:
-            g = o.guess
-            if g == "left":
-                if left is None or o.side_confidence > left.side_confidence:
-                    left = o
-            elif g == "right" and (right is None or o.side_confidence > right.side_confidence):
-                right = o
+        left, right = _most_confident(self.observations, by_guess=True)   # ``published`` of both sides
         if left is not None:
             out.append(("left", left))
         if right is not None:
@@ -441,12 +434,14 @@ class LegDetector:
                 "right": stamps["right"].update(right.t if right else None, t_scan)}
 
 
-def _most_confident(obs: list[LegObservation]) -> tuple[LegObservation | None, LegObservation | None]:
-    """ScanDetections.side('left') and .side('right') at once: per side the first
-    observation of the highest confidence."""
+def _most_confident(obs: list[LegObservation], by_guess: bool = False
+                    ) -> tuple[LegObservation | None, LegObservation | None]:
+    """ScanDetections.side('left') and .side('right') at once (``by_guess``:
+    .published, by the best-guess side): per side the first observation of the
+    highest confidence."""
     left = right = None
     for o in obs:
-        side = o.side
+        side = o.guess if by_guess else o.side
         if side == "left":
             if left is None or o.side_confidence > left.side_confidence:
                 left = o

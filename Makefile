@@ -11,8 +11,10 @@ setup:
 demo: setup
 	@source tools/env.sh && python tools/demo.py
 
+# the real-time fault-injection tests (marker `alone`) run after the rest, on an otherwise idle machine
 test: setup
-	@source tools/env.sh && python -m pytest -n 2 --dist loadfile $(PYTEST_ARGS)
+	@source tools/env.sh && python -m pytest -n 2 --dist loadfile -m "not alone" $(PYTEST_ARGS) && \
+		python -m pytest -p no:xdist -m alone $(PYTEST_ARGS)
 
 bench: setup
 	@source tools/env.sh && for b in bench/*.py; do echo "== $$b"; python $$b || exit 1; done

@@ -29,6 +29,12 @@ sys.path.insert(0, str(ROOT / "tools"))
 import soak  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
 
+# Real-time emulators and replays whose timing the assertions rely on: run alone (make test
+# runs them after the parallel part).  Beside another test's graph on these 2 cores, 3 of 7
+# runs (session 4) found the contact during lidar1's stall 0.4-0.6 s late or on the wrong
+# side; alone, 7 of 7 (4 of them with a CPU burner on the other core) found all 9.
+pytestmark = pytest.mark.alone
+
 # Scene time (s; 0 = the emulators' shared epoch, set once both drivers stream): the slow walk
 # stands until 1.0 s, its contacts are at 2.95-8.46 s and the scene ends at 10.46 s.
 SCENE_LEAD = 0.5

@@ -74,13 +74,9 @@ def combine(observations: Iterable[LegObservation], poses: Mapping[str, Pose2D])
     """Transform (eq. 24, 25 corrected) and pool; raise ValueError for a sensor
     without extrinsics (nothing is transformed with a guessed pose)."""
     obs = list(observations)
-    sensors = tuple(sorted({o.sensor for o in obs}))
-    missing = [s for s in sensors if s not in poses]
-    if missing:
-        raise ValueError(f"no extrinsics for sensor(s) {missing}; known: {sorted(poses)}")
     if not obs:
         return empty(tuple(sorted(poses)))
-    index = {s: i for i, s in enumerate(sensors)}
+    sensors, index = sensor_index((o.sensor for o in obs), poses)
     sensor = np.array([index[o.sensor] for o in obs], dtype=np.int16)
     t = np.array([o.t for o in obs], dtype=np.float64)
     centre = np.array([np.asarray(o.centre, dtype=np.float64) for o in obs]).reshape(-1, 2)
@@ -89,6 +85,17 @@ def combine(observations: Iterable[LegObservation], poses: Mapping[str, Pose2D])
     guess = np.array([SIDE_CODES[o.guess or o.side] for o in obs], dtype=np.int8)
     confidence = np.array([o.side_confidence for o in obs], dtype=np.float64)
     return combine_arrays(t, centre, cov, side, sensor, sensors, poses, guess, confidence)
+
+
+def sensor_index(names: Iterable[str], poses: Mapping[str, Pose2D]) -> tuple[tuple[str, ...], dict[str, int]]:
+    """(the sensors seen, sorted; each one's index) of the observations' sensor
+    names; ValueError for a sensor without extrinsics (nothing is transformed
+    with a guessed pose)."""
+    sensors = tuple(sorted(set(names)))
+    missing = [s for s in sensors if s not in poses]
+    if missing:
+        raise ValueError(f"no extrinsics for sensor(s) {missing}; known: {sorted(poses)}")
+    return sensors, {s: i for i, s in enumerate(sensors)}
 
 
 def combine_arrays(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,

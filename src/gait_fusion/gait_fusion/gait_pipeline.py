@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gait_fusion.association import AssociationConfig, AssociationReport, associate
-from gait_fusion.combination import LEFT, RIGHT, UNKNOWN, FusedObservations, combine, combine_arrays
+from gait_fusion.combination import (LEFT, RIGHT, UNKNOWN, FusedObservations, combine, combine_arrays,
+                                     sensor_index)
 from gait_fusion.gait_parameters import StepParameters, WalkSummary, step_parameters, summarise
 from gait_fusion.published import MIN_CONFIDENCE, received, received_times
 from gait_fusion.spline_smoother import SplineSmoother, SplineTrajectory
@@ -133,11 +134,7 @@ def detect_fused(scans: Iterable[Scan], detectors: dict[str, LegDetector], poses
             for side, o in found.publications()]
     if not rows:
         return combine([], poses), counts[0], counts[1]
-    sensors = tuple(sorted({o.sensor for _, o in rows}))
-    missing = [s for s in sensors if s not in poses]
-    if missing:
-        raise ValueError(f"no extrinsics for sensor(s) {missing}; known: {sorted(poses)}")
-    index = {s: i for i, s in enumerate(sensors)}
+    sensors, index = sensor_index((o.sensor for _, o in rows), poses)
     codes = {"left": LEFT, "right": RIGHT}
     confidence = np.array([o.side_confidence for _, o in rows], dtype=np.float64)
     topic = np.array([codes[side] for side, _ in rows], dtype=np.int8)

@@ -29,14 +29,21 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from leg_detector.noise_model import NoiseModel
-from lidar_driver.sim_scene import Cylinder, Scenario, SensorSpec, preset
-from multi_calib.accuracy import geometry_errors, pose_errors
+from leg_detector.shared.noise_model import NoiseModel
+from lidar_driver.sim.scene import Cylinder, Scenario, SensorSpec, preset
 from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.joint_gls import DEFAULT_RADIUS_VAR, StackedPoints, gls_step, linearise
-from multi_calib.joint_gls_dense import dense_step
-from multi_calib.sim_capture import (HARSH_NOISE, PAPER_NOISE, SimCapture, capture_preset, capture_scenario,
-                                    exact_capture, redraw_noise)
+from multi_calib.testing.accuracy import geometry_errors, pose_errors
+from multi_calib.testing.joint_gls_dense import dense_step
+from multi_calib.testing.sim_capture import (
+    HARSH_NOISE,
+    PAPER_NOISE,
+    SimCapture,
+    capture_preset,
+    capture_scenario,
+    exact_capture,
+    redraw_noise,
+)
 
 NOISES = {"paper (0.001 d, 0.001 deg)": PAPER_NOISE, "harsh (0.002 d, 0.1 deg)": HARSH_NOISE}
 HEADER = (f"{'method':>13} | d12 mm | d13 mm | alpha deg | lidar2 x mm  y mm  yaw deg | "

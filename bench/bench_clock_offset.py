@@ -1,8 +1,8 @@
 """Clock offset between hosts, measured by injection: a constant offset added to
 every stamp of one sensor of the simulated triangle walk, through the offline
-pipeline cores (gait_fusion.gait_pipeline: detection, combination, association,
+pipeline cores (gait_fusion.offline.pipeline: detection, combination, association,
 smoothing, contacts, parameters), scored against the simulator truth
-(gait_fusion.evaluation).
+(gait_fusion.testing.evaluation).
 
     python bench/bench_clock_offset.py [--sensor lidar2] [--seeds 0 1 2] [--speed normal]
                                        [--offsets-ms 0 1 2 5 10 20 50 -10 -50]
@@ -25,11 +25,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gait_fusion.evaluation import score, sim_setup
-from gait_fusion.gait_pipeline import run
+from gait_fusion.offline.pipeline import run
+from gait_fusion.testing.evaluation import score, sim_setup
 from lidar_driver.scan import Scan
-from lidar_driver.sim_scene import preset
-from lidar_driver.simulator import simulate
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import preset
 
 TOLERANCE_M = 0.001
 """step-length RMSE growth taken as tolerable"""

@@ -7,14 +7,14 @@ core) split into its stages, and live latencies.
 * fusion: combination + association + spline smoothing of both legs;
 * steps: contacts + gait parameters;
 * reading: the shipped mcap recording through read_scans (LaserScan bytes
-  parsed in blocks by lidar_driver.scan_cdr_batch) against the generic rosbags
+  parsed in blocks by lidar_driver.recording.cdr_batch) against the generic rosbags
   deserialiser;
 * end to end: gait_pipeline.run over read_scans of the shipped recording (what
   gait_offline runs, without writing outputs) against generic reading + batch of
   one, and its split by stage.
 Live: scan -> leg observation (detector compute per scan) and contact ->
 released step (data time from the contact to the update that released it, plus
-that update's compute), through gait_fusion.sliding_window with its defaults.
+that update's compute), through gait_fusion.live.sliding_window with its defaults.
 
     python bench/bench_gait_offline.py [--accuracy]
 
@@ -31,15 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from gait_fusion.combination import combine
-from gait_fusion.evaluation import sim_setup
-from gait_fusion.gait_pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories, run
-from gait_fusion.sliding_window import LiveFusion
-from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.recording import LASER_SCAN, Recording, read_scans
+from gait_fusion.core.combination import combine
+from gait_fusion.live.sliding_window import LiveFusion
+from gait_fusion.offline.pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories, run
+from gait_fusion.testing.evaluation import sim_setup
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.recording.reader import LASER_SCAN, Recording, read_scans
 from lidar_driver.scan_msg import scan_from_msg
-from lidar_driver.sim_scene import preset
-from lidar_driver.simulator import simulate
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import preset
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -122,7 +122,7 @@ def _long_copy(bag: Path, out: Path, copies: int) -> Path:
     weigh as they do on a real session."""
     from dataclasses import replace
 
-    from lidar_driver.recording import RecordingWriter
+    from lidar_driver.recording.reader import RecordingWriter
     scans = list(read_scans(bag))
     span = max(s.stamp for _, s in scans) - min(s.stamp for _, s in scans) + scans[0][1].scan_time
     with RecordingWriter(out) as w:
@@ -185,13 +185,13 @@ def _detections(layout: str, speed: str, seed: int):
 
 
 def _observable(sc, shared, to_ref, obs, sensors) -> int:
-    from gait_fusion.evaluation import observable
+    from gait_fusion.testing.evaluation import observable
     raw = combine([o for o in obs if o.sensor in sensors], {s: shared.pose_of(s) for s in sensors})
     return sum(observable(sc.walker.contacts(), raw, sc.walker, to_ref))
 
 
 def _score(sc, shared, to_ref, obs, sensors, cfg):
-    from gait_fusion.evaluation import score
+    from gait_fusion.testing.evaluation import score
     poses = {s: shared.pose_of(s) for s in sensors}
     chosen = [o for o in obs if o.sensor in sensors]
     ref = shared.reference_sensor if shared.reference_sensor in sensors else sensors[0]
@@ -203,7 +203,7 @@ def _score(sc, shared, to_ref, obs, sensors, cfg):
 
 
 def accuracy() -> None:
-    from gait_fusion.spline_smoother import SplineSmoother
+    from gait_fusion.core.spline import SplineSmoother
     print("\naccuracy vs simulator truth, seeds 0-2 pooled (RMSE; L = step length, W = step width, dt = contact time)")
     print(f"{'layout':8s} {'speed':6s} {'lidars':6s} {'det/true':>8s} {'seen':>4s} {'false':>5s} {'L left mm':>9s} {'L right mm':>10s} "
           f"{'W mm':>6s} {'dt ms':>6s} {'dist mm':>8s} {'traj mm':>7s}")

@@ -11,11 +11,11 @@ import time
 
 import numpy as np
 
-from leg_detector.circle_fit import fit_circle_gls, initial_centre
-from leg_detector.detector import DetectorConfig, LegDetector
-from leg_detector.noise_model import NoiseModel
-from leg_detector.scan_points import scan_points
-from leg_detector.synthetic import still_legs_scan
+from leg_detector.detection.circle_fit import fit_circle_gls, initial_centre
+from leg_detector.detection.detector import DetectorConfig, LegDetector
+from leg_detector.detection.scan_points import scan_points
+from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.testing.synthetic import still_legs_scan
 
 NOISE = NoiseModel()
 
@@ -51,8 +51,8 @@ def dense_gls(xy, covs, radius, radius_var, gamma=1e-4, iters=30):
 def batched_solver(scans) -> None:
     """All clusters of many scans in one fit_circles_gls call against one call
     per cluster (the same function, batches of one): same centres to 1e-9 m."""
-    from leg_detector.circle_fit import fit_circles_gls
-    from leg_detector.clustering import segment_clusters
+    from leg_detector.detection.circle_fit import fit_circles_gls
+    from leg_detector.detection.clustering import segment_clusters
     clusters = [c for s in scans for c in segment_clusters(scan_points(s, NOISE), 0.055, scan_size=s.size)]
     xy = np.concatenate([c.xy for c in clusters])
     cv = np.concatenate([c.points.covariances for c in clusters])
@@ -138,10 +138,10 @@ def accuracy() -> None:
 
 
 def simulated() -> None:
-    from leg_detector.sim_evaluation import evaluate
-    from lidar_driver.sim_scene import preset
-    from lidar_driver.sim_truth import GroundTruth
-    from lidar_driver.simulator import simulate
+    from leg_detector.testing.sim_evaluation import evaluate
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+    from lidar_driver.sim.truth import GroundTruth
     print("\nsimulator walks (full presets, 3 sensors, seed 0), R_r = 0 (exact simulated radius)")
     print(f"{'layout':>8} {'speed':>6} {'legs':>5} {'labelled':>8} {'wrong':>5} {'bias_los mm':>11} "
           f"{'RMSE mm':>8} {'sqrt(trP+jit) mm':>16} {'clutter pub':>11}")
@@ -164,7 +164,7 @@ def simulated() -> None:
 def real() -> None:
     from pathlib import Path
 
-    from leg_detector.real_scans import count_pairs
+    from leg_detector.detection.real_scans import count_pairs
     data = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-scans" / "leg_tracker"
     print(f"\nreal scans ({data}), whole bags, leg_radius 0.06, noise 0.01/m, 0.05 deg")
     print(f"{'bag':>40} {'topic':>12} {'scans':>6} {'cands':>6} {'pair scans':>10} {'confident':>9}")
@@ -191,11 +191,11 @@ def offline_split() -> None:
     from dataclasses import replace
     from pathlib import Path
 
-    from gait_fusion.gait_pipeline import detect_all, detectors_for
-    from gait_fusion.published import received
-    from leg_detector.detector import PointBatch, detect_sensors, fitted_candidates
-    from leg_detector.shared_config import SharedConfig, load_yaml_params
-    from lidar_driver.recording import read_scans
+    from gait_fusion.live.published import received
+    from gait_fusion.offline.pipeline import detect_all, detectors_for
+    from leg_detector.detection.detector import PointBatch, detect_sensors, fitted_candidates
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    from lidar_driver.recording.reader import read_scans
     root = Path(__file__).resolve().parents[1]
     bag = root / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
     if not bag.exists():

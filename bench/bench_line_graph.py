@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT / "test"))
 from e2e_support import finite, pair_by_position, pair_steps, run_live  # noqa: E402
 from live_graph import ensure_domain, lib_exe  # noqa: E402
 
-from lidar_driver.sim_truth import GroundTruth  # noqa: E402
+from lidar_driver.sim.truth import GroundTruth  # noqa: E402
 
 CONFIG = ROOT / "config" / "line.yaml"
 MATCH_DT = 0.15

@@ -1,4 +1,4 @@
-"""Reading LaserScans from a recording (lidar_driver.recording.read_scans):
+"""Reading LaserScans from a recording (lidar_driver.recording.reader.read_scans):
 the direct mcap path against the path through rosbags (``direct=False``, the
 code before issue 6's direct reader), measured alternately in the same run,
 CPU time of this process, best of N; the scans of both compared bit for bit.
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver.recording import read_scans
+from lidar_driver.recording.reader import read_scans
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal"

@@ -17,10 +17,10 @@ from collections.abc import Callable
 import numpy as np
 import pyrplidar_protocol as pyr
 
-from lidar_driver import rplidar_encoder as enc
-from lidar_driver.rplidar_protocol import Descriptor
-from lidar_driver.rplidar_scan_assembler import AssemblerConfig, ScanAssembler
-from lidar_driver.rplidar_stream import ScanStreamParser
+from lidar_driver.rplidar.emulator import encoder as enc
+from lidar_driver.rplidar.protocol import Descriptor
+from lidar_driver.rplidar.scan_assembly import AssemblerConfig, ScanAssembler
+from lidar_driver.rplidar.stream import ScanStreamParser
 
 DEVICE_RATE = 32000.0
 FORMATS = {"0x81": (1, 5), "0x82": (32, 84), "0x84": (96, 132), "0x85": (40, 84)}

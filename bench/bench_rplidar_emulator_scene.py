@@ -11,10 +11,10 @@ from __future__ import annotations
 import sys
 import time
 
-from lidar_driver.rplidar_device import EmulatedDevice
-from lidar_driver.rplidar_emulator import make_scene
-from lidar_driver.rplidar_models import PROFILES
-from lidar_driver.sim_scene import preset, scene_ranges
+from lidar_driver.rplidar.emulator.device import EmulatedDevice
+from lidar_driver.rplidar.emulator.server import make_scene
+from lidar_driver.rplidar.models import PROFILES
+from lidar_driver.sim.scene import preset, scene_ranges
 
 
 def cpu_per_stream_second(scene: object, mode: str, seconds: float) -> float:

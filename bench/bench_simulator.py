@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver.sim_record import write_recording
-from lidar_driver.sim_scene import preset
-from lidar_driver.simulator import simulate
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.record import write_recording
+from lidar_driver.sim.scene import preset
 
 MINUTE = 60.0
 

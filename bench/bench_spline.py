@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from gait_fusion.combination import LEFT
-from gait_fusion.spline_smoother import SplineSmoother
-from gait_fusion.synthetic import AnalyticWalk, SensorModel, fused_observations, triangle_sensors
+from gait_fusion.core.combination import LEFT
+from gait_fusion.core.spline import SplineSmoother
+from gait_fusion.testing.synthetic import AnalyticWalk, SensorModel, fused_observations, triangle_sensors
 
 
 def leg_data(duration: float):

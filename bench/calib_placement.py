@@ -19,12 +19,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from leg_detector.frames import Pose2D, rotation, wrap_angle
-from leg_detector.noise_model import NoiseModel
-from lidar_driver.sim_scene import preset
-from multi_calib.accuracy import geometry_errors, relative_geometry
+from leg_detector.shared.frames import Pose2D, rotation, wrap_angle
+from leg_detector.shared.noise_model import NoiseModel
+from lidar_driver.sim.scene import preset
 from multi_calib.calibration import SolveSettings, calibrate
-from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_scenario
+from multi_calib.testing.accuracy import geometry_errors, relative_geometry
+from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_scenario
 
 Placement = tuple[tuple[float, float], ...]
 
@@ -187,8 +187,8 @@ def chained(noise: NoiseModel, seeds: int) -> None:
     """The line preset calibrated with the reference at one end (lidar2): lidar3 is reached only
     through lidar1, so per-pair errors chain.  RMS over ``seeds`` recordings of the error of
     d(lidar2, lidar3) (the chain's length) and of lidar3's pose, GLS vs conventional."""
-    from multi_calib.accuracy import pose_errors
-    from multi_calib.sim_capture import capture_preset
+    from multi_calib.testing.accuracy import pose_errors
+    from multi_calib.testing.sim_capture import capture_preset
     rows: dict[str, list] = {"GLS": [], "conventional": []}
     for seed in range(seeds):
         cap = capture_preset("line", noise, seed)

@@ -1,5 +1,5 @@
 # The paper's line layout (three RPLIDARs on one side of a 20 m walkway), matching
-# the simulator preset lidar_driver.sim_scene.preset("line", ...).
+# the simulator preset lidar_driver.sim.scene.preset("line", ...).
 # Started by: gait_graph config/line.yaml [--source sim|emulator|serial|replay:<rec>] [--calib]
 # extrinsics.<s> = [x, y, yaw] of sensor s in the reference frame (lidar1),
 # computed from the preset's sensor poses; replace them with your calibration.

@@ -1,5 +1,5 @@
 # The paper's triangle layout (three RPLIDARs around a short walkway), matching
-# the simulator preset lidar_driver.sim_scene.preset("triangle", ...).
+# the simulator preset lidar_driver.sim.scene.preset("triangle", ...).
 # Started by: gait_graph config/triangle.yaml [--source sim|emulator|serial|replay:<rec>] [--calib]
 # extrinsics.<s> = [x, y, yaw] of sensor s in the reference frame (lidar1),
 # computed from the preset's sensor poses; replace them with your calibration.

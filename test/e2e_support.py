@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 from example_subscriber import GaitListener  # noqa: E402
 from live_graph import GraphProcess  # noqa: E402

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,13 +15,12 @@ from typing import Any
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT / "test"))
 
 from e2e_support import SHIPPED, TRIANGLE  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
 from live_graph import GAIT_GRAPH  # noqa: E402
-from lidar_driver.recording import RecordingDamaged, RecordingWriter, read_scans  # noqa: E402
+
+from lidar_driver.recording.reader import RecordingDamaged, RecordingWriter, read_scans  # noqa: E402
 from lidar_driver.scan import Scan  # noqa: E402
 
 SOURCE = next(SHIPPED.glob("*.mcap"))

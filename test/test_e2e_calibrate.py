@@ -25,17 +25,15 @@ from __future__ import annotations
 import csv
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from e2e_support import SHIPPED, TRIANGLE, finite, fresh_domain, pair_steps, run_live  # noqa: E402
-from lidar_driver.sim_truth import GroundTruth, relative_pose  # noqa: E402
 from live_graph import lib_exe  # noqa: E402
+
+from lidar_driver.sim.truth import GroundTruth, relative_pose  # noqa: E402
 from multi_calib.calib_io import read_extrinsics_yaml  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import yaml
 
-from leg_detector.walkway import inside_polygon, polygon_from_flat
-from lidar_driver.sim_scene import CYLINDER_RADIUS, SPEEDS, preset
-from lidar_driver.sim_truth import GroundTruth
+from leg_detector.detection.walkway import inside_polygon, polygon_from_flat
+from lidar_driver.sim.scene import CYLINDER_RADIUS, SPEEDS, preset
+from lidar_driver.sim.truth import GroundTruth
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -19,20 +19,18 @@ from __future__ import annotations
 
 import csv
 import math
-from collections import Counter
 import re
-import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps, run_live
-from gait_fusion.gait_offline import main as gait_offline
-from lidar_driver.recording import Recording, read_scans
-from lidar_driver.sim_truth import GroundTruth
+
+from gait_fusion.offline.gait_offline import main as gait_offline
+from lidar_driver.recording.reader import Recording, read_scans
+from lidar_driver.sim.truth import GroundTruth
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -183,7 +181,7 @@ def test_sim_time_replay_at_5x_loses_nothing(fast):
     for its matches (gait_graph) and detectors that detect their backlog in
     batches.  No hop may lose anything: each detector got every recorded scan, and
     every leg a detector published reached the fusion node (used, or held off its
-    time line by gait_fusion.timeline: counted there, see the next test)."""
+    time line by gait_fusion.live.timeline: counted there, see the next test)."""
     scans = Counter(scan.frame_id for _, scan in read_scans(SHIPPED))
     counts = _detector_counts(fast.graph_log)
     assert {s: c["received"] for s, c in counts.items()} == scans, counts
@@ -194,7 +192,7 @@ def test_sim_time_replay_at_5x_loses_nothing(fast):
 
 def test_sim_time_replay_at_5x_fuses_what_1x_fuses(live, fast):
     """The fusion uses every leg at 5x, sensor by sensor what it used at 1x.  Was
-    broken by the time line (gait_fusion.timeline) holding every leg older than the
+    broken by the time line (gait_fusion.live.timeline) holding every leg older than the
     newest by more than 2.0 s of data: a backfilled leg is up to 1.5 s old when
     published, so a detector 0.5 s of data behind (0.1 s of wall time at 5x) had
     its backfill held (24-60 of lidar2's 89 legs in 4 of 7 runs at 5x-10x).  A
@@ -214,7 +212,7 @@ def test_sim_time_replay_at_5x_gives_the_same_steps(live, fast):
     scans (1.7 s of data at 5x) behind, so windows were settled without its newest
     legs (5x vs gait_offline up to 7.2 ms contact time, 1.0 mm step length at load
     18-20).  The release now waits for the slowest active sensor
-    (gait_fusion.sliding_window: watermark, bounded by sensor_wait and
+    (gait_fusion.live.sliding_window: watermark, bounded by sensor_wait and
     sensor_silence), so 5x settles on the data 1x settles on."""
     run, _ = live
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
@@ -246,9 +244,9 @@ def test_live_fusion_sees_what_gait_offline_sees():
     observations only) against gait_offline's pipeline on the same scans (was a
     KNOWN BUG, strict xfail: live missed the gait-initiation contact; passes since
     gait_fusion b2070e8, a swing cut off where a leg's data begin counts as a peak)."""
-    from gait_fusion.gait_pipeline import detect_all, detectors_for
-    from gait_fusion.sliding_window import LiveFusion
-    from leg_detector.shared_config import SharedConfig, load_yaml_params
+    from gait_fusion.live.sliding_window import LiveFusion
+    from gait_fusion.offline.pipeline import detect_all, detectors_for
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
 
     shared = SharedConfig.from_params(load_yaml_params([TRIANGLE], "gait_fusion"))
     scans = [s for _, s in read_scans(SHIPPED)]

@@ -23,16 +23,13 @@ Tolerances.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from e2e_support import TRIANGLE, fresh_domain, pair_by_position, run_live  # noqa: E402
-from lidar_driver.sim_scene import preset  # noqa: E402
-from lidar_driver.sim_truth import GroundTruth  # noqa: E402
+
+from lidar_driver.sim.scene import preset  # noqa: E402
+from lidar_driver.sim.truth import GroundTruth  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -95,7 +92,7 @@ def test_source_emulator_steps_match_truth(tmp_path):
     detectors and the fusion: the same truth check and tolerances as the sim
     source, whenever every emulator kept to its schedule (else xfail, with the
     measured lateness: a starved emulator is not the device being tested)."""
-    from lidar_driver.rplidar_emulator import read_truth_log
+    from lidar_driver.rplidar.emulator.server import read_truth_log
     run_dir = tmp_path / "run"
     # the walker leaves at the scene's end (--after-scene empty): the fusion flushes as with sim_lidar
     run = run_live(TRIANGLE, "emulator", ["--run-dir", str(run_dir), "--truth-logs"], tmp_path / "graph.log",

@@ -3,18 +3,13 @@ comes again (a fuzzer's favourite) is dropped at ``max_pending`` samples and
 counted, and the next flagged turns assemble normally."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import fuzz_targets  # noqa: E402
 import numpy as np
 
-from lidar_driver import rplidar_encoder as enc
-from lidar_driver.rplidar_protocol import Descriptor
-from lidar_driver.rplidar_scan_assembler import AssemblerConfig, ScanAssembler
-from lidar_driver.rplidar_stream import ScanStreamParser
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import fuzz_targets  # noqa: E402
+from lidar_driver.rplidar.emulator import encoder as enc
+from lidar_driver.rplidar.protocol import Descriptor
+from lidar_driver.rplidar.scan_assembly import AssemblerConfig, ScanAssembler
+from lidar_driver.rplidar.stream import ScanStreamParser
 
 PER_CHUNK = 80            # 0x81 nodes (5 bytes, one sample each) per read
 PER_TURN = 800            # samples per turn

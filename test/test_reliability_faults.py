@@ -14,8 +14,6 @@ printed (docs/reliability.md has the table).
 from __future__ import annotations
 
 import os
-import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -24,7 +22,6 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 import soak  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
@@ -98,7 +95,7 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from gait_fusion.gait_graph import EPOCH_AT_SOURCE_START, EPOCH_HOLD, plan
+    from gait_fusion.graph.cli import EPOCH_AT_SOURCE_START, EPOCH_HOLD, plan
 
     run_dir = tmp_path_factory.mktemp("faults")
     cfg = yaml.safe_load((ROOT / "config" / "triangle.yaml").read_text())
@@ -252,10 +249,9 @@ def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None
     # 7.79 s was once (a fresh clone's make test) reported as two, 0.41 s early and 0.35 s late:
     # so up to two false steps and three misses are tolerated here; the fusion continuing through
     # each fault is what this test guarantees.
-    sys.path.insert(0, str(ROOT / "test"))
     from e2e_support import pair_steps
 
-    from lidar_driver.sim_scene import preset
+    from lidar_driver.sim.scene import preset
     walker = preset("triangle", "walk", "slow", 0).walker
     truth = [{"side": c.side, "t": c.t - walker.t0} for c in walker.contacts()]
     found = [{**s, "t": float(s["t"]) - faulty_walk["scene_epoch"]} for s in w.steps]
@@ -295,11 +291,10 @@ def test_clock_jump_and_out_of_order_stamps_in_a_replay(tmp_path: Path, ros_cont
     idle_flush, so the replay's pause also looks like the end of the data) and whose
     lidar2 stamps are out of order for 0.6 s: the graph stays up, every step before
     the first fault is delivered (sim truth), nothing is retracted or duplicated."""
-    sys.path.insert(0, str(ROOT / "test"))
     from e2e_support import SHIPPED, pair_steps
     from reliability_replay import retimed, run_graph
 
-    from lidar_driver.sim_truth import GroundTruth
+    from lidar_driver.sim.truth import GroundTruth
     t0 = float(GroundTruth.load(SHIPPED).t[0])   # the walk's time 0
 
     def new_stamp(topic: str, k: int, scan: Any) -> float:
@@ -340,11 +335,10 @@ def test_clock_steps_of_the_sensors_are_named_and_the_fusion_restarts_on_the_new
     the old segment in full at each step and goes on on the new clock: every true contact
     settled before the first step is delivered, and the segment after the second step
     produces steps again (sim truth)."""
-    sys.path.insert(0, str(ROOT / "test"))
     from e2e_support import SHIPPED, pair_steps
     from reliability_replay import retimed, run_graph
 
-    from lidar_driver.sim_truth import GroundTruth
+    from lidar_driver.sim.truth import GroundTruth
     t0 = float(GroundTruth.load(SHIPPED).t[0])
 
     def shift(t: float) -> float:

@@ -5,17 +5,14 @@ exits non-zero naming the source and the damage.  Every step before the damage
 is delivered, checked against the simulator truth."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from e2e_support import SHIPPED, pair_steps  # noqa: E402
-from lidar_driver.sim_truth import GroundTruth  # noqa: E402
 from reliability_replay import corrupted, run_graph, truncated  # noqa: E402
+
+from lidar_driver.sim.truth import GroundTruth  # noqa: E402
 
 MATCH_DT = 0.15     # a quarter of a step time (0.54 s): pairs contacts unambiguously (as test_e2e_replay)
 SETTLE = 0.7        # s: a contact is a speed minimum; it is certain once the stance after it (~0.65 s

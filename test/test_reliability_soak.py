@@ -2,11 +2,9 @@
 the fusion for ~20 s (tools/soak.py runs the hour)."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 import soak  # noqa: E402
 

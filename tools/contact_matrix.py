@@ -28,12 +28,13 @@ import argparse
 
 import numpy as np
 
-from gait_fusion.combination import combine
-from gait_fusion.evaluation import match, observable, score, sim_setup
-from gait_fusion.gait_pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories
-from leg_detector.clustering import ClusteringParams
-from lidar_driver.sim_scene import preset
-from lidar_driver.simulator import ray_circle_distances, simulate, turn_start
+from gait_fusion.core.combination import combine
+from gait_fusion.offline.pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories
+from gait_fusion.testing.evaluation import match, observable, score, sim_setup
+from leg_detector.detection.clustering import ClusteringParams
+from lidar_driver.geometry import ray_circle_distances
+from lidar_driver.sim.raycast import simulate, turn_start
+from lidar_driver.sim.scene import preset
 
 THREE = ["lidar1", "lidar2", "lidar3"]
 SCENARIOS = [("triangle", sp, s) for sp in ("slow", "normal", "fast") for s in (THREE, ["lidar1"])] + \

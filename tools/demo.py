@@ -35,7 +35,7 @@ SIDES = ("left", "right")
 
 
 def steps_from_dicts(rows: Sequence[dict[str, Any]]) -> list[Any]:
-    from gait_fusion.gait_parameters import FIELDS, StepParameters
+    from gait_fusion.core.gait_parameters import FIELDS, StepParameters
     return [StepParameters(str(r["side"]), *(float(r.get(k, math.nan)) for k in FIELDS[1:])) for r in rows]
 
 
@@ -52,7 +52,7 @@ def truth_steps(truth: Any) -> list[Any]:
 
 
 def summaries(steps: Sequence[Any]) -> dict[str, Any]:
-    from gait_fusion.gait_parameters import summarise
+    from gait_fusion.core.gait_parameters import summarise
     return {"left": summarise(steps, "left"), "right": summarise(steps, "right"), "both": summarise(steps)}
 
 
@@ -149,7 +149,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from lidar_driver.sim_truth import GroundTruth
+
+    from lidar_driver.sim.truth import GroundTruth
 
     truth_dir = args.recording if args.recording.is_dir() else args.recording.parent
     truth = GroundTruth.load(truth_dir) if (truth_dir / "truth.json").exists() else None

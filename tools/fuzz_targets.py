@@ -4,13 +4,13 @@ by the CI test as a second, deterministic pass).
 
 Targets (each takes the fuzzer's bytes):
 
-* ``stream``: :class:`lidar_driver.rplidar_stream.ScanStreamParser` fed in
+* ``stream``: :class:`lidar_driver.rplidar.stream.ScanStreamParser` fed in
   chunks (the first byte picks the answer type and chunk size), its samples
-  assembled into turns by :class:`lidar_driver.rplidar_scan_assembler.ScanAssembler`.
+  assembled into turns by :class:`lidar_driver.rplidar.scan_assembly.ScanAssembler`.
   Contract: no exception at all.
 * ``mcap``, ``db3``, ``bag``: the bytes written as a ``.mcap`` / ``.db3`` /
-  ROS 1 ``.bag`` file and read with :func:`lidar_driver.recording.read_scans`.
-  Contract: only :class:`~lidar_driver.recording.RecordingError` (the
+  ROS 1 ``.bag`` file and read with :func:`lidar_driver.recording.reader.read_scans`.
+  Contract: only :class:`~lidar_driver.recording.reader.RecordingError` (the
   documented ``RecordingDamaged``, or "not a ... file") escapes, with a
   message naming the file.
 
@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver import rplidar_encoder as enc
-from lidar_driver.recording import RecordingError, RecordingWriter, read_scans
-from lidar_driver.rplidar_protocol import Descriptor
-from lidar_driver.rplidar_scan_assembler import AssemblerConfig, ScanAssembler
-from lidar_driver.rplidar_stream import ScanStreamParser
+from lidar_driver.recording.reader import RecordingError, RecordingWriter, read_scans
+from lidar_driver.rplidar.emulator import encoder as enc
+from lidar_driver.rplidar.protocol import Descriptor
+from lidar_driver.rplidar.scan_assembly import AssemblerConfig, ScanAssembler
+from lidar_driver.rplidar.stream import ScanStreamParser
 from lidar_driver.scan import Scan
 
 CORPUS = Path(__file__).resolve().parents[1] / "test" / "fuzz_corpus"

@@ -48,6 +48,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 from measure_graph import sample as proc_sample  # noqa: E402  (one /proc reader for both tools)
+
 TRIANGLE = ROOT / "config" / "triangle.yaml"
 
 
@@ -257,7 +258,7 @@ class ScanCounter:
         backlog (``backlog_dropped``), and the gaps between (``missing``) beyond those in
         the stream this tool saw (the simulator's loop skips a turn of some sensors at
         each pass boundary: no sensor lost those)."""
-        from leg_detector.scan_counts import ScanCounts
+        from leg_detector.ros.scan_counts import ScanCounts
 
         with self._lock:
             seen = sorted(self.scans[sensor])

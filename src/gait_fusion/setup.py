@@ -22,9 +22,9 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'gait_fusion_node = gait_fusion.gait_fusion_node:main',
-            'gait_offline = gait_fusion.gait_offline:main',
-            'gait_graph = gait_fusion.gait_graph:main',
+            'gait_fusion_node = gait_fusion.ros.node:main',
+            'gait_offline = gait_fusion.offline.gait_offline:main',
+            'gait_graph = gait_fusion.graph.cli:main',
         ],
     },
 )

@@ -22,7 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'leg_detector_node = leg_detector.leg_detector_node:main',
+            'leg_detector_node = leg_detector.ros.node:main',
         ],
     },
 )

@@ -22,12 +22,12 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'rplidar_node = lidar_driver.rplidar_node:main',
-            'rplidar_emulator = lidar_driver.rplidar_emulator:main',
-            'sim_lidar = lidar_driver.sim_lidar_node:main',
-            'sim_record = lidar_driver.sim_record:main',
-            'replay = lidar_driver.replay_node:main',
-            'record = lidar_driver.record_node:main',
+            'rplidar_node = lidar_driver.rplidar.node:main',
+            'rplidar_emulator = lidar_driver.rplidar.emulator.server:main',
+            'sim_lidar = lidar_driver.sim.node:main',
+            'sim_record = lidar_driver.sim.record:main',
+            'replay = lidar_driver.recording.replay_node:main',
+            'record = lidar_driver.recording.record_node:main',
         ],
     },
 )

@@ -22,7 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'calib_node = multi_calib.calib_node:main',
+            'calib_node = multi_calib.ros.node:main',
             'calibrate_bag = multi_calib.calibrate_bag:main',
         ],
     },

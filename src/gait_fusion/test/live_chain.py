@@ -17,9 +17,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from gait_fusion.gait_fusion_node import GaitFusionNode
-from leg_detector.leg_detector_node import LegDetectorNode
-from leg_detector.shared_config import SharedConfig
+from gait_fusion.ros.node import GaitFusionNode
+from leg_detector.ros.node import LegDetectorNode
+from leg_detector.shared.config import SharedConfig
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_to_msg
 

@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from gait_fusion.combination import LEFT
-from gait_fusion.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
-from leg_detector.observation import LegObservation
+from gait_fusion.core.combination import LEFT
+from gait_fusion.testing.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
+from leg_detector.shared.observation import LegObservation
 
 WALK = AnalyticWalk(duration=10.0)
 SENSORS = {n: SensorModel(m.pose, m.rate_hz, m.offset, 0.002, 0.001) for n, m in triangle_sensors().items()}

@@ -8,16 +8,16 @@ from commit 40dc5b8, the per-scan implementation before batching).
 """
 from __future__ import annotations
 
-from dataclasses import replace
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from leg_detector.detector import LegDetector, ScanDetections
-from leg_detector.real_scans import REAL_CONFIG
-from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.recording import read_scans
+from leg_detector.detection.detector import LegDetector, ScanDetections
+from leg_detector.detection.real_scans import REAL_CONFIG
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.recording.reader import read_scans
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
@@ -31,7 +31,7 @@ METHODS = ("gls", "ls", "centroid")
 
 
 def shipped_detectors(method: str) -> dict[str, LegDetector]:
-    from gait_fusion.gait_pipeline import detectors_for  # only for the shipped config's polygons
+    from gait_fusion.offline.pipeline import detectors_for  # only for the shipped config's polygons
     shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / "triangle.yaml"], "gait_fusion"))
     dets = detectors_for(shared)
     return {s: LegDetector(replace(d.config, centre_method=method)) for s, d in dets.items()}

@@ -8,7 +8,7 @@
           lidar2: [x, y, yaw]
 
 which every node (``--params-file``) and offline tool
-(``leg_detector.shared_config.load_yaml_params``) loads.  The file is written
+(``leg_detector.shared.config.load_yaml_params``) loads.  The file is written
 atomically (temporary file + rename) so a failure never leaves half a file.
 """
 from __future__ import annotations
@@ -20,8 +20,8 @@ from pathlib import Path
 
 import yaml
 
-from leg_detector.frames import Pose2D
-from leg_detector.shared_config import load_yaml_params
+from leg_detector.shared.config import load_yaml_params
+from leg_detector.shared.frames import Pose2D
 
 
 def extrinsics_params(poses: Mapping[str, Pose2D], reference: str) -> dict[str, object]:

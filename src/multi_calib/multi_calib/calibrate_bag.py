@@ -15,8 +15,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.recording.reader import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams

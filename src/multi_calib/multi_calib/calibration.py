@@ -7,8 +7,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from multi_calib.initialisation import DEFAULT_MIN_SPREAD, Initialisation, initialise
-from multi_calib.joint_gls import (DEFAULT_GAMMA, DEFAULT_MAX_ITERATIONS, DEFAULT_RADIUS_TOLERANCE,
-                                   DEFAULT_RADIUS_VAR, CalibrationResult, solve_extrinsics)
+from multi_calib.joint_gls import (
+    DEFAULT_GAMMA,
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_RADIUS_TOLERANCE,
+    DEFAULT_RADIUS_VAR,
+    CalibrationResult,
+    solve_extrinsics,
+)
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition
 

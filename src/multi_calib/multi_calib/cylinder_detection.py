@@ -1,6 +1,6 @@
 """Which cluster of one sensor's scans is the calibration cylinder.
 
-Per scan, the leg_detector clustering (``leg_detector.clustering``) keeps the
+Per scan, the leg_detector clustering (``leg_detector.detection.clustering``) keeps the
 runs of points whose chord fits one circle of the cylinder radius; their
 centres (eq. 12 known-radius fit) are linked from scan to scan into tracks.
 A track is the cylinder when, over the capture,
@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leg_detector.circle_fit import fit_circle_ls
-from leg_detector.clustering import ClusteringParams, segment_clusters
-from leg_detector.noise_model import NoiseModel
-from leg_detector.scan_points import scan_points
+from leg_detector.detection.circle_fit import fit_circle_ls
+from leg_detector.detection.clustering import ClusteringParams, segment_clusters
+from leg_detector.detection.scan_points import scan_points
+from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.scan import Scan
 
 

@@ -1,7 +1,7 @@
 """Initial calibration: the paper's conventional method (section III-C-1).
 
 * eq. 12: the cylinder centre of every (sensor, position) by the least-squares
-  known-radius fit (``leg_detector.circle_fit.fit_circle_ls``);
+  known-radius fit (``leg_detector.detection.circle_fit.fit_circle_ls``);
 * eq. 13: the closed-form 2-D rigid fit of each sensor's centres onto its
   parent's, over the positions both saw;
 * generalised to N sensors by a maximum spanning tree of the sensor graph
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leg_detector.circle_fit import fit_circle_ls
-from leg_detector.frames import Pose2D
+from leg_detector.detection.circle_fit import fit_circle_ls
+from leg_detector.shared.frames import Pose2D
 from multi_calib.observation import CalibrationError, CylinderObservation
 
 DEFAULT_MIN_SPREAD = 0.2

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from leg_detector.circle_fit import radial_variances
-from leg_detector.frames import Pose2D, wrap_angle
-from lidar_driver.simulator import ray_circle_distances
+from leg_detector.detection.circle_fit import radial_variances
+from leg_detector.shared.frames import Pose2D, wrap_angle
+from lidar_driver.geometry import ray_circle_distances
 from multi_calib.initialisation import Initialisation
 from multi_calib.observation import CalibrationError, CylinderObservation
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from leg_detector.noise_model import NoiseModel
+from leg_detector.shared.noise_model import NoiseModel
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from leg_detector.noise_model import NoiseModel
+from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.scan import Scan
-from multi_calib.cylinder_detection import (Blob, Candidate, DetectionParams, detect_in_blobs, judge_track,
-                                            link_tracks, scan_blobs)
+from multi_calib.cylinder_detection import (
+    Blob,
+    Candidate,
+    DetectionParams,
+    detect_in_blobs,
+    judge_track,
+    link_tracks,
+    scan_blobs,
+)
 from multi_calib.observation import CalibrationError, CylinderObservation
 
 

@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import yaml
 
-from leg_detector.frames import Pose2D
-from lidar_driver.recording import RecordingWriter
-from lidar_driver.sim_scene import preset
-from lidar_driver.sim_truth import GroundTruth
-from lidar_driver.simulator import simulate
+from leg_detector.shared.frames import Pose2D
+from lidar_driver.recording.reader import RecordingWriter
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import preset
+from lidar_driver.sim.truth import GroundTruth
 from multi_calib.calib_io import read_extrinsics_yaml
 from multi_calib.calibrate_bag import run
 

@@ -11,16 +11,16 @@ from collections.abc import Collection, Sequence
 import numpy as np
 import pytest
 
-from leg_detector.shared_config import SharedConfig, load_yaml_params
-from lidar_driver.sim_scene import Scenario, SensorSpec, preset
-from multi_calib.accuracy import pose_errors
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.sim.scene import Scenario, SensorSpec, preset
 from multi_calib.calib_io import read_extrinsics_yaml, write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.initialisation import initialise
 from multi_calib.joint_gls import solve_extrinsics
 from multi_calib.observation import CalibrationError, CylinderObservation
 from multi_calib.position_capture import CapturedPosition
-from multi_calib.sim_capture import PAPER_NOISE, SimCapture, capture_scenario
+from multi_calib.testing.accuracy import pose_errors
+from multi_calib.testing.sim_capture import PAPER_NOISE, SimCapture, capture_scenario
 
 NOISE = PAPER_NOISE
 

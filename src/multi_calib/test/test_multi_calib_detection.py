@@ -8,13 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from leg_detector.frames import Pose2D
-from lidar_driver.sim_scene import Cylinder, MovingCircle, Pole, Scenario, Wall, preset
-from lidar_driver.simulator import simulate
+from leg_detector.shared.frames import Pose2D
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import Cylinder, MovingCircle, Pole, Scenario, Wall, preset
 from multi_calib.cylinder_detection import Candidate, Detection, detect_cylinder
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, capture_position
-from multi_calib.sim_capture import HARSH_NOISE
+from multi_calib.testing.sim_capture import HARSH_NOISE
 
 NOISE = HARSH_NOISE
 

@@ -8,12 +8,18 @@ import math
 
 import numpy as np
 
-from lidar_driver.sim_scene import Cylinder, Pole, Scenario, SensorSpec
-from lidar_driver.simulator import simulate
-from multi_calib.cylinder_detection import (Candidate, DetectionParams, detect_cylinder, fit_circle_free,
-                                            judge_track, link_tracks)
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import Cylinder, Pole, Scenario, SensorSpec
+from multi_calib.cylinder_detection import (
+    Candidate,
+    DetectionParams,
+    detect_cylinder,
+    fit_circle_free,
+    judge_track,
+    link_tracks,
+)
 from multi_calib.position_capture import BlobTimeline
-from multi_calib.sim_capture import HARSH_NOISE
+from multi_calib.testing.sim_capture import HARSH_NOISE
 
 T0 = 1_700_000_000.0
 RADIUS = 0.10
@@ -82,7 +88,7 @@ def test_small_far_pole_not_taken_for_the_cylinder():
     gate (max_radius_tolerance) keeps it out.  Every sensor must then find exactly the
     cylinder at position 2, at its true place (within 5 cm; the cylinder and the pole are
     4.6 m apart)."""
-    from lidar_driver.sim_scene import preset
+    from lidar_driver.sim.scene import preset
     from multi_calib.position_capture import capture_position
 
     scen = preset("triangle", "calib", seed=5, range_noise_per_m=HARSH_NOISE.range_noise_per_m,

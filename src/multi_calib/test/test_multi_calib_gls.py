@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from leg_detector.frames import Pose2D
-from leg_detector.noise_model import NoiseModel
-from lidar_driver.simulator import ray_circle_distances
-from multi_calib.accuracy import geometry_errors, pose_errors
+from leg_detector.shared.frames import Pose2D
+from leg_detector.shared.noise_model import NoiseModel
+from lidar_driver.geometry import ray_circle_distances
 from multi_calib.calibration import calibrate
 from multi_calib.initialisation import fit_rigid_2d
 from multi_calib.joint_gls import StackedPoints, gls_step, linearise, ray_mean_offsets, ray_normals
-from multi_calib.joint_gls_dense import dense_step
-from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
+from multi_calib.testing.accuracy import geometry_errors, pose_errors
+from multi_calib.testing.joint_gls_dense import dense_step
+from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
 
 TAPE_ERROR = 0.001               # true radius - given radius: the paper's r_e (eq. 17)
 

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from multi_calib.accuracy import pose_errors
 from multi_calib.calibration import SolveSettings, calibrate
-from multi_calib.sim_capture import PAPER_NOISE, capture_preset, exact_capture, redraw_noise
+from multi_calib.testing.accuracy import pose_errors
+from multi_calib.testing.sim_capture import PAPER_NOISE, capture_preset, exact_capture, redraw_noise
 
 DOF = 6
 """(theta, Tx, Ty) of the two solved sensors."""

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from leg_detector.noise_model import NoiseModel
-from multi_calib.accuracy import geometry_errors
+from leg_detector.shared.noise_model import NoiseModel
 from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.observation import CalibrationError
-from multi_calib.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
+from multi_calib.testing.accuracy import geometry_errors
+from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
 
 KNOWN_RADIUS = SolveSettings(radius_var=1e-10)
 T_MAX = 4.0

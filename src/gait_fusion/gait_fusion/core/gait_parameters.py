@@ -1,0 +1,267 @@
+"""Spatio-temporal gait parameters from foot contacts, with GAITRite's
+definitions (../shared/reference/gait-background.md section 1.2), the contact
+point (shin centre at the speed minimum) standing in for the heel centre.
+
+Per contact i of one foot, with j the previous contact of the opposite foot
+and p the previous contact of the same foot:
+
+* line of progression (LoP) of the step: the line through the opposite foot's
+  contacts around i (j and the next opposite contact; j's predecessor and j at
+  the end of a walk; the own stride p -> i when the opposite foot has one contact);
+* step length: (c_i - c_j) projected on the LoP (negative if behind);
+* stride length: |c_i - c_p| (along its own LoP);
+* step time t_i - t_j, stride time t_i - t_p;
+* step width: perpendicular distance of c_i from the LoP through the opposite contacts.
+
+Undefined values are NaN; a length involving an interpolated contact (its
+stance unseen, steps.Contact.interpolated) is NaN, its times are kept; in particular when the opposite foot has no contact
+between p and i (a missed contact), the step is undefined rather than two steps long.
+A pause of more than ``WALK_PAUSE`` between two contacts (of either foot) ends a
+walk: nothing is measured across it (the first contacts after it have no step
+or stride).  Over the walks: ambulation time (first to last contact of each
+walk, summed), cadence (steps/min of walking), walking distance (first to last
+contact of each walk, along the progression of each step), speed = distance /
+ambulation time.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gait_fusion.core.steps import Contact
+
+NAN = float("nan")
+WALK_PAUSE = 2.0
+"""s between two contacts of either foot that end a walk: a step takes 0.4-1.0 s
+at 0.4-1.6 m/s, and a missed contact makes at most a stride (~2 s at the slowest)"""
+
+
+@dataclass(frozen=True)
+class StepParameters:
+    side: str
+    t: float
+    x: float
+    y: float
+    step_length: float
+    stride_length: float
+    step_time: float
+    stride_time: float
+    step_width: float
+
+    def as_dict(self) -> dict[str, float | str]:
+        return asdict(self)
+
+
+FIELDS = tuple(StepParameters.__dataclass_fields__)
+
+
+Point = tuple[float, float]
+
+
+def _unit(vx: float, vy: float) -> Point | None:
+    n = math.hypot(vx, vy)
+    return (vx / n, vy / n) if n > 1e-9 else None
+
+
+def _progression(c: Point, contra: list[Point], own_prev: Point | None,
+                 j: int, lo: int = 0, hi: int | None = None) -> tuple[Point | None, Point | None]:
+    """(direction, a point on the line) of the LoP of the opposite foot around index
+    j, from its contacts lo..hi-1 (those of j's walk)."""
+    hi = len(contra) if hi is None else hi
+    if j + 1 < hi:
+        a, b = contra[j], contra[j + 1]
+    elif j - 1 >= lo:
+        a, b = contra[j - 1], contra[j]
+    else:
+        a, b = None, None
+    d = _unit(b[0] - a[0], b[1] - a[1]) if a is not None else None
+    if d is not None:
+        return d, a
+    if own_prev is not None:
+        return _unit(c[0] - own_prev[0], c[1] - own_prev[1]), None
+    return None, None
+
+
+def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
+    """Parameters of every contact (both feet), in time order; O(n log n)."""
+    ordered = sorted(contacts, key=lambda k: k.t)
+    walk_of = dict(zip(map(id, ordered), np.cumsum([0] + [b.t - a.t > WALK_PAUSE
+                                                          for a, b in zip(ordered, ordered[1:])]).tolist()))
+    by_side: dict[str, list[Contact]] = {}
+    for k in ordered:
+        by_side.setdefault(k.side, []).append(k)
+    walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
+    xy = {side: [(m.x, m.y) for m in cs] for side, cs in by_side.items()}
+    times = {side: [m.t for m in cs] for side, cs in by_side.items()}
+    seen = dict.fromkeys(by_side, 0)
+    out = []
+    for k in ordered:
+        i_own = seen[k.side]
+        seen[k.side] += 1
+        own = by_side[k.side]
+        other = next((s for s in by_side if s != k.side), None)
+        contra = by_side[other] if other else []
+        walk = walk_of[id(k)]
+        c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 and walks[k.side][i_own - 1] == walk else None
+        prev_xy = xy[k.side][i_own - 1] if prev is not None else None
+        stride_length = math.hypot(c[0] - prev_xy[0], c[1] - prev_xy[1]) if prev is not None and not (
+            k.interpolated or prev.interpolated) else NAN
+        stride_time = k.t - prev.t if prev is not None else NAN
+        step_length = step_time = step_width = NAN
+        j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
+        if j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
+            lo, hi = bisect.bisect_left(walks[other], walk), bisect.bisect_right(walks[other], walk)
+            d, a = _progression(c, xy[other], prev_xy, j, lo, hi)
+            if d is not None and not (k.interpolated or contra[j].interpolated):
+                cj = xy[other][j]
+                step_length = (c[0] - cj[0]) * d[0] + (c[1] - cj[1]) * d[1]
+                if a is not None:
+                    step_width = abs((c[0] - a[0]) * d[1] - (c[1] - a[1]) * d[0])
+            step_time = k.t - contra[j].t
+        out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
+                                  step_time, stride_time, step_width))
+    return out
+
+
+@dataclass(frozen=True)
+class WalkSummary:
+    steps: int
+    ambulation_time: float
+    cadence: float
+    """steps per minute"""
+    walking_distance: float
+    speed: float
+    mean_step_length: float
+    mean_stride_length: float
+    mean_step_time: float
+    mean_step_width: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+MEANS = ("step_length", "stride_length", "step_time", "step_width")
+
+
+class ProgressedDistance:
+    """First to last contact, contacts added in time order: the sum of each
+    step's advance along the local progression, the chord over two steps (one
+    stride) around it (equals the straight first-to-last distance along a
+    straight walk, and does not need the feet to alternate); ``along_path``:
+    the polyline through the contacts instead (one foot's strides)."""
+
+    def __init__(self, along_path: bool = False) -> None:
+        self.along_path = along_path
+        self.n = 0
+        self._xy: deque[Point] = deque(maxlen=3)
+        self._settled = 0.0
+        """distance of the steps whose progression chord is final"""
+
+    def add(self, x: float, y: float) -> None:
+        xy = (x, y)
+        if self.along_path:
+            self._settled += math.hypot(x - self._xy[-1][0], y - self._xy[-1][1]) if self._xy else 0.0
+        elif len(self._xy) >= 2:  # the step before this one now has its chord over two steps
+            self._settled += _advance(self._xy[-2], self._xy[-1], xy)
+        self._xy.append(xy)
+        self.n += 1
+
+    @property
+    def value(self) -> float:
+        if self.n < 2:
+            return NAN
+        if self.along_path:
+            return self._settled
+        a = self._xy[0] if len(self._xy) == 3 else self._xy[-2]
+        return self._settled + _advance(self._xy[-2], self._xy[-1], self._xy[-1], a)
+
+
+def _advance(a: Point, b: Point, lead_to: Point, lead_from: Point | None = None) -> float:
+    """The step a -> b projected on the progression chord lead_from -> lead_to
+    (lead_from defaults to a); 0 for a degenerate chord."""
+    start = a if lead_from is None else lead_from
+    d = _unit(lead_to[0] - start[0], lead_to[1] - start[1])
+    return (b[0] - a[0]) * d[0] + (b[1] - a[1]) * d[1] if d is not None else 0.0
+
+
+class WalkTally:
+    """The walk summary (``summarise``) of steps added in time order, in constant
+    memory and time per step: a live session's "so far" summary does not grow
+    with its length.  A pause of more than ``WALK_PAUSE`` (a stride for one
+    side) ends a walk: time and distance are summed over the walks, the pauses
+    left out.  One side (``side``): cadence = 2 x that side's strides/min,
+    distance along its own contacts; both feet: ``ProgressedDistance``."""
+
+    def __init__(self, side: str | None = None) -> None:
+        self.side = side
+        self.n = 0
+        self.first_t = self.last_t = NAN
+        self._sum = dict.fromkeys(MEANS, 0.0)
+        self._count = dict.fromkeys(MEANS, 0)
+        self._pause = WALK_PAUSE * (1 if side is None else 2)
+        self._done = (0.0, 0, 0.0)
+        """ambulation time, step intervals and distance of the walks before the current one"""
+        self._walk_first, self._walk_n = NAN, 0
+        self._distance = ProgressedDistance(along_path=side is not None)
+
+    def add(self, step: StepParameters) -> None:
+        if self.side is not None and step.side != self.side:
+            return
+        if self.n and step.t < self.last_t:
+            raise ValueError(f"steps must come in time order: {step.t} after {self.last_t}")
+        if self.n and step.t - self.last_t > self._pause:
+            self._done = self._totals()
+            self._walk_n, self._distance = 0, ProgressedDistance(along_path=self.side is not None)
+        self.n += 1
+        self._walk_n += 1
+        self.first_t = step.t if self.n == 1 else self.first_t
+        self._walk_first = step.t if self._walk_n == 1 else self._walk_first
+        self.last_t = step.t
+        for k in MEANS:
+            v = getattr(step, k)
+            if math.isfinite(v):
+                self._sum[k] += v
+                self._count[k] += 1
+        self._distance.add(step.x, step.y)
+
+    def _totals(self) -> tuple[float, int, float]:
+        """(ambulation time, step intervals, distance) over every walk so far."""
+        span, intervals, dist = self._done
+        if self._walk_n >= 2:
+            span, intervals = span + self.last_t - self._walk_first, intervals + self._walk_n - 1
+            dist += self._distance.value
+        return span, intervals, dist
+
+    def summary(self) -> WalkSummary:
+        if self.n == 0:
+            return WalkSummary(0, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
+        span, intervals, dist = self._totals()
+        per_step = 1 if self.side is None else 2
+        walking = intervals > 0 and span > 0
+        cadence = 60.0 * per_step * intervals / span if walking else NAN
+        mean = {k: self._sum[k] / self._count[k] if self._count[k] else NAN for k in MEANS}
+        return WalkSummary(self.n, span if intervals else NAN, cadence, dist if intervals else NAN,
+                           dist / span if walking else NAN, mean["step_length"], mean["stride_length"],
+                           mean["step_time"], mean["step_width"])
+
+
+def walking_distance(contacts: Sequence) -> float:
+    """``ProgressedDistance`` over contacts or steps (anything with t, x, y)."""
+    d = ProgressedDistance()
+    for c in sorted(contacts, key=lambda c: c.t):
+        d.add(c.x, c.y)
+    return d.value
+
+
+def summarise(steps: Sequence[StepParameters], side: str | None = None) -> WalkSummary:
+    """Summary over both feet, or over one side (``side``; cadence counted as
+    steps/min of both feet = 2 x that side's strides/min)."""
+    tally = WalkTally(side)
+    for s in sorted(steps, key=lambda s: s.t):
+        tally.add(s)
+    return tally.summary()

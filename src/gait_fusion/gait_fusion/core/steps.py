@@ -1,0 +1,353 @@
+"""Foot contacts from a smoothed leg trajectory.
+
+The shin at scan height never stops during stance (it rotates over the foot),
+so a zero-velocity threshold is wrong.  A foot contact is the minimum of the
+leg's speed between two consecutive swing peaks (the paper's assumption, section
+IV-B: "the leg velocity is minimised when the foot is totally on the ground");
+its time and the spline position at that time are the contact.
+
+Swing peaks are local maxima of the speed above ``min_swing_speed`` with a
+prominence of at least ``min_prominence`` and at least ``min_stride_time``
+apart (one swing per stride of that leg).  The minimum is refined between grid
+samples by a parabola through the three samples around it.
+
+The last stance of a walk has no swing after it: the leg comes to rest.  That
+closing contact is where the leg rests (from the first instant after the last
+swing peak with speed below ``rest_speed``, and below ``min_swing_speed`` from
+then on, after which it moves less than ``rest_motion`` over ``rest_time``) at
+the first instant it is within ``settle_distance`` of its position ``rest_time``
+later, plus ``settle_delay``; its position is the mean rest position over
+``REST_AVERAGE`` after it.
+
+Hidden landing.  Where the leg's slowing down falls in a gap of its
+observations longer than MAX_STANCE_GAP (the far leg of the line layout behind
+the near one), or the spline does not rest at its first slowdown (after
+overshooting a hidden stop by up to ~25 cm it turns, swings back and rests
+later; or it follows an outlier of the standing leg), the spline's stop is not
+the leg's.  The contact is then the last swing mirrored about its peak: the
+previous contact (``valley_before``) to the peak and the peak to the stop are
+the two halves of that swing's stride (on the 96 closing contacts of the
+scenario matrix, seeds 0-5, that the rule above finds within 0.15 s: 32 ms
+RMSE, max 145 ms, vs 40 ms for the rule; it doubles the error of a swing peak
+at a gap's edge, so it stands in only where the rule cannot see the stop),
+bounded by the last observation before the gap (or the first slowdown) and by
+the rule above evaluated from the first observation after the gap.  A swing
+peak inside such a gap whose velocity points against the previous swing's is
+the spline ringing back, not a swing (``forward_swings``).
+
+Open ends.  A leg's data may begin or end in the middle of a swing: the far
+leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
+the near leg's shadow, or disappears into it, while it swings.  The stance
+between that cut-off swing and the next (previous) complete swing is fully
+observed, so its contact is found all the same: where the data's first (last)
+speed is at least ``min_swing_speed`` and falls (rises) by ``min_prominence``
+to the valley, that end counts as a swing peak (``open_start``, ``open_end``;
+the batch default, since the trajectory's ends are the data's ends; the
+sliding window sets them only where a leg's data really starts or ends, not at
+a window's cut).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.signal import find_peaks
+
+from gait_fusion.core.spline import SplineTrajectory
+
+MAX_STANCE_GAP = 0.35
+"""s: a contact inside a longer gap of observations is interpolated.  A stance
+lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed
+scan or two 0.2-0.3 s; across 0.6 s of hidden stance the spline's position is
+off by ~4 cm (line layout, far leg), far above the ~3 mm of an observed one."""
+
+
+REST_AVERAGE = (0.1, 0.5)
+"""s after the closing contact (after a hidden landing: after the first
+observation of the rest, if later): its position is the mean of the smoothed
+trajectory over this interval.  The spline of a sparsely seen leg rings after the
+sudden stop; its position at one instant put closing contacts up to 15 mm off
+(RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
+
+
+REST_CHUNK = 16
+"""Rest candidates tested per vectorised batch in rest_index."""
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    rate_hz: float = 200.0
+    min_swing_speed: float = 0.6
+    min_prominence: float = 0.3
+    min_stride_time: float = 0.6
+    rest_speed: float = 0.2
+    rest_time: float = 0.3
+    rest_motion: float = 0.03
+    settle_distance: float = 0.01
+    settle_delay: float = 0.05
+    """Closing contact = first instant within settle_distance of the rest position
+    + settle_delay (the shin's last centimetre as it decelerates to rest).  The
+    former 3 mm threshold alone: closing-contact time RMSE 77 / 87 ms, 3 / 6 of 50
+    beyond the 0.15 s match (seeds 0-2 / 3-5, the sparse end of a one-LiDAR or a
+    line walk where the spline overshoots the stop and swings back); 1 cm + 50 ms:
+    47 / 51 ms, 1 / 1 beyond."""
+    valley_level: float = 0.2
+    """> 0: contact time = midpoint of the valley at this fraction of the way
+    from the minimum up to the lower neighbouring peak (robust for the flat
+    stance minimum); 0: the refined argmin itself."""
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
+                     "rest_time", "rest_motion", "settle_distance"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"step detection {name} must be > 0, got {v}")
+        if not (np.isfinite(self.settle_delay) and 0 <= self.settle_delay <= self.rest_time):
+            raise ValueError(f"step detection settle_delay must be in [0, rest_time], got {self.settle_delay}")
+        if not 0.0 <= self.valley_level < 1.0:
+            raise ValueError(f"step detection valley_level must be in [0, 1), got {self.valley_level}")
+
+
+@dataclass(frozen=True)
+class Contact:
+    side: str
+    t: float
+    x: float
+    y: float
+    speed: float
+    """Leg speed at the contact (m/s), the minimum between the swing peaks."""
+    gap: float = 0.0
+    """Length of the gap in the leg's observations that holds the contact (s):
+    above StepConfig.max_stance_gap the stance was not seen and the position is
+    the spline's interpolation (time kept, lengths undefined, gait_parameters)."""
+
+    @property
+    def interpolated(self) -> bool:
+        return self.gap > MAX_STANCE_GAP
+
+
+def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray:
+    """Indices of swing-speed peaks on a regular grid."""
+    if len(t) < 3:
+        return np.zeros(0, dtype=int)
+    distance = max(1, int(round(cfg.min_stride_time / (t[1] - t[0]))))
+    peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence, distance=distance)
+    return peaks
+
+
+def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """``peaks`` without those of the spline ringing back after overshooting a
+    hidden stop: a peak inside a gap of the leg's observations (> MAX_STANCE_GAP)
+    whose velocity points against the previous swing's (a shin swings forward;
+    a turn, seen, changes the direction by less than a right angle per step)."""
+    if len(peaks) < 2:
+        return peaks
+    v = traj.velocity(t[peaks])
+    hidden = traj.data_gap(t[peaks]) > MAX_STANCE_GAP
+    keep = [0]
+    for k in range(1, len(peaks)):
+        if not (hidden[k] and v[k] @ v[keep[-1]] < 0):
+            keep.append(k)
+    return peaks[keep]
+
+
+def open_end_peaks(speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig, open_start: bool,
+                   open_end: bool) -> np.ndarray:
+    """``peaks`` plus the first / last sample where the data start / end in a swing:
+    speed there >= min_swing_speed, and a valley at least min_prominence deeper
+    between it and the neighbouring peak (or the other end)."""
+    n = len(speed)
+    out = peaks
+    if open_start and n >= 3 and speed[0] >= cfg.min_swing_speed:
+        stop = int(peaks[0]) if len(peaks) else n - 1
+        valley = speed[:stop + 1]
+        if int(np.argmin(valley)) > 0 and speed[0] - valley.min() >= cfg.min_prominence:
+            out = np.concatenate([[0], out])
+    if open_end and n >= 3 and speed[-1] >= cfg.min_swing_speed:
+        begin = int(peaks[-1]) if len(peaks) else 0
+        valley = speed[begin:]
+        if int(np.argmin(valley)) < len(valley) - 1 and speed[-1] - valley.min() >= cfg.min_prominence:
+            out = np.concatenate([out, [n - 1]])
+    return out.astype(int)
+
+
+def contact_indices(speed: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """Index of the speed minimum between every two consecutive peaks (vectorised
+    with a masked argmin over the padded intervals)."""
+    if len(peaks) < 2:
+        return np.zeros(0, dtype=int)
+    starts, ends = peaks[:-1], peaks[1:]
+    width = int(np.max(ends - starts)) + 1
+    idx = starts[:, None] + np.arange(width)[None, :]
+    valid = idx <= ends[:, None]
+    vals = np.where(valid, speed[np.minimum(idx, len(speed) - 1)], np.inf)
+    return starts + np.argmin(vals, axis=1)
+
+
+def refine_minimum(t: np.ndarray, speed: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Vertex of the parabola through samples i-1, i, i+1 (grid spacing dt)."""
+    i = np.clip(i, 1, len(t) - 2)
+    y0, y1, y2 = speed[i - 1], speed[i], speed[i + 1]
+    denom = y0 - 2 * y1 + y2
+    shift = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1.0), 0.0)
+    return t[i] + np.clip(shift, -1.0, 1.0) * (t[1] - t[0])
+
+
+def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.ndarray,
+                  level: float) -> np.ndarray:
+    """Midpoint of the two crossings of ``v_min + level (v_peak - v_min)`` around
+    each minimum (crossings linearly interpolated between samples)."""
+    out = np.empty(len(idx))
+    for k, (i, a, b) in enumerate(zip(idx, peaks[:-1], peaks[1:])):
+        v_min = speed[i]
+        thr = v_min + level * (min(speed[a], speed[b]) - v_min)
+        left = i - np.flatnonzero(speed[a:i + 1][::-1] > thr)[0]  # first sample above thr going back
+        right = i + np.flatnonzero(speed[i:b + 1] > thr)[0]
+        tl = t[left] + (thr - speed[left]) / (speed[left + 1] - speed[left]) * (t[left + 1] - t[left])
+        tr = t[right - 1] + (thr - speed[right - 1]) / (speed[right] - speed[right - 1]) * (t[right] - t[right - 1])
+        out[k] = 0.5 * (tl + tr)
+    return out
+
+
+def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
+    """The instants k / rate_hz in [lo, hi]: one global grid, so a sliding
+    window samples the speed where the batch does and takes the same
+    borderline decisions (a peak's height at the data's end, a valley's level)."""
+    return np.arange(np.ceil(lo * rate_hz), np.floor(hi * rate_hz) + 1) / rate_hz
+
+
+def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
+                    t_from: float | None = None, t_to: float | None = None,
+                    open_start: bool = True, open_end: bool = True) -> list[Contact]:
+    """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline).
+
+    ``open_start`` / ``open_end``: the spline's first / last instant is where
+    the leg's data really begin / end, so a swing cut off there counts as a
+    peak (module docstring); they apply only where [t_from, t_to] reaches that end."""
+    lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
+    hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
+    t = speed_grid(lo, hi, cfg.rate_hz)
+    if len(t) < 3:
+        return []
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
+    peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
+                           open_end and hi >= traj.t_end)
+    idx = contact_indices(speed, peaks)
+    tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
+    pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
+    sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
+    gap = traj.data_gap(tc)
+    out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s), float(g))
+           for a, p, s, g in zip(tc, pos, sp, gap)]
+    if len(interior) and peaks[-1] == interior[-1]:
+        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg))
+        if closing is not None:
+            out.append(closing)
+    return out
+
+
+def rest_index(p: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> int | None:
+    """First index from which the leg rests, on samples from the last swing peak
+    on (positions ``p``, ``speed``): speed below ``rest_speed`` there and below
+    ``min_swing_speed`` from there on (a leg that swings again did not stop: a
+    creeping stance of a sparsely seen leg, in a live window that ends in its
+    next swing), and within ``rest_motion`` of its position ``rest_time`` later.
+    Not only the first slowdown: a spline that overshoots a hidden stop slows at
+    the turn of its overshoot, swings back and rests later."""
+    n_rest = int(round(cfg.rest_time * cfg.rate_hz))
+    calm = np.maximum.accumulate(speed[::-1])[::-1] < cfg.min_swing_speed
+    cand = np.flatnonzero((speed < cfg.rest_speed) & calm)
+    cand = cand[cand + n_rest < len(speed)]
+    if len(cand) == 0:
+        return None  # not settled yet (live), the data end too early, or it kept walking
+    windows = sliding_window_view(p, n_rest + 1, axis=0)
+    for chunk in np.array_split(cand, -(-len(cand) // REST_CHUNK)):  # the first rest is usually the first candidate
+        w = windows[chunk]
+        ok = np.flatnonzero(np.max(np.linalg.norm(w - w[:, :, -1:], axis=1), axis=1) <= cfg.rest_motion)
+        if len(ok):
+            return int(chunk[ok[0]])
+    return None  # slowed down but kept walking
+
+
+def valley_before(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig) -> float | None:
+    """Time of the speed valley before the last swing peak (the contact before
+    the closing swing), from that peak alone: the midpoint of the valley at
+    ``valley_level`` of the way from its minimum up to the peak (so a window cut
+    before the previous peak gives the same time); None where the data begin
+    inside the valley."""
+    lo, hi = (int(peaks[-2]) if len(peaks) > 1 else 0), int(peaks[-1])
+    i = lo + int(np.argmin(speed[lo:hi + 1]))
+    if cfg.valley_level <= 0:
+        return float(refine_minimum(t, speed, np.array([i]))[0]) if lo < i < hi else None
+    thr = speed[i] + cfg.valley_level * (speed[hi] - speed[i])
+    above = np.flatnonzero(speed[lo:i] > thr)
+    if len(above) == 0:
+        return None
+    left = lo + int(above[-1])
+    right = i + int(np.flatnonzero(speed[i:hi + 1] > thr)[0])
+    tl = np.interp(thr, speed[left:left + 2][::-1], t[left:left + 2][::-1])
+    tr = np.interp(thr, speed[right - 1:right + 1], t[right - 1:right + 1])
+    return float(0.5 * (tl + tr))
+
+
+def settle_index(p: np.ndarray, i_rest: int, i_from: int, cfg: StepConfig) -> int:
+    """First index >= ``i_from`` within ``settle_distance`` of the rest position
+    (``p`` ``rest_time`` after ``i_rest``), plus ``settle_delay``."""
+    end = i_rest + int(round(cfg.rest_time * cfg.rate_hz))
+    i_from = min(i_from, end)
+    near = np.flatnonzero(np.linalg.norm(p[i_from:end + 1] - p[end], axis=1) < cfg.settle_distance)
+    return min(i_from + int(near[0]) + int(round(cfg.settle_delay * cfg.rate_hz)), end)
+
+
+def hidden_gap(traj: SplineTrajectory, t0: float, t1: float) -> tuple[float, float] | None:
+    """The longest gap of the leg's observations, if longer than MAX_STANCE_GAP,
+    that overlaps [t0, t1]: the observations either side of it."""
+    d = traj.data_t
+    if d is None or len(d) < 2:
+        return None
+    seg = d[max(int(np.searchsorted(d, t0, side="right")) - 1, 0):int(np.searchsorted(d, t1)) + 1]
+    if len(seg) < 2:
+        return None
+    k = int(np.argmax(np.diff(seg)))
+    return (float(seg[k]), float(seg[k + 1])) if seg[k + 1] - seg[k] > MAX_STANCE_GAP else None
+
+
+def mirrored_swing(t: np.ndarray, p: np.ndarray, i_rest: int, first_slow: int,
+                   gap: tuple[float, float] | None, previous: float | None, cfg: StepConfig) -> float:
+    """Closing contact time where the spline's stop is not the leg's (samples
+    from the last swing peak on): the peak mirrored about the contact before it
+    (``previous``), no earlier than the gap's start (or the first slowdown) and
+    no later than the settle rule from the first observation after the gap."""
+    lower = gap[0] if gap is not None else float(t[first_slow])
+    seen = max(i_rest, int(np.searchsorted(t, gap[1]))) if gap is not None else i_rest
+    latest = float(t[settle_index(p, i_rest, seen, cfg)])
+    peak = float(t[0])
+    return float(np.clip(2.0 * peak - previous, lower, latest)) if previous is not None else latest
+
+
+def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
+                    last_peak: int, cfg: StepConfig, previous: float | None = None) -> Contact | None:
+    """The contact after the last swing peak when the leg then comes to rest.
+
+    Where the spline's stop is not the leg's (its first slowdown falls in a
+    gap of the leg's observations, a hidden landing, or the spline does not
+    rest there: it rings after overshooting a hidden stop, or follows an outlier
+    of the standing leg), the contact is the mirrored swing (``previous`` = the
+    contact before the peak; module docstring)."""
+    t, speed = t[last_peak:], speed[last_peak:]
+    p = traj.position(t)
+    i = rest_index(p, speed, cfg)
+    if i is None:
+        return None
+    j = settle_index(p, i, i, cfg)
+    first_slow = int(np.flatnonzero(speed < cfg.rest_speed)[0])
+    gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
+    hidden = gap is not None or i > first_slow
+    tc = mirrored_swing(t, p, i, first_slow, gap, previous, cfg) if hidden else float(t[j])
+    anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
+    if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
+        return None  # the rest not yet seen long enough (live) or the data end too early
+    rest = p[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])].mean(axis=0)
+    return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)))

@@ -1,0 +1,1 @@
+"""gait_graph: starts and supervises the node graph for a configuration."""

@@ -1,0 +1,434 @@
+"""Live fusion: smooth the last ``window`` seconds every ``hop`` seconds and
+release only what has settled.
+
+The windows end on the global grid T_k = k * hop; window k smooths the
+observations in [T_k - window, T_k] with knots on the global grid
+``k * knot_spacing``, so consecutive windows share their pieces.  The spline
+near a window's ends is pulled by the missing data beyond them; everything
+older than ``T_k - lag`` has settled: more data no longer moves it by more than
+the stated tolerance (docs/gait_fusion.md; test_gait_fusion_live.py measures
+live against batch), provided every sensor's data up to T_k have arrived.  They
+need not have: a detector working off a backlog delivers its legs in batches,
+up to 1.7 s of data behind the others in a 5x replay.  So window k is smoothed
+only once T_k <= n_slow, the newest stamp of the slowest *active* sensor (the
+per-sensor watermark), and from the observations up to T_k only: what a window
+releases depends on the data, not on when they arrived (a replay at 5x
+releases what 1x releases).  With T the newest observation, a sensor s is
+active while T - n_s <= min(sensor_wait, late_s + hop), late_s being how far
+behind T its newest observations arrived over the last ``window`` s of data (a
+detector's batch lag, learnt from the stream; a sensor on time that stops
+seeing the legs is waited for one hop only), and (when the caller gives
+receive times) it delivered something within the last ``sensor_silence`` s of
+the receive clock.  A sensor expected but not heard from yet counts as seen at
+the first observation, ``sensor_wait`` late.  A dead, unplugged or occluded
+sensor therefore holds the release at most min(sensor_wait, rate x
+sensor_silence) s of data.  Bound on the release horizon H = T_k - lag:
+H >= T - lag - sensor_wait - hop.
+Each window releases the samples in (previous horizon, H], so windows
+stitch edge to edge, each piece taken from the window in which it lies deepest
+inside, ``window - hop - lag`` seconds from the window's start.
+
+Contacts are released when settled too: a contact between two swing peaks once
+the second peak is older than T_k - lag, a closing contact ``rest_time`` after
+the leg stops.  A swing cut off where a leg's data really begin or end counts
+as a peak (steps.py, open ends): at the start when the leg was unseen for half
+a stride before its first observation in the window, at the end when the leg
+has been unseen for ``lag``.  A step's gait parameters are released when the next contact of
+the opposite foot is known (its line of progression needs it), or with
+``flush()`` at the end of a walk.
+
+Latency from an observation to its settled value is at most lag + hop plus the
+compute time, plus the slowest active sensor's lag (<= sensor_wait); from a
+contact to its step, the time to the next swing peak plus lag + hop.  Both are
+reported per update.  The cost of an update does not grow with the length of
+the session: observations older than the window and contacts older than the
+released steps' context are forgotten.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_fusion.core.association import AssociationConfig, associate
+from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
+from gait_fusion.core.gait_parameters import StepParameters, step_parameters
+from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
+from gait_fusion.core.steps import Contact, StepConfig, detect_contacts
+from leg_detector.shared.frames import Pose2D
+from leg_detector.shared.observation import LegObservation
+
+SIDE_OF = {LEFT: "left", RIGHT: "right"}
+STEP_CONTEXT = 6
+"""released contacts kept before the first unreleased one: a step's parameters
+need its own foot's previous contact and the opposite foot's two before it
+(gait_parameters), which alternating feet put within the last three"""
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    window: float = 3.0
+    hop: float = 0.25
+    lag: float = 0.6
+    path_rate_hz: float = 50.0
+    extrinsics_wait: float = 60.0
+    """s of data: while a sensor that sends observations has no extrinsics, the
+    release is held back this long (its backlog), then proceeds without it."""
+    max_buffer: int = 20000
+    """Observations buffered at most (the oldest go first): 60 s of three
+    15 Hz sensors' two legs is 5400."""
+    sensor_wait: float = 3.0
+    """s of data: the release waits for a sensor whose newest observation is at
+    most this far behind the newest of all (a detector a batch behind); one
+    further behind is not waited for.  0 = release behind the newest of any."""
+    sensor_silence: float = 2.0
+    """s of the receive clock: a sensor that delivered nothing for this long is
+    not waited for (dead, unplugged, or it sees no leg).  Longer than the
+    detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
+    walk come up to that late, and a live run at 1x waits for them as a fast
+    replay does (in data time, sensor_wait bounds it there)."""
+
+    def __post_init__(self) -> None:
+        reason = self.problem()
+        if reason:
+            raise ValueError(reason)
+
+    def problem(self) -> str | None:
+        if not (0.5 <= self.window <= 60.0):
+            return f"window must be in [0.5, 60] s, got {self.window}"
+        if not (0.01 <= self.hop <= self.window / 2):
+            return f"hop must be in [0.01, window/2] s, got {self.hop}"
+        if not (0.05 <= self.lag and self.lag + self.hop + 0.5 <= self.window):
+            return (f"lag must be >= 0.05 s and lag + hop + 0.5 s <= window (settled samples need data "
+                    f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
+        if not (1.0 <= self.path_rate_hz <= 1000.0):
+            return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
+        if not (0.0 <= self.extrinsics_wait <= 600.0):
+            return f"extrinsics_wait must be in [0, 600] s, got {self.extrinsics_wait}"
+        if not (0.0 <= self.sensor_wait <= 60.0):
+            return f"sensor_wait must be in [0, 60] s, got {self.sensor_wait}"
+        if not (0.0 <= self.sensor_silence <= 60.0):
+            return f"sensor_silence must be in [0, 60] s, got {self.sensor_silence}"
+        return None
+
+
+@dataclass
+class LegUpdate:
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+
+    def extended(self, t: np.ndarray, traj: SplineTrajectory) -> "LegUpdate":
+        """These samples followed by ``traj``'s at ``t`` (the next window's release)."""
+        return LegUpdate(np.concatenate([self.t, t]), np.concatenate([self.position, traj.position(t)]),
+                         np.concatenate([self.velocity, traj.velocity(t)]))
+
+
+@dataclass
+class LiveUpdate:
+    """What one update released."""
+
+    horizon: float
+    newest: float
+    legs: dict[str, LegUpdate] = field(default_factory=dict)
+    contacts: list[Contact] = field(default_factory=list)
+    steps: list[StepParameters] = field(default_factory=list)
+    trajectories: dict[str, SplineTrajectory] = field(default_factory=dict)
+    waiting_for_extrinsics: list[str] = field(default_factory=list)
+    dropped: int = 0
+    relabelled: int = 0
+    backlog: int = 0
+    """Observations buffered for the sensors waiting for extrinsics."""
+    backlog_dropped: int = 0
+    """Observations of waiting sensors dropped so far (older than the wait)."""
+    watermark: float = np.nan
+    """Newest stamp of the slowest active sensor (the release is ``lag`` behind it)."""
+    slowest: str = ""
+    """That sensor, when it holds the release behind ``newest``."""
+
+
+class LiveFusion:
+    """Pure live core of gait_fusion_node: ``add`` observations, ``update`` every hop."""
+
+    def __init__(self, cfg: WindowConfig = WindowConfig(), smoother: SplineSmoother | None = None,
+                 association: AssociationConfig = AssociationConfig(), steps: StepConfig = StepConfig()) -> None:
+        self.cfg = cfg
+        self.smoother = smoother or SplineSmoother()
+        self.association = association
+        self.step_cfg = steps
+        self.poses: dict[str, Pose2D] = {}
+        self._rows: list[tuple[float, float, float, float, float, float, float, int, str, int]] = []
+        self.horizon = -np.inf
+        self.contacts: list[Contact] = []
+        """contacts in time order: those whose step is not released yet, the
+        STEP_CONTEXT released before them and those of the last ``window`` s"""
+        self._released_t = -np.inf
+        """time of the last released step"""
+        self._done: int | None = None
+        """k of the last smoothed window, which ended at k * hop"""
+        self._first_t = np.inf
+        self._newest = -np.inf
+        self.after_window: dict[str, int] = {}
+        """per sensor: observations that arrived after a window they lie in was
+        smoothed (0 = the release is exactly what the data give, independent of
+        arrival times).  Measured: a detector's backfilled legs (a new track's
+        first legs, up to backfill_window old, which the watermark does not wait
+        for); a stream that fell further behind than its bounds would add to it."""
+        self.backlog_dropped = 0
+        self.sensor_newest: dict[str, float] = {}
+        """newest stamp per sensor (data time)"""
+        self.sensor_received: dict[str, float] = {}
+        """receive time of each sensor's latest observation (caller's clock)"""
+        self.expected: frozenset[str] = frozenset()
+        """sensors waited for before their first observation (``expect``)"""
+        self._first_rx: float | None = None
+        self._late: dict[str, deque[tuple[float, float]]] = {}
+        """per sensor: (newest of all, how far behind it) when its own newest advanced, over the
+        last ``window`` s of data, only the entries that can still be the maximum"""
+
+    def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
+                     steps: StepConfig) -> "LiveFusion":
+        """A LiveFusion with new settings that keeps this one's data, poses,
+        released horizon and contacts (run-time parameter changes)."""
+        new = LiveFusion(cfg, smoother, association, steps)
+        new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
+        new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
+        new._newest, new.after_window = self._newest, self.after_window
+        if self._done is not None:  # the next window ends after the last one on the new grid
+            new._done = math.floor(self._done * self.cfg.hop / cfg.hop + 1e-9)
+        new.backlog_dropped = self.backlog_dropped
+        new.sensor_newest, new.sensor_received = self.sensor_newest, self.sensor_received
+        new.expected, new._first_rx, new._late = self.expected, self._first_rx, self._late
+        return new
+
+    @property
+    def buffered(self) -> int:
+        return len(self._rows)
+
+    def expect(self, sensors: Iterable[str]) -> None:
+        """Sensors to wait for from the start: one not heard from yet counts as
+        seen at the first observation of any sensor (so the first release waits
+        for it up to the same bounds, then goes on without it)."""
+        self.expected = frozenset(sensors)
+
+    def set_poses(self, poses: Mapping[str, Pose2D]) -> None:
+        """New extrinsics apply to every buffered observation from the next update
+        on, which smooths the last window again when they release a held backlog."""
+        held = {r[8] for r in self._rows} - set(self.poses)
+        self.poses = dict(poses)
+        if held & set(self.poses) and self._done is not None:
+            self._done -= 1
+
+    def add(self, obs: LegObservation, received: float | None = None) -> None:
+        """Buffer one observation; ``received``: its receive time on the caller's
+        steady clock (enables the ``sensor_silence`` rule)."""
+        c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
+        self._first_t = min(self._first_t, float(obs.t))
+        self._newest = max(self._newest, float(obs.t))
+        if self._done is not None and obs.t <= self._done * self.cfg.hop:
+            self.after_window[obs.sensor] = self.after_window.get(obs.sensor, 0) + 1
+        self._note_lateness(obs.sensor, float(obs.t))
+        if received is not None:
+            self.sensor_received[obs.sensor] = float(received)
+            self._first_rx = float(received) if self._first_rx is None else self._first_rx
+        self._rows.append((float(obs.t), c[0], c[1], p[0, 0], p[0, 1], p[1, 1], obs.side_confidence,
+                           SIDE_CODES[obs.side], obs.sensor, SIDE_CODES[obs.guess or obs.side]))
+        if len(self._rows) > self.cfg.max_buffer:
+            self._rows = self._rows[-self.cfg.max_buffer:]
+
+    def add_many(self, obs: Iterable[LegObservation], received: float | None = None) -> None:
+        for o in obs:
+            self.add(o, received)
+
+    def _note_lateness(self, sensor: str, t: float) -> None:
+        """When a sensor's own newest stamp advances: how far behind the newest of
+        all it arrived (kept for ``window`` s of data)."""
+        if t <= self.sensor_newest.get(sensor, -np.inf):
+            return   # a backfilled (older) leg: not the stream's lag
+        top = max(self.sensor_newest.values(), default=t)
+        self.sensor_newest[sensor] = t
+        late = self._late.setdefault(sensor, deque())   # decreasing lateness: its head is the maximum
+        at, d = max(top, t), max(0.0, top - t)
+        while late and late[-1][1] <= d:
+            late.pop()
+        late.append((at, d))
+        while late[0][0] < at - self.cfg.window:
+            late.popleft()
+
+    def lateness(self, sensor: str) -> float:
+        """How far behind the newest of all the sensor's stream arrived lately (s of
+        data): ``sensor_wait`` for an expected sensor not heard from yet."""
+        late = self._late.get(sensor)
+        return late[0][1] if late else self.cfg.sensor_wait
+
+    def watermark(self, now: float | None = None) -> tuple[float, str]:
+        """(newest stamp of the slowest active sensor, that sensor or "" when none
+        lags the newest observation); active: see the module docstring."""
+        newest = self.newest
+        mark, slowest = newest, ""
+        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest)}
+        for s, n in {**self.sensor_newest, **unheard}.items():
+            rx = self.sensor_received.get(s, self._first_rx)
+            silent = now is not None and rx is not None and now - rx > self.cfg.sensor_silence
+            wait = min(self.cfg.sensor_wait, self.lateness(s) + self.cfg.hop)
+            if n < mark and newest - n <= wait and not silent:
+                mark, slowest = n, s
+        return mark, slowest
+
+    @property
+    def newest(self) -> float:
+        return self._newest
+
+    def due(self, now: float | None = None) -> bool:
+        """Whether an update would smooth a new window: the watermark passed the
+        end of the next window on the hop grid (cheap; the node calls it per
+        observation)."""
+        return bool(self._rows) and len(self._pending_windows(self.watermark(now)[0])) > 0
+
+    def _pending_windows(self, mark: float) -> range:
+        """k of the windows not smoothed yet whose data are all in (k * hop <= mark)."""
+        first = math.ceil(self._first_t / self.cfg.hop) if self._done is None else self._done + 1
+        last = math.floor(mark / self.cfg.hop) if np.isfinite(mark) else first - 1
+        return range(first, last + 1)
+
+    def update(self, final: bool = False, now: float | None = None) -> LiveUpdate | None:
+        """Smooth every window whose data have all arrived and release what has
+        settled (None: no data); ``final`` (end of the data) then also smooths
+        a last window ending at the newest observation and releases everything.
+        ``now``: the receive clock (as given to ``add``) for the silence rule.
+
+        Windows end on the global hop grid, k * hop, and one is smoothed once
+        the slowest active sensor's newest stamp (``watermark``) has passed its
+        end, from the observations up to its end only.  So what is released
+        depends on the data alone, not on when messages arrive or how often
+        this is called (a 5x replay releases what 1x does), as long as no
+        sensor falls behind by more than its bounds (module docstring).  Each
+        window releases up to ``lag`` before its end: at most ``sensor_wait`` +
+        ``hop`` + ``lag`` behind the newest observation.
+
+        While a sensor that sends observations has no extrinsics, the release
+        stops ``extrinsics_wait`` s behind the window's end and every
+        observation since the released horizon is kept; when the extrinsics
+        arrive, the next window smooths from the held horizon (with the usual
+        ``window - hop - lag`` of context before it) and releases all of it,
+        the waiting sensor's backlog included."""
+        if not self._rows:
+            return None
+        mark, slowest = (self._newest, "") if final else self.watermark(now)
+        out = LiveUpdate(self.horizon, self._newest, watermark=mark, slowest=slowest)
+        pending = self._pending_windows(mark)
+        if pending:
+            self._done = pending[-1]
+        ends = [k * self.cfg.hop for k in pending]
+        if final and (not ends or ends[-1] < self._newest):
+            ends.append(self._newest)
+        for i, end in enumerate(ends):
+            self._smooth_window(end, final and i == len(ends) - 1, out)
+        out.horizon, out.backlog_dropped = self.horizon, self.backlog_dropped
+        out.waiting_for_extrinsics = sorted({r[8] for r in self._rows} - set(self.poses))
+        out.backlog = sum(1 for r in self._rows if r[8] not in self.poses)
+        out.contacts.sort(key=lambda c: c.t)
+        out.steps = self._release_steps(final=False)
+        return out
+
+    def _smooth_window(self, end: float, final: bool, out: LiveUpdate) -> None:
+        """Smooth the observations in [end - window, end] and add what settled to ``out``."""
+        cfg = self.cfg
+        waiting = sorted({r[8] for r in self._rows if r[0] <= end} - set(self.poses))
+        horizon = end if final else end - cfg.lag
+        if waiting and not final:
+            horizon = min(horizon, max(self.horizon, end - cfg.extrinsics_wait))
+        start = end - cfg.window
+        if np.isfinite(self.horizon):
+            start = min(start, self.horizon - (cfg.window - cfg.hop - cfg.lag))
+        elif waiting:
+            start = min(start, horizon - (cfg.window - cfg.hop - cfg.lag))
+        else:  # nothing released yet: all that was held
+            start = min(start, min(r[0] for r in self._rows))
+        self.backlog_dropped += sum(1 for r in self._rows if r[0] < start and r[8] not in self.poses)
+        self._rows = [r for r in self._rows if r[0] >= start]
+        # in (time, sensor, side) order: the arrival order must not change a bit of the result
+        rows = sorted((r for r in self._rows if r[0] <= end and r[8] in self.poses), key=lambda r: (r[0], r[8], r[7]))
+        if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
+            rows = [r for r in rows if r[0] <= horizon + cfg.lag]
+        if not final and rows and max(r[0] for r in rows) <= self.horizon:
+            # nothing new since the last release (a gap in the data): what this window could
+            # release is empty, so it is not smoothed, and the next data start a fresh window
+            self.horizon = max(self.horizon, horizon)
+            return
+        if len(rows) < 4 or (not final and horizon <= max(self.horizon, min(r[0] for r in rows))):
+            return
+        sensors = tuple(sorted({r[8] for r in rows}))
+        a = np.array([r[:8] for r in rows], dtype=float)
+        index = {s: i for i, s in enumerate(sensors)}
+        cov = np.stack([np.stack([a[:, 3], a[:, 4]], -1), np.stack([a[:, 4], a[:, 5]], -1)], -2)
+        fused = combine_arrays(a[:, 0], a[:, 1:3], cov, a[:, 7].astype(np.int8),
+                               np.array([index[r[8]] for r in rows], dtype=np.int16), sensors, self.poses,
+                               np.array([r[9] for r in rows], dtype=np.int8), a[:, 6])
+        kept, report = associate(fused, self.association)
+        out.dropped += report.dropped
+        out.relabelled += report.relabelled
+        first = self.horizon if np.isfinite(self.horizon) else start
+        found: list[Contact] = []
+        for code, name in SIDE_OF.items():
+            leg = kept.of_side(code)
+            if len(leg) < 4 or leg.t[-1] - leg.t[0] < 2 * self.smoother.knot_spacing:
+                continue
+            traj = self.smoother.fit(leg.t, leg.centre, leg.covariance)
+            out.trajectories[name] = traj
+            step = 1.0 / self.cfg.path_rate_hz
+            t = np.arange(np.floor(first / step) + 1, np.floor(min(horizon, traj.t_end) / step) + 1) * step
+            t = t[(t > first) & (t >= traj.t_start)]
+            out.legs[name] = out.legs[name].extended(t, traj) if name in out.legs else \
+                LegUpdate(t, traj.position(t), traj.velocity(t))
+            # at the end of the data the trajectory's end is real: contacts up to it, as the batch
+            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else horizon)
+        self.horizon = max(self.horizon, horizon)
+        out.contacts += found
+        self._note_contacts(found)
+
+    def flush(self) -> list[StepParameters]:
+        """Release the parameters of the steps still waiting (end of a walk)."""
+        return self._release_steps(final=True)
+
+    def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float) -> list[Contact]:
+        # a leg's data start / end is real (not the window's cut) when nothing of it
+        # was seen for half a stride before it, or nothing since for the lag
+        open_start = traj.t_start - start >= self.step_cfg.min_stride_time / 2 or start < self._first_t
+        open_end = traj.t_end <= horizon
+        found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
+                                open_start=open_start, open_end=open_end)
+        mine = [c.t for c in self.contacts if c.side == side]
+        last = max(mine, default=-np.inf)
+        gap = self.step_cfg.min_stride_time / 2
+        return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2]
+
+    def _note_contacts(self, found: list[Contact]) -> None:
+        if found:
+            self.contacts = sorted(self.contacts + found, key=lambda c: c.t)
+
+    def _release_steps(self, final: bool) -> list[StepParameters]:
+        """The steps, in time order, whose parameters are known; then forget the
+        contacts no longer needed (so the cost of an update does not grow with
+        the length of the session)."""
+        pending = [p for p in step_parameters(self.contacts) if p.t > self._released_t]
+        out = pending[:len(pending) if final else self._ready_count(pending)]
+        if out:
+            self._released_t = out[-1].t
+        times = [c.t for c in self.contacts]
+        cut = max(0, bisect.bisect_right(times, self._released_t) - STEP_CONTEXT)
+        self.contacts = self.contacts[min(cut, bisect.bisect_left(times, self.horizon - self.cfg.window)):]
+        return out
+
+    @staticmethod
+    def _ready_count(params: list[StepParameters]) -> int:
+        """Steps in time order up to the last one that has a later opposite contact."""
+        n = 0
+        for i, p in enumerate(params):
+            if any(q.side != p.side for q in params[i + 1:]):
+                n = i + 1
+        return n

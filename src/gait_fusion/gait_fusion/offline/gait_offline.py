@@ -1,0 +1,225 @@
+"""gait_offline: the whole gait pipeline over a recording, as fast as the
+machine allows.
+
+    gait_offline <bag> --params <yaml> [--params <extrinsics.yaml>] -o <dir>
+
+Reads every /<s>/scan of the recording (rosbag2 sqlite3 or mcap, ROS 1 bags),
+runs leg detection, combination, association, smoothing, contacts and gait
+parameters (gait_fusion.offline.pipeline, the nodes' cores in the nodes' order)
+and writes <dir>/steps.csv, <dir>/trajectories.csv, <dir>/summary.json and
+<dir>/gait.png.  LaserScans that do not decode are skipped and named (count and
+the first ones in summary.json ``skipped_messages``); a damaged recording is
+processed up to the damage, the outputs are written and the exit code is 1.
+Parameters: the shared ones from ``/**`` and gait_fusion's
+own from the ``gait_fusion`` section of the YAML files (later files win).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gait_fusion.core.association import AssociationConfig
+from gait_fusion.core.gait_parameters import FIELDS
+from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother
+from gait_fusion.core.steps import StepConfig
+from gait_fusion.offline.pipeline import FusionConfig, GaitResult, run
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.recording.reader import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from lidar_driver.scan import Scan
+
+NODE_NAME = "gait_fusion"
+
+
+def fusion_config(params: dict[str, Any]) -> FusionConfig:
+    """gait_fusion's own parameters (the node's names) from a flat dict."""
+    a, st = AssociationConfig(), StepConfig()
+    return FusionConfig(
+        smoother=SplineSmoother(tuple(float(v) for v in params.get("alphas", DEFAULT_ALPHAS)), "grid",
+                                float(params.get("knot_spacing", DEFAULT_KNOT_SPACING))),
+        association=AssociationConfig(gate=float(params.get("gate", a.gate)),
+                                      max_acceleration=float(params.get("max_acceleration", a.max_acceleration))),
+        steps=StepConfig(min_swing_speed=float(params.get("min_swing_speed", st.min_swing_speed)),
+                         min_stride_time=float(params.get("min_stride_time", st.min_stride_time))))
+
+
+class Progress:
+    """A one-line progress report on stderr: scans, data seconds, multiple of real time."""
+
+    def __init__(self, stream: Any = sys.stderr, every: float = 0.5) -> None:
+        self.stream, self.every = stream, every
+        self.start = time.perf_counter()
+        self.last = -math.inf
+        self.n = 0
+        self.t0: float | None = None
+        self.t = 0.0
+
+    def __call__(self, scan: Scan) -> None:
+        self.n += 1
+        self.t0 = scan.stamp if self.t0 is None else self.t0
+        self.t = max(self.t, scan.stamp)
+        now = time.perf_counter()
+        if now - self.last >= self.every:
+            self.last = now
+            self._print(now)
+
+    def _print(self, now: float, end: str = "") -> None:
+        data = self.t - (self.t0 or self.t)
+        wall = max(now - self.start, 1e-9)
+        self.stream.write(f"\r[gait_offline] {self.n} scans, {data:7.1f} s of data, {data / wall:6.0f}x real time{end}")
+        self.stream.flush()
+
+    def done(self) -> None:
+        self._print(time.perf_counter(), "\n")
+
+
+SKIPPED_LISTED = 20
+"""undecodable messages named one by one in summary.json (all are counted)"""
+
+
+class ScanSource:
+    """The recording's scans of the configured sensors; what could not be read
+    is kept: ``skipped`` (undecodable messages) and ``damage`` (storage damage
+    that ended the stream, after every scan before it)."""
+
+    def __init__(self, bag: Path, sensors: Sequence[str]) -> None:
+        self.bag, self.topics = bag, [f"/{s}/scan" for s in sensors]
+        self.skipped: list[SkippedMessage] = []
+        self.damage: RecordingDamaged | None = None
+
+    def __iter__(self) -> Iterator[Scan]:
+        try:
+            for _, scan in read_scans(self.bag, self.topics, self.skipped):
+                yield scan
+        except RecordingDamaged as exc:
+            self.damage = exc
+
+    def report(self) -> dict[str, Any]:
+        """The summary.json entries."""
+        return {"skipped_messages": {"count": len(self.skipped),
+                                     "first": [str(m) for m in self.skipped[:SKIPPED_LISTED]]},
+                "damage": None if self.damage is None else str(self.damage)}
+
+
+def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, Any] | None = None) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "steps.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(FIELDS) + ["contact_speed"])
+        speeds = {(c.side, c.t): c.speed for c in result.contacts}
+        for s in result.steps:
+            w.writerow([s.side] + [f"{getattr(s, k):.6f}" for k in FIELDS[1:]] + [f"{speeds.get((s.side, s.t), math.nan):.4f}"])
+    with open(out / "trajectories.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["side", "time", "x", "y", "vx", "vy"])
+        for side, tr in result.trajectories.items():
+            t, p, v = tr.sample(100.0)
+            for row in zip(t, p[:, 0], p[:, 1], v[:, 0], v[:, 1]):
+                w.writerow([side] + [f"{x:.6f}" for x in row])
+    summary = {k: v.as_dict() for k, v in result.summary.items()}
+    summary["scans"] = result.scans
+    summary["ignored_scans"] = result.ignored_scans
+    summary["observations"] = len(result.observations)
+    summary["association"] = {"relabelled": result.association.relabelled, "dropped": result.association.dropped}
+    summary.update(source or {})
+    with open(out / "summary.json", "w", encoding="utf-8") as fh:
+        json.dump(summary, fh, indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x)
+    plot(result, out / "gait.png", t0)
+
+
+def plot(result: GaitResult, path: Path, t0: float) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"left": "tab:blue", "right": "tab:red"}
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(11, 8))
+    for side, tr in result.trajectories.items():
+        t, p, v = tr.sample(100.0)
+        ax.plot(p[:, 0], p[:, 1], ".", ms=1.5, color=colours[side], label=f"{side} shin (spline)")
+        bx.plot(t - t0, np.linalg.norm(v, axis=1), color=colours[side], lw=1, label=f"{side} speed")
+        cs = [c for c in result.contacts if c.side == side]
+        ax.plot([c.x for c in cs], [c.y for c in cs], "D", color=colours[side], mfc="none", ms=8)
+        bx.plot([c.t - t0 for c in cs], [c.speed for c in cs], "D", color=colours[side], mfc="none", ms=7)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m, reference frame)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("leg trajectories; diamonds = foot contacts")
+    ax.legend(loc="best", fontsize=8)
+    bx.set_xlabel("time (s from first scan)")
+    bx.set_ylabel("leg speed (m/s)")
+    bx.set_title("speed with detected contacts")
+    bx.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="gait_offline", description=__doc__.split("\n\n")[0])
+    ap.add_argument("bag", type=Path, help="recording (rosbag2 directory or file, ROS 1 bag)")
+    ap.add_argument("--params", action="append", default=[], type=Path,
+                    help="ROS parameter YAML (shared /** and the gait_fusion section); repeatable")
+    ap.add_argument("-o", "--output", type=Path, required=True, help="output directory")
+    ap.add_argument("--alphas", type=float, nargs=3, metavar=("A1", "A2", "A3"), default=None,
+                    help="spline penalties on velocity, acceleration, jerk (eq. 30); overrides the YAML's "
+                         f"gait_fusion alphas; default {list(DEFAULT_ALPHAS)}, the paper's Table 3 is 1e-4 1e-4 1e-4")
+    ap.add_argument("--quiet", action="store_true", help="no progress line")
+    return ap.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        if not args.params:
+            raise ValueError("give at least one --params YAML (sensors, extrinsics)")
+        for p in args.params:
+            if not p.is_file():
+                raise ValueError(f"parameter file {p} does not exist")
+        if not args.bag.exists():
+            raise ValueError(f"recording {args.bag} does not exist")
+        params = load_yaml_params(args.params, NODE_NAME)
+        if args.alphas is not None:
+            params["alphas"] = list(args.alphas)
+        shared = SharedConfig.from_params(params)
+        for s in shared.sensors:
+            shared.pose_of(s)  # every sensor needs extrinsics before anything runs
+        cfg = fusion_config(params)
+    except (ValueError, KeyError) as exc:  # includes alphas rejected by the smoother, with the reason
+        print(f"gait_offline: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+        return 2
+    progress = Progress(stream=open("/dev/null", "w") if args.quiet else sys.stderr)
+    source = ScanSource(args.bag, shared.sensors)
+    try:
+        result = run(source, shared, cfg, progress)
+    except RecordingError as exc:
+        print(f"\ngait_offline: {exc}", file=sys.stderr)
+        return 3
+    progress.done()
+    if source.skipped:
+        print(f"gait_offline: warning: {len(source.skipped)} LaserScan messages do not decode and were skipped, "
+              f"first: {source.skipped[0]}", file=sys.stderr)
+    if source.damage is not None:
+        print(f"gait_offline: warning: using the scans before the damage: {source.damage}", file=sys.stderr)
+    if result.scans == 0:
+        print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}",
+              file=sys.stderr)
+        return 3
+    write_outputs(result, args.output, progress.t0 or 0.0, source.report())
+    both = result.summary["both"]
+    print(f"[gait_offline] {both.steps} contacts, cadence {both.cadence:.1f} steps/min, speed {both.speed:.3f} m/s, "
+          f"distance {both.walking_distance:.3f} m, {len(source.skipped)} undecodable scans skipped"
+          f"{', recording damaged' if source.damage else ''} -> {args.output}", file=sys.stderr)
+    return 1 if source.damage is not None else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

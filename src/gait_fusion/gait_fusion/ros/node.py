@@ -1,0 +1,386 @@
+"""gait_fusion_node: all sensors' leg observations -> both legs' smoothed
+trajectories, foot contacts and gait parameters in the reference frame.
+
+Subscribes /<s>/legs/left and /<s>/legs/right (PoseWithCovarianceStamped, see
+leg_detector.ros.observation_msg) for every s in ``sensors``; extrinsics.<s> come
+from the shared parameters and are applied from the next update on when they
+change (multi_calib pushes them).  An update runs every ``hop`` seconds of
+data time (so a replay at any rate gives the same result) and once more when
+the data stop for ``idle_flush`` s.  The release waits for the slowest active
+sensor (sliding_window: ``sensor_wait`` s of data at most, not for one silent
+for ``sensor_silence`` s of the steady receive clock).  Publishes (reference frame):
+
+| topic | type | content |
+|---|---|---|
+| /gait/left/path, /gait/right/path | nav_msgs/Path | settled smoothed trajectory (last ``path_length`` poses) |
+| /gait/left/state, /gait/right/state | nav_msgs/Odometry | latest settled position + velocity (twist in the reference orientation) |
+| /gait/steps/left, /gait/steps/right | geometry_msgs/PointStamped | foot contact; stamp = contact time |
+| /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); stamp = contact time |
+| /gait/markers | visualization_msgs/MarkerArray | trajectories (line strips), contacts as diamonds |
+| /diagnostics | diagnostic_msgs/DiagnosticArray | ``gait_fusion: latency`` and counters |
+
+Clock steps (gait_fusion.live.timeline): a sensor whose observation stamps step back
+or forward is named in a warning with the size of the step; its observations
+are held off the time line (counted: ``off_timeline_<s>``, ``clock_steps_<s>``)
+until its clock agrees again, or - when most sensors stepped alike - the old
+segment is released in full and the window restarts on the new clock.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from gait_fusion.core.association import AssociationConfig
+from gait_fusion.core.gait_parameters import FIELDS, StepParameters, WalkTally
+from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother, check_alphas
+from gait_fusion.core.steps import Contact, StepConfig
+from gait_fusion.live.sliding_window import LiveFusion, LiveUpdate, WindowConfig
+from gait_fusion.live.timeline import Timeline
+from gait_fusion.ros.path_cdr import path_cdr
+from leg_detector.ros.observation_msg import observation_from_msg
+from leg_detector.shared import config as sc
+from leg_detector.shared.params import declare_shared
+from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from lidar_driver.scan import seconds_to_stamp
+
+SIDES = ("left", "right")
+COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1)}
+MARKED_CONTACTS = 200
+"""the latest contacts drawn as markers"""
+
+
+def _stamp(msg_header: Any, t: float) -> None:
+    msg_header.stamp.sec, msg_header.stamp.nanosec = seconds_to_stamp(t)
+
+
+def _alphas_reason(v: Any) -> str | None:
+    try:
+        check_alphas(tuple(float(a) for a in v))
+    except (ValueError, TypeError) as exc:
+        return str(exc)
+    return None
+
+
+class GaitFusionNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gait_fusion", **kwargs)
+        self.params = p = ParameterSet(self)
+        w = WindowConfig()
+        p.declare("window", w.window, "sliding window length W (s)", floating_point_range=float_range(0.5, 60.0))
+        p.declare("hop", w.hop, "smooth every H s of data time", floating_point_range=float_range(0.01, 30.0))
+        p.declare("lag", w.lag, "settling lag: release samples older than newest - lag (s)",
+                  floating_point_range=float_range(0.05, 30.0))
+        p.declare("path_rate_hz", w.path_rate_hz, "rate of the published path samples (Hz)",
+                  floating_point_range=float_range(1.0, 1000.0))
+        p.declare("extrinsics_wait", w.extrinsics_wait,
+                  "hold the release this long (s of data) for a sensor without extrinsics, then go on without it",
+                  floating_point_range=float_range(0.0, 600.0))
+        p.declare("sensor_wait", w.sensor_wait,
+                  "release waits for a sensor at most this far behind the newest observation (s of data)",
+                  floating_point_range=float_range(0.0, 60.0))
+        p.declare("sensor_silence", w.sensor_silence,
+                  "a sensor silent this long (s, steady receive clock) is not waited for",
+                  floating_point_range=float_range(0.0, 60.0))
+        p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
+        p.declare("knot_spacing", DEFAULT_KNOT_SPACING, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
+        p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
+                  validator=_alphas_reason)
+        a = AssociationConfig()
+        p.declare("gate", a.gate, "Mahalanobis^2 gate of the side association",
+                  floating_point_range=float_range(1.0, 1000.0))
+        p.declare("max_acceleration", a.max_acceleration, "shin acceleration bound of the association (m/s^2)",
+                  floating_point_range=float_range(1.0, 1000.0))
+        st = StepConfig()
+        p.declare("min_swing_speed", st.min_swing_speed, "smallest swing peak speed (m/s)",
+                  floating_point_range=float_range(0.05, 20.0))
+        p.declare("min_stride_time", st.min_stride_time, "shortest time between two swings of one leg (s)",
+                  floating_point_range=float_range(0.1, 10.0))
+        p.declare("idle_flush", 1.0, "wall seconds without data before the final update (s)",
+                  floating_point_range=float_range(0.1, 60.0))
+        self.shared = declare_shared(p, self, self._on_shared)
+        self.live = self._build_live()
+        self.live.set_poses(self._poses())
+        self.timeline = Timeline()
+        p.on_change(self._on_own_change)
+        self.ref = self.shared.reference_sensor
+        self.pub_path = {s: self.create_publisher(Path, f"/gait/{s}/path", 10) for s in SIDES}
+        self.pub_state = {s: self.create_publisher(Odometry, f"/gait/{s}/state", 10) for s in SIDES}
+        self.pub_step = {s: self.create_publisher(PointStamped, f"/gait/steps/{s}", 10) for s in SIDES}
+        self.pub_params = self.create_publisher(DiagnosticArray, "/gait/parameters", 10)
+        self.pub_markers = self.create_publisher(MarkerArray, "/gait/markers", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        for s in self.shared.sensors:
+            for side in SIDES:
+                self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
+                                         lambda m, side=side: self._on_leg(m, side), 100)
+        self.path_t = {s: np.zeros(0) for s in SIDES}
+        self.path_xy = {s: np.zeros((0, 2)) for s in SIDES}
+        """the published paths' poses (last ``path_length``): times and positions"""
+        self.walk = WalkTally()
+        """the released steps' summary so far, of this time line segment (constant memory)"""
+        self.steps_released = 0
+        self.contacts: deque[Contact] = deque(maxlen=MARKED_CONTACTS)
+        """the latest released contacts (markers)"""
+        self.contacts_released = 0
+        self.last_rx = time.monotonic()
+        self.flushed = True
+        self.rejected = 0
+        self.received = 0
+        self.received_by = {sensor: 0 for sensor in self.shared.sensors}
+        # steady clock: with use_sim_time the ROS clock stops with /clock at the end of
+        # a replay, and the final update must still come
+        self.create_timer(0.1, self._on_idle_check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"gait fusion of {self.shared.sensors} in frame {self.ref!r}")
+
+    # ------------------------------------------------------------ parameters
+    def _settings(self) -> tuple[WindowConfig, SplineSmoother, AssociationConfig, StepConfig]:
+        g = self.params.get
+        try:
+            return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"), g("extrinsics_wait"),
+                                 sensor_wait=g("sensor_wait"), sensor_silence=g("sensor_silence")),
+                    SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing")),
+                    AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration")),
+                    StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time")))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+
+    def _build_live(self) -> LiveFusion:
+        live = LiveFusion(*self._settings())
+        live.expect(self.shared.sensors)
+        return live
+
+    def _poses(self) -> dict[str, Any]:
+        out = {}
+        for s in self.shared.sensors:
+            try:
+                out[s] = self.shared.pose_of(s)
+            except KeyError:
+                pass
+        return out
+
+    def _on_shared(self, shared: sc.SharedConfig) -> None:
+        self.shared = shared
+        self.live.set_poses(self._poses())
+        self.live.expect(shared.sensors)
+        self.get_logger().info(f"extrinsics now known for {sorted(self._poses())}")
+
+    def _on_own_change(self, changed: dict[str, Any]) -> None:
+        own = {"window", "hop", "lag", "path_rate_hz", "extrinsics_wait", "sensor_wait", "sensor_silence",
+               "knot_spacing", "alphas", "gate", "max_acceleration",
+               "min_swing_speed", "min_stride_time"}
+        if not own & set(changed):
+            return
+        try:
+            self.live = self.live.reconfigured(*self._settings())
+        except ParameterError as exc:
+            self.get_logger().error(f"parameters not applied: {exc}")
+
+    # -------------------------------------------------------------- data path
+    def _on_leg(self, msg: PoseWithCovarianceStamped, side: str) -> None:
+        try:
+            obs = observation_from_msg(msg, side)
+        except (ValueError, IndexError) as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"leg observation rejected: {exc}", throttle_duration_sec=5.0)
+            return
+        cov = obs.covariance
+        if not (np.all(np.isfinite(obs.centre)) and np.all(np.isfinite(cov)) and cov[0, 0] > 0
+                and np.linalg.det(cov) > 0 and obs.sensor in self.shared.sensors):
+            self.rejected += 1
+            self.get_logger().warning(f"leg observation from {obs.sensor!r} rejected: not a known sensor or "
+                                      f"covariance not positive definite ({cov.tolist()})",
+                                      throttle_duration_sec=5.0)
+            return
+        admitted = self.timeline.admit(obs, time.monotonic())
+        for text in admitted.warnings:
+            self.get_logger().warning(text)
+        for text in admitted.notes:
+            self.get_logger().info(text)
+        if admitted.switch:
+            self._new_segment()
+        for o in admitted.use:
+            self._add(o)
+
+    def _new_segment(self) -> None:
+        """The time line switched: release all of the old segment, restart the window."""
+        if not self.flushed:
+            self._update(final=True)
+            self.flushed = True
+        self.walk = WalkTally()   # the walk summary of the new clock's segment
+        self.live = self._build_live()
+        self.live.set_poses(self._poses())
+
+    def _add(self, obs: Any) -> None:
+        self.last_rx = time.monotonic()
+        self.live.add(obs, received=self.last_rx)
+        self.received += 1
+        self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
+        self.flushed = False
+        if self.live.due(self.last_rx):
+            self._update(final=False)
+
+    def _on_idle_check(self) -> None:
+        if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
+            self._update(final=True)
+            self.flushed = True
+            late = ", ".join(f"{k} {n}" for k, n in sorted(self.live.after_window.items())) or "none"
+            self.get_logger().info(f"end of data: final update after {self.received} observations "
+                                   f"({self._received_note()}), {self.steps_released} steps; "
+                                   f"after their window: {late}")
+
+    def _received_note(self) -> str:
+        return ", ".join(f"{s} {n}" for s, n in sorted(self.received_by.items()))
+
+    def _update(self, final: bool) -> None:
+        t0 = time.perf_counter()
+        try:
+            u = self.live.update(final=final, now=time.monotonic())
+        except ValueError as exc:
+            self.get_logger().error(f"update failed, data kept: {exc}", throttle_duration_sec=5.0)
+            return
+        if u is None:
+            return
+        steps = u.steps + (self.live.flush() if final else [])
+        compute = time.perf_counter() - t0
+        self._publish_legs(u)
+        self._publish_contacts(u.contacts)
+        self._publish_steps(steps)
+        self._publish_markers()
+        self._publish_diagnostics(u, steps, compute)
+
+    # -------------------------------------------------------------- publishing
+    def _publish_legs(self, u: LiveUpdate) -> None:
+        cap = int(self.params.get("path_length"))
+        for side, leg in u.legs.items():
+            if not len(leg.t):
+                continue
+            self.path_t[side] = np.concatenate([self.path_t[side], leg.t])[-cap:]
+            self.path_xy[side] = np.concatenate([self.path_xy[side], leg.position[:, :2]])[-cap:]
+            self.pub_path[side].publish(path_cdr(self.ref, float(leg.t[-1]), self.path_t[side], self.path_xy[side]))
+            odo = Odometry()
+            odo.header.frame_id = self.ref
+            odo.child_frame_id = f"gait/{side}"  # oriented as the reference frame
+            _stamp(odo.header, float(leg.t[-1]))
+            odo.pose.pose.position.x, odo.pose.pose.position.y = map(float, leg.position[-1])
+            odo.pose.pose.orientation.w = 1.0
+            odo.twist.twist.linear.x, odo.twist.twist.linear.y = map(float, leg.velocity[-1])
+            self.pub_state[side].publish(odo)
+
+    def _publish_contacts(self, contacts: list[Contact]) -> None:
+        for c in contacts:
+            msg = PointStamped()
+            msg.header.frame_id = self.ref
+            _stamp(msg.header, c.t)
+            msg.point.x, msg.point.y = c.x, c.y
+            self.pub_step[c.side].publish(msg)
+            self.contacts.append(c)
+            self.contacts_released += 1
+
+    def _publish_steps(self, steps: list[StepParameters]) -> None:
+        if not steps:
+            return
+        arr = DiagnosticArray()
+        _stamp(arr.header, steps[-1].t)
+        for s in steps:
+            if s.t < self.walk.last_t:   # cannot happen within one time line segment
+                self.get_logger().warning(f"step at {s.t:.3f} s released after one at {self.walk.last_t:.3f} s: "
+                                          "the walk summary restarts")
+                self.walk = WalkTally()
+            self.walk.add(s)
+            self.steps_released += 1
+            values = [KeyValue(key=k, value=str(getattr(s, k))) for k in FIELDS]
+            arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/step/{s.side}",
+                                               message=f"step {self.steps_released}", hardware_id=self.ref,
+                                               values=values))
+        walk = self.walk.summary()
+        arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/walk", message="so far",
+                                           hardware_id=self.ref,
+                                           values=[KeyValue(key=k, value=str(v)) for k, v in walk.as_dict().items()]))
+        self.pub_params.publish(arr)
+
+    def _publish_markers(self) -> None:
+        out = MarkerArray()
+        for i, side in enumerate(SIDES):
+            if not len(self.path_t[side]):
+                continue
+            m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=i, ns="gait/trajectory")
+            m.header.frame_id = self.ref
+            _stamp(m.header, float(self.path_t[side][-1]))
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.01
+            m.color.r, m.color.g, m.color.b = COLOURS[side]
+            m.color.a = 1.0
+            m.points = [Point(x=x, y=y) for x, y in self.path_xy[side][::2].tolist()]
+            out.markers.append(m)
+        if self.contacts:
+            out.markers.append(self._contact_marker())
+        self.pub_markers.publish(out)
+
+    def _contact_marker(self) -> Marker:
+        """The latest contacts as diamonds: one CUBE_LIST (one marker, not one per
+        contact: rclpy converts a Marker in ~70 us) whose frame is turned 45 deg
+        about z, so every cube stands on its edge; the points are given in that
+        turned frame."""
+        m = Marker(type=Marker.CUBE_LIST, action=Marker.ADD, id=0, ns="gait/contacts")
+        m.header.frame_id = self.ref
+        _stamp(m.header, self.contacts[-1].t)
+        turn = math.pi / 4
+        m.pose.orientation.z, m.pose.orientation.w = math.sin(turn / 2), math.cos(turn / 2)
+        cos, sin = math.cos(turn), math.sin(turn)
+        m.points = [Point(x=cos * c.x + sin * c.y, y=-sin * c.x + cos * c.y) for c in self.contacts]
+        m.colors = [ColorRGBA(r=COLOURS[c.side][0], g=COLOURS[c.side][1], b=COLOURS[c.side][2], a=1.0)
+                    for c in self.contacts]
+        m.scale.x = m.scale.y = 0.06
+        m.scale.z = 0.01
+        m.color.a = 1.0
+        return m
+
+    def _publish_diagnostics(self, u: LiveUpdate, steps: list[StepParameters], compute: float) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        settled = max((leg.t[-1] for leg in u.legs.values() if len(leg.t)), default=math.nan)
+        contact_latency = max((now - c.t for c in u.contacts), default=math.nan)
+        values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
+                  "contact_to_step_s": contact_latency, "compute_s": compute,
+                  # data-time stamps of this update: its newest observation and the contacts it released
+                  # (latency in data time = newest_observation_t - contact t, independent of load and rate)
+                  "newest_observation_t": repr(u.newest),
+                  "released_contacts": ",".join(repr(c.t) for c in u.contacts),
+                  # the release waits for the slowest active sensor: its newest stamp, its name, and how
+                  # far (data time) it held the release behind the newest observation (<= sensor_wait)
+                  "release_watermark_t": repr(u.watermark), "release_held_by": u.slowest,
+                  "release_wait_s": u.newest - u.watermark,
+                  "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
+                  "rejected_messages": self.rejected, "received_observations": self.received,
+                  **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},
+                  "steps": self.steps_released,
+                  "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
+                  "backlog_dropped": u.backlog_dropped, **self.timeline.counters(),
+                  **{f"after_window_{k}": n for k, n in sorted(self.live.after_window.items())}}
+        level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
+        msg = (f"waiting for extrinsics of {','.join(u.waiting_for_extrinsics)} (release held up to "
+               f"{self.live.cfg.extrinsics_wait:g} s)" if u.waiting_for_extrinsics else "ok")
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(level=level, name="gait_fusion: latency", message=msg,
+                                           hardware_id=self.ref,
+                                           values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(GaitFusionNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

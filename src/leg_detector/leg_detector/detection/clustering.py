@@ -1,0 +1,271 @@
+"""Clusters of consecutive points that can be one leg (or one cylinder).
+
+1. Split the points, in acquisition order, wherever the distance between
+   neighbours exceeds ``jump_min + jump_factor * r * dphi`` (dphi = the angle
+   between the two samples, counting at most ``MAX_GAP_SAMPLES`` steps: one
+   dropped sample inside a leg is bridged, a run of no-returns between two
+   legs is not; far ranges widen the threshold as the point spacing grows).
+2. Keep a cluster whose chord fits one circle of the known radius: at least
+   ``min_points``, chord <= ``max_width`` and a known-radius fit (eq. 12) whose
+   RMS residual is <= ``max_residual_rms`` (walls and flat clutter fail it).
+3. A cluster too wide for one leg but <= ``max_pair_width`` (two legs pressed
+   together in stance or while crossing) is split at the index where two
+   known-radius fits explain it best, if both halves pass step 2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from leg_detector.detection.circle_fit import fit_circles_ls
+from leg_detector.detection.scan_points import PointBatch, ScanPoints
+
+MAX_GAP_SAMPLES = 2
+NOTCH_MIN = 0.01
+NOTCH_PER_M = 0.005
+"""Depth of the range notch between two pressed legs: at least 1 cm and five
+range-noise standard deviations (k_d = 0.001) at the notch's range."""
+
+
+@dataclass(frozen=True)
+class ClusteringParams:
+    jump_min: float = 0.06
+    """Fixed part of the neighbour-distance break threshold (m)."""
+    jump_factor: float = 3.0
+    """Multiple of the nominal point spacing r * dphi added to the threshold."""
+    min_points: int = 3
+    max_width: float = 0.17
+    """Largest chord of a single-leg cluster (m)."""
+    max_pair_width: float = 0.40
+    """Largest chord of a cluster that may be two legs pressed together (m)."""
+    max_residual_rms: float = 0.015
+    """Largest RMS of r - ||s_i - c|| for a known-radius fit to count as a circle (m)."""
+
+    def check(self) -> str | None:
+        if not (self.jump_min > 0 and self.jump_factor >= 0):
+            return "jump_min must be > 0 and jump_factor >= 0"
+        if self.min_points < 2:
+            return "min_points must be >= 2 (a centre needs two points)"
+        if not 0 < self.max_width <= self.max_pair_width:
+            return "need 0 < max_width <= max_pair_width"
+        if not self.max_residual_rms > 0:
+            return "max_residual_rms must be > 0"
+        return None
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """Points of one leg (or cylinder) candidate; arrays as in ScanPoints."""
+
+    points: ScanPoints
+    split: bool
+    """True when it is one half of a split two-leg cluster."""
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.points.xy
+
+    @property
+    def n_points(self) -> int:
+        return self.points.size
+
+    @property
+    def width(self) -> float:
+        return chord(self.points.xy)
+
+
+def chord(xy: np.ndarray) -> float:
+    return float(np.hypot(*(xy[-1] - xy[0]))) if len(xy) > 1 else 0.0
+
+
+def ragged_rows(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Concatenation of arange(starts[j], starts[j] + counts[j]) over j, without a loop."""
+    counts = np.asarray(counts, dtype=np.intp)
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.intp)
+    ends = np.cumsum(counts)
+    shift = np.repeat(np.asarray(starts, dtype=np.intp) - (ends - counts), counts)
+    return np.arange(total, dtype=np.intp) + shift
+
+
+@dataclass(frozen=True)
+class ClusterBatch:
+    """Clusters of a PointBatch: cluster j is the points ``rows[k_j:k_j + counts[j]]``."""
+
+    rows: np.ndarray
+    counts: np.ndarray
+    scan: np.ndarray
+    """(m,) scan of each cluster in the batch."""
+    split: np.ndarray
+    """(m,) True for a half of a split two-leg cluster."""
+
+    @property
+    def size(self) -> int:
+        return int(self.counts.shape[0])
+
+    def offsets(self) -> np.ndarray:
+        return np.concatenate(([0], np.cumsum(self.counts)[:-1])).astype(np.intp)
+
+
+def jump_runs(points: PointBatch, jump_min: float, jump_factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(order, run lengths): ``points`` rows regrouped into runs without a jump,
+    scan after scan, each scan's runs in acquisition order.
+
+    In a full turn the run through the last sample continues into the run from
+    the first sample when they are neighbours (the 0/360 deg seam); that joined
+    run comes first in its scan, as the last run's rows followed by the first's.
+    """
+    n = points.size
+    if n == 0:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    xy, r, idx, scan = points.xy, points.ranges, points.indices, points.scan
+    gap = np.hypot(*np.diff(xy, axis=0).T)
+    dphi = np.minimum(np.diff(idx), MAX_GAP_SAMPLES) * points.angle_step[scan[1:]]
+    threshold = jump_min + jump_factor * np.minimum(r[:-1], r[1:]) * dphi
+    new_scan = np.concatenate(([True], scan[1:] != scan[:-1]))
+    breaks = new_scan.copy()
+    breaks[1:] |= gap > threshold
+    starts = np.flatnonzero(breaks)
+    lengths = np.diff(np.append(starts, n))
+    order = np.arange(n, dtype=np.intp)
+    scan_first = np.flatnonzero(new_scan)
+    scan_last = np.append(scan_first[1:], n) - 1
+    runs_in_scan = np.add.reduceat(breaks.astype(np.intp), scan_first)
+    s = scan[scan_first]
+    seam_dphi = np.minimum(idx[scan_first] + points.scan_size[s] - idx[scan_last], MAX_GAP_SAMPLES) * points.angle_step[s]
+    seam_gap = np.hypot(*(np.take(xy, scan_first, axis=0) - np.take(xy, scan_last, axis=0)).T)
+    seam_limit = jump_min + jump_factor * np.minimum(r[scan_first], r[scan_last]) * seam_dphi
+    joined = points.full_turn[s] & (runs_in_scan > 1) & (seam_gap <= seam_limit)
+    if not joined.any():
+        return order, lengths
+    run_of_first = np.searchsorted(starts, scan_first)
+    keep_run = np.ones(len(starts), dtype=bool)
+    for k in np.flatnonzero(joined):
+        first, last = scan_first[k], scan_last[k] + 1
+        j0, j1 = run_of_first[k], run_of_first[k] + runs_in_scan[k] - 1
+        tail = starts[j1]
+        order[first:last] = np.concatenate((np.arange(tail, last), np.arange(first, tail)))
+        lengths[j0] += lengths[j1]
+        keep_run[j1] = False
+    return order, lengths[keep_run]
+
+
+def _ls_residuals(xy: np.ndarray, counts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """RMS residual (inf where no converged fit) and centre of the known-radius
+    fit (eq. 12) of every ragged cluster of ``xy``."""
+    fits = fit_circles_ls(xy, counts, radius)
+    good = fits.ok & fits.converged
+    return np.where(good, fits.residual_rms, np.inf), np.where(good[:, None], fits.centres, np.nan)
+
+
+def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
+                 p: ClusteringParams) -> np.ndarray:
+    """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
+    module docstring, step 3).
+
+    The two centres must be at least 1.6 radii apart: two legs cannot overlap,
+    so two halves of one (slightly larger) leg are not taken for two.  And the
+    range profile must have a notch at k: one convex leg is U-shaped as seen
+    from the sensor (no interior maximum), two legs side by side are W-shaped;
+    without this a leg whose taped radius is too small looks like two.  Among
+    the k that pass, the smallest k * rms_a^2 + (n - k) * rms_b^2 wins.
+    """
+    n_runs = len(run_starts)
+    best = np.full(n_runs, -1, dtype=np.intp)
+    if not n_runs:
+        return best
+    width = int(run_lengths.max())
+    col = np.arange(width)
+    inside = col[None, :] < run_lengths[:, None]
+    rows = np.where(inside, run_starts[:, None] + col[None, :], 0)
+    depth = np.where(inside, np.hypot(np.take(xy[:, 0], rows), np.take(xy[:, 1], rows)), np.inf)  # padded, (R, L)
+    first, last = np.take(xy, run_starts, axis=0), np.take(xy, run_starts + run_lengths - 1, axis=0)
+    k = col[None, :]
+    usable = (k >= p.min_points) & (k <= run_lengths[:, None] - p.min_points)
+    kc = np.where(usable, k, p.min_points)
+    with np.errstate(invalid="ignore"):
+        r_idx = np.arange(n_runs)[:, None]
+        chord_a = np.hypot(*(np.take(xy, rows[r_idx, kc - 1], axis=0) - first[:, None, :]).transpose(2, 0, 1))
+        chord_b = np.hypot(*(last[:, None, :] - np.take(xy, rows[r_idx, kc], axis=0)).transpose(2, 0, 1))
+        low_a = np.minimum.accumulate(depth, axis=1)
+        low_b = np.minimum.accumulate(depth[:, ::-1], axis=1)[:, ::-1]
+        at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
+        notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
+        good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (
+            notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k))
+    run, kk = np.nonzero(good)
+    if not len(run):
+        return best
+    start, n = run_starts[run], run_lengths[run]
+    halves = np.column_stack((kk, n - kk)).ravel()                      # a, b, a, b, ...
+    fit_rows = ragged_rows(np.column_stack((start, start + kk)).ravel(), halves)
+    rms, centre = _ls_residuals(np.take(xy, fit_rows, axis=0), halves, radius)
+    ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
+    with np.errstate(invalid="ignore"):
+        valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (
+            np.hypot(*(ca - cb).T) >= 1.6 * radius)
+    cost = np.full(good.shape, np.inf)
+    kv, av, bv = kk[valid], ra[valid], rb[valid]
+    cost[run[valid], kv] = kv * av * av + (n[valid] - kv) * bv * bv
+    choice = np.argmin(cost, axis=1)
+    found = np.isfinite(cost[np.arange(n_runs), choice])
+    best[found] = choice[found]
+    return best
+
+
+def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams()
+                  ) -> ClusterBatch:
+    """Leg (or cylinder) clusters of radius ``radius`` in every scan of ``points``
+    (already masked), all scans at once; clusters in each scan's run order, a
+    split run giving its two halves in order."""
+    p = params
+    order, lengths = jump_runs(points, p.jump_min, p.jump_factor)
+    xy = np.take(points.xy, order, axis=0)
+    starts = np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.intp) if len(lengths) else lengths
+    last = starts + lengths - 1
+    with np.errstate(invalid="ignore"):
+        width = (np.hypot(*(np.take(xy, last, axis=0) - np.take(xy, starts, axis=0)).T) if len(lengths)
+                 else np.zeros(0))
+    candidate = (lengths >= p.min_points) & (width <= p.max_pair_width)
+    one = np.flatnonzero(candidate & (width <= p.max_width))
+    single = np.zeros(len(lengths), dtype=bool)
+    if len(one):
+        rms, _ = _ls_residuals(np.take(xy, ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
+        single[one] = rms <= p.max_residual_rms
+    two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
+    k = np.full(len(lengths), -1, dtype=np.intp)
+    if len(two):
+        k[two] = _best_splits(xy, starts[two], lengths[two], radius, p)
+    pair = k >= 0
+    # each kept run yields one cluster (single) or two (pair), in run order
+    kept = np.flatnonzero(single | pair)
+    n_out = np.where(pair[kept], 2, 1)
+    c_start = np.repeat(starts[kept], n_out)
+    c_len = np.repeat(lengths[kept], n_out)
+    c_pair = np.repeat(pair[kept], n_out)
+    second = np.zeros(len(c_start), dtype=bool)
+    second[np.cumsum(n_out)[n_out == 2] - 1] = True
+    kk = np.repeat(k[kept], n_out)
+    c_start = np.where(second, c_start + kk, c_start)
+    c_len = np.where(c_pair, np.where(second, c_len - kk, kk), c_len)
+    rows = order[ragged_rows(c_start, c_len)]
+    scan = points.scan[order[c_start]] if len(c_start) else np.zeros(0, dtype=np.intp)
+    return ClusterBatch(rows, c_len.astype(np.intp), scan, c_pair)
+
+
+def segment_clusters(points: ScanPoints, radius: float, params: ClusteringParams = ClusteringParams(),
+                     scan_size: int = 0) -> list[Cluster]:
+    """Leg (or cylinder) clusters of radius ``radius`` among ``points`` (already
+    masked): :func:`cluster_batch` on a batch of one.
+
+    ``scan_size`` (the scan's sample count) is needed only to join the 0/360 deg seam.
+    """
+    batch = PointBatch.of_scan_points(points, scan_size)
+    clusters = cluster_batch(batch, radius, params)
+    out, at = [], 0
+    for n, split in zip(clusters.counts, clusters.split):
+        out.append(Cluster(points.subset(clusters.rows[at:at + n]), bool(split)))
+        at += n
+    return out

@@ -1,0 +1,457 @@
+"""The leg detector's pure pipeline, shared by the node and the offline tools:
+
+    scan -> valid points (times, eq. 1-4 covariances) -> walking-area mask
+         -> clusters (jump split, one-leg width, two-leg split)
+         -> centre + covariance (GLS eq. 5-11 | LS eq. 12 | centroid)
+         -> left/right (line of progression) -> full stamps (Algorithm 1)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from scipy.stats import chi2 as chi2_distribution
+
+from leg_detector.detection.circle_fit import (
+    DEFAULT_GAMMA,
+    DEFAULT_MAX_ITERATIONS,
+    CircleFit,
+    CircleFits,
+    fit_centroids,
+    fit_circles_gls,
+    fit_circles_ls,
+)
+from leg_detector.detection.clustering import Cluster, ClusteringParams, cluster_batch
+from leg_detector.detection.full_stamps import FullStampTracker
+from leg_detector.detection.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
+from leg_detector.detection.walkway import inside_polygon, polar_bounds
+from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.shared.observation import METHODS, SIDES, LegObservation
+from leg_detector.sides.classifier import SideClassifier, SideParams
+from lidar_driver.scan import Scan
+
+_set = object.__setattr__
+
+DEFAULT_RADIUS_ERROR_VAR = 1e-4
+"""R_{r_h,e} (m^2).  Table 3 lists 0.01; read as a standard deviation of 1 cm
+(variance 1e-4 m^2) the centre's covariance P matches the actual error
+(NEES ~ 2, see bench/bench_leg_detector.py); read as a variance (std 10 cm,
+twice the leg radius) P overstates the error by about an order of magnitude."""
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    sensor: str = "lidar1"
+    leg_radius: float = 0.055
+    noise: NoiseModel = field(default_factory=NoiseModel)
+    radius_error_var: float = DEFAULT_RADIUS_ERROR_VAR
+    gamma_c: float = DEFAULT_GAMMA
+    max_iterations: int = DEFAULT_MAX_ITERATIONS
+    centre_method: str = "gls"
+    polygon: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    """Walking area in the sensor frame, (m, 2); empty = no mask."""
+    clustering: ClusteringParams = field(default_factory=ClusteringParams)
+    sides: SideParams = field(default_factory=SideParams)
+    chi2_gate: float = 0.999
+    """A GLS fit whose z^T Q^-1 z exceeds this quantile of chi-square(n - 2) is not
+    a circle of the known radius under the noise model (a mixed cluster, a
+    chair's square leg, a bag): rejected.  1.0 turns the gate off."""
+
+    def check(self) -> str | None:
+        if self.centre_method not in METHODS:
+            return f"centre_method must be one of {METHODS}, got {self.centre_method!r}"
+        if not (np.isfinite(self.leg_radius) and self.leg_radius > 0):
+            return "leg_radius must be > 0"
+        if not (np.isfinite(self.radius_error_var) and self.radius_error_var >= 0):
+            return "radius_error_var must be >= 0 (m^2)"
+        if not 0.5 <= self.chi2_gate <= 1.0:
+            return "chi2_gate must be a probability in [0.5, 1] (1 = off)"
+        if not self.gamma_c > 0 or self.max_iterations < 1:
+            return "gamma_c must be > 0 and max_iterations >= 1"
+        return self.clustering.check() or self.sides.check()
+
+
+@dataclass(frozen=True, init=False)
+class ScanDetections:
+    """Everything the detector found in one scan."""
+
+    observations: list[LegObservation]
+    """Every accepted leg centre: ``side`` 'left' | 'right' when confident, else
+    'unknown'; ``guess`` the best-guess side of the person's legs (None = clutter)."""
+    full_stamps: dict[str, float]
+    """Algorithm 1: tau of each side for this scan (observed time, or previous tau + T_s)."""
+    rejected: str | None = None
+    """Why the scan was not used, if it was not."""
+    backfill: list[LegObservation] = field(default_factory=list)
+    """Earlier observations of the tracked person, held from the start of its
+    track until its sides are confident (standing, first swing: the
+    gait-initiation contact) and labelled now; published in this scan on
+    /<s>/legs/<guess> in time order, before this scan's own."""
+    withheld: bool = False
+    """This scan's legs of the person are held (published with a later scan's
+    backfill), not published now."""
+
+    def __init__(self, observations: list[LegObservation], full_stamps: dict[str, float],
+                 rejected: str | None = None, backfill: list[LegObservation] | None = None,
+                 withheld: bool = False) -> None:
+        # one instance dict instead of the frozen __init__'s five object.__setattr__ calls (one per scan)
+        _set(self, "__dict__", {"observations": observations, "full_stamps": full_stamps, "rejected": rejected,
+                                "backfill": [] if backfill is None else backfill, "withheld": withheld})
+
+    def side(self, side: str) -> LegObservation | None:
+        """The observation published on /<s>/legs/<side>, if any."""
+        best = [o for o in self.observations if o.side == side]
+        return max(best, key=lambda o: o.side_confidence) if best else None
+
+    def published(self, side: str) -> LegObservation | None:
+        """The observation the node publishes on /<s>/legs/<side>: the person's leg
+        whose best guess is ``side``, whatever its confidence (0.5 = no idea)."""
+        best = [o for o in self.observations if o.guess == side]
+        return max(best, key=lambda o: o.side_confidence) if best else None
+
+    def publications(self) -> list[tuple[str, LegObservation]]:
+        """(topic side, observation) of everything the node publishes for this scan,
+        in order: the backfill (earlier legs, stamps in the past), then this scan's
+        ``published`` left and right.  Computed once (the detector needs it for its
+        last published time, the offline pipeline's ``received`` again)."""
+        cached = self.__dict__.get("_publications")
+        if cached is None:
+            cached = self._publications()
+            _set(self, "_publications", cached)
+        return list(cached)
+
+    def _publications(self) -> list[tuple[str, LegObservation]]:
+        out = [(o.guess, o) for o in self.backfill if o.guess in SIDES] if self.backfill else []
+        if self.withheld or not self.observations:
+            return out
+        left, right = _most_confident(self.observations, by_guess=True)   # ``published`` of both sides
+        if left is not None:
+            out.append(("left", left))
+        if right is not None:
+            out.append(("right", right))
+        return out
+
+
+def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: DetectorConfig) -> CircleFits:
+    """The configured centre estimator on a batch of clusters laid end to end."""
+    if config.centre_method == "gls":
+        return fit_circles_gls(xy, covs, counts, config.leg_radius, config.radius_error_var,
+                               gamma=config.gamma_c, max_iterations=config.max_iterations)
+    if config.centre_method == "ls":
+        return fit_circles_ls(xy, counts, config.leg_radius, gamma=config.gamma_c,
+                              max_iterations=config.max_iterations)
+    return fit_centroids(xy, covs, counts)
+
+
+def fit_cluster(cluster: Cluster, config: DetectorConfig) -> CircleFit | None:
+    """The configured centre estimator on one cluster (a batch of one)."""
+    pts = cluster.points
+    return fit_clusters(pts.xy, pts.covariances, np.array([pts.size]), config).fit(0)
+
+
+def centre_times(centres: np.ndarray, stamp: np.ndarray, angle_min: np.ndarray, angle_increment: np.ndarray,
+                 time_increment: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Time at which the beam swept each centre's bearing (interpolated sample
+    index), per-centre scan metadata.
+
+    Equals the middle sample's time for a fully visible leg, and stays right
+    when part of the leg is hidden (the middle sample then is not the middle).
+    """
+    bearing = np.arctan2(centres[:, 1], centres[:, 0])
+    offset = (bearing - angle_min) / angle_increment
+    turn = 2.0 * np.pi / np.abs(angle_increment)
+    offset = offset % turn
+    offset = np.where(offset > size - 1 + 0.5 * (turn - size), offset - turn, offset)
+    return stamp + np.clip(offset, 0.0, np.maximum(size - 1, 0)) * time_increment
+
+
+def centre_time(centre: np.ndarray, scan: Scan) -> float:
+    """:func:`centre_times` of one centre."""
+    return float(centre_times(np.reshape(centre, (1, 2)), *(np.array([v], dtype=np.float64) for v in (
+        scan.stamp, scan.angle_min, scan.angle_increment, scan.time_increment, scan.size)))[0])
+
+
+def fits_noise_model(fit: CircleFit, gate: float) -> bool:
+    """Chi-square test of a GLS fit: z^T Q^-1 z against chi-square(n - 2)."""
+    return bool(fit_noise_model_mask(np.array([fit.chi2]), np.array([fit.n_points]), gate)[0])
+
+
+def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) -> np.ndarray:
+    """Chi-square test of GLS fits: z^T Q^-1 z against chi-square(n - 2); a fit
+    without a chi-square (LS, centroid) or without a dof passes."""
+    dof = n_points - 2
+    ok = (dof < 1) | ~np.isfinite(chi2)
+    if gate >= 1.0:
+        return np.ones(len(chi2), dtype=bool)
+    test = ~ok
+    if test.any():
+        dofs, which = np.unique(dof[test], return_inverse=True)     # a quantile per distinct dof
+        limit = np.array([_chi2_quantile(gate, int(d)) for d in dofs])[which]
+        ok[test] = chi2[test] <= limit
+    return ok
+
+
+@lru_cache(maxsize=1024)
+def _chi2_quantile(gate: float, dof: int) -> float:
+    return float(chi2_distribution.ppf(gate, dof))
+
+
+def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius: float) -> np.ndarray:
+    """A finite centre behind the points, within about one radius of them, for
+    every cluster of a batch (``xy``, ``ranges`` the clusters' rows end to end)."""
+    c, p = np.isfinite(fits.centres), np.isfinite(fits.covariances)     # every entry finite, per cluster
+    good = fits.ok & c[:, 0] & c[:, 1] & p[:, 0, 0] & p[:, 0, 1] & p[:, 1, 0] & p[:, 1, 1]
+    if not len(xy):
+        return good
+    starts = np.concatenate(([0], np.cumsum(fits.n_points)[:-1])).astype(np.intp)
+    owner = np.repeat(np.arange(len(starts)), fits.n_points)
+    with np.errstate(invalid="ignore"):
+        nearest = np.minimum.reduceat(np.hypot(*(xy - np.take(fits.centres, owner, axis=0)).T), starts)
+        behind = np.hypot(fits.centres[:, 0], fits.centres[:, 1]) > np.minimum.reduceat(ranges, starts)
+        return good & behind & (nearest <= 1.5 * radius + 0.02)
+
+
+Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
+"""A leg centre before labelling: time, centre, covariance, point count, centre as two floats."""
+
+
+def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) -> list[list[Candidate]]:
+    """Clusters, centres, plausibility and chi-square gates and times of every
+    scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once."""
+    out: list[list[Candidate]] = [[] for _ in range(len(meta))]
+    clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
+    if not clusters.size:
+        return out
+    rows = clusters.rows
+    xy = np.take(pts.xy, rows, axis=0)          # = pts.xy[rows] (np.take: several times faster for rows)
+    fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
+    keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
+    keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
+    kept = np.flatnonzero(keep)
+    scan_of = clusters.scan[kept]
+    m = np.take(meta, scan_of, axis=0)
+    centres, covs = np.take(fits.centres, kept, axis=0), np.take(fits.covariances, kept, axis=0)
+    times = centre_times(centres, m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
+    for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
+                                   fits.n_points[kept].tolist(), centres.tolist()):
+        out[k].append((t, c, cov, int(n), tuple(xy)))
+    return out
+
+
+def scan_times(meta: np.ndarray) -> np.ndarray:
+    """Middle of each scan's turn, stamp + size / 2 * time_increment, from its
+    scan_metadata row: the time the side classifier sees the scan at."""
+    return meta[:, 0] + 0.5 * meta[:, 6] * meta[:, 3]
+
+
+LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
+             "clustering", "chi2_gate")
+"""The DetectorConfig fields the clustering and the fits depend on."""
+
+
+def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
+    """``detector.detect_many(scans)`` of every (detector, scans) pair (one
+    detector per sensor, each pair's scans in order).  The stateless stages
+    after the walkway mask -- clustering, fits, gates -- of all the detectors
+    that share a leg model (``LEG_MODEL``) run as one batch over all their
+    points (each cluster's arithmetic is its own, so the result is the same;
+    the fixed cost of those stages' calls is paid once, not per sensor), then
+    every detector labels its own scans in order."""
+    prepared = [(det, scans, *det._usable(scans)) for det, scans in work]
+    found: list[list[list[Candidate]]] = [[] for _ in work]
+    groups: dict[tuple, list[int]] = {}
+    for i, (det, _, _, usable, _) in enumerate(prepared):
+        if usable:
+            groups.setdefault(tuple(getattr(det.config, f) for f in LEG_MODEL), []).append(i)
+    for members in groups.values():
+        points = [prepared[i][0]._points(prepared[i][3], prepared[i][4]) for i in members]
+        meta = np.concatenate([prepared[i][4] for i in members])
+        cands = fitted_candidates(PointBatch.concatenate(points), meta, prepared[members[0]][0].config)
+        at = 0
+        for i in members:
+            n = len(prepared[i][3])
+            found[i], at = cands[at:at + n], at + n
+    return [det._labelled(scans, reasons, cands, meta) for (det, scans, reasons, _, meta), cands in zip(prepared, found)]
+
+
+class LegDetector:
+    """``LegDetector(config).process(scan) -> list[LegObservation]``; stateful
+    across scans of one sensor (left/right tracks, full stamps)."""
+
+    def __init__(self, config: DetectorConfig) -> None:
+        reason = config.check()
+        if reason:
+            raise ValueError(reason)
+        self.config = config
+        self.sides = SideClassifier(config.sides)
+        self._stamps: dict[str, FullStampTracker] = {}
+        self._bounds = polar_bounds(config.polygon)
+        self._held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
+        """(scan time, the tracked pair's detections, their centres as floats) held since its track started."""
+        self._held_generation = self.sides.generation
+        self._holding = True
+        """The current track generation's legs are still held (not yet released)."""
+        self._confirmed_at = np.inf
+        self._last_published = -np.inf
+
+    def reconfigure(self, config: DetectorConfig) -> None:
+        """New parameters (e.g. a polygon mapped through new extrinsics); tracks are kept."""
+        reason = config.check()
+        if reason:
+            raise ValueError(reason)
+        if config.sides != self.config.sides:
+            self.sides = SideClassifier(config.sides)
+            self._held, self._held_generation, self._holding = [], self.sides.generation, True
+        self.config = config
+        self._bounds = polar_bounds(config.polygon)
+
+    def process(self, scan: Scan) -> list[LegObservation]:
+        return self.detect(scan).observations
+
+    def process_many(self, scans: list[Scan]) -> list[list[LegObservation]]:
+        return [d.observations for d in self.detect_many(scans)]
+
+    def candidates(self, scan: Scan) -> list[LegObservation]:
+        """Leg centres of one scan without sides (stateless)."""
+        return self.candidates_many([scan])[0]
+
+    def candidates_many(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[LegObservation]]:
+        """Leg centres of each of ``scans`` (this sensor's) without sides
+        (stateless), every stage batched over all the scans' points and clusters;
+        ``meta`` = scan_points.scan_metadata(scans) if the caller has it."""
+        cfg = self.config
+        return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
+                 for t, c, cov, n, _ in found] for scan, found in zip(scans, self._candidates(scans, meta))]
+
+    def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[Candidate]]:
+        """:meth:`candidates_many` as (time, centre, covariance, point count,
+        centre as two floats) per candidate, for the labelling."""
+        if not scans:
+            return []
+        meta = scan_metadata(scans) if meta is None else meta
+        return fitted_candidates(self._points(scans, meta), meta, self.config)
+
+    def _points(self, scans: list[Scan], meta: np.ndarray) -> PointBatch:
+        """The scans' valid points in the walkway (polar bounds, then the exact test)."""
+        cfg = self.config
+        pts = batch_points(scans, cfg.noise, self._bounds, meta)
+        if pts.size and len(cfg.polygon) >= 3:
+            pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
+        return pts
+
+    def detect(self, scan: Scan) -> ScanDetections:
+        return self.detect_many([scan])[0]
+
+    def detect_many(self, scans: list[Scan]) -> list[ScanDetections]:
+        """:meth:`detect` of each scan in order: the stateless stages batched over
+        all of them, then sides and full stamps scan by scan."""
+        return detect_sensors([(self, scans)])[0]
+
+    def _usable(self, scans: list[Scan]) -> tuple[list[str | None], list[Scan], np.ndarray]:
+        """(reason each scan is ignored or None, the usable scans, their metadata)."""
+        meta = scan_metadata(scans)
+        ok = usable_scans(meta)
+        reasons = [None if good else scan_is_usable(s) for s, good in zip(scans, ok.tolist())]
+        return reasons, [s for s, r in zip(scans, reasons) if not r], meta[ok]
+
+    def _labelled(self, scans: list[Scan], reasons: list[str | None], candidates: list[list[Candidate]],
+                  meta: np.ndarray) -> list[ScanDetections]:
+        """Each scan's detections, in order (``candidates`` and ``meta``: those of the usable ones)."""
+        found = iter(zip(candidates, scan_times(meta).tolist()))
+        return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, *next(found))
+                for s, r in zip(scans, reasons)]
+
+    HOLD_AFTER_CONFIRMATION = 0.5
+    """s: the longest a confirmed pair's legs are held while its sides are not yet
+    confident (then released with whatever labels their geometry gives)."""
+
+    def _backfill(self, cands: list[LegObservation], xys: list[tuple[float, float]], t_scan: float
+                  ) -> tuple[list[LegObservation], bool]:
+        """(backfill, withheld): hold the tracked pair's detections from the start
+        of its track (nothing is published of a pair that has never walked, and a
+        just-confirmed pair's sides are still unsure); once its sides are confident
+        (or ``HOLD_AFTER_CONFIRMATION`` after it was confirmed) label the held ones
+        scan by scan from their geometry about the now known line of progression
+        (SideClassifier.label_past) and release them in time order; from then on
+        the pair's legs are published scan by scan.  Held detections older than
+        ``backfill_window`` or than the last published one are dropped, so the
+        stamps of a sensor's legs never go back and a released one is at most
+        ``backfill_window`` old: the extra latency of a new track's first
+        observations (the standing start), none for anything after."""
+        sides, window = self.sides, self.config.sides.backfill_window
+        if sides.generation != self._held_generation:      # a new person (or clutter reset)
+            self._held, self._held_generation, self._holding = [], sides.generation, True
+            self._confirmed_at = np.inf
+        if window <= 0 or not self._holding:
+            return [], False
+        person = [k for k, _, _ in sides.last_identities]
+        if person:
+            self._held.append((t_scan, [cands[k] for k in person], [xys[k] for k in person]))
+        since = t_scan - window
+        self._held = [h for h in self._held if h[0] >= since]
+        if sides.confirmed and t_scan < self._confirmed_at:      # min(confirmed_at, t_scan)
+            self._confirmed_at = t_scan
+        if not (sides.confident or t_scan - self._confirmed_at >= self.HOLD_AFTER_CONFIRMATION):
+            return [], bool(person)
+        out = []
+        for _, group, centres in self._held:
+            relabelled = sides.label_past(centres)
+            out += [o.with_side(*lab) for o, lab in zip(group, relabelled)
+                    if lab[2] is not None and o.t > self._last_published]
+        self._held, self._holding = [], False
+        return sorted(out, key=lambda o: o.t), True
+
+    def _label(self, scan: Scan, cands: list[Candidate], t_scan: float) -> ScanDetections:
+        """Sides, backfill and full stamps of one scan's candidates (``_candidates``
+        rows), in scan order, ``t_scan`` its :func:`scan_times`: the sequential part."""
+        xys = [c[4] for c in cands]
+        labels = self.sides.classify(xys, t_scan)
+        sensor, method = scan.frame_id, self.config.centre_method
+        # LegObservation.with_side of the unlabelled candidate, built once (classify's
+        # confidences are floats already)
+        obs = [LegObservation(sensor, side, conf, t, c, cov, n, method,
+                              guess if guess is not None else (side if side in SIDES else None))
+               for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
+        if self._holding or self.sides.generation != self._held_generation:
+            backfill, withheld = self._backfill(obs, xys, t_scan)
+        else:                                   # released, same person: _backfill has nothing to do
+            backfill, withheld = [], False
+        det = ScanDetections(obs, self._full_stamps(scan, obs, t_scan), None, backfill, withheld)
+        if backfill or not withheld:
+            last = self._last_published         # max() over the published times
+            for _, o in det.publications():
+                if o.t > last:
+                    last = o.t
+            self._last_published = last
+        return det
+
+    def _full_stamps(self, scan: Scan, obs: list[LegObservation], t_scan: float) -> dict[str, float]:
+        """Algorithm 1 per side for this scan: the most confident observation of the
+        side, else the side's previous stamp + T_s (trackers made at the first scan
+        with a sampling period)."""
+        stamps = self._stamps
+        if not stamps:
+            period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
+            if not period > 0:
+                return {}
+            stamps = self._stamps = {side: FullStampTracker(period) for side in SIDES}
+        left, right = _most_confident(obs) if obs else (None, None)
+        return {"left": stamps["left"].update(left.t if left else None, t_scan),
+                "right": stamps["right"].update(right.t if right else None, t_scan)}
+
+
+def _most_confident(obs: list[LegObservation], by_guess: bool = False
+                    ) -> tuple[LegObservation | None, LegObservation | None]:
+    """ScanDetections.side('left') and .side('right') at once (``by_guess``:
+    .published, by the best-guess side): per side the first observation of the
+    highest confidence."""
+    left = right = None
+    for o in obs:
+        side = o.guess if by_guess else o.side
+        if side == "left":
+            if left is None or o.side_confidence > left.side_confidence:
+                left = o
+        elif side == "right" and (right is None or o.side_confidence > right.side_confidence):
+            right = o
+    return left, right

@@ -1,0 +1,295 @@
+"""leg_detector_node: one per sensor.  /<sensor>/scan (sensor-data QoS) ->
+/<sensor>/legs/left, /<sensor>/legs/right (PoseWithCovarianceStamped, see
+observation_msg) and /<sensor>/legs/markers (MarkerArray: centres, 3-sigma
+covariance ellipses, walking area); /diagnostics every second (steady clock):
+``<node>: counters`` with scans received, scans missing from the stamp sequence,
+legs published, detection cost (leg_detector.ros.scan_counts), and ``clock_steps``,
+``clock_steps_back``/``_forward``, ``last_clock_step_s`` (lidar_driver.stamp_monitor).
+A scan stamp that steps back, or forward far beyond the scan period while the
+scans kept coming, is logged as a warning naming the sensor and the step; the
+side tracks restart at that scan (tracking across a clock step is meaningless)
+and detection goes on.
+
+The subscription callback only converts and queues a scan; a worker thread
+detects whatever has queued in one ``detect_many`` call (the batched fitters:
+~0.4 ms a scan in a batch of 90 against ~6 ms alone), so a detector that
+falls behind (a fast replay, a loaded machine) catches up instead of letting
+the DDS queue overflow.  The results equal scan-by-scan detection; markers are
+drawn for the newest scan of a batch only."""
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseWithCovarianceStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import LaserScan
+from visualization_msgs.msg import Marker, MarkerArray
+
+from leg_detector.detection.clustering import ClusteringParams
+from leg_detector.detection.detector import DEFAULT_RADIUS_ERROR_VAR, DetectorConfig, LegDetector, ScanDetections
+from leg_detector.detection.walkway import polygon_from_flat, polygon_in_sensor_frame
+from leg_detector.ros.observation_msg import observation_to_msg
+from leg_detector.ros.scan_counts import ScanCounts
+from leg_detector.shared import config as sc
+from leg_detector.shared.observation import METHODS, SIDES
+from leg_detector.shared.params import declare_shared
+from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from lidar_driver.scan_msg import scan_from_msg
+from lidar_driver.stamp_monitor import StampMonitor
+
+SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+"""sensor-data QoS (best effort: matches best-effort and reliable scan publishers) but
+50 deep instead of 5: 1 s of one sensor's scans at 5x, while the worker holds the GIL"""
+LEGS_DEPTH = 100
+"""reliable leg topics: a batch publishes one leg per scan and side in a burst"""
+CLOCK_STEP_PERIODS = 5
+"""a stamp this many scan periods (and at least CLOCK_STEP_MIN s) back, or ahead while the
+scans kept arriving, is a clock step"""
+CLOCK_STEP_MIN = 0.5
+MAX_BACKLOG = 1000
+"""scans queued for detection at most (100 s of one 10 Hz sensor); older ones are dropped, counted"""
+
+COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1), "unknown": (0.6, 0.6, 0.6)}
+
+
+class LegDetectorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("leg_detector", **kwargs)
+        self.params = ParameterSet(self)
+        p = self.params
+        self.sensor = p.declare("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
+                                validator=lambda v: sc.check_sensors([v]), read_only=True)
+        p.declare("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
+                  "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std",
+                  floating_point_range=float_range(0.0, 0.01))
+        p.declare("gamma_c", 1e-4, "GLS stop threshold on ||c_e|| (m), Table 3",
+                  floating_point_range=float_range(1e-9, 0.01))
+        p.declare("max_iterations", 30, "GLS iteration cap", integer_range=int_range(1, 1000))
+        p.declare("centre_method", "gls", "centre estimator: gls (eq. 5-11), ls (eq. 12), centroid",
+                  validator=lambda v: None if v in METHODS else f"must be one of {METHODS}")
+        p.declare("chi2_gate", 0.999, "reject a GLS fit whose chi2 exceeds this chi-square(n-2) quantile "
+                  "(1 = off)", floating_point_range=float_range(0.5, 1.0))
+        d = ClusteringParams()
+        p.declare("cluster_jump_min", d.jump_min, "fixed part of the break distance (m)",
+                  floating_point_range=float_range(0.005, 1.0))
+        p.declare("cluster_jump_factor", d.jump_factor, "break distance per nominal point spacing r*dphi",
+                  floating_point_range=float_range(0.0, 50.0))
+        p.declare("min_points", d.min_points, "fewest points of a leg", integer_range=int_range(2, 1000))
+        p.declare("max_leg_width", d.max_width, "largest chord of one leg (m)",
+                  floating_point_range=float_range(0.01, 2.0))
+        p.declare("max_pair_width", d.max_pair_width, "largest chord of two legs pressed together (m)",
+                  floating_point_range=float_range(0.01, 3.0))
+        p.declare("max_residual_rms", d.max_residual_rms, "largest RMS circle residual of a leg (m)",
+                  floating_point_range=float_range(1e-4, 0.5))
+        p.declare("polygon", None, "walking area x1, y1, ... in this sensor's frame; empty = use the "
+                  "shared walkway through extrinsics", validator=lambda v: sc.check_polygon(list(v)),
+                  param_type=Parameter.Type.DOUBLE_ARRAY)
+        self.shared = declare_shared(p, self, self._on_shared)
+        p.on_change(lambda changed: self._rebuild())
+        self.detector = LegDetector(self._config())
+        s = self.sensor
+        self.pubs = {side: self.create_publisher(PoseWithCovarianceStamped, f"/{s}/legs/{side}", LEGS_DEPTH)
+                     for side in SIDES}
+        self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
+        self.counts = ScanCounts(published={side: 0 for side in SIDES})
+        self.stamps: StampMonitor | None = None
+        self.last_clock_step = float("nan")
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._backlog: deque[tuple[Any, Any, bool]] = deque()   # (scan, header, clock step before it)
+        self._wake = threading.Condition()
+        self._detector_lock = threading.Lock()
+        self._stopping = False
+        self._worker = threading.Thread(target=self._work, name=f"{s}_detect", daemon=True)
+        self._worker.start()
+        self.create_subscription(LaserScan, f"/{s}/scan", self._on_scan, SCAN_QOS)
+        # steady clock: the counters are also wanted after a use_sim_time replay stopped /clock
+        self.create_timer(1.0, self._publish_counts, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"leg detector on /{s}/scan, method {self.detector.config.centre_method}")
+
+    def _config(self) -> DetectorConfig:
+        g = self.params.get
+        cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
+                              g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
+        cfg = DetectorConfig(self.sensor, self.shared.leg_radius, self.shared.noise, g("radius_error_var"),
+                             g("gamma_c"), g("max_iterations"), g("centre_method"), self._polygon(), cl,
+                             chi2_gate=g("chi2_gate"))
+        reason = cfg.check()
+        if reason:
+            raise ParameterError(reason)
+        return cfg
+
+    def _polygon(self) -> np.ndarray:
+        own = self.params.get("polygon")
+        if own is not None and len(own):
+            return polygon_from_flat(list(own))
+        ref = self.shared.walkway_polygon()
+        if not len(ref):
+            return ref
+        try:
+            return polygon_in_sensor_frame(ref, self.shared.pose_of(self.sensor))
+        except KeyError:
+            self.get_logger().warning(f"walkway set but no extrinsics.{self.sensor} yet: no mask",
+                                      throttle_duration_sec=10.0)
+            return np.zeros((0, 2))
+
+    def _on_shared(self, shared: sc.SharedConfig) -> None:
+        self.shared = shared
+
+    def _rebuild(self) -> None:
+        try:
+            with self._detector_lock:
+                self.detector.reconfigure(self._config())
+        except (ParameterError, ValueError) as exc:
+            self.get_logger().error(f"parameters not applied: {exc}")
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        """Convert and queue (cheap); the worker detects."""
+        scan = scan_from_msg(msg)
+        if not scan.frame_id:
+            scan.frame_id = self.sensor
+        period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
+        restart = self._clock_step(scan.stamp, period)
+        with self._wake:
+            if restart:
+                self.counts.restart()
+            self.counts.scan(scan.stamp, period)
+            if len(self._backlog) >= MAX_BACKLOG:
+                self._backlog.popleft()
+                self.counts.dropped += 1
+            self._backlog.append((scan, msg.header, restart))
+            self._wake.notify()
+
+    def _clock_step(self, stamp: float, period: float) -> bool:
+        """True when ``stamp`` is a clock step (logged): the side tracks restart at this scan."""
+        if self.stamps is None:
+            limit = max(CLOCK_STEP_MIN, CLOCK_STEP_PERIODS * period)
+            self.stamps = StampMonitor(self.sensor, limit, limit)
+        event = self.stamps.check(stamp, time.monotonic())
+        if event is None or event.kind == "late":
+            return False
+        self.last_clock_step = event.step
+        self.get_logger().warning(f"{event.describe()}: side tracks restarted at this scan, detection goes on "
+                                  f"({self.stamps.clock_steps} clock steps so far)")
+        return True
+
+    def _work(self) -> None:
+        while True:
+            with self._wake:
+                self._wake.wait_for(lambda: self._backlog or self._stopping)
+                if self._stopping:
+                    return
+                batch = list(self._backlog)
+                self._backlog.clear()
+            try:
+                self._detect(batch)
+            except Exception as exc:  # noqa: BLE001 - a bad batch must not stop the detector
+                self.get_logger().error(f"detection of {len(batch)} scans failed: {exc!r}")
+
+    def _detect_runs(self, batch: list[tuple[Any, Any, bool]]) -> list[ScanDetections]:
+        """Detections of the batch; the detector restarts before a scan after a clock step."""
+        cuts = [k for k, (_, _, restart) in enumerate(batch) if restart and k > 0] + [len(batch)]
+        out: list[ScanDetections] = []
+        with self._detector_lock:
+            start = 0
+            for cut in cuts:
+                if batch[start][2]:
+                    self.detector = LegDetector(self.detector.config)
+                out += self.detector.detect_many([scan for scan, _, _ in batch[start:cut]])
+                start = cut
+        return out
+
+    def _detect(self, batch: list[tuple[Any, Any, bool]]) -> None:
+        """Detect a batch of queued scans at once, publish their legs in order."""
+        t0 = time.perf_counter()
+        results = self._detect_runs(batch)
+        newest = None
+        for (_, header, _), result in zip(batch, results):
+            if result.rejected:
+                self.get_logger().warning(result.rejected, throttle_duration_sec=5.0)
+                continue
+            for side, obs in result.publications():  # the backfill (earlier legs, labelled now) first
+                self.pubs[side].publish(observation_to_msg(obs))
+                self.counts.leg(side)
+            newest = (result, header)
+        if newest is not None:
+            self.markers.publish(self._marker_array(*newest))
+        self.counts.batch(len(batch), time.perf_counter() - t0)
+
+    def destroy_node(self) -> None:
+        with self._wake:
+            self._stopping = True
+            self._wake.notify_all()
+        if self._worker is not threading.current_thread():
+            self._worker.join(timeout=5.0)
+        c = self.counts
+        self.get_logger().info(f"counters at exit: {c.received} scans received, {c.missing} missing, "
+                               f"{c.dropped} dropped, {sum(c.published.values())} legs published, "
+                               f"{c.batches} batches (largest {c.max_batch})")
+        super().destroy_node()
+
+    def _publish_counts(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: counters",
+                                           message=f"/{self.sensor}/scan", hardware_id=self.sensor,
+                                           values=[KeyValue(key=k, value=str(v))
+                                                   for k, v in self._counter_values().items()]))
+        self.pub_diag.publish(arr)
+
+    def _counter_values(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.counts.as_dict())
+        c = self.stamps.counts if self.stamps is not None else {"backward": 0, "forward": 0}
+        out.update({"clock_steps": c["backward"] + c["forward"], "clock_steps_back": c["backward"],
+                    "clock_steps_forward": c["forward"], "last_clock_step_s": self.last_clock_step})
+        return out
+
+    def _marker_array(self, result: ScanDetections, header: Any) -> MarkerArray:
+        out = MarkerArray()
+        clear = Marker(action=Marker.DELETEALL)
+        clear.header = header
+        out.markers.append(clear)
+        for i, o in enumerate(result.observations):
+            vals, vecs = np.linalg.eigh(o.covariance)
+            for kind, scale, mid in ((Marker.SPHERE, (0.04, 0.04, 0.04), 2 * i),
+                                     (Marker.CYLINDER, None, 2 * i + 1)):
+                m = Marker(type=kind, action=Marker.ADD, id=mid, ns="legs")
+                m.header = header
+                m.pose.position.x, m.pose.position.y = float(o.centre[0]), float(o.centre[1])
+                if scale is None:  # 3-sigma ellipse, oriented along P's eigenvectors
+                    yaw = float(np.arctan2(vecs[1, 1], vecs[0, 1]))
+                    m.pose.orientation.z, m.pose.orientation.w = np.sin(yaw / 2), np.cos(yaw / 2)
+                    sd = 6.0 * np.sqrt(np.maximum(vals, 1e-12))
+                    scale = (float(sd[1]), float(sd[0]), 0.005)
+                else:
+                    m.pose.orientation.w = 1.0
+                m.scale.x, m.scale.y, m.scale.z = scale
+                m.color.r, m.color.g, m.color.b = COLOURS[o.side]
+                m.color.a = 0.8
+                out.markers.append(m)
+        poly = self.detector.config.polygon
+        if len(poly) >= 3:
+            m = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns="walkway")
+            m.header = header
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.01
+            m.color.g = m.color.a = 1.0
+            m.points = [Point(x=float(x), y=float(y)) for x, y in np.vstack((poly, poly[:1]))]
+            out.markers.append(m)
+        return out
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(LegDetectorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

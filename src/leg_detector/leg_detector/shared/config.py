@@ -1,0 +1,151 @@
+"""The project's shared parameters (one YAML, ``/**: ros__parameters:``), as a
+pure value with validation.  Nodes declare them through
+``leg_detector.shared.params``; offline tools read them with :func:`load_yaml_params`.
+
+| name | meaning |
+|---|---|
+| sensors | sensor names; scan topic /<s>/scan, frame <s> |
+| reference_sensor | frame everything is fused in |
+| extrinsics.<s> | [x, y, yaw] of sensor s in the reference frame |
+| leg_radius | taped shin radius at scan height (m) |
+| cylinder_radius | calibration cylinder radius (m) |
+| range_noise_per_m, angle_noise_deg | noise model |
+| walkway | flat polygon x1, y1, x2, y2, ... in the reference frame |
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from leg_detector.shared.frames import Pose2D
+from leg_detector.shared.noise_model import DEFAULT_ANGLE_NOISE_DEG, DEFAULT_RANGE_NOISE_PER_M, NoiseModel
+
+SENSOR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+DEFAULT_LEG_RADIUS = 0.055
+DEFAULT_CYLINDER_RADIUS = 0.05
+
+
+def check_sensors(names: list[str]) -> str | None:
+    if not names:
+        return "at least one sensor name is needed"
+    for n in names:
+        if not SENSOR_NAME.match(n):
+            return f"sensor name {n!r} must match {SENSOR_NAME.pattern} (it becomes a topic namespace and a frame)"
+    if len(set(names)) != len(names):
+        return "sensor names must be unique"
+    return None
+
+
+def check_radius(r: float) -> str | None:
+    return None if np.isfinite(r) and 0.005 <= r <= 1.0 else "must be a radius in [0.005, 1.0] m"
+
+
+def check_polygon(flat: list[float]) -> str | None:
+    """Empty (no mask) or at least three finite vertices as x1, y1, x2, y2, ..."""
+    if len(flat) == 0:
+        return None
+    if len(flat) % 2 or len(flat) < 6:
+        return "needs an even number of values, at least three vertices (x1, y1, x2, y2, x3, y3, ...)"
+    if not np.all(np.isfinite(flat)):
+        return "vertices must be finite"
+    return None
+
+
+def check_extrinsics(values: list[float]) -> str | None:
+    try:
+        Pose2D.from_sequence(values)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+@dataclass
+class SharedConfig:
+    sensors: list[str] = field(default_factory=lambda: ["lidar1"])
+    reference_sensor: str = "lidar1"
+    extrinsics: dict[str, Pose2D] = field(default_factory=dict)
+    leg_radius: float = DEFAULT_LEG_RADIUS
+    cylinder_radius: float = DEFAULT_CYLINDER_RADIUS
+    range_noise_per_m: float = DEFAULT_RANGE_NOISE_PER_M
+    angle_noise_deg: float = DEFAULT_ANGLE_NOISE_DEG
+    walkway: list[float] = field(default_factory=list)
+
+    def validate(self) -> None:
+        for name, reason in (("sensors", check_sensors(self.sensors)),
+                             ("leg_radius", check_radius(self.leg_radius)),
+                             ("cylinder_radius", check_radius(self.cylinder_radius)),
+                             ("walkway", check_polygon(self.walkway))):
+            if reason:
+                raise ValueError(f"{name}: {reason}")
+        if self.reference_sensor not in self.sensors:
+            raise ValueError(f"reference_sensor {self.reference_sensor!r} is not in sensors {self.sensors}")
+        NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
+
+    @property
+    def noise(self) -> NoiseModel:
+        return NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
+
+    def pose_of(self, sensor: str) -> Pose2D:
+        """Extrinsics of ``sensor``; the reference sensor is the identity."""
+        if sensor == self.reference_sensor:
+            return Pose2D()
+        if sensor not in self.extrinsics:
+            raise KeyError(f"no extrinsics.{sensor} given (calibrate first, or set it in the YAML)")
+        return self.extrinsics[sensor]
+
+    def walkway_polygon(self) -> np.ndarray:
+        return np.asarray(self.walkway, dtype=np.float64).reshape(-1, 2)
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> "SharedConfig":
+        """From a flat parameter dict (dotted names, as rclpy or a YAML gives them)."""
+        base = cls()
+        cfg = cls(
+            sensors=list(params.get("sensors", base.sensors)),
+            reference_sensor=str(params.get("reference_sensor", params.get("sensors", base.sensors)[0])),
+            leg_radius=float(params.get("leg_radius", base.leg_radius)),
+            cylinder_radius=float(params.get("cylinder_radius", base.cylinder_radius)),
+            range_noise_per_m=float(params.get("range_noise_per_m", base.range_noise_per_m)),
+            angle_noise_deg=float(params.get("angle_noise_deg", base.angle_noise_deg)),
+            walkway=[float(v) for v in params.get("walkway", [])],
+        )
+        for key, value in params.items():
+            if key.startswith("extrinsics."):
+                cfg.extrinsics[key.split(".", 1)[1]] = Pose2D.from_sequence(value)
+        cfg.validate()
+        return cfg
+
+
+def flatten_ros_params(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mapping -> dotted names (``extrinsics: {b: [..]}`` -> ``extrinsics.b``)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_ros_params(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def load_yaml_params(paths: list[str | Path], node_name: str | None = None) -> dict[str, Any]:
+    """Merge ros__parameters from YAML files: ``/**`` first, then ``node_name``
+    (with or without a leading slash); later files override earlier ones."""
+    import yaml
+
+    merged: dict[str, Any] = {}
+    for path in paths:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh) or {}
+        if not isinstance(doc, dict):
+            raise ValueError(f"{path}: not a ros__parameters YAML mapping")
+        keys = ["/**"] + ([node_name, "/" + node_name.lstrip("/")] if node_name else [])
+        for key in keys:
+            section = doc.get(key)
+            if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
+                merged.update(flatten_ros_params(section["ros__parameters"]))
+    return merged

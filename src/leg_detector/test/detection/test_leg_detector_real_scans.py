@@ -1,0 +1,38 @@
+"""Real laser scans recorded by others (../shared/data/real-scans, ROS 1 bags
+from angusleigh/leg_tracker; no gait truth): the detector runs on every bag
+without error, finds leg pairs where people walk, and (almost) none in the
+empty rooms.  The first MAX_SCANS scans of each topic keep the test short;
+bench/bench_leg_detector.py --real prints the counts over whole bags."""
+import os
+from pathlib import Path
+
+import pytest
+
+from leg_detector.detection.real_scans import REAL_CONFIG, count_pairs
+
+DATA = Path(os.environ["GAIT_REAL_SCANS"])
+BAGS = sorted(DATA.glob("*.bag"))
+MAX_SCANS = 80
+
+pytestmark = pytest.mark.skipif(not BAGS, reason=f"no real scans in {DATA}")
+
+
+NEGATIVE_XFAIL = pytest.mark.xfail(strict=True, reason=(
+    "known limit: the three lasers ride on a moving robot, so furniture moves in the sensor frame and "
+    "the static-background rule cannot reject it; ~20 % of scans carry a published pair (needs a "
+    "gait check: a person's legs alternate, a chair's keep their spacing)"))
+
+
+@pytest.mark.parametrize("bag", [pytest.param(b.name, marks=NEGATIVE_XFAIL) if b.name.startswith("negative")
+                                 else b.name for b in BAGS])
+def test_detector_on_real_scans(bag: str) -> None:
+    counts = count_pairs(DATA / bag, REAL_CONFIG, MAX_SCANS)
+    assert counts, f"{bag}: no LaserScan topic read"
+    for topic, c in counts.items():
+        assert c.scans > 0 and c.rejected == 0, (topic, c)
+        if bag.startswith("negative"):
+            # empty rooms: furniture never walks, so (almost) no published pair
+            assert c.pair_scans <= 0.02 * c.scans, (topic, c)
+        else:
+            # people walk past: a published pair in a good share of the scans
+            assert c.pair_scans >= 0.1 * c.scans, (topic, c)

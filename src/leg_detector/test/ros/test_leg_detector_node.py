@@ -1,0 +1,91 @@
+"""The node over real DDS: synthetic walking scans in, left/right legs out,
+matching the truth; bad parameters rejected with a reason."""
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import LaserScan
+
+from leg_detector.ros.node import LegDetectorNode
+from leg_detector.ros.observation_msg import observation_from_msg
+from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.testing.synthetic import gait_legs, legs_scan
+from lidar_driver.node_runtime import ParameterError
+from lidar_driver.scan_msg import scan_to_msg
+
+pytestmark = pytest.mark.ros
+START, HEADING, SPEED = np.array([-2.5, 1.5]), 0.0, 1.2
+
+
+def _truth(t: float) -> np.ndarray:
+    return gait_legs(np.array([t]), START, HEADING, SPEED)[0]
+
+
+def test_node_publishes_sides_matching_truth(ros_context) -> None:
+    node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar2")])
+    probe = rclpy.create_node("probe", context=ros_context)
+    got: dict[str, list] = {"left": [], "right": []}
+    for side in got:
+        probe.create_subscription(PoseWithCovarianceStamped, f"/lidar2/legs/{side}",
+                                  lambda m, s=side: got[s].append(m), 50)
+    pub = probe.create_publisher(LaserScan, "/lidar2/scan", rclpy.qos.qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        for _ in range(100):  # discovery
+            ex.spin_once(timeout_sec=0.05)
+            if pub.get_subscription_count() and probe.count_publishers("/lidar2/legs/left"):
+                break
+        rng = np.random.default_rng(0)
+        for k in range(40):
+            scan = legs_scan(lambda t: gait_legs(t - 100.0, START, HEADING, SPEED), 0.055, NoiseModel(), rng,
+                             stamp=100.0 + k * 0.1, frame_id="lidar2")
+            pub.publish(scan_to_msg(scan))
+            for _ in range(5):
+                ex.spin_once(timeout_sec=0.02)
+        for _ in range(40):
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+    assert len(got["left"]) > 15 and len(got["right"]) > 15
+    confident = {"left": 0, "right": 0}
+    for i, side in enumerate(("left", "right")):
+        for m in got[side]:
+            obs = observation_from_msg(m, side)
+            assert m.header.frame_id == "lidar2" and obs.method == "gls"
+            truth = _truth(obs.t - 100.0)
+            err = np.hypot(*(truth - obs.centre).T)
+            # every published leg is one of the legs, within 5 sigma of the larger axis
+            # of P plus 3 mm of motion blur (4 m/s x 0.7 ms sweep); a confident one
+            # (decoded side not 'unknown') is its own side's
+            assert 0.5 <= obs.side_confidence <= 1.0 and obs.guess == side
+            k = i if obs.side != "unknown" else int(np.argmin(err))
+            assert err[k] < 5 * np.sqrt(np.linalg.eigvalsh(obs.covariance).max()) + 0.003
+            confident[side] += obs.side != "unknown"
+
+
+    assert confident["left"] > 10 and confident["right"] > 10
+
+
+def test_bad_parameters_rejected_with_reason(ros_context) -> None:
+    with pytest.raises(ParameterError, match="sensor"):
+        LegDetectorNode(context=ros_context)
+    node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar1")])
+    try:
+        res = node.set_parameters([Parameter("centre_method", value="median")])[0]
+        assert not res.successful and "centre_method" in res.reason
+        res = node.set_parameters([Parameter("chi2_gate", value=0.2)])[0]
+        assert not res.successful and "chi2_gate" in res.reason
+        res = node.set_parameters([Parameter("polygon", value=[0.0, 1.0, 2.0])])[0]
+        assert not res.successful and "vertices" in res.reason
+        ok = node.set_parameters([Parameter("centre_method", value="ls")])[0]
+        assert ok.successful and node.detector.config.centre_method == "ls"
+        node.set_parameters([Parameter("walkway", value=[0.0, 0.0, 3.0, 0.0, 3.0, 2.0])])
+        assert len(node.detector.config.polygon) == 3  # lidar1 is the reference: identity extrinsics
+    finally:
+        node.destroy_node()

@@ -1,0 +1,114 @@
+"""Left/right against analytic walking truth (exact ray/circle scans with
+occlusion): straight walks across, towards, away, diagonal, three speeds, with
+a chair and a second person as clutter."""
+import numpy as np
+import pytest
+
+from leg_detector.detection.detector import DetectorConfig, LegDetector
+from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.sides.classifier import SideParams
+from leg_detector.testing.synthetic import gait_legs, legs_scan
+
+CLUTTER = {"none": np.zeros((0, 2)), "chair": np.array([[0.5, 2.6], [0.9, 2.6]]),
+           "person2": np.array([[3.0, -2.0], [3.2, -2.05]])}
+WALKS = {  # start, heading, speed, duration, clutter
+    "across_slow": ((-3.0, 1.5), 0.0, 0.6, 9.0, "none"),
+    "across_normal": ((-3.0, 1.5), 0.0, 1.2, 5.0, "chair"),
+    "across_fast": ((-3.0, 1.5), 0.0, 1.8, 3.5, "person2"),
+    "towards": ((5.0, 0.3), np.pi, 1.2, 4.0, "none"),
+    "away": ((0.8, -0.3), 0.0, 1.2, 4.0, "none"),
+    "diagonal": ((-2.0, -2.0), 0.8, 1.2, 4.0, "none"),
+}
+
+
+def _run(start, heading, speed, duration, clutter, seed=0):
+    rng = np.random.default_rng(seed)
+    det = LegDetector(DetectorConfig())
+    extra = CLUTTER[clutter]
+
+    def circles(t):
+        legs = gait_legs(t, np.array(start), heading, speed)
+        return np.concatenate([legs, np.broadcast_to(extra, (len(t),) + extra.shape)], axis=1)
+
+    correct = wrong = unknown = 0
+    for k in range(int(duration / 0.1)):
+        for o in det.process(legs_scan(circles, 0.055, NoiseModel(), rng, stamp=k * 0.1)):
+            truth = gait_legs(np.array([o.t]), np.array(start), heading, speed)[0]
+            d = np.hypot(*(truth - o.centre).T)
+            i = int(np.argmin(d))
+            if o.side == "unknown":
+                unknown += int(d[i] < 0.05)  # clutter left unknown is right
+            elif d[i] < 0.05 and o.side == ("left", "right")[i]:
+                correct += 1
+            else:
+                wrong += 1  # wrong side, or a labelled clutter/mixed cluster
+    return correct, wrong, unknown
+
+
+@pytest.mark.parametrize("name", WALKS)
+def test_sides_while_walking(name: str) -> None:
+    correct, wrong, unknown = _run(*WALKS[name])
+    labelled = correct + wrong
+    assert correct >= 0.99 * labelled, (name, correct, wrong, unknown)
+    assert labelled >= 0.5 * (labelled + unknown), (name, correct, wrong, unknown)
+
+
+def _observe(circles, truth_at, duration: float, seed: int = 0):
+    """Per observation: (t, side, guess, confidence, index of the true leg or -1 for clutter)."""
+    rng = np.random.default_rng(seed)
+    det = LegDetector(DetectorConfig())
+    rows = []
+    for k in range(int(duration / 0.1)):
+        for o in det.process(legs_scan(circles, 0.055, NoiseModel(), rng, stamp=k * 0.1)):
+            d = np.hypot(*(truth_at(o.t) - o.centre).T)
+            i = int(np.argmin(d))
+            rows.append((o.t, o.side, o.guess, o.side_confidence, i if d[i] < 0.05 else -1))
+    return rows
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: mid-turn the legs' lateral order reverses while "
+                   "the walking direction is still the old one; 12 of 110 labels wrong (see docs)")
+def test_turn_in_place_keeps_identities() -> None:
+    """Walk 3 s towards +x, turn 180 deg in place over 1 s, walk back 3 s: the
+    person-relative side must stay right through the turn (the walking direction
+    is stale while the person stops, so the turn adds no geometric evidence)."""
+    start, turn_at = np.array([-2.0, 1.5]), 3.0
+
+    def truth(t):
+        return gait_legs(np.atleast_1d(t), start, 0.0, 1.2, turn_at=turn_at)[0]
+
+    rows = _observe(lambda t: gait_legs(t, start, 0.0, 1.2, turn_at=turn_at), truth, 7.0)
+    legs = [r for r in rows if r[4] >= 0]
+    labelled = [r for r in legs if r[1] != "unknown"]
+    wrong = [r for r in labelled if r[1] != ("left", "right")[r[4]]]
+    after = [r for r in labelled if r[0] > turn_at + 1.0]
+    assert not wrong, f"{len(wrong)} of {len(labelled)} labels wrong, at t = {[round(r[0], 2) for r in wrong]}"
+    assert len(after) >= 0.8 * 2 * 30, "legs not labelled after the turn"  # 3 s, two legs, some occlusion
+    # every leg published (guess set), low-confidence guesses included
+    assert all(r[2] in ("left", "right") for r in legs)
+
+
+def test_chair_in_view_at_start_up_yields_at_once() -> None:
+    """A chair's two legs in view from the first scan, a person walking past:
+    the tracker may start on the chair but hands over to the moving pair within
+    ``static_time`` plus the scans the direction needs, never labels the chair."""
+    start, chair = np.array([-2.5, 1.5]), CLUTTER["chair"]
+
+    def circles(t):
+        legs = gait_legs(t, start, 0.0, 1.2)
+        return np.concatenate([legs, np.broadcast_to(chair, (len(t),) + chair.shape)], axis=1)
+
+    rows = _observe(circles, lambda t: gait_legs(np.atleast_1d(t), start, 0.0, 1.2)[0], 3.0)
+    assert not [r for r in rows if r[4] < 0 and r[1] != "unknown"], "the chair was labelled"
+    first = min(r[0] for r in rows if r[4] >= 0 and r[1] != "unknown")
+    sp = SideParams()
+    static_time = sp.static_time
+    # hand-over after static_time; then the line of progression is the midpoints'
+    # least-squares velocity over progression_window, which must first forget the
+    # chair's midpoint: static_time + progression_window (was 1.5 s + 1 s)
+    assert first <= static_time + sp.progression_window, f"first confident label at {first:.2f} s"
+    # the hand-over needs both of the person's legs off the background: a leg in
+    # stance is still, so up to one stance phase (0.6 / 0.9 Hz = 0.67 s) more
+    stance = 0.6 / 0.9
+    chair_published_late = [r for r in rows if r[4] < 0 and r[2] is not None and r[0] > static_time + stance]
+    assert not chair_published_late, "the chair still tracked as the person after the hand-over"

@@ -1,0 +1,124 @@
+"""``record``: write the running graph's topics to rosbag2 (mcap storage).
+
+    record -o <dir> [topics ...]      (no topics: every topic in the graph)
+
+Types are discovered from the graph (``get_topic_names_and_types``, polled so
+topics that appear later are picked up); each topic is subscribed raw and its
+CDR bytes are written as received, stamped with the receive time.  Latched
+(transient-local) publishers, such as the calibration's pose and parameter
+topics, are subscribed transient-local so their last sample is recorded too.
+Ctrl-C closes the bag cleanly.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from lidar_driver.node_runtime import ParameterSet, float_range, run_node
+from lidar_driver.recording.reader import RecordingError, RecordingWriter
+from lidar_driver.recording.replay_node import message_class
+
+IGNORED = {"/rosout", "/parameter_events"}
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0])
+    p.add_argument("-o", "--output", type=Path, required=True, help="new rosbag2 directory")
+    p.add_argument("topics", nargs="*", help="topics to record (default: all)")
+    p.add_argument("--include-rosout", action="store_true", help="also record /rosout and /parameter_events")
+    return p.parse_args(list(argv))
+
+
+class RecordNode(Node):
+    def __init__(self, output: Path, topics: Sequence[str] = (), include_rosout: bool = False,
+                 **kwargs: Any) -> None:
+        super().__init__("record", **kwargs)
+        params = ParameterSet(self)
+        period = params.declare("discovery_period", 0.5, "seconds between graph polls for new topics",
+                                lambda v: None if 0.01 <= v <= 10 else "must be in [0.01, 10] s",
+                                floating_point_range=float_range(0.01, 10.0))
+        self.writer = RecordingWriter(output)
+        self.wanted = set(topics) or None
+        self.ignored = set() if include_rosout else IGNORED
+        self.counts: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._subs: dict[str, Any] = {}
+        self.discover()
+        self.create_timer(period, self.discover)
+        self.get_logger().info(f"recording {'all topics' if self.wanted is None else sorted(self.wanted)} "
+                               f"to {output}")
+
+    def _qos(self, topic: str) -> QoSProfile:
+        infos = self.get_publishers_info_by_topic(topic)
+        latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+        reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        return QoSProfile(depth=100,
+                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self.ignored or (self.wanted and topic not in self.wanted):
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(f"{topic} has several types {types}; not recorded")
+                self._subs[topic] = None
+                continue
+            if not self.get_publishers_info_by_topic(topic):
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            self._subscribe(topic, types[0])
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        qos = self._qos(topic)
+        try:
+            cls = message_class(msgtype)
+            with self._lock:
+                self.writer.add_topic(topic, msgtype, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                                      reliable=qos.reliability == ReliabilityPolicy.RELIABLE)
+        except (ImportError, AttributeError, RecordingError) as exc:
+            self.get_logger().error(f"{topic} ({msgtype}) cannot be recorded: {exc}")
+            self._subs[topic] = None
+            return
+        self.counts[topic] = 0
+        self._subs[topic] = self.create_subscription(cls, topic, lambda raw, t=topic: self._write(t, raw),
+                                                     qos, raw=True)
+        self.get_logger().info(f"recording {topic} [{msgtype}]")
+
+    def _write(self, topic: str, raw: bytes) -> None:
+        with self._lock:
+            if self.writer is None:
+                return
+            self.writer.write(topic, self.get_clock().now().nanoseconds, raw)
+            self.counts[topic] += 1
+
+    def close(self) -> None:
+        with self._lock:
+            if self.writer is not None:
+                self.writer.close()
+                self.get_logger().info(f"closed {self.writer.path}: {self.counts}")
+                self.writer = None
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    opts = parse_args(argv[1:cut])
+    if opts.output.exists():
+        print(f"record: {opts.output} exists already; choose a new directory", file=sys.stderr)
+        return 2
+    return run_node(lambda: RecordNode(opts.output, opts.topics, opts.include_rosout), argv[:1] + argv[cut:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

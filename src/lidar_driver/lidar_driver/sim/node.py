@@ -1,0 +1,127 @@
+"""sim_lidar: publish live ``/<s>/scan`` for every simulated sensor, in real time.
+
+Each scan is published when its turn ends (like a real driver), stamped on the
+ROS clock: scenario time t maps to ``start + (t - t0) + loop * duration``, where
+``start`` is the node's clock at start-up, or ``start_time`` (a unix time: several
+simulator processes given one share one scene clock; nothing is published
+before it).  ``sensor_names`` renames the preset's sensors, in order (their
+topics and frame ids: one process can stand for sensors s4, s5, s6 of a larger
+graph).  With ``publish_clock`` the node
+also publishes ``/clock`` (the mapped simulation time, advancing ``rate``
+times faster than the wall clock); without it ``rate`` must stay 1.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+
+from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, run_node
+from lidar_driver.scan import Scan, seconds_to_stamp
+from lidar_driver.scan_msg import scan_to_msg
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import KINDS, LAYOUTS, SPEEDS, Scenario, preset
+
+
+def _one_of(options: tuple[str, ...]) -> Any:
+    return lambda v: None if v in options else f"must be one of {list(options)}"
+
+
+class SimLidarNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("sim_lidar", **kwargs)
+        params = ParameterSet(self)
+        layout = params.declare("layout", "triangle", "sensor layout of the paper", _one_of(LAYOUTS), read_only=True)
+        kind = params.declare("kind", "walk", "'walk' (a person) or 'calib' (the cylinder)", _one_of(KINDS),
+                              read_only=True)
+        speed = params.declare("speed", "normal", "walking speed preset", _one_of(tuple(SPEEDS)), read_only=True)
+        seed = params.declare("seed", 0, "random seed (gait variability and sensor noise)",
+                              lambda v: None if v >= 0 else "must be >= 0", read_only=True)
+        self._loop = params.declare("loop", True, "restart the scenario when it ends", read_only=True)
+        self._publish_clock = params.declare("publish_clock", False, "publish /clock (simulation time)",
+                                             read_only=True)
+        self._rate = params.declare("rate", 1.0, "simulation speed / wall-clock speed",
+                                    lambda v: None if 0.1 <= v <= 10.0 else "must be in [0.1, 10]",
+                                    read_only=True, floating_point_range=float_range(0.1, 10.0))
+        duration = params.declare("duration", 0.0, "scenario length in s (0 = the preset's)",
+                                  lambda v: None if 0.0 <= v <= 3600.0 else "must be in [0, 3600]",
+                                  read_only=True, floating_point_range=float_range(0.0, 3600.0))
+        names = params.declare("sensor_names", [""], "new names of the preset's sensors, in order "
+                               "(topics /<name>/scan, frame ids); [''] = the preset's", read_only=True)
+        start_time = params.declare("start_time", 0.0, "unix time (s) of the scene's start; 0 = now",
+                                    lambda v: None if v >= 0.0 else "must be >= 0", read_only=True)
+        if self._rate != 1.0 and not self._publish_clock:
+            raise ParameterError(f"rate={self._rate} needs publish_clock=true (stamps would run ahead of now())")
+        overrides = {"duration": duration} if duration > 0 else {}
+        try:
+            self.scenario: Scenario = preset(layout, kind, speed, seed=seed, **overrides)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        self._names = self._renaming(list(names))
+        self._pubs = {s.name: self.create_publisher(LaserScan, f"/{self._names[s.name]}/scan",
+                                                    qos_profile_sensor_data) for s in self.scenario.sensors}
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self._publish_clock else None
+        self._ros_start = self.get_clock().now().nanoseconds * 1e-9
+        self._wall_start = time.monotonic()
+        if start_time > 0.0:   # the ROS clock is the system clock here (rate 1 without /clock, or our /clock)
+            self._wall_start += start_time - self._ros_start
+            self._ros_start = start_time
+        self._pass = 0
+        self._stream: Iterator[Scan] = simulate(self.scenario)
+        self._next: Scan | None = next(self._stream, None)
+        self.published = 0
+        self.create_timer(0.005, self._tick)
+        self.get_logger().info(f"simulating {self.scenario.name}: sensors "
+                               f"{list(self._names.values())}, {self.scenario.duration:.1f} s per pass")
+
+    def _renaming(self, names: list[str]) -> dict[str, str]:
+        preset_names = [s.name for s in self.scenario.sensors]
+        if names == [""]:
+            return dict(zip(preset_names, preset_names))
+        if len(names) != len(preset_names) or len(set(names)) != len(names) or not all(names):
+            raise ParameterError(f"sensor_names must give {len(preset_names)} distinct names for "
+                                 f"{preset_names}, got {names}")
+        return dict(zip(preset_names, names))
+
+    def _scenario_now(self) -> float:
+        """Scenario-relative elapsed simulation time, across passes."""
+        return (time.monotonic() - self._wall_start) * self._rate
+
+    def _tick(self) -> None:
+        elapsed = self._scenario_now()
+        sc = self.scenario
+        if self._clock_pub is not None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = seconds_to_stamp(self._ros_start + elapsed)
+            self._clock_pub.publish(msg)
+        while True:
+            if self._next is None:
+                if not self._loop:
+                    return
+                self._pass += 1
+                self._stream = simulate(sc)
+                self._next = next(self._stream, None)
+                if self._next is None:
+                    return
+            offset = self._pass * sc.duration - sc.t0
+            if self._next.stamp + self._next.scan_time + offset > elapsed:
+                return
+            scan = self._next
+            scan.stamp = self._ros_start + scan.stamp + offset
+            pub, scan.frame_id = self._pubs[scan.frame_id], self._names[scan.frame_id]
+            pub.publish(scan_to_msg(scan))
+            self.published += 1
+            self._next = next(self._stream, None)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimLidarNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""Write a simulated scenario to a rosbag2 recording (mcap storage) with its
+ground truth (``truth.json``) and an optional PNG plot, all in one directory.
+
+    sim_record --layout triangle --kind walk --speed normal --seed 0 -o DIR [--no-plot] [--duration S]
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lidar_driver.recording.reader import RecordingWriter
+from lidar_driver.scan import Scan
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import KINDS, LAYOUTS, SPEEDS, Scenario, preset
+from lidar_driver.sim.truth import GroundTruth
+
+PLOT_FILE = "scene.png"
+
+
+def scan_topic(sensor_name: str) -> str:
+    return f"/{sensor_name}/scan"
+
+
+def scan_points_world(scan: Scan, pose: Sequence[float]) -> np.ndarray:
+    """(k, 2) finite returns of ``scan`` in the world, for a sensor at ``pose`` = [x, y, yaw]."""
+    pts = scan.points()[scan.valid_mask()]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return pts @ np.array([[c, s], [-s, c]]) + [pose[0], pose[1]]
+
+
+def write_recording(scenario: Scenario, out_dir: str | Path, plot: bool = True,
+                    overwrite: bool = False) -> GroundTruth:
+    """Record every scan of ``scenario`` on ``/<s>/scan`` (log time = stamp),
+    then ``truth.json`` (and ``scene.png``) into the recording directory."""
+    out = Path(out_dir)
+    if out.exists():
+        if not overwrite:
+            raise FileExistsError(f"{out} exists; choose a new directory or pass overwrite=True (--force)")
+        if not (out / "metadata.yaml").exists():
+            raise FileExistsError(f"{out} exists and is not a recording; refusing to replace it")
+        shutil.rmtree(out)
+    poses = {s.name: s.pose for s in scenario.sensors}
+    plotted: dict[str, list[np.ndarray]] = {name: [] for name in poses}
+    counts = dict.fromkeys(poses, 0)
+    with RecordingWriter(out) as writer:
+        for name in poses:
+            writer.add_topic(scan_topic(name), "sensor_msgs/msg/LaserScan")
+        for scan in simulate(scenario):
+            writer.write_scan(scan_topic(scan.frame_id), scan)
+            if plot and counts[scan.frame_id] % 3 == 0:
+                plotted[scan.frame_id].append(scan_points_world(scan, poses[scan.frame_id]))
+            counts[scan.frame_id] += 1
+    truth = GroundTruth.from_scenario(scenario)
+    truth.scenario["scans"] = counts
+    truth.save(out)
+    if plot:
+        plot_scene(truth, {k: np.concatenate(v) if v else np.zeros((0, 2)) for k, v in plotted.items()},
+                   out / PLOT_FILE)
+    return truth
+
+
+def plot_scene(truth: GroundTruth, points: dict[str, np.ndarray], path: Path) -> Path:
+    """Sensors, scan points in the world frame, true trajectories and contacts."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(10, 6), dpi=110)
+    colours = ["tab:blue", "tab:red", "k", "tab:green", "tab:purple"]
+    for i, (name, pts) in enumerate(points.items()):
+        col = colours[i % len(colours)]
+        ax.plot(pts[:, 0], pts[:, 1], ".", ms=1.0, color=col, alpha=0.35)
+        x, y, yaw = truth.sensor_world_pose(name)
+        ax.plot(x, y, "o", color=col, ms=9, label=name + (" (ref)" if name == truth.reference_sensor else ""))
+        ax.arrow(x, y, 0.4 * np.cos(yaw), 0.4 * np.sin(yaw), color=col, width=0.02)
+    for side, col in (("left", "k"), ("right", "m")):
+        if truth.t:
+            traj = truth.trajectory(side)
+            ax.plot(traj[:, 0], traj[:, 1], "-", color=col, lw=1.0, label=f"{side} shin (truth)")
+        cs = truth.contacts_of(side)
+        if cs:
+            ax.plot([c["x"] for c in cs], [c["y"] for c in cs], "D", color=col, ms=6, mfc="none")
+    for c in truth.cylinder:
+        ax.add_patch(plt.Circle((c["x"], c["y"]), truth.cylinder_radius, fill=False, color="tab:orange"))
+    ax.set_aspect("equal")
+    ax.set_xlabel("world x (m)")
+    ax.set_ylabel("world y (m)")
+    ax.set_title(f"{truth.scenario.get('name', '')}: scans (dots), truth (lines), contacts (diamonds)")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sim_record", description=__doc__.splitlines()[0])
+    p.add_argument("--layout", choices=LAYOUTS, default="triangle")
+    p.add_argument("--kind", choices=KINDS, default="walk")
+    p.add_argument("--speed", choices=tuple(SPEEDS), default="normal")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--output", required=True, help="recording directory to create")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--duration", type=float, default=None, help="seconds (default: the whole preset)")
+    p.add_argument("--force", action="store_true", help="replace an existing recording directory")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        overrides = {} if args.duration is None else {"duration": args.duration}
+        scenario = preset(args.layout, args.kind, args.speed, seed=args.seed, **overrides)
+        truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force)
+    except (ValueError, FileExistsError) as exc:
+        print(f"sim_record: {exc}", file=sys.stderr)
+        return 2
+    scans = truth.scenario["scans"]
+    print(f"wrote {args.output}: {sum(scans.values())} scans {scans}, {len(truth.steps)} true steps, "
+          f"{scenario.duration:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""record over real DDS: a live publisher with known messages, `record` in a
+subprocess, Ctrl-C, and the bag read back must hold exactly those messages."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from lidar_driver.recording.reader import Recording, read_scans
+from lidar_driver.scan import Scan
+from lidar_driver.scan_msg import scan_to_msg
+
+RECORD = Path(__file__).resolve().parents[4] / "install/lidar_driver/lib/lidar_driver/record"
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def spin_until(executor: SingleThreadedExecutor, condition, timeout: float = 30.0) -> bool:
+    """Event wait with a generous safety timeout (not a timing assertion)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def test_record_live_topics_and_read_back(tmp_path: Path, ros_context: object) -> None:
+    node = Node("talker", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    pose = node.create_publisher(String, "/multi_calib/extrinsics", LATCHED)
+    pose.publish(String(data="front: [0, 0, 0]"))  # before the recorder exists: latched
+    scans_pub = node.create_publisher(LaserScan, "/front/scan", RELIABLE)
+    rng = np.random.default_rng(5)
+    truth = [Scan("front", 20.0 + 0.1 * k, 0.0, -0.0175, 2.8e-4, 0.1, 0.15, 12.0, rng.uniform(0.2, 11.0, 360))
+             for k in range(20)]
+    out = tmp_path / "session"
+    proc = subprocess.Popen([str(RECORD), "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=os.environ.copy())
+    try:
+        assert spin_until(executor, lambda: scans_pub.get_subscription_count() > 0
+                          and pose.get_subscription_count() > 0)
+        late = node.create_publisher(String, "/gait/late", RELIABLE)  # appears after the recorder started
+        assert spin_until(executor, lambda: late.get_subscription_count() > 0)
+        sent = [scan_to_msg(s) for s in truth]
+        for msg in sent:
+            scans_pub.publish(msg)
+            executor.spin_once(timeout_sec=0.01)
+        late.publish(String(data="late"))
+        spin_until(executor, lambda: False, timeout=1.5)  # let reliable delivery finish
+    finally:
+        proc.send_signal(signal.SIGINT)
+        log, _ = proc.communicate(timeout=30)
+        node.destroy_node()
+    assert proc.returncode == 0, log
+    got = list(read_scans(out, ["/front/scan"]))
+    assert len(got) == len(truth)
+    for (_, s), want in zip(got, truth):
+        np.testing.assert_array_equal(s.ranges, want.ranges.astype(np.float32))
+        assert abs(s.stamp - want.stamp) < 1e-9
+    rec = Recording(out)
+    data = {m.topic: [] for m in rec.messages()}
+    for m in rec.messages():
+        data[m.topic].append(m)
+    assert [m.data for m in data["/front/scan"]] == [serialize_message(m) for m in sent]  # byte for byte
+    assert [rec.deserialize(m).data for m in data["/multi_calib/extrinsics"]] == ["front: [0, 0, 0]"]
+    assert rec.channels["/multi_calib/extrinsics"].latched
+    assert [rec.deserialize(m).data for m in data["/gait/late"]] == ["late"]
+    assert "/rosout" not in data
+
+
+def test_record_refuses_existing_output(tmp_path: Path) -> None:
+    result = subprocess.run([str(RECORD), "-o", str(tmp_path)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and "exists already" in result.stderr

@@ -1,0 +1,1 @@
+"""Test and benchmark support: simulated captures, dense reference solver, accuracy against truth."""

@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo lint test bench clean
 
 setup:
 	@tools/setup.sh
@@ -11,8 +11,12 @@ setup:
 demo: setup
 	@source tools/env.sh && python tools/demo.py
 
-# the real-time fault-injection tests (marker `alone`) run after the rest, on an otherwise idle machine
-test: setup
+# ruff (pyflakes, isort, docstrings on public names: ruff.toml), then mypy (mypy.ini)
+lint: setup
+	@source tools/env.sh && ruff check . && mypy
+
+# lint first; the real-time fault-injection tests (marker `alone`) run after the rest, on an otherwise idle machine
+test: setup lint
 	@source tools/env.sh && python -m pytest -n 2 --dist loadfile -m "not alone" $(PYTEST_ARGS) && \
 		python -m pytest -p no:xdist -m alone $(PYTEST_ARGS)
 

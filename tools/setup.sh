@@ -3,9 +3,12 @@
 # pinned dependencies, then a colcon build. A second run checks two stamps and
 # returns within seconds.
 #
+# The venv gets the runtime requirements (requirements.txt) and the
+# development tools (requirements-dev.txt: pytest, fuzzing, linters).
 # On a lab PC with the apt install of ROS 2 Jazzy (/opt/ros/jazzy exists) the
 # venv is created with --system-site-packages on top of the sourced ROS, and
-# only the pure-Python extras that apt does not ship are installed into it.
+# only the pure-Python extras that apt does not ship (requirements-apt.txt)
+# plus the development tools are installed into it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -22,15 +25,16 @@ else
   VENV_FLAGS=
 fi
 
-want_env=$(cat "$REQS" requirements.lock 2>/dev/null | sha256sum | cut -c1-16)
+DEV_REQS="$ROOT/requirements-dev.txt"
+want_env=$(cat "$REQS" "$DEV_REQS" requirements.lock 2>/dev/null | sha256sum | cut -c1-16)
 if [ ! -f "$VENV/.stamp-$want_env" ]; then
-  echo "[setup] creating $VENV from $(basename "$REQS")"
+  echo "[setup] creating $VENV from $(basename "$REQS") and $(basename "$DEV_REQS")"
   rm -rf "$VENV"
   python3 -m venv $VENV_FLAGS "$VENV"
   if [ -z "$VENV_FLAGS" ] && [ -f requirements.lock ]; then
-    "$VENV/bin/pip" install --quiet -r "$REQS" -c requirements.lock
+    "$VENV/bin/pip" install --quiet -r "$REQS" -r "$DEV_REQS" -c requirements.lock
   else
-    "$VENV/bin/pip" install --quiet -r "$REQS"
+    "$VENV/bin/pip" install --quiet -r "$REQS" -r "$DEV_REQS"
   fi
   touch "$VENV/.stamp-$want_env"
 fi

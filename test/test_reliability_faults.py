@@ -95,7 +95,7 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from gait_fusion.graph.cli import EPOCH_AT_SOURCE_START, EPOCH_HOLD, plan
+    from gait_fusion.graph import EPOCH_AT_SOURCE_START, EPOCH_HOLD, plan
 
     run_dir = tmp_path_factory.mktemp("faults")
     cfg = yaml.safe_load((ROOT / "config" / "triangle.yaml").read_text())

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gait_fusion.graph.cli import NodeSpec, emulator_scene, plan
+from gait_fusion.graph import NodeSpec, emulator_scene, plan
 
 ROOT = Path(__file__).resolve().parents[4]
 GRAPH = ROOT / "install/gait_fusion/lib/gait_fusion/gait_graph"
@@ -140,7 +140,7 @@ def run_graph(tmp_path: Path, modes: dict[str, str], interrupt: bool) -> tuple[i
     driver = tmp_path / "driver.py"
     driver.write_text(textwrap.dedent(f"""
         import signal, sys
-        from gait_fusion.graph.cli import NodeSpec, Supervisor
+        from gait_fusion.graph import NodeSpec, Supervisor
         specs = [NodeSpec(n, c) for n, c in {[(s.name, s.command) for s in specs]!r}]
         sup = Supervisor(specs, grace=1.0)
         signal.signal(signal.SIGINT, lambda *_: sup.stop.set())
@@ -218,7 +218,7 @@ def test_emulators_get_one_shared_epoch_at_source_start(tmp_path: Path) -> None:
     import sys
     import time
 
-    from gait_fusion.graph.cli import EPOCH_AT_SOURCE_START, EPOCH_HOLD, Supervisor
+    from gait_fusion.graph import EPOCH_AT_SOURCE_START, EPOCH_HOLD, Supervisor
     cfg = ROOT / "config" / "triangle.yaml"
     emu = [s for s in plan(cfg, "emulator", resolve=fake_exe, run_dir=tmp_path, truth_logs=True)
            if s.name.endswith("_emulator")]

@@ -24,14 +24,6 @@ from leg_detector.shared.config import load_yaml_params
 from leg_detector.shared.frames import Pose2D
 
 
-def extrinsics_params(poses: Mapping[str, Pose2D], reference: str) -> dict[str, object]:
-    """Flat parameter names -> values (``extrinsics.<s>`` = [x, y, yaw])."""
-    out: dict[str, object] = {"reference_sensor": reference}
-    for s, p in poses.items():
-        out[f"extrinsics.{s}"] = [float(v) for v in p.as_list()]
-    return out
-
-
 def write_extrinsics_yaml(path: str | Path, poses: Mapping[str, Pose2D], reference: str,
                           comment: str = "") -> Path:
     path = Path(path)

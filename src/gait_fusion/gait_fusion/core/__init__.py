@@ -3,7 +3,6 @@
 from gait_fusion.core.association import CHI2_2DOF_999, SURE_MARGIN, AssociationConfig, AssociationReport, associate
 from gait_fusion.core.combination import (
     SIDE_CODES,
-    SIDE_NAMES,
     FusedObservations,
     empty,
     combine,
@@ -75,7 +74,6 @@ __all__ = [
     "AssociationReport",
     "associate",
     "SIDE_CODES",
-    "SIDE_NAMES",
     "FusedObservations",
     "empty",
     "combine",

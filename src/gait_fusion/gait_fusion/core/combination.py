@@ -17,7 +17,6 @@ from leg_detector.shared.observation import LegObservation
 
 LEFT, RIGHT, UNKNOWN = 0, 1, -1
 SIDE_CODES = {"left": LEFT, "right": RIGHT, "unknown": UNKNOWN}
-SIDE_NAMES = {LEFT: "left", RIGHT: "right", UNKNOWN: "unknown"}
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,12 @@ from scipy.stats import chi2 as chi2_distribution
 from leg_detector.detection.circle_fit import (
     DEFAULT_GAMMA,
     DEFAULT_MAX_ITERATIONS,
-    CircleFit,
     CircleFits,
     fit_centroids,
     fit_circles_gls,
     fit_circles_ls,
 )
-from leg_detector.detection.clustering import Cluster, ClusteringParams, cluster_batch
+from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.full_stamps import FullStampTracker
 from leg_detector.detection.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
@@ -144,12 +143,6 @@ def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: D
     return fit_centroids(xy, covs, counts)
 
 
-def fit_cluster(cluster: Cluster, config: DetectorConfig) -> CircleFit | None:
-    """The configured centre estimator on one cluster (a batch of one)."""
-    pts = cluster.points
-    return fit_clusters(pts.xy, pts.covariances, np.array([pts.size]), config).fit(0)
-
-
 def centre_times(centres: np.ndarray, stamp: np.ndarray, angle_min: np.ndarray, angle_increment: np.ndarray,
                  time_increment: np.ndarray, size: np.ndarray) -> np.ndarray:
     """Time at which the beam swept each centre's bearing (interpolated sample
@@ -164,17 +157,6 @@ def centre_times(centres: np.ndarray, stamp: np.ndarray, angle_min: np.ndarray, 
     offset = offset % turn
     offset = np.where(offset > size - 1 + 0.5 * (turn - size), offset - turn, offset)
     return stamp + np.clip(offset, 0.0, np.maximum(size - 1, 0)) * time_increment
-
-
-def centre_time(centre: np.ndarray, scan: Scan) -> float:
-    """:func:`centre_times` of one centre."""
-    return float(centre_times(np.reshape(centre, (1, 2)), *(np.array([v], dtype=np.float64) for v in (
-        scan.stamp, scan.angle_min, scan.angle_increment, scan.time_increment, scan.size)))[0])
-
-
-def fits_noise_model(fit: CircleFit, gate: float) -> bool:
-    """Chi-square test of a GLS fit: z^T Q^-1 z against chi-square(n - 2)."""
-    return bool(fit_noise_model_mask(np.array([fit.chi2]), np.array([fit.n_points]), gate)[0])
 
 
 def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) -> np.ndarray:
@@ -308,9 +290,6 @@ class LegDetector:
 
     def process(self, scan: Scan) -> list[LegObservation]:
         return self.detect(scan).observations
-
-    def process_many(self, scans: list[Scan]) -> list[list[LegObservation]]:
-        return [d.observations for d in self.detect_many(scans)]
 
     def candidates(self, scan: Scan) -> list[LegObservation]:
         """Leg centres of one scan without sides (stateless)."""

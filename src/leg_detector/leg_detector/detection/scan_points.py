@@ -144,9 +144,6 @@ def _rows(a: np.ndarray, sel: np.ndarray) -> np.ndarray:
     return np.compress(sel, a, axis=0)
 
 
-SCAN_FIELDS = ("stamp", "angle_min", "angle_increment", "time_increment", "range_min", "range_max")
-
-
 def scan_metadata(scans: list[Scan]) -> np.ndarray:
     """(S, 7): stamp, angle_min, angle_increment, time_increment, range_min,
     range_max, size of every scan, in one pass."""

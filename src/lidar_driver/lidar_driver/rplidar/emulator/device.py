@@ -124,11 +124,6 @@ class EmulatedDevice:
     def spinning(self) -> bool:
         return self.rpm > 0 and not (self.profile.motor == MotorControl.DTR and self.dtr_asserted)
 
-    def set_dtr(self, asserted: bool, now: float) -> None:
-        """Test hook: DTR is not observable on a pty (asserted = motor stopped)."""
-        self.dtr_asserted = asserted
-        self._anchor(now)
-
     def set_rpm(self, rpm: float) -> None:
         """Motor speed change mid-stream, from the next unsent sample on: the
         sampling clock runs on, only the angular rate changes."""
@@ -278,17 +273,6 @@ class EmulatedDevice:
         if self.mode is not None:
             self._anchor(now)
 
-    def next_due(self) -> float | None:
-        """When the next scan packet is due on the wire (None: not streaming)."""
-        if self.mode is None or not self.spinning:
-            return None
-        last = (self._next_packet + 1) * self._per - 1
-        return float(self._sample_time(last)) + self.packet_delay()
-
-    def produce_next(self) -> bytes:
-        """The next scan packet, whatever the time (the caller writes it when due)."""
-        return b"".join(p.data for p in self.produce_ahead(0.0))
-
     def produce_ahead(self, horizon: float) -> list[Packet]:
         """The packets due within ``horizon`` s of the next one (at least one),
         encoded in one vectorised batch, each with its due time and its samples' truth."""
@@ -407,13 +391,3 @@ class EmulatedDevice:
     def _render(self, angle_cw_deg: np.ndarray, times: np.ndarray) -> np.ndarray:
         r = self.scene(-np.radians(angle_cw_deg), times - self.epoch)
         return np.asarray(r, dtype=np.float64)
-
-    def truth_window(self, t0: float, t1: float) -> Truth:
-        parts = [tr for tr in list(self.truth) if tr.time.size and tr.time[-1] >= t0 and tr.time[0] <= t1]
-        if not parts:
-            return Truth(np.zeros(0), np.zeros(0), np.zeros(0))
-        t = np.concatenate([p.time for p in parts])
-        a = np.concatenate([p.angle_deg for p in parts])
-        r = np.concatenate([p.range_m for p in parts])
-        sel = (t >= t0) & (t <= t1)
-        return Truth(t[sel], a[sel], r[sel])

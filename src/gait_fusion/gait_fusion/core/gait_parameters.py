@@ -52,12 +52,26 @@ class StepParameters:
     step_time: float
     stride_time: float
     step_width: float
+    foot_contact_t: float = NAN
+    """initial contact (FC) of this stance, absolute data time (s)"""
+    foot_off_t: float = NAN
+    """foot off (FO) of this stance, absolute data time (s)"""
+    foot_x: float = NAN
+    """footprint (heel at FC, where a walkway sees the foot), reference frame (m)"""
+    foot_y: float = NAN
+    bout: int = 0
+    """walking bout (0, 1, ...): steps of one bout are measured against each other only"""
+    turn: int = 0
+    """1: a step of a turn (kept out of the walking statistics)"""
 
-    def as_dict(self) -> dict[str, float | str]:
+    def as_dict(self) -> dict[str, float | str | int]:
         return asdict(self)
 
 
 FIELDS = tuple(StepParameters.__dataclass_fields__)
+"""the step record's keys, in order (steps.csv columns, /gait/parameters values)"""
+INT_FIELDS = ("bout", "turn")
+"""the integer ones"""
 
 
 Point = tuple[float, float]

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from gait_fusion.core.association import AssociationConfig
-from gait_fusion.core.gait_parameters import FIELDS
+from gait_fusion.core.gait_parameters import FIELDS, INT_FIELDS
 from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother
 from gait_fusion.core.steps import StepConfig
 from gait_fusion.offline.pipeline import FusionConfig, GaitResult, run
@@ -116,7 +116,8 @@ def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, An
         w.writerow(list(FIELDS) + ["contact_speed"])
         speeds = {(c.side, c.t): c.speed for c in result.contacts}
         for s in result.steps:
-            w.writerow([s.side] + [f"{getattr(s, k):.6f}" for k in FIELDS[1:]] + [f"{speeds.get((s.side, s.t), math.nan):.4f}"])
+            w.writerow([s.side] + [str(int(getattr(s, k))) if k in INT_FIELDS else f"{getattr(s, k):.6f}"
+                                   for k in FIELDS[1:]] + [f"{speeds.get((s.side, s.t), math.nan):.4f}"])
     with open(out / "trajectories.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["side", "time", "x", "y", "vx", "vy"])

@@ -27,15 +27,18 @@ centre line through the recent midpoints.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
-from operator import mul
 
 import numpy as np
+
+from leg_detector.sides.clutter import StaticClutter, on_static_pair
+from leg_detector.sides.progression import Point, ProgressionLine, at_least
 
 
 @dataclass(frozen=True)
 class SideParams:
+    """Parameters of the left/right classifier (lengths m, times s)."""
+
     progression_window: float = 1.0
     """Seconds of midpoints used for the line of progression."""
     min_progression: float = 0.15
@@ -73,6 +76,7 @@ class SideParams:
     (LegDetector's backfill); it bounds their extra latency (s).  0 = off."""
 
     def check(self) -> str | None:
+        """The first invalid parameter with the reason, or None."""
         positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
                     "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit",
                     "max_leg_separation", "recent_window")
@@ -86,7 +90,6 @@ class SideParams:
         return None
 
 
-Point = tuple[float, float]
 Track = tuple[Point, float, Point]
 """One identity's last position, the time it was seen there and its velocity."""
 _CLUTTER = ("unknown", 0.0, None)
@@ -107,13 +110,24 @@ def _clamp(x: float, lim: float) -> float:
     return lim if lim < x else x
 
 
-def _at_least(x: float, floor: float) -> float:
-    """``max(x, floor)``, the same value (NaN included) without a builtin call."""
-    return floor if floor > x else x
-
-
 def _cross(d: tuple[float, float], v: tuple[float, float]) -> float:
     return d[0] * v[1] - d[1] * v[0]
+
+
+def lateral_llr(d: tuple[float, float], direction_sigma: float, sway_var: float, offset: Point,
+                weight: float, limit: float) -> float:
+    """Log-likelihood ratio that ``offset`` points to the left of walking direction ``d``.
+
+    ``clamp(weight * cross(d, offset) / var, limit)`` with
+    ``var = sway_var + (direction_sigma * along)^2``, ``along`` the offset's
+    fore-aft part: the lateral offset's noise grows with its fore-aft length
+    times the direction's uncertainty.  Two legs a, b: ``offset = a - b``,
+    ``weight = 2 w`` (their lateral difference is +-w); one leg: its offset
+    from the centre line, ``weight = w`` (+-w/2).
+    """
+    along = d[0] * offset[0] + d[1] * offset[1]
+    var = sway_var + (direction_sigma * along) ** 2
+    return _clamp(weight * _cross(d, offset) / var, limit)
 
 
 @dataclass
@@ -128,26 +142,18 @@ class SideClassifier:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the person: a new generation of identities."""
         self.generation += 1
         self.last_identities: list[tuple[int, int, float]] = []
         """(candidate index, identity, association probability) of the last classify call."""
         self._tracks: list[Track | None] = [None, None]
         self._belief = 0.0
         """log-odds that identity 0 (A) is the left leg."""
-        self._mid_t: deque[float] = deque()
-        self._mid_x: deque[float] = deque()
-        self._mid_y: deque[float] = deque()
-        self._mid_ref = (0.0, 0.0, 0.0)
-        """(t, x, y) the running sums are taken about (a midpoint of the window)."""
-        self._mid_sums = [0.0] * 7
-        """Over the window, with u = t - t_ref, dx = x - x_ref, dy = y - y_ref:
-        sums of u, u^2, dx, dy, u dx, u dy, dx^2 + dy^2."""
-        self._direction: tuple[float, float] | None = None
-        self._direction_sigma = np.inf
-        self._moving = False
+        p = self.params
+        self._line = ProgressionLine(p.progression_window, p.recent_window, p.min_progression, p.lateral_sigma)
         self._confirmed = False
         """The tracked pair has walked once: a person, not two pieces of furniture."""
-        self._history: deque[tuple[float, list[Point]]] = deque()
+        self._clutter = StaticClutter(p.static_time)
         self._sway_var = 2 * self.params.lateral_sigma ** 2
         """Variance of two legs' lateral difference about its mean (``var``'s constant term)."""
 
@@ -175,12 +181,7 @@ class SideClassifier:
         guess = side if self._confirmed else None
         return (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
 
-    def _mid_centre(self) -> Point:
-        """Mean of the window's midpoints (the centre line passes through it)."""
-        n = len(self._mid_x)
-        return sum(self._mid_x) / n, sum(self._mid_y) / n
-
-    def label_past(self, centres: np.ndarray) -> list[tuple[str, float, str | None]]:
+    def label_past(self, centres: np.ndarray | list[Point]) -> list[tuple[str, float, str | None]]:
         """(side, confidence, guess) of the person's legs seen together in one
         earlier scan (before the pair was confirmed), by that scan's geometry
         about the current line of progression (the lateral order of two legs, or
@@ -190,23 +191,20 @@ class SideClassifier:
         ``centres``: (k, 2), or a list of (x, y) floats (used as it is)."""
         c = centres if isinstance(centres, list) else \
             [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
-        if not c or not self._confirmed or self._direction is None or not self._mid_t:
+        line = self._line
+        if not c or not self._confirmed or line.direction is None or not line.times:
             return [("unknown", 0.5, None)] * len(c)
         p = self.params
-        d, lim, w = self._direction, p.scan_llr_limit, p.lateral_separation
+        d, lim, w = line.direction, p.scan_llr_limit, p.lateral_separation
         if len(c) >= 2:
             ab = (c[0][0] - c[1][0], c[0][1] - c[1][1])
-            along = d[0] * ab[0] + d[1] * ab[1]
-            var = self._sway_var + (self._direction_sigma * along) ** 2
-            llr = _clamp(2.0 * w * _cross(d, ab) / var, lim)   # first is left
+            llr = lateral_llr(d, line.direction_sigma, self._sway_var, ab, 2.0 * w, lim)   # first is left
             llrs = [llr, -llr]
         else:
-            centre = self._mid_centre()
+            centre = line.centre()
             xc = (c[0][0] - centre[0], c[0][1] - centre[1])
-            along = d[0] * xc[0] + d[1] * xc[1]
-            var = self._sway_var + (self._direction_sigma * along) ** 2
-            llrs = [_clamp(w * _cross(d, xc) / var, lim)]
-        out = []
+            llrs = [lateral_llr(d, line.direction_sigma, self._sway_var, xc, w, lim)]
+        out: list[tuple[str, float, str | None]] = []
         for llr in llrs[:len(c)]:
             side, conf = ("left", _sigmoid(llr)) if llr >= 0 else ("right", _sigmoid(-llr))
             out.append((side if conf >= p.min_confidence else "unknown", conf, side))
@@ -215,10 +213,11 @@ class SideClassifier:
     @property
     def direction(self) -> np.ndarray | None:
         """Unit walking direction in the sensor frame, None before the person has moved."""
-        return None if self._direction is None else np.array(self._direction)
+        d = self._line.direction
+        return None if d is None else np.array(d)
 
     # -- public -------------------------------------------------------------
-    def classify(self, centres: np.ndarray, t: float) -> list[tuple[str, float, str | None]]:
+    def classify(self, points: np.ndarray | list[Point], t: float) -> list[tuple[str, float, str | None]]:
         """(side, confidence, best guess) for each of ``centres`` (k, 2) seen at time ``t``.
 
         The person's legs (once the pair has walked: a pair that never moved is
@@ -227,13 +226,13 @@ class SideClassifier:
         the confidence reaches ``min_confidence``, else 'unknown'.  Other
         candidates (clutter) get ('unknown', 0.0, None).
         """
-        if not isinstance(centres, list):     # a list of (x, y) floats is used as it is (LegDetector)
-            centres = [(x, y) for x, y in np.asarray(centres, dtype=np.float64).reshape(-1, 2).tolist()]
+        centres = points if isinstance(points, list) else \
+            [(x, y) for x, y in np.asarray(points, dtype=np.float64).reshape(-1, 2).tolist()]
         out: list[tuple[str, float, str | None]] = [_CLUTTER] * len(centres)
         self.last_identities = []
         self._expire(t)
         if not centres:                       # nothing to select (_select would only remember the scan)
-            self._remember(centres, t)
+            self._clutter.remember(centres, t)
             return out
         chosen = self._select(centres, t)
         if not chosen:
@@ -248,7 +247,9 @@ class SideClassifier:
         self.last_identities = [(k, ident, p_assoc) for k, ident in zip(chosen, ids)]
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
-            self._add_midpoint(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
+            line = self._line
+            line.add(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
+            self._confirmed |= line.moving
         return out
 
     # -- steps ---------------------------------------------------------------
@@ -260,42 +261,6 @@ class SideClassifier:
             vel = ((x[0] - ox) / dt, (x[1] - oy) / dt)
         self._tracks[ident] = (x, t, vel)
 
-    def _person_static(self, c: list[Point], static: list[bool]) -> bool:
-        """Both tracked legs sit on static candidates while another, moving pair exists."""
-        if static.count(False) < 2:          # no other moving pair (tested first: it is cheaper)
-            return False
-        on_static = [any(st and _dist(x, tr[0]) < 0.03 for x, st in zip(c, static))
-                     for tr in self._tracks if tr is not None]
-        return all(on_static)
-
-    def _remember(self, c: list[Point], t: float) -> None:
-        """This scan's candidates into the history ``_static`` looks back into."""
-        history, horizon = self._history, self.params.static_time + 0.5
-        history.append((t, c))
-        while history and t - history[0][0] > horizon:
-            history.popleft()
-
-    def _static(self, c: list[Point], t: float) -> list[bool]:
-        """Candidates that have stayed put (within 3 cm) for ``static_time``: clutter
-        such as a chair leg, never used to start a person."""
-        self._remember(c, t)
-        past, static_time = None, self.params.static_time
-        for ht, h in reversed(self._history):          # the latest scan at least static_time old
-            if t - ht >= static_time:
-                past = h
-                break
-        if not past or not c:
-            return [False] * len(c)
-        hypot, out = math.hypot, []
-        for x0, x1 in c:                      # the nearest of the past candidates within 3 cm
-            nearest = None
-            for y0, y1 in past:
-                d = hypot(x0 - y0, x1 - y1)
-                if nearest is None or d < nearest:     # min(): the first unless a later one is smaller
-                    nearest = d
-            out.append(nearest < 0.03)
-        return out
-
     def _expire(self, t: float) -> None:
         p, tracks = self.params, self._tracks
         a, b = tracks
@@ -304,35 +269,21 @@ class SideClassifier:
         if b is not None and t - b[1] > p.track_timeout:
             tracks[1] = b = None
         if a is None and b is None:
-            if self._mid_t or self._belief:
+            if self._line.times or self._belief:
                 self.reset()
-        ts, window = self._mid_t, p.progression_window
-        while ts and t - ts[0] > window:
-            self._drop_oldest_midpoint()
-
-    def _drop_oldest_midpoint(self) -> None:
-        t0, x0, y0 = self._mid_ref
-        u, dx, dy = self._mid_t.popleft() - t0, self._mid_x.popleft() - x0, self._mid_y.popleft() - y0
-        m = self._mid_sums
-        m[0] -= u
-        m[1] -= u * u
-        m[2] -= dx
-        m[3] -= dy
-        m[4] -= u * dx
-        m[5] -= u * dy
-        m[6] -= dx * dx + dy * dy
+        self._line.expire(t)
 
     def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
         alive = [tr for tr in self._tracks if tr is not None]
-        if alive and self._moving:            # the flags are not used: keep the history only
-            self._remember(c, t)
+        if alive and self._line.moving:       # the flags are not used: keep the history only
+            self._clutter.remember(c, t)
             return self._nearest(c, t, alive)
-        static = self._static(c, t)
-        if alive and self._person_static(c, static):
+        static = self._clutter.flags(c, t)
+        if alive and on_static_pair([tr[0] for tr in alive], c, static):
             self.reset()                      # it was clutter all along
-            self._history = deque([(t, c)])
+            self._clutter.restart(t, c)
             alive = []
         if not alive:                         # the closest pair of moving candidates
             best, pair = math.inf, []
@@ -354,7 +305,7 @@ class SideClassifier:
         gate0, max_speed = p.gate, p.max_leg_speed
         reaches = []
         for (tx, ty), tt, _ in alive:
-            gate = gate0 + max_speed * _at_least(t - tt, 0.0)
+            gate = gate0 + max_speed * at_least(t - tt, 0.0)
             gate = max_sep if max_sep < gate else gate
             # d <= gate or (alone and d <= max_sep): the gate never exceeds max_sep (a NaN gate admits nothing)
             reaches.append((tx, ty, max_sep if len(alive) == 1 else gate))
@@ -386,7 +337,7 @@ class SideClassifier:
                 out.append([0.0] * len(xs))
                 continue
             (tx, ty), tt, (vx, vy) = tr
-            dt = _at_least(t - tt, 0.0)
+            dt = at_least(t - tt, 0.0)
             sigma = 0.02 + leg_speed * dt
             var = sigma * sigma
             costs = []
@@ -418,7 +369,7 @@ class SideClassifier:
         g = _sigmoid(g_a_left)
         like0 = b * g + (1 - b) * (1 - g)
         like1 = (1 - b) * g + b * (1 - g)
-        llr0, llr1 = llr0 + math.log(_at_least(like0, 1e-12)), llr1 + math.log(_at_least(like1, 1e-12))
+        llr0, llr1 = llr0 + math.log(at_least(like0, 1e-12)), llr1 + math.log(at_least(like1, 1e-12))
         # swapping the identities negates the geometry exactly (a - b -> b - a)
         if llr0 >= llr1:
             return hyps[0], _sigmoid(llr0 - llr1), g_a_left
@@ -427,8 +378,9 @@ class SideClassifier:
     def _geometry_llr(self, c: list[Point], chosen: list[int], ids: tuple[int, ...], t: float) -> float:
         """Log-likelihood ratio that identity A is the left leg, from this scan's
         geometry; none while the direction is stale (no midpoint for progression_window)."""
-        d = self._direction
-        if d is None or not self._moving or not self._mid_t or t - self._mid_t[-1] > self.params.progression_window:
+        line = self._line
+        d = line.direction
+        if d is None or not line.moving or not line.times or t - line.times[-1] > self.params.progression_window:
             return 0.0
         p = self.params
         lim = p.scan_llr_limit
@@ -436,90 +388,9 @@ class SideClassifier:
         if len(chosen) == 2:
             a = c[chosen[ids.index(0)]]
             b = c[chosen[ids.index(1)]]
-            ab = (a[0] - b[0], a[1] - b[1])
-            delta = _cross(d, ab)                 # +w if A is left
-            along = d[0] * ab[0] + d[1] * ab[1]
-            var = self._sway_var + (self._direction_sigma * along) ** 2
-            return _clamp(2.0 * w * delta / var, lim)
+            return lateral_llr(d, line.direction_sigma, self._sway_var, (a[0] - b[0], a[1] - b[1]), 2.0 * w, lim)
         x = c[chosen[0]]
-        centre = self._mid_centre()
+        centre = line.centre()
         xc = (x[0] - centre[0], x[1] - centre[1])
-        y = _cross(d, xc)                         # +w/2 if x is left
-        along = d[0] * xc[0] + d[1] * xc[1]
-        var = self._sway_var + (self._direction_sigma * along) ** 2
-        llr_x_left = _clamp(w * y / var, lim)
+        llr_x_left = lateral_llr(d, line.direction_sigma, self._sway_var, xc, w, lim)
         return llr_x_left if ids[0] == 0 else -llr_x_left
-
-    def _still_progressing(self, ts: deque[float], xs: deque[float], ys: deque[float],
-                           direction: tuple[float, float]) -> bool:
-        """The last ``recent_window`` of midpoints advances along ``direction`` at
-        at least the minimum progression rate: false while the
-        person stops or turns in place, when the window's direction is stale."""
-        p = self.params
-        since = ts[-1] - p.recent_window
-        first = None
-        for k, tk in enumerate(ts):               # the first recent midpoint (the last always is)
-            if tk >= since:
-                first = k
-                break
-        if first is None or first == len(ts) - 1:
-            return False
-        span = ts[-1] - ts[first]
-        advance = (xs[-1] - xs[first]) * direction[0] + (ys[-1] - ys[first]) * direction[1]
-        return span > 0 and advance >= p.min_progression * span / p.progression_window
-
-    def _rebase_midpoints(self) -> None:
-        """The running sums recomputed about the window's first midpoint (bounds
-        their rounding: every value stays within a few windows of the reference)."""
-        ts, xs, ys = self._mid_t, self._mid_x, self._mid_y
-        t0, x0, y0 = self._mid_ref = ts[0], xs[0], ys[0]
-        u = [t - t0 for t in ts]
-        dx = [x - x0 for x in xs]
-        dy = [y - y0 for y in ys]
-        self._mid_sums = [sum(u), sum(map(mul, u, u)), sum(dx), sum(dy), sum(map(mul, u, dx)),
-                          sum(map(mul, u, dy)), sum(map(mul, dx, dx)) + sum(map(mul, dy, dy))]
-
-    def _add_midpoint(self, t: float, mid_x: float, mid_y: float) -> None:
-        """Least-squares velocity of the window's midpoints: the line of progression,
-        from running sums of the midpoints' moments (O(1) per midpoint)."""
-        ts, xs, ys = self._mid_t, self._mid_x, self._mid_y
-        ts.append(t)
-        xs.append(mid_x)
-        ys.append(mid_y)
-        t0, x0, y0 = self._mid_ref
-        if len(ts) == 1 or t - t0 > 2.0 * self.params.progression_window:
-            self._rebase_midpoints()
-        else:
-            u, dx, dy = t - t0, mid_x - x0, mid_y - y0
-            m = self._mid_sums
-            m[0] += u
-            m[1] += u * u
-            m[2] += dx
-            m[3] += dy
-            m[4] += u * dx
-            m[5] += u * dy
-            m[6] += dx * dx + dy * dy
-        n = len(ts)
-        if n < 3:
-            return
-        su, suu, sx, sy, sux, suy, sqq = self._mid_sums
-        s = suu - su * su / n                     # sum of (t - t_mean)^2
-        if s <= 0.0:
-            return
-        mx, my = sx / n, sy / n
-        v = ((sux - su * mx) / s, (suy - su * my) / s)
-        speed = math.hypot(*v)
-        norm = _at_least(speed, 1e-12)
-        unit = (v[0] / norm, v[1] / norm)
-        self._moving = (speed * (ts[-1] - ts[0]) >= self.params.min_progression
-                        and self._still_progressing(ts, xs, ys, unit))
-        self._confirmed |= self._moving
-        if not self._moving:
-            return  # standing still: keep the last direction, add no geometric evidence
-        vx, vy = v
-        # sum of |(x, y) - mean - (t - t_mean) v|^2 = centred sum of squares - s |v|^2
-        resid = (sqq - sx * mx - sy * my) - s * (vx * vx + vy * vy)
-        rms, floor = (math.sqrt(resid / n) if resid > 0.0 else 0.0), self.params.lateral_sigma
-        spread = rms if rms > floor else floor     # max(floor, rms)
-        self._direction = (v[0] / speed, v[1] / speed)
-        self._direction_sigma = spread / (math.sqrt(s) * speed)

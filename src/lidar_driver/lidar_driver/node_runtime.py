@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -16,15 +17,25 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-Validator = Callable[[Any], str | None]
-"""Returns None when a value is acceptable, else the reason it is not."""
+from lidar_driver.param_spec import ParamSpec, Validator, format_help, help_requested
+
+__all__ = ["ParamSpec", "ParameterError", "ParameterSet", "Validator", "float_range", "int_range", "run_node"]
 
 
 def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None,
-             threads: int = 1) -> int:
+             threads: int = 1, parameters: Sequence[ParamSpec] | None = None, summary: str = "") -> int:
     """rclpy main loop in the ros2/demos shape: init, spin, catch Ctrl-C and
-    external shutdown, always destroy the node.  Returns a process exit code."""
-    rclpy.init(args=args if args is not None else sys.argv)
+    external shutdown, always destroy the node.  Returns a process exit code.
+
+    With ``parameters`` given, ``-h``/``--help`` among the arguments before
+    ``--ros-args`` prints ``summary`` and the parameter table and returns 0
+    before rclpy is initialised."""
+    argv = list(args if args is not None else sys.argv)
+    if parameters is not None and help_requested(argv[1:]):
+        prog = Path(argv[0]).name if argv else "node"
+        sys.stdout.write(format_help(prog, summary, parameters))
+        return 0
+    rclpy.init(args=argv)
     node = None
     code = 0
     try:
@@ -49,10 +60,12 @@ class ParameterError(ValueError):
 
 
 def float_range(lo: float, hi: float) -> list[FloatingPointRange]:
+    """Descriptor ``floating_point_range`` [lo, hi] (rclpy rejects values outside)."""
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
 
 
 def int_range(lo: int, hi: int) -> list[IntegerRange]:
+    """Descriptor ``integer_range`` [lo, hi] (rclpy rejects values outside)."""
     return [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
 
 
@@ -72,6 +85,7 @@ class ParameterSet:
     def declare(self, name: str, default: Any, description: str,
                 validator: Validator | None = None, read_only: bool = False,
                 param_type: Parameter.Type | None = None, **descriptor: Any) -> Any:
+        """Declare one parameter (``param_type`` for one without a value); returns its current value."""
         if validator is not None:
             self._validators[name] = validator
         desc = ParameterDescriptor(description=description, read_only=read_only, **descriptor)
@@ -87,7 +101,28 @@ class ParameterSet:
                 raise ParameterError(f"{name}={current!r} rejected: {reason}")
         return current
 
+    def declare_spec(self, spec: ParamSpec, **overrides: Any) -> Any:
+        """Declare ``spec`` (fields replaced by ``overrides``, e.g. a run-time
+        default or a validator that needs the node); returns the current value."""
+        if overrides:
+            spec = spec.with_(**overrides)
+        descriptor: dict[str, Any] = {}
+        if spec.bounds is not None:
+            lo, hi = spec.bounds
+            if spec.type == "integer":
+                descriptor["integer_range"] = int_range(int(lo), int(hi))
+            else:
+                descriptor["floating_point_range"] = float_range(lo, hi)
+        param_type = getattr(Parameter.Type, spec.type.upper()) if spec.default is None else None
+        return self.declare(spec.name, spec.default, spec.description, spec.validator,
+                            spec.read_only, param_type, **descriptor)
+
+    def declare_all(self, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+        """Declare every spec in order; their current values by name."""
+        return {spec.name: self.declare_spec(spec) for spec in specs}
+
     def on_change(self, listener: Callable[[dict[str, Any]], None]) -> None:
+        """Call ``listener`` with every accepted change (name -> new value)."""
         self._listeners.append(listener)
 
     def get(self, name: str) -> Any:

@@ -50,8 +50,9 @@ from gait_fusion.live.timeline import Timeline
 from gait_fusion.ros.path_cdr import path_cdr
 from leg_detector.ros.observation_msg import observation_from_msg
 from leg_detector.shared import config as sc
-from leg_detector.shared.params import declare_shared
-from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
+from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import seconds_to_stamp
 
 SIDES = ("left", "right")
@@ -72,42 +73,41 @@ def _alphas_reason(v: Any) -> str | None:
     return None
 
 
+_WINDOW, _ASSOCIATION, _STEPS = WindowConfig(), AssociationConfig(), StepConfig()
+PARAMETERS = (
+    ParamSpec("window", _WINDOW.window, "sliding window length W (s)", bounds=(0.5, 60.0)),
+    ParamSpec("hop", _WINDOW.hop, "smooth every H s of data time", bounds=(0.01, 30.0)),
+    ParamSpec("lag", _WINDOW.lag, "settling lag: release samples older than newest - lag (s)", bounds=(0.05, 30.0)),
+    ParamSpec("path_rate_hz", _WINDOW.path_rate_hz, "rate of the published path samples (Hz)",
+              bounds=(1.0, 1000.0)),
+    ParamSpec("extrinsics_wait", _WINDOW.extrinsics_wait,
+              "hold the release this long (s of data) for a sensor without extrinsics, then go on without it",
+              bounds=(0.0, 600.0)),
+    ParamSpec("sensor_wait", _WINDOW.sensor_wait,
+              "release waits for a sensor at most this far behind the newest observation (s of data)",
+              bounds=(0.0, 60.0)),
+    ParamSpec("sensor_silence", _WINDOW.sensor_silence,
+              "a sensor silent this long (s, steady receive clock) is not waited for", bounds=(0.0, 60.0)),
+    ParamSpec("path_length", 3000, "poses kept in each nav_msgs/Path", bounds=(10, 1000000)),
+    ParamSpec("knot_spacing", DEFAULT_KNOT_SPACING, "spline knot grid spacing (s)", bounds=(0.001, 1.0)),
+    ParamSpec("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
+              limits="3 values >= 0", validator=_alphas_reason),
+    ParamSpec("gate", _ASSOCIATION.gate, "Mahalanobis^2 gate of the side association", bounds=(1.0, 1000.0)),
+    ParamSpec("max_acceleration", _ASSOCIATION.max_acceleration,
+              "shin acceleration bound of the association (m/s^2)", bounds=(1.0, 1000.0)),
+    ParamSpec("min_swing_speed", _STEPS.min_swing_speed, "smallest swing peak speed (m/s)", bounds=(0.05, 20.0)),
+    ParamSpec("min_stride_time", _STEPS.min_stride_time, "shortest time between two swings of one leg (s)",
+              bounds=(0.1, 10.0)),
+    ParamSpec("idle_flush", 1.0, "wall seconds without data before the final update (s)", bounds=(0.1, 60.0)),
+)
+"""``gait_fusion_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
+
+
 class GaitFusionNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("gait_fusion", **kwargs)
         self.params = p = ParameterSet(self)
-        w = WindowConfig()
-        p.declare("window", w.window, "sliding window length W (s)", floating_point_range=float_range(0.5, 60.0))
-        p.declare("hop", w.hop, "smooth every H s of data time", floating_point_range=float_range(0.01, 30.0))
-        p.declare("lag", w.lag, "settling lag: release samples older than newest - lag (s)",
-                  floating_point_range=float_range(0.05, 30.0))
-        p.declare("path_rate_hz", w.path_rate_hz, "rate of the published path samples (Hz)",
-                  floating_point_range=float_range(1.0, 1000.0))
-        p.declare("extrinsics_wait", w.extrinsics_wait,
-                  "hold the release this long (s of data) for a sensor without extrinsics, then go on without it",
-                  floating_point_range=float_range(0.0, 600.0))
-        p.declare("sensor_wait", w.sensor_wait,
-                  "release waits for a sensor at most this far behind the newest observation (s of data)",
-                  floating_point_range=float_range(0.0, 60.0))
-        p.declare("sensor_silence", w.sensor_silence,
-                  "a sensor silent this long (s, steady receive clock) is not waited for",
-                  floating_point_range=float_range(0.0, 60.0))
-        p.declare("path_length", 3000, "poses kept in each nav_msgs/Path", integer_range=int_range(10, 1000000))
-        p.declare("knot_spacing", DEFAULT_KNOT_SPACING, "spline knot grid spacing (s)", floating_point_range=float_range(0.001, 1.0))
-        p.declare("alphas", list(DEFAULT_ALPHAS), "velocity/acceleration/jerk penalties a1..a3 (eq. 30)",
-                  validator=_alphas_reason)
-        a = AssociationConfig()
-        p.declare("gate", a.gate, "Mahalanobis^2 gate of the side association",
-                  floating_point_range=float_range(1.0, 1000.0))
-        p.declare("max_acceleration", a.max_acceleration, "shin acceleration bound of the association (m/s^2)",
-                  floating_point_range=float_range(1.0, 1000.0))
-        st = StepConfig()
-        p.declare("min_swing_speed", st.min_swing_speed, "smallest swing peak speed (m/s)",
-                  floating_point_range=float_range(0.05, 20.0))
-        p.declare("min_stride_time", st.min_stride_time, "shortest time between two swings of one leg (s)",
-                  floating_point_range=float_range(0.1, 10.0))
-        p.declare("idle_flush", 1.0, "wall seconds without data before the final update (s)",
-                  floating_point_range=float_range(0.1, 60.0))
+        p.declare_all(PARAMETERS)
         self.shared = declare_shared(p, self, self._on_shared)
         self.live = self._build_live()
         self.live.set_poses(self._poses())
@@ -379,7 +379,8 @@ class GaitFusionNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(GaitFusionNode, args)
+    return run_node(GaitFusionNode, args, parameters=PARAMETERS + SHARED_PARAMETERS,
+                    summary=first_paragraph(__doc__))
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
@@ -40,8 +39,9 @@ from leg_detector.ros.observation_msg import observation_to_msg
 from leg_detector.ros.scan_counts import ScanCounts
 from leg_detector.shared import config as sc
 from leg_detector.shared.observation import METHODS, SIDES
-from leg_detector.shared.params import declare_shared
-from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, int_range, run_node
+from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
+from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan_msg import scan_from_msg
 from lidar_driver.stamp_monitor import StampMonitor
 
@@ -61,38 +61,43 @@ MAX_BACKLOG = 1000
 COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1), "unknown": (0.6, 0.6, 0.6)}
 
 
+_CLUSTERING = ClusteringParams()
+PARAMETERS = (
+    ParamSpec("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
+              limits=f"required; a name matching {sc.SENSOR_NAME.pattern}",
+              validator=lambda v: sc.check_sensors([v]), read_only=True),
+    ParamSpec("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
+              "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std", bounds=(0.0, 0.01)),
+    ParamSpec("gamma_c", 1e-4, "GLS stop threshold on ||c_e|| (m), Table 3", bounds=(1e-9, 0.01)),
+    ParamSpec("max_iterations", 30, "GLS iteration cap", bounds=(1, 1000)),
+    ParamSpec("centre_method", "gls", "centre estimator: gls (eq. 5-11), ls (eq. 12), centroid",
+              limits=f"one of {list(METHODS)}",
+              validator=lambda v: None if v in METHODS else f"must be one of {METHODS}"),
+    ParamSpec("chi2_gate", 0.999, "reject a GLS fit whose chi2 exceeds this chi-square(n-2) quantile (1 = off)",
+              bounds=(0.5, 1.0)),
+    ParamSpec("cluster_jump_min", _CLUSTERING.jump_min, "fixed part of the break distance (m)",
+              bounds=(0.005, 1.0)),
+    ParamSpec("cluster_jump_factor", _CLUSTERING.jump_factor, "break distance per nominal point spacing r*dphi",
+              bounds=(0.0, 50.0)),
+    ParamSpec("min_points", _CLUSTERING.min_points, "fewest points of a leg", bounds=(2, 1000)),
+    ParamSpec("max_leg_width", _CLUSTERING.max_width, "largest chord of one leg (m)", bounds=(0.01, 2.0)),
+    ParamSpec("max_pair_width", _CLUSTERING.max_pair_width, "largest chord of two legs pressed together (m)",
+              bounds=(0.01, 3.0)),
+    ParamSpec("max_residual_rms", _CLUSTERING.max_residual_rms, "largest RMS circle residual of a leg (m)",
+              bounds=(1e-4, 0.5)),
+    ParamSpec("polygon", None, "walking area x1, y1, ... in this sensor's frame; empty = use the "
+              "shared walkway through extrinsics", type="double_array", limits="empty or >= 3 finite vertices",
+              validator=lambda v: sc.check_polygon(list(v))),
+)
+"""``leg_detector_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
+
+
 class LegDetectorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("leg_detector", **kwargs)
         self.params = ParameterSet(self)
         p = self.params
-        self.sensor = p.declare("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
-                                validator=lambda v: sc.check_sensors([v]), read_only=True)
-        p.declare("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
-                  "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std",
-                  floating_point_range=float_range(0.0, 0.01))
-        p.declare("gamma_c", 1e-4, "GLS stop threshold on ||c_e|| (m), Table 3",
-                  floating_point_range=float_range(1e-9, 0.01))
-        p.declare("max_iterations", 30, "GLS iteration cap", integer_range=int_range(1, 1000))
-        p.declare("centre_method", "gls", "centre estimator: gls (eq. 5-11), ls (eq. 12), centroid",
-                  validator=lambda v: None if v in METHODS else f"must be one of {METHODS}")
-        p.declare("chi2_gate", 0.999, "reject a GLS fit whose chi2 exceeds this chi-square(n-2) quantile "
-                  "(1 = off)", floating_point_range=float_range(0.5, 1.0))
-        d = ClusteringParams()
-        p.declare("cluster_jump_min", d.jump_min, "fixed part of the break distance (m)",
-                  floating_point_range=float_range(0.005, 1.0))
-        p.declare("cluster_jump_factor", d.jump_factor, "break distance per nominal point spacing r*dphi",
-                  floating_point_range=float_range(0.0, 50.0))
-        p.declare("min_points", d.min_points, "fewest points of a leg", integer_range=int_range(2, 1000))
-        p.declare("max_leg_width", d.max_width, "largest chord of one leg (m)",
-                  floating_point_range=float_range(0.01, 2.0))
-        p.declare("max_pair_width", d.max_pair_width, "largest chord of two legs pressed together (m)",
-                  floating_point_range=float_range(0.01, 3.0))
-        p.declare("max_residual_rms", d.max_residual_rms, "largest RMS circle residual of a leg (m)",
-                  floating_point_range=float_range(1e-4, 0.5))
-        p.declare("polygon", None, "walking area x1, y1, ... in this sensor's frame; empty = use the "
-                  "shared walkway through extrinsics", validator=lambda v: sc.check_polygon(list(v)),
-                  param_type=Parameter.Type.DOUBLE_ARRAY)
+        self.sensor = p.declare_all(PARAMETERS)["sensor"]
         self.shared = declare_shared(p, self, self._on_shared)
         p.on_change(lambda changed: self._rebuild())
         self.detector = LegDetector(self._config())
@@ -288,7 +293,8 @@ class LegDetectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(LegDetectorNode, args)
+    return run_node(LegDetectorNode, args, parameters=PARAMETERS + SHARED_PARAMETERS,
+                    summary=first_paragraph(__doc__))
 
 
 if __name__ == "__main__":

@@ -6,10 +6,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from leg_detector.shared import config as sc
-from lidar_driver.node_runtime import ParameterSet, float_range
+from lidar_driver.node_runtime import ParameterSet
+from lidar_driver.param_spec import ParamSpec
 
 
 def _check_noise_k(v: float) -> str | None:
@@ -20,30 +20,43 @@ def _check_extrinsics_param(v: list[float]) -> str | None:
     return None if len(v) == 0 else sc.check_extrinsics(list(v))
 
 
+SHARED_PARAMETERS = (
+    ParamSpec("sensors", ["lidar1"], "sensor names; scan topic /<s>/scan, frame <s>",
+              limits=f"unique names matching {sc.SENSOR_NAME.pattern}",
+              validator=lambda v: sc.check_sensors(list(v))),
+    ParamSpec("reference_sensor", "", "frame everything is fused in",
+              limits="one of sensors", default_text="the first of sensors"),
+    ParamSpec("extrinsics.<s>", None, "[x, y, yaw] of sensor <s> in the reference frame (m, m, rad); "
+              "empty = not calibrated", type="double_array", limits="3 finite values, or empty",
+              validator=_check_extrinsics_param),
+    ParamSpec("leg_radius", sc.DEFAULT_LEG_RADIUS, "shin radius at scan height (m)",
+              limits="[0.005, 1.0] m", validator=sc.check_radius),
+    ParamSpec("cylinder_radius", sc.DEFAULT_CYLINDER_RADIUS, "calibration cylinder radius (m)",
+              limits="[0.005, 1.0] m", validator=sc.check_radius),
+    ParamSpec("range_noise_per_m", sc.DEFAULT_RANGE_NOISE_PER_M,
+              "range noise std per metre: R_d = k d (paper IV-A)", limits="> 0", validator=_check_noise_k),
+    ParamSpec("angle_noise_deg", sc.DEFAULT_ANGLE_NOISE_DEG, "bearing noise std R_phi (deg)", bounds=(0.0, 10.0)),
+    ParamSpec("walkway", None, "walking-area polygon x1, y1, x2, y2, ... in the reference frame; empty = no mask",
+              type="double_array", limits="empty or >= 3 finite vertices",
+              validator=lambda v: sc.check_polygon(list(v))),
+)
+"""The shared parameters every node declares (one YAML section ``/**``)."""
+_SPEC = {spec.name: spec for spec in SHARED_PARAMETERS}
+
+
 def declare_shared(params: ParameterSet, node: Node,
                    on_update: Callable[[sc.SharedConfig], None] | None = None) -> sc.SharedConfig:
-    """Declare sensors, reference_sensor, extrinsics.<s>, leg_radius,
-    cylinder_radius, range_noise_per_m, angle_noise_deg, walkway; return the
-    current config and call ``on_update`` with every accepted change."""
-    sensors = params.declare("sensors", ["lidar1"], "sensor names; scan topic /<s>/scan, frame <s>",
-                             validator=lambda v: sc.check_sensors(list(v)))
-    params.declare("reference_sensor", sensors[0], "frame everything is fused in",
-                   validator=lambda v: None if v in node.get_parameter("sensors").value
-                   else f"not one of sensors {list(node.get_parameter('sensors').value)}")
+    """Declare :data:`SHARED_PARAMETERS` (``extrinsics.<s>`` once per sensor);
+    return the current config and call ``on_update`` with every accepted change."""
+    sensors = params.declare_spec(_SPEC["sensors"])
+    params.declare_spec(_SPEC["reference_sensor"], default=sensors[0],
+                        validator=lambda v: None if v in node.get_parameter("sensors").value
+                        else f"not one of sensors {list(node.get_parameter('sensors').value)}")
     for s in sensors:
-        params.declare(f"extrinsics.{s}", None, f"[x, y, yaw] of {s} in the reference frame (m, m, rad); "
-                       "empty = not calibrated", validator=_check_extrinsics_param,
-                       param_type=Parameter.Type.DOUBLE_ARRAY)
-    params.declare("leg_radius", sc.DEFAULT_LEG_RADIUS, "shin radius at scan height (m)",
-                   validator=sc.check_radius)
-    params.declare("cylinder_radius", sc.DEFAULT_CYLINDER_RADIUS, "calibration cylinder radius (m)",
-                   validator=sc.check_radius)
-    params.declare("range_noise_per_m", sc.DEFAULT_RANGE_NOISE_PER_M,
-                   "range noise std per metre: R_d = k d (paper IV-A)", validator=_check_noise_k)
-    params.declare("angle_noise_deg", sc.DEFAULT_ANGLE_NOISE_DEG, "bearing noise std R_phi (deg)",
-                   floating_point_range=float_range(0.0, 10.0))
-    params.declare("walkway", None, "walking-area polygon x1, y1, x2, y2, ... in the reference frame",
-                   validator=lambda v: sc.check_polygon(list(v)), param_type=Parameter.Type.DOUBLE_ARRAY)
+        params.declare_spec(_SPEC["extrinsics.<s>"], name=f"extrinsics.{s}",
+                            description=_SPEC["extrinsics.<s>"].description.replace("<s>", s))
+    for name in ("leg_radius", "cylinder_radius", "range_noise_per_m", "angle_noise_deg", "walkway"):
+        params.declare_spec(_SPEC[name])
 
     def current() -> sc.SharedConfig:
         values = {}

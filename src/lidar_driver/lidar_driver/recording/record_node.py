@@ -21,15 +21,23 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from lidar_driver.node_runtime import ParameterSet, float_range, run_node
+from lidar_driver.node_runtime import ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph, format_parameters
 from lidar_driver.recording.reader import RecordingError, RecordingWriter
 from lidar_driver.recording.replay_node import message_class
 
 IGNORED = {"/rosout", "/parameter_events"}
+PARAMETERS = (
+    ParamSpec("discovery_period", 0.5, "seconds between graph polls for new topics", bounds=(0.01, 10.0),
+              validator=lambda v: None if 0.01 <= v <= 10 else "must be in [0.01, 10] s"),
+)
+"""``record``'s ROS parameters (after ``--ros-args``)."""
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="record", description=first_paragraph(__doc__),
+                                epilog=format_parameters(PARAMETERS),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-o", "--output", type=Path, required=True, help="new rosbag2 directory")
     p.add_argument("topics", nargs="*", help="topics to record (default: all)")
     p.add_argument("--include-rosout", action="store_true", help="also record /rosout and /parameter_events")
@@ -41,9 +49,7 @@ class RecordNode(Node):
                  **kwargs: Any) -> None:
         super().__init__("record", **kwargs)
         params = ParameterSet(self)
-        period = params.declare("discovery_period", 0.5, "seconds between graph polls for new topics",
-                                lambda v: None if 0.01 <= v <= 10 else "must be in [0.01, 10] s",
-                                floating_point_range=float_range(0.01, 10.0))
+        period = params.declare_all(PARAMETERS)["discovery_period"]
         self.writer = RecordingWriter(output)
         self.wanted = set(topics) or None
         self.ignored = set() if include_rosout else IGNORED

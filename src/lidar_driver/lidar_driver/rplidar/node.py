@@ -18,6 +18,7 @@ from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Empty
 
 from lidar_driver.node_runtime import ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.rplidar.models import KNOWN_BAUDRATES
 from lidar_driver.rplidar.scan_assembly import AUTO_GRID, AssemblerConfig
 from lidar_driver.rplidar.transport import DriverConfig, RplidarSupervisor
@@ -54,29 +55,44 @@ def _non_negative(v: Any) -> str | None:
     return None if v >= 0 else "must be >= 0"
 
 
+PARAMETERS = (
+    ParamSpec("serial_port", "/dev/ttyUSB0",
+              "serial device or pyserial URL; prefer /dev/serial/by-path/... for several units",
+              limits="not empty", validator=_nonempty, read_only=True),
+    ParamSpec("serial_baudrate", 0, "baud rate; 0 = try the models' native rates",
+              limits=f"0 or one of {list(KNOWN_BAUDRATES)}", validator=_baud, read_only=True),
+    ParamSpec("frame_id", "laser", "frame id (= sensor name)", limits="not empty", validator=_nonempty,
+              read_only=True),
+    ParamSpec("topic_name", "scan", "LaserScan topic", limits="not empty", validator=_nonempty, read_only=True),
+    ParamSpec("scan_mode", "", "scan mode name (device list); '' = the device's typical mode", read_only=True),
+    ParamSpec("scan_frequency", 0.0, "rotation Hz where the motor allows it; 0 = default",
+              limits="0 or [1, 20] Hz", validator=_frequency, read_only=True),
+    ParamSpec("inverted", False, "mounted upside down (angle_increment > 0)", read_only=True),
+    ParamSpec("angle_min", -math.pi, "REP-103 lower angle limit (rad); outside -> inf",
+              limits="[-pi, pi], < angle_max", validator=_angle, read_only=True),
+    ParamSpec("angle_max", math.pi, "REP-103 upper angle limit (rad)", limits="[-pi, pi]", validator=_angle,
+              read_only=True),
+    ParamSpec("range_min", 0.05, "m; nearer -> inf", limits=">= 0", validator=_non_negative, read_only=True),
+    ParamSpec("range_max", 0.0, "m; farther -> inf; 0 = the mode's maximum", limits=">= 0",
+              validator=_non_negative, read_only=True),
+    ParamSpec("samples_per_scan", AUTO_GRID, "-1 fixed grid sized from the first turn, 0 native, N fixed grid",
+              limits="-1, 0 or [16, 20000]", validator=_samples, read_only=True),
+    ParamSpec("watchdog_timeout", 0.5, "s without samples -> reconnect", limits="> 0", validator=_positive,
+              read_only=True),
+    ParamSpec("diagnostics_period", 1.0, "s between /diagnostics", limits="> 0", validator=_positive,
+              read_only=True),
+)
+"""``rplidar_node``'s parameters (all read-only: set them at start-up)."""
+
+
 class RplidarNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("rplidar_node", **kwargs)
-        p = ParameterSet(self)
-        ro = {"read_only": True}
-        port = p.declare("serial_port", "/dev/ttyUSB0",
-                         "serial device or pyserial URL; prefer /dev/serial/by-path/... for several units",
-                         _nonempty, **ro)
-        baud = p.declare("serial_baudrate", 0, "baud rate; 0 = try the models' native rates", _baud, **ro)
-        frame = p.declare("frame_id", "laser", "frame id (= sensor name)", _nonempty, **ro)
-        topic = p.declare("topic_name", "scan", "LaserScan topic", _nonempty, **ro)
-        mode = p.declare("scan_mode", "", "scan mode name (device list); '' = the device's typical mode", **ro)
-        freq = p.declare("scan_frequency", 0.0, "rotation Hz where the motor allows it; 0 = default",
-                         _frequency, **ro)
-        inverted = p.declare("inverted", False, "mounted upside down (angle_increment > 0)", **ro)
-        amin = p.declare("angle_min", -math.pi, "REP-103 lower angle limit (rad); outside -> inf", _angle, **ro)
-        amax = p.declare("angle_max", math.pi, "REP-103 upper angle limit (rad)", _angle, **ro)
-        rmin = p.declare("range_min", 0.05, "m; nearer -> inf", _non_negative, **ro)
-        rmax = p.declare("range_max", 0.0, "m; farther -> inf; 0 = the mode's maximum", _non_negative, **ro)
-        nscan = p.declare("samples_per_scan", AUTO_GRID,
-                          "-1 fixed grid sized from the first turn, 0 native, N fixed grid", _samples, **ro)
-        watchdog = p.declare("watchdog_timeout", 0.5, "s without samples -> reconnect", _positive, **ro)
-        diag_period = p.declare("diagnostics_period", 1.0, "s between /diagnostics", _positive, **ro)
+        v = ParameterSet(self).declare_all(PARAMETERS)
+        port, baud, frame, topic = v["serial_port"], v["serial_baudrate"], v["frame_id"], v["topic_name"]
+        mode, freq, inverted = v["scan_mode"], v["scan_frequency"], v["inverted"]
+        amin, amax, rmin, rmax = v["angle_min"], v["angle_max"], v["range_min"], v["range_max"]
+        nscan, watchdog, diag_period = v["samples_per_scan"], v["watchdog_timeout"], v["diagnostics_period"]
         if amin >= amax:
             from lidar_driver.node_runtime import ParameterError
             raise ParameterError(f"angle_min={amin} must be < angle_max={amax}")
@@ -151,7 +167,7 @@ class RplidarNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(RplidarNode, args)
+    return run_node(RplidarNode, args, parameters=PARAMETERS, summary=first_paragraph(__doc__))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,8 @@ from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 
-from lidar_driver.node_runtime import ParameterError, ParameterSet, float_range, run_node
+from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_msg import scan_to_msg
 from lidar_driver.sim.raycast import simulate
@@ -32,29 +33,37 @@ def _one_of(options: tuple[str, ...]) -> Any:
     return lambda v: None if v in options else f"must be one of {list(options)}"
 
 
+PARAMETERS = (
+    ParamSpec("layout", "triangle", "sensor layout of the paper", limits=f"one of {list(LAYOUTS)}",
+              validator=_one_of(LAYOUTS), read_only=True),
+    ParamSpec("kind", "walk", "'walk' (a person) or 'calib' (the cylinder)", limits=f"one of {list(KINDS)}",
+              validator=_one_of(KINDS), read_only=True),
+    ParamSpec("speed", "normal", "walking speed preset", limits=f"one of {list(SPEEDS)}",
+              validator=_one_of(tuple(SPEEDS)), read_only=True),
+    ParamSpec("seed", 0, "random seed (gait variability and sensor noise)", limits=">= 0",
+              validator=lambda v: None if v >= 0 else "must be >= 0", read_only=True),
+    ParamSpec("loop", True, "restart the scenario when it ends", read_only=True),
+    ParamSpec("publish_clock", False, "publish /clock (simulation time)", read_only=True),
+    ParamSpec("rate", 1.0, "simulation speed / wall-clock speed; other than 1 needs publish_clock",
+              bounds=(0.1, 10.0), validator=lambda v: None if 0.1 <= v <= 10.0 else "must be in [0.1, 10]",
+              read_only=True),
+    ParamSpec("duration", 0.0, "scenario length in s (0 = the preset's)", bounds=(0.0, 3600.0),
+              validator=lambda v: None if 0.0 <= v <= 3600.0 else "must be in [0, 3600]", read_only=True),
+    ParamSpec("sensor_names", [""], "new names of the preset's sensors, in order "
+              "(topics /<name>/scan, frame ids); [''] = the preset's", read_only=True),
+    ParamSpec("start_time", 0.0, "unix time (s) of the scene's start; 0 = now", limits=">= 0",
+              validator=lambda v: None if v >= 0.0 else "must be >= 0", read_only=True),
+)
+"""``sim_lidar``'s parameters (all read-only: set them at start-up)."""
+
+
 class SimLidarNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("sim_lidar", **kwargs)
-        params = ParameterSet(self)
-        layout = params.declare("layout", "triangle", "sensor layout of the paper", _one_of(LAYOUTS), read_only=True)
-        kind = params.declare("kind", "walk", "'walk' (a person) or 'calib' (the cylinder)", _one_of(KINDS),
-                              read_only=True)
-        speed = params.declare("speed", "normal", "walking speed preset", _one_of(tuple(SPEEDS)), read_only=True)
-        seed = params.declare("seed", 0, "random seed (gait variability and sensor noise)",
-                              lambda v: None if v >= 0 else "must be >= 0", read_only=True)
-        self._loop = params.declare("loop", True, "restart the scenario when it ends", read_only=True)
-        self._publish_clock = params.declare("publish_clock", False, "publish /clock (simulation time)",
-                                             read_only=True)
-        self._rate = params.declare("rate", 1.0, "simulation speed / wall-clock speed",
-                                    lambda v: None if 0.1 <= v <= 10.0 else "must be in [0.1, 10]",
-                                    read_only=True, floating_point_range=float_range(0.1, 10.0))
-        duration = params.declare("duration", 0.0, "scenario length in s (0 = the preset's)",
-                                  lambda v: None if 0.0 <= v <= 3600.0 else "must be in [0, 3600]",
-                                  read_only=True, floating_point_range=float_range(0.0, 3600.0))
-        names = params.declare("sensor_names", [""], "new names of the preset's sensors, in order "
-                               "(topics /<name>/scan, frame ids); [''] = the preset's", read_only=True)
-        start_time = params.declare("start_time", 0.0, "unix time (s) of the scene's start; 0 = now",
-                                    lambda v: None if v >= 0.0 else "must be >= 0", read_only=True)
+        v = ParameterSet(self).declare_all(PARAMETERS)
+        layout, kind, speed, seed = v["layout"], v["kind"], v["speed"], v["seed"]
+        self._loop, self._publish_clock, self._rate = v["loop"], v["publish_clock"], v["rate"]
+        duration, names, start_time = v["duration"], v["sensor_names"], v["start_time"]
         if self._rate != 1.0 and not self._publish_clock:
             raise ParameterError(f"rate={self._rate} needs publish_clock=true (stamps would run ahead of now())")
         overrides = {"duration": duration} if duration > 0 else {}
@@ -120,7 +129,7 @@ class SimLidarNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(SimLidarNode, args)
+    return run_node(SimLidarNode, args, parameters=PARAMETERS, summary=first_paragraph(__doc__))
 
 
 if __name__ == "__main__":

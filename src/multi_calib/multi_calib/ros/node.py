@@ -29,8 +29,9 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from leg_detector.shared.frames import Pose2D
-from leg_detector.shared.params import declare_shared
-from lidar_driver.node_runtime import ParameterSet, float_range, int_range, run_node
+from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
+from lidar_driver.node_runtime import ParameterSet, run_node
+from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 from multi_calib.calib_io import write_extrinsics_yaml
@@ -58,27 +59,29 @@ def transform_of(p: Pose2D, header: Any, child: str) -> TransformStamped:
     return msg
 
 
+PARAMETERS = (
+    ParamSpec("capture_duration", 1.0, "scans per capture: the last N s (paper: 1 s)", bounds=(0.1, 30.0)),
+    ParamSpec("output_path", "extrinsics.yaml", "ros__parameters YAML written after a solve and on ~/save",
+              limits="a file path", validator=lambda v: None if v else "must be a file path"),
+    ParamSpec("fusion_node", "gait_fusion", "node that receives extrinsics.<s> (empty = none)"),
+    ParamSpec("detector_nodes", [""], "nodes that receive extrinsics.<s>; [''] = '<s>_legs' for every sensor"),
+    ParamSpec("cylinder_radius_var", SolveSettings.radius_var,
+              "variance of the error of cylinder_radius, R_rc (m^2): 1e-6 for a tape "
+              "measurement, 1e-10 for a calipered pipe", bounds=(0.0, 1.0)),
+    ParamSpec("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
+              bounds=(0.0, 10.0)),
+    ParamSpec("max_iterations", SolveSettings.max_iterations, "joint GLS iteration limit", bounds=(1, 1000)),
+)
+"""``calib_node``'s own parameters; it declares the shared ones first (SHARED_PARAMETERS)."""
+
+
 class CalibNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("calib_node", **kwargs)
         self.params = ParameterSet(self)
         self.cfg = declare_shared(self.params, self, self._on_shared)
         p = self.params
-        self.capture_duration = p.declare("capture_duration", 1.0, "scans per capture: the last N s (paper: 1 s)",
-                                          floating_point_range=float_range(0.1, 30.0))
-        p.declare("output_path", "extrinsics.yaml", "ros__parameters YAML written after a solve and on ~/save",
-                  validator=lambda v: None if v else "must be a file path")
-        p.declare("fusion_node", "gait_fusion", "node that receives extrinsics.<s> (empty = none)")
-        p.declare("detector_nodes", [""], "nodes that receive extrinsics.<s>; [''] = '<s>_legs' for every sensor",
-                  param_type=None)
-        p.declare("cylinder_radius_var", SolveSettings.radius_var,
-                  "variance of the error of cylinder_radius, R_rc (m^2): 1e-6 for a tape "
-                  "measurement, 1e-10 for a calipered pipe",
-                  floating_point_range=float_range(0.0, 1.0))
-        p.declare("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
-                  floating_point_range=float_range(0.0, 10.0))
-        p.declare("max_iterations", SolveSettings.max_iterations, "joint GLS iteration limit",
-                  integer_range=int_range(1, 1000))
+        self.capture_duration = p.declare_all(PARAMETERS)["capture_duration"]
         self.buffers: dict[str, deque[Scan]] = {s: deque(maxlen=400) for s in self.cfg.sensors}
         self.positions: list[CapturedPosition] = []
         self.result: CalibrationResult | None = None
@@ -239,7 +242,8 @@ def report_lines_short(result: CalibrationResult) -> list[str]:
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(CalibNode, args)
+    return run_node(CalibNode, args, parameters=SHARED_PARAMETERS + PARAMETERS,
+                    summary=first_paragraph(__doc__))
 
 
 if __name__ == "__main__":

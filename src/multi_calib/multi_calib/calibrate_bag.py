@@ -37,7 +37,8 @@ def parse_window(text: str) -> tuple[float, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="calibrate_bag", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="calibrate_bag", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bag", help="recording: rosbag2 directory / .mcap / .db3, or ROS 1 .bag")
     p.add_argument("--params", action="append", required=True,
                    help="ros__parameters YAML with sensors, reference_sensor, cylinder_radius, noise (repeatable)")

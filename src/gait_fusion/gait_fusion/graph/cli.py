@@ -31,7 +31,8 @@ from gait_fusion.graph.supervisor import FLUSH_MARGIN, Supervisor
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """gait_graph's command line."""
     p = argparse.ArgumentParser(prog="gait_graph", description=__doc__.split("\n\n")[0])
-    p.add_argument("config", type=Path)
+    p.add_argument("config", type=Path, help="graph config: a ros__parameters YAML with the shared /** section "
+                   "and one section per node, e.g. config/triangle.yaml")
     p.add_argument("--source", default="sim", help=f"one of {', '.join(SOURCES)}")
     p.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
                    help="extra parameter file for every node, after the config (e.g. a calibration's "

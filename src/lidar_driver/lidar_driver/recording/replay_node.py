@@ -70,12 +70,12 @@ def parse_remaps(pairs: Iterable[str]) -> dict[str, str]:
 
 def parse_args(argv: Sequence[str]) -> ReplayOptions:
     p = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
-    p.add_argument("recording", type=Path)
+    p.add_argument("recording", type=Path, help="rosbag2 directory (sqlite3 or mcap), .mcap, .db3 or ROS 1 .bag")
     p.add_argument("--topics", nargs="+", default=None, help="recorded topics to play (default all)")
     p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO")
     p.add_argument("--rate", type=float, default=1.0, help="pace factor (2 = twice as fast)")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
-    p.add_argument("--loop", action="store_true")
+    p.add_argument("--loop", action="store_true", help="start again from the beginning at the end (until Ctrl-C)")
     p.add_argument("--fast", action="store_true", help="as fast as possible")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
     p.add_argument("--delay", type=float, default=0.5, help="seconds to wait for discovery first")

@@ -99,11 +99,11 @@ def plot_scene(truth: GroundTruth, points: dict[str, np.ndarray], path: Path) ->
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sim_record", description=__doc__.splitlines()[0])
-    p.add_argument("--layout", choices=LAYOUTS, default="triangle")
-    p.add_argument("--kind", choices=KINDS, default="walk")
-    p.add_argument("--speed", choices=tuple(SPEEDS), default="normal")
-    p.add_argument("--seed", type=int, default=0)
+    p = argparse.ArgumentParser(prog="sim_record", description=" ".join(__doc__.split("\n\n")[0].split()))
+    p.add_argument("--layout", choices=LAYOUTS, default="triangle", help="sensor layout of the paper")
+    p.add_argument("--kind", choices=KINDS, default="walk", help="walk (a person) or calib (the cylinder)")
+    p.add_argument("--speed", choices=tuple(SPEEDS), default="normal", help="walking speed preset")
+    p.add_argument("--seed", type=int, default=0, help="random seed (gait variability and sensor noise)")
     p.add_argument("-o", "--output", required=True, help="recording directory to create")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--duration", type=float, default=None, help="seconds (default: the whole preset)")

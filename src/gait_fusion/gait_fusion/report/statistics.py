@@ -140,7 +140,7 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float) -> dict[str, A
     why = exclusion(table)
     walking = ~table.turn
     session = group_statistics(cols, table.side, walking)
-    bouts = []
+    bouts: list[dict[str, Any]] = []
     for b in np.unique(table.bout):
         in_bout = table.bout == b
         stats = group_statistics(cols, table.side, walking & in_bout)

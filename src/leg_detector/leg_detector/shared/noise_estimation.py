@@ -1,0 +1,314 @@
+"""A sensor's noise measured from its own scans (pure: numpy/scipy, no rclpy).
+
+The paper's model (Duong & Suh 2021, eq. 1-4) gives each return a range error
+of standard deviation ``R_d`` and a bearing error of standard deviation
+``R_phi``.  A static surface seen along bearing ``phi`` at range ``r(phi)``
+reads, scan after scan, ``r + e_d + r'(phi) e_phi`` (first order), so the
+scan-to-scan variance of a static bin is
+
+    s^2 = sigma_0^2 + k^2 r^2 + r'^2 R_phi^2                            (A)
+
+with ``R_d^2 = sigma_0^2 + (k r)^2``.  :class:`NoiseEstimator` stacks windows
+of ``window`` consecutive scans, keeps the bins that are static over the whole
+window (finite, away from range jumps, spread within the chi-square gate of
+the current fit), takes each bin's sample variance s^2 (chi-square with
+``window - 2`` dof about (A), after a straight line in time is removed), its mean range and the slope r' of the mean
+profile, and solves (A) for (sigma_0^2, k^2, R_phi^2) by iteratively
+reweighted non-negative least squares (weights 1 / predicted^2, the variance of
+a sample variance being 2 sigma^4 / dof).  The sampling errors come
+from the same weighted normal equations.
+
+It also reports the range quantisation (the coarsest step that every finite
+range of a range band is a multiple of), the scan period from the stamps
+(median difference; turns missed when a difference is ~ 2 periods or more) and
+``scan_time`` against it.
+
+Moving sensors see few static bins; then no estimate is given
+(:meth:`NoiseEstimator.estimate` returns the last one or None) and
+:func:`residual_scale` -- the chi-square per dof of circle fits under a noise
+model -- says how far a model is from what the fits see.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import nnls
+
+from leg_detector.shared.noise_model import NoiseModel
+
+DEFAULT_WINDOW = 6
+"""Scans per window: s^2 has window - 2 = 4 dof; a short window keeps people
+who stand still for a moment from passing as static."""
+MIN_STATIC_BINS = 400
+"""Static bin-windows needed before an estimate is given."""
+EDGE_JUMP = 0.05
+"""m: a bin whose mean range differs from a neighbour's by more than this plus
+``EDGE_SLOPE`` x its range is at an edge (mixed pixels, occlusion): left out."""
+EDGE_SLOPE = 0.03
+MAX_ROWS = 60_000
+"""Most recent static bin-windows kept for the fit (a bounded, tracking memory)."""
+QUANTISATION_STEPS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.004, 0.005, 0.008, 0.01, 0.016, 0.02)
+"""Candidate range steps (m), finest first."""
+RANGE_BANDS = (0.0, 1.0, 2.0, 4.0, 8.0, np.inf)
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """A sensor's measured noise: eq. (A)'s parameters with their standard errors."""
+
+    range_noise_per_m: float
+    """k of R_d^2 = sigma_0^2 + (k d)^2."""
+    range_noise_floor: float
+    """sigma_0 (m): the range-independent part (quantisation, electronics)."""
+    angle_noise_deg: float
+    """R_phi (deg)."""
+    range_noise_per_m_se: float
+    range_noise_floor_se: float
+    angle_noise_deg_se: float
+    static_bins: int
+    """Static bin-windows the fit used."""
+    range_span: tuple[float, float]
+    """(min, max) mean range of the static bins (m): where the model was measured."""
+    range_steps: dict[str, float] = field(default_factory=dict)
+    """Range band 'lo-hi' (m) -> quantisation step (m), 0 when finer than 0.1 mm."""
+    scan_period: float = float("nan")
+    """Median stamp difference of consecutive scans (s)."""
+    missed_turns: int = 0
+    scan_time_reported: float = float("nan")
+    """The scans' own ``scan_time`` (s), to compare with ``scan_period``."""
+
+    def model(self, floor: bool = True) -> NoiseModel:
+        """The measured :class:`NoiseModel` (without ``floor``: k and R_phi only)."""
+        k = max(self.range_noise_per_m, 1e-6)
+        return NoiseModel(k, self.angle_noise_deg, self.range_noise_floor if floor else 0.0)
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready figures (summaries, diagnostics)."""
+        return {"range_noise_per_m": self.range_noise_per_m, "range_noise_per_m_se": self.range_noise_per_m_se,
+                "range_noise_floor_m": self.range_noise_floor, "range_noise_floor_se": self.range_noise_floor_se,
+                "angle_noise_deg": self.angle_noise_deg, "angle_noise_deg_se": self.angle_noise_deg_se,
+                "static_bins": self.static_bins, "range_span_m": list(self.range_span),
+                "range_steps_m": dict(self.range_steps), "scan_period_s": self.scan_period,
+                "missed_turns": self.missed_turns, "scan_time_reported_s": self.scan_time_reported}
+
+
+def static_bin_rows(ranges: np.ndarray, angle_increment: float) -> np.ndarray:
+    """(m, 3) rows (s^2, mean range, slope^2) of the bins static over a window.
+
+    ``ranges`` is (window, n): the same bins of consecutive scans; s^2 is the
+    variance about each bin's straight line in time (window - 2 dof), so a
+    sensor that moves smoothly (a robot) still measures its noise.  A bin is a
+    candidate when it is finite in every scan and its mean range is within
+    ``EDGE_JUMP + EDGE_SLOPE r`` of both neighbours' (the slope r' = dr/dphi
+    comes from those neighbours' means; its own noise, var s^2 / (2 window
+    dphi^2), is subtracted from r'^2).  Moving objects are left to the caller's
+    variance gate."""
+    r = np.asarray(ranges, dtype=np.float64)
+    w, n = r.shape
+    if w < 3 or n < 3:
+        return np.zeros((0, 3))
+    finite = np.isfinite(r).all(axis=0)
+    t = np.arange(w, dtype=np.float64) - 0.5 * (w - 1)
+    with np.errstate(invalid="ignore"):
+        mean = np.where(finite, r.mean(axis=0), np.nan)
+        trend = (t @ np.where(finite, r, 0.0)) / (t @ t)
+        resid = r - mean - np.outer(t, trend)
+        var = np.where(finite, (resid * resid).sum(axis=0) / (w - 2), np.nan)
+        left, right = mean[:-2], mean[2:]
+        mid = mean[1:-1]
+        tol = EDGE_JUMP + EDGE_SLOPE * mid
+        smooth = (np.abs(left - mid) <= tol) & (np.abs(right - mid) <= tol)
+    dphi = abs(float(angle_increment))
+    slope = (right - left) / (2.0 * dphi)
+    v = var[1:-1]
+    # the neighbours' own scatter in the slope: var(r'_est) ~ (s_l^2 + s_r^2) / (4 w dphi^2)
+    slope_noise = (var[:-2] + var[2:]) / (4.0 * w * dphi * dphi)
+    keep = smooth & np.isfinite(v) & np.isfinite(slope) & (mid > 0.0)
+    g2 = np.maximum(slope[keep] ** 2 - slope_noise[keep], 0.0)
+    return np.column_stack((v[keep], mid[keep], g2))
+
+
+def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iterations: int = 6
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Eq. (A) by iteratively reweighted NNLS over rows (s^2, r, r'^2):
+    (theta = (sigma_0^2, k^2, R_phi^2 in rad^2), their covariance, the rows kept),
+    or None when too few rows.  Rows whose s^2 exceeds the ``gate`` quantile of
+    predicted x chi2(window - 2) / (window - 2) (something moved) are dropped."""
+    from scipy.stats import chi2
+
+    if len(rows) < 10:
+        return None
+    dof = window - 2
+    upper = chi2.ppf(gate, dof) / dof
+    s2, r, g2 = rows[:, 0], rows[:, 1], rows[:, 2]
+    design = np.column_stack((np.ones_like(r), r * r, g2))
+    keep = s2 <= np.quantile(s2, 0.5) * 4.0          # a start free of the movers
+    theta = np.zeros(3)
+    for _ in range(iterations):
+        if keep.sum() < 10:
+            return None
+        a, b = design[keep], s2[keep]
+        pred = a @ theta if theta.any() else np.full(len(b), max(float(np.median(b)), 1e-12))
+        wt = 1.0 / np.maximum(pred, 1e-12)
+        theta, _ = nnls(a * wt[:, None], b * wt)
+        pred_all = design @ theta
+        keep = s2 <= upper * np.maximum(pred_all, 1e-12)
+    a = design[keep]
+    pred = np.maximum(a @ theta, 1e-12)
+    info = (a / pred[:, None] ** 2 * (dof / 2.0)).T @ a
+    try:
+        cov = np.linalg.inv(info)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.nan)
+    return theta, cov, keep
+
+
+def _se_of_root(value: float, var: float) -> float:
+    """Standard error of sqrt(x) from that of x (delta method; at x = 0 the
+    square root of the bound)."""
+    if not np.isfinite(var):
+        return float("nan")
+    sd = np.sqrt(max(var, 0.0))
+    return float(sd / (2.0 * np.sqrt(value))) if value > sd else float(np.sqrt(sd))
+
+
+def range_steps(ranges: np.ndarray) -> dict[str, float]:
+    """Per range band, the coarsest of ``QUANTISATION_STEPS`` that >= 99 % of the
+    band's finite ranges are multiples of (float32 rounding allowed); 0 = none."""
+    r = np.asarray(ranges, dtype=np.float64)
+    r = r[np.isfinite(r) & (r > 0)]
+    out: dict[str, float] = {}
+    for lo, hi in zip(RANGE_BANDS[:-1], RANGE_BANDS[1:]):
+        band = r[(r >= lo) & (r < hi)]
+        if len(band) < 50:
+            continue
+        step = 0.0
+        for q in QUANTISATION_STEPS:
+            frac = band / q
+            if np.mean(np.abs(frac - np.round(frac)) < 0.02 + 1e-6 * frac) >= 0.99:
+                step = q
+        out[f"{lo:g}-{hi:g}"] = step
+    return out
+
+
+def scan_period(stamps: np.ndarray) -> tuple[float, int]:
+    """(median stamp difference, number of missed turns) of consecutive scans."""
+    d = np.diff(np.asarray(stamps, dtype=np.float64))
+    d = d[d > 0]
+    if not len(d):
+        return float("nan"), 0
+    period = float(np.median(d))
+    missed = int(np.sum(np.maximum(np.round(d / period) - 1, 0)))
+    return period, missed
+
+
+class NoiseEstimator:
+    """Streaming estimate of one sensor's noise: ``add(ranges, angle_increment,
+    stamp)`` per scan, ``estimate()`` whenever wanted.  Scans of a different
+    size start a new window."""
+
+    def __init__(self, window: int = DEFAULT_WINDOW, min_static_bins: int = MIN_STATIC_BINS,
+                 max_rows: int = MAX_ROWS) -> None:
+        self.window, self.min_static_bins, self.max_rows = window, min_static_bins, max_rows
+        self._scans: list[np.ndarray] = []
+        self._increment = 0.0
+        self._rows: deque[np.ndarray] = deque()
+        self._n_rows = 0
+        self._stamps: deque[float] = deque(maxlen=2000)
+        self._quant: deque[np.ndarray] = deque(maxlen=8)
+        self._scan_time = float("nan")
+        self.windows = 0
+        """Complete windows seen."""
+        self._cached: NoiseEstimate | None = None
+        self._dirty = False
+
+    def add(self, ranges: np.ndarray, angle_increment: float, stamp: float, scan_time: float = float("nan"),
+            range_min: float = 0.0, range_max: float = np.inf) -> bool:
+        """One scan; True when it completed a window (new rows for the fit).
+        Ranges outside [range_min, range_max] count as no return."""
+        r = np.asarray(ranges, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            outside = ~((r >= max(range_min, 1e-6)) & (r <= range_max))
+        if outside.any():
+            r = np.where(outside, np.inf, r)
+        self._stamps.append(float(stamp))
+        self._scan_time = float(scan_time)
+        if self._scans and (len(r) != len(self._scans[0]) or angle_increment != self._increment):
+            self._scans = []
+        self._increment = float(angle_increment)
+        self._scans.append(r)
+        if len(self._scans) < self.window:
+            return False
+        stack = np.stack(self._scans)
+        self._scans = []
+        self.windows += 1
+        if len(self._quant) < self._quant.maxlen or self.windows % 16 == 0:
+            self._quant.append(stack[0])
+        rows = static_bin_rows(stack, angle_increment)
+        if len(rows):
+            self._rows.append(rows)
+            self._n_rows += len(rows)
+            while self._n_rows - len(self._rows[0]) >= self.max_rows:
+                self._n_rows -= len(self._rows.popleft())
+            self._dirty = True
+        return True
+
+    @property
+    def static_rows(self) -> int:
+        """Static bin-windows held."""
+        return self._n_rows
+
+    def estimate(self) -> NoiseEstimate | None:
+        """The current estimate (None until ``min_static_bins`` static bins fit)."""
+        if not self._dirty:
+            return self._cached
+        self._dirty = False
+        rows = np.concatenate(list(self._rows)) if self._rows else np.zeros((0, 3))
+        fitted = fit_noise_rows(rows, self.window)
+        if fitted is None:
+            return self._cached
+        theta, cov, keep = fitted
+        if keep.sum() < self.min_static_bins:
+            return self._cached
+        period, missed = scan_period(np.array(self._stamps))
+        r_kept = rows[keep, 1]
+        steps = range_steps(np.concatenate(list(self._quant))) if self._quant else {}
+        floor2, k2, phi2 = (float(v) for v in theta)
+        self._cached = NoiseEstimate(
+            range_noise_per_m=float(np.sqrt(k2)), range_noise_floor=float(np.sqrt(floor2)),
+            angle_noise_deg=float(np.rad2deg(np.sqrt(phi2))),
+            range_noise_per_m_se=_se_of_root(k2, cov[1, 1]),
+            range_noise_floor_se=_se_of_root(floor2, cov[0, 0]),
+            angle_noise_deg_se=float(np.rad2deg(_se_of_root(phi2, cov[2, 2]))),
+            static_bins=int(keep.sum()), range_span=(float(r_kept.min()), float(r_kept.max())),
+            range_steps=steps, scan_period=period, missed_turns=missed, scan_time_reported=self._scan_time)
+        return self._cached
+
+
+def estimate_noise(ranges: np.ndarray, angle_increment: float, stamps: np.ndarray | None = None,
+                   window: int = DEFAULT_WINDOW, min_static_bins: int = MIN_STATIC_BINS,
+                   scan_time: float = float("nan")) -> NoiseEstimate | None:
+    """Offline: the estimate over (scans, n) ``ranges`` of one sensor (consecutive scans)."""
+    est = NoiseEstimator(window, min_static_bins, max_rows=10**9)
+    stamps = np.arange(len(ranges), dtype=np.float64) if stamps is None else np.asarray(stamps)
+    for r, t in zip(np.asarray(ranges), stamps):
+        est.add(r, angle_increment, float(t), scan_time)
+    return est.estimate()
+
+
+def residual_scale(chi2: np.ndarray, n_points: np.ndarray) -> float:
+    """Median over circle fits of chi2 / (n - 2), divided by the median of a
+    chi-square per dof (so 1 when the noise model is right, s^2 when the real
+    noise is s times the model's): how far a model is from what the fits see."""
+    from scipy.stats import chi2 as chi2_distribution
+
+    dof = np.asarray(n_points) - 2
+    c = np.asarray(chi2, dtype=np.float64)
+    ok = (dof >= 1) & np.isfinite(c)
+    if not ok.any():
+        return float("nan")
+    per_dof = c[ok] / dof[ok]
+    median_ref = chi2_distribution.ppf(0.5, dof[ok]) / dof[ok]
+    return float(np.median(per_dof) / np.median(median_ref))

@@ -1,0 +1,103 @@
+"""The noise estimator against simulated scans of known noise (lidar_driver's
+ray caster: static room and poles, R_d = k d, bearing noise R_phi): k and R_phi
+come back within 4 of the estimator's own standard errors (plus 1 % for the
+chi-square trim of the static gate), quantisation and the scan period within
+their definitions."""
+import numpy as np
+import pytest
+
+from leg_detector.shared.noise_estimation import (
+    NoiseEstimator,
+    estimate_noise,
+    range_steps,
+    residual_scale,
+    scan_period,
+    static_bin_rows,
+)
+from leg_detector.shared.noise_model import NoiseModel
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import Scenario, SensorSpec, preset
+
+
+def _static_scans(k: float, phi_deg: float, duration: float = 4.0, walker: bool = False, seed: int = 1):
+    base = preset("triangle", "walk", seed=seed)
+    sensor = SensorSpec("lidar1", 2.4, -1.4, np.pi / 2, range_noise_per_m=k, angle_noise_deg=phi_deg)
+    sc = Scenario([sensor], "lidar1", walker=base.walker if walker else None, walls=base.walls,
+                  poles=base.poles, duration=duration, seed=seed)
+    return list(simulate(sc))
+
+
+@pytest.mark.parametrize("k, phi", [(0.001, 0.001), (0.005, 0.05), (0.01, 0.1), (0.002, 0.2)])
+def test_recovers_known_noise(k: float, phi: float) -> None:
+    scans = _static_scans(k, phi, walker=True)
+    est = NoiseEstimator()
+    for s in scans:
+        est.add(s.ranges, s.angle_increment, s.stamp, s.scan_time, s.range_min, s.range_max)
+    e = est.estimate()
+    assert e is not None and e.static_bins > 1000
+    assert abs(e.range_noise_per_m - k) <= 4 * e.range_noise_per_m_se + 0.01 * k, e
+    # the floor is zero in truth: at the nearest static range it adds at most a few per cent of R_d
+    assert e.range_noise_floor <= 0.3 * k * e.range_span[0] + 4 * e.range_noise_floor_se, e
+    if phi >= 0.05:        # 0.001 deg is below what 4 s of a 0.5 deg grid can resolve
+        assert abs(e.angle_noise_deg - phi) <= 4 * e.angle_noise_deg_se + 0.01 * phi, e
+    else:
+        assert e.angle_noise_deg <= 4 * e.angle_noise_deg_se + 0.005, e
+    assert e.scan_period == pytest.approx(0.1, abs=1e-3) and e.missed_turns == 0
+    assert all(step == 0.0 for step in e.range_steps.values())      # float ranges: no quantisation
+
+
+def test_floor_and_quantisation() -> None:
+    """A range-independent floor (quantised ranges on top) is found as sigma_0, k near 0."""
+    rng = np.random.default_rng(4)
+    n, scans = 720, 60
+    angles = np.linspace(-np.pi, np.pi, n, endpoint=False)
+    true = 3.0 / np.maximum(np.abs(np.cos(angles)), 0.4)           # a square-ish room, slopes everywhere
+    ranges = true + rng.normal(0.0, 0.004, (scans, n))
+    ranges = np.round(ranges / 0.002) * 0.002
+    e = estimate_noise(ranges, 2 * np.pi / n, stamps=0.1 * np.arange(scans))
+    assert e is not None
+    # quantisation to 2 mm adds q^2 / 12 to the variance
+    expected = np.sqrt(0.004 ** 2 + 0.002 ** 2 / 12)
+    assert abs(e.range_noise_floor - expected) <= 4 * e.range_noise_floor_se + 0.01 * expected, e
+    assert e.range_noise_per_m <= 4 * e.range_noise_per_m_se + 1e-4, e
+    assert set(e.range_steps.values()) == {0.002}
+
+
+def test_moving_sensor_keeps_its_noise() -> None:
+    """A sensor moving smoothly (range drifting 3 cm per scan) gives the same noise: s^2 about a line."""
+    rng = np.random.default_rng(5)
+    n, scans = 720, 60
+    true = np.full(n, 2.0) + 0.03 * np.arange(scans)[:, None]
+    ranges = true + rng.normal(0.0, 0.005, (scans, n))
+    e = estimate_noise(ranges, 2 * np.pi / n)
+    assert e is not None
+    assert abs(np.hypot(e.range_noise_floor, 2.0 * e.range_noise_per_m) - 0.005) < 0.0003, e
+
+
+def test_moving_objects_and_edges_are_left_out() -> None:
+    rows = static_bin_rows(np.array([[1.0, 1.0, 5.0, 5.0, 5.0], [1.0, 1.0, 5.0, 5.0, 5.0],
+                                     [1.0, 1.0, 5.0, 5.0, 5.0]]), 0.01)
+    assert len(rows) == 1 and rows[0, 1] == 5.0                     # bins 1 and 2 sit at the jump
+
+
+def test_period_and_missed_turns() -> None:
+    stamps = np.array([0.0, 0.08, 0.16, 0.32, 0.40])
+    assert scan_period(stamps) == (pytest.approx(0.08), 1)
+
+
+def test_range_steps_per_band() -> None:
+    r = np.concatenate([np.arange(1000) * 0.001, 2.0 + np.arange(500) * 0.004])
+    steps = range_steps(r.astype(np.float32))
+    assert steps["0-1"] == 0.001 and steps["2-4"] == 0.004
+
+
+def test_residual_scale_of_too_small_a_model() -> None:
+    rng = np.random.default_rng(6)
+    n = np.full(500, 12)
+    chi2 = 9.0 * rng.chisquare(10, 500)                              # noise 3x the model's
+    assert residual_scale(chi2, n) == pytest.approx(9.0, rel=0.1)
+
+
+def test_model_carries_the_floor() -> None:
+    m = NoiseModel(0.001, 0.01, 0.003)
+    assert m.range_std(np.array([4.0]))[0] == pytest.approx(np.hypot(0.003, 0.004))

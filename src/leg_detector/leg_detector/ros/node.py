@@ -64,7 +64,7 @@ COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1), "unknown": (0.6, 0
 _CLUSTERING = ClusteringParams()
 PARAMETERS = (
     ParamSpec("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
-              limits=f"required; a name matching {sc.SENSOR_NAME.pattern}",
+              limits=f"required; a name matching `{sc.SENSOR_NAME.pattern}`",
               validator=lambda v: sc.check_sensors([v]), read_only=True),
     ParamSpec("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
               "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std", bounds=(0.0, 0.01)),

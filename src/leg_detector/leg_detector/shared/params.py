@@ -22,7 +22,7 @@ def _check_extrinsics_param(v: list[float]) -> str | None:
 
 SHARED_PARAMETERS = (
     ParamSpec("sensors", ["lidar1"], "sensor names; scan topic /<s>/scan, frame <s>",
-              limits=f"unique names matching {sc.SENSOR_NAME.pattern}",
+              limits=f"unique names matching `{sc.SENSOR_NAME.pattern}`",
               validator=lambda v: sc.check_sensors(list(v))),
     ParamSpec("reference_sensor", "", "frame everything is fused in",
               limits="one of sensors", default_text="the first of sensors"),

@@ -14,10 +14,16 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
+from lidar_driver.node_stop import StopSignals, spin_until_stopped
 from lidar_driver.param_spec import ParamSpec, Validator, format_help, help_requested
+from lidar_driver.params_files import ParamsFileError, check_params_files, node_name, params_files, rejection_line
+
+RCLError = _rclpy.RCLError
 
 __all__ = ["ParamSpec", "ParameterError", "ParameterSet", "Validator", "float_range", "int_range", "run_node"]
 
@@ -35,23 +41,31 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         prog = Path(argv[0]).name if argv else "node"
         sys.stdout.write(format_help(prog, summary, parameters))
         return 0
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = node_factory()
-        executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as exc:
-        print(f"[{getattr(node, 'get_name', lambda: 'node')()}] parameter error: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    prog = Path(argv[0]).name if argv else "node"
+    with StopSignals() as stop:   # node_stop: the spin ends between callbacks, the context still valid
+        try:
+            check_params_files(argv)
+            # rclpy's own handlers would shut the context down at the signal, before the node is destroyed
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except (ParamsFileError, RCLError) as exc:
+            print(f"{prog}: {(str(exc) or repr(exc)).splitlines()[0]}", file=sys.stderr)
+            return 2
+        node = None
+        code = 0
+        try:
+            node = node_factory()
+            executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+            executor.add_node(node)
+            spin_until_stopped(executor, stop.event)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except ParameterError as exc:
+            print(rejection_line(prog, node_name(argv), str(exc), params_files(argv)), file=sys.stderr)
+            code = 2
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

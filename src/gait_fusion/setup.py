@@ -25,6 +25,7 @@ setup(
             'gait_fusion_node = gait_fusion.ros.node:main',
             'gait_offline = gait_fusion.offline.gait_offline:main',
             'gait_graph = gait_fusion.graph.cli:main',
+            'gait_echo = gait_fusion.ros.echo:main',
         ],
     },
 )

@@ -80,7 +80,7 @@ def to_plain(msg: Any) -> Any:
         if type(msg).__name__ == "DiagnosticStatus":
             return {"level": int.from_bytes(msg.level, "little") if isinstance(msg.level, bytes) else int(msg.level),
                     "name": msg.name, "message": msg.message, "hardware_id": msg.hardware_id,
-                    "values": {kv.key: value_of(kv.value) for kv in msg.values}}
+                    "values": {kv.key: to_plain(value_of(kv.value)) for kv in msg.values}}
         return {name: to_plain(getattr(msg, name)) for name in msg.get_fields_and_field_types()}
     if isinstance(msg, (bytes, bytearray)):
         return list(msg)
@@ -151,7 +151,7 @@ def json_line(topic: str, msgtype: str, msg: Any) -> str:
     header = getattr(msg, "header", None)
     stamp = stamp_seconds(header) if header is not None else None
     return json.dumps({"topic": topic, "type": msgtype, "stamp": stamp, "message": to_plain(msg)},
-                      separators=(",", ":"))
+                      separators=(",", ":"), allow_nan=False)
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:

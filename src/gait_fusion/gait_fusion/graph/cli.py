@@ -10,7 +10,10 @@ stopping them: gait_fusion.graph.supervisor.  With ``--record`` a replay also
 waits until the recorder has subscribed every scan topic, so the session's
 recording holds every scan (a live source starts as soon as the consumers are
 ready, and the recorder joins its topics within its discovery period).
-Output lines are prefixed with the node name.
+Output lines are prefixed with the node name; gait_graph prints every step
+as the fusion releases it (gait_fusion.graph.live_output).  When a finite
+source ends (a replay), the graph waits for the fusion's final update, stops
+every node and exits 0.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from gait_fusion.graph.live_output import GraphListener
 from gait_fusion.graph.plan import SOURCES, consumer_topics, load_config, plan, sensors_of
 from gait_fusion.graph.readiness import start_scene_when_streaming, wait_for_subscribers
 from gait_fusion.graph.supervisor import FLUSH_MARGIN, Supervisor
@@ -92,7 +96,9 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
         settings = specs[0].command[specs[0].command.index("-r") - 1]
         print(f"# {settings}:\n{Path(settings).read_text()}", end="")
         return 0
-    sup = Supervisor(specs, grace=opts.grace, flush_wait=wait)
+    listener = GraphListener(lambda line: sup.say("gait_graph", line))
+    sup = Supervisor(specs, grace=opts.grace, flush_wait=wait, fusion_flushed=listener.watch.flushed)
+    listener.start()
 
     def on_signal(signum: int, _frame: object) -> None:
         sup.say("gait_graph", f"{signal.Signals(signum).name}: stopping every node")
@@ -118,15 +124,18 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
             sup.say("gait_graph", f"consumers subscribed after {time.monotonic() - t0:.1f} s; starting the source")
 
     try:
-        sup.start(consumers_ready)
-    except RuntimeError as exc:
-        sup.say("gait_graph", str(exc))
-        sup.shutdown()
-        return 1
-    if sup.scene_clocks:
-        threading.Thread(target=start_scene_when_streaming, daemon=True, name="scene-start",
-                         args=(sup, sensors_of(load_config(opts.config.resolve())))).start()
-    return sup.watch()
+        try:
+            sup.start(consumers_ready)
+        except RuntimeError as exc:
+            sup.say("gait_graph", str(exc))
+            sup.shutdown()
+            return 1
+        if sup.scene_clocks:
+            threading.Thread(target=start_scene_when_streaming, daemon=True, name="scene-start",
+                             args=(sup, sensors_of(load_config(opts.config.resolve())))).start()
+        return sup.watch()
+    finally:
+        listener.stop()
 
 
 if __name__ == "__main__":

@@ -7,7 +7,10 @@ exits with a non-zero code brings the graph down at once and the graph exits
 non-zero naming it.  A source that ends with a non-zero code (a replay of a
 damaged recording) first lets the consumers flush: the graph stays up
 ``flush_wait`` s (the fusion's ``idle_flush`` + FLUSH_MARGIN), then stops and
-exits non-zero naming the source and its last output line (the reason).
+exits non-zero naming the source and its last output line (the reason).  A
+source that finishes cleanly (a replay at its end) lets the consumers flush the
+same way, until the fusion reports its end-of-data update, then the graph stops
+and exits 0.
 """
 from __future__ import annotations
 
@@ -24,6 +27,9 @@ from gait_fusion.graph.plan import EPOCH_AT_SOURCE_START, NodeSpec
 
 FLUSH_MARGIN = 2.0
 """s beyond the fusion's idle_flush for its final update to be published and delivered"""
+DRAIN_LIMIT = 60.0
+"""s beyond ``flush_wait`` after the sources ended: the fusion's final update comes
+within this even when the detectors work off a backlog (at most 1000 scans each)"""
 EPOCH_HOLD = 3600.0
 """s: the emulators start with scene time 0 this far ahead, so the walker stands
 at its start until ``Supervisor.start_scene`` moves every emulator's clock (a
@@ -33,9 +39,12 @@ class Supervisor:
     """Runs child processes, prefixes their output, stops them all together."""
 
     def __init__(self, specs: Sequence[NodeSpec], out: IO[str] = sys.stdout,
-                 grace: float = 5.0, start_gap: float = 0.0, flush_wait: float = 1.0 + FLUSH_MARGIN) -> None:
+                 grace: float = 5.0, start_gap: float = 0.0, flush_wait: float = 1.0 + FLUSH_MARGIN,
+                 fusion_flushed: Callable[[], bool] = lambda: True) -> None:
         self.specs, self.out, self.grace, self.start_gap = list(specs), out, grace, start_gap
         self.flush_wait = flush_wait
+        self.fusion_flushed = fusion_flushed
+        """True once the fusion's latest update is its end-of-data flush (or it made none)"""
         self.procs: dict[str, subprocess.Popen] = {}
         self.last_line: dict[str, str] = {}
         self.failure = ""
@@ -69,8 +78,8 @@ class Supervisor:
                 epoch = f"{time.time() + EPOCH_HOLD:.6f}"
             clocked = EPOCH_AT_SOURCE_START in spec.command
             command = [epoch if a == EPOCH_AT_SOURCE_START else a for a in spec.command]
-            if self.stop.is_set():
-                return
+            if self.stop.is_set() or (spec.source and self._dead_consumer()):
+                return   # watch() names the dead consumer; a source started now would only be interrupted
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0", **spec.env}
             try:
                 proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -89,6 +98,10 @@ class Supervisor:
             if self.start_gap:
                 self.stop.wait(self.start_gap)
 
+    def _dead_consumer(self) -> bool:
+        sources = {s.name for s in self.specs if s.source}
+        return any(p.poll() not in (None, 0) for n, p in self.procs.items() if n not in sources)
+
     def start_scene(self, epoch: float, why: str) -> None:
         """Move every emulator's scene clock: scene time 0 at ``epoch`` (unix s)."""
         for name in self.scene_clocks:
@@ -102,11 +115,15 @@ class Supervisor:
         self.say("gait_graph", f"scene epoch {epoch:.6f} (unix s, shared by every emulator): {why}")
 
     def watch(self) -> int:
-        """Until Ctrl-C or a child dies: 0 on a clean stop, 1 when a node died (a source:
-        after ``flush_wait`` s for the consumers' final flush)."""
+        """Until Ctrl-C, a child dies or every source has ended: 0 on a clean stop, 1
+        when a node died (a source: after ``flush_wait`` s for the consumers' final flush).
+        When every source has finished cleanly (a replay at its end), the graph stays up
+        at least ``flush_wait`` s and until ``fusion_flushed()`` (at most DRAIN_LIMIT s
+        more), then stops: exit 0."""
         finished: set[str] = set()
         sources = {s.name for s in self.specs if s.source}
         drain_until: float | None = None
+        ended_at: float | None = None
         while not self.stop.wait(0.1):
             for name, proc in self.procs.items():
                 code = proc.poll()
@@ -135,6 +152,21 @@ class Supervisor:
                 return 1
             if len(finished) == len(self.procs):
                 break
+            if drain_until is None and ended_at is None and sources and sources <= finished:
+                ended_at = time.monotonic()
+                self.say("gait_graph", f"every source finished; the consumers flush (at least "
+                                       f"{self.flush_wait:.1f} s), then the graph stops")
+            if ended_at is not None:
+                waited = time.monotonic() - ended_at
+                if waited >= self.flush_wait and self.fusion_flushed():
+                    self.say("gait_graph", f"the fusion flushed {waited:.1f} s after the end of the source; "
+                                           "stopping the graph")
+                    break
+                if waited >= self.flush_wait + DRAIN_LIMIT:
+                    self.failure = (f"the fusion did not report its final update within "
+                                    f"{self.flush_wait + DRAIN_LIMIT:.0f} s of the end of the source")
+                    self.say("gait_graph", f"{self.failure}; stopping the graph")
+                    break
         self.shutdown()
         return 1 if self.failure else 0
 

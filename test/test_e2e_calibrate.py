@@ -8,7 +8,7 @@ the calibration must replace them.
 
 Tolerances.
 * Extrinsics vs the simulator's sensor poses: calibrate_bag's joint GLS reports
-  1-sigma <= 0.4 mm (x, y) and <= 0.008 deg (yaw) for this session (~1400
+  1-sigma <= 0.4 mm (x, y) and <= 0.008 deg (yaw) for this recording (~1400
   cylinder points at range noise 1 mm/m, bearing noise 0.001 deg; the
   multi_calib NEES tests check those sigmas are honest), so 2 mm and 0.04 deg
   are 5 sigma.

@@ -28,7 +28,7 @@ from example_subscriber import GaitListener  # noqa: E402
 
 # Real-time emulators and replays whose timing the assertions rely on: run alone (make test
 # runs them after the parallel part).  Beside another test's graph on these 2 cores, 3 of 7
-# runs (session 4) found the contact during lidar1's stall 0.4-0.6 s late or on the wrong
+# runs found the contact during lidar1's stall 0.4-0.6 s late or on the wrong
 # side; alone, 7 of 7 (4 of them with a CPU burner on the other core) found all 9.
 pytestmark = pytest.mark.alone
 
@@ -270,7 +270,7 @@ def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None
     if stalled and all(any(c is a for a, _ in pairs) for c in stalled) and len(pairs) >= len(truth) - 3 \
             and len(unpaired) <= 2:
         return
-    # KNOWN LIMIT (session 4, open): around lidar1's faults (garbage 5.5 s, stall 6.5-7.5 s, its
+    # KNOWN LIMIT: around lidar1's faults (garbage 5.5 s, stall 6.5-7.5 s, its
     # reconnect's first steps) with lidar3 dead and lidar2 just replugged, the contact during the
     # stall came 0.4-0.6 s late, split or on the wrong side in 1 of ~10 runs alone (3 of 7 beside
     # another graph).  Only there it is an expected failure; anything else fails the test.

@@ -8,9 +8,9 @@ The simulator has the paper's three sensors per process, so ceil(N/3) sim_lidar
 processes run, the k-th naming its lidarJ s<3k+J> (``sensor_names``: topic and
 frame id), all with the config's seed and on one scene clock (``start_time``), so
 sensor ``s<i>`` sees what ``lidarJ`` sees at the same time and takes its
-extrinsics: the fusion gets consistent duplicate observations.  (Until this session the processes were
-remapped by topic only: their scans kept the frame ids lidar1-3, so the fusion
-took s4-s8 for lidar1-3 with a walk a few seconds out of phase.)  Scans published = scans counted on
+extrinsics: the fusion gets consistent duplicate observations.  (Remapped by topic only, the scans
+would keep the frame ids lidar1-3, and the fusion would take s4-s8 for lidar1-3 with a walk
+a few seconds out of phase.)  Scans published = scans counted on
 ``/<s>/scan`` by this tool's own subscriber (best effort too: a lower bound);
 scans processed = the detector's own ``scans_detected`` (its ``<node>: counters``
 on /diagnostics, read once its backlog is drained at the end); dropped = what

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import itertools
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -58,3 +58,12 @@ def ros_context(ros_domain_id: int) -> Iterator[object]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def spin_until() -> Callable[..., bool]:
+    """``ros_support.spin_until(executor, condition, timeout=30.0, period=0.05)``:
+    spin until ``condition()`` holds (an event wait with a safety timeout)."""
+    from ros_support import spin_until as wait
+
+    return wait

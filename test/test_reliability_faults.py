@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 import soak  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
+from ros_support import spin_until  # noqa: E402
 
 # Real-time emulators and replays whose timing the assertions rely on: run alone (make test
 # runs them after the parallel part).  Beside another test's graph on these 2 cores, 3 of 7
@@ -140,11 +141,10 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         for s in ("lidar1", "lidar2"):
             graph.tell(f"{s}_emulator", f"epoch {out['scene_epoch']:.6f}")
 
-        def spin_until(t: float) -> None:
-            while time.monotonic() < t0 + t:
-                executor.spin_once(timeout_sec=0.02)
+        def spin_to(t: float) -> None:   # scene time t
+            spin_until(executor, lambda: False, t0 + t - time.monotonic(), period=0.02)
 
-        spin_until(UNPLUG_AT)
+        spin_to(UNPLUG_AT)
         out["steps_before_faults"] = len(watch.steps)
         graph.tell("lidar2_emulator", "unplug")
         t_unplug = time.monotonic()
@@ -154,16 +154,16 @@ def faulty_walk(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         out["legs_radius"] = (ok, reason)
         out["fusion_hop_valid"] = set_param(watch, executor, "gait_fusion", "hop", 0.25)
         out["calib_solve"] = trigger(watch, executor, "/multi_calib/solve")
-        spin_until(REPLUG_AT)
+        spin_to(REPLUG_AT)
         graph.tell("lidar2_emulator", "replug")
         t_replug = time.monotonic()
-        spin_until(GARBAGE_AT)
+        spin_to(GARBAGE_AT)
         graph.tell("lidar1_emulator", "garbage 4000")
         t_garbage = time.monotonic()
-        spin_until(STALL_AT)
+        spin_to(STALL_AT)
         graph.tell("lidar1_emulator", f"stall {STALL_S}")
         t_stall = time.monotonic()
-        spin_until(WALK_END)
+        spin_to(WALK_END)
         end = time.monotonic() + 15
         while not watch.walk_complete() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)

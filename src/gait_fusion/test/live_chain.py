@@ -7,7 +7,6 @@ that it reaches its detector and its legs reach the fusion), so a loaded
 machine slows the run down but does not change what the nodes see."""
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -15,6 +14,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from ros_support import spin_until
 from sensor_msgs.msg import LaserScan
 
 from gait_fusion.ros.node import GaitFusionNode
@@ -61,9 +61,7 @@ class LiveChain:
     def feed(self, scans: Iterable[Scan], turns: int = 6) -> None:
         """Publish every scan in order, each followed by ``turns`` executor turns
         (the scan to its detector, its legs to the fusion)."""
-        end = time.monotonic() + 10
-        while not all(p.get_subscription_count() for p in self.scan_pubs.values()) and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, lambda: all(p.get_subscription_count() for p in self.scan_pubs.values()), 10.0)
         for scan in scans:
             self.scan_pubs[scan.frame_id].publish(scan_to_msg(scan))
             for _ in range(turns):
@@ -71,12 +69,8 @@ class LiveChain:
 
     def finish(self, timeout: float = 20.0) -> None:
         """Until the fusion's final update after the data stopped, then deliver what it published."""
-        end = time.monotonic() + timeout
-        while not self.fusion.flushed and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, lambda: self.fusion.flushed, timeout)
+        spin_until(self.executor, lambda: False, 0.5)
 
     def shutdown(self) -> None:
         self.executor.shutdown()

@@ -2,13 +2,13 @@
 /diagnostics on a given node, spun by its own executor."""
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from ros_support import spin_until
 from sensor_msgs.msg import LaserScan
 
 
@@ -25,12 +25,8 @@ class ScanListener:
         self.executor.add_node(node)
 
     def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
-            if cond():
-                return True
-        return False
+        """:func:`ros_support.spin_until` on this listener's executor."""
+        return spin_until(self.executor, cond, timeout, period=0.02)
 
     def collect(self, n: int, timeout: float, detail: Callable[[], str] = lambda: "") -> list[LaserScan]:
         start = len(self.scans)

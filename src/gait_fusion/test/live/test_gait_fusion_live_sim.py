@@ -1,7 +1,6 @@
 """The live chain on simulated legs over DDS: simulator scans -> three
 leg_detector nodes -> gait_fusion_node -> contacts and gait parameters,
 against the simulator's truth (same tolerances as test_gait_fusion_sim)."""
-import time
 
 import numpy as np
 import pytest
@@ -27,7 +26,7 @@ def _stamp(h) -> float:
     return h.stamp.sec + h.stamp.nanosec * 1e-9
 
 
-def test_live_chain_on_simulated_walk(ros_context):
+def test_live_chain_on_simulated_walk(ros_context, spin_until):
     sc = preset("triangle", "walk", "normal", seed=2)
     shared, _ = sim_setup(sc)
     common = [Parameter("sensors", value=shared.sensors), Parameter("reference_sensor", value="lidar1")] + [
@@ -45,20 +44,14 @@ def test_live_chain_on_simulated_walk(ros_context):
     for n in detectors + [fusion, probe]:
         ex.add_node(n)
     try:
-        end = time.monotonic() + 10
-        while not all(p.get_subscription_count() for p in scan_pubs.values()) and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.02)
+        spin_until(ex, lambda: all(p.get_subscription_count() for p in scan_pubs.values()), 10.0)
         for scan in simulate(sc):
             scan_pubs[scan.frame_id].publish(scan_to_msg(scan))
             for _ in range(6):  # the scan to its detector, its legs to the fusion
                 ex.spin_once(timeout_sec=0.003)
         truth = sc.walker.contacts()
-        end = time.monotonic() + 20
-        while not fusion.flushed and time.monotonic() < end:  # the final update after the data stop
-            ex.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:  # deliver what it published
-            ex.spin_once(timeout_sec=0.02)
+        spin_until(ex, lambda: fusion.flushed, 20.0)  # the final update after the data stop
+        spin_until(ex, lambda: False, 0.5)  # deliver what it published
     finally:
         ex.shutdown()
 

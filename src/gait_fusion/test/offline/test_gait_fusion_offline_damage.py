@@ -12,7 +12,7 @@ import pytest
 
 from gait_fusion.offline.gait_offline import main as gait_offline
 from gait_fusion.testing.evaluation import match
-from lidar_driver.recording.reader import Recording
+from lidar_driver.recording import Recording
 
 ROOT = Path(__file__).resolve().parents[4]
 BAG = ROOT / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
@@ -51,8 +51,7 @@ def step_length_rmse(found: list[Contact], truth: list[Contact]) -> tuple[float,
 
 @pytest.fixture(scope="module")
 def truth() -> list[Contact]:
-    if not BAG.exists():
-        pytest.skip("shipped recording not present")
+    assert BAG.exists(), f"{BAG}: the shipped recording (tracked in git) is missing"
     return [Contact(s) for s in json.loads((BAG.parent / "truth.json").read_text())["steps"]]
 
 

@@ -117,8 +117,7 @@ def test_gait_offline_on_the_shipped_recording(tmp_path):
     """One command over data/sim/triangle_normal: outputs exist and agree with truth.json."""
     root = __import__("pathlib").Path(__file__).resolve().parents[4]
     bag = root / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
-    if not bag.exists():
-        pytest.skip("shipped recording not present")
+    assert bag.exists(), f"{bag}: the shipped recording (tracked in git) is missing"
     out = tmp_path / "out"
     assert gait_offline([str(bag), "--params", str(root / "config" / "triangle.yaml"), "-o", str(out), "--quiet"]) == 0
     for name in ("steps.csv", "trajectories.csv", "summary.json", "gait.png"):

@@ -1,6 +1,5 @@
 """gait_fusion_node over real DDS: leg observations of an analytic walk in,
 paths / contacts / gait parameters / diagnostics out, against the truth."""
-import time
 
 import numpy as np
 import pytest
@@ -75,13 +74,7 @@ def _check_markers(probe: Probe) -> None:
     assert blue == [s == "left" for s, _ in contacts]
 
 
-def _spin_until(executor, done, timeout=30.0):
-    end = time.monotonic() + timeout
-    while not done() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
-
-
-def test_node_end_to_end_with_late_extrinsics(ros_context):
+def test_node_end_to_end_with_late_extrinsics(ros_context, spin_until):
     ext = {f"extrinsics.{n}": m.pose.as_list() for n, m in SENSORS.items() if n != "lidar1"}
     node = GaitFusionNode(context=ros_context, parameter_overrides=[
         Parameter("sensors", value=list(SENSORS)), Parameter("reference_sensor", value="lidar1"),
@@ -91,12 +84,12 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
     ex.add_node(node)
     ex.add_node(probe)
     try:
-        _spin_until(ex, lambda: all(p.get_subscription_count() for p in probe.pubs.values()), 10.0)
+        spin_until(ex, lambda: all(p.get_subscription_count() for p in probe.pubs.values()), 10.0)
         obs = _observations()
         half = len(obs) // 4
         for i, o in enumerate(obs):
             if i == half:  # multi_calib pushes the extrinsics after the walk began
-                _spin_until(ex, lambda: any(d.status[0].level == DiagnosticStatus.WARN for d in probe.diag), 10.0)
+                spin_until(ex, lambda: any(d.status[0].level == DiagnosticStatus.WARN for d in probe.diag), 10.0)
                 res = node.set_parameters([Parameter(k, value=v) for k, v in ext.items()])
                 assert all(r.successful for r in res)
             probe.pubs[(o.sensor, o.side)].publish(observation_to_msg(o))
@@ -106,11 +99,11 @@ def test_node_end_to_end_with_late_extrinsics(ros_context):
         n_truth = sum(len(WALK.contact_times(s, WALK.stride_time / 2 + 0.05, WALK.duration - WALK.stride_time / 2 - 0.05))
                       for s in (LEFT, RIGHT))
         # the final update (idle_flush after the data) releases the closing contact
-        _spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == node.contacts_released
+        spin_until(ex, lambda: node.received == len(obs) and node.flushed and len(probe.steps) == node.contacts_released
                     and len(probe.steps) >= n_truth and sum(len([st for st in a.status if st.name.startswith("gait/step")])
                                                             for a in probe.params) >= n_truth - 1)
         # the markers of the last update (published after its contacts)
-        _spin_until(ex, lambda: probe.markers and sum(len(m.points) for m in probe.markers[-1].markers
+        spin_until(ex, lambda: probe.markers and sum(len(m.points) for m in probe.markers[-1].markers
                                                       if m.ns == "gait/contacts") == len(probe.steps), 5.0)
     finally:
         ex.shutdown()
@@ -158,7 +151,7 @@ def test_node_rejects_bad_parameters_with_reason(ros_context):
         GaitFusionNode(context=ros_context, parameter_overrides=[Parameter("lag", value=2.9)])
 
 
-def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_service(ros_context):
+def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_service(ros_context, spin_until):
     """lidar2/lidar3 have no extrinsics for the first 9 s (three windows) while
     lidar1, the reference, is blind in [1, 7] s; the extrinsics then arrive as
     multi_calib sends them (rcl_interfaces SetParameters, AsyncParameterClient).
@@ -179,7 +172,7 @@ def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_ser
     ex.add_node(node)
     ex.add_node(probe)
     try:
-        _spin_until(ex, lambda: all(p.get_subscription_count() for p in probe.pubs.values()), 10.0)
+        spin_until(ex, lambda: all(p.get_subscription_count() for p in probe.pubs.values()), 10.0)
         assert client.wait_for_services(timeout_sec=10.0)
         told = False
         for i, o in enumerate(obs):
@@ -188,13 +181,13 @@ def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_ser
                 assert held and int(_value(held[-1], "backlog")) > 0 and not probe.paths
                 future = client.set_parameters([Parameter(f"extrinsics.{n}", value=SENSORS[n].pose.as_list())
                                                 for n in ("lidar2", "lidar3")])
-                _spin_until(ex, future.done, 10.0)
+                spin_until(ex, future.done, 10.0)
                 assert all(r.successful for r in future.result().results)
                 told = True
             probe.pubs[(o.sensor, o.side)].publish(observation_to_msg(o))
             if i % 10 == 0:  # every message taken in (data order matters for the held release)
-                _spin_until(ex, lambda: node.received >= i + 1, 10.0)
-        _spin_until(ex, lambda: all(s in probe.paths and _stamp(probe.paths[s].poses[-1].header) > walk.duration - 0.2
+                spin_until(ex, lambda: node.received >= i + 1, 10.0)
+        spin_until(ex, lambda: all(s in probe.paths and _stamp(probe.paths[s].poses[-1].header) > walk.duration - 0.2
                                     for s in ("left", "right")))
     finally:
         ex.shutdown()

@@ -24,8 +24,7 @@ TOL_M = 1e-9
 
 @pytest.fixture(scope="module")
 def golden() -> dict[str, np.ndarray]:
-    if not GOLDEN.exists():
-        pytest.skip("golden file missing")
+    assert GOLDEN.exists(), f"{GOLDEN}: the golden detections (tracked in git) are missing"
     return dict(np.load(GOLDEN))
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from lidar_driver.recording.reader import Recording, read_scans
+from lidar_driver.recording import Recording, read_scans
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_to_msg
 
@@ -25,17 +24,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def spin_until(executor: SingleThreadedExecutor, condition, timeout: float = 30.0) -> bool:
-    """Event wait with a generous safety timeout (not a timing assertion)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return condition()
-
-
-def test_record_live_topics_and_read_back(tmp_path: Path, ros_context: object) -> None:
+def test_record_live_topics_and_read_back(tmp_path: Path, ros_context: object, spin_until) -> None:
     node = Node("talker", context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lidar_driver.recording import DECODE_BLOCK, LASER_SCAN, Recording, read_scans, scan_to_rosbags
 from lidar_driver.recording.cdr import ScanBytesError, scan_from_cdr
 from lidar_driver.recording.cdr_batch import scans_from_cdr, scans_from_rows
-from lidar_driver.recording.reader import DECODE_BLOCK, LASER_SCAN, Recording, read_scans, scan_to_rosbags
 from lidar_driver.scan import Scan
 
 ROOT = Path(__file__).resolve().parents[4]
@@ -44,8 +44,7 @@ def _single(data: bytes) -> Scan | None:
 
 
 def test_shipped_recording_batched_equals_single_message_path() -> None:
-    if not SHIPPED.exists():
-        pytest.skip(f"{SHIPPED} not present")
+    assert SHIPPED.exists(), f"{SHIPPED}: the shipped recording (tracked in git) is missing"
     payloads = [m.data for m in Recording(SHIPPED).messages() if m.msgtype == LASER_SCAN]
     assert len(payloads) > DECODE_BLOCK          # read_scans decodes more than one block
     batched = scans_from_cdr(payloads)

@@ -24,8 +24,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from lidar_driver.recording.direct import jazzy_definition, open_direct
-from lidar_driver.recording.reader import (
+from lidar_driver.recording import (
     LASER_SCAN,
     Recording,
     RecordingWriter,
@@ -33,6 +32,7 @@ from lidar_driver.recording.reader import (
     read_scans,
     scan_to_rosbags,
 )
+from lidar_driver.recording.direct import jazzy_definition, open_direct
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 
@@ -85,8 +85,7 @@ def assert_direct_equals_rosbags(path: Path, topics: Iterable[str] | None = None
 # ------------------------------------------------------------------ intact recordings: direct == rosbags
 
 def test_shipped_recording_directory_and_file() -> None:
-    if not SHIPPED.exists():
-        pytest.skip(f"{SHIPPED} not present")
+    assert SHIPPED.exists(), f"{SHIPPED}: the shipped recording (tracked in git) is missing"
     assert len(assert_direct_equals_rosbags(SHIPPED)) == 271
     assert len(assert_direct_equals_rosbags(SHIPPED / "triangle_normal.mcap")) == 271
     assert len(assert_direct_equals_rosbags(SHIPPED, ["/lidar2/scan", "/nope"])) == 90
@@ -94,8 +93,7 @@ def test_shipped_recording_directory_and_file() -> None:
 
 def test_long_copy_of_the_shipped_recording(tmp_path: Path) -> None:
     """bench_gait_offline's four-fold copy: seven 1 MB chunks, three topics."""
-    if not SHIPPED.exists():
-        pytest.skip(f"{SHIPPED} not present")
+    assert SHIPPED.exists(), f"{SHIPPED}: the shipped recording (tracked in git) is missing"
     original = list(read_scans(SHIPPED))
     span = max(s.stamp for _, s in original) - min(s.stamp for _, s in original) + original[0][1].scan_time
     with RecordingWriter(tmp_path / "long") as w:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lidar_driver.recording import LASER_SCAN, Recording, RecordingWriter, scan_to_rosbags
 from lidar_driver.recording.cdr import ScanBytesError, scan_from_cdr, scan_from_ros1
-from lidar_driver.recording.reader import LASER_SCAN, Recording, RecordingWriter, scan_to_rosbags
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 
@@ -30,8 +30,7 @@ def assert_identical(a: Scan, b: Scan) -> None:
 
 @pytest.mark.parametrize("path", RECORDINGS, ids=lambda p: p.name)
 def test_fast_path_equals_generic_deserialiser(path: Path) -> None:
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+    assert path.exists(), f"{path}: the shipped recording (tracked in git) is missing"
     rec = Recording(path)
     n = 0
     for msg in rec.messages():
@@ -81,7 +80,7 @@ def test_damaged_bytes_are_rejected_with_a_reason() -> None:
 
 
 def test_written_recording_reads_back_through_the_fast_path(tmp_path: Path) -> None:
-    from lidar_driver.recording.reader import read_scans
+    from lidar_driver.recording import read_scans
     scans = [Scan("front", 10.0 + 0.1 * k, 0.0, 0.01, 1e-4, 0.1, 0.1, 10.0, np.full(64, 1.0 + k)) for k in range(5)]
     with RecordingWriter(tmp_path / "bag") as w:
         for s in scans:

@@ -21,7 +21,7 @@ from lidar_driver.sim.node import SimLidarNode
 pytestmark = pytest.mark.ros
 
 
-def test_live_scans_from_every_sensor_follow_the_convention(ros_context: object) -> None:
+def test_live_scans_from_every_sensor_follow_the_convention(ros_context: object, spin_until) -> None:
     sim = SimLidarNode(context=ros_context)
     listener = Node("listener", context=ros_context)
     got: dict[str, list] = {s.name: [] for s in sim.scenario.sensors}
@@ -31,9 +31,7 @@ def test_live_scans_from_every_sensor_follow_the_convention(ros_context: object)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(sim)
     ex.add_node(listener)
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and min(len(v) for v in got.values()) < 5:
-        ex.spin_once(timeout_sec=0.05)
+    spin_until(ex, lambda: min(len(v) for v in got.values()) >= 5, 30.0)
     now = sim.get_clock().now().nanoseconds * 1e-9
     ex.shutdown()
     sim.destroy_node()
@@ -64,7 +62,7 @@ def test_bad_parameters_are_rejected_with_a_reason(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("rate", value=2.0)])
 
 
-def test_renamed_sensors_on_a_shared_scene_clock(ros_context: object) -> None:
+def test_renamed_sensors_on_a_shared_scene_clock(ros_context: object, spin_until) -> None:
     """``sensor_names`` renames topics and frame ids; ``start_time`` (2 s ahead) is
     scenario time t0 on the ROS clock, nothing is published before it, and the
     stamps are whole turns of the preset's phases after start_time."""
@@ -81,9 +79,7 @@ def test_renamed_sensors_on_a_shared_scene_clock(ros_context: object) -> None:
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(sim)
     ex.add_node(listener)
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and min(len(got[n]) for n in ("s4", "s5", "s6")) < 3:
-        ex.spin_once(timeout_sec=0.05)
+    spin_until(ex, lambda: min(len(got[n]) for n in ("s4", "s5", "s6")) >= 3, 30.0)
     ex.shutdown()
     sim.destroy_node()
     listener.destroy_node()
@@ -101,7 +97,7 @@ def test_sensor_names_must_rename_every_sensor(ros_context: object) -> None:
         SimLidarNode(context=ros_context, parameter_overrides=[Parameter("sensor_names", value=["a", "a", "b"])])
 
 
-def test_clock_rate_and_looping(ros_context: object) -> None:
+def test_clock_rate_and_looping(ros_context: object, spin_until) -> None:
     from rosgraph_msgs.msg import Clock
 
     overrides = [Parameter("duration", value=0.5), Parameter("publish_clock", value=True),
@@ -119,9 +115,7 @@ def test_clock_rate_and_looping(ros_context: object) -> None:
     def clock_passed_turn_14() -> bool:  # /clock and the scans are two topics: wait for both
         return len(stamps) >= 14 and bool(clocks) and max(clocks) >= stamps[13] + 0.1 - 0.01
 
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and not clock_passed_turn_14():
-        ex.spin_once(timeout_sec=0.05)
+    spin_until(ex, clock_passed_turn_14, 30.0)
     ex.shutdown()
     sim.destroy_node()
     listener.destroy_node()

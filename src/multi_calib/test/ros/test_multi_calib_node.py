@@ -3,8 +3,6 @@ capture/solve/save/reset services, extrinsics pushed to a stand-in fusion
 node, the latched PoseArray received by a late subscriber, the YAML written."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import rclpy
@@ -14,6 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_support import spin_until
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
@@ -28,13 +27,6 @@ from multi_calib.ros.node import LATCHED, CalibNode
 pytestmark = pytest.mark.ros
 
 
-def _spin_until(ex, cond, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not cond():
-        ex.spin_once(timeout_sec=0.05)
-    return cond()
-
-
 def _value(node, name):
     try:
         return node.get_parameter(name).value
@@ -44,9 +36,9 @@ def _value(node, name):
 
 def _call(ex, node, name):
     cli = node.create_client(Trigger, f"/calib_node/{name}")
-    assert _spin_until(ex, cli.service_is_ready)
+    assert spin_until(ex, cli.service_is_ready)
     fut = cli.call_async(Trigger.Request())
-    assert _spin_until(ex, fut.done)
+    assert spin_until(ex, fut.done)
     return fut.result()
 
 
@@ -69,16 +61,16 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
     for n in (calib, fusion, feeder):
         ex.add_node(n)
     try:
-        assert _spin_until(ex, lambda: all(p.get_subscription_count() for p in pubs.values()))
+        assert spin_until(ex, lambda: all(p.get_subscription_count() for p in pubs.values()))
         assert not _call(ex, feeder, "solve").success          # nothing captured yet
         for k, (t0, t1) in enumerate(scen.cylinder.windows()):
             sent = {s: 0 for s in names}
             for scan in simulate(scen, t0, t1):      # paced: the sensor-data QoS keeps only 5
                 pubs[scan.frame_id].publish(scan_to_msg(scan))
                 sent[scan.frame_id] += 1
-                _spin_until(ex, lambda: calib.buffers[scan.frame_id] and
+                spin_until(ex, lambda: calib.buffers[scan.frame_id] and
                             calib.buffers[scan.frame_id][-1].stamp == pytest.approx(scan.stamp, abs=1e-6), 2.0)
-            assert _spin_until(ex, lambda: all(calib.buffers[s] and abs(calib.buffers[s][-1].stamp - t1) < 0.2
+            assert spin_until(ex, lambda: all(calib.buffers[s] and abs(calib.buffers[s][-1].stamp - t1) < 0.2
                                                for s in names))
             reply = _call(ex, feeder, "capture")
             assert reply.success, reply.message
@@ -87,7 +79,7 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
         assert reply.success, reply.message
         truth = GroundTruth.from_scenario(scen).extrinsics
         # pushed parameters reach the stand-in fusion node; 3 mm / 0.1 deg is > 5 GLS sigmas
-        assert _spin_until(ex, lambda: _value(fusion, "extrinsics.lidar3") is not None)
+        assert spin_until(ex, lambda: _value(fusion, "extrinsics.lidar3") is not None)
         for s in names:
             got = np.array(fusion.get_parameter(f"extrinsics.{s}").value)
             assert np.all(np.abs(got[:2] - truth[s][:2]) < 3e-3) and abs(got[2] - truth[s][2]) < np.deg2rad(0.1)
@@ -97,12 +89,12 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
         ex.add_node(late)
         got_msgs: list[PoseArray] = []
         late.create_subscription(PoseArray, "/calib_node/extrinsics", got_msgs.append, LATCHED)
-        assert _spin_until(ex, lambda: bool(got_msgs))
+        assert spin_until(ex, lambda: bool(got_msgs))
         assert got_msgs[0].header.frame_id == "lidar1" and len(got_msgs[0].poses) == 3
         assert abs(got_msgs[0].poses[1].position.x - truth["lidar2"][0]) < 3e-3
         tfs: list[TransformStamped] = []
         late.create_subscription(TransformStamped, "/calib_node/transforms/lidar3", tfs.append, LATCHED)
-        assert _spin_until(ex, lambda: bool(tfs))
+        assert spin_until(ex, lambda: bool(tfs))
         assert tfs[0].header.frame_id == "lidar1" and tfs[0].child_frame_id == "lidar3"
         yaw = 2 * np.arctan2(tfs[0].transform.rotation.z, tfs[0].transform.rotation.w)
         assert abs(tfs[0].transform.translation.y - truth["lidar3"][1]) < 3e-3

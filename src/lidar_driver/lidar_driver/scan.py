@@ -43,10 +43,12 @@ class Scan:
 
     @property
     def size(self) -> int:
+        """Number of samples."""
         return int(self.ranges.shape[0])
 
     @property
     def angle_max(self) -> float:
+        """Angle of the last sample (rad)."""
         return self.angle_min + (self.size - 1) * self.angle_increment
 
     def angles(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from lidar_driver.scan import Scan, seconds_to_stamp, stamp_to_seconds
 
 
 def scan_to_msg(scan: Scan) -> LaserScan:
+    """A sensor_msgs/LaserScan of ``scan``."""
     msg = LaserScan()
     msg.header.frame_id = scan.frame_id
     msg.header.stamp.sec, msg.header.stamp.nanosec = seconds_to_stamp(scan.stamp)
@@ -30,6 +31,7 @@ def scan_to_msg(scan: Scan) -> LaserScan:
 
 
 def scan_from_msg(msg: Any) -> Scan:
+    """A Scan of a LaserScan message (rclpy, rosbags or mcap_ros2: duck-typed)."""
     return Scan(
         frame_id=str(msg.header.frame_id),
         stamp=stamp_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec),

@@ -39,6 +39,7 @@ Kind = Literal["late", "backward", "forward"]
 
 @dataclass(frozen=True)
 class StampEvent:
+    """One stamp anomaly of a sensor: a clock step backward or forward, or a late (out-of-order) scan."""
     sensor: str
     kind: Kind
     step: float
@@ -50,6 +51,7 @@ class StampEvent:
     """receive-clock time since the newest stamp arrived (s)"""
 
     def describe(self) -> str:
+        """The event as one line for the log and /diagnostics."""
         if self.kind == "late":
             return (f"{self.sensor}: stamp {self.stamp:.3f} s is {-self.step:.3f} s older than the newest "
                     f"({self.newest:.3f} s): out of order")
@@ -97,4 +99,5 @@ class StampMonitor:
 
     @property
     def clock_steps(self) -> int:
+        """Clock steps (backward and forward) seen so far."""
         return self.counts["backward"] + self.counts["forward"]

@@ -17,6 +17,7 @@ as it fails there, with :class:`ScanBytesError`.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -44,7 +45,7 @@ _CDR = {order: (struct.Struct(e + "iII"), struct.Struct(e + "7fI"), struct.Struc
 _ROS1_HEAD, _ROS1_BODY, _ROS1_COUNT = struct.Struct("<III I"), struct.Struct("<7fI"), struct.Struct("<I")
 
 
-def _scan(frame_id: str, sec: int, nanosec: int, head: tuple, ranges: np.ndarray,
+def _scan(frame_id: str, sec: int, nanosec: int, head: Sequence[float], ranges: np.ndarray,
           intensities: np.ndarray) -> Scan:
     return Scan(frame_id=frame_id, stamp=stamp_to_seconds(sec, nanosec), angle_min=head[0], angle_increment=head[2],
                 time_increment=head[3], scan_time=head[4], range_min=head[5], range_max=head[6],

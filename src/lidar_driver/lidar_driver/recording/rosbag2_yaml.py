@@ -19,7 +19,7 @@ from typing import Any
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _INT = re.compile(r"-?(?:0|[1-9][0-9]*)")
 _WORD = re.compile(r"[A-Za-z_/][A-Za-z0-9_./-]*")
-_SPECIAL = {"true": True, "True": True, "TRUE": True, "false": False, "False": False, "FALSE": False,
+_SPECIAL: dict[str, Any] = {"true": True, "True": True, "TRUE": True, "false": False, "False": False, "FALSE": False,
             "null": None, "Null": None, "NULL": None, "~": None, "[]": [], "{}": {}}
 _AMBIGUOUS = {"y", "n", "yes", "no", "on", "off", "inf", "nan", ".inf", ".nan"}
 """words YAML 1.1 resolvers read as booleans or floats: not guessed here"""

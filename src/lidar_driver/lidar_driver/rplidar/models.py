@@ -14,6 +14,7 @@ from lidar_driver.rplidar.protocol import AnswerType, DeviceInfo, ScanMode
 
 
 class MotorControl(str, Enum):
+    """How a model's motor is started and stopped: DTR line, PWM command or RPM command."""
     DTR = "dtr"        # A1 (and boards without the accessory flag): DTR asserted = stop
     PWM = "pwm"        # A2/A3 with accessory board: SET_MOTOR_PWM 0xF0
     RPM = "rpm"        # S/T/M series: HQ_MOTOR_SPEED_CTRL 0xA8
@@ -21,6 +22,7 @@ class MotorControl(str, Enum):
 
 @dataclass(frozen=True)
 class ModelProfile:
+    """One RPLIDAR model as the driver and emulator see it: ids, native baud rate, motor control, scan modes."""
     name: str
     model: int
     firmware: int
@@ -34,6 +36,7 @@ class ModelProfile:
     conf_commands: bool = True   # answers GET_LIDAR_CONF (firmware >= 1.24)
 
     def mode_named(self, name: str) -> ScanMode | None:
+        """The scan mode called ``name`` (case-insensitive), or None."""
         return next((m for m in self.modes if m.name.lower() == name.lower()), None)
 
 

@@ -86,6 +86,7 @@ PARAMETERS = (
 
 
 class RplidarNode(Node):
+    """ROS node of one RPLIDAR: publishes LaserScans and /diagnostics from a supervised serial connection."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("rplidar_node", **kwargs)
         v = ParameterSet(self).declare_all(PARAMETERS)
@@ -162,11 +163,13 @@ class RplidarNode(Node):
         self._diag.publish(msg)
 
     def destroy_node(self) -> None:
+        """Stop the driver thread and the device, then destroy the node."""
         self._supervisor.shutdown()
         super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of ``rplidar_node``."""
     return run_node(RplidarNode, args, parameters=PARAMETERS, summary=first_paragraph(__doc__))
 
 

@@ -98,10 +98,12 @@ def encode_request(cmd: int, payload: bytes = b"") -> bytes:
 
 
 def express_scan_request(mode_id: int, working_flags: int = 0) -> bytes:
+    """EXPRESS_SCAN request for scan mode ``mode_id``."""
     return encode_request(Command.EXPRESS_SCAN, struct.pack("<BHH", mode_id, working_flags, 0))
 
 
 def lidar_conf_request(conf_type: int, mode_id: int | None = None) -> bytes:
+    """GET_LIDAR_CONF request of ``conf_type`` (for scan mode ``mode_id`` where the type needs one)."""
     payload = struct.pack("<I", conf_type)
     if mode_id is not None:
         payload += struct.pack("<H", mode_id)
@@ -109,14 +111,17 @@ def lidar_conf_request(conf_type: int, mode_id: int | None = None) -> bytes:
 
 
 def motor_pwm_request(pwm: int) -> bytes:
+    """SET_MOTOR_PWM request (A2/A3 accessory board; 0 stops the motor)."""
     return encode_request(Command.SET_MOTOR_PWM, struct.pack("<H", pwm))
 
 
 def motor_rpm_request(rpm: int) -> bytes:
+    """HQ_MOTOR_SPEED_CTRL request (S/T/M series; 0 stops the motor)."""
     return encode_request(Command.HQ_MOTOR_SPEED_CTRL, struct.pack("<H", rpm))
 
 
 def acc_board_flag_request() -> bytes:
+    """GET_ACC_BOARD_FLAG request (whether the accessory board controls the motor)."""
     return encode_request(Command.GET_ACC_BOARD_FLAG, struct.pack("<I", 0))
 
 
@@ -131,11 +136,13 @@ class Descriptor:
     answer_type: int
 
     def encode(self) -> bytes:
+        """The 7-byte response descriptor (A5 5A, 30-bit size, 2-bit mode, answer type)."""
         return bytes((SYNC1, SYNC2)) + struct.pack(
             "<IB", (self.size & 0x3FFFFFFF) | (int(self.loop) << 30), self.answer_type)
 
     @classmethod
     def parse(cls, raw: bytes) -> Descriptor:
+        """A response descriptor from its 7 bytes; ValueError if they are not one."""
         if len(raw) != DESCRIPTOR_SIZE or raw[0] != SYNC1 or raw[1] != SYNC2:
             raise ValueError(f"not a response descriptor: {raw.hex(' ')}")
         v, t = struct.unpack("<IB", raw[2:7])
@@ -146,6 +153,7 @@ class Descriptor:
 
 @dataclass(frozen=True)
 class DeviceInfo:
+    """GET_INFO answer: model, firmware and hardware versions, serial number."""
     model: int
     firmware: int
     hardware: int
@@ -153,14 +161,17 @@ class DeviceInfo:
 
     @property
     def major(self) -> int:
+        """Model series (high nibble of the model id: 1 = A1, 2 = A2, ...)."""
         return self.model >> 4
 
     @property
     def firmware_text(self) -> str:
+        """Firmware version as ``major.minor``."""
         return f"{self.firmware >> 8}.{self.firmware & 0xFF:02d}"
 
     @property
     def serial_text(self) -> str:
+        """Serial number as upper-case hex."""
         return self.serial.hex().upper()
 
     @property
@@ -178,16 +189,19 @@ class DeviceInfo:
         return f"M{major - 11}M{minor}" if major >= 12 else f"model 0x{self.model:02X}"
 
     def encode(self) -> bytes:
+        """The 20-byte GET_INFO answer payload."""
         return struct.pack("<BHB16s", self.model, self.firmware, self.hardware, self.serial)
 
     @classmethod
     def parse(cls, raw: bytes) -> DeviceInfo:
+        """DeviceInfo from its 20-byte answer payload."""
         model, fw, hw, serial = struct.unpack("<BHB16s", raw)
         return cls(model, fw, hw, serial)
 
 
 @dataclass(frozen=True)
 class Health:
+    """GET_HEALTH answer: status (0 good, 1 warning, 2 error) and error code."""
     status: int
     error_code: int
 
@@ -195,26 +209,32 @@ class Health:
 
     @property
     def status_text(self) -> str:
+        """The status as a word (good, warning, error)."""
         return self.NAMES[self.status] if self.status < 3 else f"unknown ({self.status})"
 
     def encode(self) -> bytes:
+        """The 3-byte GET_HEALTH answer payload."""
         return struct.pack("<BH", self.status, self.error_code)
 
     @classmethod
     def parse(cls, raw: bytes) -> Health:
+        """Health from its 3-byte answer payload."""
         return cls(*struct.unpack("<BH", raw))
 
 
 @dataclass(frozen=True)
 class SampleRate:
+    """GET_SAMPLERATE answer: sample periods (us) of the standard and express scans."""
     standard_us: int
     express_us: int
 
     def encode(self) -> bytes:
+        """The 4-byte GET_SAMPLERATE answer payload."""
         return struct.pack("<HH", self.standard_us, self.express_us)
 
     @classmethod
     def parse(cls, raw: bytes) -> SampleRate:
+        """SampleRate from its 4-byte answer payload."""
         return cls(*struct.unpack("<HH", raw))
 
 
@@ -258,11 +278,13 @@ class Samples:
 
     @classmethod
     def empty(cls) -> Samples:
+        """No samples."""
         z = np.zeros(0, dtype=np.int64)
         return cls(z, z, z, np.zeros(0, dtype=bool), np.zeros(0), z)
 
     @classmethod
     def concat(cls, parts: list[Samples]) -> Samples:
+        """The samples of ``parts`` one after the other."""
         parts = [p for p in parts if p.size]
         if not parts:
             return cls.empty()
@@ -273,6 +295,7 @@ class Samples:
 
     @property
     def size(self) -> int:
+        """Number of samples."""
         return int(self.angle_q14.shape[0])
 
     def angles_deg(self) -> np.ndarray:
@@ -313,14 +336,17 @@ def decode_standard_nodes(raw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
 # ---------------------------------------------------------------- capsule headers
 
 def capsule_start_q6(caps: np.ndarray) -> np.ndarray:
+    """Start angle (Q6) of each capsule (bytes 2-3, 15 bits)."""
     return (caps[:, 2].astype(np.int64) | (caps[:, 3].astype(np.int64) << 8)) & 0x7FFF
 
 
 def capsule_start_flag(caps: np.ndarray) -> np.ndarray:
+    """Start-of-scan flag of each capsule (bit 15 of bytes 2-3)."""
     return (caps[:, 3] & 0x80) != 0
 
 
 def capsule_sync_ok(b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Whether the two sync nibbles (0xA, 0x5) of each capsule's first two bytes are right."""
     return ((b0 >> 4) == 0xA) & ((b1 >> 4) == 0x5)
 
 
@@ -330,6 +356,7 @@ def capsule_checksum(caps: np.ndarray) -> np.ndarray:
 
 
 def capsule_checksum_ok(caps: np.ndarray) -> np.ndarray:
+    """Whether each capsule's stored checksum (low nibbles of bytes 0-1) matches its payload."""
     stored = (caps[:, 0] & 0x0F) | ((caps[:, 1] & 0x0F) << 4)
     return capsule_checksum(caps) == stored
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -76,6 +77,7 @@ def auto_grid(samples_per_turn: int) -> int:
 
 @dataclass
 class AssemblerConfig:
+    """How decoded samples become LaserScans: frame, grid size, orientation, angle and range limits."""
     frame_id: str
     samples_per_scan: int = AUTO_GRID
     inverted: bool = False
@@ -93,6 +95,7 @@ class _Part:
 
 
 class ScanAssembler:
+    """Decoded samples in, whole-turn LaserScans out, every sample timed by the envelope fit of its packets' arrivals."""
     def __init__(self, config: AssemblerConfig, answer_type: int, sample_period: float, baudrate: int) -> None:
         self.config = config
         self.nominal_period = sample_period
@@ -125,10 +128,12 @@ class ScanAssembler:
         """Data were lost: freeze the times of what is pending, restart the fit."""
         for part in self._pending:
             if part.times is None:
+                assert part.index is not None   # a part has either times or indices
                 part.times, part.index = self.clock.times(part.index), None
         self.clock.reset()
 
     def add(self, samples: Samples) -> list[Scan]:
+        """Add decoded samples; the scans of every turn they complete."""
         if samples.size == 0:
             return []
         index = self._count + np.arange(samples.size, dtype=np.int64)
@@ -192,7 +197,7 @@ class ScanAssembler:
                        s.rx_time[a:b], s.index_in_packet[a:b])
 
     def _turn_times(self) -> np.ndarray:
-        return np.concatenate([p.times if p.times is not None else self.clock.times(p.index)
+        return np.concatenate([p.times if p.times is not None else self.clock.times(cast(np.ndarray, p.index))
                                for p in self._pending])
 
     def _finish(self) -> Scan | None:

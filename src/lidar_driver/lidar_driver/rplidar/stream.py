@@ -36,6 +36,7 @@ from lidar_driver.rplidar.protocol import (
 
 @dataclass
 class StreamCounters:
+    """Running counts of the byte stream: discarded bytes, checksum failures, restarts, packets, samples."""
     discarded_bytes: int = 0
     checksum_failures: int = 0
     restarts: int = 0
@@ -66,10 +67,13 @@ class ScanStreamParser:
 
     @property
     def packet_size(self) -> int:
+        """Bytes per scan packet of the stream's answer type."""
+        assert self.answer_type is not None, "packet size before the descriptor"
         return PACKET_SIZE[AnswerType(self.answer_type)]
 
     @property
     def started(self) -> bool:
+        """Whether the scan's response descriptor has been seen."""
         return self._have_descriptor
 
     def feed(self, data: bytes, rx_time: float) -> Samples:

@@ -32,6 +32,7 @@ MIN_SPAN = 2.0            # s of samples before the period is refined from the e
 
 @dataclass
 class EnvelopeFit:
+    """Lower-envelope fit of packet arrivals: t0 of running index 0, sample period, packets used."""
     t0: float        # acquisition time of running index 0 (output delay removed)
     period: float    # sample period T
     packets: int     # packets the fit used
@@ -67,6 +68,7 @@ class SampleClock:
 
     @property
     def fit(self) -> EnvelopeFit:
+        """The current envelope fit (computed once per batch of packets, output delay removed)."""
         if self._fit is None:
             self._fit = lower_envelope_fit(self._g, self._rx, self.nominal_period, self.blocks)
             self._fit.t0 -= self.output_delay

@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import serial
 
@@ -33,6 +34,8 @@ from lidar_driver.rplidar.protocol import AnswerType, Command, ConfType, Descrip
 from lidar_driver.rplidar.scan_assembly import AssemblerConfig, ScanAssembler
 from lidar_driver.rplidar.stream import ScanStreamParser
 from lidar_driver.scan import Scan
+
+_T = TypeVar("_T")
 
 PROCESS_PERIOD = 0.01  # s: reads are stamped one by one, decoded together at most this often
 PROBE_TIMEOUT = 0.15   # s for one GET_INFO while auto-detecting the baud rate (answer: 27 B, < 3 ms)
@@ -58,10 +61,12 @@ class RplidarClient:
         self.legacy = False   # firmware without GET_LIDAR_CONF: EXPRESS takes working mode 0
 
     def write(self, data: bytes) -> None:
+        """Write ``data`` to the port and flush it."""
         self.port.write(data)
         self.port.flush()
 
     def stop(self) -> None:
+        """Send STOP and drop whatever the device still sends."""
         self.write(proto.encode_request(Command.STOP))
         time.sleep(0.02)
         self.port.reset_input_buffer()
@@ -88,7 +93,8 @@ class RplidarClient:
         raise DeviceError(f"no answer of type 0x{answer_type:02X} to request {req[:2].hex(' ')} "
                           f"within {timeout or self.timeout:.2f} s")
 
-    def retry(self, fn: Callable[[], object], tries: int = 3) -> object:
+    def retry(self, fn: Callable[[], _T], tries: int = 3) -> _T:
+        """``fn()``, retried up to ``tries`` times on a timeout or a bad answer (STOP between tries)."""
         for k in range(tries):
             try:
                 return fn()
@@ -99,10 +105,12 @@ class RplidarClient:
         raise AssertionError("unreachable")
 
     def info(self) -> DeviceInfo:
+        """The device's GET_INFO answer."""
         return DeviceInfo.parse(self.retry(lambda: self.request(proto.encode_request(Command.GET_INFO),
                                                                 AnswerType.DEVINFO)))
 
     def health(self) -> Health:
+        """The device's GET_HEALTH answer; on an error status the device is reset and asked again."""
         h = Health.parse(self.retry(lambda: self.request(proto.encode_request(Command.GET_HEALTH),
                                                          AnswerType.DEVHEALTH)))
         if h.status == 2:
@@ -114,6 +122,7 @@ class RplidarClient:
         return h
 
     def conf(self, conf_type: int, mode_id: int | None = None) -> bytes:
+        """The payload of one GET_LIDAR_CONF answer of ``conf_type``."""
         raw = self.request(proto.lidar_conf_request(conf_type, mode_id), AnswerType.GET_LIDAR_CONF)
         return proto.parse_conf_answer(raw, conf_type)
 
@@ -147,6 +156,7 @@ class RplidarClient:
         return modes, next((m for m in modes if m.mode_id == typical), modes[0])
 
     def detect_motor(self, info: DeviceInfo) -> MotorControl:
+        """How this device's motor is controlled (by its series and, on A2-A5, the accessory board flag)."""
         flag = False
         if 2 <= info.major <= 5:
             try:
@@ -170,6 +180,7 @@ class RplidarClient:
                 pass   # DTR is not a real line on a pty
 
     def start_scan(self, mode: ScanMode) -> None:
+        """Start streaming in ``mode`` (SCAN for the standard mode, EXPRESS_SCAN otherwise)."""
         if mode.answer_type == AnswerType.MEASUREMENT:
             self.write(proto.encode_request(Command.SCAN))
         else:
@@ -178,6 +189,7 @@ class RplidarClient:
 
 @dataclass
 class DriverConfig:
+    """Driver settings: port, baud rate, scan mode and frequency, watchdog and reconnect back-off, assembly."""
     port: str
     baudrate: int = 0            # 0 = native for the model, found by trying the known rates
     scan_mode: str = ""          # "" = the device's typical mode
@@ -189,6 +201,7 @@ class DriverConfig:
 
 @dataclass
 class DriverStatus:
+    """What the driver knows of the device and its stream (for /diagnostics): connection, info, health, mode, counters."""
     connected: bool = False
     info: DeviceInfo | None = None
     health: Health | None = None
@@ -228,6 +241,7 @@ class RplidarSupervisor:
         self._thread = threading.Thread(target=self._run, name="rplidar-reader", daemon=True)
 
     def start(self) -> None:
+        """Start the read thread (connects, streams and reconnects until shutdown)."""
         self._thread.start()
 
     def shutdown(self) -> None:
@@ -365,6 +379,7 @@ class RplidarSupervisor:
 
     def _stream(self, client: RplidarClient, mode: ScanMode, rpm: int) -> None:
         port = self._port
+        assert port is not None, "streaming without an open port"
         st = self.status
         reads: list[tuple[bytes, float]] = []
         processed = time.monotonic()

@@ -1,50 +1,50 @@
 """Ground-truth multi-LiDAR simulator: scene and walker, truth, ray casting, recordings and the node."""
 
 from lidar_driver.sim.raycast import (
-    cast_rays,
-    scene_ranges,
     apply_range_model,
+    cast_rays,
     measure,
-    turn_rng,
-    turn_start,
+    scene_ranges,
     sensor_scans,
     simulate,
+    turn_rng,
+    turn_start,
 )
 from lidar_driver.sim.record import (
     PLOT_FILE,
-    scan_topic,
-    scan_points_world,
-    write_recording,
-    plot_scene,
     build_parser,
     main,
+    plot_scene,
+    scan_points_world,
+    scan_topic,
+    write_recording,
 )
 from lidar_driver.sim.scene import (
-    SensorSpec,
-    Pole,
-    Wall,
-    MovingCircle,
-    Cylinder,
-    Scenario,
-    SPEEDS,
-    LAYOUTS,
-    KINDS,
     CYLINDER_RADIUS,
+    KINDS,
+    LAYOUTS,
+    SPEEDS,
+    Cylinder,
+    MovingCircle,
+    Pole,
+    Scenario,
+    SensorSpec,
+    Wall,
     gait_for_speed,
     preset,
 )
-from lidar_driver.sim.truth import TRUTH_FILE, FORMAT_VERSION, relative_pose, GroundTruth
+from lidar_driver.sim.truth import FORMAT_VERSION, TRUTH_FILE, GroundTruth, relative_pose
 from lidar_driver.sim.walker import (
     SIDES,
-    WalkSpec,
     Contact,
     Stance,
     StepTruth,
+    Walker,
+    WalkSpec,
     consistent_mid_velocity,
     half_displacement,
-    steady_boundary,
     quintic_hermite,
-    Walker,
+    steady_boundary,
     steps_from_contacts,
 )
 

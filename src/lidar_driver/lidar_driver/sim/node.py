@@ -58,6 +58,7 @@ PARAMETERS = (
 
 
 class SimLidarNode(Node):
+    """ROS node of the simulator: publishes every sensor's LaserScans of a preset scenario in real (or scaled) time."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("sim_lidar", **kwargs)
         v = ParameterSet(self).declare_all(PARAMETERS)
@@ -129,6 +130,7 @@ class SimLidarNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of ``sim_lidar``."""
     return run_node(SimLidarNode, args, parameters=PARAMETERS, summary=first_paragraph(__doc__))
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,7 @@ class SensorSpec:
             raise ValueError(f"SensorSpec {self.name!r} rejected: {reason}")
 
     def problem(self) -> str | None:
+        """Why this sensor's settings are invalid, or None."""
         checks = [
             (bool(self.name) and "/" not in self.name and " " not in self.name,
              f"name must be a non-empty topic-safe word, got {self.name!r}"),
@@ -59,14 +61,17 @@ class SensorSpec:
 
     @property
     def pose(self) -> list[float]:
+        """World pose [x, y, yaw]."""
         return [self.x, self.y, self.yaw]
 
     @property
     def scan_time(self) -> float:
+        """Time of one turn (s)."""
         return 1.0 / self.rate_hz
 
     @property
     def time_increment(self) -> float:
+        """Time between two samples (s)."""
         return self.scan_time / self.samples_per_turn
 
     @property
@@ -82,6 +87,7 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class Pole:
+    """A static vertical pole (circle in the scan plane)."""
     x: float
     y: float
     radius: float
@@ -89,6 +95,7 @@ class Pole:
 
 @dataclass(frozen=True)
 class Wall:
+    """A static wall (segment in the scan plane)."""
     x1: float
     y1: float
     x2: float
@@ -107,6 +114,7 @@ class MovingCircle:
     t_ref: float = 0.0
 
     def centre(self, t: np.ndarray) -> np.ndarray:
+        """Centre at times ``t`` (constant velocity from t_ref)."""
         dt = np.asarray(t, dtype=float) - self.t_ref
         return np.column_stack((self.x + self.vx * dt, self.y + self.vy * dt))
 
@@ -150,6 +158,7 @@ class Cylinder:
 
     @property
     def t_end(self) -> float:
+        """Time (s) at which the cylinder leaves its last position."""
         return self.windows()[-1][1]
 
     def centre(self, t: np.ndarray) -> np.ndarray:
@@ -170,6 +179,7 @@ class Cylinder:
 
 @dataclass
 class Scenario:
+    """A simulated session: sensors, a walker or a calibration cylinder, static clutter, noise and timing."""
     sensors: list[SensorSpec]
     reference_sensor: str
     walker: Walker | None = None
@@ -192,6 +202,7 @@ class Scenario:
             raise ValueError(f"Scenario rejected: need duration > 0 and finite t0, got {self.duration}, {self.t0}")
 
     def sensor(self, name: str) -> SensorSpec:
+        """The sensor called ``name``; KeyError naming the known ones otherwise."""
         for s in self.sensors:
             if s.name == name:
                 return s
@@ -199,6 +210,7 @@ class Scenario:
 
     @property
     def t_end(self) -> float:
+        """Scenario time (s) at which the session ends."""
         return self.t0 + self.duration
 
     def segments(self) -> np.ndarray:
@@ -311,7 +323,7 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         walls = _room(-2.5, -3.0, 7.5, 3.0)
         poles = [Pole(6.6, -2.3, 0.05)]
         walk = dict(start=(-0.3, 0.0), heading=0.0, n_strides=4, standing_before=2.0, standing_after=2.0)
-        calib = ((1.0, 0.3), (2.4, -0.4), (3.9, 0.5), (1.8, 0.9), (3.2, -0.7))
+        calib: tuple[tuple[float, float], ...] = ((1.0, 0.3), (2.4, -0.4), (3.9, 0.5), (1.8, 0.9), (3.2, -0.7))
     else:
         sensors = _line_sensors(**sensor_kw)
         walls = [Wall(-3.0, -2.2, 23.0, -2.2), Wall(-3.0, 2.6, 23.0, 2.6)]
@@ -339,8 +351,8 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
     else:
         cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5, **cyl_kw)  # type: ignore[arg-type]
         duration = cylinder.t_end - t0 + 0.5
-    scen = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
+    scen: dict[str, Any] = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
                 walls=walls, t0=t0, duration=duration, seed=seed,
                 name=f"{layout}_{kind}" + (f"_{speed_name}" if kind == "walk" else ""))
     scen.update(scen_kw)
-    return Scenario(**scen)  # type: ignore[arg-type]
+    return Scenario(**scen)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lidar_driver.sim.scene import Scenario
 from lidar_driver.sim.walker import SIDES
@@ -50,6 +51,7 @@ def _nan_to_null(value: Any) -> Any:
 
 @dataclass
 class GroundTruth:
+    """The simulator's ground truth of a session: sensor poses and extrinsics, leg trajectories, contacts, steps, cylinder."""
     reference_sensor: str
     sensors: dict[str, dict[str, Any]]           # name -> {"world": [x, y, yaw], rate_hz, ...}
     extrinsics: dict[str, list[float]]           # name -> [x, y, yaw] in the reference frame
@@ -71,6 +73,7 @@ class GroundTruth:
     # ------------------------------------------------------------ building
     @classmethod
     def from_scenario(cls, scenario: Scenario, rate_hz: float = 200.0) -> "GroundTruth":
+        """The truth of ``scenario``, leg trajectories sampled at ``rate_hz``."""
         world = {s.name: s.pose for s in scenario.sensors}
         ref = world[scenario.reference_sensor]
         sensors = {s.name: {"world": s.pose, "rate_hz": s.rate_hz, "samples_per_turn": s.samples_per_turn,
@@ -115,6 +118,7 @@ class GroundTruth:
 
     @classmethod
     def load(cls, path: str | Path) -> "GroundTruth":
+        """Truth from its JSON file (or the recording directory holding it)."""
         path = Path(path)
         if path.is_dir():
             path = path / TRUTH_FILE
@@ -134,12 +138,15 @@ class GroundTruth:
     # ------------------------------------------------------------ accessors
     @property
     def sensor_names(self) -> list[str]:
+        """Names of the sensors."""
         return list(self.sensors)
 
     def sensor_world_pose(self, name: str) -> list[float]:
+        """World pose [x, y, yaw] of sensor ``name``."""
         return list(self.sensors[name]["world"])
 
     def times(self) -> np.ndarray:
+        """Sample times (s) of the leg trajectories."""
         return np.asarray(self.t, dtype=float)
 
     def trajectory(self, side: str) -> np.ndarray:
@@ -149,9 +156,10 @@ class GroundTruth:
         return np.asarray(getattr(self, side), dtype=float).reshape(-1, 2)
 
     def velocity(self, side: str) -> np.ndarray:
+        """Shin-centre velocities (n, 2) of leg ``side`` at the sample times."""
         return np.asarray(getattr(self, f"{side}_velocity"), dtype=float).reshape(-1, 2)
 
-    def leg_position(self, side: str, t: np.ndarray) -> np.ndarray:
+    def leg_position(self, side: str, t: ArrayLike) -> np.ndarray:
         """Shin centre at arbitrary times (cubic Hermite on the stored samples and velocities)."""
         ts, p, v = self.times(), self.trajectory(side), self.velocity(side)
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), ts[0], ts[-1])
@@ -163,12 +171,15 @@ class GroundTruth:
         return h00 * p[i] + h10 * h * v[i] + h01 * p[i + 1] + h11 * h * v[i + 1]
 
     def contacts_of(self, side: str) -> list[dict[str, Any]]:
+        """The foot contacts of ``side``."""
         return [c for c in self.contacts if c["side"] == side]
 
     def steps_of(self, side: str) -> list[dict[str, Any]]:
+        """The steps of ``side``."""
         return [s for s in self.steps if s["side"] == side]
 
     def cylinder_centres(self) -> np.ndarray:
+        """World centres (k, 2) of the calibration cylinder's positions."""
         return np.array([[c["x"], c["y"]] for c in self.cylinder], dtype=float).reshape(-1, 2)
 
     # --------------------------------------------------------------- frames
@@ -180,10 +191,12 @@ class GroundTruth:
         return (np.asarray(points_world, dtype=float) - [x, y]) @ _rot(yaw)
 
     def vectors_to_reference(self, vectors_world: np.ndarray) -> np.ndarray:
+        """World vectors (n, 2) rotated into the reference sensor's frame."""
         yaw = self.sensor_world_pose(self.reference_sensor)[2]
         return np.asarray(vectors_world, dtype=float) @ _rot(yaw)
 
     def sensor_to_world(self, name: str, points_sensor: np.ndarray) -> np.ndarray:
+        """Points (n, 2) in sensor ``name``'s frame, in the world frame."""
         x, y, yaw = self.sensor_world_pose(name)
         return np.asarray(points_sensor, dtype=float) @ _rot(yaw).T + [x, y]
 

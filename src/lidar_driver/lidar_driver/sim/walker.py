@@ -77,6 +77,7 @@ class WalkSpec:
 
     @property
     def step_time(self) -> float:
+        """Time of one step (s): step length over speed."""
         return self.step_length / self.speed
 
     @property
@@ -84,6 +85,7 @@ class WalkSpec:
         """Regular steps, not counting the closing step that brings the feet together."""
         if self.n_strides is not None:
             return 2 * int(self.n_strides)
+        assert self.distance is not None   # exactly one of n_strides and distance (checked)
         return max(2, int(round(float(self.distance) / self.step_length)))
 
 
@@ -244,6 +246,7 @@ class Walker:
 
     @property
     def duration(self) -> float:
+        """Length of the walk (s), from t0 to t_end."""
         return self.t_end - self.t0
 
     def positions(self, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -255,6 +258,7 @@ class Walker:
         return {side: self._world(t, side, 1) for side in SIDES}
 
     def stances(self) -> list[Stance]:
+        """The stance phases of both feet, in time order."""
         return list(self._stances)
 
     def contacts(self) -> list[Contact]:
@@ -272,6 +276,7 @@ class Walker:
         return float(np.linalg.norm(mid[1] - mid[0]))
 
     def spec_dict(self) -> dict:
+        """The walk's specification as a plain dict (for the truth file)."""
         return asdict(self.spec)
 
     # ---------------------------------------------------------------- private

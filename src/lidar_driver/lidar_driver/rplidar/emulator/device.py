@@ -122,6 +122,7 @@ class EmulatedDevice:
 
     @property
     def spinning(self) -> bool:
+        """Whether the motor turns (rpm > 0 and, on a DTR-controlled model, DTR not asserted)."""
         return self.rpm > 0 and not (self.profile.motor == MotorControl.DTR and self.dtr_asserted)
 
     def set_rpm(self, rpm: float) -> None:
@@ -139,6 +140,7 @@ class EmulatedDevice:
         self._corrupt += packets
 
     def handle(self, data: bytes, now: float) -> bytes:
+        """Consume request bytes received at ``now``; the response bytes to send (descriptors, answers)."""
         self._rx += data
         out = bytearray()
         while True:
@@ -191,6 +193,7 @@ class EmulatedDevice:
             return self._single(AnswerType.DEVHEALTH, self.health.encode())
         if cmd == Command.GET_SAMPLERATE:
             std = self.profile.mode_named("Standard")
+            assert std is not None, "every profile has a Standard mode"
             exp = self.profile.mode_named("Express") or std
             return self._single(AnswerType.SAMPLE_RATE, SampleRate(int(std.us_per_sample),
                                                                    int(exp.us_per_sample)).encode())
@@ -244,28 +247,36 @@ class EmulatedDevice:
     def _anchor(self, now: float) -> None:
         """Restart the sample schedule at ``now`` (scan start, speed change, stall end)."""
         if self.mode is not None and self._next_packet:
-            self._theta0 = self._theta(self._sample_time(self._next_packet * self._per))
+            self._theta0 = float(self._theta(self._sample_time(self._next_packet * self._per)))
         self._t_start = now
         self._next_packet = 0
 
     # -------------------------------------------------------------- streaming
 
     @property
+    def _streaming(self) -> ScanMode:
+        """The scan mode being streamed (asked only while one is)."""
+        assert self.mode is not None, "not streaming"
+        return self.mode
+
+    @property
     def _per(self) -> int:
-        return SAMPLES_PER_PACKET[AnswerType(self.mode.answer_type)]
+        return SAMPLES_PER_PACKET[AnswerType(self._streaming.answer_type)]
 
     @property
     def period(self) -> float:
-        return self.mode.us_per_sample * 1e-6
+        """Sample period (s) of the scan mode being streamed."""
+        return self._streaming.us_per_sample * 1e-6
 
     def _sample_time(self, j: np.ndarray | int) -> np.ndarray:
         return self._t_start + np.asarray(j) * self.period
 
-    def _theta(self, t: np.ndarray) -> np.ndarray:
+    def _theta(self, t: np.ndarray | float) -> np.ndarray:
         return self._theta0 + 360.0 * self.rpm / 60.0 * (np.asarray(t) - self._t_start)
 
     def packet_delay(self) -> float:
-        size = PACKET_SIZE[AnswerType(self.mode.answer_type)]
+        """Delay (s) from a packet's last sample to its arrival: 1.5 sample periods plus its transmission time."""
+        size = PACKET_SIZE[AnswerType(self._streaming.answer_type)]
         return 1.5 * self.period + size * 10.0 / self.profile.baudrate
 
     def skip_to(self, now: float) -> None:
@@ -292,6 +303,7 @@ class EmulatedDevice:
                 for i in range(k)]
 
     def produce(self, now: float) -> bytes:
+        """The encoded scan packets due by ``now`` (empty when not streaming)."""
         if self.mode is None or not self.spinning:
             return b""
         per = self._per
@@ -306,7 +318,7 @@ class EmulatedDevice:
         return data
 
     def _encode(self, p0: int, p1: int) -> bytes:
-        t = AnswerType(self.mode.answer_type)
+        t = AnswerType(self._streaming.answer_type)
         per = self._per
         j = np.arange(p0 * per, p1 * per)
         times = self._sample_time(j)
@@ -386,7 +398,7 @@ class EmulatedDevice:
         return ang[:n], rng[:n], dist_mm[:n], float(dist_mm[n])
 
     def _limited_mm(self, rng: np.ndarray) -> np.ndarray:
-        return np.where(np.isfinite(rng) & (rng <= self.mode.max_distance_m), rng * 1000.0, 0.0)
+        return np.where(np.isfinite(rng) & (rng <= self._streaming.max_distance_m), rng * 1000.0, 0.0)
 
     def _render(self, angle_cw_deg: np.ndarray, times: np.ndarray) -> np.ndarray:
         r = self.scene(-np.radians(angle_cw_deg), times - self.epoch)

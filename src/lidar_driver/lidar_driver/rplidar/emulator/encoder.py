@@ -21,6 +21,7 @@ def _clean_mm(dist_mm: np.ndarray, max_mm: float) -> np.ndarray:
 
 
 def angle_to_q6(angle_deg: np.ndarray) -> np.ndarray:
+    """Angles (deg) as the protocol's Q6 fixed point in [0, 360 * 64)."""
     return np.round(np.mod(angle_deg, 360.0) * 64).astype(np.int64) % (360 << 6)
 
 

@@ -42,6 +42,7 @@ class EmulatorProcess:
                                      text=True, bufsize=1)
         self._lines: deque[str] = deque()
         self._cv = threading.Condition()
+        assert self.proc.stdin is not None and self.proc.stdout is not None and self.proc.stderr is not None
         first = self.proc.stdout.readline().strip()
         if first != self.link:
             err = self.proc.stderr.read() if self.proc.poll() is not None else ""
@@ -49,12 +50,15 @@ class EmulatorProcess:
         threading.Thread(target=self._pump, daemon=True).start()
 
     def _pump(self) -> None:
+        assert self.proc.stdout is not None
         for line in self.proc.stdout:
             with self._cv:
                 self._lines.append(line.strip())
                 self._cv.notify_all()
 
     def send(self, command: str) -> None:
+        """Write one command line (fault, epoch, status) to the emulator's stdin."""
+        assert self.proc.stdin is not None
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
 
@@ -87,6 +91,7 @@ class EmulatorProcess:
                 self.proc.kill()
                 self.proc.wait()
         for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            assert f is not None
             try:
                 f.close()
             except OSError:
@@ -124,6 +129,7 @@ def pty_delivery_latency(trials: int = 40) -> tuple[float, float]:
     try:
         reader = subprocess.Popen([sys.executable, "-c", _PROBE_READER, os.ttyname(slave), str(trials)],
                                   stdout=subprocess.PIPE, text=True)
+        assert reader.stdout is not None
         reader.stdout.readline()
         for _ in range(trials):
             time.sleep(0.003)
@@ -167,14 +173,17 @@ class NodeProcess:
         self._pump.start()
 
     def _read(self) -> None:
+        assert self.proc.stdout is not None
         for line in self.proc.stdout:
             self.lines.append(line.rstrip())
 
     @property
     def log(self) -> str:
+        """Everything the node printed so far, one line per output line."""
         return "\n".join(self.lines)
 
     def running(self) -> bool:
+        """Whether the node process is still alive."""
         return self.proc.poll() is None
 
     def stop(self, timeout: float = 10.0) -> int:
@@ -187,5 +196,6 @@ class NodeProcess:
             self.proc.kill()
             self.proc.wait()
         self._pump.join(2.0)
+        assert self.proc.stdout is not None
         self.proc.stdout.close()
         return self.proc.returncode

@@ -36,6 +36,7 @@ import time
 import tty
 from collections import deque
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -62,11 +63,13 @@ class TruthLog:
         open(path, "wb").close()
 
     def add(self, truth: Truth, due: float, written: float) -> None:
+        """Queue the truth of one packet's samples with its due and written times."""
         n = truth.time.size
         self._rows.append(np.column_stack((truth.time, truth.angle_deg, truth.range_m,
                                            np.full(n, due), np.full(n, written))))
 
     def flush(self, now: float, force: bool = False) -> None:
+        """Append the queued rows to the file (float64 LE) once per FLUSH_PERIOD, or now if ``force``."""
         if self._rows and (force or now - self._flushed >= FLUSH_PERIOD):
             with open(self.path, "ab") as f:
                 np.concatenate(self._rows).astype("<f8").tofile(f)
@@ -122,15 +125,18 @@ class PtyEmulator:
 
     @property
     def plugged(self) -> bool:
+        """Whether the pty is open (the device is plugged in)."""
         return self._master >= 0
 
     def start(self) -> PtyEmulator:
+        """Open the pty and start the serving thread; returns self."""
         self.replug()
         self._thread = threading.Thread(target=self._run, name="rplidar-emulator", daemon=True)
         self._thread.start()
         return self
 
     def stop(self) -> None:
+        """Stop the serving thread and close the pty."""
         self._stop.set()
         if self._thread:
             self._thread.join(2.0)
@@ -155,14 +161,17 @@ class PtyEmulator:
         self._in_flight.clear()
 
     def inject_garbage(self, data: bytes) -> None:
+        """Send ``data`` (random bytes) into the stream before the next packet."""
         with self._lock:
             self._garbage += data
 
     def corrupt(self, packets: int) -> None:
+        """Give the next ``packets`` scan packets a wrong checksum."""
         with self._lock:
             self.device.corrupt_next(packets)
 
     def stall(self, seconds: float) -> None:
+        """Send nothing for ``seconds`` (the samples of that interval are lost)."""
         with self._lock:
             self._stall_until = self.clock() + seconds
 
@@ -289,7 +298,7 @@ class _SameTimesScenario:
     renders the same sample times several times (its angle-compensation fixed
     point) and the walker's positions at those times were 40 % of the emulator's CPU."""
 
-    def __init__(self, scenario: object) -> None:
+    def __init__(self, scenario: Any) -> None:
         self._scenario = scenario
         self._times = np.zeros(0)
         self._circles: object = None
@@ -326,7 +335,7 @@ def make_scene(spec: str, after: str = "hold") -> Scene:
         scenario = sim_scene.preset(layout, kind, pace, int(seed))
         scenario.sensor(sensor)   # unknown sensor names fail here, not mid-stream
         still = dataclasses.replace(scenario, walker=None, cylinder=None, movers=[]) if after == "empty" else None
-        moving = _SameTimesScenario(scenario)
+        moving: Any = _SameTimesScenario(scenario)   # stands in for the Scenario
 
         def scene(angles: np.ndarray, times: np.ndarray) -> np.ndarray:
             """Seconds since the epoch (--epoch, else the emulator's start) -> the scenario's clock (walk starts at t0)."""
@@ -370,6 +379,7 @@ def _command(emu: PtyEmulator, line: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``rplidar_emulator``: serves one emulated device on a pty, commanded over stdin."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default="A1", choices=sorted(PROFILES))
     ap.add_argument("--link", default=None, help="stable path of the pty (symlink)")

@@ -63,6 +63,15 @@ def check_extrinsics(values: list[float]) -> str | None:
     return None
 
 
+def check_extrinsics_sensors(names: Any, sensors: list[str]) -> str | None:
+    """Extrinsics only for sensors of ``sensors`` (another name is a typo or a missing sensor)."""
+    stray = sorted(n for n in names if n not in sensors)
+    if stray:
+        return (f"extrinsics.{stray[0]}: {stray[0]!r} is not in sensors {list(sensors)} "
+                "(add it to sensors or remove its extrinsics)")
+    return None
+
+
 @dataclass
 class SharedConfig:
     sensors: list[str] = field(default_factory=lambda: ["lidar1"])
@@ -83,6 +92,9 @@ class SharedConfig:
                 raise ValueError(f"{name}: {reason}")
         if self.reference_sensor not in self.sensors:
             raise ValueError(f"reference_sensor {self.reference_sensor!r} is not in sensors {self.sensors}")
+        reason = check_extrinsics_sensors(self.extrinsics, self.sensors)
+        if reason:
+            raise ValueError(reason)
         NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
 
     @property

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 from leg_detector.shared import config as sc
-from lidar_driver.node_runtime import ParameterSet
+from lidar_driver.node_runtime import ParameterError, ParameterSet
 from lidar_driver.param_spec import ParamSpec
 
 
@@ -55,6 +55,12 @@ def declare_shared(params: ParameterSet, node: Node,
     for s in sensors:
         params.declare_spec(_SPEC["extrinsics.<s>"], name=f"extrinsics.{s}",
                             description=_SPEC["extrinsics.<s>"].description.replace("<s>", s))
+    # an override of an undeclared parameter is ignored by rclpy: extrinsics.<s> of another sensor is refused
+    overrides = getattr(node, "_parameter_overrides", {})
+    reason = sc.check_extrinsics_sensors([n.split(".", 1)[1] for n in overrides if n.startswith("extrinsics.")],
+                                         list(sensors))
+    if reason:
+        raise ParameterError(reason)
     for name in ("leg_radius", "cylinder_radius", "range_noise_per_m", "angle_noise_deg", "walkway"):
         params.declare_spec(_SPEC[name])
 

@@ -1,0 +1,62 @@
+"""One call writes a session's whole report, live and offline alike: the
+tables (steps.csv, strides.csv, bouts.csv), summary.json, report.html and its
+figures (walk.png, timeline.png), with the truth drawn over them and the
+agreement with it when a truth.json is beside the recording."""
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gait_fusion.report.figures import ReportData, TruthOverlay
+from gait_fusion.report.html import render
+from gait_fusion.report.tables import Session, session, summary_document, write_tables
+from gait_fusion.report.validation import compare, matched_counts, truth_records
+
+
+@dataclass
+class Truth:
+    """The simulator's truth in the reference frame, as the report uses it."""
+
+    overlay: TruthOverlay
+    session: Session
+
+
+def load_truth(recording: Path, t0: float | None = None) -> Truth | None:
+    """The truth.json beside (or in) a recording, mapped into the reference frame; None without one."""
+    from lidar_driver.sim.truth import TRUTH_FILE, GroundTruth
+
+    folder = recording if recording.is_dir() else recording.parent
+    if not (folder / TRUTH_FILE).is_file():
+        return None
+    truth = GroundTruth.load(folder).truth_in_reference()
+    legs = {side: (truth.times(), truth.trajectory(side)) for side in ("left", "right") if getattr(truth, side)}
+    recs = truth_records(truth.contacts, truth.steps)
+    return Truth(TruthOverlay(list(truth.contacts), legs), session(recs, t0))
+
+
+def write_report(out: Path, records: Iterable[Any], *, t0: float | None = None,
+                 legs: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+                 sensors: Mapping[str, Sequence[float]] | None = None, walkway: np.ndarray | None = None,
+                 frame: str = "reference", truth: Truth | None = None, input_path: Path | None = None,
+                 parameters: Mapping[str, Any] | None = None, extrinsics: Mapping[str, Sequence[float]] | None = None,
+                 sensor_noise: Mapping[str, Any] | None = None, quality: Mapping[str, Any] | None = None,
+                 extra: Mapping[str, Any] | None = None, title: str = "Gait report") -> Path:
+    """Tables, summary.json and report.html of a session into ``out``; returns report.html's path."""
+    s = session(records, t0)
+    agreement = None
+    more = dict(extra or {})
+    if truth is not None:
+        ref = truth.session
+        agreement = {k: a.as_dict() for k, a in compare(s, ref).items()}
+        more["truth"] = {"matched": matched_counts(s, ref), "agreement": agreement}
+    doc = summary_document(s, input_path=input_path, parameters=parameters, extrinsics=extrinsics,
+                           sensor_noise=sensor_noise, quality=quality, extra=more)
+    write_tables(out, s, doc)
+    data = ReportData(s, dict(legs or {}), dict(sensors or {}), walkway=np.zeros((0, 2)) if walkway is None
+                      else np.asarray(walkway, dtype=float).reshape(-1, 2), frame=frame,
+                      truth=truth.overlay if truth else None, title=title)
+    return render(data, doc, out, agreement)

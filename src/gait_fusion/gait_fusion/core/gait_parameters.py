@@ -43,6 +43,8 @@ at 0.4-1.6 m/s, and a missed contact makes at most a stride (~2 s at the slowest
 
 @dataclass(frozen=True)
 class StepParameters:
+    """The gait parameters of one contact (module docstring), with its stance's events."""
+
     side: str
     t: float
     x: float
@@ -65,6 +67,7 @@ class StepParameters:
     """1: a step of a turn (kept out of the walking statistics)"""
 
     def as_dict(self) -> dict[str, float | str | int]:
+        """The fields by name."""
         return asdict(self)
 
 
@@ -101,11 +104,71 @@ def _progression(c: Point, contra: list[Point], own_prev: Point | None,
     return None, None
 
 
-def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
-    """Parameters of every contact (both feet), in time order; O(n log n)."""
+FOOT_MEMORY = 3
+"""stances of one side whose FC offsets (steps.Contact.fc_offset) give a footprint: the
+median of this one and the two before it in the bout (kept by the live window)"""
+TURN_ANGLE = math.radians(30.0)
+"""a landing swing whose heading differs from one of the two previous contacts' by more
+is a turn step: a straight walk's swings scatter by a few degrees, a curved one by ~10 deg
+per step, a 180 deg turn in four steps by ~45 deg"""
+
+
+def footprints(ordered: Sequence[Contact], walk: Sequence[int]) -> list[Point]:
+    """Footprint of each contact (time order): the heel lands under the shin at FC, so the
+    footprint is the stance anchor moved along the landing heading by the median FC offset
+    of the last FOOT_MEMORY stances of that side in the walk (the offset is learnt from the
+    walk, and the anchor's conditioning is kept: one stance's FC time error moves its
+    footprint by a third of what it moves the shin at FC).  A closing contact (no FO: its
+    position is the rest) has the shin at its FC; a contact without an FC its position."""
+    memory: dict[tuple[str, int], deque[float]] = {}
+    out: list[Point] = []
+    for k, w in zip(ordered, walk):
+        h = k.heading
+        if math.isfinite(k.fc_offset) and math.isfinite(h[0]):
+            m = memory.setdefault((k.side, w), deque(maxlen=FOOT_MEMORY))
+            m.append(k.fc_offset)
+            o = float(np.median(m))
+            out.append((k.anchor_x + o * h[0], k.anchor_y + o * h[1]))
+        elif math.isfinite(k.fc_x):
+            out.append((k.fc_x, k.fc_y))
+        else:
+            out.append((k.x, k.y))
+    return out
+
+
+def _angle(a: tuple[float, float], b: tuple[float, float]) -> float:
+    c = a[0] * b[0] + a[1] * b[1]
+    return math.acos(max(-1.0, min(1.0, c))) if math.isfinite(c) else 0.0
+
+
+def bouts_and_turns(ordered: Sequence[Contact]) -> tuple[list[int], list[int]]:
+    """(walk index, turn flag) of each contact in time order.  Turn: the landing heading
+    differs from one of the two previous contacts' (same walk) by more than TURN_ANGLE.  A
+    walk ends at a pause of more than WALK_PAUSE between contacts and where a turn ends
+    (the first straight step after turn steps starts the next walk)."""
+    walk, turn = [], []
+    w = 0
+    for i, k in enumerate(ordered):
+        if i and k.t - ordered[i - 1].t > WALK_PAUSE:
+            w += 1
+        prev = [ordered[j] for j in range(max(0, i - 2), i) if walk[j] == w]
+        is_turn = int(any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev))
+        if not is_turn and i and walk[i - 1] == w and turn[i - 1]:
+            w += 1
+        walk.append(w)
+        turn.append(is_turn)
+    return walk, turn
+
+
+def step_parameters(contacts: Sequence[Contact], first_bout: int = 0) -> list[StepParameters]:
+    """Parameters of every contact (both feet), in time order, footprint to footprint
+    (``footprints``), within each walk (``bouts_and_turns``); ``first_bout``: the bout
+    number of the first contact (a live window's first, already released, contact)."""
     ordered = sorted(contacts, key=lambda k: k.t)
-    walk_of = dict(zip(map(id, ordered), np.cumsum([0] + [b.t - a.t > WALK_PAUSE
-                                                          for a, b in zip(ordered, ordered[1:])]).tolist()))
+    walk_list, turn_list = bouts_and_turns(ordered)
+    feet = footprints(ordered, walk_list)
+    walk_of = dict(zip(map(id, ordered), walk_list))
+    foot_of = dict(zip(map(id, ordered), feet))
     by_side: dict[str, list[Contact]] = {}
     for k in ordered:
         by_side.setdefault(k.side, []).append(k)
@@ -114,18 +177,17 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
     times = {side: [m.t for m in cs] for side, cs in by_side.items()}
     seen = dict.fromkeys(by_side, 0)
     out = []
-    for k in ordered:
+    for k, walk, is_turn in zip(ordered, walk_list, turn_list):
         i_own = seen[k.side]
         seen[k.side] += 1
         own = by_side[k.side]
         other = next((s for s in by_side if s != k.side), None)
         contra = by_side[other] if other else []
-        walk = walk_of[id(k)]
         c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 and walks[k.side][i_own - 1] == walk else None
         prev_xy = xy[k.side][i_own - 1] if prev is not None else None
         stride_length = math.hypot(c[0] - prev_xy[0], c[1] - prev_xy[1]) if prev is not None and not (
             k.interpolated or prev.interpolated) else NAN
-        stride_time = k.t - prev.t if prev is not None else NAN
+        stride_time = _event_interval(k, prev) if prev is not None else NAN
         step_length = step_time = step_width = NAN
         j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
         if j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
@@ -136,14 +198,24 @@ def step_parameters(contacts: Sequence[Contact]) -> list[StepParameters]:
                 step_length = (c[0] - cj[0]) * d[0] + (c[1] - cj[1]) * d[1]
                 if a is not None:
                     step_width = abs((c[0] - a[0]) * d[1] - (c[1] - a[1]) * d[0])
-            step_time = k.t - contra[j].t
+            step_time = _event_interval(k, contra[j])
         out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
-                                  step_time, stride_time, step_width))
+                                  step_time, stride_time, step_width, k.fc_t, k.fo_t, *foot_of[id(k)],
+                                  first_bout + walk - walk_list[0], is_turn))
     return out
+
+
+def _event_interval(k: Contact, before: Contact) -> float:
+    """FC to FC where both are known (the walkway's step and stride time), else record time to record time."""
+    if math.isfinite(k.fc_t) and math.isfinite(before.fc_t):
+        return k.fc_t - before.fc_t
+    return k.t - before.t
 
 
 @dataclass(frozen=True)
 class WalkSummary:
+    """Totals and means over the walks (module docstring)."""
+
     steps: int
     ambulation_time: float
     cadence: float
@@ -156,6 +228,7 @@ class WalkSummary:
     mean_step_width: float
 
     def as_dict(self) -> dict[str, float | int]:
+        """The fields by name."""
         return asdict(self)
 
 
@@ -177,6 +250,7 @@ class ProgressedDistance:
         """distance of the steps whose progression chord is final"""
 
     def add(self, x: float, y: float) -> None:
+        """The next contact's position."""
         xy = (x, y)
         if self.along_path:
             self._settled += math.hypot(x - self._xy[-1][0], y - self._xy[-1][1]) if self._xy else 0.0
@@ -187,6 +261,7 @@ class ProgressedDistance:
 
     @property
     def value(self) -> float:
+        """The distance so far (NaN below two contacts)."""
         if self.n < 2:
             return NAN
         if self.along_path:
@@ -208,8 +283,10 @@ class WalkTally:
     memory and time per step: a live session's "so far" summary does not grow
     with its length.  A pause of more than ``WALK_PAUSE`` (a stride for one
     side) ends a walk: time and distance are summed over the walks, the pauses
-    left out.  One side (``side``): cadence = 2 x that side's strides/min,
-    distance along its own contacts; both feet: ``ProgressedDistance``."""
+    left out; so does a change of ``bout``; turn steps are counted (``steps``) but
+    left out of the times, distances and means.  One side (``side``): cadence = 2 x
+    that side's strides/min, distance along its own contacts; both feet:
+    ``ProgressedDistance``."""
 
     def __init__(self, side: str | None = None) -> None:
         self.side = side
@@ -220,22 +297,29 @@ class WalkTally:
         self._pause = WALK_PAUSE * (1 if side is None else 2)
         self._done = (0.0, 0, 0.0)
         """ambulation time, step intervals and distance of the walks before the current one"""
-        self._walk_first, self._walk_n = NAN, 0
+        self._walk_first, self._walk_last, self._walk_n = NAN, NAN, 0
+        self._bout = 0
         self._distance = ProgressedDistance(along_path=side is not None)
 
     def add(self, step: StepParameters) -> None:
+        """The next step (time order); turn steps are left out (counted in ``n`` only)."""
         if self.side is not None and step.side != self.side:
             return
         if self.n and step.t < self.last_t:
             raise ValueError(f"steps must come in time order: {step.t} after {self.last_t}")
-        if self.n and step.t - self.last_t > self._pause:
+        if self.n and (step.t - self.last_t > self._pause or step.bout != self._bout):
             self._done = self._totals()
             self._walk_n, self._distance = 0, ProgressedDistance(along_path=self.side is not None)
+        self._bout = step.bout
         self.n += 1
+        self.first_t = step.t if self.n == 1 else self.first_t
+        self.last_t = step.t
+        if step.turn:
+            return
         self._walk_n += 1
         self.first_t = step.t if self.n == 1 else self.first_t
         self._walk_first = step.t if self._walk_n == 1 else self._walk_first
-        self.last_t = step.t
+        self._walk_last = step.t
         for k in MEANS:
             v = getattr(step, k)
             if math.isfinite(v):
@@ -247,11 +331,12 @@ class WalkTally:
         """(ambulation time, step intervals, distance) over every walk so far."""
         span, intervals, dist = self._done
         if self._walk_n >= 2:
-            span, intervals = span + self.last_t - self._walk_first, intervals + self._walk_n - 1
+            span, intervals = span + self._walk_last - self._walk_first, intervals + self._walk_n - 1
             dist += self._distance.value
         return span, intervals, dist
 
     def summary(self) -> WalkSummary:
+        """The summary of the steps added so far."""
         if self.n == 0:
             return WalkSummary(0, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
         span, intervals, dist = self._totals()

@@ -1,15 +1,22 @@
-"""Foot contacts from a smoothed leg trajectory.
+"""Foot contacts from a smoothed leg trajectory: one record per stance.
 
 The shin at scan height never stops during stance (it rotates over the foot),
-so a zero-velocity threshold is wrong.  A foot contact is the minimum of the
-leg's speed between two consecutive swing peaks (the paper's assumption, section
-IV-B: "the leg velocity is minimised when the foot is totally on the ground");
-its time and the spline position at that time are the contact.
+so a zero-velocity threshold is wrong.  The contact record (``t``, ``x``, ``y``)
+is the centre of the speed valley between two swing peaks at ``valley_level`` of
+the way up to the lower peak (the paper's minimum-speed assumption, section
+IV-B, made robust to a flat minimum), and the spline position then; the gait
+events of the same stance come from the sharp transitions around it
+(gait_fusion.core.events): ``fc_t`` at the end of the landing's deceleration,
+``fo_t`` at the push-off's acceleration peak, the stance anchor (Hann-weighted
+mean shin position over [FC, FO]), the shin at FC (from which
+gait_parameters.footprints makes the footprint) and the speed minimum as a
+feature with its prominence.
 
 Swing peaks are local maxima of the speed above ``min_swing_speed`` with a
 prominence of at least ``min_prominence`` and at least ``min_stride_time``
-apart (one swing per stride of that leg).  The minimum is refined between grid
-samples by a parabola through the three samples around it.
+apart (one swing per stride of that leg).  A swing that moves the shin less
+than ``min_swing_length`` (sway while standing, a side swap of the tracks) lands
+no contact (events.py, progression).
 
 The last stance of a walk has no swing after it: the leg comes to rest.  That
 closing contact is where the leg rests (from the first instant after the last
@@ -17,19 +24,17 @@ swing peak with speed below ``rest_speed``, and below ``min_swing_speed`` from
 then on, after which it moves less than ``rest_motion`` over ``rest_time``) at
 the first instant it is within ``settle_distance`` of its position ``rest_time``
 later, plus ``settle_delay``; its position is the mean rest position over
-``REST_AVERAGE`` after it.
+``REST_AVERAGE`` after it; its FC is the strongest deceleration after the last
+swing peak, its FO undefined (the foot stays down).
 
 Hidden landing.  Where the leg's slowing down falls in a gap of its
 observations longer than MAX_STANCE_GAP (the far leg of the line layout behind
 the near one), or the spline does not rest at its first slowdown (after
 overshooting a hidden stop by up to ~25 cm it turns, swings back and rests
 later; or it follows an outlier of the standing leg), the spline's stop is not
-the leg's.  The contact is then the last swing mirrored about its peak: the
+the leg's.  The closing contact is then the last swing mirrored about its peak: the
 previous contact (``valley_before``) to the peak and the peak to the stop are
-the two halves of that swing's stride (on the 96 closing contacts of the
-scenario matrix, seeds 0-5, that the rule above finds within 0.15 s: 32 ms
-RMSE, max 145 ms, vs 40 ms for the rule; it doubles the error of a swing peak
-at a gap's edge, so it stands in only where the rule cannot see the stop),
+the two halves of that swing's stride,
 bounded by the last observation before the gap (or the first slowdown) and by
 the rule above evaluated from the first observation after the gap.  A swing
 peak inside such a gap whose velocity points against the previous swing's is
@@ -45,6 +50,10 @@ to the valley, that end counts as a swing peak (``open_start``, ``open_end``;
 the batch default, since the trajectory's ends are the data's ends; the
 sliding window sets them only where a leg's data really starts or ends, not at
 a window's cut).
+
+Live = batch.  A stance's contact and events are decided once the next swing
+peak (after its push-off) has settled, a closing contact once its rest average
+has; a sliding window that holds them settled decides them as the batch does.
 """
 from __future__ import annotations
 
@@ -54,6 +63,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.signal import find_peaks
 
+from gait_fusion.core.events import StanceIndex, stance_events, stance_indices, tangential_acceleration
 from gait_fusion.core.spline import SplineTrajectory
 
 MAX_STANCE_GAP = 0.35
@@ -77,6 +87,8 @@ REST_CHUNK = 16
 
 @dataclass(frozen=True)
 class StepConfig:
+    """Step detection settings (module docstring)."""
+
     rate_hz: float = 200.0
     min_swing_speed: float = 0.6
     min_prominence: float = 0.3
@@ -93,13 +105,17 @@ class StepConfig:
     line walk where the spline overshoots the stop and swings back); 1 cm + 50 ms:
     47 / 51 ms, 1 / 1 beyond."""
     valley_level: float = 0.2
-    """> 0: contact time = midpoint of the valley at this fraction of the way
-    from the minimum up to the lower neighbouring peak (robust for the flat
-    stance minimum); 0: the refined argmin itself."""
+    """The previous stance's time seen from the closing swing alone (a hidden
+    landing's mirrored swing, ``valley_before``): midpoint of the valley at this
+    fraction of the way from the minimum up to the peak; 0: the refined argmin."""
+    min_swing_length: float = 0.25
+    """m the shin must move from the stance it leaves to FC for a swing to land a
+    contact: a slow shuffle's swing moves it ~0.5 m, a side swap of the tracks
+    ~0.15-0.2 m (a step width), sway a few cm."""
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
-                     "rest_time", "rest_motion", "settle_distance"):
+                     "rest_time", "rest_motion", "settle_distance", "min_swing_length"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
@@ -109,21 +125,51 @@ class StepConfig:
             raise ValueError(f"step detection valley_level must be in [0, 1), got {self.valley_level}")
 
 
+NAN = float("nan")
+
+
 @dataclass(frozen=True)
 class Contact:
+    """One stance of one leg (module docstring; events.py for the definitions)."""
+
     side: str
     t: float
+    """contact time: centre of the speed valley (module docstring); a closing contact's settle time"""
     x: float
     y: float
+    """spline position at ``t`` (a closing contact: its rest position)"""
     speed: float
-    """Leg speed at the contact (m/s), the minimum between the swing peaks."""
+    """Leg speed at the stance's speed minimum (m/s)."""
     gap: float = 0.0
     """Length of the gap in the leg's observations that holds the contact (s):
     above StepConfig.max_stance_gap the stance was not seen and the position is
     the spline's interpolation (time kept, lengths undefined, gait_parameters)."""
+    fc_t: float = NAN
+    """foot contact: strongest deceleration at the end of the landing swing (s)"""
+    fo_t: float = NAN
+    """foot off: strongest acceleration into the next swing (s); NaN for a closing contact"""
+    fc_width: float = NAN
+    """half width at half height of FC's deceleration peak (s): the event's resolution"""
+    fo_width: float = NAN
+    fc_offset: float = NAN
+    """shin position at FC relative to the anchor, along ``heading`` (m): where the
+    heel lands relative to the anchor (gait_parameters learns it per side)"""
+    heading: tuple[float, float] = (NAN, NAN)
+    """unit direction of the landing swing (stance it left -> FC)"""
+    fc_x: float = NAN
+    fc_y: float = NAN
+    """shin position at FC (m)"""
+    anchor_x: float = NAN
+    anchor_y: float = NAN
+    """stance anchor: Hann-weighted mean shin position over [FC, FO] (events.py)"""
+    min_t: float = NAN
+    """time of the speed minimum (feature, not an event)"""
+    prominence: float = NAN
+    """drop of the speed from the landing swing's peak to the minimum (m/s)"""
 
     @property
     def interpolated(self) -> bool:
+        """The stance fell in a gap longer than MAX_STANCE_GAP (position interpolated)."""
         return self.gap > MAX_STANCE_GAP
 
 
@@ -230,7 +276,9 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     t = speed_grid(lo, hi, cfg.rate_hz)
     if len(t) < 3:
         return []
-    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    v = traj.velocity(t)
+    speed = np.linalg.norm(v, axis=1)
+    a_t = tangential_acceleration(speed, v, traj.evaluate(t, 2))
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
                            open_end and hi >= traj.t_end)
@@ -239,10 +287,23 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
     gap = traj.data_gap(tc)
-    out = [Contact(side, float(a), float(p[0]), float(p[1]), float(s), float(g))
-           for a, p, s, g in zip(tc, pos, sp, gap)]
+    found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)
+    stances = [(k, f) for k, f in enumerate(found[:len(tc)]) if isinstance(f, StanceIndex)]
+    events = dict(zip((k for k, _ in stances), stance_events(traj, t, speed, a_t, [f for _, f in stances])))
+    out = []
+    for k, (a, p, s_, g) in enumerate(zip(tc, pos, sp, gap)):
+        e = events.get(k)
+        if e is None:
+            out.append(Contact(side, float(a), float(p[0]), float(p[1]), float(s_), float(g)))
+            continue
+        if e.swing_length < cfg.min_swing_length:
+            continue   # not progression: sway, a side swap
+        out.append(Contact(side, float(a), float(p[0]), float(p[1]), float(s_), float(g),
+                           e.fc_t, e.fo_t, e.fc_width, e.fo_width,
+                           float((np.subtract(e.fc_position, e.anchor)) @ np.asarray(e.heading)), e.heading,
+                           e.min_t, e.prominence, e.fc_position[0], e.fc_position[1], e.anchor[0], e.anchor[1]))
     if len(interior) and peaks[-1] == interior[-1]:
-        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg))
+        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg), a_t)
         if closing is not None:
             out.append(closing)
     return out
@@ -328,14 +389,16 @@ def mirrored_swing(t: np.ndarray, p: np.ndarray, i_rest: int, first_slow: int,
 
 
 def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
-                    last_peak: int, cfg: StepConfig, previous: float | None = None) -> Contact | None:
+                    last_peak: int, cfg: StepConfig, previous: float | None = None,
+                    a_t: np.ndarray | None = None) -> Contact | None:
     """The contact after the last swing peak when the leg then comes to rest.
 
     Where the spline's stop is not the leg's (its first slowdown falls in a
     gap of the leg's observations, a hidden landing, or the spline does not
     rest there: it rings after overshooting a hidden stop, or follows an outlier
     of the standing leg), the contact is the mirrored swing (``previous`` = the
-    contact before the peak; module docstring)."""
+    contact before the peak; module docstring).  FC: the strongest deceleration
+    (``a_t``, the tangential acceleration) from the peak to the rest."""
     t, speed = t[last_peak:], speed[last_peak:]
     p = traj.position(t)
     i = rest_index(p, speed, cfg)
@@ -350,4 +413,15 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early
     rest = p[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])].mean(axis=0)
-    return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)))
+    fc, at_fc = np.nan, (np.nan, np.nan)
+    if a_t is not None and not hidden:
+        k = int(np.argmin(a_t[last_peak:last_peak + i + 1]))
+        fc, at_fc = float(t[k]), (float(p[k, 0]), float(p[k, 1]))
+    heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
+    return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
+                   heading=heading, fc_x=at_fc[0], fc_y=at_fc[1])
+
+
+def _unit(d: np.ndarray) -> tuple[float, float]:
+    n = float(np.hypot(d[0], d[1]))
+    return (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else (NAN, NAN)

@@ -33,7 +33,7 @@ from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, Spline
 from gait_fusion.core.steps import StepConfig
 from gait_fusion.offline.pipeline import FusionConfig, GaitResult, run
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording.reader import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from lidar_driver.scan import Scan
 
 NODE_NAME = "gait_fusion"
@@ -150,14 +150,23 @@ def plot(result: GaitResult, path: Path, t0: float) -> None:
         cs = [c for c in result.contacts if c.side == side]
         ax.plot([c.x for c in cs], [c.y for c in cs], "D", color=colours[side], mfc="none", ms=8)
         bx.plot([c.t - t0 for c in cs], [c.speed for c in cs], "D", color=colours[side], mfc="none", ms=7)
+        feet = [s for s in result.steps if s.side == side and math.isfinite(s.foot_x)]
+        ax.plot([s.foot_x for s in feet], [s.foot_y for s in feet], "s", color=colours[side], ms=4,
+                label=f"{side} footprints")
+        level = -0.08 if side == "left" else -0.16   # stance phases, FC to FO, under the speed curve
+        for s in result.steps:
+            if s.side == side and math.isfinite(s.foot_contact_t):
+                end = s.foot_off_t if math.isfinite(s.foot_off_t) else s.foot_contact_t + 0.05
+                bx.plot([s.foot_contact_t - t0, end - t0], [level, level], "-", color=colours[side],
+                        lw=4 if not s.turn else 1.5, solid_capstyle="butt")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m, reference frame)")
     ax.set_ylabel("y (m)")
-    ax.set_title("leg trajectories; diamonds = foot contacts")
+    ax.set_title("leg trajectories; diamonds = foot contacts, squares = footprints")
     ax.legend(loc="best", fontsize=8)
     bx.set_xlabel("time (s from first scan)")
     bx.set_ylabel("leg speed (m/s)")
-    bx.set_title("speed with detected contacts")
+    bx.set_title("speed with detected contacts; bars below = stance phases (FC to FO; thin: turn steps)")
     bx.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

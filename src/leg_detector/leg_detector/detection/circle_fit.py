@@ -26,6 +26,8 @@ import numpy as np
 DEFAULT_GAMMA = 1e-4
 """Stop threshold on the centre update ||c_e|| (Table 3), metres."""
 DEFAULT_MAX_ITERATIONS = 30
+HUBER_ITERATIONS = 3
+"""Iterations of a robust fit with Huber's weights before Tukey's take over."""
 Q_FLOOR = 1e-14
 """Lower bound on a point's radial variance (m^2), so a zero bearing noise with
 a tangent ray cannot make ``Q`` singular."""
@@ -33,6 +35,7 @@ a tangent ray cannot make ``Q`` singular."""
 
 @dataclass(frozen=True)
 class CircleFit:
+    """One known-radius circle fit: centre, its error covariance (eq. 10 for GLS), iterations, convergence, residuals."""
     centre: np.ndarray
     """(2,) estimated centre."""
     covariance: np.ndarray
@@ -98,11 +101,13 @@ class Segments:
 
     @classmethod
     def of_counts(cls, counts: np.ndarray) -> "Segments":
+        """Segments of consecutive rows from the row count of each cluster."""
         counts = np.asarray(counts, dtype=np.intp)
         return cls(np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.intp), counts)
 
     @property
     def size(self) -> int:
+        """Number of clusters."""
         return int(self.counts.shape[0])
 
     def owner(self) -> np.ndarray:
@@ -114,6 +119,7 @@ class Segments:
         return np.add.reduceat(values, self.starts, axis=0)
 
     def any(self, flags: np.ndarray) -> np.ndarray:
+        """Per cluster: whether any of its rows' ``flags`` is set."""
         return np.logical_or.reduceat(flags, self.starts)
 
 
@@ -154,6 +160,7 @@ class CircleFits:
     n_points: np.ndarray
 
     def fit(self, j: int) -> CircleFit | None:
+        """Cluster ``j``'s fit as a CircleFit, or None when it failed."""
         if not self.ok[j]:
             return None
         return CircleFit(self.centres[j].copy(), self.covariances[j].copy(), int(self.iterations[j]),
@@ -204,8 +211,32 @@ def _solve_2x2(a: np.ndarray, b: np.ndarray, d: np.ndarray, r0: np.ndarray, r1: 
     return x0, x1, (det != 0.0) & np.isfinite(x0) & np.isfinite(x1)
 
 
+def edge_rows(seg: Segments) -> np.ndarray:
+    """(n,) True on the first and last row of every cluster: the returns most
+    likely to be mixed pixels, copied samples of an angle-compensating driver,
+    or grazing rays."""
+    edge = np.zeros(int(seg.counts.sum()), dtype=bool)
+    if seg.size:
+        edge[seg.starts] = True
+        edge[seg.starts + seg.counts - 1] = True
+    return edge
+
+
+def huber_weights(u: np.ndarray, k: float) -> np.ndarray:
+    """Huber's M-estimator weights psi(u) / u = min(1, k / |u|) of normalised residuals u."""
+    a = np.abs(u)
+    return np.where(a > k, k / np.maximum(a, 1e-300), 1.0)
+
+
+def tukey_weights(u: np.ndarray, c: float) -> np.ndarray:
+    """Tukey's biweight (1 - (u / c)^2)^2 for |u| < c, else 0: gross outliers get no weight."""
+    x = np.minimum((u / c) ** 2, 1.0)
+    return (1.0 - x) ** 2
+
+
 def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray,
-                                seg: Segments, centres: np.ndarray, radius: float, radius_var: float
+                                seg: Segments, centres: np.ndarray, radius: float, radius_var: float,
+                                huber: float = 0.0, edge_factor: float = 1.0, tukey: float = 0.0
                                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """H^T Q^-1 H as (a, b, d), H^T Q^-1 z, chi2 = z^T Q^-1 z, z, and a mask of the
     clusters where no point sits on the centre -- eq. 6-9 for every cluster at once.
@@ -214,6 +245,12 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
     so Q = diag(h_i C_i h_i^T) + R_r 1 1^T and, with D = diag(q) (Sherman-Morrison),
     Q^-1 = D^-1 - beta D^-1 1 1^T D^-1,  beta = R_r / (1 + R_r 1^T D^-1 1):
     O(n) per cluster, by per-cluster sums of per-point terms.
+
+    Robust (``huber`` > 0): each weight 1 / q_i is multiplied by Huber's
+    min(1, k / |u_i|), u_i = (z_i - zbar) / sqrt(q_i) the residual about the
+    cluster's weighted mean residual (the common radius error) normalised by
+    the noise model -- iteratively reweighted least squares; the first and last
+    point of each cluster count with ``edge_factor`` x their variance.
     """
     diff = points - np.take(centres, owner, axis=0)
     dist = np.hypot(diff[:, 0], diff[:, 1])
@@ -222,6 +259,17 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
     h = -diff / dist[:, None]
     z = radius - dist
     w = 1.0 / np.maximum(radial_variances(h, point_covs, dist), Q_FLOOR)
+    if edge_factor != 1.0:
+        w = np.where(edge_rows(seg), w / edge_factor, w)
+    if huber > 0.0:
+        rw = np.ones_like(w)
+        for _ in range(2):                  # the mean residual of the down-weighted points, then again
+            zbar = seg.sums(rw * w * z) / seg.sums(rw * w)
+            u = (z - np.take(zbar, owner)) * np.sqrt(w)
+            rw = huber_weights(u, huber)
+        if tukey > 0.0:
+            rw = np.minimum(rw, tukey_weights(u, tukey))
+        w = w * rw
     # per-point terms w, h w, h w z, w z, w z^2, w h0 h0, w h0 h1, w h1 h1, written in place
     terms = np.empty((len(w), 10))
     terms[:, 0] = w
@@ -247,9 +295,17 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
 def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarray, radius: float,
                     radius_var: float, origin: np.ndarray | None = None, gamma: float = DEFAULT_GAMMA,
                     max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                    initial: np.ndarray | None = None) -> CircleFits:
+                    initial: np.ndarray | None = None, huber: float = 0.0,
+                    edge_factor: float = 1.0, tukey: float = 0.0) -> CircleFits:
     """Iterative GLS centre of a circle of known radius (eq. 5-11) for a batch
     of clusters laid end to end (cluster j has ``counts[j]`` consecutive rows).
+
+    ``huber`` > 0 makes it an M-estimator (Huber, residuals normalised by the
+    noise model; ``chi2`` is then the down-weighted sum), ``tukey`` > 0 (with
+    ``huber``) switches to Tukey's redescending biweight after
+    ``HUBER_ITERATIONS`` (so gross outliers -- mixed pixels, copied samples --
+    end with no weight), and ``edge_factor`` inflates the variance of each
+    cluster's end points; the defaults (0, 1, 0) are the paper's plain GLS.
 
     ``radius_var`` is the variance of the given radius' error, R_{r,e} (m^2).
     Every cluster iterates c_k = c_{k-1} + c_e with c_e = P H^T Q^-1 z (eq. 9-10),
@@ -271,7 +327,8 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
         keep = np.repeat(ok, seg.counts)
         sub = fit_circles_gls(np.compress(keep, points, axis=0), np.compress(keep, point_covs, axis=0),
                               seg.counts[ok], radius, radius_var, origin,
-                              gamma, max_iterations, None if initial is None else np.asarray(initial)[ok])
+                              gamma, max_iterations, None if initial is None else np.asarray(initial)[ok],
+                              huber, edge_factor, tukey)
         return _scatter(sub, ok, empty)
     owner = seg.owner()
     converged = np.zeros(m, dtype=bool)
@@ -285,7 +342,9 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
         for it in range(1, max_iterations + 1):
             j = work.clusters
             info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg,
-                                                                   np.take(centres, j, axis=0), radius, radius_var)
+                                                                   np.take(centres, j, axis=0), radius, radius_var,
+                                                                   huber, edge_factor,
+                                                                   tukey if it > HUBER_ITERATIONS else 0.0)
             s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
             alive = fine & good
             if alive.all():
@@ -303,7 +362,7 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
             if not work.keep(alive & ~done):
                 break
         info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
-                                                             radius, radius_var)
+                                                             radius, radius_var, huber, edge_factor, tukey)
         final = ok & fine
         last_info[final], chi2[final] = info[final], c2[final]
         cov, good = _inverse_2x2(last_info[:, 0], last_info[:, 1], last_info[:, 2])
@@ -335,14 +394,17 @@ def _scatter(sub: CircleFits, ok: np.ndarray, into: CircleFits) -> CircleFits:
 def fit_circle_gls(points: np.ndarray, point_covs: np.ndarray, radius: float, radius_var: float,
                    origin: np.ndarray | None = None, gamma: float = DEFAULT_GAMMA,
                    max_iterations: int = DEFAULT_MAX_ITERATIONS,
-                   initial: np.ndarray | None = None) -> CircleFit | None:
+                   initial: np.ndarray | None = None, huber: float = 0.0,
+                   edge_factor: float = 1.0, tukey: float = 0.0) -> CircleFit | None:
     """Iterative GLS centre of one cluster (eq. 5-11): :func:`fit_circles_gls`
-    on a batch of one.  Returns None when the points cannot determine a centre."""
+    on a batch of one (``huber``, ``edge_factor``: its robust form).  Returns
+    None when the points cannot determine a centre."""
     points = np.asarray(points, dtype=np.float64)
     if not _usable(points, radius) or point_covs.shape != (points.shape[0], 2, 2):
         return None
     return fit_circles_gls(points, point_covs, np.array([len(points)]), radius, radius_var, origin, gamma,
-                           max_iterations, None if initial is None else np.reshape(initial, (1, 2))).fit(0)
+                           max_iterations, None if initial is None else np.reshape(initial, (1, 2)),
+                           huber, edge_factor, tukey).fit(0)
 
 
 def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin: np.ndarray | None = None,

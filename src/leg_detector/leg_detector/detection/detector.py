@@ -7,8 +7,9 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import cast
 
 import numpy as np
 from scipy.stats import chi2 as chi2_distribution
@@ -25,12 +26,27 @@ from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.full_stamps import FullStampTracker
 from leg_detector.detection.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
+from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
 from leg_detector.shared.noise_model import NoiseModel
-from leg_detector.shared.observation import METHODS, SIDES, LegObservation
+from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 from leg_detector.sides.classifier import SideClassifier, SideParams
 from lidar_driver.scan import Scan
 
 _set = object.__setattr__
+
+NOISE_SOURCES = ("measured", "given")
+DEFAULT_HUBER = 2.0
+"""Huber's k for the leg-centre GLS (residuals in noise-model sigmas)."""
+DEFAULT_TUKEY = 4.685
+"""Tukey's biweight c after the Huber start: a point > c sigmas off gets no weight."""
+TRACK_EVERY = 10
+"""Windows of the noise estimator between re-estimates once a model is measured."""
+MATERIAL_CHANGE = 1.25
+"""A re-estimated noise model replaces the one in use when its range or bearing
+standard deviation at 2 m differs by more than this ratio (and 0.3 mm)."""
+GATE_WARNING = 0.5
+"""A chi-square gate that rejects more than this share of the plausible
+leg-sized fits is reported (LegDetector.gate_report)."""
 
 DEFAULT_RADIUS_ERROR_VAR = 1e-4
 """R_{r_h,e} (m^2).  Table 3 lists 0.01; read as a standard deviation of 1 cm
@@ -41,9 +57,18 @@ twice the leg radius) P overstates the error by about an order of magnitude."""
 
 @dataclass(frozen=True)
 class DetectorConfig:
+    """Settings of one sensor's leg detector: leg radius, noise model, centre estimator, gates, clustering, sides, walkway."""
     sensor: str = "lidar1"
     leg_radius: float = 0.055
     noise: NoiseModel = field(default_factory=NoiseModel)
+    """The noise model: the one used throughout with ``noise_source`` 'given';
+    with 'measured' (the default) the model until the sensor's own is measured
+    (leg_detector.shared.noise_estimation, from its first windows of scans)."""
+    noise_source: str = "measured"
+    huber: float = DEFAULT_HUBER
+    """Huber k of the robust leg-centre GLS (0 = the paper's plain GLS)."""
+    tukey: float = DEFAULT_TUKEY
+    """Tukey c after the Huber start (0 = Huber only)."""
     radius_error_var: float = DEFAULT_RADIUS_ERROR_VAR
     gamma_c: float = DEFAULT_GAMMA
     max_iterations: int = DEFAULT_MAX_ITERATIONS
@@ -58,6 +83,11 @@ class DetectorConfig:
     chair's square leg, a bag): rejected.  1.0 turns the gate off."""
 
     def check(self) -> str | None:
+        """Why these settings are invalid, or None."""
+        if self.noise_source not in NOISE_SOURCES:
+            return f"noise_source must be one of {NOISE_SOURCES}, got {self.noise_source!r}"
+        if not (self.huber >= 0 and self.tukey >= 0):
+            return "huber and tukey must be >= 0 (0 = off)"
         if self.centre_method not in METHODS:
             return f"centre_method must be one of {METHODS}, got {self.centre_method!r}"
         if not (np.isfinite(self.leg_radius) and self.leg_radius > 0):
@@ -136,7 +166,8 @@ def fit_clusters(xy: np.ndarray, covs: np.ndarray, counts: np.ndarray, config: D
     """The configured centre estimator on a batch of clusters laid end to end."""
     if config.centre_method == "gls":
         return fit_circles_gls(xy, covs, counts, config.leg_radius, config.radius_error_var,
-                               gamma=config.gamma_c, max_iterations=config.max_iterations)
+                               gamma=config.gamma_c, max_iterations=config.max_iterations,
+                               huber=config.huber, tukey=config.tukey if config.huber > 0 else 0.0)
     if config.centre_method == "ls":
         return fit_circles_ls(xy, counts, config.leg_radius, gamma=config.gamma_c,
                               max_iterations=config.max_iterations)
@@ -198,9 +229,12 @@ Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
 """A leg centre before labelling: time, centre, covariance, point count, centre as two floats."""
 
 
-def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) -> list[list[Candidate]]:
+def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
+                      gate_log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None
+                      ) -> list[list[Candidate]]:
     """Clusters, centres, plausibility and chi-square gates and times of every
-    scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once."""
+    scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once;
+    ``gate_log`` gets (scan index, passed, chi2, n_points) of the plausible fits."""
     out: list[list[Candidate]] = [[] for _ in range(len(meta))]
     clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
     if not clusters.size:
@@ -209,7 +243,10 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig) ->
     xy = np.take(pts.xy, rows, axis=0)          # = pts.xy[rows] (np.take: several times faster for rows)
     fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
-    keep &= fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
+    passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
+    if gate_log is not None:
+        gate_log.append((clusters.scan[keep], passed[keep], fits.chi2[keep], fits.n_points[keep]))
+    keep &= passed
     kept = np.flatnonzero(keep)
     scan_of = clusters.scan[kept]
     m = np.take(meta, scan_of, axis=0)
@@ -228,11 +265,32 @@ def scan_times(meta: np.ndarray) -> np.ndarray:
 
 
 LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
-             "clustering", "chi2_gate")
+             "clustering", "chi2_gate", "huber", "tukey")
 """The DetectorConfig fields the clustering and the fits depend on."""
 
 
 def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
+    """``detector.detect_many(scans)`` of every (detector, scans) pair, each
+    detector's scans cut where its measured noise model changes (the same
+    scans whether they come one by one or in a batch): :func:`_detect_sensors`
+    on every stretch of one model."""
+    plans = [det._noise_plan(scans) for det, scans in work]
+    out: list[list[ScanDetections]] = [[] for _ in work]
+    for k in range(max((len(p) for p in plans), default=0)):
+        sub, which = [], []
+        for i, ((det, scans), plan) in enumerate(zip(work, plans)):
+            if k < len(plan):
+                start, end, model = plan[k]
+                if model is not None:
+                    det._use_noise(model)
+                sub.append((det, scans[start:end]))
+                which.append(i)
+        for i, found in zip(which, _detect_sensors(sub)):
+            out[i] += found
+    return out
+
+
+def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
     """``detector.detect_many(scans)`` of every (detector, scans) pair (one
     detector per sensor, each pair's scans in order).  The stateless stages
     after the walkway mask -- clustering, fits, gates -- of all the detectors
@@ -249,11 +307,16 @@ def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Scan
     for members in groups.values():
         points = [prepared[i][0]._points(prepared[i][3], prepared[i][4]) for i in members]
         meta = np.concatenate([prepared[i][4] for i in members])
-        cands = fitted_candidates(PointBatch.concatenate(points), meta, prepared[members[0]][0].config)
+        log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        cands = fitted_candidates(PointBatch.concatenate(points), meta, prepared[members[0]][0].config, log)
         at = 0
         for i in members:
             n = len(prepared[i][3])
-            found[i], at = cands[at:at + n], at + n
+            found[i] = cands[at:at + n]
+            for scan, passed, c2, npts in log:
+                mine = (scan >= at) & (scan < at + n)
+                prepared[i][0]._gate.add(passed[mine], c2[mine], npts[mine])
+            at += n
     return [det._labelled(scans, reasons, cands, meta) for (det, scans, reasons, _, meta), cands in zip(prepared, found)]
 
 
@@ -276,6 +339,63 @@ class LegDetector:
         """The current track generation's legs are still held (not yet released)."""
         self._confirmed_at = np.inf
         self._last_published = -np.inf
+        self._given_noise = config.noise
+        self.noise_estimator = NoiseEstimator() if config.noise_source == "measured" else None
+        self.noise_estimate: NoiseEstimate | None = None
+        """The last measured noise (None until measured, or when the noise is given)."""
+        self._pending_noise: NoiseModel | None = None
+        self._gate = GateStatistics()
+
+    def _noise_plan(self, scans: list[Scan]) -> list[tuple[int, int, NoiseModel | None]]:
+        """Feed ``scans`` to the noise estimator; (start, end, model to switch to
+        at start or None) stretches of ``scans`` of one noise model.  A model
+        measured at scan i applies from scan i + 1 (the next call's first scan
+        when i is the last)."""
+        est = self.noise_estimator
+        first, self._pending_noise = self._pending_noise, None
+        if est is None or not scans:
+            return [(0, len(scans), first)] if scans or first is not None else []
+        cuts: list[tuple[int, NoiseModel]] = []
+        current = first if first is not None else self.config.noise
+        for i, s in enumerate(scans):
+            if not est.add(s.ranges, s.angle_increment, s.stamp, s.scan_time, s.range_min, s.range_max):
+                continue
+            if self.noise_estimate is not None and est.windows % TRACK_EVERY:
+                continue
+            e = est.estimate()
+            if e is None or e is self.noise_estimate:
+                continue
+            self.noise_estimate = e
+            model = e.model()
+            if materially_different(model, current):
+                cuts.append((i + 1, model))
+                current = model
+        plan: list[tuple[int, int, NoiseModel | None]] = []
+        start, model_at = 0, first
+        for at, model in cuts:
+            if at >= len(scans):
+                self._pending_noise = model
+                break
+            if at > start:
+                plan.append((start, at, model_at))
+            start, model_at = at, model
+        plan.append((start, len(scans), model_at))
+        return plan
+
+    def _use_noise(self, model: NoiseModel) -> None:
+        """The detector's noise model from now on (a measured one)."""
+        self.config = replace(self.config, noise=model)
+
+    def gate_report(self) -> str | None:
+        """A warning when the chi-square gate rejects most plausible leg-sized
+        fits (the noise model too small for the sensor), with the measured
+        residual scale; None when it does not."""
+        return self._gate.report(self.config.noise)
+
+    def gate_summary(self) -> dict[str, float | int]:
+        """Plausible leg-sized fits seen, the share the chi-square gate passed,
+        and their residual scale (chi2 per dof over the model's; 1 = the model fits)."""
+        return self._gate.summary()
 
     def reconfigure(self, config: DetectorConfig) -> None:
         """New parameters (e.g. a polygon mapped through new extrinsics); tracks are kept."""
@@ -285,10 +405,16 @@ class LegDetector:
         if config.sides != self.config.sides:
             self.sides = SideClassifier(config.sides)
             self._held, self._held_generation, self._holding = [], self.sides.generation, True
+        if config.noise_source == "measured" and self.noise_estimate is not None and config.noise == self._given_noise:
+            config = replace(config, noise=self.config.noise)     # keep the measured model
+        elif config.noise_source == "measured" and self.noise_estimator is None:
+            self.noise_estimator = NoiseEstimator()
+        self._given_noise = config.noise if self.noise_estimate is None else self._given_noise
         self.config = config
         self._bounds = polar_bounds(config.polygon)
 
     def process(self, scan: Scan) -> list[LegObservation]:
+        """The leg observations of one scan (sides from the classifier's state)."""
         return self.detect(scan).observations
 
     def candidates(self, scan: Scan) -> list[LegObservation]:
@@ -320,6 +446,7 @@ class LegDetector:
         return pts
 
     def detect(self, scan: Scan) -> ScanDetections:
+        """Detections of one scan: observations, backfill and publications."""
         return self.detect_many([scan])[0]
 
     def detect_many(self, scans: list[Scan]) -> list[ScanDetections]:
@@ -376,7 +503,7 @@ class LegDetector:
         out = []
         for _, group, centres in self._held:
             relabelled = sides.label_past(centres)
-            out += [o.with_side(*lab) for o, lab in zip(group, relabelled)
+            out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) for o, lab in zip(group, relabelled)
                     if lab[2] is not None and o.t > self._last_published]
         self._held, self._holding = [], False
         return sorted(out, key=lambda o: o.t), True
@@ -389,7 +516,7 @@ class LegDetector:
         sensor, method = scan.frame_id, self.config.centre_method
         # LegObservation.with_side of the unlabelled candidate, built once (classify's
         # confidences are floats already)
-        obs = [LegObservation(sensor, side, conf, t, c, cov, n, method,
+        obs = [LegObservation(sensor, cast(Side, side), conf, t, c, cov, n, method,
                               guess if guess is not None else (side if side in SIDES else None))
                for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
         if self._holding or self.sides.generation != self._held_generation:
@@ -434,3 +561,58 @@ def _most_confident(obs: list[LegObservation], by_guess: bool = False
         elif side == "right" and (right is None or o.side_confidence > right.side_confidence):
             right = o
     return left, right
+
+
+def materially_different(a: NoiseModel, b: NoiseModel, at: float = 2.0) -> bool:
+    """The range or the bearing (tangential) standard deviation at ``at`` m
+    differs by more than MATERIAL_CHANGE x and 0.3 mm."""
+    pairs = ((float(a.range_std(np.array([at]))[0]), float(b.range_std(np.array([at]))[0])),
+             (at * a.angle_std, at * b.angle_std))
+    for x, y in pairs:
+        lo, hi = min(x, y), max(x, y)
+        if hi - lo > 3e-4 and hi > MATERIAL_CHANGE * lo:
+            return True
+    return False
+
+
+class GateStatistics:
+    """The chi-square gate's record over the plausible leg-sized fits (bounded memory)."""
+
+    KEEP = 4000
+
+    def __init__(self) -> None:
+        self.plausible = 0
+        self.passed = 0
+        self._chi2: list[np.ndarray] = []
+        self._n: list[np.ndarray] = []
+        self._held = 0
+
+    def add(self, passed: np.ndarray, chi2: np.ndarray, n_points: np.ndarray) -> None:
+        """One batch of plausible fits: passed the gate or not, their chi2 and sizes."""
+        if not len(passed):
+            return
+        self.plausible += len(passed)
+        self.passed += int(np.count_nonzero(passed))
+        self._chi2.append(np.asarray(chi2, dtype=np.float64))
+        self._n.append(np.asarray(n_points))
+        self._held += len(passed)
+        while self._held - len(self._chi2[0]) >= self.KEEP:
+            self._held -= len(self._chi2.pop(0))
+            self._n.pop(0)
+
+    def summary(self) -> dict[str, float | int]:
+        """Counts, pass share and the residual scale (chi2/dof over the model's)."""
+        scale = residual_scale(np.concatenate(self._chi2), np.concatenate(self._n)) if self._chi2 else float("nan")
+        share = self.passed / self.plausible if self.plausible else float("nan")
+        return {"plausible_fits": self.plausible, "gate_passed": self.passed, "gate_pass_share": share,
+                "residual_scale": scale}
+
+    def report(self, noise: NoiseModel) -> str | None:
+        """The warning text when most plausible fits fail the gate (after 50 fits)."""
+        if self.plausible < 50 or self.passed >= (1.0 - GATE_WARNING) * self.plausible:
+            return None
+        s = self.summary()
+        return (f"the chi-square gate rejected {self.plausible - self.passed} of {self.plausible} leg-sized fits: "
+                f"their residuals are {np.sqrt(s['residual_scale']):.1f}x the noise model's "
+                f"(range {noise.range_noise_per_m:g}/m + {1000 * noise.range_noise_floor:.1f} mm, "
+                f"bearing {noise.angle_noise_deg:g} deg); measure the noise (noise_source measured) or give a larger one")

@@ -1,6 +1,7 @@
 """The detector over recordings of other sensors (lidar_driver.recording.reader reads
 rosbag2, mcap and ROS 1 bags): per topic, how many scans, how many carried a
-published leg pair, how many legs had a confident side."""
+published leg pair, how many legs had a confident side, the measured noise and
+the chi-square gate's record."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -8,16 +9,16 @@ from pathlib import Path
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.shared.noise_model import NoiseModel
-from lidar_driver.recording.reader import read_scans
+from lidar_driver.recording import read_scans
 
-REAL_CONFIG = DetectorConfig(leg_radius=0.06, noise=NoiseModel(range_noise_per_m=0.01, angle_noise_deg=0.05))
-"""For the leg_tracker bags (Hokuyo-class lasers at knee height, 0.35 deg steps):
-shins/knees ~6 cm radius; ~1 cm range noise per metre, so the chi-square gate
-accepts real, not-quite-circular legs."""
+REAL_CONFIG = DetectorConfig()
+"""The defaults: the noise measured from each topic's own scans
+(leg_detector.shared.noise_estimation), the robust GLS."""
 
 
 @dataclass
 class TopicCounts:
+    """Per-topic tallies of a detector run on a real recording: scans, rejections, candidates, pair and confident scans."""
     scans: int = 0
     rejected: int = 0
     candidates: int = 0
@@ -25,6 +26,12 @@ class TopicCounts:
     """Scans in which both legs of the person were published."""
     confident: int = 0
     """Published legs with a confident side (>= min_confidence)."""
+    noise: dict[str, object] = field(default_factory=dict)
+    """The measured noise (NoiseEstimate.as_dict), empty when not measured."""
+    gate: dict[str, float | int] = field(default_factory=dict)
+    """LegDetector.gate_summary: plausible fits, share passed, residual scale."""
+    warning: str | None = None
+    """LegDetector.gate_report at the end."""
 
 
 @dataclass
@@ -51,4 +58,8 @@ def count_pairs(path: str | Path, config: DetectorConfig = REAL_CONFIG,
         published = [found.published(s) for s in ("left", "right")]
         c.pair_scans += all(o is not None for o in published)
         c.confident += sum(o is not None and o.side != "unknown" for o in published)
+    for topic, det in state.detectors.items():
+        c = state.counts[topic]
+        c.noise = det.noise_estimate.as_dict() if det.noise_estimate is not None else {}
+        c.gate, c.warning = det.gate_summary(), det.gate_report()
     return state.counts

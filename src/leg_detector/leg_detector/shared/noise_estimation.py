@@ -51,6 +51,8 @@ MAX_ROWS = 60_000
 """Most recent static bin-windows kept for the fit (a bounded, tracking memory)."""
 QUANTISATION_STEPS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.004, 0.005, 0.008, 0.01, 0.016, 0.02)
 """Candidate range steps (m), finest first."""
+QUANT_SCANS = 8
+"""Scans kept for the quantisation check."""
 RANGE_BANDS = (0.0, 1.0, 2.0, 4.0, 8.0, np.inf)
 
 
@@ -217,7 +219,7 @@ class NoiseEstimator:
         self._rows: deque[np.ndarray] = deque()
         self._n_rows = 0
         self._stamps: deque[float] = deque(maxlen=2000)
-        self._quant: deque[np.ndarray] = deque(maxlen=8)
+        self._quant: deque[np.ndarray] = deque(maxlen=QUANT_SCANS)
         self._scan_time = float("nan")
         self.windows = 0
         """Complete windows seen."""
@@ -244,7 +246,7 @@ class NoiseEstimator:
         stack = np.stack(self._scans)
         self._scans = []
         self.windows += 1
-        if len(self._quant) < self._quant.maxlen or self.windows % 16 == 0:
+        if len(self._quant) < QUANT_SCANS or self.windows % 16 == 0:
             self._quant.append(stack[0])
         rows = static_bin_rows(stack, angle_increment)
         if len(rows):

@@ -93,6 +93,10 @@ class ParameterSet:
         self._node = node
         self._validators: dict[str, Validator] = {}
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
+        self._declaring: str | None = None
+        """the parameter being declared: a rejected start-up override raises, no warning logged"""
+        self._override_rejected: tuple[Any, str] | None = None
+        """(value, reason) of the override the validator rejected during that declare"""
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._notify)
 
@@ -104,10 +108,16 @@ class ParameterSet:
             self._validators[name] = validator
         desc = ParameterDescriptor(description=description, read_only=read_only, **descriptor)
         value = default if param_type is None else param_type
+        self._declaring, self._override_rejected = name, None
         try:
             param = self._node.declare_parameter(name, value, desc)
         except Exception as exc:  # rclpy raises several types for a bad override
+            if self._override_rejected is not None:   # the validator's own words, not rclpy's wrapping
+                bad, reason = self._override_rejected
+                raise ParameterError(f"{name}={bad!r} rejected: {reason}") from exc
             raise ParameterError(f"{name}: {exc}") from exc
+        finally:
+            self._declaring = None
         current = param.value
         if validator is not None and current is not None:
             reason = validator(current)
@@ -155,7 +165,10 @@ class ParameterSet:
                 continue
             reason = validator(p.value)
             if reason:
-                self._node.get_logger().warning(f"rejected {p.name}={p.value!r}: {reason}")
+                if self._declaring == p.name:   # a start-up override: declare() raises with the reason
+                    self._override_rejected = (p.value, reason)
+                else:
+                    self._node.get_logger().warning(f"rejected {p.name}={p.value!r}: {reason}")
                 return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
         return SetParametersResult(successful=True)
 

@@ -65,7 +65,8 @@ _CLUSTERING = ClusteringParams()
 PARAMETERS = (
     ParamSpec("sensor", "", "sensor name: subscribes /<sensor>/scan, frame <sensor>",
               limits=f"required; a name matching `{sc.SENSOR_NAME.pattern}`",
-              validator=lambda v: sc.check_sensors([v]), read_only=True),
+              validator=lambda v: "-p sensor:=<name> is required (one of sensors)" if v == ""
+              else sc.check_sensors([v]), read_only=True),
     ParamSpec("radius_error_var", DEFAULT_RADIUS_ERROR_VAR,
               "R_{r_h,e}: variance of the leg radius error (m^2); Table 3's 0.01 read as std", bounds=(0.0, 0.01)),
     ParamSpec("gamma_c", 1e-4, "GLS stop threshold on ||c_e|| (m), Table 3", bounds=(1e-9, 0.01)),
@@ -93,12 +94,15 @@ PARAMETERS = (
 
 
 class LegDetectorNode(Node):
+    """ROS node of one sensor's leg detector: LaserScans in, left/right leg poses with covariance and diagnostics out."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("leg_detector", **kwargs)
         self.params = ParameterSet(self)
         p = self.params
         self.sensor = p.declare_all(PARAMETERS)["sensor"]
         self.shared = declare_shared(p, self, self._on_shared)
+        if self.sensor not in self.shared.sensors:
+            raise ParameterError(f"sensor={self.sensor!r} rejected: not in sensors {self.shared.sensors}")
         p.on_change(lambda changed: self._rebuild())
         self.detector = LegDetector(self._config())
         s = self.sensor
@@ -230,6 +234,7 @@ class LegDetectorNode(Node):
         self.counts.batch(len(batch), time.perf_counter() - t0)
 
     def destroy_node(self) -> None:
+        """Stop the detection thread, then destroy the node."""
         with self._wake:
             self._stopping = True
             self._wake.notify_all()
@@ -293,6 +298,7 @@ class LegDetectorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of ``leg_detector``."""
     return run_node(LegDetectorNode, args, parameters=PARAMETERS + SHARED_PARAMETERS,
                     summary=first_paragraph(__doc__))
 

@@ -207,13 +207,12 @@ def test_sim_time_replay_at_5x_meets_the_truth(fast):
 
 
 def test_sim_time_replay_at_5x_gives_the_same_steps(live, fast):
-    """Was a KNOWN LIMIT (non-strict xfail): the fusion settled each window lag
-    behind the newest leg of any sensor, and under load a detector runs up to 17
-    scans (1.7 s of data at 5x) behind, so windows were settled without its newest
-    legs (5x vs gait_offline up to 7.2 ms contact time, 1.0 mm step length at load
-    18-20).  The release now waits for the slowest active sensor
-    (gait_fusion.live.sliding_window: watermark, bounded by sensor_wait and
-    sensor_silence), so 5x settles on the data 1x settles on."""
+    """Under load a detector runs up to 17 scans (1.7 s of data at 5x) behind; the
+    release waits for the slowest active sensor (gait_fusion.live.sliding_window:
+    watermark, bounded by sensor_wait and sensor_silence), so 5x settles on the
+    data 1x settles on.  Settling lag behind the newest leg of any sensor instead
+    gives 5x vs gait_offline up to 7.2 ms contact time, 1.0 mm step length at load
+    18-20."""
     run, _ = live
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 
@@ -241,9 +240,9 @@ def _detector_counts(log: str) -> dict[str, dict[str, int]]:
 
 def test_live_fusion_sees_what_gait_offline_sees():
     """Pure, deterministic: LiveFusion fed what /<s>/legs/left|right carry (labelled
-    observations only) against gait_offline's pipeline on the same scans (was a
-    KNOWN BUG, strict xfail: live missed the gait-initiation contact; passes since
-    gait_fusion b2070e8, a swing cut off where a leg's data begin counts as a peak)."""
+    observations only) against gait_offline's pipeline on the same scans, the
+    gait-initiation contact included (a swing cut off where a leg's data begin
+    counts as a peak)."""
     from gait_fusion.live.sliding_window import LiveFusion
     from gait_fusion.offline.pipeline import detect_all, detectors_for
     from leg_detector.shared.config import SharedConfig, load_yaml_params

@@ -30,6 +30,7 @@ DEFAULT_CYLINDER_RADIUS = 0.05
 
 
 def check_sensors(names: list[str]) -> str | None:
+    """Why a list of sensor names is invalid (empty, duplicated, not a topic-safe word), or None."""
     if not names:
         return "at least one sensor name is needed"
     for n in names:
@@ -41,6 +42,7 @@ def check_sensors(names: list[str]) -> str | None:
 
 
 def check_radius(r: float) -> str | None:
+    """Why ``r`` is not a radius in [0.005, 1.0] m, or None."""
     return None if np.isfinite(r) and 0.005 <= r <= 1.0 else "must be a radius in [0.005, 1.0] m"
 
 
@@ -56,6 +58,7 @@ def check_polygon(flat: list[float]) -> str | None:
 
 
 def check_extrinsics(values: list[float]) -> str | None:
+    """Why ``values`` are not an extrinsic [x, y, yaw], or None."""
     try:
         Pose2D.from_sequence(values)
     except ValueError as exc:
@@ -74,6 +77,7 @@ def check_extrinsics_sensors(names: Any, sensors: list[str]) -> str | None:
 
 @dataclass
 class SharedConfig:
+    """The parameters every node shares: sensors, reference, extrinsics, radii, noise model, walkway."""
     sensors: list[str] = field(default_factory=lambda: ["lidar1"])
     reference_sensor: str = "lidar1"
     extrinsics: dict[str, Pose2D] = field(default_factory=dict)
@@ -84,6 +88,7 @@ class SharedConfig:
     walkway: list[float] = field(default_factory=list)
 
     def validate(self) -> None:
+        """Raise ValueError naming the first invalid parameter and why."""
         for name, reason in (("sensors", check_sensors(self.sensors)),
                              ("leg_radius", check_radius(self.leg_radius)),
                              ("cylinder_radius", check_radius(self.cylinder_radius)),
@@ -99,6 +104,7 @@ class SharedConfig:
 
     @property
     def noise(self) -> NoiseModel:
+        """The shared noise model (eq. 1-4)."""
         return NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
 
     def pose_of(self, sensor: str) -> Pose2D:
@@ -110,15 +116,24 @@ class SharedConfig:
         return self.extrinsics[sensor]
 
     def walkway_polygon(self) -> np.ndarray:
+        """The walkway polygon (k, 2) in the reference frame (empty: no walkway)."""
         return np.asarray(self.walkway, dtype=np.float64).reshape(-1, 2)
 
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> "SharedConfig":
         """From a flat parameter dict (dotted names, as rclpy or a YAML gives them)."""
         base = cls()
+        _expect(params, "sensors", "a list of sensor names", lambda v: isinstance(v, (list, tuple))
+                and all(isinstance(n, str) for n in v))
+        for name in ("leg_radius", "cylinder_radius", "range_noise_per_m", "angle_noise_deg"):
+            _expect(params, name, "a number", lambda v: isinstance(v, (int, float)) and not isinstance(v, bool))
+        _expect(params, "reference_sensor", "a sensor name", lambda v: isinstance(v, str))
+        _expect(params, "walkway", "a list of numbers x1, y1, x2, y2, ...", lambda v: isinstance(v, (list, tuple))
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+        sensors = list(params.get("sensors", base.sensors))
         cfg = cls(
-            sensors=list(params.get("sensors", base.sensors)),
-            reference_sensor=str(params.get("reference_sensor", params.get("sensors", base.sensors)[0])),
+            sensors=sensors,
+            reference_sensor=str(params.get("reference_sensor", sensors[0] if sensors else "")),
             leg_radius=float(params.get("leg_radius", base.leg_radius)),
             cylinder_radius=float(params.get("cylinder_radius", base.cylinder_radius)),
             range_noise_per_m=float(params.get("range_noise_per_m", base.range_noise_per_m)),
@@ -127,9 +142,19 @@ class SharedConfig:
         )
         for key, value in params.items():
             if key.startswith("extrinsics."):
-                cfg.extrinsics[key.split(".", 1)[1]] = Pose2D.from_sequence(value)
+                _expect(params, key, "[x, y, yaw] (three numbers)", lambda v: isinstance(v, (list, tuple)))
+                try:
+                    cfg.extrinsics[key.split(".", 1)[1]] = Pose2D.from_sequence(value)
+                except (TypeError, ValueError) as exc:
+                    raise ValueError(f"{key}: {exc}") from None
         cfg.validate()
         return cfg
+
+
+def _expect(params: dict[str, Any], name: str, what: str, ok: Any) -> None:
+    """ValueError '<name>: expected <what>, got <value>' unless the value (when given) passes ``ok``."""
+    if name in params and not ok(params[name]):
+        raise ValueError(f"{name}: expected {what}, got {params[name]!r}")
 
 
 def flatten_ros_params(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -12,10 +12,12 @@ message round trip in test_gait_fusion_published.py).
 """
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from leg_detector.detection.detector import ScanDetections
-from leg_detector.shared.observation import LegObservation
+from leg_detector.shared.observation import LegObservation, Side
 from leg_detector.sides.classifier import SideParams
 from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
@@ -26,7 +28,7 @@ MIN_CONFIDENCE = SideParams().min_confidence
 def as_received(obs: LegObservation, topic_side: str, min_confidence: float = MIN_CONFIDENCE) -> LegObservation:
     """``obs`` published on /<s>/legs/<topic_side>, as the subscriber decodes it."""
     sec, nsec = seconds_to_stamp(obs.t)
-    side = topic_side if obs.side_confidence >= min_confidence else "unknown"
+    side = cast(Side, topic_side if obs.side_confidence >= min_confidence else "unknown")
     return LegObservation(obs.sensor, side, obs.side_confidence, stamp_to_seconds(sec, nsec), obs.centre,
                           obs.covariance, obs.n_points, obs.method, topic_side)
 

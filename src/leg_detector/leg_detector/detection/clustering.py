@@ -30,6 +30,7 @@ range-noise standard deviations (k_d = 0.001) at the notch's range."""
 
 @dataclass(frozen=True)
 class ClusteringParams:
+    """Scan segmentation settings: the neighbour-distance break threshold, minimum points, maximum width, notch split."""
     jump_min: float = 0.06
     """Fixed part of the neighbour-distance break threshold (m)."""
     jump_factor: float = 3.0
@@ -43,6 +44,7 @@ class ClusteringParams:
     """Largest RMS of r - ||s_i - c|| for a known-radius fit to count as a circle (m)."""
 
     def check(self) -> str | None:
+        """Why these settings are invalid, or None."""
         if not (self.jump_min > 0 and self.jump_factor >= 0):
             return "jump_min must be > 0 and jump_factor >= 0"
         if self.min_points < 2:
@@ -64,18 +66,22 @@ class Cluster:
 
     @property
     def xy(self) -> np.ndarray:
+        """Cartesian points (n, 2) in the sensor frame."""
         return self.points.xy
 
     @property
     def n_points(self) -> int:
+        """Number of points."""
         return self.points.size
 
     @property
     def width(self) -> float:
+        """Chord from the first to the last point (m)."""
         return chord(self.points.xy)
 
 
 def chord(xy: np.ndarray) -> float:
+    """Distance from the first to the last of ``xy`` (m); 0 for fewer than two points."""
     return float(np.hypot(*(xy[-1] - xy[0]))) if len(xy) > 1 else 0.0
 
 
@@ -103,9 +109,11 @@ class ClusterBatch:
 
     @property
     def size(self) -> int:
+        """Number of clusters."""
         return int(self.counts.shape[0])
 
     def offsets(self) -> np.ndarray:
+        """First row of each cluster in the batch's point arrays."""
         return np.concatenate(([0], np.cumsum(self.counts)[:-1])).astype(np.intp)
 
 

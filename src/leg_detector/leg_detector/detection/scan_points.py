@@ -38,9 +38,11 @@ class ScanPoints:
 
     @property
     def size(self) -> int:
+        """Number of points."""
         return int(self.indices.shape[0])
 
     def subset(self, mask_or_index: np.ndarray) -> "ScanPoints":
+        """The points selected by a boolean mask or an index array."""
         s = mask_or_index
         return ScanPoints(self.sensor, self.indices[s], self.ranges[s], self.angles[s], self.times[s],
                           self.xy[s], self.covariances[s], self.angle_step, self.full_turn)
@@ -91,10 +93,12 @@ class PointBatch:
 
     @property
     def size(self) -> int:
+        """Number of points of all scans."""
         return int(self.indices.shape[0])
 
     @property
     def n_scans(self) -> int:
+        """Number of scans in the batch."""
         return int(self.scan_size.shape[0])
 
     def subset(self, sel: np.ndarray) -> "PointBatch":
@@ -128,6 +132,7 @@ class PointBatch:
 
     @classmethod
     def of_scan_points(cls, pts: ScanPoints, scan_size: int) -> "PointBatch":
+        """A batch of one scan's points."""
         return cls(pts.sensor, np.zeros(pts.size, dtype=np.intp), pts.indices, pts.ranges, pts.angles, pts.times,
                    pts.xy, NoiseModel(), np.array([pts.angle_step]), np.array([pts.full_turn]),
                    np.array([scan_size]), pts.covariances)
@@ -209,7 +214,7 @@ def batch_points(scans: list[Scan], noise: NoiseModel, bounds: PolarBounds | Non
         else:
             sector = bounds.bearing_inside(a_min[:, None] + a_inc[:, None] * cols)
     sub = ranges[:, cols]
-    if ray is not None and bounds.r_min > 0.0 and math.isfinite(bounds.r_max):
+    if ray is not None and bounds is not None and bounds.r_min > 0.0 and math.isfinite(bounds.r_max):
         keep = _within(sub, _scan_lower(r_min, usable, bounds), ray[0], np.minimum(r_max, bounds.r_max), ray[1])
     else:
         with np.errstate(invalid="ignore"):

@@ -21,12 +21,12 @@ side 'unknown' (``guess`` = the topic), which is what the detector core reports.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 
-from leg_detector.shared.observation import METHODS, LegObservation
+from leg_detector.shared.observation import METHODS, LegObservation, Side
 from leg_detector.sides.classifier import SideParams
 from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
@@ -35,6 +35,7 @@ MIN_CONFIDENCE = SideParams().min_confidence
 
 
 def observation_to_msg(obs: LegObservation) -> PoseWithCovarianceStamped:
+    """A PoseWithCovarianceStamped of ``obs`` in the layout above (side confidence, method and points in spare covariance slots)."""
     msg = PoseWithCovarianceStamped()
     msg.header.frame_id = obs.sensor
     msg.header.stamp.sec, msg.header.stamp.nanosec = seconds_to_stamp(obs.t)
@@ -56,7 +57,7 @@ def observation_from_msg(msg: Any, side: str, min_confidence: float = MIN_CONFID
     cov = np.asarray(msg.pose.covariance, dtype=np.float64)
     conf = float(cov[SIDE_CONFIDENCE])
     return LegObservation(
-        sensor=str(msg.header.frame_id), side=side if conf >= min_confidence else "unknown",
+        sensor=str(msg.header.frame_id), side=cast(Side, side if conf >= min_confidence else "unknown"),
         side_confidence=conf, guess=side,
         t=stamp_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec),
         centre=np.array([msg.pose.pose.position.x, msg.pose.pose.position.y]),

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 @dataclass
 class ScanCounts:
+    """Running counts of a detector node for /diagnostics: scans received, missing, out of order, dropped, legs published, busy time."""
     received: int = 0
     missing: int = 0
     """turns absent between two received stamps (stamp gap / scan_time - 1, rounded)"""
@@ -47,6 +48,7 @@ class ScanCounts:
         self.last_stamp = stamp
 
     def leg(self, side: str) -> None:
+        """Count one leg published on ``side``."""
         self.published[side] = self.published.get(side, 0) + 1
 
     def batch(self, scans: int, seconds: float) -> None:
@@ -58,6 +60,7 @@ class ScanCounts:
         self.max_batch_s = max(self.max_batch_s, seconds)
 
     def as_dict(self) -> dict[str, float | int]:
+        """The counts as diagnostics key -> value (mean detection time included)."""
         mean = self.busy_s / self.detected if self.detected else math.nan
         out: dict[str, float | int] = {"scans_received": self.received, "scans_missing": self.missing,
                                        "scans_out_of_order": self.out_of_order, "scans_dropped": self.dropped,

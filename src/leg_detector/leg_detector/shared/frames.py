@@ -11,32 +11,38 @@ import numpy as np
 
 
 def rotation(yaw: float) -> np.ndarray:
+    """2x2 rotation matrix of ``yaw`` (rad)."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s], [s, c]])
 
 
 @dataclass(frozen=True)
 class Pose2D:
+    """A 2D pose (x, y, yaw) of a child frame in its parent: the extrinsic of a sensor in the reference frame (eq. 24)."""
     x: float = 0.0
     y: float = 0.0
     yaw: float = 0.0
 
     @classmethod
     def from_sequence(cls, values: "list[float] | tuple[float, ...] | np.ndarray") -> "Pose2D":
+        """A pose from three finite numbers [x, y, yaw]; ValueError otherwise."""
         vals = [float(v) for v in values]
         if len(vals) != 3 or not all(np.isfinite(vals)):
             raise ValueError(f"extrinsics must be three finite numbers [x, y, yaw], got {list(values)}")
         return cls(*vals)
 
     def as_list(self) -> list[float]:
+        """[x, y, yaw]."""
         return [self.x, self.y, self.yaw]
 
     @property
     def translation(self) -> np.ndarray:
+        """(2,) translation [x, y]."""
         return np.array([self.x, self.y])
 
     @property
     def matrix(self) -> np.ndarray:
+        """Rotation matrix R of the yaw."""
         return rotation(self.yaw)
 
     def apply(self, points: np.ndarray) -> np.ndarray:
@@ -53,6 +59,7 @@ class Pose2D:
         return r @ np.asarray(covs) @ r.T
 
     def inverse(self) -> "Pose2D":
+        """The parent's pose in this frame (R^T, -R^T t)."""
         r_t = self.matrix.T
         t = -r_t @ self.translation
         return Pose2D(float(t[0]), float(t[1]), -self.yaw)
@@ -60,7 +67,7 @@ class Pose2D:
     def compose(self, child: "Pose2D") -> "Pose2D":
         """This pose applied after ``child`` (parent <- self <- child)."""
         t = self.apply(child.translation)
-        return Pose2D(float(t[0]), float(t[1]), wrap_angle(self.yaw + child.yaw))
+        return Pose2D(float(t[0]), float(t[1]), float(wrap_angle(self.yaw + child.yaw)))
 
 
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:

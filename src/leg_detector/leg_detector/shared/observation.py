@@ -14,6 +14,7 @@ _set = object.__setattr__
 
 @dataclass(frozen=True, init=False)
 class LegObservation:
+    """One leg centre seen by one sensor: side and its confidence, time, centre and covariance in the sensor frame, points, method."""
     sensor: str
     side: Side
     side_confidence: float
@@ -43,6 +44,7 @@ class LegObservation:
                                 "method": method, "guess": guess})
 
     def with_side(self, side: Side, confidence: float, guess: str | None = None) -> "LegObservation":
+        """The same observation with another side, confidence and guess."""
         return LegObservation(self.sensor, side, float(confidence), self.t, self.centre,
                               self.covariance, self.n_points, self.method,
                               guess if guess is not None else (side if side in SIDES else None))

@@ -19,6 +19,7 @@ LEG_MATCH = 0.05
 
 @dataclass(frozen=True)
 class SimRow:
+    """One detection matched to the simulator's truth: true and labelled side, centre error, covariance, line of sight, shin speed."""
     sensor: str
     t: float
     true_side: int

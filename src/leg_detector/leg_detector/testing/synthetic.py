@@ -54,11 +54,13 @@ def legs_scan(centres_at: Callable[[np.ndarray], np.ndarray], radius: float | np
 
 def still_legs_scan(centres: np.ndarray, radius: float | np.ndarray, noise: NoiseModel,
                     rng: np.random.Generator, **kw) -> Scan:
+    """A scan of legs standing still at ``centres`` (k, 2)."""
     c = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     return legs_scan(lambda t: np.broadcast_to(c, (len(t),) + c.shape), radius, noise, rng, **kw)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
+    """3x^2 - 2x^3 on x clipped to [0, 1]."""
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 

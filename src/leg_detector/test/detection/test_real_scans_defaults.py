@@ -1,0 +1,86 @@
+"""The detector at its DEFAULT settings (noise measured from the data, robust
+GLS) over the shared leg_tracker bags (../shared/data/real-scans; no labels).
+
+Reference (leg_detector.testing.real_reference, independent of the detector):
+leg-sized blobs that stand >= 0.25 m in front of each bin's 80th-percentile
+background of a still laser; a scan has a walker when two such blobs lie
+within 0.8 m.  A reference leg is found when a detected centre lies within
+0.1 m of it; a published leg is on the walker when it lies within 0.15 m of a
+reference leg of its scan.
+
+Checked: the measured noise model agrees with what the circle fits see
+(residual scale = chi2 per dof over the model's, 1 when the model is right;
+the estimator never sees the fits), the chi-square gate passes most plausible
+fits, and the found shares stay at their measured level.  Issue 14's targets
+(>= 90 % of the walker's legs, >= 95 % of published legs on the walker) are
+not met: strict xfail with the figures."""
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from leg_detector.detection.detector import DetectorConfig, LegDetector
+from leg_detector.testing.real_reference import movers
+from lidar_driver.recording.reader import read_scans
+
+DATA = Path(os.environ["GAIT_REAL_SCANS"])
+POSITIVE = sorted(p.name for p in DATA.glob("positive_*.bag"))
+
+pytestmark = pytest.mark.skipif(not POSITIVE, reason=f"no real scans in {DATA}")
+
+
+def _shares(bag: str) -> dict[str, float]:
+    scans = [s for _, s in read_scans(DATA / bag)]
+    ref = movers(scans)
+    det = LegDetector(DetectorConfig())
+    found = det.detect_many(scans)
+    legs = hit = scans_with = published = on_walker = 0
+    for d, ref_legs, walker in zip(found, ref.legs, ref.walker):
+        obs = np.array([o.centre for o in d.observations]).reshape(-1, 2)
+        if walker:
+            near = [len(obs) > 0 and float(np.min(np.hypot(*(obs - p).T))) <= 0.1 for p in ref_legs]
+            legs += len(near)
+            hit += sum(near)
+            scans_with += any(near)
+        for _, o in d.publications():
+            published += 1
+            on_walker += len(ref_legs) > 0 and float(np.min(np.hypot(*(ref_legs - o.centre).T))) <= 0.15
+    gate = det.gate_summary()
+    return {"walker_scans": float(ref.walker.sum()), "legs_found": hit / max(legs, 1),
+            "walker_scans_with_leg": scans_with / max(ref.walker.sum(), 1),
+            "published_on_walker": on_walker / max(published, 1),
+            "gate_pass_share": float(gate["gate_pass_share"]), "residual_scale": float(gate["residual_scale"]),
+            "measured": det.noise_estimate is not None,
+            "floor_mm": 1000 * det.config.noise.range_noise_floor, "phi_deg": det.config.noise.angle_noise_deg}
+
+
+@pytest.fixture(scope="module")
+def shares() -> dict[str, dict[str, float]]:
+    return {bag: _shares(bag) for bag in POSITIVE}
+
+
+@pytest.mark.parametrize("bag", POSITIVE)
+def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str, float]]) -> None:
+    s = shares[bag]
+    assert s["measured"], s
+    assert 1.0 <= s["floor_mm"] <= 10.0 and s["phi_deg"] <= 0.1, s      # a Hokuyo-class laser
+    assert 0.6 <= s["residual_scale"] <= 1.6, s                            # measured on 0.97-1.29
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.97-0.996
+
+
+@pytest.mark.parametrize("bag", POSITIVE)
+def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
+    s = shares[bag]
+    assert s["walker_scans"] >= 20, s
+    assert s["legs_found"] >= 0.5, s                   # measured 0.54-0.74
+    assert s["walker_scans_with_leg"] >= 0.7, s        # measured 0.75-1.00
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 14 targets not met at the defaults: 54-74 % of the reference legs found, 28-49 % of published "
+    "legs on the walker (the side classifier publishes furniture or a second person; the leg radius is "
+    "not yet estimated from the data, 0.07 m finds 76-77 %)"))
+def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
+    for bag, s in shares.items():
+        assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

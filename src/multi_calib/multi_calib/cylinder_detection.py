@@ -34,6 +34,7 @@ from lidar_driver.scan import Scan
 
 @dataclass(frozen=True)
 class DetectionParams:
+    """Gates that find the calibration cylinder among a scan's clusters: radius tolerance and sigmas, clutter limits."""
     radius_tolerance: float = 0.008
     """Smallest radius gate (m): |free-fit radius - cylinder radius| up to this is always accepted."""
     radius_sigmas: float = 6.0
@@ -59,6 +60,7 @@ class DetectionParams:
     """Largest jump of a centre between scans of one track (m); a carried cylinder stays one track."""
 
     def check(self) -> str | None:
+        """Why these settings are invalid, or None."""
         if not 0 < self.radius_tolerance <= self.max_radius_tolerance:
             return "need 0 < radius_tolerance <= max_radius_tolerance"
         if not self.radius_sigmas > 0:
@@ -123,7 +125,7 @@ def link_tracks(blobs_per_scan: Sequence[Sequence[Blob]], gate: float, max_gap: 
         if not blobs:
             continue
         now = blobs[0].time
-        still = []
+        still: list[list[Blob]] = []
         for tr in open_tracks:
             (still if now - tr[-1].time <= max_gap else closed).append(tr)
         open_tracks = still
@@ -213,6 +215,7 @@ def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -
 
 @dataclass(frozen=True)
 class Detection:
+    """The cylinder candidates of a capture window, why the others were rejected, and the scans seen."""
     candidates: list[Candidate]
     rejections: list[str]
     n_scans: int
@@ -223,7 +226,8 @@ def detect_in_blobs(blobs_per_scan: Sequence[Sequence[Blob]], radius: float,
     """Candidates among the blobs of one capture (one list per scan)."""
     n_scans = len(blobs_per_scan)
     need = max(params.min_scans, int(np.ceil(params.min_scan_fraction * n_scans)))
-    cands, reasons = [], []
+    cands: list[Candidate] = []
+    reasons: list[str] = []
     for tr in link_tracks(blobs_per_scan, params.link_gate, params.max_gap):
         if len(tr) < need:
             if len(tr) >= params.min_scans:
@@ -231,7 +235,10 @@ def detect_in_blobs(blobs_per_scan: Sequence[Sequence[Blob]], radius: float,
                                f"{len(tr)} of {n_scans} scans")
             continue
         verdict = judge_track(tr, radius, params)
-        (reasons.append if isinstance(verdict, str) else cands.append)(verdict)
+        if isinstance(verdict, str):
+            reasons.append(verdict)
+        else:
+            cands.append(verdict)
     return Detection(cands, reasons, n_scans)
 
 

@@ -30,6 +30,7 @@ positions with less perpendicular spread counts as collinear."""
 
 @dataclass(frozen=True)
 class Initialisation:
+    """Initial guess of the joint solve: every sensor's pose and the cylinder centres in the reference frame."""
     poses: dict[str, Pose2D]
     """Every sensor's pose in the reference frame (the reference is the identity)."""
     centres: np.ndarray

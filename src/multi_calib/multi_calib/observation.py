@@ -3,6 +3,7 @@ position (paper section III-C: the points s_{i,L,k} of LiDAR L at position k).""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -39,11 +40,12 @@ class CylinderObservation:
 
     @property
     def n_points(self) -> int:
+        """Number of points of the cylinder."""
         return int(self.points.shape[0])
 
     @classmethod
     def from_points(cls, sensor: str, position: int, points: np.ndarray, noise: NoiseModel,
-                    **kwargs: object) -> "CylinderObservation":
+                    **kwargs: Any) -> "CylinderObservation":
         """Covariances from the noise model at each point's range and bearing (eq. 1-4)."""
         pts = np.asarray(points, dtype=np.float64)
         ranges = np.hypot(pts[:, 0], pts[:, 1])

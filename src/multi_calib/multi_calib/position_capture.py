@@ -25,6 +25,7 @@ from multi_calib.observation import CalibrationError, CylinderObservation
 
 @dataclass(frozen=True)
 class CapturedPosition:
+    """One still position of the cylinder: its capture window and every sensor's observation of it."""
     index: int
     window: tuple[float, float]
     observations: list[CylinderObservation]
@@ -33,9 +34,11 @@ class CapturedPosition:
 
     @property
     def sensors(self) -> list[str]:
+        """The sensors that saw the cylinder at this position."""
         return [o.sensor for o in self.observations]
 
     def describe(self) -> str:
+        """The position as one log line: window and, per sensor, points and scans."""
         seen = ", ".join(f"{o.sensor} ({o.n_points} pts, {o.n_scans} scans)" for o in self.observations)
         return f"position {self.index}: t = {self.window[0]:.2f} .. {self.window[1]:.2f} s, seen by {seen}"
 
@@ -94,10 +97,12 @@ class BlobTimeline:
         self.blobs: dict[str, list[list[Blob]]] = {s: [] for s in sensors}
 
     def add(self, sensor: str, scan: Scan) -> None:
+        """Record the circle-like blobs of one scan of ``sensor``."""
         self.times[sensor].append(scan.stamp)
         self.blobs[sensor].append(scan_blobs(scan, self.radius, self.noise, self.params))
 
     def in_window(self, sensor: str, t0: float, t1: float) -> list[list[Blob]]:
+        """The blobs of ``sensor``'s scans stamped in [t0, t1], per scan."""
         return [b for t, b in zip(self.times[sensor], self.blobs[sensor]) if t0 <= t <= t1]
 
     def windows(self, windows: Iterable[tuple[float, float]]) -> list[CapturedPosition]:
@@ -137,7 +142,8 @@ class BlobTimeline:
                     intervals[-1] = (intervals[-1][0], b, intervals[-1][2] | active)
                 else:
                     intervals.append((a, b, active))
-        positions, notes = [], []
+        positions: list[CapturedPosition] = []
+        notes: list[str] = []
         for t0, t1, _ in intervals:
             if t1 - t0 < min_duration:
                 notes.append(f"t = {t0:.2f} .. {t1:.2f} s: sensors overlap for only {t1 - t0:.2f} s "

@@ -18,7 +18,7 @@ def relative_geometry(poses: Mapping[str, Pose2D], reference: str, others: Seque
     out = {f"d_{reference}_{s}": float(np.hypot(*vec[s])) for s in others}
     if len(others) >= 2:
         a, b = vec[others[0]], vec[others[1]]
-        out["alpha"] = float(abs(wrap_angle(float(np.arctan2(b[1], b[0]) - np.arctan2(a[1], a[0])))))
+        out["alpha"] = abs(float(wrap_angle(float(np.arctan2(b[1], b[0]) - np.arctan2(a[1], a[0])))))
     return out
 
 
@@ -33,6 +33,7 @@ def pose_errors(estimate: Mapping[str, Pose2D], truth: Mapping[str, Pose2D]) -> 
 
 def geometry_errors(estimate: Mapping[str, Pose2D], truth: Mapping[str, Pose2D], reference: str
                     ) -> dict[str, float]:
+    """Estimated minus true :func:`relative_geometry` (reference-to-sensor distances, the angle between the first two)."""
     others = [s for s in truth if s != reference]
     est, tru = relative_geometry(estimate, reference, others), relative_geometry(truth, reference, others)
     return {k: est[k] - tru[k] for k in tru}

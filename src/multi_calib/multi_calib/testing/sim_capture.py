@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -22,6 +23,7 @@ HARSH_NOISE = NoiseModel(0.002, 0.1)
 
 @dataclass(frozen=True)
 class SimCapture:
+    """A simulated calibration session: the scenario, its captured positions and the true poses."""
     scenario: Scenario
     positions: list[CapturedPosition]
     truth: dict[str, Pose2D]
@@ -29,6 +31,7 @@ class SimCapture:
 
     @property
     def sensors(self) -> list[str]:
+        """Names of the scenario's sensors."""
         return [s.name for s in self.scenario.sensors]
 
     @property
@@ -53,7 +56,7 @@ def capture_scenario(scenario: Scenario, noise: NoiseModel) -> SimCapture:
 
 
 def capture_preset(layout: str, noise: NoiseModel, seed: int, tape_error: float = 0.0,
-                   **overrides: object) -> SimCapture:
+                   **overrides: Any) -> SimCapture:
     """The layout's calibration preset with ``noise`` in the sensors; the real
     cylinder is ``tape_error`` larger than the configured radius."""
     true_radius = None

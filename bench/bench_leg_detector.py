@@ -4,7 +4,8 @@ table GLS vs LS vs centroid on exact still-leg scans (bias along the line of
 sight, RMSE, NEES, R_{r_h,e} read as variance vs as std).
 
     python bench/bench_leg_detector.py [--real]
-    python bench/bench_leg_detector.py --split   # offline detection by stage (shipped mcap x 4)"""
+    python bench/bench_leg_detector.py --split   # offline detection by stage (shipped mcap x 4)
+    python bench/bench_leg_detector.py --live    # live per-scan median: defaults vs paper noise + plain GLS"""
 from __future__ import annotations
 
 import time
@@ -68,6 +69,32 @@ def batched_solver(scans) -> None:
           f"one batched call {t_many * 1e6 / len(clusters):.1f} us/cluster, ratio {t_one / t_many:.1f}x, "
           f"max |diff| {diff:.1e} m")
     assert diff < 1e-9, "batched GLS differs from the per-cluster GLS"
+
+
+def live_before_after() -> None:
+    """Per-scan median of the defaults (noise measured, robust GLS) against the
+    paper's given noise and plain GLS, interleaved in one run."""
+    rng = np.random.default_rng(0)
+    # two legs in front of four large round "walls" 4 m away (static background the noise is measured on)
+    centres = np.array([[1.5, 0.4], [1.6, 0.1], [10.0, 0.0], [-10.0, 0.0], [0.0, 10.0], [0.0, -10.0]])
+    radii = np.array([0.055, 0.055, 6.0, 6.0, 6.0, 6.0])
+    scans = [still_legs_scan(centres, radii, NoiseModel(0.003, 0.03), rng) for _ in range(120)]
+    given = NoiseModel(0.003, 0.03)
+    dets = {"given noise, plain GLS": LegDetector(DetectorConfig(noise=given, noise_source="given", huber=0.0,
+                                                                 tukey=0.0)),
+            "defaults (measured, robust)": LegDetector(DetectorConfig())}
+    times: dict[str, list[float]] = {k: [] for k in dets}
+    for _ in range(3):
+        for s in scans:
+            for name, det in dets.items():
+                t0 = time.perf_counter()
+                det.process(s)
+                times[name].append(time.perf_counter() - t0)
+    base = np.median(times["given noise, plain GLS"]) * 1e3
+    for name, ts in times.items():
+        ms = np.array(ts) * 1e3
+        print(f"live scan -> legs, {name:30s}: median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, "
+              f"{np.median(ms) / base:.2f}x the first")
 
 
 def timing() -> None:
@@ -195,7 +222,7 @@ def offline_split() -> None:
     from gait_fusion.offline.pipeline import detect_all, detectors_for
     from leg_detector.detection.detector import PointBatch, detect_sensors, fitted_candidates
     from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.recording.reader import read_scans
+    from lidar_driver.recording import read_scans
     root = Path(__file__).resolve().parents[1]
     bag = root / "data" / "sim" / "triangle_normal" / "triangle_normal.mcap"
     if not bag.exists():
@@ -247,6 +274,9 @@ if __name__ == "__main__":
     import sys
     if "--split" in sys.argv:
         offline_split()
+        sys.exit()
+    if "--live" in sys.argv:
+        live_before_after()
         sys.exit()
     timing()
     accuracy()

@@ -25,8 +25,9 @@ from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_msg import scan_to_msg
+from lidar_driver.sim.gait_family import MEMBERS
 from lidar_driver.sim.raycast import simulate
-from lidar_driver.sim.scene import KINDS, LAYOUTS, SPEEDS, Scenario, preset
+from lidar_driver.sim.scene import CLASSIC, KINDS, LAYOUTS, SPEEDS, Scenario, preset
 
 
 def _one_of(options: tuple[str, ...]) -> Any:
@@ -53,6 +54,10 @@ PARAMETERS = (
               "(topics /<name>/scan, frame ids); [''] = the preset's", read_only=True),
     ParamSpec("start_time", 0.0, "unix time (s) of the scene's start; 0 = now", limits=">= 0",
               validator=lambda v: None if v >= 0.0 else "must be >= 0", read_only=True),
+    ParamSpec("walker", CLASSIC, "who walks: 'classic' or a member of the walker family (docs/walker_family.md)",
+              limits=f"one of {[CLASSIC, *MEMBERS]}", validator=_one_of((CLASSIC, *MEMBERS)), read_only=True),
+    ParamSpec("walker_seed", -1, "seed of the walker's random draws; -1 = seed", limits=">= -1",
+              validator=lambda v: None if v >= -1 else "must be >= -1", read_only=True),
 )
 """``sim_lidar``'s parameters (all read-only: set them at start-up)."""
 
@@ -69,7 +74,9 @@ class SimLidarNode(Node):
             raise ParameterError(f"rate={self._rate} needs publish_clock=true (stamps would run ahead of now())")
         overrides = {"duration": duration} if duration > 0 else {}
         try:
-            self.scenario: Scenario = preset(layout, kind, speed, seed=seed, **overrides)
+            self.scenario: Scenario = preset(layout, kind, speed, seed=seed, walker=v["walker"],
+                                             walker_seed=None if v["walker_seed"] < 0 else v["walker_seed"],
+                                             **overrides)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self._names = self._renaming(list(names))

@@ -13,16 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver.recording.reader import RecordingWriter
+from lidar_driver.recording import RecordingWriter
 from lidar_driver.scan import Scan
+from lidar_driver.sim.gait_family import MEMBERS
 from lidar_driver.sim.raycast import simulate
-from lidar_driver.sim.scene import KINDS, LAYOUTS, SPEEDS, Scenario, preset
+from lidar_driver.sim.scene import CLASSIC, KINDS, LAYOUTS, SPEEDS, Scenario, preset
 from lidar_driver.sim.truth import GroundTruth
 
 PLOT_FILE = "scene.png"
 
 
 def scan_topic(sensor_name: str) -> str:
+    """The LaserScan topic of sensor ``sensor_name``."""
     return f"/{sensor_name}/scan"
 
 
@@ -99,6 +101,7 @@ def plot_scene(truth: GroundTruth, points: dict[str, np.ndarray], path: Path) ->
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The sim_record command line."""
     p = argparse.ArgumentParser(prog="sim_record", description=" ".join(__doc__.split("\n\n")[0].split()))
     p.add_argument("--layout", choices=LAYOUTS, default="triangle", help="sensor layout of the paper")
     p.add_argument("--kind", choices=KINDS, default="walk", help="walk (a person) or calib (the cylinder)")
@@ -108,14 +111,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--duration", type=float, default=None, help="seconds (default: the whole preset)")
     p.add_argument("--force", action="store_true", help="replace an existing recording directory")
+    p.add_argument("--walker", choices=(CLASSIC, *MEMBERS), default=CLASSIC,
+                   help="who walks: 'classic' (walker.Walker) or a member of the walker family "
+                        "(docs/walker_family.md); the family's speeds: slow 0.6, normal 1.2, fast 1.7 m/s")
+    p.add_argument("--walker-seed", type=int, default=None,
+                   help="seed of the walker's random draws (variability, sway, shank shape); default --seed")
+    p.add_argument("--walker-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a family member's option, e.g. passes=6, stand=1.5, pause=2, duration=10 (repeatable)")
     return p
 
 
+def walker_options(items: Sequence[str]) -> dict[str, object]:
+    """KEY=VALUE strings -> {key: float value}; a malformed item raises ValueError naming it."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError
+            out[key] = float(value)
+        except ValueError:
+            raise ValueError(f"--walker-option {item!r}: expected KEY=NUMBER") from None
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``sim_record``: writes the scenario's recording, truth and plot; exit code 0, 2 on bad input."""
     args = build_parser().parse_args(argv)
     try:
-        overrides = {} if args.duration is None else {"duration": args.duration}
-        scenario = preset(args.layout, args.kind, args.speed, seed=args.seed, **overrides)
+        overrides: dict[str, object] = {} if args.duration is None else {"duration": args.duration}
+        scenario = preset(args.layout, args.kind, args.speed, seed=args.seed, walker=args.walker,
+                          walker_seed=args.walker_seed, walker_options=walker_options(args.walker_option),
+                          **overrides)
         truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force)
     except (ValueError, FileExistsError) as exc:
         print(f"sim_record: {exc}", file=sys.stderr)

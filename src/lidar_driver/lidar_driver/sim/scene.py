@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from lidar_driver.sim.gait_family import FamilyWalker, Route, family_walker
 from lidar_driver.sim.walker import Walker, WalkSpec
 
 
@@ -182,7 +183,7 @@ class Scenario:
     """A simulated session: sensors, a walker or a calibration cylinder, static clutter, noise and timing."""
     sensors: list[SensorSpec]
     reference_sensor: str
-    walker: Walker | None = None
+    walker: Walker | FamilyWalker | None = None
     cylinder: Cylinder | None = None
     poles: list[Pole] = field(default_factory=list)
     walls: list[Wall] = field(default_factory=list)
@@ -293,10 +294,25 @@ def scene_ranges(scenario: Scenario, sensor_name: str, angles_rad: np.ndarray, t
     return cast(scenario, sensor_name, angles_rad, times)
 
 
-def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0, **overrides: object) -> Scenario:
+ROUTES: dict[str, Route] = {
+    "triangle": Route(start=(-0.3, 0.0), heading=0.0, length=5.0),
+    "line": Route(start=(0.0, 0.0), heading=0.0, length=20.0),
+}
+"""Each layout's walkway for the walker family (gait_family): start, heading, length of one pass."""
+CLASSIC = "classic"
+"""The walker of ``walker.Walker`` (the default)."""
+
+
+def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0, walker: str = CLASSIC,
+           walker_seed: int | None = None, walker_options: dict[str, object] | None = None,
+           **overrides: object) -> Scenario:
     """The paper's layouts.  ``speed`` is 'slow' | 'normal' | 'fast' or m/s.
+    ``walker`` names a member of the walker family (gait_family.MEMBERS) walking the layout's
+    ``ROUTES`` entry (its named speeds are gait_family.SPEEDS_MPS), drawn with ``walker_seed``
+    (default ``seed``) and given ``walker_options`` (passes, stand, pause, duration);
+    'classic' is walker.Walker.
     ``overrides`` may name Scenario fields (duration, t0, ...), WalkSpec fields
-    (step_width, n_strides, ...), SensorSpec fields (applied to every sensor,
+    (step_width, n_strides, ...; classic walker only), SensorSpec fields (applied to every sensor,
     e.g. range_noise_per_m) or the calibration Cylinder's true_radius, hold, gap, carried."""
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; choose one of {LAYOUTS}")
@@ -337,8 +353,17 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
         pair = ((5.7, -1.4), (5.7, -0.6), (6.1, -1.8), (7.3, 1.0), (7.7, -1.0))
         calib = pair + tuple((20.0 - x, y) for x, y in pair)
 
-    walker = cylinder = None
-    if kind == "walk":
+    person: Walker | FamilyWalker | None = None
+    cylinder = None
+    if kind == "walk" and walker != CLASSIC:
+        if walk_kw:
+            raise ValueError(f"preset override(s) {sorted(walk_kw)} apply to the classic walker only, "
+                             f"not to walker {walker!r}")
+        person = family_walker(walker, ROUTES[layout], speed, seed if walker_seed is None else walker_seed, t0,
+                               **(walker_options or {}))
+        duration = person.duration
+        speed_name = f"{walker}_{speed_name}"
+    elif kind == "walk":
         walk.update(gait)
         walk["seed"] = seed
         walk.update(walk_kw)
@@ -346,12 +371,12 @@ def preset(layout: str, kind: str, speed: str | float = "normal", seed: int = 0,
             walk["n_strides"] = None
         if "n_strides" in walk_kw:
             walk["distance"] = None
-        walker = Walker(WalkSpec(**walk), t0)  # type: ignore[arg-type]
-        duration = walker.duration
+        person = Walker(WalkSpec(**walk), t0)  # type: ignore[arg-type]
+        duration = person.duration
     else:
         cylinder = Cylinder(CYLINDER_RADIUS, calib, t_start=t0 + 0.5, **cyl_kw)  # type: ignore[arg-type]
         duration = cylinder.t_end - t0 + 0.5
-    scen: dict[str, Any] = dict(sensors=sensors, reference_sensor="lidar1", walker=walker, cylinder=cylinder, poles=poles,
+    scen: dict[str, Any] = dict(sensors=sensors, reference_sensor="lidar1", walker=person, cylinder=cylinder, poles=poles,
                 walls=walls, t0=t0, duration=duration, seed=seed,
                 name=f"{layout}_{kind}" + (f"_{speed_name}" if kind == "walk" else ""))
     scen.update(scen_kw)

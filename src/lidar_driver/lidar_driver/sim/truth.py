@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from lidar_driver.sim.gait_family import FamilyWalker, Footfall, Span
 from lidar_driver.sim.scene import Scenario
-from lidar_driver.sim.walker import SIDES
+from lidar_driver.sim.walker import SIDES, Walker
 
 TRUTH_FILE = "truth.json"
 FORMAT_VERSION = 1
@@ -66,6 +67,10 @@ class GroundTruth:
     steps: list[dict[str, Any]] = field(default_factory=list)
     walking_distance: float | None = None
     cylinder: list[dict[str, float]] = field(default_factory=list)   # x, y, t_begin, t_end
+    footfalls: list[dict[str, Any]] = field(default_factory=list)    # gait_family.Footfall: FC, FO, footprint
+    spans: list[dict[str, Any]] = field(default_factory=list)        # gait_family.Span: walk / turn / stand
+    walker: str | None = None                                        # 'classic' or the family member
+    bout_distances: list[float] = field(default_factory=list)
     scenario: dict[str, Any] = field(default_factory=dict)
     frame: str = "world"
     version: int = FORMAT_VERSION
@@ -99,6 +104,12 @@ class GroundTruth:
             truth.steps = [asdict(s) for s in walker.steps()]
             truth.walking_distance = walker.distance()
             truth.scenario["walk"] = walker.spec_dict()
+            falls, spans = walker_events(walker)
+            truth.footfalls = [asdict(f) for f in falls]
+            truth.spans = [asdict(s) for s in spans]
+            truth.walker = walker.spec.name if isinstance(walker, FamilyWalker) else "classic"
+            truth.bout_distances = (walker.bout_distances() if isinstance(walker, FamilyWalker)
+                                    else [walker.distance()])
         cyl = scenario.cylinder
         if cyl is not None:
             truth.cylinder_radius = cyl.radius
@@ -133,6 +144,7 @@ class GroundTruth:
         known = set(cls.__dataclass_fields__)
         truth = cls(**{k: v for k, v in data.items() if k in known})
         truth.steps = [{k: (math.nan if v is None else v) for k, v in s.items()} for s in truth.steps]
+        truth.footfalls = [{k: (math.nan if v is None else v) for k, v in f.items()} for f in truth.footfalls]
         return truth
 
     # ------------------------------------------------------------ accessors
@@ -212,6 +224,15 @@ class GroundTruth:
                 out.append({**item, "x": float(x), "y": float(y)})
             return out
 
+        def moved_falls(items: list[dict[str, Any]]) -> list[dict[str, Any]]:
+            out = []
+            yaw = self.sensor_world_pose(self.reference_sensor)[2]
+            for item in items:
+                (fx, fy), (sx, sy) = ref(np.array([[item["foot_x"], item["foot_y"]], [item["shin_x"], item["shin_y"]]]))
+                out.append({**item, "foot_x": float(fx), "foot_y": float(fy), "shin_x": float(sx),
+                            "shin_y": float(sy), "heading": _wrap(item["heading"] - yaw)})
+            return out
+
         def traj(values: list[list[float]], fn: Any) -> list[list[float]]:
             return fn(np.asarray(values, dtype=float).reshape(-1, 2)).tolist() if values else []
 
@@ -219,4 +240,22 @@ class GroundTruth:
                        left_velocity=traj(self.left_velocity, self.vectors_to_reference),
                        right_velocity=traj(self.right_velocity, self.vectors_to_reference),
                        contacts=moved(self.contacts), steps=moved(self.steps), cylinder=moved(self.cylinder),
+                       footfalls=moved_falls(self.footfalls),
                        frame=self.reference_sensor)
+
+
+def walker_events(walker: Walker | FamilyWalker) -> tuple[list[Footfall], list[Span]]:
+    """Footfalls and time spans of any walker.  The classic walker has no foot: its footprint is NaN,
+    FC and FO are its heel-strike and toe-off knots, and its contact stands in for the minimum-speed time."""
+    if isinstance(walker, FamilyWalker):
+        return walker.footfalls(), walker.spans()
+    t_go = walker.t0 + walker.spec.standing_before
+    t_stop = walker.t_end - walker.spec.standing_after
+    falls = []
+    for st in walker.stances():
+        walking = st.t_on > t_go - 1e-12
+        falls.append(Footfall(st.side, st.t_on if walking else math.nan,
+                              st.t_off if st.t_off < walker.t_end - 1e-9 else math.nan, math.nan, math.nan,
+                              st.contact.x, st.contact.y, walker.spec.heading, 0 if walking else -1, 0, st.contact.t))
+    spans = [Span(walker.t0, t_go, "stand"), Span(t_go, t_stop, "walk", 0), Span(t_stop, walker.t_end, "stand")]
+    return falls, [s for s in spans if s.t_end > s.t_begin]

@@ -19,7 +19,6 @@ baseline of the same run: 1.0 = real time plus start-up).
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import statistics
@@ -37,6 +36,7 @@ sys.path.insert(0, str(ROOT / "test"))
 from e2e_support import finite, pair_by_position, pair_steps, run_live  # noqa: E402
 from live_graph import ensure_domain, lib_exe  # noqa: E402
 
+from gait_fusion.report.tables import step_records  # noqa: E402
 from lidar_driver.sim.truth import GroundTruth  # noqa: E402
 
 CONFIG = ROOT / "config" / "line.yaml"
@@ -54,8 +54,7 @@ def offline(rec: Path, out: Path) -> tuple[list[dict], float]:
     subprocess.run([str(lib_exe("gait_fusion", "gait_offline")), str(rec), "--params", str(CONFIG),
                     "-o", str(out), "--quiet"], check=True)
     wall = time.monotonic() - t0
-    with open(out / "steps.csv", encoding="utf-8") as fh:
-        return [{k: (v if k == "side" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)], wall
+    return step_records(out / "steps.csv"), wall
 
 
 def true_steps(truth: GroundTruth) -> list[dict]:

@@ -22,7 +22,6 @@ Tolerances.
 """
 from __future__ import annotations
 
-import csv
 import math
 import subprocess
 from pathlib import Path
@@ -33,6 +32,7 @@ import yaml
 from e2e_support import SHIPPED, TRIANGLE, finite, fresh_domain, pair_steps, run_live  # noqa: E402
 from live_graph import lib_exe  # noqa: E402
 
+from gait_fusion.report.tables import step_records  # noqa: E402
 from lidar_driver.sim.truth import GroundTruth, relative_pose  # noqa: E402
 from multi_calib.calib_io import read_extrinsics_yaml  # noqa: E402
 
@@ -54,8 +54,7 @@ def run(cmd: list[str]) -> str:
 def offline_steps(params: list[Path], out: Path) -> list[dict]:
     run([str(lib_exe("gait_fusion", "gait_offline")), str(SHIPPED),
          *[a for p in params for a in ("--params", str(p))], "-o", str(out), "--quiet"])
-    with open(out / "steps.csv", encoding="utf-8") as fh:
-        return [{k: (v if k == "side" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return step_records(out / "steps.csv")
 
 
 def truth_problems(steps: list[dict], live: bool = False) -> list[str]:

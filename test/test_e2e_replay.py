@@ -17,7 +17,6 @@ Tolerances.
 """
 from __future__ import annotations
 
-import csv
 import math
 import re
 from collections import Counter
@@ -29,6 +28,7 @@ import yaml
 from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps, run_live
 
 from gait_fusion.offline.gait_offline import main as gait_offline
+from gait_fusion.report.tables import step_records
 from lidar_driver.recording.reader import Recording, read_scans
 from lidar_driver.sim.truth import GroundTruth
 
@@ -66,8 +66,7 @@ def live(domain, tmp_path_factory) -> tuple[Run, Path]:
 def offline(tmp_path_factory) -> list[dict]:
     out = tmp_path_factory.mktemp("offline")
     assert gait_offline([str(SHIPPED), "--params", str(TRIANGLE), "-o", str(out), "--quiet"]) == 0
-    with open(out / "steps.csv", encoding="utf-8") as fh:
-        return [{k: (v if k == "side" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return step_records(out / "steps.csv")
 
 
 def _truth_steps() -> list[dict]:

@@ -6,8 +6,9 @@ machine allows.
 Reads every /<s>/scan of the recording (rosbag2 sqlite3 or mcap, ROS 1 bags),
 runs leg detection, combination, association, smoothing, contacts and gait
 parameters (gait_fusion.offline.pipeline, the nodes' cores in the nodes' order)
-and writes <dir>/steps.csv, <dir>/trajectories.csv, <dir>/summary.json and
-<dir>/gait.png.  LaserScans that do not decode are skipped and named (count and
+and writes <dir>/steps.csv, strides.csv, bouts.csv, trajectories.csv,
+summary.json, report.html (+ walk.png, timeline.png; docs/output_schema.md,
+docs/report.md) and gait.png.  LaserScans that do not decode are skipped and named (count and
 the first ones in summary.json ``skipped_messages``); a damaged recording is
 processed up to the damage, the outputs are written and the exit code is 1.
 Parameters: the shared ones from ``/**`` and gait_fusion's
@@ -16,8 +17,6 @@ own from the ``gait_fusion`` section of the YAML files (later files win).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import sys
 import time
@@ -28,10 +27,13 @@ from typing import Any
 import numpy as np
 
 from gait_fusion.core.association import AssociationConfig
-from gait_fusion.core.gait_parameters import FIELDS, INT_FIELDS
+from gait_fusion.core.combination import SIDE_CODES
 from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother
 from gait_fusion.core.steps import StepConfig
 from gait_fusion.offline.pipeline import FusionConfig, GaitResult, run
+from gait_fusion.report.build import load_truth, write_report
+from gait_fusion.report.quality import observation_quality
+from gait_fusion.report.tables import write_trajectories
 from leg_detector.shared.config import SharedConfig, load_yaml_params
 from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from lidar_driver.scan import Scan
@@ -109,34 +111,50 @@ class ScanSource:
                 "damage": None if self.damage is None else str(self.damage)}
 
 
-def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, Any] | None = None) -> None:
+def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, Any] | None = None, *,
+                  recording: Path | None = None, shared: SharedConfig | None = None,
+                  params: dict[str, Any] | None = None) -> Path:
+    """<out>/steps.csv, strides.csv, bouts.csv, trajectories.csv, summary.json, report.html
+    (+ walk.png, timeline.png; gait_fusion.report, docs/output_schema.md) and gait.png;
+    ``t0`` = the recording's first scan; returns report.html's path."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "steps.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(list(FIELDS) + ["contact_speed"])
-        speeds = {(c.side, c.t): c.speed for c in result.contacts}
-        for s in result.steps:
-            w.writerow([s.side] + [str(int(getattr(s, k))) if k in INT_FIELDS else f"{getattr(s, k):.6f}"
-                                   for k in FIELDS[1:]] + [f"{speeds.get((s.side, s.t), math.nan):.4f}"])
-    with open(out / "trajectories.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["side", "time", "x", "y", "vx", "vy"])
-        for side, tr in result.trajectories.items():
-            t, p, v = tr.sample(100.0)
-            for row in zip(t, p[:, 0], p[:, 1], v[:, 0], v[:, 1]):
-                w.writerow([side] + [f"{x:.6f}" for x in row])
-    summary = {k: v.as_dict() for k, v in result.summary.items()}
-    summary["scans"] = result.scans
-    summary["ignored_scans"] = result.ignored_scans
-    summary["observations"] = len(result.observations)
-    summary["association"] = {"relabelled": result.association.relabelled, "dropped": result.association.dropped}
-    summary.update(source or {})
-    with open(out / "summary.json", "w", encoding="utf-8") as fh:
-        json.dump(summary, fh, indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x)
+    speeds = {(c.side, c.t): c.speed for c in result.contacts}
+    records = [{**s.as_dict(), "contact_speed": speeds.get((s.side, s.t), math.nan)} for s in result.steps]
+    write_trajectories(out / "trajectories.csv", result.trajectories, t0)
+    legs = {}
+    for side, tr in result.trajectories.items():
+        t, p, _ = tr.sample(100.0)
+        legs[side] = (t, p[:, :2])
+    obs = result.observations
+    quality = {"scans": result.scans, "ignored_scans": result.ignored_scans, "observations": len(obs),
+               "association": {"relabelled": result.association.relabelled, "dropped": result.association.dropped},
+               **observation_quality(obs.t, obs.side, obs.sensor, obs.sensors, {v: k for k, v in SIDE_CODES.items()
+                                                                                  if k in ("left", "right")}, t0),
+               **(source or {})}
+    shared = shared or SharedConfig()
+    poses = {}
+    for s in shared.sensors:
+        try:
+            pose = shared.pose_of(s)
+        except KeyError:
+            continue
+        poses[s] = (pose.x, pose.y, pose.yaw)
+    extra: dict[str, Any] = {k: v.as_dict() for k, v in result.summary.items()}
+    extra.update({"scans": result.scans, "ignored_scans": result.ignored_scans, "observations": len(obs),
+                  "association": quality["association"], **(source or {})})
+    page = write_report(out, records, t0=t0, legs=legs, sensors=poses, walkway=shared.walkway_polygon(),
+                        frame=shared.reference_sensor, truth=load_truth(recording, t0) if recording else None,
+                        input_path=recording, parameters=params, extrinsics=poses,
+                        sensor_noise={"range_noise_per_m": shared.range_noise_per_m,
+                                      "angle_noise_deg": shared.angle_noise_deg, "source": "parameters"},
+                        quality=quality, extra=extra, expected_sensors=shared.sensors,
+                        title=f"Gait report: {recording.name if recording else out.name}")
     plot(result, out / "gait.png", t0)
+    return page
 
 
 def plot(result: GaitResult, path: Path, t0: float) -> None:
+    """gait.png: the leg trajectories with their contacts, and the leg speed against time."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -223,11 +241,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}",
               file=sys.stderr)
         return 3
-    write_outputs(result, args.output, progress.t0 or 0.0, source.report())
+    page = write_outputs(result, args.output, progress.t0 or 0.0, source.report(), recording=args.bag,
+                         shared=shared, params=params)
     both = result.summary["both"]
     print(f"[gait_offline] {both.steps} contacts, cadence {both.cadence:.1f} steps/min, speed {both.speed:.3f} m/s, "
           f"distance {both.walking_distance:.3f} m, {len(source.skipped)} undecodable scans skipped"
           f"{', recording damaged' if source.damage else ''} -> {args.output}", file=sys.stderr)
+    print(f"[gait_offline] report: {page}", file=sys.stderr)
     return 1 if source.damage is not None else 0
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from gait_fusion.report.figures import ReportData, TruthOverlay
 from gait_fusion.report.html import render
+from gait_fusion.report.quality import flags
 from gait_fusion.report.tables import Session, session, summary_document, write_tables
 from gait_fusion.report.validation import compare, matched_counts, truth_records
 
@@ -44,9 +45,13 @@ def write_report(out: Path, records: Iterable[Any], *, t0: float | None = None,
                  frame: str = "reference", truth: Truth | None = None, input_path: Path | None = None,
                  parameters: Mapping[str, Any] | None = None, extrinsics: Mapping[str, Sequence[float]] | None = None,
                  sensor_noise: Mapping[str, Any] | None = None, quality: Mapping[str, Any] | None = None,
-                 extra: Mapping[str, Any] | None = None, title: str = "Gait report") -> Path:
-    """Tables, summary.json and report.html of a session into ``out``; returns report.html's path."""
+                 extra: Mapping[str, Any] | None = None, expected_sensors: Sequence[str] = (),
+                 title: str = "Gait report") -> Path:
+    """Tables, summary.json and report.html of a session into ``out``; returns report.html's path.
+    ``quality`` (report.quality) gets its ``flags`` from the expected sensors and the steps."""
     s = session(records, t0)
+    quality = dict(quality or {})
+    quality["flags"] = list(quality.get("flags", [])) + flags(quality, expected_sensors, s.statistics["counts"])
     agreement = None
     more = dict(extra or {})
     if truth is not None:

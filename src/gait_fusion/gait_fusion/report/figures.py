@@ -87,9 +87,9 @@ def walk_bounds(data: ReportData, margin: float = 0.5) -> tuple[float, float, fl
 
 def _svg_and_png(fig: Any, png: Path | None) -> str:
     buf = io.StringIO()
-    fig.savefig(buf, format="svg")
+    fig.savefig(buf, format="svg", bbox_inches="tight")
     if png is not None:
-        fig.savefig(png, dpi=110)
+        fig.savefig(png, dpi=110, bbox_inches="tight")
     text = buf.getvalue()
     return text[text.index("<svg"):]
 
@@ -178,6 +178,7 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
         colour = "#f6e7c1" if b["turn_steps"] == b["stances"] else "#e8f1e4"
         speed_ax.axvspan(b["t_start_rel_s"], b["t_end_rel_s"], color=colour, zorder=0)
     fc, fo = tb["foot_contact_t"] - t0, tb["foot_off_t"] - t0
+    lanes = {"left": -0.35, "right": -0.75}
     for k, side in enumerate(("left", "right")):
         sel = tb.side == side
         y = 1 - k
@@ -185,21 +186,23 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
         bars_ax.broken_barh(spans, (y - 0.35, 0.7), color=COLOURS[side], alpha=0.8)
         missing = fc[sel][~np.isfinite(fo[sel])]
         bars_ax.plot(missing, np.full(len(missing), y), "|", color=COLOURS[side], ms=14)
-        zoom_ax.plot(fc[sel], np.zeros(sel.sum()), "v", color=COLOURS[side], ms=7, label=f"{side} FC")
-        zoom_ax.plot(fo[sel], np.zeros(sel.sum()), "^", color=COLOURS[side], ms=7, mfc="white",
+        lane = lanes[side]
+        zoom_ax.broken_barh(spans, (lane - 0.12, 0.24), color=COLOURS[side], alpha=0.45)
+        zoom_ax.plot(fc[sel], np.full(sel.sum(), lane), "v", color=COLOURS[side], ms=7, label=f"{side} FC")
+        zoom_ax.plot(fo[sel], np.full(sel.sum(), lane), "^", color=COLOURS[side], ms=7, mfc="white",
                      label=f"{side} FO")
-        for a, b in spans:
-            zoom_ax.axvspan(a, a + b, ymin=0.0, ymax=0.06, color=COLOURS[side], alpha=0.5)
     both = [(a, b) for side in ("left", "right") for a, b in zip(fc[tb.side == side], fo[tb.side == side])
             if math.isfinite(b)]
     ds = _double_support(both)
     bars_ax.broken_barh([(a, b - a) for a, b in ds], (-0.5, 2.0), color="#444444", alpha=0.15)
-    if data.truth is not None:
-        tfc = np.array([c["t"] for c in data.truth.contacts], dtype=float) - t0
+    if data.truth is not None and data.truth.contacts:
+        tfc = np.array([c.get("foot_contact_t", c["t"]) for c in data.truth.contacts], dtype=float) - t0
+        tlane = np.array([lanes.get(c["side"], 0.0) for c in data.truth.contacts])
         speed_ax.plot(tfc, np.zeros(len(tfc)), "x", color=TRUTH, ms=6, label="true contacts")
-        zoom_ax.plot(tfc, np.full(len(tfc), 0.05), "x", color=TRUTH, ms=7, label="true contacts")
+        zoom_ax.plot(tfc, tlane + 0.2, "x", color=TRUTH, ms=7, label="true FC")
         tfo = np.array([c.get("foot_off_t", math.nan) for c in data.truth.contacts], dtype=float) - t0
-        zoom_ax.plot(tfo, np.full(len(tfo), 0.05), "+", color=TRUTH, ms=8, label="true foot off")
+        if np.isfinite(tfo).any():
+            zoom_ax.plot(tfo, tlane + 0.2, "+", color=TRUTH, ms=8, label="true FO")
     speed_ax.set_ylabel("speed (m/s)")
     speed_ax.set_title("shin speed; green = walking bouts, yellow = turns")
     speed_ax.legend(loc="upper right", fontsize=8)
@@ -209,7 +212,9 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
     zoom_ax.set_xlim(z0, z0 + zoom)
     zoom_ax.set_xlabel("time since the recording's start (s)")
     zoom_ax.set_ylabel("speed (m/s)")
-    zoom_ax.set_title(f"first {zoom:g} s of the first walking bout: contacts (FC) and foot offs (FO)")
+    zoom_ax.set_title(f"first {zoom:g} s of the first walking bout: speed, stance bars, contacts (FC) "
+                      "and foot offs (FO)")
+    zoom_ax.set_yticks([lanes["right"], lanes["left"], 0, 1, 2, 3], ["right", "left", "0", "1", "2", "3"])
     zoom_ax.legend(loc="upper right", fontsize=7, ncol=3)
     fig.tight_layout()
     svg = _svg_and_png(fig, png)

@@ -209,3 +209,10 @@ def write_tables(out: Path, s: Session, summary: Mapping[str, Any]) -> None:
     write_csv(out / "bouts.csv", BOUTS, s.bouts)
     (out / "summary.json").write_text(json.dumps(json_safe(dict(summary)), indent=2, allow_nan=False),
                                       encoding="utf-8")
+
+
+def step_records(path: Path) -> list[dict[str, Any]]:
+    """steps.csv rows as step records: typed by the schema, with the record's
+    time key ``t`` (= ``t_data_s``) as in gait_fusion.core.gait_parameters.FIELDS
+    and the /gait/parameters values."""
+    return [{**r, "t": r["t_data_s"]} for r in read_csv(Path(path), STEPS)]

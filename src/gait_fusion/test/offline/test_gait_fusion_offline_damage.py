@@ -37,9 +37,8 @@ class Contact:
 
 
 def steps_of(out: Path) -> list[Contact]:
-    import csv
-    with open(out / "steps.csv", encoding="utf-8") as fh:
-        return [Contact(r) for r in csv.DictReader(fh)]
+    from gait_fusion.report.tables import step_records
+    return [Contact(r) for r in step_records(out / "steps.csv")]
 
 
 def step_length_rmse(found: list[Contact], truth: list[Contact]) -> tuple[float, int]:

@@ -12,7 +12,6 @@ speed (~0.2 m/s) times the contact-time error (~20-30 ms): ~6 mm, so a step
 length (difference of two contacts) ~8 mm std; the issue's 10 mm goal is the
 bound.  Walking distance is one difference of two contacts along the walk:
 same ~8 mm, the goal 30 mm bound is 3.5 sigma."""
-import csv
 import json
 import math
 
@@ -21,6 +20,7 @@ import pytest
 
 from gait_fusion.offline.gait_offline import main as gait_offline
 from gait_fusion.offline.pipeline import run
+from gait_fusion.report.tables import step_records
 from gait_fusion.testing.evaluation import match, score, sim_setup
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import preset
@@ -123,9 +123,9 @@ def test_gait_offline_on_the_shipped_recording(tmp_path):
     for name in ("steps.csv", "trajectories.csv", "summary.json", "gait.png"):
         assert (out / name).stat().st_size > 0
     truth = json.loads((bag.parent / "truth.json").read_text())
-    with open(out / "steps.csv", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
-    assert {"side", "t", "x", "y", "step_length", "stride_length", "step_time", "step_width"} <= set(rows[0])
+    rows = step_records(out / "steps.csv")
+    assert {"side", "t_data_s", "t_rel_s", "x", "y", "step_length", "stride_length", "step_time",
+            "step_width"} <= set(rows[0])
 
     class C:  # rows and truth dicts as contacts for the matcher
         def __init__(self, d):

@@ -25,11 +25,16 @@ from leg_detector.shared.frames import Pose2D
 
 
 def write_extrinsics_yaml(path: str | Path, poses: Mapping[str, Pose2D], reference: str,
-                          comment: str = "") -> Path:
+                          comment: str = "", range_bias: Mapping[str, float] | None = None) -> Path:
+    """A ros__parameters YAML for every node: reference_sensor, extrinsics.<s> = [x, y, yaw]
+    and, when the calibration estimated it, range_bias.<s> (m: what each sensor's
+    ranges read too long), written atomically."""
     path = Path(path)
-    doc = {"/**": {"ros__parameters": {"reference_sensor": reference,
-                                       "extrinsics": {s: [float(v) for v in p.as_list()]
-                                                      for s, p in poses.items()}}}}
+    params: dict = {"reference_sensor": reference,
+                    "extrinsics": {s: [float(v) for v in p.as_list()] for s, p in poses.items()}}
+    if range_bias:
+        params["range_bias"] = {s: float(b) for s, b in range_bias.items()}
+    doc = {"/**": {"ros__parameters": params}}
     text = "".join(f"# {line}\n" for line in comment.splitlines()) + yaml.safe_dump(doc, sort_keys=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name, dir=path.parent)
@@ -44,6 +49,7 @@ def write_extrinsics_yaml(path: str | Path, poses: Mapping[str, Pose2D], referen
 
 
 def read_extrinsics_yaml(path: str | Path) -> dict[str, Pose2D]:
+    """extrinsics.<s> of a parameter YAML as poses."""
     params = load_yaml_params([path])
     return {k.split(".", 1)[1]: Pose2D.from_sequence(v) for k, v in params.items()
             if k.startswith("extrinsics.")}

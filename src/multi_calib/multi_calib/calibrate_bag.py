@@ -16,10 +16,11 @@ import sys
 from collections.abc import Sequence
 
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording.reader import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
+from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, RangeModel
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline
 
@@ -27,6 +28,7 @@ NODE_NAME = "calib_node"
 
 
 def parse_window(text: str) -> tuple[float, float]:
+    """A capture window ``t0:t1`` (s) as a pair; argparse error otherwise."""
     try:
         a, b = (float(v) for v in text.split(":"))
     except ValueError as exc:
@@ -37,6 +39,7 @@ def parse_window(text: str) -> tuple[float, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The calibrate_bag command line."""
     p = argparse.ArgumentParser(prog="calibrate_bag", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bag", help="recording: rosbag2 directory / .mcap / .db3, or ROS 1 .bag")
@@ -47,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="explicit position window T0:T1 (s from the first scan); repeatable")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
+    p.add_argument("--range-bias-sigma", type=float, default=DEFAULT_RANGE_MODEL.bias_sigma,
+                   help="prior 1-sigma (m) of each sensor's range bias, estimated with the poses and "
+                        "written as range_bias.<s>; 0 = the paper's pose-only model (default %(default)s)")
     p.add_argument("--cylinder-radius-var", "--radius-var", dest="radius_var", type=float,
                    default=SolveSettings.radius_var,
                    help="variance of the error of cylinder_radius, R_rc (m^2): 1e-6 for a tape measurement, "
@@ -76,6 +82,7 @@ def load_timeline(bag: str, cfg: SharedConfig) -> tuple[BlobTimeline, float, lis
 
 
 def run(argv: Sequence[str] | None = None) -> int:
+    """Calibrate from a recording and write the extrinsics YAML; exit code 0, 2 on bad input, 1 when the solve fails."""
     args = build_parser().parse_args(argv)
     try:
         cfg = SharedConfig.from_params(load_yaml_params(args.params, NODE_NAME))
@@ -102,19 +109,21 @@ def run(argv: Sequence[str] | None = None) -> int:
             for n in pos.notes:
                 print(f"    ({n})")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,
-                                 SolveSettings(radius_var=args.radius_var))
+                                 SolveSettings(radius_var=args.radius_var,
+                                               range_model=RangeModel(bias_sigma=args.range_bias_sigma)))
     except CalibrationError as exc:
         print(f"calibrate_bag: calibration failed, nothing written: {exc}", file=sys.stderr)
         return 1
     lines = report_lines(init, result)
     print("\n".join(lines))
     write_extrinsics_yaml(args.output, result.poses, cfg.reference_sensor,
-                          comment=f"calibrate_bag {args.bag}\n" + "\n".join(lines))
+                          comment=f"calibrate_bag {args.bag}\n" + "\n".join(lines), range_bias=result.range_bias)
     print(f"wrote {args.output}")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``calibrate_bag``."""
     return run(sys.argv[1:] if argv is None else argv)
 
 

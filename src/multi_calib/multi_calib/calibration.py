@@ -12,7 +12,9 @@ from multi_calib.joint_gls import (
     DEFAULT_MAX_ITERATIONS,
     DEFAULT_RADIUS_TOLERANCE,
     DEFAULT_RADIUS_VAR,
+    DEFAULT_RANGE_MODEL,
     CalibrationResult,
+    RangeModel,
     solve_extrinsics,
 )
 from multi_calib.observation import CalibrationError
@@ -21,6 +23,7 @@ from multi_calib.position_capture import CapturedPosition
 
 @dataclass(frozen=True)
 class SolveSettings:
+    """Settings of the joint calibration solve: radius prior, GLS iterations, radius tolerance, minimum spread, ray-normal noise."""
     radius_var: float = DEFAULT_RADIUS_VAR
     gamma: float = DEFAULT_GAMMA
     max_iterations: int = DEFAULT_MAX_ITERATIONS
@@ -28,6 +31,8 @@ class SolveSettings:
     min_spread: float = DEFAULT_MIN_SPREAD
     ray_normal: bool = True
     """False: eq. 19's normals from the noisy points (biased; for comparisons only)."""
+    range_model: RangeModel = DEFAULT_RANGE_MODEL
+    """Per-sensor range bias / scale estimated jointly with the poses (joint_gls.RangeModel)."""
 
 
 def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], reference: str,
@@ -41,7 +46,7 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
     init = initialise(observations, sensors, reference, radius, settings.min_spread)
     result = solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
                               settings.gamma, settings.max_iterations, settings.radius_tolerance,
-                              ray_normal=settings.ray_normal)
+                              ray_normal=settings.ray_normal, model=settings.range_model)
     return init, result
 
 
@@ -57,5 +62,9 @@ def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:
                      f"(1-sigma {sd[0] * 1000:.2f} mm, {sd[1] * 1000:.2f} mm, {sd[2] * 180 / 3.141592653589793:.4f} deg) "
                      f"residual RMS {result.residual_rms[s] * 1000:.2f} mm | conventional "
                      f"x={conv.x:+.4f} y={conv.y:+.4f} yaw={conv.yaw:+.5f}")
+    for sensor, b in result.range_bias.items():
+        lines.append(f"  {sensor}: range bias {b * 1000:+.2f} mm (1-sigma {result.range_bias_sd[sensor] * 1000:.2f} mm)")
+    for sensor, k in result.range_scale.items():
+        lines.append(f"  {sensor}: range scale error {k * 100:+.3f} % (1-sigma {result.range_scale_sd[sensor] * 100:.3f} %)")
     lines += [f"  warning: {w}" for w in result.warnings]
     return lines

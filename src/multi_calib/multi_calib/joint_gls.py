@@ -24,6 +24,19 @@ eq. 22 without forming Q_c: with D = diag(q), H^T Q_c^-1 H = A - beta g g^T
 Morrison), A is block-arrow (2x2 per centre, 3x3 per sensor, 2x3 couplings),
 and A^-1 is applied by eliminating the centres per position (Schur
 complement): O(N_a) to accumulate, O(m N) + O(N^3) to solve.
+
+Range model (beyond the paper).  Real sensors read ranges with a per-sensor
+bias and scale error (r_meas = (1 + kappa_s) r + b_s; RPLIDAR/YDLidar units
+differ by up to +-10 mm and +-0.2 %).  A biased sensor sees every cylinder
+centre shifted along its line of sight by ~b_s, which no rigid pose absorbs
+once the positions lie at different bearings from it, so b_s (and kappa_s
+where the positions spread in range) are observable.  With a ``RangeModel``
+they join the state: the point is corrected to s' = s (r_meas - b) / ((1 + kappa) r_meas)
+and its rows of H (minus the residual's derivatives, as for the poses) are
+-u^T R v / (1 + kappa) for b and -r' u^T R v / (1 + kappa) for kappa (v the
+ray's unit vector, r' the corrected range), with a zero-mean Gaussian prior (sigma_b, sigma_kappa) per sensor that
+also holds the parameters where the geometry does not.  The sensor block of A
+then holds the poses and these columns together (dense, size 3(N-1) + K).
 """
 from __future__ import annotations
 
@@ -66,7 +79,37 @@ Q_FLOOR = 1e-14
 
 
 @dataclass(frozen=True)
+class RangeModel:
+    """Which per-sensor range errors the joint GLS estimates, by their prior 1-sigma
+    (0 = not estimated): ``bias_sigma`` in m, ``scale_sigma`` dimensionless."""
+
+    bias_sigma: float = 0.0
+    scale_sigma: float = 0.0
+
+    def n_columns(self, n_sensors: int) -> int:
+        """Model parameters in the state: one per sensor for each estimated term."""
+        return n_sensors * (int(self.bias_sigma > 0) + int(self.scale_sigma > 0))
+
+    def prior_precision(self, n_sensors: int) -> np.ndarray:
+        """Diagonal prior information of the model parameters (bias block, then scale)."""
+        out = []
+        if self.bias_sigma > 0:
+            out.append(np.full(n_sensors, self.bias_sigma ** -2))
+        if self.scale_sigma > 0:
+            out.append(np.full(n_sensors, self.scale_sigma ** -2))
+        return np.concatenate(out) if out else np.zeros(0)
+
+
+NO_RANGE_MODEL = RangeModel()
+DEFAULT_RANGE_MODEL = RangeModel(bias_sigma=0.02)
+"""Range bias estimated per sensor (prior 20 mm, twice the spread between units);
+scale left out by default: it needs positions spread in range from every sensor."""
+
+
+@dataclass(frozen=True)
 class CalibrationResult:
+    """The joint GLS solution: poses, their covariance, the range model, fit statistics."""
+
     reference: str
     poses: dict[str, Pose2D]
     """Every sensor's (x, y, yaw) in the reference frame."""
@@ -85,6 +128,12 @@ class CalibrationResult:
     """Estimate of the common radius error r_e (true radius - given radius), m."""
     n_points: int
     warnings: list[str] = field(default_factory=list)
+    range_bias: dict[str, float] = field(default_factory=dict)
+    """Per sensor, the estimated range bias b_s (m; empty when not estimated)."""
+    range_bias_sd: dict[str, float] = field(default_factory=dict)
+    range_scale: dict[str, float] = field(default_factory=dict)
+    """Per sensor, the estimated range scale error kappa_s (empty when not estimated)."""
+    range_scale_sd: dict[str, float] = field(default_factory=dict)
 
     def pose_covariance(self, sensor: str) -> np.ndarray:
         """(3, 3) covariance of (x, y, yaw) of ``sensor``; zeros for the reference."""
@@ -110,6 +159,7 @@ class StackedPoints:
     @classmethod
     def build(cls, observations: Sequence[CylinderObservation], positions: Sequence[int],
               sensors: Sequence[str], reference: str) -> "StackedPoints":
+        """Stack the observations' points in order, with their position row and sensor column."""
         row_of = {k: r for r, k in enumerate(positions)}
         solved = [s for s in sensors if s != reference]
         col_of = {s: j for j, s in enumerate(solved)} | {reference: -1}
@@ -133,10 +183,44 @@ class Linearisation:
     a: np.ndarray
     b: np.ndarray
     w: np.ndarray
+    model: np.ndarray | None = None
+    """(n, K) derivatives by the range-model parameters (bias block, then scale), or None."""
+
+
+def corrected_points(pts: StackedPoints, biases: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """Points with each sensor's range bias and scale error removed:
+    s' = s (r - b) / ((1 + kappa) r)."""
+    if not (biases.any() or scales.any()):
+        return pts.points
+    i = pts.sensor_of_point
+    r = np.hypot(pts.points[:, 0], pts.points[:, 1])
+    return pts.points * ((r - biases[i]) / ((1.0 + scales[i]) * r))[:, None]
+
+
+def model_rows(pts: StackedPoints, rp: np.ndarray, u: np.ndarray, scales: np.ndarray, model: RangeModel,
+               n_sensors: int) -> np.ndarray | None:
+    """(n, K) derivatives of the residuals by the range-model parameters."""
+    k = model.n_columns(n_sensors)
+    if k == 0:
+        return None
+    r = np.hypot(rp[:, 0], rp[:, 1])
+    i = pts.sensor_of_point
+    # H is minus the residual's derivative (z = H x_e at x + x_e): -dz/db = -u^T R v / (1 + kappa)
+    u_rv = -np.einsum("ni,ni->n", u, rp) / (r * (1.0 + scales[i]))
+    rows = np.zeros((pts.points.shape[0], k))
+    at, n = np.arange(rows.shape[0]), 0
+    if model.bias_sigma > 0:
+        rows[at, i] = u_rv
+        n = n_sensors
+    if model.scale_sigma > 0:
+        rows[at, n + i] = u_rv * r
+    return rows
 
 
 def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, translations: np.ndarray,
-              radius: float, ray_normal: bool = True) -> Linearisation:
+              radius: float, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL,
+              biases: np.ndarray | None = None, scales: np.ndarray | None = None,
+              n_sensors: int = 0) -> Linearisation:
     """eq. 19-21 at the state.  The unit vector u_i (the row of H_c and the
     projection of C_i into q_i) is taken where the point's RAY meets the circle
     (:func:`ray_normals`), not from the noisy point itself (``ray_normal=False``,
@@ -148,7 +232,10 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     theta = np.where(col >= 0, thetas[col], 0.0)
     trans = np.where((col >= 0)[:, None], translations[col], 0.0)
     cos, sin = np.cos(theta), np.sin(theta)
-    p = pts.points
+    n_all = max(n_sensors, int(pts.sensor_of_point.max(initial=-1)) + 1)
+    biases = np.zeros(n_all) if biases is None else biases
+    scales = np.zeros(n_all) if scales is None else scales
+    p = corrected_points(pts, biases, scales)
     rp = np.column_stack((cos * p[:, 0] - sin * p[:, 1], sin * p[:, 0] + cos * p[:, 1]))
     diff = rp + trans - centres[pts.position_row]
     dist = np.hypot(diff[:, 0], diff[:, 1])
@@ -167,7 +254,7 @@ def linearise(pts: StackedPoints, centres: np.ndarray, thetas: np.ndarray, trans
     else:
         offsets = radial_mean_offsets(rtu, pts.covariances, dist)
     z = radius - (dist - offsets)
-    return Linearisation(z, -u, b, 1.0 / np.maximum(q, Q_FLOOR))
+    return Linearisation(z, -u, b, 1.0 / np.maximum(q, Q_FLOOR), model_rows(pts, rp, u, scales, model, n_all))
 
 
 def ray_normals(rays: np.ndarray, diff: np.ndarray, radius: float) -> np.ndarray:
@@ -233,48 +320,65 @@ def _sum_by(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BlockArrow:
-    """A = H^T D^-1 H in blocks: U (m, 2, 2) centres, V (N-1, 3, 3) sensors,
-    W (m, N-1, 2, 3) couplings."""
+    """A = H^T D^-1 H in blocks: U (m, 2, 2) centres, V (P, P) sensor parameters
+    (the poses' 3x3 blocks on the diagonal, then the range model), W (m, 2, P)
+    couplings; P = 3(N-1) + K."""
 
     u: np.ndarray
     v: np.ndarray
     w: np.ndarray
 
     @classmethod
-    def accumulate(cls, lin: Linearisation, pts: StackedPoints, m: int, ns: int) -> "BlockArrow":
+    def accumulate(cls, lin: Linearisation, pts: StackedPoints, m: int, ns: int,
+                   prior_precision: np.ndarray | None = None) -> "BlockArrow":
+        """Sum the per-point outer products by position and sensor (O(N_a))."""
         wa = lin.a * lin.w[:, None]
         u = _sum_by(pts.position_row, wa[:, :, None] * lin.a[:, None, :], m)
         on = pts.sensor_col >= 0
         col = pts.sensor_col[on]
         wb = lin.b[on] * lin.w[on, None]
-        v = _sum_by(col, wb[:, :, None] * lin.b[on][:, None, :], ns)
+        v_blocks = _sum_by(col, wb[:, :, None] * lin.b[on][:, None, :], ns)
         pair = pts.position_row[on] * ns + col
-        w = _sum_by(pair, wa[on][:, :, None] * lin.b[on][:, None, :], m * ns).reshape(m, ns, 2, 3)
+        w_blocks = _sum_by(pair, wa[on][:, :, None] * lin.b[on][:, None, :], m * ns).reshape(m, ns, 2, 3)
+        k = 0 if lin.model is None else lin.model.shape[1]
+        v = np.zeros((3 * ns + k, 3 * ns + k))
+        for j in range(ns):
+            v[3 * j:3 * j + 3, 3 * j:3 * j + 3] = v_blocks[j]
+        w = np.zeros((m, 2, 3 * ns + k))
+        w[:, :, :3 * ns] = w_blocks.transpose(0, 2, 1, 3).reshape(m, 2, 3 * ns)
+        if lin.model is not None:
+            g = lin.model
+            wg = g * lin.w[:, None]
+            v[3 * ns:, 3 * ns:] = wg.T @ g
+            cross = _sum_by(col, wb[:, :, None] * g[on][:, None, :], ns)          # (ns, 3, K)
+            v[:3 * ns, 3 * ns:] = cross.reshape(3 * ns, k)
+            v[3 * ns:, :3 * ns] = v[:3 * ns, 3 * ns:].T
+            w[:, :, 3 * ns:] = _sum_by(pts.position_row, wa[:, :, None] * g[:, None, :], m)
+            if prior_precision is not None:
+                v[3 * ns:, 3 * ns:] += np.diag(prior_precision)
         return cls(u, v, w)
 
     def factor(self) -> "SchurFactor":
+        """Eliminate the centres: the Schur complement on the sensor parameters."""
         try:
             u_inv = np.linalg.inv(self.u)
         except np.linalg.LinAlgError as exc:
             raise CalibrationError("a cylinder position does not determine its centre (its points are "
                                    "degenerate)") from exc
-        m, ns = self.w.shape[:2]
-        wf = self.w.transpose(0, 2, 1, 3).reshape(m, 2, 3 * ns)            # per position: 2 x 3ns
-        schur = np.zeros((3 * ns, 3 * ns))
-        for j in range(ns):
-            schur[3 * j:3 * j + 3, 3 * j:3 * j + 3] = self.v[j]
-        schur -= np.einsum("kia,kij,kjb->ab", wf, u_inv, wf)
-        return SchurFactor(u_inv, wf, schur)
+        schur = self.v - np.einsum("kia,kij,kjb->ab", self.w, u_inv, self.w)
+        return SchurFactor(u_inv, self.w, schur)
 
 
 @dataclass(frozen=True)
 class SchurFactor:
+    """A factored by eliminating the centres per position."""
+
     u_inv: np.ndarray
     wf: np.ndarray
     schur: np.ndarray
 
     def solve(self, rhs_c: np.ndarray, rhs_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A^-1 applied to (rhs_c (m, 2), rhs_s (3ns,)) by eliminating the centres."""
+        """A^-1 applied to (rhs_c (m, 2), rhs_s (P,)) by eliminating the centres."""
         uc = np.einsum("kij,kj->ki", self.u_inv, rhs_c)
         reduced = rhs_s - np.einsum("kia,ki->a", self.wf, uc)
         x_s = np.linalg.solve(self.schur, reduced) if reduced.size else reduced
@@ -282,11 +386,14 @@ class SchurFactor:
         return x_c, x_s
 
     def sensor_block_inverse(self) -> np.ndarray:
+        """The sensor parameters' block of A^-1."""
         return np.linalg.inv(self.schur) if self.schur.size else self.schur
 
 
 @dataclass(frozen=True)
 class GlsStep:
+    """One eq. 22 step: centre and sensor-parameter updates, covariance, chi^2, r_e."""
+
     x_c: np.ndarray
     x_s: np.ndarray
     covariance: np.ndarray
@@ -294,19 +401,33 @@ class GlsStep:
     radius_error: float
 
 
-def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var: float) -> GlsStep:
-    """eq. 22 with Q_c^-1 = D^-1 - beta D^-1 1 1^T D^-1 (Sherman-Morrison), in O(N_a)."""
-    factor = BlockArrow.accumulate(lin, pts, m, ns).factor()
+def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var: float,
+             prior_precision: np.ndarray | None = None, model_state: np.ndarray | None = None) -> GlsStep:
+    """eq. 22 with Q_c^-1 = D^-1 - beta D^-1 1 1^T D^-1 (Sherman-Morrison), in O(N_a).
+
+    With a range model, its parameters' zero-mean prior (information
+    ``prior_precision`` at the current values ``model_state``) is a
+    pseudo-observation independent of the radius error."""
+    factor = BlockArrow.accumulate(lin, pts, m, ns, prior_precision).factor()
     on = pts.sensor_col >= 0
     wz = lin.w * lin.z
     g_c = _sum_by(pts.position_row, lin.a * lin.w[:, None], m)
     g_s = _sum_by(pts.sensor_col[on], lin.b[on] * lin.w[on, None], ns).ravel()
     b_c = _sum_by(pts.position_row, lin.a * wz[:, None], m)
     b_s = _sum_by(pts.sensor_col[on], lin.b[on] * wz[on, None], ns).ravel()
+    prior_b = np.zeros(0)
+    if lin.model is not None:
+        g_s = np.concatenate([g_s, lin.w @ lin.model])
+        prior_b = np.zeros(lin.model.shape[1]) if prior_precision is None or model_state is None else \
+            -prior_precision * model_state
+        b_s = np.concatenate([b_s, wz @ lin.model])
     sum_w, sum_wz = float(lin.w.sum()), float(wz.sum())
     beta = radius_var / (1.0 + radius_var * sum_w)
-    # (A - beta g g^T) x = b - beta g sum_wz
-    y_c, y_s = factor.solve(b_c - beta * g_c * sum_wz, b_s - beta * g_s * sum_wz)
+    # (A - beta g g^T) x = b - beta g sum_wz (+ the prior's pull on the range model)
+    rhs_s = b_s - beta * g_s * sum_wz
+    if prior_b.size:
+        rhs_s[3 * ns:] += prior_b
+    y_c, y_s = factor.solve(b_c - beta * g_c * sum_wz, rhs_s)
     k_c, k_s = factor.solve(g_c, g_s)
     g_dot_k = float(np.sum(g_c * k_c) + g_s @ k_s)
     g_dot_y = float(np.sum(g_c * y_c) + g_s @ y_s)
@@ -317,42 +438,82 @@ def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var
     # residual after the step, its chi^2 and the BLUE of r_e = -R_r 1^T Q^-1 eps
     col = pts.sensor_col
     eps = lin.z - np.einsum("ni,ni->n", lin.a, x_c[pts.position_row])
-    eps[on] -= np.einsum("ni,ni->n", lin.b[on], x_s.reshape(ns, 3)[col[on]])
+    eps[on] -= np.einsum("ni,ni->n", lin.b[on], x_s[:3 * ns].reshape(ns, 3)[col[on]])
+    if lin.model is not None:
+        eps -= lin.model @ x_s[3 * ns:]
     we = lin.w * eps
     s_we = float(we.sum())
     chi2 = float(eps @ we - beta * s_we * s_we)
+    if prior_b.size and prior_precision is not None and model_state is not None:
+        after = model_state + x_s[3 * ns:]
+        chi2 += float(np.sum(prior_precision * after * after))
     q_inv_1_dot_eps = s_we - beta * sum_w * s_we
     return GlsStep(x_c, x_s, covariance, chi2, -radius_var * q_inv_1_dot_eps)
 
 
 @dataclass(frozen=True)
 class Extrinsics:
-    """The iterated part of the state: centres (m, 2), theta (N-1,), T (N-1, 2)."""
+    """The iterated part of the state: centres (m, 2), theta (N-1,), T (N-1, 2),
+    and every sensor's range bias (N,) and scale error (N,) (zeros when not estimated)."""
 
     centres: np.ndarray
     thetas: np.ndarray
     translations: np.ndarray
+    biases: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scales: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    def moved(self, step: GlsStep) -> "Extrinsics":
-        xs = step.x_s.reshape(-1, 3)
-        return Extrinsics(self.centres + step.x_c, self.thetas + xs[:, 0], self.translations + xs[:, 1:])
+    def model_vector(self, model: RangeModel) -> np.ndarray:
+        """The estimated range-model parameters in state order (bias block, then scale)."""
+        parts = ([self.biases] if model.bias_sigma > 0 else []) + ([self.scales] if model.scale_sigma > 0 else [])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def moved(self, step: GlsStep, model: RangeModel = NO_RANGE_MODEL) -> "Extrinsics":
+        """The state plus ``step``."""
+        ns = self.thetas.shape[0]
+        xs = step.x_s[:3 * ns].reshape(-1, 3)
+        rest, biases, scales = step.x_s[3 * ns:], self.biases, self.scales
+        if model.bias_sigma > 0:
+            biases, rest = biases + rest[:biases.size], rest[biases.size:]
+        if model.scale_sigma > 0:
+            scales = scales + rest[:scales.size]
+        return Extrinsics(self.centres + step.x_c, self.thetas + xs[:, 0], self.translations + xs[:, 1:],
+                          biases, scales)
 
     def minus(self, other: "Extrinsics") -> "Extrinsics":
+        """Component-wise difference."""
         return Extrinsics(self.centres - other.centres, self.thetas - other.thetas,
-                          self.translations - other.translations)
+                          self.translations - other.translations, self.biases - other.biases,
+                          self.scales - other.scales)
 
     @staticmethod
     def mean(states: Sequence["Extrinsics"]) -> "Extrinsics":
+        """Component-wise mean."""
         return Extrinsics(*(np.mean([getattr(x, f) for x in states], axis=0)
-                            for f in ("centres", "thetas", "translations")))
+                            for f in ("centres", "thetas", "translations", "biases", "scales")))
 
 
 def _step_norm(step: GlsStep) -> float:
     return float(np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)))
 
 
+def _linearise_state(pts: StackedPoints, state: Extrinsics, radius: float, ray_normal: bool,
+                     model: RangeModel) -> Linearisation:
+    return linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal, model,
+                     state.biases, state.scales, state.biases.size)
+
+
+def _state_step(pts: StackedPoints, state: Extrinsics, radius: float, radius_var: float, ray_normal: bool,
+                model: RangeModel) -> tuple[Linearisation, GlsStep]:
+    lin = _linearise_state(pts, state, radius, ray_normal, model)
+    m, ns = state.centres.shape[0], state.thetas.shape[0]
+    step = gls_step(lin, pts, m, ns, radius_var, model.prior_precision(state.biases.size),
+                    state.model_vector(model))
+    return lin, step
+
+
 def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var: float, gamma: float,
-                max_iterations: int, ray_normal: bool = True) -> tuple[Extrinsics, int]:
+                max_iterations: int, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL
+                ) -> tuple[Extrinsics, int]:
     """eq. 22-23 from ``start`` until ||x_e|| < gamma_c.
 
     With ray normals the normal depends on the state, which eq. 20's H leaves out;
@@ -361,11 +522,9 @@ def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var
     oscillate with a growing amplitude.  A step that reverses the previous one
     without halving it is then damped (halved again each time, down to 1/16); the
     fixed point, where the full step is zero, is unchanged."""
-    m, ns = start.centres.shape[0], start.thetas.shape[0]
     state, step, previous, damping = start, None, None, 1.0
     for iteration in range(1, max_iterations + 1):
-        step = gls_step(linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal),
-                        pts, m, ns, radius_var)
+        _, step = _state_step(pts, state, radius, radius_var, ray_normal, model)
         if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
             raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
                                    "the extrinsics (add positions seen by several sensors)")
@@ -374,9 +533,10 @@ def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var
             damping = max(0.5 * damping, 1.0 / 16)
         previous = flat * damping
         state = state.moved(GlsStep(step.x_c * damping, step.x_s * damping, step.covariance, step.chi2,
-                                    step.radius_error))
+                                    step.radius_error), model)
         if _step_norm(step) < gamma:
             return state, iteration
+    assert step is not None
     raise CalibrationError(f"the joint GLS did not converge in {max_iterations} iterations "
                            f"(last ||x_e|| = {_step_norm(step):.3g} > gamma_c = {gamma}); "
                            "check that every detection is the cylinder")
@@ -386,8 +546,8 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
                     ) -> StackedPoints:
     """A synthetic capture at ``state`` with the cylinder ``radius``: every point's
     ray (its bearing) cast onto the fitted circle (the simulator's ray caster),
-    plus noise drawn from the point's own covariance (eq. 4); rays that miss
-    the fitted circle are dropped."""
+    read through the state's range model, plus noise drawn from the point's own
+    covariance (eq. 4); rays that miss the fitted circle are dropped."""
     col = pts.sensor_col
     theta = np.where(col >= 0, state.thetas[col], 0.0)
     trans = np.where((col >= 0)[:, None], state.translations[col], 0.0)
@@ -397,6 +557,9 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
     bearing = np.arctan2(pts.points[:, 1], pts.points[:, 0])
     rays = np.column_stack((np.cos(bearing), np.sin(bearing)))
     ranges = ray_circle_distances(np.zeros_like(rays), rays, local[:, None, :], np.array([radius]))[:, 0]
+    if state.biases.size and (state.biases.any() or state.scales.any()):
+        i = pts.sensor_of_point
+        ranges = (1.0 + state.scales[i]) * ranges + state.biases[i]
     hit = np.isfinite(ranges)
     vals, vecs = np.linalg.eigh(pts.covariances[hit])
     noise = np.einsum("nij,nj->ni", vecs, np.sqrt(np.maximum(vals, 0.0)) * rng.standard_normal(vals.shape))
@@ -406,7 +569,8 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
 
 def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_error: float,
                    radius_var: float, gamma: float, max_iterations: int, resamples: int,
-                   seed: int = 0, ray_normal: bool = True) -> tuple[Extrinsics, float]:
+                   seed: int = 0, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL
+                   ) -> tuple[Extrinsics, float]:
     """Parametric-bootstrap estimate of the estimator's second-order bias
     (E[x_hat] - x at x = the estimate), for the state and for r_e.
 
@@ -418,14 +582,28 @@ def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_
     captures drawn at the estimate measures that bias directly."""
     rng = np.random.default_rng(seed)
     states, errors = [], []
-    m, ns = state.centres.shape[0], state.thetas.shape[0]
     for _ in range(resamples):
         synth = resample_points(pts, state, radius + radius_error, rng)
-        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations, ray_normal)
-        lin = linearise(synth, est.centres, est.thetas, est.translations, radius, ray_normal)
-        errors.append(gls_step(lin, synth, m, ns, radius_var).radius_error)
+        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations, ray_normal, model)
+        errors.append(_state_step(synth, est, radius, radius_var, ray_normal, model)[1].radius_error)
         states.append(est)
     return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
+
+
+def _model_report(sensors: Sequence[str], state: Extrinsics, covariance: np.ndarray, ns: int,
+                  model: RangeModel) -> tuple[dict[str, float], dict[str, float], dict[str, float], dict[str, float]]:
+    """Per-sensor range bias and scale with their 1-sigma (empty where not estimated)."""
+    sd = np.sqrt(np.maximum(np.diag(covariance)[3 * ns:], 0.0))
+    bias, bias_sd, scale, scale_sd = {}, {}, {}, {}
+    n = len(sensors)
+    if model.bias_sigma > 0:
+        bias = {s: float(state.biases[i]) for i, s in enumerate(sensors)}
+        bias_sd = {s: float(sd[i]) for i, s in enumerate(sensors)}
+        sd = sd[n:]
+    if model.scale_sigma > 0:
+        scale = {s: float(state.scales[i]) for i, s in enumerate(sensors)}
+        scale_sd = {s: float(sd[i]) for i, s in enumerate(sensors)}
+    return bias, bias_sd, scale, scale_sd
 
 
 def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initialisation,
@@ -433,24 +611,25 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                      radius_var: float = DEFAULT_RADIUS_VAR, gamma: float = DEFAULT_GAMMA,
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
                      radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
-                     bias_resamples: int = DEFAULT_BIAS_RESAMPLES, ray_normal: bool = True
-                     ) -> CalibrationResult:
+                     bias_resamples: int = DEFAULT_BIAS_RESAMPLES, ray_normal: bool = True,
+                     model: RangeModel = NO_RANGE_MODEL) -> CalibrationResult:
     """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma; optionally
     (``bias_resamples`` > 0) remove a bootstrap estimate of the remaining bias
     (:func:`bootstrap_bias`; the covariance then grows by 1 / bias_resamples for
-    the bootstrap's own scatter).  Raises CalibrationError on non-convergence
-    or a radius far from ``radius``.  ``ray_normal=False`` is eq. 19 as written
-    (normals from the noisy points; biased, see :func:`linearise`), kept for
-    the benchmark's before/after."""
+    the bootstrap's own scatter).  ``model`` adds each sensor's range bias
+    and/or scale error to the state (module docstring).  Raises
+    CalibrationError on non-convergence or a radius far from ``radius``.
+    ``ray_normal=False`` is eq. 19 as written (normals from the noisy points;
+    biased, see :func:`linearise`), kept for the benchmark's before/after."""
     solved = [s for s in sensors if s != reference]
-    ns, m = len(solved), len(init.positions)
+    ns, m, n_all = len(solved), len(init.positions), len(sensors)
     pts = StackedPoints.build(observations, init.positions, sensors, reference)
     start = Extrinsics(init.centres.copy(), np.array([init.poses[s].yaw for s in solved]),
-                       np.array([init.poses[s].translation for s in solved]).reshape(ns, 2))
-    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations, ray_normal)
-    lin = linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal)
-    final = gls_step(lin, pts, m, ns, radius_var)
-    radius_error, covariance = final.radius_error, final.covariance
+                       np.array([init.poses[s].translation for s in solved]).reshape(ns, 2),
+                       np.zeros(n_all), np.zeros(n_all))
+    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations, ray_normal, model)
+    lin, final = _state_step(pts, state, radius, radius_var, ray_normal, model)
+    radius_error, full_covariance = final.radius_error, final.covariance
     if abs(radius_error) > radius_tolerance:
         raise CalibrationError(
             f"the detected cylinder radius {radius + radius_error:.4f} m is far from the given "
@@ -458,9 +637,9 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
     if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR:
         bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
-                                           max_iterations, bias_resamples, ray_normal=ray_normal)
+                                           max_iterations, bias_resamples, ray_normal=ray_normal, model=model)
         state, radius_error = state.minus(bias), radius_error - radius_bias
-        covariance = covariance * (1.0 + 1.0 / bias_resamples)
+        full_covariance = full_covariance * (1.0 + 1.0 / bias_resamples)
     warnings = []
     if abs(radius_error) > RADIUS_PRIOR_SIGMAS * np.sqrt(radius_var):
         warnings.append(f"the radius error estimate {radius_error * 1000:+.2f} mm is more than "
@@ -473,7 +652,9 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
     poses = {reference: Pose2D()}
     for j, s in enumerate(solved):
         poses[s] = Pose2D(float(state.translations[j, 0]), float(state.translations[j, 1]),
-                          wrap_angle(float(state.thetas[j])))
-    return CalibrationResult(reference, {s: poses[s] for s in sensors}, covariance, solved, state.centres,
-                             list(init.positions), iteration, residual_rms, final.chi2,
-                             int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size), warnings)
+                          float(wrap_angle(float(state.thetas[j]))))
+    bias_est, bias_sd, scale_est, scale_sd = _model_report(sensors, state, full_covariance, ns, model)
+    return CalibrationResult(reference, {s: poses[s] for s in sensors}, full_covariance[:3 * ns, :3 * ns], solved,
+                             state.centres, list(init.positions), iteration, residual_rms, final.chi2,
+                             int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size), warnings,
+                             bias_est, bias_sd, scale_est, scale_sd)

@@ -8,12 +8,15 @@ import pytest
 from leg_detector.shared.frames import Pose2D
 from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.geometry import ray_circle_distances
-from multi_calib.calibration import calibrate
+from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.initialisation import fit_rigid_2d
-from multi_calib.joint_gls import StackedPoints, gls_step, linearise, ray_mean_offsets, ray_normals
+from multi_calib.joint_gls import NO_RANGE_MODEL, StackedPoints, gls_step, linearise, ray_mean_offsets, ray_normals
 from multi_calib.testing.accuracy import geometry_errors, pose_errors
 from multi_calib.testing.joint_gls_dense import dense_step
 from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
+
+PAPER_MODEL = SolveSettings(range_model=NO_RANGE_MODEL)
+"""The paper's state (poses and centres only): these tests check the GLS against that model's bound."""
 
 TAPE_ERROR = 0.001               # true radius - given radius: the paper's r_e (eq. 17)
 
@@ -49,7 +52,7 @@ def test_errors_within_cramer_rao_bound(layout):
     independent code path fixed by the noise model and the points); 4.5 sigma
     per component keeps the false-alarm rate < 1e-4 over the six components."""
     cap = capture_preset(layout, PAPER_NOISE, seed=11, tape_error=TAPE_ERROR)
-    init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
+    init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, PAPER_MODEL)
     ref = cap.scenario.sensor("lidar1")
     true_centres = Pose2D(ref.x, ref.y, ref.yaw).inverse().apply(
         np.array(cap.scenario.cylinder.positions))[init.positions]
@@ -73,7 +76,7 @@ def test_paper_goal_triangle():
     errs = []
     for seed in range(8):
         cap = capture_preset("triangle", PAPER_NOISE, seed=300 + seed)
-        _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
+        _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, PAPER_MODEL)
         errs.append(list(geometry_errors(res.poses, cap.truth, "lidar1").values()))
     rms = np.sqrt((np.array(errs) ** 2).mean(axis=0))
     assert rms[0] <= 5e-4 and rms[1] <= 5e-4 and np.rad2deg(rms[2]) <= 0.01, rms

@@ -12,11 +12,13 @@ import pytest
 
 from leg_detector.shared.noise_model import NoiseModel
 from multi_calib.calibration import SolveSettings, calibrate
+from multi_calib.joint_gls import NO_RANGE_MODEL
 from multi_calib.observation import CalibrationError
 from multi_calib.testing.accuracy import geometry_errors
 from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
 
-KNOWN_RADIUS = SolveSettings(radius_var=1e-10)
+KNOWN_RADIUS = SolveSettings(radius_var=1e-10, range_model=NO_RANGE_MODEL)
+"""The paper's pose-only state: an unbiased sensor, the comparison the paper makes."""
 T_MAX = 4.0
 """One-sided bound on the paired t statistic of (GLS^2 - conventional^2): with n
 = 10 seeds (t, 9 dof) P(t > 4) = 1.5e-3 per quantity if the two were equally
@@ -59,5 +61,5 @@ def test_gls_better_with_tape_error():
     """Radius 1 mm off: eq. 12 + 13 is biased by ~2 mm, the GLS estimates r_e.
     Strictly better: t < 0 on every quantity is what 'better' means here, with
     the measured t around -5 to -10 (6 recordings, line layout, paper noise)."""
-    t = paired_t(squared_error_differences("line", PAPER_NOISE, range(520, 526), 0.001, SolveSettings()))
+    t = paired_t(squared_error_differences("line", PAPER_NOISE, range(520, 526), 0.001, SolveSettings(range_model=NO_RANGE_MODEL)))
     assert np.all(t[:2] < -T_MAX), t

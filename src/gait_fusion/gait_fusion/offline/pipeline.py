@@ -27,6 +27,7 @@ SIDE_OF = {LEFT: "left", RIGHT: "right"}
 
 @dataclass
 class FusionConfig:
+    """Settings of the offline fusion: spline smoother, side association, step detection."""
     smoother: SplineSmoother = field(default_factory=SplineSmoother)
     association: AssociationConfig = field(default_factory=AssociationConfig)
     steps: StepConfig = field(default_factory=StepConfig)
@@ -34,6 +35,7 @@ class FusionConfig:
 
 @dataclass
 class GaitResult:
+    """Everything gait_offline computes from a recording: fused observations, association, trajectories, contacts, steps, summary."""
     observations: FusedObservations
     association: AssociationReport
     trajectories: dict[str, SplineTrajectory]
@@ -51,7 +53,7 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     for s in sensors if sensors is not None else shared.sensors:
         polygon = polygon_in_sensor_frame(walkway, shared.pose_of(s)) if len(walkway) else np.zeros((0, 2))
         out[s] = LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
-                                            polygon=polygon))
+                                            polygon=polygon, range_bias=shared.range_bias.get(s, 0.0)))
     return out
 
 
@@ -148,6 +150,7 @@ def detect_fused(scans: Iterable[Scan], detectors: dict[str, LegDetector], poses
 
 def fuse(fused: FusedObservations, cfg: FusionConfig) -> tuple[FusedObservations, AssociationReport,
                                                                 dict[str, SplineTrajectory]]:
+    """Associate the fused observations with the legs and fit each leg's smoothing spline (section III-E)."""
     kept, report = associate(fused, cfg.association)
     trajectories = {}
     for code, name in SIDE_OF.items():
@@ -159,6 +162,7 @@ def fuse(fused: FusedObservations, cfg: FusionConfig) -> tuple[FusedObservations
 
 def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepConfig
                            ) -> tuple[list[Contact], list[StepParameters], dict[str, WalkSummary]]:
+    """Contacts of both legs' trajectories in time order, their step parameters and the walk summary (both, left, right)."""
     contacts = sorted((c for side, tr in trajectories.items() for c in detect_contacts(tr, side, cfg)),
                       key=lambda c: c.t)
     steps = step_parameters(contacts)
@@ -168,6 +172,7 @@ def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepC
 
 def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionConfig(),
         progress: Callable[[Scan], None] | None = None, batch: int = BATCH_SCANS) -> GaitResult:
+    """The offline pipeline on ``scans``: detect, combine in the reference frame, fuse, then contacts and gait parameters."""
     poses = {s: shared.pose_of(s) for s in shared.sensors}
     fused, n, ignored = detect_fused(scans, detectors_for(shared), poses, progress, batch)
     kept, report, trajectories = fuse(fused, cfg)

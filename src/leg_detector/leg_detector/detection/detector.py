@@ -77,6 +77,8 @@ class DetectorConfig:
     """Walking area in the sensor frame, (m, 2); empty = no mask."""
     clustering: ClusteringParams = field(default_factory=ClusteringParams)
     sides: SideParams = field(default_factory=SideParams)
+    range_bias: float = 0.0
+    """m the sensor's ranges read too long (multi_calib's range_bias.<s>), removed before the fits."""
     chi2_gate: float = 0.999
     """A GLS fit whose z^T Q^-1 z exceeds this quantile of chi-square(n - 2) is not
     a circle of the known radius under the noise model (a mixed cluster, a
@@ -440,6 +442,8 @@ class LegDetector:
     def _points(self, scans: list[Scan], meta: np.ndarray) -> PointBatch:
         """The scans' valid points in the walkway (polar bounds, then the exact test)."""
         cfg = self.config
+        if cfg.range_bias:
+            scans = [replace(sc, ranges=sc.ranges - cfg.range_bias) for sc in scans]
         pts = batch_points(scans, cfg.noise, self._bounds, meta)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))

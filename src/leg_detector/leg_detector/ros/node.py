@@ -128,9 +128,11 @@ class LegDetectorNode(Node):
         g = self.params.get
         cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
                               g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
-        cfg = DetectorConfig(self.sensor, self.shared.leg_radius, self.shared.noise, g("radius_error_var"),
-                             g("gamma_c"), g("max_iterations"), g("centre_method"), self._polygon(), cl,
-                             chi2_gate=g("chi2_gate"))
+        cfg = DetectorConfig(sensor=self.sensor, leg_radius=self.shared.leg_radius, noise=self.shared.noise,
+                             radius_error_var=g("radius_error_var"), gamma_c=g("gamma_c"),
+                             max_iterations=g("max_iterations"), centre_method=g("centre_method"),
+                             polygon=self._polygon(), clustering=cl, chi2_gate=g("chi2_gate"),
+                             range_bias=self.shared.range_bias.get(self.sensor, 0.0))
         reason = cfg.check()
         if reason:
             raise ParameterError(reason)

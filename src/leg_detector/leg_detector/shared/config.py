@@ -7,6 +7,7 @@ pure value with validation.  Nodes declare them through
 | sensors | sensor names; scan topic /<s>/scan, frame <s> |
 | reference_sensor | frame everything is fused in |
 | extrinsics.<s> | [x, y, yaw] of sensor s in the reference frame |
+| range_bias.<s> | m sensor s's ranges read too long (from the calibration; default 0) |
 | leg_radius | taped shin radius at scan height (m) |
 | cylinder_radius | calibration cylinder radius (m) |
 | range_noise_per_m, angle_noise_deg | noise model |
@@ -81,6 +82,8 @@ class SharedConfig:
     sensors: list[str] = field(default_factory=lambda: ["lidar1"])
     reference_sensor: str = "lidar1"
     extrinsics: dict[str, Pose2D] = field(default_factory=dict)
+    range_bias: dict[str, float] = field(default_factory=dict)
+    """Per sensor, m its ranges read too long (multi_calib estimates it); absent = 0."""
     leg_radius: float = DEFAULT_LEG_RADIUS
     cylinder_radius: float = DEFAULT_CYLINDER_RADIUS
     range_noise_per_m: float = DEFAULT_RANGE_NOISE_PER_M
@@ -100,6 +103,9 @@ class SharedConfig:
         reason = check_extrinsics_sensors(self.extrinsics, self.sensors)
         if reason:
             raise ValueError(reason)
+        stray = [s for s in self.range_bias if s not in self.sensors]
+        if stray:
+            raise ValueError(f"range_bias.{stray[0]}: {stray[0]!r} is not in sensors {list(self.sensors)}")
         NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
 
     @property
@@ -141,6 +147,9 @@ class SharedConfig:
             walkway=[float(v) for v in params.get("walkway", [])],
         )
         for key, value in params.items():
+            if key.startswith("range_bias."):
+                _expect(params, key, "a number (m)", lambda v: isinstance(v, (int, float)) and not isinstance(v, bool))
+                cfg.range_bias[key.split(".", 1)[1]] = float(value)
             if key.startswith("extrinsics."):
                 _expect(params, key, "[x, y, yaw] (three numbers)", lambda v: isinstance(v, (list, tuple)))
                 try:

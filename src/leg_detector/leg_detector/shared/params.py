@@ -29,6 +29,8 @@ SHARED_PARAMETERS = (
     ParamSpec("extrinsics.<s>", None, "[x, y, yaw] of sensor <s> in the reference frame (m, m, rad); "
               "empty = not calibrated", type="double_array", limits="3 finite values, or empty",
               validator=_check_extrinsics_param),
+    ParamSpec("range_bias.<s>", 0.0, "m sensor <s>'s ranges read too long (calibrate_bag / calib_node "
+              "estimate it); removed before the leg fits", bounds=(-1.0, 1.0)),
     ParamSpec("leg_radius", sc.DEFAULT_LEG_RADIUS, "shin radius at scan height (m)",
               limits="[0.005, 1.0] m", validator=sc.check_radius),
     ParamSpec("cylinder_radius", sc.DEFAULT_CYLINDER_RADIUS, "calibration cylinder radius (m)",
@@ -55,6 +57,8 @@ def declare_shared(params: ParameterSet, node: Node,
     for s in sensors:
         params.declare_spec(_SPEC["extrinsics.<s>"], name=f"extrinsics.{s}",
                             description=_SPEC["extrinsics.<s>"].description.replace("<s>", s))
+        params.declare_spec(_SPEC["range_bias.<s>"], name=f"range_bias.{s}",
+                            description=_SPEC["range_bias.<s>"].description.replace("<s>", s))
     # an override of an undeclared parameter is ignored by rclpy: extrinsics.<s> of another sensor is refused
     overrides = getattr(node, "_parameter_overrides", {})
     reason = sc.check_extrinsics_sensors([n.split(".", 1)[1] for n in overrides if n.startswith("extrinsics.")],
@@ -75,11 +79,14 @@ def declare_shared(params: ParameterSet, node: Node,
             v = params.get(f"extrinsics.{s}")
             if v is not None and len(v):
                 values[f"extrinsics.{s}"] = list(v)
+            b = params.get(f"range_bias.{s}")
+            if b:
+                values[f"range_bias.{s}"] = float(b)
         return sc.SharedConfig.from_params(values)
 
     if on_update is not None:
         shared_names = {"sensors", "reference_sensor", "leg_radius", "cylinder_radius",
                         "range_noise_per_m", "angle_noise_deg", "walkway"}
         params.on_change(lambda changed: on_update(current()) if any(
-            n in shared_names or n.startswith("extrinsics.") for n in changed) else None)
+            n in shared_names or n.startswith(("extrinsics.", "range_bias.")) for n in changed) else None)
     return current()

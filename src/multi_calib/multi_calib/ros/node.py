@@ -36,7 +36,7 @@ from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
-from multi_calib.joint_gls import CalibrationResult
+from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, CalibrationResult, RangeModel
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition, capture_position
 
@@ -44,6 +44,7 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, relia
 
 
 def yaw_pose(p: Pose2D) -> Pose:
+    """A geometry_msgs/Pose of a 2D pose (yaw as a quaternion about z)."""
     msg = Pose()
     msg.position.x, msg.position.y = p.x, p.y
     msg.orientation.z, msg.orientation.w = math.sin(p.yaw / 2.0), math.cos(p.yaw / 2.0)
@@ -71,11 +72,15 @@ PARAMETERS = (
     ParamSpec("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
               bounds=(0.0, 10.0)),
     ParamSpec("max_iterations", SolveSettings.max_iterations, "joint GLS iteration limit", bounds=(1, 1000)),
+    ParamSpec("range_bias_sigma", DEFAULT_RANGE_MODEL.bias_sigma,
+              "prior 1-sigma of each sensor's range bias, estimated with the poses (m); 0 = pose-only",
+              bounds=(0.0, 1.0)),
 )
 """``calib_node``'s own parameters; it declares the shared ones first (SHARED_PARAMETERS)."""
 
 
 class CalibNode(Node):
+    """ROS node of the cylinder calibration: captures positions on request, solves, pushes the extrinsics to the other nodes and saves them."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("calib_node", **kwargs)
         self.params = ParameterSet(self)
@@ -109,6 +114,7 @@ class CalibNode(Node):
             self.get_logger().warning(f"/{sensor}/scan: unusable message ({exc}); skipped")
 
     def recent(self, sensor: str) -> list[Scan]:
+        """The buffered scans of ``sensor`` within the capture duration before its newest."""
         buf = self.buffers[sensor]
         if not buf:
             return []
@@ -130,7 +136,8 @@ class CalibNode(Node):
     def _settings(self) -> SolveSettings:
         g = self.params.get
         return SolveSettings(radius_var=g("cylinder_radius_var"), min_spread=g("min_spread"),
-                             max_iterations=g("max_iterations"))
+                             max_iterations=g("max_iterations"),
+                             range_model=RangeModel(bias_sigma=g("range_bias_sigma")))
 
     def _solve(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:
@@ -180,7 +187,8 @@ class CalibNode(Node):
     def _write(self, lines: list[str]) -> str:
         assert self.result is not None
         path = self.params.get("output_path")
-        write_extrinsics_yaml(path, self.result.poses, self.result.reference, comment="\n".join(lines))
+        write_extrinsics_yaml(path, self.result.poses, self.result.reference, comment="\n".join(lines),
+                              range_bias=self.result.range_bias)
         return path
 
     def _save(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -238,10 +246,12 @@ class CalibNode(Node):
 
 
 def report_lines_short(result: CalibrationResult) -> list[str]:
+    """One line per sensor: its pose [x, y, yaw] rounded to 6 digits."""
     return [f"{s}: {np.round(p.as_list(), 6).tolist()}" for s, p in result.poses.items()]
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of ``calib_node``."""
     return run_node(CalibNode, args, parameters=SHARED_PARAMETERS + PARAMETERS,
                     summary=first_paragraph(__doc__))
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver.recording.reader import read_scans
+from lidar_driver.recording import read_scans
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal"

@@ -39,7 +39,7 @@ def offline_counts(recording: Path, config: Path) -> tuple[Counter, Counter, dic
     """Scans per sensor in the recording and legs the detectors publish for them (lossless)."""
     from gait_fusion.offline.pipeline import detect_all, detectors_for
     from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.recording.reader import read_scans
+    from lidar_driver.recording import read_scans
 
     shared = SharedConfig.from_params(load_yaml_params([config], "gait_fusion"))
     scans = [s for _, s in read_scans(recording)]

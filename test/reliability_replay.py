@@ -20,7 +20,7 @@ from e2e_support import SHIPPED, TRIANGLE  # noqa: E402
 from example_subscriber import GaitListener  # noqa: E402
 from live_graph import GAIT_GRAPH  # noqa: E402
 
-from lidar_driver.recording.reader import RecordingDamaged, RecordingWriter, read_scans  # noqa: E402
+from lidar_driver.recording import RecordingDamaged, RecordingWriter, read_scans  # noqa: E402
 from lidar_driver.scan import Scan  # noqa: E402
 
 SOURCE = next(SHIPPED.glob("*.mcap"))

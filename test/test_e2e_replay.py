@@ -29,7 +29,7 @@ from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps
 
 from gait_fusion.offline.gait_offline import main as gait_offline
 from gait_fusion.report.tables import step_records
-from lidar_driver.recording.reader import Recording, read_scans
+from lidar_driver.recording import Recording, read_scans
 from lidar_driver.sim.truth import GroundTruth
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 import fuzz_targets  # noqa: E402
 
-from lidar_driver.recording.reader import RecordingDamaged, read_scans  # noqa: E402
+from lidar_driver.recording import RecordingDamaged, read_scans  # noqa: E402
 from lidar_driver.rplidar.stream import ScanStreamParser  # noqa: E402
 
 FUZZ_RUN = ROOT / "tools" / "fuzz_run.py"
@@ -106,7 +106,7 @@ def test_damaged_db3_reports_damage() -> None:
 def test_sqlite_record_column_cut_is_value_error(width: int, serial_type: int) -> None:
     """Every column kind cut by one byte raises ValueError (skipped as a damaged cell),
     and the uncut record decodes to its values."""
-    from lidar_driver.recording.reader import _record
+    from lidar_driver.recording.salvage.sqlite import _record
     body = bytes(range(1, width + 1))
     payload = bytes((2, serial_type)) + body
     assert len(_record(payload)) == 1

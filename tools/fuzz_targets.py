@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lidar_driver.recording.reader import RecordingError, RecordingWriter, read_scans
+from lidar_driver.recording import RecordingError, RecordingWriter, read_scans
 from lidar_driver.rplidar.emulator import encoder as enc
 from lidar_driver.rplidar.protocol import Descriptor
 from lidar_driver.rplidar.scan_assembly import AssemblerConfig, ScanAssembler

@@ -17,7 +17,7 @@ import numpy as np
 from leg_detector.detection.detector import LegDetector, ScanDetections
 from leg_detector.detection.real_scans import REAL_CONFIG
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording.reader import read_scans
+from lidar_driver.recording import read_scans
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]

@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 
 from leg_detector.shared.frames import Pose2D
-from lidar_driver.recording.reader import RecordingWriter
+from lidar_driver.recording import RecordingWriter
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import preset
 from lidar_driver.sim.truth import GroundTruth

@@ -41,7 +41,7 @@ from gait_fusion.core.steps import StepConfig
 from gait_fusion.live.sliding_window import WindowConfig
 from gait_fusion.offline.pipeline import run
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording.reader import read_scans
+from lidar_driver.recording import read_scans
 
 pytestmark = pytest.mark.ros
 

@@ -32,8 +32,6 @@ path (and give exactly the reports) they took before.
 """
 from __future__ import annotations
 
-import functools
-import mmap
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -42,15 +40,29 @@ from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, MessageDefinition, MessageDefinitionFormat, Qos
-from rosbags.rosbag2.metadata import parse_qos
 from rosbags.rosbag2.storage_mcap import Schema, decompress, get_msgdef
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from lidar_driver.recording.channels import QosUnreadable, jazzy, read_qos
+from lidar_driver.recording.framing import (
+    FOOTER_HEAD,
+    MCAP_MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK_INDEX,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    OP_SUMMARY_OFFSET,
+    McapRecordCut,
+    mapped,
+    mcap_record,
+    mcap_records,
+)
 from lidar_driver.recording.rosbag2_yaml import YamlSubsetError, load
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-FOOTER_HEAD = b"\x02\x14" + b"\x00" * 7
 MAX_HELD_BYTES = 256 << 20
 """decompressed chunk bytes held at once; a recording needing more is read through rosbags"""
 
@@ -140,21 +152,19 @@ class _Body:
 
 
 def _mapped(path: Path) -> Any:
-    try:
-        with path.open("rb") as f:
-            return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-    except (OSError, ValueError) as exc:
-        raise NotDirect(f"{path}: {exc}") from exc
+    buf = mapped(path)
+    if buf is None:
+        raise NotDirect(f"{path}: empty or unreadable")
+    return buf
 
 
 def _record(buf: Any, at: int, size: int) -> tuple[int, _Body, int]:
     """(op, body reader, next record's offset) of the record at ``at``."""
-    if at + 9 > size:
-        raise NotDirect(f"record header at {at} cut by the end of the file")
-    op, (length,) = buf[at], _U64.unpack_from(buf, at + 1)
-    if at + 9 + length > size:
-        raise NotDirect(f"record at {at} runs past the end of the file")
-    return op, _Body(buf, at + 9, at + 9 + length), at + 9 + length
+    try:
+        op, body, nxt = mcap_record(buf, at, size)
+    except McapRecordCut as cut:
+        raise NotDirect(str(cut)) from None
+    return op, _Body(buf, body, nxt), nxt
 
 
 def read_index(path: Path) -> McapIndex:
@@ -165,7 +175,7 @@ def read_index(path: Path) -> McapIndex:
     if size < 8 or buf[:8] != MCAP_MAGIC:
         raise NotDirect("no MCAP magic")
     op, header, data_start = _record(buf, 8, size)
-    if op != 0x01 or header.string() != "ros2":
+    if op != OP_HEADER or header.string() != "ros2":
         raise NotDirect("first record is not a ros2 header")
     footer = size - 37
     if footer < data_start or buf[size - 8:] != MCAP_MAGIC or buf[footer:footer + 9] != FOOTER_HEAD:
@@ -184,18 +194,18 @@ def read_index(path: Path) -> McapIndex:
 
 def _summary(index: McapIndex, at: int, size: int) -> bool:
     """Read the summary records from ``at``; True when it has statistics."""
-    readers = {0x03: _schema, 0x04: _channel, 0x08: _chunk_index, 0x0B: _statistics}
+    readers = {OP_SCHEMA: _schema, OP_CHANNEL: _channel, OP_CHUNK_INDEX: _chunk_index, OP_STATISTICS: _statistics}
     statistics = False
-    while True:
-        if at >= size:
-            raise NotDirect("summary runs to the end of the file")
-        op = index.data[at]
-        if op in (0x02, 0x0E):
-            return statistics
-        op, body, at = _record(index.data, at, size)
-        if op in readers:
-            readers[op](index, body)
-            statistics |= op == 0x0B
+    try:
+        for _, op, body, at in mcap_records(index.data, at, size, stop=(OP_FOOTER, OP_SUMMARY_OFFSET)):
+            if op in readers:
+                readers[op](index, _Body(index.data, body, at))
+                statistics |= op == OP_STATISTICS
+    except McapRecordCut as cut:
+        raise NotDirect(str(cut)) from None
+    if at >= size:
+        raise NotDirect("summary runs to the end of the file")
+    return statistics
 
 
 def _schema(index: McapIndex, body: _Body) -> None:
@@ -231,16 +241,18 @@ def _channel_qos(metadata: bytes, seen: dict[str, list[Qos]]) -> list[Qos]:
 
 
 def qos_profiles(value: str | list) -> list[Qos]:
-    """``rosbag2.metadata.parse_qos`` of a YAML text or of loaded profiles,
-    with the text loaded by :func:`lidar_driver.recording.rosbag2_yaml.load`."""
+    """The QoS profiles of a YAML text or of loaded profiles
+    (:func:`lidar_driver.recording.channels.read_qos`), with the text loaded
+    by :func:`lidar_driver.recording.rosbag2_yaml.load`; NotDirect where
+    rosbags would fail or read the text with another loader."""
     if isinstance(value, str) and value:
         value = _yaml(value)
         if not isinstance(value, list):
             raise NotDirect("offered_qos_profiles is not a list")
     try:
-        return parse_qos(value)
-    except Exception as exc:  # the same profile rosbags would fail on
-        raise NotDirect(f"offered_qos_profiles unreadable: {type(exc).__name__}: {exc}") from exc
+        return read_qos(value)
+    except QosUnreadable as exc:
+        raise NotDirect(str(exc)) from exc
 
 
 def _yaml(text: str) -> Any:
@@ -297,7 +309,7 @@ def _chunk_messages(raw: Any, chunk: Chunk, wanted: set[int], out: list[list[int
     while pos < size:
         if pos + 9 > size:
             raise NotDirect(f"record header cut at {pos} of the chunk at {chunk.offset}")
-        if raw[pos] != 0x05:
+        if raw[pos] != OP_MESSAGE:
             pos += 9 + u64(raw, pos + 1)[0]   # rosbags seeks past it: beyond the chunk ends the chunk
             if pos > _MAX_SEEK:
                 raise NotDirect(f"record in the chunk at {chunk.offset} skips past what a seek can reach")
@@ -440,17 +452,10 @@ def _metadata_connection(k: int, x: dict) -> Connection:
 
 # ------------------------------------------------------------------ definitions
 
-@functools.cache
-def _jazzy() -> Typestore:
-    """The ROS 2 Jazzy store, built once (``get_typestore`` builds a new one
-    per call); only read here, never registered into."""
-    return get_typestore(Stores.ROS2_JAZZY)
-
-
 def jazzy_definition(msgtype: str) -> str | None:
     """The definition text rosbags writes for ``msgtype`` from the ROS 2 Jazzy
     store (``generate_msgdef(..., ros_version=2)``), None for a type it lacks."""
-    store = _jazzy()
+    store = jazzy()
     if msgtype not in store.fielddefs:
         return None
     return store.generate_msgdef(msgtype, ros_version=2)[0]
@@ -463,9 +468,9 @@ def check_definitions(connections: list[Connection]) -> None:
     store gives without parsing; any other definition is parsed as rosbags
     parses it."""
     defined = [c for c in connections if c.msgdef.format != MessageDefinitionFormat.NONE]
-    jazzy = {t: jazzy_definition(t) for t in {c.msgtype for c in defined}}
-    if all(c.msgdef.format == MessageDefinitionFormat.MSG and c.msgdef.data == jazzy[c.msgtype] for c in defined):
-        store = _jazzy()
+    own = {t: jazzy_definition(t) for t in {c.msgtype for c in defined}}
+    if all(c.msgdef.format == MessageDefinitionFormat.MSG and c.msgdef.data == own[c.msgtype] for c in defined):
+        store = jazzy()
     else:
         store = typestore_of(connections)
     hashes: dict[str, str] = {}
@@ -490,7 +495,7 @@ def typestore_of(connections: list[Connection]) -> Typestore:
         for c in defined:
             types.update(_parsed(c))
         if not defined:
-            types.update(_jazzy().fielddefs)
+            types.update(jazzy().fielddefs)
         store = get_typestore(Stores.EMPTY)
         store.register(types)
     except Exception as exc:  # rosbags' TypesysError and friends: AnyReader refuses the recording
@@ -513,5 +518,5 @@ def _parsed(c: Connection) -> dict:
     return types
 
 
-__all__ = ["DirectRecording", "McapIndex", "NotDirect", "Placed", "check_definitions", "jazzy_definition",
+__all__ = ["MAX_HELD_BYTES", "Chunk", "DirectRecording", "McapIndex", "NotDirect", "Placed", "check_definitions", "jazzy_definition",
            "open_direct", "place_messages", "qos_profiles", "read_index", "typestore_of"]

@@ -23,8 +23,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from lidar_driver.node_runtime import ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph, format_parameters
-from lidar_driver.recording.reader import RecordingError, RecordingWriter
+from lidar_driver.recording.errors import RecordingError
 from lidar_driver.recording.replay_node import message_class
+from lidar_driver.recording.writer import RecordingWriter
 
 IGNORED = {"/rosout", "/parameter_events"}
 PARAMETERS = (
@@ -35,6 +36,7 @@ PARAMETERS = (
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """The record command line (output path, topics, --include-rosout) before --ros-args."""
     p = argparse.ArgumentParser(prog="record", description=first_paragraph(__doc__),
                                 epilog=format_parameters(PARAMETERS),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -45,12 +47,13 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 
 class RecordNode(Node):
+    """Subscribes to every discovered topic (or the given ones) and writes each raw message, stamped with its receive time, to a recording."""
     def __init__(self, output: Path, topics: Sequence[str] = (), include_rosout: bool = False,
                  **kwargs: Any) -> None:
         super().__init__("record", **kwargs)
         params = ParameterSet(self)
         period = params.declare_all(PARAMETERS)["discovery_period"]
-        self.writer = RecordingWriter(output)
+        self.writer: RecordingWriter | None = RecordingWriter(output)
         self.wanted = set(topics) or None
         self.ignored = set() if include_rosout else IGNORED
         self.counts: dict[str, int] = {}
@@ -70,6 +73,7 @@ class RecordNode(Node):
                           durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
     def discover(self) -> None:
+        """Subscribe to the topics that appeared since the last look (each once it has a publisher, to learn its QoS)."""
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in self.ignored or (self.wanted and topic not in self.wanted):
                 continue
@@ -86,6 +90,8 @@ class RecordNode(Node):
         try:
             cls = message_class(msgtype)
             with self._lock:
+                if self.writer is None:   # closed
+                    return
                 self.writer.add_topic(topic, msgtype, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL,
                                       reliable=qos.reliability == ReliabilityPolicy.RELIABLE)
         except (ImportError, AttributeError, RecordingError) as exc:
@@ -105,6 +111,7 @@ class RecordNode(Node):
             self.counts[topic] += 1
 
     def close(self) -> None:
+        """Close the recording (idempotent) and log the message count of each topic."""
         with self._lock:
             if self.writer is not None:
                 self.writer.close()
@@ -112,11 +119,13 @@ class RecordNode(Node):
                 self.writer = None
 
     def destroy_node(self) -> None:
+        """Close the recording, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``record``: records until Ctrl-C; exit code 0, 2 on bad arguments."""
     argv = list(sys.argv if args is None else args)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     opts = parse_args(argv[1:cut])

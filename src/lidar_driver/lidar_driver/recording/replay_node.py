@@ -31,20 +31,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from rosgraph_msgs.msg import Clock
 
 from lidar_driver.node_runtime import run_node
-from lidar_driver.recording.reader import (
-    LASER_SCAN,
-    Channel,
-    RawMessage,
-    Recording,
-    RecordingDamaged,
-    RecordingError,
-    SkippedMessage,
-    decode_or_skip,
-)
+from lidar_driver.recording.channels import LASER_SCAN, Channel, RawMessage
+from lidar_driver.recording.errors import RecordingDamaged, RecordingError, SkippedMessage
+from lidar_driver.recording.reader import Recording, decode_or_skip
 
 
 @dataclass
 class ReplayOptions:
+    """What to replay and how: recording, topics, remaps, rate, start offset, loop, clock, waits."""
     recording: Path
     topics: list[str] | None = None
     remap: dict[str, str] = field(default_factory=dict)
@@ -59,6 +53,7 @@ class ReplayOptions:
 
 
 def parse_remaps(pairs: Iterable[str]) -> dict[str, str]:
+    """``from:=to`` topic remaps as a dict; a pair without ``:=`` is an error."""
     out = {}
     for pair in pairs:
         src, sep, dst = pair.partition(":=")
@@ -69,6 +64,7 @@ def parse_remaps(pairs: Iterable[str]) -> dict[str, str]:
 
 
 def parse_args(argv: Sequence[str]) -> ReplayOptions:
+    """The replay command line (before --ros-args) as ReplayOptions."""
     p = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     p.add_argument("recording", type=Path, help="rosbag2 directory (sqlite3 or mcap), .mcap, .db3 or ROS 1 .bag")
     p.add_argument("--topics", nargs="+", default=None, help="recorded topics to play (default all)")
@@ -215,6 +211,7 @@ class ReplayNode(Node):
                                       f"{self.opts.wait_subscribers} s: {lonely}; playing anyway")
 
     def play(self) -> int:
+        """Publish the recording's messages at their recorded pace (scaled by the rate) until it ends or stop is set; the exit code."""
         if self.opts.wait_subscribers > 0:
             self._wait_for_subscribers()
         if self.opts.delay and self.stop.wait(self.opts.delay):
@@ -247,6 +244,7 @@ class ReplayNode(Node):
         self._worker.start()
 
     def destroy_node(self) -> None:
+        """Stop the replay thread, then destroy the node."""
         self.stop.set()
         worker = getattr(self, "_worker", None)
         if worker is not None and worker is not threading.current_thread():
@@ -255,6 +253,7 @@ class ReplayNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``replay``: plays the recording once (or looped); exit code 0, 2 on bad input."""
     argv = list(sys.argv if args is None else args)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     own, ros = argv[1:cut], argv[:1] + argv[cut:]  # from:=to pairs are ours, not rcl remaps

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lidar_driver.recording.reader import (
+from lidar_driver.recording import (
     Recording,
     RecordingDamaged,
     RecordingError,

@@ -28,11 +28,11 @@ from lidar_driver.recording import (
     LASER_SCAN,
     Recording,
     RecordingWriter,
-    _direct_scans,
     read_scans,
     scan_to_rosbags,
 )
 from lidar_driver.recording.direct import jazzy_definition, open_direct
+from lidar_driver.recording.reader import _direct_scans
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 

@@ -12,8 +12,8 @@ from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
 
+from lidar_driver.recording import RecordingWriter
 from lidar_driver.recording.direct import jazzy_definition, qos_profiles
-from lidar_driver.recording.reader import RecordingWriter
 from lidar_driver.recording.rosbag2_yaml import YamlSubsetError, load
 
 ROOT = Path(__file__).resolve().parents[4]

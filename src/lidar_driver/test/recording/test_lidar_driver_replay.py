@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from lidar_driver.recording.reader import Recording, RecordingWriter
+from lidar_driver.recording import Recording, RecordingWriter
 from lidar_driver.recording.replay_node import parse_args, parse_remaps, wall_offset
 from lidar_driver.scan import Scan
 

@@ -117,7 +117,7 @@ def test_cli_writes_a_recording_and_rejects_bad_arguments(tmp_path: Path) -> Non
 def test_shipped_scenario_matches_the_simulator() -> None:
     from itertools import islice
 
-    from lidar_driver.recording.reader import read_scans
+    from lidar_driver.recording import read_scans
 
     shipped = WS / "data/sim/triangle_normal"
     scen = preset("triangle", "walk", "normal", seed=0)

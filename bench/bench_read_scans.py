@@ -2,6 +2,9 @@
 the direct mcap path against the path through rosbags (``direct=False``, the
 code before issue 6's direct reader), measured alternately in the same run,
 CPU time of this process, best of N; the scans of both compared bit for bit.
+Then the direct path's YAML loader: the rosbag2 subset parser
+(lidar_driver.recording.rosbag2_yaml, used) against ``yaml.load(...,
+Loader=yaml.CSafeLoader)``, measured alternately in the same run.
 
     python bench/bench_read_scans.py [--repeat N] [recording ...]
 
@@ -18,8 +21,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+import lidar_driver.recording.direct as direct
 from lidar_driver.recording import read_scans
+from lidar_driver.recording.rosbag2_yaml import load as subset_load
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
@@ -60,6 +66,33 @@ def measure(path: Path, repeat: int) -> None:
     for name, dt in (("through rosbags (before)", best[False]), ("direct (after)", best[True])):
         print(f"   {name:26s} {dt * 1e3:7.1f} ms  {dt / n * 1e6:6.1f} us/scan")
     print(f"   speed-up {best[False] / best[True]:.2f}x (first direct read in this process: {first * 1e3:.1f} ms)")
+    yaml_loaders(path, repeat)
+
+
+def csafe_load(text: str) -> object:
+    return yaml.load(text, Loader=yaml.CSafeLoader)
+
+
+def yaml_loaders(path: Path, repeat: int) -> None:
+    """read_scans with the subset parser (before) and with CSafeLoader (after) as the direct path's loader."""
+    loaders = {"subset parser (rosbag2_yaml)": subset_load, "yaml.CSafeLoader": csafe_load}
+    best = dict.fromkeys(loaders, np.inf)
+    scans = {}
+    try:
+        for _ in range(repeat):
+            for name, load in loaders.items():
+                direct.load = load
+                best[name] = min(best[name], cpu(lambda: sum(1 for _ in read_scans(path))))
+        for name, load in loaders.items():
+            direct.load = load
+            scans[name] = [(t, s.stamp, s.ranges.tobytes(), s.intensities.tobytes()) for t, s in read_scans(path)]
+    finally:
+        direct.load = subset_load
+    a, b = best.values()
+    print(f"   YAML loader, scans identical: {len(set(map(repr, scans.values()))) == 1}")
+    for name, dt in best.items():
+        print(f"   {name:26s} {dt * 1e3:7.2f} ms")
+    print(f"   CSafeLoader / subset parser {b / a:.3f}")
 
 
 def main() -> None:

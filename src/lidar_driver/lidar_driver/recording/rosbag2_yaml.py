@@ -10,6 +10,17 @@ anchors, tags, quoted text, multi-line scalars other than one continuation
 line, scalars a YAML resolver might read as something other than a string or
 decimal integer) raises :class:`YamlSubsetError`, and the caller hands the
 text to ruamel (through rosbags) instead.
+
+Why a parser of its own next to PyYAML: ``read_scans`` loads metadata.yaml and
+each channel's QoS text on every read, and ``yaml.load(text,
+Loader=yaml.CSafeLoader)`` in its place makes the read more than 5 % slower
+(``python bench/bench_read_scans.py``, both measured alternately in one run,
+CPU time, best of 9: the shipped rosbag2 directory 2.22 -> 2.78 ms (+25 %),
+its .mcap file 1.81 -> 1.92 ms (+6 %), the four-fold copy 5.24 -> 5.89 ms
+(+12 %); the same scans either way).  PyYAML also resolves YAML 1.1
+(``yes``/``on`` booleans, sexagesimal integers) where rosbags' ruamel reads
+YAML 1.2, so its values could differ from rosbags' without an error; this
+subset gives ruamel's values or steps aside.
 """
 from __future__ import annotations
 

@@ -24,7 +24,8 @@ def _truth(t: float) -> np.ndarray:
 
 
 def test_node_publishes_sides_matching_truth(ros_context) -> None:
-    node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar2")])
+    node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar2"),
+                                                                Parameter("sensors", value=["lidar2"])])
     probe = rclpy.create_node("probe", context=ros_context)
     got: dict[str, list] = {"left": [], "right": []}
     for side in got:

@@ -1,6 +1,6 @@
 """Reading LaserScans from a recording (lidar_driver.recording.reader.read_scans):
-the direct mcap path against the path through rosbags (``direct=False``, the
-code before issue 6's direct reader), measured alternately in the same run,
+the direct mcap path against the path through rosbags (``direct=False``),
+measured alternately in the same run,
 CPU time of this process, best of N; the scans of both compared bit for bit.
 Then the direct path's YAML loader: the rosbag2 subset parser
 (lidar_driver.recording.rosbag2_yaml, used) against ``yaml.load(...,

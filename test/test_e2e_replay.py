@@ -172,13 +172,11 @@ def fast(domain, tmp_path_factory) -> Run:
 
 
 def test_sim_time_replay_at_5x_loses_nothing(fast):
-    """Was a KNOWN BUG: at 5x the fusion received 162 of 286 leg observations.
-    Counted per hop (bench/bench_replay_rate.py): the replay started before its
-    publishers had matched the detectors (all of lidar3's scans lost at 5x, the
-    first 1.5 s of lidar1/lidar2 at 1x) and the detectors, 6-20 ms a scan alone,
-    overflowed their 5-deep scan queues at 50 scans/s.  Fixed by the replay waiting
-    for its matches (gait_graph) and detectors that detect their backlog in
-    batches.  No hop may lose anything: each detector got every recorded scan, and
+    """The replay waits for its matches (gait_graph) and the detectors detect their
+    backlog in batches; without them 5x loses observations on two hops (a replay
+    playing before its publishers matched the detectors: all of lidar3's scans at
+    5x; detectors at 6-20 ms a scan alone overflowing 5-deep scan queues at 50
+    scans/s; bench/bench_replay_rate.py counts per hop).  No hop may lose anything: each detector got every recorded scan, and
     every leg a detector published reached the fusion node (used, or held off its
     time line by gait_fusion.live.timeline: counted there, see the next test)."""
     scans = Counter(scan.frame_id for _, scan in read_scans(SHIPPED))

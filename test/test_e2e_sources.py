@@ -54,7 +54,7 @@ def check_against_truth(steps: list[dict]) -> None:
     pairs = pair_by_position(true, steps)
     missed = [t for t in true if all(t is not p[0] for p in pairs)]
     assert len(missed) <= 1 and all(t is true[0] for t in missed), f"missed true contacts {missed}"
-    # KNOWN LIMIT (open, issue 6): a live source that starts while the walker stands can report
+    # KNOWN LIMIT: a live source that starts while the walker stands can report
     # the standing leg's rest before its first swing as one extra contact (seen once in a fresh
     # clone, 0.8 s before the first true contact); at most one, and only before the walk starts
     paired = [p[1] for p in pairs]

@@ -95,7 +95,7 @@ def test_fuzz_db3_mutation_run() -> None:
 # ------------------------------------------------------------ defects found (minimal reproducers)
 
 def test_damaged_db3_reports_damage() -> None:
-    """The page scanner's cut float column (was: struct.error) is damage naming file and offset."""
+    """The page scanner's cut float column is damage naming file and offset (no struct.error escapes)."""
     with pytest.raises(RecordingDamaged) as err:
         for _ in read_scans(REGRESSIONS / "db3_float_cut.db3"):
             pass
@@ -134,7 +134,7 @@ def test_db3_implausible_page_size_is_damage(tmp_path: Path, page_field: bytes) 
 
 
 def test_ros1_empty_op_field_is_skipped(tmp_path: Path) -> None:
-    """A record whose header has an empty op= field (was: IndexError escaping) inserted
+    """A record whose header has an empty op= field (no IndexError escapes) inserted
     after the magic: it shifts every record, so the bag header's index_pos no longer
     points at one; the linear scan skips the bogus record, yields the seed's three
     scans, then reports the damage naming the file."""
@@ -169,7 +169,7 @@ def test_huge_length_field_is_damage_and_never_resident(name: str) -> None:
 @pytest.mark.parametrize("name", ["mcap_huge_length.mcap", "bag_huge_length.bag"])
 def test_huge_length_field_heap_peak(name: str) -> None:
     """The length pre-check sends the file to the linear scanner before rosbags can
-    reserve what the field claims (was: gigabytes reserved for a 4 kB file): the heap
+    reserve what the field claims (gigabytes for a 4 kB file): the heap
     peak stays within the per-input budget."""
     data = (REGRESSIONS / name).read_bytes()
     target = fuzz_targets.TARGETS[Path(name).suffix[1:]]

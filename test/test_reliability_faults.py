@@ -245,7 +245,7 @@ def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None
     # most three in all are missed.  Pairing within 0.3 s, not the accuracy tests' 0.15 s: a starved
     # emulator's stamps carry its write lateness (up to 50 ms measured, test_e2e_sources) and a
     # loaded 2-core machine also runs this graph's 12 processes (in CI: 3 contacts 0.15-0.3 s off).
-    # KNOWN LIMIT (open, issue 8): right after lidar1's reconnect (stall 6.5-7.5 s) its contact at
+    # KNOWN LIMIT: right after lidar1's reconnect (stall 6.5-7.5 s) its contact at
     # 7.79 s was once (a fresh clone's make test) reported as two, 0.41 s early and 0.35 s late:
     # so up to two false steps and three misses are tolerated here; the fusion continuing through
     # each fault is what this test guarantees.

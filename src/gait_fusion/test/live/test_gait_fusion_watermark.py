@@ -91,9 +91,9 @@ def test_lagging_sensor_live_equals_batch(seed, rate):
 
 
 def test_release_behind_the_newest_loses_the_lagging_sensor():
-    """The old rule (sensor_wait = 0: lag behind the newest of any sensor) on the same
+    """Releasing lag behind the newest of any sensor (sensor_wait = 0) on the same
     stream: windows settle without lidar2's newest legs, so the live result leaves
-    the batch one by more than the trajectory bound -- what the watermark fixes."""
+    the batch one by more than the trajectory bound -- what the watermark prevents."""
     obs = observations(3)
     stream = sorted(((arrival(o), o) for o in obs), key=lambda x: x[0])
     traj, _, _ = deviation(obs, run_live(stream, WindowConfig(sensor_wait=0.0)))

@@ -11,7 +11,7 @@ reference leg of its scan.
 Checked: the measured noise model agrees with what the circle fits see
 (residual scale = chi2 per dof over the model's, 1 when the model is right;
 the estimator never sees the fits), the chi-square gate passes most plausible
-fits, and the found shares stay at their measured level.  Issue 14's targets
+fits, and the found shares stay at their measured level.  The targets
 (>= 90 % of the walker's legs, >= 95 % of published legs on the walker) are
 not met: strict xfail with the figures."""
 import os
@@ -78,7 +78,7 @@ def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[st
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 54-74 % of the reference legs found, 28-49 % of published "
+    "targets not met at the defaults: 54-74 % of the reference legs found, 28-49 % of published "
     "legs on the walker (the side classifier publishes furniture or a second person; the leg radius is "
     "not yet estimated from the data, 0.07 m finds 76-77 %)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:

@@ -105,7 +105,7 @@ def test_chair_in_view_at_start_up_yields_at_once() -> None:
     static_time = sp.static_time
     # hand-over after static_time; then the line of progression is the midpoints'
     # least-squares velocity over progression_window, which must first forget the
-    # chair's midpoint: static_time + progression_window (was 1.5 s + 1 s)
+    # chair's midpoint: static_time + progression_window
     assert first <= static_time + sp.progression_window, f"first confident label at {first:.2f} s"
     # the hand-over needs both of the person's legs off the background: a leg in
     # stance is still, so up to one stance phase (0.6 / 0.9 Hz = 0.67 s) more

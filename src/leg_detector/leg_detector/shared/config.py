@@ -1,17 +1,8 @@
 """The project's shared parameters (one YAML, ``/**: ros__parameters:``), as a
 pure value with validation.  Nodes declare them through
 ``leg_detector.shared.params``; offline tools read them with :func:`load_yaml_params`.
-
-| name | meaning |
-|---|---|
-| sensors | sensor names; scan topic /<s>/scan, frame <s> |
-| reference_sensor | frame everything is fused in |
-| extrinsics.<s> | [x, y, yaw] of sensor s in the reference frame |
-| range_bias.<s> | m sensor s's ranges read too long (from the calibration; default 0) |
-| leg_radius | taped shin radius at scan height (m) |
-| cylinder_radius | calibration cylinder radius (m) |
-| range_noise_per_m, angle_noise_deg | noise model |
-| walkway | flat polygon x1, y1, x2, y2, ... in the reference frame |
+Their descriptions, defaults and ranges: ``leg_detector.shared.params.SHARED_PARAMETERS``
+(docs/parameters.md is generated from it).
 """
 from __future__ import annotations
 

@@ -20,6 +20,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from leg_detector.shared.noise_model import NoiseModel
+from lidar_driver.scan import Scan
 from multi_calib.cylinder_detection import Candidate, detect_in_blobs
 from multi_calib.initialisation import fit_rigid_2d
 from multi_calib.observation import CalibrationError, CylinderObservation
@@ -123,6 +125,20 @@ def capture_static_target(timeline: BlobTimeline, window: tuple[float, float], f
         raise CalibrationError(f"static target in t = {window[0]:.2f} .. {window[1]:.2f}: {len(positions)} "
                                "cylinder(s) seen by two or more sensors; " + "; ".join(notes or ["none found"]))
     return positions, notes
+
+
+def capture_static_scans(first_index: int, scans: Mapping[str, Sequence[Scan]], radius: float,
+                         noise: NoiseModel) -> tuple[list[CapturedPosition], list[str]]:
+    """Live capture of a static target from each sensor's recent scans (calib_node)."""
+    timeline = BlobTimeline(list(scans), radius, noise)
+    t0, t1 = np.inf, -np.inf
+    for sensor, sensor_scans in scans.items():
+        for scan in sensor_scans:
+            timeline.add(sensor, scan)
+            t0, t1 = min(t0, scan.stamp), max(t1, scan.stamp)
+    if not np.isfinite(t0):
+        raise CalibrationError("no scans received")
+    return capture_static_target(timeline, (float(t0), float(t1)), first_index)
 
 
 def static_target_positions(timeline: BlobTimeline, windows: Sequence[tuple[float, float]]

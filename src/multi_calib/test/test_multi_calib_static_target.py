@@ -14,7 +14,12 @@ from lidar_driver.sim.truth import GroundTruth
 from multi_calib.calibration import calibrate
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline
-from multi_calib.target import capture_static_target, match_constellations, static_target_positions
+from multi_calib.target import (
+    capture_static_scans,
+    capture_static_target,
+    match_constellations,
+    static_target_positions,
+)
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import PAPER_NOISE
 
@@ -95,3 +100,15 @@ def test_too_few_cylinders_is_refused_with_a_reason() -> None:
     scen, radius = _target_session("triangle", 2, (0.0, 1.5), 0.0, target=[(0.0, 0.0)])
     with pytest.raises(CalibrationError, match="static target"):
         capture_static_target(_timeline(scen, radius), (scen.t0, scen.t0 + scen.duration))
+
+
+def test_live_capture_of_a_static_target_numbers_on() -> None:
+    """calib_node's capture with target:=static: the recent scans of each sensor, positions numbered after the earlier ones."""
+    scen, radius = _target_session("triangle", 3, (2.4, 0.3), -0.2)
+    scans: dict[str, list] = {s.name: [] for s in scen.sensors}
+    for scan in simulate(scen, scen.t0, scen.t0 + 1.0):
+        scans[scan.frame_id].append(scan)
+    positions, _ = capture_static_scans(5, scans, radius, PAPER_NOISE)
+    assert len(positions) == len(TARGET)
+    assert sorted(p.index for p in positions) == list(range(5, 5 + len(TARGET)))
+    assert all(len(p.observations) >= 2 for p in positions)

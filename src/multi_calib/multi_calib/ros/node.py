@@ -39,6 +39,7 @@ from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, CalibrationResult, RangeModel
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition, capture_position
+from multi_calib.target import capture_static_scans
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -72,6 +73,9 @@ PARAMETERS = (
     ParamSpec("min_spread", SolveSettings.min_spread, "positions closer than this are coincident (m)",
               bounds=(0.0, 10.0)),
     ParamSpec("max_iterations", SolveSettings.max_iterations, "joint GLS iteration limit", bounds=(1, 1000)),
+    ParamSpec("target", "cylinder", "what ~/capture sees: 'cylinder' (one cylinder, moved between captures) or "
+              "'static' (a static target of several cylinders, each a position)", limits="cylinder | static",
+              validator=lambda v: None if v in ("cylinder", "static") else "must be 'cylinder' or 'static'"),
     ParamSpec("range_bias_sigma", DEFAULT_RANGE_MODEL.bias_sigma,
               "prior 1-sigma of each sensor's range bias, estimated with the poses (m); 0 = pose-only",
               bounds=(0.0, 1.0)),
@@ -122,14 +126,18 @@ class CalibNode(Node):
         return [s for s in buf if s.stamp >= newest - self.params.get("capture_duration") + 1e-6]
 
     def _capture(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        scans = {s: self.recent(s) for s in self.cfg.sensors}
+        first = max((p.index for p in self.positions), default=-1) + 1
         try:
-            pos = capture_position(len(self.positions), {s: self.recent(s) for s in self.cfg.sensors},
-                                   self.cfg.cylinder_radius, self.cfg.noise)
+            if self.params.get("target") == "static":
+                found, notes = capture_static_scans(first, scans, self.cfg.cylinder_radius, self.cfg.noise)
+            else:
+                found, notes = [capture_position(first, scans, self.cfg.cylinder_radius, self.cfg.noise)], []
         except CalibrationError as exc:
             res.success, res.message = False, f"capture rejected: {exc}"
         else:
-            self.positions.append(pos)
-            res.success, res.message = True, pos.describe()
+            self.positions.extend(found)
+            res.success, res.message = True, "; ".join([p.describe() for p in found] + notes)
         self.get_logger().info(res.message)
         return res
 

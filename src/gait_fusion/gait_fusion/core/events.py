@@ -49,37 +49,38 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gait_fusion.core.spline import SplineTrajectory
-
 LOOKBACK = 1.0
 """s before a swing peak searched for the stance it leaves (its slowest
 instant): longer than the swing half (0.15-0.3 s) plus the push-off, shorter
 than the live window's settled part, so that a window and the batch see the
 same samples."""
 
-FC_LEVEL = 0.3
-"""FC: where the deceleration after its peak has fallen to this fraction of the peak
-(the end of the landing's sharp transition; the family's heel strikes sit 10-15 %
-of a stance after the deceleration peak, at 15-30 % of its height)"""
+FC_LEVEL = 0.15
+"""FC: where the landing's deceleration, after its peak, has fallen to this fraction
+of the peak (the end of the sharp transition: the floor has stopped the foot)"""
+FO_LEVEL = 0.15
+"""FO: where the next swing's acceleration, before its peak, was this fraction of
+the peak (its onset: the foot has left the floor)"""
 
-ANCHOR_SAMPLES = 65
-"""samples of the stance averaged for the anchor (a 0.4-1 s stance: 6-16 ms apart)"""
-ANCHOR_WEIGHTS = np.sin(np.pi * np.linspace(0.0, 1.0, ANCHOR_SAMPLES)) ** 2
-ANCHOR_WEIGHTS /= ANCHOR_WEIGHTS.sum()
-"""Hann window over [FC, FO]: zero at the events, so a shift of FC or FO moves the
-anchor only through the stretch of the window, not through the fast shin at the
-stance's ends"""
+SLOW_SPEED = 0.6
+"""m/s: the stance anchor weights each instant between the swing peaks by
+(1 - speed / SLOW_SPEED)^2 where the shin is slower (0 faster)"""
+
 
 
 @dataclass(frozen=True)
 class StanceIndex:
-    """One stance on the speed grid: swing peak, FC, first minimum L, FO, push-off confirmation R."""
+    """One stance on the speed grid (module docstring): the landing swing's peak, its
+    deceleration peak, FC (as a fractional index), the first minimum L, the next
+    swing's acceleration peak, FO (fractional), the next swing peak."""
 
     peak: int
-    fc: int
+    deceleration: int
+    fc: float
     first_min: int
-    fo: int
-    confirmed: int
+    acceleration: int
+    fo: float
+    next_peak: int
     left_stance: int
     """slowest sample in the LOOKBACK before the peak (the stance the swing left)"""
 
@@ -98,25 +99,27 @@ def first_minimum(speed: np.ndarray, a_t: np.ndarray, peak: int, end: int, promi
     return peak + int(hit[0]) + 1 if len(hit) else None
 
 
-def landing_end(a_t: np.ndarray, peak: int, end: int, level: float) -> int:
-    """First sample after the deceleration peak ``peak`` (up to ``end``) where the
-    deceleration has fallen to ``level`` of the peak's: the end of the landing."""
-    hit = np.flatnonzero(a_t[peak:end + 1] >= level * a_t[peak])
-    return peak + int(hit[0]) if len(hit) else end
-
-
-def push_off(speed: np.ndarray, a_t: np.ndarray, start: int, end: int, min_swing_speed: float
-             ) -> tuple[int, int] | None:
-    """(FO, R) after ``start``: R the first sample with speed >= min_swing_speed and
-    a_t <= half its running maximum since ``start``; FO the maximum of a_t up to R."""
-    seg = a_t[start:end + 1]
-    run = np.maximum.accumulate(seg)
-    ok = (speed[start:end + 1] >= min_swing_speed) & (run > 0) & (seg <= 0.5 * run)
-    hit = np.flatnonzero(ok)
-    if not len(hit):
-        return None
-    r = start + int(hit[0])
-    return start + int(np.argmax(a_t[start:r + 1])), r
+def level_crossing(a_t: np.ndarray, peak: int, bound: int, level: float, forward: bool) -> float:
+    """Fractional index where a_t, going from its peak at ``peak`` towards ``bound``
+    (forward: after it; else before it), first comes within ``level`` of zero
+    relative to the peak, |a_t| <= level |a_t[peak]|; linear between samples
+    (``bound`` where it never does)."""
+    thr = level * a_t[peak]
+    if forward:
+        seg = a_t[peak:bound + 1]
+        hit = np.flatnonzero(np.abs(seg) <= abs(thr))
+        if not len(hit):
+            return float(bound)
+        i = peak + int(hit[0])
+    else:
+        seg = a_t[bound:peak + 1][::-1]
+        hit = np.flatnonzero(np.abs(seg) <= abs(thr))
+        if not len(hit):
+            return float(bound)
+        i = peak - int(hit[0])
+    j = i - 1 if forward else i + 1   # the neighbour on the peak's side
+    d = a_t[i] - a_t[j]
+    return float(i + (j - i) * (a_t[i] - thr) / d) if d != 0 else float(i)
 
 
 def refine_extremum(t: np.ndarray, y: np.ndarray, i: int) -> float:
@@ -155,14 +158,27 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
         if m is None:
             out.append(p)
             continue
-        peak_dec = p + int(np.argmin(a_t[p:m + 1]))
-        fc = landing_end(a_t, peak_dec, m, FC_LEVEL)
-        po = push_off(speed, a_t, m, end, min_swing_speed)
-        if po is None:
-            out.append(p)
+        if k + 1 >= len(peaks):
+            out.append(p)   # no swing after it in the data (yet): a closing stance, or later
             continue
-        out.append(StanceIndex(p, fc, m, po[0], po[1], left))
+        dec = p + int(np.argmin(a_t[p:m + 1]))
+        fc = level_crossing(a_t, dec, m, FC_LEVEL, forward=True)
+        acc = m + int(np.argmax(a_t[m:end + 1]))
+        fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False)
+        out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left))
     return out
+
+
+def dwell_centre(p: np.ndarray, speed: np.ndarray, lo: int, hi: int, v_ref: float) -> tuple[float, float]:
+    """Mean shin position over the samples lo..hi weighted by (1 - speed / v_ref)^2
+    where the speed is below v_ref (the stance anchor, module docstring); the
+    slowest sample's position where it never is."""
+    w = np.clip(1.0 - speed[lo:hi + 1] / v_ref, 0.0, None) ** 2
+    if w.sum() <= 0:
+        k = lo + int(np.argmin(speed[lo:hi + 1]))
+        return float(p[k, 0]), float(p[k, 1])
+    c = w @ p[lo:hi + 1] / w.sum()
+    return float(c[0]), float(c[1])
 
 
 @dataclass(frozen=True)
@@ -182,30 +198,24 @@ class StanceEvents:
     prominence: float
 
 
-def stance_events(traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
+def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
                   idx: list[StanceIndex]) -> list[StanceEvents]:
-    """Times, anchors and features of the stances ``idx`` (vectorised over the stances for the spline calls)."""
-    if not idx:
-        return []
-    fc = np.array([refine_extremum(t, a_t, s.fc) for s in idx])
-    fo = np.array([refine_extremum(t, a_t, s.fo) for s in idx])
-    fo = np.maximum(fo, fc + 1e-3)
-    u = np.linspace(0.0, 1.0, ANCHOR_SAMPLES)
-    ts = fc[:, None] + (fo - fc)[:, None] * u[None, :]
-    p = traj.position(np.concatenate([ts.ravel(), fc, t[[s.left_stance for s in idx]]]))
-    n = len(idx)
-    stance = p[:n * ANCHOR_SAMPLES].reshape(n, ANCHOR_SAMPLES, 2)
-    anchor = np.einsum("k,nkc->nc", ANCHOR_WEIGHTS, stance)
-    at_fc, left = p[n * ANCHOR_SAMPLES:n * ANCHOR_SAMPLES + n], p[n * ANCHOR_SAMPLES + n:]
-    swing = at_fc - left
-    length = np.linalg.norm(swing, axis=1)
-    heading = swing / np.maximum(length, 1e-9)[:, None]
+    """Times, anchors and features of the stances ``idx`` from the grid samples
+    (times t, positions p, speed, tangential acceleration a_t)."""
     out = []
-    for k, s in enumerate(idx):
-        i_min = s.fc + int(np.argmin(speed[s.fc:s.fo + 1]))
+    grid = np.arange(len(t), dtype=float)
+    for s in idx:
+        fc, fo = np.interp([s.fc, s.fo], grid, t)
+        at_fc = np.array([np.interp(s.fc, grid, p[:, 0]), np.interp(s.fc, grid, p[:, 1])])
+        swing = at_fc - p[s.left_stance]
+        length = float(np.hypot(swing[0], swing[1]))
+        heading = swing / max(length, 1e-9)
+        lo, hi = int(np.ceil(s.fc)), max(int(np.floor(s.fo)), int(np.ceil(s.fc)))
+        i_min = lo + int(np.argmin(speed[lo:hi + 1]))
         out.append(StanceEvents(
-            float(fc[k]), float(fo[k]), half_width(t, a_t, s.fc, s.peak, s.first_min),
-            half_width(t, a_t, s.fo, s.first_min, s.confirmed), (float(anchor[k, 0]), float(anchor[k, 1])),
-            (float(at_fc[k, 0]), float(at_fc[k, 1])), (float(heading[k, 0]), float(heading[k, 1])),
-            float(length[k]), float(t[i_min]), float(speed[i_min]), float(speed[s.peak] - speed[i_min])))
+            float(fc), float(max(fo, fc)), half_width(t, a_t, s.deceleration, s.peak, s.first_min),
+            half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),
+            dwell_centre(p, speed, s.peak, s.next_peak, SLOW_SPEED), (float(at_fc[0]), float(at_fc[1])),
+            (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),
+            float(speed[s.peak] - speed[i_min])))
     return out

@@ -104,36 +104,21 @@ def _progression(c: Point, contra: list[Point], own_prev: Point | None,
     return None, None
 
 
-FOOT_MEMORY = 3
-"""stances of one side whose FC offsets (steps.Contact.fc_offset) give a footprint: the
-median of this one and the two before it in the bout (kept by the live window)"""
 TURN_ANGLE = math.radians(30.0)
 """a landing swing whose heading differs from one of the two previous contacts' by more
 is a turn step: a straight walk's swings scatter by a few degrees, a curved one by ~10 deg
 per step, a 180 deg turn in four steps by ~45 deg"""
 
 
-def footprints(ordered: Sequence[Contact], walk: Sequence[int]) -> list[Point]:
-    """Footprint of each contact (time order): the heel lands under the shin at FC, so the
-    footprint is the stance anchor moved along the landing heading by the median FC offset
-    of the last FOOT_MEMORY stances of that side in the walk (the offset is learnt from the
-    walk, and the anchor's conditioning is kept: one stance's FC time error moves its
-    footprint by a third of what it moves the shin at FC).  A closing contact (no FO: its
-    position is the rest) has the shin at its FC; a contact without an FC its position."""
-    memory: dict[tuple[str, int], deque[float]] = {}
-    out: list[Point] = []
-    for k, w in zip(ordered, walk):
-        h = k.heading
-        if math.isfinite(k.fc_offset) and math.isfinite(h[0]):
-            m = memory.setdefault((k.side, w), deque(maxlen=FOOT_MEMORY))
-            m.append(k.fc_offset)
-            o = float(np.median(m))
-            out.append((k.anchor_x + o * h[0], k.anchor_y + o * h[1]))
-        elif math.isfinite(k.fc_x):
-            out.append((k.fc_x, k.fc_y))
-        else:
-            out.append((k.x, k.y))
-    return out
+def footprints(ordered: Sequence[Contact]) -> list[Point]:
+    """Footprint of each contact: its position (steps.Contact.x, y), the stance anchor
+    (events.py: the dwell-weighted shin position between the swing peaks; a closing
+    contact's rest).  The anchor follows the planted foot: on the walker family it
+    lies a per-walker constant 0-30 mm from the heel with an SD of 1-3 mm along a walk
+    (docs/gait_fusion.md), against 20-45 mm for the shin at FC (its FC time error
+    times the landing speed), so steps and strides between anchors are the
+    walkway's heel-to-heel ones."""
+    return [(k.x, k.y) for k in ordered]
 
 
 def _angle(a: tuple[float, float], b: tuple[float, float]) -> float:
@@ -166,14 +151,14 @@ def step_parameters(contacts: Sequence[Contact], first_bout: int = 0) -> list[St
     number of the first contact (a live window's first, already released, contact)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     walk_list, turn_list = bouts_and_turns(ordered)
-    feet = footprints(ordered, walk_list)
+    feet = footprints(ordered)
     walk_of = dict(zip(map(id, ordered), walk_list))
     foot_of = dict(zip(map(id, ordered), feet))
     by_side: dict[str, list[Contact]] = {}
     for k in ordered:
         by_side.setdefault(k.side, []).append(k)
     walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
-    xy = {side: [(m.x, m.y) for m in cs] for side, cs in by_side.items()}
+    xy = {side: [foot_of[id(m)] for m in cs] for side, cs in by_side.items()}
     times = {side: [m.t for m in cs] for side, cs in by_side.items()}
     seen = dict.fromkeys(by_side, 0)
     out = []

@@ -63,7 +63,14 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.signal import find_peaks
 
-from gait_fusion.core.events import StanceIndex, stance_events, stance_indices, tangential_acceleration
+from gait_fusion.core.events import (
+    FC_LEVEL,
+    StanceIndex,
+    level_crossing,
+    stance_events,
+    stance_indices,
+    tangential_acceleration,
+)
 from gait_fusion.core.spline import SplineTrajectory
 
 MAX_STANCE_GAP = 0.35
@@ -137,7 +144,8 @@ class Contact:
     """contact time: centre of the speed valley (module docstring); a closing contact's settle time"""
     x: float
     y: float
-    """spline position at ``t`` (a closing contact: its rest position)"""
+    """the stance anchor (events.py: where the shin dwells between the swing peaks), the
+    footprint; a closing contact: its rest position; without events: the spline at ``t``"""
     speed: float
     """Leg speed at the stance's speed minimum (m/s)."""
     gap: float = 0.0
@@ -151,17 +159,11 @@ class Contact:
     fc_width: float = NAN
     """half width at half height of FC's deceleration peak (s): the event's resolution"""
     fo_width: float = NAN
-    fc_offset: float = NAN
-    """shin position at FC relative to the anchor, along ``heading`` (m): where the
-    heel lands relative to the anchor (gait_parameters learns it per side)"""
     heading: tuple[float, float] = (NAN, NAN)
     """unit direction of the landing swing (stance it left -> FC)"""
     fc_x: float = NAN
     fc_y: float = NAN
-    """shin position at FC (m)"""
-    anchor_x: float = NAN
-    anchor_y: float = NAN
-    """stance anchor: Hann-weighted mean shin position over [FC, FO] (events.py)"""
+    """shin position at FC (m; a feature: it carries the FC time error times the landing speed)"""
     min_t: float = NAN
     """time of the speed minimum (feature, not an event)"""
     prominence: float = NAN
@@ -289,7 +291,8 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     gap = traj.data_gap(tc)
     found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)
     stances = [(k, f) for k, f in enumerate(found[:len(tc)]) if isinstance(f, StanceIndex)]
-    events = dict(zip((k for k, _ in stances), stance_events(traj, t, speed, a_t, [f for _, f in stances])))
+    grid_p = traj.position(t)
+    events = dict(zip((k for k, _ in stances), stance_events(t, grid_p, speed, a_t, [f for _, f in stances])))
     out = []
     for k, (a, p, s_, g) in enumerate(zip(tc, pos, sp, gap)):
         e = events.get(k)
@@ -298,10 +301,9 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             continue
         if e.swing_length < cfg.min_swing_length:
             continue   # not progression: sway, a side swap
-        out.append(Contact(side, float(a), float(p[0]), float(p[1]), float(s_), float(g),
-                           e.fc_t, e.fo_t, e.fc_width, e.fo_width,
-                           float((np.subtract(e.fc_position, e.anchor)) @ np.asarray(e.heading)), e.heading,
-                           e.min_t, e.prominence, e.fc_position[0], e.fc_position[1], e.anchor[0], e.anchor[1]))
+        out.append(Contact(side, float(a), e.anchor[0], e.anchor[1], float(s_), float(g), fc_t=e.fc_t, fo_t=e.fo_t,
+                           fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
+                           prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1]))
     if len(interior) and peaks[-1] == interior[-1]:
         closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg), a_t)
         if closing is not None:
@@ -415,8 +417,11 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     rest = p[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])].mean(axis=0)
     fc, at_fc = np.nan, (np.nan, np.nan)
     if a_t is not None and not hidden:
-        k = int(np.argmin(a_t[last_peak:last_peak + i + 1]))
-        fc, at_fc = float(t[k]), (float(p[k, 0]), float(p[k, 1]))
+        seg = a_t[last_peak:last_peak + i + 1]
+        k = level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True)
+        fc = float(np.interp(k, np.arange(len(t)), t))
+        at = traj.position(np.array([fc]))[0]
+        at_fc = (float(at[0]), float(at[1]))
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
                    heading=heading, fc_x=at_fc[0], fc_y=at_fc[1])

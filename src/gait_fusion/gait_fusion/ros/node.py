@@ -15,7 +15,7 @@ for ``sensor_silence`` s of the steady receive clock).  Publishes (reference fra
 | /gait/left/path, /gait/right/path | nav_msgs/Path | settled smoothed trajectory (last ``path_length`` poses) |
 | /gait/left/state, /gait/right/state | nav_msgs/Odometry | latest settled position + velocity (twist in the reference orientation) |
 | /gait/steps/left, /gait/steps/right | geometry_msgs/PointStamped | foot contact; stamp = contact time |
-| /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); stamp = contact time |
+| /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); the step statuses also carry steps.csv's keys (t_data_s, t_rel_s, phases known so far, used, excluded), ``gait/stride/<side>`` one per completed stride (strides.csv's keys), ``gait/bout`` the current bout's summary (docs/output_schema.md); stamp = contact time |
 | /gait/markers | visualization_msgs/MarkerArray | trajectories (line strips), contacts as diamonds |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | ``gait_fusion: latency`` and counters |
 
@@ -28,6 +28,7 @@ segment is released in full and the window restarts on the new clock.
 from __future__ import annotations
 
 import math
+import pathlib
 import time
 from collections import deque
 from typing import Any
@@ -47,6 +48,8 @@ from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, Spline
 from gait_fusion.core.steps import Contact, StepConfig
 from gait_fusion.live.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.live.timeline import Timeline
+from gait_fusion.report.build import write_report
+from gait_fusion.report.live import LiveReport
 from gait_fusion.ros.path_cdr import path_cdr
 from leg_detector.ros.observation_msg import observation_from_msg
 from leg_detector.shared import config as sc
@@ -59,6 +62,11 @@ SIDES = ("left", "right")
 COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1)}
 MARKED_CONTACTS = 200
 """the latest contacts drawn as markers"""
+REPORT_STEPS = 20000
+"""released steps kept for the session report (~3 h of walking)"""
+REPORT_PATH_RATE = 20.0
+"""Hz: path samples kept for the report's walk figure"""
+REPORT_PATH_SAMPLES = int(3 * 3600 * REPORT_PATH_RATE)
 
 
 def _stamp(msg_header: Any, t: float) -> None:
@@ -99,6 +107,8 @@ PARAMETERS = (
     ParamSpec("min_stride_time", _STEPS.min_stride_time, "shortest time between two swings of one leg (s)",
               bounds=(0.1, 10.0)),
     ParamSpec("idle_flush", 1.0, "wall seconds without data before the final update (s)", bounds=(0.1, 60.0)),
+    ParamSpec("report_dir", "", "write the session report (steps/strides/bouts.csv, summary.json, report.html) "
+              "into this folder at the end of the data and at shutdown; empty = none"),
 )
 """``gait_fusion_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
 
@@ -133,6 +143,14 @@ class GaitFusionNode(Node):
         self.contacts: deque[Contact] = deque(maxlen=MARKED_CONTACTS)
         """the latest released contacts (markers)"""
         self.contacts_released = 0
+        self.report = LiveReport()
+        """per-step keys, completed strides and the bout summary of the released steps"""
+        self.released: deque[dict[str, Any]] = deque(maxlen=REPORT_STEPS)
+        """the released step records (the session report)"""
+        self.report_legs: dict[str, deque[tuple[float, float, float]]] = {
+            s: deque(maxlen=REPORT_PATH_SAMPLES) for s in SIDES}
+        """the settled path, decimated to REPORT_PATH_RATE (the report's walk figure)"""
+        self.report_pending = False
         self.last_rx = time.monotonic()
         self.flushed = True
         self.rejected = 0
@@ -223,6 +241,8 @@ class GaitFusionNode(Node):
 
     def _add(self, obs: Any) -> None:
         self.last_rx = time.monotonic()
+        if self.report.t0 is None:
+            self.report.t0 = float(obs.t)   # the session's start: t_rel_s = 0
         self.live.add(obs, received=self.last_rx)
         self.received += 1
         self.received_by[obs.sensor] = self.received_by.get(obs.sensor, 0) + 1
@@ -238,6 +258,7 @@ class GaitFusionNode(Node):
             self.get_logger().info(f"end of data: final update after {self.received} observations "
                                    f"({self._received_note()}), {self.steps_released} steps; "
                                    f"after their window: {late}")
+            self._write_report()
 
     def _received_note(self) -> str:
         return ", ".join(f"{s} {n}" for s, n in sorted(self.received_by.items()))
@@ -268,6 +289,10 @@ class GaitFusionNode(Node):
             self.path_t[side] = np.concatenate([self.path_t[side], leg.t])[-cap:]
             self.path_xy[side] = np.concatenate([self.path_xy[side], leg.position[:, :2]])[-cap:]
             self.pub_path[side].publish(path_cdr(self.ref, float(leg.t[-1]), self.path_t[side], self.path_xy[side]))
+            kept = self.report_legs[side]
+            for t, (x, y) in zip(leg.t.tolist(), leg.position[:, :2].tolist()):
+                if not kept or t - kept[-1][0] >= 1.0 / REPORT_PATH_RATE:
+                    kept.append((t, x, y))
             odo = Odometry()
             odo.header.frame_id = self.ref
             odo.child_frame_id = f"gait/{side}"  # oriented as the reference frame
@@ -299,15 +324,62 @@ class GaitFusionNode(Node):
                 self.walk = WalkTally()
             self.walk.add(s)
             self.steps_released += 1
+            record = s.as_dict()
+            released = self.report.add(record)
+            self.released.append(record)
             values = [KeyValue(key=k, value=str(getattr(s, k))) for k in FIELDS]
+            values += [KeyValue(key=k, value=str(v)) for k, v in released.step.items() if k not in FIELDS]
             arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/step/{s.side}",
                                                message=f"step {self.steps_released}", hardware_id=self.ref,
                                                values=values))
+            for row in released.strides:
+                arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"gait/stride/{row['side']}",
+                                                   message=f"stride from {row['t_rel_s']:.3f} s", hardware_id=self.ref,
+                                                   values=[KeyValue(key=k, value=str(v)) for k, v in row.items()]))
+            bout = released.bout
+        self.report_pending = True
+        arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/bout",
+                                           message=f"bout {bout['bout']} so far", hardware_id=self.ref,
+                                           values=[KeyValue(key=k, value=str(v)) for k, v in bout.items()]))
         walk = self.walk.summary()
         arr.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="gait/walk", message="so far",
                                            hardware_id=self.ref,
                                            values=[KeyValue(key=k, value=str(v)) for k, v in walk.as_dict().items()]))
         self.pub_params.publish(arr)
+
+    def _write_report(self) -> None:
+        """The session report into ``report_dir`` (gait_fusion.report.build.write_report), when set and
+        steps came since the last one."""
+        folder = str(self.params.get("report_dir"))
+        if not folder or not self.report_pending:
+            return
+        self.report_pending = False
+        legs = {s: (np.array([p[0] for p in kept]), np.array([p[1:] for p in kept]).reshape(-1, 2))
+                for s, kept in self.report_legs.items() if len(kept) >= 2}
+        poses = {s: (p.x, p.y, p.yaw) for s, p in self._poses().items()}
+        own = {spec.name: self.params.get(spec.name) for spec in PARAMETERS}
+        quality = {"observations_per_sensor": dict(self.received_by),
+                   "sensors_used": [s for s, n in self.received_by.items() if n],
+                   "rejected_messages": self.rejected, "steps_released": self.steps_released,
+                   "after_window": dict(self.live.after_window), **self.timeline.counters()}
+        try:
+            page = write_report(pathlib.Path(folder), list(self.released), t0=self.report.t0, legs=legs, sensors=poses,
+                                walkway=self.shared.walkway_polygon(), frame=self.ref,
+                                parameters={**own, "sensors": list(self.shared.sensors)}, extrinsics=poses,
+                                sensor_noise={"range_noise_per_m": self.shared.range_noise_per_m,
+                                              "angle_noise_deg": self.shared.angle_noise_deg,
+                                              "source": "parameters"},
+                                quality=quality, expected_sensors=self.shared.sensors,
+                                title="Gait report: live session")
+        except (OSError, ValueError) as exc:
+            self.get_logger().error(f"report not written to {folder}: {exc}")
+            return
+        self.get_logger().info(f"report: {page}")
+
+    def destroy_node(self) -> None:
+        """Write the pending session report, then destroy the node."""
+        self._write_report()
+        super().destroy_node()
 
     def _publish_markers(self) -> None:
         out = MarkerArray()

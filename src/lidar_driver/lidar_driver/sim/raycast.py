@@ -18,6 +18,7 @@ import numpy as np
 
 from lidar_driver.geometry import ray_circle_distances, ray_segment_distances
 from lidar_driver.scan import Scan
+from lidar_driver.sim.effects import apply_sensor_effects, ray_ellipse_distances
 from lidar_driver.sim.scene import Scenario, SensorSpec
 
 _TURNS_PER_BATCH = 10
@@ -53,7 +54,16 @@ def scene_ranges(scenario: Scenario, sensor_name: str, angles_rad: np.ndarray, t
     world = sensor.yaw + angles
     directions = np.column_stack((np.cos(world), np.sin(world)))
     origin = np.array([[sensor.x, sensor.y]])
-    return cast_rays(origin, directions, scenario.circles_at(times), scenario.segments())
+    outline = scenario.leg_outline
+    if outline is None or scenario.walker is None:
+        return cast_rays(origin, directions, scenario.circles_at(times), scenario.segments())
+    best = cast_rays(origin, directions, scenario.circles_at(times, legs=False), scenario.segments())
+    pos, headings = scenario.walker.positions(times), scenario.leg_headings(times)
+    origins = np.broadcast_to(origin, directions.shape)
+    for leg, side in enumerate(("left", "right")):
+        centre, axes, angle = outline.ellipses(pos[side], headings[side], scenario.walker.spec.leg_radius, times, leg)
+        best = np.minimum(best, ray_ellipse_distances(origins, directions, centre, axes, angle))
+    return best
 
 
 def apply_range_model(true_ranges: np.ndarray, sensor: SensorSpec, rng: np.random.Generator) -> np.ndarray:
@@ -111,8 +121,12 @@ def sensor_scans(scenario: Scenario, sensor_index: int, t_start: float, t_end: f
         times = starts[:, None] + offsets[None, :]
         true = scene_ranges(scenario, sensor.name, (bearings[None, :] + dphi).ravel(), times.ravel())
         true = true.reshape(len(batch), n)
-        for row, g, t_first, jit in zip(true, rngs, starts, jitter):
+        for row, g, t_first, jit, j in zip(true, rngs, starts, jitter, batch):
             ranges = apply_range_model(row, sensor, g)
+            if sensor.effects is not None:
+                ranges = apply_sensor_effects(row, ranges, sensor.effects, sensor.angle_increment, sensor.range_min,
+                                              sensor.range_max, np.random.default_rng([scenario.seed, sensor_index,
+                                                                                       j, 14]))
             yield Scan(frame_id=sensor.name, stamp=float(t_first + jit), angle_min=float(bearings[0]),
                        angle_increment=sensor.angle_increment, time_increment=sensor.time_increment,
                        scan_time=sensor.scan_time, range_min=sensor.range_min, range_max=sensor.range_max,

@@ -15,6 +15,7 @@ import numpy as np
 
 from lidar_driver.recording import RecordingWriter
 from lidar_driver.scan import Scan
+from lidar_driver.sim.effects import EFFECT_PRESETS, SWITCHES, parse_effects
 from lidar_driver.sim.gait_family import MEMBERS
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import CLASSIC, KINDS, LAYOUTS, SPEEDS, Scenario, preset
@@ -118,6 +119,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of the walker's random draws (variability, sway, shank shape); default --seed")
     p.add_argument("--walker-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a family member's option, e.g. passes=6, stand=1.5, pause=2, duration=10 (repeatable)")
+    p.add_argument("--effects", choices=sorted(EFFECT_PRESETS), default="none",
+                   help="sensor and leg effects preset (docs/lidar_driver_sim.md): realistic = 0.0015 d and "
+                        "0.05 deg noise, mixed pixels, copied edge samples, +-10 mm bias, +-0.2 %% scale, "
+                        "A3 range steps, incidence noise, elliptic shins")
+    p.add_argument("--effect", action="append", default=[], metavar="NAME=VALUE",
+                   help=f"one effect on top of --effects (repeatable): {', '.join(sorted(SWITCHES))}")
     return p
 
 
@@ -143,6 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = preset(args.layout, args.kind, args.speed, seed=args.seed, walker=args.walker,
                           walker_seed=args.walker_seed, walker_options=walker_options(args.walker_option),
                           **overrides)
+        if args.effects != "none" or args.effect:
+            scenario = scenario.with_effects(parse_effects(args.effects, args.effect))
         truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force)
     except (ValueError, FileExistsError) as exc:
         print(f"sim_record: {exc}", file=sys.stderr)

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from lidar_driver.sim.effects import Effects, LegOutline, SensorEffects
 from lidar_driver.sim.gait_family import FamilyWalker, Route, family_walker
 from lidar_driver.sim.walker import Walker, WalkSpec
 
@@ -37,6 +38,7 @@ class SensorSpec:
     dropout_prob: float = 0.001
     stamp_jitter_std: float = 0.0002
     angle_start: float = math.pi
+    effects: SensorEffects | None = None
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -192,6 +194,7 @@ class Scenario:
     seed: int = 0
     movers: list[MovingCircle] = field(default_factory=list)
     name: str = "custom"
+    leg_outline: LegOutline | None = None
 
     def __post_init__(self) -> None:
         names = [s.name for s in self.sensors]
@@ -218,12 +221,31 @@ class Scenario:
         """(k, 4) wall segments x1, y1, x2, y2."""
         return np.array([[w.x1, w.y1, w.x2, w.y2] for w in self.walls], dtype=float).reshape(-1, 4)
 
-    def circles_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def with_effects(self, effects: Effects) -> "Scenario":
+        """A copy seen through ``effects``: every sensor's noise levels, its own SensorEffects (bias
+        and scale drawn from the scenario's seed and the sensor's index) and the legs' outline."""
+        sensors = []
+        for i, s in enumerate(self.sensors):
+            noise = {k: v for k, v in (("range_noise_per_m", effects.range_noise_per_m),
+                                       ("angle_noise_deg", effects.angle_noise_deg)) if v is not None}
+            own = effects.sensor_effects(np.random.default_rng([self.seed, i, 14]))
+            sensors.append(dataclasses.replace(s, effects=own if own.active else None, **noise))  # type: ignore[arg-type]
+        return dataclasses.replace(self, sensors=sensors, leg_outline=effects.outline())
+
+    def leg_headings(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """Each leg's heading (rad) at times ``t``: the family walker's, the classic walker's walk direction."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if isinstance(self.walker, FamilyWalker):
+            return self.walker.headings(t)
+        heading = self.walker.spec.heading if self.walker is not None else 0.0
+        return {side: np.full(t.shape, heading) for side in ("left", "right")}
+
+    def circles_at(self, t: np.ndarray, legs: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Centres (n, m, 2) of every circle at each of the n times (NaN = absent) and radii (m,)."""
         t = np.asarray(t, dtype=float)
         centres: list[np.ndarray] = []
         radii: list[float] = []
-        if self.walker is not None:
+        if self.walker is not None and legs:
             pos = self.walker.positions(t)
             centres += [pos["left"], pos["right"]]
             radii += [self.walker.spec.leg_radius] * 2

@@ -85,13 +85,16 @@ class GroundTruth:
                             "phase": s.phase, "clockwise": s.clockwise, "range_min": s.range_min,
                             "range_max": s.range_max, "range_noise_per_m": s.range_noise_per_m,
                             "angle_noise_deg": s.angle_noise_deg, "dropout_prob": s.dropout_prob,
-                            "stamp_jitter_std": s.stamp_jitter_std} for s in scenario.sensors}
+                            "stamp_jitter_std": s.stamp_jitter_std,
+                            "effects": asdict(s.effects) if s.effects is not None else None}
+                   for s in scenario.sensors}
         truth = cls(reference_sensor=scenario.reference_sensor, sensors=sensors,
                     extrinsics={n: relative_pose(ref, p) for n, p in world.items()},
                     scenario={"name": scenario.name, "t0": scenario.t0, "duration": scenario.duration,
                               "seed": scenario.seed,
                               "poles": [asdict(p) for p in scenario.poles],
-                              "walls": [asdict(w) for w in scenario.walls]})
+                              "walls": [asdict(w) for w in scenario.walls],
+                              "leg_outline": asdict(scenario.leg_outline) if scenario.leg_outline else None})
         walker = scenario.walker
         if walker is not None:
             t = np.linspace(scenario.t0, scenario.t_end, int(round(scenario.duration * rate_hz)) + 1)

@@ -18,6 +18,7 @@ every node and exits 0.
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import tempfile
@@ -44,6 +45,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--calib", action="store_true", help="also run the calibration node")
     p.add_argument("--record", type=Path, default=None, metavar="DIR",
                    help="also record every topic of the graph to this new rosbag2 (mcap) folder")
+    p.add_argument("--report", type=Path, default=None, metavar="DIR",
+                   help="the fusion writes the session report (steps/strides/bouts.csv, summary.json, report.html; "
+                        "docs/report.md) into DIR at the end of the data and when the graph stops")
     p.add_argument("--rate", type=float, default=1.0, help="replay / simulation speed factor")
     p.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGTERM on shutdown")
     p.add_argument("--ready-timeout", type=float, default=30.0,
@@ -80,11 +84,22 @@ def flush_wait(opts: argparse.Namespace) -> float:
     return float(section.get("idle_flush", 1.0)) + FLUSH_MARGIN
 
 
+def report_params(report: Path | None, run_dir: Path) -> list[Path]:
+    """--report DIR as a parameter file for the fusion node (its report_dir), or none."""
+    if report is None:
+        return []
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / "report_params.yaml"
+    path.write_text(f"gait_fusion:\n  ros__parameters:\n    report_dir: {json.dumps(str(report.resolve()))}\n")
+    return [path]
+
+
 def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     """Plan the graph in ``run_dir``, start it and supervise it until it ends."""
     try:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
-                     params=[p.resolve() for p in opts.params], truth_logs=opts.truth_logs,
+                     params=[p.resolve() for p in opts.params] + report_params(opts.report, run_dir),
+                     truth_logs=opts.truth_logs,
                      record=opts.record.resolve() if opts.record else None, ready_timeout=opts.ready_timeout)
         wait = flush_wait(opts)
     except ValueError as exc:

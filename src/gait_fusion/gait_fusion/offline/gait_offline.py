@@ -35,7 +35,14 @@ from gait_fusion.report.build import load_truth, write_report
 from gait_fusion.report.quality import observation_quality
 from gait_fusion.report.tables import write_trajectories
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from lidar_driver.recording import (
+    Recording,
+    RecordingDamaged,
+    RecordingError,
+    SkippedMessage,
+    read_scans,
+    scan_topics_note,
+)
 from lidar_driver.scan import Scan
 
 NODE_NAME = "gait_fusion"
@@ -238,8 +245,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if source.damage is not None:
         print(f"gait_offline: warning: using the scans before the damage: {source.damage}", file=sys.stderr)
     if result.scans == 0:
-        print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}",
-              file=sys.stderr)
+        print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}; "
+              f"{scan_topics_note(Recording(args.bag).topics())}", file=sys.stderr)
         return 3
     page = write_outputs(result, args.output, progress.t0 or 0.0, source.report(), recording=args.bag,
                          shared=shared, params=params)

@@ -35,6 +35,7 @@ An observation of a leg without an estimate younger than ``reset_gap`` keeps its
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,7 @@ whatever the other leg's d2 (>= 0 up to rounding), which is then not computed"""
 
 @dataclass(frozen=True)
 class AssociationConfig:
+    """Side association settings: Mahalanobis gate, confidence cap of the label prior, unmodelled acceleration, velocity baseline."""
     gate: float = CHI2_2DOF_999
     max_confidence: float = 0.95
     """Cap on the side confidence turned into a prior (margin 2 ln(c/(1-c)) = 5.9 d^2 at 0.95)."""
@@ -83,6 +85,7 @@ class AssociationConfig:
 
 @dataclass
 class AssociationReport:
+    """What the association did: observations kept, relabelled, dropped and assigned from unknown, with the indices."""
     kept: int = 0
     relabelled: int = 0
     dropped: int = 0
@@ -128,7 +131,7 @@ class _LegTrack:
     def age(self, t: float) -> float:
         return t - self.history[-1][0] if self.history else np.inf
 
-    def distance(self, t: float, c: np.ndarray, pred: tuple | None) -> float:
+    def distance(self, t: float, c: Sequence[float], pred: tuple | None) -> float:
         """Euclidean distance to the nearer of the constant-velocity prediction and
         the last position (a leg starting or ending a swing)."""
         if pred is None:
@@ -163,7 +166,7 @@ def _d2(pred: tuple | None, c: list[float], p: tuple[float, float, float]) -> fl
     return (d * rx * rx - 2 * b * rx * ry + a * ry * ry) / det
 
 
-def _gated_side(guess: int, margin: float, d2: dict[int, float], gate: float) -> int | None:
+def _gated_side(guess: int, margin: float, d2: Sequence[float], gate: float) -> int | None:
     """The side the gate and the guess's prior choose, or None when neither leg passes."""
     other = RIGHT if guess == LEFT else LEFT
     if d2[guess] <= gate and d2[other] >= d2[guess] - margin:
@@ -171,7 +174,8 @@ def _gated_side(guess: int, margin: float, d2: dict[int, float], gate: float) ->
     return other if d2[other] <= gate else None
 
 
-def _unlabelled_side(ti: float, c: list[float], d2: dict[int, float], pred: dict, tracks: dict,
+def _unlabelled_side(ti: float, c: list[float], d2: Sequence[float],
+                     pred: Sequence[tuple[float, float, float, float, float] | None], tracks: Sequence[_LegTrack],
                      cfg: AssociationConfig) -> int | None:
     """Distance rules for an observation without a usable guess: decisively nearer,
     or the only leg that passes the gate and can reach it."""
@@ -199,9 +203,9 @@ def _sweep(t: np.ndarray, centre: np.ndarray, cov: np.ndarray, side: np.ndarray,
     current = 0
     horizon = 2 * cfg.velocity_baseline
     centre, t = centre.tolist(), t.tolist()
-    cov = zip(cov[:, 0, 0].tolist(), cov[:, 0, 1].tolist(), cov[:, 1, 1].tolist())
+    cov_terms = zip(cov[:, 0, 0].tolist(), cov[:, 0, 1].tolist(), cov[:, 1, 1].tolist())
     guess, margin, sides, decide = guess.tolist(), margin.tolist(), side.tolist(), decide.tolist()
-    for i, p in enumerate(cov):
+    for i, p in enumerate(cov_terms):
         ti, c, own = t[i], centre[i], sides[i]
         if not decide[i]:
             if own != UNKNOWN:
@@ -269,6 +273,7 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
     (module docstring).  Observations with side UNKNOWN that no guess places
     are assigned where they fit one leg decisively better: forwards, then
     backwards in time from the first labelled ones."""
+    assert obs.guess is not None and obs.confidence is not None   # filled by FusedObservations.__post_init__
     side = obs.side.astype(np.int8).copy()
     report = AssociationReport()
     margin = cfg.prior_margins(obs.confidence)

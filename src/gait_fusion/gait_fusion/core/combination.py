@@ -48,6 +48,8 @@ class FusedObservations:
         return len(self.t)
 
     def select(self, mask: np.ndarray) -> "FusedObservations":
+        """The observations selected by a boolean mask or an index array."""
+        assert self.guess is not None and self.confidence is not None   # filled by __post_init__
         return FusedObservations(self.t[mask], self.centre[mask], self.covariance[mask], self.side[mask],
                                  self.sensor[mask], self.sensors, self.guess[mask], self.confidence[mask])
 
@@ -57,14 +59,17 @@ class FusedObservations:
                                  self.guess, self.confidence)
 
     def with_guesses(self, guess: np.ndarray, confidence: np.ndarray) -> "FusedObservations":
+        """The same observations with other side guesses and confidences."""
         return FusedObservations(self.t, self.centre, self.covariance, self.side, self.sensor, self.sensors,
                                  np.asarray(guess, dtype=np.int8), np.asarray(confidence, dtype=np.float64))
 
     def of_side(self, side: int) -> "FusedObservations":
+        """The observations labelled ``side`` (LEFT, RIGHT or UNKNOWN)."""
         return self.select(self.side == side)
 
 
 def empty(sensors: tuple[str, ...] = ()) -> FusedObservations:
+    """No observations (of ``sensors``)."""
     return FusedObservations(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2, 2)),
                              np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int16), sensors)
 

@@ -36,6 +36,7 @@ together, as in the paper.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from math import factorial
@@ -134,10 +135,12 @@ class SplineTrajectory:
 
     @property
     def t_start(self) -> float:
+        """Time of the first knot (s)."""
         return float(self.knots[0])
 
     @property
     def t_end(self) -> float:
+        """Time of the last knot (s)."""
         return float(self.knots[-1])
 
     def coefficients(self) -> np.ndarray:
@@ -165,9 +168,11 @@ class SplineTrajectory:
         return np.einsum("nj,njc->nc", _monomials(s, derivative), coef) / h[:, None] ** derivative
 
     def position(self, t: np.ndarray) -> np.ndarray:
+        """Positions (n, 2) at times ``t``."""
         return self.evaluate(t, 0)
 
     def velocity(self, t: np.ndarray) -> np.ndarray:
+        """Velocities (n, 2) at times ``t``."""
         return self.evaluate(t, 1)
 
     def sample(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -193,7 +198,8 @@ def check_observations(t: np.ndarray, centres: np.ndarray, covs: np.ndarray) -> 
                          f"symmetric positive definite: centre={centres[i].tolist()}, cov={covs[i].tolist()}")
 
 
-def check_alphas(alphas: tuple[float, float, float]) -> None:
+def check_alphas(alphas: Sequence[float]) -> None:
+    """ValueError unless the penalty weights (a1, a2, a3) of eq. 30-31 are finite, >= 0, with a3 > 0."""
     if len(alphas) != 3 or not all(np.isfinite(a) and a >= 0 for a in alphas) or alphas[2] <= 0:
         raise ValueError(f"alphas must be three finite values >= 0 with alpha3 > 0 (jerk), got {alphas}")
 
@@ -231,7 +237,7 @@ def grid_knots(t_first: float, t_last: float, spacing: float) -> np.ndarray:
 class SplineSmoother:
     """Builds and solves the normal equations (eq. 36-39) for one leg."""
 
-    def __init__(self, alphas: tuple[float, float, float] = DEFAULT_ALPHAS,
+    def __init__(self, alphas: Sequence[float] = DEFAULT_ALPHAS,
                  knots: Literal["grid", "data"] = "grid",
                  knot_spacing: float = DEFAULT_KNOT_SPACING,
                  merge_window: float = DEFAULT_MERGE_WINDOW) -> None:
@@ -248,6 +254,7 @@ class SplineSmoother:
         self.merge_window = float(merge_window)
 
     def knots_for(self, t: np.ndarray) -> np.ndarray:
+        """The knots for observation times ``t``: a regular grid (knots='grid') or the times themselves."""
         if self.knot_mode == "grid":
             return grid_knots(float(t[0]), float(t[-1]), self.knot_spacing)
         return t
@@ -345,7 +352,7 @@ def _data_bands(phi: np.ndarray, info: np.ndarray) -> np.ndarray:
     return out
 
 
-def _penalty_bands(h: np.ndarray, alphas: tuple[float, float, float]) -> np.ndarray:
+def _penalty_bands(h: np.ndarray, alphas: Sequence[float]) -> np.ndarray:
     """(K, 16, 16) each piece's penalty block (eq. 36: G^T (a1/h U + a2/h^3 V + a3/h^5 W) G,
     (x) I_2 with the coordinates interleaved) in band layout.  Pieces of equal
     length share one block: grid knots give a handful of distinct h (rounding), so

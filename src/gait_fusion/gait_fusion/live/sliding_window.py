@@ -71,6 +71,7 @@ need its own foot's previous contact and the opposite foot's two before it
 
 @dataclass(frozen=True)
 class WindowConfig:
+    """Sliding-window settings of the live fusion: window, hop, lag, path rate, extrinsics wait."""
     window: float = 3.0
     hop: float = 0.25
     lag: float = 0.6
@@ -98,6 +99,7 @@ class WindowConfig:
             raise ValueError(reason)
 
     def problem(self) -> str | None:
+        """Why these settings are invalid, or None."""
         if not (0.5 <= self.window <= 60.0):
             return f"window must be in [0.5, 60] s, got {self.window}"
         if not (0.01 <= self.hop <= self.window / 2):
@@ -118,6 +120,7 @@ class WindowConfig:
 
 @dataclass
 class LegUpdate:
+    """Released samples of one leg's trajectory: times, positions, velocities."""
     t: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
@@ -210,6 +213,7 @@ class LiveFusion:
 
     @property
     def buffered(self) -> int:
+        """Number of observations in the window buffer."""
         return len(self._rows)
 
     def expect(self, sensors: Iterable[str]) -> None:
@@ -244,6 +248,7 @@ class LiveFusion:
             self._rows = self._rows[-self.cfg.max_buffer:]
 
     def add_many(self, obs: Iterable[LegObservation], received: float | None = None) -> None:
+        """Add every observation of ``obs`` (see ``add``)."""
         for o in obs:
             self.add(o, received)
 
@@ -284,6 +289,7 @@ class LiveFusion:
 
     @property
     def newest(self) -> float:
+        """Newest observation time added (s)."""
         return self._newest
 
     def due(self, now: float | None = None) -> bool:

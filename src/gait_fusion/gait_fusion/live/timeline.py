@@ -57,6 +57,7 @@ FORWARD_THRESHOLD = 1.0
 
 @dataclass
 class Admission:
+    """What ``Timeline.admit`` decided for one observation: what to use now, whether the time line switched, warnings, notes."""
     use: list[LegObservation] = field(default_factory=list)
     """observations to add now (after a switch: first the held ones of the new line)"""
     switch: bool = False
@@ -66,6 +67,7 @@ class Admission:
 
 
 class Timeline:
+    """Keeps the fusion's observations on one time line when sensor clocks step (the rules above)."""
     def __init__(self, backward_threshold: float = BACKWARD_THRESHOLD, forward_threshold: float = FORWARD_THRESHOLD,
                  active_s: float = 2.0, max_held: int = 2000) -> None:
         self.backward_threshold, self.forward_threshold = backward_threshold, forward_threshold
@@ -89,6 +91,7 @@ class Timeline:
         self.switches = 0
 
     def admit(self, obs: LegObservation, received: float) -> Admission:
+        """Put ``obs`` (received at ``received``) on the time line, hold it, or switch the line to it."""
         out = Admission()
         s, t = obs.sensor, float(obs.t)
         stepped_now = self._clock_step(obs, received, out)

@@ -114,6 +114,7 @@ PARAMETERS = (
 
 
 class GaitFusionNode(Node):
+    """ROS node of the live fusion: leg observations of every sensor in, leg paths, contacts and gait parameters out."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("gait_fusion", **kwargs)
         self.params = p = ParameterSet(self)
@@ -451,6 +452,7 @@ class GaitFusionNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of ``gait_fusion``."""
     return run_node(GaitFusionNode, args, parameters=PARAMETERS + SHARED_PARAMETERS,
                     summary=first_paragraph(__doc__))
 

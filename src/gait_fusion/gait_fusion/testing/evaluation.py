@@ -16,6 +16,7 @@ from leg_detector.shared.frames import Pose2D
 
 @dataclass(frozen=True)
 class Score:
+    """A fusion run scored against the truth: contacts found and false, contact time, step length and trajectory errors."""
     true_contacts: int
     detected: int
     false_steps: int
@@ -30,6 +31,7 @@ class Score:
 
     @property
     def detection_rate(self) -> float:
+        """Fraction of the true contacts detected (NaN without any)."""
         return self.detected / self.true_contacts if self.true_contacts else float("nan")
 
 

@@ -19,6 +19,7 @@ from leg_detector.shared.frames import Pose2D
 
 @dataclass(frozen=True)
 class AnalyticWalk:
+    """The analytic two-leg walk above: speed, stride time, beta, width, duration and start."""
     speed: float = 1.2
     stride_time: float = 1.1
     beta: float = 0.85
@@ -28,9 +29,11 @@ class AnalyticWalk:
     y0: float = 1.0
 
     def phase(self, side: int) -> float:
+        """Contact phase of ``side`` (s): 0 for the right leg, half a stride for the left."""
         return 0.0 if side == RIGHT else 0.5 * self.stride_time
 
     def position(self, side: int, t: np.ndarray) -> np.ndarray:
+        """Shin centres (n, 2) of ``side`` at times ``t``."""
         t = np.asarray(t, dtype=float)
         w = 2 * np.pi / self.stride_time
         x = self.x0 + self.speed * t - self.beta * self.speed / w * np.sin(w * (t - self.phase(side)))
@@ -38,12 +41,14 @@ class AnalyticWalk:
         return np.stack([x, y], axis=-1)
 
     def velocity(self, side: int, t: np.ndarray) -> np.ndarray:
+        """Shin velocities (n, 2) of ``side`` at times ``t``."""
         t = np.asarray(t, dtype=float)
         w = 2 * np.pi / self.stride_time
         vx = self.speed * (1 - self.beta * np.cos(w * (t - self.phase(side))))
         return np.stack([vx, np.zeros_like(t)], axis=-1)
 
     def contact_times(self, side: int, t_from: float, t_to: float) -> np.ndarray:
+        """Contact times of ``side`` in [t_from, t_to] (the speed minima)."""
         k = np.arange(np.ceil((t_from - self.phase(side)) / self.stride_time),
                       np.floor((t_to - self.phase(side)) / self.stride_time) + 1)
         return self.phase(side) + k * self.stride_time

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -35,6 +36,7 @@ from gait_fusion.report.build import load_truth, write_report
 from gait_fusion.report.quality import observation_quality
 from gait_fusion.report.tables import write_trajectories
 from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.params_files import file_setting, load_params_file, rejected_name
 from lidar_driver.recording import (
     Recording,
     RecordingDamaged,
@@ -198,12 +200,38 @@ def plot(result: GaitResult, path: Path, t0: float) -> None:
     plt.close(fig)
 
 
+def check_output_dir(out: Path, force: bool) -> None:
+    """``-o``: a new or empty directory (created here, before the recording is read),
+    an existing one with ``force``; ValueError naming it."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"-o {out}: is a file; expected a directory for the tables, summary.json and the report")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ValueError(f"-o {out}: directory exists and is not empty (earlier results?); choose a new one "
+                         "or add --force to overwrite")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"-o {out}: cannot create the directory ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK):
+        raise ValueError(f"-o {out}: directory is not writable")
+
+
+def with_source(reason: str, paths: Sequence[Path]) -> str:
+    """A rejected parameter's reason with the file that set it ('(set in FILE)'), when one did."""
+    name = rejected_name(reason)
+    setting = file_setting(paths, NODE_NAME, name) if name else None
+    return f"{reason} (set in {setting[0]})" if setting is not None else reason
+
+
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """gait_offline's command line."""
     ap = argparse.ArgumentParser(prog="gait_offline", description=__doc__.split("\n\n")[0])
     ap.add_argument("bag", type=Path, help="recording (rosbag2 directory or file, ROS 1 bag)")
     ap.add_argument("--params", action="append", default=[], type=Path,
                     help="ROS parameter YAML (shared /** and the gait_fusion section); repeatable")
-    ap.add_argument("-o", "--output", type=Path, required=True, help="output directory")
+    ap.add_argument("-o", "--output", type=Path, required=True,
+                    help="output directory: new or empty (an earlier output only with --force)")
+    ap.add_argument("--force", action="store_true", help="write into an existing output directory (overwrites)")
     ap.add_argument("--alphas", type=float, nargs=3, metavar=("A1", "A2", "A3"), default=None,
                     help="spline penalties on velocity, acceleration, jerk (eq. 30); overrides the YAML's "
                          f"gait_fusion alphas; default {list(DEFAULT_ALPHAS)}, the paper's Table 3 is 1e-4 1e-4 1e-4")
@@ -212,24 +240,29 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gait_offline``: the process exit code."""
     args = parse_args(argv)
     try:
         if not args.params:
             raise ValueError("give at least one --params YAML (sensors, extrinsics)")
         for p in args.params:
-            if not p.is_file():
-                raise ValueError(f"parameter file {p} does not exist")
+            load_params_file(p, "--params")
         if not args.bag.exists():
             raise ValueError(f"recording {args.bag} does not exist")
+        check_output_dir(args.output, args.force)
         params = load_yaml_params(args.params, NODE_NAME)
         if args.alphas is not None:
             params["alphas"] = list(args.alphas)
-        shared = SharedConfig.from_params(params)
-        for s in shared.sensors:
-            shared.pose_of(s)  # every sensor needs extrinsics before anything runs
-        cfg = fusion_config(params)
-    except (ValueError, KeyError) as exc:  # includes alphas rejected by the smoother, with the reason
-        print(f"gait_offline: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+        try:
+            shared = SharedConfig.from_params(params)
+            for s in shared.sensors:
+                shared.pose_of(s)  # every sensor needs extrinsics before anything runs
+            cfg = fusion_config(params)
+        except (ValueError, KeyError, TypeError) as exc:  # alphas rejected by the smoother, with the reason
+            raise ValueError(with_source(exc.args[0] if isinstance(exc, KeyError) else str(exc), args.params)) \
+                from None
+    except ValueError as exc:
+        print(f"gait_offline: {exc}", file=sys.stderr)
         return 2
     progress = Progress(stream=open("/dev/null", "w") if args.quiet else sys.stderr)
     source = ScanSource(args.bag, shared.sensors)
@@ -248,8 +281,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}; "
               f"{scan_topics_note(Recording(args.bag).topics())}", file=sys.stderr)
         return 3
-    page = write_outputs(result, args.output, progress.t0 or 0.0, source.report(), recording=args.bag,
-                         shared=shared, params=params)
+    try:
+        page = write_outputs(result, args.output, progress.t0 or 0.0, source.report(), recording=args.bag,
+                             shared=shared, params=params)
+    except OSError as exc:
+        print(f"gait_offline: -o {args.output}: cannot write ({exc.strerror or exc})", file=sys.stderr)
+        return 2
     both = result.summary["both"]
     print(f"[gait_offline] {both.steps} contacts, cadence {both.cadence:.1f} steps/min, speed {both.speed:.3f} m/s, "
           f"distance {both.walking_distance:.3f} m, {len(source.skipped)} undecodable scans skipped"

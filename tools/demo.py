@@ -8,15 +8,14 @@ process), then replays the recording into them.  This script subscribes to the
 gait topics as any outside client would (tools/example_subscriber.py), prints
 every step as it is published, waits for the fusion's end-of-data flush, stops
 the graph with Ctrl-C, then prints the gait summary beside the simulator's
-truth (truth.json) and writes <report>/gait.png, steps.csv, summary.json and
-graph.log.  Exit code 1, with the reason and the graph's last lines, if the
+truth (truth.json) and writes the session report into <report>: steps.csv,
+strides.csv, bouts.csv, summary.json, report.html (+ walk.png, timeline.png;
+docs/report.md), gait.png and graph.log; its last line is the report's path.  Exit code 1, with the reason and the graph's last lines, if the
 graph fails or the walk does not complete in time.
 """
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import sys
 import time
@@ -35,8 +34,9 @@ SIDES = ("left", "right")
 
 
 def steps_from_dicts(rows: Sequence[dict[str, Any]]) -> list[Any]:
-    from gait_fusion.core.gait_parameters import FIELDS, StepParameters
-    return [StepParameters(str(r["side"]), *(float(r.get(k, math.nan)) for k in FIELDS[1:])) for r in rows]
+    from gait_fusion.core.gait_parameters import FIELDS, INT_FIELDS, StepParameters
+    return [StepParameters(str(r["side"]), *(int(float(r.get(k, 0))) if k in INT_FIELDS else float(r.get(k, math.nan))
+                                             for k in FIELDS[1:])) for r in rows]
 
 
 def truth_steps(truth: Any) -> list[Any]:
@@ -114,19 +114,6 @@ def plot(listener: GaitListener, truth: Any | None, path: Path, t0: float) -> No
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def write_report(report: Path, listener: GaitListener, live: dict[str, Any], truth_sum: dict[str, Any] | None,
-                 wall: float) -> None:
-    with open(report / "steps.csv", "w", newline="", encoding="utf-8") as fh:
-        keys = ["side", "t", "x", "y", "step_length", "stride_length", "step_time", "stride_time", "step_width"]
-        w = csv.DictWriter(fh, keys, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(listener.steps)
-    out = {"live": {k: v.as_dict() for k, v in live.items()}, "wall_time_s": wall}
-    if truth_sum:
-        out["truth"] = {k: v.as_dict() for k, v in truth_sum.items()}
-    (report / "summary.json").write_text(json.dumps(out, indent=2))
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -214,9 +201,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"\ngait summary (live graph{' vs simulator truth' if truth else ''}):")
     print(summary_table(live, truth_sum))
     plot(listener, truth, args.report / "gait.png", t0 or 0.0)
-    write_report(args.report, listener, live, truth_sum, wall)
-    print(f"\nwall time {wall:.1f} s; report: {args.report}/ (gait.png, steps.csv, summary.json, graph.log)")
+    page = session_report(args, listener, live, truth_sum, wall)
+    print(f"\nwall time {wall:.1f} s; outputs in {args.report}/ (steps.csv, strides.csv, bouts.csv, summary.json, "
+          f"walk.png, timeline.png, gait.png, graph.log)\nreport: {page}")
     return 0
+
+
+def session_report(args: argparse.Namespace, listener: GaitListener, live: dict[str, Any],
+                   truth_sum: dict[str, Any] | None, wall: float) -> Path:
+    """The live session's report (gait_fusion.report, the columns of gait_offline's) from what the
+    listener received, the truth drawn over it; t_rel_s from the recording's first scan."""
+    import numpy as np
+
+    from gait_fusion.report.build import load_truth, write_report
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    from lidar_driver.recording.reader import read_scans
+
+    params = load_yaml_params([args.config], "gait_fusion")
+    shared = SharedConfig.from_params(params)
+    t0 = next((scan.stamp for _, scan in read_scans(args.recording, [f"/{s}/scan" for s in shared.sensors])), None)
+    poses = {s: (p.x, p.y, p.yaw) for s in shared.sensors for p in [shared.pose_of(s)]}
+    legs = {side: (np.asarray(p.t), np.column_stack([p.x, p.y])) for side, p in listener.paths.items() if len(p.t) > 1}
+    extra = {"live": {k: v.as_dict() for k, v in live.items()}, "wall_time_s": wall}
+    if truth_sum:
+        extra["truth_walk"] = {k: v.as_dict() for k, v in truth_sum.items()}
+    return write_report(args.report, listener.steps, t0=t0, legs=legs, sensors=poses,
+                        walkway=shared.walkway_polygon(), frame=shared.reference_sensor,
+                        truth=load_truth(args.recording, t0), input_path=args.recording, parameters=params,
+                        extrinsics=poses, sensor_noise={"range_noise_per_m": shared.range_noise_per_m,
+                                                        "angle_noise_deg": shared.angle_noise_deg,
+                                                        "source": "parameters"},
+                        quality={"sensors_used": list(shared.sensors)}, expected_sensors=shared.sensors,
+                        extra=extra, title=f"Gait report: live graph on {args.recording.name}")
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ class ScanStreamParser:
 
     @property
     def started(self) -> bool:
-        """Whether the scan's response descriptor has been seen."""
+        """Whether the stream's answer type is known (its response descriptor seen, or given without one)."""
         return self._have_descriptor
 
     def feed(self, data: bytes, rx_time: float) -> Samples:

@@ -12,8 +12,10 @@ from rclpy.parameter import Parameter
 
 from gait_fusion.ros.node import GaitFusionNode
 from leg_detector.ros.node import LegDetectorNode
+from leg_detector.shared.config import load_yaml_params
 
 LAYOUT = Path(__file__).resolve().parents[1] / "config" / "foxglove_layout.json"
+CONFIG = LAYOUT.parent / "triangle.yaml"
 SCAN_TOPIC_TYPE = {"/lidar1/scan": "sensor_msgs/msg/LaserScan"}
 """published by the driver or a source, not by the nodes started here"""
 
@@ -62,6 +64,10 @@ def _resolve(type_name: str, fields: str) -> None:
 def test_layout_panels_are_consistent() -> None:
     layout = json.loads(LAYOUT.read_text(encoding="utf-8"))
     assert _panel_ids(layout["layout"]) == set(layout["configById"])
+    reference = load_yaml_params([CONFIG], "gait_fusion")["reference_sensor"]
+    scene = next(c for k, c in layout["configById"].items() if k.startswith("3D!"))
+    assert scene["followTf"] == reference, "the 3D panel shows the shipped config's reference frame"
+    assert all(t.startswith(("/gait/", f"/{reference}/")) for t in scene["topics"]), scene["topics"]
 
 
 def test_layout_reads_published_topics_and_existing_fields(ros_context) -> None:

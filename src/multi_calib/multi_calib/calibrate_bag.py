@@ -12,17 +12,20 @@ LaserScans that do not decode are skipped, counted and named in a warning.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.params_files import file_setting, load_params_file, rejected_name
 from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
 from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, RangeModel
 from multi_calib.observation import CalibrationError
-from multi_calib.position_capture import BlobTimeline
+from multi_calib.position_capture import BlobTimeline, RadiusSurvey, RoundObject, radius_hint
 
 NODE_NAME = "calib_node"
 
@@ -45,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag", help="recording: rosbag2 directory / .mcap / .db3, or ROS 1 .bag")
     p.add_argument("--params", action="append", required=True,
                    help="ros__parameters YAML with sensors, reference_sensor, cylinder_radius, noise (repeatable)")
-    p.add_argument("-o", "--output", required=True, help="extrinsics YAML to write")
+    p.add_argument("-o", "--output", required=True, help="extrinsics YAML to write (a new file; --force overwrites)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing -o file")
     p.add_argument("--window", action="append", type=parse_window, default=[],
                    help="explicit position window T0:T1 (s from the first scan); repeatable")
     p.add_argument("--min-duration", type=float, default=0.5,
@@ -81,13 +85,53 @@ def load_timeline(bag: str, cfg: SharedConfig) -> tuple[BlobTimeline, float, lis
     return tl, (first or 0.0), warnings
 
 
+def check_output_file(out: Path, force: bool) -> None:
+    """``-o``: a new file in a writable directory (an existing file only with ``force``); ValueError naming it."""
+    if out.is_dir():
+        raise ValueError(f"-o {out}: is a directory; expected the path of the extrinsics YAML to write")
+    if out.exists() and not force:
+        raise ValueError(f"-o {out}: exists already (an earlier calibration?); choose a new name or add --force "
+                         "to overwrite")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"-o {out}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise ValueError(f"-o {out}: not writable")
+
+
+def with_source(reason: str, paths: Sequence[str]) -> str:
+    """A rejected parameter's reason with the file that set it ('(set in FILE)'), when one did."""
+    name = rejected_name(reason)
+    setting = file_setting([Path(p) for p in paths], NODE_NAME, name) if name else None
+    return f"{reason} (set in {setting[0]})" if setting is not None else reason
+
+
+def survey(bag: str, cfg: SharedConfig, min_duration: float) -> list[RoundObject]:
+    """The stationary round objects of the recording at any radius (a second read, on failure only)."""
+    found = RadiusSurvey(cfg.sensors, cfg.noise)
+    topics = {f"/{s}/scan": s for s in cfg.sensors}
+    try:
+        for topic, scan in read_scans(bag, list(topics), []):
+            found.add(topics[topic], scan)
+    except RecordingDamaged:
+        pass
+    return found.objects(min_duration)
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Calibrate from a recording and write the extrinsics YAML; exit code 0, 2 on bad input, 1 when the solve fails."""
     args = build_parser().parse_args(argv)
     try:
+        for path in args.params:
+            load_params_file(Path(path), "--params")
         cfg = SharedConfig.from_params(load_yaml_params(args.params, NODE_NAME))
     except (OSError, ValueError) as exc:
-        print(f"calibrate_bag: bad --params: {exc}", file=sys.stderr)
+        print(f"calibrate_bag: {with_source(str(exc), args.params)}", file=sys.stderr)
+        return 2
+    try:
+        check_output_file(Path(args.output), args.force)
+    except ValueError as exc:
+        print(f"calibrate_bag: {exc}", file=sys.stderr)
         return 2
     try:
         tl, t_first, warnings = load_timeline(args.bag, cfg)
@@ -105,9 +149,13 @@ def run(argv: Sequence[str] | None = None) -> int:
         for note in notes:
             print(f"skipped: {note}")
         for pos in positions:
-            print(pos.describe())
+            print(pos.describe(t_first))
             for n in pos.notes:
                 print(f"    ({n})")
+        if len(positions) < 2:
+            hint = radius_hint(survey(args.bag, cfg, args.min_duration), cfg.cylinder_radius)
+            if hint:
+                raise CalibrationError(f"{len(positions)} cylinder position(s) captured; {hint}")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,
                                  SolveSettings(radius_var=args.radius_var,
                                                range_model=RangeModel(bias_sigma=args.range_bias_sigma)))

@@ -16,6 +16,7 @@ from multi_calib.cylinder_detection import (
     Candidate,
     DetectionParams,
     detect_in_blobs,
+    fit_circle_free,
     judge_track,
     link_tracks,
     scan_blobs,
@@ -37,10 +38,12 @@ class CapturedPosition:
         """The sensors that saw the cylinder at this position."""
         return [o.sensor for o in self.observations]
 
-    def describe(self) -> str:
-        """The position as one log line: window and, per sensor, points and scans."""
+    def describe(self, t_ref: float = 0.0) -> str:
+        """The position as one log line: window (s after ``t_ref``, e.g. the first scan,
+        as ``--window`` takes it) and, per sensor, points and scans."""
         seen = ", ".join(f"{o.sensor} ({o.n_points} pts, {o.n_scans} scans)" for o in self.observations)
-        return f"position {self.index}: t = {self.window[0]:.2f} .. {self.window[1]:.2f} s, seen by {seen}"
+        return (f"position {self.index}: t = {self.window[0] - t_ref:.2f} .. {self.window[1] - t_ref:.2f} s, "
+                f"seen by {seen}")
 
 
 def _observation(sensor: str, index: int, cand: Candidate) -> CylinderObservation:
@@ -54,8 +57,18 @@ def _choose(sensor: str, cands: Sequence[Candidate], rejections: Sequence[str], 
     if len(cands) > 1:
         where = "; ".join(f"({c.centre[0]:.2f}, {c.centre[1]:.2f}) m r={c.radius:.3f}" for c in cands)
         return f"{sensor}: {len(cands)} stationary objects match the cylinder ({where}); remove all but one"
-    why = "; ".join(rejections) if rejections else "no cluster of the cylinder's size"
+    why = listed(rejections) if rejections else "no cluster of the cylinder's size"
     return f"{sensor}: no cylinder in {n_scans} scans ({why})"
+
+
+REASONS_LISTED = 3
+"""rejections named one by one in a message; the rest are counted"""
+
+
+def listed(reasons: Sequence[str], first: int = REASONS_LISTED, sep: str = "; ") -> str:
+    """The first ``first`` reasons joined, then '... and N more'."""
+    more = len(reasons) - first
+    return sep.join(reasons[:first]) + (f"{sep}and {more} more" if more > 0 else "")
 
 
 def assemble(index: int, window: tuple[float, float], per_sensor: Mapping[str, Candidate | str]
@@ -64,9 +77,9 @@ def assemble(index: int, window: tuple[float, float], per_sensor: Mapping[str, C
     obs = [_observation(s, index, v) for s, v in per_sensor.items() if isinstance(v, Candidate)]
     notes = [v for v in per_sensor.values() if isinstance(v, str)]
     if len(obs) < 2:
-        seen = [o.sensor for o in obs] or ["no sensor"]
-        raise CalibrationError(f"position {index} was seen by {' and '.join(seen)} only; a position needs "
-                               f"at least two sensors. " + " | ".join(notes))
+        seen = f"by {obs[0].sensor} only" if obs else "by no sensor"
+        raise CalibrationError(f"position {index} was seen {seen}; a position needs at least two sensors. "
+                               + listed(notes, sep=" | "))
     return CapturedPosition(index, window, obs, notes)
 
 
@@ -95,9 +108,12 @@ class BlobTimeline:
         self.radius, self.noise, self.params = radius, noise, params
         self.times: dict[str, list[float]] = {s: [] for s in sensors}
         self.blobs: dict[str, list[list[Blob]]] = {s: [] for s in sensors}
+        self.first = float("nan")
+        """the first scan's stamp: the notes give times from it (as ``--window`` takes them)"""
 
     def add(self, sensor: str, scan: Scan) -> None:
         """Record the circle-like blobs of one scan of ``sensor``."""
+        self.first = scan.stamp if not self.first <= scan.stamp else self.first
         self.times[sensor].append(scan.stamp)
         self.blobs[sensor].append(scan_blobs(scan, self.radius, self.noise, self.params))
 
@@ -144,9 +160,10 @@ class BlobTimeline:
                     intervals.append((a, b, active))
         positions: list[CapturedPosition] = []
         notes: list[str] = []
+        ref = self.first if np.isfinite(self.first) else 0.0
         for t0, t1, _ in intervals:
             if t1 - t0 < min_duration:
-                notes.append(f"t = {t0:.2f} .. {t1:.2f} s: sensors overlap for only {t1 - t0:.2f} s "
+                notes.append(f"t = {t0 - ref:.2f} .. {t1 - ref:.2f} s: sensors overlap for only {t1 - t0:.2f} s "
                              f"(< {min_duration} s)")
                 continue
             verdicts: dict[str, Candidate | str] = {}
@@ -156,5 +173,102 @@ class BlobTimeline:
             try:
                 positions.append(assemble(len(positions), (t0, t1), verdicts))
             except CalibrationError as exc:
-                notes.append(f"t = {t0:.2f} .. {t1:.2f} s: {exc}")
+                notes.append(f"t = {t0 - ref:.2f} .. {t1 - ref:.2f} s: {exc}")
         return positions, notes
+
+
+SURVEY_RADIUS = 0.3
+"""m: the radius of the survey's clustering (chords up to 2 x 0.3 + 0.03 m), above any calibration cylinder"""
+SAME_OBJECT = 0.1
+"""relative radius difference below which two surveyed episodes count as one kind of object"""
+
+
+@dataclass(frozen=True)
+class RoundObject:
+    """A stationary round object one sensor saw, with its free-fit radius."""
+    sensor: str
+    radius: float
+    sd: float
+    t0: float
+    t1: float
+
+
+class RadiusSurvey:
+    """Which radius the stationary round objects of a recording have, whatever the
+    configured cylinder radius: clusters of any width up to 2 SURVEY_RADIUS (the
+    known-radius residual gate off), linked into tracks as BlobTimeline does,
+    kept when stationary (``max_spread``) for ``min_duration``; each track's
+    stacked points get a free-radius fit (Kasa's algebraic fit, then the
+    noise-weighted geometric fit of cylinder_detection.fit_circle_free).  For the
+    message that names the radius the data show when no cylinder of the given
+    radius is found."""
+
+    def __init__(self, sensors: Sequence[str], noise: NoiseModel, params: DetectionParams = DetectionParams()
+                 ) -> None:
+        self.sensors, self.noise = list(sensors), noise
+        self.params = DetectionParams(**{**params.__dict__, "max_residual_rms": 1.0})
+        self.blobs: dict[str, list[list[Blob]]] = {s: [] for s in sensors}
+
+    def add(self, sensor: str, scan: Scan) -> None:
+        """Record the round-ish clusters of one scan of ``sensor``."""
+        self.blobs[sensor].append(scan_blobs(scan, SURVEY_RADIUS, self.noise, self.params))
+
+    def objects(self, min_duration: float) -> list[RoundObject]:
+        """Every stationary round object of every sensor (radius in [0.005, SURVEY_RADIUS] m)."""
+        out = []
+        for s in self.sensors:
+            for tr in link_tracks(self.blobs[s], self.params.link_gate, self.params.max_gap):
+                if len(tr) < self.params.min_scans or tr[-1].time - tr[0].time < min_duration:
+                    continue
+                centres = np.array([b.centre for b in tr])
+                if np.max(np.hypot(*(centres - np.median(centres, axis=0)).T)) > self.params.max_spread:
+                    continue
+                points = np.concatenate([b.points for b in tr])
+                fit = fit_circle_free(points, *_kasa(points), covariances=np.concatenate([b.covariances for b in tr]))
+                if fit is not None and 0.005 <= fit[1] <= SURVEY_RADIUS and fit[2] < 0.2 * fit[1]:
+                    out.append(RoundObject(s, float(fit[1]), float(fit[2]), tr[0].time, tr[-1].time))
+        return out
+
+
+def _kasa(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Algebraic circle fit (Kasa): |p|^2 = 2 a.p + c, centre a, radius sqrt(c + |a|^2)."""
+    design = np.column_stack((2.0 * points, np.ones(len(points))))
+    (a, b, c), *_ = np.linalg.lstsq(design, np.einsum("ij,ij->i", points, points), rcond=None)
+    return np.array([a, b]), float(np.sqrt(max(c + a * a + b * b, 0.0)))
+
+
+def radius_groups(objects: Sequence[RoundObject]) -> list[tuple[float, dict[str, int]]]:
+    """The objects grouped by radius (within SAME_OBJECT of each other, sorted by radius):
+    (median radius, episodes per sensor), the group seen by the most sensors, then
+    the most episodes, first."""
+    groups: list[list[RoundObject]] = []
+    for o in sorted(objects, key=lambda o: o.radius):
+        if groups and o.radius <= groups[-1][0].radius * (1.0 + SAME_OBJECT):
+            groups[-1].append(o)
+        else:
+            groups.append([o])
+    out = []
+    for g in groups:
+        counts: dict[str, int] = {}
+        for o in g:
+            counts[o.sensor] = counts.get(o.sensor, 0) + 1
+        out.append((float(np.median([o.radius for o in g])), counts))
+    return sorted(out, key=lambda rc: (-len(rc[1]), -sum(rc[1].values())))
+
+
+def radius_hint(objects: Sequence[RoundObject], radius: float, params: DetectionParams = DetectionParams()
+                ) -> str | None:
+    """'the data show stationary round objects of radius R m (...)' when the objects
+    seen by the most sensors have a radius outside the cylinder gate around
+    ``radius``; None when they agree with it or there are none."""
+    groups = radius_groups(objects)
+    if not groups:
+        return None
+    best, counts = groups[0]
+    if abs(best - radius) <= params.max_radius_tolerance:
+        return None
+    seen = ", ".join(f"{s} {n}" for s, n in sorted(counts.items()))
+    others = "; ".join(f"{r:.3f} m ({', '.join(f'{s} {n}' for s, n in sorted(c.items()))})" for r, c in groups[1:3])
+    return (f"the data show stationary round objects of radius {best:.3f} m (episodes: {seen})"
+            + (f", also {others}" if others else "")
+            + f", but cylinder_radius is {radius:.3f} m: set cylinder_radius to the cylinder's measured radius")

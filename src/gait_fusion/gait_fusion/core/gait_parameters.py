@@ -31,8 +31,6 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
 from gait_fusion.core.steps import Contact
 
 NAN = float("nan")
@@ -126,31 +124,78 @@ def _angle(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.acos(max(-1.0, min(1.0, c))) if math.isfinite(c) else 0.0
 
 
+STOOD = 1.5
+"""s: a stance longer than this (FC to FO) is standing: the walk ended at its FC
+(a slow walk's stance lasts ~1 s)"""
+
+
+def _stood(k: Contact) -> bool:
+    """The foot came to rest in this stance: a closing contact, or a stance longer than STOOD."""
+    return math.isfinite(k.fc_t) and (math.isnan(k.fo_t) or k.fo_t - k.fc_t > STOOD)
+
+
 def bouts_and_turns(ordered: Sequence[Contact]) -> tuple[list[int], list[int]]:
-    """(walk index, turn flag) of each contact in time order.  Turn: the landing heading
-    differs from one of the two previous contacts' (same walk) by more than TURN_ANGLE.  A
-    walk ends at a pause of more than WALK_PAUSE between contacts and where a turn ends
-    (the first straight step after turn steps starts the next walk)."""
-    walk, turn = [], []
+    """(walk index, turn flag) of each contact in time order.
+
+    A walk ends at a pause of more than WALK_PAUSE between contacts, and when a foot
+    whose last stance (in this walk) was standing (``_stood``) steps again.  Turn: a
+    step in place (steps.Contact.in_place), or a landing heading more than TURN_ANGLE
+    from that of one of the two previous progression contacts of the walk."""
+    walk: list[int] = []
+    turn: list[int] = []
     w = 0
+    last: dict[str, int] = {}
     for i, k in enumerate(ordered):
-        if i and k.t - ordered[i - 1].t > WALK_PAUSE:
+        j = last.get(k.side)
+        if i and (k.t - ordered[i - 1].t > WALK_PAUSE or (j is not None and walk[j] == w and _stood(ordered[j]))):
             w += 1
-        prev = [ordered[j] for j in range(max(0, i - 2), i) if walk[j] == w]
-        is_turn = int(any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev))
-        if not is_turn and i and walk[i - 1] == w and turn[i - 1]:
-            w += 1
+        prev = [q for q, qw in zip(ordered[:i], walk) if qw == w and not q.in_place][-2:]
         walk.append(w)
-        turn.append(is_turn)
+        turn.append(int(k.in_place or any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev)))
+        last[k.side] = i
     return walk, turn
 
 
-def step_parameters(contacts: Sequence[Contact], first_bout: int = 0) -> list[StepParameters]:
+class BoutNumbers:
+    """Walking bouts numbered over a session (0, 1, ...), kept across the calls of a
+    live window (step_parameters' ``numbers``): a walk with a progression (not turn)
+    contact is a bout, numbered in time order; turn steps have bout -1."""
+
+    def __init__(self) -> None:
+        self.next = 0
+        self.of_contact: dict[float, int] = {}
+        """bout of the contacts numbered so far, by contact time"""
+
+    def forget_before(self, t: float) -> None:
+        """Drop the contacts before ``t`` (a live window's released context)."""
+        self.of_contact = {k: v for k, v in self.of_contact.items() if k >= t}
+
+    def number(self, ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[int]:
+        """Bout of each contact (-1: a turn step)."""
+        bout_of_walk: dict[int, int] = {}
+        for k, w in zip(ordered, walk):
+            if k.t in self.of_contact and self.of_contact[k.t] >= 0:
+                bout_of_walk.setdefault(w, self.of_contact[k.t])
+        out = []
+        for k, w, tr in zip(ordered, walk, turn):
+            if tr:
+                out.append(-1)
+                continue
+            if w not in bout_of_walk:
+                bout_of_walk[w] = self.next
+                self.next += 1
+            out.append(bout_of_walk[w])
+            self.of_contact[k.t] = bout_of_walk[w]
+        return out
+
+
+def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = None) -> list[StepParameters]:
     """Parameters of every contact (both feet), in time order, footprint to footprint
-    (``footprints``), within each walk (``bouts_and_turns``); ``first_bout``: the bout
-    number of the first contact (a live window's first, already released, contact)."""
+    (``footprints``), within each walk (``bouts_and_turns``); ``numbers``: the
+    session's bout numbering (a live window's, kept across calls; default: a new one)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     walk_list, turn_list = bouts_and_turns(ordered)
+    bout_list = (numbers if numbers is not None else BoutNumbers()).number(ordered, walk_list, turn_list)
     feet = footprints(ordered)
     walk_of = dict(zip(map(id, ordered), walk_list))
     foot_of = dict(zip(map(id, ordered), feet))
@@ -162,7 +207,7 @@ def step_parameters(contacts: Sequence[Contact], first_bout: int = 0) -> list[St
     times = {side: [m.t for m in cs] for side, cs in by_side.items()}
     seen = dict.fromkeys(by_side, 0)
     out = []
-    for k, walk, is_turn in zip(ordered, walk_list, turn_list):
+    for k, walk, is_turn, bout in zip(ordered, walk_list, turn_list, bout_list):
         i_own = seen[k.side]
         seen[k.side] += 1
         own = by_side[k.side]
@@ -186,7 +231,7 @@ def step_parameters(contacts: Sequence[Contact], first_bout: int = 0) -> list[St
             step_time = _event_interval(k, contra[j])
         out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
                                   step_time, stride_time, step_width, k.fc_t, k.fo_t, *foot_of[id(k)],
-                                  first_bout + walk - walk_list[0], is_turn))
+                                  bout, is_turn))
     return out
 
 

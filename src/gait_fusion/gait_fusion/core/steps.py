@@ -65,6 +65,7 @@ from scipy.signal import find_peaks
 
 from gait_fusion.core.events import (
     FC_LEVEL,
+    StanceEvents,
     StanceIndex,
     level_crossing,
     stance_events,
@@ -86,6 +87,10 @@ observation of the rest, if later): its position is the mean of the smoothed
 trajectory over this interval.  The spline of a sparsely seen leg rings after the
 sudden stop; its position at one instant put closing contacts up to 15 mm off
 (RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
+
+
+IN_PLACE_RATIO = 0.33
+"""a step in place: the other leg moved less than this fraction of the stepping leg"""
 
 
 REST_CHUNK = 16
@@ -119,10 +124,15 @@ class StepConfig:
     """m the shin must move from the stance it leaves to FC for a swing to land a
     contact: a slow shuffle's swing moves it ~0.5 m, a side swap of the tracks
     ~0.15-0.2 m (a step width), sway a few cm."""
+    min_step_in_place: float = 0.03
+    """m: a shorter swing is a step in place (a stepping turn) when the other leg
+    moved less than ``IN_PLACE_RATIO`` of it meanwhile (a side swap moves both tracks
+    alike, a pivot both shins about their midpoint); below this, no contact."""
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
-                     "rest_time", "rest_motion", "settle_distance", "min_swing_length"):
+                     "rest_time", "rest_motion", "settle_distance", "min_swing_length",
+                     "min_step_in_place"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
@@ -164,6 +174,8 @@ class Contact:
     fc_x: float = NAN
     fc_y: float = NAN
     """shin position at FC (m; a feature: it carries the FC time error times the landing speed)"""
+    in_place: bool = False
+    """a step in place (a stepping turn: detect_contacts' ``other``)"""
     min_t: float = NAN
     """time of the speed minimum (feature, not an event)"""
     prominence: float = NAN
@@ -267,8 +279,14 @@ def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
 
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
                     t_from: float | None = None, t_to: float | None = None,
-                    open_start: bool = True, open_end: bool = True) -> list[Contact]:
+                    open_start: bool = True, open_end: bool = True,
+                    other: SplineTrajectory | None = None) -> list[Contact]:
     """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline).
+
+    ``other``: the other leg's trajectory; with it, a swing shorter than
+    ``min_swing_length`` but longer than ``min_step_in_place`` while the other leg
+    stayed (IN_PLACE_RATIO) is a step in place (``Contact.in_place``); without it,
+    or where the other leg moved alike, it lands no contact.
 
     ``open_start`` / ``open_end``: the spline's first / last instant is where
     the leg's data really begin / end, so a swing cut off there counts as a
@@ -291,6 +309,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     gap = traj.data_gap(tc)
     found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)
     stances = [(k, f) for k, f in enumerate(found[:len(tc)]) if isinstance(f, StanceIndex)]
+    f_idx = dict(stances)
     grid_p = traj.position(t)
     events = dict(zip((k for k, _ in stances), stance_events(t, grid_p, speed, a_t, [f for _, f in stances])))
     out = []
@@ -299,16 +318,28 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         if e is None:
             out.append(Contact(side, float(a), float(p[0]), float(p[1]), float(s_), float(g)))
             continue
-        if e.swing_length < cfg.min_swing_length:
-            continue   # not progression: sway, a side swap
+        in_place = e.swing_length < cfg.min_swing_length
+        if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
+                             and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
+            continue   # not progression: sway, a side swap, a pivot
         out.append(Contact(side, float(a), e.anchor[0], e.anchor[1], float(s_), float(g), fc_t=e.fc_t, fo_t=e.fo_t,
                            fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
-                           prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1]))
+                           prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
+                           in_place=in_place))
     if len(interior) and peaks[-1] == interior[-1]:
         closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg), a_t)
         if closing is not None:
             out.append(closing)
     return out
+
+
+def _other_stayed(other: SplineTrajectory, e: StanceEvents, t_left: float, length: float) -> bool:
+    """The other leg moved less than IN_PLACE_RATIO x ``length`` over this swing, from
+    ``t_left`` (its peak mirrored from FC) to its FC (where the other trajectory covers both)."""
+    if not (other.t_start <= t_left and e.fc_t <= other.t_end):
+        return False
+    a, b = other.position(np.array([t_left, e.fc_t]))
+    return bool(np.hypot(*(b - a)) < IN_PLACE_RATIO * length)
 
 
 def rest_index(p: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> int | None:

@@ -56,7 +56,7 @@ import numpy as np
 
 from gait_fusion.core.association import AssociationConfig, associate
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
-from gait_fusion.core.gait_parameters import StepParameters, step_parameters
+from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
 from gait_fusion.core.steps import Contact, StepConfig, detect_contacts
 from leg_detector.shared.frames import Pose2D
@@ -171,8 +171,8 @@ class LiveFusion:
         STEP_CONTEXT released before them and those of the last ``window`` s"""
         self._released_t = -np.inf
         """time of the last released step"""
-        self._first_bout = 0
-        """walking bout of ``contacts[0]`` (bouts are numbered over the session)"""
+        self.bouts = BoutNumbers()
+        """the session's walking bout numbering"""
         self._done: int | None = None
         """k of the last smoothed window, which ended at k * hop"""
         self._first_t = np.inf
@@ -202,7 +202,7 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
-        new._first_bout = self._first_bout
+        new.bouts = self.bouts
         new._newest, new.after_window = self._newest, self.after_window
         if self._done is not None:  # the next window ends after the last one on the new grid
             new._done = math.floor(self._done * self.cfg.hop / cfg.hop + 1e-9)
@@ -424,7 +424,7 @@ class LiveFusion:
         """The steps, in time order, whose parameters are known; then forget the
         contacts no longer needed (so the cost of an update does not grow with
         the length of the session)."""
-        params = step_parameters(self.contacts, self._first_bout)
+        params = step_parameters(self.contacts, self.bouts)
         pending = [p for p in params if p.t > self._released_t]
         out = pending[:len(pending) if final else self._ready_count(pending)]
         if out:
@@ -432,9 +432,9 @@ class LiveFusion:
         times = [c.t for c in self.contacts]
         cut = max(0, bisect.bisect_right(times, self._released_t) - STEP_CONTEXT)
         cut = min(cut, bisect.bisect_left(times, self.horizon - self.cfg.window))
-        if cut < len(params):
-            self._first_bout = params[cut].bout
         self.contacts = self.contacts[cut:]
+        if self.contacts:
+            self.bouts.forget_before(self.contacts[0].t)
         return out
 
     @staticmethod

@@ -163,8 +163,9 @@ def fuse(fused: FusedObservations, cfg: FusionConfig) -> tuple[FusedObservations
 def gait_from_trajectories(trajectories: dict[str, SplineTrajectory], cfg: StepConfig
                            ) -> tuple[list[Contact], list[StepParameters], dict[str, WalkSummary]]:
     """Contacts of both legs' trajectories in time order, their step parameters and the walk summary (both, left, right)."""
-    contacts = sorted((c for side, tr in trajectories.items() for c in detect_contacts(tr, side, cfg)),
-                      key=lambda c: c.t)
+    other = {"left": trajectories.get("right"), "right": trajectories.get("left")}
+    contacts = sorted((c for side, tr in trajectories.items()
+                       for c in detect_contacts(tr, side, cfg, other=other.get(side))), key=lambda c: c.t)
     steps = step_parameters(contacts)
     summary = {"both": summarise(steps), "left": summarise(steps, "left"), "right": summarise(steps, "right")}
     return contacts, steps, summary

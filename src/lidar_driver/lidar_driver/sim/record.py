@@ -6,6 +6,7 @@ ground truth (``truth.json``) and an optional PNG plot, all in one directory.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -101,6 +102,21 @@ def plot_scene(truth: GroundTruth, points: dict[str, np.ndarray], path: Path) ->
     return path
 
 
+def check_output(out: Path, force: bool) -> None:
+    """``-o``: a new recording directory (an earlier recording only with ``force``) whose
+    parent is a writable directory; ValueError naming it."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"-o {out}: is a file; expected the path of a new recording directory")
+    if out.exists() and not force:
+        raise ValueError(f"-o {out}: exists already; choose a new directory or add --force to replace the recording")
+    if out.exists() and not (out / "metadata.yaml").exists():
+        raise ValueError(f"-o {out}: exists and is not a recording (no metadata.yaml); --force replaces "
+                         "recordings only")
+    parent = next((p for p in out.absolute().parents if p.exists()), Path("/"))
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ValueError(f"-o {out}: {parent} is not a writable directory")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The sim_record command line."""
     p = argparse.ArgumentParser(prog="sim_record", description=" ".join(__doc__.split("\n\n")[0].split()))
@@ -152,9 +168,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                           **overrides)
         if args.effects != "none" or args.effect:
             scenario = scenario.with_effects(parse_effects(args.effects, args.effect))
+        check_output(Path(args.output), args.force)
         truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force)
     except (ValueError, FileExistsError) as exc:
         print(f"sim_record: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"sim_record: -o {args.output}: cannot write ({exc.strerror or exc})", file=sys.stderr)
         return 2
     scans = truth.scenario["scans"]
     print(f"wrote {args.output}: {sum(scans.values())} scans {scans}, {len(truth.steps)} true steps, "

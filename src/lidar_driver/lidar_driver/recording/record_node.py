@@ -130,7 +130,15 @@ def main(args: Sequence[str] | None = None) -> int:
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     opts = parse_args(argv[1:cut])
     if opts.output.exists():
-        print(f"record: {opts.output} exists already; choose a new directory", file=sys.stderr)
+        what = "a directory" if opts.output.is_dir() else "a file"
+        print(f"record: -o {opts.output}: exists already ({what}); expected the path of a new recording directory",
+              file=sys.stderr)
+        return 2
+    try:   # the recording's parent, before the node starts: no traceback from the writer
+        opts.output.absolute().parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"record: -o {opts.output}: cannot create its parent directory ({exc.strerror or exc})",
+              file=sys.stderr)
         return 2
     return run_node(lambda: RecordNode(opts.output, opts.topics, opts.include_rosout), argv[:1] + argv[cut:])
 

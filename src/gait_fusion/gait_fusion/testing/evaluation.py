@@ -112,3 +112,226 @@ def observable(contacts: Sequence, observations, walker, world_to_ref: Pose2D, r
     true = walker.positions(t)
     seen = {side: t[np.linalg.norm(centre - true[side], axis=1) < radius] for side in ("left", "right")}
     return [bool(np.any(seen[c.side] < c.t) and np.any(seen[c.side] > c.t)) for c in contacts]
+
+
+# ------------------------------------------------- walkway events (issue 13)
+STANCE_CAP = 1.0
+"""A stance that ends in standing (no foot off in the recording) is matched up to this long after its FC (s)."""
+
+
+@dataclass(frozen=True)
+class TrueStance:
+    """One true stance in the estimator's frame: FC and FO times, footprint (heel at FC), bout and turn,
+    and its walkway step length (heel to heel, NaN for a bout's first contact or a turn step)."""
+
+    side: str
+    fc_t: float
+    fo_t: float
+    foot_x: float
+    foot_y: float
+    bout: int
+    turn: int
+    step_length: float = float("nan")
+    start_t: float = float("nan")
+    """stance start for matching when it differs from FC (the classic walker: its heel-strike knot)"""
+
+    @property
+    def walking(self) -> bool:
+        """A stance of a walking bout (counted as a true stance to find)."""
+        return self.bout >= 0 and not self.turn and bool(np.isfinite(self.fc_t))
+
+    @property
+    def window_end(self) -> float:
+        """Last time an estimated contact may carry to be this stance's."""
+        start = self.start_t if np.isfinite(self.start_t) else self.fc_t
+        if np.isfinite(self.fo_t):
+            return min(self.fo_t, start + 2.0 * STANCE_CAP)
+        return start + STANCE_CAP
+
+
+@dataclass(frozen=True)
+class EventScore:
+    """Estimated contacts against true stances: found, false (inside walking bouts / outside), FC and
+    FO time RMSE, step length RMSE against the footprints, walking distance error."""
+
+    true_stances: int
+    found: int
+    false_in_bouts: int
+    false_outside: int
+    other: int
+    """estimates matched to a stance that is not a walking one (turn step, closing step of standing)"""
+    fc_rmse: float
+    fo_rmse: float
+    fo_count: int
+    step_length_rmse: float
+    step_count: int
+    distance_error: float
+
+    @property
+    def found_rate(self) -> float:
+        """Share of the true walking stances found."""
+        return self.found / self.true_stances if self.true_stances else float("nan")
+
+
+@dataclass(frozen=True)
+class _Point:
+    t: float
+    x: float
+    y: float
+
+
+def _field(item: object, name: str, default: float = float("nan")) -> float:
+    value = item.get(name, default) if isinstance(item, dict) else getattr(item, name, default)
+    return float("nan") if value is None else float(value)
+
+
+def true_stances(footfalls: Sequence, world_to_frame: Pose2D, fc_field: str = "fc_t") -> list[TrueStance]:
+    """TrueStance per footfall with an FC (gait_family.Footfall objects or truth.json dicts), footprints
+    mapped into the estimator's frame, each walking stance's walkway step length from the previous
+    opposite footprint of its bout (along the line of progression of the opposite foot, as
+    walker.steps_from_contacts).  ``fc_field`` names the event time to score against (the classic
+    walker: 'min_speed_t', its contact; the stance still starts at fc_t); a footfall without a
+    footprint (the classic walker has no foot) stands on its shin position."""
+    from lidar_driver.sim.walker import Contact as TrueContact
+    from lidar_driver.sim.walker import steps_from_contacts
+
+    rows = []
+    for f in footfalls:
+        start = _field(f, "fc_t")
+        if not np.isfinite(start):
+            continue
+        side = f["side"] if isinstance(f, dict) else f.side
+        foot = np.array([_field(f, "foot_x"), _field(f, "foot_y")])
+        if not np.all(np.isfinite(foot)):
+            foot = np.array([_field(f, "shin_x"), _field(f, "shin_y")])
+        x, y = world_to_frame.apply(foot)
+        rows.append(TrueStance(side, _field(f, fc_field), _field(f, "fo_t"), float(x), float(y),
+                               int(_field(f, "bout", -1)), int(_field(f, "turn", 0)), start_t=start))
+    rows.sort(key=lambda s: s.fc_t)
+    lengths: dict[float, float] = {}
+    for bout in sorted({s.bout for s in rows if s.walking}):
+        prints = [TrueContact(s.side, s.fc_t, s.foot_x, s.foot_y) for s in rows if s.walking and s.bout == bout]
+        if all(np.isfinite([p.x for p in prints])):
+            lengths.update({st.t: st.step_length for st in steps_from_contacts(prints)})
+    return [TrueStance(**{**s.__dict__, "step_length": lengths.get(s.fc_t, float("nan"))}) for s in rows]
+
+
+def event_time(estimate: object) -> float:
+    """The estimate's FC time: ``foot_contact_t`` where the estimator reports it, else its contact time ``t``."""
+    fc = _field(estimate, "foot_contact_t")
+    return fc if np.isfinite(fc) else _field(estimate, "t")
+
+
+def match_stances(estimates: Sequence, stances: Sequence[TrueStance], slack: float = 0.1) -> dict[int, int]:
+    """estimate index -> stance index: each estimate goes to a stance of its side whose window
+    [start - slack, window_end + slack] holds its contact time ``t`` or its FC time (``event_time``),
+    the stance with the nearest FC first; one estimate per stance (later ones are duplicates, i.e. false)."""
+    taken: set[int] = set()
+    out: dict[int, int] = {}
+    order = sorted(range(len(estimates)), key=lambda i: event_time(estimates[i]))
+    for i in order:
+        est = estimates[i]
+        te, tc = event_time(est), _field(est, "t")
+        side = est["side"] if isinstance(est, dict) else est.side
+        cands = []
+        for j, s in enumerate(stances):
+            if s.side != side or j in taken:
+                continue
+            lo = min(s.fc_t, s.start_t if np.isfinite(s.start_t) else s.fc_t) - slack
+            hi = s.window_end + slack
+            if lo <= te <= hi or lo <= tc <= hi:
+                cands.append((abs(te - s.fc_t), j))
+        if cands:
+            j = min(cands)[1]
+            out[i] = j
+            taken.add(j)
+    return out
+
+
+def in_spans(t: float, spans: Sequence, label: str = "walk") -> bool:
+    """Whether time ``t`` lies in a span (dicts or gait_family.Span) of ``label``."""
+    for s in spans:
+        lab = s["label"] if isinstance(s, dict) else s.label
+        if lab == label and _field(s, "t_begin") <= t <= _field(s, "t_end"):
+            return True
+    return False
+
+
+def contact_view(estimates: Sequence) -> list[dict]:
+    """The estimates as the contact-only estimator reported them: side, t, x, y, step_length (no FC/FO
+    events, no footprint): scoring this view gives the former figures beside the events'."""
+    return [{"side": e["side"] if isinstance(e, dict) else e.side, "t": _field(e, "t"), "x": _field(e, "x"),
+             "y": _field(e, "y"), "step_length": _field(e, "step_length")} for e in estimates]
+
+
+def score_events(estimates: Sequence, stances: Sequence[TrueStance], spans: Sequence,
+                 slack: float = 0.1) -> EventScore:
+    """EventScore of estimated steps/contacts (anything with side, t and optionally foot_contact_t,
+    foot_off_t, step_length, foot_x, foot_y, x, y; in the stances' frame) against ``stances``."""
+    pairs = match_stances(estimates, stances, slack)
+    walking = [j for j, s in enumerate(stances) if s.walking]
+    found = {i: j for i, j in pairs.items() if stances[j].walking}
+    unmatched = [i for i in range(len(estimates)) if i not in pairs]
+    false_in = sum(in_spans(event_time(estimates[i]), spans) for i in unmatched)
+    fc_err = [event_time(estimates[i]) - stances[j].fc_t for i, j in found.items()]
+    fo_err = [_field(estimates[i], "foot_off_t") - stances[j].fo_t for i, j in found.items()]
+    fo_err = [e for e in fo_err if np.isfinite(e)]
+    step_err = [_field(estimates[i], "step_length") - stances[j].step_length for i, j in found.items()]
+    step_err = [e for e in step_err if np.isfinite(e)]
+    dist_err = 0.0
+    bouts = sorted({stances[j].bout for j in found.values()})
+    counted = False
+    for b in bouts:
+        mine = sorted(((stances[j].fc_t, i, j) for i, j in found.items() if stances[j].bout == b))
+        if len(mine) < 2:
+            continue
+        est_xy = []
+        for _, i, _ in mine:
+            fx, fy = _field(estimates[i], "foot_x"), _field(estimates[i], "foot_y")
+            est_xy.append((fx, fy) if np.isfinite(fx) and np.isfinite(fy) else
+                          (_field(estimates[i], "x"), _field(estimates[i], "y")))
+        est = walking_distance([_Point(t, x, y) for (t, _, _), (x, y) in zip(mine, est_xy)])
+        true = walking_distance([_Point(stances[j].fc_t, stances[j].foot_x, stances[j].foot_y) for _, _, j in mine])
+        if np.isfinite(est) and np.isfinite(true):
+            dist_err += est - true
+            counted = True
+    return EventScore(len(walking), len(found), int(false_in), len(unmatched) - int(false_in),
+                      len(pairs) - len(found), _rmse(fc_err), _rmse(fo_err), len(fo_err), _rmse(step_err),
+                      len(step_err), dist_err if counted else float("nan"))
+
+
+@dataclass(frozen=True)
+class EventAgreement:
+    """Two runs' contacts paired by side within ``max_dt``: how many pair, how many are only in either,
+    and the largest differences of FC time (s), position and step length (m) over the pairs."""
+
+    paired: int
+    only_first: int
+    only_second: int
+    max_dt: float
+    max_position: float
+    max_step_length: float
+
+
+def compare_events(first: Sequence, second: Sequence, max_dt: float = 0.2) -> EventAgreement:
+    """Pair ``first`` and ``second`` (e.g. live and batch steps) one to one by side and nearest
+    ``event_time`` within ``max_dt``."""
+    used: set[int] = set()
+    dts, dps, dls = [], [], []
+    for a in sorted(first, key=event_time):
+        side_a = a["side"] if isinstance(a, dict) else a.side
+        cands = [(abs(event_time(b) - event_time(a)), j) for j, b in enumerate(second)
+                 if j not in used and (b["side"] if isinstance(b, dict) else b.side) == side_a]
+        if not cands or min(cands)[0] > max_dt:
+            continue
+        dt, j = min(cands)
+        used.add(j)
+        b = second[j]
+        dts.append(dt)
+        dps.append(float(np.hypot(_field(a, "x") - _field(b, "x"), _field(a, "y") - _field(b, "y"))))
+        dl = abs(_field(a, "step_length") - _field(b, "step_length"))
+        if np.isfinite(dl):
+            dls.append(dl)
+    n = len(dts)
+    return EventAgreement(n, len(first) - n, len(second) - n, max(dts, default=float("nan")),
+                          max(dps, default=float("nan")), max(dls, default=float("nan")))

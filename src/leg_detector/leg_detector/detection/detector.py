@@ -24,6 +24,7 @@ from leg_detector.detection.circle_fit import (
 )
 from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.full_stamps import FullStampTracker
+from leg_detector.detection.leg_radius import WELL_SEEN_POINTS, LegRadiusEstimator, fit_free_radii
 from leg_detector.detection.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
 from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
@@ -35,6 +36,9 @@ from lidar_driver.scan import Scan
 _set = object.__setattr__
 
 NOISE_SOURCES = ("measured", "given")
+RADIUS_SOURCES = ("measured", "given")
+RADIUS_CHANGE = 0.004
+"""m: a confident walker radius replaces the one in use when it differs by more than this."""
 DEFAULT_HUBER = 2.0
 """Huber's k for the leg-centre GLS (residuals in noise-model sigmas)."""
 DEFAULT_TUKEY = 4.685
@@ -65,6 +69,12 @@ class DetectorConfig:
     with 'measured' (the default) the model until the sensor's own is measured
     (leg_detector.shared.noise_estimation, from its first windows of scans)."""
     noise_source: str = "measured"
+    radius_source: str = "measured"
+    """'measured': the walker's leg radius estimated from well-seen scans
+    (leg_detector.detection.leg_radius, ``leg_radius`` the prior) replaces
+    ``leg_radius`` once confident; 'given': ``leg_radius`` throughout."""
+    leg_radius_prior_std: float = 0.015
+    """m: the standard deviation of the configured radius as a prior."""
     huber: float = DEFAULT_HUBER
     """Huber k of the robust leg-centre GLS (0 = the paper's plain GLS)."""
     tukey: float = DEFAULT_TUKEY
@@ -88,6 +98,10 @@ class DetectorConfig:
         """Why these settings are invalid, or None."""
         if self.noise_source not in NOISE_SOURCES:
             return f"noise_source must be one of {NOISE_SOURCES}, got {self.noise_source!r}"
+        if self.radius_source not in RADIUS_SOURCES:
+            return f"radius_source must be one of {RADIUS_SOURCES}, got {self.radius_source!r}"
+        if not (np.isfinite(self.leg_radius_prior_std) and self.leg_radius_prior_std > 0):
+            return "leg_radius_prior_std must be > 0 (m)"
         if not (self.huber >= 0 and self.tukey >= 0):
             return "huber and tukey must be >= 0 (0 = off)"
         if self.centre_method not in METHODS:
@@ -232,18 +246,23 @@ Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
 
 
 def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
-                      gate_log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None
-                      ) -> list[list[Candidate]]:
+                      gate_log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None,
+                      radii: list[list[float]] | None = None) -> list[list[Candidate]]:
     """Clusters, centres, plausibility and chi-square gates and times of every
     scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once;
-    ``gate_log`` gets (scan index, passed, chi2, n_points) of the plausible fits."""
+    ``gate_log`` gets (scan index, passed, chi2, n_points) of the plausible fits;
+    ``radii`` (a list per scan, filled) each candidate's well-seen free radius or NaN."""
     out: list[list[Candidate]] = [[] for _ in range(len(meta))]
+    if radii is not None:
+        radii[:] = [[] for _ in range(len(meta))]
     clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
     if not clusters.size:
         return out
     rows = clusters.rows
     xy = np.take(pts.xy, rows, axis=0)          # = pts.xy[rows] (np.take: several times faster for rows)
-    fits = fit_clusters(xy, pts.covariances(rows), clusters.counts, cfg)
+    covs_rows = pts.covariances(rows)
+    xy_rows = xy
+    fits = fit_clusters(xy, covs_rows, clusters.counts, cfg)
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
     passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
     if gate_log is not None:
@@ -257,6 +276,19 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
                                    fits.n_points[kept].tolist(), centres.tolist()):
         out[k].append((t, c, cov, int(n), tuple(xy)))
+    if radii is not None:
+        free = np.full(len(kept), np.nan)
+        big = fits.n_points[kept] >= WELL_SEEN_POINTS
+        if big.any():
+            sel = np.zeros(clusters.size, dtype=bool)
+            sel[kept[big]] = True
+            rows_sel = np.repeat(sel, clusters.counts)
+            r, _, well = fit_free_radii(np.compress(rows_sel, xy_rows, axis=0),
+                                        np.compress(rows_sel, covs_rows, axis=0), clusters.counts[sel],
+                                        fits.centres[sel], cfg.leg_radius, huber=cfg.huber, tukey=cfg.tukey)
+            free[big] = np.where(well, r, np.nan)
+        for k, r_free in zip(scan_of.tolist(), free.tolist()):
+            radii[k].append(r_free)
     return out
 
 
@@ -267,29 +299,38 @@ def scan_times(meta: np.ndarray) -> np.ndarray:
 
 
 LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
-             "clustering", "chi2_gate", "huber", "tukey")
+             "clustering", "chi2_gate", "huber", "tukey", "radius_source")
 """The DetectorConfig fields the clustering and the fits depend on."""
 
 
 def detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
     """``detector.detect_many(scans)`` of every (detector, scans) pair, each
-    detector's scans cut where its measured noise model changes (the same
-    scans whether they come one by one or in a batch): :func:`_detect_sensors`
-    on every stretch of one model."""
+    detector's scans cut where its measured noise model changes and after the
+    scan where its measured leg radius changes (the same scans whether they
+    come one by one or in a batch): :func:`_detect_sensors` on every stretch
+    of one model, until every scan is done."""
     plans = [det._noise_plan(scans) for det, scans in work]
     out: list[list[ScanDetections]] = [[] for _ in work]
-    for k in range(max((len(p) for p in plans), default=0)):
+    pos = [0] * len(work)
+    segment = [-1] * len(work)
+    while True:
         sub, which = [], []
         for i, ((det, scans), plan) in enumerate(zip(work, plans)):
-            if k < len(plan):
-                start, end, model = plan[k]
+            k = next((j for j, (_, end, _) in enumerate(plan) if end > pos[i]), None)
+            if k is None:
+                continue
+            start, end, model = plan[k]
+            if k != segment[i]:
+                segment[i] = k
                 if model is not None:
                     det._use_noise(model)
-                sub.append((det, scans[start:end]))
-                which.append(i)
+            sub.append((det, scans[pos[i]:end]))
+            which.append(i)
+        if not sub:
+            return out
         for i, found in zip(which, _detect_sensors(sub)):
             out[i] += found
-    return out
+            pos[i] += len(found)
 
 
 def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[ScanDetections]]:
@@ -302,6 +343,7 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
     every detector labels its own scans in order."""
     prepared = [(det, scans, *det._usable(scans)) for det, scans in work]
     found: list[list[list[Candidate]]] = [[] for _ in work]
+    radii: list[list[list[float]] | None] = [None for _ in work]
     groups: dict[tuple, list[int]] = {}
     for i, (det, _, _, usable, _) in enumerate(prepared):
         if usable:
@@ -310,16 +352,20 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
         points = [prepared[i][0]._points(prepared[i][3], prepared[i][4]) for i in members]
         meta = np.concatenate([prepared[i][4] for i in members])
         log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        cands = fitted_candidates(PointBatch.concatenate(points), meta, prepared[members[0]][0].config, log)
+        cfg = prepared[members[0]][0].config
+        free: list[list[float]] | None = [] if cfg.radius_source == "measured" else None
+        cands = fitted_candidates(PointBatch.concatenate(points), meta, cfg, log, free)
         at = 0
         for i in members:
             n = len(prepared[i][3])
             found[i] = cands[at:at + n]
+            radii[i] = free[at:at + n] if free is not None else None
             for scan, passed, c2, npts in log:
                 mine = (scan >= at) & (scan < at + n)
                 prepared[i][0]._gate.add(passed[mine], c2[mine], npts[mine])
             at += n
-    return [det._labelled(scans, reasons, cands, meta) for (det, scans, reasons, _, meta), cands in zip(prepared, found)]
+    return [det._labelled(scans, reasons, cands, meta, free)
+            for (det, scans, reasons, _, meta), cands, free in zip(prepared, found, radii)]
 
 
 class LegDetector:
@@ -347,6 +393,7 @@ class LegDetector:
         """The last measured noise (None until measured, or when the noise is given)."""
         self._pending_noise: NoiseModel | None = None
         self._gate = GateStatistics()
+        self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
 
     def _noise_plan(self, scans: list[Scan]) -> list[tuple[int, int, NoiseModel | None]]:
         """Feed ``scans`` to the noise estimator; (start, end, model to switch to
@@ -355,8 +402,12 @@ class LegDetector:
         when i is the last)."""
         est = self.noise_estimator
         first, self._pending_noise = self._pending_noise, None
-        if est is None or not scans:
-            return [(0, len(scans), first)] if scans or first is not None else []
+        if not scans:
+            if first is not None:
+                self._use_noise(first)
+            return []
+        if est is None:
+            return [(0, len(scans), first)]
         cuts: list[tuple[int, NoiseModel]] = []
         current = first if first is not None else self.config.noise
         for i, s in enumerate(scans):
@@ -466,11 +517,44 @@ class LegDetector:
         return reasons, [s for s, r in zip(scans, reasons) if not r], meta[ok]
 
     def _labelled(self, scans: list[Scan], reasons: list[str | None], candidates: list[list[Candidate]],
-                  meta: np.ndarray) -> list[ScanDetections]:
-        """Each scan's detections, in order (``candidates`` and ``meta``: those of the usable ones)."""
+                  meta: np.ndarray, radii: list[list[float]] | None = None) -> list[ScanDetections]:
+        """Each scan's detections, in order (``candidates``, ``meta`` and ``radii``:
+        those of the usable ones); stops after a scan that changed the leg radius
+        (the later scans' fits are stale)."""
         found = iter(zip(candidates, scan_times(meta).tolist()))
-        return [ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}") if r else self._label(s, *next(found))
-                for s, r in zip(scans, reasons)]
+        free = iter(radii) if radii is not None else None
+        out = []
+        for s, r in zip(scans, reasons):
+            if r:
+                out.append(ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}"))
+                continue
+            det = self._label(s, *next(found))
+            out.append(det)
+            if free is not None and self._learn_radius(det, next(free)):
+                break
+        return out
+
+    def _learn_radius(self, det: ScanDetections, radii: list[float]) -> bool:
+        """Feed the walker's well-seen legs' free radii (in ``det.observations``
+        order) to the radius estimator; True when the radius in use changed."""
+        est = self.radius_estimator
+        for o, r in zip(det.observations, radii):
+            if o.guess in SIDES and r == r:
+                est.add(o.guess, r)
+        radius, _, confident = est.walker()
+        if confident and abs(radius - self.config.leg_radius) > RADIUS_CHANGE:
+            self.config = replace(self.config, leg_radius=float(radius))
+            return True
+        return False
+
+    def leg_radii(self) -> dict[str, tuple[float, float, int]]:
+        """The walker's legs' measured radii: side -> (radius, std, well-seen scans),
+        and 'walker' -> (radius, std, confident 0/1)."""
+        est = self.radius_estimator
+        out = {side: est.leg(side) for side in SIDES}
+        r, std, confident = est.walker()
+        out["walker"] = (r, std, int(confident))
+        return out
 
     HOLD_AFTER_CONFIRMATION = 0.5
     """s: the longest a confirmed pair's legs are held while its sides are not yet

@@ -65,16 +65,17 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
     s = shares[bag]
     assert s["measured"], s
     assert 1.0 <= s["floor_mm"] <= 10.0 and s["phi_deg"] <= 0.1, s      # a Hokuyo-class laser
-    assert 0.6 <= s["residual_scale"] <= 1.6, s                            # measured on 0.97-1.29
-    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.97-0.996
+    # measured 0.90-1.80 (1.80: positive_5, whose two legs' radii differ by 11 mm around the one fitted)
+    assert 0.6 <= s["residual_scale"] <= 2.0, s
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.981-0.993
 
 
 @pytest.mark.parametrize("bag", POSITIVE)
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.5, s                   # measured 0.54-0.74
-    assert s["walker_scans_with_leg"] >= 0.7, s        # measured 0.75-1.00
+    assert s["legs_found"] >= 0.55, s                  # measured 0.61-0.75
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.81-0.99
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -68,6 +68,7 @@ from lidar_driver.recording.reader import (
     decode_or_skip,
     read_messages,
     read_scans,
+    scan_topics_note,
 )
 from lidar_driver.recording.rosbag2_yaml import (
     YamlSubsetError,
@@ -116,6 +117,7 @@ __all__ = [
     "decode_or_skip",
     "read_messages",
     "read_scans",
+    "scan_topics_note",
     "RecordingWriter",
     "normalise_type",
     "scan_to_rosbags",

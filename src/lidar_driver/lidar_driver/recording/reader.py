@@ -41,25 +41,48 @@ from lidar_driver.recording.salvage import SCANNERS
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 
+_FORMATS = {"mcap": (MCAP_MAGIC, "an MCAP file"), "ros1": (ROS1_MAGIC, "a ROS 1 bag (format 2.0)"),
+            "sqlite3": (SQLITE_MAGIC, "an SQLite database")}
+_SUFFIX_KIND = {".mcap": "mcap", ".bag": "ros1", ".db3": "sqlite3"}
+
 
 def _storage_files(path: Path) -> tuple[str, list[Path]]:
-    """(kind, files) with kind in rosbag2 | mcap | sqlite3 | ros1."""
+    """(kind, files) with kind in rosbag2 | mcap | sqlite3 | ros1; RecordingError
+    for a path that is none of them (:func:`_check_magic`)."""
     if not path.exists():
         raise RecordingError(f"recording {path} does not exist")
     if path.is_dir():
         files = sorted(path.glob("*.mcap")) or sorted(path.glob("*.db3"))
         if not files:
             raise RecordingError(f"{path} is a directory without .mcap or .db3 storage files")
+        for file in files:
+            _check_magic(file, _SUFFIX_KIND[file.suffix], _head(file))
         return "rosbag2", files
-    with path.open("rb") as f:
-        head = f.read(16)
-    if head.startswith(MCAP_MAGIC) or path.suffix == ".mcap":
-        return "mcap", [path]
-    if head.startswith(ROS1_MAGIC) or path.suffix == ".bag":
-        return "ros1", [path]
-    if head.startswith(SQLITE_MAGIC) or path.suffix == ".db3":
-        return "sqlite3", [path]
-    raise RecordingError(f"{path}: not a rosbag2 directory, .mcap, .db3 or ROS 1 .bag file")
+    head = _head(path)
+    for kind, (magic, _) in _FORMATS.items():
+        if head.startswith(magic):
+            return kind, [path]
+    by_name = _SUFFIX_KIND.get(path.suffix)
+    if by_name is None:
+        raise RecordingError(f"{path}: not a rosbag2 directory, .mcap, .db3 or ROS 1 .bag file")
+    _check_magic(path, by_name, head)
+    return by_name, [path]
+
+
+def _head(file: Path) -> bytes:
+    with file.open("rb") as f:
+        return f.read(16)
+
+
+def _check_magic(file: Path, kind: str, head: bytes) -> None:
+    """A storage file whose first bytes are not its format's magic is not a
+    recording of that format (a text file renamed .mcap): RecordingError.  A
+    file cut inside the magic (or empty) is a damaged one, reported by the
+    salvage scan."""
+    magic, name = _FORMATS[kind]
+    if not magic.startswith(head[:len(magic)]):
+        raise RecordingError(f"{file} is not {name}: it does not start with the magic {magic!r} "
+                             f"(it starts with {head[:len(magic)]!r})")
 
 
 class Recording:
@@ -193,6 +216,18 @@ class Recording:
 def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
     """Raw messages of a recording (see :meth:`Recording.messages`)."""
     return Recording(path).messages(topics)
+
+
+def scan_topics_note(channels: dict[str, Channel]) -> str:
+    """For a message about LaserScan topics a recording lacks: the LaserScan
+    topics it has, or every topic with its type when none is a LaserScan."""
+    scans = sorted(t for t, c in channels.items() if c.msgtype == LASER_SCAN)
+    if scans:
+        return f"its LaserScan topics: {', '.join(scans)}"
+    if not channels:
+        return "it has no topics"
+    listed = ", ".join(f"{t} [{c.msgtype}]" for t, c in sorted(channels.items()))
+    return f"it has no LaserScan topic; its topics: {listed}"
 
 
 _SCAN_BYTES = {"cdr": scan_from_cdr, "ros1": scan_from_ros1}
@@ -393,4 +428,4 @@ def _decode_block(rec: Recording, block: list[tuple[RawMessage, int]],
         yield msg.topic, got
 
 
-__all__ = ["DECODE_BLOCK", "Recording", "decode_or_skip", "read_messages", "read_scans"]
+__all__ = ["DECODE_BLOCK", "Recording", "decode_or_skip", "read_messages", "read_scans", "scan_topics_note"]

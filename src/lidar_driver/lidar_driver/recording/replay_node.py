@@ -5,6 +5,9 @@
            [--start-offset S] [--loop] [--fast] [--no-clock] [--delay D]
            [--wait-subscribers TIMEOUT [--min-subscribers K]]
 
+``--topics`` may also come before the recording (``replay --topics T ... <recording>``);
+a topic the recording lacks is named with the topics it has (exit 2).
+
 CDR payloads are published as stored (``Publisher.publish(bytes)``, no decode
 and encode round trip); ROS 1 payloads are converted to the ROS 2 definition
 of the type first.  Before each data message a rosgraph_msgs/Clock with the
@@ -66,8 +69,10 @@ def parse_remaps(pairs: Iterable[str]) -> dict[str, str]:
 def parse_args(argv: Sequence[str]) -> ReplayOptions:
     """The replay command line (before --ros-args) as ReplayOptions."""
     p = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
-    p.add_argument("recording", type=Path, help="rosbag2 directory (sqlite3 or mcap), .mcap, .db3 or ROS 1 .bag")
-    p.add_argument("--topics", nargs="+", default=None, help="recorded topics to play (default all)")
+    p.add_argument("recording", type=Path, nargs="?",
+                   help="rosbag2 directory (sqlite3 or mcap), .mcap, .db3 or ROS 1 .bag; before or after --topics")
+    p.add_argument("--topics", nargs="+", action="extend", default=None, metavar="T",
+                   help="recorded topics to play (default all); each must be in the recording")
     p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO")
     p.add_argument("--rate", type=float, default=1.0, help="pace factor (2 = twice as fast)")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
@@ -81,6 +86,11 @@ def parse_args(argv: Sequence[str]) -> ReplayOptions:
                    help="subscribers each played topic needs before playing starts (with --wait-subscribers; "
                         "e.g. 2 for a consumer and a recorder)")
     a = p.parse_args(list(argv))
+    if a.recording is None:
+        if not a.topics or len(a.topics) < 2:
+            p.error("the recording is required")
+        a.recording = Path(_recording_among(a.topics))
+        a.topics.remove(str(a.recording))
     if not a.rate > 0:
         p.error(f"--rate {a.rate}: must be > 0")
     if a.start_offset < 0 or a.delay < 0:
@@ -93,6 +103,24 @@ def parse_args(argv: Sequence[str]) -> ReplayOptions:
         p.error(str(exc))
     return ReplayOptions(a.recording, a.topics, remap, a.rate, a.start_offset, a.loop, a.fast,
                          not a.no_clock, a.delay, a.wait_subscribers, a.min_subscribers)
+
+
+def _recording_among(values: list[str]) -> str:
+    """The recording among the values ``--topics`` took when it came first
+    (``replay --topics /a /b REC``): the one that is a path on disk, else the last."""
+    on_disk = [v for v in values if Path(v).exists()]
+    return on_disk[0] if len(on_disk) == 1 else values[-1]
+
+
+def missing_topics(opts: ReplayOptions, channels: dict[str, Channel]) -> str | None:
+    """Why ``--topics`` cannot be played from a recording with ``channels``
+    (the topics it lacks and those it has), None when it has them all."""
+    missing = [t for t in opts.topics or () if t not in channels]
+    if not missing:
+        return None
+    present = ", ".join(f"{t} [{c.msgtype}]" for t, c in sorted(channels.items())) or "none"
+    return (f"{opts.recording} has no topic {', '.join(missing)} (--topics); "
+            f"its topics: {present}")
 
 
 def message_class(msgtype: str) -> type:
@@ -119,14 +147,15 @@ def wall_offset(log_time_ns: int, first_ns: int, rate: float) -> float:
 def paced(messages: Iterable[RawMessage], opts: ReplayOptions, stop: threading.Event) -> Iterator[RawMessage]:
     """Messages from ``start_offset`` on, each released at its due wall time."""
     first: int | None = None
+    offset_ns = round(opts.start_offset * 1_000_000_000)
     start = time.monotonic()
     for msg in messages:
         if first is None:
-            first = msg.log_time_ns
-        if msg.log_time_ns < first + opts.start_offset * 1e9:
+            first = msg.log_time_ns + offset_ns   # integer nanoseconds: a float is 256 ns coarse at 1.4e18
+        if msg.log_time_ns < first:
             continue
         if not opts.fast:
-            due = wall_offset(msg.log_time_ns, first + int(opts.start_offset * 1e9), opts.rate)
+            due = wall_offset(msg.log_time_ns, first, opts.rate)
             if stop.wait(max(0.0, start + due - time.monotonic())):
                 return
         if stop.is_set():
@@ -142,10 +171,10 @@ class ReplayNode(Node):
     """Publishes a recording; ``play()`` runs one pass (or loops) and returns
     the number of messages published."""
 
-    def __init__(self, opts: ReplayOptions, **kwargs: Any) -> None:
+    def __init__(self, opts: ReplayOptions, recording: Recording | None = None, **kwargs: Any) -> None:
         super().__init__("replay", **kwargs)
         self.opts = opts
-        self.recording = Recording(opts.recording)
+        self.recording = Recording(opts.recording) if recording is None else recording
         self.stop = threading.Event()
         self.damage: RecordingDamaged | None = None
         self.skipped: list[SkippedMessage] = []
@@ -259,14 +288,18 @@ def main(args: Sequence[str] | None = None) -> int:
     own, ros = argv[1:cut], argv[:1] + argv[cut:]  # from:=to pairs are ours, not rcl remaps
     try:
         opts = parse_args(own)
-        Recording(opts.recording)
+        recording = Recording(opts.recording)
+        problem = missing_topics(opts, recording.topics()) if opts.topics else None
     except RecordingError as exc:
         print(f"replay: {exc}", file=sys.stderr)
+        return 2
+    if problem is not None:
+        print(f"replay: {problem}", file=sys.stderr)
         return 2
     nodes: list[ReplayNode] = []
 
     def factory() -> ReplayNode:
-        nodes.append(ReplayNode(opts))
+        nodes.append(ReplayNode(opts, recording))
         nodes[0].start()
         return nodes[0]
 

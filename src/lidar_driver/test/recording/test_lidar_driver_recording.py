@@ -279,3 +279,31 @@ def test_sqlite_overflow_rows_recovered_from_pages(tmp_path: Path) -> None:
     got, damage = read_until_damage(broken)
     assert damage is not None
     assert len(got) >= len(full) // 2 and got == full[:len(got)]
+
+
+@pytest.mark.parametrize("name, kind", [("notes.mcap", "an MCAP file"), ("notes.bag", "a ROS 1 bag"),
+                                        ("notes.db3", "an SQLite database")])
+def test_a_text_file_named_as_a_recording_is_not_one(tmp_path: Path, name: str, kind: str) -> None:
+    """Bytes that contradict the format's magic: not that format (RecordingError),
+    not a damaged recording of it."""
+    path = tmp_path / name
+    path.write_text("hello, this is a text file\n" * 10)
+    with pytest.raises(RecordingError, match=f"is not {kind}.*: it does not start with the magic") as err:
+        list(read_scans(path))
+    assert not isinstance(err.value, RecordingDamaged)
+    folder = tmp_path / "rosbag2"
+    folder.mkdir()
+    (folder / name).write_bytes(path.read_bytes())
+    if name != "notes.bag":   # a rosbag2 folder holds .mcap or .db3 files
+        with pytest.raises(RecordingError, match=f"is not {kind}") as err:
+            list(read_scans(folder))
+        assert not isinstance(err.value, RecordingDamaged)
+
+
+def test_a_file_cut_inside_the_magic_is_damaged(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "bag", "mcap", truth_scans(3))
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(next(bag.glob("*.mcap")).read_bytes()[:5])
+    with pytest.raises(RecordingDamaged, match="byte offset 0"):
+        list(read_scans(cut))
+

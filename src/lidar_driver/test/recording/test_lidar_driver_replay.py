@@ -19,8 +19,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from lidar_driver.recording import Recording, RecordingWriter
-from lidar_driver.recording.replay_node import parse_args, parse_remaps, wall_offset
+from lidar_driver.recording import Channel, RawMessage, Recording, RecordingWriter
+from lidar_driver.recording.replay_node import ReplayOptions, paced, parse_args, parse_remaps, wall_offset
 from lidar_driver.scan import Scan
 
 REPLAY = Path(__file__).resolve().parents[4] / "install/lidar_driver/lib/lidar_driver/replay"
@@ -94,6 +94,49 @@ def test_wall_offset_is_log_time_over_rate() -> None:
     assert parse_args(["x.mcap", "--wait-subscribers", "5", "--min-subscribers", "2"]).min_subscribers == 2
 
 
+def test_paced_compares_integer_nanoseconds() -> None:
+    """At epoch log times a float is 256 ns coarse: float(t0) lies above t0
+    here, so a float comparison would drop the first message (and the one on
+    the start offset's boundary)."""
+    t0 = 1_400_000_000_000_000_200
+    assert float(t0) > t0
+    ch = Channel("/a", "std_msgs/msg/String")
+    msgs = [RawMessage("/a", ch.msgtype, t0 + k * 100_000_000, b"", ch) for k in range(10)]
+    got = list(paced(msgs, ReplayOptions(Path("x"), fast=True), threading.Event()))
+    assert [m.log_time_ns for m in got] == [m.log_time_ns for m in msgs]
+    got = list(paced(msgs, ReplayOptions(Path("x"), fast=True, start_offset=0.5), threading.Event()))
+    assert [m.log_time_ns for m in got] == [m.log_time_ns for m in msgs[5:]]
+
+
+def test_paced_plays_every_message_of_a_real_bag() -> None:
+    msgs = list(Recording(REAL / "positive_2.bag").messages())
+    assert len(msgs) == 243
+    assert len(list(paced(msgs, ReplayOptions(REAL / "positive_2.bag", fast=True), threading.Event()))) == 243
+
+
+def test_topics_before_or_after_the_recording(tmp_path: Path) -> None:
+    bag = write_walk(tmp_path / "walk")
+    for argv in (["--topics", "/front/scan", "/note", str(bag)], [str(bag), "--topics", "/front/scan", "/note"],
+                 ["--topics", "/front/scan", str(bag), "--topics", "/note", "--rate", "2"]):
+        opts = parse_args(argv)
+        assert (opts.recording, opts.topics) == (bag, ["/front/scan", "/note"]), argv
+    with pytest.raises(SystemExit):
+        parse_args(["--topics", "/front/scan"])
+    help_text = subprocess.run([str(REPLAY), "--help"], capture_output=True, text=True, timeout=30).stdout
+    assert "rosbag2 directory" in help_text and "start again from the beginning" in help_text
+
+
+def test_replay_names_a_topic_the_recording_lacks(tmp_path: Path) -> None:
+    bag = write_walk(tmp_path / "walk")
+    result = subprocess.run([str(REPLAY), str(bag), "--topics", "/front/scan", "/nope"],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2, result.stderr
+    line = result.stderr.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert "has no topic /nope" in line
+    assert "/front/scan [sensor_msgs/msg/LaserScan]" in line and "/note [std_msgs/msg/String]" in line
+
+
 def test_replay_same_bytes_clock_and_remap(tmp_path: Path, ros_context: object) -> None:
     bag = write_walk(tmp_path / "walk")
     recorded = list(Recording(bag).messages())
@@ -117,7 +160,7 @@ def test_replay_ros1_bag_from_offset(ros_context: object) -> None:
     fields equal the ROS 1 deserialisation of the same messages."""
     rec = Recording(REAL / "positive_2.bag")
     msgs = list(rec.messages())
-    tail = [m for m in msgs if m.log_time_ns >= msgs[0].log_time_ns + 29e9]
+    tail = [m for m in msgs if m.log_time_ns >= msgs[0].log_time_ns + 29_000_000_000]
     listener = Listener(ros_context, {"right_scan": LaserScan})
     try:
         result = listener.run(str(REAL / "positive_2.bag"), "--start-offset", "29", "--rate", "2",

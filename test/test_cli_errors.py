@@ -30,7 +30,7 @@ def one_line(proc: subprocess.CompletedProcess[str], prog: str) -> str:
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"{prog}: "), proc.stderr
+    assert len(lines) == 1 and re.match(rf"{prog}( \[\w+\])?: ", lines[0]), proc.stderr
     return lines[0]
 
 
@@ -147,3 +147,43 @@ def test_calibrate_bag_times_from_the_first_scan(calib_session: Path, tmp_path: 
     again = run([tool, str(calib_session), "--params", str(TRIANGLE), "-o", str(tmp_path / "win.yaml"), *args])
     assert again.returncode == 0, again.stderr
     assert re.findall(r"^position \d+: t = (\d+\.\d+) \.\. (\d+\.\d+) s", again.stdout, re.M) == windows
+
+
+def test_recorders_output_directory(tmp_path: Path) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    sim = exe("lidar_driver", "sim_record")
+    base = ["--duration", "0.5", "--no-plot"]
+    line = one_line(run([sim, "-o", str(a_file), *base]), "sim_record")
+    assert line == f"sim_record: -o {a_file}: is a file; expected the path of a new recording directory"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    line = one_line(run([sim, "-o", str(mine), *base]), "sim_record")
+    assert "exists already" in line and "--force" in line
+    line = one_line(run([sim, "-o", str(mine), "--force", *base]), "sim_record")
+    assert "is not a recording (no metadata.yaml)" in line
+    line = one_line(run([sim, "-o", "/proc/none/rec", *base]), "sim_record")
+    assert line.startswith("sim_record: -o /proc/none/rec: cannot write")
+    record = exe("lidar_driver", "record")
+    assert one_line(run([record, "-o", str(a_file)]), "record") == \
+        f"record: -o {a_file}: exists already (a file); expected the path of a new recording directory"
+    assert one_line(run([record, "-o", str(mine)]), "record") == \
+        f"record: -o {mine}: exists already (a directory); expected the path of a new recording directory"
+    line = one_line(run([record, "-o", "/proc/none/rec"]), "record")
+    assert line.startswith("record: -o /proc/none/rec: cannot create its parent directory")
+
+
+@pytest.mark.ros
+def test_nodes_refuse_what_they_would_ignore(bad_params: dict[str, Path]) -> None:
+    detector = exe("leg_detector", "leg_detector_node")
+    ros = ["--ros-args", "--params-file", str(TRIANGLE)]
+    assert one_line(run([detector, *ros]), "leg_detector_node") == \
+        "leg_detector_node: parameter sensor='' rejected: -p sensor:=<name> is required (one of sensors)"
+    assert one_line(run([detector, *ros, "-p", "sensor:=lidar7", "-r", "__node:=lidar7_legs"]),
+                    "leg_detector_node") == ("leg_detector_node [lidar7_legs]: parameter sensor='lidar7' rejected: "
+                                             "not in sensors ['lidar1', 'lidar2', 'lidar3']")
+    fusion = one_line(run([exe("gait_fusion", "gait_fusion_node"), *ros, "--params-file",
+                           str(bad_params["stray_extrinsics"])]), "gait_fusion_node")
+    assert fusion == ("gait_fusion_node: parameter extrinsics.lidar9: 'lidar9' is not in sensors "
+                      "['lidar1', 'lidar2', 'lidar3'] (add it to sensors or remove its extrinsics) "
+                      f"(set to [1.0, 2.0, 0.0] in {bad_params['stray_extrinsics']})")

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from gait_fusion.core.gait_parameters import walking_distance
+from gait_fusion.core.validity import step_problems
 from gait_fusion.report.phases import PERCENT_KEYS, PHASE_KEYS, Phases
 from gait_fusion.report.steptable import StepTable
 
@@ -99,6 +100,8 @@ def exclusion(table: StepTable) -> np.ndarray:
     why = np.full(len(table), "", dtype=object)
     why[~np.isfinite(table["step_length"])] = EXCLUDED_NO_LENGTH
     why[~np.isfinite(table["step_time"])] = EXCLUDED_NO_STEP
+    problems = step_problems(table.columns)
+    why[problems != ""] = problems[problems != ""]
     why[table.turn] = EXCLUDED_TURN
     return why
 
@@ -138,7 +141,7 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float) -> dict[str, A
     """The session's and each bout's statistics, symmetry and step counts (JSON-ready)."""
     cols = parameter_columns(table, phases)
     why = exclusion(table)
-    walking = ~table.turn
+    walking = ~table.turn & (step_problems(table.columns) == "")
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
     for b in np.unique(table.bout):

@@ -152,7 +152,9 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
     if record is not None:
         if Path(record).exists():
             raise ValueError(f"--record {record}: exists already; choose a new folder")
-        specs.append(node("lidar_driver", "record", "record", {"discovery_period": RECORD_DISCOVERY},
+        # under a replay the recorder logs the replayed time (/clock), the time of the scans' headers
+        clock = {"use_sim_time": True} if source.startswith("replay:") else {}
+        specs.append(node("lidar_driver", "record", "record", {"discovery_period": RECORD_DISCOVERY, **clock},
                           args=["-o", str(record)]))
     if source == "sim":
         sim_values = {"rate": float(rate), "publish_clock": True} if rate != 1.0 else {}

@@ -6,6 +6,8 @@ ground truth (``truth.json``) and an optional PNG plot, all in one directory.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import os
 import shutil
 import sys
@@ -16,6 +18,7 @@ import numpy as np
 
 from lidar_driver.recording import RecordingWriter
 from lidar_driver.scan import Scan
+from lidar_driver.sim.drivers import CONVENTIONS, DriverConvention, to_driver
 from lidar_driver.sim.effects import EFFECT_PRESETS, SWITCHES, parse_effects
 from lidar_driver.sim.gait_family import MEMBERS
 from lidar_driver.sim.raycast import simulate
@@ -38,9 +41,10 @@ def scan_points_world(scan: Scan, pose: Sequence[float]) -> np.ndarray:
 
 
 def write_recording(scenario: Scenario, out_dir: str | Path, plot: bool = True,
-                    overwrite: bool = False) -> GroundTruth:
-    """Record every scan of ``scenario`` on ``/<s>/scan`` (log time = stamp),
-    then ``truth.json`` (and ``scene.png``) into the recording directory."""
+                    overwrite: bool = False, driver: DriverConvention | None = None) -> GroundTruth:
+    """Record every scan of ``scenario`` on ``/<s>/scan`` (log time = stamp), laid out as
+    ``driver`` publishes them (drivers.CONVENTIONS; None = the project's convention), then
+    ``truth.json`` (and ``scene.png``) into the recording directory."""
     out = Path(out_dir)
     if out.exists():
         if not overwrite:
@@ -55,12 +59,13 @@ def write_recording(scenario: Scenario, out_dir: str | Path, plot: bool = True,
         for name in poses:
             writer.add_topic(scan_topic(name), "sensor_msgs/msg/LaserScan")
         for scan in simulate(scenario):
-            writer.write_scan(scan_topic(scan.frame_id), scan)
+            writer.write_scan(scan_topic(scan.frame_id), scan if driver is None else to_driver(scan, driver))
             if plot and counts[scan.frame_id] % 3 == 0:
                 plotted[scan.frame_id].append(scan_points_world(scan, poses[scan.frame_id]))
             counts[scan.frame_id] += 1
     truth = GroundTruth.from_scenario(scenario)
     truth.scenario["scans"] = counts
+    truth.scenario["driver"] = driver.name if driver is not None else "project"
     truth.save(out)
     if plot:
         plot_scene(truth, {k: np.concatenate(v) if v else np.zeros((0, 2)) for k, v in plotted.items()},
@@ -141,6 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "A3 range steps, incidence noise, elliptic shins")
     p.add_argument("--effect", action="append", default=[], metavar="NAME=VALUE",
                    help=f"one effect on top of --effects (repeatable): {', '.join(sorted(SWITCHES))}")
+    p.add_argument("--driver", choices=("project", *CONVENTIONS), default="project",
+                   help="lay the LaserScans out as this driver publishes them (docs/lidar_driver_sim.md); "
+                        "urg_node spins the sensors counter-clockwise")
     return p
 
 
@@ -169,7 +177,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.effects != "none" or args.effect:
             scenario = scenario.with_effects(parse_effects(args.effects, args.effect))
         check_output(Path(args.output), args.force)
-        truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force)
+        driver = CONVENTIONS.get(args.driver)
+        if driver is not None and driver.counter_clockwise:
+            ccw = [dataclasses.replace(s, clockwise=False, angle_start=-math.pi) for s in scenario.sensors]
+            scenario = dataclasses.replace(scenario, sensors=ccw)
+        truth = write_recording(scenario, args.output, plot=not args.no_plot, overwrite=args.force, driver=driver)
     except (ValueError, FileExistsError) as exc:
         print(f"sim_record: {exc}", file=sys.stderr)
         return 2

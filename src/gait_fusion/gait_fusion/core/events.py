@@ -55,12 +55,20 @@ instant): longer than the swing half (0.15-0.3 s) plus the push-off, shorter
 than the live window's settled part, so that a window and the batch see the
 same samples."""
 
-FC_LEVEL = 0.15
+FC_LEVEL = 0.1
 """FC: where the landing's deceleration, after its peak, has fallen to this fraction
 of the peak (the end of the sharp transition: the floor has stopped the foot)"""
-FO_LEVEL = 0.15
+FC_KNEE = True
+"""FC also where the deceleration stops easing (its knee: a heel rocker that keeps
+decelerating the shin after the impact)"""
+FO_LEVEL = 0.1
 """FO: where the next swing's acceleration, before its peak, was this fraction of
-the peak (its onset: the foot has left the floor)"""
+the peak, or its knee (its onset: the foot has left the floor).  Measured on the
+walker family's steady stances (six members x three speeds, three 10 Hz sensors,
+2 mm noise; docs/gait_fusion.md): FC / FO levels 0.1 / 0.1 with the knees give
+8-26 ms FC and 6-33 ms FO RMSE; FC at 0.15 puts the slow walkers at 20-29 ms, at
+0.05 the fast ones at 21-29 ms; without the FC knee a heel rocker's deceleration
+puts FC 0.1-0.15 s late (plateau fast: 6 of 8 stances)."""
 
 SLOW_SPEED = 0.6
 """m/s: the stance anchor weights each instant between the swing peaks by
@@ -99,25 +107,30 @@ def first_minimum(speed: np.ndarray, a_t: np.ndarray, peak: int, end: int, promi
     return peak + int(hit[0]) + 1 if len(hit) else None
 
 
-def level_crossing(a_t: np.ndarray, peak: int, bound: int, level: float, forward: bool) -> float:
+def level_crossing(a_t: np.ndarray, peak: int, bound: int, level: float, forward: bool,
+                   knee: bool = False) -> float:
     """Fractional index where a_t, going from its peak at ``peak`` towards ``bound``
     (forward: after it; else before it), first comes within ``level`` of zero
-    relative to the peak, |a_t| <= level |a_t[peak]|; linear between samples
-    (``bound`` where it never does)."""
+    relative to the peak, |a_t| <= level |a_t[peak]| (linear between samples), or
+    (``knee``) stops returning towards zero (a local extremum of a_t: the
+    transition's knee, where the previous phase's own acceleration takes over);
+    ``bound`` where neither."""
     thr = level * a_t[peak]
-    if forward:
-        seg = a_t[peak:bound + 1]
-        hit = np.flatnonzero(np.abs(seg) <= abs(thr))
-        if not len(hit):
-            return float(bound)
-        i = peak + int(hit[0])
-    else:
-        seg = a_t[bound:peak + 1][::-1]
-        hit = np.flatnonzero(np.abs(seg) <= abs(thr))
-        if not len(hit):
-            return float(bound)
-        i = peak - int(hit[0])
-    j = i - 1 if forward else i + 1   # the neighbour on the peak's side
+    seg = a_t[peak:bound + 1] if forward else a_t[bound:peak + 1][::-1]
+    mag = np.abs(seg)
+    below = mag <= abs(thr)
+    turned = np.zeros(len(seg), dtype=bool)
+    if knee:
+        turned[1:-1] = (mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:])
+    hit = np.flatnonzero(below | turned)
+    if not len(hit):
+        return float(bound)
+    k = int(hit[0])
+    step = 1 if forward else -1
+    i = peak + step * k
+    if not below[k] or k == 0:
+        return float(i)   # the knee itself
+    j = i - step   # the neighbour on the peak's side, above the level
     d = a_t[i] - a_t[j]
     return float(i + (j - i) * (a_t[i] - thr) / d) if d != 0 else float(i)
 
@@ -162,9 +175,9 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
             out.append(p)   # no swing after it in the data (yet): a closing stance, or later
             continue
         dec = p + int(np.argmin(a_t[p:m + 1]))
-        fc = level_crossing(a_t, dec, m, FC_LEVEL, forward=True)
+        fc = level_crossing(a_t, dec, m, FC_LEVEL, forward=True, knee=FC_KNEE)
         acc = m + int(np.argmax(a_t[m:end + 1]))
-        fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False)
+        fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False, knee=True)
         out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left))
     return out
 

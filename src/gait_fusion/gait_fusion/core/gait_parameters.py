@@ -137,22 +137,27 @@ def _stood(k: Contact) -> bool:
 def bouts_and_turns(ordered: Sequence[Contact]) -> tuple[list[int], list[int]]:
     """(walk index, turn flag) of each contact in time order.
 
-    A walk ends at a pause of more than WALK_PAUSE between contacts, and when a foot
-    whose last stance (in this walk) was standing (``_stood``) steps again.  Turn: a
+    A walk ends at a pause of more than WALK_PAUSE between contacts, and at a
+    standing stance (``_stood``): the next contact of that foot, or one of the
+    other foot landing more than STOOD after it (not its own closing stance), starts
+    the next walk.  Turn: a
     step in place (steps.Contact.in_place), or a landing heading more than TURN_ANGLE
     from that of one of the two previous progression contacts of the walk."""
     walk: list[int] = []
     turn: list[int] = []
     w = 0
-    last: dict[str, int] = {}
+    stood: dict[str, float] = {}   # per side: FC of its standing stance in the current walk
     for i, k in enumerate(ordered):
-        j = last.get(k.side)
-        if i and (k.t - ordered[i - 1].t > WALK_PAUSE or (j is not None and walk[j] == w and _stood(ordered[j]))):
+        fc = k.fc_t if math.isfinite(k.fc_t) else k.t
+        ended = k.side in stood or any(fc > t + STOOD for side, t in stood.items() if side != k.side)
+        if i and (k.t - ordered[i - 1].t > WALK_PAUSE or ended):
             w += 1
+            stood = {}
+        if _stood(k):
+            stood.setdefault(k.side, fc)
         prev = [q for q, qw in zip(ordered[:i], walk) if qw == w and not q.in_place][-2:]
         walk.append(w)
         turn.append(int(k.in_place or any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev)))
-        last[k.side] = i
     return walk, turn
 
 

@@ -394,8 +394,10 @@ class LiveFusion:
             t = t[(t > first) & (t >= traj.t_start)]
             out.legs[name] = out.legs[name].extended(t, traj) if name in out.legs else \
                 LegUpdate(t, traj.position(t), traj.velocity(t))
+        for name, traj in out.trajectories.items():
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
-            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else horizon)
+            other = out.trajectories.get("left" if name == "right" else "right")
+            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else horizon, other)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found
         self._note_contacts(found)
@@ -404,13 +406,14 @@ class LiveFusion:
         """Release the parameters of the steps still waiting (end of a walk)."""
         return self._release_steps(final=True)
 
-    def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float) -> list[Contact]:
+    def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float,
+                      other: SplineTrajectory | None = None) -> list[Contact]:
         # a leg's data start / end is real (not the window's cut) when nothing of it
         # was seen for half a stride before it, or nothing since for the lag
         open_start = traj.t_start - start >= self.step_cfg.min_stride_time / 2 or start < self._first_t
         open_end = traj.t_end <= horizon
         found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
-                                open_start=open_start, open_end=open_end)
+                                open_start=open_start, open_end=open_end, other=other)
         mine = [c.t for c in self.contacts if c.side == side]
         last = max(mine, default=-np.inf)
         gap = self.step_cfg.min_stride_time / 2

@@ -48,6 +48,8 @@ def test_live_equals_batch_and_stitches_without_gaps():
     assert len(steps) == len(batch_steps)
     for a, b in zip(steps, batch_steps):
         assert a.step_length == pytest.approx(b.step_length, abs=1e-3, nan_ok=True)
+    assert_same_events(contacts, batch_contacts, steps, batch_steps)
+
     # latency from the slowest sensor's newest observation to the newest settled sample: lag + a hop
     # (windows end on the hop grid) + one path sample; the sensors' scan phases put the slowest up
     # to one scan period behind the newest
@@ -152,3 +154,23 @@ def test_reconfigured_keeps_data_and_released_state():
     u = other.update()
     for leg in u.legs.values():
         assert np.all(leg.t > first.horizon)  # nothing released twice
+
+
+def assert_same_events(contacts, batch_contacts, steps, batch_steps) -> None:
+    """Live = batch at the event level: the same stances, FC and FO within 2 ms, the
+    anchor and footprint within 1 mm, the same bouts and turn flags (the stated
+    tolerance: the window's spline is within 0.5 mm and 1 ms of the batch's where
+    the events are decided)."""
+    assert len(contacts) == len(batch_contacts)
+    assert sum(np.isfinite(c.fo_t) for c in batch_contacts) >= len(batch_contacts) // 2  # events were found
+    for a, b in zip(sorted(contacts, key=lambda c: c.t), batch_contacts):
+        assert a.side == b.side
+        assert a.fc_t == pytest.approx(b.fc_t, abs=2e-3, nan_ok=True)
+        assert a.fo_t == pytest.approx(b.fo_t, abs=2e-3, nan_ok=True)
+        assert np.hypot(a.x - b.x, a.y - b.y) < 1e-3
+    assert len(steps) == len(batch_steps)
+    for a, b in zip(steps, batch_steps):
+        assert a.foot_contact_t == pytest.approx(b.foot_contact_t, abs=2e-3, nan_ok=True)
+        assert a.foot_off_t == pytest.approx(b.foot_off_t, abs=2e-3, nan_ok=True)
+        assert np.hypot(a.foot_x - b.foot_x, a.foot_y - b.foot_y) < 1e-3
+        assert (a.bout, a.turn) == (b.bout, b.turn)

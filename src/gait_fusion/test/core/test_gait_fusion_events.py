@@ -1,0 +1,129 @@
+"""Gait events (core/events.py, steps.py, gait_parameters.py) against the walker
+family's truth (lidar_driver.sim.gait_family: FC, FO, heel footprint, bouts, turns).
+
+The observations are the family's exact shin centres seen by three unsynchronised
+10 Hz sensors with 2 mm isotropic noise (testing.family_observations), fused and
+smoothed by the batch chain (combine, associate, spline) as gait_offline does.
+
+Tolerances.  A leg gets ~30 observations/s; the stance anchor is a weighted mean
+over the ~0.2-0.4 s the shin dwells (6-12 observations): 2 mm / sqrt(6) ~ 0.8 mm,
+so a step (difference of two anchors) ~1.2 mm sigma, plus how far the anchor's
+offset from the heel changes from stance to stance with the family's 2 % (8 %
+for ``variable``) step variability (1-3 mm measured noise-free): the issue's 8 mm
+RMSE target is the bound.  FC and FO are level crossings of the tangential
+acceleration, |a_t| 5-35 m/s^2 with slopes of ~300-1000 m/s^3 at the crossing,
+so the acceleration's noise after smoothing (~0.3-1 m/s^2) moves them by ~1-3 ms;
+the rest is the definition's distance from the walkway's (the family's FC lies at
+the end of the landing's deceleration within 0-30 ms, its FO at the onset of the
+swing's acceleration within 5-30 ms, measured): the issue's 25 ms RMSE target is
+the bound on the steady stances.  Steady stances: those of a walking bout after
+its first and before its last three (gait initiation and termination: their
+swings are not the steady swing the definitions are made for; docs/gait_fusion.md
+gives their figures)."""
+import math
+
+import numpy as np
+import pytest
+
+from gait_fusion.core.combination import combine
+from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
+from gait_fusion.testing.family_observations import family_observations, identity_poses
+from lidar_driver.sim.gait_family import Route, family_walker
+
+ROUTE = Route((0.0, 0.0), 0.0, 8.0)
+
+
+def estimate(walker, **kw):
+    obs = family_observations(walker, seed=1, **kw)
+    _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
+    contacts, steps, summary = gait_from_trajectories(trajectories, FusionConfig().steps)
+    return contacts, steps, summary
+
+
+def steady_footfalls(walker):
+    """The walking bouts' footfalls after the first and before the last three of each bout."""
+    by_bout: dict[int, list] = {}
+    for f in walker.footfalls():
+        if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t):
+            by_bout.setdefault(f.bout, []).append(f)
+    return [f for fs in by_bout.values() for f in sorted(fs, key=lambda f: f.fc_t)[1:-3]]
+
+
+def matched(steps, footfalls, slack=0.1):
+    """footfall -> the step of the same side whose FC is within ``slack`` of it."""
+    out = {}
+    for f in footfalls:
+        near = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) <= slack]
+        if near:
+            out[id(f)] = min(near, key=lambda s: abs(s.foot_contact_t - f.fc_t))
+    return out
+
+
+def in_span(t, walker, label):
+    return any(sp.label == label and sp.t_begin <= t <= sp.t_end for sp in walker.spans())
+
+
+@pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("double", "slow"), ("plateau", "normal"),
+                                          ("shuffle", "normal"), ("asymmetric", "normal"),
+                                          ("variable", "slow")])
+def test_steady_stances_events_and_footprints(member, speed):
+    walker = family_walker(member, ROUTE, speed, seed=1)
+    _, steps, _ = estimate(walker)
+    steady = steady_footfalls(walker)
+    pairs = matched(steps, steady)
+    assert len(pairs) == len(steady) and len(steady) >= 6, (len(pairs), len(steady))
+    fc = [pairs[id(f)].foot_contact_t - f.fc_t for f in steady]
+    fo = [pairs[id(f)].foot_off_t - f.fo_t for f in steady]
+    assert np.sqrt(np.mean(np.square(fc))) <= 0.025, np.round(fc, 3)
+    assert np.sqrt(np.mean(np.square(fo))) <= 0.025, np.round(fo, 3)
+    truth = {(s.side, round(s.t, 6)): s for s in walker.steps()}
+    # a step between two steady stances (the first steady one's step starts at the initiation's footprint)
+    err = [pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length for f in steady[1:]
+           if (f.side, round(f.fc_t, 6)) in truth]
+    assert len(err) == len(steady) - 1 and all(math.isfinite(e) for e in err), err
+    assert np.sqrt(np.mean(np.square(err))) <= 0.008, np.round(err, 4)
+    # the footprint sits a per-walker constant from the heel: its spread along the walk is small
+    along = [pairs[id(f)].foot_x - f.foot_x for f in steady]
+    assert np.std(along) <= 0.004, np.round(along, 4)
+    # every estimate between the steady stances is one of them (none false inside the steady walk)
+    lo, hi = min(f.fc_t for f in steady), max(f.fc_t for f in steady)
+    assert len([s for s in steps if lo - 0.1 <= s.foot_contact_t <= hi + 0.1]) == len(steady)
+
+
+def test_standing_sway_makes_no_contact():
+    walker = family_walker("standing", ROUTE, "normal", seed=1)
+    contacts, steps, _ = estimate(walker)
+    assert contacts == [] and steps == []
+
+
+@pytest.mark.parametrize("swap", [False, True])
+def test_pivot_turn_makes_no_contact_even_with_a_side_swap(swap):
+    """The shins pivot about their midpoint and swap sides: nothing there is a stance.
+    With ``swap`` the observations' side labels swap at the middle of the turn (a
+    tracker that follows the positions, not the legs)."""
+    walker = family_walker("pivot_turn", ROUTE, "normal", seed=1)
+    turn = next(sp for sp in walker.spans() if sp.label == "turn")
+    middle = 0.5 * (turn.t_begin + turn.t_end)
+    other = {"left": "right", "right": "left"}
+    side_of = (lambda side, t: other[side] if t > middle else side) if swap else None
+    contacts, steps, _ = estimate(walker, side_of=side_of)
+    assert not [c.t for c in contacts if turn.t_begin <= c.fc_t <= turn.t_end]
+    walking = [s for s in steps if s.bout >= 0]
+    assert len({s.bout for s in walking}) == 2   # the pass out and the pass back
+
+
+def test_stepping_turn_steps_are_flagged_and_left_out():
+    walker = family_walker("stepping_turn", ROUTE, "normal", seed=1)
+    _, steps, summary = estimate(walker)
+    turn = next(sp for sp in walker.spans() if sp.label == "turn")
+    in_turn = [s for s in steps if turn.t_begin <= s.foot_contact_t <= turn.t_end]
+    assert in_turn and all(s.turn == 1 and s.bout == -1 for s in in_turn)
+    walking = [s for s in steps if s.bout >= 0]
+    bouts = sorted({s.bout for s in walking})
+    assert bouts == [0, 1]
+    assert max(s.foot_contact_t for s in walking if s.bout == 0) < turn.t_begin
+    assert min(s.foot_contact_t for s in walking if s.bout == 1) > turn.t_end
+    # the summary is over the walking steps: the turn's steps change neither the distance nor the means
+    assert summary["both"].steps == len(steps)
+    plain = [s for s in steps if not s.turn]
+    assert summary["both"].mean_step_length == pytest.approx(np.nanmean([s.step_length for s in plain]))

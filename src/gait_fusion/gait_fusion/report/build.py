@@ -15,7 +15,7 @@ from gait_fusion.report.figures import ReportData, TruthOverlay
 from gait_fusion.report.html import render
 from gait_fusion.report.quality import flags
 from gait_fusion.report.tables import Session, session, summary_document, write_tables
-from gait_fusion.report.validation import compare, matched_counts, truth_records
+from gait_fusion.report.validation import compare, footfall_records, matched_counts, truth_records
 
 
 @dataclass
@@ -35,8 +35,15 @@ def load_truth(recording: Path, t0: float | None = None) -> Truth | None:
         return None
     truth = GroundTruth.load(folder).truth_in_reference()
     legs = {side: (truth.times(), truth.trajectory(side)) for side in ("left", "right") if getattr(truth, side)}
-    recs = truth_records(truth.contacts, truth.steps)
-    return Truth(TruthOverlay(list(truth.contacts), legs), session(recs, t0))
+    falls = getattr(truth, "footfalls", None)
+    if falls:
+        recs = footfall_records(falls, truth.steps)
+        shown = [{"side": r["side"], "t": r["t"], "x": r["foot_x"], "y": r["foot_y"], "foot_contact_t": r["t"],
+                  "foot_off_t": r["foot_off_t"]} for r in recs]
+    else:
+        recs = truth_records(truth.contacts, truth.steps)
+        shown = list(truth.contacts)
+    return Truth(TruthOverlay(shown, legs), session(recs, t0))
 
 
 def write_report(out: Path, records: Iterable[Any], *, t0: float | None = None,

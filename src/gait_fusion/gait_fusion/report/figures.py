@@ -1,6 +1,6 @@
 """The report's figures (matplotlib, Agg): the walk in the room and the speed
-and gait phases against time, each as SVG text (inlined in report.html) and
-as PNG beside it."""
+and gait phases against time, each as PNG (inlined in report.html as base64
+and written beside it)."""
 from __future__ import annotations
 
 import io
@@ -18,6 +18,7 @@ COLOURS = {"left": "#1f5fbf", "right": "#c0392b"}
 TRUTH = "#222222"
 MAX_PLOT_POINTS = 4000
 """trajectory samples drawn per side (evenly decimated): the figure stays light for a long session"""
+DPI = 110
 SENSOR_RANGE = 1.0
 """m: length of the heading ray drawn for each sensor"""
 
@@ -85,16 +86,18 @@ def walk_bounds(data: ReportData, margin: float = 0.5) -> tuple[float, float, fl
     return float(x0), float(x1), float(y0), float(y1)
 
 
-def _svg_and_png(fig: Any, png: Path | None) -> str:
-    buf = io.StringIO()
-    fig.savefig(buf, format="svg", bbox_inches="tight")
+def _png(fig: Any, png: Path | None) -> bytes:
+    """The figure as PNG bytes (written to ``png`` too): a page with it inline loads in the same time
+    whatever the session's length (an SVG of a 10-minute session's footprints and labels does not)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    image = buf.getvalue()
     if png is not None:
-        fig.savefig(png, dpi=110, bbox_inches="tight")
-    text = buf.getvalue()
-    return text[text.index("<svg"):]
+        png.write_bytes(image)
+    return image
 
 
-def walk_figure(data: ReportData, png: Path | None = None) -> str:
+def walk_figure(data: ReportData, png: Path | None = None) -> bytes:
     """The walk in the room: sensors and their fields of view, walkway, the
     shin trajectories, both feet's footprints numbered, the truth over them."""
     import matplotlib
@@ -148,12 +151,12 @@ def walk_figure(data: ReportData, png: Path | None = None) -> str:
     ax.set_title("the walk in the room: sensors, walkway, footprints numbered in time order")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     fig.tight_layout()
-    svg = _svg_and_png(fig, png)
+    image = _png(fig, png)
     plt.close(fig)
-    return svg
+    return image
 
 
-def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0) -> str:
+def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0) -> bytes:
     """Speed of both shins against time with the contacts (FC) and foot offs
     (FO), the stance phases of both feet as bars (double support shaded), the
     whole session and the first ``zoom`` s of the first walking bout."""
@@ -217,9 +220,9 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
     zoom_ax.set_yticks([lanes["right"], lanes["left"], 0, 1, 2, 3], ["right", "left", "0", "1", "2", "3"])
     zoom_ax.legend(loc="upper right", fontsize=7, ncol=3)
     fig.tight_layout()
-    svg = _svg_and_png(fig, png)
+    image = _png(fig, png)
     plt.close(fig)
-    return svg
+    return image
 
 
 def _double_support(stances: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -1,5 +1,6 @@
-"""report.html: one self-contained page a clinician reads (inline SVG figures,
-inline CSS, no script, no network), with the same figures as PNG beside it.
+"""report.html: one self-contained page a clinician reads (figures inline as
+base64 PNG, inline CSS, no script, no network), with the same figures as PNG
+files beside it.
 
 Sections: the key figures; the left/right summary with variability (SD, CV)
 and symmetry; the walk in the room; speed and gait phases against time; the
@@ -8,6 +9,7 @@ why); the agreement with the truth when a truth.json is beside the recording.
 """
 from __future__ import annotations
 
+import base64
 import html
 import math
 import time
@@ -26,6 +28,9 @@ STEP_TABLE = (("side", "side", ""), ("t_rel_s", "t (s)", "s"), ("step_length", "
               ("terminal_double_support", "terminal DS", "s"), ("bout", "bout", ""), ("turn", "turn", ""),
               ("excluded", "left out", ""))
 """per-step table: steps.csv column, heading, unit"""
+OPEN_STEPS = 300
+"""a longer per-step table starts folded: a folded table is not laid out, so the page shows at once
+(measured: a 10-minute session's 960 rows took the load from ~1.5 to ~5 s, bench/bench_gait_report.py)"""
 DECIMALS = 3
 """digits of the values in the tables (the CSV has 6)"""
 SUMMARY_ROWS = ("step_length", "stride_length", "step_width", "step_time", "stride_time", "cycle_time",
@@ -41,10 +46,14 @@ margin-top:1.6em} .meta{color:#57606a;font-size:.85em}
 padding:.6em 1em;min-width:9em} .card b{display:block;font-size:1.4em} .card span{color:#57606a;font-size:.8em}
 table{border-collapse:collapse;font-size:.82em;margin:.5em 0} th,td{border:1px solid #d0d7de;padding:.2em .5em;
 text-align:right} th{background:#f6f8fa} td.l,th.l{text-align:left} tr.out td{color:#8c959f}
-.left{color:#1f5fbf} .right{color:#c0392b} figure{margin:1em 0} figure svg{max-width:100%;height:auto}
+.left{color:#1f5fbf} .right{color:#c0392b} figure{margin:1em 0} figure img{max-width:100%;height:auto}
 figcaption{color:#57606a;font-size:.85em} .scroll{max-height:32em;overflow:auto;border:1px solid #d0d7de}
 .flag{color:#9a6700}
 """
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
 
 
 def _num(v: Any, digits: int = DECIMALS) -> str:
@@ -118,7 +127,9 @@ def _steps_table(steps: Sequence[Mapping[str, Any]]) -> str:
             else:
                 cells.append(f"<td data-col={k}>{_num(v)}</td>")
         rows.append(f"<tr class='{'out' if r.get('excluded') else 'in'}'>{''.join(cells)}</tr>")
-    return f"<div class=scroll><table id=steps>{head}{''.join(rows)}</table></div>"
+    state = " open" if len(steps) <= OPEN_STEPS else ""
+    return (f"<details id=steps-box{state}><summary>{len(steps)} steps (click to show or hide)</summary>"
+            f"<div class=scroll><table id=steps>{head}{''.join(rows)}</table></div></details>")
 
 
 def _kv_table(items: Mapping[str, Any], table_id: str) -> str:
@@ -152,8 +163,8 @@ def render(data: ReportData, summary: Mapping[str, Any], out: Path,
     """Write report.html and its figures' PNGs into ``out``; returns the page's path."""
     out.mkdir(parents=True, exist_ok=True)
     names = figure_names()
-    walk_svg = walk_figure(data, out / names["walk"])
-    timeline_svg = timeline_figure(data, out / names["timeline"])
+    walk_png = _data_uri(walk_figure(data, out / names["walk"]))
+    timeline_png = _data_uri(timeline_figure(data, out / names["timeline"]))
     ses, counts = summary["session"], summary["counts"]
     inp = summary.get("input") or {}
     sw = summary.get("software") or {}
@@ -175,11 +186,11 @@ def render(data: ReportData, summary: Mapping[str, Any], out: Path,
         "<p class=meta>non-turn steps; symmetry index = 100 (L − R) / (0.5 (L + R)); DS = double support</p>",
         _summary_table(ses["statistics"], ses["symmetry"]),
         "<h2>The walk in the room</h2>",
-        f"<figure id=fig-walk>{walk_svg}<figcaption>sensors (triangles, heading ray, shaded field of view), "
+        f"<figure id=fig-walk><img src='{walk_png}' alt='the walk in the room'><figcaption>sensors (triangles, heading ray, shaded field of view), "
         "walkway, smoothed shin paths, footprints numbered in time order (open circles: turn steps)"
         f"{', x: truth' if data.truth else ''}. Also {names['walk']}.</figcaption></figure>",
         "<h2>Speed and gait phases against time</h2>",
-        f"<figure id=fig-timeline>{timeline_svg}<figcaption>Also {names['timeline']}.</figcaption></figure>",
+        f"<figure id=fig-timeline><img src='{timeline_png}' alt='speed and gait phases against time'><figcaption>Also {names['timeline']}.</figcaption></figure>",
         "<h2>Bouts</h2>", _bouts_table(summary["bouts"]),
         f"<h2>Every step ({len(data.session.steps)})</h2>", _steps_table(data.session.steps),
         "<h2>Data quality</h2>",

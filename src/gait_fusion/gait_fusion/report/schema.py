@@ -144,7 +144,7 @@ def schema_markdown() -> str:
     lines += ["## summary.json", "", "| key | content |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in SUMMARY_KEYS.items()]
     lines += ["", "## report.html and the figures", "",
-              "`report.html` is self-contained (figures inline as SVG; no network) and opens offline in any "
+              "`report.html` is self-contained (figures inline as base64 PNG; no network) and opens offline in any "
               "browser; the same figures are written as PNG beside it: `walk.png` (the walk in the room), "
               "`timeline.png` (speed and gait phases against time). See docs/report.md.", ""]
     return "\n".join(lines)

@@ -41,6 +41,30 @@ def truth_records(contacts: Sequence[Mapping[str, Any]], steps: Sequence[Mapping
     return out
 
 
+def footfall_records(footfalls: Sequence[Mapping[str, Any]], steps: Sequence[Mapping[str, Any]]
+                     ) -> list[dict[str, Any]]:
+    """Step records of a family walker's truth (truth.json ``footfalls``: fc_t, fo_t, the footprint
+    foot_x/foot_y, the shin at FC shin_x/shin_y, bout, turn), with the walkway step values of
+    ``steps`` (matched by FC time); footfalls without an FC are left out."""
+    by_t = {round(float(s["t"]), 9): s for s in steps}
+    out = []
+    for f in footfalls:
+        fc = f.get("fc_t")
+        if fc is None or not math.isfinite(float(fc)):
+            continue
+        s = by_t.get(round(float(fc), 9), {})
+        rec: dict[str, Any] = {k: (math.nan if s.get(k) is None else s[k])
+                               for k in ("step_length", "stride_length", "step_time", "stride_time", "step_width")}
+        fo = f.get("fo_t")
+        rec.update(side=f["side"], t=float(fc), foot_contact_t=float(fc),
+                   foot_off_t=math.nan if fo is None else float(fo),
+                   x=float(f.get("shin_x", f["foot_x"])), y=float(f.get("shin_y", f["foot_y"])),
+                   foot_x=float(f["foot_x"]), foot_y=float(f["foot_y"]), bout=int(f.get("bout", 0)),
+                   turn=int(f.get("turn", 0)))
+        out.append(rec)
+    return out
+
+
 def match(measured: Session, reference: Session, max_dt: float = MATCH_DT) -> tuple[np.ndarray, np.ndarray]:
     """Row pairs (measured, reference): same foot, contact times within ``max_dt``,
     nearest first, each row used once."""

@@ -122,17 +122,17 @@ def view_page(page: Path, probe: str = "null", chromium: str | None = None, time
     with tempfile.TemporaryDirectory(prefix="report_chromium_") as profile:
         cmd_r, cmd_w = os.pipe()
         res_r, res_w = os.pipe()
-        # fds 3 and 4 of the child: move the ends out of the way first so dup2 cannot clobber one
-        hi_r, hi_w = fcntl.fcntl(cmd_r, fcntl.F_DUPFD, 10), fcntl.fcntl(res_w, fcntl.F_DUPFD, 10)
-
-        def child_fds() -> None:
-            os.dup2(hi_r, 3)
-            os.dup2(hi_w, 4)
-
-        proc = subprocess.Popen([exe, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                pass_fds=(3, 4, hi_r, hi_w), preexec_fn=child_fds)  # kept: close_fds runs after preexec_fn
-        for fd in (cmd_r, res_w, hi_r, hi_w):
+        # the child's ends above 9, so that setting its fds 3 and 4 cannot overwrite one of them
+        low = (cmd_r, res_w)
+        cmd_r, res_w = fcntl.fcntl(cmd_r, fcntl.F_DUPFD, 10), fcntl.fcntl(res_w, fcntl.F_DUPFD, 10)
+        for fd in low:
+            os.close(fd)
+        # the child's fds 3 and 4, set by bash (multi-digit fds) after Popen has closed every other descriptor
+        redirect = f'exec "$0" "$@" 3<&{cmd_r} 4>&{res_w} {cmd_r}<&- {res_w}>&-'
+        proc = subprocess.Popen(["/bin/bash", "-c", redirect, exe, *FLAGS, f"--user-data-dir={profile}",
+                                 "about:blank"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, pass_fds=(cmd_r, res_w))
+        for fd in (cmd_r, res_w):
             os.close(fd)
         pipe = _Pipe(proc, cmd_w, res_r)
         try:

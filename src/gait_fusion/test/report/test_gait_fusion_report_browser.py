@@ -12,8 +12,9 @@ from gait_fusion.testing.walkway import AnalyticWalk
 
 PROBE = """(() => {
   const figs = [...document.querySelectorAll('figure')].map(f => {
-    const svg = f.querySelector('svg'); const box = svg ? svg.getBoundingClientRect() : {width: 0, height: 0};
-    return {id: f.id, width: box.width, height: box.height, marks: svg ? svg.querySelectorAll('path,use').length : 0};
+    const img = f.querySelector('img'); const box = img ? img.getBoundingClientRect() : {width: 0, height: 0};
+    return {id: f.id, width: box.width, height: box.height, decoded: img ? img.complete && img.naturalWidth : 0,
+            inline: img ? img.src.startsWith('data:image/png;base64,') : false};
   });
   const rows = [...document.querySelectorAll('#steps tr')].slice(1).map(
     tr => Object.fromEntries([...tr.querySelectorAll('td[data-col]')].map(td => [td.dataset.col, td.textContent])));
@@ -54,7 +55,7 @@ def test_report_as_a_person_sees_it(tmp_path, chromium):
     v = view.value
     assert [f["id"] for f in v["figs"]] == ["fig-walk", "fig-timeline"]
     for f in v["figs"]:
-        assert f["width"] > 300 and f["height"] > 150 and f["marks"] > 20, f
+        assert f["inline"] and f["decoded"] > 300 and f["width"] > 300 and f["height"] > 150, f
     assert "step_length" in v["summary"] and "double_support" in v["summary"]
     csv_rows = read_csv(tmp_path / "steps.csv")
     assert len(v["rows"]) == len(csv_rows) == 24

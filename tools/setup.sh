@@ -39,6 +39,18 @@ if [ ! -f "$VENV/.stamp-$want_env" ]; then
   touch "$VENV/.stamp-$want_env"
 fi
 
+# The report test renders report.html in a real headless Chromium (Debian package
+# chromium): installed here when missing and apt is usable (root), else the test
+# names what is missing.
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    echo "[setup] apt-get install chromium (the report's browser test)"
+    apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "[setup] chromium not found and apt not usable here: the report's browser test will fail until it is installed"
+  fi
+fi
+
 # shellcheck disable=SC1091
 . "$VENV/bin/activate"
 # Rebuild when any package's metadata changes (setup.py, setup.cfg,

@@ -4,7 +4,11 @@
 
 Types are discovered from the graph (``get_topic_names_and_types``, polled so
 topics that appear later are picked up); each topic is subscribed raw and its
-CDR bytes are written as received, stamped with the receive time.  Latched
+CDR bytes are written as received.  A message's log time is the node's clock
+at its arrival: wall time, or with ``--ros-args -p use_sim_time:=true`` the
+last /clock received (under a replay the replayed log times; gait_graph sets it
+for ``--record`` with a replay source); messages that arrive before the first
+/clock are written with its time.  The metadata names ``ros_distro: jazzy``.  Latched
 (transient-local) publishers, such as the calibration's pose and parameter
 topics, are subscribed transient-local so their last sample is recorded too.
 Ctrl-C closes the bag cleanly.
@@ -18,6 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -28,6 +33,8 @@ from lidar_driver.recording.replay_node import message_class
 from lidar_driver.recording.writer import RecordingWriter
 
 IGNORED = {"/rosout", "/parameter_events"}
+ROS_DISTRO = "jazzy"
+"""the distribution named in the metadata of the recordings ``record`` writes"""
 PARAMETERS = (
     ParamSpec("discovery_period", 0.5, "seconds between graph polls for new topics", bounds=(0.01, 10.0),
               validator=lambda v: None if 0.01 <= v <= 10 else "must be in [0.01, 10] s"),
@@ -47,20 +54,23 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 
 class RecordNode(Node):
-    """Subscribes to every discovered topic (or the given ones) and writes each raw message, stamped with its receive time, to a recording."""
+    """Subscribes to every discovered topic (or the given ones) and writes each raw message, stamped with
+    the node clock at its arrival (sim time under use_sim_time), to a recording."""
     def __init__(self, output: Path, topics: Sequence[str] = (), include_rosout: bool = False,
                  **kwargs: Any) -> None:
         super().__init__("record", **kwargs)
         params = ParameterSet(self)
         period = params.declare_all(PARAMETERS)["discovery_period"]
-        self.writer: RecordingWriter | None = RecordingWriter(output)
+        self.writer: RecordingWriter | None = RecordingWriter(output, ros_distro=ROS_DISTRO)
+        self._before_clock: list[tuple[str, bytes]] = []
+        """messages received under use_sim_time before the first /clock"""
         self.wanted = set(topics) or None
         self.ignored = set() if include_rosout else IGNORED
         self.counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._subs: dict[str, Any] = {}
         self.discover()
-        self.create_timer(period, self.discover)
+        self.create_timer(period, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))   # sim time may stand still
         self.get_logger().info(f"recording {'all topics' if self.wanted is None else sorted(self.wanted)} "
                                f"to {output}")
 
@@ -107,13 +117,30 @@ class RecordNode(Node):
         with self._lock:
             if self.writer is None:
                 return
-            self.writer.write(topic, self.get_clock().now().nanoseconds, raw)
+            clock = self.get_clock()
+            now = clock.now().nanoseconds
+            if now == 0 and getattr(clock, "ros_time_is_active", False):   # sim time, no /clock yet
+                self._before_clock.append((topic, raw))
+                return
+            self._flush_before_clock(now)
+            self.writer.write(topic, now, raw)
             self.counts[topic] += 1
+
+    def _flush_before_clock(self, now: int) -> None:
+        assert self.writer is not None
+        for topic, raw in self._before_clock:
+            self.writer.write(topic, now, raw)
+            self.counts[topic] += 1
+        self._before_clock.clear()
 
     def close(self) -> None:
         """Close the recording (idempotent) and log the message count of each topic."""
         with self._lock:
             if self.writer is not None:
+                if self._before_clock:
+                    self.get_logger().warning(f"use_sim_time but no /clock received: {len(self._before_clock)} "
+                                              "messages written at log time 0")
+                    self._flush_before_clock(0)
                 self.writer.close()
                 self.get_logger().info(f"closed {self.writer.path}: {self.counts}")
                 self.writer = None

@@ -2,6 +2,7 @@
 sensor_msgs/LaserScan conversion it writes with."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -27,12 +28,16 @@ def _qos(latched: bool, reliable: bool) -> Qos:
 class RecordingWriter:
     """rosbag2 writer (mcap storage by default, ``storage='sqlite3'`` too).
 
+    ``ros_distro``: the distribution named in the metadata (metadata.yaml, the
+    mcap metadata record, the sqlite schema table); None leaves rosbags' own
+    name there (``rosbags``).
+
     >>> with RecordingWriter("out") as w:
     ...     w.add_topic("/front/scan", "sensor_msgs/msg/LaserScan")
     ...     w.write_scan("/front/scan", scan)
     """
 
-    def __init__(self, path: str | Path, storage: str = "mcap") -> None:
+    def __init__(self, path: str | Path, storage: str = "mcap", ros_distro: str | None = None) -> None:
         plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
         if storage not in plugins:
             raise RecordingError(f"storage {storage!r} is not one of {sorted(plugins)}")
@@ -44,6 +49,7 @@ class RecordingWriter:
         self._writer.open()
         self._conns: dict[str, Connection] = {}
         self._closed = False
+        self._ros_distro = ros_distro
 
     def __enter__(self) -> RecordingWriter:
         return self
@@ -95,9 +101,34 @@ class RecordingWriter:
 
     def close(self) -> None:
         """Write the index and metadata.yaml (once)."""
-        if not self._closed:
-            self._closed = True
+        if self._closed:
+            return
+        self._closed = True
+        distro = self._ros_distro
+        if distro is None:
             self._writer.close()
+            return
+        # rosbags writes its own name as ros_distro: into the text it hands the storage, and into metadata.yaml
+        storage = self._writer.storage
+        close_storage = storage.close
+
+        def close_with_distro(version: int, metadata: str) -> None:
+            if hasattr(storage, "cursor"):   # sqlite3 storage: its schema table names the distribution too
+                storage.cursor.execute("UPDATE schema SET ros_distro = ?", (distro,))
+            close_storage(version, _with_distro(metadata, distro))
+
+        storage.close = close_with_distro
+        self._writer.close()
+        meta = self.path / "metadata.yaml"
+        meta.write_text(_with_distro(meta.read_text(), distro))
+
+
+def _with_distro(metadata: str, distro: str) -> str:
+    """rosbag2 metadata YAML text with ``ros_distro: <distro>``."""
+    text, n = re.subn(r"^(\s*)ros_distro: rosbags$", rf"\g<1>ros_distro: {distro}", metadata, count=1, flags=re.M)
+    if n != 1:
+        raise RecordingError("the rosbag2 metadata written by rosbags has no 'ros_distro: rosbags' line")
+    return text
 
 
 def normalise_type(msgtype: str) -> str:

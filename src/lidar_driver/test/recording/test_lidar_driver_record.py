@@ -12,6 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
@@ -72,3 +73,47 @@ def test_record_live_topics_and_read_back(tmp_path: Path, ros_context: object, s
 def test_record_refuses_existing_output(tmp_path: Path) -> None:
     result = subprocess.run([str(RECORD), "-o", str(tmp_path)], capture_output=True, text=True, timeout=30)
     assert result.returncode == 2 and "exists already" in result.stderr
+
+
+def test_record_logs_the_node_clock_under_sim_time(tmp_path: Path, ros_context: object, spin_until) -> None:
+    """With use_sim_time the log times are the /clock values (epoch-sized: an
+    integer check), a latched message published before the first /clock is
+    logged at that first /clock, and the metadata names ros_distro jazzy."""
+    node = Node("clock_talker", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    latched = node.create_publisher(String, "/calib/result", LATCHED)
+    latched.publish(String(data="before any clock"))
+    clock = node.create_publisher(Clock, "/clock", RELIABLE)
+    data = node.create_publisher(String, "/gait/note", RELIABLE)
+    out = tmp_path / "session"
+    proc = subprocess.Popen([str(RECORD), "-o", str(out), "--ros-args", "-p", "use_sim_time:=true"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    t0 = 1_700_000_000_123_456_789
+    times = [t0 + k * 100_000_000 for k in range(5)]
+    try:
+        ok = spin_until(executor, lambda: latched.get_subscription_count() > 0 and data.get_subscription_count() > 0
+                          and clock.get_subscription_count() > 0)
+        assert ok, (latched.get_subscription_count(), data.get_subscription_count(), clock.get_subscription_count())
+        spin_until(executor, lambda: False, timeout=1.0)   # the latched sample reaches the recorder first
+        for k, t in enumerate(times):
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(t, 1_000_000_000)
+            clock.publish(c)
+            spin_until(executor, lambda: False, timeout=0.3)   # the recorder's clock takes it before the data
+            data.publish(String(data=f"note {k}"))
+            spin_until(executor, lambda: False, timeout=0.1)
+        spin_until(executor, lambda: False, timeout=1.0)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        log, _ = proc.communicate(timeout=30)
+        node.destroy_node()
+    assert proc.returncode == 0, log
+    rec = Recording(out)
+    got: dict[str, list] = {"/calib/result": [], "/gait/note": []}
+    for m in rec.messages(list(got)):
+        got[m.topic].append((m.log_time_ns, rec.deserialize(m).data))
+    assert got["/calib/result"] == [(times[0], "before any clock")]
+    assert got["/gait/note"] == [(t, f"note {k}") for k, t in enumerate(times)]
+    assert "ros_distro: jazzy" in (out / "metadata.yaml").read_text()
+

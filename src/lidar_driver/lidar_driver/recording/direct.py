@@ -302,7 +302,14 @@ def _decompressed(index: McapIndex, chunk: Chunk) -> Any:
 
 def _chunk_messages(raw: Any, chunk: Chunk, wanted: set[int], out: list[list[int]]) -> None:
     """Append (log time, start, end, channel id) of the chunk's wanted messages
-    inside its indexed time range, in record order."""
+    inside its indexed time range, in record order.
+
+    Not :func:`lidar_driver.recording.framing.mcap_records`: this loop reads a
+    chunk as rosbags' ``McapReader`` does, which the direct path must match -
+    a record other than a message is seeked past even when its length runs
+    beyond the chunk (that ends the chunk, no error) - and it is read_scans'
+    per-message loop, one ``struct`` unpack of opcode, length, channel,
+    sequence and log time per message."""
     size, pos = len(raw), 0
     unpack, u64 = _MESSAGE_HEAD.unpack_from, _U64.unpack_from
     times, starts, ends, channels = out[:4]

@@ -128,3 +128,17 @@ def test_clock_rate_and_looping(ros_context: object, spin_until) -> None:
     turns = gaps / 0.1
     assert np.abs(turns - np.round(turns)).max() < 0.05
     assert clock_passed_turn_14()                 # each turn's /clock comes after the turn ended
+
+
+def test_walker_parameter_picks_a_family_member(ros_context: object) -> None:
+    from lidar_driver.sim.gait_family import FamilyWalker
+
+    sim = SimLidarNode(context=ros_context, parameter_overrides=[Parameter("walker", value="stepping_turn"),
+                                                                 Parameter("walker_seed", value=3)])
+    try:
+        assert isinstance(sim.scenario.walker, FamilyWalker) and sim.scenario.walker.spec.seed == 3
+        assert sim.scenario.duration == pytest.approx(sim.scenario.walker.duration)
+    finally:
+        sim.destroy_node()
+    with pytest.raises(ParameterError, match="walker.*must be one of"):
+        SimLidarNode(context=ros_context, parameter_overrides=[Parameter("walker", value="moonwalk")])

@@ -66,10 +66,12 @@ def footfall_records(footfalls: Sequence[Mapping[str, Any]], steps: Sequence[Map
 
 
 def match(measured: Session, reference: Session, max_dt: float = MATCH_DT) -> tuple[np.ndarray, np.ndarray]:
-    """Row pairs (measured, reference): same foot, contact times within ``max_dt``,
-    nearest first, each row used once."""
+    """Row pairs (measured, reference): same foot, FC times within ``max_dt`` (the
+    contact times ``t`` when the reference has no foot events: the classic walker's
+    truth), nearest first, each row used once."""
     a, b = measured.table, reference.table
-    ta, tb = a["foot_contact_t"], b["foot_contact_t"]
+    key = "foot_contact_t" if b.has_events else "t"   # a truth without foot events: its contact instants
+    ta, tb = a[key], b[key]
     pairs = []
     for side in ("left", "right"):
         ia, ib = np.flatnonzero(a.side == side), np.flatnonzero(b.side == side)

@@ -94,7 +94,7 @@ def _progression(c: Point, contra: list[Point], own_prev: Point | None,
         a, b = contra[j - 1], contra[j]
     else:
         a, b = None, None
-    d = _unit(b[0] - a[0], b[1] - a[1]) if a is not None else None
+    d = _unit(b[0] - a[0], b[1] - a[1]) if a is not None and b is not None else None
     if d is not None:
         return d, a
     if own_prev is not None:
@@ -220,12 +220,12 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
         contra = by_side[other] if other else []
         c, prev = xy[k.side][i_own], own[i_own - 1] if i_own > 0 and walks[k.side][i_own - 1] == walk else None
         prev_xy = xy[k.side][i_own - 1] if prev is not None else None
-        stride_length = math.hypot(c[0] - prev_xy[0], c[1] - prev_xy[1]) if prev is not None and not (
-            k.interpolated or prev.interpolated) else NAN
+        stride_length = math.hypot(c[0] - prev_xy[0], c[1] - prev_xy[1]) if (
+            prev is not None and prev_xy is not None and not (k.interpolated or prev.interpolated)) else NAN
         stride_time = _event_interval(k, prev) if prev is not None else NAN
         step_length = step_time = step_width = NAN
         j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
-        if j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
+        if other and j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
             lo, hi = bisect.bisect_left(walks[other], walk), bisect.bisect_right(walks[other], walk)
             d, a = _progression(c, xy[other], prev_xy, j, lo, hi)
             if d is not None and not (k.interpolated or contra[j].interpolated):

@@ -180,6 +180,8 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
     for b in s.statistics["bouts"]:
         colour = "#f6e7c1" if b["turn_steps"] == b["stances"] else "#e8f1e4"
         speed_ax.axvspan(b["t_start_rel_s"], b["t_end_rel_s"], color=colour, zorder=0)
+    for a, b in zip(tb["foot_contact_t"][tb.turn] - t0, tb["foot_off_t"][tb.turn] - t0):
+        speed_ax.axvspan(a, b if math.isfinite(b) and b > a else a + 0.3, color="#f6e7c1", zorder=0)
     fc, fo = tb["foot_contact_t"] - t0, tb["foot_off_t"] - t0
     lanes = {"left": -0.35, "right": -0.75}
     for k, side in enumerate(("left", "right")):

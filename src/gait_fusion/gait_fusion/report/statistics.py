@@ -53,6 +53,7 @@ GROUPS = ("left", "right", "both")
 EXCLUDED_TURN = "turn"
 EXCLUDED_NO_STEP = "no step (first contact of a bout, or after a missed contact)"
 EXCLUDED_NO_LENGTH = "step length undefined (contact not seen)"
+EXCLUDED_NO_BOUT = "outside a walking bout"
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,7 @@ def exclusion(table: StepTable) -> np.ndarray:
     why[~np.isfinite(table["step_time"])] = EXCLUDED_NO_STEP
     problems = step_problems(table.columns)
     why[problems != ""] = problems[problems != ""]
+    why[(table.bout < 0) & (why == "")] = EXCLUDED_NO_BOUT
     why[table.turn] = EXCLUDED_TURN
     return why
 
@@ -141,10 +143,10 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float) -> dict[str, A
     """The session's and each bout's statistics, symmetry and step counts (JSON-ready)."""
     cols = parameter_columns(table, phases)
     why = exclusion(table)
-    walking = ~table.turn & (step_problems(table.columns) == "")
+    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns) == "")
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
-    for b in np.unique(table.bout):
+    for b in np.unique(table.bout[table.bout >= 0]):   # bout -1: steps outside every walking bout (turns)
         in_bout = table.bout == b
         stats = group_statistics(cols, table.side, walking & in_bout)
         rows = np.flatnonzero(in_bout & walking)

@@ -89,3 +89,18 @@ def test_variability_on_a_jittered_walk():
     # 79 values: the sample SD of N(0.6, 0.03) within +-3 standard errors (0.03 / sqrt(2 * 78))
     assert abs(d["sd"] - 0.03) < 3 * 0.03 / math.sqrt(2 * 78)
     assert d["cv"] == pytest.approx(100 * d["sd"] / d["mean"])
+
+
+def test_steps_outside_bouts_are_not_a_bout():
+    recs = AnalyticWalk(bouts=3, turn_bouts=(1,)).records()
+    for r in recs:
+        if r["bout"] == 1:
+            r["bout"] = -1          # turn steps belong to no walking bout
+        elif r["bout"] == 2:
+            r["bout"] = 1
+    recs[3]["bout"] = -1            # a stray non-turn step outside the bouts
+    table = step_table(recs)
+    st = trial_statistics(table, gait_phases(table), t0=1000.0)
+    assert [b["bout"] for b in st["bouts"]] == [0, 1]
+    assert st["counts"]["excluded"][EXCLUDED_TURN] == 12
+    assert st["counts"]["excluded"]["outside a walking bout"] == 1

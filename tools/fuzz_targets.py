@@ -10,7 +10,7 @@ Targets (each takes the fuzzer's bytes):
   Contract: no exception at all.
 * ``mcap``, ``db3``, ``bag``: the bytes written as a ``.mcap`` / ``.db3`` /
   ROS 1 ``.bag`` file and read with :func:`lidar_driver.recording.reader.read_scans`.
-  Contract: only :class:`~lidar_driver.recording.reader.RecordingError` (the
+  Contract: only :class:`~lidar_driver.recording.errors.RecordingError` (the
   documented ``RecordingDamaged``, or "not a ... file") escapes, with a
   message naming the file.
 

@@ -60,8 +60,8 @@ def measure(path: Path, repeat: int) -> None:
     first = cpu(lambda: sum(1 for _ in read_scans(path)))
     best = {True: np.inf, False: np.inf}
     for _ in range(repeat):
-        for direct in (False, True):
-            best[direct] = min(best[direct], cpu(lambda: sum(1 for _ in read_scans(path, direct=direct))))
+        for use_direct in (False, True):
+            best[use_direct] = min(best[use_direct], cpu(lambda: sum(1 for _ in read_scans(path, direct=use_direct))))
     print(f"{path.name}: {n} scans, scans identical on both paths: {identical(path)}")
     for name, dt in (("through rosbags (before)", best[False]), ("direct (after)", best[True])):
         print(f"   {name:26s} {dt * 1e3:7.1f} ms  {dt / n * 1e6:6.1f} us/scan")

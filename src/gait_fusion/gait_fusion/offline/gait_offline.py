@@ -74,6 +74,7 @@ class Progress:
         self.t = 0.0
 
     def __call__(self, scan: Scan) -> None:
+        """Count one scan (the detection progress callback); the line is rewritten every ``every`` s."""
         self.n += 1
         self.t0 = scan.stamp if self.t0 is None else self.t0
         self.t = max(self.t, scan.stamp)
@@ -89,6 +90,7 @@ class Progress:
         self.stream.flush()
 
     def done(self) -> None:
+        """End the progress line."""
         self._print(time.perf_counter(), "\n")
 
 

@@ -6,11 +6,12 @@ it isolates the events from the detector (the scan simulator covers that)."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 
 from leg_detector.shared.frames import Pose2D
-from leg_detector.shared.observation import LegObservation
+from leg_detector.shared.observation import LegObservation, Side
 
 SIDES = ("left", "right")
 
@@ -30,7 +31,7 @@ def family_observations(walker, sensors: int = 3, rate_hz: float = 10.0, sigma: 
             p = walker.positions(t)[side] + sigma * rng.standard_normal((len(t), 2))
             for ti, pi in zip(t, p):
                 label = side_of(side, float(ti)) if side_of is not None else side
-                out.append(LegObservation(f"lidar{k + 1}", label, 1.0, float(ti), pi, cov, 8, "gls"))
+                out.append(LegObservation(f"lidar{k + 1}", cast(Side, label), 1.0, float(ti), pi, cov, 8, "gls"))
     return sorted(out, key=lambda o: o.t)
 
 

@@ -40,7 +40,6 @@ def defined_contacts(side: int, lo: float, hi: float, margin: float = 0.0) -> np
 def test_contacts_of_exact_trajectory_are_the_speed_minima():
     for side in (LEFT, RIGHT):
         contacts = detect_contacts(exact_spline(side), NAMES[side])
-        truth = WALK.contact_times(side, 0.0, WALK.duration)
         peaks_inside = defined_contacts(side, 0.0, WALK.duration - 0.005)
         assert len(contacts) == len(peaks_inside)
         t = np.array([c.t for c in contacts])

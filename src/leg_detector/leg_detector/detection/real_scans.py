@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
-from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.recording import read_scans
 
 REAL_CONFIG = DetectorConfig()

@@ -30,8 +30,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 THREE = ("lidar1", "lidar2", "lidar3")
+REACH_MARGIN = 0.5
+"""A stance counts when its footprint lies within range_max - this of a used sensor (m)."""
 SPEED_NAMES = ("slow", "normal", "fast")
 
 
@@ -76,7 +80,14 @@ def live_steps(scans: list, shared, cfg) -> list:
 def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with_live: bool) -> list[dict]:
     """One simulated recording, scored with three LiDARs and with lidar1 alone."""
     from gait_fusion.offline.pipeline import FusionConfig, run
-    from gait_fusion.testing.evaluation import compare_events, contact_view, score_events, sim_setup, true_stances
+    from gait_fusion.testing.evaluation import (
+        compare_events,
+        contact_view,
+        score_events,
+        sim_setup,
+        true_stances,
+        within_reach,
+    )
     from lidar_driver.sim.effects import EFFECT_PRESETS
     from lidar_driver.sim.raycast import simulate
     from lidar_driver.sim.scene import preset
@@ -100,11 +111,15 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
     for sensors in (THREE, ("lidar1",)):
         shared = shared_config(layout, sensors, effects)
         mine = [s for s in scans if s.frame_id in sensors]
+        used = [scen.sensor(n) for n in sensors]
+        # stances counted: footprint within reach of a used sensor (range_max less a shin's margin)
+        reach = min(s.range_max for s in used) - REACH_MARGIN
+        counted = within_reach(stances, world_to_ref.apply(np.array([[s.x, s.y] for s in used])), reach)
         t0 = time.perf_counter()
         result = run(mine, shared, cfg)
         t_run = time.perf_counter() - t0
-        sc = score_events(result.steps, stances, spans_ref)
-        former = score_events(contact_view(result.steps), stances, spans_ref)
+        sc = score_events(result.steps, counted, spans_ref)
+        former = score_events(contact_view(result.steps), counted, spans_ref)
         row = dict(member=member, speed=speed, layout=layout, lidars=len(sensors), score=sc, former=former,
                    data_s=scen.duration, sim_s=t_sim, run_s=t_run, live=None)
         if with_live and len(sensors) == 3:
@@ -220,9 +235,13 @@ def main() -> None:
     print("\n".join(summary(rows)))
     print()
     print("\n".join(table(rows)))
+    slow = sorted(rows, key=lambda r: -(r["sim_s"] / 2 + r["run_s"]))[:5]
+    print("\nslowest rows (simulation share + pipeline, s): " + ", ".join(
+        f"{r['member']} {r['speed']} {r['layout']} {r['lidars']}: {r['sim_s'] / 2 + r['run_s']:.1f}" for r in slow))
     speeds_note = "classic: slow 0.8, normal 1.2, fast 1.6 m/s; family: slow 0.6, normal 1.2, fast 1.7 m/s"
-    print(f"\nspeeds: {speeds_note}; shuffle walks at 0.45 x; found/false count walking stances, "
-          "turn steps and closing steps are neither (column 'other' of EventScore)")
+    print(f"\nspeeds: {speeds_note}; shuffle walks at 0.45 x; 'found' counts the stances of walking bouts "
+          f"whose footprint lies within range_max - {REACH_MARGIN} m of a used sensor; a contact matched to a "
+          "turn step is neither found nor false (EventScore.other)")
 
 
 if __name__ == "__main__":

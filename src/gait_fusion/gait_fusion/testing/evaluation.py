@@ -134,11 +134,13 @@ class TrueStance:
     step_length: float = float("nan")
     start_t: float = float("nan")
     """stance start for matching when it differs from FC (the classic walker: its heel-strike knot)"""
+    seen: bool = True
+    """within reach of the sensors used (``within_reach``); a stance out of reach is not counted"""
 
     @property
     def walking(self) -> bool:
-        """A stance of a walking bout (counted as a true stance to find)."""
-        return self.bout >= 0 and not self.turn and bool(np.isfinite(self.fc_t))
+        """A stance of a walking bout within reach (counted as a true stance to find)."""
+        return self.bout >= 0 and not self.turn and bool(np.isfinite(self.fc_t)) and self.seen
 
     @property
     def window_end(self) -> float:
@@ -214,6 +216,17 @@ def true_stances(footfalls: Sequence, world_to_frame: Pose2D, fc_field: str = "f
         if all(np.isfinite([p.x for p in prints])):
             lengths.update({st.t: st.step_length for st in steps_from_contacts(prints)})
     return [TrueStance(**{**s.__dict__, "step_length": lengths.get(s.fc_t, float("nan"))}) for s in rows]
+
+
+def within_reach(stances: Sequence[TrueStance], sensors_xy: np.ndarray, reach: float) -> list[TrueStance]:
+    """The stances with ``seen`` set: footprint within ``reach`` of a sensor at ``sensors_xy`` (k, 2),
+    the same frame (a single LiDAR of the line layout covers only its stretch of the walk)."""
+    xy = np.asarray(sensors_xy, dtype=float).reshape(-1, 2)
+    out = []
+    for s in stances:
+        d = np.min(np.hypot(xy[:, 0] - s.foot_x, xy[:, 1] - s.foot_y)) if len(xy) else np.inf
+        out.append(TrueStance(**{**s.__dict__, "seen": bool(d <= reach)}))
+    return out
 
 
 def event_time(estimate: object) -> float:

@@ -109,3 +109,17 @@ def test_classic_walker_scores_against_its_contacts() -> None:
            for c, s in zip(scen.walker.contacts(), [replace(s) for s in st if s.walking])]
     sc = score_events(est, st, spans)
     assert sc.found == len(scen.walker.contacts()) and sc.fc_rmse == 0.0 and sc.false_in_bouts == 0
+
+
+def test_stances_out_of_reach_are_not_counted() -> None:
+    from gait_fusion.testing.evaluation import within_reach
+
+    st = true_stances(WALKER.footfalls(), FRAME)
+    start = FRAME.apply(np.array([0.0, 0.0]))
+    near = within_reach(st, start[None, :], 3.0)
+    expected = [bool(np.hypot(s.foot_x - start[0], s.foot_y - start[1]) <= 3.0) for s in st]
+    assert [s.seen for s in near] == expected and 0 < sum(expected) < len(st)
+    sc = score_events(perfect(st), near, WALKER.spans())
+    # the estimates of stances out of reach match those stances: neither found nor false
+    assert sc.true_stances == sum(s.walking for s in near) == sc.found
+    assert sc.false_in_bouts == sc.false_outside == 0 and sc.other == len(perfect(st)) - sc.found

@@ -25,6 +25,7 @@ from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import Scan, seconds_to_stamp
 from lidar_driver.scan_msg import scan_to_msg
+from lidar_driver.sim.effects import EFFECT_PRESETS
 from lidar_driver.sim.gait_family import MEMBERS
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import CLASSIC, KINDS, LAYOUTS, SPEEDS, Scenario, preset
@@ -58,6 +59,9 @@ PARAMETERS = (
               limits=f"one of {[CLASSIC, *MEMBERS]}", validator=_one_of((CLASSIC, *MEMBERS)), read_only=True),
     ParamSpec("walker_seed", -1, "seed of the walker's random draws; -1 = seed", limits=">= -1",
               validator=lambda v: None if v >= -1 else "must be >= -1", read_only=True),
+    ParamSpec("effects", "none", "sensor and leg effects preset (docs/lidar_driver_sim.md, Sensor effects)",
+              limits=f"one of {sorted(EFFECT_PRESETS)}", validator=_one_of(tuple(sorted(EFFECT_PRESETS))),
+              read_only=True),
 )
 """``sim_lidar``'s parameters (all read-only: set them at start-up)."""
 
@@ -77,6 +81,8 @@ class SimLidarNode(Node):
             self.scenario: Scenario = preset(layout, kind, speed, seed=seed, walker=v["walker"],
                                              walker_seed=None if v["walker_seed"] < 0 else v["walker_seed"],
                                              **overrides)
+            if v["effects"] != "none":
+                self.scenario = self.scenario.with_effects(EFFECT_PRESETS[v["effects"]])
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self._names = self._renaming(list(names))

@@ -134,9 +134,11 @@ def test_walker_parameter_picks_a_family_member(ros_context: object) -> None:
     from lidar_driver.sim.gait_family import FamilyWalker
 
     sim = SimLidarNode(context=ros_context, parameter_overrides=[Parameter("walker", value="stepping_turn"),
-                                                                 Parameter("walker_seed", value=3)])
+                                                                 Parameter("walker_seed", value=3),
+                                                                 Parameter("effects", value="realistic")])
     try:
         assert isinstance(sim.scenario.walker, FamilyWalker) and sim.scenario.walker.spec.seed == 3
+        assert all(s.effects is not None and s.range_noise_per_m == 0.0015 for s in sim.scenario.sensors)
         assert sim.scenario.duration == pytest.approx(sim.scenario.walker.duration)
     finally:
         sim.destroy_node()

@@ -157,7 +157,9 @@ def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, An
                         frame=shared.reference_sensor, truth=load_truth(recording, t0) if recording else None,
                         input_path=recording, parameters=params, extrinsics=poses,
                         sensor_noise={"range_noise_per_m": shared.range_noise_per_m,
-                                      "angle_noise_deg": shared.angle_noise_deg, "source": "parameters"},
+                                      "angle_noise_deg": shared.angle_noise_deg,
+                                      "source": "measured" if result.measured_noise else "parameters",
+                                      "measured": result.measured_noise},
                         quality=quality, extra=extra, expected_sensors=shared.sensors,
                         title=f"Gait report: {recording.name if recording else out.name}")
     plot(result, out / "gait.png", t0)

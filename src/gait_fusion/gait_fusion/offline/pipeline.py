@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,8 @@ class GaitResult:
     summary: dict[str, WalkSummary]
     scans: int = 0
     ignored_scans: int = 0
+    measured_noise: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """sensor -> the detector's measured noise model at the end (NoiseEstimate.as_dict); empty when given"""
 
 
 def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) -> dict[str, LegDetector]:
@@ -175,7 +178,9 @@ def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionC
         progress: Callable[[Scan], None] | None = None, batch: int = BATCH_SCANS) -> GaitResult:
     """The offline pipeline on ``scans``: detect, combine in the reference frame, fuse, then contacts and gait parameters."""
     poses = {s: shared.pose_of(s) for s in shared.sensors}
-    fused, n, ignored = detect_fused(scans, detectors_for(shared), poses, progress, batch)
+    detectors = detectors_for(shared)
+    fused, n, ignored = detect_fused(scans, detectors, poses, progress, batch)
     kept, report, trajectories = fuse(fused, cfg)
     contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)
-    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored)
+    noise = {s: d.noise_estimate.as_dict() for s, d in detectors.items() if d.noise_estimate is not None}
+    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise)

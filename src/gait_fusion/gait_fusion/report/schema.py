@@ -118,7 +118,8 @@ SUMMARY_KEYS = {
     "input": "the recording: path, size_bytes, sha256 (null for a live session without a recording)",
     "parameters": "the parameters used (shared and gait_fusion's)",
     "extrinsics": "sensor -> [x (m), y (m), yaw (rad)] in the reference frame",
-    "sensor_noise": "range_noise_per_m, angle_noise_deg and their source ('parameters' or 'measured')",
+    "sensor_noise": "the configured range_noise_per_m and angle_noise_deg; measured: per sensor the leg "
+                    "detector's estimate (offline), source 'measured' when there is one, else 'parameters'",
     "software": "version, git_commit (null outside a git checkout), python",
     "counts": "stances, steps_used, excluded (reason -> steps), phases_undefined (reason -> stances), strides",
     "session": "ambulation_time, distance, cadence, velocity, bouts, statistics[side][parameter] = "

@@ -329,6 +329,7 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
                               seg.counts[ok], radius, radius_var, origin,
                               gamma, max_iterations, None if initial is None else np.asarray(initial)[ok],
                               huber, edge_factor, tukey)
+        assert empty is not None   # some cluster is unusable
         return _scatter(sub, ok, empty)
     owner = seg.owner()
     converged = np.zeros(m, dtype=bool)
@@ -341,12 +342,13 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
                    else np.array(initial, dtype=np.float64).reshape(m, 2))
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(*work.rows, work.owner, work.seg,
+            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(work.rows[0], work.rows[1], work.owner, work.seg,
                                                                    np.take(centres, j, axis=0), radius, radius_var,
                                                                    huber, edge_factor,
                                                                    tukey if it > HUBER_ITERATIONS else 0.0)
             s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
             alive = fine & good
+            take: slice | np.ndarray
             if alive.all():
                 take = slice(None)                   # the usual case: views, no boolean gathers
             else:
@@ -424,6 +426,7 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
     if not ok.any():
         return _failed(ok, seg)
     if not ok.all():
+        assert empty is not None   # some cluster is unusable
         keep = np.repeat(ok, seg.counts)
         return _scatter(fit_circles_ls(np.compress(keep, points, axis=0), seg.counts[ok], radius, origin, gamma,
                                        max_iterations),
@@ -450,6 +453,7 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             s = work.seg.sums(terms)
             a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
             s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
+            take: slice | np.ndarray
             if alive.all():
                 take = slice(None)                   # the usual case: views, no boolean gathers
             else:

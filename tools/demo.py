@@ -213,13 +213,12 @@ def session_report(args: argparse.Namespace, listener: GaitListener, live: dict[
     listener received, the truth drawn over it; t_rel_s from the recording's first scan."""
     import numpy as np
 
-    from gait_fusion.report.build import load_truth, write_report
+    from gait_fusion.report.build import load_truth, recording_start, write_report
     from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.recording.reader import read_scans
 
     params = load_yaml_params([args.config], "gait_fusion")
     shared = SharedConfig.from_params(params)
-    t0 = next((scan.stamp for _, scan in read_scans(args.recording, [f"/{s}/scan" for s in shared.sensors])), None)
+    t0 = recording_start(args.recording, shared.sensors)
     poses = {s: (p.x, p.y, p.yaw) for s in shared.sensors for p in [shared.pose_of(s)]}
     legs = {side: (np.asarray(p.t), np.column_stack([p.x, p.y])) for side, p in listener.paths.items() if len(p.t) > 1}
     extra = {"live": {k: v.as_dict() for k, v in live.items()}, "wall_time_s": wall}

@@ -84,13 +84,17 @@ def flush_wait(opts: argparse.Namespace) -> float:
     return float(section.get("idle_flush", 1.0)) + FLUSH_MARGIN
 
 
-def report_params(report: Path | None, run_dir: Path) -> list[Path]:
-    """--report DIR as a parameter file for the fusion node (its report_dir), or none."""
+def report_params(report: Path | None, run_dir: Path, source: str = "") -> list[Path]:
+    """--report DIR as a parameter file for the fusion node (its report_dir; with a replay source
+    its report_input, the recording), or none."""
     if report is None:
         return []
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / "report_params.yaml"
-    path.write_text(f"gait_fusion:\n  ros__parameters:\n    report_dir: {json.dumps(str(report.resolve()))}\n")
+    lines = ["gait_fusion:", "  ros__parameters:", f"    report_dir: {json.dumps(str(report.resolve()))}"]
+    if source.startswith("replay:"):
+        lines.append(f"    report_input: {json.dumps(str(Path(source[len('replay:'):]).resolve()))}")
+    path.write_text("\n".join(lines) + "\n")
     return [path]
 
 
@@ -98,7 +102,7 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
     """Plan the graph in ``run_dir``, start it and supervise it until it ends."""
     try:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
-                     params=[p.resolve() for p in opts.params] + report_params(opts.report, run_dir),
+                     params=[p.resolve() for p in opts.params] + report_params(opts.report, run_dir, opts.source),
                      truth_logs=opts.truth_logs,
                      record=opts.record.resolve() if opts.record else None, ready_timeout=opts.ready_timeout)
         wait = flush_wait(opts)

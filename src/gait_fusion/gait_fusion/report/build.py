@@ -26,6 +26,13 @@ class Truth:
     session: Session
 
 
+def recording_start(recording: Path, sensors: Sequence[str]) -> float | None:
+    """Stamp of the recording's first scan of ``sensors`` (the origin of t_rel_s), None without one."""
+    from lidar_driver.recording.reader import read_scans
+
+    return next((scan.stamp for _, scan in read_scans(recording, [f"/{s}/scan" for s in sensors])), None)
+
+
 def load_truth(recording: Path, t0: float | None = None) -> Truth | None:
     """The truth.json beside (or in) a recording, mapped into the reference frame; None without one."""
     from lidar_driver.sim.truth import TRUTH_FILE, GroundTruth

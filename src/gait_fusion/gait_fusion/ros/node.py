@@ -48,7 +48,7 @@ from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, Spline
 from gait_fusion.core.steps import Contact, StepConfig
 from gait_fusion.live.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.live.timeline import Timeline
-from gait_fusion.report.build import write_report
+from gait_fusion.report.build import load_truth, recording_start, write_report
 from gait_fusion.report.live import LiveReport
 from gait_fusion.ros.path_cdr import path_cdr
 from leg_detector.ros.observation_msg import observation_from_msg
@@ -109,6 +109,8 @@ PARAMETERS = (
     ParamSpec("idle_flush", 1.0, "wall seconds without data before the final update (s)", bounds=(0.1, 60.0)),
     ParamSpec("report_dir", "", "write the session report (steps/strides/bouts.csv, summary.json, report.html) "
               "into this folder at the end of the data and at shutdown; empty = none"),
+    ParamSpec("report_input", "", "the recording being replayed: the report names it (size, sha256), counts "
+              "t_rel_s from its first scan and draws the truth.json beside it; empty = a live session"),
 )
 """``gait_fusion_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
 
@@ -152,6 +154,10 @@ class GaitFusionNode(Node):
             s: deque(maxlen=REPORT_PATH_SAMPLES) for s in SIDES}
         """the settled path, decimated to REPORT_PATH_RATE (the report's walk figure)"""
         self.report_pending = False
+        recording = str(self.params.get("report_input"))
+        self.report_input = pathlib.Path(recording) if recording else None
+        if self.report_input is not None and self.report_input.exists():
+            self.report.t0 = recording_start(self.report_input, self.shared.sensors)
         self.last_rx = time.monotonic()
         self.flushed = True
         self.rejected = 0
@@ -363,15 +369,18 @@ class GaitFusionNode(Node):
                    "sensors_used": [s for s, n in self.received_by.items() if n],
                    "rejected_messages": self.rejected, "steps_released": self.steps_released,
                    "after_window": dict(self.live.after_window), **self.timeline.counters()}
+        replay = self.report_input if self.report_input is not None and self.report_input.exists() else None
         try:
+            truth = load_truth(replay, self.report.t0) if replay is not None else None
             page = write_report(pathlib.Path(folder), list(self.released), t0=self.report.t0, legs=legs, sensors=poses,
                                 walkway=self.shared.walkway_polygon(), frame=self.ref,
                                 parameters={**own, "sensors": list(self.shared.sensors)}, extrinsics=poses,
                                 sensor_noise={"range_noise_per_m": self.shared.range_noise_per_m,
                                               "angle_noise_deg": self.shared.angle_noise_deg,
                                               "source": "parameters"},
-                                quality=quality, expected_sensors=self.shared.sensors,
-                                title="Gait report: live session")
+                                quality=quality, expected_sensors=self.shared.sensors, truth=truth,
+                                input_path=replay,
+                                title=f"Gait report: live graph{f' on {replay.name}' if replay else ''}")
         except (OSError, ValueError) as exc:
             self.get_logger().error(f"report not written to {folder}: {exc}")
             return

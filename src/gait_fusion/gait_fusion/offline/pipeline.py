@@ -55,7 +55,8 @@ def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) ->
     walkway = shared.walkway_polygon()
     for s in sensors if sensors is not None else shared.sensors:
         polygon = polygon_in_sensor_frame(walkway, shared.pose_of(s)) if len(walkway) else np.zeros((0, 2))
-        out[s] = LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
+        out[s] = LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise_of(s),
+                                            noise_source=shared.noise_source, radius_source=shared.radius_source,
                                             polygon=polygon, range_bias=shared.range_bias.get(s, 0.0)))
     return out
 

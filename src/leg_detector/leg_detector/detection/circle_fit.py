@@ -158,6 +158,9 @@ class CircleFits:
     residual_rms: np.ndarray
     chi2: np.ndarray
     n_points: np.ndarray
+    capped_chi2: np.ndarray | None = None
+    """Robust fits only: sum of min(u_i^2, 9) over the points (:func:`_capped_chi2`),
+    for how far the noise model is from the residuals (the gate uses ``chi2``)."""
 
     def fit(self, j: int) -> CircleFit | None:
         """Cluster ``j``'s fit as a CircleFit, or None when it failed."""
@@ -301,7 +304,7 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
     of clusters laid end to end (cluster j has ``counts[j]`` consecutive rows).
 
     ``huber`` > 0 makes it an M-estimator (Huber, residuals normalised by the
-    noise model; ``chi2`` is then the down-weighted sum), ``tukey`` > 0 (with
+    noise model; ``chi2`` is then the down-weighted sum, ``capped_chi2`` set), ``tukey`` > 0 (with
     ``huber``) switches to Tukey's redescending biweight after
     ``HUBER_ITERATIONS`` (so gross outliers -- mixed pixels, copied samples --
     end with no weight), and ``edge_factor`` inflates the variance of each
@@ -366,12 +369,35 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
         info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
                                                              radius, radius_var, huber, edge_factor, tukey)
         final = ok & fine
+        capped = _capped_chi2(points, point_covs, owner, seg, centres, radius) if huber > 0.0 else None
         last_info[final], chi2[final] = info[final], c2[final]
         cov, good = _inverse_2x2(last_info[:, 0], last_info[:, 1], last_info[:, 2])
         cov[~good] = np.nan
         resid = np.where(final, np.sqrt(seg.sums(z * z) / seg.counts), np.nan)
     centres[~ok] = np.nan
-    return CircleFits(ok, centres, cov, iterations, converged, resid, chi2, seg.counts.copy())
+    if capped is not None:
+        capped = np.where(final, capped, np.nan)
+    return CircleFits(ok, centres, cov, iterations, converged, resid, chi2, seg.counts.copy(), capped)
+
+
+CHI2_CAP = 3.0
+"""Sigmas at which one point's share of a robust fit's chi-square is capped."""
+
+
+def _capped_chi2(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray, seg: Segments,
+                 centres: np.ndarray, radius: float) -> np.ndarray:
+    """The chi-square of a robust fit for the gate: sum of min(u_i^2, CHI2_CAP^2),
+    u_i the residual about the cluster's mean residual in noise-model sigmas.
+    An edge outlier or two add at most 9 each (the fit gave them no weight),
+    while a noise model k times too small still shows: every point adds
+    ~min(k^2, 9) where the down-weighted chi2 hides it."""
+    diff = points - np.take(centres, owner, axis=0)
+    dist = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-12)
+    z = radius - dist
+    w = 1.0 / np.maximum(radial_variances(-diff / dist[:, None], point_covs, dist), Q_FLOOR)
+    zbar = seg.sums(w * z) / seg.sums(w)
+    u2 = (z - np.take(zbar, owner)) ** 2 * w
+    return seg.sums(np.minimum(u2, CHI2_CAP * CHI2_CAP))
 
 
 def _failed(ok: np.ndarray, seg: Segments) -> CircleFits:
@@ -388,6 +414,10 @@ def _scatter(sub: CircleFits, ok: np.ndarray, into: CircleFits) -> CircleFits:
         full = getattr(into, name).copy()
         full[ok] = getattr(sub, name)
         fields[name] = full
+    if sub.capped_chi2 is not None:
+        capped = np.full(len(ok), np.nan)
+        capped[ok] = sub.capped_chi2
+        fields["capped_chi2"] = capped
     okf = into.ok.copy()
     okf[ok] = sub.ok
     return CircleFits(okf, n_points=into.n_points, **fields)

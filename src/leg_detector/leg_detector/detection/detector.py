@@ -48,6 +48,12 @@ TRACK_EVERY = 10
 MATERIAL_CHANGE = 1.25
 """A re-estimated noise model replaces the one in use when its range or bearing
 standard deviation at 2 m differs by more than this ratio (and 0.3 mm)."""
+RESIDUAL_WARNING = 8.0
+"""Residual scale (capped chi2 per dof over the model's; it saturates near 9.7
+when every point is > 3 sigma off) above which the model is reported too
+small.  Real legs under a correctly measured sensor model give 2.2-5.3
+(trousers, shins that are not circles): the fits' residuals exceed the
+sensor's noise, which the robust fit tolerates."""
 GATE_WARNING = 0.5
 """A chi-square gate that rejects more than this share of the plausible
 leg-sized fits is reported (LegDetector.gate_report)."""
@@ -250,7 +256,8 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
                       radii: list[list[float]] | None = None) -> list[list[Candidate]]:
     """Clusters, centres, plausibility and chi-square gates and times of every
     scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once;
-    ``gate_log`` gets (scan index, passed, chi2, n_points) of the plausible fits;
+    ``gate_log`` gets (scan index, passed, chi2 -- the capped one of a robust
+    fit --, n_points) of the plausible fits;
     ``radii`` (a list per scan, filled) each candidate's well-seen free radius or NaN."""
     out: list[list[Candidate]] = [[] for _ in range(len(meta))]
     if radii is not None:
@@ -266,7 +273,8 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
     passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
     if gate_log is not None:
-        gate_log.append((clusters.scan[keep], passed[keep], fits.chi2[keep], fits.n_points[keep]))
+        seen = fits.capped_chi2 if fits.capped_chi2 is not None else fits.chi2
+        gate_log.append((clusters.scan[keep], passed[keep], seen[keep], fits.n_points[keep]))
     keep &= passed
     kept = np.flatnonzero(keep)
     scan_of = clusters.scan[kept]
@@ -394,6 +402,7 @@ class LegDetector:
         self._pending_noise: NoiseModel | None = None
         self._gate = GateStatistics()
         self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
+        self._given_radius = config.leg_radius
 
     def _noise_plan(self, scans: list[Scan]) -> list[tuple[int, int, NoiseModel | None]]:
         """Feed ``scans`` to the noise estimator; (start, end, model to switch to
@@ -463,6 +472,11 @@ class LegDetector:
         elif config.noise_source == "measured" and self.noise_estimator is None:
             self.noise_estimator = NoiseEstimator()
         self._given_noise = config.noise if self.noise_estimate is None else self._given_noise
+        if config.radius_source == "measured" and config.leg_radius == self._given_radius:
+            config = replace(config, leg_radius=self.config.leg_radius)    # keep the measured radius
+        else:
+            self._given_radius = config.leg_radius
+            self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
         self.config = config
         self._bounds = polar_bounds(config.polygon)
 
@@ -696,11 +710,14 @@ class GateStatistics:
                 "residual_scale": scale}
 
     def report(self, noise: NoiseModel) -> str | None:
-        """The warning text when most plausible fits fail the gate (after 50 fits)."""
-        if self.plausible < 50 or self.passed >= (1.0 - GATE_WARNING) * self.plausible:
+        """The warning text when most plausible fits fail the gate, or their
+        residuals are more than twice the model's (after 50 fits)."""
+        if self.plausible < 50:
             return None
         s = self.summary()
-        return (f"the chi-square gate rejected {self.plausible - self.passed} of {self.plausible} leg-sized fits: "
+        if self.passed >= (1.0 - GATE_WARNING) * self.plausible and not s["residual_scale"] > RESIDUAL_WARNING:
+            return None
+        return (f"the chi-square gate passed {self.passed} of {self.plausible} leg-sized fits and "
                 f"their residuals are {np.sqrt(s['residual_scale']):.1f}x the noise model's "
                 f"(range {noise.range_noise_per_m:g}/m + {1000 * noise.range_noise_floor:.1f} mm, "
                 f"bearing {noise.angle_noise_deg:g} deg); measure the noise (noise_source measured) or give a larger one")

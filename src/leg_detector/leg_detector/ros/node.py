@@ -4,7 +4,12 @@ observation_msg) and /<sensor>/legs/markers (MarkerArray: centres, 3-sigma
 covariance ellipses, walking area); /diagnostics every second (steady clock):
 ``<node>: counters`` with scans received, scans missing from the stamp sequence,
 legs published, detection cost (leg_detector.ros.scan_counts), and ``clock_steps``,
-``clock_steps_back``/``_forward``, ``last_clock_step_s`` (lidar_driver.stamp_monitor).
+``clock_steps_back``/``_forward``, ``last_clock_step_s`` (lidar_driver.stamp_monitor);
+``<node>: sensor model`` with the noise model in use and the one measured from
+the sensor's scans (leg_detector.shared.noise_estimation: R_d floor and k,
+R_phi, their standard errors, range steps, scan period, missed turns), the
+walker's leg radii and the chi-square gate's record (WARN with the measured
+residual when it rejects most leg-sized fits).
 A scan stamp that steps back, or forward far beyond the scan period while the
 scans kept coming, is logged as a warning naming the sensor and the step; the
 side tracks restart at that scan (tracking across a clock step is meaningless)
@@ -128,7 +133,9 @@ class LegDetectorNode(Node):
         g = self.params.get
         cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
                               g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
-        cfg = DetectorConfig(sensor=self.sensor, leg_radius=self.shared.leg_radius, noise=self.shared.noise,
+        cfg = DetectorConfig(sensor=self.sensor, leg_radius=self.shared.leg_radius,
+                             noise=self.shared.noise_of(self.sensor), noise_source=self.shared.noise_source,
+                             radius_source=self.shared.radius_source,
                              radius_error_var=g("radius_error_var"), gamma_c=g("gamma_c"),
                              max_iterations=g("max_iterations"), centre_method=g("centre_method"),
                              polygon=self._polygon(), clustering=cl, chi2_gate=g("chi2_gate"),
@@ -255,7 +262,35 @@ class LegDetectorNode(Node):
                                            message=f"/{self.sensor}/scan", hardware_id=self.sensor,
                                            values=[KeyValue(key=k, value=str(v))
                                                    for k, v in self._counter_values().items()]))
+        arr.status.append(self._sensor_model_status())
         self.pub_diag.publish(arr)
+
+    def _sensor_model_status(self) -> DiagnosticStatus:
+        """``<node>: sensor model``: the noise model in use and the measured one
+        (noise_estimation), the walker's leg radii, the chi-square gate's record;
+        WARN (and a log line) when the gate rejects most leg-sized fits."""
+        with self._detector_lock:
+            det = self.detector
+            cfg, estimate, gate, warning = det.config, det.noise_estimate, det.gate_summary(), det.gate_report()
+            radii = det.leg_radii()
+        values: dict[str, Any] = {"noise_source": cfg.noise_source, "range_noise_per_m": cfg.noise.range_noise_per_m,
+                                  "range_noise_floor_m": cfg.noise.range_noise_floor,
+                                  "angle_noise_deg": cfg.noise.angle_noise_deg, "radius_source": cfg.radius_source,
+                                  "leg_radius_in_use_m": cfg.leg_radius}
+        if estimate is not None:
+            values.update({f"measured_{k}": v for k, v in estimate.as_dict().items()})
+        for side, (r, std, n) in radii.items():
+            values[f"leg_radius_{side}_m"], values[f"leg_radius_{side}_std_m"] = r, std
+            values[f"leg_radius_{side}_{'confident' if side == 'walker' else 'scans'}"] = n
+        values.update(gate)
+        level = DiagnosticStatus.OK
+        message = "noise measured" if estimate is not None else (
+            "noise given" if cfg.noise_source == "given" else "noise not yet measured (too few static returns)")
+        if warning is not None:
+            level, message = DiagnosticStatus.WARN, warning
+            self.get_logger().warning(f"/{self.sensor}/scan: {warning}", throttle_duration_sec=10.0)
+        return DiagnosticStatus(level=level, name=f"{self.get_name()}: sensor model", message=message,
+                                hardware_id=self.sensor, values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def _counter_values(self) -> dict[str, Any]:
         out: dict[str, Any] = dict(self.counts.as_dict())

@@ -19,6 +19,7 @@ from leg_detector.shared.noise_model import DEFAULT_ANGLE_NOISE_DEG, DEFAULT_RAN
 SENSOR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 DEFAULT_LEG_RADIUS = 0.055
 DEFAULT_CYLINDER_RADIUS = 0.05
+SOURCES = ("measured", "given")
 
 
 def check_sensors(names: list[str]) -> str | None:
@@ -80,6 +81,16 @@ class SharedConfig:
     range_noise_per_m: float = DEFAULT_RANGE_NOISE_PER_M
     angle_noise_deg: float = DEFAULT_ANGLE_NOISE_DEG
     walkway: list[float] = field(default_factory=list)
+    sensor_noise: dict[str, NoiseModel] = field(default_factory=dict)
+    """Per sensor, its own noise model (``noise.<s>: [k, R_phi deg, floor m]``); absent = the shared one."""
+    noise_source: str = "measured"
+    """'measured': every sensor's noise from its own scans (the models above until then); 'given'."""
+    radius_source: str = "measured"
+    """'measured': the walker's leg radius from the data (leg_radius the prior); 'given'."""
+
+    def noise_of(self, sensor: str) -> NoiseModel:
+        """Sensor ``sensor``'s noise model: its own ``noise.<s>`` if given, else the shared one."""
+        return self.sensor_noise.get(sensor, self.noise)
 
     def validate(self) -> None:
         """Raise ValueError naming the first invalid parameter and why."""
@@ -98,6 +109,12 @@ class SharedConfig:
         if stray:
             raise ValueError(f"range_bias.{stray[0]}: {stray[0]!r} is not in sensors {list(self.sensors)}")
         NoiseModel(self.range_noise_per_m, self.angle_noise_deg)
+        for name, value in (("noise_source", self.noise_source), ("radius_source", self.radius_source)):
+            if value not in SOURCES:
+                raise ValueError(f"{name}: expected one of {SOURCES}, got {value!r}")
+        stray = [s for s in self.sensor_noise if s not in self.sensors]
+        if stray:
+            raise ValueError(f"noise.{stray[0]}: {stray[0]!r} is not in sensors {list(self.sensors)}")
 
     @property
     def noise(self) -> NoiseModel:
@@ -136,8 +153,18 @@ class SharedConfig:
             range_noise_per_m=float(params.get("range_noise_per_m", base.range_noise_per_m)),
             angle_noise_deg=float(params.get("angle_noise_deg", base.angle_noise_deg)),
             walkway=[float(v) for v in params.get("walkway", [])],
+            noise_source=str(params.get("noise_source", base.noise_source)),
+            radius_source=str(params.get("radius_source", base.radius_source)),
         )
         for key, value in params.items():
+            if key.startswith("noise.") and not (isinstance(value, (list, tuple)) and len(value) == 0):
+                _expect(params, key, "[k, R_phi deg, floor m] (two or three numbers)",
+                        lambda v: isinstance(v, (list, tuple)) and len(v) in (2, 3)
+                        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+                try:
+                    cfg.sensor_noise[key.split(".", 1)[1]] = NoiseModel(*(float(x) for x in value))
+                except ValueError as exc:
+                    raise ValueError(f"{key}: {exc}") from None
             if key.startswith("range_bias."):
                 _expect(params, key, "a number (m)", lambda v: isinstance(v, (int, float)) and not isinstance(v, bool))
                 cfg.range_bias[key.split(".", 1)[1]] = float(value)

@@ -90,3 +90,49 @@ def test_bad_parameters_rejected_with_reason(ros_context) -> None:
         assert len(node.detector.config.polygon) == 3  # lidar1 is the reference: identity extrinsics
     finally:
         node.destroy_node()
+
+
+def test_sensor_model_on_diagnostics(ros_context) -> None:
+    """Scans of still legs before four large round walls (R_d = hypot(4 mm, 0.002 d), 0.05 deg): the
+    node publishes '<node>: sensor model' on /diagnostics with the measured noise, R_d at the walls'
+    4 m within 15 % of the truth (a few windows of 720 bins: ~5 % sampling error)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from leg_detector.testing.synthetic import still_legs_scan
+
+    node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar1")])
+    probe = rclpy.create_node("probe_diag", context=ros_context)
+    status: list = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics",
+                              lambda m: status.extend(s for s in m.status if s.name.endswith("sensor model")), 20)
+    pub = probe.create_publisher(LaserScan, "/lidar1/scan", rclpy.qos.qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    truth = NoiseModel(0.002, 0.05, 0.004)
+    centres = np.array([[1.5, 0.4], [1.6, 0.1], [10.0, 0.0], [-10.0, 0.0], [0.0, 10.0], [0.0, -10.0]])
+    radii = np.array([0.055, 0.055, 6.0, 6.0, 6.0, 6.0])
+    try:
+        for _ in range(100):
+            ex.spin_once(timeout_sec=0.05)
+            if pub.get_subscription_count():
+                break
+        rng = np.random.default_rng(1)
+        for k in range(40):
+            pub.publish(scan_to_msg(still_legs_scan(centres, radii, truth, rng, stamp=100.0 + 0.1 * k)))
+            for _ in range(3):
+                ex.spin_once(timeout_sec=0.02)
+        deadline = 60
+        while deadline and not any(any(v.key == "measured_range_noise_floor_m" for v in s.values) for s in status):
+            ex.spin_once(timeout_sec=0.1)
+            deadline -= 1
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+    measured = [s for s in status if any(v.key == "measured_range_noise_floor_m" for v in s.values)]
+    assert measured, [s.message for s in status]
+    values = {v.key: v.value for v in measured[-1].values}
+    r_d = np.hypot(float(values["measured_range_noise_floor_m"]), 4.0 * float(values["measured_range_noise_per_m"]))
+    assert r_d == pytest.approx(float(truth.range_std(np.array([4.0]))[0]), rel=0.15), values
+    assert values["noise_source"] == "measured" and measured[-1].hardware_id == "lidar1"

@@ -5,7 +5,8 @@ write exactly these columns, live and offline.
 
 One time convention everywhere: ``*_data_s`` is data time (the recording's
 stamps, s; the ROS time of the scans), ``*_rel_s`` the same instant in seconds
-since the recording's start (``t0_data_s`` in summary.json: the first scan).
+since the recording's start (``t0_data_s`` in summary.json: its first scan; a
+live session without a recording counts from its first leg observation).
 Undefined values are written ``nan`` (CSV) / ``null`` (JSON).
 """
 from __future__ import annotations

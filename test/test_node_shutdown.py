@@ -7,6 +7,8 @@ from __future__ import annotations
 import signal
 import subprocess
 import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -39,12 +41,24 @@ NODES = {
     "rplidar_node": lambda tmp: [exe("lidar_driver", "rplidar_node"),
                                  *ros_args("lidar1_driver", "-p", f"serial_port:={tmp / 'no_such_port'}")],
     "record": lambda tmp: [exe("lidar_driver", "record"), "-o", str(tmp / "rec"), *ros_args("record")],
+    "replay": lambda tmp: [exe("lidar_driver", "replay"), str(ROOT / "data" / "sim" / "triangle_normal"), "--loop",
+                           *ros_args("replay")],
 }
 
 
-def start_and_stop(command: list[str], sig: signal.Signals) -> tuple[int, str]:
-    """Start ``command``, wait (event: its first log line) until it runs, send ``sig``;
-    its exit code and everything it printed.  The exit must come within STOP_BOUND s."""
+def node_in_graph(context: object, name: str) -> Callable[[], bool]:
+    """True once a node called ``name`` is in the ROS graph (seen from ``context``)."""
+    import rclpy
+
+    probe = rclpy.create_node("shutdown_probe", context=context, start_parameter_services=False)
+    return lambda: name in probe.get_node_names()
+
+
+def start_and_stop(command: list[str], sig: signal.Signals, ready: Callable[[], bool] = lambda: False
+                   ) -> tuple[int, str]:
+    """Start ``command``, wait (event: its first log line, or ``ready()``) until it runs,
+    send ``sig``; its exit code and everything it printed.  The exit must come within
+    STOP_BOUND s."""
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             stdin=subprocess.DEVNULL)
     assert proc.stdout is not None
@@ -61,7 +75,10 @@ def start_and_stop(command: list[str], sig: signal.Signals) -> tuple[int, str]:
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     try:
-        assert up.wait(60.0), f"{command[0]} printed nothing within 60 s"
+        deadline = time.monotonic() + 60.0
+        while not up.wait(0.1) and not ready() and time.monotonic() < deadline:
+            pass
+        assert up.is_set() or ready(), f"{command[0]} neither printed nor joined the graph within 60 s"
         assert proc.poll() is None, "".join(lines)
         proc.send_signal(sig)
         try:
@@ -79,8 +96,11 @@ def start_and_stop(command: list[str], sig: signal.Signals) -> tuple[int, str]:
 @pytest.mark.ros
 @pytest.mark.parametrize("name", sorted(NODES))
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_node_stops_on_signal_without_rosout_noise(name: str, sig: signal.Signals, tmp_path: Path) -> None:
-    code, out = start_and_stop(NODES[name](tmp_path), sig)
+def test_node_stops_on_signal_without_rosout_noise(name: str, sig: signal.Signals, tmp_path: Path,
+                                                   ros_context: object) -> None:
+    command = NODES[name](tmp_path)
+    node = next(a.split(":=", 1)[1] for a in command if a.startswith("__node:="))
+    code, out = start_and_stop(command, sig, node_in_graph(ros_context, node))
     assert code == 0, out
     assert ROSOUT_NOISE not in out, out
     assert "Traceback" not in out, out

@@ -161,8 +161,9 @@ def main(argv: list[str] | None = None) -> int:
             ok = a.icc >= TARGET_ICC[k]
             target.append(f"ICC >= {TARGET_ICC[k]} {'ok' if ok else 'MISSED'}")
             failed += [] if ok else [k]
+        icc = math.nan if k in ("foot_contact_t", "foot_off_t") else a.icc   # absolute times: no ICC
         print(f"{k:30s} {u:>4s} {a.n:5d} {fmt(a.bias, scale, '9.2f')} {fmt(a.rmse, scale, '9.2f')} "
-              f"{fmt(a.icc, 1.0, '9.3f')}  {', '.join(target)}")
+              f"{fmt(icc, 1.0, '9.3f')}  {', '.join(target)}")
     print("\nbaseline (same pairs): fixed 60/40 stance/swing, 20 % double support of the measured cycle")
     for k in ("stance_time", "swing_time", "double_support", "stance_time_pct", "double_support_pct"):
         a = agreement(m[f"baseline_{k}"], r[k])

@@ -3,16 +3,19 @@ captured positions -> eq. 12-13 initialisation (the conventional result) ->
 joint GLS (eq. 14-23)."""
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from multi_calib.initialisation import DEFAULT_MIN_SPREAD, Initialisation, initialise
 from multi_calib.joint_gls import (
     DEFAULT_GAMMA,
+    DEFAULT_HUBER,
     DEFAULT_MAX_ITERATIONS,
     DEFAULT_RADIUS_TOLERANCE,
     DEFAULT_RADIUS_VAR,
     DEFAULT_RANGE_MODEL,
+    NO_RANGE_MODEL,
     CalibrationResult,
     RangeModel,
     solve_extrinsics,
@@ -32,6 +35,8 @@ class SolveSettings:
     ray_normal: bool = True
     """False: eq. 19's normals from the noisy points (biased; for comparisons only)."""
     range_model: RangeModel = DEFAULT_RANGE_MODEL
+    huber: float = DEFAULT_HUBER
+    """Huber k of the robust joint GLS (joint_gls.DEFAULT_HUBER); 0 = the paper's GLS."""
     """Per-sensor range bias / scale estimated jointly with the poses (joint_gls.RangeModel)."""
 
 
@@ -44,10 +49,35 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
                                "seen by each sensor pair are needed (the paper uses five)")
     observations = [o for p in positions for o in p.observations]
     init = initialise(observations, sensors, reference, radius, settings.min_spread)
-    result = solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
-                              settings.gamma, settings.max_iterations, settings.radius_tolerance,
-                              ray_normal=settings.ray_normal, model=settings.range_model)
+    def solve(model: RangeModel) -> CalibrationResult:
+        return solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
+                                settings.gamma, settings.max_iterations, settings.radius_tolerance,
+                                ray_normal=settings.ray_normal, model=model, huber=settings.huber)
+
+    result = solve(settings.range_model)
+    unobserved = unobservable_range_terms(result, settings.range_model)
+    if unobserved:
+        plain = solve(NO_RANGE_MODEL)
+        result = dataclasses.replace(plain, warnings=plain.warnings + [
+            f"range {', '.join(unobserved)} not determined by these positions (posterior sd above "
+            f"{OBSERVABLE_FRACTION:g} of the prior): solved with poses only; add positions at other "
+            "bearings and ranges from each sensor to estimate it"])
     return init, result
+
+
+OBSERVABLE_FRACTION = 0.5
+"""A range-model term whose posterior sd exceeds this fraction of its prior sd is not
+determined by the data (the prior holds it); the solve then falls back to poses only,
+which is better conditioned (line layout: every position seen from one side)."""
+
+
+def unobservable_range_terms(result: CalibrationResult, model: RangeModel) -> list[str]:
+    """'bias of <s>' / 'scale of <s>' for each estimated term the data do not determine."""
+    out = [f"bias of {s}" for s, sd in result.range_bias_sd.items()
+           if sd > OBSERVABLE_FRACTION * model.bias_sigma]
+    out += [f"scale of {s}" for s, sd in result.range_scale_sd.items()
+            if sd > OBSERVABLE_FRACTION * model.scale_sigma]
+    return out
 
 
 def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:

@@ -102,17 +102,63 @@ class Candidate:
     covariances: np.ndarray
 
 
+EDGE_WIDTH = 0.06
+"""m a cluster may extend beyond the cylinder's diameter: samples an angle-compensating
+driver copies past the silhouette (2-3 bins) and mixed pixels at the edges."""
+TRIM_SIGMAS = 4.0
+"""A point whose known-radius residual exceeds this many sigmas of its noise is an edge artefact
+(P ~ 6e-5 for a true point under Gaussian noise)."""
+TRIM_FLOOR = 0.002
+"""m: the smallest sigma used for trimming (range quantisation, incidence noise, shape error)."""
+
+
+def trim_edge_points(xy: np.ndarray, radius: float, covariances: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(kept mask, centre) of a cluster with its edge artefacts removed: known-radius LS fit
+    (eq. 12), then while the worst residual exceeds TRIM_SIGMAS of its point's noise along
+    the normal (sqrt(u^T C u), eq. 4, floored at TRIM_FLOOR) that point is dropped and the
+    circle refit, keeping >= 4 points and at least half the cluster.  Mixed pixels, copied
+    samples and grazing rays lie off the circle by far more than the range noise; the
+    silhouette's interior does not."""
+    keep = np.ones(len(xy), dtype=bool)
+    fit = fit_circle_ls(xy, radius)
+    while fit is not None and fit.converged:
+        diff = xy - fit.centre
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        u = diff / np.maximum(dist, 1e-12)[:, None]
+        sd = np.maximum(np.sqrt(np.einsum("ni,nij,nj->n", u, covariances, u)), TRIM_FLOOR)
+        score = np.where(keep, np.abs(dist - radius) / sd, -np.inf)
+        worst = int(np.argmax(score))
+        if score[worst] <= TRIM_SIGMAS:
+            return keep, fit.centre
+        if keep.sum() - 1 < max(4, (len(xy) + 1) // 2):
+            return None
+        keep[worst] = False
+        fit = fit_circle_ls(xy[keep], radius)
+    return None
+
+
 def scan_blobs(scan: Scan, radius: float, noise: NoiseModel, params: DetectionParams) -> list[Blob]:
-    """Cylinder-like clusters of one scan."""
+    """Cylinder-like clusters of one scan, their edge artefacts trimmed (:func:`trim_edge_points`),
+    then the known-radius fit RMS gate ``max_residual_rms`` on the points kept."""
     pts = scan_points(scan, noise)
-    width = 2.0 * radius + 0.03
-    cp = ClusteringParams(min_points=3, max_width=width, max_pair_width=width,
-                          max_residual_rms=params.max_residual_rms)
+    width = 2.0 * radius + 0.03 + EDGE_WIDTH
+    cp = ClusteringParams(min_points=3, max_width=width, max_pair_width=width, max_residual_rms=np.inf)
     out = []
     for cl in segment_clusters(pts, radius, cp, scan_size=scan.size):
-        fit = fit_circle_ls(cl.xy, radius)
-        if fit is not None and fit.converged:
-            out.append(Blob(float(np.median(cl.points.times)), fit.centre, cl.xy, cl.points.covariances))
+        if len(cl.xy) >= 5:
+            trimmed = trim_edge_points(cl.xy, radius, cl.points.covariances)
+        else:                                  # too few points to tell an artefact from the arc
+            fit = fit_circle_ls(cl.xy, radius)
+            trimmed = (np.ones(len(cl.xy), dtype=bool), fit.centre) if fit is not None and fit.converged else None
+        if trimmed is None:
+            continue
+        keep, centre = trimmed
+        xy = cl.xy[keep]
+        if np.ptp(xy, axis=0).max() > 2.0 * radius + 0.03:
+            continue
+        rms = float(np.sqrt(np.mean((np.hypot(*(xy - centre).T) - radius) ** 2)))
+        if rms <= params.max_residual_rms:
+            out.append(Blob(float(np.median(cl.points.times[keep])), centre, xy, cl.points.covariances[keep]))
     return out
 
 

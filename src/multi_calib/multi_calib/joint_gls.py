@@ -40,6 +40,7 @@ then holds the poses and these columns together (dense, size 3(N-1) + K).
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -101,9 +102,12 @@ class RangeModel:
 
 
 NO_RANGE_MODEL = RangeModel()
-DEFAULT_RANGE_MODEL = RangeModel(bias_sigma=0.02)
-"""Range bias estimated per sensor (prior 20 mm, twice the spread between units);
-scale left out by default: it needs positions spread in range from every sensor."""
+DEFAULT_RANGE_MODEL = RangeModel(bias_sigma=0.006)
+"""Range bias estimated per sensor, prior sd 6 mm (units of one model spread over
++-10 mm: a uniform spread's sd); calibration.calibrate falls back to poses only
+where the positions do not determine it.  Scale is left out by default: with the
+paper's five positions it trades against the radius and the translations
+(bench_calibration_effects: 25-28 mm errors with it, 4-6 mm without)."""
 
 
 @dataclass(frozen=True)
@@ -496,15 +500,57 @@ def _step_norm(step: GlsStep) -> float:
     return float(np.sqrt(np.sum(step.x_c ** 2) + np.sum(step.x_s ** 2)))
 
 
+DEFAULT_HUBER = 2.0
+"""Huber k of the joint GLS's robust weights, in sigmas of each point's own noise
+(q_i): real scans carry edge artefacts (mixed pixels, samples copied past the
+silhouette by angle-compensating drivers) a few mm off the circle, far beyond
+the paper's noise, and the GLS weights them as precise.  0 = the paper's GLS."""
+MISS_SIGMAS = 3.0
+"""A point whose ray passes farther than this many bearing sigmas (plus 1 mm) outside the
+current circle cannot be a return from it (a copied or mixed sample): weight 0."""
+
+
+def robust_weights(lin: Linearisation, huber: float) -> Linearisation:
+    """IRLS weights of the Huber M-estimator on the residuals normalised by their
+    noise (z_i / sqrt(q_i)): 1 inside +-k, k / |r| beyond."""
+    if huber <= 0:
+        return lin
+    r = np.abs(lin.z) * np.sqrt(lin.w)
+    return dataclasses.replace(lin, w=lin.w * np.minimum(1.0, huber / np.maximum(r, 1e-300)))
+
+
+def missed_rays(pts: StackedPoints, state: Extrinsics, radius: float) -> np.ndarray:
+    """(n,) bool: the point's ray misses the state's circle by more than MISS_SIGMAS bearing sigmas."""
+    col = pts.sensor_col
+    theta = np.where(col >= 0, state.thetas[col], 0.0)
+    trans = np.where((col >= 0)[:, None], state.translations[col], 0.0)
+    rel = state.centres[pts.position_row] - trans
+    cos, sin = np.cos(theta), np.sin(theta)
+    local = np.column_stack((cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]))
+    p = pts.points
+    rng = np.hypot(p[:, 0], p[:, 1])
+    v = p / rng[:, None]
+    across = np.abs(v[:, 0] * local[:, 1] - v[:, 1] * local[:, 0])        # ray to centre distance
+    w = np.column_stack((-v[:, 1], v[:, 0]))
+    sd_across = np.sqrt(np.einsum("ni,nij,nj->n", w, pts.covariances, w))  # r * sigma_phi
+    return across - radius > MISS_SIGMAS * sd_across + 1e-3
+
+
 def _linearise_state(pts: StackedPoints, state: Extrinsics, radius: float, ray_normal: bool,
-                     model: RangeModel) -> Linearisation:
-    return linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal, model,
-                     state.biases, state.scales, state.biases.size)
+                     model: RangeModel, huber: float = 0.0) -> Linearisation:
+    lin = linearise(pts, state.centres, state.thetas, state.translations, radius, ray_normal, model,
+                    state.biases, state.scales, state.biases.size)
+    if huber > 0:
+        lin = robust_weights(lin, huber)
+        miss = missed_rays(pts, state, radius)
+        if miss.any():
+            lin = dataclasses.replace(lin, w=np.where(miss, 0.0, lin.w))
+    return lin
 
 
 def _state_step(pts: StackedPoints, state: Extrinsics, radius: float, radius_var: float, ray_normal: bool,
-                model: RangeModel) -> tuple[Linearisation, GlsStep]:
-    lin = _linearise_state(pts, state, radius, ray_normal, model)
+                model: RangeModel, huber: float = 0.0) -> tuple[Linearisation, GlsStep]:
+    lin = _linearise_state(pts, state, radius, ray_normal, model, huber)
     m, ns = state.centres.shape[0], state.thetas.shape[0]
     step = gls_step(lin, pts, m, ns, radius_var, model.prior_precision(state.biases.size),
                     state.model_vector(model))
@@ -512,8 +558,8 @@ def _state_step(pts: StackedPoints, state: Extrinsics, radius: float, radius_var
 
 
 def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var: float, gamma: float,
-                max_iterations: int, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL
-                ) -> tuple[Extrinsics, int]:
+                max_iterations: int, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL,
+                huber: float = 0.0) -> tuple[Extrinsics, int]:
     """eq. 22-23 from ``start`` until ||x_e|| < gamma_c.
 
     With ray normals the normal depends on the state, which eq. 20's H leaves out;
@@ -524,7 +570,7 @@ def iterate_gls(pts: StackedPoints, start: Extrinsics, radius: float, radius_var
     fixed point, where the full step is zero, is unchanged."""
     state, step, previous, damping = start, None, None, 1.0
     for iteration in range(1, max_iterations + 1):
-        _, step = _state_step(pts, state, radius, radius_var, ray_normal, model)
+        _, step = _state_step(pts, state, radius, radius_var, ray_normal, model, huber)
         if not (np.all(np.isfinite(step.x_c)) and np.all(np.isfinite(step.x_s))):
             raise CalibrationError("the joint GLS step is not finite: the geometry does not determine "
                                    "the extrinsics (add positions seen by several sensors)")
@@ -569,8 +615,8 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
 
 def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_error: float,
                    radius_var: float, gamma: float, max_iterations: int, resamples: int,
-                   seed: int = 0, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL
-                   ) -> tuple[Extrinsics, float]:
+                   seed: int = 0, ray_normal: bool = True, model: RangeModel = NO_RANGE_MODEL,
+                   huber: float = 0.0) -> tuple[Extrinsics, float]:
     """Parametric-bootstrap estimate of the estimator's second-order bias
     (E[x_hat] - x at x = the estimate), for the state and for r_e.
 
@@ -584,8 +630,8 @@ def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_
     states, errors = [], []
     for _ in range(resamples):
         synth = resample_points(pts, state, radius + radius_error, rng)
-        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations, ray_normal, model)
-        errors.append(_state_step(synth, est, radius, radius_var, ray_normal, model)[1].radius_error)
+        est, _ = iterate_gls(synth, state, radius, radius_var, gamma, max_iterations, ray_normal, model, huber)
+        errors.append(_state_step(synth, est, radius, radius_var, ray_normal, model, huber)[1].radius_error)
         states.append(est)
     return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
 
@@ -612,12 +658,13 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
                      radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
                      bias_resamples: int = DEFAULT_BIAS_RESAMPLES, ray_normal: bool = True,
-                     model: RangeModel = NO_RANGE_MODEL) -> CalibrationResult:
+                     model: RangeModel = NO_RANGE_MODEL, huber: float = 0.0) -> CalibrationResult:
     """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma; optionally
     (``bias_resamples`` > 0) remove a bootstrap estimate of the remaining bias
     (:func:`bootstrap_bias`; the covariance then grows by 1 / bias_resamples for
     the bootstrap's own scatter).  ``model`` adds each sensor's range bias
-    and/or scale error to the state (module docstring).  Raises
+    and/or scale error to the state (module docstring); ``huber`` > 0 makes it an
+    M-estimator (:func:`robust_weights`, rays that miss the circle weighted 0).  Raises
     CalibrationError on non-convergence or a radius far from ``radius``.
     ``ray_normal=False`` is eq. 19 as written (normals from the noisy points;
     biased, see :func:`linearise`), kept for the benchmark's before/after."""
@@ -627,8 +674,8 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
     start = Extrinsics(init.centres.copy(), np.array([init.poses[s].yaw for s in solved]),
                        np.array([init.poses[s].translation for s in solved]).reshape(ns, 2),
                        np.zeros(n_all), np.zeros(n_all))
-    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations, ray_normal, model)
-    lin, final = _state_step(pts, state, radius, radius_var, ray_normal, model)
+    state, iteration = iterate_gls(pts, start, radius, radius_var, gamma, max_iterations, ray_normal, model, huber)
+    lin, final = _state_step(pts, state, radius, radius_var, ray_normal, model, huber)
     radius_error, full_covariance = final.radius_error, final.covariance
     if abs(radius_error) > radius_tolerance:
         raise CalibrationError(
@@ -637,7 +684,8 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
     if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR:
         bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
-                                           max_iterations, bias_resamples, ray_normal=ray_normal, model=model)
+                                           max_iterations, bias_resamples, ray_normal=ray_normal, model=model,
+                                           huber=huber)
         state, radius_error = state.minus(bias), radius_error - radius_bias
         full_covariance = full_covariance * (1.0 + 1.0 / bias_resamples)
     warnings = []

@@ -187,3 +187,18 @@ def test_nodes_refuse_what_they_would_ignore(bad_params: dict[str, Path]) -> Non
     assert fusion == ("gait_fusion_node: parameter extrinsics.lidar9: 'lidar9' is not in sensors "
                       "['lidar1', 'lidar2', 'lidar3'] (add it to sensors or remove its extrinsics) "
                       f"(set to [1.0, 2.0, 0.0] in {bad_params['stray_extrinsics']})")
+
+
+def test_gait_graph_config_and_params(bad_params: dict[str, Path]) -> None:
+    graph = exe("gait_fusion", "gait_graph")
+    malformed = one_line(run([graph, str(bad_params["malformed"]), "--dry-run"]), "gait_graph")
+    assert malformed.startswith(f"gait_graph: config {bad_params['malformed']}: not valid YAML at line 4")
+    typed = one_line(run([graph, str(bad_params["wrong_type"]), "--dry-run"]), "gait_graph")
+    assert typed == (f"gait_graph: config {bad_params['wrong_type']}: '/**' ros__parameters needs 'sensors': "
+                     "a non-empty list of names, got 5")
+    extra = one_line(run([graph, str(TRIANGLE), "--params", str(bad_params["malformed"]), "--dry-run"]), "gait_graph")
+    assert extra.startswith(f"gait_graph: --params {bad_params['malformed']}: not valid YAML at line 4")
+    stray = one_line(run([graph, str(TRIANGLE), "--params", str(bad_params["stray_extrinsics"]), "--dry-run"]),
+                     "gait_graph")
+    assert stray.startswith("gait_graph: extrinsics.lidar9: 'lidar9' is not in sensors")
+    assert stray.endswith(f"(set in {bad_params['stray_extrinsics']})")

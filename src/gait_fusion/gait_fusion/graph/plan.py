@@ -27,6 +27,9 @@ from typing import Any
 
 import yaml
 
+from leg_detector.shared.config import SharedConfig, load_yaml_params
+from lidar_driver.params_files import file_setting, load_params_file, rejected_name
+
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
 RECORD_DISCOVERY = 0.05
 """s between the recorder's graph polls: it joins a new topic within this"""
@@ -45,21 +48,31 @@ class NodeSpec:
 
 def load_config(path: Path) -> dict[str, Any]:
     """The config YAML as a mapping with a ``/**: ros__parameters:`` section (ValueError naming the file)."""
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"config {path}: {exc}") from exc
-    if not isinstance(data, dict) or not isinstance(data.get("/**", {}).get("ros__parameters"), dict):
+    data = load_params_file(path, "config")
+    if not isinstance(data.get("/**", {}).get("ros__parameters"), dict):
         raise ValueError(f"config {path}: needs a '/**: ros__parameters:' section with the shared values")
     return data
 
 
-def sensors_of(config: dict[str, Any]) -> list[str]:
+def sensors_of(config: dict[str, Any], path: Path | None = None) -> list[str]:
     """The config's ``sensors`` (ValueError unless a non-empty list of names)."""
     sensors = config["/**"]["ros__parameters"].get("sensors")
     if not isinstance(sensors, list) or not sensors or not all(isinstance(s, str) for s in sensors):
-        raise ValueError("'/**' ros__parameters needs 'sensors': a non-empty list of names")
+        where = f"config {path}: " if path is not None else ""
+        raise ValueError(f"{where}'/**' ros__parameters needs 'sensors': a non-empty list of names, got {sensors!r}")
     return sensors
+
+
+def check_shared(files: Sequence[Path]) -> None:
+    """The shared parameters of the config and the extra files, merged as the nodes merge
+    them, are valid (types, sensors, extrinsics of known sensors only); ValueError naming
+    the key and the file that set it."""
+    try:
+        SharedConfig.from_params(load_yaml_params(list(files), "gait_fusion"))
+    except ValueError as exc:
+        name = rejected_name(str(exc))
+        setting = file_setting(files, "gait_fusion", name) if name else None
+        raise ValueError(f"{exc} (set in {setting[0]})" if setting is not None else str(exc)) from None
 
 
 def executable(package: str, name: str) -> str:
@@ -98,13 +111,7 @@ def emulator_scene(config: dict[str, Any], sensor: str) -> str:
 def check_params_files(paths: Sequence[Path]) -> None:
     """Each extra parameter file must be a ROS 2 parameter YAML (a mapping of node sections)."""
     for path in paths:
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ValueError(f"--params {path}: {exc}") from exc
-        if not isinstance(data, dict) or not all(isinstance(v, dict) and "ros__parameters" in v
-                                                 for v in data.values()):
-            raise ValueError(f"--params {path}: needs '<node or /**>: ros__parameters:' sections")
+        load_params_file(Path(path), "--params")
 
 
 EPOCH_AT_SOURCE_START = "@epoch"
@@ -129,10 +136,11 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
     its publishers have matched every consumer (and the recorder).  Writes
     ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
     config = load_config(config_path)
-    sensors = sensors_of(config)
+    sensors = sensors_of(config, config_path)
     if not rate > 0:
         raise ValueError(f"--rate {rate}: must be > 0")
     check_params_files(params)
+    check_shared([config_path, *params])
     run_dir = Path(run_dir) if run_dir is not None else Path(tempfile.mkdtemp(prefix="gait_graph_"))
     settings_path = run_dir / SETTINGS_FILE
     files = [a for f in (config_path, *params, settings_path) for a in ("--params-file", str(f))]

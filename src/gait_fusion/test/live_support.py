@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 
 from gait_fusion.core.combination import LEFT
 from gait_fusion.testing.synthetic import AnalyticWalk, SensorModel, observe, triangle_sensors
@@ -46,3 +47,23 @@ class LiveOutput:
         """Per side: all released sample times and positions, concatenated."""
         return {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v]))
                 for s, v in self.legs.items()}
+
+
+def assert_same_events(contacts: Any, batch_contacts: Any, steps: Any, batch_steps: Any) -> None:
+    """Live = batch at the event level: the same stances, FC and FO within 2 ms, the
+    anchor and footprint within 1 mm, the same bouts and turn flags (the stated
+    tolerance: the window's spline is within 0.5 mm and 1 ms of the batch's where
+    the events are decided)."""
+    assert len(contacts) == len(batch_contacts)
+    assert sum(np.isfinite(c.fo_t) for c in batch_contacts) >= len(batch_contacts) // 2  # events were found
+    for a, b in zip(sorted(contacts, key=lambda c: c.t), batch_contacts):
+        assert a.side == b.side
+        assert a.fc_t == pytest.approx(b.fc_t, abs=2e-3, nan_ok=True)
+        assert a.fo_t == pytest.approx(b.fo_t, abs=2e-3, nan_ok=True)
+        assert np.hypot(a.x - b.x, a.y - b.y) < 1e-3
+    assert len(steps) == len(batch_steps)
+    for a, b in zip(steps, batch_steps):
+        assert a.foot_contact_t == pytest.approx(b.foot_contact_t, abs=2e-3, nan_ok=True)
+        assert a.foot_off_t == pytest.approx(b.foot_off_t, abs=2e-3, nan_ok=True)
+        assert np.hypot(a.foot_x - b.foot_x, a.foot_y - b.foot_y) < 1e-3
+        assert (a.bout, a.turn) == (b.bout, b.turn)

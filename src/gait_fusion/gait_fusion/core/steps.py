@@ -57,7 +57,7 @@ has; a sliding window that holds them settled decides them as the batch does.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -65,6 +65,7 @@ from scipy.signal import find_peaks
 
 from gait_fusion.core.events import (
     FC_LEVEL,
+    LOOKBACK,
     StanceEvents,
     StanceIndex,
     level_crossing,
@@ -87,6 +88,23 @@ observation of the rest, if later): its position is the mean of the smoothed
 trajectory over this interval.  The spline of a sparsely seen leg rings after the
 sudden stop; its position at one instant put closing contacts up to 15 mm off
 (RMSE 3.8 mm, 76 closings, triangle + line, seeds 0-5); the mean: 2.4 mm, max 8.5."""
+
+
+MIN_STANCE = 0.01
+"""s: FC to FO of a stance at least: FC and FO closer together are two crossings of
+one wobble of the speed (a small swing turning in place); a stance lasts 0.35-1 s,
+and even a sinusoidal shin speed with no stance to speak of (testing.synthetic)
+gives 0.03 s"""
+STAND_DECIDED = 1.75
+"""s after the landing swing's peak: a stance whose FO comes later stood (a closing
+contact: FO undefined, the rest position; gait_parameters ends the walk there)
+where the leg rests (closing_contact's rule).  The peak to FC takes 0.1-0.25 s and
+a walking stance 0.35-1.0 s (0.4 m/s shuffle: 1.2 s), so a walking stance's FO
+comes within ~1.45 s."""
+STAND_SAMPLES = 1.2
+"""s after the peak: the samples a standing contact is decided from (the rest and
+its average, REST_AVERAGE, lie within; a stance that stood has its next push-off
+only after STAND_DECIDED)"""
 
 
 IN_PLACE_RATIO = 0.33
@@ -192,8 +210,12 @@ def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray
     if len(t) < 3:
         return np.zeros(0, dtype=int)
     distance = max(1, int(round(cfg.min_stride_time / (t[1] - t[0]))))
-    peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence, distance=distance)
-    return peaks
+    peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence)
+    keep: list[int] = []
+    for p in peaks:   # in time order, the earlier of two peaks closer than min_stride_time (causal: a
+        if not keep or p - keep[-1] >= distance:   # later peak cannot undo a decided one, live or batch)
+            keep.append(int(p))
+    return np.asarray(keep, dtype=int)
 
 
 def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> np.ndarray:
@@ -312,12 +334,22 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     f_idx = dict(stances)
     grid_p = traj.position(t)
     events = dict(zip((k for k, _ in stances), stance_events(t, grid_p, speed, a_t, [f for _, f in stances])))
+    real_end = open_end and hi >= traj.t_end
+    prev = valley_before(t, speed, peaks, cfg) if len(peaks) else None
     out = []
     for k, (a, p, s_, g) in enumerate(zip(tc, pos, sp, gap)):
         e = events.get(k)
         if e is None:
             out.append(Contact(side, float(a), float(p[0]), float(p[1]), float(s_), float(g)))
             continue
+        if e.fo_t - e.fc_t < MIN_STANCE:
+            continue   # FC and FO together: a wobble of one swing (turning in place), not a stance
+        if e.fo_t > t[peaks[k]] + STAND_DECIDED:   # the foot stood: a closing contact, decided as live
+            stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
+                                     valley_before(t, speed, peaks[:k + 1], cfg), False, other)
+            if stood is not None:
+                out.append(stood)
+                continue
         in_place = e.swing_length < cfg.min_swing_length
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
                              and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
@@ -326,11 +358,44 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
                            fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                            prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                            in_place=in_place))
-    if len(interior) and peaks[-1] == interior[-1]:
-        closing = closing_contact(traj, side, t, speed, int(peaks[-1]), cfg, valley_before(t, speed, peaks, cfg), a_t)
+    if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
+        closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
             out.append(closing)
     return out
+
+
+def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
+                     peak: int, cfg: StepConfig, previous: float | None, real_end: bool,
+                     other: SplineTrajectory | None = None) -> Contact | None:
+    """The closing contact after the swing peak ``peak`` (closing_contact) from the
+    samples up to STAND_SAMPLES after the peak, once the data reach STAND_DECIDED
+    after it without a push-off (or the data really end: then all of them); a
+    stance whose FO comes later is standing, in the batch as in a live window,
+    which decide it from the same samples.
+    A swing shorter than ``min_swing_length`` is a step in place or nothing, as in
+    detect_contacts."""
+    if t[-1] < t[peak] + STAND_DECIDED and not real_end:
+        return None
+    if not real_end:
+        end = int(np.searchsorted(t, t[peak] + STAND_SAMPLES, side="right"))
+        t, speed, a_t = t[:end], speed[:end], a_t[:end]
+    c = closing_contact(traj, side, t, speed, peak, cfg, previous, a_t)
+    if c is None:
+        return None
+    back = int(round(LOOKBACK * cfg.rate_hz))
+    lo = max(peak - back, 0)
+    left = traj.position(t[lo + int(np.argmin(speed[lo:peak + 1]))][None])[0]
+    land_xy = (c.fc_x, c.fc_y) if np.isfinite(c.fc_x) else (c.x, c.y)   # as detect_contacts: to FC
+    length = float(np.hypot(land_xy[0] - left[0], land_xy[1] - left[1]))
+    if length >= cfg.min_swing_length:
+        return c
+    land = c.fc_t if np.isfinite(c.fc_t) else c.t
+    if length < cfg.min_step_in_place or other is None or not (
+            other.t_start <= 2 * t[peak] - land and land <= other.t_end
+            and np.hypot(*np.subtract(*other.position(np.array([land, 2 * t[peak] - land])))) < IN_PLACE_RATIO * length):
+        return None   # not progression: sway, a side swap, a pivot
+    return replace(c, in_place=True)
 
 
 def _other_stayed(other: SplineTrajectory, e: StanceEvents, t_left: float, length: float) -> bool:

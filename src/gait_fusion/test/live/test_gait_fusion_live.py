@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from live_support import SENSORS, WALK, LiveOutput, observations  # noqa: E402
+from live_support import SENSORS, WALK, LiveOutput, assert_same_events, observations  # noqa: E402
 
 from gait_fusion.core.combination import LEFT, RIGHT, combine
 from gait_fusion.live.sliding_window import LiveFusion, WindowConfig
@@ -155,22 +155,3 @@ def test_reconfigured_keeps_data_and_released_state():
     for leg in u.legs.values():
         assert np.all(leg.t > first.horizon)  # nothing released twice
 
-
-def assert_same_events(contacts, batch_contacts, steps, batch_steps) -> None:
-    """Live = batch at the event level: the same stances, FC and FO within 2 ms, the
-    anchor and footprint within 1 mm, the same bouts and turn flags (the stated
-    tolerance: the window's spline is within 0.5 mm and 1 ms of the batch's where
-    the events are decided)."""
-    assert len(contacts) == len(batch_contacts)
-    assert sum(np.isfinite(c.fo_t) for c in batch_contacts) >= len(batch_contacts) // 2  # events were found
-    for a, b in zip(sorted(contacts, key=lambda c: c.t), batch_contacts):
-        assert a.side == b.side
-        assert a.fc_t == pytest.approx(b.fc_t, abs=2e-3, nan_ok=True)
-        assert a.fo_t == pytest.approx(b.fo_t, abs=2e-3, nan_ok=True)
-        assert np.hypot(a.x - b.x, a.y - b.y) < 1e-3
-    assert len(steps) == len(batch_steps)
-    for a, b in zip(steps, batch_steps):
-        assert a.foot_contact_t == pytest.approx(b.foot_contact_t, abs=2e-3, nan_ok=True)
-        assert a.foot_off_t == pytest.approx(b.foot_off_t, abs=2e-3, nan_ok=True)
-        assert np.hypot(a.foot_x - b.foot_x, a.foot_y - b.foot_y) < 1e-3
-        assert (a.bout, a.turn) == (b.bout, b.turn)

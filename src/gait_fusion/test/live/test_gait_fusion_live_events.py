@@ -1,0 +1,47 @@
+"""Live = batch at the event level on the walker family: the sliding window
+(LiveFusion, updates every hop) releases the same stances as the batch chain over
+the same observations, FC and FO within 2 ms, footprints within 1 mm, the same
+bouts and turn flags (assert_same_events: the stated tolerance), for walkers that
+start and stop, stop mid-walk, walk asymmetrically and shuffle.  A known limit:
+around turns in place (stepping_turn, pivot_turn) 2 of 24-30 contacts differ
+(a closing contact after a hidden landing 0.3 s apart, a turn step one side
+finds), docs/gait_fusion.md; with a side swap of the tracks in a pivot the batch
+association relabels a whole pass and the live one window by window (the same
+events on opposite sides).  The
+release depends on the data only (the watermark, test_gait_fusion_watermark), so
+the replay rate does not enter: updates come at the data's hop grid here."""
+import pytest
+from live_support import LiveOutput, assert_same_events  # noqa: E402
+
+from gait_fusion.core.combination import combine
+from gait_fusion.live.sliding_window import LiveFusion, WindowConfig
+from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
+from gait_fusion.testing.family_observations import family_observations, identity_poses
+from lidar_driver.sim.gait_family import Route, family_walker
+
+ROUTE = Route((0.0, 0.0), 0.0, 6.0)
+
+
+def live_and_batch(obs, cfg=WindowConfig()):
+    live = LiveFusion(cfg)
+    live.set_poses(identity_poses())
+    out = LiveOutput()
+    next_update = cfg.hop
+    for o in obs:
+        live.add(o)
+        if o.t >= next_update:
+            next_update += cfg.hop
+            out.take(live.update())
+    out.finish(live)
+    _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
+    contacts, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    return out, contacts, steps
+
+
+@pytest.mark.parametrize("member,speed", [("stop_mid", "fast"), ("asymmetric", "normal"),
+                                               ("sharp", "slow"), ("shuffle", "normal")])
+def test_live_events_equal_batch_on_the_family(member, speed):
+    walker = family_walker(member, ROUTE, speed, seed=2)
+    out, contacts, steps = live_and_batch(family_observations(walker, seed=2))
+    assert len(contacts) >= 8
+    assert_same_events(out.contacts, contacts, out.steps, steps)

@@ -26,6 +26,7 @@ from multi_calib.cylinder_detection import DetectionParams
 from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, RangeModel
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, RadiusSurvey, RoundObject, radius_hint
+from multi_calib.target import static_target_positions
 
 NODE_NAME = "calib_node"
 
@@ -54,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="explicit position window T0:T1 (s from the first scan); repeatable")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
+    p.add_argument("--static-target", action="store_true",
+                   help="the recording shows a static target of several cylinders (unknown geometry): every "
+                        "cylinder seen in each --window (default: the whole recording) is a position")
     p.add_argument("--range-bias-sigma", type=float, default=DEFAULT_RANGE_MODEL.bias_sigma,
                    help="prior 1-sigma (m) of each sensor's range bias, estimated with the poses and "
                         "written as range_bias.<s>; 0 = the paper's pose-only model (default %(default)s)")
@@ -141,9 +145,12 @@ def run(argv: Sequence[str] | None = None) -> int:
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     try:
-        if args.window:
+        notes: list[str] = []
+        if args.static_target:
+            spans = [(t_first + a, t_first + b) for a, b in args.window] or [tl.span()]
+            positions, notes = static_target_positions(tl, spans)
+        elif args.window:
             positions = tl.windows([(t_first + a, t_first + b) for a, b in args.window])
-            notes: list[str] = []
         else:
             positions, notes = tl.segment(args.min_duration)
         for note in notes:

@@ -117,6 +117,13 @@ class BlobTimeline:
         self.times[sensor].append(scan.stamp)
         self.blobs[sensor].append(scan_blobs(scan, self.radius, self.noise, self.params))
 
+    def span(self) -> tuple[float, float]:
+        """(first, last) scan stamp over every sensor."""
+        stamps = [t for ts in self.times.values() for t in ts]
+        if not stamps:
+            raise CalibrationError("no scans")
+        return min(stamps), max(stamps)
+
     def in_window(self, sensor: str, t0: float, t1: float) -> list[list[Blob]]:
         """The blobs of ``sensor``'s scans stamped in [t0, t1], per scan."""
         return [b for t, b in zip(self.times[sensor], self.blobs[sensor]) if t0 <= t <= t1]

@@ -112,3 +112,34 @@ def test_live_capture_of_a_static_target_numbers_on() -> None:
     assert len(positions) == len(TARGET)
     assert sorted(p.index for p in positions) == list(range(5, 5 + len(TARGET)))
     assert all(len(p.observations) >= 2 for p in positions)
+
+
+def test_calibrate_bag_static_target(tmp_path) -> None:
+    """calibrate_bag --static-target on a recording of the target: every cylinder a position,
+    the poses within 5 mm of the truth, range_bias.<s> in the YAML."""
+    import subprocess
+    from pathlib import Path
+
+    from lidar_driver.recording import RecordingWriter
+    from multi_calib.calib_io import read_extrinsics_yaml
+
+    scen, radius = _target_session("triangle", 6, (2.4, 0.3), 0.9)
+    rec = tmp_path / "target"
+    with RecordingWriter(rec) as writer:
+        for s in scen.sensors:
+            writer.add_topic(f"/{s.name}/scan", "sensor_msgs/msg/LaserScan")
+        for scan in simulate(scen, scen.t0, scen.t0 + scen.duration):
+            writer.write_scan(f"/{scan.frame_id}/scan", scan)
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    sensors: [lidar1, lidar2, lidar3]\n"
+                      f"    cylinder_radius: {radius}\n    range_noise_per_m: 0.001\n    angle_noise_deg: 0.001\n")
+    out = tmp_path / "extrinsics.yaml"
+    exe = Path(__file__).resolve().parents[3] / "install/multi_calib/lib/multi_calib/calibrate_bag"
+    proc = subprocess.run([str(exe), str(rec), "--params", str(params), "-o", str(out), "--static-target"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("position ") >= len(TARGET)
+    truth = {s: Pose2D.from_sequence(p) for s, p in GroundTruth.from_scenario(scen).extrinsics.items()}
+    err = pose_errors(read_extrinsics_yaml(out), truth)
+    assert all(np.hypot(*err[s][:2]) < 0.005 for s in ("lidar2", "lidar3")), err
+    assert "range_bias:" in out.read_text()

@@ -307,3 +307,22 @@ def test_a_file_cut_inside_the_magic_is_damaged(tmp_path: Path) -> None:
     with pytest.raises(RecordingDamaged, match="byte offset 0"):
         list(read_scans(cut))
 
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_salvage_reads_the_qos_hints_the_index_gives(tmp_path: Path, storage: str) -> None:
+    """One QoS reader: the channels a linear scan of a damaged file finds carry
+    the latched/reliable hints the intact recording's index gives (latched,
+    reliable /gait/note; best-effort scans)."""
+    bag = write_bag(tmp_path / "bag", storage, truth_scans(5))
+    intact = Recording(bag).topics()
+    data = storage_file(bag).read_bytes()
+    broken = tmp_path / f"cut{storage_file(bag).suffix}"
+    broken.write_bytes(data[:len(data) - 7])
+    rec = Recording(broken)
+    salvaged = rec.topics()
+    assert set(salvaged) == set(intact)
+    for topic, ch in intact.items():
+        assert (salvaged[topic].latched, salvaged[topic].reliable) == (ch.latched, ch.reliable), topic
+    assert intact["/gait/note"].latched and intact["/gait/note"].reliable
+    assert not intact["/front/scan"].latched and intact["/front/scan"].reliable is False

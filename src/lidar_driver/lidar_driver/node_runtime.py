@@ -63,6 +63,7 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
             print(rejection_line(prog, node_name(argv), str(exc), params_files(argv)), file=sys.stderr)
             code = 2
         finally:
+            stop.cleanup()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()

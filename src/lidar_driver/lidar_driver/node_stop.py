@@ -9,7 +9,10 @@ Here rclpy is initialised without its handlers; the first SIGINT or SIGTERM
 sets ``StopSignals.event``, the spin loop (``spin_until_stopped``, woken every
 ``POLL`` s) returns, the node is destroyed, and only then is the context shut
 down (the ros2/demos order: destroy_node, then try_shutdown).  A second signal
-raises KeyboardInterrupt at once (a callback that does not return).
+while the node still spins raises KeyboardInterrupt at once (a callback that
+does not return); once the node is being destroyed (``StopSignals.cleanup``)
+further signals are only noted, so the destruction (bounded by the node's own
+thread-join timeouts) ends without a traceback.
 """
 from __future__ import annotations
 
@@ -32,11 +35,17 @@ class StopSignals:
         self.received: signal.Signals | None = None
         """the first stopping signal received"""
         self._previous: dict[int, Any] = {}
+        self._cleaning = False
 
     def _on_signal(self, signum: int, _frame: FrameType | None) -> None:
-        if self.event.is_set():
+        if self.event.is_set() and not self._cleaning:
             raise KeyboardInterrupt
-        self.received = signal.Signals(signum)
+        self.received = self.received or signal.Signals(signum)
+        self.event.set()
+
+    def cleanup(self) -> None:
+        """From now on (the node is being destroyed) a signal interrupts nothing."""
+        self._cleaning = True
         self.event.set()
 
     def __enter__(self) -> StopSignals:

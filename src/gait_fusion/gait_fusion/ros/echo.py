@@ -227,8 +227,8 @@ def main(args: Sequence[str] | None = None) -> int:
 
     rclpy.init(args=argv[:1] + argv[cut:], signal_handler_options=SignalHandlerOptions.NO)
     node = None
-    try:
-        with StopSignals() as stop:
+    with StopSignals() as stop:
+        try:
             node = rclpy.create_node("gait_echo", start_parameter_services=False)
             echo = Echo(node, opts.topics, opts.json, emit)
             executor = SingleThreadedExecutor()
@@ -244,14 +244,15 @@ def main(args: Sequence[str] | None = None) -> int:
                         return 2
                 if opts.count and echo.messages >= opts.count:
                     break
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except BrokenPipeError:   # gait_echo | head
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except BrokenPipeError:   # gait_echo | head
+            pass
+        finally:
+            stop.cleanup()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

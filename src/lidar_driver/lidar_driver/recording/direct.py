@@ -27,8 +27,8 @@ Anything else - no summary or chunk index, an unreadable field, a compression
 or storage it does not know, a YAML text outside :mod:`lidar_driver.recording.rosbag2_yaml`'s
 subset, a definition that would have to be parsed but fails - raises
 :class:`NotDirect` before any message is given; the caller then reads the
-recording through rosbags as before, so damaged recordings take exactly the
-path (and give exactly the reports) they took before.
+recording through rosbags (``Recording.messages``), so a damaged recording
+takes the path through rosbags and the salvage scans, and gives their reports.
 """
 from __future__ import annotations
 

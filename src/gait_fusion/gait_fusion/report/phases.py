@@ -18,7 +18,10 @@ each also as % of T.  A phase is undefined (NaN) when an event it needs is
 missing, lies in another bout, or the events are out of order
 (FC_i <= FO'_p <= FC'_q <= FO_i <= FC_{i+1}); a stride whose opposite foot
 has not exactly one contact between FC_i and FC_{i+1} (a missed contact) has
-no cycle and no swing; ``issue`` names the first such
+no cycle and no swing.  The closing stances of a bout have no phases: its last
+contact's (the opposite foot lands no more: the walker stands or walks out of
+view) and any whose foot off comes more than MAX_TERMINAL_DOUBLE_SUPPORT after
+the bout's last contact (the foot leaves when the next bout begins); ``issue`` names the first such
 reason of each stance.  A stride is flagged ``turn`` when either of its
 contacts is.
 """
@@ -41,6 +44,10 @@ ISSUE_END_OF_BOUT = "last contact of its bout"
 ISSUE_NO_OPPOSITE = "no opposite foot event in stance"
 ISSUE_ORDER = "events out of order"
 ISSUE_MISSED = "missed contact (the feet do not alternate)"
+ISSUE_CLOSING = "closing stance of its bout (standing may follow)"
+MAX_TERMINAL_DOUBLE_SUPPORT = 1.0
+"""s: a foot off this long after its bout's last contact ends a stance of standing, not of walking
+(terminal double support lasts 0.1-0.3 s at 0.4-1.8 m/s, ~10 % of the cycle each)"""
 
 
 @dataclass
@@ -79,6 +86,9 @@ def gait_phases(table: StepTable) -> Phases:
     nxt = np.full(n, -1, dtype=np.int64)
     issue = np.full(n, "", dtype=object)
     rows = {s: np.flatnonzero(table.side == s) for s in SIDES}
+    bout_end = np.full(n, np.nan)
+    for b_ in np.unique(bout):
+        bout_end[bout == b_] = np.nanmax(fc[bout == b_])
     for s, o in (SIDES, SIDES[::-1]):
         own, opp = rows[s], rows[o]
         own = own[np.argsort(fc[own], kind="stable")]
@@ -107,7 +117,8 @@ def gait_phases(table: StepTable) -> Phases:
             opp_fc_q = np.where(q_ok & (bout[qi] == b), fc[qi], np.nan)
             opp_fo_p = np.where(p_ok & (bout[pi] == b), fo[pi], np.nan)
         stance = f_o - f_c
-        ordered = _between(f_c, f_o, np.where(np.isfinite(fc_next), fc_next, np.inf))
+        closing = (f_c >= bout_end[own]) | (f_o > bout_end[own] + MAX_TERMINAL_DOUBLE_SUPPORT)
+        ordered = _between(f_c, f_o, np.where(np.isfinite(fc_next), fc_next, np.inf)) & ~closing
         stance = np.where(ordered, stance, np.nan)
         swing = np.where(ordered, fc_next - f_o, np.nan)
         ids_ok = ordered & _between(f_c, opp_fo_p, f_o)
@@ -129,6 +140,7 @@ def gait_phases(table: StepTable) -> Phases:
         why[np.isfinite(f_o) & ~ordered] = ISSUE_ORDER
         why[~np.isfinite(fc_next) & (why == "")] = ISSUE_END_OF_BOUT
         why[missed] = ISSUE_MISSED
+        why[closing] = ISSUE_CLOSING
         why[~np.isfinite(f_o)] = ISSUE_NO_FOOT_OFF
         issue[own] = why
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -20,7 +20,8 @@ def test_live_strides_and_bout_summary_equal_batch():
     for r in recs:
         out = live.add(r)
         strides += out.strides
-        assert out.step["t_data_s"] == r["t"] and out.step["stance_time"] == r["foot_off_t"] - r["t"]
+        # the newest contact is its bout's last so far: its stance may be one of standing, undefined yet
+        assert out.step["t_data_s"] == r["t"] and math.isnan(out.step["stance_time"])
         last[out.bout["bout"]] = out.bout
     assert len(strides) == len(batch.strides) == 20
     for a, b in zip(strides, batch.strides):

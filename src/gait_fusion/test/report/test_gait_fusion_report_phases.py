@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from gait_fusion.report.phases import (
+    ISSUE_CLOSING,
     ISSUE_END_OF_BOUT,
     ISSUE_MISSED,
     ISSUE_NO_FOOT_OFF,
@@ -64,10 +65,11 @@ def test_walk_ends_and_first_stance():
     for side in ("left", "right"):
         last = rows_of(table, side)[-1]
         assert math.isnan(ph["cycle_time"][last]) and math.isnan(ph["swing_time"][last])
-        assert ph["stance_time"][last] == 0.625
         assert ph.next_contact[last] == -1
-    assert ph.issue[rows_of(table, "right")[-1]] == ISSUE_END_OF_BOUT   # its phases in stance are all seen
-    assert ph.issue[rows_of(table, "left")[-1]] == ISSUE_NO_OPPOSITE    # no right contact after it
+    right, left = rows_of(table, "right")[-1], rows_of(table, "left")[-1]
+    assert ph["stance_time"][right] == 0.625 and ph.issue[right] == ISSUE_END_OF_BOUT   # its stance all seen
+    # the bout's last contact: nobody lands after it, its foot off may be the next bout's
+    assert math.isnan(ph["stance_time"][left]) and ph.issue[left] == ISSUE_CLOSING
     assert int(ph.is_stride.sum()) == 2 * (6 - 1)
 
 
@@ -134,3 +136,13 @@ def test_records_without_events():
 def test_unknown_side_rejected():
     with pytest.raises(ValueError, match="side must be"):
         step_table([{"side": "unknown", "t": 1.0}])
+
+
+def test_closing_stance_before_standing_has_no_phases():
+    recs = AnalyticWalk(bouts=2).records()
+    last = max(i for i, r in enumerate(recs) if r["bout"] == 0)
+    recs[last]["foot_off_t"] = recs[last + 1]["t"] - 0.25     # the foot leaves as the next bout begins
+    table = step_table(recs)
+    ph = gait_phases(table)
+    assert math.isnan(ph["stance_time"][last]) and ph.issue[last] == ISSUE_CLOSING
+    assert ph["stance_time"][last - 1] == 0.625                # the other foot's last stance ends before it

@@ -61,7 +61,7 @@ def test_trial_statistics_on_an_asymmetric_walk_with_a_turn_bout():
     assert s["left"]["step_length"]["mean"] == 0.75 and s["left"]["step_length"]["sd"] == 0.0
     assert s["right"]["step_length"]["mean"] == 0.5 and s["right"]["step_length"]["n"] == 2 * 5
     assert s["left"]["stance_time"]["mean"] == 0.5625 and s["right"]["stance_time"]["mean"] == 0.6875
-    assert s["both"]["stance_time"]["n"] == 2 * 12
+    assert s["both"]["stance_time"]["n"] == 2 * 12 - 2    # each walking bout's closing stance has none
     sym = st["session"]["symmetry"]
     assert sym["step_length"]["ratio"] == 1.5 and sym["step_length"]["symmetry_index_pct"] == 40.0
     assert sym["stance_time"]["symmetry_index_pct"] == pytest.approx(100 * (0.5625 - 0.6875) / 0.625)

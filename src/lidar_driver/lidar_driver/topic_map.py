@@ -8,8 +8,9 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-TOPIC_ARGUMENT = re.compile(r"^(/[A-Za-z0-9_~/{}]*[A-Za-z0-9_}]):=([A-Za-z][A-Za-z0-9_]*)$")
-"""``/recording/topic:=sensor``: a ROS topic name, ``:=``, a sensor name."""
+TOPIC_ARGUMENT = re.compile(r"^(/?[A-Za-z0-9_~{}][A-Za-z0-9_~/{}]*):=([A-Za-z][A-Za-z0-9_]*)$")
+"""``/recording/topic:=sensor``: a topic name as the recording has it (ROS 1
+bags may lack the leading slash), ``:=``, a sensor name."""
 
 
 def parse_topic_arguments(items: Iterable[str]) -> dict[str, str]:
@@ -31,8 +32,8 @@ def topics_from_params(params: Mapping[str, Any]) -> dict[str, str]:
     out = {}
     for key, value in params.items():
         if key.startswith("topics."):
-            if not (isinstance(value, str) and value.startswith("/")):
-                raise ValueError(f"{key}: expected a topic name starting with '/', got {value!r}")
+            if not (isinstance(value, str) and value.strip()):
+                raise ValueError(f"{key}: expected the recording's topic name, got {value!r}")
             out[key.split(".", 1)[1]] = value
     return out
 

@@ -73,10 +73,11 @@ def test_period_tracker_counts_missed_turns() -> None:
 
 
 def test_topic_maps() -> None:
-    assert parse_topic_arguments(["/hog/scan0:=hog", "/scan:=front"]) == {"hog": "/hog/scan0", "front": "/scan"}
+    assert parse_topic_arguments(["/hog/scan0:=hog", "right_scan:=front"]) == {"hog": "/hog/scan0",
+                                                                               "front": "right_scan"}
     assert sensor_topics(["hog", "lidar2"], {"hog": "/hog/scan0"}) == {"/hog/scan0": "hog", "/lidar2/scan": "lidar2"}
     assert topics_from_params({"topics.hog": "/hog/scan0", "sensors": ["hog"]}) == {"hog": "/hog/scan0"}
-    for bad in ("hog", "/hog/scan0:=2x", "/hog/scan0=hog"):
+    for bad in ("hog", "/hog/scan0:=2x", "/hog/scan0=hog", ":=hog"):
         with pytest.raises(ValueError, match="--topic"):
             parse_topic_arguments([bad])
     with pytest.raises(ValueError, match="not one of sensors"):

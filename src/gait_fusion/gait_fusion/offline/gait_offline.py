@@ -46,6 +46,8 @@ from lidar_driver.recording import (
     scan_topics_note,
 )
 from lidar_driver.scan import Scan
+from lidar_driver.scan_msg import SCAN_ORDERS, ScanPeriodTracker, to_project_convention
+from lidar_driver.topic_map import parse_topic_arguments, sensor_topics, topics_from_params
 
 NODE_NAME = "gait_fusion"
 
@@ -103,14 +105,23 @@ class ScanSource:
     is kept: ``skipped`` (undecodable messages) and ``damage`` (storage damage
     that ended the stream, after every scan before it)."""
 
-    def __init__(self, bag: Path, sensors: Sequence[str]) -> None:
-        self.bag, self.topics = bag, [f"/{s}/scan" for s in sensors]
+    def __init__(self, bag: Path, sensors: Sequence[str], mapped: dict[str, str] | None = None,
+                 scan_order: dict[str, str] | None = None) -> None:
+        self.bag, self.sensor_of = bag, sensor_topics(sensors, mapped)
+        self.topics = list(self.sensor_of)
+        self.mapped, self.scan_order = dict(mapped or {}), dict(scan_order or {})
         self.skipped: list[SkippedMessage] = []
         self.damage: RecordingDamaged | None = None
 
     def __iter__(self) -> Iterator[Scan]:
+        periods = {s: ScanPeriodTracker() for s in self.mapped}
         try:
-            for _, scan in read_scans(self.bag, self.topics, self.skipped):
+            for topic, scan in read_scans(self.bag, self.topics, self.skipped):
+                sensor = self.sensor_of[topic]
+                if sensor in self.mapped:      # another driver's recording: its name, convention and period
+                    scan.frame_id = sensor
+                    scan = to_project_convention(scan, self.scan_order.get(sensor, "auto"),
+                                                 periods[sensor].add(scan.stamp))
                 yield scan
         except RecordingDamaged as exc:
             self.damage = exc
@@ -240,6 +251,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                     help="spline penalties on velocity, acceleration, jerk (eq. 30); overrides the YAML's "
                          f"gait_fusion alphas; default {list(DEFAULT_ALPHAS)}, the paper's Table 3 is 1e-4 1e-4 1e-4")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
+    ap.add_argument("--topic", action="append", default=[], metavar="TOPIC:=SENSOR",
+                    help="read the recording's TOPIC as sensor SENSOR (e.g. /hog/scan0:=hog; its driver's scan "
+                         "convention recognised, scan_order.<s> in the YAML overrides); repeatable; the YAML's "
+                         "topics: {<s>: TOPIC} does the same")
     return ap.parse_args(argv)
 
 
@@ -258,7 +273,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.alphas is not None:
             params["alphas"] = list(args.alphas)
         try:
-            shared = SharedConfig.from_params(params)
+            mapped = {**topics_from_params(params), **parse_topic_arguments(args.topic)}
+            shared = SharedConfig.from_params({k: v for k, v in params.items()
+                                               if not k.startswith(("topics.", "scan_order."))})
+            sensor_topics(shared.sensors, mapped)
+            scan_order = {s: str(params[f"scan_order.{s}"]) for s in shared.sensors if f"scan_order.{s}" in params}
+            for s, order in scan_order.items():
+                if order not in SCAN_ORDERS:
+                    raise ValueError(f"scan_order.{s}: expected one of {SCAN_ORDERS}, got {order!r}")
             for s in shared.sensors:
                 shared.pose_of(s)  # every sensor needs extrinsics before anything runs
             cfg = fusion_config(params)
@@ -269,7 +291,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gait_offline: {exc}", file=sys.stderr)
         return 2
     progress = Progress(stream=open("/dev/null", "w") if args.quiet else sys.stderr)
-    source = ScanSource(args.bag, shared.sensors)
+    source = ScanSource(args.bag, shared.sensors, mapped, scan_order)
     try:
         result = run(source, shared, cfg, progress)
     except RecordingError as exc:
@@ -282,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if source.damage is not None:
         print(f"gait_offline: warning: using the scans before the damage: {source.damage}", file=sys.stderr)
     if result.scans == 0:
-        print(f"gait_offline: no LaserScan on {[f'/{s}/scan' for s in shared.sensors]} in {args.bag}; "
+        print(f"gait_offline: no LaserScan on {source.topics} in {args.bag} (map a topic with --topic TOPIC:=SENSOR); "
               f"{scan_topics_note(Recording(args.bag).topics())}", file=sys.stderr)
         return 3
     try:

@@ -1,0 +1,61 @@
+"""Other people's recordings through gait_offline: a leg_tracker bag (topic
+``right_scan``, a Hokuyo-class laser) mapped to a sensor with --topic is read,
+its noise measured into summary.json; without the mapping the error lists the
+recording's LaserScan topics (exit 3); a mapping to an unknown sensor, a
+malformed --topic or a bad scan_order is one line, exit 2."""
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from gait_fusion.offline.gait_offline import main as gait_offline
+
+DATA = Path(os.environ["GAIT_REAL_SCANS"])
+BAG = DATA / "positive_1.bag"
+
+pytestmark = pytest.mark.skipif(not BAG.exists(), reason=f"no real scans in {DATA}")
+
+
+@pytest.fixture
+def params(tmp_path: Path) -> Path:
+    p = tmp_path / "hog.yaml"
+    p.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n")
+    return p
+
+
+def test_mapped_topic_is_read_and_measured(tmp_path: Path, params: Path) -> None:
+    assert gait_offline([str(BAG), "--params", str(params), "--topic", "right_scan:=hog",
+                         "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["scans"] == 400
+    measured = summary["sensor_noise"]["measured"]["hog"]
+    # the bag's laser: a ~3 mm floor, 1 mm range steps, 7.5 Hz (as the estimator's tests measure it)
+    assert 0.001 <= measured["range_noise_floor_m"] <= 0.01
+    assert set(measured["range_steps_m"].values()) == {0.001}
+    assert measured["scan_period_s"] == pytest.approx(0.1333, abs=0.001)
+
+
+def test_yaml_topics_map(tmp_path: Path) -> None:
+    p = tmp_path / "hog.yaml"
+    p.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n    topics: {hog: right_scan}\n")
+    assert gait_offline([str(BAG), "--params", str(p), "-o", str(tmp_path / "out"), "--quiet"]) == 0
+
+
+def test_unmapped_lists_the_topics(tmp_path: Path, params: Path, capsys: pytest.CaptureFixture) -> None:
+    assert gait_offline([str(BAG), "--params", str(params), "-o", str(tmp_path / "out"), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "its LaserScan topics: right_scan" in err and "--topic" in err
+
+
+@pytest.mark.parametrize("extra, says", [(["--topic", "right_scan:=lidar9"], "lidar9"),
+                                         (["--topic", "right_scan=hog"], "--topic"),
+                                         ([], "scan_order.hog")])
+def test_bad_mapping_is_one_line(tmp_path: Path, params: Path, capsys: pytest.CaptureFixture,
+                                 extra: list[str], says: str) -> None:
+    if not extra:
+        params.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n    scan_order: {hog: backwards}\n")
+        extra = ["--topic", "right_scan:=hog"]
+    assert gait_offline([str(BAG), "--params", str(params), *extra, "-o", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0] and "Traceback" not in err[0], err

@@ -210,7 +210,8 @@ def timeline_figure(data: ReportData, png: Path | None = None, zoom: float = 8.0
             zoom_ax.plot(tfo, tlane + 0.2, "+", color=TRUTH, ms=8, label="true FO")
     speed_ax.set_ylabel("speed (m/s)")
     speed_ax.set_title("shin speed; green = walking bouts, yellow = turns")
-    speed_ax.legend(loc="upper right", fontsize=8)
+    if speed_ax.get_legend_handles_labels()[0]:
+        speed_ax.legend(loc="upper right", fontsize=8)
     bars_ax.set_yticks([0, 1], ["right", "left"])
     bars_ax.set_title("stance of each foot (bars), double support (grey), | = no foot off")
     bars_ax.set_xlim(speed_ax.get_xlim())

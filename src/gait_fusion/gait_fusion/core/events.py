@@ -70,6 +70,9 @@ walker family's steady stances (six members x three speeds, three 10 Hz sensors,
 0.05 the fast ones at 21-29 ms; without the FC knee a heel rocker's deceleration
 puts FC 0.1-0.15 s late (plateau fast: 6 of 8 stances)."""
 
+HALF_WIDTH_REACH = 100
+"""samples either side of a peak searched for its half height (0.5 s at 200 Hz)"""
+
 SLOW_SPEED = 0.6
 """m/s: the stance anchor weights each instant between the swing peaks by
 (1 - speed / SLOW_SPEED)^2 where the shin is slower (0 faster)"""
@@ -98,13 +101,13 @@ def tangential_acceleration(speed: np.ndarray, v: np.ndarray, acc: np.ndarray) -
     return np.einsum("ij,ij->i", v, acc) / np.maximum(speed, 1e-9)
 
 
-def first_minimum(speed: np.ndarray, a_t: np.ndarray, peak: int, end: int, prominence: float) -> int | None:
+def first_minimum(speed: np.ndarray, up: np.ndarray, peak: int, end: int, prominence: float) -> int | None:
     """First sample after ``peak`` (up to ``end``) where a_t crosses zero upwards
-    at a speed at least ``prominence`` below the peak's: the end of the landing."""
-    seg_a = a_t[peak:end + 1]
-    ok = (seg_a[:-1] < 0) & (seg_a[1:] >= 0) & (speed[peak + 1:end + 1] <= speed[peak] - prominence)
-    hit = np.flatnonzero(ok)
-    return peak + int(hit[0]) + 1 if len(hit) else None
+    (``up``: the samples where it does, sorted) at a speed at least ``prominence``
+    below the peak's: the end of the landing."""
+    cand = up[np.searchsorted(up, peak, side="right"):np.searchsorted(up, end, side="right")]
+    hit = np.flatnonzero(speed[cand] <= speed[peak] - prominence)
+    return int(cand[hit[0]]) if len(hit) else None
 
 
 def level_crossing(a_t: np.ndarray, peak: int, bound: int, level: float, forward: bool,
@@ -148,11 +151,14 @@ def refine_extremum(t: np.ndarray, y: np.ndarray, i: int) -> float:
 def half_width(t: np.ndarray, y: np.ndarray, i: int, lo: int, hi: int) -> float:
     """Half width at half height of the peak of |y| at i within [lo, hi] (s)."""
     level = 0.5 * abs(y[i])
-    inside = np.abs(y[lo:hi + 1]) >= level
-    k = i - lo
-    left = k - (np.flatnonzero(~inside[:k + 1][::-1])[0] if np.any(~inside[:k + 1]) else k)
-    right = k + (np.flatnonzero(~inside[k:])[0] if np.any(~inside[k:]) else len(inside) - 1 - k)
-    return float(0.5 * (t[lo + right] - t[lo + left]))
+    reach = HALF_WIDTH_REACH
+    a, b = max(lo, i - reach), min(hi, i + reach)
+    outside = np.abs(y[a:b + 1]) < level
+    k = i - a
+    before, after = np.flatnonzero(outside[:k + 1]), np.flatnonzero(outside[k:])
+    left = a + (int(before[-1]) if len(before) else 0)
+    right = i + (int(after[0]) if len(after) else b - i)
+    return float(0.5 * (t[right] - t[left]))
 
 
 def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.ndarray,
@@ -161,13 +167,14 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
     leg's push-off is not (yet) in the data (the closing stance, or live: later)."""
     out: list[StanceIndex | int] = []
     n = len(t)
+    up = np.flatnonzero((a_t[:-1] < 0) & (a_t[1:] >= 0)) + 1
     back = int(round(LOOKBACK / (t[1] - t[0])))
     for k, p in enumerate(peaks):
         p = int(p)
         end = int(peaks[k + 1]) if k + 1 < len(peaks) else n - 1
         lo = max(p - back, int(peaks[k - 1]) if k > 0 else 0)
         left = lo + int(np.argmin(speed[lo:p + 1]))
-        m = first_minimum(speed, a_t, p, end, min_prominence)
+        m = first_minimum(speed, up, p, end, min_prominence)
         if m is None:
             out.append(p)
             continue

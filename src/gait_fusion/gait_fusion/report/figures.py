@@ -70,6 +70,23 @@ def footprints(s: Session) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([np.where(ok, fx, tb["x"]), np.where(ok, fy, tb["y"])]), tb.side
 
 
+def label_offsets(points: np.ndarray, sides: np.ndarray, distance: float = 9.0) -> np.ndarray:
+    """Offsets (points) of each footprint's number: across the walk, the left foot's to the walker's left,
+    the right foot's to the right (the progression from the previous to the next footprint), so the
+    passes' numbers of the two feet do not overlap; straight up where the progression is unknown."""
+    n = len(points)
+    out = np.tile([0.0, distance], (n, 1))
+    if n < 2:
+        return out
+    ahead = np.vstack([points[1:], points[-1:]]) - np.vstack([points[:1], points[:-1]])
+    norm = np.linalg.norm(ahead, axis=1)
+    ok = np.isfinite(norm) & (norm > 1e-6)
+    left_normal = np.column_stack([-ahead[:, 1], ahead[:, 0]])
+    sign = np.where(sides == "left", 1.0, -1.0)
+    out[ok] = distance * sign[ok, None] * left_normal[ok] / norm[ok, None]
+    return out
+
+
 def walk_bounds(data: ReportData, margin: float = 0.5) -> tuple[float, float, float, float]:
     """x0, x1, y0, y1 around the footprints, trajectories, walkway and sensors."""
     pts = [footprints(data.session)[0]]
@@ -136,9 +153,9 @@ def walk_figure(data: ReportData, png: Path | None = None) -> bytes:
         if (sel & turn).any():
             ax.plot(fp[sel & turn, 0], fp[sel & turn, 1], "o", ms=7, mfc="none", mec=COLOURS[side],
                     label=f"{side} turn steps", zorder=6)
-    for i, (x, y) in enumerate(fp):
-        ax.annotate(str(i + 1), (x, y), xytext=(0, 6), textcoords="offset points", ha="center", fontsize=6.5,
-                    color=COLOURS[sides[i]], zorder=7)
+    for i, ((x, y), (ox, oy)) in enumerate(zip(fp, label_offsets(fp, sides))):
+        ax.annotate(str(i + 1), (x, y), xytext=(ox, oy), textcoords="offset points", ha="center", va="center",
+                    fontsize=6.5, color=COLOURS[sides[i]], zorder=7)
     if data.truth is not None and data.truth.contacts:
         tc = np.array([[c.get("foot_x", c["x"]), c.get("foot_y", c["y"])] for c in data.truth.contacts], dtype=float)
         ax.plot(tc[:, 0], tc[:, 1], "x", color=TRUTH, ms=6, mew=1.2, label="true contacts", zorder=8)

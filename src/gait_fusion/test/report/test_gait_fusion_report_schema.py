@@ -84,3 +84,15 @@ def test_directory_recording_identity(tmp_path):
     assert ident["size_bytes"] == 8 and ident["files"] == ["b.mcap", "metadata.yaml"]
     (tmp_path / "b.mcap").write_bytes(b"y" * 3)
     assert input_identity(tmp_path)["sha256"] != ident["sha256"]
+
+
+def test_footprint_numbers_on_each_foots_side():
+    import numpy as np
+
+    from gait_fusion.report.figures import label_offsets
+    # walking along +x: the left foot's numbers above (+y), the right foot's below
+    pts = np.array([[0.0, -0.1], [0.5, 0.1], [1.0, -0.1], [1.5, 0.1]])
+    off = label_offsets(pts, np.array(["right", "left", "right", "left"]))
+    assert (off[[1, 3], 1] > 8).all() and (off[[0, 2], 1] < -8).all()
+    back = label_offsets(pts[::-1], np.array(["left", "right", "left", "right"]))   # walking back along -x
+    assert (back[[0, 2], 1] < -8).all() and (back[[1, 3], 1] > 8).all()

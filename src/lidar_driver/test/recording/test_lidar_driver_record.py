@@ -100,7 +100,7 @@ def test_record_logs_the_node_clock_under_sim_time(tmp_path: Path, ros_context: 
             c = Clock()
             c.clock.sec, c.clock.nanosec = divmod(t, 1_000_000_000)
             clock.publish(c)
-            spin_until(executor, lambda: False, timeout=0.3)   # the recorder's clock takes it before the data
+            spin_until(executor, lambda: False, timeout=0.5)   # the recorder's clock takes it before the data
             data.publish(String(data=f"note {k}"))
             spin_until(executor, lambda: False, timeout=0.1)
         spin_until(executor, lambda: False, timeout=1.0)

@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""The gait-event rules (gait_fusion.core.events) on the walker family without the
+scan simulator: each member's exact shin centres seen by three unsynchronised 10 Hz
+sensors with 2 mm noise (gait_fusion.testing.family_observations), through the batch
+chain (combine, associate, spline, contacts, gait parameters), against the family's
+truth (FC, FO, heel footprints, walkway step lengths).
+
+Per member and speed, for the steady stances (a walking bout's stances after its
+first and before its last three) and for all walking stances:
+
+* found: true stances with an estimated FC within 0.1 s (a standing stance's within 0.5 s);
+* FC, FO: time RMSE (ms) of foot_contact_t, foot_off_t;
+* step: step length RMSE against the footprints (mm; steady: the steps between two
+  steady stances);
+* baseline in the same run: the contact record's time ``t`` (the centre of the
+  speed valley, the former contact) taken as FC.
+
+With ``--levels`` the FC / FO level sweep behind events.FC_LEVEL / FO_LEVEL
+(steady stances' RMSE per member and speed).
+
+    python bench/bench_gait_event_rules.py [--levels]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+import gait_fusion.core.events as events
+from gait_fusion.core.combination import combine
+from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
+from gait_fusion.testing.family_observations import family_observations, identity_poses
+from lidar_driver.sim.gait_family import Route, family_walker
+
+MEMBERS = ("sharp", "plateau", "double", "shuffle", "asymmetric", "variable", "stop_mid", "stepping_turn",
+           "pivot_turn")
+SPEEDS = ("slow", "normal", "fast")
+ROUTE = Route((0.0, 0.0), 0.0, 8.0)
+
+
+def rmse(v: list[float]) -> float:
+    a = np.asarray([x for x in v if math.isfinite(x)])
+    return float(np.sqrt(np.mean(a**2))) * 1e3 if len(a) else math.nan
+
+
+def walking(walker) -> tuple[list, list]:
+    """(all walking stances with an FC, the steady ones) in FC order."""
+    by_bout: dict[int, list] = {}
+    for f in walker.footfalls():
+        if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t):
+            by_bout.setdefault(f.bout, []).append(f)
+    ordered = [sorted(v, key=lambda f: f.fc_t) for v in by_bout.values()]
+    return [f for v in ordered for f in v], [f for v in ordered for f in v[1:-3]]
+
+
+def match(steps, stances, key) -> dict[int, object]:
+    out: dict[int, object] = {}
+    used: set[int] = set()
+    for f in stances:
+        slack = 0.1 if math.isfinite(f.fo_t) else 0.5
+        near = [s for s in steps if s.side == f.side and id(s) not in used and abs(key(s) - f.fc_t) <= slack]
+        if near:
+            best = min(near, key=lambda s: abs(key(s) - f.fc_t))
+            used.add(id(best))
+            out[id(f)] = best
+    return out
+
+
+def figures(walker, steps, stances, key, first_step: int = 0) -> dict[str, float]:
+    """found, FC/FO RMSE over ``stances``; step RMSE over their steps from ``first_step`` on."""
+    pairs = match(steps, stances, key)
+    truth = {(s.side, round(s.t, 6)): s for s in walker.steps()}
+    fc = [key(pairs[id(f)]) - f.fc_t for f in stances if id(f) in pairs]
+    fo = [pairs[id(f)].foot_off_t - f.fo_t for f in stances if id(f) in pairs]
+    steps_err = [pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length
+                 for f in stances[first_step:] if id(f) in pairs and (f.side, round(f.fc_t, 6)) in truth]
+    return {"found": len(pairs), "n": len(stances), "fc": rmse(fc), "fo": rmse(fo), "step": rmse(steps_err)}
+
+
+def run(member: str, speed: str):
+    walker = family_walker(member, ROUTE, speed, seed=1)
+    obs = family_observations(walker, seed=1)
+    _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
+    return walker, trajectories
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--levels", action="store_true", help="also sweep FC_LEVEL / FO_LEVEL")
+    args = ap.parse_args()
+    start = time.perf_counter()
+    cases = {(m, s): run(m, s) for m in MEMBERS for s in SPEEDS}
+    print("| walker | speed | steady: found | FC ms | FO ms | step mm | all walking: found | FC ms | FO ms "
+          "| step mm | baseline (t as FC): found, FC ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    totals: dict[str, list[float]] = {"steady_fc": [], "steady_fo": [], "steady_step": [], "all_fc": []}
+    for (m, s), (walker, trajectories) in cases.items():
+        _, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+        everything, steady = walking(walker)
+        a = figures(walker, steps, steady, lambda x: x.foot_contact_t, first_step=1)
+        b = figures(walker, steps, everything, lambda x: x.foot_contact_t)
+        c = figures(walker, steps, everything, lambda x: x.t)
+        totals["steady_fc"].append(a["fc"])
+        totals["steady_fo"].append(a["fo"])
+        totals["steady_step"].append(a["step"])
+        totals["all_fc"].append(b["fc"])
+        print(f"| {m} | {s} | {a['found']}/{a['n']} | {a['fc']:.0f} | {a['fo']:.0f} | {a['step']:.1f} "
+              f"| {b['found']}/{b['n']} | {b['fc']:.0f} | {b['fo']:.0f} | {b['step']:.1f} | {c['found']}, {c['fc']:.0f} |")
+    print(f"\nsteady stances, worst row: FC {np.nanmax(totals['steady_fc']):.0f} ms, FO "
+          f"{np.nanmax(totals['steady_fo']):.0f} ms, step {np.nanmax(totals['steady_step']):.1f} mm; rows with "
+          f"FC <= 25 ms: {sum(v <= 25 for v in totals['steady_fc'])}/{len(cases)}, FO <= 25 ms: "
+          f"{sum(v <= 25 for v in totals['steady_fo'])}/{len(cases)}, step <= 8 mm: "
+          f"{sum(v <= 8 for v in totals['steady_step'])}/{len(cases)}")
+    if args.levels:
+        chosen = (events.FC_LEVEL, events.FO_LEVEL)
+        print("\nFC level / FO level: steady FC / FO RMSE ms per row (" + ", ".join(f"{m[:4]}-{s[0]}" for m, s in cases)
+              + ")")
+        for fc_level, fo_level in ((0.05, 0.1), (0.1, 0.05), (0.1, 0.1), (0.15, 0.1), (0.1, 0.15), (0.2, 0.2)):
+            events.FC_LEVEL, events.FO_LEVEL = fc_level, fo_level
+            row = []
+            for (m, s), (walker, trajectories) in cases.items():
+                _, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+                a = figures(walker, steps, walking(walker)[1], lambda x: x.foot_contact_t)
+                row.append(f"{a['fc']:.0f}/{a['fo']:.0f}" + ("" if a["found"] == a["n"] else f" ({a['n'] - a['found']} missed)"))
+            print(f"  {fc_level:.2f} / {fo_level:.2f}: " + ", ".join(row))
+        events.FC_LEVEL, events.FO_LEVEL = chosen
+    print(f"\n{len(cases)} walks, {time.perf_counter() - start:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

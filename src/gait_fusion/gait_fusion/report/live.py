@@ -59,6 +59,9 @@ class LiveReport:
         strides = [r for r in s.strides if r["t_data_s"] not in self._emitted
                    and r["cycle_time"] == r["cycle_time"]]
         self._emitted.update(r["t_data_s"] for r in strides)
+        if not s.statistics["bouts"]:   # steps outside every bout (turns, bout -1)
+            return Released(step, strides, {"bout": int(s.table.bout[-1]), "stances": len(s.table), "steps_used": 0,
+                                            "turn_steps": int(s.table.turn.sum())})
         b = s.statistics["bouts"][-1]
         both = b["statistics"]["both"]
         summary: dict[str, float | int] = {

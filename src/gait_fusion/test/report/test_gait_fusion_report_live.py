@@ -42,3 +42,15 @@ def test_terminal_double_support_comes_with_the_opposite_contact():
     third = live.add(recs[2])      # the right foot's next contact closes its first stride
     assert [s["t_data_s"] for s in third.strides] == [recs[0]["t"]]
     assert third.strides[0]["terminal_double_support"] == 0.125 and third.strides[0]["swing_time"] == 0.375
+
+
+def test_turn_steps_outside_bouts():
+    recs = AnalyticWalk(bouts=3, turn_bouts=(1,)).records()
+    for r in recs:
+        r["bout"] = -1 if r["bout"] == 1 else r["bout"]
+    live = LiveReport()
+    outs = [live.add(r) for r in recs]
+    turn = [o for o, r in zip(outs, recs) if r["bout"] == -1]
+    assert all(o.bout["bout"] == -1 and o.bout["steps_used"] == 0 for o in turn)
+    assert turn[-1].bout["turn_steps"] == 12
+    assert outs[-1].bout["bout"] == 2 and outs[-1].bout["stances"] == 12

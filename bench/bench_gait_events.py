@@ -162,8 +162,8 @@ def pooled_of(scores: list, attr: str, count: str | None = None) -> str:
 def summary(rows: list[dict]) -> list[str]:
     """Per layout and LiDAR count: the family (without the classic baseline) pooled, and the baseline."""
     out = ["| set | layout | LiDARs | found | false in / out (total) | step RMSE mm (worst row) | "
-           "FC RMSE ms (worst) | FO RMSE ms (worst) | |dist err| mm (worst) | contact t only: FC RMSE ms, "
-           "|dist err| mm (worst) |", "|" + "---|" * 10]
+           "FC RMSE ms (worst) | FO RMSE ms (worst) | dist err mm, worst abs | contact t only: FC RMSE ms, "
+           "dist err mm, worst abs |", "|" + "---|" * 10]
     for baseline in (True, False):
         for layout in ("triangle", "line"):
             for n in (3, 1):

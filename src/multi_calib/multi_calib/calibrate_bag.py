@@ -14,12 +14,22 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from leg_detector.shared.config import SharedConfig, load_yaml_params
 from lidar_driver.params_files import file_setting, load_params_file, rejected_name
-from lidar_driver.recording import RecordingDamaged, RecordingError, SkippedMessage, read_scans
+from lidar_driver.recording import (
+    Recording,
+    RecordingDamaged,
+    RecordingError,
+    SkippedMessage,
+    read_scans,
+    scan_topics_note,
+)
+from lidar_driver.scan import Scan
+from lidar_driver.scan_msg import ScanPeriodTracker, to_project_convention
+from lidar_driver.topic_map import parse_topic_arguments, sensor_topics, topics_from_params
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
@@ -53,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing -o file")
     p.add_argument("--window", action="append", type=parse_window, default=[],
                    help="explicit position window T0:T1 (s from the first scan); repeatable")
+    p.add_argument("--topic", action="append", default=[], metavar="TOPIC:=SENSOR",
+                   help="read the recording's TOPIC as sensor SENSOR (e.g. /hog/scan0:=hog; its driver's scan "
+                        "convention recognised); repeatable; the YAML's topics: {<s>: TOPIC} does the same")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
     p.add_argument("--static-target", action="store_true",
@@ -68,24 +81,41 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def load_timeline(bag: str, cfg: SharedConfig) -> tuple[BlobTimeline, float, list[str]]:
+def mapped_scans(bag: str, topics: dict[str, str], mapped: dict[str, str], skipped: list[SkippedMessage]
+                 ) -> Iterator[tuple[str, Scan]]:
+    """(sensor, scan) of the recording's ``topics`` ({topic: sensor}); a ``mapped``
+    sensor's scans (another driver's recording) take its name, the project's
+    convention and the period from their stamps."""
+    periods = {s: ScanPeriodTracker() for s in mapped}
+    for topic, scan in read_scans(bag, list(topics), skipped):
+        sensor = topics[topic]
+        if sensor in mapped:
+            scan.frame_id = sensor
+            scan = to_project_convention(scan, "auto", periods[sensor].add(scan.stamp))
+        yield sensor, scan
+
+
+def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = None
+                  ) -> tuple[BlobTimeline, float, list[str]]:
     """Blobs of every configured sensor; also the first stamp and warnings."""
     tl = BlobTimeline(cfg.sensors, cfg.cylinder_radius, cfg.noise, DetectionParams())
-    topics = {f"/{s}/scan": s for s in cfg.sensors}
+    mapped = mapped or {}
+    topics = sensor_topics(cfg.sensors, mapped)
     first = None
     warnings = []
     skipped: list[SkippedMessage] = []
     try:
-        for topic, scan in read_scans(bag, list(topics), skipped):
+        for sensor, scan in mapped_scans(bag, topics, mapped, skipped):
             first = scan.stamp if first is None else min(first, scan.stamp)
-            tl.add(topics[topic], scan)
+            tl.add(sensor, scan)
     except RecordingDamaged as exc:
         warnings.append(f"recording damaged, using the scans before the damage: {exc}")
     if skipped:
         warnings.append(f"{len(skipped)} LaserScan messages do not decode and were skipped; first: {skipped[0]}")
     missing = [s for s in cfg.sensors if not tl.times[s]]
     if missing:
-        warnings.append(f"no scans on {[f'/{s}/scan' for s in missing]}")
+        warnings.append(f"no scans on {[t for t, s in topics.items() if s in missing]} "
+                        f"(map a recording topic with --topic TOPIC:=SENSOR); {scan_topics_note(Recording(bag).topics())}")
     return tl, (first or 0.0), warnings
 
 
@@ -110,13 +140,14 @@ def with_source(reason: str, paths: Sequence[str]) -> str:
     return f"{reason} (set in {setting[0]})" if setting is not None else reason
 
 
-def survey(bag: str, cfg: SharedConfig, min_duration: float) -> list[RoundObject]:
+def survey(bag: str, cfg: SharedConfig, min_duration: float, mapped: dict[str, str] | None = None
+           ) -> list[RoundObject]:
     """The stationary round objects of the recording at any radius (a second read, on failure only)."""
     found = RadiusSurvey(cfg.sensors, cfg.noise)
-    topics = {f"/{s}/scan": s for s in cfg.sensors}
+    mapped = mapped or {}
     try:
-        for topic, scan in read_scans(bag, list(topics), []):
-            found.add(topics[topic], scan)
+        for sensor, scan in mapped_scans(bag, sensor_topics(cfg.sensors, mapped), mapped, []):
+            found.add(sensor, scan)
     except RecordingDamaged:
         pass
     return found.objects(min_duration)
@@ -128,7 +159,10 @@ def run(argv: Sequence[str] | None = None) -> int:
     try:
         for path in args.params:
             load_params_file(Path(path), "--params")
-        cfg = SharedConfig.from_params(load_yaml_params(args.params, NODE_NAME))
+        params = load_yaml_params(args.params, NODE_NAME)
+        cfg = SharedConfig.from_params(params)
+        mapped = {**topics_from_params(params), **parse_topic_arguments(args.topic)}
+        sensor_topics(cfg.sensors, mapped)
     except (OSError, ValueError) as exc:
         print(f"calibrate_bag: {with_source(str(exc), args.params)}", file=sys.stderr)
         return 2
@@ -138,7 +172,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(f"calibrate_bag: {exc}", file=sys.stderr)
         return 2
     try:
-        tl, t_first, warnings = load_timeline(args.bag, cfg)
+        tl, t_first, warnings = load_timeline(args.bag, cfg, mapped)
     except RecordingError as exc:
         print(f"calibrate_bag: cannot read {args.bag}: {exc}", file=sys.stderr)
         return 2
@@ -160,7 +194,7 @@ def run(argv: Sequence[str] | None = None) -> int:
             for n in pos.notes:
                 print(f"    ({n})")
         if len(positions) < 2:
-            hint = radius_hint(survey(args.bag, cfg, args.min_duration), cfg.cylinder_radius)
+            hint = radius_hint(survey(args.bag, cfg, args.min_duration, mapped), cfg.cylinder_radius)
             if hint:
                 raise CalibrationError(f"{len(positions)} cylinder position(s) captured; {hint}")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,

@@ -16,9 +16,13 @@ first and before its last three) and for all walking stances:
   speed valley, the former contact) taken as FC.
 
 With ``--levels`` the FC / FO level sweep behind events.FC_LEVEL / FO_LEVEL
-(steady stances' RMSE per member and speed).
+(steady stances' RMSE per member and speed).  With ``--latency`` the live
+contact latency (data time from a contact's time ``t`` to the update that
+releases it, LiveFusion fed in data order, one update per hop) with the default
+WindowConfig against events decided at the path's ``lag`` (event_lag = lag),
+same run, same walks.
 
-    python bench/bench_gait_event_rules.py [--levels]
+    python bench/bench_gait_event_rules.py [--levels] [--latency]
 """
 from __future__ import annotations
 
@@ -86,9 +90,31 @@ def run(member: str, speed: str):
     return walker, trajectories
 
 
+def latency(cases: dict, cfg) -> tuple[float, float, int]:
+    """(mean, max) contact latency (s of data) of LiveFusion(cfg) over the walks, and the contacts."""
+    from gait_fusion.live.sliding_window import LiveFusion
+
+    out: list[float] = []
+    for (m, s), _ in cases.items():
+        walker = family_walker(m, ROUTE, s, seed=1)
+        live = LiveFusion(cfg)
+        live.set_poses(identity_poses())
+        nxt = cfg.hop
+        for o in family_observations(walker, seed=1):
+            live.add(o)
+            if o.t >= nxt:
+                nxt += cfg.hop
+                u = live.update()
+                if u is not None:
+                    out += [u.newest - c.t for c in u.contacts]
+    a = np.asarray(out)
+    return float(a.mean()), float(a.max()), len(a)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--levels", action="store_true", help="also sweep FC_LEVEL / FO_LEVEL")
+    ap.add_argument("--latency", action="store_true", help="also the live contact latency against event_lag = lag")
     args = ap.parse_args()
     start = time.perf_counter()
     cases = {(m, s): run(m, s) for m in MEMBERS for s in SPEEDS}
@@ -126,6 +152,14 @@ def main() -> None:
                 row.append(f"{a['fc']:.0f}/{a['fo']:.0f}" + ("" if a["found"] == a["n"] else f" ({a['n'] - a['found']} missed)"))
             print(f"  {fc_level:.2f} / {fo_level:.2f}: " + ", ".join(row))
         events.FC_LEVEL, events.FO_LEVEL = chosen
+    if args.latency:
+        from gait_fusion.live.sliding_window import WindowConfig
+
+        default = WindowConfig()
+        for name, cfg in (("events at lag (baseline)", WindowConfig(event_lag=default.lag)),
+                          (f"event_lag {default.event_lag} s (default)", default)):
+            mean, worst, n = latency(cases, cfg)
+            print(f"live contact latency, {name}: {mean:.2f} s mean, {worst:.2f} s max ({n} contacts)")
     print(f"\n{len(cases)} walks, {time.perf_counter() - start:.1f} s")
 
 

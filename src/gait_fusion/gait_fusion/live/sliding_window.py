@@ -92,6 +92,13 @@ class WindowConfig:
     detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
     walk come up to that late, and a live run at 1x waits for them as a fast
     replay does (in data time, sensor_wait bounds it there)."""
+    event_lag: float = 0.35
+    """s: contacts and their events are decided from the window's spline up to this
+    far behind its end (the path: ``lag``).  An event lies >= 0.2 s before the
+    swing-peak confirmation that decides it (FO ~0.13 s before the next peak, the
+    peak confirmed ~0.08 s after it) and the stance anchor further back, so they
+    are >= 0.55 s inside the window, where its spline is within 0.3 mm and its
+    acceleration within ~0.1 m/s^2 of the batch's (FC/FO within ~0.3 ms)."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -107,6 +114,8 @@ class WindowConfig:
         if not (0.05 <= self.lag and self.lag + self.hop + 0.5 <= self.window):
             return (f"lag must be >= 0.05 s and lag + hop + 0.5 s <= window (settled samples need data "
                     f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
+        if not (0.05 <= self.event_lag <= self.lag):
+            return f"event_lag must be in [0.05, lag] s, got {self.event_lag} (lag {self.lag})"
         if not (1.0 <= self.path_rate_hz <= 1000.0):
             return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
         if not (0.0 <= self.extrinsics_wait <= 600.0):
@@ -382,6 +391,7 @@ class LiveFusion:
         out.dropped += report.dropped
         out.relabelled += report.relabelled
         first = self.horizon if np.isfinite(self.horizon) else start
+        event_horizon = horizon if waiting else horizon + cfg.lag - cfg.event_lag
         found: list[Contact] = []
         for code, name in SIDE_OF.items():
             leg = kept.of_side(code)
@@ -397,7 +407,7 @@ class LiveFusion:
         for name, traj in out.trajectories.items():
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
             other = out.trajectories.get("left" if name == "right" else "right")
-            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else horizon, other)
+            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found
         self._note_contacts(found)

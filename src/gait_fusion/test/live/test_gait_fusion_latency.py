@@ -50,6 +50,9 @@ SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
 TRIANGLE = ROOT / "config" / "triangle.yaml"
 LATENCY_STATUS = "gait_fusion: latency"
 DOCUMENTED_BOUND = 1.6
+CLOSING_BOUND = 2.5
+"""a walk's closing contacts: STAND_DECIDED (1.75 s) after the last swing peak, which
+lies ~0.3 s before the contact's time, + event_lag 0.35 s + hop 0.25 s + 0.1 s"""
 GRID_SLACK = 0.02
 
 
@@ -58,7 +61,7 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
     is confirmed -- the next swing peak after it has dropped by min_prominence,
     or, after the leg's last peak, rest_time after the speed falls below rest_speed and
     REST_AVERAGE[1] after the contact (the closing contact's rest position is a mean)."""
-    from gait_fusion.core.steps import REST_AVERAGE, swing_peaks
+    from gait_fusion.core.steps import REST_AVERAGE, STAND_DECIDED, swing_peaks
     peaks = swing_peaks(t, speed, cfg)
     out = {}
     for tc in contacts:
@@ -70,8 +73,9 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
         else:
             slow = np.flatnonzero((t > tc - cfg.rest_time - 0.5) & (speed < cfg.rest_speed))
             # steps.closing_contact: the rest seen for rest_time, and REST_AVERAGE[1] after tc
-            # for the rest position's mean
-            out[tc] = max(float(t[slow[0]]) + cfg.rest_time, tc + REST_AVERAGE[1]) if len(slow) else math.inf
+            # for the rest position's mean; steps.standing_contact: STAND_DECIDED after the last peak
+            last = float(t[peaks[-1]]) + STAND_DECIDED if len(peaks) else -math.inf
+            out[tc] = max(float(t[slow[0]]) + cfg.rest_time, tc + REST_AVERAGE[1], last) if len(slow) else math.inf
     return out
 
 
@@ -133,12 +137,14 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
     for c, newest, data_lag in released:
         lat = newest - c
         latency.append(lat)
-        assert lat <= DOCUMENTED_BOUND + gap + behind, (c - scans[0].stamp, lat, behind)
+        own = min(batch.contacts, key=lambda b: abs(b.t - c))   # the batch's contact this one is
+        closing = not any(b.t > own.t + 0.05 and b.side == own.side for b in batch.contacts)
+        assert lat <= (CLOSING_BOUND if closing else DOCUMENTED_BOUND) + gap + behind, (c - scans[0].stamp, lat, behind)
         final = data_lag < window.lag / 2  # the end-of-data flush settles everything up to the newest data
         near = [b for b in confirm if abs(b - c) < 0.05]
         if final or not near:
             continue
-        bound = (confirm[near[0]] - c) + window.lag + window.hop + gap + behind + GRID_SLACK
+        bound = (confirm[near[0]] - c) + window.event_lag + window.hop + gap + behind + GRID_SLACK
         assert lat <= bound, (c - scans[0].stamp, lat, bound)
         checked += 1
     assert checked >= 5

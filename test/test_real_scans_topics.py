@@ -73,3 +73,23 @@ def test_calibrate_bag_reads_a_mapped_topic(tmp_path: Path, params: Path, capsys
     assert "its LaserScan topics: right_scan" in capsys.readouterr().err
     assert calibrate_bag([str(BAG), "--params", str(params), "--topic", "right_scan:=other",
                           "-o", str(tmp_path / "x.yaml")]) == 2
+
+
+def test_gait_graph_replays_a_mapped_topic(tmp_path: Path) -> None:
+    """gait_graph's replay of another person's recording: the mapped topic is replayed as /<s>/scan
+    (replay --topics TOPIC --remap TOPIC:=/<s>/scan); the config's topics map does the same."""
+    from gait_fusion.graph.plan import plan
+
+    config = tmp_path / "graph.yaml"
+    config.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n")
+    specs = plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path,
+                 topics={"hog": "right_scan"})
+    replay = next(s for s in specs if s.name == "replay").command
+    assert replay[replay.index("--topics") + 1] == "right_scan"
+    assert replay[replay.index("--remap") + 1] == "right_scan:=/hog/scan"
+    config.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n    topics: {hog: right_scan}\n")
+    replay = next(s for s in plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path)
+                  if s.name == "replay").command
+    assert "right_scan:=/hog/scan" in replay
+    with pytest.raises(ValueError, match="not one of sensors"):
+        plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path, topics={"x": "right_scan"})

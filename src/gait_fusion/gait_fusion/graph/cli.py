@@ -31,6 +31,7 @@ from gait_fusion.graph.live_output import GraphListener
 from gait_fusion.graph.plan import SOURCES, consumer_topics, load_config, plan, sensors_of
 from gait_fusion.graph.readiness import start_scene_when_streaming, wait_for_subscribers
 from gait_fusion.graph.supervisor import FLUSH_MARGIN, Supervisor
+from lidar_driver.topic_map import parse_topic_arguments
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
@@ -62,6 +63,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                    help="seconds the consumers get to flush after a source fails, before the graph stops "
                         f"(default: the fusion's idle_flush + {FLUSH_MARGIN})")
     p.add_argument("--dry-run", action="store_true", help="print the commands and exit")
+    p.add_argument("--topic", action="append", default=[], metavar="TOPIC:=SENSOR",
+                   help="with a replay: publish the recording's TOPIC as /SENSOR/scan (e.g. /hog/scan0:=hog); "
+                        "repeatable; the config's topics: {<s>: TOPIC} does the same")
     return p.parse_args(list(argv))
 
 
@@ -104,7 +108,8 @@ def run_graph(opts: argparse.Namespace, run_dir: Path) -> int:
         specs = plan(opts.config.resolve(), opts.source, opts.calib, opts.rate, run_dir=run_dir,
                      params=[p.resolve() for p in opts.params] + report_params(opts.report, run_dir, opts.source),
                      truth_logs=opts.truth_logs,
-                     record=opts.record.resolve() if opts.record else None, ready_timeout=opts.ready_timeout)
+                     record=opts.record.resolve() if opts.record else None, ready_timeout=opts.ready_timeout,
+                     topics=parse_topic_arguments(opts.topic))
         wait = flush_wait(opts)
     except ValueError as exc:
         print(f"gait_graph: {exc}", file=sys.stderr)

@@ -27,8 +27,9 @@ from typing import Any
 
 import yaml
 
-from leg_detector.shared.config import SharedConfig, load_yaml_params
+from leg_detector.shared.config import SharedConfig, flatten_ros_params, load_yaml_params
 from lidar_driver.params_files import file_setting, load_params_file, rejected_name
+from lidar_driver.topic_map import topics_from_params
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
 RECORD_DISCOVERY = 0.05
@@ -128,13 +129,15 @@ replace e.g. the config's ``<s>_driver`` serial port by the emulator's pty"""
 def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
          resolve: Any = executable, run_dir: Path | None = None,
          params: Sequence[Path] = (), truth_logs: bool = False, record: Path | None = None,
-         ready_timeout: float = 30.0) -> list[NodeSpec]:
+         ready_timeout: float = 30.0, topics: dict[str, str] | None = None) -> list[NodeSpec]:
     """The processes of the graph, consumers first, then the source; ``params``:
     extra parameter files given to every node after the config; ``truth_logs``:
     each emulator logs every sample's truth to ``run_dir/<s>.truth``; ``record``:
     a new folder the recorder writes; a replay waits up to ``ready_timeout`` s until
     its publishers have matched every consumer (and the recorder).  Writes
-    ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default)."""
+    ``run_dir/gait_graph_settings.yaml`` (a new temporary folder by default);
+    ``topics``: {sensor: recording topic} a replay publishes as /<sensor>/scan
+    (over the config's ``topics: {<s>: TOPIC}``)."""
     config = load_config(config_path)
     sensors = sensors_of(config, config_path)
     if not rate > 0:
@@ -187,13 +190,19 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
         if not Path(recording).exists():
             raise ValueError(f"recording {recording} does not exist")
         # only the scans: a recording of a live session also holds legs and /gait/*, which the graph makes itself
-        scans = [f"/{s}/scan" for s in sensors]
+        mapped = {**topics_from_params(flatten_ros_params(config["/**"]["ros__parameters"])), **(topics or {})}
+        stray = sorted(set(mapped) - set(sensors))
+        if stray:
+            raise ValueError(f"--topic / topics.{stray[0]}: {stray[0]!r} is not one of sensors {list(sensors)}")
+        scans = [mapped.get(s, f"/{s}/scan") for s in sensors]
         # the replay waits until its own publishers have matched every subscriber (the
         # graph above is gait_graph's view; the replay's discovery can lag it by seconds
         # under load: its first 1.5 s of scans were lost, all of a 5x replay's lidar3);
         # a detector, and with --record the recorder, on every scan topic
         args = [recording, "--rate", str(rate), "--topics", *scans,
                 "--wait-subscribers", str(ready_timeout), "--min-subscribers", "2" if record is not None else "1"]
+        if mapped:
+            args += ["--remap", *(f"{t}:=/{s}/scan" for s, t in mapped.items())]
         specs.append(node("lidar_driver", "replay", "replay", args=args, source=True))
     else:
         raise ValueError(f"--source {source!r}: choose one of {', '.join(SOURCES)}")

@@ -47,7 +47,7 @@ from leg_detector.shared.observation import METHODS, SIDES
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
 from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
-from lidar_driver.scan_msg import scan_from_msg
+from lidar_driver.scan_msg import ScanPeriodTracker, recognise_convention, scan_from_msg, to_project_convention
 from lidar_driver.stamp_monitor import StampMonitor
 
 SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -116,6 +116,7 @@ class LegDetectorNode(Node):
         self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
         self.counts = ScanCounts(published={side: 0 for side in SIDES})
         self.stamps: StampMonitor | None = None
+        self._period = ScanPeriodTracker()
         self.last_clock_step = float("nan")
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._backlog: deque[tuple[Any, Any, bool]] = deque()   # (scan, header, clock step before it)
@@ -172,8 +173,10 @@ class LegDetectorNode(Node):
     def _on_scan(self, msg: LaserScan) -> None:
         """Convert and queue (cheap); the worker detects."""
         scan = scan_from_msg(msg)
-        if not scan.frame_id:
-            scan.frame_id = self.sensor
+        scan.frame_id = self.sensor          # the sensor's name is its frame (a replayed foreign recording's is not)
+        period = self._period.add(scan.stamp)
+        if recognise_convention(scan) != "project":   # another driver's scan (docs/sensor_conventions.md)
+            scan = to_project_convention(scan, "auto", period)
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
         restart = self._clock_step(scan.stamp, period)
         with self._wake:

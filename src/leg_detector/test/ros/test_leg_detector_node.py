@@ -23,7 +23,21 @@ def _truth(t: float) -> np.ndarray:
     return gait_legs(np.array([t]), START, HEADING, SPEED)[0]
 
 
-def test_node_publishes_sides_matching_truth(ros_context) -> None:
+def _as_sllidar(scan):
+    """The turn as sllidar_ros2 publishes it (docs/sensor_conventions.md): reversed samples with a
+    positive increment, its own frame name, scan_time = the read's duration (here 88 % of the turn),
+    time_increment = scan_time / (N - 1), range_min 0.15."""
+    from lidar_driver.scan import Scan
+
+    n, read = scan.size, 0.88 * scan.scan_time
+    return Scan("laser_frame", scan.stamp, scan.angle_min + (n - 1) * scan.angle_increment, -scan.angle_increment,
+                read / (n - 1), read, 0.15, scan.range_max, scan.ranges[::-1].copy())
+
+
+@pytest.mark.parametrize("driver", ["project", "sllidar"])
+def test_node_publishes_sides_matching_truth(ros_context, driver: str) -> None:
+    """The node's legs against the walker's truth, from the project's scans and from the same turns
+    written the way sllidar_ros2 writes them (recognised, reordered, retimed, renamed)."""
     node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar2"),
                                                                 Parameter("sensors", value=["lidar2"])])
     probe = rclpy.create_node("probe", context=ros_context)
@@ -44,7 +58,7 @@ def test_node_publishes_sides_matching_truth(ros_context) -> None:
         for k in range(40):
             scan = legs_scan(lambda t: gait_legs(t - 100.0, START, HEADING, SPEED), 0.055, NoiseModel(), rng,
                              stamp=100.0 + k * 0.1, frame_id="lidar2")
-            pub.publish(scan_to_msg(scan))
+            pub.publish(scan_to_msg(_as_sllidar(scan) if driver == "sllidar" else scan))
             for _ in range(5):
                 ex.spin_once(timeout_sec=0.02)
         for _ in range(40):

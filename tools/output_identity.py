@@ -2,7 +2,9 @@
 """Fingerprint of the offline outputs: gait_offline and calibrate_bag over the
 shipped recording, simulated walks and calibration sessions (fixed seeds).
 
-Prints one sha256 per output file and a total (inputs and outputs live in a fixed
+Prints one sha256 per output file (report.html, which carries its writing time
+and the commit, is left out; summary.json is hashed without its software and
+input records) and a total (inputs and outputs live in a fixed
 folder, since calibrate_bag writes the input's path into its YAML); two trees give the same total
 exactly when every output is byte-identical.  Run it before and after a change
 that must not alter results:
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import shutil
 import subprocess
 import sys
@@ -34,8 +37,19 @@ def run(cmd: list[str]) -> None:
         sys.exit(f"output_identity: {' '.join(cmd)} exited {proc.returncode}: {proc.stderr.strip()[-400:]}")
 
 
+VOLATILE_FILES = {"report.html"}
+"""Outputs that carry the time they were written and the commit (the report's footer)."""
+VOLATILE_KEYS = ("software", "input")
+"""summary.json keys that name the commit, the machine's paths and the input's metadata bytes."""
+
+
 def digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    """sha256 of an output; summary.json without its VOLATILE_KEYS (canonical JSON)."""
+    data = path.read_bytes()
+    if path.name == "summary.json":
+        doc = json.loads(data)
+        data = json.dumps({k: v for k, v in doc.items() if k not in VOLATILE_KEYS}, sort_keys=True).encode()
+    return hashlib.sha256(data).hexdigest()[:16]
 
 
 def cases(work: Path) -> list[tuple[str, list[str], Path]]:
@@ -65,7 +79,8 @@ def main() -> None:
     try:
         for name, cmd, target in cases(work):
             run(cmd + [str(target)])
-            files = sorted(p for p in ([target] if target.is_file() else target.rglob("*")) if p.is_file())
+            files = sorted(p for p in ([target] if target.is_file() else target.rglob("*"))
+                           if p.is_file() and p.name not in VOLATILE_FILES)
             for f in files:
                 line = f"{name}/{f.relative_to(target.parent if target.is_file() else target)} {digest(f)}"
                 print(line)

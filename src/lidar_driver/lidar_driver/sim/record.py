@@ -55,7 +55,7 @@ def write_recording(scenario: Scenario, out_dir: str | Path, plot: bool = True,
     poses = {s.name: s.pose for s in scenario.sensors}
     plotted: dict[str, list[np.ndarray]] = {name: [] for name in poses}
     counts = dict.fromkeys(poses, 0)
-    with RecordingWriter(out) as writer:
+    with RecordingWriter(out, ros_distro="jazzy") as writer:
         for name in poses:
             writer.add_topic(scan_topic(name), "sensor_msgs/msg/LaserScan")
         for scan in simulate(scenario):

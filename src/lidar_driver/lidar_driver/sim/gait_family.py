@@ -281,6 +281,18 @@ def _quintic(t: np.ndarray, t0: float, t1: float, a: np.ndarray, b: np.ndarray) 
     return h00 * a[0] + h10 * h * a[1] + h20 * h * h * a[2] + h01 * b[0] + h11 * h * b[1] + h21 * h * h * b[2]
 
 
+def _swing_travel(t: np.ndarray, t0: float, t1: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The ankle's floor travel in swing, (n, k): velocity v0 + (v1 - v0) s + c 4 s (1 - s) over
+    s = (t - t0) / T, from the toe-off to the heel-strike velocity, c making the travel p1 - p0.  The
+    parabolic bump peaks at 1.5 x its mean (a minimum-jerk profile at 1.875 x), as the swing foot's
+    forward speed, broad around mid-swing (gait-background.md §5.2)."""
+    big_t = t1 - t0
+    s = np.clip((np.asarray(t, dtype=float) - t0) / big_t, 0.0, 1.0)[:, None]
+    v0, v1 = a[1], b[1]
+    c = 1.5 * ((b[0] - a[0]) / big_t - (v0 + v1) / 2.0)
+    return a[0] + big_t * (v0 * s + (v1 - v0) * s * s / 2.0 + c * (2.0 * s * s - 4.0 / 3.0 * s ** 3))
+
+
 # ------------------------------------------------------------------ truth
 @dataclass(frozen=True)
 class Footfall:
@@ -455,6 +467,7 @@ class FamilyWalker:
             b[0, 4] = a[0, 4] + (b[0, 4] - a[0, 4] + math.pi) % (2 * math.pi) - math.pi
             ts = t[sel]
             ch = _quintic(ts, seg.t0, seg.t1, a, b)
+            ch[:, 0:2] = _swing_travel(ts, seg.t0, seg.t1, a[:, 0:2], b[:, 0:2])
             s = (ts - seg.t0) / (seg.t1 - seg.t0)
             travel = b[0, 0:2] - a[0, 0:2]
             mean_psi = (a[0, 4] + b[0, 4]) / 2.0

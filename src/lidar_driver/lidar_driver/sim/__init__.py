@@ -1,5 +1,29 @@
-"""Ground-truth multi-LiDAR simulator: scene and walker, truth, ray casting, recordings and the node."""
+"""Ground-truth multi-LiDAR simulator: scene, the classic walker and the walker family, sensor effects and
+driver conventions, truth, ray casting, recordings and the node."""
 
+from lidar_driver.sim.drivers import CONVENTIONS, DriverConvention, to_driver
+from lidar_driver.sim.effects import (
+    A3_QUANTISATION,
+    EFFECT_PRESETS,
+    Effects,
+    LegOutline,
+    SensorEffects,
+    apply_sensor_effects,
+    parse_effects,
+    ray_ellipse_distances,
+)
+from lidar_driver.sim.gait_family import (
+    MEMBERS,
+    SHAPES,
+    Choreographer,
+    FamilySpec,
+    FamilyWalker,
+    Footfall,
+    Gait,
+    Route,
+    Span,
+    family_walker,
+)
 from lidar_driver.sim.raycast import (
     apply_range_model,
     cast_rays,
@@ -49,6 +73,27 @@ from lidar_driver.sim.walker import (
 )
 
 __all__ = [
+    "CONVENTIONS",
+    "DriverConvention",
+    "to_driver",
+    "A3_QUANTISATION",
+    "EFFECT_PRESETS",
+    "Effects",
+    "LegOutline",
+    "SensorEffects",
+    "apply_sensor_effects",
+    "parse_effects",
+    "ray_ellipse_distances",
+    "MEMBERS",
+    "SHAPES",
+    "Choreographer",
+    "FamilySpec",
+    "FamilyWalker",
+    "Footfall",
+    "Gait",
+    "Route",
+    "Span",
+    "family_walker",
     "cast_rays",
     "scene_ranges",
     "apply_range_model",

@@ -1,0 +1,103 @@
+"""Sides and publication of the live detectors (LegDetector fed scan by scan, one
+per sensor) against the walker family's truth (lidar_driver.sim.gait_family):
+a pivot turn (the shins swap places, the legs keep their identity), a stop in
+mid-pass and standing.  Each published centre is matched to the true shin
+within MATCH of it; its topic must be that shin's anatomical side."""
+import numpy as np
+import pytest
+
+from leg_detector.detection.detector import DetectorConfig, LegDetector
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import preset
+
+MATCH = 0.05
+"""m: 10 x the centre's standard deviation at these ranges (paper noise: ~2-3 mm), half a
+leg separation: a published centre this far from both shins is not a leg."""
+
+
+def _published(member: str, **options):
+    """(t, topic side, true leg index, activity label, confidence) of everything published."""
+    scen = preset("triangle", "walk", "normal", 0, walker=member, walker_options=options or None)
+    dets = {s.name: LegDetector(DetectorConfig(sensor=s.name)) for s in scen.sensors}
+    spans = scen.walker.spans()
+    rows = []
+    for scan in simulate(scen):
+        sensor = scen.sensor(scan.frame_id)
+        c, s = np.cos(sensor.yaw), np.sin(sensor.yaw)
+        for side, o in dets[scan.frame_id].detect(scan).publications():
+            world = np.array(o.centre) @ np.array([[c, s], [-s, c]]) + [sensor.x, sensor.y]
+            pos = scen.walker.positions(np.array([o.t]))
+            d = [float(np.hypot(*(world - pos[leg][0]))) for leg in ("left", "right")]
+            leg = int(np.argmin(d))
+            label = next((sp.label for sp in spans if sp.t_begin <= o.t < sp.t_end), "stand")
+            rows.append((o.t - scen.t0, side, leg if d[leg] < MATCH else -1, label, o.side_confidence))
+    return rows, spans, scen.t0
+
+
+def _right(rows):
+    legs = [r for r in rows if r[2] >= 0]
+    return sum(r[1] == ("left", "right")[r[2]] for r in legs), len(legs)
+
+
+def test_pivot_turn_keeps_identities_while_standing_and_turning() -> None:
+    """Pass, stand, 180 deg pivot on both feet (the shins swap places), stand, pass back:
+    the legs published while standing or pivoting after the first walk are on their own
+    (anatomical) side, and nearly all walking ones."""
+    rows, spans, t0 = _published("pivot_turn")
+    first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
+    after = [r for r in rows if r[3] in ("stand", "turn") and r[0] > first_walk_end]
+    right, n = _right(after)
+    assert n > 30 and right >= 0.97 * n, (right, n)
+    right, n = _right([r for r in rows if r[3] == "walk"])
+    assert n > 300 and right >= 0.95 * n, (right, n)
+
+
+@pytest.mark.xfail(strict=True, reason="known limit (docs/leg_detector.md, Sides through standing and "
+                   "turns): the first steps after the pivot are seen one leg at a time and their association "
+                   "is a coin flip until the new line of progression exists; 15 of 471 walking labels wrong")
+def test_pivot_turn_walking_sides_meet_the_target() -> None:
+    """The target: >= 99.5 % of the walking observations on the right side."""
+    rows, _, _ = _published("pivot_turn")
+    right, n = _right([r for r in rows if r[3] == "walk"])
+    assert right >= 0.995 * n, (right, n)
+
+
+def test_stop_in_mid_pass_keeps_sides() -> None:
+    """Walk, stand 2 s, walk on: the standing legs are published with the side from the
+    walk (the identities hold through zero velocity), and every walking one."""
+    rows, spans, t0 = _published("stop_mid")
+    walks = [sp for sp in spans if sp.label == "walk"]
+    pause = [r for r in rows if walks[0].t_end - t0 < r[0] < walks[1].t_begin - t0 and r[2] >= 0]
+    right, n = _right(pause)
+    assert n > 40 and right == n, (right, n)
+    right, n = _right([r for r in rows if r[3] == "walk"])
+    assert n > 200 and right == n, (right, n)
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: a standing pair's association probability is "
+                   "0.5-0.65 (the continuity spread 0.02 m + leg_speed x dt exceeds the legs' 0.13 m "
+                   "separation at 10 Hz), so standing legs are published 'unknown' (median confidence 0.64)")
+def test_standing_legs_keep_the_walks_confidence() -> None:
+    """The target: standing legs keep the side's confidence from the last walk."""
+    rows, spans, t0 = _published("stop_mid")
+    walks = [sp for sp in spans if sp.label == "walk"]
+    pause = [r for r in rows if walks[0].t_end - t0 < r[0] < walks[1].t_begin - t0 and r[2] >= 0]
+    assert np.median([r[4] for r in pause]) >= 0.9
+
+
+def test_a_walker_who_only_stands_is_not_published_as_sides() -> None:
+    """A pair that never walked is indistinguishable from furniture: nothing is published
+    on a side topic (the limit docs/leg_detector.md states)."""
+    rows, _, _ = _published("standing", duration=4.0)
+    assert not rows
+
+
+def test_stepping_turn_sides() -> None:
+    """Small steps through a 180 deg turn, then the pass back: every walking side right,
+    nearly every standing or turning one after the first walk."""
+    rows, spans, t0 = _published("stepping_turn")
+    right, n = _right([r for r in rows if r[3] == "walk"])
+    assert n > 300 and right == n, (right, n)
+    first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
+    right, n = _right([r for r in rows if r[3] in ("stand", "turn") and r[0] > first_walk_end])
+    assert n > 30 and right >= 0.9 * n, (right, n)

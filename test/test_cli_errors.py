@@ -64,7 +64,7 @@ def test_offline_tools_name_file_and_key(prog: str, package: str, bad_params: di
     assert stray.startswith(f"{prog}: extrinsics.lidar9: 'lidar9' is not in sensors ['lidar1', 'lidar2', 'lidar3']")
     assert stray.endswith(f"(set in {bad_params['stray_extrinsics']})"), stray
     missing = one_line(run([tool, str(SHIPPED), "--params", str(tmp_path / "none.yaml"), *out]), prog)
-    assert missing == f"{prog}: --params {tmp_path / 'none.yaml'}: no such file"
+    assert missing == f"{prog}: --params {tmp_path / 'none.yaml'}: does not exist"
 
 
 def test_gait_offline_output_directory_is_checked_before_reading(tmp_path: Path) -> None:

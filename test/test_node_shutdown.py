@@ -117,7 +117,7 @@ def test_params_file_missing_or_malformed_is_one_line(tmp_path: Path) -> None:
     detector = exe("leg_detector", "leg_detector_node")
     missing = run([detector, "--ros-args", "--params-file", str(tmp_path / "nope.yaml"), "-p", "sensor:=lidar1"])
     assert missing.returncode == 2
-    assert missing.stderr.strip() == f"leg_detector_node: --params-file {tmp_path / 'nope.yaml'}: no such file"
+    assert missing.stderr.strip() == f"leg_detector_node: --params-file {tmp_path / 'nope.yaml'}: does not exist"
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    sensors: [lidar1, lidar2\n")
     malformed = run([detector, "--ros-args", "--params-file", str(bad), "-p", "sensor:=lidar1"])

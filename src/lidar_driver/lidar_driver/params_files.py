@@ -57,7 +57,7 @@ def load_params_file(path: Path, flag: str = "--params-file") -> dict[str, Any]:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ParamsFileError(f"{flag} {path}: no such file") from None
+        raise ParamsFileError(f"{flag} {path}: does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParamsFileError(f"{flag} {path}: cannot be read ({exc})") from None
     try:

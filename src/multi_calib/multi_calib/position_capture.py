@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from leg_detector.detection.clustering import ClusteringParams, segment_clusters
+from leg_detector.detection.scan_points import scan_points
 from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.scan import Scan
 from multi_calib.cylinder_detection import (
@@ -20,6 +22,7 @@ from multi_calib.cylinder_detection import (
     judge_track,
     link_tracks,
     scan_blobs,
+    trim_edge_points,
 )
 from multi_calib.observation import CalibrationError, CylinderObservation
 
@@ -186,8 +189,9 @@ class BlobTimeline:
 
 SURVEY_RADIUS = 0.3
 """m: the radius of the survey's clustering (chords up to 2 x 0.3 + 0.03 m), above any calibration cylinder"""
-SAME_OBJECT = 0.1
-"""relative radius difference below which two surveyed episodes count as one kind of object"""
+SAME_OBJECT = 0.2
+"""relative radius difference below which two surveyed episodes count as one kind of object
+(under realistic scan effects one cylinder's episodes scatter by 10-30 %)"""
 
 
 @dataclass(frozen=True)
@@ -202,23 +206,34 @@ class RoundObject:
 
 class RadiusSurvey:
     """Which radius the stationary round objects of a recording have, whatever the
-    configured cylinder radius: clusters of any width up to 2 SURVEY_RADIUS (the
-    known-radius residual gate off), linked into tracks as BlobTimeline does,
+    configured cylinder radius: clusters of any width up to 2 SURVEY_RADIUS, each
+    placed at its algebraic circle centre (no known radius, no trimming), linked
+    into tracks as BlobTimeline does,
     kept when stationary (``max_spread``) for ``min_duration``; each track's
-    stacked points get a free-radius fit (Kasa's algebraic fit, then the
-    noise-weighted geometric fit of cylinder_detection.fit_circle_free).  For the
-    message that names the radius the data show when no cylinder of the given
-    radius is found."""
+    stacked points get a free-radius fit (_robust_free_fit: Kasa's algebraic fit,
+    the noise-weighted geometric fit of cylinder_detection.fit_circle_free, edge
+    artefacts trimmed).  For the message that names the radius the data show when
+    no cylinder of the given radius is found.  A limit: with mixed pixels and
+    copied edge samples (sim_record --effects realistic) the radius reads 0-30 %
+    high (a 0.10 m cylinder: 0.10-0.13 m); the message is a hint, not a
+    measurement."""
 
     def __init__(self, sensors: Sequence[str], noise: NoiseModel, params: DetectionParams = DetectionParams()
                  ) -> None:
-        self.sensors, self.noise = list(sensors), noise
-        self.params = DetectionParams(**{**params.__dict__, "max_residual_rms": 1.0})
+        self.sensors, self.noise, self.params = list(sensors), noise, params
         self.blobs: dict[str, list[list[Blob]]] = {s: [] for s in sensors}
 
     def add(self, sensor: str, scan: Scan) -> None:
-        """Record the round-ish clusters of one scan of ``sensor``."""
-        self.blobs[sensor].append(scan_blobs(scan, SURVEY_RADIUS, self.noise, self.params))
+        """Record the clusters of one scan of ``sensor`` with their algebraic (free-radius) centres."""
+        pts = scan_points(scan, self.noise)
+        width = 2.0 * SURVEY_RADIUS + 0.03
+        cp = ClusteringParams(min_points=5, max_width=width, max_pair_width=width, max_residual_rms=np.inf)
+        blobs = []
+        for cl in segment_clusters(pts, SURVEY_RADIUS, cp, scan_size=scan.size):
+            centre, _ = _kasa(cl.xy)
+            if np.all(np.isfinite(centre)):
+                blobs.append(Blob(float(np.median(cl.points.times)), centre, cl.xy, cl.points.covariances))
+        self.blobs[sensor].append(blobs)
 
     def objects(self, min_duration: float) -> list[RoundObject]:
         """Every stationary round object of every sensor (radius in [0.005, SURVEY_RADIUS] m)."""
@@ -230,11 +245,34 @@ class RadiusSurvey:
                 centres = np.array([b.centre for b in tr])
                 if np.max(np.hypot(*(centres - np.median(centres, axis=0)).T)) > self.params.max_spread:
                     continue
-                points = np.concatenate([b.points for b in tr])
-                fit = fit_circle_free(points, *_kasa(points), covariances=np.concatenate([b.covariances for b in tr]))
+                fit = _robust_free_fit(tr)
                 if fit is not None and 0.005 <= fit[1] <= SURVEY_RADIUS and fit[2] < 0.2 * fit[1]:
                     out.append(RoundObject(s, float(fit[1]), float(fit[2]), tr[0].time, tr[-1].time))
         return out
+
+
+def _robust_free_fit(track: Sequence[Blob], rounds: int = 5) -> tuple[np.ndarray, float, float] | None:
+    """Free-radius fit of a track's stacked points (Kasa's start, then fit_circle_free),
+    refitted after each scan's cluster is trimmed of its edge artefacts at the current
+    radius (cylinder_detection.trim_edge_points: mixed pixels, copied samples) until the
+    radius settles (0.1 mm)."""
+    points = np.concatenate([b.points for b in track])
+    covariances = np.concatenate([b.covariances for b in track])
+    fit = fit_circle_free(points, *_kasa(points), covariances=covariances)
+    for _ in range(rounds):
+        if fit is None or not 0.0 < fit[1] <= SURVEY_RADIUS:
+            return None
+        kept = [(b.points[t[0]], b.covariances[t[0]]) for b in track if len(b.points) >= 5
+                for t in [trim_edge_points(b.points, fit[1], b.covariances)] if t is not None]
+        if not kept:
+            return None
+        points = np.concatenate([k[0] for k in kept])
+        refit = fit_circle_free(points, *_kasa(points), covariances=np.concatenate([k[1] for k in kept]))
+        settled = refit is not None and abs(refit[1] - fit[1]) < 1e-4
+        fit = refit
+        if settled:
+            break
+    return fit
 
 
 def _kasa(points: np.ndarray) -> tuple[np.ndarray, float]:

@@ -213,7 +213,11 @@ def run(argv: Sequence[str] | None = None) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``calibrate_bag``."""
-    return run(sys.argv[1:] if argv is None else argv)
+    try:
+        return run(sys.argv[1:] if argv is None else argv)
+    except BrokenPipeError:   # calibrate_bag ... | head
+        sys.stderr.close()
+        return 1
 
 
 if __name__ == "__main__":

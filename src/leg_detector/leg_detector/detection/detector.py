@@ -25,7 +25,14 @@ from leg_detector.detection.circle_fit import (
 from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.full_stamps import FullStampTracker
 from leg_detector.detection.leg_radius import WELL_SEEN_POINTS, LegRadiusEstimator, fit_free_radii
-from leg_detector.detection.scan_points import PointBatch, batch_points, scan_is_usable, scan_metadata, usable_scans
+from leg_detector.detection.scan_points import (
+    PointBatch,
+    batch_points,
+    copied_samples,
+    scan_is_usable,
+    scan_metadata,
+    usable_scans,
+)
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
 from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
 from leg_detector.shared.noise_model import NoiseModel
@@ -81,6 +88,9 @@ class DetectorConfig:
     ``leg_radius`` once confident; 'given': ``leg_radius`` throughout."""
     leg_radius_prior_std: float = 0.015
     """m: the standard deviation of the configured radius as a prior."""
+    drop_copied: bool = True
+    """Leave out the samples an angle-compensating driver copied past a silhouette's
+    edge (scan_points.copied_samples)."""
     huber: float = DEFAULT_HUBER
     """Huber k of the robust leg-centre GLS (0 = the paper's plain GLS)."""
     tukey: float = DEFAULT_TUKEY
@@ -512,6 +522,10 @@ class LegDetector:
         pts = batch_points(scans, cfg.noise, self._bounds, meta)
         if pts.size and len(cfg.polygon) >= 3:
             pts = pts.subset(inside_polygon(pts.xy, cfg.polygon))
+        if cfg.drop_copied and pts.size:
+            copies = copied_samples(pts)
+            if copies.any():
+                pts = pts.subset(~copies)
         return pts
 
     def detect(self, scan: Scan) -> ScanDetections:

@@ -243,3 +243,31 @@ def scan_points(scan: Scan, noise: NoiseModel) -> ScanPoints:
     is unusable): :func:`batch_points` on a batch of one."""
     batch = batch_points([scan], noise)
     return batch.scan_points(np.arange(batch.size))
+
+
+COPY_JUMP = 0.05
+"""m: the range step after a run of equal ranges that makes the run a driver's copies."""
+
+
+def copied_samples(pts: PointBatch, jump: float = COPY_JUMP) -> np.ndarray:
+    """(n,) True on the samples an angle-compensating driver copied (sllidar_ros2 /
+    rplidar_ros copy a silhouette's last sample into the next 2-3 bins): the
+    2nd and later samples of a run of exactly equal ranges in consecutive bins
+    that ends at the silhouette's edge (a step over ``jump``, or no return
+    next).  Equal neighbours inside a surface (quantised ranges) are kept."""
+    n = pts.size
+    if n < 2:
+        return np.zeros(n, dtype=bool)
+    r, idx, scan = pts.ranges, pts.indices, pts.scan
+    adjacent = (scan[1:] == scan[:-1]) & (idx[1:] == idx[:-1] + 1)
+    same = np.zeros(n, dtype=bool)
+    same[1:] = adjacent & (r[1:] == r[:-1])
+    if not same.any():
+        return same
+    run = np.cumsum(~same)                          # run id of every sample
+    last = np.flatnonzero(np.r_[run[1:] != run[:-1], True])      # last sample of each run
+    edge_after = np.ones(len(last), dtype=bool)     # the run's next sample: a jump, a hole, another scan
+    inside = last < n - 1
+    nxt = last[inside] + 1
+    edge_after[inside] = ~adjacent[last[inside]] | (np.abs(r[nxt] - r[last[inside]]) > jump)
+    return same & edge_after[run - 1]

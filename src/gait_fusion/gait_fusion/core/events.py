@@ -55,20 +55,20 @@ instant): longer than the swing half (0.15-0.3 s) plus the push-off, shorter
 than the live window's settled part, so that a window and the batch see the
 same samples."""
 
-FC_LEVEL = 0.1
+FC_LEVEL = 0.5
 """FC: where the landing's deceleration, after its peak, has fallen to this fraction
 of the peak (the end of the sharp transition: the floor has stopped the foot)"""
-FC_KNEE = True
-"""FC also where the deceleration stops easing (its knee: a heel rocker that keeps
-decelerating the shin after the impact)"""
-FO_LEVEL = 0.1
+FC_KNEE = False
+"""FC also where the deceleration stops easing (its knee)"""
+FO_LEVEL = 0.5
 """FO: where the next swing's acceleration, before its peak, was this fraction of
-the peak, or its knee (its onset: the foot has left the floor).  Measured on the
-walker family's steady stances (six members x three speeds, three 10 Hz sensors,
-2 mm noise; docs/gait_fusion.md): FC / FO levels 0.1 / 0.1 with the knees give
-8-26 ms FC and 6-33 ms FO RMSE; FC at 0.15 puts the slow walkers at 20-29 ms, at
-0.05 the fast ones at 21-29 ms; without the FC knee a heel rocker's deceleration
-puts FC 0.1-0.15 s late (plateau fast: 6 of 8 stances)."""
+the peak, or its knee (its onset: the foot has left the floor).  The levels are
+measured on the walker family's steady stances (bench_gait_event_rules --levels;
+docs/gait_fusion.md gives the sweep): with an impact at heel strike (the
+family's swing since 3bfa6c9) the smoothed deceleration's half height lies
+10-30 ms after it; on a swing that eases into stance without one (the family
+before 3bfa6c9) levels of 0.1 were right and 0.5 put FC ~75 ms early: the level
+is the definition's sensitivity to the swing's shape."""
 
 HALF_WIDTH_REACH = 100
 """samples either side of a peak searched for its half height (0.5 s at 200 Hz)"""

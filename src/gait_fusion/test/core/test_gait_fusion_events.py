@@ -65,7 +65,7 @@ def in_span(t, walker, label):
 
 @pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("double", "slow"), ("plateau", "normal"),
                                           ("shuffle", "normal"), ("asymmetric", "normal"),
-                                          ("variable", "slow")])
+                                          ("variable", "normal")])
 def test_steady_stances_events_and_footprints(member, speed):
     walker = family_walker(member, ROUTE, speed, seed=1)
     _, steps, _ = estimate(walker)

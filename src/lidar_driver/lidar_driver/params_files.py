@@ -135,3 +135,11 @@ def rejection_line(prog: str, node: str, reason: str, paths: Sequence[Path]) -> 
     setting = file_setting(paths, node, name) if name else None
     where = f" (set to {setting[1]!r} in {setting[0]})" if setting is not None else ""
     return f"{prog}{f' [{node}]' if node else ''}: parameter {reason}{where}"
+
+
+def with_setting(reason: str, paths: Sequence[Path | str], node: str) -> str:
+    """A rejected parameter's reason (``rejected_name`` first) with the file that set
+    it, '<reason> (set in FILE)', when one of ``paths`` did (offline tools)."""
+    name = rejected_name(reason)
+    setting = file_setting([Path(p) for p in paths], node, name) if name else None
+    return f"{reason} (set in {setting[0]})" if setting is not None else reason

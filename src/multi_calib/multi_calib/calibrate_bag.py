@@ -18,7 +18,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.params_files import file_setting, load_params_file, rejected_name
+from lidar_driver.params_files import load_params_file, with_setting
 from lidar_driver.recording import (
     Recording,
     RecordingDamaged,
@@ -133,13 +133,6 @@ def check_output_file(out: Path, force: bool) -> None:
         raise ValueError(f"-o {out}: not writable")
 
 
-def with_source(reason: str, paths: Sequence[str]) -> str:
-    """A rejected parameter's reason with the file that set it ('(set in FILE)'), when one did."""
-    name = rejected_name(reason)
-    setting = file_setting([Path(p) for p in paths], NODE_NAME, name) if name else None
-    return f"{reason} (set in {setting[0]})" if setting is not None else reason
-
-
 def survey(bag: str, cfg: SharedConfig, min_duration: float, mapped: dict[str, str] | None = None
            ) -> list[RoundObject]:
     """The stationary round objects of the recording at any radius (a second read, on failure only)."""
@@ -164,7 +157,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         mapped = {**topics_from_params(params), **parse_topic_arguments(args.topic)}
         sensor_topics(cfg.sensors, mapped)
     except (OSError, ValueError) as exc:
-        print(f"calibrate_bag: {with_source(str(exc), args.params)}", file=sys.stderr)
+        print(f"calibrate_bag: {with_setting(str(exc), args.params, NODE_NAME)}", file=sys.stderr)
         return 2
     try:
         check_output_file(Path(args.output), args.force)

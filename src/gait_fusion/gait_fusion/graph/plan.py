@@ -28,7 +28,7 @@ from typing import Any
 import yaml
 
 from leg_detector.shared.config import SharedConfig, flatten_ros_params, load_yaml_params
-from lidar_driver.params_files import file_setting, load_params_file, rejected_name
+from lidar_driver.params_files import load_params_file, with_setting
 from lidar_driver.topic_map import topics_from_params
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
@@ -71,9 +71,7 @@ def check_shared(files: Sequence[Path]) -> None:
     try:
         SharedConfig.from_params(load_yaml_params(list(files), "gait_fusion"))
     except ValueError as exc:
-        name = rejected_name(str(exc))
-        setting = file_setting(files, "gait_fusion", name) if name else None
-        raise ValueError(f"{exc} (set in {setting[0]})" if setting is not None else str(exc)) from None
+        raise ValueError(with_setting(str(exc), files, "gait_fusion")) from None
 
 
 def executable(package: str, name: str) -> str:

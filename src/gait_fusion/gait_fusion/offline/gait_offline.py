@@ -36,7 +36,7 @@ from gait_fusion.report.build import load_truth, write_report
 from gait_fusion.report.quality import observation_quality
 from gait_fusion.report.tables import write_trajectories
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.params_files import file_setting, load_params_file, rejected_name
+from lidar_driver.params_files import load_params_file, with_setting
 from lidar_driver.recording import (
     Recording,
     RecordingDamaged,
@@ -231,13 +231,6 @@ def check_output_dir(out: Path, force: bool) -> None:
         raise ValueError(f"-o {out}: directory is not writable")
 
 
-def with_source(reason: str, paths: Sequence[Path]) -> str:
-    """A rejected parameter's reason with the file that set it ('(set in FILE)'), when one did."""
-    name = rejected_name(reason)
-    setting = file_setting(paths, NODE_NAME, name) if name else None
-    return f"{reason} (set in {setting[0]})" if setting is not None else reason
-
-
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """gait_offline's command line."""
     ap = argparse.ArgumentParser(prog="gait_offline", description=__doc__.split("\n\n")[0])
@@ -285,8 +278,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 shared.pose_of(s)  # every sensor needs extrinsics before anything runs
             cfg = fusion_config(params)
         except (ValueError, KeyError, TypeError) as exc:  # alphas rejected by the smoother, with the reason
-            raise ValueError(with_source(exc.args[0] if isinstance(exc, KeyError) else str(exc), args.params)) \
-                from None
+            reason = exc.args[0] if isinstance(exc, KeyError) else str(exc)
+            raise ValueError(with_setting(reason, args.params, NODE_NAME)) from None
     except ValueError as exc:
         print(f"gait_offline: {exc}", file=sys.stderr)
         return 2

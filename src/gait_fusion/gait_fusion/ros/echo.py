@@ -21,7 +21,6 @@ N messages; Ctrl-C or SIGTERM exits 0.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import re
@@ -52,13 +51,6 @@ def known_type(topic: str) -> str | None:
         if pattern.match(topic):
             return msgtype
     return None
-
-
-def message_class(msgtype: str) -> type:
-    """'pkg/msg/Type' -> the rclpy message class."""
-    pkg, kind, name = msgtype.split("/")
-    cls: type = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    return cls
 
 
 def value_of(text: str) -> float | str:
@@ -199,6 +191,8 @@ class Echo:
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
         from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+        from lidar_driver.recording.replay_node import message_class
 
         qos = qos_profile_sensor_data if msgtype == "sensor_msgs/msg/LaserScan" else \
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)

@@ -47,7 +47,7 @@ EDGE_JUMP = 0.05
 """m: a bin whose mean range differs from a neighbour's by more than this plus
 ``EDGE_SLOPE`` x its range is at an edge (mixed pixels, occlusion): left out."""
 EDGE_SLOPE = 0.03
-MAX_ROWS = 60_000
+MAX_ROWS = 20_000
 """Most recent static bin-windows kept for the fit (a bounded, tracking memory)."""
 QUANTISATION_STEPS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.004, 0.005, 0.008, 0.01, 0.016, 0.02)
 """Candidate range steps (m), finest first."""
@@ -153,8 +153,7 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
             return None
         a, b = design[keep], s2[keep]
         pred = a @ theta if theta.any() else np.full(len(b), max(float(np.median(b)), 1e-12))
-        wt = 1.0 / np.maximum(pred, 1e-12)
-        theta, _ = nnls(a * wt[:, None], b * wt)
+        theta = _weighted_nnls(a, b, 1.0 / np.maximum(pred, 1e-12) ** 2)
         pred_all = design @ theta
         keep = s2 <= upper * np.maximum(pred_all, 1e-12)
     a = design[keep]
@@ -165,6 +164,23 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
     except np.linalg.LinAlgError:
         cov = np.full((3, 3), np.nan)
     return theta, cov, keep
+
+
+def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """argmin over theta >= 0 of sum w (a theta - b)^2, by NNLS on the 3 x 3
+    normal equations (G = R^T R: ||R theta - R^-T a^T w b||^2 differs from
+    the weighted sum by a constant), so the cost does not grow with the rows."""
+    aw = a * w[:, None]
+    g = aw.T @ a
+    h = aw.T @ b
+    scale = np.sqrt(np.maximum(np.diag(g), 1e-300))
+    gs = g / np.outer(scale, scale)               # equilibrated: the columns differ by orders of magnitude
+    try:
+        r = np.linalg.cholesky(gs + 1e-12 * np.eye(len(gs))).T
+    except np.linalg.LinAlgError:
+        return np.zeros(a.shape[1])
+    theta, _ = nnls(r, np.linalg.solve(r.T, h / scale))
+    return theta / scale
 
 
 def _se_of_root(value: float, var: float) -> float:

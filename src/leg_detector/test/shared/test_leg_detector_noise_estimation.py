@@ -101,3 +101,28 @@ def test_residual_scale_of_too_small_a_model() -> None:
 def test_model_carries_the_floor() -> None:
     m = NoiseModel(0.001, 0.01, 0.003)
     assert m.range_std(np.array([4.0]))[0] == pytest.approx(np.hypot(0.003, 0.004))
+
+
+@pytest.mark.parametrize("preset_name", ["rplidar_a3", "realistic"])
+def test_recovers_noise_under_realistic_effects(preset_name: str) -> None:
+    """lidar_driver.sim.effects (an independent implementation of the issue's measured effects:
+    A3 range steps 1/2/4/8 mm, copied edge samples, mixed pixels, incidence noise, range bias and
+    scale): k and R_phi within 4 standard errors plus 3 % / 10 % (the incidence-angle noise and
+    the steps add to eq. (A)); each band's step is the coarsest the A3 steps in it share."""
+    from lidar_driver.sim.effects import A3_QUANTISATION, parse_effects
+
+    scene = preset("triangle", "walk", seed=1).with_effects(parse_effects(preset_name, []))
+    est: dict[str, NoiseEstimator] = {}
+    for s in simulate(scene, None, scene.t0 + 6):
+        est.setdefault(s.frame_id, NoiseEstimator()).add(s.ranges, s.angle_increment, s.stamp, s.scan_time,
+                                                         s.range_min, s.range_max)
+    for name, e in est.items():
+        x, spec = e.estimate(), scene.sensor(name)
+        assert x is not None
+        assert abs(x.range_noise_per_m - spec.range_noise_per_m) <= 4 * x.range_noise_per_m_se + 0.03 * spec.range_noise_per_m
+        assert abs(x.angle_noise_deg - spec.angle_noise_deg) <= 4 * x.angle_noise_deg_se + 0.1 * spec.angle_noise_deg
+        for band, step in x.range_steps.items():
+            lo, hi = (float(v) for v in band.split("-"))
+            present = [q for i, (upper, q) in enumerate(A3_QUANTISATION)
+                       if upper > lo and (i == 0 or A3_QUANTISATION[i - 1][0] < hi)]
+            assert step == min(present), (band, step, present)

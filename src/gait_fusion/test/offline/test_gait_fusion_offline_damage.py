@@ -74,7 +74,7 @@ def test_undecodable_scans_skipped_counted_and_steps_still_true(tmp_path: Path, 
     assert summary["skipped_messages"]["count"] == 4 and summary["damage"] is None
     named = summary["skipped_messages"]["first"]
     for topic, k, t in times:
-        assert any(f"{topic} message {k} (log time {t * 1e-9:.9f} s)" in n for n in named), named
+        assert any(f"{topic} message {k} (log time {t // 10**9}.{t % 10**9:09d} s)" in n for n in named), named
     rmse, n = step_length_rmse(steps_of(out), truth)
     assert n >= len(truth) - 1 and rmse <= STEP_GOAL
 

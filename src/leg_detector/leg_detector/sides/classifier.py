@@ -9,15 +9,27 @@ To cope with occlusion, standing still, turning and clutter, the labels are
 not decided scan by scan but carried by two identity tracks A and B:
 
 * association keeps each detection on its identity from scan to scan
-  (zero-velocity continuity with a gate that grows with the time since the
-  track was seen, combined with the geometric evidence below), so a
-  detection far from both legs (a chair leg, a second person) is ignored;
+  (continuity: a mixture of a stance component whose spread grows slowly --
+  a standing pair keeps its identities at zero velocity -- and a swing
+  component whose spread grows with the time since the track was seen,
+  combined with the geometric evidence below), so a detection far from both
+  legs (a chair leg, a second person) is ignored;
+* the association's probability p carries into the belief, P(A left) <-
+  p P + (1 - p)(1 - P): an association that is a guess (a detection gap
+  during a turn in place, the first steps after it seen one leg at a time)
+  leaves the sides in doubt instead of swapping them with full confidence;
 * each scan's geometry adds its log-likelihood ratio that A is the left leg to
   one belief (clamped, so a few scans of bad evidence -- mid-turn, a lagging
-  direction -- cannot flip a well-established label);
+  direction -- cannot flip a well-established label); while the person stands
+  or turns in place the line of progression is stale and adds nothing (the
+  belief is frozen, the identities carry on by continuity); when the walk
+  resumes after ``restart_after`` s of standing the belief is clamped to
+  ``restart_belief``, so the new walking direction's geometry re-establishes
+  the sides and puts a swap through the turn right within a scan;
 * the published confidence is the probability that the label is right; below
   ``min_confidence`` (no direction yet, ambiguous geometry) the side is
-  'unknown' and the leg is not published as left or right.
+  'unknown' (published on its best-guess topic with that confidence); below
+  ``publish_confidence`` there is no best guess and the leg is not published.
 
 Geometry: two legs a, b seen together give the lateral difference
 ``cross(d, a - b)`` whose noise grows with their fore-aft separation times the
@@ -49,11 +61,25 @@ class SideParams:
     """Association gate at zero elapsed time (m); grows by max_leg_speed per second."""
     max_leg_speed: float = 6.0
     leg_speed: float = 1.5
-    """Typical leg speed (m/s): scale of the continuity term."""
+    """Typical leg speed (m/s): growth of the swing spread of the continuity term."""
+    stance_sigma: float = 0.02
+    """Spread of a leg in stance or standing about its predicted place at zero elapsed time (m)."""
+    stance_accel: float = 4.0
+    """Acceleration of a shin in stance (m/s^2): growth of the stance spread."""
+    stance_share: float = 0.5
+    """Prior weight of the stance component of the continuity mixture."""
     lateral_separation: float = 0.10
     """Typical lateral distance between the legs' centres at shin height (m)."""
     lateral_sigma: float = 0.03
     """Std of a leg's lateral offset about its mean (gait sway, fit noise) (m)."""
+    restart_after: float = 0.5
+    """A walk that resumes after the line stood still this long (a stop, a turn in place)
+    re-establishes the sides: the belief is clamped to ``restart_belief`` (s)."""
+    restart_belief: float = 2.0
+    """|log-odds| the belief keeps when a walk resumes (one scan's geometry can reverse it)."""
+    publish_confidence: float = 0.6
+    """A person's leg whose side is less likely than this to be right has no best guess
+    and is not published (a coin flip on a side topic is worse than a gap)."""
     track_timeout: float = 1.0
     """A leg unseen this long is dropped; both dropped = person lost (s)."""
     belief_limit: float = 6.0
@@ -77,12 +103,17 @@ class SideParams:
 
     def check(self) -> str | None:
         """The first invalid parameter with the reason, or None."""
-        positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "lateral_separation",
+        positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "stance_sigma", "stance_accel",
+                    "lateral_separation",
                     "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit",
                     "max_leg_separation", "recent_window")
         for name in positive:
             if not getattr(self, name) > 0:
                 return f"{name} must be > 0"
+        if not (0.0 < self.stance_share < 1.0 and self.restart_after >= 0 and self.restart_belief > 0):
+            return "stance_share must be in (0, 1), restart_after >= 0 and restart_belief > 0"
+        if not 0.5 <= self.publish_confidence <= 1.0:
+            return "publish_confidence must be in [0.5, 1]"
         if not 0.5 <= self.min_confidence <= 1.0:
             return "min_confidence must be in [0.5, 1]"
         if not self.backfill_window >= 0:
@@ -151,6 +182,8 @@ class SideClassifier:
         """log-odds that identity 0 (A) is the left leg."""
         p = self.params
         self._line = ProgressionLine(p.progression_window, p.recent_window, p.min_progression, p.lateral_sigma)
+        self._still_since = -math.inf
+        """When the line of progression last stopped moving."""
         self._confirmed = False
         """The tracked pair has walked once: a person, not two pieces of furniture."""
         self._clutter = StaticClutter(p.static_time)
@@ -178,8 +211,8 @@ class SideClassifier:
         p_left = p_a_left if ident == 0 else 1.0 - p_a_left
         p_left = p_assoc * p_left + (1.0 - p_assoc) * (1.0 - p_left)
         side, conf = ("left", p_left) if p_left >= 0.5 else ("right", 1.0 - p_left)
-        guess = side if self._confirmed else None
-        return (side if conf >= self.params.min_confidence else "unknown", conf if guess else 0.0, guess)
+        guess = side if self._confirmed and conf >= self.params.publish_confidence else None
+        return (side if conf >= self.params.min_confidence else "unknown", conf if self._confirmed else 0.0, guess)
 
     def label_past(self, centres: np.ndarray | list[Point]) -> list[tuple[str, float, str | None]]:
         """(side, confidence, guess) of the person's legs seen together in one
@@ -239,6 +272,12 @@ class SideClassifier:
             return out
         ids, p_assoc, g = self._associate(centres, chosen, t)
         lim = self.params.belief_limit
+        if p_assoc < 1.0:
+            # the identities are right with p_assoc: P(A left) becomes p P + (1 - p) (1 - P)
+            q = _sigmoid(self._belief)
+            q = p_assoc * q + (1.0 - p_assoc) * (1.0 - q)
+            q = min(max(q, 1e-9), 1.0 - 1e-9)
+            self._belief = math.log(q / (1.0 - q))
         self._belief = belief = _clamp(self._belief + g, lim)
         p_a_left = _sigmoid(belief)
         for k, ident in zip(chosen, ids):
@@ -248,8 +287,15 @@ class SideClassifier:
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
             line = self._line
+            was_moving = line.moving
             line.add(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
             self._confirmed |= line.moving
+            if was_moving and not line.moving:
+                self._still_since = t
+            elif line.moving and not was_moving and t - self._still_since >= self.params.restart_after:
+                # the walk resumes after a stop or a turn: the identities came through it by
+                # continuity alone, so the new direction's geometry may put a swap right at once
+                self._belief = _clamp(self._belief, self.params.restart_belief)
         return out
 
     # -- steps ---------------------------------------------------------------
@@ -327,26 +373,36 @@ class SideClassifier:
         return [idx[k] for k in order]
 
     def _continuity_costs(self, xs: list[Point], t: float) -> tuple[list[float], list[float]]:
-        """Continuity cost of each of ``xs`` under identity A and under B (0 for a
-        track not alive): the nearer of "the leg stays" (stance) and "it keeps its
-        velocity" (swing), in units of a spread that grows with the time unseen."""
+        """Continuity cost ``-2 log p(x | identity)`` of each of ``xs`` under identity A
+        and under B: a mixture of "the leg keeps its velocity" with a spread that
+        grows slowly (stance, standing: ``stance_sigma`` + ``stance_accel`` dt^2 / 2)
+        and the same with a spread that grows by ``leg_speed`` per second (swing,
+        and the stance leg's push-off), weights ``stance_share`` and the rest.  A
+        track not alive gives the uniform density over a leg separation's disc."""
         out = []
-        leg_speed = self.params.leg_speed
+        p = self.params
+        leg_speed, s0, acc, w_st = p.leg_speed, p.stance_sigma, p.stance_accel, p.stance_share
+        uniform = 2.0 * math.log(math.pi * p.max_leg_separation ** 2)
+        exp, log = math.exp, math.log
         for tr in self._tracks:
             if tr is None:
-                out.append([0.0] * len(xs))
+                out.append([uniform] * len(xs))
                 continue
             (tx, ty), tt, (vx, vy) = tr
             dt = at_least(t - tt, 0.0)
-            sigma = 0.02 + leg_speed * dt
-            var = sigma * sigma
+            sw = 0.02 + leg_speed * dt
+            st = s0 + 0.5 * acc * dt * dt
+            v_sw, v_st = sw * sw, st * st
+            k_sw, k_st = (1.0 - w_st) / (2.0 * math.pi * v_sw), w_st / (2.0 * math.pi * v_st)
             costs = []
             for x in xs:
                 dx, dy = x[0] - tx, x[1] - ty
-                still = dx * dx + dy * dy                  # stance: the leg stays
-                mx, my = dx - vx * dt, dy - vy * dt        # swing: it keeps going
-                swing = mx * mx + my * my
-                costs.append((swing if swing < still else still) / var)
+                still = dx * dx + dy * dy
+                mx, my = dx - vx * dt, dy - vy * dt
+                moved = mx * mx + my * my
+                d2 = moved if moved < still else still
+                like = k_st * exp(-0.5 * d2 / v_st) + k_sw * exp(-0.5 * d2 / v_sw)
+                costs.append(-2.0 * log(like) if like > 1e-300 else 1380.0)
             out.append(costs)
         return out[0], out[1]
 

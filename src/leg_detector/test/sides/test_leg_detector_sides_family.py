@@ -4,7 +4,6 @@ a pivot turn (the shins swap places, the legs keep their identity), a stop in
 mid-pass and standing.  Each published centre is matched to the true shin
 within MATCH of it; its topic must be that shin's anatomical side."""
 import numpy as np
-import pytest
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from lidar_driver.sim.raycast import simulate
@@ -49,14 +48,13 @@ def test_pivot_turn_keeps_identities_while_standing_and_turning() -> None:
     right, n = _right(after)
     assert n > 30 and right >= 0.97 * n, (right, n)
     right, n = _right([r for r in rows if r[3] == "walk"])
-    assert n > 300 and right >= 0.95 * n, (right, n)
+    assert n > 300 and right >= 0.99 * n, (right, n)
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (docs/leg_detector.md, Sides through standing and "
-                   "turns): the first steps after the pivot are seen one leg at a time and their association "
-                   "is a coin flip until the new line of progression exists; 15 of 471 walking labels wrong")
 def test_pivot_turn_walking_sides_meet_the_target() -> None:
-    """The target: >= 99.5 % of the walking observations on the right side."""
+    """>= 99.5 % of the walking observations on the right side, the first steps after the
+    pivot included (the association's doubt carried into the belief, the sides
+    re-established by the new direction when the walk resumes)."""
     rows, _, _ = _published("pivot_turn")
     right, n = _right([r for r in rows if r[3] == "walk"])
     assert right >= 0.995 * n, (right, n)
@@ -74,11 +72,9 @@ def test_stop_in_mid_pass_keeps_sides() -> None:
     assert n > 200 and right == n, (right, n)
 
 
-@pytest.mark.xfail(strict=True, reason="known limit: a standing pair's association probability is "
-                   "0.5-0.65 (the continuity spread 0.02 m + leg_speed x dt exceeds the legs' 0.13 m "
-                   "separation at 10 Hz), so standing legs are published 'unknown' (median confidence 0.64)")
 def test_standing_legs_keep_the_walks_confidence() -> None:
-    """The target: standing legs keep the side's confidence from the last walk."""
+    """Standing legs keep the side's confidence from the last walk (min_confidence 0.9):
+    at zero velocity the stance component of the continuity keeps the identities apart."""
     rows, spans, t0 = _published("stop_mid")
     walks = [sp for sp in spans if sp.label == "walk"]
     pause = [r for r in rows if walks[0].t_end - t0 < r[0] < walks[1].t_begin - t0 and r[2] >= 0]
@@ -100,4 +96,4 @@ def test_stepping_turn_sides() -> None:
     assert n > 300 and right == n, (right, n)
     first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
     right, n = _right([r for r in rows if r[3] in ("stand", "turn") and r[0] > first_walk_end])
-    assert n > 30 and right >= 0.9 * n, (right, n)
+    assert n >= 20 and right >= 0.95 * n, (right, n)

@@ -12,7 +12,7 @@ Checked: the measured noise model is a Hokuyo-class laser's, the circle fits'
 residuals stay within a few of its sigmas (the capped residual scale), the
 chi-square gate passes most plausible fits, and the found shares stay at
 their measured level.  The targets
-(>= 90 % of the walker's legs, >= 95 % of published legs on the walker) are
+(>= 90 % of the walker's legs, >= 95 % of published legs on the walker, legs in >= 95 % of the walker scans) are
 not met: strict xfail with the figures."""
 import os
 from pathlib import Path
@@ -65,18 +65,18 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
     s = shares[bag]
     assert s["measured"], s
     assert 1.0 <= s["floor_mm"] <= 10.0 and s["phi_deg"] <= 0.1, s      # a Hokuyo-class laser
-    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.2-5.3 -- real legs are
+    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.2-6.0 -- real legs are
     # not circles to the sensor's 3 mm; far below the ~9.7 of a model too small for every point
     assert 1.0 <= s["residual_scale"] <= 7.0, s
-    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.981-0.993
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.968-0.993
 
 
 @pytest.mark.parametrize("bag", POSITIVE)
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.55, s                  # measured 0.61-0.75
-    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.81-0.99
+    assert s["legs_found"] >= 0.6, s                   # measured 0.66-0.76
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.83-1.00
 
 
 @pytest.mark.xfail(strict=True, reason=(
@@ -86,3 +86,4 @@ def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[st
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)
+        assert s["walker_scans_with_leg"] >= 0.95, (bag, s)     # issue 14 item 8

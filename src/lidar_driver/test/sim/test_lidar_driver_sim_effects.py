@@ -187,3 +187,19 @@ def test_family_walker_with_effects_runs_through_the_scans() -> None:
     scen = preset("triangle", "walk", walker="sharp").with_effects(EFFECT_PRESETS["realistic"])
     scans = list(sensor_scans(scen, 0, scen.t0, scen.t0 + 1.0))
     assert len(scans) >= 9 and all(np.isfinite(s.ranges).sum() > 100 for s in scans) and w.duration > 3
+
+
+def test_bearing_noise_spreads_oblique_wall_ranges_by_its_angle() -> None:
+    sigma_deg = EFFECT_PRESETS["realistic"].angle_noise_deg
+    _, true, scans = static_scene(None, noise=0.0, angle=sigma_deg, turns=80)
+    spread = np.std(np.array(scans), axis=0)
+    bearings = SensorSpec("s", 0, 0, 0).bearings()
+    # the wall x = 4 read along bearing phi: r = 4 / cos(phi + dphi), dr/dphi = r tan(phi)
+    on_wall = np.isfinite(true) & (np.abs(true * np.cos(bearings) - 4.0) < 1e-6) & (np.abs(np.sin(bearings)) > 0.2) \
+        & (np.abs(np.sin(bearings)) < 0.4)
+    on_wall[np.flatnonzero(np.abs(np.diff(true)) > 0.05)] = False
+    on_wall[np.flatnonzero(np.abs(np.diff(true)) > 0.05) + 1] = False
+    expected = true[on_wall] * np.abs(np.tan(bearings[on_wall])) * math.radians(sigma_deg)
+    # 80 turns per bin: each bin's std within +-20 % (3 sigma); the median over the bins far tighter
+    assert on_wall.sum() > 20
+    assert np.median(spread[on_wall] / expected) == pytest.approx(1.0, abs=0.08)

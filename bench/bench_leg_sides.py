@@ -36,6 +36,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,9 @@ def visibility(scen, scans) -> np.ndarray:
         ok = (full >= s.range_min) & (full <= s.range_max)
         for j, side in enumerate(("left", "right")):
             d = ray_circle_distances(origin, dirs, pos[side][:, None, :], np.array([scen.walker.spec.leg_radius]))[:, 0]
-            out[k, j] = int(np.count_nonzero(ok & np.isfinite(d) & (np.abs(d - full) < 1e-9))) >= MIN_HITS
+            with np.errstate(invalid="ignore"):          # inf - inf where the ray misses everything
+                first = np.abs(d - full) < 1e-9
+            out[k, j] = int(np.count_nonzero(ok & np.isfinite(d) & first)) >= MIN_HITS
     return out
 
 
@@ -244,6 +247,7 @@ def main() -> None:
                         totals[v].append(fig)
                         print(f"{layout + ' ' + member:34s} {name:7s} {v:9s} {_fmt(fig)}", flush=True)
     print()
+    warnings.simplefilter("ignore", RuntimeWarning)      # an all-NaN column (no turn in these cases) stays NaN
     for v in variants:
         worst = {k: (np.nanmin if k in ("side", "walk", "stand", "turn", "det walk", "det stand", "det turn") else np.nanmax)([f[k] for f in totals[v]])
                  for k in COLUMNS}
@@ -252,8 +256,8 @@ def main() -> None:
         print(f"{'mean over cases x sensors':34s} {'':7s} {v:9s} {_fmt(mean)}")
     for v in variants:
         t = np.array(times[v]) * 1000.0
-        print(f"{v}: scan -> legs median {np.median(t):.2f} ms, p95 {np.percentile(t, 95):.2f} ms "
-              f"({len(t)} scans; the baseline's include nothing else: one subprocess per case)")
+        print(f"{v}: LegDetector.detect per scan median {np.median(t):.2f} ms, p95 {np.percentile(t, 95):.2f} ms "
+              f"({len(t)} scans; for the live budget use bench_leg_detector.py --live)")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from typing import cast
+from typing import Iterator, cast
 
 import numpy as np
 from scipy.stats import chi2 as chi2_distribution
@@ -44,14 +44,17 @@ _set = object.__setattr__
 
 NOISE_SOURCES = ("measured", "given")
 RADIUS_SOURCES = ("measured", "given")
+RADIUS_WINDOW = 10
+"""Usable scans of a sensor between two updates of the walker's radius (the free
+fits of the window's walker legs in one call, then one evaluation)."""
 RADIUS_CHANGE = 0.004
 """m: a confident walker radius replaces the one in use when it differs by more than this."""
 DEFAULT_HUBER = 2.0
 """Huber's k for the leg-centre GLS (residuals in noise-model sigmas)."""
 DEFAULT_TUKEY = 4.685
 """Tukey's biweight c after the Huber start: a point > c sigmas off gets no weight."""
-TRACK_EVERY = 10
-"""Windows of the noise estimator between re-estimates once a model is measured."""
+TRACK_EVERY = 25
+"""Windows of the noise estimator between re-estimates once a model is measured (15 s at 10 Hz)."""
 MATERIAL_CHANGE = 1.25
 """A re-estimated noise model replaces the one in use when its range or bearing
 standard deviation at 2 m differs by more than this ratio (and 0.3 mm)."""
@@ -259,16 +262,22 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
 
 Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
 """A leg centre before labelling: time, centre, covariance, point count, centre as two floats."""
+FreeRadius = float | tuple[np.ndarray, np.ndarray, np.ndarray] | None
+"""A candidate's well-seen free radius (NaN: not well seen), or the (points,
+covariances, centre) to fit it from later, or None (too few points)."""
 
 
 def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
                       gate_log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None,
-                      radii: list[list[float]] | None = None) -> list[list[Candidate]]:
+                      radii: list[list[FreeRadius]] | None = None) -> list[list[Candidate]]:
     """Clusters, centres, plausibility and chi-square gates and times of every
     scan of ``pts`` (``meta``: its scans' scan_metadata rows), all at once;
     ``gate_log`` gets (scan index, passed, chi2 -- the capped one of a robust
     fit --, n_points) of the plausible fits;
-    ``radii`` (a list per scan, filled) each candidate's well-seen free radius or NaN."""
+    ``radii`` (a list per scan, filled) each candidate's :data:`FreeRadius`: for a
+    batch of several scans the free radius of every well-seen candidate, fitted
+    in one call; for a single scan its rows, fitted only if it is the walker's
+    leg (each cluster's fit is its own, so the radius is the same either way)."""
     out: list[list[Candidate]] = [[] for _ in range(len(meta))]
     if radii is not None:
         radii[:] = [[] for _ in range(len(meta))]
@@ -294,7 +303,13 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
                                    fits.n_points[kept].tolist(), centres.tolist()):
         out[k].append((t, c, cov, int(n), tuple(xy)))
-    if radii is not None:
+    if radii is not None and len(meta) == 1:
+        big = (fits.n_points[kept] >= WELL_SEEN_POINTS).tolist()
+        first = (np.cumsum(clusters.counts) - clusters.counts)[kept].tolist()
+        counts = fits.n_points[kept].tolist()
+        radii[0] = [(xy_rows[a:a + n], covs_rows[a:a + n], fits.centres[j]) if b else None
+                    for a, n, b, j in zip(first, counts, big, kept.tolist())]
+    elif radii is not None:
         free = np.full(len(kept), np.nan)
         big = fits.n_points[kept] >= WELL_SEEN_POINTS
         if big.any():
@@ -361,7 +376,7 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
     every detector labels its own scans in order."""
     prepared = [(det, scans, *det._usable(scans)) for det, scans in work]
     found: list[list[list[Candidate]]] = [[] for _ in work]
-    radii: list[list[list[float]] | None] = [None for _ in work]
+    radii: list[list[list[FreeRadius]] | None] = [None for _ in work]
     groups: dict[tuple, list[int]] = {}
     for i, (det, _, _, usable, _) in enumerate(prepared):
         if usable:
@@ -371,7 +386,7 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
         meta = np.concatenate([prepared[i][4] for i in members])
         log: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         cfg = prepared[members[0]][0].config
-        free: list[list[float]] | None = [] if cfg.radius_source == "measured" else None
+        free: list[list[FreeRadius]] | None = [] if cfg.radius_source == "measured" else None
         cands = fitted_candidates(PointBatch.concatenate(points), meta, cfg, log, free)
         at = 0
         for i in members:
@@ -413,6 +428,10 @@ class LegDetector:
         self._gate = GateStatistics()
         self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
         self._given_radius = config.leg_radius
+        self._radius_window: list[tuple[str, FreeRadius]] = []
+        """The walker's well-seen legs since the last radius update: (side, free radius or its rows)."""
+        self._radius_scans = 0
+        """Usable scans labelled (the radius window's clock)."""
 
     def _noise_plan(self, scans: list[Scan]) -> list[tuple[int, int, NoiseModel | None]]:
         """Feed ``scans`` to the noise estimator; (start, end, model to switch to
@@ -487,6 +506,7 @@ class LegDetector:
         else:
             self._given_radius = config.leg_radius
             self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
+            self._radius_window = []
         self.config = config
         self._bounds = polar_bounds(config.polygon)
 
@@ -545,7 +565,7 @@ class LegDetector:
         return reasons, [s for s, r in zip(scans, reasons) if not r], meta[ok]
 
     def _labelled(self, scans: list[Scan], reasons: list[str | None], candidates: list[list[Candidate]],
-                  meta: np.ndarray, radii: list[list[float]] | None = None) -> list[ScanDetections]:
+                  meta: np.ndarray, radii: list[list[FreeRadius]] | None = None) -> list[ScanDetections]:
         """Each scan's detections, in order (``candidates``, ``meta`` and ``radii``:
         those of the usable ones); stops after a scan that changed the leg radius
         (the later scans' fits are stale)."""
@@ -562,16 +582,34 @@ class LegDetector:
                 break
         return out
 
-    def _learn_radius(self, det: ScanDetections, radii: list[float]) -> bool:
-        """Feed the walker's well-seen legs' free radii (in ``det.observations``
-        order) to the radius estimator; True when the radius in use changed."""
-        est = self.radius_estimator
+    def _learn_radius(self, det: ScanDetections, radii: list[FreeRadius]) -> bool:
+        """Collect the walker's well-seen legs (``radii`` in ``det.observations``
+        order); every RADIUS_WINDOW usable scans fit the collected ones' free radii
+        in one call, feed them to the radius estimator and evaluate the walker's
+        radius: True when the radius in use changed."""
+        window = self._radius_window
         for o, r in zip(det.observations, radii):
-            if o.guess in SIDES and r == r:
-                est.add(o.guess, r)
+            if r is not None and o.guess in SIDES:
+                window.append((o.guess, r))
+        self._radius_scans += 1
+        if self._radius_scans % RADIUS_WINDOW or not window:
+            return False
+        est, cfg = self.radius_estimator, self.config
+        rows = [r for _, r in window if isinstance(r, tuple)]
+        found: Iterator[float] = iter(())
+        if rows:
+            fitted, _, well = fit_free_radii(np.concatenate([r[0] for r in rows]), np.concatenate([r[1] for r in rows]),
+                                             np.array([len(r[0]) for r in rows]), np.array([r[2] for r in rows]),
+                                             cfg.leg_radius, huber=cfg.huber, tukey=cfg.tukey)
+            found = iter(np.where(well, fitted, np.nan).tolist())
+        for side, r in window:
+            value = next(found) if isinstance(r, tuple) else cast(float, r)
+            if value == value:
+                est.add(side, value)
+        self._radius_window = []
         radius, _, confident = est.walker()
-        if confident and abs(radius - self.config.leg_radius) > RADIUS_CHANGE:
-            self.config = replace(self.config, leg_radius=float(radius))
+        if confident and abs(radius - cfg.leg_radius) > RADIUS_CHANGE:
+            self.config = replace(cfg, leg_radius=float(radius))
             return True
         return False
 

@@ -104,8 +104,12 @@ class LegRadiusEstimator:
     """Most recent well-seen radii kept per leg."""
     samples: dict[str, list[float]] = field(default_factory=lambda: {"left": [], "right": []})
 
+    added: int = 0
+    """Radii added so far."""
+
     def add(self, side: str, radius: float) -> None:
         """A well-seen free radius of the walker's leg ``side`` ('left' | 'right')."""
+        self.added += 1
         s = self.samples[side]
         s.append(float(radius))
         if len(s) > self.keep:

@@ -247,14 +247,18 @@ def scan_points(scan: Scan, noise: NoiseModel) -> ScanPoints:
 
 COPY_JUMP = 0.05
 """m: the range step after a run of equal ranges that makes the run a driver's copies."""
+MIN_COPY_RUN = 3
+"""Equal ranges in a row that count as copies (a sample and 2+ copies; a pair of equal
+quantised ranges at an edge -- ~10 % of the edges of 1 mm steps under 3 mm noise -- is not)."""
 
 
 def copied_samples(pts: PointBatch, jump: float = COPY_JUMP) -> np.ndarray:
     """(n,) True on the samples an angle-compensating driver copied (sllidar_ros2 /
     rplidar_ros copy a silhouette's last sample into the next 2-3 bins): the
-    2nd and later samples of a run of exactly equal ranges in consecutive bins
-    that ends at the silhouette's edge (a step over ``jump``, or no return
-    next).  Equal neighbours inside a surface (quantised ranges) are kept."""
+    2nd and later samples of a run of at least MIN_COPY_RUN exactly equal
+    ranges in consecutive bins that ends at the silhouette's edge (a step over
+    ``jump``, or no return next).  Equal neighbours inside a surface and equal
+    pairs (quantised ranges) are kept."""
     n = pts.size
     if n < 2:
         return np.zeros(n, dtype=bool)
@@ -266,8 +270,10 @@ def copied_samples(pts: PointBatch, jump: float = COPY_JUMP) -> np.ndarray:
         return same
     run = np.cumsum(~same)                          # run id of every sample
     last = np.flatnonzero(np.r_[run[1:] != run[:-1], True])      # last sample of each run
+    length = np.diff(np.r_[-1, last])
     edge_after = np.ones(len(last), dtype=bool)     # the run's next sample: a jump, a hole, another scan
     inside = last < n - 1
     nxt = last[inside] + 1
     edge_after[inside] = ~adjacent[last[inside]] | (np.abs(r[nxt] - r[last[inside]]) > jump)
-    return same & edge_after[run - 1]
+    copies = edge_after & (length >= MIN_COPY_RUN)
+    return same & copies[run - 1]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import nnls
@@ -49,6 +50,10 @@ EDGE_JUMP = 0.05
 EDGE_SLOPE = 0.03
 MAX_ROWS = 20_000
 """Most recent static bin-windows kept for the fit (a bounded, tracking memory)."""
+TRACKING_STRIDE = 3
+"""Once measured, the static bins of one window in this many are taken (the cost of tracking)."""
+FIT_ROWS = 5000
+"""At most this many of them (an even subsample) enter one fit."""
 QUANTISATION_STEPS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.004, 0.005, 0.008, 0.01, 0.016, 0.02)
 """Candidate range steps (m), finest first."""
 QUANT_SCANS = 8
@@ -132,18 +137,16 @@ def static_bin_rows(ranges: np.ndarray, angle_increment: float) -> np.ndarray:
     return np.column_stack((v[keep], mid[keep], g2))
 
 
-def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iterations: int = 6
+def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iterations: int = 4
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Eq. (A) by iteratively reweighted NNLS over rows (s^2, r, r'^2):
     (theta = (sigma_0^2, k^2, R_phi^2 in rad^2), their covariance, the rows kept),
     or None when too few rows.  Rows whose s^2 exceeds the ``gate`` quantile of
     predicted x chi2(window - 2) / (window - 2) (something moved) are dropped."""
-    from scipy.stats import chi2
-
     if len(rows) < 10:
         return None
     dof = window - 2
-    upper = chi2.ppf(gate, dof) / dof
+    upper = _chi2_per_dof(gate, dof)
     s2, r, g2 = rows[:, 0], rows[:, 1], rows[:, 2]
     design = np.column_stack((np.ones_like(r), r * r, g2))
     keep = s2 <= np.quantile(s2, 0.5) * 4.0          # a start free of the movers
@@ -164,6 +167,14 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
     except np.linalg.LinAlgError:
         cov = np.full((3, 3), np.nan)
     return theta, cov, keep
+
+
+@lru_cache(maxsize=64)
+def _chi2_per_dof(gate: float, dof: int) -> float:
+    """The ``gate`` quantile of chi-square(dof) / dof."""
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(gate, dof)) / dof
 
 
 def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -241,6 +252,9 @@ class NoiseEstimator:
         """Complete windows seen."""
         self._cached: NoiseEstimate | None = None
         self._dirty = False
+        self._quant_added = 0
+        self._steps_of = -1
+        self._steps: dict[str, float] = {}
 
     def add(self, ranges: np.ndarray, angle_increment: float, stamp: float, scan_time: float = float("nan"),
             range_min: float = 0.0, range_max: float = np.inf) -> bool:
@@ -259,11 +273,15 @@ class NoiseEstimator:
         self._scans.append(r)
         if len(self._scans) < self.window:
             return False
+        self.windows += 1
+        if self._cached is not None and self.windows % TRACKING_STRIDE:
+            self._scans = []               # measured: one window in TRACKING_STRIDE keeps the model tracked
+            return True
         stack = np.stack(self._scans)
         self._scans = []
-        self.windows += 1
         if len(self._quant) < QUANT_SCANS or self.windows % 16 == 0:
             self._quant.append(stack[0])
+            self._quant_added += 1
         rows = static_bin_rows(stack, angle_increment)
         if len(rows):
             self._rows.append(rows)
@@ -284,6 +302,8 @@ class NoiseEstimator:
             return self._cached
         self._dirty = False
         rows = np.concatenate(list(self._rows)) if self._rows else np.zeros((0, 3))
+        if len(rows) > FIT_ROWS:
+            rows = rows[:: -(-len(rows) // FIT_ROWS)]       # an even subsample: the fit's cost stays bounded
         fitted = fit_noise_rows(rows, self.window)
         if fitted is None:
             return self._cached
@@ -292,7 +312,10 @@ class NoiseEstimator:
             return self._cached
         period, missed = scan_period(np.array(self._stamps))
         r_kept = rows[keep, 1]
-        steps = range_steps(np.concatenate(list(self._quant))) if self._quant else {}
+        if self._steps_of != self._quant_added:
+            self._steps = range_steps(np.concatenate(list(self._quant))) if self._quant else {}
+            self._steps_of = self._quant_added
+        steps = self._steps
         floor2, k2, phi2 = (float(v) for v in theta)
         self._cached = NoiseEstimate(
             range_noise_per_m=float(np.sqrt(k2)), range_noise_floor=float(np.sqrt(floor2)),

@@ -1,8 +1,8 @@
 """Real laser scans recorded by others (../shared/data/real-scans, ROS 1 bags
 from angusleigh/leg_tracker; no gait truth): the detector runs on every bag
 without error, finds leg pairs where people walk, and (almost) none in the
-empty rooms.  The first MAX_SCANS scans of each topic keep the test short;
-bench/bench_leg_detector.py --real prints the counts over whole bags."""
+empty rooms.  Whole bags (a walker's first scans are the standing start,
+before a pair is published); bench/bench_leg_detector.py --real prints the counts."""
 import os
 from pathlib import Path
 
@@ -12,7 +12,7 @@ from leg_detector.detection.real_scans import REAL_CONFIG, count_pairs
 
 DATA = Path(os.environ["GAIT_REAL_SCANS"])
 BAGS = sorted(DATA.glob("*.bag"))
-MAX_SCANS = 80
+MAX_SCANS = None
 
 pytestmark = pytest.mark.skipif(not BAGS, reason=f"no real scans in {DATA}")
 
@@ -34,5 +34,5 @@ def test_detector_on_real_scans(bag: str) -> None:
             # empty rooms: furniture never walks, so (almost) no published pair
             assert c.pair_scans <= 0.02 * c.scans, (topic, c)
         else:
-            # people walk past: a published pair in a good share of the scans
+            # people walk past: a published pair in a good share of the scans (measured 13.6-44 %)
             assert c.pair_scans >= 0.1 * c.scans, (topic, c)

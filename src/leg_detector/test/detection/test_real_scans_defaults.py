@@ -65,24 +65,25 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
     s = shares[bag]
     assert s["measured"], s
     assert 1.0 <= s["floor_mm"] <= 10.0 and s["phi_deg"] <= 0.1, s      # a Hokuyo-class laser
-    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.2-6.0 -- real legs are
+    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.3-5.6 -- real legs are
     # not circles to the sensor's 3 mm; far below the ~9.7 of a model too small for every point
     assert 1.0 <= s["residual_scale"] <= 7.0, s
-    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.968-0.993
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.982-0.995
 
 
 @pytest.mark.parametrize("bag", POSITIVE)
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.66-0.76
-    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.83-1.00
+    assert s["legs_found"] >= 0.6, s                   # measured 0.65-0.71
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.80-1.00
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "targets not met at the defaults: 54-74 % of the reference legs found, 28-49 % of published "
-    "legs on the walker (the side classifier publishes furniture or a second person; the leg radius is "
-    "not yet estimated from the data, 0.07 m finds 76-77 %)"))
+    "issue 14 targets not met at the defaults: 65-71 % of the reference legs found (positive_1: of 101 "
+    "missed, 76 are in no cluster -- merged with a neighbour or too few points -- and 25 in a rejected "
+    "one), 80-100 % of walker scans with a leg, 29-43 % of published legs on the walker (the side "
+    "classifier publishes furniture or a second person)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

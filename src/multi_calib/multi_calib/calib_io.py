@@ -22,18 +22,24 @@ import yaml
 
 from leg_detector.shared.config import load_yaml_params
 from leg_detector.shared.frames import Pose2D
+from leg_detector.shared.noise_model import NoiseModel
 
 
 def write_extrinsics_yaml(path: str | Path, poses: Mapping[str, Pose2D], reference: str,
-                          comment: str = "", range_bias: Mapping[str, float] | None = None) -> Path:
-    """A ros__parameters YAML for every node: reference_sensor, extrinsics.<s> = [x, y, yaw]
-    and, when the calibration estimated it, range_bias.<s> (m: what each sensor's
-    ranges read too long), written atomically."""
+                          comment: str = "", range_bias: Mapping[str, float] | None = None,
+                          noise: Mapping[str, NoiseModel] | None = None) -> Path:
+    """A ros__parameters YAML for every node: reference_sensor, extrinsics.<s> = [x, y, yaw],
+    when the calibration estimated it range_bias.<s> (m: what each sensor's ranges read
+    too long), and each sensor's measured noise model noise.<s> = [k, R_phi deg, floor m];
+    written atomically."""
     path = Path(path)
     params: dict = {"reference_sensor": reference,
                     "extrinsics": {s: [float(v) for v in p.as_list()] for s, p in poses.items()}}
     if range_bias:
         params["range_bias"] = {s: float(b) for s, b in range_bias.items()}
+    if noise:
+        params["noise"] = {s: [float(m.range_noise_per_m), float(m.angle_noise_deg), float(m.range_noise_floor)]
+                           for s, m in noise.items()}
     doc = {"/**": {"ros__parameters": params}}
     text = "".join(f"# {line}\n" for line in comment.splitlines()) + yaml.safe_dump(doc, sort_keys=False)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -18,6 +18,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from leg_detector.shared.config import SharedConfig, load_yaml_params
+from leg_detector.shared.noise_estimation import NoiseEstimator
+from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.params_files import load_params_file, with_setting
 from lidar_driver.recording import (
     Recording,
@@ -68,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "convention recognised); repeatable; the YAML's topics: {<s>: TOPIC} does the same")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
+    p.add_argument("--noise", choices=("measured", "given"), default="measured",
+                   help="each sensor's noise model: measured from the recording (written as noise.<s>) or the "
+                        "configured range_noise_per_m / angle_noise_deg / noise.<s> (default %(default)s)")
     p.add_argument("--static-target", action="store_true",
                    help="the recording shows a static target of several cylinders (unknown geometry): every "
                         "cylinder seen in each --window (default: the whole recording) is a position")
@@ -95,21 +100,55 @@ def mapped_scans(bag: str, topics: dict[str, str], mapped: dict[str, str], skipp
         yield sensor, scan
 
 
-def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = None
+def measured_noise(scans: dict[str, list[Scan]], cfg: SharedConfig) -> tuple[dict[str, NoiseModel], list[str]]:
+    """Each sensor's noise model measured from its scans (the static returns' scan-to-scan
+    spread, leg_detector.shared.noise_estimation), or its configured one where they do not
+    suffice; also what was measured, for the report."""
+    models: dict[str, NoiseModel] = {}
+    lines = []
+    for s in cfg.sensors:
+        est = NoiseEstimator()
+        for scan in scans.get(s, []):
+            est.add(scan.ranges, scan.angle_increment, scan.stamp, scan.scan_time, scan.range_min, scan.range_max)
+        found = est.estimate()
+        if found is None:
+            models[s] = cfg.noise_of(s)
+            lines.append(f"{s}: noise not measurable from these scans; configured model used")
+            continue
+        models[s] = found.model()
+        lines.append(f"{s}: measured noise R_d = {found.range_noise_per_m:.4f} d (floor "
+                     f"{found.range_noise_floor * 1000:.1f} mm), R_phi = {found.angle_noise_deg:.3f} deg "
+                     f"({found.static_bins} static bins)")
+    return models, lines
+
+
+def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = None, noise: str = "measured"
                   ) -> tuple[BlobTimeline, float, list[str]]:
-    """Blobs of every configured sensor; also the first stamp and warnings."""
-    tl = BlobTimeline(cfg.sensors, cfg.cylinder_radius, cfg.noise, DetectionParams())
+    """Blobs of every configured sensor (each with its own noise model: measured from the
+    recording with ``noise`` 'measured', else the configured one); also the first stamp
+    and warnings."""
     mapped = mapped or {}
     topics = sensor_topics(cfg.sensors, mapped)
     first = None
     warnings = []
     skipped: list[SkippedMessage] = []
+    scans: dict[str, list[Scan]] = {s: [] for s in cfg.sensors}
     try:
         for sensor, scan in mapped_scans(bag, topics, mapped, skipped):
             first = scan.stamp if first is None else min(first, scan.stamp)
-            tl.add(sensor, scan)
+            scans[sensor].append(scan)
     except RecordingDamaged as exc:
         warnings.append(f"recording damaged, using the scans before the damage: {exc}")
+    if noise == "measured":
+        models, lines = measured_noise(scans, cfg)
+        for line in lines:
+            print(line)
+    else:
+        models = {s: cfg.noise_of(s) for s in cfg.sensors}
+    tl = BlobTimeline(cfg.sensors, cfg.cylinder_radius, models, DetectionParams())
+    for sensor, sensor_scans in scans.items():
+        for scan in sensor_scans:
+            tl.add(sensor, scan)
     if skipped:
         warnings.append(f"{len(skipped)} LaserScan messages do not decode and were skipped; first: {skipped[0]}")
     missing = [s for s in cfg.sensors if not tl.times[s]]
@@ -165,7 +204,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(f"calibrate_bag: {exc}", file=sys.stderr)
         return 2
     try:
-        tl, t_first, warnings = load_timeline(args.bag, cfg, mapped)
+        tl, t_first, warnings = load_timeline(args.bag, cfg, mapped, args.noise)
     except RecordingError as exc:
         print(f"calibrate_bag: cannot read {args.bag}: {exc}", file=sys.stderr)
         return 2
@@ -198,8 +237,10 @@ def run(argv: Sequence[str] | None = None) -> int:
         return 1
     lines = report_lines(init, result)
     print("\n".join(lines))
+    noise = {s: m for s, m in tl.noise_by_sensor.items()} if args.noise == "measured" else None
     write_extrinsics_yaml(args.output, result.poses, cfg.reference_sensor,
-                          comment=f"calibrate_bag {args.bag}\n" + "\n".join(lines), range_bias=result.range_bias)
+                          comment=f"calibrate_bag {args.bag}\n" + "\n".join(lines), range_bias=result.range_bias,
+                          noise=noise)
     print(f"wrote {args.output}")
     return 0
 

@@ -305,7 +305,7 @@ def ray_mean_offsets(points: np.ndarray, point_covs: np.ndarray, cos_psi: np.nda
     w = np.column_stack((-v[:, 1], v[:, 0]))
     var_d = np.einsum("ni,nij,nj->n", v, point_covs, v)
     var_a = np.einsum("ni,nij,nj->n", w, point_covs, w) / (t * t)
-    cos_min = np.minimum(1.0, 3.0 * t * np.sqrt(var_a) / radius)
+    cos_min = np.minimum(1.0, 3.0 * t * np.sqrt(np.maximum(var_a, 0.0)) / radius)
     c = np.clip(cos_psi, np.maximum(cos_min, 1e-6), 1.0)
     sin2 = 1.0 - c * c
     chord, p2 = radius * c, radius * radius * sin2
@@ -532,7 +532,7 @@ def missed_rays(pts: StackedPoints, state: Extrinsics, radius: float) -> np.ndar
     v = p / rng[:, None]
     across = np.abs(v[:, 0] * local[:, 1] - v[:, 1] * local[:, 0])        # ray to centre distance
     w = np.column_stack((-v[:, 1], v[:, 0]))
-    sd_across = np.sqrt(np.einsum("ni,nij,nj->n", w, pts.covariances, w))  # r * sigma_phi
+    sd_across = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", w, pts.covariances, w), 0.0))  # r * sigma_phi
     return across - radius > MISS_SIGMAS * sd_across + 1e-3
 
 

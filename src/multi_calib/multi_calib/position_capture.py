@@ -105,10 +105,15 @@ class BlobTimeline:
     """Cylinder-like blobs of every sensor over a recording, scan by scan
     (the scans themselves are not kept)."""
 
-    def __init__(self, sensors: Sequence[str], radius: float, noise: NoiseModel,
+    def __init__(self, sensors: Sequence[str], radius: float, noise: NoiseModel | Mapping[str, NoiseModel],
                  params: DetectionParams = DetectionParams()) -> None:
         self.sensors = list(sensors)
-        self.radius, self.noise, self.params = radius, noise, params
+        self.radius, self.params = radius, params
+        self.noise = noise if isinstance(noise, NoiseModel) else next(iter(noise.values()), NoiseModel())
+        """The first sensor's model (a single model when one is given)."""
+        self.noise_by_sensor = {s: noise if isinstance(noise, NoiseModel) else noise.get(s, self.noise)
+                                for s in self.sensors}
+        """Each sensor's own noise model (sensors of different models in one calibration)."""
         self.times: dict[str, list[float]] = {s: [] for s in sensors}
         self.blobs: dict[str, list[list[Blob]]] = {s: [] for s in sensors}
         self.first = float("nan")
@@ -118,7 +123,7 @@ class BlobTimeline:
         """Record the circle-like blobs of one scan of ``sensor``."""
         self.first = scan.stamp if not self.first <= scan.stamp else self.first
         self.times[sensor].append(scan.stamp)
-        self.blobs[sensor].append(scan_blobs(scan, self.radius, self.noise, self.params))
+        self.blobs[sensor].append(scan_blobs(scan, self.radius, self.noise_by_sensor[sensor], self.params))
 
     def span(self) -> tuple[float, float]:
         """(first, last) scan stamp over every sensor."""

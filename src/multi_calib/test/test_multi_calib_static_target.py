@@ -28,13 +28,15 @@ TARGET = [(0.0, 0.0), (0.9, 0.25), (0.35, 1.1), (-0.5, 0.6)]
 
 
 def _target_session(layout: str, seed: int, centre: tuple[float, float], yaw: float,
-                    target: list[tuple[float, float]] = TARGET) -> tuple[Scenario, float]:
+                    target: list[tuple[float, float]] = TARGET,
+                    range_noise: dict[str, float] | None = None) -> tuple[Scenario, float]:
     base = preset(layout, "calib", seed=seed)
     assert base.cylinder is not None
     radius = base.cylinder.radius
     pose = Pose2D(centre[0], centre[1], yaw)
     poles = [Pole(float(x), float(y), radius) for x, y in pose.apply(np.array(target))]
-    sensors = [dataclasses.replace(s, range_noise_per_m=PAPER_NOISE.range_noise_per_m,
+    k = range_noise or {}
+    sensors = [dataclasses.replace(s, range_noise_per_m=k.get(s.name, PAPER_NOISE.range_noise_per_m),
                                    angle_noise_deg=PAPER_NOISE.angle_noise_deg) for s in base.sensors]
     scen = Scenario(sensors, base.reference_sensor, poles=poles, walls=base.walls, t0=base.t0, duration=2.0,
                     seed=seed, name="static_target")
@@ -115,15 +117,17 @@ def test_live_capture_of_a_static_target_numbers_on() -> None:
 
 
 def test_calibrate_bag_static_target(tmp_path) -> None:
-    """calibrate_bag --static-target on a recording of the target: every cylinder a position,
-    the poses within 5 mm of the truth, range_bias.<s> in the YAML."""
+    """calibrate_bag --static-target on a recording of the target, lidar3 a noisier model
+    (k = 0.0022, an RPLIDAR A3, vs 0.001): every cylinder a position, the poses within 5 mm of the truth,
+    range_bias.<s> and each sensor's measured noise.<s> in the YAML."""
     import subprocess
     from pathlib import Path
 
     from lidar_driver.recording import RecordingWriter
     from multi_calib.calib_io import read_extrinsics_yaml
 
-    scen, radius = _target_session("triangle", 6, (2.4, 0.3), 0.9)
+    scen, radius = _target_session("triangle", 6, (2.4, 0.3), 0.9, range_noise={"lidar3": 0.0022})
+    scen = dataclasses.replace(scen, duration=6.0)      # a few windows of static returns for the noise
     rec = tmp_path / "target"
     with RecordingWriter(rec) as writer:
         for s in scen.sensors:
@@ -143,3 +147,9 @@ def test_calibrate_bag_static_target(tmp_path) -> None:
     err = pose_errors(read_extrinsics_yaml(out), truth)
     assert all(np.hypot(*err[s][:2]) < 0.005 for s in ("lidar2", "lidar3")), err
     assert "range_bias:" in out.read_text()
+    import yaml
+
+    noise = yaml.safe_load(out.read_text())["/**"]["ros__parameters"]["noise"]
+    k = {s: v[0] for s, v in noise.items()}
+    assert 0.0007 < k["lidar1"] < 0.0014 and 0.0007 < k["lidar2"] < 0.0014, k   # 0.001 within the estimate's spread
+    assert 0.0018 < k["lidar3"] < 0.0027, k          # the RPLIDAR A3 level measured on real scans

@@ -62,13 +62,15 @@ def test_bad_mapping_is_one_line(tmp_path: Path, params: Path, capsys: pytest.Ca
 
 
 def test_calibrate_bag_reads_a_mapped_topic(tmp_path: Path, params: Path, capsys: pytest.CaptureFixture) -> None:
-    """No cylinder in the bag (people walking): the mapped topic's scans are read -- the failure names
-    the round objects sensor hog saw -- and without the mapping the warning lists the bag's topics."""
+    """No cylinder in the bag (people walking): the mapped topic's scans are read (no 'no scans on'
+    warning; the calibration fails for want of cylinders), and without the mapping the warning lists
+    the bag's topics."""
     from multi_calib.calibrate_bag import run as calibrate_bag
 
     assert calibrate_bag([str(BAG), "--params", str(params), "--topic", "right_scan:=hog",
                           "-o", str(tmp_path / "x.yaml")]) == 1
-    assert "episodes: hog" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no scans on" not in err and "cylinder position" in err, err
     assert calibrate_bag([str(BAG), "--params", str(params), "-o", str(tmp_path / "x.yaml")]) == 1
     assert "its LaserScan topics: right_scan" in capsys.readouterr().err
     assert calibrate_bag([str(BAG), "--params", str(params), "--topic", "right_scan:=other",

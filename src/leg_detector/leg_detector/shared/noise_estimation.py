@@ -242,6 +242,8 @@ class NoiseEstimator:
                  max_rows: int = MAX_ROWS) -> None:
         self.window, self.min_static_bins, self.max_rows = window, min_static_bins, max_rows
         self._scans: list[np.ndarray] = []
+        self._limits: list[tuple[float, float]] = []
+        """(range_min, range_max) of each of ``_scans``."""
         self._increment = 0.0
         self._rows: deque[np.ndarray] = deque()
         self._n_rows = 0
@@ -261,24 +263,26 @@ class NoiseEstimator:
         """One scan; True when it completed a window (new rows for the fit).
         Ranges outside [range_min, range_max] count as no return."""
         r = np.asarray(ranges, dtype=np.float64)
-        with np.errstate(invalid="ignore"):
-            outside = ~((r >= max(range_min, 1e-6)) & (r <= range_max))
-        if outside.any():
-            r = np.where(outside, np.inf, r)
         self._stamps.append(float(stamp))
         self._scan_time = float(scan_time)
         if self._scans and (len(r) != len(self._scans[0]) or angle_increment != self._increment):
-            self._scans = []
+            self._scans, self._limits = [], []
         self._increment = float(angle_increment)
         self._scans.append(r)
+        self._limits.append((max(range_min, 1e-6), range_max))
         if len(self._scans) < self.window:
             return False
         self.windows += 1
         if self._cached is not None and self.windows % TRACKING_STRIDE:
-            self._scans = []               # measured: one window in TRACKING_STRIDE keeps the model tracked
+            self._scans, self._limits = [], []   # measured: one window in TRACKING_STRIDE keeps the model tracked
             return True
         stack = np.stack(self._scans)
-        self._scans = []
+        lo, hi = np.array(self._limits).T
+        self._scans, self._limits = [], []
+        with np.errstate(invalid="ignore"):         # out of [range_min, range_max]: no return
+            outside = ~((stack >= lo[:, None]) & (stack <= hi[:, None]))
+        if outside.any():
+            stack = np.where(outside, np.inf, stack)
         if len(self._quant) < QUANT_SCANS or self.windows % 16 == 0:
             self._quant.append(stack[0])
             self._quant_added += 1

@@ -92,6 +92,17 @@ def fit_free_radii(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarra
     return r, var, well
 
 
+def _median(a: np.ndarray) -> float:
+    """np.median of a 1-d float array (>= 1 element; reordered in place), the same
+    value, without np.median's per-call overhead."""
+    k = len(a) // 2
+    if len(a) % 2:
+        a.partition(k)
+        return float(a[k])
+    a.partition((k - 1, k))
+    return float((a[k - 1] + a[k]) / 2.0)
+
+
 @dataclass
 class LegRadiusEstimator:
     """The walker's leg radii from well-seen scans, the configured radius a prior."""
@@ -121,12 +132,12 @@ class LegRadiusEstimator:
 
     def leg(self, side: str) -> tuple[float, float, int]:
         """(posterior radius, its std, scans) of one leg."""
-        s = np.asarray(self.samples[side])
+        s = np.array(self.samples[side])
         n = len(s)
         if n < 3:
             return self.prior, self.prior_std, n
-        med = float(np.median(s))
-        sd = max(1.4826 * float(np.median(np.abs(s - med))), 1e-4)
+        med = _median(s)
+        sd = max(1.4826 * _median(np.abs(s - med)), 1e-4)
         se2 = (1.2533 * sd) ** 2 / n
         p2 = self.prior_std ** 2
         post = (self.prior / p2 + med / se2) / (1 / p2 + 1 / se2)

@@ -209,16 +209,15 @@ def range_steps(ranges: np.ndarray) -> dict[str, float]:
     r = np.asarray(ranges, dtype=np.float64)
     r = r[np.isfinite(r) & (r > 0)]
     out: dict[str, float] = {}
+    steps = np.array(QUANTISATION_STEPS)
     for lo, hi in zip(RANGE_BANDS[:-1], RANGE_BANDS[1:]):
         band = r[(r >= lo) & (r < hi)]
         if len(band) < 50:
             continue
-        step = 0.0
-        for q in QUANTISATION_STEPS:
-            frac = band / q
-            if np.mean(np.abs(frac - np.round(frac)) < 0.02 + 1e-6 * frac) >= 0.99:
-                step = q
-        out[f"{lo:g}-{hi:g}"] = step
+        frac = band[None, :] / steps[:, None]          # every candidate step at once
+        share = np.mean(np.abs(frac - np.round(frac)) < 0.02 + 1e-6 * frac, axis=1)
+        fits = np.flatnonzero(share >= 0.99)
+        out[f"{lo:g}-{hi:g}"] = float(steps[fits[-1]]) if len(fits) else 0.0
     return out
 
 

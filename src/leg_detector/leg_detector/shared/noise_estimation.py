@@ -154,12 +154,12 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
     for _ in range(iterations):
         if keep.sum() < 10:
             return None
-        a, b = design[keep], s2[keep]
+        a, b = np.compress(keep, design, axis=0), s2[keep]      # np.compress: the rows' gather, faster
         pred = a @ theta if theta.any() else np.full(len(b), max(float(np.median(b)), 1e-12))
         theta = _weighted_nnls(a, b, 1.0 / np.maximum(pred, 1e-12) ** 2)
         pred_all = design @ theta
         keep = s2 <= upper * np.maximum(pred_all, 1e-12)
-    a = design[keep]
+    a = np.compress(keep, design, axis=0)
     pred = np.maximum(a @ theta, 1e-12)
     info = (a / pred[:, None] ** 2 * (dof / 2.0)).T @ a
     try:

@@ -36,7 +36,7 @@ from gait_fusion.live.sliding_window import LiveFusion
 from gait_fusion.offline.pipeline import FusionConfig, detect_all, detectors_for, fuse, gait_from_trajectories, run
 from gait_fusion.testing.evaluation import sim_setup
 from leg_detector.shared.config import SharedConfig, load_yaml_params
-from lidar_driver.recording.reader import LASER_SCAN, Recording, read_scans
+from lidar_driver.recording import LASER_SCAN, Recording, read_scans
 from lidar_driver.scan_msg import scan_from_msg
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import preset
@@ -122,7 +122,7 @@ def _long_copy(bag: Path, out: Path, copies: int) -> Path:
     weigh as they do on a real session."""
     from dataclasses import replace
 
-    from lidar_driver.recording.reader import RecordingWriter
+    from lidar_driver.recording import RecordingWriter
     scans = list(read_scans(bag))
     span = max(s.stamp for _, s in scans) - min(s.stamp for _, s in scans) + scans[0][1].scan_time
     with RecordingWriter(out) as w:

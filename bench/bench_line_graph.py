@@ -31,7 +31,7 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "test"))
+sys.path[:0] = [str(ROOT / "test"), str(ROOT / "tools")]   # test/e2e_support imports tools/ modules
 
 from e2e_support import finite, pair_by_position, pair_steps, run_live  # noqa: E402
 from live_graph import ensure_domain, lib_exe  # noqa: E402

@@ -63,7 +63,8 @@ def write_report(out: Path, records: Iterable[Any], *, t0: float | None = None,
                  title: str = "Gait report") -> Path:
     """Tables, summary.json and report.html of a session into ``out``; returns report.html's path.
     ``quality`` (report.quality) gets its ``flags`` from the expected sensors and the steps."""
-    s = session(records, t0)
+    polygon = None if walkway is None else np.asarray(walkway, dtype=float).reshape(-1, 2)
+    s = session(records, t0, polygon if polygon is not None and len(polygon) >= 3 else None)
     quality = dict(quality or {})
     quality["flags"] = list(quality.get("flags", [])) + flags(quality, expected_sensors, s.statistics["counts"])
     agreement = None

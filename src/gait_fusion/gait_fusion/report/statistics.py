@@ -96,12 +96,13 @@ def parameter_columns(table: StepTable, phases: Phases) -> dict[str, np.ndarray]
     return cols
 
 
-def exclusion(table: StepTable) -> np.ndarray:
-    """'' for a step used in the walking statistics, else why it is left out."""
+def exclusion(table: StepTable, walkway: np.ndarray | None = None) -> np.ndarray:
+    """'' for a step used in the walking statistics, else why it is left out
+    (``walkway``: the reference-frame polygon footprints must lie in, or None)."""
     why = np.full(len(table), "", dtype=object)
     why[~np.isfinite(table["step_length"])] = EXCLUDED_NO_LENGTH
     why[~np.isfinite(table["step_time"])] = EXCLUDED_NO_STEP
-    problems = step_problems(table.columns)
+    problems = step_problems(table.columns, walkway)
     why[problems != ""] = problems[problems != ""]
     why[(table.bout < 0) & (why == "")] = EXCLUDED_NO_BOUT
     why[table.turn] = EXCLUDED_TURN
@@ -139,11 +140,12 @@ def _symmetry_of(stats: dict[str, dict[str, Described]]) -> dict[str, dict[str, 
     return {k: symmetry(stats["left"][k].mean, stats["right"][k].mean) for k in SYMMETRY_KEYS}
 
 
-def trial_statistics(table: StepTable, phases: Phases, t0: float) -> dict[str, Any]:
+def trial_statistics(table: StepTable, phases: Phases, t0: float, walkway: np.ndarray | None = None
+                     ) -> dict[str, Any]:
     """The session's and each bout's statistics, symmetry and step counts (JSON-ready)."""
     cols = parameter_columns(table, phases)
-    why = exclusion(table)
-    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns) == "")
+    why = exclusion(table, walkway)
+    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns, walkway) == "")
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
     for b in np.unique(table.bout[table.bout >= 0]):   # bout -1: steps outside every walking bout (turns)

@@ -39,9 +39,10 @@ class Session:
     bouts: list[dict[str, Any]]
 
 
-def step_rows(table: StepTable, phases: Phases, t0: float) -> list[dict[str, Any]]:
+def step_rows(table: StepTable, phases: Phases, t0: float, walkway: np.ndarray | None = None
+              ) -> list[dict[str, Any]]:
     """steps.csv rows (schema.STEPS keys), in time order."""
-    why = exclusion(table)
+    why = exclusion(table, walkway)
     cols = table.columns
     out = []
     for i in range(len(table)):
@@ -83,15 +84,15 @@ def bout_rows(statistics: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def session(records: Iterable[Any], t0: float | None = None) -> Session:
+def session(records: Iterable[Any], t0: float | None = None, walkway: np.ndarray | None = None) -> Session:
     """Tables of a session from its step records; ``t0`` = the recording's start
     (data time; default: the first contact)."""
     table = step_table(records)
     phases = gait_phases(table)
     if t0 is None:
         t0 = float(table["t"][0]) if len(table) else 0.0
-    stats = trial_statistics(table, phases, t0)
-    return Session(table, phases, stats, t0, step_rows(table, phases, t0), stride_rows(table, phases, t0),
+    stats = trial_statistics(table, phases, t0, walkway)
+    return Session(table, phases, stats, t0, step_rows(table, phases, t0, walkway), stride_rows(table, phases, t0),
                    bout_rows(stats))
 
 

@@ -70,3 +70,12 @@ def test_an_implausible_step_is_left_out_of_the_statistics_and_counted() -> None
     assert s.statistics["counts"]["excluded"].get(row["excluded"]) == 1
     both = s.statistics["session"]["statistics"]["both"]["step_length"]
     assert both["n"] == 10 and abs(both["mean"] - 0.65) < 1e-9
+
+
+def test_the_session_leaves_steps_off_the_walkway_out() -> None:
+    recs = _walk()
+    recs[4]["foot_y"] = 2.0
+    walkway = np.array([(-1.0, -0.5), (10.0, -0.5), (10.0, 0.5), (-1.0, 0.5)])
+    s = session(recs, walkway=walkway)
+    assert s.steps[4]["used"] == 0 and s.steps[4]["excluded"] == "footprint off the walkway"
+    assert sum(r["used"] for r in s.steps) == sum(r["used"] for r in session(recs).steps) - 1

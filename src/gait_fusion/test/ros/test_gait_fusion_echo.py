@@ -133,8 +133,9 @@ def test_text_lines_and_clean_stop(ros_context: Any) -> None:
         steps.publish(contact)
         params.publish(arr)
 
+    # one DiagnosticArray prints several lines: wait for its last (gait/walk), not its first
     lines = echo.wait_lines(lambda lines: any(line.startswith("/gait/steps/left") for line in lines)
-                            and any(line.startswith("/gait/parameters") for line in lines), 60.0, publish)
+                            and any(line.startswith("/gait/parameters gait/walk") for line in lines), 60.0, publish)
     echo.proc.send_signal(signal.SIGINT)
     _, err = echo.proc.communicate(timeout=5)
     assert echo.proc.returncode == 0, err

@@ -519,14 +519,19 @@ def robust_weights(lin: Linearisation, huber: float) -> Linearisation:
     return dataclasses.replace(lin, w=lin.w * np.minimum(1.0, huber / np.maximum(r, 1e-300)))
 
 
-def missed_rays(pts: StackedPoints, state: Extrinsics, radius: float) -> np.ndarray:
-    """(n,) bool: the point's ray misses the state's circle by more than MISS_SIGMAS bearing sigmas."""
+def centres_in_sensor_frames(pts: StackedPoints, state: Extrinsics) -> np.ndarray:
+    """(n, 2) the centre of each point's position in its own sensor's frame: R^T (c_k - T)."""
     col = pts.sensor_col
     theta = np.where(col >= 0, state.thetas[col], 0.0)
     trans = np.where((col >= 0)[:, None], state.translations[col], 0.0)
     rel = state.centres[pts.position_row] - trans
     cos, sin = np.cos(theta), np.sin(theta)
-    local = np.column_stack((cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]))
+    return np.column_stack((cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]))
+
+
+def missed_rays(pts: StackedPoints, state: Extrinsics, radius: float) -> np.ndarray:
+    """(n,) bool: the point's ray misses the state's circle by more than MISS_SIGMAS bearing sigmas."""
+    local = centres_in_sensor_frames(pts, state)
     p = pts.points
     rng = np.hypot(p[:, 0], p[:, 1])
     v = p / rng[:, None]
@@ -595,11 +600,7 @@ def resample_points(pts: StackedPoints, state: Extrinsics, radius: float, rng: n
     read through the state's range model, plus noise drawn from the point's own
     covariance (eq. 4); rays that miss the fitted circle are dropped."""
     col = pts.sensor_col
-    theta = np.where(col >= 0, state.thetas[col], 0.0)
-    trans = np.where((col >= 0)[:, None], state.translations[col], 0.0)
-    rel = state.centres[pts.position_row] - trans
-    cos, sin = np.cos(theta), np.sin(theta)
-    local = np.column_stack((cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]))
+    local = centres_in_sensor_frames(pts, state)
     bearing = np.arctan2(pts.points[:, 1], pts.points[:, 0])
     rays = np.column_stack((np.cos(bearing), np.sin(bearing)))
     ranges = ray_circle_distances(np.zeros_like(rays), rays, local[:, None, :], np.array([radius]))[:, 0]

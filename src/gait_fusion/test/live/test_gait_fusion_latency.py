@@ -79,6 +79,7 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
     return out
 
 
+@pytest.mark.alone   # which observations share a live update depends on real-time arrival over DDS
 def test_contacts_released_within_their_data_time_bound(ros_context):
     shared = SharedConfig.from_params(load_yaml_params([TRIANGLE], "gait_fusion"))
     scans = [s for _, s in read_scans(SHIPPED)]

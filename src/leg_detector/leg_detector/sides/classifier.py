@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from leg_detector.sides.clutter import StaticClutter, on_static_pair
+from leg_detector.sides.gait import GaitCheck
 from leg_detector.sides.progression import Point, ProgressionLine, at_least
 
 
@@ -100,13 +101,32 @@ class SideParams:
     legs and the first swing: the gait-initiation contact) younger than this are
     labelled retroactively and published once its sides are confident
     (LegDetector's backfill); it bounds their extra latency (s).  0 = off."""
+    gait_check: bool = True
+    """A pair is confirmed (published) only once it walks like a person (sides.gait):
+    its legs alternate, each travels, their lateral order holds."""
+    gait_window: float = 2.0
+    """Seconds of the identities' positions the gait check judges."""
+    gait_swing: float = 0.1
+    """The fore-aft separation must reach +gait_swing / 2 and -gait_swing / 2 in the window (m)."""
+    gait_travel: float = 0.2
+    """Extent each leg must travel in the window (m)."""
+    gait_lateral: float = 0.4
+    """Largest lateral separation of a person's legs (m)."""
+    gait_lateral_share: float = 0.8
+    """Share of the window's pair scans whose lateral separation keeps the majority
+    sign and stays within ``gait_lateral``."""
+    gait_timeout: float = 2.0
+    """A pair whose midpoint progresses while the gait check fails this long is not a
+    person (furniture seen from a moving robot, identities drifted onto clutter):
+    it is dropped, a new generation starts (s)."""
 
     def check(self) -> str | None:
         """The first invalid parameter with the reason, or None."""
         positive = ("progression_window", "gate", "max_leg_speed", "leg_speed", "stance_sigma", "stance_accel",
                     "lateral_separation",
                     "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit",
-                    "max_leg_separation", "recent_window")
+                    "max_leg_separation", "recent_window", "gait_window", "gait_swing", "gait_travel",
+                    "gait_lateral", "gait_timeout")
         for name in positive:
             if not getattr(self, name) > 0:
                 return f"{name} must be > 0"
@@ -118,6 +138,8 @@ class SideParams:
             return "min_confidence must be in [0.5, 1]"
         if not self.backfill_window >= 0:
             return "backfill_window must be >= 0"
+        if not 0.5 <= self.gait_lateral_share <= 1.0:
+            return "gait_lateral_share must be in [0.5, 1]"
         return None
 
 
@@ -189,6 +211,9 @@ class SideClassifier:
         self._clutter = StaticClutter(p.static_time)
         self._sway_var = 2 * self.params.lateral_sigma ** 2
         """Variance of two legs' lateral difference about its mean (``var``'s constant term)."""
+        self._gait = GaitCheck(p.gait_window, p.gait_swing, p.gait_travel, p.gait_lateral, p.gait_lateral_share)
+        self._not_walking_since: float | None = None
+        """Since when the progressing pair has failed the gait check without a pass."""
 
     @property
     def confirmed(self) -> bool:
@@ -284,12 +309,24 @@ class SideClassifier:
             out[k] = self._label(ident, p_assoc, p_a_left)
             self._update_track(ident, centres[k], t)
         self.last_identities = [(k, ident, p_assoc) for k, ident in zip(chosen, ids)]
+        params = self.params
+        if params.gait_check:
+            seen: list[Point | None] = [None, None]
+            for k, ident in zip(chosen, ids):
+                seen[ident] = centres[k]
+            self._gait.add(t, seen[0], seen[1])
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
             line = self._line
             was_moving = line.moving
             line.add(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
-            self._confirmed |= line.moving
+            if params.gait_check:
+                if self._not_person(t):
+                    return [_CLUTTER] * len(centres)
+                self._confirmed |= line.moving and self._not_walking_since is None and \
+                    self._gait.walking(line.direction) is True
+            else:
+                self._confirmed |= line.moving
             if was_moving and not line.moving:
                 self._still_since = t
             elif line.moving and not was_moving and t - self._still_since >= self.params.restart_after:
@@ -299,6 +336,21 @@ class SideClassifier:
         return out
 
     # -- steps ---------------------------------------------------------------
+    def _not_person(self, t: float) -> bool:
+        """The gait check's record of the progressing pair: a pass clears it, a fail
+        starts its clock; failing ``gait_timeout`` without a pass resets (True)."""
+        line = self._line
+        verdict = self._gait.walking(line.direction) if line.moving else None
+        if verdict is True:
+            self._not_walking_since = None
+        elif verdict is False and self._not_walking_since is None:
+            self._not_walking_since = t
+        since = self._not_walking_since
+        if since is not None and t - since >= self.params.gait_timeout:
+            self.reset()
+            return True
+        return False
+
     def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]
         vel = (0.0, 0.0)

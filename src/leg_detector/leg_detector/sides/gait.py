@@ -1,0 +1,77 @@
+"""Gait check: whether the tracked pair of leg candidates walks like a person.
+
+A person's two legs alternate: one stands while the other swings past it, so
+over a few steps each leg travels and their fore-aft separation
+``f = (a - b) . d`` (``d`` the walking direction) changes sign at every step,
+while their lateral separation ``cross(d, a - b)`` keeps its sign and stays
+within a hip width.  Furniture seen from a moving robot moves rigidly as a
+pair (``a - b`` constant: ``f`` keeps its sign); a walker's leg paired with a
+still object has one member that never travels; a pair whose identities jump
+between unrelated objects has no consistent lateral order.
+
+Over the last ``window`` seconds of the identities' positions the check is
+
+* at least ``MIN_PAIRS`` scans with both legs, ``MIN_LEG_SCANS`` with each;
+* each leg's extent (the larger side of its positions' bounding box) >= ``min_travel``;
+* ``max f >= swing / 2`` and ``min f <= -swing / 2`` (the legs pass each other);
+* in at least ``lateral_share`` of the pair scans the lateral separation has
+  the majority sign, and in as many it is at most ``max_lateral``.
+
+``walking`` is None while the window holds too few scans to judge.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+Point = tuple[float, float]
+MIN_PAIRS = 4
+"""Scans with both legs the check needs in its window."""
+MIN_LEG_SCANS = 3
+"""Scans of each leg the check needs in its window."""
+
+
+class GaitCheck:
+    """The tracked identities' recent positions and the gait test over them."""
+
+    def __init__(self, window: float, swing: float, min_travel: float, max_lateral: float,
+                 lateral_share: float) -> None:
+        self.window, self.swing, self.min_travel = window, swing, min_travel
+        self.max_lateral, self.lateral_share = max_lateral, lateral_share
+        self.legs: tuple[deque[tuple[float, float, float]], deque[tuple[float, float, float]]] = (deque(), deque())
+        self.pairs: deque[tuple[float, float, float]] = deque()
+        """(t, a - b) of the scans with both identities."""
+
+    def add(self, t: float, a: Point | None, b: Point | None) -> None:
+        """This scan's positions of identity A and B (None = not seen)."""
+        for leg, x in zip(self.legs, (a, b)):
+            if x is not None:
+                leg.append((t, x[0], x[1]))
+        if a is not None and b is not None:
+            self.pairs.append((t, a[0] - b[0], a[1] - b[1]))
+        self.expire(t)
+
+    def expire(self, t: float) -> None:
+        """Drop what is older than ``window`` at time ``t``."""
+        for q in (*self.legs, self.pairs):
+            while q and t - q[0][0] > self.window:
+                q.popleft()
+
+    def walking(self, d: tuple[float, float] | None) -> bool | None:
+        """The window's verdict for walking direction ``d``: True (a person's gait),
+        False (a rigid pair, a still member, no lateral order), None (too few scans)."""
+        if d is None or len(self.pairs) < MIN_PAIRS or min(len(q) for q in self.legs) < MIN_LEG_SCANS:
+            return None
+        for leg in self.legs:
+            xy = np.asarray(leg)[:, 1:]
+            if float(np.ptp(xy, axis=0).max()) < self.min_travel:
+                return False
+        r = np.asarray(self.pairs)[:, 1:]
+        f = r @ np.asarray(d)
+        lateral = d[0] * r[:, 1] - d[1] * r[:, 0]
+        half = 0.5 * self.swing
+        if not (f.max() >= half and f.min() <= -half):
+            return False
+        same = max(float(np.mean(lateral > 0)), float(np.mean(lateral < 0)))
+        return same >= self.lateral_share and float(np.mean(np.abs(lateral) <= self.max_lateral)) >= self.lateral_share

@@ -1,0 +1,86 @@
+"""The gait check (sides.gait) against analytic truth: the walking shins of
+testing.synthetic.gait_legs pass at slow, normal and fast speeds in any
+heading; a rigid pair (furniture seen from a robot that drives and turns), a
+walker's leg paired with a still object, and a pair whose identities jump
+between unrelated objects fail; too few scans give no verdict."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from leg_detector.sides import GaitCheck, SideParams
+from leg_detector.testing.synthetic import gait_legs
+
+P = SideParams()
+NOISE = 0.01
+"""m: per-axis noise of a fitted centre (real legs: a few mm to 1 cm)."""
+
+
+def _check() -> GaitCheck:
+    return GaitCheck(P.gait_window, P.gait_swing, P.gait_travel, P.gait_lateral, P.gait_lateral_share)
+
+
+def _verdict(a: np.ndarray, b: np.ndarray, t: np.ndarray, d: tuple[float, float]) -> bool | None:
+    g = _check()
+    for tk, ak, bk in zip(t, a, b):
+        g.add(float(tk), (float(ak[0]), float(ak[1])), (float(bk[0]), float(bk[1])))
+    return g.walking(d)
+
+
+@pytest.mark.parametrize("speed", [0.6, 1.2, 1.8])
+@pytest.mark.parametrize("heading", [0.0, 2.0, -2.5])
+def test_walking_shins_pass(speed: float, heading: float) -> None:
+    rng = np.random.default_rng(int(10 * speed))
+    t = np.arange(0.0, 6.0, 0.1)
+    legs = gait_legs(t, np.array([-2.0, 1.0]), heading, speed) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    d = (math.cos(heading), math.sin(heading))
+    assert _verdict(legs[:, 0], legs[:, 1], t, d) is True
+    assert _verdict(legs[:, 1], legs[:, 0], t, d) is True      # the identities' order is irrelevant
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rigid_pair_from_a_moving_robot_fails(seed: int) -> None:
+    """Two chair legs 0.4 m apart in the frame of a robot driving at 0.5-1.5 m/s
+    and turning at up to 0.5 rad/s: the pair moves like a walker's midpoint but
+    keeps its separation."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 6.0, 0.1)
+    v, w = rng.uniform(0.5, 1.5), rng.uniform(-0.5, 0.5)
+    yaw = w * t
+    pos = np.column_stack((np.cumsum(v * np.cos(yaw)) * 0.1, np.cumsum(v * np.sin(yaw)) * 0.1))
+    chair = np.array([[3.0, 0.5], [3.0 + 0.4 * math.cos(rng.uniform(0, math.pi)), 0.9]])
+    rot = np.stack([np.stack([np.cos(yaw), np.sin(yaw)], -1), np.stack([-np.sin(yaw), np.cos(yaw)], -1)], 1)
+    seen = np.einsum("nij,nkj->nki", rot, chair[None] - pos[:, None]) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    mid = seen.mean(axis=1)
+    d = mid[-1] - mid[-20]
+    d = tuple(d / np.hypot(*d))
+    assert _verdict(seen[:, 0], seen[:, 1], t, d) is False
+
+
+def test_leg_paired_with_a_still_object_fails() -> None:
+    t = np.arange(0.0, 6.0, 0.1)
+    legs = gait_legs(t, np.array([-2.0, 1.0]), 0.0, 1.2)
+    still = np.broadcast_to(legs[30, 1] + np.array([0.0, 0.15]), (len(t), 2))
+    assert _verdict(legs[:, 0], still, t, (1.0, 0.0)) is False
+
+
+def test_identities_jumping_between_objects_fail() -> None:
+    """Each scan pairs two of eight random still objects within a leg separation."""
+    rng = np.random.default_rng(3)
+    objects = rng.uniform(-1.0, 1.0, (8, 2))
+    t = np.arange(0.0, 6.0, 0.1)
+    a, b = [], []
+    for _ in t:
+        i, j = rng.choice(8, 2, replace=False)
+        a.append(objects[i])
+        b.append(objects[j])
+    assert _verdict(np.array(a), np.array(b), t, (1.0, 0.0)) is False
+
+
+def test_too_few_scans_give_no_verdict() -> None:
+    t = np.arange(0.0, 0.3, 0.1)
+    legs = gait_legs(t, np.array([-2.0, 1.0]), 0.0, 1.2)
+    assert _verdict(legs[:, 0], legs[:, 1], t, (1.0, 0.0)) is None
+    assert _check().walking(None) is None

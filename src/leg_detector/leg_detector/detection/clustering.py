@@ -17,15 +17,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import chi2 as chi2_distribution
 
 from leg_detector.detection.circle_fit import fit_circles_ls
 from leg_detector.detection.scan_points import PointBatch, ScanPoints
+from leg_detector.shared.noise_model import NoiseModel
 
 MAX_GAP_SAMPLES = 2
 NOTCH_MIN = 0.01
 NOTCH_PER_M = 0.005
 """Depth of the range notch between two pressed legs: at least 1 cm and five
 range-noise standard deviations (k_d = 0.001) at the notch's range."""
+MAX_PAIR_DISTANCE = 0.5
+"""m: the farthest apart the two centres of a split cluster may be."""
+ONE_CIRCLE_RADII = (1.0, 1.25, 1.5)
+"""Radii (x the leg radius) of the one-circle model a split is compared with."""
+FIT_LIMIT = chi2_distribution.ppf(0.5, np.arange(400))
+"""Median of chi-square(dof), dof = 0..399: the largest sum of squared residuals
+(in noise-model variances) of an accepted two-circle fit without a notch."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +51,11 @@ class ClusteringParams:
     """Largest chord of a cluster that may be two legs pressed together (m)."""
     max_residual_rms: float = 0.015
     """Largest RMS of r - ||s_i - c|| for a known-radius fit to count as a circle (m)."""
+    split_model: bool = False
+    """Also split a cluster without a range notch when two circles explain it
+    under the noise model and better than one (``_best_splits``); off by
+    default: on the leg_tracker bags it lowers the reference legs found
+    (docs/leg_detector.md, Sides through standing and turns)."""
 
     def check(self) -> str | None:
         """Why these settings are invalid, or None."""
@@ -168,17 +182,41 @@ def _ls_residuals(xy: np.ndarray, counts: np.ndarray, radius: float) -> tuple[np
     return np.where(good, fits.residual_rms, np.inf), np.where(good[:, None], fits.centres, np.nan)
 
 
+def _one_circle_ss(xy: np.ndarray, starts: np.ndarray, lengths: np.ndarray, radius: float) -> np.ndarray:
+    """Sum of squared residuals of the best one-circle fit (eq. 12) of
+    every run over the radii ``ONE_CIRCLE_RADII`` x ``radius`` (the leg radius
+    and larger: a trousered leg wider than the taped or prior radius); inf
+    where no radius gives a converged fit."""
+    rows = np.take(xy, ragged_rows(starts, lengths), axis=0)
+    best = np.full(len(starts), np.inf)
+    for f in ONE_CIRCLE_RADII:
+        rms, _ = _ls_residuals(rows, lengths, f * radius)
+        best = np.minimum(best, rms)
+    return lengths * best * best
+
+
 def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
-                 p: ClusteringParams) -> np.ndarray:
+                 p: ClusteringParams, sigma2: np.ndarray) -> np.ndarray:
     """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
     module docstring, step 3).
 
-    The two centres must be at least 1.6 radii apart: two legs cannot overlap,
-    so two halves of one (slightly larger) leg are not taken for two.  And the
-    range profile must have a notch at k: one convex leg is U-shaped as seen
-    from the sensor (no interior maximum), two legs side by side are W-shaped;
-    without this a leg whose taped radius is too small looks like two.  Among
-    the k that pass, the smallest k * rms_a^2 + (n - k) * rms_b^2 wins.
+    Candidates: two circles of the known radius, one on each side of k (LS,
+    eq. 12), each within ``max_residual_rms`` and with a chord <=
+    ``max_width``, the centres 1.6 radii (two legs cannot overlap, so two
+    halves of one slightly larger leg are not taken for two) to
+    ``MAX_PAIR_DISTANCE`` apart, each behind its nearest point (an arc convex
+    toward the sensor; a half-hidden leg's visible arc is one); SS_2 =
+    k rms_a^2 + (n - k) rms_b^2.  The smallest SS_2 wins among the k where the
+    range profile has a notch (one convex leg is U-shaped as seen from the
+    sensor, two legs side by side W-shaped).  With ``split_model``, without a notch (a leg half
+    hidden behind the other, two legs pressed together) the smallest SS_2
+    wins if the two circles explain the run under the noise model
+    (``sigma2``, per run: the range variance at its range): SS_2 / sigma^2 <=
+    the median of chi-square(n - 4), and better than one circle by the
+    Bayesian information criterion, (SS_1 - SS_2) / sigma^2 > 2 ln n (4
+    centre coordinates and k against one circle's 3 parameters), SS_1 the
+    best one-circle fit over the radii ``ONE_CIRCLE_RADII`` x the leg radius
+    (a leg wider than the known radius, real trousers).
     """
     n_runs = len(run_starts)
     best = np.full(n_runs, -1, dtype=np.intp)
@@ -193,16 +231,16 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     k = col[None, :]
     usable = (k >= p.min_points) & (k <= run_lengths[:, None] - p.min_points)
     kc = np.where(usable, k, p.min_points)
+    r_idx = np.arange(n_runs)[:, None]
     with np.errstate(invalid="ignore"):
-        r_idx = np.arange(n_runs)[:, None]
         chord_a = np.hypot(*(np.take(xy, rows[r_idx, kc - 1], axis=0) - first[:, None, :]).transpose(2, 0, 1))
         chord_b = np.hypot(*(last[:, None, :] - np.take(xy, rows[r_idx, kc], axis=0)).transpose(2, 0, 1))
         low_a = np.minimum.accumulate(depth, axis=1)
         low_b = np.minimum.accumulate(depth[:, ::-1], axis=1)[:, ::-1]
         at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
         notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
-        good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (
-            notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k))
+        notched = notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k)
+        good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (notched | p.split_model)
     run, kk = np.nonzero(good)
     if not len(run):
         return best
@@ -212,19 +250,30 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     rms, centre = _ls_residuals(np.take(xy, fit_rows, axis=0), halves, radius)
     ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
     with np.errstate(invalid="ignore"):
-        valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (
-            np.hypot(*(ca - cb).T) >= 1.6 * radius)
+        apart = np.hypot(*(ca - cb).T)
+        behind = (np.hypot(*ca.T) > low_a[run, kk - 1]) & (np.hypot(*cb.T) > low_b[run, kk])
+        valid = (ra <= p.max_residual_rms) & (rb <= p.max_residual_rms) & (apart >= 1.6 * radius) & (
+            notched[run, kk] | ((apart <= MAX_PAIR_DISTANCE) & behind))
     cost = np.full(good.shape, np.inf)
-    kv, av, bv = kk[valid], ra[valid], rb[valid]
-    cost[run[valid], kv] = kv * av * av + (n[valid] - kv) * bv * bv
-    choice = np.argmin(cost, axis=1)
-    found = np.isfinite(cost[np.arange(n_runs), choice])
-    best[found] = choice[found]
+    cost[run[valid], kk[valid]] = (kk * ra * ra + (n - kk) * rb * rb)[valid]
+    at_notch = np.where(notched, cost, np.inf)
+    runs = np.arange(n_runs)
+    choice = np.argmin(at_notch, axis=1)
+    take = np.isfinite(at_notch[runs, choice])
+    best[take] = choice[take]
+    ask = np.flatnonzero(~take & np.isfinite(cost).any(axis=1)) if p.split_model else runs[:0]
+    if len(ask):
+        choice = np.argmin(cost[ask], axis=1)
+        ss1 = _one_circle_ss(xy, run_starts[ask], run_lengths[ask], radius)
+        ss2 = cost[ask, choice] / sigma2[ask]
+        dof = np.clip(run_lengths[ask] - 4, 1, len(FIT_LIMIT) - 1)
+        bic = ((ss1 / sigma2[ask] - ss2) > 2.0 * np.log(run_lengths[ask])) & (ss2 <= FIT_LIMIT[dof])
+        best[ask[bic]] = choice[bic]
     return best
 
 
-def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams()
-                  ) -> ClusterBatch:
+def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams(),
+                  noise: NoiseModel | None = None) -> ClusterBatch:
     """Leg (or cylinder) clusters of radius ``radius`` in every scan of ``points``
     (already masked), all scans at once; clusters in each scan's run order, a
     split run giving its two halves in order."""
@@ -245,7 +294,10 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
     k = np.full(len(lengths), -1, dtype=np.intp)
     if len(two):
-        k[two] = _best_splits(xy, starts[two], lengths[two], radius, p)
+        at = np.hypot(*np.take(xy, starts[two] + lengths[two] // 2, axis=0).T)
+        model = NoiseModel() if noise is None else noise
+        sigma2 = model.range_std(at) ** 2
+        k[two] = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2)
     pair = k >= 0
     # each kept run yields one cluster (single) or two (pair), in run order
     kept = np.flatnonzero(single | pair)

@@ -281,7 +281,7 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     out: list[list[Candidate]] = [[] for _ in range(len(meta))]
     if radii is not None:
         radii[:] = [[] for _ in range(len(meta))]
-    clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering)
+    clusters = cluster_batch(pts, cfg.leg_radius, cfg.clustering, cfg.noise)
     if not clusters.size:
         return out
     rows = clusters.rows

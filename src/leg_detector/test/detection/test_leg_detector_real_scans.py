@@ -19,8 +19,10 @@ pytestmark = pytest.mark.skipif(not BAGS, reason=f"no real scans in {DATA}")
 
 NEGATIVE_XFAIL = pytest.mark.xfail(strict=True, reason=(
     "known limit: the three lasers ride on a moving robot, so furniture moves in the sensor frame and "
-    "the static-background rule cannot reject it; ~20 % of scans carry a published pair (needs a "
-    "gait check: a person's legs alternate, a chair's keep their spacing)"))
+    "the static-background rule cannot reject it; the gait check (sides.gait) keeps rigid pairs "
+    "unconfirmed, but pairs whose identities drift between objects still pass it now and then: "
+    "13-25 % of scans hold a confirmed pair (16-28 % with SideParams.gait_check off), 5-8 % carry a "
+    "publication (LegDetector publications; 16-36 % off)"))
 
 
 @pytest.mark.parametrize("bag", [pytest.param(b.name, marks=NEGATIVE_XFAIL) if b.name.startswith("negative")

@@ -95,3 +95,27 @@ def test_gait_graph_replays_a_mapped_topic(tmp_path: Path) -> None:
     assert "right_scan:=/hog/scan" in replay
     with pytest.raises(ValueError, match="not one of sensors"):
         plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path, topics={"x": "right_scan"})
+
+
+NEGATIVE = DATA / "negative_2_three_lasers.bag"
+
+
+def test_flags_name_a_recording_without_a_walker() -> None:
+    """quality.flags: no stance in the session -> the no-walker flag, first; a stance -> none."""
+    from gait_fusion.report.quality import NO_WALKER, flags
+    assert flags({}, [], {"stances": 0})[0] == NO_WALKER
+    assert NO_WALKER not in flags({}, [], {"stances": 3})
+
+
+@pytest.mark.skipif(not NEGATIVE.exists(), reason=f"no {NEGATIVE}")
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 14 target not met: the empty rooms seen from a moving robot still give contacts (left laser: 4 "
+    "with the gait check, 32 with SideParams.gait_check off; rear 11, right 19): pairs whose identities "
+    "drift between objects pass the gait check now and then"))
+def test_empty_room_gives_no_contact(tmp_path: Path, params: Path) -> None:
+    from gait_fusion.report.quality import NO_WALKER
+    assert gait_offline([str(NEGATIVE), "--params", str(params), "--topic", "/left_scan:=hog",
+                         "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["counts"]["stances"] == 0, summary["counts"]
+    assert NO_WALKER in summary["quality"]["flags"]

@@ -11,6 +11,8 @@ from gait_fusion.core.steps import MAX_STANCE_GAP
 
 GAPS_LISTED = 5
 """the longest gaps named per leg"""
+NO_WALKER = "no walker: no foot contact (no leg pair walked like a person: leg_detector's gait check)"
+"""the flag of a recording without a stance (an empty room, furniture only)"""
 
 
 def leg_gaps(t: np.ndarray, t0: float, longer_than: float = MAX_STANCE_GAP) -> dict[str, Any]:
@@ -38,8 +40,10 @@ def observation_quality(t: np.ndarray, side: np.ndarray, sensor: np.ndarray, sen
 
 
 def flags(quality: dict[str, Any], expected_sensors: Sequence[str], counts: dict[str, Any]) -> list[str]:
-    """Plain-language warnings: silent sensors, long gaps, steps left out."""
+    """Plain-language warnings: no walker, silent sensors, long gaps, steps left out."""
     out = []
+    if not counts.get("stances"):
+        out.append(NO_WALKER)
     silent = [s for s in expected_sensors if s not in quality.get("sensors_used", expected_sensors)]
     if silent:
         out.append(f"no leg observation from {', '.join(silent)}")

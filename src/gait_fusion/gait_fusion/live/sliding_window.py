@@ -58,11 +58,15 @@ from gait_fusion.core.association import AssociationConfig, associate
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
-from gait_fusion.core.steps import Contact, StepConfig, detect_contacts
+from gait_fusion.core.steps import Contact, StepConfig, detect_contacts, speed_grid
+from gait_fusion.live.settling import RATE_HZ, edge_spread, release_end
 from leg_detector.shared.frames import Pose2D
 from leg_detector.shared.observation import LegObservation
 
 SIDE_OF = {LEFT: "left", RIGHT: "right"}
+EVENT_GRID = 0.02
+"""s: the grid of the extra windows that release a contact once it is final
+(``LiveFusion._final_contacts``), between the hop windows"""
 STEP_CONTEXT = 6
 """released contacts kept before the first unreleased one: a step's parameters
 need its own foot's previous contact and the opposite foot's two before it
@@ -92,13 +96,16 @@ class WindowConfig:
     detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
     walk come up to that late, and a live run at 1x waits for them as a fast
     replay does (in data time, sensor_wait bounds it there)."""
-    event_lag: float = 0.35
-    """s: contacts and their events are decided from the window's spline up to this
-    far behind its end (the path: ``lag``).  An event lies >= 0.2 s before the
-    swing-peak confirmation that decides it (FO ~0.13 s before the next peak, the
-    peak confirmed ~0.08 s after it) and the stance anchor further back, so they
-    are >= 0.55 s inside the window, where its spline is within 0.3 mm and its
-    acceleration within ~0.1 m/s^2 of the batch's (FC/FO within ~0.3 ms)."""
+    event_lag: float = 0.1
+    """s: contacts are found on the window's spline up to this far behind its end
+    (the swing peak that confirms a stance has fallen by min_prominence there; the
+    path: ``lag``), and each is released once its events' values are final
+    (live.settling: the spline's edge influence from its own kernel), by the first
+    window, on the hop grid or on EVENT_GRID between, that holds them so."""
+    event_lag_max: float = 0.35
+    """s: a contact found this far behind a window's end is released by it even when
+    the bound does not hold it final yet (where the spline's kernel is long: sparse or
+    noisy data, shallow accelerations)."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -116,6 +123,8 @@ class WindowConfig:
                     f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
         if not (0.05 <= self.event_lag <= self.lag):
             return f"event_lag must be in [0.05, lag] s, got {self.event_lag} (lag {self.lag})"
+        if not (self.event_lag <= self.event_lag_max <= self.lag):
+            return f"event_lag_max must be in [event_lag, lag] s, got {self.event_lag_max}"
         if not (1.0 <= self.path_rate_hz <= 1000.0):
             return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
         if not (0.0 <= self.extrinsics_wait <= 600.0):
@@ -183,7 +192,13 @@ class LiveFusion:
         self.bouts = BoutNumbers()
         """the session's walking bout numbering"""
         self._done: int | None = None
-        """k of the last smoothed window, which ended at k * hop"""
+        """k of the last smoothed window on the hop grid, which ended at k * hop"""
+        self._last_end = -np.inf
+        """end of the last smoothed window (hop grid or EVENT_GRID)"""
+        self._scheduled: list[float] = []
+        """ends (on EVENT_GRID, sorted) of the extra windows that release a contact once final"""
+        self.extra_windows = 0
+        """windows smoothed between the hop grid's (on EVENT_GRID) so far"""
         self._first_t = np.inf
         self._newest = -np.inf
         self.after_window: dict[str, int] = {}
@@ -211,7 +226,8 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
-        new.bouts = self.bouts
+        new.bouts, new._last_end, new._scheduled = self.bouts, self._last_end, self._scheduled
+        new.extra_windows = self.extra_windows
         new._newest, new.after_window = self._newest, self.after_window
         if self._done is not None:  # the next window ends after the last one on the new grid
             new._done = math.floor(self._done * self.cfg.hop / cfg.hop + 1e-9)
@@ -245,7 +261,7 @@ class LiveFusion:
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
         self._newest = max(self._newest, float(obs.t))
-        if self._done is not None and obs.t <= self._done * self.cfg.hop:
+        if obs.t <= self._last_end:
             self.after_window[obs.sensor] = self.after_window.get(obs.sensor, 0) + 1
         self._note_lateness(obs.sensor, float(obs.t))
         if received is not None:
@@ -305,7 +321,10 @@ class LiveFusion:
         """Whether an update would smooth a new window: the watermark passed the
         end of the next window on the hop grid (cheap; the node calls it per
         observation)."""
-        return bool(self._rows) and len(self._pending_windows(self.watermark(now)[0])) > 0
+        if not self._rows:
+            return False
+        mark = self.watermark(now)[0]
+        return len(self._pending_windows(mark)) > 0 or bool(self._scheduled and self._scheduled[0] <= mark)
 
     def _pending_windows(self, mark: float) -> range:
         """k of the windows not smoothed yet whose data are all in (k * hop <= mark)."""
@@ -341,11 +360,19 @@ class LiveFusion:
         pending = self._pending_windows(mark)
         if pending:
             self._done = pending[-1]
-        ends = [k * self.cfg.hop for k in pending]
-        if final and (not ends or ends[-1] < self._newest):
-            ends.append(self._newest)
-        for i, end in enumerate(ends):
-            self._smooth_window(end, final and i == len(ends) - 1, out)
+        regular = deque(k * self.cfg.hop for k in pending)
+        while regular or (self._scheduled and self._scheduled[0] <= mark):
+            extra = self._scheduled[0] if self._scheduled and self._scheduled[0] <= mark else np.inf
+            if regular and regular[0] <= extra + 1e-9:
+                end = regular.popleft()
+            else:
+                end = extra
+                self.extra_windows += 1
+            while self._scheduled and self._scheduled[0] <= end + 1e-9:
+                self._scheduled.pop(0)
+            self._smooth_window(end, final and not regular and end >= self._newest, out)
+        if final and self._last_end < self._newest:
+            self._smooth_window(self._newest, True, out)
         out.horizon, out.backlog_dropped = self.horizon, self.backlog_dropped
         out.waiting_for_extrinsics = sorted({r[8] for r in self._rows} - set(self.poses))
         out.backlog = sum(1 for r in self._rows if r[8] not in self.poses)
@@ -356,6 +383,7 @@ class LiveFusion:
     def _smooth_window(self, end: float, final: bool, out: LiveUpdate) -> None:
         """Smooth the observations in [end - window, end] and add what settled to ``out``."""
         cfg = self.cfg
+        self._last_end = max(self._last_end, end)
         waiting = sorted({r[8] for r in self._rows if r[0] <= end} - set(self.poses))
         horizon = end if final else end - cfg.lag
         if waiting and not final:
@@ -393,12 +421,14 @@ class LiveFusion:
         first = self.horizon if np.isfinite(self.horizon) else start
         event_horizon = horizon if waiting else horizon + cfg.lag - cfg.event_lag
         found: list[Contact] = []
+        data = {}
         for code, name in SIDE_OF.items():
             leg = kept.of_side(code)
             if len(leg) < 4 or leg.t[-1] - leg.t[0] < 2 * self.smoother.knot_spacing:
                 continue
             traj = self.smoother.fit(leg.t, leg.centre, leg.covariance)
             out.trajectories[name] = traj
+            data[name] = (leg.t, leg.centre, leg.covariance)
             step = 1.0 / self.cfg.path_rate_hz
             t = np.arange(np.floor(first / step) + 1, np.floor(min(horizon, traj.t_end) / step) + 1) * step
             t = t[(t > first) & (t >= traj.t_start)]
@@ -408,9 +438,43 @@ class LiveFusion:
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
             other = out.trajectories.get("left" if name == "right" else "right")
             found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other)
+        if not final and not waiting and found:
+            old = {(c.side, c.t) for name, traj in out.trajectories.items() for c in self._new_contacts(
+                traj, name, start, end - cfg.event_lag_max, out.trajectories.get("left" if name == "right" else "right"))}
+            found = self._final_contacts(found, out.trajectories, data, end, old)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found
         self._note_contacts(found)
+
+    def _final_contacts(self, found: list[Contact], trajectories: Mapping[str, SplineTrajectory],
+                        data: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], end: float,
+                        found_by_lag: set[tuple[str, float]]) -> list[Contact]:
+        """The contacts of ``found`` whose events are final in the window ending at ``end``
+        (live.settling), in time order up to the first that is not: it and the later ones
+        are found again by a later window, and one on EVENT_GRID is scheduled for the
+        first when it comes before the next hop window.  At the latest a contact is
+        released by the first window that finds it ``event_lag_max`` behind its end
+        (``found_by_lag``: side and time)."""
+        if not found:
+            return found
+        spreads = {}
+        longest = self.cfg.window / 2 - self.cfg.hop
+        out: list[Contact] = []
+        for c in sorted(found, key=lambda c: c.t):
+            traj = trajectories[c.side]
+            if c.side not in spreads:
+                tau = speed_grid(end - longest, traj.t_end, RATE_HZ)
+                sd = edge_spread(self.smoother, *data[c.side], tau)
+                spreads[c.side] = (tau, sd[0], sd[1])
+            ready = release_end(c, traj, spreads[c.side], end, longest)
+            if ready <= end + 1e-9 or (c.side, c.t) in found_by_lag:
+                out.append(c)
+                continue
+            due = math.ceil(ready / EVENT_GRID - 1e-9) * EVENT_GRID
+            if due < (math.floor(end / self.cfg.hop + 1e-9) + 1) * self.cfg.hop - 1e-9:
+                bisect.insort(self._scheduled, due)
+            break
+        return out
 
     def flush(self) -> list[StepParameters]:
         """Release the parameters of the steps still waiting (end of a walk)."""

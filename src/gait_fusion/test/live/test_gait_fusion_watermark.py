@@ -187,7 +187,8 @@ def test_a_long_session_keeps_bounded_state_and_every_step():
 def test_a_gap_in_the_data_costs_no_smoothing_and_both_walks_equal_batch():
     """Two walks 10 s apart (the person left the sensors' view): the windows in the
     gap have nothing new to release and are not smoothed (at most one fit per leg
-    per window that holds data), and each walk's steps are the batch's."""
+    per window that holds data, on the hop grid or between, where one releases a
+    contact once final), and each walk's steps are the batch's."""
     from dataclasses import replace
 
     from gait_fusion.core.spline import SplineSmoother
@@ -213,7 +214,8 @@ def test_a_gap_in_the_data_costs_no_smoothing_and_both_walks_equal_batch():
     spans = [(w[0].t, w[-1].t) for w in (first, second)]
     ends = np.arange(math.ceil(first[0].t / cfg.hop), math.floor(second[-1].t / cfg.hop) + 2) * cfg.hop
     with_data = sum(any(end - cfg.window <= b and end >= a for a, b in spans) for end in ends)
-    assert CountingSmoother.fits <= 2 * with_data + 2, (CountingSmoother.fits, with_data)
+    assert CountingSmoother.fits <= 2 * (with_data + live.extra_windows) + 2, (CountingSmoother.fits, with_data)
+    assert live.extra_windows <= 2 * len(steps)   # at most two per contact
     for walk_obs, seed_steps in ((first, [s for s in steps if s.t < WALK.duration + 5.0]),
                                  (second, [s for s in steps if s.t >= WALK.duration + 5.0])):
         _, _, trajectories = fuse(combine(walk_obs, POSES), FusionConfig())

@@ -1,0 +1,147 @@
+"""When a sliding window's contact is final: the spline's edge influence from its own kernel.
+
+A window's spline near its end is pulled by the data it does not have yet.  Data
+after the window's end change the normal equations M X = b (eq. 39) only in the
+rows of its last two knots L (the last piece holds the observations still to come
+before the last knot; the pieces after it couple to the last knot alone).  So the
+full solution is X' = X + M^-1 E_L u for some u, and the change at any knot j is
+
+    X'_j - X_j = (M^-1)_jL (M^-1)_LL^-1 (X'_L - X_L),
+
+an exact linear map of the change at the end (the banded system's kernel: it decays
+geometrically with the distance from the end).  Read as a posterior (Gaussian data
+with the covariances P_i, the penalty as the prior), the change at the end has a
+covariance of at most (M^-1)_LL, and the change of the d-th derivative at time tau
+a variance of at most
+
+    c_d(tau)^T (M^-1)_.L (M^-1)_LL^-1 (M^-1)_L. c_d(tau)          (``edge_spread``)
+
+with c_d(tau) the spline's d-th derivative at tau as a function of the knot states
+(eq. 29).  It follows the data: a denser or more precise stream shortens it, one
+sensor or a gap lengthens it.  A walk is no draw from the penalty's prior: the
+actual change (window against the batch over all the data) was at most
+``K_SIGMA`` times this spread (measured below).  A contact is final when its
+events' values are, to a quarter of the live = batch tolerance (2 ms, 1 mm):
+FC, FO (level crossings of the tangential acceleration: a change da of it moves
+a crossing by at most 1.5 da / slope, the level being half the peak) and the
+anchor (positions), each at the latest instant it depends on (``release_end``).
+
+Measured ratio (``/work`` scratch script, window ends every 0.1 s, ends 0-0.6 s
+back, over the shipped walk and four walker-family members at 10 Hz per sensor,
+2 mm noise): position 6.2, velocity 6.0, acceleration 6.7 with three sensors
+(5.2 or less from 0.04 s back), 7.7 at most with one.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from gait_fusion.core.events import SLOW_SPEED
+from gait_fusion.core.spline import DIM, KNOT, STATE, SplineSmoother, SplineTrajectory, equilibrate
+from gait_fusion.core.steps import REST_AVERAGE, Contact
+
+K_SIGMA = 8.0
+"""actual change of a window's spline / its edge spread, at most (module docstring: 7.7)"""
+TIME_TOL = 1.0e-3
+"""s: FC and FO final to a quarter of the live = batch tolerance (2 ms)"""
+POSITION_TOL = 0.5e-3
+"""m: positions final to a quarter of the live = batch tolerance (1 mm)"""
+MIN_SLOPE = 1.0
+"""m/s^3: the slope of the tangential acceleration taken at least at a crossing (FC, FO
+lie on the flanks of its peaks: 300-1000 m/s^3 on the walker family, 50-90 on the
+shipped walk, ~20 on the analytic walk of the tests)"""
+RATE_HZ = 200.0
+"""the grid the spread and the slopes are evaluated on (steps.speed_grid's rate)"""
+
+
+def edge_kernel(smoother: SplineSmoother, t: np.ndarray, centres: np.ndarray,
+                covs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(knots, (M^-1)_.L, (M^-1)_LL) of the normal equations of ``smoother.fit(t,
+    centres, covs)``, L the last two knots' 16 unknowns: the change data after the last
+    observation make to the states is (M^-1)_.L (M^-1)_LL^-1 times the change of the
+    last two knots' states (module docstring)."""
+    knots, banded, _ = smoother.normal_equations(t, centres, covs)
+    scaled, d = equilibrate(banded)
+    factor = cholesky_banded(scaled, lower=False)
+    n = banded.shape[1]
+    m = min(2 * KNOT, n)
+    unit = np.zeros((n, m))
+    unit[n - m + np.arange(m), np.arange(m)] = 1.0
+    y = d[:, None] * cho_solve_banded((factor, False), d[:, None] * unit)
+    return knots, y, y[n - m:]
+
+
+def edge_spread(smoother: SplineSmoother, t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
+                tau: np.ndarray, derivatives: Sequence[int] = (0, 2)) -> np.ndarray:
+    """(len(derivatives), len(tau)) standard deviation of the change that data after
+    the last observation can still make to the fitted spline's derivatives at ``tau``
+    (module docstring; the norm over x and y)."""
+    knots, y, s = edge_kernel(smoother, t, centres, covs)
+    m = s.shape[0]
+    w = np.linalg.cholesky(np.linalg.inv(s))             # (M^-1)_LL^-1 = W W^T
+    z = (y @ w).reshape(len(knots), STATE, DIM * m)      # m spline "trajectories" side by side
+    first = max(int(np.searchsorted(knots, float(np.min(tau)), side="right")) - 2, 0)
+    basis = SplineTrajectory(knots[first:], z[first:])
+    out = np.empty((len(derivatives), len(tau)))
+    for i, r in enumerate(derivatives):
+        g = basis.evaluate(tau, r).reshape(len(tau), DIM, m)
+        out[i] = np.sqrt(np.einsum("nxl,nxl->n", g, g))
+    return out
+
+
+def tangential_acceleration(traj: SplineTrajectory, t: np.ndarray) -> np.ndarray:
+    """d|v|/dt = v . a / |v| of ``traj`` at ``t`` (events.tangential_acceleration)."""
+    v, a = traj.velocity(t), traj.evaluate(t, 2)
+    return np.einsum("ij,ij->i", v, a) / np.maximum(np.linalg.norm(v, axis=1), 1e-9)
+
+
+def crossing_slope(traj: SplineTrajectory, at: float) -> float:
+    """|d a_t / dt| at ``at`` (central difference over one grid step), at least MIN_SLOPE."""
+    h = 1.0 / RATE_HZ
+    a = tangential_acceleration(traj, np.array([at - h, at + h]))
+    return max(abs(float(a[1] - a[0])) / (2 * h), MIN_SLOPE)
+
+
+def _first_after(traj: SplineTrajectory, t0: float) -> tuple[float, float]:
+    """After ``t0`` (FO): the first maximum of the tangential acceleration (the next
+    swing's acceleration peak, whose half FO's level is) and the first instant the shin
+    is as fast as events.SLOW_SPEED (the anchor weights only the slower instants);
+    the trajectory's end for either not in it."""
+    t = np.arange(np.ceil(t0 * RATE_HZ), np.floor(traj.t_end * RATE_HZ) + 1) / RATE_HZ
+    if len(t) < 3:
+        return traj.t_end, traj.t_end
+    a = tangential_acceleration(traj, t)
+    top = np.flatnonzero((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:])) + 1
+    fast = np.flatnonzero(np.linalg.norm(traj.velocity(t), axis=1) >= SLOW_SPEED)
+    return (float(t[top[0]]) if len(top) else traj.t_end), (float(t[fast[0]]) if len(fast) else traj.t_end)
+
+
+def release_end(c: Contact, traj: SplineTrajectory, spread: tuple[np.ndarray, np.ndarray, np.ndarray],
+                end: float, longest: float) -> float:
+    """The earliest window end from which ``c``'s events are final (at most ``end`` +
+    ``longest``), read off this window's spread ``(tau, position sd, acceleration sd)``
+    on the 200 Hz grid, which depends on the distance from the end: a later window's
+    spread at x is this one's at x minus the later end's lead.  Final: K_SIGMA times
+    the spread at most TIME_TOL for FC and FO (a crossing of a level half the peak
+    moves by (da(crossing) + da(peak) / 2) / slope) and at most POSITION_TOL for the
+    position (the anchor, up to the first fast instant after FO; a closing contact's
+    rest average, up to REST_AVERAGE[1] after it; else the contact itself)."""
+    tau, sd_p, sd_a = spread
+    shift = np.arange(0.0, longest + 0.5 / RATE_HZ, 1.0 / RATE_HZ)
+
+    def at(x: float, sd: np.ndarray) -> np.ndarray:
+        return K_SIGMA * np.interp(x - shift, tau, sd, left=0.0, right=np.inf)
+
+    bad = np.zeros(len(shift), dtype=bool)
+    if np.isfinite(c.fo_t):
+        peak, fast = _first_after(traj, c.fo_t)
+        bad |= (at(c.fo_t, sd_a) + 0.5 * at(peak, sd_a)) / crossing_slope(traj, c.fo_t) > TIME_TOL
+        bad |= at(fast, sd_p) > POSITION_TOL
+    else:
+        bad |= at(c.t + REST_AVERAGE[1] if np.isfinite(c.fc_t) else c.t, sd_p) > POSITION_TOL
+    if np.isfinite(c.fc_t):
+        bad |= 1.5 * at(c.fc_t, sd_a) / crossing_slope(traj, c.fc_t) > TIME_TOL
+    last = np.flatnonzero(bad)
+    return end + (float(shift[last[-1]]) + 1.0 / RATE_HZ if len(last) else 0.0)

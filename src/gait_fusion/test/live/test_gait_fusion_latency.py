@@ -145,7 +145,7 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
         near = [b for b in confirm if abs(b - c) < 0.05]
         if final or not near:
             continue
-        bound = (confirm[near[0]] - c) + window.event_lag + window.hop + gap + behind + GRID_SLACK
+        bound = (confirm[near[0]] - c) + window.event_lag_max + window.hop + gap + behind + GRID_SLACK
         assert lat <= bound, (c - scans[0].stamp, lat, bound)
         checked += 1
     assert checked >= 5

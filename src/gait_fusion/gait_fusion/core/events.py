@@ -94,6 +94,9 @@ class StanceIndex:
     next_peak: int
     left_stance: int
     """slowest sample in the LOOKBACK before the peak (the stance the swing left)"""
+    lift: float
+    """FO of the stance the swing left (fractional): the FO rule on the acceleration
+    from ``left_stance`` to the peak (the swing's start)"""
 
 
 def tangential_acceleration(speed: np.ndarray, v: np.ndarray, acc: np.ndarray) -> np.ndarray:
@@ -174,6 +177,8 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
         end = int(peaks[k + 1]) if k + 1 < len(peaks) else n - 1
         lo = max(p - back, int(peaks[k - 1]) if k > 0 else 0)
         left = lo + int(np.argmin(speed[lo:p + 1]))
+        rise = left + int(np.argmax(a_t[left:p + 1]))
+        lift = level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True) if a_t[rise] > 0 else float(left)
         m = first_minimum(speed, up, p, end, min_prominence)
         if m is None:
             out.append(p)
@@ -185,7 +190,7 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
         fc = level_crossing(a_t, dec, m, FC_LEVEL, forward=True, knee=FC_KNEE)
         acc = m + int(np.argmax(a_t[m:end + 1]))
         fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False, knee=True)
-        out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left))
+        out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left, lift))
     return out
 
 
@@ -207,6 +212,8 @@ class StanceEvents:
 
     fc_t: float
     fo_t: float
+    lift_t: float
+    """the swing's start: FO of the stance it left (StanceIndex.lift)"""
     fc_width: float
     fo_width: float
     anchor: tuple[float, float]
@@ -225,7 +232,7 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
     out = []
     grid = np.arange(len(t), dtype=float)
     for s in idx:
-        fc, fo = np.interp([s.fc, s.fo], grid, t)
+        fc, fo, lift = np.interp([s.fc, s.fo, s.lift], grid, t)
         at_fc = np.array([np.interp(s.fc, grid, p[:, 0]), np.interp(s.fc, grid, p[:, 1])])
         swing = at_fc - p[s.left_stance]
         length = float(np.hypot(swing[0], swing[1]))
@@ -233,7 +240,7 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
         lo, hi = int(np.ceil(s.fc)), max(int(np.floor(s.fo)), int(np.ceil(s.fc)))
         i_min = lo + int(np.argmin(speed[lo:hi + 1]))
         out.append(StanceEvents(
-            float(fc), float(max(fo, fc)), half_width(t, a_t, s.deceleration, s.peak, s.first_min),
+            float(fc), float(max(fo, fc)), float(min(lift, fc)), half_width(t, a_t, s.deceleration, s.peak, s.first_min),
             half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),
             dwell_centre(p, speed, s.peak, s.next_peak, SLOW_SPEED), (float(at_fc[0]), float(at_fc[1])),
             (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),

@@ -31,6 +31,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
+from gait_fusion.core.double_support import reconcile_events
 from gait_fusion.core.steps import Contact
 
 NAN = float("nan")
@@ -200,6 +201,7 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
     session's bout numbering (a live window's, kept across calls; default: a new one)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     walk_list, turn_list = bouts_and_turns(ordered)
+    ordered = reconcile_events(ordered, walk_list, turn_list)
     bout_list = (numbers if numbers is not None else BoutNumbers()).number(ordered, walk_list, turn_list)
     feet = footprints(ordered)
     walk_of = dict(zip(map(id, ordered), walk_list))

@@ -198,6 +198,15 @@ class Contact:
     """time of the speed minimum (feature, not an event)"""
     prominence: float = NAN
     """drop of the speed from the landing swing's peak to the minimum (m/s)"""
+    lift_t: float = NAN
+    """the landing swing's start: FO of the stance it left (s; events.StanceIndex.lift)"""
+    from_rest: bool = False
+    """the landing swing started from standing: both legs rested (``rested``) in the
+    LOOKBACK before its peak (the first step of a walk)"""
+    fc_inferred: bool = False
+    """``fc_t`` comes from the other leg through the double support (core.double_support)"""
+    fo_inferred: bool = False
+    """``fo_t`` comes from the other leg through the double support (core.double_support)"""
 
     @property
     def interpolated(self) -> bool:
@@ -357,12 +366,33 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         out.append(Contact(side, float(a), e.anchor[0], e.anchor[1], float(s_), float(g), fc_t=e.fc_t, fo_t=e.fo_t,
                            fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                            prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
-                           in_place=in_place))
+                           in_place=in_place, lift_t=e.lift_t,
+                           from_rest=rested(traj, other, t[f_idx[k].peak], cfg)))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
             out.append(closing)
     return out
+
+
+def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
+    """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
+    it, this leg was slower than ``rest_speed`` for ``rest_time`` and the other leg never
+    reached ``min_swing_speed`` (over at least ``rest_time`` of it that its trajectory
+    covers).  In walking the other leg swings in this leg's stance, within a step time
+    (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own stance moves)."""
+    lo = max(t_peak - LOOKBACK, traj.t_start)
+    if other is None:
+        return False
+    t = speed_grid(lo, t_peak, cfg.rate_hz)
+    need = int(round(cfg.rest_time * cfg.rate_hz))
+    if len(t) < need:
+        return False
+    calm = (np.linalg.norm(traj.velocity(t), axis=1) < cfg.rest_speed).astype(np.int64)
+    if np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need:
+        return False
+    seen = t[(t >= other.t_start) & (t <= other.t_end)]
+    return bool(len(seen) >= need and np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
 
 
 def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,

@@ -1,0 +1,81 @@
+"""Foot contact and foot off reconciled across the two legs through the double support.
+
+Walking has a double support after every contact: when foot A lands (FC_A) the
+other foot B is still down, and B leaves the floor (FO_B) a double support DS
+later; so along a walk the events alternate FC_A < FO_B < FC_B < FO_A < ...
+Each leg's events come from its own trajectory (core.events), where a weak
+transition can be missed by the rule:
+
+* **Foot off before the other foot's contact.**  Where A's FO precedes (or
+  nearly meets) the FC of B that follows it, the rule took a motion of the
+  stance (the heel rise of a short closing step, a fast walker's pre-swing) for
+  the push-off.  A's FO is then B's FC plus the walk's double support, the median
+  of the last ``HISTORY`` consistent ones before it (``fo_inferred``).
+* **The first step from standing.**  The leading foot's first swing is hidden in
+  its push-off: its shin moves forward while the heel rises and the foot is still
+  down, and barely moves in the short swing that follows, so its deceleration
+  marks the end of the push-off, not the landing.  The trailing foot's first
+  swing is a full one, and its start (``Contact.lift_t``) is sharp: it leaves the
+  floor one double support after the leading foot lands.  The first contact of a
+  walk whose swing started from standing (``Contact.from_rest``) has its FC at that
+  start less the double support that closes the same stance (its own FO less the
+  trailing foot's FC) (``fc_inferred``), where the rule's FC lies more than that
+  double support earlier (the trailing foot would otherwise have stayed down for
+  over twice as long after the first contact as before the next one: the rule's
+  FC is not a landing; at a slow start the leading foot's first swing may not
+  reach ``min_swing_speed`` and the first contact found is the trailing foot's,
+  whose own FC holds).
+
+Both use only the contact, its predecessors in the walk and the next contact of
+the other foot, which a live window has before it releases the step
+(live.sliding_window), so live and batch agree.
+"""
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Sequence
+from dataclasses import replace
+
+from gait_fusion.core.steps import Contact
+
+MIN_DOUBLE_SUPPORT = 0.02
+"""s: a foot off less than this after the other foot's contact is not one (walking's
+double support lasts 0.07-0.3 s: 10-12 % of the gait cycle at 1.2-1.7 m/s)"""
+HISTORY = 3
+"""consistent double supports of the walk (the latest) whose median stands in for a missing one"""
+
+
+def _next_other(ordered: Sequence[Contact], walk: Sequence[int], i: int) -> int | None:
+    """Index of the first contact of the other foot after ``i`` in the same walk."""
+    for j in range(i + 1, len(ordered)):
+        if walk[j] != walk[i]:
+            return None
+        if ordered[j].side != ordered[i].side:
+            return j
+    return None
+
+
+def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
+    """``ordered`` (contacts in time order, their walk and turn flags from
+    gait_parameters.bouts_and_turns) with the events the double support corrects
+    (module docstring)."""
+    out = list(ordered)
+    history: dict[int, list[float]] = {}
+    for i, a in enumerate(out):
+        j = _next_other(out, walk, i)
+        if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t):
+            continue
+        b = out[j]
+        past = history.setdefault(walk[i], [])
+        if math.isfinite(a.fo_t):
+            ds = a.fo_t - b.fc_t
+            if ds >= MIN_DOUBLE_SUPPORT:
+                past.append(ds)
+                if a.from_rest and (i == 0 or walk[i - 1] != walk[i]) and math.isfinite(b.lift_t):
+                    fc = b.lift_t - ds
+                    if a.fc_t + ds < fc < b.fc_t:
+                        out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
+            elif past:
+                out[i] = replace(a, fo_t=b.fc_t + statistics.median(past[-HISTORY:]), fo_inferred=True)
+    return out

@@ -1,0 +1,92 @@
+"""Events reconciled through the double support (core/double_support.py): analytic
+cases of both rules, and the walker family's truth at the ends of a walk.
+
+Family tolerances.  An inferred event is the other leg's event plus a double support
+measured from two more events of the same walk, so its error is a sum of three
+steady-stance event errors (FC within 0-40 ms late on these walkers, FO within
++-30 ms, measured with family_observations: exact shin centres, three 10 Hz sensors,
+2 mm noise): 0.12 s.  The rule it replaces put the first contact of a walk
+0.29-0.34 s early and the last push-off before a closing step 0.17-0.40 s early
+(same walkers, before core.double_support)."""
+import math
+
+import pytest
+
+from gait_fusion.core.combination import combine
+from gait_fusion.core.double_support import reconcile_events
+from gait_fusion.core.gait_parameters import bouts_and_turns
+from gait_fusion.core.steps import Contact
+from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
+from gait_fusion.testing.family_observations import family_observations, identity_poses
+from lidar_driver.sim.gait_family import Route, family_walker
+
+ROUTE = Route((0.0, 0.0), 0.0, 8.0)
+TOLERANCE = 0.12
+
+
+def contact(side: str, fc: float, fo: float, lift: float = math.nan, from_rest: bool = False) -> Contact:
+    return Contact(side, fc + 0.1, 0.0, 0.0, 0.1, fc_t=fc, fo_t=fo, lift_t=lift, from_rest=from_rest,
+                   heading=(1.0, 0.0))
+
+
+def reconciled(contacts: list[Contact]) -> list[Contact]:
+    walk, turn = bouts_and_turns(contacts)
+    return reconcile_events(contacts, walk, turn)
+
+
+def test_a_foot_off_before_the_other_foots_contact_takes_the_walks_double_support() -> None:
+    walk = [contact("left", 1.0, 1.72), contact("right", 1.6, 2.28), contact("left", 2.2, 2.9),
+            contact("right", 2.8, 3.36), contact("left", 3.3, 3.2), contact("right", 3.9, 4.5)]
+    out = reconciled(walk)
+    # consistent double supports before the faulty FO: 0.12, 0.08, 0.10, 0.06 -> median of the last three 0.08
+    assert out[4].fo_inferred and out[4].fo_t == pytest.approx(3.9 + 0.08)
+    assert [k.fo_t for k in out[:4]] == [k.fo_t for k in walk[:4]] and not any(k.fo_inferred for k in out[:4])
+    assert out[4].fc_t == walk[4].fc_t
+
+
+def test_no_history_no_inference() -> None:
+    walk = [contact("left", 1.0, 1.5), contact("right", 1.6, 2.3)]
+    out = reconciled(walk)
+    assert out[0].fo_t == 1.5 and not out[0].fo_inferred
+
+
+def test_first_step_from_standing_lands_one_double_support_before_the_trailing_foot_lifts() -> None:
+    # the rule's FC of the leading foot at 2.10 (the end of its push-off), the trailing foot lifts at 2.50,
+    # the stance closes with a double support of 0.10 (FO 3.12 - the trailing foot's FC 3.02)
+    walk = [contact("right", 2.10, 3.12, from_rest=True), contact("left", 3.02, 3.66, lift=2.50),
+            contact("right", 3.55, 4.21, lift=3.12)]
+    out = reconciled(walk)
+    assert out[0].fc_inferred and out[0].fc_t == pytest.approx(2.40)
+    assert not out[1].fc_inferred and out[1].fc_t == 3.02
+
+
+def test_first_contact_kept_where_it_agrees_with_the_double_support() -> None:
+    # a slow start whose leading swing was not found: the first contact is the trailing foot's, its FC holds
+    walk = [contact("left", 3.56, 4.61, from_rest=True), contact("right", 4.36, 5.40, lift=3.74)]
+    out = reconciled(walk)
+    assert not out[0].fc_inferred and out[0].fc_t == 3.56
+
+
+def _walk_events(member: str, speed: str):
+    w = family_walker(member, ROUTE, speed, seed=1)
+    _, _, trajectories = fuse(combine(family_observations(w, seed=1), identity_poses()), FusionConfig())
+    _, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    bouts: dict[int, list] = {}
+    for f in w.footfalls():
+        if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t):
+            bouts.setdefault(f.bout, []).append(f)
+    return steps, [sorted(fs, key=lambda f: f.fc_t) for fs in bouts.values()]
+
+
+@pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("double", "normal"), ("stop_mid", "normal"),
+                                          ("asymmetric", "fast")])
+def test_walk_ends_against_the_family_truth(member: str, speed: str) -> None:
+    steps, bouts = _walk_events(member, speed)
+    for footfalls in bouts:
+        first, last_pushed = footfalls[0], footfalls[-3]   # the last stance before the closing step
+        lead = [s for s in steps if s.side == first.side and abs(s.foot_contact_t - first.fc_t) <= 0.5]
+        assert lead, (member, first)
+        assert min(abs(s.foot_contact_t - first.fc_t) for s in lead) <= TOLERANCE, (member, first, lead)
+        closing = [s for s in steps if s.side == last_pushed.side and abs(s.foot_contact_t - last_pushed.fc_t) <= 0.15]
+        assert len(closing) == 1, (member, last_pushed)
+        assert abs(closing[0].foot_off_t - last_pushed.fo_t) <= TOLERANCE, (member, last_pushed, closing[0])

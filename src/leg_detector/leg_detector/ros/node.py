@@ -47,7 +47,13 @@ from leg_detector.shared.observation import METHODS, SIDES
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
 from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
-from lidar_driver.scan_msg import ScanPeriodTracker, recognise_convention, scan_from_msg, to_project_convention
+from lidar_driver.scan_msg import (
+    SCAN_ORDERS,
+    ScanPeriodTracker,
+    recognise_convention,
+    scan_from_msg,
+    to_project_convention,
+)
 from lidar_driver.stamp_monitor import StampMonitor
 
 SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -91,6 +97,10 @@ PARAMETERS = (
               bounds=(0.01, 3.0)),
     ParamSpec("max_residual_rms", _CLUSTERING.max_residual_rms, "largest RMS circle residual of a leg (m)",
               bounds=(1e-4, 0.5)),
+    ParamSpec("scan_order", "auto", "sample order of the incoming scans: auto (recognise the driver, "
+              "docs/sensor_conventions.md), acquisition (ranges[0] taken first), reversed (ranges[-1] first)",
+              limits=f"one of {list(SCAN_ORDERS)}",
+              validator=lambda v: None if v in SCAN_ORDERS else f"must be one of {list(SCAN_ORDERS)}"),
     ParamSpec("polygon", None, "walking area x1, y1, ... in this sensor's frame; empty = use the "
               "shared walkway through extrinsics", type="double_array", limits="empty or >= 3 finite vertices",
               validator=lambda v: sc.check_polygon(list(v))),
@@ -175,8 +185,9 @@ class LegDetectorNode(Node):
         scan = scan_from_msg(msg)
         scan.frame_id = self.sensor          # the sensor's name is its frame (a replayed foreign recording's is not)
         period = self._period.add(scan.stamp)
-        if recognise_convention(scan) != "project":   # another driver's scan (docs/sensor_conventions.md)
-            scan = to_project_convention(scan, "auto", period)
+        order = str(self.params.get("scan_order"))
+        if order != "auto" or recognise_convention(scan) != "project":   # docs/sensor_conventions.md
+            scan = to_project_convention(scan, order, period)
         period = scan.scan_time if scan.scan_time > 0 else scan.size * scan.time_increment
         restart = self._clock_step(scan.stamp, period)
         with self._wake:

@@ -34,12 +34,25 @@ def _as_sllidar(scan):
                 read / (n - 1), read, 0.15, scan.range_max, scan.ranges[::-1].copy())
 
 
-@pytest.mark.parametrize("driver", ["project", "sllidar"])
+def _reversed_unrecognised(scan):
+    """The sllidar turn with range_min 0.05 (a driver variant ``auto`` does not recognise): the node
+    must be told ``scan_order:=reversed``."""
+    from dataclasses import replace
+
+    return replace(_as_sllidar(scan), range_min=0.05)
+
+
+WRITERS = {"project": lambda s: s, "sllidar": _as_sllidar, "reversed_unrecognised": _reversed_unrecognised}
+
+
+@pytest.mark.parametrize("driver", list(WRITERS))
 def test_node_publishes_sides_matching_truth(ros_context, driver: str) -> None:
-    """The node's legs against the walker's truth, from the project's scans and from the same turns
-    written the way sllidar_ros2 writes them (recognised, reordered, retimed, renamed)."""
+    """The node's legs against the walker's truth, from the project's scans, from the same turns
+    written the way sllidar_ros2 writes them (recognised, reordered, retimed, renamed), and from a
+    reversed variant it cannot recognise, with the ``scan_order`` override."""
+    order = [Parameter("scan_order", value="reversed")] if driver == "reversed_unrecognised" else []
     node = LegDetectorNode(context=ros_context, parameter_overrides=[Parameter("sensor", value="lidar2"),
-                                                                Parameter("sensors", value=["lidar2"])])
+                                                                Parameter("sensors", value=["lidar2"]), *order])
     probe = rclpy.create_node("probe", context=ros_context)
     got: dict[str, list] = {"left": [], "right": []}
     for side in got:
@@ -58,7 +71,7 @@ def test_node_publishes_sides_matching_truth(ros_context, driver: str) -> None:
         for k in range(40):
             scan = legs_scan(lambda t: gait_legs(t - 100.0, START, HEADING, SPEED), 0.055, NoiseModel(), rng,
                              stamp=100.0 + k * 0.1, frame_id="lidar2")
-            pub.publish(scan_to_msg(_as_sllidar(scan) if driver == "sllidar" else scan))
+            pub.publish(scan_to_msg(WRITERS[driver](scan)))
             for _ in range(5):
                 ex.spin_once(timeout_sec=0.02)
         for _ in range(40):

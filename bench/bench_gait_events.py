@@ -8,7 +8,8 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
 * found: true walking stances with an estimated contact / true walking stances;
 * false: estimated contacts matching no true stance, inside walking bouts (in) and outside (out);
 * step: step length RMSE against the footprints (heel to heel), mm;
-* FC, FO: time RMSE of the estimate's foot_contact_t (else its contact time) and foot_off_t, ms;
+* FC, FO: time RMSE of the estimate's foot_contact_t (else its contact time) and foot_off_t, ms, and
+  (summary) the share within 25 ms of the truth (an RMSE squares a few outliers);
 * dist: walking distance error over the found stances (estimate minus footprints), mm;
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
   the largest FC time (ms) and step length (mm) differences (triangle, 3 LiDARs: the cheap rows).
@@ -159,11 +160,18 @@ def pooled_of(scores: list, attr: str, count: str | None = None) -> str:
     return fmt(math.sqrt(num / den), 1e3, 1) if den else "-"
 
 
+def share(scores: list, attr: str, count: str) -> str:
+    """A share pooled over rows (each row's weighted by its count), percent."""
+    num = sum(getattr(s, attr) * getattr(s, count) for s in scores if math.isfinite(getattr(s, attr)))
+    den = sum(getattr(s, count) for s in scores if math.isfinite(getattr(s, attr)))
+    return f"{100.0 * num / den:.0f} %" if den else "-"
+
+
 def summary(rows: list[dict]) -> list[str]:
     """Per layout and LiDAR count: the family (without the classic baseline) pooled, and the baseline."""
     out = ["| set | layout | LiDARs | found | false in / out (total) | step RMSE mm (worst row) | "
-           "FC RMSE ms (worst) | FO RMSE ms (worst) | dist err mm, worst abs | contact t only: FC RMSE ms, "
-           "dist err mm, worst abs |", "|" + "---|" * 10]
+           "FC RMSE ms (worst) | FO RMSE ms (worst) | FC / FO within 25 ms | dist err mm, worst abs | "
+           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 11]
     for baseline in (True, False):
         for layout in ("triangle", "line"):
             for n in (3, 1):
@@ -186,6 +194,7 @@ def summary(rows: list[dict]) -> list[str]:
                            f"{pooled('step_length_rmse', 'step_count')} ({worst([s.step_length_rmse for s in sc])}) | "
                            f"{pooled('fc_rmse')} ({worst([s.fc_rmse for s in sc])}) | "
                            f"{pooled('fo_rmse', 'fo_count')} ({worst([s.fo_rmse for s in sc])}) | "
+                           f"{share(sc, 'fc_within', 'found')} / {share(sc, 'fo_within', 'fo_count')} | "
                            f"{worst([s.distance_error for s in sc])} | "
                            f"{pooled_of([r['former'] for r in sel], 'fc_rmse')}, "
                            f"{worst([r['former'].distance_error for r in sel])} |")

@@ -35,6 +35,14 @@ class Score:
         return self.detected / self.true_contacts if self.true_contacts else float("nan")
 
 
+EVENT_TOLERANCE = 0.025
+"""s: the gait-events issue's FC / FO RMSE target, used as the bound of EventScore.fc_within / fo_within"""
+
+
+def _within(v: Sequence[float], bound: float = EVENT_TOLERANCE) -> float:
+    return float(np.mean(np.abs(v) <= bound)) if len(v) else float("nan")
+
+
 def _rmse(v: Sequence[float]) -> float:
     a = np.asarray([x for x in v if np.isfinite(x)], dtype=float)
     return float(np.sqrt(np.mean(a**2))) if len(a) else float("nan")
@@ -168,6 +176,11 @@ class EventScore:
     step_length_rmse: float
     step_count: int
     distance_error: float
+    fc_within: float = float("nan")
+    """share of the found stances whose FC lies within EVENT_TOLERANCE of the truth (robust to the outliers
+    an RMSE squares)"""
+    fo_within: float = float("nan")
+    """the same for FO, over the stances with a true and an estimated FO"""
 
     @property
     def found_rate(self) -> float:
@@ -310,7 +323,7 @@ def score_events(estimates: Sequence, stances: Sequence[TrueStance], spans: Sequ
             counted = True
     return EventScore(len(walking), len(found), int(false_in), len(unmatched) - int(false_in),
                       len(pairs) - len(found), _rmse(fc_err), _rmse(fo_err), len(fo_err), _rmse(step_err),
-                      len(step_err), dist_err if counted else float("nan"))
+                      len(step_err), dist_err if counted else float("nan"), _within(fc_err), _within(fo_err))
 
 
 @dataclass(frozen=True)

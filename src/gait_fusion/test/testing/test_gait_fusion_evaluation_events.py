@@ -50,6 +50,7 @@ def test_perfect_estimates_score_zero() -> None:
     assert sc.found == sc.true_stances == sum(s.walking for s in st)
     assert sc.false_in_bouts == sc.false_outside == 0
     assert sc.fc_rmse == 0.0 and sc.fo_rmse == 0.0 and sc.step_length_rmse == 0.0
+    assert sc.fc_within == sc.fo_within == 1.0
     assert sc.distance_error == pytest.approx(0.0, abs=1e-12)
     assert sc.fo_count == sum(s.walking and math.isfinite(s.fo_t) for s in st)
 
@@ -60,6 +61,10 @@ def test_known_errors_are_measured() -> None:
     late = [{**e, "foot_contact_t": e["foot_contact_t"] + 0.02, "step_length": e["step_length"] + 0.005} for e in est]
     sc = score_events(late, st, WALKER.spans())
     assert sc.fc_rmse == pytest.approx(0.02, abs=1e-9) and sc.step_length_rmse == pytest.approx(0.005, abs=1e-9)
+    # every other FC 30 ms late: half of them within the 25 ms bound, the FOs all
+    odd = [{**e, "foot_contact_t": e["foot_contact_t"] + 0.03 * (k % 2)} for k, e in enumerate(est)]
+    sc = score_events(odd, st, WALKER.spans())
+    assert sc.fc_within == pytest.approx(sum(k % 2 == 0 for k in range(len(est))) / len(est)) and sc.fo_within == 1.0
     pause = WALKER.spans()[2]
     extra = est[:3] + [dict(est[3])] + est[3:] + [{**est[0], "t": (pause.t_begin + pause.t_end) / 2,
                                                     "foot_contact_t": (pause.t_begin + pause.t_end) / 2}]

@@ -377,22 +377,25 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
 
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
     """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
-    it, this leg was slower than ``rest_speed`` for ``rest_time`` and the other leg never
-    reached ``min_swing_speed`` (over at least ``rest_time`` of it that its trajectory
-    covers).  In walking the other leg swings in this leg's stance, within a step time
-    (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own stance moves)."""
-    lo = max(t_peak - LOOKBACK, traj.t_start)
+    it, this leg was slower than ``rest_speed`` for ``rest_time`` (or from the start of its
+    data there: a standing pair seen as one blob is tracked from when its legs part) and
+    the other leg never reached ``min_swing_speed`` (over at least ``rest_time`` of it that
+    its trajectory covers).  In walking the other leg swings in this leg's stance, within a
+    step time (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own
+    stance moves)."""
     if other is None:
         return False
+    lo = max(t_peak - LOOKBACK, traj.t_start)
     t = speed_grid(lo, t_peak, cfg.rate_hz)
     need = int(round(cfg.rest_time * cfg.rate_hz))
-    if len(t) < need:
+    seen = t[(t >= other.t_start) & (t <= other.t_end)]
+    if len(t) < 2 or len(seen) < need:
         return False
     calm = (np.linalg.norm(traj.velocity(t), axis=1) < cfg.rest_speed).astype(np.int64)
-    if np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need:
+    began = traj.t_start > t_peak - LOOKBACK and calm[0] == 1   # calm from its first sample on
+    if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
         return False
-    seen = t[(t >= other.t_start) & (t <= other.t_end)]
-    return bool(len(seen) >= need and np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
+    return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
 
 
 def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,

@@ -9,7 +9,12 @@ Effects (lidar_driver.sim.effects): noise R_d = 0.0015 d, R_phi = 0.05 deg,
 mixed pixels, copied edge samples, per-sensor range bias +-10 mm and scale
 +-0.2 %, A3 quantisation, incidence noise.  Per layout and method: each solved
 sensor's position error (mm) and yaw error (deg), RMS over the seeds, the
-reported 1-sigma, and the ratio to the conventional error.
+reported 1-sigma and NEES, the ratio to the conventional error, whether the issue's
+target (<= 2 mm and 0.05 deg per sensor, <= 1/3 of the conventional error where that
+exceeds 3 mm) is met, and the floor that a range scale common to all sensors sets
+(unobservable with a cylinder).  Each effect alone: --effects paper --effect
+range_noise=0.0015 --effect angle_noise=0.05 --effect bias=0.01 (or scale=0.002,
+mixed_pixels=0.3, copied_edge=2-3, incidence=0.002, quantisation=a3).
 """
 from __future__ import annotations
 
@@ -31,10 +36,23 @@ from multi_calib.position_capture import BlobTimeline, CapturedPosition
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import SimCapture
 
-METHODS: dict[str, SolveSettings] = {"GLS poses only (paper)": SolveSettings(range_model=NO_RANGE_MODEL),
-           "GLS + range bias (prior 20 mm)": SolveSettings(range_model=RangeModel(bias_sigma=0.02)),
-           "GLS + range bias (default)": SolveSettings(),
-           "GLS + range bias and scale": SolveSettings(range_model=RangeModel(bias_sigma=0.02, scale_sigma=0.003))}
+METHODS: dict[str, SolveSettings] = {
+    "GLS poses only (paper)": SolveSettings(range_model=NO_RANGE_MODEL),
+    "GLS + range bias": SolveSettings(range_model=RangeModel(bias_sigma=0.006)),
+    "GLS + bias and scale (default)": SolveSettings(),
+    "GLS + bias and scale, wide priors": SolveSettings(range_model=RangeModel(bias_sigma=0.02, scale_sigma=0.003)),
+}
+TARGET_POSITION, TARGET_YAW = 0.002, np.radians(0.05)
+"""The issue's target per sensor (m, rad), and at most a third of the conventional error where that exceeds 3 mm."""
+
+
+def common_scale_floor(scenario: Scenario, truth: dict[str, Pose2D], reference: str) -> dict[str, float]:
+    """Per sensor, the position error (m) a range scale common to all sensors leaves in any
+    calibration without a known length: |mean of the sensors' true scales| times its distance
+    from the reference (the estimate takes the common scale from a zero-mean prior)."""
+    scales = [s.effects.range_scale if s.effects is not None else 0.0 for s in scenario.sensors]
+    mean = abs(float(np.mean(scales)))
+    return {s: mean * float(np.hypot(p.x, p.y)) for s, p in truth.items() if s != reference}
 
 
 def capture(scenario: Scenario, noise: NoiseModel) -> tuple[SimCapture, int]:
@@ -72,12 +90,17 @@ def main() -> None:
     for layout in args.layouts:
         errs: dict[str, list[np.ndarray]] = {"conventional (eq. 12-13)": [], **{m: [] for m in METHODS}}
         sds: dict[str, list[np.ndarray]] = {m: [] for m in METHODS}
+        nees: dict[str, list[float]] = {m: [] for m in METHODS}
+        floors: list[np.ndarray] = []
         failures: dict[str, int] = {m: 0 for m in errs}
-        lost_total = 0
+        lost_total = holds_total = 0
+        warned: set[str] = set()
         for seed in range(args.seeds):
             scen = preset(layout, "calib", seed=seed).with_effects(eff)
             cap, lost = capture(scen, noise)
             lost_total += lost
+            assert scen.cylinder is not None
+            holds_total += len(scen.cylinder.positions)
             for name, settings in METHODS.items():
                 try:
                     init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, settings)
@@ -89,16 +112,23 @@ def main() -> None:
                 errs[name].append(np.array([[np.hypot(*e[s][:2]), abs(e[s][2])] for s in res.solved_sensors]))
                 sds[name].append(np.array([[np.hypot(*np.sqrt(np.diag(res.pose_covariance(s)))[:2]),
                                             np.sqrt(res.pose_covariance(s)[2, 2])] for s in res.solved_sensors]))
+                vec = np.concatenate([[e[s][2], e[s][0], e[s][1]] for s in res.solved_sensors])
+                nees[name].append(float(vec @ np.linalg.solve(res.covariance, vec)))
+                if name == "GLS + bias and scale (default)":
+                    warned.update(w.split(":")[0] for w in res.warnings)
                 if name == next(iter(METHODS)):
                     ei = pose_errors(init.poses, cap.truth)
                     errs["conventional (eq. 12-13)"].append(
                         np.array([[np.hypot(*ei[s][:2]), abs(ei[s][2])] for s in res.solved_sensors]))
-        print(f"{layout}, effects {args.effects}, {args.seeds} seeds ({lost_total} cylinder positions not detected "
-              "by two sensors): RMS position error (mm) / yaw error (deg) per solved sensor")
+                    fl = common_scale_floor(scen, cap.truth, "lidar1")
+                    floors.append(np.array([fl[s] for s in res.solved_sensors]))
+        print(f"{layout}, effects {args.effects} {' '.join(args.effect)}, {args.seeds} seeds ({lost_total} of "
+              f"{holds_total} cylinder holds not detected by two sensors): RMS position error (mm) / yaw error "
+              "(deg) per solved sensor")
         conv = np.sqrt(np.mean(np.square(errs["conventional (eq. 12-13)"]), axis=0))
         for name, e in errs.items():
             if not e:
-                print(f"  {name:28s} no result ({failures[name]} failures)")
+                print(f"  {name:34s} no result ({failures[name]} failures)")
                 continue
             rms = np.sqrt(np.mean(np.square(e), axis=0))
             cells = [f"{rms[j, 0] * 1e3:6.2f} mm {np.degrees(rms[j, 1]):.3f} deg" for j in range(len(rms))]
@@ -106,9 +136,21 @@ def main() -> None:
             sd = ""
             if name in sds and sds[name]:
                 msd = np.mean(sds[name], axis=0)
-                sd = " | reported 1-sigma " + ", ".join(f"{msd[j, 0] * 1e3:.2f} mm" for j in range(len(msd)))
-            print(f"  {name:28s} {' | '.join(cells)} | x conventional {ratio}{sd}")
-
+                sd = (" | reported 1-sigma " + ", ".join(f"{msd[j, 0] * 1e3:.2f} mm" for j in range(len(msd)))
+                      + f" | NEES {np.mean(nees[name]):.1f} (expected {3 * len(msd)}, mean over "
+                      f"{len(nees[name])})")
+                met = all(rms[j, 0] <= TARGET_POSITION and rms[j, 1] <= TARGET_YAW
+                          and (conv[j, 0] <= 0.003 or rms[j, 0] <= conv[j, 0] / 3) for j in range(len(rms)))
+                sd += " | target " + ("met" if met else "not met")
+            fail = f" ({failures[name]} failed)" if failures[name] else ""
+            print(f"  {name:34s} {' | '.join(cells)} | x conventional {ratio}{sd}{fail}")
+        if floors:
+            fl = np.sqrt(np.mean(np.square(floors), axis=0))
+            print(f"  {'common range scale (no estimator)':34s} " + " | ".join(f"{f * 1e3:6.2f} mm" for f in fl)
+                  + " | the RMS of |mean true scale| x distance from the reference: no calibration with a cylinder "
+                  "alone removes it (docs/multi_calib.md)")
+        if warned:
+            print("  default solve warned: " + "; ".join(sorted(warned)))
 
 if __name__ == "__main__":
     main()

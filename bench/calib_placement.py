@@ -10,6 +10,11 @@ Then optionally (--check K) the same placement is run through the full path
 on K noisy recordings and the RMS error against truth is printed beside it.
 
 Run: python bench/calib_placement.py [--check 0] [--noise paper|harsh]
+
+With --effects: the predicted per-sensor 1-sigma of position and yaw under the realistic
+noise (R_d = 0.0015 d, R_phi = 0.05 deg) with the default range model (bias and scale per
+sensor), for placements of both layouts with 5 to 15 positions, and the same less the share of
+the range scale common to all sensors (unobservable; what a known length would leave).
 """
 from __future__ import annotations
 
@@ -205,6 +210,41 @@ def chained(noise: NoiseModel, seeds: int) -> None:
               f"{r[2] * 1e3:.2f} mm yaw {np.rad2deg(r[3]):.4f} deg (RMS over {seeds})")
 
 
+EFFECT_PLACEMENTS: dict[str, tuple[str, Placement]] = {
+    "triangle preset (5)": ("triangle", ((1.0, 0.3), (2.4, -0.4), (3.9, 0.5), (1.8, 0.9), (3.2, -0.7))),
+    "triangle 9, grid": ("triangle", tuple((x, y) for x in (0.8, 2.4, 4.0) for y in (-0.7, 0.3, 1.2))),
+    "triangle 15, grid": ("triangle", tuple((x, y) for x in (0.4, 1.4, 2.4, 3.4, 4.4) for y in (-0.8, 0.2, 1.2))),
+    "line preset (5 per pair)": ("line", mirrored([(5.7, -1.4), (5.7, -0.6), (6.1, -1.8), (7.3, 1.0), (7.7, -1.0)])),
+    "line 9 per pair, 3 rows": ("line", mirrored([(x, y) for x in (5.6, 6.65, 7.7) for y in (-1.8, -0.4, 1.0)])),
+    "line 12 per pair, 4 rows": ("line", mirrored([(x, y) for x in (5.6, 6.65, 7.7) for y in (-1.8, -1.0, 0.0, 1.4)])),
+}
+
+
+def effects_design(hold: float) -> None:
+    """Predicted 1-sigma per sensor with the default range model under the realistic noise."""
+    noise = NoiseModel(0.0015, 0.05)
+    model = SolveSettings().range_model
+    print(f"realistic noise (R_d = 0.0015 d, R_phi = 0.05 deg), default range model (bias sd "
+          f"{model.bias_sigma * 1e3:g} mm, scale sd {model.scale_sigma * 100:g} %), hold {hold:g} s: predicted "
+          "1-sigma position mm / yaw deg per solved sensor [less the common-scale share]")
+    for name, (layout, pos) in EFFECT_PLACEMENTS.items():
+        scen = preset(layout, "calib", hold=hold, range_noise_per_m=0.0, angle_noise_deg=0.0, dropout_prob=0.0,
+                      stamp_jitter_std=0.0)
+        cyl = dataclasses.replace(scen.cylinder, positions=pos)
+        scen = dataclasses.replace(scen, cylinder=cyl, duration=cyl.t_end - scen.t0 + 0.5)
+        cap = capture_scenario(scen, noise)
+        _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius)
+        share = model.scale_sigma / np.sqrt(len(cap.sensors))
+        cells = []
+        for s in res.solved_sensors:
+            cov = res.pose_covariance(s)
+            t = cap.truth[s]
+            total = float(np.sqrt(cov[0, 0] + cov[1, 1]))
+            rest = float(np.sqrt(max(cov[0, 0] + cov[1, 1] - share ** 2 * (t.x ** 2 + t.y ** 2), 0.0)))
+            cells.append(f"{s} {total * 1e3:5.2f} mm {np.degrees(np.sqrt(cov[2, 2])):.3f} deg [{rest * 1e3:5.2f} mm]")
+        print(f"  {name:28s} {len(cap.positions):2d} positions: " + " | ".join(cells), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--noise", choices=("paper", "harsh"), default="paper")
@@ -215,7 +255,12 @@ def main() -> None:
                     help="max ranges (m): search the grid for the best 3-6 positions per pair")
     ap.add_argument("--chain", type=int, default=0, help="recordings of the line preset with the reference at "
                     "one end (lidar2), GLS vs conventional")
+    ap.add_argument("--effects", action="store_true", help="predicted 1-sigma with the range model under the "
+                    "realistic noise, for placements with 5-15 positions (both layouts)")
     args = ap.parse_args()
+    if args.effects:
+        effects_design(args.holds[0])
+        return
     noise = PAPER_NOISE if args.noise == "paper" else HARSH_NOISE
     if args.chain:
         chained(noise, args.chain)

@@ -35,7 +35,7 @@ from lidar_driver.topic_map import parse_topic_arguments, sensor_topics, topics_
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
-from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, RangeModel
+from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, default_range_model
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, RadiusSurvey, RoundObject, radius_hint
 from multi_calib.target import static_target_positions
@@ -231,7 +231,7 @@ def run(argv: Sequence[str] | None = None) -> int:
                 raise CalibrationError(f"{len(positions)} cylinder position(s) captured; {hint}")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,
                                  SolveSettings(radius_var=args.radius_var,
-                                               range_model=RangeModel(bias_sigma=args.range_bias_sigma)))
+                                               range_model=default_range_model(args.range_bias_sigma)))
     except CalibrationError as exc:
         print(f"calibrate_bag: calibration failed, nothing written: {exc}", file=sys.stderr)
         return 1

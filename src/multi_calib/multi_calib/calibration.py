@@ -7,6 +7,8 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from multi_calib.initialisation import DEFAULT_MIN_SPREAD, Initialisation, initialise
 from multi_calib.joint_gls import (
     DEFAULT_GAMMA,
@@ -15,7 +17,6 @@ from multi_calib.joint_gls import (
     DEFAULT_RADIUS_TOLERANCE,
     DEFAULT_RADIUS_VAR,
     DEFAULT_RANGE_MODEL,
-    NO_RANGE_MODEL,
     CalibrationResult,
     RangeModel,
     solve_extrinsics,
@@ -35,9 +36,9 @@ class SolveSettings:
     ray_normal: bool = True
     """False: eq. 19's normals from the noisy points (biased; for comparisons only)."""
     range_model: RangeModel = DEFAULT_RANGE_MODEL
+    """Per-sensor range bias / scale estimated jointly with the poses (joint_gls.RangeModel)."""
     huber: float = DEFAULT_HUBER
     """Huber k of the robust joint GLS (joint_gls.DEFAULT_HUBER); 0 = the paper's GLS."""
-    """Per-sensor range bias / scale estimated jointly with the poses (joint_gls.RangeModel)."""
 
 
 def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], reference: str,
@@ -57,27 +58,46 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
     result = solve(settings.range_model)
     unobserved = unobservable_range_terms(result, settings.range_model)
     if unobserved:
-        plain = solve(NO_RANGE_MODEL)
-        result = dataclasses.replace(plain, warnings=plain.warnings + [
+        result = dataclasses.replace(result, warnings=result.warnings + [
             f"range {', '.join(unobserved)} not determined by these positions (posterior sd above "
-            f"{OBSERVABLE_FRACTION:g} of the prior): solved with poses only; add positions at other "
-            "bearings and ranges from each sensor to estimate it"])
+            f"{OBSERVABLE_FRACTION:g} of the prior): held by its prior, which the 1-sigma includes; add "
+            "positions at other bearings and ranges from each sensor to estimate it"])
+    floor = common_scale_floor(result, settings.range_model)
+    if floor:
+        result = dataclasses.replace(result, warnings=result.warnings + [floor])
     return init, result
 
 
 OBSERVABLE_FRACTION = 0.5
 """A range-model term whose posterior sd exceeds this fraction of its prior sd is not
-determined by the data (the prior holds it); the solve then falls back to poses only,
-which is better conditioned (line layout: every position seen from one side)."""
+determined by the data (the prior holds it; line layout: every position seen from one side)."""
 
 
 def unobservable_range_terms(result: CalibrationResult, model: RangeModel) -> list[str]:
-    """'bias of <s>' / 'scale of <s>' for each estimated term the data do not determine."""
+    """'bias of <s>' / 'scale of <s>' for each estimated term the data do not determine.  A scale
+    is judged relative to the others: the part common to all sensors is never determined
+    (:func:`common_scale_floor`), and its prior share sigma^2 / N is taken out first."""
     out = [f"bias of {s}" for s, sd in result.range_bias_sd.items()
            if sd > OBSERVABLE_FRACTION * model.bias_sigma]
+    common = model.scale_sigma ** 2 / max(len(result.range_scale), 1)
     out += [f"scale of {s}" for s, sd in result.range_scale_sd.items()
-            if sd > OBSERVABLE_FRACTION * model.scale_sigma]
+            if np.sqrt(max(sd * sd - common, 0.0)) > OBSERVABLE_FRACTION * model.scale_sigma]
     return out
+
+
+def common_scale_floor(result: CalibrationResult, model: RangeModel) -> str | None:
+    """The warning that a range scale error common to all sensors is not observable, with what it
+    adds to the farthest sensor's position 1-sigma (sigma / sqrt(N) times its distance from the
+    reference); None without a scale model."""
+    if model.scale_sigma <= 0 or not result.range_scale:
+        return None
+    sd = model.scale_sigma / np.sqrt(len(result.range_scale))
+    far = max(result.poses.values(), key=lambda p: float(np.hypot(p.x, p.y)))
+    dist = float(np.hypot(far.x, far.y))
+    return (f"a range scale error common to all sensors scales the whole scene and no cylinder position "
+            f"shows it: it is taken from the prior (sd {sd * 100:.3f} %), which alone gives "
+            f"{sd * dist * 1000:.1f} mm 1-sigma at {dist:.2f} m from the reference; only a known length "
+            "(sensors with calibrated range scale, or a measured distance) removes it")
 
 
 def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:

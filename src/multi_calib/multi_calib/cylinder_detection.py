@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from leg_detector.detection.circle_fit import fit_circle_ls
-from leg_detector.detection.clustering import ClusteringParams, segment_clusters
+from leg_detector.detection.clustering import ClusteringParams, chord, segment_clusters
 from leg_detector.detection.scan_points import scan_points
 from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.scan import Scan
@@ -103,22 +103,61 @@ class Candidate:
 
 
 EDGE_WIDTH = 0.06
-"""m a cluster may extend beyond the cylinder's diameter: samples an angle-compensating
-driver copies past the silhouette (2-3 bins) and mixed pixels at the edges."""
+"""m a cluster may extend beyond the cylinder's diameter at any range (mixed pixels at the edges)."""
+EDGE_BINS = 4
+"""Bearing steps a cluster may extend beyond the diameter, on top of EDGE_WIDTH: an
+angle-compensating driver copies the last sample of a silhouette into the next 2-3 bins and a
+mixed pixel takes one more (at 4.3 m and 0.5 deg a bin is 38 mm, so four are 0.15 m)."""
 TRIM_SIGMAS = 4.0
 """A point whose known-radius residual exceeds this many sigmas of its noise is an edge artefact
 (P ~ 6e-5 for a true point under Gaussian noise)."""
 TRIM_FLOOR = 0.002
 """m: the smallest sigma used for trimming (range quantisation, incidence noise, shape error)."""
+MISS_SIGMAS = 3.0
+"""A point whose ray passes more than this many bearing sigmas (plus MISS_FLOOR) outside the fitted
+circle cannot be a return from it: a copied sample or a mixed pixel beyond the silhouette."""
+MISS_FLOOR = 0.001
+"""m added to the miss threshold (the circle's own uncertainty)."""
+
+
+def copied_samples(ranges: np.ndarray) -> np.ndarray:
+    """(n,) bool: the samples among the EDGE_BINS outermost at either end of a cluster (in
+    acquisition order) that repeat their inner neighbour's range exactly.  Angle-compensating
+    drivers fill the bins past a silhouette with copies of its last sample (and the simulator's
+    effects also copy one sample inward where the last one grazes the cylinder beside a
+    no-return); a measured range repeats its neighbour bit for bit only by chance
+    (quantisation), and dropping such a sample loses one point, not accuracy."""
+    r = np.asarray(ranges)
+    n = r.size
+    out = np.zeros(n, dtype=bool)
+    if n < 3:
+        return out
+    same = r[1:] == r[:-1]                      # same[i]: samples i and i + 1 read alike
+    j = np.arange(1, n)
+    out[1:] |= same & (j >= n - EDGE_BINS)      # tail: sample j repeats its inner neighbour j - 1
+    out[:-1] |= same & (j - 1 < EDGE_BINS)      # head: sample j - 1 repeats its inner neighbour j
+    return out
+
+
+def ray_misses(xy: np.ndarray, covariances: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """(n,) how far each point's ray (sensor origin through the point) passes outside the circle, in
+    units of the miss threshold (MISS_SIGMAS bearing sigmas of the point plus MISS_FLOOR); above 1
+    the ray cannot have hit the circle."""
+    rng = np.hypot(xy[:, 0], xy[:, 1])
+    v = xy / np.maximum(rng, 1e-12)[:, None]
+    across = np.abs(v[:, 0] * centre[1] - v[:, 1] * centre[0])
+    w = np.column_stack((-v[:, 1], v[:, 0]))
+    sd_across = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", w, covariances, w), 0.0))
+    return (across - radius) / (MISS_SIGMAS * sd_across + MISS_FLOOR)
 
 
 def trim_edge_points(xy: np.ndarray, radius: float, covariances: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(kept mask, centre) of a cluster with its edge artefacts removed: known-radius LS fit
-    (eq. 12), then while the worst residual exceeds TRIM_SIGMAS of its point's noise along
-    the normal (sqrt(u^T C u), eq. 4, floored at TRIM_FLOOR) that point is dropped and the
-    circle refit, keeping >= 4 points and at least half the cluster.  Mixed pixels, copied
-    samples and grazing rays lie off the circle by far more than the range noise; the
-    silhouette's interior does not."""
+    (eq. 12), then while the worst point either has a residual beyond TRIM_SIGMAS of its noise
+    along the normal (sqrt(u^T C u), eq. 4, floored at TRIM_FLOOR) or a ray that misses the circle
+    (:func:`ray_misses` > 1), that point is dropped and the circle refit, keeping >= 4 points and
+    at least half the cluster.  Mixed pixels, copied samples and grazing rays lie off the circle
+    by far more than the range noise, or on rays beside it; the silhouette's interior does not."""
     keep = np.ones(len(xy), dtype=bool)
     fit = fit_circle_ls(xy, radius)
     while fit is not None and fit.converged:
@@ -126,9 +165,10 @@ def trim_edge_points(xy: np.ndarray, radius: float, covariances: np.ndarray) -> 
         dist = np.hypot(diff[:, 0], diff[:, 1])
         u = diff / np.maximum(dist, 1e-12)[:, None]
         sd = np.maximum(np.sqrt(np.einsum("ni,nij,nj->n", u, covariances, u)), TRIM_FLOOR)
-        score = np.where(keep, np.abs(dist - radius) / sd, -np.inf)
+        score = np.maximum(np.abs(dist - radius) / (TRIM_SIGMAS * sd), ray_misses(xy, covariances, fit.centre, radius))
+        score = np.where(keep, score, -np.inf)
         worst = int(np.argmax(score))
-        if score[worst] <= TRIM_SIGMAS:
+        if score[worst] <= 1.0:
             return keep, fit.centre
         if keep.sum() - 1 < max(4, (len(xy) + 1) // 2):
             return None
@@ -138,27 +178,38 @@ def trim_edge_points(xy: np.ndarray, radius: float, covariances: np.ndarray) -> 
 
 
 def scan_blobs(scan: Scan, radius: float, noise: NoiseModel, params: DetectionParams) -> list[Blob]:
-    """Cylinder-like clusters of one scan, their edge artefacts trimmed (:func:`trim_edge_points`),
-    then the known-radius fit RMS gate ``max_residual_rms`` on the points kept."""
+    """Cylinder-like clusters of one scan: copied samples at the cluster ends dropped
+    (:func:`copied_samples`), edge artefacts trimmed (:func:`trim_edge_points`), then the
+    known-radius fit RMS gate ``max_residual_rms`` on the points kept.  A cluster may be
+    EDGE_WIDTH plus EDGE_BINS bearing steps (at its range) wider than the cylinder."""
     pts = scan_points(scan, noise)
-    width = 2.0 * radius + 0.03 + EDGE_WIDTH
+    far = min(float(scan.range_max), 10.0) if np.isfinite(scan.range_max) else 10.0
+    base = 2.0 * radius + 0.03 + EDGE_WIDTH
+    width = base + EDGE_BINS * pts.angle_step * far
     cp = ClusteringParams(min_points=3, max_width=width, max_pair_width=width, max_residual_rms=np.inf)
     out = []
     for cl in segment_clusters(pts, radius, cp, scan_size=scan.size):
-        if len(cl.xy) >= 5:
-            trimmed = trim_edge_points(cl.xy, radius, cl.points.covariances)
-        else:                                  # too few points to tell an artefact from the arc
-            fit = fit_circle_ls(cl.xy, radius)
-            trimmed = (np.ones(len(cl.xy), dtype=bool), fit.centre) if fit is not None and fit.converged else None
+        if chord(cl.xy) > base + EDGE_BINS * pts.angle_step * float(np.median(cl.points.ranges)):
+            continue
+        own = ~copied_samples(cl.points.ranges)
+        xy, covs = cl.xy[own], cl.points.covariances[own]
+        if len(xy) >= 5:
+            trimmed = trim_edge_points(xy, radius, covs)
+        elif len(xy) >= 3:                     # too few points to tell an artefact from the arc
+            fit = fit_circle_ls(xy, radius)
+            trimmed = (np.ones(len(xy), dtype=bool), fit.centre) if fit is not None and fit.converged else None
+        else:
+            trimmed = None
         if trimmed is None:
             continue
         keep, centre = trimmed
-        xy = cl.xy[keep]
+        times = cl.points.times[own][keep]
+        xy, covs = xy[keep], covs[keep]
         if np.ptp(xy, axis=0).max() > 2.0 * radius + 0.03:
             continue
         rms = float(np.sqrt(np.mean((np.hypot(*(xy - centre).T) - radius) ** 2)))
         if rms <= params.max_residual_rms:
-            out.append(Blob(float(np.median(cl.points.times[keep])), centre, xy, cl.points.covariances[keep]))
+            out.append(Blob(float(np.median(times)), centre, xy, covs))
     return out
 
 
@@ -236,14 +287,25 @@ def radius_gate(sd: float, params: DetectionParams) -> float:
     return float(np.clip(params.radius_sigmas * sd, params.radius_tolerance, params.max_radius_tolerance))
 
 
+MAX_STRAY_FRACTION = 0.2
+"""Scans of a track whose centre lies beyond max_spread of the track's median are dropped, up to
+this fraction of them (one in five): at 4.4 m a scan sees the cylinder with 4-5 points, and one
+with an edge artefact left in can put its centre 4-5 cm off.  A carried cylinder moves most of
+its scans' centres that far, and is still refused."""
+
+
 def judge_track(track: Sequence[Blob], radius: float, params: DetectionParams) -> Candidate | str:
     """The Candidate, or why this track is not the cylinder."""
     centres = np.array([b.centre for b in track])
     median = np.median(centres, axis=0)
-    spread = float(np.max(np.hypot(*(centres - median).T)))
+    off = np.hypot(*(centres - median).T)
     where = f"near ({median[0]:.2f}, {median[1]:.2f}) m"
-    if spread > params.max_spread:
-        return f"object {where} moved by {spread:.3f} m (> max_spread {params.max_spread} m): not stationary"
+    stray = off > params.max_spread
+    if stray.sum() > MAX_STRAY_FRACTION * len(track):
+        return (f"object {where} moved by {float(off.max()):.3f} m (> max_spread {params.max_spread} m): "
+                "not stationary")
+    track = [b for b, s in zip(track, stray) if not s]
+    spread = float(off[~stray].max())
     points = np.concatenate([b.points for b in track])
     covariances = np.concatenate([b.covariances for b in track])
     fit = fit_circle_free(points, median, radius, covariances=covariances)

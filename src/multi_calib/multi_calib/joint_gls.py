@@ -91,23 +91,42 @@ class RangeModel:
         """Model parameters in the state: one per sensor for each estimated term."""
         return n_sensors * (int(self.bias_sigma > 0) + int(self.scale_sigma > 0))
 
-    def prior_precision(self, n_sensors: int) -> np.ndarray:
-        """Diagonal prior information of the model parameters (bias block, then scale)."""
+    def prior_precision(self, n_sensors: int, reference: int | None = None) -> np.ndarray:
+        """Diagonal prior information of the model parameters (bias block, then scale); the
+        ``reference`` sensor's scale is pinned at 0 (:data:`SCALE_PIN`)."""
         out = []
         if self.bias_sigma > 0:
             out.append(np.full(n_sensors, self.bias_sigma ** -2))
         if self.scale_sigma > 0:
-            out.append(np.full(n_sensors, self.scale_sigma ** -2))
+            scale = np.full(n_sensors, self.scale_sigma ** -2)
+            if reference is not None:
+                scale[reference] *= SCALE_PIN
+            out.append(scale)
         return np.concatenate(out) if out else np.zeros(0)
 
 
+SCALE_PIN = 1e6
+"""Factor on the reference sensor's scale prior information, which holds it at 0 (sd 1e-3 of
+its prior).  A scale error common to every sensor scales the whole scene, cylinder positions
+and sensor translations alike: only the cylinder radius (kappa r, 0.2 mm at 0.2 %) would show
+it, and that is far below the radius' own bias, so left free it is pulled by that bias
+(translation errors of 8 mm with a 0.2 % prior on the triangle).  The scales are therefore
+estimated relative to the reference and the common part is set afterwards from the prior
+(:func:`common_scale`)."""
+
+
 NO_RANGE_MODEL = RangeModel()
-DEFAULT_RANGE_MODEL = RangeModel(bias_sigma=0.006)
-"""Range bias estimated per sensor, prior sd 6 mm (units of one model spread over
-+-10 mm: a uniform spread's sd); calibration.calibrate falls back to poses only
-where the positions do not determine it.  Scale is left out by default: with the
-paper's five positions it trades against the radius and the translations
-(bench_calibration_effects: 25-28 mm errors with it, 4-6 mm without)."""
+DEFAULT_RANGE_MODEL = RangeModel(bias_sigma=0.006, scale_sigma=0.00115)
+"""Range bias and scale error estimated per sensor, prior sd 6 mm and 0.115 % (units
+of one model spread over +-10 mm and +-0.2 %: a uniform spread's sd).  The scales are
+relative to the reference; their common part is unobservable and comes from the prior
+(:func:`common_scale`), which the reported covariance includes."""
+
+
+def default_range_model(bias_sigma: float) -> RangeModel:
+    """The default range model with the bias prior sd ``bias_sigma`` (m); 0 = the paper's
+    pose-only state (no bias, no scale)."""
+    return dataclasses.replace(DEFAULT_RANGE_MODEL, bias_sigma=bias_sigma) if bias_sigma > 0 else NO_RANGE_MODEL
 
 
 @dataclass(frozen=True)
@@ -553,11 +572,17 @@ def _linearise_state(pts: StackedPoints, state: Extrinsics, radius: float, ray_n
     return lin
 
 
+def reference_index(pts: StackedPoints) -> int | None:
+    """Index (into the full sensor list) of the reference sensor, None if it has no points."""
+    ref = pts.sensor_of_point[pts.sensor_col < 0]
+    return int(ref[0]) if ref.size else None
+
+
 def _state_step(pts: StackedPoints, state: Extrinsics, radius: float, radius_var: float, ray_normal: bool,
                 model: RangeModel, huber: float = 0.0) -> tuple[Linearisation, GlsStep]:
     lin = _linearise_state(pts, state, radius, ray_normal, model, huber)
     m, ns = state.centres.shape[0], state.thetas.shape[0]
-    step = gls_step(lin, pts, m, ns, radius_var, model.prior_precision(state.biases.size),
+    step = gls_step(lin, pts, m, ns, radius_var, model.prior_precision(state.biases.size, reference_index(pts)),
                     state.model_vector(model))
     return lin, step
 
@@ -637,6 +662,39 @@ def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_
     return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
 
 
+def common_scale(state: Extrinsics, covariance: np.ndarray, ns: int, model: RangeModel
+                 ) -> tuple[Extrinsics, np.ndarray]:
+    """The state and its covariance with the scale common to all sensors restored.
+
+    The solve holds the reference's scale at 0, so its scene is (1 + kappa_ref) times the true
+    one and the other scales are rho_s = kappa_s - kappa_ref.  With independent zero-mean priors
+    (sd sigma) on every kappa_s, the posterior of kappa_ref given rho is normal with mean
+    -mean(rho) (the mean over all N sensors, rho_ref = 0) and variance sigma^2 / N.  The centres
+    and translations are therefore multiplied by 1 + mean(rho), the scales shifted by -mean(rho),
+    and the covariance propagated through that map (Jacobian J) plus the prior's part:
+    P = J C J^T + (sigma^2 / N) t t^T, t = d(state) / d kappa_ref (the translations, centres and
+    scales)."""
+    n = state.scales.size
+    if model.scale_sigma <= 0 or n == 0:
+        return state, covariance
+    mean = float(np.mean(state.scales))
+    first = 3 * ns + (n if model.bias_sigma > 0 else 0)
+    size = covariance.shape[0]
+    jac = np.eye(size)
+    t = np.zeros(size)
+    for j in range(ns):
+        for a in (1, 2):
+            i = 3 * j + a
+            jac[i, i] = 1.0 + mean
+            jac[i, first:first + n] = state.translations[j, a - 1] / n
+            t[i] = state.translations[j, a - 1]
+    jac[first:first + n, first:first + n] -= 1.0 / n
+    t[first:first + n] = -1.0
+    cov = jac @ covariance @ jac.T + model.scale_sigma ** 2 / n * np.outer(t, t)
+    return Extrinsics(state.centres * (1.0 + mean), state.thetas, state.translations * (1.0 + mean),
+                      state.biases, state.scales - mean), cov
+
+
 def _model_report(sensors: Sequence[str], state: Extrinsics, covariance: np.ndarray, ns: int,
                   model: RangeModel) -> tuple[dict[str, float], dict[str, float], dict[str, float], dict[str, float]]:
     """Per-sensor range bias and scale with their 1-sigma (empty where not estimated)."""
@@ -689,6 +747,7 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                                            huber=huber)
         state, radius_error = state.minus(bias), radius_error - radius_bias
         full_covariance = full_covariance * (1.0 + 1.0 / bias_resamples)
+    state, full_covariance = common_scale(state, full_covariance, ns, model)
     warnings = []
     if abs(radius_error) > RADIUS_PRIOR_SIGMAS * np.sqrt(radius_var):
         warnings.append(f"the radius error estimate {radius_error * 1000:+.2f} mm is more than "

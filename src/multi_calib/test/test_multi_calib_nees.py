@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from multi_calib.calibration import SolveSettings, calibrate
+from multi_calib.joint_gls import NO_RANGE_MODEL
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import PAPER_NOISE, capture_preset, exact_capture, redraw_noise
 
@@ -29,6 +30,11 @@ REDRAWS = 120
 K = 6
 """Full-path recordings per layout."""
 KNOWN_RADIUS_VAR = 1e-10
+SOLVER_MODEL = NO_RANGE_MODEL
+"""The redraws have no range bias or scale error, so the solver is given the paper's pose-only
+state.  The default range model's covariance carries the priors of what the positions do not
+determine (the scale common to all sensors, sigma_kappa^2 / N t t^T; the line's biases), which
+these data never realise (b = kappa = 0): its spread is below its covariance by design."""
 
 
 def _error(res, truth) -> np.ndarray:
@@ -49,7 +55,7 @@ def test_solver_covariance_matches_spread(layout):
     errors, covs = [], []
     for _ in range(REDRAWS):
         _, res = calibrate(redraw_noise(cap, PAPER_NOISE, rng), cap.sensors, "lidar1", cap.radius,
-                           SolveSettings(radius_var=KNOWN_RADIUS_VAR))
+                           SolveSettings(radius_var=KNOWN_RADIUS_VAR, range_model=SOLVER_MODEL))
         errors.append(_error(res, cap.truth))
         covs.append(res.covariance)
     e, p = np.array(errors), np.array(covs)

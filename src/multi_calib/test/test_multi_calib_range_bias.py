@@ -66,14 +66,17 @@ def test_pose_only_model_reports_no_bias() -> None:
     assert res.range_bias == {} and res.range_scale == {}
 
 
-def test_a_bias_the_positions_do_not_determine_falls_back_to_poses_only() -> None:
-    """A prior far tighter than the data can resolve leaves the posterior at the prior:
-    the solve says so and returns the pose-only result (same poses as asked for directly)."""
+def test_a_bias_the_positions_do_not_determine_is_held_by_its_prior() -> None:
+    """A prior far tighter than the data can resolve leaves the posterior at the prior: the
+    solve says so, the biases stay within 4.5 prior sigmas of 0 and the poses agree with the
+    pose-only solve within 4.5 sigma of the pose-only covariance."""
     cap = capture_preset("triangle", PAPER_NOISE, seed=4)
     tight = SolveSettings(range_model=RangeModel(bias_sigma=1e-5))
     _, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, tight)
     _, plain = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, SolveSettings(range_model=NO_RANGE_MODEL))
-    assert res.range_bias == {}
     assert any("not determined by these positions" in w for w in res.warnings)
-    for s in cap.sensors:
-        assert res.poses[s].as_list() == plain.poses[s].as_list()
+    assert all(abs(b) < 4.5e-5 for b in res.range_bias.values())
+    for s in res.solved_sensors:
+        sd = np.sqrt(np.diag(plain.pose_covariance(s)))
+        diff = np.array(res.poses[s].as_list()) - np.array(plain.poses[s].as_list())
+        assert np.all(np.abs(diff) < 4.5 * sd), (s, diff, sd)

@@ -36,7 +36,7 @@ from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import scan_from_msg
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
-from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, CalibrationResult, RangeModel
+from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, CalibrationResult, default_range_model
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition, capture_position
 from multi_calib.target import capture_static_scans
@@ -145,7 +145,7 @@ class CalibNode(Node):
         g = self.params.get
         return SolveSettings(radius_var=g("cylinder_radius_var"), min_spread=g("min_spread"),
                              max_iterations=g("max_iterations"),
-                             range_model=RangeModel(bias_sigma=g("range_bias_sigma")))
+                             range_model=default_range_model(g("range_bias_sigma")))
 
     def _solve(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:

@@ -18,9 +18,9 @@ first and before its last three) and for all walking stances:
 With ``--levels`` the FC / FO level sweep behind events.FC_LEVEL / FO_LEVEL
 (steady stances' RMSE per member and speed).  With ``--latency`` the live
 contact latency (data time from a contact's time ``t`` to the update that
-releases it, LiveFusion fed in data order, one update per hop) with the default
-WindowConfig against events decided at the path's ``lag`` (event_lag = lag),
-same run, same walks.
+releases it, LiveFusion fed in data order, an update whenever one is due, as
+gait_fusion_node does) with the default WindowConfig against events decided at
+the path's ``lag`` (event_lag = lag), same run, same walks.
 
     python bench/bench_gait_event_rules.py [--levels] [--latency]
 """
@@ -99,11 +99,9 @@ def latency(cases: dict, cfg) -> tuple[float, float, int]:
         walker = family_walker(m, ROUTE, s, seed=1)
         live = LiveFusion(cfg)
         live.set_poses(identity_poses())
-        nxt = cfg.hop
         for o in family_observations(walker, seed=1):
             live.add(o)
-            if o.t >= nxt:
-                nxt += cfg.hop
+            if live.due():   # as gait_fusion_node: an update once a window's data are all in
                 u = live.update()
                 if u is not None:
                     out += [u.newest - c.t for c in u.contacts]

@@ -26,10 +26,16 @@ FC, FO (level crossings of the tangential acceleration: a change da of it moves
 a crossing by at most 1.5 da / slope, the level being half the peak) and the
 anchor (positions), each at the latest instant it depends on (``release_end``).
 
-Measured ratio (``/work`` scratch script, window ends every 0.1 s, ends 0-0.6 s
-back, over the shipped walk and four walker-family members at 10 Hz per sensor,
-2 mm noise): position 6.2, velocity 6.0, acceleration 6.7 with three sensors
-(5.2 or less from 0.04 s back), 7.7 at most with one.
+Measured ratio (window ends every 0.1 s, instants 0-0.6 s before them, over the
+shipped walk and the family's sharp, asymmetric, stop_mid and shuffle walkers at
+10 Hz per sensor, 2 mm noise): position 6.2, velocity 6.0, acceleration 6.7 with
+three sensors (5.2 or less from 0.04 s back), 7.7 at most with one;
+test_gait_fusion_settling.py checks the bound with three sensors and one.
+Limit: where the accelerations are shallow the bound holds a contact longer than
+a window can: on the tests' analytic walk (a_t rising at ~20 m/s^3 at FO) over
+1.25 s, and a window 1 s past the acceleration peak still put FO 4 ms and the
+anchor 0.7 mm from the batch's.  There ``event_lag_max`` releases the contact
+(as the fixed rule did: FO within 2.1 ms, anchors within 0.7 mm on that walk).
 """
 from __future__ import annotations
 

@@ -28,9 +28,16 @@ Each window releases the samples in (previous horizon, H], so windows
 stitch edge to edge, each piece taken from the window in which it lies deepest
 inside, ``window - hop - lag`` seconds from the window's start.
 
-Contacts are released when settled too: a contact between two swing peaks once
-the second peak is older than T_k - lag, a closing contact ``rest_time`` after
-the leg stops.  A swing cut off where a leg's data really begin or end counts
+Contacts are released when final: a window finds the contacts on its spline up
+to ``event_lag`` before its end (a contact between two swing peaks once the
+second peak is confirmed there, a closing contact once its rest is seen) and
+releases each once the values its events depend on can no longer move by more
+than half the live = batch tolerance, from the spline's own kernel
+(live.settling: the posterior spread of the change later data can make, times
+its measured worst ratio K_SIGMA); a contact not final yet is found again by a
+later window, one on the EVENT_GRID being scheduled for when it will be, and is
+released at the latest by the first window that finds it ``event_lag_max``
+before its end.  A swing cut off where a leg's data really begin or end counts
 as a peak (steps.py, open ends): at the start when the leg was unseen for half
 a stride before its first observation in the window, at the end when the leg
 has been unseen for ``lag``.  A step's gait parameters are released when the next contact of
@@ -39,7 +46,9 @@ the opposite foot is known (its line of progression needs it), or with
 
 Latency from an observation to its settled value is at most lag + hop plus the
 compute time, plus the slowest active sensor's lag (<= sensor_wait); from a
-contact to its step, the time to the next swing peak plus lag + hop.  Both are
+contact to its release, the time to the next swing peak's confirmation plus at
+most event_lag_max + hop (the kernel's settling time after the next swing's
+acceleration peak, ~0.3-0.5 s, on EVENT_GRID, where shorter).  Both are
 reported per update.  The cost of an update does not grow with the length of
 the session: observations older than the window and contacts older than the
 released steps' context are forgotten.
@@ -103,9 +112,9 @@ class WindowConfig:
     (live.settling: the spline's edge influence from its own kernel), by the first
     window, on the hop grid or on EVENT_GRID between, that holds them so."""
     event_lag_max: float = 0.35
-    """s: a contact found this far behind a window's end is released by it even when
-    the bound does not hold it final yet (where the spline's kernel is long: sparse or
-    noisy data, shallow accelerations)."""
+    """s: a contact found this far behind a window's end (or ``event_lag``, the larger)
+    is released by it even when the bound does not hold it final yet (where the
+    spline's kernel is long: sparse or noisy data, shallow accelerations)."""
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -123,8 +132,8 @@ class WindowConfig:
                     f"on both sides), got lag={self.lag}, hop={self.hop}, window={self.window}")
         if not (0.05 <= self.event_lag <= self.lag):
             return f"event_lag must be in [0.05, lag] s, got {self.event_lag} (lag {self.lag})"
-        if not (self.event_lag <= self.event_lag_max <= self.lag):
-            return f"event_lag_max must be in [event_lag, lag] s, got {self.event_lag_max}"
+        if not (0.05 <= self.event_lag_max <= self.lag):
+            return f"event_lag_max must be in [0.05, lag] s, got {self.event_lag_max} (lag {self.lag})"
         if not (1.0 <= self.path_rate_hz <= 1000.0):
             return f"path_rate_hz must be in [1, 1000], got {self.path_rate_hz}"
         if not (0.0 <= self.extrinsics_wait <= 600.0):
@@ -338,9 +347,10 @@ class LiveFusion:
         a last window ending at the newest observation and releases everything.
         ``now``: the receive clock (as given to ``add``) for the silence rule.
 
-        Windows end on the global hop grid, k * hop, and one is smoothed once
-        the slowest active sensor's newest stamp (``watermark``) has passed its
-        end, from the observations up to its end only.  So what is released
+        Windows end on the global hop grid, k * hop (and on EVENT_GRID where a
+        contact becomes final between two), and one is smoothed once the slowest
+        active sensor's newest stamp (``watermark``) has passed its end, from the
+        observations up to its end only.  So what is released
         depends on the data alone, not on when messages arrive or how often
         this is called (a 5x replay releases what 1x does), as long as no
         sensor falls behind by more than its bounds (module docstring).  Each
@@ -442,7 +452,8 @@ class LiveFusion:
             def found_by_lag() -> set[tuple[str, float]]:
                 trajs = out.trajectories
                 return {(c.side, c.t) for name, traj in trajs.items() for c in self._new_contacts(
-                    traj, name, start, end - cfg.event_lag_max, trajs.get("left" if name == "right" else "right"))}
+                    traj, name, start, end - max(cfg.event_lag, cfg.event_lag_max),
+                    trajs.get("left" if name == "right" else "right"))}
             found = self._final_contacts(found, out.trajectories, data, end, found_by_lag)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found

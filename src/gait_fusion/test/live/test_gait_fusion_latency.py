@@ -13,13 +13,14 @@ Checks:
   and every newest_observation_t is the stamp of a leg message a detector published;
 * every contact released by a regular update (not the end-of-data flush) is
   within its own bound, from the sliding window's rule (sliding_window.py): it is
-  released by the first update whose horizon (newest - lag) has passed the
-  moment T its end is confirmed -- the next swing peak of that leg has dropped by
+  released, once final (live.settling) and at the latest, by the first window
+  whose end - event_lag_max has passed the moment T its end is confirmed -- the next swing peak of that leg has dropped by
   min_prominence (find_peaks' prominence), or, for the last contact, the leg has
   been below rest_speed for rest_time and the rest has been seen for
   steps.REST_AVERAGE[1] after the contact -- and updates come every hop of data at the
   first observation past it:
-      newest - t_c <= (T - t_c) + lag + hop + max observation gap + 20 ms,
+      newest - t_c <= (T - t_c) + event_lag_max + hop + max observation gap
+                      + the detectors' largest batch + 20 ms,
   T from the batch spline of the same data (gait_pipeline.run; the window's
   spline is within 0.5 mm of it, its 200 Hz grid 5 ms from the batch's);
 * every contact is within the documented bound for the slowest walk,
@@ -52,7 +53,7 @@ LATENCY_STATUS = "gait_fusion: latency"
 DOCUMENTED_BOUND = 1.6
 CLOSING_BOUND = 2.5
 """a walk's closing contacts: STAND_DECIDED (1.75 s) after the last swing peak, which
-lies ~0.3 s before the contact's time, + event_lag 0.35 s + hop 0.25 s + 0.1 s"""
+lies ~0.3 s before the contact's time, + event_lag_max 0.35 s + hop 0.25 s + 0.1 s"""
 GRID_SLACK = 0.02
 
 

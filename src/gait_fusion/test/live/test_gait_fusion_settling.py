@@ -97,3 +97,6 @@ def test_contacts_released_once_final_equal_batch_and_come_earlier(member, speed
     assert_same_events(out.contacts, contacts, out.steps, steps)
     assert_same_events(fixed.contacts, contacts, fixed.steps, steps)
     assert len(latency) == len(fixed_latency) and np.mean(latency) < np.mean(fixed_latency) - 0.05
+    print(f"\n{member} {speed}: contact latency (newest observation - contact) {np.mean(latency):.2f} s mean, "
+          f"{np.max(latency):.2f} s max; released at event_lag_max only: {np.mean(fixed_latency):.2f} s, "
+          f"{np.max(fixed_latency):.2f} s ({len(latency)} contacts)")

@@ -6,11 +6,14 @@
    dropped sample inside a leg is bridged, a run of no-returns between two
    legs is not; far ranges widen the threshold as the point spacing grows).
 2. Keep a cluster whose chord fits one circle of the known radius: at least
-   ``min_points``, chord <= ``max_width`` and a known-radius fit (eq. 12) whose
-   RMS residual is <= ``max_residual_rms`` (walls and flat clutter fail it).
-3. A cluster too wide for one leg but <= ``max_pair_width`` (two legs pressed
-   together in stance or while crossing) is split at the index where two
-   known-radius fits explain it best, if both halves pass step 2.
+   ``min_points``, chord <= ``max_width`` and a known-radius fit (eq. 12),
+   at the radius or ``SINGLE_RADII`` x it, whose RMS residual is <=
+   ``max_residual_rms`` (walls and flat clutter fail it).
+3. Any other cluster <= ``max_pair_width`` (two legs side by side, pressed
+   together in stance, one half hidden behind the other) is split at the index
+   where two known-radius fits explain it best, when the range profile has a
+   notch there or (``split_model``) two circles explain it under the noise
+   model and better than one (``_best_splits``).
 """
 from __future__ import annotations
 
@@ -30,6 +33,11 @@ NOTCH_PER_M = 0.005
 range-noise standard deviations (k_d = 0.001) at the notch's range."""
 MAX_PAIR_DISTANCE = 0.5
 """m: the farthest apart the two centres of a split cluster may be."""
+SINGLE_RADII = (1.0, 1.25)
+"""Radii (x the leg radius) at which a cluster may fit one circle (step 2; the
+last is tried where the first fails): a trousered leg is wider than the
+0.055 m prior until the walker's radius is measured (leg_tracker bags:
+0.06-0.08 m)."""
 ONE_CIRCLE_RADII = (1.0, 1.25, 1.5)
 """Radii (x the leg radius) of the one-circle model a split is compared with."""
 FIT_LIMIT = chi2_distribution.ppf(0.5, np.arange(400))
@@ -54,8 +62,7 @@ class ClusteringParams:
     split_model: bool = False
     """Also split a cluster without a range notch when two circles explain it
     under the noise model and better than one (``_best_splits``); off by
-    default: on the leg_tracker bags it lowers the reference legs found
-    (docs/leg_detector.md, Sides through standing and turns)."""
+    default (docs/leg_detector.md, Sides through standing and turns)."""
 
     def check(self) -> str | None:
         """Why these settings are invalid, or None."""
@@ -182,21 +189,30 @@ def _ls_residuals(xy: np.ndarray, counts: np.ndarray, radius: float) -> tuple[np
     return np.where(good, fits.residual_rms, np.inf), np.where(good[:, None], fits.centres, np.nan)
 
 
-def _one_circle_ss(xy: np.ndarray, starts: np.ndarray, lengths: np.ndarray, radius: float) -> np.ndarray:
-    """Sum of squared residuals of the best one-circle fit (eq. 12) of
-    every run over the radii ``ONE_CIRCLE_RADII`` x ``radius`` (the leg radius
-    and larger: a trousered leg wider than the taped or prior radius); inf
-    where no radius gives a converged fit."""
-    rows = np.take(xy, ragged_rows(starts, lengths), axis=0)
-    best = np.full(len(starts), np.inf)
-    for f in ONE_CIRCLE_RADII:
-        rms, _ = _ls_residuals(rows, lengths, f * radius)
-        best = np.minimum(best, rms)
-    return lengths * best * best
+Group = tuple[np.ndarray, np.ndarray, float]
+"""Runs (first rows, lengths) of ``xy`` and a factor of the known radius to fit them at."""
+
+
+def _fits_at(xy: np.ndarray, groups: list[Group], radius: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(RMS residual, centre) of the known-radius fits (eq. 12) of every group's
+    runs at its factor x ``radius``, in one call: a run fitted at f x r is the
+    run scaled by 1 / f about the sensor fitted at r, its RMS and centre scaled
+    back by f (eq. 12 and its start, eq. 11, are equivariant under scaling)."""
+    counts = np.concatenate([g[1] for g in groups]).astype(np.intp)
+    scale = np.repeat(np.array([g[2] for g in groups]), [len(g[0]) for g in groups])
+    rows = np.take(xy, ragged_rows(np.concatenate([g[0] for g in groups]), counts), axis=0)
+    rms, centre = _ls_residuals(rows / np.repeat(scale, counts)[:, None], counts, radius)
+    rms, centre = rms * scale, centre * scale[:, None]
+    out, at = [], 0
+    for g in groups:
+        out.append((rms[at:at + len(g[0])], centre[at:at + len(g[0])]))
+        at += len(g[0])
+    return out
 
 
 def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
-                 p: ClusteringParams, sigma2: np.ndarray) -> np.ndarray:
+                 p: ClusteringParams, sigma2: np.ndarray, extra: Group | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
     module docstring, step 3).
 
@@ -208,8 +224,8 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     toward the sensor; a half-hidden leg's visible arc is one); SS_2 =
     k rms_a^2 + (n - k) rms_b^2.  The smallest SS_2 wins among the k where the
     range profile has a notch (one convex leg is U-shaped as seen from the
-    sensor, two legs side by side W-shaped).  With ``split_model``, without a notch (a leg half
-    hidden behind the other, two legs pressed together) the smallest SS_2
+    sensor, two legs side by side W-shaped).  With ``split_model``, without a
+    notch (a leg half hidden behind the other, two legs pressed together) the smallest SS_2
     wins if the two circles explain the run under the noise model
     (``sigma2``, per run: the range variance at its range): SS_2 / sigma^2 <=
     the median of chi-square(n - 4), and better than one circle by the
@@ -217,11 +233,15 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     centre coordinates and k against one circle's 3 parameters), SS_1 the
     best one-circle fit over the radii ``ONE_CIRCLE_RADII`` x the leg radius
     (a leg wider than the known radius, real trousers).
+
+    Returns the split indices and the RMS of ``extra``'s fits (runs fitted in
+    the same call at their own factor of the radius).
     """
     n_runs = len(run_starts)
     best = np.full(n_runs, -1, dtype=np.intp)
+    more: list[Group] = [extra] if extra is not None and len(extra[0]) else []
     if not n_runs:
-        return best
+        return best, (_fits_at(xy, more, radius)[0][0] if more else np.zeros(0))
     width = int(run_lengths.max())
     col = np.arange(width)
     inside = col[None, :] < run_lengths[:, None]
@@ -242,12 +262,18 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
         notched = notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k)
         good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (notched | p.split_model)
     run, kk = np.nonzero(good)
-    if not len(run):
-        return best
     start, n = run_starts[run], run_lengths[run]
-    halves = np.column_stack((kk, n - kk)).ravel()                      # a, b, a, b, ...
-    fit_rows = ragged_rows(np.column_stack((start, start + kk)).ravel(), halves)
-    rms, centre = _ls_residuals(np.take(xy, fit_rows, axis=0), halves, radius)
+    groups: list[Group] = [(np.column_stack((start, start + kk)).ravel(),
+                            np.column_stack((kk, n - kk)).ravel(), 1.0)]      # halves a, b, a, b, ...
+    if p.split_model and len(run):
+        groups += [(run_starts, run_lengths, f) for f in ONE_CIRCLE_RADII]
+    if not len(run) and not more:
+        return best, np.zeros(0)
+    fitted = _fits_at(xy, groups + more, radius)
+    extra_rms = fitted[-1][0] if more else np.zeros(0)
+    if not len(run):
+        return best, extra_rms
+    rms, centre = fitted[0]
     ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
     with np.errstate(invalid="ignore"):
         apart = np.hypot(*(ca - cb).T)
@@ -264,12 +290,13 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     ask = np.flatnonzero(~take & np.isfinite(cost).any(axis=1)) if p.split_model else runs[:0]
     if len(ask):
         choice = np.argmin(cost[ask], axis=1)
-        ss1 = _one_circle_ss(xy, run_starts[ask], run_lengths[ask], radius)
+        one = np.min([fitted[1 + j][0] for j in range(len(ONE_CIRCLE_RADII))], axis=0)[ask]
+        ss1 = run_lengths[ask] * one * one
         ss2 = cost[ask, choice] / sigma2[ask]
         dof = np.clip(run_lengths[ask] - 4, 1, len(FIT_LIMIT) - 1)
         bic = ((ss1 / sigma2[ask] - ss2) > 2.0 * np.log(run_lengths[ask])) & (ss2 <= FIT_LIMIT[dof])
         best[ask[bic]] = choice[bic]
-    return best
+    return best, extra_rms
 
 
 def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams(),
@@ -291,13 +318,17 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     if len(one):
         rms, _ = _ls_residuals(np.take(xy, ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
         single[one] = rms <= p.max_residual_rms
+    retry = one[~single[one]]
     two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
     k = np.full(len(lengths), -1, dtype=np.intp)
-    if len(two):
+    if len(two) or len(retry):
         at = np.hypot(*np.take(xy, starts[two] + lengths[two] // 2, axis=0).T)
         model = NoiseModel() if noise is None else noise
         sigma2 = model.range_std(at) ** 2
-        k[two] = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2)
+        k[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
+                                    (starts[retry], lengths[retry], SINGLE_RADII[-1]))
+        single[retry] = wide <= p.max_residual_rms
+        k[single] = -1
     pair = k >= 0
     # each kept run yields one cluster (single) or two (pair), in run order
     kept = np.flatnonzero(single | pair)

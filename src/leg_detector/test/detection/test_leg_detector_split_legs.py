@@ -41,14 +41,16 @@ def standing() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
     """Per scan of a walker standing 2 s in the triangle: (visible, true centres
     in the sensor frame (2, 2), detected centres (k, 2), a split cluster)."""
     scen = preset("triangle", "walk", "normal", 0, walker="standing", walker_options={"duration": 2.0})
-    det = LegDetector(DetectorConfig(leg_radius=scen.walker.spec.leg_radius, noise_source="given",
+    walker = scen.walker
+    assert walker is not None
+    det = LegDetector(DetectorConfig(leg_radius=walker.spec.leg_radius, noise_source="given",
                                      radius_source="given", clustering=SPLIT))
     rows = []
     for scan in simulate(scen):
         sensor = scen.sensor(scan.frame_id)
         c, s = np.cos(sensor.yaw), np.sin(sensor.yaw)
         t = scan.stamp + 0.5 * scan.size * scan.time_increment
-        pos = scen.walker.positions(np.array([t]))
+        pos = walker.positions(np.array([t]))
         true = np.array([[c * w[0] + s * w[1], -s * w[0] + c * w[1]]
                          for w in (pos[side][0] - [sensor.x, sensor.y] for side in ("left", "right"))])
         found = np.array([o.centre for o in det.candidates(scan)]).reshape(-1, 2)

@@ -68,33 +68,26 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
     s = shares[bag]
     assert s["measured"], s
     assert 1.0 <= s["floor_mm"] <= 10.0 and s["phi_deg"] <= 0.1, s      # a Hokuyo-class laser
-    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.3-5.6 -- real legs are
+    # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.7-5.9 -- real legs are
     # not circles to the sensor's 3 mm; far below the ~9.7 of a model too small for every point
     assert 1.0 <= s["residual_scale"] <= 7.0, s
-    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.982-0.995
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.980-0.992
 
 
-RADIUS_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "known limit: the leg radius is measured from the published legs; on positive_4 the gait-checked "
-    "pair is mostly not the walker (44 % of its published legs on it), the radius drifts and 57 % of the "
-    "reference legs are found (69 % with SideParams.gait_check off)"))
-
-
-@pytest.mark.parametrize("bag", [pytest.param(b, marks=RADIUS_XFAIL) if b == "positive_4.bag" else b
-                                 for b in POSITIVE])
+@pytest.mark.parametrize("bag", POSITIVE)
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.64-0.71
+    assert s["legs_found"] >= 0.6, s                   # measured 0.63-0.75
     assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.80-1.00
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 57-71 % of the reference legs found (positive_1: of 101 "
-    "missed, 76 are in no cluster -- merged with a neighbour or too few points -- and 25 in a rejected "
-    "one), 81-99 % of walker scans with a leg, 44-73 % of published legs on the walker (35-48 % with "
-    "SideParams.gait_check off: the gait check keeps rigid pairs and a leg beside a still object "
-    "unpublished, but the tracked pair still drifts onto clutter or a second person)"))
+    "issue 14 targets not met at the defaults: 63-75 % of the reference legs found (positive_1: of 100 "
+    "missed, 72 are in a cluster 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a "
+    "neighbour --, 12 in a wider one, 5 in fewer than 3 returns, 11 in a rejected one), 80-100 % of "
+    "walker scans with a leg, 28-89 % of published legs on the walker (the tracked pair still drifts onto "
+    "clutter or a second person)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

@@ -449,11 +449,10 @@ class LiveFusion:
             other = out.trajectories.get("left" if name == "right" else "right")
             found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other)
         if not final and not waiting and found:
-            def found_by_lag() -> set[tuple[str, float]]:
+            def found_by_lag(side: str) -> set[float]:
                 trajs = out.trajectories
-                return {(c.side, c.t) for name, traj in trajs.items() for c in self._new_contacts(
-                    traj, name, start, end - max(cfg.event_lag, cfg.event_lag_max),
-                    trajs.get("left" if name == "right" else "right"))}
+                return {c.t for c in self._new_contacts(trajs[side], side, start, end - max(cfg.event_lag, cfg.event_lag_max),
+                                                        trajs.get("left" if side == "right" else "right"))}
             found = self._final_contacts(found, out.trajectories, data, end, found_by_lag)
         self.horizon = max(self.horizon, horizon)
         out.contacts += found
@@ -461,18 +460,17 @@ class LiveFusion:
 
     def _final_contacts(self, found: list[Contact], trajectories: Mapping[str, SplineTrajectory],
                         data: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], end: float,
-                        found_by_lag: Callable[[], set[tuple[str, float]]]) -> list[Contact]:
+                        found_by_lag: Callable[[str], set[float]]) -> list[Contact]:
         """The contacts of ``found`` whose events are final in the window ending at ``end``
         (live.settling), in time order up to the first that is not: it and the later ones
         are found again by a later window, and one on EVENT_GRID is scheduled for the
         first when it comes before the next hop window.  At the latest a contact is
         released by the first window that finds it ``event_lag_max`` behind its end
-        (``found_by_lag()``: their sides and times, asked only when one is not final)."""
+        (``found_by_lag(side)``: their times, asked only for a contact not final)."""
         if not found:
             return found
         spreads = {}
         longest = self.cfg.window / 2 - self.cfg.hop
-        by_lag: set[tuple[str, float]] | None = None
         out: list[Contact] = []
         for c in sorted(found, key=lambda c: c.t):
             traj = trajectories[c.side]
@@ -481,9 +479,7 @@ class LiveFusion:
                 sd = edge_spread(self.smoother, *data[c.side], tau)
                 spreads[c.side] = (tau, sd[0], sd[1])
             ready = release_end(c, traj, spreads[c.side], end, longest)
-            if ready > end + 1e-9 and by_lag is None:
-                by_lag = found_by_lag()
-            if ready <= end + 1e-9 or (by_lag is not None and (c.side, c.t) in by_lag):
+            if ready <= end + 1e-9 or c.t in found_by_lag(c.side):
                 out.append(c)
                 continue
             due = math.ceil(ready / EVENT_GRID - 1e-9) * EVENT_GRID

@@ -109,9 +109,9 @@ def test_flags_name_a_recording_without_a_walker() -> None:
 
 @pytest.mark.skipif(not NEGATIVE.exists(), reason=f"no {NEGATIVE}")
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 target not met: the empty rooms seen from a moving robot still give contacts (left laser: 4 "
-    "with the gait check, 32 with SideParams.gait_check off; rear 11, right 19): pairs whose identities "
-    "drift between objects pass the gait check now and then"))
+    "issue 14 target not met: the empty rooms seen from a moving robot still give contacts (left laser: 3 "
+    "with the gait check, 26 with SideParams.gait_check off; rear 11 / 29, right 16): pairs whose "
+    "identities drift between objects pass the gait check now and then"))
 def test_empty_room_gives_no_contact(tmp_path: Path, params: Path) -> None:
     from gait_fusion.report.quality import NO_WALKER
     assert gait_offline([str(NEGATIVE), "--params", str(params), "--topic", "/left_scan:=hog",

@@ -442,6 +442,8 @@ class GaitFusionNode(Node):
                   # far (data time) it held the release behind the newest observation (<= sensor_wait)
                   "release_watermark_t": repr(u.watermark), "release_held_by": u.slowest,
                   "release_wait_s": u.newest - u.watermark,
+                  # windows smoothed between the hop grid's to release a contact once final (live.settling)
+                  "event_windows": self.live.extra_windows,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,
                   **{f"received_observations_{s}": n for s, n in sorted(self.received_by.items())},

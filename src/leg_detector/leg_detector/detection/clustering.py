@@ -40,9 +40,10 @@ last is tried where the first fails): a trousered leg is wider than the
 0.06-0.08 m)."""
 ONE_CIRCLE_RADII = (1.0, 1.25, 1.5)
 """Radii (x the leg radius) of the one-circle model a split is compared with."""
-FIT_LIMIT = chi2_distribution.ppf(0.5, np.arange(400))
-"""Median of chi-square(dof), dof = 0..399: the largest sum of squared residuals
-(in noise-model variances) of an accepted two-circle fit without a notch."""
+FIT_LIMIT = chi2_distribution.ppf(0.999, np.arange(400))
+"""0.999 quantile of chi-square(dof), dof = 0..399 (the detector's chi-square
+gate): the largest sum of squared residuals (in noise-model variances) of an
+accepted two-circle fit without a notch."""
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     notch (a leg half hidden behind the other, two legs pressed together) the smallest SS_2
     wins if the two circles explain the run under the noise model
     (``sigma2``, per run: the range variance at its range): SS_2 / sigma^2 <=
-    the median of chi-square(n - 4), and better than one circle by the
+    the 0.999 quantile of chi-square(n - 4), and better than one circle by the
     Bayesian information criterion, (SS_1 - SS_2) / sigma^2 > 2 ln n (4
     centre coordinates and k against one circle's 3 parameters), SS_1 the
     best one-circle fit over the radii ``ONE_CIRCLE_RADII`` x the leg radius

@@ -72,9 +72,9 @@ def test_standing_legs_side_by_side_are_both_found(standing) -> None:
                     found += 1
                     errors.append(d.min())
     assert visible > 50
-    # measured 66 of 74 (0.89); the notch rule alone finds 52 (0.70)
+    # measured 68 of 74 (0.92); the notch rule alone finds 52 (0.70)
     assert found >= 0.85 * visible, (found, visible)
-    # centre error: paper noise at 2-6 m gives sqrt(tr P) of 2-8 mm per leg (measured median 1.8 mm)
+    # centre error: paper noise at 2-6 m gives sqrt(tr P) of 2-8 mm per leg (measured median 1.9 mm)
     assert np.median(errors) <= 0.008, np.median(errors)
 
 
@@ -82,7 +82,7 @@ def test_split_clusters_hold_two_true_legs(standing) -> None:
     # every scan with a split cluster has both legs visible and both found
     # within MATCH: no leg is cut in two
     splits = [(vis, true, centres) for vis, true, centres, split in standing if split]
-    assert len(splits) >= 15         # measured 19 (12 by the notch alone)
+    assert len(splits) >= 15         # measured 20 (12 by the notch alone)
     for vis, true, centres in splits:
         assert vis.all()
         near = [np.hypot(*(centres - p).T).min() < MATCH for p in true]

@@ -107,6 +107,31 @@ def test_flags_name_a_recording_without_a_walker() -> None:
     assert NO_WALKER not in flags({}, [], {"stances": 3})
 
 
+def test_flags_name_several_people() -> None:
+    """quality.flags: a sensor whose walker had a second walker in view in at least half of its
+    scans flags several people; less, or no walker scan, does not."""
+    from gait_fusion.report.quality import flags
+    people = {"a": {"walker_scans": 100, "several_people_scans": 50}, "b": {"walker_scans": 100,
+                                                                           "several_people_scans": 49}}
+    out = [f for f in flags({"people": people}, [], {"stances": 3}) if f.startswith("several people")]
+    assert len(out) == 1 and "50 of 100 walker scans (a)" in out[0] and "(b)" not in out[0], out
+    assert not [f for f in flags({"people": {"a": {"walker_scans": 0, "several_people_scans": 0}}}, [],
+                                 {"stances": 3}) if f.startswith("several")]
+
+
+@pytest.mark.skipif(not (DATA / "demo_stationary_simple_environment.bag").exists(), reason="no demo bag")
+def test_room_with_several_people_is_flagged(tmp_path: Path, params: Path) -> None:
+    """demo_stationary_simple_environment.bag (people walking past a still laser): summary.json
+    counts the scans with a second walker in view and flags several people."""
+    bag = DATA / "demo_stationary_simple_environment.bag"
+    assert gait_offline([str(bag), "--params", str(params), "--topic", "/scan:=hog",
+                         "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    quality = json.loads((tmp_path / "out" / "summary.json").read_text())["quality"]
+    people = quality["people"]["hog"]
+    assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 524 of 845
+    assert any(f.startswith("several people") for f in quality["flags"]), quality["flags"]
+
+
 @pytest.mark.skipif(not NEGATIVE.exists(), reason=f"no {NEGATIVE}")
 @pytest.mark.xfail(strict=True, reason=(
     "issue 14 target not met: the empty rooms seen from a moving robot still give contacts (left laser: 3 "

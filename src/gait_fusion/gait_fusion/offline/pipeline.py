@@ -47,6 +47,9 @@ class GaitResult:
     ignored_scans: int = 0
     measured_noise: dict[str, dict[str, Any]] = field(default_factory=dict)
     """sensor -> the detector's measured noise model at the end (NoiseEstimate.as_dict); empty when given"""
+    people: dict[str, dict[str, int]] = field(default_factory=dict)
+    """sensor -> {walker_scans, several_people_scans}: scans with a confirmed walker and, of them,
+    those with a second walker in view (leg_detector SideClassifier.walker_scans / several_scans)"""
 
 
 def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) -> dict[str, LegDetector]:
@@ -184,4 +187,6 @@ def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionC
     kept, report, trajectories = fuse(fused, cfg)
     contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)
     noise = {s: d.noise_estimate.as_dict() for s, d in detectors.items() if d.noise_estimate is not None}
-    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise)
+    people = {s: {"walker_scans": d.sides.walker_scans, "several_people_scans": d.sides.several_scans}
+              for s, d in detectors.items()}
+    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise, people)

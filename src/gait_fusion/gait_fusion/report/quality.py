@@ -13,6 +13,8 @@ GAPS_LISTED = 5
 """the longest gaps named per leg"""
 NO_WALKER = "no walker: no foot contact (no leg pair walked like a person: leg_detector's gait check)"
 """the flag of a recording without a stance (an empty room, furniture only)"""
+SEVERAL_SHARE = 0.5
+"""a sensor whose walker had a second walker in view in at least this share of its scans flags several people"""
 
 
 def leg_gaps(t: np.ndarray, t0: float, longer_than: float = MAX_STANCE_GAP) -> dict[str, Any]:
@@ -44,6 +46,12 @@ def flags(quality: dict[str, Any], expected_sensors: Sequence[str], counts: dict
     out = []
     if not counts.get("stances"):
         out.append(NO_WALKER)
+    several = {s: p for s, p in quality.get("people", {}).items()
+               if p["walker_scans"] and p["several_people_scans"] >= SEVERAL_SHARE * p["walker_scans"]}
+    if several:
+        out.append("several people: a second walker in view in " + ", ".join(
+            f"{p['several_people_scans']} of {p['walker_scans']} walker scans ({s})" for s, p in several.items())
+            + "; the contacts may mix their legs")
     silent = [s for s in expected_sensors if s not in quality.get("sensors_used", expected_sensors)]
     if silent:
         out.append(f"no leg observation from {', '.join(silent)}")

@@ -39,7 +39,7 @@ centre line through the recent midpoints.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -115,6 +115,10 @@ class SideParams:
     gait_lateral_share: float = 0.8
     """Share of the window's pair scans whose lateral separation keeps the majority
     sign and stays within ``gait_lateral``."""
+    count_people: bool = True
+    """While the person is confirmed, a second classifier (without this) tracks a pair among
+    the candidates left over; the scans in which it is confirmed too are counted
+    (``several_scans``): a second walker in view."""
     gait_timeout: float = 2.0
     """A pair whose midpoint progresses while the gait check fails this long is not a
     person (furniture seen from a moving robot, identities drifted onto clutter):
@@ -192,6 +196,12 @@ class SideClassifier:
     def __post_init__(self) -> None:
         self.generation = -1
         """Counts resets: identities of different generations are different people."""
+        self.walker_scans = 0
+        """Scans classified while a person was confirmed."""
+        self.several_scans = 0
+        """Of ``walker_scans``, those in which a second pair among the other candidates was
+        confirmed too (``count_people``)."""
+        self._others = SideClassifier(replace(self.params, count_people=False)) if self.params.count_people else None
         self.reset()
 
     def reset(self) -> None:
@@ -286,6 +296,16 @@ class SideClassifier:
         """
         centres = points if isinstance(points, list) else \
             [(x, y) for x, y in np.asarray(points, dtype=np.float64).reshape(-1, 2).tolist()]
+        out = self._classify(centres, t)
+        if self._others is not None and self._confirmed:
+            chosen = {k for k, _, _ in self.last_identities}
+            self._others.classify([c for k, c in enumerate(centres) if k not in chosen], t)
+            self.walker_scans += 1
+            self.several_scans += self._others.confirmed
+        return out
+
+    def _classify(self, centres: list[Point], t: float) -> list[tuple[str, float, str | None]]:
+        """:meth:`classify` of this person alone."""
         out: list[tuple[str, float, str | None]] = [_CLUTTER] * len(centres)
         self.last_identities = []
         self._expire(t)

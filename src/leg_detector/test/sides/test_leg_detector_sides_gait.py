@@ -84,3 +84,26 @@ def test_too_few_scans_give_no_verdict() -> None:
     legs = gait_legs(t, np.array([-2.0, 1.0]), 0.0, 1.2)
     assert _verdict(legs[:, 0], legs[:, 1], t, (1.0, 0.0)) is None
     assert _check().walking(None) is None
+
+
+def _people(walkers: list[tuple[tuple[float, float], float]], clutter: np.ndarray, seed: int = 0) -> tuple[int, int]:
+    """(walker_scans, several_scans) of a SideClassifier fed the true shin centres (+ noise) of
+    ``walkers`` ((start, heading) at 1.2 m/s) and still ``clutter`` at 10 Hz for 6 s."""
+    from leg_detector.sides import SideClassifier
+    rng = np.random.default_rng(seed)
+    sc = SideClassifier()
+    for t in np.arange(0.0, 6.0, 0.1):
+        legs = [gait_legs(np.array([t]), np.array(s), h, 1.2)[0] for s, h in walkers]
+        pts = np.vstack([*legs, clutter]) + rng.normal(0.0, NOISE, (2 * len(walkers) + len(clutter), 2))
+        sc.classify(pts[rng.permutation(len(pts))], float(t))
+    return sc.walker_scans, sc.several_scans
+
+
+def test_a_second_walker_is_counted() -> None:
+    """Two people walking 2 m apart: a second walker in view in most of the first's scans;
+    one walker beside a chair and a standing pair: never."""
+    walker, several = _people([((-3.0, 1.0), 0.0), ((3.0, -1.0), math.pi)], np.zeros((0, 2)))
+    assert walker > 30 and several >= 0.5 * walker, (walker, several)
+    clutter = np.array([[0.5, 2.6], [0.9, 2.6], [2.0, -2.0], [2.1, -2.1]])
+    walker, several = _people([((-3.0, 1.0), 0.0)], clutter)
+    assert walker > 30 and several == 0, (walker, several)

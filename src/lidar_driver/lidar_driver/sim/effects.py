@@ -123,8 +123,8 @@ def ray_ellipse_distances(origins: np.ndarray, directions: np.ndarray, centres: 
 
 def _edges(true_ranges: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray]:
     """Indices i of silhouette edges between samples i and i+1 (a range step over ``jump`` and over
-    4 times the neighbouring steps, so a steep surface is no edge; or a return next to none), and
-    whether sample i is the foreground."""
+    4 times the neighbouring steps, so a steep surface is no edge, and not onto a far sample with no
+    return beyond it: a grazing rim; or a return next to none), and whether sample i is the foreground."""
     r = true_ranges
     a, b = r[:-1], r[1:]
     fa, fb = np.isfinite(a), np.isfinite(b)
@@ -132,9 +132,15 @@ def _edges(true_ranges: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray
         d = np.abs(np.where(fa & fb, b - a, np.inf))
         around = np.maximum(np.concatenate(([0.0], d[:-1])), np.concatenate((d[1:], [0.0])))
         around = np.where(np.isfinite(around), around, 0.0)
-        jumped = (fa & fb & (d > jump) & (d > 4.0 * around)) | (fa != fb)
         near_first = np.where(fa & fb, a < b, fa)
-    idx = np.flatnonzero(jumped)
+        step = fa & fb & (d > jump) & (d > 4.0 * around)
+    # a step whose far sample has no return beyond it is the grazing rim of one surface (the rim's
+    # silhouette is that return / no-return transition), not an edge between two surfaces
+    k = np.arange(a.size)
+    beyond = np.where(near_first, k + 2, k - 1)
+    inside = (beyond >= 0) & (beyond < r.size)
+    rim = inside & ~np.isfinite(r[np.clip(beyond, 0, r.size - 1)])
+    idx = np.flatnonzero((step & ~rim) | (fa != fb))
     return idx, near_first[idx]
 
 

@@ -13,6 +13,7 @@ from lidar_driver.sim.effects import (
     EFFECT_PRESETS,
     LegOutline,
     SensorEffects,
+    apply_sensor_effects,
     parse_effects,
     ray_ellipse_distances,
 )
@@ -203,3 +204,19 @@ def test_bearing_noise_spreads_oblique_wall_ranges_by_its_angle() -> None:
     # 80 turns per bin: each bin's std within +-20 % (3 sigma); the median over the bins far tighter
     assert on_wall.sum() > 20
     assert np.median(spread[on_wall] / expected) == pytest.approx(1.0, abs=0.08)
+
+
+def test_a_grazing_rim_before_no_return_is_not_an_edge() -> None:
+    """A cylinder's last, grazing sample before no return (10 cm beyond its neighbour) belongs to the
+    cylinder: the silhouette is the return / no-return transition, where the copies go; the rim keeps
+    its own range."""
+    true = np.array([2.00, 2.01, 2.02, 2.03, 2.13, np.inf, np.inf, np.inf, np.inf])
+    out = apply_sensor_effects(true, true.copy(), SensorEffects(copied_edge=(2, 2)), math.radians(0.25),
+                               0.05, 12.0, np.random.default_rng(0))
+    assert out[4] == true[4]                      # the rim's own range, not its neighbour's
+    assert list(out[5:7]) == [true[4]] * 2 and np.isinf(out[7])
+    # a real step between two surfaces still copies the foreground over the background
+    wall = np.array([2.00, 2.01, 2.02, 2.03, 3.00, 3.01, 3.02, 3.03, 3.04])
+    out = apply_sensor_effects(wall, wall.copy(), SensorEffects(copied_edge=(2, 2)), math.radians(0.25),
+                               0.05, 12.0, np.random.default_rng(0))
+    assert list(out[4:6]) == [2.03, 2.03] and out[6] == wall[6]

@@ -96,13 +96,15 @@ def run_detectors(scans, layout: str) -> dict:
                                           polygon=polygon_in_sensor_frame(walkway, shared.pose_of(s))))
             for s in sorted({s.frame_id for s in scans})}
     pubs, seen, times = [], [], []
+    seen_at: dict[tuple[str, float], int] = {}
     for k, s in enumerate(scans):
         t0 = time.perf_counter()
         found = dets[s.frame_id].detect(s)
         times.append(time.perf_counter() - t0)
         seen += [(k, s.frame_id, float(o.t), float(o.centre[0]), float(o.centre[1])) for o in found.observations]
-        for side, o in found.publications():
-            pubs.append((k, s.frame_id, side, float(o.t), float(o.centre[0]), float(o.centre[1]),
+        seen_at.update({(s.frame_id, float(o.t)): k for o in found.observations})
+        for side, o in found.publications():      # a backfilled leg counts for the scan it was seen in
+            pubs.append((seen_at.get((s.frame_id, float(o.t)), k), s.frame_id, side, float(o.t), float(o.centre[0]), float(o.centre[1]),
                          float(o.side_confidence)))
     return {"pubs": pubs, "seen": seen, "times": times}
 

@@ -341,10 +341,10 @@ class SideClassifier:
             was_moving = line.moving
             line.add(t, (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0)
             if params.gait_check:
-                if self._not_person(t):
+                verdict = self._gait.walking(line.direction) if line.moving else None
+                if self._not_person(t, verdict):
                     return [_CLUTTER] * len(centres)
-                self._confirmed |= line.moving and self._not_walking_since is None and \
-                    self._gait.walking(line.direction) is True
+                self._confirmed |= line.moving and self._not_walking_since is None and verdict is True
             else:
                 self._confirmed |= line.moving
             if was_moving and not line.moving:
@@ -356,11 +356,10 @@ class SideClassifier:
         return out
 
     # -- steps ---------------------------------------------------------------
-    def _not_person(self, t: float) -> bool:
-        """The gait check's record of the progressing pair: a pass clears it, a fail
-        starts its clock; failing ``gait_timeout`` without a pass resets (True)."""
-        line = self._line
-        verdict = self._gait.walking(line.direction) if line.moving else None
+    def _not_person(self, t: float, verdict: bool | None) -> bool:
+        """The gait check's record of the progressing pair (``verdict``: this scan's
+        GaitCheck.walking): a pass clears it, a fail starts its clock; failing
+        ``gait_timeout`` without a pass resets (True)."""
         if verdict is True:
             self._not_walking_since = None
         elif verdict is False and self._not_walking_since is None:

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 from collections import deque
 
-import numpy as np
-
 Point = tuple[float, float]
 MIN_PAIRS = 4
 """Scans with both legs the check needs in its window."""
@@ -63,15 +61,19 @@ class GaitCheck:
         False (a rigid pair, a still member, no lateral order), None (too few scans)."""
         if d is None or len(self.pairs) < MIN_PAIRS or min(len(q) for q in self.legs) < MIN_LEG_SCANS:
             return None
+        # plain Python over the window's few dozen points: numpy's per-call overhead is ~10x the work
         for leg in self.legs:
-            xy = np.asarray(leg)[:, 1:]
-            if float(np.ptp(xy, axis=0).max()) < self.min_travel:
+            xs = [p[1] for p in leg]
+            ys = [p[2] for p in leg]
+            if max(max(xs) - min(xs), max(ys) - min(ys)) < self.min_travel:
                 return False
-        r = np.asarray(self.pairs)[:, 1:]
-        f = r @ np.asarray(d)
-        lateral = d[0] * r[:, 1] - d[1] * r[:, 0]
+        dx, dy = d
+        f = [rx * dx + ry * dy for _, rx, ry in self.pairs]
         half = 0.5 * self.swing
-        if not (f.max() >= half and f.min() <= -half):
+        if not (max(f) >= half and min(f) <= -half):
             return False
-        same = max(float(np.mean(lateral > 0)), float(np.mean(lateral < 0)))
-        return same >= self.lateral_share and float(np.mean(np.abs(lateral) <= self.max_lateral)) >= self.lateral_share
+        lateral = [dx * ry - dy * rx for _, rx, ry in self.pairs]
+        n = len(lateral)
+        same = max(sum(v > 0 for v in lateral), sum(v < 0 for v in lateral)) / n
+        near = sum(abs(v) <= self.max_lateral for v in lateral) / n
+        return same >= self.lateral_share and near >= self.lateral_share

@@ -43,8 +43,9 @@ def test_offline_observations_equal_the_decoded_messages():
 def test_fused_columns_equal_the_combined_observations():
     """detect_fused (the offline pipeline's path: columns, vectorised stamp
     decoding) gives bit for bit what combine() makes of the decoded objects,
-    on a walk whose start has unsure sides and a backfill."""
-    sc = preset("triangle", "walk", "normal", seed=2, duration=5.0)
+    on a walk with a stop in mid-pass (unsure sides when it resumes, 41 of 415
+    observations) and a backfill."""
+    sc = preset("triangle", "walk", "normal", seed=2, walker="stop_mid", walker_options={})
     shared, _ = sim_setup(sc)
     scans = list(simulate(sc))
     poses = {s: shared.pose_of(s) for s in shared.sensors}

@@ -36,7 +36,9 @@ def _netns_usable() -> str | None:
     return None
 
 
-pytestmark = pytest.mark.skipif(_netns_usable() is not None, reason=str(_netns_usable()))
+# alone: three real-time replays across network namespaces; a second worker's load delays a detector's legs past
+# the fusion's windows
+pytestmark = [pytest.mark.skipif(_netns_usable() is not None, reason=str(_netns_usable())), pytest.mark.alone]
 
 
 def ip(*args: str) -> None:

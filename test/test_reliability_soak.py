@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 import soak  # noqa: E402
@@ -18,6 +20,7 @@ DROP_FRACTION = 0.01
 1 % (about 2 of 180 per sensor) means it cannot keep up with 10 Hz"""
 
 
+@pytest.mark.alone   # a real-time graph of 8 simulators and 8 detectors: a second worker's load makes the simulators fall behind and buffer
 def test_eight_sensors_bounded_memory_and_no_drops(tmp_path: Path) -> None:
     report = soak.soak(SENSORS, DURATION, period=1.0, warmup=6.0, log_dir=tmp_path)
     print(report.table())

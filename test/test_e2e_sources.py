@@ -69,7 +69,8 @@ def check_against_truth(steps: list[dict]) -> None:
     assert np.sqrt(np.mean(np.square(offsets - np.median(offsets)))) < CONTACT_TIME_RMSE, offsets - np.median(offsets)
     err = [float(s["step_length"]) - t["step_length"] for t, s in pairs
            if math.isfinite(t["step_length"]) and math.isfinite(float(s["step_length"]))]
-    assert len(err) >= len(true) - 2, f"only {len(err)} step lengths"
+    # the first contact has no step; a missed contact takes its own step and the next one's
+    assert len(err) >= len(true) - 2 - len(missed), f"only {len(err)} step lengths"
     assert np.sqrt(np.mean(np.square(err))) <= STEP_GOAL, err
 
 

@@ -86,6 +86,8 @@ PARAMETERS = (
     ParamSpec("window", _WINDOW.window, "sliding window length W (s)", bounds=(0.5, 60.0)),
     ParamSpec("hop", _WINDOW.hop, "smooth every H s of data time", bounds=(0.01, 30.0)),
     ParamSpec("lag", _WINDOW.lag, "settling lag: release samples older than newest - lag (s)", bounds=(0.05, 30.0)),
+    ParamSpec("event_lag", _WINDOW.event_lag, "find contacts this far behind a window's end and release each once "
+              "its events are final by the spline's kernel (s); at most event_lag_max 0.35 s", bounds=(0.05, 30.0)),
     ParamSpec("path_rate_hz", _WINDOW.path_rate_hz, "rate of the published path samples (Hz)",
               bounds=(1.0, 1000.0)),
     ParamSpec("extrinsics_wait", _WINDOW.extrinsics_wait,
@@ -173,7 +175,8 @@ class GaitFusionNode(Node):
         g = self.params.get
         try:
             return (WindowConfig(g("window"), g("hop"), g("lag"), g("path_rate_hz"), g("extrinsics_wait"),
-                                 sensor_wait=g("sensor_wait"), sensor_silence=g("sensor_silence")),
+                                 sensor_wait=g("sensor_wait"), sensor_silence=g("sensor_silence"),
+                                 event_lag=g("event_lag")),
                     SplineSmoother(tuple(g("alphas")), "grid", g("knot_spacing")),
                     AssociationConfig(gate=g("gate"), max_acceleration=g("max_acceleration")),
                     StepConfig(min_swing_speed=g("min_swing_speed"), min_stride_time=g("min_stride_time")))

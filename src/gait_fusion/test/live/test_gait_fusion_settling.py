@@ -89,7 +89,7 @@ def run_live(obs, cfg):
 @pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("double", "normal")])
 def test_contacts_released_once_final_equal_batch_and_come_earlier(member, speed):
     obs = family_observations(family_walker(member, ROUTE, speed, seed=2), seed=2)
-    out, latency = run_live(obs, WindowConfig())
+    out, latency = run_live(obs, WindowConfig(event_lag=0.1))   # released by the kernel bound
     fixed, fixed_latency = run_live(obs, WindowConfig(event_lag=0.35))   # released at event_lag_max only
     _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
     contacts, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)

@@ -63,25 +63,8 @@ def simulate_case(member: str, layout: str, speed: str, seed: int):
 
 def visibility(scen, scans) -> np.ndarray:
     """(n_scans, 2) bool: left / right shin hit first by >= MIN_HITS rays of the scan (noise-free)."""
-    from lidar_driver.geometry import ray_circle_distances
-    from lidar_driver.sim.raycast import scene_ranges
-    out = np.zeros((len(scans), 2), dtype=bool)
-    for k, s in enumerate(scans):
-        sensor = scen.sensor(s.frame_id)
-        bearings = sensor.bearings()
-        times = s.stamp + s.time_increment * np.arange(s.size)
-        full = scene_ranges(scen, s.frame_id, bearings, times)
-        world = sensor.yaw + bearings
-        dirs = np.column_stack((np.cos(world), np.sin(world)))
-        pos = scen.walker.positions(times)
-        origin = np.broadcast_to([sensor.x, sensor.y], dirs.shape)
-        ok = (full >= s.range_min) & (full <= s.range_max)
-        for j, side in enumerate(("left", "right")):
-            d = ray_circle_distances(origin, dirs, pos[side][:, None, :], np.array([scen.walker.spec.leg_radius]))[:, 0]
-            with np.errstate(invalid="ignore"):          # inf - inf where the ray misses everything
-                first = np.abs(d - full) < 1e-9
-            out[k, j] = int(np.count_nonzero(ok & np.isfinite(d) & first)) >= MIN_HITS
-    return out
+    from lidar_driver.sim.truth import visible_shins
+    return np.array([visible_shins(scen, s, MIN_HITS) for s in scans], dtype=bool).reshape(-1, 2)
 
 
 # ---------------------------------------------------------------- the detectors (runs in either interpreter)

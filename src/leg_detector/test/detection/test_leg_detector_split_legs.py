@@ -9,31 +9,13 @@ import pytest
 from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.detection.scan_points import scan_metadata
-from lidar_driver.geometry import ray_circle_distances
-from lidar_driver.sim.raycast import scene_ranges, simulate
+from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import preset
+from lidar_driver.sim.truth import visible_shins
 
 MATCH = 0.05
 """m: a detected centre within this of a true shin centre is that leg."""
 SPLIT = ClusteringParams(split_model=True)
-
-
-def _visible(scen, scan) -> np.ndarray:
-    """(2,) left / right shin hit first by >= 3 rays (noise-free ray cast)."""
-    sensor = scen.sensor(scan.frame_id)
-    bearings = sensor.bearings()
-    times = scan.stamp + scan.time_increment * np.arange(scan.size)
-    full = scene_ranges(scen, scan.frame_id, bearings, times)
-    world = sensor.yaw + bearings
-    dirs = np.column_stack((np.cos(world), np.sin(world)))
-    pos = scen.walker.positions(times)
-    origin = np.broadcast_to([sensor.x, sensor.y], dirs.shape)
-    out = np.zeros(2, dtype=bool)
-    for j, side in enumerate(("left", "right")):
-        d = ray_circle_distances(origin, dirs, pos[side][:, None, :], np.array([scen.walker.spec.leg_radius]))[:, 0]
-        with np.errstate(invalid="ignore"):
-            out[j] = np.count_nonzero(np.isfinite(d) & (np.abs(d - full) < 1e-9)) >= 3
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +38,7 @@ def standing() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
         found = np.array([o.centre for o in det.candidates(scan)]).reshape(-1, 2)
         pts = det._points([scan], scan_metadata([scan]))
         split = bool(cluster_batch(pts, det.config.leg_radius, SPLIT, det.config.noise).split.any())
-        rows.append((_visible(scen, scan), true, found, split))
+        rows.append((visible_shins(scen, scan), true, found, split))
     return rows
 
 

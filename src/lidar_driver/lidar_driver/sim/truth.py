@@ -262,3 +262,30 @@ def walker_events(walker: Walker | FamilyWalker) -> tuple[list[Footfall], list[S
                               st.contact.x, st.contact.y, walker.spec.heading, 0 if walking else -1, 0, st.contact.t))
     spans = [Span(walker.t0, t_go, "stand"), Span(t_go, t_stop, "walk", 0), Span(t_stop, walker.t_end, "stand")]
     return falls, [s for s in spans if s.t_end > s.t_begin]
+
+
+def visible_shins(scen: Scenario, scan: Any, min_hits: int = 3) -> np.ndarray:
+    """(2,) bool: whether the left / right shin is the first thing hit by at least ``min_hits``
+    of ``scan``'s rays within its range limits (the noise-free ray cast of ``scen``)."""
+    from lidar_driver.geometry import ray_circle_distances
+    from lidar_driver.sim.raycast import scene_ranges
+
+    walker = scen.walker
+    if walker is None:
+        return np.zeros(2, dtype=bool)
+    sensor = scen.sensor(scan.frame_id)
+    bearings = sensor.bearings()
+    times = scan.stamp + scan.time_increment * np.arange(scan.size)
+    full = scene_ranges(scen, scan.frame_id, bearings, times)
+    world = sensor.yaw + bearings
+    dirs = np.column_stack((np.cos(world), np.sin(world)))
+    pos = walker.positions(times)
+    origin = np.broadcast_to([sensor.x, sensor.y], dirs.shape)
+    ok = (full >= scan.range_min) & (full <= scan.range_max)
+    out = np.zeros(2, dtype=bool)
+    for j, side in enumerate(SIDES):
+        d = ray_circle_distances(origin, dirs, pos[side][:, None, :], np.array([walker.spec.leg_radius]))[:, 0]
+        with np.errstate(invalid="ignore"):          # inf - inf where the ray misses everything
+            first = np.abs(d - full) < 1e-9
+        out[j] = int(np.count_nonzero(ok & np.isfinite(d) & first)) >= min_hits
+    return out

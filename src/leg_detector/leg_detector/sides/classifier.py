@@ -82,7 +82,14 @@ class SideParams:
     """A person's leg whose side is less likely than this to be right has no best guess
     and is not published (a coin flip on a side topic is worse than a gap)."""
     track_timeout: float = 1.0
-    """A leg unseen this long is dropped; both dropped = person lost (s)."""
+    """A leg unseen this long is dropped; both dropped = person lost (s).  Time without
+    scans (``scan_gap``) does not count."""
+    scan_gap: float = 0.5
+    """A pause longer than this between two scans is a gap in the data (a stalled,
+    unplugged or reconnecting sensor), not time in which the legs went unseen: it does not
+    count towards ``track_timeout``, so the person and the sides survive it (s)."""
+    max_scan_gap: float = 3.0
+    """A gap longer than this counts in full: the person may have left or changed (s)."""
     belief_limit: float = 6.0
     """Clamp of the accumulated left/right log-likelihood ratio."""
     scan_llr_limit: float = 4.0
@@ -130,7 +137,7 @@ class SideParams:
                     "lateral_separation",
                     "lateral_sigma", "track_timeout", "static_time", "belief_limit", "scan_llr_limit",
                     "max_leg_separation", "recent_window", "gait_window", "gait_swing", "gait_travel",
-                    "gait_lateral", "gait_timeout")
+                    "gait_lateral", "gait_timeout", "scan_gap", "max_scan_gap")
         for name in positive:
             if not getattr(self, name) > 0:
                 return f"{name} must be > 0"
@@ -202,6 +209,9 @@ class SideClassifier:
         """Of ``walker_scans``, those in which a second pair among the other candidates was
         confirmed too (``count_people``)."""
         self._others = SideClassifier(replace(self.params, count_people=False)) if self.params.count_people else None
+        self._last_scan_t = -math.inf
+        self._gaps: list[tuple[float, float]] = []
+        """(end, length) of the recent gaps between scans (``scan_gap``), oldest first"""
         self.reset()
 
     def reset(self) -> None:
@@ -378,12 +388,32 @@ class SideClassifier:
             vel = ((x[0] - ox) / dt, (x[1] - oy) / dt)
         self._tracks[ident] = (x, t, vel)
 
+    def _note_gap(self, t: float) -> None:
+        """Record the pause since the previous scan when it is a gap in the data (``scan_gap``);
+        the tracks of a walking person move on with the line of progression's velocity
+        through it (the association's gate then finds the legs where the walk took them)."""
+        p, dt = self.params, t - self._last_scan_t
+        if p.scan_gap < dt <= p.max_scan_gap:
+            self._gaps.append((t, dt))
+            vx, vy = self._line.velocity
+            self._tracks = [None if tr is None else ((tr[0][0] + vx * dt, tr[0][1] + vy * dt), tr[1], (0.0, 0.0))
+                            for tr in self._tracks]   # the body's motion replaces the leg's own
+        self._last_scan_t = max(self._last_scan_t, t)
+        horizon = t - p.track_timeout - p.max_scan_gap
+        while self._gaps and self._gaps[0][0] < horizon:
+            self._gaps.pop(0)
+
+    def _unseen(self, seen: float, t: float) -> float:
+        """Time from ``seen`` to ``t`` in which scans arrived (the gaps after ``seen`` left out)."""
+        return t - seen - sum(length for end, length in self._gaps if end > seen)
+
     def _expire(self, t: float) -> None:
         p, tracks = self.params, self._tracks
+        self._note_gap(t)
         a, b = tracks
-        if a is not None and t - a[1] > p.track_timeout:
+        if a is not None and self._unseen(a[1], t) > p.track_timeout:
             tracks[0] = a = None
-        if b is not None and t - b[1] > p.track_timeout:
+        if b is not None and self._unseen(b[1], t) > p.track_timeout:
             tracks[1] = b = None
         if a is None and b is None:
             if self._line.times or self._belief:

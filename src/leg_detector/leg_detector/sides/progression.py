@@ -47,6 +47,8 @@ class ProgressionLine:
         self.direction: tuple[float, float] | None = None
         self.direction_sigma = math.inf
         self.moving = False
+        self.velocity: Point = (0.0, 0.0)
+        """The midpoints' least-squares velocity while ``moving`` (m/s), else zero."""
 
     def centre(self) -> Point:
         """Mean of the window's midpoints (the centre line passes through it)."""
@@ -92,6 +94,7 @@ class ProgressionLine:
         unit = (v[0] / norm, v[1] / norm)
         self.moving = (speed * (ts[-1] - ts[0]) >= self.min_progression
                        and self._still_progressing(unit))
+        self.velocity = v if self.moving else (0.0, 0.0)
         if not self.moving:
             return  # standing still: keep the last direction
         vx, vy = v

@@ -112,3 +112,38 @@ def test_chair_in_view_at_start_up_yields_at_once() -> None:
     stance = 0.6 / 0.9
     chair_published_late = [r for r in rows if r[4] < 0 and r[2] is not None and r[0] > static_time + stance]
     assert not chair_published_late, "the chair still tracked as the person after the hand-over"
+
+
+@pytest.mark.parametrize("speed", [0.5, 1.0])
+def test_a_gap_in_the_scans_keeps_the_person_and_the_sides(speed: float) -> None:
+    """A sensor that stalls or reconnects (no scans for 1.5 s, longer than track_timeout)
+    while a person walks on: the classifier keeps the person (same generation, still
+    confirmed) and labels the legs on their true sides from the second scan after the
+    gap (the first, its identities a guess after 1.5 s unseen, may have none), where
+    the gait check would otherwise hold them back until the legs pass each other
+    again.  The same 1.5 s of scans that do not see the legs (the person out of
+    view) still loses the person: only time without scans is forgiven."""
+    from leg_detector.sides import SideClassifier
+    from leg_detector.testing.synthetic import gait_legs
+    rng = np.random.default_rng(1)
+    for occluded in (False, True):
+        sc = SideClassifier()
+        t_all = np.arange(0.0, 8.0, 0.1)
+        legs = gait_legs(t_all, np.array([-2.0, 1.0]), 0.0, speed)
+        generation, after = None, []
+        for t, pair in zip(t_all, legs):
+            if 3.0 <= t < 4.5:
+                if generation is None:
+                    generation = sc.generation
+                    assert sc.confirmed
+                if occluded:
+                    sc.classify(np.zeros((0, 2)), float(t))
+                continue
+            labels = sc.classify(pair + rng.normal(0.0, 0.003, (2, 2)), float(t))
+            if 4.6 <= t < 5.0:
+                after.append([lab[2] for lab in labels])
+        if occluded:
+            assert sc.generation > generation   # lost: a new person
+        else:
+            assert sc.generation == generation and sc.confirmed
+            assert after and all(a == ["left", "right"] for a in after), after

@@ -209,8 +209,13 @@ def test_sim_time_replay_at_5x_gives_the_same_steps(live, fast):
     watermark, bounded by sensor_wait and sensor_silence), so 5x settles on the
     data 1x settles on.  Settling lag behind the newest leg of any sensor instead
     gives 5x vs gait_offline up to 7.2 ms contact time, 1.0 mm step length at load
-    18-20."""
+    18-20.  The detectors' progress reports (/<s>/legs/progress) tell the fusion
+    how far each has published, a new pair's held legs included: no leg reaches it
+    after its window was smoothed, at 1x or 5x (by the detectors' lateness alone,
+    in a parallel make test: 19 and 24 legs of two sensors at 5x)."""
     run, _ = live
+    for log in (run.graph_log, fast.graph_log):
+        assert re.findall(r"after their window: (.*)", log)[-1] == "none", re.findall(r"after their window: .*", log)
     _same_steps(fast.steps, run.steps, 2 * LIVE_VS_BATCH_T, 2 * LIVE_VS_BATCH_STEP)
 
 

@@ -20,7 +20,15 @@ detector's batch lag, learnt from the stream; a sensor on time that stops
 seeing the legs is waited for one hop only), and (when the caller gives
 receive times) it delivered something within the last ``sensor_silence`` s of
 the receive clock.  A sensor expected but not heard from yet counts as seen at
-the first observation, ``sensor_wait`` late.  A dead, unplugged or occluded
+the first observation, ``sensor_wait`` late.  A sensor whose detector reports its
+progress (``note_progress``: every leg of it up to a stamp has been published and
+added, /<s>/legs/progress) is known to be behind rather than empty-handed: its
+newest is its progress (its newest leg is not: the other side's topic may lag it),
+and it is waited for up to
+``sensor_wait`` s of data whatever its past lateness, or longer while the newest data
+of all passed its progress at most ``sensor_silence`` s ago on the receive clock (a
+fast replay: 2 s of the clock are 10 s of data at 5x), as long as its last report
+is at most ``sensor_silence`` s old (then the rule above applies again).  A dead, unplugged or occluded
 sensor therefore holds the release at most min(sensor_wait, rate x
 sensor_silence) s of data.  Bound on the release horizon H = T_k - lag:
 H >= T - lag - sensor_wait - hop.
@@ -76,6 +84,9 @@ SIDE_OF = {LEFT: "left", RIGHT: "right"}
 EVENT_GRID = 0.02
 """s: the grid of the extra windows that release a contact once it is final
 (``LiveFusion._final_contacts``), between the hop windows"""
+ARRIVALS_KEPT = 8192
+"""advances of the newest stamp remembered with their receive times (15 Hz x 3 sensors x 2
+legs: 30 s), to tell how long ago on the receive clock a lagging detector's progress was due"""
 STEP_CONTEXT = 6
 """released contacts kept before the first unreleased one: a step's parameters
 need its own foot's previous contact and the opposite foot's two before it
@@ -231,6 +242,12 @@ class LiveFusion:
         self._late: dict[str, deque[tuple[float, float]]] = {}
         """per sensor: (newest of all, how far behind it) when its own newest advanced, over the
         last ``window`` s of data, only the entries that can still be the maximum"""
+        self.progress: dict[str, float] = {}
+        """per sensor: the stamp up to which its detector has published every leg, all added"""
+        self._arrived: deque[tuple[float, float]] = deque(maxlen=ARRIVALS_KEPT)
+        """(newest stamp of all, receive time) each time the newest advanced (caller's clock)"""
+        self.progress_received: dict[str, float] = {}
+        """receive time of each sensor's latest progress report (caller's clock)"""
 
     def reconfigured(self, cfg: WindowConfig, smoother: SplineSmoother, association: AssociationConfig,
                      steps: StepConfig) -> "LiveFusion":
@@ -247,6 +264,7 @@ class LiveFusion:
         new.backlog_dropped = self.backlog_dropped
         new.sensor_newest, new.sensor_received = self.sensor_newest, self.sensor_received
         new.expected, new._first_rx, new._late = self.expected, self._first_rx, self._late
+        new.progress, new.progress_received, new._arrived = self.progress, self.progress_received, self._arrived
         return new
 
     @property
@@ -273,6 +291,8 @@ class LiveFusion:
         steady clock (enables the ``sensor_silence`` rule)."""
         c, p = np.asarray(obs.centre, dtype=float), np.asarray(obs.covariance, dtype=float)
         self._first_t = min(self._first_t, float(obs.t))
+        if obs.t > self._newest and received is not None:
+            self._arrived.append((float(obs.t), float(received)))
         self._newest = max(self._newest, float(obs.t))
         if obs.t <= self._last_end:
             self.after_window[obs.sensor] = self.after_window.get(obs.sensor, 0) + 1
@@ -305,6 +325,22 @@ class LiveFusion:
         while late[0][0] < at - self.cfg.window:
             late.popleft()
 
+    def note_progress(self, sensor: str, stamp: float, received: float | None = None) -> None:
+        """The sensor's detector has published every leg up to ``stamp`` (s of data), and
+        all of them have been added (the caller checks: gait_fusion_node counts them);
+        ``received``: when, on the caller's receive clock."""
+        self.progress[sensor] = max(self.progress.get(sensor, -np.inf), float(stamp))
+        if received is not None:
+            self.progress_received[sensor] = float(received)
+
+    def _behind(self, t: float, now: float | None) -> float:
+        """How long ago, on the receive clock, the newest data of all passed ``t`` (inf: unknown)."""
+        if now is None:
+            return np.inf
+        arrived = self._arrived
+        k = bisect.bisect_left(arrived, (t, -np.inf))
+        return now - arrived[k][1] if k < len(arrived) else 0.0
+
     def lateness(self, sensor: str) -> float:
         """How far behind the newest of all the sensor's stream arrived lately (s of
         data): ``sensor_wait`` for an expected sensor not heard from yet."""
@@ -316,12 +352,21 @@ class LiveFusion:
         lags the newest observation); active: see the module docstring."""
         newest = self.newest
         mark, slowest = newest, ""
-        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest)}
+        silence = self.cfg.sensor_silence
+        reporting = {s for s in self.progress
+                     if now is None or now - self.progress_received.get(s, now) <= silence}
+        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest) - reporting}
         for s, n in {**self.sensor_newest, **unheard}.items():
+            if s in reporting:
+                continue
             rx = self.sensor_received.get(s, self._first_rx)
             silent = now is not None and rx is not None and now - rx > self.cfg.sensor_silence
             wait = min(self.cfg.sensor_wait, self.lateness(s) + self.cfg.hop)
             if n < mark and newest - n <= wait and not silent:
+                mark, slowest = n, s
+        for s in reporting:
+            n = self.progress[s]   # not its newest leg: the other side's topic may lag it
+            if n < mark and (newest - n <= self.cfg.sensor_wait or self._behind(n, now) <= silence):
                 mark, slowest = n, s
         return mark, slowest
 

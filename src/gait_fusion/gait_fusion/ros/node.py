@@ -2,7 +2,9 @@
 trajectories, foot contacts and gait parameters in the reference frame.
 
 Subscribes /<s>/legs/left and /<s>/legs/right (PoseWithCovarianceStamped, see
-leg_detector.ros.observation_msg) for every s in ``sensors``; extrinsics.<s> come
+leg_detector.ros.observation_msg) and /<s>/legs/progress (diagnostic_msgs/
+DiagnosticArray: the detector has published every leg up to its stamp, so many on
+each topic; live.progress) for every s in ``sensors``; extrinsics.<s> come
 from the shared parameters and are applied from the next update on when they
 change (multi_calib pushes them).  An update runs every ``hop`` seconds of
 data time (so a replay at any rate gives the same result) and once more when
@@ -46,6 +48,7 @@ from gait_fusion.core.association import AssociationConfig
 from gait_fusion.core.gait_parameters import FIELDS, StepParameters, WalkTally
 from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother, check_alphas
 from gait_fusion.core.steps import Contact, StepConfig
+from gait_fusion.live.progress import ProgressCounter
 from gait_fusion.live.sliding_window import LiveFusion, LiveUpdate, WindowConfig
 from gait_fusion.live.timeline import Timeline
 from gait_fusion.report.build import load_truth, recording_start, write_report
@@ -56,7 +59,7 @@ from leg_detector.shared import config as sc
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
 from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
-from lidar_driver.scan import seconds_to_stamp
+from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
 SIDES = ("left", "right")
 COLOURS = {"left": (0.1, 0.4, 1.0), "right": (1.0, 0.2, 0.1)}
@@ -117,6 +120,17 @@ PARAMETERS = (
 """``gait_fusion_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
 
 
+def progress_from_msg(msg: DiagnosticArray) -> tuple[float, dict[str, int]]:
+    """(stamp, legs published per side) of a /<s>/legs/progress report
+    (leg_detector.ros.node.progress_msg); ValueError when it is not one."""
+    t = stamp_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+    counts = {kv.key[len("published_"):]: int(kv.value) for st in msg.status for kv in st.values
+              if kv.key.startswith("published_")}
+    if not math.isfinite(t) or set(counts) != set(SIDES):
+        raise ValueError(f"expected a finite stamp and published_left, published_right, got {t} and {sorted(counts)}")
+    return t, counts
+
+
 class GaitFusionNode(Node):
     """ROS node of the live fusion: leg observations of every sensor in, leg paths, contacts and gait parameters out."""
     def __init__(self, **kwargs: Any) -> None:
@@ -138,7 +152,9 @@ class GaitFusionNode(Node):
         for s in self.shared.sensors:
             for side in SIDES:
                 self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
-                                         lambda m, side=side: self._on_leg(m, side), 100)
+                                         lambda m, s=s, side=side: self._on_leg(m, side, s), 100)
+            self.create_subscription(DiagnosticArray, f"/{s}/legs/progress", lambda m, s=s: self._on_progress(m, s), 100)
+        self.progress = ProgressCounter(self.params.get("sensor_silence"))
         self.path_t = {s: np.zeros(0) for s in SIDES}
         self.path_xy = {s: np.zeros((0, 2)) for s in SIDES}
         """the published paths' poses (last ``path_length``): times and positions"""
@@ -215,7 +231,13 @@ class GaitFusionNode(Node):
             self.get_logger().error(f"parameters not applied: {exc}")
 
     # -------------------------------------------------------------- data path
-    def _on_leg(self, msg: PoseWithCovarianceStamped, side: str) -> None:
+    def _on_leg(self, msg: PoseWithCovarianceStamped, side: str, topic_sensor: str) -> None:
+        try:
+            self._take_leg(msg, side)
+        finally:   # counted once used (or rejected): a report it completes may release a window
+            self._note_progress(self.progress.leg(topic_sensor, side, time.monotonic()))
+
+    def _take_leg(self, msg: PoseWithCovarianceStamped, side: str) -> None:
         try:
             obs = observation_from_msg(msg, side)
         except (ValueError, IndexError) as exc:
@@ -239,6 +261,25 @@ class GaitFusionNode(Node):
             self._new_segment()
         for o in admitted.use:
             self._add(o)
+
+    def _on_progress(self, msg: DiagnosticArray, sensor: str) -> None:
+        """A detector's progress report (leg_detector.ros.node.progress_msg)."""
+        try:
+            report = progress_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"/{sensor}/legs/progress rejected: {exc}", throttle_duration_sec=5.0)
+            return
+        self._note_progress(self.progress.report(sensor, *report, time.monotonic()))
+
+    def _note_progress(self, counted: list[tuple[str, float]]) -> None:
+        """Hand the reports whose legs have all been taken to the live core; update if due."""
+        if not counted:
+            return
+        now = time.monotonic()
+        for sensor, stamp in counted:
+            self.live.note_progress(sensor, stamp, received=now)
+        if not self.flushed and self.live.due(now):
+            self._update(final=False)
 
     def _new_segment(self) -> None:
         """The time line switched: release all of the old segment, restart the window."""

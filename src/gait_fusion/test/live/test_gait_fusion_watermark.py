@@ -224,3 +224,57 @@ def test_a_gap_in_the_data_costs_no_smoothing_and_both_walks_equal_batch():
         dl = [abs(a.step_length - b.step_length) for a, b in zip(seed_steps, batch_steps)
               if np.isfinite(a.step_length) and np.isfinite(b.step_length)]
         assert max(dl) <= STEP_BOUND
+
+
+STALL_FROM, STALL_TO = 4.0, 5.5   # s of data: lidar2's detector stalls, then delivers its backlog at once
+
+
+def _stalled_run(progress: bool, rate: float = 1.0, unseen_after: float = math.inf
+                 ) -> tuple[tuple, dict[str, int], list]:
+    """lidar2 on time but for a 1.5 s stall (its legs of [4.0, 5.5) arrive at 5.5 s, far
+    beyond its learnt lateness); with ``progress`` every detector reports after each of its
+    scans (10 Hz) that it has published everything up to it, as /<s>/legs/progress does.
+    lidar3 sees no leg after ``unseen_after`` (its scans and reports go on)."""
+    obs = [o for o in observations(3) if not (o.sensor == "lidar3" and o.t > unseen_after)]
+    def arrives(t: float, sensor: str) -> float:
+        return STALL_TO + 0.02 if sensor == "lidar2" and STALL_FROM <= t <= STALL_TO + 0.01 else t
+    events = [(arrives(o.t, o.sensor), 0, o.t, o) for o in obs]
+    if progress:
+        events += [(arrives(k * 0.1, s), 1, k * 0.1, s) for s in SENSORS for k in range(int(WALK.duration * 10) + 1)]
+    events.sort(key=lambda e: (e[0], e[2], e[1]))
+    cfg = WindowConfig()
+    live = LiveFusion(cfg)
+    live.set_poses(POSES)
+    live.expect(SENSORS)
+    out, updates = LiveOutput(), []
+    for rx, kind, t, item in events:
+        now = rx / rate
+        if kind:
+            live.note_progress(item, t, received=now)
+        else:
+            live.add(item, received=now)
+        if live.due(now):
+            u = live.update(now=now)
+            if u is not None:
+                out.take(u)
+                updates.append(u)
+    out.finish(live)
+    return _released((out.joined(), out.contacts, out.steps, None)), dict(live.after_window), updates
+
+
+def test_a_stalled_detector_is_waited_for_by_its_progress():
+    """A detector that stalls for 1.5 s of data, then delivers its backlog: by lateness alone
+    the release goes on without it (its legs come after their window: the result is not
+    the on-time one); with the detectors' progress reports the release waits for it and
+    is bit-identical to the on-time run, while a detector that reports and sees nothing
+    does not hold it (the on-time run's reports)."""
+    obs = observations(3)
+    on_time = _released(run_live(sorted(((o.t, o) for o in obs), key=lambda x: x[0]), WindowConfig(), 1.0))
+    guessed, late, _ = _stalled_run(progress=False)
+    assert late.get("lidar2", 0) > 0 and guessed != on_time
+    reported, late, _ = _stalled_run(progress=True)
+    assert late == {} and reported == on_time
+    cfg = WindowConfig()
+    _, _, updates = _stalled_run(progress=True, unseen_after=7.0)
+    behind = [u.newest - u.horizon for u in updates if u.newest > 7.5]   # lidar3 reports, sees nothing
+    assert behind and max(behind) <= cfg.lag + cfg.hop + 0.1 + 1e-9, max(behind)

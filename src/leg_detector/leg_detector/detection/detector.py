@@ -622,6 +622,13 @@ class LegDetector:
         out["walker"] = (r, std, int(confident))
         return out
 
+    def held_from(self) -> float:
+        """Time of the oldest leg held for a backfill (published later, once the pair's sides
+        are known, or never), inf when none is: every leg before it is out."""
+        if not self._holding:
+            return float("inf")
+        return min((o.t for _, group, _ in self._held for o in group), default=float("inf"))
+
     HOLD_AFTER_CONFIRMATION = 0.5
     """s: the longest a confirmed pair's legs are held while its sides are not yet
     confident (then released with whatever labels their geometry gives)."""

@@ -47,6 +47,7 @@ from leg_detector.shared.observation import METHODS, SIDES
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
 from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
+from lidar_driver.scan import seconds_to_stamp
 from lidar_driver.scan_msg import (
     SCAN_ORDERS,
     ScanPeriodTracker,
@@ -108,6 +109,25 @@ PARAMETERS = (
 """``leg_detector_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
 
 
+def progress_msg(sensor: str, scans: list[Any], held_from: float, published: dict[str, int]) -> DiagnosticArray:
+    """``/<s>/legs/progress``: every leg up to header.stamp is out, ``published`` (values
+    ``published_left``, ``published_right``: legs published on each topic so far) of them.
+    The stamp is the end of the newest scan's turn of ``scans`` (the batch just published;
+    data time), or just before ``held_from``, the oldest leg the detector holds for a
+    backfill (LegDetector.held_from).  The fusion waits for a detector working off a
+    backlog, or holding a new pair's legs, by it, and not for one whose scans show no leg;
+    the counts tell it when it has taken every leg the report covers (other topics)."""
+    end = max(float(sc.stamp) + max(float(sc.time_increment), 0.0) * int(sc.size) for sc in scans)
+    end = min(end, held_from - 1e-6)
+    msg = DiagnosticArray()
+    msg.header.frame_id = sensor
+    msg.header.stamp.sec, msg.header.stamp.nanosec = seconds_to_stamp(end)
+    msg.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{sensor}: progress", hardware_id=sensor,
+                                       values=[KeyValue(key=f"published_{side}", value=str(n))
+                                               for side, n in sorted(published.items())]))
+    return msg
+
+
 class LegDetectorNode(Node):
     """ROS node of one sensor's leg detector: LaserScans in, left/right leg poses with covariance and diagnostics out."""
     def __init__(self, **kwargs: Any) -> None:
@@ -124,6 +144,7 @@ class LegDetectorNode(Node):
         self.pubs = {side: self.create_publisher(PoseWithCovarianceStamped, f"/{s}/legs/{side}", LEGS_DEPTH)
                      for side in SIDES}
         self.markers = self.create_publisher(MarkerArray, f"/{s}/legs/markers", 10)
+        self.progress = self.create_publisher(DiagnosticArray, f"/{s}/legs/progress", LEGS_DEPTH)
         self.counts = ScanCounts(published={side: 0 for side in SIDES})
         self.stamps: StampMonitor | None = None
         self._period = ScanPeriodTracker()
@@ -254,6 +275,10 @@ class LegDetectorNode(Node):
             newest = (result, header)
         if newest is not None:
             self.markers.publish(self._marker_array(*newest))
+        with self._detector_lock:
+            held_from = self.detector.held_from()
+        self.progress.publish(progress_msg(self.sensor, [scan for scan, _, _ in batch], held_from,
+                                           dict(self.counts.published)))
         self.counts.batch(len(batch), time.perf_counter() - t0)
 
     def destroy_node(self) -> None:

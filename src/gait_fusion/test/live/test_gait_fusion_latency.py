@@ -20,7 +20,8 @@ Checks:
   steps.REST_AVERAGE[1] after the contact -- and updates come every hop of data at the
   first observation past it:
       newest - t_c <= (T - t_c) + event_lag_max + hop + max observation gap
-                      + the detectors' largest batch + 20 ms,
+                      + the detectors' largest batch + 20 ms
+                      (+ the depth of a detector's backfill that came after t_c),
   T from the batch spline of the same data (gait_pipeline.run; the window's
   spline is within 0.5 mm of it, its 200 Hz grid 5 ms from the batch's);
 * every contact is within the documented bound for the slowest walk,
@@ -80,6 +81,23 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
     return out
 
 
+def backfill_holds(legs: list[tuple[str, str, float]]) -> list[tuple[float, float]]:
+    """(data time it came, depth) of each detector's backfill: a leg, in arrival order,
+    that comes more than two scans behind the newest leg of any sensor so far and is
+    older than its own topic's newest (or is the topic's first) came out of a hold;
+    depth = how far behind it came."""
+    newest: dict[tuple[str, str], float] = {}
+    top = -math.inf
+    out = []
+    for s, side, t in legs:
+        own = newest.get((s, side))
+        if t < top - 0.2 and (own is None or t < own):
+            out.append((top, top - t))
+        newest[(s, side)] = t if own is None else max(own, t)
+        top = max(top, t)
+    return out
+
+
 @pytest.mark.alone   # which observations share a live update depends on real-time arrival over DDS
 def test_contacts_released_within_their_data_time_bound(ros_context):
     shared = SharedConfig.from_params(load_yaml_params([TRIANGLE], "gait_fusion"))
@@ -93,7 +111,7 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
         chain.subscribe(PointStamped, f"/gait/steps/{side}", lambda m, s=side: steps.append((s, stamp_seconds(m.header))))
         for s in shared.sensors:
             chain.subscribe(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
-                            lambda m: legs.append(stamp_seconds(m.header)), 1000)
+                            lambda m, s=s, side=side: legs.append((s, side, stamp_seconds(m.header))), 1000)
 
     max_batch = {}
 
@@ -115,7 +133,8 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
         chain.shutdown()
 
     assert len(steps) >= 7 and updates  # the walk's nine contacts (two may fall at the data's ends)
-    legs_t = np.unique(legs)
+    legs_t = np.unique([t for _, _, t in legs])
+    holds = backfill_holds(legs)
     gap = float(np.max(np.diff(legs_t)))
     # each step message is one released contact of one update (stamps rounded to the nanosecond)
     released = sorted((c, newest, lag) for newest, lag, cs in updates for c in cs)
@@ -135,21 +154,27 @@ def test_contacts_released_within_their_data_time_bound(ros_context):
     # batches): its legs then reach the fusion up to (k - 1) scan periods of data behind the
     # others, and the release can wait that long for them
     behind = (max(max_batch.values(), default=1) - 1) * scans[0].scan_time
+    # a detector holding a new pair's legs (their backfill, published once the sides are known)
+    # reports its progress up to the oldest held one, and the release waits for them
+    # (/<s>/legs/progress): a contact before the backfill came waits up to its depth more
     latency, checked = [], 0
     for c, newest, data_lag in released:
         lat = newest - c
         latency.append(lat)
         own = min(batch.contacts, key=lambda b: abs(b.t - c))   # the batch's contact this one is
         closing = not any(b.t > own.t + 0.05 and b.side == own.side for b in batch.contacts)
-        assert lat <= (CLOSING_BOUND if closing else DOCUMENTED_BOUND) + gap + behind, (c - scans[0].stamp, lat, behind)
+        held = max((depth for until, depth in holds if c < until), default=0.0)
+        assert lat <= (CLOSING_BOUND if closing else DOCUMENTED_BOUND) + gap + behind + held, \
+            (c - scans[0].stamp, lat, behind, held)
         final = data_lag < window.lag / 2  # the end-of-data flush settles everything up to the newest data
         near = [b for b in confirm if abs(b - c) < 0.05]
         if final or not near:
             continue
-        bound = (confirm[near[0]] - c) + window.event_lag_max + window.hop + gap + behind + GRID_SLACK
+        bound = (confirm[near[0]] - c) + window.event_lag_max + window.hop + gap + behind + held + GRID_SLACK
         assert lat <= bound, (c - scans[0].stamp, lat, bound)
         checked += 1
     assert checked >= 5
     print(f"\ncontact latency in data time (newest observation - contact): mean {np.mean(latency):.2f} s, "
           f"max {np.max(latency):.2f} s over {len(latency)} contacts; {checked} within their own bound "
-          f"(max observation gap {gap * 1e3:.0f} ms, detectors' largest batch {behind * 1e3:.0f} ms behind)")
+          f"(max observation gap {gap * 1e3:.0f} ms, detectors' largest batch {behind * 1e3:.0f} ms behind, "
+          f"deepest backfill {max((d for _, d in holds), default=0.0) * 1e3:.0f} ms)")

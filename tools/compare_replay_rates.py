@@ -1,7 +1,7 @@
 """The live graph's steps at several replay rates of the shipped recording,
 against the first rate's run: does the live result depend on message timing?
 
-    python tools/compare_replay_rates.py [RATE ...]        (default: 1 5 10 1)
+    python tools/compare_replay_rates.py [RATE ...] [--fusion NAME=VALUE ...]   (default: 1 5 10 1)
 
 Each rate runs ``gait_graph --source replay:<shipped walk>`` over real DDS (a
 fresh ROS_DOMAIN_ID, localhost discovery); rates above 1 run on simulated time
@@ -10,6 +10,7 @@ Prints per run the steps and the fusion's count of legs that arrived after
 their window (the detector's backfill, ``after_window_<s>``), then per later
 run the differences of the paired contacts (ms) and step lengths (mm) against
 the first run.  The same rate twice shows the run-to-run spread of DDS timing.
+``--fusion event_lag=0.1`` sets a gait_fusion_node parameter in every run.
 """
 from __future__ import annotations
 
@@ -31,24 +32,36 @@ PAIRING = 0.15
 """s: contacts of two runs further apart than this are not the same contact"""
 
 
-def sim_time_config(out: Path) -> Path:
-    """config/triangle.yaml with use_sim_time for every node."""
+def run_config(out: Path, sim_time: bool, fusion: dict[str, object]) -> Path:
+    """config/triangle.yaml with use_sim_time for every node and ``fusion`` for gait_fusion_node."""
     config = yaml.safe_load(TRIANGLE.read_text())
-    config["/**"]["ros__parameters"]["use_sim_time"] = True
+    config["/**"]["ros__parameters"]["use_sim_time"] = sim_time
+    config.setdefault("gait_fusion", {}).setdefault("ros__parameters", {}).update(fusion)
     out.write_text(yaml.safe_dump(config))
     return out
+
+
+def fusion_setting(text: str) -> tuple[str, object]:
+    """NAME=VALUE (the value read as YAML: 0.1, true, [1, 2])."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return name, yaml.safe_load(value)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("rates", nargs="*", type=float, default=[1.0, 5.0, 10.0, 1.0])
+    p.add_argument("--fusion", action="append", type=fusion_setting, default=[], metavar="NAME=VALUE",
+                   help="a gait_fusion_node parameter for every run (repeatable)")
     args = p.parse_args(argv)
     os.environ["ROS_DOMAIN_ID"] = str(fresh_domain())
     tmp = Path(tempfile.mkdtemp(prefix="rates_"))
-    sim_time = sim_time_config(tmp / "sim_time.yaml")
+    fusion = dict(args.fusion)
+    configs = {True: run_config(tmp / "sim_time.yaml", True, fusion), False: run_config(tmp / "wall.yaml", False, fusion)}
     runs = []
     for i, rate in enumerate(args.rates):
-        run = run_live(sim_time if rate > 1 else TRIANGLE, f"replay:{SHIPPED}", ["--rate", f"{rate:g}"],
+        run = run_live(configs[rate > 1], f"replay:{SHIPPED}", ["--rate", f"{rate:g}"],
                        tmp / f"graph_{i}.log", timeout=90.0)
         late = [line[line.find("after their"):] for line in run.graph_log.splitlines() if "after their" in line]
         print(f"run {i} at {rate:g}x: {len(run.steps)} steps; {'; '.join(late) or 'no end-of-data line'}", flush=True)

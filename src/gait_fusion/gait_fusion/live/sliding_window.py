@@ -116,16 +116,17 @@ class WindowConfig:
     detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
     walk come up to that late, and a live run at 1x waits for them as a fast
     replay does (in data time, sensor_wait bounds it there)."""
-    event_lag: float = 0.35
+    event_lag: float = 0.1
     """s: contacts are found on the window's spline up to this far behind its end
     (the swing peak that confirms a stance has fallen by min_prominence there; the
     path: ``lag``), and each is released once its events' values are final
     (live.settling: the spline's edge influence from its own kernel), by the first
-    window, on the hop grid or on EVENT_GRID between, that holds them so.  The
-    default equals ``event_lag_max`` (every contact released 0.35 s behind a window's
-    end); 0.1 releases by the kernel bound, 0.16-0.2 s earlier, but a leg that reaches
-    the fusion after its window was smoothed then moves a released contact: replays at
-    5x and 10x came out up to 2.5-5.7 ms off 1x over DDS (docs/gait_fusion.md)."""
+    window, on the hop grid or on EVENT_GRID between, that holds them so (0.16-0.2 s
+    before ``event_lag_max``).  It relies on every leg of a window being there when
+    the window is smoothed, which the detectors' progress reports give
+    (``note_progress``); a leg that still comes after its window (a sensor without
+    reports, one beyond the waits) can move a released contact: set it to
+    ``event_lag_max`` to release every contact 0.35 s behind a window's end."""
     event_lag_max: float = 0.35
     """s: a contact found this far behind a window's end (or ``event_lag``, the larger)
     is released by it even when the bound does not hold it final yet (where the

@@ -120,6 +120,12 @@ PARAMETERS = (
 """``gait_fusion_node``'s own parameters; it declares the shared ones too (SHARED_PARAMETERS)."""
 
 
+LIVE_SETTINGS = frozenset({"window", "hop", "lag", "event_lag", "path_rate_hz", "extrinsics_wait", "sensor_wait",
+                           "sensor_silence", "knot_spacing", "alphas", "gate", "max_acceleration",
+                           "min_swing_speed", "min_stride_time"})
+"""the parameters ``GaitFusionNode._settings`` builds the live core from: a change rebuilds it"""
+
+
 def progress_from_msg(msg: DiagnosticArray) -> tuple[float, dict[str, int]]:
     """(stamp, legs published per side) of a /<s>/legs/progress report
     (leg_detector.ros.node.progress_msg); ValueError when it is not one."""
@@ -220,10 +226,9 @@ class GaitFusionNode(Node):
         self.get_logger().info(f"extrinsics now known for {sorted(self._poses())}")
 
     def _on_own_change(self, changed: dict[str, Any]) -> None:
-        own = {"window", "hop", "lag", "path_rate_hz", "extrinsics_wait", "sensor_wait", "sensor_silence",
-               "knot_spacing", "alphas", "gate", "max_acceleration",
-               "min_swing_speed", "min_stride_time"}
-        if not own & set(changed):
+        if "sensor_silence" in changed:
+            self.progress.resync = self.params.get("sensor_silence")
+        if not LIVE_SETTINGS & set(changed):
             return
         try:
             self.live = self.live.reconfigured(*self._settings())

@@ -145,6 +145,11 @@ def test_node_rejects_bad_parameters_with_reason(ros_context):
         assert not res.successful and "alpha3" in res.reason
         res = node.set_parameters([Parameter("extrinsics.lidar1", value=[0.0, 1.0])])[0]
         assert not res.successful and "three finite" in res.reason
+        # a valid run-time change reaches the live core and the progress counter
+        assert node.set_parameters([Parameter("event_lag", value=0.2)])[0].successful
+        assert node.live.cfg.event_lag == 0.2
+        assert node.set_parameters([Parameter("sensor_silence", value=3.0)])[0].successful
+        assert node.live.cfg.sensor_silence == 3.0 and node.progress.resync == 3.0
     finally:
         node.destroy_node()
     with pytest.raises(Exception, match="lag"):

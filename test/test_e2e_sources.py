@@ -54,9 +54,8 @@ def check_against_truth(steps: list[dict]) -> None:
     pairs = pair_by_position(true, steps)
     missed = [t for t in true if all(t is not p[0] for p in pairs)]
     # KNOWN LIMIT: a detector publishes a pair once it walks like a person (the gait check: its legs
-    # have passed each other), backfilling at most backfill_window (1.5 s); a backfill that reaches the
-    # fusion after the window holding it was smoothed is dropped, so live the walk's first one or two
-    # contacts may be missed (seen once in a fresh clone: the first two)
+    # have passed each other), backfilling at most backfill_window (1.5 s) of the legs before, so live
+    # the walk's first one or two contacts may be missed (seen once in a fresh clone: the first two)
     assert len(missed) <= 2 and all(any(t is q for q in true[:2]) for t in missed), f"missed true contacts {missed}"
     # KNOWN LIMIT: a live source that starts while the walker stands can report
     # the standing leg's rest before its first swing as one extra contact (seen once in a fresh

@@ -356,7 +356,7 @@ class LiveFusion:
         silence = self.cfg.sensor_silence
         reporting = {s for s in self.progress
                      if now is None or now - self.progress_received.get(s, now) <= silence}
-        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest) - reporting}
+        unheard = {s: self._first_t for s in self.expected - set(self.sensor_newest)}
         for s, n in {**self.sensor_newest, **unheard}.items():
             if s in reporting:
                 continue

@@ -27,6 +27,18 @@ SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
 TRIANGLE = ROOT / "config" / "triangle.yaml"
 
 
+def triangle_config(out: Path, sim_time: bool, fusion: dict[str, Any] | None = None) -> Path:
+    """config/triangle.yaml written to ``out`` with use_sim_time for every node and the
+    gait_fusion_node parameters ``fusion``."""
+    import yaml
+    config = yaml.safe_load(TRIANGLE.read_text())
+    config["/**"]["ros__parameters"]["use_sim_time"] = sim_time
+    if fusion:
+        config.setdefault("gait_fusion", {}).setdefault("ros__parameters", {}).update(fusion)
+    out.write_text(yaml.safe_dump(config))
+    return out
+
+
 def fresh_domain() -> int:
     """A domain for one module's graph runs, with the parity of this xdist worker as
     conftest.py gives it, so the two workers never share one."""

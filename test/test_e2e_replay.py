@@ -24,8 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps, run_live
+from e2e_support import SHIPPED, TRIANGLE, Run, finite, fresh_domain, pair_steps, run_live, triangle_config
 
 from gait_fusion.offline.gait_offline import main as gait_offline
 from gait_fusion.report.tables import step_records
@@ -164,10 +163,7 @@ def fast(domain, tmp_path_factory) -> Run:
     """The shipped recording at 5x, every node with use_sim_time (params file with
     ``use_sim_time: true`` under ``/**``)."""
     tmp = tmp_path_factory.mktemp("fast")
-    config = yaml.safe_load(TRIANGLE.read_text())
-    config["/**"]["ros__parameters"]["use_sim_time"] = True
-    sim_time = tmp / "triangle_sim_time.yaml"
-    sim_time.write_text(yaml.safe_dump(config))
+    sim_time = triangle_config(tmp / "triangle_sim_time.yaml", sim_time=True)
     return run_live(sim_time, f"replay:{SHIPPED}", ["--rate", "5"], tmp / "graph.log", timeout=60.0)
 
 

@@ -26,19 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "test"), str(ROOT / "tools")]   # test/e2e_support imports tools/ modules
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from e2e_support import SHIPPED, TRIANGLE, fresh_domain, pair_steps, run_live  # noqa: E402
+from e2e_support import SHIPPED, fresh_domain, pair_steps, run_live, triangle_config  # noqa: E402
 
 PAIRING = 0.15
 """s: contacts of two runs further apart than this are not the same contact"""
-
-
-def run_config(out: Path, sim_time: bool, fusion: dict[str, object]) -> Path:
-    """config/triangle.yaml with use_sim_time for every node and ``fusion`` for gait_fusion_node."""
-    config = yaml.safe_load(TRIANGLE.read_text())
-    config["/**"]["ros__parameters"]["use_sim_time"] = sim_time
-    config.setdefault("gait_fusion", {}).setdefault("ros__parameters", {}).update(fusion)
-    out.write_text(yaml.safe_dump(config))
-    return out
 
 
 def fusion_setting(text: str) -> tuple[str, object]:
@@ -58,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ["ROS_DOMAIN_ID"] = str(fresh_domain())
     tmp = Path(tempfile.mkdtemp(prefix="rates_"))
     fusion = dict(args.fusion)
-    configs = {True: run_config(tmp / "sim_time.yaml", True, fusion), False: run_config(tmp / "wall.yaml", False, fusion)}
+    configs = {sim: triangle_config(tmp / f"sim_time_{sim}.yaml", sim, fusion) for sim in (True, False)}
     runs = []
     for i, rate in enumerate(args.rates):
         run = run_live(configs[rate > 1], f"replay:{SHIPPED}", ["--rate", f"{rate:g}"],

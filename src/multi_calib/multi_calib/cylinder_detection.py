@@ -226,21 +226,19 @@ def link_tracks(blobs_per_scan: Sequence[Sequence[Blob]], gate: float, max_gap: 
         for tr in open_tracks:
             (still if now - tr[-1].time <= max_gap else closed).append(tr)
         open_tracks = still
-        taken: set[int] = set()
+        # each open track's mean centre over its last 10 blobs, once per scan (a track that
+        # takes a blob is out of the running for the rest of the scan)
+        means = np.array([np.mean([x.centre for x in tr[-10:]], axis=0) for tr in open_tracks]).reshape(-1, 2)
+        free = np.ones(len(open_tracks), dtype=bool)
         for b in blobs:
-            best, best_d = None, gate
-            for i, tr in enumerate(open_tracks):
-                if i in taken:
-                    continue
-                d = float(np.hypot(*(b.centre - np.mean([x.centre for x in tr[-10:]], axis=0))))
-                if d <= best_d:
-                    best, best_d = i, d
-            if best is None:
-                open_tracks.append([b])
-                taken.add(len(open_tracks) - 1)
-            else:
+            d = np.hypot(b.centre[0] - means[:, 0], b.centre[1] - means[:, 1])
+            near = np.flatnonzero(free & (d <= gate))
+            if len(near):
+                best = int(near[d[near] == d[near].min()][-1])   # the nearest; on a tie the later track
                 open_tracks[best].append(b)
-                taken.add(best)
+                free[best] = False
+            else:
+                open_tracks.append([b])
     return closed + open_tracks
 
 

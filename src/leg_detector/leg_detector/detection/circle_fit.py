@@ -16,6 +16,7 @@ Points are (n, 2) in the sensor frame, the sensor at ``origin``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -518,7 +519,52 @@ def fit_circle_ls(points: np.ndarray, radius: float, origin: np.ndarray | None =
     points = np.asarray(points, dtype=np.float64)
     if not _usable(points, radius):
         return None
-    return fit_circles_ls(points, np.array([len(points)]), radius, origin, gamma, max_iterations).fit(0)
+    n = len(points)
+    x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+    at = np.zeros(1, dtype=np.intp)
+    mean = np.add.reduceat(points, at, axis=0)[0] / n          # initial_centres' eq. 11, same arithmetic
+    away = mean - (np.zeros(2) if origin is None else np.asarray(origin, dtype=np.float64))
+    norm = math.hypot(away[0], away[1])
+    cx, cy = (float(mean[0]), float(mean[1])) if norm == 0.0 else \
+        (float(mean[0] + away[0] / norm * radius), float(mean[1] + away[1] / norm * radius))
+    r2 = radius * radius
+    terms = np.empty((n, 5))
+    converged, iterations = False, 0
+    a = b = d = 0.0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for it in range(1, max_iterations + 1):   # fit_circles_ls's Gauss-Newton on one cluster, as scalars
+            dx, dy = x - cx, y - cy
+            np.multiply(dx, dx, out=terms[:, 0])
+            np.multiply(dx, dy, out=terms[:, 1])
+            np.multiply(dy, dy, out=terms[:, 2])
+            f = terms[:, 0] + terms[:, 2] - r2
+            np.multiply(dx, f, out=terms[:, 3])
+            np.multiply(dy, f, out=terms[:, 4])
+            s = np.add.reduceat(terms, at, axis=0)[0].tolist()
+            a, b, d = 4.0 * s[0], 4.0 * s[1], 4.0 * s[2]
+            det = a * d - b * b
+            if det == 0.0:
+                return None
+            r0, r1 = 2.0 * s[3], 2.0 * s[4]
+            s0 = (d * r0 - b * r1) / det
+            s1 = (a * r1 - b * r0) / det
+            if not (math.isfinite(s0) and math.isfinite(s1)):
+                return None
+            iterations = it
+            cx += s0
+            cy += s1
+            if math.hypot(s0, s1) < gamma:
+                converged = True
+                break
+        dist = np.hypot(x - cx, y - cy)
+        z = radius - dist
+        f = dist * dist - r2
+        det = a * d - b * b
+        scale = float(np.add.reduceat(f * f, at)[0]) / max(n - 2, 1)
+        inverse = np.array([[d, -b], [-b, a]]) / (det if math.isfinite(det) and det != 0.0 else 1.0)
+        cov = inverse * scale
+        resid = math.sqrt(float(np.add.reduceat(z * z, at)[0]) / n)
+    return CircleFit(np.array([cx, cy]), cov, iterations, converged, resid, float("nan"), n)
 
 
 def fit_centroids(points: np.ndarray, point_covs: np.ndarray | None, counts: np.ndarray) -> CircleFits:

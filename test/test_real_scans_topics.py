@@ -128,18 +128,18 @@ def test_room_with_several_people_is_flagged(tmp_path: Path, params: Path) -> No
                          "-o", str(tmp_path / "out"), "--quiet"]) == 0
     quality = json.loads((tmp_path / "out" / "summary.json").read_text())["quality"]
     people = quality["people"]["hog"]
-    assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 524 of 845
+    assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 452 of 669
     assert any(f.startswith("several people") for f in quality["flags"]), quality["flags"]
 
 
 @pytest.mark.skipif(not NEGATIVE.exists(), reason=f"no {NEGATIVE}")
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 14 target not met: the empty rooms seen from a moving robot still give contacts (left laser: 3 "
-    "with the gait check, 26 with SideParams.gait_check off; rear 11 / 29, right 16): pairs whose "
-    "identities drift between objects pass the gait check now and then"))
-def test_empty_room_gives_no_contact(tmp_path: Path, params: Path) -> None:
+@pytest.mark.parametrize("laser", ["/left_scan", "/rear_scan", "/right_scan"])
+def test_empty_room_gives_no_contact(tmp_path: Path, params: Path, laser: str) -> None:
+    """negative_2_three_lasers.bag (empty rooms seen from a moving robot: the furniture moves in the
+    sensor frame): no contact and the no-walker flag, on each laser (measured 3 / 11 / 16 contacts
+    without SideParams.gait_confirm)."""
     from gait_fusion.report.quality import NO_WALKER
-    assert gait_offline([str(NEGATIVE), "--params", str(params), "--topic", "/left_scan:=hog",
+    assert gait_offline([str(NEGATIVE), "--params", str(params), "--topic", f"{laser}:=hog",
                          "-o", str(tmp_path / "out"), "--quiet"]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["counts"]["stances"] == 0, summary["counts"]

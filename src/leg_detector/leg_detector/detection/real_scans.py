@@ -22,9 +22,14 @@ class TopicCounts:
     rejected: int = 0
     candidates: int = 0
     pair_scans: int = 0
-    """Scans in which both legs of the person were published."""
+    """Scans in which both legs of the person were published (then, or with a later
+    scan's backfill; a leg withheld and never published does not count)."""
     confident: int = 0
     """Published legs with a confident side (>= min_confidence)."""
+    seen_in: dict[float, int] = field(default_factory=dict, repr=False)
+    """Index of the scan each observation was seen in, by stamp."""
+    sides_of_scan: dict[int, set[str]] = field(default_factory=dict, repr=False)
+    """The published topic sides of each scan's own legs."""
     noise: dict[str, object] = field(default_factory=dict)
     """The measured noise (NoiseEstimate.as_dict), empty when not measured."""
     gate: dict[str, float | int] = field(default_factory=dict)
@@ -54,11 +59,14 @@ def count_pairs(path: str | Path, config: DetectorConfig = REAL_CONFIG,
         c.scans += 1
         c.rejected += found.rejected is not None
         c.candidates += len(found.observations)
-        published = [found.published(s) for s in ("left", "right")]
-        c.pair_scans += all(o is not None for o in published)
-        c.confident += sum(o is not None and o.side != "unknown" for o in published)
+        c.seen_in.update((o.t, c.scans - 1) for o in found.observations)
+        for side, o in found.publications():
+            c.sides_of_scan.setdefault(c.seen_in.get(o.t, c.scans - 1), set()).add(side)
+            c.confident += o.side != "unknown"
     for topic, det in state.detectors.items():
         c = state.counts[topic]
+        c.pair_scans = sum(len(sides) == 2 for sides in c.sides_of_scan.values())
+        c.seen_in, c.sides_of_scan = {}, {}
         c.noise = det.noise_estimate.as_dict() if det.noise_estimate is not None else {}
         c.gate, c.warning = det.gate_summary(), det.gate_report()
     return state.counts

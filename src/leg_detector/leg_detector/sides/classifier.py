@@ -103,16 +103,24 @@ class SideParams:
     """The midpoint must still be moving over this last part of the window, along
     the window's direction, for the geometry to count (a stop or a turn in place
     adds no evidence) (s)."""
-    backfill_window: float = 1.5
+    backfill_window: float = 2.3
     """Observations of the tracked pair from before it was confirmed (the standing
     legs and the first swing: the gait-initiation contact) younger than this are
     labelled retroactively and published once its sides are confident
-    (LegDetector's backfill); it bounds their extra latency (s).  0 = off."""
+    (LegDetector's backfill); it bounds their extra latency (s).  0 = off.  The default
+    covers the standing start and first steps before a walk passes the gait check for
+    ``gait_confirm`` (1.5 s + 0.8 s)."""
     gait_check: bool = True
     """A pair is confirmed (published) only once it walks like a person (sides.gait):
     its legs alternate, each travels, their lateral order holds."""
     gait_window: float = 2.0
     """Seconds of the identities' positions the gait check judges."""
+    gait_confirm: float = 0.8
+    """The gait check must pass without a fail for this long before the pair is confirmed:
+    a person's gait passes it for seconds on end (1.3-5 s on the shared leg_tracker walks,
+    whole passes in the simulator), identities drifting between pieces of furniture seen
+    from a moving robot for a few scans at a time (at most 0.53 s in the empty rooms) (s).
+    0 = confirmed at the first pass."""
     gait_swing: float = 0.1
     """The fore-aft separation must reach +gait_swing / 2 and -gait_swing / 2 in the window (m)."""
     gait_travel: float = 0.2
@@ -147,8 +155,8 @@ class SideParams:
             return "publish_confidence must be in [0.5, 1]"
         if not 0.5 <= self.min_confidence <= 1.0:
             return "min_confidence must be in [0.5, 1]"
-        if not self.backfill_window >= 0:
-            return "backfill_window must be >= 0"
+        if not (self.backfill_window >= 0 and self.gait_confirm >= 0):
+            return "backfill_window and gait_confirm must be >= 0"
         if not 0.5 <= self.gait_lateral_share <= 1.0:
             return "gait_lateral_share must be in [0.5, 1]"
         return None
@@ -208,7 +216,10 @@ class SideClassifier:
         self.several_scans = 0
         """Of ``walker_scans``, those in which a second pair among the other candidates was
         confirmed too (``count_people``)."""
-        self._others = SideClassifier(replace(self.params, count_people=False)) if self.params.count_people else None
+        # the second walker publishes nothing, it is counted: confirmed at the gait check's first pass
+        # (with gait_confirm demo_stationary_simple_environment.bag counted 153 of 669 walker scans, without 452)
+        self._others = SideClassifier(replace(self.params, count_people=False, gait_confirm=0.0)) \
+            if self.params.count_people else None
         self._last_scan_t = -math.inf
         self._gaps: list[tuple[float, float]] = []
         """(end, length) of the recent gaps between scans (``scan_gap``), oldest first"""
@@ -234,6 +245,8 @@ class SideClassifier:
         self._gait = GaitCheck(p.gait_window, p.gait_swing, p.gait_travel, p.gait_lateral, p.gait_lateral_share)
         self._not_walking_since: float | None = None
         """Since when the progressing pair has failed the gait check without a pass."""
+        self._passing_since: float | None = None
+        """Since when the gait check has passed without a fail (``gait_confirm``)."""
 
     @property
     def confirmed(self) -> bool:
@@ -354,7 +367,7 @@ class SideClassifier:
                 verdict = self._gait.walking(line.direction) if line.moving else None
                 if self._not_person(t, verdict):
                     return [_CLUTTER] * len(centres)
-                self._confirmed |= line.moving and self._not_walking_since is None and verdict is True
+                self._confirmed |= line.moving and self._walked(t, verdict)
             else:
                 self._confirmed |= line.moving
             if was_moving and not line.moving:
@@ -379,6 +392,17 @@ class SideClassifier:
             self.reset()
             return True
         return False
+
+    def _walked(self, t: float, verdict: bool | None) -> bool:
+        """The gait check has passed, without a fail, for ``gait_confirm`` up to this scan
+        (``verdict``: its GaitCheck.walking; None, too few scans to judge, neither
+        breaks nor extends the run)."""
+        if verdict is False:
+            self._passing_since = None
+        elif verdict is True and self._passing_since is None:
+            self._passing_since = t
+        since = self._passing_since
+        return verdict is True and since is not None and t - since >= self.params.gait_confirm
 
     def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]

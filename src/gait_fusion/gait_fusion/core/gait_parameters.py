@@ -3,7 +3,8 @@ definitions (../shared/reference/gait-background.md section 1.2), the contact
 point (shin centre at the speed minimum) standing in for the heel centre.
 
 Per contact i of one foot, with j the previous contact of the opposite foot
-and p the previous contact of the same foot:
+and p the previous contact of the same foot (previous by landing: FC where both
+have one, ``_landed_before``):
 
 * line of progression (LoP) of the step: the line through the opposite foot's
   contacts around i (j and the next opposite contact; j's predecessor and j at
@@ -211,7 +212,7 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
         by_side.setdefault(k.side, []).append(k)
     walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
     xy = {side: [foot_of[id(m)] for m in cs] for side, cs in by_side.items()}
-    times = {side: [m.t for m in cs] for side, cs in by_side.items()}
+
     seen = dict.fromkeys(by_side, 0)
     out = []
     for k, walk, is_turn, bout in zip(ordered, walk_list, turn_list, bout_list):
@@ -226,8 +227,8 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
             prev is not None and prev_xy is not None and not (k.interpolated or prev.interpolated)) else NAN
         stride_time = _event_interval(k, prev) if prev is not None else NAN
         step_length = step_time = step_width = NAN
-        j = bisect.bisect_left(times[other], k.t) - 1 if other else -1   # the opposite foot's contact before
-        if other and j >= 0 and walks[other][j] == walk and (prev is None or contra[j].t > prev.t):  # feet alternate
+        j = _last_landed_before(contra, k) if other else -1   # the opposite foot's contact before
+        if other and j >= 0 and walks[other][j] == walk and (prev is None or _landed_before(prev, contra[j])):
             lo, hi = bisect.bisect_left(walks[other], walk), bisect.bisect_right(walks[other], walk)
             d, a = _progression(c, xy[other], prev_xy, j, lo, hi)
             if d is not None and not (k.interpolated or contra[j].interpolated):
@@ -240,6 +241,29 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
                                   step_time, stride_time, step_width, k.fc_t, k.fo_t, *foot_of[id(k)],
                                   bout, is_turn))
     return out
+
+
+def _landed_before(a: Contact, b: Contact) -> bool:
+    """Contact ``a`` landed before ``b``: by FC where both have one, else by contact time.
+    A closing contact's ``t`` is its settle time, which can come after the other foot's
+    last contact (both feet come to rest at the end of a walk); FC orders them.  A contact
+    time against an FC would not: ``t`` lies ~40 % into its stance."""
+    if math.isfinite(a.fc_t) and math.isfinite(b.fc_t):
+        return a.fc_t < b.fc_t
+    return a.t < b.t
+
+
+def _last_landed_before(contacts: Sequence[Contact], k: Contact) -> int:
+    """Index of the last of one foot's ``contacts`` (in time order) that landed before ``k``
+    (``_landed_before``), -1 if none: a binary search, one foot's contacts follow each other."""
+    lo, hi = 0, len(contacts)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _landed_before(contacts[mid], k):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo - 1
 
 
 def _event_interval(k: Contact, before: Contact) -> float:

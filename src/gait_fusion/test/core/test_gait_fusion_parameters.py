@@ -108,3 +108,24 @@ def test_a_pause_ends_the_walk():
     assert got.cadence == pytest.approx(60.0 / T, rel=1e-12)
     assert got.walking_distance == pytest.approx(2 * 19 * L, abs=1e-9)
     assert got.speed == pytest.approx(L / T, rel=1e-9)
+
+
+def test_closing_contacts_are_paired_by_their_landing():
+    """The end of a walk: the last step (L / 2) lands, then the other foot closes beside it.
+    Both feet come to rest, and a closing contact's time is its settle time: here the closing
+    foot's comes before the last step's (the walker family's fast passes: t 14.30 / 14.15 s, FC
+    13.55 / 13.65 s).  The steps follow the landings (FC): the last step is L / 2 long and the
+    closing one 0, not -L / 2 and +L / 2 (t order)."""
+    def contact(i: int, x: float, fc: float, fo: float, t: float) -> Contact:
+        side = "left" if i % 2 == 0 else "right"
+        return Contact(side, t, x, W / 2 if side == "left" else -W / 2, 0.05, fc_t=fc, fo_t=fo)
+    walk = [contact(i, i * L, 1.0 + i * T, 1.0 + i * T + 0.7, 1.0 + i * T + 0.25) for i in range(6)]
+    fc_last = 1.0 + 6 * T
+    last = contact(6, 5.5 * L, fc_last, math.nan, fc_last + 0.9)
+    closing = contact(7, 5.5 * L, fc_last + 0.45, math.nan, fc_last + 0.75)
+    steps = {(s.side, s.t): s for s in step_parameters([*walk, last, closing])}
+    got_last, got_closing = steps[(last.side, last.t)], steps[(closing.side, closing.t)]
+    assert got_last.step_length == pytest.approx(L / 2, abs=1e-9), got_last
+    assert got_closing.step_length == pytest.approx(0.0, abs=1e-9), got_closing
+    assert got_closing.step_time == pytest.approx(0.45, abs=1e-9)
+    assert got_last.bout == got_closing.bout == steps[(walk[-1].side, walk[-1].t)].bout

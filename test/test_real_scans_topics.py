@@ -128,7 +128,7 @@ def test_room_with_several_people_is_flagged(tmp_path: Path, params: Path) -> No
                          "-o", str(tmp_path / "out"), "--quiet"]) == 0
     quality = json.loads((tmp_path / "out" / "summary.json").read_text())["quality"]
     people = quality["people"]["hog"]
-    assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 452 of 669
+    assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 507 of 845
     assert any(f.startswith("several people") for f in quality["flags"]), quality["flags"]
 
 

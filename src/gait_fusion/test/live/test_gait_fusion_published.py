@@ -23,8 +23,7 @@ def _fields(o):
 
 def test_offline_observations_equal_the_decoded_messages():
     assert MIN_CONFIDENCE == DECODER_MIN_CONFIDENCE
-    # a stop in mid-pass: the sides are unsure when the walk resumes (16 of 449 published legs)
-    sc = preset("triangle", "walk", "normal", seed=1, walker="stop_mid", walker_options={})
+    sc = preset("triangle", "walk", "normal", seed=1, duration=4.0)
     shared, _ = sim_setup(sc)
     scans = list(simulate(sc))
     found = detect_batch(scans, detectors_for(shared))

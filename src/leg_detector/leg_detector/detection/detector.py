@@ -33,6 +33,7 @@ from leg_detector.detection.scan_points import (
     scan_metadata,
     usable_scans,
 )
+from leg_detector.detection.scene_motion import SceneMotion
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
 from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
 from leg_detector.shared.noise_model import NoiseModel
@@ -411,6 +412,8 @@ class LegDetector:
             raise ValueError(reason)
         self.config = config
         self.sides = SideClassifier(config.sides)
+        self.scene = SceneMotion()
+        """Whether this sensor's scene moves (a sensor on a moving robot), scan by scan."""
         self._stamps: dict[str, FullStampTracker] = {}
         self._bounds = polar_bounds(config.polygon)
         self._held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
@@ -647,6 +650,8 @@ class LegDetector:
         ``backfill_window`` old: the extra latency of a new track's first
         observations (the standing start), none for anything after."""
         sides, window = self.sides, self.config.sides.backfill_window
+        if sides.scene_moving:                             # its confirmation waits gait_confirm
+            window += self.config.sides.gait_confirm
         if sides.generation != self._held_generation:      # a new person (or clutter reset)
             self._held, self._held_generation, self._holding = [], sides.generation, True
             self._confirmed_at = np.inf
@@ -673,6 +678,7 @@ class LegDetector:
         """Sides, backfill and full stamps of one scan's candidates (``_candidates``
         rows), in scan order, ``t_scan`` its :func:`scan_times`: the sequential part."""
         xys = [c[4] for c in cands]
+        self.sides.scene_moving = self.scene.update(scan.ranges, scan.range_min, scan.range_max)
         labels = self.sides.classify(xys, t_scan)
         sensor, method = scan.frame_id, self.config.centre_method
         # LegObservation.with_side of the unlabelled candidate, built once (classify's

@@ -103,24 +103,25 @@ class SideParams:
     """The midpoint must still be moving over this last part of the window, along
     the window's direction, for the geometry to count (a stop or a turn in place
     adds no evidence) (s)."""
-    backfill_window: float = 2.3
+    backfill_window: float = 1.5
     """Observations of the tracked pair from before it was confirmed (the standing
     legs and the first swing: the gait-initiation contact) younger than this are
     labelled retroactively and published once its sides are confident
-    (LegDetector's backfill); it bounds their extra latency (s).  0 = off.  The default
-    covers the standing start and first steps before a walk passes the gait check for
-    ``gait_confirm`` (1.5 s + 0.8 s)."""
+    (LegDetector's backfill); it bounds their extra latency (s).  0 = off.  While the
+    scene moves, ``gait_confirm`` longer."""
     gait_check: bool = True
     """A pair is confirmed (published) only once it walks like a person (sides.gait):
     its legs alternate, each travels, their lateral order holds."""
     gait_window: float = 2.0
     """Seconds of the identities' positions the gait check judges."""
     gait_confirm: float = 0.8
-    """The gait check must pass without a fail for this long before the pair is confirmed:
-    a person's gait passes it for seconds on end (1.3-5 s on the shared leg_tracker walks,
-    whole passes in the simulator), identities drifting between pieces of furniture seen
-    from a moving robot for a few scans at a time (at most 0.53 s in the empty rooms) (s).
-    0 = confirmed at the first pass."""
+    """While the scene moves (a sensor on a moving robot: ``scene_moving``), the gait check
+    must pass without a fail for this long before the pair is confirmed: a person's gait
+    passes it for seconds on end (1.3-5 s on the shared leg_tracker walks, whole passes in
+    the simulator), identities drifting between pieces of furniture that move in the sensor
+    frame for a few scans at a time (at most 0.53 s in the empty rooms of
+    negative_2_three_lasers) (s).  A still sensor's furniture stands still and is clutter
+    (``static_time``): there the first pass confirms."""
     gait_swing: float = 0.1
     """The fore-aft separation must reach +gait_swing / 2 and -gait_swing / 2 in the window (m)."""
     gait_travel: float = 0.2
@@ -217,12 +218,14 @@ class SideClassifier:
         """Of ``walker_scans``, those in which a second pair among the other candidates was
         confirmed too (``count_people``)."""
         # the second walker publishes nothing, it is counted: confirmed at the gait check's first pass
-        # (with gait_confirm demo_stationary_simple_environment.bag counted 153 of 669 walker scans, without 452)
         self._others = SideClassifier(replace(self.params, count_people=False, gait_confirm=0.0)) \
             if self.params.count_people else None
         self._last_scan_t = -math.inf
         self._gaps: list[tuple[float, float]] = []
         """(end, length) of the recent gaps between scans (``scan_gap``), oldest first"""
+        self.scene_moving = False
+        """The sensor's scene moves (detection.scene_motion, set per scan by LegDetector): a
+        pair is confirmed after ``gait_confirm`` of passes, not at the first."""
         self.reset()
 
     def reset(self) -> None:
@@ -402,7 +405,8 @@ class SideClassifier:
         elif verdict is True and self._passing_since is None:
             self._passing_since = t
         since = self._passing_since
-        return verdict is True and since is not None and t - since >= self.params.gait_confirm
+        confirm = self.params.gait_confirm if self.scene_moving else 0.0
+        return verdict is True and since is not None and t - since >= confirm
 
     def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]

@@ -30,5 +30,5 @@ def test_detector_on_real_scans(bag: str) -> None:
             # on each laser; 10 / 57 / 62 pair scans without gait_confirm)
             assert c.pair_scans == 0 and c.confident == 0, (topic, c)
         else:
-            # people walk past: a published pair in a share of the scans (measured 7.1-28 %)
+            # people walk past: a published pair in a share of the scans (measured 7.3-41 %)
             assert c.pair_scans >= 0.05 * c.scans, (topic, c)

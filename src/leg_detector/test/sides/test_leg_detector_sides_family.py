@@ -96,6 +96,4 @@ def test_stepping_turn_sides() -> None:
     assert n > 300 and right == n, (right, n)
     first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
     right, n = _right([r for r in rows if r[3] in ("stand", "turn") and r[0] > first_walk_end])
-    # measured 18 of 18 (36 of 36 when a single pass of the gait check confirmed the pair: the second
-    # walk's pair is confirmed SideParams.gait_confirm later, its standing start older than the backfill)
-    assert n >= 15 and right >= 0.95 * n, (right, n)
+    assert n >= 20 and right >= 0.95 * n, (right, n)

@@ -144,3 +144,15 @@ def test_empty_room_gives_no_contact(tmp_path: Path, params: Path, laser: str) -
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["counts"]["stances"] == 0, summary["counts"]
     assert NO_WALKER in summary["quality"]["flags"]
+    scene = summary["quality"]["scene"]["hog"]
+    assert scene["moving_scans"] >= 0.9 * scene["scans"], scene      # the robot moves
+    assert any(f.startswith("sensor moving") for f in summary["quality"]["flags"]), summary["quality"]["flags"]
+
+
+def test_a_still_laser_is_not_flagged_moving(tmp_path: Path, params: Path) -> None:
+    """positive_1.bag (a still laser, people walking in front of it): no scan with a moving scene."""
+    assert gait_offline([str(BAG), "--params", str(params), "--topic", "right_scan:=hog",
+                         "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    quality = json.loads((tmp_path / "out" / "summary.json").read_text())["quality"]
+    assert quality["scene"]["hog"]["moving_scans"] == 0, quality["scene"]
+    assert not any(f.startswith("sensor moving") for f in quality["flags"]), quality["flags"]

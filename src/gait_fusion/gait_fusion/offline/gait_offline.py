@@ -149,7 +149,7 @@ def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, An
         legs[side] = (t, p[:, :2])
     obs = result.observations
     quality = {"scans": result.scans, "ignored_scans": result.ignored_scans, "observations": len(obs),
-               "people": result.people,
+               "people": result.people, "scene": result.scene,
                "association": {"relabelled": result.association.relabelled, "dropped": result.association.dropped},
                **observation_quality(obs.t, obs.side, obs.sensor, obs.sensors, {v: k for k, v in SIDE_CODES.items()
                                                                                   if k in ("left", "right")}, t0),

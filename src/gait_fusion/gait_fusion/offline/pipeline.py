@@ -50,6 +50,9 @@ class GaitResult:
     people: dict[str, dict[str, int]] = field(default_factory=dict)
     """sensor -> {walker_scans, several_people_scans}: scans with a confirmed walker and, of them,
     those with a second walker in view (leg_detector SideClassifier.walker_scans / several_scans)"""
+    scene: dict[str, dict[str, int]] = field(default_factory=dict)
+    """sensor -> {scans, moving_scans}: its scans and those in which its scene moved (a sensor
+    carried by a moving robot: leg_detector.detection.scene_motion)"""
 
 
 def detectors_for(shared: SharedConfig, sensors: Iterable[str] | None = None) -> dict[str, LegDetector]:
@@ -189,4 +192,5 @@ def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionC
     noise = {s: d.noise_estimate.as_dict() for s, d in detectors.items() if d.noise_estimate is not None}
     people = {s: {"walker_scans": d.sides.walker_scans, "several_people_scans": d.sides.several_scans}
               for s, d in detectors.items()}
-    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise, people)
+    scene = {s: {"scans": d.scene.scans, "moving_scans": d.scene.moving_scans} for s, d in detectors.items()}
+    return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise, people, scene)

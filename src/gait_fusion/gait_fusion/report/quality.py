@@ -13,6 +13,8 @@ GAPS_LISTED = 5
 """the longest gaps named per leg"""
 NO_WALKER = "no walker: no foot contact (no leg pair walked like a person: leg_detector's gait check)"
 """the flag of a recording without a stance (an empty room, furniture only)"""
+MOVING_SHARE = 0.5
+"""a sensor whose scene moved in at least this share of its scans flags a moving sensor"""
 SEVERAL_SHARE = 0.5
 """a sensor whose walker had a second walker in view in at least this share of its scans flags several people"""
 
@@ -42,7 +44,8 @@ def observation_quality(t: np.ndarray, side: np.ndarray, sensor: np.ndarray, sen
 
 
 def flags(quality: dict[str, Any], expected_sensors: Sequence[str], counts: dict[str, Any]) -> list[str]:
-    """Plain-language warnings: no walker, silent sensors, long gaps, steps left out."""
+    """Plain-language warnings: no walker, several people, moving sensors, silent sensors, long gaps,
+    steps left out."""
     out = []
     if not counts.get("stances"):
         out.append(NO_WALKER)
@@ -52,6 +55,13 @@ def flags(quality: dict[str, Any], expected_sensors: Sequence[str], counts: dict
         out.append("several people: a second walker in view in " + ", ".join(
             f"{p['several_people_scans']} of {p['walker_scans']} walker scans ({s})" for s, p in several.items())
             + "; the contacts may mix their legs")
+    moving = {s: m for s, m in quality.get("scene", {}).items()
+              if m["scans"] and m["moving_scans"] >= MOVING_SHARE * m["scans"]}
+    if moving:
+        out.append("sensor moving: its ranges change from scan to scan in " + ", ".join(
+            f"{m['moving_scans']} of {m['scans']} scans ({s})" for s, m in moving.items())
+            + " (a sensor on a moving robot?); the method assumes still sensors: furniture moves in its frame,"
+              " and a leg pair is published only after gait_confirm of gait")
     silent = [s for s in expected_sensors if s not in quality.get("sensors_used", expected_sensors)]
     if silent:
         out.append(f"no leg observation from {', '.join(silent)}")

@@ -126,7 +126,10 @@ SUMMARY_KEYS = {
     "session": "ambulation_time, distance, cadence, velocity, bouts, statistics[side][parameter] = "
                "{n, mean, sd, cv}, symmetry[parameter] = {left, right, ratio, symmetry_index_pct}",
     "bouts": "per bout: the bouts.csv figures plus statistics and symmetry as in session",
-    "quality": "scans, sensors used, observations per sensor, gaps, flags",
+    "quality": "scans, sensors used, observations per sensor, gaps, `people` (sensor -> walker_scans, "
+               "several_people_scans), `scene` (sensor -> scans, moving_scans: scans in which its scene moved, "
+               "leg_detector.detection.scene_motion), flags (no walker, several people, sensor moving, silent "
+               "sensors, gaps, undefined phases)",
 }
 """summary.json: its keys (more may follow, e.g. the walk summaries left/right/both)"""
 

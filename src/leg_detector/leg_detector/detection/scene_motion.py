@@ -42,6 +42,10 @@ class SceneMotion:
         self._previous: np.ndarray | None = None
         self._shares: deque[float] = deque(maxlen=WINDOW)
         self.moving = False
+        self.scans = 0
+        """scans seen"""
+        self.moving_scans = 0
+        """of them, those after which the scene moved"""
 
     def update(self, ranges: np.ndarray, range_min: float = 0.0, range_max: float = np.inf) -> bool:
         """This scan's ranges (returns outside [range_min, range_max] count as none): ``moving`` after it."""
@@ -49,10 +53,11 @@ class SceneMotion:
         with np.errstate(invalid="ignore"):
             r = np.where((r >= range_min) & (r <= range_max), r, np.nan)
         prev, self._previous = self._previous, r
-        if prev is None or prev.shape != r.shape:
-            return self.moving
-        share = still_share(r, prev)
-        if share == share:
-            self._shares.append(share)
-            self.moving = float(np.median(self._shares)) < STILL_SHARE
+        if prev is not None and prev.shape == r.shape:
+            share = still_share(r, prev)
+            if share == share:
+                self._shares.append(share)
+                self.moving = float(np.median(self._shares)) < STILL_SHARE
+        self.scans += 1
+        self.moving_scans += self.moving
         return self.moving

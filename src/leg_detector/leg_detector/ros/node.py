@@ -306,12 +306,14 @@ class LegDetectorNode(Node):
 
     def _sensor_model_status(self) -> DiagnosticStatus:
         """``<node>: sensor model``: the noise model in use and the measured one
-        (noise_estimation), the walker's leg radii, the chi-square gate's record;
-        WARN (and a log line) when the gate rejects most leg-sized fits."""
+        (noise_estimation), the walker's leg radii, the chi-square gate's record, whether the
+        scene moves (detection.scene_motion); WARN (and a log line) when the gate rejects most
+        leg-sized fits or the scene moves."""
         with self._detector_lock:
             det = self.detector
             cfg, estimate, gate, warning = det.config, det.noise_estimate, det.gate_summary(), det.gate_report()
             radii = det.leg_radii()
+            scene = det.scene
         values: dict[str, Any] = {"noise_source": cfg.noise_source, "range_noise_per_m": cfg.noise.range_noise_per_m,
                                   "range_noise_floor_m": cfg.noise.range_noise_floor,
                                   "angle_noise_deg": cfg.noise.angle_noise_deg, "radius_source": cfg.radius_source,
@@ -322,9 +324,14 @@ class LegDetectorNode(Node):
             values[f"leg_radius_{side}_m"], values[f"leg_radius_{side}_std_m"] = r, std
             values[f"leg_radius_{side}_{'confident' if side == 'walker' else 'scans'}"] = n
         values.update(gate)
+        values.update({"scene_moving": scene.moving, "scene_moving_scans": scene.moving_scans, "scans": scene.scans})
         level = DiagnosticStatus.OK
         message = "noise measured" if estimate is not None else (
             "noise given" if cfg.noise_source == "given" else "noise not yet measured (too few static returns)")
+        if scene.moving:
+            warning = ("the scene moves (ranges change from scan to scan: a sensor on a moving robot?); the method "
+                       "assumes still sensors, a leg pair is published only after gait_confirm of gait"
+                       + (f"; {warning}" if warning is not None else ""))
         if warning is not None:
             level, message = DiagnosticStatus.WARN, warning
             self.get_logger().warning(f"/{self.sensor}/scan: {warning}", throttle_duration_sec=10.0)

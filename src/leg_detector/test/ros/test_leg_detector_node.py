@@ -163,3 +163,4 @@ def test_sensor_model_on_diagnostics(ros_context) -> None:
     r_d = np.hypot(float(values["measured_range_noise_floor_m"]), 4.0 * float(values["measured_range_noise_per_m"]))
     assert r_d == pytest.approx(float(truth.range_std(np.array([4.0]))[0]), rel=0.15), values
     assert values["noise_source"] == "measured" and measured[-1].hardware_id == "lidar1"
+    assert values["scene_moving"] == "False" and values["scene_moving_scans"] == "0", values   # still walls

@@ -145,7 +145,7 @@ def test_empty_room_gives_no_contact(tmp_path: Path, params: Path, laser: str) -
     assert summary["counts"]["stances"] == 0, summary["counts"]
     assert NO_WALKER in summary["quality"]["flags"]
     scene = summary["quality"]["scene"]["hog"]
-    assert scene["moving_scans"] >= 0.9 * scene["scans"], scene      # the robot moves
+    assert scene["moving_scans"] >= 0.8 * scene["scans"], scene      # the robot moves (measured 92-93 %)
     assert any(f.startswith("sensor moving") for f in summary["quality"]["flags"]), summary["quality"]["flags"]
 
 

@@ -440,6 +440,18 @@ def fit_circle_gls(points: np.ndarray, point_covs: np.ndarray, radius: float, ra
                            huber, edge_factor, tukey).fit(0)
 
 
+def _ls_terms(dx: np.ndarray, dy: np.ndarray, r2: float, out: np.ndarray) -> np.ndarray:
+    """Eq. 12's Gauss-Newton terms per point, in place in ``out`` (n, 5): dx dx, dx dy, dy dy,
+    dx f, dy f with f = dx^2 + dy^2 - r^2 (their per-cluster sums give J^T J and J^T f)."""
+    np.multiply(dx, dx, out=out[:, 0])
+    np.multiply(dx, dy, out=out[:, 1])
+    np.multiply(dy, dy, out=out[:, 2])
+    f = out[:, 0] + out[:, 2] - r2
+    np.multiply(dx, f, out=out[:, 3])
+    np.multiply(dy, f, out=out[:, 4])
+    return out
+
+
 def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin: np.ndarray | None = None,
                    gamma: float = DEFAULT_GAMMA, max_iterations: int = DEFAULT_MAX_ITERATIONS) -> CircleFits:
     """Conventional fit with known radius, eq. 12: min sum((||s_i - c||^2 - r^2)^2),
@@ -474,14 +486,7 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             j = work.clusters
             c = np.take(centres, j[work.owner], axis=0)
             dx, dy = work.rows[0] - c[:, 0], work.rows[1] - c[:, 1]
-            terms = np.empty((len(dx), 5))          # dx dx, dx dy, dy dy, dx f, dy f, in place
-            np.multiply(dx, dx, out=terms[:, 0])
-            np.multiply(dx, dy, out=terms[:, 1])
-            np.multiply(dy, dy, out=terms[:, 2])
-            f = terms[:, 0] + terms[:, 2] - r2
-            np.multiply(dx, f, out=terms[:, 3])
-            np.multiply(dy, f, out=terms[:, 4])
-            s = work.seg.sums(terms)
+            s = work.seg.sums(_ls_terms(dx, dy, r2, np.empty((len(dx), 5))))
             a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
             s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
             take: slice | np.ndarray
@@ -533,14 +538,7 @@ def fit_circle_ls(points: np.ndarray, radius: float, origin: np.ndarray | None =
     a = b = d = 0.0
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for it in range(1, max_iterations + 1):   # fit_circles_ls's Gauss-Newton on one cluster, as scalars
-            dx, dy = x - cx, y - cy
-            np.multiply(dx, dx, out=terms[:, 0])
-            np.multiply(dx, dy, out=terms[:, 1])
-            np.multiply(dy, dy, out=terms[:, 2])
-            f = terms[:, 0] + terms[:, 2] - r2
-            np.multiply(dx, f, out=terms[:, 3])
-            np.multiply(dy, f, out=terms[:, 4])
-            s = np.add.reduceat(terms, at, axis=0)[0].tolist()
+            s = np.add.reduceat(_ls_terms(x - cx, y - cy, r2, terms), at, axis=0)[0].tolist()
             a, b, d = 4.0 * s[0], 4.0 * s[1], 4.0 * s[2]
             det = a * d - b * b
             if det == 0.0:

@@ -14,7 +14,7 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
   the largest FC time (ms) and step length (mm) differences (triangle, 3 LiDARs: the cheap rows).
 
-    python bench/bench_gait_events.py [--quick] [--effects realistic] [--workers 2]
+    python bench/bench_gait_events.py [--quick] [--effects realistic] [--workers 2] [--outliers 50]
 
 ``--quick``: four members at normal speed, triangle, both LiDAR counts.  The walks are the
 layouts' single passes (triangle 5 m, line 20 m; turn members walk back; ``passes`` walks 3
@@ -122,11 +122,43 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
         sc = score_events(result.steps, counted, spans_ref)
         former = score_events(contact_view(result.steps), counted, spans_ref)
         row = dict(member=member, speed=speed, layout=layout, lidars=len(sensors), score=sc, former=former,
-                   data_s=scen.duration, sim_s=t_sim, run_s=t_run, live=None)
+                   data_s=scen.duration, sim_s=t_sim, run_s=t_run, live=None,
+                   step_errors=step_errors(result.steps, counted))
         if with_live and len(sensors) == 3:
             row["live"] = compare_events(live_steps(mine, shared, cfg), result.steps)
         rows.append(row)
     return rows
+
+
+def step_errors(steps: list, stances: list) -> list[tuple[float, float, str]]:
+    """(error, true step length, side) of each found walking stance's step length (m), the
+    pairing of score_events (gait_fusion.testing.evaluation.match_stances)."""
+    from gait_fusion.testing.evaluation import match_stances
+    out = []
+    for i, j in match_stances(steps, stances, 0.1).items():
+        err = steps[i].step_length - stances[j].step_length
+        if stances[j].walking and math.isfinite(err):
+            out.append((err, stances[j].step_length, steps[i].side))
+    return out
+
+
+def outliers(rows: list[dict], limit: float) -> list[str]:
+    """Per layout and LiDAR count (family only): steps whose length is off by more than ``limit``
+    (m), each with its row, and the RMSE without them."""
+    out = []
+    for layout in ("triangle", "line"):
+        for n in (3, 1):
+            sel = [r for r in rows if r["layout"] == layout and r["lidars"] == n and r["member"] != "classic"]
+            errs = [(e, r) for r in sel for e in r["step_errors"]]
+            if not errs:
+                continue
+            big = [(e, r) for e, r in errs if abs(e[0]) > limit]
+            rest = np.array([e[0] for e, _ in errs if abs(e[0]) <= limit])
+            out.append(f"{layout} {n}: {len(big)} of {len(errs)} steps off by more than {limit * 1e3:.0f} mm; "
+                       f"RMSE without them {np.sqrt(np.mean(rest ** 2)) * 1e3:.1f} mm")
+            out += [f"    {r['member']} {r['speed']} {e[2]}: {e[0] * 1e3:+.0f} mm (true {e[1] * 1e3:.0f} mm)"
+                    for e, r in big]
+    return out
 
 
 def fmt(v: float, scale: float = 1.0, digits: int = 0) -> str:
@@ -214,6 +246,8 @@ def main() -> None:
     ap.add_argument("--layouts", nargs="*", default=["triangle", "line"], choices=("triangle", "line"))
     ap.add_argument("--speeds", nargs="*", default=list(SPEED_NAMES), choices=SPEED_NAMES)
     ap.add_argument("--no-live", action="store_true", help="skip the live vs batch comparison")
+    ap.add_argument("--outliers", type=float, default=None, metavar="MM",
+                    help="also list the family's steps off by more than MM, and the RMSE without them")
     args = ap.parse_args()
     members = args.members or ["classic", *MEMBERS]
     layouts, speeds = args.layouts, args.speeds
@@ -244,6 +278,8 @@ def main() -> None:
     print("\n".join(summary(rows)))
     print()
     print("\n".join(table(rows)))
+    if args.outliers is not None:
+        print("\nstep length outliers:\n" + "\n".join(outliers(rows, args.outliers / 1e3)))
     slow = sorted(rows, key=lambda r: -(r["sim_s"] / 2 + r["run_s"]))[:5]
     print("\nslowest rows (simulation share + pipeline, s): " + ", ".join(
         f"{r['member']} {r['speed']} {r['layout']} {r['lidars']}: {r['sim_s'] / 2 + r['run_s']:.1f}" for r in slow))

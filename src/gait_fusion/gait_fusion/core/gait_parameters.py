@@ -212,7 +212,6 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
         by_side.setdefault(k.side, []).append(k)
     walks = {side: [walk_of[id(m)] for m in cs] for side, cs in by_side.items()}
     xy = {side: [foot_of[id(m)] for m in cs] for side, cs in by_side.items()}
-
     seen = dict.fromkeys(by_side, 0)
     out = []
     for k, walk, is_turn, bout in zip(ordered, walk_list, turn_list, bout_list):

@@ -526,12 +526,10 @@ def fit_circle_ls(points: np.ndarray, radius: float, origin: np.ndarray | None =
         return None
     n = len(points)
     x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
-    at = np.zeros(1, dtype=np.intp)
-    mean = np.add.reduceat(points, at, axis=0)[0] / n          # initial_centres' eq. 11, same arithmetic
-    away = mean - (np.zeros(2) if origin is None else np.asarray(origin, dtype=np.float64))
-    norm = math.hypot(away[0], away[1])
-    cx, cy = (float(mean[0]), float(mean[1])) if norm == 0.0 else \
-        (float(mean[0] + away[0] / norm * radius), float(mean[1] + away[1] / norm * radius))
+    seg = Segments.of_counts(np.array([n]))
+    at = seg.starts
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx, cy = initial_centres(points, seg, radius, origin)[0].tolist()
     r2 = radius * radius
     terms = np.empty((n, 5))
     converged, iterations = False, 0
@@ -557,10 +555,8 @@ def fit_circle_ls(points: np.ndarray, radius: float, origin: np.ndarray | None =
         dist = np.hypot(x - cx, y - cy)
         z = radius - dist
         f = dist * dist - r2
-        det = a * d - b * b
-        scale = float(np.add.reduceat(f * f, at)[0]) / max(n - 2, 1)
-        inverse = np.array([[d, -b], [-b, a]]) / (det if math.isfinite(det) and det != 0.0 else 1.0)
-        cov = inverse * scale
+        inverse, _ = _inverse_2x2(np.array([a]), np.array([b]), np.array([d]))
+        cov = inverse[0] * (float(np.add.reduceat(f * f, at)[0]) / max(n - 2, 1))
         resid = math.sqrt(float(np.add.reduceat(z * z, at)[0]) / n)
     return CircleFit(np.array([cx, cy]), cov, iterations, converged, resid, float("nan"), n)
 

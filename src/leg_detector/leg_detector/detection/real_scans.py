@@ -26,10 +26,6 @@ class TopicCounts:
     scan's backfill; a leg withheld and never published does not count)."""
     confident: int = 0
     """Published legs with a confident side (>= min_confidence)."""
-    seen_in: dict[float, int] = field(default_factory=dict, repr=False)
-    """Index of the scan each observation was seen in, by stamp."""
-    sides_of_scan: dict[int, set[str]] = field(default_factory=dict, repr=False)
-    """The published topic sides of each scan's own legs."""
     noise: dict[str, object] = field(default_factory=dict)
     """The measured noise (NoiseEstimate.as_dict), empty when not measured."""
     gate: dict[str, float | int] = field(default_factory=dict)
@@ -44,6 +40,10 @@ class _Counter:
     max_scans: int | None
     detectors: dict[str, LegDetector] = field(default_factory=dict)
     counts: dict[str, TopicCounts] = field(default_factory=dict)
+    seen_in: dict[str, dict[float, int]] = field(default_factory=dict)
+    """per topic: the index of the scan each observation was seen in, by stamp"""
+    sides_of_scan: dict[str, dict[int, set[str]]] = field(default_factory=dict)
+    """per topic: the published topic sides of each scan's own legs (then or with a later backfill)"""
 
 
 def count_pairs(path: str | Path, config: DetectorConfig = REAL_CONFIG,
@@ -59,14 +59,15 @@ def count_pairs(path: str | Path, config: DetectorConfig = REAL_CONFIG,
         c.scans += 1
         c.rejected += found.rejected is not None
         c.candidates += len(found.observations)
-        c.seen_in.update((o.t, c.scans - 1) for o in found.observations)
+        seen_in = state.seen_in.setdefault(topic, {})
+        seen_in.update((o.t, c.scans - 1) for o in found.observations)
+        sides_of_scan = state.sides_of_scan.setdefault(topic, {})
         for side, o in found.publications():
-            c.sides_of_scan.setdefault(c.seen_in.get(o.t, c.scans - 1), set()).add(side)
+            sides_of_scan.setdefault(seen_in.get(o.t, c.scans - 1), set()).add(side)
             c.confident += o.side != "unknown"
     for topic, det in state.detectors.items():
         c = state.counts[topic]
-        c.pair_scans = sum(len(sides) == 2 for sides in c.sides_of_scan.values())
-        c.seen_in, c.sides_of_scan = {}, {}
+        c.pair_scans = sum(len(sides) == 2 for sides in state.sides_of_scan.get(topic, {}).values())
         c.noise = det.noise_estimate.as_dict() if det.noise_estimate is not None else {}
         c.gate, c.warning = det.gate_summary(), det.gate_report()
     return state.counts

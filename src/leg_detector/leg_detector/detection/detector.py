@@ -246,11 +246,29 @@ def _chi2_quantile(gate: float, dof: int) -> float:
     return float(chi2_distribution.ppf(gate, dof))
 
 
+PD_MARGIN = 1e-9
+"""A 2x2 covariance is positive definite here when its determinant exceeds this
+share of the product of its variances (its correlation is below 1 - 5e-10): a
+fit along a straight edge whose points do not pin the centre across it gives a
+covariance that is singular up to rounding, and one that is positive by less
+would not stay so through the rotation into the fusion's frame."""
+
+
+def positive_definite(covs: np.ndarray) -> np.ndarray:
+    """Per covariance of ``covs`` (n, 2, 2): finite, symmetric, positive variances
+    and a determinant above :data:`PD_MARGIN` of their product."""
+    a, b, c, d = covs[:, 0, 0], covs[:, 0, 1], covs[:, 1, 0], covs[:, 1, 1]
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(a) & np.isfinite(b) & np.isfinite(c) & np.isfinite(d)
+        return finite & (a > 0) & (d > 0) & (b == c) & (a * d - b * c > PD_MARGIN * a * d)
+
+
 def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius: float) -> np.ndarray:
-    """A finite centre behind the points, within about one radius of them, for
-    every cluster of a batch (``xy``, ``ranges`` the clusters' rows end to end)."""
-    c, p = np.isfinite(fits.centres), np.isfinite(fits.covariances)     # every entry finite, per cluster
-    good = fits.ok & c[:, 0] & c[:, 1] & p[:, 0, 0] & p[:, 0, 1] & p[:, 1, 0] & p[:, 1, 1]
+    """A finite centre behind the points, within about one radius of them, with a
+    positive definite covariance, for every cluster of a batch (``xy``,
+    ``ranges`` the clusters' rows end to end)."""
+    c = np.isfinite(fits.centres)
+    good = fits.ok & c[:, 0] & c[:, 1] & positive_definite(fits.covariances)
     if not len(xy):
         return good
     starts = np.concatenate(([0], np.cumsum(fits.n_points)[:-1])).astype(np.intp)

@@ -128,3 +128,26 @@ def test_bad_config_rejected_with_reason() -> None:
         LegDetector(DetectorConfig(centre_method="magic"))
     with pytest.raises(ValueError, match="max_width"):
         LegDetector(DetectorConfig(clustering=ClusteringParams(max_width=0.5, max_pair_width=0.3)))
+
+
+def test_a_fit_without_a_positive_definite_covariance_is_not_a_leg() -> None:
+    """A nearly collinear cluster's information matrix can round to a negative
+    determinant; its inverse (variances of -4e9 and -1e12 m^2 in a walker-family
+    run with realistic sensor effects) must not reach the fusion's smoother."""
+    from leg_detector.detection.circle_fit import CircleFits
+    from leg_detector.detection.detector import PD_MARGIN, plausible_fits, positive_definite
+    covs = np.array([[[1e-4, 2e-5], [2e-5, 4e-4]],          # a leg's
+                     [[-3.8e9, -6.6e10], [-6.6e10, -1.1e12]],   # the rounded inverse
+                     [[1.0, 1.0], [1.0, 1.0]],                 # singular
+                     [[1.0, 1.0 - 0.1 * PD_MARGIN], [1.0 - 0.1 * PD_MARGIN, 1.0]],   # singular up to rounding
+                     [[1e-4, 2e-5], [2.1e-5, 4e-4]],          # not symmetric
+                     [[np.nan, 0.0], [0.0, 1e-4]],
+                     [[1e-4, 0.0], [0.0, np.inf]]])
+    assert positive_definite(covs).tolist() == [True] + [False] * 6
+    n = len(covs)
+    # one point per cluster 0.05 m in front of its centre at 1.05 m
+    xy, ranges = np.tile([[1.0, 0.0]], (n, 1)), np.ones(n)
+    fits = CircleFits(ok=np.ones(n, dtype=bool), centres=np.tile([[1.05, 0.0]], (n, 1)), covariances=covs,
+                      iterations=np.ones(n, dtype=int), converged=np.ones(n, dtype=bool),
+                      residual_rms=np.zeros(n), chi2=np.zeros(n), n_points=np.ones(n, dtype=int))
+    assert plausible_fits(fits, xy, ranges, 0.05).tolist() == [True] + [False] * 6

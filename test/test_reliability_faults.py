@@ -277,26 +277,11 @@ def test_fusion_continues_and_loses_nothing(faulty_walk: dict[str, Any]) -> None
     # falls right after the reconnect: lidar1's side classifier keeps the person through the gap
     # (SideParams.scan_gap) but the identities are a guess after it, and a standing person adds
     # no side evidence, so its standing legs may go unpublished (missed with the two before it in
-    # 1 of 8 runs alone).
-    # KNOWN LIMIT, false contacts of a standing leg (measured on recordings of this walk, 6 runs
-    # beside a CPU burner: 2 with false contacts; one CI run: 3 of 5 outside lidar1's faults):
-    # * while the walker stands after its closing contact: lidar1 sees the standing legs at ~1 mm
-    #   precision and lidar2 the left one 1-2 cm off (calibration and centre-fit bias between
-    #   viewpoints); the left track's prediction, built from both, fails the gate for lidar1's
-    #   next left observation (d2 ~10) while the right track, unobserved for 0.1 s, has a 0.3 m
-    #   gate (AssociationConfig.max_acceleration): the observation is relabelled right, the
-    #   right trajectory jumps to the left leg and back and lands contacts in place
-    #   (gait_offline on the recording gives the same: a fusion defect, not a timing one);
-    # * before the first true contact: a contact at the left foot's standing place (scene 2.5 s),
-    #   live only (gait_offline on the same recording has none): the first window's start.
-    # Only there, and around lidar1's faults, it is an expected failure; anything else fails.
+    # 1 of 8 runs alone).  Only there it is an expected failure; anything else fails the test.
     lidar1_faults = (GARBAGE_AT, STALL_AT + STALL_S + 1.5 + 0.2)
-    first, last = truth[0]["t"], truth[-1]["t"]
-    standing = [x for x in unpaired if x[1] < first or x[1] > last]
-    elsewhere = [x for x in missed + unpaired
-                 if not lidar1_faults[0] <= x[1] <= lidar1_faults[1] and x not in standing]
+    elsewhere = [x for x in missed + unpaired if not lidar1_faults[0] <= x[1] <= lidar1_faults[1]]
     assert not elsewhere, report
-    pytest.xfail(f"known limit around lidar1's faults or of a standing leg: {report}")
+    pytest.xfail(f"known limit around lidar1's faults: {report}")
 
 
 # ------------------------------------------------------------ re-timed recording in the live graph

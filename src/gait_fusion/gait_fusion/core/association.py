@@ -66,12 +66,21 @@ class AssociationConfig:
     """m: an unlabelled observation joins the nearer predicted leg if within this distance ..."""
     unknown_ratio: float = 0.5
     """... and at most this fraction of its distance to the other leg."""
+    centre_error: float = 0.015
+    """m (1 sigma, each axis): the error of a leg centre beyond its fit's covariance,
+    which holds only the range noise.  A centre is also off by the leg radius's
+    error along the line of sight (the model's radius against the walker's, up to
+    ~1 cm), by a cluster cut at an edge or at a turn's seam (a leg straddling two
+    turns is fitted twice, 2 cm apart, 0.3 ms apart), and, between sensors, by the
+    calibration's residual (~1 cm).  Without it a stance leg's prediction from ~1
+    mm fits rejected such a centre (d2 ~10-1000) while the other leg, unobserved for
+    0.1 s, took it in its 0.3 m gate: false contacts of a standing leg."""
 
     def __post_init__(self) -> None:
         if not 0.5 < self.max_confidence < 1.0:
             raise ValueError(f"association max_confidence must be in (0.5, 1), got {self.max_confidence}")
         for name in ("gate", "max_acceleration", "velocity_baseline", "reset_gap",
-                     "max_speed", "unknown_radius", "unknown_ratio"):
+                     "max_speed", "unknown_radius", "unknown_ratio", "centre_error"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"association {name} must be > 0, got {v}")
@@ -277,7 +286,8 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
     side = obs.side.astype(np.int8).copy()
     report = AssociationReport()
     margin = cfg.prior_margins(obs.confidence)
-    keep, segment = _sweep(obs.t, obs.centre, obs.covariance, side, obs.guess, margin, cfg, report,
+    cov = obs.covariance + cfg.centre_error ** 2 * np.eye(2)
+    keep, segment = _sweep(obs.t, obs.centre, cov, side, obs.guess, margin, cfg, report,
                            np.ones(len(obs), dtype=bool))
     pending = ~keep & (obs.side == UNKNOWN)
     if pending.any():
@@ -285,7 +295,7 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
         back = keep | pending
         idx = np.flatnonzero(back)[rev]
         sub_side = side[idx].copy()
-        sub_keep, _ = _sweep(-obs.t[idx], obs.centre[idx], obs.covariance[idx], sub_side, obs.guess[idx],
+        sub_keep, _ = _sweep(-obs.t[idx], obs.centre[idx], cov[idx], sub_side, obs.guess[idx],
                              margin[idx], cfg, report, pending[idx])
         side[idx] = sub_side
         keep[idx[sub_keep & pending[idx]]] = True

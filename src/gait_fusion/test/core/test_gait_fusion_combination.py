@@ -130,3 +130,45 @@ def test_association_with_one_sensor_swapped_and_another_unsure():
         t = np.linspace(0.5, walk.duration - 0.5, 500)
         err = np.linalg.norm(tr.position(t) - walk.position(code, t), axis=1)
         assert np.sqrt(np.mean(err ** 2)) < 0.010, (code, np.sqrt(np.mean(err ** 2)), err.max())
+
+
+def _standing_pair(rng: np.random.Generator, seconds: float = 3.0) -> list[LegObservation]:
+    """A person standing: sensor a sees both legs every 0.1 s at 1.5 mm, sensor b
+    the left one 86 ms later at 6 mm, off by a bias cycling through the 1-2 cm a
+    second viewpoint's centre differs by (the emulator's triangle walk: lidar2
+    against lidar1 on the standing left leg)."""
+    left, right = np.array([1.478, -1.665]), np.array([1.325, -1.930])
+    b_bias = np.array([[-0.005, 0.003], [0.001, -0.006], [-0.014, 0.0], [0.006, -0.004]])
+    obs = []
+
+    def leg(sensor: str, side: str, t: float, c: np.ndarray, sd: float) -> None:
+        obs.append(LegObservation(sensor, side, 0.998, t, c + rng.normal(0, sd, 2), np.eye(2) * sd ** 2, 8,
+                                  "gls", side))
+    for k in range(int(seconds * 10)):
+        t = 0.1 * k
+        leg("a", "left", t, left, 0.0015)
+        leg("a", "right", t + 0.002, right, 0.0015)
+        leg("b", "left", t + 0.086, left + b_bias[k % 4], 0.006)
+    return obs
+
+
+@pytest.mark.parametrize("seam", [False, True])
+def test_a_standing_pair_keeps_its_labels_across_sensors_and_seams(seam: bool) -> None:
+    """Every label is right and the legs stand 0.3 m apart: nothing may be
+    relabelled or dropped.  The fits' covariances (1.5 / 6 mm) hold only range
+    noise; a second sensor's centre 1-2 cm off, or a leg at a turn's seam fitted
+    twice (2.1 cm apart, 0.3 ms apart, its scan's other leg unseen), is within the
+    centre error (AssociationConfig.centre_error).  Without it (1e-9 m) the
+    unobserved leg's 0.3 m gate (max_acceleration over 0.1 s) takes such a
+    centre: a standing leg jumps to the other and back, a false contact."""
+    poses = {"a": Pose2D(0.0, 0.0, 0.0), "b": Pose2D(0.0, 0.0, 0.0)}
+    obs = _standing_pair(np.random.default_rng(3))
+    if seam:
+        obs = [o for o in obs if not (o.sensor == "a" and o.side == "left" and abs(o.t - 1.5) < 1e-9)]
+        obs.append(LegObservation("a", "right", 0.997, 1.5023, np.array([1.328, -1.951]), np.eye(2) * 0.0015 ** 2,
+                                  9, "gls", "right"))
+    fused = combine(obs, poses)
+    _, report = associate(fused)
+    assert (report.relabelled, report.dropped) == (0, 0), report
+    _, bare = associate(fused, AssociationConfig(centre_error=1e-9))
+    assert bare.relabelled + bare.dropped > 0, "the case no longer tests the centre error"

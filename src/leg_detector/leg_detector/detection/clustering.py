@@ -20,11 +20,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2 as chi2_distribution
 
 from leg_detector.detection.circle_fit import fit_circles_ls
 from leg_detector.detection.scan_points import PointBatch, ScanPoints
-from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
 
 MAX_GAP_SAMPLES = 2
 NOTCH_MIN = 0.01
@@ -40,7 +39,7 @@ last is tried where the first fails): a trousered leg is wider than the
 0.06-0.08 m)."""
 ONE_CIRCLE_RADII = (1.0, 1.25, 1.5)
 """Radii (x the leg radius) of the one-circle model a split is compared with."""
-FIT_LIMIT = chi2_distribution.ppf(0.999, np.arange(400))
+FIT_LIMIT = chi2_quantile(0.999, np.arange(400))
 """0.999 quantile of chi-square(dof), dof = 0..399 (the detector's chi-square
 gate): the largest sum of squared residuals (in noise-model variances) of an
 accepted two-circle fit without a notch."""

@@ -12,7 +12,6 @@ from functools import lru_cache
 from typing import Iterator, cast
 
 import numpy as np
-from scipy.stats import chi2 as chi2_distribution
 
 from leg_detector.detection.circle_fit import (
     DEFAULT_GAMMA,
@@ -36,7 +35,7 @@ from leg_detector.detection.scan_points import (
 from leg_detector.detection.scene_motion import SceneMotion
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
 from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
-from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
 from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 from leg_detector.sides.classifier import SideClassifier, SideParams
 from lidar_driver.scan import Scan
@@ -243,7 +242,7 @@ def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) ->
 
 @lru_cache(maxsize=1024)
 def _chi2_quantile(gate: float, dof: int) -> float:
-    return float(chi2_distribution.ppf(gate, dof))
+    return float(chi2_quantile(gate, dof))
 
 
 PD_MARGIN = 1e-9

@@ -13,7 +13,12 @@ from leg_detector.shared.config import (
     load_yaml_params,
 )
 from leg_detector.shared.frames import Pose2D, rotation, wrap_angle
-from leg_detector.shared.noise_model import DEFAULT_ANGLE_NOISE_DEG, DEFAULT_RANGE_NOISE_PER_M, NoiseModel
+from leg_detector.shared.noise_model import (
+    DEFAULT_ANGLE_NOISE_DEG,
+    DEFAULT_RANGE_NOISE_PER_M,
+    NoiseModel,
+    chi2_quantile,
+)
 from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 
 __all__ = [
@@ -33,6 +38,7 @@ __all__ = [
     "DEFAULT_RANGE_NOISE_PER_M",
     "DEFAULT_ANGLE_NOISE_DEG",
     "NoiseModel",
+    "chi2_quantile",
     "Side",
     "SIDES",
     "METHODS",

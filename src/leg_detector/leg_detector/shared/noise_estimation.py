@@ -35,9 +35,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import nnls
 
-from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
 
 DEFAULT_WINDOW = 6
 """Scans per window: s^2 has window - 2 = 4 dof; a short window keeps people
@@ -172,9 +171,7 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
 @lru_cache(maxsize=64)
 def _chi2_per_dof(gate: float, dof: int) -> float:
     """The ``gate`` quantile of chi-square(dof) / dof."""
-    from scipy.stats import chi2
-
-    return float(chi2.ppf(gate, dof)) / dof
+    return float(chi2_quantile(gate, dof)) / dof
 
 
 def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -190,6 +187,8 @@ def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
         r = np.linalg.cholesky(gs + 1e-12 * np.eye(len(gs))).T
     except np.linalg.LinAlgError:
         return np.zeros(a.shape[1])
+    from scipy.optimize import nnls  # here: scipy.optimize adds ~0.3 s to every node's start-up
+
     theta, _ = nnls(r, np.linalg.solve(r.T, h / scale))
     return theta / scale
 
@@ -346,13 +345,11 @@ def residual_scale(chi2: np.ndarray, n_points: np.ndarray) -> float:
     """Median over circle fits of chi2 / (n - 2), divided by the median of a
     chi-square per dof (so 1 when the noise model is right, s^2 when the real
     noise is s times the model's): how far a model is from what the fits see."""
-    from scipy.stats import chi2 as chi2_distribution
-
     dof = np.asarray(n_points) - 2
     c = np.asarray(chi2, dtype=np.float64)
     ok = (dof >= 1) & np.isfinite(c)
     if not ok.any():
         return float("nan")
     per_dof = c[ok] / dof[ok]
-    median_ref = chi2_distribution.ppf(0.5, dof[ok]) / dof[ok]
+    median_ref = chi2_quantile(0.5, dof[ok]) / dof[ok]
     return float(np.median(per_dof) / np.median(median_ref))

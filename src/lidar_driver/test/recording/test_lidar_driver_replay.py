@@ -213,10 +213,11 @@ def test_replay_skips_undecodable_scans_and_names_them(tmp_path: Path, ros_conte
         at = p.index(count)
         data = data.replace(p, p[:at] + (0x7FFFFFF0).to_bytes(4, "little") + p[at + 4:], 1)
     f.write_bytes(data)
-    listener = Listener(ros_context, {"/front/scan": LaserScan})
+    listener = Listener(ros_context, {"/front/scan": LaserScan, "/note": String})   # every played topic heard
     try:
         result = listener.run(str(bag), "--fast", "--wait-subscribers", "30", "--delay", "1", "--no-clock")
         assert result.returncode == 0, result.stderr
+        assert "playing anyway" not in result.stderr, result.stderr
         assert listener.got["/front/scan"] == [m.data for k, m in enumerate(scans) if k not in bad]
         for k in bad:
             assert (f"/front/scan message {k} (log time {scans[k].log_time_ns * 1e-9:.9f} s) does not decode"

@@ -14,7 +14,7 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
   the largest FC time (ms) and step length (mm) differences (triangle, 3 LiDARs: the cheap rows).
 
-    python bench/bench_gait_events.py [--quick] [--effects realistic] [--workers 2] [--outliers 50]
+    python bench/bench_gait_events.py [--quick] [--effects realistic [--effect mixed_pixels=0]] [--workers 2] [--outliers 50]
 
 ``--quick``: four members at normal speed, triangle, both LiDAR counts.  The walks are the
 layouts' single passes (triangle 5 m, line 20 m; turn members walk back; ``passes`` walks 3
@@ -40,14 +40,14 @@ REACH_MARGIN = 0.5
 SPEED_NAMES = ("slow", "normal", "fast")
 
 
-def shared_config(layout: str, sensors: tuple[str, ...], effects: str):
+def shared_config(layout: str, sensors: tuple[str, ...], effects: str, switches: tuple[str, ...] = ()):
     """The layout's shipped configuration (config/<layout>.yaml), restricted to ``sensors``; with
     effects, the noise model their sensors were given (the user knows the sensor model)."""
     from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.sim.effects import EFFECT_PRESETS
+    from lidar_driver.sim.effects import parse_effects
 
     shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / f"{layout}.yaml"], "gait_fusion"))
-    eff = EFFECT_PRESETS[effects]
+    eff = parse_effects(effects, list(switches))
     noise = {k: v for k, v in (("range_noise_per_m", eff.range_noise_per_m),
                                ("angle_noise_deg", eff.angle_noise_deg)) if v is not None}
     return dataclasses.replace(shared, sensors=list(sensors), reference_sensor="lidar1",
@@ -78,7 +78,8 @@ def live_steps(scans: list, shared, cfg) -> list:
     return steps + live.flush()
 
 
-def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with_live: bool) -> list[dict]:
+def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with_live: bool,
+             switches: tuple[str, ...] = ()) -> list[dict]:
     """One simulated recording, scored with three LiDARs and with lidar1 alone."""
     from gait_fusion.offline.pipeline import FusionConfig, run
     from gait_fusion.testing.evaluation import (
@@ -89,7 +90,7 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
         true_stances,
         within_reach,
     )
-    from lidar_driver.sim.effects import EFFECT_PRESETS
+    from lidar_driver.sim.effects import parse_effects
     from lidar_driver.sim.raycast import simulate
     from lidar_driver.sim.scene import preset
     from lidar_driver.sim.truth import walker_events
@@ -99,8 +100,8 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
         options = {"duration": 8.0}
     t_start = time.perf_counter()
     scen = preset(layout, "walk", speed, seed=seed, walker=member, walker_options=options)
-    if effects != "none":
-        scen = scen.with_effects(EFFECT_PRESETS[effects])
+    if effects != "none" or switches:
+        scen = scen.with_effects(parse_effects(effects, list(switches)))
     scans = list(simulate(scen))
     t_sim = time.perf_counter() - t_start
     _, world_to_ref = sim_setup(scen)
@@ -110,7 +111,7 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
     rows = []
     cfg = FusionConfig()
     for sensors in (THREE, ("lidar1",)):
-        shared = shared_config(layout, sensors, effects)
+        shared = shared_config(layout, sensors, effects, switches)
         mine = [s for s in scans if s.frame_id in sensors]
         used = [scen.sensor(n) for n in sensors]
         # stances counted: footprint within reach of a used sensor (range_max less a shin's margin)
@@ -234,12 +235,15 @@ def summary(rows: list[dict]) -> list[str]:
 
 
 def main() -> None:
-    from lidar_driver.sim.effects import EFFECT_PRESETS
+    from lidar_driver.sim.effects import EFFECT_PRESETS, parse_effects
     from lidar_driver.sim.gait_family import MEMBERS
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="sharp, plateau, double, pivot_turn at normal speed, triangle")
     ap.add_argument("--effects", choices=sorted(EFFECT_PRESETS), default="none", help="sensor effects preset")
+    ap.add_argument("--effect", action="append", default=[], metavar="NAME=VALUE",
+                    help="one sensor effect on top of the preset (lidar_driver.sim.effects.SWITCHES), "
+                         "e.g. mixed_pixels=0; repeatable")
     ap.add_argument("--workers", type=int, default=2, choices=(1, 2), help="process pool size (at most 2)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--members", nargs="*", default=None, help="walkers to run (default: classic and the family)")
@@ -249,6 +253,10 @@ def main() -> None:
     ap.add_argument("--outliers", type=float, default=None, metavar="MM",
                     help="also list the family's steps off by more than MM, and the RMSE without them")
     args = ap.parse_args()
+    try:
+        parse_effects(args.effects, args.effect)
+    except ValueError as exc:
+        sys.exit(f"bench_gait_events: {exc}")
     members = args.members or ["classic", *MEMBERS]
     layouts, speeds = args.layouts, args.speeds
     if args.quick:
@@ -261,7 +269,7 @@ def main() -> None:
     rows: list[dict] = []
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(run_case, m, sp, lay, args.effects, args.seed,
-                               not args.no_live and lay == "triangle") for m, sp, lay in cases]
+                               not args.no_live and lay == "triangle", tuple(args.effect)) for m, sp, lay in cases]
         for fut in futures:
             rows += fut.result()
     wall = time.perf_counter() - t0
@@ -271,7 +279,7 @@ def main() -> None:
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                           text=True).stdout.strip()
     print(f"bench_gait_events: {len(cases)} recordings, {sum(r['data_s'] for r in rows if r['lidars'] == 3):.0f} s "
-          f"of data, effects {args.effects}, seed {args.seed}, HEAD {head}, {wall:.0f} s wall with "
+          f"of data, effects {' '.join([args.effects, *args.effect])}, seed {args.seed}, HEAD {head}, {wall:.0f} s wall with "
           f"{args.workers} workers (simulation {sum(r['sim_s'] for r in rows if r['lidars'] == 3):.0f} s, "
           f"pipeline {sum(r['run_s'] for r in rows):.0f} s)")
     print()

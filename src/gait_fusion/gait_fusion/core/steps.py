@@ -61,6 +61,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy.signal import find_peaks
 
 from gait_fusion.core.events import (
     FC_LEVEL,
@@ -217,8 +218,6 @@ def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray
     """Indices of swing-speed peaks on a regular grid."""
     if len(t) < 3:
         return np.zeros(0, dtype=int)
-    from scipy.signal import find_peaks  # here: scipy.signal costs ~2 s to import, a node's whole start-up
-
     distance = max(1, int(round(cfg.min_stride_time / (t[1] - t[0]))))
     peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence)
     keep: list[int] = []

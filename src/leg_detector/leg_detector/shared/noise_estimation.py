@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from scipy.optimize import nnls
 
 from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
 
@@ -187,8 +188,6 @@ def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
         r = np.linalg.cholesky(gs + 1e-12 * np.eye(len(gs))).T
     except np.linalg.LinAlgError:
         return np.zeros(a.shape[1])
-    from scipy.optimize import nnls  # here: scipy.optimize adds ~0.3 s to every node's start-up
-
     theta, _ = nnls(r, np.linalg.solve(r.T, h / scale))
     return theta / scale
 

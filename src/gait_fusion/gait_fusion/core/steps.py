@@ -61,7 +61,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.signal import find_peaks
 
 from gait_fusion.core.events import (
     FC_LEVEL,
@@ -214,12 +213,59 @@ class Contact:
         return self.gap > MAX_STANCE_GAP
 
 
+def prominent_peaks(x: np.ndarray, height: float, prominence: float) -> np.ndarray:
+    """Indices of the local maxima of ``x`` at least ``height`` high and
+    ``prominence`` prominent, as scipy.signal.find_peaks(x, height=...,
+    prominence=...) gives them (scipy.signal costs ~2 s to import, a node's
+    whole start-up): a maximum is a sample, or the middle of a run of equal
+    samples (the earlier of two middles), with lower neighbours on both sides,
+    not at either end; its prominence is its height above the higher of the
+    lowest samples on each side before a higher one (or the end).  The runs of
+    equal samples are reduced to one value each and those to the turning points
+    (where the lowest samples lie), and the lowest back to the nearest higher
+    one is kept on a monotonic stack: linear in the turning points, a few per
+    swing on a spline's speed."""
+    x = np.asarray(x, dtype=np.float64)
+    if len(x) < 3:
+        return np.zeros(0, dtype=np.intp)
+    change = np.flatnonzero(x[1:] != x[:-1])
+    start = np.concatenate(([0], change + 1))
+    v = x[start]
+    k = np.flatnonzero((v[1:-1] > v[:-2]) & (v[1:-1] > v[2:])) + 1
+    k = k[v[k] >= height]
+    if not len(k):
+        return np.zeros(0, dtype=np.intp)
+    d = np.diff(v)
+    turns = np.concatenate(([0], np.flatnonzero(d[:-1] * d[1:] < 0) + 1, [len(v) - 1]))   # ends and extrema
+    values = v[turns].tolist()
+    left, right = _lowest_back(values), _lowest_back(values[::-1])[::-1]
+    at = np.searchsorted(turns, k)
+    base = np.maximum(np.take(left, at), np.take(right, at))
+    k = k[v[k] - base >= prominence]
+    end = np.concatenate((change, [len(x) - 1]))
+    return ((start[k] + end[k]) // 2).astype(np.intp)
+
+
+def _lowest_back(values: list[float]) -> list[float]:
+    """For each value, the lowest of it and the values before it back to the
+    nearest one that is higher (exclusive; to the start when there is none)."""
+    stack: list[tuple[float, float]] = []   # (value, lowest since the entry below it)
+    out = []
+    for value in values:
+        low = value
+        while stack and stack[-1][0] <= value:
+            low = min(low, stack.pop()[1])
+        out.append(low)
+        stack.append((value, low))
+    return out
+
+
 def swing_peaks(t: np.ndarray, speed: np.ndarray, cfg: StepConfig) -> np.ndarray:
     """Indices of swing-speed peaks on a regular grid."""
     if len(t) < 3:
         return np.zeros(0, dtype=int)
     distance = max(1, int(round(cfg.min_stride_time / (t[1] - t[0]))))
-    peaks, _ = find_peaks(speed, height=cfg.min_swing_speed, prominence=cfg.min_prominence)
+    peaks = prominent_peaks(speed, cfg.min_swing_speed, cfg.min_prominence)
     keep: list[int] = []
     for p in peaks:   # in time order, the earlier of two peaks closer than min_stride_time (causal: a
         if not keep or p - keep[-1] >= distance:   # later peak cannot undo a decided one, live or batch)

@@ -182,3 +182,19 @@ def test_no_closing_contact_where_the_leg_swings_again(end):
 def test_step_config_rejects_bad_values():
     with pytest.raises(ValueError, match="min_swing_speed"):
         StepConfig(min_swing_speed=0.0)
+
+
+def test_prominent_peaks_are_scipy_find_peaks() -> None:
+    """prominent_peaks replaces scipy.signal.find_peaks(x, height, prominence) (whose import
+    costs ~2 s): the same indices on noise, on integer runs (plateaus and ties, where the
+    middle of a run is the peak) and on rounded random walks."""
+    from scipy.signal import find_peaks
+
+    from gait_fusion.core.steps import prominent_peaks
+    rng = np.random.default_rng(0)
+    for trial in range(3000):
+        n = int(rng.integers(0, 60))
+        x = (rng.normal(size=n), rng.integers(0, 4, size=n).astype(float),
+             np.round(np.cumsum(rng.normal(size=n)), 1))[trial % 3]
+        h, p = float(rng.uniform(-1, 2)), float(rng.uniform(0, 1.5))
+        assert np.array_equal(prominent_peaks(x, h, p), find_peaks(x, height=h, prominence=p)[0]), (x, h, p)

@@ -66,3 +66,9 @@ if [ ! -f "$ROOT/install/.stamp-$want_build" ] || [ ! -f "$ROOT/install/setup.ba
     --event-handlers console_cohesion- summary- >/dev/null
   touch "$ROOT/install/.stamp-$want_build"
 fi
+
+# Byte-compile the packages' sources (stale or missing .pyc only; a second run
+# takes well under a second): with PYTHONDONTWRITEBYTECODE set, as on many CI
+# machines, every process would otherwise compile them again at each start
+# (0.3-0.4 s of a node's start-up, measured on gait_fusion_node).
+python -m compileall -q -j 0 src bench tools test >/dev/null

@@ -72,10 +72,16 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``gait_graph``: the process exit code."""
     opts = parse_args(list(sys.argv[1:] if args is None else args))
-    if opts.run_dir is not None:
-        return run_graph(opts, opts.run_dir.resolve())
-    with tempfile.TemporaryDirectory(prefix="gait_graph_") as run_dir:
-        return run_graph(opts, Path(run_dir))
+    try:
+        if opts.run_dir is not None:
+            return run_graph(opts, opts.run_dir.resolve())
+        with tempfile.TemporaryDirectory(prefix="gait_graph_") as run_dir:
+            return run_graph(opts, Path(run_dir))
+    finally:
+        # every node has stopped: a Ctrl-C now would only cut the interpreter's own exit short, which
+        # restores the default handler of every signal with a Python handler (exit -2, the code a
+        # caller's Ctrl-C racing the graph's own stop at the end of a replay got); ignored, not reset
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def flush_wait(opts: argparse.Namespace) -> float:

@@ -120,3 +120,22 @@ def test_invalid_node_parameter_stops_the_graph_with_one_line(tmp_path: Path) ->
                      log), log
     assert "started replay" not in log
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
+
+
+def test_a_ctrl_c_while_the_graph_exits_by_itself_is_no_failure() -> None:
+    """At the end of a replay the graph stops by itself; a caller's Ctrl-C racing that stop
+    reached the interpreter's own exit, which restores the default SIGINT handler of every
+    signal with a Python handler: exit -2 instead of 0 (test_e2e_calibrate, once in a fresh
+    clone).  Once run_graph has returned, SIGINT is ignored: a SIGINT then leaves the exit code."""
+    script = textwrap.dedent("""
+        import os, signal, sys
+        import gait_fusion.graph.cli as cli
+        cli.run_graph = lambda opts, run_dir: 0          # the graph ran and stopped by itself
+        code = cli.main(["config/triangle.yaml", "--source", "sim"])
+        ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        os.kill(os.getpid(), signal.SIGINT)              # the caller's Ctrl-C, during the exit
+        print(ignored)
+        sys.exit(code)
+    """)
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout.strip() == "True", (run.returncode, run.stdout, run.stderr)

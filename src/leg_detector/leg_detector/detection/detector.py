@@ -395,6 +395,7 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
     prepared = [(det, scans, *det._usable(scans)) for det, scans in work]
     found: list[list[list[Candidate]]] = [[] for _ in work]
     radii: list[list[list[FreeRadius]] | None] = [None for _ in work]
+    logs: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in work]
     groups: dict[tuple, list[int]] = {}
     for i, (det, _, _, usable, _) in enumerate(prepared):
         if usable:
@@ -411,12 +412,17 @@ def _detect_sensors(work: list[tuple[LegDetector, list[Scan]]]) -> list[list[Sca
             n = len(prepared[i][3])
             found[i] = cands[at:at + n]
             radii[i] = free[at:at + n] if free is not None else None
-            for scan, passed, c2, npts in log:
-                mine = (scan >= at) & (scan < at + n)
-                prepared[i][0]._gate.add(passed[mine], c2[mine], npts[mine])
+            logs[i] = [(scan - at, passed, c2, npts) for scan, passed, c2, npts in log]
             at += n
-    return [det._labelled(scans, reasons, cands, meta, free)
-            for (det, scans, reasons, _, meta), cands, free in zip(prepared, found, radii)]
+    out = []
+    for (det, scans, reasons, _, meta), cands, free, gate_log in zip(prepared, found, radii, logs):
+        labelled = det._labelled(scans, reasons, cands, meta, free)
+        done = sum(r is None for r in reasons[:len(labelled)])     # usable scans labelled: the rest is fitted again
+        for scan, passed, c2, npts in gate_log:
+            mine = (scan >= 0) & (scan < done)
+            det._gate.add(passed[mine], c2[mine], npts[mine])
+        out.append(labelled)
+    return out
 
 
 class LegDetector:
@@ -760,7 +766,8 @@ def materially_different(a: NoiseModel, b: NoiseModel, at: float = 2.0) -> bool:
 
 
 class GateStatistics:
-    """The chi-square gate's record over the plausible leg-sized fits (bounded memory)."""
+    """The chi-square gate's record over the plausible leg-sized fits: counts over all of
+    them, the residual scale over the last KEEP (bounded memory)."""
 
     KEEP = 4000
 
@@ -780,13 +787,17 @@ class GateStatistics:
         self._chi2.append(np.asarray(chi2, dtype=np.float64))
         self._n.append(np.asarray(n_points))
         self._held += len(passed)
-        while self._held - len(self._chi2[0]) >= self.KEEP:
-            self._held -= len(self._chi2.pop(0))
-            self._n.pop(0)
+        if self._held >= 2 * self.KEEP:
+            self._chi2, self._n = [self._last(self._chi2)], [self._last(self._n)]
+            self._held = self.KEEP
+
+    def _last(self, parts: list[np.ndarray]) -> np.ndarray:
+        """The last KEEP entries of ``parts`` (the same whatever the batches were)."""
+        return np.concatenate(parts)[-self.KEEP:]
 
     def summary(self) -> dict[str, float | int]:
-        """Counts, pass share and the residual scale (chi2/dof over the model's)."""
-        scale = residual_scale(np.concatenate(self._chi2), np.concatenate(self._n)) if self._chi2 else float("nan")
+        """Counts, pass share and the residual scale (chi2/dof over the model's) of the last KEEP fits."""
+        scale = residual_scale(self._last(self._chi2), self._last(self._n)) if self._chi2 else float("nan")
         share = self.passed / self.plausible if self.plausible else float("nan")
         return {"plausible_fits": self.plausible, "gate_passed": self.passed, "gate_pass_share": share,
                 "residual_scale": scale}

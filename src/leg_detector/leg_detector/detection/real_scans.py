@@ -9,6 +9,7 @@ from pathlib import Path
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from lidar_driver.recording import read_scans
+from lidar_driver.scan import Scan
 
 REAL_CONFIG = DetectorConfig()
 """The defaults: the noise measured from each topic's own scans
@@ -46,28 +47,45 @@ class _Counter:
     """per topic: the published topic sides of each scan's own legs (then or with a later backfill)"""
 
 
+BATCH = 512
+"""Scans per ``detect_many`` call (the batched path gives the per-scan answer exactly)."""
+
+
 def count_pairs(path: str | Path, config: DetectorConfig = REAL_CONFIG,
                 max_scans: int | None = None) -> dict[str, TopicCounts]:
     """Run one detector per topic over the recording at ``path``."""
     state = _Counter(config, max_scans)
+    waiting: dict[str, list[Scan]] = {}
     for topic, scan in read_scans(path):
         c = state.counts.setdefault(topic, TopicCounts())
-        if max_scans is not None and c.scans >= max_scans:
+        if max_scans is not None and c.scans + len(waiting.get(topic, ())) >= max_scans:
             continue
-        det = state.detectors.setdefault(topic, LegDetector(config))
-        found = det.detect(scan)
-        c.scans += 1
-        c.rejected += found.rejected is not None
-        c.candidates += len(found.observations)
-        seen_in = state.seen_in.setdefault(topic, {})
-        seen_in.update((o.t, c.scans - 1) for o in found.observations)
-        sides_of_scan = state.sides_of_scan.setdefault(topic, {})
-        for side, o in found.publications():
-            sides_of_scan.setdefault(seen_in.get(o.t, c.scans - 1), set()).add(side)
-            c.confident += o.side != "unknown"
+        batch = waiting.setdefault(topic, [])
+        batch.append(scan)
+        if len(batch) >= BATCH:
+            _count(state, topic, batch)
+            batch.clear()
+    for topic, batch in waiting.items():
+        _count(state, topic, batch)
     for topic, det in state.detectors.items():
         c = state.counts[topic]
         c.pair_scans = sum(len(sides) == 2 for sides in state.sides_of_scan.get(topic, {}).values())
         c.noise = det.noise_estimate.as_dict() if det.noise_estimate is not None else {}
         c.gate, c.warning = det.gate_summary(), det.gate_report()
     return state.counts
+
+
+def _count(state: _Counter, topic: str, scans: list[Scan]) -> None:
+    """Detect ``scans`` (``topic``'s next ones, in order) and tally them."""
+    c = state.counts[topic]
+    det = state.detectors.setdefault(topic, LegDetector(state.config))
+    seen_in = state.seen_in.setdefault(topic, {})
+    sides_of_scan = state.sides_of_scan.setdefault(topic, {})
+    for found in det.detect_many(scans):
+        c.scans += 1
+        c.rejected += found.rejected is not None
+        c.candidates += len(found.observations)
+        seen_in.update((o.t, c.scans - 1) for o in found.observations)
+        for side, o in found.publications():
+            sides_of_scan.setdefault(seen_in.get(o.t, c.scans - 1), set()).add(side)
+            c.confident += o.side != "unknown"

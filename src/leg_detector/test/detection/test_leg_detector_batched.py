@@ -46,19 +46,31 @@ def _compare(name: str, flat: dict[str, np.ndarray], golden: dict[str, np.ndarra
     np.testing.assert_allclose(flat["stamps"], golden[f"{name}.stamps"], rtol=0, atol=1e-9, equal_nan=True)
 
 
+@pytest.fixture(scope="module")
+def per_scan(recordings) -> dict[str, tuple[list, dict[str, LegDetector]]]:
+    """Each recording through fresh detectors one scan at a time (the live node's
+    path): its detections and the detectors afterwards, run once for the module."""
+    out = {}
+    for name, (scans, dets) in recordings.items():
+        fresh = {} if dets is None else {k: LegDetector(d.config) for k, d in dets.items()}
+        out[name] = (run_per_scan(scans, fresh), fresh)
+    return out
+
+
 @pytest.mark.parametrize("name", ["shipped_gls", "shipped_ls", "shipped_centroid",
                                   "positive_1.bag", "negative_2_three_lasers.bag"])
-def test_per_scan_path_matches_golden(name, golden, recordings) -> None:
-    if name not in recordings:
+def test_per_scan_path_matches_golden(name, golden, per_scan) -> None:
+    if name not in per_scan:
         pytest.skip(f"{name} not present")
-    scans, dets = recordings[name]
-    fresh = None if dets is None else {k: LegDetector(d.config) for k, d in dets.items()}
-    _compare(name, flatten(run_per_scan(scans, fresh)), golden)
+    _compare(name, flatten(per_scan[name][0]), golden)
 
 
 @pytest.mark.parametrize("name", ["shipped_gls", "positive_1.bag"])
-def test_batched_path_matches_golden(name, golden, recordings) -> None:
-    """detect_many over all scans of each sensor at once (what gait_offline runs)."""
+def test_batched_path_matches_golden(name, golden, recordings, per_scan) -> None:
+    """detect_many over all scans of each sensor at once (what gait_offline runs),
+    and the same chi-square gate record as the per-scan path (positive_1: the
+    measured leg radius changes mid-batch, and the scans after the change are
+    fitted again; their first fits are not counted)."""
     if name not in recordings:
         pytest.skip(f"{name} not present")
     scans, dets = recordings[name]
@@ -72,6 +84,10 @@ def test_batched_path_matches_golden(name, golden, recordings) -> None:
         for i, f in zip(idx, det.detect_many([scans[i][1] for i in idx])):
             found[i] = f
     _compare(name, flatten(found), golden)
+    one_by_one = per_scan[name][1]
+    assert sorted(dets) == sorted(one_by_one)
+    for key, det in dets.items():
+        assert det.gate_summary() == one_by_one[key].gate_summary(), key
 
 
 def test_polar_bounds_hold_every_inside_point() -> None:

@@ -156,3 +156,25 @@ def test_a_still_laser_is_not_flagged_moving(tmp_path: Path, params: Path) -> No
     quality = json.loads((tmp_path / "out" / "summary.json").read_text())["quality"]
     assert quality["scene"]["hog"]["moving_scans"] == 0, quality["scene"]
     assert not any(f.startswith("sensor moving") for f in quality["flags"]), quality["flags"]
+
+
+def test_gait_graph_gives_each_detector_its_scan_order(tmp_path: Path) -> None:
+    """``scan_order: {<s>: ORDER}`` in the config's /** (what gait_offline and calibrate_bag read)
+    becomes sensor <s>'s detector's scan_order (the graph's settings file, the last of each node's
+    parameter files); a bad order is one line naming the key."""
+    import yaml
+
+    from gait_fusion.graph.plan import SETTINGS_FILE, plan
+
+    config = tmp_path / "graph.yaml"
+    config.write_text("/**:\n  ros__parameters:\n    sensors: [hog, pig]\n    scan_order: {hog: reversed}\n")
+    specs = plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path,
+                 topics={"hog": "right_scan", "pig": "right_scan"})
+    settings = yaml.safe_load((tmp_path / SETTINGS_FILE).read_text())
+    assert settings["hog_legs"]["ros__parameters"] == {"sensor": "hog", "scan_order": "reversed"}
+    assert settings["pig_legs"]["ros__parameters"] == {"sensor": "pig"}
+    assert all(str(tmp_path / SETTINGS_FILE) in s.command for s in specs if s.name.endswith("_legs"))
+    config.write_text("/**:\n  ros__parameters:\n    sensors: [hog]\n    scan_order: {hog: backwards}\n")
+    with pytest.raises(ValueError, match=r"^scan_order.hog: expected one of \['auto', 'acquisition', 'reversed'\], "
+                                         r"got 'backwards'$"):
+        plan(config, f"replay:{BAG}", resolve=lambda pkg, exe: exe, run_dir=tmp_path)

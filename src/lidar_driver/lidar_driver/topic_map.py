@@ -1,7 +1,8 @@
 """Recording topics mapped to sensor names, for recordings made by others
 (``--topic /hog/scan0:=hog`` on the command line, ``topics: {hog: /hog/scan0}``
 in the ros__parameters YAML).  A sensor without a mapping reads ``/<s>/scan``;
-a mapped topic's scans carry the sensor's name as frame_id."""
+a mapped topic's scans carry the sensor's name as frame_id, and its driver's
+sample order is recognised unless ``scan_order: {<s>: reversed}`` says it."""
 from __future__ import annotations
 
 import re
@@ -35,6 +36,25 @@ def topics_from_params(params: Mapping[str, Any]) -> dict[str, str]:
             if not (isinstance(value, str) and value.strip()):
                 raise ValueError(f"{key}: expected the recording's topic name, got {value!r}")
             out[key.split(".", 1)[1]] = value
+    return out
+
+
+def scan_orders_from_params(params: Mapping[str, Any], sensors: Sequence[str]) -> dict[str, str]:
+    """``scan_order.<s>`` entries of a flattened ros__parameters dict -> {sensor:
+    order}, each one of SCAN_ORDERS (docs/sensor_conventions.md); ValueError
+    naming the key when the value or the sensor is not one of those."""
+    from lidar_driver.scan_msg import SCAN_ORDERS
+
+    out = {}
+    for key, value in params.items():
+        if not key.startswith("scan_order."):
+            continue
+        sensor = key.split(".", 1)[1]
+        if sensor not in sensors:
+            raise ValueError(f"{key}: {sensor!r} is not one of sensors {list(sensors)}")
+        if value not in SCAN_ORDERS:
+            raise ValueError(f"{key}: expected one of {list(SCAN_ORDERS)}, got {value!r}")
+        out[sensor] = str(value)
     return out
 
 

@@ -8,6 +8,9 @@ named in the YAML, finds the cylinder positions (stationary episodes seen by
 runs the same cores as calib_node (eq. 12-13 then the joint GLS) and writes
 the extrinsics YAML.  Nothing is written when the calibration fails.
 LaserScans that do not decode are skipped, counted and named in a warning.
+Another driver's recording: ``--topic TOPIC:=SENSOR`` or ``topics: {<s>: TOPIC}``,
+its scan order recognised or given (``scan_order: {<s>: reversed}``, the YAML's
+/** section; docs/sensor_conventions.md).
 """
 from __future__ import annotations
 
@@ -31,7 +34,7 @@ from lidar_driver.recording import (
 )
 from lidar_driver.scan import Scan
 from lidar_driver.scan_msg import ScanPeriodTracker, to_project_convention
-from lidar_driver.topic_map import parse_topic_arguments, sensor_topics, topics_from_params
+from lidar_driver.topic_map import parse_topic_arguments, scan_orders_from_params, sensor_topics, topics_from_params
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
@@ -86,17 +89,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def mapped_scans(bag: str, topics: dict[str, str], mapped: dict[str, str], skipped: list[SkippedMessage]
-                 ) -> Iterator[tuple[str, Scan]]:
+def mapped_scans(bag: str, topics: dict[str, str], mapped: dict[str, str], skipped: list[SkippedMessage],
+                 scan_order: dict[str, str] | None = None) -> Iterator[tuple[str, Scan]]:
     """(sensor, scan) of the recording's ``topics`` ({topic: sensor}); a ``mapped``
-    sensor's scans (another driver's recording) take its name, the project's
-    convention and the period from their stamps."""
-    periods = {s: ScanPeriodTracker() for s in mapped}
+    sensor's scans (another driver's recording), or those of a sensor with a
+    ``scan_order``, take its name, the project's convention (the order
+    recognised, or ``scan_order``'s) and the period from their stamps."""
+    order = dict(scan_order or {})
+    periods = {s: ScanPeriodTracker() for s in {*mapped, *order}}
     for topic, scan in read_scans(bag, list(topics), skipped):
         sensor = topics[topic]
-        if sensor in mapped:
+        if sensor in periods:
             scan.frame_id = sensor
-            scan = to_project_convention(scan, "auto", periods[sensor].add(scan.stamp))
+            scan = to_project_convention(scan, order.get(sensor, "auto"), periods[sensor].add(scan.stamp))
         yield sensor, scan
 
 
@@ -122,11 +127,11 @@ def measured_noise(scans: dict[str, list[Scan]], cfg: SharedConfig) -> tuple[dic
     return models, lines
 
 
-def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = None, noise: str = "measured"
-                  ) -> tuple[BlobTimeline, float, list[str]]:
+def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = None, noise: str = "measured",
+                  scan_order: dict[str, str] | None = None) -> tuple[BlobTimeline, float, list[str]]:
     """Blobs of every configured sensor (each with its own noise model: measured from the
-    recording with ``noise`` 'measured', else the configured one); also the first stamp
-    and warnings."""
+    recording with ``noise`` 'measured', else the configured one; ``mapped`` and
+    ``scan_order`` as :func:`mapped_scans` takes them); also the first stamp and warnings."""
     mapped = mapped or {}
     topics = sensor_topics(cfg.sensors, mapped)
     first = None
@@ -134,7 +139,7 @@ def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = N
     skipped: list[SkippedMessage] = []
     scans: dict[str, list[Scan]] = {s: [] for s in cfg.sensors}
     try:
-        for sensor, scan in mapped_scans(bag, topics, mapped, skipped):
+        for sensor, scan in mapped_scans(bag, topics, mapped, skipped, scan_order):
             first = scan.stamp if first is None else min(first, scan.stamp)
             scans[sensor].append(scan)
     except RecordingDamaged as exc:
@@ -172,13 +177,13 @@ def check_output_file(out: Path, force: bool) -> None:
         raise ValueError(f"-o {out}: not writable")
 
 
-def survey(bag: str, cfg: SharedConfig, min_duration: float, mapped: dict[str, str] | None = None
-           ) -> list[RoundObject]:
+def survey(bag: str, cfg: SharedConfig, min_duration: float, mapped: dict[str, str] | None = None,
+           scan_order: dict[str, str] | None = None) -> list[RoundObject]:
     """The stationary round objects of the recording at any radius (a second read, on failure only)."""
     found = RadiusSurvey(cfg.sensors, cfg.noise)
     mapped = mapped or {}
     try:
-        for sensor, scan in mapped_scans(bag, sensor_topics(cfg.sensors, mapped), mapped, []):
+        for sensor, scan in mapped_scans(bag, sensor_topics(cfg.sensors, mapped), mapped, [], scan_order):
             found.add(sensor, scan)
     except RecordingDamaged:
         pass
@@ -195,6 +200,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         cfg = SharedConfig.from_params(params)
         mapped = {**topics_from_params(params), **parse_topic_arguments(args.topic)}
         sensor_topics(cfg.sensors, mapped)
+        scan_order = scan_orders_from_params(params, cfg.sensors)
     except (OSError, ValueError) as exc:
         print(f"calibrate_bag: {with_setting(str(exc), args.params, NODE_NAME)}", file=sys.stderr)
         return 2
@@ -204,7 +210,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(f"calibrate_bag: {exc}", file=sys.stderr)
         return 2
     try:
-        tl, t_first, warnings = load_timeline(args.bag, cfg, mapped, args.noise)
+        tl, t_first, warnings = load_timeline(args.bag, cfg, mapped, args.noise, scan_order)
     except RecordingError as exc:
         print(f"calibrate_bag: cannot read {args.bag}: {exc}", file=sys.stderr)
         return 2
@@ -226,7 +232,7 @@ def run(argv: Sequence[str] | None = None) -> int:
             for n in pos.notes:
                 print(f"    ({n})")
         if len(positions) < 2:
-            hint = radius_hint(survey(args.bag, cfg, args.min_duration, mapped), cfg.cylinder_radius)
+            hint = radius_hint(survey(args.bag, cfg, args.min_duration, mapped, scan_order), cfg.cylinder_radius)
             if hint:
                 raise CalibrationError(f"{len(positions)} cylinder position(s) captured; {hint}")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,

@@ -29,7 +29,7 @@ import yaml
 
 from leg_detector.shared.config import SharedConfig, flatten_ros_params, load_yaml_params
 from lidar_driver.params_files import load_params_file, with_setting
-from lidar_driver.topic_map import topics_from_params
+from lidar_driver.topic_map import scan_orders_from_params, topics_from_params
 
 SOURCES = ("sim", "emulator", "serial", "replay:<recording>")
 RECORD_DISCOVERY = 0.05
@@ -154,7 +154,10 @@ def plan(config_path: Path, source: str, calib: bool = False, rate: float = 1.0,
         return NodeSpec(name, [resolve(pkg, exe), *args, "--ros-args", *files, "-r", f"__node:={name}"],
                         source=source)
 
-    specs = [node("leg_detector", "leg_detector_node", f"{s}_legs", {"sensor": s}) for s in sensors]
+    # scan_order: {<s>: ORDER} in /** (what gait_offline and calibrate_bag read) is the sensor's detector's scan_order
+    orders = scan_orders_from_params(flatten_ros_params(config["/**"]["ros__parameters"]), sensors)
+    specs = [node("leg_detector", "leg_detector_node", f"{s}_legs",
+                  {"sensor": s, **({"scan_order": orders[s]} if s in orders else {})}) for s in sensors]
     specs.append(node("gait_fusion", "gait_fusion_node", "gait_fusion"))
     if calib:
         specs.append(node("multi_calib", "calib_node", "multi_calib"))

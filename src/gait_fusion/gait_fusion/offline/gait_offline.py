@@ -46,8 +46,8 @@ from lidar_driver.recording import (
     scan_topics_note,
 )
 from lidar_driver.scan import Scan
-from lidar_driver.scan_msg import SCAN_ORDERS, ScanPeriodTracker, to_project_convention
-from lidar_driver.topic_map import parse_topic_arguments, sensor_topics, topics_from_params
+from lidar_driver.scan_msg import ScanPeriodTracker, to_project_convention
+from lidar_driver.topic_map import parse_topic_arguments, scan_orders_from_params, sensor_topics, topics_from_params
 
 NODE_NAME = "gait_fusion"
 
@@ -114,11 +114,11 @@ class ScanSource:
         self.damage: RecordingDamaged | None = None
 
     def __iter__(self) -> Iterator[Scan]:
-        periods = {s: ScanPeriodTracker() for s in self.mapped}
+        periods = {s: ScanPeriodTracker() for s in {*self.mapped, *self.scan_order}}
         try:
             for topic, scan in read_scans(self.bag, self.topics, self.skipped):
                 sensor = self.sensor_of[topic]
-                if sensor in self.mapped:      # another driver's recording: its name, convention and period
+                if sensor in periods:      # another driver's recording: its name, convention and period
                     scan.frame_id = sensor
                     scan = to_project_convention(scan, self.scan_order.get(sensor, "auto"),
                                                  periods[sensor].add(scan.stamp))
@@ -271,10 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             shared = SharedConfig.from_params({k: v for k, v in params.items()
                                                if not k.startswith(("topics.", "scan_order."))})
             sensor_topics(shared.sensors, mapped)
-            scan_order = {s: str(params[f"scan_order.{s}"]) for s in shared.sensors if f"scan_order.{s}" in params}
-            for s, order in scan_order.items():
-                if order not in SCAN_ORDERS:
-                    raise ValueError(f"scan_order.{s}: expected one of {SCAN_ORDERS}, got {order!r}")
+            scan_order = scan_orders_from_params(params, shared.sensors)
             for s in shared.sensors:
                 shared.pose_of(s)  # every sensor needs extrinsics before anything runs
             cfg = fusion_config(params)

@@ -13,6 +13,8 @@ biased (a larger leg shows more points yet is fitted with the same prior) --
 that gave the +0.5..0.9 mm line-of-sight bias and RMSE/sqrt(tr P) of 1.12 at
 1.6-2.4 m; bench/bench_leg_detector.py prints both experiments side by side.
 """
+from functools import lru_cache
+
 import numpy as np
 import pytest
 
@@ -27,8 +29,10 @@ RANGES = (0.8, 1.6, 2.4, 3.2)
 N_PER_RANGE = 500
 
 
+@lru_cache(maxsize=None)
 def _trials(method: str, radius_var: float, radius_std: float, seed: int = 3) -> np.ndarray:
-    """Rows (range, los error, |e|^2, NEES, tr P) of one still leg per trial."""
+    """Rows (range, los error, |e|^2, NEES, tr P) of one still leg per trial (the same
+    trials for every test that asks for them: computed once)."""
     rng = np.random.default_rng(seed)
     rows, missed = [], 0
     for d in RANGES:
@@ -47,7 +51,9 @@ def _trials(method: str, radius_var: float, radius_std: float, seed: int = 3) ->
             rows.append((d, e @ truth / d, e @ e, e @ np.linalg.solve(obs[0].covariance, e),
                          np.trace(obs[0].covariance)))
     assert missed <= 0.02 * len(RANGES) * N_PER_RANGE
-    return np.array(rows)
+    out = np.array(rows)
+    out.flags.writeable = False
+    return out
 
 
 @pytest.mark.parametrize("radius_var,radius_std", [(1e-4, RADIUS_STD), (0.0, 0.0)])

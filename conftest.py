@@ -67,3 +67,21 @@ def spin_until() -> Callable[..., bool]:
     from ros_support import spin_until as wait
 
     return wait
+
+
+def _weight(item: pytest.Item) -> int:
+    """0 for a test marked slow (longer end to end) or ros (real nodes over DDS), else 1."""
+    return 0 if item.get_closest_marker("slow") or item.get_closest_marker("ros") else 1
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files holding slow or ros tests first, each file's tests kept together and
+    in order: with ``--dist loadfile`` the workers take whole files in this order, so
+    the long ones start first and the short ones fill in at the end (without it the
+    end-to-end files, collected last, left one worker idle for minutes)."""
+    first: dict[str, int] = {}
+    for item in items:
+        key = str(item.path)
+        first[key] = min(first.get(key, 1), _weight(item))
+    rank = {key: (w, i) for i, (key, w) in enumerate(first.items())}
+    items.sort(key=lambda item: rank[str(item.path)])

@@ -14,7 +14,7 @@ from gait_fusion.offline.gait_offline import main as gait_offline
 DATA = Path(os.environ["GAIT_REAL_SCANS"])
 BAG = DATA / "positive_1.bag"
 
-pytestmark = pytest.mark.skipif(not BAG.exists(), reason=f"no real scans in {DATA}")
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not BAG.exists(), reason=f"no real scans in {DATA}")]
 
 
 @pytest.fixture

@@ -14,6 +14,8 @@ from reliability_replay import corrupted, run_graph, truncated  # noqa: E402
 
 from lidar_driver.sim.truth import GroundTruth  # noqa: E402
 
+pytestmark = pytest.mark.slow
+
 MATCH_DT = 0.15     # a quarter of a step time (0.54 s): pairs contacts unambiguously (as test_e2e_replay)
 SETTLE = 0.7        # s: a contact is a speed minimum; it is certain once the stance after it (~0.65 s
                     # of a 1.08 s stride at 60 % stance) is in the data, so contacts this long before

@@ -23,6 +23,8 @@ from multi_calib.joint_gls import NO_RANGE_MODEL
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import PAPER_NOISE, capture_preset, exact_capture, redraw_noise
 
+pytestmark = pytest.mark.slow
+
 DOF = 6
 """(theta, Tx, Ty) of the two solved sensors."""
 REDRAWS = 120

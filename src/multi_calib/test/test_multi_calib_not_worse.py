@@ -17,6 +17,8 @@ from multi_calib.observation import CalibrationError
 from multi_calib.testing.accuracy import geometry_errors
 from multi_calib.testing.sim_capture import HARSH_NOISE, PAPER_NOISE, capture_preset
 
+pytestmark = pytest.mark.slow
+
 KNOWN_RADIUS = SolveSettings(radius_var=1e-10, range_model=NO_RANGE_MODEL)
 """The paper's pose-only state: an unbiased sensor, the comparison the paper makes."""
 T_MAX = 4.0

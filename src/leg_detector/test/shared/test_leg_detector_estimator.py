@@ -22,6 +22,8 @@ from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.shared.noise_model import NoiseModel
 from leg_detector.testing.synthetic import still_legs_scan
 
+pytestmark = pytest.mark.slow
+
 NOISE = NoiseModel()
 RADIUS = 0.055
 RADIUS_STD = 0.01  # tape error std, matches radius_error_var = 1e-4

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Calibration under realistic sensor effects: the conventional method (eq. 12-13),
-the paper's joint GLS (poses only) and the joint GLS with each sensor's range
-bias, against the simulator's truth.
+the paper's joint GLS (poses only), the joint GLS with each sensor's range
+bias and scale, and the same told one measured distance between two positions,
+against the simulator's truth.
 
     python bench/bench_calibration_effects.py [--seeds N] [--effects realistic]
 
@@ -31,17 +32,33 @@ from lidar_driver.sim.scene import Scenario, preset
 from lidar_driver.sim.truth import GroundTruth
 from multi_calib.calibration import SolveSettings, calibrate
 from multi_calib.joint_gls import NO_RANGE_MODEL, RangeModel
+from multi_calib.known_length import KnownDistance
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, CapturedPosition
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import SimCapture
 
+KNOWN = "GLS + bias and scale + 1 known distance"
+"""The default solve told the distance between the two captured positions farthest apart,
+as a 1 mm tape measures it (the true distance plus N(0, 1 mm))."""
 METHODS: dict[str, SolveSettings] = {
     "GLS poses only (paper)": SolveSettings(range_model=NO_RANGE_MODEL),
     "GLS + range bias": SolveSettings(range_model=RangeModel(bias_sigma=0.006)),
     "GLS + bias and scale (default)": SolveSettings(),
     "GLS + bias and scale, wide priors": SolveSettings(range_model=RangeModel(bias_sigma=0.02, scale_sigma=0.003)),
+    KNOWN: SolveSettings(),
 }
+
+
+def with_known_distance(cap: SimCapture, rng: np.random.Generator) -> SolveSettings:
+    """The default settings and :data:`KNOWN`'s distance for this capture."""
+    cyl = cap.scenario.cylinder
+    assert cyl is not None
+    captured = [p.index for p in cap.positions]
+    pairs = [(a, b) for a in captured for b in captured if a < b]
+    a, b = max(pairs, key=lambda ab: float(np.hypot(*np.subtract(cyl.positions[ab[0]], cyl.positions[ab[1]]))))
+    length = float(np.hypot(*np.subtract(cyl.positions[a], cyl.positions[b]))) + float(rng.normal(0.0, 0.001))
+    return SolveSettings(known_distances=(KnownDistance(a, b, length, 0.001),))
 TARGET_POSITION, TARGET_YAW = 0.002, np.radians(0.05)
 """The issue's target per sensor (m, rad), and at most a third of the conventional error where that exceeds 3 mm."""
 
@@ -102,6 +119,8 @@ def main() -> None:
             assert scen.cylinder is not None
             holds_total += len(scen.cylinder.positions)
             for name, settings in METHODS.items():
+                if name == KNOWN:
+                    settings = with_known_distance(cap, np.random.default_rng([seed, 5]))
                 try:
                     init, res = calibrate(cap.positions, cap.sensors, "lidar1", cap.radius, settings)
                 except CalibrationError as exc:

@@ -39,6 +39,7 @@ from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.cylinder_detection import DetectionParams
 from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, default_range_model
+from multi_calib.known_length import parse_known_distance
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import BlobTimeline, RadiusSurvey, RoundObject, radius_hint
 from multi_calib.target import static_target_positions
@@ -71,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--topic", action="append", default=[], metavar="TOPIC:=SENSOR",
                    help="read the recording's TOPIC as sensor SENSOR (e.g. /hog/scan0:=hog; its driver's scan "
                         "convention recognised); repeatable; the YAML's topics: {<s>: TOPIC} does the same")
+    p.add_argument("--known-distance", action="append", default=[], metavar="I:J:METRES[:SD]",
+                   help="positions I and J (as printed) stood METRES apart, measured with sd SD "
+                        "(default 0.001 m): fixes the range scale common to all sensors; repeatable")
     p.add_argument("--min-duration", type=float, default=0.5,
                    help="shortest stationary episode, automatic segmentation (s)")
     p.add_argument("--noise", choices=("measured", "given"), default="measured",
@@ -201,6 +205,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         mapped = {**topics_from_params(params), **parse_topic_arguments(args.topic)}
         sensor_topics(cfg.sensors, mapped)
         scan_order = scan_orders_from_params(params, cfg.sensors)
+        known = tuple(parse_known_distance(k) for k in args.known_distance)
     except (OSError, ValueError) as exc:
         print(f"calibrate_bag: {with_setting(str(exc), args.params, NODE_NAME)}", file=sys.stderr)
         return 2
@@ -237,7 +242,8 @@ def run(argv: Sequence[str] | None = None) -> int:
                 raise CalibrationError(f"{len(positions)} cylinder position(s) captured; {hint}")
         init, result = calibrate(positions, cfg.sensors, cfg.reference_sensor, cfg.cylinder_radius,
                                  SolveSettings(radius_var=args.radius_var,
-                                               range_model=default_range_model(args.range_bias_sigma)))
+                                               range_model=default_range_model(args.range_bias_sigma),
+                                               known_distances=known))
     except CalibrationError as exc:
         print(f"calibrate_bag: calibration failed, nothing written: {exc}", file=sys.stderr)
         return 1

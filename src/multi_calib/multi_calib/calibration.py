@@ -21,6 +21,7 @@ from multi_calib.joint_gls import (
     RangeModel,
     solve_extrinsics,
 )
+from multi_calib.known_length import KnownDistance
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition
 
@@ -39,6 +40,9 @@ class SolveSettings:
     """Per-sensor range bias / scale estimated jointly with the poses (joint_gls.RangeModel)."""
     huber: float = DEFAULT_HUBER
     """Huber k of the robust joint GLS (joint_gls.DEFAULT_HUBER); 0 = the paper's GLS."""
+    known_distances: tuple[KnownDistance, ...] = ()
+    """Measured distances between positions: they fix the range scale common to all sensors
+    (multi_calib.known_length)."""
 
 
 def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], reference: str,
@@ -53,7 +57,8 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
     def solve(model: RangeModel) -> CalibrationResult:
         return solve_extrinsics(observations, init, sensors, reference, radius, settings.radius_var,
                                 settings.gamma, settings.max_iterations, settings.radius_tolerance,
-                                ray_normal=settings.ray_normal, model=model, huber=settings.huber)
+                                ray_normal=settings.ray_normal, model=model, huber=settings.huber,
+                                known=settings.known_distances)
 
     result = solve(settings.range_model)
     unobserved = unobservable_range_terms(result, settings.range_model)
@@ -62,7 +67,7 @@ def calibrate(positions: Sequence[CapturedPosition], sensors: Sequence[str], ref
             f"range {', '.join(unobserved)} not determined by these positions (posterior sd above "
             f"{OBSERVABLE_FRACTION:g} of the prior): held by its prior, which the 1-sigma includes; add "
             "positions at other bearings and ranges from each sensor to estimate it"])
-    floor = common_scale_floor(result, settings.range_model)
+    floor = None if settings.known_distances else common_scale_floor(result, settings.range_model)
     if floor:
         result = dataclasses.replace(result, warnings=result.warnings + [floor])
     return init, result
@@ -116,5 +121,6 @@ def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:
         lines.append(f"  {sensor}: range bias {b * 1000:+.2f} mm (1-sigma {result.range_bias_sd[sensor] * 1000:.2f} mm)")
     for sensor, k in result.range_scale.items():
         lines.append(f"  {sensor}: range scale error {k * 100:+.3f} % (1-sigma {result.range_scale_sd[sensor] * 100:.3f} %)")
+    lines += [f"  {line}" for line in result.length_report]
     lines += [f"  warning: {w}" for w in result.warnings]
     return lines

@@ -41,7 +41,8 @@ then holds the poses and these columns together (dense, size 3(N-1) + K).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +51,7 @@ from leg_detector.detection.circle_fit import radial_variances
 from leg_detector.shared.frames import Pose2D, wrap_angle
 from lidar_driver.geometry import ray_circle_distances
 from multi_calib.initialisation import Initialisation
+from multi_calib.known_length import KnownDistance, LengthEvidence, length_update
 from multi_calib.observation import CalibrationError, CylinderObservation
 
 DEFAULT_GAMMA = 1e-4
@@ -157,6 +159,8 @@ class CalibrationResult:
     range_scale: dict[str, float] = field(default_factory=dict)
     """Per sensor, the estimated range scale error kappa_s (empty when not estimated)."""
     range_scale_sd: dict[str, float] = field(default_factory=dict)
+    length_report: list[str] = field(default_factory=list)
+    """With known distances: the common range scale they give and each distance's residual."""
 
     def pose_covariance(self, sensor: str) -> np.ndarray:
         """(3, 3) covariance of (x, y, yaw) of ``sensor``; zeros for the reference."""
@@ -422,6 +426,9 @@ class GlsStep:
     covariance: np.ndarray
     chi2: float
     radius_error: float
+    apply_inverse: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    """(h_c (m, 2), h_s (P,)) -> (H^T Q_c^-1 H)^-1 h, centres and sensor parameters: the
+    covariance of the state with any linear function h^T x of it (known_length)."""
 
 
 def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var: float,
@@ -458,6 +465,11 @@ def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var
     x_c = y_c + scale * g_dot_y * k_c
     x_s = y_s + scale * g_dot_y * k_s
     covariance = factor.sensor_block_inverse() + scale * np.outer(k_s, k_s)
+
+    def apply_inverse(h_c: np.ndarray, h_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u_c, u_s = factor.solve(h_c, h_s)
+        g_dot_u = float(np.sum(g_c * u_c) + g_s @ u_s)
+        return u_c + scale * g_dot_u * k_c, u_s + scale * g_dot_u * k_s
     # residual after the step, its chi^2 and the BLUE of r_e = -R_r 1^T Q^-1 eps
     col = pts.sensor_col
     eps = lin.z - np.einsum("ni,ni->n", lin.a, x_c[pts.position_row])
@@ -471,7 +483,7 @@ def gls_step(lin: Linearisation, pts: StackedPoints, m: int, ns: int, radius_var
         after = model_state + x_s[3 * ns:]
         chi2 += float(np.sum(prior_precision * after * after))
     q_inv_1_dot_eps = s_we - beta * sum_w * s_we
-    return GlsStep(x_c, x_s, covariance, chi2, -radius_var * q_inv_1_dot_eps)
+    return GlsStep(x_c, x_s, covariance, chi2, -radius_var * q_inv_1_dot_eps, apply_inverse)
 
 
 @dataclass(frozen=True)
@@ -662,37 +674,77 @@ def bootstrap_bias(pts: StackedPoints, state: Extrinsics, radius: float, radius_
     return Extrinsics.mean(states).minus(state), float(np.mean(errors)) - radius_error
 
 
-def common_scale(state: Extrinsics, covariance: np.ndarray, ns: int, model: RangeModel
-                 ) -> tuple[Extrinsics, np.ndarray]:
-    """The state and its covariance with the scale common to all sensors restored.
+def length_evidence(known: Sequence[KnownDistance], positions: list[int], state: Extrinsics, final: GlsStep,
+                    inflation: float = 1.0) -> LengthEvidence:
+    """The known distances as the solved scene shows them, with their covariances from the
+    final step's information (``inflation``: the bootstrap's factor on the covariance);
+    CalibrationError naming a distance whose positions were not captured."""
+    assert final.apply_inverse is not None
+    m = state.centres.shape[0]
+    solved, rows = [], []
+    for k in known:
+        missing = [i for i in (k.first, k.second) if i not in positions]
+        if missing:
+            raise CalibrationError(f"known distance {k.first}:{k.second}: position {missing[0]} was not captured "
+                                   f"(captured: {', '.join(map(str, positions))})")
+        i, j = positions.index(k.first), positions.index(k.second)
+        diff = state.centres[i] - state.centres[j]
+        d = float(np.hypot(*diff))
+        h = np.zeros((m, 2))
+        h[i], h[j] = diff / d, -diff / d
+        solved.append(d)
+        rows.append(h)
+    size = final.covariance.shape[0]
+    applied = [final.apply_inverse(h, np.zeros(size)) for h in rows]
+    cross = np.column_stack([u_s for _, u_s in applied]) * inflation
+    among = np.array([[float(np.sum(h * u_c)) for u_c, _ in applied] for h in rows]) * inflation
+    return LengthEvidence(np.array(solved), np.array([k.length for k in known]), np.array([k.sd for k in known]),
+                          cross, 0.5 * (among + among.T))
+
+
+def common_scale(state: Extrinsics, covariance: np.ndarray, ns: int, model: RangeModel,
+                 lengths: LengthEvidence | None = None) -> tuple[Extrinsics, np.ndarray, tuple[float, float]]:
+    """The state and its covariance with the scale common to all sensors restored, and
+    that scale kappa_ref with its sd.
 
     The solve holds the reference's scale at 0, so its scene is (1 + kappa_ref) times the true
     one and the other scales are rho_s = kappa_s - kappa_ref.  With independent zero-mean priors
     (sd sigma) on every kappa_s, the posterior of kappa_ref given rho is normal with mean
-    -mean(rho) (the mean over all N sensors, rho_ref = 0) and variance sigma^2 / N.  The centres
-    and translations are therefore multiplied by 1 + mean(rho), the scales shifted by -mean(rho),
-    and the covariance propagated through that map (Jacobian J) plus the prior's part:
-    P = J C J^T + (sigma^2 / N) t t^T, t = d(state) / d kappa_ref (the translations, centres and
-    scales)."""
+    -mean(rho) (the mean over all N sensors, rho_ref = 0) and variance sigma^2 / N:
+    kappa_ref = a^T x + eta, a = -1/N on the scales, eta ~ N(0, sigma^2 / N).  Measured
+    distances between positions (``lengths``) update (x, kappa_ref) (known_length.length_update).
+    The centres and translations are then multiplied by 1 - kappa_ref, the scales shifted by
+    +kappa_ref, and the covariance propagated through that map: P = J P_(x, kappa) J^T."""
     n = state.scales.size
     if model.scale_sigma <= 0 or n == 0:
-        return state, covariance
-    mean = float(np.mean(state.scales))
+        if lengths is not None:
+            raise CalibrationError("a known distance needs the range scale in the state (range_model "
+                                   "with scale_sigma > 0)")
+        return state, covariance, (0.0, 0.0)
     first = 3 * ns + (n if model.bias_sigma > 0 else 0)
     size = covariance.shape[0]
-    jac = np.eye(size)
-    t = np.zeros(size)
+    a = np.zeros(size)
+    a[first:first + n] = -1.0 / n
+    mean = np.concatenate([np.zeros(size), [a[first:first + n] @ state.scales]])
+    joint = np.zeros((size + 1, size + 1))
+    joint[:size, :size] = covariance
+    joint[:size, size] = joint[size, :size] = covariance @ a
+    joint[size, size] = a @ covariance @ a + model.scale_sigma ** 2 / n
+    if lengths is not None:
+        mean, joint = length_update(mean, joint, a, lengths)
+    kappa = float(mean[size])
+    moved = state.moved(GlsStep(np.zeros_like(state.centres), mean[:size], covariance, 0.0, 0.0), model)
+    jac = np.zeros((size, size + 1))
+    jac[:, :size] = np.eye(size)
     for j in range(ns):
-        for a in (1, 2):
-            i = 3 * j + a
-            jac[i, i] = 1.0 + mean
-            jac[i, first:first + n] = state.translations[j, a - 1] / n
-            t[i] = state.translations[j, a - 1]
-    jac[first:first + n, first:first + n] -= 1.0 / n
-    t[first:first + n] = -1.0
-    cov = jac @ covariance @ jac.T + model.scale_sigma ** 2 / n * np.outer(t, t)
-    return Extrinsics(state.centres * (1.0 + mean), state.thetas, state.translations * (1.0 + mean),
-                      state.biases, state.scales - mean), cov
+        for c in (1, 2):
+            i = 3 * j + c
+            jac[i, i] = 1.0 - kappa
+            jac[i, size] = -moved.translations[j, c - 1]
+    jac[first:first + n, size] = 1.0
+    cov = jac @ joint @ jac.T
+    return (Extrinsics(moved.centres * (1.0 - kappa), moved.thetas, moved.translations * (1.0 - kappa),
+                       moved.biases, moved.scales + kappa), cov, (kappa, math.sqrt(max(float(joint[size, size]), 0.0))))
 
 
 def _model_report(sensors: Sequence[str], state: Extrinsics, covariance: np.ndarray, ns: int,
@@ -717,7 +769,8 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                      max_iterations: int = DEFAULT_MAX_ITERATIONS,
                      radius_tolerance: float = DEFAULT_RADIUS_TOLERANCE,
                      bias_resamples: int = DEFAULT_BIAS_RESAMPLES, ray_normal: bool = True,
-                     model: RangeModel = NO_RANGE_MODEL, huber: float = 0.0) -> CalibrationResult:
+                     model: RangeModel = NO_RANGE_MODEL, huber: float = 0.0,
+                     known: Sequence[KnownDistance] = ()) -> CalibrationResult:
     """Iterate eq. 22-23 from ``init`` until ||x_e|| < gamma; optionally
     (``bias_resamples`` > 0) remove a bootstrap estimate of the remaining bias
     (:func:`bootstrap_bias`; the covariance then grows by 1 / bias_resamples for
@@ -726,7 +779,9 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
     M-estimator (:func:`robust_weights`, rays that miss the circle weighted 0).  Raises
     CalibrationError on non-convergence or a radius far from ``radius``.
     ``ray_normal=False`` is eq. 19 as written (normals from the noisy points;
-    biased, see :func:`linearise`), kept for the benchmark's before/after."""
+    biased, see :func:`linearise`), kept for the benchmark's before/after.  ``known``:
+    measured distances between positions, which fix the range scale common to all
+    sensors (:mod:`multi_calib.known_length`)."""
     solved = [s for s in sensors if s != reference]
     ns, m, n_all = len(solved), len(init.positions), len(sensors)
     pts = StackedPoints.build(observations, init.positions, sensors, reference)
@@ -747,8 +802,15 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
                                            huber=huber)
         state, radius_error = state.minus(bias), radius_error - radius_bias
         full_covariance = full_covariance * (1.0 + 1.0 / bias_resamples)
-    state, full_covariance = common_scale(state, full_covariance, ns, model)
+    inflation = 1.0 + 1.0 / bias_resamples if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR else 1.0
+    lengths = length_evidence(known, list(init.positions), state, final, inflation) if known else None
+    state, full_covariance, (kappa, kappa_sd) = common_scale(state, full_covariance, ns, model, lengths)
     warnings = []
+    length_lines = [] if lengths is None else [
+        f"common range scale from {len(known)} known distance(s): {kappa * 100:+.3f} % (1-sigma "
+        f"{kappa_sd * 100:.3f} %)"] + [
+        f"  positions {k.first}-{k.second}: given {k.length:.4f} m, solved {d * (1.0 - kappa):.4f} m "
+        f"({(d * (1.0 - kappa) - k.length) * 1000:+.1f} mm)" for k, d in zip(known, lengths.solved)]
     if abs(radius_error) > RADIUS_PRIOR_SIGMAS * np.sqrt(radius_var):
         warnings.append(f"the radius error estimate {radius_error * 1000:+.2f} mm is more than "
                         f"{RADIUS_PRIOR_SIGMAS:g} sigma of cylinder_radius_var ({np.sqrt(radius_var) * 1000:.2f} mm): "
@@ -765,4 +827,4 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
     return CalibrationResult(reference, {s: poses[s] for s in sensors}, full_covariance[:3 * ns, :3 * ns], solved,
                              state.centres, list(init.positions), iteration, residual_rms, final.chi2,
                              int(lin.z.size - 2 * m - 3 * ns), radius_error, int(lin.z.size), warnings,
-                             bias_est, bias_sd, scale_est, scale_sd)
+                             bias_est, bias_sd, scale_est, scale_sd, length_lines)

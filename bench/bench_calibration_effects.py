@@ -38,7 +38,7 @@ from multi_calib.position_capture import BlobTimeline, CapturedPosition
 from multi_calib.testing.accuracy import pose_errors
 from multi_calib.testing.sim_capture import SimCapture
 
-KNOWN = "GLS + bias and scale + 1 known distance"
+KNOWN = "GLS + bias and scale + known length"
 """The default solve told the distance between the two captured positions farthest apart,
 as a 1 mm tape measures it (the true distance plus N(0, 1 mm))."""
 METHODS: dict[str, SolveSettings] = {
@@ -147,7 +147,7 @@ def main() -> None:
         conv = np.sqrt(np.mean(np.square(errs["conventional (eq. 12-13)"]), axis=0))
         for name, e in errs.items():
             if not e:
-                print(f"  {name:34s} no result ({failures[name]} failures)")
+                print(f"  {name:36s} no result ({failures[name]} failures)")
                 continue
             rms = np.sqrt(np.mean(np.square(e), axis=0))
             cells = [f"{rms[j, 0] * 1e3:6.2f} mm {np.degrees(rms[j, 1]):.3f} deg" for j in range(len(rms))]
@@ -162,10 +162,10 @@ def main() -> None:
                           and (conv[j, 0] <= 0.003 or rms[j, 0] <= conv[j, 0] / 3) for j in range(len(rms)))
                 sd += " | target " + ("met" if met else "not met")
             fail = f" ({failures[name]} failed)" if failures[name] else ""
-            print(f"  {name:34s} {' | '.join(cells)} | x conventional {ratio}{sd}{fail}")
+            print(f"  {name:36s} {' | '.join(cells)} | x conventional {ratio}{sd}{fail}")
         if floors:
             fl = np.sqrt(np.mean(np.square(floors), axis=0))
-            print(f"  {'common range scale (no estimator)':34s} " + " | ".join(f"{f * 1e3:6.2f} mm" for f in fl)
+            print(f"  {'common range scale (no estimator)':36s} " + " | ".join(f"{f * 1e3:6.2f} mm" for f in fl)
                   + " | the RMS of |mean true scale| x distance from the reference: no calibration with a cylinder "
                   "alone removes it (docs/multi_calib.md)")
         if warned:

@@ -121,6 +121,8 @@ def report_lines(init: Initialisation, result: CalibrationResult) -> list[str]:
         lines.append(f"  {sensor}: range bias {b * 1000:+.2f} mm (1-sigma {result.range_bias_sd[sensor] * 1000:.2f} mm)")
     for sensor, k in result.range_scale.items():
         lines.append(f"  {sensor}: range scale error {k * 100:+.3f} % (1-sigma {result.range_scale_sd[sensor] * 100:.3f} %)")
+    lines.append("  cylinder centres in the reference frame (m): " + ", ".join(
+        f"{k} ({c[0]:+.3f}, {c[1]:+.3f})" for k, c in zip(result.positions, result.centres)))
     lines += [f"  {line}" for line in result.length_report]
     lines += [f"  warning: {w}" for w in result.warnings]
     return lines

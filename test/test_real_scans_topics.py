@@ -9,7 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from gait_fusion.core.validity import SEVERAL_STEP
 from gait_fusion.offline.gait_offline import main as gait_offline
+from gait_fusion.report.statistics import EXCLUDED_SEVERAL
+from gait_fusion.report.tables import step_records
 
 DATA = Path(os.environ["GAIT_REAL_SCANS"])
 BAG = DATA / "positive_1.bag"
@@ -130,6 +133,16 @@ def test_room_with_several_people_is_flagged(tmp_path: Path, params: Path) -> No
     people = quality["people"]["hog"]
     assert people["several_people_scans"] >= 0.5 * people["walker_scans"] > 0, people   # measured 507 of 845
     assert any(f.startswith("several people") for f in quality["flags"]), quality["flags"]
+    # and per step: the steps taken while a second walker was in view say so, and are left out
+    spans = people["several_people_spans"]
+    assert spans and all(a <= b for a, b in spans), spans
+    rows = step_records(tmp_path / "out" / "steps.csv")
+    crowded = [r for r in rows if r["several_people"] == 1]
+    assert crowded and all(r["used"] == 0 and r["excluded"].startswith("several people") for r in crowded
+                           if r["excluded"] in ("", EXCLUDED_SEVERAL)), crowded
+    for r in crowded:
+        assert any(a <= r["t_data_s"] and r["t_data_s"] - (r["step_time"] if r["step_time"] == r["step_time"]
+                                                              else SEVERAL_STEP) <= b for a, b in spans), r
 
 
 @pytest.mark.skipif(not NEGATIVE.exists(), reason=f"no {NEGATIVE}")

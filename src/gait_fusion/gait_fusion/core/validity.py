@@ -13,14 +13,16 @@ Bounds (overground walking of adults, slow to fast, including pathological gait)
 * stride speed (stride length / stride time) <= 2.5 m/s: the walk-run transition
   lies near 2.0-2.2 m/s (Hreljac 1995);
 * step width <= 0.45 m: base of support is 0.05-0.3 m even in unsteady gait;
-* footprint inside the walkway (when one is configured), with a margin.
+* footprint inside the walkway (when one is configured), with a margin;
+* no second walker in view of a sensor during the step (:func:`several_people`: the
+  leg detectors' count of people; its legs may have been taken for the walker's).
 
 The limits are deliberately wide: they reject tracking failures (a spline
 bridging a gap at 14 m/s, a swap making a step negative), not unusual walkers.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,3 +101,20 @@ def _distance_to_polygon(p: np.ndarray, poly: np.ndarray) -> float:
     ab = b - a
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
     return float(np.min(np.hypot(*(a + t[:, None] * ab - p).T)))
+
+
+SEVERAL_STEP = 0.6
+"""s: the stretch before a contact judged when its step time is unknown (a step's duration)"""
+
+
+def several_people(t: np.ndarray, step_time: np.ndarray, spans: Iterable[Sequence[float]]) -> np.ndarray:
+    """Per step (contact times ``t``, step times ``step_time``; NaN: SEVERAL_STEP), 1 when a
+    stretch of ``spans`` ([first, last] times a sensor saw a second walker beside the
+    walker) overlaps the step [t - step_time, t], else 0."""
+    t = np.asarray(t, dtype=np.float64)
+    dur = np.asarray(step_time, dtype=np.float64)
+    start = t - np.where(np.isfinite(dur) & (dur > 0), dur, SEVERAL_STEP)
+    out = np.zeros(len(t), dtype=np.int64)
+    for a, b in spans:
+        out |= (start <= b) & (t >= a)
+    return out

@@ -31,6 +31,7 @@ from gait_fusion.core.association import AssociationConfig
 from gait_fusion.core.combination import SIDE_CODES
 from gait_fusion.core.spline import DEFAULT_ALPHAS, DEFAULT_KNOT_SPACING, SplineSmoother
 from gait_fusion.core.steps import StepConfig
+from gait_fusion.core.validity import several_people
 from gait_fusion.offline.pipeline import FusionConfig, GaitResult, run
 from gait_fusion.report.build import load_truth, write_report
 from gait_fusion.report.quality import observation_quality
@@ -141,7 +142,11 @@ def write_outputs(result: GaitResult, out: Path, t0: float, source: dict[str, An
     ``t0`` = the recording's first scan; returns report.html's path."""
     out.mkdir(parents=True, exist_ok=True)
     speeds = {(c.side, c.t): c.speed for c in result.contacts}
-    records = [{**s.as_dict(), "contact_speed": speeds.get((s.side, s.t), math.nan)} for s in result.steps]
+    spans = [span for p in result.people.values() for span in p.get("several_people_spans", [])]
+    crowded = several_people(np.array([s.t for s in result.steps]), np.array([s.step_time for s in result.steps]),
+                             spans).tolist()
+    records = [{**s.as_dict(), "contact_speed": speeds.get((s.side, s.t), math.nan), "several_people": c}
+               for s, c in zip(result.steps, crowded)]
     write_trajectories(out / "trajectories.csv", result.trajectories, t0)
     legs = {}
     for side, tr in result.trajectories.items():

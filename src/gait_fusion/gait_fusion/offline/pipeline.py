@@ -47,8 +47,9 @@ class GaitResult:
     ignored_scans: int = 0
     measured_noise: dict[str, dict[str, Any]] = field(default_factory=dict)
     """sensor -> the detector's measured noise model at the end (NoiseEstimate.as_dict); empty when given"""
-    people: dict[str, dict[str, int]] = field(default_factory=dict)
-    """sensor -> {walker_scans, several_people_scans}: scans with a confirmed walker and, of them,
+    people: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """sensor -> {walker_scans, several_people_scans, several_people_spans ([first, last] data
+    times of the stretches of such scans)}: scans with a confirmed walker and, of them,
     those with a second walker in view (leg_detector SideClassifier.walker_scans / several_scans)"""
     scene: dict[str, dict[str, int]] = field(default_factory=dict)
     """sensor -> {scans, moving_scans}: its scans and those in which its scene moved (a sensor
@@ -190,7 +191,8 @@ def run(scans: Iterable[Scan], shared: SharedConfig, cfg: FusionConfig = FusionC
     kept, report, trajectories = fuse(fused, cfg)
     contacts, steps, summary = gait_from_trajectories(trajectories, cfg.steps)
     noise = {s: d.noise_estimate.as_dict() for s, d in detectors.items() if d.noise_estimate is not None}
-    people = {s: {"walker_scans": d.sides.walker_scans, "several_people_scans": d.sides.several_scans}
+    people = {s: {"walker_scans": d.sides.walker_scans, "several_people_scans": d.sides.several_scans,
+                  "several_people_spans": [list(span) for span in d.sides.several_spans]}
               for s, d in detectors.items()}
     scene = {s: {"scans": d.scene.scans, "moving_scans": d.scene.moving_scans} for s, d in detectors.items()}
     return GaitResult(kept, report, trajectories, contacts, steps, summary, n, ignored, noise, people, scene)

@@ -25,7 +25,7 @@ class Column:
 
     name: str
     type: str
-    """'str', 'float' or 'int'"""
+    """'str', 'float', 'int' or 'flag' (0, 1, or empty where it is not known)"""
     unit: str
     doc: str
 
@@ -61,6 +61,8 @@ STEPS = [
     Column("bout", "int", "", "walking bout (0, 1, ...)"),
     Column("turn", "int", "", "1: a step of a turn (not in the walking statistics)"),
     Column("contact_speed", "float", "m/s", "shin speed at the contact"),
+    Column("several_people", "flag", "", "1: a sensor saw a second walker during the step (gait_offline; "
+           "empty from the live graph, which does not know)"),
     *_phase_columns("this stance and its swing: "),
     Column("used", "int", "", "1: in the walking statistics"),
     Column("excluded", "str", "", "why not (empty when used)"),
@@ -127,7 +129,8 @@ SUMMARY_KEYS = {
                "{n, mean, sd, cv}, symmetry[parameter] = {left, right, ratio, symmetry_index_pct}",
     "bouts": "per bout: the bouts.csv figures plus statistics and symmetry as in session",
     "quality": "scans, sensors used, observations per sensor, gaps, `people` (sensor -> walker_scans, "
-               "several_people_scans), `scene` (sensor -> scans, moving_scans: scans in which its scene moved, "
+               "several_people_scans, several_people_spans: [first, last] data times of the walker scans with a "
+               "second walker in view), `scene` (sensor -> scans, moving_scans: scans in which its scene moved, "
                "leg_detector.detection.scene_motion), flags (no walker, several people, sensor moving, silent "
                "sensors, gaps, undefined phases)",
 }

@@ -54,6 +54,7 @@ EXCLUDED_TURN = "turn"
 EXCLUDED_NO_STEP = "no step (first contact of a bout, or after a missed contact)"
 EXCLUDED_NO_LENGTH = "step length undefined (contact not seen)"
 EXCLUDED_NO_BOUT = "outside a walking bout"
+EXCLUDED_SEVERAL = "several people in view (the legs may be another person's)"
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,7 @@ def exclusion(table: StepTable, walkway: np.ndarray | None = None) -> np.ndarray
     why[~np.isfinite(table["step_time"])] = EXCLUDED_NO_STEP
     problems = step_problems(table.columns, walkway)
     why[problems != ""] = problems[problems != ""]
+    why[(table["several_people"] == 1) & (why == "")] = EXCLUDED_SEVERAL
     why[(table.bout < 0) & (why == "")] = EXCLUDED_NO_BOUT
     why[table.turn] = EXCLUDED_TURN
     return why
@@ -145,7 +147,8 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float, walkway: np.nd
     """The session's and each bout's statistics, symmetry and step counts (JSON-ready)."""
     cols = parameter_columns(table, phases)
     why = exclusion(table, walkway)
-    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns, walkway) == "")
+    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns, walkway) == "") & \
+        (table["several_people"] != 1)
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
     for b in np.unique(table.bout[table.bout >= 0]):   # bout -1: steps outside every walking bout (turns)

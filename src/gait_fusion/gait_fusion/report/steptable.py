@@ -26,7 +26,7 @@ STEP_KEYS = ("t", "x", "y", "step_length", "stride_length", "step_time", "stride
 """the step record's values (gait_fusion.core.gait_parameters.FIELDS after ``side``)"""
 EVENT_KEYS = ("foot_contact_t", "foot_off_t", "foot_x", "foot_y")
 """the gait events of a stance (float, data time s / m)"""
-FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + ("contact_speed",)
+FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + ("contact_speed", "several_people")
 
 
 def _value(record: Any, key: str) -> Any:

@@ -50,7 +50,9 @@ def step_rows(table: StepTable, phases: Phases, t0: float, walkway: np.ndarray |
         for k in ("x", "y", "step_length", "stride_length", "step_time", "stride_time", "step_width",
                   "foot_contact_t", "foot_off_t", "foot_x", "foot_y"):
             row[k] = cols[k][i]
-        row.update(bout=int(table.bout[i]), turn=int(table.turn[i]), contact_speed=cols["contact_speed"][i])
+        crowded = cols["several_people"][i]
+        row.update(bout=int(table.bout[i]), turn=int(table.turn[i]), contact_speed=cols["contact_speed"][i],
+                   several_people=int(crowded) if np.isfinite(crowded) else "")
         row.update({k: phases[k][i] for k in STANCE_PHASES})
         row.update(used=int(why[i] == ""), excluded=why[i])
         out.append(row)
@@ -102,6 +104,8 @@ def _cell(c: Column, v: Any) -> str:
         return "" if v is None else str(v)
     if c.type == "int":
         return str(int(v))
+    if c.type == "flag":
+        return "" if v is None or v == "" else str(int(v))       # empty: not known
     f = float(v) if v is not None else math.nan
     return f"{f:.6f}" if math.isfinite(f) else "nan"
 
@@ -116,9 +120,9 @@ def write_csv(path: Path, columns: Sequence[Column], rows: Iterable[Mapping[str,
 
 
 def read_csv(path: Path, columns: Sequence[Column] = STEPS) -> list[dict[str, Any]]:
-    """Rows of a written table, typed by the schema (str, float with nan, int)."""
+    """Rows of a written table, typed by the schema (str, float with nan, int, flag: 0 / 1 or None)."""
     types = {c.name: c.type for c in columns}
-    conv = {"str": str, "float": float, "int": int}
+    conv: dict[str, Any] = {"str": str, "float": float, "int": int, "flag": lambda v: int(v) if v != "" else None}
     with open(path, encoding="utf-8", newline="") as fh:
         return [{k: conv[types.get(k, "str")](v) for k, v in row.items()} for row in csv.DictReader(fh)]
 

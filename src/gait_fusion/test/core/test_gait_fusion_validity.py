@@ -79,3 +79,16 @@ def test_the_session_leaves_steps_off_the_walkway_out() -> None:
     s = session(recs, walkway=walkway)
     assert s.steps[4]["used"] == 0 and s.steps[4]["excluded"] == "footprint off the walkway"
     assert sum(r["used"] for r in s.steps) == sum(r["used"] for r in session(recs).steps) - 1
+
+
+def test_several_people_marks_the_steps_a_span_overlaps() -> None:
+    """A step is [t - step_time, t] (SEVERAL_STEP when its step time is unknown); a span of a
+    second walker in view marks every step it overlaps, ends included, and no other."""
+    from gait_fusion.core.validity import SEVERAL_STEP, several_people
+
+    t = np.array([10.0, 10.5, 11.0, 11.5, 20.0])
+    step_time = np.array([np.nan, 0.5, 0.5, 0.5, 8.5])
+    spans = [[9.0, 10.0 - SEVERAL_STEP - 0.01], [11.5, 11.6]]
+    assert several_people(t, step_time, spans).tolist() == [0, 0, 0, 1, 1]
+    assert several_people(t, step_time, [[10.45, 10.45]]).tolist() == [0, 1, 0, 0, 0]
+    assert several_people(t, step_time, []).tolist() == [0] * 5

@@ -126,6 +126,8 @@ def test_gait_offline_on_the_shipped_recording(tmp_path):
     rows = step_records(out / "steps.csv")
     assert {"side", "t_data_s", "t_rel_s", "x", "y", "step_length", "stride_length", "step_time",
             "step_width"} <= set(rows[0])
+    # one walker in the scene: no step saw a second one
+    assert [r["several_people"] for r in rows] == [0] * len(rows)
 
     class C:  # rows and truth dicts as contacts for the matcher
         def __init__(self, d):

@@ -43,6 +43,8 @@ def test_tables_have_the_schema_columns_and_types(tmp_path, name):
         for c, v in zip(cols, r):
             if c.type == "int":
                 assert v.lstrip("-").isdigit(), (name, c.name, v)
+            elif c.type == "flag":
+                assert v in ("", "0", "1"), (name, c.name, v)
             elif c.type == "float":
                 assert v == "nan" or math.isfinite(float(v)), (name, c.name, v)
             else:

@@ -203,6 +203,12 @@ def lateral_llr(d: tuple[float, float], direction_sigma: float, sway_var: float,
     return _clamp(weight * _cross(d, offset) / var, limit)
 
 
+SEVERAL_GAP = 1.0
+"""s: walker scans with a second walker in view this close together form one stretch"""
+SEVERAL_KEEP = 1000
+"""stretches of several people kept (bounded memory on a long session)"""
+
+
 @dataclass
 class SideClassifier:
     """Stateful: feed every scan's leg centres in time order."""
@@ -217,6 +223,9 @@ class SideClassifier:
         self.several_scans = 0
         """Of ``walker_scans``, those in which a second pair among the other candidates was
         confirmed too (``count_people``)."""
+        self.several_spans: list[list[float]] = []
+        """[first, last] scan times of the stretches of those scans (scans less than
+        SEVERAL_GAP apart joined; the last SEVERAL_KEEP stretches)."""
         # the second walker publishes nothing, it is counted: confirmed at the gait check's first pass
         self._others = SideClassifier(replace(self.params, count_people=False, gait_confirm=0.0)) \
             if self.params.count_people else None
@@ -328,7 +337,20 @@ class SideClassifier:
             self._others.classify([c for k, c in enumerate(centres) if k not in chosen], t)
             self.walker_scans += 1
             self.several_scans += self._others.confirmed
+            if self._others.confirmed:
+                self._note_several(t)
         return out
+
+    def _note_several(self, t: float) -> None:
+        """A walker scan at ``t`` with a second walker in view: extends the last span of
+        :attr:`several_spans` when it ended less than SEVERAL_GAP before, else starts one."""
+        spans = self.several_spans
+        if spans and t - spans[-1][1] <= SEVERAL_GAP:
+            spans[-1][1] = max(spans[-1][1], t)
+        else:
+            spans.append([t, t])
+            if len(spans) > SEVERAL_KEEP:
+                del spans[0]
 
     def _classify(self, centres: list[Point], t: float) -> list[tuple[str, float, str | None]]:
         """:meth:`classify` of this person alone."""

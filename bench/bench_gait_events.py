@@ -131,15 +131,26 @@ def run_case(member: str, speed: str, layout: str, effects: str, seed: int, with
     return rows
 
 
-def step_errors(steps: list, stances: list) -> list[tuple[float, float, str]]:
-    """(error, true step length, side) of each found walking stance's step length (m), the
-    pairing of score_events (gait_fusion.testing.evaluation.match_stances)."""
+EDGE_STANCES = 2
+"""Walking stances at each end of a bout counted as gait initiation / termination (not steady state)."""
+
+
+def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, bool]]:
+    """(error, true step length, side, steady) of each found walking stance's step length (m), the
+    pairing of score_events (gait_fusion.testing.evaluation.match_stances); ``steady``: not one of
+    the first or last EDGE_STANCES walking stances of its bout (gait initiation and termination)."""
     from gait_fusion.testing.evaluation import match_stances
+    bouts: dict[int, list[int]] = {}
+    for j, s in enumerate(stances):
+        if s.walking:
+            bouts.setdefault(s.bout, []).append(j)
+    order = {j: (pos, len(same)) for same in bouts.values() for pos, j in enumerate(same)}
     out = []
     for i, j in match_stances(steps, stances, 0.1).items():
         err = steps[i].step_length - stances[j].step_length
         if stances[j].walking and math.isfinite(err):
-            out.append((err, stances[j].step_length, steps[i].side))
+            pos, n = order[j]
+            out.append((err, stances[j].step_length, steps[i].side, EDGE_STANCES <= pos < n - EDGE_STANCES))
     return out
 
 
@@ -200,11 +211,22 @@ def share(scores: list, attr: str, count: str) -> str:
     return f"{100.0 * num / den:.0f} %" if den else "-"
 
 
+def by_phase(rows: list[dict]) -> str:
+    """Step-length RMSE (mm) of the steady-state steps and of the initiation / termination ones,
+    with their counts."""
+    cells = []
+    for steady in (True, False):
+        e = np.array([x[0] for r in rows for x in r["step_errors"] if x[3] == steady])
+        cells.append(f"{np.sqrt(np.mean(e ** 2)) * 1e3:.1f} ({len(e)})" if len(e) else "- (0)")
+    return " / ".join(cells)
+
+
 def summary(rows: list[dict]) -> list[str]:
     """Per layout and LiDAR count: the family (without the classic baseline) pooled, and the baseline."""
     out = ["| set | layout | LiDARs | found | false in / out (total) | step RMSE mm (worst row) | "
+           "step RMSE mm: steady / initiation + termination (steps) | "
            "FC RMSE ms (worst) | FO RMSE ms (worst) | FC / FO within 25 ms | dist err mm, worst abs | "
-           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 11]
+           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 12]
     for baseline in (True, False):
         for layout in ("triangle", "line"):
             for n in (3, 1):
@@ -225,6 +247,7 @@ def summary(rows: list[dict]) -> list[str]:
                            f"{100.0 * found / true if true else float('nan'):.1f} % ({found}/{true}) | "
                            f"{sum(s.false_in_bouts for s in sc)} / {sum(s.false_outside for s in sc)} | "
                            f"{pooled('step_length_rmse', 'step_count')} ({worst([s.step_length_rmse for s in sc])}) | "
+                           f"{by_phase(sel)} | "
                            f"{pooled('fc_rmse')} ({worst([s.fc_rmse for s in sc])}) | "
                            f"{pooled('fo_rmse', 'fo_count')} ({worst([s.fo_rmse for s in sc])}) | "
                            f"{share(sc, 'fc_within', 'found')} / {share(sc, 'fo_within', 'fo_count')} | "

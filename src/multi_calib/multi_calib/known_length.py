@@ -47,8 +47,9 @@ class KnownDistance:
         return None
 
 
-def parse_known_distance(text: str) -> KnownDistance:
-    """``I:J:METRES[:SD_METRES]`` -> KnownDistance; ValueError naming the text and what is expected."""
+def parse_known_distance(text: str, name: str = "--known-distance") -> KnownDistance:
+    """``I:J:METRES[:SD_METRES]`` -> KnownDistance; ValueError naming ``name``, the text and
+    what is expected."""
     parts = text.split(":")
     try:
         if len(parts) not in (3, 4):
@@ -57,12 +58,12 @@ def parse_known_distance(text: str) -> KnownDistance:
         length = float(parts[2])
         sd = float(parts[3]) if len(parts) == 4 else DEFAULT_LENGTH_SD
     except ValueError:
-        raise ValueError(f"--known-distance {text!r}: expected I:J:METRES[:SD_METRES] (positions I and J "
-                         "as calibrate_bag prints them, e.g. 0:3:2.500)") from None
+        raise ValueError(f"{name} {text!r}: expected I:J:METRES[:SD_METRES] (positions I and J "
+                         "as the calibration prints them, e.g. 0:3:2.500)") from None
     known = KnownDistance(first, second, length, sd)
     why = known.problem()
     if why:
-        raise ValueError(f"--known-distance {text!r}: {why}")
+        raise ValueError(f"{name} {text!r}: {why}")
     return known
 
 

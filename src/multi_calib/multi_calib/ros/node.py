@@ -37,6 +37,7 @@ from lidar_driver.scan_msg import scan_from_msg
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
 from multi_calib.joint_gls import DEFAULT_RANGE_MODEL, CalibrationResult, default_range_model
+from multi_calib.known_length import KnownDistance, parse_known_distance
 from multi_calib.observation import CalibrationError
 from multi_calib.position_capture import CapturedPosition, capture_position
 from multi_calib.target import capture_static_scans
@@ -79,8 +80,26 @@ PARAMETERS = (
     ParamSpec("range_bias_sigma", DEFAULT_RANGE_MODEL.bias_sigma,
               "prior 1-sigma of each sensor's range bias, estimated with the poses (m); 0 = pose-only",
               bounds=(0.0, 1.0)),
+    ParamSpec("known_distances", [""], "measured distances between captured positions, each "
+              "'I:J:METRES[:SD]' (positions as ~/capture names them, SD default 0.001 m): they fix the range "
+              "scale common to all sensors; [''] = none", limits="each I:J:METRES[:SD] or ''",
+              validator=lambda v: _known_problem(list(v))),
 )
 """``calib_node``'s own parameters; it declares the shared ones first (SHARED_PARAMETERS)."""
+
+
+def _known_problem(items: list[str]) -> str | None:
+    """Why ``known_distances`` cannot be used, or None."""
+    try:
+        known_distances(items)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def known_distances(items: list[str]) -> tuple[KnownDistance, ...]:
+    """The ``known_distances`` parameter's entries as KnownDistance (empty entries skipped)."""
+    return tuple(parse_known_distance(i, "entry") for i in items if i)
 
 
 class CalibNode(Node):
@@ -145,7 +164,8 @@ class CalibNode(Node):
         g = self.params.get
         return SolveSettings(radius_var=g("cylinder_radius_var"), min_spread=g("min_spread"),
                              max_iterations=g("max_iterations"),
-                             range_model=default_range_model(g("range_bias_sigma")))
+                             range_model=default_range_model(g("range_bias_sigma")),
+                             known_distances=known_distances(list(g("known_distances"))))
 
     def _solve(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:

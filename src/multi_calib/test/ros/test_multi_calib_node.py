@@ -3,6 +3,8 @@ capture/solve/save/reset services, extrinsics pushed to a stand-in fusion
 node, the latched PoseArray received by a late subscriber, the YAML written."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import rclpy
@@ -100,6 +102,17 @@ def test_node_capture_solve_push_save(ros_context, tmp_path):
         assert abs(tfs[0].transform.translation.y - truth["lidar3"][1]) < 3e-3
         assert abs(yaw - truth["lidar3"][2]) < np.deg2rad(0.1)
         assert calib.get_parameter("cylinder_radius_var").value == pytest.approx(SolveSettings.radius_var)
+        # a measured distance between positions 0 and 2 (the simulator's, to the mm): the solve reports the
+        # common range scale it gives (the simulated sensors have none: within 3 of its sigmas of 0)
+        length = float(np.hypot(*np.subtract(scen.cylinder.positions[0], scen.cylinder.positions[2])))
+        bad = calib.set_parameters([Parameter("known_distances", value=["0:0:1.0"])])[0]
+        assert not bad.successful and "the same position" in bad.reason, bad.reason
+        assert calib.set_parameters([Parameter("known_distances", value=[f"0:2:{length:.4f}"])])[0].successful
+        reply = _call(ex, feeder, "solve")
+        assert reply.success, reply.message
+        line = next(x for x in reply.message.splitlines() if "common range scale from 1 known distance" in x)
+        kappa, sd = (float(v) for v in re.search(r"([+-][0-9.]+) % \(1-sigma ([0-9.]+) %\)", line).groups())
+        assert abs(kappa) < 3 * sd, line
         out.unlink()
         assert _call(ex, feeder, "save").success and out.exists()
         assert _call(ex, feeder, "reset").success

@@ -135,10 +135,11 @@ EDGE_STANCES = 2
 """Walking stances at each end of a bout counted as gait initiation / termination (not steady state)."""
 
 
-def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, bool]]:
-    """(error, true step length, side, steady) of each found walking stance's step length (m), the
-    pairing of score_events (gait_fusion.testing.evaluation.match_stances); ``steady``: not one of
-    the first or last EDGE_STANCES walking stances of its bout (gait initiation and termination)."""
+def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, bool, float, float]]:
+    """(step length error, true step length, side, steady, FC error, FO error) of each found
+    walking stance (m, s; NaN where undefined), the pairing of score_events
+    (gait_fusion.testing.evaluation.match_stances); ``steady``: not one of the first or last
+    EDGE_STANCES walking stances of its bout (gait initiation and termination)."""
     from gait_fusion.testing.evaluation import match_stances
     bouts: dict[int, list[int]] = {}
     for j, s in enumerate(stances):
@@ -147,10 +148,13 @@ def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, boo
     order = {j: (pos, len(same)) for same in bouts.values() for pos, j in enumerate(same)}
     out = []
     for i, j in match_stances(steps, stances, 0.1).items():
-        err = steps[i].step_length - stances[j].step_length
-        if stances[j].walking and math.isfinite(err):
-            pos, n = order[j]
-            out.append((err, stances[j].step_length, steps[i].side, EDGE_STANCES <= pos < n - EDGE_STANCES))
+        if not stances[j].walking:
+            continue
+        st, truth = steps[i], stances[j]
+        pos, n = order[j]
+        out.append((st.step_length - truth.step_length, truth.step_length, st.side,
+                    EDGE_STANCES <= pos < n - EDGE_STANCES, st.foot_contact_t - truth.fc_t,
+                    st.foot_off_t - truth.fo_t))
     return out
 
 
@@ -161,7 +165,7 @@ def outliers(rows: list[dict], limit: float) -> list[str]:
     for layout in ("triangle", "line"):
         for n in (3, 1):
             sel = [r for r in rows if r["layout"] == layout and r["lidars"] == n and r["member"] != "classic"]
-            errs = [(e, r) for r in sel for e in r["step_errors"]]
+            errs = [(e, r) for r in sel for e in r["step_errors"] if math.isfinite(e[0])]
             if not errs:
                 continue
             big = [(e, r) for e, r in errs if abs(e[0]) > limit]
@@ -211,22 +215,22 @@ def share(scores: list, attr: str, count: str) -> str:
     return f"{100.0 * num / den:.0f} %" if den else "-"
 
 
-def by_phase(rows: list[dict]) -> str:
-    """Step-length RMSE (mm) of the steady-state steps and of the initiation / termination ones,
-    with their counts."""
+def by_phase(rows: list[dict], column: int = 0, digits: int = 1) -> str:
+    """RMSE (mm or ms) of one step_errors column over the steady-state stances and over the
+    initiation / termination ones, with their counts."""
     cells = []
     for steady in (True, False):
-        e = np.array([x[0] for r in rows for x in r["step_errors"] if x[3] == steady])
-        cells.append(f"{np.sqrt(np.mean(e ** 2)) * 1e3:.1f} ({len(e)})" if len(e) else "- (0)")
+        e = np.array([x[column] for r in rows for x in r["step_errors"] if x[3] == steady and math.isfinite(x[column])])
+        cells.append(f"{np.sqrt(np.mean(e ** 2)) * 1e3:.{digits}f} ({len(e)})" if len(e) else "- (0)")
     return " / ".join(cells)
 
 
 def summary(rows: list[dict]) -> list[str]:
     """Per layout and LiDAR count: the family (without the classic baseline) pooled, and the baseline."""
     out = ["| set | layout | LiDARs | found | false in / out (total) | step RMSE mm (worst row) | "
-           "step RMSE mm: steady / initiation + termination (steps) | "
+           "step RMSE mm: steady / initiation + termination (steps) | FC, FO RMSE ms: steady / ends | "
            "FC RMSE ms (worst) | FO RMSE ms (worst) | FC / FO within 25 ms | dist err mm, worst abs | "
-           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 12]
+           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 13]
     for baseline in (True, False):
         for layout in ("triangle", "line"):
             for n in (3, 1):
@@ -247,7 +251,7 @@ def summary(rows: list[dict]) -> list[str]:
                            f"{100.0 * found / true if true else float('nan'):.1f} % ({found}/{true}) | "
                            f"{sum(s.false_in_bouts for s in sc)} / {sum(s.false_outside for s in sc)} | "
                            f"{pooled('step_length_rmse', 'step_count')} ({worst([s.step_length_rmse for s in sc])}) | "
-                           f"{by_phase(sel)} | "
+                           f"{by_phase(sel)} | {by_phase(sel, 4, 0)}, {by_phase(sel, 5, 0)} | "
                            f"{pooled('fc_rmse')} ({worst([s.fc_rmse for s in sc])}) | "
                            f"{pooled('fo_rmse', 'fo_count')} ({worst([s.fo_rmse for s in sc])}) | "
                            f"{share(sc, 'fc_within', 'found')} / {share(sc, 'fo_within', 'fo_count')} | "

@@ -100,6 +100,12 @@ contact: FO undefined, the rest position; gait_parameters ends the walk there)
 where the leg rests (closing_contact's rule).  The peak to FC takes 0.1-0.25 s and
 a walking stance 0.35-1.0 s (0.4 m/s shuffle: 1.2 s), so a walking stance's FO
 comes within ~1.45 s."""
+PEAK_AFTER_FO = 0.5
+"""s: the longest from a push-off's FO to the moment its swing peak is in the data (the
+swing's acceleration to its peak, 0.15-0.4 s, then the fall by min_prominence that makes
+it a peak): a live window that reaches STAND_DECIDED + this past a landing peak without
+the next swing peak knows the stance's FO, if it has one, comes after STAND_DECIDED --
+the batch's rule -- so it stood"""
 STAND_SAMPLES = 1.2
 """s after the peak: the samples a standing contact is decided from (the rest and
 its average, REST_AVERAGE, lie within; a stance that stood has its next push-off
@@ -448,13 +454,13 @@ def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np
                      peak: int, cfg: StepConfig, previous: float | None, real_end: bool,
                      other: SplineTrajectory | None = None) -> Contact | None:
     """The closing contact after the swing peak ``peak`` (closing_contact) from the
-    samples up to STAND_SAMPLES after the peak, once the data reach STAND_DECIDED
-    after it without a push-off (or the data really end: then all of them); a
-    stance whose FO comes later is standing, in the batch as in a live window,
-    which decide it from the same samples.
+    samples up to STAND_SAMPLES after the peak, once the data reach STAND_DECIDED +
+    PEAK_AFTER_FO after it without the next swing peak (or the data really end: then
+    all of them); a stance whose FO comes later than STAND_DECIDED is standing, in the
+    batch as in a live window, which decide it from the same samples.
     A swing shorter than ``min_swing_length`` is a step in place or nothing, as in
     detect_contacts."""
-    if t[-1] < t[peak] + STAND_DECIDED and not real_end:
+    if t[-1] < t[peak] + STAND_DECIDED + PEAK_AFTER_FO and not real_end:
         return None
     if not real_end:
         end = int(np.searchsorted(t, t[peak] + STAND_SAMPLES, side="right"))

@@ -172,7 +172,7 @@ def test_no_closing_contact_where_the_leg_swings_again(end):
     traj = SplineSmoother().fit(t, centres, np.tile(np.eye(2) * 1e-6, (len(t), 1, 1)))
     found = detect_contacts(traj, "left", open_end=False)
     assert len(found) == 1 and abs(found[0].t - 1.05) < 0.02  # the stance between the two seen peaks only
-    t = np.arange(0.0, 3.5, 1 / 30)
+    t = np.arange(0.0, 4.0, 1 / 30)      # a live window STAND_DECIDED + PEAK_AFTER_FO past the second peak
     centres = creeping_leg(t, swings=2) + 0.001 * rng.standard_normal((len(t), 2))
     traj = SplineSmoother().fit(t, centres, np.tile(np.eye(2) * 1e-6, (len(t), 1, 1)))
     found = detect_contacts(traj, "left", open_end=False)

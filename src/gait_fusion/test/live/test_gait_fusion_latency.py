@@ -52,9 +52,9 @@ SHIPPED = ROOT / "data" / "sim" / "triangle_normal"
 TRIANGLE = ROOT / "config" / "triangle.yaml"
 LATENCY_STATUS = "gait_fusion: latency"
 DOCUMENTED_BOUND = 1.6
-CLOSING_BOUND = 2.5
-"""a walk's closing contacts: STAND_DECIDED (1.75 s) after the last swing peak, which
-lies ~0.3 s before the contact's time, + event_lag_max 0.35 s + hop 0.25 s + 0.1 s"""
+CLOSING_BOUND = 3.0
+"""a walk's closing contacts: STAND_DECIDED + PEAK_AFTER_FO (2.25 s) after the last swing
+peak, which lies ~0.3 s before the contact's time, + event_lag_max 0.35 s + hop 0.25 s + 0.1 s"""
 GRID_SLACK = 0.02
 
 
@@ -63,7 +63,7 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
     is confirmed -- the next swing peak after it has dropped by min_prominence,
     or, after the leg's last peak, rest_time after the speed falls below rest_speed and
     REST_AVERAGE[1] after the contact (the closing contact's rest position is a mean)."""
-    from gait_fusion.core.steps import REST_AVERAGE, STAND_DECIDED, swing_peaks
+    from gait_fusion.core.steps import PEAK_AFTER_FO, REST_AVERAGE, STAND_DECIDED, swing_peaks
     peaks = swing_peaks(t, speed, cfg)
     out = {}
     for tc in contacts:
@@ -75,8 +75,8 @@ def confirmed_at(t: np.ndarray, speed: np.ndarray, contacts: list[float], cfg: S
         else:
             slow = np.flatnonzero((t > tc - cfg.rest_time - 0.5) & (speed < cfg.rest_speed))
             # steps.closing_contact: the rest seen for rest_time, and REST_AVERAGE[1] after tc
-            # for the rest position's mean; steps.standing_contact: STAND_DECIDED after the last peak
-            last = float(t[peaks[-1]]) + STAND_DECIDED if len(peaks) else -math.inf
+            # for the rest position's mean; steps.standing_contact: STAND_DECIDED + PEAK_AFTER_FO after the last peak
+            last = float(t[peaks[-1]]) + STAND_DECIDED + PEAK_AFTER_FO if len(peaks) else -math.inf
             out[tc] = max(float(t[slow[0]]) + cfg.rest_time, tc + REST_AVERAGE[1], last) if len(slow) else math.inf
     return out
 

@@ -97,18 +97,27 @@ def parameter_columns(table: StepTable, phases: Phases) -> dict[str, np.ndarray]
     return cols
 
 
-def exclusion(table: StepTable, walkway: np.ndarray | None = None) -> np.ndarray:
+def exclusion(table: StepTable, walkway: np.ndarray | None = None, problems: np.ndarray | None = None
+              ) -> np.ndarray:
     """'' for a step used in the walking statistics, else why it is left out
-    (``walkway``: the reference-frame polygon footprints must lie in, or None)."""
+    (``walkway``: the reference-frame polygon footprints must lie in, or None;
+    ``problems``: step_problems of the table, when the caller has them)."""
     why = np.full(len(table), "", dtype=object)
     why[~np.isfinite(table["step_length"])] = EXCLUDED_NO_LENGTH
     why[~np.isfinite(table["step_time"])] = EXCLUDED_NO_STEP
-    problems = step_problems(table.columns, walkway)
+    problems = step_problems(table.columns, walkway) if problems is None else problems
     why[problems != ""] = problems[problems != ""]
     why[(table["several_people"] == 1) & (why == "")] = EXCLUDED_SEVERAL
     why[(table.bout < 0) & (why == "")] = EXCLUDED_NO_BOUT
     why[table.turn] = EXCLUDED_TURN
     return why
+
+
+def walking_steps(table: StepTable, problems: np.ndarray) -> np.ndarray:
+    """The steps whose values enter the walking statistics (an undefined value drops out
+    there by itself): not a turn, in a bout, without a plausibility problem (``problems``:
+    step_problems) and without a second walker in view."""
+    return ~table.turn & (table.bout >= 0) & (problems == "") & (table["several_people"] != 1)
 
 
 def group_statistics(cols: dict[str, np.ndarray], side: np.ndarray, used: np.ndarray
@@ -146,9 +155,9 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float, walkway: np.nd
                      ) -> dict[str, Any]:
     """The session's and each bout's statistics, symmetry and step counts (JSON-ready)."""
     cols = parameter_columns(table, phases)
-    why = exclusion(table, walkway)
-    walking = ~table.turn & (table.bout >= 0) & (step_problems(table.columns, walkway) == "") & \
-        (table["several_people"] != 1)
+    problems = step_problems(table.columns, walkway)
+    why = exclusion(table, walkway, problems)
+    walking = walking_steps(table, problems)
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
     for b in np.unique(table.bout[table.bout >= 0]):   # bout -1: steps outside every walking bout (turns)

@@ -5,6 +5,7 @@ deserialised by ``rosbags`` / ``mcap_ros2`` (same field names).
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -143,3 +144,19 @@ class ScanPeriodTracker:
     def period(self) -> float | None:
         """The median period (s), None until measured."""
         return float(np.median(self._diffs)) if self._diffs else None
+
+
+def sensor_scans(stream: Iterable[tuple[str, Scan]], sensor_of: Mapping[str, str], converted: Iterable[str],
+                 scan_order: Mapping[str, str] | None = None) -> Iterator[tuple[str, Scan]]:
+    """(sensor, scan) of a recording's (topic, scan) pairs, ``sensor_of`` = {topic:
+    sensor}; the scans of a ``converted`` sensor (another driver's recording) or of one
+    with a ``scan_order`` take the sensor's name, the project's convention (the order
+    recognised, or ``scan_order``'s) and the rotation period measured from their stamps."""
+    order = dict(scan_order or {})
+    periods = {s: ScanPeriodTracker() for s in {*converted, *order}}
+    for topic, scan in stream:
+        sensor = sensor_of[topic]
+        if sensor in periods:
+            scan.frame_id = sensor
+            scan = to_project_convention(scan, order.get(sensor, "auto"), periods[sensor].add(scan.stamp))
+        yield sensor, scan

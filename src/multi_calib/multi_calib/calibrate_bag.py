@@ -33,7 +33,7 @@ from lidar_driver.recording import (
     scan_topics_note,
 )
 from lidar_driver.scan import Scan
-from lidar_driver.scan_msg import ScanPeriodTracker, to_project_convention
+from lidar_driver.scan_msg import sensor_scans
 from lidar_driver.topic_map import parse_topic_arguments, scan_orders_from_params, sensor_topics, topics_from_params
 from multi_calib.calib_io import write_extrinsics_yaml
 from multi_calib.calibration import SolveSettings, calibrate, report_lines
@@ -99,14 +99,7 @@ def mapped_scans(bag: str, topics: dict[str, str], mapped: dict[str, str], skipp
     sensor's scans (another driver's recording), or those of a sensor with a
     ``scan_order``, take its name, the project's convention (the order
     recognised, or ``scan_order``'s) and the period from their stamps."""
-    order = dict(scan_order or {})
-    periods = {s: ScanPeriodTracker() for s in {*mapped, *order}}
-    for topic, scan in read_scans(bag, list(topics), skipped):
-        sensor = topics[topic]
-        if sensor in periods:
-            scan.frame_id = sensor
-            scan = to_project_convention(scan, order.get(sensor, "auto"), periods[sensor].add(scan.stamp))
-        yield sensor, scan
+    return sensor_scans(read_scans(bag, list(topics), skipped), topics, mapped, scan_order)
 
 
 def measured_noise(scans: dict[str, list[Scan]], cfg: SharedConfig) -> tuple[dict[str, NoiseModel], list[str]]:
@@ -155,8 +148,8 @@ def load_timeline(bag: str, cfg: SharedConfig, mapped: dict[str, str] | None = N
     else:
         models = {s: cfg.noise_of(s) for s in cfg.sensors}
     tl = BlobTimeline(cfg.sensors, cfg.cylinder_radius, models, DetectionParams())
-    for sensor, sensor_scans in scans.items():
-        for scan in sensor_scans:
+    for sensor, of_sensor in scans.items():
+        for scan in of_sensor:
             tl.add(sensor, scan)
     if skipped:
         warnings.append(f"{len(skipped)} LaserScan messages do not decode and were skipped; first: {skipped[0]}")

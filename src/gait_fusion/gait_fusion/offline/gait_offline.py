@@ -47,7 +47,7 @@ from lidar_driver.recording import (
     scan_topics_note,
 )
 from lidar_driver.scan import Scan
-from lidar_driver.scan_msg import ScanPeriodTracker, to_project_convention
+from lidar_driver.scan_msg import sensor_scans
 from lidar_driver.topic_map import parse_topic_arguments, scan_orders_from_params, sensor_topics, topics_from_params
 
 NODE_NAME = "gait_fusion"
@@ -115,14 +115,9 @@ class ScanSource:
         self.damage: RecordingDamaged | None = None
 
     def __iter__(self) -> Iterator[Scan]:
-        periods = {s: ScanPeriodTracker() for s in {*self.mapped, *self.scan_order}}
         try:
-            for topic, scan in read_scans(self.bag, self.topics, self.skipped):
-                sensor = self.sensor_of[topic]
-                if sensor in periods:      # another driver's recording: its name, convention and period
-                    scan.frame_id = sensor
-                    scan = to_project_convention(scan, self.scan_order.get(sensor, "auto"),
-                                                 periods[sensor].add(scan.stamp))
+            for _, scan in sensor_scans(read_scans(self.bag, self.topics, self.skipped), self.sensor_of,
+                                        self.mapped, self.scan_order):
                 yield scan
         except RecordingDamaged as exc:
             self.damage = exc

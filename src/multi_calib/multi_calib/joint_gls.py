@@ -796,13 +796,14 @@ def solve_extrinsics(observations: Sequence[CylinderObservation], init: Initiali
             f"the detected cylinder radius {radius + radius_error:.4f} m is far from the given "
             f"cylinder_radius {radius:.4f} m (difference {radius_error * 1000:.1f} mm > "
             f"{radius_tolerance * 1000:.1f} mm); measure the cylinder and set cylinder_radius")
+    inflation = 1.0     # the bootstrap's own scatter on the covariance
     if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR:
         bias, radius_bias = bootstrap_bias(pts, state, radius, radius_error, radius_var, gamma,
                                            max_iterations, bias_resamples, ray_normal=ray_normal, model=model,
                                            huber=huber)
         state, radius_error = state.minus(bias), radius_error - radius_bias
-        full_covariance = full_covariance * (1.0 + 1.0 / bias_resamples)
-    inflation = 1.0 + 1.0 / bias_resamples if bias_resamples > 0 and radius_var >= BOOTSTRAP_MIN_RADIUS_VAR else 1.0
+        inflation = 1.0 + 1.0 / bias_resamples
+        full_covariance = full_covariance * inflation
     lengths = length_evidence(known, list(init.positions), state, final, inflation) if known else None
     state, full_covariance, (kappa, kappa_sd) = common_scale(state, full_covariance, ns, model, lengths)
     warnings = []

@@ -12,7 +12,10 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
   (summary) the share within 25 ms of the truth (an RMSE squares a few outliers);
 * dist: walking distance error over the found stances (estimate minus footprints), mm;
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
-  the largest FC time (ms) and step length (mm) differences (triangle, 3 LiDARs: the cheap rows).
+  the largest FC time (ms), step length (mm) and unseen_time (ms) differences (triangle, 3 LiDARs:
+  the cheap rows);
+* used steps: the step RMSE over the found stances whose step enters the walking statistics
+  (gait_fusion.core.validity), with their share.
 
     python bench/bench_gait_events.py [--quick] [--effects realistic [--effect mixed_pixels=0]] [--workers 2] [--outliers 50]
 
@@ -135,12 +138,18 @@ EDGE_STANCES = 2
 """Walking stances at each end of a bout counted as gait initiation / termination (not steady state)."""
 
 
-def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, bool, float, float]]:
-    """(step length error, true step length, side, steady, FC error, FO error) of each found
+def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, bool, float, float, bool]]:
+    """(step length error, true step length, side, steady, FC error, FO error, used) of each found
     walking stance (m, s; NaN where undefined), the pairing of score_events
     (gait_fusion.testing.evaluation.match_stances); ``steady``: not one of the first or last
-    EDGE_STANCES walking stances of its bout (gait initiation and termination)."""
+    EDGE_STANCES walking stances of its bout (gait initiation and termination); ``used``: the
+    step enters the walking statistics (not a turn, in a bout, no problem of
+    gait_fusion.core.validity.step_problems)."""
+    from gait_fusion.core.validity import step_problems
+    from gait_fusion.report.steptable import step_table
     from gait_fusion.testing.evaluation import match_stances
+    table = step_table(steps)   # time order, as steps
+    used = (step_problems(table.columns) == "") & ~table.turn & (table.bout >= 0)
     bouts: dict[int, list[int]] = {}
     for j, s in enumerate(stances):
         if s.walking:
@@ -154,7 +163,7 @@ def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, boo
         pos, n = order[j]
         out.append((st.step_length - truth.step_length, truth.step_length, st.side,
                     EDGE_STANCES <= pos < n - EDGE_STANCES, st.foot_contact_t - truth.fc_t,
-                    st.foot_off_t - truth.fo_t))
+                    st.foot_off_t - truth.fo_t, bool(used[i])))
     return out
 
 
@@ -190,7 +199,8 @@ def table(rows: list[dict]) -> list[str]:
         s = r["score"]
         live = r["live"]
         live_txt = "-" if live is None else (f"{live.paired} ({live.only_first}/{live.only_second}) "
-                                             f"{fmt(live.max_dt, 1e3)} ms {fmt(live.max_step_length, 1e3)} mm")
+                                             f"{fmt(live.max_dt, 1e3)} ms {fmt(live.max_step_length, 1e3)} mm, "
+                                             f"unseen {fmt(live.max_unseen_time, 1e3)} ms")
         found = f"{s.found}/{s.true_stances}" if s.true_stances else "0/0"
         out.append(f"| {r['member']} | {r['speed']} | {r['layout']} | {r['lidars']} | {found} | "
                    f"{s.false_in_bouts} / {s.false_outside} | {fmt(s.step_length_rmse, 1e3, 1)} | "
@@ -225,12 +235,23 @@ def by_phase(rows: list[dict], column: int = 0, digits: int = 1) -> str:
     return " / ".join(cells)
 
 
+def used_steps(rows: list[dict]) -> str:
+    """Step length RMSE (mm) over the found stances whose step the software uses in its walking
+    statistics, and their share of the found stances with a step length."""
+    e = [x for r in rows for x in r["step_errors"] if math.isfinite(x[0])]
+    kept = np.array([x[0] for x in e if x[6]])
+    if not len(kept):
+        return "- (0 %)"
+    return f"{np.sqrt(np.mean(kept ** 2)) * 1e3:.1f} ({100.0 * len(kept) / len(e):.0f} %)"
+
+
 def summary(rows: list[dict]) -> list[str]:
     """Per layout and LiDAR count: the family (without the classic baseline) pooled, and the baseline."""
     out = ["| set | layout | LiDARs | found | false in / out (total) | step RMSE mm (worst row) | "
+           "step RMSE mm of the used steps (share used) | "
            "step RMSE mm: steady / initiation + termination (steps) | FC, FO RMSE ms: steady / ends | "
            "FC RMSE ms (worst) | FO RMSE ms (worst) | FC / FO within 25 ms | dist err mm, worst abs | "
-           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 13]
+           "contact t only: FC RMSE ms, dist err mm, worst abs |", "|" + "---|" * 14]
     for baseline in (True, False):
         for layout in ("triangle", "line"):
             for n in (3, 1):
@@ -251,7 +272,7 @@ def summary(rows: list[dict]) -> list[str]:
                            f"{100.0 * found / true if true else float('nan'):.1f} % ({found}/{true}) | "
                            f"{sum(s.false_in_bouts for s in sc)} / {sum(s.false_outside for s in sc)} | "
                            f"{pooled('step_length_rmse', 'step_count')} ({worst([s.step_length_rmse for s in sc])}) | "
-                           f"{by_phase(sel)} | {by_phase(sel, 4, 0)}, {by_phase(sel, 5, 0)} | "
+                           f"{used_steps(sel)} | {by_phase(sel)} | {by_phase(sel, 4, 0)}, {by_phase(sel, 5, 0)} | "
                            f"{pooled('fc_rmse')} ({worst([s.fc_rmse for s in sc])}) | "
                            f"{pooled('fo_rmse', 'fo_count')} ({worst([s.fo_rmse for s in sc])}) | "
                            f"{share(sc, 'fc_within', 'found')} / {share(sc, 'fo_within', 'fo_count')} | "

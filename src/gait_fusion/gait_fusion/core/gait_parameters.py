@@ -65,6 +65,13 @@ class StepParameters:
     """walking bout (0, 1, ...): steps of one bout are measured against each other only"""
     turn: int = 0
     """1: a step of a turn (kept out of the walking statistics)"""
+    unseen_time: float = NAN
+    """longest stretch a leg went unobserved during the swing into this contact (s;
+    steps.Contact.unseen): the trajectory bridged it"""
+    peak_leg_speed: float = NAN
+    """highest speed of either leg during that swing (m/s)"""
+    peak_leg_acceleration: float = NAN
+    """highest acceleration of either leg during that swing (m/s^2)"""
 
     def as_dict(self) -> dict[str, float | str | int]:
         """The fields by name."""
@@ -238,7 +245,7 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
             step_time = _event_interval(k, contra[j])
         out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
                                   step_time, stride_time, step_width, k.fc_t, k.fo_t, *foot_of[id(k)],
-                                  bout, is_turn))
+                                  bout, is_turn, k.unseen, k.peak_speed, k.peak_acceleration))
     return out
 
 

@@ -57,6 +57,7 @@ has; a sliding window that holds them settled decides them as the batch does.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -212,6 +213,13 @@ class Contact:
     """``fc_t`` comes from the other leg through the double support (core.double_support)"""
     fo_inferred: bool = False
     """``fo_t`` comes from the other leg through the double support (core.double_support)"""
+    unseen: float = NAN
+    """longest stretch in which a leg was not observed during the swing into this contact
+    (``swing_window``; s): the spline bridged it (``with_evidence``)"""
+    peak_speed: float = NAN
+    """highest speed of either leg's trajectory during that swing (m/s)"""
+    peak_acceleration: float = NAN
+    """highest acceleration (magnitude) of either leg's trajectory during that swing (m/s^2)"""
 
     @property
     def interpolated(self) -> bool:
@@ -424,7 +432,8 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
             out.append(closing)
-    return out
+    legs = [traj] if other is None else [traj, other]
+    return [with_evidence(c, legs, cfg.rate_hz) for c in out]
 
 
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
@@ -606,6 +615,36 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
                    heading=heading, fc_x=at_fc[0], fc_y=at_fc[1])
+
+
+SWING_WINDOW = 0.6
+"""s before a contact judged as its swing when the stance it left has no FO (a closing
+contact, an event-less record): a swing lasts 0.3-0.5 s"""
+
+
+def swing_window(c: Contact) -> tuple[float, float]:
+    """[start, end] of the swing into ``c`` and its landing: from FO of the stance it left
+    (``lift_t``) to the contact time; without ``lift_t``, SWING_WINDOW before FC (else before
+    the contact time)."""
+    if np.isfinite(c.lift_t):
+        return c.lift_t, c.t
+    land = c.fc_t if np.isfinite(c.fc_t) else c.t
+    return min(land, c.t) - SWING_WINDOW, c.t
+
+
+def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float) -> Contact:
+    """``c`` with what its swing window shows of both ``legs`` (this leg's trajectory and
+    the other's): the longest stretch either went unobserved, and the highest speed and
+    acceleration of either (validity.step_problems judges them)."""
+    a, b = swing_window(c)
+    unseen, speed, acceleration = 0.0, 0.0, 0.0
+    for tr in legs:
+        unseen = max(unseen, tr.longest_gap(a, b))
+        t = speed_grid(max(a, tr.t_start), min(b, tr.t_end), rate_hz)
+        if len(t):
+            speed = max(speed, float(np.max(np.linalg.norm(tr.velocity(t), axis=1))))
+            acceleration = max(acceleration, float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1))))
+    return replace(c, unseen=unseen, peak_speed=speed, peak_acceleration=acceleration)
 
 
 def _unit(d: np.ndarray) -> tuple[float, float]:

@@ -14,6 +14,13 @@ Bounds (overground walking of adults, slow to fast, including pathological gait)
   lies near 2.0-2.2 m/s (Hreljac 1995);
 * step width <= 0.45 m: base of support is 0.05-0.3 m even in unsteady gait;
 * footprint inside the walkway (when one is configured), with a margin;
+* during the swing into the contact (steps.swing_window) no leg went unobserved
+  longer than steps.MAX_STANCE_GAP (the spline bridged a gap: a contact or a side
+  swap may hide in it; on the walker family such steps err ~7x more,
+  docs/gait_fusion.md), no leg moved faster than 7 m/s (the shin's swing peak is
+  ~2.5-2.8x the walking speed, and walking ends near 2.2 m/s) and none accelerated
+  at more than 80 m/s^2 (the shank's terminal-swing deceleration, ~100-150
+  rad/s^2 at 0.3 m, plus its centripetal part: ~50 m/s^2 at the fastest walk);
 * no second walker in view of a sensor during the step (:func:`several_people`: the
   leg detectors' count of people; its legs may have been taken for the walker's).
 
@@ -27,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gait_fusion.core.steps import MAX_STANCE_GAP
 from leg_detector.detection.walkway import inside_polygon
 
 
@@ -42,6 +50,9 @@ class PlausibleStep:
     max_stride_speed: float = 2.5
     max_step_width: float = 0.45
     walkway_margin: float = 0.15
+    max_unseen_time: float = MAX_STANCE_GAP
+    max_leg_speed: float = 7.0
+    max_leg_acceleration: float = 80.0
 
 
 def _outside(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -54,7 +65,8 @@ def step_problems(columns: Mapping[str, np.ndarray], walkway: np.ndarray | None 
     """Per step, '' when plausible, else the first reason it is not (object array).
 
     ``columns``: step_length, stride_length, step_time, stride_time, step_width,
-    foot_x, foot_y (NaN = undefined, which is not a problem here); ``walkway``:
+    foot_x, foot_y, and unseen_time, peak_leg_speed, peak_leg_acceleration where known
+    (NaN = undefined, which is not a problem here); ``walkway``:
     (k, 2) polygon in the reference frame, or None / empty."""
     n = len(next(iter(columns.values()))) if columns else 0
     why = np.full(n, "", dtype=object)
@@ -74,6 +86,15 @@ def step_problems(columns: Mapping[str, np.ndarray], walkway: np.ndarray | None 
         (_outside(columns["step_width"], -np.inf, b.max_step_width),
          f"implausible step width (> {b.max_step_width} m)"),
     ]
+    if "unseen_time" in columns:
+        checks += [
+            (_outside(columns["peak_leg_speed"], -np.inf, b.max_leg_speed),
+             f"implausible leg speed (> {b.max_leg_speed:g} m/s: a tracking failure)"),
+            (_outside(columns["peak_leg_acceleration"], -np.inf, b.max_leg_acceleration),
+             f"implausible leg acceleration (> {b.max_leg_acceleration:g} m/s^2: a tracking failure)"),
+            (_outside(columns["unseen_time"], -np.inf, b.max_unseen_time),
+             f"gap bridged (a leg unseen > {b.max_unseen_time:g} s during the swing)"),
+        ]
     if walkway is not None and len(walkway) >= 3:
         checks.append((_off_walkway(columns, walkway, b.walkway_margin), "footprint off the walkway"))
     for bad, reason in checks:

@@ -63,6 +63,10 @@ STEPS = [
     Column("contact_speed", "float", "m/s", "shin speed at the contact"),
     Column("several_people", "flag", "", "1: a sensor saw a second walker during the step (gait_offline; "
            "empty from the live graph, which does not know)"),
+    Column("unseen_time", "float", "s", "longest stretch a leg went unobserved during the swing into this "
+           "contact (the trajectory bridged it)"),
+    Column("peak_leg_speed", "float", "m/s", "highest speed of either leg during that swing"),
+    Column("peak_leg_acceleration", "float", "m/s^2", "highest acceleration of either leg during that swing"),
     *_phase_columns("this stance and its swing: "),
     Column("used", "int", "", "1: in the walking statistics"),
     Column("excluded", "str", "", "why not (empty when used)"),

@@ -26,7 +26,9 @@ STEP_KEYS = ("t", "x", "y", "step_length", "stride_length", "step_time", "stride
 """the step record's values (gait_fusion.core.gait_parameters.FIELDS after ``side``)"""
 EVENT_KEYS = ("foot_contact_t", "foot_off_t", "foot_x", "foot_y")
 """the gait events of a stance (float, data time s / m)"""
-FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + ("contact_speed", "several_people")
+EVIDENCE_KEYS = ("unseen_time", "peak_leg_speed", "peak_leg_acceleration")
+"""what the swing into a stance showed of the legs (gait_parameters.StepParameters; s, m/s, m/s^2)"""
+FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + EVIDENCE_KEYS + ("contact_speed", "several_people")
 
 
 def _value(record: Any, key: str) -> Any:

@@ -20,7 +20,7 @@ import numpy as np
 from gait_fusion.report.phases import PERCENT_KEYS, PHASE_KEYS, Phases, gait_phases
 from gait_fusion.report.schema import BOUT_KEYS, BOUTS, SCHEMA_VERSION, STEPS, STRIDES, TRAJECTORIES, Column
 from gait_fusion.report.statistics import SYMMETRY_KEYS, exclusion, trial_statistics
-from gait_fusion.report.steptable import StepTable, step_table
+from gait_fusion.report.steptable import EVIDENCE_KEYS, StepTable, step_table
 
 STANCE_PHASES = ("stance_time", "swing_time", "initial_double_support", "single_support",
                  "terminal_double_support", "double_support")
@@ -53,6 +53,7 @@ def step_rows(table: StepTable, phases: Phases, t0: float, walkway: np.ndarray |
         crowded = cols["several_people"][i]
         row.update(bout=int(table.bout[i]), turn=int(table.turn[i]), contact_speed=cols["contact_speed"][i],
                    several_people=int(crowded) if np.isfinite(crowded) else "")
+        row.update({k: cols[k][i] for k in EVIDENCE_KEYS})
         row.update({k: phases[k][i] for k in STANCE_PHASES})
         row.update(used=int(why[i] == ""), excluded=why[i])
         out.append(row)

@@ -337,13 +337,15 @@ class EventAgreement:
     max_dt: float
     max_position: float
     max_step_length: float
+    max_unseen_time: float = float("nan")
+    """largest difference of ``unseen_time`` (s) over the pairs where both have it"""
 
 
 def compare_events(first: Sequence, second: Sequence, max_dt: float = 0.2) -> EventAgreement:
     """Pair ``first`` and ``second`` (e.g. live and batch steps) one to one by side and nearest
     ``event_time`` within ``max_dt``."""
     used: set[int] = set()
-    dts, dps, dls = [], [], []
+    dts, dps, dls, dus = [], [], [], []
     for a in sorted(first, key=event_time):
         side_a = a["side"] if isinstance(a, dict) else a.side
         cands = [(abs(event_time(b) - event_time(a)), j) for j, b in enumerate(second)
@@ -358,6 +360,10 @@ def compare_events(first: Sequence, second: Sequence, max_dt: float = 0.2) -> Ev
         dl = abs(_field(a, "step_length") - _field(b, "step_length"))
         if np.isfinite(dl):
             dls.append(dl)
+        du = abs(_field(a, "unseen_time") - _field(b, "unseen_time"))
+        if np.isfinite(du):
+            dus.append(du)
     n = len(dts)
     return EventAgreement(n, len(first) - n, len(second) - n, max(dts, default=float("nan")),
-                          max(dps, default=float("nan")), max(dls, default=float("nan")))
+                          max(dps, default=float("nan")), max(dls, default=float("nan")),
+                          max(dus, default=float("nan")))

@@ -134,17 +134,14 @@ class SplineTrajectory:
         return np.where((t >= self.data_t[0]) & (t <= self.data_t[-1]), self.data_t[i] - self.data_t[i - 1], np.inf)
 
     def longest_gap(self, a: float, b: float) -> float:
-        """Longest stretch without an observation that overlaps [a, b] (s), a gap
-        reaching into the interval counted whole; where the data begin after ``a``
-        or end before ``b``, the part of [a, b] outside them.  0 without data times."""
+        """Longest stretch of [a, b] without an observation (s): [a, b] cut at every
+        observation time inside it.  Only the data inside [a, b] count, so a live
+        window that holds [a, b] measures what the batch does.  0 without data times."""
         d = self.data_t
         if d is None or len(d) == 0:
             return 0.0
-        lo = max(int(np.searchsorted(d, a, side="right")) - 1, 0)
-        hi = min(int(np.searchsorted(d, b, side="left")) + 1, len(d))
-        inner = d[lo:hi]
-        longest = float(np.max(np.diff(inner))) if len(inner) > 1 else 0.0
-        return max(longest, float(d[0]) - a, b - float(d[-1]), 0.0)
+        inside = d[int(np.searchsorted(d, a, side="left")):int(np.searchsorted(d, b, side="right"))]
+        return float(np.max(np.diff(np.concatenate(([a], inside, [b])))))
 
     @property
     def t_start(self) -> float:

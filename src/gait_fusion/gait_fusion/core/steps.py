@@ -214,8 +214,8 @@ class Contact:
     fo_inferred: bool = False
     """``fo_t`` comes from the other leg through the double support (core.double_support)"""
     unseen: float = NAN
-    """longest stretch in which a leg was not observed during the swing into this contact
-    (``swing_window``; s): the spline bridged it (``with_evidence``)"""
+    """longest stretch of the swing into this contact (``swing_window``) in which a leg was
+    not observed (s): the spline bridged it (``with_evidence``)"""
     peak_speed: float = NAN
     """highest speed of either leg's trajectory during that swing (m/s)"""
     peak_acceleration: float = NAN

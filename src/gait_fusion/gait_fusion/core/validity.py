@@ -16,7 +16,7 @@ Bounds (overground walking of adults, slow to fast, including pathological gait)
 * footprint inside the walkway (when one is configured), with a margin;
 * during the swing into the contact (steps.swing_window) no leg went unobserved
   longer than steps.MAX_STANCE_GAP (the spline bridged a gap: a contact or a side
-  swap may hide in it; on the walker family such steps err ~7x more,
+  swap may hide in it; on the walker family such steps err ~6x more,
   docs/gait_fusion.md), no leg moved faster than 7 m/s (the shin's swing peak is
   ~2.5-2.8x the walking speed, and walking ends near 2.2 m/s) and none accelerated
   at more than 80 m/s^2 (the shank's terminal-swing deceleration, ~100-150

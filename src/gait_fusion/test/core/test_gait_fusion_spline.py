@@ -160,12 +160,12 @@ def test_position_and_velocity_at_full_stamps_and_on_a_grid():
     assert np.sqrt(np.mean(v_err**2)) < 0.1
 
 
-def test_longest_gap_counts_a_gap_reaching_into_the_interval_whole() -> None:
+def test_longest_gap_is_the_longest_stretch_of_the_interval_without_an_observation() -> None:
     traj = SplineTrajectory(np.array([0.0, 10.0]), np.zeros((2, 4, 2)), np.array([1.0, 1.1, 2.0, 2.1, 5.0]))
     assert traj.longest_gap(1.0, 1.1) == pytest.approx(0.1)
-    assert traj.longest_gap(1.05, 1.08) == pytest.approx(0.1)     # inside one gap: all of it
-    assert traj.longest_gap(1.9, 2.05) == pytest.approx(0.9)      # the gap 1.1 -> 2.0 reaches in
-    assert traj.longest_gap(2.0, 6.0) == pytest.approx(2.9)       # 2.1 -> 5.0, and 1.0 after the data
+    assert traj.longest_gap(1.05, 1.08) == pytest.approx(0.03)    # inside one gap: all of the interval
+    assert traj.longest_gap(1.9, 2.05) == pytest.approx(0.1)      # 1.9 -> 2.0 (the gap before 1.9 is cut)
+    assert traj.longest_gap(2.0, 6.0) == pytest.approx(2.9)       # 2.1 -> 5.0
     assert traj.longest_gap(0.2, 1.0) == pytest.approx(0.8)       # before the data begin
-    assert traj.longest_gap(6.0, 7.0) == pytest.approx(2.0)       # after the data end: from their end
+    assert traj.longest_gap(4.5, 7.0) == pytest.approx(2.0)       # after the data end
     assert SplineTrajectory(np.array([0.0, 1.0]), np.zeros((2, 4, 2))).longest_gap(0.0, 1.0) == 0.0

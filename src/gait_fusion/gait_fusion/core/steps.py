@@ -389,7 +389,8 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         return []
     v = traj.velocity(t)
     speed = np.linalg.norm(v, axis=1)
-    a_t = tangential_acceleration(speed, v, traj.evaluate(t, 2))
+    acc = traj.evaluate(t, 2)
+    a_t = tangential_acceleration(speed, v, acc)
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
                            open_end and hi >= traj.t_end)
@@ -433,7 +434,8 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         if closing is not None:
             out.append(closing)
     legs = [traj] if other is None else [traj, other]
-    return [with_evidence(c, legs, cfg.rate_hz) for c in out]
+    grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
+    return [grid.with_evidence(c, legs, cfg.rate_hz) for c in out]
 
 
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
@@ -635,16 +637,57 @@ def swing_window(c: Contact) -> tuple[float, float]:
 def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float) -> Contact:
     """``c`` with what its swing window shows of both ``legs`` (this leg's trajectory and
     the other's): the longest stretch either went unobserved, and the highest speed and
-    acceleration of either (validity.step_problems judges them)."""
+    acceleration of either on the global grid (speed_grid) inside the window
+    (validity.step_problems judges them)."""
     a, b = swing_window(c)
-    unseen, speed, acceleration = 0.0, 0.0, 0.0
+    speed, acceleration = 0.0, 0.0
     for tr in legs:
-        unseen = max(unseen, tr.longest_gap(a, b))
         t = speed_grid(max(a, tr.t_start), min(b, tr.t_end), rate_hz)
         if len(t):
             speed = max(speed, float(np.max(np.linalg.norm(tr.velocity(t), axis=1))))
             acceleration = max(acceleration, float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1))))
-    return replace(c, unseen=unseen, peak_speed=speed, peak_acceleration=acceleration)
+    return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=speed,
+                   peak_acceleration=acceleration)
+
+
+@dataclass(frozen=True)
+class GridEvidence:
+    """Both legs' speed and acceleration magnitude on one leg's grid of detect_contacts,
+    the larger of the two per instant: with_evidence for every contact whose window the
+    grid covers, by a slice (the same instants, so the same values)."""
+
+    t: np.ndarray
+    speed: np.ndarray
+    acceleration: np.ndarray
+
+    @classmethod
+    def of_legs(cls, t: np.ndarray, speed: np.ndarray, acceleration: np.ndarray,
+                other: SplineTrajectory | None) -> "GridEvidence":
+        """The grid ``t`` with this leg's ``speed`` and ``acceleration`` and, where its
+        span holds them, the other leg's."""
+        if other is not None:
+            inside = (t >= other.t_start) & (t <= other.t_end)
+            if inside.any():
+                ti = t[inside]
+                speed, acceleration = speed.copy(), acceleration.copy()
+                speed[inside] = np.maximum(speed[inside], np.linalg.norm(other.velocity(ti), axis=1))
+                acceleration[inside] = np.maximum(acceleration[inside], np.linalg.norm(other.evaluate(ti, 2), axis=1))
+        return cls(t, speed, acceleration)
+
+    def with_evidence(self, c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float) -> Contact:
+        """:func:`with_evidence` of ``c``, from the grid when it covers the window."""
+        a, b = swing_window(c)
+        t = self.t
+        if not len(t) or a < t[0] - 0.5 / rate_hz or b > t[-1] + 0.5 / rate_hz:
+            return with_evidence(c, legs, rate_hz)
+        lo = int(np.ceil(a * rate_hz)) - int(round(t[0] * rate_hz))
+        hi = int(np.floor(b * rate_hz)) - int(round(t[0] * rate_hz)) + 1
+        if hi <= max(lo, 0):
+            return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=0.0,
+                           peak_acceleration=0.0)
+        sl = slice(max(lo, 0), hi)
+        return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=float(np.max(self.speed[sl])),
+                       peak_acceleration=float(np.max(self.acceleration[sl])))
 
 
 def _unit(d: np.ndarray) -> tuple[float, float]:

@@ -143,13 +143,13 @@ def step_errors(steps: list, stances: list) -> list[tuple[float, float, str, boo
     walking stance (m, s; NaN where undefined), the pairing of score_events
     (gait_fusion.testing.evaluation.match_stances); ``steady``: not one of the first or last
     EDGE_STANCES walking stances of its bout (gait initiation and termination); ``used``: the
-    step enters the walking statistics (not a turn, in a bout, no problem of
-    gait_fusion.core.validity.step_problems)."""
+    step enters the walking statistics (gait_fusion.report.statistics.walking_steps)."""
     from gait_fusion.core.validity import step_problems
+    from gait_fusion.report.statistics import walking_steps
     from gait_fusion.report.steptable import step_table
     from gait_fusion.testing.evaluation import match_stances
     table = step_table(steps)   # time order, as steps
-    used = (step_problems(table.columns) == "") & ~table.turn & (table.bout >= 0)
+    used = walking_steps(table, step_problems(table.columns))
     bouts: dict[int, list[int]] = {}
     for j, s in enumerate(stances):
         if s.walking:

@@ -433,9 +433,11 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
             out.append(closing)
+    if not out:
+        return out
     legs = [traj] if other is None else [traj, other]
     grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
-    return [grid.with_evidence(c, legs, cfg.rate_hz) for c in out]
+    return [with_evidence(c, legs, cfg.rate_hz, grid) for c in out]
 
 
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
@@ -634,20 +636,23 @@ def swing_window(c: Contact) -> tuple[float, float]:
     return min(land, c.t) - SWING_WINDOW, c.t
 
 
-def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float) -> Contact:
+def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float,
+                  grid: GridEvidence | None = None) -> Contact:
     """``c`` with what its swing window shows of both ``legs`` (this leg's trajectory and
     the other's): the longest stretch either went unobserved, and the highest speed and
     acceleration of either on the global grid (speed_grid) inside the window
-    (validity.step_problems judges them)."""
+    (validity.step_problems judges them); from ``grid`` where it covers the window."""
     a, b = swing_window(c)
-    speed, acceleration = 0.0, 0.0
-    for tr in legs:
-        t = speed_grid(max(a, tr.t_start), min(b, tr.t_end), rate_hz)
-        if len(t):
-            speed = max(speed, float(np.max(np.linalg.norm(tr.velocity(t), axis=1))))
-            acceleration = max(acceleration, float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1))))
-    return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=speed,
-                   peak_acceleration=acceleration)
+    peaks = grid.peaks(a, b, rate_hz) if grid is not None else None
+    if peaks is None:
+        peaks = (0.0, 0.0)
+        for tr in legs:
+            t = speed_grid(max(a, tr.t_start), min(b, tr.t_end), rate_hz)
+            if len(t):
+                peaks = (max(peaks[0], float(np.max(np.linalg.norm(tr.velocity(t), axis=1)))),
+                         max(peaks[1], float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1)))))
+    return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=peaks[0],
+                   peak_acceleration=peaks[1])
 
 
 @dataclass(frozen=True)
@@ -674,20 +679,18 @@ class GridEvidence:
                 acceleration[inside] = np.maximum(acceleration[inside], np.linalg.norm(other.evaluate(ti, 2), axis=1))
         return cls(t, speed, acceleration)
 
-    def with_evidence(self, c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float) -> Contact:
-        """:func:`with_evidence` of ``c``, from the grid when it covers the window."""
-        a, b = swing_window(c)
+    def peaks(self, a: float, b: float, rate_hz: float) -> tuple[float, float] | None:
+        """(highest speed, highest acceleration) at the grid's instants in [a, b] (0, 0
+        when there are none); None when the grid does not cover [a, b]."""
         t = self.t
         if not len(t) or a < t[0] - 0.5 / rate_hz or b > t[-1] + 0.5 / rate_hz:
-            return with_evidence(c, legs, rate_hz)
-        lo = int(np.ceil(a * rate_hz)) - int(round(t[0] * rate_hz))
-        hi = int(np.floor(b * rate_hz)) - int(round(t[0] * rate_hz)) + 1
-        if hi <= max(lo, 0):
-            return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=0.0,
-                           peak_acceleration=0.0)
-        sl = slice(max(lo, 0), hi)
-        return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=float(np.max(self.speed[sl])),
-                       peak_acceleration=float(np.max(self.acceleration[sl])))
+            return None
+        first = int(round(t[0] * rate_hz))
+        lo = max(int(np.ceil(a * rate_hz)) - first, 0)
+        hi = int(np.floor(b * rate_hz)) - first + 1
+        if hi <= lo:
+            return 0.0, 0.0
+        return float(np.max(self.speed[lo:hi])), float(np.max(self.acceleration[lo:hi]))
 
 
 def _unit(d: np.ndarray) -> tuple[float, float]:

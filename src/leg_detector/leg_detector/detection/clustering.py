@@ -13,7 +13,10 @@
    together in stance, one half hidden behind the other) is split at the index
    where two known-radius fits explain it best, when the range profile has a
    notch there or (``split_model``) two circles explain it under the noise
-   model and better than one (``_best_splits``).
+   model and better than one (``_best_splits``).  Halves of a split without a
+   notch are marked ``modelled``: the detector keeps them only near the tracked
+   person's legs (a standing pair pressed together, a leg half hidden behind
+   the other), never as new candidates (furniture splits as well).
 """
 from __future__ import annotations
 
@@ -59,10 +62,11 @@ class ClusteringParams:
     """Largest chord of a cluster that may be two legs pressed together (m)."""
     max_residual_rms: float = 0.015
     """Largest RMS of r - ||s_i - c|| for a known-radius fit to count as a circle (m)."""
-    split_model: bool = False
+    split_model: bool = True
     """Also split a cluster without a range notch when two circles explain it
-    under the noise model and better than one (``_best_splits``); off by
-    default (docs/leg_detector.md, Sides through standing and turns)."""
+    under the noise model and better than one (``_best_splits``); its halves
+    are ``ClusterBatch.modelled`` (docs/leg_detector.md, Sides through standing
+    and turns)."""
 
     def check(self) -> str | None:
         """Why these settings are invalid, or None."""
@@ -127,6 +131,8 @@ class ClusterBatch:
     """(m,) scan of each cluster in the batch."""
     split: np.ndarray
     """(m,) True for a half of a split two-leg cluster."""
+    modelled: np.ndarray
+    """(m,) True for a half of a cluster split without a range notch (``split_model``)."""
 
     @property
     def size(self) -> int:
@@ -212,9 +218,9 @@ def _fits_at(xy: np.ndarray, groups: list[Group], radius: float) -> list[tuple[n
 
 def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
                  p: ClusteringParams, sigma2: np.ndarray, extra: Group | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
-    module docstring, step 3).
+    module docstring, step 3), and whether the split has no notch.
 
     Candidates: two circles of the known radius, one on each side of k (LS,
     eq. 12), each within ``max_residual_rms`` and with a chord <=
@@ -234,14 +240,15 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     best one-circle fit over the radii ``ONE_CIRCLE_RADII`` x the leg radius
     (a leg wider than the known radius, real trousers).
 
-    Returns the split indices and the RMS of ``extra``'s fits (runs fitted in
-    the same call at their own factor of the radius).
+    Returns the split indices, the runs split without a notch and the RMS of
+    ``extra``'s fits (runs fitted in the same call at their own factor of the radius).
     """
     n_runs = len(run_starts)
     best = np.full(n_runs, -1, dtype=np.intp)
+    modelled = np.zeros(n_runs, dtype=bool)
     more: list[Group] = [extra] if extra is not None and len(extra[0]) else []
     if not n_runs:
-        return best, (_fits_at(xy, more, radius)[0][0] if more else np.zeros(0))
+        return best, modelled, (_fits_at(xy, more, radius)[0][0] if more else np.zeros(0))
     width = int(run_lengths.max())
     col = np.arange(width)
     inside = col[None, :] < run_lengths[:, None]
@@ -268,11 +275,11 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     if p.split_model and len(run):
         groups += [(run_starts, run_lengths, f) for f in ONE_CIRCLE_RADII]
     if not len(run) and not more:
-        return best, np.zeros(0)
+        return best, modelled, np.zeros(0)
     fitted = _fits_at(xy, groups + more, radius)
     extra_rms = fitted[-1][0] if more else np.zeros(0)
     if not len(run):
-        return best, extra_rms
+        return best, modelled, extra_rms
     rms, centre = fitted[0]
     ra, rb, ca, cb = rms[0::2], rms[1::2], centre[0::2], centre[1::2]
     with np.errstate(invalid="ignore"):
@@ -296,7 +303,8 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
         dof = np.clip(run_lengths[ask] - 4, 1, len(FIT_LIMIT) - 1)
         bic = ((ss1 / sigma2[ask] - ss2) > 2.0 * np.log(run_lengths[ask])) & (ss2 <= FIT_LIMIT[dof])
         best[ask[bic]] = choice[bic]
-    return best, extra_rms
+        modelled[ask[bic]] = True
+    return best, modelled, extra_rms
 
 
 def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams(),
@@ -321,11 +329,12 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     retry = one[~single[one]]
     two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
     k = np.full(len(lengths), -1, dtype=np.intp)
+    modelled = np.zeros(len(lengths), dtype=bool)
     if len(two) or len(retry):
         at = np.hypot(*np.take(xy, starts[two] + lengths[two] // 2, axis=0).T)
         model = NoiseModel() if noise is None else noise
         sigma2 = model.range_std(at) ** 2
-        k[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
+        k[two], modelled[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
                                     (starts[retry], lengths[retry], SINGLE_RADII[-1]))
         single[retry] = wide <= p.max_residual_rms
         k[single] = -1
@@ -336,6 +345,7 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     c_start = np.repeat(starts[kept], n_out)
     c_len = np.repeat(lengths[kept], n_out)
     c_pair = np.repeat(pair[kept], n_out)
+    c_modelled = np.repeat((modelled & pair)[kept], n_out)
     second = np.zeros(len(c_start), dtype=bool)
     second[np.cumsum(n_out)[n_out == 2] - 1] = True
     kk = np.repeat(k[kept], n_out)
@@ -343,7 +353,7 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     c_len = np.where(c_pair, np.where(second, c_len - kk, kk), c_len)
     rows = order[ragged_rows(c_start, c_len)]
     scan = points.scan[order[c_start]] if len(c_start) else np.zeros(0, dtype=np.intp)
-    return ClusterBatch(rows, c_len.astype(np.intp), scan, c_pair)
+    return ClusterBatch(rows, c_len.astype(np.intp), scan, c_pair, c_modelled)
 
 
 def segment_clusters(points: ScanPoints, radius: float, params: ClusteringParams = ClusteringParams(),

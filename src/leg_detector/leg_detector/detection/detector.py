@@ -278,8 +278,10 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
         return good & behind & (nearest <= 1.5 * radius + 0.02)
 
 
-Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float]]
-"""A leg centre before labelling: time, centre, covariance, point count, centre as two floats."""
+Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float], bool]
+"""A leg centre before labelling: time, centre, covariance, point count, centre as two floats,
+and whether it is a half of a cluster split without a range notch (``ClusterBatch.modelled``:
+kept only near the tracked person's legs, ``LegDetector._near_person``)."""
 FreeRadius = float | tuple[np.ndarray, np.ndarray, np.ndarray] | None
 """A candidate's well-seen free radius (NaN: not well seen), or the (points,
 covariances, centre) to fit it from later, or None (too few points)."""
@@ -309,18 +311,20 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     fits = fit_clusters(xy, covs_rows, clusters.counts, cfg)
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
     passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
-    if gate_log is not None:
+    if gate_log is not None:   # a split without a notch is taken only where it passes the gate
         seen = fits.capped_chi2 if fits.capped_chi2 is not None else fits.chi2
-        gate_log.append((clusters.scan[keep], passed[keep], seen[keep], fits.n_points[keep]))
+        logged = keep & ~clusters.modelled
+        gate_log.append((clusters.scan[logged], passed[logged], seen[logged], fits.n_points[logged]))
     keep &= passed
     kept = np.flatnonzero(keep)
     scan_of = clusters.scan[kept]
     m = np.take(meta, scan_of, axis=0)
     centres, covs = np.take(fits.centres, kept, axis=0), np.take(fits.covariances, kept, axis=0)
     times = centre_times(centres, m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
-    for c, cov, k, t, n, xy in zip(centres, covs, scan_of.tolist(), times.tolist(),
-                                   fits.n_points[kept].tolist(), centres.tolist()):
-        out[k].append((t, c, cov, int(n), tuple(xy)))
+    for c, cov, k, t, n, xy, mod in zip(centres, covs, scan_of.tolist(), times.tolist(),
+                                        fits.n_points[kept].tolist(), centres.tolist(),
+                                        clusters.modelled[kept].tolist()):
+        out[k].append((t, c, cov, int(n), tuple(xy), mod))
     if radii is not None and len(meta) == 1:
         big = (fits.n_points[kept] >= WELL_SEEN_POINTS).tolist()
         first = (np.cumsum(clusters.counts) - clusters.counts)[kept].tolist()
@@ -540,21 +544,24 @@ class LegDetector:
         """The leg observations of one scan (sides from the classifier's state)."""
         return self.detect(scan).observations
 
-    def candidates(self, scan: Scan) -> list[LegObservation]:
+    def candidates(self, scan: Scan, modelled: bool = False) -> list[LegObservation]:
         """Leg centres of one scan without sides (stateless)."""
-        return self.candidates_many([scan])[0]
+        return self.candidates_many([scan], modelled=modelled)[0]
 
-    def candidates_many(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[LegObservation]]:
+    def candidates_many(self, scans: list[Scan], meta: np.ndarray | None = None,
+                        modelled: bool = False) -> list[list[LegObservation]]:
         """Leg centres of each of ``scans`` (this sensor's) without sides
         (stateless), every stage batched over all the scans' points and clusters;
-        ``meta`` = scan_points.scan_metadata(scans) if the caller has it."""
+        ``meta`` = scan_points.scan_metadata(scans) if the caller has it;
+        ``modelled``: with the halves of the splits without a range notch, which
+        the labelling keeps only near the tracked person (``Candidate``)."""
         cfg = self.config
         return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
-                 for t, c, cov, n, _ in found] for scan, found in zip(scans, self._candidates(scans, meta))]
+                 for t, c, cov, n, _, split in found if modelled or not split]
+                for scan, found in zip(scans, self._candidates(scans, meta))]
 
     def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[Candidate]]:
-        """:meth:`candidates_many` as (time, centre, covariance, point count,
-        centre as two floats) per candidate, for the labelling."""
+        """:meth:`candidates_many` as :data:`Candidate` rows, for the labelling."""
         if not scans:
             return []
         meta = scan_metadata(scans) if meta is None else meta
@@ -602,11 +609,23 @@ class LegDetector:
             if r:
                 out.append(ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}"))
                 continue
-            det = self._label(s, *next(found))
+            cands, t_scan = next(found)
+            keep = self._near_person(cands, t_scan)
+            det = self._label(s, [c for c, k in zip(cands, keep) if k], t_scan)
             out.append(det)
-            if free is not None and self._learn_radius(det, next(free)):
+            if free is not None and self._learn_radius(det, [r for r, k in zip(next(free), keep) if k]):
                 break
         return out
+
+    def _near_person(self, cands: list[Candidate], t_scan: float) -> list[bool]:
+        """Which candidates to label: all but the halves of a split without a range
+        notch (``Candidate``) away from where the confirmed person's tracked legs are
+        predicted at ``t_scan`` (SideClassifier.near_person): a standing pair pressed
+        together, a leg half hidden behind the other are kept; furniture and a new
+        person before they walked are not (two circles explain many a blob)."""
+        if not any(c[5] for c in cands):
+            return [True] * len(cands)
+        return [not c[5] or self.sides.near_person(c[4], t_scan) for c in cands]
 
     def _learn_radius(self, det: ScanDetections, radii: list[FreeRadius]) -> bool:
         """Collect the walker's well-seen legs (``radii`` in ``det.observations``
@@ -708,7 +727,7 @@ class LegDetector:
         # confidences are floats already)
         obs = [LegObservation(sensor, cast(Side, side), conf, t, c, cov, n, method,
                               guess if guess is not None else (side if side in SIDES else None))
-               for (t, c, cov, n, _), (side, conf, guess) in zip(cands, labels)]
+               for (t, c, cov, n, _, _), (side, conf, guess) in zip(cands, labels)]
         if self._holding or self.sides.generation != self._held_generation:
             backfill, withheld = self._backfill(obs, xys, t_scan)
         else:                                   # released, same person: _backfill has nothing to do

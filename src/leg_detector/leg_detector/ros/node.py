@@ -98,6 +98,9 @@ PARAMETERS = (
               bounds=(0.01, 3.0)),
     ParamSpec("max_residual_rms", _CLUSTERING.max_residual_rms, "largest RMS circle residual of a leg (m)",
               bounds=(1e-4, 0.5)),
+    ParamSpec("split_pressed_legs", _CLUSTERING.split_model, "split a cluster without a range notch where two "
+              "leg circles explain it under the noise model and better than one, near the tracked person's "
+              "legs only (a standing pair, a leg half hidden behind the other)"),
     ParamSpec("scan_order", "auto", "sample order of the incoming scans: auto (recognise the driver, "
               "docs/sensor_conventions.md), acquisition (ranges[0] taken first), reversed (ranges[-1] first)",
               limits=f"one of {list(SCAN_ORDERS)}",
@@ -164,7 +167,8 @@ class LegDetectorNode(Node):
     def _config(self) -> DetectorConfig:
         g = self.params.get
         cl = ClusteringParams(g("cluster_jump_min"), g("cluster_jump_factor"), g("min_points"),
-                              g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"))
+                              g("max_leg_width"), g("max_pair_width"), g("max_residual_rms"),
+                              g("split_pressed_legs"))
         cfg = DetectorConfig(sensor=self.sensor, leg_radius=self.shared.leg_radius,
                              noise=self.shared.noise_of(self.sensor), noise_source=self.shared.noise_source,
                              radius_source=self.shared.radius_source,

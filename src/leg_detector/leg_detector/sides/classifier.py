@@ -270,6 +270,20 @@ class SideClassifier:
         """Confirmed, and the identities' sides reach ``min_confidence``."""
         return self._confirmed and _sigmoid(abs(self._belief)) >= self.params.min_confidence
 
+    def near_person(self, point: Point, t: float) -> bool:
+        """``point`` lies within ``gate`` of where a leg of the confirmed person is
+        predicted at ``t`` (its last position moved on by its velocity)."""
+        if not self._confirmed:
+            return False
+        reach = self.params.gate
+        for tr in self._tracks:
+            if tr is not None:
+                (x, y), seen, (vx, vy) = tr
+                dt = at_least(t - seen, 0.0)
+                if math.hypot(point[0] - x - vx * dt, point[1] - y - vy * dt) <= reach:
+                    return True
+        return False
+
     def label(self, ident: int, p_assoc: float) -> tuple[str, float, str | None]:
         """(side, confidence, guess) of a detection given identity ``ident`` with
         association probability ``p_assoc``, by the current belief (classify's rule;

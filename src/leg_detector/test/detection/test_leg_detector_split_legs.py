@@ -35,7 +35,7 @@ def standing() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
         pos = walker.positions(np.array([t]))
         true = np.array([[c * w[0] + s * w[1], -s * w[0] + c * w[1]]
                          for w in (pos[side][0] - [sensor.x, sensor.y] for side in ("left", "right"))])
-        found = np.array([o.centre for o in det.candidates(scan)]).reshape(-1, 2)
+        found = np.array([o.centre for o in det.candidates(scan, modelled=True)]).reshape(-1, 2)
         pts = det._points([scan], scan_metadata([scan]))
         split = bool(cluster_batch(pts, det.config.leg_radius, SPLIT, det.config.noise).split.any())
         rows.append((visible_shins(scen, scan), true, found, split))

@@ -97,3 +97,37 @@ def test_stepping_turn_sides() -> None:
     first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
     right, n = _right([r for r in rows if r[3] in ("stand", "turn") and r[0] > first_walk_end])
     assert n >= 20 and right >= 0.95 * n, (right, n)
+
+
+def _standing_coverage(rows, spans, t0, bin_s: float = 0.1) -> list[tuple[float, float, int]]:
+    """Per standing span after the first walk: the share of its ``bin_s`` bins in which
+    each leg was published on its own side (by any sensor), and how many standing legs
+    were published on the other side."""
+    first_walk_end = next(sp.t_end for sp in spans if sp.label == "walk") - t0
+    out = []
+    for sp in spans:
+        a, b = sp.t_begin - t0, sp.t_end - t0
+        if sp.label != "stand" or a < first_walk_end - 1e-6:
+            continue
+        bins = np.arange(a, b, bin_s)
+        share = []
+        for leg, side in enumerate(("left", "right")):
+            ts = np.array([r[0] for r in rows if r[2] == leg and r[1] == side and a <= r[0] < b])
+            share.append(float(np.mean([np.any((ts >= x) & (ts < x + bin_s)) for x in bins])))
+        wrong = sum(1 for r in rows if a <= r[0] < b and r[2] >= 0 and r[1] != ("left", "right")[r[2]])
+        out.append((share[0], share[1], wrong))
+    return out
+
+
+def test_a_walker_standing_after_walking_is_published() -> None:
+    """The legs pressed together while the walker stands after a pass (one cluster without
+    a range notch: the split of two circles near the tracked legs, clustering.split_model)
+    are published through the stand on their sides: the end of a walk and the stands of a
+    pivot turn (measured 100 % of the 0.1 s bins, 0.93 in the stand after the turn; without
+    the split 0 % in three of the four stands)."""
+    for member in ("sharp", "pivot_turn"):
+        rows, spans, t0 = _published(member)
+        stands = _standing_coverage(rows, spans, t0)
+        assert stands, member
+        for left, right, wrong in stands:
+            assert left >= 0.9 and right >= 0.9 and wrong == 0, (member, stands)

@@ -18,7 +18,9 @@ changes: a shallow stance minimum makes a level crossing of the speed slide by
 tens of ms, the acceleration peak stays put.
 
 FO = the instant of the strongest acceleration into the next swing (the
-maximum of a_t after L), confirmed at R, the first instant after L at which the
+maximum of a_t after L, within the ``LOOKBACK`` before the next swing peak: the
+push-off precedes its peak by 0.15-0.4 s, and a long stance's wobbles, a
+standing leg's sway, come earlier), confirmed at R, the first instant after L at which the
 speed is at least ``min_swing_speed`` and a_t has fallen back to half its
 maximum since L (the push-off is over: the shin is in swing).  FO is decided
 from data up to R, before the next swing peak, and a mid-stance wobble (a
@@ -188,7 +190,8 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
             continue
         dec = p + int(np.argmin(a_t[p:m + 1]))
         fc = level_crossing(a_t, dec, m, FC_LEVEL, forward=True, knee=FC_KNEE)
-        acc = m + int(np.argmax(a_t[m:end + 1]))
+        push = max(m, end - back)   # the push-off into this swing, not a wobble of a long stance
+        acc = push + int(np.argmax(a_t[push:end + 1]))
         fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False, knee=True)
         out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left, lift))
     return out

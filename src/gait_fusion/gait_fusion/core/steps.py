@@ -594,7 +594,13 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     rest there: it rings after overshooting a hidden stop, or follows an outlier
     of the standing leg), the contact is the mirrored swing (``previous`` = the
     contact before the peak; module docstring).  FC: the strongest deceleration
-    (``a_t``, the tangential acceleration) from the peak to the rest."""
+    (``a_t``, the tangential acceleration) from the peak to the rest.
+
+    A leg that comes to rest ``min_swing_length`` beyond where it first slowed down
+    made a slow step in between (a slow walker's last half step, its shin below
+    ``min_swing_speed``): None, its rest is not this stance's; one that is leaving the
+    rest by the end of REST_AVERAGE has its rest position averaged over the samples
+    still within ``rest_motion`` of the rest."""
     t, speed = t[last_peak:], speed[last_peak:]
     p = traj.position(t)
     i = rest_index(p, speed, cfg)
@@ -603,12 +609,20 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     j = settle_index(p, i, i, cfg)
     first_slow = int(np.flatnonzero(speed < cfg.rest_speed)[0])
     gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
+    if gap is None and np.hypot(*(p[i] - p[first_slow])) >= cfg.min_swing_length:
+        return None   # it slowed down, then stepped on below min_swing_speed: that rest is another stance's
     hidden = gap is not None or i > first_slow
     tc = mirrored_swing(t, p, i, first_slow, gap, previous, cfg) if hidden else float(t[j])
     anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
         return None  # the rest not yet seen long enough (live) or the data end too early
-    rest = p[(t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])].mean(axis=0)
+    near = (t >= anchor + REST_AVERAGE[0]) & (t <= anchor + REST_AVERAGE[1])
+    if not near.any():
+        return None
+    ref = p[min(i + int(round(cfg.rest_time * cfg.rate_hz)), len(p) - 1)]
+    if np.hypot(*(p[np.flatnonzero(near)[-1]] - ref)) > cfg.rest_motion:   # leaving by the average's end
+        near &= np.linalg.norm(p - ref, axis=1) <= cfg.rest_motion          # (a slow step on): the rest before
+    rest = p[near].mean(axis=0) if near.any() else ref
     fc, at_fc = np.nan, (np.nan, np.nan)
     if a_t is not None and not hidden:
         seg = a_t[last_peak:last_peak + i + 1]

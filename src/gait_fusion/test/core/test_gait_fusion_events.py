@@ -26,6 +26,8 @@ import numpy as np
 import pytest
 
 from gait_fusion.core.combination import combine
+from gait_fusion.core.events import StanceIndex, stance_indices
+from gait_fusion.core.steps import StepConfig
 from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
 from gait_fusion.testing.family_observations import family_observations, identity_poses
 from lidar_driver.sim.gait_family import Route, family_walker
@@ -127,3 +129,43 @@ def test_stepping_turn_steps_are_flagged_and_left_out():
     assert summary["both"].steps == len(steps)
     plain = [s for s in steps if not s.turn]
     assert summary["both"].mean_step_length == pytest.approx(np.nanmean([s.step_length for s in plain]))
+
+
+@pytest.mark.parametrize("member", ["sharp", "variable"])
+def test_slow_walk_end_steps(member):
+    """A slow walker (0.6 m/s) ends the walk with a half step whose shin never reaches
+    min_swing_speed: the stance it leaves is a closing contact at its own rest, not at the
+    rest after that half step (steps.closing_contact), so every step of the walk -- its
+    end included -- is within the steady bound (measured max 3.1 / 7.8 mm; 24.3 / 16.9 mm
+    with the rest average taken over the half step's start)."""
+    walker = family_walker(member, ROUTE, "slow", seed=1)
+    _, steps, _ = estimate(walker)
+    truth = {(s.side, round(s.t, 6)): s for s in walker.steps()}
+    falls = [f for f in walker.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)]
+    pairs = matched(steps, falls)
+    err = [pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length for f in falls
+           if id(f) in pairs and (f.side, round(f.fc_t, 6)) in truth]
+    err = [e for e in err if math.isfinite(e)]
+    assert len(err) >= len(falls) - 4, (len(err), len(falls))
+    assert max(map(abs, err)) <= 0.010, np.round(err, 4)
+
+
+def test_foot_off_is_the_push_off_not_a_wobble_of_a_long_stance():
+    """A stance of 2.7 s (a walker standing before a slow turn step) whose leg wobbles once
+    1.5 s before the push-off, with a steeper acceleration than the slow push-off's: FO is
+    the push-off into the next swing (events.stance_indices), within the half width of its
+    acceleration."""
+    t = np.arange(0.0, 4.0, 0.005)
+
+    def bump(centre: float, height: float, width: float) -> np.ndarray:
+        return height * np.exp(-0.5 * ((t - centre) / width) ** 2)
+
+    speed = bump(0.3, 1.5, 0.08) + bump(1.4, 0.15, 0.03) + bump(3.0, 0.8, 0.2) + 0.01
+    a_t = np.gradient(speed, t)
+    assert np.max(a_t[(t > 1.2) & (t < 1.5)]) > np.max(a_t[(t > 2.3) & (t < 3.0)])   # the wobble is steeper
+    peaks = np.array([int(np.argmin(abs(t - 0.3))), int(np.argmin(abs(t - 3.0)))])
+    cfg = StepConfig()
+    si = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)[0]
+    assert isinstance(si, StanceIndex)
+    fo = float(np.interp(si.fo, np.arange(len(t)), t))
+    assert 2.5 <= fo <= 2.9, fo    # the push-off's acceleration peaks at 3.0 - 0.2 = 2.8 s

@@ -14,9 +14,9 @@
    where two known-radius fits explain it best, when the range profile has a
    notch there or (``split_model``) two circles explain it under the noise
    model and better than one (``_best_splits``).  Halves of a split without a
-   notch are marked ``modelled``: the detector keeps them only near the tracked
-   person's legs (a standing pair pressed together, a leg half hidden behind
-   the other), never as new candidates (furniture splits as well).
+   notch are marked ``modelled``: the detector keeps them only where they are
+   the tracked person's two legs (a standing pair pressed together, a leg half
+   hidden behind the other), never as new candidates (furniture splits as well).
 """
 from __future__ import annotations
 
@@ -132,7 +132,8 @@ class ClusterBatch:
     split: np.ndarray
     """(m,) True for a half of a split two-leg cluster."""
     modelled: np.ndarray
-    """(m,) True for a half of a cluster split without a range notch (``split_model``)."""
+    """(m,) for a half of a cluster split without a range notch (``split_model``) the
+    index of that cluster's run (its two halves share it), else -1."""
 
     @property
     def size(self) -> int:
@@ -345,7 +346,7 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     c_start = np.repeat(starts[kept], n_out)
     c_len = np.repeat(lengths[kept], n_out)
     c_pair = np.repeat(pair[kept], n_out)
-    c_modelled = np.repeat((modelled & pair)[kept], n_out)
+    c_modelled = np.repeat(np.where(modelled & pair, np.arange(len(lengths)), -1)[kept], n_out)
     second = np.zeros(len(c_start), dtype=bool)
     second[np.cumsum(n_out)[n_out == 2] - 1] = True
     kk = np.repeat(k[kept], n_out)

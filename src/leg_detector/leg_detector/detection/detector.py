@@ -278,10 +278,10 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
         return good & behind & (nearest <= 1.5 * radius + 0.02)
 
 
-Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float], bool]
+Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float], int]
 """A leg centre before labelling: time, centre, covariance, point count, centre as two floats,
-and whether it is a half of a cluster split without a range notch (``ClusterBatch.modelled``:
-kept only near the tracked person's legs, ``LegDetector._near_person``)."""
+and for a half of a cluster split without a range notch its run (``ClusterBatch.modelled``;
+kept only as the tracked person's two legs, ``LegDetector._near_person``), else -1."""
 FreeRadius = float | tuple[np.ndarray, np.ndarray, np.ndarray] | None
 """A candidate's well-seen free radius (NaN: not well seen), or the (points,
 covariances, centre) to fit it from later, or None (too few points)."""
@@ -313,7 +313,7 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
     if gate_log is not None:   # a split without a notch is taken only where it passes the gate
         seen = fits.capped_chi2 if fits.capped_chi2 is not None else fits.chi2
-        logged = keep & ~clusters.modelled
+        logged = keep & (clusters.modelled < 0)
         gate_log.append((clusters.scan[logged], passed[logged], seen[logged], fits.n_points[logged]))
     keep &= passed
     kept = np.flatnonzero(keep)
@@ -557,7 +557,7 @@ class LegDetector:
         the labelling keeps only near the tracked person (``Candidate``)."""
         cfg = self.config
         return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
-                 for t, c, cov, n, _, split in found if modelled or not split]
+                 for t, c, cov, n, _, run in found if modelled or run < 0]
                 for scan, found in zip(scans, self._candidates(scans, meta))]
 
     def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[Candidate]]:
@@ -619,13 +619,21 @@ class LegDetector:
 
     def _near_person(self, cands: list[Candidate], t_scan: float) -> list[bool]:
         """Which candidates to label: all but the halves of a split without a range
-        notch (``Candidate``) away from where the confirmed person's tracked legs are
-        predicted at ``t_scan`` (SideClassifier.near_person): a standing pair pressed
-        together, a leg half hidden behind the other are kept; furniture and a new
-        person before they walked are not (two circles explain many a blob)."""
-        if not any(c[5] for c in cands):
-            return [True] * len(cands)
-        return [not c[5] or self.sides.near_person(c[4], t_scan) for c in cands]
+        notch (``Candidate``) that are not both there and the confirmed person's two
+        legs where they are predicted at ``t_scan`` (SideClassifier.pair_near_person): a
+        standing pair pressed together, a leg half hidden behind the other are kept;
+        furniture, a leg merged with furniture, a person before they walked are not
+        (two circles explain many a blob)."""
+        runs: dict[int, list[int]] = {}
+        for k, c in enumerate(cands):
+            if c[5] >= 0:
+                runs.setdefault(c[5], []).append(k)
+        keep = [True] * len(cands)
+        for halves in runs.values():
+            if not (len(halves) == 2 and self.sides.pair_near_person(cands[halves[0]][4], cands[halves[1]][4], t_scan)):
+                for k in halves:
+                    keep[k] = False
+        return keep
 
     def _learn_radius(self, det: ScanDetections, radii: list[FreeRadius]) -> bool:
         """Collect the walker's well-seen legs (``radii`` in ``det.observations``

@@ -270,19 +270,19 @@ class SideClassifier:
         """Confirmed, and the identities' sides reach ``min_confidence``."""
         return self._confirmed and _sigmoid(abs(self._belief)) >= self.params.min_confidence
 
-    def near_person(self, point: Point, t: float) -> bool:
-        """``point`` lies within ``gate`` of where a leg of the confirmed person is
-        predicted at ``t`` (its last position moved on by its velocity)."""
-        if not self._confirmed:
+    def pair_near_person(self, a: Point, b: Point, t: float) -> bool:
+        """``a`` and ``b`` lie each within ``gate`` of where one of the confirmed person's
+        two legs is predicted at ``t`` (its last position moved on by its velocity), one
+        leg each: the person's pair pressed together, not one leg merged with furniture."""
+        if not self._confirmed or self._tracks[0] is None or self._tracks[1] is None:
             return False
         reach = self.params.gate
-        for tr in self._tracks:
-            if tr is not None:
-                (x, y), seen, (vx, vy) = tr
-                dt = at_least(t - seen, 0.0)
-                if math.hypot(point[0] - x - vx * dt, point[1] - y - vy * dt) <= reach:
-                    return True
-        return False
+        at = []
+        for (x, y), seen, (vx, vy) in (self._tracks[0], self._tracks[1]):
+            dt = at_least(t - seen, 0.0)
+            at.append((x + vx * dt, y + vy * dt))
+        straight = _dist(a, at[0]) <= reach and _dist(b, at[1]) <= reach
+        return straight or (_dist(a, at[1]) <= reach and _dist(b, at[0]) <= reach)
 
     def label(self, ident: int, p_assoc: float) -> tuple[str, float, str | None]:
         """(side, confidence, guess) of a detection given identity ``ident`` with

@@ -596,11 +596,12 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     contact before the peak; module docstring).  FC: the strongest deceleration
     (``a_t``, the tangential acceleration) from the peak to the rest.
 
-    A leg that comes to rest ``min_swing_length`` beyond where it first slowed down
-    made a slow step in between (a slow walker's last half step, its shin below
-    ``min_swing_speed``): None, its rest is not this stance's; one that is leaving the
-    rest by the end of REST_AVERAGE has its rest position averaged over the samples
-    still within ``rest_motion`` of the rest."""
+    A leg that comes to rest ``min_swing_length`` beyond where it first slowed down,
+    onwards (not back, as a spline ringing after an overshoot), made a slow step in
+    between (a slow walker's last half step, its shin below ``min_swing_speed``):
+    None, its rest is not this stance's; one that is leaving the rest by the end of
+    REST_AVERAGE has its rest position averaged over the samples still within
+    ``rest_motion`` of the rest."""
     t, speed = t[last_peak:], speed[last_peak:]
     p = traj.position(t)
     i = rest_index(p, speed, cfg)
@@ -609,7 +610,8 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     j = settle_index(p, i, i, cfg)
     first_slow = int(np.flatnonzero(speed < cfg.rest_speed)[0])
     gap = hidden_gap(traj, float(t[first_slow]), float(t[j]))
-    if gap is None and np.hypot(*(p[i] - p[first_slow])) >= cfg.min_swing_length:
+    on = p[i] - p[first_slow]
+    if gap is None and np.hypot(*on) >= cfg.min_swing_length and on @ traj.velocity(t[:1])[0] > 0:
         return None   # it slowed down, then stepped on below min_swing_speed: that rest is another stance's
     hidden = gap is not None or i > first_slow
     tc = mirrored_swing(t, p, i, first_slow, gap, previous, cfg) if hidden else float(t[j])

@@ -19,8 +19,9 @@ transition can be missed by the rule:
   floor one double support after the leading foot lands.  The first contact of a
   walk whose swing started from standing (``Contact.from_rest``) has its FC at that
   start less the double support that closes the same stance (its own FO less the
-  trailing foot's FC) (``fc_inferred``), where the rule's FC lies more than that
-  double support earlier (the trailing foot would otherwise have stayed down for
+  trailing foot's FC; where that FC comes after the FO, a fast start whose trailing
+  landing the rule puts late, ``MIN_DOUBLE_SUPPORT``) (``fc_inferred``), where the
+  rule's FC lies more than that double support earlier (the trailing foot would otherwise have stayed down for
   over twice as long after the first contact as before the next one: the rule's
   FC is not a landing; at a slow start the leading foot's first swing may not
   reach ``min_swing_speed`` and the first contact found is the trailing foot's,
@@ -70,12 +71,17 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
         past = history.setdefault(walk[i], [])
         if math.isfinite(a.fo_t):
             ds = a.fo_t - b.fc_t
+            first = a.from_rest and (i == 0 or walk[i - 1] != walk[i]) and math.isfinite(b.lift_t)
             if ds >= MIN_DOUBLE_SUPPORT:
                 past.append(ds)
-                if a.from_rest and (i == 0 or walk[i - 1] != walk[i]) and math.isfinite(b.lift_t):
+                if first:
                     fc = b.lift_t - ds
                     if a.fc_t + ds < fc < b.fc_t:
                         out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
+            elif first:   # the trailing foot's FC came after this FO (a fast start): DS not measured
+                fc = b.lift_t - MIN_DOUBLE_SUPPORT
+                if a.fc_t + MIN_DOUBLE_SUPPORT < fc < b.fc_t:
+                    out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
             elif past:
                 out[i] = replace(a, fo_t=b.fc_t + statistics.median(past[-HISTORY:]), fo_inferred=True)
     return out

@@ -249,11 +249,23 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
     return out
 
 
+LANDING_APART = 0.2
+"""s: two feet's FCs closer than this are not an order of landings (one foot swings
+between the other's landing and its own, 0.3-0.5 s; a closing contact's FC, put at
+its swing's first deceleration before a slow creep to rest, can come that close)."""
+
+
 def _landed_before(a: Contact, b: Contact) -> bool:
-    """Contact ``a`` landed before ``b``: by FC where both have one, else by contact time.
-    A closing contact's ``t`` is its settle time, which can come after the other foot's
-    last contact (both feet come to rest at the end of a walk); FC orders them.  A contact
-    time against an FC would not: ``t`` lies ~40 % into its stance."""
+    """Contact ``a`` landed before ``b``: by FC where both have one, LANDING_APART apart;
+    else by their landing swings' peaks (sharp maxima a step time apart) where both have
+    one; else by contact time.  A closing contact's ``t`` is its settle time, which can
+    come after the other foot's last contact (both feet come to rest at the end of a
+    walk), and its FC can come within a few ms of the other foot's; the swings order
+    them.  A contact time against an FC would not: ``t`` lies ~40 % into its stance."""
+    if math.isfinite(a.fc_t) and math.isfinite(b.fc_t) and abs(a.fc_t - b.fc_t) >= LANDING_APART:
+        return a.fc_t < b.fc_t
+    if math.isfinite(a.swing_peak_t) and math.isfinite(b.swing_peak_t):
+        return a.swing_peak_t < b.swing_peak_t
     if math.isfinite(a.fc_t) and math.isfinite(b.fc_t):
         return a.fc_t < b.fc_t
     return a.t < b.t

@@ -220,6 +220,9 @@ class Contact:
     """highest speed of either leg's trajectory during that swing (m/s)"""
     peak_acceleration: float = NAN
     """highest acceleration (magnitude) of either leg's trajectory during that swing (m/s^2)"""
+    swing_peak_t: float = NAN
+    """time of the landing swing's speed peak (s): a sharp maximum, so it orders two feet's
+    landings where their FCs do not (gait_parameters._landed_before)"""
 
     @property
     def interpolated(self) -> bool:
@@ -418,7 +421,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:
-                out.append(stood)
+                out.append(replace(stood, swing_peak_t=float(t[peaks[k]])))
                 continue
         in_place = e.swing_length < cfg.min_swing_length
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
@@ -428,11 +431,12 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
                            fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                            prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                            in_place=in_place, lift_t=e.lift_t,
-                           from_rest=rested(traj, other, t[f_idx[k].peak], cfg)))
+                           from_rest=rested(traj, other, t[f_idx[k].peak], cfg),
+                           swing_peak_t=float(t[f_idx[k].peak])))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
-            out.append(closing)
+            out.append(replace(closing, swing_peak_t=float(t[peaks[-1]])))
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
@@ -443,7 +447,9 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
     """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
     it, this leg was slower than ``rest_speed`` for ``rest_time`` (or from the start of its
-    data there: a standing pair seen as one blob is tracked from when its legs part) and
+    data there, or it did not move by ``rest_motion`` from there to the swing's start -- the
+    spline's first samples can be faster: a standing pair seen as one blob is tracked from
+    when its legs part) and
     the other leg never reached ``min_swing_speed`` (over at least ``rest_time`` of it that
     its trajectory covers).  In walking the other leg swings in this leg's stance, within a
     step time (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own
@@ -456,8 +462,10 @@ def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float
     seen = t[(t >= other.t_start) & (t <= other.t_end)]
     if len(t) < 2 or len(seen) < need:
         return False
-    calm = (np.linalg.norm(traj.velocity(t), axis=1) < cfg.rest_speed).astype(np.int64)
-    began = traj.t_start > t_peak - LOOKBACK and calm[0] == 1   # calm from its first sample on
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    calm = (speed < cfg.rest_speed).astype(np.int64)
+    began = traj.t_start > t_peak - LOOKBACK and (calm[0] == 1 or bool(   # calm from its first sample on,
+        np.hypot(*np.subtract(*traj.position(t[[0, int(np.argmin(speed))]]))) <= cfg.rest_motion))  # or unmoved
     if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
         return False
     return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)

@@ -129,3 +129,27 @@ def test_closing_contacts_are_paired_by_their_landing():
     assert got_closing.step_length == pytest.approx(0.0, abs=1e-9), got_closing
     assert got_closing.step_time == pytest.approx(0.45, abs=1e-9)
     assert got_last.bout == got_closing.bout == steps[(walk[-1].side, walk[-1].t)].bout
+
+
+@pytest.mark.parametrize("t_order", ["right", "reversed"])
+def test_closing_contacts_with_fcs_together_follow_their_swings(t_order):
+    """The end of a walk where the closing contacts' FCs come 10 ms apart in the wrong order
+    (each put at its swing's first deceleration before a slow creep to rest: the family's
+    pivot_turn fast on the line, FC 30.56 / 30.55 s, and passes normal with one LiDAR, FC
+    16.29 / 16.30 s, against true landings 0.45-0.54 s apart), and their settle times in
+    either order: the landing swings' peaks order them (gait_parameters.LANDING_APART), so
+    the last step is L / 2 long and the closing one 0."""
+    def contact(i: int, x: float, fc: float, fo: float, t: float, peak: float) -> Contact:
+        side = "left" if i % 2 == 0 else "right"
+        return Contact(side, t, x, W / 2 if side == "left" else -W / 2, 0.05, fc_t=fc, fo_t=fo,
+                       swing_peak_t=peak)
+    walk = [contact(i, i * L, 1.0 + i * T, 1.0 + i * T + 0.7, 1.0 + i * T + 0.25, 1.0 + i * T - 0.15)
+            for i in range(6)]
+    land = 1.0 + 6 * T
+    t_last, t_closing = (land + 0.3, land + 0.7) if t_order == "right" else (land + 0.7, land + 0.3)
+    last = contact(6, 5.5 * L, land + 0.01, math.nan, t_last, land - 0.15)
+    closing = contact(7, 5.5 * L, land, math.nan, t_closing, land + 0.3)
+    steps = {(s.side, s.t): s for s in step_parameters([*walk, last, closing])}
+    got_last, got_closing = steps[(last.side, last.t)], steps[(closing.side, closing.t)]
+    assert got_last.step_length == pytest.approx(L / 2, abs=1e-9), got_last
+    assert got_closing.step_length == pytest.approx(0.0, abs=1e-9), got_closing

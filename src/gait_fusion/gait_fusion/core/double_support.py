@@ -74,14 +74,11 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             first = a.from_rest and (i == 0 or walk[i - 1] != walk[i]) and math.isfinite(b.lift_t)
             if ds >= MIN_DOUBLE_SUPPORT:
                 past.append(ds)
-                if first:
-                    fc = b.lift_t - ds
-                    if a.fc_t + ds < fc < b.fc_t:
-                        out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
-            elif first:   # the trailing foot's FC came after this FO (a fast start): DS not measured
-                fc = b.lift_t - MIN_DOUBLE_SUPPORT
-                if a.fc_t + MIN_DOUBLE_SUPPORT < fc < b.fc_t:
-                    out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
-            elif past:
+            elif past and not first:
                 out[i] = replace(a, fo_t=b.fc_t + statistics.median(past[-HISTORY:]), fo_inferred=True)
+            if first:   # a trailing FC after this FO (a fast start) leaves the double support unmeasured
+                ds = max(ds, MIN_DOUBLE_SUPPORT)
+                fc = b.lift_t - ds
+                if a.fc_t + ds < fc < b.fc_t:
+                    out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
     return out

@@ -421,7 +421,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:
-                out.append(replace(stood, swing_peak_t=float(t[peaks[k]])))
+                out.append(stood)
                 continue
         in_place = e.swing_length < cfg.min_swing_length
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
@@ -436,7 +436,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
-            out.append(replace(closing, swing_peak_t=float(t[peaks[-1]])))
+            out.append(closing)
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
@@ -464,11 +464,17 @@ def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float
         return False
     speed = np.linalg.norm(traj.velocity(t), axis=1)
     calm = (speed < cfg.rest_speed).astype(np.int64)
-    began = traj.t_start > t_peak - LOOKBACK and (calm[0] == 1 or bool(   # calm from its first sample on,
-        np.hypot(*np.subtract(*traj.position(t[[0, int(np.argmin(speed))]]))) <= cfg.rest_motion))  # or unmoved
+    began = traj.t_start > t_peak - LOOKBACK and (   # calm, or unmoved, from its first sample on
+        calm[0] == 1 or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
     if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
         return False
     return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
+
+
+def _unmoved(traj: SplineTrajectory, a: float, b: float, tolerance: float) -> bool:
+    """The trajectory's positions at ``a`` and ``b`` lie within ``tolerance`` of each other."""
+    pa, pb = traj.position(np.array([a, b]))
+    return bool(np.hypot(*(pb - pa)) <= tolerance)
 
 
 def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
@@ -642,7 +648,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
         at_fc = (float(at[0]), float(at[1]))
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
-                   heading=heading, fc_x=at_fc[0], fc_y=at_fc[1])
+                   heading=heading, fc_x=at_fc[0], fc_y=at_fc[1], swing_peak_t=float(t[0]))
 
 
 SWING_WINDOW = 0.6

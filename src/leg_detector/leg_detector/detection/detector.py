@@ -311,7 +311,7 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     fits = fit_clusters(xy, covs_rows, clusters.counts, cfg)
     keep = plausible_fits(fits, xy, pts.ranges[rows], cfg.leg_radius)
     passed = fit_noise_model_mask(fits.chi2, fits.n_points, cfg.chi2_gate)
-    if gate_log is not None:   # a split without a notch is taken only where it passes the gate
+    if gate_log is not None:   # the halves of a split without a notch passed its noise test: not logged
         seen = fits.capped_chi2 if fits.capped_chi2 is not None else fits.chi2
         logged = keep & (clusters.modelled < 0)
         gate_log.append((clusters.scan[logged], passed[logged], seen[logged], fits.n_points[logged]))

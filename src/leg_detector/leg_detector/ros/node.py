@@ -99,8 +99,8 @@ PARAMETERS = (
     ParamSpec("max_residual_rms", _CLUSTERING.max_residual_rms, "largest RMS circle residual of a leg (m)",
               bounds=(1e-4, 0.5)),
     ParamSpec("split_pressed_legs", _CLUSTERING.split_model, "split a cluster without a range notch where two "
-              "leg circles explain it under the noise model and better than one, near the tracked person's "
-              "legs only (a standing pair, a leg half hidden behind the other)"),
+              "leg circles explain it under the noise model and better than one, where they are the tracked "
+              "person's two legs (a standing pair, a leg half hidden behind the other)"),
     ParamSpec("scan_order", "auto", "sample order of the incoming scans: auto (recognise the driver, "
               "docs/sensor_conventions.md), acquisition (ranges[0] taken first), reversed (ranges[-1] first)",
               limits=f"one of {list(SCAN_ORDERS)}",

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from lidar_driver.node_stop import StopSignals, spin_until_stopped
+from lidar_driver.node_stop import StopSignals, TeardownBound, spin_until_stopped
 from lidar_driver.param_spec import ParamSpec, Validator, format_help, help_requested
 from lidar_driver.params_files import ParamsFileError, check_params_files, node_name, params_files, rejection_line
 
@@ -32,6 +32,10 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
              threads: int = 1, parameters: Sequence[ParamSpec] | None = None, summary: str = "") -> int:
     """rclpy main loop in the ros2/demos shape: init, spin, catch Ctrl-C and
     external shutdown, always destroy the node.  Returns a process exit code.
+
+    At the end the node's ``finish()``, if it has one, stops its own work (threads,
+    files); then rclpy's teardown and the process exit are bounded
+    (node_stop.TeardownBound).
 
     With ``parameters`` given, ``-h``/``--help`` among the arguments before
     ``--ros-args`` prints ``summary`` and the parameter table and returns 0
@@ -64,9 +68,13 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
             code = 2
         finally:
             stop.cleanup()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
+            finish = getattr(node, "finish", None)
+            if callable(finish):
+                finish()
+            with TeardownBound(prog, code):
+                if node is not None:
+                    node.destroy_node()
+                rclpy.try_shutdown()
     return code
 
 

@@ -435,9 +435,13 @@ class GaitFusionNode(Node):
             return
         self.get_logger().info(f"report: {page}")
 
-    def destroy_node(self) -> None:
-        """Write the pending session report, then destroy the node."""
+    def finish(self) -> None:
+        """Write the pending session report (if any)."""
         self._write_report()
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
         super().destroy_node()
 
     def _publish_markers(self) -> None:

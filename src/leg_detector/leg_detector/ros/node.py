@@ -285,9 +285,11 @@ class LegDetectorNode(Node):
                                            dict(self.counts.published)))
         self.counts.batch(len(batch), time.perf_counter() - t0)
 
-    def destroy_node(self) -> None:
-        """Stop the detection thread, then destroy the node."""
+    def finish(self) -> None:
+        """Stop the detection thread and log the counters (once)."""
         with self._wake:
+            if self._stopping:
+                return
             self._stopping = True
             self._wake.notify_all()
         if self._worker is not threading.current_thread():
@@ -296,6 +298,10 @@ class LegDetectorNode(Node):
         self.get_logger().info(f"counters at exit: {c.received} scans received, {c.missing} missing, "
                                f"{c.dropped} dropped, {sum(c.published.values())} legs published, "
                                f"{c.batches} batches (largest {c.max_batch})")
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
         super().destroy_node()
 
     def _publish_counts(self) -> None:

@@ -145,9 +145,13 @@ class RecordNode(Node):
                 self.get_logger().info(f"closed {self.writer.path}: {self.counts}")
                 self.writer = None
 
-    def destroy_node(self) -> None:
-        """Close the recording, then destroy the node."""
+    def finish(self) -> None:
+        """Close the recording."""
         self.close()
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
         super().destroy_node()
 
 

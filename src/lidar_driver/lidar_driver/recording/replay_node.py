@@ -272,12 +272,16 @@ class ReplayNode(Node):
         self._worker = threading.Thread(target=run, name="replay", daemon=True)
         self._worker.start()
 
-    def destroy_node(self) -> None:
-        """Stop the replay thread, then destroy the node."""
+    def finish(self) -> None:
+        """Stop the replay thread."""
         self.stop.set()
         worker = getattr(self, "_worker", None)
         if worker is not None and worker is not threading.current_thread():
             worker.join(timeout=2.0)
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
         super().destroy_node()
 
 

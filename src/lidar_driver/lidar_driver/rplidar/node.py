@@ -162,9 +162,13 @@ class RplidarNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag.publish(msg)
 
-    def destroy_node(self) -> None:
-        """Stop the driver thread and the device, then destroy the node."""
+    def finish(self) -> None:
+        """Stop the driver thread and the device."""
         self._supervisor.shutdown()
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
         super().destroy_node()
 
 

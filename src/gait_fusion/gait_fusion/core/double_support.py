@@ -23,9 +23,9 @@ transition can be missed by the rule:
   landing the rule puts late, ``MIN_DOUBLE_SUPPORT``) (``fc_inferred``), where the
   rule's FC lies more than that double support earlier (the trailing foot would otherwise have stayed down for
   over twice as long after the first contact as before the next one: the rule's
-  FC is not a landing; at a slow start the leading foot's first swing may not
-  reach ``min_swing_speed`` and the first contact found is the trailing foot's,
-  whose own FC holds).
+  FC is not a landing; at a slow start the leading foot's first swing does not
+  reach ``min_swing_speed``: core.initiation finds it).  A walk that starts again
+  after a stop starts so too.
 
 Both use only the contact, its predecessors in the walk and the next contact of
 the other foot, which a live window has before it releases the step
@@ -71,7 +71,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
         past = history.setdefault(walk[i], [])
         if math.isfinite(a.fo_t):
             ds = a.fo_t - b.fc_t
-            first = a.from_rest and (i == 0 or walk[i - 1] != walk[i]) and math.isfinite(b.lift_t)
+            first = a.from_rest and math.isfinite(b.lift_t)   # a start from standing, also after a stop
             if ds >= MIN_DOUBLE_SUPPORT:
                 past.append(ds)
             elif past and not first:

@@ -1,7 +1,7 @@
 """Gait events of each stance from a leg's smoothed trajectory: foot contact
 (FC), foot off (FO), the stance anchor and the speed minimum as a feature.
 
-Everything is computed on the global speed grid (steps.speed_grid) from the
+Everything is computed on the global speed grid (speed_grid) from the
 spline's velocity v and acceleration a (eq. 29): the speed |v| and the
 tangential acceleration a_t = v . a / |v| (the rate of change of the speed).
 
@@ -71,6 +71,9 @@ family's swing since 3bfa6c9) the smoothed deceleration's half height lies
 10-30 ms after it; on a swing that eases into stance without one (the family
 before 3bfa6c9) levels of 0.1 were right and 0.5 put FC ~75 ms early: the level
 is the definition's sensitivity to the swing's shape."""
+
+IN_PLACE_RATIO = 0.33
+"""a step in place: the other leg moved less than this fraction of the stepping leg"""
 
 HALF_WIDTH_REACH = 100
 """samples either side of a peak searched for its half height (0.5 s at 200 Hz)"""
@@ -167,9 +170,12 @@ def half_width(t: np.ndarray, y: np.ndarray, i: int, lo: int, hi: int) -> float:
 
 
 def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.ndarray,
-                   min_swing_speed: float, min_prominence: float) -> list[StanceIndex | int]:
+                   min_swing_speed: float, min_prominence: float,
+                   start_prominence: dict[int, float] | None = None) -> list[StanceIndex | int]:
     """Per swing peak: its stance (StanceIndex), or the peak index alone where the
-    leg's push-off is not (yet) in the data (the closing stance, or live: later)."""
+    leg's push-off is not (yet) in the data (the closing stance, or live: later).
+    ``start_prominence``: {k: d} the k-th peak is a walk's start swing (core.initiation),
+    its landing's minimum at least d below it."""
     out: list[StanceIndex | int] = []
     n = len(t)
     up = np.flatnonzero((a_t[:-1] < 0) & (a_t[1:] >= 0)) + 1
@@ -181,7 +187,7 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
         left = lo + int(np.argmin(speed[lo:p + 1]))
         rise = left + int(np.argmax(a_t[left:p + 1]))
         lift = level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True) if a_t[rise] > 0 else float(left)
-        m = first_minimum(speed, up, p, end, min_prominence)
+        m = first_minimum(speed, up, p, end, (start_prominence or {}).get(k, min_prominence))
         if m is None:
             out.append(p)
             continue
@@ -249,3 +255,9 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
             (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),
             float(speed[s.peak] - speed[i_min])))
     return out
+
+def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
+    """The instants k / rate_hz in [lo, hi]: one global grid, so a sliding
+    window samples the speed where the batch does and takes the same
+    borderline decisions (a peak's height at the data's end, a valley's level)."""
+    return np.arange(np.ceil(lo * rate_hz), np.floor(hi * rate_hz) + 1) / rate_hz

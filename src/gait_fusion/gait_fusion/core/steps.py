@@ -40,6 +40,12 @@ the rule above evaluated from the first observation after the gap.  A swing
 peak inside such a gap whose velocity points against the previous swing's is
 the spline ringing back, not a swing (``forward_swings``).
 
+Walk start.  From standing, the leading foot's first swing is a half step that
+at slow speeds never reaches ``min_swing_speed``: core.initiation finds it
+(where the other leg then walks off) and its landing stance is decided as any
+other, without the progression and standing tests its short, slow swing would
+fail (``Contact.from_rest``).
+
 Open ends.  A leg's data may begin or end in the middle of a swing: the far
 leg of a one-sided layout (all LiDARs on one side, paper Fig. 15) comes out of
 the near leg's shadow, or disappears into it, while it swings.  The stance
@@ -65,14 +71,17 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from gait_fusion.core.events import (
     FC_LEVEL,
+    IN_PLACE_RATIO,
     LOOKBACK,
     StanceEvents,
     StanceIndex,
     level_crossing,
+    speed_grid,
     stance_events,
     stance_indices,
     tangential_acceleration,
 )
+from gait_fusion.core.initiation import START_FALL, rested, start_swings
 from gait_fusion.core.spline import SplineTrajectory
 
 MAX_STANCE_GAP = 0.35
@@ -113,10 +122,6 @@ its average, REST_AVERAGE, lie within; a stance that stood has its next push-off
 only after STAND_DECIDED)"""
 
 
-IN_PLACE_RATIO = 0.33
-"""a step in place: the other leg moved less than this fraction of the stepping leg"""
-
-
 REST_CHUNK = 16
 """Rest candidates tested per vectorised batch in rest_index."""
 
@@ -152,11 +157,15 @@ class StepConfig:
     """m: a shorter swing is a step in place (a stepping turn) when the other leg
     moved less than ``IN_PLACE_RATIO`` of it meanwhile (a side swap moves both tracks
     alike, a pivot both shins about their midpoint); below this, no contact."""
+    min_start_length: float = 0.08
+    """m the shin must move in the first step of a walk from standing, a half step
+    slower than ``min_swing_speed`` (core.initiation): it moves 0.2-0.4 m, ~0.1 m where
+    the leg's data begin in it; a standing person's weight shift a few cm."""
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "min_swing_speed", "min_prominence", "min_stride_time", "rest_speed",
                      "rest_time", "rest_motion", "settle_distance", "min_swing_length",
-                     "min_step_in_place"):
+                     "min_step_in_place", "min_start_length"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"step detection {name} must be > 0, got {v}")
@@ -356,19 +365,17 @@ def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.n
     for k, (i, a, b) in enumerate(zip(idx, peaks[:-1], peaks[1:])):
         v_min = speed[i]
         thr = v_min + level * (min(speed[a], speed[b]) - v_min)
-        left = i - np.flatnonzero(speed[a:i + 1][::-1] > thr)[0]  # first sample above thr going back
-        right = i + np.flatnonzero(speed[i:b + 1] > thr)[0]
+        above_l, above_r = np.flatnonzero(speed[a:i + 1][::-1] > thr), np.flatnonzero(speed[i:b + 1] > thr)
+        if not (len(above_l) and len(above_r)):   # a peak no higher than the level: its end is the crossing
+            out[k] = 0.5 * (t[i - int(above_l[0]) if len(above_l) else a] + t[i + int(above_r[0]) if len(above_r) else b])
+            continue
+        left = i - int(above_l[0])  # first sample above thr going back
+        right = i + int(above_r[0])
         tl = t[left] + (thr - speed[left]) / (speed[left + 1] - speed[left]) * (t[left + 1] - t[left])
         tr = t[right - 1] + (thr - speed[right - 1]) / (speed[right] - speed[right - 1]) * (t[right] - t[right - 1])
         out[k] = 0.5 * (tl + tr)
     return out
 
-
-def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
-    """The instants k / rate_hz in [lo, hi]: one global grid, so a sliding
-    window samples the speed where the batch does and takes the same
-    borderline decisions (a peak's height at the data's end, a valley's level)."""
-    return np.arange(np.ceil(lo * rate_hz), np.floor(hi * rate_hz) + 1) / rate_hz
 
 
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
@@ -395,14 +402,18 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     acc = traj.evaluate(t, 2)
     a_t = tangential_acceleration(speed, v, acc)
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
-    peaks = open_end_peaks(speed, interior, cfg, open_start and lo <= traj.t_start,
-                           open_end and hi >= traj.t_end)
+    real_start = open_start and lo <= traj.t_start
+    peaks = open_end_peaks(speed, interior, cfg, real_start, open_end and hi >= traj.t_end)
+    starts = start_swings(traj, other, t, speed, peaks, cfg, real_start)
+    if starts:
+        peaks = np.union1d(peaks, starts).astype(int)
+    start_at = {int(np.searchsorted(peaks, s)): START_FALL * float(speed[s]) for s in starts}
     idx = contact_indices(speed, peaks)
     tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
     gap = traj.data_gap(tc)
-    found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)
+    found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence, start_at)
     stances = [(k, f) for k, f in enumerate(found[:len(tc)]) if isinstance(f, StanceIndex)]
     f_idx = dict(stances)
     grid_p = traj.position(t)
@@ -417,13 +428,13 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             continue
         if e.fo_t - e.fc_t < MIN_STANCE:
             continue   # FC and FO together: a wobble of one swing (turning in place), not a stance
-        if e.fo_t > t[peaks[k]] + STAND_DECIDED:   # the foot stood: a closing contact, decided as live
+        if e.fo_t > t[peaks[k]] + STAND_DECIDED and k not in start_at:   # the foot stood: a closing contact
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:
                 out.append(stood)
                 continue
-        in_place = e.swing_length < cfg.min_swing_length
+        in_place = e.swing_length < cfg.min_swing_length and k not in start_at
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
                              and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
             continue   # not progression: sway, a side swap, a pivot
@@ -431,7 +442,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
                            fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                            prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                            in_place=in_place, lift_t=e.lift_t,
-                           from_rest=rested(traj, other, t[f_idx[k].peak], cfg),
+                           from_rest=k in start_at or rested(traj, other, t[f_idx[k].peak], cfg),
                            swing_peak_t=float(t[f_idx[k].peak])))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
@@ -443,38 +454,6 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
     return [with_evidence(c, legs, cfg.rate_hz, grid) for c in out]
 
-
-def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
-    """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
-    it, this leg was slower than ``rest_speed`` for ``rest_time`` (or from the start of its
-    data there, or it did not move by ``rest_motion`` from there to the swing's start -- the
-    spline's first samples can be faster: a standing pair seen as one blob is tracked from
-    when its legs part) and
-    the other leg never reached ``min_swing_speed`` (over at least ``rest_time`` of it that
-    its trajectory covers).  In walking the other leg swings in this leg's stance, within a
-    step time (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own
-    stance moves)."""
-    if other is None:
-        return False
-    lo = max(t_peak - LOOKBACK, traj.t_start)
-    t = speed_grid(lo, t_peak, cfg.rate_hz)
-    need = int(round(cfg.rest_time * cfg.rate_hz))
-    seen = t[(t >= other.t_start) & (t <= other.t_end)]
-    if len(t) < 2 or len(seen) < need:
-        return False
-    speed = np.linalg.norm(traj.velocity(t), axis=1)
-    calm = (speed < cfg.rest_speed).astype(np.int64)
-    began = traj.t_start > t_peak - LOOKBACK and (   # calm, or unmoved, from its first sample on
-        calm[0] == 1 or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
-    if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
-        return False
-    return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
-
-
-def _unmoved(traj: SplineTrajectory, a: float, b: float, tolerance: float) -> bool:
-    """The trajectory's positions at ``a`` and ``b`` lie within ``tolerance`` of each other."""
-    pa, pb = traj.position(np.array([a, b]))
-    return bool(np.hypot(*(pb - pa)) <= tolerance)
 
 
 def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,

@@ -5,8 +5,8 @@ world; every sensor at the origin).  Fast ground truth for the gait-event tests:
 it isolates the events from the detector (the scan simulator covers that)."""
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import cast
+from collections.abc import Callable, Sequence
+from typing import Any, cast
 
 import numpy as np
 
@@ -38,3 +38,24 @@ def family_observations(walker, sensors: int = 3, rate_hz: float = 10.0, sigma: 
 def identity_poses(sensors: int = 3) -> dict[str, Pose2D]:
     """Every sensor at the reference frame's origin (the observations are in world coordinates)."""
     return {f"lidar{k + 1}": Pose2D(0.0, 0.0, 0.0) for k in range(sensors)}
+
+
+def family_gait(walker, seed: int = 1, **kw: Any) -> tuple[list, list, dict]:
+    """(contacts, steps, summary) of the batch chain (combine, associate, spline, gait) on
+    :func:`family_observations` of ``walker`` (``kw``: its options), as gait_offline runs them."""
+    from gait_fusion.core.combination import combine
+    from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
+
+    obs = family_observations(walker, seed=seed, **kw)
+    _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
+    return gait_from_trajectories(trajectories, FusionConfig().steps)
+
+
+def match_footfalls(steps: Sequence, footfalls: Sequence, slack: float = 0.1) -> dict[int, Any]:
+    """id(footfall) -> the step of the same side whose FC is nearest it, within ``slack`` s."""
+    out = {}
+    for f in footfalls:
+        near = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) <= slack]
+        if near:
+            out[id(f)] = min(near, key=lambda s: abs(s.foot_contact_t - f.fc_t))
+    return out

@@ -25,21 +25,16 @@ import math
 import numpy as np
 import pytest
 
-from gait_fusion.core.combination import combine
 from gait_fusion.core.events import StanceIndex, stance_indices
 from gait_fusion.core.steps import StepConfig
-from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
-from gait_fusion.testing.family_observations import family_observations, identity_poses
+from gait_fusion.testing.family_observations import family_gait, match_footfalls
 from lidar_driver.sim.gait_family import Route, family_walker
 
 ROUTE = Route((0.0, 0.0), 0.0, 8.0)
 
 
 def estimate(walker, **kw):
-    obs = family_observations(walker, seed=1, **kw)
-    _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
-    contacts, steps, summary = gait_from_trajectories(trajectories, FusionConfig().steps)
-    return contacts, steps, summary
+    return family_gait(walker, seed=1, **kw)
 
 
 def steady_footfalls(walker):
@@ -51,14 +46,7 @@ def steady_footfalls(walker):
     return [f for fs in by_bout.values() for f in sorted(fs, key=lambda f: f.fc_t)[1:-3]]
 
 
-def matched(steps, footfalls, slack=0.1):
-    """footfall -> the step of the same side whose FC is within ``slack`` of it."""
-    out = {}
-    for f in footfalls:
-        near = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) <= slack]
-        if near:
-            out[id(f)] = min(near, key=lambda s: abs(s.foot_contact_t - f.fc_t))
-    return out
+matched = match_footfalls
 
 
 def in_span(t, walker, label):
@@ -137,17 +125,24 @@ def test_slow_walk_end_steps(member):
     min_swing_speed: the stance it leaves is a closing contact at its own rest, not at the
     rest after that half step (steps.closing_contact), so every step of the walk -- its
     end included -- is within the steady bound (measured max 3.1 / 7.8 mm; 24.3 / 16.9 mm
-    with the rest average taken over the half step's start)."""
+    with the rest average taken over the half step's start).  Its start is a half step
+    too (core.initiation): its stance is found, and the step measured from it is within
+    the initiation's bound (measured 13.1 / 18.7 mm: the shin's pose in a stance that
+    began with a push-off from standing is not the steady one the footprint offset is
+    learnt on)."""
     walker = family_walker(member, ROUTE, "slow", seed=1)
     _, steps, _ = estimate(walker)
     truth = {(s.side, round(s.t, 6)): s for s in walker.steps()}
     falls = [f for f in walker.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)]
     pairs = matched(steps, falls)
-    err = [pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length for f in falls
-           if id(f) in pairs and (f.side, round(f.fc_t, 6)) in truth]
-    err = [e for e in err if math.isfinite(e)]
+    assert id(falls[0]) in pairs   # the start's half step lands a contact
+    err = {k: pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length for k, f in enumerate(falls)
+           if id(f) in pairs and (f.side, round(f.fc_t, 6)) in truth}
+    err = {k: e for k, e in err.items() if math.isfinite(e)}
     assert len(err) >= len(falls) - 4, (len(err), len(falls))
-    assert max(map(abs, err)) <= 0.010, np.round(err, 4)
+    steady = [e for k, e in err.items() if k != 1]
+    assert max(map(abs, steady)) <= 0.010, np.round(steady, 4)
+    assert abs(err.get(1, 0.0)) <= 0.025, err.get(1)
 
 
 def test_foot_off_is_the_push_off_not_a_wobble_of_a_long_stance():

@@ -1,0 +1,176 @@
+"""The first step of a walk from standing (gait initiation): a half step.
+
+From standing, the first swing moves the shin by about half a step (0.2-0.4 m
+on the walker family) and, at slow walking speeds, never reaches
+``min_swing_speed`` (peaks of 0.3-0.5 m/s against 0.6): it is no swing peak, so
+the stance it lands in had no contact.  That stance is the walk's first, and
+a walkway counts it.
+
+A start swing of leg A is accepted where all of these hold:
+
+* it lies before one of A's swing peaks, after the previous one: the fastest
+  sample in the ``LOOKBACK`` before the run of slow samples (below
+  ``rest_speed``) that holds A's slowest one in the ``LOOKBACK`` before that
+  peak (the stance it lands in), a local maximum of at least
+  ``rest_speed``; or A's data really begin in it (the legs of a pair seen as
+  one blob while standing are tracked from when they part, often in that
+  swing);
+* A's speed falls from it to below ``rest_speed`` by at least half of it
+  (A lands and stands);
+* both legs stood before it: the other leg B never reached ``min_swing_speed``
+  in the ``LOOKBACK`` before it (over at least ``rest_time`` of its data), and A
+  was slower than ``rest_speed`` for ``rest_time`` there, or its data begin there;
+* B swings after it (at least ``min_swing_speed`` within the ``LOOKBACK``
+  after A landed, before A's next swing peak): the person walks off, not sway or
+  a shuffle of one foot;
+* A was observed as it landed (no gap longer than ``MAX_START_GAP``);
+* A moved at least ``min_start_length`` from the stance it left to the one it
+  landed in, while B moved less than IN_PLACE_RATIO of that (a pivot turns
+  both shins about their midpoint, a swap of the tracks moves both alike).
+
+The first bout of a recording and every walk after a stand or a turn start so.
+Every condition is decided from A's and B's data up to A's next swing peak,
+so a live window that holds them decides as the batch does.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gait_fusion.core.events import IN_PLACE_RATIO, LOOKBACK, speed_grid
+from gait_fusion.core.spline import SplineTrajectory
+
+if TYPE_CHECKING:
+    from gait_fusion.core.steps import StepConfig
+
+START_FALL = 0.5
+"""fraction of its speed a start swing's speed falls by into the stance it lands in"""
+MAX_START_GAP = 0.3
+"""s: the longest stretch of a start swing's landing (its speed peak to the stance,
+0.15-0.5 s) without an observation of its leg: beyond, the spline's hump there may
+be its interpolation across the gap (the far leg of a line layout hidden behind the
+near one)"""
+
+
+def start_swings(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.ndarray, speed: np.ndarray,
+                 peaks: np.ndarray, cfg: StepConfig, data_start: bool) -> list[int]:
+    """Grid indices of leg A's start swings (module docstring), one at most
+    before each of its swing peaks (and before the data's end where no peak
+    follows); ``t``, ``speed``: A's speed grid, ``peaks`` its swing peaks (with
+    the data's first sample where they begin in a swing faster than
+    ``min_swing_speed``, steps.open_end_peaks), ``data_start``: the grid's first
+    sample is where A's data really begin.  Where that first sample is one, it is
+    returned as such."""
+    if other is None or len(t) < 3:
+        return []
+    opened = bool(data_start and len(peaks) and peaks[0] == 0)
+    ends = [int(p) for p in peaks if p > 0] or [len(t) - 1]
+    out = []
+    for k, first in enumerate(ends):
+        after = ends[k - 1] if k else 0
+        s = _start_before(traj, other, t, speed, after, first, cfg, data_start and k == 0, opened and k == 0)
+        if s is not None:
+            out.append(s)
+    return out
+
+
+def _start_before(traj: SplineTrajectory, other: SplineTrajectory, t: np.ndarray, speed: np.ndarray,
+                  after: int, first: int, cfg: StepConfig, data_start: bool, opened: bool) -> int | None:
+    """The start swing after grid index ``after`` (the previous swing peak, or the
+    grid's first sample) whose landing stance lasts into the ``LOOKBACK`` before
+    ``first`` (A's next swing peak); ``opened``: the first sample is an open-start
+    peak (returned for the swing the data begin in)."""
+    back = int(round(LOOKBACK * cfg.rate_hz))
+    lo = max(first - back, after)
+    landed = lo + int(np.argmin(speed[lo:first + 1]))   # A's stance before that peak
+    b = _calm_since(speed, landed, cfg.rest_speed)
+    if b is None or b <= after:
+        return None
+    lo = max(b - back, after)
+    s = lo + int(np.argmax(speed[lo:b + 1]))
+    peak = float(speed[s])
+    if peak < cfg.rest_speed or peak - speed[landed] < START_FALL * peak:
+        return None
+    began = data_start and s <= back                    # A's data begin in it, or in the LOOKBACK before it
+    if not (began or (s > after and _calm_before(speed, s, back, cfg))) or not _other_stood(other, float(t[s]), cfg):
+        return None
+    if began and opened and bool(np.all(speed[:s + 1] >= cfg.rest_speed)):
+        s = 0                                           # the swing the data begin in: its open-start peak
+    t_s = float(t[s])
+    b_t = speed_grid(max(t_s, other.t_start), min(float(t[b]) + LOOKBACK, float(t[first]), other.t_end), cfg.rate_hz)
+    if len(b_t) < 3 or np.max(np.linalg.norm(other.velocity(b_t), axis=1)) < cfg.min_swing_speed:
+        return None   # B does not walk off
+    left = lo + int(np.argmin(speed[lo:s + 1]))
+    if traj.longest_gap(t_s, float(t[b])) > MAX_START_GAP:
+        return None   # the spline bridged it: its hump may be no swing
+    a0, a1 = traj.position(np.array([t[left], t[landed]]))
+    moved = float(np.hypot(*(a1 - a0)))
+    if moved < cfg.min_start_length:
+        return None
+    b_lo, b_hi = max(float(t[left]), other.t_start), min(t_s, other.t_end)
+    if b_hi > b_lo:
+        b0, b1 = other.position(np.array([b_lo, b_hi]))
+        if np.hypot(*(b1 - b0)) >= IN_PLACE_RATIO * moved:
+            return None
+    return s
+
+
+def _calm_since(speed: np.ndarray, i: int, rest_speed: float) -> int | None:
+    """First index of the run of samples slower than ``rest_speed`` that holds ``i``;
+    None where ``i`` is not slow or the run begins at the first sample."""
+    if speed[i] >= rest_speed:
+        return None
+    moving = np.flatnonzero(speed[:i + 1] >= rest_speed)
+    return int(moving[-1]) + 1 if len(moving) else None
+
+
+def _calm_before(speed: np.ndarray, s: int, back: int, cfg: StepConfig) -> bool:
+    """A local maximum at ``s`` after A was slower than ``rest_speed`` for ``rest_time``
+    within the ``back`` samples before it."""
+    if s == 0 or speed[s] < speed[s + 1]:
+        return False
+    calm = (speed[max(s - back, 0):s + 1] < cfg.rest_speed).astype(np.int64)
+    need = int(round(cfg.rest_time * cfg.rate_hz))
+    return len(calm) >= need and int(np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid"))) >= need
+
+
+def _other_stood(other: SplineTrajectory, t_s: float, cfg: StepConfig) -> bool:
+    """B stayed below ``min_swing_speed`` over its data in the LOOKBACK before ``t_s``,
+    at least ``rest_time`` of them."""
+    b_t = speed_grid(max(t_s - LOOKBACK, other.t_start), min(t_s, other.t_end), cfg.rate_hz)
+    if len(b_t) < int(round(cfg.rest_time * cfg.rate_hz)):
+        return False
+    return bool(np.max(np.linalg.norm(other.velocity(b_t), axis=1)) < cfg.min_swing_speed)
+
+def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
+    """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
+    it, this leg was slower than ``rest_speed`` for ``rest_time`` (or from the start of its
+    data there, or it did not move by ``rest_motion`` from there to the swing's start -- the
+    spline's first samples can be faster: a standing pair seen as one blob is tracked from
+    when its legs part) and
+    the other leg never reached ``min_swing_speed`` (over at least ``rest_time`` of it that
+    its trajectory covers).  In walking the other leg swings in this leg's stance, within a
+    step time (0.4-0.8 s; a 0.3 m/s shuffle: 1.1 s, beyond the LOOKBACK, but its own
+    stance moves)."""
+    if other is None:
+        return False
+    lo = max(t_peak - LOOKBACK, traj.t_start)
+    t = speed_grid(lo, t_peak, cfg.rate_hz)
+    need = int(round(cfg.rest_time * cfg.rate_hz))
+    seen = t[(t >= other.t_start) & (t <= other.t_end)]
+    if len(t) < 2 or len(seen) < need:
+        return False
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    calm = (speed < cfg.rest_speed).astype(np.int64)
+    began = traj.t_start > t_peak - LOOKBACK and (   # calm, or unmoved, from its first sample on
+        calm[0] == 1 or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
+    if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
+        return False
+    return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
+
+
+def _unmoved(traj: SplineTrajectory, a: float, b: float, tolerance: float) -> bool:
+    """The trajectory's positions at ``a`` and ``b`` lie within ``tolerance`` of each other."""
+    pa, pb = traj.position(np.array([a, b]))
+    return bool(np.hypot(*(pb - pa)) <= tolerance)

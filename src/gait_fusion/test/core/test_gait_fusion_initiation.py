@@ -1,0 +1,128 @@
+"""The first step of a walk from standing (core.initiation): a half step slower than
+min_swing_speed lands a contact where the other leg then walks off, and nowhere else.
+
+Analytic trajectories: each movement of a shin is a quintic (minimum-jerk) profile of
+displacement D over duration T, peak speed 1.875 D / T, its states sampled exactly at
+the spline's knots (the septic Hermite pieces reproduce a quintic exactly).  Family
+walkers (lidar_driver.sim.gait_family) through the batch chain and the live core: every
+walk's first stance is found, live as in the batch."""
+import math
+
+import numpy as np
+import pytest
+
+from gait_fusion.core.initiation import start_swings
+from gait_fusion.core.spline import SplineTrajectory
+from gait_fusion.core.steps import StepConfig, detect_contacts, speed_grid
+from gait_fusion.live.sliding_window import LiveFusion, WindowConfig
+from gait_fusion.offline.pipeline import FusionConfig
+from gait_fusion.testing.family_observations import family_gait, family_observations, identity_poses, match_footfalls
+from lidar_driver.sim.gait_family import Route, family_walker
+
+CFG = StepConfig()
+FORWARD = np.array([0.0, 1.0])
+
+
+def moves(t0: float, t1: float, start: tuple[float, float], movements: list[tuple[float, float, np.ndarray]],
+          dt: float = 0.05) -> SplineTrajectory:
+    """A shin at ``start`` that makes the (t_begin, duration, displacement) movements."""
+    knots = np.arange(t0, t1 + 1e-9, dt)
+    states = np.zeros((len(knots), 4, 2))
+    states[:, 0] = start
+    for tb, dur, disp in movements:
+        s = np.clip((knots - tb) / dur, 0.0, 1.0)
+        inside = ((knots > tb) & (knots < tb + dur))[:, None]
+        profile = (10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / dur,
+                   (60 * s - 180 * s**2 + 120 * s**3) / dur**2, (60 - 360 * s + 360 * s**2) / dur**3)
+        for d, p in enumerate(profile):
+            states[:, d] += (p[:, None] if d == 0 else p[:, None] * inside) * disp
+    return SplineTrajectory(knots, states, data_t=knots.copy())
+
+
+def walk_start(other_walks_off: bool = True, other_moves_too: bool = False):
+    """Leg A's half step from standing (0.2 m in 0.7 s: 0.54 m/s, below min_swing_speed)
+    at 1.0 s, then (B) a full swing at 2.0 s and A's next swing at 3.0 s."""
+    a = moves(0.0, 5.0, (0.0, 0.0), [(1.0, 0.7, 0.2 * FORWARD), (3.0, 0.45, 0.7 * FORWARD)])
+    b_moves = [(2.0, 0.45, 0.7 * FORWARD)] if other_walks_off else []
+    if other_moves_too:   # a pivot: both shins turn about their midpoint
+        b_moves.append((1.0, 0.7, -0.2 * FORWARD))
+    b = moves(0.0, 5.0, (0.15, 0.0), b_moves)
+    return a, b
+
+
+def test_half_step_from_standing_lands_a_contact():
+    a, b = walk_start()
+    t = speed_grid(a.t_start, a.t_end, CFG.rate_hz)
+    speed = np.linalg.norm(a.velocity(t), axis=1)
+    assert CFG.rest_speed < speed[t < 2.0].max() < CFG.min_swing_speed
+    contacts = detect_contacts(a, "left", CFG, other=b)
+    first = contacts[0]
+    assert first.from_rest and not first.in_place
+    assert 1.35 < first.fc_t < 1.75                  # the half step's deceleration ends by 1.7 s
+    assert first.fo_t == pytest.approx(3.0, abs=0.15)   # the push-off into A's next swing
+    assert math.hypot(first.x - 0.0, first.y - 0.2) < 0.01   # it stands 0.2 m ahead
+
+
+@pytest.mark.parametrize("case", ["other stays", "pivot"])
+def test_no_contact_where_the_other_leg_does_not_walk_off(case):
+    """A foot shifted while the other stays down (it never walks off), or both shins
+    turning about their midpoint: no start swing, so no contact before A's swing."""
+    a, b = walk_start(other_walks_off=case == "pivot", other_moves_too=case == "pivot")
+    t = speed_grid(a.t_start, a.t_end, CFG.rate_hz)
+    speed = np.linalg.norm(a.velocity(t), axis=1)
+    assert start_swings(a, b, t, speed, np.array([int(np.argmax(speed))]), CFG, True) == []
+    assert not [c for c in detect_contacts(a, "left", CFG, other=b) if c.fc_t < 2.9]
+
+
+def test_no_start_swing_without_the_other_leg():
+    a, _ = walk_start()
+    t = speed_grid(a.t_start, a.t_end, CFG.rate_hz)
+    speed = np.linalg.norm(a.velocity(t), axis=1)
+    assert start_swings(a, None, t, speed, np.array([int(np.argmax(speed))]), CFG, True) == []
+
+
+ROUTE = Route((0.0, 0.0), 0.0, 8.0)
+
+
+@pytest.mark.parametrize("member,speed", [("sharp", "slow"), ("double", "slow"), ("asymmetric", "slow"),
+                                          ("shuffle", "normal"), ("stop_mid", "slow")])
+def test_every_walk_start_is_found(member, speed):
+    """Each walking bout's first stance is found, its FC within 0.15 s: the leading
+    foot's landing leaves no sharp mark on its shin (its shin moved in the push-off), so
+    its FC comes from the trailing foot's lift less the double support that closes the
+    stance (core.double_support), 0.02-0.11 s after the walkway's on these members."""
+    walker = family_walker(member, ROUTE, speed, seed=1)
+    _, steps, _ = family_gait(walker)
+    firsts = {}
+    for f in walker.footfalls():
+        if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t) and f.bout not in firsts:
+            firsts[f.bout] = f
+    pairs = match_footfalls(steps, list(firsts.values()), slack=0.15)
+    assert len(pairs) == len(firsts) >= 1, (len(pairs), len(firsts))
+
+
+@pytest.mark.parametrize("member", ["sharp", "stop_mid"])
+def test_walk_start_live_as_batch(member):
+    """The live core, fed the same observations in data order, releases each walk's first
+    step as the batch does (same time to 2 ms, place to 1 mm)."""
+    walker = family_walker(member, ROUTE, "slow", seed=1)
+    _, steps, _ = family_gait(walker)
+    cfg, win = FusionConfig(), WindowConfig()
+    live = LiveFusion(win, cfg.smoother, cfg.association, cfg.steps)
+    live.set_poses(identity_poses())
+    obs = family_observations(walker, seed=1)
+    released, next_update = [], obs[0].t + win.hop
+    for o in obs:
+        live.add(o)
+        if o.t >= next_update:
+            next_update += win.hop
+            u = live.update()
+            if u is not None:
+                released += u.steps
+    u = live.update(final=True)
+    released += (u.steps if u is not None else []) + live.flush()
+    firsts = [min((s for s in steps if s.bout == b), key=lambda s: s.t) for b in {s.bout for s in steps}]
+    assert len(firsts) == (2 if member == "stop_mid" else 1)
+    for s in firsts:
+        near = [r for r in released if r.side == s.side and abs(r.t - s.t) < 0.002]
+        assert near and math.hypot(near[0].x - s.x, near[0].y - s.y) < 0.001, (s.t, [r.t for r in released])

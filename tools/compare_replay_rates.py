@@ -1,9 +1,12 @@
 """The live graph's steps at several replay rates of the shipped recording,
 against the first rate's run: does the live result depend on message timing?
 
-    python tools/compare_replay_rates.py [RATE ...] [--fusion NAME=VALUE ...]   (default: 1 5 10 1)
+    python tools/compare_replay_rates.py [RATE ...] [--fusion NAME=VALUE ...] [--recording DIR]
+                                                                            (default: 1 5 10 1)
 
-Each rate runs ``gait_graph --source replay:<shipped walk>`` over real DDS (a
+Each rate runs ``gait_graph --source replay:<recording>`` (default the shipped
+walk; e.g. a walker-family recording from ``sim_record --walker``, triangle
+layout) over real DDS (a
 fresh ROS_DOMAIN_ID, localhost discovery); rates above 1 run on simulated time
 (``use_sim_time``, the replay's /clock), as a user replaying faster would.
 Prints per run the steps and the fusion's count of legs that arrived after
@@ -45,15 +48,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("rates", nargs="*", type=float, default=[1.0, 5.0, 10.0, 1.0])
     p.add_argument("--fusion", action="append", type=fusion_setting, default=[], metavar="NAME=VALUE",
                    help="a gait_fusion_node parameter for every run (repeatable)")
+    p.add_argument("--recording", type=Path, default=SHIPPED,
+                   help="recording directory to replay (triangle layout; default: the shipped walk)")
+    p.add_argument("--timeout", type=float, default=90.0, help="s: the longest one run may take")
     args = p.parse_args(argv)
+    if not args.recording.is_dir():
+        p.error(f"--recording {args.recording}: not a recording directory")
     os.environ["ROS_DOMAIN_ID"] = str(fresh_domain())
     tmp = Path(tempfile.mkdtemp(prefix="rates_"))
     fusion = dict(args.fusion)
     configs = {sim: triangle_config(tmp / f"sim_time_{sim}.yaml", sim, fusion) for sim in (True, False)}
     runs = []
     for i, rate in enumerate(args.rates):
-        run = run_live(configs[rate > 1], f"replay:{SHIPPED}", ["--rate", f"{rate:g}"],
-                       tmp / f"graph_{i}.log", timeout=90.0)
+        run = run_live(configs[rate > 1], f"replay:{args.recording}", ["--rate", f"{rate:g}"],
+                       tmp / f"graph_{i}.log", timeout=args.timeout)
         late = [line[line.find("after their"):] for line in run.graph_log.splitlines() if "after their" in line]
         print(f"run {i} at {rate:g}x: {len(run.steps)} steps; {'; '.join(late) or 'no end-of-data line'}", flush=True)
         runs.append(run.steps)

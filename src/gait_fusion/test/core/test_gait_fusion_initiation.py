@@ -4,8 +4,8 @@ min_swing_speed lands a contact where the other leg then walks off, and nowhere 
 Analytic trajectories: each movement of a shin is a quintic (minimum-jerk) profile of
 displacement D over duration T, peak speed 1.875 D / T, its states sampled exactly at
 the spline's knots (the septic Hermite pieces reproduce a quintic exactly).  Family
-walkers (lidar_driver.sim.gait_family) through the batch chain and the live core: every
-walk's first stance is found, live as in the batch."""
+walkers (lidar_driver.sim.gait_family) through the batch chain: every walk's first
+stance is found (live = batch: test_gait_fusion_live_events.py, sharp slow)."""
 import math
 
 import numpy as np
@@ -14,9 +14,7 @@ import pytest
 from gait_fusion.core.initiation import start_swings
 from gait_fusion.core.spline import SplineTrajectory
 from gait_fusion.core.steps import StepConfig, detect_contacts, speed_grid
-from gait_fusion.live.sliding_window import LiveFusion, WindowConfig
-from gait_fusion.offline.pipeline import FusionConfig
-from gait_fusion.testing.family_observations import family_gait, family_observations, identity_poses, match_footfalls
+from gait_fusion.testing.family_observations import family_gait, match_footfalls
 from lidar_driver.sim.gait_family import Route, family_walker
 
 CFG = StepConfig()
@@ -99,30 +97,3 @@ def test_every_walk_start_is_found(member, speed):
             firsts[f.bout] = f
     pairs = match_footfalls(steps, list(firsts.values()), slack=0.15)
     assert len(pairs) == len(firsts) >= 1, (len(pairs), len(firsts))
-
-
-@pytest.mark.parametrize("member", ["sharp", "stop_mid"])
-def test_walk_start_live_as_batch(member):
-    """The live core, fed the same observations in data order, releases each walk's first
-    step as the batch does (same time to 2 ms, place to 1 mm)."""
-    walker = family_walker(member, ROUTE, "slow", seed=1)
-    _, steps, _ = family_gait(walker)
-    cfg, win = FusionConfig(), WindowConfig()
-    live = LiveFusion(win, cfg.smoother, cfg.association, cfg.steps)
-    live.set_poses(identity_poses())
-    obs = family_observations(walker, seed=1)
-    released, next_update = [], obs[0].t + win.hop
-    for o in obs:
-        live.add(o)
-        if o.t >= next_update:
-            next_update += win.hop
-            u = live.update()
-            if u is not None:
-                released += u.steps
-    u = live.update(final=True)
-    released += (u.steps if u is not None else []) + live.flush()
-    firsts = [min((s for s in steps if s.bout == b), key=lambda s: s.t) for b in {s.bout for s in steps}]
-    assert len(firsts) == (2 if member == "stop_mid" else 1)
-    for s in firsts:
-        near = [r for r in released if r.side == s.side and abs(r.t - s.t) < 0.002]
-        assert near and math.hypot(near[0].x - s.x, near[0].y - s.y) < 0.001, (s.t, [r.t for r in released])

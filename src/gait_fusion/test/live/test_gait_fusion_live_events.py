@@ -2,10 +2,11 @@
 (LiveFusion, updates every hop) releases the same stances as the batch chain over
 the same observations, FC and FO within 2 ms, footprints within 1 mm, the same
 bouts and turn flags (assert_same_events: the stated tolerance), for walkers that
-start and stop, stop mid-walk, walk asymmetrically and shuffle.  A known limit:
+start and stop (a slow start's half step: core.initiation), stop mid-walk, walk asymmetrically and shuffle.  A known limit:
 around turns in place (stepping_turn, pivot_turn) 2 of 24-30 contacts differ
 (a closing contact after a hidden landing 0.3 s apart, a turn step one side
-finds), docs/gait_fusion.md; with a side swap of the tracks in a pivot the batch
+finds), docs/gait_fusion.md; stop_mid slow (seed 2) has one stance only the batch finds, the
+half step's landing before the stop, whose 4.5 s stand no window holds; with a side swap of the tracks in a pivot the batch
 association relabels a whole pass and the live one window by window (the same
 events on opposite sides).  The
 release depends on the data only (the watermark, test_gait_fusion_watermark), so

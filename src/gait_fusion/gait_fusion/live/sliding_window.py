@@ -96,7 +96,11 @@ need its own foot's previous contact and the opposite foot's two before it
 @dataclass(frozen=True)
 class WindowConfig:
     """Sliding-window settings of the live fusion: window, hop, lag, path rate, extrinsics wait."""
-    window: float = 3.0
+    window: float = 4.5
+    """s of data each window smooths: it holds a slow walker's stance (up to ~1.2 s), the
+    LOOKBACK before its landing swing and the settling after its next swing peak, so a
+    window decides what the batch decides (the walker family's live-only / batch-only
+    contacts 7 / 14 at 3 s, 4 / 10 at 4.5 s; latency 1.26 / 1.27 s mean)"""
     hop: float = 0.25
     lag: float = 0.6
     path_rate_hz: float = 50.0

@@ -135,7 +135,7 @@ def test_backlog_is_bounded_by_extrinsics_wait():
     assert u.backlog_dropped > 0 and np.concatenate(released).max() > WALK.duration - cfg.extrinsics_wait - cfg.hop - 0.5
 
 
-@pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=2.9), "lag"), (dict(window=0.1), "window"),
+@pytest.mark.parametrize("kw, match", [(dict(hop=5.0), "hop"), (dict(lag=4.0), "lag"), (dict(window=0.1), "window"),
                                        (dict(extrinsics_wait=-1.0), "extrinsics_wait")])
 def test_window_config_rejects_bad_values(kw, match):
     with pytest.raises(ValueError, match=match):

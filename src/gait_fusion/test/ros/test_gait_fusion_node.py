@@ -153,7 +153,7 @@ def test_node_rejects_bad_parameters_with_reason(ros_context):
     finally:
         node.destroy_node()
     with pytest.raises(Exception, match="lag"):
-        GaitFusionNode(context=ros_context, parameter_overrides=[Parameter("lag", value=2.9)])
+        GaitFusionNode(context=ros_context, parameter_overrides=[Parameter("lag", value=4.0)])
 
 
 def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_service(ros_context, spin_until):

@@ -1,4 +1,5 @@
-"""The first step of a walk from standing (gait initiation): a half step.
+"""The half steps at a walk's ends: its first from standing (gait initiation) and
+its last, closing beside the other foot (termination).
 
 From standing, the first swing moves the shin by about half a step (0.2-0.4 m
 on the walker family) and, at slow walking speeds, never reaches
@@ -31,6 +32,18 @@ A start swing of leg A is accepted where all of these hold:
 The first bout of a recording and every walk after a stand or a turn start so.
 Every condition is decided from A's and B's data up to A's next swing peak,
 so a live window that holds them decides as the batch does.
+
+A walk's last step is a half step too: after A's last swing peak P, A lands and
+stands while B makes its last swing, then A closes beside B with a swing that
+at slow speeds stays below ``min_swing_speed`` (``stop_swing``): the first
+local maximum of A's speed, at least ``rest_speed``, after A's first rest
+following P and within ``STOP_REACH`` of P, after which the speed falls by
+half to below ``rest_speed``, where A moved at least ``min_start_length`` from
+its slowest instant since that rest to where it settles after, B stood from
+the half step's peak on (below ``min_swing_speed``, moving less than
+IN_PLACE_RATIO of A: B's last swing may overlap the half step's start, its
+shin rotating forward before the foot lifts) and A was observed as it landed.  Its landing is the walk's
+last stance (steps.detect_contacts: a closing contact).
 """
 from __future__ import annotations
 
@@ -46,6 +59,10 @@ if TYPE_CHECKING:
 
 START_FALL = 0.5
 """fraction of its speed a start swing's speed falls by into the stance it lands in"""
+STOP_REACH = 2.5
+"""s after A's last swing peak within which its closing half step begins (a slow
+walker's: ~1.0-1.6 s, the stance A stands while B makes its last swing), so a
+window that holds that peak decides it"""
 MAX_START_GAP = 0.3
 """s: the longest stretch of a start swing's landing (its speed peak to the stance,
 0.15-0.5 s) without an observation of its leg: beyond, the spline's hump there may
@@ -174,3 +191,47 @@ def _unmoved(traj: SplineTrajectory, a: float, b: float, tolerance: float) -> bo
     """The trajectory's positions at ``a`` and ``b`` lie within ``tolerance`` of each other."""
     pa, pb = traj.position(np.array([a, b]))
     return bool(np.hypot(*(pb - pa)) <= tolerance)
+
+
+def stop_swing(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.ndarray, speed: np.ndarray,
+               peak: int, cfg: StepConfig) -> tuple[int, int] | None:
+    """(grid index of A's closing half step after its swing peak ``peak``, the index
+    where it has landed) or None (module docstring)."""
+    if other is None:
+        return None
+    back = int(round(LOOKBACK * cfg.rate_hz))
+    slow = np.flatnonzero(speed[peak:] < cfg.rest_speed)
+    if not len(slow):
+        return None
+    rest = peak + int(slow[0])
+    reach = min(int(np.searchsorted(t, t[peak] + STOP_REACH, side="right")), len(t) - 2)
+    seg = speed[rest:reach + 1]
+    if len(seg) < 3:
+        return None
+    tops = rest + 1 + np.flatnonzero((seg[1:-1] >= seg[:-2]) & (seg[1:-1] > seg[2:]) & (seg[1:-1] >= cfg.rest_speed))
+    for s in tops.tolist():
+        top = float(speed[s])
+        if top >= cfg.min_swing_speed:
+            return None   # a swing: no half step
+        low = np.flatnonzero(speed[s:] < min(cfg.rest_speed, (1.0 - START_FALL) * top))
+        if not len(low):
+            continue
+        landed = s + int(low[0])
+        lo = max(s - back, rest)
+        left = lo + int(np.argmin(speed[lo:s + 1]))
+        end = min(landed + int(round(cfg.rest_time * cfg.rate_hz)), len(t) - 1)
+        settled = landed + int(np.argmin(speed[landed:end + 1]))
+        a0, a1 = traj.position(np.array([t[left], t[settled]]))
+        moved = float(np.hypot(*(a1 - a0)))
+        if moved < cfg.min_start_length or traj.longest_gap(float(t[s]), float(t[landed])) > MAX_START_GAP:
+            continue
+        b_lo, b_hi = max(float(t[s]), other.t_start), min(float(t[settled]), other.t_end)
+        if b_hi <= b_lo:
+            return None
+        b_t = speed_grid(b_lo, b_hi, cfg.rate_hz)
+        b0, b1 = other.position(np.array([b_lo, b_hi]))
+        if (len(b_t) and np.max(np.linalg.norm(other.velocity(b_t), axis=1)) >= cfg.min_swing_speed) \
+                or np.hypot(*(b1 - b0)) >= IN_PLACE_RATIO * moved:
+            return None   # B moved too: a turn, a swap of the tracks, walking on
+        return s, landed
+    return None

@@ -40,6 +40,12 @@ the rule above evaluated from the first observation after the gap.  A swing
 peak inside such a gap whose velocity points against the previous swing's is
 the spline ringing back, not a swing (``forward_swings``).
 
+Walk end.  A slow walker closes the walk with a half step below
+``min_swing_speed`` after the other foot's last swing: the stance before it is a
+closing contact at its own rest, and its landing a closing contact of its own
+(``with_half_step``, core.initiation.stop_swing), FC where the creeping shin
+comes to rest.
+
 Walk start.  From standing, the leading foot's first swing is a half step that
 at slow speeds never reaches ``min_swing_speed``: core.initiation finds it
 (where the other leg then walks off) and its landing stance is decided as any
@@ -81,7 +87,7 @@ from gait_fusion.core.events import (
     stance_indices,
     tangential_acceleration,
 )
-from gait_fusion.core.initiation import START_FALL, rested, start_swings
+from gait_fusion.core.initiation import START_FALL, rested, start_swings, stop_swing
 from gait_fusion.core.spline import SplineTrajectory
 
 MAX_STANCE_GAP = 0.35
@@ -432,7 +438,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:
-                out.append(stood)
+                out += with_half_step(stood, traj, t, speed, a_t, int(peaks[k]), cfg, False, other)
                 continue
         in_place = e.swing_length < cfg.min_swing_length and k not in start_at
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
@@ -447,7 +453,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
-            out.append(closing)
+            out += with_half_step(closing, traj, t, speed, a_t, int(peaks[-1]), cfg, real_end, other)
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
@@ -577,9 +583,37 @@ def mirrored_swing(t: np.ndarray, p: np.ndarray, i_rest: int, first_slow: int,
     return float(np.clip(2.0 * peak - previous, lower, latest)) if previous is not None else latest
 
 
+def with_half_step(stood: Contact, traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
+                   peak: int, cfg: StepConfig, real_end: bool, other: SplineTrajectory | None) -> list[Contact]:
+    """[``stood``] (the closing contact of the stance after the swing peak ``peak``), and
+    the landing of the leg's closing half step after it (core.initiation.stop_swing) as
+    a closing contact of its own, decided as a standing contact is: from the samples up
+    to STAND_SAMPLES after the half step, once the data reach STAND_DECIDED +
+    PEAK_AFTER_FO after it (or really end)."""
+    half = stop_swing(traj, other, t, speed, peak, cfg)
+    if half is None:
+        return [stood]
+    s = half[0]
+    if not real_end:
+        if t[-1] < t[s] + STAND_DECIDED + PEAK_AFTER_FO:
+            return [stood]
+        end = int(np.searchsorted(t, t[s] + STAND_SAMPLES, side="right"))
+        t, speed, a_t = t[:end], speed[:end], a_t[:end]
+    rest = rest_index(traj.position(t[s:]), speed[s:], cfg)
+    if rest is None:
+        return [stood]
+    landed = half[1]
+    bump = landed + int(np.argmax(speed[landed:s + rest + 1])) if s + rest >= landed else landed
+    last = bump if speed[bump] >= cfg.rest_speed else s   # a landing in two humps: from the last
+    landing = closing_contact(traj, stood.side, t, speed, last, cfg, stood.t, a_t, slow=True)
+    if landing is None or landing.t <= stood.t:
+        return [stood]
+    return [stood, replace(landing, swing_peak_t=float(t[s]))]
+
+
 def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.ndarray,
                     last_peak: int, cfg: StepConfig, previous: float | None = None,
-                    a_t: np.ndarray | None = None) -> Contact | None:
+                    a_t: np.ndarray | None = None, slow: bool = False) -> Contact | None:
     """The contact after the last swing peak when the leg then comes to rest.
 
     Where the spline's stop is not the leg's (its first slowdown falls in a
@@ -594,7 +628,12 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     between (a slow walker's last half step, its shin below ``min_swing_speed``):
     None, its rest is not this stance's; one that is leaving the rest by the end of
     REST_AVERAGE has its rest position averaged over the samples still within
-    ``rest_motion`` of the rest."""
+    ``rest_motion`` of the rest.
+
+    ``slow``: the swing stays below ``min_swing_speed`` (a closing half step): it
+    creeps to rest, so a rest that begins after its first slow sample is still its
+    own (no overshoot to mirror), unless it falls in a gap; its FC is where it
+    comes to rest (its weak deceleration is no sharp mark)."""
     t, speed = t[last_peak:], speed[last_peak:]
     p = traj.position(t)
     i = rest_index(p, speed, cfg)
@@ -606,7 +645,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     on = p[i] - p[first_slow]
     if gap is None and np.hypot(*on) >= cfg.min_swing_length and on @ traj.velocity(t[:1])[0] > 0:
         return None   # it slowed down, then stepped on below min_swing_speed: that rest is another stance's
-    hidden = gap is not None or i > first_slow
+    hidden = gap is not None or (i > first_slow and not slow)
     tc = mirrored_swing(t, p, i, first_slow, gap, previous, cfg) if hidden else float(t[j])
     anchor = max(tc, float(t[i]), gap[1] if gap is not None else -np.inf)  # the rest as seen
     if t[-1] < anchor + REST_AVERAGE[1] - 1.0 / cfg.rate_hz:
@@ -621,9 +660,9 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     fc, at_fc = np.nan, (np.nan, np.nan)
     if a_t is not None and not hidden:
         seg = a_t[last_peak:last_peak + i + 1]
-        k = level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True)
-        fc = float(np.interp(k, np.arange(len(t)), t))
-        at = traj.position(np.array([fc]))[0]
+        k = float(i) if slow else level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True)
+        fc = float(np.interp(k, np.arange(len(t)), t))   # a creeping landing's deceleration is no sharp
+        at = traj.position(np.array([fc]))[0]             # mark: FC where the shin comes to rest
         at_fc = (float(at[0]), float(at[1]))
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,

@@ -1,5 +1,6 @@
-"""The first step of a walk from standing (core.initiation): a half step slower than
-min_swing_speed lands a contact where the other leg then walks off, and nowhere else.
+"""The half steps at a walk's ends (core.initiation): the first from standing, slower
+than min_swing_speed, lands a contact where the other leg then walks off, and nowhere
+else; the last, closing beside the standing foot, lands the walk's last contact.
 
 Analytic trajectories: each movement of a shin is a quintic (minimum-jerk) profile of
 displacement D over duration T, peak speed 1.875 D / T, its states sampled exactly at
@@ -97,3 +98,45 @@ def test_every_walk_start_is_found(member, speed):
             firsts[f.bout] = f
     pairs = match_footfalls(steps, list(firsts.values()), slack=0.15)
     assert len(pairs) == len(firsts) >= 1, (len(pairs), len(firsts))
+
+
+def walk_end(other_moves_too: bool = False):
+    """A's last swing at 1.0 s and B's at 2.0 s (0.7 m each), then A's closing half step
+    (0.2 m in 0.7 s: 0.54 m/s) at 2.6 s, both standing until 6 s."""
+    a = moves(0.0, 6.0, (0.0, 0.0), [(1.0, 0.45, 0.7 * FORWARD), (2.6, 0.7, 0.2 * FORWARD)])
+    b_moves = [(2.0, 0.45, 0.7 * FORWARD)]
+    if other_moves_too:   # both shins turn about their midpoint as A steps
+        b_moves.append((2.6, 0.7, -0.2 * FORWARD))
+    b = moves(0.0, 6.0, (0.15, 0.35), b_moves)
+    return a, b
+
+
+def test_closing_half_step_lands_the_last_contact():
+    a, b = walk_end()
+    contacts = [c for c in detect_contacts(a, "left", CFG, other=b) if c.t > 1.2]
+    assert len(contacts) == 2, [(c.t, c.x, c.y) for c in contacts]
+    stood, last = contacts
+    assert math.hypot(stood.x, stood.y - 0.7) < 0.01       # the stance before the half step
+    assert math.hypot(last.x, last.y - 0.9) < 0.01         # where the half step closes
+    assert 3.1 < last.fc_t < 3.35 and math.isnan(last.fo_t)  # it comes to rest as the half step ends (3.3 s)
+
+
+def test_no_closing_half_step_where_both_shins_turn():
+    a, b = walk_end(other_moves_too=True)
+    assert len([c for c in detect_contacts(a, "left", CFG, other=b) if c.t > 1.2]) == 1
+
+
+@pytest.mark.parametrize("member,speed", [("sharp", "slow"), ("double", "slow"), ("asymmetric", "slow"),
+                                          ("shuffle", "normal")])
+def test_every_walk_end_is_found(member, speed):
+    """The walk's last stance -- the landing of the slow closing half step -- is found
+    (FC within 0.15 s of the walkway's).  Limit: a walker who stops mid-walk (stop_mid)
+    stands on both feet without a closing half step; that stance is not found."""
+    walker = family_walker(member, ROUTE, speed, seed=1)
+    _, steps, _ = family_gait(walker)
+    lasts = {}
+    for f in walker.footfalls():
+        if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t):
+            lasts[f.bout] = f
+    pairs = match_footfalls(steps, list(lasts.values()), slack=0.15)
+    assert len(pairs) == len(lasts) >= 1, (len(pairs), len(lasts))

@@ -42,7 +42,8 @@ half to below ``rest_speed``, where A moved at least ``min_start_length`` from
 its slowest instant since that rest to where it settles after, B stood from
 the half step's peak on (below ``min_swing_speed``, moving less than
 IN_PLACE_RATIO of A: B's last swing may overlap the half step's start, its
-shin rotating forward before the foot lifts) and A was observed as it landed.  Its landing is the walk's
+shin rotating forward before the foot lifts), A was observed as it landed and
+the half step goes on along the swing before it (``HALF_STEP_ALIGNMENT``).  Its landing is the walk's
 last stance (steps.detect_contacts: a closing contact).
 """
 from __future__ import annotations
@@ -63,6 +64,9 @@ STOP_REACH = 2.5
 """s after A's last swing peak within which its closing half step begins (a slow
 walker's: ~1.0-1.6 s, the stance A stands while B makes its last swing), so a
 window that holds that peak decides it"""
+HALF_STEP_ALIGNMENT = 0.7
+"""cosine of the largest angle between a closing half step and the swing before it (45
+deg): the feet close along the walk; a stepping turn's steps turn by 45-90 deg each"""
 MAX_START_GAP = 0.3
 """s: the longest stretch of a start swing's landing (its speed peak to the stance,
 0.15-0.5 s) without an observation of its leg: beyond, the spline's hump there may
@@ -225,6 +229,9 @@ def stop_swing(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.nda
         moved = float(np.hypot(*(a1 - a0)))
         if moved < cfg.min_start_length or traj.longest_gap(float(t[s]), float(t[landed])) > MAX_START_GAP:
             continue
+        along = traj.velocity(t[peak:peak + 1])[0]
+        if (a1 - a0) @ along < HALF_STEP_ALIGNMENT * moved * float(np.hypot(*along)):
+            return None   # not on along the walk: a step of a turn
         b_lo, b_hi = max(float(t[s]), other.t_start), min(float(t[settled]), other.t_end)
         if b_hi <= b_lo:
             return None

@@ -458,7 +458,6 @@ class LegDetector:
         self._gate = GateStatistics()
         self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
         self._given_radius = config.leg_radius
-        self._given_clustering = config.clustering
         self._radius_window: list[tuple[str, FreeRadius]] = []
         """The walker's well-seen legs since the last radius update: (side, free radius or its rows)."""
         self._radius_scans = 0
@@ -532,9 +531,8 @@ class LegDetector:
         elif config.noise_source == "measured" and self.noise_estimator is None:
             self.noise_estimator = NoiseEstimator()
         self._given_noise = config.noise if self.noise_estimate is None else self._given_noise
-        self._given_clustering = config.clustering
         if config.radius_source == "measured" and config.leg_radius == self._given_radius:
-            config = with_radius(config, self.config.leg_radius, self._given_radius, config.clustering)   # kept
+            config = replace(config, leg_radius=self.config.leg_radius)    # keep the measured radius
         else:
             self._given_radius = config.leg_radius
             self.radius_estimator = LegRadiusEstimator(config.leg_radius, config.leg_radius_prior_std)
@@ -664,7 +662,7 @@ class LegDetector:
         self._radius_window = []
         radius, _, confident = est.walker()
         if confident and abs(radius - cfg.leg_radius) > RADIUS_CHANGE:
-            self.config = with_radius(cfg, float(radius), self._given_radius, self._given_clustering)
+            self.config = replace(cfg, leg_radius=float(radius))
             return True
         return False
 
@@ -780,16 +778,6 @@ def _most_confident(obs: list[LegObservation], by_guess: bool = False
         elif side == "right" and (right is None or o.side_confidence > right.side_confidence):
             right = o
     return left, right
-
-
-def with_radius(cfg: DetectorConfig, radius: float, given: float, clustering: ClusteringParams) -> DetectorConfig:
-    """``cfg`` with the measured leg ``radius`` and the cluster chord limits of
-    ``clustering`` (those set for the ``given`` radius) scaled with it: a leg wider
-    than the given radius has a wider chord (leg_tracker bags: radii 0.06-0.08 m,
-    single legs 0.17-0.24 m wide at 0.055 m's 0.17 m limit); never below the set ones."""
-    width = clustering.max_width * max(1.0, radius / given)
-    return replace(cfg, leg_radius=radius, clustering=replace(clustering, max_width=width,
-                                                              max_pair_width=max(width, clustering.max_pair_width)))
 
 
 def materially_different(a: NoiseModel, b: NoiseModel, at: float = 2.0) -> bool:

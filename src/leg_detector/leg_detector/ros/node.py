@@ -93,8 +93,7 @@ PARAMETERS = (
     ParamSpec("cluster_jump_factor", _CLUSTERING.jump_factor, "break distance per nominal point spacing r*dphi",
               bounds=(0.0, 50.0)),
     ParamSpec("min_points", _CLUSTERING.min_points, "fewest points of a leg", bounds=(2, 1000)),
-    ParamSpec("max_leg_width", _CLUSTERING.max_width, "largest chord of one leg at leg_radius (m; grows with "
-              "the measured radius)", bounds=(0.01, 2.0)),
+    ParamSpec("max_leg_width", _CLUSTERING.max_width, "largest chord of one leg (m)", bounds=(0.01, 2.0)),
     ParamSpec("max_pair_width", _CLUSTERING.max_pair_width, "largest chord of two legs pressed together (m)",
               bounds=(0.01, 3.0)),
     ParamSpec("max_residual_rms", _CLUSTERING.max_residual_rms, "largest RMS circle residual of a leg (m)",

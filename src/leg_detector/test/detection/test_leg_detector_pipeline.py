@@ -151,17 +151,3 @@ def test_a_fit_without_a_positive_definite_covariance_is_not_a_leg() -> None:
                       iterations=np.ones(n, dtype=int), converged=np.ones(n, dtype=bool),
                       residual_rms=np.zeros(n), chi2=np.zeros(n), n_points=np.ones(n, dtype=int))
     assert plausible_fits(fits, xy, ranges, 0.05).tolist() == [True] + [False] * 6
-
-
-def test_measured_radius_widens_the_chord_limits():
-    """A walker's legs measured wider than the given radius (trousers: 0.06-0.08 m on the
-    leg_tracker bags) widen the one-leg chord limit with them; a narrower one leaves it."""
-    from leg_detector.detection.detector import with_radius
-    cfg = DetectorConfig()
-    wide = with_radius(cfg, 0.08, 0.055, cfg.clustering)
-    assert wide.leg_radius == 0.08
-    assert wide.clustering.max_width == pytest.approx(cfg.clustering.max_width * 0.08 / 0.055)
-    assert wide.clustering.max_pair_width >= wide.clustering.max_width
-    assert wide.clustering.max_pair_width == cfg.clustering.max_pair_width
-    narrow = with_radius(cfg, 0.05, 0.055, cfg.clustering)
-    assert narrow.clustering == cfg.clustering and narrow.leg_radius == 0.05

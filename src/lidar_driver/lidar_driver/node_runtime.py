@@ -25,7 +25,22 @@ from lidar_driver.params_files import ParamsFileError, check_params_files, node_
 
 RCLError = _rclpy.RCLError
 
-__all__ = ["ParamSpec", "ParameterError", "ParameterSet", "Validator", "float_range", "int_range", "run_node"]
+__all__ = ["FinishingNode", "ParamSpec", "ParameterError", "ParameterSet", "Validator", "float_range", "int_range",
+           "run_node"]
+
+
+class FinishingNode(Node):
+    """A node with work of its own to end before rclpy's teardown (threads to join,
+    files to write): ``finish`` does it (idempotent; here nothing), ``destroy_node``
+    calls it first, and run_node calls it outside the teardown's time bound."""
+
+    def finish(self) -> None:
+        """End the node's own work; the node is still valid (it may log)."""
+
+    def destroy_node(self) -> None:
+        """:meth:`finish`, then destroy the node."""
+        self.finish()
+        super().destroy_node()
 
 
 def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -33,9 +48,8 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     """rclpy main loop in the ros2/demos shape: init, spin, catch Ctrl-C and
     external shutdown, always destroy the node.  Returns a process exit code.
 
-    At the end the node's ``finish()``, if it has one, stops its own work (threads,
-    files); then rclpy's teardown and the process exit are bounded
-    (node_stop.TeardownBound).
+    At the end a FinishingNode's ``finish()`` stops its own work (threads, files);
+    then rclpy's teardown and the process exit are bounded (node_stop.TeardownBound).
 
     With ``parameters`` given, ``-h``/``--help`` among the arguments before
     ``--ros-args`` prints ``summary`` and the parameter table and returns 0
@@ -68,9 +82,8 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
             code = 2
         finally:
             stop.cleanup()
-            finish = getattr(node, "finish", None)
-            if callable(finish):
-                finish()
+            if isinstance(node, FinishingNode):
+                node.finish()
             with TeardownBound(prog, code):
                 if node is not None:
                     node.destroy_node()

@@ -15,7 +15,7 @@ further signals are only noted, so the destruction (bounded by the node's own
 thread-join timeouts) ends without a traceback.
 
 A node's own stopping work (its threads joined, its files written: the node's
-``finish``) is unbounded; what follows, rclpy's and the middleware's teardown
+``finish``, node_runtime.FinishingNode) is unbounded; what follows, rclpy's and the middleware's teardown
 and the interpreter's exit, is bounded by ``TeardownBound``: a process whose
 DDS teardown does not return ends anyway, with one line.
 """
@@ -85,7 +85,6 @@ def spin_until_stopped(executor: Any, stop: threading.Event, poll: float = POLL)
             executor.spin_once(timeout_sec=poll)
         except ExternalShutdownException:
             return
-
 
 
 class TeardownBound:

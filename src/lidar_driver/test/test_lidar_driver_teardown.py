@@ -1,4 +1,4 @@
-"""run_node's end: the node's own finish() runs unbounded, then rclpy's teardown
+"""run_node's end: a FinishingNode's own finish() runs unbounded, then rclpy's teardown
 and the process exit are bounded (node_stop.TeardownBound): a teardown that does
 not return ends the process within the limit with one line, a teardown stuck in C
 with the interpreter lock held within the limit plus HELD_LOCK_MARGIN; a caller
@@ -19,17 +19,20 @@ from lidar_driver.node_stop import HELD_LOCK_MARGIN, TEARDOWN_LIMIT
 
 NODE = textwrap.dedent("""
     import ctypes, os, signal, sys, time
-    from rclpy.node import Node
-    from lidar_driver.node_runtime import run_node
+    from lidar_driver.node_runtime import FinishingNode, run_node
 
     MODE = sys.argv[1]
 
-    class Stuck(Node):
+    class Stuck(FinishingNode):
         def __init__(self):
             super().__init__("stuck_teardown")
             self.create_timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+            self.finished = False
 
         def finish(self):
+            if self.finished:
+                return
+            self.finished = True
             time.sleep(1.5 * {limit})   # the node's own work: not bounded
             print("finished", flush=True)
 

@@ -40,7 +40,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -57,7 +56,7 @@ from gait_fusion.ros.path_cdr import path_cdr
 from leg_detector.ros.observation_msg import observation_from_msg
 from leg_detector.shared import config as sc
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
-from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
+from lidar_driver.node_runtime import FinishingNode, ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import seconds_to_stamp, stamp_to_seconds
 
@@ -137,7 +136,7 @@ def progress_from_msg(msg: DiagnosticArray) -> tuple[float, dict[str, int]]:
     return t, counts
 
 
-class GaitFusionNode(Node):
+class GaitFusionNode(FinishingNode):
     """ROS node of the live fusion: leg observations of every sensor in, leg paths, contacts and gait parameters out."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("gait_fusion", **kwargs)
@@ -438,11 +437,6 @@ class GaitFusionNode(Node):
     def finish(self) -> None:
         """Write the pending session report (if any)."""
         self._write_report()
-
-    def destroy_node(self) -> None:
-        """:meth:`finish`, then destroy the node."""
-        self.finish()
-        super().destroy_node()
 
     def _publish_markers(self) -> None:
         out = MarkerArray()

@@ -32,7 +32,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
@@ -45,7 +44,7 @@ from leg_detector.ros.scan_counts import ScanCounts
 from leg_detector.shared import config as sc
 from leg_detector.shared.observation import METHODS, SIDES
 from leg_detector.shared.params import SHARED_PARAMETERS, declare_shared
-from lidar_driver.node_runtime import ParameterError, ParameterSet, run_node
+from lidar_driver.node_runtime import FinishingNode, ParameterError, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.scan import seconds_to_stamp
 from lidar_driver.scan_msg import (
@@ -131,7 +130,7 @@ def progress_msg(sensor: str, scans: list[Any], held_from: float, published: dic
     return msg
 
 
-class LegDetectorNode(Node):
+class LegDetectorNode(FinishingNode):
     """ROS node of one sensor's leg detector: LaserScans in, left/right leg poses with covariance and diagnostics out."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("leg_detector", **kwargs)
@@ -298,11 +297,6 @@ class LegDetectorNode(Node):
         self.get_logger().info(f"counters at exit: {c.received} scans received, {c.missing} missing, "
                                f"{c.dropped} dropped, {sum(c.published.values())} legs published, "
                                f"{c.batches} batches (largest {c.max_batch})")
-
-    def destroy_node(self) -> None:
-        """:meth:`finish`, then destroy the node."""
-        self.finish()
-        super().destroy_node()
 
     def _publish_counts(self) -> None:
         arr = DiagnosticArray()

@@ -23,10 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from lidar_driver.node_runtime import ParameterSet, run_node
+from lidar_driver.node_runtime import FinishingNode, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph, format_parameters
 from lidar_driver.recording.errors import RecordingError
 from lidar_driver.recording.replay_node import message_class
@@ -53,7 +52,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return p.parse_args(list(argv))
 
 
-class RecordNode(Node):
+class RecordNode(FinishingNode):
     """Subscribes to every discovered topic (or the given ones) and writes each raw message, stamped with
     the node clock at its arrival (sim time under use_sim_time), to a recording."""
     def __init__(self, output: Path, topics: Sequence[str] = (), include_rosout: bool = False,
@@ -148,11 +147,6 @@ class RecordNode(Node):
     def finish(self) -> None:
         """Close the recording."""
         self.close()
-
-    def destroy_node(self) -> None:
-        """:meth:`finish`, then destroy the node."""
-        self.finish()
-        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:

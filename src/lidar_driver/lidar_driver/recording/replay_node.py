@@ -29,11 +29,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 
-from lidar_driver.node_runtime import run_node
+from lidar_driver.node_runtime import FinishingNode, run_node
 from lidar_driver.recording.channels import LASER_SCAN, Channel, RawMessage
 from lidar_driver.recording.errors import RecordingDamaged, RecordingError, SkippedMessage
 from lidar_driver.recording.reader import Recording, decode_or_skip
@@ -167,7 +166,7 @@ MAX_SKIPPED_KEPT = 100
 """undecodable messages named in the log and kept in ``ReplayNode.skipped``; the rest are only counted"""
 
 
-class ReplayNode(Node):
+class ReplayNode(FinishingNode):
     """Publishes a recording; ``play()`` runs one pass (or loops) and returns
     the number of messages published."""
 
@@ -278,11 +277,6 @@ class ReplayNode(Node):
         worker = getattr(self, "_worker", None)
         if worker is not None and worker is not threading.current_thread():
             worker.join(timeout=2.0)
-
-    def destroy_node(self) -> None:
-        """:meth:`finish`, then destroy the node."""
-        self.finish()
-        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:

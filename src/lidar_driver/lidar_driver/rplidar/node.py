@@ -12,12 +12,11 @@ import math
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Empty
 
-from lidar_driver.node_runtime import ParameterSet, run_node
+from lidar_driver.node_runtime import FinishingNode, ParameterSet, run_node
 from lidar_driver.param_spec import ParamSpec, first_paragraph
 from lidar_driver.rplidar.models import KNOWN_BAUDRATES
 from lidar_driver.rplidar.scan_assembly import AUTO_GRID, AssemblerConfig
@@ -85,7 +84,7 @@ PARAMETERS = (
 """``rplidar_node``'s parameters (all read-only: set them at start-up)."""
 
 
-class RplidarNode(Node):
+class RplidarNode(FinishingNode):
     """ROS node of one RPLIDAR: publishes LaserScans and /diagnostics from a supervised serial connection."""
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("rplidar_node", **kwargs)
@@ -165,11 +164,6 @@ class RplidarNode(Node):
     def finish(self) -> None:
         """Stop the driver thread and the device."""
         self._supervisor.shutdown()
-
-    def destroy_node(self) -> None:
-        """:meth:`finish`, then destroy the node."""
-        self.finish()
-        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

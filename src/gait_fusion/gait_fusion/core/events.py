@@ -256,6 +256,7 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
             float(speed[s.peak] - speed[i_min])))
     return out
 
+
 def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
     """The instants k / rate_hz in [lo, hi]: one global grid, so a sliding
     window samples the speed where the batch does and takes the same

@@ -119,8 +119,9 @@ def _start_before(traj: SplineTrajectory, other: SplineTrajectory, t: np.ndarray
     if began and opened and bool(np.all(speed[:s + 1] >= cfg.rest_speed)):
         s = 0                                           # the swing the data begin in: its open-start peak
     t_s = float(t[s])
-    b_t = speed_grid(max(t_s, other.t_start), min(float(t[b]) + LOOKBACK, float(t[first]), other.t_end), cfg.rate_hz)
-    if len(b_t) < 3 or np.max(np.linalg.norm(other.velocity(b_t), axis=1)) < cfg.min_swing_speed:
+    n, top = _top_speed(other, max(t_s, other.t_start), min(float(t[b]) + LOOKBACK, float(t[first]), other.t_end),
+                        cfg.rate_hz)
+    if n < 3 or top < cfg.min_swing_speed:
         return None   # B does not walk off
     left = lo + int(np.argmin(speed[lo:s + 1]))
     if traj.longest_gap(t_s, float(t[b])) > MAX_START_GAP:
@@ -146,23 +147,31 @@ def _calm_since(speed: np.ndarray, i: int, rest_speed: float) -> int | None:
     return int(moving[-1]) + 1 if len(moving) else None
 
 
+def _slow_for(speed: np.ndarray, cfg: StepConfig) -> bool:
+    """``speed`` has a run of ``rest_time`` slower than ``rest_speed``."""
+    need = int(round(cfg.rest_time * cfg.rate_hz))
+    calm = (speed < cfg.rest_speed).astype(np.int64)
+    return len(calm) >= need and int(np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid"))) >= need
+
+
 def _calm_before(speed: np.ndarray, s: int, back: int, cfg: StepConfig) -> bool:
     """A local maximum at ``s`` after A was slower than ``rest_speed`` for ``rest_time``
     within the ``back`` samples before it."""
-    if s == 0 or speed[s] < speed[s + 1]:
-        return False
-    calm = (speed[max(s - back, 0):s + 1] < cfg.rest_speed).astype(np.int64)
-    need = int(round(cfg.rest_time * cfg.rate_hz))
-    return len(calm) >= need and int(np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid"))) >= need
+    return s > 0 and speed[s] >= speed[s + 1] and _slow_for(speed[max(s - back, 0):s + 1], cfg)
+
+
+def _top_speed(traj: SplineTrajectory, lo: float, hi: float, rate_hz: float) -> tuple[int, float]:
+    """(grid samples in [lo, hi], the trajectory's highest speed there; -inf for none)."""
+    t = speed_grid(lo, hi, rate_hz)
+    return len(t), float(np.max(np.linalg.norm(traj.velocity(t), axis=1))) if len(t) else -np.inf
 
 
 def _other_stood(other: SplineTrajectory, t_s: float, cfg: StepConfig) -> bool:
     """B stayed below ``min_swing_speed`` over its data in the LOOKBACK before ``t_s``,
     at least ``rest_time`` of them."""
-    b_t = speed_grid(max(t_s - LOOKBACK, other.t_start), min(t_s, other.t_end), cfg.rate_hz)
-    if len(b_t) < int(round(cfg.rest_time * cfg.rate_hz)):
-        return False
-    return bool(np.max(np.linalg.norm(other.velocity(b_t), axis=1)) < cfg.min_swing_speed)
+    n, top = _top_speed(other, max(t_s - LOOKBACK, other.t_start), min(t_s, other.t_end), cfg.rate_hz)
+    return n >= int(round(cfg.rest_time * cfg.rate_hz)) and top < cfg.min_swing_speed
+
 
 def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float, cfg: StepConfig) -> bool:
     """The person stood before the swing that peaks at ``t_peak``: in the LOOKBACK before
@@ -183,10 +192,9 @@ def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float
     if len(t) < 2 or len(seen) < need:
         return False
     speed = np.linalg.norm(traj.velocity(t), axis=1)
-    calm = (speed < cfg.rest_speed).astype(np.int64)
     began = traj.t_start > t_peak - LOOKBACK and (   # calm, or unmoved, from its first sample on
-        calm[0] == 1 or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
-    if not began and (len(t) < need or np.max(np.convolve(calm, np.ones(need, dtype=np.int64), mode="valid")) < need):
+        speed[0] < cfg.rest_speed or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
+    if not began and not _slow_for(speed, cfg):
         return False
     return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
 
@@ -231,13 +239,12 @@ def stop_swing(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.nda
             continue
         along = traj.velocity(t[peak:peak + 1])[0]
         if (a1 - a0) @ along < HALF_STEP_ALIGNMENT * moved * float(np.hypot(*along)):
-            return None   # not on along the walk: a step of a turn
+            return None   # not along the walk: a step of a turn
         b_lo, b_hi = max(float(t[s]), other.t_start), min(float(t[settled]), other.t_end)
         if b_hi <= b_lo:
             return None
-        b_t = speed_grid(b_lo, b_hi, cfg.rate_hz)
         b0, b1 = other.position(np.array([b_lo, b_hi]))
-        if (len(b_t) and np.max(np.linalg.norm(other.velocity(b_t), axis=1)) >= cfg.min_swing_speed) \
+        if _top_speed(other, b_lo, b_hi, cfg.rate_hz)[1] >= cfg.min_swing_speed \
                 or np.hypot(*(b1 - b0)) >= IN_PLACE_RATIO * moved:
             return None   # B moved too: a turn, a swap of the tracks, walking on
         return s, landed

@@ -2,9 +2,10 @@
 
 1. Split the points, in acquisition order, wherever the distance between
    neighbours exceeds ``jump_min + jump_factor * r * dphi`` (dphi = the angle
-   between the two samples, counting at most ``MAX_GAP_SAMPLES`` steps: one
-   dropped sample inside a leg is bridged, a run of no-returns between two
-   legs is not; far ranges widen the threshold as the point spacing grows).
+   between the two samples, counting at most ``MAX_GAP_SAMPLES`` steps: a
+   run of no-returns wider than that does not widen it; far ranges widen it as
+   the point spacing grows).  ``jump_min`` still bridges the few cm between two
+   legs side by side with no return between them: step 3 splits there.
 2. Keep a cluster whose chord fits one circle of the known radius: at least
    ``min_points``, chord <= ``max_width`` and a known-radius fit (eq. 12),
    at the radius or ``SINGLE_RADII`` x it, whose RMS residual is <=
@@ -12,9 +13,10 @@
 3. Any other cluster <= ``max_pair_width`` (two legs side by side, pressed
    together in stance, one half hidden behind the other) is split at the index
    where two known-radius fits explain it best, when the range profile has a
-   notch there or (``split_model``) two circles explain it under the noise
-   model and better than one (``_best_splits``).  Halves of a split without a
-   notch are marked ``modelled``: the detector keeps them only where they are
+   notch there, or ``GAP_NOTCH_SAMPLES`` samples without a return, or
+   (``split_model``) two circles explain it under the noise model and better
+   than one (``_best_splits``).  Halves of a split without a notch are marked
+   ``modelled``: the detector keeps them only where they are
    the tracked person's two legs (a standing pair pressed together, a leg half
    hidden behind the other), never as new candidates (furniture splits as well).
 """
@@ -33,6 +35,12 @@ NOTCH_MIN = 0.01
 NOTCH_PER_M = 0.005
 """Depth of the range notch between two pressed legs: at least 1 cm and five
 range-noise standard deviations (k_d = 0.001) at the notch's range."""
+GAP_NOTCH_SAMPLES = 2
+"""Missing samples (no return, or masked) between two neighbours of a run that
+separate two surfaces as a range notch does: the beams went between them.  The
+jump threshold's ``jump_min`` bridges such a gap between two legs a few cm
+apart (leg_tracker bags: 3-7 samples without a return between two trousered
+legs at 1.6-2 m); a single dropped sample inside a leg is not one."""
 MAX_PAIR_DISTANCE = 0.5
 """m: the farthest apart the two centres of a split cluster may be."""
 SINGLE_RADII = (1.0, 1.25)
@@ -218,8 +226,8 @@ def _fits_at(xy: np.ndarray, groups: list[Group], radius: float) -> list[tuple[n
 
 
 def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
-                 p: ClusteringParams, sigma2: np.ndarray, extra: Group | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 p: ClusteringParams, sigma2: np.ndarray, extra: Group | None = None,
+                 samples: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
     module docstring, step 3), and whether the split has no notch.
 
@@ -231,7 +239,9 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     toward the sensor; a half-hidden leg's visible arc is one); SS_2 =
     k rms_a^2 + (n - k) rms_b^2.  The smallest SS_2 wins among the k where the
     range profile has a notch (one convex leg is U-shaped as seen from the
-    sensor, two legs side by side W-shaped).  With ``split_model``, without a
+    sensor, two legs side by side W-shaped); then, marked modelled, among the k
+    where ``GAP_NOTCH_SAMPLES`` or more samples are missing between rows k - 1
+    and k (``samples``: each row's sample index).  With ``split_model``, without a
     notch (a leg half hidden behind the other, two legs pressed together) the smallest SS_2
     wins if the two circles explain the run under the noise model
     (``sigma2``, per run: the range variance at its range): SS_2 / sigma^2 <=
@@ -268,6 +278,10 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
         at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
         notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
         notched = notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k)
+        gapped = np.zeros_like(notched)
+        if samples is not None:
+            missing = np.take(samples, rows[r_idx, kc]) - np.take(samples, rows[r_idx, kc - 1]) - 1
+            gapped = missing >= GAP_NOTCH_SAMPLES
         good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (notched | p.split_model)
     run, kk = np.nonzero(good)
     start, n = run_starts[run], run_lengths[run]
@@ -295,6 +309,11 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     choice = np.argmin(at_notch, axis=1)
     take = np.isfinite(at_notch[runs, choice])
     best[take] = choice[take]
+    at_gap = np.where(gapped, cost, np.inf)
+    choice = np.argmin(at_gap, axis=1)
+    gap = ~take & np.isfinite(at_gap[runs, choice])
+    best[gap], modelled[gap] = choice[gap], True
+    take |= gap
     ask = np.flatnonzero(~take & np.isfinite(cost).any(axis=1)) if p.split_model else runs[:0]
     if len(ask):
         choice = np.argmin(cost[ask], axis=1)
@@ -336,7 +355,8 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
         model = NoiseModel() if noise is None else noise
         sigma2 = model.range_std(at) ** 2
         k[two], modelled[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
-                                    (starts[retry], lengths[retry], SINGLE_RADII[-1]))
+                                                   (starts[retry], lengths[retry], SINGLE_RADII[-1]),
+                                                   np.take(points.indices, order))
         single[retry] = wide <= p.max_residual_rms
         k[single] = -1
     pair = k >= 0

@@ -9,6 +9,8 @@ import pytest
 from leg_detector.detection.clustering import ClusteringParams, cluster_batch
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.detection.scan_points import scan_metadata
+from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.testing.synthetic import still_legs_scan
 from lidar_driver.sim.raycast import simulate
 from lidar_driver.sim.scene import preset
 from lidar_driver.sim.truth import visible_shins
@@ -69,3 +71,68 @@ def test_split_clusters_hold_two_true_legs(standing) -> None:
         assert vis.all()
         near = [np.hypot(*(centres - p).T).min() < MATCH for p in true]
         assert all(near), (true, centres)
+
+
+FAR_LEG = 0.07
+"""m: the radius of the trousered legs below"""
+SCATTER = 0.003
+"""m per m: their returns' range noise, 3x the noise model's (real legs are not circles to
+the sensor's noise: residual scale 2.7-5.9 on the leg_tracker bags)"""
+
+
+def _two_legs_with_a_gap(gap: float, rng: np.random.Generator):
+    """Two legs side by side 3 m away, ``gap`` m apart edge to edge, nothing behind them
+    (the beams between them return nothing), each seen by its three front returns (its
+    grazing ones give none, as on the leg_tracker bags): no range notch between them."""
+    radius = FAR_LEG
+    centres = np.array([[3.0, -(radius + gap / 2)], [3.0, radius + gap / 2]])
+    scan = still_legs_scan(centres, radius, NoiseModel(range_noise_per_m=SCATTER), rng)
+    bearing = scan.angle_min + scan.angle_increment * np.arange(scan.size)
+    for c in centres:   # the returns more than 1.2 sample spacings off each leg's centre bearing: none
+        off = np.abs(np.angle(np.exp(1j * (bearing - np.arctan2(c[1], c[0])))))
+        scan.ranges[(off > 1.2 * abs(scan.angle_increment)) & (off < 0.03)] = np.inf
+    pts = LegDetector(DetectorConfig(leg_radius=radius))._points([scan], scan_metadata([scan]))
+    return centres, cluster_batch(pts, radius, SPLIT), pts
+
+
+def _split_share(rule_samples: int, monkeypatch) -> float:
+    """Share of 40 such scans (gaps 1 and 2.5 cm) split into one half per leg, every
+    return of a half on its leg within 4 sigma of the range noise."""
+    import leg_detector.detection.clustering as clustering
+    monkeypatch.setattr(clustering, "GAP_NOTCH_SAMPLES", rule_samples)
+    good = 0
+    for gap in (0.01, 0.025):
+        for seed in range(20):
+            centres, clusters, pts = _two_legs_with_a_gap(gap, np.random.default_rng(seed))
+            if clusters.size != 2:
+                continue
+            legs = []
+            for j, at in enumerate(clusters.offsets()):
+                xy = pts.xy[clusters.rows[at:at + clusters.counts[j]]]
+                leg = int(np.argmin(np.hypot(*(centres - xy.mean(axis=0)).T)))
+                on = np.abs(np.hypot(*(xy - centres[leg]).T) - FAR_LEG) < 4 * SCATTER * 3.0
+                legs.append(leg if on.all() else -1)
+            good += sorted(legs) == [0, 1]
+    return good / 40
+
+
+def test_legs_with_no_returns_between_them_are_split_there(monkeypatch) -> None:
+    """The run joins the two legs (the jump threshold bridges 0.2 m there); the missing
+    samples between them split it as a range notch would, one half per leg (modelled:
+    labelled only as the tracked person's pair).  Without the rule only the two-circle
+    model split separates them, when the scatter lets it (measured 1.00 against 0.69)."""
+    assert _split_share(2, monkeypatch) >= 0.95
+    assert _split_share(10 ** 6, monkeypatch) <= 0.85
+
+
+def test_a_leg_with_dropped_samples_is_not_cut_in_two() -> None:
+    """Three samples without a return inside one leg: one cluster (the two halves'
+    circles would overlap: not two legs)."""
+    radius = 0.07
+    scan = still_legs_scan(np.array([[2.0, 0.0]]), radius, NoiseModel(), np.random.default_rng(4))
+    hit = np.flatnonzero(np.isfinite(scan.ranges))
+    mid = hit[len(hit) // 2]
+    scan.ranges[mid - 1:mid + 2] = np.inf
+    pts = LegDetector(DetectorConfig(leg_radius=radius))._points([scan], scan_metadata([scan]))
+    clusters = cluster_batch(pts, radius, SPLIT)
+    assert clusters.size == 1 and not clusters.split.any(), clusters

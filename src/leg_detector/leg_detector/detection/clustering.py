@@ -343,7 +343,9 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     candidate = (lengths >= p.min_points) & (width <= p.max_pair_width)
     one = np.flatnonzero(candidate & (width <= p.max_width))
     single = np.zeros(len(lengths), dtype=bool)
-    if len(one):
+    if len(one) and not np.isfinite(p.max_residual_rms):
+        single[one] = True          # no residual gate (a caller that trims and gates its clusters itself)
+    elif len(one):
         rms, _ = _ls_residuals(np.take(xy, ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
         single[one] = rms <= p.max_residual_rms
     retry = one[~single[one]]

@@ -39,8 +39,9 @@ GAP_NOTCH_SAMPLES = 2
 """Missing samples (no return, or masked) between two neighbours of a run that
 separate two surfaces as a range notch does: the beams went between them.  The
 jump threshold's ``jump_min`` bridges such a gap between two legs a few cm
-apart (leg_tracker bags: 3-7 samples without a return between two trousered
-legs at 1.6-2 m); a single dropped sample inside a leg is not one."""
+apart (leg_tracker bags: 2-3 empty samples between two legs of 3-5 returns at
+2.9-5.8 m, where the range profile shows no notch); a single dropped sample
+inside a leg is not one."""
 MAX_PAIR_DISTANCE = 0.5
 """m: the farthest apart the two centres of a split cluster may be."""
 SINGLE_RADII = (1.0, 1.25)

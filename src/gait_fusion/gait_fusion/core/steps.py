@@ -620,8 +620,10 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     gap of the leg's observations, a hidden landing, or the spline does not
     rest there: it rings after overshooting a hidden stop, or follows an outlier
     of the standing leg), the contact is the mirrored swing (``previous`` = the
-    contact before the peak; module docstring).  FC: the strongest deceleration
-    (``a_t``, the tangential acceleration) from the peak to the rest.
+    contact before the peak; module docstring).  FC: FC_LEVEL after the strongest
+    deceleration (``a_t``, the tangential acceleration) from the peak to the rest, or
+    from a hover's last speed maximum where the shin creeps on to the rest
+    (``creep_landing``).
 
     A leg that comes to rest ``min_swing_length`` beyond where it first slowed down,
     onwards (not back, as a spline ringing after an overshoot), made a slow step in
@@ -660,13 +662,38 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     fc, at_fc = np.nan, (np.nan, np.nan)
     if a_t is not None and not hidden:
         seg = a_t[last_peak:last_peak + i + 1]
-        k = float(i) if slow else level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True)
+        k = float(i) if slow else creep_landing(seg, speed, p, level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL,
+                                                                           forward=True), i, cfg)
         fc = float(np.interp(k, np.arange(len(t)), t))   # a creeping landing's deceleration is no sharp
         at = traj.position(np.array([fc]))[0]             # mark: FC where the shin comes to rest
         at_fc = (float(at[0]), float(at[1]))
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
                    heading=heading, fc_x=at_fc[0], fc_y=at_fc[1], swing_peak_t=float(t[0]))
+
+
+CREEP = 0.1
+"""m: a closing swing's shin that still travels this far from its first deceleration's FC
+to its rest was still in the air there (a planted foot's shin moves on only by the
+shank's rotation to vertical, 0.06 m on the walker family): its FC is the last
+deceleration into the rest (``creep_landing``)"""
+
+
+def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, rest: int,
+                  cfg: StepConfig) -> float:
+    """FC (fractional index) of a closing swing from its first deceleration's ``fc``: where
+    the shin then creeps on ``CREEP`` or more to its ``rest``, the FC_LEVEL crossing after
+    the strongest deceleration from its last speed maximum above ``rest_speed`` before the
+    rest (a termination swing's slow hover ends in the heel strike)."""
+    j = int(np.ceil(fc))
+    if j >= rest or np.hypot(*(p[rest] - p[j])) < CREEP:
+        return fc
+    s = speed[j:rest + 1]
+    top = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:]) & (s[1:-1] >= cfg.rest_speed)) + 1
+    if not len(top):
+        return fc
+    m = j + int(top[-1])
+    return max(fc, level_crossing(a_t, m + int(np.argmin(a_t[m:rest + 1])), rest, FC_LEVEL, forward=True))
 
 
 SWING_WINDOW = 0.6

@@ -140,3 +140,42 @@ def test_every_walk_end_is_found(member, speed):
             lasts[f.bout] = f
     pairs = match_footfalls(steps, list(lasts.values()), slack=0.15)
     assert len(pairs) == len(lasts) >= 1, (len(pairs), len(lasts))
+
+
+def closing_creep(creep: float):
+    """A's last swing at 1.0 s; B's at 2.0 s (0.7 m in 0.45 s), which (``creep`` > 0) does
+    not land but goes on ``creep`` m in 0.5 s from 2.35 s, the family's termination hover;
+    both stand until 6 s."""
+    a = moves(0.0, 6.0, (0.0, 0.0), [(1.0, 0.45, 0.7 * FORWARD)])
+    b_moves = [(2.0, 0.45, 0.7 * FORWARD)] + ([(2.35, 0.5, creep * FORWARD)] if creep else [])
+    return a, moves(0.0, 6.0, (0.15, 0.35), b_moves)
+
+
+def test_a_closing_swing_that_creeps_on_lands_at_its_end():
+    """FC of the closing contact: where the creep decelerates into the rest (the
+    half-level crossing after its strongest deceleration: the creep's quintic alone puts
+    it at 2.35 + 0.5 x 0.93 = 2.81 s, the overlap with the swing's end a little earlier),
+    not at the swing's first deceleration (2.0 + 0.45 x 0.93 = 2.42 s), which is where it
+    lands when there is no creep.  Fails without steps.creep_landing (FC 2.42 s)."""
+    for creep, (lo, hi) in ((0.15, (2.7, 2.85)), (0.0, (2.39, 2.45))):
+        a, b = closing_creep(creep)
+        last = [c for c in detect_contacts(b, "right", CFG, other=a) if c.t > 2.0]
+        assert len(last) == 1, [(c.t, c.fc_t) for c in last]
+        assert lo < last[0].fc_t < hi, (creep, last[0].fc_t)
+        assert abs(last[0].y - (0.35 + 0.7 + creep)) < 0.01
+
+
+@pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("sharp", "fast"), ("plateau", "normal"),
+                                          ("stop_mid", "normal")])
+def test_closing_contacts_fc_at_the_heel_strike(member, speed):
+    """The family's termination swing hovers (0.4-0.6 m/s, 0.13-0.22 m) before its heel strike:
+    every walk's closing contact has its FC within 0.2 s of the walkway's (measured within
+    0.12 s; 0.27-0.35 s early at the first deceleration)."""
+    walker = family_walker(member, ROUTE, speed, seed=1)
+    _, steps, _ = family_gait(walker)
+    closing = [f for f in walker.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)
+               and math.isnan(f.fo_t)]
+    assert closing
+    pairs = match_footfalls(steps, closing, slack=0.4)
+    errors = [pairs[id(f)].foot_contact_t - f.fc_t for f in closing if id(f) in pairs]
+    assert len(errors) == len(closing) and max(map(abs, errors)) < 0.2, errors

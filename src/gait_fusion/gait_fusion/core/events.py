@@ -262,3 +262,10 @@ def speed_grid(lo: float, hi: float, rate_hz: float) -> np.ndarray:
     window samples the speed where the batch does and takes the same
     borderline decisions (a peak's height at the data's end, a valley's level)."""
     return np.arange(np.ceil(lo * rate_hz), np.floor(hi * rate_hz) + 1) / rate_hz
+
+
+def speed_tops(speed: np.ndarray, floor: float) -> np.ndarray:
+    """Indices of the local maxima of ``speed`` at least ``floor`` high (a sample at
+    least its left neighbour and above its right one: a flat top counts once, at its end)."""
+    mid = speed[1:-1]
+    return np.flatnonzero((mid >= speed[:-2]) & (mid > speed[2:]) & (mid >= floor)) + 1

@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gait_fusion.core.events import IN_PLACE_RATIO, LOOKBACK, speed_grid
+from gait_fusion.core.events import IN_PLACE_RATIO, LOOKBACK, speed_grid, speed_tops
 from gait_fusion.core.spline import SplineTrajectory
 
 if TYPE_CHECKING:
@@ -220,7 +220,7 @@ def stop_swing(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.nda
     seg = speed[rest:reach + 1]
     if len(seg) < 3:
         return None
-    tops = rest + 1 + np.flatnonzero((seg[1:-1] >= seg[:-2]) & (seg[1:-1] > seg[2:]) & (seg[1:-1] >= cfg.rest_speed))
+    tops = rest + speed_tops(seg, cfg.rest_speed)
     for s in tops.tolist():
         top = float(speed[s])
         if top >= cfg.min_swing_speed:

@@ -83,6 +83,7 @@ from gait_fusion.core.events import (
     StanceIndex,
     level_crossing,
     speed_grid,
+    speed_tops,
     stance_events,
     stance_indices,
     tangential_acceleration,
@@ -373,7 +374,9 @@ def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.n
         thr = v_min + level * (min(speed[a], speed[b]) - v_min)
         above_l, above_r = np.flatnonzero(speed[a:i + 1][::-1] > thr), np.flatnonzero(speed[i:b + 1] > thr)
         if not (len(above_l) and len(above_r)):   # a peak no higher than the level: its end is the crossing
-            out[k] = 0.5 * (t[i - int(above_l[0]) if len(above_l) else a] + t[i + int(above_r[0]) if len(above_r) else b])
+            t_left = t[i - int(above_l[0])] if len(above_l) else t[a]
+            t_right = t[i + int(above_r[0])] if len(above_r) else t[b]
+            out[k] = 0.5 * (t_left + t_right)
             continue
         left = i - int(above_l[0])  # first sample above thr going back
         right = i + int(above_r[0])
@@ -662,10 +665,13 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     fc, at_fc = np.nan, (np.nan, np.nan)
     if a_t is not None and not hidden:
         seg = a_t[last_peak:last_peak + i + 1]
-        k = float(i) if slow else creep_landing(seg, speed, p, level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL,
-                                                                           forward=True), i, cfg)
-        fc = float(np.interp(k, np.arange(len(t)), t))   # a creeping landing's deceleration is no sharp
-        at = traj.position(np.array([fc]))[0]             # mark: FC where the shin comes to rest
+        if slow:   # a creeping landing's deceleration is no sharp mark: FC where the shin comes to rest
+            k = float(i)
+        else:
+            k = creep_landing(seg, speed, p, level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True),
+                              i, cfg)
+        fc = float(np.interp(k, np.arange(len(t)), t))
+        at = traj.position(np.array([fc]))[0]
         at_fc = (float(at[0]), float(at[1]))
     heading = _unit(p[i] - traj.position(np.array([max(float(t[0]) - 0.3, traj.t_start)]))[0])
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
@@ -688,8 +694,7 @@ def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, 
     j = int(np.ceil(fc))
     if j >= rest or np.hypot(*(p[rest] - p[j])) < CREEP:
         return fc
-    s = speed[j:rest + 1]
-    top = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:]) & (s[1:-1] >= cfg.rest_speed)) + 1
+    top = speed_tops(speed[j:rest + 1], cfg.rest_speed)
     if not len(top):
         return fc
     m = j + int(top[-1])

@@ -227,8 +227,8 @@ def _fits_at(xy: np.ndarray, groups: list[Group], radius: float) -> list[tuple[n
 
 
 def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray, radius: float,
-                 p: ClusteringParams, sigma2: np.ndarray, extra: Group | None = None,
-                 samples: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 p: ClusteringParams, sigma2: np.ndarray, samples: np.ndarray,
+                 extra: Group | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split index k of every run (rows of ``xy``) into two legs, or -1 (see
     module docstring, step 3), and whether the split has no notch.
 
@@ -279,10 +279,8 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
         at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
         notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
         notched = notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k)
-        gapped = np.zeros_like(notched)
-        if samples is not None:
-            missing = np.take(samples, rows[r_idx, kc]) - np.take(samples, rows[r_idx, kc - 1]) - 1
-            gapped = missing >= GAP_NOTCH_SAMPLES
+        missing = np.take(samples, rows[r_idx, kc]) - np.take(samples, rows[r_idx, kc - 1]) - 1
+        gapped = missing >= GAP_NOTCH_SAMPLES
         good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (notched | p.split_model)
     run, kk = np.nonzero(good)
     start, n = run_starts[run], run_lengths[run]
@@ -305,14 +303,11 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
             notched[run, kk] | ((apart <= MAX_PAIR_DISTANCE) & behind))
     cost = np.full(good.shape, np.inf)
     cost[run[valid], kk[valid]] = (kk * ra * ra + (n - kk) * rb * rb)[valid]
-    at_notch = np.where(notched, cost, np.inf)
     runs = np.arange(n_runs)
-    choice = np.argmin(at_notch, axis=1)
-    take = np.isfinite(at_notch[runs, choice])
+    choice, take = _cheapest(cost, notched)
     best[take] = choice[take]
-    at_gap = np.where(gapped, cost, np.inf)
-    choice = np.argmin(at_gap, axis=1)
-    gap = ~take & np.isfinite(at_gap[runs, choice])
+    choice, gap = _cheapest(cost, gapped)
+    gap &= ~take
     best[gap], modelled[gap] = choice[gap], True
     take |= gap
     ask = np.flatnonzero(~take & np.isfinite(cost).any(axis=1)) if p.split_model else runs[:0]
@@ -326,6 +321,14 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
         best[ask[bic]] = choice[bic]
         modelled[ask[bic]] = True
     return best, modelled, extra_rms
+
+
+def _cheapest(cost: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per run (row of ``cost``, inf where no valid split) the split index of least cost
+    among the ``allowed`` ones, and whether there is one."""
+    masked = np.where(allowed, cost, np.inf)
+    choice = np.argmin(masked, axis=1)
+    return choice, np.isfinite(masked[np.arange(len(cost)), choice])
 
 
 def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = ClusteringParams(),
@@ -358,8 +361,8 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
         model = NoiseModel() if noise is None else noise
         sigma2 = model.range_std(at) ** 2
         k[two], modelled[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
-                                                   (starts[retry], lengths[retry], SINGLE_RADII[-1]),
-                                                   np.take(points.indices, order))
+                                                   np.take(points.indices, order),
+                                                   (starts[retry], lengths[retry], SINGLE_RADII[-1]))
         single[retry] = wide <= p.max_residual_rms
         k[single] = -1
     pair = k >= 0

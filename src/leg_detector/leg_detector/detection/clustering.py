@@ -28,7 +28,8 @@ import numpy as np
 
 from leg_detector.detection.circle_fit import fit_circles_ls
 from leg_detector.detection.scan_points import PointBatch, ScanPoints
-from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
+from leg_detector.shared.chi_square import chi2_quantile
+from leg_detector.shared.noise_model import NoiseModel
 
 MAX_GAP_SAMPLES = 2
 NOTCH_MIN = 0.01

@@ -34,8 +34,9 @@ from leg_detector.detection.scan_points import (
 )
 from leg_detector.detection.scene_motion import SceneMotion
 from leg_detector.detection.walkway import inside_polygon, polar_bounds
+from leg_detector.shared.chi_square import chi2_quantile
 from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, residual_scale
-from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
+from leg_detector.shared.noise_model import NoiseModel
 from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 from leg_detector.sides.classifier import SideClassifier, SideParams
 from lidar_driver.scan import Scan

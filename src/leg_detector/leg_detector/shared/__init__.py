@@ -1,5 +1,6 @@
-"""The cross-package contract: frames, noise model, leg observation, shared configuration and parameters."""
+"""The cross-package contract: frames, noise model and chi-square quantiles, leg observation, shared configuration and parameters."""
 
+from leg_detector.shared.chi_square import chi2_quantile, chi2_upper_tail
 from leg_detector.shared.config import (
     DEFAULT_CYLINDER_RADIUS,
     DEFAULT_LEG_RADIUS,
@@ -17,7 +18,6 @@ from leg_detector.shared.noise_model import (
     DEFAULT_ANGLE_NOISE_DEG,
     DEFAULT_RANGE_NOISE_PER_M,
     NoiseModel,
-    chi2_quantile,
 )
 from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 
@@ -39,6 +39,7 @@ __all__ = [
     "DEFAULT_ANGLE_NOISE_DEG",
     "NoiseModel",
     "chi2_quantile",
+    "chi2_upper_tail",
     "Side",
     "SIDES",
     "METHODS",

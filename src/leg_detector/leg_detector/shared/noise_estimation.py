@@ -1,4 +1,4 @@
-"""A sensor's noise measured from its own scans (pure: numpy/scipy, no rclpy).
+"""A sensor's noise measured from its own scans (pure: numpy, no rclpy).
 
 The paper's model (Duong & Suh 2021, eq. 1-4) gives each return a range error
 of standard deviation ``R_d`` and a bearing error of standard deviation
@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import nnls
 
-from leg_detector.shared.noise_model import NoiseModel, chi2_quantile
+from leg_detector.shared.chi_square import chi2_quantile
+from leg_detector.shared.noise_model import NoiseModel
 
 DEFAULT_WINDOW = 6
 """Scans per window: s^2 has window - 2 = 4 dof; a short window keeps people
@@ -176,20 +176,39 @@ def _chi2_per_dof(gate: float, dof: int) -> float:
 
 
 def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """argmin over theta >= 0 of sum w (a theta - b)^2, by NNLS on the 3 x 3
-    normal equations (G = R^T R: ||R theta - R^-T a^T w b||^2 differs from
-    the weighted sum by a constant), so the cost does not grow with the rows."""
+    """argmin over theta >= 0 of sum w (a theta - b)^2, from the weighted normal
+    equations G theta = h alone, so the cost does not grow with the rows."""
     aw = a * w[:, None]
     g = aw.T @ a
     h = aw.T @ b
     scale = np.sqrt(np.maximum(np.diag(g), 1e-300))
-    gs = g / np.outer(scale, scale)               # equilibrated: the columns differ by orders of magnitude
+    gs = g / np.outer(scale, scale) + 1e-12 * np.eye(len(g))   # equilibrated: the columns differ by orders of magnitude
     try:
-        r = np.linalg.cholesky(gs + 1e-12 * np.eye(len(gs))).T
+        np.linalg.cholesky(gs)
     except np.linalg.LinAlgError:
         return np.zeros(a.shape[1])
-    theta, _ = nnls(r, np.linalg.solve(r.T, h / scale))
-    return theta / scale
+    return nonnegative_quadratic_minimum(gs, h / scale) / scale
+
+
+def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """argmin over theta >= 0 of theta^T G theta - 2 h^T theta for a small positive
+    definite G (NNLS in normal-equation form), exactly: the minimum is the
+    unconstrained one on its support S (theta_S = G_SS^-1 h_S >= 0), so it is the
+    best of the feasible ones over every support, 2^k solves of size <= k (k = 3
+    here: 7 tiny solves, no iteration)."""
+    k = len(h)
+    best, best_cost = np.zeros(k), 0.0
+    for mask in range(1, 1 << k):
+        s = [i for i in range(k) if mask >> i & 1]
+        theta_s = np.linalg.solve(g[np.ix_(s, s)], h[s])
+        if np.any(theta_s < 0.0):
+            continue
+        cost = -float(h[s] @ theta_s)             # theta^T G theta - 2 h^T theta at theta_S
+        if cost < best_cost:
+            best_cost = cost
+            best = np.zeros(k)
+            best[s] = theta_s
+    return best
 
 
 def _se_of_root(value: float, var: float) -> float:

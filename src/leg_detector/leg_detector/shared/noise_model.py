@@ -57,16 +57,3 @@ class NoiseModel:
         cov[..., 1, 1] = var_d * s * s + var_a * c * c
         cov[..., 0, 1] = cov[..., 1, 0] = (var_d - var_a) * c * s
         return cov
-
-
-def chi2_quantile(p: float | np.ndarray, dof: int | np.ndarray) -> np.ndarray:
-    """The ``p`` quantile of chi-square(``dof``), 2 P^-1(dof / 2, p) with P the
-    regularised lower incomplete gamma function: scipy.stats.chi2.ppf's own
-    formula, bit for bit, from scipy.special (scipy.stats costs ~2 s to import, a
-    node's whole start-up); NaN for dof <= 0."""
-    from scipy.special import gammaincinv
-
-    dof = np.asarray(dof, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        return np.where(dof > 0, 2.0 * gammaincinv(dof / 2.0, p), np.nan)
-

@@ -13,6 +13,10 @@ included) matched to the true shin centres:
               nominal bearings and sample times) the share published from that scan;
 * RMSE        per-topic centre error in walking stance (FC to FO; the topic's
               true leg, so a side swap counts with its full error), mm; med = median;
+* NEES        mean normalised estimation error squared of those stance centres
+              under the published covariance (2 for an honest 2-D covariance; the
+              issue's band 1-4), counted where the published leg is the true one
+              (within MATCH), so a swap does not dominate it;
 * det walk / stand / turn %   of the truly visible legs, the share with a detected
               centre (any label: the detection stage's ceiling on the published share);
 * swaps       times a true leg's published topic changes between its consecutive
@@ -26,6 +30,13 @@ subprocess with that package first on the path.
     python bench/bench_leg_sides.py                       # default matrix, baseline + current
     python bench/bench_leg_sides.py --members pivot_turn standing --layouts triangle
     python bench/bench_leg_sides.py --no-baseline
+    python bench/bench_leg_sides.py --no-baseline --effects realistic [--effect mixed_pixels=0] [--bias unknown]
+
+``--effects``: the sensors and shins of lidar_driver.sim.effects (noise levels, mixed
+pixels, copied edge samples, range bias and scale, quantisation, elliptic shins); the
+detectors measure the noise themselves (their default) and get each sensor's true
+range bias as ``range_bias`` (what calibrate_bag estimates and writes), or none with
+``--bias unknown``.
 """
 from __future__ import annotations
 
@@ -53,12 +64,21 @@ MIN_HITS = 3
 
 
 # ---------------------------------------------------------------- simulation and truth
-def simulate_case(member: str, layout: str, speed: str, seed: int):
-    """(scans, scenario) of one family member walking ``layout``'s route, paper noise."""
+def simulate_case(member: str, layout: str, speed: str, seed: int, effects: str = "none",
+                  switches: tuple[str, ...] = ()):
+    """(scans, scenario) of one family member walking ``layout``'s route, paper noise or ``effects``."""
+    from lidar_driver.sim.effects import parse_effects
     from lidar_driver.sim.raycast import simulate
     from lidar_driver.sim.scene import preset
     scen = preset(layout, "walk", speed, seed, walker=member, walker_options=OPTIONS.get(member))
+    if effects != "none" or switches:
+        scen = scen.with_effects(parse_effects(effects, list(switches)))
     return list(simulate(scen)), scen
+
+
+def range_biases(scen) -> dict[str, float]:
+    """Each sensor's true range bias (m; 0 without effects)."""
+    return {s.name: (s.effects.range_bias if s.effects is not None else 0.0) for s in scen.sensors}
 
 
 def visibility(scen, scans) -> np.ndarray:
@@ -68,15 +88,18 @@ def visibility(scen, scans) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- the detectors (runs in either interpreter)
-def run_detectors(scans, layout: str) -> dict:
-    """Feed each sensor's LegDetector scan by scan: its publications per scan and the per-scan times."""
+def run_detectors(scans, layout: str, biases: dict[str, float] | None = None) -> dict:
+    """Feed each sensor's LegDetector scan by scan (``biases``: each sensor's range_bias, m):
+    its publications per scan and the per-scan times."""
     from leg_detector.detection.detector import DetectorConfig, LegDetector
     from leg_detector.detection.walkway import polygon_in_sensor_frame
     from leg_detector.shared.config import SharedConfig, load_yaml_params
     shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / f"{layout}.yaml"], "gait_fusion"))
     walkway = shared.walkway_polygon()
+    bias = {"range_bias": biases} if biases else {}
     dets = {s: LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
-                                          polygon=polygon_in_sensor_frame(walkway, shared.pose_of(s))))
+                                          polygon=polygon_in_sensor_frame(walkway, shared.pose_of(s)),
+                                          **{k: v.get(s, 0.0) for k, v in bias.items()}))
             for s in sorted({s.frame_id for s in scans})}
     pubs, seen, times = [], [], []
     seen_at: dict[tuple[str, float], int] = {}
@@ -88,7 +111,7 @@ def run_detectors(scans, layout: str) -> dict:
         seen_at.update({(s.frame_id, float(o.t)): k for o in found.observations})
         for side, o in found.publications():      # a backfilled leg counts for the scan it was seen in
             pubs.append((seen_at.get((s.frame_id, float(o.t)), k), s.frame_id, side, float(o.t), float(o.centre[0]), float(o.centre[1]),
-                         float(o.side_confidence)))
+                         float(o.side_confidence), np.asarray(o.covariance, dtype=float).reshape(2, 2)))
     return {"pubs": pubs, "seen": seen, "times": times}
 
 
@@ -145,6 +168,7 @@ def score(scen, scans, visible: np.ndarray, result: dict) -> dict[str, dict[str,
         published = np.zeros((len(scans), 2), dtype=bool)
         correct = walking = 0
         errors: list[float] = []
+        nees: list[float] = []
         last_topic: dict[int, str] = {}
         swaps = 0
         if mine:
@@ -169,6 +193,10 @@ def score(scen, scans, visible: np.ndarray, result: dict) -> dict[str, dict[str,
                 side = ("left", "right")[topic]
                 if pact[i] == "walk" and any(a <= p[3] <= b for a, b in stance[side]):
                     errors.append(float(d[i, topic]))
+                    if near[i] and leg[i] == topic:
+                        e_world = world[i] - pos[side][i]
+                        e = np.array([c * e_world[0] + s_ * e_world[1], -s_ * e_world[0] + c * e_world[1]])
+                        nees.append(float(e @ np.linalg.solve(p[7], e)))
         detected = np.zeros((len(scans), 2), dtype=bool)
         found = [p for p in result["seen"] if p[1] == name]
         if found:
@@ -182,7 +210,8 @@ def score(scen, scans, visible: np.ndarray, result: dict) -> dict[str, dict[str,
         rows = np.array([s.frame_id == name for s in scans])
         fig = {"side": 100.0 * correct / walking if walking else float("nan"), "swaps": float(swaps),
                "rmse": 1000.0 * float(np.sqrt(np.mean(np.square(errors)))) if errors else float("nan"),
-               "med": 1000.0 * float(np.median(errors)) if errors else float("nan")}
+               "med": 1000.0 * float(np.median(errors)) if errors else float("nan"),
+               "nees": float(np.mean(nees)) if nees else float("nan")}
         for label in ("walk", "stand", "turn"):
             sel = rows & (act == label)
             vis = visible[sel]
@@ -192,13 +221,13 @@ def score(scen, scans, visible: np.ndarray, result: dict) -> dict[str, dict[str,
     return out
 
 
-COLUMNS = ("side", "walk", "stand", "turn", "det walk", "det stand", "det turn", "rmse", "med", "swaps")
-HEAD = "side %  pub walk  stand  turn  det walk stand  turn  RMSE mm  med mm  swaps"
+COLUMNS = ("side", "walk", "stand", "turn", "det walk", "det stand", "det turn", "rmse", "med", "nees", "swaps")
+HEAD = "side %  pub walk  stand  turn  det walk stand  turn  RMSE mm  med mm   NEES  swaps"
 
 
 def _fmt(f: dict[str, float]) -> str:
     return (f"{f['side']:6.2f}  {f['walk']:8.1f}  {f['stand']:5.1f}  {f['turn']:4.1f}  {f['det walk']:8.1f}  {f['det stand']:5.1f}  {f['det turn']:4.1f}  {f['rmse']:7.1f}  "
-            f"{f['med']:6.1f}  {f['swaps']:5.0f}")
+            f"{f['med']:6.1f}  {f['nees']:5.2f}  {f['swaps']:5.0f}")
 
 
 def main() -> None:
@@ -210,6 +239,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--baseline", default=BASELINE, help="commit of the baseline leg_detector")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--effects", default="none", help="sensor effects preset (lidar_driver.sim.effects), e.g. realistic")
+    ap.add_argument("--effect", action="append", default=[], help="NAME=VALUE on top of the preset")
+    ap.add_argument("--bias", choices=("given", "unknown"), default="given",
+                    help="with effects: each detector gets its sensor's true range bias, or none")
     ap.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
@@ -223,10 +256,11 @@ def main() -> None:
         print(f"{'case':34s} {'sensor':7s} {'variant':9s} {HEAD}")
         for layout in args.layouts:
             for member in args.members:
-                scans, scen = simulate_case(member, layout, args.speed, args.seed)
+                scans, scen = simulate_case(member, layout, args.speed, args.seed, args.effects, tuple(args.effect))
                 visible = visibility(scen, scans)
+                biases = range_biases(scen) if args.bias == "given" else None
                 for v in variants:
-                    result = run_baseline(scans, layout, src) if v == "baseline" else run_detectors(scans, layout)
+                    result = run_baseline(scans, layout, src) if v == "baseline" else run_detectors(scans, layout, biases)
                     times[v] += result["times"]
                     for name, fig in score(scen, scans, visible, result).items():
                         totals[v].append(fig)

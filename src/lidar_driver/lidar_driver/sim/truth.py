@@ -266,8 +266,9 @@ def walker_events(walker: Walker | FamilyWalker) -> tuple[list[Footfall], list[S
 
 def visible_shins(scen: Scenario, scan: Any, min_hits: int = 3) -> np.ndarray:
     """(2,) bool: whether the left / right shin is the first thing hit by at least ``min_hits``
-    of ``scan``'s rays within its range limits (the noise-free ray cast of ``scen``)."""
-    from lidar_driver.geometry import ray_circle_distances
+    of ``scan``'s rays within its range limits (the noise-free ray cast of ``scen``): rays
+    whose first hit lies on that shin's outline (within the disc that holds it: the leg
+    radius, or an effects outline's largest extent)."""
     from lidar_driver.sim.raycast import scene_ranges
 
     walker = scen.walker
@@ -280,12 +281,23 @@ def visible_shins(scen: Scenario, scan: Any, min_hits: int = 3) -> np.ndarray:
     world = sensor.yaw + bearings
     dirs = np.column_stack((np.cos(world), np.sin(world)))
     pos = walker.positions(times)
-    origin = np.broadcast_to([sensor.x, sensor.y], dirs.shape)
     ok = (full >= scan.range_min) & (full <= scan.range_max)
+    with np.errstate(invalid="ignore"):                  # inf * 0 where the ray misses everything
+        hits = np.array([sensor.x, sensor.y]) + dirs * np.where(ok, full, np.nan)[:, None]
+    reach = _outline_reach(scen, walker.spec.leg_radius) + 1e-6
     out = np.zeros(2, dtype=bool)
     for j, side in enumerate(SIDES):
-        d = ray_circle_distances(origin, dirs, pos[side][:, None, :], np.array([walker.spec.leg_radius]))[:, 0]
-        with np.errstate(invalid="ignore"):          # inf - inf where the ray misses everything
-            first = np.abs(d - full) < 1e-9
-        out[j] = int(np.count_nonzero(ok & np.isfinite(d) & first)) >= min_hits
+        with np.errstate(invalid="ignore"):
+            on = np.hypot(*(hits - pos[side]).T) <= reach
+        out[j] = int(np.count_nonzero(on)) >= min_hits
     return out
+
+
+def _outline_reach(scen: Scenario, radius: float) -> float:
+    """Largest distance of a shin's outline from its centre (m): the radius, or the effects
+    outline's longest semi-axis grown by its wobble, plus the wobble's centre shift."""
+    outline = getattr(scen, "leg_outline", None)
+    if outline is None:
+        return radius
+    r = radius + outline.trouser_gap
+    return r * math.sqrt(outline.axis_ratio) * (1.0 + outline.wobble) + outline.wobble * r

@@ -36,22 +36,28 @@ def _trials(method: str, radius_var: float, radius_std: float, seed: int = 3) ->
     """Rows (range, los error, |e|^2, NEES, tr P) of one still leg per trial (the same
     trials for every test that asks for them: computed once)."""
     rng = np.random.default_rng(seed)
-    rows, missed = [], 0
+    trials = []                               # (range, truth, taped radius, scan), in the draws' order
     for d in RANGES:
         for _ in range(N_PER_RANGE):
             b = rng.uniform(-np.pi, np.pi)
             truth = d * np.array([np.cos(b), np.sin(b)])
             taped = RADIUS - rng.normal(0.0, radius_std) if radius_std else RADIUS
-            det = LegDetector(DetectorConfig(centre_method=method, radius_error_var=radius_var,
-                                             leg_radius=taped))
-            obs = det.candidates(still_legs_scan(truth, RADIUS, NOISE, rng))
-            assert len(obs) <= 1, f"one leg at {d} m, bearing {b:.2f} rad: found {len(obs)}"
-            if not obs:  # fewer than min_points rays hit a thin leg far away
-                missed += 1
-                continue
-            e = obs[0].centre - truth
-            rows.append((d, e @ truth / d, e @ e, e @ np.linalg.solve(obs[0].covariance, e),
-                         np.trace(obs[0].covariance)))
+            trials.append((d, truth, taped, still_legs_scan(truth, RADIUS, NOISE, rng)))
+    if radius_std:    # a detector per trial: each is given its own taped radius
+        found = [LegDetector(DetectorConfig(centre_method=method, radius_error_var=radius_var, leg_radius=taped)
+                             ).candidates(scan) for _, _, taped, scan in trials]
+    else:             # one radius for all: one stateless batch (each scan's candidates are its own)
+        found = LegDetector(DetectorConfig(centre_method=method, radius_error_var=radius_var,
+                                           leg_radius=RADIUS)).candidates_many([t[3] for t in trials])
+    rows, missed = [], 0
+    for (d, truth, _, _), obs in zip(trials, found):
+        assert len(obs) <= 1, f"one leg at {d} m, bearing {np.arctan2(truth[1], truth[0]):.2f} rad: found {len(obs)}"
+        if not obs:  # fewer than min_points rays hit a thin leg far away
+            missed += 1
+            continue
+        e = obs[0].centre - truth
+        rows.append((d, e @ truth / d, e @ e, e @ np.linalg.solve(obs[0].covariance, e),
+                     np.trace(obs[0].covariance)))
     assert missed <= 0.02 * len(RANGES) * N_PER_RANGE
     out = np.array(rows)
     out.flags.writeable = False

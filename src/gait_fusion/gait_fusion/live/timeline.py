@@ -26,7 +26,8 @@ dropped and counted (``off_timeline``).
 
 Clock steps themselves are detected by lidar_driver.stamp_monitor per stream,
 a sensor's left and right leg topics apart (receive clock: the caller's
-monotonic clock): the two arrive interleaved, and a new track's backfill on one
+monotonic clock, or on simulated time the ROS clock that /clock drives, so a
+pause of the legs in a fast replay is a pause: gait_fusion_node._data_clock): the two arrive interleaved, and a new track's backfill on one
 lags the other by up to the detector's backfill window plus however long the
 fusion takes to drain it (2.0-2.6 s measured with 8 sensors under load), which
 one monitor over both took for clock steps back and forth (7128 warnings and

@@ -256,7 +256,7 @@ class GaitFusionNode(FinishingNode):
                                       f"covariance not positive definite ({cov.tolist()})",
                                       throttle_duration_sec=5.0)
             return
-        admitted = self.timeline.admit(obs, time.monotonic())
+        admitted = self.timeline.admit(obs, self._data_clock(obs.t))
         for text in admitted.warnings:
             self.get_logger().warning(text)
         for text in admitted.notes:
@@ -265,6 +265,16 @@ class GaitFusionNode(FinishingNode):
             self._new_segment()
         for o in admitted.use:
             self._add(o)
+
+    def _data_clock(self, stamp: float) -> float:
+        """The clock a sensor's stamps are compared with to tell a clock step from a
+        pause: the steady clock; on simulated time the ROS clock, which /clock drives
+        at the replay's rate (on the steady clock a 10x replay turns every pause of
+        the legs into a 10x longer jump), or ``stamp`` itself until /clock has come."""
+        if not self.get_parameter("use_sim_time").value:
+            return time.monotonic()
+        now = self.get_clock().now().nanoseconds
+        return now * 1e-9 if now > 0 else float(stamp)
 
     def _on_progress(self, msg: DiagnosticArray, sensor: str) -> None:
         """A detector's progress report (leg_detector.ros.node.progress_msg)."""

@@ -27,6 +27,8 @@ class ProgressCounter:
     """per sensor: (stamp, published per side, receive time) of the reports not counted yet"""
     rebased: int = 0
     """times the counts were rebased (legs missed or the fusion joined late)"""
+    announced: dict[tuple[str, str], int] = field(default_factory=dict)
+    """per (sensor, side): the most legs a report said were published"""
 
     def leg(self, sensor: str, side: str, now: float) -> list[tuple[str, float]]:
         """One leg message received on /<sensor>/legs/<side>: the (sensor, stamp) reports it completes."""
@@ -37,7 +39,19 @@ class ProgressCounter:
     def report(self, sensor: str, stamp: float, published: dict[str, int], now: float) -> list[tuple[str, float]]:
         """A progress report received: the (sensor, stamp) reports now complete, this one included."""
         self.waiting.setdefault(sensor, deque()).append((stamp, published, now))
+        for side, n in published.items():
+            key = (sensor, side)
+            self.announced[key] = max(self.announced.get(key, 0), n)
         return self._ready(sensor, now)
+
+    def not_received(self) -> dict[str, int]:
+        """Per sensor: legs its reports say were published that have not been received (in
+        flight; at the end of the data, lost: published before the fusion subscribed, or
+        dropped from a full subscription queue while it fell behind)."""
+        out: dict[str, int] = {}
+        for (sensor, side), n in self.announced.items():
+            out[sensor] = out.get(sensor, 0) + max(0, n - self.received.get((sensor, side), 0))
+        return out
 
     def _complete(self, sensor: str, published: dict[str, int]) -> bool:
         return all(self.received.get((sensor, side), 0) + self.offset.get((sensor, side), 0) >= n

@@ -323,6 +323,13 @@ class GaitFusionNode(FinishingNode):
             self.get_logger().info(f"end of data: final update after {self.received} observations "
                                    f"({self._received_note()}), {self.steps_released} steps; "
                                    f"after their window: {late}")
+            lost = {k: n for k, n in sorted(self.progress.not_received().items()) if n}
+            if lost:
+                self.get_logger().warning(
+                    f"{sum(lost.values())} legs the detectors published never reached the fusion "
+                    f"({', '.join(f'{k} {n}' for k, n in lost.items())}): published before it subscribed, or "
+                    f"dropped from its full subscription queues while it fell behind (a replay faster than "
+                    f"it fuses); the steps near them may be missing")
             self._write_report()
 
     def _received_note(self) -> str:
@@ -426,7 +433,8 @@ class GaitFusionNode(FinishingNode):
         quality = {"observations_per_sensor": dict(self.received_by),
                    "sensors_used": [s for s, n in self.received_by.items() if n],
                    "rejected_messages": self.rejected, "steps_released": self.steps_released,
-                   "after_window": dict(self.live.after_window), **self.timeline.counters()}
+                   "after_window": dict(self.live.after_window), **self.timeline.counters(),
+                   "legs_not_received": self.progress.not_received()}
         replay = self.report_input if self.report_input is not None and self.report_input.exists() else None
         try:
             truth = load_truth(replay, self.report.t0) if replay is not None else None
@@ -507,6 +515,7 @@ class GaitFusionNode(FinishingNode):
                   "steps": self.steps_released,
                   "waiting_for_extrinsics": ",".join(u.waiting_for_extrinsics), "backlog": u.backlog,
                   "backlog_dropped": u.backlog_dropped, **self.timeline.counters(),
+                  "legs_not_received": sum(self.progress.not_received().values()),
                   **{f"after_window_{k}": n for k, n in sorted(self.live.after_window.items())}}
         level = DiagnosticStatus.WARN if u.waiting_for_extrinsics else DiagnosticStatus.OK
         msg = (f"waiting for extrinsics of {','.join(u.waiting_for_extrinsics)} (release held up to "

@@ -30,3 +30,21 @@ def test_counts_that_never_catch_up_are_rebased() -> None:
     assert c.rebased == 1
     assert c.report("lidar1", 3.1, {"left": 7, "right": 5}, now=2.6) == []   # offset kept: 7 needs 2 received
     assert c.leg("lidar1", "left", 2.7) == [("lidar1", 3.1)]
+
+
+def test_legs_announced_but_never_received_are_counted_per_sensor():
+    """The reports say how many legs went out per side; what never came is the loss
+    (3 of lidar1's 5 left legs, none of lidar2's), in flight until the data end."""
+    pc = ProgressCounter(resync=1.0)
+    for _ in range(2):
+        pc.leg("lidar1", "left", 0.0)
+    for _ in range(4):
+        pc.leg("lidar2", "right", 0.0)
+    pc.report("lidar1", 10.0, {"left": 5, "right": 0}, 0.1)
+    pc.report("lidar2", 10.0, {"left": 0, "right": 4}, 0.1)
+    assert pc.not_received() == {"lidar1": 3, "lidar2": 0}
+    pc.report("lidar1", 9.0, {"left": 4, "right": 0}, 0.2)     # an older report lowers nothing
+    assert pc.not_received()["lidar1"] == 3
+    for _ in range(3):
+        pc.leg("lidar1", "left", 0.3)
+    assert pc.not_received() == {"lidar1": 0, "lidar2": 0}

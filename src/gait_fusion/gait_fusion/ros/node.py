@@ -136,6 +136,10 @@ def progress_from_msg(msg: DiagnosticArray) -> tuple[float, dict[str, int]]:
     return t, counts
 
 
+LEGS_QUEUE = 2000
+"""Depth of the leg and progress subscriptions: what arrives while an update runs waits
+here (KEEP_LAST drops the oldest beyond it, which ProgressCounter.not_received names)."""
+
 class GaitFusionNode(FinishingNode):
     """ROS node of the live fusion: leg observations of every sensor in, leg paths, contacts and gait parameters out."""
     def __init__(self, **kwargs: Any) -> None:
@@ -157,8 +161,9 @@ class GaitFusionNode(FinishingNode):
         for s in self.shared.sensors:
             for side in SIDES:
                 self.create_subscription(PoseWithCovarianceStamped, f"/{s}/legs/{side}",
-                                         lambda m, s=s, side=side: self._on_leg(m, side, s), 100)
-            self.create_subscription(DiagnosticArray, f"/{s}/legs/progress", lambda m, s=s: self._on_progress(m, s), 100)
+                                         lambda m, s=s, side=side: self._on_leg(m, side, s), LEGS_QUEUE)
+            self.create_subscription(DiagnosticArray, f"/{s}/legs/progress", lambda m, s=s: self._on_progress(m, s),
+                                     LEGS_QUEUE)
         self.progress = ProgressCounter(self.params.get("sensor_silence"))
         self.path_t = {s: np.zeros(0) for s in SIDES}
         self.path_xy = {s: np.zeros((0, 2)) for s in SIDES}
@@ -342,6 +347,9 @@ class GaitFusionNode(FinishingNode):
         except ValueError as exc:
             self.get_logger().error(f"update failed, data kept: {exc}", throttle_duration_sec=5.0)
             return
+        finally:
+            if not final:   # idle means no data for idle_flush s, not legs queued behind a long update
+                self.last_rx = max(self.last_rx, time.monotonic())
         if u is None:
             return
         steps = u.steps + (self.live.flush() if final else [])

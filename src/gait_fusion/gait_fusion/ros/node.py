@@ -187,6 +187,7 @@ class GaitFusionNode(FinishingNode):
         if self.report_input is not None and self.report_input.exists():
             self.report.t0 = recording_start(self.report_input, self.shared.sensors)
         self.last_rx = time.monotonic()
+        self._idle_checks = 0
         self.flushed = True
         self.rejected = 0
         self.received = 0
@@ -321,7 +322,12 @@ class GaitFusionNode(FinishingNode):
             self._update(final=False)
 
     def _on_idle_check(self) -> None:
-        if not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush"):
+        idle = not self.flushed and time.monotonic() - self.last_rx > self.params.get("idle_flush")
+        # idle on two checks in a row: the first after a long update may come before the legs
+        # queued behind it, which the executor takes before the next check
+        self._idle_checks = self._idle_checks + 1 if idle else 0
+        if self._idle_checks >= 2:
+            self._idle_checks = 0
             self._update(final=True)
             self.flushed = True
             late = ", ".join(f"{k} {n}" for k, n in sorted(self.live.after_window.items())) or "none"
@@ -347,9 +353,6 @@ class GaitFusionNode(FinishingNode):
         except ValueError as exc:
             self.get_logger().error(f"update failed, data kept: {exc}", throttle_duration_sec=5.0)
             return
-        finally:
-            if not final:   # idle means no data for idle_flush s, not legs queued behind a long update
-                self.last_rx = max(self.last_rx, time.monotonic())
         if u is None:
             return
         steps = u.steps + (self.live.flush() if final else [])

@@ -207,3 +207,30 @@ def test_node_fuses_the_backlog_when_extrinsics_arrive_through_the_parameter_ser
 
 def _value(arr: DiagnosticArray, key: str) -> str:
     return next(kv.value for kv in arr.status[0].values if kv.key == key)
+
+
+def test_the_end_of_the_data_takes_two_idle_checks_in_a_row(ros_context):
+    """The idle check that runs right after a long update may come before the legs queued
+    behind it: one idle check does not end the data, a leg taken between two resets them,
+    and two in a row make the final update."""
+    import time
+
+    node = GaitFusionNode(context=ros_context, parameter_overrides=[
+        Parameter("sensors", value=list(SENSORS)), Parameter("reference_sensor", value="lidar1"),
+        Parameter("idle_flush", value=0.5)])
+    try:
+        for o in _observations()[:30]:
+            node._add(o)
+        assert not node.flushed
+        node.last_rx = time.monotonic() - 5.0     # as after an update that took 5 s
+        node._on_idle_check()
+        assert not node.flushed
+        node.last_rx = time.monotonic()           # the queued legs come in before the next check
+        node._on_idle_check()
+        node.last_rx = time.monotonic() - 5.0
+        node._on_idle_check()
+        assert not node.flushed
+        node._on_idle_check()
+        assert node.flushed
+    finally:
+        node.destroy_node()

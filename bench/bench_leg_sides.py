@@ -96,10 +96,10 @@ def run_detectors(scans, layout: str, biases: dict[str, float] | None = None) ->
     from leg_detector.shared.config import SharedConfig, load_yaml_params
     shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / f"{layout}.yaml"], "gait_fusion"))
     walkway = shared.walkway_polygon()
-    bias = {"range_bias": biases} if biases else {}
+    biases = biases or {}
     dets = {s: LegDetector(DetectorConfig(sensor=s, leg_radius=shared.leg_radius, noise=shared.noise,
                                           polygon=polygon_in_sensor_frame(walkway, shared.pose_of(s)),
-                                          **{k: v.get(s, 0.0) for k, v in bias.items()}))
+                                          range_bias=biases.get(s, 0.0)))
             for s in sorted({s.frame_id for s in scans})}
     pubs, seen, times = [], [], []
     seen_at: dict[tuple[str, float], int] = {}

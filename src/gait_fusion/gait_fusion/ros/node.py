@@ -277,9 +277,10 @@ class GaitFusionNode(FinishingNode):
         pause: the steady clock; on simulated time the ROS clock, which /clock drives
         at the replay's rate (on the steady clock a 10x replay turns every pause of
         the legs into a 10x longer jump), or ``stamp`` itself until /clock has come."""
-        if not self.get_parameter("use_sim_time").value:
+        clock = self.get_clock()
+        if not clock.ros_time_is_active:
             return time.monotonic()
-        now = self.get_clock().now().nanoseconds
+        now = clock.now().nanoseconds
         return now * 1e-9 if now > 0 else float(stamp)
 
     def _on_progress(self, msg: DiagnosticArray, sensor: str) -> None:

@@ -84,6 +84,12 @@ class LegOutline:
         ]
         return next((msg for ok, msg in checks if not ok), None)
 
+    def reach(self, radius: float) -> float:
+        """Largest distance of the outline from the shin's centre (m), over all times: the
+        longest semi-axis of :meth:`ellipses` grown by the wobble, plus the wobble's centre shift."""
+        r = radius + self.trouser_gap
+        return r * math.sqrt(self.axis_ratio) * (1.0 + self.wobble) + self.wobble * r
+
     def ellipses(self, centres: np.ndarray, headings: np.ndarray, radius: float, t: np.ndarray,
                  leg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per time: centre (n, 2), semi-axes (n, 2) along / across the heading, and the heading (n,)."""

@@ -284,7 +284,8 @@ def visible_shins(scen: Scenario, scan: Any, min_hits: int = 3) -> np.ndarray:
     ok = (full >= scan.range_min) & (full <= scan.range_max)
     with np.errstate(invalid="ignore"):                  # inf * 0 where the ray misses everything
         hits = np.array([sensor.x, sensor.y]) + dirs * np.where(ok, full, np.nan)[:, None]
-    reach = _outline_reach(scen, walker.spec.leg_radius) + 1e-6
+    radius = walker.spec.leg_radius
+    reach = (radius if scen.leg_outline is None else scen.leg_outline.reach(radius)) + 1e-6
     out = np.zeros(2, dtype=bool)
     for j, side in enumerate(SIDES):
         with np.errstate(invalid="ignore"):
@@ -292,12 +293,3 @@ def visible_shins(scen: Scenario, scan: Any, min_hits: int = 3) -> np.ndarray:
         out[j] = int(np.count_nonzero(on)) >= min_hits
     return out
 
-
-def _outline_reach(scen: Scenario, radius: float) -> float:
-    """Largest distance of a shin's outline from its centre (m): the radius, or the effects
-    outline's longest semi-axis grown by its wobble, plus the wobble's centre shift."""
-    outline = getattr(scen, "leg_outline", None)
-    if outline is None:
-        return radius
-    r = radius + outline.trouser_gap
-    return r * math.sqrt(outline.axis_ratio) * (1.0 + outline.wobble) + outline.wobble * r

@@ -127,6 +127,12 @@ STAND_SAMPLES = 1.2
 """s after the peak: the samples a standing contact is decided from (the rest and
 its average, REST_AVERAGE, lie within; a stance that stood has its next push-off
 only after STAND_DECIDED)"""
+HALF_STEP_SAMPLES = 1.6
+"""s after a closing half step's peak: the samples its landing is decided from.  A slow
+walker's last half step creeps to rest (0.2-0.4 m/s, at rest ~0.85 s after its peak on
+the family's slow walks), and its rest average (REST_AVERAGE) needs 0.5 s more; decided,
+like a standing contact, once the data reach STAND_DECIDED + PEAK_AFTER_FO after the
+peak, these samples are then older than the live window's ``lag`` (0.6 s)"""
 
 
 REST_CHUNK = 16
@@ -441,7 +447,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:
-                out += with_half_step(stood, traj, t, speed, a_t, int(peaks[k]), cfg, False, other)
+                out += with_half_step(stood, traj, t, speed, a_t, int(peaks[k]), cfg, False, other, peaks)
                 continue
         in_place = e.swing_length < cfg.min_swing_length and k not in start_at
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
@@ -456,7 +462,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
-            out += with_half_step(closing, traj, t, speed, a_t, int(peaks[-1]), cfg, real_end, other)
+            out += with_half_step(closing, traj, t, speed, a_t, int(peaks[-1]), cfg, real_end, other, peaks)
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
@@ -587,20 +593,23 @@ def mirrored_swing(t: np.ndarray, p: np.ndarray, i_rest: int, first_slow: int,
 
 
 def with_half_step(stood: Contact, traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
-                   peak: int, cfg: StepConfig, real_end: bool, other: SplineTrajectory | None) -> list[Contact]:
+                   peak: int, cfg: StepConfig, real_end: bool, other: SplineTrajectory | None,
+                   peaks: np.ndarray) -> list[Contact]:
     """[``stood``] (the closing contact of the stance after the swing peak ``peak``), and
     the landing of the leg's closing half step after it (core.initiation.stop_swing) as
     a closing contact of its own, decided as a standing contact is: from the samples up
-    to STAND_SAMPLES after the half step, once the data reach STAND_DECIDED +
-    PEAK_AFTER_FO after it (or really end)."""
+    to HALF_STEP_SAMPLES after the half step, once the data reach STAND_DECIDED +
+    PEAK_AFTER_FO after it (or really end).  A half step whose swing is one of ``peaks``
+    (detect_contacts' swing peaks: a start swing, core.initiation.start_swings) lands
+    that stance's contact, not a closing one."""
     half = stop_swing(traj, other, t, speed, peak, cfg)
-    if half is None:
+    if half is None or np.any((peaks > peak) & (peaks <= half[1])):
         return [stood]
     s = half[0]
     if not real_end:
         if t[-1] < t[s] + STAND_DECIDED + PEAK_AFTER_FO:
             return [stood]
-        end = int(np.searchsorted(t, t[s] + STAND_SAMPLES, side="right"))
+        end = int(np.searchsorted(t, t[s] + HALF_STEP_SAMPLES, side="right"))
         t, speed, a_t = t[:end], speed[:end], a_t[:end]
     rest = rest_index(traj.position(t[s:]), speed[s:], cfg)
     if rest is None:

@@ -127,11 +127,14 @@ def test_no_closing_half_step_where_both_shins_turn():
 
 
 @pytest.mark.parametrize("member,speed", [("sharp", "slow"), ("double", "slow"), ("asymmetric", "slow"),
-                                          ("shuffle", "normal")])
+                                          ("shuffle", "normal"), ("pivot_turn", "slow"), ("passes", "slow")])
 def test_every_walk_end_is_found(member, speed):
     """The walk's last stance -- the landing of the slow closing half step -- is found
-    (FC within 0.15 s of the walkway's).  Limit: a walker who stops mid-walk (stop_mid)
-    stands on both feet without a closing half step; that stance is not found."""
+    (FC within 0.15 s of the walkway's).  The slow walkers that stop before a turn end
+    with a half step in two humps that creeps to rest 0.85 s after its peak
+    (steps.HALF_STEP_SAMPLES; with the standing contact's 1.2 s of samples pivot_turn
+    found 1 of its 2 walk ends, passes 1 of 6).  Limit: a walker who stops mid-walk
+    (stop_mid) stands on both feet without a closing half step; that stance is not found."""
     walker = family_walker(member, ROUTE, speed, seed=1)
     _, steps, _ = family_gait(walker)
     lasts = {}
@@ -179,3 +182,21 @@ def test_closing_contacts_fc_at_the_heel_strike(member, speed):
     pairs = match_footfalls(steps, closing, slack=0.4)
     errors = [pairs[id(f)].foot_contact_t - f.fc_t for f in closing if id(f) in pairs]
     assert len(errors) == len(closing) and max(map(abs, errors)) < 0.2, errors
+
+
+def test_a_start_swing_is_no_closing_half_step():
+    """A slow shuffler (0.27 m/s) stands over 1.75 s in some stances, and its next swing
+    stays below min_swing_speed: a start swing (core.initiation.start_swings) lands that
+    stance's contact, so the same swing taken as a closing half step would land it twice
+    (steps.with_half_step's ``peaks``; without that rule seeds 0 and 1 give 26 contacts
+    with a repeat 0.01-0.02 s apart).  One contact per stance; 22 of its 24 stances
+    found with FC within 0.15 s (the first landing off standing is not found, the closing
+    contact has no FC: the limits of test_every_walk_start_is_found's shuffle normal)."""
+    walker = family_walker("shuffle", ROUTE, "slow", seed=0)
+    contacts, steps, _ = family_gait(walker)
+    for side in ("left", "right"):
+        times = np.sort([c.t for c in contacts if c.side == side])
+        assert np.all(np.diff(times) > 0.5), times
+    stances = [f for f in walker.footfalls() if f.bout >= 0 and math.isfinite(f.fc_t)]
+    assert len(match_footfalls(steps, stances, slack=0.15)) >= len(stances) - 2
+    assert len(contacts) <= len(stances)

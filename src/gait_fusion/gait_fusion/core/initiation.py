@@ -19,7 +19,9 @@ A start swing of leg A is accepted where all of these hold:
 * A's speed falls from it to below ``rest_speed`` by at least half of it
   (A lands and stands);
 * both legs stood before it: the other leg B never reached ``min_swing_speed``
-  in the ``LOOKBACK`` before it (over at least ``rest_time`` of its data), and A
+  in the ``LOOKBACK`` before it (over at least ``rest_time`` of its data; where
+  A's data begin in the swing and B's in that ``LOOKBACK`` too, the pair parted
+  there: from B's first sample to A's landing, ``PARTED_TIME`` of them), and A
   was slower than ``rest_speed`` for ``rest_time`` there, or its data begin there;
 * B swings after it (at least ``min_swing_speed`` within the ``LOOKBACK``
   after A landed, before A's next swing peak): the person walks off, not sway or
@@ -114,7 +116,8 @@ def _start_before(traj: SplineTrajectory, other: SplineTrajectory, t: np.ndarray
     if peak < cfg.rest_speed or peak - speed[landed] < START_FALL * peak:
         return None
     began = data_start and s <= back                    # A's data begin in it, or in the LOOKBACK before it
-    if not (began or (s > after and _calm_before(speed, s, back, cfg))) or not _other_stood(other, float(t[s]), cfg):
+    if not (began or (s > after and _calm_before(speed, s, back, cfg))) \
+            or not _other_stood(other, float(t[s]), cfg, float(t[b]) if began else None):
         return None
     if began and opened and bool(np.all(speed[:s + 1] >= cfg.rest_speed)):
         s = 0                                           # the swing the data begin in: its open-start peak
@@ -166,9 +169,20 @@ def _top_speed(traj: SplineTrajectory, lo: float, hi: float, rate_hz: float) -> 
     return len(t), float(np.max(np.linalg.norm(traj.velocity(t), axis=1))) if len(t) else -np.inf
 
 
-def _other_stood(other: SplineTrajectory, t_s: float, cfg: StepConfig) -> bool:
+PARTED_TIME = 0.1
+"""s of B's data that show B stood where both legs' data begin in the LOOKBACK before A's
+start swing (the pair seen as one blob parts in it: both tracks start there, often in the
+same scan): B below ``min_swing_speed`` from its first sample to A's landing."""
+
+
+def _other_stood(other: SplineTrajectory, t_s: float, cfg: StepConfig, landed: float | None = None) -> bool:
     """B stayed below ``min_swing_speed`` over its data in the LOOKBACK before ``t_s``,
-    at least ``rest_time`` of them."""
+    at least ``rest_time`` of them; ``landed`` (A's data begin in its start swing: the
+    time A lands): where B's data begin in that LOOKBACK too, over its data up to A's
+    landing, at least PARTED_TIME of them."""
+    if landed is not None and other.t_start > t_s - LOOKBACK:
+        n, top = _top_speed(other, other.t_start, min(landed, other.t_end), cfg.rate_hz)
+        return n >= int(round(PARTED_TIME * cfg.rate_hz)) and top < cfg.min_swing_speed
     n, top = _top_speed(other, max(t_s - LOOKBACK, other.t_start), min(t_s, other.t_end), cfg.rate_hz)
     return n >= int(round(cfg.rest_time * cfg.rate_hz)) and top < cfg.min_swing_speed
 

@@ -200,3 +200,30 @@ def test_a_start_swing_is_no_closing_half_step():
     stances = [f for f in walker.footfalls() if f.bout >= 0 and math.isfinite(f.fc_t)]
     assert len(match_footfalls(steps, stances, slack=0.15)) >= len(stances) - 2
     assert len(contacts) <= len(stances)
+
+
+def parted_start(b_from: float = 1.65, b_swings_early: bool = False):
+    """A standing pair seen as one blob until A's first swing parts it: A's data begin at
+    1.85 s inside that swing (0.35 m from 1.5 to 2.2 s), B's at ``b_from``, standing until
+    its own swing at 2.6 s (or, ``b_swings_early``, swinging from 1.6 s as A does), A's
+    next swing at 3.3 s."""
+    a = moves(1.85, 6.0, (0.0, 0.0), [(1.5, 0.7, 0.35 * FORWARD), (3.3, 0.45, 0.7 * FORWARD)])
+    b_moves = [(1.6, 0.45, 0.7 * FORWARD)] if b_swings_early else [(2.6, 0.45, 0.7 * FORWARD)]
+    return a, moves(b_from, 6.0, (0.15, 0.0), b_moves)
+
+
+@pytest.mark.parametrize("b_from", [1.65, 1.85])
+def test_a_start_swing_where_the_pressed_pair_parts(b_from):
+    """Both legs' data begin in the LOOKBACK before A's start swing, B's 0.2 s before A's
+    or in the same instant (the blob parts into two candidates in one scan): B's stand is
+    shown by its data up to A's landing (initiation.PARTED_TIME), not by ``rest_time``
+    before the swing.  A's first stance is found, FC as its swing ends (2.2 s), FO at its
+    next swing (3.3 s), 0.35 m ahead; none where B swings meanwhile (a walk already under
+    way, its start unseen).  Fails without the rule (no contact before 3.7 s)."""
+    a, b = parted_start(b_from)
+    first = detect_contacts(a, "right", CFG, other=b)[0]
+    assert first.from_rest and 2.1 < first.fc_t < 2.25, (first.t, first.fc_t)
+    assert first.fo_t == pytest.approx(3.33, abs=0.05)
+    assert math.hypot(first.x, first.y - 0.35) < 0.01
+    a, b = parted_start(b_from, b_swings_early=True)
+    assert not [c for c in detect_contacts(a, "right", CFG, other=b) if c.fc_t < 3.0]

@@ -7,6 +7,7 @@
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Iterator, cast
@@ -39,6 +40,7 @@ from leg_detector.shared.noise_estimation import NoiseEstimate, NoiseEstimator, 
 from leg_detector.shared.noise_model import NoiseModel
 from leg_detector.shared.observation import METHODS, SIDES, LegObservation, Side
 from leg_detector.sides.classifier import SideClassifier, SideParams
+from leg_detector.sides.trace_back import trace_back
 from lidar_driver.scan import Scan
 
 _set = object.__setattr__
@@ -445,6 +447,12 @@ class LegDetector:
         self._stamps: dict[str, FullStampTracker] = {}
         self._bounds = polar_bounds(config.polygon)
         self._held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
+        self._before: deque[tuple[float, list[LegObservation], list[tuple[float, float]]]] = deque()
+        """(scan time, candidates, their centres) of the recent scans without a person, while
+        holding, since the last scan in which nothing moved (only static clutter: no person
+        starts there): a new person's legs are traced back through them (sides.trace_back);
+        held for a backfill like the person's (``held_from``), so no leg is published
+        behind a progress report."""
         """(scan time, the tracked pair's detections, their centres as floats) held since its track started."""
         self._held_generation = self.sides.generation
         self._holding = True
@@ -527,6 +535,7 @@ class LegDetector:
         if config.sides != self.config.sides:
             self.sides = SideClassifier(config.sides)
             self._held, self._held_generation, self._holding = [], self.sides.generation, True
+            self._before.clear()
         if config.noise_source == "measured" and self.noise_estimate is not None and config.noise == self._given_noise:
             config = replace(config, noise=self.config.noise)     # keep the measured model
         elif config.noise_source == "measured" and self.noise_estimator is None:
@@ -681,7 +690,7 @@ class LegDetector:
         are known, or never), inf when none is: every leg before it is out."""
         if not self._holding:
             return float("inf")
-        return min((o.t for _, group, _ in self._held for o in group), default=float("inf"))
+        return min((o.t for _, group, _ in (*self._held, *self._before) for o in group), default=float("inf"))
 
     HOLD_AFTER_CONFIRMATION = 0.5
     """s: the longest a confirmed pair's legs are held while its sides are not yet
@@ -709,9 +718,18 @@ class LegDetector:
         if window <= 0 or not self._holding:
             return [], False
         person = [k for k, _, _ in sides.last_identities]
-        if person:
-            self._held.append((t_scan, [cands[k] for k in person], [xys[k] for k in person]))
         since = t_scan - window
+        before = self._before
+        while before and before[0][0] < since:
+            before.popleft()
+        if person:
+            if not self._held and before:      # the person's first scan: its legs before it, traced back
+                self._held = self._traced_back([xys[k] for k in person], t_scan)
+            self._held.append((t_scan, [cands[k] for k in person], [xys[k] for k in person]))
+        elif sides.moving_candidates:
+            before.append((t_scan, cands, xys))
+        else:
+            before.clear()
         self._held = [h for h in self._held if h[0] >= since]
         if sides.confirmed and t_scan < self._confirmed_at:      # min(confirmed_at, t_scan)
             self._confirmed_at = t_scan
@@ -723,7 +741,20 @@ class LegDetector:
             out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) for o, lab in zip(group, relabelled)
                     if lab[2] is not None and o.t > self._last_published]
         self._held, self._holding = [], False
+        self._before.clear()
         return sorted(out, key=lambda o: o.t), True
+
+    def _traced_back(self, legs: list[tuple[float, float]], t_scan: float
+                     ) -> list[tuple[float, list[LegObservation], list[tuple[float, float]]]]:
+        """Held entries (time order) of a new person's legs ``legs`` (their centres in
+        this scan) followed back through the scans before it (sides.trace_back)."""
+        earlier = list(reversed(self._before))
+        picks = trace_back(legs, t_scan, [(t, xy) for t, _, xy in earlier])
+        held = []
+        for (t, obs, xy), pick in zip(earlier, picks):
+            ks = [i for i in pick if i is not None]
+            held.append((t, [obs[i] for i in ks], [xy[i] for i in ks]))
+        return held[::-1]
 
     def _label(self, scan: Scan, cands: list[Candidate], t_scan: float) -> ScanDetections:
         """Sides, backfill and full stamps of one scan's candidates (``_candidates``

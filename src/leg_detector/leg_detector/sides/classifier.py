@@ -242,6 +242,9 @@ class SideClassifier:
         self.generation += 1
         self.last_identities: list[tuple[int, int, float]] = []
         """(candidate index, identity, association probability) of the last classify call."""
+        self.moving_candidates = 0
+        """Candidates of the last classify call that were not static clutter (all of them
+        while a walking person is tracked): what may start a person."""
         self._tracks: list[Track | None] = [None, None]
         self._belief = 0.0
         """log-odds that identity 0 (A) is the left leg."""
@@ -373,6 +376,7 @@ class SideClassifier:
         self._expire(t)
         if not centres:                       # nothing to select (_select would only remember the scan)
             self._clutter.remember(centres, t)
+            self.moving_candidates = 0
             return out
         chosen = self._select(centres, t)
         if not chosen:
@@ -490,8 +494,10 @@ class SideClassifier:
         alive = [tr for tr in self._tracks if tr is not None]
         if alive and self._line.moving:       # the flags are not used: keep the history only
             self._clutter.remember(c, t)
+            self.moving_candidates = len(c)
             return self._nearest(c, t, alive)
         static = self._clutter.flags(c, t)
+        self.moving_candidates = static.count(False)
         if alive and on_static_pair([tr[0] for tr in alive], c, static):
             self.reset()                      # it was clutter all along
             self._clutter.restart(t, c)

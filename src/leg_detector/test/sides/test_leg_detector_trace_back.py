@@ -1,0 +1,78 @@
+"""A new person's legs followed back through the scans before its track began
+(sides.trace_back, LegDetector._backfill): analytic candidate lists, and the walker
+family's first step under realistic sensor effects against the simulator's truth."""
+import numpy as np
+
+from leg_detector.detection.detector import DetectorConfig, LegDetector
+from leg_detector.sides.trace_back import MAX_SHIN_SPEED, TRACE_GATE, trace_back
+from lidar_driver.sim.effects import parse_effects
+from lidar_driver.sim.raycast import simulate
+from lidar_driver.sim.scene import preset
+
+MATCH = 0.05
+"""m: a published centre this far from both true shins is not a leg (as test_leg_detector_sides_family)."""
+
+
+def test_a_swing_leaving_a_standing_leg_is_followed_to_where_they_part():
+    """Scans 0.1 s apart, newest first: the swing leg 0.1 m per scan back toward the
+    standing one, then one cluster where both stand (the nearer leg, the standing one,
+    takes it and the swing leg's trace ends there)."""
+    legs = [(1.30, 0.0), (1.00, 0.0)]
+    earlier = [(0.9, [(1.20, 0.0), (1.00, 0.0)]), (0.8, [(1.10, 0.01), (1.00, 0.0)]),
+               (0.7, [(1.00, 0.0)]), (0.6, [(1.00, 0.0), (3.0, 2.0)])]
+    assert trace_back(legs, 1.0, earlier) == [[0, 1], [0, 1], [None, 0], [None, 0]]
+
+
+def test_a_leg_unseen_in_a_scan_ends_its_trace():
+    """No bridging: a scan without the leg ends it, though the leg is back before; a
+    candidate beyond the gate (clutter 0.6 m away after 0.1 s) is not the leg."""
+    reach = TRACE_GATE + MAX_SHIN_SPEED * 0.1
+    legs = [(1.0, 0.0)]
+    earlier = [(0.9, [(1.0 + reach + 0.01, 0.0)]), (0.8, [(1.0, 0.0)])]
+    assert trace_back(legs, 1.0, earlier) == []
+    assert trace_back(legs, 1.0, [(0.9, [(1.0 + reach - 0.01, 0.0)])]) == [[0]]
+
+
+def test_two_legs_never_take_one_candidate():
+    legs = [(1.0, 0.0), (1.02, 0.0)]
+    assert trace_back(legs, 1.0, [(0.9, [(1.01, 0.0)])]) == [[0, None]]
+
+
+def _first_published(sensor_name: str):
+    """(first published time of each true leg, centres of the first 3 s off their true shin
+    or side) of one detector on the sharp walker (normal speed, triangle) under realistic
+    sensor effects."""
+    scen = preset("triangle", "walk", "normal", 0, walker="sharp").with_effects(parse_effects("realistic", []))
+    sensor = scen.sensor(sensor_name)
+    det = LegDetector(DetectorConfig(sensor=sensor_name))
+    c, s = np.cos(sensor.yaw), np.sin(sensor.yaw)
+    first = {"left": np.inf, "right": np.inf}
+    wrong = 0
+    for scan in simulate(scen):
+        if scan.frame_id != sensor_name:
+            continue
+        for side, o in det.detect(scan).publications():
+            world = np.array(o.centre) @ np.array([[c, s], [-s, c]]) + [sensor.x, sensor.y]
+            pos = scen.walker.positions(np.array([o.t]))
+            d = {leg: float(np.hypot(*(world - pos[leg][0]))) for leg in ("left", "right")}
+            if d[side] > MATCH and o.t - scen.t0 < 3.0:
+                wrong += 1
+            first[side] = min(first[side], o.t - scen.t0)
+    return first, wrong, scen
+
+
+def test_the_first_step_from_standing_is_published():
+    """lidar2 sees the standing pair as one cluster until the first swing parts it (at
+    1.8 s); a standing leg is clutter to the side classifier (sides.clutter), so the
+    person is picked only when the second leg moves (2.2 s), and without the trace back
+    the first legs published were those of 2.3 s, after most of the first swing (its FC
+    2.43 s).  Traced back, both legs are published from the scan where the pair parts
+    (1.9 s; the scans before it hold nothing that moves, and no person starts from static
+    clutter), every centre of the first 3 s on its own (anatomical) side's shin (one at
+    6.1 s is on the wrong side with or without the trace).  FC of the walk's first
+    stance: test_gait_fusion_initiation."""
+    first, wrong, scen = _first_published("lidar2")
+    fc = min(f.fc_t for f in scen.walker.footfalls() if f.bout >= 0) - scen.t0
+    assert fc - first["right"] >= 0.4, (first, fc)    # the first swing's last 0.4 s at least
+    assert abs(first["left"] - first["right"]) < 0.05, first
+    assert wrong == 0

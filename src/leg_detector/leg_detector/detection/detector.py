@@ -708,7 +708,10 @@ class LegDetector:
         ``backfill_window`` or than the last published one are dropped, so the
         stamps of a sensor's legs never go back and a released one is at most
         ``backfill_window`` old: the extra latency of a new track's first
-        observations (the standing start), none for anything after."""
+        observations (the standing start), none for anything after.  The track's
+        first scan first takes in the person's legs followed back through the
+        scans before it (``_before``, sides.trace_back): a walker is picked only
+        once both legs move, after most of the first swing."""
         sides, window = self.sides, self.config.sides.backfill_window
         if sides.scene_moving:                             # its confirmation waits gait_confirm
             window += self.config.sides.gait_confirm

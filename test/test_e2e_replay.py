@@ -262,3 +262,39 @@ def test_live_fusion_sees_what_gait_offline_sees():
         u = live.update(final=True)
         counts[with_unknown] = len(steps + u.steps + live.flush())
     assert counts[False] == counts[True], f"labelled only: {counts[False]} steps, with unlabelled: {counts[True]}"
+
+
+@pytest.fixture(scope="module")
+def traced_start(domain, tmp_path_factory) -> tuple[Run, list[dict], GroundTruth]:
+    """The sharp walker (normal speed, triangle) under realistic sensor effects
+    (`sim_record --walker sharp --effects realistic`), live at 1x and through
+    gait_offline: lidar2 sees its standing pair as one cluster until the first swing
+    parts it, so the walk's first legs are published late, traced back to where the
+    pair parts (leg_detector.sides.trace_back) and held for the backfill."""
+    from lidar_driver.sim.record import main as sim_record
+    tmp = tmp_path_factory.mktemp("traced")
+    rec = tmp / "rec"
+    assert sim_record(["--layout", "triangle", "--walker", "sharp", "--effects", "realistic", "--no-plot",
+                       "-o", str(rec)]) == 0
+    run = run_live(TRIANGLE, f"replay:{rec}", ["--rate", "1"], tmp / "graph.log")
+    out = tmp / "offline"
+    assert gait_offline([str(rec), "--params", str(TRIANGLE), "-o", str(out), "--quiet"]) == 0
+    return run, step_records(out / "steps.csv"), GroundTruth.load(rec)
+
+
+def test_a_traced_walk_start_is_live_as_in_the_batch(traced_start):
+    """Every contact of the live graph pairs with gait_offline's within the window-edge
+    bound (measured at 3a1b736: 9 of 9, 0.008 ms, 0.001 mm), the walk's first contact
+    included: the traced legs arrive up to backfill_window late, and the release waits
+    for them (LegDetector.held_from).  That first contact lands within 0.15 s of the
+    true first FC (0.11 s after it)."""
+    run, offline, truth = traced_start
+    pairs = pair_steps(run.steps, offline, MATCH_DT)
+    assert len(pairs) == len(run.steps) == len(offline) >= 8, (len(pairs), len(run.steps), len(offline))
+    for a, b in pairs:
+        assert abs(a["t"] - b["t"]) <= LIVE_VS_BATCH_T, (a, b)
+        if finite(a["step_length"]) and finite(b["step_length"]):
+            assert abs(a["step_length"] - b["step_length"]) <= LIVE_VS_BATCH_STEP, (a, b)
+    first_fc = min(f["fc_t"] for f in truth.footfalls if f["bout"] >= 0 and finite(f["fc_t"]))
+    first = min(offline, key=lambda s: s["t"])
+    assert abs(first["foot_contact_t"] - first_fc) <= MATCH_DT, (first["foot_contact_t"], first_fc)

@@ -447,13 +447,13 @@ class LegDetector:
         self._stamps: dict[str, FullStampTracker] = {}
         self._bounds = polar_bounds(config.polygon)
         self._held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
+        """(scan time, the tracked pair's detections, their centres as floats) held since its track started."""
         self._before: deque[tuple[float, list[LegObservation], list[tuple[float, float]]]] = deque()
         """(scan time, candidates, their centres) of the recent scans without a person, while
         holding, since the last scan in which nothing moved (only static clutter: no person
         starts there): a new person's legs are traced back through them (sides.trace_back);
         held for a backfill like the person's (``held_from``), so no leg is published
         behind a progress report."""
-        """(scan time, the tracked pair's detections, their centres as floats) held since its track started."""
         self._held_generation = self.sides.generation
         self._holding = True
         """The current track generation's legs are still held (not yet released)."""

@@ -17,12 +17,14 @@ Points are (n, 2) in the sensor frame, the sensor at ``origin``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-# Row gathers of (n, 2) and (n, 2, 2) arrays use np.take / np.compress: the same
-# copies as fancy / boolean indexing, several times faster for multi-column rows.
+# Row gathers use the arrays' take / compress / repeat methods: the same copies as
+# fancy / boolean indexing, several times faster for multi-column rows, and without
+# the module functions' Python dispatch (~1-2 us a call, most of a small batch's cost).
 
 DEFAULT_GAMMA = 1e-4
 """Stop threshold on the centre update ||c_e|| (Table 3), metres."""
@@ -104,7 +106,9 @@ class Segments:
     def of_counts(cls, counts: np.ndarray) -> "Segments":
         """Segments of consecutive rows from the row count of each cluster."""
         counts = np.asarray(counts, dtype=np.intp)
-        return cls(np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.intp), counts)
+        starts = np.zeros(len(counts), dtype=np.intp)
+        counts[:-1].cumsum(out=starts[1:])
+        return cls(starts, counts)
 
     @property
     def size(self) -> int:
@@ -113,7 +117,7 @@ class Segments:
 
     def owner(self) -> np.ndarray:
         """(n,) cluster index of every row."""
-        return np.repeat(np.arange(self.size), self.counts)
+        return np.arange(self.size).repeat(self.counts)
 
     def sums(self, values: np.ndarray) -> np.ndarray:
         """Per-cluster sums of ``values`` (n, ...) -> (m, ...); every count must be >= 1."""
@@ -138,8 +142,8 @@ class _WorkingSet:
             return True
         if not still.any():
             return False
-        mask = np.repeat(still, self.seg.counts)
-        self.rows = [np.compress(mask, r, axis=0) for r in self.rows]
+        mask = still.repeat(self.seg.counts)
+        self.rows = [r.compress(mask, axis=0) for r in self.rows]
         self.clusters = self.clusters[still]
         self.seg = Segments.of_counts(self.seg.counts[still])
         self.owner = self.seg.owner()
@@ -212,7 +216,7 @@ def _solve_2x2(a: np.ndarray, b: np.ndarray, d: np.ndarray, r0: np.ndarray, r1: 
     det = a * d - b * b                                  # callers ignore floating-point warnings
     x0 = (d * r0 - b * r1) / det
     x1 = (a * r1 - b * r0) / det
-    return x0, x1, (det != 0.0) & np.isfinite(x0) & np.isfinite(x1)
+    return x0, x1, np.isfinite(x0) & np.isfinite(x1)    # det = 0 gives inf or nan
 
 
 def edge_rows(seg: Segments) -> np.ndarray:
@@ -238,17 +242,32 @@ def tukey_weights(u: np.ndarray, c: float) -> np.ndarray:
     return (1.0 - x) ** 2
 
 
-def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray,
-                                seg: Segments, centres: np.ndarray, radius: float, radius_var: float,
-                                huber: float = 0.0, edge_factor: float = 1.0, tukey: float = 0.0
-                                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """H^T Q^-1 H as (a, b, d), H^T Q^-1 z, chi2 = z^T Q^-1 z, z, and a mask of the
-    clusters where no point sits on the centre -- eq. 6-9 for every cluster at once.
+def _gls_rows(points: np.ndarray, point_covs: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per-row constants of the GLS (:func:`_gls_system`): x, y, C_00, C_01, C_10, C_11
+    and the trace of each point's covariance, as contiguous columns."""
+    c00, c11 = point_covs[:, 0, 0].copy(), point_covs[:, 1, 1].copy()
+    return (points[:, 0].copy(), points[:, 1].copy(), c00, point_covs[:, 0, 1].copy(), point_covs[:, 1, 0].copy(),
+            c11, c00 + c11)
+
+
+GlsSystem = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                  np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]
+"""(a, b, d) of H^T Q^-1 H, H^T Q^-1 z as (r0, r1), chi2 = z^T Q^-1 z, z, the clusters where
+no point sits on the centre (None: all) and, of a robust fit, the first pass's residuals
+about the weighted mean residual and their weights before the robust ones (else None)."""
+
+
+def _gls_system(rows: Sequence[np.ndarray], owner: np.ndarray, seg: Segments, cx: np.ndarray, cy: np.ndarray,
+                radius: float, radius_var: float, huber: float = 0.0, edge_factor: float = 1.0,
+                tukey: float = 0.0) -> GlsSystem:
+    """H^T Q^-1 H, H^T Q^-1 z and chi2 = z^T Q^-1 z of every cluster at centres (cx, cy) --
+    eq. 6-9 for every cluster at once (``rows``: :func:`_gls_rows`).
 
     Row i of H is h_i = -(s_i - c)^T / ||s_i - c||; its noise is h_i v_i - r_e,
     so Q = diag(h_i C_i h_i^T) + R_r 1 1^T and, with D = diag(q) (Sherman-Morrison),
     Q^-1 = D^-1 - beta D^-1 1 1^T D^-1,  beta = R_r / (1 + R_r 1^T D^-1 1):
-    O(n) per cluster, by per-cluster sums of per-point terms.
+    O(n) per cluster, by per-cluster sums of per-point terms.  q_i is
+    :func:`radial_variances` (first order along h_i plus the second order across it).
 
     Robust (``huber`` > 0): each weight 1 / q_i is multiplied by Huber's
     min(1, k / |u_i|), u_i = (z_i - zbar) / sqrt(q_i) the residual about the
@@ -256,44 +275,65 @@ def _gls_normal_equations_batch(points: np.ndarray, point_covs: np.ndarray, owne
     the noise model -- iteratively reweighted least squares; the first and last
     point of each cluster count with ``edge_factor`` x their variance.
     """
-    diff = points - np.take(centres, owner, axis=0)
-    dist = np.hypot(diff[:, 0], diff[:, 1])
-    on_centre = dist == 0.0
-    dist = np.where(on_centre, 1.0, dist)
-    h = -diff / dist[:, None]
+    x, y, c00, c01, c10, c11, trace = rows
+    dx = x - cx.take(owner)
+    dy = y - cy.take(owner)
+    dist = np.hypot(dx, dy)
+    fine = None
+    if not dist.all():
+        on_centre = dist == 0.0
+        fine = ~seg.any(on_centre)
+        dist[on_centre] = 1.0
+    h0 = np.negative(dx)
+    h0 /= dist
+    h1 = np.negative(dy)
+    h1 /= dist
     z = radius - dist
-    w = 1.0 / np.maximum(radial_variances(h, point_covs, dist), Q_FLOOR)
+    q = h0 * c00 * h0          # radial_variances, in its order of operations
+    q += h0 * c01 * h1
+    q += h1 * c10 * h0
+    q += h1 * c11 * h1
+    across = np.maximum(trace - q, 0.0)
+    across /= dist
+    across *= across
+    across *= 0.5
+    q += across
+    w = 1.0 / np.maximum(q, Q_FLOOR)
     if edge_factor != 1.0:
-        w = np.where(edge_rows(seg), w / edge_factor, w)
+        w[edge_rows(seg)] /= edge_factor
+    wz = w * z
+    first = None
     if huber > 0.0:
-        rw = np.ones_like(w)
-        for _ in range(2):                  # the mean residual of the down-weighted points, then again
-            zbar = seg.sums(rw * w * z) / seg.sums(rw * w)
-            u = (z - np.take(zbar, owner)) * np.sqrt(w)
-            rw = huber_weights(u, huber)
+        sw = np.sqrt(w)
+        e = z - (seg.sums(wz) / seg.sums(w)).take(owner)
+        first = (e, w)
+        u = e * sw
+        rw = huber / np.maximum(np.abs(u), huber)       # min(1, k / |u|)
+        rww = rw * w                                     # the mean residual of the down-weighted points
+        u = (z - (seg.sums(rww * z) / seg.sums(rww)).take(owner)) * sw
+        rw = huber / np.maximum(np.abs(u), huber)
         if tukey > 0.0:
             rw = np.minimum(rw, tukey_weights(u, tukey))
         w = w * rw
+        wz = w * z
     # per-point terms w, h w, h w z, w z, w z^2, w h0 h0, w h0 h1, w h1 h1, written in place
     terms = np.empty((len(w), 10))
     terms[:, 0] = w
-    wh, wz = terms[:, 1:3], terms[:, 5]
-    np.multiply(h, w[:, None], out=wh)
-    np.multiply(w, z, out=wz)
-    np.multiply(h, wz[:, None], out=terms[:, 3:5])
+    np.multiply(h0, w, out=terms[:, 1])
+    np.multiply(h1, w, out=terms[:, 2])
+    np.multiply(h0, wz, out=terms[:, 3])
+    np.multiply(h1, wz, out=terms[:, 4])
+    terms[:, 5] = wz
     np.multiply(z, wz, out=terms[:, 6])
-    np.multiply(wh[:, 0], h[:, 0], out=terms[:, 7])
-    np.multiply(wh[:, 0], h[:, 1], out=terms[:, 8])
-    np.multiply(wh[:, 1], h[:, 1], out=terms[:, 9])
-    s = seg.sums(terms)
-    beta = radius_var / (1.0 + radius_var * s[:, 0])
-    g, hz, sz = s[:, 1:3], s[:, 3:5], s[:, 5]
-    a = s[:, 7] - beta * g[:, 0] * g[:, 0]
-    b = s[:, 8] - beta * g[:, 0] * g[:, 1]
-    d = s[:, 9] - beta * g[:, 1] * g[:, 1]
-    rhs = hz - (beta * sz)[:, None] * g
-    chi2 = s[:, 6] - beta * sz * sz
-    return np.column_stack((a, b, d)), rhs, chi2, z, ~seg.any(on_centre), dist
+    np.multiply(terms[:, 1], h0, out=terms[:, 7])
+    np.multiply(terms[:, 1], h1, out=terms[:, 8])
+    np.multiply(terms[:, 2], h1, out=terms[:, 9])
+    s = seg.sums(terms).T
+    beta = radius_var / (1.0 + radius_var * s[0])
+    g0, g1 = s[1], s[2]
+    bg0, bg1, bsz = beta * g0, beta * g1, beta * s[5]
+    return (s[7] - bg0 * g0, s[8] - bg0 * g1, s[9] - bg1 * g1, s[3] - bsz * g0, s[4] - bsz * g1,
+            s[6] - bsz * s[5], z, fine, first)
 
 
 def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarray, radius: float,
@@ -328,8 +368,8 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
     if not ok.any():
         return _failed(ok, seg)
     if not ok.all():  # fit the usable clusters only, on their own rows
-        keep = np.repeat(ok, seg.counts)
-        sub = fit_circles_gls(np.compress(keep, points, axis=0), np.compress(keep, point_covs, axis=0),
+        keep = ok.repeat(seg.counts)
+        sub = fit_circles_gls(points.compress(keep, axis=0), point_covs.compress(keep, axis=0),
                               seg.counts[ok], radius, radius_var, origin,
                               gamma, max_iterations, None if initial is None else np.asarray(initial)[ok],
                               huber, edge_factor, tukey)
@@ -338,43 +378,65 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
     owner = seg.owner()
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
-    last_info = np.full((m, 3), np.nan)
+    info = [np.full(m, np.nan) for _ in range(3)]      # (a, b, d) of H^T Q^-1 H, last evaluated
     chi2 = np.full(m, np.nan)
-    work = _WorkingSet(seg, points, point_covs)
+    rows = _gls_rows(points, point_covs)
+    work = _WorkingSet(seg, *rows)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         centres = (initial_centres(points, seg, radius, origin) if initial is None
                    else np.array(initial, dtype=np.float64).reshape(m, 2))
+        cx, cy = centres[:, 0].copy(), centres[:, 1].copy()
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            info, rhs, c2, _, fine, _ = _gls_normal_equations_batch(work.rows[0], work.rows[1], work.owner, work.seg,
-                                                                   np.take(centres, j, axis=0), radius, radius_var,
-                                                                   huber, edge_factor,
-                                                                   tukey if it > HUBER_ITERATIONS else 0.0)
-            s0, s1, good = _solve_2x2(info[:, 0], info[:, 1], info[:, 2], rhs[:, 0], rhs[:, 1])
-            alive = fine & good
+            whole = len(j) == m
+            a, b, d, r0, r1, c2, _, fine, _ = _gls_system(work.rows, work.owner, work.seg,
+                                                          cx if whole else cx.take(j), cy if whole else cy.take(j),
+                                                          radius, radius_var, huber, edge_factor,
+                                                          tukey if it > HUBER_ITERATIONS else 0.0)
+            s0, s1, alive = _solve_2x2(a, b, d, r0, r1)
+            if fine is not None:
+                alive &= fine
             take: slice | np.ndarray
             if alive.all():
-                take = slice(None)                   # the usual case: views, no boolean gathers
+                if whole:                            # the usual first iterations: every cluster, no gathers
+                    iterations[:] = it
+                    info, chi2 = [a, b, d], c2
+                    cx += s0
+                    cy += s1
+                    done = np.hypot(s0, s1) < gamma
+                    if done.all():
+                        converged[:] = True
+                        break
+                    converged[done] = True
+                    work.keep(~done)
+                    continue
+                take = slice(None)                   # views, no boolean gathers
             else:
                 ok[j[~alive]] = False
                 take = alive
             jj = j[take]
             iterations[jj] = it
-            last_info[jj], chi2[jj] = info[take], c2[take]
-            centres[jj, 0] += s0[take]
-            centres[jj, 1] += s1[take]
+            info[0][jj], info[1][jj], info[2][jj], chi2[jj] = a[take], b[take], d[take], c2[take]
+            cx[jj] += s0[take]
+            cy[jj] += s1[take]
             done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):
                 break
-        info, _, c2, z, fine, _ = _gls_normal_equations_batch(points, point_covs, owner, seg, centres,
-                                                             radius, radius_var, huber, edge_factor, tukey)
-        final = ok & fine
-        capped = _capped_chi2(points, point_covs, owner, seg, centres, radius) if huber > 0.0 else None
-        last_info[final], chi2[final] = info[final], c2[final]
-        cov, good = _inverse_2x2(last_info[:, 0], last_info[:, 1], last_info[:, 2])
+        a, b, d, _, _, c2, z, fine, first = _gls_system(rows, owner, seg, cx, cy, radius, radius_var, huber,
+                                                        edge_factor, tukey)
+        final = ok if fine is None else ok & fine
+        capped = None
+        if huber > 0.0:     # the first robust pass's residuals are those of _capped_chi2 without an edge factor
+            capped = (_capped_sum(seg, *first) if edge_factor == 1.0 and first is not None
+                      else _capped_chi2(points, point_covs, owner, seg, np.column_stack((cx, cy)), radius))
+        for k, v in enumerate((a, b, d)):
+            info[k][final] = v[final]
+        chi2[final] = c2[final]
+        cov, good = _inverse_2x2(*info)
         cov[~good] = np.nan
         resid = np.where(final, np.sqrt(seg.sums(z * z) / seg.counts), np.nan)
+    centres = np.column_stack((cx, cy))
     centres[~ok] = np.nan
     if capped is not None:
         capped = np.where(final, capped, np.nan)
@@ -392,13 +454,17 @@ def _capped_chi2(points: np.ndarray, point_covs: np.ndarray, owner: np.ndarray, 
     An edge outlier or two add at most 9 each (the fit gave them no weight),
     while a noise model k times too small still shows: every point adds
     ~min(k^2, 9) where the down-weighted chi2 hides it."""
-    diff = points - np.take(centres, owner, axis=0)
+    diff = points - centres.take(owner, axis=0)
     dist = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-12)
     z = radius - dist
     w = 1.0 / np.maximum(radial_variances(-diff / dist[:, None], point_covs, dist), Q_FLOOR)
     zbar = seg.sums(w * z) / seg.sums(w)
-    u2 = (z - np.take(zbar, owner)) ** 2 * w
-    return seg.sums(np.minimum(u2, CHI2_CAP * CHI2_CAP))
+    return _capped_sum(seg, z - zbar.take(owner), w)
+
+
+def _capped_sum(seg: Segments, e: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Per cluster sum of min(e_i^2 w_i, CHI2_CAP^2): residuals ``e`` about the mean, weights ``w``."""
+    return seg.sums(np.minimum(e ** 2 * w, CHI2_CAP * CHI2_CAP))
 
 
 def _failed(ok: np.ndarray, seg: Segments) -> CircleFits:
@@ -470,46 +536,59 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
         return _failed(ok, seg)
     if not ok.all():
         assert empty is not None   # some cluster is unusable
-        keep = np.repeat(ok, seg.counts)
-        return _scatter(fit_circles_ls(np.compress(keep, points, axis=0), seg.counts[ok], radius, origin, gamma,
+        keep = ok.repeat(seg.counts)
+        return _scatter(fit_circles_ls(points.compress(keep, axis=0), seg.counts[ok], radius, origin, gamma,
                                        max_iterations),
                         ok, empty)
     owner = seg.owner()
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=int)
-    jtj = np.zeros((m, 3))
+    jtj = [np.zeros(m) for _ in range(3)]      # (a, b, d) of J^T J, last evaluated
     work = _WorkingSet(seg, np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]))
     r2 = radius * radius
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         centres = initial_centres(points, seg, radius, origin)
+        cx, cy = centres[:, 0].copy(), centres[:, 1].copy()
         for it in range(1, max_iterations + 1):
             j = work.clusters
-            c = np.take(centres, j[work.owner], axis=0)
-            dx, dy = work.rows[0] - c[:, 0], work.rows[1] - c[:, 1]
-            s = work.seg.sums(_ls_terms(dx, dy, r2, np.empty((len(dx), 5))))
-            a, b, d = 4.0 * s[:, 0], 4.0 * s[:, 1], 4.0 * s[:, 2]     # J^T J with J = -2 diff
-            s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[:, 3], 2.0 * s[:, 4])   # -(J^T J)^-1 J^T f
+            at = work.owner if len(j) == m else j.take(work.owner)
+            dx, dy = work.rows[0] - cx.take(at), work.rows[1] - cy.take(at)
+            s = work.seg.sums(_ls_terms(dx, dy, r2, np.empty((len(dx), 5)))).T
+            a, b, d = 4.0 * s[0], 4.0 * s[1], 4.0 * s[2]     # J^T J with J = -2 diff
+            s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[3], 2.0 * s[4])   # -(J^T J)^-1 J^T f
             take: slice | np.ndarray
             if alive.all():
-                take = slice(None)                   # the usual case: views, no boolean gathers
+                if len(j) == m:                      # the usual first iterations: every cluster, no gathers
+                    iterations[:] = it
+                    jtj = [a, b, d]
+                    cx += s0
+                    cy += s1
+                    done = np.hypot(s0, s1) < gamma
+                    if done.all():
+                        converged[:] = True
+                        break
+                    converged[done] = True
+                    work.keep(~done)
+                    continue
+                take = slice(None)                   # views, no boolean gathers
             else:
                 ok[j[~alive]] = False
                 take = alive
             jj = j[take]
             iterations[jj] = it
-            jtj[jj, 0], jtj[jj, 1], jtj[jj, 2] = a[take], b[take], d[take]
-            centres[jj, 0] += s0[take]
-            centres[jj, 1] += s1[take]
+            jtj[0][jj], jtj[1][jj], jtj[2][jj] = a[take], b[take], d[take]
+            cx[jj] += s0[take]
+            cy[jj] += s1[take]
             done = alive & (np.hypot(s0, s1) < gamma)
             converged[j[done]] = True
             if not work.keep(alive & ~done):
                 break
-        diff = points - np.take(centres, owner, axis=0)
-        dist = np.hypot(diff[:, 0], diff[:, 1])
+        centres = np.column_stack((cx, cy))
+        dist = np.hypot(points[:, 0] - cx.take(owner), points[:, 1] - cy.take(owner))
         z = radius - dist
         f = dist * dist - radius * radius
         dof = np.maximum(seg.counts - 2, 1)
-        inv, _ = _inverse_2x2(jtj[:, 0], jtj[:, 1], jtj[:, 2])
+        inv, _ = _inverse_2x2(*jtj)
         cov = inv * (seg.sums(f * f) / dof)[:, None, None]
         resid = np.sqrt(seg.sums(z * z) / seg.counts)
     centres[~ok] = np.nan
@@ -574,15 +653,15 @@ def fit_centroids(points: np.ndarray, point_covs: np.ndarray | None, counts: np.
     cov = np.full((m, 2, 2), np.nan)
     if ok.any():
         sub = Segments.of_counts(seg.counts[ok])
-        rows = np.repeat(ok, seg.counts)
-        pts = np.compress(rows, points, axis=0)
+        rows = ok.repeat(seg.counts)
+        pts = points.compress(rows, axis=0)
         n = sub.counts.astype(np.float64)
         mean = sub.sums(pts) / n[:, None]
         centres[ok] = mean
         if point_covs is not None:
-            cov[ok] = sub.sums(np.compress(rows, point_covs, axis=0)) / (n * n)[:, None, None]
+            cov[ok] = sub.sums(point_covs.compress(rows, axis=0)) / (n * n)[:, None, None]
         else:
-            d = pts - np.take(mean, sub.owner(), axis=0)
+            d = pts - mean.take(sub.owner(), axis=0)
             outer = sub.sums(d[:, :, None] * d[:, None, :])
             cov[ok] = np.where((n > 1)[:, None, None], outer / (np.maximum(n - 1, 1) * n)[:, None, None], 0.0)
     return CircleFits(ok, centres, cov, np.zeros(m, int), ok.copy(), np.full(m, np.nan), np.full(m, np.nan),

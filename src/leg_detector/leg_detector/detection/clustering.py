@@ -126,8 +126,8 @@ def ragged_rows(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
     total = int(counts.sum())
     if total == 0:
         return np.zeros(0, dtype=np.intp)
-    ends = np.cumsum(counts)
-    shift = np.repeat(np.asarray(starts, dtype=np.intp) - (ends - counts), counts)
+    ends = counts.cumsum()
+    shift = (np.asarray(starts, dtype=np.intp) - (ends - counts)).repeat(counts)
     return np.arange(total, dtype=np.intp) + shift
 
 
@@ -152,7 +152,7 @@ class ClusterBatch:
 
     def offsets(self) -> np.ndarray:
         """First row of each cluster in the batch's point arrays."""
-        return np.concatenate(([0], np.cumsum(self.counts)[:-1])).astype(np.intp)
+        return np.concatenate(([0], self.counts.cumsum()[:-1])).astype(np.intp)
 
 
 def jump_runs(points: PointBatch, jump_min: float, jump_factor: float) -> tuple[np.ndarray, np.ndarray]:
@@ -173,22 +173,22 @@ def jump_runs(points: PointBatch, jump_min: float, jump_factor: float) -> tuple[
     new_scan = np.concatenate(([True], scan[1:] != scan[:-1]))
     breaks = new_scan.copy()
     breaks[1:] |= gap > threshold
-    starts = np.flatnonzero(breaks)
+    starts = breaks.nonzero()[0]
     lengths = np.diff(np.append(starts, n))
     order = np.arange(n, dtype=np.intp)
-    scan_first = np.flatnonzero(new_scan)
+    scan_first = new_scan.nonzero()[0]
     scan_last = np.append(scan_first[1:], n) - 1
     runs_in_scan = np.add.reduceat(breaks.astype(np.intp), scan_first)
     s = scan[scan_first]
     seam_dphi = np.minimum(idx[scan_first] + points.scan_size[s] - idx[scan_last], MAX_GAP_SAMPLES) * points.angle_step[s]
-    seam_gap = np.hypot(*(np.take(xy, scan_first, axis=0) - np.take(xy, scan_last, axis=0)).T)
+    seam_gap = np.hypot(*(xy.take(scan_first, axis=0) - xy.take(scan_last, axis=0)).T)
     seam_limit = jump_min + jump_factor * np.minimum(r[scan_first], r[scan_last]) * seam_dphi
     joined = points.full_turn[s] & (runs_in_scan > 1) & (seam_gap <= seam_limit)
     if not joined.any():
         return order, lengths
     run_of_first = np.searchsorted(starts, scan_first)
     keep_run = np.ones(len(starts), dtype=bool)
-    for k in np.flatnonzero(joined):
+    for k in joined.nonzero()[0]:
         first, last = scan_first[k], scan_last[k] + 1
         j0, j1 = run_of_first[k], run_of_first[k] + runs_in_scan[k] - 1
         tail = starts[j1]
@@ -216,9 +216,9 @@ def _fits_at(xy: np.ndarray, groups: list[Group], radius: float) -> list[tuple[n
     run scaled by 1 / f about the sensor fitted at r, its RMS and centre scaled
     back by f (eq. 12 and its start, eq. 11, are equivariant under scaling)."""
     counts = np.concatenate([g[1] for g in groups]).astype(np.intp)
-    scale = np.repeat(np.array([g[2] for g in groups]), [len(g[0]) for g in groups])
-    rows = np.take(xy, ragged_rows(np.concatenate([g[0] for g in groups]), counts), axis=0)
-    rms, centre = _ls_residuals(rows / np.repeat(scale, counts)[:, None], counts, radius)
+    scale = np.array([g[2] for g in groups]).repeat([len(g[0]) for g in groups])
+    rows = xy.take(ragged_rows(np.concatenate([g[0] for g in groups]), counts), axis=0)
+    rms, centre = _ls_residuals(rows / scale.repeat(counts)[:, None], counts, radius)
     rms, centre = rms * scale, centre * scale[:, None]
     out, at = [], 0
     for g in groups:
@@ -266,21 +266,21 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     col = np.arange(width)
     inside = col[None, :] < run_lengths[:, None]
     rows = np.where(inside, run_starts[:, None] + col[None, :], 0)
-    depth = np.where(inside, np.hypot(np.take(xy[:, 0], rows), np.take(xy[:, 1], rows)), np.inf)  # padded, (R, L)
-    first, last = np.take(xy, run_starts, axis=0), np.take(xy, run_starts + run_lengths - 1, axis=0)
+    depth = np.where(inside, np.hypot(xy[:, 0].take(rows), xy[:, 1].take(rows)), np.inf)  # padded, (R, L)
+    first, last = xy.take(run_starts, axis=0), xy.take(run_starts + run_lengths - 1, axis=0)
     k = col[None, :]
     usable = (k >= p.min_points) & (k <= run_lengths[:, None] - p.min_points)
     kc = np.where(usable, k, p.min_points)
     r_idx = np.arange(n_runs)[:, None]
     with np.errstate(invalid="ignore"):
-        chord_a = np.hypot(*(np.take(xy, rows[r_idx, kc - 1], axis=0) - first[:, None, :]).transpose(2, 0, 1))
-        chord_b = np.hypot(*(last[:, None, :] - np.take(xy, rows[r_idx, kc], axis=0)).transpose(2, 0, 1))
+        chord_a = np.hypot(*(xy.take(rows[r_idx, kc - 1], axis=0) - first[:, None, :]).transpose(2, 0, 1))
+        chord_b = np.hypot(*(last[:, None, :] - xy.take(rows[r_idx, kc], axis=0)).transpose(2, 0, 1))
         low_a = np.minimum.accumulate(depth, axis=1)
         low_b = np.minimum.accumulate(depth[:, ::-1], axis=1)[:, ::-1]
         at_k, before_k = depth[r_idx, kc], depth[r_idx, kc - 1]
         notch = np.maximum(before_k, at_k) - np.maximum(low_a[r_idx, kc - 1], low_b[r_idx, kc])
         notched = notch >= np.maximum(NOTCH_MIN, NOTCH_PER_M * at_k)
-        missing = np.take(samples, rows[r_idx, kc]) - np.take(samples, rows[r_idx, kc - 1]) - 1
+        missing = samples.take(rows[r_idx, kc]) - samples.take(rows[r_idx, kc - 1]) - 1
         gapped = missing >= GAP_NOTCH_SAMPLES
         good = usable & (chord_a <= p.max_width) & (chord_b <= p.max_width) & (notched | p.split_model)
     run, kk = np.nonzero(good)
@@ -311,7 +311,7 @@ def _best_splits(xy: np.ndarray, run_starts: np.ndarray, run_lengths: np.ndarray
     gap &= ~take
     best[gap], modelled[gap] = choice[gap], True
     take |= gap
-    ask = np.flatnonzero(~take & np.isfinite(cost).any(axis=1)) if p.split_model else runs[:0]
+    ask = (~take & np.isfinite(cost).any(axis=1)).nonzero()[0] if p.split_model else runs[:0]
     if len(ask):
         choice = np.argmin(cost[ask], axis=1)
         one = np.min([fitted[1 + j][0] for j in range(len(ONE_CIRCLE_RADII))], axis=0)[ask]
@@ -339,44 +339,44 @@ def cluster_batch(points: PointBatch, radius: float, params: ClusteringParams = 
     split run giving its two halves in order."""
     p = params
     order, lengths = jump_runs(points, p.jump_min, p.jump_factor)
-    xy = np.take(points.xy, order, axis=0)
-    starts = np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.intp) if len(lengths) else lengths
+    xy = points.xy.take(order, axis=0)
+    starts = np.concatenate(([0], lengths.cumsum()[:-1])).astype(np.intp) if len(lengths) else lengths
     last = starts + lengths - 1
     with np.errstate(invalid="ignore"):
-        width = (np.hypot(*(np.take(xy, last, axis=0) - np.take(xy, starts, axis=0)).T) if len(lengths)
+        width = (np.hypot(*(xy.take(last, axis=0) - xy.take(starts, axis=0)).T) if len(lengths)
                  else np.zeros(0))
     candidate = (lengths >= p.min_points) & (width <= p.max_pair_width)
-    one = np.flatnonzero(candidate & (width <= p.max_width))
+    one = (candidate & (width <= p.max_width)).nonzero()[0]
     single = np.zeros(len(lengths), dtype=bool)
     if len(one) and not np.isfinite(p.max_residual_rms):
         single[one] = True          # no residual gate (a caller that trims and gates its clusters itself)
     elif len(one):
-        rms, _ = _ls_residuals(np.take(xy, ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
+        rms, _ = _ls_residuals(xy.take(ragged_rows(starts[one], lengths[one]), axis=0), lengths[one], radius)
         single[one] = rms <= p.max_residual_rms
     retry = one[~single[one]]
-    two = np.flatnonzero(candidate & ~single & (lengths >= 2 * p.min_points))
+    two = (candidate & ~single & (lengths >= 2 * p.min_points)).nonzero()[0]
     k = np.full(len(lengths), -1, dtype=np.intp)
     modelled = np.zeros(len(lengths), dtype=bool)
     if len(two) or len(retry):
-        at = np.hypot(*np.take(xy, starts[two] + lengths[two] // 2, axis=0).T)
+        at = np.hypot(*xy.take(starts[two] + lengths[two] // 2, axis=0).T)
         model = NoiseModel() if noise is None else noise
         sigma2 = model.range_std(at) ** 2
         k[two], modelled[two], wide = _best_splits(xy, starts[two], lengths[two], radius, p, sigma2,
-                                                   np.take(points.indices, order),
+                                                   points.indices.take(order),
                                                    (starts[retry], lengths[retry], SINGLE_RADII[-1]))
         single[retry] = wide <= p.max_residual_rms
         k[single] = -1
     pair = k >= 0
     # each kept run yields one cluster (single) or two (pair), in run order
-    kept = np.flatnonzero(single | pair)
+    kept = (single | pair).nonzero()[0]
     n_out = np.where(pair[kept], 2, 1)
-    c_start = np.repeat(starts[kept], n_out)
-    c_len = np.repeat(lengths[kept], n_out)
-    c_pair = np.repeat(pair[kept], n_out)
-    c_modelled = np.repeat(np.where(modelled & pair, np.arange(len(lengths)), -1)[kept], n_out)
+    c_start = starts[kept].repeat(n_out)
+    c_len = lengths[kept].repeat(n_out)
+    c_pair = pair[kept].repeat(n_out)
+    c_modelled = (np.where(modelled & pair, np.arange(len(lengths)), -1)[kept]).repeat(n_out)
     second = np.zeros(len(c_start), dtype=bool)
-    second[np.cumsum(n_out)[n_out == 2] - 1] = True
-    kk = np.repeat(k[kept], n_out)
+    second[n_out.cumsum()[n_out == 2] - 1] = True
+    kk = k[kept].repeat(n_out)
     c_start = np.where(second, c_start + kk, c_start)
     c_len = np.where(c_pair, np.where(second, c_len - kk, kk), c_len)
     rows = order[ragged_rows(c_start, c_len)]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Iterator, cast
 
 import numpy as np
@@ -237,15 +236,31 @@ def fit_noise_model_mask(chi2: np.ndarray, n_points: np.ndarray, gate: float) ->
         return np.ones(len(chi2), dtype=bool)
     test = ~ok
     if test.any():
-        dofs, which = np.unique(dof[test], return_inverse=True)     # a quantile per distinct dof
-        limit = np.array([_chi2_quantile(gate, int(d)) for d in dofs])[which]
-        ok[test] = chi2[test] <= limit
+        d = dof[test]
+        ok[test] = chi2[test] <= _chi2_limits(gate, d)
     return ok
 
 
-@lru_cache(maxsize=1024)
-def _chi2_quantile(gate: float, dof: int) -> float:
-    return float(chi2_quantile(gate, dof))
+_CHI2_TABLES: dict[float, np.ndarray] = {}
+"""Per gate probability, its chi-square quantile by dof (NaN: not computed yet)."""
+
+
+def _chi2_limits(gate: float, dof: np.ndarray) -> np.ndarray:
+    """The ``gate`` quantile of chi-square(d) for every d of ``dof`` (integers >= 1), each
+    distinct dof computed once per process and looked up after."""
+    table = _CHI2_TABLES.get(gate)
+    top = int(dof.max())
+    if table is None or top >= len(table):
+        grown = np.full(max(64, 1 << top.bit_length()), np.nan)
+        if table is not None:
+            grown[:len(table)] = table
+        table = _CHI2_TABLES[gate] = grown
+    limit = table.take(dof)
+    if np.isnan(limit).any():
+        for d in set(dof[np.isnan(limit)].tolist()):
+            table[d] = float(chi2_quantile(gate, d))
+        limit = table.take(dof)
+    return limit
 
 
 PD_MARGIN = 1e-9
@@ -273,10 +288,10 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
     good = fits.ok & c[:, 0] & c[:, 1] & positive_definite(fits.covariances)
     if not len(xy):
         return good
-    starts = np.concatenate(([0], np.cumsum(fits.n_points)[:-1])).astype(np.intp)
-    owner = np.repeat(np.arange(len(starts)), fits.n_points)
+    starts = np.concatenate(([0], fits.n_points.cumsum()[:-1])).astype(np.intp)
+    owner = np.arange(len(starts)).repeat(fits.n_points)
     with np.errstate(invalid="ignore"):
-        nearest = np.minimum.reduceat(np.hypot(*(xy - np.take(fits.centres, owner, axis=0)).T), starts)
+        nearest = np.minimum.reduceat(np.hypot(*(xy - fits.centres.take(owner, axis=0)).T), starts)
         behind = np.hypot(fits.centres[:, 0], fits.centres[:, 1]) > np.minimum.reduceat(ranges, starts)
         return good & behind & (nearest <= 1.5 * radius + 0.02)
 
@@ -308,7 +323,7 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
     if not clusters.size:
         return out
     rows = clusters.rows
-    xy = np.take(pts.xy, rows, axis=0)          # = pts.xy[rows] (np.take: several times faster for rows)
+    xy = pts.xy.take(rows, axis=0)          # = pts.xy[rows] (take: several times faster for rows)
     covs_rows = pts.covariances(rows)
     xy_rows = xy
     fits = fit_clusters(xy, covs_rows, clusters.counts, cfg)
@@ -319,10 +334,10 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
         logged = keep & (clusters.modelled < 0)
         gate_log.append((clusters.scan[logged], passed[logged], seen[logged], fits.n_points[logged]))
     keep &= passed
-    kept = np.flatnonzero(keep)
+    kept = keep.nonzero()[0]
     scan_of = clusters.scan[kept]
-    m = np.take(meta, scan_of, axis=0)
-    centres, covs = np.take(fits.centres, kept, axis=0), np.take(fits.covariances, kept, axis=0)
+    m = meta.take(scan_of, axis=0)
+    centres, covs = fits.centres.take(kept, axis=0), fits.covariances.take(kept, axis=0)
     times = centre_times(centres, m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
     for c, cov, k, t, n, xy, mod in zip(centres, covs, scan_of.tolist(), times.tolist(),
                                         fits.n_points[kept].tolist(), centres.tolist(),
@@ -330,7 +345,7 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
         out[k].append((t, c, cov, int(n), tuple(xy), mod))
     if radii is not None and len(meta) == 1:
         big = (fits.n_points[kept] >= WELL_SEEN_POINTS).tolist()
-        first = (np.cumsum(clusters.counts) - clusters.counts)[kept].tolist()
+        first = (clusters.counts.cumsum() - clusters.counts)[kept].tolist()
         counts = fits.n_points[kept].tolist()
         radii[0] = [(xy_rows[a:a + n], covs_rows[a:a + n], fits.centres[j]) if b else None
                     for a, n, b, j in zip(first, counts, big, kept.tolist())]
@@ -340,9 +355,9 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
         if big.any():
             sel = np.zeros(clusters.size, dtype=bool)
             sel[kept[big]] = True
-            rows_sel = np.repeat(sel, clusters.counts)
-            r, _, well = fit_free_radii(np.compress(rows_sel, xy_rows, axis=0),
-                                        np.compress(rows_sel, covs_rows, axis=0), clusters.counts[sel],
+            rows_sel = sel.repeat(clusters.counts)
+            r, _, well = fit_free_radii(xy_rows.compress(rows_sel, axis=0),
+                                        covs_rows.compress(rows_sel, axis=0), clusters.counts[sel],
                                         fits.centres[sel], cfg.leg_radius, huber=cfg.huber, tukey=cfg.tukey)
             free[big] = np.where(well, r, np.nan)
         for k, r_free in zip(scan_of.tolist(), free.tolist()):

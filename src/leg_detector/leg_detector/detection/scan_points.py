@@ -143,10 +143,10 @@ def _rows(a: np.ndarray, sel: np.ndarray) -> np.ndarray:
     np.take (the same copy; several times faster than indexing for (n, 2) rows)."""
     sel = np.asarray(sel)
     if sel.dtype != bool:
-        return np.take(a, sel, axis=0)
+        return a.take(sel, axis=0)
     if sel.shape != a.shape[:1]:              # compress would truncate silently
         raise IndexError(f"mask of {sel.shape} for {a.shape[0]} rows")
-    return np.compress(sel, a, axis=0)
+    return a.compress(sel, axis=0)
 
 
 def scan_metadata(scans: list[Scan]) -> np.ndarray:
@@ -268,8 +268,8 @@ def copied_samples(pts: PointBatch, jump: float = COPY_JUMP) -> np.ndarray:
     same[1:] = adjacent & (r[1:] == r[:-1])
     if not same.any():
         return same
-    run = np.cumsum(~same)                          # run id of every sample
-    last = np.flatnonzero(np.r_[run[1:] != run[:-1], True])      # last sample of each run
+    run = (~same).cumsum()                          # run id of every sample
+    last = (np.r_[run[1:] != run[:-1], True]).nonzero()[0]      # last sample of each run
     length = np.diff(np.r_[-1, last])
     edge_after = np.ones(len(last), dtype=bool)     # the run's next sample: a jump, a hole, another scan
     inside = last < n - 1

@@ -22,7 +22,11 @@ not decided scan by scan but carried by two identity tracks A and B:
   one belief (clamped, so a few scans of bad evidence -- mid-turn, a lagging
   direction -- cannot flip a well-established label); while the person stands
   or turns in place the line of progression is stale and adds nothing (the
-  belief is frozen, the identities carry on by continuity); when the walk
+  belief is frozen, the identities carry on by continuity); a turn is also told
+  by the legs themselves, when both move fast in opposite directions (the pair
+  rotates about its middle: a body turning mid-stride, whose midpoint still
+  drifts along the old line), which freezes the belief for that scan and clears
+  the gait check's lateral order; when the walk
   resumes after ``restart_after`` s of standing the belief is clamped to
   ``restart_belief``, so the new walking direction's geometry re-establishes
   the sides and puts a swap through the turn right within a scan;
@@ -46,6 +50,11 @@ import numpy as np
 from leg_detector.sides.clutter import StaticClutter, on_static_pair
 from leg_detector.sides.gait import GaitCheck
 from leg_detector.sides.progression import Point, ProgressionLine, at_least
+
+TURN_SPEED = 0.3
+"""m/s: both legs moving faster than this in opposite directions mark a turn
+(``SideClassifier._turning``); while walking, the standing leg's centre moves by its
+fit noise."""
 
 
 @dataclass(frozen=True)
@@ -382,6 +391,9 @@ class SideClassifier:
         if not chosen:
             return out
         ids, p_assoc, g = self._associate(centres, chosen, t)
+        turning = self._confirmed and self._turning(centres, chosen, t)
+        if turning:
+            g = 0.0
         lim = self.params.belief_limit
         if p_assoc < 1.0:
             # the identities are right with p_assoc: P(A left) becomes p P + (1 - p) (1 - P)
@@ -400,7 +412,7 @@ class SideClassifier:
             seen: list[Point | None] = [None, None]
             for k, ident in zip(chosen, ids):
                 seen[ident] = centres[k]
-            self._gait.add(t, seen[0], seen[1])
+            self._gait.add(t, seen[0], seen[1], turning=turning)
         if len(chosen) == 2:
             a, b = centres[chosen[0]], centres[chosen[1]]
             line = self._line
@@ -447,6 +459,36 @@ class SideClassifier:
         since = self._passing_since
         confirm = self.params.gait_confirm if self.scene_moving else 0.0
         return verdict is True and since is not None and t - since >= confirm
+
+    def _turning(self, c: list[Point], chosen: list[int], t: float) -> bool:
+        """Both legs of this scan moved from their tracks' last places faster than
+        TURN_SPEED and in opposite directions, under either association of the two
+        candidates with the identities: the pair rotates about its middle, a turn (in
+        place, or pivoting mid-stride while the midpoint still drifts); the line's
+        direction is stale and the lateral order is no evidence.  While walking one leg
+        stands while the other swings; a wrong association alone makes the two moves
+        opposite, so both associations must."""
+        if len(chosen) != 2:
+            return False
+        return all(self._rotates(c, chosen, ids, t) for ids in (_PAIR_IDS, _SWAPPED_IDS))
+
+    def _rotates(self, c: list[Point], chosen: list[int], ids: tuple[int, ...], t: float) -> bool:
+        """Under the association ``ids``, both legs moved faster than TURN_SPEED in opposite directions."""
+        moves = []
+        for k, ident in zip(chosen, ids):
+            track = self._tracks[ident]
+            if track is None:
+                return False
+            (x0, y0), t0, _ = track
+            dt = t - t0
+            if not 0.0 < dt <= 0.25:
+                return False
+            dx, dy = c[k][0] - x0, c[k][1] - y0
+            if dx * dx + dy * dy <= (TURN_SPEED * dt) ** 2:
+                return False
+            moves.append((dx, dy))
+        (ax, ay), (bx, by) = moves
+        return ax * bx + ay * by < 0.0
 
     def _update_track(self, ident: int, x: Point, t: float) -> None:
         old = self._tracks[ident]

@@ -17,6 +17,11 @@ Over the last ``window`` seconds of the identities' positions the check is
 * in at least ``lateral_share`` of the pair scans the lateral separation has
   the majority sign, and in as many it is at most ``max_lateral``.
 
+A turn (``add`` with ``turning``: the classifier saw the pair rotate) clears the
+pair scans: their lateral order is that of a direction the person no longer walks
+in, and judged against the new one they would fail a person who turned and walks
+back.
+
 ``walking`` is None while the window holds too few scans to judge.
 """
 from __future__ import annotations
@@ -39,14 +44,17 @@ class GaitCheck:
         self.max_lateral, self.lateral_share = max_lateral, lateral_share
         self.legs: tuple[deque[tuple[float, float, float]], deque[tuple[float, float, float]]] = (deque(), deque())
         self.pairs: deque[tuple[float, float, float]] = deque()
-        """(t, a - b) of the scans with both identities."""
+        """(t, a - b) of the scans with both identities since the last turn."""
 
-    def add(self, t: float, a: Point | None, b: Point | None) -> None:
-        """This scan's positions of identity A and B (None = not seen)."""
+    def add(self, t: float, a: Point | None, b: Point | None, turning: bool = False) -> None:
+        """This scan's positions of identity A and B (None = not seen); ``turning``: the
+        pair turns in this scan, and the lateral order seen before is forgotten."""
         for leg, x in zip(self.legs, (a, b)):
             if x is not None:
                 leg.append((t, x[0], x[1]))
-        if a is not None and b is not None:
+        if turning:
+            self.pairs.clear()
+        elif a is not None and b is not None:
             self.pairs.append((t, a[0] - b[0], a[1] - b[1]))
         self.expire(t)
 

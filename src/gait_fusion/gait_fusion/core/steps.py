@@ -632,9 +632,11 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     gap of the leg's observations, a hidden landing, or the spline does not
     rest there: it rings after overshooting a hidden stop, or follows an outlier
     of the standing leg), the contact is the mirrored swing (``previous`` = the
-    contact before the peak; module docstring).  FC: FC_LEVEL after the strongest
-    deceleration (``a_t``, the tangential acceleration) from the peak to the rest, or
-    from a hover's last speed maximum where the shin creeps on to the rest
+    contact before the peak; module docstring).  FC, wherever the landing was observed
+    (no gap: also where the shin rests only after it first slowed, a slow walker's
+    stance shin rolling over its foot before the closing half step): FC_LEVEL after the
+    strongest deceleration (``a_t``, the tangential acceleration) from the peak to the
+    rest, or from a hover's last speed maximum where the shin creeps on to the rest
     (``creep_landing``).
 
     A leg that comes to rest ``min_swing_length`` beyond where it first slowed down,
@@ -672,7 +674,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
         near &= np.linalg.norm(p - ref, axis=1) <= cfg.rest_motion          # (a slow step on): the rest before
     rest = p[near].mean(axis=0) if near.any() else ref
     fc, at_fc = np.nan, (np.nan, np.nan)
-    if a_t is not None and not hidden:
+    if a_t is not None and gap is None:     # an observed landing: FC at its deceleration
         seg = a_t[last_peak:last_peak + i + 1]
         if slow:   # a creeping landing's deceleration is no sharp mark: FC where the shin comes to rest
             k = float(i)

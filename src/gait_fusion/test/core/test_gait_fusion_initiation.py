@@ -169,11 +169,16 @@ def test_a_closing_swing_that_creeps_on_lands_at_its_end():
 
 
 @pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("sharp", "fast"), ("plateau", "normal"),
-                                          ("stop_mid", "normal")])
+                                          ("stop_mid", "normal"), ("sharp", "slow"), ("pivot_turn", "slow"),
+                                          ("passes", "slow")])
 def test_closing_contacts_fc_at_the_heel_strike(member, speed):
     """The family's termination swing hovers (0.4-0.6 m/s, 0.13-0.22 m) before its heel strike:
     every walk's closing contact has its FC within 0.2 s of the walkway's (measured within
-    0.12 s; 0.27-0.35 s early at the first deceleration)."""
+    0.12 s; 0.27-0.35 s early at the first deceleration).  A slow walker's last walking
+    stance ends standing too (its next swing is the slow half step): a closing contact whose
+    shin rests after it first slowed (the stance shin's roll over the foot), with its FC at
+    the landing's deceleration like any observed landing (without it: no FC, and the
+    event time its settle time, 0.39-0.43 s late)."""
     walker = family_walker(member, ROUTE, speed, seed=1)
     _, steps, _ = family_gait(walker)
     closing = [f for f in walker.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)

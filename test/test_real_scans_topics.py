@@ -27,6 +27,23 @@ def params(tmp_path: Path) -> Path:
     return p
 
 
+def test_the_outcome_line_states_the_reports_figures(tmp_path: Path, params: Path, capsys) -> None:
+    """positive_5: 35 stances, most of them turns or steps over a gap, one step in the walking
+    statistics: the closing line says so, with the session's figures of summary.json (no
+    cadence or velocity without a walk of two used steps; the tally over every contact said
+    76 steps/min and 1.86 m/s, and 8.1 m/s on positive_3)."""
+    out = tmp_path / "out"
+    assert gait_offline([str(DATA / "positive_5.bag"), "--params", str(params), "--topic", "right_scan:=hog",
+                         "-o", str(out), "--quiet"]) == 0
+    line = next(x for x in capsys.readouterr().err.splitlines() if "stances" in x)
+    summary = json.loads((out / "summary.json").read_text())
+    counts, session = summary["counts"], summary["session"]
+    assert f"{counts['stances']} stances, {counts['steps_used']} step" in line, line
+    assert session["velocity"] is None and "velocity - m/s" in line, line
+    top = max(counts["excluded"].items(), key=lambda kv: kv[1])
+    assert f"{top[1]} {top[0].split(' (')[0]}" in line, line
+
+
 def test_mapped_topic_is_read_and_measured(tmp_path: Path, params: Path) -> None:
     assert gait_offline([str(BAG), "--params", str(params), "--topic", "right_scan:=hog",
                          "-o", str(tmp_path / "out"), "--quiet"]) == 0

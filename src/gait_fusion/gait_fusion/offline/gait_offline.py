@@ -17,6 +17,7 @@ own from the ``gait_fusion`` section of the YAML files (later files win).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -252,6 +253,24 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def outcome_line(summary_json: Path) -> str:
+    """The session's figures as summary.json states them, on one line: the stances found, the
+    steps in the walking statistics and why the others are not (the three most frequent
+    reasons), cadence, velocity and walking distance over the used steps ('-' where none)."""
+    doc = json.loads(summary_json.read_text())
+    counts, ses = doc["counts"], doc["session"]
+    excluded = sorted(counts.get("excluded", {}).items(), key=lambda kv: -kv[1])
+    why = ", ".join(f"{n} {reason.split(' (')[0]}" for reason, n in excluded[:3])
+    more = ", ..." if len(excluded) > 3 else ""
+
+    def fig(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+    used = counts['steps_used']
+    return (f"{counts['stances']} stances, {used} step{'' if used == 1 else 's'} in the walking statistics"
+            f"{f' (excluded: {why}{more})' if why else ''}, cadence {fig(ses['cadence'], '.1f')} steps/min, "
+            f"velocity {fig(ses['velocity'], '.3f')} m/s, distance {fig(ses['distance'], '.3f')} m")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``gait_offline``: the process exit code."""
     args = parse_args(argv)
@@ -304,10 +323,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"gait_offline: -o {args.output}: cannot write ({exc.strerror or exc})", file=sys.stderr)
         return 2
-    both = result.summary["both"]
-    print(f"[gait_offline] {both.steps} contacts, cadence {both.cadence:.1f} steps/min, speed {both.speed:.3f} m/s, "
-          f"distance {both.walking_distance:.3f} m, {len(source.skipped)} undecodable scans skipped"
-          f"{', recording damaged' if source.damage else ''} -> {args.output}", file=sys.stderr)
+    print(f"[gait_offline] {outcome_line(args.output / 'summary.json')}, {len(source.skipped)} undecodable scans "
+          f"skipped{', recording damaged' if source.damage else ''} -> {args.output}", file=sys.stderr)
     print(f"[gait_offline] report: {page}", file=sys.stderr)
     return 1 if source.damage is not None else 0
 

@@ -150,6 +150,53 @@ class _WorkingSet:
         return True
 
 
+class _GaussNewton:
+    """A batch fit's iteration state: centres, iterations, convergence, the clusters still
+    fine, and per cluster the last evaluated terms (``last``: the information matrix (a, b, d)
+    and what else a fit keeps), over the working set ``work``."""
+
+    def __init__(self, work: _WorkingSet, centres: np.ndarray, ok: np.ndarray, n_last: int, gamma: float) -> None:
+        m = len(ok)
+        self.work, self.ok, self.gamma, self.m = work, ok, gamma, m
+        self.cx, self.cy = centres[:, 0].copy(), centres[:, 1].copy()
+        self.iterations = np.zeros(m, dtype=int)
+        self.converged = np.zeros(m, dtype=bool)
+        self.last = [np.full(m, np.nan) for _ in range(n_last)]
+
+    def step(self, it: int, alive: np.ndarray, s0: np.ndarray, s1: np.ndarray, values: list[np.ndarray]) -> bool:
+        """Iteration ``it`` over the working set: the ``alive`` clusters move by (s0, s1) and
+        keep ``values``, the others fail; converged and failed clusters leave the set.
+        False when none is left."""
+        j, work = self.work.clusters, self.work
+        take: slice | np.ndarray
+        if alive.all():
+            if len(j) == self.m:                 # the usual first iterations: every cluster, no gathers
+                self.iterations[:] = it
+                self.last = values
+                self.cx += s0
+                self.cy += s1
+                done = np.hypot(s0, s1) < self.gamma
+                if done.all():
+                    self.converged[:] = True
+                    return False
+                self.converged[done] = True
+                work.keep(~done)
+                return True
+            take = slice(None)                   # views, no boolean gathers
+        else:
+            self.ok[j[~alive]] = False
+            take = alive
+        jj = j[take]
+        self.iterations[jj] = it
+        for kept, v in zip(self.last, values):
+            kept[jj] = v[take]
+        self.cx[jj] += s0[take]
+        self.cy[jj] += s1[take]
+        done = alive & (np.hypot(s0, s1) < self.gamma)
+        self.converged[j[done]] = True
+        return work.keep(alive & ~done)
+
+
 @dataclass(frozen=True)
 class CircleFits:
     """Fits of a batch of clusters, arrays over clusters; ``ok`` False where the
@@ -376,53 +423,26 @@ def fit_circles_gls(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarr
         assert empty is not None   # some cluster is unusable
         return _scatter(sub, ok, empty)
     owner = seg.owner()
-    converged = np.zeros(m, dtype=bool)
-    iterations = np.zeros(m, dtype=int)
-    info = [np.full(m, np.nan) for _ in range(3)]      # (a, b, d) of H^T Q^-1 H, last evaluated
-    chi2 = np.full(m, np.nan)
     rows = _gls_rows(points, point_covs)
     work = _WorkingSet(seg, *rows)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        centres = (initial_centres(points, seg, radius, origin) if initial is None
-                   else np.array(initial, dtype=np.float64).reshape(m, 2))
-        cx, cy = centres[:, 0].copy(), centres[:, 1].copy()
+        gn = _GaussNewton(work, initial_centres(points, seg, radius, origin) if initial is None
+                          else np.array(initial, dtype=np.float64).reshape(m, 2), ok, 4, gamma)
         for it in range(1, max_iterations + 1):
             j = work.clusters
             whole = len(j) == m
             a, b, d, r0, r1, c2, _, fine, _ = _gls_system(work.rows, work.owner, work.seg,
-                                                          cx if whole else cx.take(j), cy if whole else cy.take(j),
+                                                          gn.cx if whole else gn.cx.take(j),
+                                                          gn.cy if whole else gn.cy.take(j),
                                                           radius, radius_var, huber, edge_factor,
                                                           tukey if it > HUBER_ITERATIONS else 0.0)
             s0, s1, alive = _solve_2x2(a, b, d, r0, r1)
             if fine is not None:
                 alive &= fine
-            take: slice | np.ndarray
-            if alive.all():
-                if whole:                            # the usual first iterations: every cluster, no gathers
-                    iterations[:] = it
-                    info, chi2 = [a, b, d], c2
-                    cx += s0
-                    cy += s1
-                    done = np.hypot(s0, s1) < gamma
-                    if done.all():
-                        converged[:] = True
-                        break
-                    converged[done] = True
-                    work.keep(~done)
-                    continue
-                take = slice(None)                   # views, no boolean gathers
-            else:
-                ok[j[~alive]] = False
-                take = alive
-            jj = j[take]
-            iterations[jj] = it
-            info[0][jj], info[1][jj], info[2][jj], chi2[jj] = a[take], b[take], d[take], c2[take]
-            cx[jj] += s0[take]
-            cy[jj] += s1[take]
-            done = alive & (np.hypot(s0, s1) < gamma)
-            converged[j[done]] = True
-            if not work.keep(alive & ~done):
+            if not gn.step(it, alive, s0, s1, [a, b, d, c2]):
                 break
+        cx, cy, iterations, converged = gn.cx, gn.cy, gn.iterations, gn.converged
+        info, chi2 = gn.last[:3], gn.last[3]
         a, b, d, _, _, c2, z, fine, first = _gls_system(rows, owner, seg, cx, cy, radius, radius_var, huber,
                                                         edge_factor, tukey)
         final = ok if fine is None else ok & fine
@@ -541,14 +561,11 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
                                        max_iterations),
                         ok, empty)
     owner = seg.owner()
-    converged = np.zeros(m, dtype=bool)
-    iterations = np.zeros(m, dtype=int)
-    jtj = [np.zeros(m) for _ in range(3)]      # (a, b, d) of J^T J, last evaluated
     work = _WorkingSet(seg, np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]))
     r2 = radius * radius
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        centres = initial_centres(points, seg, radius, origin)
-        cx, cy = centres[:, 0].copy(), centres[:, 1].copy()
+        gn = _GaussNewton(work, initial_centres(points, seg, radius, origin), ok, 3, gamma)
+        cx, cy = gn.cx, gn.cy
         for it in range(1, max_iterations + 1):
             j = work.clusters
             at = work.owner if len(j) == m else j.take(work.owner)
@@ -556,33 +573,9 @@ def fit_circles_ls(points: np.ndarray, counts: np.ndarray, radius: float, origin
             s = work.seg.sums(_ls_terms(dx, dy, r2, np.empty((len(dx), 5)))).T
             a, b, d = 4.0 * s[0], 4.0 * s[1], 4.0 * s[2]     # J^T J with J = -2 diff
             s0, s1, alive = _solve_2x2(a, b, d, 2.0 * s[3], 2.0 * s[4])   # -(J^T J)^-1 J^T f
-            take: slice | np.ndarray
-            if alive.all():
-                if len(j) == m:                      # the usual first iterations: every cluster, no gathers
-                    iterations[:] = it
-                    jtj = [a, b, d]
-                    cx += s0
-                    cy += s1
-                    done = np.hypot(s0, s1) < gamma
-                    if done.all():
-                        converged[:] = True
-                        break
-                    converged[done] = True
-                    work.keep(~done)
-                    continue
-                take = slice(None)                   # views, no boolean gathers
-            else:
-                ok[j[~alive]] = False
-                take = alive
-            jj = j[take]
-            iterations[jj] = it
-            jtj[0][jj], jtj[1][jj], jtj[2][jj] = a[take], b[take], d[take]
-            cx[jj] += s0[take]
-            cy[jj] += s1[take]
-            done = alive & (np.hypot(s0, s1) < gamma)
-            converged[j[done]] = True
-            if not work.keep(alive & ~done):
+            if not gn.step(it, alive, s0, s1, [a, b, d]):
                 break
+        iterations, converged, jtj = gn.iterations, gn.converged, gn.last
         centres = np.column_stack((cx, cy))
         dist = np.hypot(points[:, 0] - cx.take(owner), points[:, 1] - cy.take(owner))
         z = radius - dist

@@ -557,7 +557,10 @@ class LiveFusion:
         mine = [c.t for c in self.contacts if c.side == side]
         last = max(mine, default=-np.inf)
         gap = self.step_cfg.min_stride_time / 2
-        return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2]
+        # a contact whose landing swing peaked before the last one of its side is that stance found
+        # again (a closing contact released at its rest, found later as the stance of a later swing)
+        return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2
+                and not c.swing_peak_t < last]
 
     def _note_contacts(self, found: list[Contact]) -> None:
         if found:

@@ -46,3 +46,35 @@ def test_live_events_equal_batch_on_the_family(member, speed):
     out, contacts, steps = live_and_batch(family_observations(walker, seed=2))
     assert len(contacts) >= 8
     assert_same_events(out.contacts, contacts, out.steps, steps)
+
+
+def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
+    """A stepping turn after a walk (scan simulator, triangle, three LiDARs, seed 0): the walk's
+    closing contact is released at its rest (6.9 s); a later window, holding the turn's first
+    swing (9.4 s), found the same standing stance again as the stance of a swing that peaked
+    before it (FC 6.53 s, contact 7.92 s) and released it a second time, a contact the batch
+    has not.  Every live contact is one of the batch's (the live core fed the detectors' legs
+    in data order, as bench_gait_events does)."""
+    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
+    from gait_fusion.testing.evaluation import sim_setup
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", "normal", seed=0, walker="stepping_turn")
+    scans = list(simulate(scen))
+    shared, _ = sim_setup(scen)
+    batch = run(scans, shared).contacts
+    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
+    cfg = WindowConfig()
+    live = LiveFusion(cfg)
+    live.set_poses({s: shared.pose_of(s) for s in shared.sensors})
+    out, next_update = LiveOutput(), obs[0].t + cfg.hop
+    for o in obs:
+        live.add(o)
+        if o.t >= next_update:
+            next_update += cfg.hop
+            out.take(live.update())
+    out.finish(live)
+    only_live = [(c.side, round(c.t - scen.t0, 3)) for c in out.contacts
+                 if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)]
+    assert len(out.contacts) >= 16 and not only_live, only_live

@@ -23,17 +23,23 @@ from lidar_driver.sim.gait_family import Route, family_walker
 ROUTE = Route((0.0, 0.0), 0.0, 6.0)
 
 
-def live_and_batch(obs, cfg=WindowConfig()):
+def feed_live(obs, poses, cfg=WindowConfig(), first_update=None):
+    """The live core's output over ``obs`` (in data order): an update every hop of data time."""
     live = LiveFusion(cfg)
-    live.set_poses(identity_poses())
+    live.set_poses(poses)
     out = LiveOutput()
-    next_update = cfg.hop
+    next_update = cfg.hop if first_update is None else first_update
     for o in obs:
         live.add(o)
         if o.t >= next_update:
             next_update += cfg.hop
             out.take(live.update())
     out.finish(live)
+    return out
+
+
+def live_and_batch(obs, cfg=WindowConfig()):
+    out = feed_live(obs, identity_poses(), cfg)
     _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
     contacts, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
     return out, contacts, steps
@@ -66,15 +72,7 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     batch = run(scans, shared).contacts
     obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
     cfg = WindowConfig()
-    live = LiveFusion(cfg)
-    live.set_poses({s: shared.pose_of(s) for s in shared.sensors})
-    out, next_update = LiveOutput(), obs[0].t + cfg.hop
-    for o in obs:
-        live.add(o)
-        if o.t >= next_update:
-            next_update += cfg.hop
-            out.take(live.update())
-    out.finish(live)
+    out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
     only_live = [(c.side, round(c.t - scen.t0, 3)) for c in out.contacts
                  if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)]
     assert len(out.contacts) >= 16 and not only_live, only_live

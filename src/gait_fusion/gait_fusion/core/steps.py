@@ -463,11 +463,23 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
             out += with_half_step(closing, traj, t, speed, a_t, int(peaks[-1]), cfg, real_end, other, peaks)
+    out = once_per_landing(out)
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
     grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
     return [with_evidence(c, legs, cfg.rate_hz, grid) for c in out]
+
+
+def once_per_landing(contacts: list[Contact]) -> list[Contact]:
+    """``contacts`` (one leg's) without a later one at the FC of an earlier one: one landing is
+    one contact (a closing half step's landing is found both as the landing after the stance
+    it left, steps.with_half_step, and as the closing contact of its own swing peak)."""
+    out: list[Contact] = []
+    for c in contacts:
+        if not (np.isfinite(c.fc_t) and any(abs(c.fc_t - k.fc_t) < SAME_LANDING for k in out)):
+            out.append(c)
+    return out
 
 
 
@@ -688,6 +700,9 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     return Contact(side, tc, float(rest[0]), float(rest[1]), float(np.interp(tc, t, speed)), fc_t=fc,
                    heading=heading, fc_x=at_fc[0], fc_y=at_fc[1], swing_peak_t=float(t[0]))
 
+
+SAME_LANDING = 1e-3
+"""s: two contacts of one leg with FCs this close are one landing (once_per_landing)"""
 
 CREEP = 0.1
 """m: a closing swing's shin that still travels this far from its first deceleration's FC

@@ -232,3 +232,21 @@ def test_a_start_swing_where_the_pressed_pair_parts(b_from):
     assert math.hypot(first.x, first.y - 0.35) < 0.01
     a, b = parted_start(b_from, b_swings_early=True)
     assert not [c for c in detect_contacts(a, "right", CFG, other=b) if c.fc_t < 3.0]
+
+
+def test_a_closing_half_steps_landing_is_one_contact():
+    """plateau slow through the scan simulator (triangle, three LiDARs, seed 0): the walk's last
+    half step (left, FC 11.51 s) was found both as the landing after the stance it left and
+    as the closing contact of its own swing peak, two contacts at one FC, the second a false
+    contact in a bout of its own.  One landing is one contact (steps.once_per_landing)."""
+    from gait_fusion.offline.pipeline import run
+    from gait_fusion.testing.evaluation import sim_setup
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", "slow", seed=0, walker="plateau")
+    shared, _ = sim_setup(scen)
+    contacts = run(list(simulate(scen)), shared).contacts
+    twice = [(a.side, round(a.fc_t - scen.t0, 3)) for i, a in enumerate(contacts) for b in contacts[i + 1:]
+             if a.side == b.side and abs(a.fc_t - b.fc_t) < 0.01]
+    assert len(contacts) >= 12 and not twice, twice

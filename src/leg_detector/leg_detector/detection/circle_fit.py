@@ -82,15 +82,31 @@ def radial_variances(normals: np.ndarray, point_covs: np.ndarray, dist: np.ndarr
         # einsum("ni,nij,nj->n") over row-major matrices: its products and sums in its
         # order, bit for bit (checked on every n up to 69 and larger batches; its order
         # follows the memory layout, and for a single point it differs), without its iterator
-        n0, n1 = normals[:, 0], normals[:, 1]
-        q = n0 * c00 * n0
-        q += n0 * point_covs[:, 0, 1] * n1
-        q += n1 * point_covs[:, 1, 0] * n0
-        q += n1 * c11 * n1
+        q = _along_normal(normals[:, 0], normals[:, 1], c00, point_covs[:, 0, 1], point_covs[:, 1, 0], c11)
     else:
         q = np.einsum("ni,nij,nj->n", normals, point_covs, normals)
-    across = np.maximum(c00 + c11 - q, 0.0)       # the trace
-    return q + 0.5 * (across / dist) ** 2
+    return _with_across(q, c00 + c11, dist)
+
+
+def _along_normal(n0: np.ndarray, n1: np.ndarray, c00: np.ndarray, c01: np.ndarray, c10: np.ndarray,
+                  c11: np.ndarray) -> np.ndarray:
+    """n_i^T C_i n_i from the normals' and covariances' components (radial_variances' first order)."""
+    q = n0 * c00 * n0
+    q += n0 * c01 * n1
+    q += n1 * c10 * n0
+    q += n1 * c11 * n1
+    return q
+
+
+def _with_across(q: np.ndarray, trace: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """``q`` (the first order, overwritten) plus radial_variances' second order, from each
+    covariance's trace."""
+    across = np.maximum(trace - q, 0.0)
+    across /= dist
+    across *= across
+    across *= 0.5
+    q += across
+    return q
 
 
 # --------------------------------------------------------------------------- batches
@@ -279,8 +295,7 @@ def edge_rows(seg: Segments) -> np.ndarray:
 
 def huber_weights(u: np.ndarray, k: float) -> np.ndarray:
     """Huber's M-estimator weights psi(u) / u = min(1, k / |u|) of normalised residuals u."""
-    a = np.abs(u)
-    return np.where(a > k, k / np.maximum(a, 1e-300), 1.0)
+    return np.fmin(1.0, k / np.maximum(np.abs(u), 1e-300))    # fmin: 1 where u is NaN
 
 
 def tukey_weights(u: np.ndarray, c: float) -> np.ndarray:
@@ -336,16 +351,7 @@ def _gls_system(rows: Sequence[np.ndarray], owner: np.ndarray, seg: Segments, cx
     h1 = np.negative(dy)
     h1 /= dist
     z = radius - dist
-    q = h0 * c00 * h0          # radial_variances, in its order of operations
-    q += h0 * c01 * h1
-    q += h1 * c10 * h0
-    q += h1 * c11 * h1
-    across = np.maximum(trace - q, 0.0)
-    across /= dist
-    across *= across
-    across *= 0.5
-    q += across
-    w = 1.0 / np.maximum(q, Q_FLOOR)
+    w = 1.0 / np.maximum(_with_across(_along_normal(h0, h1, c00, c01, c10, c11), trace, dist), Q_FLOOR)
     if edge_factor != 1.0:
         w[edge_rows(seg)] /= edge_factor
     wz = w * z
@@ -355,10 +361,10 @@ def _gls_system(rows: Sequence[np.ndarray], owner: np.ndarray, seg: Segments, cx
         e = z - (seg.sums(wz) / seg.sums(w)).take(owner)
         first = (e, w)
         u = e * sw
-        rw = huber / np.maximum(np.abs(u), huber)       # min(1, k / |u|)
+        rw = huber_weights(u, huber)
         rww = rw * w                                     # the mean residual of the down-weighted points
         u = (z - (seg.sums(rww * z) / seg.sums(rww)).take(owner)) * sw
-        rw = huber / np.maximum(np.abs(u), huber)
+        rw = huber_weights(u, huber)
         if tukey > 0.0:
             rw = np.minimum(rw, tukey_weights(u, tukey))
         w = w * rw

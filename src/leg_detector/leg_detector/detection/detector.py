@@ -17,6 +17,7 @@ from leg_detector.detection.circle_fit import (
     DEFAULT_GAMMA,
     DEFAULT_MAX_ITERATIONS,
     CircleFits,
+    Segments,
     fit_centroids,
     fit_circles_gls,
     fit_circles_ls,
@@ -288,8 +289,8 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
     good = fits.ok & c[:, 0] & c[:, 1] & positive_definite(fits.covariances)
     if not len(xy):
         return good
-    starts = np.concatenate(([0], fits.n_points.cumsum()[:-1])).astype(np.intp)
-    owner = np.arange(len(starts)).repeat(fits.n_points)
+    seg = Segments.of_counts(fits.n_points)
+    starts, owner = seg.starts, seg.owner()
     with np.errstate(invalid="ignore"):
         nearest = np.minimum.reduceat(np.hypot(*(xy - fits.centres.take(owner, axis=0)).T), starts)
         behind = np.hypot(fits.centres[:, 0], fits.centres[:, 1]) > np.minimum.reduceat(ranges, starts)

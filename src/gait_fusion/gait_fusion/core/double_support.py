@@ -21,11 +21,13 @@ transition can be missed by the rule:
   start less the double support that closes the same stance (its own FO less the
   trailing foot's FC; where that FC comes after the FO, a fast start whose trailing
   landing the rule puts late, ``MIN_DOUBLE_SUPPORT``) (``fc_inferred``), where the
-  rule's FC lies more than that double support earlier (the trailing foot would otherwise have stayed down for
-  over twice as long after the first contact as before the next one: the rule's
-  FC is not a landing; at a slow start the leading foot's first swing does not
-  reach ``min_swing_speed``: core.initiation finds it).  A walk that starts again
-  after a stop starts so too.
+  double support the rule's FC opens is not within ``START_DS_RATIO`` of that one:
+  the trailing foot would otherwise have stayed down for over twice as long after
+  the first contact as before the next one, or left the floor (nearly) as the
+  leading one landed (a slow start, whose leading shin creeps from the push-off
+  into the stance, with no deceleration to mark the landing; at a slow start the
+  leading foot's first swing does not reach ``min_swing_speed``: core.initiation
+  finds it).  A walk that starts again after a stop starts so too.
 
 Both use only the contact, its predecessors in the walk and the next contact of
 the other foot, which a live window has before it releases the step
@@ -43,6 +45,11 @@ from gait_fusion.core.steps import Contact
 MIN_DOUBLE_SUPPORT = 0.02
 """s: a foot off less than this after the other foot's contact is not one (walking's
 double support lasts 0.07-0.3 s: 10-12 % of the gait cycle at 1.2-1.7 m/s)"""
+START_DS_RATIO = (0.5, 2.0)
+"""the first contact's FC by the rule is kept where the double support it opens lies within
+these multiples of the one that closes its stance; outside, the trailing foot would have
+left the floor (nearly) with the landing, or stayed down twice as long as at the stance's
+end: the rule's FC is no landing"""
 HISTORY = 3
 """consistent double supports of the walk (the latest) whose median stands in for a missing one"""
 
@@ -79,6 +86,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             if first:   # a trailing FC after this FO (a fast start) leaves the double support unmeasured
                 ds = max(ds, MIN_DOUBLE_SUPPORT)
                 fc = b.lift_t - ds
-                if a.fc_t + ds < fc < b.fc_t:
+                initial = b.lift_t - a.fc_t    # the double support that opens the stance, by the rule
+                if fc < b.fc_t and not START_DS_RATIO[0] * ds <= initial <= START_DS_RATIO[1] * ds:
                     out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
     return out

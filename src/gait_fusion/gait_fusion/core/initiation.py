@@ -71,9 +71,14 @@ HALF_STEP_ALIGNMENT = 0.7
 deg): the feet close along the walk; a stepping turn's steps turn by 45-90 deg each"""
 MAX_START_GAP = 0.3
 """s: the longest stretch of a start swing's landing (its speed peak to the stance,
-0.15-0.5 s) without an observation of its leg: beyond, the spline's hump there may
-be its interpolation across the gap (the far leg of a line layout hidden behind the
-near one)"""
+0.15-0.5 s; a slow walker's creeps for up to 0.8 s) without an observation of its
+leg, or ``START_COVER`` of the landing where that is longer: beyond, the spline's hump
+there may be its interpolation across the gap (the far leg of a line layout hidden
+behind the near one)"""
+START_COVER = 0.5
+"""fraction of a long landing a gap may span: observations on both sides of its middle
+show the hump (a sensor's scan period quantises gaps, 0.1 s at 10 Hz, so a bound near
+a multiple of it alone would flip with the scans' phase)"""
 
 
 def start_swings(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.ndarray, speed: np.ndarray,
@@ -127,7 +132,7 @@ def _start_before(traj: SplineTrajectory, other: SplineTrajectory, t: np.ndarray
     if n < 3 or top < cfg.min_swing_speed:
         return None   # B does not walk off
     left = lo + int(np.argmin(speed[lo:s + 1]))
-    if traj.longest_gap(t_s, float(t[b])) > MAX_START_GAP:
+    if not _observed(traj, t_s, float(t[b])):
         return None   # the spline bridged it: its hump may be no swing
     a0, a1 = traj.position(np.array([t[left], t[landed]]))
     moved = float(np.hypot(*(a1 - a0)))
@@ -139,6 +144,12 @@ def _start_before(traj: SplineTrajectory, other: SplineTrajectory, t: np.ndarray
         if np.hypot(*(b1 - b0)) >= IN_PLACE_RATIO * moved:
             return None
     return s
+
+
+def _observed(traj: SplineTrajectory, a: float, b: float) -> bool:
+    """A landing on [a, b] was observed: no gap between observations longer than
+    ``MAX_START_GAP`` or ``START_COVER`` of it."""
+    return traj.longest_gap(a, b) <= max(MAX_START_GAP, START_COVER * (b - a))
 
 
 def _calm_since(speed: np.ndarray, i: int, rest_speed: float) -> int | None:
@@ -249,7 +260,7 @@ def stop_swing(traj: SplineTrajectory, other: SplineTrajectory | None, t: np.nda
         settled = landed + int(np.argmin(speed[landed:end + 1]))
         a0, a1 = traj.position(np.array([t[left], t[settled]]))
         moved = float(np.hypot(*(a1 - a0)))
-        if moved < cfg.min_start_length or traj.longest_gap(float(t[s]), float(t[landed])) > MAX_START_GAP:
+        if moved < cfg.min_start_length or not _observed(traj, float(t[s]), float(t[landed])):
             continue
         along = traj.velocity(t[peak:peak + 1])[0]
         if (a1 - a0) @ along < HALF_STEP_ALIGNMENT * moved * float(np.hypot(*along)):

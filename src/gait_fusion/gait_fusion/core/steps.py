@@ -316,13 +316,16 @@ def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> 
     """``peaks`` without those of the spline ringing back after overshooting a
     hidden stop: a peak inside a gap of the leg's observations (> MAX_STANCE_GAP)
     whose velocity points against the previous swing's (a shin swings forward;
-    a turn, seen, changes the direction by less than a right angle per step)."""
+    a turn, seen, changes the direction by less than a right angle per step);
+    the first peak has none, and is judged against the next (the spline bridging
+    a standing leg's gap to its first swing bulges backwards)."""
     if len(peaks) < 2:
         return peaks
     v = traj.velocity(t[peaks])
     hidden = traj.data_gap(t[peaks]) > MAX_STANCE_GAP
-    keep = [0]
-    for k in range(1, len(peaks)):
+    first = 1 if hidden[0] and v[0] @ v[1] < 0 else 0
+    keep = [first]
+    for k in range(first + 1, len(peaks)):
         if not (hidden[k] and v[k] @ v[keep[-1]] < 0):
             keep.append(k)
     return peaks[keep]

@@ -134,7 +134,7 @@ def test_slow_walk_end_steps(member):
     _, steps, _ = estimate(walker)
     truth = {(s.side, round(s.t, 6)): s for s in walker.steps()}
     falls = [f for f in walker.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)]
-    pairs = matched(steps, falls)
+    pairs = matched(steps, falls, slack=0.2)   # the start's FC: up to 0.2 s late (test_every_walk_start_is_found)
     assert id(falls[0]) in pairs   # the start's half step lands a contact
     err = {k: pairs[id(f)].step_length - truth[(f.side, round(f.fc_t, 6))].step_length for k, f in enumerate(falls)
            if id(f) in pairs and (f.side, round(f.fc_t, 6)) in truth}

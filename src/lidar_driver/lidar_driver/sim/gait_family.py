@@ -709,9 +709,13 @@ class Choreographer:
             ds = (2.0 * stance[places[k][0]] - 1.0) * mean_t * (1.0 + cv * rng.standard_normal())
             lo, hi = fc[k + 1] + 0.3 * (2 * stance[places[k][0]] - 1) * mean_t, fc[k + 2] - 0.45 * (fc[k + 2] - fc[k + 1])
             fo[k] = float(np.clip(fc[k + 1] + ds, lo, hi))
-        ang = Angles.for_speed(g.speed, g.angle_scale)
-        # both feet push off from standing: the leading one before fc[0], the trailing one after it
-        for side, t_off in ((lead, t_go + push[lead]), (trail, fc[0] + (2.0 * stance[trail] - 1.0) * mean_t)):
+        # both feet push off from standing: the leading one before fc[0], the trailing one after it. The body
+        # has barely moved when the leading foot leaves, so its shank tilts at toe off as its short first
+        # step's landing does (a steady toe-off tilt would carry the shin most of the step before the swing,
+        # which would then hover over the floor for a quarter second)
+        for side, t_off, scale in ((lead, t_go + push[lead], places[0][3]),
+                                   (trail, fc[0] + (2.0 * stance[trail] - 1.0) * mean_t, 1.0)):
+            ang = Angles.for_speed(g.speed, g.angle_scale * scale)
             t_push = t_off - push[side]
             self._stand_until(side, t_push)
             self.legs[side].append(_Segment("stance", t_push, t_off, heel=self.feet[side].copy(), psi=self.psi,

@@ -328,12 +328,15 @@ def test_clock_jump_and_out_of_order_stamps_in_a_replay(tmp_path: Path, ros_cont
           f"replay end -> final flush {run.finished_to_flush_s:.2f} s")
 
 
-FWD_AT, BACK_AT, CLOCK_STEP = 4.0, 5.5, 3.0   # s into the walk: every sensor's clock +3 s at 4.0, back 3 s at 5.5
+FWD_AT, BACK_AT = 4.0, 5.5   # s into the walk: every sensor's clock steps forward at 4.0, back at 5.5
+CLOCK_STEP = 3.5
+"""s: the step, 1 s beyond what the fusion takes for a detector's held legs (the detector's
+backfill_window, 2.0 s, + 0.5: live.timeline.BACKWARD_THRESHOLD)"""
 
 
 def test_clock_steps_of_the_sensors_are_named_and_the_fusion_restarts_on_the_new_clock(
         tmp_path: Path, ros_context: Any) -> None:
-    """Every sensor's stamps step +3 s at 4.0 s and back 3 s at 5.5 s while the recorder's
+    """Every sensor's stamps step +3.5 s at 4.0 s and back 3.5 s at 5.5 s while the recorder's
     log time runs on (the sensors' host clock stepped): the replay plays at an even pace.
     Each detector and the fusion name the sensor and the step size; the fusion releases
     the old segment in full at each step and goes on on the new clock: every true contact
@@ -362,11 +365,14 @@ def test_clock_steps_of_the_sensors_are_named_and_the_fusion_restarts_on_the_new
         assert legs.get("clock_steps") == "2", (s, legs)
     # the fusion names the sensors whose observation stamps stepped (those that saw a leg then),
     # with the size seen through its observations' receive latency: the step restarts the
-    # detector's tracks, whose first legs it may hold up to backfill_window (1.5 s, side
-    # classifier) before publishing, so the fusion's receive wait, subtracted from the stamp
-    # advance, can be that much longer than the data's (a forward step looks smaller, a
-    # backward one larger); 0.2 s for the receive jitter, as for the detectors
-    hold = 1.5 + 0.2
+    # detector's tracks, whose first legs it may hold up to backfill_window (side classifier)
+    # before publishing, so the fusion's receive wait, subtracted from the stamp advance,
+    # can be that much longer than the data's (a forward step looks smaller, a backward one
+    # larger); 0.2 s for the receive jitter, as for the detectors
+    from gait_fusion.live.timeline import BACKWARD_THRESHOLD
+    from leg_detector.sides.classifier import SideParams
+    assert CLOCK_STEP >= BACKWARD_THRESHOLD + 1.0
+    hold = SideParams().backfill_window + 0.2
     fused = [(m[1], float(m[2])) for m in re.finditer(r"\[gait_fusion\].*lidar\d: clock step (forward|back) by "
                                                        r"([0-9.]+) s", run.log)]
     fwd = [x for d, x in fused if d == "forward"]

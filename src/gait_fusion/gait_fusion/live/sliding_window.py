@@ -114,10 +114,10 @@ class WindowConfig:
     """s of data: the release waits for a sensor whose newest observation is at
     most this far behind the newest of all (a detector a batch behind); one
     further behind is not waited for.  0 = release behind the newest of any."""
-    sensor_silence: float = 2.0
+    sensor_silence: float = 2.5
     """s of the receive clock: a sensor that delivered nothing for this long is
     not waited for (dead, unplugged, or it sees no leg).  Longer than the
-    detector's backfill_window (1.5 s) plus a scan: a sensor's first legs of a
+    detector's backfill_window (2.0 s) plus a scan: a sensor's first legs of a
     walk come up to that late, and a live run at 1x waits for them as a fast
     replay does (in data time, sensor_wait bounds it there)."""
     event_lag: float = 0.1

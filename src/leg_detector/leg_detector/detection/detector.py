@@ -470,6 +470,9 @@ class LegDetector:
         starts there): a new person's legs are traced back through them (sides.trace_back);
         held for a backfill like the person's (``held_from``), so no leg is published
         behind a progress report."""
+        self._unsure: list[tuple[float, list[LegObservation], list[tuple[float, float]]]] = []
+        """(scan time, detections, centres) of a confirmed person whose sides are not confident,
+        held for a relabelling (``_hold_unsure``)."""
         self._held_generation = self.sides.generation
         self._holding = True
         """The current track generation's legs are still held (not yet released)."""
@@ -552,6 +555,7 @@ class LegDetector:
             self.sides = SideClassifier(config.sides)
             self._held, self._held_generation, self._holding = [], self.sides.generation, True
             self._before.clear()
+            self._unsure = []
         if config.noise_source == "measured" and self.noise_estimate is not None and config.noise == self._given_noise:
             config = replace(config, noise=self.config.noise)     # keep the measured model
         elif config.noise_source == "measured" and self.noise_estimator is None:
@@ -704,9 +708,10 @@ class LegDetector:
     def held_from(self) -> float:
         """Time of the oldest leg held for a backfill (published later, once the pair's sides
         are known, or never), inf when none is: every leg before it is out."""
+        unsure = min((o.t for _, group, _ in self._unsure for o in group), default=float("inf"))
         if not self._holding:
-            return float("inf")
-        return min((o.t for _, group, _ in (*self._held, *self._before) for o in group), default=float("inf"))
+            return unsure
+        return min(unsure, *(o.t for _, group, _ in (*self._held, *self._before) for o in group))
 
     HOLD_AFTER_CONFIRMATION = 0.5
     """s: the longest a confirmed pair's legs are held while its sides are not yet
@@ -763,6 +768,46 @@ class LegDetector:
         self._before.clear()
         return sorted(out, key=lambda o: o.t), True
 
+    def _hold_unsure(self, cands: list[LegObservation], xys: list[tuple[float, float]], t_scan: float
+                     ) -> tuple[list[LegObservation], bool]:
+        """(backfill, withheld) for a confirmed person whose sides are not confident (the
+        identities in doubt after a turn in place, a walk resuming from a stand: its line
+        of progression has not moved yet): its legs are held, up to ``backfill_window``,
+        and released labelled by their own geometry about the line of progression
+        (SideClassifier.label_past) once the sides are confident again; older ones, and
+        all of them when the person is no longer confirmed, are released as they were
+        labelled (unknown, on the best-guess topic).  A leg without a best guess when it
+        was seen (not published then) is not published later either.  So a walk's first
+        steps after a turn carry sides, and no leg is lost or published out of time order."""
+        sides, window = self.sides, self.config.sides.backfill_window
+        if sides.confident:
+            out = []
+            for _, group, centres in self._unsure:
+                relabelled = sides.label_past(centres)
+                out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) if lab[2] is not None else o
+                        for o, lab in zip(group, relabelled) if o.guess is not None]
+            self._unsure = []
+            return self._in_order(out), False
+        if not sides.confirmed or window <= 0:
+            return self._release_unsure(), False
+        since = t_scan - window
+        expired = [h for h in self._unsure if h[0] < since]
+        self._unsure = [h for h in self._unsure if h[0] >= since]
+        person = [k for k, _, _ in sides.last_identities]
+        if person:
+            self._unsure.append((t_scan, [cands[k] for k in person], [xys[k] for k in person]))
+        return self._in_order([o for _, group, _ in expired for o in group]), bool(person)
+
+    def _release_unsure(self) -> list[LegObservation]:
+        """The held legs of ``_hold_unsure``, as they were labelled, in time order."""
+        out = self._in_order([o for _, group, _ in self._unsure for o in group])
+        self._unsure = []
+        return out
+
+    def _in_order(self, obs: list[LegObservation]) -> list[LegObservation]:
+        """``obs`` newer than the last published leg, in time order."""
+        return sorted((o for o in obs if o.t > self._last_published), key=lambda o: o.t)
+
     def _traced_back(self, legs: list[tuple[float, float]], t_scan: float
                      ) -> list[tuple[float, list[LegObservation], list[tuple[float, float]]]]:
         """Held entries (time order) of a new person's legs ``legs`` (their centres in
@@ -788,8 +833,12 @@ class LegDetector:
                               guess if guess is not None else (side if side in SIDES else None))
                for (t, c, cov, n, _, _), (side, conf, guess) in zip(cands, labels)]
         if self._holding or self.sides.generation != self._held_generation:
+            flushed = self._release_unsure() if self._unsure else []
             backfill, withheld = self._backfill(obs, xys, t_scan)
-        else:                                   # released, same person: _backfill has nothing to do
+            backfill = flushed + backfill
+        elif self._unsure or (self.sides.confirmed and not self.sides.confident):
+            backfill, withheld = self._hold_unsure(obs, xys, t_scan)
+        else:                                   # released, same person, sides known: nothing held
             backfill, withheld = [], False
         det = ScanDetections(obs, self._full_stamps(scan, obs, t_scan), None, backfill, withheld)
         if backfill or not withheld:

@@ -112,12 +112,16 @@ class SideParams:
     """The midpoint must still be moving over this last part of the window, along
     the window's direction, for the geometry to count (a stop or a turn in place
     adds no evidence) (s)."""
-    backfill_window: float = 1.5
+    backfill_window: float = 2.0
     """Observations of the tracked pair from before it was confirmed (the standing
     legs and the first swing: the gait-initiation contact) younger than this are
     labelled retroactively and published once its sides are confident
     (LegDetector's backfill); it bounds their extra latency (s).  0 = off.  While the
-    scene moves, ``gait_confirm`` longer."""
+    scene moves, ``gait_confirm`` longer.  As long as ``gait_window``: the pair the gait
+    check confirms is published from the start of the window it judged (a walk from
+    standing passes it once both legs have swung past each other, 1.5-2.2 s after the
+    first push-off on the walker family; at 1.5 s the first step of a walk after a turn
+    far from the sensors was gone)."""
     gait_check: bool = True
     """A pair is confirmed (published) only once it walks like a person (sides.gait):
     its legs alternate, each travels, their lateral order holds."""

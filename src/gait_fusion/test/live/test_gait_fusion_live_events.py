@@ -63,8 +63,8 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     that begins outside the turn is one of the batch's (the live core fed the detectors' legs
     in data order, as bench_gait_events does); a turn step may differ (the known limit in this
     module's docstring: here a window decides the right foot's 9.7 s turn step as a standing
-    stance, and the right leg, standing after the turn with its side unknown, is not published
-    from 11.1 s to 13.6 s: live and batch bridge that gap differently, 15 ms apart)."""
+    stance; where the standing legs after the turn go unpublished, the right one's gap is
+    bridged differently live and in the batch)."""
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
     from gait_fusion.testing.evaluation import sim_setup
     from lidar_driver.sim.raycast import simulate

@@ -708,10 +708,8 @@ class LegDetector:
     def held_from(self) -> float:
         """Time of the oldest leg held for a backfill (published later, once the pair's sides
         are known, or never), inf when none is: every leg before it is out."""
-        unsure = min((o.t for _, group, _ in self._unsure for o in group), default=float("inf"))
-        if not self._holding:
-            return unsure
-        return min(unsure, *(o.t for _, group, _ in (*self._held, *self._before) for o in group))
+        held = (*self._unsure, *self._held, *self._before) if self._holding else self._unsure
+        return min((o.t for _, group, _ in held for o in group), default=float("inf"))
 
     HOLD_AFTER_CONFIRMATION = 0.5
     """s: the longest a confirmed pair's legs are held while its sides are not yet
@@ -776,16 +774,16 @@ class LegDetector:
         and released labelled by their own geometry about the line of progression
         (SideClassifier.label_past) once the sides are confident again; older ones, and
         all of them when the person is no longer confirmed, are released as they were
-        labelled (unknown, on the best-guess topic).  A leg without a best guess when it
-        was seen (not published then) is not published later either.  So a walk's first
-        steps after a turn carry sides, and no leg is lost or published out of time order."""
+        labelled (unknown, on the best-guess topic, or not at all without a guess).  So a
+        walk's first steps after a turn carry sides, a standing walker's legs after a turn
+        are not a gap the fusion's spline bridges, and no leg is published out of time order."""
         sides, window = self.sides, self.config.sides.backfill_window
         if sides.confident:
             out = []
             for _, group, centres in self._unsure:
                 relabelled = sides.label_past(centres)
                 out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) if lab[2] is not None else o
-                        for o, lab in zip(group, relabelled) if o.guess is not None]
+                        for o, lab in zip(group, relabelled)]
             self._unsure = []
             return self._in_order(out), False
         if not sides.confirmed or window <= 0:

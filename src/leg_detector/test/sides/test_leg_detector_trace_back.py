@@ -2,6 +2,7 @@
 (sides.trace_back, LegDetector._backfill): analytic candidate lists, and the walker
 family's first step under realistic sensor effects against the simulator's truth."""
 import numpy as np
+import pytest
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.sides.trace_back import MAX_SHIN_SPEED, TRACE_GATE, trace_back
@@ -75,4 +76,40 @@ def test_the_first_step_from_standing_is_published():
     fc = min(f.fc_t for f in scen.walker.footfalls() if f.bout >= 0) - scen.t0
     assert fc - first["right"] >= 0.3, (first, fc)    # the first swing's last 0.3 s at least
     assert abs(first["left"] - first["right"]) < 0.05, first
+    assert wrong == 0
+
+
+@pytest.mark.parametrize("member", ["stepping_turn", "pivot_turn"])
+def test_a_standing_walkers_legs_after_a_turn_are_published_on_their_sides(member):
+    """After a turn in place the sides are in doubt until the walk resumes; the detector
+    holds the confirmed pair's legs (LegDetector._hold_unsure) and, once the sides are
+    confident, publishes them labelled by their geometry about the new line of
+    progression.  lidar1 (triangle, normal, seed 0), the 2 s after the turn ends (20 scans):
+    40 (stepping_turn) and 28 (pivot_turn) legs published, at least one per scan, every one
+    within 5 cm of its own side's true shin (without the hold 2 and 0: the legs of a pair
+    whose sides are not confident have no best guess); each side's stamps never go back."""
+    from lidar_driver.sim.truth import walker_events
+
+    scen = preset("triangle", "walk", "normal", 0, walker=member)
+    (_, end), = [(s.t_begin, s.t_end) for s in walker_events(scen.walker)[1] if s.label == "turn"]
+    sensor = scen.sensor("lidar1")
+    det = LegDetector(DetectorConfig(sensor="lidar1"))
+    assert det.held_from() == np.inf                    # holding, nothing held yet
+    c, s = np.cos(sensor.yaw), np.sin(sensor.yaw)
+    after = wrong = scans = 0
+    last = {"left": -np.inf, "right": -np.inf}
+    for scan in simulate(scen):
+        if scan.frame_id != "lidar1":
+            continue
+        scans += end < scan.stamp < end + 2.0
+        for side, o in det.detect(scan).publications():
+            if side in last:
+                assert o.t >= last[side], (side, o.t, last)
+                last[side] = o.t
+            if not end < o.t < end + 2.0:
+                continue
+            world = np.array(o.centre) @ np.array([[c, s], [-s, c]]) + [sensor.x, sensor.y]
+            after += 1
+            wrong += side not in last or float(np.hypot(*(world - scen.walker.positions(np.array([o.t]))[side][0]))) > MATCH
+    assert scans >= 15 and after >= scans, (after, scans)
     assert wrong == 0

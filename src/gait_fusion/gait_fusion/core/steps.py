@@ -77,10 +77,13 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from gait_fusion.core.events import (
     FC_LEVEL,
+    FO_LEVEL,
     IN_PLACE_RATIO,
     LOOKBACK,
+    SLOW_SPEED,
     StanceEvents,
     StanceIndex,
+    dwell_centre,
     level_crossing,
     speed_grid,
     speed_tops,
@@ -452,16 +455,17 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             if stood is not None:
                 out += with_half_step(stood, traj, t, speed, a_t, int(peaks[k]), cfg, False, other, peaks)
                 continue
+            half = stop_swing(traj, other, t, speed, int(peaks[k]), cfg)
+            if half is not None and not np.any((peaks > peaks[k]) & (peaks <= half[1])):
+                e = until_half_step(e, f_idx[k], half[0], t, grid_p, speed, a_t)
+                out += with_half_step(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, False),
+                                      traj, t, speed, a_t, int(peaks[k]), cfg, False, other, peaks)
+                continue
         in_place = e.swing_length < cfg.min_swing_length and k not in start_at
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
                              and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
             continue   # not progression: sway, a side swap, a pivot
-        out.append(Contact(side, float(a), e.anchor[0], e.anchor[1], float(s_), float(g), fc_t=e.fc_t, fo_t=e.fo_t,
-                           fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
-                           prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
-                           in_place=in_place, lift_t=e.lift_t,
-                           from_rest=k in start_at or rested(traj, other, t[f_idx[k].peak], cfg),
-                           swing_peak_t=float(t[f_idx[k].peak])))
+        out.append(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, k in start_at, in_place))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
@@ -472,6 +476,38 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     legs = [traj] if other is None else [traj, other]
     grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
     return [with_evidence(c, legs, cfg.rate_hz, grid) for c in out]
+
+
+def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEvents, f: StanceIndex,
+                    t: np.ndarray, traj: SplineTrajectory, other: SplineTrajectory | None, cfg: StepConfig,
+                    start: bool, in_place: bool = False) -> Contact:
+    """The contact of a stance with its events ``e`` (``f``: its grid indices; ``start``: a
+    walk's start swing landed it)."""
+    return Contact(side, float(tc), e.anchor[0], e.anchor[1], float(speed), float(gap), fc_t=e.fc_t, fo_t=e.fo_t,
+                   fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
+                   prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
+                   in_place=in_place, lift_t=e.lift_t,
+                   from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]))
+
+
+def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,
+                    a_t: np.ndarray) -> StanceEvents:
+    """``e`` of a stance that ends in a closing half step (core.initiation.stop_swing: its
+    speed top ``top``) instead of the next swing seconds later (a slow walker's last
+    stance whose shin rolls on into the half step without resting, then a stand or a
+    turn): FO where the half step's acceleration before its top was at FO_LEVEL of it
+    (or its knee), the anchor and the speed minimum from the stance up to it."""
+    lo = int(np.ceil(f.fc))
+    if top <= lo + 1:
+        return e
+    acc = lo + int(np.argmax(a_t[lo:top + 1]))
+    fo = float(np.interp(level_crossing(a_t, acc, lo, FO_LEVEL, forward=False, knee=True),
+                         np.arange(len(t), dtype=float), t)) if a_t[acc] > 0 else float(t[acc])
+    hi = max(int(np.floor(np.interp(fo, t, np.arange(len(t), dtype=float)))), lo)
+    i_min = lo + int(np.argmin(speed[lo:hi + 1]))
+    return replace(e, fo_t=max(fo, e.fc_t), anchor=dwell_centre(p, speed, f.peak, top, SLOW_SPEED),
+                   min_t=float(t[i_min]), min_speed=float(speed[i_min]),
+                   prominence=float(speed[f.peak] - speed[i_min]))
 
 
 def once_per_landing(contacts: list[Contact]) -> list[Contact]:

@@ -165,3 +165,36 @@ def test_foot_off_is_the_push_off_not_a_wobble_of_a_long_stance():
     assert isinstance(si, StanceIndex)
     fo = float(np.interp(si.fo, np.arange(len(t)), t))
     assert 2.5 <= fo <= 2.9, fo    # the push-off's acceleration peaks at 3.0 - 0.2 = 2.8 s
+
+
+def test_a_stance_ending_in_a_closing_half_step_leaves_before_its_next_landing():
+    """A slow walker's last stance of a pass rolls on into the closing half step without
+    resting, then the walker stands and turns (passes slow, triangle, three LiDARs, realistic
+    sensor effects, scan simulator): its stance ends at the half step's onset
+    (steps.until_half_step), not at the next swing after the turn (FO 8.6 s late before).
+    Every walking stance's FO lies between its FC and the foot's next true landing, and the
+    foot-off RMSE of the walking stances with one stays below 0.2 s (the half step's onset
+    comes before its toe off: that stance's FO is 0.49 s early)."""
+    from gait_fusion.offline.pipeline import FusionConfig, run
+    from gait_fusion.testing.evaluation import sim_setup
+    from lidar_driver.sim.effects import parse_effects
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", "slow", seed=0, walker="passes", walker_options={"passes": 3}) \
+        .with_effects(parse_effects("realistic", []))
+    shared, _ = sim_setup(scen)
+    steps = run(list(simulate(scen)), shared, FusionConfig()).steps
+    falls = sorted((f for f in scen.walker.footfalls() if math.isfinite(f.fc_t)), key=lambda f: f.fc_t)
+    walking = [f for f in falls if f.bout >= 0 and not f.turn]
+    errors = []
+    for f in walking:
+        est = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) < 0.2]
+        if not est or not math.isfinite(est[0].foot_off_t):
+            continue
+        nxt = min((g.fc_t for g in falls if g.side == f.side and g.fc_t > f.fc_t), default=math.inf)
+        assert f.fc_t < est[0].foot_off_t < nxt, (f.side, f.fc_t - scen.t0, est[0].foot_off_t - scen.t0, nxt - scen.t0)
+        if math.isfinite(f.fo_t):
+            errors.append(est[0].foot_off_t - f.fo_t)
+    assert len(errors) >= 2 * len(walking) / 3, (len(errors), len(walking))   # measured 26 of 36 (closing ones: no FO)
+    assert math.sqrt(np.mean(np.square(errors))) < 0.2, np.round(errors, 3)

@@ -76,6 +76,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from gait_fusion.core.events import (
+    FC_KNEE,
     FC_LEVEL,
     FO_LEVEL,
     IN_PLACE_RATIO,
@@ -458,8 +459,17 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
             half = stop_swing(traj, other, t, speed, int(peaks[k]), cfg)
             if half is not None and not np.any((peaks > peaks[k]) & (peaks <= half[1])):
                 e = until_half_step(e, f_idx[k], half[0], t, grid_p, speed, a_t)
+                i_min = int(np.searchsorted(t, e.min_t))
+                a = valley_centre(t, speed, np.array([peaks[k], half[0]]), np.array([i_min]), cfg.valley_level)[0]
                 out += with_half_step(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, False),
                                       traj, t, speed, a_t, int(peaks[k]), cfg, False, other, peaks)
+                continue
+            two = step_in_gap(e, f_idx[k], traj, t, grid_p, speed, a_t, float(a), cfg)
+            if two is not None:
+                seen, hidden = (_stance_contact(side, tk, float(np.linalg.norm(traj.velocity(np.array([tk]))[0])),
+                                                float(traj.data_gap(np.array([tk]))[0]), ek, fk, t, traj, other, cfg,
+                                                False) for tk, ek, fk in two)
+                out += [seen, replace(hidden, from_rest=False)]   # its start from standing is in the gap
                 continue
         in_place = e.swing_length < cfg.min_swing_length and k not in start_at
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
@@ -508,6 +518,53 @@ def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p:
     return replace(e, fo_t=max(fo, e.fc_t), anchor=dwell_centre(p, speed, f.peak, top, SLOW_SPEED),
                    min_t=float(t[i_min]), min_speed=float(speed[i_min]),
                    prominence=float(speed[f.peak] - speed[i_min]))
+
+
+def step_in_gap(e: StanceEvents, f: StanceIndex, traj: SplineTrajectory, t: np.ndarray, p: np.ndarray,
+                speed: np.ndarray, a_t: np.ndarray, tc: float, cfg: StepConfig
+                ) -> tuple[tuple[float, StanceEvents, StanceIndex], tuple[float, StanceEvents, StanceIndex]] | None:
+    """A standing stance (FO more than STAND_DECIDED after its swing peak) that is two: its
+    shin, observed from its FC, moved by ``min_start_length`` or more across a later gap
+    of its observations (hidden_gap, before its contact ``tc``) and by ``min_swing_length``
+    or more to a landing after it (a walk's first step after a turn, hidden while the
+    legs' sides were in doubt).  ((t, events, index) of the stance up to the gap: FO
+    unknown; (t, events, index) of the stance after it: FC at the deceleration after
+    the fastest sample between the gap's end and ``tc`` (FC_LEVEL or its knee), unknown
+    (NaN) where the leg only slowed after the gap), or None."""
+    gap = hidden_gap(traj, e.fc_t, tc)
+    if gap is None or gap[0] < e.fc_t:
+        return None
+    ends = traj.position(np.array(gap))
+    if float(np.hypot(*(ends[1] - ends[0]))) < cfg.min_start_length:
+        return None
+    grid = np.arange(len(t), dtype=float)
+    lo, m = int(np.searchsorted(t, gap[1])), int(np.searchsorted(t, tc))
+    top = lo + int(np.argmax(speed[lo:m + 1])) if m > lo else lo
+    if top <= lo or top >= m:
+        at_fc, fc_t, fc_i = traj.position(np.array([tc]))[0], NAN, float(m)
+    else:
+        dec = top + int(np.argmin(a_t[top:m + 1]))
+        fc_i = level_crossing(a_t, dec, m, FC_LEVEL, forward=True, knee=FC_KNEE)
+        at_fc = np.array([np.interp(fc_i, grid, p[:, 0]), np.interp(fc_i, grid, p[:, 1])])
+        fc_t = float(np.interp(fc_i, grid, t))
+    swing = at_fc - ends[0]
+    length = float(np.hypot(*swing))
+    if length < cfg.min_swing_length:
+        return None
+    g0 = int(np.searchsorted(t, gap[0], side="right")) - 1
+    fc0 = int(np.ceil(f.fc))
+    i0 = fc0 + int(np.argmin(speed[fc0:max(g0, fc0) + 1]))
+    before = replace(e, fo_t=NAN, fo_width=NAN, anchor=dwell_centre(p, speed, f.peak, max(g0, fc0), SLOW_SPEED),
+                     min_t=float(t[i0]), min_speed=float(speed[i0]), prominence=float(speed[f.peak] - speed[i0]))
+    lo_s = min(int(np.ceil(fc_i)), m)
+    hi_s = max(int(np.floor(np.interp(e.fo_t, t, grid))), lo_s)
+    i_min = lo_s + int(np.argmin(speed[lo_s:hi_s + 1]))
+    unit = swing / max(length, 1e-9)
+    after = replace(e, fc_t=fc_t, fc_width=NAN, fc_position=(float(at_fc[0]), float(at_fc[1])),
+                    heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN,
+                    anchor=dwell_centre(p, speed, lo_s, f.next_peak, SLOW_SPEED),
+                    min_t=float(t[i_min]), min_speed=float(speed[i_min]), prominence=float(speed[top] - speed[i_min]))
+    return (float(t[i0]), before, f), (tc, after, replace(f, peak=top))
 
 
 def once_per_landing(contacts: list[Contact]) -> list[Contact]:

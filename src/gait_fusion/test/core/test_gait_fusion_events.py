@@ -198,3 +198,41 @@ def test_a_stance_ending_in_a_closing_half_step_leaves_before_its_next_landing()
             errors.append(est[0].foot_off_t - f.fo_t)
     assert len(errors) >= 2 * len(walking) / 3, (len(errors), len(walking))   # measured 26 of 36 (closing ones: no FO)
     assert math.sqrt(np.mean(np.square(errors))) < 0.2, np.round(errors, 3)
+
+
+def test_a_step_hidden_in_a_gap_after_a_turn_is_not_the_turns_landing():
+    """After each in-place turn (passes slow, triangle, three LiDARs, realistic sensor
+    effects, scan simulator; the shipped config/triangle.yaml with the effects' noise
+    model, as bench_gait_events runs it) the legs' detections are withheld for 2.6-3.2 s
+    while their sides are in doubt, and the walk's first step is hidden in that gap: the
+    leg's stance observed before it (a turn step's) and the one after it are two stances
+    (steps.step_in_gap), not one from the turn's landing on (its FC 4.7 s early without).
+    Every walking stance whose contact lies in it has its FC, where known, within 0.3 s
+    of the true one, and every walking stance is found."""
+    import dataclasses
+    from pathlib import Path
+
+    from gait_fusion.offline.pipeline import FusionConfig, run
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    from lidar_driver.sim.effects import parse_effects
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    effects = parse_effects("realistic", [])
+    scen = preset("triangle", "walk", "slow", seed=0, walker="passes", walker_options={"passes": 3}) \
+        .with_effects(effects)
+    triangle = Path(__file__).resolve().parents[4] / "config" / "triangle.yaml"
+    shared = dataclasses.replace(SharedConfig.from_params(load_yaml_params([triangle], "gait_fusion")),
+                                 range_noise_per_m=effects.range_noise_per_m, angle_noise_deg=effects.angle_noise_deg)
+    steps = run(list(simulate(scen)), shared, FusionConfig()).steps
+    falls = sorted((f for f in scen.walker.footfalls() if math.isfinite(f.fc_t)), key=lambda f: f.fc_t)
+    walking = [f for f in falls if f.bout >= 0 and not f.turn]
+    found = 0
+    for f in walking:
+        end = f.fo_t if math.isfinite(f.fo_t) else f.fc_t + 1.5
+        est = [s for s in steps if s.side == f.side and f.fc_t <= s.t <= end]
+        found += bool(est)
+        for s in est:
+            if math.isfinite(s.foot_contact_t):
+                assert abs(s.foot_contact_t - f.fc_t) < 0.3, (f.side, f.fc_t - scen.t0, s.foot_contact_t - scen.t0)
+    assert found == len(walking), (found, len(walking))

@@ -95,6 +95,11 @@ from gait_fusion.core.events import (
 from gait_fusion.core.initiation import START_FALL, rested, start_swings, stop_swing
 from gait_fusion.core.spline import SplineTrajectory
 
+MAX_BRIDGE = 4.5
+"""s: a leg unobserved for longer (out of every sensor's reach, a walker leaving and
+coming back) has its contacts detected on either side of the gap apart, each side's
+end a real end of its data: no stance spans it (the spline across it is a guess, and
+a live window, 4.5 s, never holds both sides of it)"""
 MAX_STANCE_GAP = 0.35
 """s: a contact inside a longer gap of observations is interpolated.  A stance
 lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed
@@ -413,9 +418,34 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
 
     ``open_start`` / ``open_end``: the spline's first / last instant is where
     the leg's data really begin / end, so a swing cut off there counts as a
-    peak (module docstring); they apply only where [t_from, t_to] reaches that end."""
+    peak (module docstring); they apply only where [t_from, t_to] reaches that end.
+    A gap of the leg's observations longer than MAX_BRIDGE is such an end on either
+    side (observed_spans)."""
     lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
     hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
+    spans = observed_spans(traj, lo, hi)
+    out = []
+    for k, (a, b) in enumerate(spans):
+        out += _span_contacts(traj, side, cfg, a, b, k > 0 or (open_start and lo <= traj.t_start),
+                              k + 1 < len(spans) or (open_end and hi >= traj.t_end), other)
+    return out
+
+
+def observed_spans(traj: SplineTrajectory, lo: float, hi: float) -> list[tuple[float, float]]:
+    """[lo, hi] cut at the leg's gaps of observations longer than MAX_BRIDGE: the
+    stretches its contacts are detected in, each end at a gap a real end of the data."""
+    d = traj.data_t
+    if d is None or len(d) < 2:
+        return [(lo, hi)]
+    inside = d[int(np.searchsorted(d, lo)):int(np.searchsorted(d, hi, side="right"))]
+    k = np.flatnonzero(np.diff(inside) > MAX_BRIDGE)
+    cuts = [lo, *(x for i in k for x in (float(inside[i]), float(inside[i + 1]))), hi]
+    return [(cuts[i], cuts[i + 1]) for i in range(0, len(cuts), 2)]
+
+
+def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float, hi: float, real_start: bool,
+                   real_end: bool, other: SplineTrajectory | None) -> list[Contact]:
+    """detect_contacts on [lo, hi]; ``real_start`` / ``real_end``: the leg's data really begin / end there."""
     t = speed_grid(lo, hi, cfg.rate_hz)
     if len(t) < 3:
         return []
@@ -424,8 +454,7 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     acc = traj.evaluate(t, 2)
     a_t = tangential_acceleration(speed, v, acc)
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
-    real_start = open_start and lo <= traj.t_start
-    peaks = open_end_peaks(speed, interior, cfg, real_start, open_end and hi >= traj.t_end)
+    peaks = open_end_peaks(speed, interior, cfg, real_start, real_end)
     starts = start_swings(traj, other, t, speed, peaks, cfg, real_start)
     if starts:
         peaks = np.union1d(peaks, starts).astype(int)
@@ -440,7 +469,6 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     f_idx = dict(stances)
     grid_p = traj.position(t)
     events = dict(zip((k for k, _ in stances), stance_events(t, grid_p, speed, a_t, [f for _, f in stances])))
-    real_end = open_end and hi >= traj.t_end
     prev = valley_before(t, speed, peaks, cfg) if len(peaks) else None
     out = []
     for k, (a, p, s_, g) in enumerate(zip(tc, pos, sp, gap)):

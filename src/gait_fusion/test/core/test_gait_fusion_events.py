@@ -236,3 +236,40 @@ def test_a_step_hidden_in_a_gap_after_a_turn_is_not_the_turns_landing():
             if math.isfinite(s.foot_contact_t):
                 assert abs(s.foot_contact_t - f.fc_t) < 0.3, (f.side, f.fc_t - scen.t0, s.foot_contact_t - scen.t0)
     assert found == len(walking), (found, len(walking))
+
+
+def test_no_stance_spans_a_leg_unseen_for_longer_than_the_bridge():
+    """A walker on the 20 m line seen by one LiDAR (pivot_turn slow, lidar1 alone, the
+    shipped config/line.yaml) leaves its reach for ~20 s and comes back: the legs'
+    contacts on either side of such a gap (> steps.MAX_BRIDGE) are detected apart, each
+    side's end a real end of the data, so no stance reaches across it (a stance from
+    the last landing before the gap to the first after it had its FC 20.5 s early).
+    Every walking stance found has its FC within 1 s of the true one."""
+    import dataclasses
+    from pathlib import Path
+
+    from gait_fusion.core.steps import MAX_BRIDGE
+    from gait_fusion.offline.pipeline import FusionConfig, run
+    from gait_fusion.testing.evaluation import match_stances, sim_setup, true_stances
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+    from lidar_driver.sim.truth import walker_events
+
+    scen = preset("line", "walk", "slow", seed=0, walker="pivot_turn")
+    line = Path(__file__).resolve().parents[4] / "config" / "line.yaml"
+    shared = SharedConfig.from_params(load_yaml_params([line], "gait_fusion"))
+    shared = dataclasses.replace(shared, sensors=["lidar1"], reference_sensor="lidar1",
+                                 extrinsics={s: p for s, p in shared.extrinsics.items() if s == "lidar1"})
+    result = run([s for s in simulate(scen) if s.frame_id == "lidar1"], shared, FusionConfig())
+    for c in result.contacts:
+        if math.isfinite(c.fc_t):
+            assert result.trajectories[c.side].longest_gap(c.fc_t, c.t) <= MAX_BRIDGE, (c.side, c.fc_t - scen.t0, c.t - scen.t0)
+    _, world_to_ref = sim_setup(scen)
+    falls, _ = walker_events(scen.walker)
+    stances = true_stances(falls, world_to_ref, "fc_t")
+    pairs = match_stances(result.steps, stances, 0.1)
+    errors = [result.steps[i].foot_contact_t - stances[j].fc_t for i, j in pairs.items()
+              if stances[j].walking and math.isfinite(result.steps[i].foot_contact_t)]
+    assert len(errors) >= 30, len(errors)   # measured 39 of 47 found (the rest out of reach)
+    assert max(map(abs, errors)) < 1.0, np.round(errors, 3)

@@ -132,10 +132,11 @@ swing's acceleration to its peak, 0.15-0.4 s, then the fall by min_prominence th
 it a peak): a live window that reaches STAND_DECIDED + this past a landing peak without
 the next swing peak knows the stance's FO, if it has one, comes after STAND_DECIDED --
 the batch's rule -- so it stood"""
-STAND_SAMPLES = 1.2
+STAND_SAMPLES = 1.6
 """s after the peak: the samples a standing contact is decided from (the rest and
-its average, REST_AVERAGE, lie within; a stance that stood has its next push-off
-only after STAND_DECIDED)"""
+its average, REST_AVERAGE, lie within: a fast walker's closing half step hovers
+before its heel strike and rests 0.57 s after its peak, its average ending 1.22 s
+after it; a stance that stood has its next push-off only after STAND_DECIDED)"""
 HALF_STEP_SAMPLES = 1.6
 """s after a closing half step's peak: the samples its landing is decided from.  A slow
 walker's last half step creeps to rest (0.2-0.4 m/s, at rest ~0.85 s after its peak on

@@ -200,37 +200,48 @@ def test_a_stance_ending_in_a_closing_half_step_leaves_before_its_next_landing()
     assert math.sqrt(np.mean(np.square(errors))) < 0.2, np.round(errors, 3)
 
 
-def test_a_step_hidden_in_a_gap_after_a_turn_is_not_the_turns_landing():
-    """After each in-place turn (passes slow, triangle, three LiDARs, realistic sensor
-    effects, scan simulator; the shipped config/triangle.yaml with the effects' noise
-    model, as bench_gait_events runs it) the legs' detections are withheld for 2.6-3.2 s
-    while their sides are in doubt, and the walk's first step is hidden in that gap: the
-    leg's stance observed before it (a turn step's) and the one after it are two stances
-    (steps.step_in_gap), not one from the turn's landing on (its FC 4.7 s early without).
-    Every walking stance whose contact lies in it has its FC, where known, within 0.3 s
-    of the true one, and every walking stance is found."""
+def shipped_run(layout: str, scen, sensors: tuple[str, ...], effects=None):
+    """The offline pipeline on the scene's scans of ``sensors`` with the shipped
+    config/<layout>.yaml restricted to them, and the effects' noise model where given (as
+    bench_gait_events runs it: the user knows the sensor model)."""
     import dataclasses
     from pathlib import Path
 
     from gait_fusion.offline.pipeline import FusionConfig, run
     from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.sim.effects import parse_effects
     from lidar_driver.sim.raycast import simulate
+
+    path = Path(__file__).resolve().parents[4] / "config" / f"{layout}.yaml"
+    shared = SharedConfig.from_params(load_yaml_params([path], "gait_fusion"))
+    noise = {} if effects is None else {"range_noise_per_m": effects.range_noise_per_m,
+                                        "angle_noise_deg": effects.angle_noise_deg}
+    shared = dataclasses.replace(shared, sensors=list(sensors), reference_sensor="lidar1",
+                                 extrinsics={s: p for s, p in shared.extrinsics.items() if s in sensors}, **noise)
+    return run([s for s in simulate(scen) if s.frame_id in sensors], shared, FusionConfig())
+
+
+def test_a_step_hidden_in_a_gap_after_a_turn_is_not_the_turns_landing():
+    """After each in-place turn (passes slow, triangle, three LiDARs, realistic sensor
+    effects, scan simulator, shipped_run) the legs' detections are withheld for 2.6-3.2 s
+    while their sides are in doubt, and the walk's first step is hidden in that gap: the
+    leg's stance observed before it (a turn step's) and the one after it are two stances
+    (steps.step_in_gap), not one from the turn's landing on (its FC 4.7 s early without).
+    Every walking stance whose contact lies in it (from 0.1 s before its FC, match_stances'
+    slack) has its FC, where known, within 0.3 s of the true one, and every walking stance
+    is found."""
+    from lidar_driver.sim.effects import parse_effects
     from lidar_driver.sim.scene import preset
 
     effects = parse_effects("realistic", [])
     scen = preset("triangle", "walk", "slow", seed=0, walker="passes", walker_options={"passes": 3}) \
         .with_effects(effects)
-    triangle = Path(__file__).resolve().parents[4] / "config" / "triangle.yaml"
-    shared = dataclasses.replace(SharedConfig.from_params(load_yaml_params([triangle], "gait_fusion")),
-                                 range_noise_per_m=effects.range_noise_per_m, angle_noise_deg=effects.angle_noise_deg)
-    steps = run(list(simulate(scen)), shared, FusionConfig()).steps
+    steps = shipped_run("triangle", scen, ("lidar1", "lidar2", "lidar3"), effects).steps
     falls = sorted((f for f in scen.walker.footfalls() if math.isfinite(f.fc_t)), key=lambda f: f.fc_t)
     walking = [f for f in falls if f.bout >= 0 and not f.turn]
     found = 0
     for f in walking:
         end = f.fo_t if math.isfinite(f.fo_t) else f.fc_t + 1.5
-        est = [s for s in steps if s.side == f.side and f.fc_t <= s.t <= end]
+        est = [s for s in steps if s.side == f.side and f.fc_t - 0.1 <= s.t <= end]   # match_stances' slack
         found += bool(est)
         for s in est:
             if math.isfinite(s.foot_contact_t):
@@ -239,29 +250,19 @@ def test_a_step_hidden_in_a_gap_after_a_turn_is_not_the_turns_landing():
 
 
 def test_no_stance_spans_a_leg_unseen_for_longer_than_the_bridge():
-    """A walker on the 20 m line seen by one LiDAR (pivot_turn slow, lidar1 alone, the
-    shipped config/line.yaml) leaves its reach for ~20 s and comes back: the legs'
-    contacts on either side of such a gap (> steps.MAX_BRIDGE) are detected apart, each
-    side's end a real end of the data, so no stance reaches across it (a stance from
-    the last landing before the gap to the first after it had its FC 20.5 s early).
-    Every walking stance found has its FC within 1 s of the true one."""
-    import dataclasses
-    from pathlib import Path
-
+    """A walker on the 20 m line seen by one LiDAR (pivot_turn slow, lidar1 alone,
+    shipped_run) leaves its reach for ~20 s and comes back: the legs' contacts on either
+    side of such a gap (> steps.MAX_BRIDGE) are detected apart, each side's end a real end
+    of the data, so no stance reaches across it (a stance from the last landing before
+    the gap to the first after it had its FC 20.5 s early).  Every walking stance found
+    has its FC within 1 s of the true one."""
     from gait_fusion.core.steps import MAX_BRIDGE
-    from gait_fusion.offline.pipeline import FusionConfig, run
     from gait_fusion.testing.evaluation import match_stances, sim_setup, true_stances
-    from leg_detector.shared.config import SharedConfig, load_yaml_params
-    from lidar_driver.sim.raycast import simulate
     from lidar_driver.sim.scene import preset
     from lidar_driver.sim.truth import walker_events
 
     scen = preset("line", "walk", "slow", seed=0, walker="pivot_turn")
-    line = Path(__file__).resolve().parents[4] / "config" / "line.yaml"
-    shared = SharedConfig.from_params(load_yaml_params([line], "gait_fusion"))
-    shared = dataclasses.replace(shared, sensors=["lidar1"], reference_sensor="lidar1",
-                                 extrinsics={s: p for s, p in shared.extrinsics.items() if s == "lidar1"})
-    result = run([s for s in simulate(scen) if s.frame_id == "lidar1"], shared, FusionConfig())
+    result = shipped_run("line", scen, ("lidar1",))
     for c in result.contacts:
         if math.isfinite(c.fc_t):
             assert result.trajectories[c.side].longest_gap(c.fc_t, c.t) <= MAX_BRIDGE, (c.side, c.fc_t - scen.t0, c.t - scen.t0)
@@ -273,3 +274,35 @@ def test_no_stance_spans_a_leg_unseen_for_longer_than_the_bridge():
               if stances[j].walking and math.isfinite(result.steps[i].foot_contact_t)]
     assert len(errors) >= 30, len(errors)   # measured 39 of 47 found (the rest out of reach)
     assert max(map(abs, errors)) < 1.0, np.round(errors, 3)
+
+
+@pytest.mark.parametrize("member", ["pivot_turn", "passes"])
+def test_a_fast_walkers_closing_contact_is_decided_from_its_rest(member):
+    """A fast walker's closing half step hovers at ~0.45 m/s before its heel strike, so its
+    shin rests 0.57 s after the swing peak and its rest average ends 1.22 s after it
+    (pivot_turn and passes fast, line, three LiDARs, shipped_run): the standing contact is
+    decided from the samples up to steps.STAND_SAMPLES after the peak, which must hold
+    them (1.2 s left it without a rest, and the stance ran on to the turn's swing with
+    its contact time mid-stand: a false contact and a missed stance).  Every walking
+    stance that stood (over 1.5 s, or to the end of a walk) before the recording's last
+    2 s is found with its FC, where known, within 0.2 s, and no contact is false inside a
+    walking bout."""
+    from gait_fusion.testing.evaluation import in_spans, match_stances, sim_setup, true_stances
+    from lidar_driver.sim.scene import preset
+    from lidar_driver.sim.truth import walker_events
+
+    options = {"passes": 2} if member == "passes" else {}
+    scen = preset("line", "walk", "fast", seed=0, walker=member, walker_options=options)
+    steps = shipped_run("line", scen, ("lidar1", "lidar2", "lidar3")).steps
+    _, world_to_ref = sim_setup(scen)
+    falls, spans = walker_events(scen.walker)
+    stances = true_stances(falls, world_to_ref, "fc_t")
+    pairs = match_stances(steps, stances, 0.1)
+    stood = [j for j, s in enumerate(stances) if s.walking and s.fc_t < scen.t0 + scen.duration - 2.0
+             and not s.fo_t - s.fc_t <= 1.5]
+    matched = {j: i for i, j in pairs.items()}
+    assert stood and all(j in matched for j in stood), [stances[j].fc_t - scen.t0 for j in stood if j not in matched]
+    errors = [steps[matched[j]].foot_contact_t - stances[j].fc_t for j in stood]
+    assert max(abs(e) for e in errors if math.isfinite(e)) < 0.2, np.round(errors, 3)
+    false_in = [steps[i].t - scen.t0 for i in range(len(steps)) if i not in pairs and in_spans(steps[i].t, spans)]
+    assert not false_in, false_in

@@ -173,7 +173,7 @@ def test_a_closing_swing_that_creeps_on_lands_at_its_end():
 
 @pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("sharp", "fast"), ("plateau", "normal"),
                                           ("stop_mid", "normal"), ("sharp", "slow"), ("pivot_turn", "slow"),
-                                          ("passes", "slow")])
+                                          ("passes", "slow"), ("pivot_turn", "fast"), ("passes", "fast")])
 def test_closing_contacts_fc_at_the_heel_strike(member, speed):
     """The family's termination swing hovers (0.4-0.6 m/s, 0.13-0.22 m) before its heel strike:
     every walk's closing contact has its FC within 0.2 s of the walkway's (measured within

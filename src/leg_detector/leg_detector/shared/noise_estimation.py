@@ -195,12 +195,16 @@ def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
     definite G (NNLS in normal-equation form), exactly: the minimum is the
     unconstrained one on its support S (theta_S = G_SS^-1 h_S >= 0), so it is the
     best of the feasible ones over every support, 2^k solves of size <= k (k = 3
-    here: 7 tiny solves, no iteration)."""
+    here: 7 tiny solves in one stacked call per size, no iteration)."""
     k = len(h)
+    solved: dict[int, np.ndarray] = {}
+    for masks, rows, cols in _supports_by_size(k):
+        theta = np.linalg.solve(g[rows, cols], h[rows])[:, :, 0]
+        solved.update(zip(masks, theta))
     best, best_cost = np.zeros(k), 0.0
     for mask in range(1, 1 << k):
-        s = [i for i in range(k) if mask >> i & 1]
-        theta_s = np.linalg.solve(g[np.ix_(s, s)], h[s])
+        s = _support(mask, k)
+        theta_s = solved[mask]
         if np.any(theta_s < 0.0):
             continue
         cost = -float(h[s] @ theta_s)             # theta^T G theta - 2 h^T theta at theta_S
@@ -209,6 +213,23 @@ def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
             best = np.zeros(k)
             best[s] = theta_s
     return best
+
+
+def _support(mask: int, k: int) -> list[int]:
+    """The indices of the set bits of ``mask`` (a support of k variables)."""
+    return [i for i in range(k) if mask >> i & 1]
+
+
+@lru_cache(maxsize=8)
+def _supports_by_size(k: int) -> tuple[tuple[tuple[int, ...], np.ndarray, np.ndarray], ...]:
+    """Per support size m: (the supports' masks, (n, m, m) row and column indices of
+    their G_SS blocks), for stacked solves."""
+    out = []
+    for m in range(1, k + 1):
+        masks = tuple(mask for mask in range(1, 1 << k) if mask.bit_count() == m)
+        idx = np.array([_support(mask, k) for mask in masks])
+        out.append((masks, idx[:, :, None], idx[:, None, :]))
+    return tuple(out)
 
 
 def _se_of_root(value: float, var: float) -> float:

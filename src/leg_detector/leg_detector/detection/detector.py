@@ -632,15 +632,17 @@ class LegDetector:
         """Each scan's detections, in order (``candidates``, ``meta`` and ``radii``:
         those of the usable ones); stops after a scan that changed the leg radius
         (the later scans' fits are stale)."""
-        found = iter(zip(candidates, scan_times(meta).tolist()))
+        ranges = [(s.ranges, s.range_min, s.range_max) for s, r in zip(scans, reasons) if not r]
+        found = iter(zip(candidates, scan_times(meta).tolist(), ranges, self.scene.planned_shares(ranges)))
         free = iter(radii) if radii is not None else None
         out = []
         for s, r in zip(scans, reasons):
             if r:
                 out.append(ScanDetections([], {}, f"scan from {s.frame_id!r} ignored: {r}"))
                 continue
-            cands, t_scan = next(found)
+            cands, t_scan, scan_ranges, share = next(found)
             keep = self._near_person(cands, t_scan)
+            self.sides.scene_moving = self.scene.advance(scan_ranges, share)
             det = self._label(s, [c for c, k in zip(cands, keep) if k], t_scan)
             out.append(det)
             if free is not None and self._learn_radius(det, [r for r, k in zip(next(free), keep) if k]):
@@ -822,7 +824,6 @@ class LegDetector:
         """Sides, backfill and full stamps of one scan's candidates (``_candidates``
         rows), in scan order, ``t_scan`` its :func:`scan_times`: the sequential part."""
         xys = [c[4] for c in cands]
-        self.sides.scene_moving = self.scene.update(scan.ranges, scan.range_min, scan.range_max)
         labels = self.sides.classify(xys, t_scan)
         sensor, method = scan.frame_id, self.config.centre_method
         # LegObservation.with_side of the unlabelled candidate, built once (classify's

@@ -29,22 +29,32 @@ MAX_RANGE = 1e6
 """m: a larger range (inf) is no return"""
 
 
+ScanRanges = tuple[np.ndarray, float, float]
+"""A scan's ranges, range_min and range_max."""
+
+
 def still_share(ranges: np.ndarray, previous: np.ndarray) -> float:
     """Share of the bins finite in both scans whose range changed by less than STILL_STEP (NaN: none)."""
+    return still_shares(np.atleast_2d(ranges), np.atleast_2d(previous))[0]
+
+
+def still_shares(ranges: np.ndarray, previous: np.ndarray) -> list[float]:
+    """:func:`still_share` of each row of ``ranges`` (k, n) against the same row of ``previous``."""
     change = np.abs(ranges - previous)          # NaN where either has no return (NaN, not inf)
-    n = int(np.count_nonzero(change == change))
-    return float(np.count_nonzero(change < STILL_STEP)) / n if n else float("nan")
+    finite = np.count_nonzero(change == change, axis=1).tolist()
+    still = np.count_nonzero(change < STILL_STEP, axis=1).tolist()
+    return [float(s) / n if n else float("nan") for s, n in zip(still, finite)]
 
 
 class SceneMotion:
     """Per scan of one sensor, in order: ``update(ranges)``; ``moving`` tells whether the
     scene moves (a moving sensor); False until a share is known.  The share is taken on
     every ``EVERY``-th scan (against the scan before it): the scene's motion changes over
-    seconds, and a share costs ~30 us (720 bins), a skipped scan nothing."""
+    seconds, and a share costs ~30 us (720 bins), a skipped scan nothing.  A batch of
+    scans: ``planned_shares`` of all of them at once, then ``advance`` scan by scan."""
 
     def __init__(self) -> None:
-        self._previous: tuple[np.ndarray, float, float] | None = None
-        """the last scan's ranges, range_min, range_max"""
+        self._previous: ScanRanges | None = None
         self._shares: deque[float] = deque(maxlen=WINDOW)
         self.moving = False
         self.scans = 0
@@ -55,21 +65,44 @@ class SceneMotion:
     def update(self, ranges: np.ndarray, range_min: float = 0.0, range_max: float = np.inf) -> bool:
         """This scan's ranges (returns outside [range_min, range_max], or not finite, count as
         none): ``moving`` after it."""
-        previous, self._previous = self._previous, (ranges, range_min, range_max)
-        if self.scans % EVERY == 0 and previous is not None and previous[0].shape == ranges.shape:
-            share = still_share(_returns(ranges, range_min, range_max), _returns(*previous))
-            if share == share:
-                self._shares.append(share)
-                ordered = sorted(self._shares)
-                k = len(ordered)
-                median = ordered[k // 2] if k % 2 else 0.5 * (ordered[k // 2 - 1] + ordered[k // 2])
-                self.moving = median < STILL_SHARE
+        scan = (ranges, range_min, range_max)
+        return self.advance(scan, self.planned_shares([scan])[0])
+
+    def planned_shares(self, scans: list[ScanRanges]) -> list[float | None]:
+        """The share ``update`` takes at each of the next ``scans`` (in order; None: none
+        taken there), all of them in one batch per scan size."""
+        pairs: dict[tuple[int, ...], list[tuple[int, ScanRanges, ScanRanges]]] = {}
+        previous = self._previous
+        for k, scan in enumerate(scans):
+            if (self.scans + k) % EVERY == 0 and previous is not None and previous[0].shape == scan[0].shape:
+                pairs.setdefault(scan[0].shape, []).append((k, scan, previous))
+            previous = scan
+        out: list[float | None] = [None] * len(scans)
+        for group in pairs.values():
+            now = _returns_of([scan for _, scan, _ in group])
+            before = _returns_of([prev for _, _, prev in group])
+            for (k, _, _), share in zip(group, still_shares(now, before)):
+                out[k] = share
+        return out
+
+    def advance(self, scan: ScanRanges, share: float | None) -> bool:
+        """:meth:`update` of ``scan`` given its planned share: ``moving`` after it."""
+        self._previous = scan
+        if share is not None and share == share:
+            self._shares.append(share)
+            ordered = sorted(self._shares)
+            k = len(ordered)
+            median = ordered[k // 2] if k % 2 else 0.5 * (ordered[k // 2 - 1] + ordered[k // 2])
+            self.moving = median < STILL_SHARE
         self.scans += 1
         self.moving_scans += self.moving
         return self.moving
 
 
-def _returns(ranges: np.ndarray, range_min: float, range_max: float) -> np.ndarray:
-    """``ranges`` with NaN where there is no return (outside [range_min, range_max], not finite)."""
-    r = np.asarray(ranges, dtype=np.float64)
-    return np.where((r >= range_min) & (r <= min(range_max, MAX_RANGE)), r, np.nan)
+def _returns_of(scans: list[ScanRanges]) -> np.ndarray:
+    """(k, n) ranges of ``scans`` (of one size) with NaN where there is no return (outside
+    [range_min, range_max], not finite)."""
+    r = np.stack([np.asarray(ranges, dtype=np.float64) for ranges, _, _ in scans])
+    lo = np.array([[range_min] for _, range_min, _ in scans], dtype=np.float64)
+    hi = np.array([[min(range_max, MAX_RANGE)] for _, _, range_max in scans], dtype=np.float64)
+    return np.where((r >= lo) & (r <= hi), r, np.nan)

@@ -519,7 +519,8 @@ class SideClassifier:
 
     def _unseen(self, seen: float, t: float) -> float:
         """Time from ``seen`` to ``t`` in which scans arrived (the gaps after ``seen`` left out)."""
-        return t - seen - sum(length for end, length in self._gaps if end > seen)
+        gaps = self._gaps
+        return t - seen - sum(length for end, length in gaps if end > seen) if gaps else t - seen
 
     def _expire(self, t: float) -> None:
         p, tracks = self.params, self._tracks

@@ -67,12 +67,12 @@ class GaitCheck:
     def walking(self, d: tuple[float, float] | None) -> bool | None:
         """The window's verdict for walking direction ``d``: True (a person's gait),
         False (a rigid pair, a still member, no lateral order), None (too few scans)."""
-        if d is None or len(self.pairs) < MIN_PAIRS or min(len(q) for q in self.legs) < MIN_LEG_SCANS:
+        a, b = self.legs
+        if d is None or len(self.pairs) < MIN_PAIRS or len(a) < MIN_LEG_SCANS or len(b) < MIN_LEG_SCANS:
             return None
         # plain Python over the window's few dozen points: numpy's per-call overhead is ~10x the work
         for leg in self.legs:
-            xs = [p[1] for p in leg]
-            ys = [p[2] for p in leg]
+            _, xs, ys = zip(*leg)
             if max(max(xs) - min(xs), max(ys) - min(ys)) < self.min_travel:
                 return False
         dx, dy = d
@@ -80,8 +80,15 @@ class GaitCheck:
         half = 0.5 * self.swing
         if not (max(f) >= half and min(f) <= -half):
             return False
-        lateral = [dx * ry - dy * rx for _, rx, ry in self.pairs]
-        n = len(lateral)
-        same = max(sum(v > 0 for v in lateral), sum(v < 0 for v in lateral)) / n
-        near = sum(abs(v) <= self.max_lateral for v in lateral) / n
-        return same >= self.lateral_share and near >= self.lateral_share
+        left = right = near = 0
+        limit = self.max_lateral
+        for _, rx, ry in self.pairs:
+            lateral = dx * ry - dy * rx
+            if lateral > 0:
+                left += 1
+            elif lateral < 0:
+                right += 1
+            if abs(lateral) <= limit:
+                near += 1
+        n = len(self.pairs)
+        return max(left, right) / n >= self.lateral_share and near / n >= self.lateral_share

@@ -35,14 +35,16 @@ ScanRanges = tuple[np.ndarray, float, float]
 
 def still_share(ranges: np.ndarray, previous: np.ndarray) -> float:
     """Share of the bins finite in both scans whose range changed by less than STILL_STEP (NaN: none)."""
-    return still_shares(np.atleast_2d(ranges), np.atleast_2d(previous))[0]
+    change = np.abs(ranges - previous)          # NaN where either has no return (NaN, not inf)
+    n = int(np.count_nonzero(change == change))
+    return float(np.count_nonzero(change < STILL_STEP)) / n if n else float("nan")
 
 
 def still_shares(ranges: np.ndarray, previous: np.ndarray) -> list[float]:
     """:func:`still_share` of each row of ``ranges`` (k, n) against the same row of ``previous``."""
-    change = np.abs(ranges - previous)          # NaN where either has no return (NaN, not inf)
-    finite = np.count_nonzero(change == change, axis=1).tolist()
-    still = np.count_nonzero(change < STILL_STEP, axis=1).tolist()
+    change = np.abs(ranges - previous)
+    finite = (change == change).sum(axis=1).tolist()
+    still = (change < STILL_STEP).sum(axis=1).tolist()
     return [float(s) / n if n else float("nan") for s, n in zip(still, finite)]
 
 
@@ -55,6 +57,7 @@ class SceneMotion:
 
     def __init__(self) -> None:
         self._previous: ScanRanges | None = None
+        """the last scan's"""
         self._shares: deque[float] = deque(maxlen=WINDOW)
         self.moving = False
         self.scans = 0
@@ -79,8 +82,12 @@ class SceneMotion:
             previous = scan
         out: list[float | None] = [None] * len(scans)
         for group in pairs.values():
-            now = _returns_of([scan for _, scan, _ in group])
-            before = _returns_of([prev for _, _, prev in group])
+            if len(group) == 1:               # one scan (the live node's): no stacking
+                (k, scan, previous), = group
+                out[k] = still_share(_returns(*scan), _returns(*previous))
+                continue
+            now = _stacked_returns([scan for _, scan, _ in group])
+            before = _stacked_returns([prev for _, _, prev in group])
             for (k, _, _), share in zip(group, still_shares(now, before)):
                 out[k] = share
         return out
@@ -99,10 +106,15 @@ class SceneMotion:
         return self.moving
 
 
-def _returns_of(scans: list[ScanRanges]) -> np.ndarray:
-    """(k, n) ranges of ``scans`` (of one size) with NaN where there is no return (outside
-    [range_min, range_max], not finite)."""
+def _returns(ranges: np.ndarray, range_min: float, range_max: float) -> np.ndarray:
+    """``ranges`` with NaN where there is no return (outside [range_min, range_max], not finite)."""
+    r = np.asarray(ranges, dtype=np.float64)
+    return np.where((r >= range_min) & (r <= min(range_max, MAX_RANGE)), r, np.nan)
+
+
+def _stacked_returns(scans: list[ScanRanges]) -> np.ndarray:
+    """(k, n) :func:`_returns` of ``scans`` (of one size)."""
     r = np.stack([np.asarray(ranges, dtype=np.float64) for ranges, _, _ in scans])
-    lo = np.array([[range_min] for _, range_min, _ in scans], dtype=np.float64)
-    hi = np.array([[min(range_max, MAX_RANGE)] for _, _, range_max in scans], dtype=np.float64)
-    return np.where((r >= lo) & (r <= hi), r, np.nan)
+    lows = np.array([[lo] for _, lo, _ in scans], dtype=np.float64)
+    highs = np.array([[min(hi, MAX_RANGE)] for _, _, hi in scans], dtype=np.float64)
+    return np.where((r >= lows) & (r <= highs), r, np.nan)

@@ -197,16 +197,16 @@ def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
     best of the feasible ones over every support, 2^k solves of size <= k (k = 3
     here: 7 tiny solves in one stacked call per size, no iteration)."""
     k = len(h)
-    solved: dict[int, np.ndarray] = {}
+    solved: dict[int, tuple[np.ndarray, bool]] = {}       # mask -> (theta_S, any of it negative)
     for masks, rows, cols in _supports_by_size(k):
         theta = np.linalg.solve(g[rows, cols], h[rows])[:, :, 0]
-        solved.update(zip(masks, theta))
+        solved.update(zip(masks, zip(theta, (theta < 0.0).any(axis=1).tolist())))
     best, best_cost = np.zeros(k), 0.0
     for mask in range(1, 1 << k):
-        s = _support(mask, k)
-        theta_s = solved[mask]
-        if np.any(theta_s < 0.0):
+        theta_s, negative = solved[mask]
+        if negative:
             continue
+        s = _support(mask, k)
         cost = -float(h[s] @ theta_s)             # theta^T G theta - 2 h^T theta at theta_S
         if cost < best_cost:
             best_cost = cost

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field, replace
-from typing import Iterator, cast
+from typing import Iterator, TypeVar, cast
 
 import numpy as np
 
@@ -56,6 +56,7 @@ DEFAULT_HUBER = 2.0
 """Huber's k for the leg-centre GLS (residuals in noise-model sigmas)."""
 DEFAULT_TUKEY = 4.685
 """Tukey's biweight c after the Huber start: a point > c sigmas off gets no weight."""
+_T = TypeVar("_T")
 TRACK_EVERY = 25
 """Windows of the noise estimator between re-estimates once a model is measured (15 s at 10 Hz)."""
 MATERIAL_CHANGE = 1.25
@@ -643,14 +644,14 @@ class LegDetector:
             cands, t_scan, scan_ranges, share = next(found)
             keep = self._near_person(cands, t_scan)
             self.sides.scene_moving = self.scene.advance(scan_ranges, share)
-            det = self._label(s, [c for c, k in zip(cands, keep) if k], t_scan)
+            det = self._label(s, _kept(cands, keep), t_scan)
             out.append(det)
-            if free is not None and self._learn_radius(det, [r for r, k in zip(next(free), keep) if k]):
+            if free is not None and self._learn_radius(det, _kept(next(free), keep)):
                 break
         return out
 
-    def _near_person(self, cands: list[Candidate], t_scan: float) -> list[bool]:
-        """Which candidates to label: all but the halves of a split without a range
+    def _near_person(self, cands: list[Candidate], t_scan: float) -> list[bool] | None:
+        """Which candidates to label (None: all of them, no split halves): all but the halves of a split without a range
         notch (``Candidate``) that are not both there and the confirmed person's two
         legs where they are predicted at ``t_scan`` (SideClassifier.pair_near_person): a
         standing pair pressed together, a leg half hidden behind the other are kept;
@@ -660,6 +661,8 @@ class LegDetector:
         for k, c in enumerate(cands):
             if c[5] >= 0:
                 runs.setdefault(c[5], []).append(k)
+        if not runs:
+            return None
         keep = [True] * len(cands)
         for halves in runs.values():
             if not (len(halves) == 2 and self.sides.pair_near_person(cands[halves[0]][4], cands[halves[1]][4], t_scan)):
@@ -861,6 +864,11 @@ class LegDetector:
         left, right = _most_confident(obs) if obs else (None, None)
         return {"left": stamps["left"].update(left.t if left else None, t_scan),
                 "right": stamps["right"].update(right.t if right else None, t_scan)}
+
+
+def _kept(items: list[_T], keep: list[bool] | None) -> list[_T]:
+    """``items`` where ``keep`` (LegDetector._near_person) is True, all of them for None."""
+    return items if keep is None else [x for x, k in zip(items, keep) if k]
 
 
 def _most_confident(obs: list[LegObservation], by_guess: bool = False

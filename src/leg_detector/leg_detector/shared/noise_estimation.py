@@ -33,6 +33,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import cast
 
 import numpy as np
 
@@ -200,7 +201,8 @@ def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
     solved: dict[int, tuple[np.ndarray, bool]] = {}       # mask -> (theta_S, any of it negative)
     for masks, rows, cols in _supports_by_size(k):
         theta = np.linalg.solve(g[rows, cols], h[rows])[:, :, 0]
-        solved.update(zip(masks, zip(theta, (theta < 0.0).any(axis=1).tolist())))
+        negatives = cast(list[bool], (theta < 0.0).any(axis=1).tolist())
+        solved.update(zip(masks, zip(theta, negatives)))
     best, best_cost = np.zeros(k), 0.0
     for mask in range(1, 1 << k):
         theta_s, negative = solved[mask]

@@ -474,7 +474,7 @@ class SideClassifier:
         opposite, so both associations must."""
         if len(chosen) != 2:
             return False
-        return all(self._rotates(c, chosen, ids, t) for ids in (_PAIR_IDS, _SWAPPED_IDS))
+        return self._rotates(c, chosen, _PAIR_IDS, t) and self._rotates(c, chosen, _SWAPPED_IDS, t)
 
     def _rotates(self, c: list[Point], chosen: list[int], ids: tuple[int, ...], t: float) -> bool:
         """Under the association ``ids``, both legs moved faster than TURN_SPEED in opposite directions."""
@@ -512,10 +512,13 @@ class SideClassifier:
             vx, vy = self._line.velocity
             self._tracks = [None if tr is None else ((tr[0][0] + vx * dt, tr[0][1] + vy * dt), tr[1], (0.0, 0.0))
                             for tr in self._tracks]   # the body's motion replaces the leg's own
-        self._last_scan_t = max(self._last_scan_t, t)
-        horizon = t - p.track_timeout - p.max_scan_gap
-        while self._gaps and self._gaps[0][0] < horizon:
-            self._gaps.pop(0)
+        if t > self._last_scan_t:
+            self._last_scan_t = t
+        gaps = self._gaps
+        if gaps:
+            horizon = t - p.track_timeout - p.max_scan_gap
+            while gaps and gaps[0][0] < horizon:
+                gaps.pop(0)
 
     def _unseen(self, seen: float, t: float) -> float:
         """Time from ``seen`` to ``t`` in which scans arrived (the gaps after ``seen`` left out)."""

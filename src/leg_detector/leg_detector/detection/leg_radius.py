@@ -17,6 +17,7 @@ deviation is <= ``confident_std``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,7 +142,7 @@ class LegRadiusEstimator:
         se2 = (1.2533 * sd) ** 2 / n
         p2 = self.prior_std ** 2
         post = (self.prior / p2 + med / se2) / (1 / p2 + 1 / se2)
-        return post, float(np.sqrt(1 / (1 / p2 + 1 / se2))), n
+        return post, math.sqrt(1 / (1 / p2 + 1 / se2)), n
 
     def walker(self) -> tuple[float, float, bool]:
         """(radius, std, confident) of the walker: the mean of the legs seen well."""
@@ -149,6 +150,6 @@ class LegRadiusEstimator:
         seen = [leg for leg in legs if leg[2] >= self.min_scans]
         if not seen:
             return self.prior, self.prior_std, False
-        r = float(np.mean([leg[0] for leg in seen]))
-        std = float(np.sqrt(np.sum([leg[1] ** 2 for leg in seen])) / len(seen))
+        r = sum(leg[0] for leg in seen) / len(seen)
+        std = math.sqrt(sum(leg[1] ** 2 for leg in seen)) / len(seen)
         return r, std, std <= self.confident_std

@@ -29,8 +29,11 @@ transition can be missed by the rule:
   leading foot's first swing does not reach ``min_swing_speed``: core.initiation
   finds it).  A walk that starts again after a stop starts so too.
 
-Both use only the contact, its predecessors in the walk and the next contact of
-the other foot, which a live window has before it releases the step
+Neither applies where the foot lands again before that next contact of the other
+foot (a landing of the other foot between them was missed: its FC is no end of this
+stance's double support).  Both use only the contact, its predecessors in the walk,
+its own next contact and the next contact of the other foot, which a live window
+has before it releases the step
 (live.sliding_window), so live and batch agree.
 """
 from __future__ import annotations
@@ -64,6 +67,18 @@ def _next_other(ordered: Sequence[Contact], walk: Sequence[int], i: int) -> int 
     return None
 
 
+def _landed_again_first(ordered: Sequence[Contact], walk: Sequence[int], i: int, j: int) -> bool:
+    """The foot of contact ``i`` lands again (its next contact in the walk, by FC) no later
+    than the other foot's contact ``j``: ``j`` is not the landing that follows ``i``'s foot
+    off (the other foot's landing between them was missed)."""
+    for k in range(i + 1, len(ordered)):
+        if walk[k] != walk[i]:
+            return False
+        if ordered[k].side == ordered[i].side:
+            return math.isfinite(ordered[k].fc_t) and ordered[k].fc_t <= ordered[j].fc_t
+    return False
+
+
 def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
     """``ordered`` (contacts in time order, their walk and turn flags from
     gait_parameters.bouts_and_turns) with the events the double support corrects
@@ -72,7 +87,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
     history: dict[int, list[float]] = {}
     for i, a in enumerate(out):
         j = _next_other(out, walk, i)
-        if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t):
+        if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t) or _landed_again_first(out, walk, i, j):
             continue
         b = out[j]
         past = history.setdefault(walk[i], [])

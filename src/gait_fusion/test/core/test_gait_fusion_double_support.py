@@ -44,6 +44,17 @@ def test_a_foot_off_before_the_other_foots_contact_takes_the_walks_double_suppor
     assert out[4].fc_t == walk[4].fc_t
 
 
+def test_no_inference_across_a_missed_landing_of_the_other_foot() -> None:
+    # the right's landing at 3.9 is missed: the left lands again (4.4) before the right's next
+    # contact (5.0), whose FC is no end of the left's stance at 3.3 (its FO 3.2 stays as found)
+    walk = [contact("left", 1.0, 1.72), contact("right", 1.6, 2.28), contact("left", 2.2, 2.9),
+            contact("right", 2.8, 3.36), contact("left", 3.3, 3.2), contact("left", 4.4, 5.1),
+            contact("right", 5.0, 5.6)]
+    out = reconciled(walk)
+    assert out[4].fo_t == 3.2 and not out[4].fo_inferred
+    assert not any(k.fo_inferred or k.fc_inferred for k in out)
+
+
 def test_no_history_no_inference() -> None:
     walk = [contact("left", 1.0, 1.5), contact("right", 1.6, 2.3)]
     out = reconciled(walk)

@@ -632,13 +632,32 @@ def standing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np
     land_xy = (c.fc_x, c.fc_y) if np.isfinite(c.fc_x) else (c.x, c.y)   # as detect_contacts: to FC
     length = float(np.hypot(land_xy[0] - left[0], land_xy[1] - left[1]))
     if length >= cfg.min_swing_length:
-        return c
+        return mirrored_landing(c, t, speed, a_t, peak, lo)
     land = c.fc_t if np.isfinite(c.fc_t) else c.t
     if length < cfg.min_step_in_place or other is None or not (
             other.t_start <= 2 * t[peak] - land and land <= other.t_end
             and np.hypot(*np.subtract(*other.position(np.array([land, 2 * t[peak] - land])))) < IN_PLACE_RATIO * length):
         return None   # not progression: sway, a side swap, a pivot
-    return replace(c, in_place=True)
+    return mirrored_landing(replace(c, in_place=True), t, speed, a_t, peak, lo)
+
+
+def mirrored_landing(c: Contact, t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peak: int, lo: int) -> Contact:
+    """``c`` (a closing contact after the swing peak ``peak``) with, where its landing is
+    hidden (no FC), FC mirrored about the peak from the swing's observed start (the FO
+    rule on the acceleration from the slowest sample since ``lo`` up to the peak, as
+    events.stance_indices' ``lift``): a swing is near symmetric about its speed peak;
+    ``fc_inferred``, its position unknown.  Unchanged where that start is not a push-off
+    (no acceleration) or the mirrored FC is not between the peak and the contact."""
+    if np.isfinite(c.fc_t):
+        return c
+    left = lo + int(np.argmin(speed[lo:peak + 1]))
+    rise = left + int(np.argmax(a_t[left:peak + 1]))
+    if a_t[rise] <= 0:
+        return c
+    lift = float(np.interp(level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True),
+                           np.arange(len(t), dtype=float), t))
+    fc = 2.0 * float(t[peak]) - lift
+    return replace(c, fc_t=fc, fc_inferred=True) if t[peak] < fc <= c.t else c
 
 
 def _other_stayed(other: SplineTrajectory, e: StanceEvents, t_left: float, length: float) -> bool:

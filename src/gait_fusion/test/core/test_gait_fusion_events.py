@@ -306,3 +306,27 @@ def test_a_fast_walkers_closing_contact_is_decided_from_its_rest(member):
     assert max(abs(e) for e in errors if math.isfinite(e)) < 0.2, np.round(errors, 3)
     false_in = [steps[i].t - scen.t0 for i in range(len(steps)) if i not in pairs and in_spans(steps[i].t, spans)]
     assert not false_in, false_in
+
+
+def test_a_hidden_closing_landing_is_mirrored_from_its_swing_start():
+    """With one LiDAR (asymmetric normal, triangle, lidar1 alone, shipped_run) the walk's
+    closing landing of the left leg falls in a gap of its observations: its FC is the
+    swing's observed start mirrored about the swing's speed peak (steps.mirrored_landing,
+    ``fc_inferred``), within 0.1 s of the true one (measured +0.05 s; without it FC was
+    unknown and the contact time, 0.51 s after the landing, its only event time)."""
+    from gait_fusion.testing.evaluation import match_stances, sim_setup, true_stances
+    from lidar_driver.sim.scene import preset
+    from lidar_driver.sim.truth import walker_events
+
+    scen = preset("triangle", "walk", "normal", seed=0, walker="asymmetric")
+    steps = shipped_run("triangle", scen, ("lidar1",)).steps
+    _, world_to_ref = sim_setup(scen)
+    falls, _ = walker_events(scen.walker)
+    stances = true_stances(falls, world_to_ref, "fc_t")
+    matched = {j: i for i, j in match_stances(steps, stances, 0.1).items()}
+    closing = [j for j, s in enumerate(stances) if s.walking and math.isnan(s.fo_t) and s.side == "left"]
+    assert closing and all(j in matched for j in closing)
+    for j in closing:
+        est = steps[matched[j]]
+        assert math.isfinite(est.foot_contact_t) and abs(est.foot_contact_t - stances[j].fc_t) < 0.1, \
+            (est.foot_contact_t - scen.t0, stances[j].fc_t - scen.t0)

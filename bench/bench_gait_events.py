@@ -26,7 +26,6 @@ passes on the triangle and 2 on the line).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import subprocess
 import sys
@@ -44,17 +43,12 @@ SPEED_NAMES = ("slow", "normal", "fast")
 
 
 def shared_config(layout: str, sensors: tuple[str, ...], effects: str, switches: tuple[str, ...] = ()):
-    """The layout's shipped configuration (config/<layout>.yaml), restricted to ``sensors``; with
-    effects, the noise model their sensors were given (the user knows the sensor model)."""
-    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    """The layout's shipped configuration (config/<layout>.yaml), restricted to ``sensors``, with
+    the effects' noise model (gait_fusion.testing.evaluation.shipped_config)."""
+    from gait_fusion.testing.evaluation import shipped_config
     from lidar_driver.sim.effects import parse_effects
 
-    shared = SharedConfig.from_params(load_yaml_params([ROOT / "config" / f"{layout}.yaml"], "gait_fusion"))
-    eff = parse_effects(effects, list(switches))
-    noise = {k: v for k, v in (("range_noise_per_m", eff.range_noise_per_m),
-                               ("angle_noise_deg", eff.angle_noise_deg)) if v is not None}
-    return dataclasses.replace(shared, sensors=list(sensors), reference_sensor="lidar1",
-                               extrinsics={s: p for s, p in shared.extrinsics.items() if s in sensors}, **noise)
+    return shipped_config(ROOT / "config" / f"{layout}.yaml", sensors, parse_effects(effects, list(switches)))
 
 
 def live_steps(scans: list, shared, cfg) -> list:

@@ -57,12 +57,12 @@ HISTORY = 3
 """consistent double supports of the walk (the latest) whose median stands in for a missing one"""
 
 
-def _next_other(ordered: Sequence[Contact], walk: Sequence[int], i: int) -> int | None:
-    """Index of the first contact of the other foot after ``i`` in the same walk."""
+def _next_of_foot(ordered: Sequence[Contact], walk: Sequence[int], i: int, own: bool) -> int | None:
+    """Index of the first contact after ``i`` in the same walk of ``i``'s foot (``own``) or of the other foot."""
     for j in range(i + 1, len(ordered)):
         if walk[j] != walk[i]:
             return None
-        if ordered[j].side != ordered[i].side:
+        if (ordered[j].side == ordered[i].side) == own:
             return j
     return None
 
@@ -71,12 +71,8 @@ def _landed_again_first(ordered: Sequence[Contact], walk: Sequence[int], i: int,
     """The foot of contact ``i`` lands again (its next contact in the walk, by FC) no later
     than the other foot's contact ``j``: ``j`` is not the landing that follows ``i``'s foot
     off (the other foot's landing between them was missed)."""
-    for k in range(i + 1, len(ordered)):
-        if walk[k] != walk[i]:
-            return False
-        if ordered[k].side == ordered[i].side:
-            return math.isfinite(ordered[k].fc_t) and ordered[k].fc_t <= ordered[j].fc_t
-    return False
+    k = _next_of_foot(ordered, walk, i, own=True)
+    return k is not None and math.isfinite(ordered[k].fc_t) and ordered[k].fc_t <= ordered[j].fc_t
 
 
 def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
@@ -86,7 +82,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
     out = list(ordered)
     history: dict[int, list[float]] = {}
     for i, a in enumerate(out):
-        j = _next_other(out, walk, i)
+        j = _next_of_foot(out, walk, i, own=False)
         if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t) or _landed_again_first(out, walk, i, j):
             continue
         b = out[j]

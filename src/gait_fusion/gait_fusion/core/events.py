@@ -183,10 +183,7 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
     for k, p in enumerate(peaks):
         p = int(p)
         end = int(peaks[k + 1]) if k + 1 < len(peaks) else n - 1
-        lo = max(p - back, int(peaks[k - 1]) if k > 0 else 0)
-        left = lo + int(np.argmin(speed[lo:p + 1]))
-        rise = left + int(np.argmax(a_t[left:p + 1]))
-        lift = level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True) if a_t[rise] > 0 else float(left)
+        left, lift = swing_start(speed, a_t, max(p - back, int(peaks[k - 1]) if k > 0 else 0), p)
         m = first_minimum(speed, up, p, end, (start_prominence or {}).get(k, min_prominence))
         if m is None:
             out.append(p)
@@ -199,8 +196,30 @@ def stance_indices(t: np.ndarray, speed: np.ndarray, a_t: np.ndarray, peaks: np.
         push = max(m, end - back)   # the push-off into this swing, not a wobble of a long stance
         acc = push + int(np.argmax(a_t[push:end + 1]))
         fo = level_crossing(a_t, acc, m, FO_LEVEL, forward=False, knee=True)
-        out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left, lift))
+        out.append(StanceIndex(p, dec, fc, m, acc, fo, end, left, float(left) if lift is None else lift))
     return out
+
+
+def swing_start(speed: np.ndarray, a_t: np.ndarray, lo: int, peak: int) -> tuple[int, float | None]:
+    """(the slowest sample in [lo, peak]: the stance the swing peaking at ``peak`` left;
+    the swing's start, FO_LEVEL or the knee of its strongest acceleration before the peak,
+    as a fractional index, or None where it never accelerates)."""
+    left = lo + int(np.argmin(speed[lo:peak + 1]))
+    rise = left + int(np.argmax(a_t[left:peak + 1]))
+    return left, level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True) if a_t[rise] > 0 else None
+
+
+def position_at(p: np.ndarray, i: float) -> np.ndarray:
+    """Position (2,) at the fractional grid index ``i`` of the grid positions ``p``."""
+    grid = np.arange(len(p), dtype=float)
+    return np.array([np.interp(i, grid, p[:, 0]), np.interp(i, grid, p[:, 1])])
+
+
+def stance_minimum(speed: np.ndarray, fc: float, fo: float) -> int:
+    """Index of the slowest sample from FC to FO (fractional grid indices)."""
+    lo = int(np.ceil(fc))
+    hi = max(int(np.floor(fo)), lo)
+    return lo + int(np.argmin(speed[lo:hi + 1]))
 
 
 def dwell_centre(p: np.ndarray, speed: np.ndarray, lo: int, hi: int, v_ref: float) -> tuple[float, float]:
@@ -242,12 +261,11 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
     grid = np.arange(len(t), dtype=float)
     for s in idx:
         fc, fo, lift = np.interp([s.fc, s.fo, s.lift], grid, t)
-        at_fc = np.array([np.interp(s.fc, grid, p[:, 0]), np.interp(s.fc, grid, p[:, 1])])
+        at_fc = position_at(p, s.fc)
         swing = at_fc - p[s.left_stance]
         length = float(np.hypot(swing[0], swing[1]))
         heading = swing / max(length, 1e-9)
-        lo, hi = int(np.ceil(s.fc)), max(int(np.floor(s.fo)), int(np.ceil(s.fc)))
-        i_min = lo + int(np.argmin(speed[lo:hi + 1]))
+        i_min = stance_minimum(speed, s.fc, s.fo)
         out.append(StanceEvents(
             float(fc), float(max(fo, fc)), float(min(lift, fc)), half_width(t, a_t, s.deceleration, s.peak, s.first_min),
             half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),

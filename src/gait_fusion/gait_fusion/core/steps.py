@@ -86,10 +86,13 @@ from gait_fusion.core.events import (
     StanceIndex,
     dwell_centre,
     level_crossing,
+    position_at,
     speed_grid,
     speed_tops,
     stance_events,
     stance_indices,
+    stance_minimum,
+    swing_start,
     tangential_acceleration,
 )
 from gait_fusion.core.initiation import START_FALL, rested, start_swings, stop_swing
@@ -539,14 +542,20 @@ def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p:
     lo = int(np.ceil(f.fc))
     if top <= lo + 1:
         return e
+    grid = np.arange(len(t), dtype=float)
     acc = lo + int(np.argmax(a_t[lo:top + 1]))
     fo = float(np.interp(level_crossing(a_t, acc, lo, FO_LEVEL, forward=False, knee=True),
-                         np.arange(len(t), dtype=float), t)) if a_t[acc] > 0 else float(t[acc])
-    hi = max(int(np.floor(np.interp(fo, t, np.arange(len(t), dtype=float)))), lo)
-    i_min = lo + int(np.argmin(speed[lo:hi + 1]))
-    return replace(e, fo_t=max(fo, e.fc_t), anchor=dwell_centre(p, speed, f.peak, top, SLOW_SPEED),
-                   min_t=float(t[i_min]), min_speed=float(speed[i_min]),
-                   prominence=float(speed[f.peak] - speed[i_min]))
+                         grid, t)) if a_t[acc] > 0 else float(t[acc])
+    i_min = stance_minimum(speed, lo, float(np.interp(fo, t, grid)))
+    return replace(with_minimum(e, t, speed, i_min, f.peak), fo_t=max(fo, e.fc_t),
+                   anchor=dwell_centre(p, speed, f.peak, top, SLOW_SPEED))
+
+
+def with_minimum(e: StanceEvents, t: np.ndarray, speed: np.ndarray, i_min: int, top: int) -> StanceEvents:
+    """``e`` with its speed minimum at grid index ``i_min`` and its prominence below the
+    landing swing's speed top ``top``."""
+    return replace(e, min_t=float(t[i_min]), min_speed=float(speed[i_min]),
+                   prominence=float(speed[top] - speed[i_min]))
 
 
 def step_in_gap(e: StanceEvents, f: StanceIndex, traj: SplineTrajectory, t: np.ndarray, p: np.ndarray,
@@ -574,25 +583,20 @@ def step_in_gap(e: StanceEvents, f: StanceIndex, traj: SplineTrajectory, t: np.n
     else:
         dec = top + int(np.argmin(a_t[top:m + 1]))
         fc_i = level_crossing(a_t, dec, m, FC_LEVEL, forward=True, knee=FC_KNEE)
-        at_fc = np.array([np.interp(fc_i, grid, p[:, 0]), np.interp(fc_i, grid, p[:, 1])])
-        fc_t = float(np.interp(fc_i, grid, t))
+        at_fc, fc_t = position_at(p, fc_i), float(np.interp(fc_i, grid, t))
     swing = at_fc - ends[0]
     length = float(np.hypot(*swing))
     if length < cfg.min_swing_length:
         return None
-    g0 = int(np.searchsorted(t, gap[0], side="right")) - 1
-    fc0 = int(np.ceil(f.fc))
-    i0 = fc0 + int(np.argmin(speed[fc0:max(g0, fc0) + 1]))
-    before = replace(e, fo_t=NAN, fo_width=NAN, anchor=dwell_centre(p, speed, f.peak, max(g0, fc0), SLOW_SPEED),
-                     min_t=float(t[i0]), min_speed=float(speed[i0]), prominence=float(speed[f.peak] - speed[i0]))
-    lo_s = min(int(np.ceil(fc_i)), m)
-    hi_s = max(int(np.floor(np.interp(e.fo_t, t, grid))), lo_s)
-    i_min = lo_s + int(np.argmin(speed[lo_s:hi_s + 1]))
+    seen_to = max(int(np.searchsorted(t, gap[0], side="right")) - 1, int(np.ceil(f.fc)))
+    i0 = stance_minimum(speed, f.fc, seen_to)
+    before = replace(with_minimum(e, t, speed, i0, f.peak), fo_t=NAN, fo_width=NAN,
+                     anchor=dwell_centre(p, speed, f.peak, seen_to, SLOW_SPEED))
     unit = swing / max(length, 1e-9)
-    after = replace(e, fc_t=fc_t, fc_width=NAN, fc_position=(float(at_fc[0]), float(at_fc[1])),
+    after = replace(with_minimum(e, t, speed, stance_minimum(speed, fc_i, float(np.interp(e.fo_t, t, grid))), top),
+                    fc_t=fc_t, fc_width=NAN, fc_position=(float(at_fc[0]), float(at_fc[1])),
                     heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN,
-                    anchor=dwell_centre(p, speed, lo_s, f.next_peak, SLOW_SPEED),
-                    min_t=float(t[i_min]), min_speed=float(speed[i_min]), prominence=float(speed[top] - speed[i_min]))
+                    anchor=dwell_centre(p, speed, int(np.ceil(fc_i)), f.next_peak, SLOW_SPEED))
     return (float(t[i0]), before, f), (tc, after, replace(f, peak=top))
 
 
@@ -650,13 +654,10 @@ def mirrored_landing(c: Contact, t: np.ndarray, speed: np.ndarray, a_t: np.ndarr
     (no acceleration) or the mirrored FC is not between the peak and the contact."""
     if np.isfinite(c.fc_t):
         return c
-    left = lo + int(np.argmin(speed[lo:peak + 1]))
-    rise = left + int(np.argmax(a_t[left:peak + 1]))
-    if a_t[rise] <= 0:
+    _, lift = swing_start(speed, a_t, lo, peak)
+    if lift is None:
         return c
-    lift = float(np.interp(level_crossing(a_t, rise, left, FO_LEVEL, forward=False, knee=True),
-                           np.arange(len(t), dtype=float), t))
-    fc = 2.0 * float(t[peak]) - lift
+    fc = 2.0 * float(t[peak]) - float(np.interp(lift, np.arange(len(t), dtype=float), t))
     return replace(c, fc_t=fc, fc_inferred=True) if t[peak] < fc <= c.t else c
 
 

@@ -109,6 +109,21 @@ def sim_setup(scenario, sensors: Sequence[str] | None = None):
     return SharedConfig(sensors=names, reference_sensor=ref, extrinsics=ext), to_ref
 
 
+def shipped_config(path, sensors: Sequence[str], effects=None):
+    """The SharedConfig of the layout file ``path`` (a shipped config/<layout>.yaml) restricted
+    to ``sensors``, its reference lidar1; with ``effects`` (lidar_driver.sim.effects), the noise
+    model their sensors were given (the user knows the sensor model)."""
+    import dataclasses
+
+    from leg_detector.shared.config import SharedConfig, load_yaml_params
+
+    shared = SharedConfig.from_params(load_yaml_params([path], "gait_fusion"))
+    noise = {} if effects is None else {k: v for k, v in (("range_noise_per_m", effects.range_noise_per_m),
+                                                           ("angle_noise_deg", effects.angle_noise_deg)) if v is not None}
+    return dataclasses.replace(shared, sensors=list(sensors), reference_sensor="lidar1",
+                               extrinsics={s: p for s, p in shared.extrinsics.items() if s in sensors}, **noise)
+
+
 def observable(contacts: Sequence, observations, walker, world_to_ref: Pose2D, radius: float = 0.05) -> list[bool]:
     """Per true contact: did any sensor see that leg before and after it?  An
     observation belongs to the true leg within ``radius`` of it (truth, not the

@@ -202,21 +202,15 @@ def test_a_stance_ending_in_a_closing_half_step_leaves_before_its_next_landing()
 
 def shipped_run(layout: str, scen, sensors: tuple[str, ...], effects=None):
     """The offline pipeline on the scene's scans of ``sensors`` with the shipped
-    config/<layout>.yaml restricted to them, and the effects' noise model where given (as
-    bench_gait_events runs it: the user knows the sensor model)."""
-    import dataclasses
+    config/<layout>.yaml restricted to them, and the effects' noise model where given
+    (evaluation.shipped_config, as bench_gait_events runs it)."""
     from pathlib import Path
 
     from gait_fusion.offline.pipeline import FusionConfig, run
-    from leg_detector.shared.config import SharedConfig, load_yaml_params
+    from gait_fusion.testing.evaluation import shipped_config
     from lidar_driver.sim.raycast import simulate
 
-    path = Path(__file__).resolve().parents[4] / "config" / f"{layout}.yaml"
-    shared = SharedConfig.from_params(load_yaml_params([path], "gait_fusion"))
-    noise = {} if effects is None else {"range_noise_per_m": effects.range_noise_per_m,
-                                        "angle_noise_deg": effects.angle_noise_deg}
-    shared = dataclasses.replace(shared, sensors=list(sensors), reference_sensor="lidar1",
-                                 extrinsics={s: p for s, p in shared.extrinsics.items() if s in sensors}, **noise)
+    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / f"{layout}.yaml", sensors, effects)
     return run([s for s in simulate(scen) if s.frame_id in sensors], shared, FusionConfig())
 
 

@@ -762,14 +762,10 @@ class LegDetector:
             self._confirmed_at = t_scan
         if not (sides.confident or t_scan - self._confirmed_at >= self.HOLD_AFTER_CONFIRMATION):
             return [], bool(person)
-        out = []
-        for _, group, centres in self._held:
-            relabelled = sides.label_past(centres)
-            out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) for o, lab in zip(group, relabelled)
-                    if lab[2] is not None and o.t > self._last_published]
+        out = self._relabelled(self._held, keep_unguessed=False)
         self._held, self._holding = [], False
         self._before.clear()
-        return sorted(out, key=lambda o: o.t), True
+        return out, True
 
     def _hold_unsure(self, cands: list[LegObservation], xys: list[tuple[float, float]], t_scan: float
                      ) -> tuple[list[LegObservation], bool]:
@@ -784,13 +780,9 @@ class LegDetector:
         are not a gap the fusion's spline bridges, and no leg is published out of time order."""
         sides, window = self.sides, self.config.sides.backfill_window
         if sides.confident:
-            out = []
-            for _, group, centres in self._unsure:
-                relabelled = sides.label_past(centres)
-                out += [o.with_side(cast(Side, lab[0]), lab[1], lab[2]) if lab[2] is not None else o
-                        for o, lab in zip(group, relabelled)]
+            out = self._relabelled(self._unsure, keep_unguessed=True)
             self._unsure = []
-            return self._in_order(out), False
+            return out, False
         if not sides.confirmed or window <= 0:
             return self._release_unsure(), False
         since = t_scan - window
@@ -806,6 +798,20 @@ class LegDetector:
         out = self._in_order([o for _, group, _ in self._unsure for o in group])
         self._unsure = []
         return out
+
+    def _relabelled(self, held: list[tuple[float, list[LegObservation], list[tuple[float, float]]]],
+                    keep_unguessed: bool) -> list[LegObservation]:
+        """The legs of the held entries ``held`` labelled by their geometry about the line of
+        progression (SideClassifier.label_past), in time order (``_in_order``); those it
+        gives no best guess kept as they were (``keep_unguessed``) or dropped."""
+        out = []
+        for _, group, centres in held:
+            for o, lab in zip(group, self.sides.label_past(centres)):
+                if lab[2] is not None:
+                    out.append(o.with_side(cast(Side, lab[0]), lab[1], lab[2]))
+                elif keep_unguessed:
+                    out.append(o)
+        return self._in_order(out)
 
     def _in_order(self, obs: list[LegObservation]) -> list[LegObservation]:
         """``obs`` newer than the last published leg, in time order."""

@@ -29,6 +29,16 @@ transition can be missed by the rule:
   leading foot's first swing does not reach ``min_swing_speed``: core.initiation
   finds it).  A walk that starts again after a stop starts so too.
 
+* **A landing hidden in a gap.**  Where the leg was not observed for longer than
+  ``HIDDEN_EVENT_GAP`` around its FC (the landing leg behind the stance leg from one
+  sensor while the others are far: the spline's FC across the gap comes 0.1-0.2 s
+  late), the FC is placed between the other foot's landings before and after it at
+  the walk's share of that step pair: the median ``(FC_j - FC_i) / (FC_k - FC_i)`` of
+  the foot's last HISTORY landings seen with both neighbours seen, among the
+  SHARE_REACH contacts before it (``fc_inferred``; the live fusion keeps STEP_CONTEXT
+  contacts before an unreleased step, so it has the same ones).  Without such a share
+  the rule's FC stays.  A double support with a hidden end is not measured.
+
 Neither applies where the foot lands again before that next contact of the other
 foot (a landing of the other foot between them was missed: its FC is no end of this
 stance's double support).  Both use only the contact, its predecessors in the walk,
@@ -54,6 +64,13 @@ these multiples of the one that closes its stance; outside, the trailing foot wo
 left the floor (nearly) with the landing, or stayed down twice as long as at the stance's
 end: the rule's FC is no landing"""
 HISTORY = 3
+HIDDEN_EVENT_GAP = 0.15
+"""s: an event inside a longer gap of its leg's observations was not seen (one sensor at 10 Hz
+leaves 0.1 s gaps; a hidden landing leaves 0.3-0.6 s).  The gaps are bimodal: 0.12 and
+0.25 give the same events on the walker family (bench_gait_events, paper noise)."""
+SHARE_REACH = 5
+"""contacts before a hidden landing searched for its foot's seen landings (at most
+live.sliding_window.STEP_CONTEXT - 1, test_gait_fusion_double_support)"""
 """consistent double supports of the walk (the latest) whose median stands in for a missing one"""
 
 
@@ -75,6 +92,42 @@ def _landed_again_first(ordered: Sequence[Contact], walk: Sequence[int], i: int,
     return k is not None and math.isfinite(ordered[k].fc_t) and ordered[k].fc_t <= ordered[j].fc_t
 
 
+def _observed_fc(c: Contact) -> bool:
+    return math.isfinite(c.fc_t) and not c.fc_inferred and not c.fc_gap > HIDDEN_EVENT_GAP
+
+
+def _landing_share(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], j: int) -> float | None:
+    """Where contact ``j`` landed between the other foot's landings before and after it,
+    ``(FC_j - FC_i) / (FC_k - FC_i)``, where all three were seen; else None."""
+    i = next((h for h in range(j - 1, -1, -1) if walk[h] == walk[j] and ordered[h].side != ordered[j].side), None)
+    if i is None or turn[i]:
+        return None
+    k = _next_of_foot(ordered, walk, i, own=True)
+    if k is None or k <= j or turn[k] or not all(_observed_fc(ordered[m]) for m in (i, j, k)):
+        return None
+    a, c, b = ordered[i].fc_t, ordered[j].fc_t, ordered[k].fc_t
+    return (c - a) / (b - a) if a < c < b else None
+
+
+def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], i: int, j: int) -> Contact:
+    """Contact ``j``, landing between the landings ``i`` and ``k`` (``i``'s foot's next
+    contact) of the other foot, with its FC at the median share of that step pair of its
+    foot's last HISTORY seen landings among the SHARE_REACH contacts before it where its own
+    landing fell in a gap of its observations (HIDDEN_EVENT_GAP); else as it is."""
+    c, a = ordered[j], ordered[i]
+    k = _next_of_foot(ordered, walk, i, own=True)
+    if (not c.fc_gap > HIDDEN_EVENT_GAP or c.fc_inferred or k is None or turn[k]
+            or not (_observed_fc(a) and _observed_fc(ordered[k])) or ordered[k].fc_t <= a.fc_t):
+        return c
+    shares = [s for m in range(max(j - SHARE_REACH, 0), j)
+              if walk[m] == walk[j] and ordered[m].side == c.side and not turn[m]
+              and (s := _landing_share(ordered, walk, turn, m)) is not None]
+    if not shares:
+        return c
+    return replace(c, fc_t=a.fc_t + statistics.median(shares[-HISTORY:]) * (ordered[k].fc_t - a.fc_t),
+                   fc_inferred=True)
+
+
 def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
     """``ordered`` (contacts in time order, their walk and turn flags from
     gait_parameters.bouts_and_turns) with the events the double support corrects
@@ -85,13 +138,16 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
         j = _next_of_foot(out, walk, i, own=False)
         if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t) or _landed_again_first(out, walk, i, j):
             continue
+        out[j] = _between_landings(out, walk, turn, i, j)
         b = out[j]
         past = history.setdefault(walk[i], [])
         if math.isfinite(a.fo_t):
             ds = a.fo_t - b.fc_t
             first = a.from_rest and math.isfinite(b.lift_t)   # a start from standing, also after a stop
+            hidden_fo, hidden_fc = a.fo_gap > HIDDEN_EVENT_GAP, b.fc_gap > HIDDEN_EVENT_GAP
             if ds >= MIN_DOUBLE_SUPPORT:
-                past.append(ds)
+                if not (hidden_fo or hidden_fc):
+                    past.append(ds)
             elif past and not first:
                 out[i] = replace(a, fo_t=b.fc_t + statistics.median(past[-HISTORY:]), fo_inferred=True)
             if first:   # a trailing FC after this FO (a fast start) leaves the double support unmeasured

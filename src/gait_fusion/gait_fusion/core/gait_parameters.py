@@ -72,6 +72,11 @@ class StepParameters:
     """highest speed of either leg during that swing (m/s)"""
     peak_leg_acceleration: float = NAN
     """highest acceleration of either leg during that swing (m/s^2)"""
+    foot_contact_inferred: int = 0
+    """1: ``foot_contact_t`` was not seen in this leg's motion but inferred from the
+    walk's other events (steps.Contact.fc_inferred: core.double_support, a hidden landing)"""
+    foot_off_inferred: int = 0
+    """1: ``foot_off_t`` likewise (steps.Contact.fo_inferred)"""
 
     def as_dict(self) -> dict[str, float | str | int]:
         """The fields by name."""
@@ -80,7 +85,7 @@ class StepParameters:
 
 FIELDS = tuple(StepParameters.__dataclass_fields__)
 """the step record's keys, in order (steps.csv columns, /gait/parameters values)"""
-INT_FIELDS = ("bout", "turn")
+INT_FIELDS = ("bout", "turn", "foot_contact_inferred", "foot_off_inferred")
 """the integer ones"""
 
 
@@ -245,7 +250,8 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
             step_time = _event_interval(k, contra[j])
         out.append(StepParameters(k.side, k.t, k.x, k.y, step_length, stride_length,
                                   step_time, stride_time, step_width, k.fc_t, k.fo_t, *foot_of[id(k)],
-                                  bout, is_turn, k.unseen, k.peak_speed, k.peak_acceleration))
+                                  bout, is_turn, k.unseen, k.peak_speed, k.peak_acceleration,
+                                  int(k.fc_inferred), int(k.fo_inferred)))
     return out
 
 

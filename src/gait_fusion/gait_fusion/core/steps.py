@@ -248,6 +248,11 @@ class Contact:
     """``fc_t`` comes from the other leg through the double support (core.double_support)"""
     fo_inferred: bool = False
     """``fo_t`` comes from the other leg through the double support (core.double_support)"""
+    fc_gap: float = NAN
+    """length of the gap in this leg's observations that holds FC (s; ``with_evidence``):
+    above core.double_support.HIDDEN_EVENT_GAP the landing itself was not seen"""
+    fo_gap: float = NAN
+    """the same for FO"""
     unseen: float = NAN
     """longest stretch of the swing into this contact (``swing_window``) in which a leg was
     not observed (s): the spline bridged it (``with_evidence``)"""
@@ -892,7 +897,8 @@ def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float,
     """``c`` with what its swing window shows of both ``legs`` (this leg's trajectory and
     the other's): the longest stretch either went unobserved, and the highest speed and
     acceleration of either on the global grid (speed_grid) inside the window
-    (validity.step_problems judges them); from ``grid`` where it covers the window."""
+    (validity.step_problems judges them), from ``grid`` where it covers the window; and the
+    gaps of this leg's observations that hold its FC and FO."""
     a, b = swing_window(c)
     peaks = grid.peaks(a, b, rate_hz) if grid is not None else None
     if peaks is None:
@@ -902,8 +908,9 @@ def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float,
             if len(t):
                 peaks = (max(peaks[0], float(np.max(np.linalg.norm(tr.velocity(t), axis=1)))),
                          max(peaks[1], float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1)))))
+    fc_gap, fo_gap = (float(legs[0].data_gap(np.array([e]))[0]) if np.isfinite(e) else NAN for e in (c.fc_t, c.fo_t))
     return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=peaks[0],
-                   peak_acceleration=peaks[1])
+                   peak_acceleration=peaks[1], fc_gap=fc_gap, fo_gap=fo_gap)
 
 
 @dataclass(frozen=True)

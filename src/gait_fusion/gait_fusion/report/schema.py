@@ -58,6 +58,10 @@ STEPS = [
     Column("foot_off_t", "float", "s", "foot off (FO) ending this stance, data time"),
     Column("foot_x", "float", "m", "footprint estimate (where a walkway sees the foot)"),
     Column("foot_y", "float", "m", "footprint estimate"),
+    Column("foot_contact_inferred", "flag", "", "1: the landing was not seen (a gap in the leg's observations, "
+           "a start from standing); foot_contact_t inferred from the walk's other events"),
+    Column("foot_off_inferred", "flag", "", "1: foot_off_t inferred from the other foot's contact and the walk's "
+           "double support"),
     Column("bout", "int", "", "walking bout (0, 1, ...)"),
     Column("turn", "int", "", "1: a step of a turn (not in the walking statistics)"),
     Column("contact_speed", "float", "m/s", "shin speed at the contact"),

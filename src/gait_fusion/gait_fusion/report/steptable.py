@@ -28,7 +28,9 @@ EVENT_KEYS = ("foot_contact_t", "foot_off_t", "foot_x", "foot_y")
 """the gait events of a stance (float, data time s / m)"""
 EVIDENCE_KEYS = ("unseen_time", "peak_leg_speed", "peak_leg_acceleration")
 """what the swing into a stance showed of the legs (gait_parameters.StepParameters; s, m/s, m/s^2)"""
-FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + EVIDENCE_KEYS + ("contact_speed", "several_people")
+INFERRED_KEYS = ("foot_contact_inferred", "foot_off_inferred")
+"""1: the stance's FC / FO was inferred from the walk's other events, not seen (0 / 1, NaN unknown)"""
+FLOAT_KEYS = STEP_KEYS + EVENT_KEYS + INFERRED_KEYS + EVIDENCE_KEYS + ("contact_speed", "several_people")
 
 
 def _value(record: Any, key: str) -> Any:

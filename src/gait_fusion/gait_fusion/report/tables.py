@@ -20,7 +20,7 @@ import numpy as np
 from gait_fusion.report.phases import PERCENT_KEYS, PHASE_KEYS, Phases, gait_phases
 from gait_fusion.report.schema import BOUT_KEYS, BOUTS, SCHEMA_VERSION, STEPS, STRIDES, TRAJECTORIES, Column
 from gait_fusion.report.statistics import SYMMETRY_KEYS, exclusion, trial_statistics
-from gait_fusion.report.steptable import EVIDENCE_KEYS, StepTable, step_table
+from gait_fusion.report.steptable import EVIDENCE_KEYS, INFERRED_KEYS, StepTable, step_table
 
 STANCE_PHASES = ("stance_time", "swing_time", "initial_double_support", "single_support",
                  "terminal_double_support", "double_support")
@@ -50,6 +50,7 @@ def step_rows(table: StepTable, phases: Phases, t0: float, walkway: np.ndarray |
         for k in ("x", "y", "step_length", "stride_length", "step_time", "stride_time", "step_width",
                   "foot_contact_t", "foot_off_t", "foot_x", "foot_y"):
             row[k] = cols[k][i]
+        row.update({k: int(cols[k][i]) if np.isfinite(cols[k][i]) else "" for k in INFERRED_KEYS})
         crowded = cols["several_people"][i]
         row.update(bout=int(table.bout[i]), turn=int(table.turn[i]), contact_speed=cols["contact_speed"][i],
                    several_people=int(crowded) if np.isfinite(crowded) else "")

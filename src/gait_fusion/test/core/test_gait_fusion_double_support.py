@@ -9,13 +9,15 @@ steady-stance event errors (FC within 0-40 ms late on these walkers, FO within
 0.29-0.34 s early and the last push-off before a closing step 0.17-0.40 s early
 (same walkers, before core.double_support)."""
 import math
+from dataclasses import replace
 
 import pytest
 
 from gait_fusion.core.combination import combine
-from gait_fusion.core.double_support import reconcile_events
+from gait_fusion.core.double_support import HIDDEN_EVENT_GAP, SHARE_REACH, reconcile_events
 from gait_fusion.core.gait_parameters import bouts_and_turns
 from gait_fusion.core.steps import Contact
+from gait_fusion.live.sliding_window import STEP_CONTEXT
 from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
 from gait_fusion.testing.family_observations import family_observations, identity_poses
 from lidar_driver.sim.gait_family import Route, family_walker
@@ -53,6 +55,42 @@ def test_no_inference_across_a_missed_landing_of_the_other_foot() -> None:
     out = reconciled(walk)
     assert out[4].fo_t == 3.2 and not out[4].fo_inferred
     assert not any(k.fo_inferred or k.fc_inferred for k in out)
+
+
+def _alternating(n: int) -> list[Contact]:
+    """Left lands every 1.1 s from 1.0 s, right 0.6 s after each left landing (an
+    asymmetric walk: the right lands at 6/11 of the left's step pair), FO 0.7 s after FC."""
+    out = []
+    for k in range(n):
+        left = 1.0 + 1.1 * (k // 2)
+        fc = left if k % 2 == 0 else left + 0.6
+        out.append(contact("left" if k % 2 == 0 else "right", fc, fc + 0.7))
+    return out
+
+
+def test_a_hidden_landing_lands_at_the_walks_share_between_the_other_foots_landings() -> None:
+    walk = _alternating(12)
+    hidden = 9                                       # right, true FC 5.4 + 0.6 = 6.0; the rule put it 0.15 s late
+    walk[hidden] = replace(walk[hidden], fc_t=6.15, fc_gap=HIDDEN_EVENT_GAP + 0.25)
+    out = reconciled(walk)
+    assert out[hidden].fc_inferred and out[hidden].fc_t == pytest.approx(6.0, abs=1e-9)
+    assert [k.fc_t for k in out[:hidden]] == [k.fc_t for k in walk[:hidden]]
+    assert not any(k.fc_inferred for i, k in enumerate(out) if i != hidden)
+    # the double support that the hidden landing opens is not measured from its rule FC: no FO moves
+    assert [k.fo_t for k in out] == [k.fo_t for k in walk] and not any(k.fo_inferred for k in out)
+
+
+def test_a_hidden_landing_uses_only_the_contacts_a_live_window_keeps() -> None:
+    walk = _alternating(12)
+    hidden = 9
+    walk[hidden] = replace(walk[hidden], fc_t=6.15, fc_gap=HIDDEN_EVENT_GAP + 0.25)
+    assert SHARE_REACH + 1 <= STEP_CONTEXT
+    kept = walk[hidden - SHARE_REACH - 1:]           # what the live fusion keeps before an unreleased step
+    assert reconciled(kept)[SHARE_REACH + 1].fc_t == reconciled(walk)[hidden].fc_t
+    # no seen landing of the same foot among the SHARE_REACH contacts before: the rule's FC stays
+    lost = [replace(k, fc_gap=1.0) if 2 < i < hidden and k.side == "right" else k for i, k in enumerate(walk)]
+    out = reconciled(lost)
+    assert out[hidden].fc_t == 6.15 and not out[hidden].fc_inferred
 
 
 def test_no_history_no_inference() -> None:

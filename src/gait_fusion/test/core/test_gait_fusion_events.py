@@ -324,3 +324,33 @@ def test_a_hidden_closing_landing_is_mirrored_from_its_swing_start():
         est = steps[matched[j]]
         assert math.isfinite(est.foot_contact_t) and abs(est.foot_contact_t - stances[j].fc_t) < 0.1, \
             (est.foot_contact_t - scen.t0, stances[j].fc_t - scen.t0)
+
+
+def test_a_landing_hidden_in_a_gap_lands_between_the_other_foots_landings():
+    """On the 20 m line (sharp slow, three LiDARs, scan simulator, shipped_run) the landing
+    leg is often hidden behind the stance leg from one sensor while the others are far: no
+    observation of it within 0.2 s of its landing.  The spline's FC across such a gap came
+    0.13-0.17 s late; it is now placed between the other foot's landings at the walk's
+    share of that step pair (core.double_support, ``foot_contact_inferred``).  Its error is
+    that of the two neighbouring FCs by the rule (sd ~25 ms at this sampling, weighted ~0.5
+    each) plus the share's change from step to step (the family's 2 % step variability
+    ~10 ms): 60 ms is ~2.5 sigma.  Measured: 5 hidden landings, 4 inferred, errors -6 to
+    +17 ms; the fifth has no seen landing of its foot among the contacts before it."""
+    from gait_fusion.core.double_support import HIDDEN_EVENT_GAP
+    from gait_fusion.testing.evaluation import match_stances, sim_setup, true_stances
+    from lidar_driver.sim.scene import preset
+    from lidar_driver.sim.truth import walker_events
+
+    scen = preset("line", "walk", "slow", seed=0, walker="sharp")
+    result = shipped_run("line", scen, ("lidar1", "lidar2", "lidar3"))
+    _, world_to_ref = sim_setup(scen)
+    falls, _ = walker_events(scen.walker)
+    stances = true_stances(falls, world_to_ref, "fc_t")
+    hidden = []
+    for i, j in match_stances(result.steps, stances, 0.1).items():
+        step, truth = result.steps[i], stances[j]
+        if truth.walking and result.trajectories[step.side].data_gap(np.array([truth.fc_t]))[0] > HIDDEN_EVENT_GAP:
+            hidden.append((step.foot_contact_inferred, step.foot_contact_t - truth.fc_t))
+    inferred = [e for flag, e in hidden if flag]
+    assert len(hidden) >= 4 and len(inferred) >= 3, hidden
+    assert max(map(abs, inferred)) <= 0.06, hidden

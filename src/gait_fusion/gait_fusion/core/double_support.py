@@ -64,6 +64,7 @@ these multiples of the one that closes its stance; outside, the trailing foot wo
 left the floor (nearly) with the landing, or stayed down twice as long as at the stance's
 end: the rule's FC is no landing"""
 HISTORY = 3
+"""consistent double supports of the walk (the latest) whose median stands in for a missing one"""
 HIDDEN_EVENT_GAP = 0.15
 """s: an event inside a longer gap of its leg's observations was not seen (one sensor at 10 Hz
 leaves 0.1 s gaps; a hidden landing leaves 0.3-0.6 s).  The gaps are bimodal: 0.12 and
@@ -71,12 +72,12 @@ leaves 0.1 s gaps; a hidden landing leaves 0.3-0.6 s).  The gaps are bimodal: 0.
 SHARE_REACH = 5
 """contacts before a hidden landing searched for its foot's seen landings (at most
 live.sliding_window.STEP_CONTEXT - 1, test_gait_fusion_double_support)"""
-"""consistent double supports of the walk (the latest) whose median stands in for a missing one"""
 
 
-def _next_of_foot(ordered: Sequence[Contact], walk: Sequence[int], i: int, own: bool) -> int | None:
-    """Index of the first contact after ``i`` in the same walk of ``i``'s foot (``own``) or of the other foot."""
-    for j in range(i + 1, len(ordered)):
+def _next_of_foot(ordered: Sequence[Contact], walk: Sequence[int], i: int, own: bool, step: int = 1) -> int | None:
+    """Index of the first contact after ``i`` (``step`` -1: before it) in the same walk of
+    ``i``'s foot (``own``) or of the other foot."""
+    for j in range(i + step, len(ordered) if step > 0 else -1, step):
         if walk[j] != walk[i]:
             return None
         if (ordered[j].side == ordered[i].side) == own:
@@ -99,7 +100,7 @@ def _observed_fc(c: Contact) -> bool:
 def _landing_share(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], j: int) -> float | None:
     """Where contact ``j`` landed between the other foot's landings before and after it,
     ``(FC_j - FC_i) / (FC_k - FC_i)``, where all three were seen; else None."""
-    i = next((h for h in range(j - 1, -1, -1) if walk[h] == walk[j] and ordered[h].side != ordered[j].side), None)
+    i = _next_of_foot(ordered, walk, j, own=False, step=-1)
     if i is None or turn[i]:
         return None
     k = _next_of_foot(ordered, walk, i, own=True)

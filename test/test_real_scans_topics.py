@@ -28,10 +28,9 @@ def params(tmp_path: Path) -> Path:
 
 
 def test_the_outcome_line_states_the_reports_figures(tmp_path: Path, params: Path, capsys) -> None:
-    """positive_5: 35 stances, most of them turns or steps over a gap, one step in the walking
-    statistics: the closing line says so, with the session's figures of summary.json (no
-    cadence or velocity without a walk of two used steps; the tally over every contact said
-    76 steps/min and 1.86 m/s, and 8.1 m/s on positive_3)."""
+    """positive_5: 41 stances, most of them turns or steps over a gap, one step in the walking
+    statistics: the closing line says so, with the session's figures of summary.json (the
+    tally over every contact said 76 steps/min and 1.86 m/s, and 8.1 m/s on positive_3)."""
     out = tmp_path / "out"
     assert gait_offline([str(DATA / "positive_5.bag"), "--params", str(params), "--topic", "right_scan:=hog",
                          "-o", str(out), "--quiet"]) == 0
@@ -39,7 +38,10 @@ def test_the_outcome_line_states_the_reports_figures(tmp_path: Path, params: Pat
     summary = json.loads((out / "summary.json").read_text())
     counts, session = summary["counts"], summary["session"]
     assert f"{counts['stances']} stances, {counts['steps_used']} step" in line, line
-    assert session["velocity"] is None and "velocity - m/s" in line, line
+    def fig(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+    assert (f"cadence {fig(session['cadence'], '.1f')} steps/min, velocity {fig(session['velocity'], '.3f')} m/s"
+            in line), line
     top = max(counts["excluded"].items(), key=lambda kv: kv[1])
     assert f"{top[1]} {top[0].split(' (')[0]}" in line, line
 

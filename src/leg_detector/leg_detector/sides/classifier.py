@@ -47,7 +47,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from leg_detector.sides.clutter import StaticClutter, on_static_pair
+from leg_detector.sides.clutter import FIXTURE_JUMP, Fixtures, StaticClutter, on_static_pair
 from leg_detector.sides.gait import GaitCheck
 from leg_detector.sides.progression import Point, ProgressionLine, at_least
 
@@ -108,6 +108,11 @@ class SideParams:
     """A candidate that has not moved for this long is background (a chair leg):
     it cannot start a person, and a never-moving pair on it yields at once to a
     moving pair (s)."""
+    fixture_time: float = 5.0
+    """A candidate that has stood at one place (within ``clutter.FIXTURE_RADIUS``) this long
+    is a fixture (the robot's own mount, furniture): a tracked leg takes it only from
+    within ``clutter.FIXTURE_JUMP`` of its last place, so a pair cannot drift onto it
+    from a leg that was elsewhere (s).  0 = off."""
     recent_window: float = 0.5
     """The midpoint must still be moving over this last part of the window, along
     the window's direction, for the geometry to count (a stop or a turn in place
@@ -169,8 +174,8 @@ class SideParams:
             return "publish_confidence must be in [0.5, 1]"
         if not 0.5 <= self.min_confidence <= 1.0:
             return "min_confidence must be in [0.5, 1]"
-        if not (self.backfill_window >= 0 and self.gait_confirm >= 0):
-            return "backfill_window and gait_confirm must be >= 0"
+        if not (self.backfill_window >= 0 and self.gait_confirm >= 0 and self.fixture_time >= 0):
+            return "backfill_window, gait_confirm and fixture_time must be >= 0"
         if not 0.5 <= self.gait_lateral_share <= 1.0:
             return "gait_lateral_share must be in [0.5, 1]"
         return None
@@ -248,6 +253,8 @@ class SideClassifier:
         self.scene_moving = False
         """The sensor's scene moves (detection.scene_motion, set per scan by LegDetector): a
         pair is confirmed after ``gait_confirm`` of passes, not at the first."""
+        self._fixtures = Fixtures(self.params.fixture_time)
+        """The scene's fixtures (``fixture_time``): kept through a reset, they are not the person's."""
         self.reset()
 
     def reset(self) -> None:
@@ -541,32 +548,49 @@ class SideClassifier:
     def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
+        fixed = self._fixtures.flags(c, t) if p.fixture_time > 0 else None
         alive = [tr for tr in self._tracks if tr is not None]
         if alive and self._line.moving:       # the flags are not used: keep the history only
             self._clutter.remember(c, t)
             self.moving_candidates = len(c)
-            return self._nearest(c, t, alive)
+            return self._nearest(c, t, alive, fixed)
         static = self._clutter.flags(c, t)
         self.moving_candidates = static.count(False)
+        if fixed is not None:                 # a fixture cannot start a person either
+            static = [s or f for s, f in zip(static, fixed)]
         if alive and on_static_pair([tr[0] for tr in alive], c, static):
             self.reset()                      # it was clutter all along
             self._clutter.restart(t, c)
             alive = []
-        if not alive:                         # the closest pair of moving candidates
-            best, pair = math.inf, []
-            for i in range(len(c)):
-                for j in range(i + 1, len(c)):
-                    if not (static[i] or static[j]):
-                        d = _dist(c[i], c[j])
-                        if d < best:
-                            best, pair = d, [i, j]
-            return pair if best <= p.max_leg_separation else []
-        return self._nearest(c, t, alive)
+        elif alive and not self._confirmed and self._gait.stood_still(p.progression_window, p.min_progression):
+            # a pair that never walked and has stood still yields to a moving pair elsewhere
+            pair = self._closest_pair(c, [st or any(_dist(x, tr[0]) <= p.gate for tr in alive)
+                                          for x, st in zip(c, static)])
+            if pair:
+                self.reset()
+                self._clutter.restart(t, c)
+                return pair
+        if not alive:
+            return self._closest_pair(c, static)
+        return self._nearest(c, t, alive, fixed)
 
-    def _nearest(self, c: list[Point], t: float, alive: list[Track]) -> list[int]:
+    def _closest_pair(self, c: list[Point], excluded: list[bool]) -> list[int]:
+        """Indices of the closest two of the candidates not ``excluded``, if at most a leg
+        separation apart (else none)."""
+        best, pair = math.inf, []
+        for i in range(len(c)):
+            for j in range(i + 1, len(c)):
+                if not (excluded[i] or excluded[j]):
+                    d = _dist(c[i], c[j])
+                    if d < best:
+                        best, pair = d, [i, j]
+        return pair if best <= self.params.max_leg_separation else []
+
+    def _nearest(self, c: list[Point], t: float, alive: list[Track], fixed: list[bool] | None = None) -> list[int]:
         """Indices (at most two) of the candidates within a live track's gate (``gate``
         growing by ``max_leg_speed`` per second unseen, at most a leg separation; or,
-        with one track, within a leg separation of it), nearest first."""
+        with one track, within a leg separation of it), nearest first; a fixture
+        (``fixed``, ``fixture_time``) only within FIXTURE_JUMP of a track's last place."""
         p = self.params
         hypot, max_sep = math.hypot, p.max_leg_separation
         gate0, max_speed = p.gate, p.max_leg_speed
@@ -578,6 +602,9 @@ class SideClassifier:
             reaches.append((tx, ty, max_sep if len(alive) == 1 else gate))
         idx, score = [], []                   # the candidates within reach, their nearest track's distance
         for i, (x, y) in enumerate(c):
+            if fixed is not None and fixed[i] and \
+                    all(hypot(x - tx, y - ty) > FIXTURE_JUMP for (tx, ty), _, _ in alive):
+                continue
             best, near = math.inf, False
             for tx, ty, reach in reaches:
                 d = hypot(x - tx, y - ty)

@@ -64,6 +64,18 @@ class GaitCheck:
             while q and t - q[0][0] > self.window:
                 q.popleft()
 
+    def stood_still(self, duration: float, extent: float) -> bool:
+        """Each identity's positions in the window span at least ``duration`` (s) and
+        stay within ``extent`` (m; the larger side of their bounding box): the pair
+        has stood still (a standing person or a piece of furniture)."""
+        for leg in self.legs:
+            if len(leg) < MIN_LEG_SCANS or leg[-1][0] - leg[0][0] < duration:
+                return False
+            _, xs, ys = zip(*leg)
+            if max(max(xs) - min(xs), max(ys) - min(ys)) >= extent:
+                return False
+        return True
+
     def walking(self, d: tuple[float, float] | None) -> bool | None:
         """The window's verdict for walking direction ``d``: True (a person's gait),
         False (a rigid pair, a still member, no lateral order), None (too few scans)."""

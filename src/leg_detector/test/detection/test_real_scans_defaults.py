@@ -71,23 +71,24 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
     # capped chi2 per dof over the model's (detector.RESIDUAL_WARNING): measured 2.7-5.9 -- real legs are
     # not circles to the sensor's 3 mm; far below the ~9.7 of a model too small for every point
     assert 1.0 <= s["residual_scale"] <= 7.0, s
-    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.980-0.992
+    assert s["gate_pass_share"] >= 0.95, s                                 # measured 0.977-0.992
 
 
 @pytest.mark.parametrize("bag", POSITIVE)
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.63-0.75
-    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.80-1.00
+    assert s["legs_found"] >= 0.6, s                   # measured 0.64-0.77
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.81-1.00
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 63-75 % of the reference legs found (positive_1: of 100 "
-    "missed, 72 are in a cluster 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a "
-    "neighbour --, 12 in a wider one, 5 in fewer than 3 returns, 11 in a rejected one), 80-100 % of "
-    "walker scans with a leg, 28-89 % of published legs on the walker (the tracked pair still drifts onto "
-    "clutter or a second person)"))
+    "issue 14 targets not met at the defaults: 64-77 % of the reference legs found (the misses mostly "
+    "in a run 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a neighbour -- or a "
+    "split whose halves are dropped while no pair is confirmed there), 81-100 % of walker scans with a "
+    "leg, 45-85 % of published legs on the walker (positive_4: a pair walking in front of a background "
+    "too near for the reference to see it; positive_7: a walker followed beyond the reference's 5 m; "
+    "a second person)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

@@ -154,3 +154,83 @@ def test_a_gap_in_the_scans_keeps_the_person_and_the_sides(speed: float) -> None
         else:
             assert sc.generation == generation and sc.confirmed
             assert after and all(a == ["left", "right"] for a in after), after
+
+
+def test_a_lost_walker_does_not_hand_its_track_to_a_fixture() -> None:
+    """A post 0.2 m from the sensor (a robot's own mount: 1 cm scatter) in every scan, a person
+    walking towards the sensor for 5.6 s who then leaves the view 0.8-0.9 m from the post: the lone
+    leg track (reach: a leg separation, 0.9 m) would take the post as the person's leg and
+    publish it until the post's own track timed out; the post has been a fixture since 5 s,
+    so it is never published, and the walk's legs are published as before (measured: the post
+    published in 24 of the 24 scans after the walker left with ``fixture_time`` 0, 94 of the
+    walker's 112 legs published either way)."""
+    from leg_detector.sides import SideClassifier
+    from leg_detector.testing.synthetic import gait_legs
+    post, start, gone = np.array([-0.17, -0.09]), np.array([6.2, 0.3]), 5.6
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        sc = SideClassifier()
+        post_published, walker_published, walker_seen = 0, 0, 0
+        for t in np.arange(0.0, 8.0, 0.1):
+            centres = [post + rng.normal(0.0, 0.01, 2)]
+            if t < gone:
+                legs = gait_legs(np.array([t]), start, np.pi, 1.0)[0] + rng.normal(0.0, 0.003, (2, 2))
+                centres += list(legs)
+            labels = sc.classify(np.array(centres), float(t))
+            post_published += labels[0][2] is not None
+            walker_seen += len(labels) - 1
+            walker_published += sum(lab[2] is not None for lab in labels[1:])
+        assert post_published == 0, (seed, post_published)
+        # the walk is published once the gait check has passed (two steps, ~1.5 s)
+        assert walker_published >= 0.75 * walker_seen, (seed, walker_published, walker_seen)
+
+
+def test_a_walker_standing_longer_than_fixture_time_keeps_the_sides() -> None:
+    """A person walks 3 s and stands 11 s, one leg hidden 0.5 s after 6 s of standing: the
+    standing legs become fixtures, their tracks (within FIXTURE_JUMP) keep them, and every
+    standing leg after the first 0.5 s is published on its true side (measured 203 of 203;
+    with a FIXTURE_JUMP of 0 the person is lost and 86 are)."""
+    from leg_detector.sides import SideClassifier
+    from leg_detector.testing.synthetic import gait_legs
+    rng = np.random.default_rng(0)
+    sc, stop = SideClassifier(), 3.0
+    standing = on_side = 0
+    for t in np.arange(0.0, 14.0, 0.1):
+        legs = gait_legs(np.array([min(t, stop)]), np.array([-2.0, 1.0]), 0.0, 1.0)[0] + rng.normal(0.0, 0.003, (2, 2))
+        if 9.0 <= t < 9.5:
+            legs = legs[:1]                   # the right leg hidden
+        labels = sc.classify(legs, float(t))
+        if t > stop + 0.5:
+            standing += len(legs)
+            on_side += sum(lab[2] == ("left", "right")[i] for i, lab in enumerate(labels))
+    assert sc.generation == 0 and on_side == standing, (sc.generation, on_side, standing)
+
+
+def test_a_still_pair_picked_before_the_walker_came_yields_to_the_walker() -> None:
+    """A pair of objects 4.5 m away picked at the first scan (no history tells it from a person
+    yet), each seen in 70 % of the scans and scattered 2 cm (so never static clutter as a pair in
+    one scan); a person walks into view at 1.5 s.  The pair has never walked and stands still
+    for a progression window: it yields to the moving pair.  Seeds 0-19: the walker's first leg
+    published on its true side 0.9 s after entering (the gait check's two steps) in 17, 2.0 / 2.6
+    / 3.7 s in the others; without the rule the objects keep the tracks and the walker is
+    published in 9 of 20 only, 0.9-5.4 s after entering.  The objects are never published."""
+    from leg_detector.sides import SideClassifier
+    from leg_detector.testing.synthetic import gait_legs
+    objects, start, enter = np.array([[3.0, -2.0], [3.2, -2.05]]), np.array([-2.5, 1.0]), 1.5
+    delays = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        sc = SideClassifier()
+        first, objects_published = None, 0
+        for t in np.arange(0.0, 7.0, 0.1):
+            seen = list((objects + rng.normal(0.0, 0.02, (2, 2)))[rng.random(2) < 0.7])
+            n_objects = len(seen)
+            if t >= enter:
+                seen += list(gait_legs(np.array([t - enter]), start, 0.0, 1.0)[0] + rng.normal(0.0, 0.003, (2, 2)))
+            labels = sc.classify(np.array(seen).reshape(-1, 2), float(t))
+            objects_published += sum(lab[2] is not None for lab in labels[:n_objects])
+            if first is None and any(lab[2] == side for lab, side in zip(labels[n_objects:], ("left", "right"))):
+                first = float(t) - enter
+        assert objects_published == 0, (seed, objects_published)
+        delays.append(np.inf if first is None else first)
+    assert max(delays) <= 4.0 and sum(d <= 1.0 for d in delays) >= 15, delays

@@ -107,3 +107,21 @@ def test_a_second_walker_is_counted() -> None:
     clutter = np.array([[0.5, 2.6], [0.9, 2.6], [2.0, -2.0], [2.1, -2.1]])
     walker, several = _people([((-3.0, 1.0), 0.0)], clutter)
     assert walker > 30 and several == 0, (walker, several)
+
+
+def test_stood_still_needs_every_identity_still_for_the_duration() -> None:
+    """A standing pair (1 cm scatter) has stood still once both identities span the duration;
+    a walking pair never has; one identity unseen, or seen only 0.5 s, is not evidence."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 3.0, 0.1)
+    standing = np.array([[1.0, 0.0], [1.0, 0.2]]) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    walking = gait_legs(t, np.array([-2.0, 1.0]), 0.0, 1.0) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    for legs, still_from in ((standing, P.progression_window), (walking, np.inf)):
+        g = _check()
+        for tk, (a, b) in zip(t, legs):
+            g.add(float(tk), (float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+            assert g.stood_still(P.progression_window, P.min_progression) == (tk >= still_from - 1e-9), tk
+    g = _check()
+    for tk, (a, b) in zip(t, standing):
+        g.add(float(tk), (float(a[0]), float(a[1])), (float(b[0]), float(b[1])) if tk >= 2.5 else None)
+    assert not g.stood_still(P.progression_window, P.min_progression)      # B seen for 0.4 s only

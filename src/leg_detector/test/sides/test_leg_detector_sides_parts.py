@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from leg_detector.sides import ProgressionLine, StaticClutter, lateral_llr, on_static_pair
+from leg_detector.sides import Fixtures, ProgressionLine, StaticClutter, lateral_llr, on_static_pair
 
 
 def _line(window: float = 1.0) -> ProgressionLine:
@@ -100,6 +100,31 @@ def test_static_clutter_flags_what_stayed_put_for_static_time() -> None:
     clutter = StaticClutter(static_time=0.3)
     clutter.flags([(0.0, 0.0)], 0.0)
     assert clutter.flags([(0.029, 0.0), (0.0, 0.031)], 0.3) == [True, False]
+
+
+def test_fixtures_are_places_seen_without_a_long_pause_for_fixture_time() -> None:
+    """A mount seen in most scans (1 cm scatter, well within FIXTURE_RADIUS; hidden 0.5 s, then
+    2 s) is a fixture from fixture_time on and stays one through the 2 s, longer than
+    FIXTURE_GRACE; a walking leg never is one; a post hidden 1.5 s before it became a fixture
+    is a new place when it reappears, a fixture fixture_time after that."""
+    rng = np.random.default_rng(0)
+    fixtures = Fixtures(fixture_time=5.0)
+    mount, post = np.array([-0.17, -0.09]), (2.0, 1.0)
+    seen: dict[str, list[tuple[float, bool]]] = {"mount": [], "leg": [], "post": []}
+    for k in range(121):
+        t = 0.1 * k
+        c = {"leg": (0.5 * t - 2.0, 1.5)}
+        if not (2.0 <= t < 2.5 or 7.0 <= t < 9.0):
+            x, y = mount + rng.normal(0.0, 0.01, 2)
+            c["mount"] = (float(x), float(y))
+        if t < 3.0 or t >= 4.5:
+            c["post"] = post
+        for name, flag in zip(c, fixtures.flags(list(c.values()), t)):
+            seen[name].append((t, flag))
+    eps = 1e-9
+    assert all(flag == (t >= 5.0 - eps) for t, flag in seen["mount"]), seen["mount"]
+    assert len(seen["leg"]) == 121 and not any(flag for _, flag in seen["leg"])
+    assert all(flag == (t >= 4.5 + 5.0 - eps) for t, flag in seen["post"]), seen["post"]
 
 
 def test_a_tracked_pair_on_static_candidates_yields_only_to_another_moving_pair() -> None:

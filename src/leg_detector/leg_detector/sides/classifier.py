@@ -13,7 +13,10 @@ not decided scan by scan but carried by two identity tracks A and B:
   a standing pair keeps its identities at zero velocity -- and a swing
   component whose spread grows with the time since the track was seen,
   combined with the geometric evidence below), so a detection far from both
-  legs (a chair leg, a second person) is ignored;
+  legs (a chair leg, a second person) is ignored; a fixture (a place seen for
+  ``fixture_time``: the robot's mount, furniture) is taken only from within
+  ``clutter.FIXTURE_JUMP`` of a leg's last place, and a pair never confirmed that
+  has stood still for ``progression_window`` yields to a moving pair elsewhere;
 * the association's probability p carries into the belief, P(A left) <-
   p P + (1 - p)(1 - P): an association that is a guess (a detection gap
   during a turn in place, the first steps after it seen one leg at a time)

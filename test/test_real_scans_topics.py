@@ -42,6 +42,8 @@ def test_the_outcome_line_states_the_reports_figures(tmp_path: Path, params: Pat
         return "-" if v is None else format(v, fmt)
     assert (f"cadence {fig(session['cadence'], '.1f')} steps/min, velocity {fig(session['velocity'], '.3f')} m/s"
             in line), line
+    # a cadence is steps over the time they took: within a human's (statistics.walk_figures)
+    assert session["cadence"] is None or 20.0 <= session["cadence"] <= 300.0, session
     top = max(counts["excluded"].items(), key=lambda kv: kv[1])
     assert f"{top[1]} {top[0].split(' (')[0]}" in line, line
 

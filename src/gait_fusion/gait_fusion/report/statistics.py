@@ -130,8 +130,20 @@ def group_statistics(cols: dict[str, np.ndarray], side: np.ndarray, used: np.nda
     return out
 
 
-def walk_figures(table: StepTable, rows: np.ndarray) -> dict[str, float]:
-    """Ambulation time, cadence, distance, velocity over the given rows (time order)."""
+def step_intervals(table: StepTable, rows: np.ndarray, counted: np.ndarray) -> int:
+    """Step intervals from the first of ``rows`` to the last (time order): the ``counted``
+    stances (a mask) between them, less one, so a step left out of the statistics in
+    between still counts as a step taken; 0 below two rows."""
+    if len(rows) < 2:
+        return 0
+    t = table["t"]
+    return int(np.count_nonzero(counted & (t >= t[rows[0]]) & (t <= t[rows[-1]]))) - 1
+
+
+def walk_figures(table: StepTable, rows: np.ndarray, counted: np.ndarray | None = None) -> dict[str, float]:
+    """Ambulation time, cadence, distance, velocity over the given rows (time order), from
+    the first row to the last; the cadence over their ``step_intervals`` of the ``counted``
+    stances (default: the rows)."""
     t = table["t"][rows]
     n = len(t)
     span = float(t[-1] - t[0]) if n >= 2 else math.nan
@@ -139,7 +151,8 @@ def walk_figures(table: StepTable, rows: np.ndarray) -> dict[str, float]:
               for a, b, c in zip(t, table["x"][rows], table["y"][rows])]
     dist = walking_distance(points) if n >= 2 else math.nan
     ok = n >= 2 and span > 0
-    return {"ambulation_time": span, "cadence": 60.0 * (n - 1) / span if ok else math.nan,
+    intervals = n - 1 if counted is None else step_intervals(table, rows, counted)
+    return {"ambulation_time": span, "cadence": 60.0 * intervals / span if ok else math.nan,
             "distance": dist, "velocity": dist / span if ok else math.nan}
 
 
@@ -160,20 +173,23 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float, walkway: np.nd
     walking = walking_steps(table, problems)
     session = group_statistics(cols, table.side, walking)
     bouts: list[dict[str, Any]] = []
+    intervals = 0
     for b in np.unique(table.bout[table.bout >= 0]):   # bout -1: steps outside every walking bout (turns)
         in_bout = table.bout == b
         stats = group_statistics(cols, table.side, walking & in_bout)
         rows = np.flatnonzero(in_bout & walking)
         t = table["t"][in_bout]
+        figures = walk_figures(table, rows, in_bout & ~table.turn)
+        if math.isfinite(figures["ambulation_time"]) and figures["ambulation_time"] > 0:
+            intervals += step_intervals(table, rows, in_bout & ~table.turn)
         bouts.append({"bout": int(b), "t_start_data_s": float(t[0]), "t_end_data_s": float(t[-1]),
                       "t_start_rel_s": float(t[0] - t0), "t_end_rel_s": float(t[-1] - t0),
                       "stances": int(in_bout.sum()), "steps_used": int((in_bout & (why == "")).sum()),
                       "turn_steps": int((in_bout & table.turn).sum()),
-                      **walk_figures(table, rows), "statistics": _plain(stats), "symmetry": _symmetry_of(stats)})
+                      **figures, "statistics": _plain(stats), "symmetry": _symmetry_of(stats)})
     walking_bouts = [b for b in bouts if b["turn_steps"] < b["stances"]]
     span = sum(b["ambulation_time"] for b in walking_bouts if math.isfinite(b["ambulation_time"]))
     dist = sum(b["distance"] for b in walking_bouts if math.isfinite(b["distance"]))
-    intervals = sum(max(b["stances"] - b["turn_steps"] - 1, 0) for b in walking_bouts)
     issues = Counter(str(i) for i, w in zip(phases.issue, walking) if w and i)
     return {
         "t0_data_s": t0,

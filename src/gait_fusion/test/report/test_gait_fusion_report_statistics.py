@@ -104,3 +104,20 @@ def test_steps_outside_bouts_are_not_a_bout():
     assert [b["bout"] for b in st["bouts"]] == [0, 1]
     assert st["counts"]["excluded"][EXCLUDED_TURN] == 12
     assert st["counts"]["excluded"]["outside a walking bout"] == 1
+
+
+def test_cadence_counts_the_steps_between_the_used_ones():
+    """Steps left out of the statistics (an implausible length) at a bout's ends shorten its
+    ambulation time; one left out in between is still a step taken: the bout's and the
+    session's cadence stay the walk's 120 steps/min (AnalyticWalk: 0.5 s a step)."""
+    recs = AnalyticWalk(bouts=2).records()
+    by_bout = [[r for r in recs if r["bout"] == b] for b in (0, 1)]
+    for bout in by_bout:
+        for r in (bout[0], bout[1], bout[5], bout[-1]):
+            r["step_length"] = 2.0                  # beyond PlausibleStep.max_step_length
+    table = step_table(recs)
+    st = trial_statistics(table, gait_phases(table), t0=recs[0]["t"])
+    for b in st["bouts"]:
+        assert b["cadence"] == pytest.approx(120.0, rel=1e-12), b["cadence"]
+        assert b["ambulation_time"] == pytest.approx(0.5 * (len(by_bout[0]) - 4), rel=1e-12)
+    assert st["session"]["cadence"] == pytest.approx(120.0, rel=1e-12)

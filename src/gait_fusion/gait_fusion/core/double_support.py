@@ -9,8 +9,17 @@ transition can be missed by the rule:
 * **Foot off before the other foot's contact.**  Where A's FO precedes (or
   nearly meets) the FC of B that follows it, the rule took a motion of the
   stance (the heel rise of a short closing step, a fast walker's pre-swing) for
-  the push-off.  A's FO is then B's FC plus the walk's double support, the median
-  of the last ``HISTORY`` consistent ones before it (``fo_inferred``).
+  the push-off.  A's FO is then (``fo_inferred``) its mirrored FO (the next
+  swing's start mirrored about its speed peak, events.mirrored_fo), where that
+  comes at least MIN_DOUBLE_SUPPORT after B's FC; else B's FC plus the walk's
+  double support, the median of the last ``HISTORY`` consistent ones before it;
+  else (no consistent one yet: the first steps of a fast walk) B's FC plus
+  MIN_DOUBLE_SUPPORT, the earliest foot off the alternation allows.  The
+  mirrored FO comes first: at fast speed the level rule's FO is early for most
+  stances and the consistent double supports are those where it came late by
+  chance, so their median overstates the double support (docs/gait_fusion.md).
+  Before a closing step the next swing is a short, slow one and the mirror
+  comes before B's FC: the median stands in.
 * **The first step from standing.**  The leading foot's first swing is hidden in
   its push-off: its shin moves forward while the heel rises and the foot is still
   down, and barely moves in the short swing that follows, so its deceleration
@@ -129,6 +138,15 @@ def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Seq
                    fc_inferred=True)
 
 
+def _foot_off(a: Contact, b: Contact, past: Sequence[float]) -> float:
+    """A's FO where its own comes before (or with) B's FC (module docstring): the mirrored
+    FO where it is at least MIN_DOUBLE_SUPPORT after B's FC; else B's FC plus the median of
+    the walk's last HISTORY consistent double supports ``past``; else plus MIN_DOUBLE_SUPPORT."""
+    if a.fo_mirrored_t - b.fc_t >= MIN_DOUBLE_SUPPORT:
+        return a.fo_mirrored_t
+    return b.fc_t + (statistics.median(past[-HISTORY:]) if past else MIN_DOUBLE_SUPPORT)
+
+
 def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
     """``ordered`` (contacts in time order, their walk and turn flags from
     gait_parameters.bouts_and_turns) with the events the double support corrects
@@ -149,8 +167,8 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             if ds >= MIN_DOUBLE_SUPPORT:
                 if not (hidden_fo or hidden_fc):
                     past.append(ds)
-            elif past and not first:
-                out[i] = replace(a, fo_t=b.fc_t + statistics.median(past[-HISTORY:]), fo_inferred=True)
+            elif not first:
+                out[i] = replace(a, fo_t=_foot_off(a, b, past), fo_inferred=True)
             if first:   # a trailing FC after this FO (a fast start) leaves the double support unmeasured
                 ds = max(ds, MIN_DOUBLE_SUPPORT)
                 fc = b.lift_t - ds

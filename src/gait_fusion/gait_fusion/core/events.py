@@ -10,31 +10,38 @@ least ``min_swing_speed`` with ``min_prominence``).  After P the shin slows
 into stance; its first local speed minimum L at least ``min_prominence`` below
 the peak (a_t crossing zero upwards) closes that deceleration.
 
-FC = the instant of the strongest deceleration between P and L (the minimum
-of a_t: the foot is stopped by the floor at the end of swing).  It is the
-extremum of a sharp peak (|a_t| ~5-15 m/s^2 within ~0.1 s), so its time does
-not move when the shape of the stance (a shallow, flat or double speed minimum)
-changes: a shallow stance minimum makes a level crossing of the speed slide by
-tens of ms, the acceleration peak stays put.
+FC = where the deceleration between P and L, after its peak (the minimum of
+a_t), has eased to ``FC_LEVEL`` of that peak: the trailing edge of the sharp
+transition that ends the swing (the floor stops the foot).  A change of the
+stance's shape (a shallow, flat or double speed minimum) does not move it.
+A closing contact's FC (steps.closing_contact) uses ``CLOSING_FC_LEVEL``: its
+loading response brings the shin to rest, a longer tail.
 
-FO = the instant of the strongest acceleration into the next swing (the
-maximum of a_t after L, within the ``LOOKBACK`` before the next swing peak: the
-push-off precedes its peak by 0.15-0.4 s, and a long stance's wobbles, a
-standing leg's sway, come earlier), confirmed at R, the first instant after L at which the
-speed is at least ``min_swing_speed`` and a_t has fallen back to half its
-maximum since L (the push-off is over: the shin is in swing).  FO is decided
-from data up to R, before the next swing peak, and a mid-stance wobble (a
-rise of the speed below ``min_swing_speed``) never confirms a push-off.
+FO = where the next swing's acceleration (the maximum of a_t after L, within
+the ``LOOKBACK`` before the next swing peak: the push-off precedes its peak by
+0.15-0.4 s, and a long stance's wobbles, a standing leg's sway, come earlier),
+before its peak, was at ``FO_LEVEL`` of it, or its knee (its onset).
+
+Mirrored FO.  A swing is near symmetric about its speed peak, and a leg's
+consecutive swings are alike, so the next swing starts as long before its peak
+as this stance's landing swing ended after its own:
+
+    FO_mirrored = P_next - (FC - P)                                       (m)
+
+with P, P_next the parabola-refined speed peaks.  Where the push-off merges
+with the stance's own acceleration (fast walking: the smoothed a_t rises
+without a knee from mid-stance to the swing peak), the level rule cannot place
+FO and the double support flags it (core.double_support, which then uses
+(m)); every term is known once the next swing peak is, when the stance is.
 
 Width.  ``fc_width`` / ``fo_width``: the half width at half height of the
 acceleration peak (s), the time scale over which the event is spread; the
 event's time resolution.
 
-Anchor.  The contact's position is the time mean of the shin position over
-[FC, FO] (the stance).  It is an integral: a change of the stance's speed
-profile inside the stance moves it only through the end points, by
-(p(FO) - anchor) dt / T_stance ~ 0.2 m/s x dt, against the full stance speed
-x dt for a point at one instant (the level-crossing contact).
+Anchor.  The contact's position is the shin position between the two swing
+peaks weighted by (1 - |v| / SLOW_SPEED)^2 where the shin is slower
+(``dwell_centre``): where it dwells over the planted foot, independent of FC
+and FO.
 
 Speed minimum: the slowest instant of the stance (min_t, min_speed) and its
 prominence (the drop from the landing swing's peak), reported, not an event.
@@ -60,6 +67,11 @@ same samples."""
 FC_LEVEL = 0.5
 """FC: where the landing's deceleration, after its peak, has fallen to this fraction
 of the peak (the end of the sharp transition: the floor has stopped the foot)"""
+CLOSING_FC_LEVEL = 0.8
+"""FC of a closing contact (steps.closing_contact): the stance that comes to rest
+decelerates on after its heel strike (its loading response takes the shin to rest),
+a longer tail than a walking stance's; at 0.5 its FC came 59-66 ms late at every
+speed on the triangle, at 0.8 10-37 ms (docs/gait_fusion.md)."""
 FC_KNEE = False
 """FC also where the deceleration stops easing (its knee)"""
 FO_LEVEL = 0.5
@@ -251,6 +263,16 @@ class StanceEvents:
     min_t: float
     min_speed: float
     prominence: float
+    fo_mirrored: float = float("nan")
+    """FO as the next swing's start mirrored about its speed peak (module docstring, (m));
+    NaN where the next swing is not a regular one (a closing half step, a stance split
+    at a gap)"""
+
+
+def mirrored_fo(t: np.ndarray, speed: np.ndarray, s: StanceIndex, fc_t: float) -> float:
+    """P_next - (FC - P) (module docstring, (m)): the next swing's peak less the landing
+    swing's time from its peak to FC, the peaks refined by a parabola (s)."""
+    return refine_extremum(t, speed, s.next_peak) - (fc_t - refine_extremum(t, speed, s.peak))
 
 
 def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarray,
@@ -271,7 +293,7 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
             half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),
             dwell_centre(p, speed, s.peak, s.next_peak, SLOW_SPEED), (float(at_fc[0]), float(at_fc[1])),
             (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),
-            float(speed[s.peak] - speed[i_min])))
+            float(speed[s.peak] - speed[i_min]), mirrored_fo(t, speed, s, float(fc))))
     return out
 
 

@@ -76,6 +76,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from gait_fusion.core.events import (
+    CLOSING_FC_LEVEL,
     FC_KNEE,
     FC_LEVEL,
     FO_LEVEL,
@@ -263,6 +264,9 @@ class Contact:
     swing_peak_t: float = NAN
     """time of the landing swing's speed peak (s): a sharp maximum, so it orders two feet's
     landings where their FCs do not (gait_parameters._landed_before)"""
+    fo_mirrored_t: float = NAN
+    """FO as the next swing's start mirrored about its speed peak (s; events.mirrored_fo):
+    core.double_support's estimate where the level rule's FO is not a foot off"""
 
     @property
     def interpolated(self) -> bool:
@@ -534,7 +538,8 @@ def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEve
                    fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                    prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                    in_place=in_place, lift_t=e.lift_t,
-                   from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]))
+                   from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]),
+                   fo_mirrored_t=e.fo_mirrored)
 
 
 def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,
@@ -552,7 +557,7 @@ def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p:
     fo = float(np.interp(level_crossing(a_t, acc, lo, FO_LEVEL, forward=False, knee=True),
                          grid, t)) if a_t[acc] > 0 else float(t[acc])
     i_min = stance_minimum(speed, lo, float(np.interp(fo, t, grid)))
-    return replace(with_minimum(e, t, speed, i_min, f.peak), fo_t=max(fo, e.fc_t),
+    return replace(with_minimum(e, t, speed, i_min, f.peak), fo_t=max(fo, e.fc_t), fo_mirrored=NAN,
                    anchor=dwell_centre(p, speed, f.peak, top, SLOW_SPEED))
 
 
@@ -595,12 +600,12 @@ def step_in_gap(e: StanceEvents, f: StanceIndex, traj: SplineTrajectory, t: np.n
         return None
     seen_to = max(int(np.searchsorted(t, gap[0], side="right")) - 1, int(np.ceil(f.fc)))
     i0 = stance_minimum(speed, f.fc, seen_to)
-    before = replace(with_minimum(e, t, speed, i0, f.peak), fo_t=NAN, fo_width=NAN,
+    before = replace(with_minimum(e, t, speed, i0, f.peak), fo_t=NAN, fo_width=NAN, fo_mirrored=NAN,
                      anchor=dwell_centre(p, speed, f.peak, seen_to, SLOW_SPEED))
     unit = swing / max(length, 1e-9)
     after = replace(with_minimum(e, t, speed, stance_minimum(speed, fc_i, float(np.interp(e.fo_t, t, grid))), top),
                     fc_t=fc_t, fc_width=NAN, fc_position=(float(at_fc[0]), float(at_fc[1])),
-                    heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN,
+                    heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN, fo_mirrored=NAN,
                     anchor=dwell_centre(p, speed, int(np.ceil(fc_i)), f.next_peak, SLOW_SPEED))
     return (float(t[i0]), before, f), (tc, after, replace(f, peak=top))
 
@@ -796,8 +801,8 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     of the standing leg), the contact is the mirrored swing (``previous`` = the
     contact before the peak; module docstring).  FC, wherever the landing was observed
     (no gap: also where the shin rests only after it first slowed, a slow walker's
-    stance shin rolling over its foot before the closing half step): FC_LEVEL after the
-    strongest deceleration (``a_t``, the tangential acceleration) from the peak to the
+    stance shin rolling over its foot before the closing half step): CLOSING_FC_LEVEL after
+    the strongest deceleration (``a_t``, the tangential acceleration) from the peak to the
     rest, or from a hover's last speed maximum where the shin creeps on to the rest
     (``creep_landing``).
 
@@ -841,7 +846,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
         if slow:   # a creeping landing's deceleration is no sharp mark: FC where the shin comes to rest
             k = float(i)
         else:
-            k = creep_landing(seg, speed, p, level_crossing(seg, int(np.argmin(seg)), i, FC_LEVEL, forward=True),
+            k = creep_landing(seg, speed, p, level_crossing(seg, int(np.argmin(seg)), i, CLOSING_FC_LEVEL, forward=True),
                               i, cfg)
         fc = float(np.interp(k, np.arange(len(t)), t))
         at = traj.position(np.array([fc]))[0]

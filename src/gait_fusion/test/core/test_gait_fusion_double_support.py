@@ -11,10 +11,12 @@ steady-stance event errors (FC within 0-40 ms late on these walkers, FO within
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from gait_fusion.core.combination import combine
-from gait_fusion.core.double_support import HIDDEN_EVENT_GAP, SHARE_REACH, reconcile_events
+from gait_fusion.core.double_support import HIDDEN_EVENT_GAP, MIN_DOUBLE_SUPPORT, SHARE_REACH, reconcile_events
+from gait_fusion.core.events import StanceIndex, mirrored_fo, speed_grid
 from gait_fusion.core.gait_parameters import bouts_and_turns
 from gait_fusion.core.steps import Contact
 from gait_fusion.live.sliding_window import STEP_CONTEXT
@@ -93,10 +95,33 @@ def test_a_hidden_landing_uses_only_the_contacts_a_live_window_keeps() -> None:
     assert out[hidden].fc_t == 6.15 and not out[hidden].fc_inferred
 
 
-def test_no_history_no_inference() -> None:
+def test_no_history_the_earliest_foot_off_the_alternation_allows() -> None:
     walk = [contact("left", 1.0, 1.5), contact("right", 1.6, 2.3)]
     out = reconciled(walk)
-    assert out[0].fo_t == 1.5 and not out[0].fo_inferred
+    assert out[0].fo_inferred and out[0].fo_t == pytest.approx(1.6 + MIN_DOUBLE_SUPPORT)
+    assert out[1].fo_t == 2.3 and not out[1].fo_inferred
+
+
+def test_the_mirrored_foot_off_comes_before_the_walks_double_support() -> None:
+    walk = [contact("left", 1.0, 1.72), contact("right", 1.6, 2.28), contact("left", 2.2, 2.9),
+            contact("right", 2.8, 3.36), replace(contact("left", 3.3, 3.2), fo_mirrored_t=4.05),
+            contact("right", 3.9, 4.5)]
+    out = reconciled(walk)
+    assert out[4].fo_inferred and out[4].fo_t == 4.05        # not 3.9 + the median 0.08
+    # a mirror before the other foot's landing (a short closing swing next): the median stands in
+    walk[4] = replace(walk[4], fo_mirrored_t=3.85)
+    out = reconciled(walk)
+    assert out[4].fo_inferred and out[4].fo_t == pytest.approx(3.9 + 0.08)
+
+
+def test_mirrored_foot_off_of_an_analytic_swing() -> None:
+    # two Gaussian swing bumps peaking off the 200 Hz grid; the landing swing's FC 0.19 s after its peak
+    t = speed_grid(0.0, 3.0, 200.0)
+    p0, p1 = 1.0023, 2.0047
+    speed = 3.0 * (np.exp(-0.5 * ((t - p0) / 0.1) ** 2) + np.exp(-0.5 * ((t - p1) / 0.1) ** 2))
+    s = StanceIndex(int(np.argmax(t >= p0)), 0, 0.0, 0, 0, 0.0, int(np.argmax(t >= p1)), 0, 0.0)
+    # the parabola through three samples 5 ms apart of a bump of 0.1 s SD errs by < 0.1 ms
+    assert mirrored_fo(t, speed, s, p0 + 0.19) == pytest.approx(p1 - 0.19, abs=1e-4)
 
 
 def test_first_step_from_standing_lands_one_double_support_before_the_trailing_foot_lifts() -> None:
@@ -139,3 +164,17 @@ def test_walk_ends_against_the_family_truth(member: str, speed: str) -> None:
         closing = [s for s in steps if s.side == last_pushed.side and abs(s.foot_contact_t - last_pushed.fc_t) <= 0.15]
         assert len(closing) == 1, (member, last_pushed)
         assert abs(closing[0].foot_off_t - last_pushed.fo_t) <= TOLERANCE, (member, last_pushed, closing[0])
+
+
+@pytest.mark.parametrize("member", ["sharp", "plateau", "double"])
+def test_fast_walkers_foot_off_against_the_family_truth(member: str) -> None:
+    # at 1.7 m/s the level rule's FO comes before the other foot's landing in most steady stances
+    # (the push-off merges with the stance's acceleration: 50-200 ms early); the double support
+    # flags it and the mirrored FO stands in
+    steps, bouts = _walk_events(member, "fast")
+    steady = [f for footfalls in bouts for f in footfalls[2:-3]]
+    assert steady
+    for f in steady:
+        near = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) <= 0.1]
+        assert len(near) == 1, (member, f)
+        assert abs(near[0].foot_off_t - f.fo_t) <= TOLERANCE, (member, f, near[0])

@@ -14,6 +14,9 @@ FC = where the deceleration between P and L, after its peak (the minimum of
 a_t), has eased to ``FC_LEVEL`` of that peak: the trailing edge of the sharp
 transition that ends the swing (the floor stops the foot).  A change of the
 stance's shape (a shallow, flat or double speed minimum) does not move it.
+The smoothed deceleration merges the heel strike with the loading response
+after it (the shin decelerates on into stance), which puts the half-height
+point after the heel strike; the level is nearer the peak for that reason.
 A closing contact's FC (steps.closing_contact) uses ``CLOSING_FC_LEVEL``: its
 loading response brings the shin to rest, a longer tail.
 
@@ -64,9 +67,17 @@ instant): longer than the swing half (0.15-0.3 s) plus the push-off, shorter
 than the live window's settled part, so that a window and the batch see the
 same samples."""
 
-FC_LEVEL = 0.5
+FC_LEVEL = 0.6
 """FC: where the landing's deceleration, after its peak, has fallen to this fraction
-of the peak (the end of the sharp transition: the floor has stopped the foot)"""
+of the peak (the end of the sharp transition: the floor has stopped the foot).
+The smoothed deceleration merges the heel strike with the loading response after
+it, which moves the half-height point after the heel strike, the more so the
+faster the walk.  Steady stances' mean FC error through the scan simulator at
+levels 0.5 / 0.6 / 0.7 (paper noise, three LiDARs, docs/gait_fusion.md): triangle
++10 / -1 / -10 ms slow, +14 / +1 / -11 normal, +28 / +11 / -5 fast; line +15 / 0 /
+-13, +25 / +9 / -6, +50 / +29 / +11.  0.7 has the smallest worst bias but puts a
+walk's first contacts early (triangle, normal speed: -66 ms mean against -9 at 0.6;
+the double-support walk-start tolerance of 0.12 s fails on ``double`` normal)."""
 CLOSING_FC_LEVEL = 0.8
 """FC of a closing contact (steps.closing_contact): the stance that comes to rest
 decelerates on after its heel strike (its loading response takes the shin to rest),

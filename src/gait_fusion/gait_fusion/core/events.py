@@ -79,10 +79,11 @@ levels 0.5 / 0.6 / 0.7 (paper noise, three LiDARs, docs/gait_fusion.md): triangl
 walk's first contacts early (triangle, normal speed: -66 ms mean against -9 at 0.6;
 the double-support walk-start tolerance of 0.12 s fails on ``double`` normal)."""
 CLOSING_FC_LEVEL = 0.8
-"""FC of a closing contact (steps.closing_contact): the stance that comes to rest
-decelerates on after its heel strike (its loading response takes the shin to rest),
-a longer tail than a walking stance's; at 0.5 its FC came 59-66 ms late at every
-speed on the triangle, at 0.8 10-37 ms (docs/gait_fusion.md)."""
+"""FC of a closing contact (steps.closing_contact, and a creeping landing's,
+steps.creep_landing): the stance that comes to rest decelerates on after its heel
+strike (its loading response takes the shin to rest), a longer tail than a walking
+stance's; at 0.5 the last walking stance's FC came 59-66 ms late at every speed on
+the triangle, at 0.8 10-37 ms (docs/gait_fusion.md)."""
 FC_KNEE = False
 """FC also where the deceleration stops easing (its knee)"""
 FO_LEVEL = 0.5

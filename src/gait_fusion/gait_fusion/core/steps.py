@@ -869,7 +869,7 @@ deceleration into the rest (``creep_landing``)"""
 def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, rest: int,
                   cfg: StepConfig) -> float:
     """FC (fractional index) of a closing swing from its first deceleration's ``fc``: where
-    the shin then creeps on ``CREEP`` or more to its ``rest``, the FC_LEVEL crossing after
+    the shin then creeps on ``CREEP`` or more to its ``rest``, the CLOSING_FC_LEVEL crossing after
     the strongest deceleration from its last speed maximum above ``rest_speed`` before the
     rest (a termination swing's slow hover ends in the heel strike)."""
     j = int(np.ceil(fc))
@@ -879,7 +879,7 @@ def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, 
     if not len(top):
         return fc
     m = j + int(top[-1])
-    return max(fc, level_crossing(a_t, m + int(np.argmin(a_t[m:rest + 1])), rest, FC_LEVEL, forward=True))
+    return max(fc, level_crossing(a_t, m + int(np.argmin(a_t[m:rest + 1])), rest, CLOSING_FC_LEVEL, forward=True))
 
 
 SWING_WINDOW = 0.6

@@ -18,9 +18,11 @@ first and before its last three) and for all walking stances:
 With ``--levels`` the FC / FO level sweep behind events.FC_LEVEL / FO_LEVEL
 (steady stances' RMSE per member and speed).  With ``--latency`` the live
 contact latency (data time from a contact's time ``t`` to the update that
-releases it, LiveFusion fed in data order, an update whenever one is due, as
-gait_fusion_node does) with the default WindowConfig against events decided at
-the path's ``lag`` (event_lag = lag), same run, same walks.
+releases its /gait/steps message, to the one that releases it with final events,
+and to the one that releases its step's parameters; LiveFusion fed in data order,
+an update whenever one is due, as gait_fusion_node does) with the default
+WindowConfig against events decided at the path's ``lag`` (event_lag = lag), same
+run, same walks.
 
     python bench/bench_gait_event_rules.py [--levels] [--latency]
 """
@@ -90,11 +92,15 @@ def run(member: str, speed: str):
     return walker, trajectories
 
 
-def latency(cases: dict, cfg) -> tuple[float, float, int]:
-    """(mean, max) contact latency (s of data) of LiveFusion(cfg) over the walks, and the contacts."""
+def latency(cases: dict, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contact latencies (s of data) of LiveFusion(cfg) over the walks, updates as the node
+    makes them: to the contact's /gait/steps message (``LiveUpdate.placed``), to its release
+    with final events (``contacts``) and to its step's parameters (``steps``, /gait/parameters)."""
     from gait_fusion.live.sliding_window import LiveFusion
 
-    out: list[float] = []
+    message: list[float] = []
+    final: list[float] = []
+    parameters: list[float] = []
     for (m, s), _ in cases.items():
         walker = family_walker(m, ROUTE, s, seed=1)
         live = LiveFusion(cfg)
@@ -104,9 +110,10 @@ def latency(cases: dict, cfg) -> tuple[float, float, int]:
             if live.due():   # as gait_fusion_node: an update once a window's data are all in
                 u = live.update()
                 if u is not None:
-                    out += [u.newest - c.t for c in u.contacts]
-    a = np.asarray(out)
-    return float(a.mean()), float(a.max()), len(a)
+                    message += [u.newest - c.t for c in u.placed]
+                    final += [u.newest - c.t for c in u.contacts]
+                    parameters += [u.newest - p.t for p in u.steps]
+    return np.asarray(message), np.asarray(final), np.asarray(parameters)
 
 
 def main() -> None:
@@ -156,8 +163,11 @@ def main() -> None:
         default = WindowConfig()
         for name, cfg in (("events at lag (baseline)", WindowConfig(event_lag=default.lag)),
                           (f"event_lag {default.event_lag} s (default)", default)):
-            mean, worst, n = latency(cases, cfg)
-            print(f"live contact latency, {name}: {mean:.2f} s mean, {worst:.2f} s max ({n} contacts)")
+            message, final, parameters = latency(cases, cfg)
+            print(f"live contact latency, {name}: to its /gait/steps message {message.mean():.2f} s mean, "
+                  f"{message.max():.2f} s max ({len(message)} contacts); to its final events "
+                  f"{final.mean():.2f} s mean ({len(final)}); to its step's parameters {parameters.mean():.2f} s "
+                  f"mean, {parameters.max():.2f} s max ({len(parameters)} steps before the end of the data)")
     print(f"\n{len(cases)} walks, {time.perf_counter() - start:.1f} s")
 
 

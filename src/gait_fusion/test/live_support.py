@@ -31,12 +31,22 @@ class LiveOutput:
         self.legs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"left": [], "right": []}
         self.contacts: list[Any] = []
         self.steps: list[Any] = []
+        self.placed: list[Any] = []
+        """contacts as their /gait/steps messages go out (LiveUpdate.placed)"""
+        self.updates = 0
+        self.placed_at: list[int] = []
+        self.released_at: list[int] = []
+        """the update (counted from 0) of each placed / released contact"""
 
     def take(self, u: Any) -> None:
         for side, leg in u.legs.items():
             self.legs[side].append((leg.t, leg.position))
         self.contacts += u.contacts
         self.steps += u.steps
+        self.placed += u.placed
+        self.placed_at += [self.updates] * len(u.placed)
+        self.released_at += [self.updates] * len(u.contacts)
+        self.updates += 1
 
     def finish(self, live: Any) -> None:
         """The final update at the end of data, then the walk's last steps."""
@@ -47,6 +57,19 @@ class LiveOutput:
         """Per side: all released sample times and positions, concatenated."""
         return {s: (np.concatenate([a for a, _ in v]), np.concatenate([b for _, b in v]))
                 for s, v in self.legs.items()}
+
+
+def assert_placed_as_released(out: LiveOutput, batch_contacts: Any) -> None:
+    """Every /gait/steps message (``out.placed``) is one of the batch's contacts, the same
+    side, time within 2 ms and place within 1 mm (the stated tolerance), each once, and
+    goes out no later than that contact's release with final events."""
+    assert len(out.placed) == len(batch_contacts) == len(out.contacts)
+    for p, at in zip(out.placed, out.placed_at):
+        b = min(batch_contacts, key=lambda c: abs(c.t - p.t) + (c.side != p.side))
+        assert b.side == p.side and abs(b.t - p.t) < 2e-3 and np.hypot(b.x - p.x, b.y - p.y) < 1e-3, (p, b)
+        k = min(range(len(out.contacts)), key=lambda i: abs(out.contacts[i].t - p.t) + (out.contacts[i].side != p.side))
+        assert at <= out.released_at[k]
+    assert len({(p.side, round(p.t, 3)) for p in out.placed}) == len(out.placed)
 
 
 def assert_same_events(contacts: Any, batch_contacts: Any, steps: Any, batch_steps: Any) -> None:

@@ -263,6 +263,11 @@ class Contact:
     swing_peak_t: float = NAN
     """time of the landing swing's speed peak (s): a sharp maximum, so it orders two feet's
     landings where their FCs do not (gait_parameters._landed_before)"""
+    next_swing_t: float = NAN
+    """time of the next swing's speed peak, which closes the stance (s; NaN: a closing contact)"""
+    valley_t: tuple[float, float] = (NAN, NAN)
+    """the two speed crossings whose midpoint is ``t`` (s; steps.valley_crossings), where ``t``
+    is that midpoint (a walking stance; NaN else): what ``t`` depends on (live.settling)"""
 
     @property
     def interpolated(self) -> bool:
@@ -394,22 +399,30 @@ def refine_minimum(t: np.ndarray, speed: np.ndarray, i: np.ndarray) -> np.ndarra
 def valley_centre(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.ndarray,
                   level: float) -> np.ndarray:
     """Midpoint of the two crossings of ``v_min + level (v_peak - v_min)`` around
-    each minimum (crossings linearly interpolated between samples)."""
-    out = np.empty(len(idx))
+    each minimum (``valley_crossings``)."""
+    edges = valley_crossings(t, speed, peaks, idx, level)
+    return 0.5 * (edges[:, 0] + edges[:, 1])
+
+
+def valley_crossings(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: np.ndarray,
+                     level: float) -> np.ndarray:
+    """(n, 2) times where the speed, going back and forth from each minimum ``idx``
+    between consecutive ``peaks``, crosses ``v_min + level (min(v_peak) - v_min)``
+    (linearly interpolated between samples; a peak no higher than the level: its sample)."""
+    out = np.empty((len(idx), 2))
     for k, (i, a, b) in enumerate(zip(idx, peaks[:-1], peaks[1:])):
         v_min = speed[i]
         thr = v_min + level * (min(speed[a], speed[b]) - v_min)
         above_l, above_r = np.flatnonzero(speed[a:i + 1][::-1] > thr), np.flatnonzero(speed[i:b + 1] > thr)
         if not (len(above_l) and len(above_r)):   # a peak no higher than the level: its end is the crossing
-            t_left = t[i - int(above_l[0])] if len(above_l) else t[a]
-            t_right = t[i + int(above_r[0])] if len(above_r) else t[b]
-            out[k] = 0.5 * (t_left + t_right)
+            out[k] = (t[i - int(above_l[0])] if len(above_l) else t[a],
+                      t[i + int(above_r[0])] if len(above_r) else t[b])
             continue
         left = i - int(above_l[0])  # first sample above thr going back
         right = i + int(above_r[0])
         tl = t[left] + (thr - speed[left]) / (speed[left + 1] - speed[left]) * (t[left + 1] - t[left])
         tr = t[right - 1] + (thr - speed[right - 1]) / (speed[right] - speed[right - 1]) * (t[right] - t[right - 1])
-        out[k] = 0.5 * (tl + tr)
+        out[k] = (tl, tr)
     return out
 
 
@@ -469,7 +482,12 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
         peaks = np.union1d(peaks, starts).astype(int)
     start_at = {int(np.searchsorted(peaks, s)): START_FALL * float(speed[s]) for s in starts}
     idx = contact_indices(speed, peaks)
-    tc = refine_minimum(t, speed, idx) if cfg.valley_level <= 0 else valley_centre(t, speed, peaks, idx, cfg.valley_level)
+    if cfg.valley_level <= 0:
+        tc = refine_minimum(t, speed, idx)
+        edges = np.stack([tc, tc], axis=1)
+    else:
+        edges = valley_crossings(t, speed, peaks, idx, cfg.valley_level)
+        tc = 0.5 * (edges[:, 0] + edges[:, 1])
     pos = traj.position(tc) if len(tc) else np.zeros((0, 2))
     sp = np.linalg.norm(traj.velocity(tc), axis=1) if len(tc) else np.zeros(0)
     gap = traj.data_gap(tc)
@@ -512,7 +530,8 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
                              and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
             continue   # not progression: sway, a side swap, a pivot
-        out.append(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, k in start_at, in_place))
+        out.append(replace(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, k in start_at, in_place),
+                           valley_t=(float(edges[k, 0]), float(edges[k, 1]))))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
@@ -534,7 +553,8 @@ def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEve
                    fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                    prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                    in_place=in_place, lift_t=e.lift_t,
-                   from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]))
+                   from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]),
+                   next_swing_t=float(t[f.next_peak]))
 
 
 def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,

@@ -124,30 +124,93 @@ def _first_after(traj: SplineTrajectory, t0: float) -> tuple[float, float]:
     return (float(t[top[0]]) if len(top) else traj.t_end), (float(t[fast[0]]) if len(fast) else traj.t_end)
 
 
-def release_end(c: Contact, traj: SplineTrajectory, spread: tuple[np.ndarray, np.ndarray, np.ndarray],
-                end: float, longest: float) -> float:
-    """The earliest window end from which ``c``'s events are final (at most ``end`` +
-    ``longest``), read off this window's spread ``(tau, position sd, acceleration sd)``
-    on the 200 Hz grid, which depends on the distance from the end: a later window's
-    spread at x is this one's at x minus the later end's lead.  Final: K_SIGMA times
-    the spread at most TIME_TOL for FC and FO (a crossing of a level half the peak
-    moves by (da(crossing) + da(peak) / 2) / slope) and at most POSITION_TOL for the
-    position (the anchor, up to the first fast instant after FO; a closing contact's
-    rest average, up to REST_AVERAGE[1] after it; else the contact itself)."""
-    tau, sd_p, sd_a = spread
-    shift = np.arange(0.0, longest + 0.5 / RATE_HZ, 1.0 / RATE_HZ)
+Spread = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(tau, position sd, velocity sd, acceleration sd) of a window on the 200 Hz grid
+(``edge_spread`` with derivatives 0, 1, 2)"""
 
-    def at(x: float, sd: np.ndarray) -> np.ndarray:
-        return K_SIGMA * np.interp(x - shift, tau, sd, left=0.0, right=np.inf)
 
-    bad = np.zeros(len(shift), dtype=bool)
-    if np.isfinite(c.fo_t):
-        peak, fast = _first_after(traj, c.fo_t)
-        bad |= (at(c.fo_t, sd_a) + 0.5 * at(peak, sd_a)) / crossing_slope(traj, c.fo_t) > TIME_TOL
-        bad |= at(fast, sd_p) > POSITION_TOL
-    else:
-        bad |= at(c.t + REST_AVERAGE[1] if np.isfinite(c.fc_t) else c.t, sd_p) > POSITION_TOL
-    if np.isfinite(c.fc_t):
-        bad |= 1.5 * at(c.fc_t, sd_a) / crossing_slope(traj, c.fc_t) > TIME_TOL
+def _shifts(longest: float) -> np.ndarray:
+    """Leads of later window ends over this one, 0 to ``longest``, on the 200 Hz grid."""
+    return np.arange(0.0, longest + 0.5 / RATE_HZ, 1.0 / RATE_HZ)
+
+
+def _spread_at(spread: Spread, derivative: int, x: float, shift: np.ndarray) -> np.ndarray:
+    """K_SIGMA times the spread of ``derivative`` at ``x`` in the windows ending ``shift``
+    after this one (a later window's spread at x is this one's at x minus its lead)."""
+    return K_SIGMA * np.interp(x - shift, spread[0], spread[1 + derivative], left=0.0, right=np.inf)
+
+
+def _first_final(end: float, shift: np.ndarray, bad: np.ndarray) -> float:
+    """The window end from the first lead after the last one at which something is not final."""
     last = np.flatnonzero(bad)
     return end + (float(shift[last[-1]]) + 1.0 / RATE_HZ if len(last) else 0.0)
+
+
+def release_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, longest: float) -> float:
+    """The earliest window end from which ``c``'s events are final (at most ``end`` +
+    ``longest``), read off this window's spread on the 200 Hz grid, which depends on
+    the distance from the end.  Final: K_SIGMA times the spread at most TIME_TOL for
+    FC and FO (a crossing of a level half the peak moves by (da(crossing) + da(peak) /
+    2) / slope) and at most POSITION_TOL for the position (``place_end``)."""
+    shift = _shifts(longest)
+    bad = _place_unsettled(c, traj, spread, shift, None)
+    if np.isfinite(c.fo_t):
+        peak, _ = _first_after(traj, c.fo_t)
+        bad |= (_spread_at(spread, 2, c.fo_t, shift) + 0.5 * _spread_at(spread, 2, peak, shift)) \
+            / crossing_slope(traj, c.fo_t) > TIME_TOL
+    if np.isfinite(c.fc_t):
+        bad |= 1.5 * _spread_at(spread, 2, c.fc_t, shift) / crossing_slope(traj, c.fc_t) > TIME_TOL
+    return _first_final(end, shift, bad)
+
+
+def place_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, longest: float,
+              level: float) -> float:
+    """The earliest window end from which ``c``'s time ``t`` and place (x, y) -- what its
+    /gait/steps message carries -- are final (at most ``end`` + ``longest``; FC and FO
+    may not be yet: ``release_end``).  The place: K_SIGMA times the position spread at
+    most POSITION_TOL at the latest instant it depends on (the anchor: the first
+    instant at SLOW_SPEED after FO; a closing contact's rest average, REST_AVERAGE[1]
+    after it).  The time of a walking stance, t = (t_l + t_r) / 2, the crossings of
+    the level thr = v_min + level (min(v_peak) - v_min) (steps.valley_crossings): a
+    speed change ds moves a crossing x by (ds(x) + dthr) / |dv/dt(x)|, dthr at most
+    (1 - level) ds(v_min) + level ds(lower peak) (``_level_spread``); so
+    0.5 sum_x (ds(x) + dthr) / |dv/dt(x)| <= TIME_TOL (``level``: StepConfig.valley_level).  Without its
+    crossings (a closing contact, a stance cut by a half step or a gap) the time is
+    final with the events (``release_end``)."""
+    shift = _shifts(longest)
+    bad = _place_unsettled(c, traj, spread, shift, level)
+    if not (np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t)):
+        return max(_first_final(end, shift, bad), release_end(c, traj, spread, end, longest))
+    return _first_final(end, shift, bad)
+
+
+def _place_unsettled(c: Contact, traj: SplineTrajectory, spread: Spread, shift: np.ndarray,
+                     level: float | None) -> np.ndarray:
+    """Per lead of ``shift``: whether ``c``'s place (and, given the valley ``level``, its time
+    from its valley crossings) can still move by more than POSITION_TOL (TIME_TOL)."""
+    if np.isfinite(c.fo_t):
+        _, fast = _first_after(traj, c.fo_t)
+        bad = _spread_at(spread, 0, fast, shift) > POSITION_TOL
+    else:
+        bad = _spread_at(spread, 0, c.t + REST_AVERAGE[1] if np.isfinite(c.fc_t) else c.t, shift) > POSITION_TOL
+    if level is not None and np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t):
+        bad |= 0.5 * sum((_spread_at(spread, 1, x, shift) + _level_spread(c, traj, spread, shift, level))
+                         / speed_slope(traj, x) for x in c.valley_t) > TIME_TOL
+    return bad
+
+
+def _level_spread(c: Contact, traj: SplineTrajectory, spread: Spread, shift: np.ndarray, level: float) -> np.ndarray:
+    """K_SIGMA times the spread of the valley's level thr = v_min + level (min(v_a, v_b) - v_min):
+    (1 - level) ds(v_min) + level ds(lower peak), ds(v_min) at most the spread at the later
+    crossing (the minimum lies before it); the lower peak is the landing swing's unless the
+    next one can still come out lower."""
+    near = _spread_at(spread, 1, c.valley_t[1], shift)
+    v_a, v_b = np.linalg.norm(traj.velocity(np.array([c.swing_peak_t, c.next_swing_t])), axis=1)
+    d_a, d_b = _spread_at(spread, 1, c.swing_peak_t, shift), _spread_at(spread, 1, c.next_swing_t, shift)
+    lower = np.where(v_b - v_a > d_a + d_b, d_a, np.maximum(d_a, d_b))
+    return (1.0 - level) * near + level * lower
+
+
+def speed_slope(traj: SplineTrajectory, at: float) -> float:
+    """|d|v|/dt| at ``at`` (the tangential acceleration; never 0)."""
+    return max(abs(float(tangential_acceleration(traj, np.array([at]))[0])), 1e-9)

@@ -39,13 +39,17 @@ inside, ``window - hop - lag`` seconds from the window's start.
 Contacts are released when final: a window finds the contacts on its spline up
 to ``event_lag`` before its end (a contact between two swing peaks once the
 second peak is confirmed there, a closing contact once its rest is seen) and
-releases each once the values its events depend on can no longer move by more
-than half the live = batch tolerance, from the spline's own kernel
-(live.settling: the posterior spread of the change later data can make, times
-its measured worst ratio K_SIGMA); a contact not final yet is found again by a
-later window, one on the EVENT_GRID being scheduled for when it will be, and is
-released at the latest by the first window that finds it ``event_lag_max``
-before its end.  A swing cut off where a leg's data really begin or end counts
+places each (``LiveUpdate.placed``: its /gait/steps message) once its time and
+place can no longer move by more than half the live = batch tolerance, and
+releases it (``LiveUpdate.contacts``, whence the steps) once the values all its
+events depend on can no longer, from the spline's own kernel (live.settling: the
+posterior spread of the change later data can make, times its measured worst
+ratio K_SIGMA); a contact not final yet is found again by a later window, one on
+the EVENT_GRID being scheduled for when it will be, and is placed and released
+at the latest by the first window that finds it ``event_lag_max`` before its
+end.  A window is also scheduled on the EVENT_GRID where its spline shows a
+leg's next stance will be found (its next swing peak confirmed), between hop
+windows.  A swing cut off where a leg's data really begin or end counts
 as a peak (steps.py, open ends): at the start when the leg was unseen for half
 a stride before its first observation in the window, at the end when the leg
 has been unseen for ``lag``.  A step's gait parameters are released when the next contact of
@@ -54,9 +58,10 @@ the opposite foot is known (its line of progression needs it), or with
 
 Latency from an observation to its settled value is at most lag + hop plus the
 compute time, plus the slowest active sensor's lag (<= sensor_wait); from a
-contact to its release, the time to the next swing peak's confirmation plus at
-most event_lag_max + hop (the kernel's settling time after the next swing's
-acceleration peak, ~0.3-0.5 s, on EVENT_GRID, where shorter).  Both are
+contact to its placement, the time to the next swing peak's confirmation plus
+``event_lag`` and the settling of that peak's speed (the contact time's valley
+level depends on it), on EVENT_GRID; at most event_lag_max + hop after the
+confirmation.  Both are
 reported per update.  The cost of an update does not grow with the length of
 the session: observations older than the window and contacts older than the
 released steps' context are forgotten.
@@ -67,7 +72,7 @@ import bisect
 import math
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -75,15 +80,16 @@ from gait_fusion.core.association import AssociationConfig, associate
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
-from gait_fusion.core.steps import Contact, StepConfig, detect_contacts, speed_grid
-from gait_fusion.live.settling import RATE_HZ, edge_spread, release_end
+from gait_fusion.core.steps import Contact, StepConfig, detect_contacts, speed_grid, swing_peaks
+from gait_fusion.live.settling import RATE_HZ, Spread, edge_spread, place_end, release_end
 from leg_detector.shared.frames import Pose2D
 from leg_detector.shared.observation import LegObservation
 
 SIDE_OF = {LEFT: "left", RIGHT: "right"}
 EVENT_GRID = 0.02
-"""s: the grid of the extra windows that release a contact once it is final
-(``LiveFusion._final_contacts``), between the hop windows"""
+"""s: the grid of the extra windows between the hop windows: one where a leg's next stance
+will be found (``LiveFusion._confirmation_due``), one where a found contact's place or
+events will be final (``LiveFusion._final_contacts``)"""
 ARRIVALS_KEPT = 8192
 """advances of the newest stamp remembered with their receive times (15 Hz x 3 sensors x 2
 legs: 30 s), to tell how long ago on the receive clock a lagging detector's progress was due"""
@@ -91,6 +97,13 @@ STEP_CONTEXT = 6
 """released contacts kept before the first unreleased one: a step's parameters
 need its own foot's previous contact and the opposite foot's two before it
 (gait_parameters), which alternating feet put within the last three"""
+
+
+def _fallen(t: np.ndarray, speed: np.ndarray, peak: int, prominence: float) -> float:
+    """The first instant after the speed peak at ``peak`` at which the speed has fallen by
+    ``prominence`` (where it is confirmed as a swing peak; inf: not in ``t``)."""
+    fallen = np.flatnonzero(speed[peak:] <= speed[peak] - prominence)
+    return float(t[peak + fallen[0]]) if len(fallen) else np.inf
 
 
 @dataclass(frozen=True)
@@ -186,6 +199,10 @@ class LiveUpdate:
     newest: float
     legs: dict[str, LegUpdate] = field(default_factory=dict)
     contacts: list[Contact] = field(default_factory=list)
+    """contacts whose events are all final (FC, FO, place): their steps follow from them"""
+    placed: list[Contact] = field(default_factory=list)
+    """contacts whose time and place (what /gait/steps carries) are final, each once, at the
+    first update that holds them so: at the latest with their release in ``contacts``"""
     steps: list[StepParameters] = field(default_factory=list)
     trajectories: dict[str, SplineTrajectory] = field(default_factory=dict)
     waiting_for_extrinsics: list[str] = field(default_factory=list)
@@ -218,6 +235,8 @@ class LiveFusion:
         STEP_CONTEXT released before them and those of the last ``window`` s"""
         self._released_t = -np.inf
         """time of the last released step"""
+        self._placed: dict[str, deque[Contact]] = {side: deque(maxlen=STEP_CONTEXT) for side in SIDE_OF.values()}
+        """per side: the latest placed contacts (``LiveUpdate.placed``)"""
         self.bouts = BoutNumbers()
         """the session's walking bout numbering"""
         self._done: int | None = None
@@ -261,6 +280,7 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
+        new._placed = self._placed
         new.bouts, new._last_end, new._scheduled = self.bouts, self._last_end, self._scheduled
         new.extra_windows = self.extra_windows
         new._newest, new.after_window = self._newest, self.after_window
@@ -441,6 +461,7 @@ class LiveFusion:
         out.waiting_for_extrinsics = sorted({r[8] for r in self._rows} - set(self.poses))
         out.backlog = sum(1 for r in self._rows if r[8] not in self.poses)
         out.contacts.sort(key=lambda c: c.t)
+        out.placed.sort(key=lambda c: c.t)
         out.steps = self._release_steps(final=False)
         return out
 
@@ -507,40 +528,112 @@ class LiveFusion:
                 trajs = out.trajectories
                 return {c.t for c in self._new_contacts(trajs[side], side, start, end - max(cfg.event_lag, cfg.event_lag_max),
                                                         trajs.get("left" if side == "right" else "right"))}
-            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag)
+            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out)
         self.horizon = max(self.horizon, horizon)
+        self._place([c for c in found if self._placed_as(c) is None], out)
+        found = [self._as_placed(c) for c in found]
         out.contacts += found
         self._note_contacts(found)
+        if not final and not waiting:
+            for name, traj in out.trajectories.items():
+                self._schedule(self._confirmation_due(traj, name, start, end), end)
+
+    def _confirmation_due(self, traj: SplineTrajectory, side: str, start: float, end: float) -> float:
+        """When a window will find the leg's next stance (its next swing peak confirmed
+        ``event_lag`` before the window's end), as this window's whole spline shows it: the
+        second swing peak after the leg's last placed contact, where its speed has fallen by
+        min_prominence; a speed top past which it has not fallen that far yet, plus the time
+        the peak before it took from its top to that fall (the spline flattens towards a
+        window's end, so its last samples' deceleration predicts the fall late); plus
+        ``event_lag`` (inf: no such swing in the window).  It decides only when a window is
+        smoothed: what that window finds is decided by its own data."""
+        cfg = self.step_cfg
+        t = speed_grid(max(start, traj.t_start), min(end, traj.t_end), cfg.rate_hz)
+        if len(t) < 3:
+            return np.inf
+        speed = np.linalg.norm(traj.velocity(t), axis=1)
+        peaks = swing_peaks(t, speed, cfg)
+        placed = self._placed[side]
+        mine = peaks[t[peaks] > placed[-1].t] if placed else peaks
+        if not len(mine):
+            return np.inf
+        if len(mine) >= 2:
+            return _fallen(t, speed, int(mine[1]), cfg.min_prominence) + self.cfg.event_lag
+        last = int(mine[0])
+        settle = _fallen(t, speed, last, cfg.min_prominence) - float(t[last])
+        valley = last + int(np.argmin(speed[last:]))
+        top = valley + int(np.argmax(speed[valley:]))
+        if top < len(t) - 1 and speed[top] >= cfg.min_swing_speed and speed[top] - speed[valley] >= cfg.min_prominence:
+            return float(t[top]) + settle + self.cfg.event_lag   # past its top, not fallen far enough yet
+        return np.inf
+
+    def _schedule(self, ready: float, end: float) -> None:
+        """Schedule a window on EVENT_GRID at ``ready`` (or the first grid instant after
+        it) when that comes after ``end`` and before the next hop window."""
+        at = math.ceil(ready / EVENT_GRID - 1e-9) * EVENT_GRID if np.isfinite(ready) else np.inf
+        next_hop = (math.floor(end / self.cfg.hop + 1e-9) + 1) * self.cfg.hop - 1e-9
+        if end + 1e-9 < at < next_hop and at not in self._scheduled:
+            bisect.insort(self._scheduled, at)
 
     def _final_contacts(self, found: list[Contact], trajectories: Mapping[str, SplineTrajectory],
                         data: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], end: float,
-                        found_by_lag: Callable[[str], set[float]]) -> list[Contact]:
+                        found_by_lag: Callable[[str], set[float]], out: LiveUpdate) -> list[Contact]:
         """The contacts of ``found`` whose events are final in the window ending at ``end``
         (live.settling), in time order up to the first that is not: it and the later ones
-        are found again by a later window, and one on EVENT_GRID is scheduled for the
-        first when it comes before the next hop window.  At the latest a contact is
-        released by the first window that finds it ``event_lag_max`` behind its end
-        (``found_by_lag(side)``: their times, asked only for a contact not final)."""
+        are found again by a later window.  Each contact whose time and place are final
+        (``settling.place_end``) is placed in ``out`` at once, even where its events are not;
+        a window on EVENT_GRID is scheduled for when a place not final yet will be, when
+        that comes before the next hop window (the events, which only the steps wait for,
+        with their next opposite contact, are released by the windows that come).  At the
+        latest a contact is placed and released by the first window that finds it
+        ``event_lag_max`` behind its end (``found_by_lag(side)``: their times, asked only
+        for a contact not final)."""
         if not found:
             return found
-        spreads = {}
+        spreads: dict[str, Spread] = {}
+        late: dict[str, set[float]] = {}
         longest = self.cfg.window / 2 - self.cfg.hop
-        out: list[Contact] = []
+        released: list[Contact] = []
+        blocked = False
         for c in sorted(found, key=lambda c: c.t):
             traj = trajectories[c.side]
             if c.side not in spreads:
                 tau = speed_grid(end - longest, traj.t_end, RATE_HZ)
-                sd = edge_spread(self.smoother, *data[c.side], tau)
-                spreads[c.side] = (tau, sd[0], sd[1])
-            ready = release_end(c, traj, spreads[c.side], end, longest)
-            if ready <= end + 1e-9 or c.t in found_by_lag(c.side):
-                out.append(c)
+                spreads[c.side] = (tau, *edge_spread(self.smoother, *data[c.side], tau, (0, 1, 2)))
+
+            def by_lag() -> bool:
+                if c.side not in late:
+                    late[c.side] = found_by_lag(c.side)
+                return c.t in late[c.side]
+            if self._placed_as(c) is None:
+                placed_at = place_end(c, traj, spreads[c.side], end, longest, self.step_cfg.valley_level)
+                if placed_at <= end + 1e-9 or by_lag():
+                    self._place([c], out)
+                else:
+                    self._schedule(placed_at, end)
+            if blocked:
                 continue
-            due = math.ceil(ready / EVENT_GRID - 1e-9) * EVENT_GRID
-            if due < (math.floor(end / self.cfg.hop + 1e-9) + 1) * self.cfg.hop - 1e-9:
-                bisect.insort(self._scheduled, due)
-            break
-        return out
+            if release_end(c, traj, spreads[c.side], end, longest) <= end + 1e-9 or by_lag():
+                released.append(c)
+            else:
+                blocked = True
+        return released
+
+    def _placed_as(self, c: Contact) -> Contact | None:
+        """The placed contact of ``c``'s stance (found by this or an earlier window), or None."""
+        gap = self.step_cfg.min_stride_time / 2
+        return next((p for p in self._placed[c.side] if abs(c.t - p.t) < gap), None)
+
+    def _as_placed(self, c: Contact) -> Contact:
+        """``c`` with the time and place of its /gait/steps message (the same within the
+        tolerance it was placed to), so that its step's ``t``, ``x``, ``y`` are the message's."""
+        p = self._placed_as(c)
+        return c if p is None else replace(c, t=p.t, x=p.x, y=p.y)
+
+    def _place(self, contacts: list[Contact], out: LiveUpdate) -> None:
+        for c in contacts:
+            out.placed.append(c)
+            self._placed[c.side].append(c)
 
     def flush(self) -> list[StepParameters]:
         """Release the parameters of the steps still waiting (end of a walk)."""

@@ -16,7 +16,7 @@ for ``sensor_silence`` s of the steady receive clock).  Publishes (reference fra
 |---|---|---|
 | /gait/left/path, /gait/right/path | nav_msgs/Path | settled smoothed trajectory (last ``path_length`` poses) |
 | /gait/left/state, /gait/right/state | nav_msgs/Odometry | latest settled position + velocity (twist in the reference orientation) |
-| /gait/steps/left, /gait/steps/right | geometry_msgs/PointStamped | foot contact; stamp = contact time |
+| /gait/steps/left, /gait/steps/right | geometry_msgs/PointStamped | foot contact, once its time and place are final (its FC and FO may not be yet); stamp = contact time |
 | /gait/parameters | diagnostic_msgs/DiagnosticArray | one status per step ``gait/step/<side>`` (values side, t, x, y, step_length, stride_length, step_time, stride_time, step_width) and ``gait/walk`` (cadence, speed, distance, steps); the step statuses also carry steps.csv's keys (t_data_s, t_rel_s, phases known so far, used, excluded), ``gait/stride/<side>`` one per completed stride (strides.csv's keys), ``gait/bout`` the current bout's summary (docs/output_schema.md); stamp = contact time |
 | /gait/markers | visualization_msgs/MarkerArray | trajectories (line strips), contacts as diamonds |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | ``gait_fusion: latency`` and counters |
@@ -359,7 +359,7 @@ class GaitFusionNode(FinishingNode):
         steps = u.steps + (self.live.flush() if final else [])
         compute = time.perf_counter() - t0
         self._publish_legs(u)
-        self._publish_contacts(u.contacts)
+        self._publish_contacts(u.placed)
         self._publish_steps(steps)
         self._publish_markers()
         self._publish_diagnostics(u, steps, compute)
@@ -508,18 +508,18 @@ class GaitFusionNode(FinishingNode):
     def _publish_diagnostics(self, u: LiveUpdate, steps: list[StepParameters], compute: float) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         settled = max((leg.t[-1] for leg in u.legs.values() if len(leg.t)), default=math.nan)
-        contact_latency = max((now - c.t for c in u.contacts), default=math.nan)
+        contact_latency = max((now - c.t for c in u.placed), default=math.nan)
         values = {"observation_to_settled_s": now - settled, "data_lag_s": u.newest - settled,
                   "contact_to_step_s": contact_latency, "compute_s": compute,
                   # data-time stamps of this update: its newest observation and the contacts it released
                   # (latency in data time = newest_observation_t - contact t, independent of load and rate)
                   "newest_observation_t": repr(u.newest),
-                  "released_contacts": ",".join(repr(c.t) for c in u.contacts),
+                  "released_contacts": ",".join(repr(c.t) for c in u.placed),
                   # the release waits for the slowest active sensor: its newest stamp, its name, and how
                   # far (data time) it held the release behind the newest observation (<= sensor_wait)
                   "release_watermark_t": repr(u.watermark), "release_held_by": u.slowest,
                   "release_wait_s": u.newest - u.watermark,
-                  # windows smoothed between the hop grid's to release a contact once final (live.settling)
+                  # windows smoothed between the hop grid's to find a stance or release a contact once final
                   "event_windows": self.live.extra_windows,
                   "buffered_observations": self.live.buffered, "dropped": u.dropped, "relabelled": u.relabelled,
                   "rejected_messages": self.rejected, "received_observations": self.received,

@@ -12,7 +12,7 @@ events on opposite sides).  The
 release depends on the data only (the watermark, test_gait_fusion_watermark), so
 the replay rate does not enter: updates come at the data's hop grid here."""
 import pytest
-from live_support import LiveOutput, assert_same_events  # noqa: E402
+from live_support import LiveOutput, assert_placed_as_released, assert_same_events  # noqa: E402
 
 from gait_fusion.core.combination import combine
 from gait_fusion.live.sliding_window import LiveFusion, WindowConfig
@@ -52,6 +52,7 @@ def test_live_events_equal_batch_on_the_family(member, speed):
     out, contacts, steps = live_and_batch(family_observations(walker, seed=2))
     assert len(contacts) >= 8
     assert_same_events(out.contacts, contacts, out.steps, steps)
+    assert_placed_as_released(out, contacts)
 
 
 def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():

@@ -506,6 +506,8 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
         if e.fo_t - e.fc_t < MIN_STANCE:
             continue   # FC and FO together: a wobble of one swing (turning in place), not a stance
         if e.fo_t > t[peaks[k]] + STAND_DECIDED and k not in start_at:   # the foot stood: a closing contact
+            if not real_end and t[-1] < t[peaks[k]] + STAND_DECIDED + PEAK_AFTER_FO:
+                continue   # a live window: decided once it holds what standing_contact decides from
             stood = standing_contact(traj, side, t, speed, a_t, int(peaks[k]), cfg,
                                      valley_before(t, speed, peaks[:k + 1], cfg), False, other)
             if stood is not None:

@@ -548,13 +548,12 @@ class LiveFusion:
         ``event_lag`` (inf: no such swing in the window).  It decides only when a window is
         smoothed: what that window finds is decided by its own data."""
         cfg = self.step_cfg
-        t = speed_grid(max(start, traj.t_start), min(end, traj.t_end), cfg.rate_hz)
+        placed = self._placed[side]
+        t = speed_grid(max(start, traj.t_start, placed[-1].t if placed else -np.inf), min(end, traj.t_end), cfg.rate_hz)
         if len(t) < 3:
             return np.inf
         speed = np.linalg.norm(traj.velocity(t), axis=1)
-        peaks = swing_peaks(t, speed, cfg)
-        placed = self._placed[side]
-        mine = peaks[t[peaks] > placed[-1].t] if placed else peaks
+        mine = swing_peaks(t, speed, cfg)
         if not len(mine):
             return np.inf
         if len(mine) >= 2:

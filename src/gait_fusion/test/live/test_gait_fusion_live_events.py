@@ -11,6 +11,7 @@ association relabels a whole pass and the live one window by window (the same
 events on opposite sides).  The
 release depends on the data only (the watermark, test_gait_fusion_watermark), so
 the replay rate does not enter: updates come at the data's hop grid here."""
+import numpy as np
 import pytest
 from live_support import LiveOutput, assert_placed_as_released, assert_same_events  # noqa: E402
 
@@ -87,3 +88,27 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     landings = [(c.side, round(c.fc_t, 3)) for c in out.contacts if c.fc_t == c.fc_t]
     assert len(out.contacts) >= 16 and not only_live, only_live
     assert len(landings) == len(set(landings)), landings
+
+
+def test_a_standing_stance_waits_for_the_data_its_decision_needs():
+    """A stance whose FO comes more than STAND_DECIDED after its landing peak stood (the batch
+    decides it as a closing contact from the data STAND_DECIDED + PEAK_AFTER_FO past the peak).
+    A window that ends between the next swing's confirmation and that instant holds the FO but
+    not the decision: it releases no contact of that stance (it made a walking contact 0.5 s
+    from the batch's closing one, shuffle slow: left 8.977 against 8.465 s, 11.013 against
+    10.525 s).  Every window end on a 0.02 s grid, the batch spline cut at it (no edge effect,
+    so what is checked is the rule): every contact found is one of the batch's, none a walking
+    stance that stood."""
+    from gait_fusion.core.steps import STAND_DECIDED, detect_contacts
+
+    walker = family_walker("shuffle", Route((0.0, 0.0), 0.0, 8.0), "slow", seed=1)
+    _, _, trajectories = fuse(combine(family_observations(walker, seed=1), identity_poses()), FusionConfig())
+    batch, _, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+    left, right = trajectories["left"], trajectories["right"]
+    checked = 0
+    for horizon in np.arange(left.t_start + 3.0, left.t_end - 0.5, 0.02):
+        for c in detect_contacts(left, "left", FusionConfig().steps, t_to=horizon, open_end=False, other=right):
+            assert not (np.isfinite(c.fo_t) and c.fo_t > c.swing_peak_t + STAND_DECIDED), (horizon, c.t)
+            assert any(b.side == "left" and abs(b.t - c.t) < 2e-3 for b in batch), (horizon, c.t)
+            checked += 1
+    assert checked > 500

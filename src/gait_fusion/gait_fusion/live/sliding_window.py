@@ -80,7 +80,15 @@ from gait_fusion.core.association import AssociationConfig, associate
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
-from gait_fusion.core.steps import Contact, StepConfig, detect_contacts, speed_grid, swing_peaks
+from gait_fusion.core.steps import (
+    PEAK_AFTER_FO,
+    STAND_DECIDED,
+    Contact,
+    StepConfig,
+    detect_contacts,
+    speed_grid,
+    swing_peaks,
+)
 from gait_fusion.live.settling import RATE_HZ, Spread, edge_spread, place_end, release_end
 from leg_detector.shared.frames import Pose2D
 from leg_detector.shared.observation import LegObservation
@@ -564,7 +572,7 @@ class LiveFusion:
         top = valley + int(np.argmax(speed[valley:]))
         if top < len(t) - 1 and speed[top] >= cfg.min_swing_speed and speed[top] - speed[valley] >= cfg.min_prominence:
             return float(t[top]) + settle + self.cfg.event_lag   # past its top, not fallen far enough yet
-        return np.inf
+        return float(t[last]) + STAND_DECIDED + PEAK_AFTER_FO + self.cfg.event_lag   # standing: decided then
 
     def _schedule(self, ready: float, end: float) -> None:
         """Schedule a window on EVENT_GRID at ``ready`` (or the first grid instant after

@@ -553,8 +553,10 @@ class LiveFusion:
         min_prominence; a speed top past which it has not fallen that far yet, plus the time
         the peak before it took from its top to that fall (the spline flattens towards a
         window's end, so its last samples' deceleration predicts the fall late); plus
-        ``event_lag`` (inf: no such swing in the window).  It decides only when a window is
-        smoothed: what that window finds is decided by its own data."""
+        ``event_lag``; with neither, when its stance after the last swing peak will be
+        decided standing (STAND_DECIDED + PEAK_AFTER_FO after that peak, plus ``event_lag``;
+        inf: no swing peak in the window).  It decides only when a window is smoothed: what
+        that window finds is decided by its own data."""
         cfg = self.step_cfg
         placed = self._placed[side]
         t = speed_grid(max(start, traj.t_start, placed[-1].t if placed else -np.inf), min(end, traj.t_end), cfg.rate_hz)

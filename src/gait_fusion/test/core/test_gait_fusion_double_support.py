@@ -178,3 +178,17 @@ def test_fast_walkers_foot_off_against_the_family_truth(member: str) -> None:
         near = [s for s in steps if s.side == f.side and abs(s.foot_contact_t - f.fc_t) <= 0.1]
         assert len(near) == 1, (member, f)
         assert abs(near[0].foot_off_t - f.fo_t) <= TOLERANCE, (member, f, near[0])
+
+
+def test_trailing_first_landing_at_the_next_stances_time_from_peak_where_its_tail_merged() -> None:
+    # the trailing foot's first landing: swing peak 2.75, the rule's FC 3.07 leaves 0.03 s to its
+    # landing's end 3.10, the leading foot's next stance 0.20 s (FC 3.40 after its peak 3.20)
+    walk = [contact("right", 2.10, 3.12, from_rest=True),
+            replace(contact("left", 3.07, 3.66, lift=2.50), swing_peak_t=2.75, landing_end_t=3.10),
+            replace(contact("right", 3.40, 4.21, lift=3.12), swing_peak_t=3.20, landing_end_t=3.60)]
+    out = reconciled(walk)
+    assert out[1].fc_inferred and out[1].fc_t == pytest.approx(2.95)
+    # a tail as long as the next stance's: the rule's FC stays
+    walk[1] = replace(walk[1], landing_end_t=3.25)
+    assert reconciled(walk)[1].fc_t == 3.07 and not reconciled(walk)[1].fc_inferred
+

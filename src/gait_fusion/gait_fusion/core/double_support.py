@@ -41,15 +41,14 @@ transition can be missed by the rule:
 * **The trailing foot's first landing.**  Its swing from standing peaks slower than a
   steady swing (2.9 against 3.8 m/s on the walker family at 1.7 m/s), so its
   deceleration is no stronger than the loading response's after FC and the level
-  rule's FC falls at the end of both.  Where that FC leaves less than
-  ``MERGED_TAIL`` of the loading tail (FC to the landing's end, the first speed
-  minimum, ``Contact.landing_end_t``) of the leading foot's next stance before its
-  own landing's end, the FC is the swing's peak plus that stance's peak-to-FC time
-  (the swings decelerate into the floor alike: on the family's truth, from the fused
-  swing peaks, the trailing foot's first peak-to-FC time is 5-12 ms shorter than the
-  next stance's at fast speed), where that is earlier (``fc_inferred``).  The first
-  contact's double support above is measured with the rule's FC: the next stance
-  is not yet known when a live window releases the first step.
+  rule's FC falls at the end of both, after the leading foot's FO.  Where it comes
+  after (or within MIN_DOUBLE_SUPPORT of) that FO, against the alternation, the FC is
+  the swing's peak plus the peak-to-FC time of the leading foot's next stance, where
+  that is earlier (``fc_inferred``): the swings decelerate into the floor alike (on
+  the family's truth, from the fused swing peaks, the trailing foot's first
+  peak-to-FC time is 5-12 ms shorter than the next stance's at fast speed).  The first
+  contact's double support above is measured with the rule's FC: the next stance is
+  not yet known when a live window releases the first step.
 
 * **A landing hidden in a gap.**  Where the leg was not observed for longer than
   ``HIDDEN_EVENT_GAP`` around its FC (the landing leg behind the stance leg from one
@@ -91,10 +90,6 @@ HIDDEN_EVENT_GAP = 0.15
 """s: an event inside a longer gap of its leg's observations was not seen (one sensor at 10 Hz
 leaves 0.1 s gaps; a hidden landing leaves 0.3-0.6 s).  The gaps are bimodal: 0.12 and
 0.25 give the same events on the walker family (bench_gait_events, paper noise)."""
-MERGED_TAIL = 0.5
-"""the trailing foot's first landing: its rule FC is the end of a merged deceleration where
-the loading tail it leaves before the landing's end (``Contact.landing_end_t``) is shorter
-than this share of the next stance's (its loading response lasts as long in both)"""
 SHARE_REACH = 5
 """contacts before a hidden landing searched for its foot's seen landings (at most
 live.sliding_window.STEP_CONTEXT - 1, test_gait_fusion_double_support)"""
@@ -159,19 +154,18 @@ def _first_trailing_landing(ordered: Sequence[Contact], walk: Sequence[int], tur
                             j: int) -> Contact:
     """Contact ``j``, the trailing foot's first landing after the walk's first contact ``i``,
     with its FC at its swing peak plus the peak-to-FC time of the leading foot's next
-    stance ``k`` where the rule's FC left less than MERGED_TAIL of ``k``'s loading tail
-    (FC to the landing's end) before its own landing's end: a swing from standing peaks
-    slower, its deceleration is no stronger than the loading response's after FC, and
-    the level crossing falls at the end of both (``fc_inferred``); else as it is."""
-    b = ordered[j]
+    stance ``k`` where the rule's FC comes after (or within MIN_DOUBLE_SUPPORT of) ``i``'s
+    FO, against the alternation FC_j < FO_i: a swing from standing peaks slower, its
+    deceleration is no stronger than the loading response's after FC, and the level
+    crossing falls at the end of both (``fc_inferred``); else as it is."""
+    a, b = ordered[i], ordered[j]
     k = _next_of_foot(ordered, walk, i, own=True)
-    if k is None or k <= j or turn[k] or not (_observed_fc(b) and _observed_fc(ordered[k])):
+    if (not a.fo_t - b.fc_t < MIN_DOUBLE_SUPPORT or k is None or k <= j or turn[k]
+            or not (_observed_fc(b) and _observed_fc(ordered[k]))):
         return b
     c = ordered[k]
     fc = b.swing_peak_t + (c.fc_t - c.swing_peak_t)
-    if not b.landing_end_t - b.fc_t < MERGED_TAIL * (c.landing_end_t - c.fc_t) or not fc < b.fc_t:
-        return b
-    return replace(b, fc_t=fc, fc_inferred=True)
+    return replace(b, fc_t=fc, fc_inferred=True) if fc < b.fc_t else b
 
 
 def _foot_off(a: Contact, b: Contact, past: Sequence[float]) -> float:

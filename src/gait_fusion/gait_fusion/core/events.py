@@ -279,9 +279,6 @@ class StanceEvents:
     """FO as the next swing's start mirrored about its speed peak (module docstring, (m));
     NaN where the next swing is not a regular one (a closing half step, a stance split
     at a gap)"""
-    landing_end_t: float = float("nan")
-    """the landing's end L, the first speed minimum after the swing peak (s): the end of
-    the loading response's deceleration that follows FC"""
 
 
 def mirrored_fo(t: np.ndarray, speed: np.ndarray, s: StanceIndex, fc_t: float) -> float:
@@ -308,7 +305,7 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
             half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),
             dwell_centre(p, speed, s.peak, s.next_peak, SLOW_SPEED), (float(at_fc[0]), float(at_fc[1])),
             (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),
-            float(speed[s.peak] - speed[i_min]), mirrored_fo(t, speed, s, float(fc)), float(t[s.first_min])))
+            float(speed[s.peak] - speed[i_min]), mirrored_fo(t, speed, s, float(fc))))
     return out
 
 

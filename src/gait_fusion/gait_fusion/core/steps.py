@@ -267,9 +267,6 @@ class Contact:
     fo_mirrored_t: float = NAN
     """FO as the next swing's start mirrored about its speed peak (s; events.mirrored_fo):
     core.double_support's estimate where the level rule's FO is not a foot off"""
-    landing_end_t: float = NAN
-    """the landing's end, the first speed minimum after the swing peak (s; events.StanceEvents):
-    core.double_support compares the loading tail FC..landing_end_t across a walk's stances"""
 
     @property
     def interpolated(self) -> bool:
@@ -542,7 +539,7 @@ def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEve
                    prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                    in_place=in_place, lift_t=e.lift_t,
                    from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]),
-                   fo_mirrored_t=e.fo_mirrored, landing_end_t=e.landing_end_t)
+                   fo_mirrored_t=e.fo_mirrored)
 
 
 def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,

@@ -180,15 +180,30 @@ def test_fast_walkers_foot_off_against_the_family_truth(member: str) -> None:
         assert abs(near[0].foot_off_t - f.fo_t) <= TOLERANCE, (member, f, near[0])
 
 
-def test_trailing_first_landing_at_the_next_stances_time_from_peak_where_its_tail_merged() -> None:
-    # the trailing foot's first landing: swing peak 2.75, the rule's FC 3.07 leaves 0.03 s to its
-    # landing's end 3.10, the leading foot's next stance 0.20 s (FC 3.40 after its peak 3.20)
+def test_trailing_first_landing_after_the_leading_fo_at_the_next_stances_time_from_peak() -> None:
+    # the trailing foot's first landing: swing peak 2.75, the rule's FC 3.17 after the leading foot's
+    # FO 3.12; the leading foot's next stance lands 0.20 s after its swing peak (3.20 -> 3.40)
     walk = [contact("right", 2.10, 3.12, from_rest=True),
-            replace(contact("left", 3.07, 3.66, lift=2.50), swing_peak_t=2.75, landing_end_t=3.10),
-            replace(contact("right", 3.40, 4.21, lift=3.12), swing_peak_t=3.20, landing_end_t=3.60)]
+            replace(contact("left", 3.17, 3.66, lift=2.50), swing_peak_t=2.75),
+            replace(contact("right", 3.40, 4.21, lift=3.12), swing_peak_t=3.20)]
     out = reconciled(walk)
     assert out[1].fc_inferred and out[1].fc_t == pytest.approx(2.95)
-    # a tail as long as the next stance's: the rule's FC stays
-    walk[1] = replace(walk[1], landing_end_t=3.25)
-    assert reconciled(walk)[1].fc_t == 3.07 and not reconciled(walk)[1].fc_inferred
+    # the first contact's double support is measured with the rule's FC (unmeasured: MIN_DOUBLE_SUPPORT)
+    assert out[0].fc_t == pytest.approx(2.50 - MIN_DOUBLE_SUPPORT)
+    # a trailing FC before the leading FO (the alternation holds): the rule's FC stays
+    walk[1] = replace(walk[1], fc_t=3.02)
+    assert reconciled(walk)[1].fc_t == 3.02 and not reconciled(walk)[1].fc_inferred
 
+
+@pytest.mark.parametrize("member", ["sharp", "plateau", "double", "variable"])
+def test_fast_trailing_first_landing_against_the_family_truth(member: str) -> None:
+    # at 1.7 m/s the trailing foot's swing from standing decelerates no harder than its loading
+    # response after FC: the level rule put its FC at the end of both, after the leading foot's FO,
+    # 90-102 ms late (plateau, double); its swing peak plus the next stance's peak-to-FC time carries
+    # that stance's FC error (0-40 ms late) and the two swings' difference (5-12 ms): 0.06 s
+    steps, bouts = _walk_events(member, "fast")
+    for footfalls in bouts:
+        second = footfalls[1]
+        near = [s for s in steps if s.side == second.side and abs(s.foot_contact_t - second.fc_t) <= 0.2]
+        assert len(near) == 1, (member, second)
+        assert abs(near[0].foot_contact_t - second.fc_t) <= 0.06, (member, second, near[0])

@@ -38,6 +38,18 @@ transition can be missed by the rule:
   leading foot's first swing does not reach ``min_swing_speed``: core.initiation
   finds it).  A walk that starts again after a stop starts so too.
 
+* **The trailing foot's first landing.**  Its swing from standing peaks slower than a
+  steady swing (2.9 against 3.8 m/s on the walker family at 1.7 m/s), so its
+  deceleration is no stronger than the loading response's after FC and the level
+  rule's FC falls at the end of both, after the leading foot's FO.  Where it comes
+  after (or within MIN_DOUBLE_SUPPORT of) that FO, against the alternation, the FC is
+  the swing's peak plus the peak-to-FC time of the leading foot's next stance, where
+  that is earlier (``fc_inferred``): the swings decelerate into the floor alike (on
+  the family's truth, from the fused swing peaks, the trailing foot's first
+  peak-to-FC time is 5-12 ms shorter than the next stance's at fast speed).  The first
+  contact's double support above is measured with the rule's FC: the next stance is
+  not yet known when a live window releases the first step.
+
 * **A landing hidden in a gap.**  Where the leg was not observed for longer than
   ``HIDDEN_EVENT_GAP`` around its FC (the landing leg behind the stance leg from one
   sensor while the others are far: the spline's FC across the gap comes 0.1-0.2 s
@@ -138,6 +150,24 @@ def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Seq
                    fc_inferred=True)
 
 
+def _first_trailing_landing(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], i: int,
+                            j: int) -> Contact:
+    """Contact ``j``, the trailing foot's first landing after the walk's first contact ``i``,
+    with its FC at its swing peak plus the peak-to-FC time of the leading foot's next
+    stance ``k`` where the rule's FC comes after (or within MIN_DOUBLE_SUPPORT of) ``i``'s
+    FO, against the alternation FC_j < FO_i: a swing from standing peaks slower, its
+    deceleration is no stronger than the loading response's after FC, and the level
+    crossing falls at the end of both (``fc_inferred``); else as it is."""
+    a, b = ordered[i], ordered[j]
+    k = _next_of_foot(ordered, walk, i, own=True)
+    if (not a.fo_t - b.fc_t < MIN_DOUBLE_SUPPORT or k is None or k <= j or turn[k]
+            or not (_observed_fc(b) and _observed_fc(ordered[k]))):
+        return b
+    c = ordered[k]
+    fc = b.swing_peak_t + (c.fc_t - c.swing_peak_t)
+    return replace(b, fc_t=fc, fc_inferred=True) if fc < b.fc_t else b
+
+
 def _foot_off(a: Contact, b: Contact, past: Sequence[float]) -> float:
     """A's FO where its own comes before (or with) B's FC (module docstring): the mirrored
     FO where it is at least MIN_DOUBLE_SUPPORT after B's FC; else B's FC plus the median of
@@ -175,4 +205,5 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
                 initial = b.lift_t - a.fc_t    # the double support that opens the stance, by the rule
                 if fc < b.fc_t and not START_DS_RATIO[0] * ds <= initial <= START_DS_RATIO[1] * ds:
                     out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
+                out[j] = _first_trailing_landing(out, walk, turn, i, j)
     return out

@@ -3,7 +3,9 @@ release only what has settled.
 
 The windows end on the global grid T_k = k * hop; window k smooths the
 observations in [T_k - window, T_k] with knots on the global grid
-``k * knot_spacing``, so consecutive windows share their pieces.  The spline
+``k * knot_spacing``, so consecutive windows share their pieces (while a stance
+waits to be decided, a window starts at the latest LOOKBACK + REACH_MARGIN before
+its landing swing's peak: what its decision reads, ``_pending_reach``).  The spline
 near a window's ends is pulled by the missing data beyond them; everything
 older than ``T_k - lag`` has settled: more data no longer moves it by more than
 the stated tolerance (docs/gait_fusion.md; test_gait_fusion_live.py measures
@@ -78,6 +80,7 @@ import numpy as np
 
 from gait_fusion.core.association import AssociationConfig, associate
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
+from gait_fusion.core.events import LOOKBACK
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
 from gait_fusion.core.steps import (
@@ -101,6 +104,10 @@ events will be final (``LiveFusion._final_contacts``)"""
 ARRIVALS_KEPT = 8192
 """advances of the newest stamp remembered with their receive times (15 Hz x 3 sensors x 2
 legs: 30 s), to tell how long ago on the receive clock a lagging detector's progress was due"""
+REACH_MARGIN = 0.5
+"""s before a pending stance's LOOKBACK at which a window starts at the latest: the spline's
+start-edge pull (a window's first ~0.3 s differ from the batch by up to ~13 mm, 1-4 mm
+through the next 0.2 s on the walker family)"""
 STEP_CONTEXT = 6
 """released contacts kept before the first unreleased one: a step's parameters
 need its own foot's previous contact and the opposite foot's two before it
@@ -256,6 +263,11 @@ class LiveFusion:
         self.extra_windows = 0
         """windows smoothed between the hop grid's (on EVENT_GRID) so far"""
         self._first_t = np.inf
+        self._reach = np.inf
+        """where the next window starts at the latest: LOOKBACK + REACH_MARGIN before the landing
+        swing peak of the next stance to decide (``_pending_reach``)"""
+        self._kept_from = -np.inf
+        """start of the last smoothed window: the observations before it are forgotten"""
         self._newest = -np.inf
         self.after_window: dict[str, int] = {}
         """per sensor: observations that arrived after a window they lie in was
@@ -288,7 +300,7 @@ class LiveFusion:
         new = LiveFusion(cfg, smoother, association, steps)
         new.poses, new._rows, new.horizon = dict(self.poses), self._rows, self.horizon
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
-        new._placed = self._placed
+        new._placed, new._reach, new._kept_from = self._placed, self._reach, self._kept_from
         new.bouts, new._last_end, new._scheduled = self.bouts, self._last_end, self._scheduled
         new.extra_windows = self.extra_windows
         new._newest, new.after_window = self._newest, self.after_window
@@ -481,7 +493,8 @@ class LiveFusion:
         horizon = end if final else end - cfg.lag
         if waiting and not final:
             horizon = min(horizon, max(self.horizon, end - cfg.extrinsics_wait))
-        start = end - cfg.window
+        # back to the pending stance's reach, at most a second window and never before the rows kept
+        start = min(end - cfg.window, max(self._reach, self._kept_from, end - 2 * cfg.window))
         if np.isfinite(self.horizon):
             start = min(start, self.horizon - (cfg.window - cfg.hop - cfg.lag))
         elif waiting:
@@ -490,6 +503,7 @@ class LiveFusion:
             start = min(start, min(r[0] for r in self._rows))
         self.backlog_dropped += sum(1 for r in self._rows if r[0] < start and r[8] not in self.poses)
         self._rows = [r for r in self._rows if r[0] >= start]
+        self._kept_from = start
         # in (time, sensor, side) order: the arrival order must not change a bit of the result
         rows = sorted((r for r in self._rows if r[0] <= end and r[8] in self.poses), key=lambda r: (r[0], r[8], r[7]))
         if waiting and not final:  # held: the window a normal update would smooth, extrinsics_wait late
@@ -542,9 +556,25 @@ class LiveFusion:
         found = [self._as_placed(c) for c in found]
         out.contacts += found
         self._note_contacts(found)
+        self._reach = min((self._pending_reach(traj, name, start, end) for name, traj in out.trajectories.items()),
+                          default=np.inf)
         if not final and not waiting:
             for name, traj in out.trajectories.items():
                 self._schedule(self._confirmation_due(traj, name, start, end), end)
+
+    def _pending_reach(self, traj: SplineTrajectory, side: str, start: float, end: float) -> float:
+        """LOOKBACK + REACH_MARGIN before the first swing peak after the leg's last found
+        contact (the landing swing of its next stance to decide; inf: none in the window).
+        That stance's decision reads the leg's slowest instant up to LOOKBACK before the peak
+        and the other leg there (the step-in-place test): a window that starts later holds a
+        spline the data before its start no longer determine (a long turn stance is decided
+        ~4 s after its landing peak), so the windows reach back to it until it is decided."""
+        mine = [c.t for c in self.contacts if c.side == side]
+        t = speed_grid(max(start, traj.t_start, max(mine, default=-np.inf)), min(end, traj.t_end), self.step_cfg.rate_hz)
+        if len(t) < 3:
+            return np.inf
+        peaks = swing_peaks(t, np.linalg.norm(traj.velocity(t), axis=1), self.step_cfg)
+        return float(t[peaks[0]]) - LOOKBACK - REACH_MARGIN if len(peaks) else np.inf
 
     def _confirmation_due(self, traj: SplineTrajectory, side: str, start: float, end: float) -> float:
         """When a window will find the leg's next stance (its next swing peak confirmed

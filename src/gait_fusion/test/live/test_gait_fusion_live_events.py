@@ -112,3 +112,42 @@ def test_a_standing_stance_waits_for_the_data_its_decision_needs():
             assert any(b.side == "left" and abs(b.t - c.t) < 2e-3 for b in batch), (horizon, c.t)
             checked += 1
     assert checked > 500
+
+
+@pytest.mark.parametrize("speed", ["slow", "fast"])
+def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(speed):
+    """Three passes on the triangle with turns in place (scan simulator, three LiDARs, seed 0),
+    the live core fed the detectors' legs in data order.  A turn stance is decided up to ~4 s
+    after its landing swing's peak (its FO comes late), and its decision reads the leg's
+    slowest instant up to LOOKBACK before that peak and the other leg's travel across the
+    swing: a 4.5 s window then starts inside what it reads.  Live, fast: the batch's 16.82 s
+    turn stance was never released; slow: a window starting 0.37 s before the right foot's
+    28.9 s swing, the left leg unseen from 0.04 s after its start, bridged the left leg's gap
+    differently and released a step in place the batch rejects.  The windows reach back
+    LOOKBACK + REACH_MARGIN before the next stance's landing peak: every batch contact is
+    released live within 2 ms, and a live contact the batch has not is only one whose
+    landing peak lies in a gap of that leg's observations (forward_swings judges it against
+    the previous swing, which for slow lies 5.6 s back, before the turn)."""
+    from gait_fusion.core.steps import MAX_STANCE_GAP
+    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
+    from gait_fusion.testing.evaluation import sim_setup
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", speed, seed=0, walker="passes", walker_options={"passes": 3})
+    scans = list(simulate(scen))
+    shared, _ = sim_setup(scen)
+    result = run(scans, shared)
+    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
+    cfg = WindowConfig()
+    out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
+
+    def same(a, b):
+        return a.side == b.side and abs(a.t - b.t) < 2e-3
+
+    only_batch = [(b.side, round(b.t - scen.t0, 3)) for b in result.contacts if not any(same(c, b) for c in out.contacts)]
+    only_live = [c for c in out.contacts if not any(same(c, b) for b in result.contacts)]
+    hidden = [float(result.trajectories[c.side].data_gap(np.array([c.swing_peak_t]))[0]) > MAX_STANCE_GAP
+              for c in only_live]
+    assert len(result.contacts) >= 24 and not only_batch, only_batch
+    assert all(hidden), [(c.side, round(c.t - scen.t0, 3)) for c in only_live]

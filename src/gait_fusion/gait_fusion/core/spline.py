@@ -137,11 +137,16 @@ class SplineTrajectory:
         """Longest stretch of [a, b] without an observation (s): [a, b] cut at every
         observation time inside it.  Only the data inside [a, b] count, so a live
         window that holds [a, b] measures what the batch does.  0 without data times."""
-        d = self.data_t
-        if d is None or len(d) == 0:
+        if self.data_t is None or len(self.data_t) == 0:
             return 0.0
-        inside = d[int(np.searchsorted(d, a, side="left")):int(np.searchsorted(d, b, side="right"))]
-        return float(np.max(np.diff(np.concatenate(([a], inside, [b])))))
+        return float(np.max(np.diff(np.concatenate(([a], self.observed_between(a, b), [b])))))
+
+    def observed_between(self, a: float, b: float) -> np.ndarray:
+        """The observation times within [a, b] (sorted; empty without data times)."""
+        d = self.data_t
+        if d is None:
+            return np.zeros(0)
+        return d[int(np.searchsorted(d, a, side="left")):int(np.searchsorted(d, b, side="right"))]
 
     @property
     def t_start(self) -> float:

@@ -460,10 +460,9 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
 def observed_spans(traj: SplineTrajectory, lo: float, hi: float) -> list[tuple[float, float]]:
     """[lo, hi] cut at the leg's gaps of observations longer than MAX_BRIDGE: the
     stretches its contacts are detected in, each end at a gap a real end of the data."""
-    d = traj.data_t
-    if d is None or len(d) < 2:
+    if traj.data_t is None or len(traj.data_t) < 2:
         return [(lo, hi)]
-    inside = d[int(np.searchsorted(d, lo)):int(np.searchsorted(d, hi, side="right"))]
+    inside = traj.observed_between(lo, hi)
     k = np.flatnonzero(np.diff(inside) > MAX_BRIDGE)
     cuts = [lo, *(x for i in k for x in (float(inside[i]), float(inside[i + 1]))), hi]
     return [(cuts[i], cuts[i + 1]) for i in range(0, len(cuts), 2)]

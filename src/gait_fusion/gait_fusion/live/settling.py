@@ -154,10 +154,10 @@ def release_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, 
     level da(peak)) / slope: events.FO_LEVEL for FO, FC_LEVEL for FC, CLOSING_FC_LEVEL
     for a closing contact's) and at most POSITION_TOL for the position (``place_end``)."""
     shift = _shifts(longest)
-    bad = _place_unsettled(c, traj, spread, shift, None)
-    if np.isfinite(c.fo_t):
-        peak, _ = _first_after(traj, c.fo_t)
-        bad |= (_spread_at(spread, 2, c.fo_t, shift) + FO_LEVEL * _spread_at(spread, 2, peak, shift)) \
+    after = _first_after(traj, c.fo_t) if np.isfinite(c.fo_t) else None
+    bad = _place_unsettled(c, spread, shift, after)
+    if after is not None:
+        bad |= (_spread_at(spread, 2, c.fo_t, shift) + FO_LEVEL * _spread_at(spread, 2, after[0], shift)) \
             / crossing_slope(traj, c.fo_t) > TIME_TOL
     if np.isfinite(c.fc_t):
         level = FC_LEVEL if np.isfinite(c.fo_t) else CLOSING_FC_LEVEL
@@ -179,26 +179,29 @@ def place_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, lo
     0.5 sum_x (ds(x) + dthr) / |dv/dt(x)| <= TIME_TOL (``level``: StepConfig.valley_level).  Without its
     crossings (a closing contact, a stance cut by a half step or a gap) the time is
     final with the events (``release_end``)."""
-    shift = _shifts(longest)
-    bad = _place_unsettled(c, traj, spread, shift, level)
     if not (np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t)):
-        return max(_first_final(end, shift, bad), release_end(c, traj, spread, end, longest))
+        return release_end(c, traj, spread, end, longest)
+    shift = _shifts(longest)
+    after = _first_after(traj, c.fo_t) if np.isfinite(c.fo_t) else None
+    bad = _place_unsettled(c, spread, shift, after) | _time_unsettled(c, traj, spread, shift, level)
     return _first_final(end, shift, bad)
 
 
-def _place_unsettled(c: Contact, traj: SplineTrajectory, spread: Spread, shift: np.ndarray,
-                     level: float | None) -> np.ndarray:
-    """Per lead of ``shift``: whether ``c``'s place (and, given the valley ``level``, its time
-    from its valley crossings) can still move by more than POSITION_TOL (TIME_TOL)."""
-    if np.isfinite(c.fo_t):
-        _, fast = _first_after(traj, c.fo_t)
-        bad = _spread_at(spread, 0, fast, shift) > POSITION_TOL
-    else:
-        bad = _spread_at(spread, 0, c.t + REST_AVERAGE[1] if np.isfinite(c.fc_t) else c.t, shift) > POSITION_TOL
-    if level is not None and np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t):
-        bad |= 0.5 * sum((_spread_at(spread, 1, x, shift) + _level_spread(c, traj, spread, shift, level))
-                         / speed_slope(traj, x) for x in c.valley_t) > TIME_TOL
-    return bad
+def _place_unsettled(c: Contact, spread: Spread, shift: np.ndarray, after: tuple[float, float] | None
+                     ) -> np.ndarray:
+    """Per lead of ``shift``: whether ``c``'s place can still move by more than POSITION_TOL
+    (``after``: ``_first_after`` its FO, None without one)."""
+    if after is not None:
+        return _spread_at(spread, 0, after[1], shift) > POSITION_TOL
+    return _spread_at(spread, 0, c.t + REST_AVERAGE[1] if np.isfinite(c.fc_t) else c.t, shift) > POSITION_TOL
+
+
+def _time_unsettled(c: Contact, traj: SplineTrajectory, spread: Spread, shift: np.ndarray,
+                    level: float) -> np.ndarray:
+    """Per lead of ``shift``: whether the time of ``c`` from its valley crossings (``level``:
+    StepConfig.valley_level) can still move by more than TIME_TOL (``place_end``)."""
+    dthr = _level_spread(c, traj, spread, shift, level)
+    return 0.5 * sum((_spread_at(spread, 1, x, shift) + dthr) / speed_slope(traj, x) for x in c.valley_t) > TIME_TOL
 
 
 def _level_spread(c: Contact, traj: SplineTrajectory, spread: Spread, shift: np.ndarray, level: float) -> np.ndarray:

@@ -122,6 +122,32 @@ def _fallen(t: np.ndarray, speed: np.ndarray, peak: int, prominence: float) -> f
 
 
 @dataclass(frozen=True)
+class LegSpeed:
+    """A leg's speed on the global grid (events.speed_grid) over a window's part of its
+    trajectory, evaluated once for the checks that read it from different instants on."""
+
+    t: np.ndarray
+    speed: np.ndarray
+    lo: float
+    """the first instant asked for (the grid starts at its first instant k / rate_hz)"""
+    rate_hz: float
+
+    @classmethod
+    def of(cls, traj: SplineTrajectory, start: float, end: float, rate_hz: float) -> "LegSpeed":
+        """The speed of ``traj`` on the grid over [start, end] within its knots."""
+        lo = max(start, traj.t_start)
+        t = speed_grid(lo, min(end, traj.t_end), rate_hz)
+        return cls(t, np.linalg.norm(traj.velocity(t), axis=1) if len(t) else np.zeros(0), lo, rate_hz)
+
+    def since(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """(times, speeds) from ``t0`` on: the samples speed_grid(max(lo, t0), ...) gives."""
+        if not t0 > self.lo:
+            return self.t, self.speed
+        i = int(np.ceil(t0 * self.rate_hz) - np.ceil(self.lo * self.rate_hz))
+        return self.t[i:], self.speed[i:]
+
+
+@dataclass(frozen=True)
 class WindowConfig:
     """Sliding-window settings of the live fusion: window, hop, lag, path rate, extrinsics wait."""
     window: float = 4.5
@@ -556,27 +582,26 @@ class LiveFusion:
         found = [self._as_placed(c) for c in found]
         out.contacts += found
         self._note_contacts(found)
-        self._reach = min((self._pending_reach(traj, name, start, end) for name, traj in out.trajectories.items()),
-                          default=np.inf)
+        speeds = {name: LegSpeed.of(traj, start, end, self.step_cfg.rate_hz) for name, traj in out.trajectories.items()}
+        self._reach = min((self._pending_reach(speed, name) for name, speed in speeds.items()), default=np.inf)
         if not final and not waiting:
-            for name, traj in out.trajectories.items():
-                self._schedule(self._confirmation_due(traj, name, start, end), end)
+            for name, speed in speeds.items():
+                self._schedule(self._confirmation_due(speed, name), end)
 
-    def _pending_reach(self, traj: SplineTrajectory, side: str, start: float, end: float) -> float:
+    def _pending_reach(self, leg: LegSpeed, side: str) -> float:
         """LOOKBACK + REACH_MARGIN before the first swing peak after the leg's last found
         contact (the landing swing of its next stance to decide; inf: none in the window).
         That stance's decision reads the leg's slowest instant up to LOOKBACK before the peak
         and the other leg there (the step-in-place test): a window that starts later holds a
         spline the data before its start no longer determine (a long turn stance is decided
         ~4 s after its landing peak), so the windows reach back to it until it is decided."""
-        mine = [c.t for c in self.contacts if c.side == side]
-        t = speed_grid(max(start, traj.t_start, max(mine, default=-np.inf)), min(end, traj.t_end), self.step_cfg.rate_hz)
+        t, speed = leg.since(max((c.t for c in self.contacts if c.side == side), default=-np.inf))
         if len(t) < 3:
             return np.inf
-        peaks = swing_peaks(t, np.linalg.norm(traj.velocity(t), axis=1), self.step_cfg)
+        peaks = swing_peaks(t, speed, self.step_cfg)
         return float(t[peaks[0]]) - LOOKBACK - REACH_MARGIN if len(peaks) else np.inf
 
-    def _confirmation_due(self, traj: SplineTrajectory, side: str, start: float, end: float) -> float:
+    def _confirmation_due(self, leg: LegSpeed, side: str) -> float:
         """When a window will find the leg's next stance (its next swing peak confirmed
         ``event_lag`` before the window's end), as this window's whole spline shows it: the
         second swing peak after the leg's last placed contact, where its speed has fallen by
@@ -589,10 +614,9 @@ class LiveFusion:
         that window finds is decided by its own data."""
         cfg = self.step_cfg
         placed = self._placed[side]
-        t = speed_grid(max(start, traj.t_start, placed[-1].t if placed else -np.inf), min(end, traj.t_end), cfg.rate_hz)
+        t, speed = leg.since(placed[-1].t if placed else -np.inf)
         if len(t) < 3:
             return np.inf
-        speed = np.linalg.norm(traj.velocity(t), axis=1)
         mine = swing_peaks(t, speed, cfg)
         if not len(mine):
             return np.inf

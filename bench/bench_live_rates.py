@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "test"), str(ROOT / "tools")]   # test/e2e_support imports tools/ modules
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from e2e_support import fresh_domain, run_live  # noqa: E402
+from e2e_support import fresh_domain, layout_config, run_live  # noqa: E402
 
 PAIRING = 0.15
 """s: contacts further apart than this are not the same contact"""
@@ -77,15 +77,6 @@ def footprint_gap(pairs: list[tuple[dict, dict]]) -> float:
     return 1e3 * max(gaps) if gaps else math.nan
 
 
-def config_for(layout: str, sim_time: bool, out: Path) -> Path:
-    """config/<layout>.yaml with use_sim_time for every node."""
-    import yaml
-    config = yaml.safe_load((ROOT / "config" / f"{layout}.yaml").read_text())
-    config["/**"]["ros__parameters"]["use_sim_time"] = sim_time
-    out.write_text(yaml.safe_dump(config))
-    return out
-
-
 def batch_steps(recording: Path, config: Path, out: Path) -> list[dict]:
     """gait_offline's steps of the recording (steps.csv rows)."""
     from gait_fusion.offline.gait_offline import main as gait_offline
@@ -112,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     os.environ["ROS_DOMAIN_ID"] = str(fresh_domain())
     tmp = Path(tempfile.mkdtemp(prefix="live_rates_"))
-    configs = {sim: config_for(args.layout, sim, tmp / f"{args.layout}_sim_time_{sim}.yaml") for sim in (True, False)}
+    configs = {sim: layout_config(args.layout, tmp / f"{args.layout}_sim_time_{sim}.yaml", sim) for sim in (True, False)}
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     print(f"bench_live_rates: {args.layout}, effects {args.effects}, seed 0, HEAD {head.stdout.strip()}, "
           f"load {os.getloadavg()[0]:.1f}\n")

@@ -30,8 +30,14 @@ TRIANGLE = ROOT / "config" / "triangle.yaml"
 def triangle_config(out: Path, sim_time: bool, fusion: dict[str, Any] | None = None) -> Path:
     """config/triangle.yaml written to ``out`` with use_sim_time for every node and the
     gait_fusion_node parameters ``fusion``."""
+    return layout_config("triangle", out, sim_time, fusion)
+
+
+def layout_config(layout: str, out: Path, sim_time: bool, fusion: dict[str, Any] | None = None) -> Path:
+    """config/<layout>.yaml written to ``out`` with use_sim_time for every node and the
+    gait_fusion_node parameters ``fusion``."""
     import yaml
-    config = yaml.safe_load(TRIANGLE.read_text())
+    config = yaml.safe_load((ROOT / "config" / f"{layout}.yaml").read_text())
     config["/**"]["ros__parameters"]["use_sim_time"] = sim_time
     if fusion:
         config.setdefault("gait_fusion", {}).setdefault("ros__parameters", {}).update(fusion)

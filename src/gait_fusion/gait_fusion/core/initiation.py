@@ -177,7 +177,7 @@ def _calm_before(speed: np.ndarray, s: int, back: int, cfg: StepConfig) -> bool:
 def _top_speed(traj: SplineTrajectory, lo: float, hi: float, rate_hz: float) -> tuple[int, float]:
     """(grid samples in [lo, hi], the trajectory's highest speed there; -inf for none)."""
     t = speed_grid(lo, hi, rate_hz)
-    return len(t), float(np.max(np.linalg.norm(traj.velocity(t), axis=1))) if len(t) else -np.inf
+    return len(t), float(np.max(np.linalg.norm(traj.on_grid(t, rate_hz, 1), axis=1))) if len(t) else -np.inf
 
 
 PARTED_TIME = 0.1
@@ -216,12 +216,12 @@ def rested(traj: SplineTrajectory, other: SplineTrajectory | None, t_peak: float
     seen = t[(t >= other.t_start) & (t <= other.t_end)]
     if len(t) < 2 or len(seen) < need:
         return False
-    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    speed = np.linalg.norm(traj.on_grid(t, cfg.rate_hz, 1), axis=1)
     began = traj.t_start > t_peak - LOOKBACK and (   # calm, or unmoved, from its first sample on
         speed[0] < cfg.rest_speed or _unmoved(traj, float(t[0]), float(t[int(np.argmin(speed))]), cfg.rest_motion))
     if not began and not _slow_for(speed, cfg):
         return False
-    return bool(np.max(np.linalg.norm(other.velocity(seen), axis=1)) < cfg.min_swing_speed)
+    return bool(np.max(np.linalg.norm(other.on_grid(seen, cfg.rate_hz, 1), axis=1)) < cfg.min_swing_speed)
 
 
 def _unmoved(traj: SplineTrajectory, a: float, b: float, tolerance: float) -> bool:

@@ -182,6 +182,32 @@ class SplineTrajectory:
         coef = np.take(self._coefficients, k, axis=0)  # (n, 8, 2); np.take: ~4x a fancy index here
         return np.einsum("nj,njc->nc", _monomials(s, derivative), coef) / h[:, None] ** derivative
 
+    def on_grid(self, t: np.ndarray, rate_hz: float, derivative: int = 0) -> np.ndarray:
+        """:meth:`evaluate` at ``t``, consecutive instants k / rate_hz of the global grid
+        (events.speed_grid), as a read-only slice of one evaluation over the union of the
+        grid stretches asked for so far: the same values (each instant's arithmetic is
+        its own), each instant evaluated once per derivative however often it is asked for."""
+        n = len(t)
+        if n == 0:
+            return self.evaluate(t, derivative)
+        first = int(round(float(t[0]) * rate_hz))
+        if float(t[0]) != first / rate_hz or float(t[-1]) != (first + n - 1) / rate_hz:
+            return self.evaluate(t, derivative)           # not a run of the grid
+        key = (rate_hz, derivative)
+        held = self._grid.get(key)
+        if held is None or first < held[0] or first + n > held[0] + len(held[1]):
+            lo = first if held is None else min(first, held[0])
+            hi = first + n if held is None else max(first + n, held[0] + len(held[1]))
+            values = self.evaluate(np.arange(lo, hi, dtype=np.float64) / rate_hz, derivative)
+            values.flags.writeable = False
+            held = self._grid[key] = (lo, values)
+        return held[1][first - held[0]:first - held[0] + n]
+
+    @cached_property
+    def _grid(self) -> dict[tuple[float, int], tuple[int, np.ndarray]]:
+        """(rate, derivative) -> (first grid index, values) of :meth:`on_grid`."""
+        return {}
+
     def position(self, t: np.ndarray) -> np.ndarray:
         """Positions (n, 2) at times ``t``."""
         return self.evaluate(t, 0)

@@ -474,9 +474,9 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
     t = speed_grid(lo, hi, cfg.rate_hz)
     if len(t) < 3:
         return []
-    v = traj.velocity(t)
+    v = traj.on_grid(t, cfg.rate_hz, 1)
     speed = np.linalg.norm(v, axis=1)
-    acc = traj.evaluate(t, 2)
+    acc = traj.on_grid(t, cfg.rate_hz, 2)
     a_t = tangential_acceleration(speed, v, acc)
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, real_start, real_end)
@@ -497,7 +497,7 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
     found = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence, start_at)
     stances = [(k, f) for k, f in enumerate(found[:len(tc)]) if isinstance(f, StanceIndex)]
     f_idx = dict(stances)
-    grid_p = traj.position(t)
+    grid_p = traj.on_grid(t, cfg.rate_hz)
     events = dict(zip((k for k, _ in stances), stance_events(t, grid_p, speed, a_t, [f for _, f in stances])))
     prev = valley_before(t, speed, peaks, cfg) if len(peaks) else None
     out = []
@@ -545,7 +545,7 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
     if not out:
         return out
     legs = [traj] if other is None else [traj, other]
-    grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other)
+    grid = GridEvidence.of_legs(t, speed, np.linalg.norm(acc, axis=1), other, cfg.rate_hz)
     return [with_evidence(c, legs, cfg.rate_hz, grid) for c in out]
 
 
@@ -798,7 +798,7 @@ def with_half_step(stood: Contact, traj: SplineTrajectory, t: np.ndarray, speed:
             return [stood]
         end = int(np.searchsorted(t, t[s] + HALF_STEP_SAMPLES, side="right"))
         t, speed, a_t = t[:end], speed[:end], a_t[:end]
-    rest = rest_index(traj.position(t[s:]), speed[s:], cfg)
+    rest = rest_index(traj.on_grid(t[s:], cfg.rate_hz), speed[s:], cfg)
     if rest is None:
         return [stood]
     landed = half[1]
@@ -838,7 +838,7 @@ def closing_contact(traj: SplineTrajectory, side: str, t: np.ndarray, speed: np.
     own (no overshoot to mirror), unless it falls in a gap; its FC is where it
     comes to rest (its weak deceleration is no sharp mark)."""
     t, speed = t[last_peak:], speed[last_peak:]
-    p = traj.position(t)
+    p = traj.on_grid(t, cfg.rate_hz)
     i = rest_index(p, speed, cfg)
     if i is None:
         return None
@@ -931,8 +931,8 @@ def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float,
         for tr in legs:
             t = speed_grid(max(a, tr.t_start), min(b, tr.t_end), rate_hz)
             if len(t):
-                peaks = (max(peaks[0], float(np.max(np.linalg.norm(tr.velocity(t), axis=1)))),
-                         max(peaks[1], float(np.max(np.linalg.norm(tr.evaluate(t, 2), axis=1)))))
+                peaks = (max(peaks[0], float(np.max(np.linalg.norm(tr.on_grid(t, rate_hz, 1), axis=1)))),
+                         max(peaks[1], float(np.max(np.linalg.norm(tr.on_grid(t, rate_hz, 2), axis=1)))))
     fc_gap, fo_gap = (float(legs[0].data_gap(np.array([e]))[0]) if np.isfinite(e) else NAN for e in (c.fc_t, c.fo_t))
     return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=peaks[0],
                    peak_acceleration=peaks[1], fc_gap=fc_gap, fo_gap=fo_gap)
@@ -950,16 +950,17 @@ class GridEvidence:
 
     @classmethod
     def of_legs(cls, t: np.ndarray, speed: np.ndarray, acceleration: np.ndarray,
-                other: SplineTrajectory | None) -> "GridEvidence":
-        """The grid ``t`` with this leg's ``speed`` and ``acceleration`` and, where its
-        span holds them, the other leg's."""
+                other: SplineTrajectory | None, rate_hz: float) -> "GridEvidence":
+        """The grid ``t`` (speed_grid at ``rate_hz``) with this leg's ``speed`` and
+        ``acceleration`` and, where its span holds them, the other leg's."""
         if other is not None:
             inside = (t >= other.t_start) & (t <= other.t_end)
             if inside.any():
                 ti = t[inside]
                 speed, acceleration = speed.copy(), acceleration.copy()
-                speed[inside] = np.maximum(speed[inside], np.linalg.norm(other.velocity(ti), axis=1))
-                acceleration[inside] = np.maximum(acceleration[inside], np.linalg.norm(other.evaluate(ti, 2), axis=1))
+                speed[inside] = np.maximum(speed[inside], np.linalg.norm(other.on_grid(ti, rate_hz, 1), axis=1))
+                acceleration[inside] = np.maximum(acceleration[inside],
+                                                  np.linalg.norm(other.on_grid(ti, rate_hz, 2), axis=1))
         return cls(t, speed, acceleration)
 
     def peaks(self, a: float, b: float, rate_hz: float) -> tuple[float, float] | None:

@@ -169,3 +169,25 @@ def test_longest_gap_is_the_longest_stretch_of_the_interval_without_an_observati
     assert traj.longest_gap(0.2, 1.0) == pytest.approx(0.8)       # before the data begin
     assert traj.longest_gap(4.5, 7.0) == pytest.approx(2.0)       # after the data end
     assert SplineTrajectory(np.array([0.0, 1.0]), np.zeros((2, 4, 2))).longest_gap(0.0, 1.0) == 0.0
+
+
+def test_on_grid_is_evaluate_on_any_stretch_of_the_global_grid() -> None:
+    """on_grid(t) equals evaluate(t) bit for bit on stretches of the global grid asked
+    for in any order (the cache grows to their union), is read-only, and evaluates any
+    other t directly."""
+    from gait_fusion.core.events import speed_grid
+    obs_t = np.arange(0.0, 3.0, 0.1) + 0.004
+    c, covs = noisy(obs_t, P_FULL, seed=5)
+    traj = SplineSmoother().fit(obs_t, c, covs)
+    fresh = SplineSmoother().fit(obs_t, c, covs)
+    rng = np.random.default_rng(7)
+    rate = 200.0
+    for _ in range(200):
+        lo = rng.uniform(traj.t_start, traj.t_end)
+        t = speed_grid(lo, min(lo + rng.choice([0.0, 0.01, 0.4, 3.0]), traj.t_end), rate)
+        for d in range(4):
+            got = traj.on_grid(t, rate, d)
+            assert np.array_equal(got, fresh.evaluate(t, d)) and not (len(t) and got.flags.writeable)
+    off = np.array([0.1234, 0.5, 2.0001])
+    assert np.array_equal(traj.on_grid(off, rate, 1), fresh.evaluate(off, 1))
+    assert traj.on_grid(np.zeros(0), rate).shape == (0, 2)

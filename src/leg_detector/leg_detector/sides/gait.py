@@ -29,6 +29,7 @@ from __future__ import annotations
 from collections import deque
 
 Point = tuple[float, float]
+_Positions = tuple[deque[float], deque[float], deque[float]]
 MIN_PAIRS = 4
 """Scans with both legs the check needs in its window."""
 MIN_LEG_SCANS = 3
@@ -42,16 +43,19 @@ class GaitCheck:
                  lateral_share: float) -> None:
         self.window, self.swing, self.min_travel = window, swing, min_travel
         self.max_lateral, self.lateral_share = max_lateral, lateral_share
-        self.legs: tuple[deque[tuple[float, float, float]], deque[tuple[float, float, float]]] = (deque(), deque())
+        self.legs: tuple[_Positions, _Positions] = ((deque(), deque(), deque()), (deque(), deque(), deque()))
+        """(times, xs, ys) of each identity's positions in the window."""
         self.pairs: deque[tuple[float, float, float]] = deque()
         """(t, a - b) of the scans with both identities since the last turn."""
 
     def add(self, t: float, a: Point | None, b: Point | None, turning: bool = False) -> None:
         """This scan's positions of identity A and B (None = not seen); ``turning``: the
         pair turns in this scan, and the lateral order seen before is forgotten."""
-        for leg, x in zip(self.legs, (a, b)):
+        for (ts, xs, ys), x in zip(self.legs, (a, b)):
             if x is not None:
-                leg.append((t, x[0], x[1]))
+                ts.append(t)
+                xs.append(x[0])
+                ys.append(x[1])
         if turning:
             self.pairs.clear()
         elif a is not None and b is not None:
@@ -60,18 +64,23 @@ class GaitCheck:
 
     def expire(self, t: float) -> None:
         """Drop what is older than ``window`` at time ``t``."""
-        for q in (*self.legs, self.pairs):
-            while q and t - q[0][0] > self.window:
-                q.popleft()
+        window = self.window
+        for ts, xs, ys in self.legs:
+            while ts and t - ts[0] > window:
+                ts.popleft()
+                xs.popleft()
+                ys.popleft()
+        pairs = self.pairs
+        while pairs and t - pairs[0][0] > window:
+            pairs.popleft()
 
     def stood_still(self, duration: float, extent: float) -> bool:
         """Each identity's positions in the window span at least ``duration`` (s) and
         stay within ``extent`` (m; the larger side of their bounding box): the pair
         has stood still (a standing person or a piece of furniture)."""
-        for leg in self.legs:
-            if len(leg) < MIN_LEG_SCANS or leg[-1][0] - leg[0][0] < duration:
+        for ts, xs, ys in self.legs:
+            if len(ts) < MIN_LEG_SCANS or ts[-1] - ts[0] < duration:
                 return False
-            _, xs, ys = zip(*leg)
             if max(max(xs) - min(xs), max(ys) - min(ys)) >= extent:
                 return False
         return True
@@ -79,12 +88,11 @@ class GaitCheck:
     def walking(self, d: tuple[float, float] | None) -> bool | None:
         """The window's verdict for walking direction ``d``: True (a person's gait),
         False (a rigid pair, a still member, no lateral order), None (too few scans)."""
-        a, b = self.legs
+        (a, _, _), (b, _, _) = self.legs
         if d is None or len(self.pairs) < MIN_PAIRS or len(a) < MIN_LEG_SCANS or len(b) < MIN_LEG_SCANS:
             return None
         # plain Python over the window's few dozen points: numpy's per-call overhead is ~10x the work
-        for leg in self.legs:
-            _, xs, ys = zip(*leg)
+        for _, xs, ys in self.legs:
             if max(max(xs) - min(xs), max(ys) - min(ys)) < self.min_travel:
                 return False
         dx, dy = d

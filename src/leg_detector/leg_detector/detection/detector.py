@@ -507,10 +507,15 @@ class LegDetector:
             return [(0, len(scans), first)]
         cuts: list[tuple[int, NoiseModel]] = []
         current = first if first is not None else self.config.noise
-        for i, s in enumerate(scans):
-            if not est.add(s.ranges, s.angle_increment, s.stamp, s.scan_time, s.range_min, s.range_max):
-                continue
-            if self.noise_estimate is not None and est.windows % TRACK_EVERY:
+
+        def due(windows: int) -> bool:
+            return self.noise_estimate is None or not windows % TRACK_EVERY
+
+        remaining, i = iter(scans), -1
+        while i + 1 < len(scans):
+            taken, stopped = est.add_many(remaining, due)
+            i += taken
+            if not stopped:
                 continue
             e = est.estimate()
             if e is None or e is self.noise_estimate:

@@ -31,9 +31,10 @@ model -- says how far a model is from what the fits see.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import cast
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -60,6 +61,17 @@ QUANTISATION_STEPS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.004, 0.005, 0.008,
 QUANT_SCANS = 8
 """Scans kept for the quantisation check."""
 RANGE_BANDS = (0.0, 1.0, 2.0, 4.0, 8.0, np.inf)
+
+
+class ScanLike(Protocol):
+    """What :meth:`NoiseEstimator.add_many` reads of a scan (lidar_driver.scan.Scan)."""
+
+    ranges: np.ndarray
+    angle_increment: float
+    stamp: float
+    scan_time: float
+    range_min: float
+    range_max: float
 
 
 @dataclass(frozen=True)
@@ -114,28 +126,37 @@ def static_bin_rows(ranges: np.ndarray, angle_increment: float) -> np.ndarray:
     dphi^2), is subtracted from r'^2).  Moving objects are left to the caller's
     variance gate."""
     r = np.asarray(ranges, dtype=np.float64)
-    w, n = r.shape
+    return static_bin_rows_many(r[None], [angle_increment])[0]
+
+
+def static_bin_rows_many(ranges: np.ndarray, angle_increments: Sequence[float]) -> list[np.ndarray]:
+    """:func:`static_bin_rows` of each window of ``ranges`` (windows, window, n), in one
+    pass over all of them (each bin's arithmetic is its own: the same rows)."""
+    r = np.asarray(ranges, dtype=np.float64)
+    k, w, n = r.shape
     if w < 3 or n < 3:
-        return np.zeros((0, 3))
-    finite = np.isfinite(r).all(axis=0)
+        return [np.zeros((0, 3)) for _ in range(k)]
+    finite = cast(np.ndarray, np.isfinite(r).all(axis=1))
     t = np.arange(w, dtype=np.float64) - 0.5 * (w - 1)
     with np.errstate(invalid="ignore"):
-        mean = np.where(finite, r.mean(axis=0), np.nan)
-        trend = (t @ np.where(finite, r, 0.0)) / (t @ t)
-        resid = r - mean - np.outer(t, trend)
-        var = np.where(finite, (resid * resid).sum(axis=0) / (w - 2), np.nan)
-        left, right = mean[:-2], mean[2:]
-        mid = mean[1:-1]
+        mean = np.where(finite, r.mean(axis=1), np.nan)
+        filled = np.where(finite[:, None, :], r, 0.0)
+        trend = np.stack([t @ f for f in filled]) / (t @ t)      # one product per window, as for one
+        resid = r - mean[:, None, :] - t[None, :, None] * trend[:, None, :]
+        var = np.where(finite, (resid * resid).sum(axis=1) / (w - 2), np.nan)
+        left, right = mean[:, :-2], mean[:, 2:]
+        mid = mean[:, 1:-1]
         tol = EDGE_JUMP + EDGE_SLOPE * mid
         smooth = (np.abs(left - mid) <= tol) & (np.abs(right - mid) <= tol)
-    dphi = abs(float(angle_increment))
-    slope = (right - left) / (2.0 * dphi)
-    v = var[1:-1]
+    dphi = [abs(float(a)) for a in angle_increments]
+    slope = (right - left) / np.array([2.0 * d for d in dphi])[:, None]
+    v = var[:, 1:-1]
     # the neighbours' own scatter in the slope: var(r'_est) ~ (s_l^2 + s_r^2) / (4 w dphi^2)
-    slope_noise = (var[:-2] + var[2:]) / (4.0 * w * dphi * dphi)
+    slope_noise = (var[:, :-2] + var[:, 2:]) / np.array([4.0 * w * d * d for d in dphi])[:, None]
     keep = smooth & np.isfinite(v) & np.isfinite(slope) & (mid > 0.0)
     g2 = np.maximum(slope[keep] ** 2 - slope_noise[keep], 0.0)
-    return np.column_stack((v[keep], mid[keep], g2))
+    rows = np.column_stack((v[keep], mid[keep], g2))
+    return np.split(rows, np.cumsum(np.count_nonzero(keep, axis=1))[:-1])
 
 
 def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iterations: int = 4
@@ -246,18 +267,33 @@ def _se_of_root(value: float, var: float) -> float:
 def range_steps(ranges: np.ndarray) -> dict[str, float]:
     """Per range band, the coarsest of ``QUANTISATION_STEPS`` that >= 99 % of the
     band's finite ranges are multiples of (float32 rounding allowed); 0 = none."""
+    return steps_of_counts(*range_step_counts(ranges))
+
+
+def range_step_counts(ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(per range band the finite positive ranges (bands,), of them the multiples of
+    each of ``QUANTISATION_STEPS`` (bands, steps)): counts, so the scans of a check
+    are counted once each and summed (:func:`steps_of_counts`)."""
     r = np.asarray(ranges, dtype=np.float64)
-    r = r[np.isfinite(r) & (r > 0)]
-    out: dict[str, float] = {}
+    r = np.sort(r[np.isfinite(r) & (r > 0)])
     steps = np.array(QUANTISATION_STEPS)
-    for lo, hi in zip(RANGE_BANDS[:-1], RANGE_BANDS[1:]):
-        band = r[(r >= lo) & (r < hi)]
-        if len(band) < 50:
+    frac = r[None, :] / steps[:, None]          # every candidate step at once
+    multiple = np.abs(frac - np.round(frac)) < 0.02 + 1e-6 * frac
+    ends = np.searchsorted(r, np.array(RANGE_BANDS[1:]), side="left")    # band i: [RANGE_BANDS[i], RANGE_BANDS[i+1])
+    starts = np.concatenate(([0], ends[:-1]))
+    counts = np.array([np.count_nonzero(multiple[:, a:b], axis=1) for a, b in zip(starts.tolist(), ends.tolist())])
+    return ends - starts, counts
+
+
+def steps_of_counts(sizes: np.ndarray, counts: np.ndarray) -> dict[str, float]:
+    """:func:`range_steps` from :func:`range_step_counts` (summed over scans): a band of
+    at least 50 ranges gets the coarsest step whose share of multiples is >= 99 %."""
+    out: dict[str, float] = {}
+    for lo, hi, n, count in zip(RANGE_BANDS[:-1], RANGE_BANDS[1:], sizes.tolist(), counts):
+        if n < 50:
             continue
-        frac = band[None, :] / steps[:, None]          # every candidate step at once
-        share = np.mean(np.abs(frac - np.round(frac)) < 0.02 + 1e-6 * frac, axis=1)
-        fits = np.flatnonzero(share >= 0.99)
-        out[f"{lo:g}-{hi:g}"] = float(steps[fits[-1]]) if len(fits) else 0.0
+        fits = np.flatnonzero(count / n >= 0.99)
+        out[f"{lo:g}-{hi:g}"] = QUANTISATION_STEPS[fits[-1]] if len(fits) else 0.0
     return out
 
 
@@ -283,11 +319,15 @@ class NoiseEstimator:
         self._scans: list[np.ndarray] = []
         self._limits: list[tuple[float, float]] = []
         """(range_min, range_max) of each of ``_scans``."""
+        self._ready: list[tuple[int, list[np.ndarray], list[tuple[float, float]], float]] = []
+        """(window number, scans, their limits, angle increment) of the completed windows
+        whose static bins are still to be found (``_ingest``)."""
         self._increment = 0.0
         self._rows: deque[np.ndarray] = deque()
         self._n_rows = 0
         self._stamps: deque[float] = deque(maxlen=2000)
-        self._quant: deque[np.ndarray] = deque(maxlen=QUANT_SCANS)
+        self._quant: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=QUANT_SCANS)
+        """range_step_counts of the scans kept for the quantisation check."""
         self._scan_time = float("nan")
         self.windows = 0
         """Complete windows seen."""
@@ -301,38 +341,78 @@ class NoiseEstimator:
             range_min: float = 0.0, range_max: float = np.inf) -> bool:
         """One scan; True when it completed a window (new rows for the fit).
         Ranges outside [range_min, range_max] count as no return."""
+        done = self._push(ranges, angle_increment, stamp, scan_time, range_min, range_max)
+        if self._ready:
+            self._ingest()
+        return done
+
+    def add_many(self, scans: Iterator[ScanLike], due: Callable[[int], bool]) -> tuple[int, bool]:
+        """:meth:`add` of the scans ``scans`` gives, in order, up to and including the
+        first one that completes a window for which ``due(windows)`` holds (the caller
+        estimates there, before the next scan): (scans taken, whether it stopped at such
+        a window).  The static bins of the windows it completes are found in one pass
+        over all of them."""
+        taken, stopped = 0, False
+        for s in scans:
+            taken += 1
+            if self._push(s.ranges, s.angle_increment, s.stamp, s.scan_time, s.range_min, s.range_max) \
+                    and due(self.windows):
+                stopped = True
+                break
+        if self._ready:
+            self._ingest()
+        return taken, stopped
+
+    def _push(self, ranges: np.ndarray, angle_increment: float, stamp: float, scan_time: float,
+              range_min: float, range_max: float) -> bool:
+        """One scan into the current window; True when it completed one (kept in
+        ``_ready`` unless tracking leaves it out: TRACKING_STRIDE)."""
         r = np.asarray(ranges, dtype=np.float64)
         self._stamps.append(float(stamp))
         self._scan_time = float(scan_time)
-        if self._scans and (len(r) != len(self._scans[0]) or angle_increment != self._increment):
-            self._scans, self._limits = [], []
+        scans = self._scans
+        if scans and (len(r) != len(scans[0]) or angle_increment != self._increment):
+            scans = self._scans = []
+            self._limits = []
         self._increment = float(angle_increment)
-        self._scans.append(r)
+        scans.append(r)
         self._limits.append((max(range_min, 1e-6), range_max))
-        if len(self._scans) < self.window:
+        if len(scans) < self.window:
             return False
         self.windows += 1
-        if self._cached is not None and self.windows % TRACKING_STRIDE:
-            self._scans, self._limits = [], []   # measured: one window in TRACKING_STRIDE keeps the model tracked
-            return True
-        stack = np.stack(self._scans)
-        lo, hi = np.array(self._limits).T
-        self._scans, self._limits = [], []
-        with np.errstate(invalid="ignore"):         # out of [range_min, range_max]: no return
-            outside = ~((stack >= lo[:, None]) & (stack <= hi[:, None]))
-        if outside.any():
-            stack = np.where(outside, np.inf, stack)
-        if len(self._quant) < QUANT_SCANS or self.windows % 16 == 0:
-            self._quant.append(stack[0])
-            self._quant_added += 1
-        rows = static_bin_rows(stack, angle_increment)
-        if len(rows):
-            self._rows.append(rows)
-            self._n_rows += len(rows)
-            while self._n_rows - len(self._rows[0]) >= self.max_rows:
-                self._n_rows -= len(self._rows.popleft())
-            self._dirty = True
+        if self._cached is None or not self.windows % TRACKING_STRIDE:
+            self._ready.append((self.windows, scans, self._limits, self._increment))
+        self._scans, self._limits = [], []   # measured: one window in TRACKING_STRIDE keeps the model tracked
         return True
+
+    def _ingest(self) -> None:
+        """The static bins of the ``_ready`` windows into the fit's rows, in order (the
+        windows of one scan size in one pass), and their first scans into the
+        quantisation check."""
+        ready, self._ready = self._ready, []
+        while ready:
+            n = len(ready[0][1][0])
+            same = 1
+            while same < len(ready) and len(ready[same][1][0]) == n:
+                same += 1
+            group, ready = ready[:same], ready[same:]
+            stack = np.stack([np.stack(scans) for _, scans, _, _ in group])
+            lo, hi = np.array([limits for _, _, limits, _ in group]).transpose(2, 0, 1)
+            with np.errstate(invalid="ignore"):         # out of [range_min, range_max]: no return
+                outside = ~((stack >= lo[:, :, None]) & (stack <= hi[:, :, None]))
+            if outside.any():
+                stack = np.where(outside, np.inf, stack)
+            found = static_bin_rows_many(stack, [increment for _, _, _, increment in group])
+            for (windows, _, _, _), first, rows in zip(group, stack[:, 0], found):
+                if len(self._quant) < QUANT_SCANS or windows % 16 == 0:
+                    self._quant.append(range_step_counts(first))
+                    self._quant_added += 1
+                if len(rows):
+                    self._rows.append(rows)
+                    self._n_rows += len(rows)
+                    while self._n_rows - len(self._rows[0]) >= self.max_rows:
+                        self._n_rows -= len(self._rows.popleft())
+                    self._dirty = True
 
     @property
     def static_rows(self) -> int:
@@ -356,7 +436,8 @@ class NoiseEstimator:
         period, missed = scan_period(np.array(self._stamps))
         r_kept = rows[keep, 1]
         if self._steps_of != self._quant_added:
-            self._steps = range_steps(np.concatenate(list(self._quant))) if self._quant else {}
+            self._steps = steps_of_counts(np.sum([n for n, _ in self._quant], axis=0),
+                                          np.sum([c for _, c in self._quant], axis=0)) if self._quant else {}
             self._steps_of = self._quant_added
         steps = self._steps
         floor2, k2, phi2 = (float(v) for v in theta)

@@ -9,10 +9,13 @@ import pytest
 from leg_detector.shared.noise_estimation import (
     NoiseEstimator,
     estimate_noise,
+    range_step_counts,
     range_steps,
     residual_scale,
     scan_period,
     static_bin_rows,
+    static_bin_rows_many,
+    steps_of_counts,
 )
 from leg_detector.shared.noise_model import NoiseModel
 from lidar_driver.sim.raycast import simulate
@@ -126,3 +129,32 @@ def test_recovers_noise_under_realistic_effects(preset_name: str) -> None:
             present = [q for i, (upper, q) in enumerate(A3_QUANTISATION)
                        if upper > lo and (i == 0 or A3_QUANTISATION[i - 1][0] < hi)]
             assert step == min(present), (band, step, present)
+
+
+def test_batched_windows_and_counts_equal_one_at_a_time() -> None:
+    """static_bin_rows_many equals static_bin_rows window by window, bit for bit;
+    summed range_step_counts of scans equal range_steps of their concatenation; and
+    add_many, stopping at the windows a caller estimates at, gives the estimates of
+    add scan by scan (every 3rd window, as LegDetector does every TRACK_EVERY)."""
+    scans = _static_scans(0.005, 0.05, walker=True, duration=8.0)
+    stack = np.stack([s.ranges for s in scans[:48]]).reshape(8, 6, -1)
+    incs = [scans[0].angle_increment] * 8
+    for one, many in zip([static_bin_rows(w, a) for w, a in zip(stack, incs)], static_bin_rows_many(stack, incs)):
+        assert np.array_equal(one, many) and len(one) > 100
+    quantised = [np.round(s.ranges / 0.002) * 0.002 for s in scans[:8]]
+    counts = [range_step_counts(r) for r in quantised]
+    summed = steps_of_counts(np.sum([n for n, _ in counts], axis=0), np.sum([c for _, c in counts], axis=0))
+    assert summed == range_steps(np.concatenate(quantised)) and set(summed.values()) == {0.002}
+    one_by_one, batched = NoiseEstimator(), NoiseEstimator()
+    expected = []
+    for s in scans:
+        if one_by_one.add(s.ranges, s.angle_increment, s.stamp, s.scan_time, s.range_min, s.range_max) \
+                and one_by_one.windows % 3 == 0:
+            expected.append(one_by_one.estimate())
+    got, remaining, left = [], iter(scans), len(scans)
+    while left:
+        taken, stopped = batched.add_many(remaining, lambda windows: windows % 3 == 0)
+        left -= taken
+        if stopped:
+            got.append(batched.estimate())
+    assert len(expected) >= 3 and got == expected and expected[-1] is not None

@@ -315,14 +315,19 @@ def prominent_peaks(x: np.ndarray, height: float, prominence: float) -> np.ndarr
 def _lowest_back(values: list[float]) -> list[float]:
     """For each value, the lowest of it and the values before it back to the
     nearest one that is higher (exclusive; to the start when there is none)."""
-    stack: list[tuple[float, float]] = []   # (value, lowest since the entry below it)
+    tops: list[float] = []      # the stack's values
+    lows: list[float] = []      # of each, the lowest since the entry below it
     out = []
     for value in values:
         low = value
-        while stack and stack[-1][0] <= value:
-            low = min(low, stack.pop()[1])
+        while tops and tops[-1] <= value:
+            tops.pop()
+            below = lows.pop()
+            if below < low:         # min(low, below)
+                low = below
         out.append(low)
-        stack.append((value, low))
+        tops.append(value)
+        lows.append(low)
     return out
 
 

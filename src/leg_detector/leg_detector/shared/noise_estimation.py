@@ -9,13 +9,14 @@ scan-to-scan variance of a static bin is
     s^2 = sigma_0^2 + k^2 r^2 + r'^2 R_phi^2                            (A)
 
 with ``R_d^2 = sigma_0^2 + (k r)^2``.  :class:`NoiseEstimator` stacks windows
-of ``window`` consecutive scans, keeps the bins that are static over the whole
-window (finite, away from range jumps, spread within the chi-square gate of
-the current fit), takes each bin's sample variance s^2 (chi-square with
-``window - 2`` dof about (A), after a straight line in time is removed), its mean range and the slope r' of the mean
-profile, and solves (A) for (sigma_0^2, k^2, R_phi^2) by iteratively
-reweighted non-negative least squares (weights 1 / predicted^2, the variance of
-a sample variance being 2 sigma^4 / dof).  The sampling errors come
+of ``window`` consecutive scans, keeps the bins that are static over the
+window (returns in at least ``MIN_BIN_SAMPLES`` of its scans, away from range
+jumps, spread within the chi-square gate of the current fit), takes each bin's
+sample variance s^2 (chi-square with n_i - 2 dof about (A) for n_i returns,
+after a straight line in time is removed), its mean range and the slope r' of
+the mean profile, and solves (A) for (sigma_0^2, k^2, R_phi^2) by iteratively
+reweighted non-negative least squares (weights dof / predicted^2, the variance
+of a sample variance being 2 sigma^4 / dof).  The sampling errors come
 from the same weighted normal equations.
 
 It also reports the range quantisation (the coarsest step that every finite
@@ -44,6 +45,10 @@ from leg_detector.shared.noise_model import NoiseModel
 DEFAULT_WINDOW = 6
 """Scans per window: s^2 has window - 2 = 4 dof; a short window keeps people
 who stand still for a moment from passing as static."""
+MIN_BIN_SAMPLES = 4
+"""Returns of a bin within a window needed for its spread (s^2 then has >= 2
+dof): a sensor that drops returns at random (a YDLidar X4 misses 40 % of its
+bins) still gives static bins."""
 MIN_STATIC_BINS = 400
 """Static bin-windows needed before an estimate is given."""
 EDGE_JUMP = 0.05
@@ -114,62 +119,75 @@ class NoiseEstimate:
                 "missed_turns": self.missed_turns, "scan_time_reported_s": self.scan_time_reported}
 
 
-def static_bin_rows(ranges: np.ndarray, angle_increment: float) -> np.ndarray:
-    """(m, 3) rows (s^2, mean range, slope^2) of the bins static over a window.
+def static_bin_rows(ranges: np.ndarray, angle_increment: float, min_samples: int = MIN_BIN_SAMPLES) -> np.ndarray:
+    """(m, 5) rows (s^2, mean range, slope^2, dof, complete) of the bins static over a window.
 
     ``ranges`` is (window, n): the same bins of consecutive scans; s^2 is the
-    variance about each bin's straight line in time (window - 2 dof), so a
-    sensor that moves smoothly (a robot) still measures its noise.  A bin is a
-    candidate when it is finite in every scan and its mean range is within
-    ``EDGE_JUMP + EDGE_SLOPE r`` of both neighbours' (the slope r' = dr/dphi
-    comes from those neighbours' means; its own noise, var s^2 / (2 window
-    dphi^2), is subtracted from r'^2).  Moving objects are left to the caller's
-    variance gate."""
+    variance of a bin's returns about their straight line in time (n_i - 2 dof
+    for n_i returns), so a sensor that moves smoothly (a robot) still measures
+    its noise.  A bin is a candidate when it and both neighbours have at least
+    ``min_samples`` returns in the window (all of a shorter window; a sensor
+    that drops returns at random still gives static bins) and its mean range
+    is within ``EDGE_JUMP + EDGE_SLOPE r`` of both neighbours' (the slope r' =
+    dr/dphi comes from those neighbours' means; its own noise, s_l^2 / n_l +
+    s_r^2 / n_r over 4 dphi^2, is subtracted from r'^2).  ``complete`` is 1
+    where the three bins returned in every scan.  Moving objects are left to
+    the caller's variance gate."""
     r = np.asarray(ranges, dtype=np.float64)
-    return static_bin_rows_many(r[None], [angle_increment])[0]
+    return static_bin_rows_many(r[None], [angle_increment], min_samples)[0]
 
 
-def static_bin_rows_many(ranges: np.ndarray, angle_increments: Sequence[float]) -> list[np.ndarray]:
+def static_bin_rows_many(ranges: np.ndarray, angle_increments: Sequence[float],
+                         min_samples: int = MIN_BIN_SAMPLES) -> list[np.ndarray]:
     """:func:`static_bin_rows` of each window of ``ranges`` (windows, window, n), in one
     pass over all of them (each bin's arithmetic is its own: the same rows)."""
     r = np.asarray(ranges, dtype=np.float64)
     k, w, n = r.shape
     if w < 3 or n < 3:
-        return [np.zeros((0, 3)) for _ in range(k)]
-    finite = cast(np.ndarray, np.isfinite(r).all(axis=1))
+        return [np.zeros((0, 5)) for _ in range(k)]
+    finite = np.isfinite(r)
+    count = finite.sum(axis=1)
+    enough = count >= max(3, min(min_samples, w))
     t = np.arange(w, dtype=np.float64) - 0.5 * (w - 1)
-    with np.errstate(invalid="ignore"):
-        mean = np.where(finite, r.mean(axis=1), np.nan)
-        filled = np.where(finite[:, None, :], r, 0.0)
-        trend = np.stack([t @ f for f in filled]) / (t @ t)      # one product per window, as for one
-        resid = r - mean[:, None, :] - t[None, :, None] * trend[:, None, :]
-        var = np.where(finite, (resid * resid).sum(axis=1) / (w - 2), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        filled = np.where(finite, r, 0.0)
+        mean = np.where(enough, filled.sum(axis=1) / count, np.nan)
+        t_bar = np.stack([t @ f for f in finite]) / count               # 0 where every scan returned
+        trend = (np.stack([t @ f for f in filled]) - count * t_bar * mean) \
+            / (np.stack([(t * t) @ f for f in finite]) - count * t_bar * t_bar)   # one product per window
+        resid = np.where(finite, filled - mean[:, None, :] - (t[None, :, None] - t_bar[:, None, :])
+                         * trend[:, None, :], 0.0)
+        var = np.where(enough, (resid * resid).sum(axis=1) / (count - 2), np.nan)
         left, right = mean[:, :-2], mean[:, 2:]
         mid = mean[:, 1:-1]
         tol = EDGE_JUMP + EDGE_SLOPE * mid
         smooth = (np.abs(left - mid) <= tol) & (np.abs(right - mid) <= tol)
+        scaled = var * (w / count)                          # var x window / n_i: var where every scan returned
     dphi = [abs(float(a)) for a in angle_increments]
     slope = (right - left) / np.array([2.0 * d for d in dphi])[:, None]
     v = var[:, 1:-1]
-    # the neighbours' own scatter in the slope: var(r'_est) ~ (s_l^2 + s_r^2) / (4 w dphi^2)
-    slope_noise = (var[:, :-2] + var[:, 2:]) / np.array([4.0 * w * d * d for d in dphi])[:, None]
+    slope_noise = (scaled[:, :-2] + scaled[:, 2:]) / np.array([4.0 * w * d * d for d in dphi])[:, None]
     keep = smooth & np.isfinite(v) & np.isfinite(slope) & (mid > 0.0)
     g2 = np.maximum(slope[keep] ** 2 - slope_noise[keep], 0.0)
-    rows = np.column_stack((v[keep], mid[keep], g2))
+    full = count == w
+    complete = full[:, :-2] & full[:, 1:-1] & full[:, 2:]
+    rows = np.column_stack((v[keep], mid[keep], g2, count[:, 1:-1][keep] - 2.0, complete[keep]))
     return np.split(rows, np.cumsum(np.count_nonzero(keep, axis=1))[:-1])
 
 
-def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iterations: int = 4
+def fit_noise_rows(rows: np.ndarray, gate: float = 0.999, iterations: int = 4
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Eq. (A) by iteratively reweighted NNLS over rows (s^2, r, r'^2):
+    """Eq. (A) by iteratively reweighted NNLS over rows (s^2, r, r'^2, dof, ...):
     (theta = (sigma_0^2, k^2, R_phi^2 in rad^2), their covariance, the rows kept),
-    or None when too few rows.  Rows whose s^2 exceeds the ``gate`` quantile of
-    predicted x chi2(window - 2) / (window - 2) (something moved) are dropped."""
+    or None when too few rows.  A row's weight is dof / predicted^2 relative
+    to the largest dof's (the variance of a sample variance is 2 sigma^4 /
+    dof); rows whose s^2 exceeds the ``gate`` quantile of predicted x
+    chi2(dof) / dof (something moved) are dropped."""
     if len(rows) < 10:
         return None
-    dof = window - 2
-    upper = _chi2_per_dof(gate, dof)
-    s2, r, g2 = rows[:, 0], rows[:, 1], rows[:, 2]
+    s2, r, g2, dof = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+    upper = _chi2_per_dof_rows(gate, dof)
+    relative = dof / dof.max()
     design = np.column_stack((np.ones_like(r), r * r, g2))
     keep = s2 <= np.quantile(s2, 0.5) * 4.0          # a start free of the movers
     theta = np.zeros(3)
@@ -178,17 +196,24 @@ def fit_noise_rows(rows: np.ndarray, window: int, gate: float = 0.999, iteration
             return None
         a, b = np.compress(keep, design, axis=0), s2[keep]      # np.compress: the rows' gather, faster
         pred = a @ theta if theta.any() else np.full(len(b), max(float(np.median(b)), 1e-12))
-        theta = _weighted_nnls(a, b, 1.0 / np.maximum(pred, 1e-12) ** 2)
+        theta = _weighted_nnls(a, b, relative[keep] / np.maximum(pred, 1e-12) ** 2)
         pred_all = design @ theta
         keep = s2 <= upper * np.maximum(pred_all, 1e-12)
     a = np.compress(keep, design, axis=0)
     pred = np.maximum(a @ theta, 1e-12)
-    info = (a / pred[:, None] ** 2 * (dof / 2.0)).T @ a
+    info = (a / pred[:, None] ** 2 * (dof[keep] / 2.0)[:, None]).T @ a
     try:
         cov = np.linalg.inv(info)
     except np.linalg.LinAlgError:
         cov = np.full((3, 3), np.nan)
     return theta, cov, keep
+
+
+def _chi2_per_dof_rows(gate: float, dof: np.ndarray) -> np.ndarray:
+    """Per row, the ``gate`` quantile of chi-square(dof) / dof (dof small integers)."""
+    d = dof.astype(np.int64)
+    table = np.array([_chi2_per_dof(gate, int(k)) if k > 0 else np.inf for k in range(int(d.max()) + 1)])
+    return table[d]
 
 
 @lru_cache(maxsize=64)
@@ -420,19 +445,21 @@ class NoiseEstimator:
         return self._n_rows
 
     def estimate(self) -> NoiseEstimate | None:
-        """The current estimate (None until ``min_static_bins`` static bins fit)."""
+        """The current estimate (None until ``min_static_bins`` static bins fit).
+        Bins with a return in every scan of their window are used alone while
+        they are the majority; where they are not (a sensor that drops returns
+        at random), the bins with ``MIN_BIN_SAMPLES`` returns join them."""
         if not self._dirty:
             return self._cached
         self._dirty = False
-        rows = np.concatenate(list(self._rows)) if self._rows else np.zeros((0, 3))
-        if len(rows) > FIT_ROWS:
-            rows = rows[:: -(-len(rows) // FIT_ROWS)]       # an even subsample: the fit's cost stays bounded
-        fitted = fit_noise_rows(rows, self.window)
+        rows = np.concatenate(list(self._rows)) if self._rows else np.zeros((0, 5))
+        complete = rows[:, 4] > 0.0
+        if 2 * int(complete.sum()) >= len(rows):
+            rows = rows[complete]
+        fitted = self._fit(rows)
         if fitted is None:
             return self._cached
-        theta, cov, keep = fitted
-        if keep.sum() < self.min_static_bins:
-            return self._cached
+        rows, theta, cov, keep = fitted
         period, missed = scan_period(np.array(self._stamps))
         r_kept = rows[keep, 1]
         if self._steps_of != self._quant_added:
@@ -450,6 +477,17 @@ class NoiseEstimator:
             static_bins=int(keep.sum()), range_span=(float(r_kept.min()), float(r_kept.max())),
             range_steps=steps, scan_period=period, missed_turns=missed, scan_time_reported=self._scan_time)
         return self._cached
+
+    def _fit(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """(rows fitted, theta, covariance, rows kept) of eq. (A) over an even
+        subsample of at most ``FIT_ROWS`` of ``rows`` (the fit's cost stays
+        bounded), or None when fewer than ``min_static_bins`` of them fit."""
+        if len(rows) > FIT_ROWS:
+            rows = rows[:: -(-len(rows) // FIT_ROWS)]
+        fitted = fit_noise_rows(rows)
+        if fitted is None or fitted[2].sum() < self.min_static_bins:
+            return None
+        return (rows, *fitted)
 
 
 def estimate_noise(ranges: np.ndarray, angle_increment: float, stamps: np.ndarray | None = None,

@@ -66,6 +66,26 @@ def test_floor_and_quantisation() -> None:
     assert set(e.range_steps.values()) == {0.002}
 
 
+def test_random_dropouts_still_measure_the_noise() -> None:
+    """A sensor that drops 45 % of its returns at random (a YDLidar X4 at 720 bins) leaves few bins
+    with a return in all six scans of a window; the bins with four or more give the noise:
+    sigma_0, k and R_phi of a sloped room within 4 standard errors plus 2 %."""
+    rng = np.random.default_rng(7)
+    n, scans = 720, 120
+    angles = np.linspace(-np.pi, np.pi, n, endpoint=False)
+    true = 3.0 / np.maximum(np.abs(np.cos(angles)), 0.4)
+    slope = np.gradient(true, angles)
+    k, phi, floor = 0.004, np.deg2rad(0.15), 0.002
+    std = np.sqrt(floor ** 2 + (k * true) ** 2 + (slope * phi) ** 2)
+    ranges = true + rng.normal(0.0, 1.0, (scans, n)) * std
+    ranges[rng.random((scans, n)) < 0.45] = np.inf
+    e = estimate_noise(ranges, 2 * np.pi / n, stamps=0.1 * np.arange(scans))
+    assert e is not None and e.static_bins >= 1000, e
+    assert abs(e.range_noise_floor - floor) <= 4 * e.range_noise_floor_se + 0.02 * floor, e
+    assert abs(e.range_noise_per_m - k) <= 4 * e.range_noise_per_m_se + 0.02 * k, e
+    assert abs(e.angle_noise_deg - 0.15) <= 4 * e.angle_noise_deg_se + 0.02 * 0.15, e
+
+
 def test_moving_sensor_keeps_its_noise() -> None:
     """A sensor moving smoothly (range drifting 3 cm per scan) gives the same noise: s^2 about a line."""
     rng = np.random.default_rng(5)
@@ -81,6 +101,7 @@ def test_moving_objects_and_edges_are_left_out() -> None:
     rows = static_bin_rows(np.array([[1.0, 1.0, 5.0, 5.0, 5.0], [1.0, 1.0, 5.0, 5.0, 5.0],
                                      [1.0, 1.0, 5.0, 5.0, 5.0]]), 0.01)
     assert len(rows) == 1 and rows[0, 1] == 5.0                     # bins 1 and 2 sit at the jump
+    assert rows[0, 3] == 1 and rows[0, 4] == 1                      # 3 - 2 dof, every scan returned
 
 
 def test_period_and_missed_turns() -> None:

@@ -333,6 +333,28 @@ def scan_period(stamps: np.ndarray) -> tuple[float, int]:
     return period, missed
 
 
+class StaticRows:
+    """Static bin-windows, the most recent ``max_rows`` of them (a bounded, tracking memory)."""
+
+    def __init__(self, max_rows: int) -> None:
+        self.max_rows = max_rows
+        self._blocks: deque[np.ndarray] = deque()
+        self.size = 0
+
+    def add(self, rows: np.ndarray) -> None:
+        """One window's rows; the oldest windows go while the rest hold ``max_rows``."""
+        if not len(rows):
+            return
+        self._blocks.append(rows)
+        self.size += len(rows)
+        while self.size - len(self._blocks[0]) >= self.max_rows:
+            self.size -= len(self._blocks.popleft())
+
+    def stacked(self) -> np.ndarray:
+        """All rows held, oldest first."""
+        return np.concatenate(list(self._blocks)) if self._blocks else np.zeros((0, 5))
+
+
 class NoiseEstimator:
     """Streaming estimate of one sensor's noise: ``add(ranges, angle_increment,
     stamp)`` per scan, ``estimate()`` whenever wanted.  Scans of a different
@@ -348,8 +370,10 @@ class NoiseEstimator:
         """(window number, scans, their limits, angle increment) of the completed windows
         whose static bins are still to be found (``_ingest``)."""
         self._increment = 0.0
-        self._rows: deque[np.ndarray] = deque()
-        self._n_rows = 0
+        self._rows = StaticRows(max_rows)
+        """The rows of bins that returned in every scan of their window."""
+        self._partial = StaticRows(max_rows)
+        """The rows of bins with ``MIN_BIN_SAMPLES`` or more returns but not all."""
         self._stamps: deque[float] = deque(maxlen=2000)
         self._quant: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=QUANT_SCANS)
         """range_step_counts of the scans kept for the quantisation check."""
@@ -433,16 +457,15 @@ class NoiseEstimator:
                     self._quant.append(range_step_counts(first))
                     self._quant_added += 1
                 if len(rows):
-                    self._rows.append(rows)
-                    self._n_rows += len(rows)
-                    while self._n_rows - len(self._rows[0]) >= self.max_rows:
-                        self._n_rows -= len(self._rows.popleft())
+                    complete = rows[:, 4] > 0.0
+                    self._rows.add(rows[complete])
+                    self._partial.add(rows[~complete])
                     self._dirty = True
 
     @property
     def static_rows(self) -> int:
         """Static bin-windows held."""
-        return self._n_rows
+        return self._rows.size + self._partial.size
 
     def estimate(self) -> NoiseEstimate | None:
         """The current estimate (None until ``min_static_bins`` static bins fit).
@@ -452,10 +475,9 @@ class NoiseEstimator:
         if not self._dirty:
             return self._cached
         self._dirty = False
-        rows = np.concatenate(list(self._rows)) if self._rows else np.zeros((0, 5))
-        complete = rows[:, 4] > 0.0
-        if 2 * int(complete.sum()) >= len(rows):
-            rows = rows[complete]
+        rows = self._rows.stacked()
+        if 2 * len(rows) < self._rows.size + self._partial.size:
+            rows = np.concatenate((rows, self._partial.stacked()))
         fitted = self._fit(rows)
         if fitted is None:
             return self._cached

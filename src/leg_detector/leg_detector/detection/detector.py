@@ -652,11 +652,11 @@ class LegDetector:
 
     def _near_person(self, cands: list[Candidate], t_scan: float) -> list[bool] | None:
         """Which candidates to label (None: all of them, no split halves): all but the halves of a split without a range
-        notch (``Candidate``) that are not both there and the confirmed person's two
-        legs where they are predicted at ``t_scan`` (SideClassifier.pair_near_person): a
-        standing pair pressed together, a leg half hidden behind the other are kept;
-        furniture, a leg merged with furniture, a person before they walked are not
-        (two circles explain many a blob)."""
+        notch (``Candidate``) that are not both there and the tracked pair's two legs
+        where they are predicted at ``t_scan`` (SideClassifier.pair_near_person, confirmed
+        or not): a standing pair pressed together, a leg half hidden behind the other are
+        kept; furniture, a leg merged with furniture, a blob where no pair is tracked are
+        not (two circles explain many a blob).  Only the gait check confirms a pair."""
         runs: dict[int, list[int]] = {}
         for k, c in enumerate(cands):
             if c[5] >= 0:

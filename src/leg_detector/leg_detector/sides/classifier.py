@@ -297,10 +297,14 @@ class SideClassifier:
         return self._confirmed and _sigmoid(abs(self._belief)) >= self.params.min_confidence
 
     def pair_near_person(self, a: Point, b: Point, t: float) -> bool:
-        """``a`` and ``b`` lie each within ``gate`` of where one of the confirmed person's
-        two legs is predicted at ``t`` (its last position moved on by its velocity), one
-        leg each: the person's pair pressed together, not one leg merged with furniture."""
-        if not self._confirmed or self._tracks[0] is None or self._tracks[1] is None:
+        """``a`` and ``b`` lie each within ``gate`` of where one of the tracked pair's two
+        legs is predicted at ``t`` (its last position moved on by its velocity), one leg
+        each: the pair pressed together, not one leg merged with furniture.  Confirmed or
+        not: a pair seen from behind or ahead presses together as its first swing passes
+        the standing leg, and dropping those scans swapped the identities across them (the
+        gait check then failed until its window had passed them: the walk's first landing
+        was no longer in the backfill)."""
+        if self._tracks[0] is None or self._tracks[1] is None:
             return False
         reach = self.params.gate
         at = []

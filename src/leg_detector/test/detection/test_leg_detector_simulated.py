@@ -51,8 +51,9 @@ def test_walking_legs_against_simulator_truth(layout: str, speed: str) -> None:
 @pytest.mark.parametrize("layout", ["triangle", "line"])
 def test_standing_start_backfilled_on_its_true_sides(layout: str) -> None:
     """The legs of a new track (standing, first swing) are held until the sides are
-    known and then published as a backfill: each on its true side (simulator
-    truth), none older than backfill_window at release, covering the standing
+    known and then published as a backfill: each published one on its true side
+    (simulator truth; line: lidar2 also releases two unsure legs of the walker leaving
+    its view with no best guess, not published), none older than backfill_window at release, covering the standing
     legs before the first step, and a sensor's published stamps never go back
     by more than one scan (left and right of one scan)."""
     from leg_detector.detection.detector import LegDetector
@@ -67,7 +68,8 @@ def test_standing_start_backfilled_on_its_true_sides(layout: str) -> None:
         det = detectors.setdefault(scan.frame_id, LegDetector(cfg)).detect(scan)
         for o in det.backfill:
             assert scan.stamp - o.t <= cfg.sides.backfill_window + scan.scan_time
-            backfilled.append(_row(o, truth))
+            if o.guess is not None:     # published (publications(): a leg without a best guess is not)
+                backfilled.append(_row(o, truth))
         for _, o in det.publications():
             assert o.t > last.get(scan.frame_id, -np.inf) - scan.scan_time
             last[scan.frame_id] = max(o.t, last.get(scan.frame_id, -np.inf))

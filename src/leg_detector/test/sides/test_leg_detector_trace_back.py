@@ -113,3 +113,35 @@ def test_a_standing_walkers_legs_after_a_turn_are_published_on_their_sides(membe
             wrong += side not in last or float(np.hypot(*(world - scen.walker.positions(np.array([o.t]))[side][0]))) > MATCH
     assert scans >= 15 and after >= scans, (after, scans)
     assert wrong == 0
+
+
+def test_a_pressed_pair_keeps_its_identities_before_it_is_confirmed():
+    """Line layout, sharp walker at normal speed, paper noise: lidar2 alone sees the walk's
+    start, 3-3.5 m away and nearly along its line of sight, so the first swing passing the
+    standing leg presses the two into one cluster (2.5-2.7 s).  The two-circle split's halves
+    are kept where the tracked pair's legs are predicted, confirmed or not
+    (SideClassifier.pair_near_person), so the identities do not swap across those scans, the
+    pair is confirmed at 2.7 s and the backfill reaches the standing legs before the first
+    push-off (the right foot's FO, 2.01 s).  With the halves dropped until confirmation the
+    identities swapped there, the gait check's lateral order failed until its window had
+    passed, the pair was confirmed at 4.04 s and its first legs published were those of
+    2.17 s, mid-swing.  Every published centre of the first 4.5 s on its own side's shin."""
+    scen = preset("line", "walk", "normal", 0, walker="sharp")
+    sensor = scen.sensor("lidar2")
+    det = LegDetector(DetectorConfig(sensor="lidar2"))
+    c, s = np.cos(sensor.yaw), np.sin(sensor.yaw)
+    first, wrong, confirmed = {"left": np.inf, "right": np.inf}, 0, np.inf
+    for scan in simulate(scen):
+        if scan.frame_id != "lidar2" or scan.stamp - scen.t0 > 4.5:
+            continue
+        pubs = det.detect(scan).publications()
+        if pubs:
+            confirmed = min(confirmed, scan.stamp - scen.t0)
+        for side, o in pubs:
+            world = np.array(o.centre) @ np.array([[c, s], [-s, c]]) + [sensor.x, sensor.y]
+            wrong += float(np.hypot(*(world - scen.walker.positions(np.array([o.t]))[side][0]))) > MATCH
+            first[side] = min(first[side], o.t - scen.t0)
+    push_off = min(f.fo_t for f in scen.walker.footfalls() if np.isfinite(f.fo_t)) - scen.t0
+    assert confirmed < 3.0, confirmed
+    assert max(first.values()) < push_off, (first, push_off)
+    assert wrong == 0

@@ -23,7 +23,8 @@ loading response brings the shin to rest, a longer tail.
 FO = where the next swing's acceleration (the maximum of a_t after L, within
 the ``LOOKBACK`` before the next swing peak: the push-off precedes its peak by
 0.15-0.4 s, and a long stance's wobbles, a standing leg's sway, come earlier),
-before its peak, was at ``FO_LEVEL`` of it, or its knee (its onset).
+before its peak, was at ``FO_LEVEL`` of it, or its knee (its onset: a local minimum
+of |a_t| at most ``KNEE_DEPTH`` of the peak; one on the peak's shoulder is a wiggle).
 
 Mirrored FO.  A swing is near symmetric about its speed peak, and a leg's
 consecutive swings are alike, so the next swing starts as long before its peak
@@ -96,6 +97,10 @@ family's swing since 3bfa6c9) the smoothed deceleration's half height lies
 before 3bfa6c9) levels of 0.1 were right and 0.5 put FC ~75 ms early: the level
 is the definition's sensitivity to the swing's shape."""
 
+KNEE_DEPTH = 0.8
+"""a knee (level_crossing) lies at most this fraction of the peak: a local minimum of |a_t| on
+the peak's shoulder is a wiggle of the smoothed acceleration, not the phase's onset"""
+
 IN_PLACE_RATIO = 0.33
 """a step in place: the other leg moved less than this fraction of the stepping leg"""
 
@@ -156,7 +161,7 @@ def level_crossing(a_t: np.ndarray, peak: int, bound: int, level: float, forward
     below = mag <= abs(thr)
     turned = np.zeros(len(seg), dtype=bool)
     if knee:
-        turned[1:-1] = (mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:])
+        turned[1:-1] = (mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:]) & (mag[1:-1] <= KNEE_DEPTH * abs(a_t[peak]))
     hit = np.flatnonzero(below | turned)
     if not len(hit):
         return float(bound)

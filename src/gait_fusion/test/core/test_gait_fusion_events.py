@@ -167,6 +167,30 @@ def test_foot_off_is_the_push_off_not_a_wobble_of_a_long_stance():
     assert 2.5 <= fo <= 2.9, fo    # the push-off's acceleration peaks at 3.0 - 0.2 = 2.8 s
 
 
+def test_foot_off_ignores_a_wiggle_on_the_push_offs_shoulder():
+    """The next swing's acceleration (a Gaussian of 10 m/s^2 peaking at 2.8 s, sigma 80 ms)
+    with a narrow dip 25 ms before its peak, a local minimum of |a_t| at 85 % of the peak: FO
+    is its half-height crossing (2.8 - 1.177 sigma = 2.706 s), not the dip, which is no onset
+    (events.KNEE_DEPTH; a knee at any local minimum of |a_t| put FO at the dip, 2.774 s; on
+    the walker family's slow first pass, triangle, such a minimum at 93 % put FO 80 ms late)."""
+    t = np.arange(0.0, 4.0, 0.002)
+
+    def bump(centre: float, height: float, width: float) -> np.ndarray:
+        return height * np.exp(-0.5 * ((t - centre) / width) ** 2)
+
+    acc = bump(2.8, 10.0, 0.08) - bump(2.775, 1.0, 0.004) - bump(3.1, 10.0, 0.08)
+    speed = bump(0.3, 1.5, 0.08) + 0.01 + np.concatenate(([0.0], np.cumsum(0.5 * (acc[1:] + acc[:-1]) * np.diff(t))))
+    a_t = np.gradient(speed, t)
+    window = (t > 2.6) & (t < 2.8)
+    dip = np.flatnonzero(window)[np.argmin(np.where(np.gradient(a_t[window]) > 0, np.inf, a_t[window]))]
+    peaks = np.array([int(np.argmin(abs(t - 0.3))), int(np.argmax(np.where(t > 2.5, speed, 0.0)))])
+    cfg = StepConfig()
+    si = stance_indices(t, speed, a_t, peaks, cfg.min_swing_speed, cfg.min_prominence)[0]
+    assert isinstance(si, StanceIndex)
+    fo = float(np.interp(si.fo, np.arange(len(t)), t))
+    assert abs(fo - (2.8 - 1.177 * 0.08)) <= 0.005, (fo, t[dip])
+
+
 def test_a_stance_ending_in_a_closing_half_step_leaves_before_its_next_landing():
     """A slow walker's last stance of a pass rolls on into the closing half step without
     resting, then the walker stands and turns (passes slow, triangle, three LiDARs, realistic

@@ -101,6 +101,9 @@ class AssociationReport:
     assigned_unknown: int = 0
     relabelled_index: list[int] = field(default_factory=list)
     dropped_index: list[int] = field(default_factory=list)
+    backward_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """times of the unlabelled observations the forward sweep left, decided by the backward
+    sweep (joined or dropped): their side reads the observations after them"""
 
 
 class _LegTrack:
@@ -273,6 +276,28 @@ def _name_by_vote(side: np.ndarray, keep: np.ndarray, guess: np.ndarray, margin:
     side[flip] = 1 - side[flip]
 
 
+def settled_before(report: AssociationReport, end: float, cfg: AssociationConfig = AssociationConfig()) -> float:
+    """The earliest observation time from which the association of observations up to
+    ``end`` may still change when observations after ``end`` come (inf: none may).
+
+    The forward sweep decides each observation from those before it; the backward sweep
+    decides an unlabelled observation the forward one left from the legs' estimates after
+    it, each built from accepted observations at most ``reset_gap`` after it (its nearest
+    one) and the velocity baseline before that: a reach r = reset_gap + 2 velocity_baseline.
+    Such a decision at t_i is not final while t_i + r > ``end`` or another one not final
+    lies within (t_i, t_i + r] (whether that one joined changes the estimate at t_i).
+    Limit: a leg's velocity estimate can reach further back when its observations are
+    sparse (the history keeps two entries however far apart)."""
+    reach = cfg.reset_gap + 2 * cfg.velocity_baseline
+    bound = np.inf
+    for t in np.sort(report.backward_t[report.backward_t <= end])[::-1]:
+        if t + reach > min(end, bound):
+            bound = float(t)
+        else:
+            break
+    return bound
+
+
 def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig()
               ) -> tuple[FusedObservations, AssociationReport]:
     """Repair or drop side labels (observations must be time-sorted); returns the
@@ -299,6 +324,7 @@ def associate(obs: FusedObservations, cfg: AssociationConfig = AssociationConfig
                              margin[idx], cfg, report, pending[idx])
         side[idx] = sub_side
         keep[idx[sub_keep & pending[idx]]] = True
+        report.backward_t = obs.t[pending]
     _name_by_vote(side, keep, obs.guess, margin, segment)
     labelled = keep & (obs.side != UNKNOWN)
     changed = labelled & (side != obs.side)

@@ -104,6 +104,14 @@ MAX_BRIDGE = 4.5
 coming back) has its contacts detected on either side of the gap apart, each side's
 end a real end of its data: no stance spans it (the spline across it is a guess, and
 a live window, 4.5 s, never holds both sides of it)"""
+RING_REACH = 1.0
+"""s: a swing peak inside a gap of observations can be the spline ringing back from the
+previous swing's overshoot of a hidden stop only when the gap began at most this long after
+that swing's peak (the stop it overshoots is hidden); where the leg was seen longer after it
+(standing, turning), a peak pointing against it is judged against the next one, as a leg's
+first is (a turn in place reverses the walk: passes slow's turn step after a 180 degree turn,
+its previous swing 5.6 s back, was dropped).  A live window holds LOOKBACK before the landing
+peak of the stance it decides (LiveFusion._pending_reach), so it reads what the batch reads."""
 MAX_STANCE_GAP = 0.35
 """s: a contact inside a longer gap of observations is interpolated.  A stance
 lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed
@@ -343,8 +351,9 @@ def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> 
     """``peaks`` without those of the spline ringing back after overshooting a
     hidden stop: a peak inside a gap of the leg's observations (> MAX_STANCE_GAP)
     whose velocity points against the previous swing's (a shin swings forward;
-    a turn, seen, changes the direction by less than a right angle per step);
-    the first peak has none, and is judged against the next (the spline bridging
+    a turn, seen, changes the direction by less than a right angle per step), when
+    the gap began within RING_REACH of that swing's peak, else against the next one
+    too; the first peak has none, and is judged against the next (the spline bridging
     a standing leg's gap to its first swing bulges backwards)."""
     if len(peaks) < 2:
         return peaks
@@ -352,10 +361,20 @@ def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> 
     hidden = traj.data_gap(t[peaks]) > MAX_STANCE_GAP
     first = 1 if hidden[0] and v[0] @ v[1] < 0 else 0
     keep = [first]
+    tp = t[peaks]
     for k in range(first + 1, len(peaks)):
-        if not (hidden[k] and v[k] @ v[keep[-1]] < 0):
+        against = hidden[k] and v[k] @ v[keep[-1]] < 0
+        if against and _hidden_after(traj, tp[k]) - tp[keep[-1]] > RING_REACH:
+            against = k + 1 >= len(peaks) or v[k] @ v[k + 1] < 0   # no overshoot to ring from: as a first one
+        if not against:
             keep.append(k)
     return peaks[keep]
+
+
+def _hidden_after(traj: SplineTrajectory, at: float) -> float:
+    """The last observation of the leg before ``at`` (where the gap holding ``at`` begins)."""
+    assert traj.data_t is not None   # data_gap found ``at`` inside a gap
+    return float(traj.data_t[max(int(np.searchsorted(traj.data_t, at)) - 1, 0)])
 
 
 def open_end_peaks(speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig, open_start: bool,

@@ -78,7 +78,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gait_fusion.core.association import AssociationConfig, associate
+from gait_fusion.core.association import AssociationConfig, associate, settled_before
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
 from gait_fusion.core.events import LOOKBACK
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
@@ -570,13 +570,18 @@ class LiveFusion:
         for name, traj in out.trajectories.items():
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
             other = out.trajectories.get("left" if name == "right" else "right")
-            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other)
+            found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other,
+                                        np.inf if final else end - cfg.lag)
         if not final and not waiting and found:
+            # the association of the observations from `settled` on may change with later data
+            settled = min(end, settled_before(report, end, self.association))
+
             def found_by_lag(side: str) -> set[float]:
                 trajs = out.trajectories
-                return {c.t for c in self._new_contacts(trajs[side], side, start, end - max(cfg.event_lag, cfg.event_lag_max),
-                                                        trajs.get("left" if side == "right" else "right"))}
-            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out)
+                return {c.t for c in self._new_contacts(trajs[side], side, start, settled - max(cfg.event_lag, cfg.event_lag_max),
+                                                        trajs.get("left" if side == "right" else "right"),
+                                                        end - cfg.lag)}
+            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out, settled)
         self.horizon = max(self.horizon, horizon)
         self._place([c for c in found if self._placed_as(c) is None], out)
         found = [self._as_placed(c) for c in found]
@@ -640,43 +645,51 @@ class LiveFusion:
 
     def _final_contacts(self, found: list[Contact], trajectories: Mapping[str, SplineTrajectory],
                         data: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], end: float,
-                        found_by_lag: Callable[[str], set[float]], out: LiveUpdate) -> list[Contact]:
+                        found_by_lag: Callable[[str], set[float]], out: LiveUpdate,
+                        settled: float = np.inf) -> list[Contact]:
         """The contacts of ``found`` whose events are final in the window ending at ``end``
         (live.settling), in time order up to the first that is not: it and the later ones
-        are found again by a later window.  Each contact whose time and place are final
-        (``settling.place_end``) is placed in ``out`` at once, even where its events are not;
+        are found again by a later window.  Where the association of the window's
+        observations from ``settled`` on may still change with the data after its end
+        (association.settled_before), they are final only as in a window ending there: the
+        bound is read off this window's spread shifted back by ``end - settled`` (the
+        spread of a window at its own end's distance), so an event that reads those
+        observations is held until a window holds their association final.  Each contact
+        whose time and place are final (``settling.place_end``) is placed in ``out`` at once, even where its events are not;
         a window on EVENT_GRID is scheduled for when a place not final yet will be, when
         that comes before the next hop window (the events, which only the steps wait for,
         with their next opposite contact, are released by the windows that come).  At the
         latest a contact is placed and released by the first window that finds it
-        ``event_lag_max`` behind its end (``found_by_lag(side)``: their times, asked only
-        for a contact not final)."""
+        ``event_lag_max`` behind its end, or behind ``settled`` where that is earlier
+        (``found_by_lag(side)``: their times, asked only for a contact not final)."""
         if not found:
             return found
         spreads: dict[str, Spread] = {}
         late: dict[str, set[float]] = {}
         longest = self.cfg.window / 2 - self.cfg.hop
+        lead = max(0.0, end - settled)
+        final_end = end - lead
         released: list[Contact] = []
         blocked = False
         for c in sorted(found, key=lambda c: c.t):
             traj = trajectories[c.side]
             if c.side not in spreads:
                 tau = speed_grid(end - longest, traj.t_end, RATE_HZ)
-                spreads[c.side] = (tau, *edge_spread(self.smoother, *data[c.side], tau, (0, 1, 2)))
+                spreads[c.side] = (tau - lead, *edge_spread(self.smoother, *data[c.side], tau, (0, 1, 2)))
 
             def by_lag() -> bool:
                 if c.side not in late:
                     late[c.side] = found_by_lag(c.side)
                 return c.t in late[c.side]
             if self._placed_as(c) is None:
-                placed_at = place_end(c, traj, spreads[c.side], end, longest, self.step_cfg.valley_level)
-                if placed_at <= end + 1e-9 or by_lag():
+                placed_at = place_end(c, traj, spreads[c.side], final_end, longest, self.step_cfg.valley_level)
+                if placed_at <= final_end + 1e-9 or by_lag():
                     self._place([c], out)
                 else:
-                    self._schedule(placed_at, end)
+                    self._schedule(placed_at + lead, end)
             if blocked:
                 continue
-            if release_end(c, traj, spreads[c.side], end, longest) <= end + 1e-9 or by_lag():
+            if release_end(c, traj, spreads[c.side], final_end, longest) <= final_end + 1e-9 or by_lag():
                 released.append(c)
             else:
                 blocked = True
@@ -703,11 +716,16 @@ class LiveFusion:
         return self._release_steps(final=True)
 
     def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float,
-                      other: SplineTrajectory | None = None) -> list[Contact]:
-        # a leg's data start / end is real (not the window's cut) when nothing of it
-        # was seen for half a stride before it, or nothing since for the lag
+                      other: SplineTrajectory | None = None, ended: float = np.inf) -> list[Contact]:
+        """The contacts of ``traj`` in [start, horizon] not released yet.  A leg's data start
+        is real (not the window's cut) when nothing of it was seen for half a stride before
+        it; its end when its last observation is at most ``ended``: ``lag`` before the window's
+        end (a leg unseen for only ``event_lag`` is seen again in the next observations: a
+        stepping turn's right leg, 0.16 s unseen before a window's end, made the stance
+        after its 0.95 m/s turn swing a closing contact the batch, which sees it swing
+        again 1.55 s later, has not); inf at the data's end."""
         open_start = traj.t_start - start >= self.step_cfg.min_stride_time / 2 or start < self._first_t
-        open_end = traj.t_end <= horizon
+        open_end = traj.t_end <= min(horizon, ended)
         found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
                                 open_start=open_start, open_end=open_end, other=other)
         mine = [c.t for c in self.contacts if c.side == side]

@@ -3,7 +3,7 @@ side association against simulated label confusion."""
 import numpy as np
 import pytest
 
-from gait_fusion.core.association import AssociationConfig, associate
+from gait_fusion.core.association import AssociationConfig, associate, settled_before
 from gait_fusion.core.combination import LEFT, RIGHT, combine
 from gait_fusion.testing.synthetic import AnalyticWalk, fused_observations, triangle_sensors
 from leg_detector.shared.frames import Pose2D
@@ -172,3 +172,46 @@ def test_a_standing_pair_keeps_its_labels_across_sensors_and_seams(seam: bool) -
     assert (report.relabelled, report.dropped) == (0, 0), report
     _, bare = associate(fused, AssociationConfig(centre_error=1e-9))
     assert bare.relabelled + bare.dropped > 0, "the case no longer tests the centre error"
+
+
+def test_the_association_before_settled_before_is_what_all_the_data_give():
+    """A window's association against the association of all the data: one sensor labels
+    confidently, two others are below the decoder's threshold (side unknown, guesses right
+    with probability 0.7).  The backward sweep places the unlabelled observations the
+    forward one left from the legs' estimates after them, so a window placed some near its
+    end otherwise than all the data do; from settled_before on it may, before it never:
+    every observation before it is kept or dropped, on the same side, as with all the data."""
+    walk = AnalyticWalk(duration=8.0)
+    rng = np.random.default_rng(5)
+    fused = fused_observations(walk, triangle_sensors(), rng)
+    truth = _truth_sides(fused, walk)
+    unsure = fused.sensor != 0
+    guess = np.where(unsure & (rng.random(len(fused)) < 0.3), 1 - truth, truth)
+    side = np.where(unsure, -1, truth)
+    obs = fused.with_sides(side).with_guesses(guess, np.where(unsure, 0.7, 1.0))
+    full, _ = associate(obs)
+    placed = {(t, x): s for t, x, s in zip(full.t, full.centre[:, 0], full.side)}
+    differ_after = 0
+    for end in np.arange(1.0, walk.duration - 0.5, 0.05):
+        window, report = associate(obs.select(obs.t <= end))
+        settled = settled_before(report, end)
+        assert end - 0.6 <= settled   # no chain of backward decisions reaches further back here
+        mine = {(t, x): s for t, x, s in zip(window.t, window.centre[:, 0], window.side)}
+        before = (obs.t < settled) & (obs.t <= end)
+        keys = list(zip(obs.t[before], obs.centre[before, 0]))
+        assert [mine.get(k) for k in keys] == [placed.get(k) for k in keys], end
+        after = (obs.t >= settled) & (obs.t <= end)
+        keys = list(zip(obs.t[after], obs.centre[after, 0]))
+        differ_after += sum(mine.get(k) != placed.get(k) for k in keys)
+    assert differ_after > 0   # the window does differ from all the data after it
+
+
+def test_settled_before_follows_the_chains_of_backward_decisions():
+    """Backward decisions at 1.0, 3.0, 3.4 and 3.8 s in a window ending at 4.0 s: each reads
+    the estimates up to reset_gap + 2 velocity_baseline = 0.5 s after it.  3.8 reads past the
+    end, 3.4 reads 3.8 and 3.0 reads 3.4: not final; 1.0 is (2 s before the next one)."""
+    from gait_fusion.core.association import AssociationReport
+    report = AssociationReport(backward_t=np.array([1.0, 3.0, 3.4, 3.8]))
+    assert settled_before(report, 4.0) == 3.0
+    assert settled_before(report, 5.0) == np.inf   # 3.8 + 0.5 < 5: every one final
+    assert settled_before(report, 3.5) == 3.0      # 3.8 is after the window's end

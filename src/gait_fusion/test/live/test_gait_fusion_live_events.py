@@ -90,6 +90,41 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     assert len(landings) == len(set(landings)), landings
 
 
+@pytest.mark.parametrize("speed", ["normal", "fast"])
+def test_stepping_turns_release_the_batch_events(speed):
+    """A walk, a stepping turn in place and the walk back (scan simulator, triangle, three
+    LiDARs, seed 0, the shipped configuration), the live core fed the detectors' legs in data
+    order: the same stances
+    as the batch, turn steps included, FC and FO within 2 ms, anchors and footprints within
+    1 mm (assert_same_events).  Normal: a window ending 0.16 s after the right leg's last
+    observation took that for the end of its data and released the stance after its 0.95 m/s
+    turn swing as a closing contact (FC 9.61 s); the leg is seen again and swings 1.55 s
+    later, and the batch has no stance there (a leg's data end in a window only when it has
+    been unseen for ``lag``).  Fast: the window ending at 9.75 s placed the unlabelled
+    observations of the crossing legs in its last 0.35 s otherwise than the batch (its
+    backward sweep had nothing after them) and its right spline swung to 0.79 m/s, ending a
+    turn stance at FO 9.47 s against the batch's 11.77 s (an event that reads observations
+    whose association may change is held: association.settled_before)."""
+    from pathlib import Path
+
+    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
+    from gait_fusion.testing.evaluation import shipped_config
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", speed, seed=0, walker="stepping_turn")
+    scans = list(simulate(scen))
+    # the shipped configuration, as gait_offline and the live graph run (bench_live_rates)
+    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / "triangle.yaml",
+                            ("lidar1", "lidar2", "lidar3"))
+    result = run(scans, shared)
+    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
+    cfg = WindowConfig()
+    out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
+    assert len(result.contacts) >= 16
+    assert_same_events(out.contacts, result.contacts, out.steps, result.steps)
+
+
 def test_a_standing_stance_waits_for_the_data_its_decision_needs():
     """A stance whose FO comes more than STAND_DECIDED after its landing peak stood (the batch
     decides it as a closing contact from the data STAND_DECIDED + PEAK_AFTER_FO past the peak).
@@ -125,10 +160,11 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
     28.9 s swing, the left leg unseen from 0.04 s after its start, bridged the left leg's gap
     differently and released a step in place the batch rejects.  The windows reach back
     LOOKBACK + REACH_MARGIN before the next stance's landing peak: every batch contact is
-    released live within 2 ms, and a live contact the batch has not is only one whose
-    landing peak lies in a gap of that leg's observations (forward_swings judges it against
-    the previous swing, which for slow lies 5.6 s back, before the turn)."""
-    from gait_fusion.core.steps import MAX_STANCE_GAP
+    released live within 2 ms, and every live contact is one of the batch's.  Slow: the left
+    turn step landing at 29.88 s (true FC 29.90 s) swings in a 1.2 s gap of that leg's
+    observations; the batch judged it against the previous swing, 5.6 s back before the 180
+    degree turn, and dropped it as the spline ringing back, the windows (without that swing)
+    against the next one and kept it; both now judge it against the next (steps.RING_REACH)."""
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
     from gait_fusion.testing.evaluation import sim_setup
     from lidar_driver.sim.raycast import simulate
@@ -147,7 +183,5 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
 
     only_batch = [(b.side, round(b.t - scen.t0, 3)) for b in result.contacts if not any(same(c, b) for c in out.contacts)]
     only_live = [c for c in out.contacts if not any(same(c, b) for b in result.contacts)]
-    hidden = [float(result.trajectories[c.side].data_gap(np.array([c.swing_peak_t]))[0]) > MAX_STANCE_GAP
-              for c in only_live]
     assert len(result.contacts) >= 24 and not only_batch, only_batch
-    assert all(hidden), [(c.side, round(c.t - scen.t0, 3)) for c in only_live]
+    assert not only_live, [(c.side, round(c.t - scen.t0, 3)) for c in only_live]

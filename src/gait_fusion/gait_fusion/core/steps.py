@@ -104,14 +104,17 @@ MAX_BRIDGE = 4.5
 coming back) has its contacts detected on either side of the gap apart, each side's
 end a real end of its data: no stance spans it (the spline across it is a guess, and
 a live window, 4.5 s, never holds both sides of it)"""
-RING_REACH = 1.0
+RING_REACH = 2.0
 """s: a swing peak inside a gap of observations can be the spline ringing back from the
 previous swing's overshoot of a hidden stop only when the gap began at most this long after
 that swing's peak (the stop it overshoots is hidden); where the leg was seen longer after it
 (standing, turning), a peak pointing against it is judged against the next one, as a leg's
 first is (a turn in place reverses the walk: passes slow's turn step after a 180 degree turn,
-its previous swing 5.6 s back, was dropped).  A live window holds LOOKBACK before the landing
-peak of the stance it decides (LiveFusion._pending_reach), so it reads what the batch reads."""
+its gap beginning 4.5 s after the previous swing, was dropped).  A live window that does not
+hold the previous swing judges the peak as its first, against the next one: the batch's
+decision wherever the gap began more than RING_REACH after that swing (bench_gait_events
+--effects realistic --no-live: 1.0 s kept 5 more true stances on the line and 1 more false
+one, FO RMSE 218 -> 255 ms; 2.0 s: 4 more true, no more false, FO 218.0 ms)."""
 MAX_STANCE_GAP = 0.35
 """s: a contact inside a longer gap of observations is interpolated.  A stance
 lasts ~0.4-0.7 s (fast-slow); one sensor at 10 Hz leaves 0.1 s gaps, a missed

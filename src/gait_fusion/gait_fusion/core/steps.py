@@ -110,7 +110,7 @@ previous swing's overshoot of a hidden stop only when the gap began at most this
 that swing's peak (the stop it overshoots is hidden); where the leg was seen longer after it
 (standing, turning), a peak pointing against it is judged against the next one, as a leg's
 first is (a turn in place reverses the walk: passes slow's turn step after a 180 degree turn,
-its gap beginning 4.5 s after the previous swing, was dropped).  A live window that does not
+its gap beginning 4.5 s after the previous swing, points against that swing).  A live window that does not
 hold the previous swing judges the peak as its first, against the next one: the batch's
 decision wherever the gap began more than RING_REACH after that swing (bench_gait_events
 --effects realistic --no-live: 1.0 s kept 5 more true stances on the line and 1 more false

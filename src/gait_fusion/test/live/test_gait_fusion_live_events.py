@@ -61,12 +61,11 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     closing contact is released at its rest (6.9 s); a later window, holding the turn's first
     swing (9.4 s), found the same standing stance again as the stance of a swing that peaked
     before it (FC 6.53 s, contact 7.92 s) and released it a second time, a contact the batch
-    has not.  No live contact repeats another's landing, and every live contact of a stance
-    that begins outside the turn is one of the batch's (the live core fed the detectors' legs
-    in data order, as bench_gait_events does); a turn step may differ (the known limit in this
-    module's docstring: here a window decides the right foot's 9.7 s turn step as a standing
-    stance; where the standing legs after the turn go unpublished, the right one's gap is
-    bridged differently live and in the batch)."""
+    has not.  No live contact repeats another's landing, and every live contact is one of the
+    batch's, turn steps included (the live core fed the detectors' legs in data order, as
+    bench_gait_events does; with the simulator's exact extrinsics and default detector
+    settings here, the shipped configuration in test_stepping_turns_release_the_batch_events).
+    """
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
     from gait_fusion.testing.evaluation import sim_setup
     from lidar_driver.sim.raycast import simulate
@@ -79,12 +78,8 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
     cfg = WindowConfig()
     out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
-    from lidar_driver.sim.truth import walker_events
-
-    turns = [(s.t_begin, s.t_end) for s in walker_events(scen.walker)[1] if s.label == "turn"]
     only_live = [(c.side, round(c.t - scen.t0, 3)) for c in out.contacts
-                 if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)
-                 and not any(a <= t <= b for a, b in turns for t in (c.t, c.fc_t))]
+                 if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)]
     landings = [(c.side, round(c.fc_t, 3)) for c in out.contacts if c.fc_t == c.fc_t]
     assert len(out.contacts) >= 16 and not only_live, only_live
     assert len(landings) == len(set(landings)), landings

@@ -61,12 +61,11 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     closing contact is released at its rest (6.9 s); a later window, holding the turn's first
     swing (9.4 s), found the same standing stance again as the stance of a swing that peaked
     before it (FC 6.53 s, contact 7.92 s) and released it a second time, a contact the batch
-    has not.  No live contact repeats another's landing, and every live contact of a stance
-    that begins outside the turn is one of the batch's (the live core fed the detectors' legs
-    in data order, as bench_gait_events does); a turn step may differ (the known limit in this
-    module's docstring: here a window decides the right foot's 9.7 s turn step as a standing
-    stance; where the standing legs after the turn go unpublished, the right one's gap is
-    bridged differently live and in the batch)."""
+    has not.  No live contact repeats another's landing, and every live contact is one of the
+    batch's, turn steps included (the live core fed the detectors' legs in data order, as
+    bench_gait_events does; with the simulator's exact extrinsics and default detector
+    settings here, the shipped configuration in test_stepping_turns_release_the_batch_events).
+    """
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
     from gait_fusion.testing.evaluation import sim_setup
     from lidar_driver.sim.raycast import simulate
@@ -79,15 +78,46 @@ def test_a_closing_contact_is_not_released_again_as_a_later_swings_stance():
     obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
     cfg = WindowConfig()
     out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
-    from lidar_driver.sim.truth import walker_events
-
-    turns = [(s.t_begin, s.t_end) for s in walker_events(scen.walker)[1] if s.label == "turn"]
     only_live = [(c.side, round(c.t - scen.t0, 3)) for c in out.contacts
-                 if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)
-                 and not any(a <= t <= b for a, b in turns for t in (c.t, c.fc_t))]
+                 if not any(b.side == c.side and abs(b.t - c.t) < 0.002 for b in batch)]
     landings = [(c.side, round(c.fc_t, 3)) for c in out.contacts if c.fc_t == c.fc_t]
     assert len(out.contacts) >= 16 and not only_live, only_live
     assert len(landings) == len(set(landings)), landings
+
+
+@pytest.mark.parametrize("speed", ["normal", "fast"])
+def test_stepping_turns_release_the_batch_events(speed):
+    """A walk, a stepping turn in place and the walk back (scan simulator, triangle, three
+    LiDARs, seed 0, the shipped configuration), the live core fed the detectors' legs in data
+    order: the same stances
+    as the batch, turn steps included, FC and FO within 2 ms, anchors and footprints within
+    1 mm (assert_same_events).  Normal: a window ending 0.16 s after the right leg's last
+    observation took that for the end of its data and released the stance after its 0.95 m/s
+    turn swing as a closing contact (FC 9.61 s); the leg is seen again and swings 1.55 s
+    later, and the batch has no stance there (a leg's data end in a window only when it has
+    been unseen for ``lag``).  Fast: the window ending at 9.75 s placed the unlabelled
+    observations of the crossing legs in its last 0.35 s otherwise than the batch (its
+    backward sweep had nothing after them) and its right spline swung to 0.79 m/s, ending a
+    turn stance at FO 9.47 s against the batch's 11.77 s (an event that reads observations
+    whose association may change is held: association.settled_before)."""
+    from pathlib import Path
+
+    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
+    from gait_fusion.testing.evaluation import shipped_config
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("triangle", "walk", speed, seed=0, walker="stepping_turn")
+    scans = list(simulate(scen))
+    # the shipped configuration, as gait_offline and the live graph run (bench_live_rates)
+    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / "triangle.yaml",
+                            ("lidar1", "lidar2", "lidar3"))
+    result = run(scans, shared)
+    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
+    cfg = WindowConfig()
+    out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
+    assert len(result.contacts) >= 16
+    assert_same_events(out.contacts, result.contacts, out.steps, result.steps)
 
 
 def test_a_standing_stance_waits_for_the_data_its_decision_needs():
@@ -125,10 +155,11 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
     28.9 s swing, the left leg unseen from 0.04 s after its start, bridged the left leg's gap
     differently and released a step in place the batch rejects.  The windows reach back
     LOOKBACK + REACH_MARGIN before the next stance's landing peak: every batch contact is
-    released live within 2 ms, and a live contact the batch has not is only one whose
-    landing peak lies in a gap of that leg's observations (forward_swings judges it against
-    the previous swing, which for slow lies 5.6 s back, before the turn)."""
-    from gait_fusion.core.steps import MAX_STANCE_GAP
+    released live within 2 ms, and every live contact is one of the batch's.  Slow: the left
+    turn step landing at 29.88 s (true FC 29.90 s) swings in a 1.2 s gap of that leg's
+    observations; the batch judged it against the previous swing, 5.6 s back before the 180
+    degree turn, and dropped it as the spline ringing back, the windows (without that swing)
+    against the next one and kept it; both now judge it against the next (steps.RING_REACH)."""
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
     from gait_fusion.testing.evaluation import sim_setup
     from lidar_driver.sim.raycast import simulate
@@ -147,7 +178,5 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
 
     only_batch = [(b.side, round(b.t - scen.t0, 3)) for b in result.contacts if not any(same(c, b) for c in out.contacts)]
     only_live = [c for c in out.contacts if not any(same(c, b) for b in result.contacts)]
-    hidden = [float(result.trajectories[c.side].data_gap(np.array([c.swing_peak_t]))[0]) > MAX_STANCE_GAP
-              for c in only_live]
     assert len(result.contacts) >= 24 and not only_batch, only_batch
-    assert all(hidden), [(c.side, round(c.t - scen.t0, 3)) for c in only_live]
+    assert not only_live, [(c.side, round(c.t - scen.t0, 3)) for c in only_live]

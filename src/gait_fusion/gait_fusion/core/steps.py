@@ -562,8 +562,8 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
         if in_place and not (e.swing_length >= cfg.min_step_in_place and other is not None
                              and _other_stayed(other, e, 2 * t[f_idx[k].peak] - e.fc_t, e.swing_length)):
             continue   # not progression: sway, a side swap, a pivot
-        out.append(replace(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, k in start_at, in_place),
-                           valley_t=(float(edges[k, 0]), float(edges[k, 1]))))
+        out.append(_stance_contact(side, a, s_, g, e, f_idx[k], t, traj, other, cfg, k in start_at, in_place,
+                                   valley_t=(float(edges[k, 0]), float(edges[k, 1]))))
     if len(interior) and peaks[-1] == interior[-1] and isinstance(found[-1], int):
         closing = standing_contact(traj, side, t, speed, a_t, int(peaks[-1]), cfg, prev, real_end, other)
         if closing is not None:
@@ -578,15 +578,15 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
 
 def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEvents, f: StanceIndex,
                     t: np.ndarray, traj: SplineTrajectory, other: SplineTrajectory | None, cfg: StepConfig,
-                    start: bool, in_place: bool = False) -> Contact:
+                    start: bool, in_place: bool = False, valley_t: tuple[float, float] = (NAN, NAN)) -> Contact:
     """The contact of a stance with its events ``e`` (``f``: its grid indices; ``start``: a
-    walk's start swing landed it)."""
+    walk's start swing landed it; ``valley_t``: the crossings its time ``tc`` is the midpoint of)."""
     return Contact(side, float(tc), e.anchor[0], e.anchor[1], float(speed), float(gap), fc_t=e.fc_t, fo_t=e.fo_t,
                    fc_width=e.fc_width, fo_width=e.fo_width, heading=e.heading, min_t=e.min_t,
                    prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                    in_place=in_place, lift_t=e.lift_t,
                    from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]),
-                   fo_mirrored_t=e.fo_mirrored, next_swing_t=float(t[f.next_peak]))
+                   fo_mirrored_t=e.fo_mirrored, next_swing_t=float(t[f.next_peak]), valley_t=valley_t)
 
 
 def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,

@@ -140,10 +140,10 @@ def step_intervals(table: StepTable, rows: np.ndarray, counted: np.ndarray) -> i
     return int(np.count_nonzero(counted & (t >= t[rows[0]]) & (t <= t[rows[-1]]))) - 1
 
 
-def walk_figures(table: StepTable, rows: np.ndarray, counted: np.ndarray | None = None) -> dict[str, float]:
+def walk_figures(table: StepTable, rows: np.ndarray, intervals: int | None = None) -> dict[str, float]:
     """Ambulation time, cadence, distance, velocity over the given rows (time order), from
-    the first row to the last; the cadence over their ``step_intervals`` of the ``counted``
-    stances (default: the rows)."""
+    the first row to the last; the cadence over ``intervals`` step intervals (default: the
+    rows', one fewer than them; a bout's: ``step_intervals``)."""
     t = table["t"][rows]
     n = len(t)
     span = float(t[-1] - t[0]) if n >= 2 else math.nan
@@ -151,7 +151,7 @@ def walk_figures(table: StepTable, rows: np.ndarray, counted: np.ndarray | None 
               for a, b, c in zip(t, table["x"][rows], table["y"][rows])]
     dist = walking_distance(points) if n >= 2 else math.nan
     ok = n >= 2 and span > 0
-    intervals = n - 1 if counted is None else step_intervals(table, rows, counted)
+    intervals = n - 1 if intervals is None else intervals
     return {"ambulation_time": span, "cadence": 60.0 * intervals / span if ok else math.nan,
             "distance": dist, "velocity": dist / span if ok else math.nan}
 
@@ -179,9 +179,10 @@ def trial_statistics(table: StepTable, phases: Phases, t0: float, walkway: np.nd
         stats = group_statistics(cols, table.side, walking & in_bout)
         rows = np.flatnonzero(in_bout & walking)
         t = table["t"][in_bout]
-        figures = walk_figures(table, rows, in_bout & ~table.turn)
+        n = step_intervals(table, rows, in_bout & ~table.turn)
+        figures = walk_figures(table, rows, n)
         if math.isfinite(figures["ambulation_time"]) and figures["ambulation_time"] > 0:
-            intervals += step_intervals(table, rows, in_bout & ~table.turn)
+            intervals += n
         bouts.append({"bout": int(b), "t_start_data_s": float(t[0]), "t_end_data_s": float(t[-1]),
                       "t_start_rel_s": float(t[0] - t0), "t_end_rel_s": float(t[-1] - t0),
                       "stances": int(in_bout.sum()), "steps_used": int((in_bout & (why == "")).sum()),

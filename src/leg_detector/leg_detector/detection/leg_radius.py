@@ -66,7 +66,8 @@ def fit_free_radii(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarra
                 if tukey > 0 and it >= 3:
                     rw = np.minimum(rw, tukey_weights(zn, tukey))
                 w = w * rw
-            a, g = seg.sums(_normal_terms(u[:, 0], u[:, 1], w, z)), seg.sums(_gradient_terms(u[:, 0], u[:, 1], w, z))
+            terms, grad = _normal_terms(u[:, 0], u[:, 1], w, z)
+            a, g = seg.sums(terms), seg.sums(grad)
             det = np.linalg.det(a)
             good = ok & np.isfinite(det) & (np.abs(det) > 1e-300)
             a[~good] = np.eye(3)
@@ -90,25 +91,18 @@ def fit_free_radii(points: np.ndarray, point_covs: np.ndarray, counts: np.ndarra
     return r, var, well
 
 
-def _normal_terms(u0: np.ndarray, u1: np.ndarray, w: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) per-point J^T W J terms (j_p w) j_q of the rows j = (u0, u1, 1), written
-    in place (the products of the broadcast outer product, without its temporaries)."""
-    out = np.empty((len(w), 3, 3))
+def _normal_terms(u0: np.ndarray, u1: np.ndarray, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3, 3) per-point J^T W J terms (j_p w) j_q and (n, 3) J^T W z terms (j_p w) z of
+    the rows j = (u0, u1, 1), written in place (the products of the broadcast outer
+    product, without its temporaries)."""
+    jtj, jtz = np.empty((len(w), 3, 3)), np.empty((len(w), 3))
     jw = (u0 * w, u1 * w, w)                # j_p w; j_2 w = 1 w = w
     for p in range(3):
-        np.multiply(jw[p], u0, out=out[:, p, 0])
-        np.multiply(jw[p], u1, out=out[:, p, 1])
-        out[:, p, 2] = jw[p]                # (j_p w) 1
-    return out
-
-
-def _gradient_terms(u0: np.ndarray, u1: np.ndarray, w: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """(n, 3) per-point J^T W z terms (j_p w) z, as :func:`_normal_terms`."""
-    out = np.empty((len(w), 3))
-    np.multiply(u0 * w, z, out=out[:, 0])
-    np.multiply(u1 * w, z, out=out[:, 1])
-    np.multiply(w, z, out=out[:, 2])
-    return out
+        np.multiply(jw[p], u0, out=jtj[:, p, 0])
+        np.multiply(jw[p], u1, out=jtj[:, p, 1])
+        jtj[:, p, 2] = jw[p]                # (j_p w) 1
+        np.multiply(jw[p], z, out=jtz[:, p])
+    return jtj, jtz
 
 
 def _median(a: np.ndarray) -> float:

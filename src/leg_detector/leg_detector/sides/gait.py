@@ -81,7 +81,7 @@ class GaitCheck:
         for ts, xs, ys in self.legs:
             if len(ts) < MIN_LEG_SCANS or ts[-1] - ts[0] < duration:
                 return False
-            if max(max(xs) - min(xs), max(ys) - min(ys)) >= extent:
+            if _extent(xs, ys) >= extent:
                 return False
         return True
 
@@ -93,7 +93,7 @@ class GaitCheck:
             return None
         # plain Python over the window's few dozen points: numpy's per-call overhead is ~10x the work
         for _, xs, ys in self.legs:
-            if max(max(xs) - min(xs), max(ys) - min(ys)) < self.min_travel:
+            if _extent(xs, ys) < self.min_travel:
                 return False
         dx, dy = d
         f = [rx * dx + ry * dy for _, rx, ry in self.pairs]
@@ -112,3 +112,8 @@ class GaitCheck:
                 near += 1
         n = len(self.pairs)
         return max(left, right) / n >= self.lateral_share and near / n >= self.lateral_share
+
+
+def _extent(xs: deque[float], ys: deque[float]) -> float:
+    """The larger side of the positions' bounding box (m)."""
+    return max(max(xs) - min(xs), max(ys) - min(ys))

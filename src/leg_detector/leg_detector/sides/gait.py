@@ -14,6 +14,12 @@ Over the last ``window`` seconds of the identities' positions the check is
 * at least ``MIN_PAIRS`` scans with both legs, ``MIN_LEG_SCANS`` with each;
 * each leg's extent (the larger side of its positions' bounding box) >= ``min_travel``;
 * ``max f >= swing / 2`` and ``min f <= -swing / 2`` (the legs pass each other);
+  where the pair scans show one sign only, ``MIN_HIDDEN_PASSES`` of each leg's
+  sightings since the last turn may show the other, against the other leg's
+  position interpolated between its sightings on either side where that puts it
+  in the seen leg's shadow (``interpolated_separations``): a sensor looking along
+  the walk sees the rear leg only while it is laterally clear of the front one,
+  often for one of the two orders only;
 * in at least ``lateral_share`` of the pair scans the lateral separation has
   the majority sign, and in as many it is at most ``max_lateral``.
 
@@ -28,12 +34,21 @@ from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
+
 Point = tuple[float, float]
 _Positions = tuple[deque[float], deque[float], deque[float]]
 MIN_PAIRS = 4
 """Scans with both legs the check needs in its window."""
 MIN_LEG_SCANS = 3
 """Scans of each leg the check needs in its window."""
+MIN_HIDDEN_PASSES = 2
+"""Sightings against a hidden leg's interpolated place that must show the order the
+pair scans do not (one can be the interpolation's corner cut across a swing)."""
+SHADOW_WIDTH = 0.2
+"""m: an unseen leg lies in the seen one's shadow when its interpolated centre is
+within this of the seen leg's line of sight (two shins touch at a leg diameter,
+0.11-0.17 m on the walkers measured, plus the interpolation's error)."""
 
 
 class GaitCheck:
@@ -98,7 +113,7 @@ class GaitCheck:
         dx, dy = d
         f = [rx * dx + ry * dy for _, rx, ry in self.pairs]
         half = 0.5 * self.swing
-        if not (max(f) >= half and min(f) <= -half):
+        if not (max(f) >= half and min(f) <= -half) and not _passed_hidden(f, self.interpolated_separations(d), half):
             return False
         left = right = near = 0
         limit = self.max_lateral
@@ -112,6 +127,47 @@ class GaitCheck:
                 near += 1
         n = len(self.pairs)
         return max(left, right) / n >= self.lateral_share and near / n >= self.lateral_share
+
+
+    def interpolated_separations(self, d: tuple[float, float]) -> list[float]:
+        """Fore-aft separations ``(a - b) . d`` at the sightings of one leg since the
+        pairs' first scan (the last turn) where the other leg was not seen and lies in
+        its shadow: the other's position linearly interpolated between its own
+        sightings before and after, farther from the sensor (the positions' origin)
+        and within ``SHADOW_WIDTH`` of the seen leg's line of sight."""
+        if not self.pairs:
+            return []
+        since = self.pairs[0][0]
+        tracks = []
+        for ts, xs, ys in self.legs:
+            t = np.fromiter(ts, float, len(ts))
+            keep = t >= since
+            tracks.append((t[keep], np.fromiter(xs, float, len(xs))[keep], np.fromiter(ys, float, len(ys))[keep]))
+        out: list[float] = []
+        for own, other, sign in ((tracks[0], tracks[1], 1.0), (tracks[1], tracks[0], -1.0)):
+            t, x, y = own
+            to, xo, yo = other
+            if len(to) < 2:
+                continue
+            hidden = (t > to[0]) & (t < to[-1]) & ~np.isin(t, to)
+            t, x, y = t[hidden], x[hidden], y[hidden]
+            qx, qy = np.interp(t, to, xo), np.interp(t, to, yo)
+            rng = np.hypot(x, y)
+            along = (qx * x + qy * y) / rng
+            across = np.abs(qy * x - qx * y) / rng
+            shadow = (along > rng) & (across <= SHADOW_WIDTH)
+            out.extend((sign * ((x - qx) * d[0] + (y - qy) * d[1]))[shadow].tolist())
+        return out
+
+
+def _passed_hidden(seen: list[float], hidden: list[float], half: float) -> bool:
+    """The pair scans ``seen`` show one fore-aft order beyond ``half`` and at least
+    ``MIN_HIDDEN_PASSES`` of the ``hidden`` separations (interpolated_separations) the other."""
+    if max(seen) >= half:
+        return sum(h <= -half for h in hidden) >= MIN_HIDDEN_PASSES
+    if min(seen) <= -half:
+        return sum(h >= half for h in hidden) >= MIN_HIDDEN_PASSES
+    return False
 
 
 def _extent(xs: deque[float], ys: deque[float]) -> float:

@@ -22,10 +22,13 @@ def _check() -> GaitCheck:
     return GaitCheck(P.gait_window, P.gait_swing, P.gait_travel, P.gait_lateral, P.gait_lateral_share)
 
 
-def _verdict(a: np.ndarray, b: np.ndarray, t: np.ndarray, d: tuple[float, float]) -> bool | None:
+def _verdict(a: np.ndarray, b: np.ndarray, t: np.ndarray, d: tuple[float, float],
+             a_seen: np.ndarray | None = None) -> bool | None:
+    """The check's verdict after the scans ``t``; ``a_seen``: the scans in which ``a`` is seen (default all)."""
     g = _check()
-    for tk, ak, bk in zip(t, a, b):
-        g.add(float(tk), (float(ak[0]), float(ak[1])), (float(bk[0]), float(bk[1])))
+    for k, (tk, ak, bk) in enumerate(zip(t, a, b)):
+        seen = a_seen is None or a_seen[k]
+        g.add(float(tk), (float(ak[0]), float(ak[1])) if seen else None, (float(bk[0]), float(bk[1])))
     return g.walking(d)
 
 
@@ -57,6 +60,50 @@ def test_rigid_pair_from_a_moving_robot_fails(seed: int) -> None:
     d = mid[-1] - mid[-20]
     d = tuple(d / np.hypot(*d))
     assert _verdict(seen[:, 0], seen[:, 1], t, d) is False
+
+
+@pytest.mark.parametrize("speed", [0.6, 1.2, 1.8])
+def test_walking_shins_seen_along_the_walk_pass(speed: float) -> None:
+    """A walker comes straight at the sensor (the positions' origin): with a step width
+    of 0.10 m the rear shin lies within a shin diameter of the front one's line of sight,
+    in its shadow; here leg ``a`` is hidden whenever it is the rear one (the sensor a
+    little to ``b``'s side), so the scans with both legs show one fore-aft order only;
+    ``a``'s hidden track shows the other."""
+    rng = np.random.default_rng(int(100 * speed))
+    t = np.arange(0.0, 4.0, 0.1)                      # still 0.8 m short of the sensor at 1.8 m/s
+    legs = gait_legs(t, np.array([8.0, 0.0]), math.pi, speed) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    a, b = legs[:, 0], legs[:, 1]
+    hidden = np.hypot(a[:, 0], a[:, 1]) > np.hypot(b[:, 0], b[:, 1])
+    assert hidden.any() and not hidden.all()
+    d = (-1.0, 0.0)
+    f_seen = ((a - b) @ np.array(d))[~hidden]
+    assert (f_seen > -0.5 * P.gait_swing).all()       # the pair scans alone never show b ahead
+    assert _verdict(a, b, t, d, a_seen=~hidden) is True
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rigid_pair_with_a_member_hidden_fails(seed: int) -> None:
+    """The chair pair of test_rigid_pair_from_a_moving_robot_fails with one leg hidden in
+    runs of 0.3-1 s: its interpolated track keeps the pair's fore-aft order."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 6.0, 0.1)
+    v, w = rng.uniform(0.5, 1.5), rng.uniform(-0.5, 0.5)
+    yaw = w * t
+    pos = np.column_stack((np.cumsum(v * np.cos(yaw)) * 0.1, np.cumsum(v * np.sin(yaw)) * 0.1))
+    chair = np.array([[3.0, 0.5], [3.0 + 0.4 * math.cos(rng.uniform(0, math.pi)), 0.9]])
+    rot = np.stack([np.stack([np.cos(yaw), np.sin(yaw)], -1), np.stack([-np.sin(yaw), np.cos(yaw)], -1)], 1)
+    seen = np.einsum("nij,nkj->nki", rot, chair[None] - pos[:, None]) + rng.normal(0.0, NOISE, (len(t), 2, 2))
+    mid = seen.mean(axis=1)
+    d = mid[-1] - mid[-20]
+    d = tuple(d / np.hypot(*d))
+    shown = np.ones(len(t), bool)
+    k = 0
+    while k < len(t):
+        k += int(rng.integers(3, 8))
+        gap = int(rng.integers(3, 11))
+        shown[k:k + gap] = False
+        k += gap
+    assert _verdict(seen[:, 0], seen[:, 1], t, d, a_seen=shown) is False
 
 
 def test_leg_paired_with_a_still_object_fails() -> None:

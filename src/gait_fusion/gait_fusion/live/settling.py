@@ -24,7 +24,7 @@ actual change (window against the batch over all the data) was at most
 events' values are, to a quarter of the live = batch tolerance (2 ms, 1 mm):
 FC, FO (level crossings of the tangential acceleration: a change da of it moves
 a crossing of the level l x the peak by at most (1 + l) da / slope) and the
-anchor (positions), each at the latest instant it depends on (``release_end``).
+anchor (positions), each at the latest instant it depends on (``ContactSettling``).
 
 Measured ratio (window ends every 0.1 s, instants 0-0.6 s before them, over the
 shipped walk and the family's sharp, asymmetric, stop_mid and shuffle walkers at
@@ -40,6 +40,7 @@ anchor 0.7 mm from the batch's.  There ``event_lag_max`` releases the contact
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cached_property
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
@@ -146,45 +147,61 @@ def _first_final(end: float, shift: np.ndarray, bad: np.ndarray) -> float:
     return end + (float(shift[last[-1]]) + 1.0 / RATE_HZ if len(last) else 0.0)
 
 
-def release_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, longest: float) -> float:
-    """The earliest window end from which ``c``'s events are final (at most ``end`` +
-    ``longest``), read off this window's spread on the 200 Hz grid, which depends on
-    the distance from the end.  Final: K_SIGMA times the spread at most TIME_TOL for
-    FC and FO (a crossing of the level ``level`` x the peak moves by (da(crossing) +
-    level da(peak)) / slope: events.FO_LEVEL for FO, FC_LEVEL for FC, CLOSING_FC_LEVEL
-    for a closing contact's) and at most POSITION_TOL for the position (``place_end``)."""
-    shift = _shifts(longest)
-    after = _first_after(traj, c.fo_t) if np.isfinite(c.fo_t) else None
-    bad = _place_unsettled(c, spread, shift, after)
-    if after is not None:
-        bad |= (_spread_at(spread, 2, c.fo_t, shift) + FO_LEVEL * _spread_at(spread, 2, after[0], shift)) \
-            / crossing_slope(traj, c.fo_t) > TIME_TOL
-    if np.isfinite(c.fc_t):
-        level = FC_LEVEL if np.isfinite(c.fo_t) else CLOSING_FC_LEVEL
-        bad |= (1.0 + level) * _spread_at(spread, 2, c.fc_t, shift) / crossing_slope(traj, c.fc_t) > TIME_TOL
-    return _first_final(end, shift, bad)
+class ContactSettling:
+    """When one contact's place and events are final, read off a window's spread on
+    the 200 Hz grid (which depends on the distance from the window's end):
+    ``place_end`` and ``release_end`` share the leads, the instants after FO and the
+    place's bound, each computed once."""
 
+    def __init__(self, c: Contact, traj: SplineTrajectory, spread: Spread, longest: float) -> None:
+        self.c, self.traj, self.spread = c, traj, spread
+        self.shift = _shifts(longest)
 
-def place_end(c: Contact, traj: SplineTrajectory, spread: Spread, end: float, longest: float,
-              level: float) -> float:
-    """The earliest window end from which ``c``'s time ``t`` and place (x, y) -- what its
-    /gait/steps message carries -- are final (at most ``end`` + ``longest``; FC and FO
-    may not be yet: ``release_end``).  The place: K_SIGMA times the position spread at
-    most POSITION_TOL at the latest instant it depends on (the anchor: the first
-    instant at SLOW_SPEED after FO; a closing contact's rest average, REST_AVERAGE[1]
-    after it).  The time of a walking stance, t = (t_l + t_r) / 2, the crossings of
-    the level thr = v_min + level (min(v_peak) - v_min) (steps.valley_crossings): a
-    speed change ds moves a crossing x by (ds(x) + dthr) / |dv/dt(x)|, dthr at most
-    (1 - level) ds(v_min) + level ds(lower peak) (``_level_spread``); so
-    0.5 sum_x (ds(x) + dthr) / |dv/dt(x)| <= TIME_TOL (``level``: StepConfig.valley_level).  Without its
-    crossings (a closing contact, a stance cut by a half step or a gap) the time is
-    final with the events (``release_end``)."""
-    if not (np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t)):
-        return release_end(c, traj, spread, end, longest)
-    shift = _shifts(longest)
-    after = _first_after(traj, c.fo_t) if np.isfinite(c.fo_t) else None
-    bad = _place_unsettled(c, spread, shift, after) | _time_unsettled(c, traj, spread, shift, level)
-    return _first_final(end, shift, bad)
+    @cached_property
+    def after(self) -> tuple[float, float] | None:
+        """``_first_after`` the contact's FO, None without one."""
+        return _first_after(self.traj, self.c.fo_t) if np.isfinite(self.c.fo_t) else None
+
+    @cached_property
+    def place_unsettled(self) -> np.ndarray:
+        """Per lead: whether the place can still move by more than POSITION_TOL."""
+        return _place_unsettled(self.c, self.spread, self.shift, self.after)
+
+    def release_end(self, end: float) -> float:
+        """The earliest window end from which the contact's events are final (at most
+        ``end`` + ``longest``).  Final: K_SIGMA times the spread at most TIME_TOL for
+        FC and FO (a crossing of the level ``level`` x the peak moves by (da(crossing) +
+        level da(peak)) / slope: events.FO_LEVEL for FO, FC_LEVEL for FC, CLOSING_FC_LEVEL
+        for a closing contact's) and at most POSITION_TOL for the position (``place_end``)."""
+        c, traj, spread, shift, after = self.c, self.traj, self.spread, self.shift, self.after
+        bad = self.place_unsettled.copy()
+        if after is not None:
+            bad |= (_spread_at(spread, 2, c.fo_t, shift) + FO_LEVEL * _spread_at(spread, 2, after[0], shift)) \
+                / crossing_slope(traj, c.fo_t) > TIME_TOL
+        if np.isfinite(c.fc_t):
+            level = FC_LEVEL if np.isfinite(c.fo_t) else CLOSING_FC_LEVEL
+            bad |= (1.0 + level) * _spread_at(spread, 2, c.fc_t, shift) / crossing_slope(traj, c.fc_t) > TIME_TOL
+        return _first_final(end, shift, bad)
+
+    def place_end(self, end: float, level: float) -> float:
+        """The earliest window end from which the contact's time ``t`` and place (x, y) --
+        what its /gait/steps message carries -- are final (at most ``end`` + ``longest``;
+        FC and FO may not be yet: ``release_end``).  The place: K_SIGMA times the
+        position spread at most POSITION_TOL at the latest instant it depends on (the
+        anchor: the first instant at SLOW_SPEED after FO; a closing contact's rest
+        average, REST_AVERAGE[1] after it).  The time of a walking stance, t = (t_l +
+        t_r) / 2, the crossings of the level thr = v_min + level (min(v_peak) - v_min)
+        (steps.valley_crossings): a speed change ds moves a crossing x by (ds(x) + dthr)
+        / |dv/dt(x)|, dthr at most (1 - level) ds(v_min) + level ds(lower peak)
+        (``_level_spread``); so 0.5 sum_x (ds(x) + dthr) / |dv/dt(x)| <= TIME_TOL
+        (``level``: StepConfig.valley_level).  Without its crossings (a closing contact,
+        a stance cut by a half step or a gap) the time is final with the events
+        (``release_end``)."""
+        c = self.c
+        if not (np.isfinite(c.valley_t[0]) and np.isfinite(c.next_swing_t)):
+            return self.release_end(end)
+        bad = self.place_unsettled | _time_unsettled(c, self.traj, self.spread, self.shift, level)
+        return _first_final(end, self.shift, bad)
 
 
 def _place_unsettled(c: Contact, spread: Spread, shift: np.ndarray, after: tuple[float, float] | None

@@ -92,7 +92,7 @@ from gait_fusion.core.steps import (
     speed_grid,
     swing_peaks,
 )
-from gait_fusion.live.settling import RATE_HZ, Spread, edge_spread, place_end, release_end
+from gait_fusion.live.settling import RATE_HZ, ContactSettling, Spread, edge_spread
 from leg_detector.shared.frames import Pose2D
 from leg_detector.shared.observation import LegObservation
 
@@ -655,7 +655,7 @@ class LiveFusion:
         bound is read off this window's spread shifted back by ``end - settled`` (the
         spread of a window at its own end's distance), so an event that reads those
         observations is held until a window holds their association final.  Each contact
-        whose time and place are final (``settling.place_end``) is placed in ``out`` at once, even where its events are not;
+        whose time and place are final (``ContactSettling.place_end``) is placed in ``out`` at once, even where its events are not;
         a window on EVENT_GRID is scheduled for when a place not final yet will be, when
         that comes before the next hop window (the events, which only the steps wait for,
         with their next opposite contact, are released by the windows that come).  At the
@@ -681,15 +681,16 @@ class LiveFusion:
                 if c.side not in late:
                     late[c.side] = found_by_lag(c.side)
                 return c.t in late[c.side]
+            settling = ContactSettling(c, traj, spreads[c.side], longest)
             if self._placed_as(c) is None:
-                placed_at = place_end(c, traj, spreads[c.side], final_end, longest, self.step_cfg.valley_level)
+                placed_at = settling.place_end(final_end, self.step_cfg.valley_level)
                 if placed_at <= final_end + 1e-9 or by_lag():
                     self._place([c], out)
                 else:
                     self._schedule(placed_at + lead, end)
             if blocked:
                 continue
-            if release_end(c, traj, spreads[c.side], final_end, longest) <= final_end + 1e-9 or by_lag():
+            if settling.release_end(final_end) <= final_end + 1e-9 or by_lag():
                 released.append(c)
             else:
                 blocked = True

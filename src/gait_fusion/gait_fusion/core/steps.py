@@ -960,7 +960,8 @@ def with_evidence(c: Contact, legs: Sequence[SplineTrajectory], rate_hz: float,
             if len(t):
                 peaks = (max(peaks[0], float(np.max(np.linalg.norm(tr.on_grid(t, rate_hz, 1), axis=1)))),
                          max(peaks[1], float(np.max(np.linalg.norm(tr.on_grid(t, rate_hz, 2), axis=1)))))
-    fc_gap, fo_gap = (float(legs[0].data_gap(np.array([e]))[0]) if np.isfinite(e) else NAN for e in (c.fc_t, c.fo_t))
+    events = (c.fc_t, c.fo_t)
+    fc_gap, fo_gap = (float(g) if np.isfinite(e) else NAN for g, e in zip(legs[0].data_gap(np.array(events)), events))
     return replace(c, unseen=max(tr.longest_gap(a, b) for tr in legs), peak_speed=peaks[0],
                    peak_acceleration=peaks[1], fc_gap=fc_gap, fo_gap=fo_gap)
 

@@ -37,6 +37,19 @@ transition can be missed by the rule:
   into the stance, with no deceleration to mark the landing; at a slow start the
   leading foot's first swing does not reach ``min_swing_speed``: core.initiation
   finds it).  A walk that starts again after a stop starts so too.
+  The walk's first landing (the leading foot's: no contact of the other foot
+  before it in the walk) is placed by its stride instead where its foot off was
+  seen (``_stride_before``): its next landing is its next swing mirrored about
+  that swing's speed peak P_a' from its foot off, and the stride ending there
+  lasts as long as the other foot's stride over it, between that foot's swing
+  peaks P_b (into the contact ``b`` after it) and P_b' (out of it):
+
+      FC_a = 2 P_a' - FO_a - (P_b' - P_b)                                  (s)
+
+  two sharp maxima and a sharp foot off, where the double support's rule reads the
+  trailing foot's lift-off (40-60 ms late on the walker family's fast starts: its
+  shin already moves in the push-off) and, where the rule's FC is kept, the end of
+  the leading foot's push-off.
 
 * **The trailing foot's first landing.**  Its swing from standing peaks slower than a
   steady swing (2.9 against 3.8 m/s on the walker family at 1.7 m/s), so its
@@ -168,6 +181,32 @@ def _first_trailing_landing(ordered: Sequence[Contact], walk: Sequence[int], tur
     return replace(b, fc_t=fc, fc_inferred=True) if fc < b.fc_t else b
 
 
+def _stride_before(a: Contact, b: Contact) -> float:
+    """FC of ``a`` one stride of the other foot before its next landing (module docstring,
+    (s)): FC_a = 2 P_a' - FO_a - (P_b' - P_b), ``b`` the other foot's next contact; NaN where
+    a's foot off was not seen (inferred, or in a gap over HIDDEN_EVENT_GAP)."""
+    if a.fo_inferred or not a.fo_gap <= HIDDEN_EVENT_GAP:
+        return math.nan
+    return 2.0 * a.next_swing_t - a.fo_t - (b.next_swing_t - b.swing_peak_t)
+
+
+def _first_landing(a: Contact, b: Contact, ds: float, leads: bool) -> Contact:
+    """``a`` (a contact from standing; ``b`` the other foot's next contact, ``ds`` the double
+    support that closes a's stance by the rules; ``leads``: a is the walk's first landing) with
+    its FC by its stride (``_stride_before``) where a leads, lands before b and its foot off was
+    seen; else at b's lift-off less the double support where the rule's FC cannot be a landing
+    (START_DS_RATIO, module docstring)."""
+    fc = _stride_before(a, b) if leads else math.nan
+    if math.isfinite(fc) and fc < b.fc_t:
+        return replace(a, fc_t=fc, fc_inferred=True)
+    ds = max(ds, MIN_DOUBLE_SUPPORT)   # a trailing FC after this FO (a fast start) leaves it unmeasured
+    fc = b.lift_t - ds
+    initial = b.lift_t - a.fc_t    # the double support that opens the stance, by the rule
+    if fc < b.fc_t and not START_DS_RATIO[0] * ds <= initial <= START_DS_RATIO[1] * ds:
+        return replace(a, fc_t=fc, fc_inferred=True)
+    return a
+
+
 def _foot_off(a: Contact, b: Contact, past: Sequence[float]) -> float:
     """A's FO where its own comes before (or with) B's FC (module docstring): the mirrored
     FO where it is at least MIN_DOUBLE_SUPPORT after B's FC; else B's FC plus the median of
@@ -199,11 +238,8 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
                     past.append(ds)
             elif not first:
                 out[i] = replace(a, fo_t=_foot_off(a, b, past), fo_inferred=True)
-            if first:   # a trailing FC after this FO (a fast start) leaves the double support unmeasured
-                ds = max(ds, MIN_DOUBLE_SUPPORT)
-                fc = b.lift_t - ds
-                initial = b.lift_t - a.fc_t    # the double support that opens the stance, by the rule
-                if fc < b.fc_t and not START_DS_RATIO[0] * ds <= initial <= START_DS_RATIO[1] * ds:
-                    out[i] = a = replace(a, fc_t=fc, fc_inferred=True)
+            if first:
+                leads = _next_of_foot(out, walk, i, own=False, step=-1) is None   # the walk's first foot
+                out[i] = a = _first_landing(a, b, ds, leads)
                 out[j] = _first_trailing_landing(out, walk, turn, i, j)
     return out

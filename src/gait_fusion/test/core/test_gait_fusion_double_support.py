@@ -134,6 +134,38 @@ def test_first_step_from_standing_lands_one_double_support_before_the_trailing_f
     assert not out[1].fc_inferred and out[1].fc_t == 3.02
 
 
+def test_first_contact_lands_a_stride_of_the_other_foot_before_its_next_landing() -> None:
+    # the leading foot's rule FC 2.10 is the end of its push-off; its foot off 2.81 (seen) and next swing
+    # peak 3.01 put its next landing at 2 * 3.01 - 2.81 = 3.21; the trailing foot's swing peaks 2.545 and
+    # 3.485 give the stride: FC = 3.21 - 0.94 = 2.27
+    lead = replace(contact("right", 2.10, 2.81, from_rest=True), fo_gap=0.05, next_swing_t=3.01)
+    trail = replace(contact("left", 2.75, 3.30, lift=2.42, from_rest=True), swing_peak_t=2.545,
+                    next_swing_t=3.485, fo_gap=0.05)
+    nxt = replace(contact("right", 3.22, 3.73, lift=2.81), swing_peak_t=3.01, next_swing_t=3.945)
+    out = reconciled([lead, trail, nxt])
+    assert out[0].fc_inferred and out[0].fc_t == pytest.approx(2.27)
+    # the trailing foot started from standing too, but the walk's first landing was the other foot's
+    assert out[1].fc_t == 2.75 and not out[1].fc_inferred
+    # a foot off not seen (in a gap of the leg's observations): the double support's rule
+    out = reconciled([replace(lead, fo_gap=HIDDEN_EVENT_GAP + 0.1), trail, nxt])
+    assert out[0].fc_t == pytest.approx(2.42 - (2.81 - 2.75))   # lift less the closing double support
+
+
+@pytest.mark.parametrize("speed", ["slow", "normal", "fast"])
+@pytest.mark.parametrize("member", ["sharp", "plateau", "double", "asymmetric", "variable", "stop_mid"])
+def test_first_contact_of_every_walk_against_the_family_truth(member: str, speed: str) -> None:
+    # the stride rule's error is the mirrored landing's (the swing's speed peak at 48-49 % of it: 6-25 ms
+    # early), the foot off's (+-30 ms) and the two feet's stride difference (2 % of a 1.0-1.4 s stride,
+    # 8 % for variable): 0.06 s; the double support's rule put these 0.05-0.23 s off (e.g. sharp slow
+    # +56 ms, plateau fast -164 ms, variable slow +173 ms)
+    steps, bouts = _walk_events(member, speed)
+    for footfalls in bouts:
+        first = footfalls[0]
+        near = [s for s in steps if s.side == first.side and abs(s.foot_contact_t - first.fc_t) <= 0.5]
+        assert near, (member, first)
+        assert min(abs(s.foot_contact_t - first.fc_t) for s in near) <= 0.06, (member, first, near)
+
+
 def test_first_contact_kept_where_it_agrees_with_the_double_support() -> None:
     # a slow start whose leading swing was not found: the first contact is the trailing foot's, its FC holds
     walk = [contact("left", 3.56, 4.61, from_rest=True), contact("right", 4.36, 5.40, lift=3.74)]

@@ -38,18 +38,19 @@ transition can be missed by the rule:
   leading foot's first swing does not reach ``min_swing_speed``: core.initiation
   finds it).  A walk that starts again after a stop starts so too.
   The walk's first landing (the leading foot's: no contact of the other foot
-  before it in the walk) is placed by its stride instead where its foot off was
-  seen (``_stride_before``): its next landing is its next swing mirrored about
-  that swing's speed peak P_a' from its foot off, and the stride ending there
-  lasts as long as the other foot's stride over it, between that foot's swing
-  peaks P_b (into the contact ``b`` after it) and P_b' (out of it):
+  before it in the walk) is placed by the other foot's swing instead where its own
+  foot off was seen (``_stance_mirrored``): that swing starts a double support after
+  the landing and ends a double support before the foot off, and is near symmetric
+  about its speed peak P_b, so the stance is symmetric about P_b:
 
-      FC_a = 2 P_a' - FO_a - (P_b' - P_b)                                  (s)
+      FC_a = 2 P_b - FO_a                                                  (s)
 
-  two sharp maxima and a sharp foot off, where the double support's rule reads the
-  trailing foot's lift-off (40-60 ms late on the walker family's fast starts: its
-  shin already moves in the push-off) and, where the rule's FC is kept, the end of
-  the leading foot's push-off.
+  a sharp maximum (refined by a parabola, ``Contact.swing_top_t``) and a sharp foot
+  off, where the double support's rule reads the trailing foot's lift-off (40-60 ms
+  late on the walker family's fast starts: its shin already moves in the push-off)
+  and, where the rule's FC is kept, the end of the leading foot's push-off.  An
+  asymmetric walk's two double supports differ (its first FC 56-85 ms late on the
+  family's hemiparetic walker).
 
 * **The trailing foot's first landing.**  Its swing from standing peaks slower than a
   steady swing (2.9 against 3.8 m/s on the walker family at 1.7 m/s), so its
@@ -72,6 +73,13 @@ transition can be missed by the rule:
   SHARE_REACH contacts before it (``fc_inferred``; the live fusion keeps STEP_CONTEXT
   contacts before an unreleased step, so it has the same ones).  Without such a share
   the rule's FC stays.  A double support with a hidden end is not measured.
+
+* **A foot off hidden in a gap.**  Where the leg was not observed for longer than
+  ``HIDDEN_EVENT_GAP`` around its FO, the spline's acceleration across the gap is no
+  push-off (the line layout's far leg: 0.1-0.3 s early); FO is then the mirrored FO,
+  else the other foot's FC plus the walk's double support (as a foot off before the
+  other foot's contact, ``fo_inferred``), except for the walk's first landing (its
+  landing swing is the half step from standing: no mirror).
 
 Neither applies where the foot lands again before that next contact of the other
 foot (a landing of the other foot between them was missed: its FC is no end of this
@@ -128,7 +136,9 @@ def _landed_again_first(ordered: Sequence[Contact], walk: Sequence[int], i: int,
 
 
 def _observed_fc(c: Contact) -> bool:
-    return math.isfinite(c.fc_t) and not c.fc_inferred and not c.fc_gap > HIDDEN_EVENT_GAP
+    """A landing placed from the leg's own motion, or a walk's first from standing (its FC is
+    inferred in any case, the push-off hides it), outside a gap of the leg's observations."""
+    return math.isfinite(c.fc_t) and (not c.fc_inferred or c.from_rest) and not c.fc_gap > HIDDEN_EVENT_GAP
 
 
 def _landing_share(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], j: int) -> float | None:
@@ -181,22 +191,22 @@ def _first_trailing_landing(ordered: Sequence[Contact], walk: Sequence[int], tur
     return replace(b, fc_t=fc, fc_inferred=True) if fc < b.fc_t else b
 
 
-def _stride_before(a: Contact, b: Contact) -> float:
-    """FC of ``a`` one stride of the other foot before its next landing (module docstring,
-    (s)): FC_a = 2 P_a' - FO_a - (P_b' - P_b), ``b`` the other foot's next contact; NaN where
-    a's foot off was not seen (inferred, or in a gap over HIDDEN_EVENT_GAP)."""
+def _stance_mirrored(a: Contact, b: Contact) -> float:
+    """FC of ``a`` as its foot off mirrored about the speed peak of the other foot's swing into
+    ``b`` (module docstring, (s)): 2 P_b - FO_a; NaN where a's foot off was not seen (inferred,
+    or in a gap over HIDDEN_EVENT_GAP)."""
     if a.fo_inferred or not a.fo_gap <= HIDDEN_EVENT_GAP:
         return math.nan
-    return 2.0 * a.next_swing_t - a.fo_t - (b.next_swing_t - b.swing_peak_t)
+    return 2.0 * b.swing_top_t - a.fo_t
 
 
 def _first_landing(a: Contact, b: Contact, ds: float, leads: bool) -> Contact:
     """``a`` (a contact from standing; ``b`` the other foot's next contact, ``ds`` the double
     support that closes a's stance by the rules; ``leads``: a is the walk's first landing) with
-    its FC by its stride (``_stride_before``) where a leads, lands before b and its foot off was
-    seen; else at b's lift-off less the double support where the rule's FC cannot be a landing
-    (START_DS_RATIO, module docstring)."""
-    fc = _stride_before(a, b) if leads else math.nan
+    its FC mirrored about b's swing (``_stance_mirrored``) where a leads, lands before b and
+    its foot off was seen; else at b's lift-off less the double support where the rule's FC
+    cannot be a landing (START_DS_RATIO, module docstring)."""
+    fc = _stance_mirrored(a, b) if leads else math.nan
     if math.isfinite(fc) and fc < b.fc_t:
         return replace(a, fc_t=fc, fc_inferred=True)
     ds = max(ds, MIN_DOUBLE_SUPPORT)   # a trailing FC after this FO (a fast start) leaves it unmeasured
@@ -230,16 +240,18 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
         b = out[j]
         past = history.setdefault(walk[i], [])
         if math.isfinite(a.fo_t):
-            ds = a.fo_t - b.fc_t
             first = a.from_rest and math.isfinite(b.lift_t)   # a start from standing, also after a stop
+            leads = first and _next_of_foot(out, walk, i, own=False, step=-1) is None   # the walk's first foot
             hidden_fo, hidden_fc = a.fo_gap > HIDDEN_EVENT_GAP, b.fc_gap > HIDDEN_EVENT_GAP
+            if hidden_fo and not leads and not a.fo_inferred:   # a lift-off not seen: the spline's is no event
+                out[i] = a = replace(a, fo_t=_foot_off(a, b, past), fo_inferred=True)
+            ds = a.fo_t - b.fc_t
             if ds >= MIN_DOUBLE_SUPPORT:
                 if not (hidden_fo or hidden_fc):
                     past.append(ds)
             elif not first:
                 out[i] = replace(a, fo_t=_foot_off(a, b, past), fo_inferred=True)
             if first:
-                leads = _next_of_foot(out, walk, i, own=False, step=-1) is None   # the walk's first foot
                 out[i] = a = _first_landing(a, b, ds, leads)
                 out[j] = _first_trailing_landing(out, walk, turn, i, j)
     return out

@@ -284,6 +284,10 @@ class StanceEvents:
     """FO as the next swing's start mirrored about its speed peak (module docstring, (m));
     NaN where the next swing is not a regular one (a closing half step, a stance split
     at a gap)"""
+    peak_t: float = float("nan")
+    """the landing swing's speed peak, refined by a parabola (s): continuous in the
+    trajectory, where the grid sample moves by a whole sample between a live window
+    and the batch"""
 
 
 def mirrored_fo(t: np.ndarray, speed: np.ndarray, s: StanceIndex, fc_t: float) -> float:
@@ -310,7 +314,8 @@ def stance_events(t: np.ndarray, p: np.ndarray, speed: np.ndarray, a_t: np.ndarr
             half_width(t, a_t, s.acceleration, s.first_min, s.next_peak),
             dwell_centre(p, speed, s.peak, s.next_peak, SLOW_SPEED), (float(at_fc[0]), float(at_fc[1])),
             (float(heading[0]), float(heading[1])), length, float(t[i_min]), float(speed[i_min]),
-            float(speed[s.peak] - speed[i_min]), mirrored_fo(t, speed, s, float(fc))))
+            float(speed[s.peak] - speed[i_min]), mirrored_fo(t, speed, s, float(fc)),
+            refine_extremum(t, speed, s.peak)))
     return out
 
 

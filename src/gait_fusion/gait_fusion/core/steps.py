@@ -280,6 +280,10 @@ class Contact:
     core.double_support's estimate where the level rule's FO is not a foot off"""
     next_swing_t: float = NAN
     """time of the next swing's speed peak, which closes the stance (s; NaN: a closing contact)"""
+    swing_top_t: float = NAN
+    """``swing_peak_t`` refined by a parabola through the grid's speed samples (s;
+    events.refine_extremum): it moves with the trajectory, not by whole grid samples, so
+    an event computed from it is the same in a live window and the batch"""
     valley_t: tuple[float, float] = (NAN, NAN)
     """the two speed crossings whose midpoint is ``t`` (s; steps.valley_crossings), where ``t``
     is that midpoint (a walking stance; NaN else): what ``t`` depends on (live.settling)"""
@@ -586,7 +590,8 @@ def _stance_contact(side: str, tc: float, speed: float, gap: float, e: StanceEve
                    prominence=e.prominence, fc_x=e.fc_position[0], fc_y=e.fc_position[1],
                    in_place=in_place, lift_t=e.lift_t,
                    from_rest=start or rested(traj, other, t[f.peak], cfg), swing_peak_t=float(t[f.peak]),
-                   fo_mirrored_t=e.fo_mirrored, next_swing_t=float(t[f.next_peak]), valley_t=valley_t)
+                   fo_mirrored_t=e.fo_mirrored, next_swing_t=float(t[f.next_peak]), valley_t=valley_t,
+                   swing_top_t=e.peak_t)
 
 
 def until_half_step(e: StanceEvents, f: StanceIndex, top: int, t: np.ndarray, p: np.ndarray, speed: np.ndarray,
@@ -652,7 +657,7 @@ def step_in_gap(e: StanceEvents, f: StanceIndex, traj: SplineTrajectory, t: np.n
     unit = swing / max(length, 1e-9)
     after = replace(with_minimum(e, t, speed, stance_minimum(speed, fc_i, float(np.interp(e.fo_t, t, grid))), top),
                     fc_t=fc_t, fc_width=NAN, fc_position=(float(at_fc[0]), float(at_fc[1])),
-                    heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN, fo_mirrored=NAN,
+                    heading=(float(unit[0]), float(unit[1])), swing_length=length, lift_t=NAN, fo_mirrored=NAN, peak_t=NAN,
                     anchor=dwell_centre(p, speed, int(np.ceil(fc_i)), f.next_peak, SLOW_SPEED))
     return (float(t[i0]), before, f), (tc, after, replace(f, peak=top))
 

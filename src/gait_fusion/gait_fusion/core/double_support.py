@@ -45,8 +45,9 @@ transition can be missed by the rule:
 
       FC_a = 2 P_b - FO_a                                                  (s)
 
-  a sharp maximum (refined by a parabola, ``Contact.swing_top_t``) and a sharp foot
-  off, where the double support's rule reads the trailing foot's lift-off (40-60 ms
+  where FO_a comes after P_b (the other foot swings in this stance) and FC_a before
+  the other foot's FC: a sharp maximum (refined by a parabola, ``Contact.swing_top_t``)
+  and a sharp foot off, where the double support's rule reads the trailing foot's lift-off (40-60 ms
   late on the walker family's fast starts: its shin already moves in the push-off)
   and, where the rule's FC is kept, the end of the leading foot's push-off.  An
   asymmetric walk's two double supports differ (its first FC 56-85 ms late on the
@@ -203,11 +204,11 @@ def _stance_mirrored(a: Contact, b: Contact) -> float:
 def _first_landing(a: Contact, b: Contact, ds: float, leads: bool) -> Contact:
     """``a`` (a contact from standing; ``b`` the other foot's next contact, ``ds`` the double
     support that closes a's stance by the rules; ``leads``: a is the walk's first landing) with
-    its FC mirrored about b's swing (``_stance_mirrored``) where a leads, lands before b and
-    its foot off was seen; else at b's lift-off less the double support where the rule's FC
+    its FC mirrored about b's swing (``_stance_mirrored``) where a leads, its foot off was seen
+    after b's swing peak and the mirror lands before b; else at b's lift-off less the double support where the rule's FC
     cannot be a landing (START_DS_RATIO, module docstring)."""
     fc = _stance_mirrored(a, b) if leads else math.nan
-    if math.isfinite(fc) and fc < b.fc_t:
+    if math.isfinite(fc) and fc < b.fc_t and a.fo_t > b.swing_top_t:   # b swings in a's stance
         return replace(a, fc_t=fc, fc_inferred=True)
     ds = max(ds, MIN_DOUBLE_SUPPORT)   # a trailing FC after this FO (a fast start) leaves it unmeasured
     fc = b.lift_t - ds

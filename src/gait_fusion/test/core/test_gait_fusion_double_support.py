@@ -180,6 +180,10 @@ def test_first_contact_is_its_foot_off_mirrored_about_the_other_foots_swing_peak
     # a foot off not seen (in a gap of the leg's observations): the double support's rule
     out = reconciled([replace(lead, fo_gap=HIDDEN_EVENT_GAP + 0.1), trail, nxt])
     assert out[0].fc_t == pytest.approx(2.42 - (2.81 - 2.75))   # lift less the closing double support
+    # a foot off before the other foot's swing peak is no end of the stance it swings in (a leg whose
+    # data begin in the walk): the double support's rule
+    out = reconciled([replace(lead, fo_t=2.50), trail, nxt])
+    assert out[0].fc_t == pytest.approx(2.42 - MIN_DOUBLE_SUPPORT)
 
 
 @pytest.mark.parametrize("speed", ["slow", "normal", "fast"])

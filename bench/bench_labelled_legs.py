@@ -8,9 +8,12 @@ repository has no licence, so it is not shipped -- clone it and give its
     python bench/bench_labelled_legs.py DATASET_DIR    # or GAIT_LABELLED_LEGS=DATASET_DIR
 
 A labelled leg is a run of selected returns (split where the range jumps by
-more than 0.1 m or more than 3 bins are empty); its reference centre is the
-run's algebraic circle fit where that radius is 0.03-0.15 m, else its centroid
-0.07 m further along the line of sight.  Printed per detector configuration,
+more than 0.1 m or more than 3 bins are empty; the labels do not tell the two
+legs apart, so two legs side by side are one run: a run of >= 6 returns whose
+one algebraic circle leaves more than ``TWO_LEGS_RMS`` RMS is split in two
+where the two halves' circles leave the least squared residual); its
+reference centre is the run's algebraic circle fit where that radius is
+0.03-0.15 m, else its centroid 0.07 m further along the line of sight.  Printed per detector configuration,
 in one run: the labelled legs with a candidate (stateless fit) or an
 observation (labelled by the tracker) within 0.1 m, the published legs within
 0.15 m of a labelled leg of their scan, the noise model used and the radius
@@ -36,6 +39,10 @@ from lidar_driver.sim.effects import EFFECT_PRESETS
 BINS = 720
 RUN_JUMP = 0.1
 RUN_GAP = 3
+TWO_LEGS_RMS = 0.01
+"""m: one circle's RMS residual above which a labelled run is two legs.  On the 50cm
+folder's 696 runs of >= 6 returns it is <= 8 mm for 628 and > 20 mm for 55 (two arcs as
+plotted, chord 0.16-0.33 m); 5 lie at 8-10 mm and 8 at 10-20 mm."""
 
 
 @dataclass(frozen=True)
@@ -71,16 +78,34 @@ def reference_legs(scan: Scan, selected: np.ndarray) -> np.ndarray:
     breaks = np.flatnonzero((np.diff(idx) > RUN_GAP) | (np.abs(np.diff(r)) > RUN_JUMP)) + 1
     th = scan.angle_min + idx * scan.angle_increment
     xy = np.column_stack((r * np.cos(th), r * np.sin(th)))
-    return np.array([run_centre(p) for p in np.split(xy, breaks) if len(p) >= 3]).reshape(-1, 2)
+    legs = [leg for p in np.split(xy, breaks) if len(p) >= 3 for leg in one_or_two_legs(p)]
+    return np.array([run_centre(p) for p in legs]).reshape(-1, 2)
+
+
+def algebraic_circle(p: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """(centre, radius, sum of squared radial residuals) of the algebraic circle fit of ``p``:
+    least squares of 2 c.p + (R^2 - |c|^2) = |p|^2."""
+    a = np.column_stack((2.0 * p, np.ones(len(p))))
+    sol = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)[0]
+    radius = float(np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0)))
+    return sol[:2], radius, float(((np.hypot(*(p - sol[:2]).T) - radius) ** 2).sum())
+
+
+def one_or_two_legs(p: np.ndarray) -> list[np.ndarray]:
+    """A labelled run as one leg, or as two (side by side, no gap in the labels) when one
+    circle leaves more than ``TWO_LEGS_RMS`` RMS: split at the k (>= 3 returns each side)
+    minimising the two halves' squared residuals."""
+    if len(p) < 6 or algebraic_circle(p)[2] <= len(p) * TWO_LEGS_RMS ** 2:
+        return [p]
+    k = min(range(3, len(p) - 2), key=lambda j: algebraic_circle(p[:j])[2] + algebraic_circle(p[j:])[2])
+    return [p[:k], p[k:]]
 
 
 def run_centre(p: np.ndarray) -> np.ndarray:
     """Algebraic circle fit of a run's points, or its centroid pushed back along the line of sight."""
-    a = np.column_stack((2.0 * p, np.ones(len(p))))
-    sol = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)[0]
-    radius = np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0))
+    centre, radius, _ = algebraic_circle(p)
     if 0.03 <= radius <= 0.15:
-        return sol[:2]
+        return centre
     c = p.mean(axis=0)
     return c + 0.07 * c / np.linalg.norm(c)
 

@@ -116,6 +116,12 @@ class DetectorConfig:
     """A GLS fit whose z^T Q^-1 z exceeds this quantile of chi-square(n - 2) is not
     a circle of the known radius under the noise model (a mixed cluster, a
     chair's square leg, a bag): rejected.  1.0 turns the gate off."""
+    gate_near_person: bool = True
+    """A robust fit (``huber`` > 0) that is plausible but fails the chi-square gate is
+    still labelled where one of the tracked pair's legs is predicted (``GATE_FAILED``):
+    a real leg is not a circle to the static noise model (trousers, the shin's
+    outline), and the track, not the outline, says it is a leg there.  A plain GLS
+    fit that fails the gate has its centre pulled by its outliers: never kept."""
 
     def check(self) -> str | None:
         """Why these settings are invalid, or None."""
@@ -301,7 +307,13 @@ def plausible_fits(fits: CircleFits, xy: np.ndarray, ranges: np.ndarray, radius:
 Candidate = tuple[float, np.ndarray, np.ndarray, int, tuple[float, float], int]
 """A leg centre before labelling: time, centre, covariance, point count, centre as two floats,
 and for a half of a cluster split without a range notch its run (``ClusterBatch.modelled``;
-kept only as the tracked person's two legs, ``LegDetector._near_person``), else -1."""
+kept only as the tracked person's two legs, ``LegDetector._near_person``), ``GATE_FAILED``
+for a fit that failed the chi-square gate, else -1."""
+GATE_FAILED = -2
+"""Candidate run code of a plausible fit that failed the chi-square gate
+(``DetectorConfig.gate_near_person``): labelled only within the side classifier's
+association gate of a tracked leg's predicted place, never a stateless candidate,
+never in the radius estimate."""
 FreeRadius = float | tuple[np.ndarray, np.ndarray, np.ndarray] | None
 """A candidate's well-seen free radius (NaN: not well seen), or the (points,
 covariances, centre) to fit it from later, or None (too few points)."""
@@ -335,25 +347,28 @@ def fitted_candidates(pts: PointBatch, meta: np.ndarray, cfg: DetectorConfig,
         seen = fits.capped_chi2 if fits.capped_chi2 is not None else fits.chi2
         logged = keep & (clusters.modelled < 0)
         gate_log.append((clusters.scan[logged], passed[logged], seen[logged], fits.n_points[logged]))
-    keep &= passed
+    near = cfg.gate_near_person and cfg.huber > 0
+    failed = keep & ~passed & (clusters.modelled < 0) if near else np.zeros_like(keep)
+    keep &= passed | failed
     kept = keep.nonzero()[0]
+    run_code = np.where(failed, GATE_FAILED, clusters.modelled).take(kept)
     scan_of = clusters.scan[kept]
     m = meta.take(scan_of, axis=0)
     centres, covs = fits.centres.take(kept, axis=0), fits.covariances.take(kept, axis=0)
     times = centre_times(centres, m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 6])
     for c, cov, k, t, n, xy, mod in zip(centres, covs, scan_of.tolist(), times.tolist(),
                                         fits.n_points[kept].tolist(), centres.tolist(),
-                                        clusters.modelled[kept].tolist()):
+                                        run_code.tolist()):
         out[k].append((t, c, cov, int(n), tuple(xy), mod))
     if radii is not None and len(meta) == 1:
-        big = (fits.n_points[kept] >= WELL_SEEN_POINTS).tolist()
+        big = ((fits.n_points[kept] >= WELL_SEEN_POINTS) & (run_code != GATE_FAILED)).tolist()
         first = (clusters.counts.cumsum() - clusters.counts)[kept].tolist()
         counts = fits.n_points[kept].tolist()
         radii[0] = [(xy_rows[a:a + n], covs_rows[a:a + n], fits.centres[j]) if b else None
                     for a, n, b, j in zip(first, counts, big, kept.tolist())]
     elif radii is not None:
         free = np.full(len(kept), np.nan)
-        big = fits.n_points[kept] >= WELL_SEEN_POINTS
+        big = (fits.n_points[kept] >= WELL_SEEN_POINTS) & (run_code != GATE_FAILED)
         if big.any():
             sel = np.zeros(clusters.size, dtype=bool)
             sel[kept[big]] = True
@@ -374,7 +389,7 @@ def scan_times(meta: np.ndarray) -> np.ndarray:
 
 
 LEG_MODEL = ("leg_radius", "noise", "radius_error_var", "gamma_c", "max_iterations", "centre_method",
-             "clustering", "chi2_gate", "huber", "tukey", "radius_source")
+             "clustering", "chi2_gate", "gate_near_person", "huber", "tukey", "radius_source")
 """The DetectorConfig fields the clustering and the fits depend on."""
 
 
@@ -589,11 +604,12 @@ class LegDetector:
         """Leg centres of each of ``scans`` (this sensor's) without sides
         (stateless), every stage batched over all the scans' points and clusters;
         ``meta`` = scan_points.scan_metadata(scans) if the caller has it;
-        ``modelled``: with the halves of the splits without a range notch, which
-        the labelling keeps only near the tracked person (``Candidate``)."""
+        ``modelled``: with the halves of the splits without a range notch and the
+        fits that failed the chi-square gate, which the labelling keeps only near
+        the tracked person (``Candidate``)."""
         cfg = self.config
         return [[LegObservation(scan.frame_id, "unknown", 0.0, t, c, cov, n, cfg.centre_method)
-                 for t, c, cov, n, _, run in found if modelled or run < 0]
+                 for t, c, cov, n, _, run in found if modelled or run == -1]
                 for scan, found in zip(scans, self._candidates(scans, meta))]
 
     def _candidates(self, scans: list[Scan], meta: np.ndarray | None = None) -> list[list[Candidate]]:
@@ -661,14 +677,21 @@ class LegDetector:
         where they are predicted at ``t_scan`` (SideClassifier.pair_near_person, confirmed
         or not): a standing pair pressed together, a leg half hidden behind the other are
         kept; furniture, a leg merged with furniture, a blob where no pair is tracked are
-        not (two circles explain many a blob).  Only the gait check confirms a pair."""
+        not (two circles explain many a blob).  Only the gait check confirms a pair.
+        A fit that failed the chi-square gate (``GATE_FAILED``) is kept where one of the
+        tracked legs is predicted (SideClassifier.near_tracked_leg)."""
         runs: dict[int, list[int]] = {}
+        failed = []
         for k, c in enumerate(cands):
             if c[5] >= 0:
                 runs.setdefault(c[5], []).append(k)
-        if not runs:
+            elif c[5] == GATE_FAILED:
+                failed.append(k)
+        if not runs and not failed:
             return None
         keep = [True] * len(cands)
+        for k in failed:
+            keep[k] = self.sides.near_tracked_leg(cands[k][4], t_scan)
         for halves in runs.values():
             if not (len(halves) == 2 and self.sides.pair_near_person(cands[halves[0]][4], cands[halves[1]][4], t_scan)):
                 for k in halves:

@@ -314,6 +314,18 @@ class SideClassifier:
         straight = _dist(a, at[0]) <= reach and _dist(b, at[1]) <= reach
         return straight or (_dist(a, at[1]) <= reach and _dist(b, at[0]) <= reach)
 
+    def near_tracked_leg(self, a: Point, t: float) -> bool:
+        """``a`` lies within ``gate`` of where one of the tracked pair's two legs is
+        predicted at ``t`` (confirmed or not, as :meth:`pair_near_person`)."""
+        if self._tracks[0] is None or self._tracks[1] is None:
+            return False
+        reach = self.params.gate
+        for (x, y), seen, (vx, vy) in (self._tracks[0], self._tracks[1]):
+            dt = at_least(t - seen, 0.0)
+            if _dist(a, (x + vx * dt, y + vy * dt)) <= reach:
+                return True
+        return False
+
     def label(self, ident: int, p_assoc: float) -> tuple[str, float, str | None]:
         """(side, confidence, guess) of a detection given identity ``ident`` with
         association probability ``p_assoc``, by the current belief (classify's rule;

@@ -78,15 +78,15 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.64-0.77
+    assert s["legs_found"] >= 0.6, s                   # measured 0.65-0.78
     assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.81-1.00
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 64-77 % of the reference legs found (the misses mostly "
+    "issue 14 targets not met at the defaults: 65-78 % of the reference legs found (the misses mostly "
     "in a run 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a neighbour -- or a "
     "split whose halves are dropped while no pair is confirmed there), 81-100 % of walker scans with a "
-    "leg, 45-85 % of published legs on the walker (positive_4: a pair walking in front of a background "
+    "leg, 48-85 % of published legs on the walker (positive_4: a pair walking in front of a background "
     "too near for the reference to see it; positive_7: a walker followed beyond the reference's 5 m; "
     "a second person)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:

@@ -319,18 +319,21 @@ class SplineSmoother:
         s = (t - knots[k]) / h[k]
         phi = (_monomials(s) @ A_INV) * g[k]  # (n, 8): zeta(s) = phi . [z_{k-1}; z_k]
         info = np.linalg.inv(covs)
-        _add_sorted(pieces, k, _data_bands(phi, info))
+        np.add.at(pieces, k, _data_bands(phi, info))     # sequential per piece: the sums in time order
         rhs_obs = np.einsum("na,nc->nac", phi, np.einsum("nij,nj->ni", info, centres)).reshape(len(t), 16)
 
         # piece k's 16 columns are knot k's 8 then knot k+1's 8: the first halves
-        # of all pieces cover distinct columns, and so do the second halves
-        banded = np.zeros((BAND + 1, KNOT * (n_seg + 1)))
-        banded[:, :KNOT * n_seg] = pieces[:, :, :KNOT].transpose(1, 0, 2).reshape(BAND + 1, -1)
-        banded[:, KNOT:] += pieces[:, :, KNOT:].transpose(1, 0, 2).reshape(BAND + 1, -1)
+        # of all pieces cover distinct columns, and so do the second halves (written
+        # through (BAND + 1, n_seg, KNOT) views of the band: no transposed copies)
+        banded = np.empty((BAND + 1, KNOT * (n_seg + 1)))
+        banded[:, KNOT * n_seg:] = 0.0
+        banded[:, :KNOT * n_seg].reshape(BAND + 1, n_seg, KNOT)[...] = pieces[:, :, :KNOT].transpose(1, 0, 2)
+        ends = banded[:, KNOT:].reshape(BAND + 1, n_seg, KNOT)
+        ends += pieces[:, :, KNOT:].transpose(1, 0, 2)
         rhs = np.zeros((n_seg + 1, KNOT))
-        # knot j gets piece j-1's end terms, then piece j's start terms (time order, as np.add.at would)
-        _add_sorted(rhs, k + 1, rhs_obs[:, KNOT:])
-        _add_sorted(rhs, k, rhs_obs[:, :KNOT])
+        # knot j gets piece j-1's end terms, then piece j's start terms (time order)
+        np.add.at(rhs, k + 1, rhs_obs[:, KNOT:])
+        np.add.at(rhs, k, rhs_obs[:, :KNOT])
         return knots, banded, rhs.ravel()
 
     def fit(self, t: np.ndarray, centres: np.ndarray, covs: np.ndarray,
@@ -411,19 +414,6 @@ def _penalty_bands(h: np.ndarray, alphas: Sequence[float]) -> np.ndarray:
         blocks[:, :, c, :, c] = penalty
     bands = blocks.reshape(len(lengths), 256)[:, _BAND_OF_BLOCK] * _BAND_VALID
     return bands[piece_of]
-
-
-def _add_sorted(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
-    """``np.add.at(target, index, values)`` for a non-decreasing ``index``, in
-    the same order (so bit for bit the same sums) but vectorised: pass r adds
-    the r-th value of every run of equal indices, whose targets are distinct."""
-    if not len(index):
-        return
-    first = np.flatnonzero(np.concatenate(([True], index[1:] != index[:-1])))
-    rank = np.arange(len(index)) - np.repeat(first, np.diff(np.append(first, len(index))))
-    for r in range(int(rank.max()) + 1):
-        sel = rank == r
-        target[index[sel]] += values[sel]
 
 
 def equilibrate(banded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -189,13 +189,13 @@ def fit_noise_rows(rows: np.ndarray, gate: float = 0.999, iterations: int = 4
     upper = _chi2_per_dof_rows(gate, dof)
     relative = dof / dof.max()
     design = np.column_stack((np.ones_like(r), r * r, g2))
-    keep = s2 <= np.quantile(s2, 0.5) * 4.0          # a start free of the movers
+    keep = s2 <= _middle(s2, quantile=True) * 4.0    # a start free of the movers
     theta = np.zeros(3)
     for _ in range(iterations):
         if keep.sum() < 10:
             return None
         a, b = np.compress(keep, design, axis=0), s2[keep]      # np.compress: the rows' gather, faster
-        pred = a @ theta if theta.any() else np.full(len(b), max(float(np.median(b)), 1e-12))
+        pred = a @ theta if theta.any() else np.full(len(b), max(_middle(b), 1e-12))
         theta = _weighted_nnls(a, b, relative[keep] / np.maximum(pred, 1e-12) ** 2)
         pred_all = design @ theta
         keep = s2 <= upper * np.maximum(pred_all, 1e-12)
@@ -207,6 +207,21 @@ def fit_noise_rows(rows: np.ndarray, gate: float = 0.999, iterations: int = 4
     except np.linalg.LinAlgError:
         cov = np.full((3, 3), np.nan)
     return theta, cov, keep
+
+
+def _middle(x: np.ndarray, quantile: bool = False) -> float:
+    """``np.median(x)`` (``quantile``: ``np.quantile(x, 0.5)``) of a 1-d array of finite
+    floats, the same value from one partition: for even n the middle pair (a, b) gives
+    the median's (a + b) / 2 and the quantile's linear interpolation b - (b - a) * 0.5,
+    for odd n both are the middle value (the quantile's a + (b - a) * 0)."""
+    n = len(x)
+    k = (n - 1) // 2
+    pair = np.partition(x, (k, k + 1)) if n > 1 else x
+    a = float(pair[k])
+    b = float(pair[min(k + 1, n - 1)])
+    if n % 2:
+        return a + (b - a) * 0.0 if quantile else a
+    return b - (b - a) * 0.5 if quantile else (a + b) / 2.0
 
 
 def _chi2_per_dof_rows(gate: float, dof: np.ndarray) -> np.ndarray:
@@ -228,13 +243,21 @@ def _weighted_nnls(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     aw = a * w[:, None]
     g = aw.T @ a
     h = aw.T @ b
-    scale = np.sqrt(np.maximum(np.diag(g), 1e-300))
-    gs = g / np.outer(scale, scale) + 1e-12 * np.eye(len(g))   # equilibrated: the columns differ by orders of magnitude
+    scale = np.sqrt(np.maximum(g.diagonal(), 1e-300))
+    gs = g / (scale[:, None] * scale[None, :]) + _ridge(len(g))   # equilibrated: the columns differ by orders of magnitude
     try:
         np.linalg.cholesky(gs)
     except np.linalg.LinAlgError:
         return np.zeros(a.shape[1])
     return nonnegative_quadratic_minimum(gs, h / scale) / scale
+
+
+@lru_cache(maxsize=8)
+def _ridge(k: int) -> np.ndarray:
+    """1e-12 I_k, the equilibrated normal matrix's ridge (read-only, shared)."""
+    out = 1e-12 * np.eye(k)
+    out.flags.writeable = False
+    return out
 
 
 def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -249,18 +272,24 @@ def nonnegative_quadratic_minimum(g: np.ndarray, h: np.ndarray) -> np.ndarray:
         theta = np.linalg.solve(g[rows, cols], h[rows])[:, :, 0]
         negatives = cast(list[bool], (theta < 0.0).any(axis=1).tolist())
         solved.update(zip(masks, zip(theta, negatives)))
-    best, best_cost = np.zeros(k), 0.0
-    for mask in range(1, 1 << k):
+    best, best_cost, best_s = None, 0.0, None
+    for mask, s in _supports(k):
         theta_s, negative = solved[mask]
         if negative:
             continue
-        s = _support(mask, k)
-        cost = -float(h[s] @ theta_s)             # theta^T G theta - 2 h^T theta at theta_S
+        cost = -float(h.take(s) @ theta_s)        # theta^T G theta - 2 h^T theta at theta_S
         if cost < best_cost:
-            best_cost = cost
-            best = np.zeros(k)
-            best[s] = theta_s
-    return best
+            best_cost, best, best_s = cost, theta_s, s
+    out = np.zeros(k)
+    if best is not None:
+        out[best_s] = best
+    return out
+
+
+@lru_cache(maxsize=8)
+def _supports(k: int) -> tuple[tuple[int, np.ndarray], ...]:
+    """(mask, its support's indices) of every non-empty support of k variables, masks in order."""
+    return tuple((mask, np.array(_support(mask, k))) for mask in range(1, 1 << k))
 
 
 def _support(mask: int, k: int) -> list[int]:
@@ -445,7 +474,8 @@ class NoiseEstimator:
             while same < len(ready) and len(ready[same][1][0]) == n:
                 same += 1
             group, ready = ready[:same], ready[same:]
-            stack = np.stack([np.stack(scans) for _, scans, _, _ in group])
+            w = len(group[0][1])
+            stack = np.concatenate([r for _, scans, _, _ in group for r in scans]).reshape(len(group), w, n)
             lo, hi = np.array([limits for _, _, limits, _ in group]).transpose(2, 0, 1)
             with np.errstate(invalid="ignore"):         # out of [range_min, range_max]: no return
                 outside = ~((stack >= lo[:, :, None]) & (stack <= hi[:, :, None]))
@@ -458,8 +488,8 @@ class NoiseEstimator:
                     self._quant_added += 1
                 if len(rows):
                     complete = rows[:, 4] > 0.0
-                    self._rows.add(rows[complete])
-                    self._partial.add(rows[~complete])
+                    self._rows.add(rows.compress(complete, axis=0))
+                    self._partial.add(rows.compress(~complete, axis=0))
                     self._dirty = True
 
     @property

@@ -8,6 +8,7 @@ import pytest
 
 from leg_detector.shared.noise_estimation import (
     NoiseEstimator,
+    _middle,
     estimate_noise,
     range_step_counts,
     range_steps,
@@ -179,3 +180,17 @@ def test_batched_windows_and_counts_equal_one_at_a_time() -> None:
         if stopped:
             got.append(batched.estimate())
     assert len(expected) >= 3 and got == expected and expected[-1] is not None
+
+
+def test_middle_is_numpy_median_and_quantile_bit_for_bit() -> None:
+    """fit_noise_rows' start and first prediction (``_middle``) are np.quantile(x, 0.5) and
+    np.median(x) to the last bit: odd and even sizes, ties, one element, +-0."""
+    rng = np.random.default_rng(4)
+    samples = [np.array([0.0]), np.array([-0.0, 0.0]), np.array([2.0, 1.0]), np.array([3.0, 1.0, 2.0])]
+    for n in list(range(1, 40)) + [999, 1000, 4999]:
+        samples += [rng.standard_normal(n), rng.exponential(1e-5, n), rng.integers(0, 4, n) * 1e-6]
+    for x in samples:
+        before = x.copy()
+        assert np.float64(_middle(x, quantile=True)).tobytes() == np.float64(np.quantile(x, 0.5)).tobytes()
+        assert np.float64(_middle(x)).tobytes() == np.float64(np.median(x)).tobytes()
+        assert np.array_equal(x, before)        # the input is not reordered

@@ -152,9 +152,8 @@ def static_bin_rows_many(ranges: np.ndarray, angle_increments: Sequence[float],
     with np.errstate(invalid="ignore", divide="ignore"):
         filled = np.where(finite, r, 0.0)
         mean = np.where(enough, filled.sum(axis=1) / count, np.nan)
-        t_bar = np.stack([t @ f for f in finite]) / count               # 0 where every scan returned
-        trend = (np.stack([t @ f for f in filled]) - count * t_bar * mean) \
-            / (np.stack([(t * t) @ f for f in finite]) - count * t_bar * t_bar)   # one product per window
+        t_bar = (t @ finite) / count               # 0 where every scan returned; one product per window
+        trend = ((t @ filled) - count * t_bar * mean) / (((t * t) @ finite) - count * t_bar * t_bar)
         resid = np.where(finite, filled - mean[:, None, :] - (t[None, :, None] - t_bar[:, None, :])
                          * trend[:, None, :], 0.0)
         var = np.where(enough, (resid * resid).sum(axis=1) / (count - 2), np.nan)

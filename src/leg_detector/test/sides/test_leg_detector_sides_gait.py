@@ -43,11 +43,10 @@ def test_walking_shins_pass(speed: float, heading: float) -> None:
     assert _verdict(legs[:, 1], legs[:, 0], t, d) is True      # the identities' order is irrelevant
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_rigid_pair_from_a_moving_robot_fails(seed: int) -> None:
-    """Two chair legs 0.4 m apart in the frame of a robot driving at 0.5-1.5 m/s
-    and turning at up to 0.5 rad/s: the pair moves like a walker's midpoint but
-    keeps its separation."""
+def _chair_pair(seed: int) -> tuple[np.ndarray, np.ndarray, tuple[float, float], np.random.Generator]:
+    """(centres (n, 2, 2), times, walking direction of their midpoint, the generator) of two
+    chair legs 0.4 m apart in the frame of a robot driving at 0.5-1.5 m/s and turning at up
+    to 0.5 rad/s: the pair moves like a walker's midpoint but keeps its separation."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, 6.0, 0.1)
     v, w = rng.uniform(0.5, 1.5), rng.uniform(-0.5, 0.5)
@@ -59,6 +58,13 @@ def test_rigid_pair_from_a_moving_robot_fails(seed: int) -> None:
     mid = seen.mean(axis=1)
     d = mid[-1] - mid[-20]
     d = tuple(d / np.hypot(*d))
+    return seen, t, d, rng
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rigid_pair_from_a_moving_robot_fails(seed: int) -> None:
+    """The chair pair of _chair_pair: its separation never changes sign."""
+    seen, t, d, _ = _chair_pair(seed)
     assert _verdict(seen[:, 0], seen[:, 1], t, d) is False
 
 
@@ -83,19 +89,9 @@ def test_walking_shins_seen_along_the_walk_pass(speed: float) -> None:
 
 @pytest.mark.parametrize("seed", range(4))
 def test_rigid_pair_with_a_member_hidden_fails(seed: int) -> None:
-    """The chair pair of test_rigid_pair_from_a_moving_robot_fails with one leg hidden in
+    """The chair pair of _chair_pair with one leg hidden in
     runs of 0.3-1 s: its interpolated track keeps the pair's fore-aft order."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(0.0, 6.0, 0.1)
-    v, w = rng.uniform(0.5, 1.5), rng.uniform(-0.5, 0.5)
-    yaw = w * t
-    pos = np.column_stack((np.cumsum(v * np.cos(yaw)) * 0.1, np.cumsum(v * np.sin(yaw)) * 0.1))
-    chair = np.array([[3.0, 0.5], [3.0 + 0.4 * math.cos(rng.uniform(0, math.pi)), 0.9]])
-    rot = np.stack([np.stack([np.cos(yaw), np.sin(yaw)], -1), np.stack([-np.sin(yaw), np.cos(yaw)], -1)], 1)
-    seen = np.einsum("nij,nkj->nki", rot, chair[None] - pos[:, None]) + rng.normal(0.0, NOISE, (len(t), 2, 2))
-    mid = seen.mean(axis=1)
-    d = mid[-1] - mid[-20]
-    d = tuple(d / np.hypot(*d))
+    seen, t, d, rng = _chair_pair(seed)
     shown = np.ones(len(t), bool)
     k = 0
     while k < len(t):

@@ -82,6 +82,26 @@ transition can be missed by the rule:
   other foot's contact, ``fo_inferred``), except for the walk's first landing (its
   landing swing is the half step from standing: no mirror).
 
+* **The closing step.**  The walk ends with two landings without a foot off: the last
+  walking stance (foot A) and the other foot's closing step B beside it.  B's swing is a
+  short hover whose shin speed peaks as the foot leaves the floor and eases into the
+  landing (its landing has no sharp deceleration, and the level rule's FC is
+  -0.14...+0.12 s off on the walker family); the gait's rhythm goes on through it: on the
+  family's truth B lands one step time after A, within 14-26 ms RMSE of the walk's median
+  step time.  B's FC is its foot's previous landing FC_k (a walking stance, with a foot
+  off) plus twice the median of the walk's last STEP_HISTORY step times up to it, the FC
+  differences of consecutive landings of alternate feet, each seen (``_closing_step``):
+
+      FC_B = FC_k + 2 median(FC_m - FC_{m-1})                              (s)
+
+  (``fc_inferred``), where that comes after A's FC and more than HOVER_RATIO times the
+  walk's peak-to-FC time (FC less the landing swing's speed peak, median over the same
+  landings) after B's swing peak: the hover (the family's closing steps land 2-2.2 times
+  that after their peak; a shuffler's closing step is a full swing into the floor, 1.1-1.2
+  times, whose deceleration marks its landing).  The step times end two landings before
+  B, where the level rule's FCs are still a walking stance's (A's closing FC is late at
+  fast speed).
+
 Neither applies where the foot lands again before that next contact of the other
 foot (a landing of the other foot between them was missed: its FC is no end of this
 stance's double support).  Both use only the contact, its predecessors in the walk,
@@ -112,6 +132,15 @@ HIDDEN_EVENT_GAP = 0.15
 """s: an event inside a longer gap of its leg's observations was not seen (one sensor at 10 Hz
 leaves 0.1 s gaps; a hidden landing leaves 0.3-0.6 s).  The gaps are bimodal: 0.12 and
 0.25 give the same events on the walker family (bench_gait_events, paper noise)."""
+STEP_HISTORY = 4
+"""step times of the walk (the latest) whose median, twice, is its stride before a closing step:
+an even count holds as many steps of each foot, so the median is the mean of one of each where
+the two feet's step times differ (an asymmetric walk); it reads STEP_HISTORY + 2 contacts before the
+closing step (at most live.sliding_window.STEP_CONTEXT - 1, test_gait_fusion_double_support)"""
+HOVER_RATIO = 1.5
+"""a closing swing hovers where its landing by the walk's rhythm comes more than this many times the
+walk's peak-to-FC time after its speed peak (the walker family: 2-2.2 times; a shuffler's closing
+step, a full swing into the floor, 1.1-1.2 times)"""
 SHARE_REACH = 5
 """contacts before a hidden landing searched for its foot's seen landings (at most
 live.sliding_window.STEP_CONTEXT - 1, test_gait_fusion_double_support)"""
@@ -255,4 +284,44 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             if first:
                 out[i] = a = _first_landing(a, b, ds, leads)
                 out[j] = _first_trailing_landing(out, walk, turn, i, j)
-    return out
+    return [_closing_step(out, walk, turn, j) for j in range(len(out))]
+
+
+def _step_times(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], k: int) -> list[float]:
+    """The walk's last STEP_HISTORY step times up to contact ``k``: FC differences of consecutive
+    landings of alternate feet, both seen and neither a turn step, latest first."""
+    times: list[float] = []
+    m = k
+    while len(times) < STEP_HISTORY:
+        p = _next_of_foot(ordered, walk, m, own=False, step=-1)
+        if (p is None or p != m - 1 or turn[p] or turn[m]
+                or not (_observed_fc(ordered[p]) and _observed_fc(ordered[m]))):
+            break
+        times.append(ordered[m].fc_t - ordered[p].fc_t)
+        m = p
+    return times
+
+
+def _closing_step(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], j: int) -> Contact:
+    """Contact ``j`` with its FC one stride of the walk's rhythm after its foot's previous
+    landing ``k`` (module docstring, the closing step) where it is a closing step that hovers:
+    no foot off, its landing seen, right after the other foot's last landing ``i`` (no foot off
+    either), ``k`` right before ``i`` a walking stance (with a foot off) seen, and the landing
+    by the rhythm over HOVER_RATIO times the walk's peak-to-FC time after its swing peak; else
+    as it is."""
+    b = ordered[j]
+    if math.isfinite(b.fo_t) or turn[j] or b.fc_inferred or not _observed_fc(b) or j < 2:
+        return b
+    i, k = j - 1, j - 2
+    a, c = ordered[i], ordered[k]
+    if (walk[i] != walk[j] or walk[k] != walk[j] or turn[i] or turn[k] or a.side == b.side
+            or c.side != b.side or math.isfinite(a.fo_t) or not math.isfinite(c.fo_t) or not _observed_fc(c)):
+        return b
+    steps = _step_times(ordered, walk, turn, k)
+    tails = [t for m in range(k - len(steps), k + 1) if math.isfinite(t := ordered[m].fc_t - ordered[m].swing_peak_t)]
+    if not steps or not tails:
+        return b
+    fc = c.fc_t + 2.0 * statistics.median(steps)
+    if not fc - b.swing_peak_t > HOVER_RATIO * statistics.median(tails):
+        return b   # a full swing into the floor (a shuffler's closing step): its deceleration marks it
+    return replace(b, fc_t=fc, fc_inferred=True) if fc > a.fc_t else b

@@ -108,10 +108,13 @@ REACH_MARGIN = 0.5
 """s before a pending stance's LOOKBACK at which a window starts at the latest: the spline's
 start-edge pull (a window's first ~0.3 s differ from the batch by up to ~13 mm, 1-4 mm
 through the next 0.2 s on the walker family)"""
-STEP_CONTEXT = 6
+STEP_CONTEXT = 7
 """released contacts kept before the first unreleased one: a step's parameters
 need its own foot's previous contact and the opposite foot's two before it
-(gait_parameters), which alternating feet put within the last three"""
+(gait_parameters), which alternating feet put within the last three; the double
+support's rules read up to SHARE_REACH (a hidden landing) and STEP_HISTORY + 2 (a
+closing step) contacts back, and the first kept one reads as a walk's start, so
+they reach one less than this"""
 
 
 def _fallen(t: np.ndarray, speed: np.ndarray, peak: int, prominence: float) -> float:

@@ -15,7 +15,14 @@ import numpy as np
 import pytest
 
 from gait_fusion.core.combination import combine
-from gait_fusion.core.double_support import HIDDEN_EVENT_GAP, MIN_DOUBLE_SUPPORT, SHARE_REACH, reconcile_events
+from gait_fusion.core.double_support import (
+    HIDDEN_EVENT_GAP,
+    HOVER_RATIO,
+    MIN_DOUBLE_SUPPORT,
+    SHARE_REACH,
+    STEP_HISTORY,
+    reconcile_events,
+)
 from gait_fusion.core.events import StanceIndex, mirrored_fo, speed_grid
 from gait_fusion.core.gait_parameters import bouts_and_turns
 from gait_fusion.core.steps import Contact
@@ -274,3 +281,55 @@ def test_fast_trailing_first_landing_against_the_family_truth(member: str) -> No
         near = [s for s in steps if s.side == second.side and abs(s.foot_contact_t - second.fc_t) <= 0.2]
         assert len(near) == 1, (member, second)
         assert abs(near[0].foot_contact_t - second.fc_t) <= 0.06, (member, second, near[0])
+
+
+def _closing(n: int, closing_fc: float, closing_peak: float = 4.45) -> list[Contact]:
+    """``_alternating(n)`` ending standing: its last two landings without a foot off, the
+    closing step's FC by the rule at ``closing_fc``, its swing peak at ``closing_peak``;
+    every other swing peaks 0.2 s before its FC."""
+    walk = [replace(c, swing_peak_t=c.fc_t - 0.2) for c in _alternating(n)]
+    walk[-2] = replace(walk[-2], fo_t=math.nan)
+    walk[-1] = replace(walk[-1], fc_t=closing_fc, fo_t=math.nan, t=closing_fc + 0.1, swing_peak_t=closing_peak)
+    return walk
+
+
+def test_a_closing_step_lands_one_stride_after_its_foots_previous_landing() -> None:
+    # steps 0.6 / 0.5 s (asymmetric): the median of four is the mean of one of each, the stride 1.1 s;
+    # the closing step's foot landed last at 3.8 s, so it lands at 4.9 s, not at the rule's 5.02 s
+    walk = _closing(8, 5.02)
+    out = reconciled(walk)
+    assert out[-1].fc_inferred and out[-1].fc_t == pytest.approx(4.9)
+    assert out[-2].fc_t == walk[-2].fc_t and not out[-2].fc_inferred   # the last walking stance keeps its FC
+    # only the contacts a live window keeps before the closing step, less the first (it reads as a
+    # walk's start: a from-standing landing there is placed otherwise than in the whole walk)
+    assert STEP_HISTORY + 2 <= STEP_CONTEXT - 1
+    assert reconciled(walk[-(STEP_HISTORY + 3):])[-1].fc_t == pytest.approx(4.9)
+    # a closing contact whose foot's previous stance has no foot off either (a slow walker's closing
+    # half step, found as a stance of its own): the rule's FC stays
+    walk[-3] = replace(walk[-3], fo_t=math.nan)
+    assert reconciled(walk)[-1].fc_t == 5.02 and not reconciled(walk)[-1].fc_inferred
+    # the other foot still walking (an FO): no closing step, the rule's FC stays
+    walk = _closing(8, 5.02)
+    walk[-2] = replace(walk[-2], fo_t=5.0)
+    assert not reconciled(walk)[-1].fc_inferred
+    # a closing swing that peaks 0.2 s before the rhythm's landing (a full swing into the floor,
+    # not over HOVER_RATIO times the walk's 0.2 s peak-to-FC): its own FC stays
+    assert 0.2 < HOVER_RATIO * 0.2 < 4.9 - 4.45
+    walk = _closing(8, 4.95, closing_peak=4.7)
+    assert reconciled(walk)[-1].fc_t == 4.95 and not reconciled(walk)[-1].fc_inferred
+
+
+@pytest.mark.parametrize("speed", ["normal", "fast"])
+@pytest.mark.parametrize("member", ["sharp", "plateau", "double", "asymmetric", "variable", "stop_mid"])
+def test_closing_step_against_the_family_truth(member: str, speed: str) -> None:
+    # the closing half step hovers into its landing: the level rule's FC is 48-119 ms off (sharp normal
+    # -119, plateau normal +112, double normal +107); one stride after its foot's previous landing
+    # carries that landing's FC error (0-40 ms late) and the walk's rhythm against the closing step's
+    # (14-26 ms RMSE on the family's truth): 0.06 s.  At slow speed the closing half step is found
+    # as a stance of its own (core.initiation.stop_swing) and keeps its FC
+    steps, bouts = _walk_events(member, speed)
+    for footfalls in bouts:
+        last = footfalls[-1]
+        near = [s for s in steps if s.side == last.side and abs(s.foot_contact_t - last.fc_t) <= 0.3]
+        assert len(near) == 1, (member, last)
+        assert abs(near[0].foot_contact_t - last.fc_t) <= 0.06, (member, last, near[0])

@@ -90,7 +90,8 @@ transition can be missed by the rule:
   family's truth B lands one step time after A, within 14-26 ms RMSE of the walk's median
   step time.  B's FC is its foot's previous landing FC_k (a walking stance, with a foot
   off) plus twice the median of the walk's last STEP_HISTORY step times up to it, the FC
-  differences of consecutive landings of alternate feet, each seen (``_closing_step``):
+  differences of consecutive landings of alternate feet, none a turn step, an inferred FC
+  too (a walk's start placed by the rules above: a short walk has no other) (``_closing_step``):
 
       FC_B = FC_k + 2 median(FC_m - FC_{m-1})                              (s)
 
@@ -289,13 +290,13 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
 
 def _step_times(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], k: int) -> list[float]:
     """The walk's last STEP_HISTORY step times up to contact ``k``: FC differences of consecutive
-    landings of alternate feet, both seen and neither a turn step, latest first."""
+    landings of alternate feet with an FC (seen or inferred), neither a turn step, latest first."""
     times: list[float] = []
     m = k
     while len(times) < STEP_HISTORY:
         p = _next_of_foot(ordered, walk, m, own=False, step=-1)
         if (p is None or p != m - 1 or turn[p] or turn[m]
-                or not (_observed_fc(ordered[p]) and _observed_fc(ordered[m]))):
+                or not (math.isfinite(ordered[p].fc_t) and math.isfinite(ordered[m].fc_t))):
             break
         times.append(ordered[m].fc_t - ordered[p].fc_t)
         m = p

@@ -383,39 +383,6 @@ def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> 
     return peaks[keep]
 
 
-def crossed_gaps(traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, peaks: np.ndarray,
-                 cfg: StepConfig) -> np.ndarray:
-    """``peaks`` without those inside a gap of the leg's observations (> MAX_STANCE_GAP,
-    observed on both sides) that the leg did not cross by a step: its slowest observed
-    position between the previous peak before the gap and the gap (the stance it would
-    leave) and between the gap and the next peak after it (the stance it would land)
-    are less than ``min_swing_length`` apart.  A swing carries the shin a step; a peak
-    between two stances at one place is the spline bridging the gap (a far leg hidden
-    behind the near one at a stop, legs withheld in a turn in place: the spline runs on
-    along the last swing by up to a metre, and back)."""
-    d = traj.data_t
-    if d is None or len(d) < 2 or not len(peaks):
-        return peaks
-    tp = t[peaks]
-    hidden = np.flatnonzero((traj.data_gap(tp) > MAX_STANCE_GAP) & (tp > d[0]) & (tp < d[-1]))
-    keep = np.ones(len(peaks), dtype=bool)
-    for k in hidden:
-        after = int(np.searchsorted(d, tp[k]))
-        g0, g1 = d[after - 1], d[after]
-        before_peaks, after_peaks = tp[tp < g0], tp[tp > g1]
-        a = int(np.searchsorted(t, before_peaks[-1] if len(before_peaks) else t[0]))
-        b = int(np.searchsorted(t, g0, side="right"))
-        c = int(np.searchsorted(t, g1))
-        e = int(np.searchsorted(t, after_peaks[0] if len(after_peaks) else t[-1], side="right"))
-        if b <= a or e <= c:
-            continue
-        left = a + int(np.argmin(speed[a:b]))
-        landed = c + int(np.argmin(speed[c:e]))
-        p = traj.position(t[[left, landed]])
-        keep[k] = bool(np.hypot(*(p[1] - p[0])) >= cfg.min_swing_length)
-    return peaks[keep]
-
-
 def _hidden_after(traj: SplineTrajectory, at: float) -> float:
     """The last observation of the leg before ``at`` (where the gap holding ``at`` begins)."""
     assert traj.data_t is not None   # data_gap found ``at`` inside a gap
@@ -542,7 +509,7 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
     speed = np.linalg.norm(v, axis=1)
     acc = traj.on_grid(t, cfg.rate_hz, 2)
     a_t = tangential_acceleration(speed, v, acc)
-    interior = forward_swings(traj, t, crossed_gaps(traj, t, speed, swing_peaks(t, speed, cfg), cfg))
+    interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, real_start, real_end)
     starts = start_swings(traj, other, t, speed, peaks, cfg, real_start)
     if starts:

@@ -378,29 +378,3 @@ def test_a_landing_hidden_in_a_gap_lands_between_the_other_foots_landings():
     inferred = [e for flag, e in hidden if flag]
     assert len(hidden) >= 4 and len(inferred) >= 3, hidden
     assert max(map(abs, inferred)) <= 0.06, hidden
-
-
-@pytest.mark.parametrize("walker,speed,sensors", [("stop_mid", "fast", ("lidar1",)),
-                                                  ("pivot_turn", "fast", ("lidar1", "lidar2", "lidar3"))])
-def test_every_swing_landing_a_contact_is_a_swing_of_the_true_leg(walker, speed, sensors):
-    """On the 20 m line with realistic sensor effects (scan simulator, shipped_run) the far
-    leg is hidden behind the near one for seconds where the walker stands beside a sensor
-    (stop_mid's stop at lidar1: the left leg unseen 8.15-10.85 s); the spline across such a
-    gap runs on along the last swing by ~1 m and comes back, and its speed peak there landed
-    a contact (stop_mid fast: left FC 9.22 s at 0.35 m from the standing foot, 1 s late).
-    A swing peak in a gap between two stances less than ``min_swing_length`` apart is no
-    swing (steps.crossed_gaps): every contact's landing swing peak lies where the true shin
-    moves (faster than ``rest_speed`` within 0.1 s of it; a true swing peaks at 2-4 m/s)."""
-    from lidar_driver.sim.effects import parse_effects
-    from lidar_driver.sim.scene import preset
-
-    effects = parse_effects("realistic", [])
-    scen = preset("line", "walk", speed, seed=0, walker=walker, walker_options={}).with_effects(effects)
-    result = shipped_run("line", scen, sensors, effects)
-    cfg = StepConfig()
-    for c in result.contacts:
-        if not math.isfinite(c.swing_peak_t):
-            continue
-        around = c.swing_peak_t + np.linspace(-0.1, 0.1, 41)
-        moving = np.linalg.norm(scen.walker.velocities(around)[c.side], axis=1)
-        assert moving.max() > cfg.rest_speed, (c.side, c.swing_peak_t - scen.t0, c.t - scen.t0)

@@ -369,11 +369,11 @@ def forward_swings(traj: SplineTrajectory, t: np.ndarray, peaks: np.ndarray) -> 
     a standing leg's gap to its first swing bulges backwards)."""
     if len(peaks) < 2:
         return peaks
-    v = traj.velocity(t[peaks])
-    hidden = traj.data_gap(t[peaks]) > MAX_STANCE_GAP
+    tp = t[peaks]
+    v = traj.velocity(tp)
+    hidden = traj.data_gap(tp) > MAX_STANCE_GAP
     first = 1 if hidden[0] and v[0] @ v[1] < 0 else 0
     keep = [first]
-    tp = t[peaks]
     for k in range(first + 1, len(peaks)):
         against = hidden[k] and v[k] @ v[keep[-1]] < 0
         if against and _hidden_after(traj, tp[k]) - tp[keep[-1]] > RING_REACH:

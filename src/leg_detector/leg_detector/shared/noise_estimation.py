@@ -210,16 +210,15 @@ def fit_noise_rows(rows: np.ndarray, gate: float = 0.999, iterations: int = 4
 
 def _middle(x: np.ndarray, quantile: bool = False) -> float:
     """``np.median(x)`` (``quantile``: ``np.quantile(x, 0.5)``) of a 1-d array of finite
-    floats, the same value from one partition: for even n the middle pair (a, b) gives
-    the median's (a + b) / 2 and the quantile's linear interpolation b - (b - a) * 0.5,
-    for odd n both are the middle value (the quantile's a + (b - a) * 0)."""
+    floats, the same value from one partition: for odd n both are the middle value, for
+    even n the middle pair (a, b) gives the median's (a + b) / 2 and the quantile's
+    linear interpolation b - (b - a) * 0.5."""
     n = len(x)
     k = (n - 1) // 2
-    pair = np.partition(x, (k, k + 1)) if n > 1 else x
-    a = float(pair[k])
-    b = float(pair[min(k + 1, n - 1)])
     if n % 2:
-        return a + (b - a) * 0.0 if quantile else a
+        return float(np.partition(x, k)[k])
+    pair = np.partition(x, (k, k + 1))
+    a, b = float(pair[k]), float(pair[k + 1])
     return b - (b - a) * 0.5 if quantile else (a + b) / 2.0
 
 

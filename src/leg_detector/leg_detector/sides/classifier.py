@@ -304,27 +304,30 @@ class SideClassifier:
         the standing leg, and dropping those scans swapped the identities across them (the
         gait check then failed until its window had passed them: the walk's first landing
         was no longer in the backfill)."""
-        if self._tracks[0] is None or self._tracks[1] is None:
+        at = self._predicted_pair(t)
+        if at is None:
             return False
         reach = self.params.gate
-        at = []
-        for (x, y), seen, (vx, vy) in (self._tracks[0], self._tracks[1]):
-            dt = at_least(t - seen, 0.0)
-            at.append((x + vx * dt, y + vy * dt))
         straight = _dist(a, at[0]) <= reach and _dist(b, at[1]) <= reach
         return straight or (_dist(a, at[1]) <= reach and _dist(b, at[0]) <= reach)
 
     def near_tracked_leg(self, a: Point, t: float) -> bool:
         """``a`` lies within ``gate`` of where one of the tracked pair's two legs is
         predicted at ``t`` (confirmed or not, as :meth:`pair_near_person`)."""
-        if self._tracks[0] is None or self._tracks[1] is None:
-            return False
-        reach = self.params.gate
-        for (x, y), seen, (vx, vy) in (self._tracks[0], self._tracks[1]):
+        at = self._predicted_pair(t)
+        return at is not None and min(_dist(a, at[0]), _dist(a, at[1])) <= self.params.gate
+
+    def _predicted_pair(self, t: float) -> tuple[Point, Point] | None:
+        """Where the tracked pair's two legs are predicted at ``t`` (each last position
+        moved on by its velocity), None while either is not tracked."""
+        tracks = self._tracks
+        if tracks[0] is None or tracks[1] is None:
+            return None
+        at = []
+        for (x, y), seen, (vx, vy) in (tracks[0], tracks[1]):
             dt = at_least(t - seen, 0.0)
-            if _dist(a, (x + vx * dt, y + vy * dt)) <= reach:
-                return True
-        return False
+            at.append((x + vx * dt, y + vy * dt))
+        return at[0], at[1]
 
     def label(self, ident: int, p_assoc: float) -> tuple[str, float, str | None]:
         """(side, confidence, guess) of a detection given identity ``ident`` with

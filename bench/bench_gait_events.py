@@ -12,8 +12,8 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
   (summary) the share within 25 ms of the truth (an RMSE squares a few outliers);
 * dist: walking distance error over the found stances (estimate minus footprints), mm;
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
-  the largest FC time (ms), step length (mm) and unseen_time (ms) differences (triangle, 3 LiDARs:
-  the cheap rows);
+  the largest FC time (ms), step length (mm) and unseen_time (ms) differences (3 LiDARs, the layouts
+  of ``--live-layouts``: triangle by default, the cheap rows);
 * used steps: the step RMSE over the found stances whose step enters the walking statistics
   (gait_fusion.core.validity), with their share.
 
@@ -292,6 +292,9 @@ def main() -> None:
     ap.add_argument("--layouts", nargs="*", default=["triangle", "line"], choices=("triangle", "line"))
     ap.add_argument("--speeds", nargs="*", default=list(SPEED_NAMES), choices=SPEED_NAMES)
     ap.add_argument("--no-live", action="store_true", help="skip the live vs batch comparison")
+    ap.add_argument("--live-layouts", nargs="*", default=["triangle"], choices=("triangle", "line"),
+                    help="layouts whose 3-LiDAR recordings get the live vs batch comparison (default: triangle; "
+                         "the line's adds ~1 min with 2 workers)")
     ap.add_argument("--outliers", type=float, default=None, metavar="MM",
                     help="also list the family's steps off by more than MM, and the RMSE without them")
     args = ap.parse_args()
@@ -311,7 +314,7 @@ def main() -> None:
     rows: list[dict] = []
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(run_case, m, sp, lay, args.effects, args.seed,
-                               not args.no_live and lay == "triangle", tuple(args.effect)) for m, sp, lay in cases]
+                               not args.no_live and lay in args.live_layouts, tuple(args.effect)) for m, sp, lay in cases]
         for fut in futures:
             rows += fut.result()
     wall = time.perf_counter() - t0

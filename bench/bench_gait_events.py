@@ -12,7 +12,8 @@ simulator) x 3 speeds x triangle and line x 3 LiDARs and lidar1 alone, through t
   (summary) the share within 25 ms of the truth (an RMSE squares a few outliers);
 * dist: walking distance error over the found stances (estimate minus footprints), mm;
 * live: live (LiveFusion fed in data order) vs batch contacts, paired / live-only / batch-only and
-  the largest FC time (ms), step length (mm) and unseen_time (ms) differences (3 LiDARs, the layouts
+  the largest FC time (ms), step length (mm), FO time (ms; inf: one has none), pairs whose bout or turn
+  label differ, and the largest unseen_time (ms) difference (3 LiDARs, the layouts
   of ``--live-layouts``: triangle by default, the cheap rows);
 * used steps: the step RMSE over the found stances whose step enters the walking statistics
   (gait_fusion.core.validity), with their share.
@@ -194,6 +195,7 @@ def table(rows: list[dict]) -> list[str]:
         live = r["live"]
         live_txt = "-" if live is None else (f"{live.paired} ({live.only_first}/{live.only_second}) "
                                              f"{fmt(live.max_dt, 1e3)} ms {fmt(live.max_step_length, 1e3)} mm, "
+                                             f"FO {'inf' if live.max_fo_dt == math.inf else fmt(live.max_fo_dt, 1e3)} ms, labels {live.labels_differ}, "
                                              f"unseen {fmt(live.max_unseen_time, 1e3)} ms")
         found = f"{s.found}/{s.true_stances}" if s.true_stances else "0/0"
         out.append(f"| {r['member']} | {r['speed']} | {r['layout']} | {r['lidars']} | {found} | "

@@ -107,8 +107,10 @@ Neither applies where the foot lands again before that next contact of the other
 foot (a landing of the other foot between them was missed: its FC is no end of this
 stance's double support).  Both use only the contact, its predecessors in the walk,
 its own next contact and the next contact of the other foot, which a live window
-has before it releases the step
-(live.sliding_window), so live and batch agree.
+has before it releases the step (live.sliding_window: it waits for the own next
+contact where the other foot's landing is hidden, ``hidden_landing``), and the
+walk's double supports, which it keeps across windows (``DoubleSupportHistory``), so
+live and batch agree.
 """
 from __future__ import annotations
 
@@ -185,6 +187,12 @@ def _landing_share(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequen
     return (c - a) / (b - a) if a < c < b else None
 
 
+def hidden_landing(c: Contact) -> bool:
+    """The landing of ``c`` fell in a gap of its leg's observations (HIDDEN_EVENT_GAP) and is not
+    placed yet: ``_between_landings`` places it once the other foot's next landing is known."""
+    return bool(c.fc_gap > HIDDEN_EVENT_GAP) and not c.fc_inferred
+
+
 def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], i: int, j: int) -> Contact:
     """Contact ``j``, landing between the landings ``i`` and ``k`` (``i``'s foot's next
     contact) of the other foot, with its FC at the median share of that step pair of its
@@ -192,7 +200,7 @@ def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Seq
     landing fell in a gap of its observations (HIDDEN_EVENT_GAP); else as it is."""
     c, a = ordered[j], ordered[i]
     k = _next_of_foot(ordered, walk, i, own=True)
-    if (not c.fc_gap > HIDDEN_EVENT_GAP or c.fc_inferred or k is None or turn[k]
+    if (not hidden_landing(c) or k is None or turn[k]
             or not (_observed_fc(a) and _observed_fc(ordered[k])) or ordered[k].fc_t <= a.fc_t):
         return c
     shares = [s for m in range(max(j - SHARE_REACH, 0), j)
@@ -257,19 +265,66 @@ def _foot_off(a: Contact, b: Contact, past: Sequence[float]) -> float:
     return b.fc_t + (statistics.median(past[-HISTORY:]) if past else MIN_DOUBLE_SUPPORT)
 
 
-def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[Contact]:
+class DoubleSupportHistory:
+    """The walks' consistent double supports, kept across the calls of a live window
+    (``reconcile_events``' ``history``): the live fusion keeps only STEP_CONTEXT contacts
+    before an unreleased step, and a walk's median double support (HISTORY of them) may
+    lie further back where its recent foot offs were inferred (the line layout's far
+    legs).  A walk is known by the contact time of its first contact; a walk that
+    begins a call continues the one its first contact belonged to before."""
+
+    def __init__(self) -> None:
+        self.walk_of: dict[float, float] = {}
+        """walk key (its first contact's time) of each contact seen, by contact time"""
+        self.supports: dict[float, tuple[float, float]] = {}
+        """contact time -> (walk key, its consistent double support), the latest computed"""
+
+    def keys(self, ordered: Sequence[Contact], walk: Sequence[int]) -> list[float]:
+        """The walk key of each contact of ``ordered`` (``walk``: its walk index in this call)."""
+        first: dict[int, float] = {}
+        for k, w in zip(ordered, walk):
+            first.setdefault(w, self.walk_of.get(k.t, k.t))
+        keys = [first[w] for w in walk]
+        self.walk_of.update((k.t, key) for k, key in zip(ordered, keys))
+        return keys
+
+    def before(self, key: float, t: float) -> list[float]:
+        """The walk ``key``'s double supports of the contacts before ``t``, in time order."""
+        return [ds for tc, (k, ds) in sorted(self.supports.items()) if k == key and tc < t]
+
+    def forget_before(self, t: float) -> None:
+        """Drop what the contacts before ``t`` no longer need: their walk keys, and all but
+        each walk's last HISTORY double supports before ``t``."""
+        self.walk_of = {tc: k for tc, k in self.walk_of.items() if tc >= t}
+        kept: dict[float, list[float]] = {}
+        for tc, (k, _) in sorted(self.supports.items()):
+            if tc < t:
+                kept.setdefault(k, []).append(tc)
+        old = {tc for times in kept.values() for tc in times[:-HISTORY]}
+        self.supports = {tc: v for tc, v in self.supports.items() if tc not in old}
+
+
+def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int],
+                     history: DoubleSupportHistory | None = None) -> list[Contact]:
     """``ordered`` (contacts in time order, their walk and turn flags from
     gait_parameters.bouts_and_turns) with the events the double support corrects
-    (module docstring)."""
+    (module docstring); ``history``: the double supports of the contacts before
+    ``ordered`` (a live window's, kept across calls; default: none before)."""
     out = list(ordered)
-    history: dict[int, list[float]] = {}
+    memory = history if history is not None else DoubleSupportHistory()
+    keys = memory.keys(out, walk)
+    for c in out:   # computed again below, from what this call holds
+        memory.supports.pop(c.t, None)
+    history_of: dict[float, list[float]] = {}
     for i, a in enumerate(out):
         j = _next_of_foot(out, walk, i, own=False)
         if turn[i] or j is None or turn[j] or not math.isfinite(out[j].fc_t) or _landed_again_first(out, walk, i, j):
             continue
         out[j] = _between_landings(out, walk, turn, i, j)
         b = out[j]
-        past = history.setdefault(walk[i], [])
+        if keys[i] not in history_of:
+            history_of[keys[i]] = memory.before(keys[i], a.t)
+        past = history_of[keys[i]]
         if math.isfinite(a.fo_t):
             first = a.from_rest and math.isfinite(b.lift_t)   # a start from standing, also after a stop
             leads = first and _next_of_foot(out, walk, i, own=False, step=-1) is None   # the walk's first foot
@@ -280,6 +335,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             if ds >= MIN_DOUBLE_SUPPORT:
                 if not (hidden_fo or hidden_fc):
                     past.append(ds)
+                    memory.supports[a.t] = (keys[i], ds)
             elif not first:
                 out[i] = replace(a, fo_t=_foot_off(a, b, past), fo_inferred=True)
             if first:

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
-from gait_fusion.core.double_support import reconcile_events
+from gait_fusion.core.double_support import DoubleSupportHistory, reconcile_events
 from gait_fusion.core.steps import Contact
 
 NAN = float("nan")
@@ -208,13 +208,15 @@ class BoutNumbers:
         return out
 
 
-def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = None) -> list[StepParameters]:
+def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = None,
+                    supports: DoubleSupportHistory | None = None) -> list[StepParameters]:
     """Parameters of every contact (both feet), in time order, footprint to footprint
     (``footprints``), within each walk (``bouts_and_turns``); ``numbers``: the
-    session's bout numbering (a live window's, kept across calls; default: a new one)."""
+    session's bout numbering, ``supports``: its walks' double supports (a live
+    window's, kept across calls; default: new ones)."""
     ordered = sorted(contacts, key=lambda k: k.t)
     walk_list, turn_list = bouts_and_turns(ordered)
-    ordered = reconcile_events(ordered, walk_list, turn_list)
+    ordered = reconcile_events(ordered, walk_list, turn_list, supports)
     bout_list = (numbers if numbers is not None else BoutNumbers()).number(ordered, walk_list, turn_list)
     feet = footprints(ordered)
     walk_of = dict(zip(map(id, ordered), walk_list))

@@ -80,6 +80,7 @@ import numpy as np
 
 from gait_fusion.core.association import AssociationConfig, associate, settled_before
 from gait_fusion.core.combination import LEFT, RIGHT, SIDE_CODES, combine_arrays
+from gait_fusion.core.double_support import DoubleSupportHistory, hidden_landing
 from gait_fusion.core.events import LOOKBACK
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
@@ -282,6 +283,7 @@ class LiveFusion:
         self._placed: dict[str, deque[Contact]] = {side: deque(maxlen=STEP_CONTEXT) for side in SIDE_OF.values()}
         """per side: the latest placed contacts (``LiveUpdate.placed``)"""
         self.bouts = BoutNumbers()
+        self.supports = DoubleSupportHistory()
         """the session's walking bout numbering"""
         self._done: int | None = None
         """k of the last smoothed window on the hop grid, which ended at k * hop"""
@@ -331,6 +333,7 @@ class LiveFusion:
         new.contacts, new._released_t, new._first_t = self.contacts, self._released_t, self._first_t
         new._placed, new._reach, new._kept_from = self._placed, self._reach, self._kept_from
         new.bouts, new._last_end, new._scheduled = self.bouts, self._last_end, self._scheduled
+        new.supports = self.supports
         new.extra_windows = self.extra_windows
         new._newest, new.after_window = self._newest, self.after_window
         if self._done is not None:  # the next window ends after the last one on the new grid
@@ -732,13 +735,17 @@ class LiveFusion:
         open_end = traj.t_end <= min(horizon, ended)
         found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
                                 open_start=open_start, open_end=open_end, other=other)
-        mine = [c.t for c in self.contacts if c.side == side]
-        last = max(mine, default=-np.inf)
+        mine = [c for c in self.contacts if c.side == side]
+        last = max((c.t for c in mine), default=-np.inf)
+        lifted = max(mine, key=lambda c: c.t).fo_t if mine else np.nan
         gap = self.step_cfg.min_stride_time / 2
         # a contact whose landing swing peaked before the last one of its side is that stance found
-        # again (a closing contact released at its rest, found later as the stance of a later swing)
+        # again (a closing contact released at its rest, found later as the stance of a later swing);
+        # one that lands before the foot left the floor of its last stance is that stance again (a
+        # window starting in a gap of the standing leg's observations, its data's first instant
+        # taken for a landing)
         return [c for c in found if c.t > last + gap and c.t > self.horizon - self.cfg.window / 2
-                and not c.swing_peak_t < last]
+                and not c.swing_peak_t < last and not c.fc_t < lifted]
 
     def _note_contacts(self, found: list[Contact]) -> None:
         if found:
@@ -748,9 +755,9 @@ class LiveFusion:
         """The steps, in time order, whose parameters are known; then forget the
         contacts no longer needed (so the cost of an update does not grow with
         the length of the session)."""
-        params = step_parameters(self.contacts, self.bouts)
+        params = step_parameters(self.contacts, self.bouts, self.supports)
         pending = [p for p in params if p.t > self._released_t]
-        out = pending[:len(pending) if final else self._ready_count(pending)]
+        out = pending[:len(pending) if final else self._ready_count(pending, self.contacts)]
         if out:
             self._released_t = out[-1].t
         times = [c.t for c in self.contacts]
@@ -759,13 +766,23 @@ class LiveFusion:
         self.contacts = self.contacts[cut:]
         if self.contacts:
             self.bouts.forget_before(self.contacts[0].t)
+            self.supports.forget_before(self.contacts[0].t)
         return out
 
     @staticmethod
-    def _ready_count(params: list[StepParameters]) -> int:
-        """Steps in time order up to the last one that has a later opposite contact."""
+    def _ready_count(params: list[StepParameters], contacts: list[Contact]) -> int:
+        """Steps in time order up to the first one that is not final yet: one whose opposite foot
+        has not landed after it, or whose opposite foot's next landing was hidden
+        (``hidden_landing``) while its own foot has not landed again: that landing is placed
+        between its own foot's landings (core.double_support), and the foot off of this step
+        follows from it."""
+        at = {c.t: i for i, c in enumerate(contacts)}
         n = 0
-        for i, p in enumerate(params):
-            if any(q.side != p.side for q in params[i + 1:]):
-                n = i + 1
+        for p in params:
+            i = at.get(p.t)
+            later = contacts[i + 1:] if i is not None else []
+            other = next((c for c in later if c.side != p.side), None)
+            if other is None or (hidden_landing(other) and not any(c.side == p.side for c in later)):
+                break
+            n += 1
         return n

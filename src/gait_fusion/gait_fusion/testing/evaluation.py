@@ -344,7 +344,8 @@ def score_events(estimates: Sequence, stances: Sequence[TrueStance], spans: Sequ
 @dataclass(frozen=True)
 class EventAgreement:
     """Two runs' contacts paired by side within ``max_dt``: how many pair, how many are only in either,
-    and the largest differences of FC time (s), position and step length (m) over the pairs."""
+    and the largest differences of FC time (s), position and step length (m) over the pairs; FO and
+    the walk labels (bout, turn) beside them."""
 
     paired: int
     only_first: int
@@ -354,13 +355,18 @@ class EventAgreement:
     max_step_length: float
     max_unseen_time: float = float("nan")
     """largest difference of ``unseen_time`` (s) over the pairs where both have it"""
+    max_fo_dt: float = float("nan")
+    """largest difference of ``foot_off_t`` (s) over the pairs where both have it; inf where only one has it"""
+    labels_differ: int = 0
+    """pairs whose ``bout`` or ``turn`` differ"""
 
 
 def compare_events(first: Sequence, second: Sequence, max_dt: float = 0.2) -> EventAgreement:
     """Pair ``first`` and ``second`` (e.g. live and batch steps) one to one by side and nearest
     ``event_time`` within ``max_dt``."""
     used: set[int] = set()
-    dts, dps, dls, dus = [], [], [], []
+    dts, dps, dls, dus, dfo = [], [], [], [], []
+    labels = 0
     for a in sorted(first, key=event_time):
         side_a = a["side"] if isinstance(a, dict) else a.side
         cands = [(abs(event_time(b) - event_time(a)), j) for j, b in enumerate(second)
@@ -378,7 +384,11 @@ def compare_events(first: Sequence, second: Sequence, max_dt: float = 0.2) -> Ev
         du = abs(_field(a, "unseen_time") - _field(b, "unseen_time"))
         if np.isfinite(du):
             dus.append(du)
+        fo_a, fo_b = _field(a, "foot_off_t"), _field(b, "foot_off_t")
+        if np.isfinite(fo_a) or np.isfinite(fo_b):
+            dfo.append(abs(fo_a - fo_b) if np.isfinite(fo_a) and np.isfinite(fo_b) else float("inf"))
+        labels += any(_field(a, k, -2) != _field(b, k, -2) for k in ("bout", "turn"))
     n = len(dts)
     return EventAgreement(n, len(first) - n, len(second) - n, max(dts, default=float("nan")),
                           max(dps, default=float("nan")), max(dls, default=float("nan")),
-                          max(dus, default=float("nan")))
+                          max(dus, default=float("nan")), max(dfo, default=float("nan")), labels)

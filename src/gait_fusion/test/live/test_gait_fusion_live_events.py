@@ -180,3 +180,86 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
     only_live = [c for c in out.contacts if not any(same(c, b) for b in result.contacts)]
     assert len(result.contacts) >= 24 and not only_batch, only_batch
     assert not only_live, [(c.side, round(c.t - scen.t0, 3)) for c in only_live]
+
+
+def _line_live_and_batch(member: str, speed: str):
+    """The line layout (scan simulator, three LiDARs, seed 0, the shipped configuration), the live
+    core fed the detectors' legs in data order, and the batch over the same scans."""
+    from pathlib import Path
+
+    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
+    from gait_fusion.testing.evaluation import shipped_config
+    from lidar_driver.sim.raycast import simulate
+    from lidar_driver.sim.scene import preset
+
+    scen = preset("line", "walk", speed, seed=0, walker=member)
+    scans = list(simulate(scen))
+    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / "line.yaml",
+                            ("lidar1", "lidar2", "lidar3"))
+    result = run(scans, shared)
+    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
+    cfg = WindowConfig()
+    return feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop), result
+
+
+def test_a_walks_double_support_reaches_back_past_the_live_context():
+    """sharp fast on the line: the far legs' foot offs are inferred on many stances (other foot's
+    FC plus the walk's median double support of the last HISTORY consistent ones), and those lie
+    further back than the STEP_CONTEXT contacts a live window keeps: live FOs were 13.4 ms and
+    34.1 ms off the batch's on 8 stances.  The walk's double supports are kept across windows
+    (double_support.DoubleSupportHistory): the released steps are the batch's, FC and FO within
+    2 ms, footprints within 1 mm, the same bouts and turn flags (the contacts' own FOs, before
+    the double support replaces them, are 1-2.1 ms apart here)."""
+    out, result = _line_live_and_batch("sharp", "fast")
+    assert len(result.steps) >= 24 and len(out.steps) == len(result.steps)
+    for a, b in zip(out.steps, result.steps):
+        assert a.foot_contact_t == pytest.approx(b.foot_contact_t, abs=2e-3, nan_ok=True)
+        assert a.foot_off_t == pytest.approx(b.foot_off_t, abs=2e-3, nan_ok=True)
+        assert np.hypot(a.foot_x - b.foot_x, a.foot_y - b.foot_y) < 1e-3
+        assert (a.bout, a.turn) == (b.bout, b.turn)
+
+
+def test_a_standing_leg_seen_again_lands_no_second_contact():
+    """stop_mid fast on the line: the left leg stands 5.5-8.9 s, hidden from 7.0 to 8.4 s.  A window
+    starting in that gap took the leg's first observations after it for a landing (FC 8.43 s, FO
+    8.86 s: the standing stance's own foot off) and released a contact the batch has not; the
+    steps after it became turn steps.  A contact landing before its foot left the floor in the
+    leg's last stance is that stance again: every live contact is one of the batch's, with the
+    same bouts and turn flags."""
+    out, result = _line_live_and_batch("stop_mid", "fast")
+
+    def same(a, b):
+        return a.side == b.side and abs(a.t - b.t) < 2e-3
+
+    only_live = [(c.side, round(c.t % 100, 3)) for c in out.contacts if not any(same(c, b) for b in result.contacts)]
+    assert len(result.contacts) >= 24 and not only_live, only_live
+    assert len(out.steps) == len(result.steps)
+    assert [(s.bout, s.turn) for s in out.steps] == [(s.bout, s.turn) for s in result.steps]
+
+
+def test_a_step_waits_for_the_hidden_landing_its_foot_off_depends_on():
+    """A step's FO is checked against the other foot's next landing (a double support); where that
+    landing was hidden, core.double_support places it between this foot's landings, so it is
+    known only once this foot lands again.  The live core released the step before (sharp
+    normal, line: FO 15.87 s inferred against the batch's 15.745 s seen): it holds it until then
+    (LiveFusion._ready_count)."""
+    from dataclasses import replace
+
+    from gait_fusion.core.double_support import HIDDEN_EVENT_GAP
+    from gait_fusion.core.gait_parameters import step_parameters
+    from gait_fusion.core.steps import Contact
+
+    def contact(side, t, fc_gap=0.1):
+        return Contact(side, t, 0.0, 0.6 * t, 0.1, fc_t=t - 0.2, fo_t=t + 0.45, fc_gap=fc_gap)
+
+    seen = [contact("right", 1.0), contact("left", 1.55), contact("right", 2.1), contact("left", 2.65)]
+    hidden = [*seen[:3], replace(seen[3], fc_gap=2 * HIDDEN_EVENT_GAP)]
+    for contacts, ready in ((seen, 3), (hidden, 2), ([*hidden, contact("right", 3.2)], 4)):
+        assert LiveFusion._ready_count(step_parameters(contacts), contacts) == ready
+    out, result = _line_live_and_batch("sharp", "normal")
+    live = {round(s.t, 3): s.foot_off_t for s in out.steps}
+    checked = [s for s in result.steps if s.foot_off_inferred == 0 and round(s.t, 3) in live
+               and abs(live[round(s.t, 3)] - s.foot_off_t) < 2e-3]
+    assert len(checked) >= len(result.steps) - 4
+    late = [round(s.t % 100, 3) for s in result.steps if round(s.t, 3) in live and abs(live[round(s.t, 3)] - s.foot_off_t) > 0.05]
+    assert not late, late

@@ -100,6 +100,12 @@ def test_compare_events_pairs_and_measures() -> None:
     agree = compare_events(a, b)
     assert (agree.paired, agree.only_first, agree.only_second) == (len(a) - 1, 1, 0)
     assert agree.max_dt == pytest.approx(0.004, abs=1e-9) and agree.max_position == pytest.approx(0.003, abs=1e-9)
+    assert agree.max_fo_dt == 0.0 and agree.labels_differ == 0
+    b[3] = {**b[3], "foot_off_t": b[3]["foot_off_t"] - 0.006, "bout": b[3].get("bout", 0) + 1}
+    agree = compare_events(a, b)
+    assert agree.max_fo_dt == pytest.approx(0.006, abs=1e-9) and agree.labels_differ == 1
+    b[4] = {**b[4], "foot_off_t": float("nan")}
+    assert compare_events(a, b).max_fo_dt == float("inf")
 
 
 def test_classic_walker_scores_against_its_contacts() -> None:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 from gait_fusion.core.double_support import DoubleSupportHistory, reconcile_events
@@ -148,8 +148,11 @@ def _stood(k: Contact) -> bool:
     return math.isfinite(k.fc_t) and (math.isnan(k.fo_t) or k.fo_t - k.fc_t > STOOD)
 
 
-def bouts_and_turns(ordered: Sequence[Contact]) -> tuple[list[int], list[int]]:
-    """(walk index, turn flag) of each contact in time order.
+def bouts_and_turns(ordered: Sequence[Contact], decided: Mapping[float, tuple[bool, int]] | None = None
+                    ) -> tuple[list[int], list[int]]:
+    """(walk index, turn flag) of each contact in time order; ``decided``: by contact time,
+    (starts a walk, turn flag) of contacts decided before, with the contacts before them (a live
+    window's, kept across calls: ``BoutNumbers.decided``).
 
     A walk ends at a pause of more than WALK_PAUSE between contacts, and at a
     standing stance (``_stood``): the next contact of that foot, or one of the
@@ -161,17 +164,20 @@ def bouts_and_turns(ordered: Sequence[Contact]) -> tuple[list[int], list[int]]:
     turn: list[int] = []
     w = 0
     stood: dict[str, float] = {}   # per side: FC of its standing stance in the current walk
+    known = decided if decided is not None else {}
     for i, k in enumerate(ordered):
         fc = k.fc_t if math.isfinite(k.fc_t) else k.t
         ended = k.side in stood or any(fc > t + STOOD for side, t in stood.items() if side != k.side)
-        if i and (k.t - ordered[i - 1].t > WALK_PAUSE or ended):
+        starts = known[k.t][0] if k.t in known else k.t - ordered[i - 1].t > WALK_PAUSE or ended
+        if i and starts:
             w += 1
             stood = {}
         if _stood(k):
             stood.setdefault(k.side, fc)
         prev = [q for q, qw in zip(ordered[:i], walk) if qw == w and not q.in_place][-2:]
         walk.append(w)
-        turn.append(int(k.in_place or any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev)))
+        turn.append(known[k.t][1] if k.t in known else
+                    int(k.in_place or any(_angle(k.heading, q.heading) > TURN_ANGLE for q in prev)))
     return walk, turn
 
 
@@ -184,10 +190,29 @@ class BoutNumbers:
         self.next = 0
         self.of_contact: dict[float, int] = {}
         """bout of the contacts numbered so far, by contact time"""
+        self.decided: dict[float, tuple[bool, int]] = {}
+        """(starts a walk, turn flag) of each released contact, by contact time, as decided
+        with its predecessors (``bouts_and_turns``' ``decided``): a window's first kept
+        contacts lack the earlier ones a walk's end is read from (a standing stance)"""
+        self._last: dict[float, tuple[bool, int]] = {}
+        """the same for every contact of the last call but its first"""
 
     def forget_before(self, t: float) -> None:
         """Drop the contacts before ``t`` (a live window's released context)."""
         self.of_contact = {k: v for k, v in self.of_contact.items() if k >= t}
+        self.decided = {k: v for k, v in self.decided.items() if k >= t}
+
+    def note(self, ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> None:
+        """The walk decisions of this call's contacts (all but the first, which starts its walk in
+        any case), kept by ``settle``."""
+        self._last = {ordered[i].t: (walk[i] != walk[i - 1], turn[i]) for i in range(1, len(ordered))}
+
+    def settle(self, upto: float) -> None:
+        """Keep the last call's walk decisions of the contacts up to ``upto`` (the released steps':
+        no contact comes before them any more)."""
+        for t, v in self._last.items():
+            if t <= upto:
+                self.decided.setdefault(t, v)
 
     def number(self, ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int]) -> list[int]:
         """Bout of each contact (-1: a turn step)."""
@@ -215,9 +240,11 @@ def step_parameters(contacts: Sequence[Contact], numbers: BoutNumbers | None = N
     session's bout numbering, ``supports``: its walks' double supports (a live
     window's, kept across calls; default: new ones)."""
     ordered = sorted(contacts, key=lambda k: k.t)
-    walk_list, turn_list = bouts_and_turns(ordered)
+    numbers = numbers if numbers is not None else BoutNumbers()
+    walk_list, turn_list = bouts_and_turns(ordered, numbers.decided)
+    numbers.note(ordered, walk_list, turn_list)
     ordered = reconcile_events(ordered, walk_list, turn_list, supports)
-    bout_list = (numbers if numbers is not None else BoutNumbers()).number(ordered, walk_list, turn_list)
+    bout_list = numbers.number(ordered, walk_list, turn_list)
     feet = footprints(ordered)
     walk_of = dict(zip(map(id, ordered), walk_list))
     foot_of = dict(zip(map(id, ordered), feet))

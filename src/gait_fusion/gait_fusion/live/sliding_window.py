@@ -85,6 +85,7 @@ from gait_fusion.core.events import LOOKBACK
 from gait_fusion.core.gait_parameters import BoutNumbers, StepParameters, step_parameters
 from gait_fusion.core.spline import SplineSmoother, SplineTrajectory
 from gait_fusion.core.steps import (
+    MAX_BRIDGE,
     PEAK_AFTER_FO,
     STAND_DECIDED,
     Contact,
@@ -577,16 +578,16 @@ class LiveFusion:
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
             other = out.trajectories.get("left" if name == "right" else "right")
             found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other,
-                                        np.inf if final else end - cfg.lag)
+                                        np.inf if final else self._data_ended_by(end, other))
         if not final and not waiting and found:
             # the association of the observations from `settled` on may change with later data
             settled = min(end, settled_before(report, end, self.association))
 
             def found_by_lag(side: str) -> set[float]:
                 trajs = out.trajectories
+                other = trajs.get("left" if side == "right" else "right")
                 return {c.t for c in self._new_contacts(trajs[side], side, start, settled - max(cfg.event_lag, cfg.event_lag_max),
-                                                        trajs.get("left" if side == "right" else "right"),
-                                                        end - cfg.lag)}
+                                                        other, self._data_ended_by(end, other))}
             found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out, settled)
         self.horizon = max(self.horizon, horizon)
         self._place([c for c in found if self._placed_as(c) is None], out)
@@ -722,6 +723,15 @@ class LiveFusion:
         """Release the parameters of the steps still waiting (end of a walk)."""
         return self._release_steps(final=True)
 
+    def _data_ended_by(self, end: float, other: SplineTrajectory | None) -> float:
+        """The latest last observation of a leg whose data end in the window ending at ``end``:
+        ``lag`` before it where the other leg is unseen as long (the person left, or is hidden);
+        MAX_BRIDGE before it while the other leg is seen, as the batch bridges such a gap (the
+        line layout's far leg hidden behind the near one for up to ~1 s, its foot off inside:
+        a window that took its data's end for real released its stance as a closing contact)."""
+        seen = other is not None and other.t_end > end - self.cfg.lag
+        return end - (MAX_BRIDGE if seen else self.cfg.lag)
+
     def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float,
                       other: SplineTrajectory | None = None, ended: float = np.inf) -> list[Contact]:
         """The contacts of ``traj`` in [start, horizon] not released yet.  A leg's data start
@@ -760,6 +770,7 @@ class LiveFusion:
         out = pending[:len(pending) if final else self._ready_count(pending, self.contacts)]
         if out:
             self._released_t = out[-1].t
+            self.bouts.settle(self._released_t)
         times = [c.t for c in self.contacts]
         cut = max(0, bisect.bisect_right(times, self._released_t) - STEP_CONTEXT)
         cut = min(cut, bisect.bisect_left(times, self.horizon - self.cfg.window))

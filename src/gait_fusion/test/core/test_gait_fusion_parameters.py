@@ -153,3 +153,27 @@ def test_closing_contacts_with_fcs_together_follow_their_swings(t_order):
     got_last, got_closing = steps[(last.side, last.t)], steps[(closing.side, closing.t)]
     assert got_last.step_length == pytest.approx(L / 2, abs=1e-9), got_last
     assert got_closing.step_length == pytest.approx(0.0, abs=1e-9), got_closing
+
+
+def test_a_walk_ended_by_a_standing_stance_stays_ended_when_that_stance_is_forgotten():
+    """A walk ends at a standing stance: that foot's next contact starts the next walk.  A live
+    window keeps STEP_CONTEXT contacts before its first unreleased step, so a later call may begin
+    after the standing stance, where the boundary cannot be read again: the first decision, kept
+    once its step is released (BoutNumbers.settle), holds (the live core numbered shuffle slow on
+    the line 0,0,0,1,1,2,2,3,...,3,0,0 where the batch has 0,...,0,1,...,1)."""
+    from dataclasses import replace
+
+    from gait_fusion.core.gait_parameters import BoutNumbers
+
+    cs = [replace(c, fc_t=c.t - 0.1, fo_t=c.t + 0.5) for c in zigzag(10)]
+    cs[3] = replace(cs[3], fo_t=math.nan)      # it stands (a closing contact); the other foot lands once more
+    batch = [s.bout for s in step_parameters(cs)]
+    assert batch == [0, 0, 0, 0, 0, 1, 1, 1, 1, 1]
+    for keep in (True, False):
+        numbers = BoutNumbers()
+        first = step_parameters(cs[:8], numbers)
+        numbers.settle(first[6].t)
+        if not keep:
+            numbers.decided = {}
+        later = [s.bout for s in step_parameters(cs[4:], numbers)]    # the standing stance forgotten
+        assert (later == batch[4:]) == keep, later

@@ -211,12 +211,29 @@ def test_a_walks_double_support_reaches_back_past_the_live_context():
     2 ms, footprints within 1 mm, the same bouts and turn flags (the contacts' own FOs, before
     the double support replaces them, are 1-2.1 ms apart here)."""
     out, result = _line_live_and_batch("sharp", "fast")
-    assert len(result.steps) >= 24 and len(out.steps) == len(result.steps)
-    for a, b in zip(out.steps, result.steps):
+    _assert_same_steps(out.steps, result.steps)
+
+
+def _assert_same_steps(live, batch) -> None:
+    """The released steps are the batch's: FC and FO within 2 ms, footprints within 1 mm, the same
+    bouts and turn flags."""
+    assert len(batch) >= 24 and len(live) == len(batch)
+    for a, b in zip(live, batch):
         assert a.foot_contact_t == pytest.approx(b.foot_contact_t, abs=2e-3, nan_ok=True)
         assert a.foot_off_t == pytest.approx(b.foot_off_t, abs=2e-3, nan_ok=True)
         assert np.hypot(a.foot_x - b.foot_x, a.foot_y - b.foot_y) < 1e-3
         assert (a.bout, a.turn) == (b.bout, b.turn)
+
+
+def test_a_leg_hidden_for_less_than_the_bridge_has_not_ended_its_data():
+    """shuffle slow on the line: the far leg is hidden for 0.8 s at a time (its foot off inside).
+    A window ending 0.78 s after its last observation took that for the end of its data and
+    released its stance as a closing contact (no FO); the batch bridges gaps up to MAX_BRIDGE and
+    sees the leg swing again after it: a walking stance.  The live walk then split into bouts
+    the batch has not (55 steps numbered apart).  A leg's data end in a window only where it has
+    been unseen for MAX_BRIDGE, as in the batch: the same steps and bouts."""
+    out, result = _line_live_and_batch("shuffle", "slow")
+    _assert_same_steps(out.steps, result.steps)
 
 
 def test_a_standing_leg_seen_again_lands_no_second_contact():

@@ -918,20 +918,39 @@ shank's rotation to vertical, 0.06 m on the walker family): its FC is the last
 deceleration into the rest (``creep_landing``)"""
 
 
+HOVER_EASE = 0.2
+"""a closing swing's hover without a speed maximum: its speed levels off where the
+deceleration has eased to this fraction of the swing's strongest one or less
+(``hover_end``; on the 20 m line's closing steps 0.03, the loading response's knee
+after a walking landing 0.6; 0.1-0.3 give the same events on the family bench)"""
+
+
 def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, rest: int,
                   cfg: StepConfig) -> float:
     """FC (fractional index) of a closing swing from its first deceleration's ``fc``: where
     the shin then creeps on ``CREEP`` or more to its ``rest``, the CLOSING_FC_LEVEL crossing after
-    the strongest deceleration from its last speed maximum above ``rest_speed`` before the
-    rest (a termination swing's slow hover ends in the heel strike)."""
+    the strongest deceleration from the hover's end (``hover_end``) before the rest (a
+    termination swing's slow hover ends in the heel strike)."""
     j = int(np.ceil(fc))
     if j >= rest or np.hypot(*(p[rest] - p[j])) < CREEP:
         return fc
+    m = hover_end(a_t, speed, j, rest, cfg)
+    if m is None:
+        return fc
+    return max(fc, level_crossing(a_t, m + int(np.argmin(a_t[m:rest + 1])), rest, CLOSING_FC_LEVEL, forward=True))
+
+
+def hover_end(a_t: np.ndarray, speed: np.ndarray, j: int, rest: int, cfg: StepConfig) -> int | None:
+    """Index of a closing swing's hover end in [j, rest]: its last speed maximum above
+    ``rest_speed``; where the speed only levels off (no maximum), the last local maximum of
+    a_t there above ``rest_speed`` with a_t >= HOVER_EASE min(a_t) (the deceleration eased
+    to near zero, a_t <= 0: the speed's shoulder); None where neither."""
     top = speed_tops(speed[j:rest + 1], cfg.rest_speed)
     if not len(top):
-        return fc
-    m = j + int(top[-1])
-    return max(fc, level_crossing(a_t, m + int(np.argmin(a_t[m:rest + 1])), rest, CLOSING_FC_LEVEL, forward=True))
+        landing = np.minimum.accumulate(a_t[j:rest + 1][::-1])[::-1]   # the strongest deceleration from each sample on
+        eased = (speed[j:rest + 1] >= cfg.rest_speed) & (a_t[j:rest + 1] >= HOVER_EASE * landing)
+        top = speed_tops(np.where(eased, a_t[j:rest + 1], -np.inf), -np.inf)
+    return j + int(top[-1]) if len(top) else None
 
 
 SWING_WINDOW = 0.6

@@ -148,12 +148,12 @@ def test_every_walk_end_is_found(member, speed):
     assert len(pairs) == len(lasts) >= 1, (len(pairs), len(lasts))
 
 
-def closing_creep(creep: float):
+def closing_creep(creep: float, start: float = 2.35, duration: float = 0.5):
     """A's last swing at 1.0 s; B's at 2.0 s (0.7 m in 0.45 s), which (``creep`` > 0) does
-    not land but goes on ``creep`` m in 0.5 s from 2.35 s, the family's termination hover;
-    both stand until 6 s."""
+    not land but goes on ``creep`` m in ``duration`` from ``start``, the family's termination
+    hover; both stand until 6 s."""
     a = moves(0.0, 6.0, (0.0, 0.0), [(1.0, 0.45, 0.7 * FORWARD)])
-    b_moves = [(2.0, 0.45, 0.7 * FORWARD)] + ([(2.35, 0.5, creep * FORWARD)] if creep else [])
+    b_moves = [(2.0, 0.45, 0.7 * FORWARD)] + ([(start, duration, creep * FORWARD)] if creep else [])
     return a, moves(0.0, 6.0, (0.15, 0.35), b_moves)
 
 
@@ -169,6 +169,25 @@ def test_a_closing_swing_that_creeps_on_lands_at_its_end():
         assert len(last) == 1, [(c.t, c.fc_t) for c in last]
         assert lo < last[0].fc_t < hi, (creep, last[0].fc_t)
         assert abs(last[0].y - (0.35 + 0.7 + creep)) < 0.01
+
+
+def test_a_closing_swing_whose_hover_only_levels_off_lands_at_its_end():
+    """A hover without a speed maximum (steps.hover_end): the creep (0.2 m in 0.7 s from
+    2.1 s) overlaps the swing's deceleration, so the speed falls to a shoulder at ~0.5 m/s
+    and on into the rest without rising (on the 20 m line, a closing step seen at 10 Hz
+    from one far sensor: sharp normal's at 19.40 s, FC 0.31 s early by the first
+    deceleration).  FC where the creep decelerates into the rest: its quintic's strongest
+    deceleration at 2.1 + 0.7 x 0.79 = 2.65 s, before its end at 2.8 s.  Fails without
+    the shoulder (FC 2.40 s, the swing's first deceleration)."""
+    a, b = closing_creep(0.2, start=2.1, duration=0.7)
+    t = speed_grid(2.0, 3.5, CFG.rate_hz)
+    speed = np.linalg.norm(b.velocity(t), axis=1)
+    after_peak = speed[int(np.argmax(speed)):]
+    assert np.all(np.diff(after_peak[after_peak > CFG.rest_speed]) < 0)   # no speed maximum: it only levels off
+    last = [c for c in detect_contacts(b, "right", CFG, other=a) if c.t > 2.0]
+    assert len(last) == 1, [(c.t, c.fc_t) for c in last]
+    assert 2.6 < last[0].fc_t < 2.75, last[0].fc_t
+    assert abs(last[0].y - (0.35 + 0.7 + 0.2)) < 0.01
 
 
 @pytest.mark.parametrize("member,speed", [("sharp", "normal"), ("sharp", "fast"), ("plateau", "normal"),

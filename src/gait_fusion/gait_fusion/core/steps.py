@@ -920,9 +920,10 @@ deceleration into the rest (``creep_landing``)"""
 
 HOVER_EASE = 0.2
 """a closing swing's hover without a speed maximum: its speed levels off where the
-deceleration has eased to this fraction of the swing's strongest one or less
-(``hover_end``; on the 20 m line's closing steps 0.03, the loading response's knee
-after a walking landing 0.6; 0.1-0.3 give the same events on the family bench)"""
+deceleration has eased to this fraction of the landing's deceleration after it or less
+(``hover_end``; the 20 m line's closing step of sharp normal 0.06, a walking landing's
+loading-response knee 0.7 (double normal, triangle); on the family bench 0.2-0.4 give
+the same events, 0.1 two fewer hovers)"""
 
 
 def creep_landing(a_t: np.ndarray, speed: np.ndarray, p: np.ndarray, fc: float, rest: int,

@@ -75,6 +75,19 @@ transition can be missed by the rule:
   contacts before an unreleased step, so it has the same ones).  Without such a share
   the rule's FC stays.  A double support with a hidden end is not measured.
 
+* **The last walking landing hidden in a gap.**  A closing contact whose landing fell in
+  a gap (steps.mirrored_landing: FC = 2 P - the swing's start, the FO rule's on the
+  stance it left, which comes early where the push-off merges with the stance's own
+  acceleration) lands its foot's previous peak-to-FC time after its swing peak, where
+  that previous landing k was seen and the other foot's contact before it has a foot off
+  (it is the walk's last walking stance, not the hovering closing step below):
+
+      FC_j = P_j + (FC_k - P_k)                                            (s)
+
+  (``_hidden_closing_landing``, ``fc_inferred``): a leg's consecutive swings are alike,
+  as for the mirrored FO.  On the walker family's exact shins at fast speed, the leg
+  unseen for 0.5 s around it: -41...+14 ms against +122...+221 ms by the mirror.
+
 * **A foot off hidden in a gap.**  Where the leg was not observed for longer than
   ``HIDDEN_EVENT_GAP`` around its FO, the spline's acceleration across the gap is no
   push-off (the line layout's far leg: 0.1-0.3 s early); FO is then the mirrored FO,
@@ -204,6 +217,28 @@ def _between_landings(ordered: Sequence[Contact], walk: Sequence[int], turn: Seq
                    fc_inferred=True)
 
 
+def _hidden_closing_landing(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], j: int) -> Contact:
+    """Contact ``j`` with its FC at its swing peak plus its foot's previous landing's time
+    from peak to FC, FC_j = P_j + (FC_k - P_k) (``fc_inferred``), where j is a closing
+    contact whose landing was hidden (in a gap over HIDDEN_EVENT_GAP: steps.mirrored_landing
+    mirrored its swing's start about P_j) and k, its foot's previous contact in the walk, a
+    landing seen from the leg's own motion: a leg's consecutive swings are alike (as
+    events.mirrored_fo), where the swing's start is the FO rule's, early where the push-off
+    merges with the stance's own acceleration (fast walking).  Not for the walk's closing
+    step (the other foot's contact before it, the last walking stance, has no foot off):
+    that swing hovers into its landing (``_closing_step``); else as it is."""
+    c = ordered[j]
+    if math.isfinite(c.fo_t) or not c.fc_inferred or turn[j] or not c.fc_gap > HIDDEN_EVENT_GAP:
+        return c
+    k = _next_of_foot(ordered, walk, j, own=True, step=-1)
+    i = _next_of_foot(ordered, walk, j, own=False, step=-1)
+    if (k is None or i is None or turn[k] or ordered[k].fc_inferred or not _observed_fc(ordered[k])
+            or not math.isfinite(ordered[i].fo_t)):
+        return c
+    fc = c.swing_peak_t + (ordered[k].fc_t - ordered[k].swing_peak_t)
+    return replace(c, fc_t=fc) if math.isfinite(fc) else c
+
+
 def _first_trailing_landing(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], i: int,
                             j: int) -> Contact:
     """Contact ``j``, the trailing foot's first landing after the walk's first contact ``i``,
@@ -261,7 +296,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
     """``ordered`` (contacts in time order, their walk and turn flags from
     gait_parameters.bouts_and_turns) with the events the double support corrects
     (module docstring)."""
-    out = list(ordered)
+    out = [_hidden_closing_landing(ordered, walk, turn, j) for j in range(len(ordered))]
     history: dict[int, list[float]] = {}
     for i, a in enumerate(out):
         j = _next_of_foot(out, walk, i, own=False)

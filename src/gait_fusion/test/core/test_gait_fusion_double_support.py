@@ -122,6 +122,29 @@ def test_hidden_foot_offs_against_the_family_truth(member: str) -> None:
         assert abs(near[0].foot_off_t - f.fo_t) <= 0.06, (member, f, near[0])
 
 
+@pytest.mark.parametrize("member", ["sharp", "double", "asymmetric", "variable", "stop_mid"])
+def test_a_hidden_last_walking_landing_against_the_family_truth(member: str) -> None:
+    # the leg unseen for 0.5 s around each walk's last walking landing at fast speed (the 20 m line's
+    # far end, the landing leg behind the other): steps.mirrored_landing mirrors the swing's start
+    # about its peak, and the FO rule puts that start early where the push-off merges with the
+    # stance's acceleration: +122 / +221 / +207 ms (double, asymmetric, stop_mid). Its foot's
+    # previous peak-to-FC time (double_support._hidden_closing_landing): measured -41...+14 ms;
+    # the tolerance is the hidden foot off's (the swings' difference, the previous landing's FC
+    # error on these shins, the peak's shift across the gap): 0.06 s
+    w = family_walker(member, ROUTE, "fast", seed=1)
+    falls = sorted((f for f in w.footfalls() if f.bout >= 0 and not f.turn and math.isfinite(f.fc_t)),
+                   key=lambda f: (f.bout, f.fc_t))
+    lasts = [b for a, b in zip(falls, falls[1:]) if math.isfinite(a.fo_t) and math.isnan(b.fo_t)]
+    assert lasts
+    for last in lasts:
+        obs = [o for o in family_observations(w, seed=1) if not (o.side == last.side and abs(o.t - last.fc_t) <= 0.25)]
+        _, _, trajectories = fuse(combine(obs, identity_poses()), FusionConfig())
+        _, steps, _ = gait_from_trajectories(trajectories, FusionConfig().steps)
+        near = [s for s in steps if s.side == last.side and abs(s.foot_contact_t - last.fc_t) <= 0.3]
+        assert len(near) == 1, (member, last, near)
+        assert near[0].foot_contact_inferred and abs(near[0].foot_contact_t - last.fc_t) <= 0.06, (member, last, near[0])
+
+
 def test_a_hidden_landing_uses_only_the_contacts_a_live_window_keeps() -> None:
     walk = _alternating(12)
     hidden = 9

@@ -2,15 +2,21 @@
 what moved in front of a still laser.
 
 Rule (stated in docs/leg_detector.md): a bin's background is the 80th
-percentile of its finite ranges over the recording (a walker covers a bin a
-small share of the time); a return at least ``FOREGROUND`` m nearer is
+percentile of its readings over the recording, a reading without a return
+(inf, or an error code <= ``NO_RETURN`` m) counted as beyond every range (a
+walker covers a bin a small share of the time; where nothing stands within
+the laser's reach the bin returns only while someone passes), except where
+at least ``SURFACE_SHARE`` of the bin's returns lie within ``FOREGROUND`` of
+the 80th percentile of its returns: a surface that drops some returns, whose
+background is that percentile; a return at least ``FOREGROUND`` m nearer is
 foreground; neighbouring foreground returns (consecutive bins, < ``LINK`` m
 apart) form a blob; a blob with a chord of 0.04-0.30 m and at least 3 returns
-within ``MAX_RANGE`` m is a leg-sized mover, its reference point the blob's
+within ``max_range`` (``MAX_RANGE`` m unless given) is a leg-sized mover, its reference point the blob's
 centroid pushed ``RADIUS`` m away from the sensor; a scan "has a walker" when
 two leg-sized movers lie within ``PAIR`` m of each other."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +24,9 @@ import numpy as np
 from lidar_driver.scan import Scan
 
 FOREGROUND = 0.25
+NO_RETURN = 0.05
+"""m: readings at or below it are no return (the Hokuyo's error codes, 0.0-0.019 m)."""
+SURFACE_SHARE = 0.5
 LINK = 0.08
 MAX_RANGE = 5.0
 PAIR = 0.8
@@ -33,25 +42,29 @@ class MoverReference:
 
 
 def background(scans: list[Scan]) -> np.ndarray:
-    """(n,) per-bin 80th percentile of the finite ranges (inf where never finite)."""
+    """(n,) per-bin background: the 80th percentile of the readings, no return = inf,
+    except the 80th percentile of the returns where ``SURFACE_SHARE`` of them lie within
+    ``FOREGROUND`` of it (inf where a bin never returns)."""
     r = np.stack([s.ranges for s in scans]).astype(np.float64)
-    r = np.where(np.isfinite(r) & (r > 0.05), r, np.nan)
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            bg = np.nanpercentile(r, 80, axis=0)
+    hit = np.isfinite(r) & (r > NO_RETURN)
+    of_readings = np.percentile(np.where(hit, r, np.inf), 80, axis=0, method="lower")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        of_returns = np.nanpercentile(np.where(hit, r, np.nan), 80, axis=0)
+    near = hit & (np.abs(r - of_returns) < FOREGROUND)
+    surface = hit.all(axis=0) | (near.sum(axis=0) >= SURFACE_SHARE * hit.sum(axis=0))
+    bg = np.where(surface, of_returns, of_readings)
     return np.where(np.isfinite(bg), bg, np.inf)
 
 
-def movers(scans: list[Scan]) -> MoverReference:
-    """The reference over one still sensor's scans (same geometry)."""
+def movers(scans: list[Scan], max_range: float = MAX_RANGE) -> MoverReference:
+    """The reference over one still sensor's scans (same geometry), movers within ``max_range`` m."""
     bg = background(scans)
     legs, walker = [], []
     for s in scans:
         r = s.ranges.astype(np.float64)
         a = s.angle_min + s.angle_increment * np.arange(s.size)
-        fg = np.isfinite(r) & (r > 0.05) & (r < bg - FOREGROUND) & (r < MAX_RANGE)
+        fg = np.isfinite(r) & (r > NO_RETURN) & (r < bg - FOREGROUND) & (r < max_range)
         idx = np.flatnonzero(fg)
         found = []
         if len(idx):

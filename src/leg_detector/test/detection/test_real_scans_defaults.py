@@ -2,12 +2,13 @@
 GLS) over the shared leg_tracker bags (../shared/data/real-scans; no labels).
 
 Reference (leg_detector.testing.real_reference, independent of the detector):
-leg-sized blobs that stand >= 0.25 m in front of each bin's 80th-percentile
-background of a still laser; a scan has a walker when two such blobs lie
-within 0.8 m.  A reference leg is found when a detected centre lies within
-0.1 m of it; a published leg is on the walker when it lies within 0.15 m of a
-reference leg of its own scan (a backfilled leg is published scans after the
-one it was seen in).
+leg-sized blobs that stand >= 0.25 m in front of each bin's background (the
+80th percentile of its readings, no return counted as far, but for a surface
+that drops returns) of a still laser; a scan has a walker when two such blobs
+within 5 m lie within 0.8 m.  A reference leg is found when a detected centre
+lies within 0.1 m of it; a published leg is on the walker when it lies within
+0.15 m of a leg-sized blob of its own scan at any range (a backfilled leg is
+published scans after the one it was seen in; leg_detector.testing.real_shares).
 
 Checked: the measured noise model is a Hokuyo-class laser's, the circle fits'
 residuals stay within a few of its sigmas (the capped residual scale), the
@@ -18,11 +19,9 @@ not met: strict xfail with the figures."""
 import os
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from leg_detector.detection.detector import DetectorConfig, LegDetector
-from leg_detector.testing.real_reference import movers
+from leg_detector.testing import real_shares
 from lidar_driver.recording.reader import read_scans
 
 DATA = Path(os.environ["GAIT_REAL_SCANS"])
@@ -32,30 +31,7 @@ pytestmark = pytest.mark.skipif(not POSITIVE, reason=f"no real scans in {DATA}")
 
 
 def _shares(bag: str) -> dict[str, float]:
-    scans = [s for _, s in read_scans(DATA / bag)]
-    ref = movers(scans)
-    det = LegDetector(DetectorConfig())
-    found = det.detect_many(scans)
-    legs = hit = scans_with = published = on_walker = 0
-    seen_in = {o.t: i for i, d in enumerate(found) for o in d.observations}
-    for i, (d, ref_legs, walker) in enumerate(zip(found, ref.legs, ref.walker)):
-        obs = np.array([o.centre for o in d.observations]).reshape(-1, 2)
-        if walker:
-            near = [len(obs) > 0 and float(np.min(np.hypot(*(obs - p).T))) <= 0.1 for p in ref_legs]
-            legs += len(near)
-            hit += sum(near)
-            scans_with += any(near)
-        for _, o in d.publications():
-            own = ref.legs[seen_in.get(o.t, i)]
-            published += 1
-            on_walker += len(own) > 0 and float(np.min(np.hypot(*(own - o.centre).T))) <= 0.15
-    gate = det.gate_summary()
-    return {"walker_scans": float(ref.walker.sum()), "legs_found": hit / max(legs, 1),
-            "walker_scans_with_leg": scans_with / max(ref.walker.sum(), 1),
-            "published_on_walker": on_walker / max(published, 1),
-            "gate_pass_share": float(gate["gate_pass_share"]), "residual_scale": float(gate["residual_scale"]),
-            "measured": det.noise_estimate is not None,
-            "floor_mm": 1000 * det.config.noise.range_noise_floor, "phi_deg": det.config.noise.angle_noise_deg}
+    return real_shares.shares([s for _, s in read_scans(DATA / bag)])
 
 
 @pytest.fixture(scope="module")
@@ -78,17 +54,18 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.65-0.78
-    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.81-1.00
+    assert s["legs_found"] >= 0.6, s                   # measured 0.645-0.824
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.797-1.000
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 65-78 % of the reference legs found (the misses mostly "
+    "issue 14 targets not met at the defaults: 65-82 % of the reference legs found (the misses mostly "
     "in a run 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a neighbour -- or a "
-    "split whose halves are dropped while no pair is confirmed there), 81-100 % of walker scans with a "
-    "leg, 48-85 % of published legs on the walker (positive_4: a pair walking in front of a background "
-    "too near for the reference to see it; positive_7: a walker followed beyond the reference's 5 m; "
-    "a second person)"))
+    "split whose halves are dropped while no pair is confirmed there), 80-100 % of walker scans with a "
+    "leg, 89-99 % of published legs on a mover (below 95 % on positive_1, 5, 7: a tracked leg on a "
+    "static place -- furniture 3.2 m away, the robot's mount -- the walker's leg 0.15-0.3 m from a "
+    "merged blob's reference point, legs in front of the background where the reference has no "
+    "leg-sized blob; bench/bench_real_shares.py --breakdown)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

@@ -5,7 +5,7 @@ github.com/PouceHeure/dataset_lidar2D_legs, YDLidar X4 at 50 cm: that
 repository has no licence, so it is not shipped -- clone it and give its
 ``50cm`` folder).
 
-    python bench/bench_labelled_legs.py DATASET_DIR    # or GAIT_LABELLED_LEGS=DATASET_DIR
+    python bench/bench_labelled_legs.py DATASET_DIR [--breakdown]   # or GAIT_LABELLED_LEGS=DATASET_DIR
 
 A labelled leg is a run of selected returns (split where the range jumps by
 more than 0.1 m or more than 3 bins are empty; the labels do not tell the two
@@ -18,7 +18,12 @@ in one run: the labelled legs with a candidate (stateless fit) or an
 observation (labelled by the tracker) within 0.1 m, the published legs within
 0.15 m of a labelled leg of their scan, the noise model used and the radius
 learnt.  Baselines: the paper's noise given (the model before it was
-measured) and the ``ydlidar_x4`` simulator preset's noise given."""
+measured) and the ``ydlidar_x4`` simulator preset's noise given.  ``--breakdown``:
+what the published legs off a labelled leg are (``OFF_LEG_KINDS``, the first
+that fits): 0.15-0.3 m from a labelled leg (the walker's leg placed off), at a
+static place (3+ returns within 0.1 m in at least half of the scans: furniture,
+leg_detector.testing.real_shares.static_place), in a scan without labels, or
+elsewhere (a moving object, a second person)."""
 from __future__ import annotations
 
 import argparse
@@ -28,17 +33,20 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from leg_detector.detection.detector import DetectorConfig, LegDetector
 from leg_detector.shared.noise_model import NoiseModel
+from leg_detector.testing.real_shares import PLACED_OFF, returns_xy, static_place
 from lidar_driver.scan import Scan
 from lidar_driver.sim.effects import EFFECT_PRESETS
 
 BINS = 720
 RUN_JUMP = 0.1
 RUN_GAP = 3
+OFF_LEG_KINDS = ("0.15-0.3 m from a labelled leg", "static place", "scan without labels", "elsewhere")
 TWO_LEGS_RMS = 0.01
 """m: one circle's RMS residual above which a labelled run is two legs.  On the 50cm
 folder's 696 runs of >= 6 returns it is <= 8 mm for 628 and > 20 mm for 55 (two arcs as
@@ -115,8 +123,18 @@ def nearest(points: np.ndarray, p: np.ndarray) -> float:
     return float(np.min(np.hypot(*(points - p).T))) if len(points) else np.inf
 
 
+def off_leg_kind(data: list[LabelledScan], j: int, centre: np.ndarray, x: np.ndarray, y: np.ndarray) -> str:
+    """What a published leg at ``centre`` seen in scan j, off every labelled leg, is (``OFF_LEG_KINDS``)."""
+    if nearest(data[j].legs, centre) <= PLACED_OFF:
+        return OFF_LEG_KINDS[0]
+    if static_place(x, y, centre):
+        return OFF_LEG_KINDS[1]
+    return OFF_LEG_KINDS[2] if not len(data[j].legs) else OFF_LEG_KINDS[3]
+
+
 def evaluate(data: list[LabelledScan], config: DetectorConfig) -> dict[str, object]:
-    """Found, published and noise figures of one detector configuration."""
+    """Found, published and noise figures of one detector configuration; ``off_leg``: the
+    published legs off a labelled leg by kind."""
     scans = [d.scan for d in data]
     det = LegDetector(config)
     t0 = time.process_time()
@@ -125,6 +143,8 @@ def evaluate(data: list[LabelledScan], config: DetectorConfig) -> dict[str, obje
     cands = det.candidates_many(scans)
     legs = by_cand = by_obs = published = on_leg = 0
     seen_in = {o.t: i for i, d in enumerate(found) for o in d.observations}
+    x, y = returns_xy(scans)
+    off_leg = dict.fromkeys(OFF_LEG_KINDS, 0)
     for i, (d, c, lab) in enumerate(zip(found, cands, data)):
         obs = np.array([o.centre for o in d.observations]).reshape(-1, 2)
         cc = np.array([o.centre for o in c]).reshape(-1, 2)
@@ -133,8 +153,12 @@ def evaluate(data: list[LabelledScan], config: DetectorConfig) -> dict[str, obje
             by_cand += nearest(cc, p) <= 0.1
             by_obs += nearest(obs, p) <= 0.1
         for _, o in d.publications():
+            j = seen_in.get(o.t, i)
             published += 1
-            on_leg += nearest(data[seen_in.get(o.t, i)].legs, o.centre) <= 0.15
+            on = nearest(data[j].legs, o.centre) <= 0.15
+            on_leg += on
+            if not on:
+                off_leg[off_leg_kind(data, j, np.asarray(o.centre), x, y)] += 1
     n = det.config.noise
     radius = det.leg_radii().get("walker")
     return {"legs": legs, "by_candidate": by_cand / max(legs, 1), "by_observation": by_obs / max(legs, 1),
@@ -142,7 +166,7 @@ def evaluate(data: list[LabelledScan], config: DetectorConfig) -> dict[str, obje
             "noise": f"floor {1000 * n.range_noise_floor:.1f} mm, k {n.range_noise_per_m:.4f}, "
                      f"R_phi {n.angle_noise_deg:.3f} deg ({'measured' if det.noise_estimate else 'given'})",
             "radius": f"{1000 * radius[0]:.1f} mm" if radius else "-", "gate": det.gate_report() or "",
-            "us_per_scan": 1e6 * elapsed / max(len(scans), 1)}
+            "us_per_scan": 1e6 * elapsed / max(len(scans), 1), "off_leg": off_leg}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dataset", type=Path, nargs="?", default=os.environ.get("GAIT_LABELLED_LEGS"),
                     help="folder of labelled CSV scans (default: $GAIT_LABELLED_LEGS)")
+    ap.add_argument("--breakdown", action="store_true", help="kinds of the published legs off a labelled leg")
     args = ap.parse_args(argv)
     if args.dataset is None:
         print("bench_labelled_legs: no dataset given (argument or GAIT_LABELLED_LEGS): nothing measured")
@@ -175,6 +200,9 @@ def main(argv: list[str] | None = None) -> int:
               f"walker radius {r['radius']} | {r['us_per_scan']:.0f} us/scan")
         if r["gate"]:
             print(f"    {r['gate']}")
+        if args.breakdown:
+            off = cast(dict[str, int], r["off_leg"])
+            print("    off a labelled leg: " + ", ".join(f"{k} {v}" for k, v in off.items()))
     return 0
 
 

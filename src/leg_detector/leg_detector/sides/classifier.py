@@ -110,7 +110,8 @@ class SideParams:
     static_time: float = 0.3
     """A candidate that has not moved for this long is background (a chair leg):
     it cannot start a person, and a never-moving pair on it yields at once to a
-    moving pair (s)."""
+    moving pair; a place a candidate has held this long is taken by a tracked leg
+    only within ``gate`` of its last place (a still scene) (s)."""
     fixture_time: float = 5.0
     """A candidate that has stood at one place (within ``clutter.FIXTURE_RADIUS``) this long
     is a fixture (the robot's own mount, furniture): a tracked leg takes it only from
@@ -258,6 +259,8 @@ class SideClassifier:
         pair is confirmed after ``gait_confirm`` of passes, not at the first."""
         self._fixtures = Fixtures(self.params.fixture_time)
         """The scene's fixtures (``fixture_time``): kept through a reset, they are not the person's."""
+        self._stands = Fixtures(self.params.static_time)
+        """Places a candidate has held for ``static_time`` (the fixtures' rule over that time)."""
         self.reset()
 
     def reset(self) -> None:
@@ -575,11 +578,12 @@ class SideClassifier:
         """Indices (at most two) of the candidates that are this person's legs."""
         p = self.params
         fixed = self._fixtures.flags(c, t) if p.fixture_time > 0 else None
+        held = self._stands.flags(c, t) if p.static_time > 0 and not self.scene_moving else None
         alive = [tr for tr in self._tracks if tr is not None]
         if alive and self._line.moving:       # the flags are not used: keep the history only
             self._clutter.remember(c, t)
             self.moving_candidates = len(c)
-            return self._nearest(c, t, alive, fixed)
+            return self._nearest(c, t, alive, fixed, held)
         static = self._clutter.flags(c, t)
         self.moving_candidates = static.count(False)
         if fixed is not None:                 # a fixture cannot start a person either
@@ -598,7 +602,7 @@ class SideClassifier:
                 return pair
         if not alive:
             return self._closest_pair(c, static)
-        return self._nearest(c, t, alive, fixed)
+        return self._nearest(c, t, alive, fixed, held)
 
     def _closest_pair(self, c: list[Point], excluded: list[bool]) -> list[int]:
         """Indices of the closest two of the candidates not ``excluded``, if at most a leg
@@ -612,11 +616,16 @@ class SideClassifier:
                         best, pair = d, [i, j]
         return pair if best <= self.params.max_leg_separation else []
 
-    def _nearest(self, c: list[Point], t: float, alive: list[Track], fixed: list[bool] | None = None) -> list[int]:
+    def _nearest(self, c: list[Point], t: float, alive: list[Track], fixed: list[bool] | None = None,
+                 held: list[bool] | None = None) -> list[int]:
         """Indices (at most two) of the candidates within a live track's gate (``gate``
         growing by ``max_leg_speed`` per second unseen, at most a leg separation; or,
         with one track, within a leg separation of it), nearest first; a fixture
-        (``fixed``, ``fixture_time``) only within FIXTURE_JUMP of a track's last place."""
+        (``fixed``, ``fixture_time``) only within FIXTURE_JUMP of a track's last place,
+        a place held for ``static_time`` (``held``; a still scene only) only within
+        ``gate`` of it: a leg that has stood there that long was seen there, its track
+        with it, so a track that was elsewhere reaching it jumps onto clutter
+        (furniture, the robot's mount) while the leg it followed is hidden."""
         p = self.params
         hypot, max_sep = math.hypot, p.max_leg_separation
         gate0, max_speed = p.gate, p.max_leg_speed
@@ -630,6 +639,8 @@ class SideClassifier:
         for i, (x, y) in enumerate(c):
             if fixed is not None and fixed[i] and \
                     all(hypot(x - tx, y - ty) > FIXTURE_JUMP for (tx, ty), _, _ in alive):
+                continue
+            if held is not None and held[i] and all(hypot(x - tx, y - ty) > gate0 for (tx, ty), _, _ in alive):
                 continue
             best, near = math.inf, False
             for tx, ty, reach in reaches:

@@ -54,18 +54,18 @@ def test_measured_noise_fits_the_real_legs(bag: str, shares: dict[str, dict[str,
 def test_walker_legs_found_at_measured_level(bag: str, shares: dict[str, dict[str, float]]) -> None:
     s = shares[bag]
     assert s["walker_scans"] >= 20, s
-    assert s["legs_found"] >= 0.6, s                   # measured 0.645-0.824
-    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.797-1.000
+    assert s["legs_found"] >= 0.6, s                   # measured 0.642-0.824
+    assert s["walker_scans_with_leg"] >= 0.75, s       # measured 0.791-1.000
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14 targets not met at the defaults: 65-82 % of the reference legs found (the misses mostly "
+    "issue 14 targets not met at the defaults: 64-82 % of the reference legs found (the misses mostly "
     "in a run 0.17-0.40 m wide that is not split -- two legs, or a leg merged with a neighbour -- or a "
-    "split whose halves are dropped while no pair is confirmed there), 80-100 % of walker scans with a "
-    "leg, 89-99 % of published legs on a mover (below 95 % on positive_1, 5, 7: a tracked leg on a "
-    "static place -- furniture 3.2 m away, the robot's mount -- the walker's leg 0.15-0.3 m from a "
-    "merged blob's reference point, legs in front of the background where the reference has no "
-    "leg-sized blob; bench/bench_real_shares.py --breakdown)"))
+    "split whose halves are dropped while no pair is confirmed there), 79-100 % of walker scans with a "
+    "leg, 90-99 % of published legs on the walker (below 95 % on positive_1, 5, 7: the walker's leg "
+    "0.15-0.3 m from a merged blob's reference point, legs in front of the background where the "
+    "reference has no leg-sized blob, a tracked leg on the robot's structure next to the laser; "
+    "bench/bench_real_shares.py --breakdown)"))
 def test_issue_14_targets(shares: dict[str, dict[str, float]]) -> None:
     for bag, s in shares.items():
         assert s["legs_found"] >= 0.90 and s["published_on_walker"] >= 0.95, (bag, s)

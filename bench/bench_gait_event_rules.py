@@ -22,9 +22,17 @@ releases its /gait/steps message, to the one that releases it with final events,
 and to the one that releases its step's parameters; LiveFusion fed in data order,
 an update whenever one is due, as gait_fusion_node does) with the default
 WindowConfig against events decided at the path's ``lag`` (event_lag = lag), same
-run, same walks.
+run, same walks.  With ``--split`` (and ``--latency``) the default's latency to the
+message per kind of contact (walking, a walk's first, closing, turn: a step in place)
+and per component: the contact to its decision in the data (the next swing peak fallen
+by ``min_prominence`` on the batch spline; a closing contact: STAND_DECIDED +
+PEAK_AFTER_FO after its landing peak, where a window decides it standing), the
+decision to the end of the first window that found it (``event_lag`` and the window
+grid), that window to the one that placed it (the kernel release, at the latest
+``event_lag_max``), and that window's end to the newest observation of the update
+that sent it (the watermark).
 
-    python bench/bench_gait_event_rules.py [--levels] [--latency]
+    python bench/bench_gait_event_rules.py [--levels] [--latency [--split]]
 """
 from __future__ import annotations
 
@@ -116,10 +124,94 @@ def latency(cases: dict, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(message), np.asarray(final), np.asarray(parameters)
 
 
+class _Traced:
+    """Which window end found and which placed each contact of a LiveFusion (bench only)."""
+
+    def __init__(self, live) -> None:
+        self.end = math.nan
+        self.found: list[tuple[float, str, float]] = []
+        self.placed: dict[tuple[str, float], float] = {}
+        smooth, new, place = live._smooth_window, live._new_contacts, live._place
+
+        def smooth_window(end, final, out):
+            self.end = end
+            return smooth(end, final, out)
+
+        def new_contacts(traj, side, *a, **k):
+            found = new(traj, side, *a, **k)
+            self.found += [(self.end, side, c.t) for c in found]
+            return found
+
+        def place_(contacts, out):
+            for c in contacts:
+                self.placed[(c.side, c.t)] = self.end
+            return place(contacts, out)
+        live._smooth_window, live._new_contacts, live._place = smooth_window, new_contacts, place_
+
+    def first_found(self, side: str, t: float, gap: float) -> float:
+        return min((e for e, s, u in self.found if s == side and abs(u - t) < gap), default=math.nan)
+
+
+def kind(c) -> str:
+    """walking, first (a walk's first stance, landed from standing), closing, turn (in place)."""
+    if not math.isfinite(c.fo_t):
+        return "closing"
+    return "turn" if c.in_place else "first" if c.from_rest else "walking"
+
+
+def decided(c, traj, cfg) -> float:
+    """When the data decide ``c`` (bench --split): its next swing peak fallen by min_prominence
+    on the batch spline ``traj``; a closing contact STAND_DECIDED + PEAK_AFTER_FO after its
+    landing peak."""
+    from gait_fusion.core.steps import PEAK_AFTER_FO, STAND_DECIDED
+
+    if kind(c) == "closing" or not math.isfinite(c.next_swing_t):
+        return c.swing_peak_t + STAND_DECIDED + PEAK_AFTER_FO
+    t = np.arange(c.next_swing_t, min(c.next_swing_t + 1.0, traj.t_end), 1.0 / cfg.rate_hz)
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    fallen = np.flatnonzero(speed <= speed[0] - cfg.min_prominence)
+    return float(t[fallen[0]]) if len(fallen) else math.nan
+
+
+def latency_split(cases: dict, cfg) -> None:
+    """Print the default's latency to the message per kind of contact and component (--split)."""
+    from gait_fusion.live.sliding_window import LiveFusion
+    from gait_fusion.offline.pipeline import FusionConfig
+
+    step_cfg = FusionConfig().steps
+    rows: dict[str, list[tuple[float, float, float, float, float]]] = {}
+    for (m, s), (_, trajectories) in cases.items():
+        walker = family_walker(m, ROUTE, s, seed=1)
+        live = LiveFusion(cfg)
+        live.set_poses(identity_poses())
+        trace = _Traced(live)
+        for o in family_observations(walker, seed=1):
+            live.add(o)
+            if live.due():
+                u = live.update()
+                for c in [] if u is None else u.placed:
+                    at = decided(c, trajectories[c.side], step_cfg)
+                    found = trace.first_found(c.side, c.t, step_cfg.min_stride_time / 2)
+                    placed = trace.placed[(c.side, c.t)]
+                    rows.setdefault(kind(c), []).append((u.newest - c.t, at - c.t, found - at, placed - found,
+                                                         u.newest - placed))
+    print("\n| contacts (default) | n | to the message, mean / max s | contact to decision | decision to "
+          "first finding window | finding to placing window | placing window to newest (watermark) |")
+    print("|---|---|---|---|---|---|---|")
+    for name in ("walking", "first", "closing", "turn", "all"):
+        r = np.asarray([x for v in rows.values() for x in v] if name == "all" else rows.get(name, []))
+        if not len(r):
+            continue
+        mean = np.nanmean(r, axis=0)
+        print(f"| {name} | {len(r)} | {mean[0]:.3f} / {r[:, 0].max():.2f} | " + " | ".join(f"{x:.3f}" for x in mean[1:])
+              + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--levels", action="store_true", help="also sweep FC_LEVEL / FO_LEVEL")
     ap.add_argument("--latency", action="store_true", help="also the live contact latency against event_lag = lag")
+    ap.add_argument("--split", action="store_true", help="with --latency: the default's latency per kind and component")
     args = ap.parse_args()
     start = time.perf_counter()
     cases = {(m, s): run(m, s) for m in MEMBERS for s in SPEEDS}
@@ -168,6 +260,8 @@ def main() -> None:
                   f"{message.max():.2f} s max ({len(message)} contacts); to its final events "
                   f"{final.mean():.2f} s mean ({len(final)}); to its step's parameters {parameters.mean():.2f} s "
                   f"mean, {parameters.max():.2f} s max ({len(parameters)} steps before the end of the data)")
+        if args.split:
+            latency_split(cases, default)
     print(f"\n{len(cases)} walks, {time.perf_counter() - start:.1f} s")
 
 

@@ -44,6 +44,7 @@ import numpy as np
 
 import gait_fusion.core.events as events
 from gait_fusion.core.combination import combine
+from gait_fusion.core.steps import detect_contacts
 from gait_fusion.offline.pipeline import FusionConfig, fuse, gait_from_trajectories
 from gait_fusion.testing.family_observations import family_observations, identity_poses
 from lidar_driver.sim.gait_family import Route, family_walker
@@ -180,7 +181,10 @@ def latency_split(cases: dict, cfg) -> None:
 
     step_cfg = FusionConfig().steps
     rows: dict[str, list[tuple[float, float, float, float, float]]] = {}
+    against: list[tuple[float, float]] = []
     for (m, s), (_, trajectories) in cases.items():
+        batch = {side: detect_contacts(tr, side, step_cfg, other=trajectories.get("left" if side == "right" else "right"))
+                 for side, tr in trajectories.items()}
         walker = family_walker(m, ROUTE, s, seed=1)
         live = LiveFusion(cfg)
         live.set_poses(identity_poses())
@@ -190,11 +194,18 @@ def latency_split(cases: dict, cfg) -> None:
             if live.due():
                 u = live.update()
                 for c in [] if u is None else u.placed:
-                    at = decided(c, trajectories[c.side], step_cfg)
+                    # the batch's contact of the stance: its next swing peak (a message placed in
+                    # that swing's rise carries the window's cut as its next_swing_t)
+                    near = min(batch[c.side], key=lambda b: abs(b.t - c.t), default=None)
+                    if near is not None and abs(near.t - c.t) < step_cfg.min_stride_time / 2:
+                        against.append((abs(near.t - c.t), math.hypot(near.x - c.x, near.y - c.y)))
+                    else:
+                        near = c
+                    at = decided(near, trajectories[c.side], step_cfg)
                     found = trace.first_found(c.side, c.t, step_cfg.min_stride_time / 2)
                     placed = trace.placed[(c.side, c.t)]
-                    rows.setdefault(kind(c), []).append((u.newest - c.t, at - c.t, found - at, placed - found,
-                                                         u.newest - placed))
+                    rows.setdefault(kind(near), []).append((u.newest - c.t, at - c.t, found - at, placed - found,
+                                                            u.newest - placed))
     print("\n| contacts (default) | n | to the message, mean / max s | contact to decision | decision to "
           "first finding window | finding to placing window | placing window to newest (watermark) |")
     print("|---|---|---|---|---|---|---|")
@@ -205,6 +216,11 @@ def latency_split(cases: dict, cfg) -> None:
         mean = np.nanmean(r, axis=0)
         print(f"| {name} | {len(r)} | {mean[0]:.3f} / {r[:, 0].max():.2f} | " + " | ".join(f"{x:.3f}" for x in mean[1:])
               + " |")
+    d = np.asarray(against)
+    n = sum(len(v) for v in rows.values())
+    print(f"messages against the batch's contacts (the offline chain's spline): {len(d)} of {n} within half "
+          f"min_stride_time, t within {d[:, 0].max() * 1e3:.2f} ms (mean {d[:, 0].mean() * 1e3:.3f}), place within "
+          f"{d[:, 1].max() * 1e3:.2f} mm (mean {d[:, 1].mean() * 1e3:.3f})")
 
 
 def main() -> None:

@@ -66,6 +66,9 @@ a window's cut).
 Live = batch.  A stance's contact and events are decided once the next swing
 peak (after its push-off) has settled, a closing contact once its rest average
 has; a sliding window that holds them settled decides them as the batch does.
+A window whose cut lies in the next swing's rise past the landing swing's speed
+(``rising_peak``) has the stance's time and place already: the cut counts as that
+peak (``rising_end``), for the contact's message only (its events wait for the peak).
 """
 from __future__ import annotations
 
@@ -409,6 +412,31 @@ def open_end_peaks(speed: np.ndarray, peaks: np.ndarray, cfg: StepConfig, open_s
     return out.astype(int)
 
 
+def rising_peak(traj: SplineTrajectory, t: np.ndarray, speed: np.ndarray, peaks: np.ndarray,
+                cfg: StepConfig) -> bool:
+    """Whether the last sample of ``speed`` (a live window's cut, times ``t``) lies in a
+    swing that will be a swing peak after the last of ``peaks`` (P, speed v_P), with the
+    valley between them, its level and the stance anchor what that peak's confirmation
+    gives: the speed there is at least v_P (so min(v_P, v_next) = v_P, valley_crossings'
+    level), at least SLOW_SPEED + min_prominence (a dip of the rise before its top that
+    is not a peak of its own stays above SLOW_SPEED: no weight in the anchor) and
+    min_prominence above the valley since P; the cut is at least min_stride_time after P
+    (the peak after it is not dropped for P) and the velocity there points as P's does (a
+    forward swing, not the spline ringing back: forward_swings).  A shin that has risen
+    this far is in a swing that lands: the fall by min_prominence that confirms its peak."""
+    n = len(speed)
+    if not len(peaks) or n < 3:
+        return False
+    p = int(peaks[-1])
+    end = float(speed[-1])
+    if t[-1] - t[p] < cfg.min_stride_time or end < max(float(speed[p]), SLOW_SPEED + cfg.min_prominence):
+        return False
+    if end - float(np.min(speed[p:])) < cfg.min_prominence:
+        return False
+    v = traj.velocity(np.array([t[p], t[-1]]))
+    return bool(v[0] @ v[1] > 0)
+
+
 def contact_indices(speed: np.ndarray, peaks: np.ndarray) -> np.ndarray:
     """Index of the speed minimum between every two consecutive peaks (vectorised
     with a masked argmin over the padded intervals)."""
@@ -465,7 +493,7 @@ def valley_crossings(t: np.ndarray, speed: np.ndarray, peaks: np.ndarray, idx: n
 def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepConfig(),
                     t_from: float | None = None, t_to: float | None = None,
                     open_start: bool = True, open_end: bool = True,
-                    other: SplineTrajectory | None = None) -> list[Contact]:
+                    other: SplineTrajectory | None = None, rising_end: bool = False) -> list[Contact]:
     """Foot contacts of one leg inside [t_from, t_to] (default: the whole spline).
 
     ``other``: the other leg's trajectory; with it, a swing shorter than
@@ -477,14 +505,20 @@ def detect_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig = StepCon
     the leg's data really begin / end, so a swing cut off there counts as a
     peak (module docstring); they apply only where [t_from, t_to] reaches that end.
     A gap of the leg's observations longer than MAX_BRIDGE is such an end on either
-    side (observed_spans)."""
+    side (observed_spans).
+
+    ``rising_end`` (a live window's cut, never the batch): where the cut falls in the
+    next swing's rise past the landing swing's speed (``rising_peak``), the cut counts
+    as that swing's peak, so the stance before it is found with the time and place
+    the peak's confirmation gives it (its events may still change)."""
     lo = traj.t_start if t_from is None else max(t_from, traj.t_start)
     hi = traj.t_end if t_to is None else min(t_to, traj.t_end)
     spans = observed_spans(traj, lo, hi)
     out = []
     for k, (a, b) in enumerate(spans):
+        real_end = k + 1 < len(spans) or (open_end and hi >= traj.t_end)
         out += _span_contacts(traj, side, cfg, a, b, k > 0 or (open_start and lo <= traj.t_start),
-                              k + 1 < len(spans) or (open_end and hi >= traj.t_end), other)
+                              real_end, other, rising_end and not real_end and k + 1 == len(spans))
     return out
 
 
@@ -500,8 +534,9 @@ def observed_spans(traj: SplineTrajectory, lo: float, hi: float) -> list[tuple[f
 
 
 def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float, hi: float, real_start: bool,
-                   real_end: bool, other: SplineTrajectory | None) -> list[Contact]:
-    """detect_contacts on [lo, hi]; ``real_start`` / ``real_end``: the leg's data really begin / end there."""
+                   real_end: bool, other: SplineTrajectory | None, rising_end: bool = False) -> list[Contact]:
+    """detect_contacts on [lo, hi]; ``real_start`` / ``real_end``: the leg's data really begin / end there;
+    ``rising_end``: hi is a live window's cut, a peak where ``rising_peak`` says so."""
     t = speed_grid(lo, hi, cfg.rate_hz)
     if len(t) < 3:
         return []
@@ -511,6 +546,8 @@ def _span_contacts(traj: SplineTrajectory, side: str, cfg: StepConfig, lo: float
     a_t = tangential_acceleration(speed, v, acc)
     interior = forward_swings(traj, t, swing_peaks(t, speed, cfg))
     peaks = open_end_peaks(speed, interior, cfg, real_start, real_end)
+    if rising_end and rising_peak(traj, t, speed, interior, cfg):
+        peaks = np.append(peaks, len(speed) - 1).astype(int)
     starts = start_swings(traj, other, t, speed, peaks, cfg, real_start)
     if starts:
         peaks = np.union1d(peaks, starts).astype(int)

@@ -40,8 +40,9 @@ inside, ``window - hop - lag`` seconds from the window's start.
 
 Contacts are released when final: a window finds the contacts on its spline up
 to ``event_lag`` before its end (a contact between two swing peaks once the
-second peak is confirmed there, a closing contact once its rest is seen) and
-places each (``LiveUpdate.placed``: its /gait/steps message) once its time and
+second peak is confirmed there, a closing contact once its rest is seen; for its
+placement only, also once the window's cut lies in the second swing's rise past the
+first's speed, steps.rising_peak) and places each (``LiveUpdate.placed``: its /gait/steps message) once its time and
 place can no longer move by more than half the live = batch tolerance, and
 releases it (``LiveUpdate.contacts``, whence the steps) once the values all its
 events depend on can no longer, from the spline's own kernel (live.settling: the
@@ -73,7 +74,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -574,8 +575,10 @@ class LiveFusion:
             # at the end of the data the trajectory's end is real: contacts up to it, as the batch
             other = out.trajectories.get("left" if name == "right" else "right")
             found += self._new_contacts(traj, name, start, max(horizon, traj.t_end) if final else event_horizon, other,
-                                        np.inf if final else end - cfg.lag)
-        if not final and not waiting and found:
+                                        np.inf if final else end - cfg.lag, rising_end=not final and not waiting)
+        rising = [c for c in found if c.next_swing_t > event_horizon - 1.0 / self.step_cfg.rate_hz]
+        found = [c for c in found if c not in rising] if rising else found
+        if not final and not waiting and (found or rising):
             # the association of the observations from `settled` on may change with later data
             settled = min(end, settled_before(report, end, self.association))
 
@@ -584,7 +587,7 @@ class LiveFusion:
                 return {c.t for c in self._new_contacts(trajs[side], side, start, settled - max(cfg.event_lag, cfg.event_lag_max),
                                                         trajs.get("left" if side == "right" else "right"),
                                                         end - cfg.lag)}
-            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out, settled)
+            found = self._final_contacts(found, out.trajectories, data, end, found_by_lag, out, settled, rising)
         self.horizon = max(self.horizon, horizon)
         self._place([c for c in found if self._placed_as(c) is None], out)
         found = [self._as_placed(c) for c in found]
@@ -649,7 +652,7 @@ class LiveFusion:
     def _final_contacts(self, found: list[Contact], trajectories: Mapping[str, SplineTrajectory],
                         data: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], end: float,
                         found_by_lag: Callable[[str], set[float]], out: LiveUpdate,
-                        settled: float = np.inf) -> list[Contact]:
+                        settled: float = np.inf, rising: Sequence[Contact] = ()) -> list[Contact]:
         """The contacts of ``found`` whose events are final in the window ending at ``end``
         (live.settling), in time order up to the first that is not: it and the later ones
         are found again by a later window.  Where the association of the window's
@@ -664,8 +667,11 @@ class LiveFusion:
         with their next opposite contact, are released by the windows that come).  At the
         latest a contact is placed and released by the first window that finds it
         ``event_lag_max`` behind its end, or behind ``settled`` where that is earlier
-        (``found_by_lag(side)``: their times, asked only for a contact not final)."""
-        if not found:
+        (``found_by_lag(side)``: their times, asked only for a contact not final).
+        ``rising``: contacts found before their next swing peak is confirmed (the window's
+        cut in its rise, steps.rising_peak), placed as the others are once their time and
+        place are final, never released: a later window finds them with their events."""
+        if not (found or rising):
             return found
         spreads: dict[str, Spread] = {}
         late: dict[str, set[float]] = {}
@@ -674,17 +680,19 @@ class LiveFusion:
         final_end = end - lead
         released: list[Contact] = []
         blocked = False
-        for c in sorted(found, key=lambda c: c.t):
+
+        def settling_of(c: Contact) -> ContactSettling:
             traj = trajectories[c.side]
             if c.side not in spreads:
                 tau = speed_grid(end - longest, traj.t_end, RATE_HZ)
                 spreads[c.side] = (tau - lead, *edge_spread(self.smoother, *data[c.side], tau, (0, 1, 2)))
-
+            return ContactSettling(c, traj, spreads[c.side], longest)
+        for c in sorted(found, key=lambda c: c.t):
             def by_lag() -> bool:
                 if c.side not in late:
                     late[c.side] = found_by_lag(c.side)
                 return c.t in late[c.side]
-            settling = ContactSettling(c, traj, spreads[c.side], longest)
+            settling = settling_of(c)
             if self._placed_as(c) is None:
                 placed_at = settling.place_end(final_end, self.step_cfg.valley_level)
                 if placed_at <= final_end + 1e-9 or by_lag():
@@ -697,6 +705,13 @@ class LiveFusion:
                 released.append(c)
             else:
                 blocked = True
+        for c in rising:
+            if self._placed_as(c) is None:
+                placed_at = settling_of(c).place_end(final_end, self.step_cfg.valley_level)
+                if placed_at <= final_end + 1e-9:
+                    self._place([c], out)
+                else:
+                    self._schedule(placed_at + lead, end)
         return released
 
     def _placed_as(self, c: Contact) -> Contact | None:
@@ -720,7 +735,8 @@ class LiveFusion:
         return self._release_steps(final=True)
 
     def _new_contacts(self, traj: SplineTrajectory, side: str, start: float, horizon: float,
-                      other: SplineTrajectory | None = None, ended: float = np.inf) -> list[Contact]:
+                      other: SplineTrajectory | None = None, ended: float = np.inf,
+                      rising_end: bool = False) -> list[Contact]:
         """The contacts of ``traj`` in [start, horizon] not released yet.  A leg's data start
         is real (not the window's cut) when nothing of it was seen for half a stride before
         it; its end when its last observation is at most ``ended``: ``lag`` before the window's
@@ -731,7 +747,8 @@ class LiveFusion:
         open_start = traj.t_start - start >= self.step_cfg.min_stride_time / 2 or start < self._first_t
         open_end = traj.t_end <= min(horizon, ended)
         found = detect_contacts(traj, side, self.step_cfg, t_from=start, t_to=horizon,
-                                open_start=open_start, open_end=open_end, other=other)
+                                open_start=open_start, open_end=open_end, other=other,
+                                rising_end=rising_end and not open_end)
         mine = [c.t for c in self.contacts if c.side == side]
         last = max(mine, default=-np.inf)
         gap = self.step_cfg.min_stride_time / 2

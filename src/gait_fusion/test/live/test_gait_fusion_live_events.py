@@ -180,3 +180,50 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
     only_live = [c for c in out.contacts if not any(same(c, b) for b in result.contacts)]
     assert len(result.contacts) >= 24 and not only_batch, only_batch
     assert not only_live, [(c.side, round(c.t - scen.t0, 3)) for c in only_live]
+
+
+def _confirmed(traj, peak_t: float, cfg) -> float:
+    """When the speed of ``traj`` has fallen by min_prominence after its swing peak at
+    ``peak_t`` (where a window that holds it to ``event_lag`` before its end finds the
+    stance before that peak; inf: never)."""
+    t = np.arange(peak_t, traj.t_end, 1.0 / cfg.rate_hz)
+    speed = np.linalg.norm(traj.velocity(t), axis=1)
+    fallen = np.flatnonzero(speed <= speed[0] - cfg.min_prominence)
+    return float(t[fallen[0]]) if len(fallen) else np.inf
+
+
+@pytest.mark.parametrize("member,speed", [("stop_mid", "fast"), ("shuffle", "slow")])
+def test_a_stance_is_placed_while_its_next_swing_rises(member, speed):
+    """A window whose cut lies in the next swing's rise past the landing swing's speed
+    (steps.rising_peak) places the stance before the next swing peak is confirmed: its
+    /gait/steps message goes out from an update whose newest observation comes less than
+    ``event_lag`` after the batch spline's confirmation of that peak (without the rule a
+    window finds the stance only once its event horizon, ``event_lag`` before its end, has
+    passed the confirmation on its own spline, within a few ms of the batch's: 20 ms
+    allowed), and every message is still the batch's contact within the stated tolerance,
+    each once, no later than its release with final events (assert_placed_as_released).
+    The walks of bench_gait_event_rules (8 m, seed 1) where a stance goes out that early."""
+    walker = family_walker(member, Route((0.0, 0.0), 0.0, 8.0), speed, seed=1)
+    obs = family_observations(walker, seed=1)
+    cfg = FusionConfig()
+    _, _, trajectories = fuse(combine(obs, identity_poses()), cfg)
+    contacts, _, _ = gait_from_trajectories(trajectories, cfg.steps)
+    window = WindowConfig()
+    live = LiveFusion(window)
+    live.set_poses(identity_poses())
+    out = LiveOutput()
+    sent: list[tuple[object, float]] = []
+    for o in obs:
+        live.add(o)
+        if live.due():   # as gait_fusion_node
+            u = live.update()
+            out.take(u)
+            sent += [(c, u.newest) for c in u.placed]
+    out.finish(live)
+    assert_placed_as_released(out, contacts)
+    walking = [c for c in contacts if np.isfinite(c.fo_t) and np.isfinite(c.next_swing_t)]
+    early = 0
+    for b in walking:
+        newest = next(n for c, n in sent if c.side == b.side and abs(c.t - b.t) < 2e-3)
+        early += newest < _confirmed(trajectories[b.side], b.next_swing_t, cfg.steps) + window.event_lag - 0.02
+    assert len(walking) >= 8 and early >= 1

@@ -100,22 +100,7 @@ def test_stepping_turns_release_the_batch_events(speed):
     backward sweep had nothing after them) and its right spline swung to 0.79 m/s, ending a
     turn stance at FO 9.47 s against the batch's 11.77 s (an event that reads observations
     whose association may change is held: association.settled_before)."""
-    from pathlib import Path
-
-    from gait_fusion.offline.pipeline import detect_all, detectors_for, run
-    from gait_fusion.testing.evaluation import shipped_config
-    from lidar_driver.sim.raycast import simulate
-    from lidar_driver.sim.scene import preset
-
-    scen = preset("triangle", "walk", speed, seed=0, walker="stepping_turn")
-    scans = list(simulate(scen))
-    # the shipped configuration, as gait_offline and the live graph run (bench_live_rates)
-    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / "triangle.yaml",
-                            ("lidar1", "lidar2", "lidar3"))
-    result = run(scans, shared)
-    obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
-    cfg = WindowConfig()
-    out = feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop)
+    out, result = _shipped_live_and_batch("triangle", "stepping_turn", speed)
     assert len(result.contacts) >= 16
     assert_same_events(out.contacts, result.contacts, out.steps, result.steps)
 
@@ -182,9 +167,10 @@ def test_a_turn_stance_is_decided_from_a_window_that_holds_its_landing_swing(spe
     assert not only_live, [(c.side, round(c.t - scen.t0, 3)) for c in only_live]
 
 
-def _line_live_and_batch(member: str, speed: str):
-    """The line layout (scan simulator, three LiDARs, seed 0, the shipped configuration), the live
-    core fed the detectors' legs in data order, and the batch over the same scans."""
+def _shipped_live_and_batch(layout: str, member: str, speed: str):
+    """A layout (scan simulator, three LiDARs, seed 0, the shipped configuration, as gait_offline
+    and the live graph run: bench_live_rates), the live core fed the detectors' legs in data
+    order, and the batch over the same scans."""
     from pathlib import Path
 
     from gait_fusion.offline.pipeline import detect_all, detectors_for, run
@@ -192,14 +178,18 @@ def _line_live_and_batch(member: str, speed: str):
     from lidar_driver.sim.raycast import simulate
     from lidar_driver.sim.scene import preset
 
-    scen = preset("line", "walk", speed, seed=0, walker=member)
+    scen = preset(layout, "walk", speed, seed=0, walker=member)
     scans = list(simulate(scen))
-    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / "line.yaml",
+    shared = shipped_config(Path(__file__).resolve().parents[4] / "config" / f"{layout}.yaml",
                             ("lidar1", "lidar2", "lidar3"))
     result = run(scans, shared)
     obs = sorted(detect_all(scans, detectors_for(shared))[0], key=lambda o: o.t)
     cfg = WindowConfig()
     return feed_live(obs, {s: shared.pose_of(s) for s in shared.sensors}, cfg, obs[0].t + cfg.hop), result
+
+
+def _line_live_and_batch(member: str, speed: str):
+    return _shipped_live_and_batch("line", member, speed)
 
 
 def test_a_walks_double_support_reaches_back_past_the_live_context():

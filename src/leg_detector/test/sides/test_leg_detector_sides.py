@@ -156,14 +156,11 @@ def test_a_gap_in_the_scans_keeps_the_person_and_the_sides(speed: float) -> None
             assert after and all(a == ["left", "right"] for a in after), after
 
 
-def test_a_lost_walker_does_not_hand_its_track_to_a_fixture() -> None:
-    """A post 0.2 m from the sensor (a robot's own mount: 1 cm scatter) in every scan, a person
-    walking towards the sensor for 5.6 s who then leaves the view 0.8-0.9 m from the post: the lone
-    leg track (reach: a leg separation, 0.9 m) would take the post as the person's leg and
-    publish it until the post's own track timed out; the post has been a fixture since 5 s,
-    so it is never published, and the walk's legs are published as before (measured: the post
-    published in 24 of the 24 scans after the walker left with ``fixture_time`` 0, 94 of the
-    walker's 112 legs published either way)."""
+def _post_after_a_walker(post_from: float) -> None:
+    """A post 0.2 m from the sensor (1 cm scatter) in every scan from ``post_from`` on, a person
+    walking towards the sensor for 5.6 s who then leaves the view 0.8-0.9 m from the post, seeds
+    0-2: the post is never published, and the walk's legs are (once the gait check has passed:
+    two steps, ~1.5 s)."""
     from leg_detector.sides import SideClassifier
     from leg_detector.testing.synthetic import gait_legs
     post, start, gone = np.array([-0.17, -0.09]), np.array([6.2, 0.3]), 5.6
@@ -172,17 +169,27 @@ def test_a_lost_walker_does_not_hand_its_track_to_a_fixture() -> None:
         sc = SideClassifier()
         post_published, walker_published, walker_seen = 0, 0, 0
         for t in np.arange(0.0, 8.0, 0.1):
-            centres = [post + rng.normal(0.0, 0.01, 2)]
+            seen_post = t >= post_from
+            centres = [post + rng.normal(0.0, 0.01, 2)] if seen_post else []
             if t < gone:
                 legs = gait_legs(np.array([t]), start, np.pi, 1.0)[0] + rng.normal(0.0, 0.003, (2, 2))
                 centres += list(legs)
-            labels = sc.classify(np.array(centres), float(t))
-            post_published += labels[0][2] is not None
-            walker_seen += len(labels) - 1
-            walker_published += sum(lab[2] is not None for lab in labels[1:])
+            labels = sc.classify(np.array(centres).reshape(-1, 2), float(t))
+            if seen_post:
+                post_published += labels[0][2] is not None
+            walker_seen += len(labels) - seen_post
+            walker_published += sum(lab[2] is not None for lab in labels[int(seen_post):])
         assert post_published == 0, (seed, post_published)
-        # the walk is published once the gait check has passed (two steps, ~1.5 s)
         assert walker_published >= 0.75 * walker_seen, (seed, walker_published, walker_seen)
+
+
+def test_a_lost_walker_does_not_hand_its_track_to_a_fixture() -> None:
+    """The post in every scan (a robot's own mount): the lone leg track (reach: a leg separation,
+    0.9 m) would take the post as the person's leg and publish it until the post's own track
+    timed out; the post has been a fixture since 5 s, so it is never published, and the walk's
+    legs are published as before (measured: the post published in 24 of the 24 scans after the
+    walker left with ``fixture_time`` 0, 94 of the walker's 112 legs published either way)."""
+    _post_after_a_walker(0.0)
 
 
 def test_a_walker_standing_longer_than_fixture_time_keeps_the_sides() -> None:
@@ -243,22 +250,4 @@ def test_a_lost_walker_does_not_hand_its_track_to_a_still_object() -> None:
     candidate only within ``gate`` of its last place, so the post is never published
     (measured, seeds 0-2: 0 scans; without the rule 24 of the 24 after the walker left; 94 of
     the walker's 112 legs published either way)."""
-    from leg_detector.sides import SideClassifier
-    from leg_detector.testing.synthetic import gait_legs
-    post, start, gone = np.array([-0.17, -0.09]), np.array([6.2, 0.3]), 5.6
-    for seed in range(3):
-        rng = np.random.default_rng(seed)
-        sc = SideClassifier()
-        post_published, walker_published, walker_seen = 0, 0, 0
-        for t in np.arange(0.0, 8.0, 0.1):
-            centres = [post + rng.normal(0.0, 0.01, 2)] if t >= gone - 1.0 else []
-            if t < gone:
-                legs = gait_legs(np.array([t]), start, np.pi, 1.0)[0] + rng.normal(0.0, 0.003, (2, 2))
-                centres += list(legs)
-            labels = sc.classify(np.array(centres).reshape(-1, 2), float(t))
-            if t >= gone - 1.0:
-                post_published += labels[0][2] is not None
-            walker_seen += len(labels) - (t >= gone - 1.0)
-            walker_published += sum(lab[2] is not None for lab in labels[int(t >= gone - 1.0):])
-        assert post_published == 0, (seed, post_published)
-        assert walker_published >= 0.75 * walker_seen, (seed, walker_published, walker_seen)
+    _post_after_a_walker(5.6 - 1.0)

@@ -313,6 +313,18 @@ class DoubleSupportHistory:
         """walk key (its first contact's time) of each contact seen, by contact time"""
         self.supports: dict[float, tuple[float, float]] = {}
         """contact time -> (walk key, its consistent double support), the latest computed"""
+        self.released_fc: dict[float, tuple[float, bool]] = {}
+        """(FC, fc_inferred) of the contacts whose steps were released, by contact time: the closing step's
+        rhythm reads its predecessors' landings as they were released (a window's first kept
+        contacts lack the context that placed them)"""
+        self._last_fc: dict[float, tuple[float, bool]] = {}
+        """the same for every contact of the last call"""
+
+    def settle(self, upto: float) -> None:
+        """Keep the last call's FCs of the contacts up to ``upto`` (the released steps')."""
+        for t, fc in self._last_fc.items():
+            if t <= upto:
+                self.released_fc.setdefault(t, fc)
 
     def keys(self, ordered: Sequence[Contact], walk: Sequence[int]) -> list[float]:
         """The walk key of each contact of ``ordered`` (``walk``: its walk index in this call)."""
@@ -337,6 +349,7 @@ class DoubleSupportHistory:
                 kept.setdefault(k, []).append(tc)
         old = {tc for times in kept.values() for tc in times[:-HISTORY]}
         self.supports = {tc: v for tc, v in self.supports.items() if tc not in old}
+        self.released_fc = {tc: fc for tc, fc in self.released_fc.items() if tc >= t}
 
 
 def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int],
@@ -376,7 +389,12 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
             if first:
                 out[i] = a = _first_landing(a, b, ds, leads)
                 out[j] = _first_trailing_landing(out, walk, turn, i, j)
-    return [_closing_step(out, walk, turn, j) for j in range(len(out))]
+    landed = [replace(c, fc_t=memory.released_fc[c.t][0], fc_inferred=memory.released_fc[c.t][1])
+              if c.t in memory.released_fc else c for c in out]
+    done = [landed[j] if out[j].t in memory.released_fc else _closing_step(landed, walk, turn, j)
+            for j in range(len(out))]
+    memory._last_fc = {c.t: (c.fc_t, c.fc_inferred) for c in done}
+    return done
 
 
 def _step_times(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequence[int], k: int) -> list[float]:

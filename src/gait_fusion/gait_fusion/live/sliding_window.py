@@ -789,6 +789,7 @@ class LiveFusion:
         if out:
             self._released_t = out[-1].t
             self.bouts.settle(self._released_t)
+            self.supports.settle(self._released_t)
         times = [c.t for c in self.contacts]
         cut = max(0, bisect.bisect_right(times, self._released_t) - STEP_CONTEXT)
         cut = min(cut, bisect.bisect_left(times, self.horizon - self.cfg.window))

@@ -317,3 +317,13 @@ def test_a_stance_is_placed_while_its_next_swing_rises(member, speed):
         newest = next(n for c, n in sent if c.side == b.side and abs(c.t - b.t) < 2e-3)
         early += newest < _confirmed(trajectories[b.side], b.next_swing_t, cfg.steps) + window.event_lag - 0.02
     assert len(walking) >= 8 and early >= 1
+
+
+def test_a_closing_step_reads_its_predecessors_landings_as_released():
+    """variable fast on the line: a closing step lands one stride of the walk's rhythm after its
+    foot's previous landing (core.double_support's closing step), the rhythm read from the walk's
+    last landings.  A window's first kept contacts lack the context that placed them, so the live
+    core read one of them otherwise and put the closing FC 37 ms from the batch's.  The landings
+    of released steps are read as released (DoubleSupportHistory.released_fc): the same steps."""
+    out, result = _line_live_and_batch("variable", "fast")
+    _assert_same_steps(out.steps, result.steps)

@@ -320,6 +320,10 @@ class DoubleSupportHistory:
         self._last_fc: dict[float, tuple[float, bool]] = {}
         """the same for every contact of the last call"""
 
+    def note_landings(self, contacts: Sequence[Contact]) -> None:
+        """This call's landings (``reconcile_events``' result), kept by ``settle``."""
+        self._last_fc = {c.t: (c.fc_t, c.fc_inferred) for c in contacts}
+
     def settle(self, upto: float) -> None:
         """Keep the last call's FCs of the contacts up to ``upto`` (the released steps')."""
         for t, fc in self._last_fc.items():
@@ -393,7 +397,7 @@ def reconcile_events(ordered: Sequence[Contact], walk: Sequence[int], turn: Sequ
               if c.t in memory.released_fc else c for c in out]
     done = [landed[j] if out[j].t in memory.released_fc else _closing_step(landed, walk, turn, j)
             for j in range(len(out))]
-    memory._last_fc = {c.t: (c.fc_t, c.fc_inferred) for c in done}
+    memory.note_landings(done)
     return done
 
 

@@ -285,8 +285,9 @@ class LiveFusion:
         self._placed: dict[str, deque[Contact]] = {side: deque(maxlen=STEP_CONTEXT) for side in SIDE_OF.values()}
         """per side: the latest placed contacts (``LiveUpdate.placed``)"""
         self.bouts = BoutNumbers()
-        self.supports = DoubleSupportHistory()
         """the session's walking bout numbering"""
+        self.supports = DoubleSupportHistory()
+        """the session's walks' double supports and released landings"""
         self._done: int | None = None
         """k of the last smoothed window on the hop grid, which ended at k * hop"""
         self._last_end = -np.inf

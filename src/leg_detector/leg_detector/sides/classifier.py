@@ -561,18 +561,14 @@ class SideClassifier:
         p, tracks = self.params, self._tracks
         self._note_gap(t)
         a, b = tracks
-        gaps, timeout = self._gaps, p.track_timeout
-        if a is not None and (self._unseen(a[1], t) if gaps else t - a[1]) > timeout:
+        if a is not None and self._unseen(a[1], t) > p.track_timeout:
             tracks[0] = a = None
-        if b is not None and (self._unseen(b[1], t) if gaps else t - b[1]) > timeout:
+        if b is not None and self._unseen(b[1], t) > p.track_timeout:
             tracks[1] = b = None
         if a is None and b is None:
             if self._line.times or self._belief:
                 self.reset()
-        line = self._line
-        ts = line.times
-        if ts and t - ts[0] > line.window:      # ProgressionLine.expire's test, without the call when nothing expires
-            line.expire(t)
+        self._line.expire(t)
 
     def _select(self, c: list[Point], t: float) -> list[int]:
         """Indices (at most two) of the candidates that are this person's legs."""
